@@ -1,0 +1,10 @@
+//! `fapstream dataset_builtin` (being written).
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+/// Runs the subcommand.
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`dataset_builtin` is not implemented yet")
+}

@@ -1,0 +1,10 @@
+//! `fapstream eval` (being written).
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+/// Runs the subcommand.
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`eval` is not implemented yet")
+}

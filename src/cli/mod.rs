@@ -1,0 +1,13 @@
+//! One module per subcommand. Each parses its arguments, calls the library and prints.
+
+pub mod dataset;
+pub mod dataset_builtin;
+pub mod demo;
+pub mod eval;
+pub mod fap;
+pub mod fap_apply;
+pub mod fap_extract;
+pub mod render;
+pub mod style_args;
+pub mod synth;
+pub mod train;

@@ -1,0 +1,44 @@
+//! Style options shared by `synth` and `fap extract`: which expression, whose geometry and
+//! motion, caricature (gamma) and intensity (tau).
+
+/// The style of a synthesised expression, as given on the command line.
+#[derive(clap::Args, Debug, Clone)]
+pub struct StyleArgs {
+    /// Expression to synthesise, e.g. smile.
+    #[arg(long, default_value = "smile")]
+    pub expression: String,
+    /// Geometry style as person weights, e.g. p0=0.5,p1=0.5 (default: the mean style).
+    #[arg(long, value_parser = parse_weights)]
+    pub geometry: Option<Vec<(String, f64)>>,
+    /// Motion style as person weights, e.g. p2=0.7,p3=0.3 (default: the mean style).
+    #[arg(long, value_parser = parse_weights)]
+    pub motion: Option<Vec<(String, f64)>>,
+    /// Geometry exaggeration: 0 = mean face, 1 = the person, > 1 caricature.
+    #[arg(long, default_value_t = 1.0)]
+    pub gamma: f64,
+    /// Motion intensity: 1 = as learned, < 1 milder, > 1 stronger.
+    #[arg(long, default_value_t = 1.0)]
+    pub tau: f64,
+}
+
+/// Parses `name=weight,name=weight,...`.
+pub fn parse_weights(s: &str) -> Result<Vec<(String, f64)>, String> {
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (name, w) = part
+            .split_once('=')
+            .ok_or_else(|| format!("{part:?}: expected PERSON=WEIGHT"))?;
+        let w: f64 = w
+            .trim()
+            .parse()
+            .map_err(|_| format!("{part:?}: the weight is not a number"))?;
+        if !w.is_finite() {
+            return Err(format!("{part:?}: the weight must be finite"));
+        }
+        out.push((name.trim().to_string(), w));
+    }
+    if out.is_empty() {
+        return Err("expected at least one PERSON=WEIGHT".into());
+    }
+    Ok(out)
+}

@@ -1,0 +1,10 @@
+//! `fapstream synth` (being written).
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+/// Runs the subcommand.
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`synth` is not implemented yet")
+}

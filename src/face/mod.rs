@@ -1,0 +1,14 @@
+//! Dense face data: meshes in one-to-one vertex correspondence, sequences of them, and
+//! datasets of people x expressions.
+//!
+//! This is the bottom layer: `model`, `fap` and `render` build on it. Coordinates are in
+//! millimetres, face-centred (head motion removed; it travels separately as a rigid pose per
+//! frame), with +x towards the face's own left, +y up and +z out of the face (MPEG-4's axes).
+
+pub mod dataset;
+pub mod features;
+pub mod mesh;
+
+pub use dataset::{Dataset, Sequence, Units};
+pub use features::{FeatureMap, FeaturePoint, FeatureVertex};
+pub use mesh::{Mesh, MeshSequence, Polygons};

@@ -1,0 +1,26 @@
+//! # fapstream
+//!
+//! Makes physical and virtual faces express emotion in real time. Data moves one way:
+//!
+//! ```text
+//! face::Dataset --model::FaceModel::fit--> FaceModel --synthesise--> vertices
+//!   --fap extraction--> FapValues (68 FAPs) --fapstream_protocol--> bytes on a link
+//! ```
+//!
+//! - [`face`]: dense face data (meshes, sequences, datasets), their file formats, importers
+//!   for real face models, and the built-in procedural face used when no data is given.
+//! - [`model`]: the decomposable nonlinear generative model of Lee, Elgammal and Metaxas:
+//!   unit-circle embedding, GRBF maps, asymmetric bilinear style split, synthesis, new-person
+//!   fitting and the evaluation protocols.
+//! - [`fap`]: MPEG-4 facial animation parameters: the 68-FAP table, FAPU, extraction from
+//!   vertices, FAP-driven deformation, `.fap` text and `.fba` binary files.
+//! - [`render`]: a small software rasteriser that draws meshes to PNG.
+//! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
+//!   device firmware.
+
+pub use fapstream_protocol as protocol;
+
+pub mod face;
+pub mod fap;
+pub mod model;
+pub mod render;

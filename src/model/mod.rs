@@ -1,0 +1,2 @@
+//! The decomposable nonlinear generative model of Lee, Elgammal and Metaxas
+//! (`../shared/reference/model-method.md` pins the method down).

@@ -1,0 +1,1 @@
+//! A small software rasteriser that draws face meshes to PNG with simple shading.
