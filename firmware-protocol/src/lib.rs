@@ -13,6 +13,7 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod device;
 pub mod fap_set;
 
 pub use fap_set::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};

@@ -5,9 +5,14 @@
 //! millimetres, face-centred (head motion removed; it travels separately as a rigid pose per
 //! frame), with +x towards the face's own left, +y up and +z out of the face (MPEG-4's axes).
 
+pub mod builtin;
 pub mod dataset;
 pub mod features;
+pub mod import;
+pub mod manifest;
 pub mod mesh;
+pub mod npy;
+pub mod obj;
 
 pub use dataset::{Dataset, Sequence, Units};
 pub use features::{FeatureMap, FeaturePoint, FeatureVertex};

@@ -1,0 +1,1 @@
+//! Device core (being written).

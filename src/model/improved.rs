@@ -1,0 +1,1 @@
+//! The improved new-person estimator (being written).
