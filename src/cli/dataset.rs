@@ -2,16 +2,27 @@
 
 use clap::Subcommand;
 
+#[path = "dataset_from_model.rs"]
+mod from_model;
+#[path = "dataset_info.rs"]
+mod info;
+
 /// The dataset subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Writes the built-in procedural face as a dataset.
     Builtin(super::dataset_builtin::Args),
+    /// Builds a dataset from a real face model (sfm, ict or candide).
+    FromModel(from_model::Args),
+    /// Describes a dataset directory.
+    Info(info::Args),
 }
 
 /// Runs a dataset subcommand.
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Builtin(a) => super::dataset_builtin::run(a),
+        Command::FromModel(a) => from_model::run(a),
+        Command::Info(a) => info::run(a),
     }
 }

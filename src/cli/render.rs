@@ -1,10 +1,194 @@
-//! `fapstream render` (being written).
+//! `fapstream render`: draws meshes from a dataset, an OBJ file or the built-in face to PNG.
 
-/// Arguments of this subcommand.
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+
+use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::face::{Dataset, Mesh};
+use fapstream::render::{View, render_grid_views};
+
+/// Which views to draw.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewArg {
+    /// From the front.
+    Front,
+    /// Turned 35 degrees, showing the face's left side.
+    ThreeQuarter,
+    /// Both, one block of rows each.
+    Both,
+}
+
+/// Arguments of `fapstream render`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Dataset directory to draw from.
+    #[arg(long, conflicts_with_all = ["mesh", "builtin"])]
+    pub data: Option<PathBuf>,
+    /// A single OBJ mesh to draw.
+    #[arg(long, conflicts_with = "builtin")]
+    pub mesh: Option<PathBuf>,
+    /// Draw the built-in face (a dataset made with the default options).
+    #[arg(long)]
+    pub builtin: bool,
+    /// Person to draw (default: every person).
+    #[arg(long)]
+    pub person: Option<String>,
+    /// Expression to draw (default: every expression, at its peak frame).
+    #[arg(long)]
+    pub expression: Option<String>,
+    /// Frames of the sequence to draw, e.g. 0,10,20 (needs --person and --expression).
+    #[arg(long, value_delimiter = ',', conflicts_with = "every")]
+    pub frames: Option<Vec<usize>>,
+    /// Draw every K-th frame of the sequence (needs --person and --expression).
+    #[arg(long)]
+    pub every: Option<usize>,
+    /// Views to draw.
+    #[arg(long, value_enum, default_value = "front")]
+    pub view: ViewArg,
+    /// Cell size in pixels (square).
+    #[arg(long, default_value_t = 320)]
+    pub size: u32,
+    /// Cells per row (default: all in one row, at most 8).
+    #[arg(long)]
+    pub cols: Option<usize>,
+    /// Output PNG file.
+    #[arg(long)]
+    pub out: PathBuf,
+}
 
-/// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`render` is not implemented yet")
+/// Runs `fapstream render`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.size == 0 || args.size > 4096 {
+        bail!("--size must be between 1 and 4096, got {}", args.size);
+    }
+    if args.every == Some(0) {
+        bail!("--every must be at least 1");
+    }
+    let (meshes, labels) = if let Some(path) = &args.mesh {
+        let m = fapstream::face::obj::read_obj(path)
+            .with_context(|| format!("reading mesh {}", path.display()))?;
+        (vec![m], vec![path.display().to_string()])
+    } else {
+        let data = if let Some(dir) = &args.data {
+            Dataset::load(dir).with_context(|| format!("loading dataset {}", dir.display()))?
+        } else if args.builtin {
+            builtin::dataset(&BuiltinOptions::default())
+        } else {
+            bail!("nothing to draw: give --data DIR, --mesh FILE.obj or --builtin");
+        };
+        select(&data, &args)?
+    };
+    if meshes.is_empty() {
+        bail!("the selection is empty: nothing to draw");
+    }
+    let views: Vec<View> = match args.view {
+        ViewArg::Front => vec![View::Front],
+        ViewArg::ThreeQuarter => vec![View::ThreeQuarter],
+        ViewArg::Both => vec![View::Front, View::ThreeQuarter],
+    };
+    let cols = args.cols.unwrap_or(meshes.len().min(8)).max(1);
+    let refs: Vec<&Mesh> = meshes.iter().collect();
+    // Faces with the built-in topology get its colours (lips, eye whites, irises).
+    let builtin_topology = builtin::topology();
+    let colours = (meshes.iter().all(|m| m.polygons == builtin_topology))
+        .then(builtin::vertex_colours);
+    let img = render_grid_views(&refs, cols, &views, args.size, args.size, colours.as_deref());
+    img.save_png(&args.out)?;
+    println!(
+        "wrote {} ({}x{} px, {} cells: {})",
+        args.out.display(),
+        img.width,
+        img.height,
+        meshes.len() * views.len(),
+        labels.join(", ")
+    );
+    Ok(())
+}
+
+/// The meshes the arguments select from a dataset, with a label for each.
+fn select(data: &Dataset, args: &Args) -> anyhow::Result<(Vec<Mesh>, Vec<String>)> {
+    let people = data.people();
+    let exprs = data.expressions();
+    if let Some(p) = &args.person
+        && !people.contains(p)
+    {
+        bail!("no person {p:?} in the dataset (people: {})", people.join(", "));
+    }
+    if let Some(e) = &args.expression
+        && !exprs.contains(e)
+    {
+        bail!("no expression {e:?} in the dataset (expressions: {})", exprs.join(", "));
+    }
+    let topo = data.topology.clone();
+    let mut meshes = Vec::new();
+    let mut labels = Vec::new();
+    let frame_pick = args.frames.is_some() || args.every.is_some();
+    match (&args.person, &args.expression) {
+        (Some(p), Some(e)) => {
+            let seq = data
+                .sequence(p, e)
+                .with_context(|| format!("the dataset has no sequence {p}/{e}"))?;
+            let t = seq.frames.n_frames();
+            let frames: Vec<usize> = match (&args.frames, args.every) {
+                (Some(f), _) => f.clone(),
+                (None, Some(k)) => (0..t).step_by(k).collect(),
+                (None, None) => (0..8).map(|i| i * t / 8).collect(),
+            };
+            for f in frames {
+                if f >= t {
+                    bail!("frame {f} is out of range: {p}/{e} has {t} frames");
+                }
+                meshes.push(seq.frames.mesh(f, topo.clone()));
+                labels.push(format!("{p}/{e}#{f}"));
+            }
+        }
+        _ if frame_pick => bail!("--frames and --every need both --person and --expression"),
+        (Some(p), None) => {
+            for e in &exprs {
+                if let Some(seq) = data.sequence(p, e) {
+                    if meshes.is_empty() {
+                        meshes.push(seq.frames.mesh(0, topo.clone()));
+                        labels.push(format!("{p}/neutral"));
+                    }
+                    let f = peak_frame(seq.frames.frames());
+                    meshes.push(seq.frames.mesh(f, topo.clone()));
+                    labels.push(format!("{p}/{e}#{f}"));
+                }
+            }
+        }
+        (None, Some(e)) => {
+            for p in &people {
+                if let Some(seq) = data.sequence(p, e) {
+                    let f = peak_frame(seq.frames.frames());
+                    meshes.push(seq.frames.mesh(f, topo.clone()));
+                    labels.push(format!("{p}/{e}#{f}"));
+                }
+            }
+        }
+        (None, None) => {
+            for p in &people {
+                if let Some(seq) = data.sequences.iter().find(|s| &s.person == p) {
+                    meshes.push(seq.frames.mesh(0, topo.clone()));
+                    labels.push(format!("{p}/neutral"));
+                }
+            }
+        }
+    }
+    Ok((meshes, labels))
+}
+
+/// The frame farthest (sum of squares) from frame 0.
+fn peak_frame(frames: &[Vec<f64>]) -> usize {
+    let Some(first) = frames.first() else {
+        return 0;
+    };
+    let mut best = (0, 0.0);
+    for (t, f) in frames.iter().enumerate() {
+        let d: f64 = f.iter().zip(first).map(|(a, b)| (a - b) * (a - b)).sum();
+        if d > best.1 {
+            best = (t, d);
+        }
+    }
+    best.0
 }

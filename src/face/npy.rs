@@ -1,1 +1,346 @@
-//! (being written)
+//! NumPy `.npy` / `.npz` arrays of face data: frame stacks `[T, N, 3]` (float32 or float64,
+//! C order) and rigid head poses `[T, 4, 4]`, read and written through the `npyz` crate.
+//!
+//! Everything read is returned as `f64`; nothing is converted between units here (the
+//! manifest does that).
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek};
+use std::path::{Path, PathBuf};
+
+use npyz::{DType, NpyFile, TypeChar, WriterBuilder};
+
+/// Float width of an array on disk.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// 32-bit floats (`<f4`), the usual choice for mesh data.
+    #[default]
+    F32,
+    /// 64-bit floats (`<f8`).
+    F64,
+}
+
+/// A float array read from a `.npy` file (or one member of a `.npz`), widened to `f64`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FloatArray {
+    /// The array's shape, outermost first.
+    pub shape: Vec<usize>,
+    /// The values in C (row-major) order.
+    pub data: Vec<f64>,
+    /// What the file stored.
+    pub precision: Precision,
+}
+
+/// Why an array could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum NpyError {
+    /// The file could not be opened, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The element type is not float32/float64.
+    #[error("{path}: dtype {dtype} is not supported (expected float32 <f4 or float64 <f8)")]
+    DType {
+        /// The file.
+        path: PathBuf,
+        /// The dtype found.
+        dtype: String,
+    },
+    /// The array is stored in Fortran order.
+    #[error("{path}: Fortran-order arrays are not supported (save with C order)")]
+    FortranOrder {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The array's shape is not what the caller needs.
+    #[error("{path}: array has shape {found:?}, expected {expected}")]
+    Shape {
+        /// The file.
+        path: PathBuf,
+        /// The shape found.
+        found: Vec<usize>,
+        /// What was expected, in words.
+        expected: String,
+    },
+    /// An `.npz` archive lacks the requested array.
+    #[error("{path}: no array named {name:?} (archive holds {available:?})")]
+    MissingArray {
+        /// The archive.
+        path: PathBuf,
+        /// The requested name.
+        name: String,
+        /// The names present.
+        available: Vec<String>,
+    },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> NpyError + '_ {
+    move |source| NpyError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Reads a whole float array from an open npy stream.
+fn read_float<R: Read>(npy: NpyFile<R>, path: &Path) -> Result<FloatArray, NpyError> {
+    if npy.order() == npyz::Order::Fortran {
+        return Err(NpyError::FortranOrder {
+            path: path.to_path_buf(),
+        });
+    }
+    let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
+    let dtype = npy.dtype();
+    let width = match &dtype {
+        DType::Plain(ts) if ts.type_char() == TypeChar::Float => ts.size_field(),
+        _ => 0,
+    };
+    let (data, precision) = match width {
+        4 => {
+            let v: Vec<f32> = npy.into_vec().map_err(io_err(path))?;
+            (v.into_iter().map(f64::from).collect(), Precision::F32)
+        }
+        8 => (npy.into_vec::<f64>().map_err(io_err(path))?, Precision::F64),
+        _ => {
+            return Err(NpyError::DType {
+                path: path.to_path_buf(),
+                dtype: dtype.descr(),
+            });
+        }
+    };
+    Ok(FloatArray {
+        shape,
+        data,
+        precision,
+    })
+}
+
+/// Reads a float32/float64 `.npy` file of any shape.
+pub fn read_array(path: &Path) -> Result<FloatArray, NpyError> {
+    let file = File::open(path).map_err(io_err(path))?;
+    let npy = NpyFile::new(BufReader::new(file)).map_err(io_err(path))?;
+    read_float(npy, path)
+}
+
+/// Names of the arrays in an `.npz` archive.
+pub fn npz_names(path: &Path) -> Result<Vec<String>, NpyError> {
+    let archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
+    Ok(archive.array_names().map(str::to_string).collect())
+}
+
+fn open_member<'a, R: Read + Seek>(
+    archive: &'a mut npyz::npz::NpzArchive<R>,
+    path: &Path,
+    name: &str,
+) -> Result<NpyFile<npyz::zip::read::ZipFile<'a>>, NpyError> {
+    let available: Vec<String> = archive.array_names().map(str::to_string).collect();
+    match archive.by_name(name).map_err(io_err(path))? {
+        Some(npy) => Ok(npy),
+        None => Err(NpyError::MissingArray {
+            path: path.to_path_buf(),
+            name: name.to_string(),
+            available,
+        }),
+    }
+}
+
+/// Reads the float array `name` from an `.npz` archive.
+pub fn read_npz_array(path: &Path, name: &str) -> Result<FloatArray, NpyError> {
+    let mut archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
+    let npy = open_member(&mut archive, path, name)?;
+    read_float(npy, path)
+}
+
+/// Reads the int32/int64 array `name` from an `.npz` archive, with its shape.
+pub fn read_npz_ints(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<i64>), NpyError> {
+    let mut archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
+    let npy = open_member(&mut archive, path, name)?;
+    let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
+    let dtype = npy.dtype();
+    let data = match &dtype {
+        DType::Plain(ts) if ts.type_char() == TypeChar::Int && ts.size_field() == 4 => {
+            let v: Vec<i32> = npy.into_vec().map_err(io_err(path))?;
+            v.into_iter().map(i64::from).collect()
+        }
+        DType::Plain(ts) if ts.type_char() == TypeChar::Int && ts.size_field() == 8 => {
+            npy.into_vec::<i64>().map_err(io_err(path))?
+        }
+        _ => {
+            return Err(NpyError::DType {
+                path: path.to_path_buf(),
+                dtype: dtype.descr(),
+            });
+        }
+    };
+    Ok((shape, data))
+}
+
+/// Reads the unicode string array `name` (numpy `<U..`) from an `.npz` archive.
+pub fn read_npz_strings(path: &Path, name: &str) -> Result<Vec<String>, NpyError> {
+    let mut archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
+    let npy = open_member(&mut archive, path, name)?;
+    let dtype = npy.dtype();
+    npy.into_vec::<String>().map_err(|_| NpyError::DType {
+        path: path.to_path_buf(),
+        dtype: dtype.descr(),
+    })
+}
+
+/// Checks that `a` has shape `[T, N, 3]` and returns `(T, N)`.
+pub fn frames_shape(a: &FloatArray, path: &Path) -> Result<(usize, usize), NpyError> {
+    match a.shape[..] {
+        [t, n, 3] => Ok((t, n)),
+        _ => Err(NpyError::Shape {
+            path: path.to_path_buf(),
+            found: a.shape.clone(),
+            expected: "[T, N, 3] (frames x vertices x xyz)".into(),
+        }),
+    }
+}
+
+/// Checks that `a` has shape `[T, 4, 4]` and returns `T`.
+pub fn poses_shape(a: &FloatArray, path: &Path) -> Result<usize, NpyError> {
+    match a.shape[..] {
+        [t, 4, 4] => Ok(t),
+        _ => Err(NpyError::Shape {
+            path: path.to_path_buf(),
+            found: a.shape.clone(),
+            expected: "[T, 4, 4] (one rigid transform per frame)".into(),
+        }),
+    }
+}
+
+/// Reads a `[T, N, 3]` frame stack; returns the array and `(T, N)`.
+pub fn read_frames(path: &Path) -> Result<(FloatArray, usize, usize), NpyError> {
+    let a = read_array(path)?;
+    let (t, n) = frames_shape(&a, path)?;
+    Ok((a, t, n))
+}
+
+/// Reads a `[T, 4, 4]` pose stack as row-major 4x4 blocks.
+pub fn read_poses(path: &Path) -> Result<(FloatArray, usize), NpyError> {
+    let a = read_array(path)?;
+    let t = poses_shape(&a, path)?;
+    Ok((a, t))
+}
+
+fn dtype_of(precision: Precision) -> DType {
+    let ts: npyz::TypeStr = match precision {
+        Precision::F32 => "<f4",
+        Precision::F64 => "<f8",
+    }
+    .parse()
+    .expect("static type strings parse");
+    DType::Plain(ts)
+}
+
+/// Writes `data` (C order) with `shape` to a `.npy` file.
+pub fn write_array(
+    path: &Path,
+    shape: &[usize],
+    data: &[f64],
+    precision: Precision,
+) -> Result<(), NpyError> {
+    let shape64: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
+    let file = File::create(path).map_err(io_err(path))?;
+    let w = BufWriter::new(file);
+    let dtype = dtype_of(precision);
+    match precision {
+        Precision::F32 => {
+            let mut out = npyz::WriteOptions::<f32>::new()
+                .dtype(dtype)
+                .shape(&shape64)
+                .writer(w)
+                .begin_nd()
+                .map_err(io_err(path))?;
+            out.extend(data.iter().map(|&x| x as f32))
+                .map_err(io_err(path))?;
+            out.finish().map_err(io_err(path))
+        }
+        Precision::F64 => {
+            let mut out = npyz::WriteOptions::<f64>::new()
+                .dtype(dtype)
+                .shape(&shape64)
+                .writer(w)
+                .begin_nd()
+                .map_err(io_err(path))?;
+            out.extend(data.iter().copied()).map_err(io_err(path))?;
+            out.finish().map_err(io_err(path))
+        }
+    }
+}
+
+/// Writes named float arrays `(name, shape, data)` into one `.npz` archive (deflated).
+pub fn write_npz(
+    path: &Path,
+    arrays: &[(&str, &[usize], &[f64])],
+    precision: Precision,
+) -> Result<(), NpyError> {
+    let mut npz = npyz::npz::NpzWriter::create(path).map_err(io_err(path))?;
+    for (name, shape, data) in arrays {
+        let shape64: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
+        let options = npyz::zip::write::FileOptions::default()
+            .compression_method(npyz::zip::CompressionMethod::Deflated);
+        let dtype = dtype_of(precision);
+        match precision {
+            Precision::F32 => {
+                let mut out = npz
+                    .array::<f32>(name, options)
+                    .map_err(io_err(path))?
+                    .dtype(dtype)
+                    .shape(&shape64)
+                    .begin_nd()
+                    .map_err(io_err(path))?;
+                out.extend(data.iter().map(|&x| x as f32))
+                    .map_err(io_err(path))?;
+                out.finish().map_err(io_err(path))?;
+            }
+            Precision::F64 => {
+                let mut out = npz
+                    .array::<f64>(name, options)
+                    .map_err(io_err(path))?
+                    .dtype(dtype)
+                    .shape(&shape64)
+                    .begin_nd()
+                    .map_err(io_err(path))?;
+                out.extend(data.iter().copied()).map_err(io_err(path))?;
+                out.finish().map_err(io_err(path))?;
+            }
+        }
+    }
+    npz.zip_writer().finish().map_err(|e| NpyError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    })?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f32_and_f64_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let data: Vec<f64> = (0..2 * 3 * 3).map(|i| i as f64 * 0.5 - 3.0).collect();
+        for p in [Precision::F32, Precision::F64] {
+            let path = dir.path().join("a.npy");
+            write_array(&path, &[2, 3, 3], &data, p).unwrap();
+            let (a, t, n) = read_frames(&path).unwrap();
+            assert_eq!((t, n, a.precision), (2, 3, p));
+            assert_eq!(a.data, data);
+        }
+    }
+
+    #[test]
+    fn wrong_shape_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.npy");
+        write_array(&path, &[4, 2], &[0.0; 8], Precision::F32).unwrap();
+        let e = read_frames(&path).unwrap_err().to_string();
+        assert!(e.contains("bad.npy") && e.contains("[4, 2]"), "{e}");
+    }
+}

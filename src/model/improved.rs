@@ -1,1 +1,374 @@
-//! The improved new-person estimator (being written).
+//! A new-person estimator beyond the paper: the style space as a prior, the person's own
+//! observations for the rest.
+//!
+//! The paper (method note §5) fits a new person's motion as C(s) = sum_j s_j E_j, a point of
+//! the P-dimensional style span; with few training people that span misses most of a new
+//! person's motion. Here the coefficients are C = C(s) + Delta, a style plus a
+//! person-specific GRBF correction, found jointly:
+//!
+//! ```text
+//! min_{s, C}  sum_t |m_t - C^T psi_t|^2 + |[P_z^T 0] C|^2           (data, soft side conditions)
+//!           + mu |s - s_mean|^2                                      (ridge style toward the mean)
+//!           + tr((C - C(s))^T R (C - C(s)))                          (correction prior)
+//! ```
+//!
+//! The correction prior R (q x q, q = N_c + 3) is a penalty on the correction as a function of
+//! the angle, built from psi on a fine grid of the circle:
+//! - `correction` * the mean of |Delta^T psi(theta)|^2 over the circle (shrinks it everywhere);
+//! - `unobserved` * the same over grid angles farther than 1.5 observed-frame spacings from
+//!   every observed angle (no data there: fall back to the style prior instead of
+//!   extrapolating the GRBF, failure mode "extrapolation" of the method note);
+//! - `mirror` * the mean of |Delta^T (psi(theta) - psi(-theta))|^2 (a neutral -> peak ->
+//!   neutral correction is nearly symmetric in time, so what was seen on the rise carries to
+//!   the fall).
+//!
+//! Each weight is relative to the data term (scaled by the number of observed frames), `mu`
+//! relative to the mean curvature of the style term, so the defaults carry across datasets.
+//!
+//! Elimination of C gives a closed form. With A = Psi^T Psi + K^T K, B = Psi^T M and
+//! W = (A + R)^-1: C = W (B + R C(s)), and s solves the J x J system
+//! (<E_j, (R - R W R) E_k> + mu I) s = <E_j, R W B> + mu s_mean. As R -> infinity this is the
+//! paper's (ridge) least squares; as R -> 0 it is a GRBF fitted to the person alone.
+
+use faer::{Mat, MatRef, Side};
+
+use super::{Grbf, ModelError};
+
+/// Hyper-parameters of [`fit_corrected`] (see the module documentation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImprovedOptions {
+    /// Ridge of the style toward the mean style, relative to the mean curvature of the style
+    /// term.
+    pub style_ridge: f64,
+    /// Ridge of the correction over the whole circle, relative to the data term.
+    pub correction: f64,
+    /// Extra ridge of the correction where no frame was observed.
+    pub unobserved: f64,
+    /// Penalty on the time-antisymmetric part of the correction.
+    pub mirror: f64,
+}
+
+impl Default for ImprovedOptions {
+    fn default() -> Self {
+        ImprovedOptions {
+            style_ridge: 0.1,
+            correction: 0.05,
+            unobserved: 10.0,
+            mirror: 0.0,
+        }
+    }
+}
+
+impl ImprovedOptions {
+    /// Checks every weight is finite and non-negative.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        for (name, v) in [
+            ("style_ridge", self.style_ridge),
+            ("correction", self.correction),
+            ("unobserved", self.unobserved),
+            ("mirror", self.mirror),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ModelError::Config(format!(
+                    "improved estimator: {name} must be finite and >= 0, got {v}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A new person fitted by [`fit_corrected`].
+#[derive(Clone, Debug)]
+pub struct CorrectedPerson {
+    /// The style s (length J).
+    pub style: Vec<f64>,
+    /// The person's coefficients C = C(s) + Delta, (N_c + 3) x 3N.
+    pub coefficients: Mat<f64>,
+}
+
+impl CorrectedPerson {
+    /// Motion C^T psi(theta), flat 3N.
+    pub fn motion(&self, grbf: &Grbf, theta: f64) -> Vec<f64> {
+        let psi = grbf.psi_vec(theta);
+        let c = &self.coefficients;
+        let mut out = vec![0.0; c.ncols()];
+        for (a, &w) in psi.iter().enumerate().take(c.nrows()) {
+            if w == 0.0 {
+                continue;
+            }
+            for (j, o) in out.iter_mut().enumerate() {
+                *o += w * c[(a, j)];
+            }
+        }
+        out
+    }
+
+    /// The frame neutral + C^T psi(theta).
+    pub fn frame(&self, grbf: &Grbf, neutral: &[f64], theta: f64) -> Vec<f64> {
+        let mut m = self.motion(grbf, theta);
+        for (v, n) in m.iter_mut().zip(neutral) {
+            *v += n;
+        }
+        m
+    }
+}
+
+/// The style basis of one expression unstacked: `basis[j]` is E_j, (N_c + 3) x 3N, and
+/// `mean` the mean style s_mean.
+#[derive(Clone, Debug)]
+pub struct StylePrior {
+    /// E_j, one (N_c + 3) x 3N matrix per style dimension.
+    pub basis: Vec<Mat<f64>>,
+    /// Mean style, length J.
+    pub mean: Vec<f64>,
+}
+
+impl StylePrior {
+    /// Unstacks a model's motion basis (row-major vec of C in each column of E).
+    pub fn from_motion_basis(mb: &super::MotionBasis) -> Self {
+        let j = mb.e.ncols();
+        let basis = (0..j)
+            .map(|k| {
+                let mut unit = vec![0.0; j];
+                unit[k] = 1.0;
+                mb.coefficients(&unit)
+            })
+            .collect();
+        StylePrior {
+            basis,
+            mean: mb.mean.clone(),
+        }
+    }
+
+    /// Style dimension J.
+    pub fn dims(&self) -> usize {
+        self.basis.len()
+    }
+
+    /// C(s) = sum_j s_j E_j.
+    pub fn coefficients(&self, s: &[f64]) -> Mat<f64> {
+        let (q, d) = self
+            .basis
+            .first()
+            .map(|e| (e.nrows(), e.ncols()))
+            .unwrap_or((0, 0));
+        let mut c = Mat::zeros(q, d);
+        for (e, &w) in self.basis.iter().zip(s) {
+            c += e * w;
+        }
+        c
+    }
+}
+
+/// Number of grid angles the priors are integrated over.
+const GRID: usize = 360;
+/// Grid angles farther than this many observed-frame spacings from every observed angle
+/// count as unobserved.
+const GAP_SPACINGS: f64 = 1.5;
+
+/// Fits a new person: observed angles `thetas` and motions `motion` (n x 3N, frame minus
+/// the person's neutral), with the style prior of the expression; `lambda` is the model's
+/// Poggio-Girosi regularisation (added to the data term as in training).
+pub fn fit_corrected(
+    grbf: &Grbf,
+    prior: &StylePrior,
+    thetas: &[f64],
+    motion: MatRef<'_, f64>,
+    lambda: f64,
+    opts: &ImprovedOptions,
+) -> Result<CorrectedPerson, ModelError> {
+    opts.validate()?;
+    let n = thetas.len();
+    let q = grbf.dim();
+    let jd = prior.dims();
+    if n == 0 {
+        return Err(ModelError::Input(
+            "improved estimator: no observed frame".into(),
+        ));
+    }
+    if motion.nrows() != n {
+        return Err(ModelError::Input(format!(
+            "improved estimator: {} motion rows for {n} angles",
+            motion.nrows()
+        )));
+    }
+    if let Some(e) = prior
+        .basis
+        .iter()
+        .find(|e| e.nrows() != q || e.ncols() != motion.ncols())
+    {
+        return Err(ModelError::Input(format!(
+            "improved estimator: basis is {} x {}, expected {q} x {}",
+            e.nrows(),
+            e.ncols(),
+            motion.ncols()
+        )));
+    }
+    if prior.mean.len() != jd {
+        return Err(ModelError::Input(format!(
+            "improved estimator: mean style has {} entries for {jd} basis vectors",
+            prior.mean.len()
+        )));
+    }
+    if thetas.iter().any(|t| !t.is_finite()) || !super::linalg::all_finite(motion) {
+        return Err(ModelError::Input(
+            "improved estimator: non-finite angle or motion".into(),
+        ));
+    }
+
+    let psi = grbf.design(thetas);
+    let side = grbf.side_rows();
+    let mut a = psi.transpose() * &psi + side.transpose() * &side;
+    if lambda > 0.0 {
+        a += grbf.penalty() * lambda;
+    }
+    let b = psi.transpose() * motion;
+    let r = prior_matrix(grbf, thetas, opts);
+    let w = invert_spd(&(&a + &r))?;
+    let rw = &r * &w;
+    let r_hat = &r - &rw * &r;
+
+    // Style system: Q s = rhs.
+    let mut qm = Mat::<f64>::zeros(jd, jd);
+    let mut q_ls_trace = 0.0;
+    let mut rhs = vec![0.0; jd];
+    let rwb = &rw * &b;
+    for j in 0..jd {
+        let ej = &prior.basis[j];
+        let rh_ej = &r_hat * ej;
+        let a_ej = &a * ej;
+        q_ls_trace += inner(ej.as_ref(), a_ej.as_ref());
+        for k in 0..jd {
+            qm[(k, j)] = inner(prior.basis[k].as_ref(), rh_ej.as_ref());
+        }
+        rhs[j] = inner(ej.as_ref(), rwb.as_ref());
+    }
+    let mu = if jd > 0 {
+        opts.style_ridge * q_ls_trace / jd as f64
+    } else {
+        0.0
+    };
+    for j in 0..jd {
+        qm[(j, j)] += mu;
+        rhs[j] += mu * prior.mean[j];
+    }
+    let style = solve_small(&qm, &rhs)?;
+    let cs = prior.coefficients(&style);
+    let coefficients = &w * (&b + &r * &cs);
+    if !super::linalg::all_finite(coefficients.as_ref()) {
+        return Err(ModelError::Numeric(
+            "improved estimator produced non-finite coefficients".into(),
+        ));
+    }
+    Ok(CorrectedPerson {
+        style,
+        coefficients,
+    })
+}
+
+/// R of the module documentation for observations at `thetas`.
+fn prior_matrix(grbf: &Grbf, thetas: &[f64], opts: &ImprovedOptions) -> Mat<f64> {
+    let q = grbf.dim();
+    let n = thetas.len() as f64;
+    let scale = n / GRID as f64;
+    let gap = GAP_SPACINGS * observed_spacing(thetas);
+    let mut r = Mat::<f64>::zeros(q, q);
+    let mut p = vec![0.0; q];
+    let mut pm = vec![0.0; q];
+    for g in 0..GRID {
+        let th = std::f64::consts::TAU * g as f64 / GRID as f64;
+        grbf.psi(th, &mut p);
+        let far = thetas.iter().all(|&t| circ_dist(t, th) > gap);
+        let wt = scale * (opts.correction + if far { opts.unobserved } else { 0.0 });
+        grbf.psi(-th, &mut pm);
+        for i in 0..q {
+            for k in 0..q {
+                let dm = (p[i] - pm[i]) * (p[k] - pm[k]);
+                r[(i, k)] += wt * p[i] * p[k] + scale * opts.mirror * dm;
+            }
+        }
+    }
+    // A tiny ridge keeps A + R invertible with very few frames.
+    let tr: f64 = (0..q).map(|i| r[(i, i)]).sum::<f64>().max(1.0);
+    for i in 0..q {
+        r[(i, i)] += 1e-10 * tr;
+    }
+    r
+}
+
+/// Median distance from each observed angle to its nearest other observed angle (2 pi / n
+/// for a single frame).
+fn observed_spacing(thetas: &[f64]) -> f64 {
+    let n = thetas.len();
+    if n < 2 {
+        return std::f64::consts::TAU / n.max(1) as f64;
+    }
+    let mut nn: Vec<f64> = thetas
+        .iter()
+        .enumerate()
+        .map(|(i, &a)| {
+            thetas
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, &b)| circ_dist(a, b))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    nn.sort_by(f64::total_cmp);
+    nn[n / 2]
+}
+
+/// Distance of two angles on the circle, in [0, pi].
+fn circ_dist(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+/// Frobenius inner product of two equal-shaped matrices.
+fn inner(x: MatRef<'_, f64>, y: MatRef<'_, f64>) -> f64 {
+    let mut s = 0.0;
+    for c in 0..x.ncols() {
+        for r in 0..x.nrows() {
+            s += x[(r, c)] * y[(r, c)];
+        }
+    }
+    s
+}
+
+/// Inverse of a symmetric positive definite matrix (Cholesky, falling back to LU).
+fn invert_spd(m: &Mat<f64>) -> Result<Mat<f64>, ModelError> {
+    let id = Mat::<f64>::identity(m.nrows(), m.ncols());
+    let inv = match m.llt(Side::Lower) {
+        Ok(llt) => faer::linalg::solvers::Solve::solve(&llt, &id),
+        Err(_) => faer::linalg::solvers::Solve::solve(&m.partial_piv_lu(), &id),
+    };
+    if super::linalg::all_finite(inv.as_ref()) {
+        Ok(inv)
+    } else {
+        Err(ModelError::Numeric(
+            "improved estimator: singular prior system".into(),
+        ))
+    }
+}
+
+/// Solves the small symmetric J x J style system.
+fn solve_small(q: &Mat<f64>, rhs: &[f64]) -> Result<Vec<f64>, ModelError> {
+    if q.nrows() == 0 {
+        return Ok(Vec::new());
+    }
+    let b = Mat::from_fn(rhs.len(), 1, |i, _| rhs[i]);
+    let x = match q.llt(Side::Lower) {
+        Ok(llt) => faer::linalg::solvers::Solve::solve(&llt, &b),
+        Err(_) => faer::linalg::solvers::Solve::solve(&q.partial_piv_lu(), &b),
+    };
+    let s: Vec<f64> = (0..rhs.len()).map(|i| x[(i, 0)]).collect();
+    if s.iter().all(|v| v.is_finite()) {
+        Ok(s)
+    } else {
+        Err(ModelError::Numeric(
+            "improved estimator: singular style system".into(),
+        ))
+    }
+}

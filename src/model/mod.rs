@@ -1,5 +1,32 @@
 //! The decomposable nonlinear generative model of Lee, Elgammal and Metaxas
 //! (`../shared/reference/model-method.md` pins the method down).
+//!
+//! Fitting ([`FaceModel::fit`]): each sequence is placed on the unit circle
+//! ([`circle_angles`]), mapped to its motion by a GRBF ([`fit_mapping`]), and the mapping
+//! coefficients of each expression and the people's neutral geometries are split into bases
+//! and style vectors by SVD ([`bilinear`]). Synthesis ([`FaceModel::synthesize`],
+//! [`FaceModel::prepare`]) mixes styles with caricature gamma and intensity tau.
 
+pub mod bilinear;
+pub mod config;
+pub mod embedding;
+mod codec;
+mod error;
+pub mod file;
 pub mod eval;
+pub mod generative;
+pub mod grbf;
 pub mod improved;
+mod kernels;
+mod linalg;
+pub mod new_person;
+pub mod synthesis;
+
+pub use bilinear::{GeometryBasis, MotionBasis, SvdMethod};
+pub use config::FitConfig;
+pub use embedding::{Embedding, circle_angles};
+pub use error::ModelError;
+pub use generative::FaceModel;
+pub use new_person::{NewPersonOptions, PersonStyle};
+pub use synthesis::{Prepared, Style};
+pub use grbf::{Grbf, Kernel, MappingSolver, SideConditions, fit_mapping};

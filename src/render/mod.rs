@@ -1,1 +1,241 @@
 //! A small software rasteriser that draws face meshes to PNG with simple shading.
+//!
+//! Orthographic projection, a z-buffer, Gouraud-interpolated Lambert shading from per-vertex
+//! normals and two-sided lighting (faces seen from behind are drawn darker, so open meshes
+//! stay readable). Meshes without polygons are drawn as points. [`render_grid`] frames every
+//! cell with the same scale and centre so motion between frames stays visible.
+
+mod image;
+mod raster;
+
+pub use image::{Image, ImageError};
+
+use crate::face::mesh::Mesh;
+use raster::{Canvas, ScreenVertex};
+
+/// Background colour of renders.
+pub const BACKGROUND: [u8; 3] = [34, 36, 44];
+/// Default surface colour (skin).
+pub const SKIN: [u8; 3] = [236, 198, 172];
+
+/// The camera direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    /// Looking at the face from the front (along -z).
+    Front,
+    /// Turned 35 degrees so the face's left side shows, seen slightly from above.
+    ThreeQuarter,
+}
+
+impl View {
+    /// World -> camera rotation (rows are the camera axes).
+    fn rotation(self) -> [[f64; 3]; 3] {
+        match self {
+            View::Front => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            View::ThreeQuarter => {
+                let (sb, cb) = (-35.0f64).to_radians().sin_cos();
+                let (sa, ca) = 8.0f64.to_radians().sin_cos();
+                // Yaw about y by b, then pitch about x by a.
+                let yaw = [[cb, 0.0, sb], [0.0, 1.0, 0.0], [-sb, 0.0, cb]];
+                let pitch = [[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]];
+                mul(&pitch, &yaw)
+            }
+        }
+    }
+}
+
+fn mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut m = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            m[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    m
+}
+
+fn apply(m: &[[f64; 3]; 3], p: &[f64; 3]) -> [f64; 3] {
+    [
+        m[0][0] * p[0] + m[0][1] * p[1] + m[0][2] * p[2],
+        m[1][0] * p[0] + m[1][1] * p[1] + m[1][2] * p[2],
+        m[2][0] * p[0] + m[2][1] * p[1] + m[2][2] * p[2],
+    ]
+}
+
+/// How world coordinates map to pixels: a view rotation, then a common centre and scale.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Framing {
+    rotation: [[f64; 3]; 3],
+    centre: [f64; 2],
+    scale: f64,
+    width: u32,
+    height: u32,
+}
+
+impl Framing {
+    /// The framing that fits every finite vertex of `meshes` into a `width` x `height`
+    /// image with a margin.
+    pub fn fit(meshes: &[&Mesh], view: View, width: u32, height: u32) -> Framing {
+        let rotation = view.rotation();
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for m in meshes {
+            for v in &m.vertices {
+                if !v.iter().all(|c| c.is_finite()) {
+                    continue;
+                }
+                let p = apply(&rotation, v);
+                for k in 0..2 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+        }
+        if !(lo[0].is_finite() && hi[0].is_finite()) {
+            lo = [-1.0, -1.0];
+            hi = [1.0, 1.0];
+        }
+        let span = [(hi[0] - lo[0]).max(1e-9), (hi[1] - lo[1]).max(1e-9)];
+        let scale = (0.9 * width as f64 / span[0]).min(0.9 * height as f64 / span[1]);
+        Framing {
+            rotation,
+            centre: [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0],
+            scale,
+            width,
+            height,
+        }
+    }
+
+    fn project(&self, p: &[f64; 3]) -> [f64; 3] {
+        let q = apply(&self.rotation, p);
+        [
+            self.width as f64 / 2.0 + (q[0] - self.centre[0]) * self.scale,
+            self.height as f64 / 2.0 - (q[1] - self.centre[1]) * self.scale,
+            q[2],
+        ]
+    }
+}
+
+/// Draws `mesh` from `view` into a `width` x `height` image, framed to fit.
+pub fn render_mesh(mesh: &Mesh, view: View, width: u32, height: u32) -> Image {
+    let framing = Framing::fit(&[mesh], view, width, height);
+    draw(mesh, &framing, None)
+}
+
+/// Draws `mesh` with a given framing and optional per-vertex colours (one per vertex;
+/// ignored when the length differs).
+pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Image {
+    let mut canvas = Canvas::new(framing.width.max(1), framing.height.max(1), BACKGROUND);
+    let colours = colours.filter(|c| c.len() == mesh.vertices.len());
+    let colour_of = |i: usize| -> [f64; 3] {
+        let c = colours.map(|c| c[i]).unwrap_or(SKIN);
+        [c[0] as f64, c[1] as f64, c[2] as f64]
+    };
+    let cam: Vec<[f64; 3]> = mesh.vertices.iter().map(|v| apply(&framing.rotation, v)).collect();
+    let screen: Vec<[f64; 3]> = mesh.vertices.iter().map(|v| framing.project(v)).collect();
+    let n = mesh.vertices.len();
+    let valid = |i: u32| (i as usize) < n && screen[i as usize].iter().all(|c| c.is_finite());
+    let light = normalize([-0.35, 0.45, 1.0]);
+    if mesh.polygons.is_empty() {
+        let size = (framing.width.min(framing.height) / 200).max(2) as i64;
+        let (zmin, zmax) = cam.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p[2]), b.max(p[2]))
+        });
+        for i in 0..n {
+            if !valid(i as u32) {
+                continue;
+            }
+            let s = &screen[i];
+            let t = if zmax > zmin { (cam[i][2] - zmin) / (zmax - zmin) } else { 1.0 };
+            let v = ScreenVertex { x: s[0], y: s[1], depth: s[2], shade: 0.35 + 0.65 * t };
+            canvas.point(v, size, colour_of(i));
+        }
+        return canvas.image;
+    }
+    // Area-weighted vertex normals in camera space.
+    let mut normals = vec![[0.0f64; 3]; n];
+    let mut tris: Vec<[u32; 3]> = Vec::new();
+    for poly in &mesh.polygons {
+        if poly.len() < 3 || !poly.iter().all(|&i| valid(i)) {
+            continue;
+        }
+        for k in 1..poly.len() - 1 {
+            let t = [poly[0], poly[k], poly[k + 1]];
+            let nrm = tri_normal(&cam[t[0] as usize], &cam[t[1] as usize], &cam[t[2] as usize]);
+            for &i in &t {
+                for c in 0..3 {
+                    normals[i as usize][c] += nrm[c];
+                }
+            }
+            tris.push(t);
+        }
+    }
+    for t in tris {
+        let fnorm = tri_normal(&cam[t[0] as usize], &cam[t[1] as usize], &cam[t[2] as usize]);
+        let back = fnorm[2] < 0.0;
+        let mut sv = [ScreenVertex { x: 0.0, y: 0.0, depth: 0.0, shade: 0.0 }; 3];
+        let mut col = [0.0; 3];
+        for (k, &i) in t.iter().enumerate() {
+            let i = i as usize;
+            let mut nv = normalize(normals[i]);
+            if back {
+                nv = [-nv[0], -nv[1], -nv[2]];
+            }
+            let lambert = (nv[0] * light[0] + nv[1] * light[1] + nv[2] * light[2]).max(0.0);
+            let mut shade = 0.2 + 0.8 * lambert;
+            if back {
+                shade *= 0.45;
+            }
+            sv[k] = ScreenVertex { x: screen[i][0], y: screen[i][1], depth: screen[i][2], shade };
+            let c = colour_of(i);
+            for j in 0..3 {
+                col[j] += c[j] / 3.0;
+            }
+        }
+        canvas.triangle(sv, col);
+    }
+    canvas.image
+}
+
+/// Draws `meshes` in a grid of `cols` columns of `cell_w` x `cell_h` cells, all with the same
+/// framing (scale and centre), so differences between them show as motion.
+pub fn render_grid(meshes: &[Mesh], cols: usize, view: View, cell_w: u32, cell_h: u32) -> Image {
+    let refs: Vec<&Mesh> = meshes.iter().collect();
+    render_grid_views(&refs, cols, &[view], cell_w, cell_h, None)
+}
+
+/// Draws `meshes` once per view: one block of rows per view, `cols` cells per row, each
+/// view with a framing common to all its cells. `colours` optionally gives per-vertex colours.
+pub fn render_grid_views(
+    meshes: &[&Mesh],
+    cols: usize,
+    views: &[View],
+    cell_w: u32,
+    cell_h: u32,
+    colours: Option<&[[u8; 3]]>,
+) -> Image {
+    let cols = cols.max(1).min(meshes.len().max(1));
+    let rows_per_view = meshes.len().div_ceil(cols).max(1);
+    let total_rows = rows_per_view * views.len().max(1);
+    let mut out = Image::new(cols as u32 * cell_w, total_rows as u32 * cell_h, BACKGROUND);
+    for (vi, &view) in views.iter().enumerate() {
+        let framing = Framing::fit(meshes, view, cell_w, cell_h);
+        for (k, m) in meshes.iter().enumerate() {
+            let img = draw(m, &framing, colours);
+            let r = vi * rows_per_view + k / cols;
+            let c = k % cols;
+            out.blit(&img, c as u32 * cell_w, r as u32 * cell_h);
+        }
+    }
+    out
+}
+
+fn tri_normal(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3]) -> [f64; 3] {
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+}
+
+fn normalize(v: [f64; 3]) -> [f64; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if n > 0.0 { [v[0] / n, v[1] / n, v[2] / n] } else { [0.0, 0.0, 1.0] }
+}

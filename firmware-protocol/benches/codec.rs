@@ -1,0 +1,2 @@
+//! Encode/decode benchmark (being written).
+fn main() {}

@@ -1,0 +1,295 @@
+//! The common 12-byte header, the CRC trailer, and a zero-copy [`Packet`] view over them.
+//!
+//! Layout (`PROTOCOL.md` §3), all multi-byte fields little-endian:
+//!
+//! | offset | size | field |
+//! |---|---|---|
+//! | 0 | 1 | protocol version ([`PROTOCOL_VERSION`]) |
+//! | 1 | 1 | message type ([`MessageType`]) |
+//! | 2 | 1 | flags ([`flags`]) |
+//! | 3 | 1 | head id (255 = broadcast) |
+//! | 4 | 2 | sequence number (wraps) |
+//! | 6 | 4 | sender timestamp, µs (wraps) |
+//! | 10 | 2 | body length |
+//! | 12 | n | body |
+//! | 12 + n | 4 | CRC-32C of bytes 0 .. 12 + n |
+
+use crate::crc::crc32c;
+use crate::error::Error;
+
+/// The protocol version this crate speaks (header byte 0).
+pub const PROTOCOL_VERSION: u8 = 1;
+/// Bytes of the common header.
+pub const HEADER_LEN: usize = 12;
+/// Bytes of the CRC-32C trailer.
+pub const CRC_LEN: usize = 4;
+/// The longest body of any message, of any version (a worst-case [`FapFrame`](crate::FapFrame)).
+pub const MAX_BODY_LEN: usize = 285;
+/// The longest message: header, body and CRC.
+pub const MAX_MESSAGE_LEN: usize = HEADER_LEN + MAX_BODY_LEN + CRC_LEN;
+/// The head id that addresses every head on a link.
+pub const BROADCAST_HEAD: u8 = 0xFF;
+
+/// Flag bits of header byte 2.
+pub mod flags {
+    /// FapFrame only: the mask lists every FAP the sender drives; absent FAPs go to neutral.
+    pub const KEY_FRAME: u8 = 0x01;
+    /// Set on every message a device sends, clear on every message the host sends.
+    pub const FROM_DEVICE: u8 = 0x02;
+    /// Every bit this version defines; a receiver rejects a message with any other bit set.
+    pub const DEFINED: u8 = KEY_FRAME | FROM_DEVICE;
+}
+
+/// Header byte 1: which message the body holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum MessageType {
+    /// Version and capability announcement ([`Hello`](crate::Hello)).
+    Hello = 0x01,
+    /// Liveness and sender state ([`Heartbeat`](crate::Heartbeat)).
+    Heartbeat = 0x02,
+    /// One frame of FAP values ([`FapFrame`](crate::FapFrame)).
+    FapFrame = 0x10,
+    /// Calibrated actuator targets ([`ChannelTargets`](crate::ChannelTargets)).
+    ChannelTargets = 0x11,
+    /// A command to a device ([`Command`](crate::Command)).
+    Command = 0x20,
+    /// Counters and positions from a device ([`Telemetry`](crate::Telemetry)).
+    Telemetry = 0x30,
+}
+
+impl MessageType {
+    /// Every message type of this version.
+    pub const ALL: [MessageType; 6] = [
+        MessageType::Hello,
+        MessageType::Heartbeat,
+        MessageType::FapFrame,
+        MessageType::ChannelTargets,
+        MessageType::Command,
+        MessageType::Telemetry,
+    ];
+
+    /// The type for a header byte, `None` if this version defines none.
+    pub const fn from_u8(byte: u8) -> Option<MessageType> {
+        Some(match byte {
+            0x01 => MessageType::Hello,
+            0x02 => MessageType::Heartbeat,
+            0x10 => MessageType::FapFrame,
+            0x11 => MessageType::ChannelTargets,
+            0x20 => MessageType::Command,
+            0x30 => MessageType::Telemetry,
+            _ => return None,
+        })
+    }
+}
+
+/// The validated header fields a sender chooses (version, type, body length and the
+/// message-specific flags follow from the message itself).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Header {
+    /// Target head (host to device) or sending head (device to host); 255 = broadcast.
+    pub head_id: u8,
+    /// Sequence number, one per message the sender sends on this link; wraps 65535 -> 0.
+    pub seq: u16,
+    /// Sender's monotonic clock in microseconds (mod 2^32, wraps after ~71.6 min).
+    pub timestamp_us: u32,
+    /// True on messages a device sends.
+    pub from_device: bool,
+}
+
+/// True if sequence number `a` is newer than `b` under 16-bit wrap-around (RFC 1982 serial
+/// number arithmetic: `a` is newer if it is 1..=32767 steps after `b`).
+pub const fn seq_newer(a: u16, b: u16) -> bool {
+    let d = a.wrapping_sub(b);
+    d != 0 && d < 0x8000
+}
+
+mod field {
+    pub const VERSION: usize = 0;
+    pub const TYPE: usize = 1;
+    pub const FLAGS: usize = 2;
+    pub const HEAD: usize = 3;
+    pub const SEQ: usize = 4;
+    pub const TIME: usize = 6;
+    pub const BODY_LEN: usize = 10;
+}
+
+/// A zero-copy view of one message (header, body, CRC) in a byte buffer.
+///
+/// Built only by [`Packet::new_checked`], which checks the lengths, so every accessor is
+/// infallible and cannot panic. [`Packet::verify`] then checks the CRC, the version, the flags
+/// and the type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Packet<T: AsRef<[u8]>> {
+    buffer: T,
+}
+
+impl<T: AsRef<[u8]>> Packet<T> {
+    /// Wraps `buffer` after checking that it holds exactly one message: at least a header
+    /// and CRC, `body_len` at most [`MAX_BODY_LEN`], and exactly `12 + body_len + 4` bytes.
+    pub fn new_checked(buffer: T) -> Result<Packet<T>, Error> {
+        let b = buffer.as_ref();
+        if b.len() < HEADER_LEN + CRC_LEN {
+            return Err(Error::Truncated);
+        }
+        let body_len = usize::from(u16::from_le_bytes([
+            b[field::BODY_LEN],
+            b[field::BODY_LEN + 1],
+        ]));
+        if body_len > MAX_BODY_LEN {
+            return Err(Error::BadLength);
+        }
+        let want = HEADER_LEN + body_len + CRC_LEN;
+        if b.len() < want {
+            return Err(Error::Truncated);
+        }
+        if b.len() > want {
+            return Err(Error::BadLength);
+        }
+        Ok(Packet { buffer })
+    }
+
+    /// Checks, in this order, the CRC, the version (any version for Hello, whose layout is
+    /// frozen; exactly [`PROTOCOL_VERSION`] otherwise), the flags and the message type.
+    pub fn verify(&self) -> Result<MessageType, Error> {
+        if self.crc() != self.compute_crc() {
+            return Err(Error::BadCrc);
+        }
+        let ty = self.msg_type_byte();
+        let version = self.version();
+        if version == 0 || (version != PROTOCOL_VERSION && ty != MessageType::Hello as u8) {
+            return Err(Error::UnsupportedVersion(version));
+        }
+        if version == PROTOCOL_VERSION && self.flags() & !flags::DEFINED != 0 {
+            return Err(Error::UnsupportedFlags(self.flags()));
+        }
+        MessageType::from_u8(ty).ok_or(Error::UnknownType(ty))
+    }
+
+    /// The whole message.
+    pub fn as_bytes(&self) -> &[u8] {
+        self.buffer.as_ref()
+    }
+
+    /// Header byte 0: the protocol version.
+    pub fn version(&self) -> u8 {
+        self.as_bytes()[field::VERSION]
+    }
+
+    /// Header byte 1: the raw message type.
+    pub fn msg_type_byte(&self) -> u8 {
+        self.as_bytes()[field::TYPE]
+    }
+
+    /// Header byte 2: the raw flags.
+    pub fn flags(&self) -> u8 {
+        self.as_bytes()[field::FLAGS]
+    }
+
+    /// Header byte 3: the head id.
+    pub fn head_id(&self) -> u8 {
+        self.as_bytes()[field::HEAD]
+    }
+
+    /// The sequence number.
+    pub fn seq(&self) -> u16 {
+        let b = self.as_bytes();
+        u16::from_le_bytes([b[field::SEQ], b[field::SEQ + 1]])
+    }
+
+    /// The sender timestamp in µs.
+    pub fn timestamp_us(&self) -> u32 {
+        let b = self.as_bytes();
+        u32::from_le_bytes([
+            b[field::TIME],
+            b[field::TIME + 1],
+            b[field::TIME + 2],
+            b[field::TIME + 3],
+        ])
+    }
+
+    /// The body length from the header (equal to `body().len()`).
+    pub fn body_len(&self) -> usize {
+        self.as_bytes().len() - HEADER_LEN - CRC_LEN
+    }
+
+    /// The body bytes.
+    pub fn body(&self) -> &[u8] {
+        let b = self.as_bytes();
+        &b[HEADER_LEN..b.len() - CRC_LEN]
+    }
+
+    /// The CRC trailer as sent.
+    pub fn crc(&self) -> u32 {
+        let b = self.as_bytes();
+        let n = b.len();
+        u32::from_le_bytes([b[n - 4], b[n - 3], b[n - 2], b[n - 1]])
+    }
+
+    /// The CRC-32C of the header and body.
+    pub fn compute_crc(&self) -> u32 {
+        let b = self.as_bytes();
+        crc32c(&b[..b.len() - CRC_LEN])
+    }
+
+    /// The header fields as a [`Header`].
+    pub fn header(&self) -> Header {
+        Header {
+            head_id: self.head_id(),
+            seq: self.seq(),
+            timestamp_us: self.timestamp_us(),
+            from_device: self.flags() & flags::FROM_DEVICE != 0,
+        }
+    }
+}
+
+/// Writes the header for a body of `body_len` bytes into `buf[..HEADER_LEN]`.
+///
+/// The caller has checked that `buf` holds `HEADER_LEN + body_len + CRC_LEN` bytes.
+pub(crate) fn emit_header(buf: &mut [u8], ty: MessageType, flag_bits: u8, h: &Header, body_len: usize) {
+    let flag_bits = flag_bits | if h.from_device { flags::FROM_DEVICE } else { 0 };
+    buf[field::VERSION] = PROTOCOL_VERSION;
+    buf[field::TYPE] = ty as u8;
+    buf[field::FLAGS] = flag_bits;
+    buf[field::HEAD] = h.head_id;
+    buf[field::SEQ..field::SEQ + 2].copy_from_slice(&h.seq.to_le_bytes());
+    buf[field::TIME..field::TIME + 4].copy_from_slice(&h.timestamp_us.to_le_bytes());
+    // body_len <= MAX_BODY_LEN < 65536, checked by the caller.
+    buf[field::BODY_LEN..field::BODY_LEN + 2].copy_from_slice(&(body_len as u16).to_le_bytes());
+}
+
+/// Appends the CRC of `buf[..len]` at `buf[len..len + 4]`; returns `len + 4`.
+pub(crate) fn emit_crc(buf: &mut [u8], len: usize) -> usize {
+    let crc = crc32c(&buf[..len]);
+    buf[len..len + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
+    len + CRC_LEN
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seq_wraps() {
+        assert!(seq_newer(1, 0));
+        assert!(seq_newer(0, 65535));
+        assert!(seq_newer(10, 65530));
+        assert!(!seq_newer(65530, 10));
+        assert!(!seq_newer(5, 5));
+        assert!(!seq_newer(0x8000, 0));
+        assert!(seq_newer(0x7FFF, 0));
+    }
+
+    #[test]
+    fn lengths_checked() {
+        assert_eq!(Packet::new_checked(&[0u8; 15][..]), Err(Error::Truncated));
+        let mut b = [0u8; 16];
+        assert!(Packet::new_checked(&b[..]).is_ok());
+        b[10] = 1;
+        assert_eq!(Packet::new_checked(&b[..]), Err(Error::Truncated));
+        assert_eq!(Packet::new_checked(&[0u8; 17][..]), Err(Error::BadLength));
+        let mut big = [0u8; 16];
+        big[10..12].copy_from_slice(&(MAX_BODY_LEN as u16 + 1).to_le_bytes());
+        assert_eq!(Packet::new_checked(&big[..]), Err(Error::BadLength));
+    }
+}

@@ -1,0 +1,163 @@
+//! [`Message`]: a validated header plus one body, encoded to and decoded from the exact
+//! bytes that every link carries (the UDP datagram; the COBS and CAN payloads).
+
+use crate::error::Error;
+use crate::fap_frame::FapFrame;
+use crate::header::{
+    CRC_LEN, HEADER_LEN, Header, MAX_BODY_LEN, MessageType, PROTOCOL_VERSION, Packet, emit_crc,
+    emit_header, flags,
+};
+use crate::messages::{ChannelTargets, Command, Heartbeat, Hello, Telemetry};
+
+/// The body of a message, one variant per [`MessageType`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Body {
+    /// [`MessageType::Hello`].
+    Hello(Hello),
+    /// [`MessageType::Heartbeat`].
+    Heartbeat(Heartbeat),
+    /// [`MessageType::FapFrame`].
+    FapFrame(FapFrame),
+    /// [`MessageType::ChannelTargets`].
+    ChannelTargets(ChannelTargets),
+    /// [`MessageType::Command`].
+    Command(Command),
+    /// [`MessageType::Telemetry`].
+    Telemetry(Telemetry),
+}
+
+impl Body {
+    /// The message type of this body.
+    pub const fn msg_type(&self) -> MessageType {
+        match self {
+            Body::Hello(_) => MessageType::Hello,
+            Body::Heartbeat(_) => MessageType::Heartbeat,
+            Body::FapFrame(_) => MessageType::FapFrame,
+            Body::ChannelTargets(_) => MessageType::ChannelTargets,
+            Body::Command(_) => MessageType::Command,
+            Body::Telemetry(_) => MessageType::Telemetry,
+        }
+    }
+
+    /// The body's bytes when encoded.
+    pub fn len(&self) -> usize {
+        match self {
+            Body::Hello(_) => Hello::BODY_LEN,
+            Body::Heartbeat(_) => Heartbeat::BODY_LEN,
+            Body::FapFrame(f) => f.body_len(),
+            Body::ChannelTargets(t) => t.body_len(),
+            Body::Command(Command::SetWatchdogTimeout { .. }) => 5,
+            Body::Command(_) => 1,
+            Body::Telemetry(t) => t.body_len(),
+        }
+    }
+
+    /// Always false: every body has at least one byte (kept for clippy's `len` rule).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    fn type_flags(&self) -> u8 {
+        match self {
+            Body::FapFrame(f) if f.key_frame => flags::KEY_FRAME,
+            _ => 0,
+        }
+    }
+}
+
+/// One message: the header fields and the body.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Message {
+    /// Head id, sequence number, timestamp, direction.
+    pub header: Header,
+    /// The body.
+    pub body: Body,
+}
+
+/// Which direction a message type may travel in (`PROTOCOL.md` §5).
+fn check_direction(ty: MessageType, from_device: bool) -> Result<(), Error> {
+    let ok = match ty {
+        MessageType::Hello | MessageType::Heartbeat => true,
+        MessageType::Telemetry => from_device,
+        MessageType::FapFrame | MessageType::ChannelTargets | MessageType::Command => !from_device,
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::InvalidField("flags.from_device"))
+    }
+}
+
+impl Message {
+    /// A message with the given header and body.
+    pub const fn new(header: Header, body: Body) -> Message {
+        Message { header, body }
+    }
+
+    /// Total encoded bytes: header, body and CRC.
+    pub fn encoded_len(&self) -> usize {
+        HEADER_LEN + self.body.len() + CRC_LEN
+    }
+
+    /// Encodes into `buf`; returns the bytes written. Errors: [`Error::BufferTooSmall`], or
+    /// [`Error::InvalidField`] for a value the wire cannot carry (nothing is half-written
+    /// that a receiver could take for a message: the CRC is written last).
+    pub fn encode(&self, buf: &mut [u8]) -> Result<usize, Error> {
+        let ty = self.body.msg_type();
+        check_direction(ty, self.header.from_device)?;
+        if buf.len() < HEADER_LEN + CRC_LEN {
+            return Err(Error::BufferTooSmall);
+        }
+        let body_area_end = (buf.len() - CRC_LEN).min(HEADER_LEN + MAX_BODY_LEN);
+        let body_out = &mut buf[HEADER_LEN..body_area_end];
+        let n = match &self.body {
+            Body::Hello(h) => h.encode_body(body_out)?,
+            Body::Heartbeat(h) => h.encode_body(body_out)?,
+            Body::FapFrame(f) => f.encode_body(body_out)?,
+            Body::ChannelTargets(t) => t.encode_body(body_out)?,
+            Body::Command(c) => c.encode_body(body_out)?,
+            Body::Telemetry(t) => t.encode_body(body_out)?,
+        };
+        emit_header(buf, ty, self.body.type_flags(), &self.header, n);
+        Ok(emit_crc(buf, HEADER_LEN + n))
+    }
+
+    /// Decodes exactly one message from `bytes` (no bytes before or after it).
+    ///
+    /// Checks, in order: lengths ([`Error::Truncated`], [`Error::BadLength`]), the CRC
+    /// ([`Error::BadCrc`]), the version ([`Error::UnsupportedVersion`]; Hello is read at any
+    /// version), the flags ([`Error::UnsupportedFlags`]), the type ([`Error::UnknownType`]),
+    /// then the body. Never panics.
+    pub fn decode(bytes: &[u8]) -> Result<Message, Error> {
+        let packet = Packet::new_checked(bytes)?;
+        Self::from_packet(&packet)
+    }
+
+    /// Decodes from a length-checked [`Packet`] view (see [`Message::decode`]).
+    pub fn from_packet<T: AsRef<[u8]>>(packet: &Packet<T>) -> Result<Message, Error> {
+        let ty = packet.verify()?;
+        let header = packet.header();
+        let newer = packet.version() > PROTOCOL_VERSION;
+        let f = packet.flags();
+        let body = packet.body();
+        if !newer {
+            check_direction(ty, header.from_device)?;
+            if f & flags::KEY_FRAME != 0 && ty != MessageType::FapFrame {
+                return Err(Error::UnsupportedFlags(f));
+            }
+        }
+        let body = match ty {
+            MessageType::Hello => Body::Hello(Hello::decode_body(body, newer)?),
+            MessageType::Heartbeat => Body::Heartbeat(Heartbeat::decode_body(body)?),
+            MessageType::FapFrame => {
+                Body::FapFrame(FapFrame::decode_body(body, f & flags::KEY_FRAME != 0)?)
+            }
+            MessageType::ChannelTargets => {
+                Body::ChannelTargets(ChannelTargets::decode_body(body)?)
+            }
+            MessageType::Command => Body::Command(Command::decode_body(body)?),
+            MessageType::Telemetry => Body::Telemetry(Telemetry::decode_body(body)?),
+        };
+        Ok(Message { header, body })
+    }
+}

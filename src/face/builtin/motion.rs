@@ -1,0 +1,263 @@
+//! Expression motion of the built-in face. Every muscle action is a rotation of a weighted
+//! skin region about its own pivot (the jaw about its hinge, lip corners and brows along
+//! arcs, lids about the eyeball), applied one after another with per-vertex angles, so the
+//! motion is nonlinear in space; each action has its own envelope in time, with
+//! person-specific onset, peak, hold, offset, lag between regions, intensity and asymmetry.
+
+use super::identity::{Identity, MotionStyle};
+use super::layout::{N_COLS, N_ROWS, layout};
+use super::shape::{Frame, frame};
+use super::util::{bump, normalize, rotate, smoothstep};
+
+/// The names of the built-in expressions.
+pub const EXPRESSIONS: [&str; 6] = ["smile", "surprise", "anger", "sadness", "disgust", "fear"];
+
+/// Which region's timing a muscle action follows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Group {
+    Brow,
+    Lid,
+    Mouth,
+}
+
+/// One muscle action: a weighted rotation about `pivot`/`axis` of up to `angle` radians.
+struct Action {
+    weights: Vec<(u32, f64)>,
+    pivot: [f64; 3],
+    axis: [f64; 3],
+    angle: f64,
+    group: Group,
+    /// +1 for the face's left side, -1 for its right, 0 for the midline.
+    side: f64,
+}
+
+/// An arc: the point starts moving along `dir`, curving towards `bend`, on a circle of
+/// `radius`, and travels `distance` at full activation. Returns (pivot, axis, angle).
+fn arc(point: [f64; 3], dir: [f64; 3], bend: [f64; 3], radius: f64, distance: f64) -> ([f64; 3], [f64; 3], f64) {
+    let d = normalize(dir);
+    let dot = bend[0] * d[0] + bend[1] * d[1] + bend[2] * d[2];
+    let n = normalize([bend[0] - dot * d[0], bend[1] - dot * d[1], bend[2] - dot * d[2]]);
+    // The path curves towards the pivot, which lies `radius` away along the bend.
+    let pivot = [point[0] + radius * n[0], point[1] + radius * n[1], point[2] + radius * n[2]];
+    // axis = d x n, so that axis x (point - pivot) = radius * d.
+    let axis = [
+        d[1] * n[2] - d[2] * n[1],
+        d[2] * n[0] - d[0] * n[2],
+        d[0] * n[1] - d[1] * n[0],
+    ];
+    (pivot, axis, distance / radius)
+}
+
+/// The per-person muscle actions, built once from the neutral face.
+pub struct Rig {
+    actions: Vec<(&'static str, Action)>,
+}
+
+fn mirror(v: [f64; 3], side: f64) -> [f64; 3] {
+    [v[0] * side, v[1], v[2]]
+}
+
+impl Rig {
+    /// The rig of a person with identity `id` and neutral vertices `neutral`.
+    pub fn new(id: &Identity, neutral: &[[f64; 3]]) -> Rig {
+        let lay = layout();
+        let fr: Frame = frame(id);
+        let n_grid = lay.n_grid_vertices();
+        // 1 below the mouth slit (lower lip and jaw), 0 above, 0.5 at the corners.
+        let mut lower = vec![0.0f64; n_grid];
+        for r in 0..N_ROWS {
+            for c in 0..N_COLS {
+                if r < lay.mouth_row {
+                    lower[lay.upper(r, c)] = 1.0;
+                } else if r == lay.mouth_row {
+                    if lay.is_slit(r, c) {
+                        lower[lay.lower(r, c)] = 1.0;
+                    } else if c == lay.mouth_cols.0 || c == lay.mouth_cols.1 {
+                        lower[lay.upper(r, c)] = 0.5;
+                    } else {
+                        lower[lay.upper(r, c)] = 0.5;
+                    }
+                }
+            }
+        }
+        let mw = id.mouth_half_width;
+        let my = fr.mouth_y;
+        let grid = &neutral[..n_grid];
+        let collect = |f: &dyn Fn(usize, &[f64; 3]) -> f64| -> Vec<(u32, f64)> {
+            grid.iter()
+                .enumerate()
+                .filter_map(|(i, p)| {
+                    let w = f(i, p);
+                    (w > 1e-4).then_some((i as u32, w.min(1.0)))
+                })
+                .collect()
+        };
+        let mut actions = Vec::new();
+        // Jaw: rotates about the hinge; the lower lip follows fully, cheeks partly.
+        let hinge = fr.jaw_hinge;
+        let jaw = collect(&|i, p| {
+            let lat = smoothstep(mw + 4.0, mw - 4.0, p[0].abs());
+            let vert = smoothstep(my + 4.0, my - 24.0, p[1]);
+            let w = lat * lower[i] + (1.0 - lat) * vert;
+            w * smoothstep(hinge[2] - 5.0, hinge[2] + 40.0, p[2]) * smoothstep(fr.chin_y - 26.0, fr.chin_y - 8.0, p[1])
+        });
+        actions.push(("jaw", Action { weights: jaw, pivot: hinge, axis: [1.0, 0.0, 0.0], angle: 0.24, group: Group::Mouth, side: 0.0 }));
+        for side in [1.0, -1.0] {
+            let corner = [side * mw, my, neutral_corner_z(neutral, lay, side)];
+            let near_corner = |p: &[f64; 3], r: f64| {
+                let dx = (p[0] - corner[0]) * if (p[0] - corner[0]) * side > 0.0 { 0.6 } else { 1.0 };
+                bump((dx * dx + (p[1] - corner[1]).powi(2)).sqrt(), r)
+            };
+            let w_corner = collect(&|_, p| near_corner(p, 22.0) * (p[0] * side > 0.0) as u8 as f64);
+            let (pv, ax, an) = arc(corner, mirror([0.55, 0.7, -0.35], side), mirror([-0.5, 0.1, -0.8], side), 28.0, 12.0);
+            actions.push(("smile", Action { weights: w_corner.clone(), pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            let (pv, ax, an) = arc(corner, mirror([0.2, -1.0, -0.1], side), mirror([-0.7, 0.0, -0.4], side), 30.0, 6.5);
+            actions.push(("corner_down", Action { weights: w_corner.clone(), pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            let (pv, ax, an) = arc(corner, mirror([-1.0, 0.0, 0.25], side), mirror([0.0, 0.0, -1.0], side), 40.0, 3.5);
+            actions.push(("corner_narrow", Action { weights: w_corner.clone(), pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            let (pv, ax, an) = arc(corner, mirror([1.0, -0.25, -0.3], side), mirror([0.0, 0.3, -1.0], side), 35.0, 7.0);
+            actions.push(("corner_stretch", Action { weights: w_corner, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            // Cheek raise.
+            let cc = [side * (id.eye_half_sep + 6.0), -30.0, 0.0];
+            let w = collect(&|_, p| bump(((p[0] - cc[0]).powi(2) + ((p[1] - cc[1]) * 1.2).powi(2)).sqrt(), 26.0) * (p[0] * side > 0.0) as u8 as f64 * smoothstep(-6.0, -12.0, p[1]).max(0.35));
+            let (pv, ax, an) = arc(cc, mirror([0.15, 1.0, 0.25], side), [0.0, 0.0, -1.0], 40.0, 4.5);
+            actions.push(("cheek_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            // Brows: whole-brow raise, inner raise, lower-and-squeeze.
+            let ex = side * id.eye_half_sep;
+            let above = |p: &[f64; 3]| smoothstep(2.0, 9.0, p[1]);
+            let w = collect(&|_, p| bump(((p[0] - ex) / 1.5).hypot(p[1] - fr.brow_y), 30.0) * above(p) * (p[0] * side > -4.0) as u8 as f64);
+            let bp = [ex, fr.brow_y, 0.0];
+            let (pv, ax, an) = arc(bp, [0.0, 1.0, -0.05], [0.0, 0.0, -1.0], 70.0, 9.0);
+            actions.push(("brow_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Brow, side }));
+            let ib = [side * (id.eye_half_sep - id.eye_half_width * 0.8), fr.brow_y - 2.0, 0.0];
+            let w = collect(&|_, p| bump((p[0] - ib[0]).hypot((p[1] - ib[1]) * 1.1), 20.0) * above(p) * (p[0] * side > -2.0) as u8 as f64);
+            let (pv, ax, an) = arc(ib, mirror([-0.15, 1.0, 0.0], side), mirror([1.0, 0.0, -0.3], side), 28.0, 6.0);
+            actions.push(("inner_brow_raise", Action { weights: w.clone(), pivot: pv, axis: ax, angle: an, group: Group::Brow, side }));
+            let w2 = collect(&|_, p| bump((p[0] - ib[0]).hypot((p[1] - ib[1]) * 1.1), 24.0) * smoothstep(-1.0, 6.0, p[1]) * (p[0] * side > -6.0) as u8 as f64);
+            let (pv, ax, an) = arc(ib, mirror([-0.55, -0.8, 0.15], side), mirror([0.6, -0.2, -0.5], side), 30.0, 6.0);
+            actions.push(("brow_squeeze", Action { weights: w2, pivot: pv, axis: ax, angle: an, group: Group::Brow, side }));
+            // Lids rotate about the eyeball centre.
+            let e = fr.eye_centre[if side > 0.0 { 1 } else { 0 }];
+            let lid = |p: &[f64; 3], up: bool| {
+                let dx = (p[0] - e[0]) / (id.eye_half_width + 4.0);
+                let dy = p[1] - e[1];
+                let part = if up { smoothstep(-0.5, 1.0, dy) } else { smoothstep(0.5, -1.0, dy) };
+                let reach = if up { 13.0 } else { 10.0 };
+                part * bump(dx.hypot(dy / reach), 1.0)
+            };
+            let w = collect(&|_, p| lid(p, true));
+            actions.push(("upper_lid", Action { weights: w, pivot: e, axis: [1.0, 0.0, 0.0], angle: -0.3, group: Group::Lid, side }));
+            let w = collect(&|_, p| lid(p, false));
+            actions.push(("lower_lid", Action { weights: w, pivot: e, axis: [1.0, 0.0, 0.0], angle: -0.22, group: Group::Lid, side }));
+            // Nostril flare.
+            let nw = [side * (id.nose_half_width - 4.0), fr.nose_base_y + 4.0, 0.0];
+            let w = collect(&|_, p| bump((p[0] - nw[0]).hypot(p[1] - nw[1]), 9.0) * (p[0] * side > 0.0) as u8 as f64);
+            let (pv, ax, an) = arc(nw, mirror([1.0, 0.3, 0.0], side), [0.0, 0.0, -1.0], 20.0, 1.8);
+            actions.push(("nostril_flare", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+        }
+        // Midline actions: chin raise, upper lip raise, lip press, nose wrinkle.
+        let w = collect(&|i, p| bump(p[0].hypot((p[1] - (my - 20.0)) * 1.1), 24.0) * lower[i].max(smoothstep(my, my - 6.0, p[1])));
+        let (pv, ax, an) = arc([0.0, my - 20.0, 0.0], [0.0, 1.0, 0.4], [0.0, 0.0, -1.0], 35.0, 4.0);
+        actions.push(("chin_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side: 0.0 }));
+        let w = collect(&|i, p| (1.0 - lower[i]) * bump((p[0] / 1.3).hypot(p[1] - my - 4.0), 22.0) * smoothstep(fr.nose_base_y + 2.0, fr.nose_base_y - 4.0, p[1]));
+        let (pv, ax, an) = arc([0.0, my + 4.0, 0.0], [0.0, 1.0, 0.3], [0.0, 0.0, -1.0], 30.0, 3.5);
+        actions.push(("upper_lip_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side: 0.0 }));
+        let w = collect(&|_, p| smoothstep(mw + 3.0, mw - 6.0, p[0].abs()) * bump(p[1] - my, 10.0));
+        let (pv, ax, an) = arc([0.0, my, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0], 30.0, 2.5);
+        actions.push(("lip_press", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side: 0.0 }));
+        let w = collect(&|_, p| bump((p[0] / 1.4).hypot(p[1] - 0.3 * fr.nose_base_y), 18.0));
+        let (pv, ax, an) = arc([0.0, 0.3 * fr.nose_base_y, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, -1.0], 30.0, 2.5);
+        actions.push(("nose_wrinkle", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Brow, side: 0.0 }));
+        Rig { actions }
+    }
+}
+
+fn neutral_corner_z(neutral: &[[f64; 3]], lay: &super::layout::Layout, side: f64) -> f64 {
+    let c = if side > 0.0 { lay.mouth_cols.1 } else { lay.mouth_cols.0 };
+    neutral[lay.upper(lay.mouth_row, c)][2]
+}
+
+/// The recipe of an expression: (action name, gain). Unknown names give `None`.
+fn recipe(expression: &str) -> Option<&'static [(&'static str, f64)]> {
+    Some(match expression {
+        "smile" => &[("jaw", 0.12), ("smile", 1.0), ("cheek_raise", 1.0), ("lower_lid", 0.7), ("upper_lip_raise", 0.35)],
+        "surprise" => &[("jaw", 1.0), ("brow_raise", 1.0), ("inner_brow_raise", 0.3), ("upper_lid", 1.0), ("corner_narrow", 0.5)],
+        "anger" => &[("brow_squeeze", 1.0), ("upper_lid", -0.4), ("lower_lid", 0.6), ("lip_press", 1.0), ("corner_narrow", 0.7), ("chin_raise", 0.6), ("nostril_flare", 1.0), ("nose_wrinkle", 0.3)],
+        "sadness" => &[("inner_brow_raise", 1.0), ("brow_squeeze", 0.35), ("upper_lid", -0.45), ("corner_down", 1.0), ("chin_raise", 1.0), ("jaw", 0.05)],
+        "disgust" => &[("upper_lip_raise", 1.0), ("nose_wrinkle", 1.0), ("brow_squeeze", 0.6), ("corner_down", 0.4), ("lower_lid", 0.5), ("nostril_flare", 0.6)],
+        "fear" => &[("brow_raise", 0.6), ("inner_brow_raise", 0.9), ("brow_squeeze", 0.3), ("upper_lid", 1.0), ("corner_stretch", 1.0), ("jaw", 0.35)],
+        _ => return None,
+    })
+}
+
+/// Whether `expression` is a built-in expression.
+pub fn is_known(expression: &str) -> bool {
+    recipe(expression).is_some()
+}
+
+/// The envelope of an action in `[0, 1]` at normalised time `tau` in `[0, 1]`.
+fn envelope(style: &MotionStyle, attack: f64, lag: f64, tau: f64) -> f64 {
+    let on = (style.onset + lag).clamp(0.02, 0.3);
+    let pk = (style.peak + lag).clamp(on + 0.1, 0.7);
+    let hold_end = (pk + style.hold).min(0.8);
+    let off = (style.offset + lag * 0.5).clamp(hold_end + 0.1, 0.97);
+    if tau <= on || tau >= off {
+        0.0
+    } else if tau < pk {
+        smoothstep(on, pk, tau).powf(attack)
+    } else if tau <= hold_end {
+        1.0
+    } else {
+        let u = smoothstep(hold_end, off, tau);
+        // Slower release than attack: an eased decay.
+        1.0 - u.powf(0.8)
+    }
+}
+
+impl Rig {
+    /// Frames of `expression` for a person with motion `style`, starting from `neutral`.
+    /// `gain` scales the overall intensity. Returns `None` for an unknown expression.
+    pub fn animate(
+        &self,
+        neutral: &[[f64; 3]],
+        expression: &str,
+        style: &MotionStyle,
+        gain: f64,
+        n_frames: usize,
+    ) -> Option<Vec<Vec<[f64; 3]>>> {
+        let recipe = recipe(expression)?;
+        let attack = style.attack
+            * match expression {
+                "surprise" | "fear" => 0.6,
+                "sadness" => 1.4,
+                _ => 1.0,
+            };
+        let mut frames = Vec::with_capacity(n_frames);
+        for t in 0..n_frames {
+            let tau = if n_frames > 1 { t as f64 / (n_frames - 1) as f64 } else { 0.0 };
+            let mut f = neutral.to_vec();
+            for (name, action) in &self.actions {
+                let Some(&(_, g)) = recipe.iter().find(|(n, _)| n == name) else {
+                    continue;
+                };
+                let lag = match action.group {
+                    Group::Brow => 0.0,
+                    Group::Lid => style.lid_lag,
+                    Group::Mouth => style.mouth_lag,
+                };
+                let env = envelope(style, attack, lag, tau);
+                if env == 0.0 {
+                    continue;
+                }
+                let asym = 1.0 + style.asymmetry * action.side;
+                let a = action.angle * g * env * style.intensity * gain * asym;
+                for &(i, w) in &action.weights {
+                    let i = i as usize;
+                    f[i] = rotate(f[i], action.pivot, action.axis, a * w);
+                }
+            }
+            frames.push(f);
+        }
+        Some(frames)
+    }
+}

@@ -1,0 +1,352 @@
+//! The neutral shape of a built-in person: the layout's grid bent into a head (an elliptic
+//! cross-section per height) with nose, lips, brows, eye sockets with lids, cheeks, chin and
+//! ears added, and the two eyeballs.
+
+use super::identity::Identity;
+use super::layout::{EYE_LAT, EYE_LON, Layout, N_COLS, N_ROWS, layout};
+use super::util::{bump, curve, linear, smoothstep};
+
+/// Eyeball radius in mm.
+pub const EYEBALL_RADIUS: f64 = 12.0;
+
+/// Where a person's main landmarks sit (mm), derived from the identity.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Height of the mouth line.
+    pub mouth_y: f64,
+    /// Height of the bottom of the nose (9.15).
+    pub nose_base_y: f64,
+    /// Height of the bottom of the chin.
+    pub chin_y: f64,
+    /// Height of the brow middle.
+    pub brow_y: f64,
+    /// Eyeball centres `[right, left]`.
+    pub eye_centre: [[f64; 3]; 2],
+    /// Jaw hinge (temporomandibular joint), on the midline between the two joints.
+    pub jaw_hinge: [f64; 3],
+}
+
+/// The person's landmark frame.
+pub fn frame(id: &Identity) -> Frame {
+    let nose_base_y = -id.nose_length;
+    let mouth_y = nose_base_y - id.upper_lip_length;
+    let chin_y = mouth_y - id.chin_length;
+    let ez = base_z(id, id.eye_half_sep, 0.0) - 1.5 - EYEBALL_RADIUS;
+    Frame {
+        mouth_y,
+        nose_base_y,
+        chin_y,
+        brow_y: id.brow_height,
+        eye_centre: [
+            [-id.eye_half_sep, 0.0, ez],
+            [id.eye_half_sep, 0.0, ez],
+        ],
+        jaw_hinge: [0.0, nose_base_y + 18.0, -id.head_half_depth * 0.72],
+    }
+}
+
+/// Half-width of the head at height `y`.
+fn half_width(id: &Identity, y: f64) -> f64 {
+    let f = frame_y(id);
+    let w = id.face_half_width;
+    curve(
+        &[
+            (f.2 - 25.0, id.jaw_half_width * 0.8),
+            (f.2, id.jaw_half_width * 0.82),
+            (f.1 - 12.0, id.jaw_half_width),
+            (f.0, w * 0.97),
+            (-20.0, w),
+            (20.0, w * 0.96),
+            (55.0, w * 0.93),
+            (92.0, w * 0.74),
+        ],
+        y,
+    )
+}
+
+/// (nose base, mouth, chin) heights.
+fn frame_y(id: &Identity) -> (f64, f64, f64) {
+    let nb = -id.nose_length;
+    let m = nb - id.upper_lip_length;
+    (nb, m, m - id.chin_length)
+}
+
+/// Midline depth of the head's front at height `y` (before the features).
+fn front_z(id: &Identity, y: f64) -> f64 {
+    let (nb, m, c) = frame_y(id);
+    curve(
+        &[
+            (c - 25.0, -38.0),
+            (c - 8.0, -14.0),
+            (c + 2.0, -4.0),
+            (m, 3.0),
+            (nb, 2.0),
+            (0.0, 0.0),
+            (id.brow_height, 3.0),
+            (50.0, -3.0),
+            (92.0, -26.0),
+        ],
+        y,
+    )
+}
+
+/// Base head surface depth at (x, y) on the front (no features).
+fn base_z(id: &Identity, x: f64, y: f64) -> f64 {
+    let a = half_width(id, y);
+    let s = (x / a).clamp(-1.0, 1.0);
+    let phi = s.asin();
+    front_z(id, y) - id.head_half_depth * (1.0 - phi.cos())
+}
+
+/// The neutral mesh vertices of `id` in the layout's order.
+pub fn neutral_vertices(id: &Identity) -> Vec<[f64; 3]> {
+    let lay = layout();
+    let fr = frame(id);
+    let mut out = vec![[0.0; 3]; lay.n_vertices];
+    for r in 0..N_ROWS {
+        for c in 0..N_COLS {
+            let up = grid_point(id, &fr, lay, r, c, Copy::Upper);
+            out[lay.upper(r, c)] = up;
+            if lay.is_slit(r, c) {
+                out[lay.lower(r, c)] = grid_point(id, &fr, lay, r, c, Copy::Lower);
+            }
+        }
+    }
+    for (e, &start) in lay.eye_start.iter().enumerate() {
+        eyeball(&fr.eye_centre[e], &mut out[start..start + super::layout::EYE_VERTICES]);
+    }
+    out
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Copy {
+    Upper,
+    Lower,
+}
+
+/// The person's height of reference row height `y_ref`.
+fn warp_y(id: &Identity, fr: &Frame, lay: &Layout, y_ref: f64) -> f64 {
+    let ym_ref = lay.rows[lay.mouth_row];
+    let ye_ref = lay.rows[lay.eye_row];
+    linear(
+        &[
+            (lay.rows[0], fr.chin_y - 22.0),
+            (ym_ref - 45.0, fr.chin_y),
+            (ym_ref - 20.0, fr.mouth_y - 0.45 * id.chin_length),
+            (ym_ref, fr.mouth_y),
+            (ym_ref + 20.0, fr.nose_base_y),
+            (ye_ref, 0.0),
+            (ye_ref + 16.0, fr.brow_y),
+            (lay.rows[N_ROWS - 1], 92.0 + (fr.brow_y - 16.0) * 0.5),
+        ],
+        y_ref,
+    )
+}
+
+/// The person's angle of reference column angle `phi_ref` at height `y`.
+fn warp_phi(id: &Identity, fr: &Frame, lay: &Layout, phi_ref: f64, y: f64) -> f64 {
+    let pm = lay.cols[lay.mouth_cols.1];
+    let (ei, eo) = lay.eye_cols[1];
+    let pmax = super::layout::PHI_MAX;
+    let asin = |x: f64, yy: f64| (x / half_width(id, yy)).clamp(-0.99, 0.99).asin();
+    let s = phi_ref.signum();
+    let p = phi_ref.abs();
+    let mouth = linear(
+        &[
+            (0.0, 0.0),
+            (pm, asin(id.mouth_half_width, fr.mouth_y)),
+            (pmax, pmax),
+        ],
+        p,
+    );
+    let eye = linear(
+        &[
+            (0.0, 0.0),
+            (lay.cols[ei], asin(id.eye_half_sep - id.eye_half_width, 0.0)),
+            (lay.cols[eo], asin(id.eye_half_sep + id.eye_half_width, 0.0)),
+            (pmax, pmax),
+        ],
+        p,
+    );
+    let w = smoothstep(fr.mouth_y + 8.0, fr.nose_base_y + 10.0, y);
+    s * (mouth + w * (eye - mouth))
+}
+
+fn grid_point(id: &Identity, fr: &Frame, lay: &Layout, r: usize, c: usize, copy: Copy) -> [f64; 3] {
+    let y0 = warp_y(id, fr, lay, lay.rows[r]);
+    let phi = warp_phi(id, fr, lay, lay.cols[c], y0);
+    let a = half_width(id, y0);
+    let x = a * phi.sin();
+    // Open the eyes: lids move apart along the slit; nearby rows follow.
+    let mut y = y0;
+    for (e, ec) in fr.eye_centre.iter().enumerate() {
+        let (c0, c1) = lay.eye_cols[e];
+        if c < c0 || c > c1 {
+            continue;
+        }
+        let dx = (x - ec[0]) / id.eye_half_width;
+        let h = 0.5 * id.eye_open * (1.0 - dx * dx).max(0.0).powf(0.6);
+        let on_slit = r == lay.eye_row;
+        if on_slit {
+            y += if copy == Copy::Upper { 1.1 * h } else { -0.9 * h };
+        } else if y0 > 0.0 {
+            y += 1.1 * h * (1.0 - y0 / 14.0).max(0.0);
+        } else {
+            y -= 0.9 * h * (1.0 + y0 / 11.0).max(0.0);
+        }
+    }
+    let front = smoothstep(1.75, 1.2, phi.abs());
+    let mut z = front_z(id, y) - id.head_half_depth * (1.0 - phi.cos());
+    z += front * features_z(id, fr, x, y);
+    z = eye_socket(id, fr, x, y, z);
+    let mut p = [x, y, z];
+    ear(id, fr, phi, &mut p);
+    p
+}
+
+/// Depth added by nose, lips, brows, cheeks and chin at (x, y).
+fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
+    let mut dz = 0.0;
+    let ax = x.abs();
+    // Nose: a ridge from the nasion to the tip, the lobule and the wings.
+    let nb = fr.nose_base_y;
+    let tip_y = nb + 7.0;
+    if y > nb - 6.0 && y < 12.0 {
+        let t = ((y - tip_y) / (8.0 - tip_y)).clamp(0.0, 1.0);
+        let ridge = if y >= tip_y {
+            id.nose_projection * (1.0 - t).powf(1.15) + 3.0 * t
+        } else {
+            id.nose_projection * (1.0 - ((tip_y - y) / 9.0).min(1.0).powi(2))
+        };
+        let w = if y >= tip_y {
+            6.0 + 4.5 * (1.0 - t).powi(2)
+        } else {
+            10.0
+        };
+        let fade = smoothstep(12.0, 5.0, y);
+        dz += fade * ridge * (1.0 - (ax / w).powi(2)).max(0.0).powf(1.6);
+        // Wings and nostril dents.
+        let wx = id.nose_half_width - 5.0;
+        let d = ((ax - wx).powi(2) + ((y - nb - 4.0) * 1.2).powi(2)).sqrt();
+        dz += 6.0 * bump(d, 7.5);
+        let dn = ((ax - 6.0).powi(2) + ((y - nb - 0.5) * 1.5).powi(2)).sqrt();
+        dz -= 2.5 * bump(dn, 3.5);
+    }
+    // Lips: the upper and lower lip bulge out from the mouth line, with a Cupid's bow.
+    let mw = id.mouth_half_width;
+    if ax < mw + 6.0 && y > fr.mouth_y - 18.0 && y < nb {
+        let across = (1.0 - (ax / (mw + 1.5)).powi(2)).max(0.0).sqrt();
+        let upper = y >= fr.mouth_y;
+        let height = lip_height(id, x, upper);
+        let thick = if upper { 4.5 } else { 5.0 };
+        let v = (y - fr.mouth_y).abs() / height;
+        let bulge = thick * id.lip_thickness * (-((v - 0.45) / 0.55).powi(2)).exp();
+        dz += bulge * across.powf(0.6) - 2.0 * bump(ax - mw, 4.0) * bump(y - fr.mouth_y, 6.0);
+        // Philtrum groove.
+        if upper {
+            dz -= 0.8 * bump(ax, 4.0) * bump(y - (fr.mouth_y + nb) * 0.5 - 2.0, 7.0);
+        }
+    }
+    // Chin boss and the groove under the lower lip.
+    dz += 6.0 * bump(((x / 1.6).powi(2) + (y - fr.chin_y - 13.0).powi(2)).sqrt(), 20.0);
+    dz -= 2.0 * bump(((x / 2.5).powi(2) + (y - fr.mouth_y + 15.0).powi(2)).sqrt(), 6.0);
+    // Cheekbones.
+    let cx = id.eye_half_sep + 13.0;
+    let dc = ((ax - cx).powi(2) + ((y + 22.0) * 1.2).powi(2)).sqrt();
+    dz += 5.0 * id.cheek_fullness * bump(dc, 26.0);
+    // Brow ridge and the brows themselves (a narrow raised arc).
+    let bx = (ax - id.eye_half_sep) / (id.eye_half_width + 6.0);
+    let brow_line = brow_line(id, bx);
+    dz += id.brow_ridge * bump(((ax - id.eye_half_sep) / 1.8).abs().hypot(y - brow_line + 2.0), 14.0);
+    if bx.abs() < 1.1 {
+        let d = (y - brow_line).abs();
+        dz += 1.6 * bump(d, 4.0) * smoothstep(1.1, 0.8, bx.abs());
+    }
+    dz
+}
+
+/// Vermilion height of the upper (or lower) lip at `x`.
+pub fn lip_height(id: &Identity, x: f64, upper: bool) -> f64 {
+    let ax = x.abs();
+    let across = (1.0 - (ax / (id.mouth_half_width + 1.5)).powi(2)).max(0.0).sqrt();
+    if upper {
+        7.5 * id.lip_thickness * (0.6 + 0.4 * across) + 1.5 * bump(ax - 5.0, 4.0)
+    } else {
+        9.5 * id.lip_thickness * (0.6 + 0.4 * across)
+    }
+}
+
+/// Height of the brow arc at `bx` (-1 inner end, 0 over the pupil, 1 outer end).
+pub fn brow_line(id: &Identity, bx: f64) -> f64 {
+    id.brow_height + 2.5 * (1.0 - (bx - 0.15).powi(2) * 2.0) - 3.0
+}
+
+/// The warped (angle, height) of grid node (row, col) before the eyes are opened.
+pub fn node_params(id: &Identity, r: usize, c: usize) -> (f64, f64) {
+    let lay = layout();
+    let fr = frame(id);
+    let y0 = warp_y(id, &fr, lay, lay.rows[r]);
+    (warp_phi(id, &fr, lay, lay.cols[c], y0), y0)
+}
+
+/// Pulls the surface near each eye onto the lids around the eyeball.
+fn eye_socket(id: &Identity, fr: &Frame, x: f64, y: f64, z: f64) -> f64 {
+    let mut z = z;
+    for ec in &fr.eye_centre {
+        let dx = x - ec[0];
+        let dy = y - ec[1];
+        let rx = id.eye_half_width + 1.5;
+        let ry = 13.0;
+        let d = ((dx / (rx + 9.0)).powi(2) + (dy / (ry + 7.0)).powi(2)).sqrt();
+        if d >= 1.0 {
+            continue;
+        }
+        let q = 1.0 - (dx / rx).powi(2) - (dy / ry).powi(2);
+        let shell = ec[2] + (EYEBALL_RADIUS + 1.8) * q.max(0.0).sqrt();
+        let w = smoothstep(1.0, 0.45, d);
+        z += w * (shell - z);
+    }
+    z
+}
+
+/// Ears: a rimmed bump on each side of the head.
+fn ear(id: &Identity, fr: &Frame, phi: f64, p: &mut [f64; 3]) {
+    let side = phi.abs() - std::f64::consts::FRAC_PI_2 - 0.1;
+    let arc = side * id.head_half_depth * 0.8;
+    let cy = fr.nose_base_y + 30.0;
+    let d = ((arc / 13.0).powi(2) + ((p[1] - cy) / 30.0).powi(2)).sqrt();
+    if d >= 1.0 {
+        return;
+    }
+    let out = 10.0 * (1.0 - d.powi(4)) - 4.0 * bump(d, 0.6);
+    let s = p[0].signum();
+    let n = [phi.sin().abs() * s, 0.0, phi.cos()];
+    p[0] += out * n[0];
+    p[2] += out * n[2] * 0.5;
+    let _ = id;
+}
+
+/// Places an eyeball (pole at +z = pupil) around `centre`, with a cornea bulge.
+fn eyeball(centre: &[f64; 3], out: &mut [[f64; 3]]) {
+    let r = EYEBALL_RADIUS;
+    out[0] = [centre[0], centre[1], centre[2] + r + 1.0];
+    for k in 1..EYE_LAT {
+        let theta = std::f64::consts::PI * k as f64 / EYE_LAT as f64;
+        let cornea = if theta < 0.62 {
+            1.0 * (1.0 - theta / 0.62).max(0.0).sqrt() + 0.25
+        } else {
+            0.0
+        };
+        let rr = r + cornea;
+        for j in 0..EYE_LON {
+            let a = std::f64::consts::TAU * j as f64 / EYE_LON as f64;
+            out[1 + (k - 1) * EYE_LON + j] = [
+                centre[0] + rr * theta.sin() * a.cos(),
+                centre[1] + rr * theta.sin() * a.sin(),
+                centre[2] + rr * theta.cos(),
+            ];
+        }
+    }
+    let last = out.len() - 1;
+    out[last] = [centre[0], centre[1], centre[2] - r];
+}

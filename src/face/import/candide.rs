@@ -1,0 +1,321 @@
+//! CANDIDE-3.1.6 (`candide3.wfm`, J. Ahlberg): 113 vertices, 184 triangles, 14 shape units,
+//! 11 action units and 54 MPEG-4 FAP units, each FAP unit tagged with its FAPU.
+//!
+//! The model is in its own units (face height about 2); the importer scales by
+//! [`MM_PER_UNIT`] (interpupillary distance then about 61 mm). A FAP unit's displacement is
+//! per FAPU: with FAP value `a`, vertex `v` moves `a x FAPU x d_v`.
+
+use std::path::Path;
+
+use super::ImportError;
+use super::ModelKind;
+use super::recipes;
+use super::shapes::{Shape, ShapeModel, Side, split_shapes};
+use crate::face::features::{FeatureMap, FeaturePoint};
+
+mod parse;
+pub use parse::parse_wfm;
+
+/// The model file's name inside the folder.
+pub const FILE: &str = "candide3.wfm";
+/// mm per CANDIDE unit.
+pub const MM_PER_UNIT: f64 = 100.0;
+/// Standard deviation of the drawn shape-unit coefficients.
+pub const SHAPE_UNIT_SD: f64 = 0.35;
+
+/// An animation or shape unit: a name and per-vertex displacements.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unit {
+    /// The name as written (e.g. `AUV11 Jaw drop (AU26/27)`, `Head height`).
+    pub name: String,
+    /// (vertex, displacement) pairs, in CANDIDE units per unit value.
+    pub displacements: Vec<(usize, [f64; 3])>,
+}
+
+/// A FAP unit: which FAP, its FAPU tag and the displacement per FAPU.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FapUnit {
+    /// The FAP number (3..=64).
+    pub fap: u8,
+    /// The FAP name as written (e.g. `open_jaw`).
+    pub name: String,
+    /// The FAPU tag as written (`MNS`, `MW`, `ENS`, `ES`, `IRISD`); `None` for the eyeball
+    /// units, which the file leaves untagged.
+    pub fapu: Option<String>,
+    /// (vertex, direction) pairs, per FAPU.
+    pub displacements: Vec<(usize, [f64; 3])>,
+}
+
+/// CANDIDE-3 as stored.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CandideModel {
+    /// Vertices in CANDIDE units.
+    pub vertices: Vec<[f64; 3]>,
+    /// Triangles.
+    pub triangles: Vec<[u32; 3]>,
+    /// The 11 action units (`AUV0` ...).
+    pub action_units: Vec<Unit>,
+    /// The FAP units.
+    pub fap_units: Vec<FapUnit>,
+    /// The shape units.
+    pub shape_units: Vec<Unit>,
+}
+
+/// MPEG-4 feature point moved by FAPs 3..=64 (none for 43..=50: tongue and head).
+pub fn fap_feature_point(fap: u8) -> Option<FeaturePoint> {
+    let (g, i) = match fap {
+        3 | 14 | 15 => (2, 1),
+        4 | 17 => (2, 2),
+        5 | 16 => (2, 3),
+        6 | 12 => (2, 4),
+        7 | 13 => (2, 5),
+        8 => (2, 6),
+        9 => (2, 7),
+        10 => (2, 8),
+        11 => (2, 9),
+        18 => (2, 10),
+        19..=22 => (3, fap - 18),
+        23 | 25 | 27 | 29 => (3, 5),
+        24 | 26 | 28 | 30 => (3, 6),
+        31..=36 => (4, fap - 30),
+        37 => (4, 1),
+        38 => (4, 2),
+        39..=42 => (5, fap - 38),
+        51..=58 => (8, fap - 50),
+        59 => (8, 3),
+        60 => (8, 4),
+        61 => (9, 1),
+        62 => (9, 2),
+        63 | 64 => (9, 3),
+        _ => return None,
+    };
+    Some(FeaturePoint::new(g, i))
+}
+
+/// Reads `candide3.wfm` from `dir`.
+pub fn read_model(dir: &Path) -> Result<CandideModel, ImportError> {
+    let path = dir.join(FILE);
+    let bytes = std::fs::read(&path).map_err(|source| ImportError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    parse_wfm(&String::from_utf8_lossy(&bytes), &path)
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The vertex a FAP unit moves most: `(vertex, clear)`. Ties (equal largest displacement)
+/// go to the tied vertex nearest their centroid, lowest index first; `clear` is false
+/// when that choice is ambiguous (nearest not within half the second-nearest distance).
+pub fn most_moved(unit: &FapUnit, vertices: &[[f64; 3]]) -> Option<(usize, bool)> {
+    let mag = |d: [f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let max = unit.displacements.iter().map(|(_, d)| mag(*d)).fold(0.0, f64::max);
+    if max == 0.0 {
+        return None;
+    }
+    let mut tied: Vec<usize> = unit
+        .displacements
+        .iter()
+        .filter(|(v, d)| mag(*d) >= max - 1e-9 && *v < vertices.len())
+        .map(|(v, _)| *v)
+        .collect();
+    tied.sort_unstable();
+    tied.dedup();
+    if tied.len() == 1 {
+        return Some((tied[0], true));
+    }
+    let mut c = [0.0; 3];
+    for &v in &tied {
+        for k in 0..3 {
+            c[k] += vertices[v][k] / tied.len() as f64;
+        }
+    }
+    let mut by: Vec<(f64, usize)> = tied.iter().map(|&v| (dist(vertices[v], c), v)).collect();
+    by.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let clear = by[0].0 < 0.5 * by[1].0;
+    Some((by[0].1, clear))
+}
+
+/// Feature points from the FAP units: each FAP's point at the vertex its unit moves most,
+/// preferring a FAP whose unit moves one vertex most (e.g. 2.2 from FAP 4, not FAP 17); an
+/// ambiguous choice is marked estimated. 9.15 (bottom of the nose, for ENS/MNS), which no
+/// FAP moves, is placed at the deepest midline vertex between 8.1 and 9.3 (estimated).
+pub fn features(model: &CandideModel) -> FeatureMap {
+    let mut best: std::collections::BTreeMap<FeaturePoint, (usize, bool)> = Default::default();
+    for u in &model.fap_units {
+        let (Some(p), Some((v, clear))) = (fap_feature_point(u.fap), most_moved(u, &model.vertices))
+        else {
+            continue;
+        };
+        match best.get(&p) {
+            Some(&(_, true)) => {}
+            Some(&(_, false)) if !clear => {}
+            _ => {
+                best.insert(p, (v, clear));
+            }
+        }
+    }
+    let mut map = FeatureMap::new();
+    for (p, (v, clear)) in &best {
+        map.insert(*p, *v, !clear);
+    }
+    let y = |p: FeaturePoint| map.vertex(p).map(|v| model.vertices[v][1]);
+    if let (Some(lip), Some(tip)) = (y(FeaturePoint::new(8, 1)), y(FeaturePoint::new(9, 3))) {
+        let pick = (0..model.vertices.len())
+            .filter(|&i| {
+                let v = model.vertices[i];
+                v[0].abs() < 1e-6 && v[1] > lip && v[1] < tip
+            })
+            .min_by(|&a, &b| {
+                model.vertices[a][2]
+                    .total_cmp(&model.vertices[b][2])
+                    .then(a.cmp(&b))
+            });
+        if let Some(v) = pick {
+            map.insert(FeaturePoint::new(9, 15), v, true);
+        }
+    }
+    map
+}
+
+/// FAPU reference distances (X0, same units as the vertices) measured on a neutral face
+/// along single axes, as in the MPEG-4 table: IRISD0 = 3.1.y - 3.3.y, ES0 = 3.5.x - 3.6.x,
+/// ENS0 = 3.5.y - 9.15.y, MNS0 = 9.15.y - 2.2.y, MW0 = 8.3.x - 8.4.x.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FapuDistances {
+    /// Upper-to-lower eyelid distance.
+    pub irisd0: f64,
+    /// Eye separation.
+    pub es0: f64,
+    /// Eye-nose separation.
+    pub ens0: f64,
+    /// Mouth-nose separation.
+    pub mns0: f64,
+    /// Mouth width.
+    pub mw0: f64,
+}
+
+impl FapuDistances {
+    /// Measures the distances on flat `neutral` using `features`.
+    pub fn measure(neutral: &[f64], features: &FeatureMap) -> Option<Self> {
+        let c = |g: u8, i: u8, k: usize| {
+            features
+                .vertex(FeaturePoint::new(g, i))
+                .and_then(|v| neutral.get(3 * v + k).copied())
+        };
+        Some(FapuDistances {
+            irisd0: c(3, 1, 1)? - c(3, 3, 1)?,
+            es0: c(3, 5, 0)? - c(3, 6, 0)?,
+            ens0: c(3, 5, 1)? - c(9, 15, 1)?,
+            mns0: c(9, 15, 1)? - c(2, 2, 1)?,
+            mw0: c(8, 3, 0)? - c(8, 4, 0)?,
+        })
+    }
+
+    /// One FAPU (X0 / 1024) by tag; `AU` is 1e-5 rad.
+    pub fn unit(&self, tag: &str) -> Option<f64> {
+        Some(match tag {
+            "IRISD" => self.irisd0 / 1024.0,
+            "ES" => self.es0 / 1024.0,
+            "ENS" => self.ens0 / 1024.0,
+            "MNS" => self.mns0 / 1024.0,
+            "MW" => self.mw0 / 1024.0,
+            "AU" => 1e-5,
+            _ => return None,
+        })
+    }
+}
+
+fn slug(name: &str) -> String {
+    let words: Vec<&str> = name.split_whitespace().collect();
+    let body = words
+        .iter()
+        .skip(1) // the AUVn id
+        .take_while(|w| !w.starts_with('('))
+        .map(|w| w.to_ascii_lowercase())
+        .collect::<Vec<_>>()
+        .join("_");
+    body.replace([',', '.'], "")
+}
+
+fn to_flat(n: usize, disp: &[(usize, [f64; 3])], scale: f64) -> Vec<f64> {
+    let mut d = vec![0.0; 3 * n];
+    for (v, x) in disp {
+        if *v < n {
+            for k in 0..3 {
+                d[3 * v + k] += x[k] * scale;
+            }
+        }
+    }
+    d
+}
+
+/// CANDIDE-3 in common form (mm): shape units as identity modes (sd [`SHAPE_UNIT_SD`]);
+/// action units (split into left/right halves, except jaw drop and lip presser) and the
+/// FAP units of FAPs 3-22 and 31-64 scaled by the mean face's FAPU, as expression shapes.
+/// The eyeball units (FAPs 23-30, rotations) are not used as shapes.
+pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
+    let m = read_model(dir)?;
+    let n = m.vertices.len();
+    let mean: Vec<f64> = m.vertices.iter().flatten().map(|x| x * MM_PER_UNIT).collect();
+    let features = features(&m);
+    let fapu = FapuDistances::measure(&mean, &features).ok_or_else(|| ImportError::Format {
+        path: dir.join(FILE),
+        message: "FAP units do not give the feature points FAPU needs".into(),
+    })?;
+    let identity = m
+        .shape_units
+        .iter()
+        .map(|u| to_flat(n, &u.displacements, MM_PER_UNIT * SHAPE_UNIT_SD))
+        .collect();
+    let aus: Vec<Shape> = m
+        .action_units
+        .iter()
+        .map(|u| Shape {
+            name: slug(&u.name),
+            side: Side::Centre,
+            delta: to_flat(n, &u.displacements, MM_PER_UNIT),
+        })
+        .collect();
+    let split: Vec<String> = aus
+        .iter()
+        .map(|s| s.name.clone())
+        .filter(|s| s != "jaw_drop" && s != "lip_presser")
+        .collect();
+    let split_refs: Vec<&str> = split.iter().map(String::as_str).collect();
+    let mut shapes = split_shapes(aus, &split_refs, &mean, 3.0);
+    for u in &m.fap_units {
+        let Some(scale) = u.fapu.as_deref().and_then(|t| fapu.unit(t)) else {
+            continue;
+        };
+        if (23..=30).contains(&u.fap) {
+            continue;
+        }
+        let name = u.name.replace("strecth", "stretch");
+        let side = if name.contains("_l_") || name.contains("_lm") {
+            Side::Left
+        } else if name.contains("_r_") || name.contains("_rm") {
+            Side::Right
+        } else {
+            Side::Centre
+        };
+        shapes.push(Shape {
+            name,
+            side,
+            delta: to_flat(n, &u.displacements, scale),
+        });
+    }
+    let mut model = ShapeModel {
+        kind: ModelKind::Candide,
+        mean,
+        identity,
+        shapes,
+        recipes: Vec::new(),
+        topology: m.triangles.iter().map(|t| t.to_vec()).collect(),
+        features,
+    };
+    model.add_recipes(recipes::CANDIDE);
+    Ok(model)
+}

@@ -1,0 +1,580 @@
+//! FAP extraction: the values of FAPs 3..=68 from the vertices of a face-centred frame.
+//!
+//! A [`FapExtractor`] is built once from the neutral face (flat `3N` mm), its
+//! [`FeatureMap`] and the FAPU measured on it. It precomputes, for every FAP whose feature
+//! point exists, the slot of that point's vertex, the axis, the neutral coordinate and the scale
+//! `sign / unit`, so that one frame costs a few arithmetic operations per FAP.
+//!
+//! **Rounding rule.** A translation FAP's value is the displacement of its feature point from
+//! the neutral face projected on the FAP's direction and divided by its unit, rounded half
+//! away from zero: `value = round((p - p0) · (sign · axis) / unit)` (`f64::round`; values
+//! beyond the `i32` range saturate). Unidirectional FAPs (3 open_jaw, 14 thrust_jaw, 41/42
+//! lift_cheek) are clamped at 0 unless [`ExtractOptions::clamp_unidirectional`] is off.
+//!
+//! **Head pose (FAPs 48-50).** From the rotation part of the head pose relative to a reference
+//! pose (default: identity), decomposed as `R = Ry(yaw) · Rx(pitch) · Rz(roll)` (intrinsic
+//! Y-X'-Z'': turn, then nod, then tilt) with MPEG-4 axes (+x the face's left, +y up, +z
+//! forward). Positive pitch turns the face down, positive yaw to its left, positive roll tilts
+//! the top of the head to its right, all right-handed about +x, +y, +z. Values are in AU
+//! (1e-5 rad), rounded as above. See [`euler_yxz`] and [`rotation_yxz`].
+//!
+//! **Eyeballs (FAPs 23-28).** When the mesh has eyes (pupil points 3.5/3.6 mapped and not
+//! geometric estimates, or [`EyeMode::On`]), each eye's centre is placed behind the neutral
+//! pupil by the eyeball radius (default 0.19 ES0, about 12 mm). The gaze direction `d` is the
+//! unit vector from that centre to the pupil; yaw = `atan2(d.x, d.z)` (positive = to the face's
+//! left), pitch = `atan2(-d.y, hypot(d.x, d.z))` (positive = down), i.e. `d = Ry(yaw) Rx(pitch)
+//! ẑ`. Thrust (27/28) is the change of the pupil's distance from the centre, in ES. Pupil
+//! dilation (29/30) and tongue roll (47) are not extracted (they need rim points).
+//!
+//! **FAP 1 and FAP 2** are set by the caller ([`FapExtractor::set_viseme`],
+//! [`FapExtractor::set_expression`]) and copied into every frame.
+
+use fapstream_protocol::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};
+use nalgebra::{Matrix4, Rotation3, Vector3};
+
+use super::fapu::{AU_RAD as AU, Fapu, FapuError};
+use super::table::{FAPS, FapuKind, Motion};
+use crate::face::{FeatureMap, FeaturePoint};
+
+/// Whether to extract eyeball rotations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum EyeMode {
+    /// When both pupils (3.5, 3.6) are mapped and are not geometric estimates.
+    #[default]
+    Auto,
+    /// Whenever a pupil is mapped.
+    On,
+    /// Never.
+    Off,
+}
+
+/// Options of a [`FapExtractor`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExtractOptions {
+    /// When set, a FAP enters a frame's mask only if `|value| > threshold` (in its FAPU);
+    /// otherwise every FAP whose feature point exists is in every frame's mask.
+    pub moved_threshold: Option<u32>,
+    /// Clamp unidirectional FAPs (open_jaw, thrust_jaw, lift_cheek) at 0.
+    pub clamp_unidirectional: bool,
+    /// Eyeball FAPs 23-28.
+    pub eyes: EyeMode,
+    /// Eyeball radius in mm (default: 0.19 x ES0), used when the centre is not given.
+    pub eyeball_radius: Option<f64>,
+    /// Eyeball centres `[left (3.5), right (3.6)]` in mm, e.g. from [`eyeball_centres`];
+    /// `None`: behind the pupil by the radius.
+    pub eye_centres: [Option<[f64; 3]>; 2],
+}
+
+impl Default for ExtractOptions {
+    fn default() -> Self {
+        ExtractOptions {
+            moved_threshold: None,
+            clamp_unidirectional: true,
+            eyes: EyeMode::Auto,
+            eyeball_radius: None,
+            eye_centres: [None, None],
+        }
+    }
+}
+
+/// Why an extractor could not be built or a frame not extracted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExtractError {
+    /// The FAPU could not be measured on the neutral face.
+    #[error("FAPU: {0}")]
+    Fapu(#[from] FapuError),
+    /// The neutral face is not a flat list of xyz triples.
+    #[error("the neutral face has {0} values, not a multiple of 3")]
+    NeutralLength(usize),
+    /// A feature point names a vertex the mesh does not have.
+    #[error("feature point {point} maps to vertex {vertex}, but the mesh has {n_vertices} vertices")]
+    VertexOutOfRange {
+        /// The feature point.
+        point: FeaturePoint,
+        /// Its vertex index.
+        vertex: usize,
+        /// The mesh's vertex count.
+        n_vertices: usize,
+    },
+    /// A frame's length does not match.
+    #[error("{what} has {got} values, expected {expected}")]
+    FrameLength {
+        /// Which buffer ("frame" or "compact frame").
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The expected length.
+        expected: usize,
+    },
+    /// A FAPU needed by a mapped FAP is zero or not finite.
+    #[error("FAP {fap} needs the {unit} unit, which is {value} on this face")]
+    BadUnit {
+        /// The FAP number.
+        fap: u8,
+        /// The FAPU name.
+        unit: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+/// One precomputed translation FAP.
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    /// Index into the values array (FAP number - 1).
+    index: u8,
+    /// Unidirectional: clamp at 0.
+    clamp: bool,
+    /// Offset of the coordinate in a full frame (3 x vertex + axis).
+    full: u32,
+    /// Offset of the coordinate in a compact frame (3 x slot + axis).
+    compact: u32,
+    /// Neutral coordinate.
+    neutral: f64,
+    /// sign / unit.
+    scale: f64,
+}
+
+/// One eyeball.
+#[derive(Clone, Copy, Debug)]
+struct Eye {
+    /// Vertex of the pupil.
+    vertex: u32,
+    /// Its slot in the compact buffer.
+    slot: u32,
+    /// Eyeball centre (neutral).
+    centre: [f64; 3],
+    /// Eyeball radius, mm.
+    radius: f64,
+    /// FAP indices (number - 1) of yaw, pitch and thrust.
+    yaw: u8,
+    pitch: u8,
+    thrust: u8,
+    /// 1 / ES unit.
+    thrust_scale: f64,
+}
+
+/// Extracts FAP values from face-centred frames. See the module doc for the rules.
+#[derive(Clone, Debug)]
+pub struct FapExtractor {
+    terms: Vec<Term>,
+    eyes: Vec<Eye>,
+    vertices: Vec<usize>,
+    n_vertices: usize,
+    base_mask: FapMask,
+    fapu: Fapu,
+    opts: ExtractOptions,
+    viseme: Option<Viseme>,
+    expression: Option<Expression>,
+    reference: Rotation3<f64>,
+}
+
+/// Rounds half away from zero to an integer, saturating at the `i32` range (NaN -> 0).
+#[inline]
+pub fn quantise(x: f64) -> i32 {
+    x.round() as i32
+}
+
+/// The rotation `Ry(yaw) · Rx(pitch) · Rz(roll)` (radians; MPEG-4 axes).
+pub fn rotation_yxz(pitch: f64, yaw: f64, roll: f64) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Vector3::y_axis(), yaw)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), pitch)
+        * Rotation3::from_axis_angle(&Vector3::z_axis(), roll)
+}
+
+/// Decomposes `r = Ry(yaw) · Rx(pitch) · Rz(roll)` into `(pitch, yaw, roll)` in radians,
+/// pitch in [-pi/2, pi/2] (at +-pi/2 roll is folded into yaw).
+pub fn euler_yxz(r: &Rotation3<f64>) -> (f64, f64, f64) {
+    let m = r.matrix();
+    let pitch = (-m[(1, 2)]).clamp(-1.0, 1.0).asin();
+    if m[(1, 2)].abs() < 1.0 - 1e-12 {
+        let yaw = m[(0, 2)].atan2(m[(2, 2)]);
+        let roll = m[(1, 0)].atan2(m[(1, 1)]);
+        (pitch, yaw, roll)
+    } else {
+        // Gimbal lock: only yaw +- roll is defined; put it all in yaw.
+        let yaw = (-m[(2, 0)]).atan2(m[(0, 0)]);
+        (pitch, yaw, 0.0)
+    }
+}
+
+/// FAPs 48, 49, 50 (head pitch, yaw, roll in AU) of a head rotation.
+pub fn head_pose_faps(r: &Rotation3<f64>) -> [i32; 3] {
+    let (pitch, yaw, roll) = euler_yxz(r);
+    let au = 1.0 / AU;
+    [quantise(pitch * au), quantise(yaw * au), quantise(roll * au)]
+}
+
+/// The rotation part of a rigid 4x4 transform, re-orthonormalised.
+pub fn rotation_of(pose: &Matrix4<f64>) -> Rotation3<f64> {
+    let m = pose.fixed_view::<3, 3>(0, 0).into_owned();
+    Rotation3::from_matrix_eps(&m, 1e-12, 32, Rotation3::identity())
+}
+
+/// The eyeball of each pupil (`[left (3.5), right (3.6)]`) as a mesh part: the connected
+/// component of `topology` holding the pupil vertex, when it is a small closed part holding no
+/// other feature point (a separate eyeball, not the skin). Returns its vertices and centroid.
+pub fn eyeballs(
+    neutral: &[f64],
+    features: &FeatureMap,
+    topology: &crate::face::Polygons,
+) -> [Option<(Vec<usize>, [f64; 3])>; 2] {
+    let n = neutral.len() / 3;
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut a: usize) -> usize {
+        while parent[a] != a {
+            parent[a] = parent[parent[a]];
+            a = parent[a];
+        }
+        a
+    }
+    for poly in topology {
+        let Some(&first) = poly.first() else { continue };
+        for &b in &poly[1..] {
+            let (a, b) = (first as usize, b as usize);
+            if a < n && b < n {
+                let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+                if ra != rb {
+                    parent[ra] = rb;
+                }
+            }
+        }
+    }
+    let roots: Vec<usize> = (0..n).map(|v| root(&mut parent, v)).collect();
+    let pupils = [FeaturePoint::new(3, 5), FeaturePoint::new(3, 6)];
+    pupils.map(|p| {
+        let v = features.vertex(p).filter(|&v| v < n)?;
+        let r = roots[v];
+        let members: Vec<usize> = (0..n).filter(|&u| roots[u] == r).collect();
+        let others = features
+            .iter()
+            .any(|(q, fv)| q != p && fv.vertex < n && roots[fv.vertex] == r);
+        if others || members.len() < 4 || members.len() * 5 > n {
+            return None;
+        }
+        let mut c = [0.0; 3];
+        for &u in &members {
+            for k in 0..3 {
+                c[k] += neutral[3 * u + k];
+            }
+        }
+        let m = members.len() as f64;
+        Some((members, c.map(|x| x / m)))
+    })
+}
+
+/// The eyeball centres for [`ExtractOptions::eye_centres`] (see [`eyeballs`]).
+pub fn eyeball_centres(
+    neutral: &[f64],
+    features: &FeatureMap,
+    topology: &crate::face::Polygons,
+) -> [Option<[f64; 3]>; 2] {
+    eyeballs(neutral, features, topology).map(|e| e.map(|(_, c)| c))
+}
+
+impl FapExtractor {
+    /// An extractor for the face whose neutral frame is `neutral` (flat 3N mm), measuring its
+    /// FAPU on that frame.
+    pub fn new(
+        neutral: &[f64],
+        features: &FeatureMap,
+        opts: ExtractOptions,
+    ) -> Result<Self, ExtractError> {
+        let fapu = Fapu::from_neutral(neutral, features)?;
+        Self::with_fapu(neutral, features, fapu, opts)
+    }
+
+    /// An extractor with a given FAPU (e.g. one stored with a model).
+    pub fn with_fapu(
+        neutral: &[f64],
+        features: &FeatureMap,
+        fapu: Fapu,
+        opts: ExtractOptions,
+    ) -> Result<Self, ExtractError> {
+        if neutral.len() % 3 != 0 {
+            return Err(ExtractError::NeutralLength(neutral.len()));
+        }
+        let n_vertices = neutral.len() / 3;
+        let mut vertices: Vec<usize> = Vec::new();
+        let mut slot_of = |v: usize| -> u32 {
+            match vertices.iter().position(|&u| u == v) {
+                Some(s) => s as u32,
+                None => {
+                    vertices.push(v);
+                    (vertices.len() - 1) as u32
+                }
+            }
+        };
+        let lookup = |point: FeaturePoint| -> Result<Option<usize>, ExtractError> {
+            match features.vertex(point) {
+                Some(v) if v >= n_vertices => Err(ExtractError::VertexOutOfRange {
+                    point,
+                    vertex: v,
+                    n_vertices,
+                }),
+                other => Ok(other),
+            }
+        };
+        let unit = |fap: u8, kind: FapuKind| -> Result<f64, ExtractError> {
+            let u = fapu.unit(kind);
+            if u.is_finite() && u > 0.0 {
+                Ok(u)
+            } else {
+                Err(ExtractError::BadUnit {
+                    fap,
+                    unit: kind.name(),
+                    value: u,
+                })
+            }
+        };
+
+        let mut base_mask = FapMask::empty();
+        let mut terms = Vec::new();
+        for info in FAPS.iter() {
+            let n = info.number;
+            if info.is_high_level() || info.motion != Motion::Translation || (27..=30).contains(&n)
+            {
+                continue;
+            }
+            let Some(point) = info.feature_point else {
+                continue;
+            };
+            let Some(v) = lookup(point)? else { continue };
+            let axis = info.axis.index();
+            let slot = slot_of(v);
+            terms.push(Term {
+                index: n - 1,
+                clamp: !info.bidirectional && opts.clamp_unidirectional,
+                full: (3 * v + axis) as u32,
+                compact: 3 * slot + axis as u32,
+                neutral: neutral[3 * v + axis],
+                scale: info.sign / unit(n, info.unit)?,
+            });
+            base_mask.set(usize::from(n), true);
+        }
+
+        let mut eyes = Vec::new();
+        if opts.eyes != EyeMode::Off {
+            let pupils = [
+                (FeaturePoint::new(3, 5), [23u8, 25, 27]),
+                (FeaturePoint::new(3, 6), [24u8, 26, 28]),
+            ];
+            let all_real = pupils
+                .iter()
+                .all(|(p, _)| features.get(*p).is_some_and(|f| !f.estimated));
+            if opts.eyes == EyeMode::On || all_real {
+                let radius = opts
+                    .eyeball_radius
+                    .unwrap_or(0.19 * fapu.distances.es0)
+                    .abs();
+                let es = unit(27, FapuKind::Es)?;
+                for (k, (point, [yaw, pitch, thrust])) in pupils.into_iter().enumerate() {
+                    let Some(v) = lookup(point)? else { continue };
+                    let p = [neutral[3 * v], neutral[3 * v + 1], neutral[3 * v + 2]];
+                    let centre = opts.eye_centres[k].unwrap_or([p[0], p[1], p[2] - radius]);
+                    let r = ((p[0] - centre[0]).powi(2)
+                        + (p[1] - centre[1]).powi(2)
+                        + (p[2] - centre[2]).powi(2))
+                    .sqrt();
+                    if !(r.is_finite() && r > 0.0) {
+                        continue;
+                    }
+                    let slot = slot_of(v);
+                    eyes.push(Eye {
+                        vertex: v as u32,
+                        slot,
+                        centre,
+                        radius: r,
+                        yaw: yaw - 1,
+                        pitch: pitch - 1,
+                        thrust: thrust - 1,
+                        thrust_scale: 1.0 / es,
+                    });
+                    for f in [yaw, pitch, thrust] {
+                        base_mask.set(usize::from(f), true);
+                    }
+                }
+            }
+        }
+
+        Ok(FapExtractor {
+            terms,
+            eyes,
+            vertices,
+            n_vertices,
+            base_mask,
+            fapu,
+            opts,
+            viseme: None,
+            expression: None,
+            reference: Rotation3::identity(),
+        })
+    }
+
+    /// The vertices the extractor reads, in the order a compact frame must hold them (pass
+    /// this list to `FaceModel::prepare` to synthesise only these).
+    pub fn vertices(&self) -> &[usize] {
+        &self.vertices
+    }
+
+    /// The FAPs extracted from vertices (every frame's mask without a threshold, before FAP 1,
+    /// FAP 2 and the head pose are added).
+    pub fn mask(&self) -> FapMask {
+        self.base_mask
+    }
+
+    /// The FAPU in use.
+    pub fn fapu(&self) -> &Fapu {
+        &self.fapu
+    }
+
+    /// The options in use.
+    pub fn options(&self) -> &ExtractOptions {
+        &self.opts
+    }
+
+    /// The number of vertices of a full frame.
+    pub fn n_vertices(&self) -> usize {
+        self.n_vertices
+    }
+
+    /// Sets FAP 1 (viseme) for the following frames; `None` leaves it out of the mask.
+    pub fn set_viseme(&mut self, viseme: Option<Viseme>) {
+        self.viseme = viseme;
+    }
+
+    /// Sets FAP 2 (expression and intensity) for the following frames; `None` leaves it out.
+    pub fn set_expression(&mut self, expression: Option<Expression>) {
+        self.expression = expression;
+    }
+
+    /// Sets the head pose (face -> world) that counts as zero head rotation, e.g. the pose of
+    /// the neutral frame.
+    pub fn set_reference_pose(&mut self, pose: &Matrix4<f64>) {
+        self.reference = rotation_of(pose);
+    }
+
+    /// Extracts one full frame (flat 3N mm, face-centred).
+    pub fn extract(&self, frame: &[f64]) -> Result<FapValues, ExtractError> {
+        let mut out = FapValues::default();
+        self.extract_into(frame, &mut out)?;
+        Ok(out)
+    }
+
+    /// Extracts one full frame (flat 3N mm, face-centred) into `out` (overwritten).
+    pub fn extract_into(&self, frame: &[f64], out: &mut FapValues) -> Result<(), ExtractError> {
+        let expected = 3 * self.n_vertices;
+        if frame.len() != expected {
+            return Err(ExtractError::FrameLength {
+                what: "frame",
+                got: frame.len(),
+                expected,
+            });
+        }
+        self.run(
+            |t| frame[t.full as usize],
+            |e| {
+                let b = 3 * e.vertex as usize;
+                [frame[b], frame[b + 1], frame[b + 2]]
+            },
+            out,
+        );
+        Ok(())
+    }
+
+    /// Extracts one compact frame: xyz (mm, f32) of [`FapExtractor::vertices`] in that order,
+    /// as `Prepared::frame` writes it.
+    pub fn extract_compact(&self, compact: &[f32], out: &mut FapValues) -> Result<(), ExtractError> {
+        let expected = 3 * self.vertices.len();
+        if compact.len() != expected {
+            return Err(ExtractError::FrameLength {
+                what: "compact frame",
+                got: compact.len(),
+                expected,
+            });
+        }
+        self.run(
+            |t| f64::from(compact[t.compact as usize]),
+            |e| {
+                let b = 3 * e.slot as usize;
+                [
+                    f64::from(compact[b]),
+                    f64::from(compact[b + 1]),
+                    f64::from(compact[b + 2]),
+                ]
+            },
+            out,
+        );
+        Ok(())
+    }
+
+    /// Adds FAPs 48-50 for a head pose (face -> world), relative to the reference pose.
+    pub fn add_head_pose(&self, pose: &Matrix4<f64>, out: &mut FapValues) {
+        let r = rotation_of(pose) * self.reference.inverse();
+        let v = head_pose_faps(&r);
+        for (k, value) in v.into_iter().enumerate() {
+            self.put(48 - 1 + k, value, out);
+        }
+    }
+
+    #[inline(always)]
+    fn put(&self, index: usize, value: i32, out: &mut FapValues) {
+        out.values[index] = value;
+        let keep = match self.opts.moved_threshold {
+            None => true,
+            Some(t) => value.unsigned_abs() > t,
+        };
+        out.mask.set(index + 1, keep);
+        if !keep {
+            out.values[index] = 0;
+        }
+    }
+
+    #[inline(always)]
+    fn run(
+        &self,
+        coord: impl Fn(&Term) -> f64,
+        pupil: impl Fn(&Eye) -> [f64; 3],
+        out: &mut FapValues,
+    ) {
+        out.values = [0; FAP_COUNT];
+        out.mask = FapMask::empty();
+        if self.opts.moved_threshold.is_none() {
+            out.mask = self.base_mask;
+            for t in &self.terms {
+                let mut v = quantise((coord(t) - t.neutral) * t.scale);
+                if t.clamp && v < 0 {
+                    v = 0;
+                }
+                out.values[t.index as usize] = v;
+            }
+        } else {
+            for t in &self.terms {
+                let mut v = quantise((coord(t) - t.neutral) * t.scale);
+                if t.clamp && v < 0 {
+                    v = 0;
+                }
+                self.put(t.index as usize, v, out);
+            }
+        }
+        for e in &self.eyes {
+            let p = pupil(e);
+            let d = [p[0] - e.centre[0], p[1] - e.centre[1], p[2] - e.centre[2]];
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let au = 1.0 / AU;
+            let yaw = d[0].atan2(d[2]);
+            let pitch = (-d[1]).atan2(d[0].hypot(d[2]));
+            self.put(e.yaw as usize, quantise(yaw * au), out);
+            self.put(e.pitch as usize, quantise(pitch * au), out);
+            self.put(
+                e.thrust as usize,
+                quantise((len - e.radius) * e.thrust_scale),
+                out,
+            );
+        }
+        out.viseme = self.viseme.unwrap_or_default();
+        out.mask.set(1, self.viseme.is_some());
+        out.expression = self.expression.unwrap_or_default();
+        out.mask.set(2, self.expression.is_some());
+    }
+}

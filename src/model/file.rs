@@ -1,0 +1,399 @@
+//! The model file: a versioned, checksummed little-endian binary, written atomically.
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 0..8 | magic `FAPSMODL` |
+//! | 8..12 | format version (u32, currently 1) |
+//! | 12..16 | flags (u32, 0) |
+//! | 16..24 | payload length in bytes (u64) |
+//! | 24..28 | CRC32 (IEEE) of the payload (u32) |
+//! | 28.. | payload: config, names, fps, features, topology, angles, geometry, motion bases, FAPU |
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use faer::Mat;
+
+use super::codec::{DecodeError, Reader, Writer};
+use super::{
+    Embedding, FaceModel, FitConfig, GeometryBasis, Grbf, Kernel, ModelError, MotionBasis,
+    SideConditions,
+};
+use crate::face::{FeatureMap, FeaturePoint};
+
+/// First eight bytes of every model file.
+pub const MAGIC: &[u8; 8] = b"FAPSMODL";
+/// The newest format version this build writes and reads.
+pub const VERSION: u32 = 1;
+/// Header length in bytes.
+pub const HEADER_LEN: usize = 28;
+
+impl FaceModel {
+    /// Writes the model to `path` atomically (a temporary file in the same directory, then a
+    /// rename), versioned and checksummed.
+    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        let payload = self.encode();
+        let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
+        bytes.extend_from_slice(MAGIC);
+        bytes.extend_from_slice(&VERSION.to_le_bytes());
+        bytes.extend_from_slice(&0u32.to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+        bytes.extend_from_slice(&payload);
+        let io = |source| ModelError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "model".into());
+        let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));
+        let result = (|| {
+            let mut f = fs::File::create(&tmp)?;
+            f.write_all(&bytes)?;
+            f.sync_all()?;
+            drop(f);
+            fs::rename(&tmp, path)
+        })();
+        if result.is_err() {
+            let _ = fs::remove_file(&tmp);
+        }
+        result.map_err(io)
+    }
+
+    /// Reads a model written by [`FaceModel::save`]; a corrupted, truncated or newer-version
+    /// file is an error naming the problem.
+    pub fn load(path: &Path) -> Result<FaceModel, ModelError> {
+        let bytes = fs::read(path).map_err(|source| ModelError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Decodes a model file's bytes; `path` is only used in error messages.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<FaceModel, ModelError> {
+        let path_buf = path.to_path_buf();
+        let truncated = |expected: u64| ModelError::Truncated {
+            path: path_buf.clone(),
+            expected,
+            found: bytes.len() as u64,
+        };
+        let magic_len = bytes.len().min(MAGIC.len());
+        if bytes[..magic_len] != MAGIC[..magic_len] {
+            return Err(ModelError::BadMagic { path: path_buf });
+        }
+        if bytes.len() < HEADER_LEN {
+            return Err(truncated(HEADER_LEN as u64));
+        }
+        let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+        let version = u32_at(8);
+        if version > VERSION {
+            return Err(ModelError::NewerVersion {
+                path: path_buf,
+                found: version,
+                supported: VERSION,
+            });
+        }
+        let corrupt = |offset: usize, what: String| ModelError::Corrupt {
+            path: path.to_path_buf(),
+            offset,
+            what,
+        };
+        if version == 0 {
+            return Err(corrupt(0, "format version 0 does not exist".into()));
+        }
+        let mut len8 = [0u8; 8];
+        len8.copy_from_slice(&bytes[16..24]);
+        let payload_len = u64::from_le_bytes(len8);
+        let expected = (HEADER_LEN as u64).saturating_add(payload_len);
+        if (bytes.len() as u64) < expected {
+            return Err(truncated(expected));
+        }
+        if (bytes.len() as u64) > expected {
+            return Err(corrupt(
+                payload_len as usize,
+                format!(
+                    "{} bytes after the payload the header announces",
+                    bytes.len() as u64 - expected
+                ),
+            ));
+        }
+        let payload = &bytes[HEADER_LEN..];
+        let stored = u32_at(24);
+        let computed = crc32fast::hash(payload);
+        if stored != computed {
+            return Err(ModelError::Checksum {
+                path: path_buf,
+                stored,
+                computed,
+            });
+        }
+        decode(payload).map_err(|(offset, what)| corrupt(offset, what))
+    }
+
+    fn encode(&self) -> Vec<u8> {
+        let mut w = Writer::new();
+        let c = &self.config;
+        w.len(c.centres);
+        w.u8(match c.kernel {
+            Kernel::ThinPlate => 0,
+            Kernel::Gaussian => 1,
+        });
+        w.f64(c.lambda);
+        w.u8(match c.side {
+            SideConditions::Soft => 0,
+            SideConditions::Exact => 1,
+        });
+        w.u8(match c.embedding {
+            Embedding::Uniform => 0,
+            Embedding::ArcLength => 1,
+            Embedding::Peak => 2,
+        });
+        w.opt_len(c.motion_dims);
+        w.opt_len(c.geometry_dims);
+        w.len(self.n_vertices);
+        w.f64(self.fps);
+        w.len(self.people.len());
+        self.people.iter().for_each(|p| w.str(p));
+        w.len(self.expressions.len());
+        self.expressions.iter().for_each(|e| w.str(e));
+        w.len(self.features.len());
+        for (fp, fv) in self.features.iter() {
+            w.u8(fp.group);
+            w.u8(fp.index);
+            w.len(fv.vertex);
+            w.u8(fv.estimated as u8);
+        }
+        w.len(self.topology.len());
+        for poly in &self.topology {
+            w.len(poly.len());
+            poly.iter().for_each(|&i| w.u32(i));
+        }
+        for row in &self.thetas {
+            for th in row {
+                w.f64s(th);
+            }
+        }
+        write_basis(&mut w, &self.geometry.d, &self.geometry.styles, &self.geometry.mean);
+        for mb in &self.motion {
+            write_basis(&mut w, &mb.e, &mb.styles, &mb.mean);
+        }
+        match &self.fapu {
+            Some(list) => {
+                w.u8(1);
+                w.len(list.len());
+                for (name, v) in list {
+                    w.str(name);
+                    w.f64(*v);
+                }
+            }
+            None => w.u8(0),
+        }
+        w.buf
+    }
+}
+
+fn write_basis(w: &mut Writer, m: &Mat<f64>, styles: &[Vec<f64>], mean: &[f64]) {
+    w.len(m.nrows());
+    w.len(m.ncols());
+    for j in 0..m.ncols() {
+        let col = m.col(j);
+        for i in 0..m.nrows() {
+            w.f64(col[i]);
+        }
+    }
+    w.len(styles.len());
+    styles.iter().for_each(|s| w.f64s(s));
+    w.f64s(mean);
+}
+
+/// (basis, styles, mean) with `rows` x J, J <= people, styles people x J.
+fn read_basis(
+    r: &mut Reader<'_>,
+    rows: usize,
+    people: usize,
+    what: &str,
+) -> Result<(Mat<f64>, Vec<Vec<f64>>, Vec<f64>), DecodeError> {
+    let at = r.pos;
+    let nr = r.u64(what)? as usize;
+    if nr != rows {
+        return Err((at, format!("{what}: {nr} rows, expected {rows}")));
+    }
+    let at = r.pos;
+    let nc = r.u64(what)? as usize;
+    if nc == 0 || nc > people {
+        return Err((at, format!("{what}: {nc} columns for {people} people")));
+    }
+    if rows.checked_mul(nc).and_then(|n| n.checked_mul(8)).is_none_or(|b| b > r.remaining()) {
+        return r.fail(format!("{what}: {rows} x {nc} values exceed the payload"));
+    }
+    let mut m = Mat::<f64>::zeros(rows, nc);
+    for j in 0..nc {
+        for i in 0..rows {
+            m[(i, j)] = r.f64(what)?;
+        }
+    }
+    let at = r.pos;
+    let ns = r.count(8, what)?;
+    if ns != people {
+        return Err((at, format!("{what}: {ns} styles for {people} people")));
+    }
+    let mut styles = Vec::with_capacity(ns);
+    for _ in 0..ns {
+        let at = r.pos;
+        let s = r.f64s(what)?;
+        if s.len() != nc {
+            return Err((at, format!("{what}: style of length {}, expected {nc}", s.len())));
+        }
+        styles.push(s);
+    }
+    let at = r.pos;
+    let mean = r.f64s(what)?;
+    if mean.len() != nc {
+        return Err((at, format!("{what}: mean of length {}, expected {nc}", mean.len())));
+    }
+    Ok((m, styles, mean))
+}
+
+fn decode(payload: &[u8]) -> Result<FaceModel, DecodeError> {
+    let mut r = Reader::new(payload);
+    let at = r.pos;
+    let centres = r.u64("centres")? as usize;
+    let kernel = match r.u8("kernel")? {
+        0 => Kernel::ThinPlate,
+        1 => Kernel::Gaussian,
+        k => return r.fail(format!("unknown kernel code {k}")),
+    };
+    let lambda = r.f64("lambda")?;
+    let side = match r.u8("side conditions")? {
+        0 => SideConditions::Soft,
+        1 => SideConditions::Exact,
+        k => return r.fail(format!("unknown side-condition code {k}")),
+    };
+    let embedding = match r.u8("embedding")? {
+        0 => Embedding::Uniform,
+        1 => Embedding::ArcLength,
+        2 => Embedding::Peak,
+        k => return r.fail(format!("unknown embedding code {k}")),
+    };
+    let motion_dims = r.opt_len("motion dims")?;
+    let geometry_dims = r.opt_len("geometry dims")?;
+    let config = FitConfig {
+        centres,
+        kernel,
+        lambda,
+        side,
+        embedding,
+        motion_dims,
+        geometry_dims,
+    };
+    config.validate().map_err(|e| (at, e.to_string()))?;
+    let at = r.pos;
+    let n_vertices = r.u64("vertex count")? as usize;
+    if n_vertices == 0 || n_vertices > (1 << 28) {
+        return Err((at, format!("vertex count {n_vertices} out of range")));
+    }
+    let fps = r.f64("fps")?;
+    let np = r.count(8, "people")?;
+    let people = (0..np).map(|_| r.str("person name")).collect::<Result<Vec<_>, _>>()?;
+    let ne = r.count(8, "expressions")?;
+    let expressions = (0..ne)
+        .map(|_| r.str("expression name"))
+        .collect::<Result<Vec<_>, _>>()?;
+    if np == 0 || ne == 0 {
+        return r.fail("a model needs at least one person and one expression");
+    }
+    let nf = r.count(11, "feature points")?;
+    let mut features = FeatureMap::new();
+    for _ in 0..nf {
+        let at = r.pos;
+        let group = r.u8("feature group")?;
+        let index = r.u8("feature index")?;
+        let vertex = r.u64("feature vertex")? as usize;
+        let estimated = r.u8("feature flag")? != 0;
+        if !(2..=11).contains(&group) || index == 0 || vertex >= n_vertices {
+            return Err((at, format!("bad feature point {group}.{index} -> vertex {vertex}")));
+        }
+        features.insert(FeaturePoint::new(group, index), vertex, estimated);
+    }
+    let npoly = r.count(8, "polygons")?;
+    let mut topology = Vec::with_capacity(npoly);
+    for _ in 0..npoly {
+        let n = r.count(4, "polygon")?;
+        let mut poly = Vec::with_capacity(n);
+        for _ in 0..n {
+            let at = r.pos;
+            let i = r.u32("polygon vertex")?;
+            if i as usize >= n_vertices {
+                return Err((at, format!("polygon vertex {i} out of range")));
+            }
+            poly.push(i);
+        }
+        topology.push(poly);
+    }
+    let mut thetas = Vec::with_capacity(np);
+    for _ in 0..np {
+        let mut row = Vec::with_capacity(ne);
+        for _ in 0..ne {
+            row.push(r.f64s("angles")?);
+        }
+        thetas.push(row);
+    }
+    let d = 3 * n_vertices;
+    let grbf = Grbf::new(centres, kernel);
+    let k = grbf.dim();
+    let (gd, gs, gm) = read_basis(&mut r, d, np, "geometry basis")?;
+    let geometry = GeometryBasis {
+        d: gd,
+        styles: gs,
+        mean: gm,
+    };
+    let mut motion = Vec::with_capacity(ne);
+    for _ in 0..ne {
+        let (e, styles, mean) = read_basis(&mut r, k * d, np, "motion basis")?;
+        motion.push(MotionBasis {
+            e,
+            styles,
+            mean,
+            dim: k,
+        });
+    }
+    let fapu = match r.u8("FAPU tag")? {
+        0 => None,
+        1 => {
+            let n = r.count(16, "FAPU distances")?;
+            let mut v = Vec::with_capacity(n);
+            for _ in 0..n {
+                v.push((r.str("FAPU name")?, r.f64("FAPU distance")?));
+            }
+            Some(v)
+        }
+        t => return r.fail(format!("bad FAPU tag {t}")),
+    };
+    if r.remaining() != 0 {
+        return r.fail(format!("{} unread bytes at the end", r.remaining()));
+    }
+    Ok(FaceModel {
+        config,
+        grbf,
+        people,
+        expressions,
+        n_vertices,
+        fps,
+        features,
+        topology,
+        thetas,
+        geometry,
+        motion,
+        fapu,
+        basis_gram: (0..ne).map(|_| OnceLock::new()).collect(),
+    })
+}
