@@ -6,6 +6,7 @@ use std::path::Path;
 
 use faer::Mat;
 use fapstream::face::Dataset;
+use fapstream::face::import::{FromModelOptions, ModelKind, build_dataset};
 use fapstream::face::builtin::{BuiltinOptions, dataset};
 use fapstream::model::embedding::angles_of;
 use fapstream::model::eval::NewPersonSplit;
@@ -126,10 +127,22 @@ fn tune_improved() {
     );
     tune("builtin", &b);
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/faces/sfm");
-    if let Ok(sfm) = std::env::var("FAPSTREAM_TUNE_SFM") {
-        let d = Dataset::load(Path::new(&sfm)).unwrap();
-        tune("sfm", &d);
-    } else {
-        eprintln!("(set FAPSTREAM_TUNE_SFM=DIR to also sweep an SFM dataset from {dir})");
+    if !Path::new(dir).exists() {
+        eprintln!("SKIPPED: ../shared/data/faces/sfm not found");
+        return;
     }
+    let opts = FromModelOptions {
+        people: 6,
+        frames: 40,
+        expressions: Some(["happiness", "surprise", "anger"].map(String::from).to_vec()),
+        ..FromModelOptions::default()
+    };
+    let sfm = build_dataset(ModelKind::Sfm, Path::new(dir), &opts).unwrap();
+    println!(
+        "sfm: {} people, {:?}, {} vertices",
+        sfm.people().len(),
+        sfm.expressions(),
+        sfm.n_vertices()
+    );
+    tune("sfm", &sfm);
 }

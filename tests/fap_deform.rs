@@ -18,6 +18,15 @@ fn expression(neutral: &[f64]) -> Vec<f64> {
         f[3 * k + 1] += 2.1 * c - if p[1] < -66.0 { 3.0 } else { 0.0 };
         f[3 * k + 2] += 0.8 * s * c + 0.5;
     }
+    // Unidirectional FAPs only go their positive way (the jaw opens and thrusts, the cheeks
+    // lift); negative motion would be clamped to 0.
+    let jaw = vertex(2, 1);
+    f[3 * jaw + 1] = neutral[3 * jaw + 1] - 6.0;
+    f[3 * jaw + 2] = neutral[3 * jaw + 2] + 1.0;
+    for (g, i) in [(5, 3), (5, 4)] {
+        let v = vertex(g, i);
+        f[3 * v + 1] = neutral[3 * v + 1] + 1.5;
+    }
     f
 }
 
@@ -65,7 +74,7 @@ fn toy_round_trip_at_feature_points() {
     let values = ex.extract(&frame).unwrap();
     let got = de.deform(&values);
     let checked = assert_feature_points(&frame, &got, &values, &ex, &map);
-    assert!(checked >= 55, "only {checked} FAPs checked");
+    assert_eq!(checked, 54, "every translation FAP of the toy face");
     // The neutral frame stays neutral.
     let zero = ex.extract(&neutral).unwrap();
     let same = de.deform(&zero);

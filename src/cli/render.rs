@@ -91,9 +91,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let refs: Vec<&Mesh> = meshes.iter().collect();
     // Faces with the built-in topology get its colours (lips, eye whites, irises).
     let builtin_topology = builtin::topology();
-    let colours = (meshes.iter().all(|m| m.polygons == builtin_topology))
-        .then(builtin::vertex_colours);
-    let img = render_grid_views(&refs, cols, &views, args.size, args.size, colours.as_deref());
+    let colours =
+        (meshes.iter().all(|m| m.polygons == builtin_topology)).then(builtin::vertex_colours);
+    let img = render_grid_views(
+        &refs,
+        cols,
+        &views,
+        args.size,
+        args.size,
+        colours.as_deref(),
+    );
     img.save_png(&args.out)?;
     println!(
         "wrote {} ({}x{} px, {} cells: {})",
@@ -113,12 +120,18 @@ fn select(data: &Dataset, args: &Args) -> anyhow::Result<(Vec<Mesh>, Vec<String>
     if let Some(p) = &args.person
         && !people.contains(p)
     {
-        bail!("no person {p:?} in the dataset (people: {})", people.join(", "));
+        bail!(
+            "no person {p:?} in the dataset (people: {})",
+            people.join(", ")
+        );
     }
     if let Some(e) = &args.expression
         && !exprs.contains(e)
     {
-        bail!("no expression {e:?} in the dataset (expressions: {})", exprs.join(", "));
+        bail!(
+            "no expression {e:?} in the dataset (expressions: {})",
+            exprs.join(", ")
+        );
     }
     let topo = data.topology.clone();
     let mut meshes = Vec::new();

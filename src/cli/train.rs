@@ -1,10 +1,147 @@
-//! `fapstream train` (being written).
+//! `fapstream train`: fits the generative model on a dataset directory (or the built-in
+//! face) and writes a model file.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use fapstream::face::Dataset;
+use fapstream::face::builtin::{BuiltinOptions, try_dataset};
+use fapstream::model::{Embedding, FaceModel, FitConfig, Kernel, SideConditions};
+use indicatif::{ProgressBar, ProgressStyle};
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Dataset directory (default: the built-in face with default options).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Model file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of GRBF centres on the unit circle.
+    #[arg(long, default_value_t = 10)]
+    pub centres: usize,
+    /// Radial kernel: tps (thin-plate spline) or gauss.
+    #[arg(long, default_value = "tps", value_parser = parse_kernel)]
+    pub kernel: Kernel,
+    /// Poggio-Girosi regularisation weight.
+    #[arg(long, default_value_t = 0.0)]
+    pub lambda: f64,
+    /// Side conditions: soft (least-squares rows) or exact.
+    #[arg(long, default_value = "soft", value_parser = parse_side)]
+    pub side: SideConditions,
+    /// Embedding on the circle: uniform, arclength or peak.
+    #[arg(long, default_value = "uniform", value_parser = parse_embedding)]
+    pub embedding: Embedding,
+    /// Motion style dimensions kept per expression (default: all = number of people).
+    #[arg(long)]
+    pub dims: Option<usize>,
+    /// Geometry style dimensions kept (default: all = number of people).
+    #[arg(long)]
+    pub geometry_dims: Option<usize>,
+}
+
+fn parse_kernel(s: &str) -> Result<Kernel, String> {
+    Kernel::parse(s).ok_or_else(|| format!("{s:?}: expected tps or gauss"))
+}
+
+fn parse_side(s: &str) -> Result<SideConditions, String> {
+    SideConditions::parse(s).ok_or_else(|| format!("{s:?}: expected soft or exact"))
+}
+
+fn parse_embedding(s: &str) -> Result<Embedding, String> {
+    Embedding::parse(s).ok_or_else(|| format!("{s:?}: expected uniform, arclength or peak"))
+}
+
+fn spinner(msg: &str) -> ProgressBar {
+    let pb = ProgressBar::new_spinner();
+    pb.set_message(msg.to_string());
+    pb.enable_steady_tick(Duration::from_millis(120));
+    pb
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`train` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let cfg = FitConfig {
+        centres: args.centres,
+        kernel: args.kernel,
+        lambda: args.lambda,
+        side: args.side,
+        embedding: args.embedding,
+        motion_dims: args.dims,
+        geometry_dims: args.geometry_dims,
+    };
+    cfg.validate()?;
+    let start = Instant::now();
+    let data = match &args.data {
+        Some(dir) => {
+            let pb = spinner(&format!("loading {}", dir.display()));
+            let d =
+                Dataset::load(dir).with_context(|| format!("loading dataset {}", dir.display()));
+            pb.finish_and_clear();
+            d?
+        }
+        None => {
+            let pb = spinner("building the built-in face");
+            let d = try_dataset(&BuiltinOptions::default()).context("building the built-in face");
+            pb.finish_and_clear();
+            d?
+        }
+    };
+    let loaded = start.elapsed();
+    let total = data.sequences.len() as u64;
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template("fitting {bar:30} {pos}/{len} sequences {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let fit_start = Instant::now();
+    let model = FaceModel::fit_with_progress(&data, &cfg, &|_, _| true, &|done, _| {
+        pb.set_position(done as u64)
+    });
+    pb.finish_and_clear();
+    let model = model.context("fitting the model")?;
+    let fitted = fit_start.elapsed();
+    let pb = spinner(&format!("writing {}", args.out.display()));
+    let saved = model.save(&args.out);
+    pb.finish_and_clear();
+    saved?;
+    let size = std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0);
+    let frames: usize = data.sequences.iter().map(|s| s.frames.n_frames()).sum();
+    println!(
+        "trained on {} people x {} expressions ({} frames, {} vertices) from {}",
+        model.people().len(),
+        model.expressions().len(),
+        frames,
+        model.n_vertices(),
+        args.data
+            .as_ref()
+            .map(|d| d.display().to_string())
+            .unwrap_or_else(|| "the built-in face".into())
+    );
+    println!(
+        "config: centres {} kernel {} lambda {} side {} embedding {} dims {}",
+        cfg.centres,
+        cfg.kernel.as_str(),
+        cfg.lambda,
+        cfg.side.as_str(),
+        cfg.embedding.as_str(),
+        cfg.motion_dims
+            .map(|d| d.to_string())
+            .unwrap_or_else(|| "all".into())
+    );
+    println!(
+        "people: {}; expressions: {}",
+        model.people().join(", "),
+        model.expressions().join(", ")
+    );
+    println!(
+        "wrote {} ({:.1} MB); load {:.2} s, fit {:.3} s",
+        args.out.display(),
+        size as f64 / 1e6,
+        loaded.as_secs_f64(),
+        fitted.as_secs_f64()
+    );
+    Ok(())
 }

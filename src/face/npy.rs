@@ -5,7 +5,7 @@
 //! manifest does that).
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Seek};
+use std::io::{BufReader, BufWriter, Read};
 use std::path::{Path, PathBuf};
 
 use npyz::{DType, NpyFile, TypeChar, WriterBuilder};
@@ -131,33 +131,46 @@ pub fn npz_names(path: &Path) -> Result<Vec<String>, NpyError> {
     Ok(archive.array_names().map(str::to_string).collect())
 }
 
-fn open_member<'a, R: Read + Seek>(
-    archive: &'a mut npyz::npz::NpzArchive<R>,
-    path: &Path,
-    name: &str,
-) -> Result<NpyFile<npyz::zip::read::ZipFile<'a>>, NpyError> {
+/// The raw `.npy` bytes of member `name` (read whole: parsing from memory is much faster
+/// than element by element through the decompressor).
+fn member_bytes(path: &Path, name: &str) -> Result<Vec<u8>, NpyError> {
+    let mut archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
     let available: Vec<String> = archive.array_names().map(str::to_string).collect();
-    match archive.by_name(name).map_err(io_err(path))? {
-        Some(npy) => Ok(npy),
-        None => Err(NpyError::MissingArray {
+    if !available.iter().any(|a| a == name) {
+        return Err(NpyError::MissingArray {
             path: path.to_path_buf(),
             name: name.to_string(),
             available,
-        }),
+        });
     }
+    let file = npyz::npz::file_name_from_array_name(name);
+    let mut member = archive
+        .zip_archive()
+        .by_name(&file)
+        .map_err(|e| NpyError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(e),
+        })?;
+    let mut bytes = Vec::with_capacity(member.size() as usize);
+    member.read_to_end(&mut bytes).map_err(io_err(path))?;
+    Ok(bytes)
+}
+
+fn open_member<'b>(bytes: &'b [u8], path: &Path) -> Result<NpyFile<&'b [u8]>, NpyError> {
+    NpyFile::new(bytes).map_err(io_err(path))
 }
 
 /// Reads the float array `name` from an `.npz` archive.
 pub fn read_npz_array(path: &Path, name: &str) -> Result<FloatArray, NpyError> {
-    let mut archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
-    let npy = open_member(&mut archive, path, name)?;
+    let bytes = member_bytes(path, name)?;
+    let npy = open_member(&bytes, path)?;
     read_float(npy, path)
 }
 
 /// Reads the int32/int64 array `name` from an `.npz` archive, with its shape.
 pub fn read_npz_ints(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<i64>), NpyError> {
-    let mut archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
-    let npy = open_member(&mut archive, path, name)?;
+    let bytes = member_bytes(path, name)?;
+    let npy = open_member(&bytes, path)?;
     let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
     let dtype = npy.dtype();
     let data = match &dtype {
@@ -180,8 +193,8 @@ pub fn read_npz_ints(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<i64>), 
 
 /// Reads the unicode string array `name` (numpy `<U..`) from an `.npz` archive.
 pub fn read_npz_strings(path: &Path, name: &str) -> Result<Vec<String>, NpyError> {
-    let mut archive = npyz::npz::NpzArchive::open(path).map_err(io_err(path))?;
-    let npy = open_member(&mut archive, path, name)?;
+    let bytes = member_bytes(path, name)?;
+    let npy = open_member(&bytes, path)?;
     let dtype = npy.dtype();
     npy.into_vec::<String>().map_err(|_| NpyError::DType {
         path: path.to_path_buf(),

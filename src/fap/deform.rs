@@ -4,14 +4,19 @@
 //!
 //! **Translation FAPs.** Each FAP moves its feature point by `value × unit` along
 //! `sign × axis`. For each axis separately, the feature points driven along that axis are the
-//! centres of a smooth displacement field
-//! `d(x) = Σ_j w_j(x) c_j`, `w_j(x) = g_j(x) φ(|x - f_j| / r_j) / max(1, Σ_k g_k(x) φ(...))`
-//! with the compact Wendland kernel `φ(q) = (1-q)^4 (4q+1)`, per-region radii `r_j` (jaw
-//! 0.9 MW0, chin 0.5 MW0, lips 0.32 MW0, eyelids 1.3 IRISD0, brows 0.3 ES0, cheeks 0.45 ES0,
-//! nose 0.25 ES0, ears 0.35 ES0) and normalised weights. The coefficients `c` solve
-//! `d(f_i) = D_i` exactly, so every driven component of a feature point lands where its FAP
-//! says; components no FAP drives (e.g. the x of 2.2) follow their neighbours. A feature point
-//! whose FAP is absent from the frame stays at neutral (as in players: a masked-off FAP is 0).
+//! centres `f_j` of a displacement field `d(x) = E(x) Σ_j λ_j(x) D_j`, where `D_j` is centre
+//! `j`'s target displacement, `φ_j(x) = g_j(x) W(|x - f_j| / r_j)` is a compact Wendland
+//! kernel `W(q) = (1-q)^4 (4q+1)` with a per-region radius `r_j` (jaw 0.9 MW0, chin 0.5 MW0,
+//! lips and tongue 0.32 MW0, eyelids 1.3 IRISD0, brows 0.3 ES0, cheeks 0.45 ES0, nose
+//! 0.25 ES0, ears 0.35 ES0) gated by the lip segmentation `g_j`, the weights
+//! `λ_j ∝ φ_j / |x - f_j|²` are normalised to sum to 1 (Shepard weights: one-hot at a
+//! centre), and the envelope `E(x) = 1 - Π_j (1 - φ_j(x))` is 1 at every centre and fades to 0
+//! beyond every radius. So each driven component of a feature point lands exactly where its
+//! FAP says, every vertex moves by a convex combination of nearby targets (no overshoot, no
+//! ripples), and components no FAP drives (e.g. the x of 2.2) follow their neighbours. A
+//! feature point whose FAP is absent from the frame stays at neutral (as in players: a
+//! masked-off FAP is 0). The field is linear in the targets; its sparse weights are
+//! precomputed.
 //!
 //! **Lip segmentation.** `g_j` keeps the lips apart: the lip line runs through the inner lip
 //! corners and the middle between the lips; points of the lower lip, chin, jaw and tongue act
@@ -33,10 +38,10 @@
 mod regions;
 
 use fapstream_protocol::FapValues;
-use nalgebra::{DMatrix, Matrix4, Point3, Translation3, Vector3};
+use nalgebra::{Matrix4, Point3, Translation3, Vector3};
 
 pub use regions::Side;
-use regions::{LipLine, eye_weight, head_pivot, point_radius, point_side, vertex_sides, wendland};
+use regions::{LipLine, eye_weight, falloff, head_pivot, point_radius, point_side, vertex_sides};
 
 use super::extract::{EyeMode, eyeballs, rotation_yxz};
 use super::fapu::{AU_RAD, Fapu, FapuError};
@@ -86,7 +91,9 @@ pub enum DeformError {
     #[error("the neutral face has {0} values, not a multiple of 3")]
     NeutralLength(usize),
     /// A feature point names a vertex the mesh does not have.
-    #[error("feature point {point} maps to vertex {vertex}, but the mesh has {n_vertices} vertices")]
+    #[error(
+        "feature point {point} maps to vertex {vertex}, but the mesh has {n_vertices} vertices"
+    )]
     VertexOutOfRange {
         /// The feature point.
         point: FeaturePoint,
@@ -118,8 +125,6 @@ struct Centre {
 struct Field {
     axis: usize,
     centres: Vec<Centre>,
-    /// Row-major inverse of the interpolation matrix (m x m).
-    inverse: Vec<f64>,
     /// Sparse weights: per influenced vertex, its entries `starts[k]..starts[k+1]`.
     rows: Vec<u32>,
     starts: Vec<u32>,
@@ -259,7 +264,9 @@ impl FapDeformer {
                 };
                 let (centre, vertices) = match part {
                     // A separate eyeball: the whole part turns.
-                    Some((members, c)) => (c, members.into_iter().map(|u| (u as u32, 1.0)).collect()),
+                    Some((members, c)) => {
+                        (c, members.into_iter().map(|u| (u as u32, 1.0)).collect())
+                    }
                     // No eyeball part: the vertices about one eyeball radius from a centre
                     // behind the pupil.
                     None => {
@@ -302,7 +309,9 @@ impl FapDeformer {
         let mut per_axis: [Vec<(FeaturePoint, Centre)>; 3] = Default::default();
         for info in FAPS.iter() {
             let num = usize::from(info.number);
-            if info.is_high_level() || info.motion != Motion::Translation || (27..=30).contains(&num)
+            if info.is_high_level()
+                || info.motion != Motion::Translation
+                || (27..=30).contains(&num)
             {
                 continue;
             }
@@ -349,21 +358,20 @@ impl FapDeformer {
                 .iter()
                 .map(|(p, _)| (point_radius(*p, &d) * opts.radius_scale).abs().max(1e-9))
                 .collect();
-            let weights_at = |u: usize, out: &mut Vec<(u32, f64)>| {
+            let mut raw: Vec<(u32, f64, f64)> = Vec::new();
+            let mut weights_at = |u: usize, out: &mut Vec<(u32, f64)>| {
                 out.clear();
+                raw.clear();
                 let r = pos(u);
                 let free = 1.0 - eye_w[u];
                 if free <= 0.0 {
                     return;
                 }
                 let cross = line.as_ref().map(|l| l.crossing(r[0])).unwrap_or(1.0);
-                let mut sum = 0.0;
                 for (j, c) in cpos.iter().enumerate() {
-                    let dist = ((r[0] - c[0]).powi(2)
-                        + (r[1] - c[1]).powi(2)
-                        + (r[2] - c[2]).powi(2))
-                    .sqrt();
-                    let phi = wendland(dist / radii[j]);
+                    let dist2 =
+                        (r[0] - c[0]).powi(2) + (r[1] - c[1]).powi(2) + (r[2] - c[2]).powi(2);
+                    let phi = falloff(dist2.sqrt() / radii[j]);
                     if phi <= 0.0 {
                         continue;
                     }
@@ -372,36 +380,32 @@ impl FapDeformer {
                         s if s == sides[u] => 1.0,
                         _ => cross,
                     };
-                    let w = phi * gate * free;
-                    if w > 0.0 {
-                        out.push((j as u32, w));
-                        sum += w;
+                    if phi * gate > 0.0 {
+                        raw.push((j as u32, phi * gate, dist2));
                     }
                 }
-                let norm = sum.max(1.0);
-                for e in out.iter_mut() {
-                    e.1 /= norm;
+                if raw.is_empty() {
+                    return;
+                }
+                // Envelope: 1 - prod(1 - phi_j), 1 at every centre, 0 beyond every radius.
+                let envelope = 1.0 - raw.iter().map(|e| 1.0 - e.1).product::<f64>();
+                // Partition among the centres: phi_j / |x - f_j|^2, normalised (exact at centres).
+                let tiny = 1e-18;
+                let on_centre = raw.iter().filter(|e| e.2 <= tiny).count();
+                if on_centre > 0 {
+                    let w = envelope * free / on_centre as f64;
+                    out.extend(raw.iter().filter(|e| e.2 <= tiny).map(|e| (e.0, w)));
+                    return;
+                }
+                let sum: f64 = raw.iter().map(|e| e.1 / e.2).sum();
+                for e in raw.iter() {
+                    let w = envelope * free * (e.1 / e.2) / sum;
+                    if w > 0.0 {
+                        out.push((e.0, w));
+                    }
                 }
             };
-            let m = list.len();
-            let mut a = DMatrix::<f64>::zeros(m, m);
             let mut buf = Vec::new();
-            for (i, (_, c)) in list.iter().enumerate() {
-                weights_at(c.vertex, &mut buf);
-                for &(j, w) in &buf {
-                    a[(i, j as usize)] = w;
-                }
-            }
-            let inv = match a.clone().try_inverse() {
-                Some(inv) => inv,
-                None => a.pseudo_inverse(1e-12).unwrap_or_else(|_| DMatrix::identity(m, m)),
-            };
-            let mut inverse = Vec::with_capacity(m * m);
-            for i in 0..m {
-                for j in 0..m {
-                    inverse.push(inv[(i, j)]);
-                }
-            }
             let (mut rows, mut starts, mut cols, mut weights) =
                 (Vec::new(), vec![0u32], Vec::new(), Vec::new());
             for u in 0..n {
@@ -419,7 +423,6 @@ impl FapDeformer {
             fields.push(Field {
                 axis,
                 centres: list.into_iter().map(|(_, c)| c).collect(),
-                inverse,
                 rows,
                 starts,
                 cols,
@@ -502,9 +505,7 @@ impl FapDeformer {
         let values = complete(values, self.opts.fill_lips, self.opts.fill_twins);
         out.copy_from_slice(&self.neutral);
         let mut targets = Vec::new();
-        let mut coef = Vec::new();
         for f in &self.fields {
-            let m = f.centres.len();
             targets.clear();
             for c in &f.centres {
                 let (mut sum, mut k) = (0.0, 0u32);
@@ -519,17 +520,12 @@ impl FapDeformer {
             if targets.iter().all(|&t| t == 0.0) {
                 continue;
             }
-            coef.clear();
-            for i in 0..m {
-                let row = &f.inverse[i * m..(i + 1) * m];
-                coef.push(row.iter().zip(&targets).map(|(a, b)| a * b).sum::<f64>());
-            }
             for (k, &u) in f.rows.iter().enumerate() {
                 let (s, e) = (f.starts[k] as usize, f.starts[k + 1] as usize);
                 let d: f64 = f.cols[s..e]
                     .iter()
                     .zip(&f.weights[s..e])
-                    .map(|(&j, &w)| w * coef[j as usize])
+                    .map(|(&j, &w)| w * targets[j as usize])
                     .sum();
                 out[3 * u as usize + f.axis] += d;
             }

@@ -87,7 +87,9 @@ pub enum ExtractError {
     #[error("the neutral face has {0} values, not a multiple of 3")]
     NeutralLength(usize),
     /// A feature point names a vertex the mesh does not have.
-    #[error("feature point {point} maps to vertex {vertex}, but the mesh has {n_vertices} vertices")]
+    #[error(
+        "feature point {point} maps to vertex {vertex}, but the mesh has {n_vertices} vertices"
+    )]
     VertexOutOfRange {
         /// The feature point.
         point: FeaturePoint,
@@ -202,7 +204,11 @@ pub fn euler_yxz(r: &Rotation3<f64>) -> (f64, f64, f64) {
 pub fn head_pose_faps(r: &Rotation3<f64>) -> [i32; 3] {
     let (pitch, yaw, roll) = euler_yxz(r);
     let au = 1.0 / AU;
-    [quantise(pitch * au), quantise(yaw * au), quantise(roll * au)]
+    [
+        quantise(pitch * au),
+        quantise(yaw * au),
+        quantise(roll * au),
+    ]
 }
 
 /// The rotation part of a rigid 4x4 transform, re-orthonormalised.
@@ -484,7 +490,11 @@ impl FapExtractor {
 
     /// Extracts one compact frame: xyz (mm, f32) of [`FapExtractor::vertices`] in that order,
     /// as `Prepared::frame` writes it.
-    pub fn extract_compact(&self, compact: &[f32], out: &mut FapValues) -> Result<(), ExtractError> {
+    pub fn extract_compact(
+        &self,
+        compact: &[f32],
+        out: &mut FapValues,
+    ) -> Result<(), ExtractError> {
         let expected = 3 * self.vertices.len();
         if compact.len() != expected {
             return Err(ExtractError::FrameLength {

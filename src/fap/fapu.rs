@@ -55,7 +55,9 @@ pub enum FapuError {
     #[error("cannot measure FAPU: {}", describe_missing(.0))]
     MissingFeaturePoints(Vec<(FapuKind, Vec<FeaturePoint>)>),
     /// A feature point maps to a vertex the neutral mesh does not have.
-    #[error("feature point {point} maps to vertex {vertex}, but the neutral mesh has {vertices} vertices")]
+    #[error(
+        "feature point {point} maps to vertex {vertex}, but the neutral mesh has {vertices} vertices"
+    )]
     VertexOutOfRange {
         /// The feature point.
         point: FeaturePoint,
@@ -236,6 +238,32 @@ impl Fapu {
     }
 }
 
+/// Reads the `<fapu ENS0=".." ES0=".." IRISD0=".." MNS0=".." MW0=".."/>` element of an Xface
+/// `.fdp` file (model units, not divided by 1024). `None` when the element or an attribute
+/// is missing or not a positive number.
+pub fn xface_fdp_fapu(fdp_text: &str) -> Option<FapuDistances> {
+    let start = fdp_text.find("<fapu")?;
+    let end = start + fdp_text[start..].find('>')?;
+    let elem = &fdp_text[start..end];
+    let attr = |name: &str| -> Option<f64> {
+        let key = format!("{name}=\"");
+        let i = elem.find(&key)? + key.len();
+        let j = i + elem[i..].find('"')?;
+        elem[i..j]
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v > 0.0)
+    };
+    Some(FapuDistances {
+        irisd0: attr("IRISD0")?,
+        es0: attr("ES0")?,
+        ens0: attr("ENS0")?,
+        mns0: attr("MNS0")?,
+        mw0: attr("MW0")?,
+    })
+}
+
 impl fmt::Display for FapuDistances {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
@@ -301,6 +329,18 @@ mod tests {
         assert!(text.contains("MNS needs 9.15"), "{text}");
         assert!(text.contains("MW needs 8.4"), "{text}");
         assert!(!text.contains("IRISD"), "{text}");
+    }
+
+    #[test]
+    fn reads_xface_fdp_fapu() {
+        let d =
+            xface_fdp_fapu(r#"<head><fapu ENS0="51" ES0="69" IRISD0="16" MNS0="30" MW0="50"/>"#)
+                .unwrap();
+        assert_eq!(
+            (d.ens0, d.es0, d.irisd0, d.mns0, d.mw0),
+            (51.0, 69.0, 16.0, 30.0, 50.0)
+        );
+        assert!(xface_fdp_fapu(r#"<fapu ENS0="51" ES0="69"/>"#).is_none());
     }
 
     #[test]

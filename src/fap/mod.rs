@@ -5,11 +5,13 @@
 //! - [`fdp`]: the feature points of FDP groups 2..=11 with short descriptions.
 //! - [`fapu`]: FAP units measured on a neutral face.
 //! - [`text`]: `.fap` files: tolerant reader, strict mode, writer profiles, recorder.
+//! - [`fba`]: the binary MPEG-4 FBA bitstream (`.fba`) encoder and decoder.
 //! - [`extract`]: FAP values from face vertices; [`deform`]: the inverse.
 
 pub mod deform;
 pub mod extract;
 pub mod fapu;
+pub mod fba;
 pub mod fdp;
 pub mod table;
 pub mod text;

@@ -90,7 +90,9 @@ pub fn decompose(
             "the decomposition produced non-finite values".into(),
         ));
     }
-    let styles: Vec<Vec<f64>> = (0..p).map(|r| (0..j).map(|c| v[(r, c)]).collect()).collect();
+    let styles: Vec<Vec<f64>> = (0..p)
+        .map(|r| (0..j).map(|c| v[(r, c)]).collect())
+        .collect();
     let mean = mean_of(&styles, j);
     Ok(Decomposition {
         basis,

@@ -93,9 +93,10 @@ impl<'a> Reader<'a> {
     pub(crate) fn count(&mut self, item_size: usize, what: &str) -> Result<usize, DecodeError> {
         let at = self.pos;
         let n = self.u64(what)?;
-        let fits = usize::try_from(n)
-            .ok()
-            .filter(|&n| n.checked_mul(item_size.max(1)).is_some_and(|b| b <= self.remaining()));
+        let fits = usize::try_from(n).ok().filter(|&n| {
+            n.checked_mul(item_size.max(1))
+                .is_some_and(|b| b <= self.remaining())
+        });
         match fits {
             Some(n) => Ok(n),
             None => Err((at, format!("{what}: count {n} exceeds the payload"))),

@@ -93,7 +93,8 @@ impl FaceModel {
         if bytes.len() < HEADER_LEN {
             return Err(truncated(HEADER_LEN as u64));
         }
-        let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+        let u32_at =
+            |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
         let version = u32_at(8);
         if version > VERSION {
             return Err(ModelError::NewerVersion {
@@ -182,7 +183,12 @@ impl FaceModel {
                 w.f64s(th);
             }
         }
-        write_basis(&mut w, &self.geometry.d, &self.geometry.styles, &self.geometry.mean);
+        write_basis(
+            &mut w,
+            &self.geometry.d,
+            &self.geometry.styles,
+            &self.geometry.mean,
+        );
         for mb in &self.motion {
             write_basis(&mut w, &mb.e, &mb.styles, &mb.mean);
         }
@@ -232,7 +238,11 @@ fn read_basis(
     if nc == 0 || nc > people {
         return Err((at, format!("{what}: {nc} columns for {people} people")));
     }
-    if rows.checked_mul(nc).and_then(|n| n.checked_mul(8)).is_none_or(|b| b > r.remaining()) {
+    if rows
+        .checked_mul(nc)
+        .and_then(|n| n.checked_mul(8))
+        .is_none_or(|b| b > r.remaining())
+    {
         return r.fail(format!("{what}: {rows} x {nc} values exceed the payload"));
     }
     let mut m = Mat::<f64>::zeros(rows, nc);
@@ -251,14 +261,20 @@ fn read_basis(
         let at = r.pos;
         let s = r.f64s(what)?;
         if s.len() != nc {
-            return Err((at, format!("{what}: style of length {}, expected {nc}", s.len())));
+            return Err((
+                at,
+                format!("{what}: style of length {}, expected {nc}", s.len()),
+            ));
         }
         styles.push(s);
     }
     let at = r.pos;
     let mean = r.f64s(what)?;
     if mean.len() != nc {
-        return Err((at, format!("{what}: mean of length {}, expected {nc}", mean.len())));
+        return Err((
+            at,
+            format!("{what}: mean of length {}, expected {nc}", mean.len()),
+        ));
     }
     Ok((m, styles, mean))
 }
@@ -303,7 +319,9 @@ fn decode(payload: &[u8]) -> Result<FaceModel, DecodeError> {
     }
     let fps = r.f64("fps")?;
     let np = r.count(8, "people")?;
-    let people = (0..np).map(|_| r.str("person name")).collect::<Result<Vec<_>, _>>()?;
+    let people = (0..np)
+        .map(|_| r.str("person name"))
+        .collect::<Result<Vec<_>, _>>()?;
     let ne = r.count(8, "expressions")?;
     let expressions = (0..ne)
         .map(|_| r.str("expression name"))
@@ -320,7 +338,10 @@ fn decode(payload: &[u8]) -> Result<FaceModel, DecodeError> {
         let vertex = r.u64("feature vertex")? as usize;
         let estimated = r.u8("feature flag")? != 0;
         if !(2..=11).contains(&group) || index == 0 || vertex >= n_vertices {
-            return Err((at, format!("bad feature point {group}.{index} -> vertex {vertex}")));
+            return Err((
+                at,
+                format!("bad feature point {group}.{index} -> vertex {vertex}"),
+            ));
         }
         features.insert(FeaturePoint::new(group, index), vertex, estimated);
     }

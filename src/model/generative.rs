@@ -7,12 +7,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use faer::{Mat, MatRef};
 
+use super::ModelError;
 use super::bilinear::{Decomposition, GeometryBasis, MotionBasis, SvdMethod, decompose};
 use super::config::FitConfig;
 use super::embedding::angles_of;
 use super::grbf::{Grbf, MappingSolver};
 use super::kernels::accumulate_mapping;
-use super::ModelError;
 use crate::face::{Dataset, FeatureMap, Polygons};
 
 /// The fitted model: geometry basis D with per-person styles, and for each expression a
@@ -96,7 +96,9 @@ impl FaceModel {
                 let seq = &data.sequences[si];
                 let frames = seq.frames.frames();
                 let th = angles_of(cfg.embedding, frames);
-                let kept: Vec<usize> = (0..frames.len()).filter(|&t| keep(t, frames.len())).collect();
+                let kept: Vec<usize> = (0..frames.len())
+                    .filter(|&t| keep(t, frames.len()))
+                    .collect();
                 if kept.is_empty() {
                     return Err(ModelError::Data(format!(
                         "sequence {}/{}: no frame left to fit",
@@ -123,10 +125,8 @@ impl FaceModel {
         let mut f: Vec<Vec<f64>> = (0..ne).map(|_| vec![0.0; l * np]).collect();
         {
             let mut jobs: Vec<(&mut [f64], usize, usize, usize, &Vec<usize>)> = Vec::new();
-            let mut cols: Vec<Vec<&mut [f64]>> = f
-                .iter_mut()
-                .map(|fe| fe.chunks_mut(l).collect())
-                .collect();
+            let mut cols: Vec<Vec<&mut [f64]>> =
+                f.iter_mut().map(|fe| fe.chunks_mut(l).collect()).collect();
             // Pull the columns out in task order.
             let mut slots: Vec<Vec<Option<&mut [f64]>>> = cols
                 .iter_mut()
@@ -156,7 +156,8 @@ impl FaceModel {
                     scope.spawn(move || {
                         for (col, p, si, s, kept) in chunk {
                             let frames = data.sequences[si].frames.frames();
-                            let used: Vec<&[f64]> = kept.iter().map(|&t| frames[t].as_slice()).collect();
+                            let used: Vec<&[f64]> =
+                                kept.iter().map(|&t| frames[t].as_slice()).collect();
                             let g = &gamma[p * d..(p + 1) * d];
                             accumulate_mapping(col, &ops[s], k, &used, g);
                             let now = done.fetch_add(1, Ordering::Relaxed) + 1;
@@ -297,10 +298,11 @@ impl FaceModel {
 
     /// [`FaceModel::person_index`] with an error naming the known people.
     pub fn require_person(&self, name: &str) -> Result<usize, ModelError> {
-        self.person_index(name).ok_or_else(|| ModelError::UnknownPerson {
-            name: name.to_string(),
-            known: self.people.join(", "),
-        })
+        self.person_index(name)
+            .ok_or_else(|| ModelError::UnknownPerson {
+                name: name.to_string(),
+                known: self.people.join(", "),
+            })
     }
 
     /// Raw FAPU distances (name, mm) recorded with the model, if any.
@@ -360,7 +362,10 @@ fn check_dataset(
             }
         }
         let p = people.iter().position(|x| *x == s.person).unwrap_or(0);
-        let e = expressions.iter().position(|x| *x == s.expression).unwrap_or(0);
+        let e = expressions
+            .iter()
+            .position(|x| *x == s.expression)
+            .unwrap_or(0);
         if grid[p][e] != usize::MAX {
             return Err(ModelError::Data(format!(
                 "{name}: a second sequence of {}/{}",

@@ -205,7 +205,9 @@ impl MappingSolver {
         lambda: f64,
     ) -> Result<MappingSolver, ModelError> {
         if thetas.is_empty() {
-            return Err(ModelError::Input("a mapping needs at least one frame".into()));
+            return Err(ModelError::Input(
+                "a mapping needs at least one frame".into(),
+            ));
         }
         if let Some(t) = thetas.iter().find(|t| !t.is_finite()) {
             return Err(ModelError::Input(format!("non-finite angle {t}")));
@@ -222,7 +224,11 @@ impl MappingSolver {
         let a = match side {
             SideConditions::Soft if lambda == 0.0 => {
                 let g = Mat::from_fn(n + 3, k, |r, c| {
-                    if r < n { psi[(r, c)] } else { side_m[(r - n, c)] }
+                    if r < n {
+                        psi[(r, c)]
+                    } else {
+                        side_m[(r - n, c)]
+                    }
                 });
                 let gp = pinv(g.as_ref())?;
                 Mat::from_fn(k, n, |r, c| gp[(r, c)])
@@ -314,7 +320,9 @@ mod tests {
     #[test]
     fn recovers_a_mapping_in_the_span() {
         let g = Grbf::new(6, Kernel::ThinPlate);
-        let thetas: Vec<f64> = (0..30).map(|t| std::f64::consts::TAU * t as f64 / 30.0).collect();
+        let thetas: Vec<f64> = (0..30)
+            .map(|t| std::f64::consts::TAU * t as f64 / 30.0)
+            .collect();
         let psi = g.design(&thetas);
         // A true C satisfying the side conditions exactly.
         let side = g.side_rows();

@@ -3,7 +3,13 @@
 
 /// out[k*d + i] += sum_t a[k*n + t] * (y_t[i] - g[i]) over a column block, for every k.
 /// `out` must be pre-zeroed; `a` is K x n row-major; `frames` are the n frames used.
-pub(crate) fn accumulate_mapping(out: &mut [f64], a: &[f64], k: usize, frames: &[&[f64]], g: &[f64]) {
+pub(crate) fn accumulate_mapping(
+    out: &mut [f64],
+    a: &[f64],
+    k: usize,
+    frames: &[&[f64]],
+    g: &[f64],
+) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
@@ -47,7 +53,8 @@ macro_rules! accumulate_body {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn accumulate_mapping_avx2(out: &mut [f64], a: &[f64], k: usize, frames: &[&[f64]], g: &[f64]) {
-    accumulate_body!(out, a, k, frames, g, |c: f64, m: f64, o: f64| c.mul_add(m, o))
+    accumulate_body!(out, a, k, frames, g, |c: f64, m: f64, o: f64| c
+        .mul_add(m, o))
 }
 
 fn accumulate_mapping_plain(out: &mut [f64], a: &[f64], k: usize, frames: &[&[f64]], g: &[f64]) {
@@ -91,11 +98,13 @@ macro_rules! synth_body {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn synth_frame_avx2(out: &mut [f32], base: &[f32], coef: &[f32], psi: &[f32], len: usize) {
-    synth_body!(out, base, coef, psi, len, |p: f32, c: f32, x: f32| p.mul_add(c, x))
+    synth_body!(out, base, coef, psi, len, |p: f32, c: f32, x: f32| p
+        .mul_add(c, x))
 }
 
 fn synth_frame_plain(out: &mut [f32], base: &[f32], coef: &[f32], psi: &[f32], len: usize) {
-    synth_body!(out, base, coef, psi, len, |p: f32, c: f32, x: f32| x + p * c)
+    synth_body!(out, base, coef, psi, len, |p: f32, c: f32, x: f32| x + p
+        * c)
 }
 
 #[cfg(test)]

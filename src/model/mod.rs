@@ -8,12 +8,12 @@
 //! [`FaceModel::prepare`]) mixes styles with caricature gamma and intensity tau.
 
 pub mod bilinear;
+mod codec;
 pub mod config;
 pub mod embedding;
-mod codec;
 mod error;
-pub mod file;
 pub mod eval;
+pub mod file;
 pub mod generative;
 pub mod grbf;
 pub mod improved;
@@ -27,6 +27,6 @@ pub use config::FitConfig;
 pub use embedding::{Embedding, circle_angles};
 pub use error::ModelError;
 pub use generative::FaceModel;
+pub use grbf::{Grbf, Kernel, MappingSolver, SideConditions, fit_mapping};
 pub use new_person::{NewPersonOptions, PersonStyle};
 pub use synthesis::{Prepared, Style};
-pub use grbf::{Grbf, Kernel, MappingSolver, SideConditions, fit_mapping};

@@ -71,7 +71,9 @@ impl FaceModel {
         let mut m = vec![0.0; d];
         for (t, (theta, frame)) in observed.iter().enumerate() {
             if !theta.is_finite() {
-                return Err(ModelError::Input(format!("observed frame {t}: angle {theta}")));
+                return Err(ModelError::Input(format!(
+                    "observed frame {t}: angle {theta}"
+                )));
             }
             self.check_frame(frame, &format!("observed frame {t}"))?;
             self.grbf.psi(*theta, &mut psi);

@@ -61,31 +61,36 @@ impl Style {
     ) -> Result<Style, ModelError> {
         let p = model.people().len();
         let mean = Style::mean(p);
-        let weights = |list: Option<&[(String, f64)]>, what: &str| -> Result<Vec<f64>, ModelError> {
-            let Some(list) = list else {
-                return Ok(mean.alpha.clone());
+        let weights =
+            |list: Option<&[(String, f64)]>, what: &str| -> Result<Vec<f64>, ModelError> {
+                let Some(list) = list else {
+                    return Ok(mean.alpha.clone());
+                };
+                let mut w = vec![0.0; p];
+                let mut seen = vec![false; p];
+                for (name, x) in list {
+                    let i = model.require_person(name)?;
+                    if seen[i] {
+                        return Err(ModelError::Input(format!(
+                            "{what} weights name {name} twice"
+                        )));
+                    }
+                    if !x.is_finite() {
+                        return Err(ModelError::Input(format!(
+                            "{what} weight of {name} is not finite"
+                        )));
+                    }
+                    seen[i] = true;
+                    w[i] = *x;
+                }
+                let sum: f64 = w.iter().sum();
+                if (sum - 1.0).abs() > 1e-6 {
+                    return Err(ModelError::Input(format!(
+                        "{what} weights sum to {sum}, they must sum to 1 (eq. 9)"
+                    )));
+                }
+                Ok(w)
             };
-            let mut w = vec![0.0; p];
-            let mut seen = vec![false; p];
-            for (name, x) in list {
-                let i = model.require_person(name)?;
-                if seen[i] {
-                    return Err(ModelError::Input(format!("{what} weights name {name} twice")));
-                }
-                if !x.is_finite() {
-                    return Err(ModelError::Input(format!("{what} weight of {name} is not finite")));
-                }
-                seen[i] = true;
-                w[i] = *x;
-            }
-            let sum: f64 = w.iter().sum();
-            if (sum - 1.0).abs() > 1e-6 {
-                return Err(ModelError::Input(format!(
-                    "{what} weights sum to {sum}, they must sum to 1 (eq. 9)"
-                )));
-            }
-            Ok(w)
-        };
         if !gamma.is_finite() || !tau.is_finite() {
             return Err(ModelError::Input(format!(
                 "gamma ({gamma}) and tau ({tau}) must be finite"
@@ -152,7 +157,14 @@ impl FaceModel {
     }
 
     /// v += tau C_e(s)^T psi(theta).
-    pub(crate) fn add_motion(&self, expression: usize, s: &[f64], theta: f64, tau: f64, v: &mut [f64]) {
+    pub(crate) fn add_motion(
+        &self,
+        expression: usize,
+        s: &[f64],
+        theta: f64,
+        tau: f64,
+        v: &mut [f64],
+    ) {
         let mb = &self.motion[expression];
         let b = mb.coefficient_vec(s);
         let psi = self.grbf.psi_vec(theta);
@@ -170,7 +182,12 @@ impl FaceModel {
     ///
     /// # Panics
     /// If `expression` or a vertex index is out of range (see [`FaceModel::try_prepare`]).
-    pub fn prepare(&self, expression: usize, style: &Style, vertices: Option<&[usize]>) -> Prepared {
+    pub fn prepare(
+        &self,
+        expression: usize,
+        style: &Style,
+        vertices: Option<&[usize]>,
+    ) -> Prepared {
         match self.try_prepare(expression, style, vertices) {
             Ok(p) => p,
             Err(e) => panic!("FaceModel::prepare: {e}"),
@@ -219,7 +236,8 @@ impl FaceModel {
             for c in 0..3 {
                 base[3 * vi + c] = row_dot(geo, 3 * v + c, &sg);
                 for kk in 0..k {
-                    coef[kk * len + 3 * vi + c] = style.tau * row_dot(&mb.e, kk * d + 3 * v + c, &s);
+                    coef[kk * len + 3 * vi + c] =
+                        style.tau * row_dot(&mb.e, kk * d + 3 * v + c, &s);
                 }
             }
         }

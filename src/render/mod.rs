@@ -130,24 +130,43 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
         let c = colours.map(|c| c[i]).unwrap_or(SKIN);
         [c[0] as f64, c[1] as f64, c[2] as f64]
     };
-    let cam: Vec<[f64; 3]> = mesh.vertices.iter().map(|v| apply(&framing.rotation, v)).collect();
+    let cam: Vec<[f64; 3]> = mesh
+        .vertices
+        .iter()
+        .map(|v| apply(&framing.rotation, v))
+        .collect();
     let screen: Vec<[f64; 3]> = mesh.vertices.iter().map(|v| framing.project(v)).collect();
     let n = mesh.vertices.len();
     let valid = |i: u32| (i as usize) < n && screen[i as usize].iter().all(|c| c.is_finite());
     let light = normalize([-0.35, 0.45, 1.0]);
     if mesh.polygons.is_empty() {
         let size = (framing.width.min(framing.height) / 200).max(2) as i64;
-        let (zmin, zmax) = cam.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-            (a.min(p[2]), b.max(p[2]))
-        });
+        let (zmin, zmax) = cam
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p[2]), b.max(p[2]))
+            });
         for i in 0..n {
             if !valid(i as u32) {
                 continue;
             }
             let s = &screen[i];
-            let t = if zmax > zmin { (cam[i][2] - zmin) / (zmax - zmin) } else { 1.0 };
-            let v = ScreenVertex { x: s[0], y: s[1], depth: s[2], shade: 0.35 + 0.65 * t };
-            canvas.point(v, size, colour_of(i));
+            let t = if zmax > zmin {
+                (cam[i][2] - zmin) / (zmax - zmin)
+            } else {
+                1.0
+            };
+            let shade = 0.35 + 0.65 * t;
+            let rgb = colour_of(i).map(|c| c * shade);
+            canvas.point(
+                ScreenVertex {
+                    x: s[0],
+                    y: s[1],
+                    depth: s[2],
+                    rgb,
+                },
+                size,
+            );
         }
         return canvas.image;
     }
@@ -160,7 +179,11 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
         }
         for k in 1..poly.len() - 1 {
             let t = [poly[0], poly[k], poly[k + 1]];
-            let nrm = tri_normal(&cam[t[0] as usize], &cam[t[1] as usize], &cam[t[2] as usize]);
+            let nrm = tri_normal(
+                &cam[t[0] as usize],
+                &cam[t[1] as usize],
+                &cam[t[2] as usize],
+            );
             for &i in &t {
                 for c in 0..3 {
                     normals[i as usize][c] += nrm[c];
@@ -170,10 +193,18 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
         }
     }
     for t in tris {
-        let fnorm = tri_normal(&cam[t[0] as usize], &cam[t[1] as usize], &cam[t[2] as usize]);
+        let fnorm = tri_normal(
+            &cam[t[0] as usize],
+            &cam[t[1] as usize],
+            &cam[t[2] as usize],
+        );
         let back = fnorm[2] < 0.0;
-        let mut sv = [ScreenVertex { x: 0.0, y: 0.0, depth: 0.0, shade: 0.0 }; 3];
-        let mut col = [0.0; 3];
+        let mut sv = [ScreenVertex {
+            x: 0.0,
+            y: 0.0,
+            depth: 0.0,
+            rgb: [0.0; 3],
+        }; 3];
         for (k, &i) in t.iter().enumerate() {
             let i = i as usize;
             let mut nv = normalize(normals[i]);
@@ -185,13 +216,15 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
             if back {
                 shade *= 0.45;
             }
-            sv[k] = ScreenVertex { x: screen[i][0], y: screen[i][1], depth: screen[i][2], shade };
-            let c = colour_of(i);
-            for j in 0..3 {
-                col[j] += c[j] / 3.0;
-            }
+            let rgb = colour_of(i).map(|c| c * shade);
+            sv[k] = ScreenVertex {
+                x: screen[i][0],
+                y: screen[i][1],
+                depth: screen[i][2],
+                rgb,
+            };
         }
-        canvas.triangle(sv, col);
+        canvas.triangle(sv);
     }
     canvas.image
 }
@@ -232,10 +265,18 @@ pub fn render_grid_views(
 fn tri_normal(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3]) -> [f64; 3] {
     let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
     let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-    [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+    [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ]
 }
 
 fn normalize(v: [f64; 3]) -> [f64; 3] {
     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if n > 0.0 { [v[0] / n, v[1] / n, v[2] / n] } else { [0.0, 0.0, 1.0] }
+    if n > 0.0 {
+        [v[0] / n, v[1] / n, v[2] / n]
+    } else {
+        [0.0, 0.0, 1.0]
+    }
 }

@@ -3,7 +3,7 @@
 use super::image::Image;
 
 /// A vertex in screen space: pixel x, pixel y (down), depth (larger is nearer), and its
-/// shade in `[0, 1]`.
+/// shaded colour (0-255 per channel).
 #[derive(Clone, Copy, Debug)]
 pub struct ScreenVertex {
     /// Pixel column.
@@ -12,8 +12,8 @@ pub struct ScreenVertex {
     pub y: f64,
     /// Depth, larger is nearer the viewer.
     pub depth: f64,
-    /// Lambert shade.
-    pub shade: f64,
+    /// Shaded colour.
+    pub rgb: [f64; 3],
 }
 
 /// A colour image with a depth buffer.
@@ -32,17 +32,37 @@ impl Canvas {
         }
     }
 
-    /// Fills a triangle with Gouraud-interpolated shade times `colour`, depth-tested.
-    pub fn triangle(&mut self, v: [ScreenVertex; 3], colour: [f64; 3]) {
+    /// Fills a triangle with Gouraud-interpolated colour, depth-tested.
+    pub fn triangle(&mut self, v: [ScreenVertex; 3]) {
         let (w, h) = (self.image.width as i64, self.image.height as i64);
         let area = edge(&v[0], &v[1], v[2].x, v[2].y);
         if area.abs() < 1e-12 {
             return;
         }
-        let minx = v.iter().map(|p| p.x).fold(f64::INFINITY, f64::min).floor().max(0.0) as i64;
-        let maxx = v.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max).ceil().min((w - 1) as f64) as i64;
-        let miny = v.iter().map(|p| p.y).fold(f64::INFINITY, f64::min).floor().max(0.0) as i64;
-        let maxy = v.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max).ceil().min((h - 1) as f64) as i64;
+        let minx = v
+            .iter()
+            .map(|p| p.x)
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            .max(0.0) as i64;
+        let maxx = v
+            .iter()
+            .map(|p| p.x)
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            .min((w - 1) as f64) as i64;
+        let miny = v
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            .max(0.0) as i64;
+        let maxy = v
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            .min((h - 1) as f64) as i64;
         for py in miny..=maxy {
             let cy = py as f64 + 0.5;
             for px in minx..=maxx {
@@ -59,14 +79,18 @@ impl Canvas {
                     continue;
                 }
                 self.depth[i] = d;
-                let s = (w0 * v[0].shade + w1 * v[1].shade + w2 * v[2].shade).clamp(0.0, 1.0);
-                self.image.set(px as u32, py as u32, shade(colour, s));
+                let c = |k: usize| {
+                    (w0 * v[0].rgb[k] + w1 * v[1].rgb[k] + w2 * v[2].rgb[k])
+                        .round()
+                        .clamp(0.0, 255.0) as u8
+                };
+                self.image.set(px as u32, py as u32, [c(0), c(1), c(2)]);
             }
         }
     }
 
     /// Draws a square dot of `size` pixels, depth-tested.
-    pub fn point(&mut self, v: ScreenVertex, size: i64, colour: [f64; 3]) {
+    pub fn point(&mut self, v: ScreenVertex, size: i64) {
         let (w, h) = (self.image.width as i64, self.image.height as i64);
         let x0 = v.x.floor() as i64 - size / 2;
         let y0 = v.y.floor() as i64 - size / 2;
@@ -78,7 +102,8 @@ impl Canvas {
                 let i = (py * w + px) as usize;
                 if v.depth > self.depth[i] {
                     self.depth[i] = v.depth;
-                    self.image.set(px as u32, py as u32, shade(colour, v.shade));
+                    let c = v.rgb.map(|x| x.round().clamp(0.0, 255.0) as u8);
+                    self.image.set(px as u32, py as u32, c);
                 }
             }
         }
@@ -87,9 +112,4 @@ impl Canvas {
 
 fn edge(a: &ScreenVertex, b: &ScreenVertex, x: f64, y: f64) -> f64 {
     (b.x - a.x) * (y - a.y) - (b.y - a.y) * (x - a.x)
-}
-
-fn shade(colour: [f64; 3], s: f64) -> [u8; 3] {
-    let c = |k: usize| (colour[k] * s).round().clamp(0.0, 255.0) as u8;
-    [c(0), c(1), c(2)]
 }

@@ -19,7 +19,7 @@ pub const Y_TOP: f64 = 92.0;
 /// Reference mouth line height.
 pub const Y_MOUTH: f64 = -70.0;
 /// Eyeball rings from the front pole to the back pole.
-pub const EYE_LAT: usize = 9;
+pub const EYE_LAT: usize = 16;
 /// Eyeball vertices per ring.
 pub const EYE_LON: usize = 16;
 
@@ -126,10 +126,7 @@ impl Layout {
         let mut next = 0u32;
         let is_slit = |r: usize, c: usize| {
             (r == mouth_row && c > mouth_cols.0 && c < mouth_cols.1)
-                || (r == eye_row
-                    && eye_cols
-                        .iter()
-                        .any(|&(c0, c1)| c > c0 && c < c1))
+                || (r == eye_row && eye_cols.iter().any(|&(c0, c1)| c > c0 && c < c1))
         };
         for r in 0..N_ROWS {
             for c in 0..N_COLS {

@@ -98,7 +98,8 @@ pub fn topology() -> Polygons {
 
 /// The MPEG-4 feature points of the built-in face (the same vertices for every person).
 pub fn features() -> FeatureMap {
-    landmarks::features()
+    static F: std::sync::OnceLock<FeatureMap> = std::sync::OnceLock::new();
+    F.get_or_init(landmarks::features).clone()
 }
 
 /// Per-vertex colours for rendering the built-in face: skin, lips, eye whites, irises and
@@ -119,10 +120,15 @@ pub fn vertex_colours() -> Vec<[u8; 3]> {
     }
     for &s in &lay.eye_start {
         for k in 0..layout::EYE_VERTICES {
-            let ring = if k == 0 { 0 } else { 1 + (k - 1) / layout::EYE_LON };
+            let ring = if k == 0 {
+                0
+            } else {
+                1 + (k - 1) / layout::EYE_LON
+            };
             out[s + k] = match ring {
                 0 | 1 => [20, 16, 16],
-                2 | 3 => [84, 118, 70],
+                2 => [70, 104, 60],
+                3 => [96, 128, 80],
                 _ => [240, 240, 236],
             };
         }
@@ -174,22 +180,20 @@ pub fn try_dataset(opts: &BuiltinOptions) -> Result<Dataset, BuiltinError> {
                 .animate(&neutral, name, &style, gain, opts.frames)
                 .ok_or_else(|| BuiltinError::UnknownExpression(name.clone()))?;
             let n = neutral.len();
-            let flat: Vec<Vec<f64>> = frames
-                .into_iter()
-                .enumerate()
-                .map(|(t, f)| {
-                    let mut out: Vec<f64> = f.into_iter().flatten().collect();
-                    if t > 0 && opts.noise_mm > 0.0 {
-                        for x in &mut out {
-                            *x += opts.noise_mm * rng.normal();
-                        }
-                    }
-                    out
-                })
-                .collect();
-            let mut seq = MeshSequence::new(n, flat).map_err(|e| {
-                BuiltinError::Invalid("frames", e.to_string())
-            })?;
+            let mut noise = util::FastNormal::new(&mut rng);
+            let mut flat: Vec<Vec<f64>> = Vec::with_capacity(frames.len());
+            for (t, f) in frames.iter().enumerate() {
+                let mut out = Vec::with_capacity(3 * f.len());
+                for v in f {
+                    out.extend_from_slice(v);
+                }
+                if t > 0 && opts.noise_mm > 0.0 {
+                    noise.add(&mut out, opts.noise_mm);
+                }
+                flat.push(out);
+            }
+            let mut seq = MeshSequence::new(n, flat)
+                .map_err(|e| BuiltinError::Invalid("frames", e.to_string()))?;
             if opts.head_motion {
                 let poses = head_poses(&style, &mut rng, opts.frames);
                 seq = seq
@@ -215,15 +219,21 @@ pub fn try_dataset(opts: &BuiltinOptions) -> Result<Dataset, BuiltinError> {
 /// Smooth rigid head motion (a few degrees of nod, turn and tilt about the top of the spine,
 /// plus a little sway); the first pose is the identity.
 fn head_poses(style: &MotionStyle, rng: &mut Rng, n: usize) -> Vec<Matrix4<f64>> {
-    let amp = [rng.range(2.0, 5.0), rng.range(3.0, 7.0), rng.range(1.0, 3.0)];
+    let amp = [
+        rng.range(2.0, 5.0),
+        rng.range(3.0, 7.0),
+        rng.range(1.0, 3.0),
+    ];
     let pivot = Vector3::new(0.0, -115.0, -70.0);
     (0..n)
         .map(|t| {
             let tau = t as f64 / n as f64;
             let w = std::f64::consts::TAU * tau;
             let ang = |k: usize, f: f64| {
-                (amp[k] * ((f * w + style.head_phase + k as f64).sin() - (style.head_phase + k as f64).sin()))
-                    .to_radians()
+                (amp[k]
+                    * ((f * w + style.head_phase + k as f64).sin()
+                        - (style.head_phase + k as f64).sin()))
+                .to_radians()
             };
             let rot = Rotation3::from_euler_angles(ang(0, 1.0), ang(1, 2.0), ang(2, 1.0));
             let sway = Vector3::new(3.0 * (w).sin(), 1.5 * (2.0 * w).sin(), 0.0);

@@ -33,12 +33,26 @@ struct Action {
 
 /// An arc: the point starts moving along `dir`, curving towards `bend`, on a circle of
 /// `radius`, and travels `distance` at full activation. Returns (pivot, axis, angle).
-fn arc(point: [f64; 3], dir: [f64; 3], bend: [f64; 3], radius: f64, distance: f64) -> ([f64; 3], [f64; 3], f64) {
+fn arc(
+    point: [f64; 3],
+    dir: [f64; 3],
+    bend: [f64; 3],
+    radius: f64,
+    distance: f64,
+) -> ([f64; 3], [f64; 3], f64) {
     let d = normalize(dir);
     let dot = bend[0] * d[0] + bend[1] * d[1] + bend[2] * d[2];
-    let n = normalize([bend[0] - dot * d[0], bend[1] - dot * d[1], bend[2] - dot * d[2]]);
+    let n = normalize([
+        bend[0] - dot * d[0],
+        bend[1] - dot * d[1],
+        bend[2] - dot * d[2],
+    ]);
     // The path curves towards the pivot, which lies `radius` away along the bend.
-    let pivot = [point[0] + radius * n[0], point[1] + radius * n[1], point[2] + radius * n[2]];
+    let pivot = [
+        point[0] + radius * n[0],
+        point[1] + radius * n[1],
+        point[2] + radius * n[2],
+    ];
     // axis = d x n, so that axis x (point - pivot) = radius * d.
     let axis = [
         d[1] * n[2] - d[2] * n[1],
@@ -99,93 +113,412 @@ impl Rig {
             let lat = smoothstep(mw + 4.0, mw - 4.0, p[0].abs());
             let vert = smoothstep(my + 4.0, my - 24.0, p[1]);
             let w = lat * lower[i] + (1.0 - lat) * vert;
-            w * smoothstep(hinge[2] - 5.0, hinge[2] + 40.0, p[2]) * smoothstep(fr.chin_y - 26.0, fr.chin_y - 8.0, p[1])
+            w * smoothstep(hinge[2] - 5.0, hinge[2] + 40.0, p[2])
+                * smoothstep(fr.chin_y - 26.0, fr.chin_y - 8.0, p[1])
         });
-        actions.push(("jaw", Action { weights: jaw, pivot: hinge, axis: [1.0, 0.0, 0.0], angle: 0.24, group: Group::Mouth, side: 0.0 }));
+        actions.push((
+            "jaw",
+            Action {
+                weights: jaw,
+                pivot: hinge,
+                axis: [1.0, 0.0, 0.0],
+                angle: 0.24,
+                group: Group::Mouth,
+                side: 0.0,
+            },
+        ));
         for side in [1.0, -1.0] {
             let corner = [side * mw, my, neutral_corner_z(neutral, lay, side)];
             let near_corner = |p: &[f64; 3], r: f64| {
-                let dx = (p[0] - corner[0]) * if (p[0] - corner[0]) * side > 0.0 { 0.6 } else { 1.0 };
+                let dx = (p[0] - corner[0])
+                    * if (p[0] - corner[0]) * side > 0.0 {
+                        0.6
+                    } else {
+                        1.0
+                    };
                 bump((dx * dx + (p[1] - corner[1]).powi(2)).sqrt(), r)
             };
             let w_corner = collect(&|_, p| near_corner(p, 22.0) * (p[0] * side > 0.0) as u8 as f64);
-            let (pv, ax, an) = arc(corner, mirror([0.55, 0.7, -0.35], side), mirror([-0.5, 0.1, -0.8], side), 28.0, 12.0);
-            actions.push(("smile", Action { weights: w_corner.clone(), pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
-            let (pv, ax, an) = arc(corner, mirror([0.2, -1.0, -0.1], side), mirror([-0.7, 0.0, -0.4], side), 30.0, 6.5);
-            actions.push(("corner_down", Action { weights: w_corner.clone(), pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
-            let (pv, ax, an) = arc(corner, mirror([-1.0, 0.0, 0.25], side), mirror([0.0, 0.0, -1.0], side), 40.0, 3.5);
-            actions.push(("corner_narrow", Action { weights: w_corner.clone(), pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
-            let (pv, ax, an) = arc(corner, mirror([1.0, -0.25, -0.3], side), mirror([0.0, 0.3, -1.0], side), 35.0, 7.0);
-            actions.push(("corner_stretch", Action { weights: w_corner, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            let (pv, ax, an) = arc(
+                corner,
+                mirror([0.55, 0.7, -0.35], side),
+                mirror([-0.5, 0.1, -0.8], side),
+                28.0,
+                12.0,
+            );
+            actions.push((
+                "smile",
+                Action {
+                    weights: w_corner.clone(),
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Mouth,
+                    side,
+                },
+            ));
+            let (pv, ax, an) = arc(
+                corner,
+                mirror([0.2, -1.0, -0.1], side),
+                mirror([-0.7, 0.0, -0.4], side),
+                30.0,
+                6.5,
+            );
+            actions.push((
+                "corner_down",
+                Action {
+                    weights: w_corner.clone(),
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Mouth,
+                    side,
+                },
+            ));
+            let (pv, ax, an) = arc(
+                corner,
+                mirror([-1.0, 0.0, 0.25], side),
+                mirror([0.0, 0.0, -1.0], side),
+                40.0,
+                3.5,
+            );
+            actions.push((
+                "corner_narrow",
+                Action {
+                    weights: w_corner.clone(),
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Mouth,
+                    side,
+                },
+            ));
+            let (pv, ax, an) = arc(
+                corner,
+                mirror([1.0, -0.25, -0.3], side),
+                mirror([0.0, 0.3, -1.0], side),
+                35.0,
+                7.0,
+            );
+            actions.push((
+                "corner_stretch",
+                Action {
+                    weights: w_corner,
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Mouth,
+                    side,
+                },
+            ));
             // Cheek raise.
             let cc = [side * (id.eye_half_sep + 6.0), -30.0, 0.0];
-            let w = collect(&|_, p| bump(((p[0] - cc[0]).powi(2) + ((p[1] - cc[1]) * 1.2).powi(2)).sqrt(), 26.0) * (p[0] * side > 0.0) as u8 as f64 * smoothstep(-6.0, -12.0, p[1]).max(0.35));
-            let (pv, ax, an) = arc(cc, mirror([0.15, 1.0, 0.25], side), [0.0, 0.0, -1.0], 40.0, 4.5);
-            actions.push(("cheek_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            let w = collect(&|_, p| {
+                bump(
+                    ((p[0] - cc[0]).powi(2) + ((p[1] - cc[1]) * 1.2).powi(2)).sqrt(),
+                    26.0,
+                ) * (p[0] * side > 0.0) as u8 as f64
+                    * smoothstep(-6.0, -12.0, p[1]).max(0.35)
+            });
+            let (pv, ax, an) = arc(
+                cc,
+                mirror([0.15, 1.0, 0.25], side),
+                [0.0, 0.0, -1.0],
+                40.0,
+                4.5,
+            );
+            actions.push((
+                "cheek_raise",
+                Action {
+                    weights: w,
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Mouth,
+                    side,
+                },
+            ));
             // Brows: whole-brow raise, inner raise, lower-and-squeeze.
             let ex = side * id.eye_half_sep;
             let above = |p: &[f64; 3]| smoothstep(2.0, 9.0, p[1]);
-            let w = collect(&|_, p| bump(((p[0] - ex) / 1.5).hypot(p[1] - fr.brow_y), 30.0) * above(p) * (p[0] * side > -4.0) as u8 as f64);
+            let w = collect(&|_, p| {
+                bump(((p[0] - ex) / 1.5).hypot(p[1] - fr.brow_y), 30.0)
+                    * above(p)
+                    * (p[0] * side > -4.0) as u8 as f64
+            });
             let bp = [ex, fr.brow_y, 0.0];
             let (pv, ax, an) = arc(bp, [0.0, 1.0, -0.05], [0.0, 0.0, -1.0], 70.0, 9.0);
-            actions.push(("brow_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Brow, side }));
-            let ib = [side * (id.eye_half_sep - id.eye_half_width * 0.8), fr.brow_y - 2.0, 0.0];
-            let w = collect(&|_, p| bump((p[0] - ib[0]).hypot((p[1] - ib[1]) * 1.1), 20.0) * above(p) * (p[0] * side > -2.0) as u8 as f64);
-            let (pv, ax, an) = arc(ib, mirror([-0.15, 1.0, 0.0], side), mirror([1.0, 0.0, -0.3], side), 28.0, 6.0);
-            actions.push(("inner_brow_raise", Action { weights: w.clone(), pivot: pv, axis: ax, angle: an, group: Group::Brow, side }));
-            let w2 = collect(&|_, p| bump((p[0] - ib[0]).hypot((p[1] - ib[1]) * 1.1), 24.0) * smoothstep(-1.0, 6.0, p[1]) * (p[0] * side > -6.0) as u8 as f64);
-            let (pv, ax, an) = arc(ib, mirror([-0.55, -0.8, 0.15], side), mirror([0.6, -0.2, -0.5], side), 30.0, 6.0);
-            actions.push(("brow_squeeze", Action { weights: w2, pivot: pv, axis: ax, angle: an, group: Group::Brow, side }));
+            actions.push((
+                "brow_raise",
+                Action {
+                    weights: w,
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Brow,
+                    side,
+                },
+            ));
+            let ib = [
+                side * (id.eye_half_sep - id.eye_half_width * 0.8),
+                fr.brow_y - 2.0,
+                0.0,
+            ];
+            let w = collect(&|_, p| {
+                bump((p[0] - ib[0]).hypot((p[1] - ib[1]) * 1.1), 20.0)
+                    * above(p)
+                    * (p[0] * side > -2.0) as u8 as f64
+            });
+            let (pv, ax, an) = arc(
+                ib,
+                mirror([-0.15, 1.0, 0.0], side),
+                mirror([1.0, 0.0, -0.3], side),
+                28.0,
+                6.0,
+            );
+            actions.push((
+                "inner_brow_raise",
+                Action {
+                    weights: w.clone(),
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Brow,
+                    side,
+                },
+            ));
+            let w2 = collect(&|_, p| {
+                bump((p[0] - ib[0]).hypot((p[1] - ib[1]) * 1.1), 24.0)
+                    * smoothstep(-1.0, 6.0, p[1])
+                    * (p[0] * side > -6.0) as u8 as f64
+            });
+            let (pv, ax, an) = arc(
+                ib,
+                mirror([-0.55, -0.8, 0.15], side),
+                mirror([0.6, -0.2, -0.5], side),
+                30.0,
+                6.0,
+            );
+            actions.push((
+                "brow_squeeze",
+                Action {
+                    weights: w2,
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Brow,
+                    side,
+                },
+            ));
             // Lids rotate about the eyeball centre.
             let e = fr.eye_centre[if side > 0.0 { 1 } else { 0 }];
             let lid = |p: &[f64; 3], up: bool| {
                 let dx = (p[0] - e[0]) / (id.eye_half_width + 4.0);
                 let dy = p[1] - e[1];
-                let part = if up { smoothstep(-0.5, 1.0, dy) } else { smoothstep(0.5, -1.0, dy) };
+                let part = if up {
+                    smoothstep(-0.5, 1.0, dy)
+                } else {
+                    smoothstep(0.5, -1.0, dy)
+                };
                 let reach = if up { 13.0 } else { 10.0 };
                 part * bump(dx.hypot(dy / reach), 1.0)
             };
             let w = collect(&|_, p| lid(p, true));
-            actions.push(("upper_lid", Action { weights: w, pivot: e, axis: [1.0, 0.0, 0.0], angle: -0.3, group: Group::Lid, side }));
+            actions.push((
+                "upper_lid",
+                Action {
+                    weights: w,
+                    pivot: e,
+                    axis: [1.0, 0.0, 0.0],
+                    angle: -0.3,
+                    group: Group::Lid,
+                    side,
+                },
+            ));
             let w = collect(&|_, p| lid(p, false));
-            actions.push(("lower_lid", Action { weights: w, pivot: e, axis: [1.0, 0.0, 0.0], angle: -0.22, group: Group::Lid, side }));
+            actions.push((
+                "lower_lid",
+                Action {
+                    weights: w,
+                    pivot: e,
+                    axis: [1.0, 0.0, 0.0],
+                    angle: -0.22,
+                    group: Group::Lid,
+                    side,
+                },
+            ));
             // Nostril flare.
             let nw = [side * (id.nose_half_width - 4.0), fr.nose_base_y + 4.0, 0.0];
-            let w = collect(&|_, p| bump((p[0] - nw[0]).hypot(p[1] - nw[1]), 9.0) * (p[0] * side > 0.0) as u8 as f64);
-            let (pv, ax, an) = arc(nw, mirror([1.0, 0.3, 0.0], side), [0.0, 0.0, -1.0], 20.0, 1.8);
-            actions.push(("nostril_flare", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side }));
+            let w = collect(&|_, p| {
+                bump((p[0] - nw[0]).hypot(p[1] - nw[1]), 9.0) * (p[0] * side > 0.0) as u8 as f64
+            });
+            let (pv, ax, an) = arc(
+                nw,
+                mirror([1.0, 0.3, 0.0], side),
+                [0.0, 0.0, -1.0],
+                20.0,
+                1.8,
+            );
+            actions.push((
+                "nostril_flare",
+                Action {
+                    weights: w,
+                    pivot: pv,
+                    axis: ax,
+                    angle: an,
+                    group: Group::Mouth,
+                    side,
+                },
+            ));
         }
         // Midline actions: chin raise, upper lip raise, lip press, nose wrinkle.
-        let w = collect(&|i, p| bump(p[0].hypot((p[1] - (my - 20.0)) * 1.1), 24.0) * lower[i].max(smoothstep(my, my - 6.0, p[1])));
-        let (pv, ax, an) = arc([0.0, my - 20.0, 0.0], [0.0, 1.0, 0.4], [0.0, 0.0, -1.0], 35.0, 4.0);
-        actions.push(("chin_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side: 0.0 }));
-        let w = collect(&|i, p| (1.0 - lower[i]) * bump((p[0] / 1.3).hypot(p[1] - my - 4.0), 22.0) * smoothstep(fr.nose_base_y + 2.0, fr.nose_base_y - 4.0, p[1]));
-        let (pv, ax, an) = arc([0.0, my + 4.0, 0.0], [0.0, 1.0, 0.3], [0.0, 0.0, -1.0], 30.0, 3.5);
-        actions.push(("upper_lip_raise", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side: 0.0 }));
+        let w = collect(&|i, p| {
+            bump(p[0].hypot((p[1] - (my - 20.0)) * 1.1), 24.0)
+                * lower[i].max(smoothstep(my, my - 6.0, p[1]))
+        });
+        let (pv, ax, an) = arc(
+            [0.0, my - 20.0, 0.0],
+            [0.0, 1.0, 0.4],
+            [0.0, 0.0, -1.0],
+            35.0,
+            4.0,
+        );
+        actions.push((
+            "chin_raise",
+            Action {
+                weights: w,
+                pivot: pv,
+                axis: ax,
+                angle: an,
+                group: Group::Mouth,
+                side: 0.0,
+            },
+        ));
+        let w = collect(&|i, p| {
+            (1.0 - lower[i])
+                * bump((p[0] / 1.3).hypot(p[1] - my - 4.0), 22.0)
+                * smoothstep(fr.nose_base_y + 2.0, fr.nose_base_y - 4.0, p[1])
+        });
+        let (pv, ax, an) = arc(
+            [0.0, my + 4.0, 0.0],
+            [0.0, 1.0, 0.3],
+            [0.0, 0.0, -1.0],
+            30.0,
+            3.5,
+        );
+        actions.push((
+            "upper_lip_raise",
+            Action {
+                weights: w,
+                pivot: pv,
+                axis: ax,
+                angle: an,
+                group: Group::Mouth,
+                side: 0.0,
+            },
+        ));
         let w = collect(&|_, p| smoothstep(mw + 3.0, mw - 6.0, p[0].abs()) * bump(p[1] - my, 10.0));
-        let (pv, ax, an) = arc([0.0, my, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0], 30.0, 2.5);
-        actions.push(("lip_press", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Mouth, side: 0.0 }));
+        let (pv, ax, an) = arc(
+            [0.0, my, 0.0],
+            [0.0, 0.0, -1.0],
+            [0.0, -1.0, 0.0],
+            30.0,
+            2.5,
+        );
+        actions.push((
+            "lip_press",
+            Action {
+                weights: w,
+                pivot: pv,
+                axis: ax,
+                angle: an,
+                group: Group::Mouth,
+                side: 0.0,
+            },
+        ));
         let w = collect(&|_, p| bump((p[0] / 1.4).hypot(p[1] - 0.3 * fr.nose_base_y), 18.0));
-        let (pv, ax, an) = arc([0.0, 0.3 * fr.nose_base_y, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, -1.0], 30.0, 2.5);
-        actions.push(("nose_wrinkle", Action { weights: w, pivot: pv, axis: ax, angle: an, group: Group::Brow, side: 0.0 }));
+        let (pv, ax, an) = arc(
+            [0.0, 0.3 * fr.nose_base_y, 0.0],
+            [0.0, 1.0, 0.1],
+            [0.0, 0.0, -1.0],
+            30.0,
+            2.5,
+        );
+        actions.push((
+            "nose_wrinkle",
+            Action {
+                weights: w,
+                pivot: pv,
+                axis: ax,
+                angle: an,
+                group: Group::Brow,
+                side: 0.0,
+            },
+        ));
         Rig { actions }
     }
 }
 
 fn neutral_corner_z(neutral: &[[f64; 3]], lay: &super::layout::Layout, side: f64) -> f64 {
-    let c = if side > 0.0 { lay.mouth_cols.1 } else { lay.mouth_cols.0 };
+    let c = if side > 0.0 {
+        lay.mouth_cols.1
+    } else {
+        lay.mouth_cols.0
+    };
     neutral[lay.upper(lay.mouth_row, c)][2]
 }
 
 /// The recipe of an expression: (action name, gain). Unknown names give `None`.
 fn recipe(expression: &str) -> Option<&'static [(&'static str, f64)]> {
     Some(match expression {
-        "smile" => &[("jaw", 0.12), ("smile", 1.0), ("cheek_raise", 1.0), ("lower_lid", 0.7), ("upper_lip_raise", 0.35)],
-        "surprise" => &[("jaw", 1.0), ("brow_raise", 1.0), ("inner_brow_raise", 0.3), ("upper_lid", 1.0), ("corner_narrow", 0.5)],
-        "anger" => &[("brow_squeeze", 1.0), ("upper_lid", -0.4), ("lower_lid", 0.6), ("lip_press", 1.0), ("corner_narrow", 0.7), ("chin_raise", 0.6), ("nostril_flare", 1.0), ("nose_wrinkle", 0.3)],
-        "sadness" => &[("inner_brow_raise", 1.0), ("brow_squeeze", 0.35), ("upper_lid", -0.45), ("corner_down", 1.0), ("chin_raise", 1.0), ("jaw", 0.05)],
-        "disgust" => &[("upper_lip_raise", 1.0), ("nose_wrinkle", 1.0), ("brow_squeeze", 0.6), ("corner_down", 0.4), ("lower_lid", 0.5), ("nostril_flare", 0.6)],
-        "fear" => &[("brow_raise", 0.6), ("inner_brow_raise", 0.9), ("brow_squeeze", 0.3), ("upper_lid", 1.0), ("corner_stretch", 1.0), ("jaw", 0.35)],
+        "smile" => &[
+            ("jaw", 0.12),
+            ("smile", 1.0),
+            ("cheek_raise", 1.0),
+            ("lower_lid", 0.7),
+            ("upper_lip_raise", 0.35),
+        ],
+        "surprise" => &[
+            ("jaw", 1.0),
+            ("brow_raise", 1.0),
+            ("inner_brow_raise", 0.3),
+            ("upper_lid", 1.0),
+            ("corner_narrow", 0.5),
+        ],
+        "anger" => &[
+            ("brow_squeeze", 1.0),
+            ("upper_lid", -0.4),
+            ("lower_lid", 0.6),
+            ("lip_press", 1.0),
+            ("corner_narrow", 0.7),
+            ("chin_raise", 0.6),
+            ("nostril_flare", 1.0),
+            ("nose_wrinkle", 0.3),
+        ],
+        "sadness" => &[
+            ("inner_brow_raise", 1.0),
+            ("brow_squeeze", 0.35),
+            ("upper_lid", -0.45),
+            ("corner_down", 1.0),
+            ("chin_raise", 1.0),
+            ("jaw", 0.05),
+        ],
+        "disgust" => &[
+            ("upper_lip_raise", 1.0),
+            ("nose_wrinkle", 1.0),
+            ("brow_squeeze", 0.6),
+            ("corner_down", 0.4),
+            ("lower_lid", 0.5),
+            ("nostril_flare", 0.6),
+        ],
+        "fear" => &[
+            ("brow_raise", 0.6),
+            ("inner_brow_raise", 0.9),
+            ("brow_squeeze", 0.3),
+            ("upper_lid", 1.0),
+            ("corner_stretch", 1.0),
+            ("jaw", 0.35),
+        ],
         _ => return None,
     })
 }
@@ -234,7 +567,11 @@ impl Rig {
             };
         let mut frames = Vec::with_capacity(n_frames);
         for t in 0..n_frames {
-            let tau = if n_frames > 1 { t as f64 / (n_frames - 1) as f64 } else { 0.0 };
+            let tau = if n_frames > 1 {
+                t as f64 / (n_frames - 1) as f64
+            } else {
+                0.0
+            };
             let mut f = neutral.to_vec();
             for (name, action) in &self.actions {
                 let Some(&(_, g)) = recipe.iter().find(|(n, _)| n == name) else {

@@ -37,10 +37,7 @@ pub fn frame(id: &Identity) -> Frame {
         nose_base_y,
         chin_y,
         brow_y: id.brow_height,
-        eye_centre: [
-            [-id.eye_half_sep, 0.0, ez],
-            [id.eye_half_sep, 0.0, ez],
-        ],
+        eye_centre: [[-id.eye_half_sep, 0.0, ez], [id.eye_half_sep, 0.0, ez]],
         jaw_hinge: [0.0, nose_base_y + 18.0, -id.head_half_depth * 0.72],
     }
 }
@@ -113,7 +110,10 @@ pub fn neutral_vertices(id: &Identity) -> Vec<[f64; 3]> {
         }
     }
     for (e, &start) in lay.eye_start.iter().enumerate() {
-        eyeball(&fr.eye_centre[e], &mut out[start..start + super::layout::EYE_VERTICES]);
+        eyeball(
+            &fr.eye_centre[e],
+            &mut out[start..start + super::layout::EYE_VERTICES],
+        );
     }
     out
 }
@@ -188,7 +188,11 @@ fn grid_point(id: &Identity, fr: &Frame, lay: &Layout, r: usize, c: usize, copy:
         let h = 0.5 * id.eye_open * (1.0 - dx * dx).max(0.0).powf(0.6);
         let on_slit = r == lay.eye_row;
         if on_slit {
-            y += if copy == Copy::Upper { 1.1 * h } else { -0.9 * h };
+            y += if copy == Copy::Upper {
+                1.1 * h
+            } else {
+                -0.9 * h
+            };
         } else if y0 > 0.0 {
             y += 1.1 * h * (1.0 - y0 / 14.0).max(0.0);
         } else {
@@ -248,8 +252,16 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
         }
     }
     // Chin boss and the groove under the lower lip.
-    dz += 6.0 * bump(((x / 1.6).powi(2) + (y - fr.chin_y - 13.0).powi(2)).sqrt(), 20.0);
-    dz -= 2.0 * bump(((x / 2.5).powi(2) + (y - fr.mouth_y + 15.0).powi(2)).sqrt(), 6.0);
+    dz += 6.0
+        * bump(
+            ((x / 1.6).powi(2) + (y - fr.chin_y - 13.0).powi(2)).sqrt(),
+            20.0,
+        );
+    dz -= 2.0
+        * bump(
+            ((x / 2.5).powi(2) + (y - fr.mouth_y + 15.0).powi(2)).sqrt(),
+            6.0,
+        );
     // Cheekbones.
     let cx = id.eye_half_sep + 13.0;
     let dc = ((ax - cx).powi(2) + ((y + 22.0) * 1.2).powi(2)).sqrt();
@@ -257,7 +269,13 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
     // Brow ridge and the brows themselves (a narrow raised arc).
     let bx = (ax - id.eye_half_sep) / (id.eye_half_width + 6.0);
     let brow_line = brow_line(id, bx);
-    dz += id.brow_ridge * bump(((ax - id.eye_half_sep) / 1.8).abs().hypot(y - brow_line + 2.0), 14.0);
+    dz += id.brow_ridge
+        * bump(
+            ((ax - id.eye_half_sep) / 1.8)
+                .abs()
+                .hypot(y - brow_line + 2.0),
+            14.0,
+        );
     if bx.abs() < 1.1 {
         let d = (y - brow_line).abs();
         dz += 1.6 * bump(d, 4.0) * smoothstep(1.1, 0.8, bx.abs());
@@ -268,7 +286,9 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
 /// Vermilion height of the upper (or lower) lip at `x`.
 pub fn lip_height(id: &Identity, x: f64, upper: bool) -> f64 {
     let ax = x.abs();
-    let across = (1.0 - (ax / (id.mouth_half_width + 1.5)).powi(2)).max(0.0).sqrt();
+    let across = (1.0 - (ax / (id.mouth_half_width + 1.5)).powi(2))
+        .max(0.0)
+        .sqrt();
     if upper {
         7.5 * id.lip_thickness * (0.6 + 0.4 * across) + 1.5 * bump(ax - 5.0, 4.0)
     } else {
@@ -332,8 +352,8 @@ fn eyeball(centre: &[f64; 3], out: &mut [[f64; 3]]) {
     out[0] = [centre[0], centre[1], centre[2] + r + 1.0];
     for k in 1..EYE_LAT {
         let theta = std::f64::consts::PI * k as f64 / EYE_LAT as f64;
-        let cornea = if theta < 0.62 {
-            1.0 * (1.0 - theta / 0.62).max(0.0).sqrt() + 0.25
+        let cornea = if theta < 0.6 {
+            0.8 * (1.0 - theta / 0.6).max(0.0).sqrt() + 0.2
         } else {
             0.0
         };

@@ -52,6 +52,42 @@ impl Rng {
     }
 }
 
+/// Fast Gaussian noise for large arrays: draws from a fixed table of 16,384 standard
+/// normal samples with indices from a 64-bit LCG seeded by `rng` (cheap even in debug
+/// builds; the table is built once).
+pub struct FastNormal {
+    state: u64,
+}
+
+impl FastNormal {
+    /// A noise source seeded from `rng`.
+    pub fn new(rng: &mut Rng) -> Self {
+        FastNormal {
+            state: rng.next_u64() | 1,
+        }
+    }
+
+    /// Adds `sigma` x N(0, 1) noise to every value of `values`.
+    pub fn add(&mut self, values: &mut [f64], sigma: f64) {
+        static TABLE: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+        let table = TABLE.get_or_init(|| {
+            let mut r = Rng::new(0x0015_E0A1, 3);
+            (0..NORMAL_TABLE).map(|_| r.normal()).collect()
+        });
+        let mut s = self.state;
+        for v in values.iter_mut() {
+            s = s
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            *v += sigma * table[(s >> 50) as usize];
+        }
+        self.state = s;
+    }
+}
+
+/// Size of the [`FastNormal`] table (2^14, indexed by the top 14 bits of the LCG).
+const NORMAL_TABLE: usize = 1 << 14;
+
 /// Cubic Hermite `smoothstep` of `x` between `e0` and `e1` (0 below, 1 above).
 pub fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
@@ -89,7 +125,11 @@ pub fn curve(knots: &[(f64, f64)], x: f64) -> f64 {
     let (x1, y1) = knots[i + 1];
     let h = x1 - x0;
     let slope = |a: usize, b: usize| (knots[b].1 - knots[a].1) / (knots[b].0 - knots[a].0);
-    let m0 = if i == 0 { slope(0, 1) } else { slope(i - 1, i + 1) };
+    let m0 = if i == 0 {
+        slope(0, 1)
+    } else {
+        slope(i - 1, i + 1)
+    };
     let m1 = if i + 2 >= n {
         slope(i, i + 1)
     } else {
@@ -160,7 +200,12 @@ mod tests {
         let k = [(0.0, 1.0), (1.0, 3.0), (3.0, 2.0)];
         assert!((curve(&k, 1.0) - 3.0).abs() < 1e-12);
         assert!((linear(&k, 2.0) - 2.5).abs() < 1e-12);
-        let p = rotate([1.0, 0.0, 0.0], [0.0; 3], [0.0, 0.0, 1.0], std::f64::consts::FRAC_PI_2);
+        let p = rotate(
+            [1.0, 0.0, 0.0],
+            [0.0; 3],
+            [0.0, 0.0, 1.0],
+            std::f64::consts::FRAC_PI_2,
+        );
         assert!((p[0]).abs() < 1e-12 && (p[1] - 1.0).abs() < 1e-12);
         let mut r = Rng::new(1, 2);
         let m: f64 = (0..2000).map(|_| r.normal()).sum::<f64>() / 2000.0;

@@ -106,9 +106,11 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
-/// The vertex a FAP unit moves most: `(vertex, clear)`. Ties (equal largest displacement)
-/// go to the tied vertex nearest their centroid, lowest index first; `clear` is false
-/// when that choice is ambiguous (nearest not within half the second-nearest distance).
+/// The vertex a FAP unit moves most: `(vertex, clear)`. When several vertices share the
+/// largest displacement, the tied vertex nearest their centroid is taken if it is clearly
+/// the nearest (within half the next distance, e.g. the midline vertex of a symmetric
+/// set); otherwise the point is ambiguous (`clear` false) and is placed at the mesh vertex
+/// nearest the centroid (lowest index on ties).
 pub fn most_moved(unit: &FapUnit, vertices: &[[f64; 3]]) -> Option<(usize, bool)> {
     let mag = |d: [f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
     let max = unit.displacements.iter().map(|(_, d)| mag(*d)).fold(0.0, f64::max);
@@ -132,10 +134,15 @@ pub fn most_moved(unit: &FapUnit, vertices: &[[f64; 3]]) -> Option<(usize, bool)
             c[k] += vertices[v][k] / tied.len() as f64;
         }
     }
-    let mut by: Vec<(f64, usize)> = tied.iter().map(|&v| (dist(vertices[v], c), v)).collect();
-    by.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let clear = by[0].0 < 0.5 * by[1].0;
-    Some((by[0].1, clear))
+    // Distances are compared on a 1e-9 grid, so rounding noise ties go to the lower index.
+    let key = |v: usize| ((dist(vertices[v], c) * 1e9).round() as i64, v);
+    let mut by: Vec<(i64, usize)> = tied.iter().map(|&v| key(v)).collect();
+    by.sort_unstable();
+    if (by[0].0 as f64) < 0.5 * by[1].0 as f64 {
+        return Some((by[0].1, true));
+    }
+    let nearest = (0..vertices.len()).min_by_key(|&v| key(v))?;
+    Some((nearest, false))
 }
 
 /// Feature points from the FAP units: each FAP's point at the vertex its unit moves most,

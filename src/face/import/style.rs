@@ -66,6 +66,9 @@ pub struct PersonStyle {
     pub ease_out: f64,
     /// Largest lag between successive shapes (fraction of the sequence).
     pub lag: f64,
+    /// How far the left side leads the right (fraction of the sequence; negative = the
+    /// right side leads).
+    pub side_lead: f64,
     /// Relative jitter of each shape's weight.
     pub mix_jitter: f64,
     /// Head motion.
@@ -89,6 +92,7 @@ impl PersonStyle {
             ease_in: uniform(rng, 0.6, 2.2),
             ease_out: uniform(rng, 0.6, 2.2),
             lag: uniform(rng, 0.0, 0.08),
+            side_lead: uniform(rng, -0.04, 0.04),
             mix_jitter: uniform(rng, 0.1, 0.3),
             head: HeadStyle {
                 yaw_deg: uniform(rng, 1.5, 6.0),
@@ -138,9 +142,10 @@ pub fn ease(s: f64, gamma: f64) -> f64 {
 }
 
 impl Timing {
-    /// The timing of shape `k` of `n` under `style`, with per-shape ease exponents.
+    /// The timing of a shape lagging `lag_k` behind the person's onset, with its own ease
+    /// exponents.
     pub fn for_part(style: &PersonStyle, lag_k: f64, rng: &mut ChaCha8Rng) -> Self {
-        let on = style.onset + lag_k;
+        let on = (style.onset + lag_k).max(0.01);
         let peak = (style.apex + 0.6 * lag_k).max(on + 0.05);
         let hold_end = peak + style.hold;
         let off = (style.release - 0.5 * lag_k).clamp(hold_end + 0.05, 0.95);

@@ -69,8 +69,9 @@ pub(super) fn sequence(
 ) -> MeshSequence {
     let mut rng = stream(person.seed, person.index, name_hash(&recipe.name));
     let style = person.style.for_expression(&mut rng);
-    // Per part: which shapes, each side's weight, and the timing.
-    let mut parts: Vec<(Vec<(usize, f64)>, Timing)> = Vec::new();
+    // Per shape: index, weight and timing. Later parts lag; the two sides of a part lag each
+    // other by the person's side lead, so the mix changes along the sequence.
+    let mut active: Vec<(usize, f64, Timing)> = Vec::new();
     let n_parts = recipe.parts.len().max(1) as f64;
     for (k, part) in recipe.parts.iter().enumerate() {
         let include = !part.optional || uniform(&mut rng, 0.0, 1.0) < 0.5;
@@ -81,24 +82,18 @@ pub(super) fn sequence(
             1.0
         };
         let lag_k = style.lag * (k as f64 + uniform(&mut rng, 0.0, 1.0)) / n_parts;
-        let timing = Timing::for_part(&style, lag_k, &mut rng);
-        if !include {
-            continue;
-        }
         let w = part.weight * jitter * amount * style.intensity;
-        let shapes = part
-            .shapes
-            .iter()
-            .map(|&s| {
-                let side = match model.shapes[s].side {
-                    Side::Left => 1.0 + style.asymmetry,
-                    Side::Right => 1.0 - style.asymmetry,
-                    Side::Centre => 1.0,
-                };
-                (s, w * side)
-            })
-            .collect();
-        parts.push((shapes, timing));
+        for &s in &part.shapes {
+            let (gain, lead) = match model.shapes[s].side {
+                Side::Left => (1.0 + style.asymmetry, -0.5 * style.side_lead),
+                Side::Right => (1.0 - style.asymmetry, 0.5 * style.side_lead),
+                Side::Centre => (1.0, 0.0),
+            };
+            let timing = Timing::for_part(&style, lag_k + lead, &mut rng);
+            if include {
+                active.push((s, w * gain, timing));
+            }
+        }
     }
     let t_len = opts.frames;
     let mut frames = Vec::with_capacity(t_len);
@@ -107,17 +102,15 @@ pub(super) fn sequence(
         let u = t as f64 / (t_len - 1) as f64;
         let mut f = person.neutral.clone();
         let mut env: f64 = 0.0;
-        for (shapes, timing) in &parts {
+        for (s, w, timing) in &active {
             let a = timing.activation(u);
             env = env.max(a);
             if a == 0.0 {
                 continue;
             }
-            for &(s, w) in shapes {
-                let aw = a * w;
-                for (x, d) in f.iter_mut().zip(&model.shapes[s].delta) {
-                    *x += aw * d;
-                }
+            let aw = a * w;
+            for (x, d) in f.iter_mut().zip(&model.shapes[*s].delta) {
+                *x += aw * d;
             }
         }
         if t > 0 && opts.noise_mm > 0.0 {

@@ -183,7 +183,10 @@ pub fn vertex_sides(
             }
         }
     }
-    let mut sides: Vec<Side> = sides.into_iter().map(|s| s.unwrap_or(Side::Upper)).collect();
+    let mut sides: Vec<Side> = sides
+        .into_iter()
+        .map(|s| s.unwrap_or(Side::Upper))
+        .collect();
     for (p, fv) in features.iter() {
         let s = point_side(p);
         if s != Side::Both && fv.vertex < n {
@@ -222,13 +225,90 @@ pub fn eye_weight(dist: f64, radius: f64) -> f64 {
     1.0 - smoothstep((dist / radius - 1.02) / 0.06)
 }
 
-/// The compact Wendland C2 kernel (1-q)^4 (4q+1) for q < 1, else 0 (positive definite in 3D).
-pub fn wendland(q: f64) -> f64 {
+/// The compact falloff (1 - q²)² for q < 1, else 0: 1 at the centre with zero slope, 9/16
+/// at half the radius, reaching 0 with zero slope (C1).
+pub fn falloff(q: f64) -> f64 {
     if q >= 1.0 {
         0.0
     } else {
-        let a = 1.0 - q;
-        let a2 = a * a;
-        a2 * a2 * (4.0 * q + 1.0)
+        let a = 1.0 - q * q;
+        a * a
+    }
+}
+
+/// The jaw: FAP 3 (open_jaw) turns the lower face about a hinge axis parallel to x, by the
+/// angle that drops the chin 2.1 by the FAP's displacement; vertices follow with a weight
+/// (1 on the lower lip and chin, fading towards the cheeks, the neck and the hinge).
+///
+/// Hinge: 0.4 ENS0 above the nose bottom 9.15 (else 0.6 MNS0 above the lip line), 1.7 MW0
+/// behind the chin. Shared by extraction and deformation so that lower-face FAPs can be
+/// measured relative to where the jaw carries each point (as players apply them).
+#[derive(Clone, Copy, Debug)]
+pub struct Jaw {
+    /// Hinge point (mm).
+    pub hinge: [f64; 3],
+    line: LipLine,
+    chin: [f64; 3],
+    mw0: f64,
+}
+
+impl Jaw {
+    /// The jaw of a neutral face, when it has a chin (2.1) and a lip line.
+    pub fn new(neutral: &[f64], features: &FeatureMap, d: &FapuDistances) -> Option<Jaw> {
+        let chin = coords(neutral, features, FeaturePoint::new(2, 1))?;
+        let line = LipLine::new(neutral, features)?;
+        let hy = match coords(neutral, features, FeaturePoint::new(9, 15)) {
+            Some(n) => n[1] + 0.4 * d.ens0,
+            None => line.pts[1].1 + 0.6 * d.mns0,
+        };
+        let hinge = [line.pts[1].0, hy, chin[2] - 1.7 * d.mw0];
+        (d.mw0 > 0.0 && chin[1] < hy).then_some(Jaw {
+            hinge,
+            line,
+            chin,
+            mw0: d.mw0,
+        })
+    }
+
+    /// How much a point at `p` follows the jaw; `lower` is 1 below the lip slit, 0 above,
+    /// 0.5 at the corners.
+    pub fn weight(&self, p: [f64; 3], lower: f64) -> f64 {
+        let (xm, ym) = (self.line.pts[1].0, self.line.y_at(p[0]));
+        let hw = self.line.half_width;
+        let u = 0.16 * self.mw0;
+        let lat = 1.0 - smoothstep(((p[0] - xm).abs() - (hw - 0.5 * u)) / u);
+        let vert = smoothstep((ym + 0.08 * self.mw0 - p[1]) / (0.56 * self.mw0));
+        let _ = xm;
+        let w = lat * lower + (1.0 - lat) * vert;
+        w * smoothstep((p[2] - (self.hinge[2] - 0.1 * self.mw0)) / (0.9 * self.mw0))
+            * smoothstep((p[1] - (self.chin[1] - 0.52 * self.mw0)) / (0.36 * self.mw0))
+    }
+
+    /// The jaw angle (rad) that drops the chin by `drop` mm.
+    pub fn angle(&self, drop: f64) -> f64 {
+        let dy = self.chin[1] - self.hinge[1];
+        let dz = self.chin[2] - self.hinge[2];
+        let r = dy.hypot(dz);
+        let psi = dy.atan2(dz);
+        psi + ((drop - dy) / r).clamp(-1.0, 1.0).asin()
+    }
+
+    /// The displacement of a point at `p` with jaw weight `w` when the jaw turns by the angle
+    /// with sine `s` and cosine `c`.
+    pub fn displacement(&self, p: [f64; 3], w: f64, s: f64, c: f64) -> [f64; 3] {
+        let y = p[1] - self.hinge[1];
+        let z = p[2] - self.hinge[2];
+        let ny = y * c - z * s;
+        let nz = y * s + z * c;
+        [0.0, w * (ny - y), w * (nz - z)]
+    }
+}
+
+/// The jaw's `lower` argument for a vertex: a feature point's own side, else the vertex side.
+pub fn lower_of(side: Side) -> f64 {
+    match side {
+        Side::Lower => 1.0,
+        Side::Upper => 0.0,
+        Side::Both => 0.5,
     }
 }

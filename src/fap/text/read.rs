@@ -344,7 +344,9 @@ impl Parser {
         }
         let v = t[0].text(b);
         let version = String::from_utf8_lossy(v).into_owned();
-        let vnum = std::str::from_utf8(v).ok().and_then(|s| s.parse::<f64>().ok());
+        let vnum = std::str::from_utf8(v)
+            .ok()
+            .and_then(|s| s.parse::<f64>().ok());
         let Some(vnum) = vnum.filter(|x| x.is_finite()) else {
             return Err(FapReadError::NotFap {
                 path: None,

@@ -147,7 +147,11 @@ impl LineStyle {
                 ch.clamped += 1;
             }
             let bits = (u8::from(e.init_face), u8::from(e.def));
-            let _ = write!(out, " {} {} {} {} {} {}", f[0], f[1], f[2], f[3], bits.0, bits.1);
+            let _ = write!(
+                out,
+                " {} {} {} {} {} {}",
+                f[0], f[1], f[2], f[3], bits.0, bits.1
+            );
         }
         for n in 3..=FAP_COUNT {
             if mask.contains(n) {
@@ -277,10 +281,7 @@ pub fn write_fap(file: &FapFile, opts: &WriteOptions) -> (Vec<u8>, WriteReport) 
     };
     let name = safe_name(&file.header.name);
     if name != file.header.name {
-        notes.push(format!(
-            "name {:?} written as {name:?}",
-            file.header.name
-        ));
+        notes.push(format!("name {:?} written as {name:?}", file.header.name));
     }
     let renumbered = file
         .frames
@@ -326,8 +327,7 @@ pub fn write_fap_file(
     opts: &WriteOptions,
 ) -> std::io::Result<WriteReport> {
     let (bytes, report) = write_fap(file, opts);
-    std::fs::write(path, bytes).map_err(|e| {
-        std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
-    })?;
+    std::fs::write(path, bytes)
+        .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
     Ok(report)
 }

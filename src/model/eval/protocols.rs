@@ -143,8 +143,7 @@ pub fn evaluate(
         .max()
         .unwrap_or(0);
     out.basis_count = jg + ne * jm * model.grbf().dim();
-    out.pca_matched_k =
-        pca::matched_components(jg, ne, jm, opts.fit.centres, all_frames.len());
+    out.pca_matched_k = pca::matched_components(jg, ne, jm, opts.fit.centres, all_frames.len());
     out.pca_small_k = opts.pca_small.min(all_frames.len().saturating_sub(1));
     for (k, acc) in [
         (out.pca_matched_k, &mut out.pca_matched),
@@ -308,9 +307,9 @@ fn person_neutral(
     let mut g = vec![0.0; d];
     for expr in expressions {
         let seq = sequence(data, person, expr)?;
-        let first = seq.first().ok_or_else(|| {
-            ModelError::Data(format!("sequence {person}/{expr} has no frames"))
-        })?;
+        let first = seq
+            .first()
+            .ok_or_else(|| ModelError::Data(format!("sequence {person}/{expr} has no frames")))?;
         for (a, b) in g.iter_mut().zip(first) {
             *a += b;
         }

@@ -161,7 +161,9 @@ mod tests {
         f.insert(FeaturePoint::new(8, 1), 0, false);
         f.insert(FeaturePoint::new(3, 1), 1, false);
         // v0 mouth point, v1 eye point, v2 5 mm from the mouth, v3 far away.
-        let neutral = [0.0, 0.0, 0.0, 0.0, 40.0, 0.0, 5.0, 0.0, 0.0, 100.0, 0.0, 0.0];
+        let neutral = [
+            0.0, 0.0, 0.0, 0.0, 40.0, 0.0, 5.0, 0.0, 0.0, 100.0, 0.0, 0.0,
+        ];
         let m = RegionMap::from_features(&f, &neutral);
         assert_eq!(m.region(0), Region::Mouth);
         assert_eq!(m.region(1), Region::Eyes);

@@ -256,13 +256,22 @@ impl EvalReport {
         let _ = writeln!(
             s,
             "dataset: {} people x {} expressions, {} vertices, {} frames; model: {} centres, {}, lambda {}, {} side conditions, {} embedding",
-            c.people, c.expressions, c.vertices, c.frames, c.centres, c.kernel, c.lambda, c.side,
+            c.people,
+            c.expressions,
+            c.vertices,
+            c.frames,
+            c.centres,
+            c.kernel,
+            c.lambda,
+            c.side,
             c.embedding
         );
         let _ = writeln!(
             s,
             "regions (vertices): mouth {}, eyes {}, brows {}, rest {}; errors in mm; vRMSE of (c) = mean over folds and expressions",
-            c.region_vertices.mouth, c.region_vertices.eyes, c.region_vertices.brows,
+            c.region_vertices.mouth,
+            c.region_vertices.eyes,
+            c.region_vertices.brows,
             c.region_vertices.rest
         );
         let _ = writeln!(

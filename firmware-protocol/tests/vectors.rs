@@ -1,0 +1,216 @@
+//! Test vectors for other implementations (a C firmware compares itself byte for byte).
+//!
+//! Generated here into `firmware-protocol/vectors/` when `FAPSTREAM_REGEN_VECTORS=1` is set
+//! or a file is missing; otherwise each file is regenerated in memory and compared with the
+//! one on disk byte for byte, and every vector is decoded back to its message.
+//!
+//! Format (all files): `#` comment lines describe the next vector; a vector line is
+//! `<name> <hex bytes separated by spaces>`; CAN lines are `<name>[<frame>] id=<8 hex digits>
+//! data=<hex>`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
+use fapstream_protocol::{Body, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, cobs, samples};
+
+fn hex(bytes: &[u8]) -> String {
+    let mut s = String::with_capacity(bytes.len() * 3);
+    for (i, b) in bytes.iter().enumerate() {
+        if i > 0 {
+            s.push(' ');
+        }
+        write!(s, "{b:02x}").expect("write to String");
+    }
+    s
+}
+
+fn describe(m: &Message) -> String {
+    let h = &m.header;
+    let mut s = format!(
+        "head_id={} seq={} timestamp_us={} from_device={} ",
+        h.head_id, h.seq, h.timestamp_us, h.from_device
+    );
+    match &m.body {
+        Body::FapFrame(f) => {
+            write!(s, "FapFrame key_frame={}", f.key_frame).expect("write");
+            if f.values.mask.contains(1) {
+                write!(s, " viseme={:?}", f.values.viseme).expect("write");
+            }
+            if f.values.mask.contains(2) {
+                write!(s, " expression={:?}", f.values.expression).expect("write");
+            }
+            s.push_str(" faps:");
+            for fap in f.values.mask.iter().filter(|&n| n >= 3) {
+                write!(s, " {fap}={}", f.values.values[fap - 1]).expect("write");
+            }
+        }
+        other => write!(s, "{other:?}").expect("write"),
+    }
+    s
+}
+
+fn encode(m: &Message) -> Vec<u8> {
+    let mut buf = [0u8; MAX_MESSAGE_LEN];
+    let n = m.encode(&mut buf).expect("sample encodes");
+    buf[..n].to_vec()
+}
+
+fn messages_file() -> String {
+    let mut out = String::from(
+        "# fapstream-protocol v1: one encoded message per line (= the UDP datagram).\n\
+         # header(12) body CRC-32C(4), little-endian; see PROTOCOL.md.\n",
+    );
+    out.push_str("# crc32c(\"123456789\") = e3069283\n");
+    for (name, m) in samples::messages() {
+        writeln!(out, "# {}", describe(&m)).expect("write");
+        writeln!(out, "{name} {}", hex(&encode(&m))).expect("write");
+    }
+    out
+}
+
+fn serial_file() -> String {
+    let mut out = String::from(
+        "# fapstream-protocol v1 serial frames: COBS(message) 00, for the messages of messages.txt.\n",
+    );
+    for (name, m) in samples::messages() {
+        let mut framed = [0u8; MAX_FRAME_LEN];
+        let n = encode_frame(&m, &mut framed).expect("frame");
+        writeln!(out, "{name} {}", hex(&framed[..n])).expect("write");
+    }
+    out
+}
+
+fn cobs_file() -> String {
+    let mut out = String::from("# COBS examples: <name> <input hex> | <encoded hex, no delimiter>\n");
+    let run254: Vec<u8> = (1..=254).collect();
+    let run255: Vec<u8> = (1..=255).collect();
+    let mut zero_then_254 = vec![0u8];
+    zero_then_254.extend(1..=254u8);
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("empty", vec![]),
+        ("one_zero", vec![0]),
+        ("two_zeros", vec![0, 0]),
+        ("mixed", vec![0x11, 0x22, 0x00, 0x33]),
+        ("trailing_zero", vec![0x11, 0x00]),
+        ("run_254", run254),
+        ("run_255", run255),
+        ("zero_then_254", zero_then_254),
+    ];
+    for (name, input) in cases {
+        let mut enc = vec![0u8; cobs::max_encoded_len(input.len())];
+        let n = cobs::encode(&input, &mut enc).expect("encode");
+        writeln!(out, "{name} {} | {}", hex(&input), hex(&enc[..n])).expect("write");
+    }
+    out
+}
+
+fn can_file(kind: CanKind) -> String {
+    let mut out = format!(
+        "# fapstream-protocol v1 {} transfers of the messages of messages.txt at their default\n\
+         # priority. id = priority<<26 | type<<18 | head<<10 | from_device<<9; last data byte\n\
+         # = tail (SOT 0x80, EOT 0x40, toggle 0x20, transfer id = seq & 0x1f).\n",
+        match kind {
+            CanKind::Classic => "classic CAN (8-byte)",
+            CanKind::Fd => "CAN FD (64-byte)",
+        }
+    );
+    for (name, m) in samples::messages() {
+        let bytes = encode(&m);
+        let seg = Segmenter::new(&bytes, default_priority(&m.body), kind).expect("segment");
+        for (i, f) in seg.enumerate() {
+            writeln!(out, "{name}[{i}] id={:08x} data={}", f.id, hex(f.data())).expect("write");
+        }
+    }
+    out
+}
+
+fn check_or_write(file: &str, text: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("vectors").join(file);
+    let regen = std::env::var_os("FAPSTREAM_REGEN_VECTORS").is_some_and(|v| v == "1");
+    if regen || !path.exists() {
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
+        eprintln!("wrote {}", path.display());
+        return;
+    }
+    let on_disk =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    for (i, (a, b)) in on_disk.lines().zip(text.lines()).enumerate() {
+        assert_eq!(a, b, "{}:{}: differs from the encoder", path.display(), i + 1);
+    }
+    assert_eq!(on_disk, text, "{}: differs (line count)", path.display());
+}
+
+fn unhex(s: &str) -> Vec<u8> {
+    s.split_whitespace()
+        .map(|h| u8::from_str_radix(h, 16).unwrap_or_else(|e| panic!("bad hex {h:?}: {e}")))
+        .collect()
+}
+
+#[test]
+fn message_vectors() {
+    let text = messages_file();
+    check_or_write("messages.txt", &text);
+    let expected = samples::messages();
+    let lines: Vec<_> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(lines.len(), expected.len());
+    for (line, (name, m)) in lines.iter().zip(expected.iter()) {
+        let (n, h) = line.split_once(' ').expect("name and hex");
+        assert_eq!(n, *name);
+        assert_eq!(Message::decode(&unhex(h)).as_ref(), Ok(m), "{name}");
+    }
+}
+
+#[test]
+fn serial_vectors() {
+    let text = serial_file();
+    check_or_write("serial.txt", &text);
+    for (line, (name, m)) in text.lines().skip(1).zip(samples::messages()) {
+        let (_, h) = line.split_once(' ').expect("name and hex");
+        let mut rx = SerialReceiver::new();
+        let (_, got) = rx.feed(&unhex(h));
+        assert_eq!(got, Some(Ok(m)), "{name}");
+    }
+}
+
+#[test]
+fn cobs_vectors() {
+    let text = cobs_file();
+    check_or_write("cobs.txt", &text);
+    for line in text.lines().skip(1) {
+        let (name, rest) = line.split_once(' ').expect("name");
+        let (input, enc) = rest.split_once('|').expect("input | encoded");
+        let mut out = vec![0u8; 600];
+        let n = cobs::decode(&unhex(enc), &mut out).expect("decode");
+        assert_eq!(out[..n], unhex(input)[..], "{name}");
+    }
+}
+
+fn check_can(kind: CanKind, file: &str) {
+    let text = can_file(kind);
+    check_or_write(file, &text);
+    let mut rx = Reassembler::<4>::new(kind);
+    let mut got = Vec::new();
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let (_, rest) = line.split_once(" id=").expect("id");
+        let (id, data) = rest.split_once(" data=").expect("data");
+        let id = u32::from_str_radix(id, 16).expect("hex id");
+        let f = fapstream_protocol::CanFrame::new(id, &unhex(data)).expect("<= 64 bytes");
+        if let Some(r) = rx.push(&f) {
+            got.push(r.expect("vector transfer decodes"));
+        }
+    }
+    let want: Vec<_> = samples::messages().into_iter().map(|(_, m)| m).collect();
+    assert_eq!(got, want);
+}
+
+#[test]
+fn can_classic_vectors() {
+    check_can(CanKind::Classic, "can-classic.txt");
+}
+
+#[test]
+fn can_fd_vectors() {
+    check_can(CanKind::Fd, "can-fd.txt");
+}
