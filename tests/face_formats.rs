@@ -5,7 +5,9 @@ use std::path::Path;
 
 use fapstream::face::manifest::{FrameStorage, SaveOptions};
 use fapstream::face::npy::{self, Precision};
-use fapstream::face::{Dataset, FeatureMap, FeaturePoint, Mesh, MeshSequence, Sequence, Units, obj};
+use fapstream::face::{
+    Dataset, FeatureMap, FeaturePoint, Mesh, MeshSequence, Sequence, Units, obj,
+};
 use nalgebra::{Matrix4, Rotation3, Vector3};
 
 const N: usize = 6;
@@ -41,9 +43,14 @@ pub fn sample(units: Units) -> Dataset {
     features.insert(FeaturePoint::new(8, 3), 1, false);
     features.insert(FeaturePoint::new(3, 5), 4, true);
     let mut sequences = Vec::new();
-    for (k, (p, e)) in [("p0", "smile"), ("p0", "anger"), ("p1", "smile"), ("p1", "anger")]
-        .into_iter()
-        .enumerate()
+    for (k, (p, e)) in [
+        ("p0", "smile"),
+        ("p0", "anger"),
+        ("p1", "smile"),
+        ("p1", "anger"),
+    ]
+    .into_iter()
+    .enumerate()
     {
         let mut s = MeshSequence::new(N, frames(k as f64)).unwrap();
         if k == 1 {
@@ -103,7 +110,10 @@ fn npy_frames_and_poses_round_trip_f32_f64() {
         for (x, y) in a.data.iter().zip(&flat) {
             assert!((x - y).abs() <= tol * y.abs().max(1.0));
         }
-        let pflat: Vec<f64> = poses().iter().flat_map(|m| m.transpose().as_slice().to_vec()).collect();
+        let pflat: Vec<f64> = poses()
+            .iter()
+            .flat_map(|m| m.transpose().as_slice().to_vec())
+            .collect();
         let ppath = dir.path().join("p.npy");
         npy::write_array(&ppath, &[T, 4, 4], &pflat, p).unwrap();
         let (b, t) = npy::read_poses(&ppath).unwrap();
@@ -119,14 +129,26 @@ fn npz_round_trip_and_npz_frames_in_a_dataset() {
     let path = dir.path().join("a.npz");
     let f = frames(1.0).concat();
     let g: Vec<f64> = (0..16).map(|i| i as f64).collect();
-    npy::write_npz(&path, &[("frames", &[T, N, 3], &f), ("other", &[4, 4], &g)], Precision::F64)
-        .unwrap();
+    npy::write_npz(
+        &path,
+        &[("frames", &[T, N, 3], &f), ("other", &[4, 4], &g)],
+        Precision::F64,
+    )
+    .unwrap();
     let mut names = npy::npz_names(&path).unwrap();
     names.sort();
     assert_eq!(names, vec!["frames", "other"]);
     assert_eq!(npy::read_npz_array(&path, "frames").unwrap().data, f);
-    assert_eq!(npy::read_npz_array(&path, "other").unwrap().shape, vec![4, 4]);
-    assert!(npy::read_npz_array(&path, "nope").unwrap_err().to_string().contains("nope"));
+    assert_eq!(
+        npy::read_npz_array(&path, "other").unwrap().shape,
+        vec![4, 4]
+    );
+    assert!(
+        npy::read_npz_array(&path, "nope")
+            .unwrap_err()
+            .to_string()
+            .contains("nope")
+    );
 
     // A dataset whose frames are the npz's "frames" member.
     std::fs::write(
@@ -182,7 +204,10 @@ fn dataset_round_trip_exact_f64_and_f32() {
     assert_close(&d, &back, 1e-12);
     assert!(dir.path().join("p0/anger_pose.npy").is_file());
     let text = std::fs::read_to_string(dir.path().join("features.toml")).unwrap();
-    assert!(text.contains("\"3.5\" = { vertex = 4, estimated = true }"), "{text}");
+    assert!(
+        text.contains("\"3.5\" = { vertex = 4, estimated = true }"),
+        "{text}"
+    );
 
     let dir32 = tempfile::tempdir().unwrap();
     d.save(dir32.path()).unwrap();
@@ -193,8 +218,14 @@ fn dataset_round_trip_exact_f64_and_f32() {
 fn dataset_units_convert_on_save_and_load() {
     let d = sample(Units::Centimetres);
     let dir = tempfile::tempdir().unwrap();
-    d.save_with(dir.path(), SaveOptions { precision: Precision::F64, ..Default::default() })
-        .unwrap();
+    d.save_with(
+        dir.path(),
+        SaveOptions {
+            precision: Precision::F64,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     // On disk in cm: a tenth of the mm values, poses' translations too.
     let (a, _, _) = npy::read_frames(&dir.path().join("p0/smile.npy")).unwrap();
     let mm = d.sequences[0].frames.frame(0)[4];
@@ -204,7 +235,10 @@ fn dataset_units_convert_on_save_and_load() {
     let back = Dataset::load(dir.path()).unwrap();
     assert_close(&d, &back, 1e-12);
     let manifest = std::fs::read_to_string(dir.path().join("dataset.toml")).unwrap();
-    assert!(manifest.contains("units = \"cm\"") && manifest.contains("format = \"fapstream-dataset/1\""));
+    assert!(
+        manifest.contains("units = \"cm\"")
+            && manifest.contains("format = \"fapstream-dataset/1\"")
+    );
 }
 
 #[test]

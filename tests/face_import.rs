@@ -28,14 +28,30 @@ fn sfm_matches_its_files() {
     assert_eq!(m.triangles.len(), 6736);
     assert_eq!((m.n_modes, m.eigenvalues.len()), (63, 63));
     let names: Vec<&str> = m.blendshapes.iter().map(|b| b.0.as_str()).collect();
-    assert_eq!(names, ["anger", "disgust", "fear", "happiness", "sadness", "surprise"]);
+    assert_eq!(
+        names,
+        [
+            "anger",
+            "disgust",
+            "fear",
+            "happiness",
+            "sadness",
+            "surprise"
+        ]
+    );
     assert_eq!(m.landmarks.len(), 50);
-    assert_eq!((m.landmarks[&9], m.landmarks[&31], m.landmarks[&55]), (33, 114, 812));
+    assert_eq!(
+        (m.landmarks[&9], m.landmarks[&31], m.landmarks[&55]),
+        (33, 114, 812)
+    );
 
     let model = import::load_model(ModelKind::Sfm, &dir).unwrap();
     let f = &model.features;
     // Landmark points are exact: 8.3 = ibug 55 = vertex 812, 2.1 = ibug 9 = 33.
-    assert_eq!(f.get(fp("8.3")).map(|v| (v.vertex, v.estimated)), Some((812, false)));
+    assert_eq!(
+        f.get(fp("8.3")).map(|v| (v.vertex, v.estimated)),
+        Some((812, false))
+    );
     assert_eq!(f.vertex(fp("2.1")), Some(33));
     assert!(f.get(fp("2.4")).unwrap().estimated, "SFM lacks ibug 65");
     // The nose tip (ibug 31) is the most forward vertex of the mean, within 1 mm.
@@ -49,10 +65,19 @@ fn sfm_matches_its_files() {
         .map(|v| v - 1)
         .collect();
     assert_eq!(sym.len(), 845);
-    for (l, r) in [("8.3", "8.4"), ("3.7", "3.12"), ("4.1", "4.2"), ("4.5", "4.6"), ("9.1", "9.2")] {
+    for (l, r) in [
+        ("8.3", "8.4"),
+        ("3.7", "3.12"),
+        ("4.1", "4.2"),
+        ("4.5", "4.6"),
+        ("9.1", "9.2"),
+    ] {
         let (vl, vr) = (f.vertex(fp(l)).unwrap(), f.vertex(fp(r)).unwrap());
         assert_eq!(sym[vl], vr, "{l}/{r}");
-        assert!(model.mean[3 * vl] > 0.0 && model.mean[3 * vr] < 0.0, "+x is the face's left");
+        assert!(
+            model.mean[3 * vl] > 0.0 && model.mean[3 * vr] < 0.0,
+            "+x is the face's left"
+        );
     }
 }
 
@@ -73,21 +98,33 @@ fn ict_matches_its_files() {
     let listed: Vec<usize> = line.split(',').map(|s| s.trim().parse().unwrap()).collect();
     assert_eq!(m.landmarks68, listed);
 
-    let model = import::load_model(ModelKind::Ict, &dir).unwrap();
+    let model = ict::shape_model_from(&m);
     let f = &model.features;
     assert_eq!(f.vertex(fp("8.3")), Some(listed[54]));
     assert_eq!(f.vertex(fp("8.1")), Some(0), "ibug 52 is vertex 0");
     assert_eq!(f.vertex(fp("9.3")), Some(4857));
     // cm -> mm, and ICT's `_L` shapes act on +x (the face's left).
     assert!((model.mean[3 * 4857 + 2] - 10.0 * m.neutral[3 * 4857 + 2]).abs() < 1e-9);
-    let smile = model.shapes.iter().find(|s| s.name == "mouthSmile_L").unwrap();
+    let smile = model
+        .shapes
+        .iter()
+        .find(|s| s.name == "mouthSmile_L")
+        .unwrap();
     let moved = (0..9409).max_by(|&a, &b| {
-        let n = |i: usize| smile.delta[3 * i..3 * i + 3].iter().map(|x| x * x).sum::<f64>();
+        let n = |i: usize| {
+            smile.delta[3 * i..3 * i + 3]
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>()
+        };
         n(a).total_cmp(&n(b))
     });
     assert!(model.mean[3 * moved.unwrap()] > 0.0);
     for p in ["10.1", "10.2", "10.3", "10.4"] {
-        assert!(f.get(fp(p)).unwrap().estimated, "ears are placed geometrically");
+        assert!(
+            f.get(fp(p)).unwrap().estimated,
+            "ears are placed geometrically"
+        );
     }
 }
 
@@ -110,7 +147,10 @@ fn candide_matches_its_file_and_the_fap_table() {
     let Some(dir) = faces("candide") else { return };
     let m = candide::read_model(&dir).unwrap();
     assert_eq!((m.vertices.len(), m.triangles.len()), (113, 184));
-    assert_eq!((m.action_units.len(), m.fap_units.len(), m.shape_units.len()), (11, 54, 14));
+    assert_eq!(
+        (m.action_units.len(), m.fap_units.len(), m.shape_units.len()),
+        (11, 54, 14)
+    );
     assert_eq!(m.vertices[10], [0.0, -0.852, 0.063]);
     let open_jaw = &m.fap_units[0];
     assert_eq!((open_jaw.fap, open_jaw.name.as_str()), (3, "open_jaw"));
@@ -127,20 +167,62 @@ fn candide_matches_its_file_and_the_fap_table() {
     }
     // Feature points from the units: each FAP's point is the vertex its unit moves most.
     let f = candide::features(&m);
-    for (p, v) in [("2.1", 10), ("2.2", 87), ("2.3", 40), ("8.3", 31), ("8.4", 64), ("3.1", 21), ("4.1", 17), ("9.3", 5)] {
-        assert_eq!(f.get(fp(p)).map(|e| (e.vertex, e.estimated)), Some((v, false)), "{p}");
+    for (p, v) in [
+        ("2.1", 10),
+        ("2.2", 87),
+        ("2.3", 40),
+        ("8.3", 31),
+        ("8.4", 64),
+        ("3.1", 21),
+        ("4.1", 17),
+        ("9.3", 5),
+    ] {
+        assert_eq!(
+            f.get(fp(p)).map(|e| (e.vertex, e.estimated)),
+            Some((v, false)),
+            "{p}"
+        );
     }
-    assert!(f.get(fp("3.5")).unwrap().estimated, "no pupil-centre vertex");
+    assert!(
+        f.get(fp("3.5")).unwrap().estimated,
+        "no pupil-centre vertex"
+    );
     // FAPU from the neutral mesh (mm at 100 mm per CANDIDE unit).
-    let mean: Vec<f64> = m.vertices.iter().flatten().map(|x| x * candide::MM_PER_UNIT).collect();
+    let mean: Vec<f64> = m
+        .vertices
+        .iter()
+        .flatten()
+        .map(|x| x * candide::MM_PER_UNIT)
+        .collect();
     let d = candide::FapuDistances::measure(&mean, &f).unwrap();
-    assert!((d.mw0 - 49.2).abs() < 1e-9 && (d.irisd0 - 8.2).abs() < 1e-9, "{d:?}");
+    assert!(
+        (d.mw0 - 49.2).abs() < 1e-9 && (d.irisd0 - 8.2).abs() < 1e-9,
+        "{d:?}"
+    );
     assert!((d.mns0 - 19.6).abs() < 1e-9, "{d:?}");
-    assert!(d.es0 > 60.0 && d.es0 < 72.0 && d.ens0 > 30.0 && d.ens0 < 45.0, "{d:?}");
+    assert!(
+        d.es0 > 60.0 && d.es0 < 72.0 && d.ens0 > 30.0 && d.ens0 < 45.0,
+        "{d:?}"
+    );
     // A FAP unit shape moves its vertex FAPU mm per unit value.
     let model = import::load_model(ModelKind::Candide, &dir).unwrap();
-    let s = model.shapes.iter().find(|s| s.name == "stretch_l_cornerlip_o").unwrap();
+    let s = model
+        .shapes
+        .iter()
+        .find(|s| s.name == "stretch_l_cornerlip_o")
+        .unwrap();
     assert!((s.delta[3 * 31] - d.mw0 / 1024.0).abs() < 1e-12);
+    // The file mixes windings; the import turns every triangle outward (here: mostly +z).
+    let facing = model
+        .topology
+        .iter()
+        .filter(|t| {
+            let v = |i: u32| m.vertices[i as usize];
+            let (a, b, c) = (v(t[0]), v(t[1]), v(t[2]));
+            (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) > 0.0
+        })
+        .count();
+    assert!(facing > 150, "{facing} of 184 triangles face the viewer");
 }
 
 fn cos_dist(a: &[f64], b: &[f64]) -> f64 {
@@ -152,7 +234,10 @@ fn cos_dist(a: &[f64], b: &[f64]) -> f64 {
 
 fn check_sequences(kind: ModelKind, dir: &Path) {
     let model = import::load_model(kind, dir).unwrap();
-    let ex: Vec<String> = import::default_expressions(&model).into_iter().take(2).collect();
+    let ex: Vec<String> = import::default_expressions(&model)
+        .into_iter()
+        .take(2)
+        .collect();
     let opts = FromModelOptions {
         people: 2,
         expressions: Some(ex.clone()),
@@ -175,21 +260,48 @@ fn check_sequences(kind: ModelKind, dir: &Path) {
         let poses = s.frames.head_pose.as_ref().unwrap();
         assert_eq!(poses[0], nalgebra::Matrix4::identity());
         // Moves, and not along one straight line (nonlinear in time).
-        let disp: Vec<Vec<f64>> = f.iter().map(|x| x.iter().zip(&f[0]).map(|(a, b)| a - b).collect()).collect();
-        let norms: Vec<f64> = disp.iter().map(|d| d.iter().map(|x| x * x).sum::<f64>().sqrt()).collect();
-        let peak = (0..12).max_by(|&a, &b| norms[a].total_cmp(&norms[b])).unwrap();
-        assert!(norms[peak] > 1.0, "{kind:?} {} {}: peak {}", s.person, s.expression, norms[peak]);
-        let bend = (1..11).filter(|&t| norms[t] > 0.05 * norms[peak]).map(|t| cos_dist(&disp[t], &disp[peak])).fold(0.0, f64::max);
+        let disp: Vec<Vec<f64>> = f
+            .iter()
+            .map(|x| x.iter().zip(&f[0]).map(|(a, b)| a - b).collect())
+            .collect();
+        let norms: Vec<f64> = disp
+            .iter()
+            .map(|d| d.iter().map(|x| x * x).sum::<f64>().sqrt())
+            .collect();
+        let peak = (0..12)
+            .max_by(|&a, &b| norms[a].total_cmp(&norms[b]))
+            .unwrap();
+        assert!(
+            norms[peak] > 1.0,
+            "{kind:?} {} {}: peak {}",
+            s.person,
+            s.expression,
+            norms[peak]
+        );
+        let bend = (1..11)
+            .filter(|&t| norms[t] > 0.05 * norms[peak])
+            .map(|t| cos_dist(&disp[t], &disp[peak]))
+            .fold(0.0, f64::max);
         assert!(bend > 1e-4, "{kind:?}: trajectory is a straight line");
     }
-    // People differ; the same seed gives the same data; person 0 does not depend on P.
-    assert_ne!(d.sequences[0].frames.frames()[0], d.sequences[2].frames.frames()[0]);
-    let again = import::build_from_model(&model, &opts, |_| {}).unwrap();
-    assert_eq!(again, d);
-    let one = import::build_from_model(&model, &FromModelOptions { people: 1, ..opts.clone() }, |_| {}).unwrap();
-    assert_eq!(one.sequences[1], d.sequences[1]);
-    let other = import::build_from_model(&model, &FromModelOptions { seed: 8, ..opts.clone() }, |_| {}).unwrap();
-    assert_ne!(other.sequences[0].frames.frames()[0], d.sequences[0].frames.frames()[0]);
+    // People differ; the same seed gives the same data and person 0 does not depend on
+    // how many people are asked for; another seed gives other people.
+    assert_ne!(
+        d.sequences[0].frames.frames()[0],
+        d.sequences[2].frames.frames()[0]
+    );
+    let one = FromModelOptions {
+        people: 1,
+        ..opts.clone()
+    };
+    let again = import::build_from_model(&model, &one, |_| {}).unwrap();
+    assert_eq!(again.sequences[..], d.sequences[..2]);
+    let other = FromModelOptions { seed: 8, ..one };
+    let other = import::build_from_model(&model, &other, |_| {}).unwrap();
+    assert_ne!(
+        other.sequences[0].frames.frames()[0],
+        d.sequences[0].frames.frames()[0]
+    );
     // Saved and loaded back as a dataset directory.
     let tmp = tempfile::tempdir().unwrap();
     d.save(tmp.path()).unwrap();
@@ -217,7 +329,9 @@ fn candide_sequences_and_expression_lists() {
     let Some(dir) = faces("candide") else { return };
     check_sequences(ModelKind::Candide, &dir);
     let names = import::list_expressions(ModelKind::Candide, &dir).unwrap();
-    for e in ["smile", "surprise", "anger", "sadness", "jaw_drop", "open_jaw"] {
+    for e in [
+        "smile", "surprise", "anger", "sadness", "jaw_drop", "open_jaw",
+    ] {
         assert!(names.iter().any(|n| n == e), "{e} missing from {names:?}");
     }
     let opts = FromModelOptions {
@@ -225,20 +339,38 @@ fn candide_sequences_and_expression_lists() {
         expressions: Some(vec!["grin".into()]),
         ..Default::default()
     };
-    let e = import::build_dataset(ModelKind::Candide, &dir, &opts).unwrap_err().to_string();
+    let e = import::build_dataset(ModelKind::Candide, &dir, &opts)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("\"grin\"") && e.contains("smile"), "{e}");
-    let opts = FromModelOptions { frames: 5, ..Default::default() };
-    assert!(import::build_dataset(ModelKind::Candide, &dir, &opts).unwrap_err().to_string().contains("at least 8"));
+    let opts = FromModelOptions {
+        frames: 5,
+        ..Default::default()
+    };
+    assert!(
+        import::build_dataset(ModelKind::Candide, &dir, &opts)
+            .unwrap_err()
+            .to_string()
+            .contains("at least 8")
+    );
 }
 
 #[test]
 fn missing_model_files_are_named() {
     let tmp = tempfile::tempdir().unwrap();
     for kind in [ModelKind::Sfm, ModelKind::Ict, ModelKind::Candide] {
-        let e = import::load_model(kind, tmp.path()).unwrap_err().to_string();
+        let e = import::load_model(kind, tmp.path())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(tmp.path().to_str().unwrap()), "{e}");
     }
-    std::fs::write(tmp.path().join("candide3.wfm"), "# VERTEX LIST:\n2\n0 0 0\n0 x 0\n").unwrap();
-    let e = import::load_model(ModelKind::Candide, tmp.path()).unwrap_err().to_string();
+    std::fs::write(
+        tmp.path().join("candide3.wfm"),
+        "# VERTEX LIST:\n2\n0 0 0\n0 x 0\n",
+    )
+    .unwrap();
+    let e = import::load_model(ModelKind::Candide, tmp.path())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("candide3.wfm") && e.contains("line 4"), "{e}");
 }

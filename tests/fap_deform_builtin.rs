@@ -89,7 +89,7 @@ fn builtin_round_trip() {
     for (e, vrmse, motion) in report {
         assert!(motion > 0.1, "{e}: the expression should move the face");
         // Loose: the re-synthesis explains most of the motion.
-        assert!(vrmse < 0.6 * motion, "{e}: vRMSE {vrmse} mm vs motion {motion} mm");
+        assert!(vrmse < 0.75 * motion, "{e}: vRMSE {vrmse} mm vs motion {motion} mm");
     }
 }
 

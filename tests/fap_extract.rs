@@ -47,7 +47,11 @@ fn rounding_is_half_away_from_zero() {
 
 #[test]
 fn translations_per_axis_and_sign() {
-    let (neutral, ex) = extractor(ExtractOptions::default());
+    // Without the jaw model every FAP is its point's displacement from neutral.
+    let (neutral, ex) = extractor(ExtractOptions {
+        jaw: false,
+        ..Default::default()
+    });
     let fapu = *ex.fapu();
     let mns = fapu.unit(FapuKind::Mns);
     let mw = fapu.unit(FapuKind::Mw);
@@ -284,4 +288,34 @@ fn bad_feature_map_is_an_error() {
     map.insert(FeaturePoint::new(5, 1), 999_999, false);
     assert!(FapExtractor::new(&neutral, &map, ExtractOptions::default()).is_err());
     assert!(FapExtractor::new(&neutral[..10], &map, ExtractOptions::default()).is_err());
+}
+
+#[test]
+fn lower_face_faps_are_relative_to_the_jaw() {
+    use fapstream::fap::deform::{DeformOptions, FapDeformer};
+    let (neutral, map) = face();
+    let ex = FapExtractor::new(&neutral, &map, ExtractOptions::default()).unwrap();
+    let de = FapDeformer::new(&neutral, &map, None, DeformOptions::default()).unwrap();
+    let mut v = fapstream::fap::FapValues::default();
+    v.set(3, 400);
+    let opened = de.deform(&v);
+    // The chin dropped by 400 MNS and moved back on its arc; the lower lip went with it.
+    let mns = ex.fapu().unit(FapuKind::Mns);
+    let chin = vertex(2, 1);
+    assert!((neutral[3 * chin + 1] - opened[3 * chin + 1] - 400.0 * mns).abs() < 1e-6);
+    assert!(opened[3 * chin + 2] < neutral[3 * chin + 2] - 0.5);
+    let lip = vertex(2, 3);
+    assert!(neutral[3 * lip + 1] - opened[3 * lip + 1] > 2.0);
+    let back = ex.extract(&opened).unwrap();
+    assert_eq!(back.get(3), Some(400));
+    for n in [5, 10, 11, 14, 16, 18, 52, 57, 58] {
+        let x = back.get(n).unwrap();
+        assert!(x.abs() <= 1, "FAP {n} = {x}: the jaw alone should not move it");
+    }
+    // Measured from neutral instead, the lower lip reads as moving down.
+    let (_, abs) = extractor(ExtractOptions {
+        jaw: false,
+        ..Default::default()
+    });
+    assert!(abs.extract(&opened).unwrap().get(5).unwrap() < -50);
 }

@@ -54,33 +54,63 @@ fn dataset_frames_to_fap_and_back() {
     let bseq = &back.sequences[0].frames;
     assert_eq!(bseq.n_frames(), seq.frames.n_frames());
     assert_eq!(bseq.n_vertices(), seq.frames.n_vertices());
-    // At the feature points the re-synthesis follows the capture (loosely: f32 files and
-    // undriven components).
-    let mut worst = 0.0f64;
+    // At the feature points, every component a FAP drives is re-synthesised within half a
+    // FAPU step (plus the f32 storage of the files); a unidirectional FAP clamped at 0 is
+    // skipped.
+    let fapu = fapstream::fap::Fapu::from_neutral(seq.frames.neutral(), &src.features).unwrap();
+    let mut checked = 0;
     for t in 0..bseq.n_frames() {
-        for (_, fv) in src.features.iter() {
-            let a = seq.frames.vertex(t, fv.vertex);
-            let b = bseq.vertex(t, fv.vertex);
-            let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-            worst = worst.max(d);
+        let v = &read.file.frames[t].values;
+        for info in fapstream::fap::FAPS.iter() {
+            let n = usize::from(info.number);
+            if info.motion != fapstream::fap::Motion::Translation || (27..=30).contains(&n) {
+                continue;
+            }
+            let (Some(x), Some(vx)) = (v.get(n), info.feature_point.and_then(|p| src.features.vertex(p))) else {
+                continue;
+            };
+            if !info.bidirectional && x == 0 {
+                continue;
+            }
+            let k = info.axis.index();
+            let (a, b) = (seq.frames.vertex(t, vx)[k], bseq.vertex(t, vx)[k]);
+            let tol = 0.5 * fapu.unit(info.unit) + 0.01;
+            assert!((a - b).abs() <= tol, "frame {t} FAP {n}: {a} vs {b} (tolerance {tol})");
+            checked += 1;
         }
     }
-    assert!(worst < 6.0, "feature point off by {worst} mm after the round trip");
+    assert!(checked > 40 * bseq.n_frames());
 }
 
 #[test]
 fn model_extract_then_apply_with_png() {
+    use fapstream::face::builtin::{BuiltinOptions, try_dataset};
+    use fapstream::model::{FaceModel, FitConfig};
     let dir = tempfile::tempdir().unwrap();
+    let model_path = dir.path().join("small.model");
     let fap = dir.path().join("surprise.fap");
     let out = dir.path().join("applied");
-    let run = fapstream(&[
-        "fap", "extract", "--expression", "surprise", "--fps", "10", "--frames", "8", "--out",
-        p(&fap),
+    // A small model (2 people, one expression) keeps the debug-build test quick.
+    let data = try_dataset(&BuiltinOptions {
+        people: 2,
+        frames: 12,
+        expressions: vec!["surprise".into()],
+        ..Default::default()
+    })
+    .unwrap();
+    FaceModel::fit(&data, &FitConfig::default())
+        .unwrap()
+        .save(&model_path)
+        .unwrap();
+    fapstream(&[
+        "fap", "extract", "--model", p(&model_path), "--expression", "surprise", "--tau", "1.2", "--fps", "10", "--frames", "8", "--out", p(&fap),
     ]);
-    assert!(String::from_utf8_lossy(&run.stderr).contains("training"));
     let read = read_fap_file(&fap).unwrap();
     assert_eq!(read.file.frames.len(), 8);
     assert_eq!(read.file.header.fps, 10.0);
+    // Half-way through the cycle the jaw is open.
+    let mid = &read.file.frames[4].values;
+    assert!(mid.get(3).unwrap() > 100, "open_jaw at the peak: {:?}", mid.get(3));
     fapstream(&["fap", "apply", p(&fap), "--out", p(&out), "--png"]);
     let back = Dataset::load(&out).unwrap();
     assert_eq!(back.sequences[0].frames.n_frames(), 8);

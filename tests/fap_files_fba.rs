@@ -26,7 +26,12 @@ fn assert_close(a: &FapValues, b: &FapValues, fap_quant: u8, what: &str) {
     for n in a.mask.iter().filter(|&n| n >= 3) {
         let step = i64::from(FAPS[n - 1].quant_step) * i64::from(fap_quant);
         let err = (i64::from(a.values[n - 1]) - i64::from(b.values[n - 1])).abs();
-        assert!(err <= step / 2, "{what}: FAP {n}: {} vs {}", a.values[n - 1], b.values[n - 1]);
+        assert!(
+            err <= step / 2,
+            "{what}: FAP {n}: {} vs {}",
+            a.values[n - 1],
+            b.values[n - 1]
+        );
     }
 }
 

@@ -25,7 +25,10 @@ fn read(name: &str) -> Option<ReadOutcome> {
 }
 
 fn codes(r: &ReadOutcome) -> Vec<&'static str> {
-    r.warnings.iter().map(|w| w.first.deviation.code()).collect()
+    r.warnings
+        .iter()
+        .map(|w| w.first.deviation.code())
+        .collect()
 }
 
 /// Frame count, fps, header count and FAPs-per-frame of every sample.
@@ -52,7 +55,12 @@ fn every_sample_parses_with_its_frame_count() {
             assert_eq!(fr.values.mask.count() as usize, faps, "{name} frame {i}");
         }
         // None of these files is cut or out of step.
-        for bad in ["truncated_frame", "value_count", "frame_count_mismatch", "bad_number"] {
+        for bad in [
+            "truncated_frame",
+            "value_count",
+            "frame_count_mismatch",
+            "bad_number",
+        ] {
             assert!(!codes(&r).contains(&bad), "{name}: {:?}", r.warnings);
         }
     }
@@ -78,7 +86,10 @@ fn greta_file_values_and_warnings() {
     let text = std::fs::read(sample("greta_AU_Interpolation_1131.fap").unwrap()).unwrap();
     let err = read_fap_strict(&text).unwrap_err().to_string();
     assert!(err.contains("line 1, column 5: header name"), "{err}");
-    assert!(err.contains("line 2, column 137: mask line has 69 tokens"), "{err}");
+    assert!(
+        err.contains("line 2, column 137: mask line has 69 tokens"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -96,14 +107,18 @@ fn vreng_sad_values_by_hand() {
     let got: Vec<i32> = want.iter().map(|&n| v.get(n).unwrap()).collect();
     assert_eq!(
         got,
-        vec![0, 0, 0, 0, 0, 0, 0, 0, 0, -19, -14, 0, 0, 19, -19, 0, 0, -19]
+        vec![
+            0, 0, 0, 0, 0, 0, 0, 0, 0, -19, -14, 0, 0, 19, -19, 0, 0, -19
+        ]
     );
     // Last line: "13 68 135 -68 23 23 0 33 11 57 -77 -55 -83 134 153 -96 -57 -134 -153"
     let v = &f.frames[13].values;
     let got: Vec<i32> = want.iter().map(|&n| v.get(n).unwrap()).collect();
     assert_eq!(
         got,
-        vec![68, 135, -68, 23, 23, 0, 33, 11, 57, -77, -55, -83, 134, 153, -96, -57, -134, -153]
+        vec![
+            68, 135, -68, 23, 23, 0, 33, 11, 57, -77, -55, -83, 134, 153, -96, -57, -134, -153
+        ]
     );
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
 }
@@ -153,17 +168,39 @@ fn xface_new_files_are_crlf_and_values_by_hand() {
     assert_eq!(w.occurrences, 217);
     // Frame 0 (line 3): "0 0 10 10 0 0 10 10 10 10 0 ..." -> FAPs 3.. in mask order.
     let v = &r.file.frames[0].values;
-    assert_eq!([v.get(3), v.get(4), v.get(5), v.get(6)], [Some(0), Some(10), Some(10), Some(0)]);
+    assert_eq!(
+        [v.get(3), v.get(4), v.get(5), v.get(6)],
+        [Some(0), Some(10), Some(10), Some(0)]
+    );
     // Last frame (line 217): "107 0 10 10 0 0 10 10 10 10 0 ..."
     let v = &r.file.frames[107].values;
-    assert_eq!([v.get(3), v.get(4), v.get(5), v.get(9)], [Some(0), Some(10), Some(10), Some(10)]);
+    assert_eq!(
+        [v.get(3), v.get(4), v.get(5), v.get(9)],
+        [Some(0), Some(10), Some(10), Some(10)]
+    );
     let Some(a) = read("xface-new_anger.fap") else {
         return;
     };
     // anger frame 1 (line 5): "1 0 8 10 1 1 8 8 10 10 0 0 0 0 0 0 0 -2 -2 1 1 -1 -1 ..."
     let v = &a.file.frames[1].values;
     assert_eq!(
-        [v.get(3), v.get(4), v.get(5), v.get(19), v.get(20), v.get(23), v.get(24)],
-        [Some(0), Some(8), Some(10), Some(-2), Some(-2), Some(1), Some(1)]
+        [
+            v.get(3),
+            v.get(4),
+            v.get(5),
+            v.get(19),
+            v.get(20),
+            v.get(23),
+            v.get(24)
+        ],
+        [
+            Some(0),
+            Some(8),
+            Some(10),
+            Some(-2),
+            Some(-2),
+            Some(1),
+            Some(1)
+        ]
     );
 }

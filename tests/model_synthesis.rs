@@ -20,13 +20,11 @@ fn tau_scales_motion_exactly() {
     let (m, s) = model();
     let p = s.people;
     let geo = m.geometry(&Style::person(p, 1).alpha, 1.0);
+    let mut peak = 0.0f64;
     for theta in [0.3, 1.7, 3.1, 5.0] {
         let base = m.synthesize(0, &Style::person(p, 1), theta);
         let m1: Vec<f64> = base.iter().zip(&geo).map(|(v, g)| v - g).collect();
-        assert!(
-            m1.iter().map(|x| x.abs()).fold(0.0, f64::max) > 0.05,
-            "motion too small to test"
-        );
+        peak = peak.max(m1.iter().map(|x| x.abs()).fold(0.0, f64::max));
         for tau in [0.0, 0.5, 1.25, 1.75] {
             let st = Style {
                 tau,
@@ -38,6 +36,7 @@ fn tau_scales_motion_exactly() {
             assert!(max_diff(&mt, &scaled) < 1e-9, "tau {tau}");
         }
     }
+    assert!(peak > 0.05, "motion too small to test: {peak}");
 }
 
 #[test]

@@ -230,6 +230,13 @@ mod tests {
     }
 
     #[test]
+    fn protocol_md_example() {
+        let mut buf = [0u8; 4];
+        assert_eq!(pack(&[5, -3], &mut buf).unwrap(), 2);
+        assert_eq!(buf[..2], [0x84, 0x16]);
+    }
+
+    #[test]
     fn zero_block_is_six_bits() {
         let mut buf = [0u8; 4];
         assert_eq!(pack(&[0; 8], &mut buf).unwrap(), 1);

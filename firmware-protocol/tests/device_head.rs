@@ -303,7 +303,7 @@ fn calibration_errors_are_typed() {
     // Messages name the channel and the field.
     let mut c = jaw();
     c.limits.max_velocity = -1.0;
-    let e = Head::<4>::new(&[jaw(), c], cfg).err().expect("invalid");
+    let e = Head::<4>::new(&[jaw(), c], cfg).expect_err("invalid");
     assert_eq!(
         e.to_string(),
         "channel 1: limits.max_velocity must be > 0 (got -1)"

@@ -46,6 +46,18 @@ fn describe(m: &Message) -> String {
                 write!(s, " {fap}={}", f.values.values[fap - 1]).expect("write");
             }
         }
+        Body::Hello(x) => write!(
+            s,
+            "Hello min_version={} max_version={} channel_count={} max_rate_hz={} \
+             capabilities=0x{:04x} faps_supported=0x{:018x}",
+            x.min_version,
+            x.max_version,
+            x.channel_count,
+            x.max_rate_hz,
+            x.capabilities,
+            x.faps_supported.bits()
+        )
+        .expect("write"),
         other => write!(s, "{other:?}").expect("write"),
     }
     s

@@ -60,14 +60,31 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let people = d.people();
     let exprs = d.expressions();
     println!("dataset {}", a.dir.display());
-    println!("  units: {} (loaded as mm), fps: {}", d.units.as_str(), d.fps);
-    println!("  vertices: {}, polygons: {}", d.n_vertices(), d.topology.len());
+    println!(
+        "  units: {} (loaded as mm), fps: {}",
+        d.units.as_str(),
+        d.fps
+    );
+    println!(
+        "  vertices: {}, polygons: {}",
+        d.n_vertices(),
+        d.topology.len()
+    );
     println!("  people ({}): {}", people.len(), people.join(", "));
     println!("  expressions ({}): {}", exprs.len(), exprs.join(", "));
     println!("  sequences ({}):", d.sequences.len());
     for s in &d.sequences {
-        let pose = if s.frames.head_pose.is_some() { ", head pose" } else { "" };
-        println!("    {} / {}: {} frames{pose}", s.person, s.expression, s.frames.n_frames());
+        let pose = if s.frames.head_pose.is_some() {
+            ", head pose"
+        } else {
+            ""
+        };
+        println!(
+            "    {} / {}: {} frames{pose}",
+            s.person,
+            s.expression,
+            s.frames.n_frames()
+        );
     }
     let est = d.features.iter().filter(|(_, v)| v.estimated).count();
     let names: Vec<String> = d.features.iter().map(|(p, _)| p.to_string()).collect();

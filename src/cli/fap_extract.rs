@@ -67,7 +67,12 @@ fn mpeg4_expression(name: &str) -> Option<u8> {
     }
 }
 
-fn options(neutral: &[f64], features: &FeatureMap, topology: &Polygons, args: &Args) -> ExtractOptions {
+fn options(
+    neutral: &[f64],
+    features: &FeatureMap,
+    topology: &Polygons,
+    args: &Args,
+) -> ExtractOptions {
     ExtractOptions {
         moved_threshold: args.moved_threshold,
         eye_centres: eyeball_centres(neutral, features, topology),

@@ -71,6 +71,7 @@ pub fn load(path: &Path) -> anyhow::Result<(FapFile, Vec<Warning>, &'static str)
         }
         let frames = s.frames.iter().map(|f| f.values);
         let mut file = FapFile::from_values(&file_stem(path), s.fps, frames);
+        file.header.version = "fba".to_string();
         for (f, d) in file.frames.iter_mut().zip(&s.frames) {
             f.number = i64::try_from(d.number).unwrap_or(i64::MAX);
         }

@@ -58,6 +58,12 @@ pub enum DatasetError {
         /// What is wrong.
         message: String,
     },
+    /// The directory has no `dataset.toml`.
+    #[error("{dir}: not a dataset directory (no {MANIFEST})")]
+    NotADataset {
+        /// The directory.
+        dir: PathBuf,
+    },
     /// A file named by the manifest does not exist.
     #[error("{manifest}: {field}: file {path} not found")]
     MissingFile {
@@ -222,10 +228,8 @@ impl Dataset {
     pub fn load(dir: &Path) -> Result<Dataset, DatasetError> {
         let mpath = dir.join(MANIFEST);
         if !mpath.is_file() {
-            return Err(DatasetError::MissingFile {
-                manifest: mpath.clone(),
-                field: "(dataset directory)".into(),
-                path: mpath,
+            return Err(DatasetError::NotADataset {
+                dir: dir.to_path_buf(),
             });
         }
         let text = fs::read_to_string(&mpath).map_err(io(&mpath))?;
@@ -453,7 +457,10 @@ impl Dataset {
             None
         } else {
             let rel = "topology.obj".to_string();
-            let neutral = self.sequences.first().map(|s| s.frames.mesh(0, self.topology.clone()));
+            let neutral = self
+                .sequences
+                .first()
+                .map(|s| s.frames.mesh(0, self.topology.clone()));
             if let Some(mesh) = neutral {
                 obj::write_obj_scaled(&dir.join(&rel), &mesh, to_units)?;
             }
@@ -522,8 +529,7 @@ fn read_float_any(path: &Path, member: &str) -> Result<npy::FloatArray, DatasetE
         _ => Err(DatasetError::Field {
             path: path.to_path_buf(),
             field: member.into(),
-            message: "unsupported file type (expected .npy, .npz or a folder of .obj files)"
-                .into(),
+            message: "unsupported file type (expected .npy, .npz or a folder of .obj files)".into(),
         }),
     }
 }

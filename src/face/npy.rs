@@ -5,7 +5,7 @@
 //! manifest does that).
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read};
+use std::io::{BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
 use npyz::{DType, NpyFile, TypeChar, WriterBuilder};
@@ -85,25 +85,56 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> NpyError + '_ {
     }
 }
 
-/// Reads a whole float array from an open npy stream.
-fn read_float<R: Read>(npy: NpyFile<R>, path: &Path) -> Result<FloatArray, NpyError> {
+/// Decodes fixed-width floats; done here rather than through `npyz`'s generic readers,
+/// which would be compiled (slowly, unoptimised) into this crate for every element.
+fn decode_floats(raw: &[u8], width: usize, big: bool, count: usize) -> Option<Vec<f64>> {
+    let raw = raw.get(..count.checked_mul(width)?)?;
+    Some(match (width, big) {
+        (4, false) => raw
+            .chunks_exact(4)
+            .map(|c| f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])))
+            .collect(),
+        (4, true) => raw
+            .chunks_exact(4)
+            .map(|c| f64::from(f32::from_be_bytes([c[0], c[1], c[2], c[3]])))
+            .collect(),
+        (8, big) => raw
+            .chunks_exact(8)
+            .map(|c| {
+                let mut a = [0u8; 8];
+                a.copy_from_slice(c);
+                if big {
+                    f64::from_be_bytes(a)
+                } else {
+                    f64::from_le_bytes(a)
+                }
+            })
+            .collect(),
+        _ => return None,
+    })
+}
+
+/// Reads a whole float array from the bytes of a `.npy` file.
+fn read_float(bytes: &[u8], path: &Path) -> Result<FloatArray, NpyError> {
+    let npy = NpyFile::new(bytes).map_err(io_err(path))?;
     if npy.order() == npyz::Order::Fortran {
         return Err(NpyError::FortranOrder {
             path: path.to_path_buf(),
         });
     }
     let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
+    let count: usize = shape.iter().product();
     let dtype = npy.dtype();
-    let width = match &dtype {
-        DType::Plain(ts) if ts.type_char() == TypeChar::Float => ts.size_field(),
-        _ => 0,
+    let (width, big) = match &dtype {
+        DType::Plain(ts) if ts.type_char() == TypeChar::Float => (
+            ts.size_field() as usize,
+            ts.endianness() == npyz::Endianness::Big,
+        ),
+        _ => (0, false),
     };
-    let (data, precision) = match width {
-        4 => {
-            let v: Vec<f32> = npy.into_vec().map_err(io_err(path))?;
-            (v.into_iter().map(f64::from).collect(), Precision::F32)
-        }
-        8 => (npy.into_vec::<f64>().map_err(io_err(path))?, Precision::F64),
+    let precision = match width {
+        4 => Precision::F32,
+        8 => Precision::F64,
         _ => {
             return Err(NpyError::DType {
                 path: path.to_path_buf(),
@@ -111,6 +142,18 @@ fn read_float<R: Read>(npy: NpyFile<R>, path: &Path) -> Result<FloatArray, NpyEr
             });
         }
     };
+    let raw = npy.into_inner();
+    let data = decode_floats(raw, width, big, count).ok_or_else(|| NpyError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(
+            std::io::ErrorKind::UnexpectedEof,
+            format!(
+                "file holds {} data bytes, shape {shape:?} needs {}",
+                raw.len(),
+                count.saturating_mul(width)
+            ),
+        ),
+    })?;
     Ok(FloatArray {
         shape,
         data,
@@ -120,9 +163,8 @@ fn read_float<R: Read>(npy: NpyFile<R>, path: &Path) -> Result<FloatArray, NpyEr
 
 /// Reads a float32/float64 `.npy` file of any shape.
 pub fn read_array(path: &Path) -> Result<FloatArray, NpyError> {
-    let file = File::open(path).map_err(io_err(path))?;
-    let npy = NpyFile::new(BufReader::new(file)).map_err(io_err(path))?;
-    read_float(npy, path)
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    read_float(&bytes, path)
 }
 
 /// Names of the arrays in an `.npz` archive.
@@ -163,8 +205,7 @@ fn open_member<'b>(bytes: &'b [u8], path: &Path) -> Result<NpyFile<&'b [u8]>, Np
 /// Reads the float array `name` from an `.npz` archive.
 pub fn read_npz_array(path: &Path, name: &str) -> Result<FloatArray, NpyError> {
     let bytes = member_bytes(path, name)?;
-    let npy = open_member(&bytes, path)?;
-    read_float(npy, path)
+    read_float(&bytes, path)
 }
 
 /// Reads the int32/int64 array `name` from an `.npz` archive, with its shape.
@@ -250,6 +291,41 @@ fn dtype_of(precision: Precision) -> DType {
     DType::Plain(ts)
 }
 
+/// The data bytes of `data` at `precision`, little endian.
+fn encode(data: &[f64], precision: Precision) -> Vec<u8> {
+    match precision {
+        Precision::F32 => data
+            .iter()
+            .flat_map(|&x| (x as f32).to_le_bytes())
+            .collect(),
+        Precision::F64 => data.iter().flat_map(|&x| x.to_le_bytes()).collect(),
+    }
+}
+
+/// Writes an npy header (through `npyz`) then the raw little-endian data to `w`.
+fn write_npy_to<W: Write>(
+    w: W,
+    shape: &[usize],
+    data: &[f64],
+    precision: Precision,
+) -> std::io::Result<()> {
+    let count: usize = shape.iter().product();
+    if count != data.len() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("shape {shape:?} needs {count} values, {} given", data.len()),
+        ));
+    }
+    let shape64: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
+    let mut w = npyz::WriteOptions::new_header_only()
+        .dtype(dtype_of(precision))
+        .shape(&shape64)
+        .writer(w)
+        .write_header_only()?;
+    w.write_all(&encode(data, precision))?;
+    w.flush()
+}
+
 /// Writes `data` (C order) with `shape` to a `.npy` file.
 pub fn write_array(
     path: &Path,
@@ -257,33 +333,8 @@ pub fn write_array(
     data: &[f64],
     precision: Precision,
 ) -> Result<(), NpyError> {
-    let shape64: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
     let file = File::create(path).map_err(io_err(path))?;
-    let w = BufWriter::new(file);
-    let dtype = dtype_of(precision);
-    match precision {
-        Precision::F32 => {
-            let mut out = npyz::WriteOptions::<f32>::new()
-                .dtype(dtype)
-                .shape(&shape64)
-                .writer(w)
-                .begin_nd()
-                .map_err(io_err(path))?;
-            out.extend(data.iter().map(|&x| x as f32))
-                .map_err(io_err(path))?;
-            out.finish().map_err(io_err(path))
-        }
-        Precision::F64 => {
-            let mut out = npyz::WriteOptions::<f64>::new()
-                .dtype(dtype)
-                .shape(&shape64)
-                .writer(w)
-                .begin_nd()
-                .map_err(io_err(path))?;
-            out.extend(data.iter().copied()).map_err(io_err(path))?;
-            out.finish().map_err(io_err(path))
-        }
-    }
+    write_npy_to(BufWriter::new(file), shape, data, precision).map_err(io_err(path))
 }
 
 /// Writes named float arrays `(name, shape, data)` into one `.npz` archive (deflated).
@@ -292,42 +343,20 @@ pub fn write_npz(
     arrays: &[(&str, &[usize], &[f64])],
     precision: Precision,
 ) -> Result<(), NpyError> {
-    let mut npz = npyz::npz::NpzWriter::create(path).map_err(io_err(path))?;
-    for (name, shape, data) in arrays {
-        let shape64: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
-        let options = npyz::zip::write::FileOptions::default()
-            .compression_method(npyz::zip::CompressionMethod::Deflated);
-        let dtype = dtype_of(precision);
-        match precision {
-            Precision::F32 => {
-                let mut out = npz
-                    .array::<f32>(name, options)
-                    .map_err(io_err(path))?
-                    .dtype(dtype)
-                    .shape(&shape64)
-                    .begin_nd()
-                    .map_err(io_err(path))?;
-                out.extend(data.iter().map(|&x| x as f32))
-                    .map_err(io_err(path))?;
-                out.finish().map_err(io_err(path))?;
-            }
-            Precision::F64 => {
-                let mut out = npz
-                    .array::<f64>(name, options)
-                    .map_err(io_err(path))?
-                    .dtype(dtype)
-                    .shape(&shape64)
-                    .begin_nd()
-                    .map_err(io_err(path))?;
-                out.extend(data.iter().copied()).map_err(io_err(path))?;
-                out.finish().map_err(io_err(path))?;
-            }
-        }
-    }
-    npz.zip_writer().finish().map_err(|e| NpyError::Io {
+    let zip_err = |e: npyz::zip::result::ZipError| NpyError::Io {
         path: path.to_path_buf(),
         source: std::io::Error::other(e),
-    })?;
+    };
+    let file = File::create(path).map_err(io_err(path))?;
+    let mut zip = npyz::zip::ZipWriter::new(BufWriter::new(file));
+    for (name, shape, data) in arrays {
+        let options = npyz::zip::write::FileOptions::default()
+            .compression_method(npyz::zip::CompressionMethod::Deflated);
+        zip.start_file(npyz::npz::file_name_from_array_name(name), options)
+            .map_err(zip_err)?;
+        write_npy_to(&mut zip, shape, data, precision).map_err(io_err(path))?;
+    }
+    zip.finish().map_err(zip_err)?;
     Ok(())
 }
 

@@ -209,16 +209,20 @@ pub fn obj_files(dir: &Path) -> Result<Vec<PathBuf>, ObjError> {
     let mut files: Vec<PathBuf> = Vec::new();
     for entry in fs::read_dir(dir).map_err(io)? {
         let p = entry.map_err(io)?.path();
-        let is_obj = p
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+        let is_obj = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
         if is_obj && p.is_file() {
             files.push(p);
         }
     }
     files.sort_by(|a, b| {
-        let na = a.file_name().map(|s| s.to_string_lossy()).unwrap_or_default();
-        let nb = b.file_name().map(|s| s.to_string_lossy()).unwrap_or_default();
+        let na = a
+            .file_name()
+            .map(|s| s.to_string_lossy())
+            .unwrap_or_default();
+        let nb = b
+            .file_name()
+            .map(|s| s.to_string_lossy())
+            .unwrap_or_default();
         natural_cmp(&na, &nb)
     });
     if files.is_empty() {

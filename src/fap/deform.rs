@@ -5,10 +5,11 @@
 //! **Translation FAPs.** Each FAP moves its feature point by `value × unit` along
 //! `sign × axis`. For each axis separately, the feature points driven along that axis are the
 //! centres `f_j` of a displacement field `d(x) = E(x) Σ_j λ_j(x) D_j`, where `D_j` is centre
-//! `j`'s target displacement, `φ_j(x) = g_j(x) W(|x - f_j| / r_j)` is a compact Wendland
-//! kernel `W(q) = (1-q)^4 (4q+1)` with a per-region radius `r_j` (jaw 0.9 MW0, chin 0.5 MW0,
-//! lips and tongue 0.32 MW0, eyelids 1.3 IRISD0, brows 0.3 ES0, cheeks 0.45 ES0, nose
-//! 0.25 ES0, ears 0.35 ES0) gated by the lip segmentation `g_j`, the weights
+//! `j`'s target displacement, `φ_j(x) = g_j(x) W(|x - f_j| / r_j)` is a compact
+//! falloff `W(q) = (1 - q²)²` (q < 1) with a per-region radius `r_j` (jaw 1.2 MW0, chin
+//! 0.65 MW0, lips and tongue 0.42 MW0, eyelids 1.7 IRISD0, brows 0.4 ES0, cheeks 0.6 ES0, nose
+//! 0.33 ES0, ears 0.45 ES0; all times [`DeformOptions::radius_scale`]) gated by the lip
+//! segmentation `g_j`, the weights
 //! `λ_j ∝ φ_j / |x - f_j|²` are normalised to sum to 1 (Shepard weights: one-hot at a
 //! centre), and the envelope `E(x) = 1 - Π_j (1 - φ_j(x))` is 1 at every centre and fades to 0
 //! beyond every radius. So each driven component of a feature point lands exactly where its
@@ -35,13 +36,15 @@
 //! takes its outer-lip counterpart's value and vice versa (4-13 <-> 51-60); with
 //! [`DeformOptions::fill_twins`] a left/right FAP absent takes its twin's value.
 
-mod regions;
+pub(crate) mod regions;
 
 use fapstream_protocol::FapValues;
 use nalgebra::{Matrix4, Point3, Translation3, Vector3};
 
 pub use regions::Side;
-use regions::{LipLine, eye_weight, falloff, head_pivot, point_radius, point_side, vertex_sides};
+use regions::{
+    Jaw, LipLine, eye_weight, falloff, head_pivot, lower_of, point_radius, point_side, vertex_sides,
+};
 
 use super::extract::{EyeMode, eyeballs, rotation_yxz};
 use super::fapu::{AU_RAD, Fapu, FapuError};
@@ -61,6 +64,9 @@ pub struct DeformOptions {
     pub fill_twins: bool,
     /// Apply the head rotation (48-50) to the vertices (else only [`FapDeformer::head_pose`]).
     pub bake_head_pose: bool,
+    /// FAP 3 turns the jaw about its hinge (see [`Jaw`](regions::Jaw)); lower-face FAPs add
+    /// to where the jaw carries their points. Must match [`ExtractOptions::jaw`](super::extract::ExtractOptions::jaw).
+    pub jaw: bool,
     /// Eyeball rotation (as in extraction).
     pub eyes: EyeMode,
     /// Eyeball radius in mm (default: 0.19 x ES0).
@@ -75,6 +81,7 @@ impl Default for DeformOptions {
             fill_lips: true,
             fill_twins: false,
             bake_head_pose: false,
+            jaw: true,
             eyes: EyeMode::Auto,
             eyeball_radius: None,
         }
@@ -152,6 +159,8 @@ pub struct FapDeformer {
     eyes: Vec<EyeRig>,
     pivot: [f64; 3],
     sides: Vec<Side>,
+    /// The jaw and the (vertex, weight) list that follows it.
+    jaw: Option<(Jaw, Vec<(u32, f64)>)>,
     fapu: Fapu,
     opts: DeformOptions,
 }
@@ -305,6 +314,17 @@ impl FapDeformer {
             }
         }
 
+        // The jaw.
+        let jaw = if opts.jaw {
+            Jaw::new(neutral, features, &d)
+        } else {
+            None
+        };
+        let mut fp_lower = std::collections::HashMap::new();
+        for (p, fv) in features.iter() {
+            fp_lower.insert(fv.vertex, lower_of(point_side(p)));
+        }
+
         // Translation centres per axis.
         let mut per_axis: [Vec<(FeaturePoint, Centre)>; 3] = Default::default();
         for info in FAPS.iter() {
@@ -325,16 +345,16 @@ impl FapDeformer {
             if !scale.is_finite() || scale == 0.0 {
                 continue;
             }
+            // With a jaw, FAP 3 turns it; 2.1 stays a centre with no FAP of its own on y.
+            let terms = if num == 3 && jaw.is_some() {
+                vec![]
+            } else {
+                vec![(num - 1, scale)]
+            };
             let list = &mut per_axis[info.axis.index()];
             match list.iter_mut().find(|(_, c)| c.vertex == v) {
-                Some((_, c)) => c.terms.push((num - 1, scale)),
-                None => list.push((
-                    point,
-                    Centre {
-                        vertex: v,
-                        terms: vec![(num - 1, scale)],
-                    },
-                )),
+                Some((_, c)) => c.terms.extend(terms),
+                None => list.push((point, Centre { vertex: v, terms })),
             }
         }
         // Feature-point vertices move only through their fields, never with an eyeball.
@@ -430,7 +450,19 @@ impl FapDeformer {
             });
         }
 
+        let jaw = jaw.map(|j| {
+            let list: Vec<(u32, f64)> = (0..n)
+                .filter_map(|u| {
+                    let lower = fp_lower.get(&u).copied().unwrap_or(lower_of(sides[u]));
+                    let w = j.weight(pos(u), lower) * (1.0 - eye_w[u]);
+                    (w > 1e-9).then_some((u as u32, w))
+                })
+                .collect();
+            (j, list)
+        });
+
         Ok(FapDeformer {
+            jaw,
             neutral: neutral.to_vec(),
             fields,
             eyes,
@@ -504,6 +536,19 @@ impl FapDeformer {
     fn write(&self, values: &FapValues, out: &mut [f64]) {
         let values = complete(values, self.opts.fill_lips, self.opts.fill_twins);
         out.copy_from_slice(&self.neutral);
+        if let Some((jaw, list)) = &self.jaw
+            && let Some(v3) = values.get(3)
+        {
+            let drop = f64::from(v3) * self.fapu.unit(super::table::FapuKind::Mns);
+            let (s, c) = jaw.angle(drop).sin_cos();
+            for &(u, w) in list {
+                let b = 3 * u as usize;
+                let p = [self.neutral[b], self.neutral[b + 1], self.neutral[b + 2]];
+                let d = jaw.displacement(p, w, s, c);
+                out[b + 1] += d[1];
+                out[b + 2] += d[2];
+            }
+        }
         let mut targets = Vec::new();
         for f in &self.fields {
             targets.clear();

@@ -32,6 +32,7 @@
 use fapstream_protocol::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};
 use nalgebra::{Matrix4, Rotation3, Vector3};
 
+use super::deform::regions::{Jaw, lower_of, point_side};
 use super::fapu::{AU_RAD as AU, Fapu, FapuError};
 use super::table::{FAPS, FapuKind, Motion};
 use crate::face::{FeatureMap, FeaturePoint};
@@ -56,6 +57,9 @@ pub struct ExtractOptions {
     pub moved_threshold: Option<u32>,
     /// Clamp unidirectional FAPs (open_jaw, thrust_jaw, lift_cheek) at 0.
     pub clamp_unidirectional: bool,
+    /// Measure lower-face FAPs relative to where the jaw (turned by FAP 3 about its hinge)
+    /// carries their points, as players apply them; see the module doc.
+    pub jaw: bool,
     /// Eyeball FAPs 23-28.
     pub eyes: EyeMode,
     /// Eyeball radius in mm (default: 0.19 x ES0), used when the centre is not given.
@@ -70,6 +74,7 @@ impl Default for ExtractOptions {
         ExtractOptions {
             moved_threshold: None,
             clamp_unidirectional: true,
+            jaw: true,
             eyes: EyeMode::Auto,
             eyeball_radius: None,
             eye_centres: [None, None],
@@ -135,6 +140,13 @@ struct Term {
     neutral: f64,
     /// sign / unit.
     scale: f64,
+    /// Axis 0, 1, 2.
+    axis: u8,
+    /// How much the point follows the jaw (0: not at all).
+    jaw_w: f64,
+    /// Neutral y and z of the point relative to the jaw hinge.
+    ry: f64,
+    rz: f64,
 }
 
 /// One eyeball.
@@ -169,6 +181,8 @@ pub struct FapExtractor {
     viseme: Option<Viseme>,
     expression: Option<Expression>,
     reference: Rotation3<f64>,
+    /// The jaw, FAP 3's term index and the MNS unit.
+    jaw: Option<(Jaw, usize, f64)>,
 }
 
 /// Rounds half away from zero to an integer, saturating at the `i32` range (NaN -> 0).
@@ -334,6 +348,11 @@ impl FapExtractor {
             }
         };
 
+        let jaw = if opts.jaw {
+            Jaw::new(neutral, features, &fapu.distances)
+        } else {
+            None
+        };
         let mut base_mask = FapMask::empty();
         let mut terms = Vec::new();
         for info in FAPS.iter() {
@@ -348,7 +367,20 @@ impl FapExtractor {
             let Some(v) = lookup(point)? else { continue };
             let axis = info.axis.index();
             let slot = slot_of(v);
+            let p0 = [neutral[3 * v], neutral[3 * v + 1], neutral[3 * v + 2]];
+            let (jaw_w, ry, rz) = match &jaw {
+                Some(j) if n != 3 => (
+                    j.weight(p0, lower_of(point_side(point))),
+                    p0[1] - j.hinge[1],
+                    p0[2] - j.hinge[2],
+                ),
+                _ => (0.0, 0.0, 0.0),
+            };
             terms.push(Term {
+                axis: axis as u8,
+                jaw_w,
+                ry,
+                rz,
                 index: n - 1,
                 clamp: !info.bidirectional && opts.clamp_unidirectional,
                 full: (3 * v + axis) as u32,
@@ -359,6 +391,13 @@ impl FapExtractor {
             base_mask.set(usize::from(n), true);
         }
 
+        let jaw = match jaw {
+            Some(j) => terms
+                .iter()
+                .position(|t: &Term| t.index == 2)
+                .map(|k| (j, k, fapu.unit(FapuKind::Mns))),
+            None => None,
+        };
         let mut eyes = Vec::new();
         if opts.eyes != EyeMode::Off {
             let pupils = [
@@ -414,6 +453,7 @@ impl FapExtractor {
             viseme: None,
             expression: None,
             reference: Rotation3::identity(),
+            jaw,
         })
     }
 
@@ -549,22 +589,38 @@ impl FapExtractor {
     ) {
         out.values = [0; FAP_COUNT];
         out.mask = FapMask::empty();
+        let value = |t: &Term, reference: f64| -> i32 {
+            let v = quantise((coord(t) - reference) * t.scale);
+            if t.clamp && v < 0 { 0 } else { v }
+        };
+        // The jaw angle from FAP 3 (as the deformer will see it: quantised).
+        let (s, c) = match &self.jaw {
+            Some((jaw, k, mns)) => {
+                let t = &self.terms[*k];
+                let v3 = value(t, t.neutral);
+                jaw.angle(f64::from(v3) * mns).sin_cos()
+            }
+            None => (0.0, 1.0),
+        };
+        let reference = |t: &Term| -> f64 {
+            if t.jaw_w == 0.0 {
+                return t.neutral;
+            }
+            let d = match t.axis {
+                1 => t.ry * c - t.rz * s - t.ry,
+                2 => t.ry * s + t.rz * c - t.rz,
+                _ => 0.0,
+            };
+            t.neutral + t.jaw_w * d
+        };
         if self.opts.moved_threshold.is_none() {
             out.mask = self.base_mask;
             for t in &self.terms {
-                let mut v = quantise((coord(t) - t.neutral) * t.scale);
-                if t.clamp && v < 0 {
-                    v = 0;
-                }
-                out.values[t.index as usize] = v;
+                out.values[t.index as usize] = value(t, reference(t));
             }
         } else {
             for t in &self.terms {
-                let mut v = quantise((coord(t) - t.neutral) * t.scale);
-                if t.clamp && v < 0 {
-                    v = 0;
-                }
-                self.put(t.index as usize, v, out);
+                self.put(t.index as usize, value(t, reference(t)), out);
             }
         }
         for e in &self.eyes {

@@ -111,6 +111,13 @@ impl FaceModel {
         if version == 0 {
             return Err(corrupt(0, "format version 0 does not exist".into()));
         }
+        let flags = u32_at(12);
+        if flags != 0 {
+            return Err(corrupt(
+                0,
+                format!("header flags {flags:#x} are not defined in format version {version}"),
+            ));
+        }
         let mut len8 = [0u8; 8];
         len8.copy_from_slice(&bytes[16..24]);
         let payload_len = u64::from_le_bytes(len8);

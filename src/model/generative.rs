@@ -5,14 +5,14 @@ use std::collections::HashMap;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use faer::{Mat, MatRef};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use super::ModelError;
 use super::bilinear::{Decomposition, GeometryBasis, MotionBasis, SvdMethod, decompose};
 use super::config::FitConfig;
 use super::embedding::angles_of;
 use super::grbf::{Grbf, MappingSolver};
-use super::kernels::accumulate_mapping;
 use crate::face::{Dataset, FeatureMap, Polygons};
 
 /// The fitted model: geometry basis D with per-person styles, and for each expression a
@@ -119,7 +119,6 @@ impl FaceModel {
                 thetas[p][e] = th;
             }
         }
-        let ops: Vec<Vec<f64>> = solvers.iter().map(|s| row_major(s.operator())).collect();
 
         // Mapping coefficients straight into F_e (column p = row-major vec of C^{p,e}).
         let mut f: Vec<Vec<f64>> = (0..ne).map(|_| vec![0.0; l * np]).collect();
@@ -146,7 +145,7 @@ impl FaceModel {
                 .max(1);
             let per = total.div_ceil(threads);
             let gamma = &gamma;
-            let ops = &ops;
+            let solvers = &solvers;
             let done = &done;
             std::thread::scope(|scope| {
                 let mut rest = jobs;
@@ -159,7 +158,7 @@ impl FaceModel {
                             let used: Vec<&[f64]> =
                                 kept.iter().map(|&t| frames[t].as_slice()).collect();
                             let g = &gamma[p * d..(p + 1) * d];
-                            accumulate_mapping(col, &ops[s], k, &used, g);
+                            fit_sequence(col, solvers[s].operator(), &used, g, k);
                             let now = done.fetch_add(1, Ordering::Relaxed) + 1;
                             progress(now, total);
                         }
@@ -316,15 +315,25 @@ impl FaceModel {
     }
 }
 
-/// Row-major copy of a small matrix.
-fn row_major(a: MatRef<'_, f64>) -> Vec<f64> {
-    let mut v = Vec::with_capacity(a.nrows() * a.ncols());
-    for r in 0..a.nrows() {
-        for c in 0..a.ncols() {
-            v.push(a[(r, c)]);
+/// C^T = (Y - g 1^T)^T-free form: writes C (row-major, i.e. C^T column-major d x K) of one
+/// sequence into `col`, C^T = M^T A^T with M^T the d x n motion of the used frames.
+fn fit_sequence(col: &mut [f64], a: MatRef<'_, f64>, frames: &[&[f64]], g: &[f64], k: usize) {
+    let d = g.len();
+    let mut mt = Mat::<f64>::zeros(d, frames.len());
+    for (t, f) in frames.iter().enumerate() {
+        for ((o, y), gv) in mt.col_as_slice_mut(t).iter_mut().zip(f.iter()).zip(g) {
+            *o = y - gv;
         }
     }
-    v
+    let dst = MatMut::from_column_major_slice_mut(col, d, k);
+    matmul(
+        dst,
+        Accum::Replace,
+        mt.as_ref(),
+        a.transpose(),
+        1.0,
+        Par::Seq,
+    );
 }
 
 /// Checks the dataset is a complete people x expressions grid of finite, same-size frames and

@@ -254,8 +254,8 @@ impl<const N: usize> Head<N> {
     }
 
     /// Forgets the sequence history (call on a new session, e.g. the host's Hello), so the
-    /// next frame is accepted whatever its number. The watchdog and an emergency stop clear
-    /// it themselves.
+    /// next frame is accepted whatever its number. A watchdog trip, "go to neutral" and
+    /// Resume clear it themselves.
     pub fn reset_sequence(&mut self) {
         self.seq_ref = None;
     }
@@ -418,8 +418,8 @@ impl<const N: usize> Head<N> {
         self.target_neutral();
     }
 
-    /// Forgets the held FAP values and the sequence history: after a trip, a park or an
-    /// emergency stop the next stream starts afresh.
+    /// Forgets the held FAP values and the sequence history: after a trip, a park or a
+    /// resume the next stream starts afresh.
     fn forget_stream(&mut self) {
         self.known = FapMask::empty();
         self.faps = [0; FAP_COUNT];

@@ -10,6 +10,30 @@
 //! - [`watchdog`]: the frame-silence timeout rule;
 //! - [`Head`]: all of it together, with [`DeviceCommand`]s and [`Counters`] for telemetry.
 //!
+//! # Semantics
+//!
+//! - **Hold.** The head keeps the last received value of every FAP 3..=68. A frame sets
+//!   the FAPs in its mask; a FAP outside the mask keeps its last value, so a sender may
+//!   send only what changed (with periodic key frames). A channel none of whose FAPs has
+//!   been received since the last reset rests at neutral; in a weighted sum, terms not yet
+//!   received count as 0. A watchdog trip, "go to neutral" and Resume reset the held
+//!   values and the sequence history, so the next stream starts afresh.
+//! - **Sequence numbers.** A frame is applied only if its 16-bit number is newer than the
+//!   last applied one (serial-number arithmetic); duplicates and older frames are dropped
+//!   and counted. After a reset any number is accepted.
+//! - **Watchdog.** While following, a silence (no *applied* frame) longer than
+//!   `max(3 frame periods, 100 ms)` — or the timeout a command set, 100 ms..=60 s — sends
+//!   every channel to neutral within its slew limits and counts a trip. The frame period
+//!   is the host's announced stream rate (its Hello), 40 ms until then. The next applied
+//!   frame resumes following.
+//! - **Emergency stop** freezes every channel where it is commanded at that instant and
+//!   holds it, whatever arrives, until Resume; frames meanwhile are counted and not
+//!   applied. Resume itself moves nothing: the head holds the frozen pose, follows the
+//!   next frame, and falls back to neutral through the watchdog if none comes.
+//!   **Go to neutral** parks the head at neutral (ramped) until Resume.
+//! - **Time** is the caller's monotonic µs clock; motion is integrated exactly between
+//!   calls, so the result does not depend on how often [`Head::tick`] runs.
+//!
 //! Everything is `no_std`, allocation-free and uses f32 (no f64), so it runs on a
 //! Cortex-M4F as is; the lints below keep panicking constructs out of the module.
 #![deny(

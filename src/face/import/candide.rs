@@ -113,7 +113,11 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// nearest the centroid (lowest index on ties).
 pub fn most_moved(unit: &FapUnit, vertices: &[[f64; 3]]) -> Option<(usize, bool)> {
     let mag = |d: [f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    let max = unit.displacements.iter().map(|(_, d)| mag(*d)).fold(0.0, f64::max);
+    let max = unit
+        .displacements
+        .iter()
+        .map(|(_, d)| mag(*d))
+        .fold(0.0, f64::max);
     if max == 0.0 {
         return None;
     }
@@ -152,7 +156,8 @@ pub fn most_moved(unit: &FapUnit, vertices: &[[f64; 3]]) -> Option<(usize, bool)
 pub fn features(model: &CandideModel) -> FeatureMap {
     let mut best: std::collections::BTreeMap<FeaturePoint, (usize, bool)> = Default::default();
     for u in &model.fap_units {
-        let (Some(p), Some((v, clear))) = (fap_feature_point(u.fap), most_moved(u, &model.vertices))
+        let (Some(p), Some((v, clear))) =
+            (fap_feature_point(u.fap), most_moved(u, &model.vertices))
         else {
             continue;
         };
@@ -235,6 +240,46 @@ impl FapuDistances {
     }
 }
 
+/// The triangles wound counter-clockwise seen from outside (the file mixes both windings:
+/// 148 of its 184 triangles face into the head). "Outside" is away from a point one face
+/// depth behind the mask's centre.
+pub fn outward(vertices: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
+    let n = vertices.len().max(1) as f64;
+    let mut c = [0.0; 3];
+    for v in vertices {
+        for k in 0..3 {
+            c[k] += v[k] / n;
+        }
+    }
+    let (zlo, zhi) = vertices
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v[2]), b.max(v[2]))
+        });
+    c[2] -= (zhi - zlo).max(0.0) + 0.5;
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, d] = t.map(|i| vertices.get(i as usize).copied().unwrap_or_default());
+            let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let w = [d[0] - a[0], d[1] - a[1], d[2] - a[2]];
+            let nrm = [
+                u[1] * w[2] - u[2] * w[1],
+                u[2] * w[0] - u[0] * w[2],
+                u[0] * w[1] - u[1] * w[0],
+            ];
+            let out: f64 = (0..3)
+                .map(|k| nrm[k] * ((a[k] + b[k] + d[k]) / 3.0 - c[k]))
+                .sum();
+            if out >= 0.0 {
+                t.to_vec()
+            } else {
+                vec![t[0], t[2], t[1]]
+            }
+        })
+        .collect()
+}
+
 fn slug(name: &str) -> String {
     let words: Vec<&str> = name.split_whitespace().collect();
     let body = words
@@ -266,7 +311,12 @@ fn to_flat(n: usize, disp: &[(usize, [f64; 3])], scale: f64) -> Vec<f64> {
 pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
     let m = read_model(dir)?;
     let n = m.vertices.len();
-    let mean: Vec<f64> = m.vertices.iter().flatten().map(|x| x * MM_PER_UNIT).collect();
+    let mean: Vec<f64> = m
+        .vertices
+        .iter()
+        .flatten()
+        .map(|x| x * MM_PER_UNIT)
+        .collect();
     let features = features(&m);
     let fapu = FapuDistances::measure(&mean, &features).ok_or_else(|| ImportError::Format {
         path: dir.join(FILE),
@@ -314,13 +364,14 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
             delta: to_flat(n, &u.displacements, scale),
         });
     }
+    let topology = outward(&m.vertices, &m.triangles);
     let mut model = ShapeModel {
         kind: ModelKind::Candide,
         mean,
         identity,
         shapes,
         recipes: Vec::new(),
-        topology: m.triangles.iter().map(|t| t.to_vec()).collect(),
+        topology,
         features,
     };
     model.add_recipes(recipes::CANDIDE);

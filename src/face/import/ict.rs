@@ -33,7 +33,12 @@ pub struct IctModel {
     pub landmarks68: Vec<usize>,
 }
 
-fn rows(a: npy::FloatArray, path: &Path, n3: usize, what: &str) -> Result<Vec<Vec<f64>>, ImportError> {
+fn rows(
+    a: npy::FloatArray,
+    path: &Path,
+    n3: usize,
+    what: &str,
+) -> Result<Vec<Vec<f64>>, ImportError> {
     match a.shape[..] {
         [_, n, 3] if 3 * n == n3 => Ok(a.data.chunks_exact(n3).map(<[f64]>::to_vec).collect()),
         _ => Err(NpyError::Shape {
@@ -60,7 +65,12 @@ pub fn read_model(dir: &Path) -> Result<IctModel, ImportError> {
             .into());
         }
     };
-    let identity = rows(npy::read_npz_array(&path, "identity_deltas")?, &path, 3 * n, "identity_deltas")?;
+    let identity = rows(
+        npy::read_npz_array(&path, "identity_deltas")?,
+        &path,
+        3 * n,
+        "identity_deltas",
+    )?;
     let expressions = rows(
         npy::read_npz_array(&path, "expression_deltas")?,
         &path,
@@ -109,7 +119,11 @@ pub fn read_model(dir: &Path) -> Result<IctModel, ImportError> {
 /// The ICT face region in common form (mm). Identity deltas are used as unit-variance
 /// modes. `mouthClose` (meant only to close the lips of an open jaw) is dropped.
 pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
-    let m = read_model(dir)?;
+    Ok(shape_model_from(&read_model(dir)?))
+}
+
+/// [`shape_model`] from an already read model.
+pub fn shape_model_from(m: &IctModel) -> ShapeModel {
     let mm = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| x * 10.0).collect() };
     let mean = mm(&m.neutral);
     let shapes = m
@@ -146,5 +160,5 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
         features,
     };
     model.add_recipes(recipes::ICT);
-    Ok(model)
+    model
 }

@@ -154,7 +154,10 @@ pub fn features_from_landmarks(
         }
     }
     for &(p, lms) in FDP_FROM_LANDMARK_MEANS {
-        let idx: Vec<usize> = lms.iter().filter_map(|l| landmarks.get(l).copied()).collect();
+        let idx: Vec<usize> = lms
+            .iter()
+            .filter_map(|l| landmarks.get(l).copied())
+            .collect();
         if idx.len() == lms.len() {
             map.insert(fp(p), g.nearest(g.mean(&idx), &[]), true);
         }
@@ -166,8 +169,11 @@ pub fn features_from_landmarks(
         if map.get(fp(corner)).is_some() {
             continue;
         }
-        let (Some(o), Some(&u), Some(&d)) = (at(&map, outer.0, outer.1), landmarks.get(&up), landmarks.get(&down))
-        else {
+        let (Some(o), Some(&u), Some(&d)) = (
+            at(&map, outer.0, outer.1),
+            landmarks.get(&up),
+            landmarks.get(&down),
+        ) else {
             continue;
         };
         let mid = g.mean(&[u, d]);
@@ -218,10 +224,14 @@ pub fn features_from_landmarks(
 fn place_ears(g: &Geometry<'_>, map: &mut FeatureMap) {
     let n = g.len();
     for (sign, top, back, lobe) in [(1.0, 1, 3, 5), (-1.0, 2, 4, 6)] {
-        let xmax = (0..n).map(|i| sign * g.v(i)[0]).fold(f64::NEG_INFINITY, f64::max);
+        let xmax = (0..n)
+            .map(|i| sign * g.v(i)[0])
+            .fold(f64::NEG_INFINITY, f64::max);
         let ear: Vec<usize> = (0..n).filter(|&i| sign * g.v(i)[0] >= 0.9 * xmax).collect();
         let pick = |key: &dyn Fn(usize) -> f64| {
-            ear.iter().copied().max_by(|&a, &b| key(a).total_cmp(&key(b)))
+            ear.iter()
+                .copied()
+                .max_by(|&a, &b| key(a).total_cmp(&key(b)))
         };
         if let Some(v) = pick(&|i| g.v(i)[1]) {
             map.insert(FeaturePoint::new(10, top), v, true);

@@ -207,11 +207,13 @@ pub fn build_from_model(
     };
     let mut recipes = Vec::with_capacity(names.len());
     for n in &names {
-        let r = model.recipe(n).ok_or_else(|| ImportError::UnknownExpression {
-            kind: model.kind.as_str(),
-            name: n.clone(),
-            available: expression_names(model).join(", "),
-        })?;
+        let r = model
+            .recipe(n)
+            .ok_or_else(|| ImportError::UnknownExpression {
+                kind: model.kind.as_str(),
+                name: n.clone(),
+                available: expression_names(model).join(", "),
+            })?;
         recipes.push(r);
     }
     let mut sequences = Vec::with_capacity(opts.people * recipes.len());

@@ -11,7 +11,10 @@ pub type Table = &'static [(&'static str, &'static [(&'static str, f64, bool)])]
 /// Surrey Face Model: its six blendshapes, each with a little of a related one for some
 /// people.
 pub const SFM: Table = &[
-    ("happiness", &[("happiness", 1.0, false), ("surprise", 0.12, true)]),
+    (
+        "happiness",
+        &[("happiness", 1.0, false), ("surprise", 0.12, true)],
+    ),
     ("surprise", &[("surprise", 1.0, false), ("fear", 0.2, true)]),
     ("anger", &[("anger", 1.0, false), ("disgust", 0.25, true)]),
     ("sadness", &[("sadness", 1.0, false), ("fear", 0.15, true)]),

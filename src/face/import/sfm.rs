@@ -173,7 +173,10 @@ pub fn read_model(dir: &Path) -> Result<SfmModel, ImportError> {
         let name = String::from_utf8_lossy(c.take(len, "name")?).into_owned();
         let (r, cols, d) = c.matrix("blendshape")?;
         if r != 3 * n || cols != 1 {
-            return Err(c.err(&format!("blendshape {name:?} is {r}x{cols}, expected {}x1", 3 * n)));
+            return Err(c.err(&format!(
+                "blendshape {name:?} is {r}x{cols}, expected {}x1",
+                3 * n
+            )));
         }
         blendshapes.push((name, d));
     }

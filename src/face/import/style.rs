@@ -169,7 +169,10 @@ impl Timing {
         } else if u <= self.hold_end {
             1.0
         } else {
-            1.0 - ease((u - self.hold_end) / (self.off - self.hold_end), self.ease_out)
+            1.0 - ease(
+                (u - self.hold_end) / (self.off - self.hold_end),
+                self.ease_out,
+            )
         }
     }
 }

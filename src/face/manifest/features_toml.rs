@@ -67,7 +67,10 @@ fn entry(
                     "vertex" => vertex = Some(index(v)?),
                     "estimated" => {
                         estimated = v.as_bool().ok_or_else(|| {
-                            (line(), format!("{key:?}: `estimated` must be true or false"))
+                            (
+                                line(),
+                                format!("{key:?}: `estimated` must be true or false"),
+                            )
                         })?
                     }
                     other => {

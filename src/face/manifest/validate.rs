@@ -54,7 +54,9 @@ pub(super) fn pose(path: &Path, frame: usize, m: &Matrix4<f64>) -> Result<(), Da
         return Err(bad(format!("last row is {last:?}, expected [0, 0, 0, 1]")));
     }
     let r = m.fixed_view::<3, 3>(0, 0).into_owned();
-    let err = (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max();
+    let err = (r.transpose() * r - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
     if err > 1e-3 {
         return Err(bad(format!(
             "rotation block is not orthonormal (|R^T R - I| = {err:.2e})"

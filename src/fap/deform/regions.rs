@@ -28,15 +28,15 @@ pub fn point_side(p: FeaturePoint) -> Side {
 /// Influence radius of a feature point, in mm, from the face's FAPU distances.
 pub fn point_radius(p: FeaturePoint, d: &FapuDistances) -> f64 {
     match (p.group, p.index) {
-        (2, 1) => 0.9 * d.mw0,
-        (2, 10) => 0.5 * d.mw0,
-        (2, _) | (8, _) | (6, _) => 0.32 * d.mw0,
-        (3, _) => 1.3 * d.irisd0,
-        (4, _) => 0.3 * d.es0,
-        (5, _) => 0.45 * d.es0,
-        (9, _) => 0.25 * d.es0,
-        (10, _) => 0.35 * d.es0,
-        _ => 0.3 * d.es0,
+        (2, 1) => 1.2 * d.mw0,
+        (2, 10) => 0.65 * d.mw0,
+        (2, _) | (8, _) | (6, _) => 0.42 * d.mw0,
+        (3, _) => 1.7 * d.irisd0,
+        (4, _) => 0.4 * d.es0,
+        (5, _) => 0.6 * d.es0,
+        (9, _) => 0.33 * d.es0,
+        (10, _) => 0.45 * d.es0,
+        _ => 0.4 * d.es0,
     }
 }
 
@@ -240,7 +240,7 @@ pub fn falloff(q: f64) -> f64 {
 /// angle that drops the chin 2.1 by the FAP's displacement; vertices follow with a weight
 /// (1 on the lower lip and chin, fading towards the cheeks, the neck and the hinge).
 ///
-/// Hinge: 0.4 ENS0 above the nose bottom 9.15 (else 0.6 MNS0 above the lip line), 1.7 MW0
+/// Hinge: 0.4 ENS0 above the nose bottom 9.15 (else 0.6 MNS0 above the lip line), 1.2 MW0
 /// behind the chin. Shared by extraction and deformation so that lower-face FAPs can be
 /// measured relative to where the jaw carries each point (as players apply them).
 #[derive(Clone, Copy, Debug)]
@@ -261,7 +261,7 @@ impl Jaw {
             Some(n) => n[1] + 0.4 * d.ens0,
             None => line.pts[1].1 + 0.6 * d.mns0,
         };
-        let hinge = [line.pts[1].0, hy, chin[2] - 1.7 * d.mw0];
+        let hinge = [line.pts[1].0, hy, chin[2] - 1.2 * d.mw0];
         (d.mw0 > 0.0 && chin[1] < hy).then_some(Jaw {
             hinge,
             line,

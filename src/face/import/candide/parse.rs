@@ -72,7 +72,10 @@ impl<'a> Lines<'a> {
         }
     }
 
-    fn unit(&mut self, n_vertices: usize) -> Result<(Vec<&'a str>, Vec<(usize, [f64; 3])>), ImportError> {
+    fn unit(
+        &mut self,
+        n_vertices: usize,
+    ) -> Result<(Vec<&'a str>, Vec<(usize, [f64; 3])>), ImportError> {
         let (comments, k) = self.count("unit displacements")?;
         let mut disp = Vec::with_capacity(k);
         for _ in 0..k {
@@ -99,7 +102,11 @@ fn fap_title(s: &str) -> Option<(u8, String)> {
 /// Parses `.wfm` text; `path` names the file in errors.
 pub fn parse_wfm(text: &str, path: &Path) -> Result<CandideModel, ImportError> {
     let mut r = Lines {
-        lines: text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).collect(),
+        lines: text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.trim()))
+            .collect(),
         pos: 0,
         path,
     };
@@ -116,7 +123,9 @@ pub fn parse_wfm(text: &str, path: &Path) -> Result<CandideModel, ImportError> {
     for _ in 0..nf {
         let line = r.lines.get(r.pos).map(|l| l.0).unwrap_or(0);
         let v = r.numbers(3, "a triangle")?;
-        if v.iter().any(|&i| i < 0.0 || i.fract() != 0.0 || i as usize >= nv) {
+        if v.iter()
+            .any(|&i| i < 0.0 || i.fract() != 0.0 || i as usize >= nv)
+        {
             return Err(r.err(line, format!("triangle {v:?} has a vertex outside 0..{nv}")));
         }
         triangles.push([v[0] as u32, v[1] as u32, v[2] as u32]);

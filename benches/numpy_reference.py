@@ -1,0 +1,117 @@
+#!/usr/bin/env python3
+"""numpy reference of fapstream's model bench (benches/model.rs): the same data and method.
+
+Data: 8,000 vertices x 6 people x 2 expressions x 40 frames from the same formula as the Rust
+bench. Method (../shared/reference/model-method.md): uniform embedding, thin-plate GRBF with 10
+centres, soft side conditions (C = pinv(G)[:, :n] @ M, G computed once for the shared angles),
+geometry = mean of each person's neutral frames, uncentred SVD of the stacked coefficient
+vectors per expression (via the P x P Gram matrix) and of the geometry.
+
+Prints `checksum` (sum of |coordinates|, to check the data matches), `fit_s`, `frame_us` (one full frame from precomputed f64 coefficients) and
+`feature_us` (one 70-vertex frame), one `key value` per line.
+"""
+
+import time
+
+import numpy as np
+
+N, P, E, T, NC = 8000, 6, 2, 40, 10
+
+
+def frames(p, e):
+    i = np.arange(N, dtype=np.float64)
+    x0 = 60.0 * (np.modf(i * 0.618034)[0] - 0.5)
+    y0 = 80.0 * (np.modf(i * 0.414214)[0] - 0.5)
+    x = x0 * (1.0 + 0.05 * p)
+    y = y0 * (1.0 - 0.03 * p)
+    z = 30.0 - (x * x + y * y) / 150.0 + (1.0 + 0.3 * p) * np.exp(-((x - 5.0) ** 2) / 200.0)
+    out = np.empty((T, 3 * N))
+    skew = 0.1 * (p - 2.5) / 2.5
+    amp = (0.8 + 0.1 * p) * (1.0 + 0.5 * e)
+    for t in range(T):
+        w = 2 * np.pi * t / T
+        a = (0.5 - 0.5 * np.cos(w + skew * np.sin(w))) ** 1.5
+        noise = 0.02 * np.sin(12.9898 * i + 78.233 * t + 37.719 * p + 11.13 * e)
+        dz = amp * a * 2.0 * np.sin(x0 * (0.05 + 0.02 * e))
+        dy = amp * a * a * np.cos(y0 * 0.04 + p)
+        out[t, 0::3] = x + noise
+        out[t, 1::3] = y + dy - noise
+        out[t, 2::3] = z + dz + noise
+    return out
+
+
+CENTRES = np.stack(
+    [np.cos(2 * np.pi * np.arange(NC) / NC), np.sin(2 * np.pi * np.arange(NC) / NC)], axis=1
+)
+
+
+def psi(thetas):
+    x = np.stack([np.cos(thetas), np.sin(thetas)], axis=1)
+    r = np.linalg.norm(x[:, None, :] - CENTRES[None, :, :], axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.where(r > 0, r * r * np.log(r), 0.0)
+    return np.hstack([phi, np.ones((len(thetas), 1)), x])
+
+
+def decompose(f):
+    gram = f.T @ f
+    vals, vecs = np.linalg.eigh(gram)
+    v = vecs[:, ::-1]
+    basis = f @ v
+    idx = np.argmax(np.abs(basis), axis=0)
+    signs = np.sign(basis[idx, np.arange(basis.shape[1])])
+    signs[signs == 0] = 1
+    return basis * signs, v * signs
+
+
+def fit(data):
+    thetas = 2 * np.pi * np.arange(T) / T
+    side = np.hstack([np.vstack([np.ones(NC), CENTRES.T]), np.zeros((3, 3))])
+    g = np.vstack([psi(thetas), side])
+    a = np.linalg.pinv(g)[:, :T]  # once for the shared angles
+    geom = np.stack([np.mean([data[(p, e)][0] for e in range(E)], axis=0) for p in range(P)], 1)
+    d_basis, s_g = decompose(geom)
+    motion = []
+    for e in range(E):
+        f = np.empty((3 * N * (NC + 3), P))
+        for p in range(P):
+            c = a @ (data[(p, e)] - geom[:, p])
+            f[:, p] = c.reshape(-1)
+        motion.append(decompose(f))
+    return d_basis, s_g, motion
+
+
+def main():
+    data = {(p, e): frames(p, e) for p in range(P) for e in range(E)}
+    print("checksum", sum(float(np.sum(np.abs(v))) for v in data.values()))
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        model = fit(data)
+        times.append(time.perf_counter() - t0)
+    print("fit_s", sorted(times)[len(times) // 2])
+    d_basis, s_g, motion = model
+    e_basis, s_b = motion[0]
+    sg = s_g.mean(axis=0)
+    sb = s_b.mean(axis=0)
+    base = d_basis @ sg
+    coef = (e_basis @ sb).reshape(NC + 3, 3 * N)  # precomputed coefficients, f64
+    reps = 2000
+    t0 = time.perf_counter()
+    for k in range(reps):
+        v = base + psi(np.array([k * 0.013]))[0] @ coef
+    print("frame_us", (time.perf_counter() - t0) / reps * 1e6)
+    verts = np.arange(70) * (N // 70)
+    cols = (3 * verts[:, None] + np.arange(3)[None, :]).reshape(-1)
+    sub_c = np.ascontiguousarray(coef[:, cols])
+    sub_b = base[cols]
+    reps = 20000
+    t0 = time.perf_counter()
+    for k in range(reps):
+        v = sub_b + psi(np.array([k * 0.013]))[0] @ sub_c
+    print("feature_us", (time.perf_counter() - t0) / reps * 1e6)
+    del v
+
+
+if __name__ == "__main__":
+    main()
