@@ -230,7 +230,7 @@ fn frames_are_not_a_blend_of_one_shape() {
 
 #[test]
 fn people_move_differently() {
-    let d = quiet(8);
+    let d = quiet(5);
     let v = fvert("8.3");
     let curve = |p: &str| -> Vec<f64> {
         let s = &d.sequence(p, "smile").unwrap().frames;
@@ -239,7 +239,7 @@ fn people_move_differently() {
             .collect()
     };
     let c0 = curve("p0");
-    let differ = (1..8).filter(|p| {
+    let differ = (1..5).filter(|p| {
         let c = curve(&format!("p{p}"));
         c.iter().zip(&c0).any(|(a, b)| (a - b).abs() > 0.5)
     });

@@ -39,7 +39,11 @@ fn vrmse_hand_made() {
 fn rank_r_frames(n: usize, d: usize, r: usize) -> Vec<Vec<f64>> {
     let base: Vec<f64> = (0..d).map(|j| (j as f64 * 0.37).sin() * 10.0).collect();
     let dirs: Vec<Vec<f64>> = (0..r)
-        .map(|k| (0..d).map(|j| ((k + 1) as f64 * j as f64 * 0.91).cos()).collect())
+        .map(|k| {
+            (0..d)
+                .map(|j| ((k + 1) as f64 * j as f64 * 0.91).cos())
+                .collect()
+        })
         .collect();
     (0..n)
         .map(|i| {

@@ -10,10 +10,14 @@ fn eval_is_deterministic_and_complete() {
     let data = eval_common::small_builtin(4, 2, 16, 8);
     let opts = EvalOptions::default();
     let mut steps = Vec::new();
-    let a = eval::run(&data, &opts, &mut |done, total, _| steps.push((done, total)))
+    let a = eval::run(&data, &opts, &mut |done, total, _| {
+        steps.push((done, total))
+    })
+    .unwrap()
+    .to_json();
+    let b = eval::run(&data, &opts, &mut |_, _, _| {})
         .unwrap()
         .to_json();
-    let b = eval::run(&data, &opts, &mut |_, _, _| {}).unwrap().to_json();
     assert_eq!(a, b, "two runs must give byte-identical JSON");
     assert_eq!(steps.len(), eval::steps(&data));
     assert_eq!(steps.last(), Some(&(steps.len(), steps.len())));
@@ -62,7 +66,9 @@ fn eval_is_deterministic_and_complete() {
     assert!(num(&["config", "region_vertices", "eyes"]) > 0.0);
     // K matched to J_g + E J (N_c + 3) - 1 = 4 + 2*4*13 - 1 = 107, capped at frames - 1 = 127.
     assert_eq!(num(&["baselines", "pca_matched_k"]), 107.0);
-    let table = eval::run(&data, &opts, &mut |_, _, _| {}).unwrap().to_table();
+    let table = eval::run(&data, &opts, &mut |_, _, _| {})
+        .unwrap()
+        .to_table();
     for row in ["train", "heldout", "even_odd", "half", "improved", "mouth"] {
         assert!(table.contains(row), "table lacks {row}:\n{table}");
     }

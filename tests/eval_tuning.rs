@@ -4,10 +4,12 @@
 
 use std::path::Path;
 
+mod eval_common;
+
 use faer::Mat;
 use fapstream::face::Dataset;
-use fapstream::face::import::{FromModelOptions, ModelKind, build_dataset};
 use fapstream::face::builtin::{BuiltinOptions, dataset};
+use fapstream::face::import::{FromModelOptions, ModelKind, build_dataset};
 use fapstream::model::embedding::angles_of;
 use fapstream::model::eval::NewPersonSplit;
 use fapstream::model::eval::metrics::vrmse;
@@ -18,7 +20,13 @@ fn grid() -> Vec<ImprovedOptions> {
     let mut v = Vec::new();
     for &style_ridge in &[0.0, 0.03, 0.1, 0.3, 1.0] {
         for &correction in &[0.01, 0.03, 0.1, 0.3, 1.0] {
-            for &(unobserved, mirror) in &[(0.0, 0.0), (10.0, 0.0), (0.0, 1.0), (10.0, 1.0), (0.0, 10.0)] {
+            for &(unobserved, mirror) in &[
+                (0.0, 0.0),
+                (10.0, 0.0),
+                (0.0, 1.0),
+                (10.0, 1.0),
+                (0.0, 10.0),
+            ] {
                 v.push(ImprovedOptions {
                     style_ridge,
                     correction,
@@ -118,7 +126,12 @@ fn tune_improved() {
         eprintln!("SKIPPED: set FAPSTREAM_TUNE=1 to run the hyper-parameter sweep");
         return;
     }
-    let b = dataset(&BuiltinOptions::default());
+    // FAPSTREAM_TUNE_STEP=k keeps every k-th vertex (for quick sweeps in debug builds).
+    let step: usize = std::env::var("FAPSTREAM_TUNE_STEP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let b = eval_common::subsample(&dataset(&BuiltinOptions::default()), step);
     println!(
         "builtin: {} people, {} expressions, {} vertices",
         b.people().len(),
@@ -134,10 +147,17 @@ fn tune_improved() {
     let opts = FromModelOptions {
         people: 6,
         frames: 40,
-        expressions: Some(["happiness", "surprise", "anger"].map(String::from).to_vec()),
+        expressions: Some(
+            ["happiness", "surprise", "anger"]
+                .map(String::from)
+                .to_vec(),
+        ),
         ..FromModelOptions::default()
     };
-    let sfm = build_dataset(ModelKind::Sfm, Path::new(dir), &opts).unwrap();
+    let sfm = eval_common::subsample(
+        &build_dataset(ModelKind::Sfm, Path::new(dir), &opts).unwrap(),
+        step,
+    );
     println!(
         "sfm: {} people, {:?}, {} vertices",
         sfm.people().len(),

@@ -96,7 +96,11 @@ fn upper_lip_does_not_drag_the_lower_lip() {
     assert!((dy(vertex(2, 2)) + 300.0 * mns).abs() < 1e-6);
     // Lower lip points and every vertex below the lip line between the corners stay put.
     for (g, i) in [(2, 3), (8, 2), (8, 7), (8, 8), (2, 8), (2, 9)] {
-        assert!(dy(vertex(g, i)).abs() < 1e-9, "{g}.{i} moved {}", dy(vertex(g, i)));
+        assert!(
+            dy(vertex(g, i)).abs() < 1e-9,
+            "{g}.{i} moved {}",
+            dy(vertex(g, i))
+        );
     }
     let n = neutral.len() / 3;
     for u in 0..n {
@@ -124,7 +128,9 @@ fn upper_lip_does_not_drag_the_lower_lip() {
     let _ = out[3 * below + 1];
     // The toy grid has vertices just below the lip line near the middle; some of them move.
     let moved = (0..n).filter(|&u| {
-        neutral[3 * u + 1] < -67.0 && neutral[3 * u].abs() < 10.0 && (out[3 * u + 1] - neutral[3 * u + 1]).abs() > 0.05
+        neutral[3 * u + 1] < -67.0
+            && neutral[3 * u].abs() < 10.0
+            && (out[3 * u + 1] - neutral[3 * u + 1]).abs() > 0.05
     });
     assert!(moved.count() > 0);
 }
@@ -162,7 +168,10 @@ fn head_pose_turns_about_the_pivot() {
     let ex = FapExtractor::new(&neutral, &map, ExtractOptions::default()).unwrap();
     let mut back = FapValues::default();
     ex.add_head_pose(&m, &mut back);
-    assert_eq!([back.get(48), back.get(49), back.get(50)], [Some(10000), Some(-20000), Some(5000)]);
+    assert_eq!(
+        [back.get(48), back.get(49), back.get(50)],
+        [Some(10000), Some(-20000), Some(5000)]
+    );
 }
 
 #[test]

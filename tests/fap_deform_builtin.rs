@@ -89,21 +89,32 @@ fn builtin_round_trip() {
     for (e, vrmse, motion) in report {
         assert!(motion > 0.1, "{e}: the expression should move the face");
         // Loose: the re-synthesis explains most of the motion.
-        assert!(vrmse < 0.75 * motion, "{e}: vRMSE {vrmse} mm vs motion {motion} mm");
+        assert!(
+            vrmse < 0.75 * motion,
+            "{e}: vRMSE {vrmse} mm vs motion {motion} mm"
+        );
     }
 }
 
 #[test]
 fn every_sample_file_animates_the_builtin_face() {
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/fap-samples"));
+    let dir = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/fap-samples"
+    ));
     if !dir.is_dir() {
         eprintln!("SKIPPED: ../shared/data/fap-samples not found");
         return;
     }
     let mesh = fapstream::face::builtin::neutral(0);
     let neutral = mesh.to_flat();
-    let de = FapDeformer::new(&neutral, &features(), Some(&topology()), DeformOptions::default())
-        .unwrap();
+    let de = FapDeformer::new(
+        &neutral,
+        &features(),
+        Some(&topology()),
+        DeformOptions::default(),
+    )
+    .unwrap();
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -121,12 +132,22 @@ fn every_sample_file_animates_the_builtin_face() {
             let m = out
                 .chunks_exact(3)
                 .zip(neutral.chunks_exact(3))
-                .map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt())
+                .map(|(a, b)| {
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+                })
                 .fold(0.0, f64::max);
             max_move = max_move.max(m);
         }
-        eprintln!("{}: {} frames, largest vertex motion {max_move:.1} mm", path.display(), file.frames.len());
+        eprintln!(
+            "{}: {} frames, largest vertex motion {max_move:.1} mm",
+            path.display(),
+            file.frames.len()
+        );
         assert!(max_move > 0.1, "{} moved nothing", path.display());
-        assert!(max_move < 150.0, "{}: implausible motion {max_move} mm", path.display());
+        assert!(
+            max_move < 150.0,
+            "{}: implausible motion {max_move} mm",
+            path.display()
+        );
     }
 }

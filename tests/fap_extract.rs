@@ -3,12 +3,12 @@
 mod fap_extract_toy;
 
 use fap_extract_toy::{face, vertex};
+use fapstream::face::FeaturePoint;
 use fapstream::fap::extract::{
-    EyeMode, ExtractError, ExtractOptions, FapExtractor, euler_yxz, head_pose_faps, quantise,
+    ExtractError, ExtractOptions, EyeMode, FapExtractor, euler_yxz, head_pose_faps, quantise,
     rotation_yxz,
 };
 use fapstream::fap::{Expression, FapuKind, Viseme};
-use fapstream::face::FeaturePoint;
 use nalgebra::{Point3, Translation3, Vector3};
 
 fn extractor(opts: ExtractOptions) -> (Vec<f64>, FapExtractor) {
@@ -73,8 +73,18 @@ fn translations_per_axis_and_sign() {
         ((4, 1), [0.0, 33.0 * ens, 0.0], 31, 33),
         ((4, 1), [-21.0 * es, 0.0, 0.0], 37, 21), // squeeze_l: towards the right
         ((4, 2), [21.0 * es, 0.0, 0.0], 38, 21),  // squeeze_r: towards the left
-        ((3, 1), [0.0, -50.0 * fapu.unit(FapuKind::Irisd), 0.0], 19, 50),
-        ((3, 3), [0.0, 50.0 * fapu.unit(FapuKind::Irisd), 0.0], 21, 50),
+        (
+            (3, 1),
+            [0.0, -50.0 * fapu.unit(FapuKind::Irisd), 0.0],
+            19,
+            50,
+        ),
+        (
+            (3, 3),
+            [0.0, 50.0 * fapu.unit(FapuKind::Irisd), 0.0],
+            21,
+            50,
+        ),
         ((9, 3), [-5.0 * ens, 0.0, 0.0], 64, 5),
         ((10, 3), [6.0 * ens, 0.0, 0.0], 67, 6),
         ((8, 4), [0.0, 11.0 * mns, 0.0], 60, 11),
@@ -82,7 +92,11 @@ fn translations_per_axis_and_sign() {
     for &((g, i), d, fap, want) in cases {
         let frame = moved(&neutral, vertex(g, i), d);
         let v = ex.extract(&frame).unwrap();
-        assert_eq!(v.get(fap), Some(want), "FAP {fap} for {g}.{i} moved by {d:?}");
+        assert_eq!(
+            v.get(fap),
+            Some(want),
+            "FAP {fap} for {g}.{i} moved by {d:?}"
+        );
         // Nothing else moved.
         for other in v.mask.iter().filter(|&n| n > 2 && n != fap) {
             let info = fapstream::fap::fap(other).unwrap();
@@ -310,7 +324,10 @@ fn lower_face_faps_are_relative_to_the_jaw() {
     assert_eq!(back.get(3), Some(400));
     for n in [5, 10, 11, 14, 16, 18, 52, 57, 58] {
         let x = back.get(n).unwrap();
-        assert!(x.abs() <= 1, "FAP {n} = {x}: the jaw alone should not move it");
+        assert!(
+            x.abs() <= 1,
+            "FAP {n} = {x}: the jaw alone should not move it"
+        );
     }
     // Measured from neutral instead, the lower lip reads as moving down.
     let (_, abs) = extractor(ExtractOptions {

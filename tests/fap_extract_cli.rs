@@ -35,7 +35,14 @@ fn dataset_frames_to_fap_and_back() {
     let seq = &src.sequences[0];
     let expression = seq.expression.clone();
     fapstream(&[
-        "fap", "extract", "--data", p(&data), "--expression", &expression, "--out", p(&fap),
+        "fap",
+        "extract",
+        "--data",
+        p(&data),
+        "--expression",
+        &expression,
+        "--out",
+        p(&fap),
     ]);
     let read = read_fap_file(&fap).unwrap();
     assert!(read.warnings.is_empty(), "{:?}", read.warnings);
@@ -44,12 +51,29 @@ fn dataset_frames_to_fap_and_back() {
     let peak = read
         .file
         .values()
-        .map(|v| v.mask.iter().filter(|&n| n > 2).map(|n| v.values[n - 1].abs()).sum::<i32>())
+        .map(|v| {
+            v.mask
+                .iter()
+                .filter(|&n| n > 2)
+                .map(|n| v.values[n - 1].abs())
+                .sum::<i32>()
+        })
         .max()
         .unwrap();
-    assert!(peak > 100, "the expression should move the feature points (sum |FAP| = {peak})");
+    assert!(
+        peak > 100,
+        "the expression should move the feature points (sum |FAP| = {peak})"
+    );
 
-    fapstream(&["fap", "apply", p(&fap), "--out", p(&applied), "--data", p(&data)]);
+    fapstream(&[
+        "fap",
+        "apply",
+        p(&fap),
+        "--out",
+        p(&applied),
+        "--data",
+        p(&data),
+    ]);
     let back = Dataset::load(&applied).unwrap();
     let bseq = &back.sequences[0].frames;
     assert_eq!(bseq.n_frames(), seq.frames.n_frames());
@@ -66,7 +90,10 @@ fn dataset_frames_to_fap_and_back() {
             if info.motion != fapstream::fap::Motion::Translation || (27..=30).contains(&n) {
                 continue;
             }
-            let (Some(x), Some(vx)) = (v.get(n), info.feature_point.and_then(|p| src.features.vertex(p))) else {
+            let (Some(x), Some(vx)) = (
+                v.get(n),
+                info.feature_point.and_then(|p| src.features.vertex(p)),
+            ) else {
                 continue;
             };
             if !info.bidirectional && x == 0 {
@@ -75,7 +102,10 @@ fn dataset_frames_to_fap_and_back() {
             let k = info.axis.index();
             let (a, b) = (seq.frames.vertex(t, vx)[k], bseq.vertex(t, vx)[k]);
             let tol = 0.5 * fapu.unit(info.unit) + 0.01;
-            assert!((a - b).abs() <= tol, "frame {t} FAP {n}: {a} vs {b} (tolerance {tol})");
+            assert!(
+                (a - b).abs() <= tol,
+                "frame {t} FAP {n}: {a} vs {b} (tolerance {tol})"
+            );
             checked += 1;
         }
     }
@@ -103,14 +133,31 @@ fn model_extract_then_apply_with_png() {
         .save(&model_path)
         .unwrap();
     fapstream(&[
-        "fap", "extract", "--model", p(&model_path), "--expression", "surprise", "--tau", "1.2", "--fps", "10", "--frames", "8", "--out", p(&fap),
+        "fap",
+        "extract",
+        "--model",
+        p(&model_path),
+        "--expression",
+        "surprise",
+        "--tau",
+        "1.2",
+        "--fps",
+        "10",
+        "--frames",
+        "8",
+        "--out",
+        p(&fap),
     ]);
     let read = read_fap_file(&fap).unwrap();
     assert_eq!(read.file.frames.len(), 8);
     assert_eq!(read.file.header.fps, 10.0);
     // Half-way through the cycle the jaw is open.
     let mid = &read.file.frames[4].values;
-    assert!(mid.get(3).unwrap() > 100, "open_jaw at the peak: {:?}", mid.get(3));
+    assert!(
+        mid.get(3).unwrap() > 100,
+        "open_jaw at the peak: {:?}",
+        mid.get(3)
+    );
     fapstream(&["fap", "apply", p(&fap), "--out", p(&out), "--png"]);
     let back = Dataset::load(&out).unwrap();
     assert_eq!(back.sequences[0].frames.n_frames(), 8);

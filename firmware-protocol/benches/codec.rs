@@ -5,7 +5,7 @@
 
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::{MAX_MESSAGE_LEN, Message, SerialReceiver, samples};
 
@@ -38,5 +38,84 @@ fn codec(c: &mut Criterion) {
     });
 }
 
+/// CPU time of this thread in ns (Linux `/proc/thread-self/schedstat`, first field), so the
+/// figure does not depend on how busy the machine is; `None` elsewhere.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// Runs `f` `iters` times and returns CPU ns per call (or wall ns without schedstat).
+fn cpu_per_call(iters: u32, mut f: impl FnMut()) -> (f64, &'static str) {
+    for _ in 0..iters / 10 {
+        f();
+    }
+    let wall = std::time::Instant::now();
+    let cpu0 = thread_cpu_ns();
+    for _ in 0..iters {
+        f();
+    }
+    match (cpu0, thread_cpu_ns()) {
+        (Some(a), Some(b)) => ((b - a) as f64 / f64::from(iters), "CPU"),
+        _ => (wall.elapsed().as_nanos() as f64 / f64::from(iters), "wall"),
+    }
+}
+
+/// The per-call CPU time of the four operations (robust on a loaded machine).
+fn cpu_time_report() {
+    let msg = samples::fap_message(samples::full_frame(), true, 4242);
+    let mut framed = [0u8; MAX_FRAME_LEN];
+    let framed_len = encode_frame(&msg, &mut framed).expect("frame");
+    let mut plain = [0u8; MAX_MESSAGE_LEN];
+    let plain_len = msg.encode(&mut plain).expect("encode");
+    let n = 2_000_000;
+    let mut out = [0u8; MAX_FRAME_LEN];
+    let (e, unit) = cpu_per_call(n, || {
+        black_box(encode_frame(black_box(&msg), black_box(&mut out)).ok());
+    });
+    let mut rx = SerialReceiver::new();
+    let (d, _) = cpu_per_call(n, || {
+        black_box(rx.feed(black_box(&framed[..framed_len])).1.is_some());
+    });
+    let (em, _) = cpu_per_call(n, || {
+        black_box(black_box(&msg).encode(black_box(&mut out)).ok());
+    });
+    let (dm, _) = cpu_per_call(n, || {
+        black_box(Message::decode(black_box(&plain[..plain_len])).is_ok());
+    });
+    let vals: Vec<i32> = (3..=68).map(|f| msg_values(&msg)[f - 1]).collect();
+    let mut packed = [0u8; 300];
+    let (p, _) = cpu_per_call(n, || {
+        black_box(fapstream_protocol::bitpack::pack(black_box(&vals), black_box(&mut packed)).ok());
+    });
+    let (c, _) = cpu_per_call(n, || {
+        black_box(fapstream_protocol::crc::crc32c(black_box(&plain[..plain_len - 4])));
+    });
+    let (k, _) = cpu_per_call(n, || {
+        black_box(fapstream_protocol::cobs::encode(black_box(&plain[..plain_len]), black_box(&mut out)).ok());
+    });
+    let mut back = [0i32; 66];
+    let (u, _) = cpu_per_call(n, || {
+        black_box(fapstream_protocol::bitpack::unpack(black_box(&packed[..110]), black_box(&mut back)).ok());
+    });
+    eprintln!("parts: pack {p:.0} ns, unpack {u:.0} ns, crc32c {c:.0} ns, cobs encode {k:.0} ns");
+    eprintln!(
+        "{unit} time per call, full frame: encode serial {e:.0} ns, decode serial {d:.0} ns, \
+         encode message {em:.0} ns, decode message {dm:.0} ns (target <= 200 ns)"
+    );
+}
+
+fn msg_values(m: &Message) -> [i32; 68] {
+    match &m.body {
+        fapstream_protocol::Body::FapFrame(f) => f.values.values,
+        _ => [0; 68],
+    }
+}
+
 criterion_group!(benches, codec);
-criterion_main!(benches);
+
+fn main() {
+    cpu_time_report();
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

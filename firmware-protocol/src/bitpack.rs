@@ -44,63 +44,52 @@ fn block_width(block: &[i32]) -> u32 {
     bit_width(all)
 }
 
-/// Packs `values` into `out`; returns the bytes written.
+/// Most values one call packs (every FAP).
+const MAX_VALUES: usize = 68;
+/// Bytes of the scratch buffers: the longest packing (9 widths, 68 values of 32 bits) plus
+/// room for whole-word loads and stores past its end.
+const SCRATCH: usize = (9 * 6 + MAX_VALUES * 32) / 8 + 16;
+
+/// Packs `values` (at most 68) into `out`; returns the bytes written.
 pub fn pack(values: &[i32], out: &mut [u8]) -> Result<usize, Error> {
-    let mut w = BitWriter::new(out);
+    if values.len() > MAX_VALUES {
+        return Err(Error::InvalidField("fap value count"));
+    }
+    let mut buf = [0u8; SCRATCH];
+    let mut pos = 0usize;
+    let mut acc = 0u64;
+    let mut bits = 0u32;
     for block in values.chunks(BLOCK) {
-        let width = block_width(block);
-        w.write(width, WIDTH_BITS)?;
-        if width > 0 {
-            for &v in block {
-                w.write(zigzag(v), width)?;
+        let mut codes = [0u32; BLOCK];
+        let mut all = 0u32;
+        for (c, &v) in codes.iter_mut().zip(block) {
+            *c = zigzag(v);
+            all |= *c;
+        }
+        let width = bit_width(all);
+        acc |= u64::from(width) << bits;
+        bits += WIDTH_BITS;
+        for &c in &codes[..block.len()] {
+            if bits >= 32 {
+                buf[pos..pos + 4].copy_from_slice(&(acc as u32).to_le_bytes());
+                pos += 4;
+                acc >>= 32;
+                bits -= 32;
             }
+            acc |= u64::from(c) << bits;
+            bits += width;
+        }
+        if bits >= 32 {
+            buf[pos..pos + 4].copy_from_slice(&(acc as u32).to_le_bytes());
+            pos += 4;
+            acc >>= 32;
+            bits -= 32;
         }
     }
-    w.finish()
-}
-
-/// Writes bit fields LSB-first into a byte slice.
-struct BitWriter<'a> {
-    out: &'a mut [u8],
-    pos: usize,
-    acc: u64,
-    bits: u32,
-}
-
-impl<'a> BitWriter<'a> {
-    fn new(out: &'a mut [u8]) -> Self {
-        BitWriter {
-            out,
-            pos: 0,
-            acc: 0,
-            bits: 0,
-        }
-    }
-
-    /// Appends the low `width` (<= 32) bits of `value`.
-    fn write(&mut self, value: u32, width: u32) -> Result<(), Error> {
-        let masked = u64::from(value) & ((1u64 << width) - 1);
-        self.acc |= masked << self.bits;
-        self.bits += width;
-        while self.bits >= 8 {
-            let slot = self.out.get_mut(self.pos).ok_or(Error::BufferTooSmall)?;
-            *slot = self.acc as u8;
-            self.pos += 1;
-            self.acc >>= 8;
-            self.bits -= 8;
-        }
-        Ok(())
-    }
-
-    /// Flushes the partial last byte (zero padded); returns the bytes written.
-    fn finish(self) -> Result<usize, Error> {
-        if self.bits == 0 {
-            return Ok(self.pos);
-        }
-        let slot = self.out.get_mut(self.pos).ok_or(Error::BufferTooSmall)?;
-        *slot = self.acc as u8;
-        Ok(self.pos + 1)
-    }
+    buf[pos..pos + 8].copy_from_slice(&acc.to_le_bytes());
+    let n = pos + bits.div_ceil(8) as usize;
+    out.get_mut(..n).ok_or(Error::BufferTooSmall)?.copy_from_slice(&buf[..n]);
+    Ok(n)
 }
 
 /// Reads bit fields LSB-first from a byte slice, at any bit position.
@@ -183,19 +172,46 @@ pub fn skip_values<'a>(bytes: &'a [u8], count: usize) -> Result<BitReader<'a>, E
     Ok(r)
 }
 
-/// Decodes `out.len()` packed values from `bytes` and checks that nothing but padding follows.
+/// Decodes `out.len()` (at most 68) packed values from `bytes` and checks that nothing but
+/// zero padding, less than one byte, follows.
 pub fn unpack(bytes: &[u8], out: &mut [i32]) -> Result<(), Error> {
-    let mut r = BitReader::new(bytes);
+    if out.len() > MAX_VALUES {
+        return Err(Error::InvalidField("fap value count"));
+    }
+    let total = bytes.len() * 8;
+    // Zero-padded copy, so every 8-byte load below stays inside it.
+    let mut buf = [0u8; SCRATCH];
+    let keep = bytes.len().min(SCRATCH - 8);
+    buf[..keep].copy_from_slice(&bytes[..keep]);
+    let load = |bit: usize| -> u64 {
+        let i = (bit / 8).min(SCRATCH - 8);
+        let mut w = [0u8; 8];
+        w.copy_from_slice(&buf[i..i + 8]);
+        u64::from_le_bytes(w) >> (bit % 8)
+    };
+    let mut bit = 0usize;
     for block in out.chunks_mut(BLOCK) {
-        let w = r.read(WIDTH_BITS).ok_or(Error::BadLength)?;
+        let w = (load(bit) & 0x3F) as u32;
+        bit += WIDTH_BITS as usize;
         if w > MAX_WIDTH {
             return Err(Error::InvalidField("fap value block width"));
         }
+        let mask = (1u64 << w) - 1;
         for slot in block.iter_mut() {
-            *slot = unzigzag(r.read(w).ok_or(Error::BadLength)?);
+            *slot = unzigzag((load(bit) & mask) as u32);
+            bit += w as usize;
+        }
+        if bit > total {
+            return Err(Error::BadLength);
         }
     }
-    r.check_end()
+    if total - bit >= 8 {
+        return Err(Error::BadLength);
+    }
+    if load(bit) & ((1u64 << (total - bit)) - 1) != 0 {
+        return Err(Error::InvalidField("padding bits"));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -13,33 +13,63 @@ pub const fn max_encoded_len(n: usize) -> usize {
     n + n / 254 + 1
 }
 
-/// COBS-encodes `src` into `dst` (no delimiter); returns the bytes written.
+/// COBS-encodes `src` into `dst` (no delimiter); returns the bytes written. `dst` must hold
+/// [`max_encoded_len`]`(src.len())` bytes ([`Error::BufferTooSmall`] otherwise).
 ///
 /// Canonical form (as the reference encoder of Cheshire & Baker): a run of 254 non-zero
 /// bytes ends its block with code `0xFF`, and no empty block follows at the very end.
 pub fn encode(src: &[u8], dst: &mut [u8]) -> Result<usize, Error> {
-    let mut code_pos = 0usize;
-    let mut out = 1usize;
-    let mut code = 1u8;
-    for (i, &b) in src.iter().enumerate() {
-        if b != 0 {
-            *dst.get_mut(out).ok_or(Error::BufferTooSmall)? = b;
-            out += 1;
-            code += 1;
-        }
-        if b == 0 || code == 0xFF {
-            *dst.get_mut(code_pos).ok_or(Error::BufferTooSmall)? = code;
-            code = 1;
-            code_pos = out;
-            if b == 0 || i + 1 < src.len() {
-                out += 1;
+    if dst.len() < max_encoded_len(src.len()) {
+        return Err(Error::BufferTooSmall);
+    }
+    let mut out = 0usize;
+    let mut rest = src;
+    loop {
+        let run_max = rest.len().min(254);
+        match find_zero(&rest[..run_max]) {
+            Some(k) => {
+                dst[out] = k as u8 + 1;
+                dst[out + 1..out + 1 + k].copy_from_slice(&rest[..k]);
+                out += k + 1;
+                rest = &rest[k + 1..];
+                if rest.is_empty() {
+                    dst[out] = 1;
+                    out += 1;
+                    break;
+                }
+            }
+            None => {
+                dst[out] = run_max as u8 + 1;
+                dst[out + 1..out + 1 + run_max].copy_from_slice(&rest[..run_max]);
+                out += run_max + 1;
+                rest = &rest[run_max..];
+                if run_max < 254 || rest.is_empty() {
+                    break;
+                }
             }
         }
     }
-    if code_pos < out {
-        *dst.get_mut(code_pos).ok_or(Error::BufferTooSmall)? = code;
-    }
     Ok(out)
+}
+
+/// Index of the first zero byte, scanning eight bytes at a time.
+#[inline]
+fn find_zero(bytes: &[u8]) -> Option<usize> {
+    const LO: u64 = 0x0101_0101_0101_0101;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    let mut chunks = bytes.chunks_exact(8);
+    let mut base = 0usize;
+    for c in &mut chunks {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(c);
+        let x = u64::from_le_bytes(w);
+        let z = x.wrapping_sub(LO) & !x & HI;
+        if z != 0 {
+            return Some(base + (z.trailing_zeros() / 8) as usize);
+        }
+        base += 8;
+    }
+    chunks.remainder().iter().position(|&b| b == 0).map(|i| base + i)
 }
 
 /// Decodes one whole COBS frame (without its delimiter) into `dst`; returns the length.

@@ -564,3 +564,41 @@ fn head_is_small_enough_for_a_microcontroller() {
     let size = core::mem::size_of::<Head<32>>();
     assert!(size <= 4096, "Head<32> takes {size} bytes");
 }
+
+#[test]
+fn channel_targets_are_clamped_and_share_the_frame_rules() {
+    let mut h = head();
+    // Channels 1 and 2 only; channel 0 keeps its target.
+    assert_eq!(
+        h.apply_targets(1, 0, 1, &[1750.0, 99.0], 0),
+        ApplyOutcome::Applied
+    );
+    assert_eq!(targets(&h), vec![1200.0, 1750.0, 45.0]);
+    assert_eq!(h.mode(), Mode::Following);
+    // Non-finite values keep the target; indices past the table are ignored.
+    assert_eq!(
+        h.apply_targets(2, 0, 0, &[f32::NAN, -1e9, f32::INFINITY, 5.0, 6.0], MS),
+        ApplyOutcome::Applied
+    );
+    assert_eq!(targets(&h), vec![1200.0, 1000.0, 45.0]);
+    assert_eq!(
+        h.apply_targets(2, 0, 0, &[1300.0], 2 * MS),
+        ApplyOutcome::Duplicate
+    );
+    assert_eq!(
+        h.apply_targets(7, 0, 40, &[1.0], 3 * MS),
+        ApplyOutcome::Applied
+    );
+    assert_eq!(targets(&h), vec![1200.0, 1000.0, 45.0]);
+    // A FAP frame recomputes every channel from the held FAPs (none held: neutral).
+    h.apply(8, 0, &frame(&[(3, 400)]), 4 * MS);
+    assert_eq!(targets(&h), vec![1400.0, 1500.0, 0.0]);
+    // Targets feed the watchdog like frames do, and are refused during an emergency stop.
+    h.command(DeviceCommand::EmergencyStop, 5 * MS);
+    assert_eq!(
+        h.apply_targets(9, 0, 0, &[1900.0], 6 * MS),
+        ApplyOutcome::EmergencyStopped
+    );
+    assert_eq!(h.counters().ignored_estop, 1);
+    assert_eq!(h.counters().frames_applied, 4);
+}

@@ -1,7 +1,8 @@
 //! Random operation sequences against a head: any frames (any mask, any values including
-//! i32 extremes), any sequence numbers, clocks that jump or run backwards, any commands.
-//! Nothing panics (debug build: integer overflow would), positions stay finite and inside
-//! the travel, speeds within the limit, and the counters add up.
+//! i32 extremes), any channel targets (any f32), any sequence numbers, clocks that jump or
+//! run backwards, any commands. Nothing panics (debug build: integer overflow would),
+//! positions stay finite and inside the travel, speeds within the limit, and the counters
+//! add up.
 
 use fapstream_protocol::device::{
     ChannelConfig, DeviceCommand, FapTerm, FapTerms, Head, HeadConfig, Mode, SlewLimits,
@@ -25,6 +26,15 @@ enum Op {
     Backwards {
         dt_us: u32,
     },
+    Targets {
+        seq: u16,
+        first: usize,
+        values: Vec<f32>,
+        dt_us: u32,
+    },
+    Note {
+        seq: u16,
+    },
     Command(DeviceCommand),
     Crc,
 }
@@ -33,6 +43,9 @@ fn op() -> impl Strategy<Value = Op> {
     prop_oneof![
         4 => (any::<u16>(), any::<u128>(), vec(any::<i32>(), 68), 0u32..200_000)
             .prop_map(|(seq, mask, values, dt_us)| Op::Frame { seq, mask, values, dt_us }),
+        2 => (any::<u16>(), 0usize..6, vec(any::<f32>(), 0..6), 0u32..200_000)
+            .prop_map(|(seq, first, values, dt_us)| Op::Targets { seq, first, values, dt_us }),
+        1 => any::<u16>().prop_map(|seq| Op::Note { seq }),
         3 => (0u32..2_000_000).prop_map(|dt_us| Op::Tick { dt_us }),
         1 => (0u32..100_000).prop_map(|dt_us| Op::Backwards { dt_us }),
         1 => prop_oneof![
@@ -106,6 +119,11 @@ proptest! {
                     }
                     h.apply(seq, now as u32, &f, now);
                 }
+                Op::Targets { seq, first, values, dt_us } => {
+                    now = now.saturating_add(u64::from(dt_us));
+                    h.apply_targets(seq, now as u32, first, &values, now);
+                }
+                Op::Note { seq } => h.note_sequence(seq),
                 Op::Tick { dt_us } => {
                     now = now.saturating_add(u64::from(dt_us));
                     h.tick(now);

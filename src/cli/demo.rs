@@ -1,10 +1,305 @@
-//! `fapstream demo` (being written).
+//! `fapstream demo`: what exists end to end so far. Builds a smile ramp of FapFrames, sends
+//! it through a real UDP socket on 127.0.0.1, through the COBS serial framing and through
+//! classic CAN and CAN FD segmentation, checks that every link delivers exactly the frames
+//! sent, prints sizes and link rates, and drives a simulated head (the firmware's device
+//! core) with the decoded frames. The functions are reusable by later stages.
+
+use std::net::UdpSocket;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail, ensure};
+use fapstream_protocol::budget;
+use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
+use fapstream_protocol::device::{
+    ChannelConfig, FapTerm, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
+};
+use fapstream_protocol::device_map::{self, Handled};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
+use fapstream_protocol::{
+    Body, FapFrame, FapValues, Header, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver,
+    samples, udp,
+};
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Frames in the smile ramp (neutral to full smile and back).
+    #[arg(long, default_value_t = 60)]
+    pub frames: u16,
+    /// Nominal frame rate, frames per second (timestamps and the simulated head's clock).
+    #[arg(long, default_value_t = 60)]
+    pub rate: u16,
+    /// Head id the frames are addressed to.
+    #[arg(long, default_value_t = 3)]
+    pub head_id: u8,
+}
+
+/// A ramp neutral -> full smile -> neutral of `n` frames.
+pub fn smile_ramp(n: u16) -> Vec<FapValues> {
+    let last = f32::from(n.max(2) - 1);
+    (0..n)
+        .map(|i| {
+            let phase = f32::from(i) / last;
+            samples::smile(1.0 - (2.0 * phase - 1.0).abs())
+        })
+        .collect()
+}
+
+/// FapFrame messages for `frames`, one per period of `rate` Hz, sequence numbers from
+/// `first_seq` (wrapping), a key frame every `rate` frames.
+pub fn frame_messages(frames: &[FapValues], head_id: u8, rate: u16, first_seq: u16) -> Vec<Message> {
+    let period_us = 1_000_000 / u32::from(rate.max(1));
+    frames
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let header = Header {
+                head_id,
+                seq: first_seq.wrapping_add(i as u16),
+                timestamp_us: (i as u32).wrapping_mul(period_us),
+                from_device: false,
+            };
+            let key_frame = i % usize::from(rate.max(1)) == 0;
+            Message::new(header, Body::FapFrame(FapFrame { key_frame, values: *v }))
+        })
+        .collect()
+}
+
+/// What one link did with a batch of messages.
+#[derive(Debug, Clone, Default)]
+pub struct LinkReport {
+    /// Link name.
+    pub link: String,
+    /// Messages decoded at the far end, in order.
+    pub received: Vec<Message>,
+    /// Bytes on the link for the whole batch (framing included).
+    pub bytes: usize,
+    /// CAN frames (0 for other links).
+    pub can_frames: usize,
+    /// Wall time of the transfer (only meaningful for the UDP socket).
+    pub elapsed: Duration,
+}
+
+fn encode(m: &Message) -> anyhow::Result<Vec<u8>> {
+    let mut buf = [0u8; MAX_MESSAGE_LEN];
+    let n = m.encode(&mut buf).map_err(|e| anyhow::anyhow!("encode seq {}: {e}", m.header.seq))?;
+    Ok(buf[..n].to_vec())
+}
+
+/// Sends every message as one datagram from one socket to another on 127.0.0.1.
+pub fn through_udp(msgs: &[Message]) -> anyhow::Result<LinkReport> {
+    let rx = UdpSocket::bind("127.0.0.1:0").context("bind receiving UDP socket")?;
+    rx.set_read_timeout(Some(Duration::from_secs(2)))?;
+    let tx = UdpSocket::bind("127.0.0.1:0").context("bind sending UDP socket")?;
+    let to = rx.local_addr()?;
+    let mut report = LinkReport {
+        link: format!("UDP 127.0.0.1:{}", to.port()),
+        ..LinkReport::default()
+    };
+    let start = Instant::now();
+    let mut buf = [0u8; udp::MAX_DATAGRAM_LEN + 1];
+    for m in msgs {
+        let bytes = encode(m)?;
+        tx.send_to(&bytes, to).context("send datagram")?;
+        let (n, _) = rx.recv_from(&mut buf).context("receive datagram")?;
+        report.bytes += n;
+        let got = udp::decode_datagram(&buf[..n])
+            .map_err(|e| anyhow::anyhow!("decode datagram seq {}: {e}", m.header.seq))?;
+        report.received.push(got);
+    }
+    report.elapsed = start.elapsed();
+    Ok(report)
+}
+
+/// Frames every message for serial, concatenates the stream and decodes it byte stream-wise.
+pub fn through_serial(msgs: &[Message]) -> anyhow::Result<LinkReport> {
+    let mut stream = vec![0u8]; // leading delimiter, as a sender opening the port sends
+    for m in msgs {
+        let mut framed = [0u8; MAX_FRAME_LEN];
+        let n = encode_frame(m, &mut framed).map_err(|e| anyhow::anyhow!("frame: {e}"))?;
+        stream.extend_from_slice(&framed[..n]);
+    }
+    let mut rx = SerialReceiver::new();
+    let mut report = LinkReport {
+        link: "serial (COBS + 0x00)".into(),
+        bytes: stream.len(),
+        ..LinkReport::default()
+    };
+    let mut rest = &stream[..];
+    while !rest.is_empty() {
+        let (used, got) = rx.feed(rest);
+        match got {
+            Some(Ok(m)) => report.received.push(m),
+            Some(Err(e)) => bail!("serial receiver rejected a frame: {e}"),
+            None => {}
+        }
+        rest = &rest[used..];
+    }
+    Ok(report)
+}
+
+/// Segments every message into CAN frames of `kind` and reassembles them.
+pub fn through_can(msgs: &[Message], kind: CanKind) -> anyhow::Result<LinkReport> {
+    let mut rx = Reassembler::<4>::new(kind);
+    let mut report = LinkReport {
+        link: match kind {
+            CanKind::Classic => "classic CAN".into(),
+            CanKind::Fd => "CAN FD".into(),
+        },
+        ..LinkReport::default()
+    };
+    for m in msgs {
+        let bytes = encode(m)?;
+        let seg = Segmenter::new(&bytes, default_priority(&m.body), kind)
+            .map_err(|e| anyhow::anyhow!("segment: {e}"))?;
+        for f in seg {
+            report.can_frames += 1;
+            report.bytes += f.data().len();
+            match rx.push(&f) {
+                Some(Ok(got)) => report.received.push(got),
+                Some(Err(e)) => bail!("CAN reassembly failed: {e}"),
+                None => {}
+            }
+        }
+    }
+    Ok(report)
+}
+
+/// The demo head's calibration: jaw, both lip corners (stretch + raise), both cheeks and
+/// head pitch, servo pulse widths in µs (1000..2000, neutral 1500).
+pub fn demo_channels() -> anyhow::Result<Vec<ChannelConfig>> {
+    let range = TravelRange {
+        min: 1000.0,
+        neutral: 1500.0,
+        max: 2000.0,
+    };
+    let limits = SlewLimits {
+        max_velocity: 2000.0,
+        max_acceleration: 40_000.0,
+    };
+    let corner = |stretch: u8, raise: u8| {
+        FapTerms::new(&[
+            FapTerm {
+                fap: stretch,
+                weight: 0.6,
+            },
+            FapTerm {
+                fap: raise,
+                weight: 0.4,
+            },
+        ])
+    };
+    let err = |e| anyhow::anyhow!("demo calibration: {e:?}");
+    Ok(vec![
+        ChannelConfig::new(FapTerms::one(3), range, limits).with_gain(1.5),
+        ChannelConfig::new(corner(6, 12).map_err(err)?, range, limits).with_gain(1.2),
+        ChannelConfig::new(corner(7, 13).map_err(err)?, range, limits)
+            .with_gain(1.2)
+            .with_inverted(true),
+        ChannelConfig::new(FapTerms::one(41), range, limits),
+        ChannelConfig::new(FapTerms::one(42), range, limits).with_inverted(true),
+        ChannelConfig::new(FapTerms::one(48), range, limits).with_gain(0.05),
+    ])
+}
+
+/// Plays `msgs` into a simulated head at `rate` Hz of simulated time; returns the positions
+/// after each frame.
+pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Vec<Vec<f32>>> {
+    let channels = demo_channels()?;
+    let mut head = Head::<8>::new(&channels, HeadConfig::default())
+        .map_err(|e| anyhow::anyhow!("demo head: {e:?}"))?;
+    let period_us = 1_000_000 / u64::from(rate.max(1));
+    let mut out = Vec::with_capacity(msgs.len());
+    for (i, m) in msgs.iter().enumerate() {
+        let now = i as u64 * period_us;
+        let handled = device_map::handle(&mut head, head_id, m, now);
+        ensure!(
+            matches!(handled, Handled::Frame(fapstream_protocol::device::ApplyOutcome::Applied)),
+            "frame {i} not applied: {handled:?}"
+        );
+        head.tick(now + period_us - 1);
+        out.push(head.positions().collect());
+    }
+    // Telemetry goes back through the same encoder.
+    let t = device_map::telemetry_message(&head, samples::header(0, true));
+    let bytes = encode(&t)?;
+    ensure!(Message::decode(&bytes).as_ref() == Ok(&t), "telemetry round trip");
+    Ok(out)
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`demo` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    ensure!(args.frames > 0, "--frames must be at least 1");
+    ensure!(args.rate > 0, "--rate must be at least 1");
+    let values = smile_ramp(args.frames);
+    // Start just below the wrap so the demo crosses 65535 -> 0.
+    let msgs = frame_messages(&values, args.head_id, args.rate, 65_535 - args.frames / 2);
+    println!(
+        "fapstream demo: {} FapFrames of a smile ramp ({} FAPs each) at {} Hz, head {}",
+        msgs.len(),
+        samples::SMILE.len(),
+        args.rate,
+        args.head_id
+    );
+
+    let reports = [
+        through_udp(&msgs)?,
+        through_serial(&msgs)?,
+        through_can(&msgs, CanKind::Classic)?,
+        through_can(&msgs, CanKind::Fd)?,
+    ];
+    for r in &reports {
+        ensure!(r.received == msgs, "{}: decoded frames differ from the frames sent", r.link);
+        let frames = if r.can_frames > 0 {
+            format!(", {} CAN frames", r.can_frames)
+        } else {
+            String::new()
+        };
+        println!(
+            "  {:<22} {} frames decoded equal, {} bytes ({:.1} per frame{frames}){}",
+            r.link,
+            r.received.len(),
+            r.bytes,
+            r.bytes as f64 / msgs.len() as f64,
+            if r.link.starts_with("UDP") {
+                format!(", {:.1} µs per round trip", r.elapsed.as_secs_f64() * 1e6 / msgs.len() as f64)
+            } else {
+                String::new()
+            }
+        );
+    }
+
+    println!("link budget (PROTOCOL.md §8), highest frame rate for one head:");
+    for (name, values) in [
+        ("full frame, 66 FAPs", samples::full_frame()),
+        ("typical smile, 30 FAPs", samples::smile(1.0)),
+    ] {
+        let m = samples::fap_message(values, true, 0);
+        let len = m.encoded_len();
+        let mut framed = [0u8; MAX_FRAME_LEN];
+        let serial_len = encode_frame(&m, &mut framed).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let s = budget::serial(serial_len, 115_200);
+        let c = budget::can_classic(len, 1_000_000);
+        let f = budget::can_fd(len, 1_000_000, 5_000_000);
+        println!(
+            "  {name:<24} {len} B message; serial 115200: {serial_len} B, {:.0}/s; \
+             CAN 1M: {} frames, {:.0}/s; CAN FD 1M/5M: {} frames, {:.0}/s",
+            s.max_rate_hz.floor(),
+            c.frames,
+            c.max_rate_hz.floor(),
+            f.frames,
+            f.max_rate_hz.floor()
+        );
+    }
+
+    let positions = drive_head(&reports[1].received, args.head_id, args.rate)?;
+    println!(
+        "simulated head (device core, 6 servo channels in µs: jaw, L/R lip corner, L/R cheek, head pitch):"
+    );
+    let n = positions.len();
+    for i in [0, n / 4, n / 2, 3 * n / 4, n - 1] {
+        let p: Vec<String> = positions[i].iter().map(|x| format!("{x:7.1}")).collect();
+        println!("  frame {i:>4}: {}", p.join(" "));
+    }
+    Ok(())
 }

@@ -43,8 +43,9 @@ fn parse_side(s: &str) -> Result<SideConditions, String> {
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let data = match &args.data {
-        Some(dir) => Dataset::load(dir)
-            .with_context(|| format!("loading the dataset {}", dir.display()))?,
+        Some(dir) => {
+            Dataset::load(dir).with_context(|| format!("loading the dataset {}", dir.display()))?
+        }
         None => builtin()?,
     };
     let opts = EvalOptions {

@@ -25,9 +25,18 @@
 //! both. The restriction fades out half a mouth width beyond the corners so that the cheeks
 //! stay continuous. Vertices on the line take the side of their polygon neighbours.
 //!
-//! **Rotations.** Eyeballs (23-28) turn rigidly about a centre placed behind each pupil by the
-//! eyeball radius (`R = Ry(yaw) Rx(pitch)`, then thrust along +z), with the vertices within
-//! about the eyeball radius of that centre; the head (48-50) turns about 7.1 (else the bounding
+//! **Jaw.** FAP 3 (open_jaw) turns the lower face about a hinge axis parallel to x (0.4 ENS0
+//! above the nose bottom 9.15, 1.2 MW0 behind the chin), by the angle that drops 2.1 by the
+//! FAP's value; the lower lip and chin follow fully, the cheeks beyond the mouth corners
+//! partly (fading across the lip line), the neck and the region near the hinge fade out.
+//! The other lower-face FAPs then add to where the jaw carried their points (extraction
+//! measures them that way, see [`super::extract`]).
+//!
+//! **Rotations.** Eyeballs (23-28) turn rigidly (`R = Ry(yaw) Rx(pitch)`, then thrust along
+//! +z): when the topology shows the pupil on a separate small part (an eyeball mesh), that
+//! whole part turns about its centroid (use `extract::eyeball_centres` for the extractor);
+//! otherwise the vertices within about one eyeball radius (default 0.19 ES0) of a centre
+//! that far behind the pupil turn about it. The head (48-50) turns about 7.1 (else the bounding
 //! box centre at chin height) by `Ry(yaw) Rx(pitch) Rz(roll)`, returned as a face -> world pose
 //! ([`FapDeformer::head_pose`]) and applied to the vertices only with
 //! [`DeformOptions::bake_head_pose`]. Tongue roll (47) and pupil dilation (29/30) do nothing.
@@ -64,8 +73,8 @@ pub struct DeformOptions {
     pub fill_twins: bool,
     /// Apply the head rotation (48-50) to the vertices (else only [`FapDeformer::head_pose`]).
     pub bake_head_pose: bool,
-    /// FAP 3 turns the jaw about its hinge (see [`Jaw`](regions::Jaw)); lower-face FAPs add
-    /// to where the jaw carries their points. Must match [`ExtractOptions::jaw`](super::extract::ExtractOptions::jaw).
+    /// FAP 3 turns the jaw about its hinge; lower-face FAPs add to where the jaw carries
+    /// their points. Must match [`ExtractOptions::jaw`](super::extract::ExtractOptions::jaw).
     pub jaw: bool,
     /// Eyeball rotation (as in extraction).
     pub eyes: EyeMode,

@@ -11,6 +11,14 @@
 //! beyond the `i32` range saturate). Unidirectional FAPs (3 open_jaw, 14 thrust_jaw, 41/42
 //! lift_cheek) are clamped at 0 unless [`ExtractOptions::clamp_unidirectional`] is off.
 //!
+//! **Jaw.** With [`ExtractOptions::jaw`] (default on), FAP 3 (open_jaw) is the chin's drop as
+//! above, and it defines a jaw rotation about a hinge estimated from the feature points (the
+//! angle that drops 2.1 by FAP 3's quantised value; see `FapDeformer`). Every other FAP whose
+//! point follows the jaw (lower lip, chin, mouth corners, tongue, thrust/shift of 2.1) is
+//! then measured from where that rotation carries its neutral point, `p0 + J(p0)`, instead of
+//! from `p0`: what the lip does on top of the jaw, which is how players apply lip FAPs and
+//! what makes thrust_jaw meaningful when the chin moves back on its arc.
+//!
 //! **Head pose (FAPs 48-50).** From the rotation part of the head pose relative to a reference
 //! pose (default: identity), decomposed as `R = Ry(yaw) · Rx(pitch) · Rz(roll)` (intrinsic
 //! Y-X'-Z'': turn, then nod, then tilt) with MPEG-4 axes (+x the face's left, +y up, +z

@@ -57,7 +57,7 @@ pub fn angles_of(kind: Embedding, frames: &[Vec<f64>]) -> Vec<f64> {
                 let next = &frames[(t + 1) % t_len];
                 acc += distance(&frames[t], next);
             }
-            if !(acc > 0.0) || !acc.is_finite() {
+            if acc <= 0.0 || !acc.is_finite() {
                 return uniform();
             }
             cum.into_iter().map(|c| TAU * c / acc).collect()

@@ -228,13 +228,16 @@ fn write_basis(w: &mut Writer, m: &Mat<f64>, styles: &[Vec<f64>], mean: &[f64]) 
     w.f64s(mean);
 }
 
+/// A decoded basis: (matrix, styles, mean).
+type Basis = (Mat<f64>, Vec<Vec<f64>>, Vec<f64>);
+
 /// (basis, styles, mean) with `rows` x J, J <= people, styles people x J.
 fn read_basis(
     r: &mut Reader<'_>,
     rows: usize,
     people: usize,
     what: &str,
-) -> Result<(Mat<f64>, Vec<Vec<f64>>, Vec<f64>), DecodeError> {
+) -> Result<Basis, DecodeError> {
     let at = r.pos;
     let nr = r.u64(what)? as usize;
     if nr != rows {

@@ -90,7 +90,7 @@ impl FaceModel {
         let mut thetas = vec![vec![Vec::new(); ne]; np];
         let mut solvers: Vec<MappingSolver> = Vec::new();
         let mut solver_of: HashMap<Vec<u64>, usize> = HashMap::new();
-        let mut tasks = Vec::with_capacity(np * ne);
+        let mut tasks: Vec<Vec<(usize, usize, Vec<usize>)>> = vec![Vec::with_capacity(ne); np];
         for (p, row) in grid.iter().enumerate() {
             for (e, &si) in row.iter().enumerate() {
                 let seq = &data.sequences[si];
@@ -115,60 +115,55 @@ impl FaceModel {
                         solvers.len() - 1
                     }
                 };
-                tasks.push((e, p, si, s, kept));
+                tasks[p].push((si, s, kept));
                 thetas[p][e] = th;
             }
         }
 
         // Mapping coefficients straight into F_e (column p = row-major vec of C^{p,e}).
         let mut f: Vec<Vec<f64>> = (0..ne).map(|_| vec![0.0; l * np]).collect();
-        {
-            let mut jobs: Vec<(&mut [f64], usize, usize, usize, &Vec<usize>)> = Vec::new();
-            let mut cols: Vec<Vec<&mut [f64]>> =
-                f.iter_mut().map(|fe| fe.chunks_mut(l).collect()).collect();
-            // Pull the columns out in task order.
-            let mut slots: Vec<Vec<Option<&mut [f64]>>> = cols
-                .iter_mut()
-                .map(|c| c.drain(..).map(Some).collect())
-                .collect();
-            for (e, p, si, s, kept) in &tasks {
-                if let Some(col) = slots[*e][*p].take() {
-                    jobs.push((col, *p, *si, *s, kept));
-                }
+        let mut jobs: Vec<Job<'_>> = Vec::with_capacity(np * ne);
+        for (e, fe) in f.iter_mut().enumerate() {
+            for (p, col) in fe.chunks_mut(l).enumerate() {
+                let (si, solver, kept) = &tasks[p][e];
+                jobs.push(Job {
+                    col,
+                    person: p,
+                    sequence: *si,
+                    solver: *solver,
+                    kept,
+                });
             }
-            let done = AtomicUsize::new(0);
-            let total = jobs.len();
-            let threads = std::thread::available_parallelism()
-                .map(|t| t.get())
-                .unwrap_or(1)
-                .min(total)
-                .max(1);
-            let per = total.div_ceil(threads);
-            let gamma = &gamma;
-            let solvers = &solvers;
-            let done = &done;
-            std::thread::scope(|scope| {
-                let mut rest = jobs;
-                while !rest.is_empty() {
-                    let tail = rest.split_off(per.min(rest.len()));
-                    let chunk = std::mem::replace(&mut rest, tail);
-                    scope.spawn(move || {
-                        for (col, p, si, s, kept) in chunk {
-                            let frames = data.sequences[si].frames.frames();
-                            let used: Vec<&[f64]> =
-                                kept.iter().map(|&t| frames[t].as_slice()).collect();
-                            let g = &gamma[p * d..(p + 1) * d];
-                            fit_sequence(col, solvers[s].operator(), &used, g, k);
-                            let now = done.fetch_add(1, Ordering::Relaxed) + 1;
-                            progress(now, total);
-                        }
-                    });
-                }
-            });
         }
+        let done = AtomicUsize::new(0);
+        let total = jobs.len();
+        let threads = std::thread::available_parallelism()
+            .map(|t| t.get())
+            .unwrap_or(1)
+            .min(total)
+            .max(1);
+        let per = total.div_ceil(threads);
+        let (gamma, solvers, done) = (&gamma, &solvers, &done);
+        std::thread::scope(|scope| {
+            let mut rest = jobs;
+            while !rest.is_empty() {
+                let tail = rest.split_off(per.min(rest.len()));
+                let chunk = std::mem::replace(&mut rest, tail);
+                scope.spawn(move || {
+                    for job in chunk {
+                        let frames = data.sequences[job.sequence].frames.frames();
+                        let used: Vec<&[f64]> =
+                            job.kept.iter().map(|&t| frames[t].as_slice()).collect();
+                        let g = &gamma[job.person * d..(job.person + 1) * d];
+                        fit_sequence(job.col, solvers[job.solver].operator(), &used, g, k);
+                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+                    }
+                });
+            }
+        });
 
         let geo = decompose(
-            MatRef::from_column_major_slice(&gamma, d, np),
+            MatRef::from_column_major_slice(gamma, d, np),
             cfg.geometry_dims,
             SvdMethod::Gram,
         )?;
@@ -315,7 +310,16 @@ impl FaceModel {
     }
 }
 
-/// C^T = (Y - g 1^T)^T-free form: writes C (row-major, i.e. C^T column-major d x K) of one
+/// One sequence's share of the fit: where its coefficients go and what they come from.
+struct Job<'a> {
+    col: &'a mut [f64],
+    person: usize,
+    sequence: usize,
+    solver: usize,
+    kept: &'a [usize],
+}
+
+/// Writes C (row-major, i.e. C^T column-major d x K) of one
 /// sequence into `col`, C^T = M^T A^T with M^T the d x n motion of the used frames.
 fn fit_sequence(col: &mut [f64], a: MatRef<'_, f64>, frames: &[&[f64]], g: &[f64], k: usize) {
     let d = g.len();

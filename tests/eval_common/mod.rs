@@ -48,7 +48,11 @@ pub fn subsample(data: &Dataset, step: usize) -> Dataset {
                 .frames
                 .frames()
                 .iter()
-                .map(|f| kept.iter().flat_map(|&i| f[3 * i..3 * i + 3].to_vec()).collect())
+                .map(|f| {
+                    kept.iter()
+                        .flat_map(|&i| f[3 * i..3 * i + 3].to_vec())
+                        .collect()
+                })
                 .collect();
             Sequence {
                 person: s.person.clone(),

@@ -68,7 +68,11 @@ pub fn face() -> (Vec<f64>, FeatureMap) {
         let mut x = -80.0;
         while x <= 80.0 {
             // Keep the grid off the lip line so that every vertex has a definite side.
-            let yy = if (y + 67.0f64).abs() < 0.5 { y + 1.0 } else { y };
+            let yy = if (y + 67.0f64).abs() < 0.5 {
+                y + 1.0
+            } else {
+                y
+            };
             flat.extend_from_slice(&[x, yy, 25.0 - x * x / 150.0]);
             x += 5.0;
         }

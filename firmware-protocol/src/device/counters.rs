@@ -18,10 +18,14 @@ pub struct Counters {
     pub stale_dropped: u32,
     /// Frames dropped because their sequence number equalled the last applied one.
     pub duplicates_dropped: u32,
-    /// Applied frames that arrived after a forward jump in sequence (not last + 1): the
-    /// frames in between were lost, or are late and will count as stale if they arrive.
+    /// Forward jumps in sequence: an applied frame (or a message noted with
+    /// [`Head::note_sequence`](super::Head::note_sequence)) whose number is not the newest
+    /// seen + 1. The messages in between were lost, or are late (a late frame then counts
+    /// as stale).
     pub out_of_order: u32,
-    /// Total sequence numbers jumped over by those forward jumps (frames never applied).
+    /// Total sequence numbers jumped over by those forward jumps. The link numbers every
+    /// message type with one counter, so unless the firmware notes non-frame messages with
+    /// `note_sequence` this includes the heartbeats and commands between frames.
     pub frames_missed: u32,
     /// Frames the framing layer rejected for a bad CRC ([`Head::note_crc_error`](super::Head::note_crc_error)).
     pub crc_errors: u32,

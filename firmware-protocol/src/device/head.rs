@@ -89,6 +89,7 @@ pub struct Head<const N: usize> {
     faps: [i32; FAP_COUNT],
     known: FapMask,
     seq_ref: Option<u16>,
+    seen_ref: Option<u16>,
     last_applied_seq: Option<u16>,
     last_sender_timestamp_us: u32,
     mode: Mode,
@@ -126,6 +127,7 @@ impl<const N: usize> Head<N> {
             faps: [0; FAP_COUNT],
             known: FapMask::empty(),
             seq_ref: None,
+            seen_ref: None,
             last_applied_seq: None,
             last_sender_timestamp_us: 0,
             mode: Mode::Idle,
@@ -153,41 +155,9 @@ impl<const N: usize> Head<N> {
         frame: &FapValues,
         now_us: u64,
     ) -> ApplyOutcome {
-        bump(&mut self.counters.frames_received);
-        self.advance_to(now_us);
-        match self.mode {
-            Mode::EmergencyStop => {
-                bump(&mut self.counters.ignored_estop);
-                return ApplyOutcome::EmergencyStopped;
-            }
-            Mode::Parked => {
-                bump(&mut self.counters.ignored_parked);
-                return ApplyOutcome::Parked;
-            }
-            Mode::Idle | Mode::Following | Mode::Watchdog => {}
+        if let Err(outcome) = self.admit(seq, now_us) {
+            return outcome;
         }
-        if let Some(last) = self.seq_ref {
-            match compare(seq, last) {
-                SeqOrder::Duplicate => {
-                    bump(&mut self.counters.duplicates_dropped);
-                    return ApplyOutcome::Duplicate;
-                }
-                SeqOrder::Older => {
-                    bump(&mut self.counters.stale_dropped);
-                    return ApplyOutcome::Stale;
-                }
-                SeqOrder::Newer { skipped } => {
-                    if skipped > 0 {
-                        bump(&mut self.counters.out_of_order);
-                        self.counters.frames_missed =
-                            self.counters.frames_missed.wrapping_add(u32::from(skipped));
-                    }
-                }
-            }
-        }
-        self.seq_ref = Some(seq);
-        self.last_applied_seq = Some(seq);
-        self.last_sender_timestamp_us = sender_timestamp_us;
         let low_level = FapMask::low_level().bits();
         for (index, (held, new)) in self.faps.iter_mut().zip(frame.values.iter()).enumerate() {
             let fap = index + 1;
@@ -198,10 +168,43 @@ impl<const N: usize> Head<N> {
         let known = self.known.bits() | (frame.mask.bits() & low_level);
         self.known = FapMask::from_bits(known).unwrap_or(self.known);
         self.retarget();
-        self.mode = Mode::Following;
-        self.last_applied_us = self.clock_us.unwrap_or(now_us);
-        bump(&mut self.counters.frames_applied);
-        ApplyOutcome::Applied
+        self.commit(seq, sender_timestamp_us, now_us)
+    }
+
+    /// Offers calibrated targets (device units) for channels `first_channel ..`, e.g. from a
+    /// ChannelTargets message, at `now_us`.
+    ///
+    /// Same rules as [`Head::apply`] (modes, sequence numbers, counters, watchdog). Each
+    /// target is clamped into its channel's travel (no gain, offset or inversion: the values
+    /// are already device positions); a non-finite value, and every channel the message does
+    /// not cover, keeps its current target. Channel indices beyond the table are ignored.
+    /// The held FAP values are untouched, so the next FAP frame recomputes every channel.
+    pub fn apply_targets(
+        &mut self,
+        seq: u16,
+        sender_timestamp_us: u32,
+        first_channel: usize,
+        targets: &[f32],
+        now_us: u64,
+    ) -> ApplyOutcome {
+        if let Err(outcome) = self.admit(seq, now_us) {
+            return outcome;
+        }
+        let channels = self.channels.iter_mut().skip(first_channel);
+        for (channel, &target) in channels.zip(targets) {
+            if target.is_finite() {
+                let range = channel.config.range;
+                channel.target = target.max(range.min).min(range.max);
+            }
+        }
+        self.commit(seq, sender_timestamp_us, now_us)
+    }
+
+    /// Records the sequence number of a valid message from the host that is not a frame
+    /// (Heartbeat, Command, Hello...). The link has one counter for all message types, so
+    /// without this the messages between two frames count as missed frames. Optional.
+    pub fn note_sequence(&mut self, seq: u16) {
+        self.observe(seq);
     }
 
     /// Advances every channel to `now_us` within its limits (and fires the watchdog if the
@@ -258,6 +261,7 @@ impl<const N: usize> Head<N> {
     /// Resume clear it themselves.
     pub fn reset_sequence(&mut self) {
         self.seq_ref = None;
+        self.seen_ref = None;
     }
 
     /// Sets the sender's nominal frame period, µs (used by the watchdog rule unless a
@@ -366,6 +370,67 @@ impl<const N: usize> Head<N> {
         }
     }
 
+    /// The common entry of a frame: counts it, advances motion, and rejects it (with the
+    /// outcome, counted) during an emergency stop, while parked, or if not newer.
+    fn admit(&mut self, seq: u16, now_us: u64) -> Result<(), ApplyOutcome> {
+        bump(&mut self.counters.frames_received);
+        self.advance_to(now_us);
+        match self.mode {
+            Mode::EmergencyStop => {
+                bump(&mut self.counters.ignored_estop);
+                return Err(ApplyOutcome::EmergencyStopped);
+            }
+            Mode::Parked => {
+                bump(&mut self.counters.ignored_parked);
+                return Err(ApplyOutcome::Parked);
+            }
+            Mode::Idle | Mode::Following | Mode::Watchdog => {}
+        }
+        if let Some(last) = self.seq_ref {
+            match compare(seq, last) {
+                SeqOrder::Duplicate => {
+                    bump(&mut self.counters.duplicates_dropped);
+                    return Err(ApplyOutcome::Duplicate);
+                }
+                SeqOrder::Older => {
+                    bump(&mut self.counters.stale_dropped);
+                    return Err(ApplyOutcome::Stale);
+                }
+                SeqOrder::Newer { .. } => {}
+            }
+        }
+        self.observe(seq);
+        Ok(())
+    }
+
+    /// The common exit of an applied frame: sequence bookkeeping, mode, watchdog feed.
+    fn commit(&mut self, seq: u16, sender_timestamp_us: u32, now_us: u64) -> ApplyOutcome {
+        self.seq_ref = Some(seq);
+        self.last_applied_seq = Some(seq);
+        self.last_sender_timestamp_us = sender_timestamp_us;
+        self.mode = Mode::Following;
+        self.last_applied_us = self.clock_us.unwrap_or(now_us);
+        bump(&mut self.counters.frames_applied);
+        ApplyOutcome::Applied
+    }
+
+    /// Gap accounting against the newest sequence number seen on the link.
+    fn observe(&mut self, seq: u16) {
+        if let Some(seen) = self.seen_ref {
+            match compare(seq, seen) {
+                SeqOrder::Newer { skipped } => {
+                    if skipped > 0 {
+                        bump(&mut self.counters.out_of_order);
+                        self.counters.frames_missed =
+                            self.counters.frames_missed.wrapping_add(u32::from(skipped));
+                    }
+                }
+                SeqOrder::Duplicate | SeqOrder::Older => return,
+            }
+        }
+        self.seen_ref = Some(seq);
+    }
+
     /// Advances the clock and the motion to `now_us`, firing the watchdog at its exact
     /// deadline if that falls inside the interval.
     fn advance_to(&mut self, now_us: u64) {
@@ -424,6 +489,7 @@ impl<const N: usize> Head<N> {
         self.known = FapMask::empty();
         self.faps = [0; FAP_COUNT];
         self.seq_ref = None;
+        self.seen_ref = None;
     }
 
     fn target_neutral(&mut self) {

@@ -20,7 +20,11 @@
 //!   values and the sequence history, so the next stream starts afresh.
 //! - **Sequence numbers.** A frame is applied only if its 16-bit number is newer than the
 //!   last applied one (serial-number arithmetic); duplicates and older frames are dropped
-//!   and counted. After a reset any number is accepted.
+//!   and counted. After a reset any number is accepted. The link numbers every message
+//!   type with one counter: [`Head::note_sequence`] tells the head about the others so
+//!   that gap counting sees only real losses.
+//! - **Channel targets** ([`Head::apply_targets`]) set calibrated positions directly, for
+//!   links too narrow for FAPs, under the same rules; the next FAP frame recomputes all.
 //! - **Watchdog.** While following, a silence (no *applied* frame) longer than
 //!   `max(3 frame periods, 100 ms)` — or the timeout a command set, 100 ms..=60 s — sends
 //!   every channel to neutral within its slew limits and counts a trip. The frame period

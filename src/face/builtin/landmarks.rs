@@ -112,7 +112,7 @@ pub fn features() -> FeatureMap {
     put(11, 1, near(0.0, 72.0));
     put(11, 2, near(-48.0, 58.0));
     put(11, 3, near(48.0, 58.0));
-    m.insert(FeaturePoint::new(11, 4), lay.upper(N_ROWS - 1, mid), true);
+    m.insert(FeaturePoint::new(11, 4), lay.apex(), true);
     m
 }
 

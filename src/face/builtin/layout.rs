@@ -44,7 +44,7 @@ pub struct Layout {
     lower: Vec<u32>,
     /// First vertex of each eyeball (`[right, left]`).
     pub eye_start: [usize; 2],
-    /// Total vertex count.
+    /// Total vertex count (the last vertex is the apex capping the top of the head).
     pub n_vertices: usize,
     /// Triangles, counter-clockwise seen from outside.
     pub polygons: Polygons,
@@ -172,7 +172,13 @@ impl Layout {
                 polygons.push(vec![ring(EYE_LAT - 1, j), back, ring(EYE_LAT - 1, j + 1)]);
             }
         }
-        let n_vertices = next as usize + 2 * EYE_VERTICES;
+        // A cap over the top of the head: a fan from the top row to one apex vertex.
+        let apex = (next as usize + 2 * EYE_VERTICES) as u32;
+        for c in 0..N_COLS - 1 {
+            let r = N_ROWS - 1;
+            polygons.push(vec![grid[r * N_COLS + c], grid[r * N_COLS + c + 1], apex]);
+        }
+        let n_vertices = apex as usize + 1;
         Layout {
             rows,
             cols,
@@ -201,6 +207,11 @@ impl Layout {
     /// Whether (row, col) is on a slit (has two vertices).
     pub fn is_slit(&self, r: usize, c: usize) -> bool {
         self.upper(r, c) != self.lower(r, c)
+    }
+
+    /// The apex vertex capping the top of the head.
+    pub fn apex(&self) -> usize {
+        self.n_vertices - 1
     }
 
     /// Number of grid vertices including slit copies (eyeballs follow them).

@@ -113,10 +113,13 @@ pub fn vertex_colours() -> Vec<[u8; 3]> {
     for (i, p) in v.iter().enumerate().take(lay.n_grid_vertices()) {
         let ax = p[0].abs();
         let dy = p[1] - fr.mouth_y;
+        // Lip colour fades over about a millimetre at the vermilion border.
         let lip_h = shape::lip_height(&id, p[0], dy >= 0.0);
-        if ax < id.mouth_half_width + 1.0 && dy.abs() < lip_h {
-            out[i] = [196, 112, 110];
-        }
+        let t = util::smoothstep(lip_h + 1.2, lip_h - 1.2, dy.abs())
+            * util::smoothstep(id.mouth_half_width + 2.0, id.mouth_half_width - 1.0, ax);
+        let skin = crate::render::SKIN;
+        let lip = [196.0, 112.0, 110.0];
+        out[i] = [0, 1, 2].map(|k| (skin[k] as f64 + t * (lip[k] - skin[k] as f64)).round() as u8);
     }
     for &s in &lay.eye_start {
         for k in 0..layout::EYE_VERTICES {

@@ -84,10 +84,10 @@ impl Rig {
                 if r < lay.mouth_row {
                     lower[lay.upper(r, c)] = 1.0;
                 } else if r == lay.mouth_row {
+                    // Slit nodes: the lower copy belongs to the lower lip; corners and the
+                    // mouth line beyond them are shared.
                     if lay.is_slit(r, c) {
                         lower[lay.lower(r, c)] = 1.0;
-                    } else if c == lay.mouth_cols.0 || c == lay.mouth_cols.1 {
-                        lower[lay.upper(r, c)] = 0.5;
                     } else {
                         lower[lay.upper(r, c)] = 0.5;
                     }

@@ -109,6 +109,13 @@ pub fn neutral_vertices(id: &Identity) -> Vec<[f64; 3]> {
             }
         }
     }
+    let top = lay.upper(N_ROWS - 1, N_COLS / 2);
+    let y_top = out[top][1];
+    out[lay.apex()] = [
+        0.0,
+        y_top + 9.0,
+        front_z(id, y_top) - 0.75 * id.head_half_depth,
+    ];
     for (e, &start) in lay.eye_start.iter().enumerate() {
         eyeball(
             &fr.eye_centre[e],
