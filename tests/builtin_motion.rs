@@ -245,7 +245,7 @@ fn people_move_differently() {
     });
     assert_eq!(
         differ.count(),
-        7,
+        4,
         "every person's smile timing/intensity differs from p0's"
     );
     // Left-right asymmetry.

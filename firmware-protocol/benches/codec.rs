@@ -89,14 +89,22 @@ fn cpu_time_report() {
         black_box(fapstream_protocol::bitpack::pack(black_box(&vals), black_box(&mut packed)).ok());
     });
     let (c, _) = cpu_per_call(n, || {
-        black_box(fapstream_protocol::crc::crc32c(black_box(&plain[..plain_len - 4])));
+        black_box(fapstream_protocol::crc::crc32c(black_box(
+            &plain[..plain_len - 4],
+        )));
     });
     let (k, _) = cpu_per_call(n, || {
-        black_box(fapstream_protocol::cobs::encode(black_box(&plain[..plain_len]), black_box(&mut out)).ok());
+        black_box(
+            fapstream_protocol::cobs::encode(black_box(&plain[..plain_len]), black_box(&mut out))
+                .ok(),
+        );
     });
     let mut back = [0i32; 66];
     let (u, _) = cpu_per_call(n, || {
-        black_box(fapstream_protocol::bitpack::unpack(black_box(&packed[..110]), black_box(&mut back)).ok());
+        black_box(
+            fapstream_protocol::bitpack::unpack(black_box(&packed[..110]), black_box(&mut back))
+                .ok(),
+        );
     });
     eprintln!("parts: pack {p:.0} ns, unpack {u:.0} ns, crc32c {c:.0} ns, cobs encode {k:.0} ns");
     eprintln!(

@@ -88,7 +88,9 @@ pub fn pack(values: &[i32], out: &mut [u8]) -> Result<usize, Error> {
     }
     buf[pos..pos + 8].copy_from_slice(&acc.to_le_bytes());
     let n = pos + bits.div_ceil(8) as usize;
-    out.get_mut(..n).ok_or(Error::BufferTooSmall)?.copy_from_slice(&buf[..n]);
+    out.get_mut(..n)
+        .ok_or(Error::BufferTooSmall)?
+        .copy_from_slice(&buf[..n]);
     Ok(n)
 }
 
@@ -172,46 +174,75 @@ pub fn skip_values<'a>(bytes: &'a [u8], count: usize) -> Result<BitReader<'a>, E
     Ok(r)
 }
 
-/// Decodes `out.len()` (at most 68) packed values from `bytes` and checks that nothing but
-/// zero padding, less than one byte, follows.
-pub fn unpack(bytes: &[u8], out: &mut [i32]) -> Result<(), Error> {
-    if out.len() > MAX_VALUES {
-        return Err(Error::InvalidField("fap value count"));
+/// Sequential LSB-first reader with a 64-bit refill buffer (the fast path of [`unpack`]).
+struct Stream<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    acc: u64,
+    bits: u32,
+}
+
+impl Stream<'_> {
+    #[inline(always)]
+    fn read(&mut self, width: u32) -> Option<u32> {
+        if self.bits < width {
+            match self.bytes.get(self.pos..self.pos + 4) {
+                Some(four) => {
+                    let mut w = [0u8; 4];
+                    w.copy_from_slice(four);
+                    self.acc |= u64::from(u32::from_le_bytes(w)) << self.bits;
+                    self.pos += 4;
+                    self.bits += 32;
+                }
+                None => {
+                    while self.bits < width {
+                        let b = *self.bytes.get(self.pos)?;
+                        self.acc |= u64::from(b) << self.bits;
+                        self.pos += 1;
+                        self.bits += 8;
+                    }
+                }
+            }
+        }
+        let v = (self.acc & ((1u64 << width) - 1)) as u32;
+        self.acc >>= width;
+        self.bits -= width;
+        Some(v)
     }
-    let total = bytes.len() * 8;
-    // Zero-padded copy, so every 8-byte load below stays inside it.
-    let mut buf = [0u8; SCRATCH];
-    let keep = bytes.len().min(SCRATCH - 8);
-    buf[..keep].copy_from_slice(&bytes[..keep]);
-    let load = |bit: usize| -> u64 {
-        let i = (bit / 8).min(SCRATCH - 8);
-        let mut w = [0u8; 8];
-        w.copy_from_slice(&buf[i..i + 8]);
-        u64::from_le_bytes(w) >> (bit % 8)
+
+    /// Only zero padding, less than a byte of it, may remain.
+    fn check_end(&self) -> Result<(), Error> {
+        let unread_bytes = self.bytes.len() - self.pos;
+        let left_bits = self.bits as usize + 8 * unread_bytes;
+        if left_bits >= 8 {
+            return Err(Error::BadLength);
+        }
+        if self.acc != 0 {
+            return Err(Error::InvalidField("padding bits"));
+        }
+        Ok(())
+    }
+}
+
+/// Decodes `out.len()` packed values from `bytes` and checks that nothing but zero padding,
+/// less than one byte, follows.
+pub fn unpack(bytes: &[u8], out: &mut [i32]) -> Result<(), Error> {
+    let mut r = Stream {
+        bytes,
+        pos: 0,
+        acc: 0,
+        bits: 0,
     };
-    let mut bit = 0usize;
     for block in out.chunks_mut(BLOCK) {
-        let w = (load(bit) & 0x3F) as u32;
-        bit += WIDTH_BITS as usize;
+        let w = r.read(WIDTH_BITS).ok_or(Error::BadLength)?;
         if w > MAX_WIDTH {
             return Err(Error::InvalidField("fap value block width"));
         }
-        let mask = (1u64 << w) - 1;
         for slot in block.iter_mut() {
-            *slot = unzigzag((load(bit) & mask) as u32);
-            bit += w as usize;
-        }
-        if bit > total {
-            return Err(Error::BadLength);
+            *slot = unzigzag(r.read(w).ok_or(Error::BadLength)?);
         }
     }
-    if total - bit >= 8 {
-        return Err(Error::BadLength);
-    }
-    if load(bit) & ((1u64 << (total - bit)) - 1) != 0 {
-        return Err(Error::InvalidField("padding bits"));
-    }
-    Ok(())
+    r.check_end()
 }
 
 #[cfg(test)]

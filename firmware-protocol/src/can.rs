@@ -63,7 +63,11 @@ impl CanKind {
     pub fn frame_len(self, needed: usize) -> usize {
         match self {
             CanKind::Classic => needed,
-            CanKind::Fd => FD_LENGTHS.iter().copied().find(|&l| l >= needed).unwrap_or(64),
+            CanKind::Fd => FD_LENGTHS
+                .iter()
+                .copied()
+                .find(|&l| l >= needed)
+                .unwrap_or(64),
         }
     }
 
@@ -233,7 +237,11 @@ impl Iterator for Segmenter<'_> {
         let chunk = &self.message[self.pos..self.pos + take];
         let sot = self.pos == 0;
         let eot = left <= per;
-        let len = if eot { self.kind.frame_len(take + 1) } else { per + 1 };
+        let len = if eot {
+            self.kind.frame_len(take + 1)
+        } else {
+            per + 1
+        };
         let mut data = [0u8; 64];
         data[..take].copy_from_slice(chunk);
         let mut tail = self.tid;

@@ -108,7 +108,10 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         let toggle = tail & TAIL_TOGGLE != 0;
         let tid = tail & TAIL_TID;
         let full = data.len() == self.kind.mtu();
-        let current = self.slots.iter().position(|s| s.as_ref().is_some_and(|s| s.id == frame.id));
+        let current = self
+            .slots
+            .iter()
+            .position(|s| s.as_ref().is_some_and(|s| s.id == frame.id));
 
         let index = if sot {
             if let Some(i) = current {
@@ -200,8 +203,11 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
     /// Strips and checks the padding, decodes the message, checks it against the identifier.
     fn finish(&self, slot: &Slot, id: CanId) -> Result<Message, Error> {
         let bytes = slot.bytes.as_slice();
-        let len_field = bytes.get(HEADER_LEN - 2..HEADER_LEN).ok_or(Error::Truncated)?;
-        let msg_len = HEADER_LEN + CRC_LEN + usize::from(u16::from_le_bytes([len_field[0], len_field[1]]));
+        let len_field = bytes
+            .get(HEADER_LEN - 2..HEADER_LEN)
+            .ok_or(Error::Truncated)?;
+        let msg_len =
+            HEADER_LEN + CRC_LEN + usize::from(u16::from_le_bytes([len_field[0], len_field[1]]));
         if msg_len > bytes.len() {
             return Err(Error::Truncated);
         }
@@ -217,7 +223,9 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         }
         let m = Message::decode(message)?;
         let ty = m.body.msg_type() as u8;
-        if ty != id.msg_type || m.header.head_id != id.head_id || m.header.from_device != id.from_device
+        if ty != id.msg_type
+            || m.header.head_id != id.head_id
+            || m.header.from_device != id.from_device
         {
             return Err(Error::Can(CanError::IdMismatch));
         }

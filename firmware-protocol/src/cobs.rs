@@ -69,7 +69,11 @@ fn find_zero(bytes: &[u8]) -> Option<usize> {
         }
         base += 8;
     }
-    chunks.remainder().iter().position(|&b| b == 0).map(|i| base + i)
+    chunks
+        .remainder()
+        .iter()
+        .position(|&b| b == 0)
+        .map(|i| base + i)
 }
 
 /// Decodes one whole COBS frame (without its delimiter) into `dst`; returns the length.
@@ -270,10 +274,8 @@ impl<const N: usize> StreamDecoder<N> {
             }
             if self.skipping || self.remaining == 0 {
                 self.raw = self.raw.wrapping_add(1);
-                if !self.skipping {
-                    if let Step::ZeroThenCode = self.step(b) {
-                        self.store(0);
-                    }
+                if !self.skipping && matches!(self.step(b), Step::ZeroThenCode) {
+                    self.store(0);
                 }
                 i += 1;
                 continue;
@@ -281,7 +283,7 @@ impl<const N: usize> StreamDecoder<N> {
             // Fast path: copy the rest of the current block, up to a delimiter.
             let want = usize::from(self.remaining).min(data.len() - i);
             let run = &data[i..i + want];
-            let n = run.iter().position(|&x| x == 0).unwrap_or(want);
+            let n = find_zero(run).unwrap_or(want);
             let room = N - self.len;
             let copy = n.min(room);
             self.buf[self.len..self.len + copy].copy_from_slice(&run[..copy]);

@@ -14,7 +14,10 @@ impl<'a> Reader<'a> {
     }
 
     pub(crate) fn take<const N: usize>(&mut self) -> Result<[u8; N], Error> {
-        let src = self.bytes.get(self.pos..self.pos + N).ok_or(Error::BadLength)?;
+        let src = self
+            .bytes
+            .get(self.pos..self.pos + N)
+            .ok_or(Error::BadLength)?;
         let mut out = [0u8; N];
         out.copy_from_slice(src);
         self.pos += N;

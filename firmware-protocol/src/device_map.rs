@@ -9,9 +9,7 @@ use crate::fap_frame::FapFrame;
 use crate::fap_set::{FapMask, FapValues};
 use crate::header::{Header, PROTOCOL_VERSION};
 use crate::message::{Body, Message};
-use crate::messages::{
-    Command, Hello, MAX_CHANNELS, Telemetry, TelemetryCounters, capabilities,
-};
+use crate::messages::{Command, Hello, MAX_CHANNELS, Telemetry, TelemetryCounters, capabilities};
 
 impl From<Command> for DeviceCommand {
     fn from(c: Command) -> Self {
@@ -84,7 +82,11 @@ pub fn head_values(frame: &FapFrame) -> FapValues {
 pub fn telemetry<const N: usize>(head: &Head<N>, first_channel: u8) -> Telemetry {
     let status = head.status();
     let mut positions = Vec::new();
-    for p in head.positions().skip(usize::from(first_channel)).take(MAX_CHANNELS) {
+    for p in head
+        .positions()
+        .skip(usize::from(first_channel))
+        .take(MAX_CHANNELS)
+    {
         // `take` bounds the count to the capacity, so `push` cannot fail.
         let _ = positions.push(p);
     }
@@ -131,7 +133,12 @@ pub enum Handled {
 
 /// Applies one decoded message from the host to `head` at `now_us`. Messages for another
 /// head (neither its id `head_id` nor broadcast) are ignored.
-pub fn handle<const N: usize>(head: &mut Head<N>, head_id: u8, msg: &Message, now_us: u64) -> Handled {
+pub fn handle<const N: usize>(
+    head: &mut Head<N>,
+    head_id: u8,
+    msg: &Message,
+    now_us: u64,
+) -> Handled {
     let h = &msg.header;
     if h.from_device || (h.head_id != head_id && h.head_id != crate::BROADCAST_HEAD) {
         return Handled::Ignored;

@@ -166,7 +166,9 @@ impl FapFrame {
         let mut pos = MASK_LEN;
         if m.contains(1) {
             let b = encode_viseme(&self.values.viseme)?;
-            out.get_mut(pos..pos + VISEME_LEN).ok_or(Error::BufferTooSmall)?.copy_from_slice(&b);
+            out.get_mut(pos..pos + VISEME_LEN)
+                .ok_or(Error::BufferTooSmall)?
+                .copy_from_slice(&b);
             pos += VISEME_LEN;
         }
         if m.contains(2) {
@@ -176,8 +178,14 @@ impl FapFrame {
                 .copy_from_slice(&b);
             pos += EXPRESSION_LEN;
         }
-        let (vals, n) = masked_values(&self.values);
-        let packed = bitpack::pack(&vals[..n], out.get_mut(pos..).ok_or(Error::BufferTooSmall)?)?;
+        let dst = out.get_mut(pos..).ok_or(Error::BufferTooSmall)?;
+        let low = FapMask::low_level().bits();
+        let packed = if m.bits() & low == low {
+            bitpack::pack(&self.values.values[2..], dst)?
+        } else {
+            let (vals, n) = masked_values(&self.values);
+            bitpack::pack(&vals[..n], dst)?
+        };
         Ok(pos + packed)
     }
 
@@ -190,6 +198,12 @@ impl FapFrame {
             expression: expression.unwrap_or_default(),
             values: [0; FAP_COUNT],
         };
+        let low = FapMask::low_level().bits();
+        if mask.bits() & low == low {
+            // Every low-level FAP: the values are already in FAP order.
+            bitpack::unpack(packed, &mut values.values[2..])?;
+            return Ok(FapFrame { key_frame, values });
+        }
         let (mut vals, n) = ([0i32; FAP_COUNT], (mask.bits() >> 2).count_ones() as usize);
         bitpack::unpack(packed, &mut vals[..n])?;
         let mut bits = mask.bits() >> 2;
@@ -220,7 +234,12 @@ fn split_body(body: &[u8]) -> Result<Split<'_>, Error> {
     } else {
         None
     };
-    Ok((mask, viseme, expression, body.get(pos..).ok_or(Error::BadLength)?))
+    Ok((
+        mask,
+        viseme,
+        expression,
+        body.get(pos..).ok_or(Error::BadLength)?,
+    ))
 }
 
 /// A zero-copy, validated view of a FapFrame body: the values are decoded lazily by
@@ -349,7 +368,10 @@ mod tests {
             count += 1;
         }
         assert_eq!(count, 66);
-        assert_eq!(FapFrameView::parse(&buf[..n - 1]).unwrap_err(), Error::BadLength);
+        assert_eq!(
+            FapFrameView::parse(&buf[..n - 1]).unwrap_err(),
+            Error::BadLength
+        );
     }
 
     #[test]
@@ -361,9 +383,15 @@ mod tests {
             values: v,
         };
         let mut buf = [0u8; 400];
-        assert_eq!(f.encode_body(&mut buf), Err(Error::InvalidField("viseme.select2")));
+        assert_eq!(
+            f.encode_body(&mut buf),
+            Err(Error::InvalidField("viseme.select2"))
+        );
         let mut bad_mask = [0u8; 10];
         bad_mask[8] = 0x10;
-        assert!(matches!(FapFrame::decode_body(&bad_mask, false), Err(Error::InvalidField(_))));
+        assert!(matches!(
+            FapFrame::decode_body(&bad_mask, false),
+            Err(Error::InvalidField(_))
+        ));
     }
 }

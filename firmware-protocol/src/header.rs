@@ -246,7 +246,13 @@ impl<T: AsRef<[u8]>> Packet<T> {
 /// Writes the header for a body of `body_len` bytes into `buf[..HEADER_LEN]`.
 ///
 /// The caller has checked that `buf` holds `HEADER_LEN + body_len + CRC_LEN` bytes.
-pub(crate) fn emit_header(buf: &mut [u8], ty: MessageType, flag_bits: u8, h: &Header, body_len: usize) {
+pub(crate) fn emit_header(
+    buf: &mut [u8],
+    ty: MessageType,
+    flag_bits: u8,
+    h: &Header,
+    body_len: usize,
+) {
     let flag_bits = flag_bits | if h.from_device { flags::FROM_DEVICE } else { 0 };
     buf[field::VERSION] = PROTOCOL_VERSION;
     buf[field::TYPE] = ty as u8;

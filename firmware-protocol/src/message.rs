@@ -152,9 +152,7 @@ impl Message {
             MessageType::FapFrame => {
                 Body::FapFrame(FapFrame::decode_body(body, f & flags::KEY_FRAME != 0)?)
             }
-            MessageType::ChannelTargets => {
-                Body::ChannelTargets(ChannelTargets::decode_body(body)?)
-            }
+            MessageType::ChannelTargets => Body::ChannelTargets(ChannelTargets::decode_body(body)?),
             MessageType::Command => Body::Command(Command::decode_body(body)?),
             MessageType::Telemetry => Body::Telemetry(Telemetry::decode_body(body)?),
         };

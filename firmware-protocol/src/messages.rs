@@ -227,7 +227,9 @@ impl ChannelTargets {
         let mut targets = Vec::new();
         for _ in 0..n {
             let t = r.finite_f32("channel_targets.target")?;
-            targets.push(t).map_err(|_| Error::InvalidField("channel_targets.count"))?;
+            targets
+                .push(t)
+                .map_err(|_| Error::InvalidField("channel_targets.count"))?;
         }
         r.finish()?;
         Ok(ChannelTargets {
@@ -362,7 +364,9 @@ impl Telemetry {
         let mut positions = Vec::new();
         for _ in 0..n {
             let p = r.finite_f32("telemetry.position")?;
-            positions.push(p).map_err(|_| Error::InvalidField("telemetry.count"))?;
+            positions
+                .push(p)
+                .map_err(|_| Error::InvalidField("telemetry.count"))?;
         }
         r.finish()?;
         Ok(Telemetry {

@@ -100,7 +100,10 @@ pub const fn header(seq: u16, from_device: bool) -> Header {
 
 /// A FapFrame message.
 pub fn fap_message(values: FapValues, key_frame: bool, seq: u16) -> Message {
-    Message::new(header(seq, false), Body::FapFrame(FapFrame { key_frame, values }))
+    Message::new(
+        header(seq, false),
+        Body::FapFrame(FapFrame { key_frame, values }),
+    )
 }
 
 /// Named sample messages, one or more of every type, used for the test vectors.
@@ -171,7 +174,10 @@ pub fn messages() -> [(&'static str, Message); 13] {
                 }),
             ),
         ),
-        ("hello_device", Message::new(header(0, true), Body::Hello(device_hello))),
+        (
+            "hello_device",
+            Message::new(header(0, true), Body::Hello(device_hello)),
+        ),
         (
             "heartbeat",
             Message::new(
@@ -185,7 +191,10 @@ pub fn messages() -> [(&'static str, Message); 13] {
         ("fap_frame_full", fap_message(full_frame(), true, 65_535)),
         ("fap_frame_smile", fap_message(smile(1.0), false, 1)),
         ("fap_frame_high_level", fap_message(hl, true, 2)),
-        ("fap_frame_empty", fap_message(FapValues::default(), false, 3)),
+        (
+            "fap_frame_empty",
+            fap_message(FapValues::default(), false, 3),
+        ),
         (
             "channel_targets",
             Message::new(
@@ -196,12 +205,18 @@ pub fn messages() -> [(&'static str, Message); 13] {
                 }),
             ),
         ),
-        ("command_go_neutral", Message::new(header(5, false), Body::Command(Command::GoNeutral))),
+        (
+            "command_go_neutral",
+            Message::new(header(5, false), Body::Command(Command::GoNeutral)),
+        ),
         (
             "command_emergency_stop",
             Message::new(header(6, false), Body::Command(Command::EmergencyStop)),
         ),
-        ("command_resume", Message::new(header(8, false), Body::Command(Command::Resume))),
+        (
+            "command_resume",
+            Message::new(header(8, false), Body::Command(Command::Resume)),
+        ),
         (
             "command_set_watchdog",
             Message::new(
@@ -209,6 +224,9 @@ pub fn messages() -> [(&'static str, Message); 13] {
                 Body::Command(Command::SetWatchdogTimeout { ms: 250 }),
             ),
         ),
-        ("telemetry", Message::new(header(40_000, true), Body::Telemetry(telemetry))),
+        (
+            "telemetry",
+            Message::new(header(40_000, true), Body::Telemetry(telemetry)),
+        ),
     ]
 }

@@ -76,7 +76,9 @@ impl SerialReceiver {
     fn judge(&mut self, r: Result<Message, Error>) -> Result<Message, Error> {
         if let Err(e) = &r {
             self.rejected_frames = self.rejected_frames.wrapping_add(1);
-            self.rejected_bytes = self.rejected_bytes.wrapping_add(self.cobs.last_frame_raw_len());
+            self.rejected_bytes = self
+                .rejected_bytes
+                .wrapping_add(self.cobs.last_frame_raw_len());
             if *e == Error::BadCrc {
                 self.crc_errors = self.crc_errors.wrapping_add(1);
             }

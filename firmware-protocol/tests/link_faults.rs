@@ -49,10 +49,17 @@ fn serial_resyncs_after_garbage() {
     let (ok, bad) = run(&mut rx, &stream);
     // The first frame is lost with the garbage in front of it (no delimiter between them).
     assert_eq!(ok, msgs[1..]);
-    assert_eq!(bad.len(), 1, "the garbage merges with the first frame: {bad:?}");
+    assert_eq!(
+        bad.len(),
+        1,
+        "the garbage merges with the first frame: {bad:?}"
+    );
     let s = rx.stats();
     assert_eq!((s.messages, s.frames_discarded), (2, 1));
-    assert_eq!(s.bytes_discarded as usize, garbage.len() + framed(&msgs[0]).len() - 1);
+    assert_eq!(
+        s.bytes_discarded as usize,
+        garbage.len() + framed(&msgs[0]).len() - 1
+    );
     // Garbage alone (sender sends a leading delimiter) costs only the garbage.
     let mut rx = SerialReceiver::new();
     let mut stream = garbage.to_vec();
@@ -199,7 +206,10 @@ fn can_lost_repeated_and_reordered_frames_are_dropped() {
 #[test]
 fn can_interleaved_transfers_reassemble() {
     let frame = samples::fap_message(samples::smile(1.0), true, 10);
-    let stop = Message::new(samples::header(11, false), Body::Command(Command::EmergencyStop));
+    let stop = Message::new(
+        samples::header(11, false),
+        Body::Command(Command::EmergencyStop),
+    );
     let a = frames_of(&frame, CanKind::Classic);
     let b = frames_of(&stop, CanKind::Classic);
     assert!(a.len() > 3 && b.len() > 1);
@@ -222,11 +232,17 @@ fn can_stray_and_malformed_frames_are_counted() {
     let empty = CanFrame::new(f[0].id, &[]).expect("frame");
     assert_eq!(rx.push(&empty), Some(Err(Error::Can(CanError::Empty))));
     let odd = CanFrame::new(f[0].id, &[0; 9]).expect("frame");
-    assert_eq!(rx.push(&odd), Some(Err(Error::Can(CanError::BadFrameLength))));
+    assert_eq!(
+        rx.push(&odd),
+        Some(Err(Error::Can(CanError::BadFrameLength)))
+    );
     let mut toggled = f[0];
     let last = toggled.data().len() - 1;
     toggled.data_mut()[last] ^= TAIL_TOGGLE;
-    assert_eq!(rx.push(&toggled), Some(Err(Error::Can(CanError::BadToggle))));
+    assert_eq!(
+        rx.push(&toggled),
+        Some(Err(Error::Can(CanError::BadToggle)))
+    );
     assert_eq!(rx.stats().frames_dropped, 4);
     let (ok, _) = push_all(&mut rx, &f);
     assert_eq!(ok, [m]);

@@ -33,7 +33,14 @@ fn arb_values() -> impl Strategy<Value = FapValues> {
         any::<u128>(),
         proptest::collection::vec(arb_value(), 68),
         (0u8..=14, 0u8..=14, 0u8..=63, any::<bool>()),
-        (0u8..=6, 0u8..=63, 0u8..=6, 0u8..=63, any::<bool>(), any::<bool>()),
+        (
+            0u8..=6,
+            0u8..=63,
+            0u8..=6,
+            0u8..=63,
+            any::<bool>(),
+            any::<bool>(),
+        ),
     )
         .prop_map(|(bits, vals, vis, ex)| {
             let mask = FapMask::from_bits(bits & FapMask::all().bits()).unwrap_or_default();

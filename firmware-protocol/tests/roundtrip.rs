@@ -5,8 +5,8 @@ use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
 use fapstream_protocol::samples;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::{
-    Body, CanError, Command, Error, FapFrameView, FapValues, MAX_MESSAGE_LEN,
-    Message, MessageType, Packet, Reassembler, SerialReceiver, Telemetry, TelemetryCounters, udp,
+    Body, CanError, Command, Error, FapFrameView, FapValues, MAX_MESSAGE_LEN, Message, MessageType,
+    Packet, Reassembler, SerialReceiver, Telemetry, TelemetryCounters, udp,
 };
 
 fn encode(m: &Message) -> Vec<u8> {
@@ -51,7 +51,11 @@ fn every_message_round_trips_on_every_link() {
         assert_eq!(got, Some(Ok(m.clone())), "serial {name}");
 
         let prio = default_priority(&m.body);
-        assert_eq!(via_can(&bytes, CanKind::Classic, prio), m, "classic CAN {name}");
+        assert_eq!(
+            via_can(&bytes, CanKind::Classic, prio),
+            m,
+            "classic CAN {name}"
+        );
         assert_eq!(via_can(&bytes, CanKind::Fd, prio), m, "CAN FD {name}");
     }
 }
@@ -88,7 +92,10 @@ fn typed_errors() {
     let m = samples::fap_message(samples::smile(0.5), false, 9);
     let good = encode(&m);
     assert_eq!(Message::decode(&[]), Err(Error::Truncated));
-    assert_eq!(Message::decode(&good[..good.len() - 1]), Err(Error::Truncated));
+    assert_eq!(
+        Message::decode(&good[..good.len() - 1]),
+        Err(Error::Truncated)
+    );
     let mut longer = good.clone();
     longer.push(0);
     assert_eq!(Message::decode(&longer), Err(Error::BadLength));
@@ -115,9 +122,15 @@ fn typed_errors() {
     let mut dir = good.clone();
     dir[2] |= 0x02;
     reseal(&mut dir);
-    assert_eq!(Message::decode(&dir), Err(Error::InvalidField("flags.from_device")));
+    assert_eq!(
+        Message::decode(&dir),
+        Err(Error::InvalidField("flags.from_device"))
+    );
     // Key-frame flag on a command.
-    let cmd = encode(&Message::new(samples::header(1, false), Body::Command(Command::Resume)));
+    let cmd = encode(&Message::new(
+        samples::header(1, false),
+        Body::Command(Command::Resume),
+    ));
     let mut kf = cmd.clone();
     kf[2] |= 0x01;
     reseal(&mut kf);
@@ -125,7 +138,10 @@ fn typed_errors() {
     let mut code = cmd.clone();
     code[12] = 9;
     reseal(&mut code);
-    assert_eq!(Message::decode(&code), Err(Error::InvalidField("command.code")));
+    assert_eq!(
+        Message::decode(&code),
+        Err(Error::InvalidField("command.code"))
+    );
     // Body one byte short of what its type needs, length fields consistent.
     let mut short = cmd.clone();
     short[1] = MessageType::Heartbeat as u8;
@@ -144,7 +160,10 @@ fn encode_errors() {
     v.expression.select1 = 7;
     let bad = samples::fap_message(v, false, 1);
     let mut buf = [0u8; MAX_MESSAGE_LEN];
-    assert_eq!(bad.encode(&mut buf), Err(Error::InvalidField("expression.select1")));
+    assert_eq!(
+        bad.encode(&mut buf),
+        Err(Error::InvalidField("expression.select1"))
+    );
     let mut t = Telemetry {
         mode: 0,
         last_applied_seq: None,
@@ -154,10 +173,16 @@ fn encode_errors() {
     };
     t.positions.push(f32::NAN).expect("room");
     let tm = Message::new(samples::header(1, true), Body::Telemetry(t));
-    assert_eq!(tm.encode(&mut buf), Err(Error::InvalidField("telemetry.position")));
+    assert_eq!(
+        tm.encode(&mut buf),
+        Err(Error::InvalidField("telemetry.position"))
+    );
     // Host-only message sent as a device.
     let wrong = Message::new(samples::header(1, true), Body::Command(Command::GoNeutral));
-    assert_eq!(wrong.encode(&mut buf), Err(Error::InvalidField("flags.from_device")));
+    assert_eq!(
+        wrong.encode(&mut buf),
+        Err(Error::InvalidField("flags.from_device"))
+    );
 }
 
 #[test]
@@ -168,7 +193,11 @@ fn extreme_values_round_trip() {
     }
     let m = samples::fap_message(v, false, 0);
     let bytes = encode(&m);
-    assert_eq!(bytes.len(), MAX_MESSAGE_LEN - 5, "all 66 at 32 bits, no FAP 1/2");
+    assert_eq!(
+        bytes.len(),
+        MAX_MESSAGE_LEN - 5,
+        "all 66 at 32 bits, no FAP 1/2"
+    );
     assert_eq!(Message::decode(&bytes), Ok(m));
     let mut all = v;
     all.mask.set(1, true);
@@ -206,7 +235,9 @@ fn can_id_must_match_the_message() {
     let m = samples::fap_message(samples::smile(1.0), true, 33);
     let bytes = encode(&m);
     let mut rx = Reassembler::<2>::new(CanKind::Fd);
-    let frames: Vec<_> = Segmenter::new(&bytes, 3, CanKind::Fd).expect("seg").collect();
+    let frames: Vec<_> = Segmenter::new(&bytes, 3, CanKind::Fd)
+        .expect("seg")
+        .collect();
     let mut last = None;
     for mut f in frames {
         f.id ^= 1 << 10; // another head id

@@ -83,8 +83,15 @@ fn table() -> String {
 fn full_frame_fits_150_bytes_on_serial() {
     let (message_len, framed_len) = sizes(samples::full_frame());
     eprintln!("full frame: message {message_len} B, serial frame {framed_len} B");
-    assert!(framed_len <= 150, "full frame takes {framed_len} B on serial");
-    assert_eq!(framed_len, message_len + 2, "COBS adds 1 byte below 254, plus the delimiter");
+    assert!(
+        framed_len <= 150,
+        "full frame takes {framed_len} B on serial"
+    );
+    assert_eq!(
+        framed_len,
+        message_len + 2,
+        "COBS adds 1 byte below 254, plus the delimiter"
+    );
     // 60 frames/s with margin at 115200 baud.
     let cost = budget::serial(framed_len, BAUD);
     assert!(cost.max_rate_hz >= 60.0 * 1.2, "{cost:?}");
@@ -105,10 +112,16 @@ fn budget_table_matches_vectors_and_protocol_md() {
         std::fs::write(&path, &t).expect("write vectors/link-budget.md");
     } else {
         let on_disk = std::fs::read_to_string(&path).expect("read vectors/link-budget.md");
-        assert_eq!(on_disk, t, "vectors/link-budget.md is stale (FAPSTREAM_REGEN_VECTORS=1)");
+        assert_eq!(
+            on_disk, t,
+            "vectors/link-budget.md is stale (FAPSTREAM_REGEN_VECTORS=1)"
+        );
     }
     let spec = std::fs::read_to_string(dir.join("PROTOCOL.md")).expect("read PROTOCOL.md");
-    assert!(spec.contains(&t), "PROTOCOL.md §8 must contain the table:\n{t}");
+    assert!(
+        spec.contains(&t),
+        "PROTOCOL.md §8 must contain the table:\n{t}"
+    );
 }
 
 #[test]

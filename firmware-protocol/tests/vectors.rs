@@ -13,7 +13,9 @@ use std::path::Path;
 
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{Body, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, cobs, samples};
+use fapstream_protocol::{
+    Body, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, cobs, samples,
+};
 
 fn hex(bytes: &[u8]) -> String {
     let mut s = String::with_capacity(bytes.len() * 3);
@@ -95,7 +97,8 @@ fn serial_file() -> String {
 }
 
 fn cobs_file() -> String {
-    let mut out = String::from("# COBS examples: <name> <input hex> | <encoded hex, no delimiter>\n");
+    let mut out =
+        String::from("# COBS examples: <name> <input hex> | <encoded hex, no delimiter>\n");
     let run254: Vec<u8> = (1..=254).collect();
     let run255: Vec<u8> = (1..=255).collect();
     let mut zero_then_254 = vec![0u8];
@@ -139,7 +142,9 @@ fn can_file(kind: CanKind) -> String {
 }
 
 fn check_or_write(file: &str, text: &str) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("vectors").join(file);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("vectors")
+        .join(file);
     let regen = std::env::var_os("FAPSTREAM_REGEN_VECTORS").is_some_and(|v| v == "1");
     if regen || !path.exists() {
         std::fs::write(&path, text).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
@@ -149,7 +154,13 @@ fn check_or_write(file: &str, text: &str) {
     let on_disk =
         std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
     for (i, (a, b)) in on_disk.lines().zip(text.lines()).enumerate() {
-        assert_eq!(a, b, "{}:{}: differs from the encoder", path.display(), i + 1);
+        assert_eq!(
+            a,
+            b,
+            "{}:{}: differs from the encoder",
+            path.display(),
+            i + 1
+        );
     }
     assert_eq!(on_disk, text, "{}: differs (line count)", path.display());
 }

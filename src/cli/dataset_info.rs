@@ -52,7 +52,12 @@ pub fn describe(d: &Dataset) -> serde_json::Value {
 
 /// Runs `dataset info`.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let d = Dataset::load(&a.dir).with_context(|| format!("loading {}", a.dir.display()))?;
+    let spinner =
+        indicatif::ProgressBar::new_spinner().with_message(format!("loading {}", a.dir.display()));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
+    let loaded = Dataset::load(&a.dir);
+    spinner.finish_and_clear();
+    let d = loaded.with_context(|| format!("loading {}", a.dir.display()))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&describe(&d))?);
         return Ok(());

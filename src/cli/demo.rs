@@ -47,7 +47,12 @@ pub fn smile_ramp(n: u16) -> Vec<FapValues> {
 
 /// FapFrame messages for `frames`, one per period of `rate` Hz, sequence numbers from
 /// `first_seq` (wrapping), a key frame every `rate` frames.
-pub fn frame_messages(frames: &[FapValues], head_id: u8, rate: u16, first_seq: u16) -> Vec<Message> {
+pub fn frame_messages(
+    frames: &[FapValues],
+    head_id: u8,
+    rate: u16,
+    first_seq: u16,
+) -> Vec<Message> {
     let period_us = 1_000_000 / u32::from(rate.max(1));
     frames
         .iter()
@@ -60,7 +65,13 @@ pub fn frame_messages(frames: &[FapValues], head_id: u8, rate: u16, first_seq: u
                 from_device: false,
             };
             let key_frame = i % usize::from(rate.max(1)) == 0;
-            Message::new(header, Body::FapFrame(FapFrame { key_frame, values: *v }))
+            Message::new(
+                header,
+                Body::FapFrame(FapFrame {
+                    key_frame,
+                    values: *v,
+                }),
+            )
         })
         .collect()
 }
@@ -82,7 +93,9 @@ pub struct LinkReport {
 
 fn encode(m: &Message) -> anyhow::Result<Vec<u8>> {
     let mut buf = [0u8; MAX_MESSAGE_LEN];
-    let n = m.encode(&mut buf).map_err(|e| anyhow::anyhow!("encode seq {}: {e}", m.header.seq))?;
+    let n = m
+        .encode(&mut buf)
+        .map_err(|e| anyhow::anyhow!("encode seq {}: {e}", m.header.seq))?;
     Ok(buf[..n].to_vec())
 }
 
@@ -214,7 +227,10 @@ pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Ve
         let now = i as u64 * period_us;
         let handled = device_map::handle(&mut head, head_id, m, now);
         ensure!(
-            matches!(handled, Handled::Frame(fapstream_protocol::device::ApplyOutcome::Applied)),
+            matches!(
+                handled,
+                Handled::Frame(fapstream_protocol::device::ApplyOutcome::Applied)
+            ),
             "frame {i} not applied: {handled:?}"
         );
         head.tick(now + period_us - 1);
@@ -223,7 +239,10 @@ pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Ve
     // Telemetry goes back through the same encoder.
     let t = device_map::telemetry_message(&head, samples::header(0, true));
     let bytes = encode(&t)?;
-    ensure!(Message::decode(&bytes).as_ref() == Ok(&t), "telemetry round trip");
+    ensure!(
+        Message::decode(&bytes).as_ref() == Ok(&t),
+        "telemetry round trip"
+    );
     Ok(out)
 }
 
@@ -249,7 +268,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         through_can(&msgs, CanKind::Fd)?,
     ];
     for r in &reports {
-        ensure!(r.received == msgs, "{}: decoded frames differ from the frames sent", r.link);
+        ensure!(
+            r.received == msgs,
+            "{}: decoded frames differ from the frames sent",
+            r.link
+        );
         let frames = if r.can_frames > 0 {
             format!(", {} CAN frames", r.can_frames)
         } else {
@@ -262,7 +285,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.bytes,
             r.bytes as f64 / msgs.len() as f64,
             if r.link.starts_with("UDP") {
-                format!(", {:.1} µs per round trip", r.elapsed.as_secs_f64() * 1e6 / msgs.len() as f64)
+                format!(
+                    ", {:.1} µs per round trip",
+                    r.elapsed.as_secs_f64() * 1e6 / msgs.len() as f64
+                )
             } else {
                 String::new()
             }

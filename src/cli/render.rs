@@ -73,7 +73,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let data = if let Some(dir) = &args.data {
             Dataset::load(dir).with_context(|| format!("loading dataset {}", dir.display()))?
         } else if args.builtin {
-            builtin::dataset(&BuiltinOptions::default())
+            // Only as many people as the selection needs (p3 needs p0..p3).
+            let people = match args.person.as_deref().and_then(|p| p.strip_prefix('p')) {
+                Some(n) => n.parse::<usize>().map(|n| n + 1).unwrap_or(8).clamp(1, 64),
+                None => 8,
+            };
+            builtin::try_dataset(&BuiltinOptions {
+                people,
+                ..BuiltinOptions::default()
+            })?
         } else {
             bail!("nothing to draw: give --data DIR, --mesh FILE.obj or --builtin");
         };

@@ -30,7 +30,11 @@ pub extern "C" fn fap_feed_serial(data: *const u8, len: usize) -> u32 {
     let mut rest = bytes;
     while !rest.is_empty() {
         let (used, got) = rx.feed(rest);
-        if let Some(Ok(Message { body: Body::FapFrame(_), .. })) = got {
+        if let Some(Ok(Message {
+            body: Body::FapFrame(_),
+            ..
+        })) = got
+        {
             frames += 1;
         }
         rest = &rest[used..];
@@ -46,7 +50,10 @@ pub extern "C" fn fap_reframe(data: *const u8, len: usize, out: *mut u8, cap: us
     }
     // SAFETY: valid buffers from the caller.
     let (bytes, out) = unsafe {
-        (core::slice::from_raw_parts(data, len), core::slice::from_raw_parts_mut(out, cap))
+        (
+            core::slice::from_raw_parts(data, len),
+            core::slice::from_raw_parts_mut(out, cap),
+        )
     };
     match Message::decode(bytes) {
         Ok(m) => serial::encode_frame(&m, out).unwrap_or(0),

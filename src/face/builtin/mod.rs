@@ -12,6 +12,7 @@
 //! - [`dataset`] assembles people x expressions sequences (neutral -> peak -> neutral) with
 //!   optional head motion and capture noise.
 
+pub mod animate;
 pub mod identity;
 pub mod landmarks;
 pub mod layout;
@@ -81,7 +82,7 @@ pub enum BuiltinError {
 
 /// Names of every built-in expression.
 pub fn expression_names() -> &'static [&'static str] {
-    &motion::EXPRESSIONS
+    &animate::EXPRESSIONS
 }
 
 /// The neutral face of built-in person `person` (any index; 0-7 are hand-set, later ones
@@ -166,7 +167,7 @@ pub fn try_dataset(opts: &BuiltinOptions) -> Result<Dataset, BuiltinError> {
     if !(opts.fps.is_finite() && opts.fps > 0.0) {
         return Err(BuiltinError::Invalid("fps", opts.fps.to_string()));
     }
-    if let Some(e) = opts.expressions.iter().find(|e| !motion::is_known(e)) {
+    if let Some(e) = opts.expressions.iter().find(|e| !animate::is_known(e)) {
         return Err(BuiltinError::UnknownExpression(e.clone()));
     }
     let mut sequences = Vec::new();

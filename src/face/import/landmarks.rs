@@ -196,11 +196,9 @@ pub fn features_from_landmarks(
     // Cheeks 5.1/5.2: halfway (in x) between mouth corner and outer eye corner, at mouth
     // corner height. Cheekbones 5.3/5.4: halfway between pupil and outer eye corner, 35 %
     // of the way up from the nose tip to the pupil.
-    for (side, mouth, eye_out, pupil, cheek, bone) in [
-        (1.0, (8, 3), l_out, (3, 5), 1, 3),
-        (-1.0, (8, 4), r_out, (3, 6), 2, 4),
-    ] {
-        let _ = side;
+    for (mouth, eye_out, pupil, cheek, bone) in
+        [((8, 3), l_out, (3, 5), 1, 3), ((8, 4), r_out, (3, 6), 2, 4)]
+    {
         if let Some(m) = at(&map, mouth.0, mouth.1) {
             let (mv, ev) = (g.v(m), g.v(eye_out));
             let v = g.surface(0.5 * (mv[0] + ev[0]), mv[1], radius);

@@ -194,9 +194,8 @@ pub fn build_from_model(
     if !(opts.fps.is_finite() && opts.fps > 0.0) {
         return Err(ImportError::Options(format!("bad fps {}", opts.fps)));
     }
-    if !(opts.noise_mm.is_finite() && opts.noise_mm >= 0.0)
-        || !(opts.identity_scale.is_finite() && opts.identity_scale >= 0.0)
-    {
+    let ok = |x: f64| x.is_finite() && x >= 0.0;
+    if !(ok(opts.noise_mm) && ok(opts.identity_scale)) {
         return Err(ImportError::Options(
             "noise and identity scale must be finite and >= 0".into(),
         ));

@@ -229,7 +229,7 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
         })
         .collect();
     let names: Vec<&str> = m.blendshapes.iter().map(|(n, _)| n.as_str()).collect();
-    let shapes = split_shapes(whole.clone(), &names, &mean, 10.0);
+    let shapes = split_shapes(whole, &names, &mean, 10.0);
     let features = features_from_landmarks(&mean, &m.landmarks, false);
     let mut model = ShapeModel {
         kind: ModelKind::Sfm,

@@ -112,7 +112,7 @@ impl ShapeModel {
     /// Builds recipes from `(name, [(part pattern, weight, optional)])`, skipping parts the
     /// model lacks (an import of a trimmed model still works); a recipe with no part left is
     /// dropped.
-    pub fn add_recipes(&mut self, table: &[(&str, &[(&str, f64, bool)])]) {
+    pub fn add_recipes(&mut self, table: super::recipes::Table) {
         for (name, parts) in table {
             let parts: Vec<Part> = parts
                 .iter()

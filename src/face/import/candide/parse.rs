@@ -8,6 +8,9 @@ use std::path::Path;
 use super::{CandideModel, FapUnit, Unit};
 use crate::face::import::ImportError;
 
+/// (vertex, displacement) pairs of one unit.
+type Displacements = Vec<(usize, [f64; 3])>;
+
 const FAPU_TAGS: [&str; 6] = ["IRISD", "ES", "ENS", "MNS", "MW", "AU"];
 
 struct Lines<'a> {
@@ -72,10 +75,7 @@ impl<'a> Lines<'a> {
         }
     }
 
-    fn unit(
-        &mut self,
-        n_vertices: usize,
-    ) -> Result<(Vec<&'a str>, Vec<(usize, [f64; 3])>), ImportError> {
+    fn unit(&mut self, n_vertices: usize) -> Result<(Vec<&'a str>, Displacements), ImportError> {
         let (comments, k) = self.count("unit displacements")?;
         let mut disp = Vec::with_capacity(k);
         for _ in 0..k {
