@@ -96,10 +96,10 @@ fn arb_message() -> impl Strategy<Value = Message> {
         ),
     ];
     (header, body).prop_filter_map("first channel overflow", |((head_id, seq, t), body)| {
-        if let Body::ChannelTargets(ct) = &body {
-            if usize::from(ct.first_channel) + ct.targets.len() > 256 {
-                return None;
-            }
+        if let Body::ChannelTargets(ct) = &body
+            && usize::from(ct.first_channel) + ct.targets.len() > 256
+        {
+            return None;
         }
         Some(Message::new(
             Header {

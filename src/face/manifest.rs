@@ -299,6 +299,13 @@ impl Dataset {
             }
             let fpath = resolve(&format!("sequence[{i}].frames"), &s.frames)?;
             let (n, mut frames) = read_frames_any(&fpath)?;
+            if n == 0 {
+                return Err(DatasetError::Field {
+                    path: fpath,
+                    field: format!("sequence[{i}].frames"),
+                    message: "frames have no vertices".into(),
+                });
+            }
             validate::frames(&fpath, &frames)?;
             match &first {
                 None => first = Some((fpath.clone(), n)),

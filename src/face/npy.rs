@@ -123,7 +123,14 @@ fn read_float(bytes: &[u8], path: &Path) -> Result<FloatArray, NpyError> {
         });
     }
     let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
-    let count: usize = shape.iter().product();
+    let count = shape
+        .iter()
+        .try_fold(1usize, |a, &b| a.checked_mul(b))
+        .ok_or_else(|| NpyError::Shape {
+            path: path.to_path_buf(),
+            found: shape.clone(),
+            expected: "a shape whose size fits in memory".into(),
+        })?;
     let dtype = npy.dtype();
     let (width, big) = match &dtype {
         DType::Plain(ts) if ts.type_char() == TypeChar::Float => (

@@ -55,7 +55,7 @@ pub fn read_model(dir: &Path) -> Result<IctModel, ImportError> {
     let path = dir.join(FILE);
     let neutral = npy::read_npz_array(&path, "neutral")?;
     let n = match neutral.shape[..] {
-        [n, 3] => n,
+        [n, 3] if n > 0 => n,
         _ => {
             return Err(NpyError::Shape {
                 path,
