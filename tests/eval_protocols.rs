@@ -7,7 +7,7 @@ use fapstream::model::eval::{self, EvalOptions};
 
 #[test]
 fn eval_is_deterministic_and_complete() {
-    let data = eval_common::small_builtin(4, 2, 16, 8);
+    let data = eval_common::small_builtin(4, 2, 16, 16);
     let opts = EvalOptions::default();
     let mut steps = Vec::new();
     let a = eval::run(&data, &opts, &mut |done, total, _| {

@@ -43,6 +43,14 @@ fn rounding_is_half_away_from_zero() {
     assert_eq!(quantise(-0.4), 0);
     assert_eq!(quantise(f64::NAN), 0);
     assert_eq!(quantise(1e20), i32::MAX);
+    assert_eq!(quantise(-1e20), i32::MIN);
+    assert_eq!(quantise(0.49999999999999994), 0);
+    assert_eq!(quantise(-0.5), -1);
+    assert_eq!(quantise(1234.5), 1235);
+    for k in -2000..2000 {
+        let x = f64::from(k) * 0.37;
+        assert_eq!(quantise(x), x.round() as i32, "{x}");
+    }
 }
 
 #[test]

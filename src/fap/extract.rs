@@ -198,9 +198,18 @@ pub struct FapExtractor {
 }
 
 /// Rounds half away from zero to an integer, saturating at the `i32` range (NaN -> 0).
+///
+/// Written with a truncating cast instead of `f64::round`, which is a library call on the
+/// baseline x86-64 target; the fraction `a - trunc(a)` is exact for every finite `a`.
 #[inline]
 pub fn quantise(x: f64) -> i32 {
-    x.round() as i32
+    let a = x.abs();
+    if a >= 2_147_483_647.5 {
+        return if x > 0.0 { i32::MAX } else { i32::MIN };
+    }
+    let t = a as i64;
+    let r = t + i64::from(a - t as f64 >= 0.5);
+    (if x < 0.0 { -r } else { r }) as i32
 }
 
 impl FapExtractor {

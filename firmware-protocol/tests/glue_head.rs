@@ -1,0 +1,109 @@
+//! The messages drive the device core: Command maps onto DeviceCommand, FapFrames are
+//! applied with their sequence numbers (key frames send absent FAPs to neutral), and
+//! Telemetry carries the head's counters and positions back.
+
+use fapstream_protocol::device::{
+    ApplyOutcome, ChannelConfig, DeviceCommand, FapTerms, Head, HeadConfig, Mode, SlewLimits,
+    TravelRange,
+};
+use fapstream_protocol::device_map::{self, Handled};
+use fapstream_protocol::{
+    Body, Command, FapValues, MAX_MESSAGE_LEN, Message, TelemetryCounters, samples,
+};
+
+fn head() -> Head<4> {
+    let range = TravelRange {
+        min: 1000.0,
+        neutral: 1500.0,
+        max: 2000.0,
+    };
+    let limits = SlewLimits {
+        max_velocity: 1.0e6,
+        max_acceleration: 1.0e9,
+    };
+    let channels = [
+        ChannelConfig::new(FapTerms::one(3), range, limits),
+        ChannelConfig::new(FapTerms::one(48), range, limits).with_gain(0.01),
+    ];
+    Head::new(&channels, HeadConfig::default()).expect("valid calibration")
+}
+
+fn frame(fap3: Option<i32>, key_frame: bool, seq: u16) -> Message {
+    let mut v = FapValues::default();
+    if let Some(x) = fap3 {
+        v.set(3, x);
+    }
+    v.set(48, 100);
+    samples::fap_message(v, key_frame, seq)
+}
+
+fn cmd(c: Command, seq: u16) -> Message {
+    Message::new(samples::header(seq, false), Body::Command(c))
+}
+
+#[test]
+fn commands_map_both_ways() {
+    for c in [
+        Command::GoNeutral,
+        Command::EmergencyStop,
+        Command::Resume,
+        Command::SetWatchdogTimeout { ms: 250 },
+    ] {
+        let d: DeviceCommand = c.into();
+        assert_eq!(Command::from(d), c);
+    }
+}
+
+#[test]
+fn frames_commands_and_telemetry() {
+    let mut h = head();
+    let id = samples::header(0, false).head_id;
+    assert_eq!(
+        device_map::handle(&mut h, id, &frame(Some(200), false, 10), 1_000),
+        Handled::Frame(ApplyOutcome::Applied)
+    );
+    assert_eq!(
+        device_map::handle(&mut h, id, &frame(Some(300), false, 9), 2_000),
+        Handled::Frame(ApplyOutcome::Stale)
+    );
+    // Another head's frame is ignored.
+    assert_eq!(
+        device_map::handle(&mut h, id + 1, &frame(Some(1), false, 11), 2_500),
+        Handled::Ignored
+    );
+    assert_eq!(h.held_fap(3), Some(200));
+    // A non-key frame without FAP 3 holds it; a key frame without it sends it to neutral.
+    device_map::handle(&mut h, id, &frame(None, false, 11), 3_000);
+    assert_eq!(h.held_fap(3), Some(200));
+    device_map::handle(&mut h, id, &frame(None, true, 12), 4_000);
+    assert_eq!(h.held_fap(3), Some(0));
+    assert_eq!(
+        device_map::handle(&mut h, id, &cmd(Command::EmergencyStop, 13), 5_000),
+        Handled::Command(Mode::EmergencyStop)
+    );
+    assert_eq!(
+        device_map::handle(&mut h, id, &frame(Some(5), false, 14), 6_000),
+        Handled::Frame(ApplyOutcome::EmergencyStopped)
+    );
+    h.tick(10_000);
+    let t = device_map::telemetry_message(&h, samples::header(77, false));
+    assert!(t.header.from_device);
+    let mut buf = [0u8; MAX_MESSAGE_LEN];
+    let n = t.encode(&mut buf).expect("telemetry encodes");
+    let back = Message::decode(&buf[..n]).expect("telemetry decodes");
+    let Body::Telemetry(tm) = back.body else {
+        panic!("not telemetry: {back:?}");
+    };
+    assert_eq!(tm.mode, Mode::EmergencyStop.as_u8());
+    assert_eq!(tm.last_applied_seq, Some(12));
+    assert_eq!(tm.counters, TelemetryCounters::from(h.counters()));
+    assert_eq!(tm.counters.frames_received, 5);
+    assert_eq!(tm.counters.stale_dropped, 1);
+    assert_eq!(tm.counters.ignored_estop, 1);
+    let positions: Vec<f32> = h.positions().collect();
+    assert_eq!(tm.positions.as_slice(), positions.as_slice());
+    let hello = device_map::device_hello(&h, 100);
+    assert_eq!(hello.channel_count, 2);
+    assert!(hello.faps_supported.contains(3) && hello.faps_supported.contains(48));
+    assert_eq!(hello.faps_supported.count(), 2);
+}
