@@ -67,7 +67,8 @@ fn frame(p: usize, e: usize, t: usize) -> Vec<f64> {
         let y0 = 80.0 * ((fi * 0.414214).fract() - 0.5);
         let x = x0 * (1.0 + 0.05 * pf);
         let y = y0 * (1.0 - 0.03 * pf);
-        let z = 30.0 - (x * x + y * y) / 150.0 + (1.0 + 0.3 * pf) * (-(x - 5.0).powi(2) / 200.0).exp();
+        let z =
+            30.0 - (x * x + y * y) / 150.0 + (1.0 + 0.3 * pf) * (-(x - 5.0).powi(2) / 200.0).exp();
         let noise = 0.02 * (12.9898 * fi + 78.233 * t as f64 + 37.719 * pf + 11.13 * ef).sin();
         let dz = amp * a * 2.0 * (x0 * (0.05 + 0.02 * ef)).sin();
         let dy = amp * a * a * (y0 * 0.04 + pf).cos();
@@ -165,7 +166,9 @@ fn main() {
         .map(|v| v.abs())
         .sum();
     let cfg = FitConfig::default();
-    let threads = std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1);
+    let threads = std::thread::available_parallelism()
+        .map(|t| t.get())
+        .unwrap_or(1);
     println!(
         "model bench: {N} vertices x {P} people x {E} expressions x {T} frames, {threads} threads"
     );
@@ -241,12 +244,17 @@ fn main() {
     let slow = per_call(5, 5, |i| {
         black_box(model.synthesize(0, &style, i as f64 * 0.1));
     });
-    println!("synthesize (f64, coefficients from styles each call): {:.2} ms", slow * 1e3);
+    println!(
+        "synthesize (f64, coefficients from styles each call): {:.2} ms",
+        slow * 1e3
+    );
 
     match numpy() {
         Some((sum, nfit, nframe, nfeat)) => {
             let rel = (sum - checksum).abs() / checksum;
-            println!("numpy data checksum {sum:.3} vs {checksum:.3} (relative difference {rel:.1e})");
+            println!(
+                "numpy data checksum {sum:.3} vs {checksum:.3} (relative difference {rel:.1e})"
+            );
             assert!(rel < 1e-9, "numpy_reference.py generates different data");
             println!(
                 "numpy: fit {:.1} ms, full frame {:.1} us, feature frame {:.2} us",

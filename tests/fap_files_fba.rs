@@ -88,7 +88,7 @@ fn viseme_and_expression_round_trip_and_mask_changes() {
             select1: k % 15,
             select2: m(k16 * 3, 15),
             blend: m(k16 * 7, 64),
-            def: k % 5 == 0,
+            def: k.is_multiple_of(5),
         };
         if k >= 10 {
             v.mask.set(2, true);
@@ -97,8 +97,8 @@ fn viseme_and_expression_round_trip_and_mask_changes() {
                 intensity1: m(k16 * 5, 64),
                 select2: (k + 3) % 7,
                 intensity2: 63 - (k % 64),
-                init_face: k % 2 == 0,
-                def: k % 3 == 0,
+                init_face: k.is_multiple_of(2),
+                def: k.is_multiple_of(3),
             };
         }
         if k >= 20 {

@@ -20,10 +20,10 @@ fn frame(k: u64) -> FapValues {
     let k32 = (k % 10_000) as i32;
     v.set(3, k32 * 3 - 700);
     v.set(19, -k32);
-    if k % 3 != 0 {
+    if !k.is_multiple_of(3) {
         v.set(48, k32 * 1000 - 99_999);
     }
-    if k % 4 == 0 {
+    if k.is_multiple_of(4) {
         v.mask.set(1, true);
         v.viseme = Viseme {
             select1: (k % 15) as u8,

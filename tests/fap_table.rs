@@ -31,7 +31,7 @@ fn table_shape_names_twins_and_groups() {
         assert!(f.sign == 1.0 || f.sign == -1.0);
         let g = usize::from(f.group);
         assert!(
-            GROUP_BOUNDS[g - 1] < i + 1 && i + 1 <= GROUP_BOUNDS[g],
+            (GROUP_BOUNDS[g - 1] + 1..=GROUP_BOUNDS[g]).contains(&(i + 1)),
             "FAP {}",
             f.number
         );
@@ -179,9 +179,11 @@ fn table_agrees_with_the_reference_text() {
 }
 
 /// CANDIDE-3: vertices and FAP units (number -> (unit tag, [(vertex, dx, dy, dz)])).
+type FapUnit = (Option<String>, Vec<(usize, [f64; 3])>);
+
 struct Candide {
     vertices: Vec<[f64; 3]>,
-    faps: BTreeMap<usize, (Option<String>, Vec<(usize, [f64; 3])>)>,
+    faps: BTreeMap<usize, FapUnit>,
 }
 
 fn nums(line: &str) -> Vec<f64> {
@@ -262,10 +264,10 @@ fn units_and_directions_agree_with_candide_fap_units() {
     let mut direction_disagreements = Vec::new();
     for (&n, (unit, entries)) in &c.faps {
         let f = fap(n).unwrap();
-        if let Some(u) = unit {
-            if cell_unit(u) != Some(f.unit) {
-                unit_disagreements.push(n);
-            }
+        if let Some(u) = unit
+            && cell_unit(u) != Some(f.unit)
+        {
+            unit_disagreements.push(n);
         }
         if n == 29 || n == 30 {
             continue; // pupil dilation: radial vectors, no single direction

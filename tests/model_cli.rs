@@ -33,7 +33,11 @@ fn train_then_synth() {
         "--side",
         "exact",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let model = FaceModel::load(&model_path).expect("model file");
     assert_eq!(model.config().centres, 8);
     assert_eq!(model.people().len(), s.people);
@@ -58,7 +62,11 @@ fn train_then_synth() {
         "--out",
         synth_dir.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let back = Dataset::load(&synth_dir).expect("synth output");
     assert_eq!(back.sequences.len(), 1);
     let seq = &back.sequences[0];
@@ -74,7 +82,11 @@ fn train_then_synth() {
     .unwrap();
     let want = model.synthesize(1, &style, std::f64::consts::TAU * 5.0 / 16.0);
     let got = seq.frames.frame(5);
-    let err = want.iter().zip(got).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let err = want
+        .iter()
+        .zip(got)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(err < 1e-3, "frame 5 differs by {err} mm");
 
     // Errors are reported, not panics.

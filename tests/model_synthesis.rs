@@ -103,7 +103,7 @@ fn prepared_matches_synthesize_on_a_subset() {
         assert_eq!(full.len(), 3 * s.vertices);
         let mut out = vec![0.0f32; prep.len()];
         let mut out_full = vec![0.0f32; full.len()];
-        for theta in [0.0, 0.9, 3.14, 4.4, 6.2] {
+        for theta in [0.0, 0.9, 3.0, 4.4, 6.2] {
             let v = m.synthesize(1, &style, theta);
             prep.frame(theta, &mut out);
             full.frame(theta, &mut out_full);

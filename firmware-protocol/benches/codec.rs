@@ -106,7 +106,14 @@ fn cpu_time_report() {
                 .ok(),
         );
     });
-    eprintln!("parts: pack {p:.0} ns, unpack {u:.0} ns, crc32c {c:.0} ns, cobs encode {k:.0} ns");
+    let mut sd = fapstream_protocol::cobs::StreamDecoder::<MAX_MESSAGE_LEN>::new();
+    let (sdn, _) = cpu_per_call(n, || {
+        black_box(sd.feed(black_box(&framed[..framed_len])).1.is_some());
+    });
+    eprintln!(
+        "parts: pack {p:.0} ns, unpack {u:.0} ns, crc32c {c:.0} ns, cobs encode {k:.0} ns, \
+         cobs stream decode {sdn:.0} ns"
+    );
     eprintln!(
         "{unit} time per call, full frame: encode serial {e:.0} ns, decode serial {d:.0} ns, \
          encode message {em:.0} ns, decode message {dm:.0} ns (target <= 200 ns)"

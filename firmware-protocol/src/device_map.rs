@@ -126,8 +126,11 @@ pub enum Handled {
     Command(Mode),
     /// A host Hello: the sequence history was reset and its stream rate taken.
     Hello,
-    /// Nothing for the device core to do (heartbeats, messages from devices, and
-    /// ChannelTargets, which the device core cannot apply yet).
+    /// ChannelTargets were offered to the head; what became of them.
+    Targets(ApplyOutcome),
+    /// A heartbeat: its sequence number was noted, so it is not counted as a gap.
+    Heartbeat,
+    /// Nothing for the device core to do (messages from devices, or for another head).
     Ignored,
 }
 
@@ -153,7 +156,18 @@ pub fn handle<const N: usize>(
             head.set_frame_rate_hz(u32::from(hello.max_rate_hz));
             Handled::Hello
         }
-        Body::Heartbeat(_) | Body::ChannelTargets(_) | Body::Telemetry(_) => Handled::Ignored,
+        Body::ChannelTargets(t) => Handled::Targets(head.apply_targets(
+            h.seq,
+            h.timestamp_us,
+            usize::from(t.first_channel),
+            &t.targets,
+            now_us,
+        )),
+        Body::Heartbeat(_) => {
+            head.note_sequence(h.seq);
+            Handled::Heartbeat
+        }
+        Body::Telemetry(_) => Handled::Ignored,
     }
 }
 

@@ -107,3 +107,37 @@ fn frames_commands_and_telemetry() {
     assert!(hello.faps_supported.contains(3) && hello.faps_supported.contains(48));
     assert_eq!(hello.faps_supported.count(), 2);
 }
+
+#[test]
+fn channel_targets_and_heartbeats_reach_the_head() {
+    let mut h = head();
+    let id = samples::header(0, false).head_id;
+    let mut targets = heapless::Vec::new();
+    targets.push(1800.0).expect("capacity");
+    targets.push(5000.0).expect("capacity");
+    let msg = Message::new(
+        samples::header(20, false),
+        Body::ChannelTargets(fapstream_protocol::ChannelTargets {
+            first_channel: 0,
+            targets,
+        }),
+    );
+    assert_eq!(
+        device_map::handle(&mut h, id, &msg, 1_000),
+        Handled::Targets(ApplyOutcome::Applied)
+    );
+    // Targets are clamped to each channel's travel.
+    assert_eq!(h.channel(0).map(|c| c.target()), Some(1800.0));
+    assert_eq!(h.channel(1).map(|c| c.target()), Some(2000.0));
+    // A heartbeat with the next sequence number is noted, so the next frame is no gap.
+    let hb = Message::new(
+        samples::header(21, false),
+        Body::Heartbeat(fapstream_protocol::Heartbeat {
+            state: 1,
+            uptime_ms: 5,
+        }),
+    );
+    assert_eq!(device_map::handle(&mut h, id, &hb, 2_000), Handled::Heartbeat);
+    device_map::handle(&mut h, id, &frame(Some(10), false, 22), 3_000);
+    assert_eq!(h.counters().frames_missed, 0);
+}

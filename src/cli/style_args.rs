@@ -8,11 +8,12 @@ pub struct StyleArgs {
     #[arg(long, default_value = "smile")]
     pub expression: String,
     /// Geometry style as person weights, e.g. p0=0.5,p1=0.5 (default: the mean style).
+    // A qualified `std::vec::Vec` keeps clap from treating the list as repeated values.
     #[arg(long, value_parser = parse_weights)]
-    pub geometry: Option<Vec<(String, f64)>>,
+    pub geometry: Option<std::vec::Vec<(String, f64)>>,
     /// Motion style as person weights, e.g. p2=0.7,p3=0.3 (default: the mean style).
     #[arg(long, value_parser = parse_weights)]
-    pub motion: Option<Vec<(String, f64)>>,
+    pub motion: Option<std::vec::Vec<(String, f64)>>,
     /// Geometry exaggeration: 0 = mean face, 1 = the person, > 1 caricature.
     #[arg(long, default_value_t = 1.0)]
     pub gamma: f64,

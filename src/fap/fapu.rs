@@ -149,7 +149,7 @@ impl FapuDistances {
     /// Measures the five distances on a neutral mesh (flat x,y,z per vertex) with its
     /// feature-point map. Every missing feature point is named in the error.
     pub fn measure(neutral: &[f64], features: &FeatureMap) -> Result<Self, FapuError> {
-        if neutral.len() % 3 != 0 {
+        if !neutral.len().is_multiple_of(3) {
             return Err(FapuError::BadLength(neutral.len()));
         }
         let pts = Points { neutral, features };

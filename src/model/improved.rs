@@ -48,11 +48,17 @@ pub struct ImprovedOptions {
     pub mirror: f64,
 }
 
+/// Defaults measured by `tests/eval_tuning.rs` (leave-one-person-out on the built-in face,
+/// 8 people x 4 expressions x 40 frames): style ridge 0.03 and correction 0.1 with the
+/// unobserved-angle shrink gave c1 0.059 / c2 0.461 mm against the paper's 0.152 / 0.669 and
+/// the mean style's 0.493 / 0.507; a stronger style ridge (0.1-1) or correction ridge (0.3-1)
+/// lost on one protocol or both, and the time-mirror prior helped c2 (0.421) but doubled c1,
+/// so it is off by default.
 impl Default for ImprovedOptions {
     fn default() -> Self {
         ImprovedOptions {
-            style_ridge: 0.1,
-            correction: 0.05,
+            style_ridge: 0.03,
+            correction: 0.1,
             unobserved: 10.0,
             mirror: 0.0,
         }

@@ -100,7 +100,7 @@ impl<'a> BitReader<'a> {
     /// also returns the position after the stuffing.
     pub fn peek_aligned32(&self) -> Option<(u32, usize)> {
         let mut p = self.pos;
-        if p % 8 == 0 {
+        if p.is_multiple_of(8) {
             if self.bytes.get(p / 8) == Some(&0x7F) {
                 p += 8;
             }
