@@ -14,12 +14,15 @@
 //!   fitting and the evaluation protocols.
 //! - [`fap`]: MPEG-4 facial animation parameters: the 68-FAP table, FAPU, extraction from
 //!   vertices, FAP-driven deformation, `.fap` text and `.fba` binary files.
+//! - [`engine`]: real time: a model and a style become FAP frames at any phase through the
+//!   feature-point fast path.
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
 //!   device firmware.
 
 pub use fapstream_protocol as protocol;
 
+pub mod engine;
 pub mod face;
 pub mod fap;
 pub mod model;

@@ -1,13 +1,22 @@
-//! `fapstream demo`: what exists end to end so far. Builds a smile ramp of FapFrames, sends
-//! it through a real UDP socket on 127.0.0.1, through the COBS serial framing and through
-//! classic CAN and CAN FD segmentation, checks that every link delivers exactly the frames
-//! sent, prints sizes and link rates, and drives a simulated head (the firmware's device
-//! core) with the decoded frames. The functions are reusable by later stages.
+//! `fapstream demo`: the main job end to end on the built-in default. Builds the built-in
+//! face (several people, each going neutral -> expression -> neutral), learns the generative
+//! model, synthesises a new expression (mixed geometry and motion styles, caricature gamma,
+//! intensity tau) through the feature-point fast path, extracts MPEG-4 FAPs frame by frame,
+//! writes and re-reads them as a `.fap` file, sends them through a real UDP socket on
+//! 127.0.0.1, through the COBS serial framing and through classic CAN and CAN FD
+//! segmentation, checks that every link delivers exactly the frames sent, prints sizes and
+//! link rates, and drives a simulated head (the firmware's device core) with the decoded
+//! frames.
 
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail, ensure};
+use fapstream::engine::ModelFapSource;
+use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::extract::ExtractOptions;
+use fapstream::fap::text::{FapFile, WriteOptions, read_fap, write_fap};
+use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream_protocol::budget;
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
 use fapstream_protocol::device::{
@@ -15,6 +24,7 @@ use fapstream_protocol::device::{
 };
 use fapstream_protocol::device_map::{self, Handled};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
+use super::style_args::StyleArgs;
 use fapstream_protocol::{
     Body, FapFrame, FapValues, Header, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver,
     samples, udp,
@@ -23,9 +33,15 @@ use fapstream_protocol::{
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Frames in the smile ramp (neutral to full smile and back).
+    /// Frames in one expression cycle (neutral -> peak -> neutral).
     #[arg(long, default_value_t = 60)]
     pub frames: u16,
+    /// People of the built-in face to learn from.
+    #[arg(long, default_value_t = 6)]
+    pub people: usize,
+    /// The expression and style to synthesise.
+    #[command(flatten)]
+    pub style: super::style_args::StyleArgs,
     /// Nominal frame rate, frames per second (timestamps and the simulated head's clock).
     #[arg(long, default_value_t = 60)]
     pub rate: u16,
@@ -34,15 +50,87 @@ pub struct Args {
     pub head_id: u8,
 }
 
-/// A ramp neutral -> full smile -> neutral of `n` frames.
-pub fn smile_ramp(n: u16) -> Vec<FapValues> {
-    let last = f32::from(n.max(2) - 1);
-    (0..n)
-        .map(|i| {
-            let phase = f32::from(i) / last;
-            samples::smile(1.0 - (2.0 * phase - 1.0).abs())
-        })
-        .collect()
+/// What the model stage of the demo produced.
+pub struct Synthesised {
+    /// One FAP frame per tick of one expression cycle.
+    pub frames: Vec<FapValues>,
+    /// Mean time to synthesise and extract one frame.
+    pub per_frame: Duration,
+}
+
+/// Learns the model on the built-in face and synthesises `n` FAP frames of one cycle in the
+/// style `style` (defaults: geometry p0/p1, motion p2/p3 when not given).
+pub fn synthesise(people: usize, style: &StyleArgs, n: u16) -> anyhow::Result<Synthesised> {
+    ensure!(people >= 2, "--people must be at least 2");
+    let t0 = Instant::now();
+    let data = builtin::try_dataset(&BuiltinOptions {
+        people,
+        ..Default::default()
+    })
+    .context("building the built-in face")?;
+    println!(
+        "built-in face: {} people x {} expressions x {} frames, {} vertices, {} feature points ({:.2} s)",
+        data.people().len(),
+        data.expressions().len(),
+        data.sequences[0].frames.n_frames(),
+        data.n_vertices(),
+        data.features.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    let t1 = Instant::now();
+    let model = FaceModel::fit(&data, &FitConfig::default()).context("fitting the model")?;
+    println!(
+        "model: GRBF ({} centres, thin-plate) + bilinear styles fitted in {:.2} s",
+        model.config().centres,
+        t1.elapsed().as_secs_f64()
+    );
+    let default_geometry = [("p0".to_string(), 0.6), ("p1".to_string(), 0.4)];
+    let default_motion = [("p2".to_string(), 0.7), ("p3".to_string(), 0.3)];
+    let geometry = style.geometry.as_deref().unwrap_or(&default_geometry);
+    let motion = style.motion.as_deref().unwrap_or(&default_motion);
+    let expression = model.require_expression(&style.expression)?;
+    let st = Style::from_weights(&model, Some(geometry), Some(motion), style.gamma, style.tau)?;
+    let mut source = ModelFapSource::new(&model, expression, &st, ExtractOptions::default())?;
+    let t2 = Instant::now();
+    let mut frames = Vec::with_capacity(usize::from(n));
+    for i in 0..n {
+        let theta = std::f64::consts::TAU * f64::from(i) / f64::from(n);
+        let mut v = FapValues::default();
+        source.frame(theta, &mut v)?;
+        frames.push(v);
+    }
+    let per_frame = t2.elapsed() / u32::from(n.max(1));
+    let names = |w: &[(String, f64)]| {
+        w.iter()
+            .map(|(p, x)| format!("{p}={x}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    println!(
+        "synthesised {:?}: geometry {}, motion {}, gamma {}, tau {}; {} FAPs per frame from {} vertices, {:.2} µs per frame (synthesis + extraction)",
+        style.expression,
+        names(geometry),
+        names(motion),
+        style.gamma,
+        style.tau,
+        source.extractor().mask().count(),
+        source.extractor().vertices().len(),
+        per_frame.as_secs_f64() * 1e6
+    );
+    Ok(Synthesised {
+        frames,
+        per_frame,
+    })
+}
+
+/// Writes `frames` as `.fap` text and reads them back with the tolerant reader.
+pub fn through_fap_text(frames: &[FapValues], fps: f64) -> anyhow::Result<usize> {
+    let file = FapFile::from_values("demo", fps, frames.iter().copied());
+    let (bytes, _) = write_fap(&file, &WriteOptions::default());
+    let back = read_fap(&bytes).map_err(|e| anyhow::anyhow!("re-reading the .fap text: {e}"))?;
+    let got: Vec<FapValues> = back.file.frames.iter().map(|f| f.values).collect();
+    ensure!(got == frames, ".fap text round trip changed the frames");
+    Ok(bytes.len())
 }
 
 /// FapFrame messages for `frames`, one per period of `rate` Hz, sequence numbers from
@@ -250,15 +338,22 @@ pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Ve
 pub fn run(args: Args) -> anyhow::Result<()> {
     ensure!(args.frames > 0, "--frames must be at least 1");
     ensure!(args.rate > 0, "--rate must be at least 1");
-    let values = smile_ramp(args.frames);
+    let synth = synthesise(args.people, &args.style, args.frames)?;
+    let values = synth.frames;
+    let text_bytes = through_fap_text(&values, f64::from(args.rate))?;
+    println!(
+        "  .fap text              {} frames written and re-read equal, {text_bytes} bytes",
+        values.len()
+    );
     // Start just below the wrap so the demo crosses 65535 -> 0.
     let msgs = frame_messages(&values, args.head_id, args.rate, 65_535 - args.frames / 2);
     println!(
-        "fapstream demo: {} FapFrames of a smile ramp ({} FAPs each) at {} Hz, head {}",
+        "streaming {} FapFrames at {} Hz to head {} ({:.0} µs of a {:.0} µs frame period spent synthesising)",
         msgs.len(),
-        samples::SMILE.len(),
         args.rate,
-        args.head_id
+        args.head_id,
+        synth.per_frame.as_secs_f64() * 1e6,
+        1e6 / f64::from(args.rate)
     );
 
     let reports = [

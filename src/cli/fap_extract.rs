@@ -11,6 +11,7 @@ use fapstream::face::{Dataset, FeatureMap, Polygons};
 use fapstream::fap::extract::{ExtractOptions, FapExtractor, eyeball_centres};
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, write_fap_file};
 use fapstream::fap::{Expression, FapValues};
+use fapstream::engine::ModelFapSource;
 use fapstream::model::{FaceModel, FitConfig, Style};
 
 use super::style_args::StyleArgs;
@@ -165,30 +166,20 @@ fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
     if n == 0 {
         bail!("no frames to synthesise (--frames or --seconds x --fps is 0)");
     }
-    let neutral = model.geometry(&style.alpha, style.gamma);
-    let mut ex = FapExtractor::new(
-        &neutral,
-        model.features(),
-        options(&neutral, model.features(), model.topology(), args),
-    )
-    .context("setting up FAP extraction on the model's face")?;
-    ex.set_expression(None);
-    let prepared = model.try_prepare(expression, &style, Some(ex.vertices()))?;
-    let mut compact = vec![0.0f32; prepared.len()];
-    let rest: Vec<f64> = ex
-        .vertices()
-        .iter()
-        .flat_map(|&v| [neutral[3 * v], neutral[3 * v + 1], neutral[3 * v + 2]])
-        .collect();
+    let opts = ExtractOptions {
+        moved_threshold: args.moved_threshold,
+        ..Default::default()
+    };
+    let mut source = ModelFapSource::new(&model, expression, &style, opts)
+        .context("setting up FAP extraction on the model's face")?;
+    source.extractor_mut().set_expression(None);
     let mut frames = Vec::with_capacity(n);
     let mut magnitude = Vec::with_capacity(n);
     for t in 0..n {
         let theta = std::f64::consts::TAU * t as f64 / n as f64;
-        prepared.frame(theta, &mut compact);
         let mut v = FapValues::default();
-        ex.extract_compact(&compact, &mut v)?;
-        let c64: Vec<f64> = compact.iter().map(|&x| f64::from(x)).collect();
-        magnitude.push(rms(&c64, &rest));
+        source.frame(theta, &mut v)?;
+        magnitude.push(source.displacement_rms());
         frames.push(v);
     }
     if args.fap2 {

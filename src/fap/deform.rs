@@ -236,7 +236,7 @@ impl FapDeformer {
         fapu: Fapu,
         opts: DeformOptions,
     ) -> Result<Self, DeformError> {
-        if neutral.len() % 3 != 0 {
+        if !neutral.len().is_multiple_of(3) {
             return Err(DeformError::NeutralLength(neutral.len()));
         }
         let n = neutral.len() / 3;

@@ -231,7 +231,7 @@ impl FapExtractor {
         fapu: Fapu,
         opts: ExtractOptions,
     ) -> Result<Self, ExtractError> {
-        if neutral.len() % 3 != 0 {
+        if !neutral.len().is_multiple_of(3) {
             return Err(ExtractError::NeutralLength(neutral.len()));
         }
         let n_vertices = neutral.len() / 3;

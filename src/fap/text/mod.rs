@@ -7,6 +7,7 @@
 //! others one integer each, in FAPU).
 
 pub mod deviation;
+mod error;
 mod lex;
 pub mod read;
 pub mod record;
