@@ -32,6 +32,7 @@ fn grid() -> Vec<ImprovedOptions> {
                     correction,
                     unobserved,
                     mirror,
+                    cv_folds: 0,
                 });
             }
         }

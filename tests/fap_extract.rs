@@ -11,6 +11,9 @@ use fapstream::fap::extract::{
 use fapstream::fap::{Expression, FapuKind, Viseme};
 use nalgebra::{Point3, Translation3, Vector3};
 
+/// (feature point, displacement in mm, FAP number, expected value).
+type Case = ((u8, u8), [f64; 3], usize, i32);
+
 fn extractor(opts: ExtractOptions) -> (Vec<f64>, FapExtractor) {
     let (neutral, map) = face();
     let ex = FapExtractor::new(&neutral, &map, opts).expect("extractor");
@@ -66,7 +69,7 @@ fn translations_per_axis_and_sign() {
     let ens = fapu.unit(FapuKind::Ens);
     let es = fapu.unit(FapuKind::Es);
     // (point, displacement, fap, expected)
-    let cases: &[((u8, u8), [f64; 3], usize, i32)] = &[
+    let cases: &[Case] = &[
         ((2, 1), [0.0, -100.0 * mns, 0.0], 3, 100), // open_jaw: down is positive
         ((2, 1), [0.0, 0.0, 40.0 * mns], 14, 40),   // thrust_jaw: forward
         ((2, 1), [-30.0 * mw, 0.0, 0.0], 15, 30),   // shift_jaw: towards the right (-x)

@@ -209,6 +209,8 @@ fn not_a_fap_file_is_an_error_with_position() {
     let s = e.to_string();
     assert!(s.contains("line 1, column 1: not a FAP file"), "{s}");
     assert!(read_fap(b"").is_err());
+    // Found by cargo-fuzz: a lone vertical tab (a separator, not ASCII whitespace).
+    assert!(read_fap(b"\x0b").unwrap().file.frames.is_empty());
 }
 
 #[test]

@@ -137,7 +137,10 @@ fn channel_targets_and_heartbeats_reach_the_head() {
             uptime_ms: 5,
         }),
     );
-    assert_eq!(device_map::handle(&mut h, id, &hb, 2_000), Handled::Heartbeat);
+    assert_eq!(
+        device_map::handle(&mut h, id, &hb, 2_000),
+        Handled::Heartbeat
+    );
     device_map::handle(&mut h, id, &frame(Some(10), false, 22), 3_000);
     assert_eq!(h.counters().frames_missed, 0);
 }

@@ -11,6 +11,7 @@
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
+use super::style_args::StyleArgs;
 use anyhow::{Context, bail, ensure};
 use fapstream::engine::ModelFapSource;
 use fapstream::face::builtin::{self, BuiltinOptions};
@@ -24,7 +25,6 @@ use fapstream_protocol::device::{
 };
 use fapstream_protocol::device_map::{self, Handled};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use super::style_args::StyleArgs;
 use fapstream_protocol::{
     Body, FapFrame, FapValues, Header, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver,
     samples, udp,
@@ -117,10 +117,7 @@ pub fn synthesise(people: usize, style: &StyleArgs, n: u16) -> anyhow::Result<Sy
         source.extractor().vertices().len(),
         per_frame.as_secs_f64() * 1e6
     );
-    Ok(Synthesised {
-        frames,
-        per_frame,
-    })
+    Ok(Synthesised { frames, per_frame })
 }
 
 /// Writes `frames` as `.fap` text and reads them back with the tolerant reader.

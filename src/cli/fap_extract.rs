@@ -7,11 +7,11 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
+use fapstream::engine::ModelFapSource;
 use fapstream::face::{Dataset, FeatureMap, Polygons};
 use fapstream::fap::extract::{ExtractOptions, FapExtractor, eyeball_centres};
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, write_fap_file};
 use fapstream::fap::{Expression, FapValues};
-use fapstream::engine::ModelFapSource;
 use fapstream::model::{FaceModel, FitConfig, Style};
 
 use super::style_args::StyleArgs;

@@ -46,6 +46,10 @@ pub struct ImprovedOptions {
     pub unobserved: f64,
     /// Penalty on the time-antisymmetric part of the correction.
     pub mirror: f64,
+    /// Blocks of the internal cross-validation that chooses the style ridge from
+    /// [`RIDGE_GRID`] per fit; 0 or 1 uses `style_ridge` as given (as does a fit with fewer
+    /// than 2 frames per block).
+    pub cv_folds: usize,
 }
 
 /// Defaults measured by `tests/eval_tuning.rs` (leave-one-person-out on the built-in face,
@@ -61,6 +65,7 @@ impl Default for ImprovedOptions {
             correction: 0.1,
             unobserved: 10.0,
             mirror: 0.0,
+            cv_folds: 4,
         }
     }
 }
@@ -91,6 +96,8 @@ pub struct CorrectedPerson {
     pub style: Vec<f64>,
     /// The person's coefficients C = C(s) + Delta, (N_c + 3) x 3N.
     pub coefficients: Mat<f64>,
+    /// The relative style ridge used (chosen by cross-validation when enabled).
+    pub style_ridge: f64,
 }
 
 impl CorrectedPerson {
@@ -223,45 +230,14 @@ pub fn fit_corrected(
         ));
     }
 
-    let psi = grbf.design(thetas);
-    let side = grbf.side_rows();
-    let mut a = psi.transpose() * &psi + side.transpose() * &side;
-    if lambda > 0.0 {
-        a += grbf.penalty() * lambda;
-    }
-    let b = psi.transpose() * motion;
-    let r = prior_matrix(grbf, thetas, opts);
-    let w = invert_spd(&(&a + &r))?;
-    let rw = &r * &w;
-    let r_hat = &r - &rw * &r;
-
-    // Style system: Q s = rhs.
-    let mut qm = Mat::<f64>::zeros(jd, jd);
-    let mut q_ls_trace = 0.0;
-    let mut rhs = vec![0.0; jd];
-    let rwb = &rw * &b;
-    for j in 0..jd {
-        let ej = &prior.basis[j];
-        let rh_ej = &r_hat * ej;
-        let a_ej = &a * ej;
-        q_ls_trace += inner(ej.as_ref(), a_ej.as_ref());
-        for k in 0..jd {
-            qm[(k, j)] = inner(prior.basis[k].as_ref(), rh_ej.as_ref());
-        }
-        rhs[j] = inner(ej.as_ref(), rwb.as_ref());
-    }
-    let mu = if jd > 0 {
-        opts.style_ridge * q_ls_trace / jd as f64
+    let ridge = if opts.cv_folds >= 2 && n >= 2 * opts.cv_folds {
+        select_ridge(grbf, prior, thetas, motion, lambda, opts)?
     } else {
-        0.0
+        opts.style_ridge
     };
-    for j in 0..jd {
-        qm[(j, j)] += mu;
-        rhs[j] += mu * prior.mean[j];
-    }
-    let style = solve_small(&qm, &rhs)?;
-    let cs = prior.coefficients(&style);
-    let coefficients = &w * (&b + &r * &cs);
+    let sys = StyleSystem::new(grbf, prior, thetas, motion, lambda, opts)?;
+    let style = sys.style(prior, ridge)?;
+    let coefficients = sys.coefficients(prior, &style);
     if !super::linalg::all_finite(coefficients.as_ref()) {
         return Err(ModelError::Numeric(
             "improved estimator produced non-finite coefficients".into(),
@@ -270,7 +246,137 @@ pub fn fit_corrected(
     Ok(CorrectedPerson {
         style,
         coefficients,
+        style_ridge: ridge,
     })
+}
+
+/// Relative style ridges tried by the internal cross-validation.
+pub const RIDGE_GRID: [f64; 7] = [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0];
+
+/// Chooses the style ridge from [`RIDGE_GRID`] by blocked cross-validation on the observed
+/// frames: they are cut, in time order, into `cv_folds` contiguous blocks; each block is
+/// predicted by the estimator fitted to the others (so a held-out block is unobserved
+/// ground, as the unseen frames will be) and the ridge with the least total squared error
+/// wins (ties: the larger ridge).
+fn select_ridge(
+    grbf: &Grbf,
+    prior: &StylePrior,
+    thetas: &[f64],
+    motion: MatRef<'_, f64>,
+    lambda: f64,
+    opts: &ImprovedOptions,
+) -> Result<f64, ModelError> {
+    let n = thetas.len();
+    let k = opts.cv_folds;
+    let mut err = [0.0f64; RIDGE_GRID.len()];
+    for f in 0..k {
+        let (lo, hi) = (f * n / k, (f + 1) * n / k);
+        let train: Vec<usize> = (0..n).filter(|&i| i < lo || i >= hi).collect();
+        let tr_th: Vec<f64> = train.iter().map(|&i| thetas[i]).collect();
+        let tr_m = Mat::from_fn(train.len(), motion.ncols(), |i, j| motion[(train[i], j)]);
+        let sys = StyleSystem::new(grbf, prior, &tr_th, tr_m.as_ref(), lambda, opts)?;
+        let held: Vec<f64> = (lo..hi).map(|i| thetas[i]).collect();
+        let psi_h = grbf.design(&held);
+        for (g, &ridge) in RIDGE_GRID.iter().enumerate() {
+            let s = sys.style(prior, ridge)?;
+            let pred = &psi_h * sys.coefficients(prior, &s);
+            for (r, i) in (lo..hi).enumerate() {
+                for c in 0..motion.ncols() {
+                    let d = pred[(r, c)] - motion[(i, c)];
+                    err[g] += d * d;
+                }
+            }
+        }
+    }
+    let mut best = RIDGE_GRID.len() - 1;
+    for g in (0..RIDGE_GRID.len()).rev() {
+        if err[g].is_finite() && err[g] < err[best] {
+            best = g;
+        }
+    }
+    Ok(RIDGE_GRID[best])
+}
+
+/// The style system of the module documentation for one set of observations, with the
+/// correction eliminated; the style ridge is applied at solve time.
+struct StyleSystem {
+    /// W = (A + R)^-1.
+    w: Mat<f64>,
+    /// R.
+    r: Mat<f64>,
+    /// B = Psi^T M.
+    b: Mat<f64>,
+    /// <E_j, (R - R W R) E_k>.
+    qm: Mat<f64>,
+    /// <E_j, R W B>.
+    rhs: Vec<f64>,
+    /// Mean curvature of the unregularised least-squares style term, tr / J.
+    curvature: f64,
+}
+
+impl StyleSystem {
+    fn new(
+        grbf: &Grbf,
+        prior: &StylePrior,
+        thetas: &[f64],
+        motion: MatRef<'_, f64>,
+        lambda: f64,
+        opts: &ImprovedOptions,
+    ) -> Result<Self, ModelError> {
+        let jd = prior.dims();
+        let psi = grbf.design(thetas);
+        let side = grbf.side_rows();
+        let mut a = psi.transpose() * &psi + side.transpose() * &side;
+        if lambda > 0.0 {
+            a += grbf.penalty() * lambda;
+        }
+        let b = psi.transpose() * motion;
+        let r = prior_matrix(grbf, thetas, opts);
+        let w = invert_spd(&(&a + &r))?;
+        let rw = &r * &w;
+        let r_hat = &r - &rw * &r;
+        let mut qm = Mat::<f64>::zeros(jd, jd);
+        let mut q_ls_trace = 0.0;
+        let mut rhs = vec![0.0; jd];
+        let rwb = &rw * &b;
+        for j in 0..jd {
+            let ej = &prior.basis[j];
+            let rh_ej = &r_hat * ej;
+            let a_ej = &a * ej;
+            q_ls_trace += inner(ej.as_ref(), a_ej.as_ref());
+            for k in 0..jd {
+                qm[(k, j)] = inner(prior.basis[k].as_ref(), rh_ej.as_ref());
+            }
+            rhs[j] = inner(ej.as_ref(), rwb.as_ref());
+        }
+        let curvature = if jd > 0 { q_ls_trace / jd as f64 } else { 0.0 };
+        Ok(StyleSystem {
+            w,
+            r,
+            b,
+            qm,
+            rhs,
+            curvature,
+        })
+    }
+
+    /// The style for a relative ridge toward the mean style.
+    fn style(&self, prior: &StylePrior, ridge: f64) -> Result<Vec<f64>, ModelError> {
+        let mu = ridge * self.curvature;
+        let mut qm = self.qm.clone();
+        let mut rhs = self.rhs.clone();
+        for j in 0..rhs.len() {
+            qm[(j, j)] += mu;
+            rhs[j] += mu * prior.mean[j];
+        }
+        solve_small(&qm, &rhs)
+    }
+
+    /// C = W (B + R C(s)).
+    fn coefficients(&self, prior: &StylePrior, s: &[f64]) -> Mat<f64> {
+        let cs = prior.coefficients(s);
+        &self.w * (&self.b + &self.r * &cs)
+    }
 }
 
 /// R of the module documentation for observations at `thetas`.

@@ -98,7 +98,7 @@ pub fn eyeballs(
     })
 }
 
-/// The eyeball centres for [`ExtractOptions::eye_centres`] (see [`eyeballs`]).
+/// The eyeball centres for [`ExtractOptions::eye_centres`](super::ExtractOptions::eye_centres) (see [`eyeballs`]).
 pub fn eyeball_centres(
     neutral: &[f64],
     features: &FeatureMap,

@@ -240,7 +240,13 @@ impl Parser {
         if let Some(col) = tokenize(line.bytes, &mut toks) {
             self.dev(line.no, col, Deviation::Tab);
         }
-        let r = self.content_line(line, &toks);
+        // Separators `is_ascii_whitespace` does not know (vertical tab) leave no tokens.
+        let r = if toks.is_empty() {
+            self.dev(line.no, 1, Deviation::BlankLine);
+            Ok(())
+        } else {
+            self.content_line(line, &toks)
+        };
         self.toks = toks;
         r
     }

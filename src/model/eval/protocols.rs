@@ -50,7 +50,7 @@ impl NewPersonSplit {
     /// Whether frame t of T is observed.
     pub fn observed(self, t: usize, frames: usize) -> bool {
         match self {
-            NewPersonSplit::EvenOdd => t % 2 == 0,
+            NewPersonSplit::EvenOdd => t.is_multiple_of(2),
             NewPersonSplit::Half => t < frames / 2,
         }
     }

@@ -63,8 +63,11 @@ pub struct Improved {
     pub new_person_even_odd_vrmse_mm: Option<f64>,
     /// (c2), mean over folds and expressions.
     pub new_person_half_vrmse_mm: Option<f64>,
-    /// Ridge of the style toward the mean style (relative).
+    /// Ridge of the style toward the mean style (relative); used as given only when
+    /// `cv_folds` < 2.
     pub style_ridge: f64,
+    /// Blocks of the internal cross-validation choosing the style ridge per fit (0: off).
+    pub cv_folds: usize,
     /// Ridge of the correction over the circle (relative).
     pub correction: f64,
     /// Extra ridge of the correction where nothing was observed (relative).
@@ -213,6 +216,7 @@ impl EvalReport {
                 new_person_even_odd_vrmse_mm: fold(&errors.even_odd, |n| &n.improved),
                 new_person_half_vrmse_mm: fold(&errors.half, |n| &n.improved),
                 style_ridge: opts.improved.style_ridge,
+                cv_folds: opts.improved.cv_folds,
                 correction: opts.improved.correction,
                 unobserved: opts.improved.unobserved,
                 mirror: opts.improved.mirror,
