@@ -277,15 +277,26 @@ fn select_ridge(
         let sys = StyleSystem::new(grbf, prior, &tr_th, tr_m.as_ref(), lambda, opts)?;
         let held: Vec<f64> = (lo..hi).map(|i| thetas[i]).collect();
         let psi_h = grbf.design(&held);
-        for (g, &ridge) in RIDGE_GRID.iter().enumerate() {
+        // The held-out prediction is affine in s: P0 + sum_j s_j P_j, so its squared error
+        // is the quadratic c + 2 g.s + s^T G s.
+        let m_h = Mat::from_fn(hi - lo, motion.ncols(), |r, c| motion[(lo + r, c)]);
+        let p0 = &psi_h * (&sys.w * &sys.b) - &m_h;
+        let hwr = &psi_h * (&sys.w * &sys.r);
+        let pj: Vec<Mat<f64>> = prior.basis.iter().map(|e| &hwr * e).collect();
+        let jd = pj.len();
+        let c0 = inner(p0.as_ref(), p0.as_ref());
+        let g: Vec<f64> = pj.iter().map(|p| inner(p.as_ref(), p0.as_ref())).collect();
+        let gm = Mat::from_fn(jd, jd, |j, k| inner(pj[j].as_ref(), pj[k].as_ref()));
+        for (e, &ridge) in err.iter_mut().zip(&RIDGE_GRID) {
             let s = sys.style(prior, ridge)?;
-            let pred = &psi_h * sys.coefficients(prior, &s);
-            for (r, i) in (lo..hi).enumerate() {
-                for c in 0..motion.ncols() {
-                    let d = pred[(r, c)] - motion[(i, c)];
-                    err[g] += d * d;
+            let mut v = c0;
+            for j in 0..jd {
+                v += 2.0 * g[j] * s[j];
+                for k in 0..jd {
+                    v += s[j] * gm[(j, k)] * s[k];
                 }
             }
+            *e += v;
         }
     }
     let mut best = RIDGE_GRID.len() - 1;
