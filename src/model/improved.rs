@@ -25,6 +25,12 @@
 //! Each weight is relative to the data term (scaled by the number of observed frames), `mu`
 //! relative to the mean curvature of the style term, so the defaults carry across datasets.
 //!
+//! The style ridge is not fixed: by default each fit chooses it from [`RIDGE_GRID`] by
+//! blocked cross-validation on its own observed frames (`cv_folds` contiguous blocks in time
+//! order, each predicted from the others), so how far to trust the style space adapts to the
+//! dataset and the person (a fixed 0.03 tuned on the built-in face lost to the paper's least
+//! squares on SFM's half protocol).
+//!
 //! Elimination of C gives a closed form. With A = Psi^T Psi + K^T K, B = Psi^T M and
 //! W = (A + R)^-1: C = W (B + R C(s)), and s solves the J x J system
 //! (<E_j, (R - R W R) E_k> + mu I) s = <E_j, R W B> + mu s_mean. As R -> infinity this is the
@@ -57,7 +63,10 @@ pub struct ImprovedOptions {
 /// unobserved-angle shrink gave c1 0.059 / c2 0.461 mm against the paper's 0.152 / 0.669 and
 /// the mean style's 0.493 / 0.507; a stronger style ridge (0.1-1) or correction ridge (0.3-1)
 /// lost on one protocol or both, and the time-mirror prior helped c2 (0.421) but doubled c1,
-/// so it is off by default.
+/// so it is off by default. The fixed ridge lost SFM's c2 to the paper (1.61 vs 1.45 mm), so
+/// the ridge is now chosen per fit by 4-block cross-validation (`style_ridge` is the fallback
+/// for fits with fewer than 8 frames): built-in c1 0.052 / c2 0.386 mm, SFM 6 people c1 0.158
+/// / c2 1.19 mm (paper 0.520 / 1.45, mean style 1.80 / 1.86).
 impl Default for ImprovedOptions {
     fn default() -> Self {
         ImprovedOptions {
