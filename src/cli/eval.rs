@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use fapstream::face::Dataset;
 use fapstream::model::eval::{self, EvalOptions};
-use fapstream::model::{FitConfig, Kernel, SideConditions};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Arguments of this subcommand.
@@ -18,26 +17,9 @@ pub struct Args {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Number of GRBF centres N_c.
-    #[arg(long, default_value_t = 10)]
-    pub centres: usize,
-    /// Radial kernel: tps or gauss.
-    #[arg(long, default_value = "tps", value_parser = parse_kernel)]
-    pub kernel: Kernel,
-    /// Poggio-Girosi regularisation lambda (>= 0).
-    #[arg(long, default_value_t = 0.0)]
-    pub lambda: f64,
-    /// Side conditions: soft or exact.
-    #[arg(long, default_value = "soft", value_parser = parse_side)]
-    pub side: SideConditions,
-}
-
-fn parse_kernel(s: &str) -> Result<Kernel, String> {
-    Kernel::parse(s).ok_or_else(|| format!("{s:?}: expected tps or gauss"))
-}
-
-fn parse_side(s: &str) -> Result<SideConditions, String> {
-    SideConditions::parse(s).ok_or_else(|| format!("{s:?}: expected soft or exact"))
+    /// How to fit the model in every protocol.
+    #[command(flatten)]
+    pub fit: super::fit_args::FitArgs,
 }
 
 /// Runs the subcommand.
@@ -49,16 +31,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => builtin()?,
     };
     let opts = EvalOptions {
-        fit: FitConfig {
-            centres: args.centres,
-            kernel: args.kernel,
-            lambda: args.lambda,
-            side: args.side,
-            ..FitConfig::default()
-        },
+        fit: args.fit.config()?,
         ..EvalOptions::default()
     };
-    opts.fit.validate()?;
     let bar = ProgressBar::new(eval::steps(&data) as u64);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")

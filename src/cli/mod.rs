@@ -7,6 +7,7 @@ pub mod eval;
 pub mod fap;
 pub mod fap_apply;
 pub mod fap_extract;
+pub mod fit_args;
 pub mod render;
 pub mod style_args;
 pub mod synth;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use fapstream::face::Dataset;
 use fapstream::face::builtin::{BuiltinOptions, try_dataset};
-use fapstream::model::{Embedding, FaceModel, FitConfig, Kernel, SideConditions};
+use fapstream::model::FaceModel;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Arguments of this subcommand.
@@ -19,39 +19,9 @@ pub struct Args {
     /// Model file to write.
     #[arg(long)]
     pub out: PathBuf,
-    /// Number of GRBF centres on the unit circle.
-    #[arg(long, default_value_t = 10)]
-    pub centres: usize,
-    /// Radial kernel: tps (thin-plate spline) or gauss.
-    #[arg(long, default_value = "tps", value_parser = parse_kernel)]
-    pub kernel: Kernel,
-    /// Poggio-Girosi regularisation weight.
-    #[arg(long, default_value_t = 0.0)]
-    pub lambda: f64,
-    /// Side conditions: soft (least-squares rows) or exact.
-    #[arg(long, default_value = "soft", value_parser = parse_side)]
-    pub side: SideConditions,
-    /// Embedding on the circle: uniform, arclength or peak.
-    #[arg(long, default_value = "uniform", value_parser = parse_embedding)]
-    pub embedding: Embedding,
-    /// Motion style dimensions kept per expression (default: all = number of people).
-    #[arg(long)]
-    pub dims: Option<usize>,
-    /// Geometry style dimensions kept (default: all = number of people).
-    #[arg(long)]
-    pub geometry_dims: Option<usize>,
-}
-
-fn parse_kernel(s: &str) -> Result<Kernel, String> {
-    Kernel::parse(s).ok_or_else(|| format!("{s:?}: expected tps or gauss"))
-}
-
-fn parse_side(s: &str) -> Result<SideConditions, String> {
-    SideConditions::parse(s).ok_or_else(|| format!("{s:?}: expected soft or exact"))
-}
-
-fn parse_embedding(s: &str) -> Result<Embedding, String> {
-    Embedding::parse(s).ok_or_else(|| format!("{s:?}: expected uniform, arclength or peak"))
+    /// How to fit the model.
+    #[command(flatten)]
+    pub fit: super::fit_args::FitArgs,
 }
 
 fn spinner(msg: &str) -> ProgressBar {
@@ -63,16 +33,7 @@ fn spinner(msg: &str) -> ProgressBar {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cfg = FitConfig {
-        centres: args.centres,
-        kernel: args.kernel,
-        lambda: args.lambda,
-        side: args.side,
-        embedding: args.embedding,
-        motion_dims: args.dims,
-        geometry_dims: args.geometry_dims,
-    };
-    cfg.validate()?;
+    let cfg = args.fit.config()?;
     let start = Instant::now();
     let data = match &args.data {
         Some(dir) => {
