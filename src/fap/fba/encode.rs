@@ -259,19 +259,7 @@ impl FbaEncoder {
             }
         }
         // Fresh inter tables; intra tables are used once per intra frame.
-        self.p_tab = (0..FAP_COUNT)
-            .map(|i| {
-                let n = if i >= 2 && mask.contains(i + 1) {
-                    2 * bound(self.m_p[i], fq) + 1
-                } else {
-                    1
-                };
-                FreqTable::new(n as usize)
-            })
-            .collect();
-        self.ve_tab = (0..7)
-            .map(|k| FreqTable::new((2 * ve_bounds(k, fq).1 + 1) as usize))
-            .collect();
+        (self.p_tab, self.ve_tab) = super::inter_tables(mask, &self.m_p, fq);
         let ve = ve_fields(v);
         if mask.contains(1) {
             self.intra_ve(&ve, 0..3);

@@ -52,6 +52,30 @@ pub(crate) fn default_m(i: usize) -> (u8, u8) {
     (f.i_range.div_ceil(60) as u8, f.p_range.div_ceil(60) as u8)
 }
 
+/// Fresh inter-frame frequency tables, shared by encoder and decoder: one per FAP (a
+/// masked low-level FAP gets `2 * bound + 1` symbols, every other FAP one) and one per FAP 1/2
+/// field.
+pub(crate) fn inter_tables(
+    mask: fapstream_protocol::FapMask,
+    m_p: &[u8; fapstream_protocol::FAP_COUNT],
+    fap_quant: u32,
+) -> (Vec<arith::FreqTable>, Vec<arith::FreqTable>) {
+    let p_tab = (0..fapstream_protocol::FAP_COUNT)
+        .map(|i| {
+            let n = if i >= 2 && mask.contains(i + 1) {
+                2 * bound(m_p[i], fap_quant) + 1
+            } else {
+                1
+            };
+            arith::FreqTable::new(n as usize)
+        })
+        .collect();
+    let ve_tab = (0..7)
+        .map(|k| arith::FreqTable::new((2 * ve_bounds(k, fap_quant).1 + 1) as usize))
+        .collect();
+    (p_tab, ve_tab)
+}
+
 /// A range field `m` (units of 60) as the symmetric bound in quantised units.
 pub(crate) fn bound(m: u8, fap_quant: u32) -> i64 {
     let v = i64::from(m) * RANGE_DELTA;
