@@ -1,11 +1,14 @@
 //! Model benchmarks on 8,000 vertices x 6 people x 2 expressions x 40 frames: fitting, one
 //! full synthesised frame, one 70-vertex feature-point frame, peak fitting memory, and the
-//! ratio against `benches/numpy_reference.py` (same method, same data) run as a subprocess.
+//! ratio against `benches/numpy_reference.py` (same method, same data) run as a subprocess
+//! whose timings interleave with ours, round by round.
 //!
 //! Run: `cargo bench --bench model` (set FAPSTREAM_BENCH_NO_NUMPY=1 to skip numpy).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
+use std::io::{BufRead, BufReader, Write};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -122,38 +125,102 @@ fn per_call(per: usize, batches: usize, mut f: impl FnMut(usize)) -> f64 {
     median(v)
 }
 
-fn numpy() -> Option<(f64, f64, f64, f64)> {
-    if std::env::var_os("FAPSTREAM_BENCH_NO_NUMPY").is_some() {
-        return None;
+/// `numpy_reference.py --serve`: one timing per request, so numpy's runs interleave with
+/// ours and both see the same machine load (this is a shared 2-core machine; timings of one
+/// side taken a minute apart from the other's are not comparable).
+struct Numpy {
+    child: Child,
+    stdin: ChildStdin,
+    out: BufReader<ChildStdout>,
+}
+
+impl Numpy {
+    /// Starts the reference and checks it generated the same data; None (with the reason
+    /// printed) when skipped or when python3 or numpy is missing.
+    fn start(checksum: f64) -> Option<Numpy> {
+        if std::env::var_os("FAPSTREAM_BENCH_NO_NUMPY").is_some() {
+            return None;
+        }
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
+        let mut child = match Command::new("python3")
+            .arg(script)
+            .arg("--serve")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+        {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("could not run python3: {e}");
+                return None;
+            }
+        };
+        let stdin = child.stdin.take()?;
+        let mut out = BufReader::new(child.stdout.take()?);
+        let mut line = String::new();
+        let sum: Option<f64> = out
+            .read_line(&mut line)
+            .ok()
+            .and_then(|_| line.strip_prefix("checksum "))
+            .and_then(|v| v.trim().parse().ok());
+        let Some(sum) = sum else {
+            eprintln!("numpy reference failed (is numpy installed? `pip install numpy`)");
+            let _ = child.kill();
+            return None;
+        };
+        let rel = (sum - checksum).abs() / checksum;
+        println!("numpy data checksum {sum:.3} vs {checksum:.3} (relative difference {rel:.1e})");
+        assert!(rel < 1e-9, "numpy_reference.py generates different data");
+        line.clear();
+        if out.read_line(&mut line).ok()? == 0 || line.trim() != "ready" {
+            eprintln!("numpy reference did not start");
+            return None;
+        }
+        Some(Numpy { child, stdin, out })
     }
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
-    let out = std::process::Command::new("python3").arg(script).output();
-    let out = match out {
-        Ok(o) if o.status.success() => o,
-        Ok(o) => {
-            eprintln!(
-                "numpy reference failed (is numpy installed? `pip install numpy`):\n{}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-            return None;
+
+    /// One timing: `fit` (s), `frame` or `feature` (us).
+    fn time(&mut self, what: &str) -> f64 {
+        writeln!(self.stdin, "{what}").expect("write to numpy");
+        self.stdin.flush().expect("flush to numpy");
+        let mut line = String::new();
+        self.out.read_line(&mut line).expect("read from numpy");
+        line.trim().parse().expect("a number from numpy")
+    }
+}
+
+impl Drop for Numpy {
+    fn drop(&mut self) {
+        let _ = writeln!(self.stdin, "quit");
+        let _ = self.stdin.flush();
+        let _ = self.child.wait();
+    }
+}
+
+/// Alternates `ours` and numpy's `what` for `rounds` rounds; returns (our median, numpy's
+/// median, median of the per-round ratios numpy / ours), in the units of `ours`.
+fn paired(
+    numpy: &mut Option<Numpy>,
+    what: &str,
+    scale: f64,
+    rounds: usize,
+    mut ours: impl FnMut() -> f64,
+) -> (f64, Option<(f64, f64)>) {
+    let (mut mine, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        let m = ours();
+        mine.push(m);
+        if let Some(np) = numpy.as_mut() {
+            let t = np.time(what) * scale;
+            theirs.push(t);
+            ratios.push(t / m);
+            // OpenBLAS's worker threads spin for a while after each call; let them settle
+            // so they do not take our cores in the next round.
+            std::thread::sleep(std::time::Duration::from_millis(200));
         }
-        Err(e) => {
-            eprintln!("could not run python3: {e}");
-            return None;
-        }
-    };
-    let text = String::from_utf8_lossy(&out.stdout);
-    let get = |key: &str| -> Option<f64> {
-        text.lines()
-            .find_map(|l| l.strip_prefix(key))
-            .and_then(|v| v.trim().parse().ok())
-    };
-    Some((
-        get("checksum ")?,
-        get("fit_s")?,
-        get("frame_us")?,
-        get("feature_us")?,
-    ))
+    }
+    let theirs = (!theirs.is_empty()).then(|| (median(theirs), median(ratios)));
+    (median(mine), theirs)
 }
 
 fn main() {
@@ -172,23 +239,20 @@ fn main() {
     println!(
         "model bench: {N} vertices x {P} people x {E} expressions x {T} frames, {threads} threads"
     );
+    let mut numpy = Numpy::start(checksum);
 
     // Fitting, with heap tracking on the first run.
     let base = CURRENT.load(Ordering::Relaxed);
     PEAK.store(base, Ordering::Relaxed);
-    let t = Instant::now();
     let model = FaceModel::fit(&data, &cfg).expect("fit");
-    let first = t.elapsed().as_secs_f64();
     let peak = PEAK.load(Ordering::Relaxed);
-    let mut fits = vec![first];
-    for _ in 0..6 {
+    let (fit_ms, np_fit) = paired(&mut numpy, "fit", 1e3, 9, || {
         let t = Instant::now();
         black_box(FaceModel::fit(&data, &cfg).expect("fit"));
-        fits.push(t.elapsed().as_secs_f64());
-    }
-    let fit_s = median(fits);
+        t.elapsed().as_secs_f64() * 1e3
+    });
     let data_mb = (P * E * T * 3 * N * 8) as f64 / 1e6;
-    println!("fit: {:.1} ms (median of 7)", fit_s * 1e3);
+    println!("fit: {fit_ms:.1} ms (median of 9)");
     println!(
         "fit memory: peak heap during fit {:.1} MB above the {:.1} MB of data ({:.1} MB total heap); VmHWM {:.1} MB",
         (peak - base) as f64 / 1e6,
@@ -217,28 +281,34 @@ fn main() {
     let style = Style::mean(P);
     let full = model.prepare(0, &style, None);
     let mut out = vec![0.0f32; full.len()];
-    let frame_s = per_call(200, 25, |i| {
-        full.frame(i as f64 * 0.013, &mut out);
-        black_box(&out);
+    let mut i = 0usize;
+    let (frame_us, np_frame) = paired(&mut numpy, "frame", 1.0, 9, || {
+        per_call(200, 5, |_| {
+            i += 1;
+            full.frame(i as f64 * 0.013, &mut out);
+            black_box(&out);
+        }) * 1e6
     });
-    let gbs = (full.bytes_per_frame() + 4 * full.len()) as f64 / frame_s / 1e9;
+    let bytes = full.bytes_per_frame() + 4 * full.len();
     println!(
-        "full frame ({} values): {:.1} us, {:.1} GB/s effective ({} KB read + written per frame)",
+        "full frame ({} values): {frame_us:.1} us, {:.1} GB/s effective ({} KB read + written per frame)",
         full.len(),
-        frame_s * 1e6,
-        gbs,
-        (full.bytes_per_frame() + 4 * full.len()) / 1000
+        bytes as f64 / frame_us / 1e3,
+        bytes / 1000
     );
 
     // One 70-vertex feature-point frame.
     let verts: Vec<usize> = (0..70).map(|k| k * (N / 70)).collect();
     let sub = model.prepare(0, &style, Some(&verts));
     let mut out = vec![0.0f32; sub.len()];
-    let feat_s = per_call(20_000, 25, |i| {
-        sub.frame(i as f64 * 0.013, &mut out);
-        black_box(&out);
+    let (feat_us, np_feat) = paired(&mut numpy, "feature", 1.0, 9, || {
+        per_call(20_000, 3, |_| {
+            i += 1;
+            sub.frame(i as f64 * 0.013, &mut out);
+            black_box(&out);
+        }) * 1e6
     });
-    println!("feature-point frame (70 vertices): {:.3} us", feat_s * 1e6);
+    println!("feature-point frame (70 vertices): {feat_us:.3} us");
 
     // Slow path for reference.
     let slow = per_call(5, 5, |i| {
@@ -249,31 +319,27 @@ fn main() {
         slow * 1e3
     );
 
-    match numpy() {
-        Some((sum, nfit, nframe, nfeat)) => {
-            let rel = (sum - checksum).abs() / checksum;
+    let verdict = |ok: bool| if ok { "met" } else { "NOT met" };
+    match (np_fit, np_frame, np_feat) {
+        (Some((nfit, rfit)), Some((nframe, rframe)), Some((nfeat, rfeat))) => {
             println!(
-                "numpy data checksum {sum:.3} vs {checksum:.3} (relative difference {rel:.1e})"
-            );
-            assert!(rel < 1e-9, "numpy_reference.py generates different data");
-            println!(
-                "numpy: fit {:.1} ms, full frame {:.1} us, feature frame {:.2} us",
-                nfit * 1e3,
-                nframe,
-                nfeat
+                "numpy (interleaved with the runs above): fit {nfit:.1} ms, full frame {nframe:.1} us, feature frame {nfeat:.2} us"
             );
             println!(
-                "ratio numpy : fapstream  fit {:.1}x  full frame {:.1}x  feature frame {:.1}x",
-                nfit / fit_s,
-                nframe / (frame_s * 1e6),
-                nfeat / (feat_s * 1e6)
+                "ratio numpy : fapstream (median of per-round ratios)  fit {rfit:.1}x  full frame {rframe:.1}x  feature frame {rfeat:.1}x"
+            );
+            println!(
+                "targets: fit >= 5x numpy ({}), full frame >= 5x numpy ({}), feature frame < 1 us ({}), fit memory < 1 GiB ({})",
+                verdict(rfit >= 5.0),
+                verdict(rframe >= 5.0),
+                verdict(feat_us < 1.0),
+                verdict(peak < (1 << 30))
             );
         }
-        None => println!("numpy: not run"),
+        _ => println!(
+            "numpy: not run; targets: feature frame < 1 us ({}), fit memory < 1 GiB ({})",
+            verdict(feat_us < 1.0),
+            verdict(peak < (1 << 30))
+        ),
     }
-    println!(
-        "targets: fit >= 5x numpy, full frame >= 5x numpy, feature frame < 1 us ({}), fit memory < 1 GiB ({})",
-        if feat_s < 1e-6 { "met" } else { "NOT met" },
-        if peak < (1 << 30) { "met" } else { "NOT met" }
-    );
 }

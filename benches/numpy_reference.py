@@ -7,10 +7,15 @@ centres, soft side conditions (C = pinv(G)[:, :n] @ M, G computed once for the s
 geometry = mean of each person's neutral frames, uncentred SVD of the stacked coefficient
 vectors per expression (via the P x P Gram matrix) and of the geometry.
 
-Prints `checksum` (sum of |coordinates|, to check the data matches), `fit_s`, `frame_us` (one full frame from precomputed f64 coefficients) and
-`feature_us` (one 70-vertex frame), one `key value` per line.
+Prints `checksum` (sum of |coordinates|, to check the data matches), `fit_s` and `fit_min_s`
+(median and best of 7 fits), `frame_us` (one full frame from precomputed f64 coefficients) and
+`feature_us` (one 70-vertex frame), one `key value` per line. With `--serve`, after the checksum
+it prints `ready` and answers one timing per command line read from stdin (`fit`, `frame`,
+`feature`), so a caller can interleave its own runs with numpy's and compare them under the same
+machine load.
 """
 
+import sys
 import time
 
 import numpy as np
@@ -81,36 +86,69 @@ def fit(data):
     return d_basis, s_g, motion
 
 
-def main():
-    data = {(p, e): frames(p, e) for p in range(P) for e in range(E)}
-    print("checksum", sum(float(np.sum(np.abs(v))) for v in data.values()))
-    times = []
-    for _ in range(5):
+class Reference:
+    """The data, the fitted model and the prepared synthesis inputs, timed one call at a time."""
+
+    def __init__(self):
+        self.data = {(p, e): frames(p, e) for p in range(P) for e in range(E)}
+        self.checksum = sum(float(np.sum(np.abs(v))) for v in self.data.values())
+        self.time_fit()
+        d_basis, s_g, motion = self.model
+        e_basis, s_b = motion[0]
+        self.base = d_basis @ s_g.mean(axis=0)
+        # Precomputed coefficients, f64.
+        self.coef = (e_basis @ s_b.mean(axis=0)).reshape(NC + 3, 3 * N)
+        verts = np.arange(70) * (N // 70)
+        cols = (3 * verts[:, None] + np.arange(3)[None, :]).reshape(-1)
+        self.sub_c = np.ascontiguousarray(self.coef[:, cols])
+        self.sub_b = self.base[cols]
+
+    def time_fit(self):
         t0 = time.perf_counter()
-        model = fit(data)
-        times.append(time.perf_counter() - t0)
-    print("fit_s", sorted(times)[len(times) // 2])
-    d_basis, s_g, motion = model
-    e_basis, s_b = motion[0]
-    sg = s_g.mean(axis=0)
-    sb = s_b.mean(axis=0)
-    base = d_basis @ sg
-    coef = (e_basis @ sb).reshape(NC + 3, 3 * N)  # precomputed coefficients, f64
-    reps = 2000
-    t0 = time.perf_counter()
-    for k in range(reps):
-        v = base + psi(np.array([k * 0.013]))[0] @ coef
-    print("frame_us", (time.perf_counter() - t0) / reps * 1e6)
-    verts = np.arange(70) * (N // 70)
-    cols = (3 * verts[:, None] + np.arange(3)[None, :]).reshape(-1)
-    sub_c = np.ascontiguousarray(coef[:, cols])
-    sub_b = base[cols]
-    reps = 20000
-    t0 = time.perf_counter()
-    for k in range(reps):
-        v = sub_b + psi(np.array([k * 0.013]))[0] @ sub_c
-    print("feature_us", (time.perf_counter() - t0) / reps * 1e6)
-    del v
+        self.model = fit(self.data)
+        return time.perf_counter() - t0
+
+    def time_frame(self, reps=500):
+        t0 = time.perf_counter()
+        for k in range(reps):
+            v = self.base + psi(np.array([k * 0.013]))[0] @ self.coef
+        del v
+        return (time.perf_counter() - t0) / reps * 1e6
+
+    def time_feature(self, reps=5000):
+        t0 = time.perf_counter()
+        for k in range(reps):
+            v = self.sub_b + psi(np.array([k * 0.013]))[0] @ self.sub_c
+        del v
+        return (time.perf_counter() - t0) / reps * 1e6
+
+
+def serve(ref):
+    """Answers one timing per line read: `fit` -> seconds, `frame` / `feature` -> us."""
+    print("ready", flush=True)
+    for line in sys.stdin:
+        cmd = line.strip()
+        if cmd == "fit":
+            print(ref.time_fit(), flush=True)
+        elif cmd == "frame":
+            print(ref.time_frame(), flush=True)
+        elif cmd == "feature":
+            print(ref.time_feature(), flush=True)
+        else:
+            break
+
+
+def main():
+    ref = Reference()
+    print("checksum", ref.checksum, flush=True)
+    if "--serve" in sys.argv:
+        serve(ref)
+        return
+    times = sorted(ref.time_fit() for _ in range(7))
+    print("fit_s", times[len(times) // 2])
+    print("fit_min_s", times[0])
+    print("frame_us", ref.time_frame(2000))
+    print("feature_us", ref.time_feature(20000))
 
 
 if __name__ == "__main__":

@@ -105,7 +105,7 @@ fn gram_and_thin_svd_give_the_same_reconstructions() {
         assert!((x - y).abs() < 1e-8 * y.max(1.0));
     }
     // Same sign convention: the bases agree column by column.
-    assert!((&a.basis - &b.basis).norm_max() < 1e-6);
+    assert!((a.basis.as_ref() - b.basis.as_ref()).norm_max() < 1e-6);
     let t = decompose(f.as_ref(), Some(2), SvdMethod::Gram).expect("truncated");
     assert_eq!(t.basis.ncols(), 2);
     assert!(decompose(f.as_ref(), Some(6), SvdMethod::Gram).is_err());
@@ -220,5 +220,22 @@ fn held_out_frames_are_predicted_and_bad_data_is_rejected() {
             .unwrap_err()
             .to_string()
             .contains("frame 3")
+    );
+    // A bad frame is found whether the fit uses it (checked through the Gram matrix),
+    // leaves it out (scanned) or takes the neutral geometry from it.
+    let held_out = FaceModel::fit_with_frames(&nan, &FitConfig::default(), &|t, _| t != 3);
+    let msg = held_out.unwrap_err().to_string();
+    assert!(msg.contains("frame 3, vertex 2"), "{msg}");
+    let mut inf = data.clone();
+    let last = inf.sequences.len() - 1;
+    let mut frames = inf.sequences[last].frames.frames().to_vec();
+    frames[0][0] = f64::INFINITY;
+    inf.sequences[last].frames = fapstream::face::MeshSequence::new(s.vertices, frames).unwrap();
+    let msg = FaceModel::fit(&inf, &FitConfig::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains(&format!("sequence {last} ")) && msg.contains("frame 0, vertex 0"),
+        "{msg}"
     );
 }

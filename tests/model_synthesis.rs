@@ -136,19 +136,19 @@ fn sign_convention_is_deterministic() {
         assert_eq!(ea, eb);
         assert_eq!(a.motion_basis(e).styles, b.motion_basis(e).styles);
         for j in 0..ea.ncols() {
-            let col = ea.col(j);
-            let big = (0..col.nrows())
-                .map(|i| col[i])
-                .fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
+            let big = ea
+                .col(j)
+                .iter()
+                .fold(0.0f64, |m, &x| if x.abs() > m.abs() { x } else { m });
             assert!(big > 0.0, "column {j}: largest entry {big}");
         }
     }
     let d = &a.geometry_basis().d;
     for j in 0..d.ncols() {
-        let col = d.col(j);
-        let big = (0..col.nrows())
-            .map(|i| col[i])
-            .fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
+        let big = d
+            .col(j)
+            .iter()
+            .fold(0.0f64, |m, &x| if x.abs() > m.abs() { x } else { m });
         assert!(big > 0.0);
     }
 }

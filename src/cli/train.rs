@@ -51,14 +51,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     };
     let loaded = start.elapsed();
-    let total = data.sequences.len() as u64;
-    let pb = ProgressBar::new(total);
+    let pb = ProgressBar::new(1);
     pb.set_style(
-        ProgressStyle::with_template("fitting {bar:30} {pos}/{len} sequences {elapsed}")
+        ProgressStyle::with_template("fitting {bar:30} {percent}% {elapsed}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let fit_start = Instant::now();
-    let model = FaceModel::fit_with_progress(&data, &cfg, &|_, _| true, &|done, _| {
+    let model = FaceModel::fit_with_progress(&data, &cfg, &|_, _| true, &|done, total| {
+        pb.set_length(total as u64);
         pb.set_position(done as u64)
     });
     pb.finish_and_clear();

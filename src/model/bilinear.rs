@@ -3,7 +3,11 @@
 
 use faer::{Mat, MatRef, Side};
 
+use super::column_major::ColumnMajor;
+
 use super::ModelError;
+use super::fit_kernels::{MAX_W, rotate_block};
+use super::parallel::map_parallel_with;
 
 /// How the uncentred SVD of a tall L x P matrix is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -20,7 +24,7 @@ pub enum SvdMethod {
 #[derive(Clone, Debug)]
 pub struct Decomposition {
     /// U_J Sigma_J, rows x J.
-    pub basis: Mat<f64>,
+    pub basis: ColumnMajor,
     /// Style vector of each column of F (row p of V_J).
     pub styles: Vec<Vec<f64>>,
     /// Mean of the styles.
@@ -36,7 +40,123 @@ pub fn decompose(
     dims: Option<usize>,
     method: SvdMethod,
 ) -> Result<Decomposition, ModelError> {
+    match method {
+        SvdMethod::Gram => {
+            let gram = f.transpose() * f;
+            decompose_with_gram(ColumnMajor::from_mat(f), gram.as_ref(), dims)
+        }
+        SvdMethod::Thin => {
+            let j = kept_dims(f.ncols(), dims)?;
+            let svd = f
+                .thin_svd()
+                .map_err(|e| ModelError::Numeric(format!("thin SVD: {e:?}")))?;
+            let (u, s, vv) = (svd.U(), svd.S().column_vector(), svd.V());
+            let basis = Mat::from_fn(f.nrows(), j, |r, c| u[(r, c)] * s[c]);
+            let basis = ColumnMajor::from_mat(basis.as_ref());
+            let v = Mat::from_fn(f.ncols(), j, |r, c| vv[(r, c)]);
+            let peaks = (0..j)
+                .map(|c| column_peak(basis.col(c)))
+                .collect::<Option<Vec<f64>>>()
+                .ok_or_else(non_finite)?;
+            let (mut basis, mut v) = (basis, v);
+            for (c, peak) in peaks.iter().enumerate() {
+                if *peak < 0.0 {
+                    basis.col_mut(c).iter_mut().for_each(|x| *x = -*x);
+                    for r in 0..v.nrows() {
+                        v[(r, c)] = -v[(r, c)];
+                    }
+                }
+            }
+            Ok(assemble(basis, v, (0..j).map(|c| s[c]).collect()))
+        }
+    }
+}
+
+/// [`SvdMethod::Gram`] given F^T F already: F becomes the basis F V in place, row block by
+/// row block on every core, so no second L x P matrix is allocated.
+pub(crate) fn decompose_with_gram(
+    mut f: ColumnMajor,
+    gram: MatRef<'_, f64>,
+    dims: Option<usize>,
+) -> Result<Decomposition, ModelError> {
     let p = f.ncols();
+    let j = kept_dims(p, dims)?;
+    if !super::linalg::all_finite(gram) {
+        return Err(non_finite());
+    }
+    let evd = gram
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| ModelError::Numeric(format!("eigen-decomposition: {e:?}")))?;
+    let (vecs, vals) = (evd.U(), evd.S().column_vector());
+    // Ascending -> descending.
+    let v = Mat::from_fn(p, j, |r, c| vecs[(r, p - 1 - c)]);
+    let sv: Vec<f64> = (0..j).map(|c| vals[p - 1 - c].max(0.0).sqrt()).collect();
+
+    // F V in place, row block by row block. A finite Gram matrix bounds every entry of F
+    // (x^2 <= F^T F diagonal) and so of F V (|V| <= 1): the result is finite.
+    let v_rows: Vec<f64> = (0..p)
+        .flat_map(|r| (0..j).map(move |c| (r, c)))
+        .map(|(r, c)| v[(r, c)])
+        .collect();
+    let block_peaks = map_parallel_with(
+        row_blocks(&mut f),
+        || (vec![0.0; 2 * p * MAX_W], vec![0.0; j]),
+        |(tmp, peaks), mut cols| {
+            rotate_block(&mut cols, &v_rows, j, tmp, peaks);
+            peaks.clone()
+        },
+    );
+    // The sign convention needs the first entry of largest magnitude: find the first block
+    // holding the column's maximum, then the entry within it.
+    let mut flip = vec![false; j];
+    for (c, flip) in flip.iter_mut().enumerate() {
+        let max = block_peaks.iter().map(|b| b[c]).fold(0.0f64, f64::max);
+        if let Some(b) = block_peaks.iter().position(|b| b[c] == max) {
+            let col = &f.col(c)[b * ROWS..];
+            *flip = col
+                .iter()
+                .find(|x| x.abs() == max)
+                .is_some_and(|x| *x < 0.0);
+        }
+    }
+    if flip.iter().any(|&x| x) {
+        map_parallel_with(
+            row_blocks(&mut f),
+            || (),
+            |_, mut cols| {
+                for (col, _) in cols.iter_mut().zip(&flip).filter(|(_, f)| **f) {
+                    col.iter_mut().for_each(|x| *x = -*x);
+                }
+            },
+        );
+    }
+    let v = Mat::from_fn(p, j, |r, c| if flip[c] { -v[(r, c)] } else { v[(r, c)] });
+    f.truncate_cols(j);
+    Ok(assemble(f, v, sv))
+}
+
+/// Rows per block of the in-place passes over F.
+const ROWS: usize = 2048;
+
+/// F cut into blocks of [`ROWS`] rows, each as its columns' slices.
+fn row_blocks(f: &mut ColumnMajor) -> Vec<Vec<&mut [f64]>> {
+    let (nrows, ncols) = (f.nrows(), f.ncols());
+    let mut blocks: Vec<Vec<&mut [f64]>> = (0..nrows.div_ceil(ROWS))
+        .map(|_| Vec::with_capacity(ncols))
+        .collect();
+    if nrows == 0 {
+        return blocks;
+    }
+    for col in f.as_mut_slice().chunks_mut(nrows) {
+        for (block, part) in blocks.iter_mut().zip(col.chunks_mut(ROWS)) {
+            block.push(part);
+        }
+    }
+    blocks
+}
+
+/// The number of kept dimensions, checked against the P available.
+fn kept_dims(p: usize, dims: Option<usize>) -> Result<usize, ModelError> {
     if p == 0 {
         return Err(ModelError::Data("nothing to decompose (no people)".into()));
     }
@@ -46,60 +166,40 @@ pub fn decompose(
             "{j} style dimensions requested but only {p} people"
         )));
     }
-    let (mut basis, mut v, sv) = match method {
-        SvdMethod::Gram => {
-            let gram = f.transpose() * f;
-            let evd = gram
-                .self_adjoint_eigen(Side::Lower)
-                .map_err(|e| ModelError::Numeric(format!("eigen-decomposition: {e:?}")))?;
-            let (vecs, vals) = (evd.U(), evd.S().column_vector());
-            // Ascending -> descending.
-            let v = Mat::from_fn(p, j, |r, c| vecs[(r, p - 1 - c)]);
-            let sv: Vec<f64> = (0..j).map(|c| vals[p - 1 - c].max(0.0).sqrt()).collect();
-            (f * &v, v, sv)
+    Ok(j)
+}
+
+/// The entry of largest magnitude (the first of equals), or None if any entry is not finite.
+fn column_peak(col: &[f64]) -> Option<f64> {
+    let mut best = 0.0f64;
+    for &x in col {
+        if !x.is_finite() {
+            return None;
         }
-        SvdMethod::Thin => {
-            let svd = f
-                .thin_svd()
-                .map_err(|e| ModelError::Numeric(format!("thin SVD: {e:?}")))?;
-            let (u, s, vv) = (svd.U(), svd.S().column_vector(), svd.V());
-            let basis = Mat::from_fn(f.nrows(), j, |r, c| u[(r, c)] * s[c]);
-            let v = Mat::from_fn(p, j, |r, c| vv[(r, c)]);
-            (basis, v, (0..j).map(|c| s[c]).collect())
-        }
-    };
-    for c in 0..j {
-        let col = basis.col(c);
-        let mut best = 0.0f64;
-        for r in 0..col.nrows() {
-            if col[r].abs() > best.abs() {
-                best = col[r];
-            }
-        }
-        if best < 0.0 {
-            for r in 0..basis.nrows() {
-                basis[(r, c)] = -basis[(r, c)];
-            }
-            for r in 0..p {
-                v[(r, c)] = -v[(r, c)];
-            }
+        if x.abs() > best.abs() {
+            best = x;
         }
     }
-    if !super::linalg::all_finite(basis.as_ref()) {
-        return Err(ModelError::Numeric(
-            "the decomposition produced non-finite values".into(),
-        ));
-    }
-    let styles: Vec<Vec<f64>> = (0..p)
+    Some(best)
+}
+
+fn non_finite() -> ModelError {
+    ModelError::Numeric("the decomposition produced non-finite values".into())
+}
+
+/// The decomposition of a signed basis and its style coordinates V (row p = person p).
+fn assemble(basis: ColumnMajor, v: Mat<f64>, singular_values: Vec<f64>) -> Decomposition {
+    let j = v.ncols();
+    let styles: Vec<Vec<f64>> = (0..v.nrows())
         .map(|r| (0..j).map(|c| v[(r, c)]).collect())
         .collect();
     let mean = mean_of(&styles, j);
-    Ok(Decomposition {
+    Decomposition {
         basis,
         styles,
         mean,
-        singular_values: sv,
-    })
+        singular_values,
+    }
 }
 
 /// Mean of equal-length vectors.
@@ -119,7 +219,7 @@ pub(crate) fn mean_of(vs: &[Vec<f64>], len: usize) -> Vec<f64> {
 #[derive(Clone, Debug)]
 pub struct GeometryBasis {
     /// D = U_g Sigma_g, 3N x J_g.
-    pub d: Mat<f64>,
+    pub d: ColumnMajor,
     /// s_g^p of each training person.
     pub styles: Vec<Vec<f64>>,
     /// Mean geometry style s_g bar (D s_g bar is the mean face).
@@ -137,7 +237,7 @@ impl GeometryBasis {
 #[derive(Clone, Debug)]
 pub struct MotionBasis {
     /// E_e, L x J with L = (Nc+3) * 3N; row k*3N + i is C[k, i].
-    pub e: Mat<f64>,
+    pub e: ColumnMajor,
     /// s_b^{p,e} of each training person.
     pub styles: Vec<Vec<f64>>,
     /// Mean motion style.

@@ -14,7 +14,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use faer::Mat;
+use super::column_major::ColumnMajor;
 
 use super::codec::{DecodeError, Reader, Writer};
 use super::{
@@ -214,22 +214,17 @@ impl FaceModel {
     }
 }
 
-fn write_basis(w: &mut Writer, m: &Mat<f64>, styles: &[Vec<f64>], mean: &[f64]) {
+fn write_basis(w: &mut Writer, m: &ColumnMajor, styles: &[Vec<f64>], mean: &[f64]) {
     w.len(m.nrows());
     w.len(m.ncols());
-    for j in 0..m.ncols() {
-        let col = m.col(j);
-        for i in 0..m.nrows() {
-            w.f64(col[i]);
-        }
-    }
+    m.as_slice().iter().for_each(|&x| w.f64(x));
     w.len(styles.len());
     styles.iter().for_each(|s| w.f64s(s));
     w.f64s(mean);
 }
 
 /// A decoded basis: (matrix, styles, mean).
-type Basis = (Mat<f64>, Vec<Vec<f64>>, Vec<f64>);
+type Basis = (ColumnMajor, Vec<Vec<f64>>, Vec<f64>);
 
 /// (basis, styles, mean) with `rows` x J, J <= people, styles people x J.
 fn read_basis(
@@ -255,12 +250,13 @@ fn read_basis(
     {
         return r.fail(format!("{what}: {rows} x {nc} values exceed the payload"));
     }
-    let mut m = Mat::<f64>::zeros(rows, nc);
-    for j in 0..nc {
-        for i in 0..rows {
-            m[(i, j)] = r.f64(what)?;
-        }
+    let mut data = Vec::with_capacity(rows * nc);
+    for _ in 0..rows * nc {
+        data.push(r.f64(what)?);
     }
+    let Some(m) = ColumnMajor::new(data, rows, nc) else {
+        return r.fail(format!("{what}: {rows} x {nc} values"));
+    };
     let at = r.pos;
     let ns = r.count(8, what)?;
     if ns != people {

@@ -3,15 +3,16 @@
 
 use std::collections::HashMap;
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatMut, MatRef, Par};
+use faer::{Mat, MatRef};
 
 use super::ModelError;
-use super::bilinear::{Decomposition, GeometryBasis, MotionBasis, SvdMethod, decompose};
+use super::bilinear::{
+    Decomposition, GeometryBasis, MotionBasis, SvdMethod, decompose, decompose_with_gram,
+};
 use super::config::FitConfig;
 use super::embedding::angles_of;
+use super::fit_pass::{SequenceFit, Stacked, stacked_coefficients};
 use super::grbf::{Grbf, MappingSolver};
 use crate::face::{Dataset, FeatureMap, Polygons};
 
@@ -36,7 +37,8 @@ pub struct FaceModel {
     pub(crate) basis_gram: Vec<OnceLock<Mat<f64>>>,
 }
 
-/// Receives (sequences done, sequences in all) while fitting; called from worker threads.
+/// Receives (work blocks done, work blocks in all) while fitting; called from worker
+/// threads.
 pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 
 impl FaceModel {
@@ -71,7 +73,6 @@ impl FaceModel {
         let d = 3 * n;
         let grbf = Grbf::new(cfg.centres, cfg.kernel);
         let k = grbf.dim();
-        let l = k * d;
         let (np, ne) = (people.len(), expressions.len());
 
         // Geometry: mean over expressions of each person's neutral frame.
@@ -120,50 +121,46 @@ impl FaceModel {
             }
         }
 
-        // Mapping coefficients straight into F_e (column p = row-major vec of C^{p,e}).
-        let mut f: Vec<Vec<f64>> = (0..ne).map(|_| vec![0.0; l * np]).collect();
-        let mut jobs: Vec<Job<'_>> = Vec::with_capacity(np * ne);
-        for (e, fe) in f.iter_mut().enumerate() {
-            for (p, col) in fe.chunks_mut(l).enumerate() {
-                let (si, solver, kept) = &tasks[p][e];
-                jobs.push(Job {
-                    col,
-                    person: p,
-                    sequence: *si,
-                    solver: *solver,
-                    kept,
-                });
-            }
-        }
-        let done = AtomicUsize::new(0);
-        let total = jobs.len();
-        let threads = std::thread::available_parallelism()
-            .map(|t| t.get())
-            .unwrap_or(1)
-            .min(total)
-            .max(1);
-        let per = total.div_ceil(threads);
-        let (gamma, solvers, done) = (&gamma, &solvers, &done);
-        std::thread::scope(|scope| {
-            let mut rest = jobs;
-            while !rest.is_empty() {
-                let tail = rest.split_off(per.min(rest.len()));
-                let chunk = std::mem::replace(&mut rest, tail);
-                scope.spawn(move || {
-                    for job in chunk {
-                        let frames = data.sequences[job.sequence].frames.frames();
-                        let used: Vec<&[f64]> =
-                            job.kept.iter().map(|&t| frames[t].as_slice()).collect();
-                        let g = &gamma[job.person * d..(job.person + 1) * d];
-                        fit_sequence(job.col, solvers[job.solver].operator(), &used, g, k);
-                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-                    }
-                });
-            }
+        // Every frame must be finite. The frames the fit uses are checked for free: a
+        // non-finite one makes its F_e Gram matrix non-finite. Only the frames left out are
+        // scanned up front; either way the error comes from one ordered scan.
+        let unused_bad = tasks.iter().flatten().any(|(si, _, kept)| {
+            let frames = data.sequences[*si].frames.frames();
+            (0..frames.len())
+                .filter(|t| kept.binary_search(t).is_err())
+                .any(|t| frames[t].iter().any(|v| !v.is_finite()))
         });
+        if unused_bad {
+            return Err(first_non_finite(data));
+        }
+
+        let gamma_ref = &gamma;
+        let sequences: Vec<Vec<SequenceFit<'_>>> = (0..ne)
+            .map(|e| {
+                (0..np)
+                    .map(|p| {
+                        let (si, solver, kept) = &tasks[p][e];
+                        let frames = data.sequences[*si].frames.frames();
+                        SequenceFit {
+                            frames: kept.iter().map(|&t| frames[t].as_slice()).collect(),
+                            neutral: &gamma_ref[p * d..(p + 1) * d],
+                            operator: solvers[*solver].operator(),
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let stacked = stacked_coefficients(&sequences, d, k, progress);
+        drop(sequences);
+        if stacked
+            .iter()
+            .any(|s| !super::linalg::all_finite(s.gram.as_ref()))
+        {
+            return Err(first_non_finite(data));
+        }
 
         let geo = decompose(
-            MatRef::from_column_major_slice(gamma, d, np),
+            MatRef::from_column_major_slice(&gamma, d, np),
             cfg.geometry_dims,
             SvdMethod::Gram,
         )?;
@@ -173,17 +170,13 @@ impl FaceModel {
             mean: geo.mean,
         };
         let mut motion = Vec::with_capacity(ne);
-        for fe in &f {
+        for Stacked { f, gram } in stacked {
             let Decomposition {
                 basis,
                 styles,
                 mean,
                 ..
-            } = decompose(
-                MatRef::from_column_major_slice(fe, l, np),
-                cfg.motion_dims,
-                SvdMethod::Gram,
-            )?;
+            } = decompose_with_gram(f, gram.as_ref(), cfg.motion_dims)?;
             motion.push(MotionBasis {
                 e: basis,
                 styles,
@@ -310,37 +303,26 @@ impl FaceModel {
     }
 }
 
-/// One sequence's share of the fit: where its coefficients go and what they come from.
-struct Job<'a> {
-    col: &'a mut [f64],
-    person: usize,
-    sequence: usize,
-    solver: usize,
-    kept: &'a [usize],
-}
-
-/// Writes C (row-major, i.e. C^T column-major d x K) of one
-/// sequence into `col`, C^T = M^T A^T with M^T the d x n motion of the used frames.
-fn fit_sequence(col: &mut [f64], a: MatRef<'_, f64>, frames: &[&[f64]], g: &[f64], k: usize) {
-    let d = g.len();
-    let mut mt = Mat::<f64>::zeros(d, frames.len());
-    for (t, f) in frames.iter().enumerate() {
-        for ((o, y), gv) in mt.col_as_slice_mut(t).iter_mut().zip(f.iter()).zip(g) {
-            *o = y - gv;
+/// The first non-finite coordinate of the dataset, in sequence, frame and vertex order, as
+/// an error (a generic numeric error if there is none, i.e. the fit overflowed).
+fn first_non_finite(data: &Dataset) -> ModelError {
+    for (i, s) in data.sequences.iter().enumerate() {
+        for (t, f) in s.frames.frames().iter().enumerate() {
+            if let Some(j) = f.iter().position(|v| !v.is_finite()) {
+                return ModelError::Data(format!(
+                    "sequence {} ({}/{}): frame {t}, vertex {}: non-finite coordinate",
+                    i,
+                    s.person,
+                    s.expression,
+                    j / 3
+                ));
+            }
         }
     }
-    let dst = MatMut::from_column_major_slice_mut(col, d, k);
-    matmul(
-        dst,
-        Accum::Replace,
-        mt.as_ref(),
-        a.transpose(),
-        1.0,
-        Par::Seq,
-    );
+    ModelError::Numeric("the fit overflowed: the mapping coefficients are not finite".into())
 }
 
-/// Checks the dataset is a complete people x expressions grid of finite, same-size frames and
+/// Checks the dataset is a complete people x expressions grid of same-size frames and
 /// returns grid[p][e] = sequence index.
 fn check_dataset(
     data: &Dataset,
@@ -365,14 +347,6 @@ fn check_dataset(
         }
         if s.frames.n_frames() == 0 {
             return Err(ModelError::Data(format!("{name}: no frames")));
-        }
-        for (t, f) in s.frames.frames().iter().enumerate() {
-            if let Some(j) = f.iter().position(|v| !v.is_finite()) {
-                return Err(ModelError::Data(format!(
-                    "{name}: frame {t}, vertex {}: non-finite coordinate",
-                    j / 3
-                )));
-            }
         }
         let p = people.iter().position(|x| *x == s.person).unwrap_or(0);
         let e = expressions

@@ -30,7 +30,7 @@ impl FaceModel {
     pub fn project_geometry(&self, neutral: &[f64]) -> Result<Vec<f64>, ModelError> {
         self.check_frame(neutral, "neutral")?;
         let d = &self.geometry.d;
-        let dtd = d.transpose() * d;
+        let dtd = d.as_ref().transpose() * d.as_ref();
         let rhs: Vec<f64> = (0..d.ncols())
             .map(|j| (0..d.nrows()).map(|i| d[(i, j)] * neutral[i]).sum())
             .collect();

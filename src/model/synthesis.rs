@@ -227,7 +227,7 @@ impl FaceModel {
         let sg = self.geometry_style(&style.alpha, style.gamma);
         let geo = &self.geometry.d;
         // Rows of D and E for the chosen coordinates only.
-        let row_dot = |m: &faer::Mat<f64>, row: usize, w: &[f64]| -> f64 {
+        let row_dot = |m: &super::ColumnMajor, row: usize, w: &[f64]| -> f64 {
             w.iter().enumerate().map(|(j, x)| m[(row, j)] * x).sum()
         };
         let mut base = vec![0.0f64; len];

@@ -1,0 +1,311 @@
+//! The hot loops of fitting, each compiled three ways and picked at run time (the default
+//! x86-64 target has only SSE2): AVX-512, AVX2+FMA, and plain. They compute the mapping
+//! coefficients of a block of coordinates, the dot products of the Gram matrices, and the
+//! in-place rotation of stacked coefficients into a basis.
+
+/// The widest register tile (coordinates) any variant uses.
+pub(crate) const MAX_W: usize = 16;
+
+/// Defines `$name` calling `$body::<W>` with a multiply-add, in the variant the CPU runs
+/// best: 16-wide tiles with AVX-512, 8-wide with AVX2+FMA, 8-wide plain otherwise.
+macro_rules! dispatch {
+    ($(#[$doc:meta])* $name:ident, ($($arg:ident: $ty:ty),*) -> $ret:ty, $body:ident) => {
+        $(#[$doc])*
+        pub(crate) fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    #[target_feature(enable = "avx512f,avx2,fma")]
+                    fn wide($($arg: $ty),*) -> $ret {
+                        $body::<16>($($arg),*, |a: f64, b: f64, c: f64| a.mul_add(b, c))
+                    }
+                    // SAFETY: the CPU supports the features `wide` is compiled for.
+                    return unsafe { wide($($arg),*) };
+                }
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    #[target_feature(enable = "avx2,fma")]
+                    fn fused($($arg: $ty),*) -> $ret {
+                        $body::<8>($($arg),*, |a: f64, b: f64, c: f64| a.mul_add(b, c))
+                    }
+                    // SAFETY: the CPU supports the features `fused` is compiled for.
+                    return unsafe { fused($($arg),*) };
+                }
+            }
+            $body::<8>($($arg),*, |a: f64, b: f64, c: f64| a * b + c)
+        }
+    };
+}
+
+dispatch!(
+    /// y[r][i] = sum_t a[r * n + t] * (frames[t][i] - g[i]) for every row r of y and
+    /// i < g.len(), with n = frames.len(): one block of coordinates of one sequence's
+    /// mapping coefficients. a is y.len() x n, row-major; every frame and every row of y
+    /// is at least g.len() long; `x` is scratch of at least n * (g.len() + MAX_W) values.
+    mapping_block,
+    (y: &mut [&mut [f64]], frames: &[&[f64]], g: &[f64], a: &[f64], x: &mut [f64]) -> (),
+    mapping_block_body
+);
+
+dispatch!(
+    /// In place, every row x of the P equal-length columns `cols` becomes x V in its first
+    /// `j` columns (V is P x j, row-major in `v`), and `peaks[c]` the largest magnitude in
+    /// output column c. `tmp` holds 2 P [`MAX_W`] values, `peaks` at least j.
+    rotate_block,
+    (cols: &mut [&mut [f64]], v: &[f64], j: usize, tmp: &mut [f64], peaks: &mut [f64]) -> (),
+    rotate_block_body
+);
+
+dispatch!(
+    /// Sum of a[i] * b[i] over the shorter length, accumulated in lanes.
+    dot,
+    (a: &[f64], b: &[f64]) -> f64,
+    dot_body
+);
+
+/// [`mapping_block`] with W-wide tiles.
+#[inline(always)]
+fn mapping_block_body<const W: usize>(
+    y: &mut [&mut [f64]],
+    frames: &[&[f64]],
+    g: &[f64],
+    a: &[f64],
+    x: &mut [f64],
+    fma: impl Fn(f64, f64, f64) -> f64 + Copy,
+) {
+    let n = frames.len();
+    let len = g.len();
+    let chunks = len.div_ceil(W);
+    // Centre the frames into tiles: tile c holds coordinates c*W.. of every frame, frame
+    // after frame, so the multiply below reads memory in order. Each frame is read in
+    // order too (the hardware prefetches both); the last tile is padded with zeros.
+    let x = &mut x[..chunks * n * W];
+    let full = len / W;
+    for (t, frame) in frames.iter().enumerate() {
+        let (body, rest) = frame[..len].split_at(full * W);
+        let (gb, gr) = g.split_at(full * W);
+        for (c, (src, gc)) in body.chunks_exact(W).zip(gb.chunks_exact(W)).enumerate() {
+            // Through a local tile, which cannot alias the frame, so this vectorises.
+            let mut tile = [0.0f64; W];
+            for w in 0..W {
+                tile[w] = src[w] - gc[w];
+            }
+            let at = (c * n + t) * W;
+            x[at..at + W].copy_from_slice(&tile);
+        }
+        if !rest.is_empty() {
+            let at = (full * n + t) * W;
+            let dst = &mut x[at..at + W];
+            dst.fill(0.0);
+            for ((d, v), gv) in dst.iter_mut().zip(rest).zip(gr) {
+                *d = v - gv;
+            }
+        }
+    }
+    // Rows per pass over x: as many accumulators as the registers hold (7 x 2 of 32
+    // AVX-512 registers, 6 x 2 of 16 AVX2 ones, 6 x 4 of 32 NEON ones), split evenly.
+    let max_rows = if W >= 16 { 7 } else { 6 };
+    let k = y.len();
+    let mut r = 0;
+    while r < k {
+        let left = k - r;
+        r += match left.div_ceil(left.div_ceil(max_rows)) {
+            1 => mapping_rows::<1, W>(y, x, a, n, len, r, fma),
+            2 => mapping_rows::<2, W>(y, x, a, n, len, r, fma),
+            3 => mapping_rows::<3, W>(y, x, a, n, len, r, fma),
+            4 => mapping_rows::<4, W>(y, x, a, n, len, r, fma),
+            5 => mapping_rows::<5, W>(y, x, a, n, len, r, fma),
+            6 => mapping_rows::<6, W>(y, x, a, n, len, r, fma),
+            _ => mapping_rows::<7, W>(y, x, a, n, len, r, fma),
+        };
+    }
+}
+
+/// Rows r0..r0+R of [`mapping_block_body`] from the tiles `x`, one tile at a time in
+/// registers; returns R.
+#[inline(always)]
+fn mapping_rows<const R: usize, const W: usize>(
+    y: &mut [&mut [f64]],
+    x: &[f64],
+    a: &[f64],
+    n: usize,
+    len: usize,
+    r0: usize,
+    fma: impl Fn(f64, f64, f64) -> f64 + Copy,
+) -> usize {
+    let coef: [&[f64]; R] = std::array::from_fn(|r| &a[(r0 + r) * n..(r0 + r + 1) * n]);
+    for (c, tile) in x.chunks_exact(n * W).enumerate() {
+        let mut acc = [[0.0f64; W]; R];
+        for (t, xt) in tile.chunks_exact(W).enumerate() {
+            for r in 0..R {
+                let cr = coef[r][t];
+                for w in 0..W {
+                    acc[r][w] = fma(cr, xt[w], acc[r][w]);
+                }
+            }
+        }
+        // Constant indices on `acc` only, so it stays in registers.
+        let i = c * W;
+        if i + W <= len {
+            for r in 0..R {
+                let out = &mut y[r0 + r][i..i + W];
+                #[allow(clippy::manual_memcpy)] // a slice copy would put `acc` in memory
+                for w in 0..W {
+                    out[w] = acc[r][w];
+                }
+            }
+        } else {
+            for r in 0..R {
+                let row = acc[r];
+                y[r0 + r][i..len].copy_from_slice(&row[..len - i]);
+            }
+        }
+    }
+    R
+}
+
+/// [`rotate_block`] with W-wide tiles.
+#[inline(always)]
+fn rotate_block_body<const W: usize>(
+    cols: &mut [&mut [f64]],
+    v: &[f64],
+    j: usize,
+    tmp: &mut [f64],
+    peaks: &mut [f64],
+    fma: impl Fn(f64, f64, f64) -> f64 + Copy,
+) {
+    let p = cols.len();
+    let len = cols.first().map_or(0, |c| c.len());
+    let (rows, lanes) = tmp.split_at_mut(p * W);
+    let lanes = &mut lanes[..j * W];
+    lanes.fill(0.0);
+    let mut i = 0;
+    while i + W <= len {
+        for (q, col) in cols.iter().enumerate() {
+            rows[q * W..(q + 1) * W].copy_from_slice(&col[i..i + W]);
+        }
+        for c in 0..j {
+            let mut o = [0.0f64; W];
+            for q in 0..p {
+                let vq = v[q * j + c];
+                let x = &rows[q * W..(q + 1) * W];
+                for w in 0..W {
+                    o[w] = fma(vq, x[w], o[w]);
+                }
+            }
+            // Constant indices on `o` only, so it stays in registers.
+            let out = &mut cols[c][i..i + W];
+            let lane = &mut lanes[c * W..(c + 1) * W];
+            for w in 0..W {
+                out[w] = o[w];
+                lane[w] = lane[w].max(o[w].abs());
+            }
+        }
+        i += W;
+    }
+    for (c, peak) in peaks[..j].iter_mut().enumerate() {
+        *peak = lanes[c * W..(c + 1) * W].iter().fold(0.0, |m, x| m.max(*x));
+    }
+    for ii in i..len {
+        for (q, col) in cols.iter().enumerate() {
+            rows[q] = col[ii];
+        }
+        for (c, peak) in peaks[..j].iter_mut().enumerate() {
+            let mut o = 0.0;
+            for q in 0..p {
+                o = fma(v[q * j + c], rows[q], o);
+            }
+            cols[c][ii] = o;
+            *peak = peak.max(o.abs());
+        }
+    }
+}
+
+/// [`dot`] with W lanes.
+#[inline(always)]
+fn dot_body<const W: usize>(
+    a: &[f64],
+    b: &[f64],
+    fma: impl Fn(f64, f64, f64) -> f64 + Copy,
+) -> f64 {
+    let mut lanes = [0.0f64; W];
+    let (ca, cb) = (a.chunks_exact(W), b.chunks_exact(W));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for w in 0..W {
+            lanes[w] = fma(x[w], y[w], lanes[w]);
+        }
+    }
+    let tail = ra.iter().zip(rb).fold(0.0, |s, (x, y)| fma(*x, *y, s));
+    lanes.iter().sum::<f64>() + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mapping_block_matches_the_formula() {
+        for (k, len, n) in [(13, 37, 5), (1, 8, 1), (6, 3, 7), (4, 16, 2)] {
+            let frames: Vec<Vec<f64>> = (0..n)
+                .map(|t| {
+                    (0..len)
+                        .map(|i| ((i * 3 + t * 7) % 11) as f64 - 2.0)
+                        .collect()
+                })
+                .collect();
+            let refs: Vec<&[f64]> = frames.iter().map(|f| f.as_slice()).collect();
+            let g: Vec<f64> = (0..len).map(|i| i as f64 * 0.25).collect();
+            let a: Vec<f64> = (0..k * n).map(|i| (i % 5) as f64 * 0.5 - 1.0).collect();
+            let mut rows = vec![vec![f64::NAN; len]; k];
+            let mut y: Vec<&mut [f64]> = rows.iter_mut().map(|r| r.as_mut_slice()).collect();
+            let mut x = vec![f64::NAN; n * (len + MAX_W)];
+            mapping_block(&mut y, &refs, &g, &a, &mut x);
+            for r in 0..k {
+                for i in 0..len {
+                    let want: f64 = (0..n).map(|t| a[r * n + t] * (frames[t][i] - g[i])).sum();
+                    assert!((rows[r][i] - want).abs() < 1e-12, "k{k} len{len} r{r} i{i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rotate_block_matches_the_formula() {
+        for (p, j, len) in [(6, 6, 29), (3, 2, 8), (1, 1, 5)] {
+            let orig: Vec<Vec<f64>> = (0..p)
+                .map(|q| {
+                    (0..len)
+                        .map(|i| ((i * 5 + q * 3) % 7) as f64 - 3.0)
+                        .collect()
+                })
+                .collect();
+            let v: Vec<f64> = (0..p * j).map(|i| (i % 4) as f64 - 1.5).collect();
+            let mut cols = orig.clone();
+            let mut refs: Vec<&mut [f64]> = cols.iter_mut().map(|c| c.as_mut_slice()).collect();
+            let mut tmp = vec![0.0; 2 * p * MAX_W];
+            let mut peaks = vec![0.0; j];
+            rotate_block(&mut refs, &v, j, &mut tmp, &mut peaks);
+            for c in 0..j {
+                let mut peak = 0.0f64;
+                for i in 0..len {
+                    let want: f64 = (0..p).map(|q| orig[q][i] * v[q * j + c]).sum();
+                    assert!((cols[c][i] - want).abs() < 1e-12);
+                    peak = peak.max(want.abs());
+                }
+                assert_eq!(peaks[c], peak);
+            }
+        }
+    }
+
+    #[test]
+    fn dot_matches_the_sum() {
+        let a: Vec<f64> = (0..21).map(|i| i as f64).collect();
+        let b: Vec<f64> = (0..21).map(|i| 1.0 - i as f64 * 0.5).collect();
+        let want: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert!((dot(&a, &b) - want).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,245 @@
+//! The fitting pass over the data: every sequence's GRBF mapping coefficients (method note
+//! §2) written straight into the stacked matrices F_e that the decomposition needs, with
+//! F_e^T F_e summed on the way while each block is still in cache.
+//!
+//! The work is cut by coordinates, not by sequence: a block of [`BLOCK`] coordinates of
+//! every sequence is one task, so a single read of the frames yields the coefficients and
+//! the block's share of the Gram matrices (computed while the block is in cache). The
+//! blocks are fixed (not derived from the thread count) and their Gram shares are summed
+//! in block order, so the fitted model does not depend on how many threads ran.
+
+use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use faer::{Mat, MatRef};
+
+use super::column_major::ColumnMajor;
+use super::fit_kernels::{MAX_W, dot, mapping_block};
+use super::parallel::map_parallel_with;
+
+/// Coordinates per task.
+pub(crate) const BLOCK: usize = 1024;
+
+/// What one sequence brings to the fit: the frames it is fitted on, its person's neutral
+/// geometry g and the mapping operator A (K x n), so that C^T = (M - g 1^T)^T A^T with the
+/// used frames as the columns of M.
+pub(crate) struct SequenceFit<'a> {
+    /// The used frames, each 3N long.
+    pub frames: Vec<&'a [f64]>,
+    /// The person's neutral geometry, 3N long.
+    pub neutral: &'a [f64],
+    /// A = the least-squares operator of the sequence's kept angles, K x frames.len().
+    pub operator: MatRef<'a, f64>,
+}
+
+/// One expression's stacked coefficients and their Gram matrix.
+pub(crate) struct Stacked {
+    /// F_e, L x P with L = K * 3N: column p is the row-major vec of C^{p,e}.
+    pub f: ColumnMajor,
+    /// F_e^T F_e, P x P.
+    pub gram: Mat<f64>,
+}
+
+/// Fits `sequences[e][p]` (every person in every expression; `d` = 3N coordinates, `k` =
+/// GRBF dimension) and returns F_e and F_e^T F_e per expression. `progress(done, total)`
+/// is called from worker threads as blocks finish.
+pub(crate) fn stacked_coefficients(
+    sequences: &[Vec<SequenceFit<'_>>],
+    d: usize,
+    k: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Vec<Stacked> {
+    let ne = sequences.len();
+    let np = sequences.first().map_or(0, |row| row.len());
+    // Each operator row-major, as the kernel reads it.
+    let operators: Vec<Vec<Vec<f64>>> = sequences
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|s| {
+                    let a = s.operator;
+                    (0..a.nrows())
+                        .flat_map(|r| (0..a.ncols()).map(move |c| a[(r, c)]))
+                        .collect()
+                })
+                .collect()
+        })
+        .collect();
+    // F_e is written once, straight into uninitialised capacity: zeroing it first would
+    // double the memory traffic of the largest buffers of the fit.
+    let len_f = k * d * np;
+    let mut fs: Vec<Vec<f64>> = (0..ne).map(|_| Vec::with_capacity(len_f)).collect();
+    let n_blocks = d.div_ceil(BLOCK);
+
+    // Hand each block its segments of every F_e: index (e * P + p) * K + j is the part of
+    // row j of C^{p,e} that the block covers. The segments partition each F_e.
+    let mut tasks: Vec<Vec<&mut [MaybeUninit<f64>]>> = (0..n_blocks)
+        .map(|_| Vec::with_capacity(ne * np * k))
+        .collect();
+    if d > 0 {
+        for f in fs.iter_mut() {
+            for row in f.spare_capacity_mut()[..len_f].chunks_mut(d) {
+                for (task, seg) in tasks.iter_mut().zip(row.chunks_mut(BLOCK)) {
+                    task.push(seg);
+                }
+            }
+        }
+    }
+
+    let done = AtomicUsize::new(0);
+    let n_max = sequences
+        .iter()
+        .flatten()
+        .map(|s| s.frames.len())
+        .max()
+        .unwrap_or(0);
+    let grams = map_parallel_with(
+        tasks.into_iter().enumerate().collect(),
+        || Scratch {
+            x: vec![0.0; (BLOCK + MAX_W) * n_max],
+            y: vec![0.0; BLOCK * k * np],
+        },
+        |scratch, (b, mut segs)| {
+            let range = b * BLOCK..(b * BLOCK + BLOCK).min(d);
+            let len = range.len();
+            let mut grams = Vec::with_capacity(ne);
+            for (e, row) in sequences.iter().enumerate() {
+                // Person p's coefficients, row j at y[(p * K + j) * len..], stay in cache
+                // for the Gram matrix before they are stored.
+                let y = &mut scratch.y[..np * k * len];
+                for ((s, yp), op) in row
+                    .iter()
+                    .zip(y.chunks_exact_mut(k * len))
+                    .zip(&operators[e])
+                {
+                    let frames: Vec<&[f64]> = s.frames.iter().map(|f| &f[range.clone()]).collect();
+                    let mut rows: Vec<&mut [f64]> = yp.chunks_exact_mut(len).collect();
+                    mapping_block(
+                        &mut rows,
+                        &frames,
+                        &s.neutral[range.clone()],
+                        op,
+                        &mut scratch.x,
+                    );
+                }
+                let y = &scratch.y[..np * k * len];
+                let person = |p: usize| &y[p * k * len..(p + 1) * k * len];
+                let mut gram = Mat::<f64>::zeros(np, np);
+                for p in 0..np {
+                    for q in 0..=p {
+                        let g = dot(person(p), person(q));
+                        gram[(p, q)] = g;
+                        gram[(q, p)] = g;
+                    }
+                }
+                grams.push(gram);
+                let first = e * np * k;
+                for (seg, src) in segs[first..first + np * k]
+                    .iter_mut()
+                    .zip(y.chunks_exact(len))
+                {
+                    for (d, s) in seg.iter_mut().zip(src) {
+                        d.write(*s);
+                    }
+                }
+            }
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, n_blocks);
+            grams
+        },
+    );
+
+    let mut out = Vec::with_capacity(ne);
+    for (mut f, e) in fs.into_iter().zip(0..) {
+        // SAFETY: the segments partition the first len_f elements of the capacity and
+        // every block task wrote each of its segments in full (a panicking task would have
+        // ended the scope before this point).
+        unsafe { f.set_len(len_f) };
+        let mut gram = Mat::<f64>::zeros(np, np);
+        for block in &grams {
+            gram += &block[e];
+        }
+        out.push(Stacked {
+            f: ColumnMajor::new(f, k * d, np).expect("len_f = K * 3N * P"),
+            gram,
+        });
+    }
+    out
+}
+
+/// Per-thread buffers: the block's frame tiles and every person's coefficients.
+struct Scratch {
+    x: Vec<f64>,
+    y: Vec<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blocked pass agrees with the plain formula C^T = (M - g 1^T)^T A^T, including a
+    /// last block shorter than the others and sequences with different frame counts.
+    #[test]
+    fn matches_the_direct_product() {
+        let d = BLOCK + 37;
+        let k = 3;
+        let frame = |s: usize, t: usize| -> Vec<f64> {
+            (0..d)
+                .map(|i| ((i * 7 + t * 13 + s * 29) % 101) as f64 * 0.01 + s as f64)
+                .collect()
+        };
+        let counts = [[5usize, 4], [3, 6]];
+        let frames: Vec<Vec<Vec<Vec<f64>>>> = (0..2)
+            .map(|e| {
+                (0..2)
+                    .map(|p| (0..counts[e][p]).map(|t| frame(e * 2 + p, t)).collect())
+                    .collect()
+            })
+            .collect();
+        let neutrals: Vec<Vec<f64>> = (0..2).map(|p| frame(10 + p, 0)).collect();
+        let ops: Vec<Vec<Mat<f64>>> = (0..2)
+            .map(|e| {
+                (0..2)
+                    .map(|p| {
+                        Mat::from_fn(k, counts[e][p], |r, c| {
+                            (r as f64 + 1.0) * 0.3 - c as f64 * 0.1 + e as f64
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let seqs: Vec<Vec<SequenceFit<'_>>> = (0..2)
+            .map(|e| {
+                (0..2)
+                    .map(|p| SequenceFit {
+                        frames: frames[e][p].iter().map(|f| f.as_slice()).collect(),
+                        neutral: &neutrals[p],
+                        operator: ops[e][p].as_ref(),
+                    })
+                    .collect()
+            })
+            .collect();
+        let out = stacked_coefficients(&seqs, d, k, &|_, _| {});
+        for e in 0..2 {
+            for p in 0..2 {
+                let a = &ops[e][p];
+                for j in 0..k {
+                    for i in [0, 1, BLOCK - 1, BLOCK, d - 1] {
+                        let want: f64 = (0..counts[e][p])
+                            .map(|t| (frames[e][p][t][i] - neutrals[p][i]) * a[(j, t)])
+                            .sum();
+                        let got = out[e].f[(j * d + i, p)];
+                        assert!((got - want).abs() < 1e-9, "e{e} p{p} j{j} i{i}");
+                    }
+                }
+            }
+            let f = out[e].f.as_ref();
+            let gram = f.transpose() * f;
+            for a in 0..2 {
+                for b in 0..2 {
+                    let rel = (out[e].gram[(a, b)] - gram[(a, b)]).abs() / gram[(a, a)];
+                    assert!(rel < 1e-12);
+                }
+            }
+        }
+    }
+}
