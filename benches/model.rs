@@ -207,16 +207,19 @@ fn paired(
     mut ours: impl FnMut() -> f64,
 ) -> (f64, Option<(f64, f64)>) {
     let (mut mine, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    // Both sides start each run after the same pause: OpenBLAS's worker threads spin for a
+    // while after a call (they must not take our cores), and a run straight after another
+    // is slower on this machine than one after a rest.
+    let pause = || std::thread::sleep(std::time::Duration::from_millis(200));
     for _ in 0..rounds {
+        pause();
         let m = ours();
         mine.push(m);
         if let Some(np) = numpy.as_mut() {
+            pause();
             let t = np.time(what) * scale;
             theirs.push(t);
             ratios.push(t / m);
-            // OpenBLAS's worker threads spin for a while after each call; let them settle
-            // so they do not take our cores in the next round.
-            std::thread::sleep(std::time::Duration::from_millis(200));
         }
     }
     let theirs = (!theirs.is_empty()).then(|| (median(theirs), median(ratios)));

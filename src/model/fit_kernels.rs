@@ -1,44 +1,11 @@
-//! The hot loops of fitting, each compiled three ways and picked at run time (the default
-//! x86-64 target has only SSE2): AVX-512, AVX2+FMA, and plain. They compute the mapping
-//! coefficients of a block of coordinates, the dot products of the Gram matrices, and the
-//! in-place rotation of stacked coefficients into a basis.
+//! The hot loops of fitting, each compiled three ways and picked at run time by
+//! [`dispatch`]: the mapping coefficients of a block of coordinates, the dot products of the
+//! Gram matrices, and the in-place rotation of stacked coefficients into a basis.
 
 /// The widest register tile (coordinates) any variant uses.
 pub(crate) const MAX_W: usize = 16;
 
-/// Defines `$name` calling `$body::<W>` with a multiply-add, in the variant the CPU runs
-/// best: 16-wide tiles with AVX-512, 8-wide with AVX2+FMA, 8-wide plain otherwise.
-macro_rules! dispatch {
-    ($(#[$doc:meta])* $name:ident, ($($arg:ident: $ty:ty),*) -> $ret:ty, $body:ident) => {
-        $(#[$doc])*
-        pub(crate) fn $name($($arg: $ty),*) -> $ret {
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("fma")
-                {
-                    #[target_feature(enable = "avx512f,avx2,fma")]
-                    fn wide($($arg: $ty),*) -> $ret {
-                        $body::<16>($($arg),*, |a: f64, b: f64, c: f64| a.mul_add(b, c))
-                    }
-                    // SAFETY: the CPU supports the features `wide` is compiled for.
-                    return unsafe { wide($($arg),*) };
-                }
-                if std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-                {
-                    #[target_feature(enable = "avx2,fma")]
-                    fn fused($($arg: $ty),*) -> $ret {
-                        $body::<8>($($arg),*, |a: f64, b: f64, c: f64| a.mul_add(b, c))
-                    }
-                    // SAFETY: the CPU supports the features `fused` is compiled for.
-                    return unsafe { fused($($arg),*) };
-                }
-            }
-            $body::<8>($($arg),*, |a: f64, b: f64, c: f64| a * b + c)
-        }
-    };
-}
+use super::kernels::dispatch;
 
 dispatch!(
     /// y[r][i] = sum_t a[r * n + t] * (frames[t][i] - g[i]) for every row r of y and
@@ -47,7 +14,10 @@ dispatch!(
     /// is at least g.len() long; `x` is scratch of at least n * (g.len() + MAX_W) values.
     mapping_block,
     (y: &mut [&mut [f64]], frames: &[&[f64]], g: &[f64], a: &[f64], x: &mut [f64]) -> (),
-    mapping_block_body
+    mapping_block_body,
+    16,
+    8,
+    8
 );
 
 dispatch!(
@@ -56,14 +26,20 @@ dispatch!(
     /// output column c. `tmp` holds 2 P [`MAX_W`] values, `peaks` at least j.
     rotate_block,
     (cols: &mut [&mut [f64]], v: &[f64], j: usize, tmp: &mut [f64], peaks: &mut [f64]) -> (),
-    rotate_block_body
+    rotate_block_body,
+    16,
+    8,
+    8
 );
 
 dispatch!(
     /// Sum of a[i] * b[i] over the shorter length, accumulated in lanes.
     dot,
     (a: &[f64], b: &[f64]) -> f64,
-    dot_body
+    dot_body,
+    16,
+    8,
+    8
 );
 
 /// [`mapping_block`] with W-wide tiles.
