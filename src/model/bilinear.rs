@@ -6,7 +6,7 @@ use faer::{Mat, MatRef, Side};
 use super::column_major::ColumnMajor;
 
 use super::ModelError;
-use super::fit_kernels::{MAX_W, rotate_block};
+use super::fit_kernels::{MAX_W, dot, rotate_block};
 use super::parallel::map_parallel_with;
 
 /// How the uncentred SVD of a tall L x P matrix is computed.
@@ -42,8 +42,9 @@ pub fn decompose(
 ) -> Result<Decomposition, ModelError> {
     match method {
         SvdMethod::Gram => {
-            let gram = f.transpose() * f;
-            decompose_with_gram(ColumnMajor::from_mat(f), gram.as_ref(), dims)
+            let f = ColumnMajor::from_mat(f);
+            let gram = gram_of(&f);
+            decompose_with_gram(f, gram.as_ref(), dims)
         }
         SvdMethod::Thin => {
             let j = kept_dims(f.ncols(), dims)?;
@@ -100,7 +101,7 @@ pub(crate) fn decompose_with_gram(
         .collect();
     let block_peaks = map_parallel_with(
         row_blocks(&mut f),
-        || (vec![0.0; 2 * p * MAX_W], vec![0.0; j]),
+        || (vec![0.0; p * MAX_W], vec![0.0; j]),
         |(tmp, peaks), mut cols| {
             rotate_block(&mut cols, &v_rows, j, tmp, peaks);
             peaks.clone()
@@ -153,6 +154,25 @@ fn row_blocks(f: &mut ColumnMajor) -> Vec<Vec<&mut [f64]>> {
         }
     }
     blocks
+}
+
+/// F^T F of a tall matrix, by vectorised dot products of its columns.
+pub(crate) fn gram_of(f: &ColumnMajor) -> Mat<f64> {
+    gram_of_columns(f.as_slice(), f.nrows(), f.ncols())
+}
+
+/// F^T F of the column-major `nrows` x `ncols` matrix in `data`.
+pub(crate) fn gram_of_columns(data: &[f64], nrows: usize, ncols: usize) -> Mat<f64> {
+    let col = |j: usize| &data[j * nrows..(j + 1) * nrows];
+    let mut gram = Mat::zeros(ncols, ncols);
+    for a in 0..ncols {
+        for b in 0..=a {
+            let g = dot(col(a), col(b));
+            gram[(a, b)] = g;
+            gram[(b, a)] = g;
+        }
+    }
+    gram
 }
 
 /// The number of kept dimensions, checked against the P available.

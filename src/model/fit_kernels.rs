@@ -23,7 +23,7 @@ dispatch!(
 dispatch!(
     /// In place, every row x of the P equal-length columns `cols` becomes x V in its first
     /// `j` columns (V is P x j, row-major in `v`), and `peaks[c]` the largest magnitude in
-    /// output column c. `tmp` holds 2 P [`MAX_W`] values, `peaks` at least j.
+    /// output column c. `tmp` holds P [`MAX_W`] values, `peaks` at least j.
     rotate_block,
     (cols: &mut [&mut [f64]], v: &[f64], j: usize, tmp: &mut [f64], peaks: &mut [f64]) -> (),
     rotate_block_body,
@@ -155,9 +155,7 @@ fn rotate_block_body<const W: usize>(
 ) {
     let p = cols.len();
     let len = cols.first().map_or(0, |c| c.len());
-    let (rows, lanes) = tmp.split_at_mut(p * W);
-    let lanes = &mut lanes[..j * W];
-    lanes.fill(0.0);
+    let rows = &mut tmp[..p * W];
     let mut i = 0;
     while i + W <= len {
         for (q, col) in cols.iter().enumerate() {
@@ -174,29 +172,40 @@ fn rotate_block_body<const W: usize>(
             }
             // Constant indices on `o` only, so it stays in registers.
             let out = &mut cols[c][i..i + W];
-            let lane = &mut lanes[c * W..(c + 1) * W];
+            #[allow(clippy::manual_memcpy)] // a slice copy would put `o` in memory
             for w in 0..W {
                 out[w] = o[w];
-                lane[w] = lane[w].max(o[w].abs());
             }
         }
         i += W;
-    }
-    for (c, peak) in peaks[..j].iter_mut().enumerate() {
-        *peak = lanes[c * W..(c + 1) * W].iter().fold(0.0, |m, x| m.max(*x));
     }
     for ii in i..len {
         for (q, col) in cols.iter().enumerate() {
             rows[q] = col[ii];
         }
-        for (c, peak) in peaks[..j].iter_mut().enumerate() {
+        for c in 0..j {
             let mut o = 0.0;
             for q in 0..p {
                 o = fma(v[q * j + c], rows[q], o);
             }
             cols[c][ii] = o;
-            *peak = peak.max(o.abs());
         }
+    }
+    // The peaks from the block just written (still in cache), W lanes at a time with a
+    // compare-and-select: f64::max's NaN rules stop it vectorising, and the values are
+    // finite.
+    for (c, peak) in peaks[..j].iter_mut().enumerate() {
+        let mut lanes = [0.0f64; W];
+        let chunks = cols[c].chunks_exact(W);
+        let rest = chunks.remainder();
+        for x in chunks {
+            for w in 0..W {
+                let a = x[w].abs();
+                lanes[w] = if a > lanes[w] { a } else { lanes[w] };
+            }
+        }
+        let m = lanes.iter().fold(0.0f64, |m, x| m.max(*x));
+        *peak = rest.iter().fold(m, |m, x| m.max(x.abs()));
     }
 }
 
@@ -262,7 +271,7 @@ mod tests {
             let v: Vec<f64> = (0..p * j).map(|i| (i % 4) as f64 - 1.5).collect();
             let mut cols = orig.clone();
             let mut refs: Vec<&mut [f64]> = cols.iter_mut().map(|c| c.as_mut_slice()).collect();
-            let mut tmp = vec![0.0; 2 * p * MAX_W];
+            let mut tmp = vec![0.0; p * MAX_W];
             let mut peaks = vec![0.0; j];
             rotate_block(&mut refs, &v, j, &mut tmp, &mut peaks);
             for c in 0..j {

@@ -13,8 +13,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use faer::{Mat, MatRef};
 
+use super::bilinear::gram_of_columns;
 use super::column_major::ColumnMajor;
-use super::fit_kernels::{MAX_W, dot, mapping_block};
+use super::fit_kernels::{MAX_W, mapping_block};
 use super::parallel::map_parallel_with;
 
 /// Coordinates per task.
@@ -123,16 +124,7 @@ pub(crate) fn stacked_coefficients(
                     );
                 }
                 let y = &scratch.y[..np * k * len];
-                let person = |p: usize| &y[p * k * len..(p + 1) * k * len];
-                let mut gram = Mat::<f64>::zeros(np, np);
-                for p in 0..np {
-                    for q in 0..=p {
-                        let g = dot(person(p), person(q));
-                        gram[(p, q)] = g;
-                        gram[(q, p)] = g;
-                    }
-                }
-                grams.push(gram);
+                grams.push(gram_of_columns(y, k * len, np));
                 let first = e * np * k;
                 for (seg, src) in segs[first..first + np * k]
                     .iter_mut()

@@ -4,12 +4,11 @@
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
-use faer::{Mat, MatRef};
+use faer::Mat;
 
 use super::ModelError;
-use super::bilinear::{
-    Decomposition, GeometryBasis, MotionBasis, SvdMethod, decompose, decompose_with_gram,
-};
+use super::bilinear::{Decomposition, GeometryBasis, MotionBasis, decompose_with_gram, gram_of};
+use super::column_major::ColumnMajor;
 use super::config::FitConfig;
 use super::embedding::angles_of;
 use super::fit_pass::{SequenceFit, Stacked, stacked_coefficients};
@@ -159,11 +158,9 @@ impl FaceModel {
             return Err(first_non_finite(data));
         }
 
-        let geo = decompose(
-            MatRef::from_column_major_slice(&gamma, d, np),
-            cfg.geometry_dims,
-            SvdMethod::Gram,
-        )?;
+        let gamma = ColumnMajor::new(gamma, d, np).expect("gamma is 3N x P");
+        let gram = gram_of(&gamma);
+        let geo = decompose_with_gram(gamma, gram.as_ref(), cfg.geometry_dims)?;
         let geometry = GeometryBasis {
             d: geo.basis,
             styles: geo.styles,
