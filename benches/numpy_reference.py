@@ -109,18 +109,19 @@ class Reference:
         return time.perf_counter() - t0
 
     def time_frame(self, reps=500):
-        t0 = time.perf_counter()
-        for k in range(reps):
-            v = self.base + psi(np.array([k * 0.013]))[0] @ self.coef
-        del v
-        return (time.perf_counter() - t0) / reps * 1e6
+        return time_synthesis(self.base, self.coef, reps)
 
     def time_feature(self, reps=5000):
-        t0 = time.perf_counter()
-        for k in range(reps):
-            v = self.sub_b + psi(np.array([k * 0.013]))[0] @ self.sub_c
-        del v
-        return (time.perf_counter() - t0) / reps * 1e6
+        return time_synthesis(self.sub_b, self.sub_c, reps)
+
+
+def time_synthesis(base, coef, reps):
+    """Microseconds per frame base + psi(theta) @ coef, over `reps` frames."""
+    t0 = time.perf_counter()
+    for k in range(reps):
+        v = base + psi(np.array([k * 0.013]))[0] @ coef
+    del v
+    return (time.perf_counter() - t0) / reps * 1e6
 
 
 def serve(ref):
