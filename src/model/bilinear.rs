@@ -6,7 +6,7 @@ use faer::{Mat, MatRef, Side};
 use super::column_major::ColumnMajor;
 
 use super::ModelError;
-use super::fit_kernels::{MAX_W, dot, rotate_block};
+use super::fit_kernels::{dot, rotate_block};
 use super::parallel::map_parallel_with;
 
 /// How the uncentred SVD of a tall L x P matrix is computed.
@@ -53,21 +53,13 @@ pub fn decompose(
                 .map_err(|e| ModelError::Numeric(format!("thin SVD: {e:?}")))?;
             let (u, s, vv) = (svd.U(), svd.S().column_vector(), svd.V());
             let basis = Mat::from_fn(f.nrows(), j, |r, c| u[(r, c)] * s[c]);
-            let basis = ColumnMajor::from_mat(basis.as_ref());
+            let mut basis = ColumnMajor::from_mat(basis.as_ref());
             let v = Mat::from_fn(f.ncols(), j, |r, c| vv[(r, c)]);
-            let peaks = (0..j)
-                .map(|c| column_peak(basis.col(c)))
-                .collect::<Option<Vec<f64>>>()
+            let flip = (0..j)
+                .map(|c| column_peak(basis.col(c)).map(|peak| peak < 0.0))
+                .collect::<Option<Vec<bool>>>()
                 .ok_or_else(non_finite)?;
-            let (mut basis, mut v) = (basis, v);
-            for (c, peak) in peaks.iter().enumerate() {
-                if *peak < 0.0 {
-                    basis.col_mut(c).iter_mut().for_each(|x| *x = -*x);
-                    for r in 0..v.nrows() {
-                        v[(r, c)] = -v[(r, c)];
-                    }
-                }
-            }
+            let v = apply_flips(&mut basis, &v, &flip);
             Ok(assemble(basis, v, (0..j).map(|c| s[c]).collect()))
         }
     }
@@ -99,14 +91,9 @@ pub(crate) fn decompose_with_gram(
         .flat_map(|r| (0..j).map(move |c| (r, c)))
         .map(|(r, c)| v[(r, c)])
         .collect();
-    let block_peaks = map_parallel_with(
-        row_blocks(&mut f),
-        || (vec![0.0; p * MAX_W], vec![0.0; j]),
-        |(tmp, peaks), mut cols| {
-            rotate_block(&mut cols, &v_rows, j, tmp, peaks);
-            peaks.clone()
-        },
-    );
+    let block_peaks = map_parallel_with(row_blocks(&mut f), Vec::new, |tmp, mut cols| {
+        rotate_block(&mut cols, &v_rows, j, tmp)
+    });
     // The sign convention needs the first entry of largest magnitude: find the first block
     // holding the column's maximum, then the entry within it.
     let mut flip = vec![false; j];
@@ -120,20 +107,28 @@ pub(crate) fn decompose_with_gram(
                 .is_some_and(|x| *x < 0.0);
         }
     }
+    let v = apply_flips(&mut f, &v, &flip);
+    f.truncate_cols(j);
+    Ok(assemble(f, v, sv))
+}
+
+/// The sign convention's flips: negates the basis columns marked in `flip` (row block by
+/// row block on every core) and returns V with the same columns negated.
+fn apply_flips(basis: &mut ColumnMajor, v: &Mat<f64>, flip: &[bool]) -> Mat<f64> {
     if flip.iter().any(|&x| x) {
         map_parallel_with(
-            row_blocks(&mut f),
+            row_blocks(basis),
             || (),
             |_, mut cols| {
-                for (col, _) in cols.iter_mut().zip(&flip).filter(|(_, f)| **f) {
+                for (col, _) in cols.iter_mut().zip(flip).filter(|(_, f)| **f) {
                     col.iter_mut().for_each(|x| *x = -*x);
                 }
             },
         );
     }
-    let v = Mat::from_fn(p, j, |r, c| if flip[c] { -v[(r, c)] } else { v[(r, c)] });
-    f.truncate_cols(j);
-    Ok(assemble(f, v, sv))
+    Mat::from_fn(v.nrows(), v.ncols(), |r, c| {
+        if flip[c] { -v[(r, c)] } else { v[(r, c)] }
+    })
 }
 
 /// Rows per block of the in-place passes over F.

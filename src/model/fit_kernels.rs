@@ -2,18 +2,15 @@
 //! [`dispatch`]: the mapping coefficients of a block of coordinates, the dot products of the
 //! Gram matrices, and the in-place rotation of stacked coefficients into a basis.
 
-/// The widest register tile (coordinates) any variant uses.
-pub(crate) const MAX_W: usize = 16;
-
 use super::kernels::dispatch;
 
 dispatch!(
     /// y[r][i] = sum_t a[r * n + t] * (frames[t][i] - g[i]) for every row r of y and
     /// i < g.len(), with n = frames.len(): one block of coordinates of one sequence's
     /// mapping coefficients. a is y.len() x n, row-major; every frame and every row of y
-    /// is at least g.len() long; `x` is scratch of at least n * (g.len() + MAX_W) values.
+    /// is at least g.len() long; `x` is scratch, grown as needed.
     mapping_block,
-    (y: &mut [&mut [f64]], frames: &[&[f64]], g: &[f64], a: &[f64], x: &mut [f64]) -> (),
+    (y: &mut [&mut [f64]], frames: &[&[f64]], g: &[f64], a: &[f64], x: &mut Vec<f64>) -> (),
     mapping_block_body,
     16,
     8,
@@ -22,10 +19,10 @@ dispatch!(
 
 dispatch!(
     /// In place, every row x of the P equal-length columns `cols` becomes x V in its first
-    /// `j` columns (V is P x j, row-major in `v`), and `peaks[c]` the largest magnitude in
-    /// output column c. `tmp` holds P [`MAX_W`] values, `peaks` at least j.
+    /// `j` columns (V is P x j, row-major in `v`); returns the largest magnitude in each
+    /// output column. `tmp` is scratch, grown as needed.
     rotate_block,
-    (cols: &mut [&mut [f64]], v: &[f64], j: usize, tmp: &mut [f64], peaks: &mut [f64]) -> (),
+    (cols: &mut [&mut [f64]], v: &[f64], j: usize, tmp: &mut Vec<f64>) -> Vec<f64>,
     rotate_block_body,
     16,
     8,
@@ -49,12 +46,15 @@ fn mapping_block_body<const W: usize>(
     frames: &[&[f64]],
     g: &[f64],
     a: &[f64],
-    x: &mut [f64],
+    x: &mut Vec<f64>,
     fma: impl Fn(f64, f64, f64) -> f64 + Copy,
 ) {
     let n = frames.len();
     let len = g.len();
     let chunks = len.div_ceil(W);
+    if x.len() < chunks * n * W {
+        x.resize(chunks * n * W, 0.0);
+    }
     // Centre the frames into tiles: tile c holds coordinates c*W.. of every frame, frame
     // after frame, so the multiply below reads memory in order. Each frame is read in
     // order too (the hardware prefetches both); the last tile is padded with zeros.
@@ -149,12 +149,14 @@ fn rotate_block_body<const W: usize>(
     cols: &mut [&mut [f64]],
     v: &[f64],
     j: usize,
-    tmp: &mut [f64],
-    peaks: &mut [f64],
+    tmp: &mut Vec<f64>,
     fma: impl Fn(f64, f64, f64) -> f64 + Copy,
-) {
+) -> Vec<f64> {
     let p = cols.len();
     let len = cols.first().map_or(0, |c| c.len());
+    if tmp.len() < p * W {
+        tmp.resize(p * W, 0.0);
+    }
     let rows = &mut tmp[..p * W];
     let mut i = 0;
     while i + W <= len {
@@ -194,19 +196,21 @@ fn rotate_block_body<const W: usize>(
     // The peaks from the block just written (still in cache), W lanes at a time with a
     // compare-and-select: f64::max's NaN rules stop it vectorising, and the values are
     // finite.
-    for (c, peak) in peaks[..j].iter_mut().enumerate() {
-        let mut lanes = [0.0f64; W];
-        let chunks = cols[c].chunks_exact(W);
-        let rest = chunks.remainder();
-        for x in chunks {
-            for w in 0..W {
-                let a = x[w].abs();
-                lanes[w] = if a > lanes[w] { a } else { lanes[w] };
+    (0..j)
+        .map(|c| {
+            let mut lanes = [0.0f64; W];
+            let chunks = cols[c].chunks_exact(W);
+            let rest = chunks.remainder();
+            for x in chunks {
+                for w in 0..W {
+                    let a = x[w].abs();
+                    lanes[w] = if a > lanes[w] { a } else { lanes[w] };
+                }
             }
-        }
-        let m = lanes.iter().fold(0.0f64, |m, x| m.max(*x));
-        *peak = rest.iter().fold(m, |m, x| m.max(x.abs()));
-    }
+            let m = lanes.iter().fold(0.0f64, |m, x| m.max(*x));
+            rest.iter().fold(m, |m, x| m.max(x.abs()))
+        })
+        .collect()
 }
 
 /// [`dot`] with W lanes.
@@ -232,27 +236,69 @@ fn dot_body<const W: usize>(
 mod tests {
     use super::*;
 
+    // Every variant is checked, not only the one this CPU picks: each body at each width it
+    // is compiled with, with a fused and a plain multiply-add.
+    type MapFn = fn(&mut [&mut [f64]], &[&[f64]], &[f64], &[f64], &mut Vec<f64>);
+    const MAPPING: [(&str, MapFn); 4] = [
+        ("dispatched", mapping_block),
+        ("16 fused", |y, f, g, a, x| {
+            mapping_block_body::<16>(y, f, g, a, x, f64::mul_add)
+        }),
+        ("8 fused", |y, f, g, a, x| {
+            mapping_block_body::<8>(y, f, g, a, x, f64::mul_add)
+        }),
+        ("8 plain", |y, f, g, a, x| {
+            mapping_block_body::<8>(y, f, g, a, x, |a, b, c| a * b + c)
+        }),
+    ];
+    type RotateFn = fn(&mut [&mut [f64]], &[f64], usize, &mut Vec<f64>) -> Vec<f64>;
+    const ROTATE: [(&str, RotateFn); 4] = [
+        ("dispatched", rotate_block),
+        ("16 fused", |c, v, j, t| {
+            rotate_block_body::<16>(c, v, j, t, f64::mul_add)
+        }),
+        ("8 fused", |c, v, j, t| {
+            rotate_block_body::<8>(c, v, j, t, f64::mul_add)
+        }),
+        ("8 plain", |c, v, j, t| {
+            rotate_block_body::<8>(c, v, j, t, |a, b, c| a * b + c)
+        }),
+    ];
+    type DotFn = fn(&[f64], &[f64]) -> f64;
+    const DOT: [(&str, DotFn); 4] = [
+        ("dispatched", dot),
+        ("16 fused", |a, b| dot_body::<16>(a, b, f64::mul_add)),
+        ("8 fused", |a, b| dot_body::<8>(a, b, f64::mul_add)),
+        ("8 plain", |a, b| dot_body::<8>(a, b, |x, y, z| x * y + z)),
+    ];
+
     #[test]
     fn mapping_block_matches_the_formula() {
-        for (k, len, n) in [(13, 37, 5), (1, 8, 1), (6, 3, 7), (4, 16, 2)] {
-            let frames: Vec<Vec<f64>> = (0..n)
-                .map(|t| {
-                    (0..len)
-                        .map(|i| ((i * 3 + t * 7) % 11) as f64 - 2.0)
-                        .collect()
-                })
-                .collect();
-            let refs: Vec<&[f64]> = frames.iter().map(|f| f.as_slice()).collect();
-            let g: Vec<f64> = (0..len).map(|i| i as f64 * 0.25).collect();
-            let a: Vec<f64> = (0..k * n).map(|i| (i % 5) as f64 * 0.5 - 1.0).collect();
-            let mut rows = vec![vec![f64::NAN; len]; k];
-            let mut y: Vec<&mut [f64]> = rows.iter_mut().map(|r| r.as_mut_slice()).collect();
-            let mut x = vec![f64::NAN; n * (len + MAX_W)];
-            mapping_block(&mut y, &refs, &g, &a, &mut x);
-            for r in 0..k {
-                for i in 0..len {
-                    let want: f64 = (0..n).map(|t| a[r * n + t] * (frames[t][i] - g[i])).sum();
-                    assert!((rows[r][i] - want).abs() < 1e-12, "k{k} len{len} r{r} i{i}");
+        for (name, run) in MAPPING {
+            for (k, len, n) in [(13, 37, 5), (1, 8, 1), (6, 3, 7), (4, 16, 2)] {
+                let frames: Vec<Vec<f64>> = (0..n)
+                    .map(|t| {
+                        (0..len)
+                            .map(|i| ((i * 3 + t * 7) % 11) as f64 - 2.0)
+                            .collect()
+                    })
+                    .collect();
+                let refs: Vec<&[f64]> = frames.iter().map(|f| f.as_slice()).collect();
+                let g: Vec<f64> = (0..len).map(|i| i as f64 * 0.25).collect();
+                let a: Vec<f64> = (0..k * n).map(|i| (i % 5) as f64 * 0.5 - 1.0).collect();
+                let mut rows = vec![vec![f64::NAN; len]; k];
+                let mut y: Vec<&mut [f64]> = rows.iter_mut().map(|r| r.as_mut_slice()).collect();
+                // Stale scratch must not leak into the result.
+                let mut x = vec![f64::NAN; n * (len + 16)];
+                run(&mut y, &refs, &g, &a, &mut x);
+                for r in 0..k {
+                    for i in 0..len {
+                        let want: f64 = (0..n).map(|t| a[r * n + t] * (frames[t][i] - g[i])).sum();
+                        assert!(
+                            (rows[r][i] - want).abs() < 1e-12,
+                            "{name}: k{k} len{len} r{r} i{i}"
+                        );
+                    }
                 }
             }
         }
@@ -260,37 +306,41 @@ mod tests {
 
     #[test]
     fn rotate_block_matches_the_formula() {
-        for (p, j, len) in [(6, 6, 29), (3, 2, 8), (1, 1, 5)] {
-            let orig: Vec<Vec<f64>> = (0..p)
-                .map(|q| {
-                    (0..len)
-                        .map(|i| ((i * 5 + q * 3) % 7) as f64 - 3.0)
-                        .collect()
-                })
-                .collect();
-            let v: Vec<f64> = (0..p * j).map(|i| (i % 4) as f64 - 1.5).collect();
-            let mut cols = orig.clone();
-            let mut refs: Vec<&mut [f64]> = cols.iter_mut().map(|c| c.as_mut_slice()).collect();
-            let mut tmp = vec![0.0; p * MAX_W];
-            let mut peaks = vec![0.0; j];
-            rotate_block(&mut refs, &v, j, &mut tmp, &mut peaks);
-            for c in 0..j {
-                let mut peak = 0.0f64;
-                for i in 0..len {
-                    let want: f64 = (0..p).map(|q| orig[q][i] * v[q * j + c]).sum();
-                    assert!((cols[c][i] - want).abs() < 1e-12);
-                    peak = peak.max(want.abs());
+        for (name, run) in ROTATE {
+            for (p, j, len) in [(6, 6, 29), (3, 2, 8), (1, 1, 5)] {
+                let orig: Vec<Vec<f64>> = (0..p)
+                    .map(|q| {
+                        (0..len)
+                            .map(|i| ((i * 5 + q * 3) % 7) as f64 - 3.0)
+                            .collect()
+                    })
+                    .collect();
+                let v: Vec<f64> = (0..p * j).map(|i| (i % 4) as f64 - 1.5).collect();
+                let mut cols = orig.clone();
+                let mut refs: Vec<&mut [f64]> = cols.iter_mut().map(|c| c.as_mut_slice()).collect();
+                let peaks = run(&mut refs, &v, j, &mut Vec::new());
+                for c in 0..j {
+                    let mut peak = 0.0f64;
+                    for i in 0..len {
+                        let want: f64 = (0..p).map(|q| orig[q][i] * v[q * j + c]).sum();
+                        assert!((cols[c][i] - want).abs() < 1e-12, "{name}");
+                        peak = peak.max(want.abs());
+                    }
+                    assert_eq!(peaks[c], peak, "{name}");
                 }
-                assert_eq!(peaks[c], peak);
             }
         }
     }
 
     #[test]
     fn dot_matches_the_sum() {
-        let a: Vec<f64> = (0..21).map(|i| i as f64).collect();
-        let b: Vec<f64> = (0..21).map(|i| 1.0 - i as f64 * 0.5).collect();
-        let want: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
-        assert!((dot(&a, &b) - want).abs() < 1e-9);
+        for (name, run) in DOT {
+            for n in [0, 5, 21, 40] {
+                let a: Vec<f64> = (0..n).map(|i| i as f64).collect();
+                let b: Vec<f64> = (0..n).map(|i| 1.0 - i as f64 * 0.5).collect();
+                let want: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+                assert!((run(&a, &b) - want).abs() < 1e-9, "{name} n{n}");
+            }
+        }
     }
 }

@@ -11,11 +11,11 @@
 use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use faer::{Mat, MatRef};
+use faer::Mat;
 
 use super::bilinear::gram_of_columns;
 use super::column_major::ColumnMajor;
-use super::fit_kernels::{MAX_W, mapping_block};
+use super::fit_kernels::mapping_block;
 use super::parallel::map_parallel_with;
 
 /// Coordinates per task.
@@ -29,8 +29,9 @@ pub(crate) struct SequenceFit<'a> {
     pub frames: Vec<&'a [f64]>,
     /// The person's neutral geometry, 3N long.
     pub neutral: &'a [f64],
-    /// A = the least-squares operator of the sequence's kept angles, K x frames.len().
-    pub operator: MatRef<'a, f64>,
+    /// A = the least-squares operator of the sequence's kept angles, K x frames.len(),
+    /// row-major (as the kernel reads it).
+    pub operator: &'a [f64],
 }
 
 /// One expression's stacked coefficients and their Gram matrix.
@@ -52,20 +53,6 @@ pub(crate) fn stacked_coefficients(
 ) -> Vec<Stacked> {
     let ne = sequences.len();
     let np = sequences.first().map_or(0, |row| row.len());
-    // Each operator row-major, as the kernel reads it.
-    let operators: Vec<Vec<Vec<f64>>> = sequences
-        .iter()
-        .map(|row| {
-            row.iter()
-                .map(|s| {
-                    let a = s.operator;
-                    (0..a.nrows())
-                        .flat_map(|r| (0..a.ncols()).map(move |c| a[(r, c)]))
-                        .collect()
-                })
-                .collect()
-        })
-        .collect();
     // F_e is written once, straight into uninitialised capacity: zeroing it first would
     // double the memory traffic of the largest buffers of the fit.
     let len_f = k * d * np;
@@ -97,7 +84,7 @@ pub(crate) fn stacked_coefficients(
     let grams = map_parallel_with(
         tasks.into_iter().enumerate().collect(),
         || Scratch {
-            x: vec![0.0; (BLOCK + MAX_W) * n_max],
+            x: Vec::with_capacity(BLOCK * n_max),
             y: vec![0.0; BLOCK * k * np],
         },
         |scratch, (b, mut segs)| {
@@ -108,18 +95,14 @@ pub(crate) fn stacked_coefficients(
                 // Person p's coefficients, row j at y[(p * K + j) * len..], stay in cache
                 // for the Gram matrix before they are stored.
                 let y = &mut scratch.y[..np * k * len];
-                for ((s, yp), op) in row
-                    .iter()
-                    .zip(y.chunks_exact_mut(k * len))
-                    .zip(&operators[e])
-                {
+                for (s, yp) in row.iter().zip(y.chunks_exact_mut(k * len)) {
                     let frames: Vec<&[f64]> = s.frames.iter().map(|f| &f[range.clone()]).collect();
                     let mut rows: Vec<&mut [f64]> = yp.chunks_exact_mut(len).collect();
                     mapping_block(
                         &mut rows,
                         &frames,
                         &s.neutral[range.clone()],
-                        op,
+                        s.operator,
                         &mut scratch.x,
                     );
                 }
@@ -130,6 +113,7 @@ pub(crate) fn stacked_coefficients(
                     .iter_mut()
                     .zip(y.chunks_exact(len))
                 {
+                    // (`write_copy_of_slice` needs Rust 1.93; the crate supports 1.89.)
                     for (d, s) in seg.iter_mut().zip(src) {
                         d.write(*s);
                     }
@@ -188,13 +172,15 @@ mod tests {
             })
             .collect();
         let neutrals: Vec<Vec<f64>> = (0..2).map(|p| frame(10 + p, 0)).collect();
-        let ops: Vec<Vec<Mat<f64>>> = (0..2)
+        // A[j, t] row-major, K x frames.
+        let op = |e: usize, j: usize, t: usize| (j as f64 + 1.0) * 0.3 - t as f64 * 0.1 + e as f64;
+        let ops: Vec<Vec<Vec<f64>>> = (0..2)
             .map(|e| {
                 (0..2)
                     .map(|p| {
-                        Mat::from_fn(k, counts[e][p], |r, c| {
-                            (r as f64 + 1.0) * 0.3 - c as f64 * 0.1 + e as f64
-                        })
+                        (0..k)
+                            .flat_map(|j| (0..counts[e][p]).map(move |t| op(e, j, t)))
+                            .collect()
                     })
                     .collect()
             })
@@ -205,7 +191,7 @@ mod tests {
                     .map(|p| SequenceFit {
                         frames: frames[e][p].iter().map(|f| f.as_slice()).collect(),
                         neutral: &neutrals[p],
-                        operator: ops[e][p].as_ref(),
+                        operator: &ops[e][p],
                     })
                     .collect()
             })
@@ -213,11 +199,10 @@ mod tests {
         let out = stacked_coefficients(&seqs, d, k, &|_, _| {});
         for e in 0..2 {
             for p in 0..2 {
-                let a = &ops[e][p];
                 for j in 0..k {
                     for i in [0, 1, BLOCK - 1, BLOCK, d - 1] {
                         let want: f64 = (0..counts[e][p])
-                            .map(|t| (frames[e][p][t][i] - neutrals[p][i]) * a[(j, t)])
+                            .map(|t| (frames[e][p][t][i] - neutrals[p][i]) * op(e, j, t))
                             .sum();
                         let got = out[e].f[(j * d + i, p)];
                         assert!((got - want).abs() < 1e-9, "e{e} p{p} j{j} i{i}");

@@ -57,7 +57,7 @@ impl FaceModel {
         Self::fit_with_progress(data, cfg, keep, &|_, _| {})
     }
 
-    /// [`FaceModel::fit_with_frames`] reporting progress per fitted sequence.
+    /// [`FaceModel::fit_with_frames`] reporting progress as work blocks finish.
     pub fn fit_with_progress(
         data: &Dataset,
         cfg: &FitConfig,
@@ -133,7 +133,16 @@ impl FaceModel {
             return Err(first_non_finite(data));
         }
 
-        let gamma_ref = &gamma;
+        // Each solver's operator row-major, as the fitting kernels read it.
+        let operators: Vec<Vec<f64>> = solvers
+            .iter()
+            .map(|s| {
+                let a = s.operator();
+                (0..a.nrows())
+                    .flat_map(|r| (0..a.ncols()).map(move |c| a[(r, c)]))
+                    .collect()
+            })
+            .collect();
         let sequences: Vec<Vec<SequenceFit<'_>>> = (0..ne)
             .map(|e| {
                 (0..np)
@@ -142,8 +151,8 @@ impl FaceModel {
                         let frames = data.sequences[*si].frames.frames();
                         SequenceFit {
                             frames: kept.iter().map(|&t| frames[t].as_slice()).collect(),
-                            neutral: &gamma_ref[p * d..(p + 1) * d],
-                            operator: solvers[*solver].operator(),
+                            neutral: &gamma[p * d..(p + 1) * d],
+                            operator: &operators[*solver],
                         }
                     })
                     .collect()

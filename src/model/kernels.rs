@@ -118,17 +118,34 @@ fn synth_tile<const T: usize>(
 mod tests {
     use super::*;
 
+    // Every variant, not only the one this CPU picks.
+    type SynthFn = fn(&mut [f32], &[f32], &[f32], &[f32], usize);
+    const SYNTH: [(&str, SynthFn); 4] = [
+        ("dispatched", synth_frame),
+        ("128 fused", |o, b, c, p, l| {
+            synth_body::<128>(o, b, c, p, l, f32::mul_add)
+        }),
+        ("64 fused", |o, b, c, p, l| {
+            synth_body::<64>(o, b, c, p, l, f32::mul_add)
+        }),
+        ("32 plain", |o, b, c, p, l| {
+            synth_body::<32>(o, b, c, p, l, |a, b, c| a * b + c)
+        }),
+    ];
+
     #[test]
     fn frame_matches_the_formula() {
-        for d in [600, 128, 1000, 7] {
-            let base: Vec<f32> = (0..d).map(|i| i as f32).collect();
-            let coef: Vec<f32> = (0..3 * d).map(|i| (i % 13) as f32).collect();
-            let psi = [0.5, -2.0, 0.25];
-            let mut f1 = vec![f32::NAN; d];
-            synth_frame(&mut f1, &base, &coef, &psi, d);
-            for i in 0..d {
-                let want = base[i] + 0.5 * coef[i] - 2.0 * coef[d + i] + 0.25 * coef[2 * d + i];
-                assert!((f1[i] - want).abs() < 1e-3, "d{d} i{i}");
+        for (name, run) in SYNTH {
+            for d in [600, 128, 1000, 7] {
+                let base: Vec<f32> = (0..d).map(|i| i as f32).collect();
+                let coef: Vec<f32> = (0..3 * d).map(|i| (i % 13) as f32).collect();
+                let psi = [0.5, -2.0, 0.25];
+                let mut f1 = vec![f32::NAN; d];
+                run(&mut f1, &base, &coef, &psi, d);
+                for i in 0..d {
+                    let want = base[i] + 0.5 * coef[i] - 2.0 * coef[d + i] + 0.25 * coef[2 * d + i];
+                    assert!((f1[i] - want).abs() < 1e-3, "{name}: d{d} i{i}");
+                }
             }
         }
     }
