@@ -31,35 +31,57 @@ pub(super) struct Action {
     pub(super) side: f64,
 }
 
-/// An arc: the point starts moving along `dir`, curving towards `bend`, on a circle of
-/// `radius`, and travels `distance` at full activation. Returns (pivot, axis, angle).
-fn arc(
+/// An arc path: the point starts moving along `dir`, curving towards `bend`, on a circle of
+/// `radius`, and travels `distance` at full activation.
+struct ArcPath {
     point: [f64; 3],
     dir: [f64; 3],
     bend: [f64; 3],
     radius: f64,
     distance: f64,
-) -> ([f64; 3], [f64; 3], f64) {
-    let d = normalize(dir);
-    let dot = bend[0] * d[0] + bend[1] * d[1] + bend[2] * d[2];
-    let n = normalize([
-        bend[0] - dot * d[0],
-        bend[1] - dot * d[1],
-        bend[2] - dot * d[2],
-    ]);
-    // The path curves towards the pivot, which lies `radius` away along the bend.
-    let pivot = [
-        point[0] + radius * n[0],
-        point[1] + radius * n[1],
-        point[2] + radius * n[2],
-    ];
-    // axis = d x n, so that axis x (point - pivot) = radius * d.
-    let axis = [
-        d[1] * n[2] - d[2] * n[1],
-        d[2] * n[0] - d[0] * n[2],
-        d[0] * n[1] - d[1] * n[0],
-    ];
-    (pivot, axis, distance / radius)
+}
+
+impl ArcPath {
+    /// The rotation that moves the point along the arc: (pivot, axis, angle).
+    fn rotation(&self) -> ([f64; 3], [f64; 3], f64) {
+        let (point, radius) = (self.point, self.radius);
+        let d = normalize(self.dir);
+        let bend = self.bend;
+        let dot = bend[0] * d[0] + bend[1] * d[1] + bend[2] * d[2];
+        let n = normalize([
+            bend[0] - dot * d[0],
+            bend[1] - dot * d[1],
+            bend[2] - dot * d[2],
+        ]);
+        // The path curves towards the pivot, which lies `radius` away along the bend.
+        let pivot = [
+            point[0] + radius * n[0],
+            point[1] + radius * n[1],
+            point[2] + radius * n[2],
+        ];
+        // axis = d x n, so that axis x (point - pivot) = radius * d.
+        let axis = [
+            d[1] * n[2] - d[2] * n[1],
+            d[2] * n[0] - d[0] * n[2],
+            d[0] * n[1] - d[1] * n[0],
+        ];
+        (pivot, axis, self.distance / radius)
+    }
+}
+
+impl Action {
+    /// An action that moves its skin region along `path`.
+    fn along(weights: Vec<(u32, f64)>, path: ArcPath, group: Group, side: f64) -> Action {
+        let (pivot, axis, angle) = path.rotation();
+        Action {
+            weights,
+            pivot,
+            axis,
+            angle,
+            group,
+            side,
+        }
+    }
 }
 
 /// The per-person muscle actions, built once from the neutral face.
@@ -139,77 +161,65 @@ impl Rig {
                 bump((dx * dx + (p[1] - corner[1]).powi(2)).sqrt(), r)
             };
             let w_corner = collect(&|_, p| near_corner(p, 22.0) * (p[0] * side > 0.0) as u8 as f64);
-            let (pv, ax, an) = arc(
-                corner,
-                mirror([0.55, 0.7, -0.35], side),
-                mirror([-0.5, 0.1, -0.8], side),
-                28.0,
-                12.0,
-            );
             actions.push((
                 "smile",
-                Action {
-                    weights: w_corner.clone(),
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Mouth,
+                Action::along(
+                    w_corner.clone(),
+                    ArcPath {
+                        point: corner,
+                        dir: mirror([0.55, 0.7, -0.35], side),
+                        bend: mirror([-0.5, 0.1, -0.8], side),
+                        radius: 28.0,
+                        distance: 12.0,
+                    },
+                    Group::Mouth,
                     side,
-                },
+                ),
             ));
-            let (pv, ax, an) = arc(
-                corner,
-                mirror([0.2, -1.0, -0.1], side),
-                mirror([-0.7, 0.0, -0.4], side),
-                30.0,
-                6.5,
-            );
             actions.push((
                 "corner_down",
-                Action {
-                    weights: w_corner.clone(),
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Mouth,
+                Action::along(
+                    w_corner.clone(),
+                    ArcPath {
+                        point: corner,
+                        dir: mirror([0.2, -1.0, -0.1], side),
+                        bend: mirror([-0.7, 0.0, -0.4], side),
+                        radius: 30.0,
+                        distance: 6.5,
+                    },
+                    Group::Mouth,
                     side,
-                },
+                ),
             ));
-            let (pv, ax, an) = arc(
-                corner,
-                mirror([-1.0, 0.0, 0.25], side),
-                mirror([0.0, 0.0, -1.0], side),
-                40.0,
-                3.5,
-            );
             actions.push((
                 "corner_narrow",
-                Action {
-                    weights: w_corner.clone(),
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Mouth,
+                Action::along(
+                    w_corner.clone(),
+                    ArcPath {
+                        point: corner,
+                        dir: mirror([-1.0, 0.0, 0.25], side),
+                        bend: mirror([0.0, 0.0, -1.0], side),
+                        radius: 40.0,
+                        distance: 3.5,
+                    },
+                    Group::Mouth,
                     side,
-                },
+                ),
             ));
-            let (pv, ax, an) = arc(
-                corner,
-                mirror([1.0, -0.25, -0.3], side),
-                mirror([0.0, 0.3, -1.0], side),
-                35.0,
-                7.0,
-            );
             actions.push((
                 "corner_stretch",
-                Action {
-                    weights: w_corner,
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Mouth,
+                Action::along(
+                    w_corner,
+                    ArcPath {
+                        point: corner,
+                        dir: mirror([1.0, -0.25, -0.3], side),
+                        bend: mirror([0.0, 0.3, -1.0], side),
+                        radius: 35.0,
+                        distance: 7.0,
+                    },
+                    Group::Mouth,
                     side,
-                },
+                ),
             ));
             // Cheek raise.
             let cc = [side * (id.eye_half_sep + 6.0), -30.0, 0.0];
@@ -220,23 +230,20 @@ impl Rig {
                 ) * (p[0] * side > 0.0) as u8 as f64
                     * smoothstep(-6.0, -12.0, p[1]).max(0.35)
             });
-            let (pv, ax, an) = arc(
-                cc,
-                mirror([0.15, 1.0, 0.25], side),
-                [0.0, 0.0, -1.0],
-                40.0,
-                4.5,
-            );
             actions.push((
                 "cheek_raise",
-                Action {
-                    weights: w,
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Mouth,
+                Action::along(
+                    w,
+                    ArcPath {
+                        point: cc,
+                        dir: mirror([0.15, 1.0, 0.25], side),
+                        bend: [0.0, 0.0, -1.0],
+                        radius: 40.0,
+                        distance: 4.5,
+                    },
+                    Group::Mouth,
                     side,
-                },
+                ),
             ));
             // Brows: whole-brow raise, inner raise, lower-and-squeeze.
             let ex = side * id.eye_half_sep;
@@ -247,17 +254,20 @@ impl Rig {
                     * (p[0] * side > -4.0) as u8 as f64
             });
             let bp = [ex, fr.brow_y, 0.0];
-            let (pv, ax, an) = arc(bp, [0.0, 1.0, -0.05], [0.0, 0.0, -1.0], 70.0, 9.0);
             actions.push((
                 "brow_raise",
-                Action {
-                    weights: w,
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Brow,
+                Action::along(
+                    w,
+                    ArcPath {
+                        point: bp,
+                        dir: [0.0, 1.0, -0.05],
+                        bend: [0.0, 0.0, -1.0],
+                        radius: 70.0,
+                        distance: 9.0,
+                    },
+                    Group::Brow,
                     side,
-                },
+                ),
             ));
             let ib = [
                 side * (id.eye_half_sep - id.eye_half_width * 0.8),
@@ -269,46 +279,40 @@ impl Rig {
                     * above(p)
                     * (p[0] * side > -2.0) as u8 as f64
             });
-            let (pv, ax, an) = arc(
-                ib,
-                mirror([-0.15, 1.0, 0.0], side),
-                mirror([1.0, 0.0, -0.3], side),
-                28.0,
-                6.0,
-            );
             actions.push((
                 "inner_brow_raise",
-                Action {
-                    weights: w.clone(),
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Brow,
+                Action::along(
+                    w.clone(),
+                    ArcPath {
+                        point: ib,
+                        dir: mirror([-0.15, 1.0, 0.0], side),
+                        bend: mirror([1.0, 0.0, -0.3], side),
+                        radius: 28.0,
+                        distance: 6.0,
+                    },
+                    Group::Brow,
                     side,
-                },
+                ),
             ));
             let w2 = collect(&|_, p| {
                 bump((p[0] - ib[0]).hypot((p[1] - ib[1]) * 1.1), 24.0)
                     * smoothstep(-1.0, 6.0, p[1])
                     * (p[0] * side > -6.0) as u8 as f64
             });
-            let (pv, ax, an) = arc(
-                ib,
-                mirror([-0.55, -0.8, 0.15], side),
-                mirror([0.6, -0.2, -0.5], side),
-                30.0,
-                6.0,
-            );
             actions.push((
                 "brow_squeeze",
-                Action {
-                    weights: w2,
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Brow,
+                Action::along(
+                    w2,
+                    ArcPath {
+                        point: ib,
+                        dir: mirror([-0.55, -0.8, 0.15], side),
+                        bend: mirror([0.6, -0.2, -0.5], side),
+                        radius: 30.0,
+                        distance: 6.0,
+                    },
+                    Group::Brow,
                     side,
-                },
+                ),
             ));
             // Lids rotate about the eyeball centre.
             let e = fr.eye_centre[if side > 0.0 { 1 } else { 0 }];
@@ -352,23 +356,20 @@ impl Rig {
             let w = collect(&|_, p| {
                 bump((p[0] - nw[0]).hypot(p[1] - nw[1]), 9.0) * (p[0] * side > 0.0) as u8 as f64
             });
-            let (pv, ax, an) = arc(
-                nw,
-                mirror([1.0, 0.3, 0.0], side),
-                [0.0, 0.0, -1.0],
-                20.0,
-                1.8,
-            );
             actions.push((
                 "nostril_flare",
-                Action {
-                    weights: w,
-                    pivot: pv,
-                    axis: ax,
-                    angle: an,
-                    group: Group::Mouth,
+                Action::along(
+                    w,
+                    ArcPath {
+                        point: nw,
+                        dir: mirror([1.0, 0.3, 0.0], side),
+                        bend: [0.0, 0.0, -1.0],
+                        radius: 20.0,
+                        distance: 1.8,
+                    },
+                    Group::Mouth,
                     side,
-                },
+                ),
             ));
         }
         // Midline actions: chin raise, upper lip raise, lip press, nose wrinkle.
@@ -376,84 +377,72 @@ impl Rig {
             bump(p[0].hypot((p[1] - (my - 20.0)) * 1.1), 24.0)
                 * lower[i].max(smoothstep(my, my - 6.0, p[1]))
         });
-        let (pv, ax, an) = arc(
-            [0.0, my - 20.0, 0.0],
-            [0.0, 1.0, 0.4],
-            [0.0, 0.0, -1.0],
-            35.0,
-            4.0,
-        );
         actions.push((
             "chin_raise",
-            Action {
-                weights: w,
-                pivot: pv,
-                axis: ax,
-                angle: an,
-                group: Group::Mouth,
-                side: 0.0,
-            },
+            Action::along(
+                w,
+                ArcPath {
+                    point: [0.0, my - 20.0, 0.0],
+                    dir: [0.0, 1.0, 0.4],
+                    bend: [0.0, 0.0, -1.0],
+                    radius: 35.0,
+                    distance: 4.0,
+                },
+                Group::Mouth,
+                0.0,
+            ),
         ));
         let w = collect(&|i, p| {
             (1.0 - lower[i])
                 * bump((p[0] / 1.3).hypot(p[1] - my - 4.0), 22.0)
                 * smoothstep(fr.nose_base_y + 2.0, fr.nose_base_y - 4.0, p[1])
         });
-        let (pv, ax, an) = arc(
-            [0.0, my + 4.0, 0.0],
-            [0.0, 1.0, 0.3],
-            [0.0, 0.0, -1.0],
-            30.0,
-            3.5,
-        );
         actions.push((
             "upper_lip_raise",
-            Action {
-                weights: w,
-                pivot: pv,
-                axis: ax,
-                angle: an,
-                group: Group::Mouth,
-                side: 0.0,
-            },
+            Action::along(
+                w,
+                ArcPath {
+                    point: [0.0, my + 4.0, 0.0],
+                    dir: [0.0, 1.0, 0.3],
+                    bend: [0.0, 0.0, -1.0],
+                    radius: 30.0,
+                    distance: 3.5,
+                },
+                Group::Mouth,
+                0.0,
+            ),
         ));
         let w = collect(&|_, p| smoothstep(mw + 3.0, mw - 6.0, p[0].abs()) * bump(p[1] - my, 10.0));
-        let (pv, ax, an) = arc(
-            [0.0, my, 0.0],
-            [0.0, 0.0, -1.0],
-            [0.0, -1.0, 0.0],
-            30.0,
-            2.5,
-        );
         actions.push((
             "lip_press",
-            Action {
-                weights: w,
-                pivot: pv,
-                axis: ax,
-                angle: an,
-                group: Group::Mouth,
-                side: 0.0,
-            },
+            Action::along(
+                w,
+                ArcPath {
+                    point: [0.0, my, 0.0],
+                    dir: [0.0, 0.0, -1.0],
+                    bend: [0.0, -1.0, 0.0],
+                    radius: 30.0,
+                    distance: 2.5,
+                },
+                Group::Mouth,
+                0.0,
+            ),
         ));
         let w = collect(&|_, p| bump((p[0] / 1.4).hypot(p[1] - 0.3 * fr.nose_base_y), 18.0));
-        let (pv, ax, an) = arc(
-            [0.0, 0.3 * fr.nose_base_y, 0.0],
-            [0.0, 1.0, 0.1],
-            [0.0, 0.0, -1.0],
-            30.0,
-            2.5,
-        );
         actions.push((
             "nose_wrinkle",
-            Action {
-                weights: w,
-                pivot: pv,
-                axis: ax,
-                angle: an,
-                group: Group::Brow,
-                side: 0.0,
-            },
+            Action::along(
+                w,
+                ArcPath {
+                    point: [0.0, 0.3 * fr.nose_base_y, 0.0],
+                    dir: [0.0, 1.0, 0.1],
+                    bend: [0.0, 0.0, -1.0],
+                    radius: 30.0,
+                    distance: 2.5,
+                },
+                Group::Brow,
+                0.0,
+            ),
         ));
         Rig { actions }
     }
