@@ -15,13 +15,6 @@ fn read(text: &str) -> ReadOutcome {
     read_fap(text.as_bytes()).unwrap_or_else(|e| panic!("{e}\n{text}"))
 }
 
-fn codes(r: &ReadOutcome) -> Vec<&'static str> {
-    r.warnings
-        .iter()
-        .map(|w| w.first.deviation.code())
-        .collect()
-}
-
 #[test]
 fn safe_subset_reads_clean_and_strict() {
     let m = mask(&[3, 19], 68);
@@ -44,7 +37,7 @@ fn versions_2_0_and_2_2_and_unknown() {
     ] {
         let r = read(&format!("{v} f 10 1\n{m}\n0 7\n"));
         assert_eq!(r.file.header.version, v);
-        assert!(codes(&r).contains(&code), "{v}: {:?}", r.warnings);
+        assert!(r.warning_codes().contains(&code), "{v}: {:?}", r.warnings);
         assert_eq!(r.file.frames[0].values.get(31), Some(7));
     }
 }
@@ -56,17 +49,17 @@ fn names_with_spaces_and_missing_names() {
     assert_eq!(r.file.header.name, "my file name.fap");
     assert_eq!(r.file.header.fps, 30.0);
     assert_eq!(r.file.header.declared_frames, Some(1));
-    assert!(codes(&r).contains(&"name_with_spaces"));
+    assert!(r.warning_codes().contains(&"name_with_spaces"));
     let r = read(&format!("2.1 30 1\n{m}\n0 7\n"));
     assert_eq!(r.file.header.name, "");
-    assert!(codes(&r).contains(&"no_name"));
+    assert!(r.warning_codes().contains(&"no_name"));
 }
 
 #[test]
 fn sixty_nine_mask_tokens_including_a_set_69th_slot() {
     let m69 = mask(&[19, 20], 69);
     let r = read(&format!("2.1 g 25 1\n{m69}\n0 626 626\n"));
-    assert!(codes(&r).contains(&"mask_69_tokens"));
+    assert!(r.warning_codes().contains(&"mask_69_tokens"));
     assert_eq!(r.file.frames[0].values.get(20), Some(626));
     // Greta's extra slot set: its value comes last and is dropped.
     let m69 = mask(&[19, 69], 69);
@@ -82,12 +75,12 @@ fn frames_counted_from_one_gaps_and_beyond_count() {
     let r = read(&format!("2.0 eyes 25 3\n{m}\n1 10\n{m}\n2 20\n{m}\n3 30\n"));
     let numbers: Vec<i64> = r.file.frames.iter().map(|f| f.number).collect();
     assert_eq!(numbers, vec![1, 2, 3]);
-    let c = codes(&r);
+    let c = r.warning_codes();
     assert!(c.contains(&"frames_from_one"), "{c:?}");
     assert!(c.contains(&"frame_number_beyond_count"), "{c:?}");
     assert!(!c.contains(&"frame_number_gap"), "{c:?}");
     let r = read(&format!("2.1 gap 25 3\n{m}\n0 10\n{m}\n5 20\n"));
-    assert!(codes(&r).contains(&"frame_number_gap"));
+    assert!(r.warning_codes().contains(&"frame_number_gap"));
 }
 
 #[test]
@@ -97,7 +90,7 @@ fn tabs_crlf_multiple_spaces_and_decimals() {
     let r = read(&text);
     let v = &r.file.frames[0].values;
     assert_eq!((v.get(3), v.get(4)), (Some(13), Some(-4)));
-    let c = codes(&r);
+    let c = r.warning_codes();
     for want in ["tab", "crlf", "decimal_value"] {
         assert!(c.contains(&want), "{want} missing: {c:?}");
     }
@@ -118,7 +111,7 @@ fn comments_and_blank_lines_anywhere() {
         .find(|w| w.first.deviation.code() == "comment")
         .unwrap();
     assert_eq!((w.first.line, w.occurrences), (1, 3));
-    assert!(codes(&r).contains(&"blank_line"));
+    assert!(r.warning_codes().contains(&"blank_line"));
 }
 
 #[test]
@@ -148,14 +141,14 @@ fn fap1_and_fap2_multi_field_and_single_token() {
         (1, 50, 6, 20, true, false)
     );
     assert_eq!(v.get(3), Some(-100));
-    assert!(codes(&r).contains(&"high_level_faps"));
+    assert!(r.warning_codes().contains(&"high_level_faps"));
     // Greta/VRENG dialect: one token each.
     let r = read(&format!("2.1 v 25 1\n{m}\n0 4 1 -100\n"));
     let v = &r.file.frames[0].values;
     assert_eq!((v.viseme.select1, v.viseme.blend), (4, 63));
     assert_eq!((v.expression.select1, v.expression.intensity1), (1, 63));
     assert_eq!(v.get(3), Some(-100));
-    assert!(codes(&r).contains(&"single_token_high_level"));
+    assert!(r.warning_codes().contains(&"single_token_high_level"));
     // Out-of-range fields are clamped and reported.
     let r = read(&format!(
         "2.1 v 25 1\n{m}\n0 40 7 99 1 9 50 6 20 1 0 -100\n"
@@ -165,7 +158,7 @@ fn fap1_and_fap2_multi_field_and_single_token() {
         (v.viseme.select1, v.viseme.blend, v.expression.select1),
         (14, 63, 6)
     );
-    assert!(codes(&r).contains(&"out_of_range"));
+    assert!(r.warning_codes().contains(&"out_of_range"));
 }
 
 #[test]
@@ -174,12 +167,12 @@ fn joined_mask_and_values_and_no_header() {
     let r = read(&format!("2.1 udp 10 2\n{m} 0 5 6\n{m} 1 7 8\n"));
     assert_eq!(r.file.frames.len(), 2);
     assert_eq!(r.file.frames[1].values.get(32), Some(8));
-    assert!(codes(&r).contains(&"joined_mask_values"));
+    assert!(r.warning_codes().contains(&"joined_mask_values"));
     // Greta's ActiveMQ payload: mask/value pairs with no header.
     let r = read(&format!("\n{m}\n0 5 6\n"));
     assert_eq!(r.file.frames.len(), 1);
     assert_eq!(r.file.header.fps, 25.0);
-    assert!(codes(&r).contains(&"no_header"));
+    assert!(r.warning_codes().contains(&"no_header"));
 }
 
 #[test]
@@ -187,20 +180,20 @@ fn wrong_frame_counts_and_out_of_step_lines() {
     let m = mask(&[3], 68);
     let r = read(&format!("2.1 n 25 0         \n{m}\n0 1\n{m}\n1 2\n"));
     assert_eq!(r.file.frames.len(), 2);
-    assert!(codes(&r).contains(&"frame_count_mismatch"));
+    assert!(r.warning_codes().contains(&"frame_count_mismatch"));
     // A value line with too many tokens is skipped; the next frame is read.
     let r = read(&format!("2.1 n 25 2\n{m}\n0 1 2\n{m}\n1 3\n"));
     assert_eq!(r.file.frames.len(), 1);
     assert_eq!(r.file.frames[0].number, 1);
-    assert!(codes(&r).contains(&"value_count"));
+    assert!(r.warning_codes().contains(&"value_count"));
     // Two masks in a row: the second one is used.
     let r = read(&format!("2.1 n 25 1\n{m}\n{}\n0 4 5\n", mask(&[3, 4], 68)));
     assert_eq!(r.file.frames[0].values.get(4), Some(5));
-    assert!(codes(&r).contains(&"missing_value_line"));
+    assert!(r.warning_codes().contains(&"missing_value_line"));
     // A bad number skips only its frame.
     let r = read(&format!("2.1 n 25 2\n{m}\n0 x1\n{m}\n1 9\n"));
     assert_eq!(r.file.frames.len(), 1);
-    assert!(codes(&r).contains(&"bad_number"));
+    assert!(r.warning_codes().contains(&"bad_number"));
 }
 
 #[test]

@@ -206,11 +206,7 @@ fn check_every_cut(bytes: &[u8], frames: &[FapValues]) {
         }
         if got == complete + 1 {
             // An unterminated last line with the right token count: accepted, but flagged.
-            let codes: Vec<&str> = r
-                .warnings
-                .iter()
-                .map(|w| w.first.deviation.code())
-                .collect();
+            let codes = r.warning_codes();
             assert!(codes.contains(&"no_final_newline"), "cut {cut}: {codes:?}");
         }
     }

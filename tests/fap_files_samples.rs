@@ -24,13 +24,6 @@ fn read(name: &str) -> Option<ReadOutcome> {
     Some(read_fap_file(&p).unwrap_or_else(|e| panic!("{name}: {e}")))
 }
 
-fn codes(r: &ReadOutcome) -> Vec<&'static str> {
-    r.warnings
-        .iter()
-        .map(|w| w.first.deviation.code())
-        .collect()
-}
-
 /// Frame count, fps, header count and FAPs-per-frame of every sample.
 #[test]
 fn every_sample_parses_with_its_frame_count() {
@@ -61,7 +54,11 @@ fn every_sample_parses_with_its_frame_count() {
             "frame_count_mismatch",
             "bad_number",
         ] {
-            assert!(!codes(&r).contains(&bad), "{name}: {:?}", r.warnings);
+            assert!(
+                !r.warning_codes().contains(&bad),
+                "{name}: {:?}",
+                r.warnings
+            );
         }
     }
 }
@@ -79,7 +76,7 @@ fn greta_file_values_and_warnings() {
         [v.get(19), v.get(20), v.get(21), v.get(22)],
         [Some(626), Some(626), Some(133), Some(133)]
     );
-    let c = codes(&r);
+    let c = r.warning_codes();
     assert!(c.contains(&"name_with_spaces"), "{c:?}");
     assert!(c.contains(&"mask_69_tokens"), "{c:?}");
     // Strict mode names the header name (line 1, column 5) and the 69th token (column 137).
@@ -159,7 +156,7 @@ fn xface_new_files_are_crlf_and_values_by_hand() {
     let Some(r) = read("xface-new_joy.fap") else {
         return;
     };
-    assert!(codes(&r).contains(&"crlf"));
+    assert!(r.warning_codes().contains(&"crlf"));
     let w = r
         .warnings
         .iter()

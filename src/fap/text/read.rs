@@ -28,6 +28,16 @@ pub struct ReadOutcome {
     pub warnings: Vec<Warning>,
 }
 
+impl ReadOutcome {
+    /// The stable code of each kind of deviation tolerated, in the order first met.
+    pub fn warning_codes(&self) -> Vec<&'static str> {
+        self.warnings
+            .iter()
+            .map(|w| w.first.deviation.code())
+            .collect()
+    }
+}
+
 /// Most deviations strict mode lists before it only counts the rest.
 const STRICT_LIST_CAP: usize = 10_000;
 
