@@ -1,23 +1,12 @@
 //! `fapstream fap extract` -> `.fap` -> `fapstream fap apply`, through files.
 
-use std::path::Path;
-use std::process::Command;
+mod cli_support;
 
+use std::path::Path;
+
+use cli_support::fapstream_ok;
 use fapstream::face::Dataset;
 use fapstream::fap::text::read_fap_file;
-
-fn fapstream(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_fapstream"))
-        .args(args)
-        .output()
-        .expect("run fapstream");
-    assert!(
-        out.status.success(),
-        "fapstream {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 fn p(path: &Path) -> &str {
     path.to_str().expect("utf-8 temp path")
@@ -30,11 +19,11 @@ fn dataset_frames_to_fap_and_back() {
     let fap = dir.path().join("smile.fap");
     let applied = dir.path().join("applied");
     // A small built-in dataset: its smile sequence becomes FAPs, which then drive the same face.
-    fapstream(&["dataset", "builtin", "--people", "1", "--out", p(&data)]);
+    fapstream_ok(&["dataset", "builtin", "--people", "1", "--out", p(&data)]);
     let src = Dataset::load(&data).unwrap();
     let seq = &src.sequences[0];
     let expression = seq.expression.clone();
-    fapstream(&[
+    fapstream_ok(&[
         "fap",
         "extract",
         "--data",
@@ -65,7 +54,7 @@ fn dataset_frames_to_fap_and_back() {
         "the expression should move the feature points (sum |FAP| = {peak})"
     );
 
-    fapstream(&[
+    fapstream_ok(&[
         "fap",
         "apply",
         p(&fap),
@@ -132,7 +121,7 @@ fn model_extract_then_apply_with_png() {
         .unwrap()
         .save(&model_path)
         .unwrap();
-    fapstream(&[
+    fapstream_ok(&[
         "fap",
         "extract",
         "--model",
@@ -158,7 +147,7 @@ fn model_extract_then_apply_with_png() {
         "open_jaw at the peak: {:?}",
         mid.get(3)
     );
-    fapstream(&["fap", "apply", p(&fap), "--out", p(&out), "--png"]);
+    fapstream_ok(&["fap", "apply", p(&fap), "--out", p(&out), "--png"]);
     let back = Dataset::load(&out).unwrap();
     assert_eq!(back.sequences[0].frames.n_frames(), 8);
     assert!(out.join("png").join("frame_00000.png").is_file());

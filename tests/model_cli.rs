@@ -2,18 +2,12 @@
 
 mod model_support;
 
-use std::process::Command;
+mod cli_support;
 
+use cli_support::{fapstream, fapstream_ok, stderr};
 use fapstream::face::Dataset;
 use fapstream::model::{FaceModel, Style};
 use model_support::{Synth, dataset};
-
-fn fapstream(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_fapstream"))
-        .args(args)
-        .output()
-        .expect("run fapstream")
-}
 
 #[test]
 fn train_then_synth() {
@@ -22,7 +16,7 @@ fn train_then_synth() {
     let s = Synth::default();
     dataset(&s).save(&data_dir).expect("save dataset");
     let model_path = dir.path().join("face.model");
-    let out = fapstream(&[
+    fapstream_ok(&[
         "train",
         "--data",
         data_dir.to_str().unwrap(),
@@ -33,17 +27,12 @@ fn train_then_synth() {
         "--side",
         "exact",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let model = FaceModel::load(&model_path).expect("model file");
     assert_eq!(model.config().centres, 8);
     assert_eq!(model.people().len(), s.people);
 
     let synth_dir = dir.path().join("synth");
-    let out = fapstream(&[
+    fapstream_ok(&[
         "synth",
         "--model",
         model_path.to_str().unwrap(),
@@ -62,11 +51,6 @@ fn train_then_synth() {
         "--out",
         synth_dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let back = Dataset::load(&synth_dir).expect("synth output");
     assert_eq!(back.sequences.len(), 1);
     let seq = &back.sequences[0];
@@ -100,7 +84,7 @@ fn train_then_synth() {
         synth_dir.to_str().unwrap(),
     ]);
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("nope"));
+    assert!(stderr(&bad).contains("nope"));
     std::fs::write(dir.path().join("junk.model"), b"not a model").unwrap();
     let junk = fapstream(&[
         "synth",
@@ -109,5 +93,5 @@ fn train_then_synth() {
         "--out",
         synth_dir.to_str().unwrap(),
     ]);
-    assert!(String::from_utf8_lossy(&junk.stderr).contains("not a fapstream model"));
+    assert!(stderr(&junk).contains("not a fapstream model"));
 }

@@ -1,13 +1,8 @@
 //! `fapstream dataset builtin` and `fapstream render` end to end.
 
-use std::process::Command;
+mod cli_support;
 
-fn fapstream(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_fapstream"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use cli_support::{fapstream, fapstream_ok, stderr};
 
 fn png_size(path: &std::path::Path) -> (u32, u32) {
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
@@ -21,7 +16,7 @@ fn builtin_dataset_then_render() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let d = data.to_str().unwrap();
-    let out = fapstream(&[
+    fapstream_ok(&[
         "dataset",
         "builtin",
         "--people",
@@ -33,15 +28,10 @@ fn builtin_dataset_then_render() {
         "--out",
         d,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert!(data.join("dataset.toml").exists());
     let png = dir.path().join("seq.png");
     let p = png.to_str().unwrap();
-    let out = fapstream(&[
+    fapstream_ok(&[
         "render",
         "--data",
         d,
@@ -58,13 +48,8 @@ fn builtin_dataset_then_render() {
         "--out",
         p,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(png_size(&png), (3 * 64, 2 * 64));
-    let out = fapstream(&[
+    fapstream_ok(&[
         "render",
         "--data",
         d,
@@ -75,16 +60,11 @@ fn builtin_dataset_then_render() {
         "--out",
         p,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(png_size(&png), (2 * 64, 64));
     // Clear errors.
     let out = fapstream(&["render", "--data", d, "--person", "p9", "--out", p]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("p9"));
+    assert!(stderr(&out).contains("p9"));
     let out = fapstream(&[
         "render",
         "--data",
@@ -98,17 +78,17 @@ fn builtin_dataset_then_render() {
         "--out",
         p,
     ]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("frame 99"));
+    assert!(stderr(&out).contains("frame 99"));
     let out = fapstream(&["dataset", "builtin", "--expressions", "yawn", "--out", d]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("yawn"));
+    assert!(stderr(&out).contains("yawn"));
 }
 
 #[test]
 fn render_builtin_and_obj() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("b.png");
-    let out = fapstream(&[
+    fapstream_ok(&[
         "render",
         "--builtin",
         "--person",
@@ -120,15 +100,10 @@ fn render_builtin_and_obj() {
         "--out",
         png.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(png_size(&png), (5 * 48, 48));
     let obj = dir.path().join("face.obj");
     fapstream::face::obj::write_obj(&obj, &fapstream::face::builtin::neutral(0)).unwrap();
-    let out = fapstream(&[
+    fapstream_ok(&[
         "render",
         "--mesh",
         obj.to_str().unwrap(),
@@ -137,10 +112,5 @@ fn render_builtin_and_obj() {
         "--out",
         png.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(png_size(&png), (40, 40));
 }
