@@ -156,18 +156,24 @@ pub(crate) fn gram_of(f: &ColumnMajor) -> Mat<f64> {
     gram_of_columns(f.as_slice(), f.nrows(), f.ncols())
 }
 
-/// F^T F of the column-major `nrows` x `ncols` matrix in `data`.
+/// Rows per slice of [`gram_of_columns`]: a slice of every column stays in the L1 cache
+/// while all the column pairs are multiplied.
+const GRAM_ROWS: usize = 256;
+
+/// F^T F of the column-major `nrows` x `ncols` matrix in `data`, slice of rows by slice so
+/// each column is read from memory once, not once per pair.
 pub(crate) fn gram_of_columns(data: &[f64], nrows: usize, ncols: usize) -> Mat<f64> {
-    let col = |j: usize| &data[j * nrows..(j + 1) * nrows];
-    let mut gram = Mat::zeros(ncols, ncols);
-    for a in 0..ncols {
-        for b in 0..=a {
-            let g = dot(col(a), col(b));
-            gram[(a, b)] = g;
-            gram[(b, a)] = g;
+    let mut lower = vec![0.0; ncols * ncols];
+    for start in (0..nrows).step_by(GRAM_ROWS) {
+        let end = (start + GRAM_ROWS).min(nrows);
+        let col = |j: usize| &data[j * nrows + start..j * nrows + end];
+        for a in 0..ncols {
+            for b in 0..=a {
+                lower[a * ncols + b] += dot(col(a), col(b));
+            }
         }
     }
-    gram
+    Mat::from_fn(ncols, ncols, |a, b| lower[a.max(b) * ncols + a.min(b)])
 }
 
 /// The number of kept dimensions, checked against the P available.
