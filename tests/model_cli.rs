@@ -95,3 +95,37 @@ fn train_then_synth() {
     ]);
     assert!(stderr(&junk).contains("not a fapstream model"));
 }
+
+#[test]
+fn thread_count_gives_the_same_model_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let data_dir = dir.path().join("data");
+    // Enough coordinates for several blocks of the fitting pass.
+    let s = Synth {
+        vertices: 800,
+        ..Synth::default()
+    };
+    dataset(&s).save(&data_dir).expect("save dataset");
+    let train = |threads: &str| {
+        let out = dir.path().join(format!("t{threads}.model"));
+        let run = fapstream(&[
+            "train",
+            "--data",
+            data_dir.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            threads,
+        ]);
+        (run, out)
+    };
+    let (run1, one) = train("1");
+    let (run2, two) = train("2");
+    assert!(run1.status.success(), "{}", stderr(&run1));
+    assert!(run2.status.success(), "{}", stderr(&run2));
+    assert_eq!(std::fs::read(one).unwrap(), std::fs::read(two).unwrap());
+
+    let (zero, _) = train("0");
+    assert!(!zero.status.success());
+    assert!(stderr(&zero).contains("--threads"), "{}", stderr(&zero));
+}

@@ -1,7 +1,9 @@
 //! Model-fitting options shared by `train` and `eval`: GRBF centres, kernel, regularisation,
-//! side conditions, embedding and kept style dimensions.
+//! side conditions, embedding, kept style dimensions and the threads to fit on.
 
-use fapstream::model::{Embedding, FitConfig, Kernel, SideConditions};
+use std::num::NonZeroUsize;
+
+use fapstream::model::{Embedding, FitConfig, Kernel, SideConditions, set_fit_threads};
 
 /// How to fit the generative model (defaults: the method note's).
 #[derive(clap::Args, Debug, Clone)]
@@ -27,11 +29,15 @@ pub struct FitArgs {
     /// Geometry style dimensions kept (default: all = number of people).
     #[arg(long)]
     pub geometry_dims: Option<usize>,
+    /// Threads to fit on (default: one per core). The model does not depend on it.
+    #[arg(long)]
+    pub threads: Option<NonZeroUsize>,
 }
 
 impl FitArgs {
-    /// The validated fitting configuration.
+    /// The validated fitting configuration; also applies `--threads` to this process.
     pub fn config(&self) -> anyhow::Result<FitConfig> {
+        set_fit_threads(self.threads);
         let cfg = FitConfig {
             centres: self.centres,
             kernel: self.kernel,

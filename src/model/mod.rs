@@ -35,4 +35,5 @@ pub use error::ModelError;
 pub use generative::FaceModel;
 pub use grbf::{Grbf, Kernel, MappingSolver, SideConditions, fit_mapping};
 pub use new_person::{NewPersonOptions, PersonStyle};
+pub use parallel::{fit_threads, set_fit_threads};
 pub use synthesis::{Prepared, Style};

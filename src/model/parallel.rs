@@ -1,22 +1,39 @@
 //! A small work queue over scoped threads: the fit's blocks and row passes run on every core,
 //! with results returned in input order so nothing depends on which thread ran what.
 
+use std::num::NonZeroUsize;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Applies `f` to every item on up to `available_parallelism` threads and returns the
-/// results in the items' order. Threads take the next item from a shared queue, so a core
-/// slowed by other work takes fewer items. Each thread first makes its scratch state with
-/// `init` and reuses it across its items.
+/// The cap set by [`set_fit_threads`]; 0 = none.
+static THREAD_CAP: AtomicUsize = AtomicUsize::new(0);
+
+/// Caps the threads that fitting uses, process-wide (`None`: one per core the process may
+/// run on, the default). The fitted model is the same for every setting: this only trades
+/// fitting speed for cores left to other work, such as a real-time FAP stream.
+pub fn set_fit_threads(threads: Option<NonZeroUsize>) {
+    THREAD_CAP.store(threads.map_or(0, NonZeroUsize::get), Ordering::Relaxed);
+}
+
+/// The number of threads a fitting pass uses now (see [`set_fit_threads`]).
+pub fn fit_threads() -> usize {
+    match THREAD_CAP.load(Ordering::Relaxed) {
+        0 => std::thread::available_parallelism().map_or(1, NonZeroUsize::get),
+        cap => cap,
+    }
+}
+
+/// Applies `f` to every item on up to [`fit_threads`] threads and returns the results in
+/// the items' order. Threads take the next item from a shared queue, so a core slowed by
+/// other work takes fewer items. Each thread first makes its scratch state with `init` and
+/// reuses it across its items.
 pub(crate) fn map_parallel_with<T: Send, R: Send, S>(
     items: Vec<T>,
     init: impl Fn() -> S + Sync,
     f: impl Fn(&mut S, T) -> R + Sync,
 ) -> Vec<R> {
     let n = items.len();
-    let threads = std::thread::available_parallelism()
-        .map(|t| t.get())
-        .unwrap_or(1)
-        .min(n);
+    let threads = fit_threads().min(n);
     if threads <= 1 {
         let mut state = init();
         return items.into_iter().map(|item| f(&mut state, item)).collect();
