@@ -1,24 +1,17 @@
 //! `fapstream eval --json` on a small dataset written to a temporary directory.
 
+mod cli_support;
 mod eval_common;
 
-use std::process::Command;
+use cli_support::{fapstream, fapstream_ok, stderr};
 
 #[test]
 fn cli_eval_json() {
     let data = eval_common::small_builtin(3, 2, 12, 10);
     let dir = tempfile::tempdir().unwrap();
     data.save(dir.path()).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_fapstream"))
-        .args(["eval", "--json", "--centres", "8", "--data"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "eval failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let data_dir = dir.path().to_str().unwrap();
+    let out = fapstream_ok(&["eval", "--json", "--centres", "8", "--data", data_dir]);
     let text = String::from_utf8(out.stdout).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).expect("one JSON object");
     assert!(v.is_object());
@@ -28,17 +21,10 @@ fn cli_eval_json() {
     assert!(v["improved"]["new_person_half_vrmse_mm"].as_f64().is_some());
 
     // A bad option is a clear error, not a panic.
-    let bad = Command::new(env!("CARGO_BIN_EXE_fapstream"))
-        .args(["eval", "--kernel", "cubic", "--data"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
+    let bad = fapstream(&["eval", "--kernel", "cubic", "--data", data_dir]);
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("tps or gauss"));
-    let missing = Command::new(env!("CARGO_BIN_EXE_fapstream"))
-        .args(["eval", "--data", "/nonexistent/fapstream-eval"])
-        .output()
-        .unwrap();
+    assert!(stderr(&bad).contains("tps or gauss"));
+    let missing = fapstream(&["eval", "--data", "/nonexistent/fapstream-eval"]);
     assert!(!missing.status.success());
-    assert!(String::from_utf8_lossy(&missing.stderr).contains("fapstream-eval"));
+    assert!(stderr(&missing).contains("fapstream-eval"));
 }

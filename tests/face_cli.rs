@@ -1,7 +1,10 @@
 //! `fapstream dataset from-model` and `dataset info --json` through the binary.
 
+mod cli_support;
+
 use std::path::Path;
-use std::process::Command;
+
+use cli_support::{fapstream, fapstream_ok, stderr};
 
 #[test]
 fn from_model_then_info_json() {
@@ -15,38 +18,26 @@ fn from_model_then_info_json() {
     }
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("ds");
-    let bin = env!("CARGO_BIN_EXE_fapstream");
-    let st = Command::new(bin)
-        .args([
-            "dataset",
-            "from-model",
-            "candide",
-            "--people",
-            "2",
-            "--expressions",
-            "smile,anger",
-        ])
-        .args(["--frames", "12", "--seed", "3", "--head-motion", "--source"])
-        .arg(src)
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    let info = Command::new(bin)
-        .args(["dataset", "info", "--json"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        info.status.success(),
-        "{}",
-        String::from_utf8_lossy(&info.stderr)
-    );
+    let (src, dir) = (src.to_str().unwrap(), dir.to_str().unwrap());
+    fapstream_ok(&[
+        "dataset",
+        "from-model",
+        "candide",
+        "--people",
+        "2",
+        "--expressions",
+        "smile,anger",
+        "--frames",
+        "12",
+        "--seed",
+        "3",
+        "--head-motion",
+        "--source",
+        src,
+        "--out",
+        dir,
+    ]);
+    let info = fapstream_ok(&["dataset", "info", "--json", dir]);
     let v: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(v["people"], serde_json::json!(["p0", "p1"]));
     assert_eq!(v["expressions"], serde_json::json!(["smile", "anger"]));
@@ -60,22 +51,21 @@ fn from_model_then_info_json() {
         (Some("mm"), Some(25.0))
     );
 
-    let list = Command::new(bin)
-        .args(["dataset", "from-model", "candide", "--list", "--source"])
-        .arg(src)
-        .output()
-        .unwrap();
+    let list = fapstream(&[
+        "dataset",
+        "from-model",
+        "candide",
+        "--list",
+        "--source",
+        src,
+    ]);
     let text = String::from_utf8_lossy(&list.stdout);
     assert!(
         text.contains("smile") && text.contains("jaw_drop"),
         "{text}"
     );
 
-    let bad = Command::new(bin)
-        .args(["dataset", "info"])
-        .arg(out.path())
-        .output()
-        .unwrap();
+    let bad = fapstream(&["dataset", "info", out.path().to_str().unwrap()]);
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("no dataset.toml"));
+    assert!(stderr(&bad).contains("no dataset.toml"));
 }
