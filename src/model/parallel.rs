@@ -1,5 +1,6 @@
-//! A small work queue over scoped threads: the fit's blocks and row passes run on every core,
-//! with results returned in input order so nothing depends on which thread ran what.
+//! A small work queue over scoped threads: the fit's blocks and row passes run on every core
+//! (or as many threads as [`set_fit_threads`] allows), with results returned in input order
+//! so nothing depends on which thread ran what.
 
 use std::num::NonZeroUsize;
 use std::sync::Mutex;
