@@ -69,9 +69,9 @@ pub fn pack(values: &[i32], out: &mut [u8]) -> Result<usize, Error> {
         let width = bit_width(all);
         acc |= u64::from(width) << bits;
         bits += WIDTH_BITS;
-        for &c in &codes[..block.len()] {
+        for &c in codes.iter().take(block.len()) {
             if bits >= 32 {
-                buf[pos..pos + 4].copy_from_slice(&(acc as u32).to_le_bytes());
+                put_word(&mut buf, pos, acc as u32)?;
                 pos += 4;
                 acc >>= 32;
                 bits -= 32;
@@ -80,18 +80,32 @@ pub fn pack(values: &[i32], out: &mut [u8]) -> Result<usize, Error> {
             bits += width;
         }
         if bits >= 32 {
-            buf[pos..pos + 4].copy_from_slice(&(acc as u32).to_le_bytes());
+            put_word(&mut buf, pos, acc as u32)?;
             pos += 4;
             acc >>= 32;
             bits -= 32;
         }
     }
-    buf[pos..pos + 8].copy_from_slice(&acc.to_le_bytes());
+    put_word(&mut buf, pos, acc as u32)?;
+    put_word(&mut buf, pos + 4, (acc >> 32) as u32)?;
     let n = pos + bits.div_ceil(8) as usize;
+    let packed = buf.get(..n).ok_or(Error::InvalidField("fap value count"))?;
     out.get_mut(..n)
         .ok_or(Error::BufferTooSmall)?
-        .copy_from_slice(&buf[..n]);
+        .copy_from_slice(packed);
     Ok(n)
+}
+
+/// Stores a little-endian word at `buf[pos..pos + 4]` (the scratch is sized for the longest
+/// packing, so this never fails in [`pack`]).
+#[inline]
+fn put_word(buf: &mut [u8], pos: usize, word: u32) -> Result<(), Error> {
+    let dst = buf
+        .get_mut(pos..)
+        .and_then(|b| b.first_chunk_mut::<4>())
+        .ok_or(Error::InvalidField("fap value count"))?;
+    *dst = word.to_le_bytes();
+    Ok(())
 }
 
 /// Reads bit fields LSB-first from a byte slice, at any bit position.

@@ -164,12 +164,14 @@ impl CanFrame {
 
     /// The data bytes.
     pub fn data(&self) -> &[u8] {
-        &self.data[..usize::from(self.len)]
+        self.data.get(..usize::from(self.len)).unwrap_or(&[])
     }
 
     /// Mutable data bytes (for fault injection in tests and simulators).
     pub fn data_mut(&mut self) -> &mut [u8] {
-        &mut self.data[..usize::from(self.len)]
+        self.data
+            .get_mut(..usize::from(self.len))
+            .unwrap_or(&mut [])
     }
 }
 

@@ -114,8 +114,8 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
             .position(|s| s.as_ref().is_some_and(|s| s.id == frame.id));
 
         let index = if sot {
-            if let Some(i) = current {
-                self.slots[i] = None;
+            if let Some(slot) = current.and_then(|i| self.slots.get_mut(i)) {
+                *slot = None;
                 bump(&mut self.stats.transfers_dropped);
             }
             if !toggle {
@@ -128,13 +128,13 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
                 Some(i) => i,
                 None => {
                     let oldest = self.oldest()?;
-                    self.slots[oldest] = None;
+                    *self.slots.get_mut(oldest)? = None;
                     bump(&mut self.stats.transfers_dropped);
                     oldest
                 }
             };
             self.starts = self.starts.wrapping_add(1);
-            self.slots[i] = Some(Slot {
+            *self.slots.get_mut(i)? = Some(Slot {
                 id: frame.id,
                 tid,
                 next_toggle: true,
@@ -148,7 +148,7 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
             };
             i
         };
-        let check = match self.slots[index].as_ref() {
+        let check = match self.slots.get(index)?.as_ref() {
             Some(slot) if slot.tid != tid => Err(CanError::BadTransferId),
             Some(slot) if slot.next_toggle != toggle => Err(CanError::BadToggle),
             Some(_) if !eot && !full => Err(CanError::ShortFrame),
@@ -158,7 +158,7 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         if let Err(e) = check {
             return self.drop_transfer(index, Error::Can(e));
         }
-        let appended = match self.slots[index].as_mut() {
+        let appended = match self.slots.get_mut(index)?.as_mut() {
             Some(slot) => {
                 slot.next_toggle = !toggle;
                 slot.bytes.extend_from_slice(payload).is_ok()
@@ -171,7 +171,7 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         if !eot {
             return None;
         }
-        let slot = self.slots[index].take()?;
+        let slot = self.slots.get_mut(index)?.take()?;
         match self.finish(&slot, id) {
             Ok(m) => {
                 bump(&mut self.stats.transfers);

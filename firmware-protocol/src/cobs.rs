@@ -26,23 +26,20 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Result<usize, Error> {
     let mut rest = src;
     loop {
         let run_max = rest.len().min(254);
-        match find_zero(&rest[..run_max]) {
+        let (run, after_run) = rest.split_at(run_max);
+        match find_zero(run) {
             Some(k) => {
-                dst[out] = k as u8 + 1;
-                dst[out + 1..out + 1 + k].copy_from_slice(&rest[..k]);
-                out += k + 1;
-                rest = &rest[k + 1..];
+                let (block, after) = rest.split_at_checked(k).unwrap_or((rest, &[]));
+                out = put_block(dst, out, block)?;
+                rest = after.get(1..).unwrap_or(&[]);
                 if rest.is_empty() {
-                    dst[out] = 1;
-                    out += 1;
+                    out = put_block(dst, out, &[])?;
                     break;
                 }
             }
             None => {
-                dst[out] = run_max as u8 + 1;
-                dst[out + 1..out + 1 + run_max].copy_from_slice(&rest[..run_max]);
-                out += run_max + 1;
-                rest = &rest[run_max..];
+                out = put_block(dst, out, run)?;
+                rest = after_run;
                 if run_max < 254 || rest.is_empty() {
                     break;
                 }
@@ -50,6 +47,22 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Result<usize, Error> {
         }
     }
     Ok(out)
+}
+
+/// Writes one COBS block (its code byte, then `block`, at most 254 bytes) at `dst[out..]`;
+/// returns the end. The length check up front in [`encode`] means this never fails there.
+#[inline]
+fn put_block(dst: &mut [u8], out: usize, block: &[u8]) -> Result<usize, Error> {
+    let (code, body) = dst
+        .get_mut(out..)
+        .and_then(|d| d.split_first_mut())
+        .ok_or(Error::BufferTooSmall)?;
+    let body = body.get_mut(..block.len()).ok_or(Error::BufferTooSmall)?;
+    *code = block.len() as u8 + 1;
+    for (d, s) in body.iter_mut().zip(block) {
+        *d = *s;
+    }
+    Ok(out + 1 + block.len())
 }
 
 /// Index of the first zero byte, scanning eight bytes at a time.
@@ -212,8 +225,8 @@ impl<const N: usize> StreamDecoder<N> {
     }
 
     fn store(&mut self, b: u8) {
-        if self.len < N {
-            self.buf[self.len] = b;
+        if let Some(slot) = self.buf.get_mut(self.len) {
+            *slot = b;
             self.len += 1;
         } else {
             self.skipping = true;
@@ -256,7 +269,7 @@ impl<const N: usize> StreamDecoder<N> {
         self.last_raw = self.raw;
         self.reset();
         match result {
-            Some(Ok(())) => Some(Ok(&self.buf[..len])),
+            Some(Ok(())) => Some(Ok(self.buf.get(..len).unwrap_or(&[]))),
             Some(Err(e)) => Some(Err(e)),
             None => None,
         }
@@ -267,8 +280,7 @@ impl<const N: usize> StreamDecoder<N> {
     /// Call again with the rest of `data` to continue.
     pub fn feed<'s>(&'s mut self, data: &[u8]) -> (usize, Option<Result<&'s [u8], Error>>) {
         let mut i = 0usize;
-        while i < data.len() {
-            let b = data[i];
+        while let Some(&b) = data.get(i) {
             if b == 0 {
                 return (i + 1, self.end_of_frame());
             }
@@ -281,12 +293,15 @@ impl<const N: usize> StreamDecoder<N> {
                 continue;
             }
             // Fast path: copy the rest of the current block, up to a delimiter.
-            let want = usize::from(self.remaining).min(data.len() - i);
-            let run = &data[i..i + want];
-            let n = find_zero(run).unwrap_or(want);
-            let room = N - self.len;
-            let copy = n.min(room);
-            self.buf[self.len..self.len + copy].copy_from_slice(&run[..copy]);
+            let rest = data.get(i..).unwrap_or(&[]);
+            let want = usize::from(self.remaining).min(rest.len());
+            let run = rest.get(..want).unwrap_or(&[]);
+            let n = find_zero(run).unwrap_or(want).min(run.len());
+            let room = self.buf.get_mut(self.len..).unwrap_or(&mut []);
+            let copy = n.min(room.len());
+            for (d, s) in room.iter_mut().zip(&run[..copy]) {
+                *d = *s;
+            }
             self.len += copy;
             if copy < n {
                 self.skipping = true;

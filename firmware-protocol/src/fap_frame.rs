@@ -135,8 +135,10 @@ fn masked_values(v: &FapValues) -> ([i32; FAP_COUNT], usize) {
     let mut bits = v.mask.bits() >> 2;
     while bits != 0 {
         let idx = bits.trailing_zeros() as usize + 2;
-        out[n] = v.values[idx];
-        n += 1;
+        if let (Some(o), Some(&x)) = (out.get_mut(n), v.values.get(idx)) {
+            *o = x;
+            n += 1;
+        }
         bits &= bits - 1;
     }
     (out, n)
@@ -146,7 +148,7 @@ impl FapFrame {
     /// Body bytes this frame encodes to.
     pub fn body_len(&self) -> usize {
         let (vals, n) = masked_values(&self.values);
-        self.fixed_len() + bitpack::packed_len(&vals[..n])
+        self.fixed_len() + bitpack::packed_len(vals.get(..n).unwrap_or(&[]))
     }
 
     fn fixed_len(&self) -> usize {
@@ -184,7 +186,7 @@ impl FapFrame {
             bitpack::pack(&self.values.values[2..], dst)?
         } else {
             let (vals, n) = masked_values(&self.values);
-            bitpack::pack(&vals[..n], dst)?
+            bitpack::pack(vals.get(..n).unwrap_or(&[]), dst)?
         };
         Ok(pos + packed)
     }
@@ -204,11 +206,14 @@ impl FapFrame {
             bitpack::unpack(packed, &mut values.values[2..])?;
             return Ok(FapFrame { key_frame, values });
         }
-        let (mut vals, n) = ([0i32; FAP_COUNT], (mask.bits() >> 2).count_ones() as usize);
-        bitpack::unpack(packed, &mut vals[..n])?;
+        let (mut all, n) = ([0i32; FAP_COUNT], (mask.bits() >> 2).count_ones() as usize);
+        let vals = all.get_mut(..n).ok_or(Error::InvalidField("fap mask"))?;
+        bitpack::unpack(packed, vals)?;
         let mut bits = mask.bits() >> 2;
-        for &v in &vals[..n] {
-            values.values[bits.trailing_zeros() as usize + 2] = v;
+        for &v in vals.iter() {
+            if let Some(slot) = values.values.get_mut(bits.trailing_zeros() as usize + 2) {
+                *slot = v;
+            }
             bits &= bits - 1;
         }
         Ok(FapFrame { key_frame, values })

@@ -117,8 +117,9 @@ mod field {
 /// A zero-copy view of one message (header, body, CRC) in a byte buffer.
 ///
 /// Built only by [`Packet::new_checked`], which checks the lengths, so every accessor is
-/// infallible and cannot panic. [`Packet::verify`] then checks the CRC, the version, the flags
-/// and the type.
+/// infallible. None can panic even if `T`'s `AsRef` misbehaves: they read through fixed-size
+/// chunks of the buffer (zeros if it were ever shorter), so the compiler keeps no bounds check.
+/// [`Packet::verify`] then checks the CRC, the version, the flags and the type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Packet<T: AsRef<[u8]>> {
     buffer: T,
@@ -171,35 +172,43 @@ impl<T: AsRef<[u8]>> Packet<T> {
         self.buffer.as_ref()
     }
 
+    /// The header bytes (all zero if the buffer were shorter, which `new_checked` rules out).
+    fn header_bytes(&self) -> [u8; HEADER_LEN] {
+        self.as_bytes()
+            .first_chunk::<HEADER_LEN>()
+            .copied()
+            .unwrap_or([0; HEADER_LEN])
+    }
+
     /// Header byte 0: the protocol version.
     pub fn version(&self) -> u8 {
-        self.as_bytes()[field::VERSION]
+        self.header_bytes()[field::VERSION]
     }
 
     /// Header byte 1: the raw message type.
     pub fn msg_type_byte(&self) -> u8 {
-        self.as_bytes()[field::TYPE]
+        self.header_bytes()[field::TYPE]
     }
 
     /// Header byte 2: the raw flags.
     pub fn flags(&self) -> u8 {
-        self.as_bytes()[field::FLAGS]
+        self.header_bytes()[field::FLAGS]
     }
 
     /// Header byte 3: the head id.
     pub fn head_id(&self) -> u8 {
-        self.as_bytes()[field::HEAD]
+        self.header_bytes()[field::HEAD]
     }
 
     /// The sequence number.
     pub fn seq(&self) -> u16 {
-        let b = self.as_bytes();
+        let b = self.header_bytes();
         u16::from_le_bytes([b[field::SEQ], b[field::SEQ + 1]])
     }
 
     /// The sender timestamp in µs.
     pub fn timestamp_us(&self) -> u32 {
-        let b = self.as_bytes();
+        let b = self.header_bytes();
         u32::from_le_bytes([
             b[field::TIME],
             b[field::TIME + 1],
@@ -210,26 +219,30 @@ impl<T: AsRef<[u8]>> Packet<T> {
 
     /// The body length from the header (equal to `body().len()`).
     pub fn body_len(&self) -> usize {
-        self.as_bytes().len() - HEADER_LEN - CRC_LEN
+        self.body().len()
     }
 
     /// The body bytes.
     pub fn body(&self) -> &[u8] {
         let b = self.as_bytes();
-        &b[HEADER_LEN..b.len() - CRC_LEN]
+        b.get(HEADER_LEN..b.len().saturating_sub(CRC_LEN))
+            .unwrap_or(&[])
     }
 
     /// The CRC trailer as sent.
     pub fn crc(&self) -> u32 {
-        let b = self.as_bytes();
-        let n = b.len();
-        u32::from_le_bytes([b[n - 4], b[n - 3], b[n - 2], b[n - 1]])
+        u32::from_le_bytes(
+            self.as_bytes()
+                .last_chunk::<CRC_LEN>()
+                .copied()
+                .unwrap_or([0; CRC_LEN]),
+        )
     }
 
     /// The CRC-32C of the header and body.
     pub fn compute_crc(&self) -> u32 {
         let b = self.as_bytes();
-        crc32c(&b[..b.len() - CRC_LEN])
+        crc32c(b.get(..b.len().saturating_sub(CRC_LEN)).unwrap_or(&[]))
     }
 
     /// The header fields as a [`Header`].
@@ -243,32 +256,44 @@ impl<T: AsRef<[u8]>> Packet<T> {
     }
 }
 
-/// Writes the header for a body of `body_len` bytes into `buf[..HEADER_LEN]`.
-///
-/// The caller has checked that `buf` holds `HEADER_LEN + body_len + CRC_LEN` bytes.
+/// The header for a body of `body_len` bytes (at most [`MAX_BODY_LEN`], checked by the
+/// caller).
 pub(crate) fn emit_header(
-    buf: &mut [u8],
     ty: MessageType,
     flag_bits: u8,
     h: &Header,
     body_len: usize,
-) {
+) -> [u8; HEADER_LEN] {
     let flag_bits = flag_bits | if h.from_device { flags::FROM_DEVICE } else { 0 };
-    buf[field::VERSION] = PROTOCOL_VERSION;
-    buf[field::TYPE] = ty as u8;
-    buf[field::FLAGS] = flag_bits;
-    buf[field::HEAD] = h.head_id;
-    buf[field::SEQ..field::SEQ + 2].copy_from_slice(&h.seq.to_le_bytes());
-    buf[field::TIME..field::TIME + 4].copy_from_slice(&h.timestamp_us.to_le_bytes());
-    // body_len <= MAX_BODY_LEN < 65536, checked by the caller.
-    buf[field::BODY_LEN..field::BODY_LEN + 2].copy_from_slice(&(body_len as u16).to_le_bytes());
+    let mut out = [0; HEADER_LEN];
+    out[field::VERSION] = PROTOCOL_VERSION;
+    out[field::TYPE] = ty as u8;
+    out[field::FLAGS] = flag_bits;
+    out[field::HEAD] = h.head_id;
+    let [s0, s1] = h.seq.to_le_bytes();
+    (out[field::SEQ], out[field::SEQ + 1]) = (s0, s1);
+    let [t0, t1, t2, t3] = h.timestamp_us.to_le_bytes();
+    (
+        out[field::TIME],
+        out[field::TIME + 1],
+        out[field::TIME + 2],
+        out[field::TIME + 3],
+    ) = (t0, t1, t2, t3);
+    let [l0, l1] = (body_len as u16).to_le_bytes();
+    (out[field::BODY_LEN], out[field::BODY_LEN + 1]) = (l0, l1);
+    out
 }
 
-/// Appends the CRC of `buf[..len]` at `buf[len..len + 4]`; returns `len + 4`.
-pub(crate) fn emit_crc(buf: &mut [u8], len: usize) -> usize {
-    let crc = crc32c(&buf[..len]);
-    buf[len..len + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
-    len + CRC_LEN
+/// Appends the CRC of `buf[..len]` at `buf[len..len + 4]`; returns `len + 4`, or
+/// [`Error::BufferTooSmall`] if `buf` is shorter than that.
+pub(crate) fn emit_crc(buf: &mut [u8], len: usize) -> Result<usize, Error> {
+    let end = len.checked_add(CRC_LEN).ok_or(Error::BufferTooSmall)?;
+    let (message, rest) = buf.split_at_mut_checked(len).ok_or(Error::BufferTooSmall)?;
+    let crc = crc32c(message);
+    rest.first_chunk_mut::<CRC_LEN>()
+        .ok_or(Error::BufferTooSmall)?
+        .copy_from_slice(&crc.to_le_bytes());
+    Ok(end)
 }
 
 #[cfg(test)]

@@ -118,8 +118,11 @@ impl Message {
             Body::Command(c) => c.encode_body(body_out)?,
             Body::Telemetry(t) => t.encode_body(body_out)?,
         };
-        emit_header(buf, ty, self.body.type_flags(), &self.header, n);
-        Ok(emit_crc(buf, HEADER_LEN + n))
+        let header = emit_header(ty, self.body.type_flags(), &self.header, n);
+        buf.first_chunk_mut::<HEADER_LEN>()
+            .ok_or(Error::BufferTooSmall)?
+            .copy_from_slice(&header);
+        emit_crc(buf, HEADER_LEN + n)
     }
 
     /// Decodes exactly one message from `bytes` (no bytes before or after it).

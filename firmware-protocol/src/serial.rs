@@ -23,7 +23,7 @@ pub fn frame_bytes(message: &[u8], out: &mut [u8]) -> Result<usize, Error> {
 pub fn encode_frame(msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
     let mut tmp = [0u8; MAX_MESSAGE_LEN];
     let n = msg.encode(&mut tmp)?;
-    frame_bytes(&tmp[..n], out)
+    frame_bytes(tmp.get(..n).ok_or(Error::BufferTooSmall)?, out)
 }
 
 /// Counters of a [`SerialReceiver`] (wrapping).

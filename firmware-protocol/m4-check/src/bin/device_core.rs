@@ -1,8 +1,9 @@
 //! The device core alone on a Cortex-M4F (`thumbv7em-none-eabihf`), with a panic handler
 //! that calls a symbol that does not exist: the image links only if no panic path (bounds
 //! check, overflow, unwrap) survives optimisation for this 32-bit target, as the host's
-//! `nopanic-check` shows for x86-64. Every entry point of `device::Head` is driven with
-//! inputs the optimiser cannot see through. It is never run.
+//! `nopanic-check` shows for x86-64. Every entry point of `device::Head` (more than the
+//! firmware loop of `firmware.rs` calls) is driven with inputs the optimiser cannot see
+//! through. It is never run.
 #![no_std]
 #![no_main]
 

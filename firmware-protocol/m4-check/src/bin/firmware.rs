@@ -3,10 +3,10 @@
 //! from a UART and frames from a CAN FD mailbox are decoded, applied to the device core, the
 //! core is ticked, its positions go to the PWM outputs and telemetry goes back over the UART.
 //!
-//! The inputs come through `black_box`, so nothing is optimised away. `.ci/run` builds it and
-//! prints its flash and RAM use; it is never run. The decoders still hold bounds checks the
-//! compiler cannot prove unreachable (fuzzing finds none reachable), so this image has a
-//! panic handler; `device_core.rs` proves the device core has no panic path at all.
+//! The inputs come through `black_box`, so nothing is optimised away, and the panic handler
+//! calls a symbol that does not exist: the image links only if no panic path (bounds check,
+//! overflow, unwrap) survives optimisation anywhere in the device's side of the protocol for
+//! this 32-bit target. `.ci/run` builds it and prints its flash and RAM use; it is never run.
 #![no_std]
 #![no_main]
 
@@ -23,10 +23,15 @@ use fapstream_protocol::device_map::{handle, telemetry_message};
 use fapstream_protocol::serial::{self, MAX_FRAME_LEN};
 use fapstream_protocol::{CanFrame, Header, Reassembler, SerialReceiver};
 
-/// Where real firmware would reset the part (or wait for its watchdog to).
+unsafe extern "C" {
+    /// Deliberately undefined: referencing it fails the link.
+    fn a_panic_path_survived() -> !;
+}
+
 #[panic_handler]
 fn panic(_info: &PanicInfo) -> ! {
-    loop {}
+    // SAFETY: never called in a linked image; that is what the link proves.
+    unsafe { a_panic_path_survived() }
 }
 
 /// This head's id on the bus.
