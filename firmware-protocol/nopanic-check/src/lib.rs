@@ -6,6 +6,8 @@
 //! with E0152 (duplicate lang item `panic_impl`) if anything pulls std in. Run by `.ci/run`;
 //! `m4-check` does the same on a Cortex-M4F.
 #![no_std]
+// C-ABI entry points that only have to link; their callers pass valid buffers.
+#![allow(clippy::not_unsafe_ptr_arg_deref)]
 use core::panic::PanicInfo;
 use fapstream_protocol::can::CanKind;
 use fapstream_protocol::device::*;
