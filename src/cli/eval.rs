@@ -30,6 +30,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         None => builtin()?,
     };
+    args.fit.apply_threads();
     let opts = EvalOptions {
         fit: args.fit.config()?,
         ..EvalOptions::default()

@@ -35,9 +35,8 @@ pub struct FitArgs {
 }
 
 impl FitArgs {
-    /// The validated fitting configuration; also applies `--threads` to this process.
+    /// The validated fitting configuration.
     pub fn config(&self) -> anyhow::Result<FitConfig> {
-        set_fit_threads(self.threads);
         let cfg = FitConfig {
             centres: self.centres,
             kernel: self.kernel,
@@ -49,6 +48,11 @@ impl FitArgs {
         };
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// Applies `--threads` to this process's fits (`model::set_fit_threads`).
+    pub fn apply_threads(&self) {
+        set_fit_threads(self.threads);
     }
 }
 

@@ -236,45 +236,9 @@ fn dot_body<const W: usize>(
 mod tests {
     use super::*;
 
-    // Every variant is checked, not only the one this CPU picks: each body at each width it
-    // is compiled with, with a fused and a plain multiply-add.
-    type MapFn = fn(&mut [&mut [f64]], &[&[f64]], &[f64], &[f64], &mut Vec<f64>);
-    const MAPPING: [(&str, MapFn); 4] = [
-        ("dispatched", mapping_block),
-        ("16 fused", |y, f, g, a, x| {
-            mapping_block_body::<16>(y, f, g, a, x, f64::mul_add)
-        }),
-        ("8 fused", |y, f, g, a, x| {
-            mapping_block_body::<8>(y, f, g, a, x, f64::mul_add)
-        }),
-        ("8 plain", |y, f, g, a, x| {
-            mapping_block_body::<8>(y, f, g, a, x, |a, b, c| a * b + c)
-        }),
-    ];
-    type RotateFn = fn(&mut [&mut [f64]], &[f64], usize, &mut Vec<f64>) -> Vec<f64>;
-    const ROTATE: [(&str, RotateFn); 4] = [
-        ("dispatched", rotate_block),
-        ("16 fused", |c, v, j, t| {
-            rotate_block_body::<16>(c, v, j, t, f64::mul_add)
-        }),
-        ("8 fused", |c, v, j, t| {
-            rotate_block_body::<8>(c, v, j, t, f64::mul_add)
-        }),
-        ("8 plain", |c, v, j, t| {
-            rotate_block_body::<8>(c, v, j, t, |a, b, c| a * b + c)
-        }),
-    ];
-    type DotFn = fn(&[f64], &[f64]) -> f64;
-    const DOT: [(&str, DotFn); 4] = [
-        ("dispatched", dot),
-        ("16 fused", |a, b| dot_body::<16>(a, b, f64::mul_add)),
-        ("8 fused", |a, b| dot_body::<8>(a, b, f64::mul_add)),
-        ("8 plain", |a, b| dot_body::<8>(a, b, |x, y, z| x * y + z)),
-    ];
-
     #[test]
     fn mapping_block_matches_the_formula() {
-        for (name, run) in MAPPING {
+        for (name, run) in mapping_block::VARIANTS {
             for (k, len, n) in [(13, 37, 5), (1, 8, 1), (6, 3, 7), (4, 16, 2)] {
                 let frames: Vec<Vec<f64>> = (0..n)
                     .map(|t| {
@@ -306,7 +270,7 @@ mod tests {
 
     #[test]
     fn rotate_block_matches_the_formula() {
-        for (name, run) in ROTATE {
+        for (name, run) in rotate_block::VARIANTS {
             for (p, j, len) in [(6, 6, 29), (3, 2, 8), (1, 1, 5)] {
                 let orig: Vec<Vec<f64>> = (0..p)
                     .map(|q| {
@@ -334,7 +298,7 @@ mod tests {
 
     #[test]
     fn dot_matches_the_sum() {
-        for (name, run) in DOT {
+        for (name, run) in dot::VARIANTS {
             for n in [0, 5, 21, 40] {
                 let a: Vec<f64> = (0..n).map(|i| i as f64).collect();
                 let b: Vec<f64> = (0..n).map(|i| 1.0 - i as f64 * 0.5).collect();

@@ -36,6 +36,25 @@ macro_rules! dispatch {
             }
             $body::<$plain>($($arg),*, |a, b, c| a * b + c)
         }
+
+        /// Test access to every variant of the function of the same name, not only the one
+        /// this CPU picks: each body at the width it is compiled with, as plain code.
+        #[cfg(test)]
+        pub(crate) mod $name {
+            /// (label, function): the dispatched one, then the wide, fused and plain bodies.
+            pub(crate) const VARIANTS: [(&str, fn($($ty),*) -> $ret); 4] = [
+                ("dispatched", super::$name),
+                (concat!(stringify!($wide), " fused"), |$($arg),*| {
+                    super::$body::<$wide>($($arg),*, |a, b, c| a.mul_add(b, c))
+                }),
+                (concat!(stringify!($fused), " fused"), |$($arg),*| {
+                    super::$body::<$fused>($($arg),*, |a, b, c| a.mul_add(b, c))
+                }),
+                (concat!(stringify!($plain), " plain"), |$($arg),*| {
+                    super::$body::<$plain>($($arg),*, |a, b, c| a * b + c)
+                }),
+            ];
+        }
     };
 }
 
@@ -118,24 +137,9 @@ fn synth_tile<const T: usize>(
 mod tests {
     use super::*;
 
-    // Every variant, not only the one this CPU picks.
-    type SynthFn = fn(&mut [f32], &[f32], &[f32], &[f32], usize);
-    const SYNTH: [(&str, SynthFn); 4] = [
-        ("dispatched", synth_frame),
-        ("128 fused", |o, b, c, p, l| {
-            synth_body::<128>(o, b, c, p, l, f32::mul_add)
-        }),
-        ("64 fused", |o, b, c, p, l| {
-            synth_body::<64>(o, b, c, p, l, f32::mul_add)
-        }),
-        ("32 plain", |o, b, c, p, l| {
-            synth_body::<32>(o, b, c, p, l, |a, b, c| a * b + c)
-        }),
-    ];
-
     #[test]
     fn frame_matches_the_formula() {
-        for (name, run) in SYNTH {
+        for (name, run) in synth_frame::VARIANTS {
             for d in [600, 128, 1000, 7] {
                 let base: Vec<f32> = (0..d).map(|i| i as f32).collect();
                 let coef: Vec<f32> = (0..3 * d).map(|i| (i % 13) as f32).collect();
