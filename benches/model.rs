@@ -137,12 +137,16 @@ struct Numpy {
 impl Numpy {
     /// Starts the reference and checks it generated the same data; None (with the reason
     /// printed) when skipped or when python3 or numpy is missing.
-    fn start(checksum: f64) -> Option<Numpy> {
+    fn start(checksum: f64, tunables: Option<&str>) -> Option<Numpy> {
         if std::env::var_os("FAPSTREAM_BENCH_NO_NUMPY").is_some() {
             return None;
         }
         let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
-        let mut child = match Command::new("python3")
+        let mut cmd = Command::new("python3");
+        if let Some(t) = tunables {
+            cmd.env("GLIBC_TUNABLES", t);
+        }
+        let mut child = match cmd
             .arg(script)
             .arg("--serve")
             .stdin(Stdio::piped())
@@ -242,20 +246,34 @@ fn main() {
     println!(
         "model bench: {N} vertices x {P} people x {E} expressions x {T} frames, {threads} threads"
     );
-    let mut numpy = Numpy::start(checksum);
+    let mut numpy = Numpy::start(checksum, None);
 
     // Fitting, with heap tracking on the first run.
     let base = CURRENT.load(Ordering::Relaxed);
     PEAK.store(base, Ordering::Relaxed);
     let model = FaceModel::fit(&data, &cfg).expect("fit");
     let peak = PEAK.load(Ordering::Relaxed);
-    let (fit_ms, np_fit) = paired(&mut numpy, "fit", 1e3, 9, || {
+    let mut fit = || {
         let t = Instant::now();
         black_box(FaceModel::fit(&data, &cfg).expect("fit"));
         t.elapsed().as_secs_f64() * 1e3
-    });
+    };
+    // Twice: under glibc's default heap policy (every fit faults its 30 MB of fresh
+    // output in), then under the policy the fapstream binary sets, freed memory kept
+    // (fapstream::heap), with numpy's process started under the same policy.
+    let (default_ms, np_default) = paired(&mut numpy, "fit", 1e3, 9, &mut fit);
+    let retained = fapstream::heap::retain_freed_memory();
+    let mut numpy_kept = numpy
+        .is_some()
+        .then(|| Numpy::start(checksum, Some(&fapstream::heap::glibc_tunables())))
+        .flatten();
+    let (fit_ms, np_fit) = paired(&mut numpy_kept, "fit", 1e3, 9, &mut fit);
+    drop(numpy_kept);
     let data_mb = (P * E * T * 3 * N * 8) as f64 / 1e6;
-    println!("fit: {fit_ms:.1} ms (median of 9)");
+    println!(
+        "fit: {fit_ms:.1} ms with the binary's heap policy{}, {default_ms:.1} ms under glibc's defaults (medians of 9)",
+        if retained { "" } else { " (not applied here)" }
+    );
     println!(
         "fit memory: peak heap during fit {:.1} MB above the {:.1} MB of data ({:.1} MB total heap); VmHWM {:.1} MB",
         (peak - base) as f64 / 1e6,
@@ -323,17 +341,18 @@ fn main() {
     );
 
     let verdict = |ok: bool| if ok { "met" } else { "NOT met" };
-    match (np_fit, np_frame, np_feat) {
-        (Some((nfit, rfit)), Some((nframe, rframe)), Some((nfeat, rfeat))) => {
+    match (np_fit, np_default, np_frame, np_feat) {
+        (Some((nfit, rfit)), Some((ndef, rdef)), Some((nframe, rframe)), Some((nfeat, rfeat))) => {
             println!(
-                "numpy (interleaved with the runs above): fit {nfit:.1} ms, full frame {nframe:.1} us, feature frame {nfeat:.2} us"
+                "numpy (interleaved with the runs above): fit {nfit:.1} ms with the same heap policy, {ndef:.1} ms under glibc's defaults, full frame {nframe:.1} us, feature frame {nfeat:.2} us"
             );
             println!(
-                "ratio numpy : fapstream (median of per-round ratios)  fit {rfit:.1}x  full frame {rframe:.1}x  feature frame {rfeat:.1}x"
+                "ratio numpy : fapstream (median of per-round ratios)  fit {rfit:.1}x (both with the binary's heap policy), {rdef:.1}x (both under glibc's defaults)  full frame {rframe:.1}x  feature frame {rfeat:.1}x"
             );
             println!(
-                "targets: fit >= 5x numpy ({}), full frame >= 5x numpy ({}), feature frame < 1 us ({}), fit memory < 1 GiB ({})",
+                "targets: fit >= 5x numpy ({} with the binary's heap policy, {} under glibc's defaults), full frame >= 5x numpy ({}), feature frame < 1 us ({}), fit memory < 1 GiB ({})",
                 verdict(rfit >= 5.0),
+                verdict(rdef >= 5.0),
                 verdict(rframe >= 5.0),
                 verdict(feat_us < 1.0),
                 verdict(peak < (1 << 30))

@@ -16,6 +16,7 @@
 //!   vertices, FAP-driven deformation, `.fap` text and `.fba` binary files.
 //! - [`engine`]: real time: a model and a style become FAP frames at any phase through the
 //!   feature-point fast path.
+//! - [`heap`]: the process heap policy the binary applies (freed memory kept for reuse).
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
 //!   device firmware.
@@ -25,5 +26,6 @@ pub use fapstream_protocol as protocol;
 pub mod engine;
 pub mod face;
 pub mod fap;
+pub mod heap;
 pub mod model;
 pub mod render;

@@ -83,7 +83,11 @@ fn synth_body<const W: usize>(
     fma: impl Fn(f32, f32, f32) -> f32 + Copy,
 ) {
     let n = out.len().min(len).min(base.len());
-    let k = psi.len().min(coef.len().checked_div(len).unwrap_or(0));
+    // Rows present in full for the n values (coef may start part-way into row 0).
+    let k = match coef.len().checked_sub(n) {
+        Some(rest) if len > 0 => psi.len().min(rest / len + 1),
+        _ => 0,
+    };
     let mut i = 0;
     while i + W <= n {
         synth_tile::<W>(out, base, coef, &psi[..k], len, i, fma);

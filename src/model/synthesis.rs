@@ -3,7 +3,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
-use super::kernels::synth_frame;
+use super::frame_helper::synth_frame_split;
 use super::{FaceModel, Grbf, ModelError};
 
 /// A synthesis style: weights over the training people for geometry (alpha) and motion
@@ -309,7 +309,7 @@ impl Prepared {
         for (a, b) in p32.iter_mut().zip(psi.iter()) {
             *a = *b as f32;
         }
-        synth_frame(out, &self.base, &self.coef, p32, self.len);
+        synth_frame_split(out, &self.base, &self.coef, p32, self.len);
     }
 
     /// Values per frame: 3 x the number of vertices.
