@@ -118,14 +118,34 @@ impl Grbf {
         }
     }
 
+    /// phi of the squared distance r2 = r^2: the same function as [`Grbf::phi`] without a
+    /// square root (r^2 ln r = r2 ln(r2) / 2), which psi evaluates once per centre a frame.
+    pub fn phi_squared(&self, r2: f64) -> f64 {
+        match self.kernel {
+            Kernel::ThinPlate => thin_plate_squared(r2),
+            Kernel::Gaussian => (-r2 / (2.0 * self.sigma * self.sigma)).exp(),
+        }
+    }
+
     /// psi(x(theta)) = [phi(|x - z_j|)..., 1, x1, x2] into `out` (length `dim()`; extra
     /// entries are left alone, a shorter slice gets a prefix).
     pub fn psi(&self, theta: f64, out: &mut [f64]) {
         let (x2, x1) = theta.sin_cos();
         let nc = self.centres.len();
-        for (o, z) in out.iter_mut().zip(&self.centres) {
-            let (dx, dy) = (x1 - z[0], x2 - z[1]);
-            *o = self.phi((dx * dx + dy * dy).sqrt());
+        let r2 = |z: &[f64; 2]| (x1 - z[0]) * (x1 - z[0]) + (x2 - z[1]) * (x2 - z[1]);
+        // One loop per kernel, so each is a plain loop over the centres.
+        match self.kernel {
+            Kernel::ThinPlate => {
+                for (o, z) in out.iter_mut().zip(&self.centres) {
+                    *o = thin_plate_squared(r2(z));
+                }
+            }
+            Kernel::Gaussian => {
+                let s = -1.0 / (2.0 * self.sigma * self.sigma);
+                for (o, z) in out.iter_mut().zip(&self.centres) {
+                    *o = (r2(z) * s).exp();
+                }
+            }
         }
         for (k, v) in [1.0, x1, x2].into_iter().enumerate() {
             if let Some(o) = out.get_mut(nc + k) {
@@ -302,9 +322,32 @@ pub fn fit_mapping(
     MappingSolver::new(grbf, thetas, side, lambda)?.apply(motion)
 }
 
+/// The thin-plate phi of a squared distance: r2 ln(r2) / 2 = r^2 ln r, 0 at 0.
+fn thin_plate_squared(r2: f64) -> f64 {
+    if r2 > 0.0 { 0.5 * r2 * r2.ln() } else { 0.0 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// psi (through the squared distance) agrees with phi of the distance, both kernels,
+    /// at angles on and between the centres.
+    #[test]
+    fn psi_equals_phi_of_the_distances() {
+        for kernel in [Kernel::ThinPlate, Kernel::Gaussian] {
+            let g = Grbf::new(10, kernel);
+            for i in 0..200 {
+                let theta = i as f64 * 0.0314159;
+                let (x2, x1) = theta.sin_cos();
+                let p = g.psi_vec(theta);
+                for (j, z) in g.centres.iter().enumerate() {
+                    let want = g.phi(((x1 - z[0]).powi(2) + (x2 - z[1]).powi(2)).sqrt());
+                    assert!((p[j] - want).abs() <= 1e-14 * want.abs().max(1e-3), "{kernel:?} {theta} {j}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn psi_layout_and_guard() {
