@@ -230,8 +230,49 @@ fn paired(
     (median(mine), theirs)
 }
 
+/// Set in a child run of this bench: one fit in a fresh process, printed as `fit_ms X`.
+const COLD_FIT: &str = "FAPSTREAM_BENCH_COLD_FIT";
+
+/// The child run: the data, a pause, one timed fit (the case of a one-off `fapstream train`).
+fn cold_fit() {
+    let data = data();
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let t = Instant::now();
+    black_box(FaceModel::fit(&data, &FitConfig::default()).expect("fit"));
+    println!("fit_ms {}", t.elapsed().as_secs_f64() * 1e3);
+}
+
+/// Alternates `rounds` fresh processes of this bench and of numpy's reference, one fit
+/// each; returns (our median ms, numpy's median ms, median of per-round ratios).
+fn cold_rounds(rounds: usize) -> Option<(f64, f64, f64)> {
+    let run = |cmd: &mut Command, key: &str, scale: f64| -> Option<f64> {
+        let out = cmd.stderr(Stdio::null()).output().ok()?;
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let line = text.lines().find_map(|l| l.strip_prefix(key))?;
+        line.trim().parse::<f64>().ok().map(|v| v * scale)
+    };
+    let me = std::env::current_exe().ok()?;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
+    let (mut ours, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        let a = run(Command::new(&me).env(COLD_FIT, "1"), "fit_ms ", 1.0)?;
+        let b = run(
+            Command::new("python3").arg(script).arg("--cold-fit"),
+            "fit_s ",
+            1e3,
+        )?;
+        ours.push(a);
+        theirs.push(b);
+        ratios.push(b / a);
+    }
+    Some((median(ours), median(theirs), median(ratios)))
+}
+
 fn main() {
     // Cargo passes --bench; nothing else to parse.
+    if std::env::var_os(COLD_FIT).is_some() {
+        return cold_fit();
+    }
     let data = data();
     let checksum: f64 = data
         .sequences
@@ -281,6 +322,14 @@ fn main() {
         peak as f64 / 1e6,
         vm_hwm_kib().unwrap_or(0) as f64 / 1024.0
     );
+
+    // One fit in a fresh process each, as a one-off `fapstream train` or training script.
+    let cold = numpy.is_some().then(|| cold_rounds(5)).flatten();
+    if let Some((ours, theirs, ratio)) = cold {
+        println!(
+            "fit in a fresh process (one each, 5 rounds): {ours:.1} ms, numpy {theirs:.1} ms, ratio {ratio:.1}x"
+        );
+    }
 
     // SVD of a 312k x 6 matrix both ways (the decomposition step).
     let f = &model.motion_basis(0).e;
@@ -350,9 +399,10 @@ fn main() {
                 "ratio numpy : fapstream (median of per-round ratios)  fit {rfit:.1}x (both with the binary's heap policy), {rdef:.1}x (both under glibc's defaults)  full frame {rframe:.1}x  feature frame {rfeat:.1}x"
             );
             println!(
-                "targets: fit >= 5x numpy ({} with the binary's heap policy, {} under glibc's defaults), full frame >= 5x numpy ({}), feature frame < 1 us ({}), fit memory < 1 GiB ({})",
+                "targets: fit >= 5x numpy ({} with the binary's heap policy, {} under glibc's defaults, {} in fresh processes), full frame >= 5x numpy ({}), feature frame < 1 us ({}), fit memory < 1 GiB ({})",
                 verdict(rfit >= 5.0),
                 verdict(rdef >= 5.0),
+                cold.map_or("not run", |c| verdict(c.2 >= 5.0)),
                 verdict(rframe >= 5.0),
                 verdict(feat_us < 1.0),
                 verdict(peak < (1 << 30))

@@ -12,7 +12,8 @@ Prints `checksum` (sum of |coordinates|, to check the data matches), `fit_s` and
 `feature_us` (one 70-vertex frame), one `key value` per line. With `--serve`, after the checksum
 it prints `ready` and answers one timing per command line read from stdin (`fit`, `frame`,
 `feature`), so a caller can interleave its own runs with numpy's and compare them under the same
-machine load.
+machine load. With `--cold-fit`, it generates the data and prints `fit_s` of one fit in this fresh
+process (first calls into numpy.linalg and OpenBLAS included, as in a one-off script).
 """
 
 import sys
@@ -140,6 +141,14 @@ def serve(ref):
 
 
 def main():
+    if "--cold-fit" in sys.argv:
+        # One fit in this fresh process, as a one-off training script would run it.
+        data = {(p, e): frames(p, e) for p in range(P) for e in range(E)}
+        time.sleep(0.2)
+        t0 = time.perf_counter()
+        fit(data)
+        print("fit_s", time.perf_counter() - t0)
+        return
     ref = Reference()
     print("checksum", ref.checksum, flush=True)
     if "--serve" in sys.argv:

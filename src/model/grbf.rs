@@ -154,6 +154,37 @@ impl Grbf {
         }
     }
 
+    /// [`Grbf::psi`] in f32 arithmetic, for the f32 fast path of synthesis ([`crate::model::Prepared`]),
+    /// whose frames are f32 sums anyway: theta is reduced to [0, 2 pi) in f64 first, the rest
+    /// is single precision (relative error about 1e-7, against 1e-16 for [`Grbf::psi`]).
+    pub fn psi_f32(&self, theta: f64, out: &mut [f32]) {
+        let (x2, x1) = (theta.rem_euclid(std::f64::consts::TAU) as f32).sin_cos();
+        let nc = self.centres.len();
+        let r2 = |z: &[f64; 2]| {
+            let (dx, dy) = (x1 - z[0] as f32, x2 - z[1] as f32);
+            dx * dx + dy * dy
+        };
+        match self.kernel {
+            Kernel::ThinPlate => {
+                for (o, z) in out.iter_mut().zip(&self.centres) {
+                    let q = r2(z);
+                    *o = if q > 0.0 { 0.5 * q * q.ln() } else { 0.0 };
+                }
+            }
+            Kernel::Gaussian => {
+                let s = (-1.0 / (2.0 * self.sigma * self.sigma)) as f32;
+                for (o, z) in out.iter_mut().zip(&self.centres) {
+                    *o = (r2(z) * s).exp();
+                }
+            }
+        }
+        for (k, v) in [1.0, x1, x2].into_iter().enumerate() {
+            if let Some(o) = out.get_mut(nc + k) {
+                *o = v;
+            }
+        }
+    }
+
     /// psi(theta) as a new vector.
     pub fn psi_vec(&self, theta: f64) -> Vec<f64> {
         let mut v = vec![0.0; self.dim()];
@@ -331,6 +362,27 @@ fn thin_plate_squared(r2: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// The f32 psi agrees with the f64 one to single precision, both kernels, at angles in
+    /// and beyond one turn.
+    #[test]
+    fn psi_f32_matches_psi() {
+        for kernel in [Kernel::ThinPlate, Kernel::Gaussian] {
+            let g = Grbf::new(10, kernel);
+            let mut lo = vec![0.0f32; g.dim()];
+            for i in 0..400 {
+                let theta = i as f64 * 0.0314159 - 3.0;
+                let hi = g.psi_vec(theta);
+                g.psi_f32(theta, &mut lo);
+                for (a, b) in lo.iter().zip(&hi) {
+                    assert!(
+                        (*a as f64 - b).abs() < 1e-6,
+                        "{kernel:?} {theta}: {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
+
     /// psi (through the squared distance) agrees with phi of the distance, both kernels,
     /// at angles on and between the centres.
     #[test]
@@ -343,7 +395,10 @@ mod tests {
                 let p = g.psi_vec(theta);
                 for (j, z) in g.centres.iter().enumerate() {
                     let want = g.phi(((x1 - z[0]).powi(2) + (x2 - z[1]).powi(2)).sqrt());
-                    assert!((p[j] - want).abs() <= 1e-14 * want.abs().max(1e-3), "{kernel:?} {theta} {j}");
+                    assert!(
+                        (p[j] - want).abs() <= 1e-14 * want.abs().max(1e-3),
+                        "{kernel:?} {theta} {j}"
+                    );
                 }
             }
         }

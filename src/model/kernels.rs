@@ -93,8 +93,18 @@ fn synth_body<const W: usize>(
         synth_tile::<W>(out, base, coef, &psi[..k], len, i, fma);
         i += W;
     }
-    // The rest (a feature-point subset is often all rest) in 16-value tiles.
-    while i + 16 <= n {
+    // The rest (a feature-point subset is mostly rest) in tiles of 64, 32 and 16 values:
+    // each tile's accumulators are independent chains of multiply-adds, so one wider tile
+    // runs in the latency of one 16-value tile rather than of several in turn.
+    while i + 64 <= n {
+        synth_tile::<64>(out, base, coef, &psi[..k], len, i, fma);
+        i += 64;
+    }
+    if i + 32 <= n {
+        synth_tile::<32>(out, base, coef, &psi[..k], len, i, fma);
+        i += 32;
+    }
+    if i + 16 <= n {
         synth_tile::<16>(out, base, coef, &psi[..k], len, i, fma);
         i += 16;
     }
@@ -144,7 +154,7 @@ mod tests {
     #[test]
     fn frame_matches_the_formula() {
         for (name, run) in synth_frame::VARIANTS {
-            for d in [600, 128, 1000, 7] {
+            for d in [600, 128, 1000, 7, 210, 112, 48] {
                 let base: Vec<f32> = (0..d).map(|i| i as f32).collect();
                 let coef: Vec<f32> = (0..3 * d).map(|i| (i % 13) as f32).collect();
                 let psi = [0.5, -2.0, 0.25];

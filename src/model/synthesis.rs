@@ -289,26 +289,15 @@ impl Prepared {
     /// writes min(out.len(), len()) values.
     pub fn frame(&self, theta: f64, out: &mut [f32]) {
         let k = self.grbf.dim();
-        let mut stack = [0.0f64; 64];
+        let mut stack = [0.0f32; 64];
         let mut heap = Vec::new();
-        let psi: &mut [f64] = if k <= stack.len() {
+        let p32: &mut [f32] = if k <= stack.len() {
             &mut stack[..k]
         } else {
             heap.resize(k, 0.0);
             &mut heap
         };
-        self.grbf.psi(theta, psi);
-        let mut pstack = [0.0f32; 64];
-        let mut pheap = Vec::new();
-        let p32: &mut [f32] = if k <= pstack.len() {
-            &mut pstack[..k]
-        } else {
-            pheap.resize(k, 0.0);
-            &mut pheap
-        };
-        for (a, b) in p32.iter_mut().zip(psi.iter()) {
-            *a = *b as f32;
-        }
+        self.grbf.psi_f32(theta, p32);
         synth_frame_split(out, &self.base, &self.coef, p32, self.len);
     }
 
