@@ -125,6 +125,9 @@ fn per_call(per: usize, batches: usize, mut f: impl FnMut(usize)) -> f64 {
     median(v)
 }
 
+/// The numpy reference script.
+const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
+
 /// `numpy_reference.py --serve`: one timing per request, so numpy's runs interleave with
 /// ours and both see the same machine load (this is a shared 2-core machine; timings of one
 /// side taken a minute apart from the other's are not comparable).
@@ -141,13 +144,12 @@ impl Numpy {
         if std::env::var_os("FAPSTREAM_BENCH_NO_NUMPY").is_some() {
             return None;
         }
-        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
         let mut cmd = Command::new("python3");
         if let Some(t) = tunables {
             cmd.env("GLIBC_TUNABLES", t);
         }
         let mut child = match cmd
-            .arg(script)
+            .arg(SCRIPT)
             .arg("--serve")
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -252,12 +254,11 @@ fn cold_rounds(rounds: usize) -> Option<(f64, f64, f64)> {
         line.trim().parse::<f64>().ok().map(|v| v * scale)
     };
     let me = std::env::current_exe().ok()?;
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
     let (mut ours, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..rounds {
         let a = run(Command::new(&me).env(COLD_FIT, "1"), "fit_ms ", 1.0)?;
         let b = run(
-            Command::new("python3").arg(script).arg("--cold-fit"),
+            Command::new("python3").arg(SCRIPT).arg("--cold-fit"),
             "fit_s ",
             1e3,
         )?;

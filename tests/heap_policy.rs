@@ -1,6 +1,6 @@
 //! The binary's heap policy (`fapstream::heap`): accepted by glibc, and memory freed after
-//! it stays with the process. Its own test binary, one test: nothing else allocates or
-//! frees while the resident size is read.
+//! it stays with the process. A test binary of its own, so no other test allocates or frees
+//! large blocks while the resident size is read.
 
 /// Resident bytes of this process.
 fn resident() -> u64 {

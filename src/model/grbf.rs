@@ -118,15 +118,6 @@ impl Grbf {
         }
     }
 
-    /// phi of the squared distance r2 = r^2: the same function as [`Grbf::phi`] without a
-    /// square root (r^2 ln r = r2 ln(r2) / 2), which psi evaluates once per centre a frame.
-    pub fn phi_squared(&self, r2: f64) -> f64 {
-        match self.kernel {
-            Kernel::ThinPlate => thin_plate_squared(r2),
-            Kernel::Gaussian => (-r2 / (2.0 * self.sigma * self.sigma)).exp(),
-        }
-    }
-
     /// psi(x(theta)) = [phi(|x - z_j|)..., 1, x1, x2] into `out` (length `dim()`; extra
     /// entries are left alone, a shorter slice gets a prefix).
     pub fn psi(&self, theta: f64, out: &mut [f64]) {
