@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fapstream::fap::FapValues;
-use fapstream::fap::extract::{ExtractOptions, FapExtractor, eyeball_centres};
+use fapstream::fap::{ExtractOptions, FapExtractor, eyeball_centres};
 
 fn setup() -> (FapExtractor, Vec<f64>, Vec<f32>) {
     let neutral = fapstream::face::builtin::neutral(0).to_flat();

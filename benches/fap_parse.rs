@@ -6,8 +6,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use fapstream::fap::FAPS;
 use fapstream::fap::FapValues;
-use fapstream::fap::table::FAPS;
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, read_fap, write_fap};
 
 /// About `frames` x 330 bytes: 48 FAPs per frame, like the Xface sample files.

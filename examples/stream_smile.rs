@@ -6,8 +6,8 @@
 
 use fapstream::engine::ModelFapSource;
 use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
-use fapstream::fap::extract::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::{Body, FapFrame, Header, Message};

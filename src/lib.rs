@@ -16,16 +16,27 @@
 //!   vertices, FAP-driven deformation, `.fap` text and `.fba` binary files.
 //! - [`engine`]: real time: a model and a style become FAP frames at any phase through the
 //!   feature-point fast path.
-//! - [`heap`]: the process heap policy the binary applies (freed memory kept for reuse).
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
 //!   device firmware.
 
+#![warn(missing_docs, unreachable_pub)]
+
 pub use fapstream_protocol as protocol;
+
+// The facade: what a typical user needs, one `use fapstream::...` away. Everything else is
+// reached through its layer's module.
+pub use face::{Dataset, FeatureMap, FeaturePoint, Mesh, MeshSequence, Sequence, Units};
+pub use fap::text::{FapFile, read_fap_file, write_fap_file};
+pub use fap::{
+    DeformOptions, ExtractOptions, FapDeformer, FapExtractor, FapValues, Fapu, FapuDistances,
+    LipReference,
+};
+pub use model::{FaceModel, FitConfig, Fitter, ModelError, Prepared, Style};
+pub use render::{View, render_mesh};
 
 pub mod engine;
 pub mod face;
 pub mod fap;
-pub mod heap;
 pub mod model;
 pub mod render;

@@ -34,9 +34,6 @@ enum Command {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    // Repeated fits (eval) and long-running streams reuse freed memory instead of
-    // faulting fresh pages in (see `fapstream::heap`).
-    fapstream::heap::retain_freed_memory();
     let result = match cli.command {
         Command::Demo(a) => cli::demo::run(a),
         Command::Dataset(c) => cli::dataset::run(c),

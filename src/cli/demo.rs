@@ -15,7 +15,7 @@ use super::style_args::StyleArgs;
 use anyhow::{Context, bail, ensure};
 use fapstream::engine::ModelFapSource;
 use fapstream::face::builtin::{self, BuiltinOptions};
-use fapstream::fap::extract::ExtractOptions;
+use fapstream::fap::ExtractOptions;
 use fapstream::fap::text::{FapFile, WriteOptions, read_fap, write_fap};
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream_protocol::budget;

@@ -30,7 +30,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         None => builtin()?,
     };
-    args.fit.apply_threads();
     let opts = EvalOptions {
         fit: args.fit.config()?,
         ..EvalOptions::default()

@@ -5,10 +5,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use fapstream::face::manifest::MIN_FRAMES;
+use fapstream::face::MIN_FRAMES;
 use fapstream::face::{Dataset, FeatureMap, Mesh, MeshSequence, Polygons, Sequence, Units};
-use fapstream::fap::deform::{DeformOptions, FapDeformer};
 use fapstream::fap::text::read_fap_file;
+use fapstream::fap::{DeformOptions, FapDeformer, LipReference};
 use fapstream::render::{Framing, View, draw};
 use nalgebra::{Matrix4, Point3};
 
@@ -38,6 +38,11 @@ pub struct Args {
     /// sequence's head pose.
     #[arg(long)]
     pub bake_head_pose: bool,
+    /// How the file's lower-face FAPs were measured (as `fap extract --lip-reference`): jaw
+    /// (default) adds them to where FAP 3's jaw rotation carries each point; neutral moves
+    /// every point from the neutral face, the jaw's drop included in the lip FAPs.
+    #[arg(long, default_value = "jaw", value_parser = super::fap_extract::parse_lip_reference)]
+    pub lip_reference: LipReference,
     /// Scale of every deformation influence radius.
     #[arg(long, default_value_t = 1.0)]
     pub radius_scale: f64,
@@ -120,6 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         DeformOptions {
             radius_scale: args.radius_scale,
             bake_head_pose: args.bake_head_pose,
+            lip_reference: args.lip_reference,
             ..Default::default()
         },
     )

@@ -4,9 +4,9 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use fapstream::fap::fapu::xface_fdp_fapu;
 use fapstream::fap::fba::{FbaOptions, encode_fba};
 use fapstream::fap::text::{Profile, WriteOptions, write_fap_file};
+use fapstream::fap::xface_fdp_fapu;
 
 use super::info::{is_fba, load};
 

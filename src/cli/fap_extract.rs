@@ -9,9 +9,9 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use fapstream::engine::ModelFapSource;
 use fapstream::face::{Dataset, FeatureMap, Polygons};
-use fapstream::fap::extract::{ExtractOptions, FapExtractor, eyeball_centres};
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, write_fap_file};
 use fapstream::fap::{Expression, FapValues};
+use fapstream::fap::{ExtractOptions, FapExtractor, LipReference, eyeball_centres};
 use fapstream::model::{FaceModel, FitConfig, Style};
 
 use super::style_args::StyleArgs;
@@ -49,10 +49,23 @@ pub struct Args {
     /// Only FAPs whose |value| exceeds this many units enter a frame's mask.
     #[arg(long)]
     pub moved_threshold: Option<u32>,
+    /// What lower-face FAPs are measured from while the jaw is open. jaw (default): from
+    /// where the jaw, turned by FAP 3 about its hinge, carries the neutral point, so a lower
+    /// lip riding on the opening jaw reads about 0 and lip FAPs say what the lips do on top
+    /// of the jaw (how players apply them). neutral: the plain MPEG-4 displacement from the
+    /// neutral face, so that lip reads the jaw's whole drop as well. Both agree whenever the
+    /// jaw is closed (FAP 3 = 0) and on every FAP of the upper face.
+    #[arg(long, default_value = "jaw", value_parser = parse_lip_reference)]
+    pub lip_reference: LipReference,
     /// Also send FAP 2 (the expression, intensity following the motion) when the expression
     /// is one of MPEG-4's six (written by the xface and visage profiles).
     #[arg(long)]
     pub fap2: bool,
+}
+
+/// Parses `--lip-reference`.
+pub(crate) fn parse_lip_reference(s: &str) -> Result<LipReference, String> {
+    LipReference::parse(s).ok_or_else(|| format!("{s:?}: expected jaw or neutral"))
 }
 
 /// MPEG-4 expression id (1 joy .. 6 surprise) of an expression name.
@@ -76,6 +89,7 @@ fn options(
 ) -> ExtractOptions {
     ExtractOptions {
         moved_threshold: args.moved_threshold,
+        lip_reference: args.lip_reference,
         eye_centres: eyeball_centres(neutral, features, topology),
         ..Default::default()
     }
@@ -168,6 +182,7 @@ fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
     }
     let opts = ExtractOptions {
         moved_threshold: args.moved_threshold,
+        lip_reference: args.lip_reference,
         ..Default::default()
     };
     let mut source = ModelFapSource::new(&model, expression, &style, opts)

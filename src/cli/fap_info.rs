@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use fapstream::fap::FAPS;
 use fapstream::fap::fba::decode_fba;
-use fapstream::fap::table::FAPS;
 use fapstream::fap::text::{FapFile, Warning, read_fap, read_fap_strict};
 use serde_json::json;
 

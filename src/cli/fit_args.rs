@@ -3,7 +3,7 @@
 
 use std::num::NonZeroUsize;
 
-use fapstream::model::{Embedding, FitConfig, Kernel, SideConditions, set_fit_threads};
+use fapstream::model::{Embedding, FitConfig, Kernel, SideConditions};
 
 /// How to fit the generative model (defaults: the method note's).
 #[derive(clap::Args, Debug, Clone)]
@@ -45,14 +45,10 @@ impl FitArgs {
             embedding: self.embedding,
             motion_dims: self.dims,
             geometry_dims: self.geometry_dims,
+            threads: self.threads,
         };
         cfg.validate()?;
         Ok(cfg)
-    }
-
-    /// Applies `--threads` to this process's fits (`model::set_fit_threads`).
-    pub fn apply_threads(&self) {
-        set_fit_threads(self.threads);
     }
 }
 

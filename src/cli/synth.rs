@@ -5,7 +5,7 @@ use std::f64::consts::TAU;
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use fapstream::face::manifest::MIN_FRAMES;
+use fapstream::face::MIN_FRAMES;
 use fapstream::face::{Dataset, MeshSequence, Sequence, Units};
 use fapstream::model::{FaceModel, Style};
 

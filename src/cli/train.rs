@@ -34,7 +34,6 @@ fn spinner(msg: &str) -> ProgressBar {
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = args.fit.config()?;
-    args.fit.apply_threads();
     let start = Instant::now();
     let data = match &args.data {
         Some(dir) => {

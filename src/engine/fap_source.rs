@@ -2,7 +2,7 @@
 //! [`Style`], at any phase.
 
 use crate::fap::FapValues;
-use crate::fap::extract::{ExtractError, ExtractOptions, FapExtractor, eyeball_centres};
+use crate::fap::{ExtractError, ExtractOptions, FapExtractor, eyeball_centres};
 use crate::model::{FaceModel, ModelError, Prepared, Style};
 
 /// Why a [`ModelFapSource`] could not be built or could not produce a frame.

@@ -7,6 +7,7 @@
 //! mm to the dataset's `units`.
 
 mod features_toml;
+mod load;
 mod validate;
 
 use std::fs;
@@ -15,8 +16,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::Matrix4;
 use serde::{Deserialize, Serialize};
 
-use super::dataset::{Dataset, Sequence, Units};
-use super::mesh::MeshSequence;
+use super::dataset::Dataset;
 use super::npy::{self, NpyError, Precision};
 use super::obj::{self, ObjError};
 
@@ -226,160 +226,7 @@ fn safe_name(s: &str) -> String {
 impl Dataset {
     /// Loads a dataset directory (see the module docs), converting to mm and validating.
     pub fn load(dir: &Path) -> Result<Dataset, DatasetError> {
-        let mpath = dir.join(MANIFEST);
-        if !mpath.is_file() {
-            return Err(DatasetError::NotADataset {
-                dir: dir.to_path_buf(),
-            });
-        }
-        let text = fs::read_to_string(&mpath).map_err(io(&mpath))?;
-        let m: ManifestToml = toml::from_str(&text).map_err(|e| DatasetError::Manifest {
-            path: mpath.clone(),
-            line: e
-                .span()
-                .map(|s| features_toml::line_of(&text, s.start))
-                .unwrap_or(0),
-            message: e.message().trim().to_string(),
-        })?;
-        let field = |field: &str, message: String| DatasetError::Field {
-            path: mpath.clone(),
-            field: field.into(),
-            message,
-        };
-        if m.format != FORMAT {
-            return Err(field(
-                "format",
-                format!("{:?} is not supported (expected {FORMAT:?})", m.format),
-            ));
-        }
-        let units = Units::parse(&m.units).ok_or_else(|| {
-            field(
-                "units",
-                format!("{:?} is not a unit (use mm, cm or m)", m.units),
-            )
-        })?;
-        if !(m.fps.is_finite() && m.fps > 0.0) {
-            return Err(field("fps", format!("{} is not a positive rate", m.fps)));
-        }
-        if m.sequence.is_empty() {
-            return Err(field("sequence", "no [[sequence]] entries".into()));
-        }
-        let resolve = |fname: &str, rel: &str| -> Result<PathBuf, DatasetError> {
-            let p = dir.join(rel);
-            if p.exists() {
-                Ok(p)
-            } else {
-                Err(DatasetError::MissingFile {
-                    manifest: mpath.clone(),
-                    field: fname.into(),
-                    path: p,
-                })
-            }
-        };
-        let scale = units.to_mm();
-        let mut sequences = Vec::with_capacity(m.sequence.len());
-        let mut first: Option<(PathBuf, usize)> = None;
-        for (i, s) in m.sequence.iter().enumerate() {
-            for (name, v) in [("person", &s.person), ("expression", &s.expression)] {
-                if v.trim().is_empty() {
-                    return Err(field(&format!("sequence[{i}].{name}"), "is empty".into()));
-                }
-            }
-            if sequences
-                .iter()
-                .any(|q: &Sequence| q.person == s.person && q.expression == s.expression)
-            {
-                return Err(field(
-                    &format!("sequence[{i}]"),
-                    format!(
-                        "person {:?} with expression {:?} appears twice",
-                        s.person, s.expression
-                    ),
-                ));
-            }
-            let fpath = resolve(&format!("sequence[{i}].frames"), &s.frames)?;
-            let (n, mut frames) = read_frames_any(&fpath)?;
-            if n == 0 {
-                return Err(DatasetError::Field {
-                    path: fpath,
-                    field: format!("sequence[{i}].frames"),
-                    message: "frames have no vertices".into(),
-                });
-            }
-            validate::frames(&fpath, &frames)?;
-            match &first {
-                None => first = Some((fpath.clone(), n)),
-                Some((fp, n0)) if *n0 != n => {
-                    return Err(DatasetError::VertexCount {
-                        path: fpath,
-                        found: n,
-                        first: fp.clone(),
-                        expected: *n0,
-                    });
-                }
-                _ => {}
-            }
-            for f in &mut frames {
-                f.iter_mut().for_each(|x| *x *= scale);
-            }
-            let t = frames.len();
-            let mut seq = MeshSequence::new(n, frames).map_err(|e| DatasetError::Field {
-                path: fpath.clone(),
-                field: "frames".into(),
-                message: e.to_string(),
-            })?;
-            if let Some(hp) = &s.head_pose {
-                let ppath = resolve(&format!("sequence[{i}].head_pose"), hp)?;
-                let poses = read_poses_any(&ppath, t, scale)?;
-                seq = seq.with_head_pose(poses).map_err(|e| DatasetError::Field {
-                    path: ppath.clone(),
-                    field: "head_pose".into(),
-                    message: e.to_string(),
-                })?;
-            }
-            sequences.push(Sequence {
-                person: s.person.clone(),
-                expression: s.expression.clone(),
-                frames: seq,
-            });
-        }
-        let n = first.map(|f| f.1).unwrap_or(0);
-        let topology = match &m.topology {
-            None => Vec::new(),
-            Some(rel) => {
-                let tpath = resolve("topology", rel)?;
-                let mesh = obj::read_obj(&tpath)?;
-                if mesh.len() != n {
-                    return Err(DatasetError::TopologyVertices {
-                        path: tpath,
-                        found: mesh.len(),
-                        expected: n,
-                    });
-                }
-                mesh.polygons
-            }
-        };
-        let features = match &m.features {
-            None => Default::default(),
-            Some(rel) => {
-                let fpath = resolve("features", rel)?;
-                let text = fs::read_to_string(&fpath).map_err(io(&fpath))?;
-                features_toml::parse(&text, n).map_err(|(line, message)| {
-                    DatasetError::Features {
-                        path: fpath.clone(),
-                        line,
-                        message,
-                    }
-                })?
-            }
-        };
-        Ok(Dataset {
-            units,
-            fps: m.fps,
-            topology,
-            features,
-            sequences,
-        })
+        load::load(dir)
     }
 
     /// Checks the in-memory dataset: same vertex count everywhere, at least

@@ -6,14 +6,16 @@
 //! frame), with +x towards the face's own left, +y up and +z out of the face (MPEG-4's axes).
 
 pub mod builtin;
-pub mod dataset;
-pub mod features;
+mod dataset;
+mod features;
 pub mod import;
-pub mod manifest;
-pub mod mesh;
+mod manifest;
+mod mesh;
 pub mod npy;
 pub mod obj;
+mod random;
 
 pub use dataset::{Dataset, Sequence, Units};
 pub use features::{FeatureMap, FeaturePoint, FeatureVertex};
-pub use mesh::{Mesh, MeshSequence, Polygons};
+pub use manifest::{DatasetError, FORMAT, FrameStorage, MANIFEST, MIN_FRAMES, SaveOptions};
+pub use mesh::{Mesh, MeshSequence, Polygons, SequenceError};

@@ -45,19 +45,18 @@
 //! takes its outer-lip counterpart's value and vice versa (4-13 <-> 51-60); with
 //! [`DeformOptions::fill_twins`] a left/right FAP absent takes its twin's value.
 
+mod build;
 pub(crate) mod regions;
 
 use fapstream_protocol::FapValues;
 use nalgebra::{Matrix4, Point3, Translation3, Vector3};
 
+use regions::Jaw;
 pub use regions::Side;
-use regions::{
-    Jaw, LipLine, eye_weight, falloff, head_pivot, lower_of, point_radius, point_side, vertex_sides,
-};
 
-use super::extract::{EyeMode, eyeballs, rotation_yxz};
+use super::extract::{EyeMode, LipReference, rotation_yxz};
 use super::fapu::{AU_RAD, Fapu, FapuError};
-use super::table::{FAPS, Motion};
+use super::table::FAPS;
 use crate::face::{FeatureMap, FeaturePoint, Polygons};
 
 /// Options of a [`FapDeformer`].
@@ -73,9 +72,11 @@ pub struct DeformOptions {
     pub fill_twins: bool,
     /// Apply the head rotation (48-50) to the vertices (else only [`FapDeformer::head_pose`]).
     pub bake_head_pose: bool,
-    /// FAP 3 turns the jaw about its hinge; lower-face FAPs add to where the jaw carries
-    /// their points. Must match [`ExtractOptions::jaw`](super::extract::ExtractOptions::jaw).
-    pub jaw: bool,
+    /// [`LipReference::Jaw`]: FAP 3 turns the jaw about its hinge and lower-face FAPs add to
+    /// where the jaw carries their points; [`LipReference::Neutral`]: every FAP moves its
+    /// points from neutral. Must match the extraction's
+    /// [`ExtractOptions::lip_reference`](super::extract::ExtractOptions::lip_reference).
+    pub lip_reference: LipReference,
     /// Eyeball rotation (as in extraction).
     pub eyes: EyeMode,
     /// Eyeball radius in mm (default: 0.19 x ES0).
@@ -90,7 +91,7 @@ impl Default for DeformOptions {
             fill_lips: true,
             fill_twins: false,
             bake_head_pose: false,
-            jaw: true,
+            lip_reference: LipReference::Jaw,
             eyes: EyeMode::Auto,
             eyeball_radius: None,
         }
@@ -236,250 +237,7 @@ impl FapDeformer {
         fapu: Fapu,
         opts: DeformOptions,
     ) -> Result<Self, DeformError> {
-        if !neutral.len().is_multiple_of(3) {
-            return Err(DeformError::NeutralLength(neutral.len()));
-        }
-        let n = neutral.len() / 3;
-        for (point, fv) in features.iter() {
-            if fv.vertex >= n {
-                return Err(DeformError::VertexOutOfRange {
-                    point,
-                    vertex: fv.vertex,
-                    n_vertices: n,
-                });
-            }
-        }
-        let pos = |v: usize| [neutral[3 * v], neutral[3 * v + 1], neutral[3 * v + 2]];
-        let d = fapu.distances;
-
-        let line = if opts.segment_lips {
-            LipLine::new(neutral, features)
-        } else {
-            None
-        };
-        let eps = 1e-3 * d.mns0.abs().max(1e-9);
-        let sides = vertex_sides(neutral, features, line.as_ref(), topology, eps);
-
-        // Eyeballs.
-        let mut eye_w = vec![0.0f64; n];
-        let mut eyes = Vec::new();
-        let pupils = [
-            (FeaturePoint::new(3, 5), [23usize, 25, 27]),
-            (FeaturePoint::new(3, 6), [24usize, 26, 28]),
-        ];
-        let all_real = pupils
-            .iter()
-            .all(|(p, _)| features.get(*p).is_some_and(|f| !f.estimated));
-        let radius = opts.eyeball_radius.unwrap_or(0.19 * d.es0).abs();
-        if opts.eyes == EyeMode::On || (opts.eyes == EyeMode::Auto && all_real) {
-            let parts = match topology {
-                Some(t) => eyeballs(neutral, features, t),
-                None => [None, None],
-            };
-            for ((p, [yaw, pitch, thrust]), part) in pupils.into_iter().zip(parts) {
-                let Some(v) = features.vertex(p) else {
-                    continue;
-                };
-                let (centre, vertices) = match part {
-                    // A separate eyeball: the whole part turns.
-                    Some((members, c)) => {
-                        (c, members.into_iter().map(|u| (u as u32, 1.0)).collect())
-                    }
-                    // No eyeball part: the vertices about one eyeball radius from a centre
-                    // behind the pupil.
-                    None => {
-                        if !(radius.is_finite() && radius > 0.0) {
-                            continue;
-                        }
-                        let q = pos(v);
-                        let centre = [q[0], q[1], q[2] - radius];
-                        let mut vertices = Vec::new();
-                        for u in 0..n {
-                            let r = pos(u);
-                            let dist = ((r[0] - centre[0]).powi(2)
-                                + (r[1] - centre[1]).powi(2)
-                                + (r[2] - centre[2]).powi(2))
-                            .sqrt();
-                            let w = eye_weight(dist, radius);
-                            if w > 0.0 {
-                                vertices.push((u as u32, w));
-                            }
-                        }
-                        (centre, vertices)
-                    }
-                };
-                for &(u, w) in &vertices {
-                    let u = u as usize;
-                    eye_w[u] = eye_w[u].max(w);
-                }
-                eyes.push(EyeRig {
-                    centre,
-                    yaw: yaw - 1,
-                    pitch: pitch - 1,
-                    thrust: thrust - 1,
-                    es_unit: fapu.unit(super::table::FapuKind::Es),
-                    vertices,
-                });
-            }
-        }
-
-        // The jaw.
-        let jaw = if opts.jaw {
-            Jaw::new(neutral, features, &d)
-        } else {
-            None
-        };
-        let mut fp_lower = std::collections::HashMap::new();
-        for (p, fv) in features.iter() {
-            fp_lower.insert(fv.vertex, lower_of(point_side(p)));
-        }
-
-        // Translation centres per axis.
-        let mut per_axis: [Vec<(FeaturePoint, Centre)>; 3] = Default::default();
-        for info in FAPS.iter() {
-            let num = usize::from(info.number);
-            if info.is_high_level()
-                || info.motion != Motion::Translation
-                || (27..=30).contains(&num)
-            {
-                continue;
-            }
-            let Some(point) = info.feature_point else {
-                continue;
-            };
-            let Some(v) = features.vertex(point) else {
-                continue;
-            };
-            let scale = info.sign * fapu.unit(info.unit);
-            if !scale.is_finite() || scale == 0.0 {
-                continue;
-            }
-            // With a jaw, FAP 3 turns it; 2.1 stays a centre with no FAP of its own on y.
-            let terms = if num == 3 && jaw.is_some() {
-                vec![]
-            } else {
-                vec![(num - 1, scale)]
-            };
-            let list = &mut per_axis[info.axis.index()];
-            match list.iter_mut().find(|(_, c)| c.vertex == v) {
-                Some((_, c)) => c.terms.extend(terms),
-                None => list.push((point, Centre { vertex: v, terms })),
-            }
-        }
-        // Feature-point vertices move only through their fields, never with an eyeball.
-        for list in &per_axis {
-            for (_, c) in list {
-                eye_w[c.vertex] = 0.0;
-            }
-        }
-        for eye in &mut eyes {
-            eye.vertices.retain(|&(u, _)| eye_w[u as usize] > 0.0);
-        }
-
-        let mut fields = Vec::new();
-        for (axis, list) in per_axis.into_iter().enumerate() {
-            if list.is_empty() {
-                continue;
-            }
-            let cpos: Vec<[f64; 3]> = list.iter().map(|(_, c)| pos(c.vertex)).collect();
-            let csides: Vec<Side> = list.iter().map(|(p, _)| point_side(*p)).collect();
-            let radii: Vec<f64> = list
-                .iter()
-                .map(|(p, _)| (point_radius(*p, &d) * opts.radius_scale).abs().max(1e-9))
-                .collect();
-            let mut raw: Vec<(u32, f64, f64)> = Vec::new();
-            let mut weights_at = |u: usize, out: &mut Vec<(u32, f64)>| {
-                out.clear();
-                raw.clear();
-                let r = pos(u);
-                let free = 1.0 - eye_w[u];
-                if free <= 0.0 {
-                    return;
-                }
-                let cross = line.as_ref().map(|l| l.crossing(r[0])).unwrap_or(1.0);
-                for (j, c) in cpos.iter().enumerate() {
-                    let dist2 =
-                        (r[0] - c[0]).powi(2) + (r[1] - c[1]).powi(2) + (r[2] - c[2]).powi(2);
-                    let phi = falloff(dist2.sqrt() / radii[j]);
-                    if phi <= 0.0 {
-                        continue;
-                    }
-                    let gate = match csides[j] {
-                        Side::Both => 1.0,
-                        s if s == sides[u] => 1.0,
-                        _ => cross,
-                    };
-                    if phi * gate > 0.0 {
-                        raw.push((j as u32, phi * gate, dist2));
-                    }
-                }
-                if raw.is_empty() {
-                    return;
-                }
-                // Envelope: 1 - prod(1 - phi_j), 1 at every centre, 0 beyond every radius.
-                let envelope = 1.0 - raw.iter().map(|e| 1.0 - e.1).product::<f64>();
-                // Partition among the centres: phi_j / |x - f_j|^2, normalised (exact at centres).
-                let tiny = 1e-18;
-                let on_centre = raw.iter().filter(|e| e.2 <= tiny).count();
-                if on_centre > 0 {
-                    let w = envelope * free / on_centre as f64;
-                    out.extend(raw.iter().filter(|e| e.2 <= tiny).map(|e| (e.0, w)));
-                    return;
-                }
-                let sum: f64 = raw.iter().map(|e| e.1 / e.2).sum();
-                for e in raw.iter() {
-                    let w = envelope * free * (e.1 / e.2) / sum;
-                    if w > 0.0 {
-                        out.push((e.0, w));
-                    }
-                }
-            };
-            let mut buf = Vec::new();
-            let (mut rows, mut starts, mut cols, mut weights) =
-                (Vec::new(), vec![0u32], Vec::new(), Vec::new());
-            for u in 0..n {
-                weights_at(u, &mut buf);
-                if buf.is_empty() {
-                    continue;
-                }
-                rows.push(u as u32);
-                for &(j, w) in &buf {
-                    cols.push(j);
-                    weights.push(w);
-                }
-                starts.push(cols.len() as u32);
-            }
-            fields.push(Field {
-                axis,
-                centres: list.into_iter().map(|(_, c)| c).collect(),
-                rows,
-                starts,
-                cols,
-                weights,
-            });
-        }
-
-        let jaw = jaw.map(|j| {
-            let list: Vec<(u32, f64)> = (0..n)
-                .filter_map(|u| {
-                    let lower = fp_lower.get(&u).copied().unwrap_or(lower_of(sides[u]));
-                    let w = j.weight(pos(u), lower) * (1.0 - eye_w[u]);
-                    (w > 1e-9).then_some((u as u32, w))
-                })
-                .collect();
-            (j, list)
-        });
-
-        Ok(FapDeformer {
-            jaw,
-            neutral: neutral.to_vec(),
-            fields,
-            eyes,
-            pivot: head_pivot(neutral, features),
-            sides,
-            fapu,
-            opts,
-        })
+        build::build(neutral, features, topology, fapu, opts)
     }
 
     /// The neutral face (flat 3N mm).

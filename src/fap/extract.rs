@@ -11,13 +11,23 @@
 //! beyond the `i32` range saturate). Unidirectional FAPs (3 open_jaw, 14 thrust_jaw, 41/42
 //! lift_cheek) are clamped at 0 unless [`ExtractOptions::clamp_unidirectional`] is off.
 //!
-//! **Jaw.** With [`ExtractOptions::jaw`] (default on), FAP 3 (open_jaw) is the chin's drop as
-//! above, and it defines a jaw rotation about a hinge estimated from the feature points (the
-//! angle that drops 2.1 by FAP 3's quantised value; see `FapDeformer`). Every other FAP whose
-//! point follows the jaw (lower lip, chin, mouth corners, tongue, thrust/shift of 2.1) is
-//! then measured from where that rotation carries its neutral point, `p0 + J(p0)`, instead of
-//! from `p0`: what the lip does on top of the jaw, which is how players apply lip FAPs and
-//! what makes thrust_jaw meaningful when the chin moves back on its arc.
+//! **Lip reference** ([`ExtractOptions::lip_reference`]). FAP 3 (open_jaw) is always the
+//! chin's drop as above. What the other lower-face FAPs measure while the jaw is open
+//! depends on [`LipReference`]:
+//! - [`LipReference::Jaw`] (the default): FAP 3 defines a jaw rotation about a hinge
+//!   estimated from the feature points (the angle that drops 2.1 by FAP 3's quantised value;
+//!   see `FapDeformer`). Every other FAP whose point follows the jaw (lower lip, chin, mouth
+//!   corners, tongue, thrust/shift of 2.1) is measured from where that rotation carries its
+//!   neutral point, `p0 + J(p0)`, instead of from `p0`: what the lip does on top of the jaw,
+//!   which is how players apply lip FAPs and what makes thrust_jaw meaningful when the chin
+//!   moves back on its arc. A lower lip that simply rides on an opening jaw reads about 0.
+//! - [`LipReference::Neutral`]: the plain MPEG-4 reading, every FAP the displacement of its
+//!   feature point from the neutral face. A lower lip riding on an opening jaw then reads
+//!   the whole drop (its FAP 5 about as large as FAP 3), so a player that also turns the
+//!   jaw by FAP 3 moves that lip twice.
+//!
+//! The two agree exactly on every frame whose FAP 3 is 0, and on every FAP whose point does
+//! not follow the jaw.
 //!
 //! **Head pose (FAPs 48-50).** From the rotation part of the head pose relative to a reference
 //! pose (default: identity), decomposed as `R = Ry(yaw) · Rx(pitch) · Rz(roll)` (intrinsic
@@ -46,7 +56,7 @@ pub use pose::{euler_yxz, eyeball_centres, eyeballs, head_pose_faps, rotation_of
 
 use super::deform::regions::{Jaw, lower_of, point_side};
 use super::fapu::{AU_RAD as AU, Fapu, FapuError};
-use super::table::{FAPS, FapuKind, Motion};
+use super::table::{FAPS, FapuKind, MotionKind};
 use crate::face::{FeatureMap, FeaturePoint};
 
 /// Whether to extract eyeball rotations.
@@ -61,6 +71,36 @@ pub enum EyeMode {
     Off,
 }
 
+/// What lower-face FAPs are measured from while the jaw is open (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LipReference {
+    /// From where the jaw, turned by FAP 3 about its hinge, carries the neutral point: what
+    /// the lips do on top of the jaw, as players apply lip FAPs (the default).
+    #[default]
+    Jaw,
+    /// From the neutral point: the plain MPEG-4 displacement, the jaw's drop included.
+    Neutral,
+}
+
+impl LipReference {
+    /// The name used on the command line: "jaw" or "neutral".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LipReference::Jaw => "jaw",
+            LipReference::Neutral => "neutral",
+        }
+    }
+
+    /// Parses [`LipReference::as_str`]'s names.
+    pub fn parse(s: &str) -> Option<LipReference> {
+        match s {
+            "jaw" => Some(LipReference::Jaw),
+            "neutral" => Some(LipReference::Neutral),
+            _ => None,
+        }
+    }
+}
+
 /// Options of a [`FapExtractor`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ExtractOptions {
@@ -69,9 +109,8 @@ pub struct ExtractOptions {
     pub moved_threshold: Option<u32>,
     /// Clamp unidirectional FAPs (open_jaw, thrust_jaw, lift_cheek) at 0.
     pub clamp_unidirectional: bool,
-    /// Measure lower-face FAPs relative to where the jaw (turned by FAP 3 about its hinge)
-    /// carries their points, as players apply them; see the module doc.
-    pub jaw: bool,
+    /// What lower-face FAPs are measured from while the jaw is open (default: the jaw).
+    pub lip_reference: LipReference,
     /// Eyeball FAPs 23-28.
     pub eyes: EyeMode,
     /// Eyeball radius in mm (default: 0.19 x ES0), used when the centre is not given.
@@ -86,7 +125,7 @@ impl Default for ExtractOptions {
         ExtractOptions {
             moved_threshold: None,
             clamp_unidirectional: true,
-            jaw: true,
+            lip_reference: LipReference::Jaw,
             eyes: EyeMode::Auto,
             eyeball_radius: None,
             eye_centres: [None, None],
@@ -197,6 +236,174 @@ pub struct FapExtractor {
     jaw: Option<(Jaw, usize, f64)>,
 }
 
+/// The neutral face an extractor is built on.
+struct Face<'a> {
+    neutral: &'a [f64],
+    features: &'a FeatureMap,
+    fapu: &'a Fapu,
+    n_vertices: usize,
+}
+
+impl Face<'_> {
+    /// The vertex of `point`, None when unmapped, an error when out of range.
+    fn vertex(&self, point: FeaturePoint) -> Result<Option<usize>, ExtractError> {
+        match self.features.vertex(point) {
+            Some(v) if v >= self.n_vertices => Err(ExtractError::VertexOutOfRange {
+                point,
+                vertex: v,
+                n_vertices: self.n_vertices,
+            }),
+            other => Ok(other),
+        }
+    }
+
+    /// The neutral position of vertex `v`.
+    fn point(&self, v: usize) -> [f64; 3] {
+        [
+            self.neutral[3 * v],
+            self.neutral[3 * v + 1],
+            self.neutral[3 * v + 2],
+        ]
+    }
+
+    /// The length of one `kind` unit, an error for FAP `fap` when it is not positive.
+    fn unit(&self, fap: u8, kind: FapuKind) -> Result<f64, ExtractError> {
+        let u = self.fapu.unit(kind);
+        if u.is_finite() && u > 0.0 {
+            Ok(u)
+        } else {
+            Err(ExtractError::BadUnit {
+                fap,
+                unit: kind.name(),
+                value: u,
+            })
+        }
+    }
+}
+
+/// The vertices a compact frame holds, in order of first use.
+#[derive(Default)]
+struct Slots {
+    vertices: Vec<usize>,
+}
+
+impl Slots {
+    /// The slot of vertex `v`, added at the end when new.
+    fn of(&mut self, v: usize) -> u32 {
+        match self.vertices.iter().position(|&u| u == v) {
+            Some(s) => s as u32,
+            None => {
+                self.vertices.push(v);
+                (self.vertices.len() - 1) as u32
+            }
+        }
+    }
+}
+
+/// One term per translation FAP (3-68 but 27-30) whose feature point is mapped, each marked
+/// in `mask`; with a jaw, lower-face points carry their weight and place relative to it.
+fn translation_terms(
+    face: &Face<'_>,
+    jaw: Option<&Jaw>,
+    opts: &ExtractOptions,
+    slots: &mut Slots,
+    mask: &mut FapMask,
+) -> Result<Vec<Term>, ExtractError> {
+    let mut terms = Vec::new();
+    for info in FAPS.iter() {
+        let n = info.number;
+        if info.is_high_level() || info.motion != MotionKind::Translation || (27..=30).contains(&n)
+        {
+            continue;
+        }
+        let Some(point) = info.feature_point else {
+            continue;
+        };
+        let Some(v) = face.vertex(point)? else {
+            continue;
+        };
+        let axis = info.axis.index();
+        let p0 = face.point(v);
+        let (jaw_w, ry, rz) = match jaw {
+            Some(j) if n != 3 => (
+                j.weight(p0, lower_of(point_side(point))),
+                p0[1] - j.hinge[1],
+                p0[2] - j.hinge[2],
+            ),
+            _ => (0.0, 0.0, 0.0),
+        };
+        terms.push(Term {
+            axis: axis as u8,
+            jaw_w,
+            ry,
+            rz,
+            index: n - 1,
+            clamp: !info.bidirectional && opts.clamp_unidirectional,
+            full: (3 * v + axis) as u32,
+            compact: 3 * slots.of(v) + axis as u32,
+            neutral: p0[axis],
+            scale: info.sign / face.unit(n, info.unit)?,
+        });
+        mask.set(usize::from(n), true);
+    }
+    Ok(terms)
+}
+
+/// The eyeballs (FAPs 23-28) as `opts.eyes` asks, each eye's FAPs marked in `mask`.
+fn eyeball_terms(
+    face: &Face<'_>,
+    opts: &ExtractOptions,
+    slots: &mut Slots,
+    mask: &mut FapMask,
+) -> Result<Vec<Eye>, ExtractError> {
+    let mut eyes = Vec::new();
+    if opts.eyes == EyeMode::Off {
+        return Ok(eyes);
+    }
+    let pupils = [
+        (FeaturePoint::new(3, 5), [23u8, 25, 27]),
+        (FeaturePoint::new(3, 6), [24u8, 26, 28]),
+    ];
+    let all_real = pupils
+        .iter()
+        .all(|(p, _)| face.features.get(*p).is_some_and(|f| !f.estimated));
+    if opts.eyes != EyeMode::On && !all_real {
+        return Ok(eyes);
+    }
+    let radius = opts
+        .eyeball_radius
+        .unwrap_or(0.19 * face.fapu.distances.es0)
+        .abs();
+    let es = face.unit(27, FapuKind::Es)?;
+    for (k, (point, [yaw, pitch, thrust])) in pupils.into_iter().enumerate() {
+        let Some(v) = face.vertex(point)? else {
+            continue;
+        };
+        let p = face.point(v);
+        let centre = opts.eye_centres[k].unwrap_or([p[0], p[1], p[2] - radius]);
+        let r =
+            ((p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2) + (p[2] - centre[2]).powi(2))
+                .sqrt();
+        if !(r.is_finite() && r > 0.0) {
+            continue;
+        }
+        eyes.push(Eye {
+            vertex: v as u32,
+            slot: slots.of(v),
+            centre,
+            radius: r,
+            yaw: yaw - 1,
+            pitch: pitch - 1,
+            thrust: thrust - 1,
+            thrust_scale: 1.0 / es,
+        });
+        for f in [yaw, pitch, thrust] {
+            mask.set(usize::from(f), true);
+        }
+    }
+    Ok(eyes)
+}
+
 /// Rounds half away from zero to an integer, saturating at the `i32` range (NaN -> 0).
 ///
 /// Written with a truncating cast instead of `f64::round`, which is a library call on the
@@ -234,139 +441,30 @@ impl FapExtractor {
         if !neutral.len().is_multiple_of(3) {
             return Err(ExtractError::NeutralLength(neutral.len()));
         }
-        let n_vertices = neutral.len() / 3;
-        let mut vertices: Vec<usize> = Vec::new();
-        let mut slot_of = |v: usize| -> u32 {
-            match vertices.iter().position(|&u| u == v) {
-                Some(s) => s as u32,
-                None => {
-                    vertices.push(v);
-                    (vertices.len() - 1) as u32
-                }
-            }
+        let face = Face {
+            neutral,
+            features,
+            fapu: &fapu,
+            n_vertices: neutral.len() / 3,
         };
-        let lookup = |point: FeaturePoint| -> Result<Option<usize>, ExtractError> {
-            match features.vertex(point) {
-                Some(v) if v >= n_vertices => Err(ExtractError::VertexOutOfRange {
-                    point,
-                    vertex: v,
-                    n_vertices,
-                }),
-                other => Ok(other),
-            }
+        let jaw = match opts.lip_reference {
+            LipReference::Jaw => Jaw::new(neutral, features, &fapu.distances),
+            LipReference::Neutral => None,
         };
-        let unit = |fap: u8, kind: FapuKind| -> Result<f64, ExtractError> {
-            let u = fapu.unit(kind);
-            if u.is_finite() && u > 0.0 {
-                Ok(u)
-            } else {
-                Err(ExtractError::BadUnit {
-                    fap,
-                    unit: kind.name(),
-                    value: u,
-                })
-            }
-        };
-
-        let jaw = if opts.jaw {
-            Jaw::new(neutral, features, &fapu.distances)
-        } else {
-            None
-        };
+        let mut slots = Slots::default();
         let mut base_mask = FapMask::empty();
-        let mut terms = Vec::new();
-        for info in FAPS.iter() {
-            let n = info.number;
-            if info.is_high_level() || info.motion != Motion::Translation || (27..=30).contains(&n)
-            {
-                continue;
-            }
-            let Some(point) = info.feature_point else {
-                continue;
-            };
-            let Some(v) = lookup(point)? else { continue };
-            let axis = info.axis.index();
-            let slot = slot_of(v);
-            let p0 = [neutral[3 * v], neutral[3 * v + 1], neutral[3 * v + 2]];
-            let (jaw_w, ry, rz) = match &jaw {
-                Some(j) if n != 3 => (
-                    j.weight(p0, lower_of(point_side(point))),
-                    p0[1] - j.hinge[1],
-                    p0[2] - j.hinge[2],
-                ),
-                _ => (0.0, 0.0, 0.0),
-            };
-            terms.push(Term {
-                axis: axis as u8,
-                jaw_w,
-                ry,
-                rz,
-                index: n - 1,
-                clamp: !info.bidirectional && opts.clamp_unidirectional,
-                full: (3 * v + axis) as u32,
-                compact: 3 * slot + axis as u32,
-                neutral: neutral[3 * v + axis],
-                scale: info.sign / unit(n, info.unit)?,
-            });
-            base_mask.set(usize::from(n), true);
-        }
-
-        let jaw = match jaw {
-            Some(j) => terms
-                .iter()
-                .position(|t: &Term| t.index == 2)
-                .map(|k| (j, k, fapu.unit(FapuKind::Mns))),
-            None => None,
-        };
-        let mut eyes = Vec::new();
-        if opts.eyes != EyeMode::Off {
-            let pupils = [
-                (FeaturePoint::new(3, 5), [23u8, 25, 27]),
-                (FeaturePoint::new(3, 6), [24u8, 26, 28]),
-            ];
-            let all_real = pupils
-                .iter()
-                .all(|(p, _)| features.get(*p).is_some_and(|f| !f.estimated));
-            if opts.eyes == EyeMode::On || all_real {
-                let radius = opts
-                    .eyeball_radius
-                    .unwrap_or(0.19 * fapu.distances.es0)
-                    .abs();
-                let es = unit(27, FapuKind::Es)?;
-                for (k, (point, [yaw, pitch, thrust])) in pupils.into_iter().enumerate() {
-                    let Some(v) = lookup(point)? else { continue };
-                    let p = [neutral[3 * v], neutral[3 * v + 1], neutral[3 * v + 2]];
-                    let centre = opts.eye_centres[k].unwrap_or([p[0], p[1], p[2] - radius]);
-                    let r = ((p[0] - centre[0]).powi(2)
-                        + (p[1] - centre[1]).powi(2)
-                        + (p[2] - centre[2]).powi(2))
-                    .sqrt();
-                    if !(r.is_finite() && r > 0.0) {
-                        continue;
-                    }
-                    let slot = slot_of(v);
-                    eyes.push(Eye {
-                        vertex: v as u32,
-                        slot,
-                        centre,
-                        radius: r,
-                        yaw: yaw - 1,
-                        pitch: pitch - 1,
-                        thrust: thrust - 1,
-                        thrust_scale: 1.0 / es,
-                    });
-                    for f in [yaw, pitch, thrust] {
-                        base_mask.set(usize::from(f), true);
-                    }
-                }
-            }
-        }
-
+        let terms = translation_terms(&face, jaw.as_ref(), &opts, &mut slots, &mut base_mask)?;
+        // The jaw turns by FAP 3's value: keep its term index and the MNS unit.
+        let jaw = jaw.and_then(|j| {
+            let k = terms.iter().position(|t| t.index == 2)?;
+            Some((j, k, fapu.unit(FapuKind::Mns)))
+        });
+        let eyes = eyeball_terms(&face, &opts, &mut slots, &mut base_mask)?;
         Ok(FapExtractor {
             terms,
             eyes,
-            vertices,
-            n_vertices,
+            vertices: slots.vertices,
+            n_vertices: face.n_vertices,
             base_mask,
             fapu,
             opts,

@@ -1,21 +1,29 @@
 //! MPEG-4 facial animation parameters: the 68-FAP table, FAPU, extraction, deformation and
 //! FAP files.
 //!
-//! - [`table`]: the 68 FAPs as data (unit, direction, group, feature point, quantiser).
-//! - [`fdp`]: the feature points of FDP groups 2..=11 with short descriptions.
-//! - [`fapu`]: FAP units measured on a neutral face.
+//! - [`FAPS`]: the 68 FAPs as data (unit, direction, group, feature point, quantiser).
+//! - [`FDP_POINTS`]: the feature points of FDP groups 2..=11 with short descriptions.
+//! - [`Fapu`]: FAP units measured on a neutral face ([`FapuDistances`]).
 //! - [`text`]: `.fap` files: tolerant reader, strict mode, writer profiles, recorder.
 //! - [`fba`]: the binary MPEG-4 FBA bitstream (`.fba`) encoder and decoder.
-//! - [`extract`]: FAP values from face vertices; [`deform`]: the inverse.
+//! - [`FapExtractor`]: FAP values from face vertices; [`FapDeformer`]: the inverse.
 
-pub mod deform;
-pub mod extract;
-pub mod fapu;
+mod deform;
+mod extract;
+mod fapu;
 pub mod fba;
-pub mod fdp;
-pub mod table;
+mod fdp;
+mod table;
 pub mod text;
 
+pub use deform::{DeformError, DeformOptions, FapDeformer, Side, complete};
+pub use extract::{
+    ExtractError, ExtractOptions, EyeMode, FapExtractor, LipReference, euler_yxz, eyeball_centres,
+    eyeballs, head_pose_faps, quantise, rotation_of, rotation_yxz,
+};
 pub use fapstream_protocol::{Expression, FapMask, FapValues, Viseme};
-pub use fapu::{Fapu, FapuDistances, FapuError};
-pub use table::{Axis, FAPS, FapInfo, FapuKind, Motion, by_name, fap};
+pub use fapu::{AU_RAD, FAPU_STEPS, Fapu, FapuDistances, FapuError, xface_fdp_fapu};
+pub use fdp::{FDP_POINTS, FdpPoint, GROUP_SIZES, describe as describe_point, is_defined};
+pub use table::{
+    Axis, FAPS, FapInfo, FapuKind, GROUP_BOUNDS, MotionKind, by_name, fap, group_members,
+};

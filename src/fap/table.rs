@@ -43,6 +43,20 @@ impl FapuKind {
             FapuKind::HighLevel => "-",
         }
     }
+
+    /// The unit named by [`FapuKind::name`] (`"MNS"`, `"AU"`, ...); None for any other name.
+    pub fn from_name(name: &str) -> Option<FapuKind> {
+        [
+            FapuKind::Irisd,
+            FapuKind::Es,
+            FapuKind::Ens,
+            FapuKind::Mns,
+            FapuKind::Mw,
+            FapuKind::Au,
+        ]
+        .into_iter()
+        .find(|k| k.name() == name)
+    }
 }
 
 /// A coordinate axis (for rotations: the rotation axis).
@@ -69,7 +83,7 @@ impl Axis {
 
 /// How a FAP moves its feature point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Motion {
+pub enum MotionKind {
     /// Displacement along the axis (FAPU are lengths). FAPs 29/30 (pupil dilation) are listed
     /// as translations along x: they change the pupil radius, not the position of 3.5/3.6.
     Translation,
@@ -95,7 +109,7 @@ pub struct FapInfo {
     /// +1 or -1: a positive value moves towards +axis or -axis (rotations: right-handed sense).
     pub sign: f64,
     /// Translation or rotation.
-    pub motion: Motion,
+    pub motion: MotionKind,
     /// FAP group 1..=10 (1 = viseme/expression, 2 = jaw/inner lips, ... 10 = ears).
     pub group: u8,
     /// The feature point the FAP moves (`None` for FAPs 1 and 2). FAP 47 (tongue roll) moves
@@ -127,7 +141,7 @@ impl FapInfo {
 
 use Axis::{X, Y, Z};
 use FapuKind::{Au, Ens, Es, HighLevel, Irisd, Mns, Mw};
-use Motion::{Rotation as R, Translation as T};
+use MotionKind::{Rotation as R, Translation as T};
 
 const fn p(group: u8, index: u8) -> Option<FeaturePoint> {
     Some(FeaturePoint::new(group, index))
@@ -145,7 +159,7 @@ const fn row(
     description: &'static str,
     unit: FapuKind,
     bidirectional: bool,
-    (axis, sign, motion): (Axis, f64, Motion),
+    (axis, sign, motion): (Axis, f64, MotionKind),
     group: u8,
     feature_point: Option<FeaturePoint>,
     (quant_step, i_range, p_range): (u16, u16, u16),
@@ -171,15 +185,15 @@ const fn row(
 
 const B: bool = true;
 const U: bool = false;
-const UP: (Axis, f64, Motion) = (Y, 1.0, T);
-const DOWN: (Axis, f64, Motion) = (Y, -1.0, T);
-const LEFT: (Axis, f64, Motion) = (X, 1.0, T);
-const RIGHT: (Axis, f64, Motion) = (X, -1.0, T);
-const FWD: (Axis, f64, Motion) = (Z, 1.0, T);
-const NONE: (Axis, f64, Motion) = (X, 1.0, T);
-const YAW: (Axis, f64, Motion) = (Y, 1.0, R);
-const PITCH: (Axis, f64, Motion) = (X, 1.0, R);
-const ROLL: (Axis, f64, Motion) = (Z, 1.0, R);
+const UP: (Axis, f64, MotionKind) = (Y, 1.0, T);
+const DOWN: (Axis, f64, MotionKind) = (Y, -1.0, T);
+const LEFT: (Axis, f64, MotionKind) = (X, 1.0, T);
+const RIGHT: (Axis, f64, MotionKind) = (X, -1.0, T);
+const FWD: (Axis, f64, MotionKind) = (Z, 1.0, T);
+const NONE: (Axis, f64, MotionKind) = (X, 1.0, T);
+const YAW: (Axis, f64, MotionKind) = (Y, 1.0, R);
+const PITCH: (Axis, f64, MotionKind) = (X, 1.0, R);
+const ROLL: (Axis, f64, MotionKind) = (Z, 1.0, R);
 
 /// The 68 FAPs; index = FAP number - 1.
 #[rustfmt::skip]

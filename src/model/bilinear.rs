@@ -7,7 +7,7 @@ use super::column_major::ColumnMajor;
 
 use super::ModelError;
 use super::fit_kernels::{dot, rotate_block};
-use super::parallel::map_parallel_with;
+use super::parallel::{map_parallel_with, thread_count};
 
 /// How the uncentred SVD of a tall L x P matrix is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -44,7 +44,7 @@ pub fn decompose(
         SvdMethod::Gram => {
             let f = ColumnMajor::from_mat(f);
             let gram = gram_of(&f);
-            decompose_with_gram(f, gram.as_ref(), dims)
+            decompose_with_gram(f, gram.as_ref(), dims, thread_count(None))
         }
         SvdMethod::Thin => {
             let j = kept_dims(f.ncols(), dims)?;
@@ -59,18 +59,19 @@ pub fn decompose(
                 .map(|c| column_peak(basis.col(c)).map(|peak| peak < 0.0))
                 .collect::<Option<Vec<bool>>>()
                 .ok_or_else(non_finite)?;
-            let v = apply_flips(&mut basis, &v, &flip);
+            let v = apply_flips(&mut basis, &v, &flip, thread_count(None));
             Ok(assemble(basis, v, (0..j).map(|c| s[c]).collect()))
         }
     }
 }
 
 /// [`SvdMethod::Gram`] given F^T F already: F becomes the basis F V in place, row block by
-/// row block on every core, so no second L x P matrix is allocated.
+/// row block on up to `threads` threads, so no second L x P matrix is allocated.
 pub(crate) fn decompose_with_gram(
     mut f: ColumnMajor,
     gram: MatRef<'_, f64>,
     dims: Option<usize>,
+    threads: usize,
 ) -> Result<Decomposition, ModelError> {
     let p = f.ncols();
     let j = kept_dims(p, dims)?;
@@ -91,7 +92,7 @@ pub(crate) fn decompose_with_gram(
         .flat_map(|r| (0..j).map(move |c| (r, c)))
         .map(|(r, c)| v[(r, c)])
         .collect();
-    let block_peaks = map_parallel_with(row_blocks(&mut f), Vec::new, |tmp, mut cols| {
+    let block_peaks = map_parallel_with(threads, row_blocks(&mut f), Vec::new, |tmp, mut cols| {
         rotate_block(&mut cols, &v_rows, j, tmp)
     });
     // The sign convention needs the first entry of largest magnitude: find the first block
@@ -107,16 +108,17 @@ pub(crate) fn decompose_with_gram(
                 .is_some_and(|x| *x < 0.0);
         }
     }
-    let v = apply_flips(&mut f, &v, &flip);
+    let v = apply_flips(&mut f, &v, &flip, threads);
     f.truncate_cols(j);
     Ok(assemble(f, v, sv))
 }
 
 /// The sign convention's flips: negates the basis columns marked in `flip` (row block by
-/// row block on every core) and returns V with the same columns negated.
-fn apply_flips(basis: &mut ColumnMajor, v: &Mat<f64>, flip: &[bool]) -> Mat<f64> {
+/// row block on up to `threads` threads) and returns V with the same columns negated.
+fn apply_flips(basis: &mut ColumnMajor, v: &Mat<f64>, flip: &[bool], threads: usize) -> Mat<f64> {
     if flip.iter().any(|&x| x) {
         map_parallel_with(
+            threads,
             row_blocks(basis),
             || (),
             |_, mut cols| {

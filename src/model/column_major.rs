@@ -24,6 +24,11 @@ impl ColumnMajor {
         (nrows.checked_mul(ncols) == Some(data.len())).then_some(ColumnMajor { data, nrows, ncols })
     }
 
+    /// The entries, column after column (the allocation is handed over, not copied).
+    pub fn into_vec(self) -> Vec<f64> {
+        self.data
+    }
+
     /// A copy of any faer matrix view.
     pub fn from_mat(m: MatRef<'_, f64>) -> Self {
         let (nrows, ncols) = (m.nrows(), m.ncols());

@@ -1,5 +1,7 @@
 //! Fit options of the generative model (method note defaults).
 
+use std::num::NonZeroUsize;
+
 use super::ModelError;
 use super::embedding::Embedding;
 use super::grbf::{Kernel, SideConditions};
@@ -21,6 +23,11 @@ pub struct FitConfig {
     pub motion_dims: Option<usize>,
     /// Geometry style dimension J_g (None = P, exact).
     pub geometry_dims: Option<usize>,
+    /// Most threads the fit runs on (None = one per core the process may run on). The
+    /// fitted model is the same for every setting, bit for bit: this only trades fitting
+    /// speed for cores left to other work, such as a real-time FAP stream. Not stored in
+    /// model files.
+    pub threads: Option<NonZeroUsize>,
 }
 
 impl Default for FitConfig {
@@ -33,6 +40,7 @@ impl Default for FitConfig {
             embedding: Embedding::Uniform,
             motion_dims: None,
             geometry_dims: None,
+            threads: None,
         }
     }
 }

@@ -3,11 +3,15 @@
 //! | bytes | field |
 //! |---|---|
 //! | 0..8 | magic `FAPSMODL` |
-//! | 8..12 | format version (u32, currently 1) |
+//! | 8..12 | format version (u32, currently 2; version 1 files are read too) |
 //! | 12..16 | flags (u32, 0) |
 //! | 16..24 | payload length in bytes (u64) |
 //! | 24..28 | CRC32 (IEEE) of the payload (u32) |
 //! | 28.. | payload: config, names, fps, features, topology, angles, geometry, motion bases, FAPU |
+//!
+//! Version 2 stores the FAPU as a tag (0 none, 1 present) and the five distances IRISD0,
+//! ES0, ENS0, MNS0, MW0 (f64 each, mm); version 1 stored a tag and a list of (name,
+//! distance) pairs. Everything else is the same in both.
 
 use std::fs;
 use std::io::Write;
@@ -21,12 +25,13 @@ use super::{
     Embedding, FaceModel, FitConfig, GeometryBasis, Grbf, Kernel, ModelError, MotionBasis,
     SideConditions,
 };
-use crate::face::{FeatureMap, FeaturePoint};
+use crate::face::{FeatureMap, FeaturePoint, Polygons};
+use crate::fap::FapuDistances;
 
 /// First eight bytes of every model file.
 pub const MAGIC: &[u8; 8] = b"FAPSMODL";
 /// The newest format version this build writes and reads.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Header length in bytes.
 pub const HEADER_LEN: usize = 28;
 
@@ -144,7 +149,7 @@ impl FaceModel {
                 computed,
             });
         }
-        decode(payload).map_err(|(offset, what)| corrupt(offset, what))
+        decode(payload, version).map_err(|(offset, what)| corrupt(offset, what))
     }
 
     fn encode(&self) -> Vec<u8> {
@@ -200,12 +205,10 @@ impl FaceModel {
             write_basis(&mut w, &mb.e, &mb.styles, &mb.mean);
         }
         match &self.fapu {
-            Some(list) => {
+            Some(d) => {
                 w.u8(1);
-                w.len(list.len());
-                for (name, v) in list {
-                    w.str(name);
-                    w.f64(*v);
+                for x in [d.irisd0, d.es0, d.ens0, d.mns0, d.mw0] {
+                    w.f64(x);
                 }
             }
             None => w.u8(0),
@@ -285,97 +288,24 @@ fn read_basis(
     Ok((m, styles, mean))
 }
 
-fn decode(payload: &[u8]) -> Result<FaceModel, DecodeError> {
+fn decode(payload: &[u8], version: u32) -> Result<FaceModel, DecodeError> {
     let mut r = Reader::new(payload);
-    let at = r.pos;
-    let centres = r.u64("centres")? as usize;
-    let kernel = match r.u8("kernel")? {
-        0 => Kernel::ThinPlate,
-        1 => Kernel::Gaussian,
-        k => return r.fail(format!("unknown kernel code {k}")),
-    };
-    let lambda = r.f64("lambda")?;
-    let side = match r.u8("side conditions")? {
-        0 => SideConditions::Soft,
-        1 => SideConditions::Exact,
-        k => return r.fail(format!("unknown side-condition code {k}")),
-    };
-    let embedding = match r.u8("embedding")? {
-        0 => Embedding::Uniform,
-        1 => Embedding::ArcLength,
-        2 => Embedding::Peak,
-        k => return r.fail(format!("unknown embedding code {k}")),
-    };
-    let motion_dims = r.opt_len("motion dims")?;
-    let geometry_dims = r.opt_len("geometry dims")?;
-    let config = FitConfig {
-        centres,
-        kernel,
-        lambda,
-        side,
-        embedding,
-        motion_dims,
-        geometry_dims,
-    };
-    config.validate().map_err(|e| (at, e.to_string()))?;
+    let config = read_config(&mut r)?;
     let at = r.pos;
     let n_vertices = r.u64("vertex count")? as usize;
     if n_vertices == 0 || n_vertices > (1 << 28) {
         return Err((at, format!("vertex count {n_vertices} out of range")));
     }
     let fps = r.f64("fps")?;
-    let np = r.count(8, "people")?;
-    let people = (0..np)
-        .map(|_| r.str("person name"))
-        .collect::<Result<Vec<_>, _>>()?;
-    let ne = r.count(8, "expressions")?;
-    let expressions = (0..ne)
-        .map(|_| r.str("expression name"))
-        .collect::<Result<Vec<_>, _>>()?;
-    if np == 0 || ne == 0 {
-        return r.fail("a model needs at least one person and one expression");
-    }
-    let nf = r.count(11, "feature points")?;
-    let mut features = FeatureMap::new();
-    for _ in 0..nf {
-        let at = r.pos;
-        let group = r.u8("feature group")?;
-        let index = r.u8("feature index")?;
-        let vertex = r.u64("feature vertex")? as usize;
-        let estimated = r.u8("feature flag")? != 0;
-        if !(2..=11).contains(&group) || index == 0 || vertex >= n_vertices {
-            return Err((
-                at,
-                format!("bad feature point {group}.{index} -> vertex {vertex}"),
-            ));
-        }
-        features.insert(FeaturePoint::new(group, index), vertex, estimated);
-    }
-    let npoly = r.count(8, "polygons")?;
-    let mut topology = Vec::with_capacity(npoly);
-    for _ in 0..npoly {
-        let n = r.count(4, "polygon")?;
-        let mut poly = Vec::with_capacity(n);
-        for _ in 0..n {
-            let at = r.pos;
-            let i = r.u32("polygon vertex")?;
-            if i as usize >= n_vertices {
-                return Err((at, format!("polygon vertex {i} out of range")));
-            }
-            poly.push(i);
-        }
-        topology.push(poly);
-    }
-    let mut thetas = Vec::with_capacity(np);
-    for _ in 0..np {
-        let mut row = Vec::with_capacity(ne);
-        for _ in 0..ne {
-            row.push(r.f64s("angles")?);
-        }
-        thetas.push(row);
-    }
+    let (people, expressions) = read_names(&mut r)?;
+    let (np, ne) = (people.len(), expressions.len());
+    let features = read_features(&mut r, n_vertices)?;
+    let topology = read_topology(&mut r, n_vertices)?;
+    let thetas = (0..np)
+        .map(|_| (0..ne).map(|_| r.f64s("angles")).collect())
+        .collect::<Result<Vec<Vec<_>>, _>>()?;
     let d = 3 * n_vertices;
-    let grbf = Grbf::new(centres, kernel);
+    let grbf = Grbf::new(config.centres, config.kernel);
     let k = grbf.dim();
     let (gd, gs, gm) = read_basis(&mut r, d, np, "geometry basis")?;
     let geometry = GeometryBasis {
@@ -393,17 +323,10 @@ fn decode(payload: &[u8]) -> Result<FaceModel, DecodeError> {
             dim: k,
         });
     }
-    let fapu = match r.u8("FAPU tag")? {
-        0 => None,
-        1 => {
-            let n = r.count(16, "FAPU distances")?;
-            let mut v = Vec::with_capacity(n);
-            for _ in 0..n {
-                v.push((r.str("FAPU name")?, r.f64("FAPU distance")?));
-            }
-            Some(v)
-        }
-        t => return r.fail(format!("bad FAPU tag {t}")),
+    let fapu = if version == 1 {
+        read_fapu_v1(&mut r)?
+    } else {
+        read_fapu(&mut r)?
     };
     if r.remaining() != 0 {
         return r.fail(format!("{} unread bytes at the end", r.remaining()));
@@ -423,4 +346,147 @@ fn decode(payload: &[u8]) -> Result<FaceModel, DecodeError> {
         fapu,
         basis_gram: (0..ne).map(|_| OnceLock::new()).collect(),
     })
+}
+
+/// The fit options, validated.
+fn read_config(r: &mut Reader<'_>) -> Result<FitConfig, DecodeError> {
+    let at = r.pos;
+    let centres = r.u64("centres")? as usize;
+    let kernel = match r.u8("kernel")? {
+        0 => Kernel::ThinPlate,
+        1 => Kernel::Gaussian,
+        k => return r.fail(format!("unknown kernel code {k}")),
+    };
+    let lambda = r.f64("lambda")?;
+    let side = match r.u8("side conditions")? {
+        0 => SideConditions::Soft,
+        1 => SideConditions::Exact,
+        k => return r.fail(format!("unknown side-condition code {k}")),
+    };
+    let embedding = match r.u8("embedding")? {
+        0 => Embedding::Uniform,
+        1 => Embedding::ArcLength,
+        2 => Embedding::Peak,
+        k => return r.fail(format!("unknown embedding code {k}")),
+    };
+    let config = FitConfig {
+        centres,
+        kernel,
+        lambda,
+        side,
+        embedding,
+        motion_dims: r.opt_len("motion dims")?,
+        geometry_dims: r.opt_len("geometry dims")?,
+        threads: None,
+    };
+    config.validate().map_err(|e| (at, e.to_string()))?;
+    Ok(config)
+}
+
+/// The people's and expressions' names (at least one of each).
+fn read_names(r: &mut Reader<'_>) -> Result<(Vec<String>, Vec<String>), DecodeError> {
+    let np = r.count(8, "people")?;
+    let people = (0..np)
+        .map(|_| r.str("person name"))
+        .collect::<Result<Vec<_>, _>>()?;
+    let ne = r.count(8, "expressions")?;
+    let expressions = (0..ne)
+        .map(|_| r.str("expression name"))
+        .collect::<Result<Vec<_>, _>>()?;
+    if np == 0 || ne == 0 {
+        return r.fail("a model needs at least one person and one expression");
+    }
+    Ok((people, expressions))
+}
+
+/// The feature-point map, every vertex below `n_vertices`.
+fn read_features(r: &mut Reader<'_>, n_vertices: usize) -> Result<FeatureMap, DecodeError> {
+    let nf = r.count(11, "feature points")?;
+    let mut features = FeatureMap::new();
+    for _ in 0..nf {
+        let at = r.pos;
+        let group = r.u8("feature group")?;
+        let index = r.u8("feature index")?;
+        let vertex = r.u64("feature vertex")? as usize;
+        let estimated = r.u8("feature flag")? != 0;
+        if !(2..=11).contains(&group) || index == 0 || vertex >= n_vertices {
+            return Err((
+                at,
+                format!("bad feature point {group}.{index} -> vertex {vertex}"),
+            ));
+        }
+        features.insert(FeaturePoint::new(group, index), vertex, estimated);
+    }
+    Ok(features)
+}
+
+/// The polygons, every vertex below `n_vertices`.
+fn read_topology(r: &mut Reader<'_>, n_vertices: usize) -> Result<Polygons, DecodeError> {
+    let npoly = r.count(8, "polygons")?;
+    let mut topology = Vec::with_capacity(npoly);
+    for _ in 0..npoly {
+        let n = r.count(4, "polygon")?;
+        let mut poly = Vec::with_capacity(n);
+        for _ in 0..n {
+            let at = r.pos;
+            let i = r.u32("polygon vertex")?;
+            if i as usize >= n_vertices {
+                return Err((at, format!("polygon vertex {i} out of range")));
+            }
+            poly.push(i);
+        }
+        topology.push(poly);
+    }
+    Ok(topology)
+}
+
+/// The FAPU distances of format version 2: a tag, then IRISD0, ES0, ENS0, MNS0, MW0.
+fn read_fapu(r: &mut Reader<'_>) -> Result<Option<FapuDistances>, DecodeError> {
+    match r.u8("FAPU tag")? {
+        0 => Ok(None),
+        1 => Ok(Some(FapuDistances {
+            irisd0: r.f64("IRISD0")?,
+            es0: r.f64("ES0")?,
+            ens0: r.f64("ENS0")?,
+            mns0: r.f64("MNS0")?,
+            mw0: r.f64("MW0")?,
+        })),
+        t => r.fail(format!("bad FAPU tag {t}")),
+    }
+}
+
+/// The FAPU of format version 1: a tag, then (name, distance) pairs. Kept when the pairs
+/// name all five distances (as "IRISD0" or "IRISD", ...); an incomplete list, which no
+/// FAPU can be made of, reads as none.
+fn read_fapu_v1(r: &mut Reader<'_>) -> Result<Option<FapuDistances>, DecodeError> {
+    match r.u8("FAPU tag")? {
+        0 => Ok(None),
+        1 => {
+            let n = r.count(16, "FAPU distances")?;
+            let mut found: [Option<f64>; 5] = [None; 5];
+            for _ in 0..n {
+                let name = r.str("FAPU name")?;
+                let value = r.f64("FAPU distance")?;
+                let slot = ["IRISD", "ES", "ENS", "MNS", "MW"]
+                    .iter()
+                    .position(|k| name == *k || name.strip_suffix('0') == Some(*k));
+                if let Some(i) = slot {
+                    found[i] = Some(value);
+                }
+            }
+            Ok(match found {
+                [Some(irisd0), Some(es0), Some(ens0), Some(mns0), Some(mw0)] => {
+                    Some(FapuDistances {
+                        irisd0,
+                        es0,
+                        ens0,
+                        mns0,
+                        mw0,
+                    })
+                }
+                _ => None,
+            })
+        }
+        t => r.fail(format!("bad FAPU tag {t}")),
+    }
 }

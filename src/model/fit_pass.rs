@@ -43,12 +43,16 @@ pub(crate) struct Stacked {
 }
 
 /// Fits `sequences[e][p]` (every person in every expression; `d` = 3N coordinates, `k` =
-/// GRBF dimension) and returns F_e and F_e^T F_e per expression. `progress(done, total)`
-/// is called from worker threads as blocks finish.
+/// GRBF dimension) on up to `threads` threads and returns F_e and F_e^T F_e per
+/// expression, F_e written into `fs[e]` (its old contents dropped, its memory reused; a
+/// missing buffer is allocated). `progress(done, total)` is called from worker threads as
+/// blocks finish.
 pub(crate) fn stacked_coefficients(
     sequences: &[Vec<SequenceFit<'_>>],
     d: usize,
     k: usize,
+    threads: usize,
+    mut fs: Vec<Vec<f64>>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<Stacked> {
     let ne = sequences.len();
@@ -56,7 +60,11 @@ pub(crate) fn stacked_coefficients(
     // F_e is written once, straight into uninitialised capacity: zeroing it first would
     // double the memory traffic of the largest buffers of the fit.
     let len_f = k * d * np;
-    let mut fs: Vec<Vec<f64>> = (0..ne).map(|_| Vec::with_capacity(len_f)).collect();
+    fs.resize_with(ne, Vec::new);
+    for f in fs.iter_mut() {
+        f.clear();
+        f.reserve(len_f);
+    }
     let n_blocks = d.div_ceil(BLOCK);
 
     // Hand each block its segments of every F_e: index (e * P + p) * K + j is the part of
@@ -82,6 +90,7 @@ pub(crate) fn stacked_coefficients(
         .max()
         .unwrap_or(0);
     let grams = map_parallel_with(
+        threads,
         tasks.into_iter().enumerate().collect(),
         || Scratch {
             x: Vec::with_capacity(BLOCK * n_max),
@@ -196,7 +205,7 @@ mod tests {
                     .collect()
             })
             .collect();
-        let out = stacked_coefficients(&seqs, d, k, &|_, _| {});
+        let out = stacked_coefficients(&seqs, d, k, 2, Vec::new(), &|_, _| {});
         for e in 0..2 {
             for p in 0..2 {
                 for j in 0..k {

@@ -8,34 +8,35 @@
 //! and style vectors by SVD ([`bilinear`]). Synthesis ([`FaceModel::synthesize`],
 //! [`FaceModel::prepare`]) mixes styles with caricature gamma and intensity tau.
 
-pub mod bilinear;
+mod bilinear;
 mod codec;
-pub mod column_major;
-pub mod config;
-pub mod embedding;
+mod column_major;
+mod config;
+mod embedding;
 mod error;
 pub mod eval;
-pub mod file;
+mod file;
 mod fit_kernels;
 mod fit_pass;
-pub mod frame_helper;
-pub mod generative;
-pub mod grbf;
-pub mod improved;
+mod fitter;
+mod generative;
+mod grbf;
+mod improved;
 mod kernels;
 mod linalg;
-pub mod new_person;
+mod new_person;
 mod parallel;
-pub mod synthesis;
+mod synthesis;
 
-pub use bilinear::{GeometryBasis, MotionBasis, SvdMethod};
+pub use bilinear::{Decomposition, GeometryBasis, MotionBasis, SvdMethod, decompose};
 pub use column_major::ColumnMajor;
 pub use config::FitConfig;
-pub use embedding::{Embedding, circle_angles};
+pub use embedding::{Embedding, angles_of, circle_angles};
 pub use error::ModelError;
-pub use frame_helper::set_frame_helper;
-pub use generative::FaceModel;
+pub use file::{HEADER_LEN as FILE_HEADER_LEN, MAGIC as FILE_MAGIC, VERSION as FILE_VERSION};
+pub use fitter::Fitter;
+pub use generative::{FaceModel, FitProgress};
 pub use grbf::{Grbf, Kernel, MappingSolver, SideConditions, fit_mapping};
+pub use improved::{CorrectedPerson, ImprovedOptions, RIDGE_GRID, StylePrior, fit_corrected};
 pub use new_person::{NewPersonOptions, PersonStyle};
-pub use parallel::{fit_threads, set_fit_threads};
 pub use synthesis::{Prepared, Style};

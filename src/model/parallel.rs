@@ -1,40 +1,33 @@
-//! A small work queue over scoped threads: the fit's blocks and row passes run on every core
-//! (or as many threads as [`set_fit_threads`] allows), with results returned in input order
-//! so nothing depends on which thread ran what.
+//! The library's one threading mechanism: a small work queue over scoped threads
+//! (`std::thread::scope`). The fit's blocks and row passes run on up to the threads a
+//! [`FitConfig`](super::FitConfig) allows, with results returned in input order so nothing
+//! depends on which thread ran what. Every thread is joined before the call returns: no
+//! thread outlives a call and no pool stays behind in the process.
 
 use std::num::NonZeroUsize;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The cap set by [`set_fit_threads`]; 0 = none.
-static THREAD_CAP: AtomicUsize = AtomicUsize::new(0);
-
-/// Caps the threads that fitting uses, process-wide (`None`: one per core the process may
-/// run on, the default). The fitted model is the same for every setting: this only trades
-/// fitting speed for cores left to other work, such as a real-time FAP stream.
-pub fn set_fit_threads(threads: Option<NonZeroUsize>) {
-    THREAD_CAP.store(threads.map_or(0, NonZeroUsize::get), Ordering::Relaxed);
-}
-
-/// The number of threads a fitting pass uses now (see [`set_fit_threads`]).
-pub fn fit_threads() -> usize {
-    match THREAD_CAP.load(Ordering::Relaxed) {
-        0 => std::thread::available_parallelism().map_or(1, NonZeroUsize::get),
-        cap => cap,
+/// The threads a pass may use under the cap `cap` (None: one per core the process may run
+/// on).
+pub(crate) fn thread_count(cap: Option<NonZeroUsize>) -> usize {
+    match cap {
+        Some(n) => n.get(),
+        None => std::thread::available_parallelism().map_or(1, NonZeroUsize::get),
     }
 }
 
-/// Applies `f` to every item on up to [`fit_threads`] threads and returns the results in
-/// the items' order. Threads take the next item from a shared queue, so a core slowed by
-/// other work takes fewer items. Each thread first makes its scratch state with `init` and
-/// reuses it across its items.
+/// Applies `f` to every item on up to `threads` threads and returns the results in the
+/// items' order. Threads take the next item from a shared queue, so a core slowed by other
+/// work takes fewer items. Each thread first makes its scratch state with `init` and reuses
+/// it across its items.
 pub(crate) fn map_parallel_with<T: Send, R: Send, S>(
+    threads: usize,
     items: Vec<T>,
     init: impl Fn() -> S + Sync,
     f: impl Fn(&mut S, T) -> R + Sync,
 ) -> Vec<R> {
     let n = items.len();
-    let threads = fit_threads().min(n);
+    let threads = threads.min(n);
     if threads <= 1 {
         let mut state = init();
         return items.into_iter().map(|item| f(&mut state, item)).collect();
@@ -79,18 +72,23 @@ mod tests {
 
     #[test]
     fn results_come_back_in_order() {
-        let out = map_parallel_with(
-            (0..1000u64).collect(),
-            || 0u64,
-            |seen, x| {
-                *seen += 1;
-                (x * x, *seen)
-            },
-        );
-        let squares: Vec<u64> = out.iter().map(|(s, _)| *s).collect();
-        assert_eq!(squares, (0..1000u64).map(|x| x * x).collect::<Vec<_>>());
-        // Scratch state persists within a thread: some thread saw more than one item.
-        assert!(out.iter().any(|(_, seen)| *seen > 1));
-        assert!(map_parallel_with(Vec::<u8>::new(), || (), |_, x| x).is_empty());
+        for threads in [1, 2, 3] {
+            let out = map_parallel_with(
+                threads,
+                (0..1000u64).collect(),
+                || 0u64,
+                |seen, x| {
+                    *seen += 1;
+                    (x * x, *seen)
+                },
+            );
+            let squares: Vec<u64> = out.iter().map(|(s, _)| *s).collect();
+            assert_eq!(squares, (0..1000u64).map(|x| x * x).collect::<Vec<_>>());
+            // Scratch state persists within a thread: some thread saw more than one item.
+            assert!(out.iter().any(|(_, seen)| *seen > 1));
+        }
+        assert!(map_parallel_with(2, Vec::<u8>::new(), || (), |_, x| x).is_empty());
+        assert_eq!(thread_count(NonZeroUsize::new(3)), 3);
+        assert!(thread_count(None) >= 1);
     }
 }

@@ -3,7 +3,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
-use super::frame_helper::synth_frame_split;
+use super::kernels::synth_frame;
 use super::{FaceModel, Grbf, ModelError};
 
 /// A synthesis style: weights over the training people for geometry (alpha) and motion
@@ -298,7 +298,7 @@ impl Prepared {
             &mut heap
         };
         self.grbf.psi_f32(theta, p32);
-        synth_frame_split(out, &self.base, &self.coef, p32, self.len);
+        synth_frame(out, &self.base, &self.coef, p32, self.len);
     }
 
     /// Values per frame: 3 x the number of vertices.

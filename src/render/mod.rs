@@ -10,13 +10,12 @@ mod raster;
 
 pub use image::{Image, ImageError};
 
-use crate::face::mesh::Mesh;
+use crate::face::Mesh;
+use crate::face::builtin::SKIN;
 use raster::{Canvas, ScreenVertex};
 
 /// Background colour of renders.
 pub const BACKGROUND: [u8; 3] = [34, 36, 44];
-/// Default surface colour (skin).
-pub const SKIN: [u8; 3] = [236, 198, 172];
 
 /// The camera direction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

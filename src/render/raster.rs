@@ -5,7 +5,7 @@ use super::image::Image;
 /// A vertex in screen space: pixel x, pixel y (down), depth (larger is nearer), and its
 /// shaded colour (0-255 per channel).
 #[derive(Clone, Copy, Debug)]
-pub struct ScreenVertex {
+pub(crate) struct ScreenVertex {
     /// Pixel column.
     pub x: f64,
     /// Pixel row (grows downwards).
@@ -17,7 +17,7 @@ pub struct ScreenVertex {
 }
 
 /// A colour image with a depth buffer.
-pub struct Canvas {
+pub(crate) struct Canvas {
     /// The image being drawn.
     pub image: Image,
     depth: Vec<f64>,
@@ -25,7 +25,7 @@ pub struct Canvas {
 
 impl Canvas {
     /// A canvas cleared to `background`.
-    pub fn new(width: u32, height: u32, background: [u8; 3]) -> Canvas {
+    pub(crate) fn new(width: u32, height: u32, background: [u8; 3]) -> Canvas {
         Canvas {
             image: Image::new(width, height, background),
             depth: vec![f64::NEG_INFINITY; width as usize * height as usize],
@@ -33,7 +33,7 @@ impl Canvas {
     }
 
     /// Fills a triangle with Gouraud-interpolated colour, depth-tested.
-    pub fn triangle(&mut self, v: [ScreenVertex; 3]) {
+    pub(crate) fn triangle(&mut self, v: [ScreenVertex; 3]) {
         let (w, h) = (self.image.width as i64, self.image.height as i64);
         let area = edge(&v[0], &v[1], v[2].x, v[2].y);
         if area.abs() < 1e-12 {
@@ -90,7 +90,7 @@ impl Canvas {
     }
 
     /// Draws a square dot of `size` pixels, depth-tested.
-    pub fn point(&mut self, v: ScreenVertex, size: i64) {
+    pub(crate) fn point(&mut self, v: ScreenVertex, size: i64) {
         let (w, h) = (self.image.width as i64, self.image.height as i64);
         let x0 = v.x.floor() as i64 - size / 2;
         let y0 = v.y.floor() as i64 - size / 2;

@@ -6,7 +6,8 @@ use super::motion::{Group, Rig};
 use super::util::{rotate, smoothstep};
 
 /// The names of the built-in expressions.
-pub const EXPRESSIONS: [&str; 6] = ["smile", "surprise", "anger", "sadness", "disgust", "fear"];
+pub(crate) const EXPRESSIONS: [&str; 6] =
+    ["smile", "surprise", "anger", "sadness", "disgust", "fear"];
 
 /// The recipe of an expression: (action name, gain). Unknown names give `None`.
 fn recipe(expression: &str) -> Option<&'static [(&'static str, f64)]> {
@@ -64,7 +65,7 @@ fn recipe(expression: &str) -> Option<&'static [(&'static str, f64)]> {
 }
 
 /// Whether `expression` is a built-in expression.
-pub fn is_known(expression: &str) -> bool {
+pub(crate) fn is_known(expression: &str) -> bool {
     recipe(expression).is_some()
 }
 
@@ -90,7 +91,7 @@ fn envelope(style: &MotionStyle, attack: f64, lag: f64, tau: f64) -> f64 {
 impl Rig {
     /// Frames of `expression` for a person with motion `style`, starting from `neutral`.
     /// `gain` scales the overall intensity. Returns `None` for an unknown expression.
-    pub fn animate(
+    pub(crate) fn animate(
         &self,
         neutral: &[[f64; 3]],
         expression: &str,

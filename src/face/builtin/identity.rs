@@ -1,11 +1,11 @@
 //! Identity parameters of the built-in people: face proportions (geometry) and the
 //! person's way of moving (timing, intensity, asymmetry).
 
-use super::util::Rng;
+use crate::face::random::{seeded, uniform};
 
 /// Face proportions of one built-in person, in mm.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Identity {
+pub(crate) struct Identity {
     /// Half the face width at the cheekbones.
     pub face_half_width: f64,
     /// Half the head depth (front to back).
@@ -42,7 +42,7 @@ pub struct Identity {
 
 /// How a person moves: timing, intensity and left-right asymmetry of their expressions.
 #[derive(Clone, Debug, PartialEq)]
-pub struct MotionStyle {
+pub(crate) struct MotionStyle {
     /// Start of the expression, as a fraction of the sequence.
     pub onset: f64,
     /// Time of the peak, as a fraction of the sequence.
@@ -98,11 +98,11 @@ const PRESETS: [[f64; 12]; 8] = [
 impl Identity {
     /// The proportions of built-in person `person`: eight hand-set faces, then faces drawn
     /// deterministically from the person index.
-    pub fn of(person: usize) -> Identity {
+    pub(crate) fn of(person: usize) -> Identity {
         let p = if person < PRESETS.len() {
             PRESETS[person]
         } else {
-            let mut r = Rng::new(0xFACE_0000 + person as u64, 1);
+            let mut r = seeded(0xFACE_0000 + person as u64, 1);
             let lo = [
                 64.0, 48.0, 29.0, 45.0, 16.0, 15.0, 17.0, 20.5, 0.8, 40.0, 14.0, 0.8,
             ];
@@ -111,7 +111,7 @@ impl Identity {
             ];
             let mut v = [0.0; 12];
             for i in 0..12 {
-                v[i] = r.range(lo[i], hi[i]);
+                v[i] = uniform(&mut r, lo[i], hi[i]);
             }
             v
         };
@@ -138,21 +138,21 @@ impl Identity {
 
 impl MotionStyle {
     /// The movement style of built-in person `person` (deterministic per person).
-    pub fn of(person: usize) -> MotionStyle {
-        let mut r = Rng::new(0x5EED_0000 + person as u64, 2);
-        let onset = r.range(0.03, 0.12);
-        let peak = r.range(0.38, 0.55);
+    pub(crate) fn of(person: usize) -> MotionStyle {
+        let mut r = seeded(0x5EED_0000 + person as u64, 2);
+        let onset = uniform(&mut r, 0.03, 0.12);
+        let peak = uniform(&mut r, 0.38, 0.55);
         MotionStyle {
             onset,
             peak,
-            hold: r.range(0.0, 0.12),
-            offset: r.range(0.86, 0.96),
-            attack: r.range(0.8, 1.8),
-            intensity: r.range(0.8, 1.15),
-            asymmetry: r.range(-0.18, 0.18),
-            mouth_lag: r.range(-0.06, 0.1),
-            lid_lag: r.range(-0.04, 0.06),
-            head_phase: r.range(0.0, std::f64::consts::TAU),
+            hold: uniform(&mut r, 0.0, 0.12),
+            offset: uniform(&mut r, 0.86, 0.96),
+            attack: uniform(&mut r, 0.8, 1.8),
+            intensity: uniform(&mut r, 0.8, 1.15),
+            asymmetry: uniform(&mut r, -0.18, 0.18),
+            mouth_lag: uniform(&mut r, -0.06, 0.1),
+            lid_lag: uniform(&mut r, -0.04, 0.06),
+            head_phase: uniform(&mut r, 0.0, std::f64::consts::TAU),
         }
     }
 }

@@ -8,7 +8,7 @@ use super::shape::{brow_line, frame, lip_height, neutral_vertices, node_params};
 use crate::face::features::{FeatureMap, FeaturePoint};
 
 /// The feature map shared by every built-in person.
-pub fn features() -> FeatureMap {
+pub(crate) fn features() -> FeatureMap {
     let lay = layout();
     let id = Identity::of(0);
     let fr = frame(&id);

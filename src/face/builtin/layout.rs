@@ -7,25 +7,25 @@ use std::sync::OnceLock;
 use crate::face::mesh::Polygons;
 
 /// Half the angular span of the grid around the head (radians, ~115 degrees).
-pub const PHI_MAX: f64 = 2.0;
+pub(crate) const PHI_MAX: f64 = 2.0;
 /// Number of grid columns (odd, so a column runs down the midline).
-pub const N_COLS: usize = 61;
+pub(crate) const N_COLS: usize = 61;
 /// Number of grid rows.
-pub const N_ROWS: usize = 58;
+pub(crate) const N_ROWS: usize = 58;
 /// Reference height of the bottom grid row (mm, pupils at 0).
-pub const Y_BOTTOM: f64 = -138.0;
+pub(crate) const Y_BOTTOM: f64 = -138.0;
 /// Reference height of the top grid row.
-pub const Y_TOP: f64 = 92.0;
+pub(crate) const Y_TOP: f64 = 92.0;
 /// Reference mouth line height.
-pub const Y_MOUTH: f64 = -70.0;
+pub(crate) const Y_MOUTH: f64 = -70.0;
 /// Eyeball rings from the front pole to the back pole.
-pub const EYE_LAT: usize = 16;
+pub(crate) const EYE_LAT: usize = 16;
 /// Eyeball vertices per ring.
-pub const EYE_LON: usize = 16;
+pub(crate) const EYE_LON: usize = 16;
 
 /// The grid and its slits.
 #[derive(Debug)]
-pub struct Layout {
+pub(crate) struct Layout {
     /// Reference height of each row, bottom to top.
     pub rows: Vec<f64>,
     /// Reference angle of each column, from the face's right side (negative) to its left.
@@ -51,10 +51,10 @@ pub struct Layout {
 }
 
 /// Vertices per eyeball: front pole, `EYE_LAT - 1` rings, back pole.
-pub const EYE_VERTICES: usize = 2 + (EYE_LAT - 1) * EYE_LON;
+pub(crate) const EYE_VERTICES: usize = 2 + (EYE_LAT - 1) * EYE_LON;
 
 /// The shared layout (built once).
-pub fn layout() -> &'static Layout {
+pub(crate) fn layout() -> &'static Layout {
     static L: OnceLock<Layout> = OnceLock::new();
     L.get_or_init(Layout::build)
 }
@@ -195,27 +195,27 @@ impl Layout {
     }
 
     /// Vertex of grid node (row, col); on a slit, the upper copy.
-    pub fn upper(&self, r: usize, c: usize) -> usize {
+    pub(crate) fn upper(&self, r: usize, c: usize) -> usize {
         self.grid[r * N_COLS + c] as usize
     }
 
     /// Vertex of grid node (row, col); on a slit, the lower copy.
-    pub fn lower(&self, r: usize, c: usize) -> usize {
+    pub(crate) fn lower(&self, r: usize, c: usize) -> usize {
         self.lower[r * N_COLS + c] as usize
     }
 
     /// Whether (row, col) is on a slit (has two vertices).
-    pub fn is_slit(&self, r: usize, c: usize) -> bool {
+    pub(crate) fn is_slit(&self, r: usize, c: usize) -> bool {
         self.upper(r, c) != self.lower(r, c)
     }
 
     /// The apex vertex capping the top of the head.
-    pub fn apex(&self) -> usize {
+    pub(crate) fn apex(&self) -> usize {
         self.n_vertices - 1
     }
 
     /// Number of grid vertices including slit copies (eyeballs follow them).
-    pub fn n_grid_vertices(&self) -> usize {
+    pub(crate) fn n_grid_vertices(&self) -> usize {
         self.eye_start[0]
     }
 }

@@ -5,20 +5,20 @@
 //! - Geometry: [`neutral`] bends one shared grid ([`topology`]) into a person's head with nose,
 //!   lips (upper and lower lip are separate vertices along the mouth line, so the mouth opens),
 //!   brows, eyelids around eyeballs, cheeks, chin and ears. People 0-7 are hand-set
-//!   ([`identity::Identity`]); higher indices are derived from the index.
-//! - Motion ([`motion`]): each muscle action rotates a weighted skin region about its own
+//!   (`identity::Identity`); higher indices are derived from the index.
+//! - Motion (`motion`): each muscle action rotates a weighted skin region about its own
 //!   pivot (the jaw about its hinge, lip corners and brows on arcs, lids about the eyeball),
 //!   with its own envelope in time and person-specific timing, lag, intensity and asymmetry.
 //! - [`dataset`] assembles people x expressions sequences (neutral -> peak -> neutral) with
 //!   optional head motion and capture noise.
 
-pub mod animate;
-pub mod identity;
-pub mod landmarks;
-pub mod layout;
-pub mod motion;
-pub mod shape;
-pub mod util;
+mod animate;
+mod identity;
+mod landmarks;
+mod layout;
+mod motion;
+mod shape;
+mod util;
 
 use nalgebra::{Matrix4, Rotation3, Translation3, Vector3};
 
@@ -26,7 +26,10 @@ use crate::face::dataset::{Dataset, Sequence, Units};
 use crate::face::features::FeatureMap;
 use crate::face::mesh::{Mesh, MeshSequence, Polygons};
 use identity::{Identity, MotionStyle};
-use util::Rng;
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::face::random::{seeded, uniform};
 
 /// Options of the built-in dataset.
 #[derive(Clone, Debug, PartialEq)]
@@ -103,6 +106,9 @@ pub fn features() -> FeatureMap {
     F.get_or_init(landmarks::features).clone()
 }
 
+/// The built-in face's skin colour (sRGB), also what renders paint a mesh without colours.
+pub const SKIN: [u8; 3] = [236, 198, 172];
+
 /// Per-vertex colours for rendering the built-in face: skin, lips, eye whites, irises and
 /// pupils.
 pub fn vertex_colours() -> Vec<[u8; 3]> {
@@ -110,7 +116,7 @@ pub fn vertex_colours() -> Vec<[u8; 3]> {
     let id = Identity::of(0);
     let fr = shape::frame(&id);
     let v = shape::neutral_vertices(&id);
-    let mut out = vec![crate::render::SKIN; v.len()];
+    let mut out = vec![SKIN; v.len()];
     for (i, p) in v.iter().enumerate().take(lay.n_grid_vertices()) {
         let ax = p[0].abs();
         let dy = p[1] - fr.mouth_y;
@@ -118,7 +124,7 @@ pub fn vertex_colours() -> Vec<[u8; 3]> {
         let lip_h = shape::lip_height(&id, p[0], dy >= 0.0);
         let t = util::smoothstep(lip_h + 1.2, lip_h - 1.2, dy.abs())
             * util::smoothstep(id.mouth_half_width + 2.0, id.mouth_half_width - 1.0, ax);
-        let skin = crate::render::SKIN;
+        let skin = SKIN;
         let lip = [196.0, 112.0, 110.0];
         out[i] = [0, 1, 2].map(|k| (skin[k] as f64 + t * (lip[k] - skin[k] as f64)).round() as u8);
     }
@@ -178,13 +184,14 @@ pub fn try_dataset(opts: &BuiltinOptions) -> Result<Dataset, BuiltinError> {
         let rig = motion::Rig::new(&id, &neutral);
         for (e, name) in opts.expressions.iter().enumerate() {
             let stream = (p as u64) << 16 | e as u64;
-            let mut rng = Rng::new(opts.seed, stream);
-            let gain = rng.range(0.93, 1.07);
+            let mut rng = seeded(opts.seed, stream);
+            let gain = uniform(&mut rng, 0.93, 1.07);
             let frames = rig
                 .animate(&neutral, name, &style, gain, opts.frames)
                 .ok_or_else(|| BuiltinError::UnknownExpression(name.clone()))?;
             let n = neutral.len();
-            let mut noise = util::FastNormal::new(&mut rng);
+            // The noise has its own generator, seeded from the sequence's.
+            let mut noise = ChaCha8Rng::seed_from_u64(rng.next_u64());
             let mut flat: Vec<Vec<f64>> = Vec::with_capacity(frames.len());
             for (t, f) in frames.iter().enumerate() {
                 let mut out = Vec::with_capacity(3 * f.len());
@@ -192,7 +199,7 @@ pub fn try_dataset(opts: &BuiltinOptions) -> Result<Dataset, BuiltinError> {
                     out.extend_from_slice(v);
                 }
                 if t > 0 && opts.noise_mm > 0.0 {
-                    noise.add(&mut out, opts.noise_mm);
+                    util::add_noise(&mut noise, &mut out, opts.noise_mm);
                 }
                 flat.push(out);
             }
@@ -222,11 +229,11 @@ pub fn try_dataset(opts: &BuiltinOptions) -> Result<Dataset, BuiltinError> {
 
 /// Smooth rigid head motion (a few degrees of nod, turn and tilt about the top of the spine,
 /// plus a little sway); the first pose is the identity.
-fn head_poses(style: &MotionStyle, rng: &mut Rng, n: usize) -> Vec<Matrix4<f64>> {
+fn head_poses(style: &MotionStyle, rng: &mut ChaCha8Rng, n: usize) -> Vec<Matrix4<f64>> {
     let amp = [
-        rng.range(2.0, 5.0),
-        rng.range(3.0, 7.0),
-        rng.range(1.0, 3.0),
+        uniform(rng, 2.0, 5.0),
+        uniform(rng, 3.0, 7.0),
+        uniform(rng, 1.0, 3.0),
     ];
     let pivot = Vector3::new(0.0, -115.0, -70.0);
     (0..n)

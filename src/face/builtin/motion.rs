@@ -11,7 +11,7 @@ use super::util::{bump, normalize, smoothstep};
 
 /// Which region's timing a muscle action follows.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(super) enum Group {
+pub(crate) enum Group {
     /// Brows and forehead (the timing reference).
     Brow,
     /// Eyelids.
@@ -21,14 +21,14 @@ pub(super) enum Group {
 }
 
 /// One muscle action: a weighted rotation about `pivot`/`axis` of up to `angle` radians.
-pub(super) struct Action {
-    pub(super) weights: Vec<(u32, f64)>,
-    pub(super) pivot: [f64; 3],
-    pub(super) axis: [f64; 3],
-    pub(super) angle: f64,
-    pub(super) group: Group,
+pub(crate) struct Action {
+    pub(crate) weights: Vec<(u32, f64)>,
+    pub(crate) pivot: [f64; 3],
+    pub(crate) axis: [f64; 3],
+    pub(crate) angle: f64,
+    pub(crate) group: Group,
     /// +1 for the face's left side, -1 for its right, 0 for the midline.
-    pub(super) side: f64,
+    pub(crate) side: f64,
 }
 
 /// An arc path: the point starts moving along `dir`, curving towards `bend`, on a circle of
@@ -85,8 +85,8 @@ impl Action {
 }
 
 /// The per-person muscle actions, built once from the neutral face.
-pub struct Rig {
-    pub(super) actions: Vec<(&'static str, Action)>,
+pub(crate) struct Rig {
+    pub(crate) actions: Vec<(&'static str, Action)>,
 }
 
 fn mirror(v: [f64; 3], side: f64) -> [f64; 3] {
@@ -95,7 +95,7 @@ fn mirror(v: [f64; 3], side: f64) -> [f64; 3] {
 
 impl Rig {
     /// The rig of a person with identity `id` and neutral vertices `neutral`.
-    pub fn new(id: &Identity, neutral: &[[f64; 3]]) -> Rig {
+    pub(crate) fn new(id: &Identity, neutral: &[[f64; 3]]) -> Rig {
         let lay = layout();
         let fr: Frame = frame(id);
         let n_grid = lay.n_grid_vertices();

@@ -7,11 +7,11 @@ use super::layout::{EYE_LAT, EYE_LON, Layout, N_COLS, N_ROWS, layout};
 use super::util::{bump, curve, linear, smoothstep};
 
 /// Eyeball radius in mm.
-pub const EYEBALL_RADIUS: f64 = 12.0;
+pub(crate) const EYEBALL_RADIUS: f64 = 12.0;
 
 /// Where a person's main landmarks sit (mm), derived from the identity.
 #[derive(Clone, Debug)]
-pub struct Frame {
+pub(crate) struct Frame {
     /// Height of the mouth line.
     pub mouth_y: f64,
     /// Height of the bottom of the nose (9.15).
@@ -27,7 +27,7 @@ pub struct Frame {
 }
 
 /// The person's landmark frame.
-pub fn frame(id: &Identity) -> Frame {
+pub(crate) fn frame(id: &Identity) -> Frame {
     let nose_base_y = -id.nose_length;
     let mouth_y = nose_base_y - id.upper_lip_length;
     let chin_y = mouth_y - id.chin_length;
@@ -96,7 +96,7 @@ fn base_z(id: &Identity, x: f64, y: f64) -> f64 {
 }
 
 /// The neutral mesh vertices of `id` in the layout's order.
-pub fn neutral_vertices(id: &Identity) -> Vec<[f64; 3]> {
+pub(crate) fn neutral_vertices(id: &Identity) -> Vec<[f64; 3]> {
     let lay = layout();
     let fr = frame(id);
     let mut out = vec![[0.0; 3]; lay.n_vertices];
@@ -291,7 +291,7 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
 }
 
 /// Vermilion height of the upper (or lower) lip at `x`.
-pub fn lip_height(id: &Identity, x: f64, upper: bool) -> f64 {
+pub(crate) fn lip_height(id: &Identity, x: f64, upper: bool) -> f64 {
     let ax = x.abs();
     let across = (1.0 - (ax / (id.mouth_half_width + 1.5)).powi(2))
         .max(0.0)
@@ -304,12 +304,12 @@ pub fn lip_height(id: &Identity, x: f64, upper: bool) -> f64 {
 }
 
 /// Height of the brow arc at `bx` (-1 inner end, 0 over the pupil, 1 outer end).
-pub fn brow_line(id: &Identity, bx: f64) -> f64 {
+pub(crate) fn brow_line(id: &Identity, bx: f64) -> f64 {
     id.brow_height + 2.5 * (1.0 - (bx - 0.15).powi(2) * 2.0) - 3.0
 }
 
 /// The warped (angle, height) of grid node (row, col) before the eyes are opened.
-pub fn node_params(id: &Identity, r: usize, c: usize) -> (f64, f64) {
+pub(crate) fn node_params(id: &Identity, r: usize, c: usize) -> (f64, f64) {
     let lay = layout();
     let fr = frame(id);
     let y0 = warp_y(id, &fr, lay, lay.rows[r]);

@@ -12,6 +12,9 @@ use super::ModelKind;
 use super::recipes;
 use super::shapes::{Shape, ShapeModel, Side, split_shapes};
 use crate::face::features::{FeatureMap, FeaturePoint};
+// CANDIDE defines its animation in FAPU: the importer measures them with the crate's one
+// FAPU type.
+use crate::fap::{Fapu, FapuKind};
 
 mod parse;
 pub use parse::parse_wfm;
@@ -192,54 +195,6 @@ pub fn features(model: &CandideModel) -> FeatureMap {
     map
 }
 
-/// FAPU reference distances (X0, same units as the vertices) measured on a neutral face
-/// along single axes, as in the MPEG-4 table: IRISD0 = 3.1.y - 3.3.y, ES0 = 3.5.x - 3.6.x,
-/// ENS0 = 3.5.y - 9.15.y, MNS0 = 9.15.y - 2.2.y, MW0 = 8.3.x - 8.4.x.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FapuDistances {
-    /// Upper-to-lower eyelid distance.
-    pub irisd0: f64,
-    /// Eye separation.
-    pub es0: f64,
-    /// Eye-nose separation.
-    pub ens0: f64,
-    /// Mouth-nose separation.
-    pub mns0: f64,
-    /// Mouth width.
-    pub mw0: f64,
-}
-
-impl FapuDistances {
-    /// Measures the distances on flat `neutral` using `features`.
-    pub fn measure(neutral: &[f64], features: &FeatureMap) -> Option<Self> {
-        let c = |g: u8, i: u8, k: usize| {
-            features
-                .vertex(FeaturePoint::new(g, i))
-                .and_then(|v| neutral.get(3 * v + k).copied())
-        };
-        Some(FapuDistances {
-            irisd0: c(3, 1, 1)? - c(3, 3, 1)?,
-            es0: c(3, 5, 0)? - c(3, 6, 0)?,
-            ens0: c(3, 5, 1)? - c(9, 15, 1)?,
-            mns0: c(9, 15, 1)? - c(2, 2, 1)?,
-            mw0: c(8, 3, 0)? - c(8, 4, 0)?,
-        })
-    }
-
-    /// One FAPU (X0 / 1024) by tag; `AU` is 1e-5 rad.
-    pub fn unit(&self, tag: &str) -> Option<f64> {
-        Some(match tag {
-            "IRISD" => self.irisd0 / 1024.0,
-            "ES" => self.es0 / 1024.0,
-            "ENS" => self.ens0 / 1024.0,
-            "MNS" => self.mns0 / 1024.0,
-            "MW" => self.mw0 / 1024.0,
-            "AU" => 1e-5,
-            _ => return None,
-        })
-    }
-}
-
 /// The triangles wound counter-clockwise seen from outside (the file mixes both windings:
 /// 148 of its 184 triangles face into the head). "Outside" is away from a point one face
 /// depth behind the mask's centre.
@@ -318,9 +273,9 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
         .map(|x| x * MM_PER_UNIT)
         .collect();
     let features = features(&m);
-    let fapu = FapuDistances::measure(&mean, &features).ok_or_else(|| ImportError::Format {
+    let fapu = Fapu::from_neutral(&mean, &features).map_err(|e| ImportError::Format {
         path: dir.join(FILE),
-        message: "FAP units do not give the feature points FAPU needs".into(),
+        message: format!("FAP units do not give the feature points FAPU needs: {e}"),
     })?;
     let identity = m
         .shape_units
@@ -344,7 +299,8 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
     let split_refs: Vec<&str> = split.iter().map(String::as_str).collect();
     let mut shapes = split_shapes(aus, &split_refs, &mean, 3.0);
     for u in &m.fap_units {
-        let Some(scale) = u.fapu.as_deref().and_then(|t| fapu.unit(t)) else {
+        let kind = u.fapu.as_deref().and_then(FapuKind::from_name);
+        let Some(scale) = kind.map(|k| fapu.unit(k)) else {
             continue;
         };
         if (23..=30).contains(&u.fap) {

@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use crate::face::features::{FeatureMap, FeaturePoint};
 
 /// Landmarks that are MPEG-4 feature points themselves: (ibug number, feature point).
-pub const IBUG_TO_FDP: &[(u8, (u8, u8))] = &[
+pub(crate) const IBUG_TO_FDP: &[(u8, (u8, u8))] = &[
     (9, (2, 1)),
     (18, (4, 6)),
     (20, (4, 4)),
@@ -44,7 +44,7 @@ pub const IBUG_TO_FDP: &[(u8, (u8, u8))] = &[
 ];
 
 /// Feature points placed at the mesh vertex nearest the midpoint (or centroid) of landmarks.
-pub const FDP_FROM_LANDMARK_MEANS: &[((u8, u8), &[u8])] = &[
+pub(crate) const FDP_FROM_LANDMARK_MEANS: &[((u8, u8), &[u8])] = &[
     ((3, 1), &[44, 45]),
     ((3, 2), &[38, 39]),
     ((3, 3), &[47, 48]),
@@ -58,18 +58,18 @@ pub const FDP_FROM_LANDMARK_MEANS: &[((u8, u8), &[u8])] = &[
 ];
 
 /// Vertex lookups on a neutral mesh.
-pub struct Geometry<'a> {
+pub(crate) struct Geometry<'a> {
     flat: &'a [f64],
 }
 
 impl<'a> Geometry<'a> {
     /// Geometry of a flat vertex-major mesh.
-    pub fn new(flat: &'a [f64]) -> Self {
+    pub(crate) fn new(flat: &'a [f64]) -> Self {
         Geometry { flat }
     }
 
     /// Vertex `i`.
-    pub fn v(&self, i: usize) -> [f64; 3] {
+    pub(crate) fn v(&self, i: usize) -> [f64; 3] {
         [self.flat[3 * i], self.flat[3 * i + 1], self.flat[3 * i + 2]]
     }
 
@@ -78,7 +78,7 @@ impl<'a> Geometry<'a> {
     }
 
     /// The vertex nearest `p`, skipping `exclude`.
-    pub fn nearest(&self, p: [f64; 3], exclude: &[usize]) -> usize {
+    pub(crate) fn nearest(&self, p: [f64; 3], exclude: &[usize]) -> usize {
         let mut best = (f64::INFINITY, 0);
         for i in 0..self.len() {
             if exclude.contains(&i) {
@@ -95,7 +95,7 @@ impl<'a> Geometry<'a> {
 
     /// The front-most vertex (largest z) within `radius` of `(x, y)` in the image plane;
     /// the nearest in the plane when none is that close.
-    pub fn surface(&self, x: f64, y: f64, radius: f64) -> usize {
+    pub(crate) fn surface(&self, x: f64, y: f64, radius: f64) -> usize {
         let mut front = (f64::NEG_INFINITY, None);
         let mut near = (f64::INFINITY, 0);
         for i in 0..self.len() {
@@ -112,7 +112,7 @@ impl<'a> Geometry<'a> {
     }
 
     /// The mean of vertices `idx`.
-    pub fn mean(&self, idx: &[usize]) -> [f64; 3] {
+    pub(crate) fn mean(&self, idx: &[usize]) -> [f64; 3] {
         let mut m = [0.0; 3];
         for &i in idx {
             let v = self.v(i);
@@ -124,7 +124,7 @@ impl<'a> Geometry<'a> {
     }
 
     /// The most forward vertex on the midline between heights `y_lo` and `y_hi`.
-    pub fn midline_front(&self, y_lo: f64, y_hi: f64, half_width: f64) -> Option<usize> {
+    pub(crate) fn midline_front(&self, y_lo: f64, y_hi: f64, half_width: f64) -> Option<usize> {
         (0..self.len())
             .filter(|&i| {
                 let v = self.v(i);
@@ -141,7 +141,7 @@ fn fp(p: (u8, u8)) -> FeaturePoint {
 /// Feature points from 68-point landmarks (`landmarks`: ibug number -> vertex) on the neutral
 /// `mean`. Direct landmark points are exact; the rest are placed geometrically and marked
 /// estimated. `ears` also places 10.1-10.4 (only for meshes that have ears).
-pub fn features_from_landmarks(
+pub(crate) fn features_from_landmarks(
     mean: &[f64],
     landmarks: &BTreeMap<u8, usize>,
     ears: bool,

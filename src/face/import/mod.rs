@@ -4,18 +4,18 @@
 //!
 //! Each model is read into a common [`shapes::ShapeModel`] (mean face, identity basis,
 //! expression shapes, topology, feature points). Every person gets identity coefficients drawn
-//! from the seed and a style of their own ([`style::PersonStyle`]): timing (onset, apex, hold,
+//! from the seed and a style of their own ([`style::PerformanceStyle`]): timing (onset, apex, hold,
 //! release), ease curves, per-shape lags, shape mixing, intensity, left-right asymmetry and
 //! optional rigid head motion. The same seed always gives the same dataset; a person's
 //! sequences do not depend on how many people or which other expressions are asked for.
 
 pub mod candide;
 pub mod ict;
-pub mod landmarks;
-pub mod recipes;
+mod landmarks;
+mod recipes;
 pub mod sfm;
-pub mod shapes;
-pub mod style;
+mod shapes;
+mod style;
 mod synth;
 
 use std::path::Path;

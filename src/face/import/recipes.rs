@@ -6,11 +6,11 @@
 //! weights are FAP values (in FAPU); every other weight is a blend weight.
 
 /// A recipe table: expression name -> (part, weight, optional).
-pub type Table = &'static [(&'static str, &'static [(&'static str, f64, bool)])];
+pub(crate) type Table = &'static [(&'static str, &'static [(&'static str, f64, bool)])];
 
 /// Surrey Face Model: its six blendshapes, each with a little of a related one for some
 /// people.
-pub const SFM: Table = &[
+pub(crate) const SFM: Table = &[
     (
         "happiness",
         &[("happiness", 1.0, false), ("surprise", 0.12, true)],
@@ -23,7 +23,7 @@ pub const SFM: Table = &[
 ];
 
 /// ICT-FaceKit: prototypical expressions from its FACS-related ARKit shapes.
-pub const ICT: Table = &[
+pub(crate) const ICT: Table = &[
     (
         "smile",
         &[
@@ -88,7 +88,7 @@ pub const ICT: Table = &[
 ];
 
 /// CANDIDE-3: action units (blend weights) and FAP units (values in FAPU).
-pub const CANDIDE: Table = &[
+pub(crate) const CANDIDE: Table = &[
     (
         "smile",
         &[

@@ -137,7 +137,7 @@ impl ShapeModel {
 /// Splits a whole-face displacement into left and right halves with a smooth mask
 /// `w_L(x) = (1 + tanh(x / width)) / 2` on the neutral x coordinate; the halves sum to the
 /// original exactly.
-pub fn split_left_right(delta: &[f64], mean: &[f64], width: f64) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn split_left_right(delta: &[f64], mean: &[f64], width: f64) -> (Vec<f64>, Vec<f64>) {
     let mut left = vec![0.0; delta.len()];
     let mut right = vec![0.0; delta.len()];
     for i in 0..delta.len() / 3 {
@@ -152,7 +152,12 @@ pub fn split_left_right(delta: &[f64], mean: &[f64], width: f64) -> (Vec<f64>, V
 }
 
 /// Replaces the shapes named in `names` by their `_L` / `_R` halves.
-pub fn split_shapes(shapes: Vec<Shape>, names: &[&str], mean: &[f64], width: f64) -> Vec<Shape> {
+pub(crate) fn split_shapes(
+    shapes: Vec<Shape>,
+    names: &[&str],
+    mean: &[f64],
+    width: f64,
+) -> Vec<Shape> {
     let mut out = Vec::with_capacity(shapes.len() * 2);
     for s in shapes {
         if names.contains(&s.name.as_str()) {

@@ -5,24 +5,13 @@
 //! (`smoothstep^gamma`), holds, and releases along another, with a per-shape lag, so the mix
 //! of shapes changes over the sequence and the path through vertex space is curved.
 
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-/// A uniform draw in `[lo, hi)`.
-pub fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    lo + (hi - lo) * rng.random::<f64>()
-}
-
-/// A standard normal draw (Box-Muller).
-pub fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(1e-300);
-    let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
+pub(crate) use crate::face::random::{normal, uniform};
 
 /// A stable 64-bit hash of a name (FNV-1a), so per-expression draws do not depend on which
 /// other expressions were asked for.
-pub fn name_hash(s: &str) -> u64 {
+pub(crate) fn name_hash(s: &str) -> u64 {
     s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
     })
@@ -30,7 +19,7 @@ pub fn name_hash(s: &str) -> u64 {
 
 /// Rigid head motion style (amplitudes of slow sway plus an expression-coupled nod).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HeadStyle {
+pub(crate) struct HeadStyle {
     /// Yaw sway amplitude, degrees.
     pub yaw_deg: f64,
     /// Pitch sway amplitude, degrees.
@@ -47,7 +36,7 @@ pub struct HeadStyle {
 
 /// How one person performs expressions.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PersonStyle {
+pub(crate) struct PerformanceStyle {
     /// Overall intensity multiplier.
     pub intensity: f64,
     /// Left-right asymmetry in -0.3..0.3: left shapes x (1 + a), right x (1 - a).
@@ -75,14 +64,14 @@ pub struct PersonStyle {
     pub head: HeadStyle,
 }
 
-impl PersonStyle {
+impl PerformanceStyle {
     /// Draws a style.
-    pub fn draw(rng: &mut ChaCha8Rng) -> Self {
+    pub(crate) fn draw(rng: &mut ChaCha8Rng) -> Self {
         let onset = uniform(rng, 0.04, 0.18);
         let apex = onset + uniform(rng, 0.18, 0.35);
         let hold = uniform(rng, 0.04, 0.2);
         let release = (apex + hold + uniform(rng, 0.2, 0.4)).min(0.9);
-        PersonStyle {
+        PerformanceStyle {
             intensity: uniform(rng, 0.75, 1.2),
             asymmetry: uniform(rng, -0.3, 0.3),
             onset,
@@ -106,7 +95,7 @@ impl PersonStyle {
     }
 
     /// This style varied slightly for one expression (people are not perfectly consistent).
-    pub fn for_expression(&self, rng: &mut ChaCha8Rng) -> Self {
+    pub(crate) fn for_expression(&self, rng: &mut ChaCha8Rng) -> Self {
         let mut s = *self;
         s.intensity *= uniform(rng, 0.9, 1.1);
         s.asymmetry = (s.asymmetry + uniform(rng, -0.05, 0.05)).clamp(-0.35, 0.35);
@@ -120,7 +109,7 @@ impl PersonStyle {
 
 /// Activation timing of one shape.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Timing {
+pub(crate) struct Timing {
     /// Rise starts (fraction of the sequence).
     pub on: f64,
     /// Apex reached.
@@ -136,7 +125,7 @@ pub struct Timing {
 }
 
 /// `smoothstep(s)^gamma` for `s` in 0..1.
-pub fn ease(s: f64, gamma: f64) -> f64 {
+pub(crate) fn ease(s: f64, gamma: f64) -> f64 {
     let s = s.clamp(0.0, 1.0);
     (s * s * (3.0 - 2.0 * s)).powf(gamma)
 }
@@ -144,7 +133,7 @@ pub fn ease(s: f64, gamma: f64) -> f64 {
 impl Timing {
     /// The timing of a shape lagging `lag_k` behind the person's onset, with its own ease
     /// exponents.
-    pub fn for_part(style: &PersonStyle, lag_k: f64, rng: &mut ChaCha8Rng) -> Self {
+    pub(crate) fn for_part(style: &PerformanceStyle, lag_k: f64, rng: &mut ChaCha8Rng) -> Self {
         let on = (style.onset + lag_k).max(0.01);
         let peak = (style.apex + 0.6 * lag_k).max(on + 0.05);
         let hold_end = peak + style.hold;
@@ -161,7 +150,7 @@ impl Timing {
 
     /// Activation at normalised time `u` (0 = first frame, 1 = last): exactly 0 before
     /// `on` and after `off`, 1 on the hold.
-    pub fn activation(&self, u: f64) -> f64 {
+    pub(crate) fn activation(&self, u: f64) -> f64 {
         if u <= self.on || u >= self.off {
             0.0
         } else if u < self.peak {
@@ -186,7 +175,7 @@ mod tests {
     fn activation_is_zero_at_ends_and_one_at_apex() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         for _ in 0..50 {
-            let s = PersonStyle::draw(&mut rng);
+            let s = PerformanceStyle::draw(&mut rng);
             let t = Timing::for_part(&s, s.lag, &mut rng);
             assert_eq!(t.activation(0.0), 0.0);
             assert_eq!(t.activation(1.0), 0.0);

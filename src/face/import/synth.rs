@@ -6,13 +6,13 @@ use rand_chacha::ChaCha8Rng;
 
 use super::FromModelOptions;
 use super::shapes::{Recipe, ShapeModel, Side};
-use super::style::{PersonStyle, Timing, name_hash, normal, uniform};
+use super::style::{PerformanceStyle, Timing, name_hash, normal, uniform};
 use crate::face::mesh::MeshSequence;
 
 /// One synthetic person: neutral face and style.
-pub(super) struct Person {
+pub(crate) struct Person {
     pub neutral: Vec<f64>,
-    pub style: PersonStyle,
+    pub style: PerformanceStyle,
     seed: u64,
     index: u64,
 }
@@ -26,7 +26,7 @@ fn stream(seed: u64, index: u64, tag: u64) -> ChaCha8Rng {
 
 impl Person {
     /// Person `index`: identity coefficients ~ N(0, identity_scale^2), clamped to +-3 sd.
-    pub fn new(model: &ShapeModel, opts: &FromModelOptions, index: usize) -> Self {
+    pub(crate) fn new(model: &ShapeModel, opts: &FromModelOptions, index: usize) -> Self {
         let index = index as u64;
         let mut rng = stream(opts.seed, index, name_hash("identity"));
         let mut neutral = model.mean.clone();
@@ -39,7 +39,7 @@ impl Person {
         let mut srng = stream(opts.seed, index, name_hash("style"));
         Person {
             neutral,
-            style: PersonStyle::draw(&mut srng),
+            style: PerformanceStyle::draw(&mut srng),
             seed: opts.seed,
             index,
         }
@@ -61,7 +61,7 @@ fn pivot(neutral: &[f64]) -> Vector3<f64> {
 }
 
 /// Builds the sequence of `person` performing `recipe`.
-pub(super) fn sequence(
+pub(crate) fn sequence(
     model: &ShapeModel,
     person: &Person,
     recipe: &Recipe,

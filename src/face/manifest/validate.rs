@@ -12,7 +12,7 @@ use crate::face::dataset::Dataset;
 pub const MIN_FRAMES: usize = 8;
 
 /// Checks frame count and finiteness of flat frames read from `path`.
-pub(super) fn frames(path: &Path, frames: &[Vec<f64>]) -> Result<(), DatasetError> {
+pub(crate) fn frames(path: &Path, frames: &[Vec<f64>]) -> Result<(), DatasetError> {
     if frames.len() < MIN_FRAMES {
         return Err(DatasetError::TooFewFrames {
             path: path.to_path_buf(),
@@ -35,7 +35,7 @@ pub(super) fn frames(path: &Path, frames: &[Vec<f64>]) -> Result<(), DatasetErro
 
 /// Checks that `m` is finite, has last row (0, 0, 0, 1) and an orthonormal, right-handed
 /// rotation block (tolerance 1e-3).
-pub(super) fn pose(path: &Path, frame: usize, m: &Matrix4<f64>) -> Result<(), DatasetError> {
+pub(crate) fn pose(path: &Path, frame: usize, m: &Matrix4<f64>) -> Result<(), DatasetError> {
     let bad = |message: String| DatasetError::NotRigid {
         path: path.to_path_buf(),
         frame,
@@ -69,7 +69,7 @@ pub(super) fn pose(path: &Path, frame: usize, m: &Matrix4<f64>) -> Result<(), Da
 }
 
 /// Validates a whole in-memory dataset (used before saving).
-pub(super) fn dataset(d: &Dataset) -> Result<(), DatasetError> {
+pub(crate) fn dataset(d: &Dataset) -> Result<(), DatasetError> {
     let n = d.n_vertices();
     let name = |person: &str, expr: &str| PathBuf::from(format!("{person}/{expr}"));
     if !(d.fps.is_finite() && d.fps > 0.0) {

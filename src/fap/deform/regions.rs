@@ -16,7 +16,7 @@ pub enum Side {
 }
 
 /// The side a feature point's influence is restricted to.
-pub fn point_side(p: FeaturePoint) -> Side {
+pub(crate) fn point_side(p: FeaturePoint) -> Side {
     match (p.group, p.index) {
         (2, 4) | (2, 5) | (8, 3) | (8, 4) => Side::Both,
         (2, 1) | (2, 3) | (2, 8..=14) | (8, 2) | (8, 7) | (8, 8) | (6, _) => Side::Lower,
@@ -26,7 +26,7 @@ pub fn point_side(p: FeaturePoint) -> Side {
 }
 
 /// Influence radius of a feature point, in mm, from the face's FAPU distances.
-pub fn point_radius(p: FeaturePoint, d: &FapuDistances) -> f64 {
+pub(crate) fn point_radius(p: FeaturePoint, d: &FapuDistances) -> f64 {
     match (p.group, p.index) {
         (2, 1) => 1.2 * d.mw0,
         (2, 10) => 0.65 * d.mw0,
@@ -43,7 +43,7 @@ pub fn point_radius(p: FeaturePoint, d: &FapuDistances) -> f64 {
 /// The lip line of the neutral face: a polyline through the right corner, the middle between
 /// the lips and the left corner, extended flat beyond the corners.
 #[derive(Clone, Copy, Debug)]
-pub struct LipLine {
+pub(crate) struct LipLine {
     /// (x, y) of the corner with the smaller x, the middle, the corner with the larger x.
     pts: [(f64, f64); 3],
     /// Half the mouth width.
@@ -63,7 +63,7 @@ fn first(neutral: &[f64], features: &FeatureMap, ps: &[(u8, u8)]) -> Option<[f64
 
 impl LipLine {
     /// The lip line from the inner (else outer) lip corners and middle points, if present.
-    pub fn new(neutral: &[f64], features: &FeatureMap) -> Option<LipLine> {
+    pub(crate) fn new(neutral: &[f64], features: &FeatureMap) -> Option<LipLine> {
         let l = first(neutral, features, &[(2, 4), (8, 3)])?;
         let r = first(neutral, features, &[(2, 5), (8, 4)])?;
         let mids: Vec<[f64; 3]> = [(2, 2), (2, 3)]
@@ -99,7 +99,7 @@ impl LipLine {
     }
 
     /// The line's height at `x`.
-    pub fn y_at(&self, x: f64) -> f64 {
+    pub(crate) fn y_at(&self, x: f64) -> f64 {
         let [(x0, y0), (x1, y1), (x2, y2)] = self.pts;
         if x <= x0 {
             y0
@@ -114,14 +114,14 @@ impl LipLine {
 
     /// How much influence may cross the lip line at `x`: 0 between the corners, rising
     /// smoothly to 1 half a mouth width beyond them.
-    pub fn crossing(&self, x: f64) -> f64 {
+    pub(crate) fn crossing(&self, x: f64) -> f64 {
         let u = ((x - self.pts[1].0).abs() - self.half_width) / (0.5 * self.half_width);
         smoothstep(u)
     }
 }
 
 /// 0 below 0, 1 above 1, 3u² - 2u³ between.
-pub fn smoothstep(u: f64) -> f64 {
+pub(crate) fn smoothstep(u: f64) -> f64 {
     let u = u.clamp(0.0, 1.0);
     u * u * (3.0 - 2.0 * u)
 }
@@ -129,7 +129,7 @@ pub fn smoothstep(u: f64) -> f64 {
 /// Side of every vertex relative to the lip line (`Upper` everywhere when there is no line).
 /// Vertices on the line (within `eps`) take the side of their polygon neighbours' mean height;
 /// feature points of a definite side keep that side.
-pub fn vertex_sides(
+pub(crate) fn vertex_sides(
     neutral: &[f64],
     features: &FeatureMap,
     line: Option<&LipLine>,
@@ -198,7 +198,7 @@ pub fn vertex_sides(
 
 /// The head pivot: feature point 7.1 when mapped, else the bounding box's centre in x and z at
 /// the chin's height (2.1, else the lowest vertex).
-pub fn head_pivot(neutral: &[f64], features: &FeatureMap) -> [f64; 3] {
+pub(crate) fn head_pivot(neutral: &[f64], features: &FeatureMap) -> [f64; 3] {
     if let Some(p) = coords(neutral, features, FeaturePoint::new(7, 1)) {
         return p;
     }
@@ -221,13 +221,13 @@ pub fn head_pivot(neutral: &[f64], features: &FeatureMap) -> [f64; 3] {
 
 /// Weight with which a vertex at distance `dist` from an eyeball centre turns with the eye:
 /// 1 inside 1.02 x radius, 0 beyond 1.08 x radius, smooth between.
-pub fn eye_weight(dist: f64, radius: f64) -> f64 {
+pub(crate) fn eye_weight(dist: f64, radius: f64) -> f64 {
     1.0 - smoothstep((dist / radius - 1.02) / 0.06)
 }
 
 /// The compact falloff (1 - q²)² for q < 1, else 0: 1 at the centre with zero slope, 9/16
 /// at half the radius, reaching 0 with zero slope (C1).
-pub fn falloff(q: f64) -> f64 {
+pub(crate) fn falloff(q: f64) -> f64 {
     if q >= 1.0 {
         0.0
     } else {
@@ -244,7 +244,7 @@ pub fn falloff(q: f64) -> f64 {
 /// behind the chin. Shared by extraction and deformation so that lower-face FAPs can be
 /// measured relative to where the jaw carries each point (as players apply them).
 #[derive(Clone, Copy, Debug)]
-pub struct Jaw {
+pub(crate) struct Jaw {
     /// Hinge point (mm).
     pub hinge: [f64; 3],
     line: LipLine,
@@ -254,7 +254,7 @@ pub struct Jaw {
 
 impl Jaw {
     /// The jaw of a neutral face, when it has a chin (2.1) and a lip line.
-    pub fn new(neutral: &[f64], features: &FeatureMap, d: &FapuDistances) -> Option<Jaw> {
+    pub(crate) fn new(neutral: &[f64], features: &FeatureMap, d: &FapuDistances) -> Option<Jaw> {
         let chin = coords(neutral, features, FeaturePoint::new(2, 1))?;
         let line = LipLine::new(neutral, features)?;
         let hy = match coords(neutral, features, FeaturePoint::new(9, 15)) {
@@ -272,7 +272,7 @@ impl Jaw {
 
     /// How much a point at `p` follows the jaw; `lower` is 1 below the lip slit, 0 above,
     /// 0.5 at the corners.
-    pub fn weight(&self, p: [f64; 3], lower: f64) -> f64 {
+    pub(crate) fn weight(&self, p: [f64; 3], lower: f64) -> f64 {
         let (xm, ym) = (self.line.pts[1].0, self.line.y_at(p[0]));
         let hw = self.line.half_width;
         let u = 0.16 * self.mw0;
@@ -285,7 +285,7 @@ impl Jaw {
     }
 
     /// The jaw angle (rad) that drops the chin by `drop` mm.
-    pub fn angle(&self, drop: f64) -> f64 {
+    pub(crate) fn angle(&self, drop: f64) -> f64 {
         let dy = self.chin[1] - self.hinge[1];
         let dz = self.chin[2] - self.hinge[2];
         let r = dy.hypot(dz);
@@ -295,7 +295,7 @@ impl Jaw {
 
     /// The displacement of a point at `p` with jaw weight `w` when the jaw turns by the angle
     /// with sine `s` and cosine `c`.
-    pub fn displacement(&self, p: [f64; 3], w: f64, s: f64, c: f64) -> [f64; 3] {
+    pub(crate) fn displacement(&self, p: [f64; 3], w: f64, s: f64, c: f64) -> [f64; 3] {
         let y = p[1] - self.hinge[1];
         let z = p[2] - self.hinge[2];
         let ny = y * c - z * s;
@@ -305,7 +305,7 @@ impl Jaw {
 }
 
 /// The jaw's `lower` argument for a vertex: a feature point's own side, else the vertex side.
-pub fn lower_of(side: Side) -> f64 {
+pub(crate) fn lower_of(side: Side) -> f64 {
     match side {
         Side::Lower => 1.0,
         Side::Upper => 0.0,

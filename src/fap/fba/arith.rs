@@ -24,7 +24,7 @@ pub(crate) struct FreqTable {
 
 impl FreqTable {
     /// A table of `n` (>= 1) symbols, each with count 1.
-    pub fn new(n: usize) -> Self {
+    pub(crate) fn new(n: usize) -> Self {
         let n = n.max(1);
         FreqTable {
             freq: vec![1; n],
@@ -33,12 +33,12 @@ impl FreqTable {
     }
 
     /// Number of symbols.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.freq.len()
     }
 
     /// Counts one more `symbol` (the inter-frame adaptation).
-    pub fn update(&mut self, symbol: usize) {
+    pub(crate) fn update(&mut self, symbol: usize) {
         let n = self.freq.len();
         if symbol >= n {
             return;
@@ -102,7 +102,7 @@ impl ArEncoder {
     }
 
     /// Codes `symbol` (< table.len()) with `table` (the caller adapts the table).
-    pub fn encode(&mut self, w: &mut BitWriter, symbol: usize, table: &FreqTable) {
+    pub(crate) fn encode(&mut self, w: &mut BitWriter, symbol: usize, table: &FreqTable) {
         let total = i64::from(table.cum[0]);
         let s = symbol.min(table.len() - 1);
         let length = self.high - self.low + 1;
@@ -128,7 +128,7 @@ impl ArEncoder {
     }
 
     /// Ends the segment (two or more bits) and resets the coder for the next one.
-    pub fn flush(&mut self, w: &mut BitWriter) {
+    pub(crate) fn flush(&mut self, w: &mut BitWriter) {
         self.opposite += 1;
         let bit = self.low >= Q1;
         self.emit_with_opposites(w, bit);
@@ -163,7 +163,7 @@ pub(crate) struct ArDecoder {
 
 impl ArDecoder {
     /// Starts a segment at the reader's position, priming 16 bits.
-    pub fn start(r: &BitReader<'_>) -> Self {
+    pub(crate) fn start(r: &BitReader<'_>) -> Self {
         let mut d = ArDecoder {
             start: r.pos(),
             raw: r.pos(),
@@ -196,7 +196,11 @@ impl ArDecoder {
     }
 
     /// Decodes one symbol of `table`.
-    pub fn decode(&mut self, r: &BitReader<'_>, table: &FreqTable) -> Result<usize, ArError> {
+    pub(crate) fn decode(
+        &mut self,
+        r: &BitReader<'_>,
+        table: &FreqTable,
+    ) -> Result<usize, ArError> {
         let total = i64::from(table.cum[0]);
         let length = self.high - self.low + 1;
         if self.code < self.low || self.code > self.high || length <= 0 {
@@ -238,7 +242,7 @@ impl ArDecoder {
 
     /// Ends the segment: moves the reader to the bit right after the encoder's flush
     /// (shifts + 2 coded bits, plus the stuffing among them), checking stuffing bits.
-    pub fn finish(self, r: &mut BitReader<'_>) -> Result<(), ArError> {
+    pub(crate) fn finish(self, r: &mut BitReader<'_>) -> Result<(), ArError> {
         let mut need = self.shifts + 2;
         let mut pos = self.start;
         let mut zeros = 0;

@@ -10,14 +10,14 @@ pub(crate) struct BitWriter {
 
 impl BitWriter {
     /// Appends the low `n` bits of `value` (n <= 32).
-    pub fn put(&mut self, n: u32, value: u32) {
+    pub(crate) fn put(&mut self, n: u32, value: u32) {
         for i in (0..n).rev() {
             self.bit((value >> i) & 1 == 1);
         }
     }
 
     /// Appends one bit.
-    pub fn bit(&mut self, b: bool) {
+    pub(crate) fn bit(&mut self, b: bool) {
         if self.used == 0 {
             self.bytes.push(0);
         }
@@ -29,7 +29,7 @@ impl BitWriter {
 
     /// MPEG-4 `next_start_code()` stuffing: a 0 then 1s up to the byte boundary; a whole
     /// `0111 1111` byte when already aligned.
-    pub fn stuff_to_byte(&mut self) {
+    pub(crate) fn stuff_to_byte(&mut self) {
         self.bit(false);
         while self.used != 0 {
             self.bit(true);
@@ -37,7 +37,7 @@ impl BitWriter {
     }
 
     /// The bytes written (a partial last byte is zero-padded).
-    pub fn into_bytes(self) -> Vec<u8> {
+    pub(crate) fn into_bytes(self) -> Vec<u8> {
         self.bytes
     }
 }
@@ -54,40 +54,40 @@ pub(crate) struct BitReader<'a> {
 pub(crate) struct Eof;
 
 impl<'a> BitReader<'a> {
-    pub fn new(bytes: &'a [u8]) -> Self {
+    pub(crate) fn new(bytes: &'a [u8]) -> Self {
         BitReader { bytes, pos: 0 }
     }
 
     /// Current position in bits.
-    pub fn pos(&self) -> usize {
+    pub(crate) fn pos(&self) -> usize {
         self.pos
     }
 
     /// Moves to bit position `pos`.
-    pub fn seek(&mut self, pos: usize) {
+    pub(crate) fn seek(&mut self, pos: usize) {
         self.pos = pos;
     }
 
     /// Total bits available.
-    pub fn len_bits(&self) -> usize {
+    pub(crate) fn len_bits(&self) -> usize {
         self.bytes.len() * 8
     }
 
     /// The bit at `pos`, `None` past the end.
-    pub fn bit_at(&self, pos: usize) -> Option<bool> {
+    pub(crate) fn bit_at(&self, pos: usize) -> Option<bool> {
         let byte = *self.bytes.get(pos / 8)?;
         Some(byte & (0x80 >> (pos % 8)) != 0)
     }
 
     /// Reads one bit.
-    pub fn bit(&mut self) -> Result<bool, Eof> {
+    pub(crate) fn bit(&mut self) -> Result<bool, Eof> {
         let b = self.bit_at(self.pos).ok_or(Eof)?;
         self.pos += 1;
         Ok(b)
     }
 
     /// Reads `n` bits (n <= 32) as an unsigned number.
-    pub fn get(&mut self, n: u32) -> Result<u32, Eof> {
+    pub(crate) fn get(&mut self, n: u32) -> Result<u32, Eof> {
         let mut v = 0u32;
         for _ in 0..n {
             v = (v << 1) | u32::from(self.bit()?);
@@ -98,7 +98,7 @@ impl<'a> BitReader<'a> {
     /// `nextbits_bytealigned()`: the 32 bits after the stuffing that would follow the
     /// current position (a partial byte, or a whole 0x7F byte when aligned), without moving;
     /// also returns the position after the stuffing.
-    pub fn peek_aligned32(&self) -> Option<(u32, usize)> {
+    pub(crate) fn peek_aligned32(&self) -> Option<(u32, usize)> {
         let mut p = self.pos;
         if p.is_multiple_of(8) {
             if self.bytes.get(p / 8) == Some(&0x7F) {

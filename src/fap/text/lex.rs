@@ -9,12 +9,12 @@ pub(crate) struct Tok {
 
 impl Tok {
     /// The token's bytes in `line`.
-    pub fn text<'a>(&self, line: &'a [u8]) -> &'a [u8] {
+    pub(crate) fn text<'a>(&self, line: &'a [u8]) -> &'a [u8] {
         &line[self.start as usize..self.end as usize]
     }
 
     /// 1-based byte column.
-    pub fn column(&self) -> usize {
+    pub(crate) fn column(&self) -> usize {
         self.start as usize + 1
     }
 }
@@ -63,7 +63,7 @@ pub(crate) enum Num {
 
 impl Num {
     /// The integer value.
-    pub fn value(self) -> i64 {
+    pub(crate) fn value(self) -> i64 {
         match self {
             Num::Int(v) | Num::Decimal(v) => v,
         }

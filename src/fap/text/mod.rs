@@ -6,19 +6,21 @@
 //! values of the masked FAPs in increasing FAP number (FAP 1 as 4 fields, FAP 2 as 6, the
 //! others one integer each, in FAPU).
 
-pub mod deviation;
+mod deviation;
 mod error;
 mod lex;
-pub mod read;
-pub mod record;
-pub mod write;
+mod read;
+mod record;
+mod write;
 
 use fapstream_protocol::FapValues;
 
-pub use deviation::{Deviation, Located, Warning};
+pub use deviation::{Deviation, Located, Warning, fold as fold_deviations};
 pub use read::{FapReadError, ReadOutcome, read_fap, read_fap_file, read_fap_strict};
-pub use record::FapRecorder;
-pub use write::{Profile, WriteOptions, WriteReport, write_fap, write_fap_file};
+pub use record::{COUNT_WIDTH, FapRecorder};
+pub use write::{
+    Profile, WriteOptions, WriteReport, resample, visage_limit, write_fap, write_fap_file,
+};
 
 /// The header line of a `.fap` file.
 #[derive(Clone, Debug, PartialEq)]
@@ -46,7 +48,7 @@ impl Default for FapHeader {
 
 /// One frame: its number in the file and its values.
 #[derive(Clone, Debug, PartialEq)]
-pub struct FapFrame {
+pub struct FapFileFrame {
     /// The frame number written in the file (0-based in most files; some count from 1).
     pub number: i64,
     /// Mask, FAP 1 and 2, and the low-level values.
@@ -59,7 +61,7 @@ pub struct FapFile {
     /// The header.
     pub header: FapHeader,
     /// The complete frames, in file order.
-    pub frames: Vec<FapFrame>,
+    pub frames: Vec<FapFileFrame>,
 }
 
 impl FapFile {
@@ -69,10 +71,10 @@ impl FapFile {
         fps: f64,
         frames: impl IntoIterator<Item = FapValues>,
     ) -> FapFile {
-        let frames: Vec<FapFrame> = frames
+        let frames: Vec<FapFileFrame> = frames
             .into_iter()
             .enumerate()
-            .map(|(i, values)| FapFrame {
+            .map(|(i, values)| FapFileFrame {
                 number: i as i64,
                 values,
             })

@@ -17,7 +17,7 @@ use fapstream_protocol::{FAP_COUNT, FapMask, FapValues};
 use super::deviation::{Deviation, Located, Warning};
 pub use super::error::FapReadError;
 use super::lex::{Num, Tok, mask_bit, parse_num, tokenize};
-use super::{FapFile, FapFrame, FapHeader};
+use super::{FapFile, FapFileFrame, FapHeader};
 
 /// What the tolerant reader returns: the frames and what it had to tolerate.
 #[derive(Clone, Debug, PartialEq)]
@@ -155,7 +155,7 @@ struct Parser {
     sink: Sink,
     header: Option<FapHeader>,
     count_pos: (usize, usize),
-    frames: Vec<FapFrame>,
+    frames: Vec<FapFileFrame>,
     state: State,
     toks: Vec<Tok>,
     nums: Vec<(i64, usize)>,
@@ -516,7 +516,7 @@ impl Parser {
         let values = self.build_frame(no, &nums[1..], mask.mask, multi);
         let number = nums[0].0;
         self.check_number(no, nums[0].1, number);
-        self.frames.push(FapFrame { number, values });
+        self.frames.push(FapFileFrame { number, values });
         self.nums = nums;
     }
 

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use fapstream_protocol::{FAP_COUNT, FapValues};
 
-use super::{FapFile, FapFrame};
+use super::{FapFile, FapFileFrame};
 use crate::fap::fapu::FapuDistances;
 use crate::fap::table::FAPS;
 
@@ -100,7 +100,7 @@ pub(crate) struct Changes {
 }
 
 impl LineStyle {
-    pub fn new(opts: &WriteOptions) -> LineStyle {
+    pub(crate) fn new(opts: &WriteOptions) -> LineStyle {
         let fap19_factor = match (opts.profile, opts.xface_fapu) {
             (Profile::Xface, Some(d)) if d.mns0 > 0.0 => Some(d.irisd0 / d.mns0),
             _ => None,
@@ -112,7 +112,7 @@ impl LineStyle {
     }
 
     /// Appends the mask line and the value line of one frame.
-    pub fn frame(&self, out: &mut Vec<u8>, number: u64, v: &FapValues, ch: &mut Changes) {
+    pub(crate) fn frame(&self, out: &mut Vec<u8>, number: u64, v: &FapValues, ch: &mut Changes) {
         let mut mask = v.mask;
         if !self.profile.keeps_high_level() && (mask.contains(1) || mask.contains(2)) {
             ch.dropped_high_level += 1;
@@ -180,7 +180,7 @@ impl LineStyle {
     }
 
     /// The header line (without line end) for `frames` frames.
-    pub fn header(&self, name: &str, fps: f64, frames: u64) -> String {
+    pub(crate) fn header(&self, name: &str, fps: f64, frames: u64) -> String {
         format!(
             "{} {} {} {frames}",
             self.profile.version(),
@@ -190,7 +190,7 @@ impl LineStyle {
     }
 
     /// The frame rate the profile writes.
-    pub fn fps(&self, fps: f64) -> f64 {
+    pub(crate) fn fps(&self, fps: f64) -> f64 {
         match self.profile {
             Profile::Greta => 25.0,
             Profile::Visage if fps.is_finite() && fps > 0.0 => fps,
@@ -287,7 +287,7 @@ pub fn write_fap(file: &FapFile, opts: &WriteOptions) -> (Vec<u8>, WriteReport) 
         .frames
         .iter()
         .enumerate()
-        .any(|(i, f): (usize, &FapFrame)| f.number != i as i64);
+        .any(|(i, f): (usize, &FapFileFrame)| f.number != i as i64);
     if renumbered {
         notes.push("frames renumbered 0, 1, 2, ...".to_string());
     }

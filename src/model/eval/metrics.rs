@@ -87,14 +87,37 @@ pub fn percentile(sorted: &[f32], q: f64) -> f64 {
 }
 
 /// Collects per-vertex errors of predicted frames, overall and per region, and the
-/// squared-error sums of the current group (a fold) for per-group vRMSE.
+/// squared-error sums of the current group (a fold) and of the current part of it (one
+/// expression of the fold) for per-group and per-part vRMSE.
 #[derive(Clone, Debug, Default)]
 pub struct ErrorAccumulator {
     all: Vec<f32>,
     by_region: [Vec<f32>; 4],
-    group_sum: f64,
-    group_count: usize,
+    group: SquaredErrors,
+    part: SquaredErrors,
     groups: Vec<f64>,
+    parts: Vec<f64>,
+}
+
+/// A running sum of squared per-vertex errors and their count.
+#[derive(Clone, Copy, Debug, Default)]
+struct SquaredErrors {
+    sum: f64,
+    count: usize,
+}
+
+impl SquaredErrors {
+    fn add(&mut self, d2: f64) {
+        self.sum += d2;
+        self.count += 1;
+    }
+
+    /// The root of the mean (None when empty), and the sums cleared.
+    fn take_vrmse(&mut self) -> Option<f64> {
+        let v = (self.count > 0).then(|| (self.sum / self.count as f64).sqrt());
+        *self = SquaredErrors::default();
+        v
+    }
 }
 
 impl ErrorAccumulator {
@@ -107,23 +130,30 @@ impl ErrorAccumulator {
     pub fn add_frame(&mut self, pred: &[f64], truth: &[f64], regions: &RegionMap) {
         for (i, (a, b)) in pred.chunks_exact(3).zip(truth.chunks_exact(3)).enumerate() {
             let d2 = sq_dist(a, b);
-            self.group_sum += d2;
-            self.group_count += 1;
+            self.group.add(d2);
+            self.part.add(d2);
             let d = d2.sqrt() as f32;
             self.all.push(d);
             self.by_region[regions.region(i).index()].push(d);
         }
     }
 
-    /// Closes the current group (e.g. one fold and expression): records its vRMSE if it has
-    /// any errors.
-    pub fn end_group(&mut self) {
-        if self.group_count > 0 {
-            self.groups
-                .push((self.group_sum / self.group_count as f64).sqrt());
+    /// Closes the current part of a group (e.g. one expression of a fold): records its
+    /// vRMSE if it has any errors. Its errors stay in the open group.
+    pub fn end_part(&mut self) {
+        if let Some(v) = self.part.take_vrmse() {
+            self.parts.push(v);
         }
-        self.group_sum = 0.0;
-        self.group_count = 0;
+    }
+
+    /// Closes the current group (e.g. one fold, all its expressions pooled) and any open
+    /// part: records the group's vRMSE, the root of the mean of all its squared errors, if
+    /// it has any errors.
+    pub fn end_group(&mut self) {
+        self.end_part();
+        if let Some(v) = self.group.take_vrmse() {
+            self.groups.push(v);
+        }
     }
 
     /// vRMSE of each closed group, in order.
@@ -133,11 +163,17 @@ impl ErrorAccumulator {
 
     /// Mean over closed groups of their vRMSE (None when no group was closed).
     pub fn mean_group_vrmse(&self) -> Option<f64> {
-        if self.groups.is_empty() {
-            None
-        } else {
-            Some(self.groups.iter().sum::<f64>() / self.groups.len() as f64)
-        }
+        mean(&self.groups)
+    }
+
+    /// vRMSE of each closed part, in order.
+    pub fn part_vrmse(&self) -> &[f64] {
+        &self.parts
+    }
+
+    /// Mean over closed parts of their vRMSE (None when no part was closed).
+    pub fn mean_part_vrmse(&self) -> Option<f64> {
+        mean(&self.parts)
     }
 
     /// Pooled summary of every error added.
@@ -154,6 +190,10 @@ impl ErrorAccumulator {
     }
 }
 
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,6 +205,23 @@ mod tests {
         let pred = [3.0, 4.0, 0.0, 1.0, 1.0, 1.0];
         let v = vrmse(&[&pred], &[&truth]);
         assert!((v - (12.5f64).sqrt()).abs() < 1e-12);
+    }
+
+    /// A group pools the squared errors of all its parts before the root: two parts with
+    /// errors 3 and 4 (one vertex each) give a group vRMSE of sqrt(12.5), not the parts'
+    /// mean 3.5.
+    #[test]
+    fn groups_pool_their_parts() {
+        let regions = RegionMap::uniform(1);
+        let mut acc = ErrorAccumulator::new();
+        acc.add_frame(&[3.0, 0.0, 0.0], &[0.0; 3], &regions);
+        acc.end_part();
+        acc.add_frame(&[0.0, 4.0, 0.0], &[0.0; 3], &regions);
+        acc.end_group();
+        assert_eq!(acc.part_vrmse(), &[3.0, 4.0]);
+        assert_eq!(acc.mean_part_vrmse(), Some(3.5));
+        assert_eq!(acc.group_vrmse(), &[12.5f64.sqrt()]);
+        assert_eq!(acc.mean_group_vrmse(), Some(12.5f64.sqrt()));
     }
 
     #[test]

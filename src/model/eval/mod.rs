@@ -5,17 +5,21 @@
 //!
 //! [`run`] does everything and returns the [`EvalReport`] behind `fapstream eval`.
 
-pub mod metrics;
-pub mod neighbour;
-pub mod pca;
-pub mod protocols;
-pub mod regions;
-pub mod report;
+mod metrics;
+mod neighbour;
+mod pca;
+mod protocols;
+mod regions;
+mod report;
 
-pub use metrics::{ErrorAccumulator, Summary, vrmse};
-pub use protocols::{EvalOptions, NewPersonSplit, evaluate, steps};
-pub use regions::{Region, RegionMap};
-pub use report::EvalReport;
+pub use metrics::{ErrorAccumulator, Summary, percentile, vrmse};
+pub use neighbour::{interpolate as neighbour_interpolate, is_heldout};
+pub use pca::{matched_components, reconstruct_training};
+pub use protocols::{EvalErrors, EvalOptions, NewPersonErrors, NewPersonSplit, evaluate, steps};
+pub use regions::{EYE_BROW_RADIUS_MM, MOUTH_RADIUS_MM, REGIONS, Region, RegionMap};
+pub use report::{
+    Baselines, ConfigReport, Detail, EvalReport, Improved, RegionCounts, RegionSummaries,
+};
 
 use crate::face::Dataset;
 use crate::model::ModelError;

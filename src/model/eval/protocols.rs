@@ -14,7 +14,7 @@ use crate::model::embedding::angles_of;
 use crate::model::improved::{ImprovedOptions, StylePrior, fit_corrected};
 use crate::model::new_person::{NewPersonOptions, PersonStyle};
 use crate::model::synthesis::Style;
-use crate::model::{FaceModel, FitConfig, ModelError, fit_mapping};
+use crate::model::{FaceModel, FitConfig, Fitter, ModelError, fit_mapping};
 
 /// What to evaluate and how.
 #[derive(Clone, Debug, PartialEq)]
@@ -56,7 +56,9 @@ impl NewPersonSplit {
     }
 }
 
-/// The new-person estimators compared in protocol (c).
+/// The new-person estimators compared in protocol (c). Each accumulator's groups are the
+/// folds (one left-out person, all expressions pooled) and its parts the (fold, expression)
+/// pairs.
 #[derive(Clone, Debug, Default)]
 pub struct NewPersonErrors {
     /// The paper's least-squares style (method note §5).
@@ -67,6 +69,18 @@ pub struct NewPersonErrors {
     pub person_grbf: ErrorAccumulator,
     /// The improved estimator ([`crate::model::improved`]).
     pub improved: ErrorAccumulator,
+}
+
+impl NewPersonErrors {
+    /// The four estimators' accumulators, in field order.
+    fn all_mut(&mut self) -> [&mut ErrorAccumulator; 4] {
+        [
+            &mut self.paper,
+            &mut self.mean_style,
+            &mut self.person_grbf,
+            &mut self.improved,
+        ]
+    }
 }
 
 /// Every protocol's errors, before summarising.
@@ -115,9 +129,11 @@ pub fn evaluate(
         progress(done, total, what);
     };
     let mut out = EvalErrors::default();
+    // One fitter for every fit: each model's memory goes to the next fit once it is done.
+    let mut fitter = Fitter::new();
 
     // (a) Training reconstruction.
-    let model = FaceModel::fit(data, &opts.fit)?;
+    let model = fitter.fit(data, &opts.fit)?;
     let people = model.people().to_vec();
     let np = people.len();
     let mut all_frames: Vec<&[f64]> = Vec::new();
@@ -156,11 +172,12 @@ pub fn evaluate(
         acc.end_group();
     }
     drop(all_frames);
+    fitter.recycle(model);
     step("PCA baselines", progress);
 
     // (b) Held-out frames.
     let keep = |t: usize, n: usize| !neighbour::is_heldout(t, n);
-    let held = FaceModel::fit_with_frames(data, &opts.fit, &keep)?;
+    let held = fitter.fit_with_frames(data, &opts.fit, &keep)?;
     for (p, name) in people.iter().enumerate() {
         let style = Style::person(np, p);
         for (e, expr) in held.expressions().iter().enumerate() {
@@ -176,6 +193,7 @@ pub fn evaluate(
             out.neighbour.end_group();
         }
     }
+    fitter.recycle(held);
     step("held-out frames", progress);
 
     // (c) Leave one person out.
@@ -184,7 +202,7 @@ pub fn evaluate(
         let mut c2 = NewPersonErrors::default();
         for name in &people {
             let rest = data.without_person(name);
-            let fold = FaceModel::fit(&rest, &opts.fit)?;
+            let fold = fitter.fit(&rest, &opts.fit)?;
             let neutral = person_neutral(data, name, fold.expressions())?;
             for (e, expr) in fold.expressions().iter().enumerate() {
                 let seq = sequence(data, name, expr)?;
@@ -199,6 +217,12 @@ pub fn evaluate(
                     )?;
                 }
             }
+            // Method note §6: a fold's vRMSE pools the squared errors of all its
+            // expressions; the figure reported is the mean over folds.
+            for a in c1.all_mut().into_iter().chain(c2.all_mut()) {
+                a.end_group();
+            }
+            fitter.recycle(fold);
             step(&format!("leave out {name}"), progress);
         }
         out.even_odd = Some(c1);
@@ -262,10 +286,9 @@ fn new_person_fold(
         let i = improved.frame(fold.grbf(), neutral, th[t]);
         acc.improved.add_frame(&i, truth, regions);
     }
-    acc.paper.end_group();
-    acc.mean_style.end_group();
-    acc.person_grbf.end_group();
-    acc.improved.end_group();
+    for a in acc.all_mut() {
+        a.end_part();
+    }
     Ok(())
 }
 

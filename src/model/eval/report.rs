@@ -17,11 +17,17 @@ pub struct EvalReport {
     /// (b) frames with t mod 4 == 2 left out of the fit, predicted at their theta.
     pub heldout_vrmse_mm: f64,
     /// (c1) leave one person out, style from the even frames, odd frames predicted (paper's
-    /// least squares); mean over folds and expressions. Null with fewer than 2 people.
+    /// least squares): the mean over the P folds of each fold's vRMSE (the squared errors of
+    /// all its expressions pooled), as method note §6 reports it. Null with fewer than 2
+    /// people.
     pub new_person_even_odd_vrmse_mm: Option<f64>,
     /// (c2) leave one person out, style from t < T/2, the rest predicted (paper's least
-    /// squares). Null with fewer than 2 people.
+    /// squares); mean over folds as for (c1). Null with fewer than 2 people.
     pub new_person_half_vrmse_mm: Option<f64>,
+    /// (c1) the mean over (fold, expression) pairs of each pair's vRMSE instead.
+    pub new_person_even_odd_per_expression_vrmse_mm: Option<f64>,
+    /// (c2) the mean over (fold, expression) pairs of each pair's vRMSE instead.
+    pub new_person_half_per_expression_vrmse_mm: Option<f64>,
     /// Baselines of every protocol.
     pub baselines: Baselines,
     /// The improved new-person estimator on (c1) and (c2).
@@ -59,10 +65,14 @@ pub struct Baselines {
 /// Improved-estimator figures and its settings.
 #[derive(Clone, Debug, Serialize)]
 pub struct Improved {
-    /// (c1), mean over folds and expressions.
+    /// (c1), mean over folds of each fold's vRMSE.
     pub new_person_even_odd_vrmse_mm: Option<f64>,
-    /// (c2), mean over folds and expressions.
+    /// (c2), mean over folds of each fold's vRMSE.
     pub new_person_half_vrmse_mm: Option<f64>,
+    /// (c1), mean over (fold, expression) pairs.
+    pub new_person_even_odd_per_expression_vrmse_mm: Option<f64>,
+    /// (c2), mean over (fold, expression) pairs.
+    pub new_person_half_per_expression_vrmse_mm: Option<f64>,
     /// Ridge of the style toward the mean style (relative); used as given only when
     /// `cv_folds` < 2.
     pub style_ridge: f64,
@@ -125,8 +135,12 @@ pub struct Detail {
     pub protocol: String,
     /// Method, e.g. "nl", "pca_matched", "paper", "improved".
     pub method: String,
-    /// The headline figure: pooled vRMSE for (a)/(b), mean over folds for (c).
+    /// The headline figure: pooled vRMSE for (a)/(b), mean over folds of each fold's
+    /// vRMSE for (c).
     pub vrmse_mm: f64,
+    /// For (c): the mean over (fold, expression) pairs of each pair's vRMSE; null for
+    /// (a)/(b).
+    pub per_expression_vrmse_mm: Option<f64>,
     /// Pooled distribution of per-vertex errors.
     pub all: Summary,
     /// Per region: mouth, eyes, brows, rest.
@@ -158,6 +172,11 @@ fn detail(protocol: &str, method: &str, acc: &ErrorAccumulator, fold_mean: bool)
         protocol: protocol.into(),
         method: method.into(),
         vrmse_mm,
+        per_expression_vrmse_mm: if fold_mean {
+            acc.mean_part_vrmse()
+        } else {
+            None
+        },
         all,
         regions: RegionSummaries {
             mouth: r[0].1.clone(),
@@ -181,6 +200,9 @@ impl EvalReport {
         let fold = |n: &Option<NewPersonErrors>, f: fn(&NewPersonErrors) -> &ErrorAccumulator| {
             n.as_ref().and_then(|n| f(n).mean_group_vrmse())
         };
+        let pair = |n: &Option<NewPersonErrors>, f: fn(&NewPersonErrors) -> &ErrorAccumulator| {
+            n.as_ref().and_then(|n| f(n).mean_part_vrmse())
+        };
         let mut details = vec![
             detail("train", "nl", &errors.train, false),
             detail("train", "pca_matched", &errors.pca_matched, false),
@@ -201,6 +223,8 @@ impl EvalReport {
             heldout_vrmse_mm: errors.heldout.summary().vrmse,
             new_person_even_odd_vrmse_mm: fold(&errors.even_odd, |n| &n.paper),
             new_person_half_vrmse_mm: fold(&errors.half, |n| &n.paper),
+            new_person_even_odd_per_expression_vrmse_mm: pair(&errors.even_odd, |n| &n.paper),
+            new_person_half_per_expression_vrmse_mm: pair(&errors.half, |n| &n.paper),
             baselines: Baselines {
                 pca_matched_train_vrmse_mm: errors.pca_matched.summary().vrmse,
                 pca_matched_k: errors.pca_matched_k,
@@ -215,6 +239,10 @@ impl EvalReport {
             improved: Improved {
                 new_person_even_odd_vrmse_mm: fold(&errors.even_odd, |n| &n.improved),
                 new_person_half_vrmse_mm: fold(&errors.half, |n| &n.improved),
+                new_person_even_odd_per_expression_vrmse_mm: pair(&errors.even_odd, |n| {
+                    &n.improved
+                }),
+                new_person_half_per_expression_vrmse_mm: pair(&errors.half, |n| &n.improved),
                 style_ridge: opts.improved.style_ridge,
                 cv_folds: opts.improved.cv_folds,
                 correction: opts.improved.correction,
@@ -272,7 +300,7 @@ impl EvalReport {
         );
         let _ = writeln!(
             s,
-            "regions (vertices): mouth {}, eyes {}, brows {}, rest {}; errors in mm; vRMSE of (c) = mean over folds and expressions",
+            "regions (vertices): mouth {}, eyes {}, brows {}, rest {}; errors in mm; vRMSE of (c) = mean over folds of each fold's vRMSE (all its expressions pooled)",
             c.region_vertices.mouth,
             c.region_vertices.eyes,
             c.region_vertices.brows,
