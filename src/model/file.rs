@@ -490,3 +490,68 @@ fn read_fapu_v1(r: &mut Reader<'_>) -> Result<Option<FapuDistances>, DecodeError
         t => r.fail(format!("bad FAPU tag {t}")),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::fitter::tests::small_dataset;
+
+    /// The header and payload of a file with `version` and `payload`.
+    fn file_bytes(version: u32, payload: &[u8]) -> Vec<u8> {
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&version.to_le_bytes());
+        bytes.extend_from_slice(&0u32.to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(payload).to_le_bytes());
+        bytes.extend_from_slice(payload);
+        bytes
+    }
+
+    /// Version 1 files (FAPU as a list of named distances) still load: a complete list
+    /// becomes the FAPU, an incomplete one none, and the rest of the model is unchanged.
+    #[test]
+    fn version_1_files_still_load() {
+        let mut m = FaceModel::fit(&small_dataset(3), &FitConfig::default()).unwrap();
+        m.set_fapu_distances(None);
+        let payload = m.encode();
+        // Without FAPU the two versions' payloads are the same.
+        let v1 = FaceModel::from_bytes(&file_bytes(1, &payload), Path::new("v1")).unwrap();
+        assert_eq!(v1.fapu_distances(), None);
+        assert_eq!(v1.motion_basis(1).e, m.motion_basis(1).e);
+        // Version 1's FAPU: tag 1, a count, then (name, distance) pairs.
+        let v1_fapu = |pairs: &[(&str, f64)]| {
+            let mut w = Writer::new();
+            w.buf.extend_from_slice(&payload[..payload.len() - 1]);
+            w.u8(1);
+            w.len(pairs.len());
+            for (name, v) in pairs {
+                w.str(name);
+                w.f64(*v);
+            }
+            file_bytes(1, &w.buf)
+        };
+        let full = [
+            ("MW0", 50.0),
+            ("IRISD0", 10.0),
+            ("ES0", 64.0),
+            ("ENS0", 40.0),
+            ("MNS0", 31.5),
+        ];
+        let back = FaceModel::from_bytes(&v1_fapu(&full), Path::new("v1")).unwrap();
+        let want = FapuDistances {
+            irisd0: 10.0,
+            es0: 64.0,
+            ens0: 40.0,
+            mns0: 31.5,
+            mw0: 50.0,
+        };
+        assert_eq!(back.fapu_distances(), Some(want));
+        let partial = [("MNS", 31.5), ("ES", 64.0)];
+        let back = FaceModel::from_bytes(&v1_fapu(&partial), Path::new("v1")).unwrap();
+        assert_eq!(back.fapu_distances(), None);
+        // Version 2 stores the five distances and reads them back.
+        m.set_fapu_distances(Some(want));
+        let v2 = FaceModel::from_bytes(&file_bytes(VERSION, &m.encode()), Path::new("v2"));
+        assert_eq!(v2.unwrap().fapu_distances(), Some(want));
+    }
+}

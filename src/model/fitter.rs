@@ -403,3 +403,79 @@ fn check_dataset(
     }
     Ok(grid)
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::face::{FeatureMap, MeshSequence, Sequence, Units};
+
+    /// A small smooth dataset: `people` x 2 expressions x 12 frames of 40 vertices.
+    pub(crate) fn small_dataset(people: usize) -> Dataset {
+        let (n, t_len) = (40, 12);
+        let mut sequences = Vec::new();
+        for p in 0..people {
+            for e in 0..2 {
+                let frames = (0..t_len)
+                    .map(|t| {
+                        let a = (std::f64::consts::PI * t as f64 / t_len as f64).sin();
+                        (0..3 * n)
+                            .map(|i| {
+                                let x = i as f64 * 0.37 + p as f64;
+                                x.sin() * (1.0 + 0.1 * p as f64)
+                                    + a * (1.0 + e as f64) * (0.5 * x + 0.3 * p as f64).cos()
+                                    + 0.01 * ((i * 7 + t * 13 + p * 5) % 11) as f64
+                            })
+                            .collect()
+                    })
+                    .collect();
+                sequences.push(Sequence {
+                    person: format!("p{p}"),
+                    expression: format!("e{e}"),
+                    frames: MeshSequence::new(n, frames).expect("frames"),
+                });
+            }
+        }
+        Dataset {
+            units: Units::Millimetres,
+            fps: 25.0,
+            topology: Vec::new(),
+            features: FeatureMap::new(),
+            sequences,
+        }
+    }
+
+    fn same(a: &FaceModel, b: &FaceModel) {
+        assert_eq!(a.geometry.d, b.geometry.d);
+        assert_eq!(a.geometry.styles, b.geometry.styles);
+        for (x, y) in a.motion.iter().zip(&b.motion) {
+            assert_eq!(x.e, y.e);
+            assert_eq!(x.styles, y.styles);
+            assert_eq!(x.mean, y.mean);
+        }
+        assert_eq!(a.thetas, b.thetas);
+    }
+
+    /// Fits into recycled memory equal fresh fits bit for bit, for a larger dataset after a
+    /// smaller one and the other way round, and the recycled buffers are the ones reused.
+    #[test]
+    fn recycled_fits_equal_fresh_ones() {
+        let cfg = FitConfig::default();
+        let (small, large) = (small_dataset(3), small_dataset(4));
+        let fresh_small = FaceModel::fit(&small, &cfg).unwrap();
+        let fresh_large = FaceModel::fit(&large, &cfg).unwrap();
+        let mut fitter = Fitter::new();
+        let m = fitter.fit(&large, &cfg).unwrap();
+        let big_buffer = m.motion[0].e.as_slice().as_ptr();
+        fitter.recycle(m);
+        let m = fitter.fit(&small, &cfg).unwrap();
+        same(&m, &fresh_small);
+        let reused = (0..2).any(|e| m.motion[e].e.as_slice().as_ptr() == big_buffer);
+        assert!(reused, "the recycled coefficient buffer was not reused");
+        fitter.recycle(m);
+        for _ in 0..2 {
+            let m = fitter.fit(&large, &cfg).unwrap();
+            same(&m, &fresh_large);
+            fitter.recycle(m);
+        }
+    }
+}
