@@ -2,7 +2,7 @@
 //! both new-person protocols: on a reduced built-in face, and on an SFM dataset when
 //! ../shared is present.
 
-mod eval_common;
+use crate::eval_common;
 
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! `model::eval::run` on a small built-in dataset: deterministic output and every key of the
 //! JSON object.
 
-mod eval_common;
+use crate::eval_common;
 
 use fapstream::model::eval::{self, EvalOptions};
 

@@ -1,12 +1,10 @@
 //! The fitted model does not depend on how many threads fit it: the fitting pass's blocks
 //! are fixed and their sums are taken in block order, whatever thread computed them.
 
-mod model_support;
-
 use std::num::NonZeroUsize;
 
+use crate::model_support::{Synth, dataset};
 use fapstream::model::{FaceModel, FitConfig, fit_threads, set_fit_threads};
-use model_support::{Synth, dataset};
 
 #[test]
 fn thread_count_does_not_change_the_model() {

@@ -1,8 +1,6 @@
 //! `fapstream dataset builtin` and `fapstream render` end to end.
 
-mod cli_support;
-
-use cli_support::{fapstream, fapstream_ok, stderr};
+use crate::cli_support::{fapstream, fapstream_ok, stderr};
 
 fn png_size(path: &std::path::Path) -> (u32, u32) {
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));

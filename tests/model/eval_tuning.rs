@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-mod eval_common;
+use crate::eval_common;
 
 use faer::Mat;
 use fapstream::face::Dataset;

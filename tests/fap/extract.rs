@@ -1,8 +1,6 @@
 //! FAP extraction: known displacements give known values; head pose; eyeballs; compact frames.
 
-mod fap_extract_toy;
-
-use fap_extract_toy::{face, vertex};
+use crate::fap_extract_toy::{face, vertex};
 use fapstream::face::FeaturePoint;
 use fapstream::fap::extract::{
     ExtractError, ExtractOptions, EyeMode, FapExtractor, euler_yxz, head_pose_faps, quantise,

@@ -1,10 +1,8 @@
 //! `fapstream dataset from-model` and `dataset info --json` through the binary.
 
-mod cli_support;
-
 use std::path::Path;
 
-use cli_support::{fapstream, fapstream_ok, stderr};
+use crate::cli_support::{fapstream, fapstream_ok, stderr};
 
 #[test]
 fn from_model_then_info_json() {

@@ -1,10 +1,8 @@
 //! `fapstream fap extract` -> `.fap` -> `fapstream fap apply`, through files.
 
-mod cli_support;
-
 use std::path::Path;
 
-use cli_support::fapstream_ok;
+use crate::cli_support::fapstream_ok;
 use fapstream::face::Dataset;
 use fapstream::fap::text::read_fap_file;
 

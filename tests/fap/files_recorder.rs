@@ -74,10 +74,15 @@ fn kill_mid_recording(pause_us: u64, min_frames: usize, extra_wait: Duration) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("killed.fap");
     let exe = std::env::current_exe().unwrap();
+    // The test's name in the test binary is its module path below the crate root.
+    let child_test = match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::recorder_child"),
+        None => "recorder_child".to_string(),
+    };
     let mut child = Command::new(exe)
         .args([
             "--exact",
-            "recorder_child",
+            child_test.as_str(),
             "--nocapture",
             "--test-threads=1",
         ])

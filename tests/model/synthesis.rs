@@ -1,10 +1,8 @@
 //! Synthesis controls (tau, gamma, mean style), the prepared fast path and the SVD sign
 //! convention.
 
-mod model_support;
-
+use crate::model_support::{Synth, dataset, max_diff};
 use fapstream::model::{FaceModel, FitConfig, Style};
-use model_support::{Synth, dataset, max_diff};
 use nalgebra::{Isometry3, Vector3};
 
 fn model() -> (FaceModel, Synth) {

@@ -1,9 +1,9 @@
 //! FAP-driven deformation: extraction -> deformation round trips at the feature points and over
 //! the whole mesh, lip segmentation, head pose, eyeballs.
 
-mod fap_extract_toy;
+use crate::fap_extract_toy;
 
-use fap_extract_toy::{face, vertex};
+use crate::fap_extract_toy::{face, vertex};
 use fapstream::fap::deform::{DeformOptions, FapDeformer, Side, complete};
 use fapstream::fap::extract::{ExtractOptions, FapExtractor, rotation_yxz};
 use fapstream::fap::{FAPS, FapValues, FapuKind, Motion};

@@ -1,12 +1,10 @@
 //! The model file: round trip and every kind of damage is a clear error.
 
-mod model_support;
-
 use std::path::Path;
 
+use crate::model_support::{Synth, dataset};
 use fapstream::model::file::{HEADER_LEN, VERSION};
 use fapstream::model::{FaceModel, FitConfig, ModelError, Style};
-use model_support::{Synth, dataset};
 
 fn small_model() -> FaceModel {
     let s = Synth {

@@ -1,14 +1,12 @@
 //! Fitting: reconstruction within the noise, soft vs exact side conditions, Gram vs thin SVD,
 //! held-out frames, and a training person's refit to their own style.
 
-mod model_support;
-
+use crate::model_support::{Synth, clean_frame, dataset, max_diff, vrmse};
 use faer::Mat;
 use fapstream::model::bilinear::{SvdMethod, decompose};
 use fapstream::model::{
     FaceModel, FitConfig, Kernel, ModelError, NewPersonOptions, SideConditions, Style,
 };
-use model_support::{Synth, clean_frame, dataset, max_diff, vrmse};
 
 #[test]
 fn training_sequences_are_reconstructed_within_the_noise() {

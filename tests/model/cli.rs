@@ -1,13 +1,9 @@
 //! `fapstream train` and `fapstream synth` end to end on a small dataset directory.
 
-mod model_support;
-
-mod cli_support;
-
-use cli_support::{fapstream, fapstream_ok, stderr};
+use crate::cli_support::{fapstream, fapstream_ok, stderr};
+use crate::model_support::{Synth, dataset};
 use fapstream::face::Dataset;
 use fapstream::model::{FaceModel, Style};
-use model_support::{Synth, dataset};
 
 #[test]
 fn train_then_synth() {

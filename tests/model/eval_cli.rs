@@ -1,9 +1,8 @@
 //! `fapstream eval --json` on a small dataset written to a temporary directory.
 
-mod cli_support;
-mod eval_common;
+use crate::eval_common;
 
-use cli_support::{fapstream, fapstream_ok, stderr};
+use crate::cli_support::{fapstream, fapstream_ok, stderr};
 
 #[test]
 fn cli_eval_json() {
