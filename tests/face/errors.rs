@@ -5,7 +5,7 @@ use std::fs;
 use std::path::Path;
 
 use fapstream::face::Dataset;
-use fapstream::face::manifest::DatasetError;
+use fapstream::face::DatasetError;
 use fapstream::face::npy::{self, Precision};
 
 const HEADER: &str = "format = \"fapstream-dataset/1\"\nunits = \"mm\"\nfps = 25.0\n";

@@ -3,11 +3,11 @@
 
 use std::path::Path;
 
-use fapstream::face::manifest::{FrameStorage, SaveOptions};
 use fapstream::face::npy::{self, Precision};
 use fapstream::face::{
     Dataset, FeatureMap, FeaturePoint, Mesh, MeshSequence, Sequence, Units, obj,
 };
+use fapstream::face::{FrameStorage, SaveOptions};
 use nalgebra::{Matrix4, Rotation3, Vector3};
 
 const N: usize = 6;

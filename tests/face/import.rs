@@ -194,7 +194,7 @@ fn candide_matches_its_file_and_the_fap_table() {
         .flatten()
         .map(|x| x * candide::MM_PER_UNIT)
         .collect();
-    let d = candide::FapuDistances::measure(&mean, &f).unwrap();
+    let d = fapstream::fap::FapuDistances::measure(&mean, &f).unwrap();
     assert!(
         (d.mw0 - 49.2).abs() < 1e-9 && (d.irisd0 - 8.2).abs() < 1e-9,
         "{d:?}"

@@ -4,9 +4,9 @@
 use crate::fap_extract_toy;
 
 use crate::fap_extract_toy::{face, vertex};
-use fapstream::fap::deform::{DeformOptions, FapDeformer, Side, complete};
-use fapstream::fap::extract::{ExtractOptions, FapExtractor, rotation_yxz};
-use fapstream::fap::{FAPS, FapValues, FapuKind, Motion};
+use fapstream::fap::{DeformOptions, FapDeformer, Side, complete};
+use fapstream::fap::{ExtractOptions, FapExtractor, rotation_yxz};
+use fapstream::fap::{FAPS, FapValues, FapuKind, MotionKind};
 
 /// A frame of the toy face with every feature point moved by a few mm (jaw opening).
 fn expression(neutral: &[f64]) -> Vec<f64> {
@@ -42,7 +42,10 @@ fn assert_feature_points(
     let mut checked = 0;
     for info in FAPS.iter() {
         let n = usize::from(info.number);
-        if info.motion != Motion::Translation || !(3..=68).contains(&n) || (27..=30).contains(&n) {
+        if info.motion != MotionKind::Translation
+            || !(3..=68).contains(&n)
+            || (27..=30).contains(&n)
+        {
             continue;
         }
         if values.get(n).is_none() {

@@ -4,10 +4,10 @@
 use std::path::Path;
 
 use fapstream::face::builtin::{BuiltinOptions, features, topology, try_dataset};
-use fapstream::fap::deform::{DeformOptions, FapDeformer};
-use fapstream::fap::extract::{ExtractOptions, FapExtractor, eyeball_centres};
 use fapstream::fap::text::read_fap_file;
-use fapstream::fap::{FAPS, Motion};
+use fapstream::fap::{DeformOptions, FapDeformer};
+use fapstream::fap::{ExtractOptions, FapExtractor, eyeball_centres};
+use fapstream::fap::{FAPS, MotionKind};
 
 fn rms(a: &[f64], b: &[f64]) -> f64 {
     let n = (a.len() / 3).max(1) as f64;
@@ -46,7 +46,7 @@ fn builtin_round_trip() {
             // unidirectional FAP was clamped at 0.
             for info in FAPS.iter() {
                 let num = usize::from(info.number);
-                if info.motion != Motion::Translation || !(3..=68).contains(&num) {
+                if info.motion != MotionKind::Translation || !(3..=68).contains(&num) {
                     continue;
                 }
                 if (27..=30).contains(&num) || v.get(num).is_none() {

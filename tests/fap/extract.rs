@@ -2,11 +2,11 @@
 
 use crate::fap_extract_toy::{face, vertex};
 use fapstream::face::FeaturePoint;
-use fapstream::fap::extract::{
+use fapstream::fap::{Expression, FapuKind, LipReference, Viseme};
+use fapstream::fap::{
     ExtractError, ExtractOptions, EyeMode, FapExtractor, euler_yxz, head_pose_faps, quantise,
     rotation_yxz,
 };
-use fapstream::fap::{Expression, FapuKind, Viseme};
 use nalgebra::{Point3, Translation3, Vector3};
 
 /// (feature point, displacement in mm, FAP number, expected value).
@@ -58,7 +58,7 @@ fn rounding_is_half_away_from_zero() {
 fn translations_per_axis_and_sign() {
     // Without the jaw model every FAP is its point's displacement from neutral.
     let (neutral, ex) = extractor(ExtractOptions {
-        jaw: false,
+        lip_reference: LipReference::Neutral,
         ..Default::default()
     });
     let fapu = *ex.fapu();
@@ -315,7 +315,7 @@ fn bad_feature_map_is_an_error() {
 
 #[test]
 fn lower_face_faps_are_relative_to_the_jaw() {
-    use fapstream::fap::deform::{DeformOptions, FapDeformer};
+    use fapstream::fap::{DeformOptions, FapDeformer};
     let (neutral, map) = face();
     let ex = FapExtractor::new(&neutral, &map, ExtractOptions::default()).unwrap();
     let de = FapDeformer::new(&neutral, &map, None, DeformOptions::default()).unwrap();
@@ -340,7 +340,7 @@ fn lower_face_faps_are_relative_to_the_jaw() {
     }
     // Measured from neutral instead, the lower lip reads as moving down.
     let (_, abs) = extractor(ExtractOptions {
-        jaw: false,
+        lip_reference: LipReference::Neutral,
         ..Default::default()
     });
     assert!(abs.extract(&opened).unwrap().get(5).unwrap() < -50);

@@ -74,7 +74,7 @@ fn dataset_frames_to_fap_and_back() {
         let v = &read.file.frames[t].values;
         for info in fapstream::fap::FAPS.iter() {
             let n = usize::from(info.number);
-            if info.motion != fapstream::fap::Motion::Translation || (27..=30).contains(&n) {
+            if info.motion != fapstream::fap::MotionKind::Translation || (27..=30).contains(&n) {
                 continue;
             }
             let (Some(x), Some(vx)) = (
@@ -150,4 +150,72 @@ fn model_extract_then_apply_with_png() {
     assert_eq!(back.sequences[0].frames.n_frames(), 8);
     assert!(out.join("png").join("frame_00000.png").is_file());
     assert!(out.join("png").join("frame_00007.png").is_file());
+}
+
+/// `fap extract --lip-reference`: `neutral` reads the lower lip's ride on the opening jaw
+/// into the lip FAPs, `jaw` (the default) does not; frames with the jaw closed are the same
+/// either way, and an unknown mode is a clear error.
+#[test]
+fn lip_reference_switch() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    fapstream_ok(&["dataset", "builtin", "--people", "1", "--out", p(&data)]);
+    let extract = |mode: Option<&str>, out: &Path| {
+        let mut args = vec![
+            "fap",
+            "extract",
+            "--data",
+            p(&data),
+            "--expression",
+            "surprise",
+            "--out",
+            p(out),
+        ];
+        if let Some(m) = mode {
+            args.extend(["--lip-reference", m]);
+        }
+        fapstream_ok(&args);
+        read_fap_file(out).unwrap().file
+    };
+    let default = extract(None, &dir.path().join("default.fap"));
+    let jaw = extract(Some("jaw"), &dir.path().join("jaw.fap"));
+    let neutral = extract(Some("neutral"), &dir.path().join("neutral.fap"));
+    assert_eq!(default.frames, jaw.frames, "jaw is the default");
+    let (mut open_frames, mut lip_differs) = (0, 0);
+    for (a, b) in jaw.values().zip(neutral.values()) {
+        if a.get(3).unwrap_or(0) == 0 {
+            assert_eq!(a, b, "with the jaw closed both modes read the same");
+            continue;
+        }
+        open_frames += 1;
+        assert_eq!(a.get(3), b.get(3), "open_jaw is read the same way");
+        for n in (4..=68).filter(|&n| a.get(n) != b.get(n)) {
+            let point = fapstream::fap::FAPS[n - 1].feature_point.unwrap();
+            assert!(
+                matches!(point.group, 2 | 6 | 8),
+                "FAP {n} at {point} is not on the mouth, chin or jaw"
+            );
+        }
+        // raise_b_midlip: the lower lip follows the jaw down.
+        if b.get(5).unwrap_or(0) < a.get(5).unwrap_or(0) - 20 {
+            lip_differs += 1;
+        }
+    }
+    assert!(open_frames > 0, "surprise opens the jaw");
+    assert!(lip_differs > 0, "no frame reads the lip's ride on the jaw");
+    let bad = crate::cli_support::fapstream(&[
+        "fap",
+        "extract",
+        "--data",
+        p(&data),
+        "--expression",
+        "surprise",
+        "--lip-reference",
+        "chin",
+        "--out",
+        p(&dir.path().join("bad.fap")),
+    ]);
+    assert!(!bad.status.success());
+    let msg = crate::cli_support::stderr(&bad);
+    assert!(msg.contains("expected jaw or neutral"), "{msg}");
 }

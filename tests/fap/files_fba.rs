@@ -1,8 +1,8 @@
 //! `.fba` bitstream: encode then decode gives back the frames (within each FAP's quantiser
 //! step), FAP 1/2 survive, sample files convert, and the decoder never panics.
 
+use fapstream::fap::FAPS;
 use fapstream::fap::fba::{FbaEncoder, FbaOptions, decode_fba, encode_fba};
-use fapstream::fap::table::FAPS;
 use fapstream::fap::text::{FapFile, read_fap_file};
 use fapstream::fap::{Expression, FapValues, Viseme};
 use proptest::prelude::*;

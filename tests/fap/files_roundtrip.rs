@@ -1,9 +1,9 @@
 //! Write then read gives back the same frames for every profile; FAP 1 and 2 survive the
 //! profiles that carry them; the reader never panics on arbitrary or damaged input.
 
-use fapstream::fap::table::FAPS;
-use fapstream::fap::text::write::{resample, visage_limit};
+use fapstream::fap::FAPS;
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, read_fap, read_fap_strict, write_fap};
+use fapstream::fap::text::{resample, visage_limit};
 use fapstream::fap::{Expression, FapMask, FapValues, FapuDistances, Viseme};
 use proptest::prelude::*;
 

@@ -15,4 +15,5 @@ mod files_fba;
 mod files_recorder;
 mod files_roundtrip;
 mod files_samples;
+mod lip_reference;
 mod table;

@@ -4,9 +4,9 @@
 use std::collections::BTreeMap;
 
 use fapstream::face::{FeatureMap, FeaturePoint};
-use fapstream::fap::fdp::{FDP_POINTS, GROUP_SIZES, is_defined};
-use fapstream::fap::table::{FAPS, GROUP_BOUNDS, by_name, fap, group_members};
-use fapstream::fap::{Axis, Fapu, FapuError, FapuKind, Motion};
+use fapstream::fap::{Axis, Fapu, FapuError, FapuKind, MotionKind};
+use fapstream::fap::{FAPS, GROUP_BOUNDS, by_name, fap, group_members};
+use fapstream::fap::{FDP_POINTS, GROUP_SIZES, is_defined};
 
 const REFERENCE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -61,7 +61,7 @@ fn table_shape_names_twins_and_groups() {
             assert!(is_defined(p), "FAP {} moves undefined point {p}", f.number);
         }
         assert_eq!(f.is_high_level(), f.number <= 2);
-        assert_eq!(f.motion == Motion::Rotation, f.unit == FapuKind::Au);
+        assert_eq!(f.motion == MotionKind::Rotation, f.unit == FapuKind::Au);
     }
     assert!(fap(0).is_none() && fap(69).is_none());
     assert_eq!(by_name("stretch_l_corner").map(|f| f.number), Some(6));
@@ -158,7 +158,7 @@ fn table_agrees_with_the_reference_text() {
             _ => None, // "growing", "concave upward"
         };
         if let Some(want) = want {
-            if f.motion == Motion::Translation {
+            if f.motion == MotionKind::Translation {
                 assert_eq!(dir, want, "FAP {n} direction");
             } else {
                 assert_eq!(moved_probe(dir), want, "FAP {n} rotation sense");
@@ -278,7 +278,7 @@ fn units_and_directions_agree_with_candide_fap_units() {
             .max_by(|&a, &b| d[a].abs().total_cmp(&d[b].abs()))
             .unwrap();
         let dir = f.direction();
-        let want = if f.motion == Motion::Translation {
+        let want = if f.motion == MotionKind::Translation {
             dir
         } else {
             moved_probe(dir) // the pupil in front of the eyeball centre

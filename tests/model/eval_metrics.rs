@@ -1,9 +1,9 @@
 //! The eval metrics on hand-made cases: vRMSE, the error summary, and the PCA baseline
 //! (exact when K equals the rank of the centred frames).
 
-use fapstream::model::eval::metrics::{ErrorAccumulator, vrmse};
-use fapstream::model::eval::pca::{matched_components, reconstruct_training};
-use fapstream::model::eval::regions::RegionMap;
+use fapstream::model::eval::RegionMap;
+use fapstream::model::eval::{ErrorAccumulator, vrmse};
+use fapstream::model::eval::{matched_components, reconstruct_training};
 
 #[test]
 fn vrmse_hand_made() {

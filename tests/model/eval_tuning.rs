@@ -10,11 +10,11 @@ use faer::Mat;
 use fapstream::face::Dataset;
 use fapstream::face::builtin::{BuiltinOptions, dataset};
 use fapstream::face::import::{FromModelOptions, ModelKind, build_dataset};
-use fapstream::model::embedding::angles_of;
+use fapstream::model::angles_of;
 use fapstream::model::eval::NewPersonSplit;
-use fapstream::model::eval::metrics::vrmse;
-use fapstream::model::improved::{ImprovedOptions, StylePrior, fit_corrected};
+use fapstream::model::eval::vrmse;
 use fapstream::model::{FaceModel, FitConfig, NewPersonOptions, PersonStyle};
+use fapstream::model::{ImprovedOptions, StylePrior, fit_corrected};
 
 fn grid() -> Vec<ImprovedOptions> {
     let mut v = Vec::new();

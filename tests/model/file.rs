@@ -3,7 +3,8 @@
 use std::path::Path;
 
 use crate::model_support::{Synth, dataset};
-use fapstream::model::file::{HEADER_LEN, VERSION};
+use fapstream::fap::FapuDistances;
+use fapstream::model::{FILE_HEADER_LEN as HEADER_LEN, FILE_VERSION as VERSION};
 use fapstream::model::{FaceModel, FitConfig, ModelError, Style};
 
 fn small_model() -> FaceModel {
@@ -22,7 +23,13 @@ fn small_model() -> FaceModel {
         },
     )
     .expect("fit");
-    m.set_fapu_distances(Some(vec![("MNS".into(), 31.5), ("ES".into(), 64.0)]));
+    m.set_fapu_distances(Some(FapuDistances {
+        irisd0: 10.5,
+        es0: 64.0,
+        ens0: 41.0,
+        mns0: 31.5,
+        mw0: 52.25,
+    }));
     m
 }
 

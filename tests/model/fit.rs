@@ -3,10 +3,10 @@
 
 use crate::model_support::{Synth, clean_frame, dataset, max_diff, vrmse};
 use faer::Mat;
-use fapstream::model::bilinear::{SvdMethod, decompose};
 use fapstream::model::{
     FaceModel, FitConfig, Kernel, ModelError, NewPersonOptions, SideConditions, Style,
 };
+use fapstream::model::{SvdMethod, decompose};
 
 #[test]
 fn training_sequences_are_reconstructed_within_the_noise() {

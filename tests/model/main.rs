@@ -10,6 +10,7 @@ mod model_support;
 
 mod cli;
 mod eval_cli;
+mod eval_folds;
 mod eval_improved;
 mod eval_metrics;
 mod eval_protocols;

@@ -4,7 +4,7 @@
 use std::num::NonZeroUsize;
 
 use crate::model_support::{Synth, dataset};
-use fapstream::model::{FaceModel, FitConfig, fit_threads, set_fit_threads};
+use fapstream::model::{FaceModel, FitConfig};
 
 #[test]
 fn thread_count_does_not_change_the_model() {
@@ -19,9 +19,11 @@ fn thread_count_does_not_change_the_model() {
     };
     let data = dataset(&s);
     let fit = |threads: usize| {
-        set_fit_threads(NonZeroUsize::new(threads));
-        assert_eq!(fit_threads(), threads);
-        FaceModel::fit(&data, &FitConfig::default()).expect("fit")
+        let cfg = FitConfig {
+            threads: NonZeroUsize::new(threads),
+            ..FitConfig::default()
+        };
+        FaceModel::fit(&data, &cfg).expect("fit")
     };
     let one = fit(1);
     // More threads than this machine's cores too, so blocks finish in other orders.
@@ -43,6 +45,4 @@ fn thread_count_does_not_change_the_model() {
             assert_eq!(a.styles, b.styles, "{threads} threads, expression {e}");
         }
     }
-    set_fit_threads(None);
-    assert!(fit_threads() >= 1);
 }
