@@ -5,7 +5,7 @@
 //! ([`circle_angles`]), mapped to its motion by a GRBF (the least squares of [`fit_mapping`],
 //! done for every sequence in one blocked, multi-threaded pass over the data), and the mapping
 //! coefficients of each expression and the people's neutral geometries are split into bases
-//! and style vectors by SVD ([`bilinear`]). Synthesis ([`FaceModel::synthesize`],
+//! and style vectors by SVD ([`decompose`]). Synthesis ([`FaceModel::synthesize`],
 //! [`FaceModel::prepare`]) mixes styles with caricature gamma and intensity tau.
 
 mod bilinear;

@@ -10,7 +10,7 @@ use std::path::Path;
 use super::ImportError;
 use super::ModelKind;
 use super::recipes;
-use super::shapes::{Shape, ShapeModel, Side, split_shapes};
+use super::shapes::{Shape, ShapeModel, ShapeSide, split_shapes};
 use crate::face::features::{FeatureMap, FeaturePoint};
 // CANDIDE defines its animation in FAPU: the importer measures them with the crate's one
 // FAPU type.
@@ -287,7 +287,7 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
         .iter()
         .map(|u| Shape {
             name: slug(&u.name),
-            side: Side::Centre,
+            side: ShapeSide::Centre,
             delta: to_flat(n, &u.displacements, MM_PER_UNIT),
         })
         .collect();
@@ -308,11 +308,11 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
         }
         let name = u.name.replace("strecth", "stretch");
         let side = if name.contains("_l_") || name.contains("_lm") {
-            Side::Left
+            ShapeSide::Left
         } else if name.contains("_r_") || name.contains("_rm") {
-            Side::Right
+            ShapeSide::Right
         } else {
-            Side::Centre
+            ShapeSide::Centre
         };
         shapes.push(Shape {
             name,

@@ -10,7 +10,7 @@ use super::ImportError;
 use super::ModelKind;
 use super::landmarks::features_from_landmarks;
 use super::recipes;
-use super::shapes::{Shape, ShapeModel, Side};
+use super::shapes::{Shape, ShapeModel, ShapeSide};
 use crate::face::npy::{self, NpyError};
 
 /// The archive's file name inside the model folder.
@@ -134,11 +134,11 @@ pub fn shape_model_from(m: &IctModel) -> ShapeModel {
         .map(|(name, d)| Shape {
             name: name.clone(),
             side: if name.ends_with("_L") {
-                Side::Left
+                ShapeSide::Left
             } else if name.ends_with("_R") {
-                Side::Right
+                ShapeSide::Right
             } else {
-                Side::Centre
+                ShapeSide::Centre
             },
             delta: mm(d),
         })

@@ -2,9 +2,9 @@
 //! -> neutral) from the real face models in `../shared/data/faces/`: the Surrey Face Model,
 //! the ICT-FaceKit face region and CANDIDE-3.
 //!
-//! Each model is read into a common [`shapes::ShapeModel`] (mean face, identity basis,
+//! Each model is read into a common [`ShapeModel`] (mean face, identity basis,
 //! expression shapes, topology, feature points). Every person gets identity coefficients drawn
-//! from the seed and a style of their own ([`style::PerformanceStyle`]): timing (onset, apex, hold,
+//! from the seed and a style of their own (a performance style): timing (onset, apex, hold,
 //! release), ease curves, per-shape lags, shape mixing, intensity, left-right asymmetry and
 //! optional rigid head motion. The same seed always gives the same dataset; a person's
 //! sequences do not depend on how many people or which other expressions are asked for.
@@ -21,7 +21,7 @@ mod synth;
 use std::path::Path;
 
 use super::dataset::{Dataset, Sequence, Units};
-use shapes::ShapeModel;
+pub use shapes::{Recipe, Shape, ShapeModel, ShapeSide};
 
 /// Which real face model to import.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

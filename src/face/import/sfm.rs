@@ -11,7 +11,7 @@ use super::ImportError;
 use super::ModelKind;
 use super::landmarks::features_from_landmarks;
 use super::recipes;
-use super::shapes::{Shape, ShapeModel, Side, split_shapes};
+use super::shapes::{Shape, ShapeModel, ShapeSide, split_shapes};
 
 /// The SFM as stored.
 #[derive(Clone, Debug, PartialEq)]
@@ -224,7 +224,7 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
         .iter()
         .map(|(name, d)| Shape {
             name: name.clone(),
-            side: Side::Centre,
+            side: ShapeSide::Centre,
             delta: d.iter().map(|&x| f64::from(x)).collect(),
         })
         .collect();

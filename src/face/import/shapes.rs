@@ -7,7 +7,7 @@ use crate::face::mesh::Polygons;
 
 /// Which side of the face a shape acts on (the face's own left is +x).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Side {
+pub enum ShapeSide {
     /// The face's left half (+x).
     Left,
     /// The face's right half (-x).
@@ -22,7 +22,7 @@ pub struct Shape {
     /// Name as in the source (split halves end in `_L` / `_R`).
     pub name: String,
     /// The side the shape acts on.
-    pub side: Side,
+    pub side: ShapeSide,
     /// Flat vertex-major displacement in mm.
     pub delta: Vec<f64>,
 }
@@ -164,12 +164,12 @@ pub(crate) fn split_shapes(
             let (l, r) = split_left_right(&s.delta, mean, width);
             out.push(Shape {
                 name: format!("{}_L", s.name),
-                side: Side::Left,
+                side: ShapeSide::Left,
                 delta: l,
             });
             out.push(Shape {
                 name: format!("{}_R", s.name),
-                side: Side::Right,
+                side: ShapeSide::Right,
                 delta: r,
             });
         } else {

@@ -5,7 +5,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::FromModelOptions;
-use super::shapes::{Recipe, ShapeModel, Side};
+use super::shapes::{Recipe, ShapeModel, ShapeSide};
 use super::style::{PerformanceStyle, Timing, name_hash, normal, uniform};
 use crate::face::mesh::MeshSequence;
 
@@ -85,9 +85,9 @@ pub(crate) fn sequence(
         let w = part.weight * jitter * amount * style.intensity;
         for &s in &part.shapes {
             let (gain, lead) = match model.shapes[s].side {
-                Side::Left => (1.0 + style.asymmetry, -0.5 * style.side_lead),
-                Side::Right => (1.0 - style.asymmetry, 0.5 * style.side_lead),
-                Side::Centre => (1.0, 0.0),
+                ShapeSide::Left => (1.0 + style.asymmetry, -0.5 * style.side_lead),
+                ShapeSide::Right => (1.0 - style.asymmetry, 0.5 * style.side_lead),
+                ShapeSide::Centre => (1.0, 0.0),
             };
             let timing = Timing::for_part(&style, lag_k + lead, &mut rng);
             if include {

@@ -1,7 +1,7 @@
 //! Evaluation protocols of the method note §6: training reconstruction, held-out frames and
 //! leave-one-person-out new-person fits, with their baselines (PCA, neighbour interpolation,
 //! mean style, a person-specific GRBF) and the improved estimator of
-//! [`crate::model::improved`].
+//! [`crate::model::fit_corrected`].
 //!
 //! [`run`] does everything and returns the [`EvalReport`] behind `fapstream eval`.
 

@@ -67,7 +67,7 @@ pub struct NewPersonErrors {
     pub mean_style: ErrorAccumulator,
     /// A GRBF fitted to the person's observed frames alone (no style space).
     pub person_grbf: ErrorAccumulator,
-    /// The improved estimator ([`crate::model::improved`]).
+    /// The improved estimator ([`crate::model::fit_corrected`]).
     pub improved: ErrorAccumulator,
 }
 
