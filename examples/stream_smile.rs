@@ -9,8 +9,8 @@ use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::FapValues;
 use fapstream::fap::extract::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream_protocol::message::{Body, FapFrame, Header, Message};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{Body, FapFrame, Header, Message};
 
 fn main() -> anyhow::Result<()> {
     let data = builtin::try_dataset(&BuiltinOptions {

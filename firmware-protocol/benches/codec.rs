@@ -6,8 +6,10 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group};
+use fapstream_protocol::message::{Body, FapFrame, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::samples;
+use fapstream_protocol::serial::SerialReceiver;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{MAX_MESSAGE_LEN, Message, SerialReceiver, samples};
 
 fn codec(c: &mut Criterion) {
     let msg = samples::fap_message(samples::full_frame(), true, 4242);
@@ -83,48 +85,44 @@ fn cpu_time_report() {
     let (dm, _) = cpu_per_call(n, || {
         black_box(Message::decode(black_box(&plain[..plain_len])).is_ok());
     });
-    let vals: Vec<i32> = (3..=68).map(|f| msg_values(&msg)[f - 1]).collect();
+    // The FapFrame body alone (mask and bit-packed values; the bit packer is internal).
+    let Body::FapFrame(frame) = &msg.body else {
+        unreachable!("the sample is a FapFrame")
+    };
     let mut packed = [0u8; 300];
+    let packed_len = frame.encode_body(&mut packed).expect("room");
     let (p, _) = cpu_per_call(n, || {
-        black_box(fapstream_protocol::bitpack::pack(black_box(&vals), black_box(&mut packed)).ok());
+        black_box(black_box(frame).encode_body(black_box(&mut packed)).ok());
     });
     let (c, _) = cpu_per_call(n, || {
-        black_box(fapstream_protocol::crc::crc32c(black_box(
+        black_box(fapstream_protocol::message::crc32c(black_box(
             &plain[..plain_len - 4],
         )));
     });
     let (k, _) = cpu_per_call(n, || {
         black_box(
-            fapstream_protocol::cobs::encode(black_box(&plain[..plain_len]), black_box(&mut out))
-                .ok(),
+            fapstream_protocol::serial::cobs::encode(
+                black_box(&plain[..plain_len]),
+                black_box(&mut out),
+            )
+            .ok(),
         );
     });
-    let mut back = [0i32; 66];
     let (u, _) = cpu_per_call(n, || {
-        black_box(
-            fapstream_protocol::bitpack::unpack(black_box(&packed[..110]), black_box(&mut back))
-                .ok(),
-        );
+        black_box(FapFrame::decode_body(black_box(&packed[..packed_len]), true).ok());
     });
-    let mut sd = fapstream_protocol::cobs::StreamDecoder::<MAX_MESSAGE_LEN>::new();
+    let mut sd = fapstream_protocol::serial::cobs::StreamDecoder::<MAX_MESSAGE_LEN>::new();
     let (sdn, _) = cpu_per_call(n, || {
         black_box(sd.feed(black_box(&framed[..framed_len])).1.is_some());
     });
     eprintln!(
-        "parts: pack {p:.0} ns, unpack {u:.0} ns, crc32c {c:.0} ns, cobs encode {k:.0} ns, \
+        "parts: FapFrame body encode {p:.0} ns, body decode {u:.0} ns, crc32c {c:.0} ns, cobs encode {k:.0} ns, \
          cobs stream decode {sdn:.0} ns"
     );
     eprintln!(
         "{unit} time per call, full frame: encode serial {e:.0} ns, decode serial {d:.0} ns, \
          encode message {em:.0} ns, decode message {dm:.0} ns (target <= 200 ns)"
     );
-}
-
-fn msg_values(m: &Message) -> [i32; 68] {
-    match &m.body {
-        fapstream_protocol::Body::FapFrame(f) => f.values.values,
-        _ => [0; 68],
-    }
 }
 
 criterion_group!(benches, codec);

@@ -11,7 +11,7 @@ pub enum Error {
     /// Fewer bytes than the header (or its `body_len`) says the message has.
     Truncated,
     /// A length that does not fit: bytes after the CRC, a body too long or too short for its
-    /// message type, `body_len` above [`MAX_BODY_LEN`](crate::MAX_BODY_LEN).
+    /// message type, `body_len` above [`MAX_BODY_LEN`](crate::message::MAX_BODY_LEN).
     BadLength,
     /// The CRC-32C trailer does not match the header and body.
     BadCrc,
@@ -106,8 +106,13 @@ impl From<CanError> for Error {
     }
 }
 
-#[cfg(feature = "std")]
-impl std::error::Error for Error {}
+impl core::error::Error for Error {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            Error::Can(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
-#[cfg(feature = "std")]
-impl std::error::Error for CanError {}
+impl core::error::Error for CanError {}

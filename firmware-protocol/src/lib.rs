@@ -5,60 +5,51 @@
 //! byte-level specification is `PROTOCOL.md` beside this crate's `Cargo.toml`; test vectors
 //! for other implementations are in `vectors/`.
 //!
-//! Layers, in the style of smoltcp's `wire` module (zero-copy views over byte slices plus
-//! validated representations; encoders write into the caller's buffer and return the
-//! length; decoders never panic and return a typed [`Error`]):
+//! Every item has exactly one public path. The crate root holds the plain FAP value types
+//! (used by the host's FAP files too) and the one error type; everything else is grouped by
+//! what it is, each group a module whose internals are private behind a facade of
+//! re-exports (in the style of smoltcp's `wire`):
 //!
-//! - [`fap_set`]: the plain value of one FAP frame (68-bit mask, low-level values, FAP 1
-//!   viseme and FAP 2 expression), used by the host's FAP files too.
-//! - [`header`]: the 12-byte common header, the CRC-32C trailer ([`crc`]) and the
-//!   [`Packet`] view; [`message`]: [`Message`] = header + [`Body`], the bytes every link carries.
-//! - Bodies: [`fap_frame`] ([`FapFrame`], bit-packed values, and the zero-copy
-//!   [`FapFrameView`]) and [`messages`] ([`Hello`], [`Heartbeat`], [`Command`],
-//!   [`ChannelTargets`], [`Telemetry`]).
-//! - Links: [`serial`] (COBS framing, [`cobs`], and the resynchronising
-//!   [`SerialReceiver`]), [`udp`] (one message per datagram), [`can`] and [`can_rx`]
-//!   (29-bit identifiers, Cyphal-style tail bytes, segmentation and [`Reassembler`]).
-//! - [`budget`]: bytes per frame and frame rates of each link; [`samples`]: reference frames.
-//! - [`device`]: the device core (calibration, slew limits, watchdog); [`device_map`]
-//!   converts between its types and the messages.
+//! - the root: [`FapValues`] (the value of one FAP frame: 68-bit [`FapMask`], low-level
+//!   values, FAP 1 [`Viseme`] and FAP 2 [`Expression`]), [`FAP_COUNT`], and [`Error`];
+//! - [`message`]: the 12-byte header, the CRC-32C, every message body and
+//!   [`message::Message`] (= header + [`message::Body`]), the bytes every link carries;
+//! - links: [`serial`] (COBS framing and the resynchronising receiver), [`udp`] (one message
+//!   per datagram), [`can`] (29-bit identifiers, segmentation in `can::tx`, reassembly in
+//!   `can::rx`);
+//! - [`device`]: the device core (calibration, slew limits, watchdog, commands) and the
+//!   dispatch of decoded messages to it.
+//!
+//! Encoders write into the caller's buffer and return the length or an [`Error`]; decoders
+//! never panic and return a typed [`Error`].
 #![no_std]
 #![forbid(unsafe_code)]
-#![warn(missing_docs)]
+#![warn(missing_docs, unreachable_pub)]
 
 #[cfg(feature = "std")]
 extern crate std;
 
-pub mod bitpack;
-pub mod budget;
-pub mod can;
-pub mod can_rx;
-pub mod cobs;
-pub mod crc;
 mod cursor;
+mod error;
+mod fap_set;
+
+pub mod can;
 pub mod device;
-pub mod device_map;
-pub mod error;
-pub mod fap_frame;
-pub mod fap_set;
-pub mod header;
 pub mod message;
-pub mod messages;
-pub mod samples;
 pub mod serial;
 pub mod udp;
 
-pub use can::{CanFrame, CanId, CanKind, Segmenter};
-pub use can_rx::{CanStats, Reassembler};
-pub use error::{CanError, Error};
-pub use fap_frame::{FapFrame, FapFrameView};
+/// Reference frames and messages for tests, vectors and benches (feature `samples`; not part
+/// of the stable API: host code must not depend on it).
+#[cfg(any(test, feature = "samples"))]
+#[doc(hidden)]
+pub mod samples;
+
+/// Link-budget arithmetic (`PROTOCOL.md` §8) for the size tests and the vectors (feature
+/// `samples`; not part of the stable API).
+#[cfg(any(test, feature = "samples"))]
+#[doc(hidden)]
+pub mod budget;
+
+pub use error::Error;
 pub use fap_set::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};
-pub use header::{
-    BROADCAST_HEAD, CRC_LEN, HEADER_LEN, Header, MAX_BODY_LEN, MAX_MESSAGE_LEN, MessageType,
-    PROTOCOL_VERSION, Packet, seq_newer,
-};
-pub use message::{Body, Message};
-pub use messages::{
-    ChannelTargets, Command, Heartbeat, Hello, MAX_CHANNELS, Telemetry, TelemetryCounters,
-};
-pub use serial::{SerialReceiver, SerialStats};

@@ -8,11 +8,11 @@
 
 use heapless::Vec;
 
-use crate::fap_frame::FapFrame;
 use crate::fap_set::{Expression, FapValues, Viseme};
-use crate::header::Header;
+use crate::message::FapFrame;
+use crate::message::Header;
 use crate::message::{Body, Message};
-use crate::messages::{
+use crate::message::{
     ChannelTargets, Command, Heartbeat, Hello, Telemetry, TelemetryCounters, capabilities,
 };
 

@@ -5,7 +5,7 @@
 //! the host; these helpers only name the rule.
 
 use crate::error::Error;
-use crate::header::MAX_MESSAGE_LEN;
+use crate::message::MAX_MESSAGE_LEN;
 use crate::message::Message;
 
 /// Recommended UDP port of a device.

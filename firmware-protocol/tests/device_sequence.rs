@@ -1,10 +1,10 @@
 //! Sequence numbers through the device core: wrap-around, duplicates, stale frames, gaps.
 
 use fapstream_protocol::FapValues;
-use fapstream_protocol::device::sequence::{SeqOrder, compare, is_newer};
 use fapstream_protocol::device::{
     ApplyOutcome, ChannelConfig, Counters, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
 };
+use fapstream_protocol::message::{SeqOrder, seq_newer, seq_order};
 
 fn head() -> Head<4> {
     let channel = ChannelConfig::new(
@@ -45,21 +45,21 @@ fn invariant(c: &Counters) {
 
 #[test]
 fn serial_number_arithmetic() {
-    assert!(is_newer(0, 65535));
-    assert!(is_newer(1, 65535));
-    assert!(is_newer(100, 65500));
-    assert!(!is_newer(65535, 0));
-    assert!(!is_newer(65500, 100));
-    assert_eq!(compare(42, 42), SeqOrder::Duplicate);
-    assert_eq!(compare(32767, 0), SeqOrder::Newer { skipped: 32766 });
+    assert!(seq_newer(0, 65535));
+    assert!(seq_newer(1, 65535));
+    assert!(seq_newer(100, 65500));
+    assert!(!seq_newer(65535, 0));
+    assert!(!seq_newer(65500, 100));
+    assert_eq!(seq_order(42, 42), SeqOrder::Duplicate);
+    assert_eq!(seq_order(32767, 0), SeqOrder::Newer { skipped: 32766 });
     // Exactly half-way is ambiguous: treated as older, never applied.
-    assert_eq!(compare(32768, 0), SeqOrder::Older);
-    assert_eq!(compare(0, 32768), SeqOrder::Older);
+    assert_eq!(seq_order(32768, 0), SeqOrder::Older);
+    assert_eq!(seq_order(0, 32768), SeqOrder::Older);
     for last in [0u16, 1, 1000, 32767, 32768, 65534, 65535] {
         for step in [1u16, 2, 100, 32767] {
             let next = last.wrapping_add(step);
-            assert!(is_newer(next, last), "{next} after {last}");
-            assert!(!is_newer(last, next), "{last} after {next}");
+            assert!(seq_newer(next, last), "{next} after {last}");
+            assert!(!seq_newer(last, next), "{last} after {next}");
         }
     }
 }

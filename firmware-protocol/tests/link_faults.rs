@@ -3,12 +3,12 @@
 //! transfers (lost, repeated or reordered frames, interleaving beyond its slots) and
 //! still reassembles interleaved transfers of different identifiers.
 
+use fapstream_protocol::can::{CanError, CanFrame, Reassembler};
 use fapstream_protocol::can::{CanKind, Segmenter, TAIL_TOGGLE};
+use fapstream_protocol::message::{Body, Command, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::serial::SerialReceiver;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    Body, CanError, CanFrame, Command, Error, MAX_MESSAGE_LEN, Message, Reassembler,
-    SerialReceiver, samples,
-};
+use fapstream_protocol::{Error, samples};
 
 fn framed(m: &Message) -> Vec<u8> {
     let mut buf = [0u8; MAX_FRAME_LEN];

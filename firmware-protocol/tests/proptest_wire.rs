@@ -4,13 +4,15 @@
 //!
 //! Case counts are small for the debug CI build; `FAPSTREAM_SOAK=1` multiplies them by 100.
 
+use fapstream_protocol::can::{CanFrame, Reassembler};
 use fapstream_protocol::can::{CanKind, Segmenter};
-use fapstream_protocol::cobs;
-use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    Body, CanFrame, Command, Expression, FapFrame, FapFrameView, FapMask, FapValues, Header,
-    MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, Viseme,
+use fapstream_protocol::message::{
+    Body, Command, FapFrame, FapFrameView, Header, MAX_MESSAGE_LEN, Message,
 };
+use fapstream_protocol::serial::SerialReceiver;
+use fapstream_protocol::serial::cobs;
+use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
+use fapstream_protocol::{Expression, FapMask, FapValues, Viseme};
 use proptest::prelude::*;
 
 fn cases(n: u32) -> ProptestConfig {
@@ -88,7 +90,7 @@ fn arb_message() -> impl Strategy<Value = Message> {
         1 => (any::<u8>(), proptest::collection::vec(-1.0e6f32..1.0e6, 1..=32)).prop_map(
             |(first, t)| {
                 let n = t.len().min(256 - usize::from(first));
-                Body::ChannelTargets(fapstream_protocol::ChannelTargets {
+                Body::ChannelTargets(fapstream_protocol::message::ChannelTargets {
                     first_channel: first,
                     targets: t[..n.max(1)].iter().copied().collect(),
                 })

@@ -1,13 +1,16 @@
 //! Every message type round-trips through each link form (UDP datagram, COBS serial frame,
 //! classic CAN and CAN FD transfers), and decoders return the documented typed errors.
 
+use fapstream_protocol::can::{CanError, Reassembler};
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
-use fapstream_protocol::samples;
-use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    Body, CanError, Command, Error, FapFrameView, FapValues, MAX_MESSAGE_LEN, Message, MessageType,
-    Packet, Reassembler, SerialReceiver, Telemetry, TelemetryCounters, udp,
+use fapstream_protocol::message::{
+    Body, Command, FapFrameView, MAX_MESSAGE_LEN, Message, MessageType, Packet, Telemetry,
+    TelemetryCounters,
 };
+use fapstream_protocol::samples;
+use fapstream_protocol::serial::SerialReceiver;
+use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
+use fapstream_protocol::{Error, FapValues, udp};
 
 fn encode(m: &Message) -> Vec<u8> {
     let mut buf = [0u8; MAX_MESSAGE_LEN];
@@ -83,7 +86,7 @@ fn smile_ramp_round_trips_and_view_agrees() {
 
 fn reseal(bytes: &mut [u8]) {
     let n = bytes.len() - 4;
-    let crc = fapstream_protocol::crc::crc32c(&bytes[..n]);
+    let crc = fapstream_protocol::message::crc32c(&bytes[..n]);
     bytes[n..].copy_from_slice(&crc.to_le_bytes());
 }
 

@@ -8,10 +8,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use fapstream_protocol::FapValues;
 use fapstream_protocol::budget::{self, LinkCost};
+use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message};
 use fapstream_protocol::samples;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{FapValues, MAX_MESSAGE_LEN, Message};
 
 const BAUD: u32 = 115_200;
 const CAN_RATE: u32 = 1_000_000;

@@ -11,11 +11,12 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use fapstream_protocol::can::Reassembler;
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
+use fapstream_protocol::message::{Body, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::samples;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    Body, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, cobs, samples,
-};
+use fapstream_protocol::serial::{SerialReceiver, cobs};
 
 fn hex(bytes: &[u8]) -> String {
     let mut s = String::with_capacity(bytes.len() * 3);
@@ -219,7 +220,7 @@ fn check_can(kind: CanKind, file: &str) {
         let (_, rest) = line.split_once(" id=").expect("id");
         let (id, data) = rest.split_once(" data=").expect("data");
         let id = u32::from_str_radix(id, 16).expect("hex id");
-        let f = fapstream_protocol::CanFrame::new(id, &unhex(data)).expect("<= 64 bytes");
+        let f = fapstream_protocol::can::CanFrame::new(id, &unhex(data)).expect("<= 64 bytes");
         if let Some(r) = rx.push(&f) {
             got.push(r.expect("vector transfer decodes"));
         }

@@ -18,17 +18,14 @@ use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::extract::ExtractOptions;
 use fapstream::fap::text::{FapFile, WriteOptions, read_fap, write_fap};
 use fapstream::model::{FaceModel, FitConfig, Style};
-use fapstream_protocol::budget;
-use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
+use fapstream_protocol::FapValues;
+use fapstream_protocol::can::{CanKind, Reassembler, Segmenter, default_priority};
 use fapstream_protocol::device::{
-    ChannelConfig, FapTerm, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
+    self, ChannelConfig, FapTerm, FapTerms, Handled, Head, HeadConfig, SlewLimits, TravelRange,
 };
-use fapstream_protocol::device_map::{self, Handled};
-use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    Body, FapFrame, FapValues, Header, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver,
-    samples, udp,
-};
+use fapstream_protocol::message::{Body, FapFrame, Header, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
+use fapstream_protocol::udp;
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
@@ -310,19 +307,22 @@ pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Ve
     let mut out = Vec::with_capacity(msgs.len());
     for (i, m) in msgs.iter().enumerate() {
         let now = i as u64 * period_us;
-        let handled = device_map::handle(&mut head, head_id, m, now);
+        let handled = device::handle(&mut head, head_id, m, now);
         ensure!(
-            matches!(
-                handled,
-                Handled::Frame(fapstream_protocol::device::ApplyOutcome::Applied)
-            ),
+            matches!(handled, Handled::Frame(device::ApplyOutcome::Applied)),
             "frame {i} not applied: {handled:?}"
         );
         head.tick(now + period_us - 1);
         out.push(head.positions().collect());
     }
     // Telemetry goes back through the same encoder.
-    let t = device_map::telemetry_message(&head, samples::header(0, true));
+    let header = Header {
+        head_id,
+        seq: 0,
+        timestamp_us: 0,
+        from_device: true,
+    };
+    let t = device::telemetry_message(&head, header);
     let bytes = encode(&t)?;
     ensure!(
         Message::decode(&bytes).as_ref() == Ok(&t),
@@ -389,10 +389,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     println!("link budget (PROTOCOL.md §8), highest frame rate for one head:");
     for (name, values) in [
-        ("full frame, 66 FAPs", samples::full_frame()),
-        ("typical smile, 30 FAPs", samples::smile(1.0)),
+        ("full frame, 66 FAPs", budget::full_frame()),
+        ("typical smile, 30 FAPs", budget::smile()),
     ] {
-        let m = samples::fap_message(values, true, 0);
+        let m = Message::new(
+            Header::default(),
+            Body::FapFrame(FapFrame {
+                key_frame: true,
+                values,
+            }),
+        );
         let len = m.encoded_len();
         let mut framed = [0u8; MAX_FRAME_LEN];
         let serial_len = encode_frame(&m, &mut framed).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -420,4 +426,124 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("  frame {i:>4}: {}", p.join(" "));
     }
     Ok(())
+}
+
+/// The frames and the link arithmetic of `PROTOCOL.md` §8, for the demo's budget table.
+mod budget {
+    use fapstream_protocol::FapValues;
+    use fapstream_protocol::can::CanKind;
+
+    /// What one message costs on one link.
+    pub struct LinkCost {
+        /// CAN frames (1 for serial).
+        pub frames: usize,
+        /// Highest rate of such messages the link carries, per second.
+        pub max_rate_hz: f64,
+    }
+
+    /// All 66 low-level FAPs, translational at ±1000 FAPU, angular at ±60000 (§8).
+    pub fn full_frame() -> FapValues {
+        let mut v = FapValues::default();
+        for fap in 3..=68usize {
+            let sign = if fap % 2 == 0 { 1 } else { -1 };
+            let angular = [23, 24, 25, 26, 47, 48, 49, 50].contains(&fap);
+            v.set(fap, sign * if angular { 60_000 } else { 1000 });
+        }
+        v
+    }
+
+    /// The 30 FAPs of a full smile (§8).
+    pub fn smile() -> FapValues {
+        const SMILE: [(usize, i32); 30] = [
+            (3, 120),
+            (4, -50),
+            (5, -100),
+            (6, 300),
+            (7, 300),
+            (8, -60),
+            (9, -60),
+            (10, -80),
+            (11, -80),
+            (12, 250),
+            (13, 250),
+            (19, 60),
+            (20, 60),
+            (21, 150),
+            (22, 150),
+            (33, 40),
+            (34, 40),
+            (41, 200),
+            (42, 200),
+            (48, -3000),
+            (51, -60),
+            (52, -110),
+            (53, 320),
+            (54, 320),
+            (55, -70),
+            (56, -70),
+            (57, -90),
+            (58, -90),
+            (59, 270),
+            (60, 270),
+        ];
+        let mut v = FapValues::default();
+        for (fap, value) in SMILE {
+            v.set(fap, value);
+        }
+        v
+    }
+
+    /// A serial frame of `framed_len` bytes at `baud`, 8N1.
+    pub fn serial(framed_len: usize, baud: u32) -> LinkCost {
+        LinkCost {
+            frames: 1,
+            max_rate_hz: f64::from(baud) / (10.0 * framed_len as f64),
+        }
+    }
+
+    /// Worst-case stuff bits over `n` stuffed bits.
+    fn stuff(n: usize) -> usize {
+        n.saturating_sub(1) / 4
+    }
+
+    /// Data lengths of the frames of a `len`-byte message.
+    fn frame_lens(len: usize, kind: CanKind) -> impl Iterator<Item = usize> {
+        let per = kind.payload_per_frame();
+        let count = kind.frame_count(len);
+        (0..count).map(move |i| {
+            if i + 1 < count {
+                per + 1
+            } else {
+                kind.frame_len(len - i * per + 1)
+            }
+        })
+    }
+
+    /// A `len`-byte message on classic CAN at `bitrate`.
+    pub fn can_classic(len: usize, bitrate: u32) -> LinkCost {
+        let bits: usize = frame_lens(len, CanKind::Classic)
+            .map(|n| 67 + 8 * n + stuff(54 + 8 * n))
+            .sum();
+        LinkCost {
+            frames: CanKind::Classic.frame_count(len),
+            max_rate_hz: f64::from(bitrate) / bits as f64,
+        }
+    }
+
+    /// A `len`-byte message on CAN FD at `nominal` / `data` bit/s.
+    pub fn can_fd(len: usize, nominal: u32, data: u32) -> LinkCost {
+        let t: f64 = frame_lens(len, CanKind::Fd)
+            .map(|n| {
+                let crc = if n <= 16 { 17 } else { 21 };
+                let dynamic = 5 + 8 * n;
+                let fixed = 4 + crc;
+                let d = dynamic + stuff(dynamic) + fixed + fixed.div_ceil(4);
+                (36 + stuff(36) + 13) as f64 / f64::from(nominal) + d as f64 / f64::from(data)
+            })
+            .sum();
+        LinkCost {
+            frames: CanKind::Fd.frame_count(len),
+            max_rate_hz: 1.0 / t,
+        }
+    }
 }

@@ -3,7 +3,7 @@
 #![no_main]
 
 use fapstream_protocol::can::CanKind;
-use fapstream_protocol::{CanFrame, Reassembler};
+use fapstream_protocol::can::{CanFrame, Reassembler};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -2,7 +2,7 @@
 //! decode to the same data.
 #![no_main]
 
-use fapstream_protocol::cobs;
+use fapstream_protocol::serial::cobs;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -3,7 +3,7 @@
 //! `body_len` and a correct CRC first, so the body decoders behind the CRC are reached.
 #![no_main]
 
-use fapstream_protocol::{MAX_MESSAGE_LEN, Message, crc::crc32c};
+use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message, crc32c};
 use libfuzzer_sys::fuzz_target;
 
 fn check(bytes: &[u8]) {

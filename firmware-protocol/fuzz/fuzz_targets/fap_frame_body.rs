@@ -2,7 +2,7 @@
 //! agree with each other.
 #![no_main]
 
-use fapstream_protocol::{FapFrame, FapFrameView};
+use fapstream_protocol::message::{FapFrame, FapFrameView};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

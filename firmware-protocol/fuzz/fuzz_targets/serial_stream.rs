@@ -2,7 +2,7 @@
 //! both ways give the same results and the same counters.
 #![no_main]
 
-use fapstream_protocol::SerialReceiver;
+use fapstream_protocol::serial::SerialReceiver;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -9,11 +9,11 @@
 // C-ABI entry points that only have to link; their callers pass valid buffers.
 #![allow(clippy::not_unsafe_ptr_arg_deref)]
 use core::panic::PanicInfo;
-use fapstream_protocol::can::CanKind;
+use fapstream_protocol::FapValues;
+use fapstream_protocol::can::{CanFrame, CanKind, Reassembler};
 use fapstream_protocol::device::*;
-use fapstream_protocol::{
-    Body, CanFrame, FapValues, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, serial,
-};
+use fapstream_protocol::message::{Body, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::serial::{self, SerialReceiver};
 unsafe extern "C" {
     fn a_panic_path_survived() -> !;
 }

@@ -364,10 +364,15 @@ impl fmt::Display for CalibrationError {
     }
 }
 
-#[cfg(feature = "std")]
-impl std::error::Error for ChannelError {}
-#[cfg(feature = "std")]
-impl std::error::Error for CalibrationError {}
+impl core::error::Error for ChannelError {}
+impl core::error::Error for CalibrationError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            CalibrationError::Channel { error, .. } => Some(error),
+            _ => None,
+        }
+    }
+}
 
 /// Validates a whole table for a head holding at most `capacity` channels.
 pub fn validate_table(channels: &[ChannelConfig], capacity: usize) -> Result<(), CalibrationError> {

@@ -7,9 +7,9 @@ use super::calibration::{CalibrationError, ChannelConfig, validate_table};
 use super::command::{ApplyOutcome, DeviceCommand, Mode};
 use super::counters::{Counters, bump};
 use super::follower::{Motion, follow};
-use super::sequence::{SeqOrder, compare};
 use super::watchdog::{DEFAULT_FRAME_PERIOD_US, clamp_timeout_ms, period_for_rate_hz, timeout_us};
 use crate::fap_set::{FAP_COUNT, FapMask, FapValues};
+use crate::message::{SeqOrder, seq_order};
 
 /// Settings of a head that are not per channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -144,7 +144,7 @@ impl<const N: usize> Head<N> {
     /// Motion is first advanced to `now_us` (so the result does not depend on how often
     /// [`Head::tick`] runs). During an emergency stop or while parked the frame is counted
     /// and ignored. Otherwise a frame whose sequence number is not newer than the last
-    /// applied one (serial-number arithmetic, see [`super::sequence`]) is dropped and
+    /// applied one (serial-number arithmetic, see [`crate::message::seq_order`]) is dropped and
     /// counted. A newer frame updates the held value of every FAP 3..=68 in its mask — FAPs
     /// outside the mask keep their last value ("hold") — recomputes every channel's target
     /// and feeds the watchdog.
@@ -387,7 +387,7 @@ impl<const N: usize> Head<N> {
             Mode::Idle | Mode::Following | Mode::Watchdog => {}
         }
         if let Some(last) = self.seq_ref {
-            match compare(seq, last) {
+            match seq_order(seq, last) {
                 SeqOrder::Duplicate => {
                     bump(&mut self.counters.duplicates_dropped);
                     return Err(ApplyOutcome::Duplicate);
@@ -417,7 +417,7 @@ impl<const N: usize> Head<N> {
     /// Gap accounting against the newest sequence number seen on the link.
     fn observe(&mut self, seq: u16) {
         if let Some(seen) = self.seen_ref {
-            match compare(seq, seen) {
+            match seq_order(seq, seen) {
                 SeqOrder::Newer { skipped } => {
                     if skipped > 0 {
                         bump(&mut self.counters.out_of_order);

@@ -1,13 +1,12 @@
 //! The device core: what a head's firmware (and fapstream's simulated head) runs between
 //! the decoded frames and the actuators.
 //!
-//! - [`calibration`]: per-channel mapping from FAPs to a device position (one FAP or a
+//! - calibration: per-channel mapping from FAPs to a device position (one FAP or a
 //!   weighted sum of up to [`MAX_TERMS`], gain, offset, inversion about neutral, clamping to
 //!   min / max) and its validation with typed errors;
-//! - [`follower`]: the slew-limited follower (velocity and acceleration limits, exact for
+//! - the follower ([`follow`]): the slew-limited follower (velocity and acceleration limits, exact for
 //!   any tick interval, stops on the target);
-//! - [`sequence`]: 16-bit sequence numbers with wrap-around;
-//! - [`watchdog`]: the frame-silence timeout rule;
+//! - the watchdog: the frame-silence timeout rule;
 //! - [`Head`]: all of it together, with [`DeviceCommand`]s and [`Counters`] for telemetry.
 //!
 //! # Semantics
@@ -50,18 +49,26 @@
     clippy::unimplemented
 )]
 
-pub mod calibration;
-pub mod command;
-pub mod counters;
-pub mod follower;
-pub mod head;
-pub mod sequence;
-pub mod watchdog;
+mod calibration;
+mod command;
+mod counters;
+mod dispatch;
+mod follower;
+mod head;
+mod watchdog;
 
 pub use calibration::{
-    CalibrationError, ChannelConfig, ChannelError, FapTerm, FapTerms, Field, MAX_TERMS, TravelRange,
+    CalibrationError, ChannelConfig, ChannelError, FIRST_CHANNEL_FAP, FapTerm, FapTerms, Field,
+    LAST_CHANNEL_FAP, MAX_TERMS, TravelRange, validate_table,
 };
-pub use command::{ApplyOutcome, DeviceCommand, Mode};
+pub use command::{
+    ApplyOutcome, DeviceCommand, MAX_WATCHDOG_TIMEOUT_MS, MIN_WATCHDOG_TIMEOUT_MS, Mode,
+};
 pub use counters::Counters;
+pub use dispatch::{Handled, device_hello, handle, head_values, telemetry, telemetry_message};
 pub use follower::{Motion, SlewLimits, follow};
 pub use head::{Channel, Head, HeadConfig, Status};
+pub use watchdog::{
+    DEFAULT_FRAME_PERIOD_US, WATCHDOG_FRAME_PERIODS, clamp_timeout_ms, period_for_rate_hz,
+    timeout_us,
+};

@@ -15,13 +15,12 @@ use core::panic::PanicInfo;
 use core::ptr::addr_of;
 
 use cortex_m_rt::entry;
-use fapstream_protocol::can::CanKind;
+use fapstream_protocol::can::{CanFrame, CanKind, Reassembler};
 use fapstream_protocol::device::{
-    ChannelConfig, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
+    ChannelConfig, FapTerms, Head, HeadConfig, SlewLimits, TravelRange, handle, telemetry_message,
 };
-use fapstream_protocol::device_map::{handle, telemetry_message};
-use fapstream_protocol::serial::{self, MAX_FRAME_LEN};
-use fapstream_protocol::{CanFrame, Header, Reassembler, SerialReceiver};
+use fapstream_protocol::message::Header;
+use fapstream_protocol::serial::{self, MAX_FRAME_LEN, SerialReceiver};
 
 unsafe extern "C" {
     /// Deliberately undefined: referencing it fails the link.

@@ -1,13 +1,13 @@
 //! [`Message`]: a validated header plus one body, encoded to and decoded from the exact
 //! bytes that every link carries (the UDP datagram; the COBS and CAN payloads).
 
-use crate::error::Error;
-use crate::fap_frame::FapFrame;
-use crate::header::{
+use super::bodies::{ChannelTargets, Command, Heartbeat, Hello, Telemetry};
+use super::fap_frame::FapFrame;
+use super::header::{
     CRC_LEN, HEADER_LEN, Header, MAX_BODY_LEN, MessageType, PROTOCOL_VERSION, Packet, emit_crc,
     emit_header, flags,
 };
-use crate::messages::{ChannelTargets, Command, Heartbeat, Hello, Telemetry};
+use crate::error::Error;
 
 /// The body of a message, one variant per [`MessageType`].
 #[derive(Clone, Debug, PartialEq)]

@@ -7,29 +7,29 @@
 use crate::error::Error;
 
 /// Values per block (the last block of a frame may hold fewer).
-pub const BLOCK: usize = 8;
+pub(crate) const BLOCK: usize = 8;
 /// Bits of a block's width field.
-pub const WIDTH_BITS: u32 = 6;
+pub(crate) const WIDTH_BITS: u32 = 6;
 /// Largest valid width.
-pub const MAX_WIDTH: u32 = 32;
+pub(crate) const MAX_WIDTH: u32 = 32;
 
 /// Zigzag code of `v`: 0, -1, 1, -2, 2 ... map to 0, 1, 2, 3, 4 ...
-pub const fn zigzag(v: i32) -> u32 {
+pub(crate) const fn zigzag(v: i32) -> u32 {
     ((v << 1) ^ (v >> 31)) as u32
 }
 
 /// Inverse of [`zigzag`].
-pub const fn unzigzag(u: u32) -> i32 {
+pub(crate) const fn unzigzag(u: u32) -> i32 {
     ((u >> 1) as i32) ^ -((u & 1) as i32)
 }
 
 /// Bits needed for `u` (0 for 0).
-pub const fn bit_width(u: u32) -> u32 {
+pub(crate) const fn bit_width(u: u32) -> u32 {
     32 - u.leading_zeros()
 }
 
 /// The bytes that `values` take once packed in blocks.
-pub fn packed_len(values: &[i32]) -> usize {
+pub(crate) fn packed_len(values: &[i32]) -> usize {
     let mut bits = 0usize;
     for block in values.chunks(BLOCK) {
         let w = block_width(block);
@@ -51,7 +51,7 @@ const MAX_VALUES: usize = 68;
 const SCRATCH: usize = (9 * 6 + MAX_VALUES * 32) / 8 + 16;
 
 /// Packs `values` (at most 68) into `out`; returns the bytes written.
-pub fn pack(values: &[i32], out: &mut [u8]) -> Result<usize, Error> {
+pub(crate) fn pack(values: &[i32], out: &mut [u8]) -> Result<usize, Error> {
     if values.len() > MAX_VALUES {
         return Err(Error::InvalidField("fap value count"));
     }
@@ -110,20 +110,20 @@ fn put_word(buf: &mut [u8], pos: usize, word: u32) -> Result<(), Error> {
 
 /// Reads bit fields LSB-first from a byte slice, at any bit position.
 #[derive(Clone, Copy, Debug)]
-pub struct BitReader<'a> {
+pub(crate) struct BitReader<'a> {
     bytes: &'a [u8],
     bit: usize,
 }
 
 impl<'a> BitReader<'a> {
     /// A reader at bit 0 of `bytes`.
-    pub const fn new(bytes: &'a [u8]) -> Self {
+    pub(crate) const fn new(bytes: &'a [u8]) -> Self {
         BitReader { bytes, bit: 0 }
     }
 
     /// Reads `width` (<= 32) bits; `None` past the end of the bytes.
     #[inline]
-    pub fn read(&mut self, width: u32) -> Option<u32> {
+    pub(crate) fn read(&mut self, width: u32) -> Option<u32> {
         let end = self.bit + width as usize;
         if end > self.bytes.len() * 8 {
             return None;
@@ -147,7 +147,7 @@ impl<'a> BitReader<'a> {
     }
 
     /// Moves on by `bits` bits; `None` (and no move) past the end.
-    pub fn skip(&mut self, bits: usize) -> Option<()> {
+    pub(crate) fn skip(&mut self, bits: usize) -> Option<()> {
         let end = self.bit.checked_add(bits)?;
         if end > self.bytes.len() * 8 {
             return None;
@@ -157,7 +157,7 @@ impl<'a> BitReader<'a> {
     }
 
     /// Checks that only zero padding bits, less than one byte of them, remain.
-    pub fn check_end(&self) -> Result<(), Error> {
+    pub(crate) fn check_end(&self) -> Result<(), Error> {
         let total = self.bytes.len() * 8;
         if total - self.bit >= 8 {
             return Err(Error::BadLength);
@@ -173,7 +173,7 @@ impl<'a> BitReader<'a> {
 /// Walks the block structure of `count` packed values without decoding them; returns the
 /// reader positioned after the last value, or an error if the bytes are too short or a width
 /// is above 32.
-pub fn skip_values<'a>(bytes: &'a [u8], count: usize) -> Result<BitReader<'a>, Error> {
+pub(crate) fn skip_values<'a>(bytes: &'a [u8], count: usize) -> Result<BitReader<'a>, Error> {
     let mut r = BitReader::new(bytes);
     let mut left = count;
     while left > 0 {
@@ -240,7 +240,7 @@ impl Stream<'_> {
 
 /// Decodes `out.len()` packed values from `bytes` and checks that nothing but zero padding,
 /// less than one byte, follows.
-pub fn unpack(bytes: &[u8], out: &mut [i32]) -> Result<(), Error> {
+pub(crate) fn unpack(bytes: &[u8], out: &mut [i32]) -> Result<(), Error> {
     let mut r = Stream {
         bytes,
         pos: 0,

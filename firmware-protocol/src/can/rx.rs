@@ -8,8 +8,8 @@ use heapless::Vec;
 
 use crate::can::{CanFrame, CanId, CanKind, TAIL_EOT, TAIL_SOT, TAIL_TID, TAIL_TOGGLE};
 use crate::error::{CanError, Error};
-use crate::header::{CRC_LEN, HEADER_LEN, MAX_MESSAGE_LEN};
 use crate::message::Message;
+use crate::message::{CRC_LEN, HEADER_LEN, MAX_MESSAGE_LEN};
 
 /// Longest reassembled transfer: the longest message plus CAN FD padding.
 const MAX_TRANSFER: usize = MAX_MESSAGE_LEN + 64;

@@ -5,24 +5,24 @@
 //! | 9 | 68-bit FAP mask, little-endian (bit n-1 = FAP n; bits 68..71 zero) |
 //! | 2 | FAP 1 viseme, present iff FAP 1 is in the mask |
 //! | 3 | FAP 2 expression, present iff FAP 2 is in the mask |
-//! | rest | the values of the masked FAPs 3..=68, ascending, bit-packed ([`crate::bitpack`]) |
+//! | rest | the values of the masked FAPs 3..=68, ascending, bit-packed (`PROTOCOL.md` §5.3) |
 
-use crate::bitpack::{self, BLOCK, BitReader, MAX_WIDTH, WIDTH_BITS, unzigzag};
+use super::bitpack::{self, BLOCK, BitReader, MAX_WIDTH, WIDTH_BITS, unzigzag};
 use crate::error::Error;
 use crate::fap_set::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};
 
 /// Bytes of the mask field.
-pub const MASK_LEN: usize = 9;
+pub(crate) const MASK_LEN: usize = 9;
 /// Bytes of the FAP 1 (viseme) field.
-pub const VISEME_LEN: usize = 2;
+pub(crate) const VISEME_LEN: usize = 2;
 /// Bytes of the FAP 2 (expression) field.
-pub const EXPRESSION_LEN: usize = 3;
+pub(crate) const EXPRESSION_LEN: usize = 3;
 /// Highest viseme id.
-pub const MAX_VISEME: u8 = 14;
+pub(crate) const MAX_VISEME: u8 = 14;
 /// Highest expression id.
-pub const MAX_EXPRESSION: u8 = 6;
+pub(crate) const MAX_EXPRESSION: u8 = 6;
 /// Highest blend or intensity.
-pub const MAX_LEVEL: u8 = 63;
+pub(crate) const MAX_LEVEL: u8 = 63;
 
 /// One frame of FAPs: the validated representation of a FapFrame body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -34,13 +34,21 @@ pub struct FapFrame {
     pub values: FapValues,
 }
 
-/// Writes the mask.
-pub fn encode_mask(mask: FapMask, out: &mut [u8]) {
-    out[..MASK_LEN].copy_from_slice(&mask.bits().to_le_bytes()[..MASK_LEN]);
+/// Writes the mask into the first [`MASK_LEN`] bytes of `out`
+/// ([`Error::BufferTooSmall`] if `out` is shorter).
+pub(crate) fn encode_mask(mask: FapMask, out: &mut [u8]) -> Result<(), Error> {
+    let dst = out
+        .first_chunk_mut::<MASK_LEN>()
+        .ok_or(Error::BufferTooSmall)?;
+    let bits = mask.bits().to_le_bytes();
+    for (d, b) in dst.iter_mut().zip(bits) {
+        *d = b;
+    }
+    Ok(())
 }
 
 /// Reads and validates a mask.
-pub fn decode_mask(bytes: &[u8]) -> Result<FapMask, Error> {
+pub(crate) fn decode_mask(bytes: &[u8]) -> Result<FapMask, Error> {
     let src = bytes.get(..MASK_LEN).ok_or(Error::BadLength)?;
     let mut raw = [0u8; 16];
     raw[..MASK_LEN].copy_from_slice(src);
@@ -161,10 +169,7 @@ impl FapFrame {
     /// Encodes the body into `out`; returns its length.
     pub fn encode_body(&self, out: &mut [u8]) -> Result<usize, Error> {
         let m = self.values.mask;
-        if out.len() < MASK_LEN {
-            return Err(Error::BufferTooSmall);
-        }
-        encode_mask(m, out);
+        encode_mask(m, out)?;
         let mut pos = MASK_LEN;
         if m.contains(1) {
             let b = encode_viseme(&self.values.viseme)?;
@@ -377,6 +382,30 @@ mod tests {
             FapFrameView::parse(&buf[..n - 1]).unwrap_err(),
             Error::BadLength
         );
+    }
+
+    #[test]
+    fn mask_encoder_reports_a_short_buffer() {
+        let mut short = [0u8; MASK_LEN - 1];
+        assert_eq!(
+            encode_mask(FapMask::all(), &mut short),
+            Err(Error::BufferTooSmall)
+        );
+        let mut exact = [0u8; MASK_LEN];
+        assert_eq!(encode_mask(FapMask::all(), &mut exact), Ok(()));
+        assert_eq!(decode_mask(&exact), Ok(FapMask::all()));
+        let f = FapFrame {
+            key_frame: false,
+            values: FapValues::default(),
+        };
+        for len in 0..MASK_LEN {
+            let mut buf = [0u8; MASK_LEN];
+            assert_eq!(
+                f.encode_body(&mut buf[..len]),
+                Err(Error::BufferTooSmall),
+                "{len}"
+            );
+        }
     }
 
     #[test]

@@ -21,7 +21,7 @@ pub enum SeqOrder {
 }
 
 /// Compares `seq` with the reference `last` in serial-number arithmetic.
-pub const fn compare(seq: u16, last: u16) -> SeqOrder {
+pub const fn seq_order(seq: u16, last: u16) -> SeqOrder {
     let diff = seq.wrapping_sub(last);
     if diff == 0 {
         SeqOrder::Duplicate
@@ -34,9 +34,9 @@ pub const fn compare(seq: u16, last: u16) -> SeqOrder {
     }
 }
 
-/// Whether `seq` is strictly newer than `last` (see [`compare`]).
-pub const fn is_newer(seq: u16, last: u16) -> bool {
-    matches!(compare(seq, last), SeqOrder::Newer { .. })
+/// Whether `seq` is strictly newer than `last` (see [`seq_order`]).
+pub const fn seq_newer(seq: u16, last: u16) -> bool {
+    matches!(seq_order(seq, last), SeqOrder::Newer { .. })
 }
 
 #[cfg(test)]
@@ -45,12 +45,12 @@ mod tests {
 
     #[test]
     fn wrap_and_halfway() {
-        assert_eq!(compare(0, 65535), SeqOrder::Newer { skipped: 0 });
-        assert_eq!(compare(5, 65530), SeqOrder::Newer { skipped: 10 });
-        assert_eq!(compare(65535, 0), SeqOrder::Older);
-        assert_eq!(compare(7, 7), SeqOrder::Duplicate);
-        assert_eq!(compare(32767, 0), SeqOrder::Newer { skipped: 32766 });
-        assert_eq!(compare(32768, 0), SeqOrder::Older);
-        assert!(!is_newer(3, 3));
+        assert_eq!(seq_order(0, 65535), SeqOrder::Newer { skipped: 0 });
+        assert_eq!(seq_order(5, 65530), SeqOrder::Newer { skipped: 10 });
+        assert_eq!(seq_order(65535, 0), SeqOrder::Older);
+        assert_eq!(seq_order(7, 7), SeqOrder::Duplicate);
+        assert_eq!(seq_order(32767, 0), SeqOrder::Newer { skipped: 32766 });
+        assert_eq!(seq_order(32768, 0), SeqOrder::Older);
+        assert!(!seq_newer(3, 3));
     }
 }

@@ -8,9 +8,9 @@
 //! alternating), bits 4..0 transfer id = the message's sequence number mod 32.
 
 use crate::error::{CanError, Error};
-use crate::header::{MessageType, Packet, flags};
 use crate::message::Body;
-use crate::messages::Command;
+use crate::message::Command;
+use crate::message::{MessageType, Packet, flags};
 
 /// Tail byte: start of transfer.
 pub const TAIL_SOT: u8 = 0x80;
@@ -188,7 +188,7 @@ pub struct Segmenter<'a> {
 }
 
 impl<'a> Segmenter<'a> {
-    /// Segments `message` (the bytes of [`Message::encode`](crate::Message::encode)) at
+    /// Segments `message` (the bytes of [`Message::encode`](crate::message::Message::encode)) at
     /// `priority` (0..=7). The identifier's type, head id and direction come from the header.
     pub fn new(message: &'a [u8], priority: u8, kind: CanKind) -> Result<Self, Error> {
         if priority > PRIORITY_LOWEST {

@@ -3,9 +3,9 @@
 
 use heapless::Vec;
 
+use super::fap_frame::{MASK_LEN, decode_mask, encode_mask};
 use crate::cursor::{Reader, Writer};
 use crate::error::Error;
-use crate::fap_frame::{MASK_LEN, decode_mask, encode_mask};
 use crate::fap_set::FapMask;
 
 /// Most channels one ChannelTargets or Telemetry message carries.
@@ -57,7 +57,7 @@ impl Hello {
         w.u16(self.max_rate_hz)?;
         w.u16(self.capabilities)?;
         let mut mask = [0u8; MASK_LEN];
-        encode_mask(self.faps_supported, &mut mask);
+        encode_mask(self.faps_supported, &mut mask)?;
         w.put(&mask)?;
         Ok(w.len())
     }

@@ -5,11 +5,11 @@
 use heapless::Vec;
 
 use crate::device::{ApplyOutcome, Counters, DeviceCommand, Head, Mode};
-use crate::fap_frame::FapFrame;
 use crate::fap_set::{FapMask, FapValues};
-use crate::header::{Header, PROTOCOL_VERSION};
+use crate::message::FapFrame;
 use crate::message::{Body, Message};
-use crate::messages::{Command, Hello, MAX_CHANNELS, Telemetry, TelemetryCounters, capabilities};
+use crate::message::{Command, Hello, MAX_CHANNELS, Telemetry, TelemetryCounters, capabilities};
+use crate::message::{Header, PROTOCOL_VERSION};
 
 impl From<Command> for DeviceCommand {
     fn from(c: Command) -> Self {
@@ -143,14 +143,18 @@ pub fn handle<const N: usize>(
     now_us: u64,
 ) -> Handled {
     let h = &msg.header;
-    if h.from_device || (h.head_id != head_id && h.head_id != crate::BROADCAST_HEAD) {
+    if h.from_device || (h.head_id != head_id && h.head_id != crate::message::BROADCAST_HEAD) {
         return Handled::Ignored;
     }
     match &msg.body {
         Body::FapFrame(f) => {
             Handled::Frame(head.apply(h.seq, h.timestamp_us, &head_values(f), now_us))
         }
-        Body::Command(c) => Handled::Command(head.command((*c).into(), now_us)),
+        Body::Command(c) => {
+            // Every valid message from the host is noted, so it is never counted as a gap.
+            head.note_sequence(h.seq);
+            Handled::Command(head.command((*c).into(), now_us))
+        }
         Body::Hello(hello) => {
             head.reset_sequence();
             head.set_frame_rate_hz(u32::from(hello.max_rate_hz));

@@ -14,7 +14,7 @@
 //! | 12 | n | body |
 //! | 12 + n | 4 | CRC-32C of bytes 0 .. 12 + n |
 
-use crate::crc::crc32c;
+use super::crc::crc32c;
 use crate::error::Error;
 
 /// The protocol version this crate speaks (header byte 0).
@@ -23,7 +23,7 @@ pub const PROTOCOL_VERSION: u8 = 1;
 pub const HEADER_LEN: usize = 12;
 /// Bytes of the CRC-32C trailer.
 pub const CRC_LEN: usize = 4;
-/// The longest body of any message, of any version (a worst-case [`FapFrame`](crate::FapFrame)).
+/// The longest body of any message, of any version (a worst-case [`FapFrame`](crate::message::FapFrame)).
 pub const MAX_BODY_LEN: usize = 285;
 /// The longest message: header, body and CRC.
 pub const MAX_MESSAGE_LEN: usize = HEADER_LEN + MAX_BODY_LEN + CRC_LEN;
@@ -44,17 +44,17 @@ pub mod flags {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum MessageType {
-    /// Version and capability announcement ([`Hello`](crate::Hello)).
+    /// Version and capability announcement ([`Hello`](crate::message::Hello)).
     Hello = 0x01,
-    /// Liveness and sender state ([`Heartbeat`](crate::Heartbeat)).
+    /// Liveness and sender state ([`Heartbeat`](crate::message::Heartbeat)).
     Heartbeat = 0x02,
-    /// One frame of FAP values ([`FapFrame`](crate::FapFrame)).
+    /// One frame of FAP values ([`FapFrame`](crate::message::FapFrame)).
     FapFrame = 0x10,
-    /// Calibrated actuator targets ([`ChannelTargets`](crate::ChannelTargets)).
+    /// Calibrated actuator targets ([`ChannelTargets`](crate::message::ChannelTargets)).
     ChannelTargets = 0x11,
-    /// A command to a device ([`Command`](crate::Command)).
+    /// A command to a device ([`Command`](crate::message::Command)).
     Command = 0x20,
-    /// Counters and positions from a device ([`Telemetry`](crate::Telemetry)).
+    /// Counters and positions from a device ([`Telemetry`](crate::message::Telemetry)).
     Telemetry = 0x30,
 }
 
@@ -97,21 +97,14 @@ pub struct Header {
     pub from_device: bool,
 }
 
-/// True if sequence number `a` is newer than `b` under 16-bit wrap-around (RFC 1982 serial
-/// number arithmetic: `a` is newer if it is 1..=32767 steps after `b`).
-pub const fn seq_newer(a: u16, b: u16) -> bool {
-    let d = a.wrapping_sub(b);
-    d != 0 && d < 0x8000
-}
-
 mod field {
-    pub const VERSION: usize = 0;
-    pub const TYPE: usize = 1;
-    pub const FLAGS: usize = 2;
-    pub const HEAD: usize = 3;
-    pub const SEQ: usize = 4;
-    pub const TIME: usize = 6;
-    pub const BODY_LEN: usize = 10;
+    pub(super) const VERSION: usize = 0;
+    pub(super) const TYPE: usize = 1;
+    pub(super) const FLAGS: usize = 2;
+    pub(super) const HEAD: usize = 3;
+    pub(super) const SEQ: usize = 4;
+    pub(super) const TIME: usize = 6;
+    pub(super) const BODY_LEN: usize = 10;
 }
 
 /// A zero-copy view of one message (header, body, CRC) in a byte buffer.
@@ -299,17 +292,6 @@ pub(crate) fn emit_crc(buf: &mut [u8], len: usize) -> Result<usize, Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn seq_wraps() {
-        assert!(seq_newer(1, 0));
-        assert!(seq_newer(0, 65535));
-        assert!(seq_newer(10, 65530));
-        assert!(!seq_newer(65530, 10));
-        assert!(!seq_newer(5, 5));
-        assert!(!seq_newer(0x8000, 0));
-        assert!(seq_newer(0x7FFF, 0));
-    }
 
     #[test]
     fn lengths_checked() {

@@ -4,10 +4,12 @@
 //! stream back into messages, resynchronising at the next `0x00` after any damage and
 //! counting every frame and byte it threw away.
 
-use crate::cobs::{self, StreamDecoder};
+pub mod cobs;
+
 use crate::error::Error;
-use crate::header::MAX_MESSAGE_LEN;
+use crate::message::MAX_MESSAGE_LEN;
 use crate::message::Message;
+use cobs::StreamDecoder;
 
 /// The longest serial frame: COBS of the longest message plus the delimiter.
 pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_MESSAGE_LEN) + 1;
