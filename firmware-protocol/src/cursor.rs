@@ -36,16 +36,6 @@ impl<'a> Reader<'a> {
         Ok(u32::from_le_bytes(self.take()?))
     }
 
-    /// A finite f32; NaN and infinities are [`Error::InvalidField`] named `field`.
-    pub(crate) fn finite_f32(&mut self, field: &'static str) -> Result<f32, Error> {
-        let v = f32::from_le_bytes(self.take()?);
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(Error::InvalidField(field))
-        }
-    }
-
     /// Checks that every byte was read.
     pub(crate) fn finish(&self) -> Result<(), Error> {
         if self.pos == self.bytes.len() {

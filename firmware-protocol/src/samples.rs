@@ -11,10 +11,40 @@ use heapless::Vec;
 use crate::fap_set::{Expression, FapValues, Viseme};
 use crate::message::FapFrame;
 use crate::message::Header;
-use crate::message::{Body, Message};
 use crate::message::{
-    ChannelTargets, Command, Heartbeat, Hello, Telemetry, TelemetryCounters, capabilities,
+    AckResult, ChannelTargets, Command, CommandAck, CommandKind, Heartbeat, Hello, Identity,
+    Telemetry, TelemetryCounters, capabilities, links,
 };
+use crate::message::{Body, Message};
+
+/// The host session of the sample messages.
+pub const SESSION: u32 = 0x5EED_0001;
+
+/// A host Hello of session [`SESSION`] streaming at `rate_hz`.
+pub fn host_hello(rate_hz: u16) -> Hello {
+    Hello {
+        min_version: 1,
+        max_version: 1,
+        channel_count: 0,
+        max_rate_hz: rate_hz,
+        capabilities: capabilities::FAP_FRAMES | capabilities::CHANNEL_TARGETS,
+        faps_supported: crate::fap_set::FapMask::all(),
+        session: SESSION,
+        identity: Identity::default(),
+        links: links::SERIAL,
+        heartbeat_interval_ms: 100,
+        telemetry_interval_ms: 100,
+        playout_delay_ms: 0,
+    }
+}
+
+/// A command message of session [`SESSION`] with command sequence number `seq`.
+pub fn command(kind: CommandKind, seq: u16) -> Message {
+    Message::new(
+        header(seq, false),
+        Body::Command(Command::new(kind, SESSION)),
+    )
+}
 
 /// The FAPs measured in angle units (1e-5 rad): eyeball yaw/pitch, tongue roll, head pitch,
 /// yaw and roll.
@@ -107,7 +137,7 @@ pub fn fap_message(values: FapValues, key_frame: bool, seq: u16) -> Message {
 }
 
 /// Named sample messages, one or more of every type, used for the test vectors.
-pub fn messages() -> [(&'static str, Message); 13] {
+pub fn messages() -> [(&'static str, Message); 15] {
     let mut hl = FapValues::default();
     hl.mask.set(1, true);
     hl.viseme = Viseme {
@@ -132,8 +162,22 @@ pub fn messages() -> [(&'static str, Message); 13] {
         max_version: 1,
         channel_count: 12,
         max_rate_hz: 100,
-        capabilities: capabilities::FAP_FRAMES | capabilities::TELEMETRY,
+        capabilities: capabilities::FAP_FRAMES
+            | capabilities::CHANNEL_TARGETS
+            | capabilities::TELEMETRY
+            | capabilities::CAN_FD,
         faps_supported: smile(1.0).mask,
+        session: SESSION,
+        identity: Identity {
+            vendor_id: 0x0F5A,
+            model_id: 0x0102,
+            firmware: [1, 4, 2],
+            unique_id: 0x0123_4567_89AB_CDEF,
+        },
+        links: links::SERIAL | links::CAN,
+        heartbeat_interval_ms: 100,
+        telemetry_interval_ms: 200,
+        playout_delay_ms: 0,
     };
     let mut targets = Vec::new();
     let mut positions = Vec::new();
@@ -155,24 +199,17 @@ pub fn messages() -> [(&'static str, Message); 13] {
             watchdog_trips: 1,
             ignored_estop: 5,
             ignored_parked: 0,
+            link_dropped: 9,
+            auth_rejected: 0,
         },
+        channel_count: 12,
         first_channel: 0,
         positions,
     };
     [
         (
             "hello_host",
-            Message::new(
-                header(0, false),
-                Body::Hello(Hello {
-                    min_version: 1,
-                    max_version: 1,
-                    channel_count: 0,
-                    max_rate_hz: 60,
-                    capabilities: capabilities::FAP_FRAMES | capabilities::CHANNEL_TARGETS,
-                    faps_supported: crate::fap_set::FapMask::all(),
-                }),
-            ),
+            Message::new(header(0, false), Body::Hello(host_hello(60))),
         ),
         (
             "hello_device",
@@ -205,23 +242,42 @@ pub fn messages() -> [(&'static str, Message); 13] {
                 }),
             ),
         ),
-        (
-            "command_go_neutral",
-            Message::new(header(5, false), Body::Command(Command::GoNeutral)),
-        ),
+        ("command_go_neutral", command(CommandKind::GoNeutral, 0)),
         (
             "command_emergency_stop",
-            Message::new(header(6, false), Body::Command(Command::EmergencyStop)),
+            command(CommandKind::EmergencyStop, 1),
         ),
-        (
-            "command_resume",
-            Message::new(header(8, false), Body::Command(Command::Resume)),
-        ),
+        ("command_resume", command(CommandKind::Resume, 2)),
         (
             "command_set_watchdog",
+            command(CommandKind::SetWatchdogTimeout { ms: 250 }, 3),
+        ),
+        (
+            "command_ack_accepted",
             Message::new(
-                header(9, false),
-                Body::Command(Command::SetWatchdogTimeout { ms: 250 }),
+                header(1, true),
+                Body::CommandAck(CommandAck {
+                    code: 2,
+                    result: AckResult::Accepted,
+                    mode: 4,
+                    command_seq: 1,
+                    session: SESSION,
+                    watchdog_timeout_ms: 120,
+                }),
+            ),
+        ),
+        (
+            "command_ack_stale",
+            Message::new(
+                header(2, true),
+                Body::CommandAck(CommandAck {
+                    code: 3,
+                    result: AckResult::Stale,
+                    mode: 4,
+                    command_seq: 65_535,
+                    session: SESSION,
+                    watchdog_timeout_ms: 250,
+                }),
             ),
         ),
         (

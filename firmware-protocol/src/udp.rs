@@ -5,13 +5,12 @@
 //! the host; these helpers only name the rule.
 
 use crate::error::Error;
-use crate::message::MAX_MESSAGE_LEN;
-use crate::message::Message;
+use crate::message::{MAX_SIGNED_MESSAGE_LEN, Message};
 
-/// Recommended UDP port of a device.
+/// The UDP port a device listens on, unless configured otherwise (`PROTOCOL.md` §6.2).
 pub const DEFAULT_PORT: u16 = 47_268;
-/// The longest datagram (the longest message); receive buffers of this size suffice.
-pub const MAX_DATAGRAM_LEN: usize = MAX_MESSAGE_LEN;
+/// The longest datagram (the longest signed message); receive buffers of this size suffice.
+pub const MAX_DATAGRAM_LEN: usize = MAX_SIGNED_MESSAGE_LEN;
 
 /// Encodes `msg` as one datagram into `out`; returns its length.
 pub fn encode_datagram(msg: &Message, out: &mut [u8]) -> Result<usize, Error> {

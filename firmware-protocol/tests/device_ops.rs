@@ -32,9 +32,7 @@ enum Op {
         values: Vec<f32>,
         dt_us: u32,
     },
-    Note {
-        seq: u16,
-    },
+    Reset,
     Command(DeviceCommand),
     Crc,
 }
@@ -45,7 +43,7 @@ fn op() -> impl Strategy<Value = Op> {
             .prop_map(|(seq, mask, values, dt_us)| Op::Frame { seq, mask, values, dt_us }),
         2 => (any::<u16>(), 0usize..6, vec(any::<f32>(), 0..6), 0u32..200_000)
             .prop_map(|(seq, first, values, dt_us)| Op::Targets { seq, first, values, dt_us }),
-        1 => any::<u16>().prop_map(|seq| Op::Note { seq }),
+        1 => Just(Op::Reset),
         3 => (0u32..2_000_000).prop_map(|dt_us| Op::Tick { dt_us }),
         1 => (0u32..100_000).prop_map(|dt_us| Op::Backwards { dt_us }),
         1 => prop_oneof![
@@ -123,7 +121,7 @@ proptest! {
                     now = now.saturating_add(u64::from(dt_us));
                     h.apply_targets(seq, now as u32, first, &values, now);
                 }
-                Op::Note { seq } => h.note_sequence(seq),
+                Op::Reset => h.reset_sequence(),
                 Op::Tick { dt_us } => {
                     now = now.saturating_add(u64::from(dt_us));
                     h.tick(now);

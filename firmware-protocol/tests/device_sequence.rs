@@ -154,29 +154,19 @@ fn reset_sequence_accepts_a_restarted_sender() {
 }
 
 #[test]
-fn other_messages_noted_between_frames_are_not_gaps() {
+fn gaps_in_the_stream_space_are_counted() {
+    // The stream (FapFrame, ChannelTargets) has a sequence space of its own (PROTOCOL.md
+    // §2): every number jumped over is a lost or late stream message.
     let mut h = head();
-    // Frame, heartbeat, frame, command, frame: one sequence counter for all types.
     assert_eq!(offer(&mut h, 100, 1, 0), ApplyOutcome::Applied);
-    h.note_sequence(101);
-    assert_eq!(offer(&mut h, 102, 1, 10), ApplyOutcome::Applied);
-    h.note_sequence(103);
-    assert_eq!(offer(&mut h, 104, 1, 20), ApplyOutcome::Applied);
+    assert_eq!(offer(&mut h, 101, 1, 10), ApplyOutcome::Applied);
     assert_eq!(h.counters().out_of_order, 0);
     assert_eq!(h.counters().frames_missed, 0);
-    // A lost heartbeat is still a gap; a frame reordered behind a heartbeat is still
-    // applied (newer than the last applied frame) and is no gap.
-    h.note_sequence(106);
-    assert_eq!(h.counters().frames_missed, 1);
-    assert_eq!(offer(&mut h, 105, 1, 30), ApplyOutcome::Applied);
+    assert_eq!(offer(&mut h, 104, 1, 20), ApplyOutcome::Applied);
     assert_eq!(h.counters().out_of_order, 1);
-    assert_eq!(h.counters().frames_missed, 1);
-    // Without noting them, the heartbeats between frames show up as missed numbers.
-    let mut plain = head();
-    for k in 0..10u16 {
-        offer(&mut plain, 2 * k, 1, u64::from(k) * 10);
-    }
-    assert_eq!(plain.counters().out_of_order, 9);
-    assert_eq!(plain.counters().frames_missed, 9);
+    assert_eq!(h.counters().frames_missed, 2);
+    // A late frame is then stale, and no further gap.
+    assert_eq!(offer(&mut h, 103, 1, 30), ApplyOutcome::Stale);
+    assert_eq!(h.counters().frames_missed, 2);
     invariant(&h.counters());
 }

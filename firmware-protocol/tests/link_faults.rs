@@ -5,7 +5,7 @@
 
 use fapstream_protocol::can::{CanError, CanFrame, Reassembler};
 use fapstream_protocol::can::{CanKind, Segmenter, TAIL_TOGGLE};
-use fapstream_protocol::message::{Body, Command, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::message::{CommandKind, MAX_MESSAGE_LEN, Message};
 use fapstream_protocol::serial::SerialReceiver;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::{Error, samples};
@@ -152,13 +152,15 @@ fn full_msgs(n: u16) -> Vec<Message> {
 fn frames_of(m: &Message, kind: CanKind) -> Vec<CanFrame> {
     let mut buf = [0u8; MAX_MESSAGE_LEN];
     let n = m.encode(&mut buf).expect("encode");
-    Segmenter::new(&buf[..n], 3, kind).expect("seg").collect()
+    Segmenter::new(&buf[..n], 3, 0, kind)
+        .expect("seg")
+        .collect()
 }
 
 fn push_all(rx: &mut Reassembler<4>, frames: &[CanFrame]) -> (Vec<Message>, Vec<Error>) {
     let (mut ok, mut bad) = (Vec::new(), Vec::new());
     for f in frames {
-        match rx.push(f) {
+        match rx.push(f, 0) {
             Some(Ok(m)) => ok.push(m),
             Some(Err(e)) => bad.push(e),
             None => {}
@@ -206,10 +208,7 @@ fn can_lost_repeated_and_reordered_frames_are_dropped() {
 #[test]
 fn can_interleaved_transfers_reassemble() {
     let frame = samples::fap_message(samples::smile(1.0), true, 10);
-    let stop = Message::new(
-        samples::header(11, false),
-        Body::Command(Command::EmergencyStop),
-    );
+    let stop = samples::command(CommandKind::EmergencyStop, 11);
     let a = frames_of(&frame, CanKind::Classic);
     let b = frames_of(&stop, CanKind::Classic);
     assert!(a.len() > 3 && b.len() > 1);
@@ -228,19 +227,19 @@ fn can_stray_and_malformed_frames_are_counted() {
     let m = full_msgs(1).remove(0);
     let f = frames_of(&m, CanKind::Fd);
     let mut rx = Reassembler::<4>::new(CanKind::Fd);
-    assert_eq!(rx.push(&f[1]), Some(Err(Error::Can(CanError::NoStart))));
+    assert_eq!(rx.push(&f[1], 0), Some(Err(Error::Can(CanError::NoStart))));
     let empty = CanFrame::new(f[0].id, &[]).expect("frame");
-    assert_eq!(rx.push(&empty), Some(Err(Error::Can(CanError::Empty))));
+    assert_eq!(rx.push(&empty, 0), Some(Err(Error::Can(CanError::Empty))));
     let odd = CanFrame::new(f[0].id, &[0; 9]).expect("frame");
     assert_eq!(
-        rx.push(&odd),
+        rx.push(&odd, 0),
         Some(Err(Error::Can(CanError::BadFrameLength)))
     );
     let mut toggled = f[0];
     let last = toggled.data().len() - 1;
     toggled.data_mut()[last] ^= TAIL_TOGGLE;
     assert_eq!(
-        rx.push(&toggled),
+        rx.push(&toggled, 0),
         Some(Err(Error::Can(CanError::BadToggle)))
     );
     assert_eq!(rx.stats().frames_dropped, 4);
@@ -259,7 +258,7 @@ fn can_slots_evict_the_oldest() {
         firsts.push(frames_of(&m, CanKind::Classic));
     }
     for f in &firsts {
-        assert_eq!(rx.push(&f[0]), None);
+        assert_eq!(rx.push(&f[0], 0), None);
     }
     assert_eq!(rx.in_progress(), 4);
     assert_eq!(rx.stats().transfers_dropped, 1, "head 0 evicted");
@@ -268,4 +267,51 @@ fn can_slots_evict_the_oldest() {
     assert_eq!(bad[0], Error::Can(CanError::NoStart));
     let (ok, _) = push_all(&mut rx, &firsts[4][1..]);
     assert_eq!(ok.len(), 1);
+}
+
+#[test]
+fn can_transfer_times_out() {
+    let m = samples::fap_message(samples::smile(1.0), true, 40);
+    let f = frames_of(&m, CanKind::Classic);
+    let mut rx = Reassembler::<4>::new(CanKind::Classic);
+    for (i, frame) in f[..f.len() - 1].iter().enumerate() {
+        assert_eq!(rx.push(frame, i as u64 * 1_000), None);
+    }
+    // The last frame comes after the transfer timeout: the transfer is gone.
+    let late = fapstream_protocol::can::TRANSFER_TIMEOUT_US + 100_000;
+    assert_eq!(
+        rx.push(&f[f.len() - 1], late),
+        Some(Err(Error::Can(CanError::NoStart)))
+    );
+    assert_eq!(rx.stats().timeouts, 1);
+    assert_eq!(rx.in_progress(), 0);
+}
+
+#[test]
+fn an_fd_receiver_takes_classic_segmentation() {
+    // Before Hello negotiated FD, senders segment for classic CAN (PROTOCOL.md §7.2).
+    let m = samples::fap_message(samples::smile(1.0), true, 41);
+    let (ok, bad) = push_all(
+        &mut Reassembler::<4>::new(CanKind::Fd),
+        &frames_of(&m, CanKind::Classic),
+    );
+    assert_eq!((ok, bad), (vec![m], vec![]));
+}
+
+#[test]
+fn two_hosts_on_one_bus_have_distinct_identifiers() {
+    let m = samples::fap_message(samples::smile(1.0), true, 42);
+    let mut buf = [0u8; MAX_MESSAGE_LEN];
+    let n = m.encode(&mut buf).expect("encode");
+    let a: Vec<_> = Segmenter::new(&buf[..n], 3, 1, CanKind::Classic)
+        .expect("seg")
+        .collect();
+    let b: Vec<_> = Segmenter::new(&buf[..n], 3, 2, CanKind::Classic)
+        .expect("seg")
+        .collect();
+    assert_ne!(a[0].id, b[0].id);
+    // Interleaved frame by frame, both transfers complete.
+    let mixed: Vec<_> = a.iter().zip(&b).flat_map(|(x, y)| [*x, *y]).collect();
+    let (ok, bad) = push_all(&mut Reassembler::<4>::new(CanKind::Classic), &mixed);
+    assert_eq!((ok.len(), bad.len()), (2, 0));
 }

@@ -6,6 +6,7 @@
 
 use fapstream_protocol::can::{CanFrame, Reassembler};
 use fapstream_protocol::can::{CanKind, Segmenter};
+use fapstream_protocol::message::CommandKind;
 use fapstream_protocol::message::{
     Body, Command, FapFrame, FapFrameView, Header, MAX_MESSAGE_LEN, Message,
 };
@@ -81,12 +82,15 @@ fn arb_message() -> impl Strategy<Value = Message> {
         4 => (arb_values(), any::<bool>()).prop_map(|(values, key_frame)| {
             Body::FapFrame(FapFrame { key_frame, values })
         }),
-        1 => (0u32..4, any::<u32>()).prop_map(|(c, ms)| Body::Command(match c {
-            0 => Command::GoNeutral,
-            1 => Command::EmergencyStop,
-            2 => Command::Resume,
-            _ => Command::SetWatchdogTimeout { ms },
-        })),
+        1 => (0u32..4, any::<u32>(), any::<u32>()).prop_map(|(c, ms, session)| {
+            let kind = match c {
+                0 => CommandKind::GoNeutral,
+                1 => CommandKind::EmergencyStop,
+                2 => CommandKind::Resume,
+                _ => CommandKind::SetWatchdogTimeout { ms },
+            };
+            Body::Command(Command::new(kind, session))
+        }),
         1 => (any::<u8>(), proptest::collection::vec(-1.0e6f32..1.0e6, 1..=32)).prop_map(
             |(first, t)| {
                 let n = t.len().min(256 - usize::from(first));
@@ -142,7 +146,7 @@ fn can_messages(frames: &[CanFrame], kind: CanKind) -> Vec<Message> {
     let mut rx = Reassembler::<4>::new(kind);
     frames
         .iter()
-        .filter_map(|f| match rx.push(f) {
+        .filter_map(|f| match rx.push(f, 0) {
             Some(Ok(m)) => Some(m),
             _ => None,
         })
@@ -175,12 +179,12 @@ proptest! {
         fd in any::<bool>(),
     ) {
         let kind = if fd { CanKind::Fd } else { CanKind::Classic };
-        let mut rx = Reassembler::<2>::new(kind);
+        let mut rx = Reassembler::<4>::new(kind);
         for (id, data) in &frames {
             // Valid-looking identifiers half the time, so frames reach the transfer logic.
             let id = if id & 1 == 0 { id & 0x1FFF_FE00 } else { *id };
             if let Some(f) = CanFrame::new(id, data) {
-                let _ = rx.push(&f);
+                let _ = rx.push(&f, 0);
             }
         }
         prop_assert_eq!(rx.stats().frames as usize, frames.len());
@@ -194,7 +198,7 @@ proptest! {
         let n = encode_frame(&m, &mut framed).expect("frame");
         prop_assert_eq!(serial_messages(&framed[..n - 1]), vec![m.clone()]);
         for kind in [CanKind::Classic, CanKind::Fd] {
-            let frames: Vec<_> = Segmenter::new(&bytes, 3, kind).expect("seg").collect();
+            let frames: Vec<_> = Segmenter::new(&bytes, 3, 0, kind).expect("seg").collect();
             prop_assert_eq!(can_messages(&frames, kind), vec![m.clone()]);
         }
     }
@@ -229,7 +233,7 @@ proptest! {
     fn single_bit_flip_can_is_rejected(m in arb_message(), fd in any::<bool>()) {
         let kind = if fd { CanKind::Fd } else { CanKind::Classic };
         let bytes = encode(&m);
-        let frames: Vec<_> = Segmenter::new(&bytes, 3, kind).expect("seg").collect();
+        let frames: Vec<_> = Segmenter::new(&bytes, 3, 0, kind).expect("seg").collect();
         for i in 0..frames.len() {
             for bit in 0..frames[i].data().len() * 8 {
                 let mut fs = frames.clone();
@@ -238,14 +242,14 @@ proptest! {
                 prop_assert!(got.is_empty(), "frame {} bit {} gave {:?}", i, bit, got);
             }
             // Identifier bits below the priority: type, head id, direction, reserved.
-            for bit in 0..26 {
+            for bit in (0..2).chain(9..26) {
                 let mut fs = frames.clone();
                 fs[i].id ^= 1 << bit;
                 prop_assert!(can_messages(&fs, kind).is_empty(), "frame {} id bit {}", i, bit);
             }
-            // A different priority is the same message (the identifier's CRC is the CAN
-            // controller's job); it must never become a different one.
-            for bit in 26..29 {
+            // A different priority or host node is the same message (the identifier's CRC
+            // is the CAN controller's job); it must never become a different one.
+            for bit in (2..9).chain(26..29) {
                 let mut fs = frames.clone();
                 fs[i].id ^= 1 << bit;
                 for got in can_messages(&fs, kind) {

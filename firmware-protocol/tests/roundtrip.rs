@@ -4,8 +4,8 @@
 use fapstream_protocol::can::{CanError, Reassembler};
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
 use fapstream_protocol::message::{
-    Body, Command, FapFrameView, MAX_MESSAGE_LEN, Message, MessageType, Packet, Telemetry,
-    TelemetryCounters,
+    Body, Command, CommandKind, FapFrameView, MAX_MESSAGE_LEN, Message, MessageType, Packet,
+    Telemetry, TelemetryCounters,
 };
 use fapstream_protocol::samples;
 use fapstream_protocol::serial::SerialReceiver;
@@ -21,12 +21,12 @@ fn encode(m: &Message) -> Vec<u8> {
 
 fn via_can(bytes: &[u8], kind: CanKind, priority: u8) -> Message {
     let mut rx = Reassembler::<4>::new(kind);
-    let seg = Segmenter::new(bytes, priority, kind).expect("segmenter");
+    let seg = Segmenter::new(bytes, priority, 0, kind).expect("segmenter");
     let count = seg.frame_count();
     let mut got = None;
     for (i, f) in seg.enumerate() {
         assert!(kind.valid_len(f.data().len()));
-        match rx.push(&f) {
+        match rx.push(&f, 0) {
             None => assert!(i + 1 < count, "transfer incomplete after the last frame"),
             Some(r) => {
                 assert_eq!(i + 1, count, "completed early");
@@ -130,10 +130,7 @@ fn typed_errors() {
         Err(Error::InvalidField("flags.from_device"))
     );
     // Key-frame flag on a command.
-    let cmd = encode(&Message::new(
-        samples::header(1, false),
-        Body::Command(Command::Resume),
-    ));
+    let cmd = encode(&samples::command(CommandKind::Resume, 1));
     let mut kf = cmd.clone();
     kf[2] |= 0x01;
     reseal(&mut kf);
@@ -171,6 +168,7 @@ fn encode_errors() {
         mode: 0,
         last_applied_seq: None,
         counters: TelemetryCounters::default(),
+        channel_count: 1,
         first_channel: 0,
         positions: heapless::Vec::new(),
     };
@@ -181,7 +179,10 @@ fn encode_errors() {
         Err(Error::InvalidField("telemetry.position"))
     );
     // Host-only message sent as a device.
-    let wrong = Message::new(samples::header(1, true), Body::Command(Command::GoNeutral));
+    let wrong = Message::new(
+        samples::header(1, true),
+        Body::Command(Command::new(CommandKind::GoNeutral, 1)),
+    );
     assert_eq!(
         wrong.encode(&mut buf),
         Err(Error::InvalidField("flags.from_device"))
@@ -210,22 +211,34 @@ fn extreme_values_round_trip() {
 }
 
 #[test]
-fn newer_versions_are_rejected_except_hello() {
-    // An old (v1) device receiving a v2 Hello with extra fields reads the frozen part...
-    let hello = samples::messages()[1].1.clone();
+fn a_later_versions_hello_is_read_and_every_other_message_of_it_rejected() {
+    // Hello always travels with header version 1 (PROTOCOL.md §9); a peer speaking up to
+    // version 2 says so in `max_version` and may append fields, which a v1 receiver skips.
+    let Body::Hello(mut newer) = samples::messages()[1].1.body.clone() else {
+        panic!("sample 1 is a Hello");
+    };
+    newer.max_version = 2;
+    let hello = Message::new(samples::header(0, true), Body::Hello(newer));
     let mut b = encode(&hello);
-    b[0] = 2;
     let body_end = b.len() - 4;
     b.splice(body_end..body_end, [0xAA, 0xBB]);
     let body_len = u16::from_le_bytes([b[10], b[11]]) + 2;
     b[10..12].copy_from_slice(&body_len.to_le_bytes());
     reseal(&mut b);
-    assert_eq!(Message::decode(&b).map(|m| m.body), Ok(hello.body));
-    // ...and rejects every other v2 message instead of misreading it.
+    assert_eq!(Message::decode(&b).map(|m| m.body), Ok(hello.body.clone()));
+    // The same appended bytes on a version-1-only Hello are a length error.
+    let Body::Hello(mut v1) = hello.body else {
+        unreachable!()
+    };
+    v1.max_version = 1;
+    let mut b1 = encode(&Message::new(samples::header(0, true), Body::Hello(v1)));
+    let end = b1.len() - 4;
+    b1.splice(end..end, [0xAA, 0xBB]);
+    b1[10..12].copy_from_slice(&body_len.to_le_bytes());
+    reseal(&mut b1);
+    assert_eq!(Message::decode(&b1), Err(Error::BadLength));
+    // Every message with header version 2, Hello included, is rejected instead of misread.
     for (_, m) in samples::messages() {
-        if m.body.msg_type() == MessageType::Hello {
-            continue;
-        }
         let mut b = encode(&m);
         b[0] = 2;
         reseal(&mut b);
@@ -237,14 +250,14 @@ fn newer_versions_are_rejected_except_hello() {
 fn can_id_must_match_the_message() {
     let m = samples::fap_message(samples::smile(1.0), true, 33);
     let bytes = encode(&m);
-    let mut rx = Reassembler::<2>::new(CanKind::Fd);
-    let frames: Vec<_> = Segmenter::new(&bytes, 3, CanKind::Fd)
+    let mut rx = Reassembler::<4>::new(CanKind::Fd);
+    let frames: Vec<_> = Segmenter::new(&bytes, 3, 0, CanKind::Fd)
         .expect("seg")
         .collect();
     let mut last = None;
     for mut f in frames {
         f.id ^= 1 << 10; // another head id
-        last = rx.push(&f);
+        last = rx.push(&f, 0);
     }
     assert_eq!(last, Some(Err(Error::Can(CanError::IdMismatch))));
     assert_eq!(rx.stats().transfers_dropped, 1);

@@ -134,7 +134,7 @@ fn can_file(kind: CanKind) -> String {
     );
     for (name, m) in samples::messages() {
         let bytes = encode(&m);
-        let seg = Segmenter::new(&bytes, default_priority(&m.body), kind).expect("segment");
+        let seg = Segmenter::new(&bytes, default_priority(&m.body), 0, kind).expect("segment");
         for (i, f) in seg.enumerate() {
             writeln!(out, "{name}[{i}] id={:08x} data={}", f.id, hex(f.data())).expect("write");
         }
@@ -221,7 +221,7 @@ fn check_can(kind: CanKind, file: &str) {
         let (id, data) = rest.split_once(" data=").expect("data");
         let id = u32::from_str_radix(id, 16).expect("hex id");
         let f = fapstream_protocol::can::CanFrame::new(id, &unhex(data)).expect("<= 64 bytes");
-        if let Some(r) = rx.push(&f) {
+        if let Some(r) = rx.push(&f, 0) {
             got.push(r.expect("vector transfer decodes"));
         }
     }

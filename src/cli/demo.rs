@@ -21,7 +21,8 @@ use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream_protocol::FapValues;
 use fapstream_protocol::can::{CanKind, Reassembler, Segmenter, default_priority};
 use fapstream_protocol::device::{
-    self, ChannelConfig, FapTerm, FapTerms, Handled, Head, HeadConfig, SlewLimits, TravelRange,
+    self, ChannelConfig, Device, DeviceInfo, FapTerm, FapTerms, Handled, Head, HeadConfig,
+    SlewLimits, TravelRange,
 };
 use fapstream_protocol::message::{Body, FapFrame, Header, MAX_MESSAGE_LEN, Message};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
@@ -245,12 +246,12 @@ pub fn through_can(msgs: &[Message], kind: CanKind) -> anyhow::Result<LinkReport
     };
     for m in msgs {
         let bytes = encode(m)?;
-        let seg = Segmenter::new(&bytes, default_priority(&m.body), kind)
+        let seg = Segmenter::new(&bytes, default_priority(&m.body), 0, kind)
             .map_err(|e| anyhow::anyhow!("segment: {e}"))?;
         for f in seg {
             report.can_frames += 1;
             report.bytes += f.data().len();
-            match rx.push(&f) {
+            match rx.push(&f, 0) {
                 Some(Ok(got)) => report.received.push(got),
                 Some(Err(e)) => bail!("CAN reassembly failed: {e}"),
                 None => {}
@@ -301,28 +302,24 @@ pub fn demo_channels() -> anyhow::Result<Vec<ChannelConfig>> {
 /// after each frame.
 pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Vec<Vec<f32>>> {
     let channels = demo_channels()?;
-    let mut head = Head::<8>::new(&channels, HeadConfig::default())
+    let head = Head::<8>::new(&channels, HeadConfig::default())
         .map_err(|e| anyhow::anyhow!("demo head: {e:?}"))?;
+    let mut dev = Device::new(head, DeviceInfo::new(head_id));
     let period_us = 1_000_000 / u64::from(rate.max(1));
     let mut out = Vec::with_capacity(msgs.len());
     for (i, m) in msgs.iter().enumerate() {
         let now = i as u64 * period_us;
-        let handled = device::handle(&mut head, head_id, m, now);
+        let handled = dev.handle(m, now);
         ensure!(
             matches!(handled, Handled::Frame(device::ApplyOutcome::Applied)),
             "frame {i} not applied: {handled:?}"
         );
-        head.tick(now + period_us - 1);
-        out.push(head.positions().collect());
+        dev.head_mut().tick(now + period_us - 1);
+        out.push(dev.head().positions().collect());
     }
     // Telemetry goes back through the same encoder.
-    let header = Header {
-        head_id,
-        seq: 0,
-        timestamp_us: 0,
-        from_device: true,
-    };
-    let t = device::telemetry_message(&head, header);
+    let page = Body::Telemetry(dev.telemetry());
+    let t = dev.message(page, 0);
     let bytes = encode(&t)?;
     ensure!(
         Message::decode(&bytes).as_ref() == Ok(&t),

@@ -12,7 +12,7 @@ fuzz_target!(|data: &[u8]| {
     } else {
         CanKind::Classic
     };
-    let mut rx = Reassembler::<3>::new(kind);
+    let mut rx = Reassembler::<4>::new(kind);
     let mut rest = data.get(1..).unwrap_or(&[]);
     let mut pushed = 0u32;
     while rest.len() >= 5 {
@@ -25,7 +25,7 @@ fuzz_target!(|data: &[u8]| {
         };
         let len = usize::from(rest[4] % 65).min(rest.len() - 5);
         let frame = CanFrame::new(id, &rest[5..5 + len]).expect("<= 64 bytes");
-        let _ = rx.push(&frame);
+        let _ = rx.push(&frame, 0);
         pushed += 1;
         rest = &rest[5 + len..];
     }

@@ -65,12 +65,11 @@ pub extern "C" fn dev_cmd(c: u8, ms: u32, now: u64) -> u8 {
     head().map(|h| h.command(c, now) as u8).unwrap_or(255)
 }
 #[unsafe(no_mangle)]
-pub extern "C" fn dev_misc(i: usize, p: f32, out: *mut f32, n: usize, seq: u16, hz: u32) -> u32 {
+pub extern "C" fn dev_misc(i: usize, p: f32, out: *mut f32, n: usize, _seq: u16, hz: u32) -> u32 {
     let out = unsafe { core::slice::from_raw_parts_mut(out, n) };
     head()
         .map(|h| {
             h.seed_position(i, p);
-            h.note_sequence(seq);
             h.set_frame_rate_hz(hz);
             h.note_crc_error();
             h.reset_sequence();
@@ -96,6 +95,51 @@ pub extern "C" fn dev_follow(p: f32, v: f32, t: f32, vm: f32, am: f32, dt: f32) 
     )
     .position
 }
+static mut DEVICE: Option<Device<32>> = None;
+
+/// Decodes one message and lets a `Device` handle it; encodes the answer and the next
+/// message `poll` wants to send. Returns the bytes written to `out`.
+#[unsafe(no_mangle)]
+pub extern "C" fn dev_protocol(data: *const u8, len: usize, out: *mut u8, cap: usize, now: u64) -> usize {
+    if data.is_null() || out.is_null() {
+        return 0;
+    }
+    // SAFETY: valid buffers from the caller.
+    let (bytes, out) = unsafe {
+        (
+            core::slice::from_raw_parts(data, len),
+            core::slice::from_raw_parts_mut(out, cap),
+        )
+    };
+    // SAFETY: single-threaded use.
+    let slot = unsafe { &mut *core::ptr::addr_of_mut!(DEVICE) };
+    if slot.is_none() {
+        let Some(h) = head().cloned() else {
+            return 0;
+        };
+        *slot = Some(Device::new(h, DeviceInfo::new(1)));
+    }
+    let Some(dev) = slot.as_mut() else {
+        return 0;
+    };
+    let mut written = 0;
+    match Message::decode(bytes) {
+        Ok(m) => {
+            let handled = dev.handle(&m, now);
+            if let Some(body) = handled.reply() {
+                let reply = dev.message(body, now);
+                written += serial::encode_frame(&reply, out).unwrap_or(0);
+            }
+        }
+        Err(e) => dev.note_link_error(&e),
+    }
+    while let Some(m) = dev.poll(now) {
+        let rest = out.get_mut(written..).unwrap_or(&mut []);
+        written += serial::encode_frame(&m, rest).unwrap_or(0);
+    }
+    written
+}
+
 static mut RX: SerialReceiver = SerialReceiver::new();
 
 /// Feeds serial bytes; returns the number of FapFrames decoded.
@@ -152,11 +196,11 @@ pub extern "C" fn fap_can_single(id: u32, data: *const u8, len: usize) -> i32 {
     }
     // SAFETY: valid buffer from the caller.
     let bytes = unsafe { core::slice::from_raw_parts(data, len) };
-    let mut rx = Reassembler::<2>::new(CanKind::Fd);
+    let mut rx = Reassembler::<4>::new(CanKind::Fd);
     let Some(frame) = CanFrame::new(id, bytes) else {
         return -1;
     };
-    match rx.push(&frame) {
+    match rx.push(&frame, 0) {
         Some(Ok(m)) => (m.encoded_len() <= MAX_MESSAGE_LEN) as i32,
         Some(Err(_)) => -1,
         None => 0,

@@ -6,8 +6,8 @@ mod rx;
 mod tx;
 
 pub use crate::error::CanError;
-pub use rx::{CanStats, Reassembler};
+pub use rx::{CanStats, MIN_SLOTS, Reassembler, TRANSFER_TIMEOUT_US};
 pub use tx::{
-    CanFrame, CanId, CanKind, FD_LENGTHS, PRIORITY_HIGHEST, PRIORITY_LOWEST, Segmenter, TAIL_EOT,
-    TAIL_SOT, TAIL_TID, TAIL_TOGGLE, default_priority,
+    CanFrame, CanId, CanKind, FD_LENGTHS, MAX_HOST_NODE, PRIORITY_HIGHEST, PRIORITY_LOWEST,
+    Segmenter, TAIL_EOT, TAIL_SOT, TAIL_TID, TAIL_TOGGLE, default_priority,
 };

@@ -1,21 +1,33 @@
-//! Reassembly of CAN transfers into messages (`PROTOCOL.md` §7.4).
+//! Reassembly of CAN transfers into messages (`PROTOCOL.md` §7.3).
 //!
 //! Frames of different identifiers may interleave (a command overtakes a FAP frame by
-//! priority), so the [`Reassembler`] keeps `SLOTS` transfers in progress, one per identifier.
-//! A bad frame drops its transfer; every drop is counted in [`CanStats`].
+//! priority), so the [`Reassembler`] keeps `SLOTS` (at least [`MIN_SLOTS`]) transfers in
+//! progress, one per identifier. A transfer whose next frame does not come within
+//! [`TRANSFER_TIMEOUT_US`] is dropped. On an FD link, transfers segmented for classic CAN
+//! (8-byte frames, as sent before the peers negotiated FD) are reassembled as well. Every
+//! drop is counted in [`CanStats`].
 
 use heapless::Vec;
 
-use crate::can::{CanFrame, CanId, CanKind, TAIL_EOT, TAIL_SOT, TAIL_TID, TAIL_TOGGLE};
+use super::tx::{CanFrame, CanId, CanKind, TAIL_EOT, TAIL_SOT, TAIL_TID, TAIL_TOGGLE};
 use crate::error::{CanError, Error};
-use crate::message::Message;
-use crate::message::{CRC_LEN, HEADER_LEN, MAX_MESSAGE_LEN};
+use crate::message::{
+    CRC_LEN, HEADER_LEN, MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN, Message, SIGNATURE_LEN, flags,
+};
 
-/// Longest reassembled transfer: the longest message plus CAN FD padding.
-const MAX_TRANSFER: usize = MAX_MESSAGE_LEN + 64;
+/// Longest reassembled transfer: the longest signed message plus CAN FD padding.
+const MAX_TRANSFER: usize = MAX_SIGNED_MESSAGE_LEN + 64;
+
+/// Fewest transfers a receiver keeps in progress at once (`PROTOCOL.md` §7.3).
+pub const MIN_SLOTS: usize = 4;
+
+/// A transfer whose next frame has not arrived this long after the previous one is dropped
+/// (`PROTOCOL.md` §7.3), µs.
+pub const TRANSFER_TIMEOUT_US: u64 = 500_000;
 
 /// Counters of a [`Reassembler`] (wrapping).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CanStats {
     /// Frames pushed.
     pub frames: u32,
@@ -24,10 +36,20 @@ pub struct CanStats {
     /// Transfers reassembled and decoded into a message.
     pub transfers: u32,
     /// Transfers started and then dropped (bad toggle or transfer id, short frame,
-    /// interrupted, evicted, too long, or the message failed to decode).
+    /// interrupted, evicted, timed out, too long, or the message failed to decode).
     pub transfers_dropped: u32,
     /// Of the dropped transfers, those whose message failed its CRC.
     pub crc_errors: u32,
+    /// Of the dropped transfers, those that timed out.
+    pub timeouts: u32,
+}
+
+impl CanStats {
+    /// Everything thrown away: frames on their own plus dropped transfers (what Telemetry
+    /// reports as `link_dropped`).
+    pub const fn dropped(&self) -> u32 {
+        self.frames_dropped.wrapping_add(self.transfers_dropped)
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -36,15 +58,20 @@ struct Slot {
     tid: u8,
     next_toggle: bool,
     started: u32,
+    last_us: u64,
+    framing: CanKind,
     bytes: Vec<u8, MAX_TRANSFER>,
 }
 
-/// Reassembles interleaved CAN transfers (up to `SLOTS` at once) into messages.
+/// Reassembles interleaved CAN transfers (up to `SLOTS` at once, at least [`MIN_SLOTS`])
+/// into messages.
 #[derive(Clone, Debug)]
-pub struct Reassembler<const SLOTS: usize = 4> {
+pub struct Reassembler<const SLOTS: usize = MIN_SLOTS> {
     kind: CanKind,
     slots: [Option<Slot>; SLOTS],
     starts: u32,
+    last: Vec<u8, MAX_TRANSFER>,
+    last_len: usize,
     stats: CanStats,
 }
 
@@ -53,12 +80,17 @@ fn bump(c: &mut u32) {
 }
 
 impl<const SLOTS: usize> Reassembler<SLOTS> {
+    const ENOUGH_SLOTS: () = assert!(SLOTS >= MIN_SLOTS, "a reassembler needs 4 slots");
+
     /// A reassembler for a classic or an FD link.
     pub fn new(kind: CanKind) -> Self {
+        let () = Self::ENOUGH_SLOTS;
         Reassembler {
             kind,
             slots: core::array::from_fn(|_| None),
             starts: 0,
+            last: Vec::new(),
+            last_len: 0,
             stats: CanStats::default(),
         }
     }
@@ -73,13 +105,22 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         self.slots.iter().filter(|s| s.is_some()).count()
     }
 
+    /// The bytes (header, body, CRC and signature, without padding) of the message the last
+    /// `Some(Ok(..))` of [`Reassembler::push`] returned, for signature checking; empty before
+    /// the first. Valid until the next push.
+    pub fn last_message_bytes(&self) -> &[u8] {
+        self.last.get(..self.last_len).unwrap_or(&[])
+    }
+
     fn drop_frame(&mut self, e: CanError) -> Option<Result<Message, Error>> {
         bump(&mut self.stats.frames_dropped);
         Some(Err(Error::Can(e)))
     }
 
     fn drop_transfer(&mut self, i: usize, e: Error) -> Option<Result<Message, Error>> {
-        self.slots[i] = None;
+        if let Some(slot) = self.slots.get_mut(i) {
+            *slot = None;
+        }
         bump(&mut self.stats.transfers_dropped);
         if e == Error::BadCrc {
             bump(&mut self.stats.crc_errors);
@@ -87,11 +128,28 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         Some(Err(e))
     }
 
-    /// Feeds one received frame. Returns `Some(Ok(message))` when it completed a valid
-    /// transfer, `Some(Err(..))` when it (or the transfer it belonged to) was dropped, and
-    /// `None` when it was accepted into a transfer still in progress.
-    pub fn push(&mut self, frame: &CanFrame) -> Option<Result<Message, Error>> {
+    /// Drops the transfers whose last frame came more than [`TRANSFER_TIMEOUT_US`] before
+    /// `now_us`.
+    fn expire(&mut self, now_us: u64) {
+        for slot in self.slots.iter_mut() {
+            if slot
+                .as_ref()
+                .is_some_and(|s| now_us.saturating_sub(s.last_us) > TRANSFER_TIMEOUT_US)
+            {
+                *slot = None;
+                bump(&mut self.stats.transfers_dropped);
+                bump(&mut self.stats.timeouts);
+            }
+        }
+    }
+
+    /// Feeds one frame received at `now_us` (the receiver's monotonic clock). Returns
+    /// `Some(Ok(message))` when it completed a valid transfer, `Some(Err(..))` when it (or
+    /// the transfer it belonged to) was dropped, and `None` when it was accepted into a
+    /// transfer still in progress.
+    pub fn push(&mut self, frame: &CanFrame, now_us: u64) -> Option<Result<Message, Error>> {
         bump(&mut self.stats.frames);
+        self.expire(now_us);
         let id = match CanId::from_raw(frame.id) {
             Ok(id) => id,
             Err(e) => return self.drop_frame(e),
@@ -107,7 +165,6 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         let eot = tail & TAIL_EOT != 0;
         let toggle = tail & TAIL_TOGGLE != 0;
         let tid = tail & TAIL_TID;
-        let full = data.len() == self.kind.mtu();
         let current = self
             .slots
             .iter()
@@ -121,7 +178,14 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
             if !toggle {
                 return self.drop_frame(CanError::BadToggle);
             }
-            if !eot && !full {
+            // The first frame tells the framing: a full 8-byte frame that does not end the
+            // transfer is classic segmentation, also on an FD link (PROTOCOL.md §7.2).
+            let framing = if data.len() <= CanKind::Classic.mtu() && !eot {
+                CanKind::Classic
+            } else {
+                self.kind
+            };
+            if !eot && data.len() != framing.mtu() {
                 return self.drop_frame(CanError::ShortFrame);
             }
             let i = match self.slots.iter().position(Option::is_none) {
@@ -139,6 +203,8 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
                 tid,
                 next_toggle: true,
                 started: self.starts,
+                last_us: now_us,
+                framing,
                 bytes: Vec::new(),
             });
             i
@@ -151,7 +217,8 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         let check = match self.slots.get(index)?.as_ref() {
             Some(slot) if slot.tid != tid => Err(CanError::BadTransferId),
             Some(slot) if slot.next_toggle != toggle => Err(CanError::BadToggle),
-            Some(_) if !eot && !full => Err(CanError::ShortFrame),
+            Some(slot) if !eot && data.len() != slot.framing.mtu() => Err(CanError::ShortFrame),
+            Some(slot) if data.len() > slot.framing.mtu() => Err(CanError::BadFrameLength),
             Some(_) => Ok(()),
             None => return None,
         };
@@ -161,6 +228,7 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         let appended = match self.slots.get_mut(index)?.as_mut() {
             Some(slot) => {
                 slot.next_toggle = !toggle;
+                slot.last_us = now_us;
                 slot.bytes.extend_from_slice(payload).is_ok()
             }
             None => return None,
@@ -172,9 +240,11 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
             return None;
         }
         let slot = self.slots.get_mut(index)?.take()?;
-        match self.finish(&slot, id) {
-            Ok(m) => {
+        match finish(&slot, id) {
+            Ok((m, len)) => {
                 bump(&mut self.stats.transfers);
+                self.last = slot.bytes;
+                self.last_len = len;
                 Some(Ok(m))
             }
             Err(e) => {
@@ -199,39 +269,44 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         }
         best.map(|(i, _)| i)
     }
+}
 
-    /// Strips and checks the padding, decodes the message, checks it against the identifier.
-    fn finish(&self, slot: &Slot, id: CanId) -> Result<Message, Error> {
-        let bytes = slot.bytes.as_slice();
-        let len_field = bytes
-            .get(HEADER_LEN - 2..HEADER_LEN)
-            .ok_or(Error::Truncated)?;
-        let msg_len =
-            HEADER_LEN + CRC_LEN + usize::from(u16::from_le_bytes([len_field[0], len_field[1]]));
-        if msg_len > bytes.len() {
-            return Err(Error::Truncated);
-        }
-        if msg_len > MAX_MESSAGE_LEN || self.kind.transfer_len(msg_len) != bytes.len() {
-            return Err(match self.kind {
-                CanKind::Classic => Error::BadLength,
-                CanKind::Fd => Error::Can(CanError::BadPadding),
-            });
-        }
-        let (message, padding) = bytes.split_at(msg_len);
-        if padding.iter().any(|&b| b != 0) {
-            return Err(Error::Can(CanError::BadPadding));
-        }
-        let m = Message::decode(message)?;
-        let ty = m.body.msg_type() as u8;
-        if ty != id.msg_type
-            || m.header.head_id != id.head_id
-            || m.header.from_device != id.from_device
-        {
-            return Err(Error::Can(CanError::IdMismatch));
-        }
-        if (m.header.seq as u8) & TAIL_TID != slot.tid {
-            return Err(Error::Can(CanError::BadTransferId));
-        }
-        Ok(m)
+/// Strips and checks the padding, decodes the message, checks it against the identifier;
+/// returns it and its length in bytes.
+fn finish(slot: &Slot, id: CanId) -> Result<(Message, usize), Error> {
+    let bytes = slot.bytes.as_slice();
+    let head = bytes.first_chunk::<HEADER_LEN>().ok_or(Error::Truncated)?;
+    let signature = if head[2] & flags::SIGNED != 0 {
+        SIGNATURE_LEN
+    } else {
+        0
+    };
+    let body_len = usize::from(u16::from_le_bytes([
+        head[HEADER_LEN - 2],
+        head[HEADER_LEN - 1],
+    ]));
+    let msg_len = HEADER_LEN + CRC_LEN + body_len + signature;
+    if msg_len > bytes.len() {
+        return Err(Error::Truncated);
     }
+    if msg_len > MAX_MESSAGE_LEN + signature || slot.framing.transfer_len(msg_len) != bytes.len() {
+        return Err(match slot.framing {
+            CanKind::Classic => Error::BadLength,
+            CanKind::Fd => Error::Can(CanError::BadPadding),
+        });
+    }
+    let (message, padding) = bytes.split_at(msg_len);
+    if padding.iter().any(|&b| b != 0) {
+        return Err(Error::Can(CanError::BadPadding));
+    }
+    let m = Message::decode(message)?;
+    let ty = m.body.msg_type() as u8;
+    if ty != id.msg_type || m.header.head_id != id.head_id || m.header.from_device != id.from_device
+    {
+        return Err(Error::Can(CanError::IdMismatch));
+    }
+    if (m.header.seq as u8) & TAIL_TID != slot.tid {
+        return Err(Error::Can(CanError::BadTransferId));
+    }
+    Ok((m, msg_len))
 }

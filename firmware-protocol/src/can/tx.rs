@@ -9,7 +9,7 @@
 
 use crate::error::{CanError, Error};
 use crate::message::Body;
-use crate::message::Command;
+use crate::message::CommandKind;
 use crate::message::{MessageType, Packet, flags};
 
 /// Tail byte: start of transfer.
@@ -90,10 +90,10 @@ impl CanKind {
     }
 }
 
-/// The fields of a fapstream 29-bit extended identifier.
+/// The fields of a fapstream 29-bit extended identifier (`PROTOCOL.md` §7.1).
 ///
-/// `priority << 26 | message type << 18 | head id << 10 | from_device << 9`; bits 8..0 are
-/// reserved and zero.
+/// `priority << 26 | message type << 18 | head id << 10 | from_device << 9 | host node << 2`;
+/// bits 1..0 are reserved and zero.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct CanId {
     /// 0 (most urgent) ..= 7.
@@ -104,7 +104,13 @@ pub struct CanId {
     pub head_id: u8,
     /// Set when a device sends.
     pub from_device: bool,
+    /// The host's node id, 0..=127: the sending host, or the host a device answers. Two
+    /// hosts on one bus use different ids, so their identifiers never collide.
+    pub host_node: u8,
 }
+
+/// Highest host node id.
+pub const MAX_HOST_NODE: u8 = 127;
 
 impl CanId {
     /// The raw 29-bit identifier.
@@ -113,11 +119,12 @@ impl CanId {
             | ((self.msg_type as u32) << 18)
             | ((self.head_id as u32) << 10)
             | ((self.from_device as u32) << 9)
+            | ((self.host_node as u32 & 0x7F) << 2)
     }
 
     /// Parses a raw identifier; reserved bits or bits above 28 set are an error.
     pub const fn from_raw(raw: u32) -> Result<CanId, CanError> {
-        if raw & !0x1FFF_FE00 != 0 {
+        if raw & !0x1FFF_FFFC != 0 {
             return Err(CanError::BadId);
         }
         Ok(CanId {
@@ -125,16 +132,17 @@ impl CanId {
             msg_type: (raw >> 18) as u8,
             head_id: (raw >> 10) as u8,
             from_device: raw & (1 << 9) != 0,
+            host_node: (raw >> 2) as u8 & 0x7F,
         })
     }
 }
 
-/// The recommended priority of a message: emergency stop 0, other commands 1, frames and
-/// targets 3, heartbeat 5, hello and telemetry 6.
-pub const fn default_priority(body: &Body) -> u8 {
+/// The recommended priority of a message (`PROTOCOL.md` §7.1): emergency stop 0, other
+/// commands and acknowledgements 1, frames and targets 3, heartbeat 5, hello and telemetry 6.
+pub fn default_priority(body: &Body) -> u8 {
     match body {
-        Body::Command(Command::EmergencyStop) => 0,
-        Body::Command(_) => 1,
+        Body::Command(c) if c.kind == CommandKind::EmergencyStop => 0,
+        Body::Command(_) | Body::CommandAck(_) => 1,
         Body::FapFrame(_) | Body::ChannelTargets(_) => 3,
         Body::Heartbeat(_) => 5,
         Body::Hello(_) | Body::Telemetry(_) => 6,
@@ -188,11 +196,20 @@ pub struct Segmenter<'a> {
 }
 
 impl<'a> Segmenter<'a> {
-    /// Segments `message` (the bytes of [`Message::encode`](crate::message::Message::encode)) at
-    /// `priority` (0..=7). The identifier's type, head id and direction come from the header.
-    pub fn new(message: &'a [u8], priority: u8, kind: CanKind) -> Result<Self, Error> {
+    /// Segments `message` (the bytes of [`Message::encode`](crate::message::Message::encode),
+    /// signed or not) at `priority` (0..=7) for host node `host_node` (0..=127). The
+    /// identifier's type, head id and direction come from the header.
+    pub fn new(
+        message: &'a [u8],
+        priority: u8,
+        host_node: u8,
+        kind: CanKind,
+    ) -> Result<Self, Error> {
         if priority > PRIORITY_LOWEST {
             return Err(Error::InvalidField("can priority"));
+        }
+        if host_node > MAX_HOST_NODE {
+            return Err(Error::InvalidField("can host_node"));
         }
         let p = Packet::new_checked(message)?;
         if MessageType::from_u8(p.msg_type_byte()).is_none() {
@@ -203,6 +220,7 @@ impl<'a> Segmenter<'a> {
             msg_type: p.msg_type_byte(),
             head_id: p.head_id(),
             from_device: p.flags() & flags::FROM_DEVICE != 0,
+            host_node,
         };
         Ok(Segmenter {
             message,
@@ -279,8 +297,12 @@ mod tests {
             msg_type: 0x10,
             head_id: 0xA5,
             from_device: true,
+            host_node: 0x55,
         };
-        assert_eq!(id.to_raw(), 3 << 26 | 0x10 << 18 | 0xA5 << 10 | 1 << 9);
+        assert_eq!(
+            id.to_raw(),
+            3 << 26 | 0x10 << 18 | 0xA5 << 10 | 1 << 9 | 0x55 << 2
+        );
         assert_eq!(CanId::from_raw(id.to_raw()), Ok(id));
         assert_eq!(CanId::from_raw(id.to_raw() | 1), Err(CanError::BadId));
         assert_eq!(CanId::from_raw(1 << 29), Err(CanError::BadId));

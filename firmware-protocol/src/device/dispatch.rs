@@ -1,34 +1,39 @@
-//! Glue between the messages and the device core ([`crate::device`]): Command to
-//! [`DeviceCommand`], a device's counters and positions to Telemetry, a device Hello from
-//! its calibration, and [`handle`], which applies one decoded message to a [`Head`].
+//! [`Device`]: the protocol side of a head's firmware around the device core ([`Head`]): the
+//! host session, command ordering and acknowledgements, the emergency stop's priority, the
+//! device's Hello, Heartbeat and paged Telemetry, and the sequence numbers of everything the
+//! device sends (`PROTOCOL.md` §2, §5, §9).
 
 use heapless::Vec;
 
-use crate::device::{ApplyOutcome, Counters, DeviceCommand, Head, Mode};
-use crate::fap_set::{FapMask, FapValues};
-use crate::message::FapFrame;
-use crate::message::{Body, Message};
-use crate::message::{Command, Hello, MAX_CHANNELS, Telemetry, TelemetryCounters, capabilities};
-use crate::message::{Header, PROTOCOL_VERSION};
+use super::command::{ApplyOutcome, DeviceCommand, Mode};
+use super::counters::{Counters, bump};
+use super::head::Head;
+use crate::error::Error;
+use crate::fap_set::{FAP_COUNT, FapMask, FapValues};
+use crate::message::{
+    AckResult, BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, FapFrame, Header, Heartbeat,
+    Hello, Identity, MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, SeqOrder, Telemetry,
+    TelemetryCounters, capabilities, seq_order,
+};
 
-impl From<Command> for DeviceCommand {
-    fn from(c: Command) -> Self {
+impl From<CommandKind> for DeviceCommand {
+    fn from(c: CommandKind) -> Self {
         match c {
-            Command::GoNeutral => DeviceCommand::GoNeutral,
-            Command::EmergencyStop => DeviceCommand::EmergencyStop,
-            Command::Resume => DeviceCommand::Resume,
-            Command::SetWatchdogTimeout { ms } => DeviceCommand::SetWatchdogTimeout { ms },
+            CommandKind::GoNeutral => DeviceCommand::GoNeutral,
+            CommandKind::EmergencyStop => DeviceCommand::EmergencyStop,
+            CommandKind::Resume => DeviceCommand::Resume,
+            CommandKind::SetWatchdogTimeout { ms } => DeviceCommand::SetWatchdogTimeout { ms },
         }
     }
 }
 
-impl From<DeviceCommand> for Command {
+impl From<DeviceCommand> for CommandKind {
     fn from(c: DeviceCommand) -> Self {
         match c {
-            DeviceCommand::GoNeutral => Command::GoNeutral,
-            DeviceCommand::EmergencyStop => Command::EmergencyStop,
-            DeviceCommand::Resume => Command::Resume,
-            DeviceCommand::SetWatchdogTimeout { ms } => Command::SetWatchdogTimeout { ms },
+            DeviceCommand::GoNeutral => CommandKind::GoNeutral,
+            DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
+            DeviceCommand::Resume => CommandKind::Resume,
+            DeviceCommand::SetWatchdogTimeout { ms } => CommandKind::SetWatchdogTimeout { ms },
         }
     }
 }
@@ -58,17 +63,19 @@ impl From<Counters> for TelemetryCounters {
             watchdog_trips,
             ignored_estop,
             ignored_parked,
+            link_dropped: 0,
+            auth_rejected: 0,
         }
     }
 }
 
 /// The values a [`Head`] should apply for `frame`. The head holds FAPs absent from a mask;
-/// a key frame sends them to neutral, so for a key frame every low-level FAP is listed and
-/// the absent ones are 0.
+/// a key frame sends them to neutral (value 0, `PROTOCOL.md` §5.3), so for a key frame every
+/// low-level FAP is listed and the absent ones are 0.
 pub fn head_values(frame: &FapFrame) -> FapValues {
     let mut v = frame.values;
     if frame.key_frame {
-        for fap in 3..=crate::FAP_COUNT {
+        for fap in 3..=FAP_COUNT {
             if !v.mask.contains(fap) {
                 v.set(fap, 0);
             }
@@ -77,106 +84,379 @@ pub fn head_values(frame: &FapFrame) -> FapValues {
     v
 }
 
-/// A Telemetry body for `head`: mode, last applied sequence, counters, and the positions of
-/// up to [`MAX_CHANNELS`] channels from `first_channel` on.
-pub fn telemetry<const N: usize>(head: &Head<N>, first_channel: u8) -> Telemetry {
-    let status = head.status();
-    let mut positions = Vec::new();
-    for p in head
-        .positions()
-        .skip(usize::from(first_channel))
-        .take(MAX_CHANNELS)
-    {
-        // `take` bounds the count to the capacity, so `push` cannot fail.
-        let _ = positions.push(p);
-    }
-    Telemetry {
-        mode: status.mode.as_u8(),
-        last_applied_seq: status.last_applied_seq,
-        counters: status.counters.into(),
-        first_channel,
-        positions,
-    }
+/// What a device announces about itself in its Hello (`PROTOCOL.md` §5.1) and how it
+/// behaves on its link.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DeviceInfo {
+    /// This head's id on the link (0..=254).
+    pub head_id: u8,
+    /// Vendor, model, firmware version, unique id.
+    pub identity: Identity,
+    /// Highest FapFrame rate it accepts, frames per second.
+    pub max_rate_hz: u16,
+    /// Capability bits beyond the ones the device core implies (e.g.
+    /// [`capabilities::CAN_FD`]); FapFrame, ChannelTargets and Telemetry are always set.
+    pub capabilities: u16,
+    /// [`crate::message::links`] bits.
+    pub links: u8,
+    /// How often [`Device::poll`] sends a Heartbeat, ms (0 = never).
+    pub heartbeat_interval_ms: u16,
+    /// How often [`Device::poll`] sends a Telemetry page, ms (0 = only on request: one page
+    /// in answer to each Heartbeat addressed to this head, for RS-485 multi-drop).
+    pub telemetry_interval_ms: u16,
+    /// Whether to answer messages sent to [`BROADCAST_HEAD`] (false on an RS-485 multi-drop
+    /// line, where answers to a broadcast would collide; `PROTOCOL.md` §6.1).
+    pub answer_broadcast: bool,
 }
 
-/// A device's Hello: its channel count, the FAPs its calibration uses, its highest rate.
-pub fn device_hello<const N: usize>(head: &Head<N>, max_rate_hz: u16) -> Hello {
-    let mut faps = FapMask::empty();
-    for channel in head.channels() {
-        for term in channel.config().terms.as_slice() {
-            faps.set(usize::from(term.fap), true);
+impl DeviceInfo {
+    /// A head with id `head_id`: no identity, 100 frames/s, a 100 ms heartbeat, a 100 ms
+    /// telemetry interval, answering broadcasts.
+    pub const fn new(head_id: u8) -> DeviceInfo {
+        DeviceInfo {
+            head_id,
+            identity: Identity {
+                vendor_id: 0,
+                model_id: 0,
+                firmware: [0; 3],
+                unique_id: 0,
+            },
+            max_rate_hz: 100,
+            capabilities: 0,
+            links: 0,
+            heartbeat_interval_ms: 100,
+            telemetry_interval_ms: 100,
+            answer_broadcast: true,
         }
     }
-    Hello {
-        min_version: PROTOCOL_VERSION,
-        max_version: PROTOCOL_VERSION,
-        channel_count: u8::try_from(head.channel_count()).unwrap_or(u8::MAX),
-        max_rate_hz,
-        capabilities: capabilities::FAP_FRAMES | capabilities::TELEMETRY,
-        faps_supported: faps,
-    }
 }
 
-/// What [`handle`] did with a message.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What [`Device::handle`] did with a message, and the answer to send if any
+/// ([`Handled::reply`]).
+#[derive(Clone, Debug, PartialEq)]
 pub enum Handled {
     /// A FapFrame was offered to the head; what became of it.
     Frame(ApplyOutcome),
-    /// A command was carried out; the mode afterwards.
-    Command(Mode),
-    /// A host Hello: the sequence history was reset and its stream rate taken.
-    Hello,
     /// ChannelTargets were offered to the head; what became of them.
     Targets(ApplyOutcome),
-    /// A heartbeat: its sequence number was noted, so it is not counted as a gap.
-    Heartbeat,
-    /// Nothing for the device core to do (messages from devices, or for another head).
+    /// A command was considered; the acknowledgement (`answer` false for a broadcast the
+    /// device does not answer).
+    Command {
+        /// The acknowledgement.
+        ack: CommandAck,
+        /// Whether it is to be sent.
+        answer: bool,
+    },
+    /// A host Hello: whether it started a new session, and the device's Hello to answer with
+    /// (`None` for a broadcast the device does not answer).
+    Hello {
+        /// A new host session was adopted (stream and command history cleared).
+        new_session: bool,
+        /// The answer.
+        reply: Option<Hello>,
+    },
+    /// A host Heartbeat; on request (telemetry interval 0) a Telemetry page to answer with.
+    Heartbeat(Option<Telemetry>),
+    /// Nothing for this device (a message for another head, or one only a host receives).
     Ignored,
 }
 
-/// Applies one decoded message from the host to `head` at `now_us`. Messages for another
-/// head (neither its id `head_id` nor broadcast) are ignored.
-pub fn handle<const N: usize>(
-    head: &mut Head<N>,
-    head_id: u8,
-    msg: &Message,
-    now_us: u64,
-) -> Handled {
-    let h = &msg.header;
-    if h.from_device || (h.head_id != head_id && h.head_id != crate::message::BROADCAST_HEAD) {
-        return Handled::Ignored;
-    }
-    match &msg.body {
-        Body::FapFrame(f) => {
-            Handled::Frame(head.apply(h.seq, h.timestamp_us, &head_values(f), now_us))
+impl Handled {
+    /// The body to send back, if any (give it to [`Device::message`]).
+    pub fn reply(&self) -> Option<Body> {
+        match self {
+            Handled::Command { ack, answer: true } => Some(Body::CommandAck(*ack)),
+            Handled::Hello {
+                reply: Some(hello), ..
+            } => Some(Body::Hello(*hello)),
+            Handled::Heartbeat(Some(t)) => Some(Body::Telemetry(t.clone())),
+            _ => None,
         }
-        Body::Command(c) => {
-            // Every valid message from the host is noted, so it is never counted as a gap.
-            head.note_sequence(h.seq);
-            Handled::Command(head.command((*c).into(), now_us))
-        }
-        Body::Hello(hello) => {
-            head.reset_sequence();
-            head.set_frame_rate_hz(u32::from(hello.max_rate_hz));
-            Handled::Hello
-        }
-        Body::ChannelTargets(t) => Handled::Targets(head.apply_targets(
-            h.seq,
-            h.timestamp_us,
-            usize::from(t.first_channel),
-            &t.targets,
-            now_us,
-        )),
-        Body::Heartbeat(_) => {
-            head.note_sequence(h.seq);
-            Handled::Heartbeat
-        }
-        Body::Telemetry(_) => Handled::Ignored,
     }
 }
 
-/// A Telemetry message from `head` with header fields `header` (its `from_device` is set).
-pub fn telemetry_message<const N: usize>(head: &Head<N>, mut header: Header) -> Message {
-    header.from_device = true;
-    Message::new(header, Body::Telemetry(telemetry(head, 0)))
+/// Sequence spaces of the messages a device sends (`PROTOCOL.md` §2): one counter each.
+const DEVICE_TYPES: [MessageType; 4] = [
+    MessageType::Hello,
+    MessageType::Heartbeat,
+    MessageType::CommandAck,
+    MessageType::Telemetry,
+];
+
+/// One head's firmware protocol state around its device core (`PROTOCOL.md` §5, §9).
+///
+/// Allocation-free and panic-free like the core: it can live in a `static`.
+#[derive(Clone, Debug)]
+pub struct Device<const N: usize> {
+    head: Head<N>,
+    info: DeviceInfo,
+    session: u32,
+    last_command: Option<u16>,
+    tx_seq: [u16; DEVICE_TYPES.len()],
+    link_dropped: u32,
+    auth_rejected: u32,
+    started_us: Option<u64>,
+    announced: bool,
+    next_heartbeat_us: u64,
+    next_telemetry_us: u64,
+    page: u8,
+}
+
+impl<const N: usize> Device<N> {
+    /// A device around `head`, announcing `info`. It has adopted no host session yet.
+    pub fn new(head: Head<N>, info: DeviceInfo) -> Self {
+        Device {
+            head,
+            info,
+            session: 0,
+            last_command: None,
+            tx_seq: [0; DEVICE_TYPES.len()],
+            link_dropped: 0,
+            auth_rejected: 0,
+            started_us: None,
+            announced: false,
+            next_heartbeat_us: 0,
+            next_telemetry_us: 0,
+            page: 0,
+        }
+    }
+
+    /// The device core.
+    pub fn head(&self) -> &Head<N> {
+        &self.head
+    }
+
+    /// The device core, to seed positions or drive it directly.
+    pub fn head_mut(&mut self) -> &mut Head<N> {
+        &mut self.head
+    }
+
+    /// What the device announces.
+    pub fn info(&self) -> &DeviceInfo {
+        &self.info
+    }
+
+    /// The host session adopted from the last host Hello (0 = none).
+    pub fn session(&self) -> u32 {
+        self.session
+    }
+
+    /// Sequence number of the last command carried out (or refused as not permitted) in
+    /// this session.
+    pub fn last_command_seq(&self) -> Option<u16> {
+        self.last_command
+    }
+
+    /// Counts a frame or transfer the link layer threw away (serial receiver, CAN
+    /// reassembler, UDP decode); a bad CRC also counts in `crc_errors`.
+    pub fn note_link_error(&mut self, error: &Error) {
+        bump(&mut self.link_dropped);
+        if *error == Error::BadCrc {
+            self.head.note_crc_error();
+        }
+    }
+
+    /// Counts a message rejected by signature checking.
+    pub fn note_auth_rejected(&mut self) {
+        bump(&mut self.auth_rejected);
+    }
+
+    /// Applies one decoded message from the host at `now_us` (`PROTOCOL.md` §5, §9).
+    /// Messages for another head (neither this id nor broadcast) and messages only a host
+    /// receives are ignored.
+    pub fn handle(&mut self, msg: &Message, now_us: u64) -> Handled {
+        let h = &msg.header;
+        let broadcast = h.head_id == BROADCAST_HEAD;
+        if h.from_device || (h.head_id != self.info.head_id && !broadcast) {
+            return Handled::Ignored;
+        }
+        let answer = !broadcast || self.info.answer_broadcast;
+        match &msg.body {
+            Body::FapFrame(f) => {
+                Handled::Frame(
+                    self.head
+                        .apply(h.seq, h.timestamp_us, &head_values(f), now_us),
+                )
+            }
+            Body::ChannelTargets(t) => Handled::Targets(self.head.apply_targets(
+                h.seq,
+                h.timestamp_us,
+                usize::from(t.first_channel),
+                &t.targets,
+                now_us,
+            )),
+            Body::Command(c) => Handled::Command {
+                ack: self.command(h.seq, c, now_us),
+                answer,
+            },
+            Body::Hello(hello) => {
+                let new_session = hello.session != self.session;
+                if new_session {
+                    self.session = hello.session;
+                    self.last_command = None;
+                    self.head.reset_sequence();
+                }
+                self.head.set_frame_rate_hz(u32::from(hello.max_rate_hz));
+                Handled::Hello {
+                    new_session,
+                    reply: answer.then(|| self.hello()),
+                }
+            }
+            Body::Heartbeat(_) => Handled::Heartbeat(
+                (self.info.telemetry_interval_ms == 0 && !broadcast).then(|| self.telemetry()),
+            ),
+            Body::CommandAck(_) | Body::Telemetry(_) => Handled::Ignored,
+        }
+    }
+
+    /// Considers one command (`PROTOCOL.md` §5.5): the emergency stop is always carried out;
+    /// anything else only in the adopted session and if newer than the last command.
+    fn command(&mut self, seq: u16, c: &Command, now_us: u64) -> CommandAck {
+        let in_session = c.session == self.session;
+        let order = self.last_command.map(|last| seq_order(seq, last));
+        let result = if c.kind == CommandKind::EmergencyStop {
+            self.head.command(DeviceCommand::EmergencyStop, now_us);
+            if in_session && matches!(order, None | Some(SeqOrder::Newer { .. })) {
+                self.last_command = Some(seq);
+            }
+            AckResult::Accepted
+        } else if !in_session {
+            AckResult::WrongSession
+        } else {
+            match order {
+                Some(SeqOrder::Duplicate) => AckResult::Duplicate,
+                Some(SeqOrder::Older) => AckResult::Stale,
+                None | Some(SeqOrder::Newer { .. }) => {
+                    self.last_command = Some(seq);
+                    if c.kind == CommandKind::GoNeutral && self.head.mode() == Mode::EmergencyStop {
+                        AckResult::NotPermitted
+                    } else {
+                        self.head.command(c.kind.into(), now_us);
+                        AckResult::Accepted
+                    }
+                }
+            }
+        };
+        CommandAck {
+            code: c.kind.code(),
+            result,
+            mode: self.head.mode().as_u8(),
+            command_seq: seq,
+            session: c.session,
+            watchdog_timeout_ms: self.head.status().watchdog_timeout_ms,
+        }
+    }
+
+    /// The device's Hello (`PROTOCOL.md` §5.1): its channels, the FAPs its calibration uses,
+    /// its identity, rates and intervals, and the session it has adopted.
+    pub fn hello(&self) -> Hello {
+        let mut faps = FapMask::empty();
+        for channel in self.head.channels() {
+            for term in channel.config().terms.as_slice() {
+                faps.set(usize::from(term.fap), true);
+            }
+        }
+        Hello {
+            min_version: PROTOCOL_VERSION,
+            max_version: PROTOCOL_VERSION,
+            channel_count: u8::try_from(self.head.channel_count()).unwrap_or(u8::MAX),
+            max_rate_hz: self.info.max_rate_hz,
+            capabilities: self.info.capabilities
+                | capabilities::FAP_FRAMES
+                | capabilities::CHANNEL_TARGETS
+                | capabilities::TELEMETRY,
+            faps_supported: faps,
+            session: self.session,
+            identity: self.info.identity,
+            links: self.info.links,
+            heartbeat_interval_ms: self.info.heartbeat_interval_ms,
+            telemetry_interval_ms: self.info.telemetry_interval_ms,
+            playout_delay_ms: 0,
+        }
+    }
+
+    /// The next Telemetry page (`PROTOCOL.md` §5.8): mode, counters, and the positions of up
+    /// to [`MAX_CHANNELS`] channels; successive calls walk through all channels in pages.
+    pub fn telemetry(&mut self) -> Telemetry {
+        let count = self.head.channel_count().min(usize::from(u8::MAX));
+        let first = usize::from(self.page) * MAX_CHANNELS;
+        let first = if first >= count { 0 } else { first };
+        let mut positions = Vec::new();
+        for p in self.head.positions().skip(first).take(MAX_CHANNELS) {
+            // `take` bounds the count to the capacity, so `push` cannot fail.
+            let _ = positions.push(p);
+        }
+        let next = first + MAX_CHANNELS;
+        self.page = if next >= count {
+            0
+        } else {
+            u8::try_from(next / MAX_CHANNELS).unwrap_or(0)
+        };
+        let status = self.head.status();
+        let mut counters = TelemetryCounters::from(status.counters);
+        counters.link_dropped = self.link_dropped;
+        counters.auth_rejected = self.auth_rejected;
+        Telemetry {
+            mode: status.mode.as_u8(),
+            last_applied_seq: status.last_applied_seq,
+            counters,
+            channel_count: count as u8,
+            first_channel: first as u8,
+            positions,
+        }
+    }
+
+    /// Wraps a body the device sends in a header: its head id, the next sequence number of
+    /// the body's sequence space, its clock `now_us` (mod 2^32), `FROM_DEVICE` set.
+    pub fn message(&mut self, body: Body, now_us: u64) -> Message {
+        let ty = body.msg_type();
+        let mut seq = 0;
+        for (space, counter) in DEVICE_TYPES.iter().zip(self.tx_seq.iter_mut()) {
+            if *space == ty {
+                seq = *counter;
+                *counter = counter.wrapping_add(1);
+            }
+        }
+        Message::new(
+            Header {
+                head_id: self.info.head_id,
+                seq,
+                timestamp_us: now_us as u32,
+                from_device: true,
+            },
+            body,
+        )
+    }
+
+    /// Advances the head to `now_us` and returns the next message the device is due to send
+    /// on its own, if any: its Hello once at start-up (so a host learns of a restart), then
+    /// Heartbeat and Telemetry at their intervals. Call until it returns `None`.
+    pub fn poll(&mut self, now_us: u64) -> Option<Message> {
+        let mode = self.head.tick(now_us);
+        let start = *self.started_us.get_or_insert(now_us);
+        if !self.announced {
+            self.announced = true;
+            self.next_heartbeat_us = now_us;
+            self.next_telemetry_us = now_us;
+            let hello = self.hello();
+            return Some(self.message(Body::Hello(hello), now_us));
+        }
+        let hb = u64::from(self.info.heartbeat_interval_ms) * 1000;
+        if hb > 0 && now_us >= self.next_heartbeat_us {
+            self.next_heartbeat_us = now_us.saturating_add(hb);
+            let uptime_ms = (now_us.saturating_sub(start) / 1000) as u32;
+            let body = Body::Heartbeat(Heartbeat {
+                state: mode.as_u8(),
+                uptime_ms,
+            });
+            return Some(self.message(body, now_us));
+        }
+        let tm = u64::from(self.info.telemetry_interval_ms) * 1000;
+        if tm > 0 && now_us >= self.next_telemetry_us {
+            self.next_telemetry_us = now_us.saturating_add(tm);
+            let body = Body::Telemetry(self.telemetry());
+            return Some(self.message(body, now_us));
+        }
+        None
+    }
 }

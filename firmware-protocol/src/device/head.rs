@@ -200,13 +200,6 @@ impl<const N: usize> Head<N> {
         self.commit(seq, sender_timestamp_us, now_us)
     }
 
-    /// Records the sequence number of a valid message from the host that is not a frame
-    /// (Heartbeat, Command, Hello...). The link has one counter for all message types, so
-    /// without this the messages between two frames count as missed frames. Optional.
-    pub fn note_sequence(&mut self, seq: u16) {
-        self.observe(seq);
-    }
-
     /// Advances every channel to `now_us` within its limits (and fires the watchdog if the
     /// silence ran out on the way); returns the mode afterwards.
     pub fn tick(&mut self, now_us: u64) -> Mode {
@@ -256,8 +249,8 @@ impl<const N: usize> Head<N> {
         bump(&mut self.counters.crc_errors);
     }
 
-    /// Forgets the sequence history (call on a new session, e.g. the host's Hello), so the
-    /// next frame is accepted whatever its number. A watchdog trip, "go to neutral" and
+    /// Forgets the stream's sequence history (on a new host session, `PROTOCOL.md` §9), so
+    /// the next frame is accepted whatever its number. A watchdog trip, "go to neutral" and
     /// Resume clear it themselves.
     pub fn reset_sequence(&mut self) {
         self.seq_ref = None;

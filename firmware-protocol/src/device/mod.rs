@@ -65,7 +65,7 @@ pub use command::{
     ApplyOutcome, DeviceCommand, MAX_WATCHDOG_TIMEOUT_MS, MIN_WATCHDOG_TIMEOUT_MS, Mode,
 };
 pub use counters::Counters;
-pub use dispatch::{Handled, device_hello, handle, head_values, telemetry, telemetry_message};
+pub use dispatch::{Device, DeviceInfo, Handled, head_values};
 pub use follower::{Motion, SlewLimits, follow};
 pub use head::{Channel, Head, HeadConfig, Status};
 pub use watchdog::{

@@ -1,12 +1,14 @@
 //! [`Message`]: a validated header plus one body, encoded to and decoded from the exact
 //! bytes that every link carries (the UDP datagram; the COBS and CAN payloads).
 
-use super::bodies::{ChannelTargets, Command, Heartbeat, Hello, Telemetry};
+use super::control::{Command, CommandAck, Heartbeat};
 use super::fap_frame::FapFrame;
 use super::header::{
-    CRC_LEN, HEADER_LEN, Header, MAX_BODY_LEN, MessageType, PROTOCOL_VERSION, Packet, emit_crc,
+    BROADCAST_HEAD, CRC_LEN, HEADER_LEN, Header, MAX_BODY_LEN, MessageType, Packet, emit_crc,
     emit_header, flags,
 };
+use super::hello::Hello;
+use super::telemetry::{ChannelTargets, Telemetry};
 use crate::error::Error;
 
 /// The body of a message, one variant per [`MessageType`].
@@ -22,6 +24,8 @@ pub enum Body {
     ChannelTargets(ChannelTargets),
     /// [`MessageType::Command`].
     Command(Command),
+    /// [`MessageType::CommandAck`].
+    CommandAck(CommandAck),
     /// [`MessageType::Telemetry`].
     Telemetry(Telemetry),
 }
@@ -35,6 +39,7 @@ impl Body {
             Body::FapFrame(_) => MessageType::FapFrame,
             Body::ChannelTargets(_) => MessageType::ChannelTargets,
             Body::Command(_) => MessageType::Command,
+            Body::CommandAck(_) => MessageType::CommandAck,
             Body::Telemetry(_) => MessageType::Telemetry,
         }
     }
@@ -46,8 +51,8 @@ impl Body {
             Body::Heartbeat(_) => Heartbeat::BODY_LEN,
             Body::FapFrame(f) => f.body_len(),
             Body::ChannelTargets(t) => t.body_len(),
-            Body::Command(Command::SetWatchdogTimeout { .. }) => 5,
-            Body::Command(_) => 1,
+            Body::Command(_) => Command::BODY_LEN,
+            Body::CommandAck(_) => CommandAck::BODY_LEN,
             Body::Telemetry(t) => t.body_len(),
         }
     }
@@ -74,20 +79,6 @@ pub struct Message {
     pub body: Body,
 }
 
-/// Which direction a message type may travel in (`PROTOCOL.md` §5).
-fn check_direction(ty: MessageType, from_device: bool) -> Result<(), Error> {
-    let ok = match ty {
-        MessageType::Hello | MessageType::Heartbeat => true,
-        MessageType::Telemetry => from_device,
-        MessageType::FapFrame | MessageType::ChannelTargets | MessageType::Command => !from_device,
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err(Error::InvalidField("flags.from_device"))
-    }
-}
-
 impl Message {
     /// A message with the given header and body.
     pub const fn new(header: Header, body: Body) -> Message {
@@ -104,18 +95,25 @@ impl Message {
     /// that a receiver could take for a message: the CRC is written last).
     pub fn encode(&self, buf: &mut [u8]) -> Result<usize, Error> {
         let ty = self.body.msg_type();
-        check_direction(ty, self.header.from_device)?;
+        let from_device = self.header.from_device;
+        if ty.sent_by_device().is_some_and(|d| d != from_device) {
+            return Err(Error::InvalidField("flags.from_device"));
+        }
+        if from_device && self.header.head_id == BROADCAST_HEAD {
+            return Err(Error::InvalidField("head_id"));
+        }
         if buf.len() < HEADER_LEN + CRC_LEN {
             return Err(Error::BufferTooSmall);
         }
         let body_area_end = (buf.len() - CRC_LEN).min(HEADER_LEN + MAX_BODY_LEN);
         let body_out = &mut buf[HEADER_LEN..body_area_end];
         let n = match &self.body {
-            Body::Hello(h) => h.encode_body(body_out)?,
+            Body::Hello(h) => h.encode_body(body_out, from_device)?,
             Body::Heartbeat(h) => h.encode_body(body_out)?,
             Body::FapFrame(f) => f.encode_body(body_out)?,
             Body::ChannelTargets(t) => t.encode_body(body_out)?,
             Body::Command(c) => c.encode_body(body_out)?,
+            Body::CommandAck(a) => a.encode_body(body_out)?,
             Body::Telemetry(t) => t.encode_body(body_out)?,
         };
         let header = emit_header(ty, self.body.type_flags(), &self.header, n);
@@ -127,10 +125,12 @@ impl Message {
 
     /// Decodes exactly one message from `bytes` (no bytes before or after it).
     ///
-    /// Checks, in order: lengths ([`Error::Truncated`], [`Error::BadLength`]), the CRC
-    /// ([`Error::BadCrc`]), the version ([`Error::UnsupportedVersion`]; Hello is read at any
-    /// version), the flags ([`Error::UnsupportedFlags`]), the type ([`Error::UnknownType`]),
-    /// then the body. Never panics.
+    /// Checks in the order of `PROTOCOL.md` §4: lengths ([`Error::Truncated`],
+    /// [`Error::BadLength`]), the CRC ([`Error::BadCrc`]), the version
+    /// ([`Error::UnsupportedVersion`]), the flags ([`Error::UnsupportedFlags`]), the type
+    /// ([`Error::UnknownType`]), the direction, then the body. A signature trailer is
+    /// length-checked but not verified here (the device's verifier does that on the bytes).
+    /// Never panics.
     pub fn decode(bytes: &[u8]) -> Result<Message, Error> {
         let packet = Packet::new_checked(bytes)?;
         Self::from_packet(&packet)
@@ -140,23 +140,17 @@ impl Message {
     pub fn from_packet<T: AsRef<[u8]>>(packet: &Packet<T>) -> Result<Message, Error> {
         let ty = packet.verify()?;
         let header = packet.header();
-        let newer = packet.version() > PROTOCOL_VERSION;
-        let f = packet.flags();
         let body = packet.body();
-        if !newer {
-            check_direction(ty, header.from_device)?;
-            if f & flags::KEY_FRAME != 0 && ty != MessageType::FapFrame {
-                return Err(Error::UnsupportedFlags(f));
-            }
-        }
         let body = match ty {
-            MessageType::Hello => Body::Hello(Hello::decode_body(body, newer)?),
+            MessageType::Hello => Body::Hello(Hello::decode_body(body, header.from_device)?),
             MessageType::Heartbeat => Body::Heartbeat(Heartbeat::decode_body(body)?),
             MessageType::FapFrame => {
-                Body::FapFrame(FapFrame::decode_body(body, f & flags::KEY_FRAME != 0)?)
+                let key_frame = packet.flags() & flags::KEY_FRAME != 0;
+                Body::FapFrame(FapFrame::decode_body(body, key_frame)?)
             }
             MessageType::ChannelTargets => Body::ChannelTargets(ChannelTargets::decode_body(body)?),
             MessageType::Command => Body::Command(Command::decode_body(body)?),
+            MessageType::CommandAck => Body::CommandAck(CommandAck::decode_body(body)?),
             MessageType::Telemetry => Body::Telemetry(Telemetry::decode_body(body)?),
         };
         Ok(Message { header, body })

@@ -13,6 +13,7 @@
 //! | 10 | 2 | body length |
 //! | 12 | n | body |
 //! | 12 + n | 4 | CRC-32C of bytes 0 .. 12 + n |
+//! | 16 + n | 13 | signature, iff flag `SIGNED` (`PROTOCOL.md` §10) |
 
 use super::crc::crc32c;
 use crate::error::Error;
@@ -27,8 +28,12 @@ pub const CRC_LEN: usize = 4;
 pub const MAX_BODY_LEN: usize = 285;
 /// The longest message: header, body and CRC.
 pub const MAX_MESSAGE_LEN: usize = HEADER_LEN + MAX_BODY_LEN + CRC_LEN;
-/// The head id that addresses every head on a link.
+/// The head id that addresses every head on a link (host to device only).
 pub const BROADCAST_HEAD: u8 = 0xFF;
+/// Bytes of the signature trailer of a signed message: key id, 48-bit timestamp, 6-byte tag.
+pub const SIGNATURE_LEN: usize = 13;
+/// The longest signed message: header, body, CRC and signature.
+pub const MAX_SIGNED_MESSAGE_LEN: usize = MAX_MESSAGE_LEN + SIGNATURE_LEN;
 
 /// Flag bits of header byte 2.
 pub mod flags {
@@ -36,8 +41,10 @@ pub mod flags {
     pub const KEY_FRAME: u8 = 0x01;
     /// Set on every message a device sends, clear on every message the host sends.
     pub const FROM_DEVICE: u8 = 0x02;
+    /// A 13-byte signature follows the CRC (`PROTOCOL.md` §10).
+    pub const SIGNED: u8 = 0x04;
     /// Every bit this version defines; a receiver rejects a message with any other bit set.
-    pub const DEFINED: u8 = KEY_FRAME | FROM_DEVICE;
+    pub const DEFINED: u8 = KEY_FRAME | FROM_DEVICE | SIGNED;
 }
 
 /// Header byte 1: which message the body holds.
@@ -54,20 +61,50 @@ pub enum MessageType {
     ChannelTargets = 0x11,
     /// A command to a device ([`Command`](crate::message::Command)).
     Command = 0x20,
+    /// A device's answer to a command ([`CommandAck`](crate::message::CommandAck)).
+    CommandAck = 0x21,
     /// Counters and positions from a device ([`Telemetry`](crate::message::Telemetry)).
     Telemetry = 0x30,
 }
 
 impl MessageType {
     /// Every message type of this version.
-    pub const ALL: [MessageType; 6] = [
+    pub const ALL: [MessageType; 7] = [
         MessageType::Hello,
         MessageType::Heartbeat,
         MessageType::FapFrame,
         MessageType::ChannelTargets,
         MessageType::Command,
+        MessageType::CommandAck,
         MessageType::Telemetry,
     ];
+
+    /// Whether a device sends it (`Some(true)`), the host (`Some(false)`), or both (`None`).
+    pub const fn sent_by_device(self) -> Option<bool> {
+        match self {
+            MessageType::Hello | MessageType::Heartbeat => None,
+            MessageType::FapFrame | MessageType::ChannelTargets | MessageType::Command => {
+                Some(false)
+            }
+            MessageType::CommandAck | MessageType::Telemetry => Some(true),
+        }
+    }
+
+    /// Whether it belongs to the stream (FapFrame, ChannelTargets): the messages that share
+    /// one sequence space, get the stale check and feed the watchdog (`PROTOCOL.md` §2).
+    pub const fn is_stream(self) -> bool {
+        matches!(self, MessageType::FapFrame | MessageType::ChannelTargets)
+    }
+
+    /// The sequence space of this type (`PROTOCOL.md` §2): the stream types share one, every
+    /// other type has its own. Equal for two types iff they share a counter.
+    pub const fn sequence_space(self) -> u8 {
+        if self.is_stream() {
+            MessageType::FapFrame as u8
+        } else {
+            self as u8
+        }
+    }
 
     /// The type for a header byte, `None` if this version defines none.
     pub const fn from_u8(byte: u8) -> Option<MessageType> {
@@ -77,6 +114,7 @@ impl MessageType {
             0x10 => MessageType::FapFrame,
             0x11 => MessageType::ChannelTargets,
             0x20 => MessageType::Command,
+            0x21 => MessageType::CommandAck,
             0x30 => MessageType::Telemetry,
             _ => return None,
         })
@@ -89,7 +127,7 @@ impl MessageType {
 pub struct Header {
     /// Target head (host to device) or sending head (device to host); 255 = broadcast.
     pub head_id: u8,
-    /// Sequence number, one per message the sender sends on this link; wraps 65535 -> 0.
+    /// Sequence number in the message type's sequence space (`PROTOCOL.md` §2); wraps.
     pub seq: u16,
     /// Sender's monotonic clock in microseconds (mod 2^32, wraps after ~71.6 min).
     pub timestamp_us: u32,
@@ -120,20 +158,30 @@ pub struct Packet<T: AsRef<[u8]>> {
 
 impl<T: AsRef<[u8]>> Packet<T> {
     /// Wraps `buffer` after checking that it holds exactly one message: at least a header
-    /// and CRC, `body_len` at most [`MAX_BODY_LEN`], and exactly `12 + body_len + 4` bytes.
+    /// and CRC, `body_len` at most [`MAX_BODY_LEN`], and exactly `12 + body_len + 4` bytes
+    /// (plus [`SIGNATURE_LEN`] if the `SIGNED` flag is set) [`Error::Truncated`] if fewer,
+    /// [`Error::BadLength`] if more or `body_len` too large (`PROTOCOL.md` §4 step 1).
     pub fn new_checked(buffer: T) -> Result<Packet<T>, Error> {
         let b = buffer.as_ref();
+        let Some(head) = b.first_chunk::<HEADER_LEN>() else {
+            return Err(Error::Truncated);
+        };
         if b.len() < HEADER_LEN + CRC_LEN {
             return Err(Error::Truncated);
         }
         let body_len = usize::from(u16::from_le_bytes([
-            b[field::BODY_LEN],
-            b[field::BODY_LEN + 1],
+            head[field::BODY_LEN],
+            head[field::BODY_LEN + 1],
         ]));
         if body_len > MAX_BODY_LEN {
             return Err(Error::BadLength);
         }
-        let want = HEADER_LEN + body_len + CRC_LEN;
+        let signature = if head[field::FLAGS] & flags::SIGNED != 0 {
+            SIGNATURE_LEN
+        } else {
+            0
+        };
+        let want = HEADER_LEN + body_len + CRC_LEN + signature;
         if b.len() < want {
             return Err(Error::Truncated);
         }
@@ -143,21 +191,65 @@ impl<T: AsRef<[u8]>> Packet<T> {
         Ok(Packet { buffer })
     }
 
-    /// Checks, in this order, the CRC, the version (any version for Hello, whose layout is
-    /// frozen; exactly [`PROTOCOL_VERSION`] otherwise), the flags and the message type.
+    /// Checks, in this order (`PROTOCOL.md` §4 steps 2-6): the CRC [`Error::BadCrc`]; the
+    /// version, exactly [`PROTOCOL_VERSION`] for every type, Hello included
+    /// [`Error::UnsupportedVersion`]; the reserved flag bits [`Error::UnsupportedFlags`]; the
+    /// type [`Error::UnknownType`]; the direction (`FROM_DEVICE` as the type requires, and no
+    /// device message from head 255) [`Error::InvalidField`]`("flags.from_device")` /
+    /// `("head_id")`; `KEY_FRAME` only on FapFrame [`Error::UnsupportedFlags`].
     pub fn verify(&self) -> Result<MessageType, Error> {
         if self.crc() != self.compute_crc() {
             return Err(Error::BadCrc);
         }
-        let ty = self.msg_type_byte();
         let version = self.version();
-        if version == 0 || (version != PROTOCOL_VERSION && ty != MessageType::Hello as u8) {
+        if version != PROTOCOL_VERSION {
             return Err(Error::UnsupportedVersion(version));
         }
-        if version == PROTOCOL_VERSION && self.flags() & !flags::DEFINED != 0 {
-            return Err(Error::UnsupportedFlags(self.flags()));
+        let f = self.flags();
+        if f & !flags::DEFINED != 0 {
+            return Err(Error::UnsupportedFlags(f));
         }
-        MessageType::from_u8(ty).ok_or(Error::UnknownType(ty))
+        let byte = self.msg_type_byte();
+        let ty = MessageType::from_u8(byte).ok_or(Error::UnknownType(byte))?;
+        let from_device = f & flags::FROM_DEVICE != 0;
+        if ty.sent_by_device().is_some_and(|d| d != from_device) {
+            return Err(Error::InvalidField("flags.from_device"));
+        }
+        if from_device && self.head_id() == BROADCAST_HEAD {
+            return Err(Error::InvalidField("head_id"));
+        }
+        if f & flags::KEY_FRAME != 0 && ty != MessageType::FapFrame {
+            return Err(Error::UnsupportedFlags(f));
+        }
+        Ok(ty)
+    }
+
+    /// Whether a signature trailer follows the CRC (flag `SIGNED`).
+    pub fn is_signed(&self) -> bool {
+        self.flags() & flags::SIGNED != 0
+    }
+
+    /// Bytes of header, body and CRC (the message without its signature).
+    fn message_len(&self) -> usize {
+        let b = self.header_bytes();
+        HEADER_LEN
+            + usize::from(u16::from_le_bytes([
+                b[field::BODY_LEN],
+                b[field::BODY_LEN + 1],
+            ]))
+            + CRC_LEN
+    }
+
+    /// The header, body and CRC, without the signature trailer.
+    pub fn unsigned_bytes(&self) -> &[u8] {
+        let b = self.as_bytes();
+        b.get(..self.message_len()).unwrap_or(b)
+    }
+
+    /// The signature trailer (empty unless [`Packet::is_signed`]).
+    pub fn signature_bytes(&self) -> &[u8] {
+        let b = self.as_bytes();
+        b.get(self.message_len()..).unwrap_or(&[])
     }
 
     /// The whole message.
@@ -217,7 +309,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
 
     /// The body bytes.
     pub fn body(&self) -> &[u8] {
-        let b = self.as_bytes();
+        let b = self.unsigned_bytes();
         b.get(HEADER_LEN..b.len().saturating_sub(CRC_LEN))
             .unwrap_or(&[])
     }
@@ -225,7 +317,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
     /// The CRC trailer as sent.
     pub fn crc(&self) -> u32 {
         u32::from_le_bytes(
-            self.as_bytes()
+            self.unsigned_bytes()
                 .last_chunk::<CRC_LEN>()
                 .copied()
                 .unwrap_or([0; CRC_LEN]),
@@ -234,7 +326,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
 
     /// The CRC-32C of the header and body.
     pub fn compute_crc(&self) -> u32 {
-        let b = self.as_bytes();
+        let b = self.unsigned_bytes();
         crc32c(b.get(..b.len().saturating_sub(CRC_LEN)).unwrap_or(&[]))
     }
 
@@ -250,7 +342,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
 }
 
 /// The header for a body of `body_len` bytes (at most [`MAX_BODY_LEN`], checked by the
-/// caller).
+/// caller). `flag_bits` are the type's flags (`KEY_FRAME`, `SIGNED`).
 pub(crate) fn emit_header(
     ty: MessageType,
     flag_bits: u8,

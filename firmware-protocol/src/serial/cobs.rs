@@ -150,6 +150,8 @@ pub struct StreamDecoder<const N: usize> {
     raw: u32,
     /// Raw bytes (delimiter not counted) of the frame the last delimiter ended.
     last_raw: u32,
+    /// Decoded bytes of the last frame handed out (still in `buf` until the next byte).
+    last_len: usize,
     stats: StreamStats,
 }
 
@@ -171,6 +173,7 @@ impl<const N: usize> StreamDecoder<N> {
             skipping: false,
             raw: 0,
             last_raw: 0,
+            last_len: 0,
             stats: StreamStats {
                 frames: 0,
                 frames_discarded: 0,
@@ -188,6 +191,11 @@ impl<const N: usize> StreamDecoder<N> {
     /// ended, so a caller that rejects a decoded frame can count what it threw away.
     pub fn last_frame_raw_len(&self) -> u32 {
         self.last_raw
+    }
+
+    /// The decoded bytes of the last frame handed out as `Ok`, until the next byte is pushed.
+    pub fn last_frame(&self) -> &[u8] {
+        self.buf.get(..self.last_len).unwrap_or(&[])
     }
 
     /// Forgets the current partial frame (not counted).
@@ -267,6 +275,11 @@ impl<const N: usize> StreamDecoder<N> {
         };
         let len = self.len;
         self.last_raw = self.raw;
+        self.last_len = if matches!(result, Some(Ok(()))) {
+            len
+        } else {
+            0
+        };
         self.reset();
         match result {
             Some(Ok(())) => Some(Ok(self.buf.get(..len).unwrap_or(&[]))),

@@ -7,12 +7,12 @@
 pub mod cobs;
 
 use crate::error::Error;
-use crate::message::MAX_MESSAGE_LEN;
 use crate::message::Message;
+use crate::message::{MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN};
 use cobs::StreamDecoder;
 
-/// The longest serial frame: COBS of the longest message plus the delimiter.
-pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_MESSAGE_LEN) + 1;
+/// The longest serial frame: COBS of the longest (signed) message plus the delimiter.
+pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_SIGNED_MESSAGE_LEN) + 1;
 
 /// Frames already-encoded message bytes: COBS, then the `0x00` delimiter. Returns the length.
 pub fn frame_bytes(message: &[u8], out: &mut [u8]) -> Result<usize, Error> {
@@ -46,7 +46,7 @@ pub struct SerialStats {
 /// Decodes messages from a serial byte stream.
 #[derive(Clone, Debug, Default)]
 pub struct SerialReceiver {
-    cobs: StreamDecoder<MAX_MESSAGE_LEN>,
+    cobs: StreamDecoder<MAX_SIGNED_MESSAGE_LEN>,
     rejected_frames: u32,
     rejected_bytes: u32,
     crc_errors: u32,
@@ -86,6 +86,13 @@ impl SerialReceiver {
             }
         }
         r
+    }
+
+    /// The bytes (header, body, CRC, signature) of the message the last `Some(Ok(..))` of
+    /// [`SerialReceiver::feed`] or [`SerialReceiver::push`] returned, for signature
+    /// checking; valid until the next byte is fed.
+    pub fn last_message_bytes(&self) -> &[u8] {
+        self.cobs.last_frame()
     }
 
     /// Feeds one byte; returns a result when it was a delimiter ending a non-empty frame.

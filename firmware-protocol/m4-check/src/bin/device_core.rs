@@ -66,7 +66,6 @@ fn main() -> ! {
         black_box(head.command(command, now));
         let (i, p, hz): (usize, f32, u32) = black_box((0, 1500.0, 60));
         head.seed_position(i, p);
-        head.note_sequence(seq);
         head.set_frame_rate_hz(hz);
         head.note_crc_error();
         black_box(head.write_positions(&mut out));

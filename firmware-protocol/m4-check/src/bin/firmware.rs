@@ -17,9 +17,8 @@ use core::ptr::addr_of;
 use cortex_m_rt::entry;
 use fapstream_protocol::can::{CanFrame, CanKind, Reassembler};
 use fapstream_protocol::device::{
-    ChannelConfig, FapTerms, Head, HeadConfig, SlewLimits, TravelRange, handle, telemetry_message,
+    ChannelConfig, Device, DeviceInfo, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
 };
-use fapstream_protocol::message::Header;
 use fapstream_protocol::serial::{self, MAX_FRAME_LEN, SerialReceiver};
 
 unsafe extern "C" {
@@ -55,18 +54,18 @@ fn main() -> ! {
     };
     let channels = black_box([3, 53, 54, 39, 40, 49])
         .map(|fap| ChannelConfig::new(FapTerms::one(fap), range, limits).with_gain(0.5));
-    let Ok(mut head) = Head::<6>::new(&channels, HeadConfig::default()) else {
+    let Ok(head) = Head::<6>::new(&channels, HeadConfig::default()) else {
         // A calibration the core refuses: real firmware would report it and stay put.
         loop {
             core::hint::spin_loop();
         }
     };
+    let mut device = Device::new(head, DeviceInfo::new(HEAD_ID));
     let mut uart = SerialReceiver::new();
-    let mut can = Reassembler::<2>::new(CanKind::Fd);
+    let mut can = Reassembler::<4>::new(CanKind::Fd);
     let mut tx = [0u8; MAX_FRAME_LEN];
     let mut pwm = [0.0f32; 6];
     let mut now_us: u64 = 0;
-    let mut seq: u16 = 0;
     loop {
         now_us = black_box(now_us.wrapping_add(1000));
 
@@ -75,33 +74,41 @@ fn main() -> ! {
         let mut rest = received;
         while !rest.is_empty() {
             let (used, got) = uart.feed(rest);
-            if let Some(Ok(msg)) = got {
-                black_box(handle(&mut head, HEAD_ID, &msg, now_us));
+            match got {
+                Some(Ok(msg)) => {
+                    let handled = device.handle(&msg, now_us);
+                    if let Some(body) = handled.reply() {
+                        let reply = device.message(body, now_us);
+                        if let Ok(n) = serial::encode_frame(&reply, &mut tx) {
+                            black_box(tx.get(..n));
+                        }
+                    }
+                }
+                Some(Err(e)) => device.note_link_error(&e),
+                None => {}
             }
             rest = rest.get(used..).unwrap_or(&[]);
         }
 
         // SAFETY: as above.
         let (id, len, data) = black_box(unsafe { &*addr_of!(CAN_RX) });
-        if let Some(frame) = data.get(..*len).and_then(|d| CanFrame::new(*id, d))
-            && let Some(Ok(msg)) = can.push(&frame)
-        {
-            black_box(handle(&mut head, HEAD_ID, &msg, now_us));
+        if let Some(frame) = data.get(..*len).and_then(|d| CanFrame::new(*id, d)) {
+            match can.push(&frame, now_us) {
+                Some(Ok(msg)) => {
+                    black_box(device.handle(&msg, now_us));
+                }
+                Some(Err(e)) => device.note_link_error(&e),
+                None => {}
+            }
         }
 
-        black_box(head.tick(now_us));
-        head.write_positions(&mut pwm);
+        // Heartbeat and Telemetry when due (the head is ticked to now on the way).
+        while let Some(msg) = device.poll(now_us) {
+            if let Ok(n) = serial::encode_frame(&msg, &mut tx) {
+                black_box(tx.get(..n));
+            }
+        }
+        device.head().write_positions(&mut pwm);
         black_box(&pwm);
-
-        seq = seq.wrapping_add(1);
-        let header = Header {
-            head_id: HEAD_ID,
-            seq,
-            timestamp_us: now_us as u32,
-            from_device: true,
-        };
-        if let Ok(n) = serial::encode_frame(&telemetry_message(&head, header), &mut tx) {
-            black_box(tx.get(..n));
-        }
     }
 }

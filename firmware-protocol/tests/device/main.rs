@@ -1,0 +1,61 @@
+//! The device side of the protocol: [`Device`] around the device core — message dispatch,
+//! sessions, command ordering and acknowledgements, the emergency stop's priority, paged
+//! Telemetry (`PROTOCOL.md` §5, §9).
+
+mod commands;
+mod dispatch;
+
+use fapstream_protocol::FapValues;
+use fapstream_protocol::device::{
+    ChannelConfig, Device, DeviceInfo, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
+};
+use fapstream_protocol::message::{Body, Hello, Message};
+use fapstream_protocol::samples;
+
+/// The head id of the sample messages.
+const ID: u8 = samples::header(0, false).head_id;
+
+/// A device with `n` channels (FAP 3 and 48 alternating), fast actuators.
+fn device_with(n: usize) -> Device<64> {
+    let range = TravelRange {
+        min: 1000.0,
+        neutral: 1500.0,
+        max: 2000.0,
+    };
+    let limits = SlewLimits {
+        max_velocity: 1.0e6,
+        max_acceleration: 1.0e9,
+    };
+    let channels: Vec<ChannelConfig> = (0..n)
+        .map(|i| {
+            if i % 2 == 0 {
+                ChannelConfig::new(FapTerms::one(3), range, limits)
+            } else {
+                ChannelConfig::new(FapTerms::one(48), range, limits).with_gain(0.01)
+            }
+        })
+        .collect();
+    let head = Head::new(&channels, HeadConfig::default()).expect("valid calibration");
+    Device::new(head, DeviceInfo::new(ID))
+}
+
+fn device() -> Device<64> {
+    device_with(2)
+}
+
+fn frame(fap3: Option<i32>, key_frame: bool, seq: u16) -> Message {
+    let mut v = FapValues::default();
+    if let Some(x) = fap3 {
+        v.set(3, x);
+    }
+    v.set(48, 100);
+    samples::fap_message(v, key_frame, seq)
+}
+
+fn hello(session: u32) -> Message {
+    let h = Hello {
+        session,
+        ..samples::host_hello(60)
+    };
+    Message::new(samples::header(0, false), Body::Hello(h))
+}
