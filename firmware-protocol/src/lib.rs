@@ -22,6 +22,9 @@
 //! - [`budget`]: bytes per frame and frame rates of each link; [`samples`]: reference frames.
 //! - [`device`]: the device core (calibration, slew limits, watchdog); [`device_map`]
 //!   converts between its types and the messages.
+//! - [`signing`]: MAVLink 2-style message signing (HMAC-SHA256 trailer, replay-checking
+//!   [`Verifier`]); [`time_sync`]: the device's estimate of the host clock ([`TimeSync`]);
+//!   [`playout`]: frames applied at their intended time ([`PlayoutBuffer`]).
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -44,8 +47,11 @@ pub mod fap_set;
 pub mod header;
 pub mod message;
 pub mod messages;
+pub mod playout;
 pub mod samples;
 pub mod serial;
+pub mod signing;
+pub mod time_sync;
 pub mod udp;
 
 pub use can::{CanFrame, CanId, CanKind, Segmenter};
@@ -61,4 +67,10 @@ pub use message::{Body, Message};
 pub use messages::{
     ChannelTargets, Command, Heartbeat, Hello, MAX_CHANNELS, Telemetry, TelemetryCounters,
 };
+pub use playout::{PlayoutBuffer, PlayoutConfig, PlayoutCounters, Pushed, Released};
 pub use serial::{SerialReceiver, SerialStats};
+pub use signing::{
+    AuthCounters, AuthError, SIGNED, Signature, Signer, SigningKey, SigningPolicy, Verified,
+    Verifier,
+};
+pub use time_sync::{ClockMap, TimeSync, TimeSyncConfig, TimeSyncReply, TimeSyncRequest};

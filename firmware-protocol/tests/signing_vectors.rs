@@ -1,0 +1,378 @@
+//! Signed-message vectors (`vectors/signing.txt`, `docs/signing.md`): generated here when
+//! `FAPSTREAM_REGEN_VECTORS=1` is set or the file is missing, otherwise regenerated in memory
+//! and compared with the file byte for byte; then every line of the file is checked on its own
+//! (sign lines re-signed and verified, accept and reject lines run through a fresh verifier).
+//!
+//! Line format, all hex without spaces:
+//! `sign <name> key=<32 bytes> key_id=<n> timestamp=<n> message=<unsigned> signed=<signed>`,
+//! `accept|reject <name> key=<32 bytes> key_id=<n> floor=<n> policy=required|optional
+//! frame=<bytes> [error=<AuthError>]`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use fapstream_protocol::crc::crc32c;
+use fapstream_protocol::signing::{
+    self, AuthError, KEY_LEN, SIGNED, SigningKey, SigningPolicy, Verifier, timestamp_from_unix_us,
+};
+use fapstream_protocol::{Error, MAX_MESSAGE_LEN, Message, samples};
+
+/// 2026-06-01 00:00:00 UTC in signature units.
+const T0: u64 = timestamp_from_unix_us(1_780_272_000 * 1_000_000);
+
+fn key_a() -> [u8; KEY_LEN] {
+    core::array::from_fn(|i| i as u8)
+}
+
+fn key_b() -> [u8; KEY_LEN] {
+    core::array::from_fn(|i| (i as u8).wrapping_mul(7).wrapping_add(3))
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().fold(String::new(), |mut s, b| {
+        write!(s, "{b:02x}").expect("write to String");
+        s
+    })
+}
+
+fn unhex(s: &str) -> Vec<u8> {
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap_or_else(|e| panic!("hex {s}: {e}")))
+        .collect()
+}
+
+fn message(name: &str) -> Vec<u8> {
+    let (_, m) = samples::messages()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .unwrap_or_else(|| panic!("no sample {name}"));
+    let mut buf = [0u8; MAX_MESSAGE_LEN];
+    let n = m.encode(&mut buf).expect("encode");
+    buf[..n].to_vec()
+}
+
+fn signed(message: &[u8], key: &[u8; KEY_LEN], id: u8, ts: u64) -> Vec<u8> {
+    let mut out = vec![0u8; message.len() + signing::SIGNATURE_LEN];
+    let n = signing::sign(message, &SigningKey::new(id, key), ts, &mut out).expect("sign");
+    out.truncate(n);
+    out
+}
+
+/// Rewrites the CRC of a (possibly signed) frame after an edit of its header or body.
+fn fix_crc(frame: &mut [u8]) {
+    let body_len = usize::from(u16::from_le_bytes([frame[10], frame[11]]));
+    let end = 12 + body_len;
+    let crc = crc32c(&frame[..end]);
+    frame[end..end + 4].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// A vector line for a receiver: kind, name, receiver state, frame, expected error.
+type Case<'a> = (
+    &'static str,
+    &'static str,
+    Receiver<'a>,
+    Vec<u8>,
+    Option<AuthError>,
+);
+
+struct Receiver<'a> {
+    key: [u8; KEY_LEN],
+    key_id: u8,
+    floor: u64,
+    policy: &'a str,
+}
+
+fn receiver_line(
+    kind: &str,
+    name: &str,
+    r: &Receiver,
+    frame: &[u8],
+    error: Option<AuthError>,
+) -> String {
+    let mut s = format!(
+        "{kind} {name} key={} key_id={} floor={} policy={} frame={}",
+        hex(&r.key),
+        r.key_id,
+        r.floor,
+        r.policy,
+        hex(frame)
+    );
+    if let Some(e) = error {
+        write!(s, " error={e:?}").expect("write");
+    }
+    s
+}
+
+fn vectors_file() -> String {
+    let mut out = String::from(
+        "# fapstream-protocol v1 signed messages (docs/signing.md). Hex without spaces.\n\
+         # Trailer after the CRC: key_id(1) timestamp(6, LE, 10 us units since 2015-01-01 UTC)\n\
+         # tag(6) = HMAC-SHA256(key, everything before the tag)[0..6]; header flag 0x04 = signed,\n\
+         # and the CRC is recomputed over the header with that flag set.\n\
+         # sign: the unsigned message and its signed form.\n\
+         # accept/reject: a receiver holding the one key `key` under `key_id`, whose last accepted\n\
+         # timestamp is `floor`, with policy `required` (every type must be signed) or `optional`,\n\
+         # must accept `frame` / reject it with `error`.\n",
+    );
+    let a = key_a();
+    let b = key_b();
+    let signs: [(&str, &str, &[u8; KEY_LEN], u8, u64); 4] = [
+        ("command_resume", "command_resume", &a, 1, T0),
+        (
+            "command_emergency_stop",
+            "command_emergency_stop",
+            &a,
+            1,
+            T0 + 1,
+        ),
+        ("fap_frame_smile", "fap_frame_smile", &b, 2, T0 + 100_000),
+        (
+            "heartbeat_max_timestamp",
+            "heartbeat",
+            &b,
+            255,
+            signing::TIMESTAMP_MAX,
+        ),
+    ];
+    for (name, sample, key, id, ts) in signs {
+        let m = message(sample);
+        writeln!(
+            out,
+            "# {sample} signed with key {} id {id} at timestamp {ts}",
+            if key == &a {
+                "A (00 01 .. 1f)"
+            } else {
+                "B (i * 7 + 3)"
+            }
+        )
+        .expect("write");
+        writeln!(
+            out,
+            "sign {name} key={} key_id={id} timestamp={ts} message={} signed={}",
+            hex(key),
+            hex(&m),
+            hex(&signed(&m, key, id, ts))
+        )
+        .expect("write");
+    }
+
+    let required = |floor| Receiver {
+        key: a,
+        key_id: 1,
+        floor,
+        policy: "required",
+    };
+    let resume = message("command_resume");
+    let estop = message("command_emergency_stop");
+    let good = signed(&resume, &a, 1, T0);
+    let n = resume.len();
+    let mut tag = good.clone();
+    *tag.last_mut().expect("tag") ^= 0x01;
+    let mut stamp = good.clone();
+    stamp[n + 1] ^= 0x01;
+    // An e-stop rewritten into a resume, CRC fixed: only the tag catches it.
+    let mut forged = signed(&estop, &a, 1, T0 + 1);
+    forged[12] = 3;
+    fix_crc(&mut forged);
+    let mut body_flip = good.clone();
+    body_flip[12] ^= 0x01;
+    let mut cleared = good.clone();
+    cleared[2] &= !SIGNED;
+    fix_crc(&mut cleared);
+    let mut longer = good.clone();
+    longer.push(0);
+    let message_error = |e| Some(AuthError::Message(e));
+    let cases: Vec<Case> = vec![
+        ("accept", "signed", required(T0 - 1), good.clone(), None),
+        (
+            "accept",
+            "unsigned_when_optional",
+            Receiver {
+                policy: "optional",
+                ..required(0)
+            },
+            resume.clone(),
+            None,
+        ),
+        (
+            "reject",
+            "replayed",
+            required(T0),
+            good.clone(),
+            Some(AuthError::Replayed),
+        ),
+        (
+            "reject",
+            "older_timestamp",
+            required(T0 + 1000),
+            good.clone(),
+            Some(AuthError::Replayed),
+        ),
+        (
+            "reject",
+            "unsigned_when_required",
+            required(0),
+            resume.clone(),
+            Some(AuthError::Unsigned),
+        ),
+        (
+            "reject",
+            "unknown_key_id",
+            required(0),
+            signed(&resume, &a, 9, T0),
+            Some(AuthError::UnknownKey(9)),
+        ),
+        (
+            "reject",
+            "wrong_key",
+            required(0),
+            signed(&resume, &b, 1, T0),
+            Some(AuthError::BadTag),
+        ),
+        (
+            "reject",
+            "tag_bit_flipped",
+            required(0),
+            tag,
+            Some(AuthError::BadTag),
+        ),
+        (
+            "reject",
+            "timestamp_altered",
+            required(0),
+            stamp,
+            Some(AuthError::BadTag),
+        ),
+        (
+            "reject",
+            "estop_rewritten_to_resume_crc_fixed",
+            required(0),
+            forged,
+            Some(AuthError::BadTag),
+        ),
+        (
+            "reject",
+            "body_bit_flipped",
+            required(0),
+            body_flip,
+            message_error(Error::BadCrc),
+        ),
+        (
+            "reject",
+            "signed_flag_cleared",
+            required(0),
+            cleared,
+            message_error(Error::BadLength),
+        ),
+        (
+            "reject",
+            "trailer_truncated",
+            required(0),
+            good[..good.len() - 1].to_vec(),
+            message_error(Error::Truncated),
+        ),
+        (
+            "reject",
+            "byte_after_trailer",
+            required(0),
+            longer,
+            message_error(Error::BadLength),
+        ),
+    ];
+    for (kind, name, r, frame, error) in cases {
+        writeln!(out, "{}", receiver_line(kind, name, &r, &frame, error)).expect("write");
+    }
+    out
+}
+
+fn check_or_write(file: &str, text: &str) -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("vectors")
+        .join(file);
+    let regen = std::env::var_os("FAPSTREAM_REGEN_VECTORS").is_some_and(|v| v == "1");
+    if regen || !path.exists() {
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
+        eprintln!("wrote {}", path.display());
+        return text.to_owned();
+    }
+    let on_disk =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    for (i, (a, b)) in on_disk.lines().zip(text.lines()).enumerate() {
+        assert_eq!(
+            a,
+            b,
+            "{}:{}: differs from the signer",
+            path.display(),
+            i + 1
+        );
+    }
+    assert_eq!(on_disk, text, "{}: differs (line count)", path.display());
+    on_disk
+}
+
+fn fields(rest: &str) -> std::collections::HashMap<&str, &str> {
+    rest.split_whitespace()
+        .map(|f| f.split_once('=').unwrap_or_else(|| panic!("field {f}")))
+        .collect()
+}
+
+fn key_of(f: &std::collections::HashMap<&str, &str>) -> [u8; KEY_LEN] {
+    unhex(f["key"]).try_into().expect("32-byte key")
+}
+
+#[test]
+fn signing_vectors() {
+    let text = check_or_write("signing.txt", &vectors_file());
+    let (mut signs, mut accepts, mut rejects) = (0, 0, 0);
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let mut parts = line.splitn(3, ' ');
+        let (kind, name, rest) = (
+            parts.next().expect("kind"),
+            parts.next().expect("name"),
+            parts.next().expect("fields"),
+        );
+        let f = fields(rest);
+        let key = key_of(&f);
+        let id: u8 = f["key_id"].parse().expect("key_id");
+        match kind {
+            "sign" => {
+                let ts: u64 = f["timestamp"].parse().expect("timestamp");
+                let m = unhex(f["message"]);
+                let want = unhex(f["signed"]);
+                assert_eq!(signed(&m, &key, id, ts), want, "{name}");
+                let mut v: Verifier<1> = Verifier::new(SigningPolicy::REQUIRED);
+                v.add_key(SigningKey::new(id, &key), 0).expect("room");
+                let ok = v.verify(&want).unwrap_or_else(|e| panic!("{name}: {e}"));
+                assert_eq!(ok.message.len(), m.len(), "{name}");
+                // The signed message differs from the plain one only in the flag and the CRC.
+                assert_eq!(ok.message[2], m[2] | SIGNED, "{name}");
+                assert_eq!(ok.message[3..m.len() - 4], m[3..m.len() - 4], "{name}");
+                assert!(Message::decode(&m).is_ok(), "{name}");
+                signs += 1;
+            }
+            "accept" | "reject" => {
+                let floor: u64 = f["floor"].parse().expect("floor");
+                let policy = match f["policy"] {
+                    "required" => SigningPolicy::REQUIRED,
+                    "optional" => SigningPolicy::OPTIONAL,
+                    p => panic!("policy {p}"),
+                };
+                let mut v: Verifier<1> = Verifier::new(policy);
+                v.add_key(SigningKey::new(id, &key), floor).expect("room");
+                let frame = unhex(f["frame"]);
+                let got = v.verify(&frame);
+                if kind == "accept" {
+                    assert!(got.is_ok(), "{name}: {got:?}");
+                    accepts += 1;
+                } else {
+                    let err = got.expect_err(name);
+                    assert_eq!(format!("{err:?}"), f["error"], "{name}");
+                    rejects += 1;
+                }
+            }
+            k => panic!("line kind {k}"),
+        }
+    }
+    assert_eq!((signs, accepts, rejects), (4, 2, 12));
+}
