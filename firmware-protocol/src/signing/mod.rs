@@ -188,7 +188,8 @@ pub fn split(frame: &[u8]) -> Result<(&[u8], Option<Signature>), Error> {
 /// rewrites its CRC and appends the trailer at `buf[message_len..]`; returns the signed
 /// length, `message_len + 13`.
 ///
-/// Errors: the message's lengths are inconsistent ([`Error::Truncated`], [`Error::BadLength`]),
+/// Errors: `message_len` is beyond `buf` ([`Error::BufferTooSmall`]), the message's lengths
+/// are inconsistent ([`Error::Truncated`], [`Error::BadLength`]),
 /// it is already signed ([`Error::UnsupportedFlags`]), `timestamp` is 0 or above
 /// [`TIMESTAMP_MAX`] ([`Error::InvalidField`] `"signature.timestamp"`), or `buf` has no room
 /// for the trailer ([`Error::BufferTooSmall`]). On error `buf` is unchanged.
@@ -198,7 +199,7 @@ pub fn sign_in_place(
     key: &SigningKey,
     timestamp: u64,
 ) -> Result<usize, Error> {
-    let message = buf.get(..message_len).ok_or(Error::Truncated)?;
+    let message = buf.get(..message_len).ok_or(Error::BufferTooSmall)?;
     Packet::new_checked(message)?;
     let flags = flags_of(message);
     if flags & SIGNED != 0 {
