@@ -12,9 +12,28 @@ use crate::error::Error;
 use crate::fap_set::{FAP_COUNT, FapMask, FapValues};
 use crate::message::{
     AckResult, BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, FapFrame, Header, Heartbeat,
-    Hello, Identity, MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, SeqOrder, Telemetry,
-    TelemetryCounters, capabilities, seq_order,
+    Hello, Identity, MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, Packet, SeqOrder,
+    Telemetry, TelemetryCounters, capabilities, seq_order,
 };
+use crate::signing::{AuthError, KeyTableFull, SigningKey, SigningPolicy, Verifier};
+use crate::time_sync::{ClockMap, TimeSync, TimeSyncConfig};
+
+/// Keys a device holds at once (the current one and the next, for rotation).
+pub const DEVICE_KEYS: usize = 2;
+/// Time-sync samples a device keeps.
+pub const TIME_SYNC_SAMPLES: usize = 8;
+/// How often [`Device::poll`] starts a clock exchange when the device has
+/// [`capabilities::TIME_SYNC`], µs.
+pub const TIME_SYNC_INTERVAL_US: u64 = 1_000_000;
+
+/// The message types a device with a key accepts only signed (`PROTOCOL.md` §10): every
+/// type that changes what the head does or when.
+pub const SIGNED_TYPES: SigningPolicy = SigningPolicy::OPTIONAL
+    .require(MessageType::Hello as u8)
+    .require(MessageType::FapFrame as u8)
+    .require(MessageType::ChannelTargets as u8)
+    .require(MessageType::Command as u8)
+    .require(MessageType::TimeSyncReply as u8);
 
 impl From<CommandKind> for DeviceCommand {
     fn from(c: CommandKind) -> Self {
@@ -157,6 +176,11 @@ pub enum Handled {
     },
     /// A host Heartbeat; on request (telemetry interval 0) a Telemetry page to answer with.
     Heartbeat(Option<Telemetry>),
+    /// A TimeSyncReply: whether it was taken as a sample of the clock offset.
+    TimeSync(bool),
+    /// Rejected by signature checking (counted in `auth_rejected`). A command addressed to
+    /// this head is answered instead, with [`AckResult::Unauthenticated`].
+    Unauthenticated(AuthError),
     /// Nothing for this device (a message for another head, or one only a host receives).
     Ignored,
 }
@@ -176,9 +200,10 @@ impl Handled {
 }
 
 /// Sequence spaces of the messages a device sends (`PROTOCOL.md` §2): one counter each.
-const DEVICE_TYPES: [MessageType; 4] = [
+const DEVICE_TYPES: [MessageType; 5] = [
     MessageType::Hello,
     MessageType::Heartbeat,
+    MessageType::TimeSyncRequest,
     MessageType::CommandAck,
     MessageType::Telemetry,
 ];
@@ -199,7 +224,10 @@ pub struct Device<const N: usize> {
     announced: bool,
     next_heartbeat_us: u64,
     next_telemetry_us: u64,
+    next_sync_us: u64,
     page: u8,
+    verifier: Verifier<DEVICE_KEYS>,
+    time_sync: TimeSync<TIME_SYNC_SAMPLES>,
 }
 
 impl<const N: usize> Device<N> {
@@ -217,8 +245,78 @@ impl<const N: usize> Device<N> {
             announced: false,
             next_heartbeat_us: 0,
             next_telemetry_us: 0,
+            next_sync_us: 0,
             page: 0,
+            verifier: Verifier::new(SigningPolicy::OPTIONAL),
+            time_sync: TimeSync::new(TimeSyncConfig::default()),
         }
+    }
+
+    /// Provisions a signing key (`PROTOCOL.md` §10.4): from now on Hello, FapFrame,
+    /// ChannelTargets, Command and TimeSyncReply are accepted only signed and verified, with
+    /// timestamps above `floor` (the last timestamp accepted under this key before a
+    /// restart, from non-volatile storage). At most [`DEVICE_KEYS`] keys.
+    pub fn add_key(&mut self, key: SigningKey, floor: u64) -> Result<(), KeyTableFull> {
+        self.verifier.add_key(key, floor)?;
+        self.verifier.set_policy(SIGNED_TYPES);
+        Ok(())
+    }
+
+    /// Whether a key is provisioned (and so signing required).
+    pub fn requires_signing(&self) -> bool {
+        self.verifier.key_count() > 0
+    }
+
+    /// The highest signature timestamp accepted so far (to store as the next start's floor).
+    pub fn signature_high_water(&self) -> u64 {
+        self.verifier.high_water()
+    }
+
+    /// The host-to-device clock mapping from the time-sync exchange, if one is known.
+    pub fn clock_map(&self, now_us: u64) -> Option<ClockMap> {
+        self.time_sync.clock_map(now_us)
+    }
+
+    /// Receives the bytes of one message (as the link delivered them: header, body, CRC and
+    /// signature if any) at `now_us`: checks the signature against the provisioned keys
+    /// (`PROTOCOL.md` §10), decodes and handles it. Transmission errors are counted as link
+    /// drops and returned; signature failures are counted and reported as
+    /// [`Handled::Unauthenticated`] (a command addressed here is acknowledged with
+    /// [`AckResult::Unauthenticated`]).
+    pub fn receive(&mut self, bytes: &[u8], now_us: u64) -> Result<Handled, Error> {
+        let verified = match self.verifier.verify(bytes) {
+            Ok(v) => v,
+            Err(AuthError::Message(e)) => {
+                self.note_link_error(&e);
+                return Err(e);
+            }
+            Err(e) => return Ok(self.reject(Message::decode(bytes).ok().as_ref(), e)),
+        };
+        match Packet::new_checked(verified.message).and_then(|p| Message::from_packet(&p)) {
+            Ok(msg) => Ok(self.dispatch(&msg, now_us)),
+            Err(e) => {
+                self.note_link_error(&e);
+                Err(e)
+            }
+        }
+    }
+
+    /// Counts a signature failure; a command addressed here gets an Unauthenticated ack.
+    fn reject(&mut self, msg: Option<&Message>, e: AuthError) -> Handled {
+        bump(&mut self.auth_rejected);
+        if let Some(Message {
+            header,
+            body: Body::Command(c),
+        }) = msg
+            && !header.from_device
+            && header.head_id == self.info.head_id
+        {
+            return Handled::Command {
+                ack: self.ack(header.seq, c, AckResult::Unauthenticated),
+                answer: true,
+            };
+        }
+        Handled::Unauthenticated(e)
     }
 
     /// The device core.
@@ -256,15 +354,24 @@ impl<const N: usize> Device<N> {
         }
     }
 
-    /// Counts a message rejected by signature checking.
-    pub fn note_auth_rejected(&mut self) {
-        bump(&mut self.auth_rejected);
-    }
-
     /// Applies one decoded message from the host at `now_us` (`PROTOCOL.md` §5, §9).
     /// Messages for another head (neither this id nor broadcast) and messages only a host
     /// receives are ignored.
+    ///
+    /// A decoded message carries no signature, so once a key is provisioned the types that
+    /// must be signed are rejected here as unsigned; use [`Device::receive`] with the bytes.
     pub fn handle(&mut self, msg: &Message, now_us: u64) -> Handled {
+        if self.requires_signing() && SIGNED_TYPES.requires(msg.body.msg_type() as u8) {
+            let h = &msg.header;
+            if h.from_device || (h.head_id != self.info.head_id && h.head_id != BROADCAST_HEAD) {
+                return Handled::Ignored;
+            }
+            return self.reject(Some(msg), AuthError::Unsigned);
+        }
+        self.dispatch(msg, now_us)
+    }
+
+    fn dispatch(&mut self, msg: &Message, now_us: u64) -> Handled {
         let h = &msg.header;
         let broadcast = h.head_id == BROADCAST_HEAD;
         if h.from_device || (h.head_id != self.info.head_id && !broadcast) {
@@ -305,7 +412,10 @@ impl<const N: usize> Device<N> {
             Body::Heartbeat(_) => Handled::Heartbeat(
                 (self.info.telemetry_interval_ms == 0 && !broadcast).then(|| self.telemetry()),
             ),
-            Body::CommandAck(_) | Body::Telemetry(_) => Handled::Ignored,
+            Body::TimeSyncReply(reply) => {
+                Handled::TimeSync(self.time_sync.on_reply(reply, now_us).is_ok())
+            }
+            Body::CommandAck(_) | Body::Telemetry(_) | Body::TimeSyncRequest(_) => Handled::Ignored,
         }
     }
 
@@ -337,6 +447,10 @@ impl<const N: usize> Device<N> {
                 }
             }
         };
+        self.ack(seq, c, result)
+    }
+
+    fn ack(&self, seq: u16, c: &Command, result: AckResult) -> CommandAck {
         CommandAck {
             code: c.kind.code(),
             result,
@@ -364,7 +478,13 @@ impl<const N: usize> Device<N> {
             capabilities: self.info.capabilities
                 | capabilities::FAP_FRAMES
                 | capabilities::CHANNEL_TARGETS
-                | capabilities::TELEMETRY,
+                | capabilities::TELEMETRY
+                | capabilities::SIGNING
+                | if self.requires_signing() {
+                    capabilities::SIGNING_REQUIRED
+                } else {
+                    0
+                },
             faps_supported: faps,
             session: self.session,
             identity: self.info.identity,
@@ -438,6 +558,7 @@ impl<const N: usize> Device<N> {
             self.announced = true;
             self.next_heartbeat_us = now_us;
             self.next_telemetry_us = now_us;
+            self.next_sync_us = now_us;
             let hello = self.hello();
             return Some(self.message(Body::Hello(hello), now_us));
         }
@@ -449,6 +570,11 @@ impl<const N: usize> Device<N> {
                 state: mode.as_u8(),
                 uptime_ms,
             });
+            return Some(self.message(body, now_us));
+        }
+        if self.info.capabilities & capabilities::TIME_SYNC != 0 && now_us >= self.next_sync_us {
+            self.next_sync_us = now_us.saturating_add(TIME_SYNC_INTERVAL_US);
+            let body = Body::TimeSyncRequest(self.time_sync.request(now_us));
             return Some(self.message(body, now_us));
         }
         let tm = u64::from(self.info.telemetry_interval_ms) * 1000;

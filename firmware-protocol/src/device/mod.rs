@@ -65,7 +65,10 @@ pub use command::{
     ApplyOutcome, DeviceCommand, MAX_WATCHDOG_TIMEOUT_MS, MIN_WATCHDOG_TIMEOUT_MS, Mode,
 };
 pub use counters::Counters;
-pub use dispatch::{Device, DeviceInfo, Handled, head_values};
+pub use dispatch::{
+    DEVICE_KEYS, Device, DeviceInfo, Handled, SIGNED_TYPES, TIME_SYNC_INTERVAL_US,
+    TIME_SYNC_SAMPLES, head_values,
+};
 pub use follower::{Motion, SlewLimits, follow};
 pub use head::{Channel, Head, HeadConfig, Status};
 pub use watchdog::{

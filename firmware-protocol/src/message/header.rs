@@ -55,6 +55,12 @@ pub enum MessageType {
     Hello = 0x01,
     /// Liveness and sender state ([`Heartbeat`](crate::message::Heartbeat)).
     Heartbeat = 0x02,
+    /// Device to host: start of a clock exchange
+    /// ([`TimeSyncRequest`](crate::time_sync::TimeSyncRequest)).
+    TimeSyncRequest = 0x03,
+    /// Host to device: the host's times for it
+    /// ([`TimeSyncReply`](crate::time_sync::TimeSyncReply)).
+    TimeSyncReply = 0x04,
     /// One frame of FAP values ([`FapFrame`](crate::message::FapFrame)).
     FapFrame = 0x10,
     /// Calibrated actuator targets ([`ChannelTargets`](crate::message::ChannelTargets)).
@@ -69,9 +75,11 @@ pub enum MessageType {
 
 impl MessageType {
     /// Every message type of this version.
-    pub const ALL: [MessageType; 7] = [
+    pub const ALL: [MessageType; 9] = [
         MessageType::Hello,
         MessageType::Heartbeat,
+        MessageType::TimeSyncRequest,
+        MessageType::TimeSyncReply,
         MessageType::FapFrame,
         MessageType::ChannelTargets,
         MessageType::Command,
@@ -83,10 +91,13 @@ impl MessageType {
     pub const fn sent_by_device(self) -> Option<bool> {
         match self {
             MessageType::Hello | MessageType::Heartbeat => None,
-            MessageType::FapFrame | MessageType::ChannelTargets | MessageType::Command => {
-                Some(false)
+            MessageType::FapFrame
+            | MessageType::ChannelTargets
+            | MessageType::Command
+            | MessageType::TimeSyncReply => Some(false),
+            MessageType::CommandAck | MessageType::Telemetry | MessageType::TimeSyncRequest => {
+                Some(true)
             }
-            MessageType::CommandAck | MessageType::Telemetry => Some(true),
         }
     }
 
@@ -111,6 +122,8 @@ impl MessageType {
         Some(match byte {
             0x01 => MessageType::Hello,
             0x02 => MessageType::Heartbeat,
+            0x03 => MessageType::TimeSyncRequest,
+            0x04 => MessageType::TimeSyncReply,
             0x10 => MessageType::FapFrame,
             0x11 => MessageType::ChannelTargets,
             0x20 => MessageType::Command,
@@ -157,10 +170,11 @@ pub struct Packet<T: AsRef<[u8]>> {
 }
 
 impl<T: AsRef<[u8]>> Packet<T> {
-    /// Wraps `buffer` after checking that it holds exactly one message: at least a header
-    /// and CRC, `body_len` at most [`MAX_BODY_LEN`], and exactly `12 + body_len + 4` bytes
-    /// (plus [`SIGNATURE_LEN`] if the `SIGNED` flag is set) [`Error::Truncated`] if fewer,
-    /// [`Error::BadLength`] if more or `body_len` too large (`PROTOCOL.md` §4 step 1).
+    /// Wraps `buffer` after checking that it holds exactly one message without its signature
+    /// trailer (split a signed frame first with [`crate::signing::split`]): at least a
+    /// header and CRC, `body_len` at most [`MAX_BODY_LEN`], and exactly `12 + body_len + 4`
+    /// bytes [`Error::Truncated`] if fewer, [`Error::BadLength`] if more or `body_len` too
+    /// large (`PROTOCOL.md` §4 step 1).
     pub fn new_checked(buffer: T) -> Result<Packet<T>, Error> {
         let b = buffer.as_ref();
         let Some(head) = b.first_chunk::<HEADER_LEN>() else {
@@ -176,12 +190,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
         if body_len > MAX_BODY_LEN {
             return Err(Error::BadLength);
         }
-        let signature = if head[field::FLAGS] & flags::SIGNED != 0 {
-            SIGNATURE_LEN
-        } else {
-            0
-        };
-        let want = HEADER_LEN + body_len + CRC_LEN + signature;
+        let want = HEADER_LEN + body_len + CRC_LEN;
         if b.len() < want {
             return Err(Error::Truncated);
         }
@@ -224,32 +233,9 @@ impl<T: AsRef<[u8]>> Packet<T> {
         Ok(ty)
     }
 
-    /// Whether a signature trailer follows the CRC (flag `SIGNED`).
+    /// Whether the sender signed it (flag `SIGNED`; the trailer is not part of the packet).
     pub fn is_signed(&self) -> bool {
         self.flags() & flags::SIGNED != 0
-    }
-
-    /// Bytes of header, body and CRC (the message without its signature).
-    fn message_len(&self) -> usize {
-        let b = self.header_bytes();
-        HEADER_LEN
-            + usize::from(u16::from_le_bytes([
-                b[field::BODY_LEN],
-                b[field::BODY_LEN + 1],
-            ]))
-            + CRC_LEN
-    }
-
-    /// The header, body and CRC, without the signature trailer.
-    pub fn unsigned_bytes(&self) -> &[u8] {
-        let b = self.as_bytes();
-        b.get(..self.message_len()).unwrap_or(b)
-    }
-
-    /// The signature trailer (empty unless [`Packet::is_signed`]).
-    pub fn signature_bytes(&self) -> &[u8] {
-        let b = self.as_bytes();
-        b.get(self.message_len()..).unwrap_or(&[])
     }
 
     /// The whole message.
@@ -309,7 +295,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
 
     /// The body bytes.
     pub fn body(&self) -> &[u8] {
-        let b = self.unsigned_bytes();
+        let b = self.as_bytes();
         b.get(HEADER_LEN..b.len().saturating_sub(CRC_LEN))
             .unwrap_or(&[])
     }
@@ -317,7 +303,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
     /// The CRC trailer as sent.
     pub fn crc(&self) -> u32 {
         u32::from_le_bytes(
-            self.unsigned_bytes()
+            self.as_bytes()
                 .last_chunk::<CRC_LEN>()
                 .copied()
                 .unwrap_or([0; CRC_LEN]),
@@ -326,7 +312,7 @@ impl<T: AsRef<[u8]>> Packet<T> {
 
     /// The CRC-32C of the header and body.
     pub fn compute_crc(&self) -> u32 {
-        let b = self.unsigned_bytes();
+        let b = self.as_bytes();
         crc32c(b.get(..b.len().saturating_sub(CRC_LEN)).unwrap_or(&[]))
     }
 

@@ -4,6 +4,7 @@
 
 mod commands;
 mod dispatch;
+mod signing;
 
 use fapstream_protocol::FapValues;
 use fapstream_protocol::device::{
