@@ -1,6 +1,6 @@
 //! An optional playout delay: frames are held and applied at the device time their host
 //! timestamp maps to plus a fixed delay, instead of on arrival, so network jitter does not
-//! reach the face (`docs/time-sync.md` §3). Fixed capacity `N`, no allocation, generic over
+//! reach the face (`PROTOCOL.md` §11.2). Fixed capacity `N`, no allocation, generic over
 //! the payload (the device core stores FAP values).
 //!
 //! Rules, each counted in [`PlayoutCounters`]:

@@ -1,6 +1,6 @@
 //! Time synchronisation: the device learns how the host's clock (the u32 µs `timestamp_us` of
 //! every header, wrapping every 71.6 min) maps to its own monotonic u64 µs clock, so it can
-//! apply frames at their intended time (`docs/time-sync.md`, [`crate::playout`]).
+//! apply frames at their intended time (`PROTOCOL.md` §11, [`crate::playout`]).
 //!
 //! The exchange is NTP's, started by the device, which is the side that needs the answer:
 //!

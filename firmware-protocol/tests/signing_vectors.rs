@@ -1,4 +1,4 @@
-//! Signed-message vectors (`vectors/signing.txt`, `docs/signing.md`): generated here when
+//! Signed-message vectors (`vectors/signing.txt`, `PROTOCOL.md` §10): generated here when
 //! `FAPSTREAM_REGEN_VECTORS=1` is set or the file is missing, otherwise regenerated in memory
 //! and compared with the file byte for byte; then every line of the file is checked on its own
 //! (sign lines re-signed and verified, accept and reject lines run through a fresh verifier).
@@ -107,7 +107,7 @@ fn receiver_line(
 
 fn vectors_file() -> String {
     let mut out = String::from(
-        "# fapstream-protocol v1 signed messages (docs/signing.md). Hex without spaces.\n\
+        "# fapstream-protocol v1 signed messages (PROTOCOL.md §10). Hex without spaces.\n\
          # Trailer after the CRC: key_id(1) timestamp(6, LE, 10 us units since 2015-01-01 UTC)\n\
          # tag(6) = HMAC-SHA256(key, everything before the tag)[0..6]; header flag 0x04 = signed,\n\
          # and the CRC is recomputed over the header with that flag set.\n\

@@ -1,4 +1,4 @@
-//! Time-sync vectors (`vectors/time-sync.txt`, `docs/time-sync.md`): the two bodies, bodies a
+//! Time-sync vectors (`vectors/time-sync.txt`, `PROTOCOL.md` §11): the two bodies, bodies a
 //! receiver must reject, single exchanges with their round trip and offset (one across the
 //! host clock's wrap), and host-to-device mappings with drift. Generated when
 //! `FAPSTREAM_REGEN_VECTORS=1` is set or the file is missing, otherwise compared byte for
@@ -68,7 +68,7 @@ const MAPPINGS: [(&str, u64, u32, i32, u32, u64); 3] = [
 
 fn vectors_file() -> String {
     let mut out = String::from(
-        "# fapstream-protocol time sync (docs/time-sync.md). Hex without spaces, integers decimal.\n\
+        "# fapstream-protocol time sync (PROTOCOL.md §11). Hex without spaces, integers decimal.\n\
          # request: TimeSyncRequest body = t1 (u64 LE, device us).\n\
          # reply: TimeSyncReply body = t1 (u64 LE), t2, t3 (u32 LE, host us).\n\
          # reject: a body the decoder must reject, with the error.\n\

@@ -14,9 +14,9 @@ use std::path::Path;
 use fapstream_protocol::can::Reassembler;
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
 use fapstream_protocol::message::{Body, MAX_MESSAGE_LEN, Message};
-use fapstream_protocol::samples;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::serial::{SerialReceiver, cobs};
+use fapstream_protocol::{Error, samples};
 
 fn hex(bytes: &[u8]) -> String {
     let mut s = String::with_capacity(bytes.len() * 3);
@@ -237,4 +237,179 @@ fn can_classic_vectors() {
 #[test]
 fn can_fd_vectors() {
     check_can(CanKind::Fd, "can-fd.txt");
+}
+
+/// Rewrites the CRC of a message after a deliberate corruption.
+fn reseal(b: &mut [u8]) {
+    let n = b.len() - 4;
+    let crc = fapstream_protocol::message::crc32c(&b[..n]);
+    b[n..].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// Messages every receiver must reject (PROTOCOL.md §4), each with the error it must report.
+fn negatives() -> Vec<(&'static str, Vec<u8>, Error)> {
+    let all = samples::messages();
+    let get = |name: &str| {
+        encode(
+            &all.iter()
+                .find(|(n, _)| *n == name)
+                .unwrap_or_else(|| panic!("sample {name}"))
+                .1,
+        )
+    };
+    let frame = get("fap_frame_smile");
+    let resume = get("command_resume");
+    let mut out = Vec::new();
+    let mut add = |name, mut b: Vec<u8>, seal: bool, e: Error| {
+        if seal {
+            reseal(&mut b);
+        }
+        out.push((name, b, e));
+    };
+    add(
+        "truncated_header",
+        frame[..15].to_vec(),
+        false,
+        Error::Truncated,
+    );
+    add(
+        "truncated_body",
+        frame[..frame.len() - 1].to_vec(),
+        false,
+        Error::Truncated,
+    );
+    let mut b = frame.clone();
+    b.push(0);
+    add("byte_after_crc", b, false, Error::BadLength);
+    let mut b = frame.clone();
+    b[10..12].copy_from_slice(&286u16.to_le_bytes());
+    add("body_len_too_large", b, false, Error::BadLength);
+    let mut b = frame.clone();
+    b[20] ^= 0x10;
+    add("bad_crc", b, false, Error::BadCrc);
+    let mut b = frame.clone();
+    b[0] = 2;
+    add("version_2", b, true, Error::UnsupportedVersion(2));
+    let mut b = get("hello_host");
+    b[0] = 2;
+    add("hello_version_2", b, true, Error::UnsupportedVersion(2));
+    let mut b = frame.clone();
+    b[0] = 0;
+    add("version_0", b, true, Error::UnsupportedVersion(0));
+    let mut b = frame.clone();
+    b[2] |= 0x08;
+    add("reserved_flag", b, true, Error::UnsupportedFlags(0x08));
+    let mut b = resume.clone();
+    b[1] = 0x05;
+    add("unknown_type", b, true, Error::UnknownType(0x05));
+    let mut b = frame.clone();
+    b[2] |= 0x02;
+    add(
+        "frame_from_device",
+        b,
+        true,
+        Error::InvalidField("flags.from_device"),
+    );
+    let mut b = get("telemetry");
+    b[3] = 255;
+    add("device_head_255", b, true, Error::InvalidField("head_id"));
+    let mut b = resume.clone();
+    b[2] |= 0x01;
+    add(
+        "key_frame_on_command",
+        b,
+        true,
+        Error::UnsupportedFlags(0x01),
+    );
+    let mut b = resume.clone();
+    b[12] = 9;
+    add("command_code", b, true, Error::InvalidField("command.code"));
+    let mut b = resume.clone();
+    b[17] = 1;
+    add(
+        "command_argument",
+        b,
+        true,
+        Error::InvalidField("command.argument"),
+    );
+    let mut b = resume.clone();
+    b[10] = 8;
+    b.remove(20);
+    add("command_short", b, true, Error::BadLength);
+    let mut b = get("hello_host");
+    b[12 + 16..12 + 20].copy_from_slice(&[0; 4]);
+    add(
+        "host_hello_session_0",
+        b,
+        true,
+        Error::InvalidField("hello.session"),
+    );
+    let mut b = get("hello_device");
+    let end = b.len() - 4;
+    b.splice(end..end, [0xAA, 0xBB]);
+    b[10..12].copy_from_slice(&44u16.to_le_bytes());
+    add("hello_v1_too_long", b, true, Error::BadLength);
+    let mut b = frame.clone();
+    b[12 + 8] |= 0x10;
+    add(
+        "mask_bit_68",
+        b,
+        true,
+        Error::InvalidField("fap mask bits 68..71"),
+    );
+    let mut b = get("command_ack_accepted");
+    b[13] = 9;
+    add(
+        "ack_result",
+        b,
+        true,
+        Error::InvalidField("command_ack.result"),
+    );
+    let mut b = get("channel_targets");
+    b[13] = 0;
+    b.truncate(12 + 2 + 4);
+    b[10..12].copy_from_slice(&2u16.to_le_bytes());
+    add(
+        "targets_count_0",
+        b,
+        true,
+        Error::InvalidField("channel_targets.count"),
+    );
+    let mut b = get("telemetry");
+    b[12 + 52] = 3;
+    add(
+        "telemetry_page_beyond_channels",
+        b,
+        true,
+        Error::InvalidField("telemetry.count"),
+    );
+    let mut b = resume.clone();
+    b[2] |= 0x04;
+    add("signed_without_trailer", b, true, Error::Truncated);
+    out
+}
+
+fn negative_file() -> String {
+    let mut out = String::from(
+        "# fapstream-protocol v1 messages every receiver MUST reject (PROTOCOL.md §4):\n\
+         # <name> error=<error> <hex bytes>\n",
+    );
+    for (name, b, e) in negatives() {
+        writeln!(out, "{name} error={e:?} {}", hex(&b)).expect("write");
+    }
+    out
+}
+
+#[test]
+fn negative_vectors_are_rejected_with_the_named_error() {
+    check_or_write("negative.txt", &negative_file());
+    for (name, b, e) in negatives() {
+        assert_eq!(Message::decode(&b), Err(e), "{name}");
+        let mut rx = SerialReceiver::new();
+        let mut framed = vec![0u8; cobs::max_encoded_len(b.len())];
+        let n = cobs::encode(&b, &mut framed).expect("cobs");
+        framed.truncate(n);
+        framed.push(0);
+        assert_eq!(rx.feed(&framed).1, Some(Err(e)), "{name} over serial");
+    }
 }

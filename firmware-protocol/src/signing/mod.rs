@@ -1,5 +1,5 @@
 //! Message authentication in the manner of MAVLink 2: a 13-byte signature trailer after the
-//! CRC of a message whose header carries the [`SIGNED`] flag (`docs/signing.md`).
+//! CRC of a message whose header carries the [`SIGNED`] flag (`PROTOCOL.md` §10).
 //!
 //! | offset | size | field |
 //! |---|---|---|
@@ -258,7 +258,7 @@ pub fn sign(
 }
 
 /// A sender's signing state: its key and the last timestamp it used, so every signature it
-/// makes carries a strictly greater timestamp than the one before (`docs/signing.md` rule S4).
+/// makes carries a strictly greater timestamp than the one before (`PROTOCOL.md` §10.1, rule S4).
 #[derive(Clone, Debug)]
 pub struct Signer {
     key: SigningKey,

@@ -1,5 +1,5 @@
 //! The receiver's side: which message types must be signed, the key table with one replay
-//! window per key id, and the counters of every rejection (`docs/signing.md` rules V1-V7).
+//! window per key id, and the counters of every rejection (`PROTOCOL.md` §10.2, rules V1-V7).
 
 use core::fmt;
 
@@ -131,7 +131,7 @@ struct KeySlot {
 /// The receiving side of signing: up to `K` keys, each with the last timestamp accepted under
 /// its key id, a [`SigningPolicy`] and [`AuthCounters`]. Fixed size, no allocation.
 ///
-/// The replay rule (`docs/signing.md` V5): one stream per key id; a signed frame is accepted
+/// The replay rule (`PROTOCOL.md` §10.2, V5): one stream per key id; a signed frame is accepted
 /// only if its timestamp is strictly greater than the last accepted under that key id (or the
 /// floor the key was added with). A key id not in the table is rejected, never given a slot,
 /// so a flood of unknown ids cannot push a real stream's replay state out.
@@ -153,7 +153,7 @@ impl<const K: usize> Verifier<K> {
     }
 
     /// Adds `key`, or replaces the key of the same id, accepting only timestamps above
-    /// `floor` under it (the persisted high-water mark, `docs/signing.md` P4; a replaced key
+    /// `floor` under it (the persisted high-water mark, `PROTOCOL.md` §10.4, P4; a replaced key
     /// keeps the higher of its old last timestamp and `floor`).
     pub fn add_key(&mut self, key: SigningKey, floor: u64) -> Result<(), KeyTableFull> {
         let floor = floor.min(TIMESTAMP_MAX);
