@@ -6,6 +6,7 @@ use core::fmt;
 ///
 /// Decoders never panic: every malformed input maps to one of these.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Error {
     /// Fewer bytes than the header (or its `body_len`) says the message has.
@@ -35,6 +36,7 @@ pub enum Error {
 
 /// How a CAN frame or a multi-frame transfer broke the rules of `PROTOCOL.md` §7.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum CanError {
     /// A frame with no data, so no tail byte.

@@ -9,6 +9,7 @@ pub const FAP_COUNT: usize = 68;
 
 /// A 68-bit set of FAP numbers. Bit `n - 1` stands for FAP `n`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FapMask(u128);
 
 impl FapMask {
@@ -74,6 +75,7 @@ impl FapMask {
 
 /// FAP 1: a blend of two visemes (ids 0..=14, blend 0..=63: 63 = pure `select1`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Viseme {
     /// First viseme id, 0..=14 (0 = none).
     pub select1: u8,
@@ -88,6 +90,7 @@ pub struct Viseme {
 /// FAP 2: a blend of two of the six basic expressions (ids 0..=6: neutral, joy, sadness,
 /// anger, fear, disgust, surprise), each with an intensity 0..=63.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Expression {
     /// First expression id, 0..=6.
     pub select1: u8,
@@ -109,6 +112,7 @@ pub struct Expression {
 /// (always 0): FAP 1 and 2 live in [`FapValues::viseme`] and [`FapValues::expression`].
 /// A value whose FAP is not in the mask means nothing and should be 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FapValues {
     /// Which FAPs this frame sets.
     pub mask: FapMask,

@@ -59,5 +59,10 @@ pub mod samples;
 #[doc(hidden)]
 pub mod budget;
 
+/// The crate README's firmware main loop, run as a doctest by `cargo test`.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctest;
+
 pub use error::Error;
 pub use fap_set::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};

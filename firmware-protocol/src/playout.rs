@@ -22,6 +22,7 @@ use crate::time_sync::ClockMap;
 
 /// Delay and limits of a [`PlayoutBuffer`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct PlayoutConfig {
     /// Added to every frame's mapped host time, µs (the end-to-end latency budget).
     pub delay_us: u32,
@@ -44,6 +45,7 @@ impl Default for PlayoutConfig {
 
 /// Counts of a [`PlayoutBuffer`] (u32, wrapping).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct PlayoutCounters {
     /// Frames taken into the buffer (including late ones released at once).
     pub queued: u32,

@@ -19,6 +19,7 @@ use crate::error::Error;
 
 /// Device to host: "stamp this and send it back".
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TimeSyncRequest {
     /// `t1`: the device's clock when it sent the request, µs.
     pub device_send_us: u64,
@@ -46,6 +47,7 @@ impl TimeSyncRequest {
 
 /// Host to device: the request's `t1` echoed, with the host's receive and send times.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TimeSyncReply {
     /// `t1`, copied from the request (the device matches the reply to it).
     pub device_send_us: u64,
@@ -103,6 +105,7 @@ impl TimeSyncReply {
 
 /// One completed exchange.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Sample {
     /// The device time the offset refers to: halfway between `t1` and `t4`, µs.
     pub device_us: u64,
@@ -114,6 +117,7 @@ pub struct Sample {
 
 /// Why [`TimeSync::on_reply`] discarded a reply.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum SyncReject {
     /// No request outstanding, or the echoed `t1` is not the outstanding request's (a late,
     /// duplicated or foreign reply).
@@ -127,6 +131,7 @@ pub enum SyncReject {
 
 /// Limits of the estimator.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TimeSyncConfig {
     /// Replies whose round trip exceeds this are discarded, µs.
     pub max_rtt_us: u32,
@@ -153,6 +158,7 @@ impl Default for TimeSyncConfig {
 
 /// Counts of the estimator (u32, wrapping).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TimeSyncCounters {
     /// Requests made.
     pub requests: u32,
@@ -168,6 +174,7 @@ pub struct TimeSyncCounters {
 
 /// A snapshot of the estimate: maps host header timestamps to device time and back.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ClockMap {
     /// Device time of the sample the offset was taken from, µs.
     pub reference_device_us: u64,

@@ -30,6 +30,7 @@ pub const FD_LENGTHS: [usize; 16] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 
 
 /// Which CAN flavour a link uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum CanKind {
     /// Classic CAN 2.0B: up to 8 data bytes per frame.
     Classic,
@@ -95,6 +96,7 @@ impl CanKind {
 /// `priority << 26 | message type << 18 | head id << 10 | from_device << 9 | host node << 2`;
 /// bits 1..0 are reserved and zero.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CanId {
     /// 0 (most urgent) ..= 7.
     pub priority: u8,
@@ -151,6 +153,7 @@ pub fn default_priority(body: &Body) -> u8 {
 
 /// One CAN frame: identifier and up to 64 data bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CanFrame {
     /// The 29-bit extended identifier.
     pub id: u32,

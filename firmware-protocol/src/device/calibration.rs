@@ -25,6 +25,7 @@ pub const LAST_CHANNEL_FAP: u8 = FAP_COUNT as u8;
 
 /// One term of a channel's weighted sum: `weight * value of FAP fap`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FapTerm {
     /// FAP number, 3..=68.
     pub fap: u8,
@@ -34,6 +35,7 @@ pub struct FapTerm {
 
 /// The 1..=[`MAX_TERMS`] FAP terms of one channel (fixed storage, no allocation).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FapTerms {
     items: [FapTerm; MAX_TERMS],
     len: u8,
@@ -87,6 +89,7 @@ impl FapTerms {
 
 /// Travel of one actuator in device units (µs, ticks, degrees...): `min <= neutral <= max`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TravelRange {
     /// Lowest position ever commanded.
     pub min: f32,
@@ -98,6 +101,7 @@ pub struct TravelRange {
 
 /// Calibration of one channel (one actuator).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ChannelConfig {
     /// The FAPs summed (one FAP, or a weighted sum of up to [`MAX_TERMS`]).
     pub terms: FapTerms,
@@ -230,6 +234,7 @@ impl ChannelConfig {
 
 /// A calibration field, for error messages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Field {
     /// The weight of term `term` (0-based).
     Weight {
@@ -269,6 +274,7 @@ impl fmt::Display for Field {
 
 /// Why one channel's calibration is invalid.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ChannelError {
     /// The channel sums no FAP.
     NoTerms,
@@ -332,6 +338,7 @@ impl fmt::Display for ChannelError {
 
 /// Why a calibration table is invalid.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum CalibrationError {
     /// The table has no channel.
     NoChannels,

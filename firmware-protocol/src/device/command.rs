@@ -8,6 +8,7 @@ pub const MAX_WATCHDOG_TIMEOUT_MS: u32 = 60_000;
 
 /// A command to the device core (the Command message decodes to one of these).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum DeviceCommand {
     /// Ramp every channel to neutral within its slew limits and stay there ("park"):
     /// frames are counted and not applied until [`DeviceCommand::Resume`].
@@ -34,6 +35,7 @@ pub enum DeviceCommand {
 
 /// What a head is doing. `as_u8` gives a stable code for telemetry.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[repr(u8)]
 pub enum Mode {
     /// Started, no frame applied yet: every channel rests at (or ramps to) neutral.
@@ -69,6 +71,7 @@ impl Mode {
 
 /// What [`Head::apply`](super::Head::apply) did with a frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ApplyOutcome {
     /// The frame was newer and changed the targets.
     Applied,

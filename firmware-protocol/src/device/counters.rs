@@ -8,6 +8,7 @@
 /// Invariant: `frames_received == frames_applied + stale_dropped + duplicates_dropped
 /// + ignored_estop + ignored_parked` (modulo 2^32).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Counters {
     /// FAP frames handed to [`Head::apply`](super::Head::apply), whatever became of them.
     pub frames_received: u32,
@@ -18,14 +19,12 @@ pub struct Counters {
     pub stale_dropped: u32,
     /// Frames dropped because their sequence number equalled the last applied one.
     pub duplicates_dropped: u32,
-    /// Forward jumps in sequence: an applied frame (or a message noted with
-    /// [`Head::note_sequence`](super::Head::note_sequence)) whose number is not the newest
-    /// seen + 1. The messages in between were lost, or are late (a late frame then counts
-    /// as stale).
+    /// Forward jumps in the stream's sequence space: an applied frame whose number is not
+    /// the newest seen + 1. The frames in between were lost, or are late (a late frame then
+    /// counts as stale).
     pub out_of_order: u32,
-    /// Total sequence numbers jumped over by those forward jumps. The link numbers every
-    /// message type with one counter, so unless the firmware notes non-frame messages with
-    /// `note_sequence` this includes the heartbeats and commands between frames.
+    /// Total stream sequence numbers jumped over by those forward jumps (`PROTOCOL.md` §2:
+    /// Heartbeats and Commands have sequence spaces of their own and never count here).
     pub frames_missed: u32,
     /// Frames the framing layer rejected for a bad CRC ([`Head::note_crc_error`](super::Head::note_crc_error)).
     pub crc_errors: u32,

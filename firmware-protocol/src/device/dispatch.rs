@@ -106,6 +106,7 @@ pub fn head_values(frame: &FapFrame) -> FapValues {
 /// What a device announces about itself in its Hello (`PROTOCOL.md` §5.1) and how it
 /// behaves on its link.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct DeviceInfo {
     /// This head's id on the link (0..=254).
     pub head_id: u8,
@@ -153,6 +154,7 @@ impl DeviceInfo {
 /// What [`Device::handle`] did with a message, and the answer to send if any
 /// ([`Handled::reply`]).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Handled {
     /// A FapFrame was offered to the head; what became of it.
     Frame(ApplyOutcome),

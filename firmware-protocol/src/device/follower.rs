@@ -20,6 +20,7 @@
 /// Velocity and acceleration limits of one actuator, in device units per second and per
 /// second squared. Both must be finite and positive.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SlewLimits {
     /// Maximum speed, device units per second (> 0).
     pub max_velocity: f32,
@@ -39,6 +40,7 @@ impl SlewLimits {
 
 /// The commanded state of one actuator.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Motion {
     /// Position, device units.
     pub position: f32,

@@ -13,6 +13,7 @@ use crate::message::{SeqOrder, seq_order};
 
 /// Settings of a head that are not per channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct HeadConfig {
     /// Nominal frame period of the incoming stream, µs (the watchdog rule uses it).
     pub frame_period_us: u32,
@@ -32,6 +33,7 @@ impl Default for HeadConfig {
 
 /// One channel: its calibration, current target and commanded motion.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Channel {
     config: ChannelConfig,
     target: f32,
@@ -62,6 +64,7 @@ impl Channel {
 
 /// A snapshot for the Telemetry message.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Status {
     /// Operating mode.
     pub mode: Mode,

@@ -19,9 +19,9 @@
 //!   values and the sequence history, so the next stream starts afresh.
 //! - **Sequence numbers.** A frame is applied only if its 16-bit number is newer than the
 //!   last applied one (serial-number arithmetic); duplicates and older frames are dropped
-//!   and counted. After a reset any number is accepted. The link numbers every message
-//!   type with one counter: [`Head::note_sequence`] tells the head about the others so
-//!   that gap counting sees only real losses.
+//!   and counted. After a reset any number is accepted. FapFrame and ChannelTargets share
+//!   the stream's sequence space and every other type has its own (`PROTOCOL.md` §2), so
+//!   gap counting sees only lost or late stream messages.
 //! - **Channel targets** ([`Head::apply_targets`]) set calibrated positions directly, for
 //!   links too narrow for FAPs, under the same rules; the next FAP frame recomputes all.
 //! - **Watchdog.** While following, a silence (no *applied* frame) longer than
@@ -29,6 +29,8 @@
 //!   every channel to neutral within its slew limits and counts a trip. The frame period
 //!   is the host's announced stream rate (its Hello), 40 ms until then. The next applied
 //!   frame resumes following.
+//! - **Commands** reach the head through [`Device`], which orders them per host session,
+//!   acknowledges every one and gives the emergency stop priority (`PROTOCOL.md` §5.5).
 //! - **Emergency stop** freezes every channel where it is commanded at that instant and
 //!   holds it, whatever arrives, until Resume; frames meanwhile are counted and not
 //!   applied. Resume itself moves nothing: the head holds the frozen pose, follows the

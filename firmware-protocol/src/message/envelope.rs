@@ -14,6 +14,7 @@ use crate::time_sync::{TimeSyncReply, TimeSyncRequest};
 
 /// The body of a message, one variant per [`MessageType`].
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Body {
     /// [`MessageType::Hello`].
     Hello(Hello),
@@ -81,6 +82,7 @@ impl Body {
 
 /// One message: the header fields and the body.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Message {
     /// Head id, sequence number, timestamp, direction.
     pub header: Header,

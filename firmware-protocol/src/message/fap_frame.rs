@@ -26,6 +26,7 @@ pub(crate) const MAX_LEVEL: u8 = 63;
 
 /// One frame of FAPs: the validated representation of a FapFrame body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FapFrame {
     /// Key frame: the mask lists every FAP the sender drives and absent ones go to neutral.
     /// Otherwise a receiver keeps the last value of FAPs absent from the mask.

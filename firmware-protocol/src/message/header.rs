@@ -49,6 +49,7 @@ pub mod flags {
 
 /// Header byte 1: which message the body holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[repr(u8)]
 pub enum MessageType {
     /// Version and capability announcement ([`Hello`](crate::message::Hello)).
@@ -137,6 +138,7 @@ impl MessageType {
 /// The validated header fields a sender chooses (version, type, body length and the
 /// message-specific flags follow from the message itself).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Header {
     /// Target head (host to device) or sending head (device to host); 255 = broadcast.
     pub head_id: u8,

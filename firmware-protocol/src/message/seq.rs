@@ -7,6 +7,7 @@
 
 /// How a received sequence number relates to the last accepted one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum SeqOrder {
     /// Newer. `skipped` is how many numbers lie strictly between the two
     /// (0 = the expected next number; more means frames were lost or are late).

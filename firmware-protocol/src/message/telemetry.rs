@@ -12,6 +12,7 @@ pub const MAX_CHANNELS: usize = 32;
 
 /// Calibrated actuator targets in device units, for links too narrow for FAPs.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ChannelTargets {
     /// Index of the channel of `targets[0]`.
     pub first_channel: u8,
@@ -169,6 +170,7 @@ impl TelemetryCounters {
 /// The device's report: mode, last applied sequence number, counters, and the positions of
 /// one page of at most [`MAX_CHANNELS`] channels (`PROTOCOL.md` §5.8).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Telemetry {
     /// Device mode code (0 idle, 1 following, 2 watchdog, 3 parked, 4 emergency stop).
     pub mode: u8,

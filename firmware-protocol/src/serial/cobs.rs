@@ -118,6 +118,7 @@ pub fn decode(src: &[u8], dst: &mut [u8]) -> Result<usize, Error> {
 
 /// Counters of a [`StreamDecoder`] (wrapping).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct StreamStats {
     /// Frames decoded and handed out.
     pub frames: u32,

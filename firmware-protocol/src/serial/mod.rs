@@ -30,6 +30,7 @@ pub fn encode_frame(msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
 
 /// Counters of a [`SerialReceiver`] (wrapping).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SerialStats {
     /// Messages decoded.
     pub messages: u32,

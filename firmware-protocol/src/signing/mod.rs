@@ -121,6 +121,7 @@ impl fmt::Debug for SigningKey {
 
 /// The trailer of a signed message as received.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Signature {
     /// The key id.
     pub key_id: u8,

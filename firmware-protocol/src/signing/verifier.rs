@@ -9,6 +9,7 @@ use crate::message::Packet;
 
 /// Which message types a receiver accepts only when signed, as a set of type bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SigningPolicy {
     required: [u32; 8],
 }
@@ -48,6 +49,7 @@ impl Default for SigningPolicy {
 
 /// Why [`Verifier::verify`] rejected a frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum AuthError {
     /// Not a well-formed message: lengths ([`Error::Truncated`], [`Error::BadLength`]) or the
@@ -82,11 +84,13 @@ impl std::error::Error for AuthError {}
 
 /// [`Verifier::add_key`] found every key slot taken by another key id.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct KeyTableFull;
 
 /// Counts of accepted and rejected frames (u32, wrapping; take differences with wrapping
 /// subtraction).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct AuthCounters {
     /// Signed frames accepted.
     pub accepted_signed: u32,
