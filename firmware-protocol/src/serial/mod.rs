@@ -4,13 +4,15 @@
 //! stream back into messages, resynchronising at the next `0x00` after any damage and
 //! counting every frame and byte it threw away.
 
-use crate::cobs::{self, StreamDecoder};
-use crate::error::Error;
-use crate::header::MAX_MESSAGE_LEN;
-use crate::message::Message;
+pub mod cobs;
 
-/// The longest serial frame: COBS of the longest message plus the delimiter.
-pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_MESSAGE_LEN) + 1;
+use crate::error::Error;
+use crate::message::Message;
+use crate::message::{MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN};
+use cobs::StreamDecoder;
+
+/// The longest serial frame: COBS of the longest (signed) message plus the delimiter.
+pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_SIGNED_MESSAGE_LEN) + 1;
 
 /// Frames already-encoded message bytes: COBS, then the `0x00` delimiter. Returns the length.
 pub fn frame_bytes(message: &[u8], out: &mut [u8]) -> Result<usize, Error> {
@@ -28,6 +30,7 @@ pub fn encode_frame(msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
 
 /// Counters of a [`SerialReceiver`] (wrapping).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SerialStats {
     /// Messages decoded.
     pub messages: u32,
@@ -44,7 +47,7 @@ pub struct SerialStats {
 /// Decodes messages from a serial byte stream.
 #[derive(Clone, Debug, Default)]
 pub struct SerialReceiver {
-    cobs: StreamDecoder<MAX_MESSAGE_LEN>,
+    cobs: StreamDecoder<MAX_SIGNED_MESSAGE_LEN>,
     rejected_frames: u32,
     rejected_bytes: u32,
     crc_errors: u32,
@@ -84,6 +87,13 @@ impl SerialReceiver {
             }
         }
         r
+    }
+
+    /// The bytes (header, body, CRC, signature) of the message the last `Some(Ok(..))` of
+    /// [`SerialReceiver::feed`] or [`SerialReceiver::push`] returned, for signature
+    /// checking; valid until the next byte is fed.
+    pub fn last_message_bytes(&self) -> &[u8] {
+        self.cobs.last_frame()
     }
 
     /// Feeds one byte; returns a result when it was a delimiter ending a non-empty frame.

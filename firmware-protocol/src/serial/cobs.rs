@@ -118,6 +118,7 @@ pub fn decode(src: &[u8], dst: &mut [u8]) -> Result<usize, Error> {
 
 /// Counters of a [`StreamDecoder`] (wrapping).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct StreamStats {
     /// Frames decoded and handed out.
     pub frames: u32,
@@ -150,6 +151,8 @@ pub struct StreamDecoder<const N: usize> {
     raw: u32,
     /// Raw bytes (delimiter not counted) of the frame the last delimiter ended.
     last_raw: u32,
+    /// Decoded bytes of the last frame handed out (still in `buf` until the next byte).
+    last_len: usize,
     stats: StreamStats,
 }
 
@@ -171,6 +174,7 @@ impl<const N: usize> StreamDecoder<N> {
             skipping: false,
             raw: 0,
             last_raw: 0,
+            last_len: 0,
             stats: StreamStats {
                 frames: 0,
                 frames_discarded: 0,
@@ -188,6 +192,11 @@ impl<const N: usize> StreamDecoder<N> {
     /// ended, so a caller that rejects a decoded frame can count what it threw away.
     pub fn last_frame_raw_len(&self) -> u32 {
         self.last_raw
+    }
+
+    /// The decoded bytes of the last frame handed out as `Ok`, until the next byte is pushed.
+    pub fn last_frame(&self) -> &[u8] {
+        self.buf.get(..self.last_len).unwrap_or(&[])
     }
 
     /// Forgets the current partial frame (not counted).
@@ -267,6 +276,11 @@ impl<const N: usize> StreamDecoder<N> {
         };
         let len = self.len;
         self.last_raw = self.raw;
+        self.last_len = if matches!(result, Some(Ok(()))) {
+            len
+        } else {
+            0
+        };
         self.reset();
         match result {
             Some(Ok(())) => Some(Ok(self.buf.get(..len).unwrap_or(&[]))),
