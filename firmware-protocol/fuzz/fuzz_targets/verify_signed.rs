@@ -6,11 +6,8 @@
 //! rejected.
 #![no_main]
 
-use fapstream_protocol::MAX_MESSAGE_LEN;
-use fapstream_protocol::crc::crc32c;
-use fapstream_protocol::signing::{
-    self, AuthError, MAX_SIGNED_MESSAGE_LEN, SigningKey, SigningPolicy, Verifier,
-};
+use fapstream_protocol::message::{MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN, crc32c};
+use fapstream_protocol::signing::{self, AuthError, SigningKey, SigningPolicy, Verifier};
 use libfuzzer_sys::fuzz_target;
 
 fn verifier(key: &SigningKey) -> Verifier<2> {
@@ -38,7 +35,7 @@ fuzz_target!(|data: &[u8]| {
     let ts = u64::from_le_bytes(data[..8].try_into().expect("8 bytes")) & signing::TIMESTAMP_MAX;
     let mut m = data[8..].to_vec();
     let n = m.len();
-    m[2] &= !signing::SIGNED;
+    m[2] &= !fapstream_protocol::message::flags::SIGNED;
     m[10..12].copy_from_slice(&((n - 16) as u16).to_le_bytes());
     let crc = crc32c(&m[..n - 4]);
     m[n - 4..].copy_from_slice(&crc.to_le_bytes());
