@@ -16,6 +16,11 @@
 //!   vertices, FAP-driven deformation, `.fap` text and `.fba` binary files.
 //! - [`engine`]: real time: a model and a style become FAP frames at any phase through the
 //!   feature-point fast path.
+//! - [`sink`]: where frames go, as the streaming pipeline sees it: [`sink::OutFrame`], the
+//!   [`sink::Sink`] worker interface, [`sink::SinkHandle`] and a registry keyed by address
+//!   scheme.
+//! - [`link`]: the protocol links (UDP, serial, CAN, loopback) with their session, and
+//!   `.fap`/`.fba` recordings, each a sink chosen by address.
 //! - [`heap`]: the process heap policy the binary applies (freed memory kept for reuse).
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
@@ -27,5 +32,7 @@ pub mod engine;
 pub mod face;
 pub mod fap;
 pub mod heap;
+pub mod link;
 pub mod model;
 pub mod render;
+pub mod sink;

@@ -30,6 +30,8 @@ enum Command {
     /// MPEG-4 FAP files: inspect, convert, extract from faces, apply to faces.
     #[command(subcommand)]
     Fap(cli::fap::Command),
+    /// Lists the serial ports and CAN interfaces a link address can name.
+    Ports(cli::ports::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -45,6 +47,7 @@ fn main() -> std::process::ExitCode {
         Command::Synth(a) => cli::synth::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Fap(c) => cli::fap::run(c),
+        Command::Ports(a) => cli::ports::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

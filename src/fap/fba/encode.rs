@@ -56,6 +56,8 @@ pub struct FbaEncoder {
     prev: [i64; FAP_COUNT],
     prev_ve: [i64; 7],
     report: FbaReport,
+    /// Bytes already handed out by [`FbaEncoder::take_bytes`].
+    drained: usize,
 }
 
 fn ve_fields(v: &FapValues) -> [i64; 7] {
@@ -133,6 +135,7 @@ impl FbaEncoder {
             prev: [0; FAP_COUNT],
             prev_ve: [0; 7],
             report: FbaReport::default(),
+            drained: 0,
         }
     }
 
@@ -333,12 +336,23 @@ impl FbaEncoder {
         self.ar.flush(&mut self.w);
     }
 
-    /// Ends the stream (stuffing and end code) and returns its bytes and the report.
+    /// Takes the stream bytes so far that are final, for a recorder that appends them to its
+    /// file after every frame (crash-safe recording), and the partial last byte, zero-padded,
+    /// which the next frame continues (write it after the final bytes and overwrite it next
+    /// time). [`FbaEncoder::finish`] then returns only the bytes not yet taken.
+    pub fn take_bytes(&mut self) -> (Vec<u8>, Option<u8>) {
+        let done = self.w.take_complete();
+        self.drained += done.len();
+        (done, self.w.partial_byte())
+    }
+
+    /// Ends the stream (stuffing and end code) and returns its bytes (those not yet taken by
+    /// [`FbaEncoder::take_bytes`]) and the report (whose `bytes` is the whole stream's size).
     pub fn finish(mut self) -> (Vec<u8>, FbaReport) {
         self.w.stuff_to_byte();
         self.w.put(32, END_CODE);
         let bytes = self.w.into_bytes();
-        self.report.bytes = bytes.len();
+        self.report.bytes = self.drained + bytes.len();
         (bytes, self.report)
     }
 }

@@ -1,0 +1,313 @@
+//! Link addresses: what each scheme's target and parameters mean, validated.
+//!
+//! | address | parameters |
+//! |---|---|
+//! | `udp://HOST:PORT` | `head`, `hb`, `key` |
+//! | `serial:///dev/ttyX` | `baud` (default 115200), `head`, `hb`, `key` |
+//! | `can://IFACE` | `fd` (0 classic, 1 CAN FD; default 0), `head`, `hb`, `key` |
+//! | `file://PATH.fap` | `profile` (`safe`, `xface`, `greta`, `visage`) |
+//! | `file://PATH.fba` | `quant` (1..=31, default 1), `intra` (frames between intra frames, default 25) |
+//! | `loopback`, `loopback://NAME` | `head`, `hb`, `key` |
+//!
+//! Session parameters: `head` the head id frames are addressed to (0..=255, default 255 =
+//! broadcast); `hb` the heartbeat period in ms (0 = none, else 10..=10000, default 100);
+//! `key` the key-frame interval in ms (100..=60000, default 1000). `file://` paths are taken
+//! as written: `file://out.fap` is relative, `file:///tmp/out.fap` absolute.
+
+use std::path::PathBuf;
+
+use crate::fap::text::Profile;
+use crate::sink::{Address, AddressError};
+
+/// The protocol-session parameters every protocol link takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SessionParams {
+    /// Head id in the header (255 = broadcast).
+    pub head_id: u8,
+    /// Heartbeat period in ms; 0 = no heartbeats.
+    pub heartbeat_ms: u32,
+    /// A key frame at least this often, in ms.
+    pub key_interval_ms: u32,
+}
+
+impl Default for SessionParams {
+    fn default() -> Self {
+        SessionParams {
+            head_id: fapstream_protocol::BROADCAST_HEAD,
+            heartbeat_ms: 100,
+            key_interval_ms: 1000,
+        }
+    }
+}
+
+/// CAN parameters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CanParams {
+    /// CAN FD (64-byte frames, bit-rate switch) rather than classic CAN.
+    pub fd: bool,
+}
+
+/// The kind of recording a `file://` address makes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FileFormat {
+    /// `.fap` text, through the FAP layer's crash-safe recorder, in this dialect.
+    Fap {
+        /// The writer profile.
+        profile: Profile,
+    },
+    /// The binary MPEG-4 FBA stream.
+    Fba {
+        /// Global FAP quantiser 1..=31.
+        quant: u8,
+        /// An intra frame at least every this many frames (0 = only when needed).
+        intra: u32,
+    },
+}
+
+/// A validated link address.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LinkAddress {
+    /// `udp://HOST:PORT`.
+    Udp {
+        /// `HOST:PORT` as given (resolved when the link opens).
+        target: String,
+        /// Session parameters.
+        session: SessionParams,
+    },
+    /// `serial://PATH`.
+    Serial {
+        /// The port's path.
+        path: PathBuf,
+        /// Baud rate (bits per second; 10 bits per byte on the wire, 8N1).
+        baud: u32,
+        /// Session parameters.
+        session: SessionParams,
+    },
+    /// `can://IFACE`.
+    Can {
+        /// The network interface (`can0`, `vcan0`).
+        iface: String,
+        /// Classic or FD.
+        can: CanParams,
+        /// Session parameters.
+        session: SessionParams,
+    },
+    /// `file://PATH.fap` or `file://PATH.fba`.
+    File {
+        /// The file to create.
+        path: PathBuf,
+        /// Which recording.
+        format: FileFormat,
+    },
+    /// `loopback` or `loopback://NAME`.
+    Loopback {
+        /// The endpoint's name (`default` for a bare `loopback`).
+        name: String,
+        /// Session parameters.
+        session: SessionParams,
+    },
+}
+
+const SESSION_KEYS: [&str; 3] = ["head", "hb", "key"];
+
+/// Parses a link address (`udp`, `serial`, `can`, `file`, `loopback`). Never panics.
+pub fn parse_address(text: &str) -> Result<LinkAddress, AddressError> {
+    LinkAddress::from_address(&Address::parse(text)?)
+}
+
+fn keys(extra: &[&'static str]) -> Vec<&'static str> {
+    let mut k = extra.to_vec();
+    k.extend(SESSION_KEYS);
+    k
+}
+
+fn in_range(a: &Address, key: &str, v: u32, lo: u32, hi: u32) -> Result<u32, AddressError> {
+    if (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(a.bad_value(key, &v.to_string(), &format!("must be {lo}..={hi}")))
+    }
+}
+
+fn session(a: &Address) -> Result<SessionParams, AddressError> {
+    let mut s = SessionParams::default();
+    if let Some(h) = a.param::<u8>("head")? {
+        s.head_id = h;
+    }
+    if let Some(hb) = a.param::<u32>("hb")? {
+        s.heartbeat_ms = if hb == 0 {
+            0
+        } else {
+            in_range(a, "hb", hb, 10, 10_000)?
+        };
+    }
+    if let Some(k) = a.param::<u32>("key")? {
+        s.key_interval_ms = in_range(a, "key", k, 100, 60_000)?;
+    }
+    Ok(s)
+}
+
+fn flag(a: &Address, key: &str) -> Result<Option<bool>, AddressError> {
+    match a.raw_param(key) {
+        None => Ok(None),
+        Some("1" | "true" | "yes") => Ok(Some(true)),
+        Some("0" | "false" | "no") => Ok(Some(false)),
+        Some(v) => Err(a.bad_value(key, v, "expected 0 or 1")),
+    }
+}
+
+fn udp_target(a: &Address) -> Result<String, AddressError> {
+    let t = a.target();
+    let bad = |reason: &str| a.bad_value("target", t, reason);
+    let (host, port) = t
+        .rsplit_once(':')
+        .ok_or_else(|| bad("expected HOST:PORT"))?;
+    let host_ok = if let Some(inner) = host.strip_prefix('[') {
+        inner
+            .strip_suffix(']')
+            .is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_ok())
+    } else {
+        !host.is_empty()
+            && !host.contains(':')
+            && host
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || ".-_".contains(c))
+    };
+    if !host_ok {
+        return Err(bad(
+            "bad host (a name, an IPv4 address, or [IPv6] in brackets)",
+        ));
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p != 0 => Ok(t.to_string()),
+        _ => Err(bad("port must be 1..=65535")),
+    }
+}
+
+impl LinkAddress {
+    /// Validates a parsed [`Address`] of one of the link schemes.
+    pub fn from_address(a: &Address) -> Result<LinkAddress, AddressError> {
+        match a.scheme() {
+            "udp" => {
+                a.expect_keys(&SESSION_KEYS)?;
+                Ok(LinkAddress::Udp {
+                    target: udp_target(a)?,
+                    session: session(a)?,
+                })
+            }
+            "serial" => {
+                a.expect_keys(&keys(&["baud"]))?;
+                if a.target().is_empty() {
+                    return Err(a.bad_value(
+                        "target",
+                        "",
+                        "expected serial://PATH, e.g. serial:///dev/ttyUSB0",
+                    ));
+                }
+                let baud = match a.param::<u32>("baud")? {
+                    None => 115_200,
+                    Some(b) => in_range(a, "baud", b, 50, 20_000_000)?,
+                };
+                Ok(LinkAddress::Serial {
+                    path: PathBuf::from(a.target()),
+                    baud,
+                    session: session(a)?,
+                })
+            }
+            "can" => {
+                a.expect_keys(&keys(&["fd"]))?;
+                let iface = a.target();
+                let ok = !iface.is_empty()
+                    && iface.len() <= 15
+                    && iface
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
+                if !ok {
+                    return Err(a.bad_value(
+                        "target",
+                        iface,
+                        "expected a network interface name of 1..=15 letters, digits, _ - .",
+                    ));
+                }
+                Ok(LinkAddress::Can {
+                    iface: iface.to_string(),
+                    can: CanParams {
+                        fd: flag(a, "fd")?.unwrap_or(false),
+                    },
+                    session: session(a)?,
+                })
+            }
+            "file" => {
+                let path = PathBuf::from(a.target());
+                let ext = path
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .map(str::to_ascii_lowercase);
+                let format = match ext.as_deref() {
+                    Some("fap") => {
+                        a.expect_keys(&["profile"])?;
+                        let profile = match a.raw_param("profile") {
+                            None => Profile::Safe,
+                            Some(p) => {
+                                <Profile as clap::ValueEnum>::from_str(p, true).map_err(|_| {
+                                    a.bad_value(
+                                        "profile",
+                                        p,
+                                        "expected safe, xface, greta or visage",
+                                    )
+                                })?
+                            }
+                        };
+                        FileFormat::Fap { profile }
+                    }
+                    Some("fba") => {
+                        a.expect_keys(&["quant", "intra"])?;
+                        let quant = match a.param::<u32>("quant")? {
+                            None => 1,
+                            Some(q) => in_range(a, "quant", q, 1, 31)? as u8,
+                        };
+                        let intra = a.param::<u32>("intra")?.unwrap_or(25);
+                        FileFormat::Fba { quant, intra }
+                    }
+                    _ => {
+                        return Err(a.bad_value(
+                            "target",
+                            a.target(),
+                            "expected a path ending in .fap or .fba",
+                        ));
+                    }
+                };
+                Ok(LinkAddress::File { path, format })
+            }
+            "loopback" => {
+                a.expect_keys(&SESSION_KEYS)?;
+                let name = if a.target().is_empty() {
+                    "default".to_string()
+                } else {
+                    a.target().to_string()
+                };
+                Ok(LinkAddress::Loopback {
+                    name,
+                    session: session(a)?,
+                })
+            }
+            other => Err(AddressError::Malformed {
+                address: a.as_str().to_string(),
+                reason: format!(
+                    "unknown link scheme `{other}` (link schemes: udp, serial, can, file, loopback)"
+                ),
+            }),
+        }
+    }
+
+    /// The session parameters, for protocol links (`None` for files).
+    pub fn session(&self) -> Option<SessionParams> {
+        match self {
+            LinkAddress::Udp { session, .. }
+            | LinkAddress::Serial { session, .. }
+            | LinkAddress::Can { session, .. }
+            | LinkAddress::Loopback { session, .. } => Some(*session),
+            LinkAddress::File { .. } => None,
+        }
+    }
+}

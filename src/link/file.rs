@@ -1,0 +1,288 @@
+//! `file://PATH.fap` and `file://PATH.fba`: recordings of the stream through the FAP layer's
+//! writers, crash-safe and closed complete on shutdown.
+//!
+//! - `.fap`: [`FapRecorder`] writes and flushes every frame as it comes and keeps the
+//!   header's frame count current, so a killed process leaves a file the tolerant reader
+//!   reads up to the last frame.
+//! - `.fba`: [`FbaEncoder`] codes each frame; the bytes that are final are appended to the
+//!   file after every frame, followed by the partial last byte, which the next frame
+//!   overwrites. A killed recording therefore holds every frame's bits and reads back up to
+//!   its last frame (without the end code); shutdown writes the end code and syncs.
+//!
+//! Frames are recorded back to back at the stream's rate. Ticks the clock skipped are
+//! filled by repeating the previous frame (at most [`MAX_GAP_FILL`] at once), so a
+//! recording keeps the stream's timing.
+
+use std::fs::File;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use crossbeam_channel::select_biased;
+
+use super::address::{FileFormat, LinkAddress};
+use crate::fap::fba::{FbaEncoder, FbaOptions};
+use crate::fap::text::{FapRecorder, WriteOptions};
+use crate::protocol::FapValues;
+use crate::sink::{
+    Address, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory, StatsRecorder,
+    StreamInfo,
+};
+
+/// Most repeated frames written for one gap in the ticks.
+pub const MAX_GAP_FILL: u64 = 1000;
+
+/// An `.fba` file written frame by frame, crash-safe.
+struct FbaRecorder {
+    file: File,
+    path: PathBuf,
+    encoder: Option<FbaEncoder>,
+    /// Length of the final part of the file (the partial byte, if any, follows it).
+    written: u64,
+}
+
+fn with_path(path: &Path, e: io::Error) -> io::Error {
+    io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+}
+
+#[cfg(unix)]
+fn write_at(file: &File, bytes: &[u8], offset: u64) -> io::Result<()> {
+    use std::os::unix::fs::FileExt;
+    file.write_all_at(bytes, offset)
+}
+
+#[cfg(not(unix))]
+fn write_at(mut file: &File, bytes: &[u8], offset: u64) -> io::Result<()> {
+    use std::io::{Seek, SeekFrom, Write};
+    file.seek(SeekFrom::Start(offset))?;
+    file.write_all(bytes)
+}
+
+impl FbaRecorder {
+    fn create(path: &Path, fps: f64, opts: &FbaOptions) -> io::Result<Self> {
+        let file = File::create(path).map_err(|e| with_path(path, e))?;
+        let mut r = FbaRecorder {
+            file,
+            path: path.to_path_buf(),
+            encoder: Some(FbaEncoder::new(fps, opts)),
+            written: 0,
+        };
+        r.append()?;
+        Ok(r)
+    }
+
+    fn record(&mut self, values: &FapValues) -> io::Result<()> {
+        if let Some(enc) = self.encoder.as_mut() {
+            enc.encode_frame(values, 0);
+        }
+        self.append()
+    }
+
+    /// Writes the newly final bytes and the partial byte after them.
+    fn append(&mut self) -> io::Result<()> {
+        let Some(enc) = self.encoder.as_mut() else {
+            return Ok(());
+        };
+        let (mut bytes, partial) = enc.take_bytes();
+        let done = bytes.len() as u64;
+        bytes.extend(partial);
+        write_at(&self.file, &bytes, self.written).map_err(|e| with_path(&self.path, e))?;
+        self.written += done;
+        Ok(())
+    }
+
+    fn finish(&mut self) -> io::Result<u64> {
+        let Some(enc) = self.encoder.take() else {
+            return Ok(self.written);
+        };
+        let (rest, _) = enc.finish();
+        write_at(&self.file, &rest, self.written).map_err(|e| with_path(&self.path, e))?;
+        self.written += rest.len() as u64;
+        self.file
+            .set_len(self.written)
+            .and_then(|()| self.file.sync_all())
+            .map_err(|e| with_path(&self.path, e))?;
+        Ok(self.written)
+    }
+}
+
+impl Drop for FbaRecorder {
+    fn drop(&mut self) {
+        // Best effort, like FapRecorder: a recorder dropped without finishing is completed.
+        let _ = self.finish();
+    }
+}
+
+enum Recorder {
+    Fap(FapRecorder),
+    Fba(Box<FbaRecorder>),
+}
+
+/// A recording of the stream into a `.fap` or `.fba` file.
+pub struct FileSink {
+    address: String,
+    path: PathBuf,
+    format: FileFormat,
+    recorder: Option<Recorder>,
+    last: Option<(u64, FapValues)>,
+}
+
+impl std::fmt::Debug for FileSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FileSink")
+            .field("address", &self.address)
+            .field("format", &self.format)
+            .finish()
+    }
+}
+
+impl FileSink {
+    /// A recording of `format` into `path`.
+    pub fn new(address: &str, path: PathBuf, format: FileFormat) -> Self {
+        FileSink {
+            address: address.to_string(),
+            path,
+            format,
+            recorder: None,
+            last: None,
+        }
+    }
+
+    fn write(&mut self, values: &FapValues) -> io::Result<()> {
+        match self.recorder.as_mut() {
+            Some(Recorder::Fap(r)) => r.record(values),
+            Some(Recorder::Fba(r)) => r.record(values),
+            None => Err(io::Error::other("recording not open")),
+        }
+    }
+
+    fn record(&mut self, frame: &OutFrame, stats: &StatsRecorder) {
+        stats.frame_in();
+        if let Some((tick, prev)) = self.last
+            && frame.tick > tick + 1
+        {
+            let gap = (frame.tick - tick - 1).min(MAX_GAP_FILL);
+            for _ in 0..gap {
+                if let Err(e) = self.write(&prev) {
+                    stats.error(e.to_string());
+                    break;
+                }
+                stats.wrote(0);
+            }
+        }
+        match self.write(&frame.values) {
+            Ok(()) => {
+                stats.frame_sent(false);
+                stats.wrote(0);
+            }
+            Err(e) => {
+                stats.frame_dropped();
+                stats.error(e.to_string());
+            }
+        }
+        self.last = Some((frame.tick, frame.values));
+    }
+
+    fn finish(&mut self, stats: &StatsRecorder) {
+        let result = match self.recorder.take() {
+            Some(Recorder::Fap(r)) => r.finish().map(|_| ()),
+            Some(Recorder::Fba(mut r)) => r.finish().map(|_| ()),
+            None => Ok(()),
+        };
+        if let Err(e) = result {
+            stats.error(e.to_string());
+        }
+        if let Ok(m) = std::fs::metadata(&self.path) {
+            stats.add_bytes(m.len());
+        }
+    }
+}
+
+impl Sink for FileSink {
+    fn address(&self) -> &str {
+        &self.address
+    }
+
+    fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+        let opened = match self.format {
+            FileFormat::Fap { profile } => FapRecorder::create(
+                &self.path,
+                &stream.name,
+                stream.rate_hz,
+                &WriteOptions {
+                    profile,
+                    xface_fapu: None,
+                },
+            )
+            .map(Recorder::Fap),
+            FileFormat::Fba { quant, intra } => FbaRecorder::create(
+                &self.path,
+                stream.rate_hz,
+                &FbaOptions {
+                    fap_quant: quant,
+                    intra_period: intra,
+                },
+            )
+            .map(|r| Recorder::Fba(Box::new(r))),
+        };
+        match opened {
+            Ok(r) => {
+                self.recorder = Some(r);
+                stats.set_connected(true);
+                Ok(())
+            }
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Err(SinkError::NotFound(format!(
+                "{}: cannot create the recording (does its directory exist?): {e}",
+                self.address
+            ))),
+            Err(e) => Err(SinkError::Io {
+                context: format!("{}: creating the recording", self.address),
+                source: e,
+            }),
+        }
+    }
+
+    fn run(mut self: Box<Self>, ctx: SinkContext) {
+        loop {
+            select_biased! {
+                recv(ctx.control) -> c => match c {
+                    Ok(SinkControl::Command(_)) => {}
+                    Ok(SinkControl::Shutdown) | Err(_) => {
+                        // Record what is already queued, then close.
+                        while let Ok(f) = ctx.frames.try_recv() {
+                            self.record(&f, &ctx.stats);
+                        }
+                        break;
+                    }
+                },
+                recv(ctx.frames) -> f => match f {
+                    Ok(f) => self.record(&f, &ctx.stats),
+                    Err(_) => break,
+                },
+            }
+        }
+        self.finish(&ctx.stats);
+    }
+}
+
+/// The `file` scheme.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FileFactory;
+
+impl SinkFactory for FileFactory {
+    fn scheme(&self) -> &'static str {
+        "file"
+    }
+
+    fn usage(&self) -> &'static str {
+        "file://PATH.fap[?profile=safe|xface|greta|visage] or file://PATH.fba[?quant=1..31&intra=N]"
+    }
+
+    fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
+        match LinkAddress::from_address(address)? {
+            LinkAddress::File { path, format } => {
+                Ok(Box::new(FileSink::new(address.as_str(), path, format)))
+            }
+            _ => Err(super::wrong_scheme(address, "file")),
+        }
+    }
+}

@@ -1,0 +1,183 @@
+//! Protocol links: the bytes of `firmware-protocol` messages over UDP, serial (COBS), CAN /
+//! CAN FD, an in-process loopback, and recordings to `.fap` / `.fba` files.
+//!
+//! - [`Link`]: moves encoded messages (header + body + CRC, `PROTOCOL.md` §2-4), adding only
+//!   its framing, and yields what the device sends back. One file per link: [`udp`],
+//!   [`serial`], [`can`] (over the [`can::CanBus`] trait, so its logic is testable where the
+//!   kernel has no CAN), [`loopback`].
+//! - [`session`]: the protocol over a link: sequence numbers, the Hello exchange at start and
+//!   after every reconnect, key frames at an interval and after every reconnect, heartbeats,
+//!   commands; and [`ProtocolSink`] = session + link + worker thread (a current-thread tokio
+//!   runtime per worker).
+//! - [`file`]: `file://PATH.fap` and `file://PATH.fba` recordings (a [`crate::sink::Sink`]
+//!   of FAP frames, through the FAP layer's crash-safe writers; not a protocol link).
+//! - [`address`]: the address forms and their parameters ([`LinkAddress`]).
+//! - [`registry`] / [`registry_with_loopback`]: a [`SinkRegistry`] with every built-in
+//!   scheme registered.
+//!
+//! Behaviours (details in `docs/link.md`): a lost serial port or CAN interface is reopened
+//! with exponential backoff while frames are dropped and counted; streaming resumes with a
+//! Hello and a key frame. A frame that does not fit a serial link's baud rate is dropped at
+//! the sender and counted, never queued without bound. UDP errors (ICMP port unreachable)
+//! are counted, not fatal.
+
+pub mod address;
+pub mod can;
+pub mod file;
+pub mod loopback;
+pub mod serial;
+pub mod session;
+pub mod udp;
+
+mod backoff;
+mod protocol_sink;
+mod wire;
+
+use std::fmt;
+use std::future::Future;
+use std::io;
+
+pub use address::{CanParams, FileFormat, LinkAddress, SessionParams, parse_address};
+pub use backoff::Backoff;
+pub use protocol_sink::ProtocolSink;
+pub use wire::{Incoming, OutMessage};
+
+use crate::sink::SinkRegistry;
+
+/// Why a link failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The destination does not exist (a serial port path, a CAN interface, a host name).
+    /// At start this is a clear error; after a loss, reopening keeps trying with backoff.
+    #[error("{0}")]
+    NotFound(String),
+    /// The link is gone (serial port hung up or vanished, CAN interface removed): the session
+    /// reopens it with backoff.
+    #[error("{link}: link lost: {source}")]
+    Lost {
+        /// The link's description.
+        link: String,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// A transient error (an ICMP port-unreachable, a failed write that may succeed next
+    /// time): counted; the link stays open.
+    #[error("{link}: {source}")]
+    Io {
+        /// The link's description.
+        link: String,
+        /// The operating system's error.
+        source: io::Error,
+    },
+}
+
+impl LinkError {
+    /// Whether the session must reopen the link.
+    pub fn is_lost(&self) -> bool {
+        matches!(self, LinkError::Lost { .. } | LinkError::NotFound(_))
+    }
+}
+
+/// What became of one message handed to [`Link::send`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sent {
+    /// Written to the OS (socket, tty, CAN socket): this many bytes on the wire, framing
+    /// included.
+    Wire(usize),
+    /// Not sent; counted by the caller.
+    Dropped(DropReason),
+}
+
+/// Why a link dropped a message at the sender.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DropReason {
+    /// The serial link's baud rate has no room for it (the previous frames are still on the
+    /// wire).
+    Bandwidth,
+    /// The CAN transmit queue stayed full (ENOBUFS) through every backoff step.
+    TxQueueFull,
+    /// The CAN controller is bus-off (or the interface is down); sending resumes after a
+    /// backoff.
+    BusOff,
+    /// Nothing is attached to the far end of a loopback link.
+    NoPeer,
+    /// The far end of a loopback link is not reading (its queue is full).
+    PeerFull,
+    /// The write did not complete in time (the device stopped reading).
+    WriteTimeout,
+}
+
+impl DropReason {
+    /// Whether this drop signals a fault worth recording as an error (not just a full
+    /// budget).
+    pub fn is_fault(self) -> bool {
+        !matches!(self, DropReason::Bandwidth | DropReason::NoPeer)
+    }
+}
+
+impl fmt::Display for DropReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            DropReason::Bandwidth => "no room at the link's baud rate",
+            DropReason::TxQueueFull => "CAN transmit queue full (ENOBUFS) after backoff",
+            DropReason::BusOff => "CAN bus-off or interface down",
+            DropReason::NoPeer => "nothing attached to the loopback link",
+            DropReason::PeerFull => "loopback peer not reading",
+            DropReason::WriteTimeout => "write timed out",
+        })
+    }
+}
+
+/// One link: sends encoded protocol messages with its own framing and yields the messages
+/// the device sends back.
+///
+/// Links are used on one worker thread inside a current-thread tokio runtime, so their
+/// futures need not be `Send`. [`Link::recv`] must be cancel-safe (it is raced against the
+/// frame channel and timers): partial input is kept in the link, never in the future.
+pub trait Link: Sized {
+    /// What [`Link::open`] needs (kept to reopen the link after a loss).
+    type Config: Clone + Send + 'static;
+
+    /// Opens the link. [`LinkError::NotFound`] names what does not exist.
+    fn open(config: &Self::Config) -> impl Future<Output = Result<Self, LinkError>>;
+
+    /// A short description for errors and logs (`udp://127.0.0.1:9000`, `/dev/ttyACM0`).
+    fn describe(&self) -> &str;
+
+    /// Sends one encoded message (adds framing only).
+    fn send(&mut self, message: &OutMessage) -> impl Future<Output = Result<Sent, LinkError>>;
+
+    /// Waits for the next message from the device (or a rejected one, or a link notice).
+    /// Links that never receive wait forever.
+    fn recv(&mut self) -> impl Future<Output = Result<Incoming, LinkError>>;
+
+    /// Waits until everything sent has left the host (serial: the tty's output buffer has
+    /// drained), with a bound; used at shutdown.
+    fn flush(&mut self) -> impl Future<Output = Result<(), LinkError>> {
+        async { Ok(()) }
+    }
+}
+
+/// The error of a factory asked for an address of another scheme.
+pub(crate) fn wrong_scheme(address: &crate::sink::Address, scheme: &str) -> crate::sink::SinkError {
+    crate::sink::SinkError::Unsupported(format!("the {scheme} factory cannot open `{address}`"))
+}
+
+/// A registry with every built-in scheme: `udp`, `serial`, `can`, `file`, `loopback` (the
+/// loopback links of this registry share a fresh [`loopback::LoopbackHub`] with nothing
+/// attached: their frames are counted and dropped).
+pub fn registry() -> SinkRegistry {
+    registry_with_loopback(loopback::LoopbackHub::new())
+}
+
+/// [`registry`] whose `loopback` addresses connect to `hub`, where a simulator attaches
+/// [`loopback::LoopbackPeer`]s.
+pub fn registry_with_loopback(hub: loopback::LoopbackHub) -> SinkRegistry {
+    let mut r = SinkRegistry::empty();
+    r.register(Box::new(udp::UdpFactory));
+    r.register(Box::new(serial::SerialFactory));
+    r.register(Box::new(can::CanFactory));
+    r.register(Box::new(file::FileFactory));
+    r.register(Box::new(loopback::LoopbackFactory::new(hub)));
+    r
+}

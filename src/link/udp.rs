@@ -1,0 +1,135 @@
+//! `udp://HOST:PORT`: one message per datagram (`PROTOCOL.md` §6.2) on a connected socket;
+//! replies are read from the same socket. An ICMP port-unreachable (nobody listening yet)
+//! surfaces as `ECONNREFUSED` on a later send or receive: it is counted, never fatal.
+
+use std::io;
+
+use tokio::net::UdpSocket;
+
+use super::address::{LinkAddress, SessionParams};
+use super::wire::{Incoming, MAX_MESSAGE_LEN, OutMessage, decode_message};
+use super::{Link, LinkError, ProtocolSink, Sent};
+use crate::sink::{Address, Sink, SinkError, SinkFactory};
+
+/// Where a [`UdpLink`] sends.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct UdpConfig {
+    /// `HOST:PORT`, resolved when the link opens.
+    pub target: String,
+}
+
+/// A connected UDP socket.
+#[derive(Debug)]
+pub struct UdpLink {
+    socket: UdpSocket,
+    name: String,
+    buf: Box<[u8; MAX_MESSAGE_LEN + 1]>,
+}
+
+impl UdpLink {
+    /// The local address the socket is bound to.
+    pub fn local_addr(&self) -> io::Result<std::net::SocketAddr> {
+        self.socket.local_addr()
+    }
+}
+
+fn refused(e: &io::Error) -> bool {
+    e.kind() == io::ErrorKind::ConnectionRefused
+}
+
+impl Link for UdpLink {
+    type Config = UdpConfig;
+
+    async fn open(config: &UdpConfig) -> Result<Self, LinkError> {
+        let name = format!("udp://{}", config.target);
+        let mut addrs = tokio::net::lookup_host(&config.target)
+            .await
+            .map_err(|e| LinkError::NotFound(format!("{name}: cannot resolve the host: {e}")))?;
+        let peer = addrs
+            .next()
+            .ok_or_else(|| LinkError::NotFound(format!("{name}: the host has no address")))?;
+        let local: std::net::SocketAddr = if peer.is_ipv4() {
+            ([0, 0, 0, 0], 0).into()
+        } else {
+            (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+        };
+        let io_err = |source| LinkError::Io {
+            link: name.clone(),
+            source,
+        };
+        let socket = UdpSocket::bind(local).await.map_err(io_err)?;
+        socket.connect(peer).await.map_err(io_err)?;
+        Ok(UdpLink {
+            socket,
+            name,
+            buf: Box::new([0; MAX_MESSAGE_LEN + 1]),
+        })
+    }
+
+    fn describe(&self) -> &str {
+        &self.name
+    }
+
+    async fn send(&mut self, message: &OutMessage) -> Result<Sent, LinkError> {
+        let bytes = message.as_bytes();
+        match self.socket.send(bytes).await {
+            Ok(n) => Ok(Sent::Wire(n)),
+            Err(e) if refused(&e) => {
+                // The error belongs to an earlier datagram; this one is not sent.
+                Err(LinkError::Io {
+                    link: self.name.clone(),
+                    source: io::Error::new(
+                        e.kind(),
+                        "port unreachable (ICMP): nothing listening at the far end",
+                    ),
+                })
+            }
+            Err(e) => Err(LinkError::Io {
+                link: self.name.clone(),
+                source: e,
+            }),
+        }
+    }
+
+    async fn recv(&mut self) -> Result<Incoming, LinkError> {
+        match self.socket.recv(&mut self.buf[..]).await {
+            Ok(n) => Ok(decode_message(&self.buf[..n])),
+            Err(e) if refused(&e) => Ok(Incoming::Notice(format!(
+                "{}: port unreachable (ICMP): nothing listening at the far end",
+                self.name
+            ))),
+            Err(e) => Err(LinkError::Io {
+                link: self.name.clone(),
+                source: e,
+            }),
+        }
+    }
+}
+
+/// The `udp` scheme.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct UdpFactory;
+
+impl SinkFactory for UdpFactory {
+    fn scheme(&self) -> &'static str {
+        "udp"
+    }
+
+    fn usage(&self) -> &'static str {
+        "udp://HOST:PORT[?head=N&hb=MS&key=MS]"
+    }
+
+    fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
+        match LinkAddress::from_address(address)? {
+            LinkAddress::Udp { target, session } => {
+                Ok(Box::new(udp_sink(address.as_str(), target, session)))
+            }
+            _ => Err(super::wrong_scheme(address, "udp")),
+        }
+    }
+}
+
+/// The protocol sink of a UDP address.
+pub fn udp_sink(address: &str, target: String, session: SessionParams) -> ProtocolSink<UdpLink> {
+    ProtocolSink::new(address, UdpConfig { target }, session)
+}

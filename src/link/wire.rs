@@ -1,0 +1,100 @@
+//! Everything the link layer takes from `fapstream-protocol`, in one place: the encoded
+//! message a link sends ([`OutMessage`]), what it yields ([`Incoming`]), and the encoders
+//! and decoders the links and the session call. When the protocol crate's paths change, this
+//! file changes.
+
+use fapstream_protocol::can::default_priority;
+pub(crate) use fapstream_protocol::{
+    Body, CanKind, Command, Error as ProtocolError, FapFrame, FapMask, FapValues, Header,
+    Heartbeat, Hello, MAX_MESSAGE_LEN, Message, MessageType, PROTOCOL_VERSION, Reassembler,
+    Segmenter, SerialReceiver, Telemetry, messages::capabilities,
+};
+pub(crate) use fapstream_protocol::{CanFrame, serial::MAX_FRAME_LEN as MAX_SERIAL_FRAME_LEN};
+
+/// One encoded protocol message (header, body, CRC) ready for any link, with the CAN
+/// priority its body calls for.
+#[derive(Clone)]
+pub struct OutMessage {
+    buf: [u8; MAX_MESSAGE_LEN],
+    len: usize,
+    priority: u8,
+    msg_type: MessageType,
+    key_frame: bool,
+}
+
+impl std::fmt::Debug for OutMessage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OutMessage")
+            .field("type", &self.msg_type)
+            .field("len", &self.len)
+            .field("priority", &self.priority)
+            .field("key_frame", &self.key_frame)
+            .finish()
+    }
+}
+
+impl OutMessage {
+    /// Encodes `message` (`PROTOCOL.md` §2-5).
+    pub fn encode(message: &Message) -> Result<OutMessage, ProtocolError> {
+        let mut buf = [0u8; MAX_MESSAGE_LEN];
+        let len = message.encode(&mut buf)?;
+        Ok(OutMessage {
+            buf,
+            len,
+            priority: default_priority(&message.body),
+            msg_type: message.body.msg_type(),
+            key_frame: matches!(&message.body, Body::FapFrame(f) if f.key_frame),
+        })
+    }
+
+    /// The message's bytes, exactly as a UDP datagram carries them.
+    pub fn as_bytes(&self) -> &[u8] {
+        &self.buf[..self.len]
+    }
+
+    /// The CAN priority (0 most urgent ..= 7), `PROTOCOL.md` §7.1.
+    pub fn priority(&self) -> u8 {
+        self.priority
+    }
+
+    /// The message type.
+    pub fn msg_type(&self) -> MessageType {
+        self.msg_type
+    }
+
+    /// Whether this is a FapFrame.
+    pub fn is_frame(&self) -> bool {
+        self.msg_type == MessageType::FapFrame
+    }
+
+    /// Whether this is a FapFrame with the key-frame flag.
+    pub fn is_key_frame(&self) -> bool {
+        self.key_frame
+    }
+}
+
+/// What a link yields.
+#[derive(Clone, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)] // messages are the common case: no allocation per message
+pub enum Incoming {
+    /// A message that passed every check of `PROTOCOL.md` §4 (and, on CAN, §7.3).
+    Message(Message),
+    /// A message, serial frame or CAN transfer that failed; counted, never applied.
+    Rejected(ProtocolError),
+    /// Something the link noticed that is not a message (a CAN error frame such as bus-off,
+    /// an ICMP port-unreachable): counted as an error with this text.
+    Notice(String),
+}
+
+/// Decodes one UDP datagram (or loopback message).
+pub(crate) fn decode_message(bytes: &[u8]) -> Incoming {
+    match fapstream_protocol::udp::decode_datagram(bytes) {
+        Ok(m) => Incoming::Message(m),
+        Err(e) => Incoming::Rejected(e),
+    }
+}
+
+/// COBS-frames `message` with its 0x00 delimiter into `out`; returns the length.
+pub(crate) fn frame_serial(message: &[u8], out: &mut [u8]) -> Result<usize, ProtocolError> {
+    fapstream_protocol::serial::frame_bytes(message, out)
+}

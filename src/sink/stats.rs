@@ -1,0 +1,197 @@
+//! Per-sink statistics: [`StatsRecorder`] (atomic counters a worker updates) and
+//! [`SinkStats`] (a snapshot any thread can take cheaply), plus [`DeviceInfo`], what a device
+//! told the host about itself.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
+
+use fapstream_protocol::{Hello, Telemetry};
+
+/// What a device reported about itself: its Hello reply (identity and capabilities), its
+/// latest Telemetry and Heartbeat.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DeviceInfo {
+    /// The device's latest Hello (its answer to ours, or its own after a restart).
+    pub hello: Option<Hello>,
+    /// When that Hello arrived.
+    pub hello_at: Option<Instant>,
+    /// The latest Telemetry.
+    pub telemetry: Option<Telemetry>,
+    /// When that Telemetry arrived.
+    pub telemetry_at: Option<Instant>,
+    /// The latest Heartbeat: the device's mode code and uptime in ms.
+    pub heartbeat: Option<(u8, u32)>,
+    /// A human-readable identity where the sink knows one (a controller's name, a player's
+    /// version); protocol devices leave it `None` until the protocol carries one.
+    pub identity: Option<String>,
+    /// Messages received from the device and accepted.
+    pub messages: u64,
+    /// Messages (or frames) from the device rejected by the link layer (bad CRC, bad framing,
+    /// a message type a device must not send).
+    pub rejected: u64,
+}
+
+/// A snapshot of one sink's counters.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SinkStats {
+    /// The sink's address.
+    pub address: String,
+    /// Frames the worker took from its channel.
+    pub frames_in: u64,
+    /// Frames handed to the device, socket or file (for links: written to the OS).
+    pub sent: u64,
+    /// Of them, sent as key frames.
+    pub key_frames: u64,
+    /// Frames taken from the channel but not sent: the link was down or reconnecting, the
+    /// baud rate had no room, the transmit queue stayed full, nothing was attached.
+    pub dropped_at_sender: u64,
+    /// I/O errors (each also sets `last_error`), including ones that were retried.
+    pub errors: u64,
+    /// Times the link was reopened after it was lost.
+    pub reconnects: u64,
+    /// Bytes written (wire bytes for links, file bytes for recordings), all message types.
+    pub bytes: u64,
+    /// Messages written of every type (frames, Hello, Heartbeat, commands).
+    pub messages: u64,
+    /// Whether the destination is currently open.
+    pub connected: bool,
+    /// Whether the worker is still running.
+    pub running: bool,
+    /// The latest error, as text.
+    pub last_error: Option<String>,
+    /// What the device reported, for sinks that have one.
+    pub device: Option<DeviceInfo>,
+}
+
+#[derive(Debug, Default)]
+struct Shared {
+    frames_in: AtomicU64,
+    sent: AtomicU64,
+    key_frames: AtomicU64,
+    dropped: AtomicU64,
+    errors: AtomicU64,
+    reconnects: AtomicU64,
+    bytes: AtomicU64,
+    messages: AtomicU64,
+    connected: AtomicBool,
+    running: AtomicBool,
+    last_error: Mutex<Option<String>>,
+    device: Mutex<Option<DeviceInfo>>,
+}
+
+/// The counters of one sink, shared between its worker (which updates them) and its handle
+/// (which reads them). Clones share the same counters. Counter updates are single relaxed
+/// atomic adds; the last error and the device info sit behind short mutexes.
+#[derive(Clone, Debug)]
+pub struct StatsRecorder {
+    address: Arc<str>,
+    shared: Arc<Shared>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl StatsRecorder {
+    /// Fresh counters for the sink at `address`.
+    pub fn new(address: &str) -> Self {
+        let shared = Shared::default();
+        shared.running.store(true, Ordering::Relaxed);
+        StatsRecorder {
+            address: address.into(),
+            shared: Arc::new(shared),
+        }
+    }
+
+    /// The sink's address.
+    pub fn address(&self) -> &str {
+        &self.address
+    }
+
+    /// One frame taken from the channel.
+    pub fn frame_in(&self) {
+        self.shared.frames_in.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// One frame sent (`key`: as a key frame).
+    pub fn frame_sent(&self, key: bool) {
+        self.shared.sent.fetch_add(1, Ordering::Relaxed);
+        if key {
+            self.shared.key_frames.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// One frame dropped at the sender.
+    pub fn frame_dropped(&self) {
+        self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// One message of any type written, `bytes` long on the wire (or in the file).
+    pub fn wrote(&self, bytes: usize) {
+        self.shared.messages.fetch_add(1, Ordering::Relaxed);
+        self.shared.bytes.fetch_add(bytes as u64, Ordering::Relaxed);
+    }
+
+    /// Bytes written outside [`StatsRecorder::wrote`] (a file's size at close).
+    pub fn add_bytes(&self, bytes: u64) {
+        self.shared.bytes.fetch_add(bytes, Ordering::Relaxed);
+    }
+
+    /// An error: counted, and kept as the last error.
+    pub fn error(&self, message: impl Into<String>) {
+        self.shared.errors.fetch_add(1, Ordering::Relaxed);
+        *lock(&self.shared.last_error) = Some(message.into());
+    }
+
+    /// The link was reopened after it was lost.
+    pub fn reconnected(&self) {
+        self.shared.reconnects.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Whether the destination is open now.
+    pub fn set_connected(&self, connected: bool) {
+        self.shared.connected.store(connected, Ordering::Relaxed);
+    }
+
+    /// Marks the worker as stopped.
+    pub fn set_stopped(&self) {
+        self.shared.running.store(false, Ordering::Relaxed);
+    }
+
+    /// Whether the worker is still running.
+    pub fn is_running(&self) -> bool {
+        self.shared.running.load(Ordering::Relaxed)
+    }
+
+    /// Updates the device info (created on first use).
+    pub fn update_device(&self, f: impl FnOnce(&mut DeviceInfo)) {
+        f(lock(&self.shared.device).get_or_insert_with(DeviceInfo::default));
+    }
+
+    /// The device info, if the device said anything.
+    pub fn device(&self) -> Option<DeviceInfo> {
+        lock(&self.shared.device).clone()
+    }
+
+    /// A snapshot of every counter.
+    pub fn snapshot(&self) -> SinkStats {
+        let s = &self.shared;
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        SinkStats {
+            address: self.address.to_string(),
+            frames_in: get(&s.frames_in),
+            sent: get(&s.sent),
+            key_frames: get(&s.key_frames),
+            dropped_at_sender: get(&s.dropped),
+            errors: get(&s.errors),
+            reconnects: get(&s.reconnects),
+            bytes: get(&s.bytes),
+            messages: get(&s.messages),
+            connected: s.connected.load(Ordering::Relaxed),
+            running: s.running.load(Ordering::Relaxed),
+            last_error: lock(&s.last_error).clone(),
+            device: self.device(),
+        }
+    }
+}

@@ -1,0 +1,63 @@
+//! Helpers shared by the link tests.
+
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::Sender;
+use fapstream::protocol::{FapValues, Message};
+use fapstream::sink::{OutFrame, StreamInfo};
+
+/// A frame whose values depend on `i`: FAPs 3..=20 driven (so any frame is a full key frame).
+pub fn values(i: u64) -> FapValues {
+    let mut v = FapValues::default();
+    for fap in 3..=20usize {
+        v.set(fap, (i as i32 * 7 + fap as i32 * 13) % 400 - 200);
+    }
+    v
+}
+
+/// Frame `i` of a stream at `rate_hz`, stamped on `origin`.
+pub fn frame(i: u64, stream: &StreamInfo) -> OutFrame {
+    let ts = (i as f64 * 1e6 / stream.rate_hz) as u64;
+    OutFrame::new(values(i), i, ts)
+}
+
+/// A stream description at `rate_hz`.
+pub fn stream(rate_hz: f64) -> StreamInfo {
+    StreamInfo {
+        rate_hz,
+        name: "link-test".to_string(),
+        origin: Instant::now(),
+    }
+}
+
+/// Sends frames `range` at `period` intervals.
+pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration, s: &StreamInfo) {
+    let start = Instant::now();
+    for (k, i) in range.enumerate() {
+        let due = start + period * k as u32;
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        tx.send(frame(i, s)).expect("sink worker alive");
+    }
+}
+
+/// Waits until `cond` holds, up to `timeout`.
+pub fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    cond()
+}
+
+/// The FapFrame body of a message, if it is one.
+pub fn fap_frame(m: &Message) -> Option<&fapstream::protocol::FapFrame> {
+    match &m.body {
+        fapstream::protocol::Body::FapFrame(f) => Some(f),
+        _ => None,
+    }
+}

@@ -1,0 +1,98 @@
+//! The in-process loopback link: a peer attached through the hub sees every message; its
+//! replies reach the sink's device info; with nothing attached, frames are counted and
+//! dropped.
+
+use std::time::Duration;
+
+use fapstream::link::loopback::LoopbackHub;
+use fapstream::protocol::{Body, Command, Header, Message, Telemetry, TelemetryCounters};
+use fapstream::sink::DeviceCommand;
+
+use super::common::{fap_frame, pace, stream, values, wait_for};
+
+#[test]
+fn an_attached_peer_sees_every_frame_and_answers() {
+    let hub = LoopbackHub::new();
+    let peer = hub.attach("sim").unwrap();
+    assert!(hub.attach("sim").is_err(), "one peer per endpoint");
+    let s = stream(500.0);
+    let (tx, frames) = crossbeam_channel::bounded(8);
+    let handle = fapstream::link::registry_with_loopback(hub.clone())
+        .spawn("loopback://sim?hb=0", frames, s.clone())
+        .unwrap();
+    assert!(wait_for(Duration::from_secs(2), || peer.host_connected()));
+    let hello = peer
+        .recv_message_timeout(Duration::from_secs(2))
+        .unwrap()
+        .unwrap();
+    assert!(matches!(hello.body, Body::Hello(_)));
+
+    pace(&tx, 0..30, Duration::from_millis(1), &s);
+    let mut got = Vec::new();
+    while got.len() < 30 {
+        let m = peer
+            .recv_message_timeout(Duration::from_secs(2))
+            .expect("frame")
+            .expect("decodes");
+        if let Some(f) = fap_frame(&m) {
+            got.push(f.values);
+        }
+    }
+    assert_eq!(got, (0..30).map(values).collect::<Vec<_>>());
+
+    let telemetry = Message::new(
+        Header {
+            head_id: 255,
+            seq: 9,
+            timestamp_us: 0,
+            from_device: true,
+        },
+        Body::Telemetry(Telemetry {
+            mode: 4,
+            last_applied_seq: None,
+            counters: TelemetryCounters::default(),
+            first_channel: 0,
+            positions: Default::default(),
+        }),
+    );
+    assert!(peer.send_message(&telemetry).unwrap());
+    assert!(peer.send(&[1, 2, 3]), "garbage is delivered and rejected");
+    assert!(wait_for(Duration::from_secs(2), || handle
+        .device()
+        .is_some_and(|d| d
+            .telemetry
+            .as_ref()
+            .is_some_and(|t| t.mode == 4)
+            && d.rejected == 1)));
+
+    handle.command(DeviceCommand::Resume).unwrap();
+    let m = peer
+        .recv_message_timeout(Duration::from_secs(2))
+        .unwrap()
+        .unwrap();
+    assert_eq!(m.body, Body::Command(Command::Resume));
+    let stats = handle.shutdown();
+    assert_eq!((stats.frames_in, stats.sent), (30, 30));
+    assert!(!peer.host_connected());
+}
+
+#[test]
+fn with_nothing_attached_frames_are_counted_and_dropped() {
+    let s = stream(500.0);
+    let (tx, frames) = crossbeam_channel::bounded(8);
+    let handle = fapstream::link::registry()
+        .spawn("loopback", frames, s.clone())
+        .unwrap();
+    pace(&tx, 0..20, Duration::from_millis(1), &s);
+    assert!(wait_for(Duration::from_secs(2), || handle
+        .stats()
+        .frames_in
+        == 20));
+    let stats = handle.shutdown();
+    assert_eq!(stats.sent, 0);
+    assert_eq!(stats.dropped_at_sender, 20);
+    assert_eq!(
+        stats.errors, 0,
+        "an empty loopback is not an error: {stats:?}"
+    );
+}

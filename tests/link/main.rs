@@ -1,0 +1,13 @@
+//! The link layer and the sink interface against real parts: UDP sockets on 127.0.0.1, a
+//! pseudo-terminal pair, a CAN bus double and a real vcan bus inside a throw-away VM, real
+//! files read back by the FAP layer's readers, and the in-process loopback.
+
+mod address;
+mod can;
+mod common;
+mod file;
+mod loopback;
+mod pty;
+mod serial;
+mod udp;
+mod vcan;

@@ -1,0 +1,182 @@
+//! UDP on 127.0.0.1: every datagram decoded by an independent receiver socket, replies
+//! yielded to the sink's device info, ICMP port-unreachable counted and not fatal.
+
+use std::net::UdpSocket;
+use std::time::Duration;
+
+use fapstream::protocol::{
+    Body, Header, Hello, Message, Telemetry, TelemetryCounters, messages::capabilities, udp,
+};
+use fapstream::sink::DeviceCommand;
+
+use super::common::{fap_frame, pace, stream, values, wait_for};
+
+fn device_header(seq: u16) -> Header {
+    Header {
+        head_id: 3,
+        seq,
+        timestamp_us: 1,
+        from_device: true,
+    }
+}
+
+#[test]
+fn frames_arrive_in_order_and_replies_come_back() {
+    let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    rx.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let port = rx.local_addr().unwrap().port();
+    let s = stream(200.0);
+    let (tx, frames) = crossbeam_channel::bounded(16);
+    let handle = fapstream::link::registry()
+        .spawn(
+            &format!("udp://127.0.0.1:{port}?head=3&hb=0"),
+            frames,
+            s.clone(),
+        )
+        .unwrap();
+    assert!(handle.supports_commands());
+
+    let mut buf = [0u8; 512];
+    // The Hello comes first.
+    let (n, from) = rx.recv_from(&mut buf).unwrap();
+    let hello = udp::decode_datagram(&buf[..n]).unwrap();
+    assert!(matches!(hello.body, Body::Hello(_)), "{hello:?}");
+    assert_eq!(hello.header.head_id, 3);
+    assert!(!hello.header.from_device);
+
+    // The device answers with its Hello and a Telemetry.
+    let reply = Message::new(
+        device_header(0),
+        Body::Hello(Hello {
+            min_version: 1,
+            max_version: 1,
+            channel_count: 6,
+            max_rate_hz: 100,
+            capabilities: capabilities::FAP_FRAMES | capabilities::TELEMETRY,
+            faps_supported: values(0).mask,
+        }),
+    );
+    let mut out = [0u8; 512];
+    let n = udp::encode_datagram(&reply, &mut out).unwrap();
+    rx.send_to(&out[..n], from).unwrap();
+    let telemetry = Message::new(
+        device_header(1),
+        Body::Telemetry(Telemetry {
+            mode: 1,
+            last_applied_seq: Some(4),
+            counters: TelemetryCounters {
+                frames_received: 5,
+                frames_applied: 5,
+                ..Default::default()
+            },
+            first_channel: 0,
+            positions: Default::default(),
+        }),
+    );
+    let n = udp::encode_datagram(&telemetry, &mut out).unwrap();
+    rx.send_to(&out[..n], from).unwrap();
+    // A corrupted datagram is counted as rejected, never applied.
+    out[5] ^= 0xFF;
+    rx.send_to(&out[..n], from).unwrap();
+
+    let frames_sent = 40;
+    pace(&tx, 0..frames_sent, Duration::from_millis(2), &s);
+    let mut got = Vec::new();
+    let mut last_seq = hello.header.seq;
+    while got.len() < frames_sent as usize {
+        let (n, _) = rx.recv_from(&mut buf).unwrap();
+        let m = udp::decode_datagram(&buf[..n]).expect("every datagram decodes");
+        assert_eq!(
+            m.header.seq,
+            last_seq.wrapping_add(1),
+            "sequence numbers count up"
+        );
+        last_seq = m.header.seq;
+        if let Some(f) = fap_frame(&m) {
+            got.push((f.key_frame, f.values));
+        }
+    }
+    assert!(got[0].0, "the first frame is a key frame");
+    for (i, (_, v)) in got.iter().enumerate() {
+        assert_eq!(*v, values(i as u64), "frame {i}");
+    }
+
+    assert!(wait_for(Duration::from_secs(5), || {
+        handle
+            .device()
+            .is_some_and(|d| d.hello.is_some() && d.telemetry.is_some() && d.rejected == 1)
+    }));
+    let d = handle.device().unwrap();
+    assert_eq!(d.hello.unwrap().channel_count, 6);
+    assert_eq!(d.telemetry.unwrap().counters.frames_applied, 5);
+
+    handle.command(DeviceCommand::EmergencyStop).unwrap();
+    let (n, _) = rx.recv_from(&mut buf).unwrap();
+    let m = udp::decode_datagram(&buf[..n]).unwrap();
+    assert!(
+        matches!(
+            m.body,
+            Body::Command(fapstream::protocol::Command::EmergencyStop)
+        ),
+        "{m:?}"
+    );
+
+    let stats = handle.shutdown();
+    assert_eq!(stats.frames_in, frames_sent);
+    assert_eq!(stats.sent, frames_sent);
+    assert_eq!(stats.dropped_at_sender, 0);
+    assert!(!stats.running);
+    // Shutdown sends the head to neutral: key frames with every driven FAP at 0.
+    let (n, _) = rx.recv_from(&mut buf).unwrap();
+    let m = udp::decode_datagram(&buf[..n]).unwrap();
+    let f = fap_frame(&m).expect("a neutral frame after shutdown");
+    assert!(f.key_frame);
+    assert_eq!(f.values.mask, values(0).mask);
+    assert!(f.values.mask.iter().all(|fap| f.values.get(fap) == Some(0)));
+}
+
+#[test]
+fn nothing_listening_is_counted_not_fatal() {
+    // A port that was just free: nothing listens there, so the kernel answers with ICMP
+    // port-unreachable, which the connected socket reports as ECONNREFUSED.
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let s = stream(200.0);
+    let (tx, frames) = crossbeam_channel::bounded(16);
+    let handle = fapstream::link::registry()
+        .spawn(&format!("udp://127.0.0.1:{port}?hb=0"), frames, s.clone())
+        .unwrap();
+    pace(&tx, 0..30, Duration::from_millis(2), &s);
+    assert!(wait_for(Duration::from_secs(5), || handle
+        .stats()
+        .frames_in
+        == 30));
+    let stats = handle.stats();
+    assert!(stats.running);
+    assert!(stats.errors > 0, "{stats:?}");
+    assert!(
+        stats
+            .last_error
+            .as_deref()
+            .unwrap_or("")
+            .contains("unreachable"),
+        "{stats:?}"
+    );
+    assert_eq!(stats.reconnects, 0);
+    let stats = handle.shutdown();
+    assert_eq!(stats.frames_in, 30);
+    assert_eq!(stats.sent + stats.dropped_at_sender, 30, "{stats:?}");
+}
+
+#[test]
+fn unresolvable_host_is_a_clear_error() {
+    let (_tx, frames) = crossbeam_channel::bounded(1);
+    let err = fapstream::link::registry()
+        .spawn("udp://no-such-host.invalid:9000", frames, stream(50.0))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no-such-host.invalid"), "{err}");
+}

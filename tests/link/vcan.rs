@@ -1,0 +1,264 @@
+//! CAN on a real Linux vcan bus. This kernel has no PF_CAN, so the host test boots the
+//! throw-away VM of `../shared/reference/can-vm.md` (`../shared/tools/run-can-vm.sh`) and
+//! runs this same test binary inside it, where [`guest_streams_over_vcan`] streams FAP frames
+//! through `can://vcan0` (classic, then FD) while a SocketCAN receiver reassembles every
+//! transfer with the protocol crate's `Reassembler`, candump (can-utils) logs the bus, and a
+//! device reply travels back.
+//!
+//! When the VM cannot start (no script, no qemu obtainable, timeout) the host test prints
+//! `SKIPPED: <reason>` and passes; `FAPSTREAM_REQUIRE_VCAN=1` makes that a failure. The VM's
+//! one-time setup (Debian packages through apt) is cached in `CANVM_CACHE`, by default
+//! `target/canvm-cache`.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use fapstream::protocol::can::{CanKind, Segmenter};
+use fapstream::protocol::{
+    Body, CanFrame, Header, Message, Reassembler, Telemetry, TelemetryCounters,
+};
+
+use super::common::{fap_frame, pace, stream, values, wait_for};
+
+const GUEST_ENV: &str = "FAPSTREAM_CANVM_GUEST";
+const GUEST_TEST: &str = "vcan::guest_streams_over_vcan";
+const OK_LINE: &str = "VCAN-GUEST-OK";
+
+#[test]
+fn streams_over_a_real_vcan_bus_in_a_vm() {
+    let require = std::env::var("FAPSTREAM_REQUIRE_VCAN").is_ok_and(|v| v == "1");
+    let skip = |reason: &str| {
+        assert!(
+            !require,
+            "FAPSTREAM_REQUIRE_VCAN=1 and the CAN VM could not run: {reason}"
+        );
+        println!("SKIPPED: {reason}");
+    };
+    let script = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/tools/run-can-vm.sh"
+    ));
+    if !script.exists() {
+        return skip(&format!("{} not found", script.display()));
+    }
+    let cache = std::env::var_os("CANVM_CACHE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/canvm-cache"));
+    let exe = std::env::current_exe().unwrap();
+    let out = Command::new("bash")
+        .arg(script)
+        .args(["-t", "300", "-e", &format!("{GUEST_ENV}=1")])
+        .arg(&exe)
+        .args([
+            GUEST_TEST,
+            "--exact",
+            "--ignored",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("CANVM_CACHE", &cache)
+        .stdin(Stdio::null())
+        .output();
+    let out = match out {
+        Ok(o) => o,
+        Err(e) => return skip(&format!("cannot run bash {}: {e}", script.display())),
+    };
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    match out.status.code() {
+        Some(0) => {
+            assert!(
+                text.contains(OK_LINE),
+                "the guest test did not run:\n{text}"
+            );
+            for line in text.lines().filter(|l| l.starts_with("vcan:")) {
+                println!("{line}");
+            }
+        }
+        Some(124) => skip("the CAN VM timed out"),
+        Some(125) | None => skip(&format!(
+            "the CAN VM could not start: {}",
+            text.lines()
+                .rfind(|l| l.contains("run-can-vm"))
+                .unwrap_or("no reason given")
+        )),
+        Some(code) => panic!("the vcan test failed inside the VM (exit {code}):\n{text}"),
+    }
+}
+
+/// Parses one `candump -L` line: `(time) iface ID#DATA` or `ID##FDATA` (FD, one flags
+/// nibble first).
+fn parse_candump(line: &str) -> Option<CanFrame> {
+    let frame = line.split_whitespace().nth(2)?;
+    let (id, rest) = frame.split_once('#')?;
+    let data = match rest.strip_prefix('#') {
+        Some(fd) => fd.get(1..)?,
+        None => rest,
+    };
+    let bytes: Option<Vec<u8>> = (0..data.len() / 2)
+        .map(|i| u8::from_str_radix(data.get(2 * i..2 * i + 2)?, 16).ok())
+        .collect();
+    CanFrame::new(u32::from_str_radix(id, 16).ok()?, &bytes?)
+}
+
+/// One run on vcan0: classic or FD.
+fn run_on_vcan(fd: bool) {
+    use socketcan::{CanAnyFrame, CanFdSocket, EmbeddedFrame, Frame, Socket};
+    let kind = if fd { CanKind::Fd } else { CanKind::Classic };
+    let mut candump = Command::new("candump")
+        .args(["-L", "vcan0"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("candump in the guest's PATH");
+
+    // The independent receiver: a raw socket that sees every frame on the bus.
+    let sock = CanFdSocket::open("vcan0").expect("vcan0");
+    sock.set_read_timeout(Duration::from_millis(50)).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let receiver = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut reassembler: Reassembler = Reassembler::new(kind);
+            let mut frames = Vec::new();
+            let mut messages = Vec::new();
+            let mut answered = false;
+            while !stop.load(Ordering::Relaxed) {
+                let f = match sock.read_frame() {
+                    Ok(CanAnyFrame::Normal(f)) => CanFrame::new(f.raw_id(), f.data()),
+                    Ok(CanAnyFrame::Fd(f)) => CanFrame::new(f.raw_id(), f.data()),
+                    _ => continue,
+                };
+                let Some(f) = f else { continue };
+                frames.push(f);
+                if let Some(r) = reassembler.push(&f) {
+                    let m: Message = r.expect("every transfer on the bus reassembles");
+                    if matches!(m.body, Body::Hello(_)) && !answered {
+                        answered = true;
+                        send_telemetry(&sock, kind);
+                    }
+                    messages.push(m);
+                }
+            }
+            (frames, messages, reassembler.stats())
+        })
+    };
+
+    let s = stream(500.0);
+    let (tx, rx) = crossbeam_channel::bounded(16);
+    let address = format!("can://vcan0?hb=0&head=3{}", if fd { "&fd=1" } else { "" });
+    let handle = fapstream::link::registry()
+        .spawn(&address, rx, s.clone())
+        .unwrap();
+    const N: u64 = 100;
+    pace(&tx, 0..N, Duration::from_millis(2), &s);
+    assert!(
+        wait_for(Duration::from_secs(5), || handle
+            .device()
+            .is_some_and(|d| d.telemetry.is_some())),
+        "the device's telemetry came back over vcan0: {:?}",
+        handle.stats()
+    );
+    let stats = handle.shutdown();
+    std::thread::sleep(Duration::from_millis(200));
+    stop.store(true, Ordering::Relaxed);
+    let (frames, messages, rx_stats) = receiver.join().unwrap();
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(candump.id() as i32, libc::SIGTERM) };
+    let mut dump = String::new();
+    candump
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut dump)
+        .unwrap();
+    let _ = candump.wait();
+
+    assert_eq!((stats.frames_in, stats.sent), (N, N), "{stats:?}");
+    assert_eq!(stats.dropped_at_sender, 0, "{stats:?}");
+    let fap: Vec<_> = messages.iter().filter_map(fap_frame).collect();
+    assert_eq!(
+        fap.len() as u64,
+        N + 2,
+        "N frames and the two neutral frames"
+    );
+    for (i, f) in fap.iter().take(N as usize).enumerate() {
+        assert_eq!(f.values, values(i as u64), "frame {i}");
+    }
+    assert!(fap[0].key_frame);
+    assert_eq!(rx_stats.frames_dropped, 0);
+    assert_eq!(rx_stats.transfers_dropped, 0);
+
+    // candump saw the same frames (its log also has the device's telemetry frames).
+    let dumped: Vec<CanFrame> = dump.lines().filter_map(parse_candump).collect();
+    let host: Vec<CanFrame> = dumped
+        .iter()
+        .copied()
+        .filter(|f| f.id & (1 << 9) == 0)
+        .collect();
+    assert_eq!(host, frames, "candump and the receiver saw the same frames");
+    let mut r: Reassembler = Reassembler::new(kind);
+    let from_dump = host.iter().filter_map(|f| r.push(f)).count();
+    assert_eq!(from_dump, messages.len());
+    println!(
+        "vcan: {} {} FAP frames in {} CAN frames ({} bytes); candump logged {} lines; telemetry returned",
+        if fd { "CAN FD" } else { "classic CAN" },
+        fap.len(),
+        frames.len(),
+        stats.bytes,
+        dump.lines().count()
+    );
+}
+
+/// The device side: a Telemetry transfer on the bus.
+fn send_telemetry(sock: &socketcan::CanFdSocket, kind: CanKind) {
+    use socketcan::id::FdFlags;
+    use socketcan::{CanFdFrame, EmbeddedFrame, ExtendedId, Socket};
+    let m = Message::new(
+        Header {
+            head_id: 3,
+            seq: 0,
+            timestamp_us: 0,
+            from_device: true,
+        },
+        Body::Telemetry(Telemetry {
+            mode: 1,
+            last_applied_seq: None,
+            counters: TelemetryCounters::default(),
+            first_channel: 0,
+            positions: Default::default(),
+        }),
+    );
+    let mut buf = [0u8; 300];
+    let n = m.encode(&mut buf).unwrap();
+    for f in Segmenter::new(&buf[..n], 6, kind).unwrap() {
+        let id = ExtendedId::new(f.id).unwrap();
+        match kind {
+            CanKind::Classic => sock
+                .write_frame(&socketcan::CanFrame::new(id, f.data()).unwrap())
+                .unwrap(),
+            CanKind::Fd => sock
+                .write_frame(&CanFdFrame::with_flags(id, f.data(), FdFlags::BRS).unwrap())
+                .unwrap(),
+        }
+    }
+}
+
+/// The guest half: runs inside the VM only.
+#[test]
+#[ignore = "runs inside the CAN VM, started by streams_over_a_real_vcan_bus_in_a_vm"]
+fn guest_streams_over_vcan() {
+    if std::env::var_os(GUEST_ENV).is_none() {
+        println!("SKIPPED: only inside the CAN VM ({GUEST_ENV} unset)");
+        return;
+    }
+    run_on_vcan(false);
+    run_on_vcan(true);
+    println!("{OK_LINE}");
+}
