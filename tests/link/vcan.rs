@@ -10,7 +10,6 @@
 //! one-time setup (Debian packages through apt) is cached in `CANVM_CACHE`, by default
 //! `target/canvm-cache`.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Arc;
@@ -78,7 +77,10 @@ fn streams_over_a_real_vcan_bus_in_a_vm() {
                 text.contains(OK_LINE),
                 "the guest test did not run:\n{text}"
             );
-            for line in text.lines().filter(|l| l.starts_with("vcan:")) {
+            for line in text
+                .lines()
+                .filter_map(|l| l.find("vcan: ").map(|i| &l[i..]))
+            {
                 println!("{line}");
             }
         }
@@ -98,6 +100,9 @@ fn streams_over_a_real_vcan_bus_in_a_vm() {
 fn parse_candump(line: &str) -> Option<CanFrame> {
     let frame = line.split_whitespace().nth(2)?;
     let (id, rest) = frame.split_once('#')?;
+    if id.len() != 8 {
+        return None; // a standard identifier (the readiness probe)
+    }
     let data = match rest.strip_prefix('#') {
         Some(fd) => fd.get(1..)?,
         None => rest,
@@ -111,12 +116,34 @@ fn parse_candump(line: &str) -> Option<CanFrame> {
 /// One run on vcan0: classic or FD.
 fn run_on_vcan(fd: bool) {
     use socketcan::{CanAnyFrame, CanFdSocket, EmbeddedFrame, Frame, Socket};
+
     let kind = if fd { CanKind::Fd } else { CanKind::Classic };
     let mut candump = Command::new("candump")
         .args(["-L", "vcan0"])
         .stdout(Stdio::piped())
         .spawn()
         .expect("candump in the guest's PATH");
+    let dump_lines = {
+        let out = candump.stdout.take().unwrap();
+        let (tx, rx) = crossbeam_channel::unbounded::<String>();
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        rx
+    };
+    // candump is listening once it logs a probe frame (standard id 0x123).
+    let probe = CanFdSocket::open("vcan0").expect("vcan0");
+    let probe_frame =
+        socketcan::CanFrame::new(socketcan::StandardId::new(0x123).unwrap(), &[1]).unwrap();
+    let ready = (0..100).any(|_| {
+        probe.write_frame(&probe_frame).unwrap();
+        dump_lines.recv_timeout(Duration::from_millis(50)).is_ok()
+    });
+    assert!(ready, "candump never logged the probe frame");
+    while dump_lines.recv_timeout(Duration::from_millis(50)).is_ok() {}
 
     // The independent receiver: a raw socket that sees every frame on the bus.
     let sock = CanFdSocket::open("vcan0").expect("vcan0");
@@ -131,8 +158,12 @@ fn run_on_vcan(fd: bool) {
             let mut answered = false;
             while !stop.load(Ordering::Relaxed) {
                 let f = match sock.read_frame() {
-                    Ok(CanAnyFrame::Normal(f)) => CanFrame::new(f.raw_id(), f.data()),
-                    Ok(CanAnyFrame::Fd(f)) => CanFrame::new(f.raw_id(), f.data()),
+                    Ok(CanAnyFrame::Normal(f)) if f.is_extended() => {
+                        CanFrame::new(f.raw_id(), f.data())
+                    }
+                    Ok(CanAnyFrame::Fd(f)) if f.is_extended() => {
+                        CanFrame::new(f.raw_id(), f.data())
+                    }
                     _ => continue,
                 };
                 let Some(f) = f else { continue };
@@ -171,14 +202,8 @@ fn run_on_vcan(fd: bool) {
     let (frames, messages, rx_stats) = receiver.join().unwrap();
     // SAFETY: signalling our own child.
     unsafe { libc::kill(candump.id() as i32, libc::SIGTERM) };
-    let mut dump = String::new();
-    candump
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut dump)
-        .unwrap();
     let _ = candump.wait();
+    let dump: Vec<String> = dump_lines.iter().collect();
 
     assert_eq!((stats.frames_in, stats.sent), (N, N), "{stats:?}");
     assert_eq!(stats.dropped_at_sender, 0, "{stats:?}");
@@ -196,13 +221,23 @@ fn run_on_vcan(fd: bool) {
     assert_eq!(rx_stats.transfers_dropped, 0);
 
     // candump saw the same frames (its log also has the device's telemetry frames).
-    let dumped: Vec<CanFrame> = dump.lines().filter_map(parse_candump).collect();
+    let dumped: Vec<CanFrame> = dump.iter().filter_map(|l| parse_candump(l)).collect();
     let host: Vec<CanFrame> = dumped
         .iter()
         .copied()
         .filter(|f| f.id & (1 << 9) == 0)
         .collect();
-    assert_eq!(host, frames, "candump and the receiver saw the same frames");
+    assert_eq!(
+        host.len(),
+        frames.len(),
+        "candump and the receiver saw as many frames"
+    );
+    if let Some(i) = (0..host.len()).find(|&i| host[i] != frames[i]) {
+        panic!(
+            "frame {i} differs: candump {:?}, receiver {:?}",
+            host[i], frames[i]
+        );
+    }
     let mut r: Reassembler = Reassembler::new(kind);
     let from_dump = host.iter().filter_map(|f| r.push(f)).count();
     assert_eq!(from_dump, messages.len());
@@ -212,7 +247,7 @@ fn run_on_vcan(fd: bool) {
         fap.len(),
         frames.len(),
         stats.bytes,
-        dump.lines().count()
+        dump.len()
     );
 }
 
