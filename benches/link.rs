@@ -12,7 +12,8 @@ mod pty;
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
-use fapstream::protocol::{Body, FapValues, udp};
+use fapstream::protocol::message::Body;
+use fapstream::protocol::{FapValues, udp};
 use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
 
 const RATE_HZ: f64 = 500.0;

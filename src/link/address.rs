@@ -2,16 +2,18 @@
 //!
 //! | address | parameters |
 //! |---|---|
-//! | `udp://HOST:PORT` | `head`, `hb`, `key` |
-//! | `serial:///dev/ttyX` | `baud` (default 115200), `head`, `hb`, `key` |
-//! | `can://IFACE` | `fd` (0 classic, 1 CAN FD; default 0), `head`, `hb`, `key` |
+//! | `udp://HOST:PORT` | `head`, `hb`, `key`, `tm` |
+//! | `serial:///dev/ttyX` | `baud` (default 115200), `head`, `hb`, `key`, `tm` |
+//! | `can://IFACE` | `fd` (0 classic, 1 CAN FD; default 0), `node`, `head`, `hb`, `key`, `tm` |
 //! | `file://PATH.fap` | `profile` (`safe`, `xface`, `greta`, `visage`) |
 //! | `file://PATH.fba` | `quant` (1..=31, default 1), `intra` (frames between intra frames, default 25) |
-//! | `loopback`, `loopback://NAME` | `head`, `hb`, `key` |
+//! | `loopback`, `loopback://NAME` | `head`, `hb`, `key`, `tm` |
 //!
 //! Session parameters: `head` the head id frames are addressed to (0..=255, default 255 =
 //! broadcast); `hb` the heartbeat period in ms (0 = none, else 10..=10000, default 100);
-//! `key` the key-frame interval in ms (100..=60000, default 1000). `file://` paths are taken
+//! `key` the key-frame interval in ms (100..=60000, default 1000); `tm` how often the device
+//! is asked to send Telemetry, in ms (0 = never, else 10..=60000, default 1000); `can://`
+//! also takes `node`, this host's CAN node id (0..=127, default 0). `file://` paths are taken
 //! as written: `file://out.fap` is relative, `file:///tmp/out.fap` absolute.
 
 use std::path::PathBuf;
@@ -28,14 +30,17 @@ pub struct SessionParams {
     pub heartbeat_ms: u32,
     /// A key frame at least this often, in ms.
     pub key_interval_ms: u32,
+    /// How often the host asks the device for Telemetry, in ms (0 = never).
+    pub telemetry_ms: u32,
 }
 
 impl Default for SessionParams {
     fn default() -> Self {
         SessionParams {
-            head_id: fapstream_protocol::BROADCAST_HEAD,
+            head_id: super::wire::BROADCAST_HEAD,
             heartbeat_ms: 100,
             key_interval_ms: 1000,
+            telemetry_ms: 1000,
         }
     }
 }
@@ -45,6 +50,9 @@ impl Default for SessionParams {
 pub struct CanParams {
     /// CAN FD (64-byte frames, bit-rate switch) rather than classic CAN.
     pub fd: bool,
+    /// This host's node id on the bus (0..=127, `PROTOCOL.md` §7.1): two hosts on one bus
+    /// use different ids.
+    pub node: u8,
 }
 
 /// The kind of recording a `file://` address makes.
@@ -108,7 +116,7 @@ pub enum LinkAddress {
     },
 }
 
-const SESSION_KEYS: [&str; 3] = ["head", "hb", "key"];
+const SESSION_KEYS: [&str; 4] = ["head", "hb", "key", "tm"];
 
 /// Parses a link address (`udp`, `serial`, `can`, `file`, `loopback`). Never panics.
 pub fn parse_address(text: &str) -> Result<LinkAddress, AddressError> {
@@ -143,6 +151,13 @@ fn session(a: &Address) -> Result<SessionParams, AddressError> {
     }
     if let Some(k) = a.param::<u32>("key")? {
         s.key_interval_ms = in_range(a, "key", k, 100, 60_000)?;
+    }
+    if let Some(t) = a.param::<u32>("tm")? {
+        s.telemetry_ms = if t == 0 {
+            0
+        } else {
+            in_range(a, "tm", t, 10, 60_000)?
+        };
     }
     Ok(s)
 }
@@ -215,7 +230,7 @@ impl LinkAddress {
                 })
             }
             "can" => {
-                a.expect_keys(&keys(&["fd"]))?;
+                a.expect_keys(&keys(&["fd", "node"]))?;
                 let iface = a.target();
                 let ok = !iface.is_empty()
                     && iface.len() <= 15
@@ -233,6 +248,10 @@ impl LinkAddress {
                     iface: iface.to_string(),
                     can: CanParams {
                         fd: flag(a, "fd")?.unwrap_or(false),
+                        node: match a.param::<u32>("node")? {
+                            None => 0,
+                            Some(n) => in_range(a, "node", n, 0, 127)? as u8,
+                        },
                     },
                     session: session(a)?,
                 })

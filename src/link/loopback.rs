@@ -181,7 +181,7 @@ impl LoopbackPeer {
 
     /// Encodes and sends `message` ([`LoopbackPeer::send`]).
     pub fn send_message(&self, message: &Message) -> Result<bool, ProtocolError> {
-        let mut buf = [0u8; fapstream_protocol::MAX_MESSAGE_LEN];
+        let mut buf = [0u8; fapstream_protocol::message::MAX_SIGNED_MESSAGE_LEN];
         let n = message.encode(&mut buf)?;
         Ok(self.send(&buf[..n]))
     }
@@ -229,6 +229,7 @@ impl Drop for LoopbackLink {
 }
 
 impl Link for LoopbackLink {
+    const LINKS: u8 = 0;
     type Config = LoopbackConfig;
 
     async fn open(config: &LoopbackConfig) -> Result<Self, LinkError> {

@@ -138,6 +138,9 @@ pub trait Link: Sized {
     /// What [`Link::open`] needs (kept to reopen the link after a loss).
     type Config: Clone + Send + 'static;
 
+    /// The Hello's `links` bit of this kind of link (`PROTOCOL.md` §5.1; 0 for none).
+    const LINKS: u8;
+
     /// Opens the link. [`LinkError::NotFound`] names what does not exist.
     fn open(config: &Self::Config) -> impl Future<Output = Result<Self, LinkError>>;
 

@@ -115,7 +115,7 @@ impl<L: Link + Send + 'static> Sink for ProtocolSink<L> {
         };
         let mut worker = Worker::<L> {
             config: self.config.clone(),
-            session: Session::new(self.params, &ctx.stream),
+            session: Session::new(self.params, &ctx.stream, L::LINKS),
             stats: ctx.stats.clone(),
             link: self.link.take(),
             backoff: Backoff::new(RECONNECT_FIRST, RECONNECT_MAX),
@@ -209,6 +209,11 @@ impl<L: Link> Worker<L> {
                 .map(tokio::time::Instant::from_std);
             let hb_at = heartbeat_at.filter(|_| self.link.is_some());
             let reconnect_at = self.reconnect_at.filter(|_| self.link.is_none());
+            let command_at = self
+                .session
+                .command_due()
+                .filter(|_| self.link.is_some())
+                .map(tokio::time::Instant::from_std);
             tokio::select! {
                 biased;
                 input = rx.recv() => match input {
@@ -231,6 +236,14 @@ impl<L: Link> Worker<L> {
                     let m = self.session.hello(Instant::now());
                     self.transmit_result(m).await;
                 }
+                _ = at(command_at) => match self.session.command_retry(Instant::now()) {
+                    Ok(Some(m)) => self.transmit(&m).await,
+                    Ok(None) => {}
+                    Err(()) => {
+                        self.stats.update_device(|d| d.commands_unacknowledged += 1);
+                        self.stats.error("the device did not acknowledge a command (10 attempts)");
+                    }
+                },
                 _ = at(reconnect_at) => self.reconnect().await,
             }
         }
@@ -305,8 +318,22 @@ impl<L: Link> Worker<L> {
                 self.stats.update_device(|d| match event {
                     DeviceEvent::Hello(h) => {
                         d.messages += 1;
+                        let id = h.identity;
+                        d.identity = Some(format!(
+                            "vendor {:04x} model {:04x} firmware {}.{}.{} id {:016x}",
+                            id.vendor_id,
+                            id.model_id,
+                            id.firmware[0],
+                            id.firmware[1],
+                            id.firmware[2],
+                            id.unique_id
+                        ));
                         d.hello = Some(h);
                         d.hello_at = Some(now);
+                    }
+                    DeviceEvent::CommandAck { ack, .. } => {
+                        d.messages += 1;
+                        d.last_ack = Some(ack);
                     }
                     DeviceEvent::Telemetry(t) => {
                         d.messages += 1;
@@ -319,6 +346,15 @@ impl<L: Link> Worker<L> {
                     }
                     DeviceEvent::Unexpected(_) => d.rejected += 1,
                 });
+                if let Some(ack) = self.stats.device().and_then(|d| d.last_ack)
+                    && matches!(m.body, super::wire::Body::CommandAck(_))
+                    && !ack.result.is_done()
+                {
+                    self.stats.error(format!(
+                        "the device refused command {}: {:?}",
+                        ack.code, ack.result
+                    ));
+                }
                 if let Some(why) = self.session.incompatible() {
                     self.stats.error(why.to_string());
                 }

@@ -73,6 +73,7 @@ impl SerialLink {
 }
 
 impl Link for SerialLink {
+    const LINKS: u8 = super::wire::links::SERIAL;
     type Config = SerialConfig;
 
     async fn open(config: &SerialConfig) -> Result<Self, LinkError> {

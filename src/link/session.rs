@@ -9,8 +9,9 @@ use std::time::{Duration, Instant};
 
 use super::address::SessionParams;
 use super::wire::{
-    Body, Command, FapFrame, FapMask, FapValues, Header, Heartbeat, Hello, Message, OutMessage,
-    PROTOCOL_VERSION, ProtocolError, Telemetry, capabilities,
+    Body, Command, CommandAck, CommandKind, FapFrame, FapMask, FapValues, Header, Heartbeat, Hello,
+    Identity, Message, MessageType, OutMessage, PROTOCOL_VERSION, ProtocolError, Telemetry,
+    capabilities,
 };
 use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
 
@@ -18,6 +19,12 @@ use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
 pub const HELLO_RETRY: Duration = Duration::from_secs(1);
 /// Hello attempts per (re)connect (the first included).
 pub const HELLO_ATTEMPTS: u32 = 3;
+
+/// How often an unacknowledged command is repeated (with the same sequence number, so the
+/// device carries it out once and acknowledges every copy), and how many times.
+pub const COMMAND_RETRY: Duration = Duration::from_millis(100);
+/// Command attempts (the first included).
+pub const COMMAND_ATTEMPTS: u32 = 10;
 
 /// Host heartbeat states (`PROTOCOL.md` §5.2).
 const HOST_IDLE: u8 = 0;
@@ -33,8 +40,23 @@ pub enum DeviceEvent {
     Telemetry(Telemetry),
     /// A heartbeat: the device's mode and uptime in ms.
     Heartbeat(Heartbeat),
+    /// The device's answer to a command (`acked`: it answers the command being repeated,
+    /// which is no longer repeated).
+    CommandAck {
+        /// The answer.
+        ack: CommandAck,
+        /// Whether it answers the pending command.
+        acked: bool,
+    },
     /// A message a device must not send (a FapFrame, a Command, ...): counted as rejected.
     Unexpected(&'static str),
+}
+
+#[derive(Clone, Debug)]
+struct PendingCommand {
+    message: OutMessage,
+    attempts: u32,
+    next_at: Instant,
 }
 
 /// The host side of the protocol on one link.
@@ -43,7 +65,12 @@ pub struct Session {
     params: SessionParams,
     rate_hz: u16,
     origin: Instant,
-    seq: u16,
+    /// This host's session id (`PROTOCOL.md` §5.1): nonzero, new for every session.
+    session_id: u32,
+    links: u8,
+    /// One counter per sequence space (indexed by [`MessageType::sequence_space`]).
+    seqs: [u16; 256],
+    pending_command: Option<PendingCommand>,
     key_interval: Duration,
     last_key: Option<Instant>,
     key_pending: bool,
@@ -56,8 +83,9 @@ pub struct Session {
 }
 
 impl Session {
-    /// A session with `params` for a stream at `stream.rate_hz`.
-    pub fn new(params: SessionParams, stream: &StreamInfo) -> Self {
+    /// A session with `params` for a stream at `stream.rate_hz` over a link of kind `links`
+    /// (the Hello's `links` bits), with a fresh random session id.
+    pub fn new(params: SessionParams, stream: &StreamInfo, links: u8) -> Self {
         let rate = stream.rate_hz;
         let rate_hz = if rate.is_finite() && rate >= 0.5 {
             rate.round().min(f64::from(u16::MAX)) as u16
@@ -68,7 +96,15 @@ impl Session {
             params,
             rate_hz,
             origin: stream.origin,
-            seq: 0,
+            session_id: loop {
+                let id = rand::random::<u32>();
+                if id != 0 {
+                    break id;
+                }
+            },
+            links,
+            seqs: [0; 256],
+            pending_command: None,
             key_interval: Duration::from_millis(u64::from(params.key_interval_ms)),
             last_key: None,
             key_pending: true,
@@ -84,6 +120,11 @@ impl Session {
     /// The session parameters.
     pub fn params(&self) -> SessionParams {
         self.params
+    }
+
+    /// This host's session id (sent in Hello and in every Command).
+    pub fn session_id(&self) -> u32 {
+        self.session_id
     }
 
     /// The device's Hello, once it answered.
@@ -120,6 +161,12 @@ impl Session {
             max_rate_hz: self.rate_hz,
             capabilities: capabilities::FAP_FRAMES,
             faps_supported: FapMask::all(),
+            session: self.session_id,
+            identity: Identity::default(),
+            links: self.links,
+            heartbeat_interval_ms: self.params.heartbeat_ms.min(u32::from(u16::MAX)) as u16,
+            telemetry_interval_ms: self.params.telemetry_ms.min(u32::from(u16::MAX)) as u16,
+            playout_delay_ms: 0,
         };
         let stamp = self.stamp(now);
         self.encode(Body::Hello(hello), stamp)
@@ -211,13 +258,42 @@ impl Session {
         command: DeviceCommand,
         now: Instant,
     ) -> Result<OutMessage, ProtocolError> {
-        let c = match command {
-            DeviceCommand::Neutral => Command::GoNeutral,
-            DeviceCommand::EmergencyStop => Command::EmergencyStop,
-            DeviceCommand::Resume => Command::Resume,
+        let kind = match command {
+            DeviceCommand::Neutral => CommandKind::GoNeutral,
+            DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
+            DeviceCommand::Resume => CommandKind::Resume,
         };
         let stamp = self.stamp(now);
-        self.encode(Body::Command(c), stamp)
+        let message = self.encode(Body::Command(Command::new(kind, self.session_id)), stamp)?;
+        // A newer command supersedes one still being repeated (its ack no longer matters).
+        self.pending_command = Some(PendingCommand {
+            message: message.clone(),
+            attempts: 1,
+            next_at: now + COMMAND_RETRY,
+        });
+        Ok(message)
+    }
+
+    /// When the unacknowledged command is due to be repeated.
+    pub fn command_due(&self) -> Option<Instant> {
+        self.pending_command.as_ref().map(|p| p.next_at)
+    }
+
+    /// The repeat of the unacknowledged command (same bytes, same sequence number), or
+    /// `Err(())` when it has been sent [`COMMAND_ATTEMPTS`] times without an answer (it is
+    /// then given up). `Ok(None)` when nothing is pending.
+    #[allow(clippy::result_unit_err)]
+    pub fn command_retry(&mut self, now: Instant) -> Result<Option<OutMessage>, ()> {
+        let Some(p) = self.pending_command.as_mut() else {
+            return Ok(None);
+        };
+        if p.attempts >= COMMAND_ATTEMPTS {
+            self.pending_command = None;
+            return Err(());
+        }
+        p.attempts += 1;
+        p.next_at = now + COMMAND_RETRY;
+        Ok(Some(p.message.clone()))
     }
 
     /// Digests a message from the device.
@@ -241,6 +317,16 @@ impl Session {
                 self.device = Some(*h);
                 DeviceEvent::Hello(*h)
             }
+            Body::CommandAck(ack) => {
+                let acked = self
+                    .pending_command
+                    .as_ref()
+                    .is_some_and(|p| p.message.seq() == ack.command_seq);
+                if acked {
+                    self.pending_command = None;
+                }
+                DeviceEvent::CommandAck { ack: *ack, acked }
+            }
             Body::Telemetry(t) => DeviceEvent::Telemetry(t.clone()),
             Body::Heartbeat(h) => DeviceEvent::Heartbeat(*h),
             Body::FapFrame(_) => DeviceEvent::Unexpected("FapFrame from the device"),
@@ -253,16 +339,18 @@ impl Session {
         now.saturating_duration_since(self.origin).as_micros() as u32
     }
 
-    /// Encodes one message with the next sequence number (used only when it encodes).
+    /// Encodes one message with the next sequence number of its type's sequence space
+    /// (`PROTOCOL.md` §2; the number is used only when the message encodes).
     fn encode(&mut self, body: Body, timestamp_us: u32) -> Result<OutMessage, ProtocolError> {
+        let space = usize::from(MessageType::sequence_space(body.msg_type()));
         let header = Header {
             head_id: self.params.head_id,
-            seq: self.seq,
+            seq: self.seqs[space],
             timestamp_us,
             from_device: false,
         };
         let message = OutMessage::encode(&Message::new(header, body))?;
-        self.seq = self.seq.wrapping_add(1);
+        self.seqs[space] = self.seqs[space].wrapping_add(1);
         Ok(message)
     }
 }

@@ -7,7 +7,7 @@ use std::io;
 use tokio::net::UdpSocket;
 
 use super::address::{LinkAddress, SessionParams};
-use super::wire::{Incoming, MAX_MESSAGE_LEN, OutMessage, decode_message};
+use super::wire::{Incoming, MAX_SIGNED_MESSAGE_LEN, OutMessage, decode_message};
 use super::{Link, LinkError, ProtocolSink, Sent};
 use crate::sink::{Address, Sink, SinkError, SinkFactory};
 
@@ -23,7 +23,7 @@ pub struct UdpConfig {
 pub struct UdpLink {
     socket: UdpSocket,
     name: String,
-    buf: Box<[u8; MAX_MESSAGE_LEN + 1]>,
+    buf: Box<[u8; MAX_SIGNED_MESSAGE_LEN + 1]>,
 }
 
 impl UdpLink {
@@ -38,6 +38,7 @@ fn refused(e: &io::Error) -> bool {
 }
 
 impl Link for UdpLink {
+    const LINKS: u8 = super::wire::links::UDP;
     type Config = UdpConfig;
 
     async fn open(config: &UdpConfig) -> Result<Self, LinkError> {
@@ -62,7 +63,7 @@ impl Link for UdpLink {
         Ok(UdpLink {
             socket,
             name,
-            buf: Box::new([0; MAX_MESSAGE_LEN + 1]),
+            buf: Box::new([0; MAX_SIGNED_MESSAGE_LEN + 1]),
         })
     }
 

@@ -4,12 +4,16 @@
 //! file changes.
 
 use fapstream_protocol::can::default_priority;
-pub(crate) use fapstream_protocol::{
-    Body, CanKind, Command, Error as ProtocolError, FapFrame, FapMask, FapValues, Header,
-    Heartbeat, Hello, MAX_MESSAGE_LEN, Message, MessageType, PROTOCOL_VERSION, Reassembler,
-    Segmenter, SerialReceiver, Telemetry, messages::capabilities,
+pub(crate) use fapstream_protocol::can::{CanFrame, CanKind, Reassembler, Segmenter};
+pub(crate) use fapstream_protocol::message::{
+    BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, FapFrame, Header, Heartbeat, Hello,
+    Identity, MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN, Message, MessageType, PROTOCOL_VERSION,
+    Telemetry, capabilities, links,
 };
-pub(crate) use fapstream_protocol::{CanFrame, serial::MAX_FRAME_LEN as MAX_SERIAL_FRAME_LEN};
+pub(crate) use fapstream_protocol::serial::{
+    MAX_FRAME_LEN as MAX_SERIAL_FRAME_LEN, SerialReceiver,
+};
+pub(crate) use fapstream_protocol::{Error as ProtocolError, FapMask, FapValues};
 
 /// One encoded protocol message (header, body, CRC) ready for any link, with the CAN
 /// priority its body calls for.
@@ -20,6 +24,7 @@ pub struct OutMessage {
     priority: u8,
     msg_type: MessageType,
     key_frame: bool,
+    seq: u16,
 }
 
 impl std::fmt::Debug for OutMessage {
@@ -44,6 +49,7 @@ impl OutMessage {
             priority: default_priority(&message.body),
             msg_type: message.body.msg_type(),
             key_frame: matches!(&message.body, Body::FapFrame(f) if f.key_frame),
+            seq: message.header.seq,
         })
     }
 
@@ -60,6 +66,11 @@ impl OutMessage {
     /// The message type.
     pub fn msg_type(&self) -> MessageType {
         self.msg_type
+    }
+
+    /// The header's sequence number (in its type's sequence space).
+    pub fn seq(&self) -> u16 {
+        self.seq
     }
 
     /// Whether this is a FapFrame.

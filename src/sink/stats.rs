@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
-use fapstream_protocol::{Hello, Telemetry};
+use fapstream_protocol::message::{CommandAck, Hello, Telemetry};
 
 /// What a device reported about itself: its Hello reply (identity and capabilities), its
 /// latest Telemetry and Heartbeat.
@@ -22,8 +22,12 @@ pub struct DeviceInfo {
     pub telemetry_at: Option<Instant>,
     /// The latest Heartbeat: the device's mode code and uptime in ms.
     pub heartbeat: Option<(u8, u32)>,
-    /// A human-readable identity where the sink knows one (a controller's name, a player's
-    /// version); protocol devices leave it `None` until the protocol carries one.
+    /// The device's answer to the latest command.
+    pub last_ack: Option<CommandAck>,
+    /// Commands sent that the device has not acknowledged (yet).
+    pub commands_unacknowledged: u64,
+    /// A human-readable identity: a protocol device's Hello identity (vendor, model,
+    /// firmware, unique id), a controller's name, a player's version.
     pub identity: Option<String>,
     /// Messages received from the device and accepted.
     pub messages: u64,

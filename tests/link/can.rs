@@ -9,10 +9,8 @@ use std::time::{Duration, Instant};
 
 use fapstream::link::can::{CanBus, CanConfig, CanLink, CanRx, ENETDOWN, ENOBUFS, ENODEV};
 use fapstream::link::{CanParams, DropReason, Incoming, Link, OutMessage, Sent};
-use fapstream::protocol::can::{CanKind, Segmenter};
-use fapstream::protocol::{
-    Body, CanFrame, FapFrame, Header, Message, Reassembler, Telemetry, TelemetryCounters,
-};
+use fapstream::protocol::can::{CanFrame, CanKind, Reassembler, Segmenter};
+use fapstream::protocol::message::{Body, FapFrame, Header, Message, Telemetry, TelemetryCounters};
 use tokio::sync::Notify;
 
 use super::common::values;
@@ -29,7 +27,7 @@ struct MockBus {
 }
 
 impl CanBus for MockBus {
-    fn open(_iface: &str, _fd: bool) -> io::Result<Self> {
+    fn open(_config: &CanConfig) -> io::Result<Self> {
         Err(io::Error::from_raw_os_error(ENODEV))
     }
 
@@ -59,7 +57,7 @@ fn link(fd: bool) -> CanLink<MockBus> {
         MockBus::default(),
         &CanConfig {
             iface: "mock0".into(),
-            can: CanParams { fd },
+            can: CanParams { fd, node: 0 },
         },
     )
 }
@@ -104,12 +102,12 @@ fn transfers_reassemble_classic_and_fd() {
             Sent::Wire(frames.iter().map(|f| f.data().len()).sum())
         );
         let mut r: Reassembler = Reassembler::new(kind);
-        let out: Vec<_> = frames.iter().filter_map(|f| r.push(f)).collect();
+        let out: Vec<_> = frames.iter().filter_map(|f| r.push(f, 0)).collect();
         assert_eq!(out.len(), 1);
         let decoded = out.into_iter().next().unwrap().unwrap();
         assert_eq!(decoded, Message::decode(m.as_bytes()).unwrap());
         // The frames equal the protocol crate's own segmentation at the frame priority 3.
-        let reference: Vec<_> = Segmenter::new(m.as_bytes(), 3, kind).unwrap().collect();
+        let reference: Vec<_> = Segmenter::new(m.as_bytes(), 3, 0, kind).unwrap().collect();
         assert_eq!(frames, &reference);
     }
 }
@@ -134,7 +132,7 @@ fn a_full_transmit_queue_is_retried_with_backoff() {
         start.elapsed()
     );
     let mut r: Reassembler = Reassembler::new(CanKind::Classic);
-    let out: Vec<_> = l.bus().sent.iter().filter_map(|f| r.push(f)).collect();
+    let out: Vec<_> = l.bus().sent.iter().filter_map(|f| r.push(f, 0)).collect();
     assert_eq!(
         out.len(),
         1,
@@ -215,6 +213,7 @@ fn device_transfers_are_reassembled_and_host_frames_ignored() {
             mode: 1,
             last_applied_seq: Some(11),
             counters: TelemetryCounters::default(),
+            channel_count: 2,
             first_channel: 0,
             positions: [0.5f32, -0.25].as_slice().try_into().unwrap(),
         }),
@@ -224,12 +223,12 @@ fn device_transfers_are_reassembled_and_host_frames_ignored() {
     let mut l = link(false);
     let host = frame_message(4);
     let mut script: VecDeque<io::Result<CanRx>> =
-        Segmenter::new(host.as_bytes(), 3, CanKind::Classic)
+        Segmenter::new(host.as_bytes(), 3, 0, CanKind::Classic)
             .unwrap()
             .map(|f| Ok(CanRx::Frame(f)))
             .collect();
     script.extend(
-        Segmenter::new(&bytes[..n], 6, CanKind::Classic)
+        Segmenter::new(&bytes[..n], 6, 0, CanKind::Classic)
             .unwrap()
             .map(|f| Ok(CanRx::Frame(f))),
     );

@@ -3,7 +3,8 @@
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
-use fapstream::protocol::{FapValues, Message};
+use fapstream::protocol::FapValues;
+use fapstream::protocol::message::Message;
 use fapstream::sink::{OutFrame, StreamInfo};
 
 /// A frame whose values depend on `i`: FAPs 3..=20 driven (so any frame is a full key frame).
@@ -55,9 +56,33 @@ pub fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
 }
 
 /// The FapFrame body of a message, if it is one.
-pub fn fap_frame(m: &Message) -> Option<&fapstream::protocol::FapFrame> {
+pub fn fap_frame(m: &Message) -> Option<&fapstream::protocol::message::FapFrame> {
     match &m.body {
-        fapstream::protocol::Body::FapFrame(f) => Some(f),
+        fapstream::protocol::message::Body::FapFrame(f) => Some(f),
         _ => None,
+    }
+}
+
+/// A device's Hello (what a head answers ours with).
+pub fn device_hello(channels: u8) -> fapstream::protocol::message::Hello {
+    use fapstream::protocol::message::{Hello, Identity, capabilities};
+    Hello {
+        min_version: 1,
+        max_version: 1,
+        channel_count: channels,
+        max_rate_hz: 200,
+        capabilities: capabilities::FAP_FRAMES | capabilities::TELEMETRY,
+        faps_supported: values(0).mask,
+        session: 0,
+        identity: Identity {
+            vendor_id: 0xFA57,
+            model_id: 1,
+            firmware: [1, 2, 3],
+            unique_id: 42,
+        },
+        links: 0,
+        heartbeat_interval_ms: 0,
+        telemetry_interval_ms: 0,
+        playout_delay_ms: 0,
     }
 }

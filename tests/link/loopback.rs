@@ -5,7 +5,9 @@
 use std::time::Duration;
 
 use fapstream::link::loopback::LoopbackHub;
-use fapstream::protocol::{Body, Command, Header, Message, Telemetry, TelemetryCounters};
+use fapstream::protocol::message::{
+    Body, CommandKind, Header, Message, Telemetry, TelemetryCounters,
+};
 use fapstream::sink::DeviceCommand;
 
 use super::common::{fap_frame, pace, stream, values, wait_for};
@@ -42,7 +44,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
 
     let telemetry = Message::new(
         Header {
-            head_id: 255,
+            head_id: 1,
             seq: 9,
             timestamp_us: 0,
             from_device: true,
@@ -51,6 +53,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
             mode: 4,
             last_applied_seq: None,
             counters: TelemetryCounters::default(),
+            channel_count: 0,
             first_channel: 0,
             positions: Default::default(),
         }),
@@ -70,7 +73,10 @@ fn an_attached_peer_sees_every_frame_and_answers() {
         .recv_message_timeout(Duration::from_secs(2))
         .unwrap()
         .unwrap();
-    assert_eq!(m.body, Body::Command(Command::Resume));
+    assert!(
+        matches!(m.body, Body::Command(c) if c.kind == CommandKind::Resume),
+        "{m:?}"
+    );
     let stats = handle.shutdown();
     assert_eq!((stats.frames_in, stats.sent), (30, 30));
     assert!(!peer.host_connected());

@@ -13,7 +13,8 @@ use std::thread::JoinHandle;
 use std::time::Instant;
 
 use crossbeam_channel::{Receiver, Sender};
-use fapstream::protocol::{Message, SerialReceiver};
+use fapstream::protocol::message::Message;
+use fapstream::protocol::serial::SerialReceiver;
 
 /// What the master side read: each decoded message with the time it was complete, and the
 /// raw bytes in order.

@@ -4,9 +4,10 @@
 
 use std::time::{Duration, Instant};
 
-use fapstream::protocol::{Body, Header, Hello, Message, messages::capabilities, serial};
+use fapstream::protocol::message::{Body, Header, Message};
+use fapstream::protocol::serial;
 
-use super::common::{fap_frame, pace, stream, values, wait_for};
+use super::common::{device_hello, fap_frame, pace, stream, values, wait_for};
 use super::pty::{Pty, PtyRead};
 
 fn next_message(pty: &Pty) -> Message {
@@ -37,14 +38,7 @@ fn frames_are_decoded_on_the_far_end() {
             timestamp_us: 0,
             from_device: true,
         },
-        Body::Hello(Hello {
-            min_version: 1,
-            max_version: 1,
-            channel_count: 4,
-            max_rate_hz: 200,
-            capabilities: capabilities::FAP_FRAMES,
-            faps_supported: values(0).mask,
-        }),
+        Body::Hello(device_hello(4)),
     );
     let mut out = [0u8; serial::MAX_FRAME_LEN];
     let n = serial::encode_frame(&reply, &mut out).unwrap();

@@ -4,12 +4,13 @@
 use std::net::UdpSocket;
 use std::time::Duration;
 
-use fapstream::protocol::{
-    Body, Header, Hello, Message, Telemetry, TelemetryCounters, messages::capabilities, udp,
+use fapstream::protocol::message::{
+    AckResult, Body, CommandAck, CommandKind, Header, Message, Telemetry, TelemetryCounters,
 };
+use fapstream::protocol::udp;
 use fapstream::sink::DeviceCommand;
 
-use super::common::{fap_frame, pace, stream, values, wait_for};
+use super::common::{device_hello, fap_frame, pace, stream, values, wait_for};
 
 fn device_header(seq: u16) -> Header {
     Header {
@@ -45,17 +46,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
     assert!(!hello.header.from_device);
 
     // The device answers with its Hello and a Telemetry.
-    let reply = Message::new(
-        device_header(0),
-        Body::Hello(Hello {
-            min_version: 1,
-            max_version: 1,
-            channel_count: 6,
-            max_rate_hz: 100,
-            capabilities: capabilities::FAP_FRAMES | capabilities::TELEMETRY,
-            faps_supported: values(0).mask,
-        }),
-    );
+    let reply = Message::new(device_header(0), Body::Hello(device_hello(6)));
     let mut out = [0u8; 512];
     let n = udp::encode_datagram(&reply, &mut out).unwrap();
     rx.send_to(&out[..n], from).unwrap();
@@ -69,6 +60,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
                 frames_applied: 5,
                 ..Default::default()
             },
+            channel_count: 0,
             first_channel: 0,
             positions: Default::default(),
         }),
@@ -82,17 +74,16 @@ fn frames_arrive_in_order_and_replies_come_back() {
     let frames_sent = 40;
     pace(&tx, 0..frames_sent, Duration::from_millis(2), &s);
     let mut got = Vec::new();
-    let mut last_seq = hello.header.seq;
     while got.len() < frames_sent as usize {
         let (n, _) = rx.recv_from(&mut buf).unwrap();
         let m = udp::decode_datagram(&buf[..n]).expect("every datagram decodes");
-        assert_eq!(
-            m.header.seq,
-            last_seq.wrapping_add(1),
-            "sequence numbers count up"
-        );
-        last_seq = m.header.seq;
         if let Some(f) = fap_frame(&m) {
+            // The stream's own sequence space counts up from 0 (PROTOCOL.md §2).
+            assert_eq!(
+                m.header.seq as usize,
+                got.len(),
+                "stream sequence numbers count up"
+            );
             got.push((f.key_frame, f.values));
         }
     }
@@ -113,13 +104,27 @@ fn frames_arrive_in_order_and_replies_come_back() {
     handle.command(DeviceCommand::EmergencyStop).unwrap();
     let (n, _) = rx.recv_from(&mut buf).unwrap();
     let m = udp::decode_datagram(&buf[..n]).unwrap();
-    assert!(
-        matches!(
-            m.body,
-            Body::Command(fapstream::protocol::Command::EmergencyStop)
-        ),
-        "{m:?}"
+    let Body::Command(command) = m.body else {
+        panic!("{m:?}")
+    };
+    assert_eq!(command.kind, CommandKind::EmergencyStop);
+    // Acknowledge it (otherwise it is repeated every 100 ms).
+    let ack = Message::new(
+        device_header(2),
+        Body::CommandAck(CommandAck {
+            code: 2,
+            result: AckResult::Accepted,
+            mode: 4,
+            command_seq: m.header.seq,
+            session: command.session,
+            watchdog_timeout_ms: 500,
+        }),
     );
+    let n = udp::encode_datagram(&ack, &mut out).unwrap();
+    rx.send_to(&out[..n], from).unwrap();
+    assert!(wait_for(Duration::from_secs(5), || handle
+        .device()
+        .is_some_and(|d| d.last_ack.is_some_and(|a| a.mode == 4))));
 
     let stats = handle.shutdown();
     assert_eq!(stats.frames_in, frames_sent);
@@ -127,8 +132,13 @@ fn frames_arrive_in_order_and_replies_come_back() {
     assert_eq!(stats.dropped_at_sender, 0);
     assert!(!stats.running);
     // Shutdown sends the head to neutral: key frames with every driven FAP at 0.
-    let (n, _) = rx.recv_from(&mut buf).unwrap();
-    let m = udp::decode_datagram(&buf[..n]).unwrap();
+    let m = loop {
+        let (n, _) = rx.recv_from(&mut buf).unwrap();
+        let m = udp::decode_datagram(&buf[..n]).unwrap();
+        if fap_frame(&m).is_some() {
+            break m;
+        }
+    };
     let f = fap_frame(&m).expect("a neutral frame after shutdown");
     assert!(f.key_frame);
     assert_eq!(f.values.mask, values(0).mask);

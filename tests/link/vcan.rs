@@ -16,10 +16,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use fapstream::protocol::can::{CanKind, Segmenter};
-use fapstream::protocol::{
-    Body, CanFrame, Header, Message, Reassembler, Telemetry, TelemetryCounters,
-};
+use fapstream::protocol::can::{CanFrame, CanKind, Reassembler, Segmenter};
+use fapstream::protocol::message::{Body, Header, Message, Telemetry, TelemetryCounters};
 
 use super::common::{fap_frame, pace, stream, values, wait_for};
 
@@ -153,6 +151,7 @@ fn run_on_vcan(fd: bool) {
         let stop = stop.clone();
         std::thread::spawn(move || {
             let mut reassembler: Reassembler = Reassembler::new(kind);
+            let started = std::time::Instant::now();
             let mut frames = Vec::new();
             let mut messages = Vec::new();
             let mut answered = false;
@@ -168,7 +167,7 @@ fn run_on_vcan(fd: bool) {
                 };
                 let Some(f) = f else { continue };
                 frames.push(f);
-                if let Some(r) = reassembler.push(&f) {
+                if let Some(r) = reassembler.push(&f, started.elapsed().as_micros() as u64) {
                     let m: Message = r.expect("every transfer on the bus reassembles");
                     if matches!(m.body, Body::Hello(_)) && !answered {
                         answered = true;
@@ -239,7 +238,7 @@ fn run_on_vcan(fd: bool) {
         );
     }
     let mut r: Reassembler = Reassembler::new(kind);
-    let from_dump = host.iter().filter_map(|f| r.push(f)).count();
+    let from_dump = host.iter().filter_map(|f| r.push(f, 0)).count();
     assert_eq!(from_dump, messages.len());
     println!(
         "vcan: {} {} FAP frames in {} CAN frames ({} bytes); candump logged {} lines; telemetry returned",
@@ -266,13 +265,14 @@ fn send_telemetry(sock: &socketcan::CanFdSocket, kind: CanKind) {
             mode: 1,
             last_applied_seq: None,
             counters: TelemetryCounters::default(),
+            channel_count: 0,
             first_channel: 0,
             positions: Default::default(),
         }),
     );
     let mut buf = [0u8; 300];
     let n = m.encode(&mut buf).unwrap();
-    for f in Segmenter::new(&buf[..n], 6, kind).unwrap() {
+    for f in Segmenter::new(&buf[..n], 6, 0, kind).unwrap() {
         let id = ExtendedId::new(f.id).unwrap();
         match kind {
             CanKind::Classic => sock

@@ -4,6 +4,7 @@
 use std::future::Future;
 use std::io;
 
+use super::CanConfig;
 use crate::link::wire::CanFrame;
 
 /// `ENOBUFS`: the interface's transmit queue is full.
@@ -32,9 +33,10 @@ pub enum CanRx {
 
 /// A raw CAN socket bound to one interface, non-blocking.
 pub trait CanBus: Sized + Send + 'static {
-    /// Opens a socket on `iface` (CAN FD frames enabled if `fd`), non-blocking, receiving
-    /// only frames sent by devices (identifier bit 9) and error frames.
-    fn open(iface: &str, fd: bool) -> io::Result<Self>;
+    /// Opens a socket on `config.iface` (CAN FD frames enabled if `config.can.fd`),
+    /// non-blocking, receiving only frames that devices send to host node `config.can.node`
+    /// (identifier bit 9 and bits 8..2) and error frames.
+    fn open(config: &CanConfig) -> io::Result<Self>;
 
     /// Writes one frame without blocking: `WouldBlock` or `ENOBUFS` when the transmit queue
     /// is full, `ENETDOWN` when the interface is down or bus-off.

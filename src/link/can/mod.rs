@@ -14,8 +14,8 @@
 //! - **Interface gone** (`ENODEV`/`ENXIO` after opening): [`LinkError::Lost`], so the
 //!   session reopens with backoff. A missing interface at start (`ENODEV`) is a clear error
 //!   naming it; a kernel without PF_CAN (`EAFNOSUPPORT`) says so.
-//! - Only frames with the from-device identifier bit are received (a kernel filter on the
-//!   real socket, a check here as well).
+//! - Only frames from devices to this host's node id (`node`, identifier bits 8..2) are
+//!   received (a kernel filter on the real socket, a check here as well).
 
 mod bus;
 mod socket;
@@ -45,6 +45,11 @@ pub const BUS_OFF_MAX: Duration = Duration::from_secs(1);
 
 /// Identifier bit 9: sent by a device.
 const FROM_DEVICE_BIT: u32 = 1 << 9;
+
+/// The host node id of an identifier (bits 8..2, `PROTOCOL.md` §7.1).
+fn node_of(id: u32) -> u8 {
+    ((id >> 2) & 0x7F) as u8
+}
 
 /// What a [`CanLink`] opens.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -85,6 +90,8 @@ pub struct CanLink<B: CanBus = SocketCan> {
     counters: CanCounters,
     bus_off_until: Option<Instant>,
     bus_off_backoff: Backoff,
+    node: u8,
+    opened: Instant,
 }
 
 fn open_error(iface: &str, e: io::Error) -> LinkError {
@@ -117,6 +124,8 @@ impl<B: CanBus> CanLink<B> {
             counters: CanCounters::default(),
             bus_off_until: None,
             bus_off_backoff: Backoff::new(BUS_OFF_FIRST, BUS_OFF_MAX),
+            node: config.can.node,
+            opened: Instant::now(),
         }
     }
 
@@ -156,11 +165,11 @@ impl<B: CanBus> CanLink<B> {
 }
 
 impl<B: CanBus> Link for CanLink<B> {
+    const LINKS: u8 = super::wire::links::CAN;
     type Config = CanConfig;
 
     async fn open(config: &CanConfig) -> Result<Self, LinkError> {
-        let bus =
-            B::open(&config.iface, config.can.fd).map_err(|e| open_error(&config.iface, e))?;
+        let bus = B::open(config).map_err(|e| open_error(&config.iface, e))?;
         Ok(CanLink::with_bus(bus, config))
     }
 
@@ -173,8 +182,9 @@ impl<B: CanBus> Link for CanLink<B> {
             self.counters.dropped_bus_off += 1;
             return Ok(Sent::Dropped(DropReason::BusOff));
         }
-        let segmenter = Segmenter::new(message.as_bytes(), message.priority(), self.kind)
-            .map_err(|e| self.io(io::Error::new(io::ErrorKind::InvalidInput, e.to_string())))?;
+        let segmenter =
+            Segmenter::new(message.as_bytes(), message.priority(), self.node, self.kind)
+                .map_err(|e| self.io(io::Error::new(io::ErrorKind::InvalidInput, e.to_string())))?;
         let deadline = Instant::now() + TX_BUDGET;
         let mut bytes = 0;
         for frame in segmenter {
@@ -222,11 +232,12 @@ impl<B: CanBus> Link for CanLink<B> {
         loop {
             match self.bus.try_recv() {
                 Ok(CanRx::Frame(frame)) => {
-                    if frame.id & FROM_DEVICE_BIT == 0 {
+                    if frame.id & FROM_DEVICE_BIT == 0 || node_of(frame.id) != self.node {
                         continue;
                     }
                     self.counters.frames_received += 1;
-                    match self.reassembler.push(&frame) {
+                    let now_us = self.opened.elapsed().as_micros() as u64;
+                    match self.reassembler.push(&frame, now_us) {
                         Some(Ok(m)) => return Ok(Incoming::Message(m)),
                         Some(Err(e)) => return Ok(Incoming::Rejected(e)),
                         None => {}

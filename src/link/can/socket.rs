@@ -11,6 +11,7 @@ use socketcan::{
 };
 use tokio::io::unix::AsyncFd;
 
+use super::CanConfig;
 use super::bus::{CanBus, CanRx};
 use crate::link::wire::CanFrame;
 
@@ -44,9 +45,13 @@ impl std::fmt::Debug for SocketCan {
     }
 }
 
-fn configure(s: &impl SocketOptions) -> io::Result<()> {
+/// Host node id bits 8..2 of an identifier.
+const NODE_MASK: u32 = 0x7F << 2;
+
+fn configure(s: &impl SocketOptions, node: u8) -> io::Result<()> {
     let eff = socketcan::id::CAN_EFF_FLAG;
-    s.set_filters(&[CanFilter::new(eff | FROM_DEVICE_BIT, eff | FROM_DEVICE_BIT)])?;
+    let id = eff | FROM_DEVICE_BIT | (u32::from(node) << 2);
+    s.set_filters(&[CanFilter::new(id, eff | FROM_DEVICE_BIT | NODE_MASK)])?;
     s.set_error_filter_accept_all()
 }
 
@@ -71,15 +76,17 @@ fn convert(frame: CanAnyFrame) -> CanRx {
 }
 
 impl CanBus for SocketCan {
-    fn open(iface: &str, fd: bool) -> io::Result<Self> {
-        let raw = if fd {
+    fn open(config: &CanConfig) -> io::Result<Self> {
+        let iface = config.iface.as_str();
+        let node = config.can.node;
+        let raw = if config.can.fd {
             let s = CanFdSocket::open(iface)?;
-            configure(&s)?;
+            configure(&s, node)?;
             s.set_nonblocking(true)?;
             Raw::Fd(s)
         } else {
             let s = CanSocket::open(iface)?;
-            configure(&s)?;
+            configure(&s, node)?;
             s.set_nonblocking(true)?;
             Raw::Classic(s)
         };
