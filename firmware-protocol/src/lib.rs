@@ -17,8 +17,13 @@
 //! - links: [`serial`] (COBS framing and the resynchronising receiver), [`udp`] (one message
 //!   per datagram), [`can`] (29-bit identifiers, segmentation in `can::tx`, reassembly in
 //!   `can::rx`);
-//! - [`device`]: the device core (calibration, slew limits, watchdog, commands) and the
-//!   dispatch of decoded messages to it.
+//! - [`device`]: the device core (calibration, slew limits, watchdog, commands) and
+//!   [`device::Device`], the protocol state around it (session, acknowledgements, signing,
+//!   time sync, playout);
+//! - [`signing`]: MAVLink 2-style message signing (HMAC-SHA256 trailer, replay-checking
+//!   [`signing::Verifier`]); [`time_sync`]: the device's estimate of the host clock
+//!   ([`time_sync::TimeSync`]); [`playout`]: frames applied at their intended time
+//!   ([`playout::PlayoutBuffer`]).
 //!
 //! Encoders write into the caller's buffer and return the length or an [`Error`]; decoders
 //! never panic and return a typed [`Error`].
@@ -36,7 +41,10 @@ mod fap_set;
 pub mod can;
 pub mod device;
 pub mod message;
+pub mod playout;
 pub mod serial;
+pub mod signing;
+pub mod time_sync;
 pub mod udp;
 
 /// Reference frames and messages for tests, vectors and benches (feature `samples`; not part

@@ -144,7 +144,7 @@ pub fn default_priority(body: &Body) -> u8 {
         Body::Command(c) if c.kind == CommandKind::EmergencyStop => 0,
         Body::Command(_) | Body::CommandAck(_) => 1,
         Body::FapFrame(_) | Body::ChannelTargets(_) => 3,
-        Body::Heartbeat(_) => 5,
+        Body::Heartbeat(_) | Body::TimeSyncRequest(_) | Body::TimeSyncReply(_) => 5,
         Body::Hello(_) | Body::Telemetry(_) => 6,
     }
 }

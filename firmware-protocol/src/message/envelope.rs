@@ -10,6 +10,7 @@ use super::header::{
 use super::hello::Hello;
 use super::telemetry::{ChannelTargets, Telemetry};
 use crate::error::Error;
+use crate::time_sync::{TimeSyncReply, TimeSyncRequest};
 
 /// The body of a message, one variant per [`MessageType`].
 #[derive(Clone, Debug, PartialEq)]
@@ -18,6 +19,10 @@ pub enum Body {
     Hello(Hello),
     /// [`MessageType::Heartbeat`].
     Heartbeat(Heartbeat),
+    /// [`MessageType::TimeSyncRequest`].
+    TimeSyncRequest(TimeSyncRequest),
+    /// [`MessageType::TimeSyncReply`].
+    TimeSyncReply(TimeSyncReply),
     /// [`MessageType::FapFrame`].
     FapFrame(FapFrame),
     /// [`MessageType::ChannelTargets`].
@@ -36,6 +41,8 @@ impl Body {
         match self {
             Body::Hello(_) => MessageType::Hello,
             Body::Heartbeat(_) => MessageType::Heartbeat,
+            Body::TimeSyncRequest(_) => MessageType::TimeSyncRequest,
+            Body::TimeSyncReply(_) => MessageType::TimeSyncReply,
             Body::FapFrame(_) => MessageType::FapFrame,
             Body::ChannelTargets(_) => MessageType::ChannelTargets,
             Body::Command(_) => MessageType::Command,
@@ -49,6 +56,8 @@ impl Body {
         match self {
             Body::Hello(_) => Hello::BODY_LEN,
             Body::Heartbeat(_) => Heartbeat::BODY_LEN,
+            Body::TimeSyncRequest(_) => TimeSyncRequest::BODY_LEN,
+            Body::TimeSyncReply(_) => TimeSyncReply::BODY_LEN,
             Body::FapFrame(f) => f.body_len(),
             Body::ChannelTargets(t) => t.body_len(),
             Body::Command(_) => Command::BODY_LEN,
@@ -110,6 +119,8 @@ impl Message {
         let n = match &self.body {
             Body::Hello(h) => h.encode_body(body_out, from_device)?,
             Body::Heartbeat(h) => h.encode_body(body_out)?,
+            Body::TimeSyncRequest(t) => t.encode_body(body_out)?,
+            Body::TimeSyncReply(t) => t.encode_body(body_out)?,
             Body::FapFrame(f) => f.encode_body(body_out)?,
             Body::ChannelTargets(t) => t.encode_body(body_out)?,
             Body::Command(c) => c.encode_body(body_out)?,
@@ -132,7 +143,8 @@ impl Message {
     /// length-checked but not verified here (the device's verifier does that on the bytes).
     /// Never panics.
     pub fn decode(bytes: &[u8]) -> Result<Message, Error> {
-        let packet = Packet::new_checked(bytes)?;
+        let (message, _signature) = crate::signing::split(bytes)?;
+        let packet = Packet::new_checked(message)?;
         Self::from_packet(&packet)
     }
 
@@ -144,6 +156,10 @@ impl Message {
         let body = match ty {
             MessageType::Hello => Body::Hello(Hello::decode_body(body, header.from_device)?),
             MessageType::Heartbeat => Body::Heartbeat(Heartbeat::decode_body(body)?),
+            MessageType::TimeSyncRequest => {
+                Body::TimeSyncRequest(TimeSyncRequest::decode_body(body)?)
+            }
+            MessageType::TimeSyncReply => Body::TimeSyncReply(TimeSyncReply::decode_body(body)?),
             MessageType::FapFrame => {
                 let key_frame = packet.flags() & flags::KEY_FRAME != 0;
                 Body::FapFrame(FapFrame::decode_body(body, key_frame)?)
