@@ -224,7 +224,7 @@ impl<L: Link> Worker<L> {
                     }
                     Some(Input::Frame(f)) => self.frame(&f).await,
                 },
-                r = recv_opt(&mut self.link) => self.incoming(r),
+                r = recv_opt(&mut self.link) => self.incoming(r).await,
                 _ = at(hb_at) => {
                     let m = self.session.heartbeat(Instant::now(), false);
                     self.transmit_result(m).await;
@@ -310,10 +310,16 @@ impl<L: Link> Worker<L> {
         }
     }
 
-    fn incoming(&mut self, r: Result<Incoming, LinkError>) {
+    async fn incoming(&mut self, r: Result<Incoming, LinkError>) {
         match r {
             Ok(Incoming::Message(m)) => {
                 let event = self.session.accept(&m);
+                if let DeviceEvent::TimeSyncRequest { request, received } = &event {
+                    let reply = self
+                        .session
+                        .time_sync_reply(request, *received, Instant::now());
+                    self.transmit_result(reply).await;
+                }
                 let now = Instant::now();
                 self.stats.update_device(|d| match event {
                     DeviceEvent::Hello(h) => {
@@ -344,6 +350,7 @@ impl<L: Link> Worker<L> {
                         d.messages += 1;
                         d.heartbeat = Some((h.state, h.uptime_ms));
                     }
+                    DeviceEvent::TimeSyncRequest { .. } => d.messages += 1,
                     DeviceEvent::Unexpected(_) => d.rejected += 1,
                 });
                 if let Some(ack) = self.stats.device().and_then(|d| d.last_ack)

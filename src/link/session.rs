@@ -11,7 +11,7 @@ use super::address::SessionParams;
 use super::wire::{
     Body, Command, CommandAck, CommandKind, FapFrame, FapMask, FapValues, Header, Heartbeat, Hello,
     Identity, Message, MessageType, OutMessage, PROTOCOL_VERSION, ProtocolError, Telemetry,
-    capabilities,
+    TimeSyncReply, TimeSyncRequest, capabilities,
 };
 use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
 
@@ -47,6 +47,14 @@ pub enum DeviceEvent {
         ack: CommandAck,
         /// Whether it answers the pending command.
         acked: bool,
+    },
+    /// The device asks for the host's clock (`PROTOCOL.md` §11): answer with
+    /// [`Session::time_sync_reply`].
+    TimeSyncRequest {
+        /// The request.
+        request: TimeSyncRequest,
+        /// When it arrived.
+        received: Instant,
     },
     /// A message a device must not send (a FapFrame, a Command, ...): counted as rejected.
     Unexpected(&'static str),
@@ -296,6 +304,23 @@ impl Session {
         Ok(Some(p.message.clone()))
     }
 
+    /// The answer to a device's time-sync request: `t2` when it arrived, `t3` now, on the
+    /// clock of every header's `timestamp_us`.
+    pub fn time_sync_reply(
+        &mut self,
+        request: &TimeSyncRequest,
+        received: Instant,
+        now: Instant,
+    ) -> Result<OutMessage, ProtocolError> {
+        let reply = TimeSyncReply {
+            device_send_us: request.device_send_us,
+            host_receive_us: self.stamp(received),
+            host_send_us: self.stamp(now),
+        };
+        let stamp = self.stamp(now);
+        self.encode(Body::TimeSyncReply(reply), stamp)
+    }
+
     /// Digests a message from the device.
     pub fn accept(&mut self, message: &Message) -> DeviceEvent {
         match &message.body {
@@ -327,6 +352,11 @@ impl Session {
                 }
                 DeviceEvent::CommandAck { ack: *ack, acked }
             }
+            Body::TimeSyncRequest(request) => DeviceEvent::TimeSyncRequest {
+                request: *request,
+                received: Instant::now(),
+            },
+            Body::TimeSyncReply(_) => DeviceEvent::Unexpected("TimeSyncReply from the device"),
             Body::Telemetry(t) => DeviceEvent::Telemetry(t.clone()),
             Body::Heartbeat(h) => DeviceEvent::Heartbeat(*h),
             Body::FapFrame(_) => DeviceEvent::Unexpected("FapFrame from the device"),

@@ -13,6 +13,7 @@ pub(crate) use fapstream_protocol::message::{
 pub(crate) use fapstream_protocol::serial::{
     MAX_FRAME_LEN as MAX_SERIAL_FRAME_LEN, SerialReceiver,
 };
+pub(crate) use fapstream_protocol::time_sync::{TimeSyncReply, TimeSyncRequest};
 pub(crate) use fapstream_protocol::{Error as ProtocolError, FapMask, FapValues};
 
 /// One encoded protocol message (header, body, CRC) ready for any link, with the CAN

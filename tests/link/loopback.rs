@@ -8,6 +8,7 @@ use fapstream::link::loopback::LoopbackHub;
 use fapstream::protocol::message::{
     Body, CommandKind, Header, Message, Telemetry, TelemetryCounters,
 };
+use fapstream::protocol::time_sync::TimeSyncRequest;
 use fapstream::sink::DeviceCommand;
 
 use super::common::{fap_frame, pace, stream, values, wait_for};
@@ -67,6 +68,31 @@ fn an_attached_peer_sees_every_frame_and_answers() {
             .as_ref()
             .is_some_and(|t| t.mode == 4)
             && d.rejected == 1)));
+
+    // The device asks for the host's clock (NTP-style, PROTOCOL.md §11): the host answers.
+    let request = Message::new(
+        Header {
+            head_id: 1,
+            seq: 0,
+            timestamp_us: 0,
+            from_device: true,
+        },
+        Body::TimeSyncRequest(TimeSyncRequest {
+            device_send_us: 123_456_789,
+        }),
+    );
+    assert!(peer.send_message(&request).unwrap());
+    let reply = loop {
+        let m = peer
+            .recv_message_timeout(Duration::from_secs(2))
+            .expect("a time-sync reply")
+            .unwrap();
+        if let Body::TimeSyncReply(r) = m.body {
+            break r;
+        }
+    };
+    assert_eq!(reply.device_send_us, 123_456_789);
+    assert!(reply.host_send_us >= reply.host_receive_us);
 
     handle.command(DeviceCommand::Resume).unwrap();
     let m = peer
