@@ -16,6 +16,11 @@
 //!   vertices, FAP-driven deformation, `.fap` text and `.fba` binary files.
 //! - [`engine`]: real time: a model and a style become FAP frames at any phase through the
 //!   feature-point fast path.
+//! - [`sink`]: where frames go, as the streaming pipeline sees it: [`sink::OutFrame`], the
+//!   [`sink::Sink`] worker interface, [`sink::SinkHandle`] and a registry keyed by address
+//!   scheme.
+//! - [`link`]: the protocol links (UDP, serial, CAN, loopback) with their session, and
+//!   `.fap`/`.fba` recordings, each a sink chosen by address.
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
 //!   device firmware.
@@ -38,5 +43,7 @@ pub use render::{View, render_mesh};
 pub mod engine;
 pub mod face;
 pub mod fap;
+pub mod link;
 pub mod model;
 pub mod render;
+pub mod sink;
