@@ -14,8 +14,9 @@
 //!   fitting and the evaluation protocols.
 //! - [`fap`]: MPEG-4 facial animation parameters: the 68-FAP table, FAPU, extraction from
 //!   vertices, FAP-driven deformation, `.fap` text and `.fba` binary files.
-//! - [`engine`]: real time: a model and a style become FAP frames at any phase through the
-//!   feature-point fast path.
+//! - [`engine`]: real time: a fixed-rate clock thread, a performer mixing expression clips
+//!   over the style's neutral face (feature-point fast path), a pipeline into per-sink
+//!   bounded channels, and live control (Rust API and JSON over TCP).
 //! - [`heap`]: the process heap policy the binary applies (freed memory kept for reuse).
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with

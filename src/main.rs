@@ -1,6 +1,14 @@
 //! The `fapstream` command line: thin wrappers over the library, one module per subcommand.
+//!
+//! **Signals.** The binary (never the library) installs handlers for SIGINT (Ctrl-C) and
+//! SIGTERM with `libc::sigaction`: the handler only sets an atomic flag ([`stop_requested`]),
+//! which `stream` and `play` poll to stop their pipeline cleanly (faces faded and sent to
+//! neutral, files closed complete). `SA_RESETHAND` restores the default action after the
+//! first signal, so a second Ctrl-C ends a stuck process at once.
 
 mod cli;
+
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Parser, Subcommand};
 
@@ -30,6 +38,39 @@ enum Command {
     /// MPEG-4 FAP files: inspect, convert, extract from faces, apply to faces.
     #[command(subcommand)]
     Fap(cli::fap::Command),
+    /// Performs expressions live at a fixed rate to sinks (udp, serial, can, file, loopback).
+    Stream(cli::stream::Args),
+    /// Relays a recorded .fap or .fba file to sinks at its frame rate.
+    Play(cli::play::Args),
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Whether SIGINT or SIGTERM arrived.
+pub(crate) fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+#[cfg(target_os = "linux")]
+extern "C" fn on_signal(_: libc::c_int) {
+    // Async-signal-safe: one atomic store.
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// Installs the SIGINT/SIGTERM handlers described in the module doc.
+fn install_signal_handlers() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: the action struct is zero-initialised and then filled; the handler only stores
+    // to an atomic, which is async-signal-safe.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        action.sa_flags = libc::SA_RESETHAND | libc::SA_RESTART;
+        libc::sigemptyset(&mut action.sa_mask);
+        for sig in [libc::SIGINT, libc::SIGTERM] {
+            libc::sigaction(sig, &action, std::ptr::null_mut());
+        }
+    }
 }
 
 fn main() -> std::process::ExitCode {
@@ -37,6 +78,9 @@ fn main() -> std::process::ExitCode {
     // Repeated fits (eval) and long-running streams reuse freed memory instead of
     // faulting fresh pages in (see `fapstream::heap`).
     fapstream::heap::retain_freed_memory();
+    if matches!(cli.command, Command::Stream(_) | Command::Play(_)) {
+        install_signal_handlers();
+    }
     let result = match cli.command {
         Command::Demo(a) => cli::demo::run(a),
         Command::Dataset(c) => cli::dataset::run(c),
@@ -45,6 +89,8 @@ fn main() -> std::process::ExitCode {
         Command::Synth(a) => cli::synth::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Fap(c) => cli::fap::run(c),
+        Command::Stream(a) => cli::stream::run(a),
+        Command::Play(a) => cli::play::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -2,32 +2,38 @@
 //! face (several people, each going neutral -> expression -> neutral), learns the generative
 //! model, synthesises a new expression (mixed geometry and motion styles, caricature gamma,
 //! intensity tau) through the feature-point fast path, extracts MPEG-4 FAPs frame by frame,
-//! writes and re-reads them as a `.fap` file, sends them through a real UDP socket on
-//! 127.0.0.1, through the COBS serial framing and through classic CAN and CAN FD
-//! segmentation, checks that every link delivers exactly the frames sent, prints sizes and
-//! link rates, and drives a simulated head (the firmware's device core) with the decoded
-//! frames.
+//! checks a `.fap` text round trip, and then streams the frames for real: the engine's clock
+//! paces them at `--rate` into the link layer's sinks, a UDP socket on 127.0.0.1 (read by a
+//! receiver thread the demo starts) and a `.fap` recording in a temporary directory. It
+//! checks that the receiver decoded exactly the frames sent and that the recording reads
+//! back equal, prints the clock's lateness and each sink's counters, the link budgets of the
+//! largest frame, and drives a simulated head (the firmware's device core) with the frames
+//! the receiver decoded.
 
 use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use super::style_args::StyleArgs;
-use anyhow::{Context, bail, ensure};
-use fapstream::engine::ModelFapSource;
+use anyhow::{Context, ensure};
+use fapstream::engine::{
+    ClockConfig, EngineConfig, EngineStatus, FileSource, ModelFapSource, Pipeline,
+};
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::extract::ExtractOptions;
-use fapstream::fap::text::{FapFile, WriteOptions, read_fap, write_fap};
+use fapstream::fap::text::{FapFile, WriteOptions, read_fap, read_fap_file, write_fap};
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream_protocol::budget;
-use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
 use fapstream_protocol::device::{
     ChannelConfig, FapTerm, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
 };
 use fapstream_protocol::device_map::{self, Handled};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::{
-    Body, FapFrame, FapValues, Header, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver,
-    samples, udp,
+    Body, FAP_COUNT, FapFrame, FapValues, Header, MAX_MESSAGE_LEN, Message, udp,
 };
 
 /// Arguments of this subcommand.
@@ -58,9 +64,9 @@ pub struct Synthesised {
     pub per_frame: Duration,
 }
 
-/// Learns the model on the built-in face and synthesises `n` FAP frames of one cycle in the
-/// style `style` (defaults: geometry p0/p1, motion p2/p3 when not given).
-pub fn synthesise(people: usize, style: &StyleArgs, n: u16) -> anyhow::Result<Synthesised> {
+/// Builds the built-in face with `people` people and fits the model on it (printing what it
+/// did when `verbose`).
+pub fn fit_builtin(people: usize, verbose: bool) -> anyhow::Result<FaceModel> {
     ensure!(people >= 2, "--people must be at least 2");
     let t0 = Instant::now();
     let data = builtin::try_dataset(&BuiltinOptions {
@@ -68,22 +74,33 @@ pub fn synthesise(people: usize, style: &StyleArgs, n: u16) -> anyhow::Result<Sy
         ..Default::default()
     })
     .context("building the built-in face")?;
-    println!(
-        "built-in face: {} people x {} expressions x {} frames, {} vertices, {} feature points ({:.2} s)",
-        data.people().len(),
-        data.expressions().len(),
-        data.sequences[0].frames.n_frames(),
-        data.n_vertices(),
-        data.features.len(),
-        t0.elapsed().as_secs_f64()
-    );
+    if verbose {
+        println!(
+            "built-in face: {} people x {} expressions x {} frames, {} vertices, {} feature points ({:.2} s)",
+            data.people().len(),
+            data.expressions().len(),
+            data.sequences[0].frames.n_frames(),
+            data.n_vertices(),
+            data.features.len(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
     let t1 = Instant::now();
     let model = FaceModel::fit(&data, &FitConfig::default()).context("fitting the model")?;
-    println!(
-        "model: GRBF ({} centres, thin-plate) + bilinear styles fitted in {:.2} s",
-        model.config().centres,
-        t1.elapsed().as_secs_f64()
-    );
+    if verbose {
+        println!(
+            "model: GRBF ({} centres, thin-plate) + bilinear styles fitted in {:.2} s",
+            model.config().centres,
+            t1.elapsed().as_secs_f64()
+        );
+    }
+    Ok(model)
+}
+
+/// Learns the model on the built-in face and synthesises `n` FAP frames of one cycle in the
+/// style `style` (defaults: geometry p0/p1, motion p2/p3 when not given).
+pub fn synthesise(people: usize, style: &StyleArgs, n: u16) -> anyhow::Result<Synthesised> {
+    let model = fit_builtin(people, true)?;
     let default_geometry = [("p0".to_string(), 0.6), ("p1".to_string(), 0.4)];
     let default_motion = [("p2".to_string(), 0.7), ("p3".to_string(), 0.3)];
     let geometry = style.geometry.as_deref().unwrap_or(&default_geometry);
@@ -130,52 +147,6 @@ pub fn through_fap_text(frames: &[FapValues], fps: f64) -> anyhow::Result<usize>
     Ok(bytes.len())
 }
 
-/// FapFrame messages for `frames`, one per period of `rate` Hz, sequence numbers from
-/// `first_seq` (wrapping), a key frame every `rate` frames.
-pub fn frame_messages(
-    frames: &[FapValues],
-    head_id: u8,
-    rate: u16,
-    first_seq: u16,
-) -> Vec<Message> {
-    let period_us = 1_000_000 / u32::from(rate.max(1));
-    frames
-        .iter()
-        .enumerate()
-        .map(|(i, v)| {
-            let header = Header {
-                head_id,
-                seq: first_seq.wrapping_add(i as u16),
-                timestamp_us: (i as u32).wrapping_mul(period_us),
-                from_device: false,
-            };
-            let key_frame = i % usize::from(rate.max(1)) == 0;
-            Message::new(
-                header,
-                Body::FapFrame(FapFrame {
-                    key_frame,
-                    values: *v,
-                }),
-            )
-        })
-        .collect()
-}
-
-/// What one link did with a batch of messages.
-#[derive(Debug, Clone, Default)]
-pub struct LinkReport {
-    /// Link name.
-    pub link: String,
-    /// Messages decoded at the far end, in order.
-    pub received: Vec<Message>,
-    /// Bytes on the link for the whole batch (framing included).
-    pub bytes: usize,
-    /// CAN frames (0 for other links).
-    pub can_frames: usize,
-    /// Wall time of the transfer (only meaningful for the UDP socket).
-    pub elapsed: Duration,
-}
-
 fn encode(m: &Message) -> anyhow::Result<Vec<u8>> {
     let mut buf = [0u8; MAX_MESSAGE_LEN];
     let n = m
@@ -184,83 +155,162 @@ fn encode(m: &Message) -> anyhow::Result<Vec<u8>> {
     Ok(buf[..n].to_vec())
 }
 
-/// Sends every message as one datagram from one socket to another on 127.0.0.1.
-pub fn through_udp(msgs: &[Message]) -> anyhow::Result<LinkReport> {
-    let rx = UdpSocket::bind("127.0.0.1:0").context("bind receiving UDP socket")?;
-    rx.set_read_timeout(Some(Duration::from_secs(2)))?;
-    let tx = UdpSocket::bind("127.0.0.1:0").context("bind sending UDP socket")?;
-    let to = rx.local_addr()?;
-    let mut report = LinkReport {
-        link: format!("UDP 127.0.0.1:{}", to.port()),
-        ..LinkReport::default()
-    };
-    let start = Instant::now();
-    let mut buf = [0u8; udp::MAX_DATAGRAM_LEN + 1];
-    for m in msgs {
-        let bytes = encode(m)?;
-        tx.send_to(&bytes, to).context("send datagram")?;
-        let (n, _) = rx.recv_from(&mut buf).context("receive datagram")?;
-        report.bytes += n;
-        let got = udp::decode_datagram(&buf[..n])
-            .map_err(|e| anyhow::anyhow!("decode datagram seq {}: {e}", m.header.seq))?;
-        report.received.push(got);
-    }
-    report.elapsed = start.elapsed();
-    Ok(report)
+/// A UDP receiver on 127.0.0.1 that decodes every datagram until told to stop.
+pub struct UdpReceiver {
+    /// Where it listens.
+    pub port: u16,
+    stop: Arc<AtomicBool>,
+    thread: JoinHandle<anyhow::Result<Vec<Message>>>,
 }
 
-/// Frames every message for serial, concatenates the stream and decodes it byte stream-wise.
-pub fn through_serial(msgs: &[Message]) -> anyhow::Result<LinkReport> {
-    let mut stream = vec![0u8]; // leading delimiter, as a sender opening the port sends
-    for m in msgs {
-        let mut framed = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(m, &mut framed).map_err(|e| anyhow::anyhow!("frame: {e}"))?;
-        stream.extend_from_slice(&framed[..n]);
-    }
-    let mut rx = SerialReceiver::new();
-    let mut report = LinkReport {
-        link: "serial (COBS + 0x00)".into(),
-        bytes: stream.len(),
-        ..LinkReport::default()
-    };
-    let mut rest = &stream[..];
-    while !rest.is_empty() {
-        let (used, got) = rx.feed(rest);
-        match got {
-            Some(Ok(m)) => report.received.push(m),
-            Some(Err(e)) => bail!("serial receiver rejected a frame: {e}"),
-            None => {}
-        }
-        rest = &rest[used..];
-    }
-    Ok(report)
-}
-
-/// Segments every message into CAN frames of `kind` and reassembles them.
-pub fn through_can(msgs: &[Message], kind: CanKind) -> anyhow::Result<LinkReport> {
-    let mut rx = Reassembler::<4>::new(kind);
-    let mut report = LinkReport {
-        link: match kind {
-            CanKind::Classic => "classic CAN".into(),
-            CanKind::Fd => "CAN FD".into(),
-        },
-        ..LinkReport::default()
-    };
-    for m in msgs {
-        let bytes = encode(m)?;
-        let seg = Segmenter::new(&bytes, default_priority(&m.body), kind)
-            .map_err(|e| anyhow::anyhow!("segment: {e}"))?;
-        for f in seg {
-            report.can_frames += 1;
-            report.bytes += f.data().len();
-            match rx.push(&f) {
-                Some(Ok(got)) => report.received.push(got),
-                Some(Err(e)) => bail!("CAN reassembly failed: {e}"),
-                None => {}
+impl UdpReceiver {
+    /// Binds a free port and starts the receiving thread.
+    pub fn start() -> anyhow::Result<UdpReceiver> {
+        let socket = UdpSocket::bind("127.0.0.1:0").context("bind the receiving UDP socket")?;
+        socket.set_read_timeout(Some(Duration::from_millis(20)))?;
+        let port = socket.local_addr()?.port();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            let mut got = Vec::new();
+            let mut buf = [0u8; udp::MAX_DATAGRAM_LEN + 1];
+            loop {
+                match socket.recv_from(&mut buf) {
+                    Ok((n, _)) => got.push(
+                        udp::decode_datagram(&buf[..n])
+                            .map_err(|e| anyhow::anyhow!("datagram {}: {e}", got.len()))?,
+                    ),
+                    Err(_) if flag.load(Ordering::Relaxed) => return Ok(got),
+                    Err(_) => {}
+                }
             }
-        }
+        });
+        Ok(UdpReceiver { port, stop, thread })
     }
-    Ok(report)
+
+    /// Stops after the datagrams in flight and returns every message decoded, in order.
+    pub fn finish(self) -> anyhow::Result<Vec<Message>> {
+        self.stop.store(true, Ordering::Relaxed);
+        self.thread
+            .join()
+            .map_err(|_| anyhow::anyhow!("the UDP receiver panicked"))?
+    }
+}
+
+/// What streaming the frames through the engine produced.
+pub struct Streamed {
+    /// Every message the UDP receiver decoded (Hello, heartbeats, frames), in order.
+    pub udp: Vec<Message>,
+    /// The frames the `.fap` recording holds.
+    pub recorded: Vec<FapValues>,
+    /// The engine's figures.
+    pub status: EngineStatus,
+}
+
+/// Streams `frames` at `rate` Hz through the engine to a UDP receiver on 127.0.0.1
+/// (addressed to `head_id`) and to a `.fap` recording in a temporary directory.
+pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Result<Streamed> {
+    let receiver = UdpReceiver::start()?;
+    let dir: PathBuf = std::env::temp_dir().join(format!("fapstream-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let recording = dir.join("demo.fap");
+    let addresses = vec![
+        format!("udp://127.0.0.1:{}?head={head_id}&hb=0", receiver.port),
+        format!("file://{}", recording.display()),
+    ];
+    let cfg = EngineConfig {
+        clock: ClockConfig::at(f64::from(rate)),
+        name: "demo".into(),
+        ..EngineConfig::default()
+    };
+    let source = FileSource::new(frames.to_vec(), f64::from(rate)).map_err(anyhow::Error::msg)?;
+    let result = (|| {
+        let pipeline = Pipeline::start(
+            Box::new(source),
+            &fapstream::link::registry(),
+            &addresses,
+            &cfg,
+        )?;
+        let status = pipeline.wait();
+        // Let the last datagrams arrive before the receiver stops.
+        std::thread::sleep(Duration::from_millis(50));
+        let udp = receiver.finish()?;
+        let recorded = read_fap_file(&recording)
+            .map_err(|e| anyhow::anyhow!("re-reading {}: {e}", recording.display()))?
+            .file
+            .frames
+            .iter()
+            .map(|f| f.values)
+            .collect();
+        Ok(Streamed {
+            udp,
+            recorded,
+            status,
+        })
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+/// The FapFrame values among `msgs`, in order.
+pub fn frame_values(msgs: &[Message]) -> Vec<FapValues> {
+    msgs.iter()
+        .filter_map(|m| match &m.body {
+            Body::FapFrame(f) => Some(f.values),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Every low-level FAP (3..=68) at the extremes of the protocol's budget assumption
+/// (PROTOCOL.md §8): translations at +-1000 FAPU, the 8 angular FAPs at +-0.6 rad.
+pub fn full_range_frame() -> FapValues {
+    let mut v = FapValues::default();
+    for n in 3..=FAP_COUNT {
+        v.mask.set(n, true);
+        let angular = matches!(n, 23..=26 | 47..=50);
+        let mag = if angular { 60_000 } else { 1000 };
+        v.values[n - 1] = if n % 2 == 0 { mag } else { -mag };
+    }
+    v
+}
+
+fn print_budgets(largest: &FapValues) -> anyhow::Result<()> {
+    println!("link budget (PROTOCOL.md §8), highest frame rate for one head:");
+    for (name, values) in [
+        ("largest frame streamed", *largest),
+        ("all 66 FAPs, full range", full_range_frame()),
+    ] {
+        let m = Message::new(
+            Header {
+                head_id: 0,
+                seq: 0,
+                timestamp_us: 0,
+                from_device: false,
+            },
+            Body::FapFrame(FapFrame {
+                key_frame: true,
+                values,
+            }),
+        );
+        let len = m.encoded_len();
+        let mut framed = [0u8; MAX_FRAME_LEN];
+        let serial_len = encode_frame(&m, &mut framed).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let s = budget::serial(serial_len, 115_200);
+        let c = budget::can_classic(len, 1_000_000);
+        let f = budget::can_fd(len, 1_000_000, 5_000_000);
+        println!(
+            "  {name:<24} {} FAPs, {len} B message; serial 115200: {serial_len} B, {:.0}/s; \
+             CAN 1M: {} frames, {:.0}/s; CAN FD 1M/5M: {} frames, {:.0}/s",
+            values.mask.count(),
+            s.max_rate_hz.floor(),
+            c.frames,
+            c.max_rate_hz.floor(),
+            f.frames,
+            f.max_rate_hz.floor()
+        );
+    }
+    Ok(())
 }
 
 /// The demo head's calibration: jaw, both lip corners (stretch + raise), both cheeks and
@@ -322,7 +372,13 @@ pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Ve
         out.push(head.positions().collect());
     }
     // Telemetry goes back through the same encoder.
-    let t = device_map::telemetry_message(&head, samples::header(0, true));
+    let header = Header {
+        head_id,
+        seq: 0,
+        timestamp_us: 0,
+        from_device: true,
+    };
+    let t = device_map::telemetry_message(&head, header);
     let bytes = encode(&t)?;
     ensure!(
         Message::decode(&bytes).as_ref() == Ok(&t),
@@ -342,75 +398,73 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "  .fap text              {} frames written and re-read equal, {text_bytes} bytes",
         values.len()
     );
-    // Start just below the wrap so the demo crosses 65535 -> 0.
-    let msgs = frame_messages(&values, args.head_id, args.rate, 65_535 - args.frames / 2);
     println!(
-        "streaming {} FapFrames at {} Hz to head {} ({:.0} µs of a {:.0} µs frame period spent synthesising)",
-        msgs.len(),
+        "streaming {} frames at {} Hz to head {} through the engine ({:.1} µs of a {:.0} µs frame period spent synthesising)",
+        values.len(),
         args.rate,
         args.head_id,
         synth.per_frame.as_secs_f64() * 1e6,
         1e6 / f64::from(args.rate)
     );
-
-    let reports = [
-        through_udp(&msgs)?,
-        through_serial(&msgs)?,
-        through_can(&msgs, CanKind::Classic)?,
-        through_can(&msgs, CanKind::Fd)?,
-    ];
-    for r in &reports {
-        ensure!(
-            r.received == msgs,
-            "{}: decoded frames differ from the frames sent",
-            r.link
-        );
-        let frames = if r.can_frames > 0 {
-            format!(", {} CAN frames", r.can_frames)
+    let streamed = stream_frames(&values, args.rate, args.head_id)?;
+    let udp_frames = frame_values(&streamed.udp);
+    ensure!(
+        udp_frames.len() >= values.len() && udp_frames[..values.len()] == values[..],
+        "UDP: the receiver decoded {} frames, not the {} sent in order",
+        udp_frames.len(),
+        values.len()
+    );
+    // After the stream, the session's shutdown sends the head to neutral.
+    ensure!(
+        udp_frames[values.len()..]
+            .iter()
+            .all(|v| v.values.iter().all(|&x| x == 0)),
+        "UDP: a frame after the stream was not neutral"
+    );
+    ensure!(
+        streamed.recorded.len() >= values.len() && streamed.recorded[..values.len()] == values[..],
+        ".fap recording: {} frames read back, not the {} sent",
+        streamed.recorded.len(),
+        values.len()
+    );
+    let c = &streamed.status.clock;
+    println!(
+        "  clock                  {} ticks at {} Hz, {} skipped; lateness p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+        c.ticks, c.rate_hz, c.skipped, c.lateness.p50_us, c.lateness.p99_us, c.lateness.max_us
+    );
+    let others = streamed.udp.len() - udp_frames.len();
+    for k in &streamed.status.sinks {
+        let what = if k.address.starts_with("udp") {
+            format!(
+                "{} frames decoded equal by the receiver (+{others} Hello/heartbeat)",
+                udp_frames.len()
+            )
         } else {
-            String::new()
+            format!("{} frames read back equal", streamed.recorded.len())
         };
         println!(
-            "  {:<22} {} frames decoded equal, {} bytes ({:.1} per frame{frames}){}",
-            r.link,
-            r.received.len(),
-            r.bytes,
-            r.bytes as f64 / msgs.len() as f64,
-            if r.link.starts_with("UDP") {
-                format!(
-                    ", {:.1} µs per round trip",
-                    r.elapsed.as_secs_f64() * 1e6 / msgs.len() as f64
-                )
-            } else {
-                String::new()
-            }
+            "  {:<22} {what}; {} bytes, {} key frames, {} dropped",
+            k.address.split('?').next().unwrap_or(&k.address),
+            k.bytes,
+            k.key_frames,
+            k.drops()
         );
     }
+    let largest = values
+        .iter()
+        .max_by_key(|v| v.mask.count())
+        .copied()
+        .unwrap_or_default();
+    print_budgets(&largest)?;
 
-    println!("link budget (PROTOCOL.md §8), highest frame rate for one head:");
-    for (name, values) in [
-        ("full frame, 66 FAPs", samples::full_frame()),
-        ("typical smile, 30 FAPs", samples::smile(1.0)),
-    ] {
-        let m = samples::fap_message(values, true, 0);
-        let len = m.encoded_len();
-        let mut framed = [0u8; MAX_FRAME_LEN];
-        let serial_len = encode_frame(&m, &mut framed).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let s = budget::serial(serial_len, 115_200);
-        let c = budget::can_classic(len, 1_000_000);
-        let f = budget::can_fd(len, 1_000_000, 5_000_000);
-        println!(
-            "  {name:<24} {len} B message; serial 115200: {serial_len} B, {:.0}/s; \
-             CAN 1M: {} frames, {:.0}/s; CAN FD 1M/5M: {} frames, {:.0}/s",
-            s.max_rate_hz.floor(),
-            c.frames,
-            c.max_rate_hz.floor(),
-            f.frames,
-            f.max_rate_hz.floor()
-        );
-    }
-
-    let positions = drive_head(&reports[1].received, args.head_id, args.rate)?;
+    let frames: Vec<Message> = streamed
+        .udp
+        .iter()
+        .filter(|m| matches!(m.body, Body::FapFrame(_)))
+        .take(values.len())
+        .cloned()
+        .collect();
+    let positions = drive_head(&frames, args.head_id, args.rate)?;
     println!(
         "simulated head (device core, 6 servo channels in µs: jaw, L/R lip corner, L/R cheek, head pitch):"
     );

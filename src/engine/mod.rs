@@ -1,10 +1,54 @@
-//! Real time: turning a model and a style into FAP frames, tick by tick.
+//! Real time: a fixed-rate clock thread turns what a performer plays (or a recording) into
+//! FAP frames and hands them to sinks, which a controller steers while it runs.
 //!
-//! [`ModelFapSource`] is the synthesise -> convert stage of the pipeline: it folds a style
-//! into the model's feature-point fast path once, then each frame is one small mat-vec
-//! ([`crate::model::Prepared::frame`]) plus FAP extraction
-//! ([`crate::fap::extract::FapExtractor::extract_compact`]), with no allocation.
+//! ```text
+//! Controller / ControlServer --bounded cmds--> clock thread --bounded, newest wins--> sinks
+//!   (prepares clips and styles)                 (Ticker, FrameSource:               (crate::sink,
+//!                                                Performer or FileSource)            by address)
+//! ```
+//!
+//! - [`clock`]: absolute deadlines `t0 + n*T`, 1 ns timer slack, optional final spin,
+//!   SCHED_FIFO when permitted, late ticks skipped and counted; [`LatencyHistogram`].
+//! - [`ClipSpec`] / [`ClipTiming`] (clips), [`Timeline`] (queue and cross-fades),
+//!   [`Performer`] (clips mixed over the style's neutral face, feature points only, FAPs out)
+//!   and [`Repertoire`] (folds styles and clips, off the clock thread).
+//! - [`Pipeline`]: the clock thread, one bounded channel per sink, [`StopHandle`],
+//!   [`EngineStatus`] figures. [`Controller`] and [`ControlServer`]: live control from Rust
+//!   and over newline-delimited JSON on TCP.
+//! - [`ModelFapSource`]: one expression in one style at any phase (the fast path alone).
+//!
+//! `docs/engine.md` documents the control protocol and the figures measured.
 
+mod clip;
+pub mod clock;
+mod control;
+mod control_server;
 pub mod fap_source;
+mod histogram;
+mod performer;
+mod pipeline;
+mod source;
+mod stats;
+mod timeline;
 
+/// Clips in one `play` command, at most.
+pub const MAX_SEQUENCE: usize = 256;
+
+pub use clip::{ClipSpec, ClipTiming, MAX_CLIP_MS};
+pub use clock::{ClockConfig, ThreadSetup, Tick, Ticker};
+pub use control::{ControlError, Controller, DEFAULT_FADE};
+pub use control_server::{
+    ControlServer, MAX_CLIENTS, MAX_LINE, MAX_REQUESTS_PER_SECOND, WRITE_TIMEOUT, handle_line,
+};
 pub use fap_source::{FapSourceError, ModelFapSource};
+pub use histogram::LatencyHistogram;
+pub use performer::{
+    Performer, PerformerCommand, PerformerError, PerformerState, PreparedClip, Repertoire, Stage,
+    StyleChange,
+};
+pub use pipeline::{EngineConfig, EngineError, Pipeline, StopHandle};
+pub use source::{FileSource, FrameSource};
+pub use stats::{
+    ClockStatus, DeviceStatus, EngineStatus, Percentiles, PerformerStatus, SinkStatus,
+};
+pub use timeline::{MAX_FADING, Timeline};

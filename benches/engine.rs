@@ -1,0 +1,266 @@
+//! Engine figures, printed (release mode: `cargo bench --bench engine`):
+//!
+//! 1. Clock lateness (wake-up minus deadline `t0 + n*T`) at 100 Hz and 1 kHz, alone and
+//!    beside a busy thread: p50 / p99 / max and skipped ticks. 30 s each by default
+//!    (`FAPSTREAM_BENCH_SECS` changes it).
+//! 2. Resident memory (VmRSS, VmHWM) of a real `fapstream stream` process with four sinks
+//!    (udp, udp, file, loopback) and a clip playing, read from `/proc/PID/status`.
+//! 3. With `FAPSTREAM_SOAK=1`: 10 minutes at 1 kHz (`FAPSTREAM_SOAK_SECS` changes it),
+//!    showing no cumulative drift: the last tick's wake-up against `t0 + n*T`, and the mean
+//!    lateness of the first and the last minute.
+//!
+//! Targets on the project's machine: at 100 Hz p50 under 100 µs and p99 under 1 ms; resident
+//! memory under 50 MiB.
+
+use std::net::UdpSocket;
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use fapstream::engine::clock::{now_ns, prepare_clock_thread};
+use fapstream::engine::{ClockConfig, LatencyHistogram, Ticker};
+use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::model::{FaceModel, FitConfig};
+
+fn env_secs(name: &str, default: f64) -> f64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+struct ClockRun {
+    lateness: LatencyHistogram,
+    ticks: u64,
+    skipped: u64,
+    fifo: bool,
+    slack_ns: u64,
+}
+
+/// Ticks at `rate` for `secs` on a fresh thread prepared like the engine's clock thread.
+fn clock_run(rate: f64, secs: f64, busy: bool) -> ClockRun {
+    let stop = Arc::new(AtomicBool::new(false));
+    let spinner = busy.then(|| {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut x = 1u64;
+            while !stop.load(Ordering::Relaxed) {
+                for _ in 0..10_000 {
+                    x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+                }
+                std::hint::black_box(x);
+            }
+        })
+    });
+    let run = std::thread::spawn(move || {
+        let setup = prepare_clock_thread(true, 10);
+        let cfg = ClockConfig::at(rate);
+        let mut ticker = Ticker::start_now(&cfg);
+        let end = (secs * rate) as u64;
+        let lateness = LatencyHistogram::new();
+        let (mut ticks, mut skipped) = (0, 0);
+        loop {
+            let t = ticker.wait();
+            lateness.record(t.lateness_ns);
+            ticks += 1;
+            skipped += t.skipped;
+            if t.index + 1 >= end {
+                break;
+            }
+        }
+        ClockRun {
+            lateness,
+            ticks,
+            skipped,
+            fifo: setup.fifo,
+            slack_ns: setup.timer_slack_ns,
+        }
+    })
+    .join()
+    .expect("clock thread");
+    stop.store(true, Ordering::Relaxed);
+    if let Some(s) = spinner {
+        let _ = s.join();
+    }
+    run
+}
+
+fn print_clock(label: &str, r: &ClockRun) {
+    let us = |ns: u64| ns as f64 / 1e3;
+    println!(
+        "  {label:<26} p50 {:7.1} µs  p99 {:7.1} µs  max {:8.1} µs  ticks {:6}  skipped {:3}  ({}, slack {} ns)",
+        us(r.lateness.percentile(0.5)),
+        us(r.lateness.percentile(0.99)),
+        us(r.lateness.max()),
+        r.ticks,
+        r.skipped,
+        if r.fifo {
+            "SCHED_FIFO"
+        } else {
+            "normal priority"
+        },
+        r.slack_ns
+    );
+}
+
+fn proc_status_kib(pid: u32, field: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    text.lines()
+        .find(|l| l.starts_with(field))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+fn memory_of_a_stream() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let model_path = dir.path().join("builtin.fsm");
+    let data = builtin::try_dataset(&BuiltinOptions {
+        people: 6,
+        ..Default::default()
+    })?;
+    FaceModel::fit(&data, &FitConfig::default())?.save(&model_path)?;
+    let sink_a = UdpSocket::bind("127.0.0.1:0")?;
+    let sink_b = UdpSocket::bind("127.0.0.1:0")?;
+    let recording = dir.path().join("stream.fap");
+    let args = [
+        "stream".to_string(),
+        "--model".into(),
+        model_path.display().to_string(),
+        "--fps".into(),
+        "100".into(),
+        "--duration".into(),
+        "6s".into(),
+        "--play".into(),
+        "smile:ms=2000".into(),
+        "--play".into(),
+        "surprise:ms=2000".into(),
+        "--to".into(),
+        format!("udp://{}", sink_a.local_addr()?),
+        "--to".into(),
+        format!("udp://{}", sink_b.local_addr()?),
+        "--to".into(),
+        format!("file://{}", recording.display()),
+        "--to".into(),
+        "loopback".into(),
+        "--json".into(),
+    ];
+    let child = Command::new(env!("CARGO_BIN_EXE_fapstream"))
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()?;
+    std::thread::sleep(Duration::from_secs(4));
+    let rss = proc_status_kib(child.id(), "VmRSS:");
+    let hwm = proc_status_kib(child.id(), "VmHWM:");
+    let out = child.wait_with_output()?;
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+    let mib =
+        |k: Option<u64>| k.map_or("?".to_string(), |k| format!("{:.1} MiB", k as f64 / 1024.0));
+    println!(
+        "  fapstream stream, 4 sinks (udp, udp, file, loopback) at 100 Hz, after 4 s: VmRSS {}, VmHWM {}",
+        mib(rss),
+        mib(hwm)
+    );
+    if let Some(sinks) = summary["sinks"].as_array() {
+        for s in sinks {
+            println!(
+                "    {:<40} sent {}  dropped {}",
+                s["address"].as_str().unwrap_or("?"),
+                s["sent"],
+                s["dropped_at_sender"]
+            );
+        }
+    }
+    println!(
+        "    clock: lateness p50 {} µs, p99 {} µs; work per tick p50 {} µs",
+        summary["clock"]["lateness"]["p50_us"],
+        summary["clock"]["lateness"]["p99_us"],
+        summary["clock"]["work"]["p50_us"]
+    );
+    Ok(())
+}
+
+fn soak(secs: f64) {
+    let rate = 1000.0;
+    let cfg = ClockConfig::at(rate);
+    let minute = 60.0_f64.min(secs / 2.0);
+    let r = std::thread::spawn(move || {
+        prepare_clock_thread(true, 10);
+        let mut ticker = Ticker::start_now(&cfg);
+        let t0 = ticker.t0();
+        let end = (secs * rate) as u64;
+        let per_minute = (minute * rate) as u64;
+        let (mut first, mut first_n, mut last, mut last_n, mut skipped) =
+            (0u64, 0u64, 0u64, 0u64, 0u64);
+        loop {
+            let t = ticker.wait();
+            let woke = now_ns();
+            skipped += t.skipped;
+            if t.index < per_minute {
+                first += t.lateness_ns;
+                first_n += 1;
+            } else if t.index >= end.saturating_sub(per_minute) {
+                last += t.lateness_ns;
+                last_n += 1;
+            }
+            if t.index + 1 >= end {
+                // Tick n's deadline is t0 + n*T by construction; the offset of the wake-up
+                // from it is what any drift would show up in.
+                let ideal = t0 + (t.index as f64 * 1e9 / rate) as u64;
+                return (
+                    t.index,
+                    woke as i64 - ideal as i64,
+                    first / first_n.max(1),
+                    last / last_n.max(1),
+                    skipped,
+                );
+            }
+        }
+    })
+    .join()
+    .expect("soak thread");
+    println!(
+        "  soak 1 kHz for {secs:.0} s: last tick {} woke {:.1} µs after t0 + n*T; mean lateness first {minute:.0} s {:.1} µs, last {minute:.0} s {:.1} µs; {} skipped",
+        r.0,
+        r.1 as f64 / 1e3,
+        r.2 as f64 / 1e3,
+        r.3 as f64 / 1e3,
+        r.4
+    );
+}
+
+fn main() -> anyhow::Result<()> {
+    // `cargo test --benches` runs bench binaries with --test-ish arguments: stay quick there.
+    if std::env::args().any(|a| a == "--test" || a == "--list") {
+        println!("engine bench: run with `cargo bench --bench engine`");
+        return Ok(());
+    }
+    let secs = env_secs("FAPSTREAM_BENCH_SECS", 30.0);
+    println!("clock lateness against t0 + n*T, {secs:.0} s per run:");
+    for rate in [100.0, 1000.0] {
+        for busy in [false, true] {
+            let r = clock_run(rate, secs, busy);
+            let label = format!(
+                "{} Hz{}",
+                rate,
+                if busy {
+                    ", beside a busy thread"
+                } else {
+                    ", alone"
+                }
+            );
+            print_clock(&label, &r);
+        }
+    }
+    println!("resident memory:");
+    memory_of_a_stream()?;
+    if std::env::var("FAPSTREAM_SOAK").is_ok_and(|v| v == "1") {
+        soak(env_secs("FAPSTREAM_SOAK_SECS", 600.0));
+    } else {
+        println!("  (soak: set FAPSTREAM_SOAK=1 for 10 minutes at 1 kHz)");
+    }
+    Ok(())
+}

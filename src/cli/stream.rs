@@ -1,0 +1,281 @@
+//! `fapstream stream`: performs expressions live at a fixed rate to one or more sinks, steered
+//! by `--play` clips and, with `--control`, by newline-delimited JSON on a TCP port.
+//!
+//! Also holds what `play` shares with it: options of the clock, the run loop with its live
+//! status line (only when stderr is a terminal) and the end-of-run summary (`--json`).
+
+use std::io::IsTerminal;
+use std::io::Write;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use fapstream::engine::{
+    ClipSpec, ClockConfig, ControlServer, EngineConfig, EngineStatus, Pipeline, Repertoire,
+    StopHandle,
+};
+use fapstream::fap::extract::ExtractOptions;
+use fapstream::model::{FaceModel, Style};
+
+use super::style_args::parse_weights;
+
+/// Clock and channel options shared by `stream` and `play`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ClockArgs {
+    /// Busy-wait this many µs before each deadline (0 = off; costs that much CPU per tick).
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
+    /// Do not try SCHED_FIFO for the clock thread.
+    #[arg(long)]
+    pub no_realtime: bool,
+    /// Frames each sink's channel holds before the oldest is replaced.
+    #[arg(long, default_value_t = 4)]
+    pub queue: usize,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl ClockArgs {
+    /// The engine configuration at `fps` for `duration`.
+    pub fn config(&self, fps: f64, duration: Option<Duration>, name: &str) -> EngineConfig {
+        EngineConfig {
+            clock: ClockConfig {
+                rate_hz: fps,
+                spin: Duration::from_micros(self.spin_us),
+                realtime: !self.no_realtime,
+                ..ClockConfig::default()
+            },
+            queue_depth: self.queue,
+            duration,
+            name: name.to_string(),
+            ..EngineConfig::default()
+        }
+    }
+}
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A model file (from `fapstream train`); without it the built-in face is fitted as
+    /// `demo` does (a few seconds).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// People of the built-in face to fit when no --model is given.
+    #[arg(long, default_value_t = 6)]
+    pub people: usize,
+    /// Frames per second.
+    #[arg(long, default_value_t = 100.0)]
+    pub fps: f64,
+    /// A sink address (repeatable): udp://HOST:PORT, serial:///dev/ttyX?baud=115200,
+    /// can://IFACE, file://PATH.fap, file://PATH.fba, loopback.
+    #[arg(long = "to", required = true)]
+    pub to: Vec<String>,
+    /// Serve the JSON control protocol on this address (e.g. 127.0.0.1:7878).
+    #[arg(long)]
+    pub control: Option<SocketAddr>,
+    /// Stop after this long (e.g. 10s, 500ms, 2m); default: until Ctrl-C or `stop`. A face
+    /// still performing then fades to neutral over 300 ms more.
+    #[arg(long, value_parser = parse_duration)]
+    pub duration: Option<Duration>,
+    /// Play a clip at the start: EXPRESSION[:ms=1500,hold=0,ease_in=200,ease_out=200,gamma=1.2,tau=1.5];
+    /// repeat for a sequence.
+    #[arg(long = "play", value_parser = ClipSpec::parse)]
+    pub play: Vec<ClipSpec>,
+    /// Geometry style as person weights, e.g. p0=0.5,p1=0.5 (default: the mean style).
+    #[arg(long, value_parser = parse_weights)]
+    pub geometry: Option<std::vec::Vec<(String, f64)>>,
+    /// Motion style as person weights (default: the mean style).
+    #[arg(long, value_parser = parse_weights)]
+    pub motion: Option<std::vec::Vec<(String, f64)>>,
+    /// Geometry exaggeration (caricature).
+    #[arg(long, default_value_t = 1.0)]
+    pub gamma: f64,
+    /// Motion intensity.
+    #[arg(long, default_value_t = 1.0)]
+    pub tau: f64,
+    /// Clock and output options.
+    #[command(flatten)]
+    pub clock: ClockArgs,
+}
+
+/// Parses `10s`, `500ms`, `2m`, `1.5s`, or a plain number of seconds.
+pub fn parse_duration(s: &str) -> Result<Duration, String> {
+    let s = s.trim();
+    let (num, scale) = if let Some(n) = s.strip_suffix("ms") {
+        (n, 1e-3)
+    } else if let Some(n) = s.strip_suffix('s') {
+        (n, 1.0)
+    } else if let Some(n) = s.strip_suffix('m') {
+        (n, 60.0)
+    } else if let Some(n) = s.strip_suffix('h') {
+        (n, 3600.0)
+    } else {
+        (s, 1.0)
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: expected a duration such as 10s, 500ms or 2m"))?;
+    if !(v.is_finite() && v > 0.0 && v * scale < 1e9) {
+        return Err(format!("{s:?}: the duration must be positive"));
+    }
+    Ok(Duration::from_secs_f64(v * scale))
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let model = match &args.model {
+        Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
+        None => super::demo::fit_builtin(args.people, !args.clock.json)?,
+    };
+    let style = Style::from_weights(
+        &model,
+        args.geometry.as_deref(),
+        args.motion.as_deref(),
+        args.gamma,
+        args.tau,
+    )?;
+    // Check the clips against the model before anything opens.
+    let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
+    for clip in &args.play {
+        repertoire
+            .clip(clip)
+            .with_context(|| format!("--play {}", clip.expression))?;
+    }
+    let cfg = args
+        .clock
+        .config(args.fps, args.duration, "fapstream stream");
+    let registry = fapstream::link::registry();
+    let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &args.to, &cfg)?;
+    report_thread_setup(&pipeline);
+    if !args.play.is_empty() {
+        controller.play(&args.play)?;
+    }
+    let server = match args.control {
+        Some(addr) => {
+            let s = ControlServer::bind(addr, controller.clone())
+                .with_context(|| format!("--control {addr}"))?;
+            eprintln!(
+                "control: listening on {} (newline-delimited JSON)",
+                s.local_addr()
+            );
+            Some(s)
+        }
+        None => None,
+    };
+    let status = run_until_done(pipeline, || Some(controller.status()));
+    if let Some(s) = server {
+        s.shutdown();
+    }
+    print_summary(&status, args.clock.json)
+}
+
+/// The one log line when SCHED_FIFO was asked for and refused.
+pub fn report_thread_setup(pipeline: &Pipeline) {
+    if let Some(why) = pipeline.thread_setup().fifo_refused {
+        eprintln!("clock: {why}");
+    }
+}
+
+/// Waits for `pipeline` to end, stopping it on Ctrl-C, with a live status line on a
+/// terminal (`status` gives the figures, with the performer's when there is one).
+pub fn run_until_done(
+    pipeline: Pipeline,
+    status: impl Fn() -> Option<EngineStatus>,
+) -> EngineStatus {
+    let stop: StopHandle = pipeline.stop_handle();
+    let tty = std::io::stderr().is_terminal();
+    let mut last_line = Instant::now();
+    while pipeline.is_running() {
+        std::thread::sleep(Duration::from_millis(50));
+        if crate::stop_requested() && !stop.is_stopping() {
+            stop.stop();
+        }
+        if tty && last_line.elapsed() >= Duration::from_millis(500) {
+            last_line = Instant::now();
+            let s = status().unwrap_or_else(|| pipeline.status());
+            eprint!("\r\x1b[2K{}", status_line(&s));
+            let _ = std::io::stderr().flush();
+        }
+    }
+    if tty {
+        eprint!("\r\x1b[2K");
+    }
+    let performer = status().and_then(|s| s.performer);
+    let mut final_status = pipeline.wait();
+    final_status.performer = performer;
+    final_status
+}
+
+/// One line: rate, lateness, drops per sink.
+pub fn status_line(s: &EngineStatus) -> String {
+    let c = &s.clock;
+    let mut line = format!(
+        "{:.1} s  {:.1} Hz  late p50 {:.0} µs p99 {:.0} µs  skipped {}",
+        c.elapsed_s, c.measured_rate_hz, c.lateness.p50_us, c.lateness.p99_us, c.skipped
+    );
+    if let Some(p) = &s.performer {
+        line.push_str(&format!(
+            "  [{}]",
+            p.playing.as_deref().unwrap_or("neutral")
+        ));
+    }
+    for k in &s.sinks {
+        line.push_str(&format!(
+            "  | {} sent {} drop {}{}",
+            k.address,
+            k.sent,
+            k.drops(),
+            if k.connected { "" } else { " (down)" }
+        ));
+    }
+    line
+}
+
+/// Prints the end-of-run summary (text on stderr, or JSON on stdout).
+pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(s)?);
+        return Ok(());
+    }
+    let c = &s.clock;
+    println!(
+        "{} frames at {} Hz over {:.2} s ({:.2} Hz measured), {} ticks skipped",
+        c.ticks, c.rate_hz, c.elapsed_s, c.measured_rate_hz, c.skipped
+    );
+    println!(
+        "clock lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; work per tick p50 {:.1} µs, max {:.1} µs; timer slack {} ns, {}",
+        c.lateness.p50_us,
+        c.lateness.p99_us,
+        c.lateness.max_us,
+        c.work.p50_us,
+        c.work.max_us,
+        c.thread.timer_slack_ns,
+        if c.thread.fifo {
+            "SCHED_FIFO"
+        } else {
+            "normal priority"
+        }
+    );
+    for k in &s.sinks {
+        println!(
+            "  {:<28} sent {} (key {}), replaced {}, dropped {}, errors {}, reconnects {}, {} bytes{}",
+            k.address,
+            k.sent,
+            k.key_frames,
+            k.replaced_oldest,
+            k.rejected + k.dropped_at_sender,
+            k.errors,
+            k.reconnects,
+            k.bytes,
+            k.last_error
+                .as_deref()
+                .map(|e| format!("; last error: {e}"))
+                .unwrap_or_default()
+        );
+    }
+    Ok(())
+}

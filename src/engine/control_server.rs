@@ -1,0 +1,345 @@
+//! [`ControlServer`]: newline-delimited JSON over TCP in front of a [`Controller`].
+//!
+//! One request per line, one reply line per request (`docs/engine.md` documents every
+//! command and reply). The server owns its threads: one accepting, one per client (at most
+//! [`MAX_CLIENTS`]); they end when the server is shut down or dropped. Protection of the
+//! clock: a client's commands go through the [`Controller`] (bounded queue, `try_send`); a
+//! client is served at most [`MAX_REQUESTS_PER_SECOND`] requests per second (beyond that its
+//! reads wait, so a flood costs little CPU); a line longer than [`MAX_LINE`] is answered
+//! with an error and skipped up to its newline;
+//! replies are written with a [`WRITE_TIMEOUT`], and a client that does not read them is
+//! disconnected. None of this can delay a tick.
+
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::Relaxed};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use serde_json::{Map, Value, json};
+
+use super::clip::ClipSpec;
+use super::control::{Controller, DEFAULT_FADE};
+use super::performer::StyleChange;
+
+/// Longest request line accepted, bytes.
+pub const MAX_LINE: usize = 64 * 1024;
+/// Clients served at once; more are told so and closed.
+pub const MAX_CLIENTS: usize = 16;
+/// A reply that cannot be written within this time disconnects the client.
+pub const WRITE_TIMEOUT: Duration = Duration::from_secs(1);
+/// Requests one client may have answered per second; a faster client is read more slowly
+/// (TCP pushes back on it), so flooding the port costs the host little CPU.
+pub const MAX_REQUESTS_PER_SECOND: u32 = 200;
+/// How often blocked reads and the accept loop look at the shutdown flag.
+const POLL: Duration = Duration::from_millis(50);
+
+/// A running control port.
+pub struct ControlServer {
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    accept: Option<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for ControlServer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ControlServer")
+            .field("addr", &self.addr)
+            .finish()
+    }
+}
+
+impl ControlServer {
+    /// Listens on `addr` (give `127.0.0.1:PORT` unless other hosts must reach it; port 0
+    /// picks a free one) and serves `controller`.
+    pub fn bind(addr: SocketAddr, controller: Controller) -> std::io::Result<ControlServer> {
+        let listener = TcpListener::bind(addr)?;
+        listener.set_nonblocking(true)?;
+        let addr = listener.local_addr()?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let accept_stop = stop.clone();
+        let accept = std::thread::Builder::new()
+            .name("fapstream-ctl".into())
+            .spawn(move || accept_loop(listener, controller, &accept_stop))?;
+        Ok(ControlServer {
+            addr,
+            stop,
+            accept: Some(accept),
+        })
+    }
+
+    /// The address it listens on.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Stops accepting, disconnects every client and waits for the threads.
+    pub fn shutdown(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        self.stop.store(true, Relaxed);
+        if let Some(t) = self.accept.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for ControlServer {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+fn accept_loop(listener: TcpListener, controller: Controller, stop: &Arc<AtomicBool>) {
+    let clients = Arc::new(AtomicUsize::new(0));
+    let mut threads: Vec<JoinHandle<()>> = Vec::new();
+    while !stop.load(Relaxed) {
+        threads.retain(|t| !t.is_finished());
+        match listener.accept() {
+            Ok((mut stream, _)) => {
+                let _ = stream.set_nonblocking(false);
+                let _ = stream.set_write_timeout(Some(WRITE_TIMEOUT));
+                if clients.load(Relaxed) >= MAX_CLIENTS {
+                    let _ = write_reply(
+                        &mut stream,
+                        &error_reply(None, None, "too many control clients"),
+                    );
+                    continue;
+                }
+                clients.fetch_add(1, Relaxed);
+                let (c, s, n) = (controller.clone(), stop.clone(), clients.clone());
+                let spawned = std::thread::Builder::new()
+                    .name("fapstream-ctl-c".into())
+                    .spawn(move || {
+                        serve_client(stream, &c, &s);
+                        n.fetch_sub(1, Relaxed);
+                    });
+                match spawned {
+                    Ok(t) => threads.push(t),
+                    Err(_) => {
+                        clients.fetch_sub(1, Relaxed);
+                    }
+                }
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => std::thread::sleep(POLL),
+            Err(_) => std::thread::sleep(POLL),
+        }
+    }
+    for t in threads {
+        let _ = t.join();
+    }
+}
+
+fn write_reply(stream: &mut TcpStream, reply: &Value) -> std::io::Result<()> {
+    let mut line = serde_json::to_vec(reply).unwrap_or_else(|_| b"{\"ok\":false}".to_vec());
+    line.push(b'\n');
+    stream.write_all(&line)
+}
+
+fn serve_client(mut stream: TcpStream, controller: &Controller, stop: &AtomicBool) {
+    if stream.set_read_timeout(Some(POLL)).is_err() {
+        return;
+    }
+    let mut line: Vec<u8> = Vec::new();
+    let mut discarding = false;
+    let mut limiter = RateLimit::new(MAX_REQUESTS_PER_SECOND);
+    let mut chunk = [0u8; 4096];
+    while !stop.load(Relaxed) {
+        let n = match stream.read(&mut chunk) {
+            Ok(0) => return,
+            Ok(n) => n,
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => continue,
+            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+            Err(_) => return,
+        };
+        for &b in &chunk[..n] {
+            if b == b'\n' {
+                if discarding {
+                    discarding = false;
+                } else {
+                    limiter.wait_turn();
+                    let reply = handle_line(controller, &line);
+                    if write_reply(&mut stream, &reply).is_err() {
+                        return; // not reading its replies (write timeout) or gone
+                    }
+                }
+                line.clear();
+            } else if !discarding {
+                if line.len() >= MAX_LINE {
+                    let reply = error_reply(
+                        None,
+                        None,
+                        &format!("line longer than {MAX_LINE} bytes; ignored up to its newline"),
+                    );
+                    if write_reply(&mut stream, &reply).is_err() {
+                        return;
+                    }
+                    line.clear();
+                    discarding = true;
+                } else {
+                    line.push(b);
+                }
+            }
+        }
+    }
+}
+
+/// At most `per_second` turns per second, in windows of 100 ms.
+struct RateLimit {
+    per_window: u32,
+    used: u32,
+    window: std::time::Instant,
+}
+
+impl RateLimit {
+    fn new(per_second: u32) -> Self {
+        RateLimit {
+            per_window: (per_second / 10).max(1),
+            used: 0,
+            window: std::time::Instant::now(),
+        }
+    }
+
+    fn wait_turn(&mut self) {
+        const WINDOW: Duration = Duration::from_millis(100);
+        let elapsed = self.window.elapsed();
+        if elapsed >= WINDOW {
+            self.window = std::time::Instant::now();
+            self.used = 0;
+        } else if self.used >= self.per_window {
+            std::thread::sleep(WINDOW - elapsed);
+            self.window = std::time::Instant::now();
+            self.used = 0;
+        }
+        self.used += 1;
+    }
+}
+
+fn error_reply(id: Option<&Value>, cmd: Option<&str>, message: &str) -> Value {
+    let mut m = Map::new();
+    m.insert("ok".into(), Value::Bool(false));
+    if let Some(cmd) = cmd {
+        m.insert("cmd".into(), Value::String(cmd.into()));
+    }
+    if let Some(id) = id {
+        m.insert("id".into(), id.clone());
+    }
+    m.insert("error".into(), Value::String(message.into()));
+    Value::Object(m)
+}
+
+fn ok_reply(id: Option<&Value>, cmd: &str, extra: Value) -> Value {
+    let mut m = Map::new();
+    m.insert("ok".into(), Value::Bool(true));
+    m.insert("cmd".into(), Value::String(cmd.into()));
+    if let Some(id) = id {
+        m.insert("id".into(), id.clone());
+    }
+    if let Value::Object(extra) = extra {
+        m.extend(extra);
+    }
+    Value::Object(m)
+}
+
+/// Answers one request line (without its newline): the reply object.
+pub fn handle_line(controller: &Controller, line: &[u8]) -> Value {
+    let line = line.strip_suffix(b"\r").unwrap_or(line);
+    let mut obj = match serde_json::from_slice::<Value>(line) {
+        Ok(Value::Object(m)) => m,
+        Ok(_) => return error_reply(None, None, "expected a JSON object"),
+        Err(e) => return error_reply(None, None, &format!("malformed JSON: {e}")),
+    };
+    let id = obj.remove("id");
+    let cmd = match obj.remove("cmd") {
+        Some(Value::String(c)) => c,
+        Some(_) => return error_reply(id.as_ref(), None, "\"cmd\" must be a string"),
+        None => return error_reply(id.as_ref(), None, "missing \"cmd\""),
+    };
+    match run_command(controller, &cmd, obj) {
+        Ok(extra) => ok_reply(id.as_ref(), &cmd, extra),
+        Err(e) => error_reply(id.as_ref(), Some(&cmd), &e),
+    }
+}
+
+fn take_ms(obj: &mut Map<String, Value>) -> Result<Option<Duration>, String> {
+    match obj.remove("ms") {
+        None => Ok(None),
+        Some(v) => v
+            .as_u64()
+            .filter(|&ms| ms <= 60_000)
+            .map(|ms| Some(Duration::from_millis(ms)))
+            .ok_or_else(|| "\"ms\" must be whole milliseconds, 0..=60000".into()),
+    }
+}
+
+fn no_fields(obj: &Map<String, Value>, cmd: &str) -> Result<(), String> {
+    match obj.keys().next() {
+        Some(k) => Err(format!("{cmd} takes no field {k:?}")),
+        None => Ok(()),
+    }
+}
+
+fn run_command(
+    controller: &Controller,
+    cmd: &str,
+    mut obj: Map<String, Value>,
+) -> Result<Value, String> {
+    match cmd {
+        "play" => {
+            let queue = match obj.remove("queue") {
+                None => false,
+                Some(Value::Bool(b)) => b,
+                Some(_) => return Err("\"queue\" must be true or false".into()),
+            };
+            let clips: Vec<ClipSpec> = if let Some(list) = obj.remove("clips") {
+                no_fields(&obj, "play with \"clips\"")?;
+                serde_json::from_value(list).map_err(|e| format!("clips: {e}"))?
+            } else if let Some(clip) = obj.remove("clip") {
+                no_fields(&obj, "play with \"clip\"")?;
+                vec![serde_json::from_value(clip).map_err(|e| format!("clip: {e}"))?]
+            } else {
+                vec![serde_json::from_value(Value::Object(obj)).map_err(|e| format!("clip: {e}"))?]
+            };
+            let n = clips.len();
+            if queue {
+                controller.enqueue(&clips)
+            } else {
+                controller.play(&clips)
+            }
+            .map_err(|e| e.to_string())?;
+            Ok(json!({ "clips": n, "queued": queue }))
+        }
+        "stop" => {
+            no_fields(&obj, cmd)?;
+            controller.stop();
+            Ok(json!({}))
+        }
+        "neutral" => {
+            let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
+            no_fields(&obj, cmd)?;
+            controller.neutral(fade).map_err(|e| e.to_string())?;
+            Ok(json!({ "ms": fade.as_millis() as u64 }))
+        }
+        "set" => {
+            let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
+            let change: StyleChange =
+                serde_json::from_value(Value::Object(obj)).map_err(|e| format!("set: {e}"))?;
+            let style = controller.set(&change, fade).map_err(|e| e.to_string())?;
+            Ok(json!({ "gamma": style.gamma, "tau": style.tau, "ms": fade.as_millis() as u64 }))
+        }
+        "status" => {
+            no_fields(&obj, cmd)?;
+            let status = controller.status();
+            Ok(json!({
+                "status": serde_json::to_value(status).map_err(|e| e.to_string())?,
+                "expressions": controller.expressions(),
+            }))
+        }
+        other => Err(format!(
+            "unknown command {other:?} (play, stop, neutral, set, status)"
+        )),
+    }
+}

@@ -1,0 +1,99 @@
+//! The clock thread allocates nothing per tick, even while clips are played, interrupted,
+//! faded to neutral and the style is changed (all prepared by the controller's thread).
+//! Counted with this test binary's counting allocator on the clock thread only.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use fapstream::engine::{
+    ClipSpec, ClockConfig, Controller, EngineConfig, FrameSource, Performer, PerformerCommand,
+    Pipeline, StyleChange,
+};
+use fapstream::fap::FapValues;
+
+use crate::support::{repertoire, test_registry};
+use crate::{allocations, count_allocations_here};
+
+/// Forwards to a performer; switches allocation counting on for the clock thread once it
+/// is warm (after its first ticks).
+struct Counted {
+    inner: Performer,
+    ticks: u64,
+}
+
+impl FrameSource for Counted {
+    fn frame(&mut self, now_ns: u64, out: &mut FapValues) -> bool {
+        self.ticks += 1;
+        if self.ticks == 5 {
+            count_allocations_here(true);
+        }
+        self.inner.frame(now_ns, out);
+        true
+    }
+    fn command(&mut self, cmd: PerformerCommand, now_ns: u64) {
+        self.inner.apply(cmd, now_ns);
+    }
+    fn is_idle(&self) -> bool {
+        self.inner.is_idle()
+    }
+}
+
+#[test]
+fn the_clock_thread_does_not_allocate_per_tick() {
+    let rep = repertoire();
+    let performer = Performer::new(rep.stage().unwrap());
+    let state = performer.state();
+    let (registry, got, release) = test_registry();
+    let cfg = EngineConfig {
+        clock: ClockConfig {
+            realtime: false,
+            ..ClockConfig::at(200.0)
+        },
+        ..EngineConfig::default()
+    };
+    let source = Counted {
+        inner: performer,
+        ticks: 0,
+    };
+    let addresses = vec!["record".to_string(), "stall".to_string()];
+    let pipeline = Pipeline::start(Box::new(source), &registry, &addresses, &cfg).unwrap();
+    let controller: Controller = Controller::attach(&pipeline, rep, state);
+    std::thread::sleep(Duration::from_millis(100));
+    let before = allocations();
+    controller
+        .play(&[ClipSpec::parse("smile:ms=600,hold=200").unwrap()])
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    controller
+        .play(&[
+            ClipSpec::parse("surprise:ms=400,gamma=1.4").unwrap(),
+            ClipSpec::parse("anger:ms=300").unwrap(),
+        ])
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(150));
+    controller
+        .set(
+            &StyleChange {
+                tau: Some(1.5),
+                ..Default::default()
+            },
+            Duration::from_millis(100),
+        )
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(150));
+    controller.neutral(Duration::from_millis(100)).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let during = allocations() - before;
+    let status = controller.status();
+    controller.stop();
+    drop(release);
+    let _ = pipeline.wait();
+    assert!(status.clock.ticks > 150, "{:?}", status.clock);
+    assert_eq!(
+        during, 0,
+        "the clock thread allocated {during} times over {} ticks",
+        status.clock.ticks
+    );
+    assert!(!got.lock().unwrap().is_empty());
+    let _ = Arc::strong_count(&crate::support::model());
+}

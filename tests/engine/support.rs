@@ -1,0 +1,146 @@
+//! Shared fixtures: a model fitted once on the built-in face, and test sinks (one that
+//! records what it receives, one that never reads its channel).
+
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Receiver, RecvTimeoutError};
+use fapstream::engine::Repertoire;
+use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::extract::ExtractOptions;
+use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::sink::{
+    Address, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory, SinkRegistry,
+    StatsRecorder, StreamInfo,
+};
+
+/// The built-in face (4 people) fitted once per test binary.
+pub fn model() -> Arc<FaceModel> {
+    static MODEL: OnceLock<Arc<FaceModel>> = OnceLock::new();
+    MODEL
+        .get_or_init(|| {
+            let data = builtin::try_dataset(&BuiltinOptions {
+                people: 4,
+                ..Default::default()
+            })
+            .expect("built-in face");
+            Arc::new(FaceModel::fit(&data, &FitConfig::default()).expect("fit"))
+        })
+        .clone()
+}
+
+/// A repertoire over [`model`] in the mean style.
+pub fn repertoire() -> Repertoire {
+    let m = model();
+    let p = m.people().len();
+    Repertoire::new(m, Style::mean(p), ExtractOptions::default()).expect("repertoire")
+}
+
+/// Frames a `record` sink received, with their arrival times.
+pub type Received = Arc<Mutex<Vec<(Instant, OutFrame)>>>;
+
+struct RecordSink {
+    address: String,
+    got: Received,
+}
+
+impl Sink for RecordSink {
+    fn address(&self) -> &str {
+        &self.address
+    }
+    fn open(&mut self, _: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+        stats.set_connected(true);
+        Ok(())
+    }
+    fn run(self: Box<Self>, ctx: SinkContext) {
+        loop {
+            match ctx.frames.recv_timeout(Duration::from_millis(20)) {
+                Ok(f) => {
+                    ctx.stats.frame_in();
+                    ctx.stats.frame_sent(f.key_frame);
+                    self.got.lock().unwrap().push((Instant::now(), f));
+                }
+                Err(RecvTimeoutError::Disconnected) => return,
+                Err(RecvTimeoutError::Timeout) => {
+                    if let Ok(SinkControl::Shutdown) = ctx.control.try_recv() {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
+struct StallSink {
+    address: String,
+    release: Receiver<()>,
+}
+
+impl Sink for StallSink {
+    fn address(&self) -> &str {
+        &self.address
+    }
+    fn open(&mut self, _: &StreamInfo, _: &StatsRecorder) -> Result<(), SinkError> {
+        Ok(())
+    }
+    fn run(self: Box<Self>, _ctx: SinkContext) {
+        // Never reads a frame: blocks until the test releases it (or drops the sender).
+        let _ = self.release.recv();
+    }
+}
+
+struct Factory {
+    scheme: &'static str,
+    got: Received,
+    release: Receiver<()>,
+}
+
+impl SinkFactory for Factory {
+    fn scheme(&self) -> &'static str {
+        self.scheme
+    }
+    fn usage(&self) -> &'static str {
+        "test sink"
+    }
+    fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
+        let address = address.to_string();
+        Ok(match self.scheme {
+            "record" => Box::new(RecordSink {
+                address,
+                got: self.got.clone(),
+            }),
+            _ => Box::new(StallSink {
+                address,
+                release: self.release.clone(),
+            }),
+        })
+    }
+}
+
+/// A registry with `record` (frames into the returned list) and `stall` (never reads until
+/// the returned sender is dropped) sinks.
+pub fn test_registry() -> (SinkRegistry, Received, crossbeam_channel::Sender<()>) {
+    let got: Received = Arc::default();
+    let (release_tx, release) = crossbeam_channel::bounded(1);
+    let mut r = SinkRegistry::empty();
+    for scheme in ["record", "stall"] {
+        r.register(Box::new(Factory {
+            scheme,
+            got: got.clone(),
+            release: release.clone(),
+        }));
+    }
+    (r, got, release_tx)
+}
+
+/// Max over FAPs 3..=68 of |a - b| (absent FAPs count as 0).
+pub fn max_fap_step(a: &fapstream::fap::FapValues, b: &fapstream::fap::FapValues) -> i64 {
+    (3..=68)
+        .map(|n| {
+            let x = a.get(n).unwrap_or(0) as i64;
+            let y = b.get(n).unwrap_or(0) as i64;
+            (x - y).abs()
+        })
+        .max()
+        .unwrap_or(0)
+}
