@@ -17,6 +17,11 @@
 //! - [`engine`]: real time: a fixed-rate clock thread, a performer mixing expression clips
 //!   over the style's neutral face (feature-point fast path), a pipeline into per-sink
 //!   bounded channels, and live control (Rust API and JSON over TCP).
+//! - [`sink`]: where frames go, as the streaming pipeline sees it: [`sink::OutFrame`], the
+//!   [`sink::Sink`] worker interface, [`sink::SinkHandle`] and a registry keyed by address
+//!   scheme.
+//! - [`link`]: the protocol links (UDP, serial, CAN, loopback) with their session, and
+//!   `.fap`/`.fba` recordings, each a sink chosen by address.
 //! - [`heap`]: the process heap policy the binary applies (freed memory kept for reuse).
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
@@ -28,5 +33,7 @@ pub mod engine;
 pub mod face;
 pub mod fap;
 pub mod heap;
+pub mod link;
 pub mod model;
 pub mod render;
+pub mod sink;

@@ -42,6 +42,8 @@ enum Command {
     Stream(cli::stream::Args),
     /// Relays a recorded .fap or .fba file to sinks at its frame rate.
     Play(cli::play::Args),
+    /// Lists the serial ports and CAN interfaces a link address can name.
+    Ports(cli::ports::Args),
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -91,6 +93,7 @@ fn main() -> std::process::ExitCode {
         Command::Fap(c) => cli::fap::run(c),
         Command::Stream(a) => cli::stream::run(a),
         Command::Play(a) => cli::play::run(a),
+        Command::Ports(a) => cli::ports::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -9,6 +9,7 @@ pub mod fap_apply;
 pub mod fap_extract;
 pub mod fit_args;
 pub mod play;
+pub mod ports;
 pub mod render;
 pub mod stream;
 pub mod style_args;

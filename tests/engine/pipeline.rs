@@ -87,10 +87,17 @@ fn a_stalled_sink_stalls_nothing_else() {
     let mut last_key = 0;
     for (_, f) in &recorded {
         if f.key_frame {
-            assert!(f.tick == 0 || f.tick >= last_key + 50, "key frames {keys:?}");
+            assert!(
+                f.tick == 0 || f.tick >= last_key + 50,
+                "key frames {keys:?}"
+            );
             last_key = f.tick;
         } else {
-            assert!(f.tick < last_key + 50, "no key frame by tick {}: {keys:?}", f.tick);
+            assert!(
+                f.tick < last_key + 50,
+                "no key frame by tick {}: {keys:?}",
+                f.tick
+            );
         }
     }
 }
