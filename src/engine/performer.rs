@@ -161,7 +161,7 @@ impl Repertoire {
     fn stage_for(&self, style: &Style) -> Result<Stage, PerformerError> {
         let model = &self.model;
         let neutral = model.geometry(&style.alpha, style.gamma);
-        let mut opts = self.opts.clone();
+        let mut opts = self.opts;
         if opts.eye_centres == [None, None] {
             opts.eye_centres = eyeball_centres(&neutral, model.features(), model.topology());
         }

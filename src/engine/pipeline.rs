@@ -130,7 +130,7 @@ pub(crate) struct Shared {
 
 enum SinkSlot {
     Running(SinkHandle),
-    Finished(SinkStats),
+    Finished(Box<SinkStats>),
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -145,7 +145,7 @@ impl Shared {
             .map(|(lane, slot)| {
                 let stats = match slot {
                     SinkSlot::Running(h) => h.stats(),
-                    SinkSlot::Finished(s) => s.clone(),
+                    SinkSlot::Finished(s) => (**s).clone(),
                 };
                 SinkStatus::of(lane, &stats)
             })
@@ -343,7 +343,7 @@ impl Pipeline {
             let mut out = Vec::new();
             for (i, (_, slot)) in sinks.iter_mut().enumerate() {
                 if let SinkSlot::Running(_) = slot {
-                    let placeholder = SinkSlot::Finished(SinkStats::default());
+                    let placeholder = SinkSlot::Finished(Box::default());
                     if let SinkSlot::Running(h) = std::mem::replace(slot, placeholder) {
                         h.request_shutdown();
                         out.push((i, h));
@@ -354,7 +354,7 @@ impl Pipeline {
         };
         for (i, h) in running {
             let stats = h.shutdown();
-            lock(&self.shared.sinks)[i].1 = SinkSlot::Finished(stats);
+            lock(&self.shared.sinks)[i].1 = SinkSlot::Finished(Box::new(stats));
         }
     }
 }
