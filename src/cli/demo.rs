@@ -4,11 +4,11 @@
 //! intensity tau) through the feature-point fast path, extracts MPEG-4 FAPs frame by frame,
 //! checks a `.fap` text round trip, and then streams the frames for real: the engine's clock
 //! paces them at `--rate` into the link layer's sinks, a UDP socket on 127.0.0.1 (read by a
-//! receiver thread the demo starts) and a `.fap` recording in a temporary directory. It
-//! checks that the receiver decoded exactly the frames sent and that the recording reads
-//! back equal, prints the clock's lateness and each sink's counters, the link budgets of the
-//! largest frame, and drives a simulated head (the firmware's device core) with the frames
-//! the receiver decoded.
+//! receiver thread the demo starts), an in-process loopback link (read by its peer) and a
+//! `.fap` recording in a temporary directory. It checks that both receivers decoded exactly
+//! the frames sent and that the recording reads back equal, prints the clock's lateness and
+//! each sink's counters, the link budgets of the largest frame, and drives a simulated head
+//! (the firmware's device core) with the frames the loopback peer received.
 
 use std::net::UdpSocket;
 use std::path::PathBuf;
@@ -25,6 +25,7 @@ use fapstream::engine::{
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::extract::ExtractOptions;
 use fapstream::fap::text::{FapFile, WriteOptions, read_fap, read_fap_file, write_fap};
+use fapstream::link::loopback::LoopbackHub;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream_protocol::budget;
 use fapstream_protocol::device::{
@@ -201,21 +202,30 @@ impl UdpReceiver {
 pub struct Streamed {
     /// Every message the UDP receiver decoded (Hello, heartbeats, frames), in order.
     pub udp: Vec<Message>,
+    /// Every message the in-process loopback peer received, in order.
+    pub loopback: Vec<Message>,
     /// The frames the `.fap` recording holds.
     pub recorded: Vec<FapValues>,
     /// The engine's figures.
     pub status: EngineStatus,
 }
 
-/// Streams `frames` at `rate` Hz through the engine to a UDP receiver on 127.0.0.1
-/// (addressed to `head_id`) and to a `.fap` recording in a temporary directory.
+/// Streams `frames` at `rate` Hz through the engine to a UDP receiver on 127.0.0.1 and an
+/// in-process loopback peer (both addressed to `head_id`) and to a `.fap` recording in a
+/// temporary directory.
 pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Result<Streamed> {
     let receiver = UdpReceiver::start()?;
     let dir: PathBuf = std::env::temp_dir().join(format!("fapstream-demo-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let recording = dir.join("demo.fap");
+    let hub = LoopbackHub::new();
+    let peer = hub
+        .attach("default")
+        .map_err(|e| anyhow::anyhow!("loopback: {e}"))?;
+    let registry = fapstream::link::registry_with_loopback(hub);
     let addresses = vec![
         format!("udp://127.0.0.1:{}?head={head_id}&hb=0", receiver.port),
+        format!("loopback?head={head_id}&hb=0"),
         format!("file://{}", recording.display()),
     ];
     let cfg = EngineConfig {
@@ -225,16 +235,15 @@ pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Re
     };
     let source = FileSource::new(frames.to_vec(), f64::from(rate)).map_err(anyhow::Error::msg)?;
     let result = (|| {
-        let pipeline = Pipeline::start(
-            Box::new(source),
-            &fapstream::link::registry(),
-            &addresses,
-            &cfg,
-        )?;
+        let pipeline = Pipeline::start(Box::new(source), &registry, &addresses, &cfg)?;
         let status = pipeline.wait();
         // Let the last datagrams arrive before the receiver stops.
         std::thread::sleep(Duration::from_millis(50));
         let udp = receiver.finish()?;
+        let mut loopback = Vec::new();
+        while let Some(m) = peer.recv_message_timeout(Duration::from_millis(1)) {
+            loopback.push(m.map_err(|e| anyhow::anyhow!("loopback message: {e}"))?);
+        }
         let recorded = read_fap_file(&recording)
             .map_err(|e| anyhow::anyhow!("re-reading {}: {e}", recording.display()))?
             .file
@@ -244,6 +253,7 @@ pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Re
             .collect();
         Ok(Streamed {
             udp,
+            loopback,
             recorded,
             status,
         })
@@ -421,6 +431,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .all(|v| v.values.iter().all(|&x| x == 0)),
         "UDP: a frame after the stream was not neutral"
     );
+    let loop_frames = frame_values(&streamed.loopback);
+    ensure!(
+        loop_frames.len() >= values.len() && loop_frames[..values.len()] == values[..],
+        "loopback: the peer received {} frames, not the {} sent in order",
+        loop_frames.len(),
+        values.len()
+    );
     ensure!(
         streamed.recorded.len() >= values.len() && streamed.recorded[..values.len()] == values[..],
         ".fap recording: {} frames read back, not the {} sent",
@@ -436,8 +453,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for k in &streamed.status.sinks {
         let what = if k.address.starts_with("udp") {
             format!(
-                "{} frames decoded equal by the receiver (+{others} Hello/heartbeat)",
-                udp_frames.len()
+                "{} frames decoded equal by the receiver, then {} neutral at shutdown (+{others} Hello/heartbeat)",
+                values.len(),
+                udp_frames.len() - values.len()
+            )
+        } else if k.address.starts_with("loopback") {
+            format!(
+                "{} frames received equal by the in-process peer, {} neutral at shutdown",
+                values.len(),
+                loop_frames.len() - values.len()
             )
         } else {
             format!("{} frames read back equal", streamed.recorded.len())
@@ -457,8 +481,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_default();
     print_budgets(&largest)?;
 
+    // The simulated head runs on what the loopback peer received.
     let frames: Vec<Message> = streamed
-        .udp
+        .loopback
         .iter()
         .filter(|m| matches!(m.body, Body::FapFrame(_)))
         .take(values.len())
