@@ -23,7 +23,7 @@ use fapstream::engine::{
     ClockConfig, EngineConfig, EngineStatus, FileSource, ModelFapSource, Pipeline,
 };
 use fapstream::face::builtin::{self, BuiltinOptions};
-use fapstream::fap::extract::ExtractOptions;
+use fapstream::fap::ExtractOptions;
 use fapstream::fap::text::{FapFile, WriteOptions, read_fap, read_fap_file, write_fap};
 use fapstream::link::loopback::LoopbackHub;
 use fapstream::model::{FaceModel, FitConfig, Style};

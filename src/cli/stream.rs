@@ -16,7 +16,7 @@ use fapstream::engine::{
     ClipSpec, ClockConfig, ControlServer, EngineConfig, EngineStatus, Pipeline, Repertoire,
     StopHandle,
 };
-use fapstream::fap::extract::ExtractOptions;
+use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, Style};
 
 use super::style_args::parse_weights;

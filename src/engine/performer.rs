@@ -25,7 +25,7 @@ use fapstream_protocol::{FapMask, FapValues};
 
 use super::clip::{ClipSpec, ClipTiming};
 use super::timeline::Timeline;
-use crate::fap::extract::{ExtractError, ExtractOptions, FapExtractor, eyeball_centres};
+use crate::fap::{ExtractError, ExtractOptions, FapExtractor, eyeball_centres};
 use crate::model::{FaceModel, ModelError, Prepared, Style};
 
 /// Why a stage or a clip could not be prepared.
@@ -401,7 +401,7 @@ fn blend(old: &FapValues, new: &mut FapValues, a: f64) {
         } else {
             0.0
         };
-        new.values[n - 1] = crate::fap::extract::quantise(o + a * (v - o));
+        new.values[n - 1] = crate::fap::quantise(o + a * (v - o));
     }
     new.mask = mask;
 }

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::{Receiver, RecvTimeoutError};
 use fapstream::engine::Repertoire;
 use fapstream::face::builtin::{self, BuiltinOptions};
-use fapstream::fap::extract::ExtractOptions;
+use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sink::{
     Address, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory, SinkRegistry,
