@@ -18,6 +18,8 @@
 //!   feature-point fast path.
 //! - [`heap`]: the process heap policy the binary applies (freed memory kept for reuse).
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
+//! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
+//!   device core, and trials that measure what the head did.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
 //!   device firmware.
 
@@ -29,3 +31,4 @@ pub mod fap;
 pub mod heap;
 pub mod model;
 pub mod render;
+pub mod sim;

@@ -30,6 +30,32 @@ enum Command {
     /// MPEG-4 FAP files: inspect, convert, extract from faces, apply to faces.
     #[command(subcommand)]
     Fap(cli::fap::Command),
+    /// Runs a hardware-in-the-loop trial: a simulated head over a simulated faulty link.
+    Trial(cli::trial::Args),
+    /// Serves a simulated head on a real link (udp://, serial://, can://) for a real host.
+    Sim(cli::sim::Args),
+}
+
+/// Set by SIGINT (Ctrl-C) and SIGTERM once [`stop_flag`] installed the handler.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+#[cfg(target_os = "linux")]
+extern "C" fn on_stop_signal(_: libc::c_int) {
+    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Turns Ctrl-C and SIGTERM into a flag that long-running commands (`sim --listen`) poll, so
+/// they stop cleanly and print their summary. The binary's only signal handler; installed
+/// only for the commands that use it (the library installs none).
+fn stop_flag() -> &'static std::sync::atomic::AtomicBool {
+    #[cfg(target_os = "linux")]
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        let handler = on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        libc::signal(libc::SIGINT, handler);
+        libc::signal(libc::SIGTERM, handler);
+    }
+    &STOP
 }
 
 fn main() -> std::process::ExitCode {
@@ -45,6 +71,8 @@ fn main() -> std::process::ExitCode {
         Command::Synth(a) => cli::synth::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Fap(c) => cli::fap::run(c),
+        Command::Trial(a) => cli::trial::run(a),
+        Command::Sim(a) => cli::sim::run(a, stop_flag()),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

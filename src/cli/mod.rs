@@ -9,6 +9,8 @@ pub mod fap_apply;
 pub mod fap_extract;
 pub mod fit_args;
 pub mod render;
+pub mod sim;
 pub mod style_args;
 pub mod synth;
 pub mod train;
+pub mod trial;

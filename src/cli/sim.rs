@@ -1,0 +1,436 @@
+//! `fapstream sim --listen ADDR`: a simulated head on a real link, for a real host (another
+//! fapstream process, or firmware test tools) to talk to.
+//!
+//! The bridge reads the real link (a UDP socket, one end of a pty pair or any serial port, a
+//! SocketCAN interface), decodes with the protocol crate's receivers, and hands every message
+//! to a [`RealTimeSim`]: a simulated link (`--link`, perfect by default) in front of a
+//! simulated head running the firmware's device core. What the head sends back (its Hello
+//! in answer to the host's, Telemetry at the profile's rate) crosses the simulated return
+//! link and is written to the real link, to the address the host sent from. A status line
+//! is drawn on stderr when it is a terminal; the JSON (or text) summary is printed at the end
+//! (`--duration`, or Ctrl-C: the binary turns SIGINT/SIGTERM into a stop flag).
+
+use std::io::{IsTerminal, Read, Write};
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use fapstream::sim::link::spec::parse_duration_us;
+use fapstream::sim::{LinkSpec, Profile, RealTimeSim};
+use fapstream_protocol::can::{CanFrame as WireFrame, Segmenter, default_priority};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
+use fapstream_protocol::{CanKind, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, udp};
+use serde::Serialize;
+
+/// The profile used without `--profile`: the minimal 3-servo head.
+const DEFAULT_PROFILE: &str = include_str!("../../examples/heads/head3.toml");
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Where to listen: udp://HOST:PORT, serial:///dev/pts/N[?baud=115200], can://IFACE.
+    #[arg(long)]
+    pub listen: String,
+    /// The head's calibration profile (default: examples/heads/head3.toml, built in).
+    #[arg(long)]
+    pub profile: Option<PathBuf>,
+    /// Faults between the real link and the head, as for `trial --link` (default: none).
+    #[arg(long, default_value = "")]
+    pub link: String,
+    /// Stop after this long, e.g. 10s (default: run until Ctrl-C).
+    #[arg(long)]
+    pub duration: Option<String>,
+    /// Seed of the simulated link's random choices.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the summary at the end as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Where the bridge listens.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Listen {
+    /// A UDP socket bound to this address.
+    Udp(SocketAddr),
+    /// A serial device (a pty end or a real port) at `baud`.
+    Serial {
+        /// Device path.
+        path: String,
+        /// Baud rate.
+        baud: u32,
+    },
+    /// A SocketCAN interface.
+    Can(String),
+}
+
+/// Parses `udp://127.0.0.1:9000`, `serial:///dev/pts/3?baud=115200`, `can://vcan0`.
+pub fn parse_listen(s: &str) -> anyhow::Result<Listen> {
+    if let Some(rest) = s.strip_prefix("udp://") {
+        let addr: SocketAddr = rest.parse().with_context(|| {
+            format!("--listen {s}: {rest:?} is not HOST:PORT (e.g. 127.0.0.1:9000)")
+        })?;
+        return Ok(Listen::Udp(addr));
+    }
+    if let Some(rest) = s.strip_prefix("serial://") {
+        let (path, query) = rest.split_once('?').unwrap_or((rest, ""));
+        if path.is_empty() {
+            bail!("--listen {s}: no device path (e.g. serial:///dev/pts/3)");
+        }
+        let mut baud = 115_200;
+        for kv in query.split('&').filter(|q| !q.is_empty()) {
+            match kv.split_once('=') {
+                Some(("baud", v)) => {
+                    baud =
+                        v.parse().ok().filter(|&b| b > 0).with_context(|| {
+                            format!("--listen {s}: baud={v} is not a baud rate")
+                        })?;
+                }
+                _ => bail!("--listen {s}: unknown option {kv:?} (baud=N)"),
+            }
+        }
+        return Ok(Listen::Serial {
+            path: path.to_string(),
+            baud,
+        });
+    }
+    if let Some(iface) = s.strip_prefix("can://") {
+        if iface.is_empty() || iface.contains(['/', '?']) {
+            bail!("--listen {s}: expected can://IFACE (e.g. can://vcan0)");
+        }
+        return Ok(Listen::Can(iface.to_string()));
+    }
+    bail!("--listen {s}: use udp://HOST:PORT, serial:///dev/PATH or can://IFACE")
+}
+
+/// Counters of the real link.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RealLinkStats {
+    /// The address listened on.
+    pub listen: String,
+    /// Messages decoded from the real link.
+    pub messages_received: u64,
+    /// Frames, datagrams or transfers the real link's receiver rejected.
+    pub rejected: u64,
+    /// Messages written back to the real link.
+    pub messages_sent: u64,
+    /// Write errors on the real link.
+    pub write_errors: u64,
+    /// The last host address (UDP).
+    pub peer: Option<String>,
+}
+
+/// The summary printed at the end.
+#[derive(Serialize)]
+struct BridgeSummary {
+    real_link: RealLinkStats,
+    #[serde(flatten)]
+    sim: fapstream::sim::realtime::RealTimeSummary,
+}
+
+/// One real link end.
+enum Port {
+    Udp {
+        socket: UdpSocket,
+        peer: Option<SocketAddr>,
+    },
+    Serial {
+        port: Box<dyn serialport::SerialPort>,
+        rx: Box<SerialReceiver>,
+    },
+    Can {
+        socket: socketcan::CanFdSocket,
+        classic: Box<Reassembler<4>>,
+        fd: Box<Reassembler<4>>,
+        reply_kind: CanKind,
+    },
+}
+
+impl Port {
+    fn open(listen: &Listen) -> anyhow::Result<Port> {
+        Ok(match listen {
+            Listen::Udp(addr) => {
+                let socket =
+                    UdpSocket::bind(addr).with_context(|| format!("binding udp://{addr}"))?;
+                Port::Udp { socket, peer: None }
+            }
+            Listen::Serial { path, baud } => {
+                let port = serialport::new(path, *baud)
+                    .timeout(Duration::from_millis(5))
+                    .open()
+                    .with_context(|| format!("opening serial://{path}"))?;
+                Port::Serial {
+                    port,
+                    rx: Box::default(),
+                }
+            }
+            Listen::Can(iface) => {
+                use socketcan::Socket;
+                let socket = socketcan::CanFdSocket::open(iface)
+                    .with_context(|| format!("opening can://{iface} (is the interface up?)"))?;
+                Port::Can {
+                    socket,
+                    classic: Box::new(Reassembler::new(CanKind::Classic)),
+                    fd: Box::new(Reassembler::new(CanKind::Fd)),
+                    reply_kind: CanKind::Classic,
+                }
+            }
+        })
+    }
+
+    /// Waits up to `wait` for data and pushes every message decoded to `out`.
+    fn receive(
+        &mut self,
+        wait: Duration,
+        out: &mut Vec<Message>,
+        stats: &mut RealLinkStats,
+    ) -> anyhow::Result<()> {
+        let wait = wait.max(Duration::from_micros(200));
+        match self {
+            Port::Udp { socket, peer } => {
+                socket.set_read_timeout(Some(wait))?;
+                let mut buf = [0u8; udp::MAX_DATAGRAM_LEN + 1];
+                match socket.recv_from(&mut buf) {
+                    Ok((n, from)) => match udp::decode_datagram(&buf[..n]) {
+                        Ok(m) => {
+                            *peer = Some(from);
+                            stats.peer = Some(from.to_string());
+                            out.push(m);
+                        }
+                        Err(_) => stats.rejected += 1,
+                    },
+                    Err(e) if is_timeout(&e) => {}
+                    Err(e) => return Err(e).context("receiving a datagram"),
+                }
+            }
+            Port::Serial { port, rx } => {
+                port.set_timeout(wait)?;
+                let mut buf = [0u8; 512];
+                match port.read(&mut buf) {
+                    Ok(n) => {
+                        let mut rest = &buf[..n];
+                        while !rest.is_empty() {
+                            let (used, got) = rx.feed(rest);
+                            match got {
+                                Some(Ok(m)) => out.push(m),
+                                Some(Err(_)) => stats.rejected += 1,
+                                None => {}
+                            }
+                            rest = &rest[used.max(1).min(rest.len())..];
+                        }
+                    }
+                    Err(e) if is_timeout(&e) => {}
+                    Err(e) => return Err(e).context("reading the serial port"),
+                }
+            }
+            Port::Can {
+                socket,
+                classic,
+                fd,
+                reply_kind,
+            } => {
+                use socketcan::{CanAnyFrame, EmbeddedFrame, Socket};
+                socket.set_read_timeout(wait)?;
+                match socket.read_frame() {
+                    Ok(frame) => {
+                        let (id, data, kind) = match &frame {
+                            CanAnyFrame::Normal(f) => {
+                                (raw_id(f.id()), f.data().to_vec(), CanKind::Classic)
+                            }
+                            CanAnyFrame::Fd(f) => (raw_id(f.id()), f.data().to_vec(), CanKind::Fd),
+                            _ => return Ok(()),
+                        };
+                        let Some(wire) = WireFrame::new(id, &data) else {
+                            stats.rejected += 1;
+                            return Ok(());
+                        };
+                        let rx = if kind == CanKind::Fd { fd } else { classic };
+                        match rx.push(&wire) {
+                            Some(Ok(m)) => {
+                                *reply_kind = kind;
+                                out.push(m);
+                            }
+                            Some(Err(_)) => stats.rejected += 1,
+                            None => {}
+                        }
+                    }
+                    Err(e) if is_timeout(&e) => {}
+                    Err(e) => return Err(e).context("reading the CAN socket"),
+                }
+            }
+        }
+        stats.messages_received += out.len() as u64;
+        Ok(())
+    }
+
+    /// Writes one message to the real link (to the last host address for UDP).
+    fn send(&mut self, m: &Message, stats: &mut RealLinkStats) {
+        let ok = match self {
+            Port::Udp { socket, peer } => match peer {
+                Some(to) => {
+                    let mut buf = [0u8; MAX_MESSAGE_LEN];
+                    udp::encode_datagram(m, &mut buf)
+                        .ok()
+                        .is_some_and(|n| socket.send_to(&buf[..n], *to).is_ok())
+                }
+                None => return,
+            },
+            Port::Serial { port, .. } => {
+                let mut buf = [0u8; MAX_FRAME_LEN];
+                encode_frame(m, &mut buf)
+                    .ok()
+                    .is_some_and(|n| port.write_all(&buf[..n]).is_ok())
+            }
+            Port::Can {
+                socket, reply_kind, ..
+            } => {
+                use socketcan::{EmbeddedFrame, ExtendedId, Socket};
+                let mut buf = [0u8; MAX_MESSAGE_LEN];
+                let Ok(n) = m.encode(&mut buf) else {
+                    stats.write_errors += 1;
+                    return;
+                };
+                let Ok(seg) = Segmenter::new(&buf[..n], default_priority(&m.body), *reply_kind)
+                else {
+                    stats.write_errors += 1;
+                    return;
+                };
+                let mut ok = true;
+                for f in seg {
+                    let Some(id) = ExtendedId::new(f.id) else {
+                        ok = false;
+                        break;
+                    };
+                    let sent = match reply_kind {
+                        CanKind::Classic => socketcan::CanFrame::new(id, f.data())
+                            .is_some_and(|fr| socket.write_frame(&fr).is_ok()),
+                        CanKind::Fd => socketcan::CanFdFrame::new(id, f.data())
+                            .is_some_and(|fr| socket.write_frame(&fr).is_ok()),
+                    };
+                    ok &= sent;
+                }
+                ok
+            }
+        };
+        if ok {
+            stats.messages_sent += 1;
+        } else {
+            stats.write_errors += 1;
+        }
+    }
+}
+
+fn raw_id(id: socketcan::Id) -> u32 {
+    match id {
+        socketcan::Id::Extended(e) => e.as_raw(),
+        socketcan::Id::Standard(s) => u32::from(s.as_raw()),
+    }
+}
+
+fn is_timeout(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
+    )
+}
+
+/// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
+pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
+    let listen = parse_listen(&args.listen)?;
+    let spec = LinkSpec::parse(&args.link)?;
+    let resolve = super::trial::fap_by_name;
+    let profile = match &args.profile {
+        Some(p) => Profile::load(p, &resolve)?,
+        None => Profile::parse(
+            DEFAULT_PROFILE,
+            "examples/heads/head3.toml (built in)",
+            &resolve,
+        )?,
+    };
+    let duration = match &args.duration {
+        Some(d) => Some(Duration::from_micros(
+            parse_duration_us("--duration", d).map_err(|e| anyhow::anyhow!(e.message))?,
+        )),
+        None => None,
+    };
+    let mut port = Port::open(&listen)?;
+    let mut sim = RealTimeSim::new(profile, spec, args.seed)?;
+    let mut stats = RealLinkStats {
+        listen: args.listen.clone(),
+        ..RealLinkStats::default()
+    };
+    let status = std::io::stderr().is_terminal();
+    let start = Instant::now();
+    let mut last_status = Instant::now();
+    let mut incoming = Vec::new();
+    let mut outgoing = Vec::new();
+    eprintln!(
+        "sim: head {:?} (id {}, {} channels) listening on {}",
+        sim.head().profile().name,
+        sim.head().profile().head_id,
+        sim.head().profile().channels.len(),
+        args.listen
+    );
+    while !stop.load(Ordering::Relaxed) && duration.is_none_or(|d| start.elapsed() < d) {
+        let now = sim.now_us();
+        let wait =
+            Duration::from_micros(sim.next_wakeup_us().saturating_sub(now).clamp(200, 20_000));
+        incoming.clear();
+        port.receive(wait, &mut incoming, &mut stats)?;
+        for m in &incoming {
+            // A message the simulated link cannot encode was valid on the real one; it
+            // cannot fail, and is dropped if it did.
+            let _ = sim.send_to_head(m);
+        }
+        outgoing.clear();
+        sim.poll(&mut outgoing);
+        for m in &outgoing {
+            port.send(m, &mut stats);
+        }
+        if status && last_status.elapsed() >= Duration::from_millis(250) {
+            last_status = Instant::now();
+            let s = sim.summary();
+            eprint!(
+                "\r\x1b[2K{:7.1} s  in {}  applied {}  rejected {}  watchdog {}  mode {}  telemetry {}",
+                s.elapsed_ms / 1e3,
+                stats.messages_received,
+                s.frames_applied,
+                s.frames_corrupted_detected + stats.rejected,
+                s.watchdog_trips,
+                s.mode,
+                s.telemetry_sent
+            );
+            let _ = std::io::stderr().flush();
+        }
+    }
+    if status {
+        eprintln!();
+    }
+    let summary = BridgeSummary {
+        real_link: stats,
+        sim: sim.summary(),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        let s = &summary.sim;
+        println!(
+            "sim: {:.1} s, {} messages in ({} frames), {} applied, {} rejected by the head, {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent",
+            s.elapsed_ms / 1e3,
+            summary.real_link.messages_received,
+            s.frames_in,
+            s.frames_applied,
+            s.frames_corrupted_detected,
+            s.frames_corrupted_applied,
+            s.frames_stale_applied,
+            s.watchdog_trips,
+            s.hellos_answered,
+            s.telemetry_sent
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,153 @@
+//! Real framing for the simulated link: messages become the units a real link carries
+//! (COBS serial frames, datagrams, CAN frames), each with its exact size and time on the wire,
+//! and a [`Decoder`] (the protocol crate's own receivers) turns delivered units back into
+//! messages or typed errors.
+
+use fapstream_protocol::budget;
+use fapstream_protocol::can::{CanFrame, Segmenter, default_priority};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
+use fapstream_protocol::{
+    CanKind, Error, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, udp,
+};
+
+use super::spec::Transport;
+
+/// Ethernet II (preamble 8, header 14, FCS 4, inter-frame gap 12), IPv4 (20) and UDP (8)
+/// bytes around every datagram, counted when a datagram link has a bit rate.
+pub const DATAGRAM_OVERHEAD_BYTES: usize = 38 + 20 + 8;
+
+/// What one link unit carries.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Payload {
+    /// Serial bytes (one COBS frame and its delimiter) or one datagram.
+    Bytes(Vec<u8>),
+    /// One CAN frame.
+    Can(CanFrame),
+}
+
+/// One unit on the wire: a serial frame, a datagram or a CAN frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unit {
+    /// The bytes (or frame) as sent.
+    pub payload: Payload,
+    /// Time on the wire, µs.
+    pub wire_us: f64,
+    /// Bits on the wire, framing overhead included.
+    pub wire_bits: u64,
+}
+
+/// Encodes `msg` into the units `transport` carries. `leading_delimiter` prepends the `0x00` a
+/// serial sender writes before its first frame.
+pub fn encode_units(
+    msg: &Message,
+    transport: Transport,
+    leading_delimiter: bool,
+) -> Result<Vec<Unit>, Error> {
+    match transport {
+        Transport::Serial { baud } => {
+            let mut framed = [0u8; MAX_FRAME_LEN + 1];
+            let start = usize::from(leading_delimiter);
+            let n = encode_frame(msg, &mut framed[start..])?;
+            let bytes = framed[..start + n].to_vec();
+            let cost = budget::serial(bytes.len(), baud.min(u64::from(u32::MAX)) as u32);
+            Ok(vec![Unit {
+                wire_bits: 10 * bytes.len() as u64,
+                payload: Payload::Bytes(bytes),
+                wire_us: cost.wire_time_us,
+            }])
+        }
+        Transport::Datagram { bitrate } => {
+            let mut buf = [0u8; MAX_MESSAGE_LEN];
+            let n = udp::encode_datagram(msg, &mut buf)?;
+            let bits = 8 * (n + DATAGRAM_OVERHEAD_BYTES) as u64;
+            Ok(vec![Unit {
+                payload: Payload::Bytes(buf[..n].to_vec()),
+                wire_us: bitrate.map_or(0.0, |b| bits as f64 * 1e6 / b as f64),
+                wire_bits: bits,
+            }])
+        }
+        Transport::Can {
+            kind,
+            bitrate,
+            data_bitrate,
+        } => {
+            let mut buf = [0u8; MAX_MESSAGE_LEN];
+            let n = msg.encode(&mut buf)?;
+            let seg = Segmenter::new(&buf[..n], default_priority(&msg.body), kind)?;
+            Ok(seg
+                .map(|frame| {
+                    let (bits, wire_us) =
+                        can_frame_cost(kind, frame.data().len(), bitrate, data_bitrate);
+                    Unit {
+                        payload: Payload::Can(frame),
+                        wire_us,
+                        wire_bits: bits,
+                    }
+                })
+                .collect())
+        }
+    }
+}
+
+/// Bits and µs of one CAN frame with `len` data bytes, worst-case bit stuffing
+/// (the rule of `PROTOCOL.md` §8, so the rates match its table).
+pub fn can_frame_cost(kind: CanKind, len: usize, bitrate: u64, data_bitrate: u64) -> (u64, f64) {
+    match kind {
+        CanKind::Classic => {
+            let bits = budget::classic_frame_bits(len) as u64;
+            (bits, bits as f64 * 1e6 / bitrate as f64)
+        }
+        CanKind::Fd => {
+            let (nominal, data) = budget::fd_frame_bits(len);
+            let us =
+                nominal as f64 * 1e6 / bitrate as f64 + data as f64 * 1e6 / data_bitrate as f64;
+            ((nominal + data) as u64, us)
+        }
+    }
+}
+
+/// The receiving side of a simulated link: the protocol crate's receiver for the transport.
+#[derive(Clone, Debug)]
+pub enum Decoder {
+    /// COBS stream decoding with resynchronisation at `0x00`.
+    Serial(Box<SerialReceiver>),
+    /// One message per datagram.
+    Datagram,
+    /// CAN reassembly, four transfers in progress at most.
+    Can(Box<Reassembler<4>>),
+}
+
+impl Decoder {
+    /// A decoder for `transport`.
+    pub fn new(transport: Transport) -> Decoder {
+        match transport {
+            Transport::Serial { .. } => Decoder::Serial(Box::default()),
+            Transport::Datagram { .. } => Decoder::Datagram,
+            Transport::Can { kind, .. } => Decoder::Can(Box::new(Reassembler::new(kind))),
+        }
+    }
+
+    /// Feeds one delivered unit; every message or error it completes is pushed to `out`.
+    pub fn push(&mut self, payload: &Payload, out: &mut Vec<Result<Message, Error>>) {
+        match (self, payload) {
+            (Decoder::Serial(rx), Payload::Bytes(bytes)) => {
+                let mut rest = &bytes[..];
+                while !rest.is_empty() {
+                    let (used, got) = rx.feed(rest);
+                    if let Some(r) = got {
+                        out.push(r);
+                    }
+                    rest = &rest[used.max(1).min(rest.len())..];
+                }
+            }
+            (Decoder::Datagram, Payload::Bytes(bytes)) => out.push(udp::decode_datagram(bytes)),
+            (Decoder::Can(rx), Payload::Can(frame)) => {
+                if let Some(r) = rx.push(frame) {
+                    out.push(r);
+                }
+            }
+            // A unit of another transport cannot reach this decoder (one link, one transport).
+            _ => out.push(Err(Error::BadLength)),
+        }
+    }
+}

@@ -1,0 +1,28 @@
+//! Hardware-in-the-loop simulation: a link that misbehaves the way real ones do and a head
+//! that runs exactly the firmware's device core.
+//!
+//! - [`link`]: [`SimLink`], one direction of a simulated link (bandwidth with real framing
+//!   overhead, latency, jitter, loss, bit errors, duplication, reordering, scheduled
+//!   disconnects), seeded and reproducible, in virtual or real time; [`LinkSpec`] and its
+//!   parser (`baud=115200,loss=0.2,ber=1e-4,drop_at=5s,restore_at=7s`).
+//! - [`head`]: [`SimHead`], the device core of `fapstream_protocol::device` behind the link's
+//!   real receiver, with servo dynamics and Telemetry; [`Profile`], the TOML calibration.
+//! - [`trial`]: [`run_trial`], a host streaming FapFrames to a head in virtual time, and the
+//!   [`TrialSummary`] of what happened, corrupted and stale frames measured against the
+//!   sender's ledger.
+//! - [`plot`]: the trial's positions over time as a PNG.
+//! - [`realtime`]: [`RealTimeSim`], the same link and head driven by a monotonic clock (the
+//!   `loopback` link and the `sim --listen` bridge).
+//!
+//! This module depends only on `fapstream-protocol`: frames come from the caller.
+
+pub mod head;
+pub mod link;
+pub mod plot;
+pub mod realtime;
+pub mod trial;
+
+pub use head::{Profile, ProfileError, SimHead};
+pub use link::{LinkSpec, SimLink, SpecError};
+pub use realtime::RealTimeSim;
+pub use trial::{TrialConfig, TrialReport, TrialSummary, run_trial};

@@ -1,0 +1,236 @@
+//! [`RealTimeSim`]: a simulated link pair and a [`SimHead`] driven by a monotonic clock, for
+//! hosts that run in real time (the `loopback` link, the `sim --listen` bridge).
+//!
+//! The host side hands it messages ([`RealTimeSim::send_to_head`]); they cross the simulated
+//! link to the head, whose replies (its Hello, Telemetry) cross the simulated return link and
+//! come out of [`RealTimeSim::poll`] as decoded messages. The caller owns the thread: it calls
+//! `poll` at least as often as [`RealTimeSim::next_wakeup_us`] says. The `_at` variants take
+//! the time explicitly, so the same code runs in virtual time in tests.
+
+use std::time::Instant;
+
+use fapstream_protocol::device::ApplyOutcome;
+use fapstream_protocol::device_map::Handled;
+use fapstream_protocol::{Body, Error, Message};
+use serde::Serialize;
+
+use super::head::{HeadEvent, Profile, ProfileError, Rejections, SERVO_STEP_US, SimHead};
+use super::link::{Decoder, Delivery, LinkSpec, LinkStats, SendOutcome, SimLink};
+use super::trial::LatencyMs;
+use super::trial::ledger::{Ledger, Verdict};
+
+/// What a real-time session did so far (the `sim --listen` JSON summary).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RealTimeSummary {
+    /// Profile name.
+    pub profile: String,
+    /// The simulated link.
+    pub link: String,
+    /// Time since the start, ms.
+    pub elapsed_ms: f64,
+    /// Messages the host handed in.
+    pub messages_in: u64,
+    /// Of them, FapFrames.
+    pub frames_in: u64,
+    /// FapFrames the device core applied.
+    pub frames_applied: u64,
+    /// Frames the head's receiver rejected.
+    pub frames_corrupted_detected: u64,
+    /// The rejections by cause.
+    pub rejections: Rejections,
+    /// Applied frames that differ from what the host handed in under their number. Measured.
+    pub frames_corrupted_applied: u64,
+    /// Applied frames not newer than the previously applied one in hand-in order. Measured.
+    pub frames_stale_applied: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Host Hellos the head answered.
+    pub hellos_answered: u64,
+    /// Telemetry messages the head sent.
+    pub telemetry_sent: u64,
+    /// Messages that reached the host intact.
+    pub messages_out: u64,
+    /// Head mode now (0 idle, 1 following, 2 watchdog, 3 parked, 4 emergency stop).
+    pub mode: u8,
+    /// Commanded positions now.
+    pub commanded: Vec<f32>,
+    /// Latency from hand-in to application.
+    pub latency_ms: LatencyMs,
+    /// Host to head counters.
+    pub link_to_head: LinkStats,
+    /// Head to host counters.
+    pub link_to_host: LinkStats,
+}
+
+/// A simulated link pair and head on a clock (see the module docs).
+#[derive(Debug)]
+pub struct RealTimeSim {
+    start: Instant,
+    down: SimLink,
+    up: SimLink,
+    head: SimHead,
+    host_rx: Decoder,
+    ledger: Ledger,
+    last_applied_index: Option<u64>,
+    latencies: Vec<u64>,
+    summary: RealTimeSummary,
+    last_us: u64,
+    deliveries: Vec<Delivery>,
+    events: Vec<HeadEvent>,
+    replies: Vec<Message>,
+    decoded: Vec<Result<Message, Error>>,
+    outbox: Vec<Message>,
+}
+
+impl RealTimeSim {
+    /// A head for `profile` behind `spec` (both directions), seeded with `seed`; its clock
+    /// starts now.
+    pub fn new(profile: Profile, spec: LinkSpec, seed: u64) -> Result<RealTimeSim, ProfileError> {
+        let transport = spec.transport;
+        let summary = RealTimeSummary {
+            profile: profile.name.clone(),
+            link: spec.to_string(),
+            ..RealTimeSummary::default()
+        };
+        Ok(RealTimeSim {
+            start: Instant::now(),
+            down: SimLink::new(spec.clone(), seed, 1),
+            up: SimLink::new(spec, seed, 2),
+            head: SimHead::new(profile, transport)?,
+            host_rx: Decoder::new(transport),
+            ledger: Ledger::default(),
+            last_applied_index: None,
+            latencies: Vec::new(),
+            summary,
+            last_us: 0,
+            deliveries: Vec::new(),
+            events: Vec::new(),
+            replies: Vec::new(),
+            decoded: Vec::new(),
+            outbox: Vec::new(),
+        })
+    }
+
+    /// µs since the start on the monotonic clock (never less than the last time used).
+    pub fn now_us(&self) -> u64 {
+        (self.start.elapsed().as_micros() as u64).max(self.last_us)
+    }
+
+    /// The head.
+    pub fn head(&self) -> &SimHead {
+        &self.head
+    }
+
+    /// Hands a host message to the link now.
+    pub fn send_to_head(&mut self, msg: &Message) -> Result<SendOutcome, Error> {
+        let now = self.now_us();
+        self.send_to_head_at(msg, now)
+    }
+
+    /// Hands a host message to the link at `t_us` (not before the last call's time).
+    pub fn send_to_head_at(&mut self, msg: &Message, t_us: u64) -> Result<SendOutcome, Error> {
+        let t = t_us.max(self.last_us);
+        self.advance_to(t);
+        self.summary.messages_in += 1;
+        if matches!(msg.body, Body::FapFrame(_)) {
+            self.summary.frames_in += 1;
+        }
+        self.ledger.record(msg, t);
+        self.down.send(msg, t)
+    }
+
+    /// Advances everything to now; messages that reached the host are pushed to `out`.
+    pub fn poll(&mut self, out: &mut Vec<Message>) {
+        let now = self.now_us();
+        self.poll_at(now, out);
+    }
+
+    /// Advances everything to `t_us`; messages that reached the host are pushed to `out`.
+    pub fn poll_at(&mut self, t_us: u64, out: &mut Vec<Message>) {
+        self.advance_to(t_us);
+        out.append(&mut self.outbox);
+    }
+
+    /// Advances everything to `t_us`, keeping what reaches the host for the next poll.
+    fn advance_to(&mut self, t_us: u64) {
+        let t = t_us.max(self.last_us);
+        self.last_us = t;
+        self.deliveries.clear();
+        self.down.poll(t, &mut self.deliveries);
+        self.events.clear();
+        for d in &self.deliveries {
+            self.head.receive(d, &mut self.events, &mut self.replies);
+        }
+        self.head.advance(t, &mut self.replies);
+        for ev in &self.events {
+            let HeadEvent::Decoded {
+                message,
+                handled,
+                at_us,
+            } = ev
+            else {
+                continue;
+            };
+            if *handled == Handled::Hello {
+                self.summary.hellos_answered += 1;
+            }
+            if *handled != Handled::Frame(ApplyOutcome::Applied) {
+                continue;
+            }
+            match self.ledger.check(message) {
+                Verdict::Corrupted => self.summary.frames_corrupted_applied += 1,
+                Verdict::Genuine { index, sent_us } => {
+                    if self.last_applied_index.is_some_and(|last| index <= last) {
+                        self.summary.frames_stale_applied += 1;
+                    }
+                    self.last_applied_index = Some(index);
+                    if self.latencies.len() < 1_000_000 {
+                        self.latencies.push(at_us.saturating_sub(sent_us));
+                    }
+                }
+            }
+        }
+        for r in self.replies.drain(..) {
+            // Replies are built by the head from valid values; encoding cannot fail.
+            let _ = self.up.send(&r, t);
+        }
+        self.deliveries.clear();
+        self.up.poll(t, &mut self.deliveries);
+        for d in &self.deliveries {
+            self.decoded.clear();
+            self.host_rx.push(&d.payload, &mut self.decoded);
+            for m in self.decoded.drain(..).flatten() {
+                self.summary.messages_out += 1;
+                self.outbox.push(m);
+            }
+        }
+    }
+
+    /// When `poll` should run next, µs on this clock: the next arrival or transmission on
+    /// either link, and at least every servo step.
+    pub fn next_wakeup_us(&self) -> u64 {
+        let step = self.last_us + SERVO_STEP_US;
+        [self.down.next_event_us(), self.up.next_event_us()]
+            .into_iter()
+            .flatten()
+            .fold(step, u64::min)
+    }
+
+    /// The figures so far.
+    pub fn summary(&self) -> RealTimeSummary {
+        let mut s = self.summary.clone();
+        let counters = self.head.core().counters();
+        s.elapsed_ms = self.last_us as f64 / 1e3;
+        s.frames_applied = u64::from(counters.frames_applied);
+        s.watchdog_trips = u64::from(counters.watchdog_trips);
+        s.rejections = self.head.rejections();
+        s.frames_corrupted_detected = s.rejections.total();
+        s.telemetry_sent = self.head.telemetry_sent();
+        s.mode = self.head.mode().as_u8();
+        s.commanded = self.head.commanded().collect();
+        s.latency_ms = LatencyMs::from_samples(&mut self.latencies.clone());
+        s.link_to_head = self.down.stats();
+        s.link_to_host = self.up.stats();
+        s
+    }
+}

@@ -1,0 +1,13 @@
+//! The simulator layer: the simulated link, the simulated head and its profiles, trials in
+//! virtual time, the `trial` command and the `sim --listen` bridge.
+
+#[path = "../cli_support/mod.rs"]
+mod cli_support;
+
+mod bridge;
+mod common;
+mod link_model;
+mod profiles;
+mod spec_parser;
+mod trial_cli;
+mod trials;
