@@ -129,17 +129,6 @@ pub fn render_rgb(
             let mut chart = builder
                 .build_cartesian_2d(0f64..t_end, y0..y1)
                 .map_err(draw_err)?;
-            for &(a, b) in &trace.outages {
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(a, y0), (b, y1)],
-                        RGBColor(225, 225, 225).filled(),
-                    )))
-                    .map_err(draw_err)?;
-                chart
-                    .draw_series(LineSeries::new([(a, y0), (a, y1)], BLACK.stroke_width(1)))
-                    .map_err(draw_err)?;
-            }
             if labels {
                 chart
                     .configure_mesh()
@@ -148,6 +137,7 @@ pub fn render_rgb(
                     .light_line_style(WHITE)
                     .label_style(("sans-serif", 11))
                     .x_label_formatter(&|x| format!("{:.0} s", x / 1000.0))
+                    .y_label_formatter(&|y| format!("{y:.0}"))
                     .draw()
                     .map_err(draw_err)?;
             } else {
@@ -157,6 +147,20 @@ pub fn render_rgb(
                     BLACK.stroke_width(1),
                 ))
                 .map_err(draw_err)?;
+            }
+            for &(a, b) in &trace.outages {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(a, y0), (b, y1)],
+                        RGBColor(225, 225, 225).filled(),
+                    )))
+                    .map_err(draw_err)?;
+                chart
+                    .draw_series(LineSeries::new(
+                        [(a, y0), (a, y1)],
+                        RGBColor(60, 60, 60).stroke_width(2),
+                    ))
+                    .map_err(draw_err)?;
             }
             let neutral_line = [(0.0, f64::from(neutral)), (t_end, f64::from(neutral))];
             chart
