@@ -1,10 +1,10 @@
 //! Sequence numbers through the device core: wrap-around, duplicates, stale frames, gaps.
 
 use fapstream_protocol::FapValues;
-use fapstream_protocol::device::sequence::{SeqOrder, compare, is_newer};
 use fapstream_protocol::device::{
     ApplyOutcome, ChannelConfig, Counters, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
 };
+use fapstream_protocol::message::{SeqOrder, seq_newer, seq_order};
 
 fn head() -> Head<4> {
     let channel = ChannelConfig::new(
@@ -45,21 +45,21 @@ fn invariant(c: &Counters) {
 
 #[test]
 fn serial_number_arithmetic() {
-    assert!(is_newer(0, 65535));
-    assert!(is_newer(1, 65535));
-    assert!(is_newer(100, 65500));
-    assert!(!is_newer(65535, 0));
-    assert!(!is_newer(65500, 100));
-    assert_eq!(compare(42, 42), SeqOrder::Duplicate);
-    assert_eq!(compare(32767, 0), SeqOrder::Newer { skipped: 32766 });
+    assert!(seq_newer(0, 65535));
+    assert!(seq_newer(1, 65535));
+    assert!(seq_newer(100, 65500));
+    assert!(!seq_newer(65535, 0));
+    assert!(!seq_newer(65500, 100));
+    assert_eq!(seq_order(42, 42), SeqOrder::Duplicate);
+    assert_eq!(seq_order(32767, 0), SeqOrder::Newer { skipped: 32766 });
     // Exactly half-way is ambiguous: treated as older, never applied.
-    assert_eq!(compare(32768, 0), SeqOrder::Older);
-    assert_eq!(compare(0, 32768), SeqOrder::Older);
+    assert_eq!(seq_order(32768, 0), SeqOrder::Older);
+    assert_eq!(seq_order(0, 32768), SeqOrder::Older);
     for last in [0u16, 1, 1000, 32767, 32768, 65534, 65535] {
         for step in [1u16, 2, 100, 32767] {
             let next = last.wrapping_add(step);
-            assert!(is_newer(next, last), "{next} after {last}");
-            assert!(!is_newer(last, next), "{last} after {next}");
+            assert!(seq_newer(next, last), "{next} after {last}");
+            assert!(!seq_newer(last, next), "{last} after {next}");
         }
     }
 }
@@ -154,29 +154,19 @@ fn reset_sequence_accepts_a_restarted_sender() {
 }
 
 #[test]
-fn other_messages_noted_between_frames_are_not_gaps() {
+fn gaps_in_the_stream_space_are_counted() {
+    // The stream (FapFrame, ChannelTargets) has a sequence space of its own (PROTOCOL.md
+    // §2): every number jumped over is a lost or late stream message.
     let mut h = head();
-    // Frame, heartbeat, frame, command, frame: one sequence counter for all types.
     assert_eq!(offer(&mut h, 100, 1, 0), ApplyOutcome::Applied);
-    h.note_sequence(101);
-    assert_eq!(offer(&mut h, 102, 1, 10), ApplyOutcome::Applied);
-    h.note_sequence(103);
-    assert_eq!(offer(&mut h, 104, 1, 20), ApplyOutcome::Applied);
+    assert_eq!(offer(&mut h, 101, 1, 10), ApplyOutcome::Applied);
     assert_eq!(h.counters().out_of_order, 0);
     assert_eq!(h.counters().frames_missed, 0);
-    // A lost heartbeat is still a gap; a frame reordered behind a heartbeat is still
-    // applied (newer than the last applied frame) and is no gap.
-    h.note_sequence(106);
-    assert_eq!(h.counters().frames_missed, 1);
-    assert_eq!(offer(&mut h, 105, 1, 30), ApplyOutcome::Applied);
+    assert_eq!(offer(&mut h, 104, 1, 20), ApplyOutcome::Applied);
     assert_eq!(h.counters().out_of_order, 1);
-    assert_eq!(h.counters().frames_missed, 1);
-    // Without noting them, the heartbeats between frames show up as missed numbers.
-    let mut plain = head();
-    for k in 0..10u16 {
-        offer(&mut plain, 2 * k, 1, u64::from(k) * 10);
-    }
-    assert_eq!(plain.counters().out_of_order, 9);
-    assert_eq!(plain.counters().frames_missed, 9);
+    assert_eq!(h.counters().frames_missed, 2);
+    // A late frame is then stale, and no further gap.
+    assert_eq!(offer(&mut h, 103, 1, 30), ApplyOutcome::Stale);
+    assert_eq!(h.counters().frames_missed, 2);
     invariant(&h.counters());
 }
