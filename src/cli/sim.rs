@@ -19,9 +19,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use fapstream::sim::link::spec::parse_duration_us;
 use fapstream::sim::{LinkSpec, Profile, RealTimeSim};
-use fapstream_protocol::can::{CanFrame as WireFrame, Segmenter, default_priority};
-use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{CanKind, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, udp};
+use fapstream_protocol::can::{
+    CanFrame as WireFrame, CanId, CanKind, Reassembler, Segmenter, default_priority,
+};
+use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
+use fapstream_protocol::udp;
 use serde::Serialize;
 
 /// The profile used without `--profile`: the minimal 3-servo head.
@@ -145,6 +148,8 @@ enum Port {
         classic: Box<Reassembler<4>>,
         fd: Box<Reassembler<4>>,
         reply_kind: CanKind,
+        host_node: u8,
+        opened: Instant,
     },
 }
 
@@ -175,6 +180,8 @@ impl Port {
                     classic: Box::new(Reassembler::new(CanKind::Classic)),
                     fd: Box::new(Reassembler::new(CanKind::Fd)),
                     reply_kind: CanKind::Classic,
+                    host_node: 0,
+                    opened: Instant::now(),
                 }
             }
         })
@@ -230,6 +237,8 @@ impl Port {
                 classic,
                 fd,
                 reply_kind,
+                host_node,
+                opened,
             } => {
                 use socketcan::{CanAnyFrame, EmbeddedFrame, Socket};
                 socket.set_read_timeout(wait)?;
@@ -247,9 +256,13 @@ impl Port {
                             return Ok(());
                         };
                         let rx = if kind == CanKind::Fd { fd } else { classic };
-                        match rx.push(&wire) {
+                        let now_us = opened.elapsed().as_micros() as u64;
+                        match rx.push(&wire, now_us) {
                             Some(Ok(m)) => {
                                 *reply_kind = kind;
+                                if let Ok(id) = CanId::from_raw(id) {
+                                    *host_node = id.host_node;
+                                }
                                 out.push(m);
                             }
                             Some(Err(_)) => stats.rejected += 1,
@@ -284,7 +297,10 @@ impl Port {
                     .is_some_and(|n| port.write_all(&buf[..n]).is_ok())
             }
             Port::Can {
-                socket, reply_kind, ..
+                socket,
+                reply_kind,
+                host_node,
+                ..
             } => {
                 use socketcan::{EmbeddedFrame, ExtendedId, Socket};
                 let mut buf = [0u8; MAX_MESSAGE_LEN];
@@ -292,8 +308,12 @@ impl Port {
                     stats.write_errors += 1;
                     return;
                 };
-                let Ok(seg) = Segmenter::new(&buf[..n], default_priority(&m.body), *reply_kind)
-                else {
+                let Ok(seg) = Segmenter::new(
+                    &buf[..n],
+                    default_priority(&m.body),
+                    *host_node,
+                    *reply_kind,
+                ) else {
                     stats.write_errors += 1;
                     return;
                 };

@@ -9,9 +9,9 @@
 
 use std::time::Instant;
 
-use fapstream_protocol::device::ApplyOutcome;
-use fapstream_protocol::device_map::Handled;
-use fapstream_protocol::{Body, Error, Message};
+use fapstream_protocol::Error;
+use fapstream_protocol::device::{ApplyOutcome, Handled};
+use fapstream_protocol::message::{Body, Message};
 use serde::Serialize;
 
 use super::head::{HeadEvent, Profile, ProfileError, Rejections, SERVO_STEP_US, SimHead};
@@ -171,10 +171,10 @@ impl RealTimeSim {
             else {
                 continue;
             };
-            if *handled == Handled::Hello {
+            if matches!(handled, Handled::Hello { .. }) {
                 self.summary.hellos_answered += 1;
             }
-            if *handled != Handled::Frame(ApplyOutcome::Applied) {
+            if !matches!(handled, Handled::Frame(ApplyOutcome::Applied)) {
                 continue;
             }
             match self.ledger.check(message) {
@@ -198,7 +198,8 @@ impl RealTimeSim {
         self.up.poll(t, &mut self.deliveries);
         for d in &self.deliveries {
             self.decoded.clear();
-            self.host_rx.push(&d.payload, &mut self.decoded);
+            self.host_rx
+                .push(&d.payload, d.arrival_us, &mut self.decoded);
             for m in self.decoded.drain(..).flatten() {
                 self.summary.messages_out += 1;
                 self.outbox.push(m);

@@ -8,11 +8,14 @@ use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
 
-use fapstream_protocol::messages::capabilities;
-use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    Body, FapFrame, FapMask, Header, Hello, Message, PROTOCOL_VERSION, SerialReceiver, samples, udp,
+use fapstream_protocol::message::{
+    Body, FapFrame, Header, Hello, Identity, Message, PROTOCOL_VERSION, capabilities, links,
 };
+use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
+use fapstream_protocol::{FapMask, samples, udp};
+
+/// The host's session id.
+const SESSION: u32 = 0x1234_5678;
 
 fn host_message(seq: u16, body: Body) -> Message {
     Message::new(
@@ -32,8 +35,14 @@ fn hello() -> Body {
         max_version: PROTOCOL_VERSION,
         channel_count: 0,
         max_rate_hz: 100,
-        capabilities: capabilities::FAP_FRAMES,
+        capabilities: capabilities::FAP_FRAMES | capabilities::TELEMETRY,
         faps_supported: FapMask::low_level(),
+        session: SESSION,
+        identity: Identity::default(),
+        links: links::UDP,
+        heartbeat_interval_ms: 0,
+        telemetry_interval_ms: 0,
+        playout_delay_ms: 0,
     })
 }
 
@@ -69,6 +78,7 @@ fn finish(child: Child) -> serde_json::Value {
 struct Heard {
     device_hello: Option<Hello>,
     telemetry: usize,
+    heartbeats: usize,
     last_mode: Option<u8>,
 }
 
@@ -77,7 +87,11 @@ impl Heard {
         assert!(m.header.from_device);
         assert_eq!(m.header.head_id, 3);
         match m.body {
-            Body::Hello(h) => self.device_hello = Some(h),
+            // The head announces itself once at start-up (no session yet); the answer to
+            // this host's Hello carries its session.
+            Body::Hello(h) if h.session == SESSION => self.device_hello = Some(h),
+            Body::Hello(_) => {}
+            Body::Heartbeat(_) => self.heartbeats += 1,
             Body::Telemetry(t) => {
                 self.telemetry += 1;
                 self.last_mode = Some(t.mode);
@@ -136,7 +150,12 @@ fn udp_bridge_answers_hello_and_sends_telemetry_to_the_sender() {
         "the head's FAPs: {:?}",
         hello.faps_supported
     );
-    assert!(heard.telemetry >= 5, "{heard:?}");
+    assert!(heard.telemetry >= 5 && heard.heartbeats >= 5, "{heard:?}");
+    assert_eq!(hello.session, SESSION);
+    assert_eq!(
+        hello.identity.vendor_id,
+        fapstream::sim::head::SIM_VENDOR_ID
+    );
     assert_eq!(heard.last_mode, Some(1), "following while frames arrive");
     let s = finish(child);
     // Nothing is lost on 127.0.0.1 and the sequence only grows: every frame is applied.

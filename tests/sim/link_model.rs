@@ -4,8 +4,9 @@
 use fapstream::sim::SimLink;
 use fapstream::sim::link::{Decoder, Delivery, LinkSpec};
 use fapstream_protocol::budget;
+use fapstream_protocol::message::Message;
+use fapstream_protocol::samples;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{Message, samples};
 
 /// Streams full frames (PROTOCOL.md §8's worst case) at `fps` for `secs` through `spec`;
 /// returns the messages decoded, the deliveries and the link.
@@ -40,7 +41,7 @@ fn stream(
         link.poll(now, &mut deliveries);
         for d in &deliveries {
             decoded.clear();
-            rx.push(&d.payload, &mut decoded);
+            rx.push(&d.payload, d.arrival_us, &mut decoded);
             for m in decoded.drain(..).flatten() {
                 got.push((d.arrival_us, m));
             }

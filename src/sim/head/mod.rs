@@ -1,6 +1,7 @@
 //! The simulated head: the device core of `fapstream_protocol::device` (exactly what
 //! firmware runs) behind the link's real receiver, with servo dynamics after it and
-//! Telemetry sent back at the profile's rate.
+//! Telemetry sent back at the profile's rate; the firmware's `Device` (session, Hello with
+//! identity, Heartbeat, Telemetry pages) is what answers the host.
 //!
 //! - [`profile`]: the calibration profile (TOML) with errors that name field and line;
 //! - [`servo`]: first-order lag, speed and acceleration limits and dead band of each actuator.
@@ -8,9 +9,9 @@
 pub mod profile;
 pub mod servo;
 
-use fapstream_protocol::device::{Head, Mode};
-use fapstream_protocol::device_map::{self, Handled};
-use fapstream_protocol::{Body, Error, Header, MAX_CHANNELS, Message};
+use fapstream_protocol::Error;
+use fapstream_protocol::device::{Device, DeviceInfo, Handled, Head, Mode};
+use fapstream_protocol::message::{Body, Identity, MAX_CHANNELS, Message, links};
 use serde::Serialize;
 
 use super::link::{Decoder, Delivery, Payload, Transport};
@@ -70,20 +71,39 @@ pub enum HeadEvent {
     },
 }
 
+/// Vendor id the simulated head announces (0x5A17: "SIM").
+pub const SIM_VENDOR_ID: u16 = 0x5A17;
+
 /// A simulated head (see the module docs).
 #[derive(Clone, Debug)]
 pub struct SimHead {
     profile: Profile,
-    head: Head<MAX_CHANNELS>,
+    device: Device<MAX_CHANNELS>,
     servos: Vec<Servo>,
     decoder: Decoder,
-    telemetry_period_us: u64,
-    next_telemetry_us: u64,
     clock_us: Option<u64>,
-    seq: u16,
     rejections: Rejections,
     telemetry_sent: u64,
     decoded: Vec<Result<Message, Error>>,
+}
+
+/// The identity a simulated head announces: the sim's vendor id, the channel count as the
+/// model, this crate's version as the firmware, and a hash of the profile name as unit id.
+pub fn sim_identity(profile: &Profile) -> Identity {
+    let version = |s: &str| s.parse::<u8>().unwrap_or(0);
+    let unique_id = profile.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    });
+    Identity {
+        vendor_id: SIM_VENDOR_ID,
+        model_id: profile.channels.len() as u16,
+        firmware: [
+            version(env!("CARGO_PKG_VERSION_MAJOR")),
+            version(env!("CARGO_PKG_VERSION_MINOR")),
+            version(env!("CARGO_PKG_VERSION_PATCH")),
+        ],
+        unique_id,
+    }
 }
 
 impl SimHead {
@@ -101,16 +121,22 @@ impl SimHead {
             .iter()
             .map(|c| Servo::new(c.servo, c.config.range.neutral))
             .collect();
-        let telemetry_period_us = (1e6 / profile.telemetry_hz).round().max(1.0) as u64;
+        let mut info = DeviceInfo::new(profile.head_id);
+        info.identity = sim_identity(&profile);
+        info.max_rate_hz = profile.max_rate_hz;
+        info.telemetry_interval_ms =
+            (1e3 / profile.telemetry_hz).round().clamp(1.0, 65_535.0) as u16;
+        info.links = match transport {
+            Transport::Serial { .. } => links::SERIAL,
+            Transport::Datagram { .. } => links::UDP,
+            Transport::Can { .. } => links::CAN,
+        };
         Ok(SimHead {
             profile,
-            head,
+            device: Device::new(head, info),
             servos,
             decoder: Decoder::new(transport),
-            telemetry_period_us,
-            next_telemetry_us: telemetry_period_us,
             clock_us: None,
-            seq: 0,
             rejections: Rejections::default(),
             telemetry_sent: 0,
             decoded: Vec::new(),
@@ -124,7 +150,12 @@ impl SimHead {
 
     /// The device core.
     pub fn core(&self) -> &Head<MAX_CHANNELS> {
-        &self.head
+        self.device.head()
+    }
+
+    /// The firmware's protocol side around the core (session, Hello, Telemetry).
+    pub fn device(&self) -> &Device<MAX_CHANNELS> {
+        &self.device
     }
 
     /// The servos, in channel order.
@@ -144,23 +175,13 @@ impl SimHead {
 
     /// The head's current mode.
     pub fn mode(&self) -> Mode {
-        self.head.mode()
-    }
-
-    fn reply_header(&mut self, now_us: u64) -> Header {
-        let h = Header {
-            head_id: self.profile.head_id,
-            seq: self.seq,
-            timestamp_us: now_us as u32,
-            from_device: true,
-        };
-        self.seq = self.seq.wrapping_add(1);
-        h
+        self.device.head().mode()
     }
 
     /// Takes one delivered unit at its arrival time: moves everything up to then, decodes,
-    /// and hands every complete message to the device core. A host Hello is answered with
-    /// the head's own Hello (its identity) in `replies`.
+    /// and hands every complete message to the device (the firmware's `Device` around the
+    /// core); its answers (its Hello to a host Hello, command acknowledgements) go to
+    /// `replies`.
     pub fn receive(
         &mut self,
         delivery: &Delivery,
@@ -181,16 +202,13 @@ impl SimHead {
         self.advance(at_us, replies);
         let mut decoded = std::mem::take(&mut self.decoded);
         decoded.clear();
-        self.decoder.push(payload, &mut decoded);
+        self.decoder.push(payload, at_us, &mut decoded);
         for r in decoded.drain(..) {
             match r {
                 Ok(message) => {
-                    let handled =
-                        device_map::handle(&mut self.head, self.profile.head_id, &message, at_us);
-                    if handled == Handled::Hello {
-                        let hello = device_map::device_hello(&self.head, self.profile.max_rate_hz);
-                        let header = self.reply_header(at_us);
-                        replies.push(Message::new(header, Body::Hello(hello)));
+                    let handled = self.device.handle(&message, at_us);
+                    if let Some(body) = handled.reply() {
+                        self.send(body, at_us, replies);
                     }
                     events.push(HeadEvent::Decoded {
                         message: Box::new(message),
@@ -200,9 +218,7 @@ impl SimHead {
                 }
                 Err(error) => {
                     self.rejections.count(&error);
-                    if error == Error::BadCrc {
-                        self.head.note_crc_error();
-                    }
+                    self.device.note_link_error(&error);
                     events.push(HeadEvent::Rejected { error, at_us });
                 }
             }
@@ -210,37 +226,45 @@ impl SimHead {
         self.decoded = decoded;
     }
 
-    /// Advances the device core and the servos to `now_us` and queues any Telemetry due.
+    fn send(&mut self, body: Body, at_us: u64, replies: &mut Vec<Message>) {
+        let m = self.device.message(body, at_us);
+        self.count(&m);
+        replies.push(m);
+    }
+
+    fn count(&mut self, m: &Message) {
+        if matches!(m.body, Body::Telemetry(_)) {
+            self.telemetry_sent += 1;
+        }
+    }
+
+    /// Advances the device and the servos to `now_us` in steps of at most
+    /// [`SERVO_STEP_US`]; what the device sends on its own (its Hello at start-up,
+    /// Heartbeat and Telemetry at their intervals) goes to `replies`.
     pub fn advance(&mut self, now_us: u64, replies: &mut Vec<Message>) {
-        let Some(mut t) = self.clock_us else {
-            self.head.tick(now_us);
-            self.clock_us = Some(now_us);
-            self.next_telemetry_us = now_us + self.telemetry_period_us;
-            return;
-        };
-        while t < now_us {
-            let next = (t + SERVO_STEP_US)
-                .min(now_us)
-                .min(self.next_telemetry_us.max(t + 1));
-            self.head.tick(next);
+        let mut t = *self.clock_us.get_or_insert(now_us);
+        loop {
+            while let Some(m) = self.device.poll(t) {
+                self.count(&m);
+                replies.push(m);
+            }
+            if t >= now_us {
+                break;
+            }
+            let next = (t + SERVO_STEP_US).min(now_us);
+            self.device.head_mut().tick(next);
             let dt_s = (next - t) as f32 * 1e-6;
-            for (servo, channel) in self.servos.iter_mut().zip(self.head.channels()) {
+            for (servo, channel) in self.servos.iter_mut().zip(self.device.head().channels()) {
                 servo.step(channel.position(), dt_s);
             }
             t = next;
-            if t >= self.next_telemetry_us {
-                let header = self.reply_header(t);
-                replies.push(device_map::telemetry_message(&self.head, header));
-                self.telemetry_sent += 1;
-                self.next_telemetry_us += self.telemetry_period_us;
-            }
         }
-        self.clock_us = Some(t.max(now_us));
+        self.clock_us = Some(t);
     }
 
     /// Commanded positions (the device core's output), channel order.
     pub fn commanded(&self) -> impl Iterator<Item = f32> + '_ {
-        self.head.positions()
+        self.device.head().positions()
     }
 
     /// Actual positions (the servos), channel order.

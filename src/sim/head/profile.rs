@@ -31,12 +31,11 @@
 use std::ops::Range;
 use std::path::Path;
 
-use fapstream_protocol::MAX_CHANNELS;
-use fapstream_protocol::device::calibration::{FIRST_CHANNEL_FAP, LAST_CHANNEL_FAP};
-use fapstream_protocol::device::command::{MAX_WATCHDOG_TIMEOUT_MS, MIN_WATCHDOG_TIMEOUT_MS};
 use fapstream_protocol::device::{
-    ChannelConfig, FapTerm, FapTerms, HeadConfig, MAX_TERMS, SlewLimits, TravelRange,
+    ChannelConfig, FIRST_CHANNEL_FAP, FapTerm, FapTerms, HeadConfig, LAST_CHANNEL_FAP, MAX_TERMS,
+    MAX_WATCHDOG_TIMEOUT_MS, MIN_WATCHDOG_TIMEOUT_MS, SlewLimits, TravelRange,
 };
+use fapstream_protocol::message::MAX_CHANNELS;
 use serde::Deserialize;
 use toml::Spanned;
 

@@ -3,12 +3,10 @@
 //! and a [`Decoder`] (the protocol crate's own receivers) turns delivered units back into
 //! messages or typed errors.
 
-use fapstream_protocol::budget;
-use fapstream_protocol::can::{CanFrame, Segmenter, default_priority};
-use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    CanKind, Error, MAX_MESSAGE_LEN, Message, Reassembler, SerialReceiver, udp,
-};
+use fapstream_protocol::can::{CanFrame, CanKind, Reassembler, Segmenter, default_priority};
+use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
+use fapstream_protocol::{Error, udp};
 
 use super::spec::Transport;
 
@@ -49,11 +47,11 @@ pub fn encode_units(
             let start = usize::from(leading_delimiter);
             let n = encode_frame(msg, &mut framed[start..])?;
             let bytes = framed[..start + n].to_vec();
-            let cost = budget::serial(bytes.len(), baud.min(u64::from(u32::MAX)) as u32);
+            let bits = 10 * bytes.len() as u64;
             Ok(vec![Unit {
-                wire_bits: 10 * bytes.len() as u64,
+                wire_bits: bits,
                 payload: Payload::Bytes(bytes),
-                wire_us: cost.wire_time_us,
+                wire_us: bits as f64 * 1e6 / baud as f64,
             }])
         }
         Transport::Datagram { bitrate } => {
@@ -73,7 +71,7 @@ pub fn encode_units(
         } => {
             let mut buf = [0u8; MAX_MESSAGE_LEN];
             let n = msg.encode(&mut buf)?;
-            let seg = Segmenter::new(&buf[..n], default_priority(&msg.body), kind)?;
+            let seg = Segmenter::new(&buf[..n], default_priority(&msg.body), CAN_HOST_NODE, kind)?;
             Ok(seg
                 .map(|frame| {
                     let (bits, wire_us) =
@@ -89,16 +87,48 @@ pub fn encode_units(
     }
 }
 
+/// Host node id in the CAN identifiers of the frames the simulated link carries.
+pub const CAN_HOST_NODE: u8 = 0;
+
+/// Worst-case stuff bits over `n` stuffed bits: one after every four bits after the first.
+const fn stuff_bits(n: usize) -> usize {
+    if n == 0 { 0 } else { (n - 1) / 4 }
+}
+
+/// Bits of one classic CAN frame with a 29-bit identifier and `n` data bytes, worst-case
+/// stuffed (`PROTOCOL.md` §8): 67 + 8n bits (SOF, identifier, SRR, IDE, RTR, r1, r0, DLC,
+/// CRC 15, delimiters, ACK, EOF, intermission) plus one stuff bit per four of the 54 + 8n
+/// bits from SOF to the CRC.
+pub const fn classic_frame_bits(n: usize) -> usize {
+    67 + 8 * n + stuff_bits(54 + 8 * n)
+}
+
+/// Bits of one CAN FD frame (29-bit identifier, bit rate switch) with `n` data bytes, as
+/// (bits at the nominal rate, bits at the data rate), worst-case stuffed (`PROTOCOL.md` §8):
+/// 36 arbitration bits with stuffing and 13 after the CRC at the nominal rate; ESI, DLC,
+/// data with stuffing, the stuff count and CRC-17/21 with its fixed stuff bits at the data
+/// rate.
+pub const fn fd_frame_bits(n: usize) -> (usize, usize) {
+    let nominal = 36 + stuff_bits(36) + 13;
+    let crc = if n <= 16 { 17 } else { 21 };
+    let dynamic = 5 + 8 * n;
+    let fixed = 4 + crc;
+    (
+        nominal,
+        dynamic + stuff_bits(dynamic) + fixed + fixed.div_ceil(4),
+    )
+}
+
 /// Bits and µs of one CAN frame with `len` data bytes, worst-case bit stuffing
 /// (the rule of `PROTOCOL.md` §8, so the rates match its table).
 pub fn can_frame_cost(kind: CanKind, len: usize, bitrate: u64, data_bitrate: u64) -> (u64, f64) {
     match kind {
         CanKind::Classic => {
-            let bits = budget::classic_frame_bits(len) as u64;
+            let bits = classic_frame_bits(len) as u64;
             (bits, bits as f64 * 1e6 / bitrate as f64)
         }
         CanKind::Fd => {
-            let (nominal, data) = budget::fd_frame_bits(len);
+            let (nominal, data) = fd_frame_bits(len);
             let us =
                 nominal as f64 * 1e6 / bitrate as f64 + data as f64 * 1e6 / data_bitrate as f64;
             ((nominal + data) as u64, us)
@@ -127,8 +157,9 @@ impl Decoder {
         }
     }
 
-    /// Feeds one delivered unit; every message or error it completes is pushed to `out`.
-    pub fn push(&mut self, payload: &Payload, out: &mut Vec<Result<Message, Error>>) {
+    /// Feeds one unit delivered at `now_us`; every message or error it completes is pushed
+    /// to `out`.
+    pub fn push(&mut self, payload: &Payload, now_us: u64, out: &mut Vec<Result<Message, Error>>) {
         match (self, payload) {
             (Decoder::Serial(rx), Payload::Bytes(bytes)) => {
                 let mut rest = &bytes[..];
@@ -142,7 +173,7 @@ impl Decoder {
             }
             (Decoder::Datagram, Payload::Bytes(bytes)) => out.push(udp::decode_datagram(bytes)),
             (Decoder::Can(rx), Payload::Can(frame)) => {
-                if let Some(r) = rx.push(frame) {
+                if let Some(r) = rx.push(frame, now_us) {
                     out.push(r);
                 }
             }

@@ -23,7 +23,8 @@ pub mod spec;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
 
-use fapstream_protocol::{Body, Error, Message};
+use fapstream_protocol::Error;
+use fapstream_protocol::message::{Body, Message};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;

@@ -24,7 +24,7 @@
 
 use std::fmt;
 
-use fapstream_protocol::CanKind;
+use fapstream_protocol::can::CanKind;
 
 /// How messages are delimited and how many bits they cost on the wire.
 #[derive(Clone, Copy, Debug, PartialEq)]

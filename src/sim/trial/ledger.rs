@@ -3,7 +3,7 @@
 
 use std::collections::HashMap;
 
-use fapstream_protocol::Message;
+use fapstream_protocol::message::{Message, MessageType};
 
 /// One sent message.
 #[derive(Clone, Debug)]
@@ -30,10 +30,11 @@ pub enum Verdict {
     Corrupted,
 }
 
-/// Messages by sequence number (the newest one for each number is kept).
+/// Messages by type and sequence number (each type has its own sequence space; the newest
+/// message for each number is kept).
 #[derive(Clone, Debug, Default)]
 pub struct Ledger {
-    by_seq: HashMap<u16, Sent>,
+    by_seq: HashMap<(MessageType, u16), Sent>,
     next_index: u64,
 }
 
@@ -46,12 +47,16 @@ impl Ledger {
             message: message.clone(),
         };
         self.next_index += 1;
-        self.by_seq.insert(message.header.seq, sent);
+        self.by_seq
+            .insert((message.body.msg_type(), message.header.seq), sent);
     }
 
     /// Compares a received message with what was sent under its sequence number.
     pub fn check(&self, message: &Message) -> Verdict {
-        match self.by_seq.get(&message.header.seq) {
+        match self
+            .by_seq
+            .get(&(message.body.msg_type(), message.header.seq))
+        {
             Some(s) if s.message == *message => Verdict::Genuine {
                 index: s.index,
                 sent_us: s.sent_us,

@@ -15,12 +15,11 @@
 pub mod ledger;
 pub mod summary;
 
-use fapstream_protocol::device::{ApplyOutcome, Mode};
-use fapstream_protocol::device_map::Handled;
-use fapstream_protocol::messages::capabilities;
-use fapstream_protocol::{
-    Body, FapFrame, FapMask, FapValues, Header, Hello, Message, PROTOCOL_VERSION,
+use fapstream_protocol::device::{ApplyOutcome, Handled, Mode};
+use fapstream_protocol::message::{
+    Body, FapFrame, Header, Hello, Identity, Message, PROTOCOL_VERSION, capabilities, links,
 };
+use fapstream_protocol::{FapMask, FapValues};
 
 use super::head::{HeadEvent, Profile, ProfileError, SimHead};
 use super::link::{Decoder, Delivery, LinkSpec, SimLink};
@@ -91,6 +90,22 @@ pub struct TrialReport {
     pub summary: TrialSummary,
     /// Positions over time (empty unless `trace_interval_us > 0`).
     pub trace: Trace,
+}
+
+/// The host's session id for a trial seeded with `seed` (never 0, as `PROTOCOL.md` §5.1
+/// requires).
+pub fn host_session(seed: u64) -> u32 {
+    let folded = (seed ^ (seed >> 32)) as u32;
+    (folded ^ 0x5EED_F00D).max(1)
+}
+
+/// The [`links`] bit of a transport.
+pub fn link_bits(transport: super::link::Transport) -> u8 {
+    match transport {
+        super::link::Transport::Serial { .. } => links::SERIAL,
+        super::link::Transport::Datagram { .. } => links::UDP,
+        super::link::Transport::Can { .. } => links::CAN,
+    }
 }
 
 /// Worst-case time to reach `neutral` at the slew limits from anywhere in the travel,
@@ -168,24 +183,33 @@ pub fn run_trial(
         ..Trace::default()
     };
 
-    let mut seq: u16 = 0;
-    let mut next_header = |t_us: u64| {
+    // One sequence space per message type (PROTOCOL.md §2).
+    let mut hello_seq: u16 = 0;
+    let mut frame_seq: u16 = 0;
+    let header = |seq: &mut u16, t_us: u64| {
         let h = Header {
             head_id: profile.head_id,
-            seq,
+            seq: *seq,
             timestamp_us: t_us as u32,
             from_device: false,
         };
-        seq = seq.wrapping_add(1);
+        *seq = seq.wrapping_add(1);
         h
     };
+    let session = host_session(config.seed);
     let host_hello = Hello {
         min_version: PROTOCOL_VERSION,
         max_version: PROTOCOL_VERSION,
         channel_count: 0,
         max_rate_hz: u16::try_from(config.fps).unwrap_or(u16::MAX),
-        capabilities: capabilities::FAP_FRAMES,
+        capabilities: capabilities::FAP_FRAMES | capabilities::TELEMETRY,
         faps_supported: FapMask::low_level(),
+        session,
+        identity: Identity::default(),
+        links: link_bits(config.link.transport),
+        heartbeat_interval_ms: 0,
+        telemetry_interval_ms: 0,
+        playout_delay_ms: 0,
     };
 
     let mut frame_index: u64 = 0;
@@ -235,7 +259,7 @@ pub fn run_trial(
             }
             let message = if is_hello {
                 next_hello_us = Some(t + HELLO_RETRY_US);
-                Message::new(next_header(t), Body::Hello(host_hello))
+                Message::new(header(&mut hello_seq, t), Body::Hello(host_hello))
             } else {
                 let values = frames(t).map_err(|message| TrialError::Frames {
                     t_ms: t as f64 / 1e3,
@@ -245,7 +269,7 @@ pub fn run_trial(
                 frame_index += 1;
                 frames_sent += 1;
                 Message::new(
-                    next_header(t),
+                    header(&mut frame_seq, t),
                     Body::FapFrame(FapFrame { key_frame, values }),
                 )
             };
@@ -279,7 +303,7 @@ pub fn run_trial(
                 continue;
             }
             frames_decoded += 1;
-            if *handled != Handled::Frame(ApplyOutcome::Applied) {
+            if !matches!(handled, Handled::Frame(ApplyOutcome::Applied)) {
                 continue;
             }
             match verdict {
@@ -310,11 +334,13 @@ pub fn run_trial(
         up.poll(now, &mut deliveries);
         for d in &deliveries {
             host_decoded.clear();
-            host_rx.push(&d.payload, &mut host_decoded);
+            host_rx.push(&d.payload, d.arrival_us, &mut host_decoded);
             for m in host_decoded.drain(..).flatten() {
                 match m.body {
                     Body::Telemetry(_) => telemetry_received += 1,
-                    Body::Hello(_) if m.header.from_device => {
+                    // The head's answer to this host's Hello (it also announces itself
+                    // once at start-up, before it knows any session).
+                    Body::Hello(h) if m.header.from_device && h.session == session => {
                         device_hello_at.get_or_insert(d.arrival_us);
                     }
                     _ => {}
