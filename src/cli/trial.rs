@@ -161,7 +161,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     println!(
-        "trial: {} ({} channels) over {:?}, {} s at {} frames/s, seed {} (model {:.1} s, trial {:.2} s of CPU)",
+        "trial: {} ({} channels) over {:?}, {} s at {} frames/s, seed {} (model {:.1} s, trial {:.2} s of wall time)",
         s.profile,
         s.channels.len(),
         s.link,
