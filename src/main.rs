@@ -30,6 +30,8 @@ enum Command {
     /// MPEG-4 FAP files: inspect, convert, extract from faces, apply to faces.
     #[command(subcommand)]
     Fap(cli::fap::Command),
+    /// Lists the serial ports and CAN interfaces a link address can name.
+    Ports(cli::ports::Args),
     /// Runs a hardware-in-the-loop trial: a simulated head over a simulated faulty link.
     Trial(cli::trial::Args),
     /// Serves a simulated head on a real link (udp://, serial://, can://) for a real host.
@@ -71,6 +73,7 @@ fn main() -> std::process::ExitCode {
         Command::Synth(a) => cli::synth::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Fap(c) => cli::fap::run(c),
+        Command::Ports(a) => cli::ports::run(a),
         Command::Trial(a) => cli::trial::run(a),
         Command::Sim(a) => cli::sim::run(a, stop_flag()),
     };

@@ -1,0 +1,386 @@
+//! The protocol session over one link (`PROTOCOL.md` §2, §5, §9): sequence numbers, the
+//! Hello exchange at start and after every reconnect, key frames at an interval and after
+//! every (re)connect or device restart, heartbeats, commands, and what the device says back.
+//!
+//! [`Session`] is plain state with no I/O: it builds the [`OutMessage`]s a link sends and
+//! digests the [`Message`]s a link yields. [`super::ProtocolSink`] drives it.
+
+use std::time::{Duration, Instant};
+
+use super::address::SessionParams;
+use super::wire::{
+    Body, Command, CommandAck, CommandKind, FapFrame, FapMask, FapValues, Header, Heartbeat, Hello,
+    Identity, Message, MessageType, OutMessage, PROTOCOL_VERSION, ProtocolError, Telemetry,
+    TimeSyncReply, TimeSyncRequest, capabilities,
+};
+use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
+
+/// How often an unanswered Hello is repeated after a (re)connect, and how many times.
+pub const HELLO_RETRY: Duration = Duration::from_secs(1);
+/// Hello attempts per (re)connect (the first included).
+pub const HELLO_ATTEMPTS: u32 = 3;
+
+/// How often an unacknowledged command is repeated (with the same sequence number, so the
+/// device carries it out once and acknowledges every copy), and how many times.
+pub const COMMAND_RETRY: Duration = Duration::from_millis(100);
+/// Command attempts (the first included).
+pub const COMMAND_ATTEMPTS: u32 = 10;
+
+/// Host heartbeat states (`PROTOCOL.md` §5.2).
+const HOST_IDLE: u8 = 0;
+const HOST_STREAMING: u8 = 1;
+
+/// What the device said, digested by [`Session::accept`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum DeviceEvent {
+    /// The device's Hello: a reply to ours, or its own after it restarted (then the next
+    /// frame is a key frame).
+    Hello(Hello),
+    /// Telemetry.
+    Telemetry(Telemetry),
+    /// A heartbeat: the device's mode and uptime in ms.
+    Heartbeat(Heartbeat),
+    /// The device's answer to a command (`acked`: it answers the command being repeated,
+    /// which is no longer repeated).
+    CommandAck {
+        /// The answer.
+        ack: CommandAck,
+        /// Whether it answers the pending command.
+        acked: bool,
+    },
+    /// The device asks for the host's clock (`PROTOCOL.md` §11): answer with
+    /// [`Session::time_sync_reply`].
+    TimeSyncRequest {
+        /// The request.
+        request: TimeSyncRequest,
+        /// When it arrived.
+        received: Instant,
+    },
+    /// A message a device must not send (a FapFrame, a Command, ...): counted as rejected.
+    Unexpected(&'static str),
+}
+
+#[derive(Clone, Debug)]
+struct PendingCommand {
+    message: OutMessage,
+    attempts: u32,
+    next_at: Instant,
+}
+
+/// The host side of the protocol on one link.
+#[derive(Clone, Debug)]
+pub struct Session {
+    params: SessionParams,
+    rate_hz: u16,
+    origin: Instant,
+    /// This host's session id (`PROTOCOL.md` §5.1): nonzero, new for every session.
+    session_id: u32,
+    links: u8,
+    /// One counter per sequence space (indexed by [`MessageType::sequence_space`]).
+    seqs: [u16; 256],
+    pending_command: Option<PendingCommand>,
+    key_interval: Duration,
+    last_key: Option<Instant>,
+    key_pending: bool,
+    hello_attempts: u32,
+    next_hello: Option<Instant>,
+    device: Option<Hello>,
+    incompatible: Option<String>,
+    last_mask: FapMask,
+    streaming: bool,
+}
+
+impl Session {
+    /// A session with `params` for a stream at `stream.rate_hz` over a link of kind `links`
+    /// (the Hello's `links` bits), with a fresh random session id.
+    pub fn new(params: SessionParams, stream: &StreamInfo, links: u8) -> Self {
+        let rate = stream.rate_hz;
+        let rate_hz = if rate.is_finite() && rate >= 0.5 {
+            rate.round().min(f64::from(u16::MAX)) as u16
+        } else {
+            0
+        };
+        Session {
+            params,
+            rate_hz,
+            origin: stream.origin,
+            session_id: loop {
+                let id = rand::random::<u32>();
+                if id != 0 {
+                    break id;
+                }
+            },
+            links,
+            seqs: [0; 256],
+            pending_command: None,
+            key_interval: Duration::from_millis(u64::from(params.key_interval_ms)),
+            last_key: None,
+            key_pending: true,
+            hello_attempts: 0,
+            next_hello: None,
+            device: None,
+            incompatible: None,
+            last_mask: FapMask::empty(),
+            streaming: false,
+        }
+    }
+
+    /// The session parameters.
+    pub fn params(&self) -> SessionParams {
+        self.params
+    }
+
+    /// This host's session id (sent in Hello and in every Command).
+    pub fn session_id(&self) -> u32 {
+        self.session_id
+    }
+
+    /// The device's Hello, once it answered.
+    pub fn device(&self) -> Option<&Hello> {
+        self.device.as_ref()
+    }
+
+    /// Why the device cannot be streamed to (its versions do not overlap ours), if so.
+    pub fn incompatible(&self) -> Option<&str> {
+        self.incompatible.as_deref()
+    }
+
+    /// The link was opened or reopened: the next frame is a key frame and the Hello
+    /// exchange starts again. Returns the Hello to send.
+    pub fn connected(&mut self, now: Instant) -> Result<OutMessage, ProtocolError> {
+        self.key_pending = true;
+        self.hello_attempts = 0;
+        self.hello(now)
+    }
+
+    /// When an unanswered Hello should be repeated (`None`: answered or given up).
+    pub fn hello_due(&self) -> Option<Instant> {
+        self.next_hello
+    }
+
+    /// Our Hello (`PROTOCOL.md` §5.1); schedules a repeat while unanswered.
+    pub fn hello(&mut self, now: Instant) -> Result<OutMessage, ProtocolError> {
+        self.hello_attempts += 1;
+        self.next_hello = (self.hello_attempts < HELLO_ATTEMPTS).then(|| now + HELLO_RETRY);
+        let hello = Hello {
+            min_version: PROTOCOL_VERSION,
+            max_version: PROTOCOL_VERSION,
+            channel_count: 0,
+            max_rate_hz: self.rate_hz,
+            capabilities: capabilities::FAP_FRAMES,
+            faps_supported: FapMask::all(),
+            session: self.session_id,
+            identity: Identity::default(),
+            links: self.links,
+            heartbeat_interval_ms: self.params.heartbeat_ms.min(u32::from(u16::MAX)) as u16,
+            telemetry_interval_ms: self.params.telemetry_ms.min(u32::from(u16::MAX)) as u16,
+            playout_delay_ms: 0,
+        };
+        let stamp = self.stamp(now);
+        self.encode(Body::Hello(hello), stamp)
+    }
+
+    /// The FapFrame for `frame`, as a key frame when the producer asked, when one is due
+    /// (interval, reconnect, a lost key frame, device restart). `None` when the device is
+    /// incompatible (nothing but Hello may be sent then, §9); an error when the values do
+    /// not encode (FAP 1/2 fields out of range).
+    pub fn frame(
+        &mut self,
+        frame: &OutFrame,
+        now: Instant,
+    ) -> Result<Option<OutMessage>, ProtocolError> {
+        if self.incompatible.is_some() {
+            return Ok(None);
+        }
+        let due = self
+            .last_key
+            .is_none_or(|t| now.duration_since(t) >= self.key_interval);
+        let key = frame.key_frame || self.key_pending || due;
+        let message = self.encode(
+            Body::FapFrame(FapFrame {
+                key_frame: key,
+                values: frame.values,
+            }),
+            frame.timestamp_us as u32,
+        )?;
+        if key {
+            self.last_key = Some(now);
+            self.key_pending = false;
+        }
+        self.last_mask = frame.values.mask;
+        self.streaming = true;
+        Ok(Some(message))
+    }
+
+    /// A frame built by [`Session::frame`] was not sent: if it was a key frame, the next
+    /// frame is one.
+    pub fn frame_not_sent(&mut self, message: &OutMessage) {
+        if message.is_key_frame() {
+            self.key_pending = true;
+        }
+    }
+
+    /// A frame was dropped before the session saw it (the link was down): nothing to do
+    /// beyond the key frame that follows every reconnect; kept for symmetry and clarity.
+    pub fn frame_skipped(&mut self) {}
+
+    /// The neutral key frame sent at shutdown: every FAP driven so far, at 0 (`PROTOCOL.md`
+    /// §5.3: the device returns them to neutral within its slew limits and keeps following;
+    /// unlike [`DeviceCommand::Neutral`] it does not park the head).
+    pub fn neutral_frame(&mut self, now: Instant) -> Result<Option<OutMessage>, ProtocolError> {
+        if self.incompatible.is_some() || !self.streaming {
+            return Ok(None);
+        }
+        let values = FapValues {
+            mask: self.last_mask,
+            ..FapValues::default()
+        };
+        let stamp = self.stamp(now);
+        let message = self.encode(
+            Body::FapFrame(FapFrame {
+                key_frame: true,
+                values,
+            }),
+            stamp,
+        )?;
+        self.last_key = Some(now);
+        Ok(Some(message))
+    }
+
+    /// A heartbeat (`streaming` after the first frame, else idle; `idle` forces idle, for
+    /// the last heartbeat at shutdown).
+    pub fn heartbeat(&mut self, now: Instant, idle: bool) -> Result<OutMessage, ProtocolError> {
+        let state = if self.streaming && !idle {
+            HOST_STREAMING
+        } else {
+            HOST_IDLE
+        };
+        let uptime_ms = now.duration_since(self.origin).as_millis() as u32;
+        let stamp = self.stamp(now);
+        self.encode(Body::Heartbeat(Heartbeat { state, uptime_ms }), stamp)
+    }
+
+    /// A device command.
+    pub fn command(
+        &mut self,
+        command: DeviceCommand,
+        now: Instant,
+    ) -> Result<OutMessage, ProtocolError> {
+        let kind = match command {
+            DeviceCommand::Neutral => CommandKind::GoNeutral,
+            DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
+            DeviceCommand::Resume => CommandKind::Resume,
+        };
+        let stamp = self.stamp(now);
+        let message = self.encode(Body::Command(Command::new(kind, self.session_id)), stamp)?;
+        // A newer command supersedes one still being repeated (its ack no longer matters).
+        self.pending_command = Some(PendingCommand {
+            message: message.clone(),
+            attempts: 1,
+            next_at: now + COMMAND_RETRY,
+        });
+        Ok(message)
+    }
+
+    /// When the unacknowledged command is due to be repeated.
+    pub fn command_due(&self) -> Option<Instant> {
+        self.pending_command.as_ref().map(|p| p.next_at)
+    }
+
+    /// The repeat of the unacknowledged command (same bytes, same sequence number), or
+    /// `Err(())` when it has been sent [`COMMAND_ATTEMPTS`] times without an answer (it is
+    /// then given up). `Ok(None)` when nothing is pending.
+    #[allow(clippy::result_unit_err)]
+    pub fn command_retry(&mut self, now: Instant) -> Result<Option<OutMessage>, ()> {
+        let Some(p) = self.pending_command.as_mut() else {
+            return Ok(None);
+        };
+        if p.attempts >= COMMAND_ATTEMPTS {
+            self.pending_command = None;
+            return Err(());
+        }
+        p.attempts += 1;
+        p.next_at = now + COMMAND_RETRY;
+        Ok(Some(p.message.clone()))
+    }
+
+    /// The answer to a device's time-sync request: `t2` when it arrived, `t3` now, on the
+    /// clock of every header's `timestamp_us`.
+    pub fn time_sync_reply(
+        &mut self,
+        request: &TimeSyncRequest,
+        received: Instant,
+        now: Instant,
+    ) -> Result<OutMessage, ProtocolError> {
+        let reply = TimeSyncReply {
+            device_send_us: request.device_send_us,
+            host_receive_us: self.stamp(received),
+            host_send_us: self.stamp(now),
+        };
+        let stamp = self.stamp(now);
+        self.encode(Body::TimeSyncReply(reply), stamp)
+    }
+
+    /// Digests a message from the device.
+    pub fn accept(&mut self, message: &Message) -> DeviceEvent {
+        match &message.body {
+            Body::Hello(h) => {
+                // A reply to ours or the device's own after a restart: either way the next
+                // frame is a key frame (§5.3: after every Hello).
+                self.key_pending = true;
+                self.next_hello = None;
+                self.incompatible = if h.min_version <= PROTOCOL_VERSION
+                    && PROTOCOL_VERSION <= h.max_version
+                {
+                    None
+                } else {
+                    Some(format!(
+                        "device speaks protocol versions {}..={}, this host {PROTOCOL_VERSION}: not streaming",
+                        h.min_version, h.max_version
+                    ))
+                };
+                self.device = Some(*h);
+                DeviceEvent::Hello(*h)
+            }
+            Body::CommandAck(ack) => {
+                let acked = self
+                    .pending_command
+                    .as_ref()
+                    .is_some_and(|p| p.message.seq() == ack.command_seq);
+                if acked {
+                    self.pending_command = None;
+                }
+                DeviceEvent::CommandAck { ack: *ack, acked }
+            }
+            Body::TimeSyncRequest(request) => DeviceEvent::TimeSyncRequest {
+                request: *request,
+                received: Instant::now(),
+            },
+            Body::TimeSyncReply(_) => DeviceEvent::Unexpected("TimeSyncReply from the device"),
+            Body::Telemetry(t) => DeviceEvent::Telemetry(t.clone()),
+            Body::Heartbeat(h) => DeviceEvent::Heartbeat(*h),
+            Body::FapFrame(_) => DeviceEvent::Unexpected("FapFrame from the device"),
+            Body::ChannelTargets(_) => DeviceEvent::Unexpected("ChannelTargets from the device"),
+            Body::Command(_) => DeviceEvent::Unexpected("Command from the device"),
+        }
+    }
+
+    fn stamp(&self, now: Instant) -> u32 {
+        now.saturating_duration_since(self.origin).as_micros() as u32
+    }
+
+    /// Encodes one message with the next sequence number of its type's sequence space
+    /// (`PROTOCOL.md` §2; the number is used only when the message encodes).
+    fn encode(&mut self, body: Body, timestamp_us: u32) -> Result<OutMessage, ProtocolError> {
+        let space = usize::from(MessageType::sequence_space(body.msg_type()));
+        let header = Header {
+            head_id: self.params.head_id,
+            seq: self.seqs[space],
+            timestamp_us,
+            from_device: false,
+        };
+        let message = OutMessage::encode(&Message::new(header, body))?;
+        self.seqs[space] = self.seqs[space].wrapping_add(1);
+        Ok(message)
+    }
+}
