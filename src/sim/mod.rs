@@ -13,11 +13,14 @@
 //! - [`plot`]: the trial's positions over time as a PNG.
 //! - [`realtime`]: [`RealTimeSim`], the same link and head driven by a monotonic clock (the
 //!   `loopback` link and the `sim --listen` bridge).
+//! - [`loopback`]: [`loopback::attach`] serves a `loopback` link endpoint with a
+//!   [`RealTimeSim`] on a worker thread it owns (the sim layer's one link adapter).
 //!
 //! This module depends only on `fapstream-protocol`: frames come from the caller.
 
 pub mod head;
 pub mod link;
+pub mod loopback;
 pub mod plot;
 pub mod realtime;
 pub mod trial;

@@ -1,0 +1,130 @@
+//! A simulated head on a `loopback` link endpoint: the link layer's in-process link with a
+//! [`RealTimeSim`] (simulated faulty link + simulated head) on its far side.
+//!
+//! [`attach`] takes the device side ([`LoopbackPeer`]) of an endpoint of a [`LoopbackHub`] and
+//! serves it from a worker thread owned by the returned [`LoopbackSim`]: messages the host
+//! link sends cross the simulated link to the head; the head's Hello, Heartbeats and Telemetry
+//! cross the simulated return link back to the host. Dropping the handle (or
+//! [`LoopbackSim::stop`]) stops and joins the thread and detaches the peer. This is the link
+//! adapter of the sim layer: the only place it touches `crate::link`.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crate::link::loopback::{LoopbackError, LoopbackHub};
+use fapstream_protocol::udp;
+
+use super::head::Profile;
+use super::link::LinkSpec;
+use super::realtime::{RealTimeSim, RealTimeSummary};
+
+/// Why a simulated head could not be attached.
+#[derive(Debug, thiserror::Error)]
+pub enum AttachError {
+    /// The endpoint already has a peer.
+    #[error(transparent)]
+    Loopback(#[from] LoopbackError),
+    /// The profile does not make a head.
+    #[error(transparent)]
+    Profile(#[from] super::head::ProfileError),
+    /// The worker thread could not start.
+    #[error("starting the simulated head's thread: {0}")]
+    Thread(std::io::Error),
+}
+
+/// A simulated head serving a loopback endpoint (see the module docs).
+#[derive(Debug)]
+pub struct LoopbackSim {
+    stop: Arc<AtomicBool>,
+    summary: Arc<Mutex<RealTimeSummary>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl LoopbackSim {
+    /// The figures so far (refreshed by the worker every 50 ms and at the end).
+    pub fn summary(&self) -> RealTimeSummary {
+        self.summary.lock().map(|s| s.clone()).unwrap_or_default()
+    }
+
+    /// Stops the worker, detaches the peer and returns the final figures.
+    pub fn stop(mut self) -> RealTimeSummary {
+        self.shutdown();
+        self.summary()
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            // A worker that panicked has nothing more to report; the last summary stands.
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for LoopbackSim {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+/// Attaches a simulated head for `profile`, behind a simulated link behaving as `spec`
+/// (seeded with `seed`), to endpoint `name` of `hub` (`default` for a bare `loopback`
+/// address).
+pub fn attach(
+    hub: &LoopbackHub,
+    name: &str,
+    profile: Profile,
+    spec: LinkSpec,
+    seed: u64,
+) -> Result<LoopbackSim, AttachError> {
+    let mut sim = RealTimeSim::new(profile, spec, seed)?;
+    let peer = hub.attach(name)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let summary = Arc::new(Mutex::new(sim.summary()));
+    let thread = {
+        let stop = stop.clone();
+        let summary = summary.clone();
+        std::thread::Builder::new()
+            .name(format!("sim-loopback-{name}"))
+            .spawn(move || {
+                let mut out = Vec::new();
+                let mut last_report = 0u64;
+                while !stop.load(Ordering::Acquire) {
+                    let now = sim.now_us();
+                    let wait = sim.next_wakeup_us().saturating_sub(now).clamp(100, 10_000);
+                    if let Some(bytes) = peer.recv_timeout(Duration::from_micros(wait)) {
+                        // What the host link sent passed its encoder; a message that does not
+                        // decode is counted by the head's receiver only if it reaches it, so
+                        // it is simply not forwarded here.
+                        if let Ok(m) = udp::decode_datagram(&bytes) {
+                            let _ = sim.send_to_head(&m);
+                        }
+                    }
+                    out.clear();
+                    sim.poll(&mut out);
+                    for m in &out {
+                        // A full host queue loses the message, as a real link would.
+                        let _ = peer.send_message(m);
+                    }
+                    let t = sim.now_us();
+                    if t >= last_report + 50_000 {
+                        last_report = t;
+                        if let Ok(mut s) = summary.lock() {
+                            *s = sim.summary();
+                        }
+                    }
+                }
+                if let Ok(mut s) = summary.lock() {
+                    *s = sim.summary();
+                }
+            })
+            .map_err(AttachError::Thread)?
+    };
+    Ok(LoopbackSim {
+        stop,
+        summary,
+        thread: Some(thread),
+    })
+}
