@@ -23,6 +23,8 @@
 //! - [`link`]: the protocol links (UDP, serial, CAN, loopback) with their session, and
 //!   `.fap`/`.fba` recordings, each a sink chosen by address.
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
+//! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
+//!   device core, and trials that measure what the head did.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
 //!   device firmware.
 
@@ -47,4 +49,5 @@ pub mod fap;
 pub mod link;
 pub mod model;
 pub mod render;
+pub mod sim;
 pub mod sink;
