@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use fapstream::engine::ModelFapSource;
 use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
-use fapstream::fap::extract::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sim::{LinkSpec, Profile, TrialConfig, run_trial};
 
@@ -21,10 +21,7 @@ fn profile(name: &str) -> Profile {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("examples/heads")
         .join(name);
-    Profile::load(&path, &|n| {
-        fapstream::fap::table::by_name(n).map(|f| f.number)
-    })
-    .expect("profile")
+    Profile::load(&path, &|n| fapstream::fap::by_name(n).map(|f| f.number)).expect("profile")
 }
 
 fn main() {

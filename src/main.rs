@@ -2,7 +2,7 @@
 //!
 //! **Signals.** The binary (never the library) installs handlers for SIGINT (Ctrl-C) and
 //! SIGTERM with `libc::sigaction`: the handler only sets an atomic flag ([`stop_requested`]),
-//! which `stream` and `play` poll to stop their pipeline cleanly (faces faded and sent to
+//! which `stream`, `play` and `sim --listen` poll to stop cleanly (faces faded and sent to
 //! neutral, files closed complete). `SA_RESETHAND` restores the default action after the
 //! first signal, so a second Ctrl-C ends a stuck process at once.
 
@@ -50,28 +50,6 @@ enum Command {
     Sim(cli::sim::Args),
 }
 
-/// Set by SIGINT (Ctrl-C) and SIGTERM once [`stop_flag`] installed the handler.
-static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-#[cfg(target_os = "linux")]
-extern "C" fn on_stop_signal(_: libc::c_int) {
-    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
-}
-
-/// Turns Ctrl-C and SIGTERM into a flag that long-running commands (`sim --listen`) poll, so
-/// they stop cleanly and print their summary. The binary's only signal handler; installed
-/// only for the commands that use it (the library installs none).
-fn stop_flag() -> &'static std::sync::atomic::AtomicBool {
-    #[cfg(target_os = "linux")]
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        let handler = on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-        libc::signal(libc::SIGINT, handler);
-        libc::signal(libc::SIGTERM, handler);
-    }
-    &STOP
-}
-
 static STOP: AtomicBool = AtomicBool::new(false);
 
 /// Whether SIGINT or SIGTERM arrived.
@@ -99,6 +77,13 @@ fn install_signal_handlers() {
             libc::sigaction(sig, &action, std::ptr::null_mut());
         }
     }
+}
+
+/// Installs the handlers and returns the flag they set, for the long-running commands that
+/// poll it (`sim --listen`).
+fn stop_flag() -> &'static AtomicBool {
+    install_signal_handlers();
+    &STOP
 }
 
 fn main() -> std::process::ExitCode {

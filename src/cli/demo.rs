@@ -27,15 +27,15 @@ use fapstream::fap::ExtractOptions;
 use fapstream::fap::text::{FapFile, WriteOptions, read_fap, read_fap_file, write_fap};
 use fapstream::link::loopback::LoopbackHub;
 use fapstream::model::{FaceModel, FitConfig, Style};
-use fapstream_protocol::budget;
+use fapstream::sim::link::{Payload, Transport, encode_units};
+use fapstream_protocol::FapValues;
+use fapstream_protocol::can::CanKind;
 use fapstream_protocol::device::{
-    ChannelConfig, FapTerm, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
+    self, ChannelConfig, Device, DeviceInfo, FapTerm, FapTerms, Handled, Head, HeadConfig,
+    SlewLimits, TravelRange,
 };
-use fapstream_protocol::device_map::{self, Handled};
-use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{
-    Body, FAP_COUNT, FapFrame, FapValues, Header, MAX_MESSAGE_LEN, Message, udp,
-};
+use fapstream_protocol::message::{Body, FapFrame, Header, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::{FAP_COUNT, udp};
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
@@ -285,6 +285,34 @@ pub fn full_range_frame() -> FapValues {
     v
 }
 
+/// What one message costs on one link (`PROTOCOL.md` §8), through the simulator's framing
+/// arithmetic.
+struct LinkCost {
+    /// Bytes the link carries (serial: the COBS frame with its delimiter; CAN: data bytes).
+    bytes: usize,
+    /// Link frames (CAN frames; 1 for serial).
+    frames: usize,
+    /// Highest rate of such messages the link carries, per second.
+    max_rate_hz: f64,
+}
+
+fn link_cost(m: &Message, transport: Transport) -> anyhow::Result<LinkCost> {
+    let units = encode_units(m, transport, false).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let wire_us: f64 = units.iter().map(|u| u.wire_us).sum();
+    let bytes = units
+        .iter()
+        .map(|u| match &u.payload {
+            Payload::Bytes(b) => b.len(),
+            Payload::Can(f) => f.data().len(),
+        })
+        .sum();
+    Ok(LinkCost {
+        bytes,
+        frames: units.len(),
+        max_rate_hz: 1e6 / wire_us,
+    })
+}
+
 fn print_budgets(largest: &FapValues) -> anyhow::Result<()> {
     println!("link budget (PROTOCOL.md §8), highest frame rate for one head:");
     for (name, values) in [
@@ -304,11 +332,25 @@ fn print_budgets(largest: &FapValues) -> anyhow::Result<()> {
             }),
         );
         let len = m.encoded_len();
-        let mut framed = [0u8; MAX_FRAME_LEN];
-        let serial_len = encode_frame(&m, &mut framed).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let s = budget::serial(serial_len, 115_200);
-        let c = budget::can_classic(len, 1_000_000);
-        let f = budget::can_fd(len, 1_000_000, 5_000_000);
+        let serial = link_cost(&m, Transport::Serial { baud: 115_200 })?;
+        let serial_len = serial.bytes;
+        let s = serial;
+        let c = link_cost(
+            &m,
+            Transport::Can {
+                kind: CanKind::Classic,
+                bitrate: 1_000_000,
+                data_bitrate: 1_000_000,
+            },
+        )?;
+        let f = link_cost(
+            &m,
+            Transport::Can {
+                kind: CanKind::Fd,
+                bitrate: 1_000_000,
+                data_bitrate: 5_000_000,
+            },
+        )?;
         println!(
             "  {name:<24} {} FAPs, {len} B message; serial 115200: {serial_len} B, {:.0}/s; \
              CAN 1M: {} frames, {:.0}/s; CAN FD 1M/5M: {} frames, {:.0}/s",
@@ -364,31 +406,24 @@ pub fn demo_channels() -> anyhow::Result<Vec<ChannelConfig>> {
 /// after each frame.
 pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Vec<Vec<f32>>> {
     let channels = demo_channels()?;
-    let mut head = Head::<8>::new(&channels, HeadConfig::default())
+    let head = Head::<8>::new(&channels, HeadConfig::default())
         .map_err(|e| anyhow::anyhow!("demo head: {e:?}"))?;
+    let mut dev = Device::new(head, DeviceInfo::new(head_id));
     let period_us = 1_000_000 / u64::from(rate.max(1));
     let mut out = Vec::with_capacity(msgs.len());
     for (i, m) in msgs.iter().enumerate() {
         let now = i as u64 * period_us;
-        let handled = device_map::handle(&mut head, head_id, m, now);
+        let handled = dev.handle(m, now);
         ensure!(
-            matches!(
-                handled,
-                Handled::Frame(fapstream_protocol::device::ApplyOutcome::Applied)
-            ),
+            matches!(handled, Handled::Frame(device::ApplyOutcome::Applied)),
             "frame {i} not applied: {handled:?}"
         );
-        head.tick(now + period_us - 1);
-        out.push(head.positions().collect());
+        dev.head_mut().tick(now + period_us - 1);
+        out.push(dev.head().positions().collect());
     }
     // Telemetry goes back through the same encoder.
-    let header = Header {
-        head_id,
-        seq: 0,
-        timestamp_us: 0,
-        from_device: true,
-    };
-    let t = device_map::telemetry_message(&head, header);
+    let page = Body::Telemetry(dev.telemetry());
+    let t = dev.message(page, 0);
     let bytes = encode(&t)?;
     ensure!(
         Message::decode(&bytes).as_ref() == Ok(&t),

@@ -10,8 +10,8 @@ use std::time::Instant;
 use anyhow::{Context, ensure};
 use fapstream::engine::ModelFapSource;
 use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
-use fapstream::fap::extract::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sim::link::spec::parse_duration_us;
 use fapstream::sim::{LinkSpec, Profile, TrialConfig, plot, run_trial};
@@ -59,7 +59,7 @@ pub struct Args {
 
 /// The FAP-name resolver profiles use: the MPEG-4 table's names and aliases.
 pub fn fap_by_name(name: &str) -> Option<u8> {
-    fapstream::fap::table::by_name(name).map(|f| f.number)
+    fapstream::fap::by_name(name).map(|f| f.number)
 }
 
 /// One playing clip: its source and length.

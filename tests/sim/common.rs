@@ -12,7 +12,7 @@ pub fn head_path(name: &str) -> PathBuf {
 
 /// FAP names as profiles use them.
 pub fn by_name(name: &str) -> Option<u8> {
-    fapstream::fap::table::by_name(name).map(|f| f.number)
+    fapstream::fap::by_name(name).map(|f| f.number)
 }
 
 /// Loads `examples/heads/NAME`.

@@ -37,14 +37,14 @@ impl BitWriter {
     }
 
     /// Removes and returns the complete bytes written so far; a partial last byte stays.
-    pub fn take_complete(&mut self) -> Vec<u8> {
+    pub(crate) fn take_complete(&mut self) -> Vec<u8> {
         let keep = usize::from(self.used != 0);
         let n = self.bytes.len().saturating_sub(keep);
         self.bytes.drain(..n).collect()
     }
 
     /// The partial last byte (zero-padded), if the bits written do not end on a boundary.
-    pub fn partial_byte(&self) -> Option<u8> {
+    pub(crate) fn partial_byte(&self) -> Option<u8> {
         if self.used == 0 {
             None
         } else {
