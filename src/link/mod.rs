@@ -9,7 +9,7 @@
 //!   after every reconnect, key frames at an interval and after every reconnect, heartbeats,
 //!   commands; and [`ProtocolSink`] = session + link + worker thread (a current-thread tokio
 //!   runtime per worker).
-//! - [`file`]: `file://PATH.fap` and `file://PATH.fba` recordings (a [`crate::sink::Sink`]
+//! - [`file`](mod@file): `file://PATH.fap` and `file://PATH.fba` recordings (a [`crate::sink::Sink`]
 //!   of FAP frames, through the FAP layer's crash-safe writers; not a protocol link).
 //! - [`address`]: the address forms and their parameters ([`LinkAddress`]).
 //! - [`registry`] / [`registry_with_loopback`]: a [`SinkRegistry`] with every built-in

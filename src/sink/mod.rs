@@ -30,4 +30,6 @@ pub use error::SinkError;
 pub use frame::{OutFrame, StreamInfo};
 pub use registry::{SinkFactory, SinkRegistry};
 pub use stats::{DeviceInfo, SinkStats, StatsRecorder};
-pub use worker::{DeviceCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn};
+pub use worker::{
+    DEFAULT_SHUTDOWN_TIMEOUT, DeviceCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
+};
