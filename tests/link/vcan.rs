@@ -116,8 +116,10 @@ fn run_on_vcan(fd: bool) {
     use socketcan::{CanAnyFrame, CanFdSocket, EmbeddedFrame, Frame, Socket};
 
     let kind = if fd { CanKind::Fd } else { CanKind::Classic };
+    // A 4 MiB socket buffer (as root candump forces it): on a busy TCG guest candump reads in
+    // bursts, and the default buffer overflowed (607 of 717 frames logged in one CI-like run).
     let mut candump = Command::new("candump")
-        .args(["-L", "vcan0"])
+        .args(["-r", "4194304", "-L", "vcan0"])
         .stdout(Stdio::piped())
         .spawn()
         .expect("candump in the guest's PATH");
@@ -187,7 +189,7 @@ fn run_on_vcan(fd: bool) {
         .spawn(&address, rx, s.clone())
         .unwrap();
     const N: u64 = 100;
-    pace(&tx, 0..N, Duration::from_millis(2), &s);
+    pace(&tx, 0..N, Duration::from_millis(5), &s);
     assert!(
         wait_for(Duration::from_secs(5), || handle
             .device()
