@@ -7,6 +7,7 @@ mod cli_support;
 mod bridge;
 mod common;
 mod link_model;
+mod loopback;
 mod profiles;
 mod spec_parser;
 mod trial_cli;
