@@ -25,7 +25,7 @@ use fapstream_protocol::{FapMask, FapValues};
 
 use super::clip::{ClipSpec, ClipTiming};
 use super::timeline::Timeline;
-use crate::fap::{ExtractError, ExtractOptions, FapExtractor, eyeball_centres};
+use crate::fap::{ExtractError, ExtractOptions, FapExtractor, eyeballs};
 use crate::model::{FaceModel, ModelError, Prepared, Style};
 
 /// Why a stage or a clip could not be prepared.
@@ -87,10 +87,13 @@ pub struct PreparedClip {
 
 /// Builds stages and clips for one model, off the clock thread.
 pub struct Repertoire {
+    /// The model restricted to the vertices streaming reads (see [`Repertoire::new`]).
     model: Arc<FaceModel>,
     opts: ExtractOptions,
     style: Style,
     vertices: Vec<usize>,
+    /// Each eyeball's vertices in `model` (for the eye centres when `opts` gives none).
+    eyes: Eyeballs,
 }
 
 /// A change of the performer's style: each given part replaces the current one.
@@ -127,23 +130,30 @@ fn listed(map: &std::collections::BTreeMap<String, f64>) -> Vec<(String, f64)> {
 
 impl Repertoire {
     /// A repertoire over `model` starting in `style`, extracting with `opts`.
+    ///
+    /// It keeps only the model restricted ([`FaceModel::restrict_to_vertices`]) to the
+    /// feature points' vertices and, when `opts` gives no eye centres, the eyeballs' (their
+    /// centres are measured on each style's face): a small fraction of the full model. The
+    /// given `model` is released unless the caller holds another reference to it.
     pub fn new(
         model: Arc<FaceModel>,
         style: Style,
         opts: ExtractOptions,
     ) -> Result<Self, PerformerError> {
+        let (model, eyes) = restrict_for_streaming(&model, &style, &opts)?;
         let mut r = Repertoire {
-            model,
+            model: Arc::new(model),
             opts,
             style,
             vertices: Vec::new(),
+            eyes,
         };
         let stage = r.stage_for(&r.style.clone())?;
         r.vertices = stage.extractor.vertices().to_vec();
         Ok(r)
     }
 
-    /// The model.
+    /// The model, restricted to the vertices streaming reads (see [`Repertoire::new`]).
     pub fn model(&self) -> &FaceModel {
         &self.model
     }
@@ -163,7 +173,10 @@ impl Repertoire {
         let neutral = model.geometry(&style.alpha, style.gamma);
         let mut opts = self.opts;
         if opts.eye_centres == [None, None] {
-            opts.eye_centres = eyeball_centres(&neutral, model.features(), model.topology());
+            opts.eye_centres = self
+                .eyes
+                .each_ref()
+                .map(|e| e.as_ref().map(|m| centre(&neutral, m)));
         }
         let extractor = FapExtractor::new(&neutral, model.features(), opts)?;
         let vertices = extractor.vertices();
@@ -243,6 +256,53 @@ impl Repertoire {
         };
         Ok((PreparedClip { expression, own }, ClipTiming::of(spec)))
     }
+}
+
+/// The vertices of the left and right eyeball, where found.
+type Eyeballs = [Option<Vec<usize>>; 2];
+
+/// `model` restricted to every feature point's vertex and, unless `opts` gives the eye
+/// centres, each eyeball's vertices; with those eyeballs' vertex lists in the restricted model.
+/// Vertices keep their order, so the restricted face gives the same eye centres and FAPs.
+/// A feature point at a vertex out of range is an error.
+fn restrict_for_streaming(
+    model: &FaceModel,
+    style: &Style,
+    opts: &ExtractOptions,
+) -> Result<(FaceModel, Eyeballs), ModelError> {
+    let eyes = if opts.eye_centres == [None, None] {
+        let neutral = model.geometry(&style.alpha, style.gamma);
+        eyeballs(&neutral, model.features(), model.topology()).map(|e| e.map(|(m, _)| m))
+    } else {
+        [None, None]
+    };
+    let mut keep: Vec<usize> = model
+        .features()
+        .iter()
+        .map(|(_, fv)| fv.vertex)
+        .chain(eyes.iter().flatten().flatten().copied())
+        .collect();
+    keep.sort_unstable();
+    keep.dedup();
+    let restricted = model.restrict_to_vertices(&keep)?;
+    let renumber = |m: Vec<usize>| {
+        m.iter()
+            .filter_map(|v| keep.binary_search(v).ok())
+            .collect::<Vec<_>>()
+    };
+    Ok((restricted, eyes.map(|e| e.map(renumber))))
+}
+
+/// Mean position of `members` in the flat face `neutral` (as [`eyeballs`] measures it).
+fn centre(neutral: &[f64], members: &[usize]) -> [f64; 3] {
+    let mut c = [0.0; 3];
+    for &u in members {
+        for (k, c) in c.iter_mut().enumerate() {
+            *c += neutral[3 * u + k];
+        }
+    }
+    let m = members.len() as f64;
+    c.map(|x| x / m)
 }
 
 /// What the performer is told to do, applied on the clock thread at the next tick.

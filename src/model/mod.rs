@@ -26,6 +26,7 @@ mod kernels;
 mod linalg;
 mod new_person;
 mod parallel;
+mod restrict;
 mod synthesis;
 
 pub use bilinear::{Decomposition, GeometryBasis, MotionBasis, SvdMethod, decompose};

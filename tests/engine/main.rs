@@ -13,6 +13,7 @@ mod clock;
 mod control;
 mod performer;
 mod pipeline;
+mod restricted;
 mod support;
 
 use std::alloc::{GlobalAlloc, Layout, System};
