@@ -159,3 +159,53 @@ fn demo_streams_through_the_link_layer() {
     assert!(text.contains("read back equal"), "{text}");
     assert!(text.contains("simulated head"), "{text}");
 }
+
+#[test]
+fn ctrl_c_fades_to_neutral_and_closes_the_recording_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("interrupted.fap");
+    let to = format!("file://{}", out_path.display());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fapstream"))
+        .args(["stream", "--to", &to, "--fps", "100", "--duration", "60s"])
+        .args(["--play", "smile:ms=20000", "--no-realtime"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until frames are being recorded (the built-in face is fitted first).
+    let started = std::time::Instant::now();
+    while std::fs::metadata(&out_path).map_or(true, |m| m.len() < 2000) {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(60),
+            "no frames recorded"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(status.success(), "exit {status:?}: {err}");
+    // The file is complete (it parses to the end) and its last frame is the neutral face.
+    let read = fapstream::fap::text::read_fap_file(&out_path).unwrap();
+    let frames = &read.file.frames;
+    assert!(frames.len() > 20, "{} frames recorded", frames.len());
+    let peak = frames
+        .iter()
+        .flat_map(|f| (3..=68).filter_map(|n| f.values.get(n)).map(i32::abs))
+        .max()
+        .unwrap();
+    assert!(peak > 0, "the smile moved some FAP");
+    let last = &frames[frames.len() - 1].values;
+    for n in last.mask.iter().filter(|&n| n >= 3) {
+        let v = last.get(n).unwrap_or(0);
+        assert!(v.abs() <= 1, "FAP {n} = {v} at the end");
+    }
+}
