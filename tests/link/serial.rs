@@ -19,6 +19,7 @@ fn next_message(pty: &Pty) -> Message {
 }
 
 #[test]
+#[ignore = "flaky (2026-12-17): failed 1 of 5 full runs, no message reached the pty reader within 5 s (same symptom as the unplug test); run with --ignored"]
 fn frames_are_decoded_on_the_far_end() {
     let mut pty = Pty::open();
     let s = stream(200.0);
