@@ -6,7 +6,9 @@
 //! Rules, each counted in [`PlayoutCounters`]:
 //!
 //! - **Due time**: `due = host_to_device(timestamp) + delay` ([`crate::time_sync::ClockMap`]);
-//!   without a clock map (not synchronised yet) a frame is due on arrival.
+//!   without a clock map (not synchronised yet) a frame is due `delay` after its arrival, so
+//!   the first clock sample moves due times by the one-way latency only, instead of opening
+//!   a gap of about the delay (which would trip the watchdog).
 //! - **Order**: frames leave in sequence order (RFC 1982 on the u16 `seq`), never by due time
 //!   alone; a frame not newer than the last released one is stale, one equal to a held one is
 //!   a duplicate; both are dropped.
@@ -63,8 +65,11 @@ pub struct PlayoutCounters {
     pub overflow_forced: u32,
     /// Frames whose due time was pulled in to `max_ahead_us`.
     pub pulled_in: u32,
-    /// Frames queued without a clock map (due on arrival).
+    /// Frames queued without a clock map (due on arrival plus the delay).
     pub unsynced: u32,
+    /// Held frames dropped by [`PlayoutBuffer::clear`] (in the device core: a new host
+    /// session, an emergency stop, go to neutral).
+    pub cleared: u32,
 }
 
 /// A frame leaving the buffer.
@@ -181,12 +186,11 @@ impl<P, const N: usize> PlayoutBuffer<P, N> {
     /// The due time of a frame with host timestamp `host_timestamp_us` arriving at `now_us`,
     /// and whether it was pulled in (before the late rule).
     fn due_of(&self, host_timestamp_us: u32, now_us: u64, map: Option<&ClockMap>) -> (u64, bool) {
-        let Some(map) = map else {
-            return (now_us, false);
+        let meant = match map {
+            Some(map) => map.host_to_device(host_timestamp_us, now_us),
+            None => now_us,
         };
-        let due = map
-            .host_to_device(host_timestamp_us, now_us)
-            .saturating_add(u64::from(self.config.delay_us));
+        let due = meant.saturating_add(u64::from(self.config.delay_us));
         let limit = now_us.saturating_add(u64::from(self.config.max_ahead_us));
         if due > limit {
             (limit, true)
@@ -329,8 +333,9 @@ impl<P, const N: usize> PlayoutBuffer<P, N> {
         self.pop_front()
     }
 
-    /// Drops every held frame and the sequence history (after a Hello, Resume or a host
-    /// restart); returns how many were dropped.
+    /// Drops every held frame and the sequence history (a new host session, an emergency
+    /// stop, go to neutral); returns how many were dropped (counted in
+    /// [`PlayoutCounters::cleared`]).
     pub fn clear(&mut self) -> usize {
         let n = self.len;
         for e in self.slots.iter_mut() {
@@ -338,7 +343,16 @@ impl<P, const N: usize> PlayoutBuffer<P, N> {
         }
         self.len = 0;
         self.last_released = None;
+        let c = &mut self.counters;
+        c.cleared = c.cleared.wrapping_add(n as u32);
         n
+    }
+
+    /// Forgets the sequence history only (after a watchdog trip, which clears the device
+    /// core's): held frames stay and leave at their due times, and the next frame is taken
+    /// whatever its number (a restarted host's stream is not dropped as stale for long).
+    pub fn forget_history(&mut self) {
+        self.last_released = None;
     }
 }
 

@@ -140,6 +140,47 @@ pub extern "C" fn dev_protocol(data: *const u8, len: usize, out: *mut u8, cap: u
     written
 }
 
+static mut PLAYOUT_DEVICE: Option<Device<32, 8>> = None;
+
+/// As [`dev_protocol`], for a device with a playout delay of `delay_us` (8 held messages):
+/// stream messages are held and released by `poll`.
+#[unsafe(no_mangle)]
+pub extern "C" fn dev_playout(data: *const u8, len: usize, delay_us: u32, now: u64) -> u32 {
+    if data.is_null() {
+        return 0;
+    }
+    // SAFETY: a valid buffer from the caller.
+    let bytes = unsafe { core::slice::from_raw_parts(data, len) };
+    // SAFETY: single-threaded use.
+    let slot = unsafe { &mut *core::ptr::addr_of_mut!(PLAYOUT_DEVICE) };
+    if slot.is_none() {
+        let Some(h) = head().cloned() else {
+            return 0;
+        };
+        let config = fapstream_protocol::playout::PlayoutConfig::default();
+        *slot = Device::with_playout(h, DeviceInfo::new(1), config).ok();
+    }
+    let Some(dev) = slot.as_mut() else {
+        return 0;
+    };
+    let config = fapstream_protocol::playout::PlayoutConfig {
+        delay_us,
+        ..Default::default()
+    };
+    if dev.set_playout(config).is_err() {
+        return 0;
+    }
+    let mut sent = 0;
+    if let Ok(handled) = dev.receive(bytes, now) {
+        sent += u32::from(handled.reply().is_some());
+    }
+    while dev.poll(now).is_some() {
+        sent += 1;
+    }
+    let c = dev.playout_counters();
+    sent + c.late_dropped + dev.playout_held() as u32 + dev.next_playout_due().unwrap_or(0) as u32
+}
+
 static mut RX: SerialReceiver = SerialReceiver::new();
 
 /// Feeds serial bytes; returns the number of FapFrames decoded.

@@ -6,15 +6,19 @@
 use heapless::Vec;
 
 use super::command::{ApplyOutcome, DeviceCommand, Mode};
-use super::counters::{Counters, bump};
+use super::counters::bump;
+use super::handled::Handled;
 use super::head::Head;
+use super::info::DeviceInfo;
+use super::playout::{Offered, Playout, PlayoutError, Stream};
 use crate::error::Error;
 use crate::fap_set::{FAP_COUNT, FapMask, FapValues};
 use crate::message::{
     AckResult, BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, FapFrame, Header, Heartbeat,
-    Hello, Identity, MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, Packet, SeqOrder,
-    Telemetry, TelemetryCounters, capabilities, seq_order,
+    Hello, MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, Packet, SeqOrder, Telemetry,
+    capabilities, seq_order,
 };
+use crate::playout::{PlayoutConfig, PlayoutCounters};
 use crate::signing::{AuthError, KeyTableFull, SigningKey, SigningPolicy, Verifier};
 use crate::time_sync::{ClockMap, TimeSync, TimeSyncConfig};
 
@@ -23,8 +27,14 @@ pub const DEVICE_KEYS: usize = 2;
 /// Time-sync samples a device keeps.
 pub const TIME_SYNC_SAMPLES: usize = 8;
 /// How often [`Device::poll`] starts a clock exchange when the device has
-/// [`capabilities::TIME_SYNC`], µs.
+/// [`capabilities::TIME_SYNC`] (or a playout delay), once it holds
+/// [`TIME_SYNC_FAST_SAMPLES`] samples, µs (`PROTOCOL.md` §11.1 T3).
 pub const TIME_SYNC_INTERVAL_US: u64 = 1_000_000;
+/// How often [`Device::poll`] starts a clock exchange after a new host session until it holds
+/// [`TIME_SYNC_FAST_SAMPLES`] samples, µs (T3).
+pub const TIME_SYNC_FAST_INTERVAL_US: u64 = 100_000;
+/// Samples a device gathers at [`TIME_SYNC_FAST_INTERVAL_US`] after a new host session (T3).
+pub const TIME_SYNC_FAST_SAMPLES: u32 = 4;
 
 /// The message types a device with a key accepts only signed (`PROTOCOL.md` §10): every
 /// type that changes what the head does or when.
@@ -57,37 +67,6 @@ impl From<DeviceCommand> for CommandKind {
     }
 }
 
-impl From<Counters> for TelemetryCounters {
-    fn from(c: Counters) -> Self {
-        let Counters {
-            frames_received,
-            frames_applied,
-            stale_dropped,
-            duplicates_dropped,
-            out_of_order,
-            frames_missed,
-            crc_errors,
-            watchdog_trips,
-            ignored_estop,
-            ignored_parked,
-        } = c;
-        TelemetryCounters {
-            frames_received,
-            frames_applied,
-            stale_dropped,
-            duplicates_dropped,
-            out_of_order,
-            frames_missed,
-            crc_errors,
-            watchdog_trips,
-            ignored_estop,
-            ignored_parked,
-            link_dropped: 0,
-            auth_rejected: 0,
-        }
-    }
-}
-
 /// The values a [`Head`] should apply for `frame`. The head holds FAPs absent from a mask;
 /// a key frame sends them to neutral (value 0, `PROTOCOL.md` §5.3), so for a key frame every
 /// low-level FAP is listed and the absent ones are 0.
@@ -103,104 +82,6 @@ pub fn head_values(frame: &FapFrame) -> FapValues {
     v
 }
 
-/// What a device announces about itself in its Hello (`PROTOCOL.md` §5.1) and how it
-/// behaves on its link.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct DeviceInfo {
-    /// This head's id on the link (0..=254).
-    pub head_id: u8,
-    /// Vendor, model, firmware version, unique id.
-    pub identity: Identity,
-    /// Highest FapFrame rate it accepts, frames per second.
-    pub max_rate_hz: u16,
-    /// Capability bits beyond the ones the device core implies (e.g.
-    /// [`capabilities::CAN_FD`]); FapFrame, ChannelTargets and Telemetry are always set.
-    pub capabilities: u16,
-    /// [`crate::message::links`] bits.
-    pub links: u8,
-    /// How often [`Device::poll`] sends a Heartbeat, ms (0 = never).
-    pub heartbeat_interval_ms: u16,
-    /// How often [`Device::poll`] sends a Telemetry page, ms (0 = only on request: one page
-    /// in answer to each Heartbeat addressed to this head, for RS-485 multi-drop).
-    pub telemetry_interval_ms: u16,
-    /// Whether to answer messages sent to [`BROADCAST_HEAD`] (false on an RS-485 multi-drop
-    /// line, where answers to a broadcast would collide; `PROTOCOL.md` §6.1).
-    pub answer_broadcast: bool,
-}
-
-impl DeviceInfo {
-    /// A head with id `head_id`: no identity, 100 frames/s, a 100 ms heartbeat, a 100 ms
-    /// telemetry interval, answering broadcasts.
-    pub const fn new(head_id: u8) -> DeviceInfo {
-        DeviceInfo {
-            head_id,
-            identity: Identity {
-                vendor_id: 0,
-                model_id: 0,
-                firmware: [0; 3],
-                unique_id: 0,
-            },
-            max_rate_hz: 100,
-            capabilities: 0,
-            links: 0,
-            heartbeat_interval_ms: 100,
-            telemetry_interval_ms: 100,
-            answer_broadcast: true,
-        }
-    }
-}
-
-/// What [`Device::handle`] did with a message, and the answer to send if any
-/// ([`Handled::reply`]).
-#[derive(Clone, Debug, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum Handled {
-    /// A FapFrame was offered to the head; what became of it.
-    Frame(ApplyOutcome),
-    /// ChannelTargets were offered to the head; what became of them.
-    Targets(ApplyOutcome),
-    /// A command was considered; the acknowledgement (`answer` false for a broadcast the
-    /// device does not answer).
-    Command {
-        /// The acknowledgement.
-        ack: CommandAck,
-        /// Whether it is to be sent.
-        answer: bool,
-    },
-    /// A host Hello: whether it started a new session, and the device's Hello to answer with
-    /// (`None` for a broadcast the device does not answer).
-    Hello {
-        /// A new host session was adopted (stream and command history cleared).
-        new_session: bool,
-        /// The answer.
-        reply: Option<Hello>,
-    },
-    /// A host Heartbeat; on request (telemetry interval 0) a Telemetry page to answer with.
-    Heartbeat(Option<Telemetry>),
-    /// A TimeSyncReply: whether it was taken as a sample of the clock offset.
-    TimeSync(bool),
-    /// Rejected by signature checking (counted in `auth_rejected`). A command addressed to
-    /// this head is answered instead, with [`AckResult::Unauthenticated`].
-    Unauthenticated(AuthError),
-    /// Nothing for this device (a message for another head, or one only a host receives).
-    Ignored,
-}
-
-impl Handled {
-    /// The body to send back, if any (give it to [`Device::message`]).
-    pub fn reply(&self) -> Option<Body> {
-        match self {
-            Handled::Command { ack, answer: true } => Some(Body::CommandAck(*ack)),
-            Handled::Hello {
-                reply: Some(hello), ..
-            } => Some(Body::Hello(*hello)),
-            Handled::Heartbeat(Some(t)) => Some(Body::Telemetry(t.clone())),
-            _ => None,
-        }
-    }
-}
-
 /// Sequence spaces of the messages a device sends (`PROTOCOL.md` §2): one counter each.
 const DEVICE_TYPES: [MessageType; 5] = [
     MessageType::Hello,
@@ -210,11 +91,14 @@ const DEVICE_TYPES: [MessageType; 5] = [
     MessageType::Telemetry,
 ];
 
-/// One head's firmware protocol state around its device core (`PROTOCOL.md` §5, §9).
+/// One head's firmware protocol state around its device core (`PROTOCOL.md` §5, §9, §11)
+/// with room for `N` channels and `P` stream messages held for playout (0, the default: no
+/// playout delay possible; see [`Device::set_playout`]).
 ///
-/// Allocation-free and panic-free like the core: it can live in a `static`.
+/// Allocation-free and panic-free like the core: it can live in a `static`. Each held
+/// message takes about 300 bytes (a FAP frame's values), so `P` = 24 costs about 7 KB.
 #[derive(Clone, Debug)]
-pub struct Device<const N: usize> {
+pub struct Device<const N: usize, const P: usize = 0> {
     head: Head<N>,
     info: DeviceInfo,
     session: u32,
@@ -226,15 +110,40 @@ pub struct Device<const N: usize> {
     announced: bool,
     next_heartbeat_us: u64,
     next_telemetry_us: u64,
-    next_sync_us: u64,
+    /// When the last clock exchange was started (`None`: start one at the next poll).
+    last_sync_us: Option<u64>,
     page: u8,
     verifier: Verifier<DEVICE_KEYS>,
     time_sync: TimeSync<TIME_SYNC_SAMPLES>,
+    /// `time_sync`'s sample count at its last reset (for the T3 schedule).
+    sync_base: u32,
+    playout: Playout<P>,
 }
 
 impl<const N: usize> Device<N> {
-    /// A device around `head`, announcing `info`. It has adopted no host session yet.
+    /// A device around `head`, announcing `info`, with no room for a playout delay: stream
+    /// messages are applied on arrival. It has adopted no host session yet.
     pub fn new(head: Head<N>, info: DeviceInfo) -> Self {
+        Self::build(head, info)
+    }
+}
+
+impl<const N: usize, const P: usize> Device<N, P> {
+    /// A device around `head`, announcing `info`, holding up to `P` stream messages for the
+    /// playout delay `config` ([`Device::set_playout`], `PROTOCOL.md` §11.2), e.g.
+    /// `Device::<6, 24>::with_playout(head, info, config)`. It has adopted no host session
+    /// yet. Errors as [`Device::set_playout`].
+    pub fn with_playout(
+        head: Head<N>,
+        info: DeviceInfo,
+        config: PlayoutConfig,
+    ) -> Result<Self, PlayoutError> {
+        let mut device = Self::build(head, info);
+        device.set_playout(config)?;
+        Ok(device)
+    }
+
+    fn build(head: Head<N>, info: DeviceInfo) -> Self {
         Device {
             head,
             info,
@@ -247,11 +156,50 @@ impl<const N: usize> Device<N> {
             announced: false,
             next_heartbeat_us: 0,
             next_telemetry_us: 0,
-            next_sync_us: 0,
+            last_sync_us: None,
             page: 0,
             verifier: Verifier::new(SigningPolicy::OPTIONAL),
             time_sync: TimeSync::new(TimeSyncConfig::default()),
+            sync_base: 0,
+            playout: Playout::new(),
         }
+    }
+
+    /// Sets the playout delay and its limits (`PROTOCOL.md` §11.2): with `delay_us` above 0,
+    /// FapFrame and ChannelTargets are held (at most `P`) and reach the head at the device
+    /// time their timestamp maps to plus the delay, released by [`Device::poll`] (and by
+    /// [`Device::handle`]); the device runs the clock exchange (§11.1) and its Hello
+    /// announces the delay (rounded up to ms) and capability bits 4 and 5. A `delay_us` of 0
+    /// switches playout off: messages are applied on arrival, as by default. Held messages
+    /// are dropped either way.
+    ///
+    /// Errors: [`PlayoutError::NoCapacity`] for a delay when `P` is 0,
+    /// [`PlayoutError::DelayTooLong`] above 65 535 ms, [`PlayoutError::MaxAheadBelowDelay`].
+    pub fn set_playout(&mut self, config: PlayoutConfig) -> Result<(), PlayoutError> {
+        self.playout.configure(config)
+    }
+
+    /// The playout configuration in force, `None` when messages are applied on arrival.
+    pub fn playout(&self) -> Option<PlayoutConfig> {
+        self.playout.config()
+    }
+
+    /// The counters of the playout rules P1-P5 (`PROTOCOL.md` §11.2). Telemetry has no field
+    /// for them in protocol version 1: its counters count what the head did with released
+    /// messages; these count what the buffer did before.
+    pub fn playout_counters(&self) -> PlayoutCounters {
+        self.playout.counters()
+    }
+
+    /// Stream messages held for playout now.
+    pub fn playout_held(&self) -> usize {
+        self.playout.len()
+    }
+
+    /// When the next held stream message is due (device time, µs), if any: the firmware may
+    /// sleep until then (or its next heartbeat) before calling [`Device::poll`].
+    pub fn next_playout_due(&self) -> Option<u64> {
+        self.playout.next_due()
     }
 
     /// Provisions a signing key (`PROTOCOL.md` §10.4): from now on Hello, FapFrame,
@@ -380,30 +328,40 @@ impl<const N: usize> Device<N> {
             return Handled::Ignored;
         }
         let answer = !broadcast || self.info.answer_broadcast;
+        // Held messages due by now reach the head before this one is looked at.
+        self.playout.release(&mut self.head, now_us, None);
         match &msg.body {
             Body::FapFrame(f) => {
-                Handled::Frame(
-                    self.head
-                        .apply(h.seq, h.timestamp_us, &head_values(f), now_us),
-                )
+                let body = Stream::Faps(head_values(f));
+                self.stream(h, body, now_us, Handled::Frame)
             }
-            Body::ChannelTargets(t) => Handled::Targets(self.head.apply_targets(
-                h.seq,
-                h.timestamp_us,
-                usize::from(t.first_channel),
-                &t.targets,
-                now_us,
-            )),
-            Body::Command(c) => Handled::Command {
-                ack: self.command(h.seq, c, now_us),
-                answer,
-            },
+            Body::ChannelTargets(t) => {
+                let body = Stream::Targets {
+                    first_channel: t.first_channel,
+                    targets: t.targets.clone(),
+                };
+                self.stream(h, body, now_us, Handled::Targets)
+            }
+            Body::Command(c) => {
+                let ack = self.command(h.seq, c, now_us);
+                // Stopped or parked: nothing held may reach the head later (§11.2 P6).
+                if matches!(self.head.mode(), Mode::EmergencyStop | Mode::Parked) {
+                    self.playout.clear();
+                }
+                self.playout.note_trips(&self.head);
+                Handled::Command { ack, answer }
+            }
             Body::Hello(hello) => {
                 let new_session = hello.session != self.session;
                 if new_session {
                     self.session = hello.session;
                     self.last_command = None;
                     self.head.reset_sequence();
+                    self.playout.clear();
+                    // The host's clock may have restarted (§11.1 T7); sync again at once (T3).
+                    self.time_sync.reset();
+                    self.sync_base = self.time_sync.counters().samples;
+                    self.last_sync_us = None;
                 }
                 self.head.set_frame_rate_hz(u32::from(hello.max_rate_hz));
                 Handled::Hello {
@@ -418,6 +376,26 @@ impl<const N: usize> Device<N> {
                 Handled::TimeSync(self.time_sync.on_reply(reply, now_us).is_ok())
             }
             Body::CommandAck(_) | Body::Telemetry(_) | Body::TimeSyncRequest(_) => Handled::Ignored,
+        }
+    }
+
+    /// A FapFrame or ChannelTargets: to the head now, or through the playout buffer.
+    fn stream(
+        &mut self,
+        h: &Header,
+        body: Stream,
+        now_us: u64,
+        applied: fn(ApplyOutcome) -> Handled,
+    ) -> Handled {
+        let map = self.time_sync.clock_map(now_us);
+        let seq_ts = (h.seq, h.timestamp_us);
+        match self
+            .playout
+            .offer(&mut self.head, seq_ts, body, now_us, map.as_ref())
+        {
+            Offered::Applied(outcome) => applied(outcome),
+            Offered::Held { due_us } => Handled::Held { due_us },
+            Offered::Dropped(why) => Handled::PlayoutDropped(why),
         }
     }
 
@@ -472,12 +450,18 @@ impl<const N: usize> Device<N> {
                 faps.set(usize::from(term.fap), true);
             }
         }
+        let playout = if self.playout.config().is_some() {
+            capabilities::TIME_SYNC | capabilities::PLAYOUT
+        } else {
+            0
+        };
         Hello {
             min_version: PROTOCOL_VERSION,
             max_version: PROTOCOL_VERSION,
             channel_count: u8::try_from(self.head.channel_count()).unwrap_or(u8::MAX),
             max_rate_hz: self.info.max_rate_hz,
             capabilities: self.info.capabilities
+                | playout
                 | capabilities::FAP_FRAMES
                 | capabilities::CHANNEL_TARGETS
                 | capabilities::TELEMETRY
@@ -493,7 +477,7 @@ impl<const N: usize> Device<N> {
             links: self.info.links,
             heartbeat_interval_ms: self.info.heartbeat_interval_ms,
             telemetry_interval_ms: self.info.telemetry_interval_ms,
-            playout_delay_ms: 0,
+            playout_delay_ms: self.playout.delay_ms(),
         }
     }
 
@@ -515,7 +499,7 @@ impl<const N: usize> Device<N> {
             u8::try_from(next / MAX_CHANNELS).unwrap_or(0)
         };
         let status = self.head.status();
-        let mut counters = TelemetryCounters::from(status.counters);
+        let mut counters = status.counters;
         counters.link_dropped = self.link_dropped;
         counters.auth_rejected = self.auth_rejected;
         Telemetry {
@@ -550,17 +534,21 @@ impl<const N: usize> Device<N> {
         )
     }
 
-    /// Advances the head to `now_us` and returns the next message the device is due to send
+    /// Gives the head every held stream message due by `now_us` (each at its due time),
+    /// advances the head to `now_us` and returns the next message the device is due to send
     /// on its own, if any: its Hello once at start-up (so a host learns of a restart), then
-    /// Heartbeat and Telemetry at their intervals. Call until it returns `None`.
+    /// Heartbeat, TimeSyncRequest and Telemetry at their intervals. Call until it returns
+    /// `None`.
     pub fn poll(&mut self, now_us: u64) -> Option<Message> {
+        self.playout.release(&mut self.head, now_us, None);
         let mode = self.head.tick(now_us);
+        self.playout.note_trips(&self.head);
         let start = *self.started_us.get_or_insert(now_us);
         if !self.announced {
             self.announced = true;
             self.next_heartbeat_us = now_us;
             self.next_telemetry_us = now_us;
-            self.next_sync_us = now_us;
+            self.last_sync_us = None;
             let hello = self.hello();
             return Some(self.message(Body::Hello(hello), now_us));
         }
@@ -574,8 +562,23 @@ impl<const N: usize> Device<N> {
             });
             return Some(self.message(body, now_us));
         }
-        if self.info.capabilities & capabilities::TIME_SYNC != 0 && now_us >= self.next_sync_us {
-            self.next_sync_us = now_us.saturating_add(TIME_SYNC_INTERVAL_US);
+        let syncs = self.info.capabilities & capabilities::TIME_SYNC != 0
+            || self.playout.config().is_some();
+        let taken = self
+            .time_sync
+            .counters()
+            .samples
+            .wrapping_sub(self.sync_base);
+        let interval = if taken < TIME_SYNC_FAST_SAMPLES {
+            TIME_SYNC_FAST_INTERVAL_US
+        } else {
+            TIME_SYNC_INTERVAL_US
+        };
+        let sync_due = self
+            .last_sync_us
+            .is_none_or(|last| now_us >= last.saturating_add(interval));
+        if syncs && sync_due {
+            self.last_sync_us = Some(now_us);
             let body = Body::TimeSyncRequest(self.time_sync.request(now_us));
             return Some(self.message(body, now_us));
         }

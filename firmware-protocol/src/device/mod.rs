@@ -36,6 +36,10 @@
 //!   applied. Resume itself moves nothing: the head holds the frozen pose, follows the
 //!   next frame, and falls back to neutral through the watchdog if none comes.
 //!   **Go to neutral** parks the head at neutral (ramped) until Resume.
+//! - **Playout delay** (optional, [`Device::with_playout`], `PROTOCOL.md` §11.2): stream
+//!   messages wait in a fixed buffer of `P` and reach the head at the device time their
+//!   timestamp maps to (the clock exchange, §11.1) plus the delay, released by
+//!   [`Device::poll`]; everything above then applies at that time, the watchdog included.
 //! - **Time** is the caller's monotonic µs clock; motion is integrated exactly between
 //!   calls, so the result does not depend on how often [`Head::tick`] runs.
 //!
@@ -56,7 +60,10 @@ mod command;
 mod counters;
 mod dispatch;
 mod follower;
+mod handled;
 mod head;
+mod info;
+mod playout;
 mod watchdog;
 
 pub use calibration::{
@@ -68,11 +75,14 @@ pub use command::{
 };
 pub use counters::Counters;
 pub use dispatch::{
-    DEVICE_KEYS, Device, DeviceInfo, Handled, SIGNED_TYPES, TIME_SYNC_INTERVAL_US,
-    TIME_SYNC_SAMPLES, head_values,
+    DEVICE_KEYS, Device, SIGNED_TYPES, TIME_SYNC_FAST_INTERVAL_US, TIME_SYNC_FAST_SAMPLES,
+    TIME_SYNC_INTERVAL_US, TIME_SYNC_SAMPLES, head_values,
 };
 pub use follower::{Motion, SlewLimits, follow};
+pub use handled::Handled;
 pub use head::{Channel, Head, HeadConfig, Status};
+pub use info::DeviceInfo;
+pub use playout::{MAX_PLAYOUT_DELAY_US, PlayoutDrop, PlayoutError};
 pub use watchdog::{
     DEFAULT_FRAME_PERIOD_US, WATCHDOG_FRAME_PERIODS, clamp_timeout_ms, period_for_rate_hz,
     timeout_us,

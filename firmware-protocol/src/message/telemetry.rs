@@ -83,87 +83,81 @@ impl ChannelTargets {
     }
 }
 
-/// The device's counters as carried by Telemetry (all wrap modulo 2^32; `PROTOCOL.md` §5.8).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct TelemetryCounters {
-    /// Stream messages (FapFrame, ChannelTargets) handed to the device core.
-    pub frames_received: u32,
-    /// Of them, applied.
-    pub frames_applied: u32,
-    /// Dropped as older than the last applied one (out of order / late).
-    pub stale_dropped: u32,
-    /// Dropped as equal to the last applied one.
-    pub duplicates_dropped: u32,
-    /// Applied after a forward jump in the stream sequence.
-    pub out_of_order: u32,
-    /// Stream sequence numbers jumped over by those jumps (lost or late stream messages).
-    pub frames_missed: u32,
-    /// Messages the link layer rejected for a bad CRC.
-    pub crc_errors: u32,
-    /// Times the frame-silence watchdog sent the head to neutral.
-    pub watchdog_trips: u32,
-    /// Stream messages ignored during an emergency stop.
-    pub ignored_estop: u32,
-    /// Stream messages ignored while parked at neutral.
-    pub ignored_parked: u32,
-    /// Serial frames, CAN frames and CAN transfers the link layer threw away for any reason
-    /// (bad CRC included).
-    pub link_dropped: u32,
-    /// Messages rejected by signature checking (unsigned where required, unknown key,
-    /// replayed, bad tag).
-    pub auth_rejected: u32,
+/// Declares [`TelemetryCounters`] from one list of its fields, in wire order, with their
+/// reading and writing: the order of the struct, of the encoder and of the decoder cannot
+/// drift apart.
+macro_rules! wire_counters {
+    ($(#[$meta:meta])* pub struct $name:ident { $($(#[doc = $doc:literal])* $field:ident,)* }) => {
+        $(#[$meta])*
+        pub struct $name {
+            $($(#[doc = $doc])* pub $field: u32,)*
+        }
+
+        impl $name {
+            /// Number of counters on the wire.
+            pub const COUNT: usize = [$(stringify!($field)),*].len();
+
+            fn write(&self, w: &mut Writer<'_>) -> Result<(), Error> {
+                $(w.u32(self.$field)?;)*
+                Ok(())
+            }
+
+            fn read(r: &mut Reader<'_>) -> Result<Self, Error> {
+                // Struct expressions evaluate their fields in the order written: wire order.
+                Ok($name { $($field: r.u32()?,)* })
+            }
+        }
+    };
 }
 
-impl TelemetryCounters {
-    const COUNT: usize = 12;
-
-    fn as_array(&self) -> [u32; Self::COUNT] {
-        [
-            self.frames_received,
-            self.frames_applied,
-            self.stale_dropped,
-            self.duplicates_dropped,
-            self.out_of_order,
-            self.frames_missed,
-            self.crc_errors,
-            self.watchdog_trips,
-            self.ignored_estop,
-            self.ignored_parked,
-            self.link_dropped,
-            self.auth_rejected,
-        ]
-    }
-
-    fn from_array(a: [u32; Self::COUNT]) -> Self {
-        let [
-            frames_received,
-            frames_applied,
-            stale_dropped,
-            duplicates_dropped,
-            out_of_order,
-            frames_missed,
-            crc_errors,
-            watchdog_trips,
-            ignored_estop,
-            ignored_parked,
-            link_dropped,
-            auth_rejected,
-        ] = a;
-        TelemetryCounters {
-            frames_received,
-            frames_applied,
-            stale_dropped,
-            duplicates_dropped,
-            out_of_order,
-            frames_missed,
-            crc_errors,
-            watchdog_trips,
-            ignored_estop,
-            ignored_parked,
-            link_dropped,
-            auth_rejected,
-        }
+wire_counters! {
+    /// The counters of the device core, as Telemetry carries them (`PROTOCOL.md` §5.8); the
+    /// device core keeps them as [`crate::device::Counters`] (this type).
+    ///
+    /// All are `u32` and wrap around (modulo 2^32) like SNMP `Counter32`: a reader takes
+    /// differences between two reports with `wrapping_sub`. They never saturate or panic.
+    ///
+    /// Invariant: `frames_received == frames_applied + stale_dropped + duplicates_dropped
+    /// + ignored_estop + ignored_parked` (modulo 2^32). With a playout delay (`PROTOCOL.md`
+    /// §11.2) they count what the core did with the frames the playout buffer released; what
+    /// the buffer itself dropped is counted in [`crate::playout::PlayoutCounters`].
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+    pub struct TelemetryCounters {
+        /// Stream messages (FapFrame, ChannelTargets) handed to the device core
+        /// ([`Head::apply`](crate::device::Head::apply), [`Head::apply_targets`](crate::device::Head::apply_targets)),
+        /// whatever became of them.
+        frames_received,
+        /// Of them, applied (newer sequence number, normal operation).
+        frames_applied,
+        /// Dropped as older than the last applied one (reordered or late deliveries).
+        stale_dropped,
+        /// Dropped as equal to the last applied one.
+        duplicates_dropped,
+        /// Forward jumps in the stream's sequence space: an applied message whose number is
+        /// not the newest seen + 1. The messages in between were lost, or are late (a late one
+        /// then counts as stale).
+        out_of_order,
+        /// Stream sequence numbers jumped over by those jumps (`PROTOCOL.md` §2: Heartbeats
+        /// and Commands have sequence spaces of their own and never count here).
+        frames_missed,
+        /// Messages the link layer rejected for a bad CRC
+        /// ([`Head::note_crc_error`](crate::device::Head::note_crc_error)).
+        crc_errors,
+        /// Times the frame-silence watchdog sent the head to neutral.
+        watchdog_trips,
+        /// Stream messages received, counted and not applied during an emergency stop.
+        ignored_estop,
+        /// Stream messages received, counted and not applied while parked by "go to neutral".
+        ignored_parked,
+        /// Serial frames, CAN frames and CAN transfers the link layer threw away for any
+        /// reason (bad CRC included). Counted by [`crate::device::Device`]; 0 in a bare
+        /// [`Head`](crate::device::Head)'s counters.
+        link_dropped,
+        /// Messages rejected by signature checking (unsigned where required, unknown key,
+        /// replayed, bad tag). Counted by [`crate::device::Device`]; 0 in a bare
+        /// [`Head`](crate::device::Head)'s counters.
+        auth_rejected,
     }
 }
 
@@ -212,9 +206,7 @@ impl Telemetry {
         w.u8(self.mode)?;
         w.u8(u8::from(self.last_applied_seq.is_some()))?;
         w.u16(self.last_applied_seq.unwrap_or(0))?;
-        for c in self.counters.as_array() {
-            w.u32(c)?;
-        }
+        self.counters.write(&mut w)?;
         w.u8(self.channel_count)?;
         w.u8(self.first_channel)?;
         w.u8(self.positions.len() as u8)?;
@@ -229,10 +221,7 @@ impl Telemetry {
         let mode = r.u8()?;
         let status = r.u8()?;
         let seq = r.u16()?;
-        let mut counters = [0u32; TelemetryCounters::COUNT];
-        for c in counters.iter_mut() {
-            *c = r.u32()?;
-        }
+        let counters = TelemetryCounters::read(&mut r)?;
         let channel_count = r.u8()?;
         let first_channel = r.u8()?;
         let n = usize::from(r.u8()?);
@@ -254,7 +243,7 @@ impl Telemetry {
         Ok(Telemetry {
             mode,
             last_applied_seq: (status == 1).then_some(seq),
-            counters: TelemetryCounters::from_array(counters),
+            counters,
             channel_count,
             first_channel,
             positions,

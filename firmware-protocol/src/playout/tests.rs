@@ -151,11 +151,11 @@ fn overflow_forces_the_oldest_out_and_nothing_is_lost() {
 }
 
 #[test]
-fn unsynced_frames_are_due_on_arrival_and_far_ones_pulled_in() {
+fn unsynced_frames_are_due_the_delay_after_arrival_and_far_ones_pulled_in() {
     let mut b = PlayoutBuffer::<u32, 4>::new(config(100_000));
     assert_eq!(
         b.push(1, 12345, 0, 777, None),
-        Pushed::Queued { due_us: 777 }
+        Pushed::Queued { due_us: 100_777 }
     );
     let m = map();
     let now = 3_000_000;
@@ -170,6 +170,7 @@ fn unsynced_frames_are_due_on_arrival_and_far_ones_pulled_in() {
     assert_eq!((c.unsynced, c.pulled_in), (1, 1));
     assert_eq!(b.clear(), 2);
     assert!(b.is_empty() && b.last_released().is_none());
+    assert_eq!(b.counters().cleared, 2);
 }
 
 #[test]

@@ -4,6 +4,7 @@
 
 mod commands;
 mod dispatch;
+mod playout;
 mod signing;
 
 use fapstream_protocol::FapValues;
@@ -18,6 +19,11 @@ const ID: u8 = samples::header(0, false).head_id;
 
 /// A device with `n` channels (FAP 3 and 48 alternating), fast actuators.
 fn device_with(n: usize) -> Device<64> {
+    Device::new(head_with(n), DeviceInfo::new(ID))
+}
+
+/// The head of [`device_with`].
+fn head_with(n: usize) -> Head<64> {
     let range = TravelRange {
         min: 1000.0,
         neutral: 1500.0,
@@ -36,8 +42,7 @@ fn device_with(n: usize) -> Device<64> {
             }
         })
         .collect();
-    let head = Head::new(&channels, HeadConfig::default()).expect("valid calibration");
-    Device::new(head, DeviceInfo::new(ID))
+    Head::new(&channels, HeadConfig::default()).expect("valid calibration")
 }
 
 fn device() -> Device<64> {

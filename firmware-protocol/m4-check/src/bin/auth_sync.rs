@@ -1,7 +1,9 @@
 //! Signing, time sync and playout on a Cortex-M4F (`thumbv7em-none-eabihf`) with the
 //! undefined-symbol panic handler of `device_core.rs`: the image links only if no panic path
-//! survives in `signing` (HMAC-SHA256 included), `time_sync` and `playout`. Every entry point
-//! a device uses is driven with inputs the optimiser cannot see through. It is never run.
+//! survives in `signing` (HMAC-SHA256 included), `time_sync`, `playout` and the `Device`
+//! that runs them (a signing key, a 100 ms playout delay with 24 held messages, the clock
+//! exchange). Every entry point a device uses is driven with inputs the optimiser cannot see
+//! through. It is never run.
 #![no_std]
 #![no_main]
 
@@ -9,6 +11,9 @@ use core::hint::black_box;
 use core::panic::PanicInfo;
 
 use cortex_m_rt::entry;
+use fapstream_protocol::device::{
+    ChannelConfig, Device, DeviceInfo, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
+};
 use fapstream_protocol::playout::{PlayoutBuffer, PlayoutConfig, Pushed};
 use fapstream_protocol::signing::{self, Signer, SigningKey, SigningPolicy, Verifier};
 use fapstream_protocol::time_sync::{TimeSync, TimeSyncConfig, TimeSyncReply, TimeSyncRequest};
@@ -34,6 +39,31 @@ fn main() -> ! {
     let mut signer = Signer::new(SigningKey::new(black_box(2), &secret), black_box(0));
     let mut sync: TimeSync<16> = TimeSync::new(TimeSyncConfig::default());
     let mut playout: PlayoutBuffer<FapValues, 24> = PlayoutBuffer::new(PlayoutConfig::default());
+    // A device with six servos, a key and a playout delay.
+    let range = TravelRange {
+        min: 1000.0,
+        neutral: 1500.0,
+        max: 2000.0,
+    };
+    let limits = SlewLimits {
+        max_velocity: 2000.0,
+        max_acceleration: 20_000.0,
+    };
+    let channels = black_box([3, 53, 54, 39, 40, 49])
+        .map(|fap| ChannelConfig::new(FapTerms::one(fap), range, limits));
+    let Ok(head) = Head::<6>::new(&channels, HeadConfig::default()) else {
+        loop {
+            core::hint::spin_loop();
+        }
+    };
+    let info = DeviceInfo::new(black_box(1));
+    let Ok(mut device) = Device::<6, 24>::with_playout(head, info, black_box(PlayoutConfig::default()))
+    else {
+        loop {
+            core::hint::spin_loop();
+        }
+    };
+    black_box(device.add_key(SigningKey::new(black_box(1), &secret), black_box(0)).is_ok());
     let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
     let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
     loop {
@@ -79,5 +109,17 @@ fn main() -> ! {
         if black_box(false) {
             black_box(playout.clear());
         }
+        // The device: a (signed) message in, held or applied, answered; what is due released.
+        if let Ok(handled) = device.receive(black_box(&buf[..len]), now) {
+            if let Some(body) = handled.reply() {
+                black_box(device.message(body, now).encode(&mut out).ok());
+            }
+        }
+        while let Some(m) = device.poll(now) {
+            black_box(m.encode(&mut out).ok());
+        }
+        black_box(device.playout_counters());
+        black_box(device.next_playout_due());
+        black_box(device.head().positions().sum::<f32>());
     }
 }
