@@ -331,6 +331,21 @@ impl<const N: usize, const P: usize> Device<N, P> {
         // Held messages due by now reach the head before this one is looked at.
         self.playout.release(&mut self.head, now_us, None);
         match &msg.body {
+            Body::FapFrame(f) if !self.playout.active() => {
+                Handled::Frame(
+                    self.head
+                        .apply(h.seq, h.timestamp_us, &head_values(f), now_us),
+                )
+            }
+            Body::ChannelTargets(t) if !self.playout.active() => {
+                Handled::Targets(self.head.apply_targets(
+                    h.seq,
+                    h.timestamp_us,
+                    usize::from(t.first_channel),
+                    &t.targets,
+                    now_us,
+                ))
+            }
             Body::FapFrame(f) => {
                 let body = Stream::Faps(head_values(f));
                 self.stream(h, body, now_us, Handled::Frame)
@@ -562,8 +577,7 @@ impl<const N: usize, const P: usize> Device<N, P> {
             });
             return Some(self.message(body, now_us));
         }
-        let syncs = self.info.capabilities & capabilities::TIME_SYNC != 0
-            || self.playout.config().is_some();
+        let syncs = self.info.capabilities & capabilities::TIME_SYNC != 0 || self.playout.active();
         let taken = self
             .time_sync
             .counters()

@@ -181,9 +181,15 @@ impl<const P: usize> Playout<P> {
         Ok(())
     }
 
+    /// Whether stream messages go through the buffer. Constant false for `P` = 0, so a
+    /// device built without playout carries none of its code.
+    pub(super) fn active(&self) -> bool {
+        P > 0 && self.enabled
+    }
+
     /// The configuration in force, `None` when off.
     pub(super) fn config(&self) -> Option<PlayoutConfig> {
-        self.enabled.then(|| self.buffer.config())
+        self.active().then(|| self.buffer.config())
     }
 
     /// The delay the Hello announces, ms (rounded up; 0 when off).
@@ -211,12 +217,17 @@ impl<const P: usize> Playout<P> {
 
     /// Drops every held message and the sequence history.
     pub(super) fn clear(&mut self) {
-        self.buffer.clear();
+        if self.active() {
+            self.buffer.clear();
+        }
     }
 
     /// Takes note of watchdog trips of the core since the last call: each clears the
     /// buffer's sequence history, as it cleared the core's.
     pub(super) fn note_trips<const N: usize>(&mut self, head: &Head<N>) {
+        if !self.active() {
+            return;
+        }
         let trips = head.counters().watchdog_trips;
         if trips != self.trips {
             self.trips = trips;
@@ -235,13 +246,13 @@ impl<const P: usize> Playout<P> {
         map: Option<&ClockMap>,
     ) -> Offered {
         let held = Held { timestamp_us, body };
-        if self.enabled {
+        if self.active() {
             // What was due goes first; a watchdog trip up to now clears the history first.
             self.release(head, now_us, None);
             head.tick(now_us);
             self.note_trips(head);
         }
-        if !self.enabled || matches!(head.mode(), Mode::EmergencyStop | Mode::Parked) {
+        if !self.active() || matches!(head.mode(), Mode::EmergencyStop | Mode::Parked) {
             let outcome = apply(head, seq, &held, now_us);
             self.note_trips(head);
             return Offered::Applied(outcome);
@@ -275,6 +286,9 @@ impl<const P: usize> Playout<P> {
         now_us: u64,
         watch: Option<u16>,
     ) -> Option<ApplyOutcome> {
+        if !self.active() {
+            return None;
+        }
         let mut watched = None;
         while let Some(r) = self.buffer.pop_due(now_us) {
             let seq = r.seq;

@@ -5,7 +5,6 @@
 use fapstream_protocol::device::{ApplyOutcome, DeviceCommand, Handled, Mode};
 use fapstream_protocol::message::{
     Body, ChannelTargets, CommandKind, Heartbeat, MAX_MESSAGE_LEN, Message, MessageType,
-    TelemetryCounters,
 };
 use fapstream_protocol::samples;
 
@@ -67,7 +66,7 @@ fn frames_commands_and_telemetry() {
     };
     assert_eq!(tm.mode, Mode::EmergencyStop.as_u8());
     assert_eq!(tm.last_applied_seq, Some(12));
-    assert_eq!(tm.counters, TelemetryCounters::from(d.head().counters()));
+    assert_eq!(tm.counters, d.head().counters());
     assert_eq!(tm.counters.frames_received, 5);
     assert_eq!(tm.counters.stale_dropped, 1);
     assert_eq!(tm.counters.ignored_estop, 1);

@@ -110,7 +110,7 @@ fn main() -> ! {
             black_box(playout.clear());
         }
         // The device: a (signed) message in, held or applied, answered; what is due released.
-        if let Ok(handled) = device.receive(black_box(&buf[..len]), now) {
+        if let Ok(handled) = device.receive(black_box(buf.get(..len).unwrap_or(&[])), now) {
             if let Some(body) = handled.reply() {
                 black_box(device.message(body, now).encode(&mut out).ok());
             }
