@@ -100,7 +100,13 @@ static mut DEVICE: Option<Device<32>> = None;
 /// Decodes one message and lets a `Device` handle it; encodes the answer and the next
 /// message `poll` wants to send. Returns the bytes written to `out`.
 #[unsafe(no_mangle)]
-pub extern "C" fn dev_protocol(data: *const u8, len: usize, out: *mut u8, cap: usize, now: u64) -> usize {
+pub extern "C" fn dev_protocol(
+    data: *const u8,
+    len: usize,
+    out: *mut u8,
+    cap: usize,
+    now: u64,
+) -> usize {
     if data.is_null() || out.is_null() {
         return 0;
     }

@@ -11,14 +11,15 @@ use core::hint::black_box;
 use core::panic::PanicInfo;
 
 use cortex_m_rt::entry;
-use fapstream_protocol::device::{
-    ChannelConfig, Device, DeviceInfo, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
-};
+use fapstream_protocol::FapValues;
+use fapstream_protocol::device::{Device, DeviceInfo};
+use fapstream_protocol::message::{MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN};
 use fapstream_protocol::playout::{PlayoutBuffer, PlayoutConfig, Pushed};
 use fapstream_protocol::signing::{self, Signer, SigningKey, SigningPolicy, Verifier};
 use fapstream_protocol::time_sync::{TimeSync, TimeSyncConfig, TimeSyncReply, TimeSyncRequest};
-use fapstream_protocol::FapValues;
-use fapstream_protocol::message::{MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN};
+
+#[path = "../servos.rs"]
+mod servos;
 
 unsafe extern "C" {
     /// Deliberately undefined: referencing it fails the link.
@@ -35,35 +36,26 @@ fn panic(_info: &PanicInfo) -> ! {
 fn main() -> ! {
     let secret: [u8; 32] = black_box([0x5a; 32]);
     let mut verifier: Verifier<2> = Verifier::new(SigningPolicy::OPTIONAL.require(0x20));
-    black_box(verifier.add_key(SigningKey::new(black_box(1), &secret), black_box(0)).is_ok());
+    black_box(
+        verifier
+            .add_key(SigningKey::new(black_box(1), &secret), black_box(0))
+            .is_ok(),
+    );
     let mut signer = Signer::new(SigningKey::new(black_box(2), &secret), black_box(0));
     let mut sync: TimeSync<16> = TimeSync::new(TimeSyncConfig::default());
     let mut playout: PlayoutBuffer<FapValues, 24> = PlayoutBuffer::new(PlayoutConfig::default());
     // A device with six servos, a key and a playout delay.
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 2000.0,
-        max_acceleration: 20_000.0,
-    };
-    let channels = black_box([3, 53, 54, 39, 40, 49])
-        .map(|fap| ChannelConfig::new(FapTerms::one(fap), range, limits));
-    let Ok(head) = Head::<6>::new(&channels, HeadConfig::default()) else {
-        loop {
-            core::hint::spin_loop();
-        }
-    };
     let info = DeviceInfo::new(black_box(1));
-    let Ok(mut device) = Device::<6, 24>::with_playout(head, info, black_box(PlayoutConfig::default()))
+    let config = black_box(PlayoutConfig::default());
+    let Ok(mut device) = Device::<6, 24>::with_playout(servos::six_servo_head(), info, config)
     else {
-        loop {
-            core::hint::spin_loop();
-        }
+        servos::stay()
     };
-    black_box(device.add_key(SigningKey::new(black_box(1), &secret), black_box(0)).is_ok());
+    black_box(
+        device
+            .add_key(SigningKey::new(black_box(1), &secret), black_box(0))
+            .is_ok(),
+    );
     let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
     let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
     loop {

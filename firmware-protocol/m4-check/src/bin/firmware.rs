@@ -16,10 +16,11 @@ use core::ptr::addr_of;
 
 use cortex_m_rt::entry;
 use fapstream_protocol::can::{CanFrame, CanKind, Reassembler};
-use fapstream_protocol::device::{
-    ChannelConfig, Device, DeviceInfo, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
-};
+use fapstream_protocol::device::{Device, DeviceInfo};
 use fapstream_protocol::serial::{self, MAX_FRAME_LEN, SerialReceiver};
+
+#[path = "../servos.rs"]
+mod servos;
 
 unsafe extern "C" {
     /// Deliberately undefined: referencing it fails the link.
@@ -43,23 +44,7 @@ static mut CAN_RX: (u32, usize, [u8; 64]) = (0, 0, [0; 64]);
 #[entry]
 fn main() -> ! {
     // Six servos (jaw, lip corners, cheeks, head pitch), in microseconds of pulse width.
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 2000.0,
-        max_acceleration: 20_000.0,
-    };
-    let channels = black_box([3, 53, 54, 39, 40, 49])
-        .map(|fap| ChannelConfig::new(FapTerms::one(fap), range, limits).with_gain(0.5));
-    let Ok(head) = Head::<6>::new(&channels, HeadConfig::default()) else {
-        // A calibration the core refuses: real firmware would report it and stay put.
-        loop {
-            core::hint::spin_loop();
-        }
-    };
+    let head = servos::six_servo_head();
     let mut device = Device::new(head, DeviceInfo::new(HEAD_ID));
     let mut uart = SerialReceiver::new();
     let mut can = Reassembler::<4>::new(CanKind::Fd);
