@@ -6,16 +6,17 @@
 use heapless::Vec;
 
 use super::command::{ApplyOutcome, DeviceCommand, Mode};
+use super::convert::head_values;
 use super::counters::bump;
 use super::handled::Handled;
 use super::head::Head;
 use super::info::DeviceInfo;
 use super::playout::{Offered, Playout, PlayoutError, Stream};
 use crate::error::Error;
-use crate::fap_set::{FAP_COUNT, FapMask, FapValues};
+use crate::fap_set::FapMask;
 use crate::message::{
-    AckResult, BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, FapFrame, Header, Heartbeat,
-    Hello, MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, Packet, SeqOrder, Telemetry,
+    AckResult, BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, Header, Heartbeat, Hello,
+    MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, Packet, SeqOrder, Telemetry,
     capabilities, seq_order,
 };
 use crate::playout::{PlayoutConfig, PlayoutCounters};
@@ -44,43 +45,6 @@ pub const SIGNED_TYPES: SigningPolicy = SigningPolicy::OPTIONAL
     .require(MessageType::ChannelTargets as u8)
     .require(MessageType::Command as u8)
     .require(MessageType::TimeSyncReply as u8);
-
-impl From<CommandKind> for DeviceCommand {
-    fn from(c: CommandKind) -> Self {
-        match c {
-            CommandKind::GoNeutral => DeviceCommand::GoNeutral,
-            CommandKind::EmergencyStop => DeviceCommand::EmergencyStop,
-            CommandKind::Resume => DeviceCommand::Resume,
-            CommandKind::SetWatchdogTimeout { ms } => DeviceCommand::SetWatchdogTimeout { ms },
-        }
-    }
-}
-
-impl From<DeviceCommand> for CommandKind {
-    fn from(c: DeviceCommand) -> Self {
-        match c {
-            DeviceCommand::GoNeutral => CommandKind::GoNeutral,
-            DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
-            DeviceCommand::Resume => CommandKind::Resume,
-            DeviceCommand::SetWatchdogTimeout { ms } => CommandKind::SetWatchdogTimeout { ms },
-        }
-    }
-}
-
-/// The values a [`Head`] should apply for `frame`. The head holds FAPs absent from a mask;
-/// a key frame sends them to neutral (value 0, `PROTOCOL.md` §5.3), so for a key frame every
-/// low-level FAP is listed and the absent ones are 0.
-pub fn head_values(frame: &FapFrame) -> FapValues {
-    let mut v = frame.values;
-    if frame.key_frame {
-        for fap in 3..=FAP_COUNT {
-            if !v.mask.contains(fap) {
-                v.set(fap, 0);
-            }
-        }
-    }
-    v
-}
 
 /// Sequence spaces of the messages a device sends (`PROTOCOL.md` §2): one counter each.
 const DEVICE_TYPES: [MessageType; 5] = [

@@ -57,6 +57,7 @@
 
 mod calibration;
 mod command;
+mod convert;
 mod counters;
 mod dispatch;
 mod follower;
@@ -73,10 +74,11 @@ pub use calibration::{
 pub use command::{
     ApplyOutcome, DeviceCommand, MAX_WATCHDOG_TIMEOUT_MS, MIN_WATCHDOG_TIMEOUT_MS, Mode,
 };
+pub use convert::head_values;
 pub use counters::Counters;
 pub use dispatch::{
     DEVICE_KEYS, Device, SIGNED_TYPES, TIME_SYNC_FAST_INTERVAL_US, TIME_SYNC_FAST_SAMPLES,
-    TIME_SYNC_INTERVAL_US, TIME_SYNC_SAMPLES, head_values,
+    TIME_SYNC_INTERVAL_US, TIME_SYNC_SAMPLES,
 };
 pub use follower::{Motion, SlewLimits, follow};
 pub use handled::Handled;

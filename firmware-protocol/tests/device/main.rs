@@ -5,6 +5,7 @@
 mod commands;
 mod dispatch;
 mod playout;
+mod playout_order;
 mod signing;
 
 use fapstream_protocol::FapValues;

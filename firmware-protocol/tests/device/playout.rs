@@ -19,19 +19,19 @@ use fapstream_protocol::time_sync::TimeSyncReply;
 use super::{ID, device, frame, head_with, hello};
 
 /// Device clock minus host clock.
-const OFFSET: u64 = 250_000;
+pub(super) const OFFSET: u64 = 250_000;
 /// Device time of the first exchange.
-const T0: u64 = 1_000_000;
+pub(super) const T0: u64 = 1_000_000;
 /// The delay of most tests, µs.
-const DELAY: u32 = 100_000;
-const S: u32 = samples::SESSION;
+pub(super) const DELAY: u32 = 100_000;
+pub(super) const S: u32 = samples::SESSION;
 
 /// The host clock at device time `t`.
-fn host(t: u64) -> u32 {
+pub(super) fn host(t: u64) -> u32 {
     (t - OFFSET) as u32
 }
 
-fn config(delay_us: u32) -> PlayoutConfig {
+pub(super) fn config(delay_us: u32) -> PlayoutConfig {
     PlayoutConfig {
         delay_us,
         late_tolerance_us: 50_000,
@@ -40,24 +40,24 @@ fn config(delay_us: u32) -> PlayoutConfig {
 }
 
 /// A two-channel device holding up to `P` messages, with a playout delay of `delay_us`.
-fn playout_device<const P: usize>(delay_us: u32) -> Device<64, P> {
+pub(super) fn playout_device<const P: usize>(delay_us: u32) -> Device<64, P> {
     Device::with_playout(head_with(2), DeviceInfo::new(ID), config(delay_us))
         .expect("valid playout")
 }
 
 /// Polls at `now` until the device has nothing more to send; returns what it sent.
-fn drain<const P: usize>(d: &mut Device<64, P>, now: u64) -> Vec<Message> {
+pub(super) fn drain<const P: usize>(d: &mut Device<64, P>, now: u64) -> Vec<Message> {
     std::iter::from_fn(|| d.poll(now)).collect()
 }
 
 /// Answers the TimeSyncRequest the device sends at `now` as a host would over a 100 µs path
 /// each way, holding it 50 µs: the sample's offset is exactly [`OFFSET`].
-fn exchange<const P: usize>(d: &mut Device<64, P>, now: u64) {
+pub(super) fn exchange<const P: usize>(d: &mut Device<64, P>, now: u64) {
     assert!(try_exchange(d, now), "a time-sync request");
 }
 
 /// [`exchange`] if the device sends a request at `now`; false if it sends none.
-fn try_exchange<const P: usize>(d: &mut Device<64, P>, now: u64) -> bool {
+pub(super) fn try_exchange<const P: usize>(d: &mut Device<64, P>, now: u64) -> bool {
     let Some(req) = drain(d, now).into_iter().find_map(|m| match m.body {
         Body::TimeSyncRequest(r) => Some(r),
         _ => None,
@@ -79,7 +79,7 @@ fn try_exchange<const P: usize>(d: &mut Device<64, P>, now: u64) -> bool {
 }
 
 /// A device with a session and a clock mapping, at device time `T0 + 250`.
-fn synced<const P: usize>(delay_us: u32) -> Device<64, P> {
+pub(super) fn synced<const P: usize>(delay_us: u32) -> Device<64, P> {
     let mut d = playout_device::<P>(delay_us);
     assert!(matches!(
         d.handle(&hello(S), T0),
@@ -95,13 +95,13 @@ fn synced<const P: usize>(delay_us: u32) -> Device<64, P> {
 }
 
 /// A FapFrame (FAP 3 = `fap3`) numbered `seq`, meant for device time `meant`.
-fn timed(fap3: i32, seq: u16, meant: u64) -> Message {
+pub(super) fn timed(fap3: i32, seq: u16, meant: u64) -> Message {
     let mut m = frame(Some(fap3), false, seq);
     m.header.timestamp_us = host(meant);
     m
 }
 
-fn held(h: Handled) -> u64 {
+pub(super) fn held(h: Handled) -> u64 {
     match h {
         Handled::Held { due_us } => due_us,
         other => panic!("not held: {other:?}"),
@@ -134,84 +134,6 @@ fn frames_are_applied_at_their_due_time_not_on_arrival() {
         (1, 1)
     );
     assert_eq!(t.last_applied_seq, Some(1));
-}
-
-/// A small deterministic generator (64-bit LCG) for the jitter.
-fn jitter(state: &mut u64, below: u64) -> u64 {
-    *state = state
-        .wrapping_mul(6_364_136_223_846_793_005)
-        .wrapping_add(1_442_695_040_888_963_407);
-    (*state >> 33) % below
-}
-
-/// Sends 100 frames meant for every 10 ms, each arriving 0..40 ms late (so many overtake
-/// each other), to `d`, polling every 1 ms; returns the device times at which the head
-/// applied each frame (as seen by the 1 ms polls) and the number of frames it applied.
-fn stream_with_jitter<const P: usize>(d: &mut Device<64, P>, start: u64) -> (Vec<u64>, u32) {
-    let mut state = 7;
-    let mut arrivals: Vec<(u64, u16)> = (0..100u16)
-        .map(|k| {
-            let meant = start + 10_000 * u64::from(k);
-            (meant + jitter(&mut state, 40_000), k + 1)
-        })
-        .collect();
-    arrivals.sort();
-    let mut applied_at = Vec::new();
-    let mut last = d.head().last_applied_seq();
-    let mut next = arrivals.iter().peekable();
-    let mut t = start;
-    // Until just after the last frame's due time (the watchdog would trip 100 ms later).
-    while t < start + 1_150_000 {
-        while let Some(&&(at, seq)) = next.peek()
-            && at <= t
-        {
-            let meant = start + 10_000 * u64::from(seq - 1);
-            d.handle(&timed(i32::from(seq), seq, meant), at);
-            next.next();
-        }
-        drain(d, t);
-        let now = d.head().last_applied_seq();
-        if now != last {
-            applied_at.push(t);
-            last = now;
-        }
-        t += 1_000;
-    }
-    (applied_at, d.head().counters().frames_applied)
-}
-
-#[test]
-fn jittered_arrivals_leave_evenly_and_in_order() {
-    let start = T0 + 20_000;
-    let mut d = synced::<16>(DELAY);
-    let (applied_at, applied) = stream_with_jitter(&mut d, start);
-    assert_eq!(applied, 100, "every frame applied");
-    let c = d.head().counters();
-    assert_eq!(
-        (c.stale_dropped, c.out_of_order, c.watchdog_trips),
-        (0, 0, 0)
-    );
-    assert_eq!(applied_at.len(), 100);
-    // Each frame at its due time (meant + 100 ms), seen by the next 1 ms poll.
-    for (k, at) in applied_at.iter().enumerate() {
-        let due = start + 10_000 * k as u64 + u64::from(DELAY);
-        assert_eq!(*at, due, "frame {k}");
-    }
-    let p = d.playout_counters();
-    assert_eq!((p.released, p.stale_dropped, p.late_dropped), (100, 0, 0));
-
-    // The same arrivals without a delay: overtaken frames are dropped as stale and the rest
-    // are applied at the uneven arrival times.
-    let mut direct = device();
-    direct.handle(&hello(S), T0);
-    let (direct_at, direct_applied) = stream_with_jitter(&mut direct, start);
-    assert!(direct_applied < 100, "reordering costs frames on arrival");
-    let gaps: Vec<u64> = direct_at.windows(2).map(|w| w[1] - w[0]).collect();
-    let spread = gaps.iter().max().unwrap() - gaps.iter().min().unwrap();
-    assert!(
-        spread > 10_000,
-        "arrival gaps spread {spread} µs: the jitter reaches the face"
-    );
 }
 
 #[test]
