@@ -1,7 +1,8 @@
 //! [`Device`]: the protocol side of a head's firmware around the device core ([`Head`]): the
 //! host session, command ordering and acknowledgements, the emergency stop's priority, the
-//! device's Hello, Heartbeat and paged Telemetry, and the sequence numbers of everything the
-//! device sends (`PROTOCOL.md` §2, §5, §9).
+//! device's Hello, Heartbeat and paged Telemetry, the clock exchange and the optional playout
+//! delay (`device/playout.rs`), and the sequence numbers of everything the device sends
+//! (`PROTOCOL.md` §2, §5, §9, §11).
 
 use heapless::Vec;
 
@@ -270,7 +271,10 @@ impl<const N: usize, const P: usize> Device<N, P> {
 
     /// Applies one decoded message from the host at `now_us` (`PROTOCOL.md` §5, §9).
     /// Messages for another head (neither this id nor broadcast) and messages only a host
-    /// receives are ignored.
+    /// receives are ignored. With a playout delay (§11.2), held stream messages due by
+    /// `now_us` reach the head first, and a FapFrame or ChannelTargets is held
+    /// ([`Handled::Held`]), dropped by a playout rule ([`Handled::PlayoutDropped`]) or, when
+    /// already due, applied at once.
     ///
     /// A decoded message carries no signature, so once a key is provisioned the types that
     /// must be signed are rejected here as unsigned; use [`Device::receive`] with the bytes.
