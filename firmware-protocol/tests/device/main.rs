@@ -6,6 +6,13 @@ mod commands;
 mod dispatch;
 mod signing;
 
+// The head below `Device`: mapping, follower, sequence numbers, random operations, no_std.
+mod follower;
+mod head;
+mod no_std;
+mod ops;
+mod sequence;
+
 use fapstream_protocol::FapValues;
 use fapstream_protocol::device::{
     ChannelConfig, Device, DeviceInfo, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,

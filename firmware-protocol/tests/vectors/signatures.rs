@@ -9,14 +9,15 @@
 //! frame=<bytes> [error=<AuthError>]`.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
+use fapstream_protocol::Error;
 use fapstream_protocol::message::flags::SIGNED;
-use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message, SIGNATURE_LEN, crc32c};
+use fapstream_protocol::message::{Message, SIGNATURE_LEN};
 use fapstream_protocol::signing::{
     self, AuthError, KEY_LEN, SigningKey, SigningPolicy, Verifier, timestamp_from_unix_us,
 };
-use fapstream_protocol::{Error, samples};
+
+use super::common::{Line, check_or_write, encode, reseal, sample};
 
 /// 2026-06-01 00:00:00 UTC in signature units.
 const T0: u64 = timestamp_from_unix_us(1_780_272_000 * 1_000_000);
@@ -29,28 +30,14 @@ fn key_b() -> [u8; KEY_LEN] {
     core::array::from_fn(|i| (i as u8).wrapping_mul(7).wrapping_add(3))
 }
 
+/// Bytes as the signing file writes them: hex without spaces.
 fn hex(bytes: &[u8]) -> String {
-    bytes.iter().fold(String::new(), |mut s, b| {
-        write!(s, "{b:02x}").expect("write to String");
-        s
-    })
+    super::common::hex(bytes, "")
 }
 
-fn unhex(s: &str) -> Vec<u8> {
-    (0..s.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap_or_else(|e| panic!("hex {s}: {e}")))
-        .collect()
-}
-
+/// The encoded sample message called `name`.
 fn message(name: &str) -> Vec<u8> {
-    let (_, m) = samples::messages()
-        .into_iter()
-        .find(|(n, _)| *n == name)
-        .unwrap_or_else(|| panic!("no sample {name}"));
-    let mut buf = [0u8; MAX_MESSAGE_LEN];
-    let n = m.encode(&mut buf).expect("encode");
-    buf[..n].to_vec()
+    encode(&sample(name))
 }
 
 fn signed(message: &[u8], key: &[u8; KEY_LEN], id: u8, ts: u64) -> Vec<u8> {
@@ -58,14 +45,6 @@ fn signed(message: &[u8], key: &[u8; KEY_LEN], id: u8, ts: u64) -> Vec<u8> {
     let n = signing::sign(message, &SigningKey::new(id, key), ts, &mut out).expect("sign");
     out.truncate(n);
     out
-}
-
-/// Rewrites the CRC of a (possibly signed) frame after an edit of its header or body.
-fn fix_crc(frame: &mut [u8]) {
-    let body_len = usize::from(u16::from_le_bytes([frame[10], frame[11]]));
-    let end = 12 + body_len;
-    let crc = crc32c(&frame[..end]);
-    frame[end..end + 4].copy_from_slice(&crc.to_le_bytes());
 }
 
 /// A vector line for a receiver: kind, name, receiver state, frame, expected error.
@@ -175,12 +154,12 @@ fn vectors_file() -> String {
     // An e-stop rewritten into a resume, CRC fixed: only the tag catches it.
     let mut forged = signed(&estop, &a, 1, T0 + 1);
     forged[12] = 3;
-    fix_crc(&mut forged);
+    reseal(&mut forged);
     let mut body_flip = good.clone();
     body_flip[12] ^= 0x01;
     let mut cleared = good.clone();
     cleared[2] &= !SIGNED;
-    fix_crc(&mut cleared);
+    reseal(&mut cleared);
     let mut longer = good.clone();
     longer.push(0);
     let message_error = |e| Some(AuthError::Message(e));
@@ -287,60 +266,20 @@ fn vectors_file() -> String {
     out
 }
 
-fn check_or_write(file: &str, text: &str) -> String {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("vectors")
-        .join(file);
-    let regen = std::env::var_os("FAPSTREAM_REGEN_VECTORS").is_some_and(|v| v == "1");
-    if regen || !path.exists() {
-        std::fs::write(&path, text).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
-        eprintln!("wrote {}", path.display());
-        return text.to_owned();
-    }
-    let on_disk =
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
-    for (i, (a, b)) in on_disk.lines().zip(text.lines()).enumerate() {
-        assert_eq!(
-            a,
-            b,
-            "{}:{}: differs from the signer",
-            path.display(),
-            i + 1
-        );
-    }
-    assert_eq!(on_disk, text, "{}: differs (line count)", path.display());
-    on_disk
-}
-
-fn fields(rest: &str) -> std::collections::HashMap<&str, &str> {
-    rest.split_whitespace()
-        .map(|f| f.split_once('=').unwrap_or_else(|| panic!("field {f}")))
-        .collect()
-}
-
-fn key_of(f: &std::collections::HashMap<&str, &str>) -> [u8; KEY_LEN] {
-    unhex(f["key"]).try_into().expect("32-byte key")
-}
-
 #[test]
 fn signing_vectors() {
     let text = check_or_write("signing.txt", &vectors_file());
     let (mut signs, mut accepts, mut rejects) = (0, 0, 0);
     for line in text.lines().filter(|l| !l.starts_with('#')) {
-        let mut parts = line.splitn(3, ' ');
-        let (kind, name, rest) = (
-            parts.next().expect("kind"),
-            parts.next().expect("name"),
-            parts.next().expect("fields"),
-        );
-        let f = fields(rest);
-        let key = key_of(&f);
-        let id: u8 = f["key_id"].parse().expect("key_id");
-        match kind {
+        let l = Line::parse(line);
+        let name = l.name();
+        let key: [u8; KEY_LEN] = l.bytes("key").try_into().expect("32-byte key");
+        let id: u8 = l.num("key_id");
+        match l.kind {
             "sign" => {
-                let ts: u64 = f["timestamp"].parse().expect("timestamp");
-                let m = unhex(f["message"]);
-                let want = unhex(f["signed"]);
+                let ts: u64 = l.num("timestamp");
+                let m = l.bytes("message");
+                let want = l.bytes("signed");
                 assert_eq!(signed(&m, &key, id, ts), want, "{name}");
                 let mut v: Verifier<1> = Verifier::new(SigningPolicy::REQUIRED);
                 v.add_key(SigningKey::new(id, &key), 0).expect("room");
@@ -352,23 +291,24 @@ fn signing_vectors() {
                 assert!(Message::decode(&m).is_ok(), "{name}");
                 signs += 1;
             }
-            "accept" | "reject" => {
-                let floor: u64 = f["floor"].parse().expect("floor");
-                let policy = match f["policy"] {
+            kind @ ("accept" | "reject") => {
+                let floor: u64 = l.num("floor");
+                let policy = match l.get("policy") {
                     "required" => SigningPolicy::REQUIRED,
                     "optional" => SigningPolicy::OPTIONAL,
                     p => panic!("policy {p}"),
                 };
                 let mut v: Verifier<1> = Verifier::new(policy);
                 v.add_key(SigningKey::new(id, &key), floor).expect("room");
-                let frame = unhex(f["frame"]);
+                let frame = l.bytes("frame");
                 let got = v.verify(&frame);
                 if kind == "accept" {
                     assert!(got.is_ok(), "{name}: {got:?}");
+                    assert_eq!(l.opt("error"), None, "{name}: accept line with an error");
                     accepts += 1;
                 } else {
                     let err = got.expect_err(name);
-                    assert_eq!(format!("{err:?}"), f["error"], "{name}");
+                    assert_eq!(format!("{err:?}"), l.get("error"), "{name}");
                     rejects += 1;
                 }
             }

@@ -4,26 +4,17 @@
 //! `FAPSTREAM_REGEN_VECTORS=1` is set or the file is missing, otherwise compared byte for
 //! byte; then every line is checked on its own.
 
-use std::collections::HashMap;
 use std::fmt::Write as _;
-use std::path::Path;
 
 use fapstream_protocol::time_sync::{
     ClockMap, TimeSync, TimeSyncConfig, TimeSyncReply, TimeSyncRequest,
 };
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().fold(String::new(), |mut s, b| {
-        write!(s, "{b:02x}").expect("write to String");
-        s
-    })
-}
+use super::common::{Line, check_or_write};
 
-fn unhex(s: &str) -> Vec<u8> {
-    (0..s.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).expect("hex"))
-        .collect()
+/// Bytes as the time-sync file writes them: hex without spaces.
+fn hex(bytes: &[u8]) -> String {
+    super::common::hex(bytes, "")
 }
 
 /// (t1, t2, t3, t4) of each exchange vector.
@@ -157,88 +148,57 @@ fn vectors_file() -> String {
     out
 }
 
-fn check_or_write(file: &str, text: &str) -> String {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("vectors")
-        .join(file);
-    let regen = std::env::var_os("FAPSTREAM_REGEN_VECTORS").is_some_and(|v| v == "1");
-    if regen || !path.exists() {
-        std::fs::write(&path, text).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
-        eprintln!("wrote {}", path.display());
-        return text.to_owned();
-    }
-    let on_disk =
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
-    assert_eq!(on_disk, text, "{} differs from the encoder", path.display());
-    on_disk
-}
-
-fn num<T: std::str::FromStr>(f: &HashMap<&str, &str>, k: &str) -> T
-where
-    T::Err: std::fmt::Debug,
-{
-    f[k].parse().unwrap_or_else(|e| panic!("{k}: {e:?}"))
-}
-
 #[test]
 fn time_sync_vectors() {
     let text = check_or_write("time-sync.txt", &vectors_file());
     let mut checked = 0;
     for line in text.lines().filter(|l| !l.starts_with('#')) {
-        let mut parts = line.split_whitespace();
-        let kind = parts.next().expect("kind");
-        let rest: Vec<&str> = parts.collect();
-        let f: HashMap<&str, &str> = rest.iter().filter_map(|p| p.split_once('=')).collect();
-        match kind {
+        let l = Line::parse(line);
+        let name = l.name();
+        match l.kind {
             "request" => {
-                let r = TimeSyncRequest::decode_body(&unhex(f["body"])).expect("decodes");
-                assert_eq!(r.device_send_us, num::<u64>(&f, "t1"));
+                let r = TimeSyncRequest::decode_body(&l.bytes("body")).expect("decodes");
+                assert_eq!(r.device_send_us, l.num::<u64>("t1"));
             }
             "reply" => {
-                let r = TimeSyncReply::decode_body(&unhex(f["body"])).expect("decodes");
+                let r = TimeSyncReply::decode_body(&l.bytes("body")).expect("decodes");
                 assert_eq!(
                     (r.device_send_us, r.host_receive_us, r.host_send_us),
-                    (num(&f, "t1"), num(&f, "t2"), num(&f, "t3"))
+                    (l.num("t1"), l.num("t2"), l.num("t3"))
                 );
             }
             "reject" => {
-                let body = unhex(f["body"]);
-                let err = if rest[0].starts_with("request") {
+                let body = l.bytes("body");
+                let err = if name.starts_with("request") {
                     TimeSyncRequest::decode_body(&body)
                         .map(|_| ())
-                        .expect_err(rest[0])
+                        .expect_err(name)
                 } else {
                     TimeSyncReply::decode_body(&body)
                         .map(|_| ())
-                        .expect_err(rest[0])
+                        .expect_err(name)
                 };
-                let want = line.split_once("error=").expect("error").1;
-                assert_eq!(format!("{err:?}"), want, "{}", rest[0]);
+                assert_eq!(format!("{err:?}"), l.get("error"), "{name}");
             }
             "exchange" => {
-                let (t1, t4): (u64, u64) = (num(&f, "t1"), num(&f, "t4"));
-                let (t2, t3): (u32, u32) = (num(&f, "t2"), num(&f, "t3"));
+                let (t1, t4): (u64, u64) = (l.num("t1"), l.num("t4"));
+                let (t2, t3): (u32, u32) = (l.num("t2"), l.num("t3"));
                 // Recomputed from the document's formulas, independently of TimeSync.
                 let rtt = (t4 - t1) - u64::from(t3.wrapping_sub(t2));
                 let offset = (t1 as u32).wrapping_sub(t2).wrapping_add((rtt / 2) as u32);
-                assert_eq!(rtt, num::<u64>(&f, "rtt"), "{}", rest[0]);
-                assert_eq!(offset, num::<u32>(&f, "offset"), "{}", rest[0]);
-                assert_eq!(
-                    t1 + (t4 - t1) / 2,
-                    num::<u64>(&f, "reference"),
-                    "{}",
-                    rest[0]
-                );
+                assert_eq!(rtt, l.num::<u64>("rtt"), "{name}");
+                assert_eq!(offset, l.num::<u32>("offset"), "{name}");
+                assert_eq!(t1 + (t4 - t1) / 2, l.num::<u64>("reference"), "{name}");
             }
             "map" => {
                 let map = ClockMap {
-                    reference_device_us: num(&f, "reference"),
-                    offset_us: num(&f, "offset"),
-                    skew_ppb: num(&f, "skew_ppb"),
+                    reference_device_us: l.num("reference"),
+                    offset_us: l.num("offset"),
+                    skew_ppb: l.num("skew_ppb"),
                     rtt_us: 0,
                 };
-                let got = map.host_to_device(num(&f, "host"), num(&f, "now"));
-                assert_eq!(got, num::<u64>(&f, "device"), "{}", rest[0]);
+                let got = map.host_to_device(l.num("host"), l.num("now"));
+                assert_eq!(got, l.num::<u64>("device"), "{name}");
             }
             k => panic!("line kind {k}"),
         }

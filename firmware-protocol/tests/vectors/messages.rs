@@ -1,32 +1,26 @@
-//! Test vectors for other implementations (a C firmware compares itself byte for byte).
-//!
-//! Generated here into `firmware-protocol/vectors/` when `FAPSTREAM_REGEN_VECTORS=1` is set
-//! or a file is missing; otherwise each file is regenerated in memory and compared with the
-//! one on disk byte for byte, and every vector is decoded back to its message.
+//! The message vectors (`PROTOCOL.md` §1-§7): every sample message as a UDP datagram
+//! (`messages.txt`), a serial frame (`serial.txt`) and classic CAN and CAN FD transfers
+//! (`can-classic.txt`, `can-fd.txt`), COBS examples (`cobs.txt`) and messages every receiver
+//! must reject with a named error (`negative.txt`).
 //!
 //! Format (all files): `#` comment lines describe the next vector; a vector line is
 //! `<name> <hex bytes separated by spaces>`; CAN lines are `<name>[<frame>] id=<8 hex digits>
 //! data=<hex>`.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use fapstream_protocol::can::Reassembler;
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
-use fapstream_protocol::message::{Body, MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::message::{Body, Message};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::serial::{SerialReceiver, cobs};
 use fapstream_protocol::{Error, samples};
 
+use super::common::{check_or_write, encode, reseal, sample, unhex};
+
+/// Bytes as the message files write them: hex separated by spaces.
 fn hex(bytes: &[u8]) -> String {
-    let mut s = String::with_capacity(bytes.len() * 3);
-    for (i, b) in bytes.iter().enumerate() {
-        if i > 0 {
-            s.push(' ');
-        }
-        write!(s, "{b:02x}").expect("write to String");
-    }
-    s
+    super::common::hex(bytes, " ")
 }
 
 fn describe(m: &Message) -> String {
@@ -64,12 +58,6 @@ fn describe(m: &Message) -> String {
         other => write!(s, "{other:?}").expect("write"),
     }
     s
-}
-
-fn encode(m: &Message) -> Vec<u8> {
-    let mut buf = [0u8; MAX_MESSAGE_LEN];
-    let n = m.encode(&mut buf).expect("sample encodes");
-    buf[..n].to_vec()
 }
 
 fn messages_file() -> String {
@@ -142,40 +130,9 @@ fn can_file(kind: CanKind) -> String {
     out
 }
 
-fn check_or_write(file: &str, text: &str) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("vectors")
-        .join(file);
-    let regen = std::env::var_os("FAPSTREAM_REGEN_VECTORS").is_some_and(|v| v == "1");
-    if regen || !path.exists() {
-        std::fs::write(&path, text).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
-        eprintln!("wrote {}", path.display());
-        return;
-    }
-    let on_disk =
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
-    for (i, (a, b)) in on_disk.lines().zip(text.lines()).enumerate() {
-        assert_eq!(
-            a,
-            b,
-            "{}:{}: differs from the encoder",
-            path.display(),
-            i + 1
-        );
-    }
-    assert_eq!(on_disk, text, "{}: differs (line count)", path.display());
-}
-
-fn unhex(s: &str) -> Vec<u8> {
-    s.split_whitespace()
-        .map(|h| u8::from_str_radix(h, 16).unwrap_or_else(|e| panic!("bad hex {h:?}: {e}")))
-        .collect()
-}
-
 #[test]
 fn message_vectors() {
-    let text = messages_file();
-    check_or_write("messages.txt", &text);
+    let text = check_or_write("messages.txt", &messages_file());
     let expected = samples::messages();
     let lines: Vec<_> = text.lines().filter(|l| !l.starts_with('#')).collect();
     assert_eq!(lines.len(), expected.len());
@@ -188,8 +145,7 @@ fn message_vectors() {
 
 #[test]
 fn serial_vectors() {
-    let text = serial_file();
-    check_or_write("serial.txt", &text);
+    let text = check_or_write("serial.txt", &serial_file());
     for (line, (name, m)) in text.lines().skip(1).zip(samples::messages()) {
         let (_, h) = line.split_once(' ').expect("name and hex");
         let mut rx = SerialReceiver::new();
@@ -200,8 +156,7 @@ fn serial_vectors() {
 
 #[test]
 fn cobs_vectors() {
-    let text = cobs_file();
-    check_or_write("cobs.txt", &text);
+    let text = check_or_write("cobs.txt", &cobs_file());
     for line in text.lines().skip(1) {
         let (name, rest) = line.split_once(' ').expect("name");
         let (input, enc) = rest.split_once('|').expect("input | encoded");
@@ -212,8 +167,7 @@ fn cobs_vectors() {
 }
 
 fn check_can(kind: CanKind, file: &str) {
-    let text = can_file(kind);
-    check_or_write(file, &text);
+    let text = check_or_write(file, &can_file(kind));
     let mut rx = Reassembler::<4>::new(kind);
     let mut got = Vec::new();
     for line in text.lines().filter(|l| !l.starts_with('#')) {
@@ -239,24 +193,9 @@ fn can_fd_vectors() {
     check_can(CanKind::Fd, "can-fd.txt");
 }
 
-/// Rewrites the CRC of a message after a deliberate corruption.
-fn reseal(b: &mut [u8]) {
-    let n = b.len() - 4;
-    let crc = fapstream_protocol::message::crc32c(&b[..n]);
-    b[n..].copy_from_slice(&crc.to_le_bytes());
-}
-
 /// Messages every receiver must reject (PROTOCOL.md §4), each with the error it must report.
 fn negatives() -> Vec<(&'static str, Vec<u8>, Error)> {
-    let all = samples::messages();
-    let get = |name: &str| {
-        encode(
-            &all.iter()
-                .find(|(n, _)| *n == name)
-                .unwrap_or_else(|| panic!("sample {name}"))
-                .1,
-        )
-    };
+    let get = |name: &str| encode(&sample(name));
     let frame = get("fap_frame_smile");
     let resume = get("command_resume");
     let mut out = Vec::new();
