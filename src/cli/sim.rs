@@ -19,9 +19,6 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use fapstream::sim::link::spec::parse_duration_us;
 use fapstream::sim::{LinkSpec, Profile, RealTimeSim};
-use fapstream_protocol::can::{
-    CanFrame as WireFrame, CanId, CanKind, Reassembler, Segmenter, default_priority,
-};
 use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
 use fapstream_protocol::udp;
@@ -143,14 +140,7 @@ enum Port {
         port: Box<dyn serialport::SerialPort>,
         rx: Box<SerialReceiver>,
     },
-    Can {
-        socket: socketcan::CanFdSocket,
-        classic: Box<Reassembler<4>>,
-        fd: Box<Reassembler<4>>,
-        reply_kind: CanKind,
-        host_node: u8,
-        opened: Instant,
-    },
+    Can(Box<super::sim_can::CanPort>),
 }
 
 impl Port {
@@ -171,19 +161,7 @@ impl Port {
                     rx: Box::default(),
                 }
             }
-            Listen::Can(iface) => {
-                use socketcan::Socket;
-                let socket = socketcan::CanFdSocket::open(iface)
-                    .with_context(|| format!("opening can://{iface} (is the interface up?)"))?;
-                Port::Can {
-                    socket,
-                    classic: Box::new(Reassembler::new(CanKind::Classic)),
-                    fd: Box::new(Reassembler::new(CanKind::Fd)),
-                    reply_kind: CanKind::Classic,
-                    host_node: 0,
-                    opened: Instant::now(),
-                }
-            }
+            Listen::Can(iface) => Port::Can(Box::new(super::sim_can::CanPort::open(iface)?)),
         })
     }
 
@@ -232,47 +210,7 @@ impl Port {
                     Err(e) => return Err(e).context("reading the serial port"),
                 }
             }
-            Port::Can {
-                socket,
-                classic,
-                fd,
-                reply_kind,
-                host_node,
-                opened,
-            } => {
-                use socketcan::{CanAnyFrame, EmbeddedFrame, Socket};
-                socket.set_read_timeout(wait)?;
-                match socket.read_frame() {
-                    Ok(frame) => {
-                        let (id, data, kind) = match &frame {
-                            CanAnyFrame::Normal(f) => {
-                                (raw_id(f.id()), f.data().to_vec(), CanKind::Classic)
-                            }
-                            CanAnyFrame::Fd(f) => (raw_id(f.id()), f.data().to_vec(), CanKind::Fd),
-                            _ => return Ok(()),
-                        };
-                        let Some(wire) = WireFrame::new(id, &data) else {
-                            stats.rejected += 1;
-                            return Ok(());
-                        };
-                        let rx = if kind == CanKind::Fd { fd } else { classic };
-                        let now_us = opened.elapsed().as_micros() as u64;
-                        match rx.push(&wire, now_us) {
-                            Some(Ok(m)) => {
-                                *reply_kind = kind;
-                                if let Ok(id) = CanId::from_raw(id) {
-                                    *host_node = id.host_node;
-                                }
-                                out.push(m);
-                            }
-                            Some(Err(_)) => stats.rejected += 1,
-                            None => {}
-                        }
-                    }
-                    Err(e) if is_timeout(&e) => {}
-                    Err(e) => return Err(e).context("reading the CAN socket"),
-                }
-            }
+            Port::Can(port) => port.receive(wait, out, stats)?,
         }
         stats.messages_received += out.len() as u64;
         Ok(())
@@ -296,56 +234,13 @@ impl Port {
                     .ok()
                     .is_some_and(|n| port.write_all(&buf[..n]).is_ok())
             }
-            Port::Can {
-                socket,
-                reply_kind,
-                host_node,
-                ..
-            } => {
-                use socketcan::{EmbeddedFrame, ExtendedId, Socket};
-                let mut buf = [0u8; MAX_MESSAGE_LEN];
-                let Ok(n) = m.encode(&mut buf) else {
-                    stats.write_errors += 1;
-                    return;
-                };
-                let Ok(seg) = Segmenter::new(
-                    &buf[..n],
-                    default_priority(&m.body),
-                    *host_node,
-                    *reply_kind,
-                ) else {
-                    stats.write_errors += 1;
-                    return;
-                };
-                let mut ok = true;
-                for f in seg {
-                    let Some(id) = ExtendedId::new(f.id) else {
-                        ok = false;
-                        break;
-                    };
-                    let sent = match reply_kind {
-                        CanKind::Classic => socketcan::CanFrame::new(id, f.data())
-                            .is_some_and(|fr| socket.write_frame(&fr).is_ok()),
-                        CanKind::Fd => socketcan::CanFdFrame::new(id, f.data())
-                            .is_some_and(|fr| socket.write_frame(&fr).is_ok()),
-                    };
-                    ok &= sent;
-                }
-                ok
-            }
+            Port::Can(port) => port.send(m),
         };
         if ok {
             stats.messages_sent += 1;
         } else {
             stats.write_errors += 1;
         }
-    }
-}
-
-fn raw_id(id: socketcan::Id) -> u32 {
-    match id {
-        socketcan::Id::Extended(e) => e.as_raw(),
-        socketcan::Id::Standard(s) => u32::from(s.as_raw()),
     }
 }
 

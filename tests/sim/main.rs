@@ -7,6 +7,8 @@ mod cli_support;
 mod bridge;
 mod common;
 mod link_model;
+mod listen;
+mod listen_can;
 mod loopback;
 mod profiles;
 mod spec_parser;

@@ -1,0 +1,177 @@
+//! `fapstream sim --listen can://vcan0` answering `fapstream stream --to can://vcan0?head=3`
+//! (classic, then CAN FD), both the real binary, on a real Linux vcan bus. This kernel has no
+//! PF_CAN, so the host test boots the throw-away VM of `../shared/reference/can-vm.md` once,
+//! with the `fapstream` binary and its shared libraries copied in, and runs this test binary's
+//! [`guest_listener_over_vcan`] there; a small model is trained on the host first and copied
+//! in too, so the guest does not fit one under emulation.
+//!
+//! As in `tests/link/vcan.rs`: when the VM cannot start, the host test prints
+//! `SKIPPED: <reason>` and passes; `FAPSTREAM_REQUIRE_VCAN=1` makes that a failure. The VM's
+//! one-time setup is cached in `CANVM_CACHE`, by default `target/canvm-cache`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use crate::cli_support::{Running, fapstream_bin, fapstream_ok};
+use crate::listen::{check_exchange, start_listener, stream_args};
+
+const GUEST_ENV: &str = "FAPSTREAM_CANVM_GUEST";
+const GUEST_TEST: &str = "listen_can::guest_listener_over_vcan";
+const MODEL_ENV: &str = "FAPSTREAM_LISTEN_MODEL";
+const OK_LINE: &str = "LISTEN-CAN-GUEST-OK";
+const GUEST_BIN: &str = "/canvm/files/fapstream";
+const GUEST_MODEL: &str = "/canvm/files/listen.model";
+
+/// The shared libraries `ldd` lists for `bin` (the VM script copies those of the test binary
+/// it runs, not those of files passed with `-f`), each with the real file it resolves to
+/// (`-f` copies a symbolic link as a link, and the loader's is one).
+fn shared_libraries(bin: &Path) -> Vec<(PathBuf, PathBuf)> {
+    let Ok(out) = Command::new("ldd").arg(bin).output() else {
+        return Vec::new();
+    };
+    String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .filter(|w| w.starts_with('/'))
+        .map(PathBuf::from)
+        .filter_map(|p| Some((std::fs::canonicalize(&p).ok()?, p)))
+        .collect()
+}
+
+#[test]
+fn sim_listener_answers_stream_over_vcan_in_a_vm() {
+    let require = std::env::var("FAPSTREAM_REQUIRE_VCAN").is_ok_and(|v| v == "1");
+    let skip = |reason: &str| {
+        assert!(
+            !require,
+            "FAPSTREAM_REQUIRE_VCAN=1 and the CAN VM could not run: {reason}"
+        );
+        println!("SKIPPED: {reason}");
+    };
+    let script = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/tools/run-can-vm.sh"
+    ));
+    if !script.exists() {
+        return skip(&format!("{} not found", script.display()));
+    }
+    let cache = std::env::var_os("CANVM_CACHE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/canvm-cache"));
+    // A small model (the built-in face, 2 people, a smile: 2.9 MB), trained here at native
+    // speed: fitting the built-in face in the emulated guest took 240 s.
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let model = dir.path().join("listen.model");
+    fapstream_ok(&[
+        "dataset",
+        "builtin",
+        "--people",
+        "2",
+        "--expressions",
+        "smile",
+        "--out",
+        data.to_str().unwrap(),
+    ]);
+    fapstream_ok(&[
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    let bin = fapstream_bin();
+    let mut files = vec![
+        format!("{}:{GUEST_BIN}", bin.display()),
+        format!("{}:{GUEST_MODEL}", model.display()),
+    ];
+    files.extend(
+        shared_libraries(&bin)
+            .iter()
+            .map(|(real, path)| format!("{}:{}", real.display(), path.display())),
+    );
+    let mut cmd = Command::new("bash");
+    cmd.arg(script).args(["-t", "300"]);
+    for f in &files {
+        cmd.args(["-f", f]);
+    }
+    for e in [
+        format!("{GUEST_ENV}=1"),
+        format!("FAPSTREAM_BIN={GUEST_BIN}"),
+        format!("{MODEL_ENV}={GUEST_MODEL}"),
+    ] {
+        cmd.args(["-e", &e]);
+    }
+    let out = cmd
+        .arg(std::env::current_exe().unwrap())
+        .args([
+            GUEST_TEST,
+            "--exact",
+            "--ignored",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("CANVM_CACHE", &cache)
+        .stdin(Stdio::null())
+        .output();
+    let out = match out {
+        Ok(o) => o,
+        Err(e) => return skip(&format!("cannot run bash {}: {e}", script.display())),
+    };
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    match out.status.code() {
+        Some(0) => {
+            assert!(
+                text.contains(OK_LINE),
+                "the guest test did not run:\n{text}"
+            );
+            for line in text
+                .lines()
+                .filter_map(|l| l.find("listen can").map(|i| &l[i..]))
+            {
+                println!("{line}");
+            }
+        }
+        Some(124) => skip("the CAN VM timed out"),
+        Some(125) | None => skip(&format!(
+            "the CAN VM could not start: {}",
+            text.lines()
+                .rfind(|l| l.contains("run-can-vm"))
+                .unwrap_or("no reason given")
+        )),
+        Some(code) => panic!("the CAN listener test failed inside the VM (exit {code}):\n{text}"),
+    }
+}
+
+/// One exchange on vcan0: the bridge listening, the host streaming classic or FD frames.
+fn exchange_on_vcan(fd: bool, model: &str) {
+    let what = if fd { "CAN FD" } else { "classic CAN" };
+    let sim = start_listener("can://vcan0");
+    let to = format!("can://vcan0?head=3{}", if fd { "&fd=1" } else { "" });
+    let mut args = stream_args(&to);
+    args.extend(["--model".to_string(), model.to_string()]);
+    let mut host = Running::start(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let host = host.finish();
+    let sim = sim.interrupt();
+    // A vcan bus loses nothing. The emulated guest's clock misses ticks (about 100 of the
+    // 200 frames in 2 s there), so fewer frames are asserted than on the host.
+    let x = check_exchange(&host, &sim, what, 50, 0);
+    println!("listen can: {what}: {x}");
+}
+
+/// The guest half: runs inside the VM only.
+#[test]
+#[ignore = "runs inside the CAN VM, started by sim_listener_answers_stream_over_vcan_in_a_vm"]
+fn guest_listener_over_vcan() {
+    if std::env::var_os(GUEST_ENV).is_none() {
+        println!("SKIPPED: only inside the CAN VM ({GUEST_ENV} unset)");
+        return;
+    }
+    let model = std::env::var(MODEL_ENV).expect("the model copied into the VM");
+    exchange_on_vcan(false, &model);
+    exchange_on_vcan(true, &model);
+    println!("{OK_LINE}");
+}
