@@ -70,7 +70,8 @@ pub struct Args {
     #[arg(long, default_value_t = 100.0)]
     pub fps: f64,
     /// A sink address (repeatable): udp://HOST:PORT, serial:///dev/ttyX?baud=115200,
-    /// can://IFACE, file://PATH.fap, file://PATH.fba, loopback.
+    /// can://IFACE, file://PATH.fap, file://PATH.fba, loopback, or
+    /// loopback?profile=HEAD.toml[&link=SPEC&seed=N] for a simulated head on the loopback link.
     #[arg(long = "to", required = true)]
     pub to: Vec<String>,
     /// Serve the JSON control protocol on this address (e.g. 127.0.0.1:7878).
@@ -127,6 +128,8 @@ pub fn parse_duration(s: &str) -> Result<Duration, String> {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    // Simulated heads' profiles are checked before the model is fitted.
+    let plan = super::loopback_heads::plan(&args.to)?;
     let model = match &args.model {
         Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
         None => super::demo::fit_builtin(args.people, !args.clock.json)?,
@@ -148,8 +151,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = args
         .clock
         .config(args.fps, args.duration, "fapstream stream");
-    let registry = fapstream::link::registry();
-    let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &args.to, &cfg)?;
+    let hub = fapstream::link::loopback::LoopbackHub::new();
+    let registry = fapstream::link::registry_with_loopback(hub.clone());
+    let addresses = plan.addresses.clone();
+    let heads = plan.attach(&hub)?;
+    let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);
     if !args.play.is_empty() {
         controller.play(&args.play)?;
@@ -170,7 +176,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = server {
         s.shutdown();
     }
-    print_summary(&status, args.clock.json)
+    let heads = heads.finish();
+    super::loopback_heads::print_summary(&status, &heads, args.clock.json)
 }
 
 /// The one log line when SCHED_FIFO was asked for and refused.

@@ -10,6 +10,7 @@ mod link_model;
 mod listen;
 mod listen_can;
 mod loopback;
+mod loopback_cli;
 mod profiles;
 mod spec_parser;
 mod trial_cli;

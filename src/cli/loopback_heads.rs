@@ -1,0 +1,327 @@
+//! `stream --to loopback?profile=PATH[&link=SPEC&seed=N]`: a simulated head (the device core
+//! with that calibration profile, `sim::loopback::attach`) behind the in-process loopback link,
+//! so a profile can be tried with no hardware.
+//!
+//! The simulator's keys (`profile`, `link`, `seed`) are taken out of the address before the
+//! link registry sees it; the rest (`head`, `hb`, `key`, `tm`) is the loopback link's own.
+//! Without `head=`, the host addresses the profile's `head_id`. At the end the head's figures
+//! are reported beside the link's in the stream summary (JSON: the sink's `sim_head`).
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use fapstream::engine::EngineStatus;
+use fapstream::link::loopback::LoopbackHub;
+use fapstream::sim::loopback::{LoopbackSim, attach};
+use fapstream::sim::realtime::RealTimeSummary;
+use fapstream::sim::{LinkSpec, Profile};
+use serde::Serialize;
+
+/// Time left after the stream ends for its last frames (the neutral ones) to cross the
+/// simulated link and reach the head before its figures are read.
+const SETTLE: Duration = Duration::from_millis(200);
+
+/// A `loopback` address asking for a simulated head, split into its parts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimHeadAddress {
+    /// The address the link registry opens (the simulator's keys removed, `head=` added).
+    pub link_address: String,
+    /// The loopback endpoint (`default` for a bare `loopback`).
+    pub endpoint: String,
+    /// The calibration profile.
+    pub profile: PathBuf,
+    /// The simulated link between the loopback link and the head (`trial --link` syntax).
+    pub link: String,
+    /// Seed of the simulated link.
+    pub seed: u64,
+    /// Whether the address gave `head=` itself.
+    pub head_given: bool,
+}
+
+/// Splits `address` when it is a `loopback` address with `profile=`; `None` for any other
+/// address (left to the registry as it is). `link=` or `seed=` without `profile=` is an
+/// error.
+pub fn parse(address: &str) -> anyhow::Result<Option<SimHeadAddress>> {
+    let (base, query) = address.split_once('?').unwrap_or((address, ""));
+    let endpoint = if base == "loopback" {
+        "default".to_string()
+    } else if let Some(name) = base.strip_prefix("loopback://") {
+        if name.is_empty() {
+            "default".to_string()
+        } else {
+            name.to_string()
+        }
+    } else {
+        return Ok(None);
+    };
+    let (mut profile, mut link, mut seed, mut head_given) = (None, None, None, false);
+    let mut kept = Vec::new();
+    for part in query.split('&').filter(|p| !p.is_empty()) {
+        let (k, v) = part.split_once('=').unwrap_or((part, ""));
+        match k {
+            "profile" if v.is_empty() => {
+                bail!("{address}: profile= needs a path (e.g. profile=examples/heads/head3.toml)")
+            }
+            "profile" => profile = Some(PathBuf::from(v)),
+            "link" => link = Some(v.to_string()),
+            "seed" => {
+                seed = Some(
+                    v.parse::<u64>()
+                        .with_context(|| format!("{address}: seed={v} is not a whole number"))?,
+                )
+            }
+            _ => {
+                head_given |= k == "head";
+                kept.push(part);
+            }
+        }
+    }
+    let Some(profile) = profile else {
+        if link.is_some() || seed.is_some() {
+            bail!("{address}: link= and seed= describe a simulated head; add profile=PATH");
+        }
+        return Ok(None);
+    };
+    Ok(Some(SimHeadAddress {
+        link_address: rebuild(base, &kept),
+        endpoint,
+        profile,
+        link: link.unwrap_or_default(),
+        seed: seed.unwrap_or(1),
+        head_given,
+    }))
+}
+
+fn rebuild(base: &str, kept: &[&str]) -> String {
+    if kept.is_empty() {
+        base.to_string()
+    } else {
+        format!("{base}?{}", kept.join("&"))
+    }
+}
+
+/// A head to attach: its address parts, profile and simulated link, checked.
+struct Planned {
+    address: SimHeadAddress,
+    profile: Profile,
+    spec: LinkSpec,
+}
+
+/// The `--to` addresses checked, with the heads still to attach.
+pub struct Plan {
+    /// The `--to` addresses as the link registry takes them.
+    pub addresses: Vec<String>,
+    heads: Vec<Planned>,
+}
+
+/// Checks every `--to` address: each `loopback?profile=` one has its profile loaded and its
+/// link spec parsed (errors name the address); other addresses pass through.
+pub fn plan(to: &[String]) -> anyhow::Result<Plan> {
+    let mut addresses = Vec::with_capacity(to.len());
+    let mut heads: Vec<Planned> = Vec::new();
+    for address in to {
+        let Some(mut a) = parse(address)? else {
+            addresses.push(address.clone());
+            continue;
+        };
+        if heads.iter().any(|h| h.address.endpoint == a.endpoint) {
+            bail!(
+                "--to {address}: loopback endpoint {:?} has a simulated head already",
+                a.endpoint
+            );
+        }
+        let profile = Profile::load(&a.profile, &super::trial::fap_by_name)
+            .with_context(|| format!("--to {address}"))?;
+        let spec = LinkSpec::parse(&a.link).with_context(|| format!("--to {address}: link="))?;
+        if !a.head_given {
+            let sep = if a.link_address.contains('?') {
+                '&'
+            } else {
+                '?'
+            };
+            a.link_address = format!("{}{sep}head={}", a.link_address, profile.head_id);
+        }
+        addresses.push(a.link_address.clone());
+        heads.push(Planned {
+            address: a,
+            profile,
+            spec,
+        });
+    }
+    Ok(Plan { addresses, heads })
+}
+
+/// One simulated head serving a loopback endpoint of the stream.
+struct SimHead {
+    link_address: String,
+    profile_path: PathBuf,
+    channels: Vec<String>,
+    sim: LoopbackSim,
+}
+
+/// The simulated heads of one `stream` run, attached.
+pub struct SimHeads {
+    heads: Vec<SimHead>,
+}
+
+impl Plan {
+    /// Attaches every planned head to `hub` (its clock starts now), before the stream opens
+    /// the loopback links.
+    pub fn attach(self, hub: &LoopbackHub) -> anyhow::Result<SimHeads> {
+        let mut heads = Vec::with_capacity(self.heads.len());
+        for Planned {
+            address,
+            profile,
+            spec,
+        } in self.heads
+        {
+            let channels = profile.channels.iter().map(|c| c.name.clone()).collect();
+            let sim =
+                attach(hub, &address.endpoint, profile, spec, address.seed).with_context(|| {
+                    format!("{}: attaching the simulated head", address.link_address)
+                })?;
+            heads.push(SimHead {
+                link_address: address.link_address,
+                profile_path: address.profile,
+                channels,
+                sim,
+            });
+        }
+        Ok(SimHeads { heads })
+    }
+}
+
+/// A head's figures at the end, as the stream summary shows them.
+#[derive(Serialize)]
+pub struct SimHeadReport {
+    /// The profile file.
+    pub profile_path: String,
+    /// Each channel's commanded position at the end (device units).
+    pub positions: Vec<ChannelPosition>,
+    /// The head and its simulated link.
+    #[serde(flatten)]
+    pub summary: RealTimeSummary,
+}
+
+/// One channel's position at the end.
+#[derive(Serialize)]
+pub struct ChannelPosition {
+    /// Channel name from the profile.
+    pub name: String,
+    /// Commanded position, device units.
+    pub commanded: f32,
+}
+
+impl SimHeads {
+    /// Lets the last frames reach the heads, stops them and returns their figures with the
+    /// address of their sink.
+    pub fn finish(self) -> Vec<(String, SimHeadReport)> {
+        if !self.heads.is_empty() {
+            std::thread::sleep(SETTLE);
+        }
+        self.heads
+            .into_iter()
+            .map(|h| {
+                let summary = h.sim.stop();
+                let positions = h
+                    .channels
+                    .into_iter()
+                    .zip(summary.commanded.iter().copied())
+                    .map(|(name, commanded)| ChannelPosition { name, commanded })
+                    .collect();
+                let report = SimHeadReport {
+                    profile_path: h.profile_path.display().to_string(),
+                    positions,
+                    summary,
+                };
+                (h.link_address, report)
+            })
+            .collect()
+    }
+}
+
+/// Prints the stream summary with each simulated head's figures under its sink: in the
+/// JSON as the sink's `sim_head` object, in the text after the sink lines.
+pub fn print_summary(
+    status: &EngineStatus,
+    heads: &[(String, SimHeadReport)],
+    json: bool,
+) -> anyhow::Result<()> {
+    if heads.is_empty() {
+        return super::stream::print_summary(status, json);
+    }
+    if json {
+        let mut v = serde_json::to_value(status)?;
+        if let Some(sinks) = v.get_mut("sinks").and_then(|s| s.as_array_mut()) {
+            for sink in sinks {
+                let address = sink
+                    .get("address")
+                    .and_then(|a| a.as_str())
+                    .map(String::from);
+                if let Some((_, report)) = heads.iter().find(|(a, _)| Some(a) == address.as_ref()) {
+                    sink["sim_head"] = serde_json::to_value(report)?;
+                }
+            }
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    super::stream::print_summary(status, false)?;
+    for (address, r) in heads {
+        let s = &r.summary;
+        println!(
+            "  {address}: simulated head {} ({}): {} frames in, {} applied, {} rejected, {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent, latency p50 {:.2} ms",
+            s.profile,
+            r.profile_path,
+            s.frames_in,
+            s.frames_applied,
+            s.frames_corrupted_detected,
+            s.frames_corrupted_applied,
+            s.frames_stale_applied,
+            s.watchdog_trips,
+            s.hellos_answered,
+            s.telemetry_sent,
+            s.latency_ms.p50
+        );
+        let positions: Vec<String> = r
+            .positions
+            .iter()
+            .map(|p| format!("{} {:.0}", p.name, p.commanded))
+            .collect();
+        println!("    positions at the end: {}", positions.join(", "));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splits_the_simulator_keys_from_the_link_keys() {
+        let a = parse("loopback?profile=h.toml&hb=0&link=loss=0.1,latency=5ms&seed=7")
+            .unwrap()
+            .unwrap();
+        assert_eq!(a.link_address, "loopback?hb=0");
+        assert_eq!(a.endpoint, "default");
+        assert_eq!(a.profile, PathBuf::from("h.toml"));
+        assert_eq!(
+            (a.link.as_str(), a.seed, a.head_given),
+            ("loss=0.1,latency=5ms", 7, false)
+        );
+        let b = parse("loopback://bench?head=4&profile=x.toml")
+            .unwrap()
+            .unwrap();
+        assert_eq!(
+            (b.link_address.as_str(), b.endpoint.as_str()),
+            ("loopback://bench?head=4", "bench")
+        );
+        assert!(b.head_given);
+        assert_eq!(parse("loopback?hb=0").unwrap(), None);
+        assert_eq!(parse("udp://127.0.0.1:9000?profile=x").unwrap(), None);
+        assert!(parse("loopback?link=loss=0.1").is_err());
+        assert!(parse("loopback?profile=").is_err());
+        assert!(parse("loopback?profile=x&seed=-1").is_err());
+    }
+}
