@@ -5,10 +5,11 @@
 //! commanded and actual positions (`--plot`).
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, ensure};
-use fapstream::engine::ModelFapSource;
+use fapstream::engine::{ClipSpec, Performer, PerformerCommand, Repertoire};
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
@@ -30,10 +31,11 @@ pub struct Args {
     /// A model file (`fapstream train`); without it the built-in face is fitted first.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Clips to play in turn, looping: NAME[:gamma=G,tau=T,ms=MS] (repeat the option).
-    /// Without it, the --expression in the given style loops every 2 s.
-    #[arg(long)]
-    pub play: Vec<String>,
+    /// Clips to play in turn, looping, in the grammar of `stream --play`:
+    /// EXPRESSION[:ms=1500,hold=0,ease_in=200,ease_out=200,gamma=G,tau=T] (repeat the option).
+    /// Without it, the --expression in the given style loops (one default clip, 1500 ms).
+    #[arg(long = "play", value_parser = ClipSpec::parse)]
+    pub play: Vec<ClipSpec>,
     /// Simulated duration, e.g. 10s or 2500ms.
     #[arg(long, default_value = "10s")]
     pub duration: String,
@@ -62,12 +64,6 @@ pub fn fap_by_name(name: &str) -> Option<u8> {
     fapstream::fap::by_name(name).map(|f| f.number)
 }
 
-/// One playing clip: its source and length.
-struct Playing {
-    source: ModelFapSource,
-    ms: f64,
-}
-
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let link = LinkSpec::parse(&args.link)?;
@@ -76,18 +72,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     ensure!(duration_us > 0, "--duration must be above 0");
     ensure!((1..=10_000).contains(&args.fps), "--fps must be 1..=10000");
     let profile = Profile::load(&args.profile, &fap_by_name)?;
-    let clips: Vec<Clip> = if args.play.is_empty() {
-        vec![Clip {
-            expression: args.style.expression.clone(),
-            gamma: args.style.gamma,
-            tau: args.style.tau,
-            ms: 2000.0,
-        }]
+    let clips: Vec<ClipSpec> = if args.play.is_empty() {
+        vec![ClipSpec::new(&args.style.expression)]
     } else {
-        args.play
-            .iter()
-            .map(|s| parse_clip(s).map_err(|e| anyhow::anyhow!("--play {s:?}: {e}")))
-            .collect::<anyhow::Result<_>>()?
+        args.play.clone()
     };
 
     let t0 = Instant::now();
@@ -106,35 +94,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     };
     let model_s = t0.elapsed().as_secs_f64();
-    let mut playing = Vec::new();
-    for clip in &clips {
-        let expression = model.require_expression(&clip.expression)?;
-        let style = Style::from_weights(
-            &model,
-            args.style.geometry.as_deref(),
-            args.style.motion.as_deref(),
-            clip.gamma,
-            clip.tau,
-        )?;
-        playing.push(Playing {
-            source: ModelFapSource::new(&model, expression, &style, ExtractOptions::default())?,
-            ms: clip.ms,
-        });
-    }
-    let total_ms: f64 = playing.iter().map(|p| p.ms).sum();
-    let mut frames = |t_us: u64| -> Result<FapValues, String> {
-        let mut local = (t_us as f64 / 1e3) % total_ms;
-        for p in playing.iter_mut() {
-            if local < p.ms {
-                let theta = std::f64::consts::TAU * local / p.ms;
-                let mut v = FapValues::default();
-                p.source.frame(theta, &mut v).map_err(|e| e.to_string())?;
-                return Ok(v);
-            }
-            local -= p.ms;
-        }
-        Ok(FapValues::default())
-    };
+    let mut clip_loop = ClipLoop::new(model, &args.style, clips)?;
+    let mut frames = |t_us: u64| clip_loop.frame(t_us);
 
     let config = TrialConfig {
         link,
@@ -219,52 +180,55 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-// `--play` clips: `NAME[:gamma=G,tau=T,ms=MS]`.
-
-/// One clip: an expression, its caricature and intensity, and how long one cycle lasts.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Clip {
-    /// Expression name, e.g. smile.
-    pub expression: String,
-    /// Geometry exaggeration.
-    pub gamma: f64,
-    /// Motion intensity.
-    pub tau: f64,
-    /// Length of one neutral -> peak -> neutral cycle, ms.
-    pub ms: f64,
+/// The trial's frames: the engine's performer playing the clips in turn, looping, in virtual
+/// time, so a clip looks in a trial exactly as `stream --play` performs it (timing, ease
+/// ramps, hold, per-clip style).
+struct ClipLoop {
+    repertoire: Repertoire,
+    performer: Performer,
+    clips: Vec<ClipSpec>,
 }
 
-/// Parses `smile`, `smile:tau=1.5` or `surprise:gamma=1.2,tau=0.8,ms=1500`.
-pub fn parse_clip(s: &str) -> Result<Clip, String> {
-    let (name, opts) = s.split_once(':').unwrap_or((s, ""));
-    let name = name.trim();
-    if name.is_empty() {
-        return Err("no expression name (e.g. smile:tau=1.5,ms=1500)".into());
-    }
-    let mut clip = Clip {
-        expression: name.to_string(),
-        gamma: 1.0,
-        tau: 1.0,
-        ms: 2000.0,
-    };
-    for part in opts.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let (k, v) = part
-            .split_once('=')
-            .ok_or_else(|| format!("{part:?}: expected key=value"))?;
-        let x: f64 = v
-            .trim()
-            .parse()
-            .map_err(|_| format!("{k}={v}: not a number"))?;
-        if !x.is_finite() {
-            return Err(format!("{k}={v}: must be finite"));
+impl ClipLoop {
+    /// Checks every clip against `model` in `style` (the clips' own gamma and tau override
+    /// the style's).
+    fn new(model: FaceModel, style: &StyleArgs, clips: Vec<ClipSpec>) -> anyhow::Result<Self> {
+        let style = Style::from_weights(
+            &model,
+            style.geometry.as_deref(),
+            style.motion.as_deref(),
+            style.gamma,
+            style.tau,
+        )?;
+        let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
+        for clip in &clips {
+            repertoire
+                .clip(clip)
+                .with_context(|| format!("--play {}", clip.expression))?;
         }
-        match k.trim() {
-            "gamma" => clip.gamma = x,
-            "tau" => clip.tau = x,
-            "ms" if (10.0..=600_000.0).contains(&x) => clip.ms = x,
-            "ms" => return Err(format!("ms={v}: must be 10..=600000")),
-            other => return Err(format!("unknown key {other:?} (gamma, tau, ms)")),
-        }
+        let performer = Performer::new(repertoire.stage()?);
+        Ok(ClipLoop {
+            repertoire,
+            performer,
+            clips,
+        })
     }
-    Ok(clip)
+
+    /// The FAPs at `t_us` (called with growing times). One pass of the clips is always
+    /// queued behind the one playing, so each pass starts exactly when the last ended.
+    fn frame(&mut self, t_us: u64) -> Result<FapValues, String> {
+        let now_ns = t_us.saturating_mul(1000);
+        if self.performer.state().queued() == 0 {
+            let pass = self
+                .clips
+                .iter()
+                .map(|c| self.repertoire.clip(c).map_err(|e| e.to_string()))
+                .collect::<Result<Vec<_>, _>>()?;
+            self.performer
+                .apply(PerformerCommand::Enqueue(pass), now_ns);
+        }
+        let mut v = FapValues::default();
+        self.performer.frame(now_ns, &mut v);
+        Ok(v)
+    }
 }

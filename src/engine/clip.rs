@@ -100,7 +100,9 @@ impl ClipSpec {
     }
 
     /// Parses the command line form `NAME[:key=value,...]` with keys `ms`, `hold`,
-    /// `ease_in`, `ease_out`, `gamma`, `tau` (e.g. `smile:gamma=1.2,tau=1.5,ms=1500`).
+    /// `ease_in`, `ease_out`, `gamma`, `tau` (e.g. `smile:gamma=1.2,tau=1.5,ms=1500`), with
+    /// the defaults of [`ClipSpec::new`]. The one grammar of `--play`, for `stream` and
+    /// `trial` alike.
     pub fn parse(s: &str) -> Result<ClipSpec, String> {
         let (name, rest) = s.split_once(':').unwrap_or((s, ""));
         let name = name.trim();

@@ -97,4 +97,19 @@ fn trial_refuses_bad_input_clearly() {
     ]);
     assert!(!out.status.success());
     assert!(stderr(&out).contains("loss=7"), "{}", stderr(&out));
+    // --play is the engine's clip grammar (`stream --play`), refused before any fitting.
+    for (clip, says) in [
+        ("smile:speed=2", "unknown clip key"),
+        ("smile:ms=100,hold=200", "longer than the clip"),
+    ] {
+        let out = fapstream(&[
+            "trial",
+            "--profile",
+            profile.to_str().unwrap(),
+            "--play",
+            clip,
+        ]);
+        assert!(!out.status.success());
+        assert!(stderr(&out).contains(says), "{clip}: {}", stderr(&out));
+    }
 }
