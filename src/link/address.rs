@@ -2,22 +2,26 @@
 //!
 //! | address | parameters |
 //! |---|---|
-//! | `udp://HOST:PORT` | `head`, `hb`, `key`, `tm` |
-//! | `serial:///dev/ttyX` | `baud` (default 115200), `head`, `hb`, `key`, `tm` |
-//! | `can://IFACE` | `fd` (0 classic, 1 CAN FD; default 0), `node`, `head`, `hb`, `key`, `tm` |
+//! | `udp://HOST:PORT` | `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
+//! | `serial:///dev/ttyX` | `baud` (default 115200), `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
+//! | `can://IFACE` | `fd` (0 classic, 1 CAN FD; default 0), `node`, `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
 //! | `file://PATH.fap` | `profile` (`safe`, `xface`, `greta`, `visage`) |
 //! | `file://PATH.fba` | `quant` (1..=31, default 1), `intra` (frames between intra frames, default 25) |
-//! | `loopback`, `loopback://NAME` | `head`, `hb`, `key`, `tm` |
+//! | `loopback`, `loopback://NAME` | `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
 //!
 //! Session parameters: `head` the head id frames are addressed to (0..=255, default 255 =
 //! broadcast); `hb` the heartbeat period in ms (0 = none, else 10..=10000, default 100);
 //! `key` the key-frame interval in ms (100..=60000, default 1000); `tm` how often the device
 //! is asked to send Telemetry, in ms (0 = never, else 10..=60000, default 1000); `can://`
-//! also takes `node`, this host's CAN node id (0..=127, default 0). `file://` paths are taken
-//! as written: `file://out.fap` is relative, `file:///tmp/out.fap` absolute.
+//! also takes `node`, this host's CAN node id (0..=127, default 0). `keyfile` names a signing
+//! key file ([`super::keyfile`]): every message the link sends is signed and every reply
+//! verified (`PROTOCOL.md` §10); the file is read (and its permissions checked) when the
+//! address is parsed; `key_id` (0..=255) overrides the file's key id. `file://` paths are
+//! taken as written: `file://out.fap` is relative, `file:///tmp/out.fap` absolute.
 
 use std::path::PathBuf;
 
+use super::keyfile::{self, LinkKey};
 use crate::fap::text::Profile;
 use crate::sink::{Address, AddressError};
 
@@ -32,6 +36,9 @@ pub struct SessionParams {
     pub key_interval_ms: u32,
     /// How often the host asks the device for Telemetry, in ms (0 = never).
     pub telemetry_ms: u32,
+    /// The signing key (`keyfile=`): sign every message, verify every reply. `None`:
+    /// unsigned operation, and signed replies are rejected (`PROTOCOL.md` §10.2, V3).
+    pub signing: Option<LinkKey>,
 }
 
 impl Default for SessionParams {
@@ -41,6 +48,7 @@ impl Default for SessionParams {
             heartbeat_ms: 100,
             key_interval_ms: 1000,
             telemetry_ms: 1000,
+            signing: None,
         }
     }
 }
@@ -116,7 +124,7 @@ pub enum LinkAddress {
     },
 }
 
-const SESSION_KEYS: [&str; 4] = ["head", "hb", "key", "tm"];
+const SESSION_KEYS: [&str; 6] = ["head", "hb", "key", "tm", "keyfile", "key_id"];
 
 /// Parses a link address (`udp`, `serial`, `can`, `file`, `loopback`). Never panics.
 pub fn parse_address(text: &str) -> Result<LinkAddress, AddressError> {
@@ -158,6 +166,23 @@ fn session(a: &Address) -> Result<SessionParams, AddressError> {
         } else {
             in_range(a, "tm", t, 10, 60_000)?
         };
+    }
+    let key_id = a.param::<u8>("key_id")?;
+    match a.raw_param("keyfile") {
+        Some("") => return Err(a.bad_value("keyfile", "", "expected the path of a key file")),
+        Some(path) => {
+            let key = keyfile::load(std::path::Path::new(path), key_id)
+                .map_err(|e| a.bad_value("keyfile", path, &e.to_string()))?;
+            s.signing = Some(key);
+        }
+        None if key_id.is_some() => {
+            return Err(a.bad_value(
+                "key_id",
+                a.raw_param("key_id").unwrap_or(""),
+                "key_id needs keyfile=PATH",
+            ));
+        }
+        None => {}
     }
     Ok(s)
 }

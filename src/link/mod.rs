@@ -12,6 +12,8 @@
 //! - [`file`](mod@file): `file://PATH.fap` and `file://PATH.fba` recordings (a [`crate::sink::Sink`]
 //!   of FAP frames, through the FAP layer's crash-safe writers; not a protocol link).
 //! - [`address`]: the address forms and their parameters ([`LinkAddress`]).
+//! - [`keyfile`]: signing key files (`keyfile=`): with one, a link signs everything it sends
+//!   and verifies every reply (`PROTOCOL.md` §10).
 //! - [`registry`] / [`registry_with_loopback`]: a [`SinkRegistry`] with every built-in
 //!   scheme registered.
 //!
@@ -24,6 +26,7 @@
 pub mod address;
 pub mod can;
 pub mod file;
+pub mod keyfile;
 pub mod loopback;
 pub mod serial;
 pub mod session;
@@ -39,8 +42,9 @@ use std::io;
 
 pub use address::{CanParams, FileFormat, LinkAddress, SessionParams, parse_address};
 pub use backoff::Backoff;
+pub use keyfile::{KeyFileError, LinkKey};
 pub use protocol_sink::ProtocolSink;
-pub use wire::{Incoming, OutMessage};
+pub use wire::{Incoming, OutMessage, RawMessage};
 
 use crate::sink::SinkRegistry;
 

@@ -16,8 +16,8 @@ use tokio::time::sleep_until;
 
 use super::address::SessionParams;
 use super::backoff::Backoff;
-use super::session::{DeviceEvent, Session};
-use super::wire::{Incoming, OutMessage};
+use super::session::{DeviceEvent, ReplyRejected, Session};
+use super::wire::{AuthError, Body, Incoming, Message, OutMessage};
 use super::{Link, LinkError, Sent};
 use crate::sink::{OutFrame, Sink, SinkContext, SinkControl, SinkError, StatsRecorder, StreamInfo};
 
@@ -310,62 +310,128 @@ impl<L: Link> Worker<L> {
         }
     }
 
-    async fn incoming(&mut self, r: Result<Incoming, LinkError>) {
-        match r {
-            Ok(Incoming::Message(m)) => {
-                let event = self.session.accept(&m);
-                if let DeviceEvent::TimeSyncRequest { request, received } = &event {
-                    let reply = self
-                        .session
-                        .time_sync_reply(request, *received, Instant::now());
-                    self.transmit_result(reply).await;
-                }
-                let now = Instant::now();
-                self.stats.update_device(|d| match event {
-                    DeviceEvent::Hello(h) => {
-                        d.messages += 1;
-                        let id = h.identity;
-                        d.identity = Some(format!(
-                            "vendor {:04x} model {:04x} firmware {}.{}.{} id {:016x}",
-                            id.vendor_id,
-                            id.model_id,
-                            id.firmware[0],
-                            id.firmware[1],
-                            id.firmware[2],
-                            id.unique_id
-                        ));
-                        d.hello = Some(h);
-                        d.hello_at = Some(now);
-                    }
-                    DeviceEvent::CommandAck { ack, .. } => {
-                        d.messages += 1;
-                        d.last_ack = Some(ack);
-                    }
-                    DeviceEvent::Telemetry(t) => {
-                        d.messages += 1;
-                        d.telemetry = Some(t);
-                        d.telemetry_at = Some(now);
-                    }
-                    DeviceEvent::Heartbeat(h) => {
-                        d.messages += 1;
-                        d.heartbeat = Some((h.state, h.uptime_ms));
-                    }
-                    DeviceEvent::TimeSyncRequest { .. } => d.messages += 1,
-                    DeviceEvent::Unexpected(_) => d.rejected += 1,
-                });
-                if let Some(ack) = self.stats.device().and_then(|d| d.last_ack)
-                    && matches!(m.body, super::wire::Body::CommandAck(_))
-                    && !ack.result.is_done()
-                {
-                    self.stats.error(format!(
-                        "the device refused command {}: {:?}",
-                        ack.code, ack.result
-                    ));
-                }
-                if let Some(why) = self.session.incompatible() {
-                    self.stats.error(why.to_string());
-                }
+    /// Checks a received message's signature (`PROTOCOL.md` §10.2) and counts a rejection
+    /// by reason; true if it may be acted on.
+    fn authentic(&mut self, m: &Message, bytes: Option<&[u8]>) -> bool {
+        let Err(why) = self.session.verify(bytes) else {
+            return true;
+        };
+        // An unsigned "Unauthenticated" answer is the device telling a host without the
+        // right key why it refuses: reported, not acted on (the command keeps repeating).
+        let refusal = match &m.body {
+            Body::CommandAck(ack)
+                if ack.result == super::wire::AckResult::Unauthenticated
+                    && why == ReplyRejected::Auth(AuthError::Unsigned) =>
+            {
+                Some(ack.code)
             }
+            _ => None,
+        };
+        self.stats.update_device(|d| {
+            d.rejected += 1;
+            match why {
+                ReplyRejected::Auth(AuthError::Unsigned) => d.auth.unsigned += 1,
+                ReplyRejected::Auth(AuthError::UnknownKey(_)) => d.auth.unknown_key += 1,
+                ReplyRejected::Auth(AuthError::Replayed) => d.auth.replayed += 1,
+                ReplyRejected::Auth(AuthError::BadTag) => d.auth.bad_tag += 1,
+                ReplyRejected::Auth(_) | ReplyRejected::Unverifiable => d.auth.unverifiable += 1,
+            }
+            if refusal.is_some() {
+                d.unauthenticated_acks += 1;
+            }
+        });
+        match refusal {
+            Some(code) => self.stats.error(format!(
+                "the device refused command {code} as Unauthenticated (check this link's keyfile)"
+            )),
+            None => self.stats.error(format!(
+                "rejected a {:?} from the device: {why}",
+                m.body.msg_type()
+            )),
+        }
+        false
+    }
+
+    async fn incoming(&mut self, r: Result<Incoming, LinkError>) {
+        let (m, bytes) = match r {
+            Ok(Incoming::Message(m)) => (m, None),
+            Ok(Incoming::Received(m, raw)) => (m, Some(raw)),
+            Ok(other) => return self.incoming_other(Ok(other)),
+            Err(e) => return self.incoming_other(Err(e)),
+        };
+        if !self.authentic(&m, bytes.as_ref().map(|b| b.as_bytes())) {
+            return;
+        }
+        let event = self.session.accept(&m);
+        if let DeviceEvent::TimeSyncRequest { request, received } = &event {
+            let reply = self
+                .session
+                .time_sync_reply(request, *received, Instant::now());
+            self.transmit_result(reply).await;
+        }
+        let now = Instant::now();
+        self.stats.update_device(|d| match event {
+            DeviceEvent::Hello(h) => {
+                d.messages += 1;
+                let id = h.identity;
+                d.identity = Some(format!(
+                    "vendor {:04x} model {:04x} firmware {}.{}.{} id {:016x}",
+                    id.vendor_id,
+                    id.model_id,
+                    id.firmware[0],
+                    id.firmware[1],
+                    id.firmware[2],
+                    id.unique_id
+                ));
+                d.hello = Some(h);
+                d.hello_at = Some(now);
+            }
+            DeviceEvent::CommandAck { ack, .. } => {
+                d.messages += 1;
+                d.last_ack = Some(ack);
+            }
+            DeviceEvent::Telemetry(t) => {
+                d.messages += 1;
+                d.telemetry = Some(t);
+                d.telemetry_at = Some(now);
+            }
+            DeviceEvent::Heartbeat(h) => {
+                d.messages += 1;
+                d.heartbeat = Some((h.state, h.uptime_ms));
+            }
+            DeviceEvent::TimeSyncRequest { .. } => d.messages += 1,
+            DeviceEvent::Unexpected(_) => d.rejected += 1,
+        });
+        if let Some(ack) = self.stats.device().and_then(|d| d.last_ack)
+            && matches!(m.body, Body::CommandAck(_))
+            && !ack.result.is_done()
+        {
+            if ack.result == super::wire::AckResult::Unauthenticated {
+                self.stats.update_device(|d| d.unauthenticated_acks += 1);
+            }
+            self.stats.error(format!(
+                "the device refused command {}: {:?}",
+                ack.code, ack.result
+            ));
+        }
+        if let Body::Hello(h) = &m.body
+            && let Some(want) = self.session.params().signing.and_then(|k| k.device)
+            && h.identity.unique_id != want
+        {
+            self.stats.error(format!(
+                "the key file is for device {want:016x}, the device announces {:016x}",
+                h.identity.unique_id
+            ));
+        }
+        if let Some(why) = self.session.incompatible() {
+            self.stats.error(why.to_string());
+        }
+    }
+
+    /// What a link yields besides messages.
+    fn incoming_other(&mut self, r: Result<Incoming, LinkError>) {
+        match r {
+            Ok(Incoming::Message(_) | Incoming::Received(..)) => {}
             Ok(Incoming::Rejected(e)) => {
                 self.stats.update_device(|d| d.rejected += 1);
                 self.stats

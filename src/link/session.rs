@@ -5,13 +5,14 @@
 //! [`Session`] is plain state with no I/O: it builds the [`OutMessage`]s a link sends and
 //! digests the [`Message`]s a link yields. [`super::ProtocolSink`] drives it.
 
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use super::address::SessionParams;
 use super::wire::{
-    Body, Command, CommandAck, CommandKind, FapFrame, FapMask, FapValues, Header, Heartbeat, Hello,
-    Identity, Message, MessageType, OutMessage, PROTOCOL_VERSION, ProtocolError, Telemetry,
-    TimeSyncReply, TimeSyncRequest, capabilities,
+    AuthError, Body, Command, CommandAck, CommandKind, FapFrame, FapMask, FapValues, Header,
+    Heartbeat, Hello, Identity, Message, MessageType, OutMessage, PROTOCOL_VERSION, ProtocolError,
+    Signer, SigningPolicy, Telemetry, TimeSyncReply, TimeSyncRequest, Verifier, capabilities,
+    timestamp_from_unix_us,
 };
 use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
 
@@ -25,6 +26,52 @@ pub const HELLO_ATTEMPTS: u32 = 3;
 pub const COMMAND_RETRY: Duration = Duration::from_millis(100);
 /// Command attempts (the first included).
 pub const COMMAND_ATTEMPTS: u32 = 10;
+
+/// How far ahead of this host's clock a verified device signature may be and still raise
+/// the host's signing floor (`PROTOCOL.md` §10.4, P4): one day, in 10 µs units.
+pub const MAX_FLOOR_AHEAD: u64 = 24 * 3600 * 100_000;
+
+/// The device-to-host types a host with a key accepts only signed: every one but Heartbeat
+/// (as the device accepts the host's Heartbeat unsigned, `PROTOCOL.md` §10.3).
+pub const HOST_SIGNED_TYPES: SigningPolicy = SigningPolicy::OPTIONAL
+    .require(MessageType::Hello as u8)
+    .require(MessageType::TimeSyncRequest as u8)
+    .require(MessageType::CommandAck as u8)
+    .require(MessageType::Telemetry as u8);
+
+/// This host's signing clock: the wall clock in 10 µs units since 2015 (`PROTOCOL.md` §10.1,
+/// S4), which keeps timestamps increasing across host restarts (P4) as long as the clock is
+/// right.
+pub fn signing_clock() -> u64 {
+    let unix_us = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros().min(u128::from(u64::MAX)) as u64);
+    timestamp_from_unix_us(unix_us)
+}
+
+/// Why a reply was not accepted by signature checking (`PROTOCOL.md` §10.2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReplyRejected {
+    /// The verifier's verdict.
+    Auth(AuthError),
+    /// The link gave the message without its bytes, so a signature cannot be checked.
+    Unverifiable,
+}
+
+impl std::fmt::Display for ReplyRejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReplyRejected::Auth(AuthError::UnknownKey(id)) => write!(
+                f,
+                "signed under key id {id}, which this link does not hold (give it keyfile=)"
+            ),
+            ReplyRejected::Auth(e) => write!(f, "{e}"),
+            ReplyRejected::Unverifiable => {
+                f.write_str("this link cannot check signatures of what it receives")
+            }
+        }
+    }
+}
 
 /// Host heartbeat states (`PROTOCOL.md` §5.2).
 const HOST_IDLE: u8 = 0;
@@ -63,6 +110,10 @@ pub enum DeviceEvent {
 #[derive(Clone, Debug)]
 struct PendingCommand {
     message: OutMessage,
+    /// The command as built, re-signed for every repeat (a signed repeat with the same bytes
+    /// would be rejected as a replay, `PROTOCOL.md` §10.2 V5; same `seq`, so the device still
+    /// carries it out once).
+    plain: Message,
     attempts: u32,
     next_at: Instant,
 }
@@ -88,6 +139,8 @@ pub struct Session {
     incompatible: Option<String>,
     last_mask: FapMask,
     streaming: bool,
+    signer: Option<Signer>,
+    verifier: Verifier<1>,
 }
 
 impl Session {
@@ -122,7 +175,50 @@ impl Session {
             incompatible: None,
             last_mask: FapMask::empty(),
             streaming: false,
+            signer: params.signing.map(|k| Signer::new(k.signing_key(), 0)),
+            verifier: {
+                let mut v = Verifier::new(SigningPolicy::OPTIONAL);
+                if let Some(k) = params.signing {
+                    // A table of one cannot be full.
+                    let _ = v.add_key(k.signing_key(), 0);
+                    v.set_policy(HOST_SIGNED_TYPES);
+                }
+                v
+            },
         }
+    }
+
+    /// Whether this session signs what it sends (a key was given).
+    pub fn signs(&self) -> bool {
+        self.signer.is_some()
+    }
+
+    /// The last signature timestamp used (0 before the first, or unsigned).
+    pub fn last_signature_timestamp(&self) -> u64 {
+        self.signer.as_ref().map_or(0, Signer::last_timestamp)
+    }
+
+    /// Checks a received message's signature before it is acted on (`PROTOCOL.md` §10.2):
+    /// `bytes` as the link delivered them (`None` if the link does not keep them). With a
+    /// key, every device type but Heartbeat must be signed with it; without one, signed
+    /// messages are rejected (V3). A verified signature also raises this host's signing
+    /// floor past the device's timestamp (P4: the device signs above the highest host
+    /// timestamp it accepted), unless it is more than [`MAX_FLOOR_AHEAD`] ahead of the clock.
+    pub fn verify(&mut self, bytes: Option<&[u8]>) -> Result<(), ReplyRejected> {
+        let Some(bytes) = bytes else {
+            return if self.signer.is_some() {
+                Err(ReplyRejected::Unverifiable)
+            } else {
+                Ok(())
+            };
+        };
+        let verified = self.verifier.verify(bytes).map_err(ReplyRejected::Auth)?;
+        if let (Some(sig), Some(signer)) = (verified.signature, self.signer.as_mut())
+            && sig.timestamp <= signing_clock().saturating_add(MAX_FLOOR_AHEAD)
+        {
+            signer.advance_past(sig.timestamp);
+        }
+        Ok(())
     }
 
     /// The session parameters.
@@ -272,10 +368,12 @@ impl Session {
             DeviceCommand::Resume => CommandKind::Resume,
         };
         let stamp = self.stamp(now);
-        let message = self.encode(Body::Command(Command::new(kind, self.session_id)), stamp)?;
+        let (message, plain) =
+            self.encode_keep(Body::Command(Command::new(kind, self.session_id)), stamp)?;
         // A newer command supersedes one still being repeated (its ack no longer matters).
         self.pending_command = Some(PendingCommand {
             message: message.clone(),
+            plain,
             attempts: 1,
             next_at: now + COMMAND_RETRY,
         });
@@ -301,6 +399,11 @@ impl Session {
         }
         p.attempts += 1;
         p.next_at = now + COMMAND_RETRY;
+        if let Some(signer) = self.signer.as_mut()
+            && let Ok(m) = OutMessage::encode_signed(&p.plain, signer, signing_clock())
+        {
+            p.message = m;
+        }
         Ok(Some(p.message.clone()))
     }
 
@@ -370,8 +473,18 @@ impl Session {
     }
 
     /// Encodes one message with the next sequence number of its type's sequence space
-    /// (`PROTOCOL.md` §2; the number is used only when the message encodes).
+    /// (`PROTOCOL.md` §2; the number is used only when the message encodes), signed when
+    /// the session has a key (`PROTOCOL.md` §10, S4 timestamps from [`signing_clock`]).
     fn encode(&mut self, body: Body, timestamp_us: u32) -> Result<OutMessage, ProtocolError> {
+        self.encode_keep(body, timestamp_us).map(|(m, _)| m)
+    }
+
+    /// [`Session::encode`], also returning the message as built (before signing).
+    fn encode_keep(
+        &mut self,
+        body: Body,
+        timestamp_us: u32,
+    ) -> Result<(OutMessage, Message), ProtocolError> {
         let space = usize::from(MessageType::sequence_space(body.msg_type()));
         let header = Header {
             head_id: self.params.head_id,
@@ -379,8 +492,12 @@ impl Session {
             timestamp_us,
             from_device: false,
         };
-        let message = OutMessage::encode(&Message::new(header, body))?;
+        let message = Message::new(header, body);
+        let out = match self.signer.as_mut() {
+            Some(signer) => OutMessage::encode_signed(&message, signer, signing_clock())?,
+            None => OutMessage::encode(&message)?,
+        };
         self.seqs[space] = self.seqs[space].wrapping_add(1);
-        Ok(message)
+        Ok((out, message))
     }
 }

@@ -6,21 +6,24 @@
 use fapstream_protocol::can::default_priority;
 pub(crate) use fapstream_protocol::can::{CanFrame, CanKind, Reassembler, Segmenter};
 pub(crate) use fapstream_protocol::message::{
-    BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, FapFrame, Header, Heartbeat, Hello,
-    Identity, MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN, Message, MessageType, PROTOCOL_VERSION,
-    Telemetry, capabilities, links,
+    AckResult, BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, FapFrame, Header, Heartbeat,
+    Hello, Identity, MAX_SIGNED_MESSAGE_LEN, Message, MessageType, PROTOCOL_VERSION, Telemetry,
+    capabilities, links,
 };
 pub(crate) use fapstream_protocol::serial::{
     MAX_FRAME_LEN as MAX_SERIAL_FRAME_LEN, SerialReceiver,
 };
+pub(crate) use fapstream_protocol::signing::{
+    AuthError, Signer, SigningPolicy, Verifier, timestamp_from_unix_us,
+};
 pub(crate) use fapstream_protocol::time_sync::{TimeSyncReply, TimeSyncRequest};
 pub(crate) use fapstream_protocol::{Error as ProtocolError, FapMask, FapValues};
 
-/// One encoded protocol message (header, body, CRC) ready for any link, with the CAN
-/// priority its body calls for.
+/// One encoded protocol message (header, body, CRC, and the signature trailer when the link
+/// signs, `PROTOCOL.md` §10) ready for any link, with the CAN priority its body calls for.
 #[derive(Clone)]
 pub struct OutMessage {
-    buf: [u8; MAX_MESSAGE_LEN],
+    buf: [u8; MAX_SIGNED_MESSAGE_LEN],
     len: usize,
     priority: u8,
     msg_type: MessageType,
@@ -35,6 +38,7 @@ impl std::fmt::Debug for OutMessage {
             .field("len", &self.len)
             .field("priority", &self.priority)
             .field("key_frame", &self.key_frame)
+            .field("signed", &self.is_signed())
             .finish()
     }
 }
@@ -42,7 +46,7 @@ impl std::fmt::Debug for OutMessage {
 impl OutMessage {
     /// Encodes `message` (`PROTOCOL.md` §2-5).
     pub fn encode(message: &Message) -> Result<OutMessage, ProtocolError> {
-        let mut buf = [0u8; MAX_MESSAGE_LEN];
+        let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
         let len = message.encode(&mut buf)?;
         Ok(OutMessage {
             buf,
@@ -52,6 +56,23 @@ impl OutMessage {
             key_frame: matches!(&message.body, Body::FapFrame(f) if f.key_frame),
             seq: message.header.seq,
         })
+    }
+
+    /// Encodes `message` and signs it with `signer` at clock reading `now` (10 µs units
+    /// since 2015, [`timestamp_from_unix_us`]): the signed message is 13 bytes longer.
+    pub fn encode_signed(
+        message: &Message,
+        signer: &mut Signer,
+        now: u64,
+    ) -> Result<OutMessage, ProtocolError> {
+        let mut m = OutMessage::encode(message)?;
+        m.len = signer.sign_in_place(&mut m.buf, m.len, now)?;
+        Ok(m)
+    }
+
+    /// Whether the message carries a signature (`SIGNED` flag, `PROTOCOL.md` §10.1).
+    pub fn is_signed(&self) -> bool {
+        self.len > 2 && self.buf[2] & fapstream_protocol::message::flags::SIGNED != 0
     }
 
     /// The message's bytes, exactly as a UDP datagram carries them.
@@ -85,12 +106,49 @@ impl OutMessage {
     }
 }
 
+/// The bytes of one received message as the link delivered them (header, body, CRC and
+/// signature trailer if any), kept for signature checking (`PROTOCOL.md` §10.2).
+#[derive(Clone, PartialEq, Eq)]
+pub struct RawMessage {
+    buf: [u8; MAX_SIGNED_MESSAGE_LEN],
+    len: usize,
+}
+
+impl RawMessage {
+    /// A copy of `bytes` (at most the longest signed message; longer input is cut, which the
+    /// verifier then rejects as malformed).
+    pub fn new(bytes: &[u8]) -> RawMessage {
+        let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
+        let len = bytes.len().min(buf.len());
+        buf[..len].copy_from_slice(&bytes[..len]);
+        RawMessage { buf, len }
+    }
+
+    /// The bytes.
+    pub fn as_bytes(&self) -> &[u8] {
+        &self.buf[..self.len]
+    }
+}
+
+impl std::fmt::Debug for RawMessage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RawMessage")
+            .field("len", &self.len)
+            .finish()
+    }
+}
+
 /// What a link yields.
 #[derive(Clone, Debug, PartialEq)]
 #[allow(clippy::large_enum_variant)] // messages are the common case: no allocation per message
 pub enum Incoming {
-    /// A message that passed every check of `PROTOCOL.md` §4 (and, on CAN, §7.3).
+    /// A message that passed every check of `PROTOCOL.md` §4 (and, on CAN, §7.3), without
+    /// its bytes: its signature (if any) cannot be checked, so a link with a signing key
+    /// rejects it (links that can, yield [`Incoming::Received`]).
     Message(Message),
+    /// A message that passed every check of `PROTOCOL.md` §4, with the bytes it arrived as,
+    /// so the session can verify its signature (`PROTOCOL.md` §10.2) before acting on it.
+    Received(Message, RawMessage),
     /// A message, serial frame or CAN transfer that failed; counted, never applied.
     Rejected(ProtocolError),
     /// Something the link noticed that is not a message (a CAN error frame such as bus-off,
@@ -98,10 +156,17 @@ pub enum Incoming {
     Notice(String),
 }
 
+impl Incoming {
+    /// A decoded message with the bytes it arrived as ([`Incoming::Received`]).
+    pub fn received(message: Message, bytes: &[u8]) -> Incoming {
+        Incoming::Received(message, RawMessage::new(bytes))
+    }
+}
+
 /// Decodes one UDP datagram (or loopback message).
 pub(crate) fn decode_message(bytes: &[u8]) -> Incoming {
     match fapstream_protocol::udp::decode_datagram(bytes) {
-        Ok(m) => Incoming::Message(m),
+        Ok(m) => Incoming::received(m, bytes),
         Err(e) => Incoming::Rejected(e),
     }
 }

@@ -11,12 +11,11 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use crate::link::loopback::{LoopbackError, LoopbackHub};
-use fapstream_protocol::udp;
 
-use super::head::Profile;
+use super::head::{HeadOptions, Profile};
 use super::link::LinkSpec;
 use super::realtime::{RealTimeSim, RealTimeSummary};
 
@@ -37,12 +36,19 @@ pub enum AttachError {
 /// A simulated head serving a loopback endpoint (see the module docs).
 #[derive(Debug)]
 pub struct LoopbackSim {
+    started_at: Instant,
     stop: Arc<AtomicBool>,
     summary: Arc<Mutex<RealTimeSummary>>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl LoopbackSim {
+    /// The instant the head's clock reads 0 (to compare its clock mapping with the host's
+    /// clock).
+    pub fn started_at(&self) -> Instant {
+        self.started_at
+    }
+
     /// The figures so far (refreshed by the worker every 50 ms and at the end).
     pub fn summary(&self) -> RealTimeSummary {
         self.summary.lock().map(|s| s.clone()).unwrap_or_default()
@@ -79,7 +85,22 @@ pub fn attach(
     spec: LinkSpec,
     seed: u64,
 ) -> Result<LoopbackSim, AttachError> {
-    let mut sim = RealTimeSim::new(profile, spec, seed)?;
+    attach_with(hub, name, profile, spec, seed, HeadOptions::default())
+}
+
+/// [`attach`] with a head holding a signing key and / or running time sync
+/// ([`HeadOptions`]). Messages cross as bytes both ways, so signatures reach the head's
+/// verifier and the host's.
+pub fn attach_with(
+    hub: &LoopbackHub,
+    name: &str,
+    profile: Profile,
+    spec: LinkSpec,
+    seed: u64,
+    options: HeadOptions,
+) -> Result<LoopbackSim, AttachError> {
+    let mut sim = RealTimeSim::with_options(profile, spec, seed, options)?;
+    let started_at = sim.started_at();
     let peer = hub.attach(name)?;
     let stop = Arc::new(AtomicBool::new(false));
     let summary = Arc::new(Mutex::new(sim.summary()));
@@ -95,18 +116,15 @@ pub fn attach(
                     let now = sim.now_us();
                     let wait = sim.next_wakeup_us().saturating_sub(now).clamp(100, 10_000);
                     if let Some(bytes) = peer.recv_timeout(Duration::from_micros(wait)) {
-                        // What the host link sent passed its encoder; a message that does not
-                        // decode is counted by the head's receiver only if it reaches it, so
-                        // it is simply not forwarded here.
-                        if let Ok(m) = udp::decode_datagram(&bytes) {
-                            let _ = sim.send_to_head(&m);
-                        }
+                        // The bytes as the host link sent them (signature included) cross
+                        // the simulated link; the head's receiver judges them.
+                        let _ = sim.send_bytes_to_head(&bytes);
                     }
                     out.clear();
-                    sim.poll(&mut out);
+                    sim.poll_bytes(&mut out);
                     for m in &out {
                         // A full host queue loses the message, as a real link would.
-                        let _ = peer.send_message(m);
+                        let _ = peer.send(m);
                     }
                     let t = sim.now_us();
                     if t >= last_report + 50_000 {
@@ -123,6 +141,7 @@ pub fn attach(
             .map_err(AttachError::Thread)?
     };
     Ok(LoopbackSim {
+        started_at,
         stop,
         summary,
         thread: Some(thread),

@@ -6,15 +6,23 @@
 //! come out of [`RealTimeSim::poll`] as decoded messages. The caller owns the thread: it calls
 //! `poll` at least as often as [`RealTimeSim::next_wakeup_us`] says. The `_at` variants take
 //! the time explicitly, so the same code runs in virtual time in tests.
+//!
+//! Signed operation (`PROTOCOL.md` §10) needs the bytes as they are:
+//! [`RealTimeSim::send_bytes_to_head`] carries a message exactly as the host sent it (its
+//! signature included) and [`RealTimeSim::poll_bytes`] yields the head's messages as it sent
+//! them (signed when it holds a key, [`HeadOptions::key`]).
 
 use std::time::Instant;
 
 use fapstream_protocol::Error;
+use fapstream_protocol::can::default_priority;
 use fapstream_protocol::device::{ApplyOutcome, Handled};
 use fapstream_protocol::message::{Body, Message};
 use serde::Serialize;
 
-use super::head::{HeadEvent, Profile, ProfileError, Rejections, SERVO_STEP_US, SimHead};
+use super::head::{
+    HeadEvent, HeadOptions, Profile, ProfileError, Rejections, SERVO_STEP_US, SimHead,
+};
 use super::link::{Decoder, Delivery, LinkSpec, LinkStats, SendOutcome, SimLink};
 use super::trial::LatencyMs;
 use super::trial::ledger::{Ledger, Verdict};
@@ -54,6 +62,14 @@ pub struct RealTimeSummary {
     pub mode: u8,
     /// Commanded positions now.
     pub commanded: Vec<f32>,
+    /// Messages the head rejected by signature checking (its `auth_rejected`, `PROTOCOL.md`
+    /// §10.3).
+    pub auth_rejected: u64,
+    /// The head's clock mapping from time sync (`PROTOCOL.md` §11.1), if it holds one:
+    /// device clock minus host clock, µs mod 2^32.
+    pub clock_offset_us: Option<u32>,
+    /// The round trip of that mapping's reference sample, µs (its offset is good to half).
+    pub clock_rtt_us: Option<u32>,
     /// Latency from hand-in to application.
     pub latency_ms: LatencyMs,
     /// Host to head counters.
@@ -78,14 +94,24 @@ pub struct RealTimeSim {
     deliveries: Vec<Delivery>,
     events: Vec<HeadEvent>,
     replies: Vec<Message>,
-    decoded: Vec<Result<Message, Error>>,
-    outbox: Vec<Message>,
+    decoded: Vec<Result<(Message, Vec<u8>), Error>>,
+    outbox: Vec<(Message, Vec<u8>)>,
 }
 
 impl RealTimeSim {
     /// A head for `profile` behind `spec` (both directions), seeded with `seed`; its clock
     /// starts now.
     pub fn new(profile: Profile, spec: LinkSpec, seed: u64) -> Result<RealTimeSim, ProfileError> {
+        RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())
+    }
+
+    /// [`RealTimeSim::new`] with a head holding a signing key and / or running time sync.
+    pub fn with_options(
+        profile: Profile,
+        spec: LinkSpec,
+        seed: u64,
+        options: HeadOptions,
+    ) -> Result<RealTimeSim, ProfileError> {
         let transport = spec.transport;
         let summary = RealTimeSummary {
             profile: profile.name.clone(),
@@ -96,7 +122,7 @@ impl RealTimeSim {
             start: Instant::now(),
             down: SimLink::new(spec.clone(), seed, 1),
             up: SimLink::new(spec, seed, 2),
-            head: SimHead::new(profile, transport)?,
+            head: SimHead::with_options(profile, transport, options)?,
             host_rx: Decoder::new(transport),
             ledger: Ledger::default(),
             last_applied_index: None,
@@ -119,6 +145,38 @@ impl RealTimeSim {
     /// The head.
     pub fn head(&self) -> &SimHead {
         &self.head
+    }
+
+    /// The instant this simulator's clock (and so the head's) reads 0.
+    pub fn started_at(&self) -> Instant {
+        self.start
+    }
+
+    /// Hands the bytes of a host message (as the host sent them, signature included) to the
+    /// link now.
+    pub fn send_bytes_to_head(&mut self, bytes: &[u8]) -> Result<SendOutcome, Error> {
+        let now = self.now_us();
+        self.send_bytes_to_head_at(bytes, now)
+    }
+
+    /// [`RealTimeSim::send_bytes_to_head`] at `t_us` (not before the last call's time). Bytes
+    /// that do not decode still cross the link (the head's receiver counts them).
+    pub fn send_bytes_to_head_at(&mut self, bytes: &[u8], t_us: u64) -> Result<SendOutcome, Error> {
+        let t = t_us.max(self.last_us);
+        self.advance_to(t);
+        self.summary.messages_in += 1;
+        let (is_frame, priority) = match Message::decode(bytes) {
+            Ok(msg) => {
+                self.ledger.record(&msg, t);
+                let is_frame = matches!(msg.body, Body::FapFrame(_));
+                (is_frame, default_priority(&msg.body))
+            }
+            Err(_) => (false, 7),
+        };
+        if is_frame {
+            self.summary.frames_in += 1;
+        }
+        self.down.send_bytes(bytes, is_frame, priority, t)
     }
 
     /// Hands a host message to the link now.
@@ -148,7 +206,20 @@ impl RealTimeSim {
     /// Advances everything to `t_us`; messages that reached the host are pushed to `out`.
     pub fn poll_at(&mut self, t_us: u64, out: &mut Vec<Message>) {
         self.advance_to(t_us);
-        out.append(&mut self.outbox);
+        out.extend(self.outbox.drain(..).map(|(m, _)| m));
+    }
+
+    /// [`RealTimeSim::poll`], yielding each message's bytes as the head sent them (signed
+    /// when it holds a key).
+    pub fn poll_bytes(&mut self, out: &mut Vec<Vec<u8>>) {
+        let now = self.now_us();
+        self.poll_bytes_at(now, out);
+    }
+
+    /// [`RealTimeSim::poll_at`], yielding bytes.
+    pub fn poll_bytes_at(&mut self, t_us: u64, out: &mut Vec<Vec<u8>>) {
+        self.advance_to(t_us);
+        out.extend(self.outbox.drain(..).map(|(_, b)| b));
     }
 
     /// Advances everything to `t_us`, keeping what reaches the host for the next poll.
@@ -190,16 +261,24 @@ impl RealTimeSim {
                 }
             }
         }
-        for r in self.replies.drain(..) {
-            // Replies are built by the head from valid values; encoding cannot fail.
-            let _ = self.up.send(&r, t);
+        let mut replies = std::mem::take(&mut self.replies);
+        for r in replies.drain(..) {
+            // Replies are built by the head from valid values; encoding (and signing, whose
+            // timestamps last until 2104) cannot fail.
+            if let Ok(bytes) = self.head.encode_reply(&r) {
+                let is_frame = matches!(r.body, Body::FapFrame(_));
+                let _ = self
+                    .up
+                    .send_bytes(&bytes, is_frame, default_priority(&r.body), t);
+            }
         }
+        self.replies = replies;
         self.deliveries.clear();
         self.up.poll(t, &mut self.deliveries);
         for d in &self.deliveries {
             self.decoded.clear();
             self.host_rx
-                .push(&d.payload, d.arrival_us, &mut self.decoded);
+                .push_with_bytes(&d.payload, d.arrival_us, &mut self.decoded);
             for m in self.decoded.drain(..).flatten() {
                 self.summary.messages_out += 1;
                 self.outbox.push(m);
@@ -230,6 +309,10 @@ impl RealTimeSim {
         s.mode = self.head.mode().as_u8();
         s.commanded = self.head.commanded().collect();
         s.latency_ms = LatencyMs::from_samples(&mut self.latencies.clone());
+        s.auth_rejected = self.head.auth_rejected();
+        let map = self.head.device().clock_map(self.last_us);
+        s.clock_offset_us = map.map(|m| m.offset_at(self.last_us));
+        s.clock_rtt_us = map.map(|m| m.rtt_us);
         s.link_to_head = self.down.stats();
         s.link_to_host = self.up.stats();
         s

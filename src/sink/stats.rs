@@ -34,6 +34,35 @@ pub struct DeviceInfo {
     /// Messages (or frames) from the device rejected by the link layer (bad CRC, bad framing,
     /// a message type a device must not send).
     pub rejected: u64,
+    /// Messages from the device rejected by signature checking (`PROTOCOL.md` §10.2), by
+    /// reason; also counted in `rejected`, never acted on.
+    pub auth: AuthRejections,
+    /// CommandAcks with result Unauthenticated: the device refused a command as not (or not
+    /// correctly) signed.
+    pub unauthenticated_acks: u64,
+}
+
+/// Device messages a host link rejected by signature checking, by reason (`PROTOCOL.md`
+/// §10.2, V1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct AuthRejections {
+    /// Unsigned where the link's key requires a signature.
+    pub unsigned: u64,
+    /// Signed under a key id the link does not hold (or signed while the link has no key).
+    pub unknown_key: u64,
+    /// Timestamp not newer than the last accepted: a replay.
+    pub replayed: u64,
+    /// Wrong tag: a forged or altered message, or another key.
+    pub bad_tag: u64,
+    /// Received through a link that cannot hand the session a message's bytes.
+    pub unverifiable: u64,
+}
+
+impl AuthRejections {
+    /// All of them.
+    pub fn total(&self) -> u64 {
+        self.unsigned + self.unknown_key + self.replayed + self.bad_tag + self.unverifiable
+    }
 }
 
 /// A snapshot of one sink's counters.

@@ -234,7 +234,10 @@ fn device_transfers_are_reassembled_and_host_frames_ignored() {
     );
     l.bus_mut().rx_script = script;
     match rt().block_on(l.recv()).unwrap() {
-        Incoming::Message(m) => assert_eq!(m, telemetry),
+        Incoming::Received(m, raw) => {
+            assert_eq!(m, telemetry);
+            assert_eq!(raw.as_bytes(), &bytes[..n], "the bytes as received");
+        }
         other => panic!("{other:?}"),
     }
 }

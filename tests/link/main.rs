@@ -9,5 +9,6 @@ mod file;
 mod loopback;
 mod pty;
 mod serial;
+mod signing;
 mod udp;
 mod vcan;

@@ -9,6 +9,7 @@ mod common;
 mod link_model;
 mod loopback;
 mod profiles;
+mod signing;
 mod spec_parser;
 mod trial_cli;
 mod trials;

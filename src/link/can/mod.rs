@@ -238,7 +238,10 @@ impl<B: CanBus> Link for CanLink<B> {
                     self.counters.frames_received += 1;
                     let now_us = self.opened.elapsed().as_micros() as u64;
                     match self.reassembler.push(&frame, now_us) {
-                        Some(Ok(m)) => return Ok(Incoming::Message(m)),
+                        Some(Ok(m)) => {
+                            let bytes = self.reassembler.last_message_bytes();
+                            return Ok(Incoming::received(m, bytes));
+                        }
                         Some(Err(e)) => return Ok(Incoming::Rejected(e)),
                         None => {}
                     }

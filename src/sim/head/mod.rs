@@ -3,6 +3,11 @@
 //! Telemetry sent back at the profile's rate; the firmware's `Device` (session, Hello with
 //! identity, Heartbeat, Telemetry pages) is what answers the host.
 //!
+//! With [`HeadOptions::key`] the device holds a signing key (`PROTOCOL.md` §10.3): it accepts
+//! Hello, FapFrame, ChannelTargets, Command and TimeSyncReply only signed with it, counts
+//! every rejection, and signs what it sends ([`SimHead::encode_reply`]). With
+//! [`HeadOptions::time_sync`] it runs the clock exchange of §11.1 (capability bit 4).
+//!
 //! - [`profile`]: the calibration profile (TOML) with errors that name field and line;
 //! - [`servo`]: first-order lag, speed and acceleration limits and dead band of each actuator.
 
@@ -11,7 +16,10 @@ pub mod servo;
 
 use fapstream_protocol::Error;
 use fapstream_protocol::device::{Device, DeviceInfo, Handled, Head, Mode};
-use fapstream_protocol::message::{Body, Identity, MAX_CHANNELS, Message, links};
+use fapstream_protocol::message::{
+    AckResult, Body, Identity, MAX_CHANNELS, MAX_SIGNED_MESSAGE_LEN, Message, capabilities, links,
+};
+use fapstream_protocol::signing::{Signer, SigningKey};
 use serde::Serialize;
 
 use super::link::{Decoder, Delivery, Payload, Transport};
@@ -71,6 +79,17 @@ pub enum HeadEvent {
     },
 }
 
+/// What a simulated head does beyond its profile.
+#[derive(Clone, Debug, Default)]
+pub struct HeadOptions {
+    /// A provisioned signing key (`PROTOCOL.md` §10.4; from a key file with
+    /// `fapstream::link::keyfile::load(..).signing_key()`): the device then requires
+    /// signing (§10.3) and signs its own messages.
+    pub key: Option<SigningKey>,
+    /// Run the time-sync exchange (`PROTOCOL.md` §11.1, capability bit 4).
+    pub time_sync: bool,
+}
+
 /// Vendor id the simulated head announces (0x5A17: "SIM").
 pub const SIM_VENDOR_ID: u16 = 0x5A17;
 
@@ -84,7 +103,9 @@ pub struct SimHead {
     clock_us: Option<u64>,
     rejections: Rejections,
     telemetry_sent: u64,
-    decoded: Vec<Result<Message, Error>>,
+    auth_rejected: u64,
+    signer: Option<Signer>,
+    decoded: Vec<Result<(Message, Vec<u8>), Error>>,
 }
 
 /// The identity a simulated head announces: the sim's vendor id, the channel count as the
@@ -109,6 +130,15 @@ pub fn sim_identity(profile: &Profile) -> Identity {
 impl SimHead {
     /// A head for `profile` behind a receiver for `transport`, every channel at neutral.
     pub fn new(profile: Profile, transport: Transport) -> Result<SimHead, ProfileError> {
+        SimHead::with_options(profile, transport, HeadOptions::default())
+    }
+
+    /// [`SimHead::new`] with a signing key and / or time sync.
+    pub fn with_options(
+        profile: Profile,
+        transport: Transport,
+        options: HeadOptions,
+    ) -> Result<SimHead, ProfileError> {
         let head = Head::new(&profile.channel_configs(), profile.head_config()).map_err(|e| {
             ProfileError {
                 path: profile.name.clone(),
@@ -131,14 +161,28 @@ impl SimHead {
             Transport::Datagram { .. } => links::UDP,
             Transport::Can { .. } => links::CAN,
         };
+        if options.time_sync {
+            info.capabilities |= capabilities::TIME_SYNC;
+        }
+        let mut device = Device::new(head, info);
+        if let Some(key) = &options.key {
+            // A fresh device has room for DEVICE_KEYS keys.
+            device.add_key(key.clone(), 0).map_err(|_| ProfileError {
+                path: profile.name.clone(),
+                line: 0,
+                message: "the device's key table is full".to_string(),
+            })?;
+        }
         Ok(SimHead {
             profile,
-            device: Device::new(head, info),
+            device,
             servos,
             decoder: Decoder::new(transport),
             clock_us: None,
             rejections: Rejections::default(),
             telemetry_sent: 0,
+            auth_rejected: 0,
+            signer: options.key.map(|k| Signer::new(k, 0)),
             decoded: Vec::new(),
         })
     }
@@ -173,6 +217,33 @@ impl SimHead {
         self.telemetry_sent
     }
 
+    /// Messages the device rejected by signature checking (its Telemetry `auth_rejected`).
+    pub fn auth_rejected(&self) -> u64 {
+        self.auth_rejected
+    }
+
+    /// Encodes a message this head sends (from `replies`), signed when it holds a key, with
+    /// the device's timestamp rule (`PROTOCOL.md` §10.1, S4: above both its last timestamp
+    /// and the highest one it accepted from the host). A CommandAck with result
+    /// Unauthenticated goes unsigned, so a host without the right key learns why it is
+    /// refused (it acts on nothing unsigned when it holds a key).
+    pub fn encode_reply(&mut self, m: &Message) -> Result<Vec<u8>, Error> {
+        let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
+        let n = m.encode(&mut buf)?;
+        let refusal = matches!(
+            &m.body,
+            Body::CommandAck(a) if a.result == AckResult::Unauthenticated
+        );
+        let n = match self.signer.as_mut() {
+            Some(signer) if !refusal => {
+                signer.advance_past(self.device.signature_high_water());
+                signer.sign_in_place(&mut buf, n, 0)?
+            }
+            _ => n,
+        };
+        Ok(buf[..n].to_vec())
+    }
+
     /// The head's current mode.
     pub fn mode(&self) -> Mode {
         self.device.head().mode()
@@ -202,11 +273,31 @@ impl SimHead {
         self.advance(at_us, replies);
         let mut decoded = std::mem::take(&mut self.decoded);
         decoded.clear();
-        self.decoder.push(payload, at_us, &mut decoded);
+        self.decoder.push_with_bytes(payload, at_us, &mut decoded);
         for r in decoded.drain(..) {
+            // The firmware's receive path: the signature is checked on the bytes as they
+            // arrived (PROTOCOL.md §10.2), then the message is handled. `Device::receive`
+            // counts its own link errors; the decoder's are noted here.
+            let r = match r {
+                Ok((message, bytes)) => self
+                    .device
+                    .receive(&bytes, at_us)
+                    .map(|handled| (message, handled)),
+                Err(error) => {
+                    self.device.note_link_error(&error);
+                    Err(error)
+                }
+            };
             match r {
-                Ok(message) => {
-                    let handled = self.device.handle(&message, at_us);
+                Ok((message, handled)) => {
+                    let refused = match &handled {
+                        Handled::Unauthenticated(_) => true,
+                        Handled::Command { ack, .. } => ack.result == AckResult::Unauthenticated,
+                        _ => false,
+                    };
+                    if refused {
+                        self.auth_rejected += 1;
+                    }
                     if let Some(body) = handled.reply() {
                         self.send(body, at_us, replies);
                     }
@@ -218,7 +309,6 @@ impl SimHead {
                 }
                 Err(error) => {
                     self.rejections.count(&error);
-                    self.device.note_link_error(&error);
                     events.push(HeadEvent::Rejected { error, at_us });
                 }
             }

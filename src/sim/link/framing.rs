@@ -4,8 +4,8 @@
 //! messages or typed errors.
 
 use fapstream_protocol::can::{CanFrame, CanKind, Reassembler, Segmenter, default_priority};
-use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message};
-use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
+use fapstream_protocol::message::{MAX_SIGNED_MESSAGE_LEN, Message};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, frame_bytes};
 use fapstream_protocol::{Error, udp};
 
 use super::spec::Transport;
@@ -41,11 +41,32 @@ pub fn encode_units(
     transport: Transport,
     leading_delimiter: bool,
 ) -> Result<Vec<Unit>, Error> {
+    let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
+    let n = msg.encode(&mut buf)?;
+    encode_bytes_units(
+        &buf[..n],
+        default_priority(&msg.body),
+        transport,
+        leading_delimiter,
+    )
+}
+
+/// [`encode_units`] for an already encoded message (a signed one included, `PROTOCOL.md`
+/// §10: the links carry its bytes as they are), with the CAN priority `priority`.
+pub fn encode_bytes_units(
+    bytes: &[u8],
+    priority: u8,
+    transport: Transport,
+    leading_delimiter: bool,
+) -> Result<Vec<Unit>, Error> {
+    if bytes.len() > MAX_SIGNED_MESSAGE_LEN {
+        return Err(Error::BadLength);
+    }
     match transport {
         Transport::Serial { baud } => {
             let mut framed = [0u8; MAX_FRAME_LEN + 1];
             let start = usize::from(leading_delimiter);
-            let n = encode_frame(msg, &mut framed[start..])?;
+            let n = frame_bytes(bytes, &mut framed[start..])?;
             let bytes = framed[..start + n].to_vec();
             let bits = 10 * bytes.len() as u64;
             Ok(vec![Unit {
@@ -55,11 +76,10 @@ pub fn encode_units(
             }])
         }
         Transport::Datagram { bitrate } => {
-            let mut buf = [0u8; MAX_MESSAGE_LEN];
-            let n = udp::encode_datagram(msg, &mut buf)?;
+            let n = bytes.len();
             let bits = 8 * (n + DATAGRAM_OVERHEAD_BYTES) as u64;
             Ok(vec![Unit {
-                payload: Payload::Bytes(buf[..n].to_vec()),
+                payload: Payload::Bytes(bytes.to_vec()),
                 wire_us: bitrate.map_or(0.0, |b| bits as f64 * 1e6 / b as f64),
                 wire_bits: bits,
             }])
@@ -69,9 +89,7 @@ pub fn encode_units(
             bitrate,
             data_bitrate,
         } => {
-            let mut buf = [0u8; MAX_MESSAGE_LEN];
-            let n = msg.encode(&mut buf)?;
-            let seg = Segmenter::new(&buf[..n], default_priority(&msg.body), CAN_HOST_NODE, kind)?;
+            let seg = Segmenter::new(bytes, priority, CAN_HOST_NODE, kind)?;
             Ok(seg
                 .map(|frame| {
                     let (bits, wire_us) =
@@ -178,6 +196,37 @@ impl Decoder {
                 }
             }
             // A unit of another transport cannot reach this decoder (one link, one transport).
+            _ => out.push(Err(Error::BadLength)),
+        }
+    }
+
+    /// [`Decoder::push`], also giving each message's bytes as received (header, body, CRC
+    /// and signature), for signature checking (`PROTOCOL.md` §10.2).
+    pub fn push_with_bytes(
+        &mut self,
+        payload: &Payload,
+        now_us: u64,
+        out: &mut Vec<Result<(Message, Vec<u8>), Error>>,
+    ) {
+        match (self, payload) {
+            (Decoder::Serial(rx), Payload::Bytes(bytes)) => {
+                let mut rest = &bytes[..];
+                while !rest.is_empty() {
+                    let (used, got) = rx.feed(rest);
+                    if let Some(r) = got {
+                        out.push(r.map(|m| (m, rx.last_message_bytes().to_vec())));
+                    }
+                    rest = &rest[used.max(1).min(rest.len())..];
+                }
+            }
+            (Decoder::Datagram, Payload::Bytes(bytes)) => {
+                out.push(udp::decode_datagram(bytes).map(|m| (m, bytes.clone())));
+            }
+            (Decoder::Can(rx), Payload::Can(frame)) => {
+                if let Some(r) = rx.push(frame, now_us) {
+                    out.push(r.map(|m| (m, rx.last_message_bytes().to_vec())));
+                }
+            }
             _ => out.push(Err(Error::BadLength)),
         }
     }

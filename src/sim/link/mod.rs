@@ -29,7 +29,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-pub use framing::{Decoder, Payload, Unit, encode_units};
+pub use framing::{Decoder, Payload, Unit, encode_bytes_units, encode_units};
 pub use spec::{LinkSpec, Outage, SpecError, Transport};
 
 /// Per-message counters of one link direction.
@@ -173,7 +173,32 @@ impl SimLink {
         let serial = matches!(self.spec.transport, Transport::Serial { .. });
         let units = encode_units(msg, self.spec.transport, serial && !self.started)?;
         self.started = true;
-        let is_frame = matches!(msg.body, Body::FapFrame(_));
+        Ok(self.offer(units, matches!(msg.body, Body::FapFrame(_)), now_us))
+    }
+
+    /// [`SimLink::send`] for an encoded message (a signed one included): its bytes as they
+    /// are, `is_frame` for the FapFrame counters, `priority` its CAN priority.
+    pub fn send_bytes(
+        &mut self,
+        bytes: &[u8],
+        is_frame: bool,
+        priority: u8,
+        now_us: u64,
+    ) -> Result<SendOutcome, Error> {
+        self.pump(now_us);
+        let serial = matches!(self.spec.transport, Transport::Serial { .. });
+        let units = encode_bytes_units(
+            bytes,
+            priority,
+            self.spec.transport,
+            serial && !self.started,
+        )?;
+        self.started = true;
+        Ok(self.offer(units, is_frame, now_us))
+    }
+
+    /// Queues or starts one message's units.
+    fn offer(&mut self, units: Vec<Unit>, is_frame: bool, now_us: u64) -> SendOutcome {
         self.count(is_frame, |c| c.offered += 1);
         let w = Waiting {
             units,
@@ -182,20 +207,20 @@ impl SimLink {
         };
         if self.waiting.is_empty() && self.tx_free_us <= now_us as f64 {
             self.transmit(w);
-            return Ok(SendOutcome::Transmitting);
+            return SendOutcome::Transmitting;
         }
         if self.spec.queue == 0 {
             self.count(is_frame, |c| c.dropped_at_sender += 1);
-            return Ok(SendOutcome::Dropped);
+            return SendOutcome::Dropped;
         }
         self.waiting.push_back(w);
         if self.waiting.len() > self.spec.queue {
             if let Some(old) = self.waiting.pop_front() {
                 self.count(old.is_frame, |c| c.dropped_at_sender += 1);
             }
-            return Ok(SendOutcome::QueuedDroppedOldest);
+            return SendOutcome::QueuedDroppedOldest;
         }
-        Ok(SendOutcome::Queued)
+        SendOutcome::Queued
     }
 
     /// Moves every unit that has arrived by `now_us` into `out`, in arrival order.
