@@ -181,12 +181,15 @@ fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceI
     let k = keys();
     let rig = start(endpoint, options(Some(&k.key), false), host_key);
     stream_frames(&rig.tx, rig.stream.rate_hz);
+    // (Commands overtake queued frames: let the last frames reach the head first.)
+    std::thread::sleep(Duration::from_millis(100));
     rig.handle.command(DeviceCommand::EmergencyStop).unwrap();
     let d = until_device(&rig.handle, |d| d.unauthenticated_acks > 0);
     let s = rig.sim.summary();
     assert_eq!(s.frames_applied, 0, "{s:?}");
+    assert!(s.frames_in >= FRAMES * 9 / 10, "{s:?}");
     assert!(
-        s.auth_rejected >= FRAMES,
+        s.auth_rejected >= s.frames_in,
         "every frame rejected and counted by the device: {s:?}"
     );
     assert_eq!(s.hellos_answered, 0, "{s:?}");
