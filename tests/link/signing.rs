@@ -426,3 +426,17 @@ fn a_signed_message_of_the_largest_size_crosses_can_segmentation() {
             .expect("verifies after CAN");
     }
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+
+    /// The key-file parser never panics, and every refusal names the file.
+    #[test]
+    fn the_key_file_parser_never_panics(text in "(key|key_id|device|#|=| |[0-9a-fA-Fz]{0,70}|\n|é){0,40}") {
+        let path = Path::new("/keys/fuzz.key");
+        match keyfile::parse(path, &text, None) {
+            Ok(k) => proptest::prop_assert!(text.contains("key")  && k.secret.len() == 32),
+            Err(e) => proptest::prop_assert!(e.to_string().contains("/keys/fuzz.key")),
+        }
+    }
+}
