@@ -12,6 +12,7 @@ mod listen_can;
 mod loopback;
 mod loopback_cli;
 mod profiles;
+mod signing;
 mod spec_parser;
 mod trial_cli;
 mod trials;
