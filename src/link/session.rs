@@ -9,10 +9,10 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use super::address::SessionParams;
 use super::wire::{
-    AuthError, Body, Command, CommandAck, CommandKind, FapFrame, FapMask, FapValues, Header,
-    Heartbeat, Hello, Identity, Message, MessageType, OutMessage, PROTOCOL_VERSION, ProtocolError,
-    Signer, SigningPolicy, Telemetry, TimeSyncReply, TimeSyncRequest, Verifier, capabilities,
-    timestamp_from_unix_us,
+    AckResult, AuthError, Body, Command, CommandAck, CommandKind, FapFrame, FapMask, FapValues,
+    Header, Heartbeat, Hello, Identity, Message, MessageType, OutMessage, PROTOCOL_VERSION,
+    ProtocolError, Signer, SigningPolicy, Telemetry, TimeSyncReply, TimeSyncRequest, Verifier,
+    capabilities, timestamp_from_unix_us,
 };
 use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
 
@@ -446,12 +446,19 @@ impl Session {
                 DeviceEvent::Hello(*h)
             }
             Body::CommandAck(ack) => {
-                let acked = self
-                    .pending_command
-                    .as_ref()
-                    .is_some_and(|p| p.message.seq() == ack.command_seq);
+                let acked = self.pending_command.as_ref().is_some_and(|p| {
+                    p.message.seq() == ack.command_seq && ack.session == self.session_id
+                });
                 if acked {
+                    // Any answer ends the retries (PROTOCOL.md §5.5 "Host side"): the device
+                    // has decided, and the same command again cannot change its decision.
                     self.pending_command = None;
+                    if ack.result == AckResult::WrongSession {
+                        // The device has not adopted this session (it restarted, or our
+                        // Hello was lost): start the Hello exchange again at once.
+                        self.hello_attempts = 0;
+                        self.next_hello = Some(Instant::now());
+                    }
                 }
                 DeviceEvent::CommandAck { ack: *ack, acked }
             }

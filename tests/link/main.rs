@@ -9,6 +9,7 @@ mod file;
 mod loopback;
 mod pty;
 mod serial;
+mod session;
 mod signing;
 mod udp;
 mod vcan;
