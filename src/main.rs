@@ -44,6 +44,8 @@ enum Command {
     Play(cli::play::Args),
     /// Lists the serial ports and CAN interfaces a link address can name.
     Ports(cli::ports::Args),
+    /// Creates a signing key file for `?keyfile=` links and `sim --listen --keyfile`.
+    Keygen(cli::keygen::Args),
     /// Runs a hardware-in-the-loop trial: a simulated head over a simulated faulty link.
     Trial(cli::trial::Args),
     /// Serves a simulated head on a real link (udp://, serial://, can://) for a real host.
@@ -102,6 +104,7 @@ fn main() -> std::process::ExitCode {
         Command::Stream(a) => cli::stream::run(a),
         Command::Play(a) => cli::play::run(a),
         Command::Ports(a) => cli::ports::run(a),
+        Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),
         Command::Sim(a) => cli::sim::run(a, stop_flag()),
     };

@@ -8,6 +8,7 @@ pub mod fap;
 pub mod fap_apply;
 pub mod fap_extract;
 pub mod fit_args;
+pub mod keygen;
 pub mod loopback_heads;
 pub mod play;
 pub mod ports;

@@ -6,6 +6,7 @@ mod cli_support;
 
 mod bridge;
 mod common;
+mod keygen;
 mod link_model;
 mod listen;
 mod listen_can;

@@ -1,0 +1,43 @@
+//! `fapstream keygen PATH`: a new signing key file (PROTOCOL.md §10.4) for `?keyfile=PATH`
+//! addresses and `sim --listen --keyfile PATH`.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use fapstream::link::keyfile;
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The key file to create (refused if it exists); written with mode 0600.
+    pub path: PathBuf,
+    /// The key id the signatures carry (0..=255; one per link signed with this key).
+    #[arg(long, default_value_t = 1)]
+    pub key_id: u8,
+    /// The unique id of the device the key is for (16 hex digits, from its Hello), checked
+    /// when the device answers.
+    #[arg(long, value_parser = parse_device)]
+    pub device: Option<u64>,
+}
+
+fn parse_device(s: &str) -> Result<u64, String> {
+    let digits = s.strip_prefix("0x").unwrap_or(s);
+    if digits.is_empty() || digits.len() > 16 {
+        return Err(format!("{s:?}: expected up to 16 hex digits"));
+    }
+    u64::from_str_radix(digits, 16).map_err(|e| format!("{s:?}: {e}"))
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let key = keyfile::generate(&args.path, args.key_id, args.device)
+        .with_context(|| format!("creating key file {}", args.path.display()))?;
+    println!(
+        "wrote {} (key id {}, mode 0600): copy it to the device's maintenance path \
+         (PROTOCOL.md §10.4) and use it as ?keyfile={}",
+        args.path.display(),
+        key.key_id,
+        args.path.display()
+    );
+    Ok(())
+}
