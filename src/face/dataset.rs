@@ -2,7 +2,7 @@
 //! capture rate, source units and feature-point map.
 
 use super::features::FeatureMap;
-use super::mesh::{MeshSequence, Polygons};
+use super::mesh::{MeshSequence, Polygons, SequenceError};
 
 /// Length units a dataset may be stored in; fapstream works in mm internally.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -98,6 +98,35 @@ impl Dataset {
         self.sequences
             .iter()
             .find(|s| s.person == person && s.expression == expression)
+    }
+
+    /// A complete grid of `people` x `expressions` sequences of `n_vertices`-vertex frames,
+    /// person p and expression e named `p{p}` and `e{e}`, the frames of (p, e) being
+    /// `frames(p, e)` (called person by person, expression by expression); in mm at 25 fps,
+    /// with no topology and no feature points. For synthetic data (tests, benchmarks).
+    pub fn from_grid(
+        people: usize,
+        expressions: usize,
+        n_vertices: usize,
+        mut frames: impl FnMut(usize, usize) -> Vec<Vec<f64>>,
+    ) -> Result<Dataset, SequenceError> {
+        let mut sequences = Vec::with_capacity(people * expressions);
+        for p in 0..people {
+            for e in 0..expressions {
+                sequences.push(Sequence {
+                    person: format!("p{p}"),
+                    expression: format!("e{e}"),
+                    frames: MeshSequence::new(n_vertices, frames(p, e))?,
+                });
+            }
+        }
+        Ok(Dataset {
+            units: Units::Millimetres,
+            fps: 25.0,
+            topology: Vec::new(),
+            features: FeatureMap::new(),
+            sequences,
+        })
     }
 
     /// The dataset without `person`'s sequences (for leave-one-person-out protocols).

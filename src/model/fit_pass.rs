@@ -16,7 +16,7 @@ use faer::Mat;
 use super::bilinear::gram_of_columns;
 use super::column_major::ColumnMajor;
 use super::fit_kernels::mapping_block;
-use super::parallel::map_parallel_with;
+use super::parallel::map_parallel_pooled;
 
 /// Coordinates per task.
 pub(crate) const BLOCK: usize = 1024;
@@ -45,14 +45,16 @@ pub(crate) struct Stacked {
 /// Fits `sequences[e][p]` (every person in every expression; `d` = 3N coordinates, `k` =
 /// GRBF dimension) on up to `threads` threads and returns F_e and F_e^T F_e per
 /// expression, F_e written into `fs[e]` (its old contents dropped, its memory reused; a
-/// missing buffer is allocated). `progress(done, total)` is called from worker threads as
-/// blocks finish.
+/// missing buffer is allocated). The threads' scratch comes from `scratch` and goes back
+/// to it, to be reused by the next call (its contents never reach the result).
+/// `progress(done, total)` is called from worker threads as blocks finish.
 pub(crate) fn stacked_coefficients(
     sequences: &[Vec<SequenceFit<'_>>],
     d: usize,
     k: usize,
     threads: usize,
     mut fs: Vec<Vec<f64>>,
+    scratch: &mut Vec<Scratch>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<Stacked> {
     let ne = sequences.len();
@@ -89,16 +91,16 @@ pub(crate) fn stacked_coefficients(
         .map(|s| s.frames.len())
         .max()
         .unwrap_or(0);
-    let grams = map_parallel_with(
+    let grams = map_parallel_pooled(
         threads,
         tasks.into_iter().enumerate().collect(),
-        || Scratch {
-            x: Vec::with_capacity(BLOCK * n_max),
-            y: vec![0.0; BLOCK * k * np],
-        },
+        scratch,
+        Scratch::default,
         |scratch, (b, mut segs)| {
             let range = b * BLOCK..(b * BLOCK + BLOCK).min(d);
             let len = range.len();
+            // A pooled scratch may come from a smaller fit.
+            scratch.reserve(BLOCK * n_max, BLOCK * k * np);
             let mut grams = Vec::with_capacity(ne);
             for (e, row) in sequences.iter().enumerate() {
                 // Person p's coefficients, row j at y[(p * K + j) * len..], stay in cache
@@ -151,10 +153,30 @@ pub(crate) fn stacked_coefficients(
     out
 }
 
-/// Per-thread buffers: the block's frame tiles and every person's coefficients.
-struct Scratch {
+/// One thread's buffers for the pass (1 MB on the benchmark case), kept by a
+/// [`Fitter`](super::Fitter) from one fit to the next: the block's frame tiles and every
+/// person's coefficients of the block.
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
     x: Vec<f64>,
     y: Vec<f64>,
+}
+
+impl Scratch {
+    /// Grows the buffers to at least `x` and `y` values (the tiles are grown again by the
+    /// kernel if they must be; every value the pass reads it has written first).
+    fn reserve(&mut self, x: usize, y: usize) {
+        self.x.reserve(x.saturating_sub(self.x.len()));
+        if self.y.len() < y {
+            self.y.resize(y, 0.0);
+        }
+    }
+
+    /// Where the buffers are (for tests of reuse).
+    #[cfg(test)]
+    pub(crate) fn buffers(&self) -> [*const f64; 2] {
+        [self.x.as_ptr(), self.y.as_ptr()]
+    }
 }
 
 #[cfg(test)]
@@ -205,7 +227,7 @@ mod tests {
                     .collect()
             })
             .collect();
-        let out = stacked_coefficients(&seqs, d, k, 2, Vec::new(), &|_, _| {});
+        let out = stacked_coefficients(&seqs, d, k, 2, Vec::new(), &mut Vec::new(), &|_, _| {});
         for e in 0..2 {
             for p in 0..2 {
                 for j in 0..k {

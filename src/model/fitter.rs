@@ -17,7 +17,7 @@ use super::bilinear::{Decomposition, GeometryBasis, MotionBasis, decompose_with_
 use super::column_major::ColumnMajor;
 use super::config::FitConfig;
 use super::embedding::angles_of;
-use super::fit_pass::{SequenceFit, Stacked, stacked_coefficients};
+use super::fit_pass::{Scratch, SequenceFit, Stacked, stacked_coefficients};
 use super::generative::{FaceModel, FitProgress};
 use super::grbf::{Grbf, MappingSolver};
 use super::parallel::thread_count;
@@ -42,6 +42,8 @@ use crate::face::Dataset;
 pub struct Fitter {
     /// Spare buffers from recycled models, their contents stale.
     spare: Vec<Vec<f64>>,
+    /// The fitting pass's per-thread buffers, kept from the last fit.
+    scratch: Vec<Scratch>,
 }
 
 /// One sequence's part of the fit: its dataset index, its solver and the frames it keeps.
@@ -208,7 +210,15 @@ impl Fitter {
             })
             .collect();
         let outputs = (0..ne).map(|_| self.buffer(k * d * np)).collect();
-        stacked_coefficients(&sequences, d, k, threads, outputs, progress)
+        stacked_coefficients(
+            &sequences,
+            d,
+            k,
+            threads,
+            outputs,
+            &mut self.scratch,
+            progress,
+        )
     }
 }
 
@@ -406,42 +416,29 @@ fn check_dataset(
 
 #[cfg(test)]
 pub(crate) mod tests {
+    use std::num::NonZeroUsize;
+
     use super::*;
-    use crate::face::{FeatureMap, MeshSequence, Sequence, Units};
+    use crate::face::MeshSequence;
 
     /// A small smooth dataset: `people` x 2 expressions x 12 frames of 40 vertices.
     pub(crate) fn small_dataset(people: usize) -> Dataset {
         let (n, t_len) = (40, 12);
-        let mut sequences = Vec::new();
-        for p in 0..people {
-            for e in 0..2 {
-                let frames = (0..t_len)
-                    .map(|t| {
-                        let a = (std::f64::consts::PI * t as f64 / t_len as f64).sin();
-                        (0..3 * n)
-                            .map(|i| {
-                                let x = i as f64 * 0.37 + p as f64;
-                                x.sin() * (1.0 + 0.1 * p as f64)
-                                    + a * (1.0 + e as f64) * (0.5 * x + 0.3 * p as f64).cos()
-                                    + 0.01 * ((i * 7 + t * 13 + p * 5) % 11) as f64
-                            })
-                            .collect()
-                    })
-                    .collect();
-                sequences.push(Sequence {
-                    person: format!("p{p}"),
-                    expression: format!("e{e}"),
-                    frames: MeshSequence::new(n, frames).expect("frames"),
-                });
-            }
-        }
-        Dataset {
-            units: Units::Millimetres,
-            fps: 25.0,
-            topology: Vec::new(),
-            features: FeatureMap::new(),
-            sequences,
-        }
+        let frame = |p: usize, e: usize, t: usize| -> Vec<f64> {
+            let a = (std::f64::consts::PI * t as f64 / t_len as f64).sin();
+            (0..3 * n)
+                .map(|i| {
+                    let x = i as f64 * 0.37 + p as f64;
+                    x.sin() * (1.0 + 0.1 * p as f64)
+                        + a * (1.0 + e as f64) * (0.5 * x + 0.3 * p as f64).cos()
+                        + 0.01 * ((i * 7 + t * 13 + p * 5) % 11) as f64
+                })
+                .collect()
+        };
+        Dataset::from_grid(people, 2, n, |p, e| {
+            (0..t_len).map(|t| frame(p, e, t)).collect()
+        })
+        .expect("frames")
     }
 
     fn same(a: &FaceModel, b: &FaceModel) {
@@ -455,27 +452,63 @@ pub(crate) mod tests {
         assert_eq!(a.thetas, b.thetas);
     }
 
+    /// Where a fitter's pass scratch is, in no particular order.
+    fn scratch_buffers(fitter: &Fitter) -> Vec<*const f64> {
+        let mut v: Vec<_> = fitter.scratch.iter().flat_map(|s| s.buffers()).collect();
+        v.sort();
+        v
+    }
+
     /// Fits into recycled memory equal fresh fits bit for bit, for a larger dataset after a
-    /// smaller one and the other way round, and the recycled buffers are the ones reused.
+    /// smaller one and the other way round, on one thread and on several, and the recycled
+    /// buffers (coefficients, and the pass's per-thread scratch) are the ones reused.
     #[test]
     fn recycled_fits_equal_fresh_ones() {
-        let cfg = FitConfig::default();
-        let (small, large) = (small_dataset(3), small_dataset(4));
-        let fresh_small = FaceModel::fit(&small, &cfg).unwrap();
-        let fresh_large = FaceModel::fit(&large, &cfg).unwrap();
-        let mut fitter = Fitter::new();
-        let m = fitter.fit(&large, &cfg).unwrap();
-        let big_buffer = m.motion[0].e.as_slice().as_ptr();
-        fitter.recycle(m);
-        let m = fitter.fit(&small, &cfg).unwrap();
-        same(&m, &fresh_small);
-        let reused = (0..2).any(|e| m.motion[e].e.as_slice().as_ptr() == big_buffer);
-        assert!(reused, "the recycled coefficient buffer was not reused");
-        fitter.recycle(m);
-        for _ in 0..2 {
+        for threads in [None, NonZeroUsize::new(1), NonZeroUsize::new(3)] {
+            let cfg = FitConfig {
+                threads,
+                ..FitConfig::default()
+            };
+            let (small, large) = (small_dataset(3), big_dataset(4));
+            let fresh_small = FaceModel::fit(&small, &cfg).unwrap();
+            let fresh_large = FaceModel::fit(&large, &cfg).unwrap();
+            let mut fitter = Fitter::new();
             let m = fitter.fit(&large, &cfg).unwrap();
             same(&m, &fresh_large);
+            let big_buffer = m.motion[0].e.as_slice().as_ptr();
+            let scratch = scratch_buffers(&fitter);
+            assert!(!scratch.is_empty());
             fitter.recycle(m);
+            let m = fitter.fit(&small, &cfg).unwrap();
+            same(&m, &fresh_small);
+            let reused = (0..2).any(|e| m.motion[e].e.as_slice().as_ptr() == big_buffer);
+            assert!(reused, "the recycled coefficient buffer was not reused");
+            fitter.recycle(m);
+            for _ in 0..2 {
+                let m = fitter.fit(&large, &cfg).unwrap();
+                same(&m, &fresh_large);
+                assert_eq!(
+                    scratch_buffers(&fitter),
+                    scratch,
+                    "the pass scratch was not reused"
+                );
+                fitter.recycle(m);
+            }
         }
+    }
+
+    /// [`small_dataset`] with 1,500 vertices: several blocks of the fitting pass, so that
+    /// more than one thread runs it.
+    fn big_dataset(people: usize) -> Dataset {
+        let mut data = small_dataset(people);
+        for s in &mut data.sequences {
+            let frames = s.frames.frames().iter().map(|f| {
+                (0..1500 * 3)
+                    .map(|i| f[i % f.len()] + 0.001 * i as f64)
+                    .collect()
+            });
+            s.frames = MeshSequence::new(1500, frames.collect()).expect("frames");
+        }
+        data
     }
 }
