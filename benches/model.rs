@@ -3,10 +3,15 @@
 //! memory, and the ratio against `benches/numpy_reference.py` (same method, same data) run
 //! as a subprocess whose timings interleave with ours, round by round.
 //!
-//! The fit is timed three ways: as a plain library call (`FaceModel::fit`, fresh memory each
+//! The fit is timed four ways: as a plain library call (`FaceModel::fit`, fresh memory each
 //! time), as the `fapstream` binary fits repeatedly (`eval`: one `Fitter`, each model's
-//! memory recycled into the next fit; the binary sets no allocator policy), and once in a
-//! fresh process each (a one-off `fapstream train`).
+//! memory and the pass's scratch recycled into the next fit; the binary sets no allocator
+//! policy), under the glibc heap policy the binary set until 2026-12-17 (a child process of
+//! this bench that calls `mallopt` as `fapstream::heap` did, then fits with plain
+//! `FaceModel::fit` as the binary then did; its fits interleave with ours and numpy's, as a
+//! reference for "no slower than with the policy"), and once in a fresh process each (a
+//! one-off `fapstream train`). Each way also reports its minor page faults and the heap
+//! bytes it allocates per fit.
 //!
 //! Run: `cargo bench --bench model` (set FAPSTREAM_BENCH_NO_NUMPY=1 to skip numpy).
 
@@ -17,21 +22,35 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use fapstream::face::{Dataset, FeatureMap, MeshSequence, Sequence, Units};
+use fapstream::face::Dataset;
 use fapstream::model::{FaceModel, FitConfig, Fitter, Style};
 use fapstream::model::{SvdMethod, decompose};
 
-/// Counts live heap bytes and their peak.
+/// Counts live heap bytes and their peak, and every byte allocated (growth by realloc
+/// included) and the allocations of at least [`BIG`] bytes.
 struct Tracking;
 static CURRENT: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
+static ALLOCATED: AtomicUsize = AtomicUsize::new(0);
+static BIG_ALLOCS: AtomicUsize = AtomicUsize::new(0);
+/// An allocation this large is mapped afresh under glibc's default threshold (128 KiB).
+const BIG: usize = 64 << 10;
+
+/// Notes `bytes` newly allocated.
+fn note_alloc(bytes: usize) {
+    let now = CURRENT.fetch_add(bytes, Ordering::Relaxed) + bytes;
+    PEAK.fetch_max(now, Ordering::Relaxed);
+    ALLOCATED.fetch_add(bytes, Ordering::Relaxed);
+}
 
 unsafe impl GlobalAlloc for Tracking {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         let p = unsafe { System.alloc(l) };
         if !p.is_null() {
-            let now = CURRENT.fetch_add(l.size(), Ordering::Relaxed) + l.size();
-            PEAK.fetch_max(now, Ordering::Relaxed);
+            note_alloc(l.size());
+            if l.size() >= BIG {
+                BIG_ALLOCS.fetch_add(1, Ordering::Relaxed);
+            }
         }
         p
     }
@@ -43,8 +62,10 @@ unsafe impl GlobalAlloc for Tracking {
         let q = unsafe { System.realloc(p, l, new) };
         if !q.is_null() {
             if new > l.size() {
-                let now = CURRENT.fetch_add(new - l.size(), Ordering::Relaxed) + new - l.size();
-                PEAK.fetch_max(now, Ordering::Relaxed);
+                note_alloc(new - l.size());
+                if new >= BIG {
+                    BIG_ALLOCS.fetch_add(1, Ordering::Relaxed);
+                }
             } else {
                 CURRENT.fetch_sub(l.size() - new, Ordering::Relaxed);
             }
@@ -86,24 +107,7 @@ fn frame(p: usize, e: usize, t: usize) -> Vec<f64> {
 }
 
 fn data() -> Dataset {
-    let mut sequences = Vec::new();
-    for p in 0..P {
-        for e in 0..E {
-            let frames = (0..T).map(|t| frame(p, e, t)).collect();
-            sequences.push(Sequence {
-                person: format!("p{p}"),
-                expression: format!("e{e}"),
-                frames: MeshSequence::new(N, frames).expect("frames"),
-            });
-        }
-    }
-    Dataset {
-        units: Units::Millimetres,
-        fps: 25.0,
-        topology: Vec::new(),
-        features: FeatureMap::new(),
-        sequences,
-    }
+    Dataset::from_grid(P, E, N, |p, e| (0..T).map(|t| frame(p, e, t)).collect()).expect("frames")
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -130,35 +134,86 @@ fn per_call(per: usize, batches: usize, mut f: impl FnMut(usize)) -> f64 {
     median(v)
 }
 
+/// Minor page faults of this process so far (0 where getrusage is not available).
+fn minor_faults() -> u64 {
+    #[cfg(target_os = "linux")]
+    {
+        let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+        // SAFETY: getrusage writes one rusage into the pointer it is given.
+        if unsafe { libc::getrusage(libc::RUSAGE_SELF, usage.as_mut_ptr()) } == 0 {
+            // SAFETY: initialised by the successful call (and zeroed before it).
+            return unsafe { usage.assume_init() }.ru_minflt as u64;
+        }
+    }
+    0
+}
+
+/// What one fit cost beside its time: minor page faults, heap bytes allocated and
+/// allocations of at least [`BIG`] bytes.
+#[derive(Clone, Copy, Default)]
+struct Cost {
+    faults: u64,
+    allocated: usize,
+    big: usize,
+}
+
+impl Cost {
+    /// Runs `f` and returns its result, its wall time (ms) and its cost.
+    fn of<R>(f: impl FnOnce() -> R) -> (R, f64, Cost) {
+        let (f0, a0, b0) = (
+            minor_faults(),
+            ALLOCATED.load(Ordering::Relaxed),
+            big_allocs(),
+        );
+        let t = Instant::now();
+        let r = f();
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        let cost = Cost {
+            faults: minor_faults() - f0,
+            allocated: ALLOCATED.load(Ordering::Relaxed) - a0,
+            big: big_allocs() - b0,
+        };
+        (r, ms, cost)
+    }
+
+    fn show(&self) -> String {
+        format!(
+            "{} page faults, {:.2} MB allocated in {} blocks >= 64 KiB",
+            self.faults,
+            self.allocated as f64 / 1e6,
+            self.big
+        )
+    }
+}
+
+fn big_allocs() -> usize {
+    BIG_ALLOCS.load(Ordering::Relaxed)
+}
+
 /// The numpy reference script.
 const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_reference.py");
 
-/// `numpy_reference.py --serve`: one timing per request, so numpy's runs interleave with
-/// ours and both see the same machine load (this is a shared 2-core machine; timings of one
-/// side taken a minute apart from the other's are not comparable).
-struct Numpy {
+/// A reference process answering one timing per request line (numpy's `--serve`, or this
+/// bench's own old-policy child), so its runs interleave with ours and both see the same
+/// machine load (this is a shared 2-core machine; timings of one side taken a minute apart
+/// from the other's are not comparable). A reply is a number, optionally followed by the
+/// run's page faults.
+struct Server {
     child: Child,
     stdin: ChildStdin,
     out: BufReader<ChildStdout>,
+    /// The page faults of the last reply, if it gave them.
+    faults: Vec<f64>,
 }
 
-impl Numpy {
-    /// Starts the reference and checks it generated the same data; None (with the reason
-    /// printed) when skipped or when python3 or numpy is missing.
-    fn start(checksum: f64) -> Option<Numpy> {
-        if std::env::var_os("FAPSTREAM_BENCH_NO_NUMPY").is_some() {
-            return None;
-        }
-        let mut child = match Command::new("python3")
-            .arg(SCRIPT)
-            .arg("--serve")
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-        {
+impl Server {
+    /// Starts `cmd`, reads its `checksum` line (compared with ours) and waits for `ready`;
+    /// None (with the reason printed) when it cannot run.
+    fn start(mut cmd: Command, name: &str, checksum: f64) -> Option<Server> {
+        let mut child = match cmd.stdin(Stdio::piped()).stdout(Stdio::piped()).spawn() {
             Ok(c) => c,
             Err(e) => {
-                eprintln!("could not run python3: {e}");
+                eprintln!("could not start {name}: {e}");
                 return None;
             }
         };
@@ -171,32 +226,66 @@ impl Numpy {
             .and_then(|_| line.strip_prefix("checksum "))
             .and_then(|v| v.trim().parse().ok());
         let Some(sum) = sum else {
-            eprintln!("numpy reference failed (is numpy installed? `pip install numpy`)");
+            eprintln!("{name} failed to start");
             let _ = child.kill();
             return None;
         };
         let rel = (sum - checksum).abs() / checksum;
-        println!("numpy data checksum {sum:.3} vs {checksum:.3} (relative difference {rel:.1e})");
-        assert!(rel < 1e-9, "numpy_reference.py generates different data");
+        println!("{name} data checksum {sum:.3} vs {checksum:.3} (relative difference {rel:.1e})");
+        assert!(rel < 1e-9, "{name} generates different data");
         line.clear();
         if out.read_line(&mut line).ok()? == 0 || line.trim() != "ready" {
-            eprintln!("numpy reference did not start");
+            eprintln!("{name} did not start");
             return None;
         }
-        Some(Numpy { child, stdin, out })
+        let faults = Vec::new();
+        Some(Server {
+            child,
+            stdin,
+            out,
+            faults,
+        })
+    }
+
+    /// `numpy_reference.py --serve`, unless skipped or python3 or numpy is missing.
+    fn numpy(checksum: f64) -> Option<Server> {
+        if std::env::var_os("FAPSTREAM_BENCH_NO_NUMPY").is_some() {
+            return None;
+        }
+        let mut cmd = Command::new("python3");
+        cmd.arg(SCRIPT).arg("--serve");
+        let s = Server::start(cmd, "numpy", checksum);
+        if s.is_none() {
+            eprintln!("numpy reference not run (is numpy installed? `pip install numpy`)");
+        }
+        s
+    }
+
+    /// This bench in a child process under the old heap policy ([`POLICY_SERVE`]).
+    fn old_policy(checksum: f64) -> Option<Server> {
+        let mut cmd = Command::new(std::env::current_exe().ok()?);
+        cmd.env(POLICY_SERVE, "1");
+        Server::start(cmd, "old-policy child", checksum)
     }
 
     /// One timing: `fit` (s), `frame` or `feature` (us).
     fn time(&mut self, what: &str) -> f64 {
-        writeln!(self.stdin, "{what}").expect("write to numpy");
-        self.stdin.flush().expect("flush to numpy");
+        writeln!(self.stdin, "{what}").expect("write to a reference");
+        self.stdin.flush().expect("flush to a reference");
         let mut line = String::new();
-        self.out.read_line(&mut line).expect("read from numpy");
-        line.trim().parse().expect("a number from numpy")
+        self.out
+            .read_line(&mut line)
+            .expect("read from a reference");
+        let mut words = line.split_whitespace();
+        let value = words.next().and_then(|v| v.parse().ok());
+        if let Some(f) = words.next().and_then(|v| v.parse().ok()) {
+            self.faults.push(f);
+        }
+        value.expect("a number from a reference")
     }
 }
 
-impl Drop for Numpy {
+impl Drop for Server {
     fn drop(&mut self) {
         let _ = writeln!(self.stdin, "quit");
         let _ = self.stdin.flush();
@@ -204,33 +293,84 @@ impl Drop for Numpy {
     }
 }
 
-/// Alternates `ours` and numpy's `what` for `rounds` rounds; returns (our median, numpy's
-/// median, median of the per-round ratios numpy / ours), in the units of `ours`.
+/// Set in a child run of this bench: serve fits under the old heap policy.
+const POLICY_SERVE: &str = "FAPSTREAM_BENCH_OLD_POLICY";
+
+/// The child run: the policy `fapstream::heap::retain_freed_memory` set until 2026-12-17
+/// (glibc `mallopt`: blocks up to 32 MiB from the heap, up to 256 MiB of freed memory kept),
+/// then one plain `FaceModel::fit` per `fit` line read, answered with its seconds and page
+/// faults. Only this reference process is changed, never the bench's own.
+fn serve_old_policy() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator parameters; it is thread-safe in glibc.
+    let applied = unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20) == 1
+            && libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20) == 1
+    };
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    let applied = false;
+    let data = data();
+    println!("checksum {}", checksum(&data));
+    if !applied {
+        // No glibc: no policy to compare with.
+        return;
+    }
+    let cfg = FitConfig::default();
+    black_box(FaceModel::fit(&data, &cfg).expect("fit"));
+    println!("ready");
+    for line in std::io::stdin().lines() {
+        if line.ok().as_deref() != Some("fit") {
+            break;
+        }
+        // The model is dropped inside the timing, as a repeated fit pays for it.
+        let ((), ms, cost) =
+            Cost::of(|| drop(black_box(FaceModel::fit(&data, &cfg).expect("fit"))));
+        println!("{} {}", ms / 1e3, cost.faults);
+    }
+}
+
+/// One figure's interleaved runs: our median and, per reference, its median and the median
+/// of the per-round ratios reference / ours (in the units of `ours`).
+struct Rounds {
+    ours: f64,
+    refs: Vec<Option<(f64, f64)>>,
+}
+
+/// Alternates `ours` and each reference's `what` for `rounds` rounds.
 fn paired(
-    numpy: &mut Option<Numpy>,
+    refs: &mut [&mut Option<Server>],
     what: &str,
     scale: f64,
     rounds: usize,
     mut ours: impl FnMut() -> f64,
-) -> (f64, Option<(f64, f64)>) {
-    let (mut mine, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
-    // Both sides start each run after the same pause: OpenBLAS's worker threads spin for a
-    // while after a call (they must not take our cores), and a run straight after another
-    // is slower on this machine than one after a rest.
+) -> Rounds {
+    let mut mine = Vec::new();
+    let mut theirs: Vec<(Vec<f64>, Vec<f64>)> = refs.iter().map(|_| Default::default()).collect();
+    // Every run starts after the same pause: OpenBLAS's worker threads spin for a while
+    // after a call (they must not take our cores), and a run straight after another is
+    // slower on this machine than one after a rest.
     let pause = || std::thread::sleep(std::time::Duration::from_millis(200));
     for _ in 0..rounds {
         pause();
         let m = ours();
         mine.push(m);
-        if let Some(np) = numpy.as_mut() {
-            pause();
-            let t = np.time(what) * scale;
-            theirs.push(t);
-            ratios.push(t / m);
+        for (server, (times, ratios)) in refs.iter_mut().zip(theirs.iter_mut()) {
+            if let Some(server) = server.as_mut() {
+                pause();
+                let t = server.time(what) * scale;
+                times.push(t);
+                ratios.push(t / m);
+            }
         }
     }
-    let theirs = (!theirs.is_empty()).then(|| (median(theirs), median(ratios)));
-    (median(mine), theirs)
+    let refs = theirs
+        .into_iter()
+        .map(|(t, r)| (!t.is_empty()).then(|| (median(t), median(r))))
+        .collect();
+    Rounds {
+        ours: median(mine),
+        refs,
+    }
 }
 
 /// Set in a child run of this bench: one fit in a fresh process, printed as `fit_ms X`.
@@ -270,18 +410,32 @@ fn cold_rounds(rounds: usize) -> Option<(f64, f64, f64)> {
     Some((median(ours), median(theirs), median(ratios)))
 }
 
+/// Sum of |coordinates|, which numpy's reference compares with its own data's.
+fn checksum(data: &Dataset) -> f64 {
+    data.sequences
+        .iter()
+        .flat_map(|s| s.frames.frames().iter().flatten())
+        .map(|v| v.abs())
+        .sum()
+}
+
+/// "X ms, numpy Y ms: Zx" for one reference's figure.
+fn against(r: Option<(f64, f64)>, unit: &str) -> String {
+    r.map_or(String::new(), |(t, ratio)| {
+        format!(" (numpy {t:.1} {unit} beside it: {ratio:.1}x)")
+    })
+}
+
 fn main() {
     // Cargo passes --bench; nothing else to parse.
     if std::env::var_os(COLD_FIT).is_some() {
         return cold_fit();
     }
+    if std::env::var_os(POLICY_SERVE).is_some() {
+        return serve_old_policy();
+    }
     let data = data();
-    let checksum: f64 = data
-        .sequences
-        .iter()
-        .flat_map(|s| s.frames.frames().iter().flatten())
-        .map(|v| v.abs())
-        .sum();
+    let checksum = checksum(&data);
     let cfg = FitConfig::default();
     let threads = std::thread::available_parallelism()
         .map(|t| t.get())
@@ -289,7 +443,8 @@ fn main() {
     println!(
         "model bench: {N} vertices x {P} people x {E} expressions x {T} frames, {threads} threads"
     );
-    let mut numpy = Numpy::start(checksum);
+    let mut numpy = Server::numpy(checksum);
+    let mut policy = Server::old_policy(checksum);
 
     // Fitting, with heap tracking on the first run.
     let base = CURRENT.load(Ordering::Relaxed);
@@ -298,26 +453,52 @@ fn main() {
     let peak = PEAK.load(Ordering::Relaxed);
     // A plain library call: every fit writes its 30 MB of output into fresh memory (under
     // glibc's defaults a process hands freed pages back, so each fit faults them in).
-    let (plain_ms, np_plain) = paired(&mut numpy, "fit", 1e3, 9, || {
-        let t = Instant::now();
-        black_box(FaceModel::fit(&data, &cfg).expect("fit"));
-        t.elapsed().as_secs_f64() * 1e3
+    let mut plain_cost = Vec::new();
+    let plain = paired(&mut [&mut numpy, &mut policy], "fit", 1e3, 9, || {
+        // The model is dropped inside the timing, as a repeated fit pays for it.
+        let ((), ms, cost) =
+            Cost::of(|| drop(black_box(FaceModel::fit(&data, &cfg).expect("fit"))));
+        plain_cost.push(cost);
+        ms
     });
     // As the binary fits repeatedly (eval): one Fitter, each model recycled into the next.
     let mut fitter = Fitter::new();
     let warm = fitter.fit(&data, &cfg).expect("fit");
     fitter.recycle(warm);
-    let (fit_ms, np_fit) = paired(&mut numpy, "fit", 1e3, 9, || {
-        let t = Instant::now();
-        let m = fitter.fit(&data, &cfg).expect("fit");
-        let ms = t.elapsed().as_secs_f64() * 1e3;
-        fitter.recycle(black_box(m));
+    let mut fitter_cost = Vec::new();
+    let binary = paired(&mut [&mut numpy, &mut policy], "fit", 1e3, 9, || {
+        let ((), ms, cost) = Cost::of(|| {
+            let m = fitter.fit(&data, &cfg).expect("fit");
+            fitter.recycle(black_box(m));
+        });
+        fitter_cost.push(cost);
         ms
     });
+    let policy_faults = policy.as_ref().map(|p| median(p.faults.clone()));
+    drop(policy);
+    let mid = |c: &[Cost]| c[c.len() / 2];
     let data_mb = (P * E * T * 3 * N * 8) as f64 / 1e6;
     println!(
-        "fit: {fit_ms:.1} ms reusing a Fitter's memory (as the binary's eval), {plain_ms:.1} ms as a plain FaceModel::fit (fresh memory; medians of 9)"
+        "fit, one Fitter recycling (as the binary's eval): {:.1} ms{}; per fit {}",
+        binary.ours,
+        against(binary.refs[0], "ms"),
+        mid(&fitter_cost).show()
     );
+    println!(
+        "fit, plain FaceModel::fit (fresh memory): {:.1} ms{}; per fit {}",
+        plain.ours,
+        against(plain.refs[0], "ms"),
+        mid(&plain_cost).show()
+    );
+    if let (Some((pb, rb)), Some((pp, rp))) = (binary.refs[1], plain.refs[1]) {
+        println!(
+            "fit under the old heap policy (child process, plain FaceModel::fit): {pb:.1} ms beside the Fitter runs, {pp:.1} ms beside the plain ones; {:.0} page faults a fit",
+            policy_faults.unwrap_or(f64::NAN)
+        );
+        println!(
+            "ratio old policy : fapstream (median of per-round ratios)  {rb:.2}x the Fitter (binary), {rp:.2}x the plain call (above 1: faster than with the policy)"
+        );
+    }
     println!(
         "fit memory: peak heap during fit {:.1} MB above the {:.1} MB of data ({:.1} MB total heap); VmHWM {:.1} MB",
         (peak - base) as f64 / 1e6,
@@ -355,7 +536,7 @@ fn main() {
     let full = model.prepare(0, &style, None);
     let mut out = vec![0.0f32; full.len()];
     let mut i = 0usize;
-    let (frame_us, np_frame) = paired(&mut numpy, "frame", 1.0, 9, || {
+    let frame = paired(&mut [&mut numpy], "frame", 1.0, 9, || {
         per_call(200, 5, |_| {
             i += 1;
             full.frame(i as f64 * 0.013, &mut out);
@@ -364,24 +545,30 @@ fn main() {
     });
     let bytes = full.bytes_per_frame() + 4 * full.len();
     println!(
-        "full frame ({} values, one core): {frame_us:.1} us, {:.1} GB/s effective ({} KB read + written per frame)",
+        "full frame ({} values, one core): {:.1} us, {:.1} GB/s effective ({} KB read + written per frame){}",
         full.len(),
-        bytes as f64 / frame_us / 1e3,
-        bytes / 1000
+        frame.ours,
+        bytes as f64 / frame.ours / 1e3,
+        bytes / 1000,
+        against(frame.refs[0], "us")
     );
 
     // One 70-vertex feature-point frame.
     let verts: Vec<usize> = (0..70).map(|k| k * (N / 70)).collect();
     let sub = model.prepare(0, &style, Some(&verts));
     let mut out = vec![0.0f32; sub.len()];
-    let (feat_us, np_feat) = paired(&mut numpy, "feature", 1.0, 9, || {
+    let feature = paired(&mut [&mut numpy], "feature", 1.0, 9, || {
         per_call(20_000, 3, |_| {
             i += 1;
             sub.frame(i as f64 * 0.013, &mut out);
             black_box(&out);
         }) * 1e6
     });
-    println!("feature-point frame (70 vertices): {feat_us:.3} us");
+    println!(
+        "feature-point frame (70 vertices): {:.3} us{}",
+        feature.ours,
+        against(feature.refs[0], "us")
+    );
 
     // Slow path for reference.
     let slow = per_call(5, 5, |i| {
@@ -393,33 +580,17 @@ fn main() {
     );
 
     let verdict = |ok: bool| if ok { "met" } else { "NOT met" };
-    match (np_fit, np_plain, np_frame, np_feat) {
-        (
-            Some((nfit, rfit)),
-            Some((nplain, rplain)),
-            Some((nframe, rframe)),
-            Some((nfeat, rfeat)),
-        ) => {
-            println!(
-                "numpy (interleaved with the runs above): fit {nfit:.1} ms beside the Fitter runs, {nplain:.1} ms beside the plain calls, full frame {nframe:.1} us, feature frame {nfeat:.2} us"
-            );
-            println!(
-                "ratio numpy : fapstream (median of per-round ratios)  fit {rfit:.1}x (Fitter reusing memory, as the binary), {rplain:.1}x (plain FaceModel::fit)  full frame {rframe:.1}x (one core)  feature frame {rfeat:.1}x"
-            );
-            println!(
-                "targets: fit >= 5x numpy ({} as the binary fits, {} as a plain library call, {} in fresh processes), full frame on one core >= 4x numpy ({}), feature frame < 1 us ({}), fit memory < 1 GiB ({})",
-                verdict(rfit >= 5.0),
-                verdict(rplain >= 5.0),
-                cold.map_or("not run", |c| verdict(c.2 >= 5.0)),
-                verdict(rframe >= 4.0),
-                verdict(feat_us < 1.0),
-                verdict(peak < (1 << 30))
-            );
-        }
-        _ => println!(
-            "numpy: not run; targets: feature frame < 1 us ({}), fit memory < 1 GiB ({})",
-            verdict(feat_us < 1.0),
-            verdict(peak < (1 << 30))
-        ),
-    }
+    let ratio =
+        |r: Option<(f64, f64)>, target: f64| r.map_or("not run", |r| verdict(r.1 >= target));
+    println!(
+        "targets: fit >= 5x numpy ({} as the binary fits, {} as a plain library call, {} in fresh processes), binary's fit no slower than the old heap policy ({}), full frame on one core >= 4x numpy ({}), feature frame < 1 us ({}), fit memory < 1 GiB ({})",
+        ratio(binary.refs[0], 5.0),
+        ratio(plain.refs[0], 5.0),
+        cold.map_or("not run", |c| verdict(c.2 >= 5.0)),
+        // Within 3% counts as no slower: the per-round spread here is larger than that.
+        ratio(binary.refs[1], 0.97),
+        ratio(frame.refs[0], 4.0),
+        verdict(feature.ours < 1.0),
+        verdict(peak < (1 << 30))
+    );
 }

@@ -5,6 +5,11 @@
 //! which `stream`, `play` and `sim --listen` poll to stop cleanly (faces faded and sent to
 //! neutral, files closed complete). `SA_RESETHAND` restores the default action after the
 //! first signal, so a second Ctrl-C ends a stuck process at once.
+//!
+//! **Allocator.** The system allocator with glibc's defaults: no global allocator and no
+//! `mallopt` policy. `eval`'s repeated fits go through one `model::Fitter`, which reuses
+//! every large buffer of the fit, and the model bench measures them no slower than under
+//! the glibc policy this binary set until 2026-12-17 (`cargo bench --bench model`).
 
 mod cli;
 
