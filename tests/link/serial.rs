@@ -6,20 +6,49 @@ use std::time::{Duration, Instant};
 
 use fapstream::protocol::message::{Body, Header, Message};
 use fapstream::protocol::serial;
+use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
 
-use super::common::{device_hello, fap_frame, pace, stream, values, wait_for};
+use super::common::{device_hello, fap_frame, frame, pace, stream, values, wait_for};
 use super::pty::{Pty, PtyRead};
 
-fn next_message(pty: &Pty) -> Message {
+fn next_message(pty: &Pty, handle: &SinkHandle) -> Message {
     match pty.messages.recv_timeout(Duration::from_secs(5)) {
         Ok(PtyRead::Message(m, _)) => m,
         Ok(PtyRead::Rejected) => panic!("the link wrote a frame that does not decode"),
-        Err(e) => panic!("no message from the link: {e}"),
+        Err(e) => panic!("no message from the link: {e}; {:?}", handle.stats()),
+    }
+}
+
+/// Sends frames `range` one at a time: each goes `period` after the worker took the previous
+/// one, so the worker is never handed a backlog.
+///
+/// Why not [`pace`]: under load the worker thread can be held off the CPU for several periods;
+/// it then finds two or more frames waiting and sends them back to back, and the baud-rate
+/// budget rightly drops every frame beyond "one on the wire, one waiting"
+/// ([`fapstream::link::DropReason::Bandwidth`]). That is the link doing its job, but a test that
+/// then waits for every frame times out: with a busy core beside it, 29 runs in 30 of the two
+/// tests below failed that way (`dropped_at_sender` 2-19, `errors` 0). Tests of the budget
+/// itself use [`pace`].
+fn pace_one_by_one(
+    tx: &crossbeam_channel::Sender<OutFrame>,
+    range: std::ops::Range<u64>,
+    period: Duration,
+    s: &StreamInfo,
+    handle: &SinkHandle,
+) {
+    for i in range {
+        std::thread::sleep(period);
+        let taken = handle.stats().frames_in;
+        tx.send(frame(i, s)).expect("sink worker alive");
+        assert!(
+            wait_for(Duration::from_secs(5), || handle.stats().frames_in > taken),
+            "the worker did not take frame {i}: {:?}",
+            handle.stats()
+        );
     }
 }
 
 #[test]
-#[ignore = "flaky (2026-12-17): failed 1 of 5 full runs, no message reached the pty reader within 5 s (same symptom as the unplug test); run with --ignored"]
 fn frames_are_decoded_on_the_far_end() {
     let mut pty = Pty::open();
     let s = stream(200.0);
@@ -28,7 +57,7 @@ fn frames_are_decoded_on_the_far_end() {
     let handle = fapstream::link::registry()
         .spawn(&address, frames, s.clone())
         .unwrap();
-    let hello = next_message(&pty);
+    let hello = next_message(&pty, &handle);
     assert!(matches!(hello.body, Body::Hello(_)), "{hello:?}");
 
     // The device answers through the pty.
@@ -48,10 +77,10 @@ fn frames_are_decoded_on_the_far_end() {
         .device()
         .is_some_and(|d| d.hello.is_some_and(|h| h.channel_count == 4))));
 
-    pace(&tx, 0..50, Duration::from_millis(3), &s);
+    pace_one_by_one(&tx, 0..50, Duration::from_millis(3), &s, &handle);
     let mut got = Vec::new();
     while got.len() < 50 {
-        if let Some(f) = fap_frame(&next_message(&pty)) {
+        if let Some(f) = fap_frame(&next_message(&pty, &handle)) {
             got.push(*f);
         }
     }
@@ -121,7 +150,6 @@ fn frames_beyond_the_baud_rate_are_dropped_and_counted() {
 /// then comes back as a new pty behind the same path: the link reopens it with backoff,
 /// sends a Hello and then a key frame, and the counters show the reconnect.
 #[test]
-#[ignore = "flaky (2026-12-17): about 1 run in 4 a message never reaches the pty reader within 5 s; run with --ignored"]
 fn a_vanished_port_is_reopened_and_resumes_with_a_key_frame() {
     let dir = tempfile::tempdir().unwrap();
     let link_path = dir.path().join("ttyUSB-by-id");
@@ -136,10 +164,10 @@ fn a_vanished_port_is_reopened_and_resumes_with_a_key_frame() {
     let handle = fapstream::link::registry()
         .spawn(&address, frames, s.clone())
         .unwrap();
-    pace(&tx, 0..20, Duration::from_millis(3), &s);
+    pace_one_by_one(&tx, 0..20, Duration::from_millis(3), &s, &handle);
     let mut got = 0;
     while got < 20 {
-        if fap_frame(&next_message(&first)).is_some() {
+        if fap_frame(&next_message(&first, &handle)).is_some() {
             got += 1;
         }
     }
@@ -162,14 +190,14 @@ fn a_vanished_port_is_reopened_and_resumes_with_a_key_frame() {
         "{:?}",
         handle.stats()
     );
-    pace(&tx, 60..80, Duration::from_millis(3), &s);
-    let hello = next_message(&second);
+    pace_one_by_one(&tx, 60..80, Duration::from_millis(3), &s, &handle);
+    let hello = next_message(&second, &handle);
     assert!(
         matches!(hello.body, Body::Hello(_)),
         "Hello first after reconnect: {hello:?}"
     );
     let first_frame = loop {
-        if let Some(f) = fap_frame(&next_message(&second)) {
+        if let Some(f) = fap_frame(&next_message(&second, &handle)) {
             break *f;
         }
     };
