@@ -1,8 +1,13 @@
 //! Engine figures, printed (release mode: `cargo bench --bench engine`):
 //!
 //! 1. Clock lateness (wake-up minus deadline `t0 + n*T`) at 100 Hz and 1 kHz, alone and
-//!    beside a busy thread: p50 / p99 / max and skipped ticks. 30 s each by default
-//!    (`FAPSTREAM_BENCH_SECS` changes it).
+//!    beside a busy thread: p50 / p99 / max, ticks later than 1 ms and skipped ticks, with
+//!    the clock configuration `fapstream stream` uses by default (`FAPSTREAM_BENCH_SPIN_US`
+//!    overrides the final spin). 30 s each by default (`FAPSTREAM_BENCH_SECS` changes it).
+//!    Beside each run: the vCPUs' steal time over it (`/proc/stat`: the hypervisor ran
+//!    something else) and how long the clock thread waited on the guest kernel's run queue
+//!    (`/proc/thread-self/schedstat`), to tell a late wake-up caused inside the machine from
+//!    one caused outside it.
 //! 2. Resident memory (VmRSS, VmHWM) of a real `fapstream stream` process with four sinks
 //!    (udp, udp, file, loopback) and a clip playing, read from `/proc/PID/status`.
 //! 3. With `FAPSTREAM_SOAK=1`: 10 minutes at 1 kHz (`FAPSTREAM_SOAK_SECS` changes it),
@@ -34,12 +39,38 @@ struct ClockRun {
     lateness: LatencyHistogram,
     ticks: u64,
     skipped: u64,
+    late_over_1ms: u64,
     fifo: bool,
     slack_ns: u64,
+    /// Time the clock thread waited on the guest kernel's run queue (schedstat), ns.
+    runqueue_wait_ns: Option<u64>,
+    /// Steal time of all vCPUs during the run (the hypervisor running something else), ms.
+    steal_ms: Option<u64>,
+    secs: f64,
 }
 
-/// Ticks at `rate` for `secs` on a fresh thread prepared like the engine's clock thread.
-fn clock_run(rate: f64, secs: f64, busy: bool) -> ClockRun {
+/// Steal time of all CPUs so far, ms (`/proc/stat`, field 8 of the `cpu` line, in ticks of
+/// `sysconf(_SC_CLK_TCK)`).
+fn steal_ms() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = text.lines().find(|l| l.starts_with("cpu "))?;
+    let steal: u64 = line.split_whitespace().nth(8)?.parse().ok()?;
+    // SAFETY: sysconf with a valid name has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    let hz = u64::try_from(hz).ok().filter(|&h| h > 0)?;
+    Some(steal * 1000 / hz)
+}
+
+/// The calling thread's wait on the run queue so far, ns (`/proc/thread-self/schedstat`,
+/// second field).
+fn runqueue_wait_ns() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    text.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Ticks at `rate` for `secs` on a fresh thread prepared as the engine prepares its clock
+/// thread, with the clock configuration `fapstream stream` uses by default (plus `spin`).
+fn clock_run(rate: f64, secs: f64, busy: bool, spin: Duration) -> ClockRun {
     let stop = Arc::new(AtomicBool::new(false));
     let spinner = busy.then(|| {
         let stop = stop.clone();
@@ -53,32 +84,48 @@ fn clock_run(rate: f64, secs: f64, busy: bool) -> ClockRun {
             }
         })
     });
-    let run = std::thread::spawn(move || {
-        let setup = prepare_clock_thread(true, 10);
-        let cfg = ClockConfig::at(rate);
+    let steal_before = steal_ms();
+    let mut run = std::thread::spawn(move || {
+        let cfg = ClockConfig {
+            spin,
+            ..ClockConfig::at(rate)
+        };
+        let setup = prepare_clock_thread(cfg.realtime, cfg.fifo_priority);
+        let wait_before = runqueue_wait_ns();
         let mut ticker = Ticker::start_now(&cfg);
         let end = (secs * rate) as u64;
         let lateness = LatencyHistogram::new();
-        let (mut ticks, mut skipped) = (0, 0);
+        let (mut ticks, mut skipped, mut late) = (0, 0, 0);
         loop {
             let t = ticker.wait();
             lateness.record(t.lateness_ns);
             ticks += 1;
             skipped += t.skipped;
+            late += u64::from(t.lateness_ns > 1_000_000);
             if t.index + 1 >= end {
                 break;
             }
         }
+        let runqueue_wait_ns = runqueue_wait_ns()
+            .zip(wait_before)
+            .map(|(a, b)| a.saturating_sub(b));
         ClockRun {
             lateness,
             ticks,
             skipped,
+            late_over_1ms: late,
             fifo: setup.fifo,
             slack_ns: setup.timer_slack_ns,
+            runqueue_wait_ns,
+            steal_ms: None,
+            secs,
         }
     })
     .join()
     .expect("clock thread");
+    run.steal_ms = steal_ms()
+        .zip(steal_before)
+        .map(|(a, b)| a.saturating_sub(b));
     stop.store(true, Ordering::Relaxed);
     if let Some(s) = spinner {
         let _ = s.join();
@@ -89,11 +136,12 @@ fn clock_run(rate: f64, secs: f64, busy: bool) -> ClockRun {
 fn print_clock(label: &str, r: &ClockRun) {
     let us = |ns: u64| ns as f64 / 1e3;
     println!(
-        "  {label:<26} p50 {:7.1} µs  p99 {:7.1} µs  max {:8.1} µs  ticks {:6}  skipped {:3}  ({}, slack {} ns)",
+        "  {label:<34} p50 {:7.1} µs  p99 {:7.1} µs  max {:8.1} µs  ticks {:6}  >1 ms {:4}  skipped {:3}  ({}, slack {} ns)",
         us(r.lateness.percentile(0.5)),
         us(r.lateness.percentile(0.99)),
         us(r.lateness.max()),
         r.ticks,
+        r.late_over_1ms,
         r.skipped,
         if r.fifo {
             "SCHED_FIFO"
@@ -101,6 +149,22 @@ fn print_clock(label: &str, r: &ClockRun) {
             "normal priority"
         },
         r.slack_ns
+    );
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let show = |v: Option<u64>, f: &dyn Fn(u64) -> String| v.map_or("?".to_string(), f);
+    println!(
+        "  {:<34} steal {} of {:.0} vCPU-s ({}); the clock thread waited {} on the guest run queue",
+        "",
+        show(r.steal_ms, &|ms| format!("{ms} ms")),
+        r.secs * cpus,
+        show(r.steal_ms, &|ms| format!(
+            "{:.2} %",
+            ms as f64 / 10.0 / (r.secs * cpus)
+        )),
+        show(r.runqueue_wait_ns, &|ns| format!(
+            "{:.1} ms",
+            ns as f64 / 1e6
+        )),
     );
 }
 
@@ -239,10 +303,23 @@ fn main() -> anyhow::Result<()> {
         return Ok(());
     }
     let secs = env_secs("FAPSTREAM_BENCH_SECS", 30.0);
-    println!("clock lateness against t0 + n*T, {secs:.0} s per run:");
+    let default_spin = ClockConfig::default().spin;
+    let spin = std::env::var("FAPSTREAM_BENCH_SPIN_US")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .map_or(default_spin, Duration::from_micros);
+    println!(
+        "clock lateness against t0 + n*T, {secs:.0} s per run, final spin {} µs{}:",
+        spin.as_micros(),
+        if spin == default_spin {
+            " (the default)"
+        } else {
+            " (FAPSTREAM_BENCH_SPIN_US)"
+        }
+    );
     for rate in [100.0, 1000.0] {
         for busy in [false, true] {
-            let r = clock_run(rate, secs, busy);
+            let r = clock_run(rate, secs, busy, spin);
             let label = format!(
                 "{} Hz{}",
                 rate,

@@ -231,6 +231,11 @@ pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Re
     let cfg = EngineConfig {
         clock: ClockConfig::at(f64::from(rate)),
         name: "demo".into(),
+        // The demo checks that every frame arrives, so each sink's channel holds a second of
+        // frames: on a loaded machine a sink thread held off the CPU for longer than the
+        // default 4 frames would otherwise lose the oldest ones (as designed for a live
+        // stream; 597 of 600 arrived in a run at load average 12).
+        queue_depth: usize::from(rate).max(EngineConfig::default().queue_depth),
         ..EngineConfig::default()
     };
     let source = FileSource::new(frames.to_vec(), f64::from(rate)).map_err(anyhow::Error::msg)?;

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use fapstream::engine::{FileSource, Pipeline};
+use fapstream::engine::{PackedRecording, Pipeline};
 use fapstream::fap::FapValues;
 use fapstream::fap::fba::decode_fba;
 use fapstream::fap::text::read_fap_file;
@@ -28,8 +28,10 @@ pub struct Args {
     pub clock: ClockArgs,
 }
 
-/// The frames of a `.fap` or `.fba` file (full state per frame) and its frame rate.
-pub fn read_recording(path: &std::path::Path) -> anyhow::Result<(Vec<FapValues>, f64)> {
+/// The frames of a `.fap` or `.fba` file (full state per frame) at the file's frame rate,
+/// delta-encoded in memory ([`PackedRecording`]): a long recording takes a fraction of the
+/// memory of its frames as [`FapValues`].
+pub fn read_recording(path: &std::path::Path) -> anyhow::Result<PackedRecording> {
     let is_fba = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("fba"));
@@ -43,8 +45,8 @@ pub fn read_recording(path: &std::path::Path) -> anyhow::Result<(Vec<FapValues>,
                 stream.frames.len()
             );
         }
-        let frames = stream.frames.iter().map(|f| f.values).collect();
-        Ok((frames, stream.fps))
+        PackedRecording::from_frames(stream.frames.iter().map(|f| &f.values), stream.fps)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     } else {
         let outcome = read_fap_file(path).with_context(|| format!("reading {}", path.display()))?;
         if !outcome.warnings.is_empty() {
@@ -55,20 +57,44 @@ pub fn read_recording(path: &std::path::Path) -> anyhow::Result<(Vec<FapValues>,
                 outcome.warning_codes().join(", ")
             );
         }
-        // Masked-off FAPs hold their last value: every frame then carries the full state.
-        Ok((outcome.file.held(), outcome.file.header.fps))
+        // Masked-off FAPs hold their last value (`FapFile::held`, folded here frame by frame
+        // so that the full frames are never all in memory at once): every frame then carries
+        // the full state.
+        let mut packed = PackedRecording::new(outcome.file.header.fps)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let mut state = FapValues::default();
+        for v in outcome.file.values() {
+            hold(&mut state, v);
+            packed.push(&state);
+        }
+        packed.shrink_to_fit();
+        Ok(packed)
+    }
+}
+
+/// Applies the FAPs `v` sets to `state` (as [`FapFile::held`] does).
+///
+/// [`FapFile::held`]: fapstream::fap::text::FapFile::held
+fn hold(state: &mut FapValues, v: &FapValues) {
+    for n in v.mask.iter() {
+        match n {
+            1 => state.viseme = v.viseme,
+            2 => state.expression = v.expression,
+            _ => state.values[n - 1] = v.values[n - 1],
+        }
+        state.mask.set(n, true);
     }
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (frames, file_fps) = read_recording(&args.file)?;
-    if frames.is_empty() {
+    let source = read_recording(&args.file)?;
+    if source.is_empty() {
         bail!("{}: no frames to play", args.file.display());
     }
+    let file_fps = source.fps();
     let fps = args.fps.unwrap_or(file_fps);
-    let n = frames.len();
-    let source = FileSource::new(frames, file_fps).map_err(anyhow::Error::msg)?;
+    let n = source.len();
     let name = args
         .file
         .file_stem()
@@ -87,4 +113,40 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     report_thread_setup(&pipeline);
     let status = run_until_done(pipeline, || None);
     print_summary(&status, args.clock.json)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every sample `.fap` file: the packed recording gives back exactly `FapFile::held`'s
+    /// frames (all fields, bit for bit), at the file's rate.
+    #[test]
+    fn packed_frames_equal_the_held_frames_of_real_files() {
+        let dir =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/fap-samples");
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            println!("SKIPPED: {} not found", dir.display());
+            return;
+        };
+        let mut files = 0;
+        for entry in entries {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "fap") {
+                continue;
+            }
+            let want = read_fap_file(&path).unwrap();
+            let mut got = read_recording(&path).unwrap();
+            let held = want.file.held();
+            assert_eq!(got.len(), held.len(), "{}", path.display());
+            assert_eq!(got.fps(), want.file.header.fps);
+            let mut out = FapValues::default();
+            for (i, w) in held.iter().enumerate() {
+                assert!(got.get(i, &mut out));
+                assert_eq!(&out, w, "{} frame {i}", path.display());
+            }
+            files += 1;
+        }
+        assert!(files >= 3, "{files} sample files in {}", dir.display());
+    }
 }

@@ -16,6 +16,8 @@
 //!   [`EngineStatus`] figures. [`Controller`] and [`ControlServer`]: live control from Rust
 //!   and over newline-delimited JSON on TCP.
 //! - [`ModelFapSource`]: one expression in one style at any phase (the fast path alone).
+//! - [`FileSource`] plays recorded frames; [`PackedRecording`] does the same from
+//!   delta-encoded frames, for long recordings.
 //!
 //! `docs/engine.md` documents the control protocol and the figures measured.
 
@@ -25,6 +27,7 @@ mod control;
 mod control_server;
 pub mod fap_source;
 mod histogram;
+mod packed;
 mod performer;
 mod pipeline;
 mod source;
@@ -42,6 +45,7 @@ pub use control_server::{
 };
 pub use fap_source::{FapSourceError, ModelFapSource};
 pub use histogram::LatencyHistogram;
+pub use packed::PackedRecording;
 pub use performer::{
     Performer, PerformerCommand, PerformerError, PerformerState, PreparedClip, Repertoire, Stage,
     StyleChange,
