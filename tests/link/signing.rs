@@ -392,9 +392,6 @@ fn a_verified_device_timestamp_raises_the_hosts_floor() {
 }
 
 #[test]
-#[ignore = "blocked in the protocol crate: can::Segmenter::new length-checks with \
-            Packet::new_checked, which refuses the 13-byte signature trailer (BadLength), \
-            so no signed message can be segmented yet; fix in firmware-protocol/src/can/tx.rs"]
 fn a_signed_message_of_the_largest_size_crosses_can_segmentation() {
     let mut s = Session::new(keyed_params(3, KEY_A), &stream(), 0);
     // FAPs 1 and 2 and every low-level FAP at the widest value: the 285-byte body.

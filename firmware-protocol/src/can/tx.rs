@@ -2,8 +2,8 @@
 //! into classic (8-byte) or CAN FD (64-byte) frames (`PROTOCOL.md` §7). Reassembly is in
 //! [`crate::can_rx`].
 //!
-//! The transfer payload is the message exactly as on UDP (header, body, CRC-32C), so the
-//! CRC covers the reassembled transfer. Each frame ends with a tail byte:
+//! The transfer payload is the message exactly as on UDP (header, body, CRC-32C, and the
+//! 13-byte signature trailer when signed), so the CRC covers the reassembled message. Each frame ends with a tail byte:
 //! bit 7 start of transfer, bit 6 end of transfer, bit 5 toggle (1 in the first frame, then
 //! alternating), bits 4..0 transfer id = the message's sequence number mod 32.
 
@@ -11,6 +11,7 @@ use crate::error::{CanError, Error};
 use crate::message::Body;
 use crate::message::CommandKind;
 use crate::message::{MessageType, Packet, flags};
+use crate::signing;
 
 /// Tail byte: start of transfer.
 pub const TAIL_SOT: u8 = 0x80;
@@ -202,6 +203,11 @@ impl<'a> Segmenter<'a> {
     /// Segments `message` (the bytes of [`Message::encode`](crate::message::Message::encode),
     /// signed or not) at `priority` (0..=7) for host node `host_node` (0..=127). The
     /// identifier's type, head id and direction come from the header.
+    ///
+    /// Errors: the lengths do not add up ([`Error::Truncated`], [`Error::BadLength`]; a
+    /// signed message must be exactly header, body, CRC and the 13-byte trailer, as
+    /// [`signing::split`] checks), an unknown type ([`Error::UnknownType`]), or `priority` or
+    /// `host_node` out of range ([`Error::InvalidField`]).
     pub fn new(
         message: &'a [u8],
         priority: u8,
@@ -214,7 +220,10 @@ impl<'a> Segmenter<'a> {
         if host_node > MAX_HOST_NODE {
             return Err(Error::InvalidField("can host_node"));
         }
-        let p = Packet::new_checked(message)?;
+        // A signed message is the message plus its trailer (PROTOCOL.md §10); the header,
+        // body and CRC are checked on their own and the trailer must be exactly 13 bytes.
+        let (unsigned, _) = signing::split(message)?;
+        let p = Packet::new_checked(unsigned)?;
         if MessageType::from_u8(p.msg_type_byte()).is_none() {
             return Err(Error::UnknownType(p.msg_type_byte()));
         }

@@ -8,9 +8,11 @@
 //! - `messages`: `messages.txt`, `serial.txt`, `cobs.txt`, `can-classic.txt`, `can-fd.txt`
 //!   and `negative.txt` (`PROTOCOL.md` §1-§7);
 //! - `signatures`: `signing.txt` (§10);
+//! - `can_signed`: `can-signed.txt`, the signed messages of `signing.txt` over CAN (§7, §10);
 //! - `time_sync`: `time-sync.txt` (§11);
 //! - `common`: what they share (hex, the vector file check, sample lookup, `key=value` fields).
 
+mod can_signed;
 mod common;
 mod messages;
 mod signatures;

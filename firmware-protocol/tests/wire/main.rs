@@ -7,6 +7,7 @@
 //! `tests/proptest-regressions/<module>.txt` (shared with the other crates of `tests/`, so
 //! module names that use proptest are unique across them).
 
+mod can_signed;
 mod link_faults;
 mod properties;
 mod roundtrip;
