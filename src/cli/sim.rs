@@ -2,11 +2,13 @@
 //! fapstream process, or firmware test tools) to talk to.
 //!
 //! The bridge reads the real link (a UDP socket, one end of a pty pair or any serial port, a
-//! SocketCAN interface), decodes with the protocol crate's receivers, and hands every message
-//! to a [`RealTimeSim`]: a simulated link (`--link`, perfect by default) in front of a
-//! simulated head running the firmware's device core. What the head sends back (its Hello
-//! in answer to the host's, Telemetry at the profile's rate) crosses the simulated return
-//! link and is written to the real link, to the address the host sent from. A status line
+//! SocketCAN interface), checks the framing with the protocol crate's receivers, and hands
+//! the bytes of every message, exactly as the host sent them (a signature covers the bytes,
+//! `PROTOCOL.md` §10), to a [`RealTimeSim`]: a simulated link (`--link`, perfect by default)
+//! in front of a simulated head running the firmware's device core. What the head sends back
+//! (its Hello in answer to the host's, Telemetry at the profile's rate; signed when it holds
+//! a key, `--keyfile`) crosses the simulated return link and is written to the real link as
+//! sent, to the address the host sent from. A status line
 //! is drawn on stderr when it is a terminal; the JSON (or text) summary is printed at the end
 //! (`--duration`, or Ctrl-C: the binary turns SIGINT/SIGTERM into a stop flag).
 
@@ -17,10 +19,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use fapstream::link::keyfile;
+use fapstream::sim::head::HeadOptions;
 use fapstream::sim::link::spec::parse_duration_us;
 use fapstream::sim::{LinkSpec, Profile, RealTimeSim};
-use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message};
-use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, encode_frame};
+use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, frame_bytes};
 use fapstream_protocol::udp;
 use serde::Serialize;
 
@@ -48,6 +51,15 @@ pub struct Args {
     /// Print the summary at the end as JSON.
     #[arg(long)]
     pub json: bool,
+    /// A signing key file (as for `keyfile=` of a link address; mode 0600): the head then
+    /// requires every Hello, frame and command signed with it, rejects and counts the rest
+    /// (`auth_rejected`), and signs what it sends.
+    #[arg(long)]
+    pub keyfile: Option<PathBuf>,
+    /// Run the time-sync exchange with the host (`PROTOCOL.md` §11.1): the summary then
+    /// shows the head's clock offset and round trip.
+    #[arg(long)]
+    pub time_sync: bool,
 }
 
 /// Where the bridge listens.
@@ -110,7 +122,8 @@ pub fn parse_listen(s: &str) -> anyhow::Result<Listen> {
 pub struct RealLinkStats {
     /// The address listened on.
     pub listen: String,
-    /// Messages decoded from the real link.
+    /// Messages received whole from the real link (their bytes handed to the head, whose
+    /// receiver and signature check judge them).
     pub messages_received: u64,
     /// Frames, datagrams or transfers the real link's receiver rejected.
     pub rejected: u64,
@@ -165,13 +178,15 @@ impl Port {
         })
     }
 
-    /// Waits up to `wait` for data and pushes every message decoded to `out`.
+    /// Waits up to `wait` for data and pushes the bytes of every whole message (header, body,
+    /// CRC and signature, as sent) to `out`.
     fn receive(
         &mut self,
         wait: Duration,
-        out: &mut Vec<Message>,
+        out: &mut Vec<Vec<u8>>,
         stats: &mut RealLinkStats,
     ) -> anyhow::Result<()> {
+        let before = out.len();
         let wait = wait.max(Duration::from_micros(200));
         match self {
             Port::Udp { socket, peer } => {
@@ -179,10 +194,10 @@ impl Port {
                 let mut buf = [0u8; udp::MAX_DATAGRAM_LEN + 1];
                 match socket.recv_from(&mut buf) {
                     Ok((n, from)) => match udp::decode_datagram(&buf[..n]) {
-                        Ok(m) => {
+                        Ok(_) => {
                             *peer = Some(from);
                             stats.peer = Some(from.to_string());
-                            out.push(m);
+                            out.push(buf[..n].to_vec());
                         }
                         Err(_) => stats.rejected += 1,
                     },
@@ -199,7 +214,7 @@ impl Port {
                         while !rest.is_empty() {
                             let (used, got) = rx.feed(rest);
                             match got {
-                                Some(Ok(m)) => out.push(m),
+                                Some(Ok(_)) => out.push(rx.last_message_bytes().to_vec()),
                                 Some(Err(_)) => stats.rejected += 1,
                                 None => {}
                             }
@@ -212,29 +227,25 @@ impl Port {
             }
             Port::Can(port) => port.receive(wait, out, stats)?,
         }
-        stats.messages_received += out.len() as u64;
+        stats.messages_received += (out.len() - before) as u64;
         Ok(())
     }
 
-    /// Writes one message to the real link (to the last host address for UDP).
-    fn send(&mut self, m: &Message, stats: &mut RealLinkStats) {
+    /// Writes the bytes of one message, as the head sent them, to the real link (to the last
+    /// host address for UDP; COBS-framed on serial; one transfer on CAN).
+    fn send(&mut self, message: &[u8], stats: &mut RealLinkStats) {
         let ok = match self {
             Port::Udp { socket, peer } => match peer {
-                Some(to) => {
-                    let mut buf = [0u8; MAX_MESSAGE_LEN];
-                    udp::encode_datagram(m, &mut buf)
-                        .ok()
-                        .is_some_and(|n| socket.send_to(&buf[..n], *to).is_ok())
-                }
+                Some(to) => socket.send_to(message, *to).is_ok(),
                 None => return,
             },
             Port::Serial { port, .. } => {
                 let mut buf = [0u8; MAX_FRAME_LEN];
-                encode_frame(m, &mut buf)
+                frame_bytes(message, &mut buf)
                     .ok()
                     .is_some_and(|n| port.write_all(&buf[..n]).is_ok())
             }
-            Port::Can(port) => port.send(m),
+            Port::Can(port) => port.send(message),
         };
         if ok {
             stats.messages_sent += 1;
@@ -272,8 +283,16 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         )),
         None => None,
     };
+    let key = match &args.keyfile {
+        Some(p) => Some(keyfile::load(p, None)?),
+        None => None,
+    };
+    let options = HeadOptions {
+        key: key.as_ref().map(keyfile::LinkKey::signing_key),
+        time_sync: args.time_sync,
+    };
     let mut port = Port::open(&listen)?;
-    let mut sim = RealTimeSim::new(profile, spec, args.seed)?;
+    let mut sim = RealTimeSim::with_options(profile, spec, args.seed, options)?;
     let mut stats = RealLinkStats {
         listen: args.listen.clone(),
         ..RealLinkStats::default()
@@ -284,10 +303,14 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     let mut incoming = Vec::new();
     let mut outgoing = Vec::new();
     eprintln!(
-        "sim: head {:?} (id {}, {} channels) listening on {}",
+        "sim: head {:?} (id {}, {} channels{}) listening on {}",
         sim.head().profile().name,
         sim.head().profile().head_id,
         sim.head().profile().channels.len(),
+        match &key {
+            Some(k) => format!(", signing required, key id {}", k.key_id),
+            None => String::new(),
+        },
         args.listen
     );
     while !stop.load(Ordering::Relaxed) && duration.is_none_or(|d| start.elapsed() < d) {
@@ -296,13 +319,13 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
             Duration::from_micros(sim.next_wakeup_us().saturating_sub(now).clamp(200, 20_000));
         incoming.clear();
         port.receive(wait, &mut incoming, &mut stats)?;
-        for m in &incoming {
-            // A message the simulated link cannot encode was valid on the real one; it
-            // cannot fail, and is dropped if it did.
-            let _ = sim.send_to_head(m);
+        for bytes in &incoming {
+            // The simulated link carries any bytes the real one delivered whole; should it
+            // refuse some, they are lost as on a real link.
+            let _ = sim.send_bytes_to_head(bytes);
         }
         outgoing.clear();
-        sim.poll(&mut outgoing);
+        sim.poll_bytes(&mut outgoing);
         for m in &outgoing {
             port.send(m, &mut stats);
         }
@@ -310,11 +333,12 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
             last_status = Instant::now();
             let s = sim.summary();
             eprint!(
-                "\r\x1b[2K{:7.1} s  in {}  applied {}  rejected {}  watchdog {}  mode {}  telemetry {}",
+                "\r\x1b[2K{:7.1} s  in {}  applied {}  rejected {}  auth rejected {}  watchdog {}  mode {}  telemetry {}",
                 s.elapsed_ms / 1e3,
                 stats.messages_received,
                 s.frames_applied,
                 s.frames_corrupted_detected + stats.rejected,
+                s.auth_rejected,
                 s.watchdog_trips,
                 s.mode,
                 s.telemetry_sent
@@ -334,17 +358,22 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     } else {
         let s = &summary.sim;
         println!(
-            "sim: {:.1} s, {} messages in ({} frames), {} applied, {} rejected by the head, {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent",
+            "sim: {:.1} s, {} messages in ({} frames), {} applied, {} rejected by the head ({} by signature), {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent, clock {}",
             s.elapsed_ms / 1e3,
             summary.real_link.messages_received,
             s.frames_in,
             s.frames_applied,
             s.frames_corrupted_detected,
+            s.auth_rejected,
             s.frames_corrupted_applied,
             s.frames_stale_applied,
             s.watchdog_trips,
             s.hellos_answered,
-            s.telemetry_sent
+            s.telemetry_sent,
+            match (s.clock_offset_us, s.clock_rtt_us) {
+                (Some(o), Some(r)) => format!("offset {o} us (rtt {r} us)"),
+                _ => "not synchronised".to_string(),
+            }
         );
     }
     Ok(())

@@ -1,6 +1,8 @@
 //! The CAN end of `fapstream sim --listen can://IFACE`: a SocketCAN raw socket with CAN FD
 //! frames enabled, reassembling the host's transfers (classic and FD) with the protocol
-//! crate's `Reassembler` and segmenting the head's replies (`PROTOCOL.md` §7).
+//! crate's `Reassembler` and segmenting the head's replies (`PROTOCOL.md` §7). Messages cross
+//! as bytes both ways (signature trailer included, §10 S5), so a signed host reaches a keyed
+//! head intact.
 //!
 //! A message is many frames (a full FapFrame is 20 classic frames), so every call drains all
 //! the frames waiting on the socket, not one: the socket is non-blocking and `poll(2)` does
@@ -15,7 +17,7 @@ use anyhow::Context;
 use fapstream_protocol::can::{
     CanFrame as WireFrame, CanId, CanKind, Reassembler, Segmenter, default_priority,
 };
-use fapstream_protocol::message::{MAX_MESSAGE_LEN, Message};
+use fapstream_protocol::message::Message;
 use socketcan::id::FdFlags;
 use socketcan::{CanAnyFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, ExtendedId, Frame, Socket};
 
@@ -55,12 +57,12 @@ impl CanPort {
         })
     }
 
-    /// Waits up to `wait` for frames, then takes every frame waiting; messages completed go
-    /// to `out`.
+    /// Waits up to `wait` for frames, then takes every frame waiting; the bytes of the
+    /// messages completed (as the host sent them, without CAN FD padding) go to `out`.
     pub fn receive(
         &mut self,
         wait: Duration,
-        out: &mut Vec<Message>,
+        out: &mut Vec<Vec<u8>>,
         stats: &mut RealLinkStats,
     ) -> anyhow::Result<()> {
         if self.drain(out, stats)? == 0 && self.wait_readable(wait)? {
@@ -92,7 +94,7 @@ impl CanPort {
     /// Reads every frame waiting (at most [`MAX_FRAMES_PER_CALL`]); returns how many.
     fn drain(
         &mut self,
-        out: &mut Vec<Message>,
+        out: &mut Vec<Vec<u8>>,
         stats: &mut RealLinkStats,
     ) -> anyhow::Result<usize> {
         let mut frames = 0;
@@ -111,7 +113,7 @@ impl CanPort {
     }
 
     /// One frame from the bus: a host frame goes to the reassembler of its kind.
-    fn take(&mut self, frame: &CanAnyFrame, out: &mut Vec<Message>, stats: &mut RealLinkStats) {
+    fn take(&mut self, frame: &CanAnyFrame, out: &mut Vec<Vec<u8>>, stats: &mut RealLinkStats) {
         let (id, data, kind) = match frame {
             CanAnyFrame::Normal(f) if f.is_extended() => (f.raw_id(), f.data(), CanKind::Classic),
             CanAnyFrame::Fd(f) if f.is_extended() => (f.raw_id(), f.data(), CanKind::Fd),
@@ -133,26 +135,26 @@ impl CanPort {
         };
         let now_us = self.opened.elapsed().as_micros() as u64;
         match rx.push(&wire, now_us) {
-            Some(Ok(m)) => {
+            Some(Ok(_)) => {
                 self.reply_kind = kind;
                 if let Ok(id) = CanId::from_raw(id) {
                     self.host_node = id.host_node;
                 }
-                out.push(m);
+                out.push(rx.last_message_bytes().to_vec());
             }
             Some(Err(_)) => stats.rejected += 1,
             None => {}
         }
     }
 
-    /// Writes `m` as one transfer, in the kind and to the host node of the last host message.
-    pub fn send(&mut self, m: &Message) -> bool {
-        let mut buf = [0u8; MAX_MESSAGE_LEN];
-        let Ok(n) = m.encode(&mut buf) else {
+    /// Writes the bytes of one message (signed or not) as one transfer at its type's
+    /// priority, in the kind and to the host node of the last host message.
+    pub fn send(&mut self, message: &[u8]) -> bool {
+        let Ok(m) = Message::decode(message) else {
             return false;
         };
         let Ok(seg) = Segmenter::new(
-            &buf[..n],
+            message,
             default_priority(&m.body),
             self.host_node,
             self.reply_kind,

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::clock::ThreadSetup;
 use super::histogram::LatencyHistogram;
-use crate::sink::{DeviceInfo, SinkStats};
+use crate::sink::{AuthRejections, DeviceInfo, SinkStats};
 
 /// What the clock thread counts.
 #[derive(Debug, Default)]
@@ -112,8 +112,13 @@ pub struct DeviceStatus {
     pub heartbeat: Option<(u8, u32)>,
     /// Messages accepted from it.
     pub messages: u64,
-    /// Messages from it rejected by the link layer.
+    /// Messages from it rejected by the link layer (signature rejections included).
     pub rejected: u64,
+    /// Of them, those rejected by signature checking, by reason (`PROTOCOL.md` §10.2).
+    pub auth: AuthRejections,
+    /// CommandAcks with result Unauthenticated: the device refused a command as not (or not
+    /// correctly) signed.
+    pub unauthenticated_acks: u64,
 }
 
 impl DeviceStatus {
@@ -148,6 +153,8 @@ impl DeviceStatus {
             heartbeat: d.heartbeat,
             messages: d.messages,
             rejected: d.rejected,
+            auth: d.auth,
+            unauthenticated_acks: d.unauthenticated_acks,
         }
     }
 }

@@ -1,14 +1,23 @@
 //! `fapstream sim --listen` answering `fapstream stream` running in another process: both
 //! are the real binary, over a real UDP socket and over two pseudo-terminal pairs joined by a
 //! relay (a null-modem cable). Both JSON summaries are checked against each other.
+//!
+//! Signed (`PROTOCOL.md` §10): `sim --listen udp://.. --keyfile K` and `stream --to
+//! udp://..?keyfile=K` with the same key file exchange everything with no rejection; with
+//! another key on the host, the head applies nothing and counts every refusal, and the host's
+//! JSON shows that it refused the head's messages in turn.
 
 use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
+
+use fapstream::link::keyfile;
+use fapstream_protocol::message::capabilities;
 
 use crate::cli_support::{Finished, Running, free_udp_port};
 
@@ -42,7 +51,14 @@ pub fn stream_args(to: &str) -> Vec<String> {
 /// Starts `sim --listen LISTEN --json` (no duration: it is interrupted once the host ended)
 /// and waits until it listens.
 pub fn start_listener(listen: &str) -> Running {
-    let sim = Running::start(&["sim", "--listen", listen, "--json"]);
+    start_listener_with(listen, &[])
+}
+
+/// [`start_listener`] with more arguments (`--keyfile K`).
+pub fn start_listener_with(listen: &str, extra: &[&str]) -> Running {
+    let mut args = vec!["sim", "--listen", listen, "--json"];
+    args.extend_from_slice(extra);
+    let sim = Running::start(&args);
     assert!(
         sim.wait_for_stderr("listening on", Duration::from_secs(30)),
         "sim --listen {listen} did not start"
@@ -235,4 +251,118 @@ fn serial_listener_answers_a_stream_process_through_two_ptys() {
     );
     println!("listen serial: {x}; relay bytes bridge->host, host->bridge: {copied:?}");
     drop((sim_slave, host_slave));
+}
+
+/// Key files in a private directory (mode 0600, as `keyfile::generate` writes them): the
+/// head's, and another key under the same key id.
+pub struct Keys {
+    _dir: tempfile::TempDir,
+    /// The key the head holds.
+    pub head: PathBuf,
+    /// Another key under the same id.
+    pub other: PathBuf,
+}
+
+/// Writes the two key files (key id 9).
+pub fn keys() -> Keys {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let head = dir.path().join("head.key");
+    let other = dir.path().join("other.key");
+    let a = keyfile::generate(&head, 9, None).expect("write a key file");
+    let b = keyfile::generate(&other, 9, None).expect("write a key file");
+    assert_ne!(a.secret, b.secret);
+    Keys {
+        _dir: dir,
+        head,
+        other,
+    }
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 temp path")
+}
+
+/// Runs `sim --listen ADDR --keyfile HEAD` against `stream --to ADDR?keyfile=HOST` over UDP
+/// on 127.0.0.1; returns both finished processes.
+fn signed_udp_run(head_key: &Path, host_key: &Path) -> (Finished, Finished) {
+    let port = free_udp_port();
+    let listen = format!("udp://127.0.0.1:{port}");
+    let sim = start_listener_with(&listen, &["--keyfile", path_str(head_key)]);
+    let to = format!("{listen}?head=3&keyfile={}", path_str(host_key));
+    let mut host = Running::start(
+        &stream_args(&to)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    let host = host.finish();
+    (host, sim.interrupt())
+}
+
+/// The sum of the host's signature rejections (`device.auth` of its JSON).
+fn host_auth_total(device: &serde_json::Value) -> u64 {
+    [
+        "unsigned",
+        "unknown_key",
+        "replayed",
+        "bad_tag",
+        "unverifiable",
+    ]
+    .iter()
+    .map(|k| {
+        device["auth"][k]
+            .as_u64()
+            .unwrap_or_else(|| panic!("device.auth.{k} in {device}"))
+    })
+    .sum()
+}
+
+#[test]
+fn signed_udp_listener_and_stream_with_one_key_file_exchange_everything() {
+    let k = keys();
+    let (host, sim) = signed_udp_run(&k.head, &k.head);
+    let x = check_exchange(&host, &sim, "signed udp", 190, 0);
+    let h = host.json("signed udp: stream");
+    let s = sim.json("signed udp: sim --listen");
+    let ctx = format!("host: {h}\nsim: {s}");
+    assert_eq!(s["auth_rejected"], 0, "{ctx}");
+    let device = &h["sinks"][0]["device"];
+    assert_eq!(host_auth_total(device), 0, "{ctx}");
+    assert_eq!(device["unauthenticated_acks"], 0, "{ctx}");
+    // The head announced that it requires signing (capability bits 6 and 7).
+    let caps = device["hello"]["capabilities"].as_u64().unwrap();
+    let want = u64::from(capabilities::SIGNING | capabilities::SIGNING_REQUIRED);
+    assert_eq!(caps & want, want, "capabilities {caps:#x}; {ctx}");
+    println!("listen udp signed: {x}; auth rejected: head 0, host 0");
+}
+
+#[test]
+fn signed_udp_listener_refuses_a_stream_with_another_key() {
+    let k = keys();
+    let (host, sim) = signed_udp_run(&k.head, &k.other);
+    let h = host.json("wrong key: stream");
+    let s = sim.json("wrong key: sim --listen");
+    let ctx = format!("host: {h}\nsim: {s}");
+    let sent = h["sinks"][0]["sent"].as_u64().unwrap();
+    assert!(sent >= 190, "the host sent {sent} frames; {ctx}");
+    // Every frame reached the head whole and was refused: nothing applied, the face neutral.
+    assert_eq!(s["real_link"]["rejected"], 0, "{ctx}");
+    assert!(s["frames_in"].as_u64().unwrap() >= sent, "{ctx}");
+    assert_eq!(s["frames_applied"], 0, "{ctx}");
+    assert_eq!(s["hellos_answered"], 0, "{ctx}");
+    let refused = s["auth_rejected"].as_u64().unwrap();
+    assert!(
+        refused >= sent,
+        "the head refused {refused} of {sent} frames; {ctx}"
+    );
+    // The host refused what the head sent under its key, and shows it.
+    let device = &h["sinks"][0]["device"];
+    let host_refused = host_auth_total(device);
+    assert!(host_refused > 0, "{ctx}");
+    assert_eq!(device["auth"]["bad_tag"], host_refused, "{ctx}");
+    assert!(device["hello"].is_null(), "{ctx}");
+    println!(
+        "listen udp wrong key: host sent {sent} frames, head applied 0 and refused {refused} \
+         messages; host refused {host_refused} of the head's (bad tag)"
+    );
 }
