@@ -284,7 +284,8 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         None => None,
     };
     let key = match &args.keyfile {
-        Some(p) => Some(keyfile::load(p, None)?),
+        // The error names the file and its fault once (its source is part of its text).
+        Some(p) => Some(keyfile::load(p, None).map_err(|e| anyhow::anyhow!("--keyfile: {e}"))?),
         None => None,
     };
     let options = HeadOptions {

@@ -19,7 +19,7 @@ use serialport::{SerialPort, TTYPort};
 use fapstream::link::keyfile;
 use fapstream_protocol::message::capabilities;
 
-use crate::cli_support::{Finished, Running, free_udp_port};
+use crate::cli_support::{Finished, Running, fapstream, free_udp_port, stderr};
 
 /// How long the host streams.
 pub const STREAM_S: u64 = 2;
@@ -365,4 +365,23 @@ fn signed_udp_listener_refuses_a_stream_with_another_key() {
         "listen udp wrong key: host sent {sent} frames, head applied 0 and refused {refused} \
          messages; host refused {host_refused} of the head's (bad tag)"
     );
+}
+
+#[test]
+fn sim_listen_refuses_a_key_file_others_can_read_or_a_missing_one() {
+    use std::os::unix::fs::PermissionsExt;
+    let k = keys();
+    std::fs::set_permissions(&k.head, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let missing = k.head.with_file_name("missing.key");
+    let listen = format!("udp://127.0.0.1:{}", free_udp_port());
+    for (file, why) in [(&k.head, "permissions 0644"), (&missing, "No such file")] {
+        let out = fapstream(&["sim", "--listen", &listen, "--keyfile", path_str(file)]);
+        let err = stderr(&out);
+        assert!(!out.status.success(), "{err}");
+        assert!(
+            err.contains("--keyfile") && err.contains(path_str(file)) && err.contains(why),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
 }

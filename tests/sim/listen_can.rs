@@ -1,5 +1,6 @@
 //! `fapstream sim --listen can://vcan0` answering `fapstream stream --to can://vcan0?head=3`
-//! (classic, then CAN FD), both the real binary, on a real Linux vcan bus. This kernel has no
+//! (classic, then CAN FD, then CAN FD signed: `--keyfile K` and `keyfile=K` with one key
+//! file), both the real binary, on a real Linux vcan bus. This kernel has no
 //! PF_CAN, so the host test boots the throw-away VM of `../shared/reference/can-vm.md` once,
 //! with the `fapstream` binary and its shared libraries copied in, and runs this test binary's
 //! [`guest_listener_over_vcan`] there; a small model is trained on the host first and copied
@@ -13,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use crate::cli_support::{Running, fapstream_bin, fapstream_ok};
-use crate::listen::{check_exchange, start_listener, stream_args};
+use crate::listen::{check_exchange, keys, start_listener_with, stream_args};
 
 const GUEST_ENV: &str = "FAPSTREAM_CANVM_GUEST";
 const GUEST_TEST: &str = "listen_can::guest_listener_over_vcan";
@@ -146,11 +147,23 @@ fn sim_listener_answers_stream_over_vcan_in_a_vm() {
     }
 }
 
-/// One exchange on vcan0: the bridge listening, the host streaming classic or FD frames.
-fn exchange_on_vcan(fd: bool, model: &str) {
-    let what = if fd { "CAN FD" } else { "classic CAN" };
-    let sim = start_listener("can://vcan0");
-    let to = format!("can://vcan0?head=3{}", if fd { "&fd=1" } else { "" });
+/// One exchange on vcan0: the bridge listening, the host streaming classic or FD frames;
+/// both signing with the key file `key` if given.
+fn exchange_on_vcan(fd: bool, key: Option<&Path>, model: &str) {
+    let what = match (fd, key.is_some()) {
+        (true, false) => "CAN FD",
+        (false, false) => "classic CAN",
+        (true, true) => "CAN FD signed",
+        (false, true) => "classic CAN signed",
+    };
+    let key = key.map(|k| k.to_str().expect("a UTF-8 temp path"));
+    let sim_args = key.map(|k| vec!["--keyfile", k]).unwrap_or_default();
+    let sim = start_listener_with("can://vcan0", &sim_args);
+    let to = format!(
+        "can://vcan0?head=3{}{}",
+        if fd { "&fd=1" } else { "" },
+        key.map(|k| format!("&keyfile={k}")).unwrap_or_default()
+    );
     let mut args = stream_args(&to);
     args.extend(["--model".to_string(), model.to_string()]);
     let mut host = Running::start(&args.iter().map(String::as_str).collect::<Vec<_>>());
@@ -159,6 +172,15 @@ fn exchange_on_vcan(fd: bool, model: &str) {
     // A vcan bus loses nothing. The emulated guest's clock misses ticks (about 100 of the
     // 200 frames in 2 s there), so fewer frames are asserted than on the host.
     let x = check_exchange(&host, &sim, what, 50, 0);
+    if key.is_some() {
+        let h = host.json(what);
+        let s = sim.json(what);
+        let device = &h["sinks"][0]["device"];
+        assert_eq!(s["auth_rejected"], 0, "{what}: sim: {s}");
+        assert_eq!(device["auth"]["bad_tag"], 0, "{what}: host: {h}");
+        assert_eq!(device["auth"]["unsigned"], 0, "{what}: host: {h}");
+        assert_eq!(device["unauthenticated_acks"], 0, "{what}: host: {h}");
+    }
     println!("listen can: {what}: {x}");
 }
 
@@ -171,7 +193,9 @@ fn guest_listener_over_vcan() {
         return;
     }
     let model = std::env::var(MODEL_ENV).expect("the model copied into the VM");
-    exchange_on_vcan(false, &model);
-    exchange_on_vcan(true, &model);
+    exchange_on_vcan(false, None, &model);
+    exchange_on_vcan(true, None, &model);
+    let k = keys();
+    exchange_on_vcan(true, Some(&k.head), &model);
     println!("{OK_LINE}");
 }
