@@ -178,7 +178,9 @@ impl Link for SerialLink {
                 let (used, got) = self.receiver.feed(data);
                 data = &data[used.min(data.len())..];
                 match got {
-                    Some(Ok(m)) => self.pending.push_back(Incoming::Message(m)),
+                    Some(Ok(m)) => self
+                        .pending
+                        .push_back(Incoming::received(m, self.receiver.last_message_bytes())),
                     Some(Err(e)) => self.pending.push_back(Incoming::Rejected(e)),
                     None if used == 0 => break,
                     None => {}

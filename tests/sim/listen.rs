@@ -215,8 +215,10 @@ impl Relay {
     }
 }
 
-#[test]
-fn serial_listener_answers_a_stream_process_through_two_ptys() {
+/// Runs `sim --listen serial://PTY1 [sim_extra]` against `stream --to serial://PTY2?...
+/// [host_query]` with the test relaying bytes between the two pty masters; `None` (SKIPPED)
+/// without pseudo-terminals. Returns both processes and the bytes relayed each way.
+fn serial_run(sim_extra: &[&str], host_query: &str) -> Option<(Finished, Finished, Vec<u64>)> {
     let pair = |what: &str| match TTYPort::pair() {
         Ok(p) => Some(p),
         Err(e) => {
@@ -227,22 +229,33 @@ fn serial_listener_answers_a_stream_process_through_two_ptys() {
     let (Some((sim_master, sim_slave)), Some((host_master, host_slave))) =
         (pair("bridge"), pair("host"))
     else {
-        return;
+        return None;
     };
     let relay = Relay::new(&sim_master, &host_master);
     let sim_path = sim_slave.name().expect("pty slave path");
     let host_path = host_slave.name().expect("pty slave path");
     // Fast enough for 100 full frames a second (the host paces at the baud rate).
-    let sim = start_listener(&format!("serial://{sim_path}?baud=921600"));
+    let sim = start_listener_with(&format!("serial://{sim_path}?baud=921600"), sim_extra);
     let mut host = Running::start(
-        &stream_args(&format!("serial://{host_path}?baud=921600&head=3"))
-            .iter()
-            .map(String::as_str)
-            .collect::<Vec<_>>(),
+        &stream_args(&format!(
+            "serial://{host_path}?baud=921600&head=3{host_query}"
+        ))
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>(),
     );
     let host = host.finish();
     let sim = sim.interrupt();
     let copied = relay.stop();
+    drop((sim_slave, host_slave));
+    Some((host, sim, copied))
+}
+
+#[test]
+fn serial_listener_answers_a_stream_process_through_two_ptys() {
+    let Some((host, sim, copied)) = serial_run(&[], "") else {
+        return;
+    };
     // The relay copies bytes one way and the other; a pty loses nothing.
     let x = check_exchange(&host, &sim, "serial", 190, 0);
     assert!(
@@ -250,7 +263,26 @@ fn serial_listener_answers_a_stream_process_through_two_ptys() {
         "relay copied {copied:?} bytes"
     );
     println!("listen serial: {x}; relay bytes bridge->host, host->bridge: {copied:?}");
-    drop((sim_slave, host_slave));
+}
+
+#[test]
+fn signed_serial_listener_and_stream_with_one_key_file_exchange_everything() {
+    let k = keys();
+    let Some((host, sim, _)) = serial_run(
+        &["--keyfile", path_str(&k.head)],
+        &format!("&keyfile={}", path_str(&k.head)),
+    ) else {
+        return;
+    };
+    let x = check_exchange(&host, &sim, "signed serial", 190, 0);
+    let h = host.json("signed serial: stream");
+    let s = sim.json("signed serial: sim --listen");
+    let ctx = format!("host: {h}\nsim: {s}");
+    assert_eq!(s["auth_rejected"], 0, "{ctx}");
+    let device = &h["sinks"][0]["device"];
+    // Every reply verified over serial too (none `unverifiable`).
+    assert_eq!(host_auth_total(device), 0, "{ctx}");
+    println!("listen serial signed: {x}; auth rejected: head 0, host 0");
 }
 
 /// Key files in a private directory (mode 0600, as `keyfile::generate` writes them): the
