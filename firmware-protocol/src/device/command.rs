@@ -1,5 +1,8 @@
 //! Commands a host sends to a head, the head's operating modes and what a frame became.
 
+use crate::message::MAX_MODE;
+use crate::message::code_enum::code_enum;
+
 /// Smallest watchdog timeout a command can set, milliseconds.
 pub const MIN_WATCHDOG_TIMEOUT_MS: u32 = 100;
 /// Largest watchdog timeout a command can set, milliseconds (the watchdog cannot be
@@ -33,21 +36,22 @@ pub enum DeviceCommand {
     },
 }
 
-/// What a head is doing. `as_u8` gives a stable code for telemetry.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[repr(u8)]
-pub enum Mode {
-    /// Started, no frame applied yet: every channel rests at (or ramps to) neutral.
-    Idle = 0,
-    /// Following applied frames.
-    Following = 1,
-    /// The watchdog fired: ramping to / resting at neutral until a new frame arrives.
-    Watchdog = 2,
-    /// Parked at neutral by [`DeviceCommand::GoNeutral`] until [`DeviceCommand::Resume`].
-    Parked = 3,
-    /// Frozen by [`DeviceCommand::EmergencyStop`] until [`DeviceCommand::Resume`].
-    EmergencyStop = 4,
+code_enum! {
+    /// What a head is doing. `as_u8` gives a stable code for telemetry.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+    #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+    pub enum Mode {
+        /// Started, no frame applied yet: every channel rests at (or ramps to) neutral.
+        Idle = 0,
+        /// Following applied frames.
+        Following = 1,
+        /// The watchdog fired: ramping to / resting at neutral until a new frame arrives.
+        Watchdog = 2,
+        /// Parked at neutral by [`DeviceCommand::GoNeutral`] until [`DeviceCommand::Resume`].
+        Parked = 3,
+        /// Frozen by [`DeviceCommand::EmergencyStop`] until [`DeviceCommand::Resume`].
+        EmergencyStop = 4,
+    }
 }
 
 impl Mode {
@@ -55,19 +59,18 @@ impl Mode {
     pub const fn as_u8(self) -> u8 {
         self as u8
     }
-
-    /// The mode with code `code`, if any.
-    pub const fn from_u8(code: u8) -> Option<Mode> {
-        match code {
-            0 => Some(Mode::Idle),
-            1 => Some(Mode::Following),
-            2 => Some(Mode::Watchdog),
-            3 => Some(Mode::Parked),
-            4 => Some(Mode::EmergencyStop),
-            _ => None,
-        }
-    }
 }
+
+// The message layer checks mode codes against MAX_MODE (Heartbeat, CommandAck, Telemetry):
+// the modes' codes are exactly 0..=MAX_MODE (each one a mode, and no more modes than that).
+const _: () = {
+    let mut code = 0;
+    while code <= MAX_MODE {
+        assert!(Mode::from_u8(code).is_some());
+        code += 1;
+    }
+    assert!(Mode::ALL.len() == MAX_MODE as usize + 1);
+};
 
 /// What [`Head::apply`](super::Head::apply) did with a frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -1,5 +1,6 @@
 //! Heartbeat, Command and CommandAck (`PROTOCOL.md` §5.2, §5.5, §5.6).
 
+use super::code_enum::code_enum;
 use crate::cursor::{Reader, Writer};
 use crate::error::Error;
 
@@ -74,6 +75,23 @@ impl CommandKind {
         }
     }
 
+    /// The kind with code byte `code` and `argument` (taken by SetWatchdogTimeout only),
+    /// `None` for a code this version does not define. The inverse of [`code`](Self::code).
+    const fn from_code(code: u8, argument: u32) -> Option<CommandKind> {
+        Some(match code {
+            1 => CommandKind::GoNeutral,
+            2 => CommandKind::EmergencyStop,
+            3 => CommandKind::Resume,
+            4 => CommandKind::SetWatchdogTimeout { ms: argument },
+            _ => return None,
+        })
+    }
+
+    /// Whether `code` is a command code of this version (CommandAck's `code` byte).
+    const fn is_code(code: u8) -> bool {
+        CommandKind::from_code(code, 0).is_some()
+    }
+
     const fn argument(&self) -> u32 {
         match self {
             CommandKind::SetWatchdogTimeout { ms } => *ms,
@@ -118,54 +136,37 @@ impl Command {
         let session = r.u32()?;
         let argument = r.u32()?;
         r.finish()?;
-        let kind = match code {
-            1 => CommandKind::GoNeutral,
-            2 => CommandKind::EmergencyStop,
-            3 => CommandKind::Resume,
-            4 => CommandKind::SetWatchdogTimeout { ms: argument },
-            _ => return Err(Error::InvalidField("command.code")),
-        };
-        if code != 4 && argument != 0 {
+        let kind =
+            CommandKind::from_code(code, argument).ok_or(Error::InvalidField("command.code"))?;
+        if kind.argument() != argument {
             return Err(Error::InvalidField("command.argument"));
         }
         Ok(Command { kind, session })
     }
 }
 
-/// The result code of a [`CommandAck`] (`PROTOCOL.md` §5.6).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[repr(u8)]
-pub enum AckResult {
-    /// Carried out.
-    Accepted = 0,
-    /// The same sequence number as the last command carried out in this session: a retry
-    /// whose first acknowledgement was lost. Not carried out again.
-    Duplicate = 1,
-    /// Older than the last command carried out in this session: never carried out.
-    Stale = 2,
-    /// Not permitted in the device's mode (go to neutral during an emergency stop).
-    NotPermitted = 3,
-    /// The command's session is not the host session the device has adopted.
-    WrongSession = 4,
-    /// The device requires signed commands and this one was unsigned or wrongly signed.
-    Unauthenticated = 5,
+code_enum! {
+    /// The result code of a [`CommandAck`] (`PROTOCOL.md` §5.6).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+    #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+    pub enum AckResult {
+        /// Carried out.
+        Accepted = 0,
+        /// The same sequence number as the last command carried out in this session: a retry
+        /// whose first acknowledgement was lost. Not carried out again.
+        Duplicate = 1,
+        /// Older than the last command carried out in this session: never carried out.
+        Stale = 2,
+        /// Not permitted in the device's mode (go to neutral during an emergency stop).
+        NotPermitted = 3,
+        /// The command's session is not the host session the device has adopted.
+        WrongSession = 4,
+        /// The device requires signed commands and this one was unsigned or wrongly signed.
+        Unauthenticated = 5,
+    }
 }
 
 impl AckResult {
-    /// The result for a code byte, `None` if this version defines none.
-    pub const fn from_u8(code: u8) -> Option<AckResult> {
-        Some(match code {
-            0 => AckResult::Accepted,
-            1 => AckResult::Duplicate,
-            2 => AckResult::Stale,
-            3 => AckResult::NotPermitted,
-            4 => AckResult::WrongSession,
-            5 => AckResult::Unauthenticated,
-            _ => return None,
-        })
-    }
-
     /// Whether the host can stop retrying: the command was carried out now or before.
     pub const fn is_done(self) -> bool {
         matches!(self, AckResult::Accepted | AckResult::Duplicate)
@@ -195,7 +196,7 @@ impl CommandAck {
     pub const BODY_LEN: usize = 14;
 
     pub(crate) fn encode_body(&self, out: &mut [u8]) -> Result<usize, Error> {
-        if !(1..=4).contains(&self.code) {
+        if !CommandKind::is_code(self.code) {
             return Err(Error::InvalidField("command_ack.code"));
         }
         if self.mode > MAX_MODE {
@@ -222,7 +223,7 @@ impl CommandAck {
         let session = r.u32()?;
         let watchdog_timeout_ms = r.u32()?;
         r.finish()?;
-        if !(1..=4).contains(&code) {
+        if !CommandKind::is_code(code) {
             return Err(Error::InvalidField("command_ack.code"));
         }
         let result = AckResult::from_u8(result).ok_or(Error::InvalidField("command_ack.result"))?;

@@ -15,6 +15,7 @@
 //! | 12 + n | 4 | CRC-32C of bytes 0 .. 12 + n |
 //! | 16 + n | 13 | signature, iff flag `SIGNED` (`PROTOCOL.md` §10) |
 
+use super::code_enum::code_enum;
 use super::crc::crc32c;
 use crate::error::Error;
 
@@ -47,47 +48,35 @@ pub mod flags {
     pub const DEFINED: u8 = KEY_FRAME | FROM_DEVICE | SIGNED;
 }
 
-/// Header byte 1: which message the body holds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[repr(u8)]
-pub enum MessageType {
-    /// Version and capability announcement ([`Hello`](crate::message::Hello)).
-    Hello = 0x01,
-    /// Liveness and sender state ([`Heartbeat`](crate::message::Heartbeat)).
-    Heartbeat = 0x02,
-    /// Device to host: start of a clock exchange
-    /// ([`TimeSyncRequest`](crate::time_sync::TimeSyncRequest)).
-    TimeSyncRequest = 0x03,
-    /// Host to device: the host's times for it
-    /// ([`TimeSyncReply`](crate::time_sync::TimeSyncReply)).
-    TimeSyncReply = 0x04,
-    /// One frame of FAP values ([`FapFrame`](crate::message::FapFrame)).
-    FapFrame = 0x10,
-    /// Calibrated actuator targets ([`ChannelTargets`](crate::message::ChannelTargets)).
-    ChannelTargets = 0x11,
-    /// A command to a device ([`Command`](crate::message::Command)).
-    Command = 0x20,
-    /// A device's answer to a command ([`CommandAck`](crate::message::CommandAck)).
-    CommandAck = 0x21,
-    /// Counters and positions from a device ([`Telemetry`](crate::message::Telemetry)).
-    Telemetry = 0x30,
+code_enum! {
+    /// Header byte 1: which message the body holds.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+    #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+    pub enum MessageType {
+        /// Version and capability announcement ([`Hello`](crate::message::Hello)).
+        Hello = 0x01,
+        /// Liveness and sender state ([`Heartbeat`](crate::message::Heartbeat)).
+        Heartbeat = 0x02,
+        /// Device to host: start of a clock exchange
+        /// ([`TimeSyncRequest`](crate::time_sync::TimeSyncRequest)).
+        TimeSyncRequest = 0x03,
+        /// Host to device: the host's times for it
+        /// ([`TimeSyncReply`](crate::time_sync::TimeSyncReply)).
+        TimeSyncReply = 0x04,
+        /// One frame of FAP values ([`FapFrame`](crate::message::FapFrame)).
+        FapFrame = 0x10,
+        /// Calibrated actuator targets ([`ChannelTargets`](crate::message::ChannelTargets)).
+        ChannelTargets = 0x11,
+        /// A command to a device ([`Command`](crate::message::Command)).
+        Command = 0x20,
+        /// A device's answer to a command ([`CommandAck`](crate::message::CommandAck)).
+        CommandAck = 0x21,
+        /// Counters and positions from a device ([`Telemetry`](crate::message::Telemetry)).
+        Telemetry = 0x30,
+    }
 }
 
 impl MessageType {
-    /// Every message type of this version.
-    pub const ALL: [MessageType; 9] = [
-        MessageType::Hello,
-        MessageType::Heartbeat,
-        MessageType::TimeSyncRequest,
-        MessageType::TimeSyncReply,
-        MessageType::FapFrame,
-        MessageType::ChannelTargets,
-        MessageType::Command,
-        MessageType::CommandAck,
-        MessageType::Telemetry,
-    ];
-
     /// Whether a device sends it (`Some(true)`), the host (`Some(false)`), or both (`None`).
     pub const fn sent_by_device(self) -> Option<bool> {
         match self {
@@ -116,22 +105,6 @@ impl MessageType {
         } else {
             self as u8
         }
-    }
-
-    /// The type for a header byte, `None` if this version defines none.
-    pub const fn from_u8(byte: u8) -> Option<MessageType> {
-        Some(match byte {
-            0x01 => MessageType::Hello,
-            0x02 => MessageType::Heartbeat,
-            0x03 => MessageType::TimeSyncRequest,
-            0x04 => MessageType::TimeSyncReply,
-            0x10 => MessageType::FapFrame,
-            0x11 => MessageType::ChannelTargets,
-            0x20 => MessageType::Command,
-            0x21 => MessageType::CommandAck,
-            0x30 => MessageType::Telemetry,
-            _ => return None,
-        })
     }
 }
 

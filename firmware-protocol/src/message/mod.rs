@@ -11,6 +11,7 @@
 //!   [`Telemetry`].
 
 mod bitpack;
+pub(crate) mod code_enum;
 mod control;
 mod crc;
 mod envelope;
