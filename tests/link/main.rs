@@ -4,6 +4,8 @@
 
 mod address;
 mod can;
+#[path = "../can_vm/mod.rs"]
+mod can_vm;
 mod common;
 mod file;
 mod loopback;

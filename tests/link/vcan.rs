@@ -10,7 +10,6 @@
 //! one-time setup (Debian packages through apt) is cached in `CANVM_CACHE`, by default
 //! `target/canvm-cache`.
 
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,76 +20,27 @@ use fapstream::protocol::message::{Body, Header, Message, Telemetry, TelemetryCo
 
 use super::common::{fap_frame, pace, stream, values, wait_for};
 
-const GUEST_ENV: &str = "FAPSTREAM_CANVM_GUEST";
+use crate::can_vm::{self, GUEST_ENV};
+
 const GUEST_TEST: &str = "vcan::guest_streams_over_vcan";
 const OK_LINE: &str = "VCAN-GUEST-OK";
 
 #[test]
 fn streams_over_a_real_vcan_bus_in_a_vm() {
-    let require = std::env::var("FAPSTREAM_REQUIRE_VCAN").is_ok_and(|v| v == "1");
-    let skip = |reason: &str| {
-        assert!(
-            !require,
-            "FAPSTREAM_REQUIRE_VCAN=1 and the CAN VM could not run: {reason}"
-        );
-        println!("SKIPPED: {reason}");
+    let Some(script) = can_vm::script() else {
+        return;
     };
-    let script = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/tools/run-can-vm.sh"
-    ));
-    if !script.exists() {
-        return skip(&format!("{} not found", script.display()));
-    }
-    let cache = std::env::var_os("CANVM_CACHE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/canvm-cache"));
-    let exe = std::env::current_exe().unwrap();
-    let out = Command::new("bash")
-        .arg(script)
-        .args(["-t", "300", "-e", &format!("{GUEST_ENV}=1")])
-        .arg(&exe)
-        .args([
-            GUEST_TEST,
-            "--exact",
-            "--ignored",
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .env("CANVM_CACHE", &cache)
-        .stdin(Stdio::null())
-        .output();
-    let out = match out {
-        Ok(o) => o,
-        Err(e) => return skip(&format!("cannot run bash {}: {e}", script.display())),
-    };
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    can_vm::run_in_vm(
+        &script,
+        &can_vm::GuestRun {
+            test: GUEST_TEST,
+            ok_line: OK_LINE,
+            report: "vcan: ",
+            what: "the vcan test",
+            files: Vec::new(),
+            env: Vec::new(),
+        },
     );
-    match out.status.code() {
-        Some(0) => {
-            assert!(
-                text.contains(OK_LINE),
-                "the guest test did not run:\n{text}"
-            );
-            for line in text
-                .lines()
-                .filter_map(|l| l.find("vcan: ").map(|i| &l[i..]))
-            {
-                println!("{line}");
-            }
-        }
-        Some(124) => skip("the CAN VM timed out"),
-        Some(125) | None => skip(&format!(
-            "the CAN VM could not start: {}",
-            text.lines()
-                .rfind(|l| l.contains("run-can-vm"))
-                .unwrap_or("no reason given")
-        )),
-        Some(code) => panic!("the vcan test failed inside the VM (exit {code}):\n{text}"),
-    }
 }
 
 /// Parses one `candump -L` line: `(time) iface ID#DATA` or `ID##FDATA` (FD, one flags

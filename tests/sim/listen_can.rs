@@ -11,12 +11,12 @@
 //! one-time setup is cached in `CANVM_CACHE`, by default `target/canvm-cache`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use crate::cli_support::{Running, fapstream_bin, fapstream_ok};
 use crate::listen::{check_exchange, keys, start_listener_with, stream_args};
 
-const GUEST_ENV: &str = "FAPSTREAM_CANVM_GUEST";
+use crate::can_vm::{self, GUEST_ENV};
 const GUEST_TEST: &str = "listen_can::guest_listener_over_vcan";
 const MODEL_ENV: &str = "FAPSTREAM_LISTEN_MODEL";
 const OK_LINE: &str = "LISTEN-CAN-GUEST-OK";
@@ -40,24 +40,9 @@ fn shared_libraries(bin: &Path) -> Vec<(PathBuf, PathBuf)> {
 
 #[test]
 fn sim_listener_answers_stream_over_vcan_in_a_vm() {
-    let require = std::env::var("FAPSTREAM_REQUIRE_VCAN").is_ok_and(|v| v == "1");
-    let skip = |reason: &str| {
-        assert!(
-            !require,
-            "FAPSTREAM_REQUIRE_VCAN=1 and the CAN VM could not run: {reason}"
-        );
-        println!("SKIPPED: {reason}");
+    let Some(script) = can_vm::script() else {
+        return;
     };
-    let script = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/tools/run-can-vm.sh"
-    ));
-    if !script.exists() {
-        return skip(&format!("{} not found", script.display()));
-    }
-    let cache = std::env::var_os("CANVM_CACHE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/canvm-cache"));
     // A small model (the built-in face, 2 people, a smile: 2.9 MB), trained here at native
     // speed: fitting the built-in face in the emulated guest took 240 s.
     let dir = tempfile::tempdir().unwrap();
@@ -90,61 +75,20 @@ fn sim_listener_answers_stream_over_vcan_in_a_vm() {
             .iter()
             .map(|(real, path)| format!("{}:{}", real.display(), path.display())),
     );
-    let mut cmd = Command::new("bash");
-    cmd.arg(script).args(["-t", "300"]);
-    for f in &files {
-        cmd.args(["-f", f]);
-    }
-    for e in [
-        format!("{GUEST_ENV}=1"),
-        format!("FAPSTREAM_BIN={GUEST_BIN}"),
-        format!("{MODEL_ENV}={GUEST_MODEL}"),
-    ] {
-        cmd.args(["-e", &e]);
-    }
-    let out = cmd
-        .arg(std::env::current_exe().unwrap())
-        .args([
-            GUEST_TEST,
-            "--exact",
-            "--ignored",
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .env("CANVM_CACHE", &cache)
-        .stdin(Stdio::null())
-        .output();
-    let out = match out {
-        Ok(o) => o,
-        Err(e) => return skip(&format!("cannot run bash {}: {e}", script.display())),
-    };
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    can_vm::run_in_vm(
+        &script,
+        &can_vm::GuestRun {
+            test: GUEST_TEST,
+            ok_line: OK_LINE,
+            report: "listen can",
+            what: "the CAN listener test",
+            files,
+            env: vec![
+                format!("FAPSTREAM_BIN={GUEST_BIN}"),
+                format!("{MODEL_ENV}={GUEST_MODEL}"),
+            ],
+        },
     );
-    match out.status.code() {
-        Some(0) => {
-            assert!(
-                text.contains(OK_LINE),
-                "the guest test did not run:\n{text}"
-            );
-            for line in text
-                .lines()
-                .filter_map(|l| l.find("listen can").map(|i| &l[i..]))
-            {
-                println!("{line}");
-            }
-        }
-        Some(124) => skip("the CAN VM timed out"),
-        Some(125) | None => skip(&format!(
-            "the CAN VM could not start: {}",
-            text.lines()
-                .rfind(|l| l.contains("run-can-vm"))
-                .unwrap_or("no reason given")
-        )),
-        Some(code) => panic!("the CAN listener test failed inside the VM (exit {code}):\n{text}"),
-    }
 }
 
 /// One exchange on vcan0: the bridge listening, the host streaming classic or FD frames;

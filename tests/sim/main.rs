@@ -1,6 +1,8 @@
 //! The simulator layer: the simulated link, the simulated head and its profiles, trials in
 //! virtual time, the `trial` command and the `sim --listen` bridge.
 
+#[path = "../can_vm/mod.rs"]
+mod can_vm;
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
 
