@@ -91,16 +91,25 @@ pub(crate) fn stacked_coefficients(
         .map(|s| s.frames.len())
         .max()
         .unwrap_or(0);
+    // Every scratch is sized before the threads start, pooled ones from a smaller fit
+    // included, so none grows during the pass whichever thread takes which block (and a
+    // recycling fit allocates nothing here).
+    let (x_len, y_len) = (BLOCK * n_max, BLOCK * k * np);
+    for s in scratch.iter_mut() {
+        s.reserve(x_len, y_len);
+    }
     let grams = map_parallel_pooled(
         threads,
         tasks.into_iter().enumerate().collect(),
         scratch,
-        Scratch::default,
+        || {
+            let mut s = Scratch::default();
+            s.reserve(x_len, y_len);
+            s
+        },
         |scratch, (b, mut segs)| {
             let range = b * BLOCK..(b * BLOCK + BLOCK).min(d);
             let len = range.len();
-            // A pooled scratch may come from a smaller fit.
-            scratch.reserve(BLOCK * n_max, BLOCK * k * np);
             let mut grams = Vec::with_capacity(ne);
             for (e, row) in sequences.iter().enumerate() {
                 // Person p's coefficients, row j at y[(p * K + j) * len..], stay in cache
