@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::Sender;
 use fapstream::protocol::FapValues;
 use fapstream::protocol::message::Message;
-use fapstream::sink::{OutFrame, StreamInfo};
+use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
 
 /// A frame whose values depend on `i`: FAPs 3..=20 driven (so any frame is a full key frame).
 pub fn values(i: u64) -> FapValues {
@@ -84,5 +84,35 @@ pub fn device_hello(channels: u8) -> fapstream::protocol::message::Hello {
         heartbeat_interval_ms: 0,
         telemetry_interval_ms: 0,
         playout_delay_ms: 0,
+    }
+}
+
+/// Sends frames `range` one at a time: each goes `period` after the worker took the previous
+/// one, so the worker is never handed a backlog.
+///
+/// Why not [`pace`]: under load the worker thread can be held off the CPU for several periods;
+/// it then finds two or more frames waiting and sends them back to back, and the baud-rate
+/// budget rightly drops every frame beyond "one on the wire, one waiting"
+/// ([`fapstream::link::DropReason::Bandwidth`]); since 2026-12-21 the worker also sends only
+/// the newest of frames that waited (the older ones are superseded and counted as dropped). That is the link doing its job, but a test that
+/// then waits for every frame times out: with a busy core beside it, 29 runs in 30 of the two
+/// tests below failed that way (`dropped_at_sender` 2-19, `errors` 0). Tests of the budget
+/// itself use [`pace`].
+pub fn pace_one_by_one(
+    tx: &Sender<OutFrame>,
+    range: std::ops::Range<u64>,
+    period: Duration,
+    s: &StreamInfo,
+    handle: &SinkHandle,
+) {
+    for i in range {
+        std::thread::sleep(period);
+        let taken = handle.stats().frames_in;
+        tx.send(frame(i, s)).expect("sink worker alive");
+        assert!(
+            wait_for(Duration::from_secs(5), || handle.stats().frames_in > taken),
+            "the worker did not take frame {i}: {:?}",
+            handle.stats()
+        );
     }
 }

@@ -6,9 +6,9 @@ use std::time::{Duration, Instant};
 
 use fapstream::protocol::message::{Body, Header, Message};
 use fapstream::protocol::serial;
-use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
+use fapstream::sink::SinkHandle;
 
-use super::common::{device_hello, fap_frame, frame, pace, stream, values, wait_for};
+use super::common::{device_hello, fap_frame, pace, pace_one_by_one, stream, values, wait_for};
 use super::pty::{Pty, PtyRead};
 
 fn next_message(pty: &Pty, handle: &SinkHandle) -> Message {
@@ -16,35 +16,6 @@ fn next_message(pty: &Pty, handle: &SinkHandle) -> Message {
         Ok(PtyRead::Message(m, _)) => m,
         Ok(PtyRead::Rejected) => panic!("the link wrote a frame that does not decode"),
         Err(e) => panic!("no message from the link: {e}; {:?}", handle.stats()),
-    }
-}
-
-/// Sends frames `range` one at a time: each goes `period` after the worker took the previous
-/// one, so the worker is never handed a backlog.
-///
-/// Why not [`pace`]: under load the worker thread can be held off the CPU for several periods;
-/// it then finds two or more frames waiting and sends them back to back, and the baud-rate
-/// budget rightly drops every frame beyond "one on the wire, one waiting"
-/// ([`fapstream::link::DropReason::Bandwidth`]). That is the link doing its job, but a test that
-/// then waits for every frame times out: with a busy core beside it, 29 runs in 30 of the two
-/// tests below failed that way (`dropped_at_sender` 2-19, `errors` 0). Tests of the budget
-/// itself use [`pace`].
-fn pace_one_by_one(
-    tx: &crossbeam_channel::Sender<OutFrame>,
-    range: std::ops::Range<u64>,
-    period: Duration,
-    s: &StreamInfo,
-    handle: &SinkHandle,
-) {
-    for i in range {
-        std::thread::sleep(period);
-        let taken = handle.stats().frames_in;
-        tx.send(frame(i, s)).expect("sink worker alive");
-        assert!(
-            wait_for(Duration::from_secs(5), || handle.stats().frames_in > taken),
-            "the worker did not take frame {i}: {:?}",
-            handle.stats()
-        );
     }
 }
 

@@ -18,7 +18,7 @@ use std::time::Duration;
 use fapstream::protocol::can::{CanFrame, CanKind, Reassembler, Segmenter};
 use fapstream::protocol::message::{Body, Header, Message, Telemetry, TelemetryCounters};
 
-use super::common::{fap_frame, pace, stream, values, wait_for};
+use super::common::{fap_frame, pace_one_by_one, stream, values, wait_for};
 
 use crate::can_vm::{self, GUEST_ENV};
 
@@ -139,7 +139,9 @@ fn run_on_vcan(fd: bool) {
         .spawn(&address, rx, s.clone())
         .unwrap();
     const N: u64 = 100;
-    pace(&tx, 0..N, Duration::from_millis(5), &s);
+    // One at a time: the emulated guest stalls the worker, which then sends only the newest
+    // of the frames that waited; this test wants every frame on the bus.
+    pace_one_by_one(&tx, 0..N, Duration::from_millis(5), &s, &handle);
     assert!(
         wait_for(Duration::from_secs(5), || handle
             .device()
