@@ -273,7 +273,7 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
             k.address,
             k.sent,
             k.key_frames,
-            k.replaced_oldest + k.superseded,
+            k.replaced_oldest,
             k.rejected + k.dropped_at_sender,
             k.errors,
             k.reconnects,

@@ -178,8 +178,6 @@ pub struct SinkStatus {
     pub key_frames: u64,
     /// Frames the worker dropped (link down, no room).
     pub dropped_at_sender: u64,
-    /// Frames the worker skipped for a newer one that waited behind them, after a stall.
-    pub superseded: u64,
     /// I/O errors, retried ones included.
     pub errors: u64,
     /// Times the link was reopened.
@@ -207,7 +205,6 @@ impl SinkStatus {
             sent: s.sent,
             key_frames: s.key_frames,
             dropped_at_sender: s.dropped_at_sender,
-            superseded: s.superseded,
             errors: s.errors,
             reconnects: s.reconnects,
             bytes: s.bytes,
@@ -218,10 +215,10 @@ impl SinkStatus {
         }
     }
 
-    /// Frames lost between the clock and the destination: replaced, rejected, superseded
-    /// and dropped at the sender.
+    /// Frames lost between the clock and the destination: replaced, rejected and dropped at
+    /// the sender.
     pub fn drops(&self) -> u64 {
-        self.replaced_oldest + self.rejected + self.superseded + self.dropped_at_sender
+        self.replaced_oldest + self.rejected + self.dropped_at_sender
     }
 }
 

@@ -254,12 +254,11 @@ impl<L: Link> Worker<L> {
                     }
                     Some(Input::Frame(f)) => {
                         // Newest wins: after a stall, frames that waited behind this one
-                        // supersede it (an old pose is never sent ahead of a newer one);
-                        // counted in `SinkStats::superseded`.
+                        // supersede it (an old pose is never sent ahead of a newer one).
                         let (newest, superseded, after) = newest_frame(f, &mut rx);
                         for _ in 0..superseded {
                             self.stats.frame_in();
-                            self.stats.frame_superseded();
+                            self.stats.frame_dropped();
                         }
                         held = after;
                         self.frame(&newest).await;

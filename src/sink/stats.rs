@@ -79,10 +79,6 @@ pub struct SinkStats {
     /// Frames taken from the channel but not sent: the link was down or reconnecting, the
     /// baud rate had no room, the transmit queue stayed full, nothing was attached.
     pub dropped_at_sender: u64,
-    /// Frames taken from the channel but superseded before they were sent: after a stall
-    /// the worker sends only the newest of the frames that waited (an old pose is never sent
-    /// ahead of a newer one).
-    pub superseded: u64,
     /// I/O errors (each also sets `last_error`), including ones that were retried.
     pub errors: u64,
     /// Times the link was reopened after it was lost.
@@ -107,7 +103,6 @@ struct Shared {
     sent: AtomicU64,
     key_frames: AtomicU64,
     dropped: AtomicU64,
-    superseded: AtomicU64,
     errors: AtomicU64,
     reconnects: AtomicU64,
     bytes: AtomicU64,
@@ -163,12 +158,6 @@ impl StatsRecorder {
     /// One frame dropped at the sender.
     pub fn frame_dropped(&self) {
         self.shared.dropped.fetch_add(1, Ordering::Relaxed);
-    }
-
-    /// One frame superseded by a newer one that waited behind it (see
-    /// [`SinkStats::superseded`]).
-    pub fn frame_superseded(&self) {
-        self.shared.superseded.fetch_add(1, Ordering::Relaxed);
     }
 
     /// One message of any type written, `bytes` long on the wire (or in the file).
@@ -228,7 +217,6 @@ impl StatsRecorder {
             sent: get(&s.sent),
             key_frames: get(&s.key_frames),
             dropped_at_sender: get(&s.dropped),
-            superseded: get(&s.superseded),
             errors: get(&s.errors),
             reconnects: get(&s.reconnects),
             bytes: get(&s.bytes),
