@@ -179,34 +179,6 @@ struct Worker<L: Link> {
     reconnect_at: Option<tokio::time::Instant>,
 }
 
-/// The input held back by [`newest_frame`], else the next from the channel.
-async fn next_input(held: &mut Option<Input>, rx: &mut mpsc::Receiver<Input>) -> Option<Input> {
-    match held.take() {
-        Some(input) => Some(input),
-        None => rx.recv().await,
-    }
-}
-
-/// `first` or the newest of the frames queued right behind it, how many it superseded, and
-/// the first non-frame input found behind them (handled next, in order).
-fn newest_frame(first: OutFrame, rx: &mut mpsc::Receiver<Input>) -> (OutFrame, u64, Option<Input>) {
-    let mut newest = first;
-    let mut superseded = 0;
-    while let Ok(input) = rx.try_recv() {
-        match input {
-            Input::Frame(f) => {
-                // A key frame asked for by a superseded frame is still owed.
-                let key = newest.key_frame;
-                newest = f;
-                newest.key_frame |= key;
-                superseded += 1;
-            }
-            other => return (newest, superseded, Some(other)),
-        }
-    }
-    (newest, superseded, None)
-}
-
 async fn recv_opt<L: Link>(link: &mut Option<L>) -> Result<Incoming, LinkError> {
     match link {
         Some(l) => l.recv().await,
@@ -229,8 +201,6 @@ impl<L: Link> Worker<L> {
         let hb = self.session.params().heartbeat_ms;
         let hb_period = Duration::from_millis(u64::from(hb));
         let mut heartbeat_at = (hb > 0).then(|| tokio::time::Instant::now() + hb_period);
-        // An input taken from the channel while looking for the newest frame, handled next.
-        let mut held: Option<Input> = None;
         loop {
             let hello_at = self
                 .session
@@ -246,23 +216,13 @@ impl<L: Link> Worker<L> {
                 .map(tokio::time::Instant::from_std);
             tokio::select! {
                 biased;
-                input = next_input(&mut held, &mut rx) => match input {
+                input = rx.recv() => match input {
                     None | Some(Input::End) | Some(Input::Control(SinkControl::Shutdown)) => break,
                     Some(Input::Control(SinkControl::Command(c))) => {
                         let m = self.session.command(c, Instant::now());
                         self.transmit_result(m).await;
                     }
-                    Some(Input::Frame(f)) => {
-                        // Newest wins: after a stall, frames that waited behind this one
-                        // supersede it (an old pose is never sent ahead of a newer one).
-                        let (newest, superseded, after) = newest_frame(f, &mut rx);
-                        for _ in 0..superseded {
-                            self.stats.frame_in();
-                            self.stats.frame_dropped();
-                        }
-                        held = after;
-                        self.frame(&newest).await;
-                    }
+                    Some(Input::Frame(f)) => self.frame(&f).await,
                 },
                 r = recv_opt(&mut self.link) => self.incoming(r).await,
                 _ = at(hb_at) => {
@@ -556,53 +516,5 @@ async fn bounded(f: impl Future<Output = Result<(), LinkError>>) -> Result<(), L
     match tokio::time::timeout(Duration::from_secs(1), f).await {
         Ok(r) => r,
         Err(_) => Ok(()),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::link::wire::FapValues;
-
-    fn frame(tick: u64, key: bool) -> Input {
-        let mut f = OutFrame::new(FapValues::default(), tick, tick * 10_000);
-        f.key_frame = key;
-        Input::Frame(f)
-    }
-
-    fn tick(input: &Input) -> Option<u64> {
-        match input {
-            Input::Frame(f) => Some(f.tick),
-            _ => None,
-        }
-    }
-
-    /// After a stall the worker sends the newest waiting frame, not the oldest; a key frame
-    /// a superseded frame asked for is kept; a control message behind the frames is handed
-    /// back in order, and frames behind it wait for their turn.
-    #[test]
-    fn the_newest_waiting_frame_supersedes_older_ones() {
-        let (tx, mut rx) = mpsc::channel::<Input>(8);
-        for input in [frame(1, true), frame(2, false), frame(3, false)] {
-            tx.try_send(input).unwrap();
-        }
-        tx.try_send(Input::Control(SinkControl::Shutdown)).unwrap();
-        tx.try_send(frame(4, false)).unwrap();
-        let Input::Frame(first) = frame(0, false) else {
-            unreachable!()
-        };
-        let (newest, superseded, after) = newest_frame(first, &mut rx);
-        assert_eq!((newest.tick, superseded), (3, 3));
-        assert!(newest.key_frame, "the key frame frame 1 asked for was lost");
-        assert!(matches!(after, Some(Input::Control(SinkControl::Shutdown))));
-        assert_eq!(rx.try_recv().ok().as_ref().and_then(tick), Some(4));
-
-        // Nothing behind it: the frame itself.
-        let Input::Frame(only) = frame(9, false) else {
-            unreachable!()
-        };
-        let (newest, superseded, after) = newest_frame(only, &mut rx);
-        assert_eq!((newest.tick, superseded), (9, 0));
-        assert!(after.is_none() && !newest.key_frame);
     }
 }
