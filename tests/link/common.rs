@@ -93,8 +93,7 @@ pub fn device_hello(channels: u8) -> fapstream::protocol::message::Hello {
 /// Why not [`pace`]: under load the worker thread can be held off the CPU for several periods;
 /// it then finds two or more frames waiting and sends them back to back, and the baud-rate
 /// budget rightly drops every frame beyond "one on the wire, one waiting"
-/// ([`fapstream::link::DropReason::Bandwidth`]); since 2026-12-21 the worker also sends only
-/// the newest of frames that waited (the older ones are superseded and counted as dropped). That is the link doing its job, but a test that
+/// ([`fapstream::link::DropReason::Bandwidth`]). That is the link doing its job, but a test that
 /// then waits for every frame times out: with a busy core beside it, 29 runs in 30 of the two
 /// tests below failed that way (`dropped_at_sender` 2-19, `errors` 0). Tests of the budget
 /// itself use [`pace`].

@@ -11,7 +11,7 @@ use fapstream::protocol::message::{
 use fapstream::protocol::time_sync::TimeSyncRequest;
 use fapstream::sink::DeviceCommand;
 
-use super::common::{fap_frame, pace, stream, values, wait_for};
+use super::common::{fap_frame, pace_one_by_one, stream, values, wait_for};
 
 #[test]
 fn an_attached_peer_sees_every_frame_and_answers() {
@@ -30,7 +30,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
         .unwrap();
     assert!(matches!(hello.body, Body::Hello(_)));
 
-    pace(&tx, 0..30, Duration::from_millis(1), &s);
+    pace_one_by_one(&tx, 0..30, Duration::from_millis(1), &s, &handle);
     let mut got = Vec::new();
     while got.len() < 30 {
         let m = peer
@@ -115,7 +115,7 @@ fn with_nothing_attached_frames_are_counted_and_dropped() {
     let handle = fapstream::link::registry()
         .spawn("loopback", frames, s.clone())
         .unwrap();
-    pace(&tx, 0..20, Duration::from_millis(1), &s);
+    pace_one_by_one(&tx, 0..20, Duration::from_millis(1), &s, &handle);
     assert!(wait_for(Duration::from_secs(2), || handle
         .stats()
         .frames_in

@@ -10,7 +10,7 @@ use fapstream::protocol::message::{
 use fapstream::protocol::udp;
 use fapstream::sink::DeviceCommand;
 
-use super::common::{device_hello, fap_frame, pace, stream, values, wait_for};
+use super::common::{device_hello, fap_frame, pace, pace_one_by_one, stream, values, wait_for};
 
 fn device_header(seq: u16) -> Header {
     Header {
@@ -72,7 +72,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
     rx.send_to(&out[..n], from).unwrap();
 
     let frames_sent = 40;
-    pace(&tx, 0..frames_sent, Duration::from_millis(2), &s);
+    pace_one_by_one(&tx, 0..frames_sent, Duration::from_millis(2), &s, &handle);
     let mut got = Vec::new();
     while got.len() < frames_sent as usize {
         let (n, _) = rx.recv_from(&mut buf).unwrap();

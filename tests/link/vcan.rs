@@ -139,8 +139,8 @@ fn run_on_vcan(fd: bool) {
         .spawn(&address, rx, s.clone())
         .unwrap();
     const N: u64 = 100;
-    // One at a time: the emulated guest stalls the worker, which then sends only the newest
-    // of the frames that waited; this test wants every frame on the bus.
+    // One at a time: the emulated guest stalls the worker for several periods; this test
+    // wants every frame on the bus, not a backlog.
     pace_one_by_one(&tx, 0..N, Duration::from_millis(5), &s, &handle);
     assert!(
         wait_for(Duration::from_secs(5), || handle
