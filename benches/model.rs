@@ -33,7 +33,9 @@ static CURRENT: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
 static ALLOCATED: AtomicUsize = AtomicUsize::new(0);
 static BIG_ALLOCS: AtomicUsize = AtomicUsize::new(0);
-/// An allocation this large is mapped afresh under glibc's default threshold (128 KiB).
+/// Allocations (and reallocations growing a block) to at least this size are counted as
+/// big: glibc maps blocks from 128 KiB up afresh under its default threshold, and half of
+/// that also catches buffers just under it. A block grown twice counts twice.
 const BIG: usize = 64 << 10;
 
 /// Notes `bytes` newly allocated.

@@ -14,18 +14,15 @@ pub struct Args {
     /// The key id the signatures carry (0..=255; one per link signed with this key).
     #[arg(long, default_value_t = 1)]
     pub key_id: u8,
-    /// The unique id of the device the key is for (16 hex digits, from its Hello), checked
+    /// The unique id of the device the key is for (exactly 16 hex digits, as in the key
+    /// file, from its Hello), checked
     /// when the device answers.
     #[arg(long, value_parser = parse_device)]
     pub device: Option<u64>,
 }
 
 fn parse_device(s: &str) -> Result<u64, String> {
-    let digits = s.strip_prefix("0x").unwrap_or(s);
-    if digits.is_empty() || digits.len() > 16 {
-        return Err(format!("{s:?}: expected up to 16 hex digits"));
-    }
-    u64::from_str_radix(digits, 16).map_err(|e| format!("{s:?}: {e}"))
+    keyfile::parse_device_id(s).map_err(|e| format!("{s:?}: {e}"))
 }
 
 /// Runs the subcommand.

@@ -16,6 +16,7 @@ use fapstream::link::loopback::LoopbackHub;
 use fapstream::sim::loopback::{LoopbackSim, attach};
 use fapstream::sim::realtime::RealTimeSummary;
 use fapstream::sim::{LinkSpec, Profile};
+use fapstream::sink::Address;
 use serde::Serialize;
 
 /// Time left after the stream ends for its last frames (the neutral ones) to cross the
@@ -40,66 +41,58 @@ pub struct SimHeadAddress {
 }
 
 /// Splits `address` when it is a `loopback` address with `profile=`; `None` for any other
-/// address (left to the registry as it is). `link=` or `seed=` without `profile=` is an
-/// error.
+/// address (left to the registry as it is, malformed ones included, so the registry names
+/// what is wrong). `link=` or `seed=` without `profile=` is an error.
 pub fn parse(address: &str) -> anyhow::Result<Option<SimHeadAddress>> {
-    let (base, query) = address.split_once('?').unwrap_or((address, ""));
-    let endpoint = if base == "loopback" {
-        "default".to_string()
-    } else if let Some(name) = base.strip_prefix("loopback://") {
-        if name.is_empty() {
-            "default".to_string()
-        } else {
-            name.to_string()
-        }
-    } else {
+    let Ok(a) = Address::parse(address) else {
         return Ok(None);
     };
-    let (mut profile, mut link, mut seed, mut head_given) = (None, None, None, false);
-    let mut kept = Vec::new();
-    for part in query.split('&').filter(|p| !p.is_empty()) {
-        let (k, v) = part.split_once('=').unwrap_or((part, ""));
-        match k {
-            "profile" if v.is_empty() => {
-                bail!("{address}: profile= needs a path (e.g. profile=examples/heads/head3.toml)")
-            }
-            "profile" => profile = Some(PathBuf::from(v)),
-            "link" => link = Some(v.to_string()),
-            "seed" => {
-                seed = Some(
-                    v.parse::<u64>()
-                        .with_context(|| format!("{address}: seed={v} is not a whole number"))?,
-                )
-            }
-            _ => {
-                head_given |= k == "head";
-                kept.push(part);
-            }
-        }
+    if a.scheme() != "loopback" {
+        return Ok(None);
     }
-    let Some(profile) = profile else {
-        if link.is_some() || seed.is_some() {
-            bail!("{address}: link= and seed= describe a simulated head; add profile=PATH");
+    let profile = match a.raw_param("profile") {
+        Some("") => {
+            bail!("{address}: profile= needs a path (e.g. profile=examples/heads/head3.toml)")
         }
-        return Ok(None);
+        Some(p) => PathBuf::from(p),
+        None if a.raw_param("link").is_some() || a.raw_param("seed").is_some() => {
+            bail!("{address}: link= and seed= describe a simulated head; add profile=PATH")
+        }
+        None => return Ok(None),
     };
+    let seed = a
+        .raw_param("seed")
+        .map(|v| {
+            v.parse::<u64>()
+                .with_context(|| format!("{address}: seed={v} is not a whole number"))
+        })
+        .transpose()?;
+    let kept: Vec<String> = a
+        .params()
+        .iter()
+        .filter(|(k, _)| !SIM_KEYS.contains(&k.as_str()))
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    let base = address.split_once('?').map_or(address, |(base, _)| base);
     Ok(Some(SimHeadAddress {
-        link_address: rebuild(base, &kept),
-        endpoint,
+        link_address: if kept.is_empty() {
+            base.to_string()
+        } else {
+            format!("{base}?{}", kept.join("&"))
+        },
+        endpoint: match a.target() {
+            "" => "default".to_string(),
+            name => name.to_string(),
+        },
         profile,
-        link: link.unwrap_or_default(),
+        link: a.raw_param("link").unwrap_or_default().to_string(),
         seed: seed.unwrap_or(1),
-        head_given,
+        head_given: a.raw_param("head").is_some(),
     }))
 }
 
-fn rebuild(base: &str, kept: &[&str]) -> String {
-    if kept.is_empty() {
-        base.to_string()
-    } else {
-        format!("{base}?{}", kept.join("&"))
-    }
-}
+/// The address keys the simulator takes (the rest belong to the loopback link).
+const SIM_KEYS: [&str; 3] = ["profile", "link", "seed"];
 
 /// A head to attach: its address parts, profile and simulated link, checked.
 struct Planned {

@@ -27,6 +27,12 @@ use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, frame_bytes};
 use fapstream_protocol::udp;
 use serde::Serialize;
 
+/// After a stop, how long the link must be quiet before the summary is read, in steps of
+/// [`DRAIN_STEP`], and the bound on that drain.
+const DRAIN_QUIET: Duration = Duration::from_millis(20);
+const DRAIN_STEP: Duration = Duration::from_millis(2);
+const DRAIN_LIMIT: Duration = Duration::from_millis(500);
+
 /// The profile used without `--profile`: the minimal 3-servo head.
 const DEFAULT_PROFILE: &str = include_str!("../../examples/heads/head3.toml");
 
@@ -345,6 +351,28 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
                 s.telemetry_sent
             );
             let _ = std::io::stderr().flush();
+        }
+    }
+    // Stopped: what the host sent just before (its neutral frames at shutdown) may still be
+    // in the socket, the tty or the CAN queue. Take it in, until the link has been quiet for a
+    // few ms (bounded), and let it cross the simulated link before the figures are read.
+    let settle_until = Instant::now() + DRAIN_LIMIT;
+    let mut quiet = Duration::ZERO;
+    while quiet < DRAIN_QUIET && Instant::now() < settle_until {
+        incoming.clear();
+        port.receive(DRAIN_STEP, &mut incoming, &mut stats)?;
+        if incoming.is_empty() {
+            quiet += DRAIN_STEP;
+        } else {
+            quiet = Duration::ZERO;
+        }
+        for bytes in &incoming {
+            let _ = sim.send_bytes_to_head(bytes);
+        }
+        outgoing.clear();
+        sim.poll_bytes(&mut outgoing);
+        for m in &outgoing {
+            port.send(m, &mut stats);
         }
     }
     if status {

@@ -23,9 +23,6 @@ use socketcan::{CanAnyFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, ExtendedId,
 
 use super::sim::RealLinkStats;
 
-/// Identifier bit 9: sent by a device (`PROTOCOL.md` §7.1).
-const FROM_DEVICE_BIT: u32 = 1 << 9;
-
 /// Most frames taken in one call, so the head's clock keeps running under a flood.
 const MAX_FRAMES_PER_CALL: usize = 512;
 
@@ -120,7 +117,11 @@ impl CanPort {
             // Standard identifiers, remote and error frames are not the protocol's.
             _ => return,
         };
-        if id & FROM_DEVICE_BIT != 0 {
+        let Ok(can_id) = CanId::from_raw(id) else {
+            stats.rejected += 1;
+            return;
+        };
+        if can_id.from_device {
             // Another device on the bus.
             return;
         }
@@ -137,9 +138,7 @@ impl CanPort {
         match rx.push(&wire, now_us) {
             Some(Ok(_)) => {
                 self.reply_kind = kind;
-                if let Ok(id) = CanId::from_raw(id) {
-                    self.host_node = id.host_node;
-                }
+                self.host_node = can_id.host_node;
                 out.push(rx.last_message_bytes().to_vec());
             }
             Some(Err(_)) => stats.rejected += 1,

@@ -127,6 +127,12 @@ fn hex_exact<const N: usize>(text: &str) -> Result<[u8; N], String> {
     Ok(out)
 }
 
+/// A device's unique id as key files and `fapstream keygen --device` write it: exactly 16
+/// hex digits (its Hello's `unique_id`, most significant first).
+pub fn parse_device_id(text: &str) -> Result<u64, String> {
+    hex_exact::<8>(text).map(u64::from_be_bytes)
+}
+
 /// Parses the text of a key file (`path` names it in errors). `key_id` overrides (or
 /// supplies) the file's `key_id`.
 pub fn parse(path: &Path, text: &str, key_id: Option<u8>) -> Result<LinkKey, KeyFileError> {
@@ -170,9 +176,9 @@ pub fn parse(path: &Path, text: &str, key_id: Option<u8>) -> Result<LinkKey, Key
             }
             "device" => {
                 first(device.is_some())?;
-                let d = hex_exact::<8>(value)
+                let d = parse_device_id(value)
                     .map_err(|m| syntax(path, line, format!("device: {m}")))?;
-                device = Some(u64::from_be_bytes(d));
+                device = Some(d);
             }
             other => {
                 return Err(syntax(

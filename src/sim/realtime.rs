@@ -1,16 +1,13 @@
 //! [`RealTimeSim`]: a simulated link pair and a [`SimHead`] driven by a monotonic clock, for
 //! hosts that run in real time (the `loopback` link, the `sim --listen` bridge).
 //!
-//! The host side hands it messages ([`RealTimeSim::send_to_head`]); they cross the simulated
-//! link to the head, whose replies (its Hello, Telemetry) cross the simulated return link and
-//! come out of [`RealTimeSim::poll`] as decoded messages. The caller owns the thread: it calls
-//! `poll` at least as often as [`RealTimeSim::next_wakeup_us`] says. The `_at` variants take
-//! the time explicitly, so the same code runs in virtual time in tests.
-//!
-//! Signed operation (`PROTOCOL.md` §10) needs the bytes as they are:
-//! [`RealTimeSim::send_bytes_to_head`] carries a message exactly as the host sent it (its
-//! signature included) and [`RealTimeSim::poll_bytes`] yields the head's messages as it sent
-//! them (signed when it holds a key, [`HeadOptions::key`]).
+//! The host side hands it the bytes of its messages exactly as it sent them, signature
+//! included ([`RealTimeSim::send_bytes_to_head`]); they cross the simulated link to the head,
+//! whose replies (its Hello, Telemetry; signed when it holds a key, [`HeadOptions::key`])
+//! cross the simulated return link and come out of [`RealTimeSim::poll_bytes`] as the head
+//! sent them. The caller owns the thread: it calls `poll_bytes` at least as often as
+//! [`RealTimeSim::next_wakeup_us`] says. The `_at` variants take the time explicitly, so the
+//! same code runs in virtual time in tests.
 
 use std::time::Instant;
 
@@ -95,7 +92,7 @@ pub struct RealTimeSim {
     events: Vec<HeadEvent>,
     replies: Vec<Message>,
     decoded: Vec<Result<(Message, Vec<u8>), Error>>,
-    outbox: Vec<(Message, Vec<u8>)>,
+    outbox: Vec<Vec<u8>>,
 }
 
 impl RealTimeSim {
@@ -179,47 +176,17 @@ impl RealTimeSim {
         self.down.send_bytes(bytes, is_frame, priority, t)
     }
 
-    /// Hands a host message to the link now.
-    pub fn send_to_head(&mut self, msg: &Message) -> Result<SendOutcome, Error> {
-        let now = self.now_us();
-        self.send_to_head_at(msg, now)
-    }
-
-    /// Hands a host message to the link at `t_us` (not before the last call's time).
-    pub fn send_to_head_at(&mut self, msg: &Message, t_us: u64) -> Result<SendOutcome, Error> {
-        let t = t_us.max(self.last_us);
-        self.advance_to(t);
-        self.summary.messages_in += 1;
-        if matches!(msg.body, Body::FapFrame(_)) {
-            self.summary.frames_in += 1;
-        }
-        self.ledger.record(msg, t);
-        self.down.send(msg, t)
-    }
-
-    /// Advances everything to now; messages that reached the host are pushed to `out`.
-    pub fn poll(&mut self, out: &mut Vec<Message>) {
-        let now = self.now_us();
-        self.poll_at(now, out);
-    }
-
-    /// Advances everything to `t_us`; messages that reached the host are pushed to `out`.
-    pub fn poll_at(&mut self, t_us: u64, out: &mut Vec<Message>) {
-        self.advance_to(t_us);
-        out.extend(self.outbox.drain(..).map(|(m, _)| m));
-    }
-
-    /// [`RealTimeSim::poll`], yielding each message's bytes as the head sent them (signed
-    /// when it holds a key).
+    /// Advances everything to now; the bytes of the messages that reached the host, as the
+    /// head sent them (signed when it holds a key), are pushed to `out`.
     pub fn poll_bytes(&mut self, out: &mut Vec<Vec<u8>>) {
         let now = self.now_us();
         self.poll_bytes_at(now, out);
     }
 
-    /// [`RealTimeSim::poll_at`], yielding bytes.
+    /// [`RealTimeSim::poll_bytes`] at `t_us`.
     pub fn poll_bytes_at(&mut self, t_us: u64, out: &mut Vec<Vec<u8>>) {
         self.advance_to(t_us);
-        out.extend(self.outbox.drain(..).map(|(_, b)| b));
+        out.append(&mut self.outbox);
     }
 
     /// Advances everything to `t_us`, keeping what reaches the host for the next poll.
@@ -279,14 +246,14 @@ impl RealTimeSim {
             self.decoded.clear();
             self.host_rx
                 .push_with_bytes(&d.payload, d.arrival_us, &mut self.decoded);
-            for m in self.decoded.drain(..).flatten() {
+            for (_, bytes) in self.decoded.drain(..).flatten() {
                 self.summary.messages_out += 1;
-                self.outbox.push(m);
+                self.outbox.push(bytes);
             }
         }
     }
 
-    /// When `poll` should run next, µs on this clock: the next arrival or transmission on
+    /// When `poll_bytes` should run next, µs on this clock: the next arrival or transmission on
     /// either link, and at least every servo step.
     pub fn next_wakeup_us(&self) -> u64 {
         let step = self.last_us + SERVO_STEP_US;

@@ -61,7 +61,8 @@ const DEVICE_TYPES: [MessageType; 5] = [
 /// playout delay possible; see [`Device::set_playout`]).
 ///
 /// Allocation-free and panic-free like the core: it can live in a `static`. Each held
-/// message takes about 300 bytes (a FAP frame's values), so `P` = 24 costs about 7 KB.
+/// message takes about 340 bytes (a FAP frame's values), so `P` = 24 costs about 8 KB
+/// (`Device<6>` 1.7 KB, `Device<6, 24>` 10.0 KB on x86-64, `PROTOCOL.md` §11.3).
 #[derive(Clone, Debug)]
 pub struct Device<const N: usize, const P: usize = 0> {
     head: Head<N>,

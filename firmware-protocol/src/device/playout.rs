@@ -246,12 +246,10 @@ impl<const P: usize> Playout<P> {
         map: Option<&ClockMap>,
     ) -> Offered {
         let held = Held { timestamp_us, body };
-        if self.active() {
-            // What was due goes first; a watchdog trip up to now clears the history first.
-            self.release(head, now_us, None);
-            head.tick(now_us);
-            self.note_trips(head);
-        }
+        // What was due has gone first (the caller released it); a watchdog trip up to now
+        // clears the history before this message is judged.
+        head.tick(now_us);
+        self.note_trips(head);
         if !self.active() || matches!(head.mode(), Mode::EmergencyStop | Mode::Parked) {
             let outcome = apply(head, seq, &held, now_us);
             self.note_trips(head);
