@@ -1,9 +1,18 @@
-//! Shared helpers: the example profiles and a frame source that moves every channel.
+//! Shared helpers: the example profiles, a frame source that moves every channel, and a
+//! host sink streaming to a simulated head over the in-process loopback link.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
+use crossbeam_channel::Sender;
 use fapstream::fap::FapValues;
+use fapstream::link::keyfile::{self, LinkKey};
+use fapstream::link::loopback::LoopbackHub;
 use fapstream::sim::Profile;
+use fapstream::sim::head::HeadOptions;
+use fapstream::sim::link::LinkSpec;
+use fapstream::sim::loopback::{LoopbackSim, attach_with};
+use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
 
 /// Path of an example head profile.
 pub fn head_path(name: &str) -> PathBuf {
@@ -39,4 +48,83 @@ pub fn moving_face(t_us: u64) -> Result<FapValues, String> {
     }
     v.set(49, wave(40_000.0, 0.25));
     Ok(v)
+}
+
+/// A host sink streaming to a simulated head (head3) over one loopback endpoint.
+pub struct Rig {
+    /// The head's profile.
+    pub profile: Profile,
+    /// The simulated head and its link.
+    pub sim: LoopbackSim,
+    /// The host side, opened through the real sink registry.
+    pub handle: SinkHandle,
+    /// Where the test puts frames.
+    pub tx: Sender<OutFrame>,
+    /// The stream the host side was told about.
+    pub stream: StreamInfo,
+}
+
+/// Attaches head3 behind the simulated link `spec` (seeded) with `options` to a fresh hub's
+/// `endpoint`, and opens the host side at `rate_hz` (signing with `host_key` if given).
+pub fn start_rig(
+    endpoint: &str,
+    spec: &str,
+    seed: u64,
+    options: HeadOptions,
+    host_key: Option<&Path>,
+    rate_hz: f64,
+) -> Rig {
+    let profile = head("head3.toml");
+    let hub = LoopbackHub::new();
+    let spec = LinkSpec::parse(spec).expect("link spec");
+    let sim = attach_with(&hub, endpoint, profile.clone(), spec, seed, options)
+        .expect("attach the simulated head");
+    let stream = StreamInfo {
+        rate_hz,
+        name: endpoint.to_string(),
+        origin: Instant::now(),
+    };
+    let mut address = format!("loopback://{endpoint}?head={}", profile.head_id);
+    if let Some(k) = host_key {
+        address.push_str(&format!("&keyfile={}", k.display()));
+    }
+    let (tx, frames) = crossbeam_channel::bounded(16);
+    let handle = fapstream::link::registry_with_loopback(hub)
+        .spawn(&address, frames, stream.clone())
+        .expect("open the host side");
+    Rig {
+        profile,
+        sim,
+        handle,
+        tx,
+        stream,
+    }
+}
+
+/// Key files in a private directory (mode 0600, as `keyfile::generate` writes them): the
+/// head's, and another key under the same key id.
+pub struct Keys {
+    _dir: tempfile::TempDir,
+    /// The key file of the key the head holds.
+    pub head: PathBuf,
+    /// Another key under the same id.
+    pub other: PathBuf,
+    /// The head's key.
+    pub key: LinkKey,
+}
+
+/// Writes the two key files (key id 9).
+pub fn keys() -> Keys {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let head = dir.path().join("head.key");
+    let other = dir.path().join("other.key");
+    let key = keyfile::generate(&head, 9, None).expect("write a key file");
+    let b = keyfile::generate(&other, 9, None).expect("write a key file");
+    assert_ne!(key.secret, b.secret);
+    Keys {
+        _dir: dir,
+        head,
+        other,
+        key,
+    }
 }

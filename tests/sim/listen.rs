@@ -8,7 +8,7 @@
 //! JSON shows that it refused the head's messages in turn.
 
 use std::io::{Read, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
@@ -16,10 +16,10 @@ use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
 
-use fapstream::link::keyfile;
 use fapstream_protocol::message::capabilities;
 
 use crate::cli_support::{Finished, Running, fapstream, free_udp_port, stderr};
+use crate::common::keys;
 
 /// How long the host streams.
 pub const STREAM_S: u64 = 2;
@@ -283,31 +283,6 @@ fn signed_serial_listener_and_stream_with_one_key_file_exchange_everything() {
     // Every reply verified over serial too (none `unverifiable`).
     assert_eq!(host_auth_total(device), 0, "{ctx}");
     println!("listen serial signed: {x}; auth rejected: head 0, host 0");
-}
-
-/// Key files in a private directory (mode 0600, as `keyfile::generate` writes them): the
-/// head's, and another key under the same key id.
-pub struct Keys {
-    _dir: tempfile::TempDir,
-    /// The key the head holds.
-    pub head: PathBuf,
-    /// Another key under the same id.
-    pub other: PathBuf,
-}
-
-/// Writes the two key files (key id 9).
-pub fn keys() -> Keys {
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let head = dir.path().join("head.key");
-    let other = dir.path().join("other.key");
-    let a = keyfile::generate(&head, 9, None).expect("write a key file");
-    let b = keyfile::generate(&other, 9, None).expect("write a key file");
-    assert_ne!(a.secret, b.secret);
-    Keys {
-        _dir: dir,
-        head,
-        other,
-    }
 }
 
 fn path_str(p: &Path) -> &str {

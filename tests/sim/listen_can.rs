@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::cli_support::{Running, fapstream_bin, fapstream_ok};
-use crate::listen::{check_exchange, keys, start_listener_with, stream_args};
+use crate::common::keys;
+use crate::listen::{check_exchange, start_listener_with, stream_args};
 
 use crate::can_vm::{self, GUEST_ENV};
 const GUEST_TEST: &str = "listen_can::guest_listener_over_vcan";

@@ -6,16 +6,13 @@
 
 use std::time::{Duration, Instant};
 
-use crossbeam_channel::Sender;
-use fapstream::link::loopback::LoopbackHub;
 use fapstream::sim::Profile;
-use fapstream::sim::head::sim_identity;
-use fapstream::sim::link::LinkSpec;
-use fapstream::sim::loopback::{LoopbackSim, attach};
+use fapstream::sim::head::{HeadOptions, sim_identity};
+use fapstream::sim::loopback::LoopbackSim;
 use fapstream::sim::realtime::RealTimeSummary;
-use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
+use fapstream::sink::OutFrame;
 
-use super::common::{head, moving_face};
+use super::common::{Rig, moving_face, start_rig};
 
 /// Frame rate of the stream.
 const RATE_HZ: f64 = 100.0;
@@ -25,46 +22,8 @@ const FRAMES: u64 = 120;
 /// slowest slew back from the smile (a few hundred ms), with room for a loaded machine.
 const NEUTRAL_WITHIN: Duration = Duration::from_secs(2);
 
-/// A host sink streaming to a simulated head over one loopback endpoint.
-struct Rig {
-    profile: Profile,
-    sim: LoopbackSim,
-    handle: SinkHandle,
-    tx: Sender<OutFrame>,
-    stream: StreamInfo,
-}
-
 fn start(endpoint: &str, spec: &str, seed: u64) -> Rig {
-    let profile = head("head3.toml");
-    let hub = LoopbackHub::new();
-    let sim = attach(
-        &hub,
-        endpoint,
-        profile.clone(),
-        LinkSpec::parse(spec).expect("link spec"),
-        seed,
-    )
-    .expect("attach the simulated head");
-    let stream = StreamInfo {
-        rate_hz: RATE_HZ,
-        name: "sim-loopback".to_string(),
-        origin: Instant::now(),
-    };
-    let (tx, frames) = crossbeam_channel::bounded(16);
-    let handle = fapstream::link::registry_with_loopback(hub)
-        .spawn(
-            &format!("loopback://{endpoint}?head={}", profile.head_id),
-            frames,
-            stream.clone(),
-        )
-        .expect("open the host side");
-    Rig {
-        profile,
-        sim,
-        handle,
-        tx,
-        stream,
-    }
+    start_rig(endpoint, spec, seed, HeadOptions::default(), None, RATE_HZ)
 }
 
 /// Neutral position of each channel.

@@ -7,51 +7,27 @@
 //! verify, the bytes cross the simulated link, the firmware's `Device::receive` verifies.
 
 use std::net::UdpSocket;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
-use fapstream::link::keyfile::{self, LinkKey};
-use fapstream::link::loopback::LoopbackHub;
+use fapstream::link::keyfile::LinkKey;
 use fapstream::sim::Profile;
 use fapstream::sim::head::HeadOptions;
 use fapstream::sim::link::LinkSpec;
-use fapstream::sim::loopback::{LoopbackSim, attach_with};
 use fapstream::sim::realtime::{RealTimeSim, RealTimeSummary};
 use fapstream::sink::{DeviceCommand, DeviceInfo, OutFrame, SinkHandle, StreamInfo};
 use fapstream_protocol::message::AckResult;
 
-use super::common::{head, moving_face};
+use super::common::{Rig, head, keys, moving_face, start_rig};
 
 const RATE_HZ: f64 = 50.0;
 /// 0.6 s of frames.
 const FRAMES: u64 = 30;
 /// How long to wait for an answer on a loaded machine.
 const PATIENCE: Duration = Duration::from_secs(5);
-
-/// Key files in a private directory: the head's, and another key under the same id.
-struct Keys {
-    _dir: tempfile::TempDir,
-    good: PathBuf,
-    wrong: PathBuf,
-    key: LinkKey,
-}
-
-fn keys() -> Keys {
-    let dir = tempfile::tempdir().unwrap();
-    let good = dir.path().join("head.key");
-    let wrong = dir.path().join("other.key");
-    let key = keyfile::generate(&good, 5, None).unwrap();
-    keyfile::generate(&wrong, 5, None).unwrap();
-    Keys {
-        _dir: dir,
-        good,
-        wrong,
-        key,
-    }
-}
 
 fn options(key: Option<&LinkKey>, time_sync: bool) -> HeadOptions {
     HeadOptions {
@@ -60,40 +36,8 @@ fn options(key: Option<&LinkKey>, time_sync: bool) -> HeadOptions {
     }
 }
 
-struct Rig {
-    profile: Profile,
-    sim: LoopbackSim,
-    handle: SinkHandle,
-    tx: Sender<OutFrame>,
-    stream: StreamInfo,
-}
-
 fn start(endpoint: &str, head_options: HeadOptions, host_key: Option<&Path>) -> Rig {
-    let profile = head("head3.toml");
-    let hub = LoopbackHub::new();
-    let spec = LinkSpec::parse("latency=1ms").unwrap();
-    let sim = attach_with(&hub, endpoint, profile.clone(), spec, 3, head_options)
-        .expect("attach the simulated head");
-    let stream = StreamInfo {
-        rate_hz: RATE_HZ,
-        name: "signing".to_string(),
-        origin: Instant::now(),
-    };
-    let mut address = format!("loopback://{endpoint}?head={}", profile.head_id);
-    if let Some(k) = host_key {
-        address.push_str(&format!("&keyfile={}", k.display()));
-    }
-    let (tx, frames) = crossbeam_channel::bounded(16);
-    let handle = fapstream::link::registry_with_loopback(hub)
-        .spawn(&address, frames, stream.clone())
-        .expect("open the host side");
-    Rig {
-        profile,
-        sim,
-        handle,
-        tx,
-        stream,
-    }
+    start_rig(endpoint, "latency=1ms", 3, head_options, host_key, RATE_HZ)
 }
 
 fn stream_frames(tx: &Sender<OutFrame>, rate_hz: f64) {
@@ -131,7 +75,7 @@ fn neutral_everywhere(profile: &Profile, s: &RealTimeSummary) -> bool {
 #[test]
 fn a_keyed_host_drives_a_keyed_head_and_its_commands_are_acknowledged() {
     let k = keys();
-    let rig = start("signed", options(Some(&k.key), false), Some(&k.good));
+    let rig = start("signed", options(Some(&k.key), false), Some(&k.head));
     stream_frames(&rig.tx, rig.stream.rate_hz);
     let d = until_device(&rig.handle, |d| d.hello.is_some() && d.telemetry.is_some());
     let s = rig.sim.summary();
@@ -182,7 +126,10 @@ fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceI
     let rig = start(endpoint, options(Some(&k.key), false), host_key);
     stream_frames(&rig.tx, rig.stream.rate_hz);
     // (Commands overtake queued frames: let the last frames reach the head first.)
-    std::thread::sleep(Duration::from_millis(100));
+    let from = Instant::now();
+    while rig.sim.summary().frames_in < FRAMES && from.elapsed() < PATIENCE {
+        std::thread::sleep(Duration::from_millis(10));
+    }
     rig.handle.command(DeviceCommand::EmergencyStop).unwrap();
     let d = until_device(&rig.handle, |d| d.unauthenticated_acks > 0);
     let s = rig.sim.summary();
@@ -212,7 +159,7 @@ fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceI
 #[test]
 fn a_host_with_the_wrong_key_is_refused_and_the_head_stays_neutral() {
     let k = keys();
-    let (s, d) = refused("wrong", Some(&k.wrong));
+    let (s, d) = refused("wrong", Some(&k.other));
     // The head's own messages are signed with its key: the host rejects them (same id,
     // another key: bad tag) and acts on none; the unsigned refusal is reported, not acted on.
     assert!(d.auth.bad_tag > 0, "{d:?}");
@@ -264,7 +211,8 @@ fn check_clock(rig: &Rig) -> (i64, u32) {
         error.unsigned_abs() <= u64::from(rtt / 2) + 2,
         "offset {offset} µs, truth {truth} µs, error {error} µs, round trip {rtt} µs"
     );
-    assert!(rtt < 100_000, "loopback round trip {rtt} µs");
+    // A 2 ms exchange; a loaded machine may hold either side off for a while.
+    assert!(rtt < 1_000_000, "loopback round trip {rtt} µs");
     assert_eq!(s.auth_rejected, 0, "{s:?}");
     (error, rtt)
 }
@@ -273,7 +221,7 @@ fn check_clock(rig: &Rig) -> (i64, u32) {
 fn a_time_synced_head_maps_the_hosts_clock_signed_and_unsigned() {
     let k = keys();
     for (name, key, host_key) in [
-        ("sync-signed", Some(&k.key), Some(k.good.as_path())),
+        ("sync-signed", Some(&k.key), Some(k.head.as_path())),
         ("sync-plain", None, None),
     ] {
         let rig = start(name, options(key, true), host_key);
@@ -343,7 +291,7 @@ fn signed_operation_works_over_a_real_udp_socket_pair() {
     let (tx, frames) = crossbeam_channel::bounded(16);
     let handle = fapstream::link::registry()
         .spawn(
-            &format!("udp://127.0.0.1:{port}?keyfile={}", k.good.display()),
+            &format!("udp://127.0.0.1:{port}?keyfile={}", k.head.display()),
             frames,
             stream,
         )

@@ -43,14 +43,20 @@ pub(crate) fn unhex(s: &str) -> Vec<u8> {
 }
 
 /// Compares `text` (what the encoders give now) with `vectors/<file>` line by line and then
-/// as a whole, or writes it when `FAPSTREAM_REGEN_VECTORS=1` is set or the file is missing.
-/// Returns the file's text.
+/// as a whole, or writes it when `FAPSTREAM_REGEN_VECTORS=1` is set. A missing file fails
+/// (the vectors are committed; a test that wrote them itself could never fail). Returns the
+/// file's text.
 pub(crate) fn check_or_write(file: &str, text: &str) -> String {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("vectors")
         .join(file);
     let regen = std::env::var_os("FAPSTREAM_REGEN_VECTORS").is_some_and(|v| v == "1");
-    if regen || !path.exists() {
+    assert!(
+        regen || path.exists(),
+        "{} is missing (FAPSTREAM_REGEN_VECTORS=1 writes it from the encoders)",
+        path.display()
+    );
+    if regen {
         std::fs::write(&path, text).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
         eprintln!("wrote {}", path.display());
         return text.to_owned();
