@@ -344,6 +344,29 @@ fn a_restarted_host_without_hello_gets_in_after_one_watchdog_timeout() {
     assert_eq!(dropped, 9);
 }
 
+/// §11.2 P6.2 and P6.3 for go to neutral: carried out, it drops what is held (counted in
+/// `cleared`); while parked, stream messages bypass the buffer and reach the core at once,
+/// which counts and ignores them.
+#[test]
+fn go_to_neutral_clears_the_buffer_and_parked_frames_bypass_it() {
+    let mut d = synced::<8>(DELAY);
+    let now = T0 + 10_000;
+    for seq in 1..=3 {
+        held(d.handle(&timed(1, seq, now), now));
+    }
+    let neutral = samples::command(CommandKind::GoNeutral, 1);
+    d.handle(&neutral, now + 1_000);
+    assert_eq!(d.head().mode(), Mode::Parked);
+    assert_eq!(d.playout_held(), 0);
+    assert_eq!(d.playout_counters().cleared, 3);
+    assert_eq!(
+        d.handle(&timed(1, 4, now), now + 2_000),
+        Handled::Frame(ApplyOutcome::Parked)
+    );
+    assert_eq!(d.playout_held(), 0, "a parked frame was held");
+    assert_eq!(d.head().counters().ignored_parked, 1);
+}
+
 #[test]
 fn emergency_stop_resume_and_a_new_session_clear_the_buffer() {
     let mut d = synced::<8>(DELAY);
