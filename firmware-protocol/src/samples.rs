@@ -20,6 +20,10 @@ use crate::message::{Body, Message};
 /// The host session of the sample messages.
 pub const SESSION: u32 = 0x5EED_0001;
 
+/// The device's stop id in the sample messages (a Resume names it, acknowledgements,
+/// Telemetry and the device Hello report it).
+pub const STOP_ID: u32 = 0x0A17_5700;
+
 /// A host Hello of session [`SESSION`] streaming at `rate_hz`.
 pub fn host_hello(rate_hz: u16) -> Hello {
     Hello {
@@ -35,6 +39,8 @@ pub fn host_hello(rate_hz: u16) -> Hello {
         heartbeat_interval_ms: 100,
         telemetry_interval_ms: 100,
         playout_delay_ms: 0,
+        stop_id: 0,
+        replay_floor: 0,
     }
 }
 
@@ -137,7 +143,7 @@ pub fn fap_message(values: FapValues, key_frame: bool, seq: u16) -> Message {
 }
 
 /// Named sample messages, one or more of every type, used for the test vectors.
-pub fn messages() -> [(&'static str, Message); 15] {
+pub fn messages() -> [(&'static str, Message); 16] {
     let mut hl = FapValues::default();
     hl.mask.set(1, true);
     hl.viseme = Viseme {
@@ -178,6 +184,8 @@ pub fn messages() -> [(&'static str, Message); 15] {
         heartbeat_interval_ms: 100,
         telemetry_interval_ms: 200,
         playout_delay_ms: 0,
+        stop_id: STOP_ID,
+        replay_floor: 0x0000_1234_5678_9ABC,
     };
     let mut targets = Vec::new();
     let mut positions = Vec::new();
@@ -188,6 +196,7 @@ pub fn messages() -> [(&'static str, Message); 15] {
     let telemetry = Telemetry {
         mode: 1,
         last_applied_seq: Some(65_535),
+        stop_id: STOP_ID,
         counters: TelemetryCounters {
             frames_received: 1000,
             frames_applied: 990,
@@ -201,6 +210,12 @@ pub fn messages() -> [(&'static str, Message); 15] {
             ignored_parked: 0,
             link_dropped: 9,
             auth_rejected: 0,
+            foreign_source: 11,
+            stale_hellos: 1,
+            wrong_session: 2,
+            stale_commands: 3,
+            wrong_stop: 4,
+            not_permitted: 1,
         },
         channel_count: 12,
         first_channel: 0,
@@ -247,7 +262,7 @@ pub fn messages() -> [(&'static str, Message); 15] {
             "command_emergency_stop",
             command(CommandKind::EmergencyStop, 1),
         ),
-        ("command_resume", command(CommandKind::Resume, 2)),
+        ("command_resume", command(CommandKind::Resume { stop_id: STOP_ID }, 2)),
         (
             "command_set_watchdog",
             command(CommandKind::SetWatchdogTimeout { ms: 250 }, 3),
@@ -263,6 +278,7 @@ pub fn messages() -> [(&'static str, Message); 15] {
                     command_seq: 1,
                     session: SESSION,
                     watchdog_timeout_ms: 120,
+                    stop_id: STOP_ID + 1,
                 }),
             ),
         ),
@@ -277,6 +293,22 @@ pub fn messages() -> [(&'static str, Message); 15] {
                     command_seq: 65_535,
                     session: SESSION,
                     watchdog_timeout_ms: 250,
+                    stop_id: STOP_ID,
+                }),
+            ),
+        ),
+        (
+            "command_ack_wrong_stop",
+            Message::new(
+                header(3, true),
+                Body::CommandAck(CommandAck {
+                    code: 3,
+                    result: AckResult::WrongStop,
+                    mode: 4,
+                    command_seq: 2,
+                    session: SESSION,
+                    watchdog_timeout_ms: 120,
+                    stop_id: STOP_ID + 1,
                 }),
             ),
         ),

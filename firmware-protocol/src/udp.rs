@@ -21,3 +21,21 @@ pub fn encode_datagram(msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
 pub fn decode_datagram(datagram: &[u8]) -> Result<Message, Error> {
     Message::decode(datagram)
 }
+
+/// The device core's [`Source`](crate::device::Source) of a datagram from `addr` (an
+/// IPv4-mapped IPv6 address counts as the IPv4 one).
+#[cfg(feature = "std")]
+impl From<std::net::SocketAddr> for crate::device::Source {
+    fn from(addr: std::net::SocketAddr) -> crate::device::Source {
+        match addr {
+            std::net::SocketAddr::V4(a) => crate::device::Source::udp_v4(a.ip().octets(), a.port()),
+            std::net::SocketAddr::V6(a) => match a.ip().to_ipv4_mapped() {
+                Some(v4) => crate::device::Source::udp_v4(v4.octets(), a.port()),
+                None => crate::device::Source::Udp {
+                    ip: a.ip().octets(),
+                    port: a.port(),
+                },
+            },
+        }
+    }
+}

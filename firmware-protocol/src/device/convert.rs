@@ -12,19 +12,8 @@ impl From<CommandKind> for DeviceCommand {
         match c {
             CommandKind::GoNeutral => DeviceCommand::GoNeutral,
             CommandKind::EmergencyStop => DeviceCommand::EmergencyStop,
-            CommandKind::Resume => DeviceCommand::Resume,
+            CommandKind::Resume { .. } => DeviceCommand::Resume,
             CommandKind::SetWatchdogTimeout { ms } => DeviceCommand::SetWatchdogTimeout { ms },
-        }
-    }
-}
-
-impl From<DeviceCommand> for CommandKind {
-    fn from(c: DeviceCommand) -> Self {
-        match c {
-            DeviceCommand::GoNeutral => CommandKind::GoNeutral,
-            DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
-            DeviceCommand::Resume => CommandKind::Resume,
-            DeviceCommand::SetWatchdogTimeout { ms } => CommandKind::SetWatchdogTimeout { ms },
         }
     }
 }

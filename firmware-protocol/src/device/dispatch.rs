@@ -1,25 +1,20 @@
 //! [`Device`]: the protocol side of a head's firmware around the device core ([`Head`]): the
-//! host session, command ordering and acknowledgements, the emergency stop's priority, the
-//! device's Hello, Heartbeat and paged Telemetry, the clock exchange and the optional playout
-//! delay (`device/playout.rs`), and the sequence numbers of everything the device sends
-//! (`PROTOCOL.md` §2, §5, §9, §11).
+//! order of the receive checks, the routing of each message by its source (the session's
+//! or another, `PROTOCOL.md` §13), the stream to the head or through the optional playout
+//! delay (`device/playout.rs`). The host session and the commands are in
+//! `device/session.rs`, what the device sends in `device/outgoing.rs`.
 
-use heapless::Vec;
-
-use super::command::{ApplyOutcome, DeviceCommand, Mode};
+use super::command::{ApplyOutcome, Mode};
 use super::convert::head_values;
-use super::counters::bump;
+use super::counters::{Counters, bump};
 use super::handled::Handled;
 use super::head::Head;
 use super::info::DeviceInfo;
 use super::playout::{Offered, Playout, PlayoutError, Stream};
+use super::session::LastCommand;
+use super::source::Source;
 use crate::error::Error;
-use crate::fap_set::FapMask;
-use crate::message::{
-    AckResult, BROADCAST_HEAD, Body, Command, CommandAck, CommandKind, Header, Heartbeat, Hello,
-    MAX_CHANNELS, Message, MessageType, PROTOCOL_VERSION, Packet, SeqOrder, Telemetry,
-    capabilities, seq_order,
-};
+use crate::message::{AckResult, BROADCAST_HEAD, Body, Header, Message, MessageType, Packet};
 use crate::playout::{PlayoutConfig, PlayoutCounters};
 use crate::signing::{AuthError, KeyTableFull, SigningKey, SigningPolicy, Verifier};
 use crate::time_sync::{ClockMap, TimeSync, TimeSyncConfig};
@@ -48,7 +43,7 @@ pub const SIGNED_TYPES: SigningPolicy = SigningPolicy::OPTIONAL
     .require(MessageType::TimeSyncReply as u8);
 
 /// Sequence spaces of the messages a device sends (`PROTOCOL.md` §2): one counter each.
-const DEVICE_TYPES: [MessageType; 5] = [
+pub(super) const DEVICE_TYPES: [MessageType; 5] = [
     MessageType::Hello,
     MessageType::Heartbeat,
     MessageType::TimeSyncRequest,
@@ -65,25 +60,33 @@ const DEVICE_TYPES: [MessageType; 5] = [
 /// (`Device<6>` 1.7 KB, `Device<6, 24>` 10.0 KB on x86-64, `PROTOCOL.md` §11.3).
 #[derive(Clone, Debug)]
 pub struct Device<const N: usize, const P: usize = 0> {
-    head: Head<N>,
-    info: DeviceInfo,
-    session: u32,
-    last_command: Option<u16>,
-    tx_seq: [u16; DEVICE_TYPES.len()],
-    link_dropped: u32,
-    auth_rejected: u32,
-    started_us: Option<u64>,
-    announced: bool,
-    next_heartbeat_us: u64,
-    next_telemetry_us: u64,
+    pub(super) head: Head<N>,
+    pub(super) info: DeviceInfo,
+    /// The adopted host session (0: none yet).
+    pub(super) session: u32,
+    /// The source of the Hello that adopted the session (`None`: no session, no binding).
+    pub(super) bound: Option<Source>,
+    pub(super) last_command: Option<LastCommand>,
+    /// The stop id: advanced by every stop carried out, named by a Resume (§13.2).
+    pub(super) stop_id: u32,
+    /// The replay floor the firmware set (from non-volatile storage).
+    pub(super) replay_floor: u64,
+    pub(super) tx_seq: [u16; DEVICE_TYPES.len()],
+    /// The counters the device (not the head) keeps: link drops, signature failures and the
+    /// refusals by reason (the head's fields stay 0 here).
+    pub(super) refused: Counters,
+    pub(super) started_us: Option<u64>,
+    pub(super) announced: bool,
+    pub(super) next_heartbeat_us: u64,
+    pub(super) next_telemetry_us: u64,
     /// When the last clock exchange was started (`None`: start one at the next poll).
-    last_sync_us: Option<u64>,
-    page: u8,
-    verifier: Verifier<DEVICE_KEYS>,
-    time_sync: TimeSync<TIME_SYNC_SAMPLES>,
+    pub(super) last_sync_us: Option<u64>,
+    pub(super) page: u8,
+    pub(super) verifier: Verifier<DEVICE_KEYS>,
+    pub(super) time_sync: TimeSync<TIME_SYNC_SAMPLES>,
     /// `time_sync`'s sample count at its last reset (for the T3 schedule).
-    sync_base: u32,
-    playout: Playout<P>,
+    pub(super) sync_base: u32,
+    pub(super) playout: Playout<P>,
 }
 
 impl<const N: usize> Device<N> {
@@ -114,10 +117,12 @@ impl<const N: usize, const P: usize> Device<N, P> {
             head,
             info,
             session: 0,
+            bound: None,
             last_command: None,
+            stop_id: 1,
+            replay_floor: 0,
             tx_seq: [0; DEVICE_TYPES.len()],
-            link_dropped: 0,
-            auth_rejected: 0,
+            refused: Counters::default(),
             started_us: None,
             announced: false,
             next_heartbeat_us: 0,
@@ -193,33 +198,79 @@ impl<const N: usize, const P: usize> Device<N, P> {
         self.time_sync.clock_map(now_us)
     }
 
-    /// Receives the bytes of one message (as the link delivered them: header, body, CRC and
-    /// signature if any) at `now_us`: checks the signature against the provisioned keys
-    /// (`PROTOCOL.md` §10), decodes and handles it. Transmission errors are counted as link
-    /// drops and returned; signature failures are counted and reported as
-    /// [`Handled::Unauthenticated`] (a command addressed here is acknowledged with
-    /// [`AckResult::Unauthenticated`]).
+    /// Sets the stop id the device starts from (`PROTOCOL.md` §13.2): a random or persisted
+    /// value from the firmware, so a Resume recorded before a restart names no stop of
+    /// this run. 0 (never a stop id) becomes 1. Call it before the first message.
+    pub fn set_stop_id(&mut self, stop_id: u32) {
+        self.stop_id = stop_id.max(1);
+    }
+
+    /// The current stop id: the one a Resume must name to release the stop in force.
+    pub fn stop_id(&self) -> u32 {
+        self.stop_id
+    }
+
+    /// Sets the replay floor the Hello reports (`PROTOCOL.md` §10.4 P4), e.g. the one
+    /// restored from non-volatile storage; the verifier's high water is reported once
+    /// higher.
+    pub fn set_replay_floor(&mut self, floor: u64) {
+        self.replay_floor = floor;
+    }
+
+    /// [`Device::receive_from`] for a point-to-point link ([`Source::PointToPoint`]).
     pub fn receive(&mut self, bytes: &[u8], now_us: u64) -> Result<Handled, Error> {
-        let verified = match self.verifier.verify(bytes) {
-            Ok(v) => v,
+        self.receive_from(bytes, Source::PointToPoint, now_us)
+    }
+
+    /// Receives the bytes of one message (as the link delivered them: header, body, CRC and
+    /// signature if any) from `source` at `now_us`, with the checks in the order of
+    /// `PROTOCOL.md` §4 and §13.3: the message itself (lengths, CRC, header, body;
+    /// transmission errors are counted as link drops and returned, so a bad CRC reaches
+    /// `crc_errors`), its address (another head's or a device's message is ignored, not
+    /// verified and not counted), its signature against the provisioned keys (§10;
+    /// failures are counted and reported as [`Handled::Unauthenticated`], a command
+    /// addressed here is acknowledged with [`AckResult::Unauthenticated`]), then its
+    /// source and its meaning. [`Handled::moves_reply`] says whether the link may send its
+    /// replies to `source` from now on.
+    pub fn receive_from(
+        &mut self,
+        bytes: &[u8],
+        source: Source,
+        now_us: u64,
+    ) -> Result<Handled, Error> {
+        let decoded = crate::signing::split(bytes)
+            .and_then(|(message, _)| Packet::new_checked(message))
+            .and_then(|p| Message::from_packet(&p));
+        let msg = match decoded {
+            Ok(msg) => msg,
+            Err(e) => {
+                self.note_link_error(&e);
+                return Err(e);
+            }
+        };
+        if !self.addressed_here(&msg.header) {
+            return Ok(Handled::Ignored);
+        }
+        // The signature check: one step of its own (`PROTOCOL.md` §10.2).
+        let signed = match self.verifier.verify(bytes) {
+            Ok(v) => v.signature.is_some(),
             Err(AuthError::Message(e)) => {
                 self.note_link_error(&e);
                 return Err(e);
             }
-            Err(e) => return Ok(self.reject(Message::decode(bytes).ok().as_ref(), e)),
+            Err(e) => return Ok(self.reject(Some(&msg), e)),
         };
-        match Packet::new_checked(verified.message).and_then(|p| Message::from_packet(&p)) {
-            Ok(msg) => Ok(self.dispatch(&msg, now_us)),
-            Err(e) => {
-                self.note_link_error(&e);
-                Err(e)
-            }
-        }
+        Ok(self.dispatch(&msg, source, signed, now_us))
+    }
+
+    /// Whether a host message for this head (its id or broadcast).
+    fn addressed_here(&self, h: &Header) -> bool {
+        !h.from_device && (h.head_id == self.info.head_id || h.head_id == BROADCAST_HEAD)
     }
 
     /// Counts a signature failure; a command addressed here gets an Unauthenticated ack.
     fn reject(&mut self, msg: Option<&Message>, e: AuthError) -> Handled {
-        bump(&mut self.auth_rejected);
+        bump(&mut self.refused.auth_rejected);
         if let Some(Message {
             header,
             body: Body::Command(c),
@@ -230,6 +281,7 @@ impl<const N: usize, const P: usize> Device<N, P> {
             return Handled::Command {
                 ack: self.ack(header.seq, c, AckResult::Unauthenticated),
                 answer: true,
+                from_session: false,
             };
         }
         Handled::Unauthenticated(e)
@@ -255,22 +307,48 @@ impl<const N: usize, const P: usize> Device<N, P> {
         self.session
     }
 
-    /// Sequence number of the last command carried out (or refused as not permitted) in
-    /// this session.
+    /// The source the adopted session is bound to (`None` before any host Hello).
+    pub fn session_source(&self) -> Option<Source> {
+        self.bound
+    }
+
+    /// Sequence number of the last command the device decided in this session (carried
+    /// out or refused as NotPermitted or WrongStop).
     pub fn last_command_seq(&self) -> Option<u16> {
-        self.last_command
+        self.last_command.map(|c| c.seq)
+    }
+
+    /// Every counter Telemetry reports: the head's, with the device's own (link drops,
+    /// signature failures, refusals by reason).
+    pub fn counters(&self) -> Counters {
+        let mut c = self.head.counters();
+        let r = &self.refused;
+        c.link_dropped = r.link_dropped;
+        c.auth_rejected = r.auth_rejected;
+        c.foreign_source = r.foreign_source;
+        c.stale_hellos = r.stale_hellos;
+        c.wrong_session = r.wrong_session;
+        c.stale_commands = r.stale_commands;
+        c.wrong_stop = r.wrong_stop;
+        c.not_permitted = r.not_permitted;
+        c
     }
 
     /// Counts a frame or transfer the link layer threw away (serial receiver, CAN
     /// reassembler, UDP decode); a bad CRC also counts in `crc_errors`.
     pub fn note_link_error(&mut self, error: &Error) {
-        bump(&mut self.link_dropped);
+        bump(&mut self.refused.link_dropped);
         if *error == Error::BadCrc {
             self.head.note_crc_error();
         }
     }
 
-    /// Applies one decoded message from the host at `now_us` (`PROTOCOL.md` §5, §9).
+    /// [`Device::handle_from`] for a point-to-point link ([`Source::PointToPoint`]).
+    pub fn handle(&mut self, msg: &Message, now_us: u64) -> Handled {
+        self.handle_from(msg, Source::PointToPoint, now_us)
+    }
+
+    /// Applies one decoded message from `source` at `now_us` (`PROTOCOL.md` §5, §9, §13).
     /// Messages for another head (neither this id nor broadcast) and messages only a host
     /// receives are ignored. With a playout delay (§11.2), held stream messages due by
     /// `now_us` reach the head first, and a FapFrame or ChannelTargets is held
@@ -278,28 +356,55 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// already due, applied at once.
     ///
     /// A decoded message carries no signature, so once a key is provisioned the types that
-    /// must be signed are rejected here as unsigned; use [`Device::receive`] with the bytes.
-    pub fn handle(&mut self, msg: &Message, now_us: u64) -> Handled {
-        if self.requires_signing() && SIGNED_TYPES.requires(msg.body.msg_type() as u8) {
-            let h = &msg.header;
-            if h.from_device || (h.head_id != self.info.head_id && h.head_id != BROADCAST_HEAD) {
-                return Handled::Ignored;
-            }
-            return self.reject(Some(msg), AuthError::Unsigned);
-        }
-        self.dispatch(msg, now_us)
-    }
-
-    fn dispatch(&mut self, msg: &Message, now_us: u64) -> Handled {
-        let h = &msg.header;
-        let broadcast = h.head_id == BROADCAST_HEAD;
-        if h.from_device || (h.head_id != self.info.head_id && !broadcast) {
+    /// must be signed are rejected here as unsigned; use [`Device::receive_from`] with the
+    /// bytes.
+    pub fn handle_from(&mut self, msg: &Message, source: Source, now_us: u64) -> Handled {
+        if !self.addressed_here(&msg.header) {
             return Handled::Ignored;
         }
+        if self.requires_signing() && SIGNED_TYPES.requires(msg.body.msg_type() as u8) {
+            return self.reject(Some(msg), AuthError::Unsigned);
+        }
+        self.dispatch(msg, source, false, now_us)
+    }
+
+    /// Routes one message addressed here that passed the signature check (`signed`: it
+    /// carried a verified signature) by its source (`PROTOCOL.md` §13.4): the session's
+    /// source (or any, while no session is adopted) reaches everything; another source
+    /// reaches only the emergency stop and the Hello's session order.
+    fn dispatch(&mut self, msg: &Message, source: Source, signed: bool, now_us: u64) -> Handled {
+        let h = &msg.header;
+        let broadcast = h.head_id == BROADCAST_HEAD;
         let answer = !broadcast || self.info.answer_broadcast;
+        let trusted = signed || !self.requires_signing();
+        let ours = match self.bound {
+            Some(bound) => bound == source,
+            // No session: any source, but on a keyed device only what was verified.
+            None => trusted,
+        };
         // Held messages due by now reach the head before this one is looked at.
         self.playout.release(&mut self.head, now_us, None);
         match &msg.body {
+            Body::Hello(hello) => self.on_hello(hello, source, answer),
+            Body::Command(c) => {
+                let ack = self.command(h.seq, c, ours && trusted, now_us);
+                // Stopped or parked: nothing held may reach the head later (§11.2 P6).
+                if matches!(self.head.mode(), Mode::EmergencyStop | Mode::Parked) {
+                    self.playout.clear();
+                }
+                self.playout.note_trips(&self.head);
+                let from_session = ours && trusted && c.session == self.session;
+                Handled::Command {
+                    ack,
+                    answer,
+                    from_session,
+                }
+            }
+            Body::CommandAck(_) | Body::Telemetry(_) | Body::TimeSyncRequest(_) => Handled::Ignored,
+            _ if !ours => {
+                bump(&mut self.refused.foreign_source);
+                Handled::Foreign
+            }
             Body::FapFrame(f) if !self.playout.active() => {
                 Handled::Frame(
                     self.head
@@ -326,40 +431,12 @@ impl<const N: usize, const P: usize> Device<N, P> {
                 };
                 self.stream(h, body, now_us, Handled::Targets)
             }
-            Body::Command(c) => {
-                let ack = self.command(h.seq, c, now_us);
-                // Stopped or parked: nothing held may reach the head later (§11.2 P6).
-                if matches!(self.head.mode(), Mode::EmergencyStop | Mode::Parked) {
-                    self.playout.clear();
-                }
-                self.playout.note_trips(&self.head);
-                Handled::Command { ack, answer }
-            }
-            Body::Hello(hello) => {
-                let new_session = hello.session != self.session;
-                if new_session {
-                    self.session = hello.session;
-                    self.last_command = None;
-                    self.head.reset_sequence();
-                    self.playout.clear();
-                    // The host's clock may have restarted (§11.1 T7); sync again at once (T3).
-                    self.time_sync.reset();
-                    self.sync_base = self.time_sync.counters().samples;
-                    self.last_sync_us = None;
-                }
-                self.head.set_frame_rate_hz(u32::from(hello.max_rate_hz));
-                Handled::Hello {
-                    new_session,
-                    reply: answer.then(|| self.hello()),
-                }
-            }
             Body::Heartbeat(_) => Handled::Heartbeat(
                 (self.info.telemetry_interval_ms == 0 && !broadcast).then(|| self.telemetry()),
             ),
             Body::TimeSyncReply(reply) => {
                 Handled::TimeSync(self.time_sync.on_reply(reply, now_us).is_ok())
             }
-            Body::CommandAck(_) | Body::Telemetry(_) | Body::TimeSyncRequest(_) => Handled::Ignored,
         }
     }
 
@@ -381,196 +458,5 @@ impl<const N: usize, const P: usize> Device<N, P> {
             Offered::Held { due_us } => Handled::Held { due_us },
             Offered::Dropped(why) => Handled::PlayoutDropped(why),
         }
-    }
-
-    /// Considers one command (`PROTOCOL.md` §5.5): the emergency stop is always carried out;
-    /// anything else only in the adopted session and if newer than the last command.
-    fn command(&mut self, seq: u16, c: &Command, now_us: u64) -> CommandAck {
-        let in_session = c.session == self.session;
-        let order = self.last_command.map(|last| seq_order(seq, last));
-        let result = if c.kind == CommandKind::EmergencyStop {
-            self.head.command(DeviceCommand::EmergencyStop, now_us);
-            if in_session && matches!(order, None | Some(SeqOrder::Newer { .. })) {
-                self.last_command = Some(seq);
-            }
-            AckResult::Accepted
-        } else if !in_session {
-            AckResult::WrongSession
-        } else {
-            match order {
-                Some(SeqOrder::Duplicate) => AckResult::Duplicate,
-                Some(SeqOrder::Older) => AckResult::Stale,
-                None | Some(SeqOrder::Newer { .. }) => {
-                    self.last_command = Some(seq);
-                    if c.kind == CommandKind::GoNeutral && self.head.mode() == Mode::EmergencyStop {
-                        AckResult::NotPermitted
-                    } else {
-                        self.head.command(c.kind.into(), now_us);
-                        AckResult::Accepted
-                    }
-                }
-            }
-        };
-        self.ack(seq, c, result)
-    }
-
-    fn ack(&self, seq: u16, c: &Command, result: AckResult) -> CommandAck {
-        CommandAck {
-            code: c.kind.code(),
-            result,
-            mode: self.head.mode().as_u8(),
-            command_seq: seq,
-            session: c.session,
-            watchdog_timeout_ms: self.head.status().watchdog_timeout_ms,
-        }
-    }
-
-    /// The device's Hello (`PROTOCOL.md` §5.1): its channels, the FAPs its calibration uses,
-    /// its identity, rates and intervals, and the session it has adopted.
-    pub fn hello(&self) -> Hello {
-        let mut faps = FapMask::empty();
-        for channel in self.head.channels() {
-            for term in channel.config().terms.as_slice() {
-                faps.set(usize::from(term.fap), true);
-            }
-        }
-        let playout = if self.playout.config().is_some() {
-            capabilities::TIME_SYNC | capabilities::PLAYOUT
-        } else {
-            0
-        };
-        Hello {
-            min_version: PROTOCOL_VERSION,
-            max_version: PROTOCOL_VERSION,
-            channel_count: u8::try_from(self.head.channel_count()).unwrap_or(u8::MAX),
-            max_rate_hz: self.info.max_rate_hz,
-            capabilities: self.info.capabilities
-                | playout
-                | capabilities::FAP_FRAMES
-                | capabilities::CHANNEL_TARGETS
-                | capabilities::TELEMETRY
-                | capabilities::SIGNING
-                | if self.requires_signing() {
-                    capabilities::SIGNING_REQUIRED
-                } else {
-                    0
-                },
-            faps_supported: faps,
-            session: self.session,
-            identity: self.info.identity,
-            links: self.info.links,
-            heartbeat_interval_ms: self.info.heartbeat_interval_ms,
-            telemetry_interval_ms: self.info.telemetry_interval_ms,
-            playout_delay_ms: self.playout.delay_ms(),
-        }
-    }
-
-    /// The next Telemetry page (`PROTOCOL.md` §5.8): mode, counters, and the positions of up
-    /// to [`MAX_CHANNELS`] channels; successive calls walk through all channels in pages.
-    pub fn telemetry(&mut self) -> Telemetry {
-        let count = self.head.channel_count().min(usize::from(u8::MAX));
-        let first = usize::from(self.page) * MAX_CHANNELS;
-        let first = if first >= count { 0 } else { first };
-        let mut positions = Vec::new();
-        for p in self.head.positions().skip(first).take(MAX_CHANNELS) {
-            // `take` bounds the count to the capacity, so `push` cannot fail.
-            let _ = positions.push(p);
-        }
-        let next = first + MAX_CHANNELS;
-        self.page = if next >= count {
-            0
-        } else {
-            u8::try_from(next / MAX_CHANNELS).unwrap_or(0)
-        };
-        let status = self.head.status();
-        let mut counters = status.counters;
-        counters.link_dropped = self.link_dropped;
-        counters.auth_rejected = self.auth_rejected;
-        Telemetry {
-            mode: status.mode.as_u8(),
-            last_applied_seq: status.last_applied_seq,
-            counters,
-            channel_count: count as u8,
-            first_channel: first as u8,
-            positions,
-        }
-    }
-
-    /// Wraps a body the device sends in a header: its head id, the next sequence number of
-    /// the body's sequence space, its clock `now_us` (mod 2^32), `FROM_DEVICE` set.
-    pub fn message(&mut self, body: Body, now_us: u64) -> Message {
-        let ty = body.msg_type();
-        let mut seq = 0;
-        for (space, counter) in DEVICE_TYPES.iter().zip(self.tx_seq.iter_mut()) {
-            if *space == ty {
-                seq = *counter;
-                *counter = counter.wrapping_add(1);
-            }
-        }
-        Message::new(
-            Header {
-                head_id: self.info.head_id,
-                seq,
-                timestamp_us: now_us as u32,
-                from_device: true,
-            },
-            body,
-        )
-    }
-
-    /// Gives the head every held stream message due by `now_us` (each at its due time),
-    /// advances the head to `now_us` and returns the next message the device is due to send
-    /// on its own, if any: its Hello once at start-up (so a host learns of a restart), then
-    /// Heartbeat, TimeSyncRequest and Telemetry at their intervals. Call until it returns
-    /// `None`.
-    pub fn poll(&mut self, now_us: u64) -> Option<Message> {
-        self.playout.release(&mut self.head, now_us, None);
-        let mode = self.head.tick(now_us);
-        self.playout.note_trips(&self.head);
-        let start = *self.started_us.get_or_insert(now_us);
-        if !self.announced {
-            self.announced = true;
-            self.next_heartbeat_us = now_us;
-            self.next_telemetry_us = now_us;
-            self.last_sync_us = None;
-            let hello = self.hello();
-            return Some(self.message(Body::Hello(hello), now_us));
-        }
-        let hb = u64::from(self.info.heartbeat_interval_ms) * 1000;
-        if hb > 0 && now_us >= self.next_heartbeat_us {
-            self.next_heartbeat_us = now_us.saturating_add(hb);
-            let uptime_ms = (now_us.saturating_sub(start) / 1000) as u32;
-            let body = Body::Heartbeat(Heartbeat {
-                state: mode.as_u8(),
-                uptime_ms,
-            });
-            return Some(self.message(body, now_us));
-        }
-        let syncs = self.info.capabilities & capabilities::TIME_SYNC != 0 || self.playout.active();
-        let taken = self
-            .time_sync
-            .counters()
-            .samples
-            .wrapping_sub(self.sync_base);
-        let interval = if taken < TIME_SYNC_FAST_SAMPLES {
-            TIME_SYNC_FAST_INTERVAL_US
-        } else {
-            TIME_SYNC_INTERVAL_US
-        };
-        let sync_due = self
-            .last_sync_us
-            .is_none_or(|last| now_us >= last.saturating_add(interval));
-        if syncs && sync_due {
-            self.last_sync_us = Some(now_us);
-            let body = Body::TimeSyncRequest(self.time_sync.request(now_us));
-            return Some(self.message(body, now_us));
-        }
-        let tm = u64::from(self.info.telemetry_interval_ms) * 1000;
-        if tm > 0 && now_us >= self.next_telemetry_us {
-            self.next_telemetry_us = now_us.saturating_add(tm);
-            let body = Body::Telemetry(self.telemetry());
-            return Some(self.message(body, now_us));
-        }
-        None
     }
 }

@@ -29,12 +29,15 @@ pub enum Handled {
     /// [`Device::playout_counters`]).
     PlayoutDropped(PlayoutDrop),
     /// A command was considered; the acknowledgement (`answer` false for a broadcast the
-    /// device does not answer).
+    /// device does not answer). An emergency stop from any source is carried out.
     Command {
         /// The acknowledgement.
         ack: CommandAck,
         /// Whether it is to be sent.
         answer: bool,
+        /// It came from the session's source (verified where signing is required) and
+        /// carried the adopted session (`PROTOCOL.md` §13.4).
+        from_session: bool,
     },
     /// A host Hello: whether it started a new session, and the device's Hello to answer with
     /// (`None` for a broadcast the device does not answer).
@@ -44,6 +47,17 @@ pub enum Handled {
         /// The answer.
         reply: Option<Hello>,
     },
+    /// A host Hello refused as older than the adopted session (`PROTOCOL.md` §13.5):
+    /// nothing changed, counted in `stale_hellos`; the device's Hello to answer with (it
+    /// carries the adopted session, so the host can pick a newer one).
+    HelloRefused {
+        /// The answer (`None` for a broadcast the device does not answer).
+        reply: Option<Hello>,
+    },
+    /// A stream message, Heartbeat or TimeSyncReply from a source that is not the
+    /// session's (or, on a keyed device before any session, unsigned): ignored, counted in
+    /// `foreign_source` (`PROTOCOL.md` §13.4).
+    Foreign,
     /// A host Heartbeat; on request (telemetry interval 0) a Telemetry page to answer with.
     Heartbeat(Option<Telemetry>),
     /// A TimeSyncReply: whether it was taken as a sample of the clock offset.
@@ -59,12 +73,37 @@ impl Handled {
     /// The body to send back, if any (give it to [`Device::message`]).
     pub fn reply(&self) -> Option<Body> {
         match self {
-            Handled::Command { ack, answer: true } => Some(Body::CommandAck(*ack)),
+            Handled::Command {
+                ack, answer: true, ..
+            } => Some(Body::CommandAck(*ack)),
             Handled::Hello {
                 reply: Some(hello), ..
-            } => Some(Body::Hello(*hello)),
+            }
+            | Handled::HelloRefused { reply: Some(hello) } => Some(Body::Hello(*hello)),
             Handled::Heartbeat(Some(t)) => Some(Body::Telemetry(t.clone())),
             _ => None,
+        }
+    }
+
+    /// Whether the link may move its reply address (UDP, §6.2) to this message's source
+    /// (`PROTOCOL.md` §13.4): only for a message of the current session from the session's
+    /// source (a Hello that adopted or repeated the session included), never for a refused,
+    /// foreign, unauthenticated or ignored one. The reply to *this* message (if any) goes
+    /// to its source either way.
+    pub fn moves_reply(&self) -> bool {
+        match self {
+            Handled::Frame(_)
+            | Handled::Targets(_)
+            | Handled::Held { .. }
+            | Handled::PlayoutDropped(_)
+            | Handled::Hello { .. }
+            | Handled::Heartbeat(_)
+            | Handled::TimeSync(_) => true,
+            Handled::Command { from_session, .. } => *from_session,
+            Handled::HelloRefused { .. }
+            | Handled::Foreign
+            | Handled::Unauthenticated(_)
+            | Handled::Ignored => false,
         }
     }
 }

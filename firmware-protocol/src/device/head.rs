@@ -9,7 +9,7 @@ use super::counters::{Counters, bump};
 use super::follower::{Motion, follow};
 use super::watchdog::{DEFAULT_FRAME_PERIOD_US, clamp_timeout_ms, period_for_rate_hz, timeout_us};
 use crate::fap_set::{FAP_COUNT, FapMask, FapValues};
-use crate::message::{SeqOrder, seq_order};
+use crate::message::{SeqOrder, seq_newer, seq_order};
 
 /// Settings of a head that are not per channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,6 +100,8 @@ pub struct Head<const N: usize> {
     last_applied_us: u64,
     frame_period_us: u32,
     watchdog_override_ms: Option<u32>,
+    /// The configuration it was built with: what a new host session returns to.
+    config: HeadConfig,
     counters: Counters,
 }
 
@@ -138,6 +140,7 @@ impl<const N: usize> Head<N> {
             last_applied_us: 0,
             frame_period_us: config.frame_period_us,
             watchdog_override_ms: config.watchdog_timeout_ms.map(clamp_timeout_ms),
+            config,
             counters: Counters::default(),
         })
     }
@@ -217,7 +220,7 @@ impl<const N: usize> Head<N> {
             DeviceCommand::GoNeutral => {
                 if self.mode != Mode::EmergencyStop {
                     self.mode = Mode::Parked;
-                    self.forget_stream();
+                    self.forget_values();
                     self.target_neutral();
                 }
             }
@@ -231,12 +234,12 @@ impl<const N: usize> Head<N> {
             DeviceCommand::Resume => match self.mode {
                 Mode::EmergencyStop => {
                     self.mode = Mode::Following;
-                    self.forget_stream();
+                    self.forget_values();
                     self.last_applied_us = self.clock_us.unwrap_or(now_us);
                 }
                 Mode::Parked => {
                     self.mode = Mode::Idle;
-                    self.forget_stream();
+                    self.forget_values();
                 }
                 Mode::Idle | Mode::Following | Mode::Watchdog => {}
             },
@@ -253,11 +256,20 @@ impl<const N: usize> Head<N> {
     }
 
     /// Forgets the stream's sequence history (on a new host session, `PROTOCOL.md` §9), so
-    /// the next frame is accepted whatever its number. A watchdog trip, "go to neutral" and
-    /// Resume clear it themselves.
+    /// the next frame is accepted whatever its number. A watchdog trip clears it itself;
+    /// "go to neutral" and Resume keep it (a frame older than one already seen is never
+    /// applied after a stop, §13.6).
     pub fn reset_sequence(&mut self) {
         self.seq_ref = None;
         self.seen_ref = None;
+    }
+
+    /// Returns the session-scoped settings to the head's configuration (on a new host
+    /// session, `PROTOCOL.md` §13.7): the frame period and the watchdog timeout a command
+    /// set.
+    pub fn reset_session_settings(&mut self) {
+        self.frame_period_us = self.config.frame_period_us;
+        self.watchdog_override_ms = self.config.watchdog_timeout_ms.map(clamp_timeout_ms);
     }
 
     /// Sets the sender's nominal frame period, µs (used by the watchdog rule unless a
@@ -374,10 +386,12 @@ impl<const N: usize> Head<N> {
         match self.mode {
             Mode::EmergencyStop => {
                 bump(&mut self.counters.ignored_estop);
+                self.follow_order(seq);
                 return Err(ApplyOutcome::EmergencyStopped);
             }
             Mode::Parked => {
                 bump(&mut self.counters.ignored_parked);
+                self.follow_order(seq);
                 return Err(ApplyOutcome::Parked);
             }
             Mode::Idle | Mode::Following | Mode::Watchdog => {}
@@ -408,6 +422,18 @@ impl<const N: usize> Head<N> {
         self.last_applied_us = self.clock_us.unwrap_or(now_us);
         bump(&mut self.counters.frames_applied);
         ApplyOutcome::Applied
+    }
+
+    /// While stopped or parked: a newer number (ignored, not applied) still moves the order
+    /// references, so after Resume nothing older than what was seen applies and the gap
+    /// count does not see the ignored messages as lost (`PROTOCOL.md` §13.6).
+    fn follow_order(&mut self, seq: u16) {
+        if self.seq_ref.is_none_or(|last| seq_newer(seq, last)) {
+            self.seq_ref = Some(seq);
+        }
+        if self.seen_ref.is_none_or(|seen| seq_newer(seq, seen)) {
+            self.seen_ref = Some(seq);
+        }
     }
 
     /// Gap accounting against the newest sequence number seen on the link.
@@ -479,13 +505,17 @@ impl<const N: usize> Head<N> {
         self.target_neutral();
     }
 
-    /// Forgets the held FAP values and the sequence history: after a trip, a park or a
-    /// resume the next stream starts afresh.
+    /// Forgets the held FAP values and the sequence history (a watchdog trip).
     fn forget_stream(&mut self) {
+        self.forget_values();
+        self.reset_sequence();
+    }
+
+    /// Forgets the held FAP values (a park or a resume): the next frame sets afresh what it
+    /// carries; its number must still be newer than the last one seen.
+    fn forget_values(&mut self) {
         self.known = FapMask::empty();
         self.faps = [0; FAP_COUNT];
-        self.seq_ref = None;
-        self.seen_ref = None;
     }
 
     fn target_neutral(&mut self) {

@@ -64,7 +64,10 @@ mod follower;
 mod handled;
 mod head;
 mod info;
+mod outgoing;
 mod playout;
+mod session;
+mod source;
 mod watchdog;
 
 pub use calibration::{
@@ -85,6 +88,8 @@ pub use handled::Handled;
 pub use head::{Channel, Head, HeadConfig, Status};
 pub use info::DeviceInfo;
 pub use playout::{MAX_PLAYOUT_DELAY_US, PlayoutDrop, PlayoutError};
+pub use session::session_newer;
+pub use source::Source;
 pub use watchdog::{
     DEFAULT_FRAME_PERIOD_US, WATCHDOG_FRAME_PERIODS, clamp_timeout_ms, period_for_rate_hz,
     timeout_us,

@@ -55,8 +55,12 @@ pub enum CommandKind {
     /// Freeze every channel at once and hold until Resume (code 2). Has priority over
     /// everything (`PROTOCOL.md` §5.5).
     EmergencyStop,
-    /// Leave the emergency stop or the parked state (code 3).
-    Resume,
+    /// Leave the emergency stop or the parked state (code 3), naming the stop it releases:
+    /// carried out only if `stop_id` is the device's current stop id (`PROTOCOL.md` §13).
+    Resume {
+        /// The `stop_id` of the stop being released (the argument).
+        stop_id: u32,
+    },
     /// Set the frame-silence watchdog timeout (code 4); the device clamps it to 100 ms..=60 s.
     SetWatchdogTimeout {
         /// Requested timeout, milliseconds.
@@ -70,18 +74,18 @@ impl CommandKind {
         match self {
             CommandKind::GoNeutral => 1,
             CommandKind::EmergencyStop => 2,
-            CommandKind::Resume => 3,
+            CommandKind::Resume { .. } => 3,
             CommandKind::SetWatchdogTimeout { .. } => 4,
         }
     }
 
-    /// The kind with code byte `code` and `argument` (taken by SetWatchdogTimeout only),
+    /// The kind with code byte `code` and `argument` (taken by Resume and SetWatchdogTimeout),
     /// `None` for a code this version does not define. The inverse of [`code`](Self::code).
     const fn from_code(code: u8, argument: u32) -> Option<CommandKind> {
         Some(match code {
             1 => CommandKind::GoNeutral,
             2 => CommandKind::EmergencyStop,
-            3 => CommandKind::Resume,
+            3 => CommandKind::Resume { stop_id: argument },
             4 => CommandKind::SetWatchdogTimeout { ms: argument },
             _ => return None,
         })
@@ -95,7 +99,8 @@ impl CommandKind {
     const fn argument(&self) -> u32 {
         match self {
             CommandKind::SetWatchdogTimeout { ms } => *ms,
-            _ => 0,
+            CommandKind::Resume { stop_id } => *stop_id,
+            CommandKind::GoNeutral | CommandKind::EmergencyStop => 0,
         }
     }
 }
@@ -163,6 +168,9 @@ code_enum! {
         WrongSession = 4,
         /// The device requires signed commands and this one was unsigned or wrongly signed.
         Unauthenticated = 5,
+        /// A Resume whose argument is not the device's current `stop_id`: it was sent before
+        /// a newer stop (from anyone) and never releases it (`PROTOCOL.md` §13).
+        WrongStop = 6,
     }
 }
 
@@ -189,11 +197,13 @@ pub struct CommandAck {
     pub session: u32,
     /// The watchdog timeout in force afterwards, ms.
     pub watchdog_timeout_ms: u32,
+    /// The device's stop id afterwards: the one a Resume must name (`PROTOCOL.md` §13).
+    pub stop_id: u32,
 }
 
 impl CommandAck {
     /// Body bytes.
-    pub const BODY_LEN: usize = 14;
+    pub const BODY_LEN: usize = 18;
 
     pub(crate) fn encode_body(&self, out: &mut [u8]) -> Result<usize, Error> {
         if !CommandKind::is_code(self.code) {
@@ -210,6 +220,7 @@ impl CommandAck {
         w.u16(self.command_seq)?;
         w.u32(self.session)?;
         w.u32(self.watchdog_timeout_ms)?;
+        w.u32(self.stop_id)?;
         Ok(w.len())
     }
 
@@ -222,6 +233,7 @@ impl CommandAck {
         let command_seq = r.u16()?;
         let session = r.u32()?;
         let watchdog_timeout_ms = r.u32()?;
+        let stop_id = r.u32()?;
         r.finish()?;
         if !CommandKind::is_code(code) {
             return Err(Error::InvalidField("command_ack.code"));
@@ -240,6 +252,7 @@ impl CommandAck {
             command_seq,
             session,
             watchdog_timeout_ms,
+            stop_id,
         })
     }
 }

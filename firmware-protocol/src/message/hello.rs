@@ -87,11 +87,20 @@ pub struct Hello {
     /// Host: the playout delay it asks for, ms (0 = apply on arrival). Device: the delay in
     /// force.
     pub playout_delay_ms: u16,
+    /// Device: its current stop id, the one a Resume must name (`PROTOCOL.md` §13). Host: 0
+    /// (ignored).
+    pub stop_id: u32,
+    /// Device: its replay floor, the highest signature timestamp it accepted (u48,
+    /// `PROTOCOL.md` §10.4 P4), 0 without signing. Host: 0 (ignored).
+    pub replay_floor: u64,
 }
+
+/// Largest value of [`Hello::replay_floor`] (48 bits).
+pub const MAX_REPLAY_FLOOR: u64 = (1 << 48) - 1;
 
 impl Hello {
     /// Body bytes of a Hello of this version.
-    pub const BODY_LEN: usize = 42;
+    pub const BODY_LEN: usize = 52;
     /// Body bytes whose layout every version keeps.
     pub const FROZEN_LEN: usize = 7 + MASK_LEN;
 
@@ -115,6 +124,8 @@ impl Hello {
         w.u16(self.heartbeat_interval_ms)?;
         w.u16(self.telemetry_interval_ms)?;
         w.u16(self.playout_delay_ms)?;
+        w.u32(self.stop_id)?;
+        w.put(&self.replay_floor.to_le_bytes()[..6])?;
         Ok(w.len())
     }
 
@@ -145,6 +156,11 @@ impl Hello {
             heartbeat_interval_ms: r.u16()?,
             telemetry_interval_ms: r.u16()?,
             playout_delay_ms: r.u16()?,
+            stop_id: r.u32()?,
+            replay_floor: {
+                let b: [u8; 6] = r.take()?;
+                u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], 0, 0])
+            },
         };
         h.validate(from_device)?;
         Ok(h)
@@ -153,6 +169,9 @@ impl Hello {
     fn validate(&self, from_device: bool) -> Result<(), Error> {
         if !from_device && self.session == 0 {
             return Err(Error::InvalidField("hello.session"));
+        }
+        if self.replay_floor > MAX_REPLAY_FLOOR {
+            return Err(Error::InvalidField("hello.replay_floor"));
         }
         if self.min_version == 0 {
             return Err(Error::InvalidField("hello.min_version"));

@@ -29,6 +29,6 @@ pub use header::{
     BROADCAST_HEAD, CRC_LEN, HEADER_LEN, Header, MAX_BODY_LEN, MAX_MESSAGE_LEN,
     MAX_SIGNED_MESSAGE_LEN, MessageType, PROTOCOL_VERSION, Packet, SIGNATURE_LEN, flags,
 };
-pub use hello::{Hello, Identity, capabilities, links};
+pub use hello::{Hello, Identity, MAX_REPLAY_FLOOR, capabilities, links};
 pub use seq::{SeqOrder, seq_newer, seq_order};
 pub use telemetry::{ChannelTargets, MAX_CHANNELS, Telemetry, TelemetryCounters};

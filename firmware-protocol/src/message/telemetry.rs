@@ -118,7 +118,9 @@ wire_counters! {
     /// differences between two reports with `wrapping_sub`. They never saturate or panic.
     ///
     /// Invariant: `frames_received == frames_applied + stale_dropped + duplicates_dropped
-    /// + ignored_estop + ignored_parked` (modulo 2^32). With a playout delay (`PROTOCOL.md`
+    /// + ignored_estop + ignored_parked` (modulo 2^32); `frames_received` counts only
+    /// stream messages for this head that passed authentication and came from the
+    /// session's source. Every rejection is counted once, in one field, by its reason. With a playout delay (`PROTOCOL.md`
     /// §11.2) they count what the core did with the frames the playout buffer released; what
     /// the buffer itself dropped is counted in [`crate::playout::PlayoutCounters`].
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -158,6 +160,20 @@ wire_counters! {
         /// replayed, bad tag). Counted by [`crate::device::Device`]; 0 in a bare
         /// [`Head`](crate::device::Head)'s counters.
         auth_rejected,
+        /// Messages from a source that is not the adopted session's (another UDP address,
+        /// another CAN node), ignored (an emergency stop is carried out and not counted
+        /// here; `PROTOCOL.md` §13.4). Counted by [`crate::device::Device`], like the rest.
+        foreign_source,
+        /// Host Hellos refused as older than the adopted session (answered, not adopted).
+        stale_hellos,
+        /// Commands refused with WrongSession (another session than the adopted one).
+        wrong_session,
+        /// Commands refused as Stale (older than the last command of the session).
+        stale_commands,
+        /// Resumes refused with WrongStop (not naming the current stop).
+        wrong_stop,
+        /// Commands refused as NotPermitted (go to neutral during an emergency stop).
+        not_permitted,
     }
 }
 
@@ -170,6 +186,8 @@ pub struct Telemetry {
     pub mode: u8,
     /// Sequence number of the last applied stream message, `None` if none was applied yet.
     pub last_applied_seq: Option<u16>,
+    /// The device's current stop id, the one a Resume must name (`PROTOCOL.md` §13).
+    pub stop_id: u32,
     /// The counters.
     pub counters: TelemetryCounters,
     /// The device's total number of channels (pages cover `0..channel_count`).
@@ -182,7 +200,7 @@ pub struct Telemetry {
 
 impl Telemetry {
     /// Body bytes before the positions.
-    pub const FIXED_LEN: usize = 4 + 4 * TelemetryCounters::COUNT + 3;
+    pub const FIXED_LEN: usize = 8 + 4 * TelemetryCounters::COUNT + 3;
 
     pub(crate) fn body_len(&self) -> usize {
         Self::FIXED_LEN + 4 * self.positions.len()
@@ -206,6 +224,7 @@ impl Telemetry {
         w.u8(self.mode)?;
         w.u8(u8::from(self.last_applied_seq.is_some()))?;
         w.u16(self.last_applied_seq.unwrap_or(0))?;
+        w.u32(self.stop_id)?;
         self.counters.write(&mut w)?;
         w.u8(self.channel_count)?;
         w.u8(self.first_channel)?;
@@ -221,6 +240,7 @@ impl Telemetry {
         let mode = r.u8()?;
         let status = r.u8()?;
         let seq = r.u16()?;
+        let stop_id = r.u32()?;
         let counters = TelemetryCounters::read(&mut r)?;
         let channel_count = r.u8()?;
         let first_channel = r.u8()?;
@@ -243,6 +263,7 @@ impl Telemetry {
         Ok(Telemetry {
             mode,
             last_applied_seq: (status == 1).then_some(seq),
+            stop_id,
             counters,
             channel_count,
             first_channel,

@@ -14,7 +14,9 @@ use super::{device, frame, hello};
 
 fn ack(h: Handled) -> CommandAck {
     match h {
-        Handled::Command { ack, answer: true } => ack,
+        Handled::Command {
+            ack, answer: true, ..
+        } => ack,
         other => panic!("not an acknowledged command: {other:?}"),
     }
 }
@@ -42,12 +44,12 @@ fn every_command_is_acknowledged_with_its_result() {
     assert_eq!(a.result, AckResult::Duplicate);
     assert!(a.result.is_done());
     // An older one is stale and never carried out.
-    let a = ack(d.handle(&command(CommandKind::Resume, 9, S), 3_000));
+    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 9, S), 3_000));
     assert_eq!((a.result, a.mode), (AckResult::Stale, Mode::Parked.as_u8()));
     // Another session's command is refused.
-    let a = ack(d.handle(&command(CommandKind::Resume, 11, S + 1), 4_000));
+    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 11, S + 1), 4_000));
     assert_eq!(a.result, AckResult::WrongSession);
-    let a = ack(d.handle(&command(CommandKind::Resume, 11, S), 5_000));
+    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 11, S), 5_000));
     assert_eq!(
         (a.result, a.mode),
         (AckResult::Accepted, Mode::Idle.as_u8())
@@ -72,12 +74,12 @@ fn an_old_resume_never_releases_a_newer_emergency_stop() {
     // The host sent Resume (5), then E-stop (6); Resume arrives late, and again as a retry.
     ack(d.handle(&command(CommandKind::EmergencyStop, 6, S), 2_000));
     for t in [3_000, 4_000] {
-        let a = ack(d.handle(&command(CommandKind::Resume, 5, S), t));
+        let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 5, S), t));
         assert_eq!(a.result, AckResult::Stale);
         assert_eq!(d.head().mode(), Mode::EmergencyStop);
     }
     // A Resume of an earlier session (a host that restarted) neither.
-    let a = ack(d.handle(&command(CommandKind::Resume, 7, S - 1), 5_000));
+    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 7, S - 1), 5_000));
     assert_eq!(a.result, AckResult::WrongSession);
     // A new host session does not release it either.
     assert!(matches!(
@@ -93,7 +95,7 @@ fn an_old_resume_never_releases_a_newer_emergency_stop() {
         Handled::Frame(ApplyOutcome::EmergencyStopped)
     );
     // Only a Resume of the adopted session does.
-    let a = ack(d.handle(&command(CommandKind::Resume, 0, S + 7), 8_000));
+    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 0, S + 7), 8_000));
     assert_eq!(
         (a.result, a.mode),
         (AckResult::Accepted, Mode::Following.as_u8())
@@ -141,7 +143,7 @@ fn a_restarted_host_is_not_locked_out_by_its_old_numbers() {
             reply: Some(_)
         }
     ));
-    let a = ack(d.handle(&command(CommandKind::Resume, 0, S + 1), 7_000));
+    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 0, S + 1), 7_000));
     assert_eq!(a.result, AckResult::Duplicate);
 }
 
@@ -150,7 +152,7 @@ fn without_a_hello_commands_of_session_zero_are_taken() {
     let mut d = device();
     let a = ack(d.handle(&command(CommandKind::GoNeutral, 0, 0), 1_000));
     assert_eq!(a.result, AckResult::Accepted);
-    let a = ack(d.handle(&command(CommandKind::Resume, 1, S), 2_000));
+    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 1, S), 2_000));
     assert_eq!(a.result, AckResult::WrongSession);
 }
 
@@ -158,7 +160,7 @@ fn kind() -> impl Strategy<Value = CommandKind> {
     prop_oneof![
         Just(CommandKind::GoNeutral),
         Just(CommandKind::EmergencyStop),
-        Just(CommandKind::Resume),
+        Just(CommandKind::Resume { stop_id: 0 }),
         (0u32..2000).prop_map(|ms| CommandKind::SetWatchdogTimeout { ms }),
     ]
 }
@@ -183,7 +185,11 @@ proptest! {
         for (step, (pick, old_session)) in order.iter().enumerate() {
             let i = pick.index(sent.len());
             let seq = base.wrapping_add(i as u16);
-            let k = sent[i];
+            // A Resume names the stop in force when it arrives (the best a sender can do).
+            let k = match sent[i] {
+                CommandKind::Resume { .. } => CommandKind::Resume { stop_id: d.stop_id() },
+                k => k,
+            };
             let session = if *old_session && step % 3 == 0 { S - 1 } else { S };
             let mode_before = d.head().mode();
             let a = ack(d.handle(&command(k, seq, session), 1_000 * step as u64 + 1_000));
@@ -204,12 +210,15 @@ proptest! {
                 continue;
             }
             if !newer {
-                prop_assert!(matches!(a.result, AckResult::Stale | AckResult::Duplicate));
+                prop_assert!(matches!(
+                    a.result,
+                    AckResult::Stale | AckResult::Duplicate | AckResult::NotPermitted
+                ));
                 prop_assert_eq!(d.head().mode(), mode_before, "a stale command changed the mode");
                 continue;
             }
             last_done = Some(seq);
-            if k == CommandKind::Resume && mode_before == Mode::EmergencyStop {
+            if matches!(k, CommandKind::Resume { .. }) && mode_before == Mode::EmergencyStop {
                 // (A stale or other-session stop stops too, but records no order; a newer
                 // Resume releases it, which is what the host, who sent both, meant.)
                 if let Some(stop) = newest_stop {

@@ -11,15 +11,17 @@ use fapstream_protocol::samples;
 use super::{ID, device, device_with, frame, hello};
 
 #[test]
-fn command_kinds_map_both_ways() {
-    for c in [
-        CommandKind::GoNeutral,
-        CommandKind::EmergencyStop,
-        CommandKind::Resume,
-        CommandKind::SetWatchdogTimeout { ms: 250 },
+fn command_kinds_map_to_device_commands() {
+    for (c, d) in [
+        (CommandKind::GoNeutral, DeviceCommand::GoNeutral),
+        (CommandKind::EmergencyStop, DeviceCommand::EmergencyStop),
+        (CommandKind::Resume { stop_id: 7 }, DeviceCommand::Resume),
+        (
+            CommandKind::SetWatchdogTimeout { ms: 250 },
+            DeviceCommand::SetWatchdogTimeout { ms: 250 },
+        ),
     ] {
-        let d: DeviceCommand = c.into();
-        assert_eq!(CommandKind::from(d), c);
+        assert_eq!(DeviceCommand::from(c), d);
     }
 }
 
@@ -45,7 +47,10 @@ fn frames_commands_and_telemetry() {
     d.handle(&frame(None, true, 12), 4_000);
     assert_eq!(d.head().held_fap(3), Some(0));
     let stop = samples::command(CommandKind::EmergencyStop, 0);
-    let Handled::Command { ack, answer: true } = d.handle(&stop, 5_000) else {
+    let Handled::Command {
+        ack, answer: true, ..
+    } = d.handle(&stop, 5_000)
+    else {
         panic!("a command is acknowledged");
     };
     assert_eq!(ack.mode, Mode::EmergencyStop.as_u8());

@@ -435,9 +435,19 @@ fn emergency_stop_holds_until_resumed() {
     assert_eq!(h.command(DeviceCommand::Resume, t), Mode::Following);
     h.tick(t + 50 * MS);
     assert_eq!(h.positions().collect::<Vec<_>>(), frozen);
-    // ... follows the next frame (any sequence number) ...
+    // ... never applies a frame older than one it saw, even one it ignored during the stop
+    // (PROTOCOL.md §13.6) ...
     assert_eq!(
-        h.apply(0, 0, &frame(&[(3, 400)]), t + 60 * MS),
+        h.apply(21, 0, &frame(&[(3, 400)]), t + 55 * MS),
+        ApplyOutcome::Duplicate
+    );
+    assert_eq!(
+        h.apply(1, 0, &frame(&[(3, 400)]), t + 55 * MS),
+        ApplyOutcome::Stale
+    );
+    // ... and follows the next newer frame ...
+    assert_eq!(
+        h.apply(22, 0, &frame(&[(3, 400)]), t + 60 * MS),
         ApplyOutcome::Applied
     );
     assert_eq!(targets(&h), vec![1400.0, 1500.0, 0.0]);
@@ -467,8 +477,15 @@ fn go_neutral_parks_until_resumed() {
     assert_eq!(h.command(DeviceCommand::Resume, t), Mode::Idle);
     h.tick(t + 1000 * MS);
     assert_eq!(h.counters().watchdog_trips, 0, "idle has no watchdog");
+    // A frame older than the last one seen (applied or ignored) is never applied after the
+    // park (PROTOCOL.md §13.6); the next newer one is.
     assert_eq!(
         h.apply(5, 0, &frame(&[(31, 10)]), t + 1000 * MS),
+        ApplyOutcome::Stale
+    );
+    assert_eq!(h.mode(), Mode::Idle);
+    assert_eq!(
+        h.apply(300, 0, &frame(&[(31, 10)]), t + 1000 * MS),
         ApplyOutcome::Applied
     );
     assert_eq!(h.mode(), Mode::Following);

@@ -384,11 +384,11 @@ fn emergency_stop_resume_and_a_new_session_clear_the_buffer() {
         Handled::Frame(ApplyOutcome::EmergencyStopped)
     );
     assert_eq!(d.head().counters().ignored_estop, 1);
-    let resume = samples::command(CommandKind::Resume, 2);
+    let resume = samples::command(CommandKind::Resume { stop_id: d.stop_id() }, 2);
     d.handle(&resume, now + 3_000);
     assert_eq!(d.head().mode(), Mode::Following);
-    // A lower number than before the stop is taken: Resume cleared the history.
-    held(d.handle(&timed(1, 2, now + 3_000), now + 3_000));
+    // Resume keeps the stream's order (PROTOCOL.md §13.6): the next newer number is held.
+    held(d.handle(&timed(1, 5, now + 3_000), now + 3_000));
     // A Hello of the same session (a retry) clears nothing.
     d.handle(&hello(S), now + 4_000);
     assert_eq!(d.playout_held(), 1);

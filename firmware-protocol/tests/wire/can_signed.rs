@@ -103,7 +103,12 @@ fn the_largest_signed_message_fits_a_transfer() {
 /// still reassembles, and only the verifier catches it.
 #[test]
 fn a_tag_altered_on_the_bus_reassembles_and_fails_verification() {
-    let m = samples::command(fapstream_protocol::message::CommandKind::Resume, 4);
+    let m = samples::command(
+        fapstream_protocol::message::CommandKind::Resume {
+            stop_id: samples::STOP_ID,
+        },
+        4,
+    );
     let bytes = signed(&m, T0);
     for kind in [CanKind::Classic, CanKind::Fd] {
         let mut fs = frames(&bytes, 0, kind);

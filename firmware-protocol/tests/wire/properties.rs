@@ -86,7 +86,7 @@ fn arb_message() -> impl Strategy<Value = Message> {
             let kind = match c {
                 0 => CommandKind::GoNeutral,
                 1 => CommandKind::EmergencyStop,
-                2 => CommandKind::Resume,
+                2 => CommandKind::Resume { stop_id: ms },
                 _ => CommandKind::SetWatchdogTimeout { ms },
             };
             Body::Command(Command::new(kind, session))

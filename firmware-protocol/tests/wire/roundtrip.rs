@@ -130,7 +130,7 @@ fn typed_errors() {
         Err(Error::InvalidField("flags.from_device"))
     );
     // Key-frame flag on a command.
-    let cmd = encode(&samples::command(CommandKind::Resume, 1));
+    let cmd = encode(&samples::command(CommandKind::Resume { stop_id: 1 }, 1));
     let mut kf = cmd.clone();
     kf[2] |= 0x01;
     reseal(&mut kf);
@@ -167,6 +167,7 @@ fn encode_errors() {
     let mut t = Telemetry {
         mode: 0,
         last_applied_seq: None,
+        stop_id: 1,
         counters: TelemetryCounters::default(),
         channel_count: 1,
         first_channel: 0,
