@@ -25,7 +25,12 @@ fn encoded(m: &Message) -> ([u8; MAX_SIGNED_MESSAGE_LEN], usize) {
 fn messages() -> [(&'static str, Message); 2] {
     let full = samples::fap_message(samples::full_frame(), true, 4242);
     let mut command = full.clone();
-    command.body = Body::Command(Command::new(CommandKind::Resume { stop_id: samples::STOP_ID }, samples::SESSION));
+    command.body = Body::Command(Command::new(
+        CommandKind::Resume {
+            stop_id: samples::STOP_ID,
+        },
+        samples::SESSION,
+    ));
     [("full frame 135 B", full), ("command 17 B", command)]
 }
 

@@ -262,7 +262,10 @@ pub fn messages() -> [(&'static str, Message); 16] {
             "command_emergency_stop",
             command(CommandKind::EmergencyStop, 1),
         ),
-        ("command_resume", command(CommandKind::Resume { stop_id: STOP_ID }, 2)),
+        (
+            "command_resume",
+            command(CommandKind::Resume { stop_id: STOP_ID }, 2),
+        ),
         (
             "command_set_watchdog",
             command(CommandKind::SetWatchdogTimeout { ms: 250 }, 3),

@@ -4,8 +4,7 @@
 use heapless::Vec;
 
 use super::dispatch::{
-    DEVICE_TYPES, Device, TIME_SYNC_FAST_INTERVAL_US, TIME_SYNC_FAST_SAMPLES,
-    TIME_SYNC_INTERVAL_US,
+    DEVICE_TYPES, Device, TIME_SYNC_FAST_INTERVAL_US, TIME_SYNC_FAST_SAMPLES, TIME_SYNC_INTERVAL_US,
 };
 use crate::fap_set::FapMask;
 use crate::message::{

@@ -71,7 +71,9 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// if newer than the last command; a Resume only if it names the current stop.
     pub(super) fn command(&mut self, seq: u16, c: &Command, ours: bool, now_us: u64) -> CommandAck {
         let in_session = ours && c.session == self.session;
-        let order = self.last_command.map(|last| (seq_order(seq, last.seq), last.result));
+        let order = self
+            .last_command
+            .map(|last| (seq_order(seq, last.seq), last.result));
         if c.kind == CommandKind::EmergencyStop {
             self.stop(DeviceCommand::EmergencyStop, now_us);
             if in_session && matches!(order, None | Some((SeqOrder::Newer { .. }, _))) {

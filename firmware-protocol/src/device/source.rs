@@ -30,7 +30,9 @@ impl Source {
     /// A UDP peer with an IPv4 address.
     pub const fn udp_v4(ip: [u8; 4], port: u16) -> Source {
         Source::Udp {
-            ip: [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff, ip[0], ip[1], ip[2], ip[3]],
+            ip: [
+                0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff, ip[0], ip[1], ip[2], ip[3],
+            ],
             port,
         }
     }

@@ -25,7 +25,10 @@ fn encoded(body: Body, seq: u16) -> ([u8; MAX_SIGNED_MESSAGE_LEN], usize) {
 }
 
 fn resume(seq: u16) -> ([u8; MAX_SIGNED_MESSAGE_LEN], usize) {
-    encoded(Body::Command(Command::new(CommandKind::Resume { stop_id: 1 }, 1)), seq)
+    encoded(
+        Body::Command(Command::new(CommandKind::Resume { stop_id: 1 }, 1)),
+        seq,
+    )
 }
 
 fn signed_resume(key: &SigningKey, seq: u16, ts: u64) -> ([u8; MAX_SIGNED_MESSAGE_LEN], usize) {

@@ -44,12 +44,39 @@ fn every_command_is_acknowledged_with_its_result() {
     assert_eq!(a.result, AckResult::Duplicate);
     assert!(a.result.is_done());
     // An older one is stale and never carried out.
-    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 9, S), 3_000));
+    let a = ack(d.handle(
+        &command(
+            CommandKind::Resume {
+                stop_id: d.stop_id(),
+            },
+            9,
+            S,
+        ),
+        3_000,
+    ));
     assert_eq!((a.result, a.mode), (AckResult::Stale, Mode::Parked.as_u8()));
     // Another session's command is refused.
-    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 11, S + 1), 4_000));
+    let a = ack(d.handle(
+        &command(
+            CommandKind::Resume {
+                stop_id: d.stop_id(),
+            },
+            11,
+            S + 1,
+        ),
+        4_000,
+    ));
     assert_eq!(a.result, AckResult::WrongSession);
-    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 11, S), 5_000));
+    let a = ack(d.handle(
+        &command(
+            CommandKind::Resume {
+                stop_id: d.stop_id(),
+            },
+            11,
+            S,
+        ),
+        5_000,
+    ));
     assert_eq!(
         (a.result, a.mode),
         (AckResult::Accepted, Mode::Idle.as_u8())
@@ -74,12 +101,30 @@ fn an_old_resume_never_releases_a_newer_emergency_stop() {
     // The host sent Resume (5), then E-stop (6); Resume arrives late, and again as a retry.
     ack(d.handle(&command(CommandKind::EmergencyStop, 6, S), 2_000));
     for t in [3_000, 4_000] {
-        let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 5, S), t));
+        let a = ack(d.handle(
+            &command(
+                CommandKind::Resume {
+                    stop_id: d.stop_id(),
+                },
+                5,
+                S,
+            ),
+            t,
+        ));
         assert_eq!(a.result, AckResult::Stale);
         assert_eq!(d.head().mode(), Mode::EmergencyStop);
     }
     // A Resume of an earlier session (a host that restarted) neither.
-    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 7, S - 1), 5_000));
+    let a = ack(d.handle(
+        &command(
+            CommandKind::Resume {
+                stop_id: d.stop_id(),
+            },
+            7,
+            S - 1,
+        ),
+        5_000,
+    ));
     assert_eq!(a.result, AckResult::WrongSession);
     // A new host session does not release it either.
     assert!(matches!(
@@ -95,7 +140,16 @@ fn an_old_resume_never_releases_a_newer_emergency_stop() {
         Handled::Frame(ApplyOutcome::EmergencyStopped)
     );
     // Only a Resume of the adopted session does.
-    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 0, S + 7), 8_000));
+    let a = ack(d.handle(
+        &command(
+            CommandKind::Resume {
+                stop_id: d.stop_id(),
+            },
+            0,
+            S + 7,
+        ),
+        8_000,
+    ));
     assert_eq!(
         (a.result, a.mode),
         (AckResult::Accepted, Mode::Following.as_u8())
@@ -143,7 +197,16 @@ fn a_restarted_host_is_not_locked_out_by_its_old_numbers() {
             reply: Some(_)
         }
     ));
-    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 0, S + 1), 7_000));
+    let a = ack(d.handle(
+        &command(
+            CommandKind::Resume {
+                stop_id: d.stop_id(),
+            },
+            0,
+            S + 1,
+        ),
+        7_000,
+    ));
     assert_eq!(a.result, AckResult::Duplicate);
 }
 
@@ -152,7 +215,16 @@ fn without_a_hello_commands_of_session_zero_are_taken() {
     let mut d = device();
     let a = ack(d.handle(&command(CommandKind::GoNeutral, 0, 0), 1_000));
     assert_eq!(a.result, AckResult::Accepted);
-    let a = ack(d.handle(&command(CommandKind::Resume { stop_id: d.stop_id() }, 1, S), 2_000));
+    let a = ack(d.handle(
+        &command(
+            CommandKind::Resume {
+                stop_id: d.stop_id(),
+            },
+            1,
+            S,
+        ),
+        2_000,
+    ));
     assert_eq!(a.result, AckResult::WrongSession);
 }
 

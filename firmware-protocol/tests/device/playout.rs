@@ -384,7 +384,12 @@ fn emergency_stop_resume_and_a_new_session_clear_the_buffer() {
         Handled::Frame(ApplyOutcome::EmergencyStopped)
     );
     assert_eq!(d.head().counters().ignored_estop, 1);
-    let resume = samples::command(CommandKind::Resume { stop_id: d.stop_id() }, 2);
+    let resume = samples::command(
+        CommandKind::Resume {
+            stop_id: d.stop_id(),
+        },
+        2,
+    );
     d.handle(&resume, now + 3_000);
     assert_eq!(d.head().mode(), Mode::Following);
     // Resume keeps the stream's order (PROTOCOL.md §13.6): the next newer number is held.

@@ -51,7 +51,12 @@ fn a_keyed_device_takes_only_signed_commands_and_frames() {
     };
     assert_eq!(ack.result, AckResult::Accepted);
     // An unsigned Resume (anyone on the link) is refused, answered and counted.
-    let resume = samples::command(CommandKind::Resume { stop_id: d.stop_id() }, 2);
+    let resume = samples::command(
+        CommandKind::Resume {
+            stop_id: d.stop_id(),
+        },
+        2,
+    );
     let Ok(Handled::Command { ack, .. }) = d.receive(&bytes(&resume), 3_000) else {
         panic!("acknowledged");
     };
