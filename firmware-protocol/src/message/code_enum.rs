@@ -92,10 +92,11 @@ mod tests {
     #[test]
     fn code_tables_decode_exactly_their_codes() {
         check_table!(MessageType, 9);
-        check_table!(AckResult, 6);
+        check_table!(AckResult, 7);
         check_table!(Mode, 5);
         assert_eq!(MessageType::from_u8(0x21), Some(MessageType::CommandAck));
         assert_eq!(AckResult::from_u8(5), Some(AckResult::Unauthenticated));
+        assert_eq!(AckResult::from_u8(6), Some(AckResult::WrongStop));
         assert_eq!(Mode::from_u8(4), Some(Mode::EmergencyStop));
     }
 }

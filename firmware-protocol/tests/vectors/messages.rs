@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 
 use fapstream_protocol::can::Reassembler;
 use fapstream_protocol::can::{CanKind, Segmenter, default_priority};
-use fapstream_protocol::message::{Body, Message};
+use fapstream_protocol::message::{Body, Hello, Message, Telemetry};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 use fapstream_protocol::serial::{SerialReceiver, cobs};
 use fapstream_protocol::{Error, samples};
@@ -263,7 +263,8 @@ fn negatives() -> Vec<(&'static str, Vec<u8>, Error)> {
     let mut b = resume.clone();
     b[12] = 9;
     add("command_code", b, true, Error::InvalidField("command.code"));
-    let mut b = resume.clone();
+    // An argument on a command that takes none (Resume's names the stop, §13.2).
+    let mut b = get("command_emergency_stop");
     b[17] = 1;
     add(
         "command_argument",
@@ -286,7 +287,7 @@ fn negatives() -> Vec<(&'static str, Vec<u8>, Error)> {
     let mut b = get("hello_device");
     let end = b.len() - 4;
     b.splice(end..end, [0xAA, 0xBB]);
-    b[10..12].copy_from_slice(&44u16.to_le_bytes());
+    b[10..12].copy_from_slice(&(Hello::BODY_LEN as u16 + 2).to_le_bytes());
     add("hello_v1_too_long", b, true, Error::BadLength);
     let mut b = frame.clone();
     b[12 + 8] |= 0x10;
@@ -315,7 +316,7 @@ fn negatives() -> Vec<(&'static str, Vec<u8>, Error)> {
         Error::InvalidField("channel_targets.count"),
     );
     let mut b = get("telemetry");
-    b[12 + 52] = 3;
+    b[12 + Telemetry::FIXED_LEN - 3] = 3;
     add(
         "telemetry_page_beyond_channels",
         b,
