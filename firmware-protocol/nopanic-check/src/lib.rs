@@ -177,8 +177,10 @@ pub extern "C" fn dev_playout(data: *const u8, len: usize, delay_us: u32, now: u
         return 0;
     }
     let mut sent = 0;
-    if let Ok(handled) = dev.receive(bytes, now) {
-        sent += u32::from(handled.reply().is_some());
+    // A CAN node id as the source: the session binding's comparisons are linked in too.
+    let source = fapstream_protocol::device::Source::CanNode(now as u8);
+    if let Ok(handled) = dev.receive_from(bytes, source, now) {
+        sent += u32::from(handled.reply().is_some()) + u32::from(handled.moves_reply());
     }
     while dev.poll(now).is_some() {
         sent += 1;
