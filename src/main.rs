@@ -47,6 +47,9 @@ enum Command {
     Stream(cli::stream::Args),
     /// Relays a recorded .fap or .fba file to sinks at its frame rate.
     Play(cli::play::Args),
+    /// Tells a running `stream --control ADDR` to stop (estop, neutral), resume, report
+    /// its status or end.
+    Control(cli::control::Args),
     /// Lists the serial ports and CAN interfaces a link address can name.
     Ports(cli::ports::Args),
     /// Creates a signing key file for `?keyfile=` links and `sim --listen --keyfile`.
@@ -108,6 +111,7 @@ fn main() -> std::process::ExitCode {
         Command::Fap(c) => cli::fap::run(c),
         Command::Stream(a) => cli::stream::run(a),
         Command::Play(a) => cli::play::run(a),
+        Command::Control(a) => cli::control::run(a),
         Command::Ports(a) => cli::ports::run(a),
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),

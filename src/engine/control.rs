@@ -1,12 +1,17 @@
-//! Live control: the [`Controller`] handle (play, enqueue, neutral, set, stop, status) and
-//! how a performing pipeline is started ([`Pipeline::perform`]).
+//! Live control: the [`Controller`] handle (play, enqueue, neutral, set, stop, status, the
+//! operator's stop) and how a performing pipeline is started ([`Pipeline::perform`]).
 //!
 //! Everything that allocates or folds a style happens here, on the caller's thread: a clip is
 //! checked and prepared ([`Repertoire::clip`]), a style change folded into a new
 //! [`Stage`](super::Stage), and only then the finished value is handed to the clock thread
 //! through a bounded channel with `try_send`. A full channel is an error ([`ControlError::Busy`]),
 //! never a wait, and a refused command changes nothing (the repertoire's style is adopted only
-//! once the clock has the new stage queued).
+//! once the clock has the new stage queued). A controller made by
+//! [`Controller::with_own_queue`] has a queue of its own ([`CLIENT_QUEUE_DEPTH`] commands,
+//! taken one per tick), so that another client's flood cannot delay it.
+//!
+//! The operator's stop ([`Controller::operator`], [`OperatorCommand`]) bypasses every queue;
+//! see [`super::operator`].
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -15,10 +20,12 @@ use std::time::Duration;
 use crossbeam_channel::{Sender, TrySendError};
 
 use super::clip::ClipSpec;
+use super::lanes::{CLIENT_QUEUE_DEPTH, CLIENT_QUEUES, OperatorState};
+use super::operator::{OperatorCommand, OperatorReport, Pending, SinkOutcome, await_answers};
 use super::performer::{
     Performer, PerformerCommand, PerformerError, PerformerState, Repertoire, StyleChange,
 };
-use super::pipeline::{EngineCommand, EngineConfig, EngineError, Pipeline, Shared};
+use super::pipeline::{COMMAND_QUEUE, EngineCommand, EngineConfig, EngineError, Pipeline, Shared};
 use super::stats::{EngineStatus, PerformerStatus};
 use crate::model::Style;
 use crate::sink::{DeviceCommand, SinkError, SinkRegistry};
@@ -32,9 +39,16 @@ pub enum ControlError {
     /// The command itself is malformed.
     #[error("{0}")]
     Invalid(String),
-    /// The clock's command queue is full; try again.
-    #[error("the engine is busy (command queue full); try again")]
-    Busy,
+    /// This controller's command queue is full (the clock takes its commands one per tick);
+    /// try again.
+    #[error("busy: {0} commands already wait for the clock in this queue; try again")]
+    Busy(usize),
+    /// Every client queue of the pipeline is taken.
+    #[error("busy: all {CLIENT_QUEUES} client command queues are taken")]
+    NoQueue,
+    /// The operator's stop holds: plays are refused until a resume.
+    #[error("refused: the operator's {0} holds (send resume first)")]
+    Latched(&'static str),
     /// The stream has ended.
     #[error("the stream has ended")]
     Stopped,
@@ -42,9 +56,51 @@ pub enum ControlError {
 
 struct Inner {
     repertoire: Mutex<Repertoire>,
-    commands: Sender<EngineCommand>,
     shared: Arc<Shared>,
     state: Arc<PerformerState>,
+    /// Serialises operator commands (their latch, device commands and lane raise).
+    operator: Mutex<()>,
+}
+
+/// Where a controller's commands wait for the clock.
+enum Queue {
+    /// The pipeline's own channel ([`COMMAND_QUEUE`] commands, up to 8 taken per tick).
+    Pipeline(Sender<EngineCommand>),
+    /// A client queue of its own, emptied (after draining) when the last clone is dropped.
+    Client {
+        index: usize,
+        tx: Sender<EngineCommand>,
+        shared: Arc<Shared>,
+    },
+}
+
+impl Queue {
+    fn sender(&self) -> &Sender<EngineCommand> {
+        match self {
+            Queue::Pipeline(tx) | Queue::Client { tx, .. } => tx,
+        }
+    }
+
+    fn depth(&self) -> usize {
+        match self {
+            Queue::Pipeline(_) => COMMAND_QUEUE,
+            Queue::Client { .. } => CLIENT_QUEUE_DEPTH,
+        }
+    }
+}
+
+impl Drop for Queue {
+    fn drop(&mut self) {
+        if let Queue::Client { index, tx, shared } = self {
+            let runs = || {
+                shared
+                    .clock
+                    .running
+                    .load(std::sync::atomic::Ordering::Relaxed)
+            };
+            shared.clients.close(*index, tx, &runs);
+        }
+    }
 }
 
 /// A cloneable handle on a performing pipeline: what a program (or the control port) uses to
@@ -52,6 +108,7 @@ struct Inner {
 #[derive(Clone)]
 pub struct Controller {
     inner: Arc<Inner>,
+    queue: Arc<Queue>,
 }
 
 impl std::fmt::Debug for Controller {
@@ -62,6 +119,15 @@ impl std::fmt::Debug for Controller {
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The stop that refuses plays in `state`, if any.
+fn latched_name(state: OperatorState) -> Option<&'static str> {
+    match state {
+        OperatorState::Running => None,
+        OperatorState::Stopped => Some("emergency stop"),
+        OperatorState::Neutral => Some("neutral stop"),
+    }
 }
 
 /// Default fade of [`Controller::neutral`] and [`Controller::set`].
@@ -107,28 +173,127 @@ impl Controller {
         Controller {
             inner: Arc::new(Inner {
                 repertoire: Mutex::new(repertoire),
-                commands: pipeline.command_sender(),
                 shared: pipeline.shared(),
                 state,
+                operator: Mutex::new(()),
             }),
+            queue: Arc::new(Queue::Pipeline(pipeline.command_sender())),
         }
     }
 
-    fn send(&self, cmd: PerformerCommand) -> Result<(), ControlError> {
-        if !self
-            .inner
+    /// A controller of the same pipeline with a command queue of its own
+    /// ([`CLIENT_QUEUE_DEPTH`] commands; the clock takes one command from each client queue
+    /// per tick), so that no other controller's commands delay its own by more than a tick.
+    /// The control port gives one to each client. When its last clone is dropped, what it
+    /// queued is given up to a second to reach the clock, then the queue is freed.
+    pub fn with_own_queue(&self) -> Result<Controller, ControlError> {
+        let shared = self.inner.shared.clone();
+        let (index, tx) = shared.clients.open().ok_or(ControlError::NoQueue)?;
+        Ok(Controller {
+            inner: self.inner.clone(),
+            queue: Arc::new(Queue::Client { index, tx, shared }),
+        })
+    }
+
+    fn running(&self) -> bool {
+        self.inner
             .shared
             .clock
             .running
             .load(std::sync::atomic::Ordering::Relaxed)
-        {
+    }
+
+    fn send(&self, cmd: PerformerCommand) -> Result<(), ControlError> {
+        if !self.running() {
             return Err(ControlError::Stopped);
         }
-        match self.inner.commands.try_send(EngineCommand::Source(cmd)) {
+        let plays = matches!(
+            cmd,
+            PerformerCommand::Play(_) | PerformerCommand::Enqueue(_) | PerformerCommand::Neutral(_)
+        );
+        if plays && let Some(stop) = latched_name(self.inner.shared.operator.state()) {
+            return Err(ControlError::Latched(stop));
+        }
+        match self.queue.sender().try_send(EngineCommand::Source(cmd)) {
             Ok(()) => Ok(()),
-            Err(TrySendError::Full(_)) => Err(ControlError::Busy),
+            Err(TrySendError::Full(_)) => Err(ControlError::Busy(self.queue.depth())),
             Err(TrySendError::Disconnected(_)) => Err(ControlError::Stopped),
         }
+    }
+
+    /// Carries out an operator command ahead of everything queued, and reports what each
+    /// sink did, waiting up to `wait` for the devices' answers (0: report at once; a sink
+    /// whose device has not answered yet is reported in flight, and its link keeps
+    /// retrying).
+    ///
+    /// In order, under a lock that keeps operator commands in order: the stop is latched
+    /// (from here [`Controller::play`], [`Controller::enqueue`] and [`Controller::neutral`]
+    /// are refused with [`ControlError::Latched`] until a resume), the device command goes
+    /// to every sink that takes device commands (sent ahead of its queued frames), and the
+    /// performer is told through the clock's operator lane, which the clock reads before any
+    /// queued command at its next tick (see [`OperatorCommand`] for what each does to the
+    /// performer). Plays queued before the stop that reach the performer while it holds are
+    /// dropped and counted ([`PerformerStatus::dropped_while_stopped`]).
+    pub fn operator(
+        &self,
+        command: OperatorCommand,
+        wait: Duration,
+    ) -> Result<OperatorReport, ControlError> {
+        if !self.running() {
+            return Err(ControlError::Stopped);
+        }
+        let device = command.device_command();
+        let pending = {
+            let _order = lock(&self.inner.operator);
+            let (state, fade) = command.lane_state();
+            if state == OperatorState::Running {
+                // A resume reaches the devices first, the performer after.
+                let pending = self.dispatch(device);
+                self.inner.shared.operator.raise(state, fade);
+                pending
+            } else {
+                self.inner.shared.operator.raise(state, fade);
+                self.dispatch(device)
+            }
+        };
+        Ok(await_answers(device, pending, wait, |address| {
+            self.inner.shared.sink_handles(|handles| {
+                handles
+                    .iter()
+                    .find(|h| h.address() == address)
+                    .and_then(|h| h.device())
+                    .and_then(|d| d.last_ack)
+            })
+        }))
+    }
+
+    /// Hands `command` to every running sink that takes device commands.
+    fn dispatch(&self, command: DeviceCommand) -> Vec<Pending> {
+        self.inner.shared.sink_handles(|handles| {
+            handles
+                .iter()
+                .map(|h| {
+                    let address = h.address().to_string();
+                    let previous = h.device().and_then(|d| d.last_ack);
+                    let outcome = if !h.supports_commands() {
+                        SinkOutcome::NoDeviceCommands
+                    } else {
+                        match h.command(command) {
+                            Ok(()) => SinkOutcome::InFlight,
+                            Err(e) => SinkOutcome::NotSent {
+                                error: e.to_string(),
+                            },
+                        }
+                    };
+                    Pending {
+                        address,
+                        sent_at: std::time::Instant::now(),
+                        previous,
+                        outcome,
+                    }
+                })
+                .collect()
+        })
     }
 
     fn prepare(
@@ -164,7 +329,8 @@ impl Controller {
         self.send(PerformerCommand::Enqueue(prepared))
     }
 
-    /// Fades to the neutral face over `fade` and clears the queue (the stream goes on).
+    /// Fades to the neutral face over `fade` and clears the queue (the stream goes on; no
+    /// device command, no latch: compare [`OperatorCommand::Neutral`]).
     pub fn neutral(&self, fade: Duration) -> Result<(), ControlError> {
         self.send(PerformerCommand::Neutral(fade.as_nanos() as u64))
     }
@@ -196,7 +362,8 @@ impl Controller {
             .store(true, std::sync::atomic::Ordering::Relaxed);
     }
 
-    /// Sends `command` to every sink with a device; returns one result per such sink.
+    /// Sends `command` to every sink with a device; returns one result per such sink. The
+    /// performer is not told (compare [`Controller::operator`]).
     pub fn device_command(&self, command: DeviceCommand) -> Vec<(String, Result<(), SinkError>)> {
         self.inner.shared.sink_handles(|handles| {
             handles
@@ -225,6 +392,14 @@ impl Controller {
                 .and_then(|e| model.expressions().get(e).cloned()),
             queued: st.queued(),
             commands_applied: st.commands_applied(),
+            operator: match self.inner.shared.operator.state() {
+                OperatorState::Running => "running",
+                OperatorState::Stopped => "emergency_stop",
+                OperatorState::Neutral => "neutral",
+            }
+            .to_string(),
+            latched: st.latched(),
+            dropped_while_stopped: st.dropped_while_stopped(),
             style: serde_json::json!({
                 "geometry": weights(model.people(), &style.alpha),
                 "motion": weights(model.people(), &style.beta),

@@ -3,8 +3,11 @@
 //! One request per line, one reply line per request (`docs/engine.md` documents every
 //! command and reply). The server owns its threads: one accepting, one per client (at most
 //! [`MAX_CLIENTS`]); they end when the server is shut down or dropped. Protection of the
-//! clock: a client's commands go through the [`Controller`] (bounded queue, `try_send`); a
-//! client is served at most [`MAX_REQUESTS_PER_SECOND`] requests per second (beyond that its
+//! clock: each client's commands go through a [`Controller`] with a queue of its own
+//! ([`Controller::with_own_queue`]: [`CLIENT_QUEUE_DEPTH`](super::CLIENT_QUEUE_DEPTH) commands, taken one per tick, a
+//! command that does not fit is answered `busy`), so that a flooding client cannot delay
+//! another's; `estop`, `neutral` and `resume` do not queue at all ([`Controller::operator`]);
+//! a client is served at most [`MAX_REQUESTS_PER_SECOND`] requests per second (beyond that its
 //! reads wait, so a flood costs little CPU); a line longer than [`MAX_LINE`] is answered
 //! with an error and skipped up to its newline;
 //! replies are written with a [`WRITE_TIMEOUT`], and a client that does not read them is
@@ -20,7 +23,8 @@ use std::time::Duration;
 use serde_json::{Map, Value, json};
 
 use super::clip::ClipSpec;
-use super::control::{Controller, DEFAULT_FADE};
+use super::control::{ControlError, Controller, DEFAULT_FADE};
+use super::operator::{OperatorCommand, RESUME_FADE};
 use super::performer::StyleChange;
 
 /// Longest request line accepted, bytes.
@@ -32,6 +36,11 @@ pub const WRITE_TIMEOUT: Duration = Duration::from_secs(1);
 /// Requests one client may have answered per second; a faster client is read more slowly
 /// (TCP pushes back on it), so flooding the port costs the host little CPU.
 pub const MAX_REQUESTS_PER_SECOND: u32 = 200;
+/// How long `estop`, `neutral` and `resume` wait for the devices' answers by default before
+/// replying (a request's `wait_ms` changes it).
+pub const DEFAULT_ANSWER_WAIT: Duration = Duration::from_millis(250);
+/// The longest `wait_ms` a request may ask for.
+const MAX_ANSWER_WAIT_MS: u64 = 5_000;
 /// How often blocked reads and the accept loop look at the shutdown flag.
 const POLL: Duration = Duration::from_millis(50);
 
@@ -109,8 +118,15 @@ fn accept_loop(listener: TcpListener, controller: Controller, stop: &Arc<AtomicB
                     );
                     continue;
                 }
+                let own = match controller.with_own_queue() {
+                    Ok(c) => c,
+                    Err(e) => {
+                        let _ = write_reply(&mut stream, &error_reply(None, None, &e.to_string()));
+                        continue;
+                    }
+                };
                 clients.fetch_add(1, Relaxed);
-                let (c, s, n) = (controller.clone(), stop.clone(), clients.clone());
+                let (c, s, n) = (own, stop.clone(), clients.clone());
                 let spawned = std::thread::Builder::new()
                     .name("fapstream-ctl-c".into())
                     .spawn(move || {
@@ -218,6 +234,37 @@ impl RateLimit {
     }
 }
 
+/// Why a request was refused: the message, and whether it is a `busy` refusal (the client's
+/// queue is full; the same request may succeed later).
+struct Refusal {
+    message: String,
+    busy: bool,
+}
+
+impl From<String> for Refusal {
+    fn from(message: String) -> Self {
+        Refusal {
+            message,
+            busy: false,
+        }
+    }
+}
+
+impl From<&str> for Refusal {
+    fn from(message: &str) -> Self {
+        Refusal::from(message.to_string())
+    }
+}
+
+impl From<ControlError> for Refusal {
+    fn from(e: ControlError) -> Self {
+        Refusal {
+            busy: matches!(e, ControlError::Busy(_) | ControlError::NoQueue),
+            message: e.to_string(),
+        }
+    }
+}
+
 fn error_reply(id: Option<&Value>, cmd: Option<&str>, message: &str) -> Value {
     let mut m = Map::new();
     m.insert("ok".into(), Value::Bool(false));
@@ -260,7 +307,15 @@ pub fn handle_line(controller: &Controller, line: &[u8]) -> Value {
     };
     match run_command(controller, &cmd, obj) {
         Ok(extra) => ok_reply(id.as_ref(), &cmd, extra),
-        Err(e) => error_reply(id.as_ref(), Some(&cmd), &e),
+        Err(e) => {
+            let mut reply = error_reply(id.as_ref(), Some(&cmd), &e.message);
+            if e.busy
+                && let Value::Object(m) = &mut reply
+            {
+                m.insert("busy".into(), Value::Bool(true));
+            }
+            reply
+        }
     }
 }
 
@@ -275,6 +330,66 @@ fn take_ms(obj: &mut Map<String, Value>) -> Result<Option<Duration>, String> {
     }
 }
 
+fn take_wait(obj: &mut Map<String, Value>) -> Result<Duration, String> {
+    match obj.remove("wait_ms") {
+        None => Ok(DEFAULT_ANSWER_WAIT),
+        Some(v) => v
+            .as_u64()
+            .filter(|&ms| ms <= MAX_ANSWER_WAIT_MS)
+            .map(Duration::from_millis)
+            .ok_or_else(|| {
+                format!("\"wait_ms\" must be whole milliseconds, 0..={MAX_ANSWER_WAIT_MS}")
+            }),
+    }
+}
+
+/// What an operator command does to the performer, for its reply.
+fn performer_effect(command: OperatorCommand) -> &'static str {
+    match command {
+        OperatorCommand::EmergencyStop => {
+            "frozen on its pose; clip and queue dropped; plays refused until resume"
+        }
+        OperatorCommand::Neutral { .. } => {
+            "fading to the neutral face and holding it; clip and queue dropped; plays refused until resume"
+        }
+        OperatorCommand::Resume { .. } => {
+            "released: fading from the pose held to the neutral face; plays taken again"
+        }
+    }
+}
+
+/// Carries out `estop`, `neutral` or `resume` (never queued) and reports per sink.
+fn run_operator(
+    controller: &Controller,
+    cmd: &str,
+    obj: &mut Map<String, Value>,
+) -> Result<Value, Refusal> {
+    let command = match cmd {
+        "estop" => OperatorCommand::EmergencyStop,
+        "neutral" => OperatorCommand::Neutral {
+            fade: take_ms(obj)?.unwrap_or(DEFAULT_FADE),
+        },
+        _ => OperatorCommand::Resume {
+            fade: take_ms(obj)?.unwrap_or(RESUME_FADE),
+        },
+    };
+    let wait = take_wait(obj)?;
+    no_fields(obj, cmd)?;
+    let report = controller.operator(command, wait)?;
+    let mut extra = json!({
+        "performer": performer_effect(command),
+        "sinks": serde_json::to_value(&report.sinks).map_err(|e| e.to_string())?,
+    });
+    if let (
+        OperatorCommand::Neutral { fade } | OperatorCommand::Resume { fade },
+        Value::Object(m),
+    ) = (command, &mut extra)
+    {
+        m.insert("ms".into(), json!(fade.as_millis() as u64));
+    }
+    Ok(extra)
+}
+
 fn no_fields(obj: &Map<String, Value>, cmd: &str) -> Result<(), String> {
     match obj.keys().next() {
         Some(k) => Err(format!("{cmd} takes no field {k:?}")),
@@ -286,8 +401,9 @@ fn run_command(
     controller: &Controller,
     cmd: &str,
     mut obj: Map<String, Value>,
-) -> Result<Value, String> {
+) -> Result<Value, Refusal> {
     match cmd {
+        "estop" | "neutral" | "resume" => run_operator(controller, cmd, &mut obj),
         "play" => {
             let queue = match obj.remove("queue") {
                 None => false,
@@ -308,8 +424,7 @@ fn run_command(
                 controller.enqueue(&clips)
             } else {
                 controller.play(&clips)
-            }
-            .map_err(|e| e.to_string())?;
+            }?;
             Ok(json!({ "clips": n, "queued": queue }))
         }
         "stop" => {
@@ -317,17 +432,11 @@ fn run_command(
             controller.stop();
             Ok(json!({}))
         }
-        "neutral" => {
-            let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
-            no_fields(&obj, cmd)?;
-            controller.neutral(fade).map_err(|e| e.to_string())?;
-            Ok(json!({ "ms": fade.as_millis() as u64 }))
-        }
         "set" => {
             let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
             let change: StyleChange =
                 serde_json::from_value(Value::Object(obj)).map_err(|e| format!("set: {e}"))?;
-            let style = controller.set(&change, fade).map_err(|e| e.to_string())?;
+            let style = controller.set(&change, fade)?;
             Ok(json!({ "gamma": style.gamma, "tau": style.tau, "ms": fade.as_millis() as u64 }))
         }
         "status" => {
@@ -339,7 +448,8 @@ fn run_command(
             }))
         }
         other => Err(format!(
-            "unknown command {other:?} (play, stop, neutral, set, status)"
-        )),
+            "unknown command {other:?} (play, set, status, stop, estop, neutral, resume)"
+        )
+        .into()),
     }
 }

@@ -27,6 +27,8 @@ mod control;
 mod control_server;
 pub mod fap_source;
 mod histogram;
+mod lanes;
+pub mod operator;
 mod packed;
 mod performer;
 mod pipeline;
@@ -41,10 +43,13 @@ pub use clip::{ClipSpec, ClipTiming, MAX_CLIP_MS};
 pub use clock::{ClockConfig, ThreadSetup, Tick, Ticker};
 pub use control::{ControlError, Controller, DEFAULT_FADE};
 pub use control_server::{
-    ControlServer, MAX_CLIENTS, MAX_LINE, MAX_REQUESTS_PER_SECOND, WRITE_TIMEOUT, handle_line,
+    ControlServer, DEFAULT_ANSWER_WAIT, MAX_CLIENTS, MAX_LINE, MAX_REQUESTS_PER_SECOND,
+    WRITE_TIMEOUT, handle_line,
 };
 pub use fap_source::{FapSourceError, ModelFapSource};
 pub use histogram::LatencyHistogram;
+pub use lanes::{CLIENT_QUEUE_DEPTH, CLIENT_QUEUES};
+pub use operator::{OperatorCommand, OperatorReport, RESUME_FADE, SinkOutcome, SinkReport};
 pub use packed::PackedRecording;
 pub use performer::{
     Performer, PerformerCommand, PerformerError, PerformerState, PreparedClip, Repertoire, Stage,

@@ -316,6 +316,27 @@ pub enum PerformerCommand {
     Neutral(u64),
     /// Switch to a new stage, cross-fading the FAPs over this many ns.
     SetStage(Box<Stage>, u64),
+    /// The operator's stop (the engine's priority lane): every clip and the queue are dropped
+    /// at once and the performer latches: `Play`, `Enqueue` and `Neutral` are dropped
+    /// (counted) until [`PerformerCommand::Release`]. `Some(ns)` fades from the pose of the
+    /// moment to the neutral face over that long and holds it; `None` freezes the pose.
+    Halt(Option<u64>),
+    /// Ends the latch: from the pose held, cross-fades over this many ns to what the
+    /// performer plays (the neutral face, until the next `Play`).
+    Release(u64),
+}
+
+/// The performer's output while the operator's stop holds it or while it is released.
+#[derive(Debug)]
+struct Hold {
+    /// The pose at the moment of the halt (or of the release).
+    pose: FapValues,
+    /// When that was (ns).
+    start: u64,
+    /// Fade from `pose` to the live face over this long (ns); `None`: `pose` stays.
+    fade: Option<u64>,
+    /// Whether plays are refused (the stop holds); false while a release fades out.
+    latched: bool,
 }
 
 /// What the performer is doing, readable from any thread.
@@ -324,6 +345,8 @@ pub struct PerformerState {
     current: AtomicI64,
     queued: AtomicU64,
     clips_started: AtomicU64,
+    latched: std::sync::atomic::AtomicBool,
+    dropped_while_stopped: AtomicU64,
 }
 
 impl PerformerState {
@@ -341,6 +364,17 @@ impl PerformerState {
     pub fn commands_applied(&self) -> u64 {
         self.clips_started.load(Relaxed)
     }
+
+    /// Whether the operator's stop holds the performer (see [`PerformerCommand::Halt`]).
+    pub fn latched(&self) -> bool {
+        self.latched.load(Relaxed)
+    }
+
+    /// Play, enqueue and neutral commands that reached the performer while the operator's
+    /// stop held it, dropped.
+    pub fn dropped_while_stopped(&self) -> u64 {
+        self.dropped_while_stopped.load(Relaxed)
+    }
 }
 
 /// The clock thread's half: evaluates the timeline into FAP frames without allocating.
@@ -351,6 +385,9 @@ pub struct Performer {
     acc: Vec<f32>,
     tmp: Vec<f32>,
     old: FapValues,
+    /// The last frame produced (the pose a halt freezes).
+    last: FapValues,
+    hold: Option<Hold>,
     state: Arc<PerformerState>,
 }
 
@@ -365,10 +402,14 @@ impl Performer {
             acc: vec![0.0; len],
             tmp: vec![0.0; len],
             old: FapValues::default(),
+            last: FapValues::default(),
+            hold: None,
             state: Arc::new(PerformerState {
                 current: AtomicI64::new(-1),
                 queued: AtomicU64::new(0),
                 clips_started: AtomicU64::new(0),
+                latched: std::sync::atomic::AtomicBool::new(false),
+                dropped_while_stopped: AtomicU64::new(0),
             }),
         }
     }
@@ -383,14 +424,53 @@ impl Performer {
         &self.stage
     }
 
-    /// Whether nothing plays and no style fade runs.
+    /// Whether nothing plays and no style fade runs, or the operator's stop holds the face
+    /// (then nothing moves until a release: a stop of the stream needs no fade).
     pub fn is_idle(&self) -> bool {
-        self.timeline.is_idle() && self.previous.is_none()
+        self.is_latched()
+            || (self.timeline.is_idle() && self.previous.is_none() && self.hold.is_none())
+    }
+
+    fn is_latched(&self) -> bool {
+        self.hold.as_ref().is_some_and(|h| h.latched)
     }
 
     /// Applies `cmd` at `now` ns (the stream's time).
     pub fn apply(&mut self, cmd: PerformerCommand, now: u64) {
+        if self.is_latched()
+            && matches!(
+                cmd,
+                PerformerCommand::Play(_)
+                    | PerformerCommand::Enqueue(_)
+                    | PerformerCommand::Neutral(_)
+            )
+        {
+            self.state.dropped_while_stopped.fetch_add(1, Relaxed);
+            return;
+        }
         match cmd {
+            PerformerCommand::Halt(fade) => {
+                self.timeline.neutral(now, 0);
+                self.timeline.advance(now);
+                self.hold = Some(Hold {
+                    pose: self.last,
+                    start: now,
+                    fade,
+                    latched: true,
+                });
+                self.state.latched.store(true, Relaxed);
+            }
+            PerformerCommand::Release(fade) => {
+                if self.hold.is_some() {
+                    self.hold = Some(Hold {
+                        pose: self.last,
+                        start: now,
+                        fade: Some(fade),
+                        latched: false,
+                    });
+                }
+                self.state.latched.store(false, Relaxed);
+            }
             PerformerCommand::Play(clips) => {
                 self.timeline.play(clips, now);
                 self.state.clips_started.fetch_add(1, Relaxed);
@@ -443,6 +523,24 @@ impl Performer {
                 blend(&self.old, out, u * u * (3.0 - 2.0 * u));
             }
         }
+        if let Some(hold) = &self.hold {
+            match hold.fade {
+                None => *out = hold.pose,
+                Some(len) => {
+                    let u = if len == 0 {
+                        1.0
+                    } else {
+                        (now.saturating_sub(hold.start) as f64 / len as f64).clamp(0.0, 1.0)
+                    };
+                    if u < 1.0 {
+                        blend(&hold.pose, out, u * u * (3.0 - 2.0 * u));
+                    } else if !hold.latched {
+                        self.hold = None;
+                    }
+                }
+            }
+        }
+        self.last = *out;
         self.publish();
     }
 }

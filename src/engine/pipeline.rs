@@ -7,7 +7,9 @@
 //! ```
 //!
 //! Sinks are opened by address through a [`SinkRegistry`] (the engine never names a
-//! concrete link). Every tick the clock thread polls its command channel without blocking,
+//! concrete link). Every tick the clock thread reads the operator's lane (an emergency stop,
+//! a neutral stop or a resume: applied before anything queued), polls its command channel
+//! and then each client's queue (one command per client, `lanes.rs`) without blocking,
 //! asks its [`FrameSource`] for the frame due at the tick's deadline, and pushes a copy into
 //! every sink's channel with `try_send`. When a channel is full (its worker is slow, blocked
 //! or dead) the clock pops the oldest queued frame through its own clone of the receiver and
@@ -29,6 +31,7 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
 use fapstream_protocol::{FapMask, FapValues};
 
 use super::clock::{ClockConfig, ThreadSetup, Ticker, now_ns, prepare_clock_thread};
+use super::lanes::{ClientQueues, OperatorLane, OperatorSeen};
 use super::performer::PerformerCommand;
 use super::source::FrameSource;
 use super::stats::{ClockCounters, ClockStatus, EngineStatus, LaneCounters, SinkStatus};
@@ -125,6 +128,10 @@ pub(crate) struct Shared {
     pub(crate) stop: AtomicBool,
     pub(crate) rate_hz: f64,
     pub(crate) thread: Mutex<ThreadSetup>,
+    /// One bounded command queue per client (the control port's), besides `commands`.
+    pub(crate) clients: ClientQueues,
+    /// The operator's stop and resume, read first every tick.
+    pub(crate) operator: OperatorLane,
     sinks: Mutex<Vec<(Arc<LaneCounters>, SinkSlot)>>,
 }
 
@@ -256,6 +263,8 @@ impl Pipeline {
             stop: AtomicBool::new(false),
             rate_hz: cfg.clock.rate_hz,
             thread: Mutex::new(ThreadSetup::default()),
+            clients: ClientQueues::new(),
+            operator: OperatorLane::new(),
             sinks: Mutex::new(sinks),
         });
         shared.clock.running.store(true, Relaxed);
@@ -393,6 +402,7 @@ fn run_clock(
     let mut last_mask = FapMask::empty();
     let mut values = FapValues::default();
     let mut stop_at: Option<u64> = None;
+    let mut operator = OperatorSeen::default();
     loop {
         let tick = ticker.wait();
         let woke = now_ns();
@@ -400,12 +410,19 @@ fn run_clock(
         counters.skipped.fetch_add(tick.skipped, Relaxed);
         let now = tick.offset_ns - base;
         let index = tick.index - first;
+        // The operator's lane first: a stop applies before anything queued.
+        shared
+            .operator
+            .take(&mut operator, |c| source.command(c, now));
         for _ in 0..COMMANDS_PER_TICK {
             match commands.try_recv() {
                 Ok(EngineCommand::Source(c)) => source.command(c, now),
                 Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
             }
         }
+        shared
+            .clients
+            .take_each(|EngineCommand::Source(c)| source.command(c, now));
         let stopping = shared.stop.load(Relaxed) || end_at.is_some_and(|e| now >= e);
         if stopping && stop_at.is_none() {
             if source.is_idle() || fade == 0 {

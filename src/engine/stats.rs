@@ -231,6 +231,13 @@ pub struct PerformerStatus {
     pub queued: u64,
     /// Play commands applied.
     pub commands_applied: u64,
+    /// The operator's stop in force: `running`, `emergency_stop` or `neutral` (plays are
+    /// refused until a resume).
+    pub operator: String,
+    /// Whether the performer holds (frozen, or parked on the neutral face) under that stop.
+    pub latched: bool,
+    /// Commands that reached the performer while the operator's stop held it, dropped.
+    pub dropped_while_stopped: u64,
     /// The style: geometry and motion weights per person, gamma, tau.
     pub style: serde_json::Value,
 }
