@@ -12,13 +12,15 @@ use serde_json::Value;
 
 use crate::support::{repertoire, test_registry};
 
-struct Client {
+/// A line-at-a-time client of the control port.
+pub struct Client {
     reader: BufReader<TcpStream>,
     writer: TcpStream,
 }
 
 impl Client {
-    fn connect(addr: std::net::SocketAddr) -> Client {
+    /// Connects (replies awaited up to 5 s).
+    pub fn connect(addr: std::net::SocketAddr) -> Client {
         let s = TcpStream::connect(addr).unwrap();
         s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
         Client {
@@ -27,14 +29,16 @@ impl Client {
         }
     }
 
-    fn send_raw(&mut self, bytes: &[u8]) -> Value {
+    /// Writes `bytes`, reads one reply line.
+    pub fn send_raw(&mut self, bytes: &[u8]) -> Value {
         self.writer.write_all(bytes).unwrap();
         let mut line = String::new();
         self.reader.read_line(&mut line).unwrap();
         serde_json::from_str(&line).unwrap_or_else(|e| panic!("reply {line:?}: {e}"))
     }
 
-    fn send(&mut self, line: &str) -> Value {
+    /// Sends one request line, reads its reply.
+    pub fn send(&mut self, line: &str) -> Value {
         self.send_raw(format!("{line}\n").as_bytes())
     }
 }

@@ -11,6 +11,7 @@ mod cli;
 mod cli_support;
 mod clock;
 mod control;
+mod operator;
 mod performer;
 mod pipeline;
 mod restricted;

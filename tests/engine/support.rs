@@ -10,9 +10,10 @@ use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sink::{
-    Address, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory, SinkRegistry,
-    StatsRecorder, StreamInfo,
+    Address, DeviceCommand, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory,
+    SinkRegistry, StatsRecorder, StreamInfo,
 };
+use fapstream_protocol::message::{AckResult, CommandAck};
 
 /// The built-in face (4 people) fitted once per test binary.
 pub fn model() -> Arc<FaceModel> {
@@ -115,6 +116,102 @@ impl SinkFactory for Factory {
             }),
         })
     }
+}
+
+/// Device commands a `device` sink received, with their arrival times.
+pub type Commands = Arc<Mutex<Vec<(Instant, DeviceCommand)>>>;
+
+/// A sink with a device to command: records frames as `record` does and every device
+/// command it is handed, and answers each as a device would (a CommandAck: accepted, with
+/// the mode it leads to) in its statistics.
+struct DeviceSink {
+    address: String,
+    got: Received,
+    commands: Commands,
+}
+
+impl Sink for DeviceSink {
+    fn address(&self) -> &str {
+        &self.address
+    }
+    fn supports_commands(&self) -> bool {
+        true
+    }
+    fn open(&mut self, _: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+        stats.set_connected(true);
+        Ok(())
+    }
+    fn run(self: Box<Self>, ctx: SinkContext) {
+        let mut seq = 0u16;
+        loop {
+            crossbeam_channel::select! {
+                recv(ctx.control) -> c => match c {
+                    Ok(SinkControl::Command(c)) => {
+                        self.commands.lock().unwrap().push((Instant::now(), c));
+                        seq = seq.wrapping_add(1);
+                        let (code, mode) = match c {
+                            DeviceCommand::Neutral => (1, 3),
+                            DeviceCommand::EmergencyStop => (2, 4),
+                            DeviceCommand::Resume => (3, 0),
+                        };
+                        ctx.stats.update_device(|d| {
+                            d.last_ack = Some(CommandAck {
+                                code,
+                                result: AckResult::Accepted,
+                                mode,
+                                command_seq: seq,
+                                session: 1,
+                                watchdog_timeout_ms: 500,
+                            })
+                        });
+                    }
+                    Ok(SinkControl::Shutdown) | Err(_) => return,
+                },
+                recv(ctx.frames) -> f => match f {
+                    Ok(f) => {
+                        ctx.stats.frame_in();
+                        ctx.stats.frame_sent(f.key_frame);
+                        self.got.lock().unwrap().push((Instant::now(), f));
+                    }
+                    Err(_) => return,
+                },
+            }
+        }
+    }
+}
+
+struct DeviceFactory {
+    got: Received,
+    commands: Commands,
+}
+
+impl SinkFactory for DeviceFactory {
+    fn scheme(&self) -> &'static str {
+        "device"
+    }
+    fn usage(&self) -> &'static str {
+        "test sink with a device"
+    }
+    fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
+        Ok(Box::new(DeviceSink {
+            address: address.to_string(),
+            got: self.got.clone(),
+            commands: self.commands.clone(),
+        }))
+    }
+}
+
+/// A registry with `device` (frames and device commands into the returned lists, see
+/// [`DeviceSink`]) and `record` sinks (frames into a list of their own, ignored).
+pub fn device_registry() -> (SinkRegistry, Received, Commands) {
+    let (mut r, _, _) = test_registry();
+    let got: Received = Arc::default();
+    let commands: Commands = Arc::default();
+    r.register(Box::new(DeviceFactory {
+        got: got.clone(),
+        commands: commands.clone(),
+    }));
+    (r, got, commands)
 }
 
 /// A registry with `record` (frames into the returned list) and `stall` (never reads until
