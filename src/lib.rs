@@ -25,6 +25,9 @@
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
+//! - [`duration`]: the one grammar of durations (`10s`, `500ms`, `250us`) for options and
+//!   specs.
+//! - [`error_text`]: an error with its causes as one line, where an error is kept as text.
 //! - [`fapstream_protocol`] (re-exported as [`protocol`]): the wire contract shared with
 //!   device firmware.
 
@@ -43,7 +46,9 @@ pub use fap::{
 pub use model::{FaceModel, FitConfig, Fitter, ModelError, Prepared, Style};
 pub use render::{View, render_mesh};
 
+pub mod duration;
 pub mod engine;
+pub mod error_text;
 pub mod face;
 pub mod fap;
 pub mod link;

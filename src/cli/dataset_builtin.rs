@@ -27,9 +27,9 @@ pub struct Args {
     /// Add rigid head motion (writes a head pose per frame).
     #[arg(long)]
     pub head_motion: bool,
-    /// Capture rate in frames per second.
-    #[arg(long, default_value_t = 25.0)]
-    pub fps: f64,
+    /// Capture rate, a whole number of frames per second 1..=10000.
+    #[arg(long, default_value = "25", value_parser = crate::cli::args::fps, allow_negative_numbers = true)]
+    pub fps: crate::cli::args::Fps,
     /// List the built-in expressions and exit.
     #[arg(long)]
     pub list: bool,
@@ -52,7 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut opts = BuiltinOptions {
         people: args.people,
         frames: args.frames,
-        fps: args.fps,
+        fps: args.fps.hz(),
         noise_mm: args.noise,
         head_motion: args.head_motion,
         seed: args.seed,

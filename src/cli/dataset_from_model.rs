@@ -35,9 +35,9 @@ pub struct Args {
     /// Adds rigid head motion (written as head_pose).
     #[arg(long)]
     pub head_motion: bool,
-    /// Capture rate written to the dataset.
-    #[arg(long, default_value_t = 25.0)]
-    pub fps: f64,
+    /// Capture rate written to the dataset, a whole number of frames per second 1..=10000.
+    #[arg(long, default_value = "25", value_parser = crate::cli::args::fps, allow_negative_numbers = true)]
+    pub fps: crate::cli::args::Fps,
     /// Spread of identities (1 = the model's own).
     #[arg(long, default_value_t = 1.0)]
     pub identity_scale: f64,
@@ -87,7 +87,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         frames: a.frames,
         seed: a.seed,
         head_motion: a.head_motion,
-        fps: a.fps,
+        fps: a.fps.hz(),
         identity_scale: a.identity_scale,
         noise_mm: a.noise,
     };

@@ -3,7 +3,7 @@
 //! model, synthesises a new expression (mixed geometry and motion styles, caricature gamma,
 //! intensity tau) through the feature-point fast path, extracts MPEG-4 FAPs frame by frame,
 //! checks a `.fap` text round trip, and then streams the frames for real: the engine's clock
-//! paces them at `--rate` into the link layer's sinks, a UDP socket on 127.0.0.1 (read by a
+//! paces them at `--fps` into the link layer's sinks, a UDP socket on 127.0.0.1 (read by a
 //! receiver thread the demo starts), an in-process loopback link (read by its peer) and a
 //! `.fap` recording in a temporary directory. It checks that both receivers decoded exactly
 //! the frames sent and that the recording reads back equal, prints the clock's lateness and
@@ -49,9 +49,10 @@ pub struct Args {
     /// The expression and style to synthesise.
     #[command(flatten)]
     pub style: super::style_args::StyleArgs,
-    /// Nominal frame rate, frames per second (timestamps and the simulated head's clock).
-    #[arg(long, default_value_t = 60)]
-    pub rate: u16,
+    /// Nominal frame rate, a whole number of frames per second 1..=10000 (timestamps and
+    /// the simulated head's clock); `--rate` is an alias.
+    #[arg(long, alias = "rate", default_value = "60", value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: super::args::Fps,
     /// Head id the frames are addressed to.
     #[arg(long, default_value_t = 3)]
     pub head_id: u8,
@@ -238,7 +239,7 @@ pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Re
         queue_depth: usize::from(rate).max(EngineConfig::default().queue_depth),
         ..EngineConfig::default()
     };
-    let source = FileSource::new(frames.to_vec(), f64::from(rate)).map_err(anyhow::Error::msg)?;
+    let source = FileSource::new(frames.to_vec(), f64::from(rate))?;
     let result = (|| {
         let pipeline = Pipeline::start(Box::new(source), &registry, &addresses, &cfg)?;
         let status = pipeline.wait();
@@ -250,7 +251,7 @@ pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Re
             loopback.push(m.map_err(|e| anyhow::anyhow!("loopback message: {e}"))?);
         }
         let recorded = read_fap_file(&recording)
-            .map_err(|e| anyhow::anyhow!("re-reading {}: {e}", recording.display()))?
+            .with_context(|| format!("re-reading {}", recording.display()))?
             .file
             .frames
             .iter()
@@ -440,10 +441,11 @@ pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Ve
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     ensure!(args.frames > 0, "--frames must be at least 1");
-    ensure!(args.rate > 0, "--rate must be at least 1");
+    // Fps::MAX fits a u16.
+    let rate = u16::try_from(args.fps.get()).unwrap_or(u16::MAX);
     let synth = synthesise(args.people, &args.style, args.frames)?;
     let values = synth.frames;
-    let text_bytes = through_fap_text(&values, f64::from(args.rate))?;
+    let text_bytes = through_fap_text(&values, f64::from(rate))?;
     println!(
         "  .fap text              {} frames written and re-read equal, {text_bytes} bytes",
         values.len()
@@ -451,12 +453,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!(
         "streaming {} frames at {} Hz to head {} through the engine ({:.1} µs of a {:.0} µs frame period spent synthesising)",
         values.len(),
-        args.rate,
+        rate,
         args.head_id,
         synth.per_frame.as_secs_f64() * 1e6,
-        1e6 / f64::from(args.rate)
+        1e6 / f64::from(rate)
     );
-    let streamed = stream_frames(&values, args.rate, args.head_id)?;
+    let streamed = stream_frames(&values, rate, args.head_id)?;
     let udp_frames = frame_values(&streamed.udp);
     ensure!(
         udp_frames.len() >= values.len() && udp_frames[..values.len()] == values[..],
@@ -529,7 +531,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .take(values.len())
         .cloned()
         .collect();
-    let positions = drive_head(&frames, args.head_id, args.rate)?;
+    let positions = drive_head(&frames, args.head_id, rate)?;
     println!(
         "simulated head (device core, 6 servo channels in µs: jaw, L/R lip corner, L/R cheek, head pitch):"
     );

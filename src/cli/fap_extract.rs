@@ -25,9 +25,10 @@ pub struct Args {
     /// The expression and style to synthesise (with --data: --expression picks the sequence).
     #[command(flatten)]
     pub style: StyleArgs,
-    /// Frame rate of the synthesised stream (with --data: the dataset's capture rate is used).
-    #[arg(long, default_value_t = 25.0)]
-    pub fps: f64,
+    /// Frame rate of the synthesised stream, a whole number of frames per second 1..=10000
+    /// (with --data: the dataset's capture rate is used).
+    #[arg(long, default_value = "25", value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: super::args::Fps,
     /// Number of frames of one expression cycle (neutral -> peak -> neutral).
     #[arg(long, conflicts_with = "seconds")]
     pub frames: Option<usize>,
@@ -146,9 +147,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
-    if !(args.fps.is_finite() && args.fps > 0.0) {
-        bail!("--fps must be positive, got {}", args.fps);
-    }
+    let fps = args.fps.hz();
     let model = match &args.model {
         Some(path) => {
             FaceModel::load(path).with_context(|| format!("loading {}", path.display()))?
@@ -173,9 +172,9 @@ fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
     )?;
     let n = match (args.frames, args.seconds) {
         (Some(n), _) => n,
-        (None, Some(sec)) if sec.is_finite() && sec > 0.0 => (sec * args.fps).round() as usize,
+        (None, Some(sec)) if sec.is_finite() && sec > 0.0 => (sec * fps).round() as usize,
         (None, Some(sec)) => bail!("--seconds must be positive, got {sec}"),
-        (None, None) => (2.0 * args.fps).round() as usize,
+        (None, None) => (2.0 * fps).round() as usize,
     };
     if n == 0 {
         bail!("no frames to synthesise (--frames or --seconds x --fps is 0)");
@@ -206,7 +205,7 @@ fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
             ),
         }
     }
-    Ok((s.expression.clone(), args.fps, frames))
+    Ok((s.expression.clone(), fps, frames))
 }
 
 fn from_data(dir: &std::path::Path, args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {

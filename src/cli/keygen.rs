@@ -17,18 +17,14 @@ pub struct Args {
     /// The unique id of the device the key is for (exactly 16 hex digits, as in the key
     /// file, from its Hello), checked
     /// when the device answers.
-    #[arg(long, value_parser = parse_device)]
+    #[arg(long, value_parser = keyfile::parse_device_id)]
     pub device: Option<u64>,
-}
-
-fn parse_device(s: &str) -> Result<u64, String> {
-    keyfile::parse_device_id(s).map_err(|e| format!("{s:?}: {e}"))
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let key = keyfile::generate(&args.path, args.key_id, args.device)
-        .with_context(|| format!("creating key file {}", args.path.display()))?;
+    let key =
+        keyfile::generate(&args.path, args.key_id, args.device).context("creating the key file")?;
     println!(
         "wrote {} (key id {}, mode 0600): copy it to the device's maintenance path \
          (PROTOCOL.md §10.4) and use it as ?keyfile={}",

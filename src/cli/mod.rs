@@ -1,5 +1,6 @@
 //! One module per subcommand. Each parses its arguments, calls the library and prints.
 
+pub mod args;
 pub mod dataset;
 pub mod dataset_builtin;
 pub mod demo;

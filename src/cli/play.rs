@@ -20,9 +20,10 @@ pub struct Args {
     /// A sink address (repeatable), as for `stream`.
     #[arg(long = "to", required = true)]
     pub to: Vec<String>,
-    /// Clock rate; default: the file's own frame rate.
-    #[arg(long)]
-    pub fps: Option<f64>,
+    /// Clock rate, a whole number of frames per second 1..=10000; default: the file's own
+    /// frame rate.
+    #[arg(long, value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: Option<super::args::Fps>,
     /// Clock and output options.
     #[command(flatten)]
     pub clock: ClockArgs,
@@ -46,7 +47,7 @@ pub fn read_recording(path: &std::path::Path) -> anyhow::Result<PackedRecording>
             );
         }
         PackedRecording::from_frames(stream.frames.iter().map(|f| &f.values), stream.fps)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+            .with_context(|| path.display().to_string())
     } else {
         let outcome = read_fap_file(path).with_context(|| format!("reading {}", path.display()))?;
         if !outcome.warnings.is_empty() {
@@ -61,7 +62,7 @@ pub fn read_recording(path: &std::path::Path) -> anyhow::Result<PackedRecording>
         // so that the full frames are never all in memory at once): every frame then carries
         // the full state.
         let mut packed = PackedRecording::new(outcome.file.header.fps)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            .with_context(|| path.display().to_string())?;
         let mut state = FapValues::default();
         for v in outcome.file.values() {
             hold(&mut state, v);
@@ -88,12 +89,13 @@ fn hold(state: &mut FapValues, v: &FapValues) {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::args::check_sinks("--to", &args.to)?;
     let source = read_recording(&args.file)?;
     if source.is_empty() {
         bail!("{}: no frames to play", args.file.display());
     }
     let file_fps = source.fps();
-    let fps = args.fps.unwrap_or(file_fps);
+    let fps = args.fps.map_or(file_fps, super::args::Fps::hz);
     let n = source.len();
     let name = args
         .file

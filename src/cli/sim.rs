@@ -21,7 +21,6 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use fapstream::link::keyfile;
 use fapstream::sim::head::HeadOptions;
-use fapstream::sim::link::spec::parse_duration_us;
 use fapstream::sim::{LinkSpec, Profile, RealTimeSim};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, frame_bytes};
 use fapstream_protocol::udp;
@@ -39,7 +38,8 @@ const DEFAULT_PROFILE: &str = include_str!("../../examples/heads/head3.toml");
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Where to listen: udp://HOST:PORT, serial:///dev/pts/N[?baud=115200], can://IFACE.
+    /// Where to listen: udp://HOST:PORT (HOST may be a name, e.g. localhost),
+    /// serial:///dev/pts/N[?baud=115200], can://IFACE.
     #[arg(long)]
     pub listen: String,
     /// The head's calibration profile (default: examples/heads/head3.toml, built in).
@@ -49,8 +49,8 @@ pub struct Args {
     #[arg(long, default_value = "")]
     pub link: String,
     /// Stop after this long, e.g. 10s (default: run until Ctrl-C).
-    #[arg(long)]
-    pub duration: Option<String>,
+    #[arg(long, value_parser = super::args::duration, allow_hyphen_values = true)]
+    pub duration: Option<Duration>,
     /// Seed of the simulated link's random choices.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -87,9 +87,7 @@ pub enum Listen {
 /// Parses `udp://127.0.0.1:9000`, `serial:///dev/pts/3?baud=115200`, `can://vcan0`.
 pub fn parse_listen(s: &str) -> anyhow::Result<Listen> {
     if let Some(rest) = s.strip_prefix("udp://") {
-        let addr: SocketAddr = rest.parse().with_context(|| {
-            format!("--listen {s}: {rest:?} is not HOST:PORT (e.g. 127.0.0.1:9000)")
-        })?;
+        let addr = super::args::socket_addr(rest).with_context(|| format!("--listen {s}"))?;
         return Ok(Listen::Udp(addr));
     }
     if let Some(rest) = s.strip_prefix("serial://") {
@@ -283,15 +281,10 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
             &resolve,
         )?,
     };
-    let duration = match &args.duration {
-        Some(d) => Some(Duration::from_micros(
-            parse_duration_us("--duration", d).map_err(|e| anyhow::anyhow!(e.message))?,
-        )),
-        None => None,
-    };
+    let duration = args.duration;
     let key = match &args.keyfile {
-        // The error names the file and its fault once (its source is part of its text).
-        Some(p) => Some(keyfile::load(p, None).map_err(|e| anyhow::anyhow!("--keyfile: {e}"))?),
+        // The error names the file; its cause follows once in the chain.
+        Some(p) => Some(keyfile::load(p, None).context("--keyfile")?),
         None => None,
     };
     let options = HeadOptions {

@@ -19,6 +19,7 @@ use fapstream::engine::{
 use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, Style};
 
+use super::args::Fps;
 use super::style_args::parse_weights;
 
 /// Clock and channel options shared by `stream` and `play`.
@@ -66,22 +67,23 @@ pub struct Args {
     /// People of the built-in face to fit when no --model is given.
     #[arg(long, default_value_t = 6)]
     pub people: usize,
-    /// Frames per second.
-    #[arg(long, default_value_t = 100.0)]
-    pub fps: f64,
+    /// Frames per second, a whole number 1..=10000.
+    #[arg(long, default_value = "100", value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: Fps,
     /// A sink address (repeatable): udp://HOST:PORT, serial:///dev/ttyX?baud=115200,
     /// can://IFACE, file://PATH.fap, file://PATH.fba, loopback, or
     /// loopback?profile=HEAD.toml[&link=SPEC&seed=N] for a simulated head on the loopback link.
     #[arg(long = "to", required = true)]
     pub to: Vec<String>,
-    /// Serve the JSON control protocol on this address (e.g. 127.0.0.1:7878).
-    #[arg(long)]
+    /// Serve the JSON control protocol on this address (e.g. 127.0.0.1:7878 or
+    /// localhost:7878; a host name is resolved, its first address taken).
+    #[arg(long, value_parser = super::args::socket_addr)]
     pub control: Option<SocketAddr>,
     /// Stop after this long (e.g. 10s, 500ms, 2m); default: until Ctrl-C or `stop`. A face
     /// still performing then fades to neutral over 300 ms more.
-    #[arg(long, value_parser = parse_duration)]
+    #[arg(long, value_parser = super::args::duration, allow_hyphen_values = true)]
     pub duration: Option<Duration>,
-    /// Play a clip at the start: EXPRESSION[:ms=1500,hold=0,ease_in=200,ease_out=200,gamma=1.2,tau=1.5];
+    /// Play a clip at the start: EXPRESSION[:ms=1500,hold=0s,ease_in=200ms,ease_out=200ms,gamma=1.2,tau=1.5];
     /// repeat for a sequence.
     #[arg(long = "play", value_parser = ClipSpec::parse)]
     pub play: Vec<ClipSpec>,
@@ -102,34 +104,11 @@ pub struct Args {
     pub clock: ClockArgs,
 }
 
-/// Parses `10s`, `500ms`, `2m`, `1.5s`, or a plain number of seconds.
-pub fn parse_duration(s: &str) -> Result<Duration, String> {
-    let s = s.trim();
-    let (num, scale) = if let Some(n) = s.strip_suffix("ms") {
-        (n, 1e-3)
-    } else if let Some(n) = s.strip_suffix('s') {
-        (n, 1.0)
-    } else if let Some(n) = s.strip_suffix('m') {
-        (n, 60.0)
-    } else if let Some(n) = s.strip_suffix('h') {
-        (n, 3600.0)
-    } else {
-        (s, 1.0)
-    };
-    let v: f64 = num
-        .trim()
-        .parse()
-        .map_err(|_| format!("{s:?}: expected a duration such as 10s, 500ms or 2m"))?;
-    if !(v.is_finite() && v > 0.0 && v * scale < 1e9) {
-        return Err(format!("{s:?}: the duration must be positive"));
-    }
-    Ok(Duration::from_secs_f64(v * scale))
-}
-
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    // Simulated heads' profiles are checked before the model is fitted.
+    // Simulated heads' profiles and every address are checked before the model is fitted.
     let plan = super::loopback_heads::plan(&args.to)?;
+    super::args::check_sinks("--to", &plan.addresses)?;
     let model = match &args.model {
         Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
         None => super::demo::fit_builtin(args.people, !args.clock.json)?,
@@ -150,7 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let cfg = args
         .clock
-        .config(args.fps, args.duration, "fapstream stream");
+        .config(args.fps.hz(), args.duration, "fapstream stream");
     let hub = fapstream::link::loopback::LoopbackHub::new();
     let registry = fapstream::link::registry_with_loopback(hub.clone());
     let addresses = plan.addresses.clone();

@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
 use fapstream::engine::{ClipSpec, Performer, PerformerCommand, Repertoire};
@@ -14,9 +14,9 @@ use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
 use fapstream::model::{FaceModel, FitConfig, Style};
-use fapstream::sim::link::spec::parse_duration_us;
 use fapstream::sim::{LinkSpec, Profile, TrialConfig, plot, run_trial};
 
+use super::args::Fps;
 use super::style_args::StyleArgs;
 
 /// Arguments of this subcommand.
@@ -32,13 +32,13 @@ pub struct Args {
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Clips to play in turn, looping, in the grammar of `stream --play`:
-    /// EXPRESSION[:ms=1500,hold=0,ease_in=200,ease_out=200,gamma=G,tau=T] (repeat the option).
+    /// EXPRESSION[:ms=1500,hold=0s,ease_in=200ms,ease_out=200ms,gamma=G,tau=T] (repeat the option).
     /// Without it, the --expression in the given style loops (one default clip, 1500 ms).
     #[arg(long = "play", value_parser = ClipSpec::parse)]
     pub play: Vec<ClipSpec>,
     /// Simulated duration, e.g. 10s or 2500ms.
-    #[arg(long, default_value = "10s")]
-    pub duration: String,
+    #[arg(long, default_value = "10s", value_parser = super::args::duration, allow_hyphen_values = true)]
+    pub duration: Duration,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -48,9 +48,9 @@ pub struct Args {
     /// Seed of the link's random choices.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Frames per second the host streams.
-    #[arg(long, default_value_t = 100)]
-    pub fps: u32,
+    /// Frames per second the host streams, a whole number 1..=10000.
+    #[arg(long, default_value = "100", value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: Fps,
     /// People of the built-in face to fit when no --model is given.
     #[arg(long, default_value_t = 4)]
     pub people: usize,
@@ -67,10 +67,7 @@ pub fn fap_by_name(name: &str) -> Option<u8> {
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let link = LinkSpec::parse(&args.link)?;
-    let duration_us =
-        parse_duration_us("--duration", &args.duration).map_err(|e| anyhow::anyhow!(e.message))?;
-    ensure!(duration_us > 0, "--duration must be above 0");
-    ensure!((1..=10_000).contains(&args.fps), "--fps must be 1..=10000");
+    let duration_us = u64::try_from(args.duration.as_micros()).unwrap_or(u64::MAX);
     let profile = Profile::load(&args.profile, &fap_by_name)?;
     let clips: Vec<ClipSpec> = if args.play.is_empty() {
         vec![ClipSpec::new(&args.style.expression)]
@@ -100,7 +97,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let config = TrialConfig {
         link,
         duration_us,
-        fps: args.fps,
+        fps: args.fps.get(),
         seed: args.seed,
         trace_interval_us: if args.plot.is_some() { 10_000 } else { 0 },
     };
@@ -222,7 +219,11 @@ impl ClipLoop {
             let pass = self
                 .clips
                 .iter()
-                .map(|c| self.repertoire.clip(c).map_err(|e| e.to_string()))
+                .map(|c| {
+                    self.repertoire
+                        .clip(c)
+                        .map_err(|e| fapstream::error_text::chain(&e))
+                })
                 .collect::<Result<Vec<_>, _>>()?;
             self.performer
                 .apply(PerformerCommand::Enqueue(pass), now_ns);

@@ -79,69 +79,139 @@ impl ClipSpec {
     }
 
     /// Checks the timing (names are checked against a model when the clip is prepared).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ClipError> {
         if self.ms == 0 || self.ms > MAX_CLIP_MS {
-            return Err(format!("clip ms {}: expected 1..={MAX_CLIP_MS}", self.ms));
+            return Err(ClipError::Length { ms: self.ms });
         }
         if self.hold_ms > self.ms {
-            return Err(format!(
-                "clip hold_ms {} is longer than the clip ({} ms)",
-                self.hold_ms, self.ms
-            ));
+            return Err(ClipError::HoldTooLong {
+                hold_ms: self.hold_ms,
+                ms: self.ms,
+            });
         }
         for (name, v) in [("gamma", self.gamma), ("tau", self.tau)] {
             if let Some(v) = v
                 && !v.is_finite()
             {
-                return Err(format!("clip {name} must be finite"));
+                return Err(ClipError::NotFinite { name });
             }
         }
         Ok(())
     }
 
-    /// Parses the command line form `NAME[:key=value,...]` with keys `ms`, `hold`,
-    /// `ease_in`, `ease_out`, `gamma`, `tau` (e.g. `smile:gamma=1.2,tau=1.5,ms=1500`), with
-    /// the defaults of [`ClipSpec::new`]. The one grammar of `--play`, for `stream` and
-    /// `trial` alike.
-    pub fn parse(s: &str) -> Result<ClipSpec, String> {
+    /// Parses the command line form `NAME[:key=value,...]` (e.g.
+    /// `smile:gamma=1.2,tau=1.5,ms=1500,hold=300ms`), with the defaults of
+    /// [`ClipSpec::new`]. The keys `ms`, `hold_ms`, `ease_in_ms` and `ease_out_ms` take whole
+    /// milliseconds (their name says the unit); `hold`, `ease_in` and `ease_out` take a
+    /// duration with its unit ([`crate::duration`]: `300ms`, `1.5s`), a bare number there
+    /// being refused as everywhere else; `gamma` and `tau` take numbers. The one grammar of
+    /// `--play`, for `stream` and `trial` alike.
+    pub fn parse(s: &str) -> Result<ClipSpec, ClipError> {
         let (name, rest) = s.split_once(':').unwrap_or((s, ""));
         let name = name.trim();
         if name.is_empty() {
-            return Err(format!("{s:?}: expected EXPRESSION[:key=value,...]"));
+            return Err(ClipError::NoExpression { text: s.into() });
         }
         let mut clip = ClipSpec::new(name);
         for part in rest.split(',').map(str::trim).filter(|p| !p.is_empty()) {
             let (k, v) = part
                 .split_once('=')
-                .ok_or_else(|| format!("{part:?}: expected key=value"))?;
+                .ok_or_else(|| ClipError::NotKeyValue { part: part.into() })?;
             let (k, v) = (k.trim(), v.trim());
-            let int = || {
+            let bad = |why: String| ClipError::BadValue {
+                key: k.into(),
+                value: v.into(),
+                why,
+            };
+            let whole_ms = || {
                 v.parse::<u64>()
-                    .map_err(|_| format!("{k}={v:?}: expected whole milliseconds"))
+                    .map_err(|_| bad("expected whole milliseconds".into()))
+            };
+            let duration_ms = || {
+                let d = crate::duration::parse(v).map_err(|e| bad(e.to_string()))?;
+                if d.subsec_nanos() % 1_000_000 != 0 {
+                    return Err(bad("clip times are whole milliseconds".into()));
+                }
+                u64::try_from(d.as_millis()).map_err(|_| bad("too long".into()))
             };
             let float = || {
                 v.parse::<f64>()
                     .ok()
                     .filter(|x| x.is_finite())
-                    .ok_or_else(|| format!("{k}={v:?}: expected a number"))
+                    .ok_or_else(|| bad("expected a number".into()))
             };
             match k {
-                "ms" => clip.ms = int()?,
-                "hold" | "hold_ms" => clip.hold_ms = int()?,
-                "ease_in" | "ease_in_ms" => clip.ease_in_ms = int()?,
-                "ease_out" | "ease_out_ms" => clip.ease_out_ms = int()?,
+                "ms" => clip.ms = whole_ms()?,
+                "hold_ms" => clip.hold_ms = whole_ms()?,
+                "ease_in_ms" => clip.ease_in_ms = whole_ms()?,
+                "ease_out_ms" => clip.ease_out_ms = whole_ms()?,
+                "hold" => clip.hold_ms = duration_ms()?,
+                "ease_in" => clip.ease_in_ms = duration_ms()?,
+                "ease_out" => clip.ease_out_ms = duration_ms()?,
                 "gamma" => clip.gamma = Some(float()?),
                 "tau" => clip.tau = Some(float()?),
-                _ => {
-                    return Err(format!(
-                        "{k:?}: unknown clip key (ms, hold, ease_in, ease_out, gamma, tau)"
-                    ));
-                }
+                _ => return Err(ClipError::UnknownKey { key: k.into() }),
             }
         }
         clip.validate()?;
         Ok(clip)
     }
+}
+
+/// Why a clip spec was refused: its text ([`ClipSpec::parse`]) or its timing
+/// ([`ClipSpec::validate`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ClipError {
+    /// No expression name before the `:`.
+    #[error("{text:?}: expected EXPRESSION[:key=value,...]")]
+    NoExpression {
+        /// The spec as given.
+        text: String,
+    },
+    /// A part without `=`.
+    #[error("{part:?}: expected key=value")]
+    NotKeyValue {
+        /// The part.
+        part: String,
+    },
+    /// A value its key does not take.
+    #[error("{key}={value}: {why}")]
+    BadValue {
+        /// The key.
+        key: String,
+        /// The value as given.
+        value: String,
+        /// What the key takes.
+        why: String,
+    },
+    /// A key the grammar does not have.
+    #[error(
+        "{key:?}: unknown clip key (ms, hold, ease_in, ease_out, hold_ms, ease_in_ms, ease_out_ms, gamma, tau)"
+    )]
+    UnknownKey {
+        /// The key.
+        key: String,
+    },
+    /// The clip's length is 0 or past [`MAX_CLIP_MS`].
+    #[error("clip ms {ms}: expected 1..={MAX_CLIP_MS}")]
+    Length {
+        /// The length asked for, ms.
+        ms: u64,
+    },
+    /// The hold is longer than the clip.
+    #[error("clip hold_ms {hold_ms} is longer than the clip ({ms} ms)")]
+    HoldTooLong {
+        /// The hold, ms.
+        hold_ms: u64,
+        /// The clip's length, ms.
+        ms: u64,
+    },
+    /// `gamma` or `tau` is not finite.
+    #[error("clip {name} must be finite")]
+    NotFinite {
+        /// `gamma` or `tau`.
+        name: &'static str,
+    },
 }
 
 /// smoothstep: 0 at 0, 1 at 1, zero slope at both ends.
@@ -220,9 +290,21 @@ mod tests {
         assert_eq!(ClipSpec::parse("surprise").unwrap().ms, 1500);
         assert!(ClipSpec::parse("smile:speed=2").is_err());
         assert!(ClipSpec::parse("smile:ms=0").is_err());
-        assert!(ClipSpec::parse("smile:ms=100,hold=200").is_err());
+        assert!(ClipSpec::parse("smile:ms=100,hold=200ms").is_err());
         assert!(ClipSpec::parse(":ms=100").is_err());
         assert!(ClipSpec::parse("smile:tau=nan").is_err());
+    }
+
+    #[test]
+    fn clip_durations_take_their_unit() {
+        let c = ClipSpec::parse("smile:ms=2000,hold=0.6s,ease_in=150ms,ease_out_ms=250").unwrap();
+        assert_eq!((c.hold_ms, c.ease_in_ms, c.ease_out_ms), (600, 150, 250));
+        let e = ClipSpec::parse("smile:hold=600").unwrap_err().to_string();
+        assert!(e.starts_with("hold=600: give a unit"), "{e}");
+        let e = ClipSpec::parse("smile:ease_in=250us")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("whole milliseconds"), "{e}");
     }
 
     #[test]

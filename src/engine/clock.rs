@@ -46,6 +46,23 @@ impl Default for ClockConfig {
     }
 }
 
+/// Why a [`ClockConfig`] was refused.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum ClockConfigError {
+    /// The rate is not in 0 < rate <= 100000 Hz.
+    #[error("clock rate {rate_hz} Hz: expected 0 < rate <= 100000")]
+    Rate {
+        /// The rate given.
+        rate_hz: f64,
+    },
+    /// The SCHED_FIFO priority is not 1..=99.
+    #[error("SCHED_FIFO priority {priority}: expected 1..=99")]
+    Priority {
+        /// The priority given.
+        priority: i32,
+    },
+}
+
 impl ClockConfig {
     /// A clock at `rate_hz` with the defaults otherwise.
     pub fn at(rate_hz: f64) -> Self {
@@ -56,18 +73,16 @@ impl ClockConfig {
     }
 
     /// Checks the rate and priority.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ClockConfigError> {
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0) {
-            return Err(format!(
-                "clock rate {} Hz: expected 0 < rate <= 100000",
-                self.rate_hz
-            ));
+            return Err(ClockConfigError::Rate {
+                rate_hz: self.rate_hz,
+            });
         }
         if self.realtime && !(1..=99).contains(&self.fifo_priority) {
-            return Err(format!(
-                "SCHED_FIFO priority {}: expected 1..=99",
-                self.fifo_priority
-            ));
+            return Err(ClockConfigError::Priority {
+                priority: self.fifo_priority,
+            });
         }
         Ok(())
     }

@@ -78,7 +78,7 @@ impl Pipeline {
     ) -> Result<(Pipeline, Controller), EngineError> {
         let stage = repertoire
             .stage()
-            .map_err(|e| EngineError::Config(e.to_string()))?;
+            .map_err(|e| EngineError::Config(crate::error_text::chain(&e)))?;
         let performer = Performer::new(stage);
         let state = performer.state();
         let pipeline = Pipeline::start(Box::new(performer), registry, addresses, cfg)?;

@@ -309,7 +309,7 @@ fn run_command(
             } else {
                 controller.play(&clips)
             }
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| crate::error_text::chain(&e))?;
             Ok(json!({ "clips": n, "queued": queue }))
         }
         "stop" => {
@@ -320,14 +320,18 @@ fn run_command(
         "neutral" => {
             let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
             no_fields(&obj, cmd)?;
-            controller.neutral(fade).map_err(|e| e.to_string())?;
+            controller
+                .neutral(fade)
+                .map_err(|e| crate::error_text::chain(&e))?;
             Ok(json!({ "ms": fade.as_millis() as u64 }))
         }
         "set" => {
             let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
             let change: StyleChange =
                 serde_json::from_value(Value::Object(obj)).map_err(|e| format!("set: {e}"))?;
-            let style = controller.set(&change, fade).map_err(|e| e.to_string())?;
+            let style = controller
+                .set(&change, fade)
+                .map_err(|e| crate::error_text::chain(&e))?;
             Ok(json!({ "gamma": style.gamma, "tau": style.tau, "ms": fade.as_millis() as u64 }))
         }
         "status" => {

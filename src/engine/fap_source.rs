@@ -12,7 +12,7 @@ pub enum FapSourceError {
     #[error(transparent)]
     Model(#[from] ModelError),
     /// FAP extraction could not be set up on the style's face.
-    #[error("FAP extraction on the model's face: {0}")]
+    #[error("FAP extraction on the model's face")]
     Extract(#[from] ExtractError),
 }
 

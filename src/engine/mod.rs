@@ -37,8 +37,8 @@ mod timeline;
 /// Clips in one `play` command, at most.
 pub const MAX_SEQUENCE: usize = 256;
 
-pub use clip::{ClipSpec, ClipTiming, MAX_CLIP_MS};
-pub use clock::{ClockConfig, ThreadSetup, Tick, Ticker};
+pub use clip::{ClipError, ClipSpec, ClipTiming, MAX_CLIP_MS};
+pub use clock::{ClockConfig, ClockConfigError, ThreadSetup, Tick, Ticker};
 pub use control::{ControlError, Controller, DEFAULT_FADE};
 pub use control_server::{
     ControlServer, MAX_CLIENTS, MAX_LINE, MAX_REQUESTS_PER_SECOND, WRITE_TIMEOUT, handle_line,
@@ -51,7 +51,7 @@ pub use performer::{
     StyleChange,
 };
 pub use pipeline::{EngineConfig, EngineError, Pipeline, StopHandle};
-pub use source::{FileSource, FrameSource};
+pub use source::{FileSource, FrameRateError, FrameSource};
 pub use stats::{
     ClockStatus, DeviceStatus, EngineStatus, Percentiles, PerformerStatus, SinkStatus,
 };

@@ -13,7 +13,7 @@
 
 use fapstream_protocol::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};
 
-use super::source::FrameSource;
+use super::source::{FrameRateError, FrameSource};
 
 /// Frames between two self-contained frames.
 const CHECKPOINT: usize = 64;
@@ -41,10 +41,8 @@ pub struct PackedRecording {
 
 impl PackedRecording {
     /// An empty recording at `fps` frames per second (> 0).
-    pub fn new(fps: f64) -> Result<Self, String> {
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(format!("frame rate {fps}: expected a positive number"));
-        }
+    pub fn new(fps: f64) -> Result<Self, FrameRateError> {
+        FrameRateError::check(fps)?;
         Ok(PackedRecording {
             bytes: Vec::new(),
             checkpoints: Vec::new(),
@@ -61,7 +59,7 @@ impl PackedRecording {
     pub fn from_frames<'a>(
         frames: impl IntoIterator<Item = &'a FapValues>,
         fps: f64,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, FrameRateError> {
         let mut r = Self::new(fps)?;
         for f in frames {
             r.push(f);

@@ -35,7 +35,7 @@ pub enum PerformerError {
     #[error(transparent)]
     Model(#[from] ModelError),
     /// FAP extraction could not be set up on the style's face.
-    #[error("FAP extraction on the style's face: {0}")]
+    #[error("FAP extraction on the style's face")]
     Extract(#[from] ExtractError),
     /// The clip's timing or values are invalid.
     #[error("{0}")]
@@ -237,7 +237,8 @@ impl Repertoire {
 
     /// Prepares `spec` against the current style (checks its name, timing and weights).
     pub fn clip(&self, spec: &ClipSpec) -> Result<(PreparedClip, ClipTiming), PerformerError> {
-        spec.validate().map_err(PerformerError::Clip)?;
+        spec.validate()
+            .map_err(|e| PerformerError::Clip(e.to_string()))?;
         let expression = self.model.require_expression(&spec.expression)?;
         let own = if spec.overrides_style() {
             let style = self.changed_style(&StyleChange {

@@ -75,7 +75,7 @@ pub enum EngineError {
     #[error(transparent)]
     Sink(#[from] SinkError),
     /// The clock thread could not be started.
-    #[error("starting the clock thread: {0}")]
+    #[error("starting the clock thread")]
     Thread(#[from] std::io::Error),
 }
 
@@ -216,7 +216,9 @@ impl Pipeline {
         addresses: &[String],
         cfg: &EngineConfig,
     ) -> Result<Pipeline, EngineError> {
-        cfg.clock.validate().map_err(EngineError::Config)?;
+        cfg.clock
+            .validate()
+            .map_err(|e| EngineError::Config(e.to_string()))?;
         if cfg.queue_depth == 0 {
             return Err(EngineError::Config("queue depth must be at least 1".into()));
         }

@@ -38,6 +38,25 @@ impl FrameSource for Performer {
     }
 }
 
+/// A recording's frame rate that is not a positive number.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("frame rate {fps}: expected a positive number")]
+pub struct FrameRateError {
+    /// The rate given.
+    pub fps: f64,
+}
+
+impl FrameRateError {
+    /// `Ok` when `fps` is finite and above 0.
+    pub fn check(fps: f64) -> Result<(), FrameRateError> {
+        if fps.is_finite() && fps > 0.0 {
+            Ok(())
+        } else {
+            Err(FrameRateError { fps })
+        }
+    }
+}
+
 /// Recorded frames played at the file's rate: the frame shown at time `t` is
 /// `frames[floor(t * fps)]`, so a clock at another rate resamples (holds or skips frames).
 #[derive(Clone, Debug)]
@@ -48,10 +67,8 @@ pub struct FileSource {
 
 impl FileSource {
     /// A source of `frames` recorded at `fps` frames per second (> 0).
-    pub fn new(frames: Vec<FapValues>, fps: f64) -> Result<Self, String> {
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(format!("frame rate {fps}: expected a positive number"));
-        }
+    pub fn new(frames: Vec<FapValues>, fps: f64) -> Result<Self, FrameRateError> {
+        FrameRateError::check(fps)?;
         Ok(FileSource { frames, fps })
     }
 

@@ -17,7 +17,7 @@ use super::mesh::{Mesh, Polygons};
 #[derive(Debug, thiserror::Error)]
 pub enum ObjError {
     /// The file or folder could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file or folder.
         path: PathBuf,

@@ -102,7 +102,7 @@ impl Default for DeformOptions {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DeformError {
     /// The FAPU could not be measured on the neutral face.
-    #[error("FAPU: {0}")]
+    #[error("FAPU")]
     Fapu(#[from] FapuError),
     /// The neutral face is not a flat list of xyz triples.
     #[error("the neutral face has {0} values, not a multiple of 3")]

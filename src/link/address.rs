@@ -172,7 +172,7 @@ fn session(a: &Address) -> Result<SessionParams, AddressError> {
         Some("") => return Err(a.bad_value("keyfile", "", "expected the path of a key file")),
         Some(path) => {
             let key = keyfile::load(std::path::Path::new(path), key_id)
-                .map_err(|e| a.bad_value("keyfile", path, &e.to_string()))?;
+                .map_err(|e| a.bad_value("keyfile", path, &crate::error_text::chain(&e)))?;
             s.signing = Some(key);
         }
         None if key_id.is_some() => {

@@ -163,7 +163,7 @@ impl FileSink {
             let gap = (frame.tick - tick - 1).min(MAX_GAP_FILL);
             for _ in 0..gap {
                 if let Err(e) = self.write(&prev) {
-                    stats.error(e.to_string());
+                    stats.error(crate::error_text::chain(&e));
                     break;
                 }
                 stats.wrote(0);
@@ -176,7 +176,7 @@ impl FileSink {
             }
             Err(e) => {
                 stats.frame_dropped();
-                stats.error(e.to_string());
+                stats.error(crate::error_text::chain(&e));
             }
         }
         self.last = Some((frame.tick, frame.values));
@@ -189,7 +189,7 @@ impl FileSink {
             None => Ok(()),
         };
         if let Err(e) = result {
-            stats.error(e.to_string());
+            stats.error(crate::error_text::chain(&e));
         }
         if let Ok(m) = std::fs::metadata(&self.path) {
             stats.add_bytes(m.len());

@@ -57,7 +57,7 @@ impl LinkKey {
 #[derive(Debug, thiserror::Error)]
 pub enum KeyFileError {
     /// The file could not be read (missing, a directory, no permission).
-    #[error("key file {path}: {source}")]
+    #[error("key file {path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -103,22 +103,41 @@ fn hex_nibble(c: u8) -> Option<u8> {
     }
 }
 
+/// Why a run of hex digits (a key file's `key` or `device`, `keygen --device`) was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum HexError {
+    /// A character that is not a hex digit.
+    #[error("`{found}` is not a hex digit (at character {at})")]
+    NotHex {
+        /// The character.
+        found: char,
+        /// Its 1-based position.
+        at: usize,
+    },
+    /// Too few or too many digits.
+    #[error("expected {expected} hex digits ({} bytes), found {found}", expected / 2)]
+    Length {
+        /// The digits needed.
+        expected: usize,
+        /// The digits given.
+        found: usize,
+    },
+}
+
 /// Decodes exactly `N` bytes of hex (upper or lower case).
-fn hex_exact<const N: usize>(text: &str) -> Result<[u8; N], String> {
+fn hex_exact<const N: usize>(text: &str) -> Result<[u8; N], HexError> {
     let bytes = text.as_bytes();
     if let Some(pos) = bytes.iter().position(|&c| hex_nibble(c).is_none()) {
-        return Err(format!(
-            "`{}` is not a hex digit (at character {})",
-            text[pos..].chars().next().unwrap_or('?'),
-            pos + 1
-        ));
+        return Err(HexError::NotHex {
+            found: text[pos..].chars().next().unwrap_or('?'),
+            at: pos + 1,
+        });
     }
     if bytes.len() != 2 * N {
-        return Err(format!(
-            "expected {} hex digits ({N} bytes), found {}",
-            2 * N,
-            bytes.len()
-        ));
+        return Err(HexError::Length {
+            expected: 2 * N,
+            found: bytes.len(),
+        });
     }
     let mut out = [0u8; N];
     for (o, pair) in out.iter_mut().zip(bytes.chunks_exact(2)) {
@@ -129,7 +148,7 @@ fn hex_exact<const N: usize>(text: &str) -> Result<[u8; N], String> {
 
 /// A device's unique id as key files and `fapstream keygen --device` write it: exactly 16
 /// hex digits (its Hello's `unique_id`, most significant first).
-pub fn parse_device_id(text: &str) -> Result<u64, String> {
+pub fn parse_device_id(text: &str) -> Result<u64, HexError> {
     hex_exact::<8>(text).map(u64::from_be_bytes)
 }
 

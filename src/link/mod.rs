@@ -57,7 +57,7 @@ pub enum LinkError {
     NotFound(String),
     /// The link is gone (serial port hung up or vanished, CAN interface removed): the session
     /// reopens it with backoff.
-    #[error("{link}: link lost: {source}")]
+    #[error("{link}: link lost")]
     Lost {
         /// The link's description.
         link: String,
@@ -66,7 +66,7 @@ pub enum LinkError {
     },
     /// A transient error (an ICMP port-unreachable, a failed write that may succeed next
     /// time): counted; the link stays open.
-    #[error("{link}: {source}")]
+    #[error("{link}")]
     Io {
         /// The link's description.
         link: String,

@@ -445,7 +445,7 @@ impl<L: Link> Worker<L> {
     /// Records an error; a lost link is dropped and reopened with backoff.
     fn failed(&mut self, e: LinkError) {
         let lost = e.is_lost();
-        self.stats.error(e.to_string());
+        self.stats.error(crate::error_text::chain(&e));
         if lost {
             self.link = None;
             self.stats.set_connected(false);
@@ -493,7 +493,7 @@ impl<L: Link> Worker<L> {
         if let Some(link) = self.link.as_mut()
             && let Err(e) = bounded(link.flush()).await
         {
-            self.stats.error(e.to_string());
+            self.stats.error(crate::error_text::chain(&e));
         }
     }
 

@@ -34,7 +34,7 @@ pub enum ModelError {
         known: String,
     },
     /// Reading or writing a model file failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

@@ -18,7 +18,7 @@ pub struct Image {
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
     /// The file could not be created or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: String,
@@ -26,7 +26,7 @@ pub enum ImageError {
         source: std::io::Error,
     },
     /// PNG encoding failed.
-    #[error("{path}: PNG encoding failed: {source}")]
+    #[error("{path}: PNG encoding failed")]
     Png {
         /// The file.
         path: String,

@@ -22,7 +22,7 @@ pub enum SinkError {
     #[error("{0}")]
     NotFound(String),
     /// Opening or using the destination failed.
-    #[error("{context}: {source}")]
+    #[error("{context}")]
     Io {
         /// What was being done, naming the destination.
         context: String,

@@ -61,7 +61,7 @@ fn the_clock_thread_does_not_allocate_per_tick() {
     std::thread::sleep(Duration::from_millis(100));
     let before = allocations();
     controller
-        .play(&[ClipSpec::parse("smile:ms=600,hold=200").unwrap()])
+        .play(&[ClipSpec::parse("smile:ms=600,hold=200ms").unwrap()])
         .unwrap();
     std::thread::sleep(Duration::from_millis(200));
     controller

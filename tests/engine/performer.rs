@@ -88,7 +88,7 @@ fn an_interruption_cross_fades_without_a_jump() {
         2_000_000_000,
         vec![(
             0,
-            PerformerCommand::Play(vec![clip("smile:ms=2000,hold=600")]),
+            PerformerCommand::Play(vec![clip("smile:ms=2000,hold=600ms")]),
         )],
     );
     let mut alone = Performer::new(rep.stage().unwrap());
@@ -111,7 +111,7 @@ fn an_interruption_cross_fades_without_a_jump() {
         vec![
             (
                 0,
-                PerformerCommand::Play(vec![clip("smile:ms=2000,hold=600")]),
+                PerformerCommand::Play(vec![clip("smile:ms=2000,hold=600ms")]),
             ),
             (
                 900_000_000,
@@ -133,7 +133,7 @@ fn a_style_change_cross_fades() {
     let mut rep = repertoire();
     let mut p = Performer::new(rep.stage().unwrap());
     let smile = rep
-        .clip(&ClipSpec::parse("smile:ms=3000,hold=2000").unwrap())
+        .clip(&ClipSpec::parse("smile:ms=3000,hold=2000ms").unwrap())
         .unwrap();
     let mut frames = run(
         &mut p,

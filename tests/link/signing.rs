@@ -52,7 +52,7 @@ fn good_text() -> String {
 
 fn err_text(r: Result<LinkKey, KeyFileError>) -> String {
     r.map(|k| format!("unexpected key {k:?}"))
-        .unwrap_or_else(|e| e.to_string())
+        .unwrap_or_else(|e| fapstream::error_text::chain(&e))
 }
 
 #[test]

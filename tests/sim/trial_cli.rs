@@ -100,7 +100,7 @@ fn trial_refuses_bad_input_clearly() {
     // --play is the engine's clip grammar (`stream --play`), refused before any fitting.
     for (clip, says) in [
         ("smile:speed=2", "unknown clip key"),
-        ("smile:ms=100,hold=200", "longer than the clip"),
+        ("smile:ms=100,hold=200ms", "longer than the clip"),
     ] {
         let out = fapstream(&[
             "trial",

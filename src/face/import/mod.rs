@@ -100,7 +100,7 @@ impl Default for FromModelOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
     /// A model file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: std::path::PathBuf,

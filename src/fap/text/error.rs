@@ -8,7 +8,7 @@ use super::deviation::Located;
 #[derive(Debug, thiserror::Error)]
 pub enum FapReadError {
     /// The file could not be read.
-    #[error("{}: {source}", .path.display())]
+    #[error("{}", .path.display())]
     Io {
         /// The file.
         path: PathBuf,

@@ -19,7 +19,8 @@
 //! | `queue` | integer ≥ 0 | messages that may wait for the transmitter (default 1); more are dropped, oldest first |
 //! | `drop_at`, `restore_at` | time | the link goes down / comes back; may repeat, paired in order |
 //!
-//! Durations and times take a unit: `s`, `ms` or `us` (`µs`). Rates take an optional `k` or `M`.
+//! Durations and times take a unit: `us` (`µs`), `ms`, `s`, `m` or `h` ([`crate::duration`]).
+//! Rates take an optional `k` or `M`.
 //! Without `baud` or `can` the link carries UDP-style datagrams.
 
 use std::fmt;
@@ -134,28 +135,12 @@ fn err<T>(message: String) -> Result<T, SpecError> {
     Err(SpecError { message })
 }
 
-/// Parses a duration or time such as `5s`, `250ms`, `100us`, `1.5s`.
+/// Parses a duration or time such as `5s`, `250ms`, `100us`, `1.5s` (the grammar of
+/// [`crate::duration`]), in whole µs; `key` names it in the error.
 pub fn parse_duration_us(key: &str, value: &str) -> Result<u64, SpecError> {
-    let v = value.trim();
-    let (number, scale) = if let Some(n) = v.strip_suffix("ms") {
-        (n, 1e3)
-    } else if let Some(n) = v.strip_suffix("us").or_else(|| v.strip_suffix("µs")) {
-        (n, 1.0)
-    } else if let Some(n) = v.strip_suffix('s') {
-        (n, 1e6)
-    } else {
-        return err(format!(
-            "{key}={value}: give a unit (s, ms or us), e.g. {key}=5s"
-        ));
-    };
-    let x: f64 = number.trim().parse().map_err(|_| SpecError {
-        message: format!("{key}={value}: {number:?} is not a number"),
-    })?;
-    let us = x * scale;
-    if !(0.0..=1e15).contains(&us) {
-        return err(format!("{key}={value}: must be between 0 and 1e9 s"));
-    }
-    Ok(us.round() as u64)
+    crate::duration::parse_us(value).map_err(|e| SpecError {
+        message: format!("{key}={value}: {e}"),
+    })
 }
 
 fn parse_probability(key: &str, value: &str) -> Result<f64, SpecError> {
