@@ -22,24 +22,43 @@ pub struct StyleArgs {
     pub tau: f64,
 }
 
+/// Why a `--geometry`/`--motion` weight list was refused.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum WeightsError {
+    /// A part without `=`.
+    #[error("{part:?}: expected PERSON=WEIGHT")]
+    NotPair {
+        /// The part.
+        part: String,
+    },
+    /// A weight that is not a finite number.
+    #[error("{part:?}: the weight must be a finite number")]
+    BadWeight {
+        /// The part.
+        part: String,
+    },
+    /// Nothing given.
+    #[error("expected at least one PERSON=WEIGHT")]
+    Empty,
+}
+
 /// Parses `name=weight,name=weight,...`.
-pub fn parse_weights(s: &str) -> Result<Vec<(String, f64)>, String> {
+pub fn parse_weights(s: &str) -> Result<Vec<(String, f64)>, WeightsError> {
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let (name, w) = part
             .split_once('=')
-            .ok_or_else(|| format!("{part:?}: expected PERSON=WEIGHT"))?;
+            .ok_or_else(|| WeightsError::NotPair { part: part.into() })?;
         let w: f64 = w
             .trim()
             .parse()
-            .map_err(|_| format!("{part:?}: the weight is not a number"))?;
-        if !w.is_finite() {
-            return Err(format!("{part:?}: the weight must be finite"));
-        }
+            .ok()
+            .filter(|w: &f64| w.is_finite())
+            .ok_or_else(|| WeightsError::BadWeight { part: part.into() })?;
         out.push((name.trim().to_string(), w));
     }
     if out.is_empty() {
-        return Err("expected at least one PERSON=WEIGHT".into());
+        return Err(WeightsError::Empty);
     }
     Ok(out)
 }
