@@ -424,7 +424,8 @@ fn run_command(
                 controller.enqueue(&clips)
             } else {
                 controller.play(&clips)
-            }?;
+            }
+            .map_err(|e| crate::error_text::chain(&e))?;
             Ok(json!({ "clips": n, "queued": queue }))
         }
         "stop" => {
@@ -436,7 +437,9 @@ fn run_command(
             let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
             let change: StyleChange =
                 serde_json::from_value(Value::Object(obj)).map_err(|e| format!("set: {e}"))?;
-            let style = controller.set(&change, fade)?;
+            let style = controller
+                .set(&change, fade)
+                .map_err(|e| crate::error_text::chain(&e))?;
             Ok(json!({ "gamma": style.gamma, "tau": style.tau, "ms": fade.as_millis() as u64 }))
         }
         "status" => {
