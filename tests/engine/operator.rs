@@ -501,3 +501,58 @@ fn estop_and_resume_reach_a_simulated_head_under_a_flood() {
     server.shutdown();
     sim.stop();
 }
+
+#[test]
+fn the_control_command_stops_and_resumes_a_running_stream() {
+    let (registry, _got, commands) = device_registry();
+    let (pipeline, server) = engine(&registry, "device");
+    let control = server.local_addr().to_string();
+    let out = crate::cli_support::fapstream_ok(&["control", "estop", "--control", &control]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("estop: performer frozen"), "{text}");
+    assert!(
+        text.contains("device: Accepted (mode 4: emergency stop)"),
+        "{text}"
+    );
+    assert!(first_command(&commands, DeviceCommand::EmergencyStop).is_some());
+
+    let out = crate::cli_support::fapstream_ok(&["control", "status", "--control", &control]);
+    let status: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        status["performer"]["operator"], "emergency_stop",
+        "{status}"
+    );
+
+    let out = crate::cli_support::fapstream_ok(&[
+        "control",
+        "resume",
+        "--control",
+        &control,
+        "--ms",
+        "100",
+        "--json",
+    ]);
+    let reply: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (reply["ok"].clone(), reply["ms"].clone()),
+        (true.into(), 100.into()),
+        "{reply}"
+    );
+    assert_eq!(reply["sinks"][0]["result"], "Accepted", "{reply}");
+    assert!(first_command(&commands, DeviceCommand::Resume).is_some());
+
+    // A refused request exits non-zero and says why; so does a port nobody serves.
+    let bad =
+        crate::cli_support::fapstream(&["control", "estop", "--control", &control, "--ms", "5"]);
+    assert!(!bad.status.success());
+    assert!(crate::cli_support::stderr(&bad).contains("--ms applies to neutral and resume only"));
+    drop(pipeline);
+    server.shutdown();
+    let gone = crate::cli_support::fapstream(&["control", "estop", "--control", &control]);
+    assert!(!gone.status.success());
+    assert!(
+        crate::cli_support::stderr(&gone).contains("connecting to the control port"),
+        "{}",
+        crate::cli_support::stderr(&gone)
+    );
+}
