@@ -192,3 +192,62 @@ impl OperatorLane {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn taken(lane: &OperatorLane, seen: &mut OperatorSeen) -> Vec<String> {
+        let mut out = Vec::new();
+        lane.take(seen, |c| {
+            out.push(match c {
+                PerformerCommand::Halt(f) => format!("halt {f:?}"),
+                PerformerCommand::Release(f) => format!("release {f}"),
+                other => format!("{other:?}"),
+            })
+        });
+        out
+    }
+
+    #[test]
+    fn a_stop_between_two_ticks_is_never_skipped() {
+        let lane = OperatorLane::new();
+        let mut seen = OperatorSeen::default();
+        assert!(taken(&lane, &mut seen).is_empty());
+        lane.raise(OperatorState::Stopped, 0);
+        assert_eq!(taken(&lane, &mut seen), ["halt None"]);
+        assert!(taken(&lane, &mut seen).is_empty(), "applied once");
+        // Estop and resume before the clock looks: the halt still comes first.
+        lane.raise(OperatorState::Running, 5);
+        lane.raise(OperatorState::Stopped, 0);
+        lane.raise(OperatorState::Running, 7);
+        assert_eq!(taken(&lane, &mut seen), ["halt None", "release 7"]);
+        // Estop then neutral: the latest stop's kind.
+        lane.raise(OperatorState::Stopped, 0);
+        lane.raise(OperatorState::Neutral, 9);
+        assert_eq!(taken(&lane, &mut seen), ["halt Some(9)"]);
+        assert_eq!(lane.state(), OperatorState::Neutral);
+    }
+
+    #[test]
+    fn client_queues_are_bounded_and_taken_one_per_tick() {
+        let queues = ClientQueues::new();
+        let (a, tx_a) = queues.open().unwrap();
+        let (b, tx_b) = queues.open().unwrap();
+        assert_ne!(a, b);
+        let neutral = || EngineCommand::Source(PerformerCommand::Neutral(1));
+        for _ in 0..CLIENT_QUEUE_DEPTH {
+            tx_a.try_send(neutral()).unwrap();
+        }
+        assert!(tx_a.try_send(neutral()).is_err(), "a full queue refuses");
+        tx_b.try_send(neutral()).unwrap();
+        let mut n = 0;
+        queues.take_each(|_| n += 1);
+        assert_eq!(n, 2, "one from each client per tick");
+        queues.close(b, &tx_b, &|| false);
+        let (c, _) = queues.open().unwrap();
+        assert_eq!(c, b, "a closed slot is reused");
+        let opened = (0..CLIENT_QUEUES).filter_map(|_| queues.open()).count();
+        assert_eq!(opened, CLIENT_QUEUES - 2, "at most {CLIENT_QUEUES} queues");
+    }
+}

@@ -1,13 +1,14 @@
 //! The clock thread allocates nothing per tick, even while clips are played, interrupted,
-//! faded to neutral and the style is changed (all prepared by the controller's thread).
+//! faded to neutral, the style is changed (all prepared by the controller's thread) and the
+//! operator stops and releases the performer.
 //! Counted with this test binary's counting allocator on the clock thread only.
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use fapstream::engine::{
-    ClipSpec, ClockConfig, Controller, EngineConfig, FrameSource, Performer, PerformerCommand,
-    Pipeline, StyleChange,
+    ClipSpec, ClockConfig, Controller, EngineConfig, FrameSource, OperatorCommand, Performer,
+    PerformerCommand, Pipeline, StyleChange,
 };
 use fapstream::fap::FapValues;
 
@@ -83,12 +84,34 @@ fn the_clock_thread_does_not_allocate_per_tick() {
     std::thread::sleep(Duration::from_millis(150));
     controller.neutral(Duration::from_millis(100)).unwrap();
     std::thread::sleep(Duration::from_millis(200));
+    controller
+        .play(&[ClipSpec::parse("smile:ms=600").unwrap()])
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    controller
+        .operator(OperatorCommand::EmergencyStop, Duration::ZERO)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    let fade = Duration::from_millis(100);
+    controller
+        .operator(OperatorCommand::Neutral { fade }, Duration::ZERO)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    controller
+        .operator(OperatorCommand::Resume { fade }, Duration::ZERO)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(150));
     let during = allocations() - before;
     let status = controller.status();
     controller.stop();
     drop(release);
     let _ = pipeline.wait();
     assert!(status.clock.ticks > 150, "{:?}", status.clock);
+    let performer = status.performer.as_ref().unwrap();
+    assert_eq!(
+        (performer.operator.as_str(), performer.latched),
+        ("running", false)
+    );
     assert_eq!(
         during, 0,
         "the clock thread allocated {during} times over {} ticks",
