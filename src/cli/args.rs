@@ -6,8 +6,9 @@
 //!   `--fps` (negative numbers reach the parser, so `--fps -5` and `--fps=-5` say the same);
 //! - socket addresses ([`socket_addr`]): `HOST:PORT` with a host name (`localhost`) resolved
 //!   by the system resolver, whose first answer is taken;
-//! - sink addresses ([`check_sinks`]): every `--to` validated, and its host resolved, before
-//!   anything slow (a model fit) starts.
+//! - sink addresses ([`check_sinks`]): every `--to` validated, its host resolved and a
+//!   recording's directory checked, before anything slow (a model fit) starts. Serial ports
+//!   and CAN interfaces are not required at start: their links reopen with backoff.
 
 use std::net::{SocketAddr, ToSocketAddrs};
 use std::time::Duration;
@@ -139,7 +140,8 @@ pub fn socket_addr(text: &str) -> Result<SocketAddr, SocketAddrError> {
 }
 
 /// Validates every sink address (its scheme, target and parameters, as the registry will
-/// open it) and resolves the host of each `udp://` one, so that a wrong address fails at
+/// open it), resolves the host of each `udp://` one and checks that each `file://`
+/// recording's directory exists, so that a wrong address fails at
 /// once, before a model is fitted or a recording read. `option` names the flag (`--to`).
 pub fn check_sinks(option: &str, addresses: &[String]) -> anyhow::Result<()> {
     let registry = fapstream::link::registry();
@@ -147,8 +149,20 @@ pub fn check_sinks(option: &str, addresses: &[String]) -> anyhow::Result<()> {
         registry
             .create(address)
             .with_context(|| format!("{option} {address}"))?;
-        if let Ok(LinkAddress::Udp { target, .. }) = fapstream::link::parse_address(address) {
-            socket_addr(&target).with_context(|| format!("{option} {address}"))?;
+        match fapstream::link::parse_address(address) {
+            Ok(LinkAddress::Udp { target, .. }) => {
+                socket_addr(&target).with_context(|| format!("{option} {address}"))?;
+            }
+            Ok(LinkAddress::File { path, .. }) => {
+                let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+                if let Some(dir) = dir.filter(|d| !d.is_dir()) {
+                    anyhow::bail!(
+                        "{option} {address}: the recording's directory {} does not exist",
+                        dir.display()
+                    );
+                }
+            }
+            _ => {}
         }
     }
     Ok(())

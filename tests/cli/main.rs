@@ -194,6 +194,10 @@ fn address_errors_come_before_the_model_is_fitted() {
         ),
         ("udp://localhost:0", "port must be 1..=65535"),
         ("tcp://x", "unknown"),
+        (
+            "file:///nonexistent-dir/x.fap",
+            "the recording's directory /nonexistent-dir does not exist",
+        ),
     ] {
         let out = fapstream(&["stream", "--to", to, "--people", "2"]);
         let err = stderr(&out);
