@@ -10,7 +10,9 @@ use fapstream::fap::FapValues;
 use fapstream::fap::fba::decode_fba;
 use fapstream::fap::text::read_fap_file;
 
-use super::stream::{ClockArgs, print_summary, report_thread_setup, run_until_done};
+use super::stream::{
+    ClockArgs, check_device_links, print_summary, report_thread_setup, run_until_done,
+};
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
@@ -112,7 +114,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let pipeline = Pipeline::start(Box::new(source), &registry, &args.to, &cfg)?;
     report_thread_setup(&pipeline);
     let status = run_until_done(pipeline, || None);
-    print_summary(&status, args.clock.json)
+    print_summary(&status, args.clock.json)?;
+    check_device_links(&status, args.clock.one_way)
 }
 
 #[cfg(test)]

@@ -36,6 +36,11 @@ pub struct ClockArgs {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// The device links may be one-way receivers (a plain UDP listener, a player): do not
+    /// fail the run when one never answers. A device that refuses, or whose replies fail
+    /// our signatures, still fails it.
+    #[arg(long)]
+    pub one_way: bool,
 }
 
 impl ClockArgs {
@@ -177,7 +182,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.shutdown();
     }
     let heads = heads.finish();
-    super::loopback_heads::print_summary(&status, &heads, args.clock.json)
+    super::loopback_heads::print_summary(&status, &heads, args.clock.json)?;
+    check_device_links(&status, args.clock.one_way)
 }
 
 /// The one log line when SCHED_FIFO was asked for and refused.
@@ -238,6 +244,9 @@ pub fn status_line(s: &EngineStatus) -> String {
             k.drops(),
             if k.connected { "" } else { " (down)" }
         ));
+        if let Some(state) = &k.device_state {
+            line.push_str(&format!(" {}", state.brief()));
+        }
     }
     line
 }
@@ -283,6 +292,44 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
                 .map(|e| format!("; last error: {e}"))
                 .unwrap_or_default()
         );
+        if let Some(state) = &k.device_state {
+            println!("    device: {state}");
+        }
+        if let Some(d) = k.device.as_ref().filter(|d| d.late_for_playout > 0) {
+            println!(
+                "    {} frames left later than the device's playout delay (it shows them late or drops them); longest lag {:.1} ms",
+                d.late_for_playout,
+                d.max_send_lag_us as f64 / 1e3
+            );
+        }
     }
     Ok(())
+}
+
+/// An error naming every device link that never answered, refused or failed our
+/// signatures (silence is excused with `one_way`); files and other sinks never fail a run.
+pub fn check_device_links(s: &EngineStatus, one_way: bool) -> anyhow::Result<()> {
+    let failed: Vec<String> = s
+        .sinks
+        .iter()
+        .filter_map(|k| {
+            let state = k.device_state.as_ref()?;
+            state
+                .fails_run(one_way)
+                .then(|| format!("{}: {state}", k.address))
+        })
+        .collect();
+    if failed.is_empty() {
+        return Ok(());
+    }
+    let hint = if one_way {
+        ""
+    } else {
+        " (--one-way accepts a receiver that never answers)"
+    };
+    anyhow::bail!(
+        "{} device link(s) without a verified answer{hint}:\n  {}",
+        failed.len(),
+        failed.join("\n  ")
+    )
 }

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::clock::ThreadSetup;
 use super::histogram::LatencyHistogram;
-use crate::sink::{AuthRejections, DeviceInfo, SinkStats};
+use crate::sink::{AuthRejections, DeviceInfo, DeviceState, SinkStats};
 
 /// What the clock thread counts.
 #[derive(Debug, Default)]
@@ -119,6 +119,11 @@ pub struct DeviceStatus {
     /// CommandAcks with result Unauthenticated: the device refused a command as not (or not
     /// correctly) signed.
     pub unauthenticated_acks: u64,
+    /// Frames sent later than the device's playout delay after their intended time (it
+    /// releases them late or drops them, `PROTOCOL.md` §11.2 P3).
+    pub late_for_playout: u64,
+    /// The largest time from a frame's intended time to its hand-over to the link, µs.
+    pub max_send_lag_us: u64,
 }
 
 impl DeviceStatus {
@@ -133,6 +138,7 @@ impl DeviceStatus {
                     "max_rate_hz": h.max_rate_hz,
                     "capabilities": h.capabilities,
                     "faps_supported": h.faps_supported.count(),
+                    "playout_delay_ms": h.playout_delay_ms,
                 })
             }),
             telemetry: d.telemetry.as_ref().map(|t| {
@@ -155,6 +161,8 @@ impl DeviceStatus {
             rejected: d.rejected,
             auth: d.auth,
             unauthenticated_acks: d.unauthenticated_acks,
+            late_for_playout: d.link.as_ref().map_or(0, |l| l.late_for_playout),
+            max_send_lag_us: d.link.as_ref().map_or(0, |l| l.max_send_lag_us),
         }
     }
 }
@@ -192,6 +200,9 @@ pub struct SinkStatus {
     pub last_error: Option<String>,
     /// What the device reported.
     pub device: Option<DeviceStatus>,
+    /// The verdict on a protocol link's device: answered (its identity), silent, refused
+    /// (why) or failing our signatures; absent for sinks that are not protocol links.
+    pub device_state: Option<DeviceState>,
 }
 
 impl SinkStatus {
@@ -212,6 +223,7 @@ impl SinkStatus {
             running: s.running,
             last_error: s.last_error.clone(),
             device: s.device.as_ref().map(DeviceStatus::of),
+            device_state: s.device_state(),
         }
     }
 

@@ -33,6 +33,7 @@ pub mod session;
 pub mod udp;
 
 mod backoff;
+mod evidence;
 mod protocol_sink;
 mod wire;
 

@@ -16,7 +16,8 @@ use tokio::time::sleep_until;
 
 use super::address::SessionParams;
 use super::backoff::Backoff;
-use super::session::{DeviceEvent, ReplyRejected, Session};
+use super::evidence;
+use super::session::{COMMAND_ATTEMPTS, DeviceEvent, ReplyRejected, Session};
 use super::wire::{AuthError, Body, Incoming, Message, OutMessage};
 use super::{Link, LinkError, Sent};
 use crate::sink::{OutFrame, Sink, SinkContext, SinkControl, SinkError, StatsRecorder, StreamInfo};
@@ -26,6 +27,9 @@ const RECONNECT_FIRST: Duration = Duration::from_millis(50);
 const RECONNECT_MAX: Duration = Duration::from_secs(2);
 /// Neutral key frames sent at shutdown (two, in case one is lost).
 const NEUTRAL_FRAMES: usize = 2;
+/// How long an emergency stop without a verified answer keeps being repeated after the
+/// stream ends (it is repeated without a limit while the stream runs).
+const STOP_DRAIN: Duration = Duration::from_secs(1);
 
 /// A protocol link as a [`Sink`]: opens `L` on the worker thread, runs the [`Session`],
 /// reopens the link with backoff when it is lost, records device replies, executes device
@@ -92,6 +96,11 @@ impl<L: Link + Send + 'static> Sink for ProtocolSink<L> {
             .block_on(L::open(&self.config))
             .map_err(link_to_sink_error)?;
         stats.set_connected(true);
+        // A protocol link: its device's verdict is judged from here on (silent until it
+        // answers).
+        stats.update_device(|d| {
+            d.link.get_or_insert_with(Default::default);
+        });
         self.link = Some(link);
         self.runtime = Some(runtime);
         Ok(())
@@ -117,6 +126,7 @@ impl<L: Link + Send + 'static> Sink for ProtocolSink<L> {
             config: self.config.clone(),
             session: Session::new(self.params, &ctx.stream, L::LINKS),
             stats: ctx.stats.clone(),
+            origin: ctx.stream.origin,
             link: self.link.take(),
             backoff: Backoff::new(RECONNECT_FIRST, RECONNECT_MAX),
             reconnect_at: None,
@@ -174,6 +184,8 @@ struct Worker<L: Link> {
     config: L::Config,
     session: Session,
     stats: StatsRecorder,
+    /// The stream's origin: a frame's intended time is `origin + timestamp_us`.
+    origin: Instant,
     link: Option<L>,
     backoff: Backoff,
     reconnect_at: Option<tokio::time::Instant>,
@@ -219,8 +231,11 @@ impl<L: Link> Worker<L> {
                 input = rx.recv() => match input {
                     None | Some(Input::End) | Some(Input::Control(SinkControl::Shutdown)) => break,
                     Some(Input::Control(SinkControl::Command(c))) => {
-                        let m = self.session.command(c, Instant::now());
-                        self.transmit_result(m).await;
+                        match self.session.command(c, Instant::now()) {
+                            Ok(Some(m)) => self.transmit(&m).await,
+                            Ok(None) => {}
+                            Err(e) => self.stats.error(format!("command not encodable: {e}")),
+                        }
                     }
                     Some(Input::Frame(f)) => self.frame(&f).await,
                 },
@@ -236,18 +251,25 @@ impl<L: Link> Worker<L> {
                     let m = self.session.hello(Instant::now());
                     self.transmit_result(m).await;
                 }
-                _ = at(command_at) => match self.session.command_retry(Instant::now()) {
-                    Ok(Some(m)) => self.transmit(&m).await,
-                    Ok(None) => {}
-                    Err(()) => {
-                        self.stats.update_device(|d| d.commands_unacknowledged += 1);
-                        self.stats.error("the device did not acknowledge a command (10 attempts)");
-                    }
-                },
+                _ = at(command_at) => self.retry_command().await,
                 _ = at(reconnect_at) => self.reconnect().await,
             }
         }
         self.finish(hb > 0).await;
+    }
+
+    /// Repeats the unanswered command (or sends the one that waited behind a stop).
+    async fn retry_command(&mut self) {
+        match self.session.command_retry(Instant::now()) {
+            Ok(Some(m)) => self.transmit(&m).await,
+            Ok(None) => {}
+            Err(()) => {
+                self.stats.update_device(|d| d.commands_unacknowledged += 1);
+                self.stats.error(format!(
+                    "the device did not acknowledge a command ({COMMAND_ATTEMPTS} attempts)"
+                ));
+            }
+        }
     }
 
     async fn frame(&mut self, frame: &OutFrame) {
@@ -258,7 +280,10 @@ impl<L: Link> Worker<L> {
             return;
         }
         match self.session.frame(frame, Instant::now()) {
-            Ok(Some(m)) => self.transmit(&m).await,
+            Ok(Some(m)) => {
+                self.record_lag(frame);
+                self.transmit(&m).await;
+            }
             Ok(None) => {
                 self.stats.frame_dropped();
             }
@@ -268,6 +293,17 @@ impl<L: Link> Worker<L> {
                     .error(format!("frame {} not encodable: {e}", frame.tick));
             }
         }
+    }
+
+    /// How late `frame` leaves against its intended time, for a device with a playout
+    /// delay (`PROTOCOL.md` §11.2): the frame carries its intended time (its tick's stream
+    /// time), never the time it is sent, so the device shows it `delay` after that time.
+    fn record_lag(&self, frame: &OutFrame) {
+        let intended = self.origin + Duration::from_micros(frame.timestamp_us);
+        let lag = Instant::now().saturating_duration_since(intended);
+        let delay = self.session.device().map_or(0, |h| h.playout_delay_ms);
+        self.stats
+            .update_device(|d| evidence::frame_lag(d, lag, delay));
     }
 
     async fn transmit_result(&mut self, message: Result<OutMessage, super::wire::ProtocolError>) {
@@ -323,6 +359,8 @@ impl<L: Link> Worker<L> {
                 if ack.result == super::wire::AckResult::Unauthenticated
                     && why == ReplyRejected::Auth(AuthError::Unsigned) =>
             {
+                self.stats
+                    .update_device(|d| evidence::unverified_refusal(d, ack));
                 Some(ack.code)
             }
             _ => None,
@@ -363,6 +401,9 @@ impl<L: Link> Worker<L> {
             return;
         }
         let event = self.session.accept(&m);
+        let session = self.session.session_id();
+        self.stats
+            .update_device(|d| evidence::verified(d, &m, session));
         if let DeviceEvent::TimeSyncRequest { request, received } = &event {
             let reply = self
                 .session
@@ -445,6 +486,11 @@ impl<L: Link> Worker<L> {
     /// Records an error; a lost link is dropped and reopened with backoff.
     fn failed(&mut self, e: LinkError) {
         let lost = e.is_lost();
+        if let LinkError::Io { source, .. } = &e
+            && source.kind() == std::io::ErrorKind::ConnectionRefused
+        {
+            self.stats.update_device(evidence::port_unreachable);
+        }
         self.stats.error(e.to_string());
         if lost {
             self.link = None;
@@ -475,6 +521,7 @@ impl<L: Link> Worker<L> {
     }
 
     async fn finish(&mut self, heartbeats: bool) {
+        self.drain_stop().await;
         if self.link.is_none() {
             return;
         }
@@ -494,6 +541,30 @@ impl<L: Link> Worker<L> {
             && let Err(e) = bounded(link.flush()).await
         {
             self.stats.error(e.to_string());
+        }
+    }
+
+    /// At shutdown, an emergency stop still without a verified answer is repeated for
+    /// [`STOP_DRAIN`] more (answers read meanwhile); if it still has none, that is counted
+    /// and reported.
+    async fn drain_stop(&mut self) {
+        let until = tokio::time::Instant::now() + STOP_DRAIN;
+        while self.session.stop_pending() && self.link.is_some() {
+            let due = self
+                .session
+                .command_due()
+                .map(tokio::time::Instant::from_std);
+            tokio::select! {
+                biased;
+                r = recv_opt(&mut self.link) => self.incoming(r).await,
+                _ = at(due) => self.retry_command().await,
+                _ = sleep_until(until) => break,
+            }
+        }
+        if self.session.stop_pending() {
+            self.stats.update_device(|d| d.commands_unacknowledged += 1);
+            self.stats
+                .error("the emergency stop had no verified answer when the stream ended");
         }
     }
 

@@ -3,11 +3,18 @@
 //!
 //! - **Bandwidth.** The link models the wire at the baud rate (10 bits per byte, 8N1): a
 //!   frame is written only if the wire will have finished the previous bytes by the time it
-//!   has sent this one, i.e. at most one frame waits behind the one on the wire. Anything
-//!   more is dropped at the sender ([`DropReason::Bandwidth`]) and counted, never queued
-//!   without bound. A pseudo-terminal does not enforce the baud rate, so this budget is what
-//!   keeps behaviour the same on a pty and on a real UART. Hello, heartbeats and commands are
-//!   never dropped for bandwidth (they are small); they use the budget too.
+//!   has sent this one, i.e. at most one frame waits behind the one on the wire. A frame that
+//!   does not fit waits in a **one-frame slot** on the host and is written as soon as the
+//!   wire has room; a newer frame replaces it there (the replaced one is dropped and counted
+//!   as [`DropReason::Bandwidth`]), so the newest frame is never the one lost, and nothing is
+//!   queued without bound. A key frame in the slot is replaced only by another key frame (a
+//!   newer non-key frame is dropped instead), so a key frame is never lost to the budget.
+//!   Accounting: a frame put in the empty slot counts as sent (it is written when the wire
+//!   has room, or at shutdown by [`Link::flush`]); each replacement counts one frame dropped.
+//!   A pseudo-terminal does not enforce the baud rate, so this budget is what keeps
+//!   behaviour the same on a pty and on a real UART. Hello, heartbeats and commands are never
+//!   dropped or held for bandwidth (they are small; they go ahead of a waiting frame); they
+//!   use the budget too.
 //! - **Unplugging.** A USB adapter that is unplugged hangs up its tty: reads return 0 (EOF)
 //!   or `EIO`, writes `EIO`, and the path vanishes. Each of these is [`LinkError::Lost`]; the
 //!   session reopens the path with backoff ([`LinkError::NotFound`] while it is absent) and
@@ -56,6 +63,8 @@ pub struct SerialLink {
     byte_time: Duration,
     wire_free_at: Instant,
     need_delimiter: bool,
+    /// The frame waiting for room on the wire (see the module doc).
+    slot: Option<OutMessage>,
 }
 
 fn lost(name: &str, source: io::Error) -> LinkError {
@@ -69,6 +78,86 @@ impl SerialLink {
     /// Time one byte takes on the wire.
     pub fn byte_time(&self) -> Duration {
         self.byte_time
+    }
+
+    /// Frames `message` into the output buffer (a `0x00` first when the receiver must
+    /// resynchronise); returns the bytes to write.
+    fn frame_out(&mut self, message: &OutMessage) -> Result<usize, LinkError> {
+        let start = usize::from(self.need_delimiter);
+        self.out[0] = 0;
+        let n = frame_serial(message.as_bytes(), &mut self.out[start..]).map_err(|e| {
+            LinkError::Io {
+                link: self.name.clone(),
+                source: io::Error::new(io::ErrorKind::InvalidInput, e.to_string()),
+            }
+        })?;
+        Ok(n + start)
+    }
+
+    /// Writes the `n` framed bytes, which take `airtime` on the wire.
+    async fn write_out(&mut self, n: usize, airtime: Duration) -> Result<Sent, LinkError> {
+        let free = self.wire_free_at.max(Instant::now());
+        let budget = (airtime * 4).max(MIN_WRITE_TIMEOUT);
+        let write = async {
+            AsyncWriteExt::write_all(&mut self.port, &self.out[..n]).await?;
+            AsyncWriteExt::flush(&mut self.port).await
+        };
+        match tokio::time::timeout(budget, write).await {
+            Ok(Ok(())) => {
+                self.need_delimiter = false;
+                self.wire_free_at = free + airtime;
+                Ok(Sent::Wire(n))
+            }
+            Ok(Err(e)) => Err(lost(&self.name, e)),
+            Err(_) => {
+                self.need_delimiter = true;
+                Ok(Sent::Dropped(DropReason::WriteTimeout))
+            }
+        }
+    }
+
+    /// Puts a frame the wire has no room for into the waiting slot (`n` framed bytes).
+    fn hold(&mut self, message: &OutMessage, n: usize) -> Sent {
+        match &self.slot {
+            // A key frame waits until a newer key frame replaces it.
+            Some(old) if old.is_key_frame() && !message.is_key_frame() => {
+                Sent::Dropped(DropReason::Bandwidth)
+            }
+            // The newer frame takes the slot; the one it replaces is the frame dropped.
+            Some(_) => {
+                self.slot = Some(message.clone());
+                Sent::Dropped(DropReason::Bandwidth)
+            }
+            None => {
+                self.slot = Some(message.clone());
+                Sent::Wire(n)
+            }
+        }
+    }
+
+    /// When the wire has room for the waiting frame (`None`: no frame waits).
+    fn slot_due(&self) -> Option<Instant> {
+        let m = self.slot.as_ref()?;
+        // The framed length is at most the COBS overhead above the message's; one byte per
+        // 254 plus the delimiters.
+        let framed = m.as_bytes().len() + m.as_bytes().len() / 254 + 3;
+        Some(
+            self.wire_free_at
+                .checked_sub(self.byte_time * framed as u32)
+                .unwrap_or(self.wire_free_at),
+        )
+    }
+
+    /// Writes the waiting frame (emptying the slot only once it is written whole).
+    async fn write_slot(&mut self) -> Result<(), LinkError> {
+        let Some(m) = self.slot.clone() else {
+            return Ok(());
+        };
+        let n = self.frame_out(&m)?;
+        let airtime = self.byte_time * n as u32;
+        self.write_out(n, airtime).await?;
+        self.slot = None;
+        Ok(())
     }
 }
 
@@ -118,6 +207,7 @@ impl Link for SerialLink {
             wire_free_at: Instant::now(),
             // PROTOCOL.md §6.1: one 0x00 before the first frame after opening.
             need_delimiter: true,
+            slot: None,
         })
     }
 
@@ -126,37 +216,18 @@ impl Link for SerialLink {
     }
 
     async fn send(&mut self, message: &OutMessage) -> Result<Sent, LinkError> {
-        let start = usize::from(self.need_delimiter);
-        self.out[0] = 0;
-        let n = frame_serial(message.as_bytes(), &mut self.out[start..]).map_err(|e| {
-            LinkError::Io {
-                link: self.name.clone(),
-                source: io::Error::new(io::ErrorKind::InvalidInput, e.to_string()),
-            }
-        })? + start;
+        // The waiting frame is older: it goes first when the wire has room for it now.
+        if self.slot_due().is_some_and(|due| due <= Instant::now()) {
+            self.write_slot().await?;
+        }
+        let n = self.frame_out(message)?;
         let now = Instant::now();
         let airtime = self.byte_time * n as u32;
         let free = self.wire_free_at.max(now);
         if message.is_frame() && free > now + airtime {
-            return Ok(Sent::Dropped(DropReason::Bandwidth));
+            return Ok(self.hold(message, n));
         }
-        let budget = (airtime * 4).max(MIN_WRITE_TIMEOUT);
-        let write = async {
-            AsyncWriteExt::write_all(&mut self.port, &self.out[..n]).await?;
-            AsyncWriteExt::flush(&mut self.port).await
-        };
-        match tokio::time::timeout(budget, write).await {
-            Ok(Ok(())) => {
-                self.need_delimiter = false;
-                self.wire_free_at = free + airtime;
-                Ok(Sent::Wire(n))
-            }
-            Ok(Err(e)) => Err(lost(&self.name, e)),
-            Err(_) => {
-                self.need_delimiter = true;
-                Ok(Sent::Dropped(DropReason::WriteTimeout))
-            }
-        }
+        self.write_out(n, airtime).await
     }
 
     async fn recv(&mut self) -> Result<Incoming, LinkError> {
@@ -164,9 +235,22 @@ impl Link for SerialLink {
             if let Some(i) = self.pending.pop_front() {
                 return Ok(i);
             }
-            let n = AsyncReadExt::read(&mut self.port, &mut self.read_buf)
-                .await
-                .map_err(|e| lost(&self.name, e))?;
+            // While waiting for the device, the waiting frame is written once the wire has
+            // room (reading is cancel-safe; the slot is emptied only after a whole write).
+            let read = match self.slot_due() {
+                Some(due) => {
+                    tokio::select! {
+                        biased;
+                        _ = tokio::time::sleep_until(due.into()) => {
+                            self.write_slot().await?;
+                            continue;
+                        }
+                        r = AsyncReadExt::read(&mut self.port, &mut self.read_buf) => r,
+                    }
+                }
+                None => AsyncReadExt::read(&mut self.port, &mut self.read_buf).await,
+            };
+            let n = read.map_err(|e| lost(&self.name, e))?;
             if n == 0 {
                 return Err(lost(
                     &self.name,
@@ -190,7 +274,12 @@ impl Link for SerialLink {
     }
 
     async fn flush(&mut self) -> Result<(), LinkError> {
-        // Let the modelled wire finish what was written (bounded by the caller).
+        // The waiting frame goes out when the wire has room, then the modelled wire
+        // finishes what was written (bounded by the caller).
+        if let Some(due) = self.slot_due() {
+            tokio::time::sleep_until(due.into()).await;
+            self.write_slot().await?;
+        }
         let wait = self.wire_free_at.saturating_duration_since(Instant::now());
         tokio::time::sleep(wait).await;
         AsyncWriteExt::flush(&mut self.port)

@@ -24,7 +24,8 @@ pub const HELLO_ATTEMPTS: u32 = 3;
 /// How often an unacknowledged command is repeated (with the same sequence number, so the
 /// device carries it out once and acknowledges every copy), and how many times.
 pub const COMMAND_RETRY: Duration = Duration::from_millis(100);
-/// Command attempts (the first included).
+/// Command attempts (the first included) for every command but an emergency stop, which is
+/// repeated without a limit while the stream runs.
 pub const COMMAND_ATTEMPTS: u32 = 10;
 
 /// How far ahead of this host's clock a verified device signature may be and still raise
@@ -87,12 +88,12 @@ pub enum DeviceEvent {
     Telemetry(Telemetry),
     /// A heartbeat: the device's mode and uptime in ms.
     Heartbeat(Heartbeat),
-    /// The device's answer to a command (`acked`: it answers the command being repeated,
-    /// which is no longer repeated).
+    /// The device's answer to a command (`acked`: a verified answer to the command being
+    /// repeated that ends its repeats).
     CommandAck {
         /// The answer.
         ack: CommandAck,
-        /// Whether it answers the pending command.
+        /// Whether it ended the pending command's repeats.
         acked: bool,
     },
     /// The device asks for the host's clock (`PROTOCOL.md` §11): answer with
@@ -109,6 +110,7 @@ pub enum DeviceEvent {
 
 #[derive(Clone, Debug)]
 struct PendingCommand {
+    command: DeviceCommand,
     message: OutMessage,
     /// The command as built, re-signed for every repeat (a signed repeat with the same bytes
     /// would be rejected as a replay, `PROTOCOL.md` §10.2 V5; same `seq`, so the device still
@@ -130,6 +132,9 @@ pub struct Session {
     /// One counter per sequence space (indexed by [`MessageType::sequence_space`]).
     seqs: [u16; 256],
     pending_command: Option<PendingCommand>,
+    /// A command given while an emergency stop is still unanswered: sent once the stop is
+    /// (a later one replaces it), so nothing overtakes a stop.
+    waiting_command: Option<DeviceCommand>,
     key_interval: Duration,
     last_key: Option<Instant>,
     key_pending: bool,
@@ -166,6 +171,7 @@ impl Session {
             links,
             seqs: [0; 256],
             pending_command: None,
+            waiting_command: None,
             key_interval: Duration::from_millis(u64::from(params.key_interval_ms)),
             last_key: None,
             key_pending: true,
@@ -356,8 +362,26 @@ impl Session {
         self.encode(Body::Heartbeat(Heartbeat { state, uptime_ms }), stamp)
     }
 
-    /// A device command.
+    /// A device command: its message, or `None` when it waits behind an emergency stop
+    /// that has no verified answer yet (it is sent once the stop has one; a later command
+    /// replaces it). A newer command supersedes any other one still being repeated (its
+    /// answer no longer matters); an emergency stop supersedes anything.
     pub fn command(
+        &mut self,
+        command: DeviceCommand,
+        now: Instant,
+    ) -> Result<Option<OutMessage>, ProtocolError> {
+        if command != DeviceCommand::EmergencyStop && self.stop_pending() {
+            self.waiting_command = Some(command);
+            return Ok(None);
+        }
+        if command == DeviceCommand::EmergencyStop {
+            self.waiting_command = None;
+        }
+        self.send_command(command, now).map(Some)
+    }
+
+    fn send_command(
         &mut self,
         command: DeviceCommand,
         now: Instant,
@@ -370,8 +394,8 @@ impl Session {
         let stamp = self.stamp(now);
         let (message, plain) =
             self.encode_keep(Body::Command(Command::new(kind, self.session_id)), stamp)?;
-        // A newer command supersedes one still being repeated (its ack no longer matters).
         self.pending_command = Some(PendingCommand {
+            command,
             message: message.clone(),
             plain,
             attempts: 1,
@@ -380,24 +404,40 @@ impl Session {
         Ok(message)
     }
 
-    /// When the unacknowledged command is due to be repeated.
-    pub fn command_due(&self) -> Option<Instant> {
-        self.pending_command.as_ref().map(|p| p.next_at)
+    /// Whether an emergency stop is being repeated (no verified answer yet).
+    pub fn stop_pending(&self) -> bool {
+        self.pending_command
+            .as_ref()
+            .is_some_and(|p| p.command == DeviceCommand::EmergencyStop)
     }
 
-    /// The repeat of the unacknowledged command (same bytes, same sequence number), or
-    /// `Err(())` when it has been sent [`COMMAND_ATTEMPTS`] times without an answer (it is
-    /// then given up). `Ok(None)` when nothing is pending.
+    /// When the unacknowledged command is due to be repeated (or a waiting one to be sent).
+    pub fn command_due(&self) -> Option<Instant> {
+        match (&self.pending_command, self.waiting_command) {
+            (Some(p), _) => Some(p.next_at),
+            (None, Some(_)) => Some(Instant::now()),
+            (None, None) => None,
+        }
+    }
+
+    /// The repeat of the unacknowledged command (same sequence number, re-signed on a keyed
+    /// link), the command that waited behind a stop now answered, or `Err(())` when a
+    /// command other than an emergency stop has been sent [`COMMAND_ATTEMPTS`] times
+    /// without a verified answer (it is then given up). An emergency stop is repeated until
+    /// a verified answer, without a limit. `Ok(None)` when nothing is pending.
     #[allow(clippy::result_unit_err)]
     pub fn command_retry(&mut self, now: Instant) -> Result<Option<OutMessage>, ()> {
         let Some(p) = self.pending_command.as_mut() else {
-            return Ok(None);
+            return match self.waiting_command.take() {
+                Some(c) => Ok(self.send_command(c, now).ok()),
+                None => Ok(None),
+            };
         };
-        if p.attempts >= COMMAND_ATTEMPTS {
+        if p.attempts >= COMMAND_ATTEMPTS && p.command != DeviceCommand::EmergencyStop {
             self.pending_command = None;
             return Err(());
         }
-        p.attempts += 1;
+        p.attempts = p.attempts.saturating_add(1);
         p.next_at = now + COMMAND_RETRY;
         if let Some(signer) = self.signer.as_mut()
             && let Ok(m) = OutMessage::encode_signed(&p.plain, signer, signing_clock())
@@ -405,6 +445,43 @@ impl Session {
             p.message = m;
         }
         Ok(Some(p.message.clone()))
+    }
+
+    /// What a verified CommandAck for the pending command (same seq and session) does to
+    /// its retries: true if they end. The device's decision ends them (Accepted, Duplicate,
+    /// NotPermitted, WrongStop, a Stale non-stop), except that Unauthenticated (our
+    /// signature failed, e.g. overtaken by a later-signed frame, §10.2 V5) is answered by
+    /// the next, re-signed repeat, and an emergency stop not carried out is never given up:
+    /// WrongSession keeps it repeating while the Hello exchange starts again, and Stale
+    /// re-issues it under a new sequence number.
+    fn answered(&mut self, result: AckResult) -> bool {
+        let stop = self.stop_pending();
+        match result {
+            AckResult::Unauthenticated => false,
+            AckResult::WrongSession if stop => false,
+            AckResult::Stale if stop => {
+                self.restamp_stop();
+                false
+            }
+            _ => true,
+        }
+    }
+
+    /// Re-encodes the pending stop under the next sequence number (its old one is Stale),
+    /// due at once (the worker's retry sends it).
+    fn restamp_stop(&mut self) {
+        let now = Instant::now();
+        let Some(p) = self.pending_command.take() else {
+            return;
+        };
+        match self.send_command(p.command, now) {
+            Ok(_) => {
+                if let Some(q) = self.pending_command.as_mut() {
+                    q.next_at = now;
+                }
+            }
+            Err(_) => self.pending_command = Some(p),
+        }
     }
 
     /// The answer to a device's time-sync request: `t2` when it arrived, `t3` now, on the
@@ -446,19 +523,20 @@ impl Session {
                 DeviceEvent::Hello(*h)
             }
             Body::CommandAck(ack) => {
-                let acked = self.pending_command.as_ref().is_some_and(|p| {
+                // Only a verified answer gets here (the worker checks signatures first): on
+                // a keyed link, no unauthenticated answer ends a retry.
+                let matches = self.pending_command.as_ref().is_some_and(|p| {
                     p.message.seq() == ack.command_seq && ack.session == self.session_id
                 });
+                let acked = matches && self.answered(ack.result);
                 if acked {
-                    // Any answer ends the retries (PROTOCOL.md §5.5 "Host side"): the device
-                    // has decided, and the same command again cannot change its decision.
                     self.pending_command = None;
-                    if ack.result == AckResult::WrongSession {
-                        // The device has not adopted this session (it restarted, or our
-                        // Hello was lost): start the Hello exchange again at once.
-                        self.hello_attempts = 0;
-                        self.next_hello = Some(Instant::now());
-                    }
+                }
+                if matches && ack.result == AckResult::WrongSession {
+                    // The device has not adopted this session (it restarted, or our Hello
+                    // was lost): start the Hello exchange again at once.
+                    self.hello_attempts = 0;
+                    self.next_hello = Some(Instant::now());
                 }
                 DeviceEvent::CommandAck { ack: *ack, acked }
             }

@@ -95,10 +95,14 @@ impl Link for UdpLink {
     async fn recv(&mut self) -> Result<Incoming, LinkError> {
         match self.socket.recv(&mut self.buf[..]).await {
             Ok(n) => Ok(decode_message(&self.buf[..n])),
-            Err(e) if refused(&e) => Ok(Incoming::Notice(format!(
-                "{}: port unreachable (ICMP): nothing listening at the far end",
-                self.name
-            ))),
+            // Not fatal: the worker counts it (the device's verdict: silent, ICMP).
+            Err(e) if refused(&e) => Err(LinkError::Io {
+                link: self.name.clone(),
+                source: io::Error::new(
+                    e.kind(),
+                    "port unreachable (ICMP): nothing listening at the far end",
+                ),
+            }),
             Err(e) => Err(LinkError::Io {
                 link: self.name.clone(),
                 source: e,

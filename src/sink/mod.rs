@@ -29,7 +29,10 @@ pub use address::{Address, AddressError};
 pub use error::SinkError;
 pub use frame::{OutFrame, StreamInfo};
 pub use registry::{SinkFactory, SinkRegistry};
-pub use stats::{AuthRejections, DeviceInfo, SinkStats, StatsRecorder};
+pub use stats::{
+    AckRefusal, AuthRejections, DeviceIdentity, DeviceInfo, DeviceState, LinkEvidence, Refusal,
+    Silence, SinkStats, StatsRecorder, StopMode,
+};
 pub use worker::{
     DEFAULT_SHUTDOWN_TIMEOUT, DeviceCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
 };

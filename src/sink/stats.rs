@@ -8,6 +8,12 @@ use std::time::Instant;
 
 use fapstream_protocol::message::{CommandAck, Hello, Telemetry};
 
+mod device_state;
+
+pub use device_state::{
+    AckRefusal, DeviceIdentity, DeviceState, LinkEvidence, Refusal, Silence, StopMode,
+};
+
 /// What a device reported about itself: its Hello reply (identity and capabilities), its
 /// latest Telemetry and Heartbeat.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -40,6 +46,9 @@ pub struct DeviceInfo {
     /// CommandAcks with result Unauthenticated: the device refused a command as not (or not
     /// correctly) signed.
     pub unauthenticated_acks: u64,
+    /// What a protocol link saw of its device (for [`DeviceState`]); `None` for sinks that
+    /// are not protocol links.
+    pub link: Option<LinkEvidence>,
 }
 
 /// Device messages a host link rejected by signature checking, by reason (`PROTOCOL.md`
@@ -95,6 +104,13 @@ pub struct SinkStats {
     pub last_error: Option<String>,
     /// What the device reported, for sinks that have one.
     pub device: Option<DeviceInfo>,
+}
+
+impl SinkStats {
+    /// The verdict on this sink's device, if it is a protocol link.
+    pub fn device_state(&self) -> Option<DeviceState> {
+        DeviceState::judge(self.device.as_ref()?, self.connected, self.reconnects)
+    }
 }
 
 #[derive(Debug, Default)]

@@ -75,6 +75,8 @@ fn stream_delivers_evenly_spaced_datagrams_to_another_programs_receiver() {
         "smile:ms=1500",
         "--no-realtime",
         "--json",
+        // A plain receiver never answers.
+        "--one-way",
     ]);
     let mut report = String::new();
     out.read_to_string(&mut report).unwrap();

@@ -6,10 +6,14 @@ mod address;
 mod can;
 #[path = "../can_vm/mod.rs"]
 mod can_vm;
+#[path = "../cli_support/mod.rs"]
+mod cli_support;
 mod common;
+mod exit_codes;
 mod file;
 mod loopback;
 mod pty;
+mod retries;
 mod serial;
 mod session;
 mod signing;

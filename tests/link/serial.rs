@@ -117,6 +117,53 @@ fn frames_beyond_the_baud_rate_are_dropped_and_counted() {
     );
 }
 
+/// When the baud budget is full, the newest frame waits in the link's one-frame slot (a
+/// newer one replaces it) instead of being dropped: at 9600 baud with frames every 5 ms, the
+/// last frame handed over still reaches the wire, once the wire has room, before shutdown.
+#[test]
+fn the_newest_frame_waits_for_room_instead_of_being_dropped() {
+    let pty = Pty::open();
+    let s = stream(200.0);
+    let (tx, frames) = crossbeam_channel::bounded(4);
+    let address = format!("serial://{}?baud=9600&hb=0&tm=0", pty.slave.display());
+    let handle = fapstream::link::registry()
+        .spawn(&address, frames, s.clone())
+        .unwrap();
+    pace(&tx, 0..40, Duration::from_millis(5), &s);
+    assert!(wait_for(Duration::from_secs(5), || handle
+        .stats()
+        .frames_in
+        == 40));
+    // Everything written by now and the waiting frame reach the master within a few
+    // frame times (about 60 ms each at 9600 baud).
+    let mut last = None;
+    let mut read = 0;
+    while let Ok(r) = pty.messages.recv_timeout(Duration::from_millis(500)) {
+        match r {
+            PtyRead::Message(m, _) => {
+                if let Some(f) = fap_frame(&m) {
+                    last = Some(f.values);
+                    read += 1;
+                }
+            }
+            PtyRead::Rejected => panic!("a frame was cut"),
+        }
+    }
+    let stats = handle.stats();
+    assert!(
+        stats.dropped_at_sender > 0,
+        "the budget was never full: {stats:?}"
+    );
+    assert_eq!(
+        last,
+        Some(values(39)),
+        "the newest frame did not reach the wire ({read} frames read): {stats:?}"
+    );
+    assert_eq!(stats.sent + stats.dropped_at_sender, 40, "{stats:?}");
+    assert_eq!(read, stats.sent, "every frame counted as sent was written");
+    handle.shutdown();
+}
+
 /// The port vanishes (master closed: the slave hangs up; the udev-style symlink removed),
 /// then comes back as a new pty behind the same path: the link reopens it with backoff,
 /// sends a Hello and then a key frame, and the counters show the reconnect.

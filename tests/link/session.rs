@@ -1,11 +1,14 @@
-//! The session's command answers (PROTOCOL.md §5.5 "Host side"): an acknowledgement of the
-//! pending command ends its retries whatever the result, one for another command or another
-//! session does not, and WrongSession starts the Hello exchange again.
+//! The session's command answers (PROTOCOL.md §5.5 "Host side"): a verified acknowledgement
+//! of the pending command ends its retries when the device has decided, one for another
+//! command or another session does not, Unauthenticated never does, and WrongSession starts
+//! the Hello exchange again. An emergency stop is repeated without a limit until it is
+//! carried out (WrongSession and Stale do not end it; Stale re-issues it), and nothing
+//! overtakes it: a command given meanwhile waits for the stop's answer.
 
 use std::time::Instant;
 
 use fapstream::link::SessionParams;
-use fapstream::link::session::{DeviceEvent, Session};
+use fapstream::link::session::{COMMAND_ATTEMPTS, DeviceEvent, Session};
 use fapstream::protocol::message::{AckResult, Body, CommandAck, Header, Message};
 use fapstream::sink::DeviceCommand;
 
@@ -47,7 +50,8 @@ fn greeted() -> Session {
 fn only_the_pending_commands_own_ack_ends_its_retries() {
     let mut s = greeted();
     let cmd = s
-        .command(DeviceCommand::EmergencyStop, Instant::now())
+        .command(DeviceCommand::Neutral, Instant::now())
+        .unwrap()
         .unwrap();
     let id = s.session_id();
     // Another command's number, or another session's: still pending.
@@ -76,10 +80,113 @@ fn only_the_pending_commands_own_ack_ends_its_retries() {
 #[test]
 fn wrong_session_starts_the_hello_exchange_again() {
     let mut s = greeted();
-    let cmd = s.command(DeviceCommand::Resume, Instant::now()).unwrap();
+    let cmd = s
+        .command(DeviceCommand::Resume, Instant::now())
+        .unwrap()
+        .unwrap();
     let before = Instant::now();
     s.accept(&ack(AckResult::WrongSession, cmd.seq(), s.session_id()));
     assert_eq!(s.command_due(), None);
     let due = s.hello_due().expect("a Hello is due after WrongSession");
     assert!(due <= Instant::now() && due >= before, "due at once");
+}
+
+fn stop(s: &mut Session) -> fapstream::link::OutMessage {
+    s.command(DeviceCommand::EmergencyStop, Instant::now())
+        .unwrap()
+        .expect("a stop is sent at once")
+}
+
+/// Whether an ack of `result` for `seq` in the session's own session ends the repeats.
+fn acked(s: &mut Session, result: AckResult, seq: u16) -> bool {
+    let m = ack(result, seq, s.session_id());
+    match s.accept(&m) {
+        DeviceEvent::CommandAck { acked, .. } => acked,
+        e => panic!("{e:?}"),
+    }
+}
+
+#[test]
+fn a_stop_is_repeated_without_a_limit_other_commands_ten_times() {
+    let mut s = greeted();
+    let cmd = stop(&mut s);
+    for i in 0..(3 * COMMAND_ATTEMPTS) {
+        let m = s
+            .command_retry(Instant::now())
+            .unwrap_or_else(|()| panic!("the stop was given up after {i} repeats"))
+            .expect("still pending");
+        assert_eq!(m.seq(), cmd.seq());
+    }
+    let mut s = greeted();
+    s.command(DeviceCommand::Neutral, Instant::now()).unwrap();
+    for _ in 1..COMMAND_ATTEMPTS {
+        assert!(s.command_retry(Instant::now()).unwrap().is_some());
+    }
+    assert!(s.command_retry(Instant::now()).is_err());
+    assert_eq!(s.command_due(), None);
+}
+
+#[test]
+fn an_unauthenticated_answer_ends_no_retry() {
+    for command in [DeviceCommand::EmergencyStop, DeviceCommand::Neutral] {
+        let mut s = greeted();
+        let cmd = s.command(command, Instant::now()).unwrap().unwrap();
+        assert!(!acked(&mut s, AckResult::Unauthenticated, cmd.seq()));
+        assert!(s.command_due().is_some(), "{command:?}");
+        // The repeat keeps the number; an answer that it was carried out ends it.
+        let m = s.command_retry(Instant::now()).unwrap().unwrap();
+        assert_eq!(m.seq(), cmd.seq());
+        assert!(acked(&mut s, AckResult::Accepted, cmd.seq()));
+        assert_eq!(s.command_due(), None, "{command:?}");
+    }
+}
+
+#[test]
+fn a_stop_refused_for_its_session_keeps_repeating_while_the_hello_goes_again() {
+    let mut s = greeted();
+    let cmd = stop(&mut s);
+    assert!(!acked(&mut s, AckResult::WrongSession, cmd.seq()));
+    assert!(s.command_due().is_some());
+    assert!(s.hello_due().is_some());
+    assert_eq!(
+        s.command_retry(Instant::now()).unwrap().unwrap().seq(),
+        cmd.seq()
+    );
+}
+
+#[test]
+fn a_stale_stop_is_issued_again_under_a_newer_number() {
+    let mut s = greeted();
+    let cmd = stop(&mut s);
+    assert!(!acked(&mut s, AckResult::Stale, cmd.seq()));
+    assert!(s.command_due().unwrap() <= Instant::now());
+    let again = s.command_retry(Instant::now()).unwrap().unwrap();
+    assert_eq!(again.seq(), cmd.seq().wrapping_add(1));
+    // The old number's answers no longer end it; the new one's does.
+    assert!(!acked(&mut s, AckResult::Accepted, cmd.seq()));
+    assert!(acked(&mut s, AckResult::Accepted, again.seq()));
+    assert_eq!(s.command_due(), None);
+}
+
+#[test]
+fn a_command_given_during_an_unanswered_stop_waits_for_its_answer() {
+    let mut s = greeted();
+    let cmd = stop(&mut s);
+    assert!(
+        s.command(DeviceCommand::Resume, Instant::now())
+            .unwrap()
+            .is_none(),
+        "a resume does not overtake the stop"
+    );
+    // Meanwhile the stop is what repeats.
+    assert_eq!(
+        s.command_retry(Instant::now()).unwrap().unwrap().seq(),
+        cmd.seq()
+    );
+    assert!(acked(&mut s, AckResult::Accepted, cmd.seq()));
+    // Then the resume goes, due at once, under the next number.
+    assert!(s.command_due().unwrap() <= Instant::now());
+    let resume = s.command_retry(Instant::now()).unwrap().unwrap();
+    assert_eq!(resume.seq(), cmd.seq().wrapping_add(1));
+    assert!(s.command_due().is_some(), "the resume is repeated in turn");
 }

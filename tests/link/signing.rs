@@ -235,7 +235,9 @@ fn every_message_a_keyed_session_sends_is_signed_and_verifies() {
         s.connected(now).unwrap(),
         s.frame(&frame, now).unwrap().unwrap(),
         s.heartbeat(now, false).unwrap(),
-        s.command(DeviceCommand::EmergencyStop, now).unwrap(),
+        s.command(DeviceCommand::EmergencyStop, now)
+            .unwrap()
+            .unwrap(),
     ];
     // A repeat of the command has the same header but a new signature: the same bytes
     // again would be a replay.

@@ -347,7 +347,18 @@ fn signed_udp_listener_and_stream_with_one_key_file_exchange_everything() {
 fn signed_udp_listener_refuses_a_stream_with_another_key() {
     let k = keys();
     let (host, sim) = signed_udp_run(&k.head, &k.other);
-    let h = host.json("wrong key: stream");
+    // The host says so and fails: the head's replies fail its signature check.
+    assert!(!host.status.success(), "{}", host.stderr);
+    assert!(
+        host.stderr.contains("FAILS OUR SIGNATURES"),
+        "{}",
+        host.stderr
+    );
+    let h: serde_json::Value = serde_json::from_str(&host.stdout).expect("the JSON summary");
+    assert_eq!(
+        h["sinks"][0]["device_state"]["state"], "fails_signatures",
+        "{h}"
+    );
     let s = sim.json("wrong key: sim --listen");
     let ctx = format!("host: {h}\nsim: {s}");
     let sent = h["sinks"][0]["sent"].as_u64().unwrap();
