@@ -19,9 +19,11 @@
 //!
 //! Behaviours (details in `docs/link.md`): a lost serial port or CAN interface is reopened
 //! with exponential backoff while frames are dropped and counted; streaming resumes with a
-//! Hello and a key frame. A frame that does not fit a serial link's baud rate is dropped at
-//! the sender and counted, never queued without bound. UDP errors (ICMP port unreachable)
-//! are counted, not fatal.
+//! Hello and a key frame. A frame that does not fit a serial link's baud rate waits in a
+//! one-frame slot that a newer frame replaces (the replaced one is dropped and counted),
+//! never queued without bound. UDP errors (ICMP port unreachable) are counted, not fatal.
+//! Each protocol link judges its device ([`crate::sink::DeviceState`]: answered, silent,
+//! refused, failing our signatures) from what it received.
 
 pub mod address;
 pub mod can;

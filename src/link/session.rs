@@ -74,6 +74,19 @@ impl std::fmt::Display for ReplyRejected {
     }
 }
 
+/// A new host session id from the wall clock, in 10 ms units since 2015 (wrapping, never
+/// 0): a host that restarts picks a session newer, in u32 serial-number order, than the one
+/// it had (within 248 days), as the safety model's ordered sessions ask. A device that
+/// refuses it as older answers with the session it keeps, and the host takes the next one
+/// ([`Session::accept`]).
+fn clock_session() -> u32 {
+    nonzero((signing_clock() / 1000) as u32)
+}
+
+fn nonzero(id: u32) -> u32 {
+    if id == 0 { 1 } else { id }
+}
+
 /// Host heartbeat states (`PROTOCOL.md` §5.2).
 const HOST_IDLE: u8 = 0;
 const HOST_STREAMING: u8 = 1;
@@ -162,12 +175,7 @@ impl Session {
             params,
             rate_hz,
             origin: stream.origin,
-            session_id: loop {
-                let id = rand::random::<u32>();
-                if id != 0 {
-                    break id;
-                }
-            },
+            session_id: clock_session(),
             links,
             seqs: [0; 256],
             pending_command: None,
@@ -460,16 +468,17 @@ impl Session {
             AckResult::Unauthenticated => false,
             AckResult::WrongSession if stop => false,
             AckResult::Stale if stop => {
-                self.restamp_stop();
+                self.restamp_pending();
                 false
             }
             _ => true,
         }
     }
 
-    /// Re-encodes the pending stop under the next sequence number (its old one is Stale),
-    /// due at once (the worker's retry sends it).
-    fn restamp_stop(&mut self) {
+    /// Re-encodes the pending command under the next sequence number and the current
+    /// session (its old number is Stale, or its session was refused), due at once (the
+    /// worker's retry sends it).
+    fn restamp_pending(&mut self) {
         let now = Instant::now();
         let Some(p) = self.pending_command.take() else {
             return;
@@ -508,7 +517,21 @@ impl Session {
                 // A reply to ours or the device's own after a restart: either way the next
                 // frame is a key frame (§5.3: after every Hello).
                 self.key_pending = true;
+                // Until the device has answered with our session, a Hello carrying another one
+                // refuses ours.
+                let awaiting = self.device.is_none_or(|d| d.session != self.session_id);
                 self.next_hello = None;
+                if awaiting && h.session != 0 && h.session != self.session_id {
+                    // Our Hello was refused (older than the session the device keeps): take
+                    // the next session after it and say Hello again at once; a command
+                    // still repeating goes again under it.
+                    self.session_id = nonzero(h.session.wrapping_add(1));
+                    self.hello_attempts = 0;
+                    self.next_hello = Some(Instant::now());
+                    if self.pending_command.is_some() {
+                        self.restamp_pending();
+                    }
+                }
                 self.incompatible = if h.min_version <= PROTOCOL_VERSION
                     && PROTOCOL_VERSION <= h.max_version
                 {

@@ -109,7 +109,11 @@ pub struct SinkStats {
 impl SinkStats {
     /// The verdict on this sink's device, if it is a protocol link.
     pub fn device_state(&self) -> Option<DeviceState> {
-        DeviceState::judge(self.device.as_ref()?, self.connected, self.reconnects)
+        DeviceState::judge(
+            self.device.as_ref()?,
+            self.running && !self.connected,
+            self.reconnects,
+        )
     }
 }
 

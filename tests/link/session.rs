@@ -190,3 +190,31 @@ fn a_command_given_during_an_unanswered_stop_waits_for_its_answer() {
     assert_eq!(resume.seq(), cmd.seq().wrapping_add(1));
     assert!(s.command_due().is_some(), "the resume is repeated in turn");
 }
+
+#[test]
+fn a_hello_refused_as_older_takes_the_next_session_and_says_hello_again() {
+    let mut s = Session::new(SessionParams::default(), &stream(100.0), 0);
+    s.connected(Instant::now()).unwrap();
+    let cmd = stop(&mut s);
+    // The device keeps a newer session than ours: its Hello carries that one.
+    let mut kept = device_hello(3);
+    kept.session = s.session_id().wrapping_add(1000);
+    s.accept(&from_device(Body::Hello(kept)));
+    assert_eq!(s.session_id(), kept.session.wrapping_add(1));
+    assert!(
+        s.hello_due().unwrap() <= Instant::now(),
+        "Hello again at once"
+    );
+    // The stop goes again under the new session.
+    let again = s.command_retry(Instant::now()).unwrap().unwrap();
+    assert_ne!(again.seq(), cmd.seq());
+    assert!(!acked(&mut s, AckResult::Accepted, cmd.seq()));
+    assert!(acked(&mut s, AckResult::Accepted, again.seq()));
+    // Once the device answers with ours, another session's Hello changes nothing.
+    let mut ours = device_hello(3);
+    ours.session = s.session_id();
+    s.accept(&from_device(Body::Hello(ours)));
+    let id = s.session_id();
+    s.accept(&from_device(Body::Hello(kept)));
+    assert_eq!(s.session_id(), id);
+}

@@ -190,3 +190,72 @@ fn unresolvable_host_is_a_clear_error() {
         .to_string();
     assert!(err.contains("no-such-host.invalid"), "{err}");
 }
+
+/// A device that announces a playout delay (`PROTOCOL.md` §11.2): frames keep their intended
+/// time as their timestamp (never the time they leave), and a frame that leaves later than
+/// the delay after it is counted (the device will show it late or drop it); the verdict
+/// shows the delay in force.
+#[test]
+fn frames_later_than_the_devices_playout_delay_are_counted() {
+    let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    rx.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let port = rx.local_addr().unwrap().port();
+    let s = stream(100.0);
+    let (tx, frames) = crossbeam_channel::bounded(16);
+    let handle = fapstream::link::registry()
+        .spawn(
+            &format!("udp://127.0.0.1:{port}?head=3&hb=0&tm=0"),
+            frames,
+            s.clone(),
+        )
+        .unwrap();
+    let mut buf = [0u8; 512];
+    let (n, host) = rx.recv_from(&mut buf).unwrap();
+    let Body::Hello(ours) = udp::decode_datagram(&buf[..n]).unwrap().body else {
+        panic!("no Hello first")
+    };
+    let mut hello = device_hello(3);
+    hello.session = ours.session;
+    hello.playout_delay_ms = 20;
+    let mut out = [0u8; 512];
+    let n = udp::encode_datagram(
+        &Message::new(device_header(0), Body::Hello(hello)),
+        &mut out,
+    )
+    .unwrap();
+    rx.send_to(&out[..n], host).unwrap();
+    assert!(wait_for(Duration::from_secs(5), || handle
+        .device()
+        .is_some_and(|d| d.hello.is_some())));
+    std::thread::sleep(Duration::from_millis(300));
+    // Frame 0 was meant for the stream's start, 300 ms ago: late. A frame meant for a second
+    // from now: on time.
+    let ahead = (s.origin.elapsed().as_secs_f64() * 100.0) as u64 + 100;
+    tx.send(super::common::frame(0, &s)).unwrap();
+    tx.send(super::common::frame(ahead, &s)).unwrap();
+    let mut stamps = Vec::new();
+    while stamps.len() < 2 {
+        let (n, _) = rx.recv_from(&mut buf).unwrap();
+        let m = udp::decode_datagram(&buf[..n]).unwrap();
+        if fap_frame(&m).is_some() {
+            stamps.push(m.header.timestamp_us);
+        }
+    }
+    assert_eq!(
+        stamps,
+        [0, (ahead * 10_000) as u32],
+        "intended times, not send times"
+    );
+    let stats = handle.stats();
+    let d = stats.device.clone().unwrap();
+    let ev = d.link.unwrap();
+    assert_eq!(ev.late_for_playout, 1, "{ev:?}");
+    assert!(ev.max_send_lag_us >= 300_000, "{ev:?}");
+    match stats.device_state() {
+        Some(fapstream::sink::DeviceState::Answered {
+            playout_delay_ms, ..
+        }) => assert_eq!(playout_delay_ms, 20),
+        other => panic!("{other:?}"),
+    }
+    handle.shutdown();
+}

@@ -177,11 +177,12 @@ pub enum Silence {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(tag = "state", rename_all = "snake_case")]
 pub enum DeviceState {
-    /// The device adopted this host's session (a verified Hello) and did not refuse the
-    /// stream for the whole time.
+    /// The device adopted this host's session (a verified Hello; or, when every Hello
+    /// answer was lost, verified Telemetry, Heartbeats or acks it sends since ours asked for
+    /// them) and did not refuse the stream for the whole time.
     Answered {
-        /// Its identity.
-        identity: DeviceIdentity,
+        /// Its identity (`None`: its Hello never arrived).
+        identity: Option<DeviceIdentity>,
         /// Its latest mode, if it reported one.
         mode: Option<u8>,
         /// The playout delay it announced, ms (0: applies frames on arrival).
@@ -212,11 +213,19 @@ pub enum DeviceState {
 
 impl DeviceState {
     /// The verdict on a protocol link from what its device said (`None`: not a protocol
-    /// link). `connected` and `reconnects` are the sink's.
-    pub fn judge(d: &DeviceInfo, connected: bool, reconnects: u64) -> Option<DeviceState> {
+    /// link). `link_down`: the sink runs with its link down; `reconnects` the sink's.
+    pub fn judge(d: &DeviceInfo, link_down: bool, reconnects: u64) -> Option<DeviceState> {
         let ev = d.link.as_ref()?;
         let refusing_now = ev.mode.filter(|&m| refusing_mode(m)).map(stop_mode);
-        if ev.adopted && (ev.accepting_seen || ev.mode.is_none() || refusing_now.is_none()) {
+        // Verified traffic without a Hello of ours: the Hello answers were lost, but the
+        // device talks to this host in a mode that takes the stream.
+        let talks = !ev.adopted
+            && ev.other_session.is_none_or(|s| s == 0)
+            && ev.refusal.is_none()
+            && d.messages > 0
+            && ev.mode.is_some_and(|m| !refusing_mode(m));
+        if talks || ev.adopted && (ev.accepting_seen || ev.mode.is_none() || refusing_now.is_none())
+        {
             let identity = d.hello.as_ref().map(|h| {
                 let id = h.identity;
                 DeviceIdentity {
@@ -226,7 +235,7 @@ impl DeviceState {
                     unique_id: format!("{:016x}", id.unique_id),
                     firmware: format!("{}.{}.{}", id.firmware[0], id.firmware[1], id.firmware[2]),
                 }
-            })?;
+            });
             return Some(DeviceState::Answered {
                 identity,
                 mode: ev.mode,
@@ -253,7 +262,7 @@ impl DeviceState {
             Silence::PortUnreachable {
                 count: ev.port_unreachable,
             }
-        } else if !connected {
+        } else if link_down {
             Silence::LinkDown { reconnects }
         } else if d.rejected > 0 {
             Silence::Undecodable {
@@ -271,10 +280,15 @@ impl DeviceState {
         match self {
             DeviceState::Answered {
                 identity, refusal, ..
-            } => match refusal {
-                Some(Refusal::Mode { mode }) => format!("head {} {mode}", identity.head_id),
-                _ => format!("head {} ok", identity.head_id),
-            },
+            } => {
+                let head = identity
+                    .as_ref()
+                    .map_or_else(|| "?".to_string(), |i| i.head_id.to_string());
+                match refusal {
+                    Some(Refusal::Mode { mode }) => format!("head {head} {mode}"),
+                    _ => format!("head {head} ok"),
+                }
+            }
             DeviceState::Silent { seen } => match seen {
                 Silence::PortUnreachable { .. } => "SILENT (ICMP unreachable)".into(),
                 Silence::LinkDown { .. } => "SILENT (link down)".into(),
@@ -388,11 +402,14 @@ impl fmt::Display for DeviceState {
                 playout_delay_ms,
                 refusal,
             } => {
-                write!(
-                    f,
-                    "answered: head {} vendor {:04x} model {:04x} id {} firmware {}",
-                    id.head_id, id.vendor_id, id.model_id, id.unique_id, id.firmware
-                )?;
+                match id {
+                    Some(id) => write!(
+                        f,
+                        "answered: head {} vendor {:04x} model {:04x} id {} firmware {}",
+                        id.head_id, id.vendor_id, id.model_id, id.unique_id, id.firmware
+                    )?,
+                    None => f.write_str("answered (its Hello was lost; it sends to us)")?,
+                }
                 if let Some(m) = mode {
                     write!(f, ", mode {m}")?;
                 }
