@@ -129,7 +129,12 @@ fn the_newest_frame_waits_for_room_instead_of_being_dropped() {
     let handle = fapstream::link::registry()
         .spawn(&address, frames, s.clone())
         .unwrap();
-    pace(&tx, 0..40, Duration::from_millis(5), &s);
+    pace(&tx, 0..37, Duration::from_millis(5), &s);
+    // The last three back to back: whatever the wire is doing, the third finds the budget
+    // full (one frame on the wire, one behind it).
+    for i in 37..40 {
+        tx.send(super::common::frame(i, &s)).unwrap();
+    }
     assert!(wait_for(Duration::from_secs(5), || handle
         .stats()
         .frames_in
