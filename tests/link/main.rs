@@ -9,6 +9,7 @@ mod can_vm;
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
 mod common;
+mod device_state;
 mod exit_codes;
 mod file;
 mod loopback;
