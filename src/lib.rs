@@ -51,3 +51,4 @@ pub mod model;
 pub mod render;
 pub mod sim;
 pub mod sink;
+pub mod source;

@@ -47,6 +47,8 @@ enum Command {
     Stream(cli::stream::Args),
     /// Relays a recorded .fap or .fba file to sinks at its frame rate.
     Play(cli::play::Args),
+    /// Relays frames from a source (udp://, file://) to sinks, paced by the clock.
+    Relay(cli::relay::Args),
     /// Lists the serial ports and CAN interfaces a link address can name.
     Ports(cli::ports::Args),
     /// Creates a signing key file for `?keyfile=` links and `sim --listen --keyfile`.
@@ -95,7 +97,10 @@ fn stop_flag() -> &'static AtomicBool {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    if matches!(cli.command, Command::Stream(_) | Command::Play(_)) {
+    if matches!(
+        cli.command,
+        Command::Stream(_) | Command::Play(_) | Command::Relay(_)
+    ) {
         install_signal_handlers();
     }
     let result = match cli.command {
@@ -108,6 +113,7 @@ fn main() -> std::process::ExitCode {
         Command::Fap(c) => cli::fap::run(c),
         Command::Stream(a) => cli::stream::run(a),
         Command::Play(a) => cli::play::run(a),
+        Command::Relay(a) => cli::relay::run(a),
         Command::Ports(a) => cli::ports::run(a),
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),

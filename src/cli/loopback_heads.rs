@@ -245,22 +245,37 @@ pub fn print_summary(
         return super::stream::print_summary(status, json);
     }
     if json {
-        let mut v = serde_json::to_value(status)?;
-        if let Some(sinks) = v.get_mut("sinks").and_then(|s| s.as_array_mut()) {
-            for sink in sinks {
-                let address = sink
-                    .get("address")
-                    .and_then(|a| a.as_str())
-                    .map(String::from);
-                if let Some((_, report)) = heads.iter().find(|(a, _)| Some(a) == address.as_ref()) {
-                    sink["sim_head"] = serde_json::to_value(report)?;
-                }
-            }
-        }
+        let v = summary_json(status, heads)?;
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     super::stream::print_summary(status, false)?;
+    print_heads(heads);
+    Ok(())
+}
+
+/// The engine's figures as JSON, each simulated head's report in its sink's `sim_head`.
+pub fn summary_json(
+    status: &EngineStatus,
+    heads: &[(String, SimHeadReport)],
+) -> anyhow::Result<serde_json::Value> {
+    let mut v = serde_json::to_value(status)?;
+    if let Some(sinks) = v.get_mut("sinks").and_then(|s| s.as_array_mut()) {
+        for sink in sinks {
+            let address = sink
+                .get("address")
+                .and_then(|a| a.as_str())
+                .map(String::from);
+            if let Some((_, report)) = heads.iter().find(|(a, _)| Some(a) == address.as_ref()) {
+                sink["sim_head"] = serde_json::to_value(report)?;
+            }
+        }
+    }
+    Ok(v)
+}
+
+/// Each simulated head's figures and final positions, as text on stdout.
+pub fn print_heads(heads: &[(String, SimHeadReport)]) {
     for (address, r) in heads {
         let s = &r.summary;
         println!(
@@ -284,7 +299,6 @@ pub fn print_summary(
             .collect();
         println!("    positions at the end: {}", positions.join(", "));
     }
-    Ok(())
 }
 
 #[cfg(test)]

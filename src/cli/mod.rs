@@ -12,6 +12,7 @@ pub mod keygen;
 pub mod loopback_heads;
 pub mod play;
 pub mod ports;
+pub mod relay;
 pub mod render;
 pub mod sim;
 pub mod sim_can;

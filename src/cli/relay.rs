@@ -1,0 +1,155 @@
+//! `fapstream relay --from ADDR --to ADDR ...`: frames from a source (a fapstream stream over
+//! UDP, a recording) relayed to sinks, paced by the engine's clock, with the status line and
+//! summary of `stream` plus the source's figures (`source` in the JSON).
+
+use std::io::{IsTerminal, Write};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use fapstream::engine::{EngineStatus, Pipeline};
+use fapstream::source::{SourceHandle, SourceStatus};
+
+use super::stream::{ClockArgs, parse_duration, report_thread_setup, status_line};
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The source: udp://HOST:PORT[?head=1&delay_ms=60&late_ms=40&keyfile=PATH] (a
+    /// fapstream stream, answered as a head), file://PATH.fap or file://PATH.fba.
+    #[arg(long)]
+    pub from: String,
+    /// A sink address (repeatable), as for `stream --to`.
+    #[arg(long = "to", required = true)]
+    pub to: Vec<String>,
+    /// The relay's frame rate (default: the recording's rate, 100 for a live source).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Stop after this long (default: until Ctrl-C, or a recording's end).
+    #[arg(long, value_parser = parse_duration)]
+    pub duration: Option<Duration>,
+    /// Stop once the source has sent nothing for this long, after its first frame.
+    #[arg(long, value_parser = parse_duration)]
+    pub until_idle: Option<Duration>,
+    /// Clock and output options.
+    #[command(flatten)]
+    pub clock: ClockArgs,
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let plan = super::loopback_heads::plan(&args.to)?;
+    let opened = fapstream::source::registry()
+        .open(&args.from)
+        .with_context(|| format!("--from {}", args.from))?;
+    let fps = args.fps.or(opened.rate_hz).unwrap_or(100.0);
+    let cfg = args.clock.config(fps, args.duration, "fapstream relay");
+    let hub = fapstream::link::loopback::LoopbackHub::new();
+    let registry = fapstream::link::registry_with_loopback(hub.clone());
+    let addresses = plan.addresses.clone();
+    let heads = plan.attach(&hub)?;
+    let source = opened.handle;
+    if !args.clock.json {
+        eprintln!("relay: from {} at {fps} Hz", args.from);
+    }
+    let pipeline = Pipeline::start(opened.feed, &registry, &addresses, &cfg)?;
+    report_thread_setup(&pipeline);
+    let status = run_until_done(pipeline, &source, args.until_idle);
+    let source = source.stop();
+    let heads = heads.finish();
+    print_summary(&status, &source, &heads, args.clock.json)
+}
+
+/// Waits for the pipeline to end (its duration, the source's end, Ctrl-C, or the source idle
+/// for `until_idle`), drawing a status line on a terminal.
+fn run_until_done(
+    pipeline: Pipeline,
+    source: &SourceHandle,
+    until_idle: Option<Duration>,
+) -> EngineStatus {
+    let stop = pipeline.stop_handle();
+    let tty = std::io::stderr().is_terminal();
+    let mut last_line = Instant::now();
+    while pipeline.is_running() {
+        std::thread::sleep(Duration::from_millis(20));
+        let idle = until_idle
+            .zip(source.since_last_frame())
+            .is_some_and(|(limit, since)| since >= limit);
+        if (crate::stop_requested() || idle) && !stop.is_stopping() {
+            stop.stop();
+        }
+        if tty && last_line.elapsed() >= Duration::from_millis(500) {
+            last_line = Instant::now();
+            let line = status_line(&pipeline.status());
+            eprint!("\r\x1b[2K{}  {}", source_line(&source.status()), line);
+            let _ = std::io::stderr().flush();
+        }
+    }
+    if tty {
+        eprint!("\r\x1b[2K");
+    }
+    pipeline.wait()
+}
+
+/// The source's part of the status line.
+fn source_line(s: &SourceStatus) -> String {
+    format!(
+        "from {}: in {} held {} late {} taken {} rejected {}",
+        s.address,
+        s.frames,
+        s.held,
+        s.late,
+        s.taken,
+        rejected(s)
+    )
+}
+
+fn rejected(s: &SourceStatus) -> u64 {
+    let r = &s.rejected;
+    r.malformed + r.unauthenticated + r.stale + r.duplicate + r.stopped + r.unsupported + r.ignored
+}
+
+/// The summary: `stream`'s, with the source's figures (`source` in the JSON).
+fn print_summary(
+    status: &EngineStatus,
+    source: &SourceStatus,
+    heads: &[(String, super::loopback_heads::SimHeadReport)],
+    json: bool,
+) -> anyhow::Result<()> {
+    if json {
+        let mut v = super::loopback_heads::summary_json(status, heads)?;
+        v["source"] = serde_json::to_value(source)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    let j = source.jitter.unwrap_or_default();
+    println!(
+        "from {} ({}): {} received, {} decoded, {} frames accepted, {} rejected {:?}",
+        source.address,
+        source.sender.as_deref().unwrap_or("no sender"),
+        source.received,
+        source.decoded,
+        source.frames,
+        rejected(source),
+        source.rejected
+    );
+    println!(
+        "  jitter buffer ({} ms): {} held back, {} late ({} relayed, {} dropped), {} dropped in all; {} handed over, {} taken by the clock, {} overwritten, {} ticks repeated, {} watchdog neutral",
+        j.delay_ms,
+        source.held,
+        source.late,
+        j.late_released,
+        j.late_dropped,
+        j.dropped(),
+        source.handed_over,
+        source.taken,
+        source.overwritten,
+        source.repeated_ticks,
+        source.watchdog_neutral
+    );
+    if let Some(e) = &source.last_error {
+        println!("  last error: {e}");
+    }
+    super::stream::print_summary(status, false)?;
+    super::loopback_heads::print_heads(heads);
+    Ok(())
+}

@@ -1,0 +1,85 @@
+//! [`SourceFactory`] and [`SourceRegistry`]: sources chosen by address scheme, as sinks are
+//! ([`crate::sink::SinkRegistry`]).
+
+use super::error::SourceError;
+use super::{Opened, Source};
+use crate::sink::Address;
+
+/// Makes sources of one address scheme. Implement it (and register it) to add a source.
+pub trait SourceFactory: Send + Sync {
+    /// The scheme this factory serves (`udp`, `file`, ...).
+    fn scheme(&self) -> &'static str;
+
+    /// One line for `--help` texts: the address form and its parameters.
+    fn usage(&self) -> &'static str;
+
+    /// Validates `address` (target and parameters; no I/O) and returns the source, not yet
+    /// opened.
+    fn create(&self, address: &Address) -> Result<Box<dyn Source>, SourceError>;
+}
+
+/// Source factories by scheme.
+#[derive(Default)]
+pub struct SourceRegistry {
+    factories: Vec<Box<dyn SourceFactory>>,
+}
+
+impl std::fmt::Debug for SourceRegistry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SourceRegistry")
+            .field("schemes", &self.schemes())
+            .finish()
+    }
+}
+
+/// A registry with every built-in source: `udp://` ([`super::udp`]) and `file://`
+/// ([`super::file`]).
+pub fn registry() -> SourceRegistry {
+    let mut r = SourceRegistry::empty();
+    r.register(Box::new(super::udp::UdpSourceFactory));
+    r.register(Box::new(super::file::FileSourceFactory));
+    r
+}
+
+impl SourceRegistry {
+    /// A registry with no factories ([`registry`] has the built-in ones).
+    pub fn empty() -> Self {
+        SourceRegistry::default()
+    }
+
+    /// Adds `factory`, replacing any factory of the same scheme.
+    pub fn register(&mut self, factory: Box<dyn SourceFactory>) {
+        self.factories.retain(|f| f.scheme() != factory.scheme());
+        self.factories.push(factory);
+    }
+
+    /// The registered schemes, in registration order.
+    pub fn schemes(&self) -> Vec<&'static str> {
+        self.factories.iter().map(|f| f.scheme()).collect()
+    }
+
+    /// One usage line per registered scheme.
+    pub fn usage(&self) -> Vec<&'static str> {
+        self.factories.iter().map(|f| f.usage()).collect()
+    }
+
+    /// Parses and validates `address` and creates its source (not yet opened).
+    pub fn create(&self, address: &str) -> Result<Box<dyn Source>, SourceError> {
+        let parsed = Address::parse(address)?;
+        let factory = self
+            .factories
+            .iter()
+            .find(|f| f.scheme() == parsed.scheme())
+            .ok_or_else(|| SourceError::UnknownScheme {
+                scheme: parsed.scheme().to_string(),
+                address: address.to_string(),
+                known: self.schemes().join(", "),
+            })?;
+        factory.create(&parsed)
+    }
+
+    /// Creates the source of `address` and opens it.
+    pub fn open(&self, address: &str) -> Result<Opened, SourceError> {
+        self.create(address)?.open()
+    }
+}
