@@ -48,9 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let addresses = plan.addresses.clone();
     let heads = plan.attach(&hub)?;
     let source = opened.handle;
-    if !args.clock.json {
-        eprintln!("relay: from {} at {fps} Hz", args.from);
-    }
+    eprintln!("relay: from {} at {fps} Hz", args.from);
     let pipeline = Pipeline::start(opened.feed, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);
     let status = run_until_done(pipeline, &source, args.until_idle);
