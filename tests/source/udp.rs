@@ -3,7 +3,6 @@
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
-use fapstream::engine::FrameSource;
 use fapstream::link::keyfile;
 use fapstream::source::{Opened, SourceStatus, registry};
 use fapstream_protocol::message::{Body, FapFrame, Header, Hello, Identity, Message};
