@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use fapstream::engine::{EngineStatus, Pipeline};
+use fapstream::sink::DeviceCommand;
 use fapstream::source::{SourceHandle, SourceStatus};
 
 use super::stream::{ClockArgs, parse_duration, report_thread_setup, status_line};
@@ -51,24 +52,51 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     eprintln!("relay: from {} at {fps} Hz", args.from);
     let pipeline = Pipeline::start(opened.feed, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);
-    let status = run_until_done(pipeline, &source, args.until_idle);
+    let (status, stops) = run_until_done(pipeline, &source, args.until_idle);
     let source = source.stop();
     let heads = heads.finish();
-    print_summary(&status, &source, &heads, args.clock.json)
+    print_summary(&status, &source, stops, &heads, args.clock.json)
+}
+
+/// The device command an upstream mode asks of the relay's own devices: a stop is
+/// forwarded; Resume never is (a stop latches at each head until released there).
+fn forwarded(mode: Option<&str>) -> Option<DeviceCommand> {
+    match mode {
+        Some("emergency_stop") => Some(DeviceCommand::EmergencyStop),
+        Some("parked") => Some(DeviceCommand::Neutral),
+        _ => None,
+    }
 }
 
 /// Waits for the pipeline to end (its duration, the source's end, Ctrl-C, or the source idle
 /// for `until_idle`), drawing a status line on a terminal.
+/// An upstream emergency stop or "go to neutral" is forwarded to every sink with a device
+/// as it is seen (within one 10-ms poll); returns the final figures and the stops forwarded.
 fn run_until_done(
     pipeline: Pipeline,
     source: &SourceHandle,
     until_idle: Option<Duration>,
-) -> EngineStatus {
+) -> (EngineStatus, u64) {
     let stop = pipeline.stop_handle();
     let tty = std::io::stderr().is_terminal();
     let mut last_line = Instant::now();
+    let mut mode: Option<String> = None;
+    let mut stops = 0;
     while pipeline.is_running() {
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(Duration::from_millis(10));
+        let now = source.status().mode;
+        if now != mode {
+            if let Some(command) = forwarded(now.as_deref()) {
+                stops += 1;
+                for (sink, result) in pipeline.device_command(command) {
+                    match result {
+                        Ok(()) => eprintln!("relay: upstream {command:?} forwarded to {sink}"),
+                        Err(e) => eprintln!("relay: forwarding {command:?} to {sink}: {e}"),
+                    }
+                }
+            }
+            mode = now;
+        }
         let idle = until_idle
             .zip(source.since_last_frame())
             .is_some_and(|(limit, since)| since >= limit);
@@ -85,7 +113,7 @@ fn run_until_done(
     if tty {
         eprint!("\r\x1b[2K");
     }
-    pipeline.wait()
+    (pipeline.wait(), stops)
 }
 
 /// The source's part of the status line.
@@ -110,12 +138,14 @@ fn rejected(s: &SourceStatus) -> u64 {
 fn print_summary(
     status: &EngineStatus,
     source: &SourceStatus,
+    stops_forwarded: u64,
     heads: &[(String, super::loopback_heads::SimHeadReport)],
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
         let mut v = super::loopback_heads::summary_json(status, heads)?;
         v["source"] = serde_json::to_value(source)?;
+        v["stops_forwarded"] = stops_forwarded.into();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
@@ -144,6 +174,9 @@ fn print_summary(
         source.repeated_ticks,
         source.watchdog_neutral
     );
+    if stops_forwarded > 0 {
+        println!("  upstream stops forwarded to the sinks' devices: {stops_forwarded}");
+    }
     if let Some(e) = &source.last_error {
         println!("  last error: {e}");
     }

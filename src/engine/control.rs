@@ -198,13 +198,7 @@ impl Controller {
 
     /// Sends `command` to every sink with a device; returns one result per such sink.
     pub fn device_command(&self, command: DeviceCommand) -> Vec<(String, Result<(), SinkError>)> {
-        self.inner.shared.sink_handles(|handles| {
-            handles
-                .iter()
-                .filter(|h| h.supports_commands())
-                .map(|h| (h.address().to_string(), h.command(command)))
-                .collect()
-        })
+        self.inner.shared.device_command(command)
     }
 
     /// The expressions the model knows.

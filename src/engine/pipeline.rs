@@ -32,7 +32,9 @@ use super::clock::{ClockConfig, ThreadSetup, Ticker, now_ns, prepare_clock_threa
 use super::performer::PerformerCommand;
 use super::source::FrameSource;
 use super::stats::{ClockCounters, ClockStatus, EngineStatus, LaneCounters, SinkStatus};
-use crate::sink::{OutFrame, SinkError, SinkHandle, SinkRegistry, SinkStats, StreamInfo};
+use crate::sink::{
+    DeviceCommand, OutFrame, SinkError, SinkHandle, SinkRegistry, SinkStats, StreamInfo,
+};
 
 /// How the pipeline runs.
 #[derive(Clone, Debug, PartialEq)]
@@ -155,6 +157,20 @@ impl Shared {
             sinks,
             performer: None,
         }
+    }
+
+    /// Sends `command` to every running sink with a device; one result per such sink.
+    pub(crate) fn device_command(
+        &self,
+        command: DeviceCommand,
+    ) -> Vec<(String, Result<(), SinkError>)> {
+        self.sink_handles(|handles| {
+            handles
+                .iter()
+                .filter(|h| h.supports_commands())
+                .map(|h| (h.address().to_string(), h.command(command)))
+                .collect()
+        })
     }
 
     pub(crate) fn sink_handles<R>(&self, f: impl FnOnce(&[&SinkHandle]) -> R) -> R {
@@ -311,6 +327,12 @@ impl Pipeline {
     /// A snapshot of every figure.
     pub fn status(&self) -> EngineStatus {
         self.shared.status()
+    }
+
+    /// Sends `command` to every sink with a device (a relay forwarding an upstream stop);
+    /// returns one result per such sink.
+    pub fn device_command(&self, command: DeviceCommand) -> Vec<(String, Result<(), SinkError>)> {
+        self.shared.device_command(command)
     }
 
     pub(crate) fn shared(&self) -> Arc<Shared> {

@@ -104,8 +104,8 @@ pub struct SourceStatus {
     pub io_errors: u64,
     /// The last error, if any.
     pub last_error: Option<String>,
-    /// The upstream mode the source's device core is in (following, watchdog, parked,
-    /// emergency stop), when it has one.
+    /// The upstream mode the source's device core is in (`idle`, `following`, `watchdog`,
+    /// `parked`, `emergency_stop`), when it has one.
     pub mode: Option<String>,
 }
 

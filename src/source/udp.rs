@@ -222,6 +222,17 @@ fn placeholder_channel() -> ChannelConfig {
     )
 }
 
+/// The upstream mode as [`super::SourceStatus::mode`] names it.
+pub fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Idle => "idle",
+        Mode::Following => "following",
+        Mode::Watchdog => "watchdog",
+        Mode::Parked => "parked",
+        Mode::EmergencyStop => "emergency_stop",
+    }
+}
+
 /// The device's clock: µs on the engine's clock.
 fn now_us() -> u64 {
     now_ns() / 1000
@@ -361,8 +372,7 @@ impl Worker {
             self.trips = trips;
             self.neutral();
         }
-        self.counters
-            .set_mode(&format!("{:?}", self.device.head().mode()).to_lowercase());
+        self.counters.set_mode(mode_name(self.device.head().mode()));
         if let Some(j) = self.jitter.as_mut() {
             while let Some(r) = j.pop_due(now) {
                 self.writer.publish(&r.payload);

@@ -8,7 +8,10 @@ use fapstream::read_fap_file;
 use fapstream_protocol::FapValues;
 use serde_json::Value;
 
+use fapstream_protocol::message::{Body, Command, CommandKind};
+
 use crate::cli_support::{Running, fapstream, free_udp_port, stderr};
+use crate::udp::Host;
 
 /// Link-level neutral frames a host session sends when it shuts down, after the clock's.
 const NEUTRAL_FRAMES: u64 = 2;
@@ -226,4 +229,68 @@ fn relay_plays_a_sample_recording_from_a_file_source() {
     let got = held_frames(&out);
     assert_eq!(got.len() as u64, ticks);
     assert_in_order_within(&got, &want);
+}
+
+/// An emergency stop sent upstream (crafted bytes on a real socket) stops the relaying and
+/// is forwarded to the relay's own head, where it latches: frames after it are counted and
+/// not relayed, and the head ends the run still stopped (Resume is never forwarded).
+#[test]
+fn an_upstream_emergency_stop_reaches_the_relayed_head_and_latches() {
+    let port = free_udp_port();
+    let from = format!("udp://127.0.0.1:{port}?delay_ms=20");
+    let mut relay = Running::start(&[
+        "relay",
+        "--from",
+        &from,
+        "--to",
+        "loopback?profile=examples/heads/head3.toml",
+        "--until-idle",
+        "700ms",
+        "--duration",
+        "60s",
+        "--no-realtime",
+        "--json",
+    ]);
+    assert!(
+        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
+        "relay did not start"
+    );
+    let mut host = Host::to(port);
+    let session = 0x5eed;
+    host.hello(session);
+    assert!(host.hello_reply().is_some());
+    let pace = |host: &mut Host, seqs: std::ops::RangeInclusive<u16>| {
+        for seq in seqs {
+            let f = host.frame(255, seq, 200 + i32::from(seq));
+            host.send(&f);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    pace(&mut host, 1..=40);
+    let stop = host.bytes(
+        255,
+        1,
+        Body::Command(Command::new(CommandKind::EmergencyStop, session)),
+    );
+    host.send(&stop);
+    std::thread::sleep(Duration::from_millis(50));
+    pace(&mut host, 41..=60);
+    let done = relay.finish();
+    let r = done.json("relay");
+    let s = &r["source"];
+    assert_eq!(n(s, "/frames"), 40, "{s:#}");
+    assert_eq!(n(s, "/rejected/stopped"), 20, "{s:#}");
+    assert_eq!(s["mode"], "emergency_stop", "{s:#}");
+    assert_eq!(n(&r, "/stops_forwarded"), 1, "{r:#}");
+    assert!(
+        done.stderr.contains("EmergencyStop forwarded to loopback"),
+        "{}",
+        done.stderr
+    );
+    let sim = &r["sinks"][0];
+    assert_eq!(
+        n(sim, "/sim_head/mode"),
+        4,
+        "the head is still stopped: {sim:#}"
+    );
 }

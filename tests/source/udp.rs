@@ -12,13 +12,13 @@ use fapstream_protocol::{FapMask, FapValues};
 use crate::cli_support::free_udp_port;
 
 /// A host's socket connected to a source on 127.0.0.1.
-struct Host {
+pub(crate) struct Host {
     socket: UdpSocket,
-    signer: Option<Signer>,
+    pub(crate) signer: Option<Signer>,
 }
 
 impl Host {
-    fn to(port: u16) -> Host {
+    pub(crate) fn to(port: u16) -> Host {
         let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
         socket.connect(("127.0.0.1", port)).unwrap();
         socket
@@ -30,7 +30,7 @@ impl Host {
         }
     }
 
-    fn bytes(&mut self, head_id: u8, seq: u16, body: Body) -> Vec<u8> {
+    pub(crate) fn bytes(&mut self, head_id: u8, seq: u16, body: Body) -> Vec<u8> {
         let m = Message::new(
             Header {
                 head_id,
@@ -48,11 +48,11 @@ impl Host {
         buf[..n].to_vec()
     }
 
-    fn send(&mut self, bytes: &[u8]) {
+    pub(crate) fn send(&mut self, bytes: &[u8]) {
         self.socket.send(bytes).unwrap();
     }
 
-    fn hello(&mut self, session: u32) {
+    pub(crate) fn hello(&mut self, session: u32) {
         let b = self.bytes(
             255,
             0,
@@ -75,7 +75,7 @@ impl Host {
     }
 
     /// The source's answer to a Hello (skipping heartbeats and telemetry).
-    fn hello_reply(&self) -> Option<Hello> {
+    pub(crate) fn hello_reply(&self) -> Option<Hello> {
         let mut buf = [0u8; 1500];
         let until = Instant::now() + Duration::from_secs(5);
         while Instant::now() < until {
@@ -91,7 +91,7 @@ impl Host {
         None
     }
 
-    fn frame(&mut self, head_id: u8, seq: u16, fap3: i32) -> Vec<u8> {
+    pub(crate) fn frame(&mut self, head_id: u8, seq: u16, fap3: i32) -> Vec<u8> {
         let mut values = FapValues::default();
         values.set(3, fap3);
         values.set(5, -fap3);
