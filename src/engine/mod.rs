@@ -51,7 +51,7 @@ pub use performer::{
     StyleChange,
 };
 pub use pipeline::{EngineConfig, EngineError, Pipeline, StopHandle};
-pub use source::{FileSource, FrameSource};
+pub use source::{FileSource, FrameRateError, FrameSource};
 pub use stats::{
     ClockStatus, DeviceStatus, EngineStatus, Percentiles, PerformerStatus, SinkStatus,
 };

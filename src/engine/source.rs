@@ -46,11 +46,19 @@ pub struct FileSource {
     fps: f64,
 }
 
+/// A recording's frame rate that is not a positive number.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("frame rate {fps}: expected a positive number")]
+pub struct FrameRateError {
+    /// The rate given.
+    pub fps: f64,
+}
+
 impl FileSource {
     /// A source of `frames` recorded at `fps` frames per second (> 0).
-    pub fn new(frames: Vec<FapValues>, fps: f64) -> Result<Self, String> {
+    pub fn new(frames: Vec<FapValues>, fps: f64) -> Result<Self, FrameRateError> {
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(format!("frame rate {fps}: expected a positive number"));
+            return Err(FrameRateError { fps });
         }
         Ok(FileSource { frames, fps })
     }

@@ -97,3 +97,86 @@ fn the_clock_thread_does_not_allocate_per_tick() {
     assert!(!got.lock().unwrap().is_empty());
     let _ = Arc::strong_count(&crate::support::model());
 }
+
+/// Counts allocations on the clock thread from its fifth tick, around any frame source.
+struct CountedFeed {
+    inner: Box<dyn FrameSource>,
+    ticks: u64,
+}
+
+impl FrameSource for CountedFeed {
+    fn frame(&mut self, now_ns: u64, out: &mut FapValues) -> bool {
+        self.ticks += 1;
+        if self.ticks == 5 {
+            count_allocations_here(true);
+        }
+        self.inner.frame(now_ns, out)
+    }
+}
+
+/// A UDP source's frames reach the clock thread through the hand-over (a triple buffer)
+/// without it allocating, while a host streams to the source over a real socket.
+#[test]
+fn the_clock_thread_takes_a_sources_frames_without_allocating() {
+    use fapstream_protocol::message::{Body, FapFrame, Header, MAX_SIGNED_MESSAGE_LEN, Message};
+    let socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = {
+        let probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        probe.local_addr().unwrap().port()
+    };
+    let opened = fapstream::source::registry()
+        .open(&format!("udp://127.0.0.1:{port}?delay_ms=20"))
+        .unwrap();
+    let (registry, got, release) = test_registry();
+    let cfg = EngineConfig {
+        clock: ClockConfig {
+            realtime: false,
+            ..ClockConfig::at(200.0)
+        },
+        ..EngineConfig::default()
+    };
+    let feed = CountedFeed {
+        inner: opened.feed,
+        ticks: 0,
+    };
+    let addresses = vec!["record".to_string()];
+    let pipeline = Pipeline::start(Box::new(feed), &registry, &addresses, &cfg).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    let before = allocations();
+    for seq in 1..=60u16 {
+        let mut values = FapValues::default();
+        values.set(3, i32::from(seq));
+        let m = Message::new(
+            Header {
+                head_id: 255,
+                seq,
+                timestamp_us: u32::from(seq) * 5_000,
+                from_device: false,
+            },
+            Body::FapFrame(FapFrame {
+                key_frame: seq == 1,
+                values,
+            }),
+        );
+        let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
+        let n = m.encode(&mut buf).unwrap();
+        socket.send_to(&buf[..n], ("127.0.0.1", port)).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let during = allocations() - before;
+    let status = pipeline.stop();
+    drop(release);
+    let source = opened.handle.stop();
+    assert_eq!(source.frames, 60, "{source:?}");
+    // Bursts on a loaded machine replace frames before the clock looks: counted.
+    assert!(source.taken >= 10, "{source:?}");
+    assert!(source.taken <= source.handed_over, "{source:?}");
+    assert!(status.clock.ticks > 50, "{:?}", status.clock);
+    assert_eq!(
+        during, 0,
+        "the clock thread allocated {during} times over {} ticks",
+        status.clock.ticks
+    );
+    assert!(!got.lock().unwrap().is_empty());
+}
