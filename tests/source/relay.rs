@@ -294,3 +294,72 @@ fn an_upstream_emergency_stop_reaches_the_relayed_head_and_latches() {
         "the head is still stopped: {sim:#}"
     );
 }
+
+/// Signed end to end (`PROTOCOL.md` §10): `stream --to udp://..?keyfile=K` and `relay --from
+/// udp://..?keyfile=K` with one key file (made by `fapstream keygen`): every frame arrives
+/// verified, and the host accepts every signed reply of the relay's source.
+#[test]
+fn a_signed_stream_is_relayed_with_every_message_verified_both_ways() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = dir.path().join("link.key");
+    let made = fapstream(&["keygen", key.to_str().unwrap()]);
+    assert!(made.status.success(), "keygen: {}", stderr(&made));
+    let port = free_udp_port();
+    let from = format!("udp://127.0.0.1:{port}?keyfile={}", key.display());
+    let mut relay = Running::start(&[
+        "relay",
+        "--from",
+        &from,
+        "--to",
+        "loopback",
+        "--until-idle",
+        "700ms",
+        "--duration",
+        "120s",
+        "--no-realtime",
+        "--json",
+    ]);
+    assert!(
+        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
+        "relay did not start"
+    );
+    let to = format!("udp://127.0.0.1:{port}?keyfile={}", key.display());
+    let stream = fapstream(&[
+        "stream",
+        "--to",
+        &to,
+        "--fps",
+        "100",
+        "--duration",
+        "1s",
+        "--play",
+        "smile",
+        "--people",
+        "3",
+        "--no-realtime",
+        "--json",
+    ]);
+    assert!(stream.status.success(), "stream: {}", stderr(&stream));
+    let host: Value = serde_json::from_slice(&stream.stdout).unwrap();
+    let r = relay.finish().json("relay");
+    let s = &r["source"];
+    let udp = &host["sinks"][0];
+    assert_eq!(n(s, "/frames"), n(udp, "/sent") + NEUTRAL_FRAMES, "{s:#}");
+    assert_eq!(n(s, "/rejected/unauthenticated"), 0, "{s:#}");
+    assert!(n(s, "/replies_sent") > 0, "{s:#}");
+    assert_eq!(n(udp, "/device/rejected"), 0, "{udp:#}");
+    for reason in [
+        "unsigned",
+        "unknown_key",
+        "replayed",
+        "bad_tag",
+        "unverifiable",
+    ] {
+        assert_eq!(
+            n(udp, &format!("/device/auth/{reason}")),
+            0,
+            "{reason}: {udp:#}"
+        );
+    }
+    assert!(n(udp, "/device/messages") > 0, "{udp:#}");
+}
