@@ -38,8 +38,13 @@ impl FrameSource for Counted {
     }
 }
 
+/// The tests here share the binary's allocation counter and time their clocks: one at a
+/// time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn the_clock_thread_does_not_allocate_per_tick() {
+    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let rep = repertoire();
     let performer = Performer::new(rep.stage().unwrap());
     let state = performer.state();
@@ -118,6 +123,7 @@ impl FrameSource for CountedFeed {
 /// without it allocating, while a host streams to the source over a real socket.
 #[test]
 fn the_clock_thread_takes_a_sources_frames_without_allocating() {
+    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     use fapstream_protocol::message::{Body, FapFrame, Header, MAX_SIGNED_MESSAGE_LEN, Message};
     let socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = {
