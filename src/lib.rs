@@ -56,3 +56,4 @@ pub mod model;
 pub mod render;
 pub mod sim;
 pub mod sink;
+pub mod source;

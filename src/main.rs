@@ -50,6 +50,8 @@ enum Command {
     /// Tells a running `stream --control ADDR` to stop (estop, neutral), resume, report
     /// its status or end.
     Control(cli::control::Args),
+    /// Relays frames from a source (udp://, file://) to sinks, paced by the clock.
+    Relay(cli::relay::Args),
     /// Lists the serial ports and CAN interfaces a link address can name.
     Ports(cli::ports::Args),
     /// Creates a signing key file for `?keyfile=` links and `sim --listen --keyfile`.
@@ -98,7 +100,10 @@ fn stop_flag() -> &'static AtomicBool {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    if matches!(cli.command, Command::Stream(_) | Command::Play(_)) {
+    if matches!(
+        cli.command,
+        Command::Stream(_) | Command::Play(_) | Command::Relay(_)
+    ) {
         install_signal_handlers();
     }
     let result = match cli.command {
@@ -112,6 +117,7 @@ fn main() -> std::process::ExitCode {
         Command::Stream(a) => cli::stream::run(a),
         Command::Play(a) => cli::play::run(a),
         Command::Control(a) => cli::control::run(a),
+        Command::Relay(a) => cli::relay::run(a),
         Command::Ports(a) => cli::ports::run(a),
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),
