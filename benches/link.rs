@@ -64,7 +64,7 @@ fn spawn(address: &str, origin: Instant) -> (crossbeam_channel::Sender<OutFrame>
     };
     (
         tx,
-        fapstream::link::registry()
+        fapstream::registry::sinks()
             .spawn(address, rx, stream)
             .unwrap(),
     )

@@ -22,6 +22,8 @@
 //!   scheme.
 //! - [`link`]: the protocol links (UDP, serial, CAN, loopback) with their session, and
 //!   `.fap`/`.fba` recordings, each a sink chosen by address.
+//! - [`registry`]: the built-in schemes' registries, assembled above the layers that provide
+//!   them.
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
@@ -48,6 +50,7 @@ pub mod face;
 pub mod fap;
 pub mod link;
 pub mod model;
+pub mod registry;
 pub mod render;
 pub mod sim;
 pub mod sink;

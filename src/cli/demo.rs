@@ -222,7 +222,7 @@ pub fn stream_frames(frames: &[FapValues], rate: u16, head_id: u8) -> anyhow::Re
     let peer = hub
         .attach("default")
         .map_err(|e| anyhow::anyhow!("loopback: {e}"))?;
-    let registry = fapstream::link::registry_with_loopback(hub);
+    let registry = fapstream::registry::sinks_with_loopback(hub);
     let addresses = vec![
         format!("udp://127.0.0.1:{}?head={head_id}&hb=0", receiver.port),
         format!("loopback?head={head_id}&hb=0"),

@@ -108,7 +108,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             source.duration_ns() as f64 / 1e9
         );
     }
-    let registry = fapstream::link::registry();
+    let registry = fapstream::registry::sinks();
     let pipeline = Pipeline::start(Box::new(source), &registry, &args.to, &cfg)?;
     report_thread_setup(&pipeline);
     let status = run_until_done(pipeline, || None);

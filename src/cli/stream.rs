@@ -152,7 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .clock
         .config(args.fps, args.duration, "fapstream stream");
     let hub = fapstream::link::loopback::LoopbackHub::new();
-    let registry = fapstream::link::registry_with_loopback(hub.clone());
+    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
     let addresses = plan.addresses.clone();
     let heads = plan.attach(&hub)?;
     let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &addresses, &cfg)?;

@@ -21,7 +21,7 @@ use super::performer::{
 use super::pipeline::{EngineCommand, EngineConfig, EngineError, Pipeline, Shared};
 use super::stats::{EngineStatus, PerformerStatus};
 use crate::model::Style;
-use crate::sink::{DeviceCommand, SinkError, SinkRegistry};
+use crate::sink::{HeadCommand, SinkError, SinkRegistry};
 
 /// Why a control command was refused. A refused command changes nothing.
 #[derive(Debug, thiserror::Error)]
@@ -197,7 +197,7 @@ impl Controller {
     }
 
     /// Sends `command` to every sink with a device; returns one result per such sink.
-    pub fn device_command(&self, command: DeviceCommand) -> Vec<(String, Result<(), SinkError>)> {
+    pub fn device_command(&self, command: HeadCommand) -> Vec<(String, Result<(), SinkError>)> {
         self.inner.shared.sink_handles(|handles| {
             handles
                 .iter()

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::clock::ThreadSetup;
 use super::histogram::LatencyHistogram;
-use crate::sink::{AuthRejections, DeviceInfo, SinkStats};
+use crate::sink::{AuthRejections, DeviceReport, SinkStats};
 
 /// What the clock thread counts.
 #[derive(Debug, Default)]
@@ -122,7 +122,7 @@ pub struct DeviceStatus {
 }
 
 impl DeviceStatus {
-    fn of(d: &DeviceInfo) -> Self {
+    fn of(d: &DeviceReport) -> Self {
         use serde_json::json;
         DeviceStatus {
             hello: d.hello.as_ref().map(|h| {

@@ -124,20 +124,29 @@ pub enum LinkAddress {
     },
 }
 
-const SESSION_KEYS: [&str; 6] = ["head", "hb", "key", "tm", "keyfile", "key_id"];
+/// The parameters every protocol link takes.
+pub(super) const SESSION_KEYS: [&str; 6] = ["head", "hb", "key", "tm", "keyfile", "key_id"];
 
 /// Parses a link address (`udp`, `serial`, `can`, `file`, `loopback`). Never panics.
 pub fn parse_address(text: &str) -> Result<LinkAddress, AddressError> {
     LinkAddress::from_address(&Address::parse(text)?)
 }
 
-fn keys(extra: &[&'static str]) -> Vec<&'static str> {
+/// `extra` and the session parameters.
+pub(super) fn keys(extra: &[&'static str]) -> Vec<&'static str> {
     let mut k = extra.to_vec();
     k.extend(SESSION_KEYS);
     k
 }
 
-fn in_range(a: &Address, key: &str, v: u32, lo: u32, hi: u32) -> Result<u32, AddressError> {
+/// `v` if it is within `lo..=hi`, else a bad value of `key`.
+pub(super) fn in_range(
+    a: &Address,
+    key: &str,
+    v: u32,
+    lo: u32,
+    hi: u32,
+) -> Result<u32, AddressError> {
     if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
@@ -145,7 +154,8 @@ fn in_range(a: &Address, key: &str, v: u32, lo: u32, hi: u32) -> Result<u32, Add
     }
 }
 
-fn session(a: &Address) -> Result<SessionParams, AddressError> {
+/// The session parameters of `a` (defaults for the absent ones).
+pub(super) fn session(a: &Address) -> Result<SessionParams, AddressError> {
     let mut s = SessionParams::default();
     if let Some(h) = a.param::<u8>("head")? {
         s.head_id = h;
@@ -187,7 +197,8 @@ fn session(a: &Address) -> Result<SessionParams, AddressError> {
     Ok(s)
 }
 
-fn flag(a: &Address, key: &str) -> Result<Option<bool>, AddressError> {
+/// A 0/1 parameter.
+pub(super) fn flag(a: &Address, key: &str) -> Result<Option<bool>, AddressError> {
     match a.raw_param(key) {
         None => Ok(None),
         Some("1" | "true" | "yes") => Ok(Some(true)),
@@ -196,145 +207,16 @@ fn flag(a: &Address, key: &str) -> Result<Option<bool>, AddressError> {
     }
 }
 
-fn udp_target(a: &Address) -> Result<String, AddressError> {
-    let t = a.target();
-    let bad = |reason: &str| a.bad_value("target", t, reason);
-    let (host, port) = t
-        .rsplit_once(':')
-        .ok_or_else(|| bad("expected HOST:PORT"))?;
-    let host_ok = if let Some(inner) = host.strip_prefix('[') {
-        inner
-            .strip_suffix(']')
-            .is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_ok())
-    } else {
-        !host.is_empty()
-            && !host.contains(':')
-            && host
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || ".-_".contains(c))
-    };
-    if !host_ok {
-        return Err(bad(
-            "bad host (a name, an IPv4 address, or [IPv6] in brackets)",
-        ));
-    }
-    match port.parse::<u16>() {
-        Ok(p) if p != 0 => Ok(t.to_string()),
-        _ => Err(bad("port must be 1..=65535")),
-    }
-}
-
 impl LinkAddress {
-    /// Validates a parsed [`Address`] of one of the link schemes.
+    /// Validates a parsed [`Address`] of one of the link schemes (each scheme's own parser,
+    /// in the scheme's file, checks its target and parameters).
     pub fn from_address(a: &Address) -> Result<LinkAddress, AddressError> {
         match a.scheme() {
-            "udp" => {
-                a.expect_keys(&SESSION_KEYS)?;
-                Ok(LinkAddress::Udp {
-                    target: udp_target(a)?,
-                    session: session(a)?,
-                })
-            }
-            "serial" => {
-                a.expect_keys(&keys(&["baud"]))?;
-                if a.target().is_empty() {
-                    return Err(a.bad_value(
-                        "target",
-                        "",
-                        "expected serial://PATH, e.g. serial:///dev/ttyUSB0",
-                    ));
-                }
-                let baud = match a.param::<u32>("baud")? {
-                    None => 115_200,
-                    Some(b) => in_range(a, "baud", b, 50, 20_000_000)?,
-                };
-                Ok(LinkAddress::Serial {
-                    path: PathBuf::from(a.target()),
-                    baud,
-                    session: session(a)?,
-                })
-            }
-            "can" => {
-                a.expect_keys(&keys(&["fd", "node"]))?;
-                let iface = a.target();
-                let ok = !iface.is_empty()
-                    && iface.len() <= 15
-                    && iface
-                        .chars()
-                        .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
-                if !ok {
-                    return Err(a.bad_value(
-                        "target",
-                        iface,
-                        "expected a network interface name of 1..=15 letters, digits, _ - .",
-                    ));
-                }
-                Ok(LinkAddress::Can {
-                    iface: iface.to_string(),
-                    can: CanParams {
-                        fd: flag(a, "fd")?.unwrap_or(false),
-                        node: match a.param::<u32>("node")? {
-                            None => 0,
-                            Some(n) => in_range(a, "node", n, 0, 127)? as u8,
-                        },
-                    },
-                    session: session(a)?,
-                })
-            }
-            "file" => {
-                let path = PathBuf::from(a.target());
-                let ext = path
-                    .extension()
-                    .and_then(|e| e.to_str())
-                    .map(str::to_ascii_lowercase);
-                let format = match ext.as_deref() {
-                    Some("fap") => {
-                        a.expect_keys(&["profile"])?;
-                        let profile = match a.raw_param("profile") {
-                            None => Profile::Safe,
-                            Some(p) => {
-                                <Profile as clap::ValueEnum>::from_str(p, true).map_err(|_| {
-                                    a.bad_value(
-                                        "profile",
-                                        p,
-                                        "expected safe, xface, greta or visage",
-                                    )
-                                })?
-                            }
-                        };
-                        FileFormat::Fap { profile }
-                    }
-                    Some("fba") => {
-                        a.expect_keys(&["quant", "intra"])?;
-                        let quant = match a.param::<u32>("quant")? {
-                            None => 1,
-                            Some(q) => in_range(a, "quant", q, 1, 31)? as u8,
-                        };
-                        let intra = a.param::<u32>("intra")?.unwrap_or(25);
-                        FileFormat::Fba { quant, intra }
-                    }
-                    _ => {
-                        return Err(a.bad_value(
-                            "target",
-                            a.target(),
-                            "expected a path ending in .fap or .fba",
-                        ));
-                    }
-                };
-                Ok(LinkAddress::File { path, format })
-            }
-            "loopback" => {
-                a.expect_keys(&SESSION_KEYS)?;
-                let name = if a.target().is_empty() {
-                    "default".to_string()
-                } else {
-                    a.target().to_string()
-                };
-                Ok(LinkAddress::Loopback {
-                    name,
-                    session: session(a)?,
-                })
-            }
+            "udp" => super::udp::parse(a),
+            "serial" => super::serial::parse(a),
+            "can" => super::can::parse(a),
+            "file" => super::file::parse(a),
+            "loopback" => super::loopback::parse(a),
             other => Err(AddressError::Malformed {
                 address: a.as_str().to_string(),
                 reason: format!(

@@ -17,15 +17,14 @@ use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};
 
-use crossbeam_channel::select_biased;
-
-use super::address::{FileFormat, LinkAddress};
+use super::address::{FileFormat, LinkAddress, in_range};
 use crate::fap::fba::{FbaEncoder, FbaOptions};
+use crate::fap::text::Profile;
 use crate::fap::text::{FapRecorder, WriteOptions};
 use crate::protocol::FapValues;
+use crate::sink::AddressError;
 use crate::sink::{
-    Address, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory, StatsRecorder,
-    StreamInfo,
+    Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkIo, StatsRecorder, StreamInfo,
 };
 
 /// Most repeated frames written for one gap in the ticks.
@@ -124,6 +123,8 @@ pub struct FileSink {
     format: FileFormat,
     recorder: Option<Recorder>,
     last: Option<(u64, FapValues)>,
+    /// The counters, from [`SinkIo::open`] on.
+    stats: Option<StatsRecorder>,
 }
 
 impl std::fmt::Debug for FileSink {
@@ -144,6 +145,7 @@ impl FileSink {
             format,
             recorder: None,
             last: None,
+            stats: None,
         }
     }
 
@@ -156,7 +158,6 @@ impl FileSink {
     }
 
     fn record(&mut self, frame: &OutFrame, stats: &StatsRecorder) {
-        stats.frame_in();
         if let Some((tick, prev)) = self.last
             && frame.tick > tick + 1
         {
@@ -182,7 +183,7 @@ impl FileSink {
         self.last = Some((frame.tick, frame.values));
     }
 
-    fn finish(&mut self, stats: &StatsRecorder) {
+    fn close(&mut self, stats: &StatsRecorder) {
         let result = match self.recorder.take() {
             Some(Recorder::Fap(r)) => r.finish().map(|_| ()),
             Some(Recorder::Fba(mut r)) => r.finish().map(|_| ()),
@@ -197,12 +198,14 @@ impl FileSink {
     }
 }
 
-impl Sink for FileSink {
+impl SinkIo for FileSink {
+    type Event = ();
+
     fn address(&self) -> &str {
         &self.address
     }
 
-    fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+    async fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
         let opened = match self.format {
             FileFormat::Fap { profile } => FapRecorder::create(
                 &self.path,
@@ -227,6 +230,7 @@ impl Sink for FileSink {
         match opened {
             Ok(r) => {
                 self.recorder = Some(r);
+                self.stats = Some(stats.clone());
                 stats.set_connected(true);
                 Ok(())
             }
@@ -241,27 +245,55 @@ impl Sink for FileSink {
         }
     }
 
-    fn run(mut self: Box<Self>, ctx: SinkContext) {
-        loop {
-            select_biased! {
-                recv(ctx.control) -> c => match c {
-                    Ok(SinkControl::Command(_)) => {}
-                    Ok(SinkControl::Shutdown) | Err(_) => {
-                        // Record what is already queued, then close.
-                        while let Ok(f) = ctx.frames.try_recv() {
-                            self.record(&f, &ctx.stats);
-                        }
-                        break;
-                    }
-                },
-                recv(ctx.frames) -> f => match f {
-                    Ok(f) => self.record(&f, &ctx.stats),
-                    Err(_) => break,
-                },
-            }
+    async fn frame(&mut self, frame: &OutFrame) {
+        if let Some(stats) = self.stats.clone() {
+            self.record(frame, &stats);
         }
-        self.finish(&ctx.stats);
     }
+
+    async fn finish(&mut self) {
+        if let Some(stats) = self.stats.clone() {
+            self.close(&stats);
+        }
+    }
+}
+
+/// Parses a `file://PATH.fap` or `file://PATH.fba` address and its format's parameters.
+pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    let path = PathBuf::from(a.target());
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let format = match ext.as_deref() {
+        Some("fap") => {
+            a.expect_keys(&["profile"])?;
+            let profile = match a.raw_param("profile") {
+                None => Profile::Safe,
+                Some(p) => <Profile as clap::ValueEnum>::from_str(p, true).map_err(|_| {
+                    a.bad_value("profile", p, "expected safe, xface, greta or visage")
+                })?,
+            };
+            FileFormat::Fap { profile }
+        }
+        Some("fba") => {
+            a.expect_keys(&["quant", "intra"])?;
+            let quant = match a.param::<u32>("quant")? {
+                None => 1,
+                Some(q) => in_range(a, "quant", q, 1, 31)? as u8,
+            };
+            let intra = a.param::<u32>("intra")?.unwrap_or(25);
+            FileFormat::Fba { quant, intra }
+        }
+        _ => {
+            return Err(a.bad_value(
+                "target",
+                a.target(),
+                "expected a path ending in .fap or .fba",
+            ));
+        }
+    };
+    Ok(LinkAddress::File { path, format })
 }
 
 /// The `file` scheme.
@@ -278,10 +310,12 @@ impl SinkFactory for FileFactory {
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
-        match LinkAddress::from_address(address)? {
-            LinkAddress::File { path, format } => {
-                Ok(Box::new(FileSink::new(address.as_str(), path, format)))
-            }
+        match parse(address)? {
+            LinkAddress::File { path, format } => Ok(SinkBase::boxed(FileSink::new(
+                address.as_str(),
+                path,
+                format,
+            ))),
             _ => Err(super::wrong_scheme(address, "file")),
         }
     }

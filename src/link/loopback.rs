@@ -3,7 +3,7 @@
 //! The host side is a normal [`Link`] ([`LoopbackLink`]) that carries encoded messages
 //! exactly as UDP does (one message per item, no framing). The far side is a
 //! [`LoopbackPeer`], which a simulated device attaches to through the [`LoopbackHub`] the
-//! registry was built with ([`super::registry_with_loopback`]). With no peer attached, frames
+//! registry was built with ([`crate::registry::sinks_with_loopback`]). With no peer attached, frames
 //! are counted and dropped ([`DropReason::NoPeer`]). Each direction is a bounded queue of
 //! [`QUEUE_LEN`] messages; a peer that stops reading loses messages
 //! ([`DropReason::PeerFull`]), never blocks the host.
@@ -16,10 +16,10 @@ use std::time::Duration;
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 use tokio::sync::mpsc;
 
-use super::address::{LinkAddress, SessionParams};
+use super::address::{LinkAddress, SESSION_KEYS, SessionParams, session};
 use super::wire::{Incoming, Message, OutMessage, ProtocolError, decode_message};
 use super::{DropReason, Link, LinkError, ProtocolSink, Sent};
-use crate::sink::{Address, Sink, SinkError, SinkFactory};
+use crate::sink::{Address, AddressError, Sink, SinkBase, SinkError, SinkFactory};
 
 /// Messages each direction holds before it drops.
 pub const QUEUE_LEN: usize = 1024;
@@ -263,6 +263,20 @@ impl Link for LoopbackLink {
     }
 }
 
+/// Parses a `loopback` or `loopback://NAME` address and the session parameters.
+pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_keys(&SESSION_KEYS)?;
+    let name = if a.target().is_empty() {
+        "default".to_string()
+    } else {
+        a.target().to_string()
+    };
+    Ok(LinkAddress::Loopback {
+        name,
+        session: session(a)?,
+    })
+}
+
 /// The `loopback` scheme, over one hub.
 #[derive(Debug, Clone, Default)]
 pub struct LoopbackFactory {
@@ -286,8 +300,8 @@ impl SinkFactory for LoopbackFactory {
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
-        match LinkAddress::from_address(address)? {
-            LinkAddress::Loopback { name, session } => Ok(Box::new(loopback_sink(
+        match parse(address)? {
+            LinkAddress::Loopback { name, session } => Ok(SinkBase::boxed(loopback_sink(
                 address.as_str(),
                 self.hub.clone(),
                 name,

@@ -14,8 +14,9 @@
 //! - [`address`]: the address forms and their parameters ([`LinkAddress`]).
 //! - [`keyfile`]: signing key files (`keyfile=`): with one, a link signs everything it sends
 //!   and verifies every reply (`PROTOCOL.md` §10).
-//! - [`registry`] / [`registry_with_loopback`]: a [`SinkRegistry`] with every built-in
-//!   scheme registered.
+//!
+//! The factories of each scheme live in the scheme's file; the registry with all of them is
+//! assembled above this layer, in [`crate::registry`].
 //!
 //! Behaviours (details in `docs/link.md`): a lost serial port or CAN interface is reopened
 //! with exponential backoff while frames are dropped and counted; streaming resumes with a
@@ -45,8 +46,6 @@ pub use backoff::Backoff;
 pub use keyfile::{KeyFileError, LinkKey};
 pub use protocol_sink::ProtocolSink;
 pub use wire::{Incoming, OutMessage, RawMessage};
-
-use crate::sink::SinkRegistry;
 
 /// Why a link failed.
 #[derive(Debug, thiserror::Error)]
@@ -168,23 +167,4 @@ pub trait Link: Sized {
 /// The error of a factory asked for an address of another scheme.
 pub(crate) fn wrong_scheme(address: &crate::sink::Address, scheme: &str) -> crate::sink::SinkError {
     crate::sink::SinkError::Unsupported(format!("the {scheme} factory cannot open `{address}`"))
-}
-
-/// A registry with every built-in scheme: `udp`, `serial`, `can`, `file`, `loopback` (the
-/// loopback links of this registry share a fresh [`loopback::LoopbackHub`] with nothing
-/// attached: their frames are counted and dropped).
-pub fn registry() -> SinkRegistry {
-    registry_with_loopback(loopback::LoopbackHub::new())
-}
-
-/// [`registry`] whose `loopback` addresses connect to `hub`, where a simulator attaches
-/// [`loopback::LoopbackPeer`]s.
-pub fn registry_with_loopback(hub: loopback::LoopbackHub) -> SinkRegistry {
-    let mut r = SinkRegistry::empty();
-    r.register(Box::new(udp::UdpFactory));
-    r.register(Box::new(serial::SerialFactory));
-    r.register(Box::new(can::CanFactory));
-    r.register(Box::new(file::FileFactory));
-    r.register(Box::new(loopback::LoopbackFactory::new(hub)));
-    r
 }

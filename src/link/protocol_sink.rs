@@ -1,25 +1,21 @@
-//! [`ProtocolSink`]: a [`Session`] over a [`Link`], run by a sink worker.
+//! [`ProtocolSink`]: a [`Session`] over a [`Link`], run by the sink base
+//! ([`crate::sink::SinkBase`], which owns the worker thread, its current-thread tokio
+//! runtime, the order of inputs and the shutdown drain).
 //!
-//! The worker thread owns a current-thread tokio runtime and the link. A small bridge
-//! thread blocks on the pipeline's crossbeam channel (and the handle's control channel,
-//! control first) and hands each item to the runtime through a 2-slot tokio channel, so the
-//! frame-drop policy stays where the pipeline put it (its bounded channel) and nothing waits
-//! on the link except this worker.
+//! The sink's own input is what the device sends back ([`Link::recv`]); its tick is the
+//! earliest of the heartbeat, the Hello and command retries, and reopening a lost link.
 
 use std::future::Future;
-use std::thread;
 use std::time::{Duration, Instant};
 
-use crossbeam_channel::{Receiver, select_biased};
-use tokio::sync::mpsc;
-use tokio::time::sleep_until;
+use tokio::time::Instant as TokioInstant;
 
 use super::address::SessionParams;
 use super::backoff::Backoff;
 use super::session::{DeviceEvent, ReplyRejected, Session};
 use super::wire::{AuthError, Body, Incoming, Message, OutMessage};
 use super::{Link, LinkError, Sent};
-use crate::sink::{OutFrame, Sink, SinkContext, SinkControl, SinkError, StatsRecorder, StreamInfo};
+use crate::sink::{HeadCommand, OutFrame, SinkError, SinkIo, StatsRecorder, StreamInfo};
 
 /// First and longest delay between attempts to reopen a lost link.
 const RECONNECT_FIRST: Duration = Duration::from_millis(50);
@@ -27,15 +23,14 @@ const RECONNECT_MAX: Duration = Duration::from_secs(2);
 /// Neutral key frames sent at shutdown (two, in case one is lost).
 const NEUTRAL_FRAMES: usize = 2;
 
-/// A protocol link as a [`Sink`]: opens `L` on the worker thread, runs the [`Session`],
+/// A protocol link as a [`SinkIo`]: opens `L` on the worker thread, runs the [`Session`],
 /// reopens the link with backoff when it is lost, records device replies, executes device
 /// commands, and at shutdown sends neutral key frames, a last idle heartbeat and flushes.
 pub struct ProtocolSink<L: Link> {
     address: String,
     config: L::Config,
     params: SessionParams,
-    runtime: Option<tokio::runtime::Runtime>,
-    link: Option<L>,
+    worker: Option<Worker<L>>,
 }
 
 impl<L: Link> std::fmt::Debug for ProtocolSink<L> {
@@ -54,8 +49,7 @@ impl<L: Link> ProtocolSink<L> {
             address: address.to_string(),
             config,
             params,
-            runtime: None,
-            link: None,
+            worker: None,
         }
     }
 }
@@ -70,7 +64,9 @@ fn link_to_sink_error(e: LinkError) -> SinkError {
     }
 }
 
-impl<L: Link + Send + 'static> Sink for ProtocolSink<L> {
+impl<L: Link + Send + 'static> SinkIo for ProtocolSink<L> {
+    type Event = Result<Incoming, LinkError>;
+
     fn address(&self) -> &str {
         &self.address
     }
@@ -79,93 +75,63 @@ impl<L: Link + Send + 'static> Sink for ProtocolSink<L> {
         true
     }
 
-    fn open(&mut self, _stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_io()
-            .enable_time()
-            .build()
-            .map_err(|e| SinkError::Io {
-                context: format!("{}: starting the I/O runtime", self.address),
-                source: e,
-            })?;
-        let link = runtime
-            .block_on(L::open(&self.config))
-            .map_err(link_to_sink_error)?;
+    async fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+        let link = L::open(&self.config).await.map_err(link_to_sink_error)?;
         stats.set_connected(true);
-        self.link = Some(link);
-        self.runtime = Some(runtime);
+        let mut worker = Worker::<L> {
+            config: self.config.clone(),
+            session: Session::new(self.params, stream, L::LINKS),
+            stats: stats.clone(),
+            link: Some(link),
+            backoff: Backoff::new(RECONNECT_FIRST, RECONNECT_MAX),
+            reconnect_at: None,
+            heartbeat_at: None,
+        };
+        worker.start().await;
+        self.worker = Some(worker);
         Ok(())
     }
 
-    fn run(mut self: Box<Self>, ctx: SinkContext) {
-        let Some(runtime) = self.runtime.take() else {
-            ctx.stats.error("run without open");
-            return;
-        };
-        let (tx, rx) = mpsc::channel::<Input>(2);
-        let (stop_tx, stop_rx) = crossbeam_channel::bounded::<()>(0);
-        let frames = ctx.frames.clone();
-        let control = ctx.control.clone();
-        let bridge = thread::Builder::new()
-            .name("sink bridge".to_string())
-            .spawn(move || bridge(frames, control, stop_rx, tx));
-        let Ok(bridge) = bridge else {
-            ctx.stats.error("could not start the bridge thread");
-            return;
-        };
-        let mut worker = Worker::<L> {
-            config: self.config.clone(),
-            session: Session::new(self.params, &ctx.stream, L::LINKS),
-            stats: ctx.stats.clone(),
-            link: self.link.take(),
-            backoff: Backoff::new(RECONNECT_FIRST, RECONNECT_MAX),
-            reconnect_at: None,
-        };
-        runtime.block_on(worker.drive(rx));
-        drop(stop_tx);
-        let _ = bridge.join();
-    }
-}
-
-/// What the bridge hands the runtime.
-#[allow(clippy::large_enum_variant)] // frames are the common case: no allocation per frame
-enum Input {
-    Frame(OutFrame),
-    Control(SinkControl),
-    /// The pipeline dropped its sender: the stream is over.
-    End,
-}
-
-/// Forwards crossbeam input into the runtime; control before frames, except that frames
-/// already queued when shutdown is requested are forwarded before it.
-fn bridge(
-    frames: Receiver<OutFrame>,
-    control: Receiver<SinkControl>,
-    stop: Receiver<()>,
-    tx: mpsc::Sender<Input>,
-) {
-    loop {
-        let input = select_biased! {
-            recv(stop) -> _ => return,
-            recv(control) -> c => match c {
-                Ok(c) => Input::Control(c),
-                Err(_) => Input::Control(SinkControl::Shutdown),
-            },
-            recv(frames) -> f => match f {
-                Ok(f) => Input::Frame(f),
-                Err(_) => Input::End,
-            },
-        };
-        let last = matches!(input, Input::End | Input::Control(SinkControl::Shutdown));
-        if last {
-            while let Ok(f) = frames.try_recv() {
-                if tx.blocking_send(Input::Frame(f)).is_err() {
-                    return;
-                }
-            }
+    async fn frame(&mut self, frame: &OutFrame) {
+        if let Some(w) = self.worker.as_mut() {
+            w.frame(frame).await;
         }
-        if tx.blocking_send(input).is_err() || last {
-            return;
+    }
+
+    async fn command(&mut self, command: HeadCommand) {
+        if let Some(w) = self.worker.as_mut() {
+            let m = w.session.command(command, Instant::now());
+            w.transmit_result(m).await;
+        }
+    }
+
+    fn next_tick(&self) -> Option<Instant> {
+        self.worker.as_ref().and_then(Worker::next_tick)
+    }
+
+    async fn tick(&mut self, now: Instant) {
+        if let Some(w) = self.worker.as_mut() {
+            w.tick(now).await;
+        }
+    }
+
+    async fn wait(&mut self) -> Self::Event {
+        match self.worker.as_mut() {
+            Some(w) => recv_opt(&mut w.link).await,
+            None => std::future::pending().await,
+        }
+    }
+
+    async fn event(&mut self, event: Self::Event) {
+        if let Some(w) = self.worker.as_mut() {
+            w.incoming(event).await;
+        }
+    }
+
+    async fn finish(&mut self) {
+        if let Some(w) = self.worker.as_mut() {
+            let heartbeats = w.session.params().heartbeat_ms > 0;
+            w.finish(heartbeats).await;
         }
     }
 }
@@ -177,6 +143,8 @@ struct Worker<L: Link> {
     link: Option<L>,
     backoff: Backoff,
     reconnect_at: Option<tokio::time::Instant>,
+    /// When the next heartbeat is due (`None`: heartbeats are off).
+    heartbeat_at: Option<TokioInstant>,
 }
 
 async fn recv_opt<L: Link>(link: &mut Option<L>) -> Result<Incoming, LinkError> {
@@ -186,72 +154,65 @@ async fn recv_opt<L: Link>(link: &mut Option<L>) -> Result<Incoming, LinkError> 
     }
 }
 
-async fn at(deadline: Option<tokio::time::Instant>) {
-    match deadline {
-        Some(d) => sleep_until(d).await,
-        None => std::future::pending().await,
-    }
-}
-
 impl<L: Link> Worker<L> {
-    async fn drive(&mut self, mut rx: mpsc::Receiver<Input>) {
+    /// Sends the first Hello and anchors the heartbeat (the link has just opened).
+    async fn start(&mut self) {
         let now = Instant::now();
         let hello = self.session.connected(now);
         self.transmit_result(hello).await;
         let hb = self.session.params().heartbeat_ms;
-        let hb_period = Duration::from_millis(u64::from(hb));
-        let mut heartbeat_at = (hb > 0).then(|| tokio::time::Instant::now() + hb_period);
-        loop {
-            let hello_at = self
-                .session
-                .hello_due()
-                .filter(|_| self.link.is_some())
-                .map(tokio::time::Instant::from_std);
-            let hb_at = heartbeat_at.filter(|_| self.link.is_some());
-            let reconnect_at = self.reconnect_at.filter(|_| self.link.is_none());
-            let command_at = self
-                .session
-                .command_due()
-                .filter(|_| self.link.is_some())
-                .map(tokio::time::Instant::from_std);
-            tokio::select! {
-                biased;
-                input = rx.recv() => match input {
-                    None | Some(Input::End) | Some(Input::Control(SinkControl::Shutdown)) => break,
-                    Some(Input::Control(SinkControl::Command(c))) => {
-                        let m = self.session.command(c, Instant::now());
-                        self.transmit_result(m).await;
-                    }
-                    Some(Input::Frame(f)) => self.frame(&f).await,
-                },
-                r = recv_opt(&mut self.link) => self.incoming(r).await,
-                _ = at(hb_at) => {
-                    let m = self.session.heartbeat(Instant::now(), false);
-                    self.transmit_result(m).await;
-                    let next = heartbeat_at.unwrap_or_else(tokio::time::Instant::now) + hb_period;
-                    // After a stall, re-anchor instead of sending a burst of heartbeats.
-                    heartbeat_at = Some(next.max(tokio::time::Instant::now()));
+        self.heartbeat_at = (hb > 0).then(|| TokioInstant::now() + heartbeat_period(hb));
+    }
+
+    /// The earliest of the heartbeat, the Hello and command retries (while the link is
+    /// open) and reopening (while it is lost).
+    fn next_tick(&self) -> Option<Instant> {
+        let open = self.link.is_some();
+        let when_open = [
+            self.heartbeat_at.map(TokioInstant::into_std),
+            self.session.hello_due(),
+            self.session.command_due(),
+        ];
+        let when_lost = self.reconnect_at.map(TokioInstant::into_std);
+        if open {
+            when_open.into_iter().flatten().min()
+        } else {
+            when_lost
+        }
+    }
+
+    /// Does what is due at `now`: heartbeat, Hello, command retry, reopening, in that order.
+    async fn tick(&mut self, now: Instant) {
+        let due = |t: Option<Instant>| t.is_some_and(|t| t <= now);
+        if self.link.is_some() && due(self.heartbeat_at.map(TokioInstant::into_std)) {
+            let m = self.session.heartbeat(Instant::now(), false);
+            self.transmit_result(m).await;
+            let hb_period = heartbeat_period(self.session.params().heartbeat_ms);
+            let next = self.heartbeat_at.unwrap_or_else(TokioInstant::now) + hb_period;
+            // After a stall, re-anchor instead of sending a burst of heartbeats.
+            self.heartbeat_at = Some(next.max(TokioInstant::now()));
+        }
+        if self.link.is_some() && due(self.session.hello_due()) {
+            let m = self.session.hello(Instant::now());
+            self.transmit_result(m).await;
+        }
+        if self.link.is_some() && due(self.session.command_due()) {
+            match self.session.command_retry(Instant::now()) {
+                Ok(Some(m)) => self.transmit(&m).await,
+                Ok(None) => {}
+                Err(()) => {
+                    self.stats.update_device(|d| d.commands_unacknowledged += 1);
+                    self.stats
+                        .error("the device did not acknowledge a command (10 attempts)");
                 }
-                _ = at(hello_at) => {
-                    let m = self.session.hello(Instant::now());
-                    self.transmit_result(m).await;
-                }
-                _ = at(command_at) => match self.session.command_retry(Instant::now()) {
-                    Ok(Some(m)) => self.transmit(&m).await,
-                    Ok(None) => {}
-                    Err(()) => {
-                        self.stats.update_device(|d| d.commands_unacknowledged += 1);
-                        self.stats.error("the device did not acknowledge a command (10 attempts)");
-                    }
-                },
-                _ = at(reconnect_at) => self.reconnect().await,
             }
         }
-        self.finish(hb > 0).await;
+        if self.link.is_none() && due(self.reconnect_at.map(TokioInstant::into_std)) {
+            self.reconnect().await;
+        }
     }
 
     async fn frame(&mut self, frame: &OutFrame) {
-        self.stats.frame_in();
         if self.link.is_none() {
             self.stats.frame_dropped();
             self.session.frame_skipped();
@@ -509,6 +470,11 @@ impl<L: Link> Worker<L> {
             Err(e) => self.failed(e),
         }
     }
+}
+
+/// The heartbeat period of `hb_ms` (non-zero).
+fn heartbeat_period(hb_ms: u32) -> Duration {
+    Duration::from_millis(u64::from(hb_ms))
 }
 
 /// Flushing at shutdown waits at most a second.

@@ -25,10 +25,10 @@ use std::time::{Duration, Instant};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_serial::{SerialPortBuilderExt, SerialStream};
 
-use super::address::{LinkAddress, SessionParams};
+use super::address::{LinkAddress, SessionParams, in_range, keys, session};
 use super::wire::{Incoming, MAX_SERIAL_FRAME_LEN, OutMessage, SerialReceiver, frame_serial};
 use super::{DropReason, Link, LinkError, ProtocolSink, Sent};
-use crate::sink::{Address, Sink, SinkError, SinkFactory};
+use crate::sink::{Address, AddressError, Sink, SinkBase, SinkError, SinkFactory};
 
 /// Bits on the wire per byte (8N1: start, 8 data, stop).
 pub const BITS_PER_BYTE: u32 = 10;
@@ -199,6 +199,27 @@ impl Link for SerialLink {
     }
 }
 
+/// Parses a `serial://PATH` address: the port, `baud` and the session parameters.
+pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_keys(&keys(&["baud"]))?;
+    if a.target().is_empty() {
+        return Err(a.bad_value(
+            "target",
+            "",
+            "expected serial://PATH, e.g. serial:///dev/ttyUSB0",
+        ));
+    }
+    let baud = match a.param::<u32>("baud")? {
+        None => 115_200,
+        Some(b) => in_range(a, "baud", b, 50, 20_000_000)?,
+    };
+    Ok(LinkAddress::Serial {
+        path: PathBuf::from(a.target()),
+        baud,
+        session: session(a)?,
+    })
+}
+
 /// The `serial` scheme.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SerialFactory;
@@ -213,12 +234,17 @@ impl SinkFactory for SerialFactory {
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
-        match LinkAddress::from_address(address)? {
+        match parse(address)? {
             LinkAddress::Serial {
                 path,
                 baud,
                 session,
-            } => Ok(Box::new(serial_sink(address.as_str(), path, baud, session))),
+            } => Ok(SinkBase::boxed(serial_sink(
+                address.as_str(),
+                path,
+                baud,
+                session,
+            ))),
             _ => Err(super::wrong_scheme(address, "serial")),
         }
     }

@@ -14,7 +14,7 @@ use super::wire::{
     ProtocolError, Signer, SigningPolicy, Telemetry, TimeSyncReply, TimeSyncRequest, Verifier,
     capabilities, timestamp_from_unix_us,
 };
-use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
+use crate::sink::{HeadCommand, OutFrame, StreamInfo};
 
 /// How often an unanswered Hello is repeated after a (re)connect, and how many times.
 pub const HELLO_RETRY: Duration = Duration::from_secs(1);
@@ -322,7 +322,7 @@ impl Session {
 
     /// The neutral key frame sent at shutdown: every FAP driven so far, at 0 (`PROTOCOL.md`
     /// §5.3: the device returns them to neutral within its slew limits and keeps following;
-    /// unlike [`DeviceCommand::Neutral`] it does not park the head).
+    /// unlike [`HeadCommand::Neutral`] it does not park the head).
     pub fn neutral_frame(&mut self, now: Instant) -> Result<Option<OutMessage>, ProtocolError> {
         if self.incompatible.is_some() || !self.streaming {
             return Ok(None);
@@ -359,13 +359,13 @@ impl Session {
     /// A device command.
     pub fn command(
         &mut self,
-        command: DeviceCommand,
+        command: HeadCommand,
         now: Instant,
     ) -> Result<OutMessage, ProtocolError> {
         let kind = match command {
-            DeviceCommand::Neutral => CommandKind::GoNeutral,
-            DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
-            DeviceCommand::Resume => CommandKind::Resume,
+            HeadCommand::Neutral => CommandKind::GoNeutral,
+            HeadCommand::EmergencyStop => CommandKind::EmergencyStop,
+            HeadCommand::Resume => CommandKind::Resume,
         };
         let stamp = self.stamp(now);
         let (message, plain) =

@@ -6,10 +6,10 @@ use std::io;
 
 use tokio::net::UdpSocket;
 
-use super::address::{LinkAddress, SessionParams};
+use super::address::{LinkAddress, SESSION_KEYS, SessionParams, session};
 use super::wire::{Incoming, MAX_SIGNED_MESSAGE_LEN, OutMessage, decode_message};
 use super::{Link, LinkError, ProtocolSink, Sent};
-use crate::sink::{Address, Sink, SinkError, SinkFactory};
+use crate::sink::{Address, AddressError, Sink, SinkBase, SinkError, SinkFactory};
 
 /// Where a [`UdpLink`] sends.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -107,6 +107,43 @@ impl Link for UdpLink {
     }
 }
 
+/// Parses a `udp://HOST:PORT` address: its target and the session parameters.
+pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_keys(&SESSION_KEYS)?;
+    Ok(LinkAddress::Udp {
+        target: udp_target(a)?,
+        session: session(a)?,
+    })
+}
+
+fn udp_target(a: &Address) -> Result<String, AddressError> {
+    let t = a.target();
+    let bad = |reason: &str| a.bad_value("target", t, reason);
+    let (host, port) = t
+        .rsplit_once(':')
+        .ok_or_else(|| bad("expected HOST:PORT"))?;
+    let host_ok = if let Some(inner) = host.strip_prefix('[') {
+        inner
+            .strip_suffix(']')
+            .is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_ok())
+    } else {
+        !host.is_empty()
+            && !host.contains(':')
+            && host
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || ".-_".contains(c))
+    };
+    if !host_ok {
+        return Err(bad(
+            "bad host (a name, an IPv4 address, or [IPv6] in brackets)",
+        ));
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p != 0 => Ok(t.to_string()),
+        _ => Err(bad("port must be 1..=65535")),
+    }
+}
+
 /// The `udp` scheme.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct UdpFactory;
@@ -121,9 +158,9 @@ impl SinkFactory for UdpFactory {
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
-        match LinkAddress::from_address(address)? {
+        match parse(address)? {
             LinkAddress::Udp { target, session } => {
-                Ok(Box::new(udp_sink(address.as_str(), target, session)))
+                Ok(SinkBase::boxed(udp_sink(address.as_str(), target, session)))
             }
             _ => Err(super::wrong_scheme(address, "udp")),
         }

@@ -8,7 +8,7 @@
 //!   request), handed over a bounded `crossbeam_channel` per sink.
 //! - [`Sink`]: one destination's worker logic. [`spawn`] runs it on its own thread, draining the
 //!   channel, and returns a [`SinkHandle`]: live [`SinkStats`] (lock-free counters), the
-//!   [`DeviceInfo`] a device reported, [`DeviceCommand`]s (e-stop, resume, neutral) and
+//!   [`DeviceReport`] a device reported, [`HeadCommand`]s (e-stop, resume, neutral) and
 //!   [`SinkHandle::shutdown`], which sends the head to neutral where it can, closes files
 //!   complete and returns the final statistics.
 //! - [`SinkRegistry`]: [`SinkFactory`]s keyed by address scheme (`udp`, `serial`, `can`, `file`,
@@ -19,6 +19,7 @@
 //! sink blocks nothing but its own worker thread.
 
 mod address;
+mod base;
 mod error;
 mod frame;
 mod registry;
@@ -26,10 +27,11 @@ mod stats;
 mod worker;
 
 pub use address::{Address, AddressError};
+pub use base::{SinkBase, SinkIo};
 pub use error::SinkError;
 pub use frame::{OutFrame, StreamInfo};
 pub use registry::{SinkFactory, SinkRegistry};
-pub use stats::{AuthRejections, DeviceInfo, SinkStats, StatsRecorder};
+pub use stats::{AuthRejections, DeviceReport, SinkStats, StatsRecorder};
 pub use worker::{
-    DEFAULT_SHUTDOWN_TIMEOUT, DeviceCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
+    DEFAULT_SHUTDOWN_TIMEOUT, HeadCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
 };

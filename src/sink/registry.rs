@@ -35,7 +35,7 @@ impl std::fmt::Debug for SinkRegistry {
 }
 
 impl SinkRegistry {
-    /// A registry with no factories ([`crate::link::registry`] has the built-in ones).
+    /// A registry with no factories ([`crate::registry::sinks`] has the built-in ones).
     pub fn empty() -> Self {
         SinkRegistry::default()
     }

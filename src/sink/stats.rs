@@ -1,5 +1,5 @@
 //! Per-sink statistics: [`StatsRecorder`] (atomic counters a worker updates) and
-//! [`SinkStats`] (a snapshot any thread can take cheaply), plus [`DeviceInfo`], what a device
+//! [`SinkStats`] (a snapshot any thread can take cheaply), plus [`DeviceReport`], what a device
 //! told the host about itself.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -11,7 +11,7 @@ use fapstream_protocol::message::{CommandAck, Hello, Telemetry};
 /// What a device reported about itself: its Hello reply (identity and capabilities), its
 /// latest Telemetry and Heartbeat.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct DeviceInfo {
+pub struct DeviceReport {
     /// The device's latest Hello (its answer to ours, or its own after a restart).
     pub hello: Option<Hello>,
     /// When that Hello arrived.
@@ -94,7 +94,7 @@ pub struct SinkStats {
     /// The latest error, as text.
     pub last_error: Option<String>,
     /// What the device reported, for sinks that have one.
-    pub device: Option<DeviceInfo>,
+    pub device: Option<DeviceReport>,
 }
 
 #[derive(Debug, Default)]
@@ -110,7 +110,7 @@ struct Shared {
     connected: AtomicBool,
     running: AtomicBool,
     last_error: Mutex<Option<String>>,
-    device: Mutex<Option<DeviceInfo>>,
+    device: Mutex<Option<DeviceReport>>,
 }
 
 /// The counters of one sink, shared between its worker (which updates them) and its handle
@@ -198,12 +198,12 @@ impl StatsRecorder {
     }
 
     /// Updates the device info (created on first use).
-    pub fn update_device(&self, f: impl FnOnce(&mut DeviceInfo)) {
-        f(lock(&self.shared.device).get_or_insert_with(DeviceInfo::default));
+    pub fn update_device(&self, f: impl FnOnce(&mut DeviceReport)) {
+        f(lock(&self.shared.device).get_or_insert_with(DeviceReport::default));
     }
 
     /// The device info, if the device said anything.
-    pub fn device(&self) -> Option<DeviceInfo> {
+    pub fn device(&self) -> Option<DeviceReport> {
         lock(&self.shared.device).clone()
     }
 

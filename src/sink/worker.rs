@@ -8,14 +8,14 @@ use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
 
 use super::error::SinkError;
 use super::frame::{OutFrame, StreamInfo};
-use super::stats::{DeviceInfo, SinkStats, StatsRecorder};
+use super::stats::{DeviceReport, SinkStats, StatsRecorder};
 
 /// A command for the device behind a sink.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum DeviceCommand {
-    /// Ramp every actuator to neutral and park there until [`DeviceCommand::Resume`].
+pub enum HeadCommand {
+    /// Ramp every actuator to neutral and park there until [`HeadCommand::Resume`].
     Neutral,
-    /// Freeze every actuator at once and hold until [`DeviceCommand::Resume`].
+    /// Freeze every actuator at once and hold until [`HeadCommand::Resume`].
     EmergencyStop,
     /// Leave the parked or emergency-stop state (nothing moves until the next frame).
     Resume,
@@ -25,7 +25,7 @@ pub enum DeviceCommand {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SinkControl {
     /// Send this command to the device.
-    Command(DeviceCommand),
+    Command(HeadCommand),
     /// Send what is queued, bring the head to neutral where possible, close, and return.
     Shutdown,
 }
@@ -44,7 +44,13 @@ pub struct SinkContext {
     pub stream: StreamInfo,
 }
 
-/// One destination of FAP frames: a protocol link, a file, a servo controller, a player.
+/// One destination of FAP frames: a protocol link, a file, a servo controller, a player,
+/// as [`spawn`] runs it.
+///
+/// A new sink implements [`super::SinkIo`] (its own I/O only) and is run by
+/// [`super::SinkBase`], which implements this trait with the shared worker loop. Implement
+/// `Sink` directly only for a worker that must not be a loop over frames (a test's stalled
+/// worker).
 ///
 /// [`spawn`] calls [`Sink::open`] on a new worker thread and then [`Sink::run`] on the same
 /// thread; `run` returns when the frames channel is disconnected or [`SinkControl::Shutdown`]
@@ -167,7 +173,7 @@ impl SinkHandle {
     }
 
     /// What the device reported, if it has said anything.
-    pub fn device(&self) -> Option<DeviceInfo> {
+    pub fn device(&self) -> Option<DeviceReport> {
         self.stats.device()
     }
 
@@ -183,7 +189,7 @@ impl SinkHandle {
 
     /// Queues a command for the device (sent ahead of any queued frame). Errors if the sink
     /// has no device to command or its worker has stopped.
-    pub fn command(&self, command: DeviceCommand) -> Result<(), SinkError> {
+    pub fn command(&self, command: HeadCommand) -> Result<(), SinkError> {
         if !self.commands {
             return Err(SinkError::Unsupported(format!(
                 "{} takes no device commands",

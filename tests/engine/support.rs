@@ -2,15 +2,15 @@
 //! records what it receives, one that never reads its channel).
 
 use std::sync::{Arc, Mutex, OnceLock};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use crossbeam_channel::{Receiver, RecvTimeoutError};
+use crossbeam_channel::Receiver;
 use fapstream::engine::Repertoire;
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sink::{
-    Address, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory, SinkRegistry,
+    Address, OutFrame, Sink, SinkBase, SinkContext, SinkError, SinkFactory, SinkIo, SinkRegistry,
     StatsRecorder, StreamInfo,
 };
 
@@ -42,35 +42,31 @@ pub type Received = Arc<Mutex<Vec<(Instant, OutFrame)>>>;
 struct RecordSink {
     address: String,
     got: Received,
+    stats: Option<StatsRecorder>,
 }
 
-impl Sink for RecordSink {
+impl SinkIo for RecordSink {
+    type Event = ();
+
     fn address(&self) -> &str {
         &self.address
     }
-    fn open(&mut self, _: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+    async fn open(&mut self, _: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
         stats.set_connected(true);
+        self.stats = Some(stats.clone());
         Ok(())
     }
-    fn run(self: Box<Self>, ctx: SinkContext) {
-        loop {
-            match ctx.frames.recv_timeout(Duration::from_millis(20)) {
-                Ok(f) => {
-                    ctx.stats.frame_in();
-                    ctx.stats.frame_sent(f.key_frame);
-                    self.got.lock().unwrap().push((Instant::now(), f));
-                }
-                Err(RecvTimeoutError::Disconnected) => return,
-                Err(RecvTimeoutError::Timeout) => {
-                    if let Ok(SinkControl::Shutdown) = ctx.control.try_recv() {
-                        return;
-                    }
-                }
-            }
+    async fn frame(&mut self, f: &OutFrame) {
+        if let Some(stats) = &self.stats {
+            stats.frame_sent(f.key_frame);
         }
+        self.got.lock().unwrap().push((Instant::now(), *f));
     }
+    async fn finish(&mut self) {}
 }
 
+/// A sink that never reads its channel: on the raw [`Sink`] trait, since the sink base
+/// would take a frame before stalling.
 struct StallSink {
     address: String,
     release: Receiver<()>,
@@ -105,9 +101,10 @@ impl SinkFactory for Factory {
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
         let address = address.to_string();
         Ok(match self.scheme {
-            "record" => Box::new(RecordSink {
+            "record" => SinkBase::boxed(RecordSink {
                 address,
                 got: self.got.clone(),
+                stats: None,
             }),
             _ => Box::new(StallSink {
                 address,

@@ -110,7 +110,7 @@ fn bad_addresses_say_why() {
 
 #[test]
 fn registry_names_unknown_schemes() {
-    let r = fapstream::link::registry();
+    let r = fapstream::registry::sinks();
     assert_eq!(r.schemes(), ["udp", "serial", "can", "file", "loopback"]);
     match r.create("zenoh://a/b") {
         Err(SinkError::UnknownScheme { scheme, known, .. }) => {

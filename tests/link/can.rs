@@ -247,7 +247,7 @@ fn a_missing_interface_is_a_clear_error() {
     // The real SocketCAN bus: on a kernel without PF_CAN or without the interface, opening
     // fails with an error that names the interface.
     let (_tx, frames) = crossbeam_channel::bounded(1);
-    let err = fapstream::link::registry()
+    let err = fapstream::registry::sinks()
         .spawn("can://nosuchcan7", frames, super::common::stream(50.0))
         .unwrap_err()
         .to_string();

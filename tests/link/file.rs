@@ -13,13 +13,13 @@ use super::common::{pace, stream, values, wait_for};
 fn record(address: &str, n: u64) -> fapstream::sink::SinkStats {
     let s = stream(50.0);
     let (tx, frames) = crossbeam_channel::bounded(64);
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(address, frames, s.clone())
         .unwrap();
     assert!(!handle.supports_commands());
     assert!(
         handle
-            .command(fapstream::sink::DeviceCommand::Neutral)
+            .command(fapstream::sink::HeadCommand::Neutral)
             .is_err()
     );
     pace(&tx, 0..n, Duration::ZERO, &s);
@@ -69,7 +69,7 @@ fn fba_recording_matches_the_reference_encoder() {
 #[test]
 fn a_missing_directory_is_a_clear_error() {
     let (_tx, frames) = crossbeam_channel::bounded(1);
-    let err = fapstream::link::registry()
+    let err = fapstream::registry::sinks()
         .spawn("file:///no/such/dir/rec.fap", frames, stream(25.0))
         .unwrap_err()
         .to_string();
@@ -86,7 +86,7 @@ fn crash_child() {
     };
     let dir = Path::new(&dir);
     let s = stream(50.0);
-    let registry = fapstream::link::registry();
+    let registry = fapstream::registry::sinks();
     let mut handles = Vec::new();
     let mut senders = Vec::new();
     for name in ["crash.fap", "crash.fba"] {

@@ -9,7 +9,7 @@ use fapstream::protocol::message::{
     Body, CommandKind, Header, Message, Telemetry, TelemetryCounters,
 };
 use fapstream::protocol::time_sync::TimeSyncRequest;
-use fapstream::sink::DeviceCommand;
+use fapstream::sink::HeadCommand;
 
 use super::common::{fap_frame, pace_one_by_one, stream, values, wait_for};
 
@@ -20,7 +20,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
     assert!(hub.attach("sim").is_err(), "one peer per endpoint");
     let s = stream(500.0);
     let (tx, frames) = crossbeam_channel::bounded(8);
-    let handle = fapstream::link::registry_with_loopback(hub.clone())
+    let handle = fapstream::registry::sinks_with_loopback(hub.clone())
         .spawn("loopback://sim?hb=0", frames, s.clone())
         .unwrap();
     assert!(wait_for(Duration::from_secs(2), || peer.host_connected()));
@@ -94,7 +94,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
     assert_eq!(reply.device_send_us, 123_456_789);
     assert!(reply.host_send_us >= reply.host_receive_us);
 
-    handle.command(DeviceCommand::Resume).unwrap();
+    handle.command(HeadCommand::Resume).unwrap();
     let m = peer
         .recv_message_timeout(Duration::from_secs(2))
         .unwrap()
@@ -112,7 +112,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
 fn with_nothing_attached_frames_are_counted_and_dropped() {
     let s = stream(500.0);
     let (tx, frames) = crossbeam_channel::bounded(8);
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn("loopback", frames, s.clone())
         .unwrap();
     pace_one_by_one(&tx, 0..20, Duration::from_millis(1), &s, &handle);

@@ -25,7 +25,7 @@ fn frames_are_decoded_on_the_far_end() {
     let s = stream(200.0);
     let (tx, frames) = crossbeam_channel::bounded(16);
     let address = format!("serial://{}?baud=1000000&hb=0", pty.slave.display());
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(&address, frames, s.clone())
         .unwrap();
     let hello = next_message(&pty, &handle);
@@ -79,7 +79,7 @@ fn frames_beyond_the_baud_rate_are_dropped_and_counted() {
     let s = stream(200.0);
     let (tx, frames) = crossbeam_channel::bounded(4);
     let address = format!("serial://{}?baud=9600&hb=0", pty.slave.display());
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(&address, frames, s.clone())
         .unwrap();
     let start = Instant::now();
@@ -132,7 +132,7 @@ fn a_vanished_port_is_reopened_and_resumes_with_a_key_frame() {
         "serial://{}?baud=1000000&hb=0&key=60000",
         link_path.display()
     );
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(&address, frames, s.clone())
         .unwrap();
     pace_one_by_one(&tx, 0..20, Duration::from_millis(3), &s, &handle);
@@ -186,7 +186,7 @@ fn a_vanished_port_is_reopened_and_resumes_with_a_key_frame() {
 #[test]
 fn a_port_that_never_existed_is_a_clear_error() {
     let (_tx, frames) = crossbeam_channel::bounded(1);
-    let err = fapstream::link::registry()
+    let err = fapstream::registry::sinks()
         .spawn("serial:///dev/ttyNOPE47", frames, stream(50.0))
         .unwrap_err();
     let text = err.to_string();

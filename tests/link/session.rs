@@ -7,7 +7,7 @@ use std::time::Instant;
 use fapstream::link::SessionParams;
 use fapstream::link::session::{DeviceEvent, Session};
 use fapstream::protocol::message::{AckResult, Body, CommandAck, Header, Message};
-use fapstream::sink::DeviceCommand;
+use fapstream::sink::HeadCommand;
 
 use super::common::{device_hello, stream};
 
@@ -47,7 +47,7 @@ fn greeted() -> Session {
 fn only_the_pending_commands_own_ack_ends_its_retries() {
     let mut s = greeted();
     let cmd = s
-        .command(DeviceCommand::EmergencyStop, Instant::now())
+        .command(HeadCommand::EmergencyStop, Instant::now())
         .unwrap();
     let id = s.session_id();
     // Another command's number, or another session's: still pending.
@@ -76,7 +76,7 @@ fn only_the_pending_commands_own_ack_ends_its_retries() {
 #[test]
 fn wrong_session_starts_the_hello_exchange_again() {
     let mut s = greeted();
-    let cmd = s.command(DeviceCommand::Resume, Instant::now()).unwrap();
+    let cmd = s.command(HeadCommand::Resume, Instant::now()).unwrap();
     let before = Instant::now();
     s.accept(&ack(AckResult::WrongSession, cmd.seq(), s.session_id()));
     assert_eq!(s.command_due(), None);

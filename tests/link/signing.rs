@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use fapstream::link::keyfile::{self, KeyFileError, LinkKey};
 use fapstream::link::session::{HOST_SIGNED_TYPES, ReplyRejected, Session};
 use fapstream::link::{SessionParams, parse_address};
-use fapstream::sink::{DeviceCommand, OutFrame, StreamInfo};
+use fapstream::sink::{HeadCommand, OutFrame, StreamInfo};
 use fapstream_protocol::can::{CanKind, Reassembler, Segmenter};
 use fapstream_protocol::device::SIGNED_TYPES;
 use fapstream_protocol::message::{
@@ -235,7 +235,7 @@ fn every_message_a_keyed_session_sends_is_signed_and_verifies() {
         s.connected(now).unwrap(),
         s.frame(&frame, now).unwrap().unwrap(),
         s.heartbeat(now, false).unwrap(),
-        s.command(DeviceCommand::EmergencyStop, now).unwrap(),
+        s.command(HeadCommand::EmergencyStop, now).unwrap(),
     ];
     // A repeat of the command has the same header but a new signature: the same bytes
     // again would be a replay.

@@ -8,7 +8,7 @@ use fapstream::protocol::message::{
     AckResult, Body, CommandAck, CommandKind, Header, Message, Telemetry, TelemetryCounters,
 };
 use fapstream::protocol::udp;
-use fapstream::sink::DeviceCommand;
+use fapstream::sink::HeadCommand;
 
 use super::common::{device_hello, fap_frame, pace, pace_one_by_one, stream, values, wait_for};
 
@@ -28,7 +28,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
     let port = rx.local_addr().unwrap().port();
     let s = stream(200.0);
     let (tx, frames) = crossbeam_channel::bounded(16);
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(
             &format!("udp://127.0.0.1:{port}?head=3&hb=0"),
             frames,
@@ -101,7 +101,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
     assert_eq!(d.hello.unwrap().channel_count, 6);
     assert_eq!(d.telemetry.unwrap().counters.frames_applied, 5);
 
-    handle.command(DeviceCommand::EmergencyStop).unwrap();
+    handle.command(HeadCommand::EmergencyStop).unwrap();
     let (n, _) = rx.recv_from(&mut buf).unwrap();
     let m = udp::decode_datagram(&buf[..n]).unwrap();
     let Body::Command(command) = m.body else {
@@ -156,7 +156,7 @@ fn nothing_listening_is_counted_not_fatal() {
         .port();
     let s = stream(200.0);
     let (tx, frames) = crossbeam_channel::bounded(16);
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(&format!("udp://127.0.0.1:{port}?hb=0"), frames, s.clone())
         .unwrap();
     pace(&tx, 0..30, Duration::from_millis(2), &s);
@@ -184,7 +184,7 @@ fn nothing_listening_is_counted_not_fatal() {
 #[test]
 fn unresolvable_host_is_a_clear_error() {
     let (_tx, frames) = crossbeam_channel::bounded(1);
-    let err = fapstream::link::registry()
+    let err = fapstream::registry::sinks()
         .spawn("udp://no-such-host.invalid:9000", frames, stream(50.0))
         .unwrap_err()
         .to_string();

@@ -135,7 +135,7 @@ fn run_on_vcan(fd: bool) {
     let s = stream(500.0);
     let (tx, rx) = crossbeam_channel::bounded(16);
     let address = format!("can://vcan0?hb=0&head=3{}", if fd { "&fd=1" } else { "" });
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(&address, rx, s.clone())
         .unwrap();
     const N: u64 = 100;

@@ -89,7 +89,7 @@ pub fn start_rig(
         address.push_str(&format!("&keyfile={}", k.display()));
     }
     let (tx, frames) = crossbeam_channel::bounded(16);
-    let handle = fapstream::link::registry_with_loopback(hub)
+    let handle = fapstream::registry::sinks_with_loopback(hub)
         .spawn(&address, frames, stream.clone())
         .expect("open the host side");
     Rig {

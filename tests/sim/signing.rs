@@ -18,7 +18,7 @@ use fapstream::sim::Profile;
 use fapstream::sim::head::HeadOptions;
 use fapstream::sim::link::LinkSpec;
 use fapstream::sim::realtime::{RealTimeSim, RealTimeSummary};
-use fapstream::sink::{DeviceCommand, DeviceInfo, OutFrame, SinkHandle, StreamInfo};
+use fapstream::sink::{DeviceReport, HeadCommand, OutFrame, SinkHandle, StreamInfo};
 use fapstream_protocol::message::AckResult;
 
 use super::common::{Rig, head, keys, moving_face, start_rig};
@@ -54,7 +54,7 @@ fn stream_frames(tx: &Sender<OutFrame>, rate_hz: f64) {
 }
 
 /// Waits until `cond` holds of the host's device info (or `PATIENCE` passed).
-fn until_device(handle: &SinkHandle, cond: impl Fn(&DeviceInfo) -> bool) -> DeviceInfo {
+fn until_device(handle: &SinkHandle, cond: impl Fn(&DeviceReport) -> bool) -> DeviceReport {
     let from = Instant::now();
     loop {
         let d = handle.device().unwrap_or_default();
@@ -96,8 +96,8 @@ fn a_keyed_host_drives_a_keyed_head_and_its_commands_are_acknowledged() {
 
     // An emergency stop and a resume, each signed and acknowledged.
     for (command, code, mode) in [
-        (DeviceCommand::EmergencyStop, 2, 4),
-        (DeviceCommand::Resume, 3, 1),
+        (HeadCommand::EmergencyStop, 2, 4),
+        (HeadCommand::Resume, 3, 1),
     ] {
         rig.handle.command(command).unwrap();
         let d = until_device(&rig.handle, |d| d.last_ack.is_some_and(|a| a.code == code));
@@ -121,7 +121,7 @@ fn a_keyed_host_drives_a_keyed_head_and_its_commands_are_acknowledged() {
 }
 
 /// A host that does not hold the head's key: nothing it sends is acted on.
-fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceInfo) {
+fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceReport) {
     let k = keys();
     let rig = start(endpoint, options(Some(&k.key), false), host_key);
     stream_frames(&rig.tx, rig.stream.rate_hz);
@@ -130,7 +130,7 @@ fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceI
     while rig.sim.summary().frames_in < FRAMES && from.elapsed() < PATIENCE {
         std::thread::sleep(Duration::from_millis(10));
     }
-    rig.handle.command(DeviceCommand::EmergencyStop).unwrap();
+    rig.handle.command(HeadCommand::EmergencyStop).unwrap();
     let d = until_device(&rig.handle, |d| d.unauthenticated_acks > 0);
     let s = rig.sim.summary();
     assert_eq!(s.frames_applied, 0, "{s:?}");
@@ -289,7 +289,7 @@ fn signed_operation_works_over_a_real_udp_socket_pair() {
         origin: Instant::now(),
     };
     let (tx, frames) = crossbeam_channel::bounded(16);
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(
             &format!("udp://127.0.0.1:{port}?keyfile={}", k.head.display()),
             frames,
@@ -297,7 +297,7 @@ fn signed_operation_works_over_a_real_udp_socket_pair() {
         )
         .unwrap();
     stream_frames(&tx, RATE_HZ);
-    handle.command(DeviceCommand::Neutral).unwrap();
+    handle.command(HeadCommand::Neutral).unwrap();
     let d = until_device(&handle, |d| d.last_ack.is_some() && d.telemetry.is_some());
     let ack = d.last_ack.expect("the signed command was acknowledged");
     assert_eq!((ack.code, ack.result), (1, AckResult::Accepted), "{d:?}");

@@ -26,11 +26,11 @@ use std::time::{Duration, Instant};
 pub use bus::{CanBus, CanRx, EAFNOSUPPORT, ENETDOWN, ENOBUFS, ENODEV, ENXIO};
 pub use socket::SocketCan;
 
-use super::address::{CanParams, LinkAddress, SessionParams};
+use super::address::{CanParams, LinkAddress, SessionParams, flag, in_range, keys, session};
 use super::backoff::Backoff;
 use super::wire::{CanKind, Incoming, OutMessage, Reassembler, Segmenter};
 use super::{DropReason, Link, LinkError, ProtocolSink, Sent};
-use crate::sink::{Address, Sink, SinkError, SinkFactory};
+use crate::sink::{Address, AddressError, Sink, SinkBase, SinkError, SinkFactory};
 
 /// First delay before retrying a frame the transmit queue refused.
 pub const TX_RETRY_FIRST: Duration = Duration::from_micros(200);
@@ -287,6 +287,35 @@ impl<B: CanBus> Link for CanLink<B> {
     }
 }
 
+/// Parses a `can://IFACE` address: the interface, `fd`, `node` and the session parameters.
+pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_keys(&keys(&["fd", "node"]))?;
+    let iface = a.target();
+    let ok = !iface.is_empty()
+        && iface.len() <= 15
+        && iface
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
+    if !ok {
+        return Err(a.bad_value(
+            "target",
+            iface,
+            "expected a network interface name of 1..=15 letters, digits, _ - .",
+        ));
+    }
+    Ok(LinkAddress::Can {
+        iface: iface.to_string(),
+        can: CanParams {
+            fd: flag(a, "fd")?.unwrap_or(false),
+            node: match a.param::<u32>("node")? {
+                None => 0,
+                Some(n) => in_range(a, "node", n, 0, 127)? as u8,
+            },
+        },
+        session: session(a)?,
+    })
+}
+
 /// The `can` scheme.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CanFactory;
@@ -301,12 +330,17 @@ impl SinkFactory for CanFactory {
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
-        match LinkAddress::from_address(address)? {
+        match parse(address)? {
             LinkAddress::Can {
                 iface,
                 can,
                 session,
-            } => Ok(Box::new(can_sink(address.as_str(), iface, can, session))),
+            } => Ok(SinkBase::boxed(can_sink(
+                address.as_str(),
+                iface,
+                can,
+                session,
+            ))),
             _ => Err(super::wrong_scheme(address, "can")),
         }
     }

@@ -1,0 +1,66 @@
+//! Where the registries of addressable destinations (and, beside them, sources) are
+//! assembled: the one module that knows every built-in scheme.
+//!
+//! It sits above [`crate::link`], [`crate::sim`] and the other layers that provide
+//! factories, so none of them imports the others' kinds of destination: a new destination is
+//! one file implementing [`crate::sink::SinkIo`] with its [`SinkFactory`], plus one
+//! `register` line here.
+//!
+//! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
+//!   (`udp`, `serial`, `can`, `file`, `loopback`).
+//! - Sources (`--from ADDR`): their registry is assembled here too, beside the sinks', in the
+//!   "Sources" section below.
+
+use crate::link::loopback::{LoopbackFactory, LoopbackHub};
+use crate::link::{can, file, serial, udp};
+use crate::sink::{SinkFactory, SinkRegistry};
+
+// ---- Sinks -------------------------------------------------------------------------------
+
+/// A registry with every built-in sink scheme: `udp`, `serial`, `can`, `file`, `loopback`
+/// (the loopback links of this registry share a fresh [`LoopbackHub`] with nothing attached:
+/// their frames are counted and dropped).
+pub fn sinks() -> SinkRegistry {
+    sinks_with_loopback(LoopbackHub::new())
+}
+
+/// [`sinks`] whose `loopback` addresses connect to `hub`, where a simulator attaches
+/// [`crate::link::loopback::LoopbackPeer`]s.
+pub fn sinks_with_loopback(hub: LoopbackHub) -> SinkRegistry {
+    let mut r = SinkRegistry::empty();
+    for factory in sink_factories(hub) {
+        r.register(factory);
+    }
+    r
+}
+
+/// The built-in sink factories, one line per scheme.
+fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
+    vec![
+        Box::new(udp::UdpFactory),
+        Box::new(serial::SerialFactory),
+        Box::new(can::CanFactory),
+        Box::new(file::FileFactory),
+        Box::new(LoopbackFactory::new(hub)),
+    ]
+}
+
+// ---- Sources -----------------------------------------------------------------------------
+//
+// The source registry (`file://`, `udp://` listening for a fapstream stream, ...) is
+// assembled here, as `pub fn sources() -> crate::source::SourceRegistry`, one `register`
+// line per scheme, like `sink_factories` above.
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_built_in_sink_scheme_is_registered_once() {
+        assert_eq!(
+            sinks().schemes(),
+            ["udp", "serial", "can", "file", "loopback"]
+        );
+        assert_eq!(sinks().usage().len(), 5);
+    }
+}
