@@ -41,7 +41,7 @@ fn stream_frames(tx: &crossbeam_channel::Sender<OutFrame>, n: u64, origin: Insta
     }
 }
 
-fn report(name: &str, mut lat_us: Vec<u64>, sent: u64, handle_stats: &fapstream::sink::SinkStats) {
+fn report(name: &str, mut lat_us: Vec<u64>, sent: u64, handle_stats: &fapstream::sink::SinkStatus) {
     lat_us.sort_unstable();
     let q = |p: f64| lat_us[((lat_us.len() - 1) as f64 * p).round() as usize];
     println!(

@@ -238,6 +238,9 @@ pub fn status_line(s: &EngineStatus) -> String {
             k.drops(),
             if k.connected { "" } else { " (down)" }
         ));
+        if let Some(own) = &k.own {
+            line.push_str(&format!(" [{}]", own.summary));
+        }
     }
     line
 }
@@ -273,8 +276,8 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
             k.address,
             k.sent,
             k.key_frames,
-            k.replaced_oldest,
-            k.rejected + k.dropped_at_sender,
+            k.channel.replaced_oldest,
+            k.channel.rejected + k.dropped_at_sender,
             k.errors,
             k.reconnects,
             k.bytes,
@@ -283,6 +286,9 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
                 .map(|e| format!("; last error: {e}"))
                 .unwrap_or_default()
         );
+        if let Some(own) = &k.own {
+            println!("    {}: {}", own.key, own.summary);
+        }
     }
     Ok(())
 }

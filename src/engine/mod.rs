@@ -52,7 +52,5 @@ pub use performer::{
 };
 pub use pipeline::{EngineConfig, EngineError, Pipeline, StopHandle};
 pub use source::{FileSource, FrameSource};
-pub use stats::{
-    ClockStatus, DeviceStatus, EngineStatus, Percentiles, PerformerStatus, SinkStatus,
-};
+pub use stats::{ClockStatus, EngineStatus, Percentiles, PerformerStatus};
 pub use timeline::{MAX_FADING, Timeline};

@@ -31,8 +31,8 @@ use fapstream_protocol::{FapMask, FapValues};
 use super::clock::{ClockConfig, ThreadSetup, Ticker, now_ns, prepare_clock_thread};
 use super::performer::PerformerCommand;
 use super::source::FrameSource;
-use super::stats::{ClockCounters, ClockStatus, EngineStatus, LaneCounters, SinkStatus};
-use crate::sink::{OutFrame, SinkError, SinkHandle, SinkRegistry, SinkStats, StreamInfo};
+use super::stats::{ClockCounters, ClockStatus, EngineStatus, LaneCounters};
+use crate::sink::{OutFrame, SinkError, SinkHandle, SinkRegistry, SinkStatus, StreamInfo};
 
 /// How the pipeline runs.
 #[derive(Clone, Debug, PartialEq)]
@@ -130,7 +130,7 @@ pub(crate) struct Shared {
 
 enum SinkSlot {
     Running(SinkHandle),
-    Finished(Box<SinkStats>),
+    Finished(Box<SinkStatus>),
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -143,11 +143,12 @@ impl Shared {
         let sinks = lock(&self.sinks)
             .iter()
             .map(|(lane, slot)| {
-                let stats = match slot {
+                let mut status = match slot {
                     SinkSlot::Running(h) => h.stats(),
                     SinkSlot::Finished(s) => (**s).clone(),
                 };
-                SinkStatus::of(lane, &stats)
+                status.channel = lane.status();
+                status
             })
             .collect();
         EngineStatus {

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::clock::ThreadSetup;
 use super::histogram::LatencyHistogram;
-use crate::sink::{AuthRejections, DeviceReport, SinkStats};
+use crate::sink::{ChannelStatus, SinkStatus};
 
 /// What the clock thread counts.
 #[derive(Debug, Default)]
@@ -101,124 +101,14 @@ impl ClockStatus {
     }
 }
 
-/// What a device reported, in plain fields.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct DeviceStatus {
-    /// From its Hello: protocol versions, channels, highest rate, capability bits.
-    pub hello: Option<serde_json::Value>,
-    /// Its latest Telemetry: mode and counters.
-    pub telemetry: Option<serde_json::Value>,
-    /// Its latest Heartbeat: mode code and uptime in ms.
-    pub heartbeat: Option<(u8, u32)>,
-    /// Messages accepted from it.
-    pub messages: u64,
-    /// Messages from it rejected by the link layer (signature rejections included).
-    pub rejected: u64,
-    /// Of them, those rejected by signature checking, by reason (`PROTOCOL.md` §10.2).
-    pub auth: AuthRejections,
-    /// CommandAcks with result Unauthenticated: the device refused a command as not (or not
-    /// correctly) signed.
-    pub unauthenticated_acks: u64,
-}
-
-impl DeviceStatus {
-    fn of(d: &DeviceReport) -> Self {
-        use serde_json::json;
-        DeviceStatus {
-            hello: d.hello.as_ref().map(|h| {
-                json!({
-                    "min_version": h.min_version,
-                    "max_version": h.max_version,
-                    "channels": h.channel_count,
-                    "max_rate_hz": h.max_rate_hz,
-                    "capabilities": h.capabilities,
-                    "faps_supported": h.faps_supported.count(),
-                })
-            }),
-            telemetry: d.telemetry.as_ref().map(|t| {
-                let c = &t.counters;
-                json!({
-                    "mode": t.mode,
-                    "last_applied_seq": t.last_applied_seq,
-                    "frames_received": c.frames_received,
-                    "frames_applied": c.frames_applied,
-                    "stale_dropped": c.stale_dropped,
-                    "duplicates_dropped": c.duplicates_dropped,
-                    "frames_missed": c.frames_missed,
-                    "crc_errors": c.crc_errors,
-                    "watchdog_trips": c.watchdog_trips,
-                    "positions": t.positions.iter().copied().collect::<Vec<f32>>(),
-                })
-            }),
-            heartbeat: d.heartbeat,
-            messages: d.messages,
-            rejected: d.rejected,
-            auth: d.auth,
-            unauthenticated_acks: d.unauthenticated_acks,
+impl LaneCounters {
+    /// The channel's figures as a [`SinkStatus`] carries them.
+    pub(crate) fn status(&self) -> ChannelStatus {
+        ChannelStatus {
+            offered: self.offered.load(Relaxed),
+            replaced_oldest: self.replaced.load(Relaxed),
+            rejected: self.rejected.load(Relaxed),
         }
-    }
-}
-
-/// One sink's figures: the clock's side of its channel and the worker's counters.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct SinkStatus {
-    /// The sink's address.
-    pub address: String,
-    /// Frames the clock offered to its channel.
-    pub offered: u64,
-    /// Queued frames replaced by newer ones because the worker fell behind.
-    pub replaced_oldest: u64,
-    /// Frames the clock could not queue at all.
-    pub rejected: u64,
-    /// Frames the worker took from the channel.
-    pub frames_in: u64,
-    /// Frames handed to the device, socket or file.
-    pub sent: u64,
-    /// Of them, key frames.
-    pub key_frames: u64,
-    /// Frames the worker dropped (link down, no room).
-    pub dropped_at_sender: u64,
-    /// I/O errors, retried ones included.
-    pub errors: u64,
-    /// Times the link was reopened.
-    pub reconnects: u64,
-    /// Bytes written.
-    pub bytes: u64,
-    /// Whether the destination is open.
-    pub connected: bool,
-    /// Whether the worker runs.
-    pub running: bool,
-    /// The latest error.
-    pub last_error: Option<String>,
-    /// What the device reported.
-    pub device: Option<DeviceStatus>,
-}
-
-impl SinkStatus {
-    pub(crate) fn of(lane: &LaneCounters, s: &SinkStats) -> Self {
-        SinkStatus {
-            address: s.address.clone(),
-            offered: lane.offered.load(Relaxed),
-            replaced_oldest: lane.replaced.load(Relaxed),
-            rejected: lane.rejected.load(Relaxed),
-            frames_in: s.frames_in,
-            sent: s.sent,
-            key_frames: s.key_frames,
-            dropped_at_sender: s.dropped_at_sender,
-            errors: s.errors,
-            reconnects: s.reconnects,
-            bytes: s.bytes,
-            connected: s.connected,
-            running: s.running,
-            last_error: s.last_error.clone(),
-            device: s.device.as_ref().map(DeviceStatus::of),
-        }
-    }
-
-    /// Frames lost between the clock and the destination: replaced, rejected and dropped at
-    /// the sender.
-    pub fn drops(&self) -> u64 {
-        self.replaced_oldest + self.rejected + self.dropped_at_sender
     }
 }
 
@@ -240,7 +130,7 @@ pub struct PerformerStatus {
 pub struct EngineStatus {
     /// The clock's figures.
     pub clock: ClockStatus,
-    /// Per sink.
+    /// Per sink (the one [`SinkStatus`] type of the sink layer, its channel filled in).
     pub sinks: Vec<SinkStatus>,
     /// The performer (absent when a recording is relayed).
     pub performer: Option<PerformerStatus>,

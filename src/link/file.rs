@@ -16,6 +16,7 @@
 use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use super::address::{FileFormat, LinkAddress, in_range};
 use crate::fap::fba::{FbaEncoder, FbaOptions};
@@ -24,7 +25,8 @@ use crate::fap::text::{FapRecorder, WriteOptions};
 use crate::protocol::FapValues;
 use crate::sink::AddressError;
 use crate::sink::{
-    Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkIo, StatsRecorder, StreamInfo,
+    Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkFigures, SinkIo, StatsRecorder,
+    StreamInfo,
 };
 
 /// Most repeated frames written for one gap in the ticks.
@@ -125,6 +127,41 @@ pub struct FileSink {
     last: Option<(u64, FapValues)>,
     /// The counters, from [`SinkIo::open`] on.
     stats: Option<StatsRecorder>,
+    /// The recording's own figures, published every [`FIGURES_PERIOD`] and at the end.
+    figures: RecordingFigures,
+    publish_at: Option<Instant>,
+}
+
+/// How often a recording publishes its [`RecordingFigures`].
+const FIGURES_PERIOD: Duration = Duration::from_secs(1);
+
+/// A recording's own figures (a [`SinkFigures`] under the key `recording`).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct RecordingFigures {
+    /// The file written.
+    pub path: String,
+    /// `fap` or `fba`.
+    pub format: &'static str,
+    /// Frames written, the repeated ones included.
+    pub frames_written: u64,
+    /// Of them, repeats of the previous frame written for ticks the clock skipped.
+    pub frames_filled: u64,
+    /// Whether the file was closed complete.
+    pub closed: bool,
+}
+
+impl SinkFigures for RecordingFigures {
+    const KEY: &'static str = "recording";
+
+    fn summary(&self) -> String {
+        format!(
+            "{} {} frames ({} filled){}",
+            self.path,
+            self.frames_written,
+            self.frames_filled,
+            if self.closed { ", closed" } else { "" }
+        )
+    }
 }
 
 impl std::fmt::Debug for FileSink {
@@ -139,6 +176,7 @@ impl std::fmt::Debug for FileSink {
 impl FileSink {
     /// A recording of `format` into `path`.
     pub fn new(address: &str, path: PathBuf, format: FileFormat) -> Self {
+        let path_text = path.display().to_string();
         FileSink {
             address: address.to_string(),
             path,
@@ -146,6 +184,15 @@ impl FileSink {
             recorder: None,
             last: None,
             stats: None,
+            figures: RecordingFigures {
+                path: path_text,
+                format: match format {
+                    FileFormat::Fap { .. } => "fap",
+                    FileFormat::Fba { .. } => "fba",
+                },
+                ..RecordingFigures::default()
+            },
+            publish_at: None,
         }
     }
 
@@ -168,12 +215,15 @@ impl FileSink {
                     break;
                 }
                 stats.wrote(0);
+                self.figures.frames_written += 1;
+                self.figures.frames_filled += 1;
             }
         }
         match self.write(&frame.values) {
             Ok(()) => {
                 stats.frame_sent(false);
                 stats.wrote(0);
+                self.figures.frames_written += 1;
             }
             Err(e) => {
                 stats.frame_dropped();
@@ -189,8 +239,9 @@ impl FileSink {
             Some(Recorder::Fba(mut r)) => r.finish().map(|_| ()),
             None => Ok(()),
         };
-        if let Err(e) = result {
-            stats.error(e.to_string());
+        match result {
+            Ok(()) => self.figures.closed = true,
+            Err(e) => stats.error(e.to_string()),
         }
         if let Ok(m) = std::fs::metadata(&self.path) {
             stats.add_bytes(m.len());
@@ -231,6 +282,8 @@ impl SinkIo for FileSink {
             Ok(r) => {
                 self.recorder = Some(r);
                 self.stats = Some(stats.clone());
+                stats.publish(&self.figures);
+                self.publish_at = Some(Instant::now() + FIGURES_PERIOD);
                 stats.set_connected(true);
                 Ok(())
             }
@@ -251,15 +304,28 @@ impl SinkIo for FileSink {
         }
     }
 
+    fn next_tick(&self) -> Option<Instant> {
+        self.publish_at
+    }
+
+    async fn tick(&mut self, now: Instant) {
+        if let Some(stats) = &self.stats {
+            stats.publish(&self.figures);
+        }
+        self.publish_at = Some(now + FIGURES_PERIOD);
+    }
+
     async fn finish(&mut self) {
         if let Some(stats) = self.stats.clone() {
             self.close(&stats);
+            stats.publish(&self.figures);
         }
     }
 }
 
 /// Parses a `file://PATH.fap` or `file://PATH.fba` address and its format's parameters.
 pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_no_credentials()?;
     let path = PathBuf::from(a.target());
     let ext = path
         .extension()

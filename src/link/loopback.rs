@@ -265,6 +265,7 @@ impl Link for LoopbackLink {
 
 /// Parses a `loopback` or `loopback://NAME` address and the session parameters.
 pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_no_credentials()?;
     a.expect_keys(&SESSION_KEYS)?;
     let name = if a.target().is_empty() {
         "default".to_string()

@@ -201,6 +201,7 @@ impl Link for SerialLink {
 
 /// Parses a `serial://PATH` address: the port, `baud` and the session parameters.
 pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_no_credentials()?;
     a.expect_keys(&keys(&["baud"]))?;
     if a.target().is_empty() {
         return Err(a.bad_value(

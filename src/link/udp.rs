@@ -109,6 +109,7 @@ impl Link for UdpLink {
 
 /// Parses a `udp://HOST:PORT` address: its target and the session parameters.
 pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_no_credentials()?;
     a.expect_keys(&SESSION_KEYS)?;
     Ok(LinkAddress::Udp {
         target: udp_target(a)?,

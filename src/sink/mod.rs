@@ -7,7 +7,7 @@
 //! - [`OutFrame`]: one frame to deliver (FAP values with their mask, host time, tick, key-frame
 //!   request), handed over a bounded `crossbeam_channel` per sink.
 //! - [`Sink`]: one destination's worker logic. [`spawn`] runs it on its own thread, draining the
-//!   channel, and returns a [`SinkHandle`]: live [`SinkStats`] (lock-free counters), the
+//!   channel, and returns a [`SinkHandle`]: live [`SinkStatus`] (lock-free counters, and the sink's own [`SinkFigures`]), the
 //!   [`DeviceReport`] a device reported, [`HeadCommand`]s (e-stop, resume, neutral) and
 //!   [`SinkHandle::shutdown`], which sends the head to neutral where it can, closes files
 //!   complete and returns the final statistics.
@@ -24,6 +24,7 @@ mod error;
 mod frame;
 mod registry;
 mod stats;
+mod status;
 mod worker;
 
 pub use address::{Address, AddressError};
@@ -31,7 +32,8 @@ pub use base::{SinkBase, SinkIo};
 pub use error::SinkError;
 pub use frame::{OutFrame, StreamInfo};
 pub use registry::{SinkFactory, SinkRegistry};
-pub use stats::{AuthRejections, DeviceReport, SinkStats, StatsRecorder};
+pub use stats::{AuthRejections, DeviceReport, StatsRecorder};
+pub use status::{ChannelStatus, OwnFigures, SinkFigures, SinkStatus};
 pub use worker::{
     DEFAULT_SHUTDOWN_TIMEOUT, HeadCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
 };

@@ -1,12 +1,14 @@
-//! Per-sink statistics: [`StatsRecorder`] (atomic counters a worker updates) and
-//! [`SinkStats`] (a snapshot any thread can take cheaply), plus [`DeviceReport`], what a device
-//! told the host about itself.
+//! Per-sink statistics: [`StatsRecorder`] (atomic counters a worker updates, of which any
+//! thread takes a [`SinkStatus`] snapshot cheaply), plus [`DeviceReport`], what a device told
+//! the host about itself.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
 use fapstream_protocol::message::{CommandAck, Hello, Telemetry};
+
+use super::status::{ChannelStatus, OwnFigures, SinkFigures, SinkStatus};
 
 /// What a device reported about itself: its Hello reply (identity and capabilities), its
 /// latest Telemetry and Heartbeat.
@@ -65,38 +67,6 @@ impl AuthRejections {
     }
 }
 
-/// A snapshot of one sink's counters.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SinkStats {
-    /// The sink's address.
-    pub address: String,
-    /// Frames the worker took from its channel.
-    pub frames_in: u64,
-    /// Frames handed to the device, socket or file (for links: written to the OS).
-    pub sent: u64,
-    /// Of them, sent as key frames.
-    pub key_frames: u64,
-    /// Frames taken from the channel but not sent: the link was down or reconnecting, the
-    /// baud rate had no room, the transmit queue stayed full, nothing was attached.
-    pub dropped_at_sender: u64,
-    /// I/O errors (each also sets `last_error`), including ones that were retried.
-    pub errors: u64,
-    /// Times the link was reopened after it was lost.
-    pub reconnects: u64,
-    /// Bytes written (wire bytes for links, file bytes for recordings), all message types.
-    pub bytes: u64,
-    /// Messages written of every type (frames, Hello, Heartbeat, commands).
-    pub messages: u64,
-    /// Whether the destination is currently open.
-    pub connected: bool,
-    /// Whether the worker is still running.
-    pub running: bool,
-    /// The latest error, as text.
-    pub last_error: Option<String>,
-    /// What the device reported, for sinks that have one.
-    pub device: Option<DeviceReport>,
-}
-
 #[derive(Debug, Default)]
 struct Shared {
     frames_in: AtomicU64,
@@ -111,6 +81,7 @@ struct Shared {
     running: AtomicBool,
     last_error: Mutex<Option<String>>,
     device: Mutex<Option<DeviceReport>>,
+    own: Mutex<Option<OwnFigures>>,
 }
 
 /// The counters of one sink, shared between its worker (which updates them) and its handle
@@ -207,12 +178,28 @@ impl StatsRecorder {
         lock(&self.shared.device).clone()
     }
 
-    /// A snapshot of every counter.
-    pub fn snapshot(&self) -> SinkStats {
+    /// Publishes the sink's own figures (replacing the previous ones): they reach
+    /// [`SinkStatus::own`], the JSON summary and the status line. Serialises `figures`, so
+    /// call it at a tick or at the end, not for every frame; an error is recorded.
+    pub fn publish<F: SinkFigures>(&self, figures: &F) {
+        match OwnFigures::of(figures) {
+            Ok(own) => *lock(&self.shared.own) = Some(own),
+            Err(e) => self.error(format!("figures `{}` not serialisable: {e}", F::KEY)),
+        }
+    }
+
+    /// The figures last published, if any.
+    pub fn own_figures(&self) -> Option<OwnFigures> {
+        lock(&self.shared.own).clone()
+    }
+
+    /// A snapshot of every counter (the channel's side zero: the pipeline fills it).
+    pub fn snapshot(&self) -> SinkStatus {
         let s = &self.shared;
         let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
-        SinkStats {
+        SinkStatus {
             address: self.address.to_string(),
+            channel: ChannelStatus::default(),
             frames_in: get(&s.frames_in),
             sent: get(&s.sent),
             key_frames: get(&s.key_frames),
@@ -225,6 +212,7 @@ impl StatsRecorder {
             running: s.running.load(Ordering::Relaxed),
             last_error: lock(&s.last_error).clone(),
             device: self.device(),
+            own: self.own_figures(),
         }
     }
 }

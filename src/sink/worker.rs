@@ -8,7 +8,8 @@ use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
 
 use super::error::SinkError;
 use super::frame::{OutFrame, StreamInfo};
-use super::stats::{DeviceReport, SinkStats, StatsRecorder};
+use super::stats::{DeviceReport, StatsRecorder};
+use super::status::SinkStatus;
 
 /// A command for the device behind a sink.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -168,7 +169,7 @@ impl SinkHandle {
     }
 
     /// A snapshot of the counters (cheap: atomic loads and two short locks).
-    pub fn stats(&self) -> SinkStats {
+    pub fn stats(&self) -> SinkStatus {
         self.stats.snapshot()
     }
 
@@ -211,12 +212,12 @@ impl SinkHandle {
     /// are sent, the head is sent to neutral where the sink can, files are closed complete.
     /// Returns the final statistics (with `running` still true if the worker did not finish
     /// in time; its thread is then left to end on its own).
-    pub fn shutdown(self) -> SinkStats {
+    pub fn shutdown(self) -> SinkStatus {
         self.shutdown_within(DEFAULT_SHUTDOWN_TIMEOUT)
     }
 
     /// [`SinkHandle::shutdown`] with a chosen timeout.
-    pub fn shutdown_within(mut self, timeout: Duration) -> SinkStats {
+    pub fn shutdown_within(mut self, timeout: Duration) -> SinkStatus {
         self.request_shutdown();
         match self.done.recv_timeout(timeout) {
             Err(RecvTimeoutError::Timeout) => {

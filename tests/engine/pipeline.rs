@@ -54,11 +54,11 @@ fn a_stalled_sink_stalls_nothing_else() {
 
     let stalled = &status.sinks[0];
     assert_eq!(stalled.address, "stall");
-    assert_eq!(stalled.offered, c.ticks);
+    assert_eq!(stalled.channel.offered, c.ticks);
     assert_eq!(stalled.frames_in, 0);
     // Its channel filled after 4 frames; from then on every frame replaced the oldest.
-    assert_eq!(stalled.replaced_oldest, c.ticks - 4, "{stalled:?}");
-    assert_eq!(stalled.rejected, 0);
+    assert_eq!(stalled.channel.replaced_oldest, c.ticks - 4, "{stalled:?}");
+    assert_eq!(stalled.channel.rejected, 0);
 
     let recorded = got.lock().unwrap().clone();
     assert_eq!(

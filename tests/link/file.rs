@@ -10,7 +10,7 @@ use fapstream::fap::text::{FapFile, read_fap_file};
 
 use super::common::{pace, stream, values, wait_for};
 
-fn record(address: &str, n: u64) -> fapstream::sink::SinkStats {
+fn record(address: &str, n: u64) -> fapstream::sink::SinkStatus {
     let s = stream(50.0);
     let (tx, frames) = crossbeam_channel::bounded(64);
     let handle = fapstream::registry::sinks()

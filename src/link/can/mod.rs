@@ -289,6 +289,7 @@ impl<B: CanBus> Link for CanLink<B> {
 
 /// Parses a `can://IFACE` address: the interface, `fd`, `node` and the session parameters.
 pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_no_credentials()?;
     a.expect_keys(&keys(&["fd", "node"]))?;
     let iface = a.target();
     let ok = !iface.is_empty()
