@@ -15,7 +15,9 @@ use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sim::link::spec::parse_duration_us;
-use fapstream::sim::{LinkSpec, Profile, TrialConfig, plot, run_trial};
+#[cfg(feature = "plot")]
+use fapstream::sim::plot;
+use fapstream::sim::{LinkSpec, Profile, TrialConfig, run_trial};
 
 use super::style_args::StyleArgs;
 
@@ -104,9 +106,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         trace_interval_us: if args.plot.is_some() { 10_000 } else { 0 },
     };
+    #[cfg(not(feature = "plot"))]
+    if args.plot.is_some() {
+        anyhow::bail!("--plot needs fapstream built with the `plot` cargo feature");
+    }
     let t1 = Instant::now();
     let report = run_trial(&profile, &config, &mut frames)?;
     let trial_s = t1.elapsed().as_secs_f64();
+    #[cfg(feature = "plot")]
     if let Some(path) = &args.plot {
         let labels = plot::find_font().is_some_and(|f| plot::register_font_file(&f));
         if !labels {

@@ -10,7 +10,7 @@
 //! - [`trial`]: [`run_trial`], a host streaming FapFrames to a head in virtual time, and the
 //!   [`TrialSummary`] of what happened, corrupted and stale frames measured against the
 //!   sender's ledger.
-//! - [`plot`]: the trial's positions over time as a PNG.
+//! - `plot`: the trial's positions over time as a PNG (cargo feature `plot`, on by default).
 //! - [`realtime`]: [`RealTimeSim`], the same link and head driven by a monotonic clock (the
 //!   `loopback` link and the `sim --listen` bridge).
 //! - [`loopback`]: [`loopback::attach`] serves a `loopback` link endpoint with a
@@ -21,6 +21,7 @@
 pub mod head;
 pub mod link;
 pub mod loopback;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod realtime;
 pub mod trial;

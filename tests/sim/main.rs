@@ -17,5 +17,6 @@ mod loopback_cli;
 mod profiles;
 mod signing;
 mod spec_parser;
+#[cfg(feature = "plot")] // it draws a plot
 mod trial_cli;
 mod trials;
