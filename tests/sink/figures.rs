@@ -93,7 +93,13 @@ fn the_engine_status_carries_each_sinks_own_figures() {
     };
     let source = FileSource::new(frames, 200.0).unwrap();
     let registry = fapstream::registry::sinks();
-    let pipeline = Pipeline::start(Box::new(source), &registry, &[address.clone()], &cfg).unwrap();
+    let pipeline = Pipeline::start(
+        Box::new(source),
+        &registry,
+        std::slice::from_ref(&address),
+        &cfg,
+    )
+    .unwrap();
     let status = pipeline.wait();
     let sink = &status.sinks[0];
     assert_eq!(sink.address, address);
