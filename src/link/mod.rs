@@ -11,7 +11,8 @@
 //!   runtime per worker).
 //! - [`file`](mod@file): `file://PATH.fap` and `file://PATH.fba` recordings (a [`crate::sink::Sink`]
 //!   of FAP frames, through the FAP layer's crash-safe writers; not a protocol link).
-//! - [`address`]: the address forms and their parameters ([`LinkAddress`]).
+//! - [`LinkAddress`] / [`parse_address`]: the address forms and their parameters (each
+//!   scheme's parser lives in the scheme's file).
 //! - [`keyfile`]: signing key files (`keyfile=`): with one, a link signs everything it sends
 //!   and verifies every reply (`PROTOCOL.md` §10).
 //!
@@ -24,7 +25,7 @@
 //! the sender and counted, never queued without bound. UDP errors (ICMP port unreachable)
 //! are counted, not fatal.
 
-pub mod address;
+mod address;
 pub mod can;
 pub mod file;
 pub mod keyfile;
@@ -43,7 +44,6 @@ use std::io;
 
 pub use address::{CanParams, FileFormat, LinkAddress, SessionParams, parse_address};
 pub use backoff::Backoff;
-pub use keyfile::{KeyFileError, LinkKey};
 pub use protocol_sink::ProtocolSink;
 pub use wire::{Incoming, OutMessage, RawMessage};
 
