@@ -2,8 +2,9 @@
 
 use std::time::{Duration, Instant};
 
+use crossbeam_channel::Sender;
 use fapstream::protocol::FapValues;
-use fapstream::sink::{HeadCommand, OutFrame, SinkBase, SinkError, StreamInfo, spawn};
+use fapstream::sink::{HeadCommand, OutFrame, SinkBase, SinkError, SinkHandle, StreamInfo, spawn};
 
 use crate::probe::{Log, Probe, Seen};
 
@@ -23,8 +24,15 @@ fn wait_for(log: &Log, what: impl Fn(&[Seen]) -> bool) {
     }
 }
 
-#[test]
-fn a_command_overtakes_the_frames_still_queued() {
+/// A running probe whose first frame waits for `gate_tx`, fed by `tx` (64 frames deep).
+struct Gated {
+    log: Log,
+    gate_tx: Sender<()>,
+    tx: Sender<OutFrame>,
+    handle: SinkHandle,
+}
+
+fn gated() -> Gated {
     let log = Log::default();
     let (gate_tx, gate) = crossbeam_channel::bounded(1);
     let probe = Probe {
@@ -33,6 +41,22 @@ fn a_command_overtakes_the_frames_still_queued() {
     };
     let (tx, rx) = crossbeam_channel::bounded(64);
     let handle = spawn(SinkBase::boxed(probe), rx, StreamInfo::default()).unwrap();
+    Gated {
+        log,
+        gate_tx,
+        tx,
+        handle,
+    }
+}
+
+#[test]
+fn a_command_overtakes_the_frames_still_queued() {
+    let Gated {
+        log,
+        gate_tx,
+        tx,
+        handle,
+    } = gated();
     tx.send(frame(0)).unwrap();
     // Frame 0 holds the worker; 30 more wait in the channel when the command comes.
     std::thread::sleep(Duration::from_millis(50));
@@ -55,14 +79,12 @@ fn a_command_overtakes_the_frames_still_queued() {
 
 #[test]
 fn shutdown_delivers_every_queued_frame_then_finishes() {
-    let log = Log::default();
-    let (gate_tx, gate) = crossbeam_channel::bounded(1);
-    let probe = Probe {
-        gate: Some(gate),
-        ..Probe::new(&log)
-    };
-    let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = spawn(SinkBase::boxed(probe), rx, StreamInfo::default()).unwrap();
+    let Gated {
+        log,
+        gate_tx,
+        tx,
+        handle,
+    } = gated();
     for t in 0..20 {
         tx.send(frame(t)).unwrap();
     }
