@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use fapstream::engine::{EngineStatus, Pipeline};
-use fapstream::sink::DeviceCommand;
+use fapstream::sink::HeadCommand;
 use fapstream::source::{SourceHandle, SourceStatus};
 
 use super::stream::{ClockArgs, parse_duration, report_thread_setup, status_line};
@@ -60,10 +60,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// The device command an upstream mode asks of the relay's own devices: a stop is
 /// forwarded; Resume never is (a stop latches at each head until released there).
-fn forwarded(mode: Option<&str>) -> Option<DeviceCommand> {
+fn forwarded(mode: Option<&str>) -> Option<HeadCommand> {
     match mode {
-        Some("emergency_stop") => Some(DeviceCommand::EmergencyStop),
-        Some("parked") => Some(DeviceCommand::Neutral),
+        Some("emergency_stop") => Some(HeadCommand::EmergencyStop),
+        Some("parked") => Some(HeadCommand::Neutral),
         _ => None,
     }
 }

@@ -136,7 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .clock
         .config(args.fps.hz(), args.duration, "fapstream stream");
     let hub = fapstream::link::loopback::LoopbackHub::new();
-    let registry = fapstream::link::registry_with_loopback(hub.clone());
+    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
     let addresses = plan.addresses.clone();
     let heads = plan.attach(&hub)?;
     let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &addresses, &cfg)?;
@@ -225,6 +225,8 @@ pub fn status_line(s: &EngineStatus) -> String {
         ));
         if let Some(state) = &k.device_state {
             line.push_str(&format!(" {}", state.brief()));
+        if let Some(own) = &k.own {
+            line.push_str(&format!(" [{}]", own.summary));
         }
     }
     line
@@ -261,8 +263,8 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
             k.address,
             k.sent,
             k.key_frames,
-            k.replaced_oldest,
-            k.rejected + k.dropped_at_sender,
+            k.channel.replaced_oldest,
+            k.channel.rejected + k.dropped_at_sender,
             k.errors,
             k.reconnects,
             k.bytes,
@@ -280,6 +282,8 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
                 d.late_for_playout,
                 d.max_send_lag_us as f64 / 1e3
             );
+        if let Some(own) = &k.own {
+            println!("    {}: {}", own.key, own.summary);
         }
     }
     Ok(())

@@ -28,7 +28,7 @@ use super::performer::{
 use super::pipeline::{COMMAND_QUEUE, EngineCommand, EngineConfig, EngineError, Pipeline, Shared};
 use super::stats::{EngineStatus, PerformerStatus};
 use crate::model::Style;
-use crate::sink::{DeviceCommand, SinkError, SinkRegistry};
+use crate::sink::{HeadCommand, SinkError, SinkRegistry};
 
 /// Why a control command was refused. A refused command changes nothing.
 #[derive(Debug, thiserror::Error)]
@@ -268,7 +268,7 @@ impl Controller {
     }
 
     /// Hands `command` to every running sink that takes device commands.
-    fn dispatch(&self, command: DeviceCommand) -> Vec<Pending> {
+    fn dispatch(&self, command: HeadCommand) -> Vec<Pending> {
         self.inner.shared.sink_handles(|handles| {
             handles
                 .iter()
@@ -364,7 +364,7 @@ impl Controller {
 
     /// Sends `command` to every sink with a device; returns one result per such sink. The
     /// performer is not told (compare [`Controller::operator`]).
-    pub fn device_command(&self, command: DeviceCommand) -> Vec<(String, Result<(), SinkError>)> {
+    pub fn device_command(&self, command: HeadCommand) -> Vec<(String, Result<(), SinkError>)> {
         self.inner.shared.device_command(command)
     }
 

@@ -14,7 +14,7 @@ use fapstream_protocol::message::CommandAck;
 use serde::Serialize;
 
 use super::lanes::OperatorState;
-use crate::sink::DeviceCommand;
+use crate::sink::HeadCommand;
 
 /// Default fade of a resume: from the pose held to what plays next.
 pub const RESUME_FADE: Duration = Duration::from_millis(300);
@@ -24,18 +24,18 @@ pub const RESUME_FADE: Duration = Duration::from_millis(300);
 pub enum OperatorCommand {
     /// The performer freezes on the pose of the moment, its clip and queue are dropped and
     /// plays are refused until [`OperatorCommand::Resume`]; every device is sent
-    /// [`DeviceCommand::EmergencyStop`] (it freezes at once and holds).
+    /// [`HeadCommand::EmergencyStop`] (it freezes at once and holds).
     EmergencyStop,
     /// The performer fades to the neutral face over `fade`, its clip and queue are dropped
     /// and plays are refused until [`OperatorCommand::Resume`]; every device is sent
-    /// [`DeviceCommand::Neutral`] (it ramps to neutral and parks).
+    /// [`HeadCommand::Neutral`] (it ramps to neutral and parks).
     Neutral {
         /// The performer's fade to the neutral face.
         fade: Duration,
     },
     /// Ends the stop: plays are taken again, the performer cross-fades over `fade` from the
     /// pose held to what it plays (the neutral face until the next play); every device is
-    /// sent [`DeviceCommand::Resume`].
+    /// sent [`HeadCommand::Resume`].
     Resume {
         /// The performer's fade out of the pose held.
         fade: Duration,
@@ -44,11 +44,11 @@ pub enum OperatorCommand {
 
 impl OperatorCommand {
     /// What every device is sent.
-    pub fn device_command(self) -> DeviceCommand {
+    pub fn device_command(self) -> HeadCommand {
         match self {
-            OperatorCommand::EmergencyStop => DeviceCommand::EmergencyStop,
-            OperatorCommand::Neutral { .. } => DeviceCommand::Neutral,
-            OperatorCommand::Resume { .. } => DeviceCommand::Resume,
+            OperatorCommand::EmergencyStop => HeadCommand::EmergencyStop,
+            OperatorCommand::Neutral { .. } => HeadCommand::Neutral,
+            OperatorCommand::Resume { .. } => HeadCommand::Resume,
         }
     }
 
@@ -62,11 +62,11 @@ impl OperatorCommand {
 }
 
 /// The wire code of a device command (`PROTOCOL.md` §5.5), to match its CommandAck.
-fn wire_code(command: DeviceCommand) -> u8 {
+fn wire_code(command: HeadCommand) -> u8 {
     match command {
-        DeviceCommand::Neutral => 1,
-        DeviceCommand::EmergencyStop => 2,
-        DeviceCommand::Resume => 3,
+        HeadCommand::Neutral => 1,
+        HeadCommand::EmergencyStop => 2,
+        HeadCommand::Resume => 3,
     }
 }
 
@@ -127,7 +127,7 @@ pub(crate) struct Pending {
 /// Polls the sinks' devices (`latest_ack(address)`) until every command in flight is
 /// answered or `wait` has passed; the report.
 pub(crate) fn await_answers(
-    command: DeviceCommand,
+    command: HeadCommand,
     mut pending: Vec<Pending>,
     wait: Duration,
     latest_ack: impl Fn(&str) -> Option<CommandAck>,

@@ -34,9 +34,9 @@ use super::clock::{ClockConfig, ThreadSetup, Ticker, now_ns, prepare_clock_threa
 use super::lanes::{ClientQueues, OperatorLane, OperatorSeen};
 use super::performer::PerformerCommand;
 use super::source::FrameSource;
-use super::stats::{ClockCounters, ClockStatus, EngineStatus, LaneCounters, SinkStatus};
+use super::stats::{ClockCounters, ClockStatus, EngineStatus, LaneCounters};
 use crate::sink::{
-    DeviceCommand, OutFrame, SinkError, SinkHandle, SinkRegistry, SinkStats, StreamInfo,
+    HeadCommand, OutFrame, SinkError, SinkHandle, SinkRegistry, SinkStatus, StreamInfo,
 };
 
 /// How the pipeline runs.
@@ -139,7 +139,7 @@ pub(crate) struct Shared {
 
 enum SinkSlot {
     Running(SinkHandle),
-    Finished(Box<SinkStats>),
+    Finished(Box<SinkStatus>),
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -152,11 +152,12 @@ impl Shared {
         let sinks = lock(&self.sinks)
             .iter()
             .map(|(lane, slot)| {
-                let stats = match slot {
+                let mut status = match slot {
                     SinkSlot::Running(h) => h.stats(),
                     SinkSlot::Finished(s) => (**s).clone(),
                 };
-                SinkStatus::of(lane, &stats)
+                status.channel = lane.status();
+                status
             })
             .collect();
         EngineStatus {
@@ -169,7 +170,7 @@ impl Shared {
     /// Sends `command` to every running sink with a device; one result per such sink.
     pub(crate) fn device_command(
         &self,
-        command: DeviceCommand,
+        command: HeadCommand,
     ) -> Vec<(String, Result<(), SinkError>)> {
         self.sink_handles(|handles| {
             handles
@@ -342,7 +343,7 @@ impl Pipeline {
 
     /// Sends `command` to every sink with a device (a relay forwarding an upstream stop);
     /// returns one result per such sink.
-    pub fn device_command(&self, command: DeviceCommand) -> Vec<(String, Result<(), SinkError>)> {
+    pub fn device_command(&self, command: HeadCommand) -> Vec<(String, Result<(), SinkError>)> {
         self.shared.device_command(command)
     }
 

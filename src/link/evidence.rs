@@ -6,14 +6,14 @@
 use std::time::Duration;
 
 use super::wire::{Body, CommandAck, Message};
-use crate::sink::{AckRefusal, DeviceInfo, LinkEvidence, Refusal};
+use crate::sink::{AckRefusal, DeviceReport, LinkEvidence, Refusal};
 
-fn evidence(d: &mut DeviceInfo) -> &mut LinkEvidence {
+fn evidence(d: &mut DeviceReport) -> &mut LinkEvidence {
     d.link.get_or_insert_with(LinkEvidence::default)
 }
 
 /// A verified message from the device (`session`: this host's session id).
-pub(crate) fn verified(d: &mut DeviceInfo, m: &Message, session: u32) {
+pub(crate) fn verified(d: &mut DeviceReport, m: &Message, session: u32) {
     let ev = evidence(d);
     match &m.body {
         Body::Hello(h) => {
@@ -46,7 +46,7 @@ pub(crate) fn verified(d: &mut DeviceInfo, m: &Message, session: u32) {
 
 /// A refusal the device sent without a valid signature on a keyed link: reported as what
 /// it says, marked unverified, acted on in nothing.
-pub(crate) fn unverified_refusal(d: &mut DeviceInfo, ack: &CommandAck) {
+pub(crate) fn unverified_refusal(d: &mut DeviceReport, ack: &CommandAck) {
     if let Some(r) = refusal(ack, false) {
         evidence(d).refused(r);
     }
@@ -62,14 +62,14 @@ fn refusal(ack: &CommandAck, verified: bool) -> Option<Refusal> {
 }
 
 /// An ICMP port-unreachable report (UDP).
-pub(crate) fn port_unreachable(d: &mut DeviceInfo) {
+pub(crate) fn port_unreachable(d: &mut DeviceReport) {
     evidence(d).port_unreachable += 1;
 }
 
 /// A frame handed to the link `lag` after its intended time, to a device with a playout
 /// delay of `delay_ms` (0: none): past the delay, the device releases it late or drops it
 /// (`PROTOCOL.md` §11.2 P3).
-pub(crate) fn frame_lag(d: &mut DeviceInfo, lag: Duration, delay_ms: u16) {
+pub(crate) fn frame_lag(d: &mut DeviceReport, lag: Duration, delay_ms: u16) {
     let ev = evidence(d);
     let lag_us = lag.as_micros().min(u128::from(u64::MAX)) as u64;
     ev.max_send_lag_us = ev.max_send_lag_us.max(lag_us);

@@ -16,15 +16,16 @@
 use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
-use crossbeam_channel::select_biased;
-
-use super::address::{FileFormat, LinkAddress};
+use super::address::{FileFormat, LinkAddress, in_range};
 use crate::fap::fba::{FbaEncoder, FbaOptions};
+use crate::fap::text::Profile;
 use crate::fap::text::{FapRecorder, WriteOptions};
 use crate::protocol::FapValues;
+use crate::sink::AddressError;
 use crate::sink::{
-    Address, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory, StatsRecorder,
+    Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkFigures, SinkIo, StatsRecorder,
     StreamInfo,
 };
 
@@ -124,6 +125,43 @@ pub struct FileSink {
     format: FileFormat,
     recorder: Option<Recorder>,
     last: Option<(u64, FapValues)>,
+    /// The counters, from [`SinkIo::open`] on.
+    stats: Option<StatsRecorder>,
+    /// The recording's own figures, published every [`FIGURES_PERIOD`] and at the end.
+    figures: RecordingFigures,
+    publish_at: Option<Instant>,
+}
+
+/// How often a recording publishes its [`RecordingFigures`].
+const FIGURES_PERIOD: Duration = Duration::from_secs(1);
+
+/// A recording's own figures (a [`SinkFigures`] under the key `recording`).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct RecordingFigures {
+    /// The file written.
+    pub path: String,
+    /// `fap` or `fba`.
+    pub format: &'static str,
+    /// Frames written, the repeated ones included.
+    pub frames_written: u64,
+    /// Of them, repeats of the previous frame written for ticks the clock skipped.
+    pub frames_filled: u64,
+    /// Whether the file was closed complete.
+    pub closed: bool,
+}
+
+impl SinkFigures for RecordingFigures {
+    const KEY: &'static str = "recording";
+
+    fn summary(&self) -> String {
+        format!(
+            "{} {} frames ({} filled){}",
+            self.path,
+            self.frames_written,
+            self.frames_filled,
+            if self.closed { ", closed" } else { "" }
+        )
+    }
 }
 
 impl std::fmt::Debug for FileSink {
@@ -138,12 +176,23 @@ impl std::fmt::Debug for FileSink {
 impl FileSink {
     /// A recording of `format` into `path`.
     pub fn new(address: &str, path: PathBuf, format: FileFormat) -> Self {
+        let path_text = path.display().to_string();
         FileSink {
             address: address.to_string(),
             path,
             format,
             recorder: None,
             last: None,
+            stats: None,
+            figures: RecordingFigures {
+                path: path_text,
+                format: match format {
+                    FileFormat::Fap { .. } => "fap",
+                    FileFormat::Fba { .. } => "fba",
+                },
+                ..RecordingFigures::default()
+            },
+            publish_at: None,
         }
     }
 
@@ -156,7 +205,6 @@ impl FileSink {
     }
 
     fn record(&mut self, frame: &OutFrame, stats: &StatsRecorder) {
-        stats.frame_in();
         if let Some((tick, prev)) = self.last
             && frame.tick > tick + 1
         {
@@ -167,12 +215,15 @@ impl FileSink {
                     break;
                 }
                 stats.wrote(0);
+                self.figures.frames_written += 1;
+                self.figures.frames_filled += 1;
             }
         }
         match self.write(&frame.values) {
             Ok(()) => {
                 stats.frame_sent(false);
                 stats.wrote(0);
+                self.figures.frames_written += 1;
             }
             Err(e) => {
                 stats.frame_dropped();
@@ -182,14 +233,15 @@ impl FileSink {
         self.last = Some((frame.tick, frame.values));
     }
 
-    fn finish(&mut self, stats: &StatsRecorder) {
+    fn close(&mut self, stats: &StatsRecorder) {
         let result = match self.recorder.take() {
             Some(Recorder::Fap(r)) => r.finish().map(|_| ()),
             Some(Recorder::Fba(mut r)) => r.finish().map(|_| ()),
             None => Ok(()),
         };
-        if let Err(e) = result {
-            stats.error(crate::error_text::chain(&e));
+        match result {
+            Ok(()) => self.figures.closed = true,
+            Err(e) => stats.error(crate::error_text::chain(&e)),
         }
         if let Ok(m) = std::fs::metadata(&self.path) {
             stats.add_bytes(m.len());
@@ -197,12 +249,14 @@ impl FileSink {
     }
 }
 
-impl Sink for FileSink {
+impl SinkIo for FileSink {
+    type Event = ();
+
     fn address(&self) -> &str {
         &self.address
     }
 
-    fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+    async fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
         let opened = match self.format {
             FileFormat::Fap { profile } => FapRecorder::create(
                 &self.path,
@@ -227,6 +281,9 @@ impl Sink for FileSink {
         match opened {
             Ok(r) => {
                 self.recorder = Some(r);
+                self.stats = Some(stats.clone());
+                stats.publish(&self.figures);
+                self.publish_at = Some(Instant::now() + FIGURES_PERIOD);
                 stats.set_connected(true);
                 Ok(())
             }
@@ -241,27 +298,68 @@ impl Sink for FileSink {
         }
     }
 
-    fn run(mut self: Box<Self>, ctx: SinkContext) {
-        loop {
-            select_biased! {
-                recv(ctx.control) -> c => match c {
-                    Ok(SinkControl::Command(_)) => {}
-                    Ok(SinkControl::Shutdown) | Err(_) => {
-                        // Record what is already queued, then close.
-                        while let Ok(f) = ctx.frames.try_recv() {
-                            self.record(&f, &ctx.stats);
-                        }
-                        break;
-                    }
-                },
-                recv(ctx.frames) -> f => match f {
-                    Ok(f) => self.record(&f, &ctx.stats),
-                    Err(_) => break,
-                },
-            }
+    async fn frame(&mut self, frame: &OutFrame) {
+        if let Some(stats) = self.stats.clone() {
+            self.record(frame, &stats);
         }
-        self.finish(&ctx.stats);
     }
+
+    fn next_tick(&self) -> Option<Instant> {
+        self.publish_at
+    }
+
+    async fn tick(&mut self, now: Instant) {
+        if let Some(stats) = &self.stats {
+            stats.publish(&self.figures);
+        }
+        self.publish_at = Some(now + FIGURES_PERIOD);
+    }
+
+    async fn finish(&mut self) {
+        if let Some(stats) = self.stats.clone() {
+            self.close(&stats);
+            stats.publish(&self.figures);
+        }
+    }
+}
+
+/// Parses a `file://PATH.fap` or `file://PATH.fba` address and its format's parameters.
+pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
+    a.expect_no_credentials()?;
+    let path = PathBuf::from(a.target());
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let format = match ext.as_deref() {
+        Some("fap") => {
+            a.expect_keys(&["profile"])?;
+            let profile = match a.raw_param("profile") {
+                None => Profile::Safe,
+                Some(p) => <Profile as clap::ValueEnum>::from_str(p, true).map_err(|_| {
+                    a.bad_value("profile", p, "expected safe, xface, greta or visage")
+                })?,
+            };
+            FileFormat::Fap { profile }
+        }
+        Some("fba") => {
+            a.expect_keys(&["quant", "intra"])?;
+            let quant = match a.param::<u32>("quant")? {
+                None => 1,
+                Some(q) => in_range(a, "quant", q, 1, 31)? as u8,
+            };
+            let intra = a.param::<u32>("intra")?.unwrap_or(25);
+            FileFormat::Fba { quant, intra }
+        }
+        _ => {
+            return Err(a.bad_value(
+                "target",
+                a.target(),
+                "expected a path ending in .fap or .fba",
+            ));
+        }
+    };
+    Ok(LinkAddress::File { path, format })
 }
 
 /// The `file` scheme.
@@ -278,10 +376,12 @@ impl SinkFactory for FileFactory {
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
-        match LinkAddress::from_address(address)? {
-            LinkAddress::File { path, format } => {
-                Ok(Box::new(FileSink::new(address.as_str(), path, format)))
-            }
+        match parse(address)? {
+            LinkAddress::File { path, format } => Ok(SinkBase::boxed(FileSink::new(
+                address.as_str(),
+                path,
+                format,
+            ))),
             _ => Err(super::wrong_scheme(address, "file")),
         }
     }

@@ -14,7 +14,7 @@ use super::wire::{
     ProtocolError, Signer, SigningPolicy, Telemetry, TimeSyncReply, TimeSyncRequest, Verifier,
     capabilities, timestamp_from_unix_us,
 };
-use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
+use crate::sink::{HeadCommand, OutFrame, StreamInfo};
 
 /// How often an unanswered Hello is repeated after a (re)connect, and how many times.
 pub const HELLO_RETRY: Duration = Duration::from_secs(1);
@@ -123,7 +123,7 @@ pub enum DeviceEvent {
 
 #[derive(Clone, Debug)]
 struct PendingCommand {
-    command: DeviceCommand,
+    command: HeadCommand,
     message: OutMessage,
     /// The command as built, re-signed for every repeat (a signed repeat with the same bytes
     /// would be rejected as a replay, `PROTOCOL.md` §10.2 V5; same `seq`, so the device still
@@ -147,7 +147,7 @@ pub struct Session {
     pending_command: Option<PendingCommand>,
     /// A command given while an emergency stop is still unanswered: sent once the stop is
     /// (a later one replaces it), so nothing overtakes a stop.
-    waiting_command: Option<DeviceCommand>,
+    waiting_command: Option<HeadCommand>,
     key_interval: Duration,
     last_key: Option<Instant>,
     key_pending: bool,
@@ -336,7 +336,7 @@ impl Session {
 
     /// The neutral key frame sent at shutdown: every FAP driven so far, at 0 (`PROTOCOL.md`
     /// §5.3: the device returns them to neutral within its slew limits and keeps following;
-    /// unlike [`DeviceCommand::Neutral`] it does not park the head).
+    /// unlike [`HeadCommand::Neutral`] it does not park the head).
     pub fn neutral_frame(&mut self, now: Instant) -> Result<Option<OutMessage>, ProtocolError> {
         if self.incompatible.is_some() || !self.streaming {
             return Ok(None);
@@ -376,14 +376,14 @@ impl Session {
     /// answer no longer matters); an emergency stop supersedes anything.
     pub fn command(
         &mut self,
-        command: DeviceCommand,
+        command: HeadCommand,
         now: Instant,
     ) -> Result<Option<OutMessage>, ProtocolError> {
-        if command != DeviceCommand::EmergencyStop && self.stop_pending() {
+        if command != HeadCommand::EmergencyStop && self.stop_pending() {
             self.waiting_command = Some(command);
             return Ok(None);
         }
-        if command == DeviceCommand::EmergencyStop {
+        if command == HeadCommand::EmergencyStop {
             self.waiting_command = None;
         }
         self.send_command(command, now).map(Some)
@@ -391,13 +391,13 @@ impl Session {
 
     fn send_command(
         &mut self,
-        command: DeviceCommand,
+        command: HeadCommand,
         now: Instant,
     ) -> Result<OutMessage, ProtocolError> {
         let kind = match command {
-            DeviceCommand::Neutral => CommandKind::GoNeutral,
-            DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
-            DeviceCommand::Resume => CommandKind::Resume,
+            HeadCommand::Neutral => CommandKind::GoNeutral,
+            HeadCommand::EmergencyStop => CommandKind::EmergencyStop,
+            HeadCommand::Resume => CommandKind::Resume,
         };
         let stamp = self.stamp(now);
         let (message, plain) =
@@ -416,7 +416,7 @@ impl Session {
     pub fn stop_pending(&self) -> bool {
         self.pending_command
             .as_ref()
-            .is_some_and(|p| p.command == DeviceCommand::EmergencyStop)
+            .is_some_and(|p| p.command == HeadCommand::EmergencyStop)
     }
 
     /// When the unacknowledged command is due to be repeated (or a waiting one to be sent).
@@ -441,7 +441,7 @@ impl Session {
                 None => Ok(None),
             };
         };
-        if p.attempts >= COMMAND_ATTEMPTS && p.command != DeviceCommand::EmergencyStop {
+        if p.attempts >= COMMAND_ATTEMPTS && p.command != HeadCommand::EmergencyStop {
             self.pending_command = None;
             return Err(());
         }

@@ -7,8 +7,8 @@
 //! - [`OutFrame`]: one frame to deliver (FAP values with their mask, host time, tick, key-frame
 //!   request), handed over a bounded `crossbeam_channel` per sink.
 //! - [`Sink`]: one destination's worker logic. [`spawn`] runs it on its own thread, draining the
-//!   channel, and returns a [`SinkHandle`]: live [`SinkStats`] (lock-free counters), the
-//!   [`DeviceInfo`] a device reported, [`DeviceCommand`]s (e-stop, resume, neutral) and
+//!   channel, and returns a [`SinkHandle`]: live [`SinkStatus`] (lock-free counters, and the sink's own [`SinkFigures`]), the
+//!   [`DeviceReport`] a device reported, [`HeadCommand`]s (e-stop, resume, neutral) and
 //!   [`SinkHandle::shutdown`], which sends the head to neutral where it can, closes files
 //!   complete and returns the final statistics.
 //! - [`SinkRegistry`]: [`SinkFactory`]s keyed by address scheme (`udp`, `serial`, `can`, `file`,
@@ -19,20 +19,24 @@
 //! sink blocks nothing but its own worker thread.
 
 mod address;
+mod base;
 mod error;
 mod frame;
 mod registry;
 mod stats;
+mod status;
 mod worker;
 
 pub use address::{Address, AddressError};
+pub use base::{SinkBase, SinkIo};
 pub use error::SinkError;
 pub use frame::{OutFrame, StreamInfo};
 pub use registry::{SinkFactory, SinkRegistry};
 pub use stats::{
-    AckRefusal, AuthRejections, DeviceIdentity, DeviceInfo, DeviceState, LinkEvidence, Refusal,
-    Silence, SinkStats, StatsRecorder, StopMode,
+    AckRefusal, AuthRejections, DeviceIdentity, DeviceReport, DeviceState, LinkEvidence, Refusal,
+    Silence, StatsRecorder, StopMode,
 };
+pub use status::{ChannelStatus, OwnFigures, SinkFigures, SinkStatus};
 pub use worker::{
-    DEFAULT_SHUTDOWN_TIMEOUT, DeviceCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
+    DEFAULT_SHUTDOWN_TIMEOUT, HeadCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
 };

@@ -1,6 +1,6 @@
 //! [`SourceError`]: why a source could not be created or opened.
 
-use crate::link::KeyFileError;
+use crate::link::keyfile::KeyFileError;
 use crate::sink::AddressError;
 
 /// Why a source could not be created or opened. Every variant names the address.

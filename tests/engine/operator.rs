@@ -15,7 +15,7 @@ use fapstream::fap::FapValues;
 use fapstream::link::loopback::LoopbackHub;
 use fapstream::sim::loopback::attach;
 use fapstream::sim::{LinkSpec, Profile};
-use fapstream::sink::{DeviceCommand, SinkRegistry};
+use fapstream::sink::{HeadCommand, SinkRegistry};
 use serde_json::Value;
 
 use crate::control::Client;
@@ -123,7 +123,7 @@ fn performer(c: &mut Client) -> Value {
 }
 
 /// The first command of `kind` the device sink got and when.
-fn first_command(commands: &Commands, kind: DeviceCommand) -> Option<Instant> {
+fn first_command(commands: &Commands, kind: HeadCommand) -> Option<Instant> {
     commands
         .lock()
         .unwrap()
@@ -197,7 +197,7 @@ fn estop_from_a_second_client_beats_a_flood_of_10000_queued_plays() {
         "{r}"
     );
     let at_sink =
-        first_command(&commands, DeviceCommand::EmergencyStop).expect("the device got the e-stop");
+        first_command(&commands, HeadCommand::EmergencyStop).expect("the device got the e-stop");
     let sink_ms = at_sink.saturating_duration_since(sent).as_secs_f64() * 1e3;
 
     std::thread::sleep(Duration::from_millis(400));
@@ -304,9 +304,9 @@ fn resume_after_estop_takes_plays_again_without_a_jump() {
         ("answered".into(), "Accepted".into()),
         "{r}"
     );
-    assert!(first_command(&commands, DeviceCommand::Resume).is_some());
-    let kinds: Vec<DeviceCommand> = commands.lock().unwrap().iter().map(|(_, c)| *c).collect();
-    assert_eq!(kinds, [DeviceCommand::EmergencyStop, DeviceCommand::Resume]);
+    assert!(first_command(&commands, HeadCommand::Resume).is_some());
+    let kinds: Vec<HeadCommand> = commands.lock().unwrap().iter().map(|(_, c)| *c).collect();
+    assert_eq!(kinds, [HeadCommand::EmergencyStop, HeadCommand::Resume]);
     std::thread::sleep(Duration::from_millis(400));
     // Released: the held smile faded to neutral over 200 ms, with no jump.
     {
@@ -380,7 +380,7 @@ fn neutral_parks_the_face_and_outlasts_another_clients_queue() {
         ("answered".into(), 3.into()),
         "{r}"
     );
-    assert!(first_command(&commands, DeviceCommand::Neutral).is_some());
+    assert!(first_command(&commands, HeadCommand::Neutral).is_some());
     let r = a.send(r#"{"cmd":"play","queue":true,"expression":"smile"}"#);
     assert!(refused_by("neutral stop holds")(&r), "{r}");
     std::thread::sleep(Duration::from_millis(400));
@@ -514,7 +514,7 @@ fn the_control_command_stops_and_resumes_a_running_stream() {
         text.contains("device: Accepted (mode 4: emergency stop)"),
         "{text}"
     );
-    assert!(first_command(&commands, DeviceCommand::EmergencyStop).is_some());
+    assert!(first_command(&commands, HeadCommand::EmergencyStop).is_some());
 
     let out = crate::cli_support::fapstream_ok(&["control", "status", "--control", &control]);
     let status: Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -539,7 +539,7 @@ fn the_control_command_stops_and_resumes_a_running_stream() {
         "{reply}"
     );
     assert_eq!(reply["sinks"][0]["result"], "Accepted", "{reply}");
-    assert!(first_command(&commands, DeviceCommand::Resume).is_some());
+    assert!(first_command(&commands, HeadCommand::Resume).is_some());
 
     // A refused request exits non-zero and says why; so does a port nobody serves.
     let bad =

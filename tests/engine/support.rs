@@ -2,16 +2,16 @@
 //! records what it receives, one that never reads its channel).
 
 use std::sync::{Arc, Mutex, OnceLock};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use crossbeam_channel::{Receiver, RecvTimeoutError};
+use crossbeam_channel::Receiver;
 use fapstream::engine::Repertoire;
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sink::{
-    Address, DeviceCommand, OutFrame, Sink, SinkContext, SinkControl, SinkError, SinkFactory,
-    SinkRegistry, StatsRecorder, StreamInfo,
+    Address, OutFrame, Sink, SinkBase, SinkContext, SinkError, SinkFactory, SinkIo, SinkRegistry,
+    StatsRecorder, StreamInfo,
 };
 use fapstream_protocol::message::{AckResult, CommandAck};
 
@@ -43,35 +43,31 @@ pub type Received = Arc<Mutex<Vec<(Instant, OutFrame)>>>;
 struct RecordSink {
     address: String,
     got: Received,
+    stats: Option<StatsRecorder>,
 }
 
-impl Sink for RecordSink {
+impl SinkIo for RecordSink {
+    type Event = ();
+
     fn address(&self) -> &str {
         &self.address
     }
-    fn open(&mut self, _: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+    async fn open(&mut self, _: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
         stats.set_connected(true);
+        self.stats = Some(stats.clone());
         Ok(())
     }
-    fn run(self: Box<Self>, ctx: SinkContext) {
-        loop {
-            match ctx.frames.recv_timeout(Duration::from_millis(20)) {
-                Ok(f) => {
-                    ctx.stats.frame_in();
-                    ctx.stats.frame_sent(f.key_frame);
-                    self.got.lock().unwrap().push((Instant::now(), f));
-                }
-                Err(RecvTimeoutError::Disconnected) => return,
-                Err(RecvTimeoutError::Timeout) => {
-                    if let Ok(SinkControl::Shutdown) = ctx.control.try_recv() {
-                        return;
-                    }
-                }
-            }
+    async fn frame(&mut self, f: &OutFrame) {
+        if let Some(stats) = &self.stats {
+            stats.frame_sent(f.key_frame);
         }
+        self.got.lock().unwrap().push((Instant::now(), *f));
     }
+    async fn finish(&mut self) {}
 }
 
+/// A sink that never reads its channel: on the raw [`Sink`] trait, since the sink base
+/// would take a frame before stalling.
 struct StallSink {
     address: String,
     release: Receiver<()>,
@@ -106,9 +102,10 @@ impl SinkFactory for Factory {
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
         let address = address.to_string();
         Ok(match self.scheme {
-            "record" => Box::new(RecordSink {
+            "record" => SinkBase::boxed(RecordSink {
                 address,
                 got: self.got.clone(),
+                stats: None,
             }),
             _ => Box::new(StallSink {
                 address,
@@ -119,7 +116,7 @@ impl SinkFactory for Factory {
 }
 
 /// Device commands a `device` sink received, with their arrival times.
-pub type Commands = Arc<Mutex<Vec<(Instant, DeviceCommand)>>>;
+pub type Commands = Arc<Mutex<Vec<(Instant, HeadCommand)>>>;
 
 /// A sink with a device to command: records frames as `record` does and every device
 /// command it is handed, and answers each as a device would (a CommandAck: accepted, with
@@ -150,9 +147,9 @@ impl Sink for DeviceSink {
                         self.commands.lock().unwrap().push((Instant::now(), c));
                         seq = seq.wrapping_add(1);
                         let (code, mode) = match c {
-                            DeviceCommand::Neutral => (1, 3),
-                            DeviceCommand::EmergencyStop => (2, 4),
-                            DeviceCommand::Resume => (3, 0),
+                            HeadCommand::Neutral => (1, 3),
+                            HeadCommand::EmergencyStop => (2, 4),
+                            HeadCommand::Resume => (3, 0),
                         };
                         ctx.stats.update_device(|d| {
                             d.last_ack = Some(CommandAck {

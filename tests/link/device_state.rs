@@ -3,19 +3,19 @@
 //! signatures; silence says what was seen; only silence is excused by `--one-way`.
 
 use fapstream::sink::{
-    AckRefusal, AuthRejections, DeviceInfo, DeviceState, LinkEvidence, Refusal, Silence, StopMode,
+    AckRefusal, AuthRejections, DeviceReport, DeviceState, LinkEvidence, Refusal, Silence, StopMode,
 };
 
 use super::common::device_hello;
 
-fn link(ev: LinkEvidence) -> DeviceInfo {
-    DeviceInfo {
+fn link(ev: LinkEvidence) -> DeviceReport {
+    DeviceReport {
         link: Some(ev),
-        ..DeviceInfo::default()
+        ..DeviceReport::default()
     }
 }
 
-fn adopted() -> DeviceInfo {
+fn adopted() -> DeviceReport {
     let mut d = link(LinkEvidence {
         head_id: Some(3),
         adopted: true,
@@ -115,5 +115,5 @@ fn refusals_come_before_failed_signatures_and_silence_says_what_was_seen() {
         }
     );
     // Not a protocol link: no verdict.
-    assert_eq!(DeviceState::judge(&DeviceInfo::default(), false, 0), None);
+    assert_eq!(DeviceState::judge(&DeviceReport::default(), false, 0), None);
 }

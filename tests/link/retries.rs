@@ -7,7 +7,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 use fapstream::link::keyfile;
-use fapstream::sink::DeviceCommand;
+use fapstream::sink::HeadCommand;
 use fapstream_protocol::message::{
     AckResult, Body, CommandAck, Header, MAX_SIGNED_MESSAGE_LEN, Message,
 };
@@ -85,7 +85,7 @@ fn a_keyed_stop_is_repeated_until_a_verified_acknowledgement() {
             stream(50.0),
         )
         .unwrap();
-    handle.command(DeviceCommand::EmergencyStop).unwrap();
+    handle.command(HeadCommand::EmergencyStop).unwrap();
     let (first, host) = next_command(&rx, Duration::from_secs(5)).expect("the stop");
     let mut real = Signer::new(key.signing_key(), 0);
     let mut forger = Signer::new(SigningKey::new(2, &[0x5a; 32]), 0);

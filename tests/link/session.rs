@@ -10,7 +10,7 @@ use std::time::Instant;
 use fapstream::link::SessionParams;
 use fapstream::link::session::{COMMAND_ATTEMPTS, DeviceEvent, Session};
 use fapstream::protocol::message::{AckResult, Body, CommandAck, Header, Message};
-use fapstream::sink::DeviceCommand;
+use fapstream::sink::HeadCommand;
 
 use super::common::{device_hello, stream};
 
@@ -50,7 +50,7 @@ fn greeted() -> Session {
 fn only_the_pending_commands_own_ack_ends_its_retries() {
     let mut s = greeted();
     let cmd = s
-        .command(DeviceCommand::Neutral, Instant::now())
+        .command(HeadCommand::Neutral, Instant::now())
         .unwrap()
         .unwrap();
     let id = s.session_id();
@@ -81,7 +81,7 @@ fn only_the_pending_commands_own_ack_ends_its_retries() {
 fn wrong_session_starts_the_hello_exchange_again() {
     let mut s = greeted();
     let cmd = s
-        .command(DeviceCommand::Resume, Instant::now())
+        .command(HeadCommand::Resume, Instant::now())
         .unwrap()
         .unwrap();
     let before = Instant::now();
@@ -92,7 +92,7 @@ fn wrong_session_starts_the_hello_exchange_again() {
 }
 
 fn stop(s: &mut Session) -> fapstream::link::OutMessage {
-    s.command(DeviceCommand::EmergencyStop, Instant::now())
+    s.command(HeadCommand::EmergencyStop, Instant::now())
         .unwrap()
         .expect("a stop is sent at once")
 }
@@ -118,7 +118,7 @@ fn a_stop_is_repeated_without_a_limit_other_commands_ten_times() {
         assert_eq!(m.seq(), cmd.seq());
     }
     let mut s = greeted();
-    s.command(DeviceCommand::Neutral, Instant::now()).unwrap();
+    s.command(HeadCommand::Neutral, Instant::now()).unwrap();
     for _ in 1..COMMAND_ATTEMPTS {
         assert!(s.command_retry(Instant::now()).unwrap().is_some());
     }
@@ -128,7 +128,7 @@ fn a_stop_is_repeated_without_a_limit_other_commands_ten_times() {
 
 #[test]
 fn an_unauthenticated_answer_ends_no_retry() {
-    for command in [DeviceCommand::EmergencyStop, DeviceCommand::Neutral] {
+    for command in [HeadCommand::EmergencyStop, HeadCommand::Neutral] {
         let mut s = greeted();
         let cmd = s.command(command, Instant::now()).unwrap().unwrap();
         assert!(!acked(&mut s, AckResult::Unauthenticated, cmd.seq()));
@@ -173,7 +173,7 @@ fn a_command_given_during_an_unanswered_stop_waits_for_its_answer() {
     let mut s = greeted();
     let cmd = stop(&mut s);
     assert!(
-        s.command(DeviceCommand::Resume, Instant::now())
+        s.command(HeadCommand::Resume, Instant::now())
             .unwrap()
             .is_none(),
         "a resume does not overtake the stop"

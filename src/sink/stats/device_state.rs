@@ -10,14 +10,14 @@ use std::fmt;
 
 use serde::Serialize;
 
-use super::{AuthRejections, DeviceInfo};
+use super::{AuthRejections, DeviceReport};
 
 /// Device mode codes (`PROTOCOL.md` §5.8) in which a device refuses the stream.
 const MODE_PARKED: u8 = 3;
 const MODE_EMERGENCY_STOP: u8 = 4;
 
 /// What a protocol link saw of its device, beyond the device's own messages (kept in
-/// [`DeviceInfo::link`]; absent for sinks that are not protocol links).
+/// [`DeviceReport::link`]; absent for sinks that are not protocol links).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LinkEvidence {
     /// The head id in the header of the device's latest verified Hello.
@@ -214,7 +214,7 @@ pub enum DeviceState {
 impl DeviceState {
     /// The verdict on a protocol link from what its device said (`None`: not a protocol
     /// link). `link_down`: the sink runs with its link down; `reconnects` the sink's.
-    pub fn judge(d: &DeviceInfo, link_down: bool, reconnects: u64) -> Option<DeviceState> {
+    pub fn judge(d: &DeviceReport, link_down: bool, reconnects: u64) -> Option<DeviceState> {
         let ev = d.link.as_ref()?;
         let refusing_now = ev.mode.filter(|&m| refusing_mode(m)).map(stop_mode);
         // Verified traffic without a Hello of ours: the Hello answers were lost, but the
