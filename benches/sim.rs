@@ -14,8 +14,9 @@ use fapstream::engine::ModelFapSource;
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
+use fapstream::head::Profile;
 use fapstream::model::{FaceModel, FitConfig, Style};
-use fapstream::sim::{LinkSpec, Profile, TrialConfig, run_trial};
+use fapstream::sim::{LinkSpec, TrialConfig, run_trial};
 
 fn profile(name: &str) -> Profile {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))

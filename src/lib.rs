@@ -22,6 +22,8 @@
 //!   scheme.
 //! - [`link`]: the protocol links (UDP, serial, CAN, loopback) with their session, and
 //!   `.fap`/`.fba` recordings, each a sink chosen by address.
+//! - [`head`]: a head on the host: the calibration profile, the device core and a
+//!   [`head::HeadDriver`] for the actuators behind it, run as a sink at the stream's rate.
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
@@ -46,6 +48,7 @@ pub use render::{View, render_mesh};
 pub mod engine;
 pub mod face;
 pub mod fap;
+pub mod head;
 pub mod link;
 pub mod model;
 pub mod render;

@@ -25,15 +25,15 @@ use fapstream::engine::{
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::fap::text::{FapFile, WriteOptions, read_fap, read_fap_file, write_fap};
+use fapstream::head::Profile;
 use fapstream::link::loopback::LoopbackHub;
 use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::sim::SimHead;
+use fapstream::sim::head::HeadEvent;
 use fapstream::sim::link::{Payload, Transport, encode_units};
 use fapstream_protocol::FapValues;
 use fapstream_protocol::can::CanKind;
-use fapstream_protocol::device::{
-    self, ChannelConfig, Device, DeviceInfo, FapTerm, FapTerms, Handled, Head, HeadConfig,
-    SlewLimits, TravelRange,
-};
+use fapstream_protocol::device::{self, Handled};
 use fapstream_protocol::message::{Body, FapFrame, Header, MAX_MESSAGE_LEN, Message};
 use fapstream_protocol::{FAP_COUNT, udp};
 
@@ -370,71 +370,65 @@ fn print_budgets(largest: &FapValues) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The demo head's calibration: jaw, both lip corners (stretch + raise), both cheeks and
-/// head pitch, servo pulse widths in µs (1000..2000, neutral 1500).
-pub fn demo_channels() -> anyhow::Result<Vec<ChannelConfig>> {
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 2000.0,
-        max_acceleration: 40_000.0,
-    };
-    let corner = |stretch: u8, raise: u8| {
-        FapTerms::new(&[
-            FapTerm {
-                fap: stretch,
-                weight: 0.6,
-            },
-            FapTerm {
-                fap: raise,
-                weight: 0.4,
-            },
-        ])
-    };
-    let err = |e| anyhow::anyhow!("demo calibration: {e:?}");
-    Ok(vec![
-        ChannelConfig::new(FapTerms::one(3), range, limits).with_gain(1.5),
-        ChannelConfig::new(corner(6, 12).map_err(err)?, range, limits).with_gain(1.2),
-        ChannelConfig::new(corner(7, 13).map_err(err)?, range, limits)
-            .with_gain(1.2)
-            .with_inverted(true),
-        ChannelConfig::new(FapTerms::one(41), range, limits),
-        ChannelConfig::new(FapTerms::one(42), range, limits).with_inverted(true),
-        ChannelConfig::new(FapTerms::one(48), range, limits).with_gain(0.05),
-    ])
+/// The demo head's profile (`examples/heads/demo6.toml`, built in): jaw, both lip corners
+/// (stretch + raise), both cheeks and head pitch, servo pulse widths in µs (1000..2000,
+/// neutral 1500), answering to `head_id`.
+pub fn demo_profile(head_id: u8) -> anyhow::Result<Profile> {
+    let mut profile = Profile::parse(
+        DEMO_PROFILE,
+        "examples/heads/demo6.toml (built in)",
+        &super::trial::fap_by_name,
+    )?;
+    profile.head_id = head_id;
+    Ok(profile)
 }
 
-/// Plays `msgs` into a simulated head at `rate` Hz of simulated time; returns the positions
-/// after each frame.
-pub fn drive_head(msgs: &[Message], head_id: u8, rate: u16) -> anyhow::Result<Vec<Vec<f32>>> {
-    let channels = demo_channels()?;
-    let head = Head::<8>::new(&channels, HeadConfig::default())
-        .map_err(|e| anyhow::anyhow!("demo head: {e:?}"))?;
-    let mut dev = Device::new(head, DeviceInfo::new(head_id));
+/// The built-in demo head.
+const DEMO_PROFILE: &str = include_str!("../../examples/heads/demo6.toml");
+
+/// Plays `msgs` into the demo's simulated head (the host-side head with simulated servos) at
+/// `rate` Hz of its clock, as bytes through the firmware's receive path; returns the
+/// commanded positions after each frame and the profile.
+pub fn drive_head(
+    msgs: &[Message],
+    head_id: u8,
+    rate: u16,
+) -> anyhow::Result<(Profile, Vec<Vec<f32>>)> {
+    let profile = demo_profile(head_id)?;
+    let mut head = SimHead::new(profile.clone(), Transport::Datagram { bitrate: None })?;
     let period_us = 1_000_000 / u64::from(rate.max(1));
     let mut out = Vec::with_capacity(msgs.len());
+    let mut replies = Vec::new();
+    let mut events = Vec::new();
     for (i, m) in msgs.iter().enumerate() {
         let now = i as u64 * period_us;
-        let handled = dev.handle(m, now);
+        events.clear();
+        head.receive_payload(&Payload::Bytes(encode(m)?), now, &mut events, &mut replies);
         ensure!(
-            matches!(handled, Handled::Frame(device::ApplyOutcome::Applied)),
-            "frame {i} not applied: {handled:?}"
+            matches!(
+                events.as_slice(),
+                [HeadEvent::Decoded {
+                    handled: Handled::Frame(device::ApplyOutcome::Applied),
+                    ..
+                }]
+            ),
+            "frame {i} not applied: {events:?}"
         );
-        dev.head_mut().tick(now + period_us - 1);
-        out.push(dev.head().positions().collect());
+        head.advance(now + period_us - 1, &mut replies);
+        out.push(head.commanded().collect());
     }
     // Telemetry goes back through the same encoder.
-    let page = Body::Telemetry(dev.telemetry());
-    let t = dev.message(page, 0);
-    let bytes = encode(&t)?;
+    let t = replies
+        .iter()
+        .rev()
+        .find(|r| matches!(r.body, Body::Telemetry(_)))
+        .context("the simulated head sent no Telemetry")?;
+    let bytes = head.encode_reply(t)?;
     ensure!(
-        Message::decode(&bytes).as_ref() == Ok(&t),
+        Message::decode(&bytes).as_ref() == Ok(t),
         "telemetry round trip"
     );
-    Ok(out)
+    Ok((profile, out))
 }
 
 /// Runs the subcommand.
@@ -529,9 +523,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .take(values.len())
         .cloned()
         .collect();
-    let positions = drive_head(&frames, args.head_id, args.rate)?;
+    let (profile, positions) = drive_head(&frames, args.head_id, args.rate)?;
+    let names: Vec<&str> = profile.channels.iter().map(|c| c.name.as_str()).collect();
     println!(
-        "simulated head (device core, 6 servo channels in µs: jaw, L/R lip corner, L/R cheek, head pitch):"
+        "simulated head {} (device core, {} servo channels in µs: {}):",
+        profile.name,
+        names.len(),
+        names.join(", ")
     );
     let n = positions.len();
     for i in [0, n / 4, n / 2, 3 * n / 4, n - 1] {

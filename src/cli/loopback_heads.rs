@@ -12,10 +12,11 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use fapstream::engine::EngineStatus;
+use fapstream::head::Profile;
 use fapstream::link::loopback::LoopbackHub;
+use fapstream::sim::LinkSpec;
 use fapstream::sim::loopback::{LoopbackSim, attach};
 use fapstream::sim::realtime::RealTimeSummary;
-use fapstream::sim::{LinkSpec, Profile};
 use fapstream::sink::Address;
 use serde::Serialize;
 

@@ -19,10 +19,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use fapstream::head::{HeadOptions, Profile};
 use fapstream::link::keyfile;
-use fapstream::sim::head::HeadOptions;
 use fapstream::sim::link::spec::parse_duration_us;
-use fapstream::sim::{LinkSpec, Profile, RealTimeSim};
+use fapstream::sim::{LinkSpec, RealTimeSim};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, frame_bytes};
 use fapstream_protocol::udp;
 use serde::Serialize;

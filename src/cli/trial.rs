@@ -13,9 +13,10 @@ use fapstream::engine::{ClipSpec, Performer, PerformerCommand, Repertoire};
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
+use fapstream::head::Profile;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sim::link::spec::parse_duration_us;
-use fapstream::sim::{LinkSpec, Profile, TrialConfig, plot, run_trial};
+use fapstream::sim::{LinkSpec, TrialConfig, plot, run_trial};
 
 use super::style_args::StyleArgs;
 

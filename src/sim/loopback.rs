@@ -15,9 +15,9 @@ use std::time::{Duration, Instant};
 
 use crate::link::loopback::{LoopbackError, LoopbackHub};
 
-use super::head::{HeadOptions, Profile};
 use super::link::LinkSpec;
 use super::realtime::{RealTimeSim, RealTimeSummary};
+use crate::head::{HeadOptions, Profile};
 
 /// Why a simulated head could not be attached.
 #[derive(Debug, thiserror::Error)]
@@ -27,7 +27,7 @@ pub enum AttachError {
     Loopback(#[from] LoopbackError),
     /// The profile does not make a head.
     #[error(transparent)]
-    Profile(#[from] super::head::ProfileError),
+    Profile(#[from] crate::head::ProfileError),
     /// The worker thread could not start.
     #[error("starting the simulated head's thread: {0}")]
     Thread(std::io::Error),

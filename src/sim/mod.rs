@@ -5,8 +5,9 @@
 //!   overhead, latency, jitter, loss, bit errors, duplication, reordering, scheduled
 //!   disconnects), seeded and reproducible, in virtual or real time; [`LinkSpec`] and its
 //!   parser (`baud=115200,loss=0.2,ber=1e-4,drop_at=5s,restore_at=7s`).
-//! - [`head`]: [`SimHead`], the device core of `fapstream_protocol::device` behind the link's
-//!   real receiver, with servo dynamics and Telemetry; [`Profile`], the TOML calibration.
+//! - [`head`]: [`SimHead`], the host-side head of [`crate::head`] (the device core of
+//!   `fapstream_protocol::device` and the TOML calibration profile) with simulated servos as
+//!   its driver, behind the link's real receiver.
 //! - [`trial`]: [`run_trial`], a host streaming FapFrames to a head in virtual time, and the
 //!   [`TrialSummary`] of what happened, corrupted and stale frames measured against the
 //!   sender's ledger.
@@ -16,7 +17,8 @@
 //! - [`loopback`]: [`loopback::attach`] serves a `loopback` link endpoint with a
 //!   [`RealTimeSim`] on a worker thread it owns (the sim layer's one link adapter).
 //!
-//! This module depends only on `fapstream-protocol`: frames come from the caller.
+//! This module depends on `fapstream-protocol`, [`crate::head`] and (in [`loopback`] only)
+//! [`crate::link`]: frames come from the caller.
 
 pub mod head;
 pub mod link;
@@ -25,7 +27,7 @@ pub mod plot;
 pub mod realtime;
 pub mod trial;
 
-pub use head::{Profile, ProfileError, SimHead};
+pub use head::SimHead;
 pub use link::{LinkSpec, SimLink, SpecError};
 pub use realtime::RealTimeSim;
 pub use trial::{TrialConfig, TrialReport, TrialSummary, run_trial};

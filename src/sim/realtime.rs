@@ -17,12 +17,11 @@ use fapstream_protocol::device::{ApplyOutcome, Handled};
 use fapstream_protocol::message::{Body, Message};
 use serde::Serialize;
 
-use super::head::{
-    HeadEvent, HeadOptions, Profile, ProfileError, Rejections, SERVO_STEP_US, SimHead,
-};
+use super::head::{HeadEvent, Rejections, SERVO_STEP_US, SimHead};
 use super::link::{Decoder, Delivery, LinkSpec, LinkStats, SendOutcome, SimLink};
 use super::trial::LatencyMs;
 use super::trial::ledger::{Ledger, Verdict};
+use crate::head::{HeadOptions, Profile, ProfileError};
 
 /// What a real-time session did so far (the `sim --listen` JSON summary).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]

@@ -6,10 +6,9 @@ use std::time::Instant;
 
 use crossbeam_channel::Sender;
 use fapstream::fap::FapValues;
+use fapstream::head::{HeadOptions, Profile};
 use fapstream::link::keyfile::{self, LinkKey};
 use fapstream::link::loopback::LoopbackHub;
-use fapstream::sim::Profile;
-use fapstream::sim::head::HeadOptions;
 use fapstream::sim::link::LinkSpec;
 use fapstream::sim::loopback::{LoopbackSim, attach_with};
 use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};

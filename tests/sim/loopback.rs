@@ -6,8 +6,8 @@
 
 use std::time::{Duration, Instant};
 
-use fapstream::sim::Profile;
-use fapstream::sim::head::{HeadOptions, sim_identity};
+use fapstream::head::{HeadOptions, Profile};
+use fapstream::sim::head::sim_identity;
 use fapstream::sim::loopback::LoopbackSim;
 use fapstream::sim::realtime::RealTimeSummary;
 use fapstream::sink::OutFrame;

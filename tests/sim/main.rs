@@ -8,6 +8,7 @@ mod cli_support;
 
 mod bridge;
 mod common;
+mod head_driver;
 mod keygen;
 mod link_model;
 mod listen;

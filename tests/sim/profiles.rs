@@ -1,6 +1,6 @@
 //! Calibration profiles: the examples load; bad ones are errors naming field and line.
 
-use fapstream::sim::Profile;
+use fapstream::head::Profile;
 
 use crate::common::{by_name, head};
 

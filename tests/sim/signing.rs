@@ -13,9 +13,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
+use fapstream::head::{HeadOptions, Profile};
 use fapstream::link::keyfile::LinkKey;
-use fapstream::sim::Profile;
-use fapstream::sim::head::HeadOptions;
 use fapstream::sim::link::LinkSpec;
 use fapstream::sim::realtime::{RealTimeSim, RealTimeSummary};
 use fapstream::sink::{DeviceCommand, DeviceInfo, OutFrame, SinkHandle, StreamInfo};

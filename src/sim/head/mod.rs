@@ -1,30 +1,29 @@
-//! The simulated head: the device core of `fapstream_protocol::device` (exactly what
-//! firmware runs) behind the link's real receiver, with servo dynamics after it and
-//! Telemetry sent back at the profile's rate; the firmware's `Device` (session, Hello with
-//! identity, Heartbeat, Telemetry pages) is what answers the host.
+//! The simulated head: the host-side head of [`crate::head`] (the device core of
+//! `fapstream_protocol::device`, exactly what firmware runs) with simulated servos as its
+//! driver ([`SimServos`]), behind the link's real receiver; Telemetry is sent back at the
+//! profile's rate; the firmware's `Device` (session, Hello with identity, Heartbeat,
+//! Telemetry pages) is what answers the host.
 //!
 //! With [`HeadOptions::key`] the device holds a signing key (`PROTOCOL.md` §10.3): it accepts
 //! Hello, FapFrame, ChannelTargets, Command and TimeSyncReply only signed with it, counts
 //! every rejection, and signs what it sends ([`SimHead::encode_reply`]). With
 //! [`HeadOptions::time_sync`] it runs the clock exchange of §11.1 (capability bit 4).
 //!
-//! - [`profile`]: the calibration profile (TOML) with errors that name field and line;
-//! - [`servo`]: first-order lag, speed and acceleration limits and dead band of each actuator.
+//! - [`servo`]: first-order lag, speed and acceleration limits and dead band of each
+//!   actuator, and [`SimServos`], the driver that integrates them.
+//!
+//! The calibration profile is [`crate::head::Profile`].
 
-pub mod profile;
 pub mod servo;
 
 use fapstream_protocol::Error;
-use fapstream_protocol::device::{Device, DeviceInfo, Handled, Head, Mode};
-use fapstream_protocol::message::{
-    AckResult, Body, Identity, MAX_CHANNELS, MAX_SIGNED_MESSAGE_LEN, Message, capabilities, links,
-};
-use fapstream_protocol::signing::{Signer, SigningKey};
+use fapstream_protocol::device::{Device, Handled, Head, Mode};
+use fapstream_protocol::message::{Identity, MAX_CHANNELS, Message, links};
 use serde::Serialize;
 
 use super::link::{Decoder, Delivery, Payload, Transport};
-pub use profile::{ChannelProfile, Profile, ProfileError};
-pub use servo::{Servo, ServoModel};
+use crate::head::{HeadOptions, HeadSettings, HostHead, Profile, ProfileError};
+pub use servo::{Servo, SimServos};
 
 /// Longest servo integration step, µs.
 pub const SERVO_STEP_US: u64 = 1000;
@@ -79,34 +78,20 @@ pub enum HeadEvent {
     },
 }
 
-/// What a simulated head does beyond its profile.
-#[derive(Clone, Debug, Default)]
-pub struct HeadOptions {
-    /// A provisioned signing key (`PROTOCOL.md` §10.4; from a key file with
-    /// `fapstream::link::keyfile::load(..).signing_key()`): the device then requires
-    /// signing (§10.3) and signs its own messages.
-    pub key: Option<SigningKey>,
-    /// Run the time-sync exchange (`PROTOCOL.md` §11.1, capability bit 4).
-    pub time_sync: bool,
-}
-
 /// Vendor id the simulated head announces (0x5A17: "SIM").
 pub const SIM_VENDOR_ID: u16 = 0x5A17;
 
 /// A simulated head (see the module docs).
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct SimHead {
-    profile: Profile,
-    device: Device<MAX_CHANNELS>,
-    servos: Vec<Servo>,
+    head: HostHead<SimServos>,
     decoder: Decoder,
-    clock_us: Option<u64>,
     rejections: Rejections,
-    telemetry_sent: u64,
-    auth_rejected: u64,
-    signer: Option<Signer>,
     decoded: Vec<Result<(Message, Vec<u8>), Error>>,
 }
+
+/// The link source every message of the simulated link comes from (one host).
+const SIM_SOURCE: crate::head::SourceId = 1;
 
 /// The identity a simulated head announces: the sim's vendor id, the channel count as the
 /// model, this crate's version as the firmware, and a hash of the profile name as unit id.
@@ -139,72 +124,48 @@ impl SimHead {
         transport: Transport,
         options: HeadOptions,
     ) -> Result<SimHead, ProfileError> {
-        let head = Head::new(&profile.channel_configs(), profile.head_config()).map_err(|e| {
-            ProfileError {
-                path: profile.name.clone(),
-                line: 0,
-                message: e.to_string(),
-            }
-        })?;
-        let servos = profile
-            .channels
-            .iter()
-            .map(|c| Servo::new(c.servo, c.config.range.neutral))
-            .collect();
-        let mut info = DeviceInfo::new(profile.head_id);
-        info.identity = sim_identity(&profile);
-        info.max_rate_hz = profile.max_rate_hz;
-        info.telemetry_interval_ms =
-            (1e3 / profile.telemetry_hz).round().clamp(1.0, 65_535.0) as u16;
-        info.links = match transport {
-            Transport::Serial { .. } => links::SERIAL,
-            Transport::Datagram { .. } => links::UDP,
-            Transport::Can { .. } => links::CAN,
+        let settings = HeadSettings {
+            identity: sim_identity(&profile),
+            links: match transport {
+                Transport::Serial { .. } => links::SERIAL,
+                Transport::Datagram { .. } => links::UDP,
+                Transport::Can { .. } => links::CAN,
+            },
+            period_us: SERVO_STEP_US,
+            options,
         };
-        if options.time_sync {
-            info.capabilities |= capabilities::TIME_SYNC;
-        }
-        let mut device = Device::new(head, info);
-        if let Some(key) = &options.key {
-            // A fresh device has room for DEVICE_KEYS keys.
-            device.add_key(key.clone(), 0).map_err(|_| ProfileError {
-                path: profile.name.clone(),
-                line: 0,
-                message: "the device's key table is full".to_string(),
-            })?;
-        }
+        let servos = SimServos::new(&profile);
         Ok(SimHead {
-            profile,
-            device,
-            servos,
+            head: HostHead::new(profile, servos, settings)?,
             decoder: Decoder::new(transport),
-            clock_us: None,
             rejections: Rejections::default(),
-            telemetry_sent: 0,
-            auth_rejected: 0,
-            signer: options.key.map(|k| Signer::new(k, 0)),
             decoded: Vec::new(),
         })
     }
 
+    /// The host-side head this simulation drives (device core, profile, simulated servos).
+    pub fn host(&self) -> &HostHead<SimServos> {
+        &self.head
+    }
+
     /// The profile.
     pub fn profile(&self) -> &Profile {
-        &self.profile
+        self.head.profile()
     }
 
     /// The device core.
     pub fn core(&self) -> &Head<MAX_CHANNELS> {
-        self.device.head()
+        self.head.core()
     }
 
     /// The firmware's protocol side around the core (session, Hello, Telemetry).
     pub fn device(&self) -> &Device<MAX_CHANNELS> {
-        &self.device
+        self.head.device()
     }
 
     /// The servos, in channel order.
     pub fn servos(&self) -> &[Servo] {
-        &self.servos
+        self.head.driver().servos()
     }
 
     /// Frames the receiver rejected so far.
@@ -214,39 +175,23 @@ impl SimHead {
 
     /// Telemetry messages sent so far.
     pub fn telemetry_sent(&self) -> u64 {
-        self.telemetry_sent
+        self.head.counters().telemetry_sent
     }
 
     /// Messages the device rejected by signature checking (its Telemetry `auth_rejected`).
     pub fn auth_rejected(&self) -> u64 {
-        self.auth_rejected
+        self.head.counters().auth_rejected
     }
 
-    /// Encodes a message this head sends (from `replies`), signed when it holds a key, with
-    /// the device's timestamp rule (`PROTOCOL.md` §10.1, S4: above both its last timestamp
-    /// and the highest one it accepted from the host). A CommandAck with result
-    /// Unauthenticated goes unsigned, so a host without the right key learns why it is
-    /// refused (it acts on nothing unsigned when it holds a key).
+    /// Encodes a message this head sends (from `replies`), signed when it holds a key
+    /// ([`HostHead::encode_reply`]).
     pub fn encode_reply(&mut self, m: &Message) -> Result<Vec<u8>, Error> {
-        let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
-        let n = m.encode(&mut buf)?;
-        let refusal = matches!(
-            &m.body,
-            Body::CommandAck(a) if a.result == AckResult::Unauthenticated
-        );
-        let n = match self.signer.as_mut() {
-            Some(signer) if !refusal => {
-                signer.advance_past(self.device.signature_high_water());
-                signer.sign_in_place(&mut buf, n, 0)?
-            }
-            _ => n,
-        };
-        Ok(buf[..n].to_vec())
+        self.head.encode_reply(m)
     }
 
     /// The head's current mode.
     pub fn mode(&self) -> Mode {
-        self.device.head().mode()
+        self.head.mode()
     }
 
     /// Takes one delivered unit at its arrival time: moves everything up to then, decodes,
@@ -270,7 +215,7 @@ impl SimHead {
         events: &mut Vec<HeadEvent>,
         replies: &mut Vec<Message>,
     ) {
-        self.advance(at_us, replies);
+        self.head.advance(at_us, replies);
         let mut decoded = std::mem::take(&mut self.decoded);
         decoded.clear();
         self.decoder.push_with_bytes(payload, at_us, &mut decoded);
@@ -280,33 +225,20 @@ impl SimHead {
             // counts its own link errors; the decoder's are noted here.
             let r = match r {
                 Ok((message, bytes)) => self
-                    .device
-                    .receive(&bytes, at_us)
+                    .head
+                    .receive(&bytes, SIM_SOURCE, at_us, replies)
                     .map(|handled| (message, handled)),
                 Err(error) => {
-                    self.device.note_link_error(&error);
+                    self.head.note_link_error(&error);
                     Err(error)
                 }
             };
             match r {
-                Ok((message, handled)) => {
-                    let refused = match &handled {
-                        Handled::Unauthenticated(_) => true,
-                        Handled::Command { ack, .. } => ack.result == AckResult::Unauthenticated,
-                        _ => false,
-                    };
-                    if refused {
-                        self.auth_rejected += 1;
-                    }
-                    if let Some(body) = handled.reply() {
-                        self.send(body, at_us, replies);
-                    }
-                    events.push(HeadEvent::Decoded {
-                        message: Box::new(message),
-                        handled,
-                        at_us,
-                    });
-                }
+                Ok((message, handled)) => events.push(HeadEvent::Decoded {
+                    message: Box::new(message),
+                    handled,
+                    at_us,
+                }),
                 Err(error) => {
                     self.rejections.count(&error);
                     events.push(HeadEvent::Rejected { error, at_us });
@@ -316,49 +248,20 @@ impl SimHead {
         self.decoded = decoded;
     }
 
-    fn send(&mut self, body: Body, at_us: u64, replies: &mut Vec<Message>) {
-        let m = self.device.message(body, at_us);
-        self.count(&m);
-        replies.push(m);
-    }
-
-    fn count(&mut self, m: &Message) {
-        if matches!(m.body, Body::Telemetry(_)) {
-            self.telemetry_sent += 1;
-        }
-    }
-
     /// Advances the device and the servos to `now_us` in steps of at most
     /// [`SERVO_STEP_US`]; what the device sends on its own (its Hello at start-up,
     /// Heartbeat and Telemetry at their intervals) goes to `replies`.
     pub fn advance(&mut self, now_us: u64, replies: &mut Vec<Message>) {
-        let mut t = *self.clock_us.get_or_insert(now_us);
-        loop {
-            while let Some(m) = self.device.poll(t) {
-                self.count(&m);
-                replies.push(m);
-            }
-            if t >= now_us {
-                break;
-            }
-            let next = (t + SERVO_STEP_US).min(now_us);
-            self.device.head_mut().tick(next);
-            let dt_s = (next - t) as f32 * 1e-6;
-            for (servo, channel) in self.servos.iter_mut().zip(self.device.head().channels()) {
-                servo.step(channel.position(), dt_s);
-            }
-            t = next;
-        }
-        self.clock_us = Some(t);
+        self.head.advance(now_us, replies);
     }
 
     /// Commanded positions (the device core's output), channel order.
     pub fn commanded(&self) -> impl Iterator<Item = f32> + '_ {
-        self.device.head().positions()
+        self.head.commanded()
     }
 
     /// Actual positions (the servos), channel order.
     pub fn actual(&self) -> impl Iterator<Item = f32> + '_ {
-        self.servos.iter().map(Servo::position)
+        self.servos().iter().map(Servo::position)
     }
 }

@@ -12,20 +12,8 @@
 //! position += v · dt
 //! ```
 
-use serde::Serialize;
-
-/// Parameters of one servo, in the channel's device units (e.g. µs of pulse width).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct ServoModel {
-    /// First-order lag time constant, seconds (0 = none).
-    pub lag_s: f32,
-    /// Highest speed, units per second.
-    pub max_speed: f32,
-    /// Highest acceleration, units per second squared.
-    pub max_accel: f32,
-    /// Errors up to this size are not corrected, units.
-    pub dead_band: f32,
-}
+use crate::head::ServoModel;
+use crate::head::{Capabilities, DriverError, Feedback, HeadDriver, Profile};
 
 /// One servo's state.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,6 +63,64 @@ impl Servo {
         let dv = (wanted - self.velocity).clamp(-m.max_accel * dt_s, m.max_accel * dt_s);
         self.velocity += dv;
         self.position += self.velocity * dt_s;
+    }
+}
+
+/// The simulated actuators of a head as its [`HeadDriver`]: one [`Servo`] per channel,
+/// integrated from one write to the next toward the position last written. Reads positions;
+/// no torque control, no failsafe of its own (the device core's watchdog is its only one).
+#[derive(Clone, Debug)]
+pub struct SimServos {
+    servos: Vec<Servo>,
+    last_us: Option<u64>,
+}
+
+impl SimServos {
+    /// One servo per channel of `profile`, at rest at its neutral.
+    pub fn new(profile: &Profile) -> SimServos {
+        SimServos {
+            servos: profile
+                .channels
+                .iter()
+                .map(|c| Servo::new(c.servo, c.config.range.neutral))
+                .collect(),
+            last_us: None,
+        }
+    }
+
+    /// The servos, in channel order.
+    pub fn servos(&self) -> &[Servo] {
+        &self.servos
+    }
+}
+
+impl HeadDriver for SimServos {
+    fn describe(&self) -> &str {
+        "simulated servos"
+    }
+
+    fn capabilities(&self) -> Capabilities {
+        Capabilities {
+            reads_positions: true,
+            torque_control: false,
+            own_failsafe: false,
+        }
+    }
+
+    fn write(&mut self, targets: &[f32], now_us: u64) -> Result<(), DriverError> {
+        let last = self.last_us.replace(now_us).unwrap_or(now_us);
+        let dt_s = now_us.saturating_sub(last) as f32 * 1e-6;
+        for (servo, &target) in self.servos.iter_mut().zip(targets) {
+            servo.step(target, dt_s);
+        }
+        Ok(())
+    }
+
+    fn read(&mut self, _now_us: u64, feedback: &mut Feedback) -> Result<(), DriverError> {
+        for (out, servo) in feedback.actual.iter_mut().zip(&self.servos) {
+            *out = servo.position();
+        }
+        Ok(())
     }
 }
 

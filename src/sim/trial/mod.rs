@@ -21,8 +21,9 @@ use fapstream_protocol::message::{
 };
 use fapstream_protocol::{FapMask, FapValues};
 
-use super::head::{HeadEvent, Profile, ProfileError, SimHead};
+use super::head::{HeadEvent, SimHead};
 use super::link::{Decoder, Delivery, LinkSpec, SimLink};
+use crate::head::{Profile, ProfileError};
 use ledger::{Ledger, Verdict};
 pub use summary::{ChannelSummary, LatencyMs, OutageSummary, Trace, TrialSummary};
 

@@ -39,11 +39,27 @@ use fapstream_protocol::message::MAX_CHANNELS;
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::servo::ServoModel;
+use fapstream_protocol::device::{CalibrationError, Head};
+use serde::Serialize;
 
 /// Default Telemetry rate, Hz: the protocol's status rate (the recommended heartbeat rate of
 /// `PROTOCOL.md` §5.2, which the sim uses for Telemetry too).
 pub const DEFAULT_TELEMETRY_HZ: f64 = 10.0;
+
+/// Dynamics of the actuator behind one channel, in the channel's device units (e.g. µs of
+/// pulse width): the profile's `[servo]` table. The simulated head integrates them
+/// (`crate::sim::head::Servo`); a real head ignores them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ServoModel {
+    /// First-order lag time constant, seconds (0 = none).
+    pub lag_s: f32,
+    /// Highest speed, units per second.
+    pub max_speed: f32,
+    /// Highest acceleration, units per second squared.
+    pub max_accel: f32,
+    /// Errors up to this size are not corrected, units.
+    pub dead_band: f32,
+}
 
 /// Servo dynamics used when the profile gives none: a typical analogue hobby servo
 /// (0.12 s per 60°, about 5500 µs/s at 11 µs per degree; 25 ms lag; 3 µs dead band).
@@ -478,5 +494,26 @@ impl Profile {
     /// The calibration table for the device core.
     pub fn channel_configs(&self) -> Vec<ChannelConfig> {
         self.channels.iter().map(|c| c.config).collect()
+    }
+
+    /// The device core's head with this calibration, every channel at neutral. A parsed
+    /// profile has been checked field by field, so this fails only where the core's own
+    /// checks are stricter; the error then names the profile.
+    pub fn build_head(&self) -> Result<Head<MAX_CHANNELS>, ProfileError> {
+        Head::new(&self.channel_configs(), self.head_config()).map_err(|e: CalibrationError| {
+            ProfileError {
+                path: self.name.clone(),
+                line: 0,
+                message: format!("calibration refused by the device core: {e}"),
+            }
+        })
+    }
+
+    /// Each channel's neutral position, channel order.
+    pub fn neutrals(&self) -> Vec<f32> {
+        self.channels
+            .iter()
+            .map(|c| c.config.range.neutral)
+            .collect()
     }
 }

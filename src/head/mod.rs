@@ -1,0 +1,27 @@
+//! A head on the host: the firmware's device core run in this process, with a driver behind
+//! it for the actuators. The seam every host-driven head plugs into: the simulated head
+//! (`crate::sim::head`), `loopback?profile=`, `sim --listen`, the demo, and servo
+//! controllers (Maestro, Dynamixel, PCA9685) to come.
+//!
+//! - [`profile`]: the calibration profile (the TOML of `examples/heads/`), parsed and
+//!   checked once, errors naming field and line; [`Profile::build_head`] builds the device
+//!   core's calibration from it.
+//! - [`driver`]: the [`HeadDriver`] trait (write channel targets; read actual positions and
+//!   faults; engage and release torque; say what it can do, [`Capabilities`]).
+//! - [`host`]: [`HostHead`], the device core with its profile and a driver on one clock: it
+//!   owns the control loop, takes messages from a link or frames from the host's own
+//!   stream, and calls the driver every control tick.
+//! - [`sink`]: [`HeadSink`], a [`HostHead`] as a destination of the engine's stream, at the
+//!   stream's rate, going to neutral (then releasing torque) at shutdown.
+//!
+//! This module depends on `fapstream-protocol` and the sink layer only.
+
+pub mod driver;
+pub mod host;
+pub mod profile;
+pub mod sink;
+
+pub use driver::{Capabilities, DriverError, Feedback, HeadDriver};
+pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters, SourceId};
+pub use profile::{ChannelProfile, DEFAULT_SERVO, Profile, ProfileError, ServoModel};
+pub use sink::{HeadMonitor, HeadReport, HeadSink};
