@@ -14,7 +14,6 @@ pub mod play;
 pub mod ports;
 pub mod render;
 pub mod sim;
-pub mod sim_can;
 pub mod stream;
 pub mod style_args;
 pub mod synth;

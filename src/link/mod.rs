@@ -11,6 +11,8 @@
 //!   runtime per worker).
 //! - [`file`](mod@file): `file://PATH.fap` and `file://PATH.fba` recordings (a [`crate::sink::Sink`]
 //!   of FAP frames, through the FAP layer's crash-safe writers; not a protocol link).
+//! - [`listen`]: the device end of the same links ([`listen::DeviceEnd`]), for a head run on
+//!   the host that a real host talks to (`sim --listen`).
 //! - [`address`]: the address forms and their parameters ([`LinkAddress`]).
 //! - [`keyfile`]: signing key files (`keyfile=`): with one, a link signs everything it sends
 //!   and verifies every reply (`PROTOCOL.md` §10).
@@ -27,6 +29,7 @@ pub mod address;
 pub mod can;
 pub mod file;
 pub mod keyfile;
+pub mod listen;
 pub mod loopback;
 pub mod serial;
 pub mod session;

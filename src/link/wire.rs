@@ -58,6 +58,19 @@ impl OutMessage {
         })
     }
 
+    /// The bytes of one message encoded elsewhere (signature trailer included, as a head
+    /// that signs sends them), for a link to frame as they are. Fails if they do not decode.
+    pub fn from_bytes(bytes: &[u8]) -> Result<OutMessage, ProtocolError> {
+        let message = fapstream_protocol::udp::decode_datagram(bytes)?;
+        let mut m = OutMessage::encode(&message)?;
+        if bytes.len() > m.buf.len() {
+            return Err(ProtocolError::FrameTooLong);
+        }
+        m.buf[..bytes.len()].copy_from_slice(bytes);
+        m.len = bytes.len();
+        Ok(m)
+    }
+
     /// Encodes `message` and signs it with `signer` at clock reading `now` (10 µs units
     /// since 2015, [`timestamp_from_unix_us`]): the signed message is 13 bytes longer.
     pub fn encode_signed(

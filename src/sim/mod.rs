@@ -14,14 +14,17 @@
 //! - [`plot`]: the trial's positions over time as a PNG.
 //! - [`realtime`]: [`RealTimeSim`], the same link and head driven by a monotonic clock (the
 //!   `loopback` link and the `sim --listen` bridge).
+//! - [`listen`]: [`listen::Listener`], the same head on the device end of a real link (UDP,
+//!   serial, CAN), for a real host: the library behind `fapstream sim --listen`.
 //! - [`loopback`]: [`loopback::attach`] serves a `loopback` link endpoint with a
 //!   [`RealTimeSim`] on a worker thread it owns (the sim layer's one link adapter).
 //!
-//! This module depends on `fapstream-protocol`, [`crate::head`] and (in [`loopback`] only)
-//! [`crate::link`]: frames come from the caller.
+//! This module depends on `fapstream-protocol`, [`crate::head`] and (in its two link
+//! adapters, [`loopback`] and [`listen`], only) [`crate::link`]: frames come from the caller.
 
 pub mod head;
 pub mod link;
+pub mod listen;
 pub mod loopback;
 pub mod plot;
 pub mod realtime;

@@ -16,14 +16,17 @@
 //!   naming it; a kernel without PF_CAN (`EAFNOSUPPORT`) says so.
 //! - Only frames from devices to this host's node id (`node`, identifier bits 8..2) are
 //!   received (a kernel filter on the real socket, a check here as well).
+//! - [`CanDeviceEnd`]: the other end, for a head run on the host (`sim --listen can://..`).
 
 mod bus;
+mod device_end;
 mod socket;
 
 use std::io;
 use std::time::{Duration, Instant};
 
 pub use bus::{CanBus, CanRx, EAFNOSUPPORT, ENETDOWN, ENOBUFS, ENODEV, ENXIO};
+pub use device_end::CanDeviceEnd;
 pub use socket::SocketCan;
 
 use super::address::{CanParams, LinkAddress, SessionParams};

@@ -75,6 +75,33 @@ fn convert(frame: CanAnyFrame) -> CanRx {
     }
 }
 
+impl SocketCan {
+    /// Opens a non-blocking socket on `iface` for the device end of the bus (a head on the
+    /// host): CAN FD frames enabled, receiving every frame a host sends (29-bit identifier,
+    /// bit 9 clear; classic and FD) and error frames.
+    pub fn open_device_end(iface: &str) -> io::Result<Self> {
+        let s = CanFdSocket::open(iface)?;
+        let eff = socketcan::id::CAN_EFF_FLAG;
+        s.set_filters(&[CanFilter::new(eff, eff | FROM_DEVICE_BIT)])?;
+        s.set_error_filter_accept_all()?;
+        s.set_nonblocking(true)?;
+        // SAFETY: as in `CanBus::open`: `Raw` owns the socket for the `AsyncFd`'s lifetime.
+        let fd = unsafe { AsyncFd::register(Raw::Fd(s)) }?;
+        Ok(SocketCan { fd })
+    }
+
+    /// [`CanBus::try_recv`], also saying whether the frame was a CAN FD frame.
+    pub fn try_recv_kind(&mut self) -> io::Result<(CanRx, bool)> {
+        match self.fd.get_ref() {
+            Raw::Classic(s) => s.read_frame().map(|f| (convert(f.into()), false)),
+            Raw::Fd(s) => s.read_frame().map(|f| {
+                let fd = matches!(f, CanAnyFrame::Fd(_));
+                (convert(f), fd)
+            }),
+        }
+    }
+}
+
 impl CanBus for SocketCan {
     fn open(config: &CanConfig) -> io::Result<Self> {
         let iface = config.iface.as_str();

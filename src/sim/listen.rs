@@ -1,0 +1,266 @@
+//! [`Listener`]: a simulated head on a real link, for a real host (another fapstream
+//! process, or firmware test tools) to talk to; the library behind `fapstream sim --listen`.
+//!
+//! The bridge reads the device end of a real link ([`crate::link::listen::DeviceEnd`]: the
+//! host's UDP, serial and CAN implementations turned round), whose receivers check the
+//! framing, and hands the bytes of every whole message, exactly as the host sent them (a
+//! signature covers the bytes, `PROTOCOL.md` §10), to a [`RealTimeSim`]: a simulated link
+//! (perfect by default) in front of a simulated head running the firmware's device core.
+//! What the head sends back (its Hello in answer to the host's, Telemetry at the profile's
+//! rate; signed when it holds a key) crosses the simulated return link and is written to the
+//! real link as sent, to the host it last heard. The bridge runs on the caller's thread, in
+//! a current-thread tokio runtime of its own, until a stop flag or a duration.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use super::link::LinkSpec;
+use super::realtime::{RealTimeSim, RealTimeSummary};
+use crate::head::{HeadOptions, Profile, ProfileError};
+use crate::link::listen::{DeviceEnd, ListenAddress, Peer};
+use crate::link::{DropReason, Incoming, LinkError, Sent};
+
+/// After a stop, how long the link must be quiet before the summary is read, in steps of
+/// [`DRAIN_STEP`], and the bound on that drain.
+const DRAIN_QUIET: Duration = Duration::from_millis(20);
+const DRAIN_STEP: Duration = Duration::from_millis(2);
+const DRAIN_LIMIT: Duration = Duration::from_millis(500);
+/// Most messages taken in one step, so the head's replies go out under a flood.
+const MAX_MESSAGES_PER_STEP: usize = 64;
+/// How often the status callback runs.
+const STATUS_EVERY: Duration = Duration::from_millis(250);
+
+/// Counters of the real link.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RealLinkStats {
+    /// The address listened on.
+    pub listen: String,
+    /// Messages received whole from the real link (their bytes handed to the head, whose
+    /// receiver and signature check judge them).
+    pub messages_received: u64,
+    /// Frames, datagrams or transfers the real link's receiver rejected.
+    pub rejected: u64,
+    /// Things the link noticed that are not messages (CAN error frames, bus-off).
+    pub notices: u64,
+    /// Messages written back to the real link.
+    pub messages_sent: u64,
+    /// Write errors on the real link (and messages it dropped).
+    pub write_errors: u64,
+    /// The last host address (UDP).
+    pub peer: Option<String>,
+}
+
+/// The bridge's figures: the real link's and the simulated link and head's.
+#[derive(Clone, Debug, Serialize)]
+pub struct ListenSummary {
+    /// The real link.
+    pub real_link: RealLinkStats,
+    /// The simulated link and head.
+    #[serde(flatten)]
+    pub sim: RealTimeSummary,
+}
+
+/// Why the bridge could not start or stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum ListenError {
+    /// The profile does not make a head.
+    #[error(transparent)]
+    Profile(#[from] ProfileError),
+    /// The real link failed (could not be opened, or was lost).
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    /// The bridge's runtime could not start.
+    #[error("starting the listener's I/O runtime: {0}")]
+    Runtime(std::io::Error),
+}
+
+/// What a [`Listener`] is made of.
+#[derive(Clone, Debug)]
+pub struct ListenConfig {
+    /// Where to listen.
+    pub address: ListenAddress,
+    /// The address as given (shown in the summary).
+    pub shown: String,
+    /// The head's calibration.
+    pub profile: Profile,
+    /// Faults between the real link and the head.
+    pub spec: LinkSpec,
+    /// Seed of the simulated link.
+    pub seed: u64,
+    /// Signing key and time sync.
+    pub options: HeadOptions,
+}
+
+/// A simulated head listening on a real link (see the module docs).
+pub struct Listener {
+    runtime: tokio::runtime::Runtime,
+    end: DeviceEnd,
+    sim: RealTimeSim,
+    stats: RealLinkStats,
+    incoming: Vec<Vec<u8>>,
+    outgoing: Vec<Vec<u8>>,
+}
+
+impl std::fmt::Debug for Listener {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Listener")
+            .field("end", &self.end)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl Listener {
+    /// Builds the head and opens the real link (the head's clock starts now).
+    pub fn open(config: ListenConfig) -> Result<Listener, ListenError> {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(ListenError::Runtime)?;
+        let sim =
+            RealTimeSim::with_options(config.profile, config.spec, config.seed, config.options)?;
+        let end = runtime.block_on(DeviceEnd::open(&config.address))?;
+        Ok(Listener {
+            runtime,
+            end,
+            sim,
+            stats: RealLinkStats {
+                listen: config.shown,
+                ..RealLinkStats::default()
+            },
+            incoming: Vec::new(),
+            outgoing: Vec::new(),
+        })
+    }
+
+    /// The simulated link and head.
+    pub fn sim(&self) -> &RealTimeSim {
+        &self.sim
+    }
+
+    /// The real link's counters so far.
+    pub fn link_stats(&self) -> &RealLinkStats {
+        &self.stats
+    }
+
+    /// Runs until `stop` is set or `duration` has passed, calling `status` about every
+    /// 250 ms; then takes in what the host sent just before (its neutral frames at
+    /// shutdown) until the link has been quiet for a few ms (bounded), so the summary
+    /// counts it.
+    pub fn run(
+        &mut self,
+        stop: &AtomicBool,
+        duration: Option<Duration>,
+        mut status: impl FnMut(&RealLinkStats, &RealTimeSummary),
+    ) -> Result<ListenSummary, ListenError> {
+        let start = Instant::now();
+        let mut last_status = Instant::now();
+        while !stop.load(Ordering::Relaxed) && duration.is_none_or(|d| start.elapsed() < d) {
+            let now = self.sim.now_us();
+            let wait = self
+                .sim
+                .next_wakeup_us()
+                .saturating_sub(now)
+                .clamp(200, 20_000);
+            self.step(Duration::from_micros(wait))?;
+            if last_status.elapsed() >= STATUS_EVERY {
+                last_status = Instant::now();
+                status(&self.stats, &self.sim.summary());
+            }
+        }
+        let settle_until = Instant::now() + DRAIN_LIMIT;
+        let mut quiet = Duration::ZERO;
+        while quiet < DRAIN_QUIET && Instant::now() < settle_until {
+            if self.step(DRAIN_STEP)? == 0 {
+                quiet += DRAIN_STEP;
+            } else {
+                quiet = Duration::ZERO;
+            }
+        }
+        Ok(self.summary())
+    }
+
+    /// The figures so far.
+    pub fn summary(&self) -> ListenSummary {
+        ListenSummary {
+            real_link: self.stats.clone(),
+            sim: self.sim.summary(),
+        }
+    }
+
+    /// Waits up to `wait` for messages from the host and hands them to the simulated link,
+    /// then writes what reached the host's end of it; returns how many messages came in.
+    fn step(&mut self, wait: Duration) -> Result<usize, ListenError> {
+        self.incoming.clear();
+        let Listener {
+            runtime,
+            end,
+            stats,
+            incoming,
+            ..
+        } = self;
+        runtime.block_on(receive(end, wait, incoming, stats))?;
+        for bytes in &self.incoming {
+            // The simulated link carries any bytes the real one delivered whole; should it
+            // refuse some, they are lost as on a real link.
+            let _ = self.sim.send_bytes_to_head(bytes);
+        }
+        self.outgoing.clear();
+        self.sim.poll_bytes(&mut self.outgoing);
+        let Listener {
+            runtime,
+            end,
+            stats,
+            outgoing,
+            ..
+        } = self;
+        runtime.block_on(async {
+            for m in outgoing.iter() {
+                match end.send(m).await {
+                    Ok(Sent::Wire(_)) => stats.messages_sent += 1,
+                    // Nobody to answer yet (UDP before the first message).
+                    Ok(Sent::Dropped(DropReason::NoPeer)) => {}
+                    Ok(Sent::Dropped(_)) | Err(_) => stats.write_errors += 1,
+                }
+            }
+        });
+        Ok(self.incoming.len())
+    }
+}
+
+/// Takes the messages that arrive within `wait` (after the first, whatever is waiting
+/// already; at most [`MAX_MESSAGES_PER_STEP`]): whole ones' bytes to `out`, the rest
+/// counted.
+async fn receive(
+    end: &mut DeviceEnd,
+    wait: Duration,
+    out: &mut Vec<Vec<u8>>,
+    stats: &mut RealLinkStats,
+) -> Result<(), LinkError> {
+    let wait = wait.max(Duration::from_micros(200));
+    let mut budget = wait;
+    for _ in 0..MAX_MESSAGES_PER_STEP {
+        let (incoming, peer) = match tokio::time::timeout(budget, end.recv()).await {
+            Ok(r) => r?,
+            Err(_) => return Ok(()),
+        };
+        match incoming {
+            Incoming::Received(_, raw) => {
+                stats.messages_received += 1;
+                if let Some(Peer::Udp(from)) = peer {
+                    stats.peer = Some(from.to_string());
+                }
+                out.push(raw.as_bytes().to_vec());
+            }
+            // Links at the device end always keep the bytes; a message without them
+            // cannot be checked as the device checks, so it is refused.
+            Incoming::Message(_) | Incoming::Rejected(_) => stats.rejected += 1,
+            Incoming::Notice(_) => stats.notices += 1,
+        }
+        // Then only what is already waiting.
+        budget = Duration::from_micros(50);
+    }
+    Ok(())
+}
