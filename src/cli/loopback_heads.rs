@@ -15,10 +15,8 @@ use fapstream::engine::EngineStatus;
 use fapstream::head::Profile;
 use fapstream::link::loopback::LoopbackHub;
 use fapstream::sim::LinkSpec;
-use fapstream::sim::loopback::{LoopbackSim, attach};
-use fapstream::sim::realtime::RealTimeSummary;
+use fapstream::sim::loopback::{LoopbackHeadReport, LoopbackSim, attach};
 use fapstream::sink::Address;
-use serde::Serialize;
 
 /// Time left after the stream ends for its last frames (the neutral ones) to cross the
 /// simulated link and reach the head before its figures are read.
@@ -186,49 +184,21 @@ impl Plan {
     }
 }
 
-/// A head's figures at the end, as the stream summary shows them.
-#[derive(Serialize)]
-pub struct SimHeadReport {
-    /// The profile file.
-    pub profile_path: String,
-    /// Each channel's commanded position at the end (device units).
-    pub positions: Vec<ChannelPosition>,
-    /// The head and its simulated link.
-    #[serde(flatten)]
-    pub summary: RealTimeSummary,
-}
-
-/// One channel's position at the end.
-#[derive(Serialize)]
-pub struct ChannelPosition {
-    /// Channel name from the profile.
-    pub name: String,
-    /// Commanded position, device units.
-    pub commanded: f32,
-}
-
 impl SimHeads {
     /// Lets the last frames reach the heads, stops them and returns their figures with the
     /// address of their sink.
-    pub fn finish(self) -> Vec<(String, SimHeadReport)> {
+    pub fn finish(self) -> Vec<(String, LoopbackHeadReport)> {
         if !self.heads.is_empty() {
             std::thread::sleep(SETTLE);
         }
         self.heads
             .into_iter()
             .map(|h| {
-                let summary = h.sim.stop();
-                let positions = h
-                    .channels
-                    .into_iter()
-                    .zip(summary.commanded.iter().copied())
-                    .map(|(name, commanded)| ChannelPosition { name, commanded })
-                    .collect();
-                let report = SimHeadReport {
-                    profile_path: h.profile_path.display().to_string(),
-                    positions,
-                    summary,
-                };
+                let report = LoopbackHeadReport::new(
+                    h.profile_path.display().to_string(),
+                    &h.channels,
+                    h.sim.stop(),
+                );
                 (h.link_address, report)
             })
             .collect()
@@ -239,7 +209,7 @@ impl SimHeads {
 /// JSON as the sink's `sim_head` object, in the text after the sink lines.
 pub fn print_summary(
     status: &EngineStatus,
-    heads: &[(String, SimHeadReport)],
+    heads: &[(String, LoopbackHeadReport)],
     json: bool,
 ) -> anyhow::Result<()> {
     if heads.is_empty() {

@@ -13,11 +13,55 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use serde::Serialize;
+
 use crate::link::loopback::{LoopbackError, LoopbackHub};
 
 use super::link::LinkSpec;
 use super::realtime::{RealTimeSim, RealTimeSummary};
 use crate::head::{HeadOptions, Profile};
+
+/// A simulated head's figures as its sink reports them (`stream`'s summary shows them under
+/// the loopback sink, in the JSON as its `sim_head`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LoopbackHeadReport {
+    /// The profile file.
+    pub profile_path: String,
+    /// Each channel's commanded position at the end (device units).
+    pub positions: Vec<ChannelPosition>,
+    /// The head and its simulated link.
+    #[serde(flatten)]
+    pub summary: RealTimeSummary,
+}
+
+/// One channel's position at the end.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChannelPosition {
+    /// Channel name from the profile.
+    pub name: String,
+    /// Commanded position, device units.
+    pub commanded: f32,
+}
+
+impl LoopbackHeadReport {
+    /// The report of a head with channels `names` (profile order) loaded from
+    /// `profile_path`, from its final `summary`.
+    pub fn new(profile_path: String, names: &[String], summary: RealTimeSummary) -> Self {
+        let positions = names
+            .iter()
+            .zip(summary.commanded.iter().copied())
+            .map(|(name, commanded)| ChannelPosition {
+                name: name.clone(),
+                commanded,
+            })
+            .collect();
+        LoopbackHeadReport {
+            profile_path,
+            positions,
+            summary,
+        }
+    }
+}
 
 /// Why a simulated head could not be attached.
 #[derive(Debug, thiserror::Error)]
