@@ -183,6 +183,14 @@ impl DeviceEnd {
         }
     }
 
+    /// The local address of a UDP end (e.g. after binding port 0).
+    pub fn udp_local_addr(&self) -> Option<SocketAddr> {
+        match &self.0 {
+            End::Udp(u) => u.socket.local_addr().ok(),
+            _ => None,
+        }
+    }
+
     /// The UDP address replies go to (the sender of the last whole message).
     pub fn udp_peer(&self) -> Option<SocketAddr> {
         match &self.0 {

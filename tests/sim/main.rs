@@ -13,6 +13,7 @@ mod keygen;
 mod link_model;
 mod listen;
 mod listen_can;
+mod listen_end;
 mod loopback;
 mod loopback_cli;
 mod profiles;
