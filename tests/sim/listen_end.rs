@@ -64,9 +64,11 @@ fn the_udp_end_counts_garbage_keeps_the_sender_and_answers_it() {
         .enable_all()
         .build()
         .unwrap();
-    let address = ListenAddress::parse("udp://127.0.0.1:0").unwrap();
+    let port = crate::cli_support::free_udp_port();
+    let address = ListenAddress::parse(&format!("udp://127.0.0.1:{port}")).unwrap();
     let mut end = rt.block_on(DeviceEnd::open(&address)).unwrap();
     let at = end.udp_local_addr().expect("a bound UDP end");
+    assert_eq!(at.port(), port);
     let host = UdpSocket::bind("127.0.0.1:0").unwrap();
     host.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     let hello = samples::command(CommandKind::EmergencyStop, 1);
@@ -84,7 +86,7 @@ fn the_udp_end_counts_garbage_keeps_the_sender_and_answers_it() {
         host.send_to(d, at).unwrap();
     }
     let recv = |end: &mut DeviceEnd| {
-        rt.block_on(tokio::time::timeout(Duration::from_secs(5), end.recv()))
+        rt.block_on(async { tokio::time::timeout(Duration::from_secs(5), end.recv()).await })
             .expect("a datagram within 5 s")
             .unwrap()
     };
