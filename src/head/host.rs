@@ -180,6 +180,13 @@ impl<D: HeadDriver> HostHead<D> {
         self.clock_us
     }
 
+    /// Tells the core the stream's frame rate, as a host's Hello would, so the watchdog's
+    /// default timeout (three frame periods, at least 100 ms) follows the stream.
+    pub fn set_stream_rate_hz(&mut self, rate_hz: f64) {
+        let rate = rate_hz.round().clamp(1.0, f64::from(u16::MAX)) as u32;
+        self.device.head_mut().set_frame_rate_hz(rate);
+    }
+
     /// Engages torque where the driver has torque control (call before the first frame).
     pub fn engage(&mut self) -> Result<(), DriverError> {
         self.torque(true)

@@ -153,8 +153,9 @@ impl<D: HeadDriver> Sink for HeadSink<D> {
         true
     }
 
-    fn open(&mut self, _stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
+    fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
         self.origin = Instant::now();
+        self.head.set_stream_rate_hz(stream.rate_hz);
         self.head.engage().map_err(|e| SinkError::Io {
             context: format!("{}: engaging torque", self.address),
             source: std::io::Error::other(e.to_string()),

@@ -295,3 +295,19 @@ fn the_simulated_head_and_a_test_driver_share_the_host_side_head() {
         recorded.counters()
     );
 }
+
+#[test]
+fn the_stream_rate_sets_the_default_watchdog_timeout() {
+    // demo6 gives no fixed timeout: the protocol's rule, max(3 frame periods, 100 ms).
+    let profile = head("demo6.toml");
+    let mut host = HostHead::new(
+        profile.clone(),
+        Recorder::default(),
+        settings(&profile, 10_000),
+    )
+    .unwrap();
+    host.set_stream_rate_hz(10.0);
+    assert_eq!(host.core().watchdog_timeout_us(), 300_000);
+    host.set_stream_rate_hz(100.0);
+    assert_eq!(host.core().watchdog_timeout_us(), 100_000);
+}
