@@ -24,6 +24,8 @@
 //!   `.fap`/`.fba` recordings, each a sink chosen by address.
 //! - [`registry`]: the built-in schemes' registries, assembled above the layers that provide
 //!   them.
+//! - [`head`]: a head on the host: the calibration profile, the device core and a
+//!   [`head::HeadDriver`] for the actuators behind it, run as a sink at the stream's rate.
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
@@ -53,6 +55,7 @@ pub mod engine;
 pub mod error_text;
 pub mod face;
 pub mod fap;
+pub mod head;
 pub mod link;
 pub mod model;
 pub mod registry;

@@ -17,7 +17,6 @@ pub mod ports;
 pub mod relay;
 pub mod render;
 pub mod sim;
-pub mod sim_can;
 pub mod stream;
 pub mod style_args;
 pub mod synth;

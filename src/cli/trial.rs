@@ -13,10 +13,11 @@ use fapstream::engine::{ClipSpec, Performer, PerformerCommand, Repertoire};
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
+use fapstream::head::Profile;
 use fapstream::model::{FaceModel, FitConfig, Style};
 #[cfg(feature = "plot")]
 use fapstream::sim::plot;
-use fapstream::sim::{LinkSpec, Profile, TrialConfig, run_trial};
+use fapstream::sim::{LinkSpec, TrialConfig, run_trial};
 
 use super::args::Fps;
 use super::style_args::StyleArgs;

@@ -13,6 +13,8 @@
 //!   of FAP frames, through the FAP layer's crash-safe writers; not a protocol link).
 //! - [`LinkAddress`] / [`parse_address`]: the address forms and their parameters (each
 //!   scheme's parser lives in the scheme's file).
+//! - [`listen`]: the device end of the same links ([`listen::DeviceEnd`]), for a head run on
+//!   the host that a real host talks to (`sim --listen`).
 //! - [`keyfile`]: signing key files (`keyfile=`): with one, a link signs everything it sends
 //!   and verifies every reply (`PROTOCOL.md` §10).
 //!
@@ -31,6 +33,7 @@ mod address;
 pub mod can;
 pub mod file;
 pub mod keyfile;
+pub mod listen;
 pub mod loopback;
 pub mod serial;
 pub mod session;

@@ -8,10 +8,12 @@ mod cli_support;
 
 mod bridge;
 mod common;
+mod head_driver;
 mod keygen;
 mod link_model;
 mod listen;
 mod listen_can;
+mod listen_end;
 mod loopback;
 mod loopback_cli;
 mod profiles;
