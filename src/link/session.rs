@@ -15,6 +15,7 @@ use super::wire::{
     capabilities, timestamp_from_unix_us,
 };
 use crate::sink::{DeviceCommand, OutFrame, StreamInfo};
+use fapstream_protocol::device::session_newer;
 
 /// How often an unanswered Hello is repeated after a (re)connect, and how many times.
 pub const HELLO_RETRY: Duration = Duration::from_secs(1);
@@ -136,6 +137,9 @@ pub struct Session {
     hello_attempts: u32,
     next_hello: Option<Instant>,
     device: Option<Hello>,
+    /// The device's stop id as last reported (Hello, CommandAck, Telemetry): what a Resume
+    /// names (`PROTOCOL.md` §13.2).
+    stop_id: u32,
     incompatible: Option<String>,
     last_mask: FapMask,
     streaming: bool,
@@ -172,6 +176,7 @@ impl Session {
             hello_attempts: 0,
             next_hello: None,
             device: None,
+            stop_id: 0,
             incompatible: None,
             last_mask: FapMask::empty(),
             streaming: false,
@@ -271,6 +276,8 @@ impl Session {
             heartbeat_interval_ms: self.params.heartbeat_ms.min(u32::from(u16::MAX)) as u16,
             telemetry_interval_ms: self.params.telemetry_ms.min(u32::from(u16::MAX)) as u16,
             playout_delay_ms: 0,
+            stop_id: 0,
+            replay_floor: 0,
         };
         let stamp = self.stamp(now);
         self.encode(Body::Hello(hello), stamp)
@@ -365,7 +372,9 @@ impl Session {
         let kind = match command {
             DeviceCommand::Neutral => CommandKind::GoNeutral,
             DeviceCommand::EmergencyStop => CommandKind::EmergencyStop,
-            DeviceCommand::Resume => CommandKind::Resume,
+            DeviceCommand::Resume => CommandKind::Resume {
+                stop_id: self.stop_id,
+            },
         };
         let stamp = self.stamp(now);
         let (message, plain) =
@@ -442,10 +451,22 @@ impl Session {
                         h.min_version, h.max_version
                     ))
                 };
+                self.stop_id = h.stop_id;
+                if h.session != 0
+                    && h.session != self.session_id
+                    && !session_newer(self.session_id, h.session)
+                {
+                    // Our Hello was refused as older than the session the device adopted
+                    // (PROTOCOL.md §13.5): take the next one and say Hello again at once.
+                    self.session_id = h.session.wrapping_add(1).max(1);
+                    self.hello_attempts = 0;
+                    self.next_hello = Some(Instant::now());
+                }
                 self.device = Some(*h);
                 DeviceEvent::Hello(*h)
             }
             Body::CommandAck(ack) => {
+                self.stop_id = ack.stop_id;
                 let acked = self.pending_command.as_ref().is_some_and(|p| {
                     p.message.seq() == ack.command_seq && ack.session == self.session_id
                 });
@@ -467,7 +488,10 @@ impl Session {
                 received: Instant::now(),
             },
             Body::TimeSyncReply(_) => DeviceEvent::Unexpected("TimeSyncReply from the device"),
-            Body::Telemetry(t) => DeviceEvent::Telemetry(t.clone()),
+            Body::Telemetry(t) => {
+                self.stop_id = t.stop_id;
+                DeviceEvent::Telemetry(t.clone())
+            }
             Body::Heartbeat(h) => DeviceEvent::Heartbeat(*h),
             Body::FapFrame(_) => DeviceEvent::Unexpected("FapFrame from the device"),
             Body::ChannelTargets(_) => DeviceEvent::Unexpected("ChannelTargets from the device"),

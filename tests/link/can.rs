@@ -212,6 +212,7 @@ fn device_transfers_are_reassembled_and_host_frames_ignored() {
         Body::Telemetry(Telemetry {
             mode: 1,
             last_applied_seq: Some(11),
+            stop_id: 1,
             counters: TelemetryCounters::default(),
             channel_count: 2,
             first_channel: 0,

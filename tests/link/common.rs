@@ -84,6 +84,8 @@ pub fn device_hello(channels: u8) -> fapstream::protocol::message::Hello {
         heartbeat_interval_ms: 0,
         telemetry_interval_ms: 0,
         playout_delay_ms: 0,
+        stop_id: 1,
+        replay_floor: 0,
     }
 }
 

@@ -53,6 +53,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
         Body::Telemetry(Telemetry {
             mode: 4,
             last_applied_seq: None,
+            stop_id: 1,
             counters: TelemetryCounters::default(),
             channel_count: 0,
             first_channel: 0,
@@ -100,7 +101,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
         .unwrap()
         .unwrap();
     assert!(
-        matches!(m.body, Body::Command(c) if c.kind == CommandKind::Resume),
+        matches!(m.body, Body::Command(c) if matches!(c.kind, CommandKind::Resume { .. })),
         "{m:?}"
     );
     let stats = handle.shutdown();

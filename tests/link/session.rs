@@ -31,6 +31,7 @@ fn ack(result: AckResult, command_seq: u16, session: u32) -> Message {
         command_seq,
         session,
         watchdog_timeout_ms: 100,
+        stop_id: 1,
     }))
 }
 

@@ -309,6 +309,7 @@ fn telemetry() -> Body {
     Body::Telemetry(Telemetry {
         mode: 0,
         last_applied_seq: None,
+        stop_id: 1,
         counters: TelemetryCounters::default(),
         channel_count: 0,
         first_channel: 0,

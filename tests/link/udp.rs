@@ -55,6 +55,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
         Body::Telemetry(Telemetry {
             mode: 1,
             last_applied_seq: Some(4),
+            stop_id: 1,
             counters: TelemetryCounters {
                 frames_received: 5,
                 frames_applied: 5,
@@ -118,6 +119,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
             command_seq: m.header.seq,
             session: command.session,
             watchdog_timeout_ms: 500,
+            stop_id: 1,
         }),
     );
     let n = udp::encode_datagram(&ack, &mut out).unwrap();

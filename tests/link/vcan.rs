@@ -225,6 +225,7 @@ fn send_telemetry(sock: &socketcan::CanFdSocket, kind: CanKind) {
         Body::Telemetry(Telemetry {
             mode: 1,
             last_applied_seq: None,
+            stop_id: 1,
             counters: TelemetryCounters::default(),
             channel_count: 0,
             first_channel: 0,

@@ -43,6 +43,8 @@ fn hello() -> Body {
         heartbeat_interval_ms: 0,
         telemetry_interval_ms: 0,
         playout_delay_ms: 0,
+        stop_id: 0,
+        replay_floor: 0,
     })
 }
 

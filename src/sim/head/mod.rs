@@ -165,6 +165,9 @@ impl SimHead {
             info.capabilities |= capabilities::TIME_SYNC;
         }
         let mut device = Device::new(head, info);
+        // A random first stop id, as firmware would (PROTOCOL.md §13.2): a Resume recorded
+        // before a restart names no stop of this run.
+        device.set_stop_id(rand::random());
         if let Some(key) = &options.key {
             // A fresh device has room for DEVICE_KEYS keys.
             device.add_key(key.clone(), 0).map_err(|_| ProfileError {

@@ -210,6 +210,8 @@ pub fn run_trial(
         heartbeat_interval_ms: 0,
         telemetry_interval_ms: 0,
         playout_delay_ms: 0,
+        stop_id: 0,
+        replay_floor: 0,
     };
 
     let mut frame_index: u64 = 0;
