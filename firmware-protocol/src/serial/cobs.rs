@@ -397,4 +397,26 @@ mod tests {
         assert_eq!(s.stats().frames, 1);
         assert!(s.push(0).is_none());
     }
+
+    /// PROTOCOL.md §6.1: the receiver does not check canonicity. An empty block after a
+    /// final 0xFF block (the one non-canonical form) decodes to the same bytes; an overflow
+    /// is FrameTooLong whatever the blocks.
+    #[test]
+    fn non_canonical_final_block_and_overflow_precedence() {
+        let data = [0x11u8; 254];
+        let mut canonical = [0u8; 300];
+        let n = encode(&data, &mut canonical).unwrap();
+        assert_eq!(&canonical[..2], &[0xFF, 0x11]);
+        let mut padded = canonical[..n].to_vec();
+        padded.push(0x01);
+        let mut out = [0u8; 300];
+        assert_eq!(decode(&padded, &mut out), Ok(254));
+        assert_eq!(&out[..254], &data[..]);
+        // A frame that overflows with an incomplete block: FrameTooLong, not Cobs.
+        let mut s = StreamDecoder::<4>::new();
+        for b in [0x09, 1, 2, 3, 4, 5] {
+            assert!(s.push(b).is_none());
+        }
+        assert_eq!(s.push(0), Some(Err(Error::FrameTooLong)));
+    }
 }
