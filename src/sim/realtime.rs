@@ -209,10 +209,10 @@ impl RealTimeSim {
             else {
                 continue;
             };
-            if matches!(handled, Handled::Hello { .. }) {
+            if matches!(**handled, Handled::Hello { .. }) {
                 self.summary.hellos_answered += 1;
             }
-            if !matches!(handled, Handled::Frame(ApplyOutcome::Applied)) {
+            if !matches!(**handled, Handled::Frame(ApplyOutcome::Applied)) {
                 continue;
             }
             match self.ledger.check(message) {

@@ -65,8 +65,8 @@ pub enum HeadEvent {
     Decoded {
         /// The message as decoded.
         message: Box<Message>,
-        /// What the device core did with it.
-        handled: Handled,
+        /// What the device core did with it (boxed: a Telemetry answer makes it large).
+        handled: Box<Handled>,
         /// When, µs.
         at_us: u64,
     },
@@ -306,7 +306,7 @@ impl SimHead {
                     }
                     events.push(HeadEvent::Decoded {
                         message: Box::new(message),
-                        handled,
+                        handled: Box::new(handled),
                         at_us,
                     });
                 }

@@ -305,7 +305,7 @@ pub fn run_trial(
                 continue;
             }
             frames_decoded += 1;
-            if !matches!(handled, Handled::Frame(ApplyOutcome::Applied)) {
+            if !matches!(**handled, Handled::Frame(ApplyOutcome::Applied)) {
                 continue;
             }
             match verdict {
