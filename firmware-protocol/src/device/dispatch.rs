@@ -24,7 +24,7 @@ pub const DEVICE_KEYS: usize = 2;
 /// Time-sync samples a device keeps.
 pub const TIME_SYNC_SAMPLES: usize = 8;
 /// How often [`Device::poll`] starts a clock exchange when the device has
-/// [`capabilities::TIME_SYNC`] (or a playout delay), once it holds
+/// [`capabilities::TIME_SYNC`](crate::message::capabilities::TIME_SYNC) (or a playout delay), once it holds
 /// [`TIME_SYNC_FAST_SAMPLES`] samples, µs (`PROTOCOL.md` §11.1 T3).
 pub const TIME_SYNC_INTERVAL_US: u64 = 1_000_000;
 /// How often [`Device::poll`] starts a clock exchange after a new host session until it holds
