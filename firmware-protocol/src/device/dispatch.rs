@@ -57,7 +57,7 @@ pub(super) const DEVICE_TYPES: [MessageType; 5] = [
 ///
 /// Allocation-free and panic-free like the core: it can live in a `static`. Each held
 /// message takes about 340 bytes (a FAP frame's values), so `P` = 24 costs about 8 KB
-/// (`Device<6>` 1.7 KB, `Device<6, 24>` 10.0 KB on x86-64, `PROTOCOL.md` §11.3).
+/// (`Device<6>` 1.9 KB, `Device<6, 24>` 10.1 KB on x86-64, `PROTOCOL.md` §11.3).
 #[derive(Clone, Debug)]
 pub struct Device<const N: usize, const P: usize = 0> {
     pub(super) head: Head<N>,
