@@ -24,8 +24,10 @@ pub enum DeviceCommand {
     /// after an emergency stop the head holds its frozen position and follows the next
     /// applied frame (the watchdog is re-armed from now, so without frames it ramps to
     /// neutral after the timeout); after parking it stays at neutral until a frame arrives.
-    /// The sequence history is cleared, so the next frame is accepted whatever its number.
-    /// In any other mode it does nothing.
+    /// The held values are forgotten but not the sequence order: the next frame must be
+    /// newer than every one seen, the ones ignored during the stop included (`PROTOCOL.md`
+    /// §13.6). In any other mode it does nothing. (On the wire a Resume also names the stop
+    /// it releases; [`super::Device`] checks that.)
     Resume,
     /// Set the frame-silence watchdog timeout, milliseconds, clamped to
     /// [`MIN_WATCHDOG_TIMEOUT_MS`]..=[`MAX_WATCHDOG_TIMEOUT_MS`]. Overrides the rule derived

@@ -16,7 +16,8 @@
 //!   send only what changed (with periodic key frames). A channel none of whose FAPs has
 //!   been received since the last reset rests at neutral; in a weighted sum, terms not yet
 //!   received count as 0. A watchdog trip, "go to neutral" and Resume reset the held
-//!   values and the sequence history, so the next stream starts afresh.
+//!   values; a watchdog trip and a new session also the sequence history (after a stop
+//!   nothing older than what was seen applies, `PROTOCOL.md` §13.6).
 //! - **Sequence numbers.** A frame is applied only if its 16-bit number is newer than the
 //!   last applied one (serial-number arithmetic); duplicates and older frames are dropped
 //!   and counted. After a reset any number is accepted. FapFrame and ChannelTargets share
@@ -30,7 +31,9 @@
 //!   is the host's announced stream rate (its Hello), 40 ms until then. The next applied
 //!   frame resumes following.
 //! - **Commands** reach the head through [`Device`], which orders them per host session,
-//!   acknowledges every one and gives the emergency stop priority (`PROTOCOL.md` §5.5).
+//!   acknowledges every one, gives the emergency stop priority and releases a stop only by
+//!   a Resume naming its stop id (`PROTOCOL.md` §5.5, §13). The session is ordered and
+//!   bound to the [`Source`] of the Hello that adopted it ([`Device::receive_from`]).
 //! - **Emergency stop** freezes every channel where it is commanded at that instant and
 //!   holds it, whatever arrives, until Resume; frames meanwhile are counted and not
 //!   applied. Resume itself moves nothing: the head holds the frozen pose, follows the
