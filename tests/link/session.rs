@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use fapstream::link::SessionParams;
 use fapstream::link::session::{DeviceEvent, Session};
-use fapstream::protocol::message::{AckResult, Body, CommandAck, Header, Message};
+use fapstream::protocol::message::{AckResult, Body, CommandAck, CommandKind, Header, Message};
 use fapstream::sink::DeviceCommand;
 
 use super::common::{device_hello, stream};
@@ -83,4 +83,46 @@ fn wrong_session_starts_the_hello_exchange_again() {
     assert_eq!(s.command_due(), None);
     let due = s.hello_due().expect("a Hello is due after WrongSession");
     assert!(due <= Instant::now() && due >= before, "due at once");
+}
+
+#[test]
+fn resume_names_the_stop_the_device_last_reported() {
+    let mut s = greeted();
+    let stop = s
+        .command(DeviceCommand::EmergencyStop, Instant::now())
+        .unwrap();
+    let mut a = ack(AckResult::Accepted, stop.seq(), s.session_id());
+    if let Body::CommandAck(ack) = &mut a.body {
+        ack.stop_id = 0x0BAD_5707;
+    }
+    s.accept(&a);
+    let resume = s.command(DeviceCommand::Resume, Instant::now()).unwrap();
+    let m = Message::decode(resume.as_bytes()).expect("decodes");
+    let Body::Command(c) = m.body else {
+        panic!("a command: {m:?}");
+    };
+    assert_eq!(
+        c.kind,
+        CommandKind::Resume {
+            stop_id: 0x0BAD_5707
+        }
+    );
+}
+
+#[test]
+fn a_hello_refused_as_older_takes_the_adopted_session_plus_one() {
+    let mut s = greeted();
+    let ours = s.session_id();
+    let mut newer = device_hello(3);
+    newer.session = ours.wrapping_add(1000);
+    let before = Instant::now();
+    s.accept(&from_device(Body::Hello(newer)));
+    assert_eq!(s.session_id(), ours.wrapping_add(1001));
+    let due = s.hello_due().expect("a Hello is due");
+    assert!(due <= Instant::now() && due >= before, "due at once");
+    // An adopted session older than ours (our Hello not yet taken) changes nothing.
+    let mut older = device_hello(3);
+    older.session = s.session_id().wrapping_sub(5);
+    s.accept(&from_device(Body::Hello(older)));
+    assert_eq!(s.session_id(), ours.wrapping_add(1001));
 }
