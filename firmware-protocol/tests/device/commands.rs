@@ -305,3 +305,25 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_refused_command_s_retry_gets_its_refusal_again_not_duplicate() {
+    let mut d = device();
+    d.handle(&hello(S), 0);
+    ack(d.handle(&command(CommandKind::EmergencyStop, 1, S), 1_000));
+    let a = ack(d.handle(&command(CommandKind::GoNeutral, 2, S), 2_000));
+    assert_eq!(a.result, AckResult::NotPermitted);
+    // Its retry (the first answer lost) is refused again: Duplicate would say "carried out".
+    let a = ack(d.handle(&command(CommandKind::GoNeutral, 2, S), 3_000));
+    assert_eq!(a.result, AckResult::NotPermitted);
+    let wrong = CommandKind::Resume {
+        stop_id: d.stop_id().wrapping_sub(1),
+    };
+    let a = ack(d.handle(&command(wrong, 3, S), 4_000));
+    assert_eq!((a.result, a.stop_id), (AckResult::WrongStop, d.stop_id()));
+    let a = ack(d.handle(&command(wrong, 3, S), 5_000));
+    assert_eq!(a.result, AckResult::WrongStop);
+    assert_eq!(d.head().mode(), Mode::EmergencyStop);
+    let c = d.counters();
+    assert_eq!((c.not_permitted, c.wrong_stop), (2, 2));
+}

@@ -57,7 +57,10 @@ fn a_late_signed_resume_never_releases_a_newer_signed_stop() {
     let mut station = rig.signed_peer();
     host.send(&hello(S));
     rig.pump();
-    let stop = host.hello().expect("device hello").stop_id;
+    let answer = host.hello().expect("device hello");
+    // The Hello carries the replay floor: the host Hello's timestamp (1) was accepted.
+    assert_eq!(answer.replay_floor, 1);
+    let stop = answer.stop_id;
     host.send(&command(CommandKind::EmergencyStop, 1, S));
     rig.pump();
     let stop = host.ack().map(|a| a.stop_id).unwrap_or(stop);
