@@ -144,7 +144,7 @@ pub fn socket_addr(text: &str) -> Result<SocketAddr, SocketAddrError> {
 /// recording's directory exists, so that a wrong address fails at
 /// once, before a model is fitted or a recording read. `option` names the flag (`--to`).
 pub fn check_sinks(option: &str, addresses: &[String]) -> anyhow::Result<()> {
-    let registry = fapstream::link::registry();
+    let registry = fapstream::registry::sinks();
     for address in addresses {
         registry
             .create(address)

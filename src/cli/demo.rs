@@ -408,10 +408,8 @@ pub fn drive_head(
         ensure!(
             matches!(
                 events.as_slice(),
-                [HeadEvent::Decoded {
-                    handled: Handled::Frame(device::ApplyOutcome::Applied),
-                    ..
-                }]
+                [HeadEvent::Decoded { handled, .. }]
+                    if matches!(**handled, Handled::Frame(device::ApplyOutcome::Applied))
             ),
             "frame {i} not applied: {events:?}"
         );

@@ -228,7 +228,7 @@ pub fn print_summary(
 /// The engine's figures as JSON, each simulated head's report in its sink's `sim_head`.
 pub fn summary_json(
     status: &EngineStatus,
-    heads: &[(String, SimHeadReport)],
+    heads: &[(String, LoopbackHeadReport)],
 ) -> anyhow::Result<serde_json::Value> {
     let mut v = serde_json::to_value(status)?;
     if let Some(sinks) = v.get_mut("sinks").and_then(|s| s.as_array_mut()) {
@@ -246,7 +246,7 @@ pub fn summary_json(
 }
 
 /// Each simulated head's figures and final positions, as text on stdout.
-pub fn print_heads(heads: &[(String, SimHeadReport)]) {
+pub fn print_heads(heads: &[(String, LoopbackHeadReport)]) {
     for (address, r) in heads {
         let s = &r.summary;
         println!(

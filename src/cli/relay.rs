@@ -10,7 +10,7 @@ use fapstream::engine::{EngineStatus, Pipeline};
 use fapstream::sink::HeadCommand;
 use fapstream::source::{SourceHandle, SourceStatus};
 
-use super::stream::{ClockArgs, parse_duration, report_thread_setup, status_line};
+use super::stream::{ClockArgs, report_thread_setup, status_line};
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
@@ -26,10 +26,10 @@ pub struct Args {
     #[arg(long)]
     pub fps: Option<f64>,
     /// Stop after this long (default: until Ctrl-C, or a recording's end).
-    #[arg(long, value_parser = parse_duration)]
+    #[arg(long, value_parser = super::args::duration)]
     pub duration: Option<Duration>,
     /// Stop once the source has sent nothing for this long, after its first frame.
-    #[arg(long, value_parser = parse_duration)]
+    #[arg(long, value_parser = super::args::duration)]
     pub until_idle: Option<Duration>,
     /// Clock and output options.
     #[command(flatten)]
@@ -45,7 +45,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let fps = args.fps.or(opened.rate_hz).unwrap_or(100.0);
     let cfg = args.clock.config(fps, args.duration, "fapstream relay");
     let hub = fapstream::link::loopback::LoopbackHub::new();
-    let registry = fapstream::link::registry_with_loopback(hub.clone());
+    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
     let addresses = plan.addresses.clone();
     let heads = plan.attach(&hub)?;
     let source = opened.handle;
@@ -139,7 +139,7 @@ fn print_summary(
     status: &EngineStatus,
     source: &SourceStatus,
     stops_forwarded: u64,
-    heads: &[(String, super::loopback_heads::SimHeadReport)],
+    heads: &[(String, fapstream::sim::loopback::LoopbackHeadReport)],
     json: bool,
 ) -> anyhow::Result<()> {
     if json {

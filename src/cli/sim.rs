@@ -9,11 +9,11 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use anyhow::Context;
 use fapstream::head::{HeadOptions, Profile};
 use fapstream::link::keyfile;
 use fapstream::link::listen::ListenAddress;
 use fapstream::sim::LinkSpec;
-use fapstream::sim::link::spec::parse_duration_us;
 use fapstream::sim::listen::{ListenConfig, ListenSummary, Listener};
 
 /// The profile used without `--profile`: the minimal 3-servo head.

@@ -225,6 +225,7 @@ pub fn status_line(s: &EngineStatus) -> String {
         ));
         if let Some(state) = &k.device_state {
             line.push_str(&format!(" {}", state.brief()));
+        }
         if let Some(own) = &k.own {
             line.push_str(&format!(" [{}]", own.summary));
         }
@@ -276,12 +277,18 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
         if let Some(state) = &k.device_state {
             println!("    device: {state}");
         }
-        if let Some(d) = k.device.as_ref().filter(|d| d.late_for_playout > 0) {
+        if let Some(d) = k
+            .device
+            .as_ref()
+            .and_then(|d| d.link.as_ref())
+            .filter(|l| l.late_for_playout > 0)
+        {
             println!(
                 "    {} frames left later than the device's playout delay (it shows them late or drops them); longest lag {:.1} ms",
                 d.late_for_playout,
                 d.max_send_lag_us as f64 / 1e3
             );
+        }
         if let Some(own) = &k.own {
             println!("    {}: {}", own.key, own.summary);
         }

@@ -15,6 +15,7 @@ use super::wire::{
     capabilities, timestamp_from_unix_us,
 };
 use crate::sink::{HeadCommand, OutFrame, StreamInfo};
+use fapstream_protocol::device::session_newer;
 
 /// How often an unanswered Hello is repeated after a (re)connect, and how many times.
 pub const HELLO_RETRY: Duration = Duration::from_secs(1);
@@ -154,6 +155,9 @@ pub struct Session {
     hello_attempts: u32,
     next_hello: Option<Instant>,
     device: Option<Hello>,
+    /// The device's stop id as last reported (Hello, CommandAck, Telemetry): what a Resume
+    /// names (`PROTOCOL.md` §13.2).
+    stop_id: u32,
     incompatible: Option<String>,
     last_mask: FapMask,
     streaming: bool,
@@ -186,6 +190,7 @@ impl Session {
             hello_attempts: 0,
             next_hello: None,
             device: None,
+            stop_id: 0,
             incompatible: None,
             last_mask: FapMask::empty(),
             streaming: false,
@@ -285,6 +290,8 @@ impl Session {
             heartbeat_interval_ms: self.params.heartbeat_ms.min(u32::from(u16::MAX)) as u16,
             telemetry_interval_ms: self.params.telemetry_ms.min(u32::from(u16::MAX)) as u16,
             playout_delay_ms: 0,
+            stop_id: 0,
+            replay_floor: 0,
         };
         let stamp = self.stamp(now);
         self.encode(Body::Hello(hello), stamp)
@@ -397,7 +404,9 @@ impl Session {
         let kind = match command {
             HeadCommand::Neutral => CommandKind::GoNeutral,
             HeadCommand::EmergencyStop => CommandKind::EmergencyStop,
-            HeadCommand::Resume => CommandKind::Resume,
+            HeadCommand::Resume => CommandKind::Resume {
+                stop_id: self.stop_id,
+            },
         };
         let stamp = self.stamp(now);
         let (message, plain) =
@@ -521,10 +530,16 @@ impl Session {
                 // refuses ours.
                 let awaiting = self.device.is_none_or(|d| d.session != self.session_id);
                 self.next_hello = None;
-                if awaiting && h.session != 0 && h.session != self.session_id {
-                    // Our Hello was refused (older than the session the device keeps): take
-                    // the next session after it and say Hello again at once; a command
-                    // still repeating goes again under it.
+                if awaiting
+                    && h.session != 0
+                    && h.session != self.session_id
+                    && !session_newer(self.session_id, h.session)
+                {
+                    // Our Hello was refused as older than the session the device adopted
+                    // (PROTOCOL.md §13.5): take the next session after it and say Hello again
+                    // at once; a command still repeating goes again under it. (An adopted
+                    // session older than ours means our Hello is not yet taken: nothing
+                    // changes.)
                     self.session_id = nonzero(h.session.wrapping_add(1));
                     self.hello_attempts = 0;
                     self.next_hello = Some(Instant::now());
@@ -542,12 +557,14 @@ impl Session {
                         h.min_version, h.max_version
                     ))
                 };
+                self.stop_id = h.stop_id;
                 self.device = Some(*h);
                 DeviceEvent::Hello(*h)
             }
             Body::CommandAck(ack) => {
                 // Only a verified answer gets here (the worker checks signatures first): on
                 // a keyed link, no unauthenticated answer ends a retry.
+                self.stop_id = ack.stop_id;
                 let matches = self.pending_command.as_ref().is_some_and(|p| {
                     p.message.seq() == ack.command_seq && ack.session == self.session_id
                 });
@@ -568,7 +585,10 @@ impl Session {
                 received: Instant::now(),
             },
             Body::TimeSyncReply(_) => DeviceEvent::Unexpected("TimeSyncReply from the device"),
-            Body::Telemetry(t) => DeviceEvent::Telemetry(t.clone()),
+            Body::Telemetry(t) => {
+                self.stop_id = t.stop_id;
+                DeviceEvent::Telemetry(t.clone())
+            }
             Body::Heartbeat(h) => DeviceEvent::Heartbeat(*h),
             Body::FapFrame(_) => DeviceEvent::Unexpected("FapFrame from the device"),
             Body::ChannelTargets(_) => DeviceEvent::Unexpected("ChannelTargets from the device"),

@@ -54,9 +54,10 @@ pub struct SinkStatus {
 impl SinkStatus {
     /// This status with its device's verdict filled in (for protocol links).
     pub(crate) fn judged(mut self) -> Self {
-        self.device_state = self.device.as_ref().and_then(|d| {
-            DeviceState::judge(d, self.running && !self.connected, self.reconnects)
-        });
+        self.device_state = self
+            .device
+            .as_ref()
+            .and_then(|d| DeviceState::judge(d, self.running && !self.connected, self.reconnects));
         self
     }
 

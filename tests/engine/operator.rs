@@ -12,9 +12,10 @@ use std::time::{Duration, Instant};
 
 use fapstream::engine::{ClockConfig, ControlServer, EngineConfig, Pipeline};
 use fapstream::fap::FapValues;
+use fapstream::head::Profile;
 use fapstream::link::loopback::LoopbackHub;
+use fapstream::sim::LinkSpec;
 use fapstream::sim::loopback::attach;
-use fapstream::sim::{LinkSpec, Profile};
 use fapstream::sink::{HeadCommand, SinkRegistry};
 use serde_json::Value;
 
@@ -431,7 +432,7 @@ fn estop_and_resume_reach_a_simulated_head_under_a_flood() {
     let head = profile.head_id;
     let hub = LoopbackHub::new();
     let sim = attach(&hub, "op", profile, LinkSpec::parse("").unwrap(), 1).unwrap();
-    let registry = fapstream::link::registry_with_loopback(hub);
+    let registry = fapstream::registry::sinks_with_loopback(hub);
     let address = format!("loopback://op?head={head}");
     let (pipeline, server) = engine(&registry, &address);
     assert!(

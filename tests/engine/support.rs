@@ -10,8 +10,8 @@ use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sink::{
-    Address, OutFrame, Sink, SinkBase, SinkContext, SinkError, SinkFactory, SinkIo, SinkRegistry,
-    StatsRecorder, StreamInfo,
+    Address, HeadCommand, OutFrame, Sink, SinkBase, SinkContext, SinkControl, SinkError,
+    SinkFactory, SinkIo, SinkRegistry, StatsRecorder, StreamInfo,
 };
 use fapstream_protocol::message::{AckResult, CommandAck};
 
@@ -159,6 +159,7 @@ impl Sink for DeviceSink {
                                 command_seq: seq,
                                 session: 1,
                                 watchdog_timeout_ms: 500,
+                                stop_id: 1,
                             })
                         });
                     }

@@ -102,6 +102,7 @@ fn refusing_head() -> (u16, Arc<AtomicBool>, std::thread::JoinHandle<u64>) {
                     command_seq: m.header.seq,
                     session,
                     watchdog_timeout_ms: 500,
+                    stop_id: 1,
                 }),
             );
             let n = udp::encode_datagram(&ack, &mut out).unwrap();

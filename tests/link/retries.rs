@@ -54,6 +54,7 @@ fn ack_bytes(command: &Message, seq: u16, signer: Option<&mut Signer>) -> Vec<u8
             command_seq: command.header.seq,
             session: c.session,
             watchdog_timeout_ms: 500,
+            stop_id: 1,
         }),
     );
     let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
@@ -75,7 +76,7 @@ fn a_keyed_stop_is_repeated_until_a_verified_acknowledgement() {
     let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = rx.local_addr().unwrap().port();
     let (_tx, frames) = crossbeam_channel::bounded(4);
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(
             &format!(
                 "udp://127.0.0.1:{port}?head=4&hb=0&tm=0&keyfile={}",

@@ -126,7 +126,7 @@ fn the_newest_frame_waits_for_room_instead_of_being_dropped() {
     let s = stream(200.0);
     let (tx, frames) = crossbeam_channel::bounded(4);
     let address = format!("serial://{}?baud=9600&hb=0&tm=0", pty.slave.display());
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(&address, frames, s.clone())
         .unwrap();
     pace(&tx, 0..37, Duration::from_millis(5), &s);

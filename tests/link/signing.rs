@@ -235,9 +235,7 @@ fn every_message_a_keyed_session_sends_is_signed_and_verifies() {
         s.connected(now).unwrap(),
         s.frame(&frame, now).unwrap().unwrap(),
         s.heartbeat(now, false).unwrap(),
-        s.command(HeadCommand::EmergencyStop, now)
-            .unwrap()
-            .unwrap(),
+        s.command(HeadCommand::EmergencyStop, now).unwrap().unwrap(),
     ];
     // A repeat of the command has the same header but a new signature: the same bytes
     // again would be a replay.
@@ -311,6 +309,7 @@ fn telemetry() -> Body {
     Body::Telemetry(Telemetry {
         mode: 0,
         last_applied_seq: None,
+        stop_id: 1,
         counters: TelemetryCounters::default(),
         channel_count: 0,
         first_channel: 0,

@@ -55,6 +55,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
         Body::Telemetry(Telemetry {
             mode: 1,
             last_applied_seq: Some(4),
+            stop_id: 1,
             counters: TelemetryCounters {
                 frames_received: 5,
                 frames_applied: 5,
@@ -118,6 +119,7 @@ fn frames_arrive_in_order_and_replies_come_back() {
             command_seq: m.header.seq,
             session: command.session,
             watchdog_timeout_ms: 500,
+            stop_id: 1,
         }),
     );
     let n = udp::encode_datagram(&ack, &mut out).unwrap();
@@ -202,7 +204,7 @@ fn frames_later_than_the_devices_playout_delay_are_counted() {
     let port = rx.local_addr().unwrap().port();
     let s = stream(100.0);
     let (tx, frames) = crossbeam_channel::bounded(16);
-    let handle = fapstream::link::registry()
+    let handle = fapstream::registry::sinks()
         .spawn(
             &format!("udp://127.0.0.1:{port}?head=3&hb=0&tm=0"),
             frames,
@@ -251,7 +253,7 @@ fn frames_later_than_the_devices_playout_delay_are_counted() {
     let ev = d.link.unwrap();
     assert_eq!(ev.late_for_playout, 1, "{ev:?}");
     assert!(ev.max_send_lag_us >= 300_000, "{ev:?}");
-    match stats.device_state() {
+    match stats.device_state {
         Some(fapstream::sink::DeviceState::Answered {
             playout_delay_ms, ..
         }) => assert_eq!(playout_delay_ms, 20),

@@ -24,7 +24,7 @@ pub const DEVICE_KEYS: usize = 2;
 /// Time-sync samples a device keeps.
 pub const TIME_SYNC_SAMPLES: usize = 8;
 /// How often [`Device::poll`] starts a clock exchange when the device has
-/// [`capabilities::TIME_SYNC`] (or a playout delay), once it holds
+/// [`capabilities::TIME_SYNC`](crate::message::capabilities::TIME_SYNC) (or a playout delay), once it holds
 /// [`TIME_SYNC_FAST_SAMPLES`] samples, µs (`PROTOCOL.md` §11.1 T3).
 pub const TIME_SYNC_INTERVAL_US: u64 = 1_000_000;
 /// How often [`Device::poll`] starts a clock exchange after a new host session until it holds
@@ -57,7 +57,7 @@ pub(super) const DEVICE_TYPES: [MessageType; 5] = [
 ///
 /// Allocation-free and panic-free like the core: it can live in a `static`. Each held
 /// message takes about 340 bytes (a FAP frame's values), so `P` = 24 costs about 8 KB
-/// (`Device<6>` 1.7 KB, `Device<6, 24>` 10.0 KB on x86-64, `PROTOCOL.md` §11.3).
+/// (`Device<6>` 1.9 KB, `Device<6, 24>` 10.1 KB on x86-64, `PROTOCOL.md` §11.3).
 #[derive(Clone, Debug)]
 pub struct Device<const N: usize, const P: usize = 0> {
     pub(super) head: Head<N>,

@@ -64,8 +64,8 @@ pub enum HeadEvent {
     Decoded {
         /// The message as decoded.
         message: Box<Message>,
-        /// What the device core did with it.
-        handled: Handled,
+        /// What the device core did with it (boxed: a Telemetry answer makes it large).
+        handled: Box<Handled>,
         /// When, µs.
         at_us: u64,
     },
@@ -236,7 +236,7 @@ impl SimHead {
             match r {
                 Ok((message, handled)) => events.push(HeadEvent::Decoded {
                     message: Box::new(message),
-                    handled,
+                    handled: Box::new(handled),
                     at_us,
                 }),
                 Err(error) => {

@@ -211,6 +211,8 @@ pub fn run_trial(
         heartbeat_interval_ms: 0,
         telemetry_interval_ms: 0,
         playout_delay_ms: 0,
+        stop_id: 0,
+        replay_floor: 0,
     };
 
     let mut frame_index: u64 = 0;
@@ -304,7 +306,7 @@ pub fn run_trial(
                 continue;
             }
             frames_decoded += 1;
-            if !matches!(handled, Handled::Frame(ApplyOutcome::Applied)) {
+            if !matches!(**handled, Handled::Frame(ApplyOutcome::Applied)) {
                 continue;
             }
             match verdict {
