@@ -8,12 +8,12 @@
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
 //!   (`udp`, `serial`, `can`, `file`, `loopback`).
-//! - Sources (`--from ADDR`): their registry is assembled here too, beside the sinks', in the
-//!   "Sources" section below.
+//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
 use crate::link::{can, file, serial, udp};
 use crate::sink::{SinkFactory, SinkRegistry};
+use crate::source::SourceRegistry;
 
 // ---- Sinks -------------------------------------------------------------------------------
 
@@ -46,10 +46,15 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
 }
 
 // ---- Sources -----------------------------------------------------------------------------
-//
-// The source registry (`file://`, `udp://` listening for a fapstream stream, ...) is
-// assembled here, as `pub fn sources() -> crate::source::SourceRegistry`, one `register`
-// line per scheme, like `sink_factories` above.
+
+/// A registry with every built-in source scheme (`--from ADDR`): `udp` (listening for a
+/// fapstream stream, answered as a head) and `file` (`.fap`/`.fba` recordings).
+pub fn sources() -> SourceRegistry {
+    let mut r = SourceRegistry::empty();
+    r.register(Box::new(crate::source::udp::UdpSourceFactory));
+    r.register(Box::new(crate::source::file::FileSourceFactory));
+    r
+}
 
 #[cfg(test)]
 mod tests {
@@ -62,5 +67,10 @@ mod tests {
             ["udp", "serial", "can", "file", "loopback"]
         );
         assert_eq!(sinks().usage().len(), 5);
+    }
+
+    #[test]
+    fn every_built_in_source_scheme_is_registered() {
+        assert_eq!(sources().schemes(), ["udp", "file"]);
     }
 }

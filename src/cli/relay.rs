@@ -39,7 +39,7 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = super::loopback_heads::plan(&args.to)?;
-    let opened = fapstream::source::registry()
+    let opened = fapstream::registry::sources()
         .open(&args.from)
         .with_context(|| format!("--from {}", args.from))?;
     let fps = args.fps.or(opened.rate_hz).unwrap_or(100.0);

@@ -12,8 +12,8 @@
 //!
 //! - [`Source`]: the one trait a source implements (open, which starts it running; its
 //!   [`SourceHandle`] gives the status and stops it), made from an address by a
-//!   [`SourceFactory`] registered in a [`SourceRegistry`] ([`registry`] has the built-in
-//!   schemes). A new source is one file implementing both plus one line in [`registry`].
+//!   [`SourceFactory`] registered in a [`SourceRegistry`] ([`crate::registry::sources`] has the built-in
+//!   schemes). A new source is one file implementing both plus one line in [`crate::registry::sources`].
 //! - [`SourceStatus`]: frames received, decoded, rejected by reason, late, held, handed over,
 //!   taken by the clock, the sender's identity.
 //! - [`handover`](mod@handover): the latest frame from an I/O thread to the clock thread,
@@ -39,7 +39,7 @@ use std::thread::JoinHandle;
 pub use error::SourceError;
 pub use handover::{Handed, HandoverFeed, HandoverWriter, handover};
 pub use jitter::{JITTER_CAPACITY, JitterBuffer};
-pub use registry::{SourceFactory, SourceRegistry, registry};
+pub use registry::{SourceFactory, SourceRegistry};
 pub use status::{JitterStatus, Rejections, SourceCounters, SourceStatus};
 
 use crate::engine::FrameSource;

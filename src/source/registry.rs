@@ -32,17 +32,8 @@ impl std::fmt::Debug for SourceRegistry {
     }
 }
 
-/// A registry with every built-in source: `udp://` ([`super::udp`]) and `file://`
-/// ([`super::file`]).
-pub fn registry() -> SourceRegistry {
-    let mut r = SourceRegistry::empty();
-    r.register(Box::new(super::udp::UdpSourceFactory));
-    r.register(Box::new(super::file::FileSourceFactory));
-    r
-}
-
 impl SourceRegistry {
-    /// A registry with no factories ([`registry`] has the built-in ones).
+    /// A registry with no factories ([`crate::registry::sources`] has the built-in ones).
     pub fn empty() -> Self {
         SourceRegistry::default()
     }

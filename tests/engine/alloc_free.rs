@@ -153,7 +153,7 @@ fn the_clock_thread_takes_a_sources_frames_without_allocating() {
         let probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         probe.local_addr().unwrap().port()
     };
-    let opened = fapstream::source::registry()
+    let opened = fapstream::registry::sources()
         .open(&format!("udp://127.0.0.1:{port}?delay_ms=20"))
         .unwrap();
     let (registry, got, release) = test_registry();
