@@ -62,6 +62,11 @@ pub struct Args {
     /// (`auth_rejected`), and signs what it sends.
     #[arg(long)]
     pub keyfile: Option<PathBuf>,
+    /// Where the keyed head keeps its replay floor (`PROTOCOL.md` §10.4 P4), so a restarted
+    /// head rejects replays of what it took before; default: the key file's path with
+    /// `.floor` appended. Only with `--keyfile`.
+    #[arg(long, requires = "keyfile")]
+    pub floor_file: Option<PathBuf>,
     /// Run the time-sync exchange with the host (`PROTOCOL.md` §11.1): the summary then
     /// shows the head's clock offset and round trip.
     #[arg(long)]
@@ -297,6 +302,13 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     let options = HeadOptions {
         key: key.as_ref().map(keyfile::LinkKey::signing_key),
         time_sync: args.time_sync,
+        floor_file: args.keyfile.as_ref().map(|k| {
+            args.floor_file.clone().unwrap_or_else(|| {
+                let mut p = k.clone().into_os_string();
+                p.push(".floor");
+                PathBuf::from(p)
+            })
+        }),
     };
     let mut port = Port::open(&listen)?;
     let mut sim = RealTimeSim::with_options(profile, spec, args.seed, options)?;

@@ -47,9 +47,11 @@ impl fmt::Debug for LinkKey {
 }
 
 impl LinkKey {
-    /// The protocol crate's key (its HMAC state) under this key id.
+    /// The protocol crate's key (its HMAC state) under this key id, its tags covering the
+    /// file's device identity (`PROTOCOL.md` §10.1 S3; identity 0 when the file names none:
+    /// the host then learns it from the device's Hello, §10.4 P5).
     pub fn signing_key(&self) -> SigningKey {
-        SigningKey::new(self.key_id, &self.secret)
+        SigningKey::new(self.key_id, &self.secret).bound(self.device.unwrap_or(0))
     }
 }
 

@@ -24,7 +24,8 @@ pub const HELLO_ATTEMPTS: u32 = 3;
 /// How often an unacknowledged command is repeated (with the same sequence number, so the
 /// device carries it out once and acknowledges every copy), and how many times.
 pub const COMMAND_RETRY: Duration = Duration::from_millis(100);
-/// Command attempts (the first included).
+/// Command attempts (the first included) before a command other than the emergency stop is
+/// given up; an emergency stop is repeated until a (verified) answer or a newer command.
 pub const COMMAND_ATTEMPTS: u32 = 10;
 
 /// How far ahead of this host's clock a verified device signature may be and still raise
@@ -200,10 +201,13 @@ impl Session {
 
     /// Checks a received message's signature before it is acted on (`PROTOCOL.md` §10.2):
     /// `bytes` as the link delivered them (`None` if the link does not keep them). With a
-    /// key, every device type but Heartbeat must be signed with it; without one, signed
-    /// messages are rejected (V3). A verified signature also raises this host's signing
-    /// floor past the device's timestamp (P4: the device signs above the highest host
-    /// timestamp it accepted), unless it is more than [`MAX_FLOOR_AHEAD`] ahead of the clock.
+    /// key, every device type but Heartbeat must be signed with it, covering the device's
+    /// identity (§10.1 S3: the key file's `device`, or else the `unique_id` of the first
+    /// device Hello that verifies under it, which this session's signatures then cover too,
+    /// §10.4 P5); without one, signed messages are rejected (V3). A verified signature also
+    /// raises this host's signing floor past the device's timestamp (P4: the device signs
+    /// above the highest host timestamp it accepted, and its Hello above its replay floor),
+    /// unless it is more than [`MAX_FLOOR_AHEAD`] ahead of the clock.
     pub fn verify(&mut self, bytes: Option<&[u8]>) -> Result<(), ReplyRejected> {
         let Some(bytes) = bytes else {
             return if self.signer.is_some() {
@@ -212,13 +216,50 @@ impl Session {
                 Ok(())
             };
         };
-        let verified = self.verifier.verify(bytes).map_err(ReplyRejected::Auth)?;
+        let verified = match self.identity_candidate(bytes) {
+            Some(identity) => {
+                // Tried bound to the identity the Hello names; kept only if it verifies.
+                let mut trial = self.verifier.clone();
+                trial.bind(identity);
+                let v = trial.verify(bytes).map_err(ReplyRejected::Auth)?;
+                self.verifier = trial;
+                if let Some(signer) = self.signer.as_mut() {
+                    let key = signer.key().bound(identity);
+                    signer.set_key(key);
+                }
+                v
+            }
+            None => self.verifier.verify(bytes).map_err(ReplyRejected::Auth)?,
+        };
         if let (Some(sig), Some(signer)) = (verified.signature, self.signer.as_mut())
             && sig.timestamp <= signing_clock().saturating_add(MAX_FLOOR_AHEAD)
         {
             signer.advance_past(sig.timestamp);
         }
         Ok(())
+    }
+
+    /// The identity a device Hello in `bytes` names, when this session signs, its key file
+    /// pins no device and its keys cover another identity (§10.4 P5).
+    fn identity_candidate(&self, bytes: &[u8]) -> Option<u64> {
+        let signer = self.signer.as_ref()?;
+        if self.params.signing.is_some_and(|k| k.device.is_some()) {
+            return None;
+        }
+        match Message::decode(bytes) {
+            Ok(Message {
+                header,
+                body: Body::Hello(h),
+            }) if header.from_device && h.identity.unique_id != signer.key().identity() => {
+                Some(h.identity.unique_id)
+            }
+            _ => None,
+        }
+    }
+
+    /// The device identity this session's signatures cover (0 before it is known).
+    pub fn signing_identity(&self) -> Option<u64> {
+        self.signer.as_ref().map(|s| s.key().identity())
     }
 
     /// The session parameters.
@@ -393,7 +434,10 @@ impl Session {
         let Some(p) = self.pending_command.as_mut() else {
             return Ok(None);
         };
-        if p.attempts >= COMMAND_ATTEMPTS {
+        // A stop is never given up: only a verified answer (or a newer command) ends it.
+        let stop =
+            matches!(&p.plain.body, Body::Command(c) if c.kind == CommandKind::EmergencyStop);
+        if p.attempts >= COMMAND_ATTEMPTS && !stop {
             self.pending_command = None;
             return Err(());
         }
@@ -424,14 +468,21 @@ impl Session {
         self.encode(Body::TimeSyncReply(reply), stamp)
     }
 
-    /// Digests a message from the device.
+    /// Digests a message from the device, once [`Session::verify`] passed it (on a keyed
+    /// link only a verified CommandAck with the pending command's seq and session ends its
+    /// repeats).
     pub fn accept(&mut self, message: &Message) -> DeviceEvent {
         match &message.body {
             Body::Hello(h) => {
                 // A reply to ours or the device's own after a restart: either way the next
                 // frame is a key frame (§5.3: after every Hello).
                 self.key_pending = true;
-                self.next_hello = None;
+                // A Hello that has not adopted our session (the device refused ours, e.g.
+                // signed for another identity or below its floor, §10.4 P5, or it restarted):
+                // ours again at once, now signed as the device asked.
+                self.next_hello = (h.session != self.session_id
+                    && self.hello_attempts < HELLO_ATTEMPTS)
+                    .then(Instant::now);
                 self.incompatible = if h.min_version <= PROTOCOL_VERSION
                     && PROTOCOL_VERSION <= h.max_version
                 {

@@ -18,6 +18,7 @@
 //!
 //! This module depends only on `fapstream-protocol`: frames come from the caller.
 
+pub mod floor_file;
 pub mod head;
 pub mod link;
 pub mod loopback;

@@ -33,6 +33,7 @@ fn options(key: Option<&LinkKey>, time_sync: bool) -> HeadOptions {
     HeadOptions {
         key: key.map(LinkKey::signing_key),
         time_sync,
+        floor_file: None,
     }
 }
 

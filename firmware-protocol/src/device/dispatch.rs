@@ -21,7 +21,9 @@ use crate::message::{
     capabilities, seq_order,
 };
 use crate::playout::{PlayoutConfig, PlayoutCounters};
-use crate::signing::{AuthError, KeyTableFull, SigningKey, SigningPolicy, Verifier};
+use crate::signing::{
+    AuthError, DeviceAuth, FloorStore, KeyTableFull, SigningKey, SigningPolicy, UnsignedStopPolicy,
+};
 use crate::time_sync::{ClockMap, TimeSync, TimeSyncConfig};
 
 /// Keys a device holds at once (the current one and the next, for rotation).
@@ -79,7 +81,7 @@ pub struct Device<const N: usize, const P: usize = 0> {
     /// When the last clock exchange was started (`None`: start one at the next poll).
     last_sync_us: Option<u64>,
     page: u8,
-    verifier: Verifier<DEVICE_KEYS>,
+    auth: DeviceAuth<DEVICE_KEYS>,
     time_sync: TimeSync<TIME_SYNC_SAMPLES>,
     /// `time_sync`'s sample count at its last reset (for the T3 schedule).
     sync_base: u32,
@@ -124,7 +126,7 @@ impl<const N: usize, const P: usize> Device<N, P> {
             next_telemetry_us: 0,
             last_sync_us: None,
             page: 0,
-            verifier: Verifier::new(SigningPolicy::OPTIONAL),
+            auth: DeviceAuth::new(info.identity.unique_id),
             time_sync: TimeSync::new(TimeSyncConfig::default()),
             sync_base: 0,
             playout: Playout::new(),
@@ -168,24 +170,62 @@ impl<const N: usize, const P: usize> Device<N, P> {
         self.playout.next_due()
     }
 
-    /// Provisions a signing key (`PROTOCOL.md` §10.4): from now on Hello, FapFrame,
-    /// ChannelTargets, Command and TimeSyncReply are accepted only signed and verified, with
-    /// timestamps above `floor` (the last timestamp accepted under this key before a
-    /// restart, from non-volatile storage). At most [`DEVICE_KEYS`] keys.
+    /// Provisions a signing key (`PROTOCOL.md` §10.4), bound to this device's identity
+    /// (`DeviceInfo::identity.unique_id`, §10.1 S3): from now on Hello, FapFrame,
+    /// ChannelTargets, Command and TimeSyncReply are accepted only signed and verified (an
+    /// unsigned EmergencyStop as the [`UnsignedStopPolicy`] says), with timestamps above
+    /// `floor` and above a floor loaded by [`Device::load_floor`]; everything the device
+    /// sends is signed ([`Device::encode`]). At most [`DEVICE_KEYS`] keys.
     pub fn add_key(&mut self, key: SigningKey, floor: u64) -> Result<(), KeyTableFull> {
-        self.verifier.add_key(key, floor)?;
-        self.verifier.set_policy(SIGNED_TYPES);
-        Ok(())
+        self.auth.add_key(key, floor, SIGNED_TYPES)
     }
 
     /// Whether a key is provisioned (and so signing required).
     pub fn requires_signing(&self) -> bool {
-        self.verifier.key_count() > 0
+        self.auth.keyed()
     }
 
-    /// The highest signature timestamp accepted so far (to store as the next start's floor).
+    /// The highest signature timestamp accepted so far.
     pub fn signature_high_water(&self) -> u64 {
-        self.verifier.high_water()
+        self.auth.verifier().high_water()
+    }
+
+    /// The device's signing state: its verifier's counters, the unsigned stops it let
+    /// through, its replay floor (`PROTOCOL.md` §10.4 P4, what its Hello announces).
+    pub fn auth(&self) -> &DeviceAuth<DEVICE_KEYS> {
+        &self.auth
+    }
+
+    /// Sets what a keyed device does with an unsigned EmergencyStop (`PROTOCOL.md` §10.3;
+    /// [`UnsignedStopPolicy::Accept`] by default).
+    pub fn set_unsigned_stop_policy(&mut self, policy: UnsignedStopPolicy) {
+        self.auth.set_unsigned_stop_policy(policy);
+    }
+
+    /// Loads the replay floor from non-volatile `store` (`PROTOCOL.md` §10.4 P4): call once at
+    /// start, after [`Device::add_key`] and before the first message. Returns the floor.
+    pub fn load_floor<S: FloorStore>(&mut self, store: &mut S) -> Result<u64, S::Error> {
+        self.auth.load_floor(store)
+    }
+
+    /// Writes a new replay floor to `store` when the lease rule of P4 asks (at most once per
+    /// [`crate::signing::FLOOR_LEASE`] of signed traffic); true if it wrote. Call after every
+    /// [`Device::receive`] and [`Device::encode`].
+    pub fn persist_floor<S: FloorStore>(&mut self, store: &mut S) -> Result<bool, S::Error> {
+        self.auth.persist_floor(store)
+    }
+
+    /// Encodes a message the device sends into `out` and, when it holds a key, signs it
+    /// (`PROTOCOL.md` §10.3: the timestamp rule of §10.1 S4 for a device); returns the length.
+    /// A CommandAck with result Unauthenticated goes unsigned: it tells a host without the
+    /// right key why it is refused, and a keyed host acts on nothing unsigned. `out` must
+    /// hold the signed message ([`crate::message::MAX_SIGNED_MESSAGE_LEN`] always does).
+    pub fn encode(&mut self, message: &Message, out: &mut [u8]) -> Result<usize, Error> {
+        let n = message.encode(out)?;
+        match &message.body {
+            Body::CommandAck(a) if a.result == AckResult::Unauthenticated => Ok(n),
+            _ => self.auth.sign(out, n),
+        }
     }
 
     /// The host-to-device clock mapping from the time-sync exchange, if one is known.
@@ -200,7 +240,7 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// [`Handled::Unauthenticated`] (a command addressed here is acknowledged with
     /// [`AckResult::Unauthenticated`]).
     pub fn receive(&mut self, bytes: &[u8], now_us: u64) -> Result<Handled, Error> {
-        let verified = match self.verifier.verify(bytes) {
+        let verified = match self.auth.verify(bytes) {
             Ok(v) => v,
             Err(AuthError::Message(e)) => {
                 self.note_link_error(&e);
@@ -209,6 +249,10 @@ impl<const N: usize, const P: usize> Device<N, P> {
             Err(e) => return Ok(self.reject(Message::decode(bytes).ok().as_ref(), e)),
         };
         match Packet::new_checked(verified.message).and_then(|p| Message::from_packet(&p)) {
+            // On a keyed device only an emergency stop passes unsigned (the policy).
+            Ok(msg) if self.auth.keyed() && verified.signature.is_none() => {
+                Ok(self.unsigned_stop(&msg, now_us))
+            }
             Ok(msg) => Ok(self.dispatch(&msg, now_us)),
             Err(e) => {
                 self.note_link_error(&e);
@@ -217,22 +261,50 @@ impl<const N: usize, const P: usize> Device<N, P> {
         }
     }
 
-    /// Counts a signature failure; a command addressed here gets an Unauthenticated ack.
+    /// Counts a signature failure; a command addressed here gets an Unauthenticated ack, a
+    /// host Hello addressed here the device's own (signed) Hello, adopting nothing: it tells
+    /// the host the device's identity and replay floor (`PROTOCOL.md` §10.4 P5).
     fn reject(&mut self, msg: Option<&Message>, e: AuthError) -> Handled {
         bump(&mut self.auth_rejected);
-        if let Some(Message {
-            header,
-            body: Body::Command(c),
-        }) = msg
-            && !header.from_device
-            && header.head_id == self.info.head_id
-        {
-            return Handled::Command {
+        let Some(Message { header, body }) = msg else {
+            return Handled::Unauthenticated(e);
+        };
+        if header.from_device || header.head_id != self.info.head_id {
+            return Handled::Unauthenticated(e);
+        }
+        match body {
+            Body::Command(c) => Handled::Command {
                 ack: self.ack(header.seq, c, AckResult::Unauthenticated),
                 answer: true,
-            };
+            },
+            Body::Hello(_) => Handled::HelloRefused {
+                error: e,
+                reply: self.hello(),
+            },
+            _ => Handled::Unauthenticated(e),
         }
-        Handled::Unauthenticated(e)
+    }
+
+    /// An unsigned EmergencyStop let through by [`UnsignedStopPolicy::Accept`]: carried out
+    /// and acknowledged, but it never touches the session's command history (an unsigned
+    /// message may not move what signed commands are compared with).
+    fn unsigned_stop(&mut self, msg: &Message, now_us: u64) -> Handled {
+        let h = &msg.header;
+        let broadcast = h.head_id == BROADCAST_HEAD;
+        let Body::Command(c) = &msg.body else {
+            return Handled::Ignored;
+        };
+        if h.from_device || (h.head_id != self.info.head_id && !broadcast) {
+            return Handled::Ignored;
+        }
+        self.playout.release(&mut self.head, now_us, None);
+        self.head.command(DeviceCommand::EmergencyStop, now_us);
+        self.playout.clear();
+        self.playout.note_trips(&self.head);
+        Handled::Command {
+            ack: self.ack(h.seq, c, AckResult::Accepted),
+            answer: !broadcast || self.info.answer_broadcast,
+        }
     }
 
     /// The device core.
@@ -280,6 +352,12 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// A decoded message carries no signature, so once a key is provisioned the types that
     /// must be signed are rejected here as unsigned; use [`Device::receive`] with the bytes.
     pub fn handle(&mut self, msg: &Message, now_us: u64) -> Handled {
+        if self.requires_signing()
+            && self.auth.unsigned_stop_policy() == UnsignedStopPolicy::Accept
+            && matches!(&msg.body, Body::Command(c) if c.kind == CommandKind::EmergencyStop)
+        {
+            return self.unsigned_stop(msg, now_us);
+        }
         if self.requires_signing() && SIGNED_TYPES.requires(msg.body.msg_type() as u8) {
             let h = &msg.header;
             if h.from_device || (h.head_id != self.info.head_id && h.head_id != BROADCAST_HEAD) {

@@ -44,6 +44,15 @@ pub enum Handled {
         /// The answer.
         reply: Option<Hello>,
     },
+    /// A host Hello that failed signature checking (counted in `auth_rejected`): nothing
+    /// adopted; the device answers with its own Hello, so the host learns the identity its
+    /// signatures must cover and the replay floor to sign above (`PROTOCOL.md` §10.4 P5).
+    HelloRefused {
+        /// Why it was refused.
+        error: AuthError,
+        /// The device's Hello to answer with.
+        reply: Hello,
+    },
     /// A host Heartbeat; on request (telemetry interval 0) a Telemetry page to answer with.
     Heartbeat(Option<Telemetry>),
     /// A TimeSyncReply: whether it was taken as a sample of the clock offset.
@@ -63,6 +72,7 @@ impl Handled {
             Handled::Hello {
                 reply: Some(hello), ..
             } => Some(Body::Hello(*hello)),
+            Handled::HelloRefused { reply, .. } => Some(Body::Hello(*reply)),
             Handled::Heartbeat(Some(t)) => Some(Body::Telemetry(t.clone())),
             _ => None,
         }

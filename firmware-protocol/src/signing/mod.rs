@@ -6,15 +6,25 @@
 //! | 0 | 12 + n + 4 | the message (header with [`SIGNED`] set, body, CRC-32C over both) |
 //! | 16 + n | 1 | key id |
 //! | 17 + n | 6 | timestamp, u48 little-endian, 10 µs units since 2015-01-01 00:00:00 UTC |
-//! | 23 + n | 6 | tag: the first 6 bytes of HMAC-SHA256(key, bytes 0 .. 23 + n) |
+//! | 23 + n | 6 | tag: the first 6 bytes of HMAC-SHA256(key, identity ‖ bytes 0 .. 23 + n) |
+//!
+//! `identity` is the 8-byte little-endian `unique_id` of the device on the link (§10.1 S3):
+//! it is not sent, so a message signed for (or by) one device of a key group does not verify
+//! on another. [`SigningKey::bound`] fixes it for a key.
 //!
 //! [`sign`] / [`sign_in_place`] append the trailer to an encoded message, [`Signer`] keeps the
 //! sender's timestamps strictly increasing, [`split`] separates a received frame into message
 //! and [`Signature`], and [`Verifier`] (fixed-size, no allocation) accepts or rejects frames and
-//! counts every rejection ([`AuthCounters`]).
+//! counts every rejection ([`AuthCounters`]). [`DeviceAuth`] is a device's side of it all (its
+//! keys, the unsigned-stop policy, the signing of its replies, the replay floor it persists
+//! through a [`FloorStore`]).
 
+mod device_auth;
+mod floor;
 mod verifier;
 
+pub use device_auth::{DeviceAuth, UnsignedStopPolicy};
+pub use floor::{FLOOR_LEASE, FloorLease, FloorStore, MemoryFloor};
 pub use verifier::{AuthCounters, AuthError, KeyTableFull, SigningPolicy, Verified, Verifier};
 
 use core::fmt;
@@ -41,6 +51,11 @@ pub const TIMESTAMP_MAX: u64 = (1 << 48) - 1;
 pub const EPOCH_UNIX_SECONDS: u64 = 1_420_070_400;
 /// Microseconds per signature timestamp unit.
 pub const TIMESTAMP_UNIT_US: u64 = 10;
+/// How far above the last timestamp accepted under a key id (or its floor) a signed message's
+/// timestamp may be and still be accepted: 3 years (365.25-day years) in signature units
+/// (`PROTOCOL.md` §10.2 V6). A timestamp further ahead is rejected
+/// ([`AuthError::TooFarAhead`]), so one clock fault cannot spend a key id's 89 years at once.
+pub const MAX_TIMESTAMP_JUMP: u64 = 3 * 36_525 * 864 * 100_000;
 
 type HmacSha256 = Hmac<Sha256>;
 
@@ -55,18 +70,23 @@ pub const fn timestamp_from_unix_us(unix_us: u64) -> u64 {
     }
 }
 
-/// A 32-byte HMAC-SHA256 key and the id that names it on the wire.
+/// A 32-byte HMAC-SHA256 key, the id that names it on the wire and the device identity its
+/// tags cover (`PROTOCOL.md` §10.1 S3).
 ///
 /// The HMAC key schedule (the inner and outer padded blocks) is computed once here, so each
-/// signature costs only the hash of the message. `Debug` shows the id, never the key.
+/// signature costs only the hash of the message. `Debug` shows the id and identity, never the
+/// key.
 #[derive(Clone)]
 pub struct SigningKey {
     id: u8,
+    identity: u64,
     mac: HmacSha256,
 }
 
 impl SigningKey {
-    /// The key `secret` under key id `id`.
+    /// The key `secret` under key id `id`, bound to identity 0 (no particular device: a
+    /// device without a `unique_id`, or a host that does not know it yet). Use
+    /// [`SigningKey::bound`] for a device's identity.
     pub fn new(id: u8, secret: &[u8; KEY_LEN]) -> SigningKey {
         // HMAC pads a key shorter than the hash's 64-byte block with zeros (RFC 2104), so
         // the padded block is the same key; this constructor cannot fail.
@@ -76,7 +96,17 @@ impl SigningKey {
         }
         SigningKey {
             id,
+            identity: 0,
             mac: HmacSha256::new(&block.into()),
+        }
+    }
+
+    /// The same key, its tags covering the device identity `unique_id` (the `unique_id` of
+    /// the device's Hello) instead.
+    pub fn bound(&self, unique_id: u64) -> SigningKey {
+        SigningKey {
+            identity: unique_id,
+            ..self.clone()
         }
     }
 
@@ -85,11 +115,20 @@ impl SigningKey {
         self.id
     }
 
+    /// The device identity (`unique_id`) its tags cover.
+    pub const fn identity(&self) -> u64 {
+        self.identity
+    }
+
+    /// The keyed hash with the identity absorbed: what every tag continues from.
+    fn keyed(&self) -> HmacSha256 {
+        self.mac.clone().chain_update(self.identity.to_le_bytes())
+    }
+
     /// The full 6-byte tag of `signed_part` (message and the trailer's id and timestamp).
     fn tag(&self, signed_part: &[u8]) -> [u8; TAG_LEN] {
         let full = self
-            .mac
-            .clone()
+            .keyed()
             .chain_update(signed_part)
             .finalize()
             .into_bytes();
@@ -103,8 +142,7 @@ impl SigningKey {
     /// True if `tag` is the tag of `signed_part`, compared in constant time (the hmac crate's
     /// `verify_truncated_left`).
     fn verify(&self, signed_part: &[u8], tag: &[u8; TAG_LEN]) -> bool {
-        self.mac
-            .clone()
+        self.keyed()
             .chain_update(signed_part)
             .verify_truncated_left(tag)
             .is_ok()
@@ -115,6 +153,7 @@ impl fmt::Debug for SigningKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("SigningKey")
             .field("id", &self.id)
+            .field("identity", &self.identity)
             .finish_non_exhaustive()
     }
 }
@@ -279,6 +318,12 @@ impl Signer {
     /// The key this signer uses.
     pub fn key(&self) -> &SigningKey {
         &self.key
+    }
+
+    /// Signs with `key` from now on, keeping the timestamps increasing (a key rotation, or
+    /// the same key bound to a device identity just learnt).
+    pub fn set_key(&mut self, key: SigningKey) {
+        self.key = key;
     }
 
     /// The last timestamp used (or the floor it started from).

@@ -3,7 +3,7 @@
 
 use core::fmt;
 
-use super::{Signature, SigningKey, TAG_LEN, TIMESTAMP_MAX, split};
+use super::{MAX_TIMESTAMP_JUMP, Signature, SigningKey, TAG_LEN, TIMESTAMP_MAX, split};
 use crate::error::Error;
 use crate::message::Packet;
 
@@ -63,7 +63,12 @@ pub enum AuthError {
     /// A signature whose timestamp is not greater than the last one accepted under its key
     /// id: a replay, or a message overtaken by a newer one.
     Replayed,
-    /// A signature whose tag does not match: a forged or altered message, or a wrong key.
+    /// A signature whose timestamp is more than [`MAX_TIMESTAMP_JUMP`] above the last one
+    /// accepted under its key id: a sender's clock fault (or a forgery), refused so that one
+    /// timestamp cannot use up the key id.
+    TooFarAhead,
+    /// A signature whose tag does not match: a forged or altered message, a wrong key, or a
+    /// message signed for another device of the key group (its identity, `PROTOCOL.md` §10.1).
     BadTag,
 }
 
@@ -74,6 +79,7 @@ impl fmt::Display for AuthError {
             AuthError::Unsigned => f.write_str("unsigned message where a signature is required"),
             AuthError::UnknownKey(id) => write!(f, "signature under unknown key id {id}"),
             AuthError::Replayed => f.write_str("signature timestamp not newer (replay)"),
+            AuthError::TooFarAhead => f.write_str("signature timestamp too far ahead"),
             AuthError::BadTag => f.write_str("signature tag mismatch"),
         }
     }
@@ -102,6 +108,8 @@ pub struct AuthCounters {
     pub unknown_key: u32,
     /// Frames with a stale timestamp ([`AuthError::Replayed`]).
     pub replayed: u32,
+    /// Frames with a timestamp too far ahead ([`AuthError::TooFarAhead`]).
+    pub too_far_ahead: u32,
     /// Frames with a wrong tag ([`AuthError::BadTag`]).
     pub bad_tag: u32,
 }
@@ -112,6 +120,7 @@ impl AuthCounters {
         self.unsigned_rejected
             .wrapping_add(self.unknown_key)
             .wrapping_add(self.replayed)
+            .wrapping_add(self.too_far_ahead)
             .wrapping_add(self.bad_tag)
     }
 }
@@ -175,6 +184,23 @@ impl<const K: usize> Verifier<K> {
         Ok(())
     }
 
+    /// Binds every key to the device identity `unique_id` (a host that learnt the device's
+    /// identity from its Hello, `PROTOCOL.md` §10.1 S3); replay state is kept.
+    pub fn bind(&mut self, unique_id: u64) {
+        for slot in self.slots.iter_mut().flatten() {
+            slot.key = slot.key.bound(unique_id);
+        }
+    }
+
+    /// Raises every key's floor to at least `floor` (a persisted mark loaded after the keys,
+    /// `PROTOCOL.md` §10.4 P4).
+    pub fn raise_floor(&mut self, floor: u64) {
+        let floor = floor.min(TIMESTAMP_MAX);
+        for slot in self.slots.iter_mut().flatten() {
+            slot.last = slot.last.max(floor);
+        }
+    }
+
     /// Removes the key of id `id`; false if there was none.
     pub fn remove_key(&mut self, id: u8) -> bool {
         match self
@@ -227,6 +253,11 @@ impl<const K: usize> Verifier<K> {
         self.counters
     }
 
+    /// The key of id `id`, if held.
+    pub(super) fn key(&self, id: u8) -> Option<&SigningKey> {
+        self.slot(id).map(|s| &s.key)
+    }
+
     fn slot(&self, id: u8) -> Option<&KeySlot> {
         self.slots.iter().flatten().find(|s| s.key.id() == id)
     }
@@ -238,7 +269,8 @@ impl<const K: usize> Verifier<K> {
     /// Checks one received frame (message plus trailer if signed), in this order: lengths,
     /// CRC ([`AuthError::Message`]); unsigned: whether its type may be unsigned
     /// ([`AuthError::Unsigned`]); signed: the key id ([`AuthError::UnknownKey`]), the
-    /// timestamp ([`AuthError::Replayed`]), the tag ([`AuthError::BadTag`]). Only a frame that
+    /// timestamp ([`AuthError::Replayed`], then [`AuthError::TooFarAhead`] past
+    /// [`MAX_TIMESTAMP_JUMP`]), the tag ([`AuthError::BadTag`]). Only a frame that
     /// passes every check moves its key's last timestamp. Never panics.
     ///
     /// The timestamp is checked before the tag so a flood of stale frames costs no hash; a
@@ -273,6 +305,12 @@ impl<const K: usize> Verifier<K> {
         if signature.timestamp <= slot.last {
             counters.replayed = counters.replayed.wrapping_add(1);
             return Err(AuthError::Replayed);
+        }
+        // A key still at floor 0 is unanchored (never used, provisioned without a floor): its
+        // first timestamp sets the stream (PROTOCOL.md §10.2 V6).
+        if slot.last != 0 && signature.timestamp - slot.last > MAX_TIMESTAMP_JUMP {
+            counters.too_far_ahead = counters.too_far_ahead.wrapping_add(1);
+            return Err(AuthError::TooFarAhead);
         }
         let signed_part = frame
             .get(..frame.len().saturating_sub(TAG_LEN))

@@ -5,7 +5,9 @@
 //!
 //! With [`HeadOptions::key`] the device holds a signing key (`PROTOCOL.md` §10.3): it accepts
 //! Hello, FapFrame, ChannelTargets, Command and TimeSyncReply only signed with it, counts
-//! every rejection, and signs what it sends ([`SimHead::encode_reply`]). With
+//! every rejection, and signs what it sends ([`SimHead::encode_reply`]); with
+//! [`HeadOptions::floor_file`] it keeps its replay floor in that file (§10.4 P4), so a
+//! restarted head rejects a replay of what it accepted before. With
 //! [`HeadOptions::time_sync`] it runs the clock exchange of §11.1 (capability bit 4).
 //!
 //! - [`profile`]: the calibration profile (TOML) with errors that name field and line;
@@ -19,9 +21,10 @@ use fapstream_protocol::device::{Device, DeviceInfo, Handled, Head, Mode};
 use fapstream_protocol::message::{
     AckResult, Body, Identity, MAX_CHANNELS, MAX_SIGNED_MESSAGE_LEN, Message, capabilities, links,
 };
-use fapstream_protocol::signing::{Signer, SigningKey};
+use fapstream_protocol::signing::SigningKey;
 use serde::Serialize;
 
+use super::floor_file::FileFloor;
 use super::link::{Decoder, Delivery, Payload, Transport};
 pub use profile::{ChannelProfile, Profile, ProfileError};
 pub use servo::{Servo, ServoModel};
@@ -88,6 +91,9 @@ pub struct HeadOptions {
     pub key: Option<SigningKey>,
     /// Run the time-sync exchange (`PROTOCOL.md` §11.1, capability bit 4).
     pub time_sync: bool,
+    /// Where a keyed head keeps its replay floor (`PROTOCOL.md` §10.4 P4): loaded at start,
+    /// rewritten by the lease rule. `None`: in RAM only (a restart forgets it).
+    pub floor_file: Option<std::path::PathBuf>,
 }
 
 /// Vendor id the simulated head announces (0x5A17: "SIM").
@@ -104,7 +110,8 @@ pub struct SimHead {
     rejections: Rejections,
     telemetry_sent: u64,
     auth_rejected: u64,
-    signer: Option<Signer>,
+    floor: Option<FileFloor>,
+    floor_errors: u64,
     decoded: Vec<Result<(Message, Vec<u8>), Error>>,
 }
 
@@ -173,6 +180,14 @@ impl SimHead {
                 message: "the device's key table is full".to_string(),
             })?;
         }
+        let mut floor = options.floor_file.map(FileFloor::new);
+        if let Some(store) = floor.as_mut() {
+            device.load_floor(store).map_err(|e| ProfileError {
+                path: profile.name.clone(),
+                line: 0,
+                message: e.to_string(),
+            })?;
+        }
         Ok(SimHead {
             profile,
             device,
@@ -182,7 +197,8 @@ impl SimHead {
             rejections: Rejections::default(),
             telemetry_sent: 0,
             auth_rejected: 0,
-            signer: options.key.map(|k| Signer::new(k, 0)),
+            floor,
+            floor_errors: 0,
             decoded: Vec::new(),
         })
     }
@@ -222,26 +238,30 @@ impl SimHead {
         self.auth_rejected
     }
 
-    /// Encodes a message this head sends (from `replies`), signed when it holds a key, with
-    /// the device's timestamp rule (`PROTOCOL.md` §10.1, S4: above both its last timestamp
-    /// and the highest one it accepted from the host). A CommandAck with result
-    /// Unauthenticated goes unsigned, so a host without the right key learns why it is
-    /// refused (it acts on nothing unsigned when it holds a key).
+    /// Encodes a message this head sends (from `replies`) as the device core does
+    /// (`Device::encode`): signed when it holds a key, with the device's timestamp rule
+    /// (`PROTOCOL.md` §10.1, S4), except a CommandAck with result Unauthenticated, so a host
+    /// without the right key learns why it is refused.
     pub fn encode_reply(&mut self, m: &Message) -> Result<Vec<u8>, Error> {
         let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
-        let n = m.encode(&mut buf)?;
-        let refusal = matches!(
-            &m.body,
-            Body::CommandAck(a) if a.result == AckResult::Unauthenticated
-        );
-        let n = match self.signer.as_mut() {
-            Some(signer) if !refusal => {
-                signer.advance_past(self.device.signature_high_water());
-                signer.sign_in_place(&mut buf, n, 0)?
-            }
-            _ => n,
-        };
+        let n = self.device.encode(m, &mut buf)?;
+        self.persist_floor();
         Ok(buf[..n].to_vec())
+    }
+
+    /// Writes the replay floor file when the lease rule asks; a failed write is counted
+    /// ([`SimHead::floor_errors`]) and the floor kept in RAM.
+    fn persist_floor(&mut self) {
+        if let Some(store) = self.floor.as_mut()
+            && self.device.persist_floor(store).is_err()
+        {
+            self.floor_errors += 1;
+        }
+    }
+
+    /// Failed writes of the replay floor file.
+    pub fn floor_errors(&self) -> u64 {
+        self.floor_errors
     }
 
     /// The head's current mode.
@@ -290,8 +310,9 @@ impl SimHead {
             };
             match r {
                 Ok((message, handled)) => {
+                    self.persist_floor();
                     let refused = match &handled {
-                        Handled::Unauthenticated(_) => true,
+                        Handled::Unauthenticated(_) | Handled::HelloRefused { .. } => true,
                         Handled::Command { ack, .. } => ack.result == AckResult::Unauthenticated,
                         _ => false,
                     };
