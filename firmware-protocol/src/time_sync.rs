@@ -332,7 +332,7 @@ impl<const W: usize> TimeSync<W> {
 
     /// The drift measured across the live samples, parts per billion: the offset change
     /// between the two samples at least [`TimeSyncConfig::min_skew_span_us`] apart whose
-    /// error bound `(rtt_a + rtt_b) / 2 / span` is least; 0 if there is no such pair or that
+    /// error bound `(rtt_a + rtt_b) / 2 / span` is least (the newer pair of equals); 0 if there is no such pair or that
     /// bound exceeds [`TimeSyncConfig::max_skew_ppm`]; clamped to ±`max_skew_ppm`.
     pub fn skew_ppb(&self, now_us: u64) -> i32 {
         // f32 throughout: no integer division by a variable (no panic path on any target).
@@ -348,7 +348,11 @@ impl<const W: usize> TimeSync<W> {
                 let span = span as f32;
                 // The skew's error bound in ppb: half the two round trips over the span.
                 let bound = (a.rtt_us as f32 + b.rtt_us as f32) * 0.5e9 / span;
-                if best.is_none_or(|(x, ..)| bound < x) {
+                // Ties: the newer pair (later b, then later a), whatever the slot order.
+                let newer = |pa: &Sample, pb: &Sample| {
+                    (b.device_us, a.device_us) > (pb.device_us, pa.device_us)
+                };
+                if best.is_none_or(|(x, pa, pb, _)| bound < x || (bound == x && newer(pa, pb))) {
                     best = Some((bound, a, b, span));
                 }
             }

@@ -437,3 +437,101 @@ proptest::proptest! {
         }
     }
 }
+
+/// A CommandAck from the device for `seq` in `session`.
+fn ack_body(seq: u16, session: u32) -> Body {
+    Body::CommandAck(fapstream_protocol::message::CommandAck {
+        code: 2,
+        result: fapstream_protocol::message::AckResult::Accepted,
+        mode: 4,
+        command_seq: seq,
+        session,
+        watchdog_timeout_ms: 100,
+    })
+}
+
+/// Issue #17 finding 3, host side: an unsigned or wrongly signed copy of the answer never
+/// verifies, so it cannot end the repeats; a stop is repeated past `COMMAND_ATTEMPTS` until a
+/// verified ack with its seq and session; any other command is given up after them.
+#[test]
+fn a_stop_is_repeated_until_a_verified_ack() {
+    use fapstream::link::session::{COMMAND_ATTEMPTS, DeviceEvent};
+    let mut s = Session::new(keyed_params(3, KEY_A), &stream(), 0);
+    let now = Instant::now();
+    let stop = s.command(DeviceCommand::EmergencyStop, now).unwrap();
+    let (seq, session) = (stop.seq(), s.session_id());
+    let forged = device_message(ack_body(seq, session), 0, None);
+    assert_eq!(
+        s.verify(Some(&forged)),
+        Err(ReplyRejected::Auth(AuthError::Unsigned))
+    );
+    let mut forger = Signer::new(SigningKey::new(3, &[7; 32]), 0);
+    let forged = device_message(ack_body(seq, session), 1, Some((&mut forger, 10)));
+    assert_eq!(
+        s.verify(Some(&forged)),
+        Err(ReplyRejected::Auth(AuthError::BadTag))
+    );
+    for i in 1..3 * COMMAND_ATTEMPTS {
+        let at = now + Duration::from_millis(100 * u64::from(i));
+        assert!(
+            matches!(s.command_retry(at), Ok(Some(_))),
+            "attempt {i}: a stop is not given up"
+        );
+    }
+    let mut device = Signer::new(SigningKey::new(3, &KEY_A), 0);
+    let real = device_message(ack_body(seq, session), 2, Some((&mut device, 20)));
+    assert_eq!(s.verify(Some(&real)), Ok(()));
+    let m = Message::decode(&real).unwrap();
+    assert!(matches!(
+        s.accept(&m),
+        DeviceEvent::CommandAck { acked: true, .. }
+    ));
+    assert_eq!(s.command_due(), None);
+    // A go-to-neutral is given up after COMMAND_ATTEMPTS.
+    s.command(DeviceCommand::Neutral, now).unwrap();
+    let mut outcome = Ok(None);
+    for i in 1..=COMMAND_ATTEMPTS {
+        outcome = s.command_retry(now + Duration::from_millis(100 * u64::from(i)));
+    }
+    assert_eq!(outcome.map(|m| m.is_some()), Err(()));
+}
+
+/// A host whose key file names no device learns the identity from the first device Hello
+/// that verifies bound to it (`PROTOCOL.md` §10.4 P5) and signs for it from then on; a key
+/// file that names a device refuses a Hello signed for another.
+#[test]
+fn the_host_binds_its_signatures_to_the_device_identity() {
+    const ID: u64 = 0x5a17_0000_0000_0042;
+    let mut s = Session::new(keyed_params(3, KEY_A), &stream(), 0);
+    assert_eq!(s.signing_identity(), Some(0));
+    let mut dev = Signer::new(SigningKey::new(3, &KEY_A).bound(ID), 0);
+    let mut h = fapstream_protocol::samples::host_hello(60);
+    h.identity.unique_id = ID;
+    let hello = device_message(Body::Hello(h), 0, Some((&mut dev, 5)));
+    assert_eq!(s.verify(Some(&hello)), Ok(()));
+    assert_eq!(s.signing_identity(), Some(ID));
+    // What it now signs verifies only at that device.
+    let sent = s.heartbeat(Instant::now(), false).unwrap();
+    let mut at_device = Verifier::<2>::new(SIGNED_TYPES);
+    at_device
+        .add_key(SigningKey::new(3, &KEY_A).bound(ID), 0)
+        .unwrap();
+    assert!(at_device.verify(sent.as_bytes()).is_ok());
+    let mut elsewhere = Verifier::<2>::new(SIGNED_TYPES);
+    elsewhere
+        .add_key(SigningKey::new(3, &KEY_A).bound(ID + 1), 0)
+        .unwrap();
+    assert_eq!(elsewhere.verify(sent.as_bytes()), Err(AuthError::BadTag));
+    // A pinned key file: a Hello signed for another identity is refused.
+    let mut params = keyed_params(3, KEY_A);
+    if let Some(k) = params.signing.as_mut() {
+        k.device = Some(ID + 1);
+    }
+    let mut pinned = Session::new(params, &stream(), 0);
+    let mut dev = Signer::new(SigningKey::new(3, &KEY_A).bound(ID), 0);
+    let hello = device_message(Body::Hello(h), 1, Some((&mut dev, 5)));
+    assert_eq!(
+        pinned.verify(Some(&hello)),
+        Err(ReplyRejected::Auth(AuthError::BadTag))
+    );
+}

@@ -113,13 +113,16 @@ pub struct Keys {
     pub key: LinkKey,
 }
 
-/// Writes the two key files (key id 9).
+/// Writes the two key files (key id 9, for head3's identity).
 pub fn keys() -> Keys {
     let dir = tempfile::tempdir().expect("a temp dir");
     let head = dir.path().join("head.key");
     let other = dir.path().join("other.key");
-    let key = keyfile::generate(&head, 9, None).expect("write a key file");
-    let b = keyfile::generate(&other, 9, None).expect("write a key file");
+    // Both name the simulated head3's identity (`keygen --device`), so the host signs for
+    // it from its first message (PROTOCOL.md §10.4 P5).
+    let device = Some(fapstream::sim::head::sim_identity(&head("head3.toml")).unique_id);
+    let key = keyfile::generate(&head, 9, device).expect("write a key file");
+    let b = keyfile::generate(&other, 9, device).expect("write a key file");
     assert_ne!(key.secret, b.secret);
     Keys {
         _dir: dir,

@@ -8,6 +8,7 @@ mod cli_support;
 
 mod bridge;
 mod common;
+mod floor;
 mod keygen;
 mod link_model;
 mod listen;

@@ -121,8 +121,14 @@ fn a_keyed_host_drives_a_keyed_head_and_its_commands_are_acknowledged() {
     );
 }
 
-/// A host that does not hold the head's key: nothing it sends is acted on.
-fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceInfo) {
+/// A host that does not hold the head's key: nothing it sends is acted on (`command` is
+/// refused too: not an emergency stop from a keyless host, which the head would carry out,
+/// PROTOCOL.md §10.3 D2).
+fn refused(
+    endpoint: &str,
+    host_key: Option<&Path>,
+    command: DeviceCommand,
+) -> (RealTimeSummary, DeviceInfo) {
     let k = keys();
     let rig = start(endpoint, options(Some(&k.key), false), host_key);
     stream_frames(&rig.tx, rig.stream.rate_hz);
@@ -131,7 +137,7 @@ fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceI
     while rig.sim.summary().frames_in < FRAMES && from.elapsed() < PATIENCE {
         std::thread::sleep(Duration::from_millis(10));
     }
-    rig.handle.command(DeviceCommand::EmergencyStop).unwrap();
+    rig.handle.command(command).unwrap();
     let d = until_device(&rig.handle, |d| d.unauthenticated_acks > 0);
     let s = rig.sim.summary();
     assert_eq!(s.frames_applied, 0, "{s:?}");
@@ -141,7 +147,10 @@ fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceI
         "every frame rejected and counted by the device: {s:?}"
     );
     assert_eq!(s.hellos_answered, 0, "{s:?}");
-    assert_eq!(s.mode, 0, "idle: not even the stop is carried out: {s:?}");
+    assert_eq!(
+        s.mode, 0,
+        "idle: not even the command is carried out: {s:?}"
+    );
     assert!(neutral_everywhere(&rig.profile, &s), "{s:?}");
     assert!(
         d.unauthenticated_acks >= 1,
@@ -160,7 +169,7 @@ fn refused(endpoint: &str, host_key: Option<&Path>) -> (RealTimeSummary, DeviceI
 #[test]
 fn a_host_with_the_wrong_key_is_refused_and_the_head_stays_neutral() {
     let k = keys();
-    let (s, d) = refused("wrong", Some(&k.other));
+    let (s, d) = refused("wrong", Some(&k.other), DeviceCommand::EmergencyStop);
     // The head's own messages are signed with its key: the host rejects them (same id,
     // another key: bad tag) and acts on none; the unsigned refusal is reported, not acted on.
     assert!(d.auth.bad_tag > 0, "{d:?}");
@@ -173,7 +182,7 @@ fn a_host_with_the_wrong_key_is_refused_and_the_head_stays_neutral() {
 
 #[test]
 fn a_host_without_a_key_is_refused_and_rejects_the_heads_signed_messages() {
-    let (s, d) = refused("nokey", None);
+    let (s, d) = refused("nokey", None, DeviceCommand::Neutral);
     assert!(
         d.auth.unknown_key > 0,
         "signed replies to a keyless host: {d:?}"

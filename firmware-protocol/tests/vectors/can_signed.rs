@@ -19,6 +19,7 @@ struct Signed {
     name: String,
     key: [u8; KEY_LEN],
     key_id: u8,
+    identity: u64,
     bytes: Vec<u8>,
 }
 
@@ -34,6 +35,7 @@ fn signed_messages() -> Vec<Signed> {
                 name: line.name().to_owned(),
                 key: line.bytes("key").try_into().expect("a 32-byte key"),
                 key_id: line.num("key_id"),
+                identity: u64::from_str_radix(line.get("identity"), 16).expect("hex identity"),
                 bytes: line.bytes("signed"),
             }
         })
@@ -53,7 +55,7 @@ fn vectors_file() -> String {
          # messages of signing.txt's sign lines, segmented at their default priority for host\n\
          # node 0 like any other message (the transfer is header, body, CRC, then the 13-byte\n\
          # trailer, then zero padding on CAN FD). Reassembled, each is exactly its signed\n\
-         # bytes and verifies with its key. Format: framing name[i] id=<hex> data=<hex bytes>.\n",
+         # bytes and verifies with its key and identity. Format: framing name[i] id=<hex> data=<hex bytes>.\n",
     );
     let signed = signed_messages();
     assert!(!signed.is_empty(), "signing.txt has sign lines");
@@ -107,7 +109,7 @@ fn can_signed_vectors() {
         for (bytes, s) in got.iter().zip(&signed) {
             assert_eq!(bytes, &s.bytes, "{kind:?} {}", s.name);
             let mut v = Verifier::<1>::new(SigningPolicy::REQUIRED);
-            v.add_key(SigningKey::new(s.key_id, &s.key), 0)
+            v.add_key(SigningKey::new(s.key_id, &s.key).bound(s.identity), 0)
                 .expect("one key");
             v.verify(bytes)
                 .unwrap_or_else(|e| panic!("{kind:?} {}: {e:?}", s.name));

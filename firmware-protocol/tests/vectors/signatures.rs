@@ -4,9 +4,9 @@
 //! (sign lines re-signed and verified, accept and reject lines run through a fresh verifier).
 //!
 //! Line format, all hex without spaces:
-//! `sign <name> key=<32 bytes> key_id=<n> timestamp=<n> message=<unsigned> signed=<signed>`,
-//! `accept|reject <name> key=<32 bytes> key_id=<n> floor=<n> policy=required|optional
-//! frame=<bytes> [error=<AuthError>]`.
+//! `sign <name> key=<32 bytes> key_id=<n> identity=<u64 hex> timestamp=<n> message=<unsigned>
+//! signed=<signed>`, `accept|reject <name> key=<32 bytes> key_id=<n> identity=<u64 hex>
+//! floor=<n> policy=required|optional frame=<bytes> [error=<AuthError>]`.
 
 use std::fmt::Write as _;
 
@@ -14,13 +14,18 @@ use fapstream_protocol::Error;
 use fapstream_protocol::message::flags::SIGNED;
 use fapstream_protocol::message::{Message, SIGNATURE_LEN};
 use fapstream_protocol::signing::{
-    self, AuthError, KEY_LEN, SigningKey, SigningPolicy, Verifier, timestamp_from_unix_us,
+    self, AuthError, KEY_LEN, MAX_TIMESTAMP_JUMP, SigningKey, SigningPolicy, Verifier,
+    timestamp_from_unix_us,
 };
 
 use super::common::{Line, check_or_write, encode, reseal, sample};
 
 /// 2026-06-01 00:00:00 UTC in signature units.
 const T0: u64 = timestamp_from_unix_us(1_780_272_000 * 1_000_000);
+/// The device identity (`unique_id`) every vector is signed for.
+const DEVICE: u64 = 0x5a17_0000_0000_0001;
+/// Another device of the same key group.
+const OTHER_DEVICE: u64 = 0x5a17_0000_0000_0002;
 
 fn key_a() -> [u8; KEY_LEN] {
     core::array::from_fn(|i| i as u8)
@@ -41,8 +46,13 @@ fn message(name: &str) -> Vec<u8> {
 }
 
 fn signed(message: &[u8], key: &[u8; KEY_LEN], id: u8, ts: u64) -> Vec<u8> {
+    signed_for(message, key, id, ts, DEVICE)
+}
+
+fn signed_for(message: &[u8], key: &[u8; KEY_LEN], id: u8, ts: u64, identity: u64) -> Vec<u8> {
     let mut out = vec![0u8; message.len() + SIGNATURE_LEN];
-    let n = signing::sign(message, &SigningKey::new(id, key), ts, &mut out).expect("sign");
+    let key = SigningKey::new(id, key).bound(identity);
+    let n = signing::sign(message, &key, ts, &mut out).expect("sign");
     out.truncate(n);
     out
 }
@@ -71,7 +81,7 @@ fn receiver_line(
     error: Option<AuthError>,
 ) -> String {
     let mut s = format!(
-        "{kind} {name} key={} key_id={} floor={} policy={} frame={}",
+        "{kind} {name} key={} key_id={} identity={DEVICE:016x} floor={} policy={} frame={}",
         hex(&r.key),
         r.key_id,
         r.floor,
@@ -88,12 +98,15 @@ fn vectors_file() -> String {
     let mut out = String::from(
         "# fapstream-protocol v1 signed messages (PROTOCOL.md §10). Hex without spaces.\n\
          # Trailer after the CRC: key_id(1) timestamp(6, LE, 10 us units since 2015-01-01 UTC)\n\
-         # tag(6) = HMAC-SHA256(key, everything before the tag)[0..6]; header flag 0x04 = signed,\n\
-         # and the CRC is recomputed over the header with that flag set.\n\
+         # tag(6) = HMAC-SHA256(key, identity ‖ everything before the tag)[0..6], identity = the\n\
+         # device's unique_id as 8 bytes LE (not sent; `identity` below, in hex); header flag\n\
+         # 0x04 = signed, and the CRC is recomputed over the header with that flag set.\n\
          # sign: the unsigned message and its signed form.\n\
-         # accept/reject: a receiver holding the one key `key` under `key_id`, whose last accepted\n\
-         # timestamp is `floor`, with policy `required` (every type must be signed) or `optional`,\n\
-         # must accept `frame` / reject it with `error`.\n",
+         # accept/reject: a receiver holding the one key `key` under `key_id` for device\n\
+         # `identity`, whose last accepted timestamp is `floor`, with policy `required` (every\n\
+         # type must be signed) or `optional`, must accept `frame` / reject it with `error`.\n\
+         # A timestamp more than 3 years (9467280000000 units) above a nonzero floor is\n\
+         # rejected as TooFarAhead.\n",
     );
     let a = key_a();
     let b = key_b();
@@ -129,7 +142,7 @@ fn vectors_file() -> String {
         .expect("write");
         writeln!(
             out,
-            "sign {name} key={} key_id={id} timestamp={ts} message={} signed={}",
+            "sign {name} key={} key_id={id} identity={DEVICE:016x} timestamp={ts} message={} signed={}",
             hex(key),
             hex(&m),
             hex(&signed(&m, key, id, ts))
@@ -212,6 +225,27 @@ fn vectors_file() -> String {
         ),
         (
             "reject",
+            "signed_for_another_device_of_the_group",
+            required(0),
+            signed_for(&resume, &a, 1, T0, OTHER_DEVICE),
+            Some(AuthError::BadTag),
+        ),
+        (
+            "accept",
+            "jump_at_the_limit",
+            required(T0 - MAX_TIMESTAMP_JUMP),
+            good.clone(),
+            None,
+        ),
+        (
+            "reject",
+            "too_far_ahead",
+            required(T0 - MAX_TIMESTAMP_JUMP - 1),
+            good.clone(),
+            Some(AuthError::TooFarAhead),
+        ),
+        (
+            "reject",
             "tag_bit_flipped",
             required(0),
             tag,
@@ -275,6 +309,7 @@ fn signing_vectors() {
         let name = l.name();
         let key: [u8; KEY_LEN] = l.bytes("key").try_into().expect("32-byte key");
         let id: u8 = l.num("key_id");
+        let identity = u64::from_str_radix(l.get("identity"), 16).expect("hex identity");
         match l.kind {
             "sign" => {
                 let ts: u64 = l.num("timestamp");
@@ -282,7 +317,8 @@ fn signing_vectors() {
                 let want = l.bytes("signed");
                 assert_eq!(signed(&m, &key, id, ts), want, "{name}");
                 let mut v: Verifier<1> = Verifier::new(SigningPolicy::REQUIRED);
-                v.add_key(SigningKey::new(id, &key), 0).expect("room");
+                v.add_key(SigningKey::new(id, &key).bound(identity), 0)
+                    .expect("room");
                 let ok = v.verify(&want).unwrap_or_else(|e| panic!("{name}: {e}"));
                 assert_eq!(ok.message.len(), m.len(), "{name}");
                 // The signed message differs from the plain one only in the flag and the CRC.
@@ -299,7 +335,8 @@ fn signing_vectors() {
                     p => panic!("policy {p}"),
                 };
                 let mut v: Verifier<1> = Verifier::new(policy);
-                v.add_key(SigningKey::new(id, &key), floor).expect("room");
+                v.add_key(SigningKey::new(id, &key).bound(identity), floor)
+                    .expect("room");
                 let frame = l.bytes("frame");
                 let got = v.verify(&frame);
                 if kind == "accept" {
@@ -315,5 +352,5 @@ fn signing_vectors() {
             k => panic!("line kind {k}"),
         }
     }
-    assert_eq!((signs, accepts, rejects), (4, 2, 12));
+    assert_eq!((signs, accepts, rejects), (4, 3, 14));
 }

@@ -1,0 +1,128 @@
+//! The simulated head's replay floor file (`PROTOCOL.md` §10.4 P4, issue #17 finding 8): a
+//! keyed head restarted from the same floor file rejects a word-for-word replay of a session
+//! it accepted before the restart (Hello, EStop, Resume, 20 frames).
+
+use fapstream::sim::head::{HeadEvent, HeadOptions, SimHead, sim_identity};
+use fapstream::sim::link::{Payload, Transport};
+use fapstream_protocol::device::{Handled, Mode};
+use fapstream_protocol::message::{
+    AckResult, Body, Command, CommandKind, FapFrame, Header, Hello, MAX_SIGNED_MESSAGE_LEN, Message,
+};
+use fapstream_protocol::samples;
+use fapstream_protocol::signing::{Signer, SigningKey};
+
+use super::common::head;
+
+const SESSION: u32 = 0x0600_0001;
+/// 2026-06-01 in signature units.
+const NOW: u64 = 36_020_160_000_000;
+
+/// The recorded session, signed for the head's identity.
+fn recorded(head_id: u8, identity: u64, key: &SigningKey) -> Vec<Vec<u8>> {
+    let mut signer = Signer::new(key.bound(identity), 0);
+    let header = |seq| Header {
+        head_id,
+        seq,
+        timestamp_us: 1_000 * u32::from(seq),
+        from_device: false,
+    };
+    let mut messages = vec![
+        Message::new(
+            header(0),
+            Body::Hello(Hello {
+                session: SESSION,
+                ..samples::host_hello(50)
+            }),
+        ),
+        Message::new(
+            header(0),
+            Body::Command(Command::new(CommandKind::EmergencyStop, SESSION)),
+        ),
+        Message::new(
+            header(1),
+            Body::Command(Command::new(CommandKind::Resume, SESSION)),
+        ),
+    ];
+    for seq in 0..20 {
+        messages.push(Message::new(
+            header(seq),
+            Body::FapFrame(FapFrame {
+                key_frame: true,
+                values: samples::smile(0.5),
+            }),
+        ));
+    }
+    messages
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let mut plain = [0u8; MAX_SIGNED_MESSAGE_LEN];
+            let n = m.encode(&mut plain).expect("encodes");
+            let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
+            let len = signer
+                .sign(&plain[..n], &mut out, NOW + i as u64)
+                .expect("signs");
+            out[..len].to_vec()
+        })
+        .collect()
+}
+
+/// Feeds every datagram to `sim`; how many it took (not refused by signature checking).
+fn feed(sim: &mut SimHead, datagrams: &[Vec<u8>], start_us: u64) -> usize {
+    let mut taken = 0;
+    for (i, d) in datagrams.iter().enumerate() {
+        let mut events = Vec::new();
+        let mut replies = Vec::new();
+        let at = start_us + 10_000 * i as u64;
+        sim.receive_payload(&Payload::Bytes(d.clone()), at, &mut events, &mut replies);
+        for e in events {
+            if let HeadEvent::Decoded { handled, .. } = e {
+                let refused = match &handled {
+                    Handled::Unauthenticated(_) | Handled::HelloRefused { .. } => true,
+                    Handled::Command { ack, .. } => ack.result == AckResult::Unauthenticated,
+                    _ => false,
+                };
+                taken += usize::from(!refused);
+            }
+        }
+    }
+    taken
+}
+
+#[test]
+fn a_restarted_simulated_head_rejects_a_replayed_session() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let floor = dir.path().join("head.floor");
+    let key = SigningKey::new(1, &[0x42; 32]);
+    let profile = head("head3.toml");
+    let options = || HeadOptions {
+        key: Some(key.clone()),
+        time_sync: false,
+        floor_file: Some(floor.clone()),
+    };
+    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, &key);
+    let transport = Transport::Datagram { bitrate: None };
+    let mut first = SimHead::with_options(profile.clone(), transport, options()).expect("head");
+    assert_eq!(
+        feed(&mut first, &session, 0),
+        session.len(),
+        "the live session is taken"
+    );
+    assert_eq!(first.floor_errors(), 0);
+    let stored: u64 = std::fs::read_to_string(&floor)
+        .expect("the floor file is written")
+        .trim()
+        .parse()
+        .expect("a number");
+    assert!(stored > NOW + session.len() as u64);
+    drop(first);
+    let mut restarted = SimHead::with_options(profile, transport, options()).expect("head");
+    assert_eq!(
+        feed(&mut restarted, &session, 0),
+        0,
+        "nothing of the replay is taken"
+    );
+    assert_eq!(restarted.device().session(), 0);
+    assert_ne!(restarted.mode(), Mode::EmergencyStop);
+    assert_eq!(restarted.device().auth().verifier().counters().replayed, 23);
+}
