@@ -120,7 +120,7 @@ pub fn keys() -> Keys {
     let other = dir.path().join("other.key");
     // Both name the simulated head3's identity (`keygen --device`), so the host signs for
     // it from its first message (PROTOCOL.md §10.4 P5).
-    let device = Some(fapstream::sim::head::sim_identity(&head("head3.toml")).unique_id);
+    let device = Some(fapstream::sim::head::sim_identity(&self::head("head3.toml")).unique_id);
     let key = keyfile::generate(&head, 9, device).expect("write a key file");
     let b = keyfile::generate(&other, 9, device).expect("write a key file");
     assert_ne!(key.secret, b.secret);

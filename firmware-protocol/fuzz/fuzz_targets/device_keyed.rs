@@ -80,10 +80,10 @@ fuzz_target!(|data: &[u8]| {
             let crc = crc32c(&b[..n - 4]);
             b[n - 4..].copy_from_slice(&crc.to_le_bytes());
             ts = match how >> 4 {
-                0 => ts,                           // a replay of the last timestamp
-                1 => ts.saturating_sub(1_000),     // older
-                15 => ts.saturating_add(1 << 44),  // far ahead (a clock fault)
-                k => ts + u64::from(k),            // the normal case
+                0 => ts,                          // a replay of the last timestamp
+                1 => ts.saturating_sub(1_000),    // older
+                15 => ts.saturating_add(1 << 44), // far ahead (a clock fault)
+                k => ts + u64::from(k),           // the normal case
             };
             let key = match how & 3 {
                 0 => None,
@@ -107,7 +107,10 @@ fuzz_target!(|data: &[u8]| {
                     && matches!(&decoded, Some(Message { body: Body::Command(c), .. })
                         if c.kind == CommandKind::Resume));
             if stopped && d.head().mode() != Mode::EmergencyStop {
-                assert!(released && signed, "the stop was left without a signed Resume: {h:?}");
+                assert!(
+                    released && signed,
+                    "the stop was left without a signed Resume: {h:?}"
+                );
             }
             if let Some(body) = h.reply() {
                 let m = d.message(body, now);
@@ -122,8 +125,14 @@ fuzz_target!(|data: &[u8]| {
         floor = f;
         let before = store.floor;
         if d.persist_floor(&mut store).expect("memory") {
-            assert_eq!(store.floor, Some(f.saturating_add(FLOOR_LEASE).min((1 << 48) - 1)));
-            assert!(before.is_none_or(|b| b < f), "stored before the mark was passed");
+            assert_eq!(
+                store.floor,
+                Some(f.saturating_add(FLOOR_LEASE).min((1 << 48) - 1))
+            );
+            assert!(
+                before.is_none_or(|b| b < f),
+                "stored before the mark was passed"
+            );
         }
         for c in d.head().channels() {
             assert!((1000.0..=2000.0).contains(&c.position()));
@@ -134,7 +143,9 @@ fuzz_target!(|data: &[u8]| {
 /// Encodes what the device sends and checks that the host can verify it.
 fn answer(d: &mut Device<4>, host: &mut Verifier<1>, m: &Message) {
     let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
-    let n = d.encode(m, &mut out).expect("what the device sends encodes");
+    let n = d
+        .encode(m, &mut out)
+        .expect("what the device sends encodes");
     let refusal = matches!(&m.body, Body::CommandAck(a) if a.result == AckResult::Unauthenticated);
     if !refusal {
         host.verify(&out[..n])

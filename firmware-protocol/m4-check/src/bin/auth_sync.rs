@@ -15,7 +15,7 @@ use fapstream_protocol::FapValues;
 use fapstream_protocol::device::{Device, DeviceInfo};
 use fapstream_protocol::message::{MAX_MESSAGE_LEN, MAX_SIGNED_MESSAGE_LEN};
 use fapstream_protocol::playout::{PlayoutBuffer, PlayoutConfig, Pushed};
-use fapstream_protocol::signing::{self, Signer, SigningKey, SigningPolicy, Verifier};
+use fapstream_protocol::signing::{self, MemoryFloor, Signer, SigningKey, SigningPolicy, Verifier};
 use fapstream_protocol::time_sync::{TimeSync, TimeSyncConfig, TimeSyncReply, TimeSyncRequest};
 
 #[path = "../servos.rs"]
@@ -56,6 +56,8 @@ fn main() -> ! {
             .add_key(SigningKey::new(black_box(1), &secret), black_box(0))
             .is_ok(),
     );
+    let mut floor = black_box(MemoryFloor::default());
+    black_box(device.load_floor(&mut floor).ok());
     let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
     let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
     loop {
@@ -102,14 +104,17 @@ fn main() -> ! {
             black_box(playout.clear());
         }
         // The device: a (signed) message in, held or applied, answered; what is due released.
+        // Its answers are signed (Device::encode) and its replay floor persisted (P4).
         if let Ok(handled) = device.receive(black_box(buf.get(..len).unwrap_or(&[])), now) {
             if let Some(body) = handled.reply() {
-                black_box(device.message(body, now).encode(&mut out).ok());
+                let m = device.message(body, now);
+                black_box(device.encode(&m, &mut out).ok());
             }
         }
         while let Some(m) = device.poll(now) {
-            black_box(m.encode(&mut out).ok());
+            black_box(device.encode(&m, &mut out).ok());
         }
+        black_box(device.persist_floor(&mut floor).ok());
         black_box(device.playout_counters());
         black_box(device.next_playout_due());
         black_box(device.head().positions().sum::<f32>());
