@@ -183,6 +183,9 @@ impl Session {
                     // A table of one cannot be full.
                     let _ = v.add_key(k.signing_key(), 0);
                     v.set_policy(HOST_SIGNED_TYPES);
+                    // A host bounds device timestamps by its clock, not by the last one: a
+                    // device signs from 1 until it hears a host (S4, §10.2 V6).
+                    v.set_max_jump(u64::MAX);
                 }
                 v
             },
@@ -206,8 +209,9 @@ impl Session {
     /// device Hello that verifies under it, which this session's signatures then cover too,
     /// §10.4 P5); without one, signed messages are rejected (V3). A verified signature also
     /// raises this host's signing floor past the device's timestamp (P4: the device signs
-    /// above the highest host timestamp it accepted, and its Hello above its replay floor),
-    /// unless it is more than [`MAX_FLOOR_AHEAD`] ahead of the clock.
+    /// above the highest host timestamp it accepted, and its Hello above its replay floor).
+    /// A device timestamp more than [`MAX_FLOOR_AHEAD`] ahead of this host's clock is
+    /// rejected ([`AuthError::TooFarAhead`], §10.2 V6) and moves nothing.
     pub fn verify(&mut self, bytes: Option<&[u8]>) -> Result<(), ReplyRejected> {
         let Some(bytes) = bytes else {
             return if self.signer.is_some() {
@@ -216,6 +220,13 @@ impl Session {
                 Ok(())
             };
         };
+        // V6 for a receiver with a calendar clock: not more than a day ahead of it.
+        if self.signer.is_some()
+            && let Ok((_, Some(sig))) = fapstream_protocol::signing::split(bytes)
+            && sig.timestamp > signing_clock().saturating_add(MAX_FLOOR_AHEAD)
+        {
+            return Err(ReplyRejected::Auth(AuthError::TooFarAhead));
+        }
         let verified = match self.identity_candidate(bytes) {
             Some(identity) => {
                 // Tried bound to the identity the Hello names; kept only if it verifies.
@@ -231,9 +242,7 @@ impl Session {
             }
             None => self.verifier.verify(bytes).map_err(ReplyRejected::Auth)?,
         };
-        if let (Some(sig), Some(signer)) = (verified.signature, self.signer.as_mut())
-            && sig.timestamp <= signing_clock().saturating_add(MAX_FLOOR_AHEAD)
-        {
+        if let (Some(sig), Some(signer)) = (verified.signature, self.signer.as_mut()) {
             signer.advance_past(sig.timestamp);
         }
         Ok(())

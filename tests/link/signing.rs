@@ -380,15 +380,22 @@ fn a_verified_device_timestamp_raises_the_hosts_floor() {
     let hb = s.heartbeat(Instant::now(), false).unwrap();
     let ts = split(hb.as_bytes()).unwrap().1.unwrap().timestamp;
     assert_eq!(ts, ahead + 1);
-    // One far beyond the bound (a wrong device clock) is verified but does not move it.
+    // One far beyond the bound (a wrong device clock) is refused (V6) and moves nothing:
+    // neither the host's floor nor its window for the device, whose next message is taken.
     let far = ahead + 10 * fapstream::link::session::MAX_FLOOR_AHEAD;
     let reply = device_message(telemetry(), 1, Some((&mut dev, far)));
-    assert_eq!(s.verify(Some(&reply)), Ok(()));
+    assert_eq!(
+        s.verify(Some(&reply)),
+        Err(ReplyRejected::Auth(AuthError::TooFarAhead))
+    );
     let hb = s.heartbeat(Instant::now(), false).unwrap();
     assert_eq!(
         split(hb.as_bytes()).unwrap().1.unwrap().timestamp,
         ahead + 2
     );
+    let mut dev = Signer::new(SigningKey::new(3, &KEY_A), ahead + 5);
+    let next = device_message(telemetry(), 2, Some((&mut dev, 0)));
+    assert_eq!(s.verify(Some(&next)), Ok(()));
 }
 
 #[test]

@@ -46,8 +46,22 @@ fn hmac_matches_rfc_4231_with_a_zero_padded_key() {
     let mut secret = [0u8; KEY_LEN];
     secret[..4].copy_from_slice(b"Jefe");
     let key = SigningKey::new(0, &secret);
-    let tag = key.tag(b"what do ya want for nothing?");
-    assert_eq!(tag, [0x5b, 0xdc, 0xc1, 0x46, 0xbf, 0x60]);
+    let text = b"what do ya want for nothing?";
+    let full = key.mac.clone().chain_update(text).finalize().into_bytes();
+    assert_eq!(full[..6], [0x5b, 0xdc, 0xc1, 0x46, 0xbf, 0x60]);
+    // The tag is that HMAC over the identity (8 bytes LE) and then the message (S3).
+    for identity in [0u64, 0x5a17_0000_0000_0001] {
+        let bound = key.bound(identity);
+        let want = key
+            .mac
+            .clone()
+            .chain_update(identity.to_le_bytes())
+            .chain_update(text)
+            .finalize()
+            .into_bytes();
+        assert_eq!(bound.tag(text)[..], want[..6]);
+    }
+    assert_ne!(key.tag(text), key.bound(1).tag(text));
 }
 
 #[test]

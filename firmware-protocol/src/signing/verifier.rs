@@ -153,16 +153,25 @@ pub struct Verifier<const K: usize> {
     slots: [Option<KeySlot>; K],
     policy: SigningPolicy,
     counters: AuthCounters,
+    max_jump: u64,
 }
 
 impl<const K: usize> Verifier<K> {
-    /// A verifier with no keys and the given policy.
+    /// A verifier with no keys and the given policy (jump bound [`MAX_TIMESTAMP_JUMP`]).
     pub fn new(policy: SigningPolicy) -> Self {
         Verifier {
             slots: core::array::from_fn(|_| None),
             policy,
             counters: AuthCounters::default(),
+            max_jump: MAX_TIMESTAMP_JUMP,
         }
+    }
+
+    /// Sets how far above a key id's last timestamp a new one may be (`PROTOCOL.md` §10.2
+    /// V6; `u64::MAX`: no bound, for a receiver with a calendar clock that bounds timestamps
+    /// by its clock instead, as a host does).
+    pub fn set_max_jump(&mut self, units: u64) {
+        self.max_jump = units;
     }
 
     /// Adds `key`, or replaces the key of the same id, accepting only timestamps above
@@ -308,7 +317,7 @@ impl<const K: usize> Verifier<K> {
         }
         // A key still at floor 0 is unanchored (never used, provisioned without a floor): its
         // first timestamp sets the stream (PROTOCOL.md §10.2 V6).
-        if slot.last != 0 && signature.timestamp - slot.last > MAX_TIMESTAMP_JUMP {
+        if slot.last != 0 && signature.timestamp - slot.last > self.max_jump {
             counters.too_far_ahead = counters.too_far_ahead.wrapping_add(1);
             return Err(AuthError::TooFarAhead);
         }
