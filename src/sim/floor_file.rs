@@ -60,27 +60,3 @@ impl FloorStore for FileFloor {
         write().map_err(|e| self.error(e))
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_floor_survives_in_its_file_and_garbage_is_an_error() {
-        let dir = std::env::temp_dir().join(format!("fapstream-floor-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("dir");
-        let path = dir.join("head.floor");
-        let _ = std::fs::remove_file(&path);
-        let mut store = FileFloor::new(&path);
-        assert_eq!(store.load().expect("absent is fine"), None);
-        store.store(36_020_160_000_000).expect("stores");
-        assert_eq!(
-            FileFloor::new(&path).load().expect("loads"),
-            Some(36_020_160_000_000)
-        );
-        std::fs::write(&path, "not a number").expect("write");
-        let e = FileFloor::new(&path).load().expect_err("garbage");
-        assert!(e.to_string().contains("head.floor"), "{e}");
-        let _ = std::fs::remove_dir_all(dir);
-    }
-}

@@ -34,13 +34,27 @@ fn ack(result: AckResult, command_seq: u16, session: u32) -> Message {
     }))
 }
 
-/// A session whose Hello the device has answered.
+/// A session whose Hello the device has answered (adopting its session).
 fn greeted() -> Session {
     let mut s = Session::new(SessionParams::default(), &stream(100.0), 0);
     s.connected(Instant::now()).unwrap();
-    s.accept(&from_device(Body::Hello(device_hello(3))));
+    let mut hello = device_hello(3);
+    hello.session = s.session_id();
+    s.accept(&from_device(Body::Hello(hello)));
     assert_eq!(s.hello_due(), None);
     s
+}
+
+/// A device Hello that has not adopted this session (the device refused ours, or restarted)
+/// asks for ours again at once (PROTOCOL.md §10.4 P5).
+#[test]
+fn a_device_hello_of_another_session_asks_for_ours_again() {
+    let mut s = Session::new(SessionParams::default(), &stream(100.0), 0);
+    let sent = Instant::now();
+    s.connected(sent).unwrap();
+    assert!(s.hello_due().is_some_and(|t| t > sent));
+    s.accept(&from_device(Body::Hello(device_hello(3))));
+    assert!(s.hello_due().is_some_and(|t| t <= Instant::now()));
 }
 
 #[test]

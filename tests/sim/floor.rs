@@ -2,6 +2,7 @@
 //! keyed head restarted from the same floor file rejects a word-for-word replay of a session
 //! it accepted before the restart (Hello, EStop, Resume, 20 frames).
 
+use fapstream::sim::floor_file::FileFloor;
 use fapstream::sim::head::{HeadEvent, HeadOptions, SimHead, sim_identity};
 use fapstream::sim::link::{Payload, Transport};
 use fapstream_protocol::device::{Handled, Mode};
@@ -9,7 +10,7 @@ use fapstream_protocol::message::{
     AckResult, Body, Command, CommandKind, FapFrame, Header, Hello, MAX_SIGNED_MESSAGE_LEN, Message,
 };
 use fapstream_protocol::samples;
-use fapstream_protocol::signing::{Signer, SigningKey};
+use fapstream_protocol::signing::{FloorStore, Signer, SigningKey};
 
 use super::common::head;
 
@@ -125,4 +126,26 @@ fn a_restarted_simulated_head_rejects_a_replayed_session() {
     assert_eq!(restarted.device().session(), 0);
     assert_ne!(restarted.mode(), Mode::EmergencyStop);
     assert_eq!(restarted.device().auth().verifier().counters().replayed, 23);
+}
+
+#[test]
+fn a_floor_survives_in_its_file_and_garbage_is_an_error() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("head.floor");
+    let mut store = FileFloor::new(&path);
+    assert_eq!(store.load().expect("absent is fine"), None);
+    store.store(NOW).expect("stores");
+    assert_eq!(FileFloor::new(&path).load().expect("loads"), Some(NOW));
+    std::fs::write(&path, "not a number").expect("write");
+    let e = FileFloor::new(&path).load().expect_err("garbage");
+    assert!(e.to_string().contains("head.floor"), "{e}");
+    // A head does not start on a floor file it cannot read.
+    let options = HeadOptions {
+        key: Some(SigningKey::new(1, &[0x42; 32])),
+        time_sync: false,
+        floor_file: Some(path),
+    };
+    let transport = Transport::Datagram { bitrate: None };
+    let refused = SimHead::with_options(head("head3.toml"), transport, options);
+    assert!(refused.is_err_and(|e| e.to_string().contains("head.floor")));
 }
