@@ -17,7 +17,9 @@ use fapstream_protocol::device::{
 use fapstream_protocol::message::{
     AckResult, Body, Identity, MAX_CHANNELS, MAX_SIGNED_MESSAGE_LEN, Message, capabilities,
 };
-use fapstream_protocol::signing::{Signer, SigningKey};
+use fapstream_protocol::signing::SigningKey;
+
+use super::floor_file::FileFloor;
 use serde::Serialize;
 
 use super::driver::{Capabilities, DriverError, Feedback, HeadDriver};
@@ -32,6 +34,9 @@ pub struct HeadOptions {
     pub key: Option<SigningKey>,
     /// Run the time-sync exchange (`PROTOCOL.md` §11.1, capability bit 4).
     pub time_sync: bool,
+    /// Where a keyed head keeps its replay floor (`PROTOCOL.md` §10.4 P4): loaded at start,
+    /// rewritten by the lease rule. `None`: in RAM only (a restart forgets it).
+    pub floor_file: Option<std::path::PathBuf>,
 }
 
 /// How a [`HostHead`] presents itself and how often it runs its driver.
@@ -66,6 +71,8 @@ pub struct HostHeadCounters {
     pub telemetry_sent: u64,
     /// Messages the device rejected by signature checking.
     pub auth_rejected: u64,
+    /// Failed writes of the replay floor file (the floor is then kept in RAM only).
+    pub floor_errors: u64,
     /// Whether the driver's torque is engaged (always false without torque control).
     pub torque_engaged: bool,
 }
@@ -81,7 +88,7 @@ pub struct HostHead<D> {
     targets: Vec<f32>,
     period_us: u64,
     clock_us: Option<u64>,
-    signer: Option<Signer>,
+    floor: Option<FileFloor>,
     counters: HostHeadCounters,
 }
 
@@ -111,6 +118,14 @@ impl<D: HeadDriver> HostHead<D> {
                 message: "the device's key table is full".to_string(),
             })?;
         }
+        let mut floor = settings.options.floor_file.map(FileFloor::new);
+        if let Some(store) = floor.as_mut() {
+            device.load_floor(store).map_err(|e| ProfileError {
+                path: profile.name.clone(),
+                line: 0,
+                message: e.to_string(),
+            })?;
+        }
         let n = profile.channels.len();
         let capabilities = driver.capabilities();
         Ok(HostHead {
@@ -122,7 +137,7 @@ impl<D: HeadDriver> HostHead<D> {
             feedback: Feedback::new(n),
             period_us: settings.period_us.max(1),
             clock_us: None,
-            signer: settings.options.key.map(|k| Signer::new(k, 0)),
+            floor,
             counters: HostHeadCounters::default(),
         })
     }
@@ -250,8 +265,9 @@ impl<D: HeadDriver> HostHead<D> {
         let _ = source;
         self.advance(at_us, replies);
         let handled = self.device.receive(bytes, at_us)?;
+        self.persist_floor();
         let refused = match &handled {
-            Handled::Unauthenticated(_) => true,
+            Handled::Unauthenticated(_) | Handled::HelloUnauthenticated { .. } => true,
             Handled::Command { ack, .. } => ack.result == AckResult::Unauthenticated,
             _ => false,
         };
@@ -361,18 +377,18 @@ impl<D: HeadDriver> HostHead<D> {
     /// nothing unsigned when it holds a key).
     pub fn encode_reply(&mut self, m: &Message) -> Result<Vec<u8>, Error> {
         let mut buf = [0u8; MAX_SIGNED_MESSAGE_LEN];
-        let n = m.encode(&mut buf)?;
-        let refusal = matches!(
-            &m.body,
-            Body::CommandAck(a) if a.result == AckResult::Unauthenticated
-        );
-        let n = match self.signer.as_mut() {
-            Some(signer) if !refusal => {
-                signer.advance_past(self.device.signature_high_water());
-                signer.sign_in_place(&mut buf, n, 0)?
-            }
-            _ => n,
-        };
+        let n = self.device.encode(m, &mut buf)?;
+        self.persist_floor();
         Ok(buf[..n].to_vec())
+    }
+
+    /// Writes the replay floor file when the lease rule asks; a failed write is counted
+    /// (`floor_errors`) and the floor kept in RAM.
+    fn persist_floor(&mut self) {
+        if let Some(store) = self.floor.as_mut()
+            && self.device.persist_floor(store).is_err()
+        {
+            self.counters.floor_errors += 1;
+        }
     }
 }

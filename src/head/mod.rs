@@ -17,11 +17,13 @@
 //! This module depends on `fapstream-protocol` and the sink layer only.
 
 pub mod driver;
+mod floor_file;
 pub mod host;
 pub mod profile;
 pub mod sink;
 
 pub use driver::{Capabilities, DriverError, Feedback, HeadDriver};
+pub use floor_file::FileFloor;
 pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters, SourceId};
 pub use profile::{ChannelProfile, DEFAULT_SERVO, Profile, ProfileError, ServoModel};
 pub use sink::{HeadMonitor, HeadReport, HeadSink};

@@ -201,6 +201,9 @@ impl Session {
                     // A table of one cannot be full.
                     let _ = v.add_key(k.signing_key(), 0);
                     v.set_policy(HOST_SIGNED_TYPES);
+                    // A host bounds device timestamps by its clock, not by the last one: a
+                    // device signs from 1 until it hears a host (S4, §10.2 V6).
+                    v.set_max_jump(u64::MAX);
                 }
                 v
             },
@@ -219,10 +222,14 @@ impl Session {
 
     /// Checks a received message's signature before it is acted on (`PROTOCOL.md` §10.2):
     /// `bytes` as the link delivered them (`None` if the link does not keep them). With a
-    /// key, every device type but Heartbeat must be signed with it; without one, signed
-    /// messages are rejected (V3). A verified signature also raises this host's signing
-    /// floor past the device's timestamp (P4: the device signs above the highest host
-    /// timestamp it accepted), unless it is more than [`MAX_FLOOR_AHEAD`] ahead of the clock.
+    /// key, every device type but Heartbeat must be signed with it, covering the device's
+    /// identity (§10.1 S3: the key file's `device`, or else the `unique_id` of the first
+    /// device Hello that verifies under it, which this session's signatures then cover too,
+    /// §10.4 P5); without one, signed messages are rejected (V3). A verified signature also
+    /// raises this host's signing floor past the device's timestamp (P4: the device signs
+    /// above the highest host timestamp it accepted, and its Hello above its replay floor).
+    /// A device timestamp more than [`MAX_FLOOR_AHEAD`] ahead of this host's clock is
+    /// rejected ([`AuthError::TooFarAhead`], §10.2 V6) and moves nothing.
     pub fn verify(&mut self, bytes: Option<&[u8]>) -> Result<(), ReplyRejected> {
         let Some(bytes) = bytes else {
             return if self.signer.is_some() {
@@ -231,13 +238,55 @@ impl Session {
                 Ok(())
             };
         };
-        let verified = self.verifier.verify(bytes).map_err(ReplyRejected::Auth)?;
-        if let (Some(sig), Some(signer)) = (verified.signature, self.signer.as_mut())
-            && sig.timestamp <= signing_clock().saturating_add(MAX_FLOOR_AHEAD)
+        // V6 for a receiver with a calendar clock: not more than a day ahead of it.
+        if self.signer.is_some()
+            && let Ok((_, Some(sig))) = fapstream_protocol::signing::split(bytes)
+            && sig.timestamp > signing_clock().saturating_add(MAX_FLOOR_AHEAD)
         {
+            return Err(ReplyRejected::Auth(AuthError::TooFarAhead));
+        }
+        let verified = match self.identity_candidate(bytes) {
+            Some(identity) => {
+                // Tried bound to the identity the Hello names; kept only if it verifies.
+                let mut trial = self.verifier.clone();
+                trial.bind(identity);
+                let v = trial.verify(bytes).map_err(ReplyRejected::Auth)?;
+                self.verifier = trial;
+                if let Some(signer) = self.signer.as_mut() {
+                    let key = signer.key().bound(identity);
+                    signer.set_key(key);
+                }
+                v
+            }
+            None => self.verifier.verify(bytes).map_err(ReplyRejected::Auth)?,
+        };
+        if let (Some(sig), Some(signer)) = (verified.signature, self.signer.as_mut()) {
             signer.advance_past(sig.timestamp);
         }
         Ok(())
+    }
+
+    /// The identity a device Hello in `bytes` names, when this session signs, its key file
+    /// pins no device and its keys cover another identity (§10.4 P5).
+    fn identity_candidate(&self, bytes: &[u8]) -> Option<u64> {
+        let signer = self.signer.as_ref()?;
+        if self.params.signing.is_some_and(|k| k.device.is_some()) {
+            return None;
+        }
+        match Message::decode(bytes) {
+            Ok(Message {
+                header,
+                body: Body::Hello(h),
+            }) if header.from_device && h.identity.unique_id != signer.key().identity() => {
+                Some(h.identity.unique_id)
+            }
+            _ => None,
+        }
+    }
+
+    /// The device identity this session's signatures cover (0 before it is known).
+    pub fn signing_identity(&self) -> Option<u64> {
+        self.signer.as_ref().map(|s| s.key().identity())
     }
 
     /// The session parameters.
@@ -519,7 +568,9 @@ impl Session {
         self.encode(Body::TimeSyncReply(reply), stamp)
     }
 
-    /// Digests a message from the device.
+    /// Digests a message from the device, once [`Session::verify`] passed it (on a keyed
+    /// link only a verified CommandAck with the pending command's seq and session ends its
+    /// repeats).
     pub fn accept(&mut self, message: &Message) -> DeviceEvent {
         match &message.body {
             Body::Hello(h) => {
@@ -546,6 +597,15 @@ impl Session {
                     if self.pending_command.is_some() {
                         self.restamp_pending();
                     }
+                }
+                // A Hello that has still not adopted our session (the device refused ours:
+                // signed for another identity or below its floor, §10.4 P5; or it restarted):
+                // ours again at once, now signed as the device asked.
+                if self.next_hello.is_none()
+                    && h.session != self.session_id
+                    && self.hello_attempts < HELLO_ATTEMPTS
+                {
+                    self.next_hello = Some(Instant::now());
                 }
                 self.incompatible = if h.min_version <= PROTOCOL_VERSION
                     && PROTOCOL_VERSION <= h.max_version

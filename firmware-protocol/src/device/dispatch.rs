@@ -14,10 +14,12 @@ use super::playout::{Offered, Playout, PlayoutError, Stream};
 use super::session::LastCommand;
 use super::source::Source;
 use crate::error::Error;
-use crate::message::{AckResult, BROADCAST_HEAD, Body, Header, Message, MessageType, Packet};
+use crate::message::{BROADCAST_HEAD, Body, Header, Message, MessageType, Packet};
 use crate::playout::{PlayoutConfig, PlayoutCounters};
-use crate::signing::{AuthError, KeyTableFull, SigningKey, SigningPolicy, Verifier};
+use crate::signing::{AuthError, DeviceAuth, SigningPolicy};
 use crate::time_sync::{ClockMap, TimeSync, TimeSyncConfig};
+
+mod auth;
 
 /// Keys a device holds at once (the current one and the next, for rotation).
 pub const DEVICE_KEYS: usize = 2;
@@ -82,7 +84,7 @@ pub struct Device<const N: usize, const P: usize = 0> {
     /// When the last clock exchange was started (`None`: start one at the next poll).
     pub(super) last_sync_us: Option<u64>,
     pub(super) page: u8,
-    pub(super) verifier: Verifier<DEVICE_KEYS>,
+    pub(super) auth: DeviceAuth<DEVICE_KEYS>,
     pub(super) time_sync: TimeSync<TIME_SYNC_SAMPLES>,
     /// `time_sync`'s sample count at its last reset (for the T3 schedule).
     pub(super) sync_base: u32,
@@ -129,7 +131,7 @@ impl<const N: usize, const P: usize> Device<N, P> {
             next_telemetry_us: 0,
             last_sync_us: None,
             page: 0,
-            verifier: Verifier::new(SigningPolicy::OPTIONAL),
+            auth: DeviceAuth::new(info.identity.unique_id),
             time_sync: TimeSync::new(TimeSyncConfig::default()),
             sync_base: 0,
             playout: Playout::new(),
@@ -171,26 +173,6 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// sleep until then (or its next heartbeat) before calling [`Device::poll`].
     pub fn next_playout_due(&self) -> Option<u64> {
         self.playout.next_due()
-    }
-
-    /// Provisions a signing key (`PROTOCOL.md` §10.4): from now on Hello, FapFrame,
-    /// ChannelTargets, Command and TimeSyncReply are accepted only signed and verified, with
-    /// timestamps above `floor` (the last timestamp accepted under this key before a
-    /// restart, from non-volatile storage). At most [`DEVICE_KEYS`] keys.
-    pub fn add_key(&mut self, key: SigningKey, floor: u64) -> Result<(), KeyTableFull> {
-        self.verifier.add_key(key, floor)?;
-        self.verifier.set_policy(SIGNED_TYPES);
-        Ok(())
-    }
-
-    /// Whether a key is provisioned (and so signing required).
-    pub fn requires_signing(&self) -> bool {
-        self.verifier.key_count() > 0
-    }
-
-    /// The highest signature timestamp accepted so far (to store as the next start's floor).
-    pub fn signature_high_water(&self) -> u64 {
-        self.verifier.high_water()
     }
 
     /// The host-to-device clock mapping from the time-sync exchange, if one is known.
@@ -252,7 +234,7 @@ impl<const N: usize, const P: usize> Device<N, P> {
             return Ok(Handled::Ignored);
         }
         // The signature check: one step of its own (`PROTOCOL.md` §10.2).
-        let signed = match self.verifier.verify(bytes) {
+        let signed = match self.auth.verify(bytes) {
             Ok(v) => v.signature.is_some(),
             Err(AuthError::Message(e)) => {
                 self.note_link_error(&e);
@@ -266,25 +248,6 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// Whether a host message for this head (its id or broadcast).
     fn addressed_here(&self, h: &Header) -> bool {
         !h.from_device && (h.head_id == self.info.head_id || h.head_id == BROADCAST_HEAD)
-    }
-
-    /// Counts a signature failure; a command addressed here gets an Unauthenticated ack.
-    fn reject(&mut self, msg: Option<&Message>, e: AuthError) -> Handled {
-        bump(&mut self.refused.auth_rejected);
-        if let Some(Message {
-            header,
-            body: Body::Command(c),
-        }) = msg
-            && !header.from_device
-            && header.head_id == self.info.head_id
-        {
-            return Handled::Command {
-                ack: self.ack(header.seq, c, AckResult::Unauthenticated),
-                answer: true,
-                from_session: false,
-            };
-        }
-        Handled::Unauthenticated(e)
     }
 
     /// The device core.

@@ -58,6 +58,15 @@ pub enum Handled {
     /// session's (or, on a keyed device before any session, unsigned): ignored, counted in
     /// `foreign_source` (`PROTOCOL.md` §13.4).
     Foreign,
+    /// A host Hello that failed signature checking (counted in `auth_rejected`): nothing
+    /// adopted; the device answers with its own Hello, so the host learns the identity its
+    /// signatures must cover and the replay floor to sign above (`PROTOCOL.md` §10.4 P5).
+    HelloUnauthenticated {
+        /// Why it was refused.
+        error: AuthError,
+        /// The device's Hello to answer with.
+        reply: Hello,
+    },
     /// A host Heartbeat; on request (telemetry interval 0) a Telemetry page to answer with.
     Heartbeat(Option<Telemetry>),
     /// A TimeSyncReply: whether it was taken as a sample of the clock offset.
@@ -80,6 +89,7 @@ impl Handled {
                 reply: Some(hello), ..
             }
             | Handled::HelloRefused { reply: Some(hello) } => Some(Body::Hello(*hello)),
+            Handled::HelloUnauthenticated { reply, .. } => Some(Body::Hello(*reply)),
             Handled::Heartbeat(Some(t)) => Some(Body::Telemetry(t.clone())),
             _ => None,
         }
@@ -101,6 +111,7 @@ impl Handled {
             | Handled::TimeSync(_) => true,
             Handled::Command { from_session, .. } => *from_session,
             Handled::HelloRefused { .. }
+            | Handled::HelloUnauthenticated { .. }
             | Handled::Foreign
             | Handled::Unauthenticated(_)
             | Handled::Ignored => false,

@@ -18,7 +18,7 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// limited to 48 bits.
     fn replay_floor(&self) -> u64 {
         self.replay_floor
-            .max(self.verifier.high_water())
+            .max(self.auth.replay_floor())
             .min(MAX_REPLAY_FLOOR)
     }
 

@@ -6,7 +6,9 @@
 //!
 //! With [`HeadOptions::key`] the device holds a signing key (`PROTOCOL.md` §10.3): it accepts
 //! Hello, FapFrame, ChannelTargets, Command and TimeSyncReply only signed with it, counts
-//! every rejection, and signs what it sends ([`SimHead::encode_reply`]). With
+//! every rejection, and signs what it sends ([`SimHead::encode_reply`]); with
+//! [`HeadOptions::floor_file`] it keeps its replay floor in that file (§10.4 P4), so a
+//! restarted head rejects a replay of what it accepted before. With
 //! [`HeadOptions::time_sync`] it runs the clock exchange of §11.1 (capability bit 4).
 //!
 //! - [`servo`]: first-order lag, speed and acceleration limits and dead band of each
@@ -187,6 +189,11 @@ impl SimHead {
     /// ([`HostHead::encode_reply`]).
     pub fn encode_reply(&mut self, m: &Message) -> Result<Vec<u8>, Error> {
         self.head.encode_reply(m)
+    }
+
+    /// Failed writes of the replay floor file.
+    pub fn floor_errors(&self) -> u64 {
+        self.head.counters().floor_errors
     }
 
     /// The head's current mode.
