@@ -2,8 +2,8 @@
 //! keyed head restarted from the same floor file rejects a word-for-word replay of a session
 //! it accepted before the restart (Hello, EStop, Resume, 20 frames).
 
-use fapstream::head::FileFloor;
-use fapstream::sim::head::{HeadEvent, HeadOptions, SimHead, sim_identity};
+use fapstream::head::{FileFloor, HeadOptions};
+use fapstream::sim::head::{HeadEvent, SimHead, sim_identity};
 use fapstream::sim::link::{Payload, Transport};
 use fapstream_protocol::device::{Handled, Mode};
 use fapstream_protocol::message::{
@@ -41,7 +41,7 @@ fn recorded(head_id: u8, identity: u64, key: &SigningKey) -> Vec<Vec<u8>> {
         ),
         Message::new(
             header(1),
-            Body::Command(Command::new(CommandKind::Resume, SESSION)),
+            Body::Command(Command::new(CommandKind::Resume { stop_id: 0 }, SESSION)),
         ),
     ];
     for seq in 0..20 {
@@ -78,7 +78,7 @@ fn feed(sim: &mut SimHead, datagrams: &[Vec<u8>], start_us: u64) -> usize {
         sim.receive_payload(&Payload::Bytes(d.clone()), at, &mut events, &mut replies);
         for e in events {
             if let HeadEvent::Decoded { handled, .. } = e {
-                let refused = match &handled {
+                let refused = match &*handled {
                     Handled::Unauthenticated(_) | Handled::HelloUnauthenticated { .. } => true,
                     Handled::Command { ack, .. } => ack.result == AckResult::Unauthenticated,
                     _ => false,
