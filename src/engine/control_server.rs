@@ -257,10 +257,11 @@ impl From<&str> for Refusal {
 }
 
 impl From<ControlError> for Refusal {
+    /// The error with its causes, each once; busy when the queue had no room.
     fn from(e: ControlError) -> Self {
         Refusal {
             busy: matches!(e, ControlError::Busy(_) | ControlError::NoQueue),
-            message: e.to_string(),
+            message: crate::error_text::chain(&e),
         }
     }
 }
@@ -424,8 +425,7 @@ fn run_command(
                 controller.enqueue(&clips)
             } else {
                 controller.play(&clips)
-            }
-            .map_err(|e| crate::error_text::chain(&e))?;
+            }?;
             Ok(json!({ "clips": n, "queued": queue }))
         }
         "stop" => {
@@ -437,9 +437,7 @@ fn run_command(
             let fade = take_ms(&mut obj)?.unwrap_or(DEFAULT_FADE);
             let change: StyleChange =
                 serde_json::from_value(Value::Object(obj)).map_err(|e| format!("set: {e}"))?;
-            let style = controller
-                .set(&change, fade)
-                .map_err(|e| crate::error_text::chain(&e))?;
+            let style = controller.set(&change, fade)?;
             Ok(json!({ "gamma": style.gamma, "tau": style.tau, "ms": fade.as_millis() as u64 }))
         }
         "status" => {

@@ -156,6 +156,8 @@ fn localhost_is_accepted_where_a_host_is() {
         "--people",
         "2",
         "--no-realtime",
+        // A plain receiver never answers: a one-way destination.
+        "--one-way",
     ]);
     let err = stderr(&out);
     assert!(out.status.success(), "{err}");
