@@ -12,7 +12,7 @@
 use fapstream_protocol::Error;
 use fapstream_protocol::FapValues;
 use fapstream_protocol::device::{
-    ApplyOutcome, Device, DeviceCommand, DeviceInfo, Handled, Head, Mode,
+    ApplyOutcome, Device, DeviceCommand, DeviceInfo, Handled, Head, Mode, Source,
 };
 use fapstream_protocol::message::{
     AckResult, Body, Identity, MAX_CHANNELS, MAX_SIGNED_MESSAGE_LEN, Message, capabilities,
@@ -47,11 +47,6 @@ pub struct HeadSettings {
     /// Signing key and time sync.
     pub options: HeadOptions,
 }
-
-/// The link source of a message, as the link adapter identifies its sender (a UDP peer
-/// address folded, a CAN node id, one constant for a serial port): what the device core's
-/// sender binding takes (safety contract §5).
-pub type SourceId = u64;
 
 /// What a host-side head did so far, beside the device core's own counters.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
@@ -235,21 +230,22 @@ impl<D: HeadDriver> HostHead<D> {
     /// Hands the bytes of one message, as a link delivered them from `source`, to the device
     /// at `at_us` (after advancing to then): the signature is checked on the bytes as they
     /// arrived (`PROTOCOL.md` §10.2), then the message is handled; the device's answer, if
-    /// any, goes to `replies`. Errors are the receiver's (counted by the device as link
-    /// errors).
+    /// any, is the last message pushed to `replies` (what the device sent on its own while
+    /// advancing comes before it). Errors are the receiver's (counted by the device as link
+    /// errors: a bad CRC reaches `crc_errors`).
     ///
-    /// `source` is carried for the device core's sender binding (safety contract §5); until
-    /// the core takes it (`Device::receive_from`), every source is treated alike.
+    /// `source` is the link-level sender, for the device core's sender binding
+    /// (`Device::receive_from`, `PROTOCOL.md` §13.4): the answer goes to it, and
+    /// [`Handled::moves_reply`] says whether what the device sends on its own may follow.
     pub fn receive(
         &mut self,
         bytes: &[u8],
-        source: SourceId,
+        source: Source,
         at_us: u64,
         replies: &mut Vec<Message>,
     ) -> Result<Handled, Error> {
-        let _ = source;
         self.advance(at_us, replies);
-        let handled = self.device.receive(bytes, at_us)?;
+        let handled = self.device.receive_from(bytes, source, at_us)?;
         let refused = match &handled {
             Handled::Unauthenticated(_) => true,
             Handled::Command { ack, .. } => ack.result == AckResult::Unauthenticated,

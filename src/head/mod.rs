@@ -22,6 +22,6 @@ pub mod profile;
 pub mod sink;
 
 pub use driver::{Capabilities, DriverError, Feedback, HeadDriver};
-pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters, SourceId};
+pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters};
 pub use profile::{ChannelProfile, DEFAULT_SERVO, Profile, ProfileError, ServoModel};
 pub use sink::{HeadMonitor, HeadReport, HeadSink};

@@ -3,19 +3,23 @@
 //! address parser ([`crate::sink::Address`], [`LinkAddress`]) as the host's links, turned
 //! round.
 //!
-//! - `udp://HOST:PORT`: a socket bound there; each datagram is one message; replies go to
-//!   the address the last whole message came from.
+//! - `udp://HOST:PORT`: a socket bound there; each datagram is one message (one that fails
+//!   the receiver's checks keeps its bytes, so the head's own receiver counts it); the caller
+//!   says where each message it sends goes ([`DeviceEnd::send_to`]): receiving never moves
+//!   a reply address, the device core's sender binding decides it (`PROTOCOL.md` §13.4).
 //! - `serial:///dev/ttyX[?baud=N]`: the host's [`SerialLink`] itself (COBS both ways, the
 //!   baud-rate budget, hang-up detection).
 //! - `can://IFACE`: [`CanDeviceEnd`] (host transfers classic and FD; replies in the kind and
 //!   to the node of the last host message).
 //!
-//! Every message received comes with its sender ([`Peer`]): what the device core's sender
-//! binding takes (safety contract §5). Links are used inside a tokio runtime (current-thread
+//! Every message received comes with its sender ([`Peer`]), which maps exactly onto the
+//! device core's [`Source`] (its sender binding, `PROTOCOL.md` §13.4). Links are used inside a tokio runtime (current-thread
 //! is enough); [`DeviceEnd::recv`] is cancel-safe, so it can be raced against a timer.
 
-use std::net::SocketAddr;
+use std::net::{IpAddr, Ipv6Addr, SocketAddr};
 use std::path::PathBuf;
+
+use fapstream_protocol::device::Source;
 
 use tokio::net::UdpSocket;
 
@@ -110,20 +114,50 @@ pub enum Peer {
 }
 
 impl Peer {
-    /// The peer folded into the opaque source the device core takes: a CAN node id as it
-    /// is, a serial line as one constant, a UDP address by an FNV-1a hash of its text.
-    pub fn source_id(&self) -> u64 {
+    /// The device core's source for this peer, exactly (no folding, so no two senders
+    /// collide): a UDP address and port (IPv4 as IPv4-mapped), a CAN node id, a serial line
+    /// as the one point-to-point source.
+    pub fn source(&self) -> Source {
         match self {
-            Peer::Can(node) => u64::from(*node),
-            Peer::Serial => 1 << 32,
-            Peer::Udp(addr) => addr
-                .to_string()
-                .bytes()
-                .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-                    (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
-                }),
+            Peer::Udp(addr) => match addr.ip() {
+                IpAddr::V4(ip) => Source::udp_v4(ip.octets(), addr.port()),
+                IpAddr::V6(ip) => Source::Udp {
+                    ip: ip.octets(),
+                    port: addr.port(),
+                },
+            },
+            Peer::Can(node) => Source::CanNode(*node),
+            Peer::Serial => Source::PointToPoint,
         }
     }
+
+    /// The peer a device core's source names ([`Peer::source`] turned round; an IPv4-mapped
+    /// UDP address as IPv4); `None` for a source no device end here has
+    /// ([`Source::Address`]).
+    pub fn from_source(source: Source) -> Option<Peer> {
+        Some(match source {
+            Source::Udp { ip, port } => {
+                let ip = Ipv6Addr::from(ip);
+                let ip = ip.to_ipv4_mapped().map_or(IpAddr::V6(ip), IpAddr::V4);
+                Peer::Udp(SocketAddr::new(ip, port))
+            }
+            Source::CanNode(node) => Peer::Can(node),
+            Source::PointToPoint => Peer::Serial,
+            Source::Address(_) => return None,
+        })
+    }
+}
+
+/// One thing a device end received.
+#[derive(Debug)]
+pub struct Arrival {
+    /// What the link's receiver made of it.
+    pub incoming: Incoming,
+    /// Who sent it (a rejected serial frame or CAN transfer, and a notice, without).
+    pub peer: Option<Peer>,
+    /// The bytes of a UDP datagram the receiver rejected, as they arrived: the head's own
+    /// receiver checks and counts them too (a bad CRC reaches its `crc_errors`).
+    pub rejected_bytes: Option<Vec<u8>>,
 }
 
 /// A UDP socket at the device end.
@@ -131,7 +165,6 @@ impl Peer {
 struct UdpDeviceEnd {
     socket: UdpSocket,
     name: String,
-    peer: Option<SocketAddr>,
     buf: Box<[u8; MAX_SIGNED_MESSAGE_LEN + 1]>,
 }
 
@@ -159,7 +192,6 @@ impl DeviceEnd {
                 End::Udp(UdpDeviceEnd {
                     socket,
                     name,
-                    peer: None,
                     buf: Box::new([0; MAX_SIGNED_MESSAGE_LEN + 1]),
                 })
             }
@@ -191,17 +223,10 @@ impl DeviceEnd {
         }
     }
 
-    /// The UDP address replies go to (the sender of the last whole message).
-    pub fn udp_peer(&self) -> Option<SocketAddr> {
-        match &self.0 {
-            End::Udp(u) => u.peer,
-            _ => None,
-        }
-    }
-
-    /// Waits for the next message from a host, with its sender (a rejected one, or a link
-    /// notice, without). Cancel-safe.
-    pub async fn recv(&mut self) -> Result<(Incoming, Option<Peer>), LinkError> {
+    /// Waits for the next message from a host, with its sender (a rejected serial frame or
+    /// CAN transfer, or a link notice, without). Receiving moves no reply address.
+    /// Cancel-safe.
+    pub async fn recv(&mut self) -> Result<Arrival, LinkError> {
         match &mut self.0 {
             End::Udp(u) => {
                 let (n, from) =
@@ -213,32 +238,44 @@ impl DeviceEnd {
                             source,
                         })?;
                 let incoming = decode_message(&u.buf[..n]);
-                if matches!(incoming, Incoming::Received(..)) {
-                    u.peer = Some(from);
-                }
-                Ok((incoming, Some(Peer::Udp(from))))
+                let rejected_bytes =
+                    matches!(incoming, Incoming::Rejected(_)).then(|| u.buf[..n].to_vec());
+                Ok(Arrival {
+                    incoming,
+                    peer: Some(Peer::Udp(from)),
+                    rejected_bytes,
+                })
             }
-            End::Serial(s) => Ok((s.recv().await?, Some(Peer::Serial))),
+            End::Serial(s) => Ok(Arrival {
+                incoming: s.recv().await?,
+                peer: Some(Peer::Serial),
+                rejected_bytes: None,
+            }),
             End::Can(c) => {
                 let incoming = c.recv().await?;
                 let peer =
                     matches!(incoming, Incoming::Received(..)).then(|| Peer::Can(c.host_node()));
-                Ok((incoming, peer))
+                Ok(Arrival {
+                    incoming,
+                    peer,
+                    rejected_bytes: None,
+                })
             }
         }
     }
 
-    /// Sends the bytes of one message as the head encoded them (signed or not): to the last
-    /// UDP sender, COBS-framed on serial, one transfer on CAN. Over UDP with nobody heard
-    /// yet it is dropped ([`DropReason::NoPeer`]).
-    pub async fn send(&mut self, bytes: &[u8]) -> Result<Sent, LinkError> {
+    /// Sends the bytes of one message as the head encoded them (signed or not): over UDP to
+    /// `to` (a UDP peer; without one it is dropped, [`DropReason::NoPeer`]), COBS-framed on
+    /// serial, one transfer on CAN (to the node of the last host transfer; `to` is not
+    /// needed on either).
+    pub async fn send_to(&mut self, bytes: &[u8], to: Option<Peer>) -> Result<Sent, LinkError> {
         let message = OutMessage::from_bytes(bytes).map_err(|e| LinkError::Io {
             link: self.describe().to_string(),
             source: std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()),
         })?;
         match &mut self.0 {
             End::Udp(u) => {
-                let Some(to) = u.peer else {
+                let Some(Peer::Udp(to)) = to else {
                     return Ok(Sent::Dropped(DropReason::NoPeer));
                 };
                 u.socket

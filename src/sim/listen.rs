@@ -4,22 +4,28 @@
 //! The bridge reads the device end of a real link ([`crate::link::listen::DeviceEnd`]: the
 //! host's UDP, serial and CAN implementations turned round), whose receivers check the
 //! framing, and hands the bytes of every whole message, exactly as the host sent them (a
-//! signature covers the bytes, `PROTOCOL.md` §10), to a [`RealTimeSim`]: a simulated link
-//! (perfect by default) in front of a simulated head running the firmware's device core.
-//! What the head sends back (its Hello in answer to the host's, Telemetry at the profile's
-//! rate; signed when it holds a key) crosses the simulated return link and is written to the
-//! real link as sent, to the host it last heard. The bridge runs on the caller's thread, in
-//! a current-thread tokio runtime of its own, until a stop flag or a duration.
+//! signature covers the bytes, `PROTOCOL.md` §10), with its sender, to a [`RealTimeSim`]: a
+//! simulated link (perfect by default) in front of a simulated head running the firmware's
+//! device core. A UDP datagram the real receiver rejects is handed on too, so the head's
+//! receiver counts it (`crc_errors`). What the head sends back (its Hello in answer to the
+//! host's, Telemetry at the profile's rate; signed when it holds a key) crosses the simulated
+//! return link and is written to the real link as sent: an answer to the sender of the
+//! message it answers, the rest to the head's reply address, which only the device core's
+//! sender binding moves (`PROTOCOL.md` §13.4; a datagram from anyone else moves nothing).
+//! The bridge runs on the caller's thread, in a current-thread tokio runtime of its own,
+//! until a stop flag or a duration.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
+use fapstream_protocol::device::Source;
+
 use super::link::LinkSpec;
-use super::realtime::{RealTimeSim, RealTimeSummary};
+use super::realtime::{Outgoing, RealTimeSim, RealTimeSummary};
 use crate::head::{HeadOptions, Profile, ProfileError};
-use crate::link::listen::{DeviceEnd, ListenAddress, Peer};
+use crate::link::listen::{Arrival, DeviceEnd, ListenAddress, Peer};
 use crate::link::{DropReason, Incoming, LinkError, Sent};
 
 /// After a stop, how long the link must be quiet before the summary is read, in steps of
@@ -40,7 +46,8 @@ pub struct RealLinkStats {
     /// Messages received whole from the real link (their bytes handed to the head, whose
     /// receiver and signature check judge them).
     pub messages_received: u64,
-    /// Frames, datagrams or transfers the real link's receiver rejected.
+    /// Frames, datagrams or transfers the real link's receiver rejected (rejected UDP
+    /// datagrams are handed to the head all the same, whose receiver counts them again).
     pub rejected: u64,
     /// Things the link noticed that are not messages (CAN error frames, bus-off).
     pub notices: u64,
@@ -48,7 +55,7 @@ pub struct RealLinkStats {
     pub messages_sent: u64,
     /// Write errors on the real link (and messages it dropped).
     pub write_errors: u64,
-    /// The last host address (UDP).
+    /// The UDP address the head last wrote to.
     pub peer: Option<String>,
 }
 
@@ -99,8 +106,8 @@ pub struct Listener {
     end: DeviceEnd,
     sim: RealTimeSim,
     stats: RealLinkStats,
-    incoming: Vec<Vec<u8>>,
-    outgoing: Vec<Vec<u8>>,
+    incoming: Vec<(Vec<u8>, Source)>,
+    outgoing: Vec<Outgoing>,
 }
 
 impl std::fmt::Debug for Listener {
@@ -202,13 +209,13 @@ impl Listener {
             ..
         } = self;
         runtime.block_on(receive(end, wait, incoming, stats))?;
-        for bytes in &self.incoming {
-            // The simulated link carries any bytes the real one delivered whole; should it
-            // refuse some, they are lost as on a real link.
-            let _ = self.sim.send_bytes_to_head(bytes);
+        for (bytes, source) in &self.incoming {
+            // The simulated link carries any bytes the real one delivered; should it refuse
+            // some, they are lost as on a real link.
+            let _ = self.sim.send_bytes_to_head_from(bytes, *source);
         }
         self.outgoing.clear();
-        self.sim.poll_bytes(&mut self.outgoing);
+        self.sim.poll_addressed(&mut self.outgoing);
         let Listener {
             runtime,
             end,
@@ -218,8 +225,14 @@ impl Listener {
         } = self;
         runtime.block_on(async {
             for m in outgoing.iter() {
-                match end.send(m).await {
-                    Ok(Sent::Wire(_)) => stats.messages_sent += 1,
+                let to = m.to.and_then(Peer::from_source);
+                match end.send_to(&m.bytes, to).await {
+                    Ok(Sent::Wire(_)) => {
+                        stats.messages_sent += 1;
+                        if let Some(Peer::Udp(to)) = to {
+                            stats.peer = Some(to.to_string());
+                        }
+                    }
                     // Nobody to answer yet (UDP before the first message).
                     Ok(Sent::Dropped(DropReason::NoPeer)) => {}
                     Ok(Sent::Dropped(_)) | Err(_) => stats.write_errors += 1,
@@ -231,32 +244,40 @@ impl Listener {
 }
 
 /// Takes the messages that arrive within `wait` (after the first, whatever is waiting
-/// already; at most [`MAX_MESSAGES_PER_STEP`]): whole ones' bytes to `out`, the rest
-/// counted.
+/// already; at most [`MAX_MESSAGES_PER_STEP`]): whole ones' bytes and senders to `out`, and
+/// rejected UDP datagrams' too, for the head's receiver to count; the rest counted.
 async fn receive(
     end: &mut DeviceEnd,
     wait: Duration,
-    out: &mut Vec<Vec<u8>>,
+    out: &mut Vec<(Vec<u8>, Source)>,
     stats: &mut RealLinkStats,
 ) -> Result<(), LinkError> {
     let wait = wait.max(Duration::from_micros(200));
     let mut budget = wait;
     for _ in 0..MAX_MESSAGES_PER_STEP {
-        let (incoming, peer) = match tokio::time::timeout(budget, end.recv()).await {
+        let Arrival {
+            incoming,
+            peer,
+            rejected_bytes,
+        } = match tokio::time::timeout(budget, end.recv()).await {
             Ok(r) => r?,
             Err(_) => return Ok(()),
         };
+        let source = peer.map_or(Source::PointToPoint, |p| p.source());
         match incoming {
             Incoming::Received(_, raw) => {
                 stats.messages_received += 1;
-                if let Some(Peer::Udp(from)) = peer {
-                    stats.peer = Some(from.to_string());
-                }
-                out.push(raw.as_bytes().to_vec());
+                out.push((raw.as_bytes().to_vec(), source));
             }
             // Links at the device end always keep the bytes; a message without them
             // cannot be checked as the device checks, so it is refused.
-            Incoming::Message(_) | Incoming::Rejected(_) => stats.rejected += 1,
+            Incoming::Message(_) => stats.rejected += 1,
+            Incoming::Rejected(_) => {
+                stats.rejected += 1;
+                if let Some(bytes) = rejected_bytes {
+                    out.push((bytes, source));
+                }
+            }
             Incoming::Notice(_) => stats.notices += 1,
         }
         // Then only what is already waiting.

@@ -5,7 +5,10 @@
 //! included ([`RealTimeSim::send_bytes_to_head`]); they cross the simulated link to the head,
 //! whose replies (its Hello, Telemetry; signed when it holds a key, [`HeadOptions::key`])
 //! cross the simulated return link and come out of [`RealTimeSim::poll_bytes`] as the head
-//! sent them. The caller owns the thread: it calls `poll_bytes` at least as often as
+//! sent them. Each host message may name its link-level sender
+//! ([`RealTimeSim::send_bytes_to_head_from`]; [`Source::PointToPoint`] otherwise), which the
+//! head's sender binding takes; [`RealTimeSim::poll_addressed`] then says where each reply
+//! goes (`PROTOCOL.md` §13.4). The caller owns the thread: it calls `poll_bytes` at least as often as
 //! [`RealTimeSim::next_wakeup_us`] says. The `_at` variants take the time explicitly, so the
 //! same code runs in virtual time in tests.
 
@@ -13,11 +16,11 @@ use std::time::Instant;
 
 use fapstream_protocol::Error;
 use fapstream_protocol::can::default_priority;
-use fapstream_protocol::device::{ApplyOutcome, Handled};
+use fapstream_protocol::device::{ApplyOutcome, Handled, Source};
 use fapstream_protocol::message::{Body, Message};
 use serde::Serialize;
 
-use super::head::{HeadEvent, Rejections, SERVO_STEP_US, SimHead};
+use super::head::{Addressed, HeadEvent, Rejections, SERVO_STEP_US, SimHead};
 use super::link::{Decoder, Delivery, LinkSpec, LinkStats, SendOutcome, SimLink};
 use super::trial::LatencyMs;
 use super::trial::ledger::{Ledger, Verdict};
@@ -74,6 +77,16 @@ pub struct RealTimeSummary {
     pub link_to_host: LinkStats,
 }
 
+/// The bytes of a message the head sent that reached the host's end of the simulated link,
+/// and the host end it is for (`None`: the head has bound no host yet).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Outgoing {
+    /// The message as the head sent it (signed when it holds a key).
+    pub bytes: Vec<u8>,
+    /// Where it goes: the sender of the message it answers, or the head's reply address.
+    pub to: Option<Source>,
+}
+
 /// A simulated link pair and head on a clock (see the module docs).
 #[derive(Debug)]
 pub struct RealTimeSim {
@@ -89,9 +102,9 @@ pub struct RealTimeSim {
     last_us: u64,
     deliveries: Vec<Delivery>,
     events: Vec<HeadEvent>,
-    replies: Vec<Message>,
+    replies: Vec<Addressed>,
     decoded: Vec<Result<(Message, Vec<u8>), Error>>,
-    outbox: Vec<Vec<u8>>,
+    outbox: Vec<Outgoing>,
 }
 
 impl RealTimeSim {
@@ -155,9 +168,30 @@ impl RealTimeSim {
         self.send_bytes_to_head_at(bytes, now)
     }
 
+    /// [`RealTimeSim::send_bytes_to_head`] for a message from `source` (the real link's
+    /// sender, for the head's sender binding).
+    pub fn send_bytes_to_head_from(
+        &mut self,
+        bytes: &[u8],
+        source: Source,
+    ) -> Result<SendOutcome, Error> {
+        let now = self.now_us();
+        self.send_bytes_to_head_from_at(bytes, source, now)
+    }
+
     /// [`RealTimeSim::send_bytes_to_head`] at `t_us` (not before the last call's time). Bytes
     /// that do not decode still cross the link (the head's receiver counts them).
     pub fn send_bytes_to_head_at(&mut self, bytes: &[u8], t_us: u64) -> Result<SendOutcome, Error> {
+        self.send_bytes_to_head_from_at(bytes, Source::PointToPoint, t_us)
+    }
+
+    /// [`RealTimeSim::send_bytes_to_head_from`] at `t_us` (not before the last call's time).
+    pub fn send_bytes_to_head_from_at(
+        &mut self,
+        bytes: &[u8],
+        source: Source,
+        t_us: u64,
+    ) -> Result<SendOutcome, Error> {
         let t = t_us.max(self.last_us);
         self.advance_to(t);
         self.summary.messages_in += 1;
@@ -172,7 +206,8 @@ impl RealTimeSim {
         if is_frame {
             self.summary.frames_in += 1;
         }
-        self.down.send_bytes(bytes, is_frame, priority, t)
+        self.down
+            .send_bytes_for(bytes, is_frame, priority, Some(source), t)
     }
 
     /// Advances everything to now; the bytes of the messages that reached the host, as the
@@ -185,6 +220,18 @@ impl RealTimeSim {
     /// [`RealTimeSim::poll_bytes`] at `t_us`.
     pub fn poll_bytes_at(&mut self, t_us: u64, out: &mut Vec<Vec<u8>>) {
         self.advance_to(t_us);
+        out.extend(self.outbox.drain(..).map(|o| o.bytes));
+    }
+
+    /// [`RealTimeSim::poll_bytes`], each message with the host end it goes to.
+    pub fn poll_addressed(&mut self, out: &mut Vec<Outgoing>) {
+        let now = self.now_us();
+        self.poll_addressed_at(now, out);
+    }
+
+    /// [`RealTimeSim::poll_addressed`] at `t_us`.
+    pub fn poll_addressed_at(&mut self, t_us: u64, out: &mut Vec<Outgoing>) {
+        self.advance_to(t_us);
         out.append(&mut self.outbox);
     }
 
@@ -196,9 +243,10 @@ impl RealTimeSim {
         self.down.poll(t, &mut self.deliveries);
         self.events.clear();
         for d in &self.deliveries {
-            self.head.receive(d, &mut self.events, &mut self.replies);
+            self.head
+                .receive_addressed(d, &mut self.events, &mut self.replies);
         }
-        self.head.advance(t, &mut self.replies);
+        self.head.advance_addressed(t, &mut self.replies);
         for ev in &self.events {
             let HeadEvent::Decoded {
                 message,
@@ -231,11 +279,11 @@ impl RealTimeSim {
         for r in replies.drain(..) {
             // Replies are built by the head from valid values; encoding (and signing, whose
             // timestamps last until 2104) cannot fail.
-            if let Ok(bytes) = self.head.encode_reply(&r) {
-                let is_frame = matches!(r.body, Body::FapFrame(_));
-                let _ = self
-                    .up
-                    .send_bytes(&bytes, is_frame, default_priority(&r.body), t);
+            if let Ok(bytes) = self.head.encode_reply(&r.message) {
+                let body = &r.message.body;
+                let is_frame = matches!(body, Body::FapFrame(_));
+                let priority = default_priority(body);
+                let _ = self.up.send_bytes_for(&bytes, is_frame, priority, r.to, t);
             }
         }
         self.replies = replies;
@@ -247,7 +295,7 @@ impl RealTimeSim {
                 .push_with_bytes(&d.payload, d.arrival_us, &mut self.decoded);
             for (_, bytes) in self.decoded.drain(..).flatten() {
                 self.summary.messages_out += 1;
-                self.outbox.push(bytes);
+                self.outbox.push(Outgoing { bytes, to: d.peer });
             }
         }
     }

@@ -12,12 +12,19 @@
 //! - [`servo`]: first-order lag, speed and acceleration limits and dead band of each
 //!   actuator, and [`SimServos`], the driver that integrates them.
 //!
+//! Every message comes with its link-level sender ([`Delivery::peer`], a
+//! [`Source`]) for the device core's sender binding (`PROTOCOL.md` §13.4). The answer to a
+//! message goes to its sender; what the head sends on its own (Telemetry, Heartbeat, time
+//! sync) goes to its reply address, which moves only where the core says so
+//! ([`Handled::moves_reply`]); the `_addressed` methods give each message with where it goes
+//! ([`Addressed`]).
+//!
 //! The calibration profile is [`crate::head::Profile`].
 
 pub mod servo;
 
 use fapstream_protocol::Error;
-use fapstream_protocol::device::{Device, Handled, Head, Mode};
+use fapstream_protocol::device::{Device, Handled, Head, Mode, Source};
 use fapstream_protocol::message::{Identity, MAX_CHANNELS, Message, links};
 use serde::Serialize;
 
@@ -78,6 +85,34 @@ pub enum HeadEvent {
     },
 }
 
+/// A message the head sends and the host end it goes to (`None`: no host bound yet).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Addressed {
+    /// The message.
+    pub message: Message,
+    /// Where it goes: the sender of the message it answers, or the head's reply address.
+    pub to: Option<Source>,
+}
+
+/// Where a [`SimHead`] puts the messages it sends: a `Vec<Message>` for a link with one
+/// host (the address is dropped), a `Vec<Addressed>` to keep it.
+trait Replies {
+    /// Takes one message the head sends, for `to`.
+    fn push_to(&mut self, message: Message, to: Option<Source>);
+}
+
+impl Replies for Vec<Message> {
+    fn push_to(&mut self, message: Message, _to: Option<Source>) {
+        self.push(message);
+    }
+}
+
+impl Replies for Vec<Addressed> {
+    fn push_to(&mut self, message: Message, to: Option<Source>) {
+        self.push(Addressed { message, to });
+    }
+}
+
 /// Vendor id the simulated head announces (0x5A17: "SIM").
 pub const SIM_VENDOR_ID: u16 = 0x5A17;
 
@@ -88,10 +123,11 @@ pub struct SimHead {
     decoder: Decoder,
     rejections: Rejections,
     decoded: Vec<Result<(Message, Vec<u8>), Error>>,
+    /// Where what the head sends on its own goes (`PROTOCOL.md` §13.4).
+    reply_to: Option<Source>,
+    /// What the host-side head sent in one call, before it is addressed.
+    sent: Vec<Message>,
 }
-
-/// The link source every message of the simulated link comes from (one host).
-const SIM_SOURCE: crate::head::SourceId = 1;
 
 /// The identity a simulated head announces: the sim's vendor id, the channel count as the
 /// model, this crate's version as the firmware, and a hash of the profile name as unit id.
@@ -140,6 +176,8 @@ impl SimHead {
             decoder: Decoder::new(transport),
             rejections: Rejections::default(),
             decoded: Vec::new(),
+            reply_to: None,
+            sent: Vec::new(),
         })
     }
 
@@ -194,20 +232,42 @@ impl SimHead {
         self.head.mode()
     }
 
-    /// Takes one delivered unit at its arrival time: moves everything up to then, decodes,
-    /// and hands every complete message to the device (the firmware's `Device` around the
-    /// core); its answers (its Hello to a host Hello, command acknowledgements) go to
-    /// `replies`.
+    /// Where what the head sends on its own goes: the source of the last message the device
+    /// core let move it ([`Handled::moves_reply`]); `None` before any.
+    pub fn reply_address(&self) -> Option<Source> {
+        self.reply_to
+    }
+
+    /// Takes one delivered unit at its arrival time from its sender
+    /// ([`Delivery::peer`], [`Source::PointToPoint`] if none): moves everything up to then,
+    /// decodes, and hands every complete message to the device (the firmware's `Device`
+    /// around the core); its answers (its Hello to a host Hello, command acknowledgements)
+    /// go to `replies`.
     pub fn receive(
         &mut self,
         delivery: &Delivery,
         events: &mut Vec<HeadEvent>,
         replies: &mut Vec<Message>,
     ) {
-        self.receive_payload(&delivery.payload, delivery.arrival_us, events, replies);
+        let source = delivery.peer.unwrap_or(Source::PointToPoint);
+        let (payload, at_us) = (&delivery.payload, delivery.arrival_us);
+        self.receive_into(payload, source, at_us, events, replies);
     }
 
-    /// [`SimHead::receive`] for a payload arriving at `at_us`.
+    /// [`SimHead::receive`], each message the head sends with where it goes: an answer to
+    /// the delivery's sender, the rest to the reply address.
+    pub fn receive_addressed(
+        &mut self,
+        delivery: &Delivery,
+        events: &mut Vec<HeadEvent>,
+        replies: &mut Vec<Addressed>,
+    ) {
+        let source = delivery.peer.unwrap_or(Source::PointToPoint);
+        let (payload, at_us) = (&delivery.payload, delivery.arrival_us);
+        self.receive_into(payload, source, at_us, events, replies);
+    }
+
+    /// [`SimHead::receive`] for a payload arriving at `at_us` on a point-to-point link.
     pub fn receive_payload(
         &mut self,
         payload: &Payload,
@@ -215,18 +275,28 @@ impl SimHead {
         events: &mut Vec<HeadEvent>,
         replies: &mut Vec<Message>,
     ) {
-        self.head.advance(at_us, replies);
+        self.receive_into(payload, Source::PointToPoint, at_us, events, replies);
+    }
+
+    fn receive_into<R: Replies>(
+        &mut self,
+        payload: &Payload,
+        source: Source,
+        at_us: u64,
+        events: &mut Vec<HeadEvent>,
+        replies: &mut R,
+    ) {
+        self.advance_into(at_us, replies);
         let mut decoded = std::mem::take(&mut self.decoded);
         decoded.clear();
         self.decoder.push_with_bytes(payload, at_us, &mut decoded);
         for r in decoded.drain(..) {
             // The firmware's receive path: the signature is checked on the bytes as they
-            // arrived (PROTOCOL.md §10.2), then the message is handled. `Device::receive`
+            // arrived (PROTOCOL.md §10.2), then the message is handled. `Device::receive_from`
             // counts its own link errors; the decoder's are noted here.
             let r = match r {
                 Ok((message, bytes)) => self
-                    .head
-                    .receive(&bytes, SIM_SOURCE, at_us, replies)
+                    .receive_bytes(&bytes, source, at_us, replies)
                     .map(|handled| (message, handled)),
                 Err(error) => {
                     self.head.note_link_error(&error);
@@ -248,11 +318,56 @@ impl SimHead {
         self.decoded = decoded;
     }
 
+    /// One message's bytes from `source` to the device: its answer (the last message the
+    /// host-side head pushes) to `source`, anything sent on its own before it to the reply
+    /// address, which then moves to `source` if the core allows.
+    fn receive_bytes<R: Replies>(
+        &mut self,
+        bytes: &[u8],
+        source: Source,
+        at_us: u64,
+        replies: &mut R,
+    ) -> Result<Handled, Error> {
+        let mut sent = std::mem::take(&mut self.sent);
+        sent.clear();
+        let r = self.head.receive(bytes, source, at_us, &mut sent);
+        let answer = match &r {
+            Ok(handled) if handled.reply().is_some() => sent.pop(),
+            _ => None,
+        };
+        for m in sent.drain(..) {
+            replies.push_to(m, self.reply_to);
+        }
+        if let Some(m) = answer {
+            replies.push_to(m, Some(source));
+        }
+        if r.as_ref().is_ok_and(Handled::moves_reply) {
+            self.reply_to = Some(source);
+        }
+        self.sent = sent;
+        r
+    }
+
     /// Advances the device and the servos to `now_us` in steps of at most
     /// [`SERVO_STEP_US`]; what the device sends on its own (its Hello at start-up,
     /// Heartbeat and Telemetry at their intervals) goes to `replies`.
     pub fn advance(&mut self, now_us: u64, replies: &mut Vec<Message>) {
-        self.head.advance(now_us, replies);
+        self.advance_into(now_us, replies);
+    }
+
+    /// [`SimHead::advance`], each message with where it goes (the reply address).
+    pub fn advance_addressed(&mut self, now_us: u64, replies: &mut Vec<Addressed>) {
+        self.advance_into(now_us, replies);
+    }
+
+    fn advance_into<R: Replies>(&mut self, now_us: u64, replies: &mut R) {
+        let mut sent = std::mem::take(&mut self.sent);
+        sent.clear();
+        self.head.advance(now_us, &mut sent);
+        for m in sent.drain(..) {
+            replies.push_to(m, self.reply_to);
+        }
+        self.sent = sent;
     }
 
     /// Commanded positions (the device core's output), channel order.

@@ -24,6 +24,7 @@ use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
 
 use fapstream_protocol::Error;
+use fapstream_protocol::device::Source;
 use fapstream_protocol::message::{Body, Message};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -77,6 +78,10 @@ pub struct Delivery {
     pub arrival_us: u64,
     /// What arrived (possibly damaged).
     pub payload: Payload,
+    /// The host end of the message it belongs to, as the real link behind named it: its
+    /// sender on the way to the head, where it goes on the way back (`None`: the head has
+    /// bound no host yet). [`Source::PointToPoint`] unless the sender said otherwise.
+    pub peer: Option<Source>,
 }
 
 /// What [`SimLink::send`] did with a message.
@@ -97,6 +102,7 @@ struct Waiting {
     units: Vec<Unit>,
     offered_us: u64,
     is_frame: bool,
+    peer: Option<Source>,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -118,7 +124,7 @@ pub struct SimLink {
     tx_free_us: f64,
     waiting: VecDeque<Waiting>,
     heap: BinaryHeap<Reverse<InFlight>>,
-    payloads: Vec<Option<Payload>>,
+    payloads: Vec<Option<(Payload, Option<Source>)>>,
     free_slots: Vec<usize>,
     fifo_arrival_us: u64,
     order: u64,
@@ -173,7 +179,8 @@ impl SimLink {
         let serial = matches!(self.spec.transport, Transport::Serial { .. });
         let units = encode_units(msg, self.spec.transport, serial && !self.started)?;
         self.started = true;
-        Ok(self.offer(units, matches!(msg.body, Body::FapFrame(_)), now_us))
+        let is_frame = matches!(msg.body, Body::FapFrame(_));
+        Ok(self.offer(units, is_frame, Some(Source::PointToPoint), now_us))
     }
 
     /// [`SimLink::send`] for an encoded message (a signed one included): its bytes as they
@@ -185,6 +192,25 @@ impl SimLink {
         priority: u8,
         now_us: u64,
     ) -> Result<SendOutcome, Error> {
+        self.send_bytes_for(
+            bytes,
+            is_frame,
+            priority,
+            Some(Source::PointToPoint),
+            now_us,
+        )
+    }
+
+    /// [`SimLink::send_bytes`] with the host end the message is from or for (its units'
+    /// [`Delivery::peer`]).
+    pub fn send_bytes_for(
+        &mut self,
+        bytes: &[u8],
+        is_frame: bool,
+        priority: u8,
+        peer: Option<Source>,
+        now_us: u64,
+    ) -> Result<SendOutcome, Error> {
         self.pump(now_us);
         let serial = matches!(self.spec.transport, Transport::Serial { .. });
         let units = encode_bytes_units(
@@ -194,16 +220,23 @@ impl SimLink {
             serial && !self.started,
         )?;
         self.started = true;
-        Ok(self.offer(units, is_frame, now_us))
+        Ok(self.offer(units, is_frame, peer, now_us))
     }
 
     /// Queues or starts one message's units.
-    fn offer(&mut self, units: Vec<Unit>, is_frame: bool, now_us: u64) -> SendOutcome {
+    fn offer(
+        &mut self,
+        units: Vec<Unit>,
+        is_frame: bool,
+        peer: Option<Source>,
+        now_us: u64,
+    ) -> SendOutcome {
         self.count(is_frame, |c| c.offered += 1);
         let w = Waiting {
             units,
             offered_us: now_us,
             is_frame,
+            peer,
         };
         if self.waiting.is_empty() && self.tx_free_us <= now_us as f64 {
             self.transmit(w);
@@ -234,11 +267,12 @@ impl SimLink {
                 break;
             };
             let slot = item.payload.0;
-            if let Some(payload) = self.payloads.get_mut(slot).and_then(Option::take) {
+            if let Some((payload, peer)) = self.payloads.get_mut(slot).and_then(Option::take) {
                 self.free_slots.push(slot);
                 out.push(Delivery {
                     arrival_us: item.arrival_us,
                     payload,
+                    peer,
                 });
             }
         }
@@ -272,7 +306,7 @@ impl SimLink {
         }
     }
 
-    fn store(&mut self, payload: Payload) -> PayloadKey {
+    fn store(&mut self, payload: (Payload, Option<Source>)) -> PayloadKey {
         if let Some(slot) = self.free_slots.pop() {
             self.payloads[slot] = Some(payload);
             PayloadKey(slot)
@@ -329,7 +363,7 @@ impl SimLink {
                         self.stats.bits_flipped += u64::from(d.flipped);
                     }
                     self.stats.units_delivered += 1;
-                    let key = self.store(payload);
+                    let key = self.store((payload, w.peer));
                     self.order += 1;
                     self.heap.push(Reverse(InFlight {
                         arrival_us: arrival,
