@@ -1,6 +1,7 @@
 //! The device end of the host's links (`fapstream::link::listen`): the one address parser
 //! for `sim --listen`, and the UDP end on a real socket, probed as an attacker would (garbage
-//! and a corrupted datagram before and after a good one), with the sender of each message.
+//! and a corrupted datagram before and after a good one), with the sender of each message,
+//! which maps exactly onto the device core's `Source`.
 
 use std::net::UdpSocket;
 use std::path::PathBuf;
@@ -8,6 +9,7 @@ use std::time::Duration;
 
 use fapstream::link::Incoming;
 use fapstream::link::listen::{DeviceEnd, ListenAddress, Peer};
+use fapstream_protocol::device::Source;
 use fapstream_protocol::message::CommandKind;
 use fapstream_protocol::samples;
 
@@ -49,17 +51,26 @@ fn listen_addresses_parse_through_the_link_address_parser() {
 }
 
 #[test]
-fn peers_fold_into_distinct_sources() {
+fn peers_map_onto_exact_sources_and_back() {
     let a = Peer::Udp("127.0.0.1:9000".parse().unwrap());
     let b = Peer::Udp("127.0.0.1:9001".parse().unwrap());
-    assert_ne!(a.source_id(), b.source_id());
-    assert_eq!(a.source_id(), a.source_id());
-    assert_ne!(Peer::Can(1).source_id(), Peer::Can(2).source_id());
-    assert_ne!(Peer::Serial.source_id(), Peer::Can(1).source_id());
+    assert_eq!(a.source(), Source::udp_v4([127, 0, 0, 1], 9000));
+    assert_ne!(a.source(), b.source());
+    let v6 = Peer::Udp("[2001:db8::7]:9000".parse().unwrap());
+    let mut ip = [0u8; 16];
+    ip[..4].copy_from_slice(&[0x20, 0x01, 0x0d, 0xb8]);
+    ip[15] = 7;
+    assert_eq!(v6.source(), Source::Udp { ip, port: 9000 });
+    assert_eq!(Peer::Can(5).source(), Source::CanNode(5));
+    assert_eq!(Peer::Serial.source(), Source::PointToPoint);
+    for p in [a, b, v6, Peer::Can(5), Peer::Serial] {
+        assert_eq!(Peer::from_source(p.source()), Some(p), "{p:?}");
+    }
+    assert_eq!(Peer::from_source(Source::Address(3)), None);
 }
 
 #[test]
-fn the_udp_end_counts_garbage_keeps_the_sender_and_answers_it() {
+fn the_udp_end_keeps_rejected_bytes_moves_no_peer_and_answers_where_told() {
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -77,12 +88,13 @@ fn the_udp_end_counts_garbage_keeps_the_sender_and_answers_it() {
     good.truncate(n);
     let mut corrupted = good.clone();
     corrupted[n / 2] ^= 0x40;
-    // Nobody heard yet: an answer has nowhere to go.
+    // No address: an answer has nowhere to go.
     assert!(matches!(
-        rt.block_on(end.send(&good)).unwrap(),
+        rt.block_on(end.send_to(&good, None)).unwrap(),
         fapstream::link::Sent::Dropped(fapstream::link::DropReason::NoPeer)
     ));
-    for d in [&b"\x00\xff garbage"[..], &corrupted, &good] {
+    let garbage = &b"\x00\xff garbage"[..];
+    for d in [garbage, &corrupted, &good] {
         host.send_to(d, at).unwrap();
     }
     let recv = |end: &mut DeviceEnd| {
@@ -91,31 +103,37 @@ fn the_udp_end_counts_garbage_keeps_the_sender_and_answers_it() {
             .unwrap()
     };
     let me = host.local_addr().unwrap();
-    for _ in 0..2 {
-        let (incoming, peer) = recv(&mut end);
-        assert!(matches!(incoming, Incoming::Rejected(_)), "{incoming:?}");
-        assert_eq!(peer, Some(Peer::Udp(me)));
-        assert_eq!(
-            end.udp_peer(),
-            None,
-            "garbage never moves the reply address"
-        );
+    for sent in [garbage, &corrupted[..]] {
+        let got = recv(&mut end);
+        assert!(matches!(got.incoming, Incoming::Rejected(_)), "{got:?}");
+        assert_eq!(got.peer, Some(Peer::Udp(me)));
+        // Kept for the head's own receiver to count.
+        assert_eq!(got.rejected_bytes.as_deref(), Some(sent));
     }
-    let (incoming, peer) = recv(&mut end);
-    match incoming {
+    let got = recv(&mut end);
+    match got.incoming {
         Incoming::Received(m, raw) => {
             assert_eq!(m, hello);
             assert_eq!(raw.as_bytes(), &good[..]);
         }
         other => panic!("{other:?}"),
     }
-    assert_eq!(peer, Some(Peer::Udp(me)));
-    assert_eq!(end.udp_peer(), Some(me));
-    // The answer goes to the sender, byte for byte.
-    rt.block_on(end.send(&good)).unwrap();
+    assert_eq!(got.peer, Some(Peer::Udp(me)));
+    assert_eq!(got.rejected_bytes, None);
+    // Receiving moved no reply address: without one, still nowhere to go.
+    assert!(matches!(
+        rt.block_on(end.send_to(&good, None)).unwrap(),
+        fapstream::link::Sent::Dropped(fapstream::link::DropReason::NoPeer)
+    ));
+    // The answer goes where it is told, byte for byte.
+    rt.block_on(end.send_to(&good, Some(Peer::Udp(me))))
+        .unwrap();
     let mut buf = [0u8; 512];
     let (len, from) = host.recv_from(&mut buf).unwrap();
     assert_eq!((&buf[..len], from), (&good[..], at));
     // Bytes that are not a message are refused before they reach the wire.
-    assert!(rt.block_on(end.send(b"not a message")).is_err());
+    assert!(
+        rt.block_on(end.send_to(b"not a message", Some(Peer::Udp(me))))
+            .is_err()
+    );
 }

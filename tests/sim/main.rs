@@ -12,6 +12,7 @@ mod head_driver;
 mod keygen;
 mod link_model;
 mod listen;
+mod listen_binding;
 mod listen_can;
 mod listen_end;
 mod loopback;
