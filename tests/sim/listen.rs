@@ -4,8 +4,8 @@
 //!
 //! Signed (`PROTOCOL.md` §10): `sim --listen udp://.. --keyfile K` and `stream --to
 //! udp://..?keyfile=K` with the same key file exchange everything with no rejection; with
-//! another key on the host, the head applies nothing and counts every refusal, and the host's
-//! JSON shows that it refused the head's messages in turn.
+//! another key on the host, the head applies nothing, counts every refusal and, having bound
+//! no host, sends it nothing (`PROTOCOL.md` §6.2), so the host's verdict is silent.
 
 use std::io::{Read, Write};
 use std::path::Path;
@@ -347,18 +347,13 @@ fn signed_udp_listener_and_stream_with_one_key_file_exchange_everything() {
 fn signed_udp_listener_refuses_a_stream_with_another_key() {
     let k = keys();
     let (host, sim) = signed_udp_run(&k.head, &k.other);
-    // The host says so and fails: the head's replies fail its signature check.
+    // The host fails: nothing verified came back. The head binds no session to a host whose
+    // Hello fails its signature check, so it answers nothing and sends nothing of its own
+    // there (PROTOCOL.md §6.2, §13.4: no reply address moves on an unauthenticated message).
     assert!(!host.status.success(), "{}", host.stderr);
-    assert!(
-        host.stderr.contains("FAILS OUR SIGNATURES"),
-        "{}",
-        host.stderr
-    );
+    assert!(host.stderr.contains("SILENT"), "{}", host.stderr);
     let h: serde_json::Value = serde_json::from_str(&host.stdout).expect("the JSON summary");
-    assert_eq!(
-        h["sinks"][0]["device_state"]["state"], "fails_signatures",
-        "{h}"
-    );
+    assert_eq!(h["sinks"][0]["device_state"]["state"], "silent", "{h}");
     let s = sim.json("wrong key: sim --listen");
     let ctx = format!("host: {h}\nsim: {s}");
     let sent = h["sinks"][0]["sent"].as_u64().unwrap();
@@ -373,15 +368,14 @@ fn signed_udp_listener_refuses_a_stream_with_another_key() {
         refused >= sent,
         "the head refused {refused} of {sent} frames; {ctx}"
     );
-    // The host refused what the head sent under its key, and shows it.
+    // Nothing of the head's reached the host, so it refused nothing and saw no Hello.
+    assert_eq!(s["real_link"]["messages_sent"], 0, "{ctx}");
     let device = &h["sinks"][0]["device"];
-    let host_refused = host_auth_total(device);
-    assert!(host_refused > 0, "{ctx}");
-    assert_eq!(device["auth"]["bad_tag"], host_refused, "{ctx}");
+    assert_eq!(host_auth_total(device), 0, "{ctx}");
     assert!(device["hello"].is_null(), "{ctx}");
     println!(
-        "listen udp wrong key: host sent {sent} frames, head applied 0 and refused {refused} \
-         messages; host refused {host_refused} of the head's (bad tag)"
+        "listen udp wrong key: host sent {sent} frames, head applied 0, refused {refused} \
+         messages and sent the host nothing"
     );
 }
 
