@@ -24,6 +24,6 @@ pub mod sink;
 
 pub use driver::{Capabilities, DriverError, Feedback, HeadDriver};
 pub use floor_file::FileFloor;
-pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters, SourceId};
+pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters};
 pub use profile::{ChannelProfile, DEFAULT_SERVO, Profile, ProfileError, ServoModel};
 pub use sink::{HeadMonitor, HeadReport, HeadSink};
