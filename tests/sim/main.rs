@@ -6,6 +6,7 @@ mod can_vm;
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
 
+mod attacks;
 mod bridge;
 mod common;
 mod head_driver;
