@@ -17,7 +17,7 @@ use fapstream_protocol::message::{
     Hello, MAX_SIGNED_MESSAGE_LEN, Message, Telemetry, TelemetryCounters, links,
 };
 use fapstream_protocol::samples;
-use fapstream_protocol::signing::{Signer, timestamp_from_unix_us};
+use fapstream_protocol::signing::{Signer, TIMESTAMP_MAX, timestamp_from_unix_us};
 
 use crate::cli_support::{Running, free_udp_port};
 use crate::common::{Keys, keys};
@@ -177,14 +177,14 @@ impl Station {
         let until = Instant::now() + wait;
         let mut buf = [0u8; 2048];
         loop {
-            if let Ok((n, from)) = self.sock.recv_from(&mut buf) {
-                if let Ok(message) = Message::decode(&buf[..n]) {
-                    self.heard.push(Heard {
-                        at: Instant::now(),
-                        from,
-                        message,
-                    });
-                }
+            if let Ok((n, from)) = self.sock.recv_from(&mut buf)
+                && let Ok(message) = Message::decode(&buf[..n])
+            {
+                self.heard.push(Heard {
+                    at: Instant::now(),
+                    from,
+                    message,
+                });
             }
             if Instant::now() >= until {
                 return;
@@ -742,6 +742,85 @@ fn a8_a_signed_session_replayed_to_a_restarted_head_is_refused() {
         "replayed {} datagrams; run 2: {s}",
         recording.len()
     ));
+}
+
+#[test]
+fn a8_one_far_future_timestamp_does_not_lock_the_key_out() {
+    let k = keys();
+    let head = SimHead::start(&key_arg(&k));
+    let mut host = Station::new(&head, 1000, Some(&k.key));
+    host.hello(50);
+    // The host's clock jumps to the end of the 48-bit range for one message (a Heartbeat,
+    // signed), then is right again (its signer starts afresh from the true time).
+    host.signer
+        .as_mut()
+        .expect("a keyed station")
+        .advance_past(TIMESTAMP_MAX - 1);
+    let beat = Body::Heartbeat(Heartbeat {
+        state: 1,
+        uptime_ms: 1,
+    });
+    host.send(HEAD, 1, beat);
+    std::thread::sleep(Duration::from_millis(50));
+    host.signer = Some(Signer::new(k.key.signing_key(), 0));
+    let ack = host.try_command_at(1, CommandKind::SetWatchdogTimeout { ms: 1000 }, 1000);
+    let s = head.summary();
+    let mut f = Findings::default();
+    f.eq(
+        ack.map(|a| a.result),
+        Some(AckResult::Accepted),
+        "the host's next command, signed at the true time",
+    );
+    f.eq(
+        s["auth_rejected"].as_u64(),
+        Some(1),
+        "summary auth_rejected (the far-future message only)",
+    );
+    f.finish(&s.to_string());
+}
+
+#[test]
+fn a8_a_hello_recorded_from_one_head_of_a_key_group_does_not_verify_on_another() {
+    let k = keys();
+    let a = SimHead::start(&key_arg(&k));
+    let b = SimHead::start(&key_arg(&k));
+    let mut host = Station::new(&a, 1000, Some(&k.key));
+    host.hello(50);
+    let stop = host.command(CommandKind::EmergencyStop);
+    assert_eq!(stop.result, AckResult::Accepted, "{stop:?}");
+    let recording = host.sent.clone();
+    let _ = a.summary();
+    // Word for word to head B, which holds the same key and has heard nothing yet.
+    let mut replayer = Station::new(&b, 0, None);
+    for datagram in &recording {
+        replayer.send_raw(datagram);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    replayer.listen(Duration::from_millis(300));
+    let hellos = replayer
+        .heard
+        .iter()
+        .filter(|h| device_hello(&h.message).is_some_and(|d| d.session != 0))
+        .count();
+    let s = b.summary();
+    let mut f = Findings::default();
+    f.eq(hellos, 0, "head B's Hellos adopting the recorded session");
+    f.eq(
+        s["hellos_answered"].as_u64(),
+        Some(0),
+        "B's hellos_answered",
+    );
+    f.eq(
+        s["mode"].as_u64(),
+        Some(0),
+        "B's mode (the recorded stop carried out: 4)",
+    );
+    f.eq(
+        s["auth_rejected"].as_u64(),
+        Some(recording.len() as u64),
+        "B's auth_rejected (every recorded datagram)",
+    );
+    f.finish(&format!("replayed {} datagrams to B: {s}", recording.len()));
 }
 
 // ---- 9. A watchdog timeout does not outlive its session ----
