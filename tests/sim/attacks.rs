@@ -583,8 +583,11 @@ fn a5_replies_are_not_stolen_keyed() {
 fn a6_one_forged_frame_from_another_port_does_not_lock_the_stream_out() {
     let head = SimHead::start(&[]);
     let mut host = Station::new(&head, 1000, None);
-    // 10 Hz announced; the profile's own watchdog (150 ms) decides.
-    host.hello(10);
+    host.hello(50);
+    // A lenient watchdog (the profile's is 150 ms): a stall of the machine trips nothing, and
+    // a stream the forged frame made stale stays locked out for the whole test.
+    let lenient = host.command(CommandKind::SetWatchdogTimeout { ms: 2000 });
+    assert_eq!(lenient.result, AckResult::Accepted, "{lenient:?}");
     host.stream(25, Duration::from_millis(20));
     let mut attacker = Station::new(&head, 0, None);
     let ahead = host.stream_seq.wrapping_add(32767);
@@ -623,7 +626,9 @@ fn a6_one_forged_frame_from_another_port_does_not_lock_the_stream_out() {
 fn a7_after_a_resume_from_neutral_an_older_frame_is_not_applied() {
     let head = SimHead::start(&[]);
     let mut host = Station::new(&head, 1000, None);
-    host.hello(10);
+    host.hello(50);
+    let lenient = host.command(CommandKind::SetWatchdogTimeout { ms: 2000 });
+    assert_eq!(lenient.result, AckResult::Accepted, "{lenient:?}");
     host.stream(10, Duration::from_millis(10));
     let park = host.command(CommandKind::GoNeutral);
     assert_eq!(
