@@ -55,6 +55,10 @@ pub struct Args {
     /// shows the head's clock offset and round trip.
     #[arg(long)]
     pub time_sync: bool,
+    /// The head's unique id (16 hex digits), in place of the profile's: e.g. several heads
+    /// of one key group, whose signatures must not verify on each other (PROTOCOL.md §10.1).
+    #[arg(long, value_parser = parse_unique_id)]
+    pub unique_id: Option<u64>,
 }
 
 /// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
@@ -78,6 +82,7 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         None => None,
     };
     let options = HeadOptions {
+        unique_id: args.unique_id,
         key: key.as_ref().map(keyfile::LinkKey::signing_key),
         time_sync: args.time_sync,
         floor_file: args.keyfile.as_ref().map(|k| {
@@ -157,4 +162,9 @@ fn print_summary(summary: &ListenSummary, json: bool) -> anyhow::Result<()> {
         }
     );
     Ok(())
+}
+
+/// `--unique-id`: 16 hex digits, as `keygen --device` takes them.
+fn parse_unique_id(text: &str) -> Result<u64, keyfile::HexError> {
+    keyfile::parse_device_id(text)
 }

@@ -37,6 +37,10 @@ pub struct HeadOptions {
     /// Where a keyed head keeps its replay floor (`PROTOCOL.md` §10.4 P4): loaded at start,
     /// rewritten by the lease rule. `None`: in RAM only (a restart forgets it).
     pub floor_file: Option<std::path::PathBuf>,
+    /// The unit's `unique_id` (its identity, which signatures cover, `PROTOCOL.md` §10.1
+    /// S3), in place of the one the head would announce: e.g. several simulated heads of one
+    /// key group. `None`: the head's own.
+    pub unique_id: Option<u64>,
 }
 
 /// How a [`HostHead`] presents itself and how often it runs its driver.

@@ -37,7 +37,11 @@ pub struct RealTimeSummary {
     pub elapsed_ms: f64,
     /// Messages the host handed in.
     pub messages_in: u64,
-    /// Of them, FapFrames.
+    /// Of them, FapFrames (offered to the simulated link, whatever the head then made of
+    /// them).
+    pub frames_offered: u64,
+    /// Stream messages for this head that passed the device core's checks (its Telemetry
+    /// `frames_received`: not frames for another head, not ones failing authentication).
     pub frames_in: u64,
     /// FapFrames the device core applied.
     pub frames_applied: u64,
@@ -204,7 +208,7 @@ impl RealTimeSim {
             Err(_) => (false, 7),
         };
         if is_frame {
-            self.summary.frames_in += 1;
+            self.summary.frames_offered += 1;
         }
         self.down
             .send_bytes_for(bytes, is_frame, priority, Some(source), t)
@@ -313,7 +317,10 @@ impl RealTimeSim {
     /// The figures so far.
     pub fn summary(&self) -> RealTimeSummary {
         let mut s = self.summary.clone();
-        let counters = self.head.core().counters();
+        // The device core's own counters (its Telemetry), not a second set: frames in are
+        // the stream messages for this head that passed the core's checks.
+        let counters = self.head.device().counters();
+        s.frames_in = u64::from(counters.frames_received);
         s.elapsed_ms = self.last_us as f64 / 1e3;
         s.frames_applied = u64::from(counters.frames_applied);
         s.watchdog_trips = u64::from(counters.watchdog_trips);
@@ -323,7 +330,7 @@ impl RealTimeSim {
         s.mode = self.head.mode().as_u8();
         s.commanded = self.head.commanded().collect();
         s.latency_ms = LatencyMs::from_samples(&mut self.latencies.clone());
-        s.auth_rejected = self.head.auth_rejected();
+        s.auth_rejected = u64::from(counters.auth_rejected);
         let map = self.head.device().clock_map(self.last_us);
         s.clock_offset_us = map.map(|m| m.offset_at(self.last_us));
         s.clock_rtt_us = map.map(|m| m.rtt_us);

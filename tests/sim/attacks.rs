@@ -788,7 +788,9 @@ fn a8_one_far_future_timestamp_does_not_lock_the_key_out() {
 fn a8_a_hello_recorded_from_one_head_of_a_key_group_does_not_verify_on_another() {
     let k = keys();
     let a = SimHead::start(&key_arg(&k));
-    let b = SimHead::start(&key_arg(&k));
+    // Another unit of the group: the same key, its own identity (its MCU's unique id).
+    let [flag, path] = key_arg(&k);
+    let b = SimHead::start(&[flag, path, "--unique-id", "00000000000000b2"]);
     let mut host = Station::new(&a, 1000, Some(&k.key));
     host.hello(50);
     let stop = host.command(CommandKind::EmergencyStop);

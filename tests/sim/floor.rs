@@ -100,6 +100,7 @@ fn a_restarted_simulated_head_rejects_a_replayed_session() {
         key: Some(key.clone()),
         time_sync: false,
         floor_file: Some(floor.clone()),
+        unique_id: None,
     };
     let session = recorded(profile.head_id, sim_identity(&profile).unique_id, &key);
     let transport = Transport::Datagram { bitrate: None };
@@ -144,6 +145,7 @@ fn a_floor_survives_in_its_file_and_garbage_is_an_error() {
         key: Some(SigningKey::new(1, &[0x42; 32])),
         time_sync: false,
         floor_file: Some(path),
+        unique_id: None,
     };
     let transport = Transport::Datagram { bitrate: None };
     let refused = SimHead::with_options(head("head3.toml"), transport, options);

@@ -347,20 +347,29 @@ fn signed_udp_listener_and_stream_with_one_key_file_exchange_everything() {
 fn signed_udp_listener_refuses_a_stream_with_another_key() {
     let k = keys();
     let (host, sim) = signed_udp_run(&k.head, &k.other);
-    // The host fails: nothing verified came back. The head binds no session to a host whose
-    // Hello fails its signature check, so it answers nothing and sends nothing of its own
-    // there (PROTOCOL.md §6.2, §13.4: no reply address moves on an unauthenticated message).
+    // The host says so and fails: the head answers each Hello that fails its signature
+    // check with its own signed Hello, to that Hello's sender only (PROTOCOL.md §10.4 P5,
+    // §13.4: the answer goes to the sender; no reply address moves), and those replies fail
+    // the host's check under its other key.
     assert!(!host.status.success(), "{}", host.stderr);
-    assert!(host.stderr.contains("SILENT"), "{}", host.stderr);
+    assert!(
+        host.stderr.contains("FAILS OUR SIGNATURES"),
+        "{}",
+        host.stderr
+    );
     let h: serde_json::Value = serde_json::from_str(&host.stdout).expect("the JSON summary");
-    assert_eq!(h["sinks"][0]["device_state"]["state"], "silent", "{h}");
+    assert_eq!(
+        h["sinks"][0]["device_state"]["state"], "fails_signatures",
+        "{h}"
+    );
     let s = sim.json("wrong key: sim --listen");
     let ctx = format!("host: {h}\nsim: {s}");
     let sent = h["sinks"][0]["sent"].as_u64().unwrap();
     assert!(sent >= 190, "the host sent {sent} frames; {ctx}");
-    // Every frame reached the head whole and was refused: nothing applied, the face neutral.
+    // Every frame reached the head whole and was refused: nothing applied, the face neutral,
+    // and none counted as a frame in (the device core's own counters).
     assert_eq!(s["real_link"]["rejected"], 0, "{ctx}");
-    assert!(s["frames_in"].as_u64().unwrap() >= sent, "{ctx}");
+    assert_eq!(s["frames_in"], 0, "{ctx}");
     assert_eq!(s["frames_applied"], 0, "{ctx}");
     assert_eq!(s["hellos_answered"], 0, "{ctx}");
     let refused = s["auth_rejected"].as_u64().unwrap();
@@ -368,14 +377,13 @@ fn signed_udp_listener_refuses_a_stream_with_another_key() {
         refused >= sent,
         "the head refused {refused} of {sent} frames; {ctx}"
     );
-    // Nothing of the head's reached the host, so it refused nothing and saw no Hello.
-    assert_eq!(s["real_link"]["messages_sent"], 0, "{ctx}");
+    // The host refused what the head sent under its key, and shows it.
     let device = &h["sinks"][0]["device"];
-    assert_eq!(host_auth_total(device), 0, "{ctx}");
-    assert!(device["hello"].is_null(), "{ctx}");
+    let host_refused = host_auth_total(device);
+    assert!(host_refused > 0, "{ctx}");
     println!(
-        "listen udp wrong key: host sent {sent} frames, head applied 0, refused {refused} \
-         messages and sent the host nothing"
+        "listen udp wrong key: host sent {sent} frames, head applied 0 and refused {refused} \
+         messages; the host refused {host_refused} of the head's answers"
     );
 }
 

@@ -156,7 +156,7 @@ fn a_lossy_link_applies_no_corrupted_frame_and_the_watchdog_parks_a_silent_host(
     std::thread::sleep(Duration::from_millis(100));
     rig.check_device_seen();
     let s = rig.sim.summary();
-    assert_eq!(s.frames_in, FRAMES, "{s:?}");
+    assert_eq!(s.frames_offered, FRAMES, "{s:?}");
     let down = s.link_to_head.messages;
     assert!(
         down.lost > 0 && down.damaged > 0,

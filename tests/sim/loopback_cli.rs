@@ -40,7 +40,8 @@ fn stream_to_a_simulated_head_on_the_loopback_link() {
     let a = &sinks[0];
     assert_eq!(a["address"], "loopback://clean?head=3", "{a}");
     let sent = a["sent"].as_u64().unwrap();
-    assert!((190..=205).contains(&sent), "{a}");
+    // 200 ticks in 2 s; a loaded machine skips some (counted by the clock, never burst).
+    assert!((150..=205).contains(&sent), "{a}");
     let h = &a["sim_head"];
     assert_eq!(h["profile"], "head3", "{h}");
     assert_eq!(h["profile_path"], head3.display().to_string());

@@ -33,6 +33,7 @@ fn options(key: Option<&LinkKey>, time_sync: bool) -> HeadOptions {
         key: key.map(LinkKey::signing_key),
         time_sync,
         floor_file: None,
+        unique_id: None,
     }
 }
 
@@ -133,16 +134,16 @@ fn refused(
     stream_frames(&rig.tx, rig.stream.rate_hz);
     // (Commands overtake queued frames: let the last frames reach the head first.)
     let from = Instant::now();
-    while rig.sim.summary().frames_in < FRAMES && from.elapsed() < PATIENCE {
+    while rig.sim.summary().frames_offered < FRAMES && from.elapsed() < PATIENCE {
         std::thread::sleep(Duration::from_millis(10));
     }
     rig.handle.command(command).unwrap();
     let d = until_device(&rig.handle, |d| d.unauthenticated_acks > 0);
     let s = rig.sim.summary();
     assert_eq!(s.frames_applied, 0, "{s:?}");
-    assert!(s.frames_in >= FRAMES * 9 / 10, "{s:?}");
+    assert!(s.frames_offered >= FRAMES * 9 / 10, "{s:?}");
     assert!(
-        s.auth_rejected >= s.frames_in,
+        s.auth_rejected >= s.frames_offered,
         "every frame rejected and counted by the device: {s:?}"
     );
     assert_eq!(s.hellos_answered, 0, "{s:?}");

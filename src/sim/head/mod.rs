@@ -162,8 +162,12 @@ impl SimHead {
         transport: Transport,
         options: HeadOptions,
     ) -> Result<SimHead, ProfileError> {
+        let mut identity = sim_identity(&profile);
+        if let Some(id) = options.unique_id {
+            identity.unique_id = id;
+        }
         let settings = HeadSettings {
-            identity: sim_identity(&profile),
+            identity,
             links: match transport {
                 Transport::Serial { .. } => links::SERIAL,
                 Transport::Datagram { .. } => links::UDP,
