@@ -119,7 +119,14 @@ pub fn keys() -> Keys {
     let other = dir.path().join("other.key");
     // Both name the simulated head3's identity (`keygen --device`), so the host signs for
     // it from its first message (PROTOCOL.md §10.4 P5).
-    let device = Some(fapstream::sim::head::sim_identity(&self::head("head3.toml")).unique_id);
+    // The profile is compiled in: the CAN VM's guest runs this too, without the checkout.
+    let head3 = Profile::parse(
+        include_str!("../../examples/heads/head3.toml"),
+        "examples/heads/head3.toml",
+        &by_name,
+    )
+    .expect("head3 parses");
+    let device = Some(fapstream::sim::head::sim_identity(&head3).unique_id);
     let key = keyfile::generate(&head, 9, device).expect("write a key file");
     let b = keyfile::generate(&other, 9, device).expect("write a key file");
     assert_ne!(key.secret, b.secret);
