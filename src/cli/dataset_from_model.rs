@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use fapstream::face::import::{self, FromModelOptions, ModelKind};
+use fapstream::fap::FapuLengths;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Arguments of `dataset from-model`.
@@ -61,7 +62,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.source.display()
     ));
     spinner.enable_steady_tick(Duration::from_millis(120));
-    let model = import::load_model(a.kind, &a.source)
+    let model = import::load_model(a.kind, &a.source, &FapuLengths)
         .with_context(|| format!("reading the {} model", a.kind.as_str()))?;
     spinner.finish_and_clear();
     if a.list {

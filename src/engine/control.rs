@@ -20,12 +20,12 @@ use std::time::Duration;
 use crossbeam_channel::{Sender, TrySendError};
 
 use super::clip::ClipSpec;
-use super::lanes::{CLIENT_QUEUE_DEPTH, CLIENT_QUEUES, OperatorState};
+use super::lanes::{CLIENT_QUEUE_DEPTH, CLIENT_QUEUES, EngineCommand, OperatorState};
 use super::operator::{OperatorCommand, OperatorReport, Pending, SinkOutcome, await_answers};
 use super::performer::{
     Performer, PerformerCommand, PerformerError, PerformerState, Repertoire, StyleChange,
 };
-use super::pipeline::{COMMAND_QUEUE, EngineCommand, EngineConfig, EngineError, Pipeline, Shared};
+use super::pipeline::{COMMAND_QUEUE, EngineConfig, EngineError, Pipeline, Shared};
 use super::stats::{EngineStatus, PerformerStatus};
 use crate::model::Style;
 use crate::sink::{HeadCommand, SinkError, SinkRegistry};

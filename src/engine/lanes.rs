@@ -13,7 +13,13 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::{Receiver, Sender};
 
 use super::performer::PerformerCommand;
-use super::pipeline::EngineCommand;
+
+/// What the clock thread is told through its command channel.
+#[derive(Debug)]
+pub(crate) enum EngineCommand {
+    /// For the frame source (the performer).
+    Source(PerformerCommand),
+}
 
 /// Client queues a pipeline holds at once (the control port serves fewer clients).
 pub const CLIENT_QUEUES: usize = 32;

@@ -31,7 +31,7 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
 use fapstream_protocol::{FapMask, FapValues};
 
 use super::clock::{ClockConfig, ThreadSetup, Ticker, now_ns, prepare_clock_thread};
-use super::lanes::{ClientQueues, OperatorLane, OperatorSeen};
+use super::lanes::{ClientQueues, EngineCommand, OperatorLane, OperatorSeen};
 use super::performer::PerformerCommand;
 use super::source::FrameSource;
 use super::stats::{ClockCounters, ClockStatus, EngineStatus, LaneCounters};
@@ -82,13 +82,6 @@ pub enum EngineError {
     /// The clock thread could not be started.
     #[error("starting the clock thread")]
     Thread(#[from] std::io::Error),
-}
-
-/// What the clock thread is told through its command channel.
-#[derive(Debug)]
-pub(crate) enum EngineCommand {
-    /// For the frame source (the performer).
-    Source(PerformerCommand),
 }
 
 /// Commands the clock thread takes per tick at most (the rest wait for the next tick).

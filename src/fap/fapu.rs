@@ -18,6 +18,7 @@
 use std::fmt;
 
 use super::table::FapuKind;
+use crate::face::import::UnitLengths;
 use crate::face::{FeatureMap, FeaturePoint};
 
 /// Divisor from a neutral distance to its FAPU.
@@ -201,6 +202,30 @@ impl FapuDistances {
             FapuKind::Mw => Some(self.mw0),
             FapuKind::Au | FapuKind::HighLevel => None,
         }
+    }
+}
+
+/// The FAPU of a neutral face for the face importers ([`UnitLengths`]): CANDIDE's FAP
+/// units are scaled by the lengths [`Fapu::unit`] gives.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FapuLengths;
+
+impl UnitLengths for FapuLengths {
+    fn measure(
+        &self,
+        neutral: &[f64],
+        features: &FeatureMap,
+    ) -> Result<Vec<(&'static str, f64)>, Box<dyn std::error::Error + Send + Sync>> {
+        let fapu = Fapu::from_neutral(neutral, features)?;
+        let kinds = [
+            FapuKind::Irisd,
+            FapuKind::Es,
+            FapuKind::Ens,
+            FapuKind::Mns,
+            FapuKind::Mw,
+            FapuKind::Au,
+        ];
+        Ok(kinds.map(|k| (k.name(), fapu.unit(k))).to_vec())
     }
 }
 

@@ -22,7 +22,7 @@ pub use extract::{
     eyeballs, head_pose_faps, quantise, rotation_of, rotation_yxz,
 };
 pub use fapstream_protocol::{Expression, FapMask, FapValues, Viseme};
-pub use fapu::{AU_RAD, FAPU_STEPS, Fapu, FapuDistances, FapuError, xface_fdp_fapu};
+pub use fapu::{AU_RAD, FAPU_STEPS, Fapu, FapuDistances, FapuError, FapuLengths, xface_fdp_fapu};
 pub use fdp::{FDP_POINTS, FdpPoint, GROUP_SIZES, describe as describe_point, is_defined};
 pub use table::{
     Axis, FAPS, FapInfo, FapuKind, GROUP_BOUNDS, MotionKind, by_name, fap, group_members,

@@ -18,6 +18,9 @@
 //! verified (`PROTOCOL.md` §10); the file is read (and its permissions checked) when the
 //! address is parsed; `key_id` (0..=255) overrides the file's key id. `file://` paths are
 //! taken as written: `file://out.fap` is relative, `file:///tmp/out.fap` absolute.
+//!
+//! This module holds the types and the parameter helpers every scheme's parser shares; each
+//! scheme parses its own target in its file, and [`super::scheme`] picks the parser.
 
 use std::path::PathBuf;
 
@@ -127,11 +130,6 @@ pub enum LinkAddress {
 /// The parameters every protocol link takes.
 pub(super) const SESSION_KEYS: [&str; 6] = ["head", "hb", "key", "tm", "keyfile", "key_id"];
 
-/// Parses a link address (`udp`, `serial`, `can`, `file`, `loopback`). Never panics.
-pub fn parse_address(text: &str) -> Result<LinkAddress, AddressError> {
-    LinkAddress::from_address(&Address::parse(text)?)
-}
-
 /// `extra` and the session parameters.
 pub(super) fn keys(extra: &[&'static str]) -> Vec<&'static str> {
     let mut k = extra.to_vec();
@@ -208,24 +206,6 @@ pub(super) fn flag(a: &Address, key: &str) -> Result<Option<bool>, AddressError>
 }
 
 impl LinkAddress {
-    /// Validates a parsed [`Address`] of one of the link schemes (each scheme's own parser,
-    /// in the scheme's file, checks its target and parameters).
-    pub fn from_address(a: &Address) -> Result<LinkAddress, AddressError> {
-        match a.scheme() {
-            "udp" => super::udp::parse(a),
-            "serial" => super::serial::parse(a),
-            "can" => super::can::parse(a),
-            "file" => super::file::parse(a),
-            "loopback" => super::loopback::parse(a),
-            other => Err(AddressError::Malformed {
-                address: a.as_str().to_string(),
-                reason: format!(
-                    "unknown link scheme `{other}` (link schemes: udp, serial, can, file, loopback)"
-                ),
-            }),
-        }
-    }
-
     /// The session parameters, for protocol links (`None` for files).
     pub fn session(&self) -> Option<SessionParams> {
         match self {

@@ -42,15 +42,17 @@ pub mod udp;
 mod backoff;
 mod evidence;
 mod protocol_sink;
+mod scheme;
 mod wire;
 
 use std::fmt;
 use std::future::Future;
 use std::io;
 
-pub use address::{CanParams, FileFormat, LinkAddress, SessionParams, parse_address};
+pub use address::{CanParams, FileFormat, LinkAddress, SessionParams};
 pub use backoff::Backoff;
 pub use protocol_sink::ProtocolSink;
+pub use scheme::parse_address;
 pub use wire::{Incoming, OutMessage, RawMessage};
 
 /// Why a link failed.

@@ -18,7 +18,7 @@ use super::column_major::ColumnMajor;
 use super::config::FitConfig;
 use super::embedding::angles_of;
 use super::fit_pass::{Scratch, SequenceFit, Stacked, stacked_coefficients};
-use super::generative::{FaceModel, FitProgress};
+use super::generative::FaceModel;
 use super::grbf::{Grbf, MappingSolver};
 use super::parallel::thread_count;
 use crate::face::Dataset;
@@ -61,6 +61,39 @@ struct Plan {
     /// [person][expression] -> the sequence's task.
     tasks: Vec<Vec<Task>>,
     solvers: Vec<MappingSolver>,
+}
+
+/// Receives (work blocks done, work blocks in all) while fitting; called from worker
+/// threads.
+pub type FitProgress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
+impl FaceModel {
+    /// Fits the model on every frame of every sequence, in fresh memory (a caller that fits
+    /// repeatedly keeps a [`Fitter`] instead).
+    pub fn fit(data: &Dataset, cfg: &FitConfig) -> Result<FaceModel, ModelError> {
+        Self::fit_with_progress(data, cfg, &|_, _| true, &|_, _| {})
+    }
+
+    /// Fits using only the frames for which `keep(t, T)` is true (the held-out protocol); the
+    /// kept frames keep their original theta_t (the embedding is of the whole sequence) and
+    /// the geometry is still each person's frame-0 neutral.
+    pub fn fit_with_frames(
+        data: &Dataset,
+        cfg: &FitConfig,
+        keep: &dyn Fn(usize, usize) -> bool,
+    ) -> Result<FaceModel, ModelError> {
+        Self::fit_with_progress(data, cfg, keep, &|_, _| {})
+    }
+
+    /// [`FaceModel::fit_with_frames`] reporting progress as work blocks finish.
+    pub fn fit_with_progress(
+        data: &Dataset,
+        cfg: &FitConfig,
+        keep: &dyn Fn(usize, usize) -> bool,
+        progress: FitProgress<'_>,
+    ) -> Result<FaceModel, ModelError> {
+        Fitter::new().fit_with_progress(data, cfg, keep, progress)
+    }
 }
 
 impl Fitter {

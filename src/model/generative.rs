@@ -1,5 +1,6 @@
-//! [`FaceModel`]: the fitted decomposable generative model (method note §1-3), its one-shot
-//! fits (the work is done by [`Fitter`]) and its accessors.
+//! [`FaceModel`]: the fitted decomposable generative model (method note §1-3) and its
+//! accessors. Fitting (`FaceModel::fit` and the reusable [`Fitter`](super::Fitter)) lives in
+//! `fitter`, which builds the model; this module does not import it.
 
 use std::sync::OnceLock;
 
@@ -8,9 +9,8 @@ use faer::Mat;
 use super::ModelError;
 use super::bilinear::{GeometryBasis, MotionBasis};
 use super::config::FitConfig;
-use super::fitter::Fitter;
 use super::grbf::Grbf;
-use crate::face::{Dataset, FeatureMap, Polygons};
+use crate::face::{FeatureMap, Polygons};
 use crate::fap::FapuDistances;
 
 /// The fitted model: geometry basis D with per-person styles, and for each expression a
@@ -34,38 +34,7 @@ pub struct FaceModel {
     pub(crate) basis_gram: Vec<OnceLock<Mat<f64>>>,
 }
 
-/// Receives (work blocks done, work blocks in all) while fitting; called from worker
-/// threads.
-pub type FitProgress<'a> = &'a (dyn Fn(usize, usize) + Sync);
-
 impl FaceModel {
-    /// Fits the model on every frame of every sequence, in fresh memory (a caller that fits
-    /// repeatedly keeps a [`Fitter`] instead).
-    pub fn fit(data: &Dataset, cfg: &FitConfig) -> Result<FaceModel, ModelError> {
-        Self::fit_with_progress(data, cfg, &|_, _| true, &|_, _| {})
-    }
-
-    /// Fits using only the frames for which `keep(t, T)` is true (the held-out protocol); the
-    /// kept frames keep their original theta_t (the embedding is of the whole sequence) and
-    /// the geometry is still each person's frame-0 neutral.
-    pub fn fit_with_frames(
-        data: &Dataset,
-        cfg: &FitConfig,
-        keep: &dyn Fn(usize, usize) -> bool,
-    ) -> Result<FaceModel, ModelError> {
-        Self::fit_with_progress(data, cfg, keep, &|_, _| {})
-    }
-
-    /// [`FaceModel::fit_with_frames`] reporting progress as work blocks finish.
-    pub fn fit_with_progress(
-        data: &Dataset,
-        cfg: &FitConfig,
-        keep: &dyn Fn(usize, usize) -> bool,
-        progress: FitProgress<'_>,
-    ) -> Result<FaceModel, ModelError> {
-        Fitter::new().fit_with_progress(data, cfg, keep, progress)
-    }
-
     /// The options the model was fitted with.
     pub fn config(&self) -> &FitConfig {
         &self.config

@@ -20,6 +20,7 @@
 
 mod address;
 mod base;
+mod device;
 mod error;
 mod frame;
 mod registry;
@@ -29,13 +30,14 @@ mod worker;
 
 pub use address::{Address, AddressError};
 pub use base::{SinkBase, SinkIo};
+pub use device::{
+    AckRefusal, AuthRejections, DeviceIdentity, DeviceReport, DeviceState, LinkEvidence, Refusal,
+    Silence, StopMode,
+};
 pub use error::SinkError;
 pub use frame::{OutFrame, StreamInfo};
 pub use registry::{SinkFactory, SinkRegistry};
-pub use stats::{
-    AckRefusal, AuthRejections, DeviceIdentity, DeviceReport, DeviceState, LinkEvidence, Refusal,
-    Silence, StatsRecorder, StopMode,
-};
+pub use stats::StatsRecorder;
 pub use status::{ChannelStatus, OwnFigures, SinkFigures, SinkStatus};
 pub use worker::{
     DEFAULT_SHUTDOWN_TIMEOUT, HeadCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,

@@ -1,80 +1,11 @@
 //! Per-sink statistics: [`StatsRecorder`] (atomic counters a worker updates, of which any
-//! thread takes a [`SinkStatus`] snapshot cheaply), plus [`DeviceReport`], what a device told
-//! the host about itself.
+//! thread takes a [`SinkStatus`] snapshot cheaply).
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::Instant;
 
-use fapstream_protocol::message::{CommandAck, Hello, Telemetry};
-
-mod device_state;
-
-pub use device_state::{
-    AckRefusal, DeviceIdentity, DeviceState, LinkEvidence, Refusal, Silence, StopMode,
-};
-
+use super::device::DeviceReport;
 use super::status::{ChannelStatus, OwnFigures, SinkFigures, SinkStatus};
-
-/// What a device reported about itself: its Hello reply (identity and capabilities), its
-/// latest Telemetry and Heartbeat.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct DeviceReport {
-    /// The device's latest Hello (its answer to ours, or its own after a restart).
-    pub hello: Option<Hello>,
-    /// When that Hello arrived.
-    pub hello_at: Option<Instant>,
-    /// The latest Telemetry.
-    pub telemetry: Option<Telemetry>,
-    /// When that Telemetry arrived.
-    pub telemetry_at: Option<Instant>,
-    /// The latest Heartbeat: the device's mode code and uptime in ms.
-    pub heartbeat: Option<(u8, u32)>,
-    /// The device's answer to the latest command.
-    pub last_ack: Option<CommandAck>,
-    /// Commands sent that the device has not acknowledged (yet).
-    pub commands_unacknowledged: u64,
-    /// A human-readable identity: a protocol device's Hello identity (vendor, model,
-    /// firmware, unique id), a controller's name, a player's version.
-    pub identity: Option<String>,
-    /// Messages received from the device and accepted.
-    pub messages: u64,
-    /// Messages (or frames) from the device rejected by the link layer (bad CRC, bad framing,
-    /// a message type a device must not send).
-    pub rejected: u64,
-    /// Messages from the device rejected by signature checking (`PROTOCOL.md` §10.2), by
-    /// reason; also counted in `rejected`, never acted on.
-    pub auth: AuthRejections,
-    /// CommandAcks with result Unauthenticated: the device refused a command as not (or not
-    /// correctly) signed.
-    pub unauthenticated_acks: u64,
-    /// What a protocol link saw of its device (for [`DeviceState`]); `None` for sinks that
-    /// are not protocol links.
-    pub link: Option<LinkEvidence>,
-}
-
-/// Device messages a host link rejected by signature checking, by reason (`PROTOCOL.md`
-/// §10.2, V1).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
-pub struct AuthRejections {
-    /// Unsigned where the link's key requires a signature.
-    pub unsigned: u64,
-    /// Signed under a key id the link does not hold (or signed while the link has no key).
-    pub unknown_key: u64,
-    /// Timestamp not newer than the last accepted: a replay.
-    pub replayed: u64,
-    /// Wrong tag: a forged or altered message, or another key.
-    pub bad_tag: u64,
-    /// Received through a link that cannot hand the session a message's bytes.
-    pub unverifiable: u64,
-}
-
-impl AuthRejections {
-    /// All of them.
-    pub fn total(&self) -> u64 {
-        self.unsigned + self.unknown_key + self.replayed + self.bad_tag + self.unverifiable
-    }
-}
 
 #[derive(Debug, Default)]
 struct Shared {

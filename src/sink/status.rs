@@ -4,9 +4,8 @@
 
 use serde::Serialize;
 use serde::ser::{SerializeMap, Serializer};
-use serde_json::json;
 
-use super::stats::{DeviceReport, DeviceState};
+use super::device::{DeviceReport, DeviceState};
 
 /// One sink's figures: the feeding side of its channel, the worker's counters, what its
 /// device reported and the sink's own figures.
@@ -119,50 +118,5 @@ impl Serialize for OwnFigures {
         let mut map = serializer.serialize_map(Some(1))?;
         map.serialize_entry(self.key, &self.value)?;
         map.end()
-    }
-}
-
-impl Serialize for DeviceReport {
-    /// Plain fields: the Hello's versions, channels, rate and capabilities; the latest
-    /// Telemetry's mode and counters; the latest Heartbeat; the message and rejection counts.
-    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let hello = self.hello.as_ref().map(|h| {
-            json!({
-                "min_version": h.min_version,
-                "max_version": h.max_version,
-                "channels": h.channel_count,
-                "max_rate_hz": h.max_rate_hz,
-                "capabilities": h.capabilities,
-                "faps_supported": h.faps_supported.count(),
-                "playout_delay_ms": h.playout_delay_ms,
-            })
-        });
-        let telemetry = self.telemetry.as_ref().map(|t| {
-            let c = &t.counters;
-            json!({
-                "mode": t.mode,
-                "last_applied_seq": t.last_applied_seq,
-                "frames_received": c.frames_received,
-                "frames_applied": c.frames_applied,
-                "stale_dropped": c.stale_dropped,
-                "duplicates_dropped": c.duplicates_dropped,
-                "frames_missed": c.frames_missed,
-                "crc_errors": c.crc_errors,
-                "watchdog_trips": c.watchdog_trips,
-                "positions": t.positions.iter().copied().collect::<Vec<f32>>(),
-            })
-        });
-        json!({
-            "hello": hello,
-            "telemetry": telemetry,
-            "heartbeat": self.heartbeat,
-            "messages": self.messages,
-            "rejected": self.rejected,
-            "auth": self.auth,
-            "unauthenticated_acks": self.unauthenticated_acks,
-            "late_for_playout": self.link.as_ref().map_or(0, |l| l.late_for_playout),
-            "max_send_lag_us": self.link.as_ref().map_or(0, |l| l.max_send_lag_us),
-        })
-        .serialize(serializer)
     }
 }

@@ -6,9 +6,10 @@ use std::time::Duration;
 
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
 
+use super::device::DeviceReport;
 use super::error::SinkError;
 use super::frame::{OutFrame, StreamInfo};
-use super::stats::{DeviceReport, StatsRecorder};
+use super::stats::StatsRecorder;
 use super::status::SinkStatus;
 
 /// A command for the device behind a sink.

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use fapstream::face::import::{self, FromModelOptions, ModelKind, candide, ict, sfm};
 use fapstream::face::{Dataset, FeaturePoint};
+use fapstream::fap::FapuLengths;
 
 fn faces(sub: &str) -> Option<PathBuf> {
     let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/faces")).join(sub);
@@ -45,7 +46,7 @@ fn sfm_matches_its_files() {
         (33, 114, 812)
     );
 
-    let model = import::load_model(ModelKind::Sfm, &dir).unwrap();
+    let model = import::load_model(ModelKind::Sfm, &dir, &FapuLengths).unwrap();
     let f = &model.features;
     // Landmark points are exact: 8.3 = ibug 55 = vertex 812, 2.1 = ibug 9 = 33.
     assert_eq!(
@@ -205,7 +206,7 @@ fn candide_matches_its_file_and_the_fap_table() {
         "{d:?}"
     );
     // A FAP unit shape moves its vertex FAPU mm per unit value.
-    let model = import::load_model(ModelKind::Candide, &dir).unwrap();
+    let model = import::load_model(ModelKind::Candide, &dir, &FapuLengths).unwrap();
     let s = model
         .shapes
         .iter()
@@ -233,7 +234,7 @@ fn cos_dist(a: &[f64], b: &[f64]) -> f64 {
 }
 
 fn check_sequences(kind: ModelKind, dir: &Path) {
-    let model = import::load_model(kind, dir).unwrap();
+    let model = import::load_model(kind, dir, &FapuLengths).unwrap();
     let ex: Vec<String> = import::default_expressions(&model)
         .into_iter()
         .take(2)
@@ -328,7 +329,7 @@ fn ict_sequences() {
 fn candide_sequences_and_expression_lists() {
     let Some(dir) = faces("candide") else { return };
     check_sequences(ModelKind::Candide, &dir);
-    let names = import::list_expressions(ModelKind::Candide, &dir).unwrap();
+    let names = import::list_expressions(ModelKind::Candide, &dir, &FapuLengths).unwrap();
     for e in [
         "smile", "surprise", "anger", "sadness", "jaw_drop", "open_jaw",
     ] {
@@ -339,7 +340,7 @@ fn candide_sequences_and_expression_lists() {
         expressions: Some(vec!["grin".into()]),
         ..Default::default()
     };
-    let e = import::build_dataset(ModelKind::Candide, &dir, &opts)
+    let e = import::build_dataset(ModelKind::Candide, &dir, &FapuLengths, &opts)
         .unwrap_err()
         .to_string();
     assert!(e.contains("\"grin\"") && e.contains("smile"), "{e}");
@@ -348,7 +349,7 @@ fn candide_sequences_and_expression_lists() {
         ..Default::default()
     };
     assert!(
-        import::build_dataset(ModelKind::Candide, &dir, &opts)
+        import::build_dataset(ModelKind::Candide, &dir, &FapuLengths, &opts)
             .unwrap_err()
             .to_string()
             .contains("at least 8")
@@ -359,7 +360,7 @@ fn candide_sequences_and_expression_lists() {
 fn missing_model_files_are_named() {
     let tmp = tempfile::tempdir().unwrap();
     for kind in [ModelKind::Sfm, ModelKind::Ict, ModelKind::Candide] {
-        let e = import::load_model(kind, tmp.path())
+        let e = import::load_model(kind, tmp.path(), &FapuLengths)
             .unwrap_err()
             .to_string();
         assert!(e.contains(tmp.path().to_str().unwrap()), "{e}");
@@ -369,7 +370,7 @@ fn missing_model_files_are_named() {
         "# VERTEX LIST:\n2\n0 0 0\n0 x 0\n",
     )
     .unwrap();
-    let e = import::load_model(ModelKind::Candide, tmp.path())
+    let e = import::load_model(ModelKind::Candide, tmp.path(), &FapuLengths)
         .unwrap_err()
         .to_string();
     assert!(e.contains("candide3.wfm") && e.contains("line 4"), "{e}");

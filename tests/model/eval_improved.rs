@@ -8,6 +8,7 @@ use std::path::Path;
 
 use fapstream::face::Dataset;
 use fapstream::face::import::{FromModelOptions, ModelKind, build_dataset};
+use fapstream::fap::FapuLengths;
 use fapstream::model::eval::{self, EvalOptions, EvalReport};
 
 fn check(name: &str, r: &EvalReport) {
@@ -70,7 +71,7 @@ fn improved_beats_paper_and_mean_on_sfm() {
         expressions: Some(vec!["happiness".into(), "surprise".into()]),
         ..FromModelOptions::default()
     };
-    let full = build_dataset(ModelKind::Sfm, Path::new(dir), &opts).unwrap();
+    let full = build_dataset(ModelKind::Sfm, Path::new(dir), &FapuLengths, &opts).unwrap();
     let data = eval_common::subsample(&full, 8);
     check("sfm", &run(&data));
 }

@@ -10,6 +10,7 @@ use faer::Mat;
 use fapstream::face::Dataset;
 use fapstream::face::builtin::{BuiltinOptions, dataset};
 use fapstream::face::import::{FromModelOptions, ModelKind, build_dataset};
+use fapstream::fap::FapuLengths;
 use fapstream::model::angles_of;
 use fapstream::model::eval::NewPersonSplit;
 use fapstream::model::eval::vrmse;
@@ -156,7 +157,7 @@ fn tune_improved() {
         ..FromModelOptions::default()
     };
     let sfm = eval_common::subsample(
-        &build_dataset(ModelKind::Sfm, Path::new(dir), &opts).unwrap(),
+        &build_dataset(ModelKind::Sfm, Path::new(dir), &FapuLengths, &opts).unwrap(),
         step,
     );
     println!(

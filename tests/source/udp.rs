@@ -4,7 +4,8 @@ use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
 use fapstream::link::keyfile;
-use fapstream::source::{Opened, SourceStatus, registry};
+use fapstream::registry::sources as registry;
+use fapstream::source::{Opened, SourceStatus};
 use fapstream_protocol::message::{Body, FapFrame, Header, Hello, Identity, Message};
 use fapstream_protocol::signing::Signer;
 use fapstream_protocol::{FapMask, FapValues};

@@ -7,14 +7,10 @@
 
 use std::path::Path;
 
-use super::ImportError;
-use super::ModelKind;
 use super::recipes;
 use super::shapes::{Shape, ShapeModel, ShapeSide, split_shapes};
+use super::{ImportError, ModelKind, UnitLengths};
 use crate::face::features::{FeatureMap, FeaturePoint};
-// CANDIDE defines its animation in FAPU: the importer measures them with the crate's one
-// FAPU type.
-use crate::fap::{Fapu, FapuKind};
 
 mod parse;
 pub use parse::parse_wfm;
@@ -262,8 +258,9 @@ fn to_flat(n: usize, disp: &[(usize, [f64; 3])], scale: f64) -> Vec<f64> {
 /// CANDIDE-3 in common form (mm): shape units as identity modes (sd [`SHAPE_UNIT_SD`]);
 /// action units (split into left/right halves, except jaw drop and lip presser) and the
 /// FAP units of FAPs 3-22 and 31-64 scaled by the mean face's FAPU, as expression shapes.
-/// The eyeball units (FAPs 23-30, rotations) are not used as shapes.
-pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
+/// The eyeball units (FAPs 23-30, rotations) are not used as shapes. `units` measures the
+/// FAPU (CANDIDE defines its animation in FAPU; the FAP layer owns their definition).
+pub fn shape_model(dir: &Path, units: &dyn UnitLengths) -> Result<ShapeModel, ImportError> {
     let m = read_model(dir)?;
     let n = m.vertices.len();
     let mean: Vec<f64> = m
@@ -273,10 +270,12 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
         .map(|x| x * MM_PER_UNIT)
         .collect();
     let features = features(&m);
-    let fapu = Fapu::from_neutral(&mean, &features).map_err(|e| ImportError::Format {
-        path: dir.join(FILE),
-        message: format!("FAP units do not give the feature points FAPU needs: {e}"),
-    })?;
+    let fapu = units
+        .measure(&mean, &features)
+        .map_err(|e| ImportError::Format {
+            path: dir.join(FILE),
+            message: format!("FAP units do not give the feature points FAPU needs: {e}"),
+        })?;
     let identity = m
         .shape_units
         .iter()
@@ -299,8 +298,9 @@ pub fn shape_model(dir: &Path) -> Result<ShapeModel, ImportError> {
     let split_refs: Vec<&str> = split.iter().map(String::as_str).collect();
     let mut shapes = split_shapes(aus, &split_refs, &mean, 3.0);
     for u in &m.fap_units {
-        let kind = u.fapu.as_deref().and_then(FapuKind::from_name);
-        let Some(scale) = kind.map(|k| fapu.unit(k)) else {
+        let tag = u.fapu.as_deref();
+        let Some(scale) = tag.and_then(|t| fapu.iter().find(|(k, _)| *k == t).map(|(_, l)| *l))
+        else {
             continue;
         };
         if (23..=30).contains(&u.fap) {

@@ -21,7 +21,22 @@ mod synth;
 use std::path::Path;
 
 use super::dataset::{Dataset, Sequence, Units};
+use super::features::FeatureMap;
 pub use shapes::{Recipe, Shape, ShapeModel, ShapeSide};
+
+/// Lengths of the FAP units of a neutral face, for the importers whose motion is given per
+/// FAPU (CANDIDE's FAP units). The FAP layer owns the FAPU definition and implements this
+/// (`fap::FapuLengths`); the face layer, below it, sees only a length per FAPU tag.
+pub trait UnitLengths {
+    /// Measures `neutral` (flat x,y,z per vertex, mm) with its feature points: the length of
+    /// one unit of each FAPU, by its tag (`IRISD`, `ES`, `ENS`, `MNS`, `MW`, `AU`), or why
+    /// the face cannot be measured.
+    fn measure(
+        &self,
+        neutral: &[f64],
+        features: &FeatureMap,
+    ) -> Result<Vec<(&'static str, f64)>, Box<dyn std::error::Error + Send + Sync>>;
+}
 
 /// Which real face model to import.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -133,19 +148,28 @@ pub enum ImportError {
     Options(String),
 }
 
-/// Reads the model of `kind` from its folder (laid out as in `../shared/data/faces/`).
-pub fn load_model(kind: ModelKind, source_dir: &Path) -> Result<ShapeModel, ImportError> {
+/// Reads the model of `kind` from its folder (laid out as in `../shared/data/faces/`);
+/// `units` measures FAPU for the models animated per FAPU (CANDIDE).
+pub fn load_model(
+    kind: ModelKind,
+    source_dir: &Path,
+    units: &dyn UnitLengths,
+) -> Result<ShapeModel, ImportError> {
     match kind {
         ModelKind::Sfm => sfm::shape_model(source_dir),
         ModelKind::Ict => ict::shape_model(source_dir),
-        ModelKind::Candide => candide::shape_model(source_dir),
+        ModelKind::Candide => candide::shape_model(source_dir, units),
     }
 }
 
 /// Expression names available for `kind`: the recipes first (the defaults), then every
 /// single shape of the model (usable as an expression on its own).
-pub fn list_expressions(kind: ModelKind, source_dir: &Path) -> Result<Vec<String>, ImportError> {
-    let model = load_model(kind, source_dir)?;
+pub fn list_expressions(
+    kind: ModelKind,
+    source_dir: &Path,
+    units: &dyn UnitLengths,
+) -> Result<Vec<String>, ImportError> {
+    let model = load_model(kind, source_dir, units)?;
     Ok(expression_names(&model))
 }
 
@@ -164,13 +188,15 @@ pub fn default_expressions(model: &ShapeModel) -> Vec<String> {
     model.recipes.iter().map(|r| r.name.clone()).collect()
 }
 
-/// Builds a dataset of `opts.people` people x expressions from the model of `kind`.
+/// Builds a dataset of `opts.people` people x expressions from the model of `kind`
+/// (`units` as in [`load_model`]).
 pub fn build_dataset(
     kind: ModelKind,
     source_dir: &Path,
+    units: &dyn UnitLengths,
     opts: &FromModelOptions,
 ) -> Result<Dataset, ImportError> {
-    let model = load_model(kind, source_dir)?;
+    let model = load_model(kind, source_dir, units)?;
     build_from_model(&model, opts, |_| {})
 }
 
