@@ -54,8 +54,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     report_thread_setup(&pipeline);
     let (status, stops) = run_until_done(pipeline, &source, args.until_idle);
     let source = source.stop();
-    let heads = heads.finish();
-    print_summary(&status, &source, stops, &heads, args.clock.json)
+    heads.finish();
+    print_summary(&status, &source, stops, args.clock.json)
 }
 
 /// The device command an upstream mode asks of the relay's own devices: a stop is
@@ -139,11 +139,10 @@ fn print_summary(
     status: &EngineStatus,
     source: &SourceStatus,
     stops_forwarded: u64,
-    heads: &[(String, fapstream::sim::loopback::LoopbackHeadReport)],
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
-        let mut v = super::loopback_heads::summary_json(status, heads)?;
+        let mut v = serde_json::to_value(status)?;
         v["source"] = serde_json::to_value(source)?;
         v["stops_forwarded"] = stops_forwarded.into();
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -180,7 +179,5 @@ fn print_summary(
     if let Some(e) = &source.last_error {
         println!("  last error: {e}");
     }
-    super::stream::print_summary(status, false)?;
-    super::loopback_heads::print_heads(heads);
-    Ok(())
+    super::stream::print_summary(status, false)
 }

@@ -160,8 +160,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = server {
         s.shutdown();
     }
-    let heads = heads.finish();
-    super::loopback_heads::print_summary(&status, &heads, args.clock.json)?;
+    heads.finish();
+    print_summary(&status, args.clock.json)?;
     check_device_links(&status, args.clock.one_way)
 }
 

@@ -7,11 +7,17 @@
 //! are counted and dropped ([`DropReason::NoPeer`]). Each direction is a bounded queue of
 //! [`QUEUE_LEN`] messages; a peer that stops reading loses messages
 //! ([`DropReason::PeerFull`]), never blocks the host.
+//!
+//! A peer may report figures of its own ([`LoopbackPeer::publish`], a simulated head's
+//! report): the host link hands them to its sink, which publishes them as its own
+//! (`SinkStatus::own`). A peer that promised a final report ([`LoopbackPeer::will_report`])
+//! is given up to [`REPORT_WAIT`] at shutdown ([`Link::flush`]) to send it, after the host's
+//! last frames.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 use tokio::sync::mpsc;
@@ -19,10 +25,25 @@ use tokio::sync::mpsc;
 use super::address::{LinkAddress, SESSION_KEYS, SessionParams, session};
 use super::wire::{Incoming, Message, OutMessage, ProtocolError, decode_message};
 use super::{DropReason, Link, LinkError, ProtocolSink, Sent};
-use crate::sink::{Address, AddressError, Sink, SinkBase, SinkError, SinkFactory};
+use crate::sink::{
+    Address, AddressError, OwnFigures, Sink, SinkBase, SinkError, SinkFactory, SinkFigures,
+};
 
 /// Messages each direction holds before it drops.
 pub const QUEUE_LEN: usize = 1024;
+/// How long a closing host link waits for the final report a peer promised.
+pub const REPORT_WAIT: Duration = Duration::from_secs(1);
+
+/// What a peer reported about itself.
+#[derive(Default)]
+struct Report {
+    /// The latest figures.
+    figures: Option<OwnFigures>,
+    /// The peer will send final figures when the host closes.
+    promised: bool,
+    /// The figures are final.
+    last: bool,
+}
 
 struct Wire {
     to_device: (Sender<Vec<u8>>, Receiver<Vec<u8>>),
@@ -30,6 +51,9 @@ struct Wire {
     to_host_rx: Mutex<Option<mpsc::Receiver<Vec<u8>>>>,
     peer_attached: AtomicBool,
     host_open: AtomicBool,
+    /// The host link has sent its last message (set by its flush at shutdown).
+    host_done: AtomicBool,
+    report: Mutex<Report>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -45,6 +69,8 @@ impl Wire {
             to_host_rx: Mutex::new(Some(to_host_rx)),
             peer_attached: AtomicBool::new(false),
             host_open: AtomicBool::new(false),
+            host_done: AtomicBool::new(false),
+            report: Mutex::new(Report::default()),
         }
     }
 }
@@ -114,6 +140,7 @@ impl LoopbackHub {
                 "another host link holds this endpoint",
             ),
         })?;
+        wire.host_done.store(false, Ordering::Release);
         wire.host_open.store(true, Ordering::Release);
         Ok(LoopbackLink {
             wire,
@@ -187,10 +214,46 @@ impl LoopbackPeer {
     }
 }
 
+impl LoopbackPeer {
+    /// Promises a final report: the host link, closing, waits up to [`REPORT_WAIT`] for
+    /// [`LoopbackPeer::publish_final`].
+    pub fn will_report(&self) {
+        lock(&self.wire.report).promised = true;
+    }
+
+    /// Publishes the peer's figures (replacing the previous ones); the host link's sink
+    /// shows them as its own under [`SinkFigures::KEY`]. An unserialisable report is dropped.
+    pub fn publish<F: SinkFigures>(&self, figures: &F) {
+        self.set_report(figures, false);
+    }
+
+    /// Publishes the peer's final figures (after the host's last messages arrived).
+    pub fn publish_final<F: SinkFigures>(&self, figures: &F) {
+        self.set_report(figures, true);
+    }
+
+    fn set_report<F: SinkFigures>(&self, figures: &F, last: bool) {
+        if let Ok(own) = OwnFigures::of(figures) {
+            let mut r = lock(&self.wire.report);
+            r.figures = Some(own);
+            r.last |= last;
+        }
+    }
+
+    /// Whether the host link has sent its last message (it is waiting for a final report).
+    pub fn host_finished(&self) -> bool {
+        self.wire.host_done.load(Ordering::Acquire)
+    }
+}
+
 impl Drop for LoopbackPeer {
     fn drop(&mut self) {
         self.wire.peer_attached.store(false, Ordering::Release);
         while self.wire.to_device.1.try_recv().is_ok() {}
+        // The figures stay for the host to read; the next peer makes its own promise.
+        let mut r = lock(&self.wire.report);
+        r.promised = false;
+        r.last = false;
     }
 }
 
@@ -250,6 +313,24 @@ impl Link for LoopbackLink {
             Err(TrySendError::Full(_)) => Ok(Sent::Dropped(DropReason::PeerFull)),
             Err(TrySendError::Disconnected(_)) => Ok(Sent::Dropped(DropReason::NoPeer)),
         }
+    }
+
+    async fn flush(&mut self) -> Result<(), LinkError> {
+        self.wire.host_done.store(true, Ordering::Release);
+        let until = Instant::now() + REPORT_WAIT;
+        let waiting = || {
+            let r = lock(&self.wire.report);
+            r.promised && !r.last
+        };
+        while self.wire.peer_attached.load(Ordering::Acquire) && Instant::now() < until && waiting()
+        {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        Ok(())
+    }
+
+    fn peer_figures(&self) -> Option<OwnFigures> {
+        lock(&self.wire.report).figures.clone()
     }
 
     async fn recv(&mut self) -> Result<Incoming, LinkError> {
@@ -321,4 +402,66 @@ pub fn loopback_sink(
     session: SessionParams,
 ) -> ProtocolSink<LoopbackLink> {
     ProtocolSink::new(address, LoopbackConfig { hub, name }, session)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(serde::Serialize)]
+    struct Figures {
+        n: u32,
+    }
+
+    impl SinkFigures for Figures {
+        const KEY: &'static str = "peer";
+        fn summary(&self) -> String {
+            format!("n {}", self.n)
+        }
+    }
+
+    fn block_on<F: std::future::Future>(f: F) -> F::Output {
+        tokio::runtime::Builder::new_current_thread()
+            .enable_time()
+            .build()
+            .unwrap()
+            .block_on(f)
+    }
+
+    #[test]
+    fn the_closing_link_waits_for_the_final_report_a_peer_promised() {
+        let hub = LoopbackHub::new();
+        let peer = hub.attach("p").unwrap();
+        let mut link = hub.open_link("p").unwrap();
+        assert_eq!(link.peer_figures(), None);
+        peer.will_report();
+        peer.publish(&Figures { n: 1 });
+        assert_eq!(link.peer_figures().unwrap().summary, "n 1");
+        let reporter = std::thread::spawn(move || {
+            while !peer.host_finished() {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            std::thread::sleep(Duration::from_millis(50));
+            peer.publish_final(&Figures { n: 2 });
+            peer
+        });
+        let started = Instant::now();
+        block_on(link.flush()).unwrap();
+        let own = link.peer_figures().unwrap();
+        assert_eq!((own.key, own.summary.as_str()), ("peer", "n 2"));
+        assert_eq!(own.value["n"], 2);
+        assert!(started.elapsed() >= Duration::from_millis(50));
+        drop(reporter.join().unwrap());
+    }
+
+    #[test]
+    fn a_peer_that_promised_nothing_does_not_hold_up_the_close() {
+        let hub = LoopbackHub::new();
+        let _peer = hub.attach("q").unwrap();
+        let mut link = hub.open_link("q").unwrap();
+        let started = Instant::now();
+        block_on(link.flush()).unwrap();
+        assert!(started.elapsed() < REPORT_WAIT / 2);
+        assert_eq!(link.peer_figures(), None);
+    }
 }

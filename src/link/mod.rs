@@ -170,6 +170,13 @@ pub trait Link: Sized {
     fn flush(&mut self) -> impl Future<Output = Result<(), LinkError>> {
         async { Ok(()) }
     }
+
+    /// Figures the far end published about itself (a simulated head behind a loopback
+    /// link); the sink publishes them as its own (`SinkStatus::own`). `None` for links whose
+    /// far end is a real device.
+    fn peer_figures(&self) -> Option<crate::sink::OwnFigures> {
+        None
+    }
 }
 
 /// The error of a factory asked for an address of another scheme.

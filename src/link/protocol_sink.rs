@@ -204,7 +204,8 @@ impl<L: Link> Worker<L> {
         }
     }
 
-    /// Does what is due at `now`: heartbeat, Hello, command retry, reopening, in that order.
+    /// Does what is due at `now`: heartbeat, Hello, command retry, reopening, in that order;
+    /// then the far end's latest figures.
     async fn tick(&mut self, now: Instant) {
         let due = |t: Option<Instant>| t.is_some_and(|t| t <= now);
         if self.link.is_some() && due(self.heartbeat_at.map(TokioInstant::into_std)) {
@@ -225,6 +226,7 @@ impl<L: Link> Worker<L> {
         if self.link.is_none() && due(self.reconnect_at.map(TokioInstant::into_std)) {
             self.reconnect().await;
         }
+        self.publish_peer_figures();
     }
 
     /// Repeats the unanswered command (or sends the one that waited behind a stop).
@@ -509,6 +511,14 @@ impl<L: Link> Worker<L> {
             && let Err(e) = bounded(link.flush()).await
         {
             self.stats.error(crate::error_text::chain(&e));
+        }
+        self.publish_peer_figures();
+    }
+
+    /// The far end's own figures (a simulated head's), as this sink's.
+    fn publish_peer_figures(&self) {
+        if let Some(own) = self.link.as_ref().and_then(L::peer_figures) {
+            self.stats.publish_own(own);
         }
     }
 

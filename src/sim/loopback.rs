@@ -15,7 +15,12 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::link::loopback::{LoopbackError, LoopbackHub};
+mod address;
+
+pub use address::{SimHeadAddress, SimHeadAddressError};
+
+use crate::link::loopback::{LoopbackError, LoopbackHub, LoopbackPeer};
+use crate::sink::SinkFigures;
 
 use super::link::LinkSpec;
 use super::realtime::{RealTimeSim, RealTimeSummary};
@@ -62,6 +67,41 @@ impl LoopbackHeadReport {
         }
     }
 }
+
+impl SinkFigures for LoopbackHeadReport {
+    const KEY: &'static str = "sim_head";
+
+    fn summary(&self) -> String {
+        let s = &self.summary;
+        let positions: Vec<String> = self
+            .positions
+            .iter()
+            .map(|p| format!("{} {:.0}", p.name, p.commanded))
+            .collect();
+        format!(
+            "simulated head {} ({}): {} frames in, {} applied, {} rejected, {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent, latency p50 {:.2} ms; positions at the end: {}",
+            s.profile,
+            self.profile_path,
+            s.frames_in,
+            s.frames_applied,
+            s.frames_corrupted_detected,
+            s.frames_corrupted_applied,
+            s.frames_stale_applied,
+            s.watchdog_trips,
+            s.hellos_answered,
+            s.telemetry_sent,
+            s.latency_ms.p50,
+            positions.join(", ")
+        )
+    }
+}
+
+/// Time the head keeps serving after the host link's last message before its final report,
+/// so the last frames (the neutral ones) cross the simulated link.
+pub const SETTLE: Duration = Duration::from_millis(200);
+
+/// How often a reporting head publishes its figures to the host link while it runs.
+const REPORT_EVERY_US: u64 = 500_000;
 
 /// Why a simulated head could not be attached.
 #[derive(Debug, thiserror::Error)]
@@ -143,9 +183,81 @@ pub fn attach_with(
     seed: u64,
     options: HeadOptions,
 ) -> Result<LoopbackSim, AttachError> {
+    start(hub, name, profile, spec, seed, options, None)
+}
+
+/// [`attach`] for a head that reports to the host link's sink: its
+/// [`LoopbackHeadReport`] (loaded from `profile_path`) is published through the endpoint
+/// while it runs, and its final one [`SETTLE`] after the host link's last message, so the
+/// sink's status (and `stream --json`'s `sinks[i].sim_head`) carries it.
+pub fn attach_reporting(
+    hub: &LoopbackHub,
+    name: &str,
+    profile: Profile,
+    profile_path: String,
+    spec: LinkSpec,
+    seed: u64,
+) -> Result<LoopbackSim, AttachError> {
+    let options = HeadOptions::default();
+    start(hub, name, profile, spec, seed, options, Some(profile_path))
+}
+
+/// A head's report to the host link: the profile file and the channel names.
+struct Reporter {
+    profile_path: String,
+    channels: Vec<String>,
+    last_us: u64,
+    /// When the host link was first seen finished.
+    host_done_at: Option<Instant>,
+    sent_final: bool,
+}
+
+impl Reporter {
+    fn report(&self, summary: RealTimeSummary) -> LoopbackHeadReport {
+        LoopbackHeadReport::new(self.profile_path.clone(), &self.channels, summary)
+    }
+
+    /// Publishes every [`REPORT_EVERY_US`], and the final report once the host link has
+    /// been finished for [`SETTLE`].
+    fn poll(&mut self, peer: &LoopbackPeer, sim: &RealTimeSim, now_us: u64) {
+        if self.sent_final {
+            return;
+        }
+        if peer.host_finished() {
+            let at = *self.host_done_at.get_or_insert_with(Instant::now);
+            if at.elapsed() >= SETTLE {
+                peer.publish_final(&self.report(sim.summary()));
+                self.sent_final = true;
+            }
+        } else if now_us >= self.last_us + REPORT_EVERY_US {
+            self.last_us = now_us;
+            peer.publish(&self.report(sim.summary()));
+        }
+    }
+}
+
+fn start(
+    hub: &LoopbackHub,
+    name: &str,
+    profile: Profile,
+    spec: LinkSpec,
+    seed: u64,
+    options: HeadOptions,
+    report: Option<String>,
+) -> Result<LoopbackSim, AttachError> {
+    let mut reporter = report.map(|profile_path| Reporter {
+        profile_path,
+        channels: profile.channels.iter().map(|c| c.name.clone()).collect(),
+        last_us: 0,
+        host_done_at: None,
+        sent_final: false,
+    });
     let mut sim = RealTimeSim::with_options(profile, spec, seed, options)?;
     let started_at = sim.started_at();
     let peer = hub.attach(name)?;
+    if reporter.is_some() {
+        peer.will_report();
+    }
     let stop = Arc::new(AtomicBool::new(false));
     let summary = Arc::new(Mutex::new(sim.summary()));
     let thread = {
@@ -176,6 +288,9 @@ pub fn attach_with(
                         if let Ok(mut s) = summary.lock() {
                             *s = sim.summary();
                         }
+                    }
+                    if let Some(r) = reporter.as_mut() {
+                        r.poll(&peer, &sim, t);
                     }
                 }
                 if let Ok(mut s) = summary.lock() {

@@ -17,7 +17,9 @@
 //! - [`listen`]: [`listen::Listener`], the same head on the device end of a real link (UDP,
 //!   serial, CAN), for a real host: the library behind `fapstream sim --listen`.
 //! - [`loopback`]: [`loopback::attach`] serves a `loopback` link endpoint with a
-//!   [`RealTimeSim`] on a worker thread it owns (the sim layer's one link adapter).
+//!   [`RealTimeSim`] on a worker thread it owns (the sim layer's one link adapter);
+//!   [`loopback::attach_reporting`] also publishes the head's report to the loopback sink
+//!   (`sim_head`), and [`loopback::SimHeadAddress`] reads `loopback?profile=` addresses.
 //!
 //! This module depends on `fapstream-protocol`, [`crate::head`] and (in its two link
 //! adapters, [`loopback`] and [`listen`], only) [`crate::link`]: frames come from the caller.

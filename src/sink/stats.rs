@@ -128,6 +128,12 @@ impl StatsRecorder {
         }
     }
 
+    /// Publishes figures already serialised elsewhere (a link's far end, e.g. a simulated
+    /// head on a loopback endpoint), as [`StatsRecorder::publish`] does.
+    pub fn publish_own(&self, own: OwnFigures) {
+        *lock(&self.shared.own) = Some(own);
+    }
+
     /// The figures last published, if any.
     pub fn own_figures(&self) -> Option<OwnFigures> {
         lock(&self.shared.own).clone()
