@@ -242,6 +242,8 @@ impl Dataset {
     }
 
     /// Saves as a dataset directory with the given storage options.
+    /// Long (about 100 lines): every file of the dataset directory written in one pass (per
+    /// sequence its arrays or meshes, then the features, then the manifest that lists them).
     pub fn save_with(&self, dir: &Path, opts: SaveOptions) -> Result<(), DatasetError> {
         self.validate()?;
         fs::create_dir_all(dir).map_err(io(dir))?;

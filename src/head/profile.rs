@@ -380,6 +380,7 @@ impl Profile {
     }
 
     /// Parses and checks profile text; `path` names it in errors.
+    /// Long (about 100 lines): the profile's checks in file order, each naming its line.
     pub fn parse(
         text: &str,
         path: &str,

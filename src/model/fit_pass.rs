@@ -48,6 +48,9 @@ pub(crate) struct Stacked {
 /// missing buffer is allocated). The threads' scratch comes from `scratch` and goes back
 /// to it, to be reused by the next call (its contents never reach the result).
 /// `progress(done, total)` is called from worker threads as blocks finish.
+/// Long (about 110 lines): the worker scope, its work split and the scratch hand-back share
+/// the borrowed buffers, and the one `unsafe` length-setting after the scope depends on all of
+/// them; kept in one function so that argument stays in one place.
 pub(crate) fn stacked_coefficients(
     sequences: &[Vec<SequenceFit<'_>>],
     d: usize,

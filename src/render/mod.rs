@@ -122,6 +122,8 @@ pub fn render_mesh(mesh: &Mesh, view: View, width: u32, height: u32) -> Image {
 
 /// Draws `mesh` with a given framing and optional per-vertex colours (one per vertex;
 /// ignored when the length differs).
+/// Long (about 105 lines): the rasteriser's one pass (project, vertex normals, shade, fill)
+/// over shared per-vertex buffers.
 pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Image {
     let mut canvas = Canvas::new(framing.width.max(1), framing.height.max(1), BACKGROUND);
     let colours = colours.filter(|c| c.len() == mesh.vertices.len());

@@ -115,86 +115,99 @@ pub fn render_rgb(
         let t_end = trace.t_ms.last().copied().unwrap_or(1.0).max(1.0);
         let panels = body.split_evenly((rows, cols));
         for (i, panel) in panels.iter().enumerate().take(n) {
-            let (lo, neutral, hi) = trace.ranges[i];
-            let pad = f64::from((hi - lo).max(1.0)) * 0.06;
-            let (y0, y1) = (f64::from(lo) - pad, f64::from(hi) + pad);
-            let mut builder = ChartBuilder::on(panel);
-            builder.margin(6);
-            if labels {
-                builder
-                    .caption(&trace.names[i], ("sans-serif", 14))
-                    .x_label_area_size(18)
-                    .y_label_area_size(44);
-            }
-            let mut chart = builder
-                .build_cartesian_2d(0f64..t_end, y0..y1)
-                .map_err(draw_err)?;
-            if labels {
-                chart
-                    .configure_mesh()
-                    .x_labels(5)
-                    .y_labels(3)
-                    .light_line_style(WHITE)
-                    .label_style(("sans-serif", 11))
-                    .x_label_formatter(&|x| format!("{:.0} s", x / 1000.0))
-                    .y_label_formatter(&|y| format!("{y:.0}"))
-                    .draw()
-                    .map_err(draw_err)?;
-            } else {
-                let area = chart.plotting_area();
-                area.draw(&Rectangle::new(
-                    [(0.0, y0), (t_end, y1)],
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(draw_err)?;
-            }
-            for &(a, b) in &trace.outages {
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(a, y0), (b, y1)],
-                        RGBColor(225, 225, 225).filled(),
-                    )))
-                    .map_err(draw_err)?;
-                chart
-                    .draw_series(LineSeries::new(
-                        [(a, y0), (a, y1)],
-                        RGBColor(60, 60, 60).stroke_width(2),
-                    ))
-                    .map_err(draw_err)?;
-            }
-            let neutral_line = [(0.0, f64::from(neutral)), (t_end, f64::from(neutral))];
-            chart
-                .draw_series(DashedLineSeries::new(
-                    neutral_line,
-                    4,
-                    4,
-                    RGBColor(120, 120, 120).into(),
-                ))
-                .map_err(draw_err)?;
-            let series = |v: &[f32]| -> Vec<(f64, f64)> {
-                trace
-                    .t_ms
-                    .iter()
-                    .zip(v)
-                    .map(|(&t, &p)| (t, f64::from(p)))
-                    .collect()
-            };
-            chart
-                .draw_series(LineSeries::new(
-                    series(&trace.commanded[i]),
-                    BLUE.stroke_width(1),
-                ))
-                .map_err(draw_err)?;
-            chart
-                .draw_series(LineSeries::new(
-                    series(&trace.actual[i]),
-                    RED.stroke_width(1),
-                ))
-                .map_err(draw_err)?;
+            draw_channel(panel, trace, i, t_end, labels)?;
         }
         root.present().map_err(draw_err)?;
     }
     Ok(buf)
+}
+
+/// Draws channel `i` of `trace` into its `panel`: the outages, the neutral line, the
+/// commanded and actual positions (axes and caption only when `labels`).
+fn draw_channel(
+    panel: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    trace: &Trace,
+    i: usize,
+    t_end: f64,
+    labels: bool,
+) -> Result<(), PlotError> {
+    let (lo, neutral, hi) = trace.ranges[i];
+    let pad = f64::from((hi - lo).max(1.0)) * 0.06;
+    let (y0, y1) = (f64::from(lo) - pad, f64::from(hi) + pad);
+    let mut builder = ChartBuilder::on(panel);
+    builder.margin(6);
+    if labels {
+        builder
+            .caption(&trace.names[i], ("sans-serif", 14))
+            .x_label_area_size(18)
+            .y_label_area_size(44);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(0f64..t_end, y0..y1)
+        .map_err(draw_err)?;
+    if labels {
+        chart
+            .configure_mesh()
+            .x_labels(5)
+            .y_labels(3)
+            .light_line_style(WHITE)
+            .label_style(("sans-serif", 11))
+            .x_label_formatter(&|x| format!("{:.0} s", x / 1000.0))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .draw()
+            .map_err(draw_err)?;
+    } else {
+        let area = chart.plotting_area();
+        area.draw(&Rectangle::new(
+            [(0.0, y0), (t_end, y1)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(draw_err)?;
+    }
+    for &(a, b) in &trace.outages {
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(a, y0), (b, y1)],
+                RGBColor(225, 225, 225).filled(),
+            )))
+            .map_err(draw_err)?;
+        chart
+            .draw_series(LineSeries::new(
+                [(a, y0), (a, y1)],
+                RGBColor(60, 60, 60).stroke_width(2),
+            ))
+            .map_err(draw_err)?;
+    }
+    let neutral_line = [(0.0, f64::from(neutral)), (t_end, f64::from(neutral))];
+    chart
+        .draw_series(DashedLineSeries::new(
+            neutral_line,
+            4,
+            4,
+            RGBColor(120, 120, 120).into(),
+        ))
+        .map_err(draw_err)?;
+    let series = |v: &[f32]| -> Vec<(f64, f64)> {
+        trace
+            .t_ms
+            .iter()
+            .zip(v)
+            .map(|(&t, &p)| (t, f64::from(p)))
+            .collect()
+    };
+    chart
+        .draw_series(LineSeries::new(
+            series(&trace.commanded[i]),
+            BLUE.stroke_width(1),
+        ))
+        .map_err(draw_err)?;
+    chart
+        .draw_series(LineSeries::new(
+            series(&trace.actual[i]),
+            RED.stroke_width(1),
+        ))
+        .map_err(draw_err)?;
+    Ok(())
 }
 
 /// Draws `trace` (see [`render_rgb`]) and writes it to `path` as PNG.

@@ -8,6 +8,8 @@ use super::shape::{brow_line, frame, lip_height, neutral_vertices, node_params};
 use crate::face::features::{FeatureMap, FeaturePoint};
 
 /// The feature map shared by every built-in person.
+/// Long (about 105 lines): a table, one line per MPEG-4 feature point placed on the
+/// built-in mesh.
 pub(crate) fn features() -> FeatureMap {
     let lay = layout();
     let id = Identity::of(0);

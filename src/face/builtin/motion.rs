@@ -95,6 +95,9 @@ fn mirror(v: [f64; 3], side: f64) -> [f64; 3] {
 
 impl Rig {
     /// The rig of a person with identity `id` and neutral vertices `neutral`.
+    /// Long (about 350 lines): the built-in face's rig written out action by action (the jaw,
+    /// the left and right actions in one loop, then the midline ones), each a weight map over
+    /// the same grid; read top to bottom.
     pub(crate) fn new(id: &Identity, neutral: &[[f64; 3]]) -> Rig {
         let lay = layout();
         let fr: Frame = frame(id);

@@ -278,6 +278,8 @@ impl Parser {
     }
 
     /// Parses the header; Ok(false) when the line is a mask line instead (no header).
+    /// Long (about 100 lines): the header's fields in order, each with its own tolerated
+    /// deviation.
     fn header_line(&mut self, line: &Line<'_>, t: &[Tok]) -> Result<bool, FapReadError> {
         let b = line.bytes;
         let no = line.no;

@@ -115,6 +115,8 @@ pub fn steps(data: &Dataset) -> usize {
 }
 
 /// Runs every protocol. `progress(done, total, what)` is called after each step.
+/// Long (about 115 lines): the evaluation protocols in sequence, each step a few lines sharing
+/// the progress counter and one `Fitter` whose memory each fit hands to the next.
 pub fn evaluate(
     data: &Dataset,
     opts: &EvalOptions,

@@ -182,6 +182,86 @@ fn parse_count(key: &str, value: &str) -> Result<usize, SpecError> {
     Ok(n)
 }
 
+/// The transport of a spec from its `baud`, `can`, `bitrate` and `data_bitrate` keys.
+fn transport(
+    baud: Option<u64>,
+    can: Option<CanKind>,
+    bitrate: Option<u64>,
+    data_bitrate: Option<u64>,
+) -> Result<Transport, SpecError> {
+    Ok(match (baud, can) {
+        (Some(_), Some(_)) => return err("baud and can both given: choose one link".into()),
+        (Some(baud), None) => {
+            if bitrate.is_some() || data_bitrate.is_some() {
+                return err("bitrate/data_bitrate apply to can or datagram links, not baud".into());
+            }
+            Transport::Serial { baud }
+        }
+        (None, Some(kind)) => {
+            if kind == CanKind::Classic && data_bitrate.is_some() {
+                return err("data_bitrate needs can=fd".into());
+            }
+            Transport::Can {
+                kind,
+                bitrate: bitrate.unwrap_or(DEFAULT_CAN_BITRATE),
+                data_bitrate: data_bitrate.unwrap_or(DEFAULT_FD_DATA_BITRATE),
+            }
+        }
+        (None, None) => {
+            if data_bitrate.is_some() {
+                return err("data_bitrate needs can=fd".into());
+            }
+            Transport::Datagram { bitrate }
+        }
+    })
+}
+
+/// The outages of a spec from its `drop_at` and `restore_at` keys (in order, each restore
+/// after its drop and before the next drop).
+fn outages(drops: &[u64], restores: &[u64]) -> Result<Vec<Outage>, SpecError> {
+    let mut out = Vec::with_capacity(drops.len());
+    if restores.len() > drops.len() {
+        return err(format!(
+            "restore_at={}us without a drop_at before it",
+            restores[drops.len()]
+        ));
+    }
+    let mut last_end = 0u64;
+    for (i, &drop_at_us) in drops.iter().enumerate() {
+        let restore_at_us = restores.get(i).copied();
+        if i > 0 && drop_at_us < last_end {
+            return err(format!(
+                "drop_at number {} ({}) is before the previous restore_at",
+                i + 1,
+                fmt_us(drop_at_us)
+            ));
+        }
+        match restore_at_us {
+            Some(r) if r <= drop_at_us => {
+                return err(format!(
+                    "restore_at={} must come after drop_at={}",
+                    fmt_us(r),
+                    fmt_us(drop_at_us)
+                ));
+            }
+            Some(r) => last_end = r,
+            None => {
+                if i + 1 < drops.len() {
+                    return err(format!(
+                        "drop_at={} has no restore_at, yet another drop_at follows",
+                        fmt_us(drop_at_us)
+                    ));
+                }
+            }
+        }
+        out.push(Outage {
+            drop_at_us,
+            restore_at_us,
+        });
+    }
+    Ok(out)
+}
+
 impl LinkSpec {
     /// Parses a spec string (see the module docs). An empty string is the perfect link.
     pub fn parse(s: &str) -> Result<LinkSpec, SpecError> {
@@ -232,72 +312,8 @@ impl LinkSpec {
                 }
             }
         }
-        spec.transport = match (baud, can) {
-            (Some(_), Some(_)) => return err("baud and can both given: choose one link".into()),
-            (Some(baud), None) => {
-                if bitrate.is_some() || data_bitrate.is_some() {
-                    return err(
-                        "bitrate/data_bitrate apply to can or datagram links, not baud".into(),
-                    );
-                }
-                Transport::Serial { baud }
-            }
-            (None, Some(kind)) => {
-                if kind == CanKind::Classic && data_bitrate.is_some() {
-                    return err("data_bitrate needs can=fd".into());
-                }
-                Transport::Can {
-                    kind,
-                    bitrate: bitrate.unwrap_or(DEFAULT_CAN_BITRATE),
-                    data_bitrate: data_bitrate.unwrap_or(DEFAULT_FD_DATA_BITRATE),
-                }
-            }
-            (None, None) => {
-                if data_bitrate.is_some() {
-                    return err("data_bitrate needs can=fd".into());
-                }
-                Transport::Datagram { bitrate }
-            }
-        };
-        if restores.len() > drops.len() {
-            return err(format!(
-                "restore_at={}us without a drop_at before it",
-                restores[drops.len()]
-            ));
-        }
-        let mut last_end = 0u64;
-        for (i, &drop_at_us) in drops.iter().enumerate() {
-            let restore_at_us = restores.get(i).copied();
-            if i > 0 && drop_at_us < last_end {
-                return err(format!(
-                    "drop_at number {} ({}) is before the previous restore_at",
-                    i + 1,
-                    fmt_us(drop_at_us)
-                ));
-            }
-            match restore_at_us {
-                Some(r) if r <= drop_at_us => {
-                    return err(format!(
-                        "restore_at={} must come after drop_at={}",
-                        fmt_us(r),
-                        fmt_us(drop_at_us)
-                    ));
-                }
-                Some(r) => last_end = r,
-                None => {
-                    if i + 1 < drops.len() {
-                        return err(format!(
-                            "drop_at={} has no restore_at, yet another drop_at follows",
-                            fmt_us(drop_at_us)
-                        ));
-                    }
-                }
-            }
-            spec.outages.push(Outage {
-                drop_at_us,
-                restore_at_us,
-            });
-        }
+        spec.transport = transport(baud, can, bitrate, data_bitrate)?;
+        spec.outages = outages(&drops, &restores)?;
         Ok(spec)
     }
 

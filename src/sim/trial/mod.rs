@@ -134,6 +134,9 @@ struct OutageWatch {
 
 /// Runs one trial of `profile` over `config.link`, with FapFrames from `frames` (called with
 /// each frame's time in µs).
+/// Long (about 350 lines, issue #18): one virtual-time loop over some 30 pieces of shared state
+/// (both links, the head, the ledger, counters, outage watches); splitting it needs that state
+/// in a struct first, which is left for a change of its own.
 pub fn run_trial(
     profile: &Profile,
     config: &TrialConfig,
