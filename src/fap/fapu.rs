@@ -217,15 +217,7 @@ impl UnitLengths for FapuLengths {
         features: &FeatureMap,
     ) -> Result<Vec<(&'static str, f64)>, Box<dyn std::error::Error + Send + Sync>> {
         let fapu = Fapu::from_neutral(neutral, features)?;
-        let kinds = [
-            FapuKind::Irisd,
-            FapuKind::Es,
-            FapuKind::Ens,
-            FapuKind::Mns,
-            FapuKind::Mw,
-            FapuKind::Au,
-        ];
-        Ok(kinds.map(|k| (k.name(), fapu.unit(k))).to_vec())
+        Ok(FapuKind::UNITS.map(|k| (k.name(), fapu.unit(k))).to_vec())
     }
 }
 

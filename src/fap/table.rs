@@ -46,17 +46,18 @@ impl FapuKind {
 
     /// The unit named by [`FapuKind::name`] (`"MNS"`, `"AU"`, ...); None for any other name.
     pub fn from_name(name: &str) -> Option<FapuKind> {
-        [
-            FapuKind::Irisd,
-            FapuKind::Es,
-            FapuKind::Ens,
-            FapuKind::Mns,
-            FapuKind::Mw,
-            FapuKind::Au,
-        ]
-        .into_iter()
-        .find(|k| k.name() == name)
+        FapuKind::UNITS.into_iter().find(|k| k.name() == name)
     }
+
+    /// The units that have a name of their own (every kind but [`FapuKind::HighLevel`]).
+    pub const UNITS: [FapuKind; 6] = [
+        FapuKind::Irisd,
+        FapuKind::Es,
+        FapuKind::Ens,
+        FapuKind::Mns,
+        FapuKind::Mw,
+        FapuKind::Au,
+    ];
 }
 
 /// A coordinate axis (for rotations: the rotation axis).

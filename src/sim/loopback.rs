@@ -183,7 +183,8 @@ pub fn attach_with(
     seed: u64,
     options: HeadOptions,
 ) -> Result<LoopbackSim, AttachError> {
-    start(hub, name, profile, spec, seed, options, None)
+    let sim = RealTimeSim::with_options(profile, spec, seed, options)?;
+    start(hub, name, sim, None)
 }
 
 /// [`attach`] for a head that reports to the host link's sink: its
@@ -198,8 +199,9 @@ pub fn attach_reporting(
     spec: LinkSpec,
     seed: u64,
 ) -> Result<LoopbackSim, AttachError> {
-    let options = HeadOptions::default();
-    start(hub, name, profile, spec, seed, options, Some(profile_path))
+    let reporter = Reporter::new(profile_path, &profile);
+    let sim = RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())?;
+    start(hub, name, sim, Some(reporter))
 }
 
 /// A head's report to the host link: the profile file and the channel names.
@@ -213,6 +215,16 @@ struct Reporter {
 }
 
 impl Reporter {
+    fn new(profile_path: String, profile: &Profile) -> Self {
+        Reporter {
+            profile_path,
+            channels: profile.channels.iter().map(|c| c.name.clone()).collect(),
+            last_us: 0,
+            host_done_at: None,
+            sent_final: false,
+        }
+    }
+
     fn report(&self, summary: RealTimeSummary) -> LoopbackHeadReport {
         LoopbackHeadReport::new(self.profile_path.clone(), &self.channels, summary)
     }
@@ -236,23 +248,14 @@ impl Reporter {
     }
 }
 
+/// Serves endpoint `name` of `hub` with `sim` from a worker thread (and reports through it
+/// when `reporter` is given).
 fn start(
     hub: &LoopbackHub,
     name: &str,
-    profile: Profile,
-    spec: LinkSpec,
-    seed: u64,
-    options: HeadOptions,
-    report: Option<String>,
+    mut sim: RealTimeSim,
+    mut reporter: Option<Reporter>,
 ) -> Result<LoopbackSim, AttachError> {
-    let mut reporter = report.map(|profile_path| Reporter {
-        profile_path,
-        channels: profile.channels.iter().map(|c| c.name.clone()).collect(),
-        last_us: 0,
-        host_done_at: None,
-        sent_final: false,
-    });
-    let mut sim = RealTimeSim::with_options(profile, spec, seed, options)?;
     let started_at = sim.started_at();
     let peer = hub.attach(name)?;
     if reporter.is_some() {

@@ -24,6 +24,7 @@ mod device;
 mod error;
 mod frame;
 mod registry;
+pub(crate) mod schemes;
 mod stats;
 mod status;
 mod worker;

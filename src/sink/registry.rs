@@ -5,6 +5,7 @@ use crossbeam_channel::Receiver;
 use super::address::Address;
 use super::error::SinkError;
 use super::frame::{OutFrame, StreamInfo};
+use super::schemes::{Scheme, Schemes};
 use super::worker::{Sink, SinkHandle, spawn};
 
 /// Makes sinks of one address scheme. Implement it (and register it) to add a destination.
@@ -23,7 +24,17 @@ pub trait SinkFactory: Send + Sync {
 /// Sink factories by scheme.
 #[derive(Default)]
 pub struct SinkRegistry {
-    factories: Vec<Box<dyn SinkFactory>>,
+    factories: Schemes<dyn SinkFactory>,
+}
+
+impl Scheme for dyn SinkFactory {
+    fn scheme(&self) -> &'static str {
+        SinkFactory::scheme(self)
+    }
+
+    fn usage(&self) -> &'static str {
+        SinkFactory::usage(self)
+    }
 }
 
 impl std::fmt::Debug for SinkRegistry {
@@ -42,32 +53,30 @@ impl SinkRegistry {
 
     /// Adds `factory`, replacing any factory of the same scheme.
     pub fn register(&mut self, factory: Box<dyn SinkFactory>) {
-        self.factories.retain(|f| f.scheme() != factory.scheme());
-        self.factories.push(factory);
+        self.factories.register(factory);
     }
 
     /// The registered schemes, in registration order.
     pub fn schemes(&self) -> Vec<&'static str> {
-        self.factories.iter().map(|f| f.scheme()).collect()
+        self.factories.schemes()
     }
 
     /// One usage line per registered scheme.
     pub fn usage(&self) -> Vec<&'static str> {
-        self.factories.iter().map(|f| f.usage()).collect()
+        self.factories.usage()
     }
 
     /// Parses and validates `address` and creates its sink (not yet opened).
     pub fn create(&self, address: &str) -> Result<Box<dyn Sink>, SinkError> {
         let parsed = Address::parse(address)?;
-        let factory = self
-            .factories
-            .iter()
-            .find(|f| f.scheme() == parsed.scheme())
-            .ok_or_else(|| SinkError::UnknownScheme {
-                scheme: parsed.scheme().to_string(),
-                address: address.to_string(),
-                known: self.schemes().join(", "),
-            })?;
+        let factory =
+            self.factories
+                .find(parsed.scheme())
+                .map_err(|known| SinkError::UnknownScheme {
+                    scheme: parsed.scheme().to_string(),
+                    address: address.to_string(),
+                    known,
+                })?;
         factory.create(&parsed)
     }
 

@@ -4,6 +4,7 @@
 use super::error::SourceError;
 use super::{Opened, Source};
 use crate::sink::Address;
+use crate::sink::schemes::{Scheme, Schemes};
 
 /// Makes sources of one address scheme. Implement it (and register it) to add a source.
 pub trait SourceFactory: Send + Sync {
@@ -21,7 +22,17 @@ pub trait SourceFactory: Send + Sync {
 /// Source factories by scheme.
 #[derive(Default)]
 pub struct SourceRegistry {
-    factories: Vec<Box<dyn SourceFactory>>,
+    factories: Schemes<dyn SourceFactory>,
+}
+
+impl Scheme for dyn SourceFactory {
+    fn scheme(&self) -> &'static str {
+        SourceFactory::scheme(self)
+    }
+
+    fn usage(&self) -> &'static str {
+        SourceFactory::usage(self)
+    }
 }
 
 impl std::fmt::Debug for SourceRegistry {
@@ -40,32 +51,30 @@ impl SourceRegistry {
 
     /// Adds `factory`, replacing any factory of the same scheme.
     pub fn register(&mut self, factory: Box<dyn SourceFactory>) {
-        self.factories.retain(|f| f.scheme() != factory.scheme());
-        self.factories.push(factory);
+        self.factories.register(factory);
     }
 
     /// The registered schemes, in registration order.
     pub fn schemes(&self) -> Vec<&'static str> {
-        self.factories.iter().map(|f| f.scheme()).collect()
+        self.factories.schemes()
     }
 
     /// One usage line per registered scheme.
     pub fn usage(&self) -> Vec<&'static str> {
-        self.factories.iter().map(|f| f.usage()).collect()
+        self.factories.usage()
     }
 
     /// Parses and validates `address` and creates its source (not yet opened).
     pub fn create(&self, address: &str) -> Result<Box<dyn Source>, SourceError> {
         let parsed = Address::parse(address)?;
-        let factory = self
-            .factories
-            .iter()
-            .find(|f| f.scheme() == parsed.scheme())
-            .ok_or_else(|| SourceError::UnknownScheme {
-                scheme: parsed.scheme().to_string(),
-                address: address.to_string(),
-                known: self.schemes().join(", "),
-            })?;
+        let factory =
+            self.factories
+                .find(parsed.scheme())
+                .map_err(|known| SourceError::UnknownScheme {
+                    scheme: parsed.scheme().to_string(),
+                    address: address.to_string(),
+                    known,
+                })?;
         factory.create(&parsed)
     }
 
