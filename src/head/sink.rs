@@ -5,7 +5,7 @@
 //! and releases torque only once every channel got there.
 //!
 //! What the device core says of itself (its Hello, Heartbeat, Telemetry) reaches the
-//! sink's [`DeviceInfo`](crate::sink::DeviceInfo), as a link's device would; the head's own
+//! sink's [`DeviceReport`](crate::sink::DeviceReport), as a link's device would; the head's own
 //! figures are a typed [`HeadReport`], read live through a [`HeadMonitor`].
 
 use std::sync::{Arc, Mutex};

@@ -1,7 +1,7 @@
 //! A simulated head on a `loopback` link endpoint: the link layer's in-process link with a
 //! [`RealTimeSim`] (simulated faulty link + simulated head) on its far side.
 //!
-//! [`attach`] takes the device side ([`LoopbackPeer`](crate::link::loopback::LoopbackPeer)) of an endpoint of a [`LoopbackHub`] and
+//! [`attach`] takes the device side ([`LoopbackPeer`]) of an endpoint of a [`LoopbackHub`] and
 //! serves it from a worker thread owned by the returned [`LoopbackSim`]: messages the host
 //! link sends cross the simulated link to the head; the head's Hello, Heartbeats and Telemetry
 //! cross the simulated return link back to the host. Dropping the handle (or
