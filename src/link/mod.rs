@@ -42,15 +42,17 @@ pub mod udp;
 mod backoff;
 mod evidence;
 mod protocol_sink;
+mod scheme;
 mod wire;
 
 use std::fmt;
 use std::future::Future;
 use std::io;
 
-pub use address::{CanParams, FileFormat, LinkAddress, SessionParams, parse_address};
+pub use address::{CanParams, FileFormat, LinkAddress, SessionParams};
 pub use backoff::Backoff;
 pub use protocol_sink::ProtocolSink;
+pub use scheme::parse_address;
 pub use wire::{Incoming, OutMessage, RawMessage};
 
 /// Why a link failed.
@@ -167,6 +169,13 @@ pub trait Link: Sized {
     /// drained), with a bound; used at shutdown.
     fn flush(&mut self) -> impl Future<Output = Result<(), LinkError>> {
         async { Ok(()) }
+    }
+
+    /// Figures the far end published about itself (a simulated head behind a loopback
+    /// link); the sink publishes them as its own (`SinkStatus::own`). `None` for links whose
+    /// far end is a real device.
+    fn peer_figures(&self) -> Option<crate::sink::OwnFigures> {
+        None
     }
 }
 

@@ -20,22 +20,25 @@
 
 mod address;
 mod base;
+mod device;
 mod error;
 mod frame;
 mod registry;
+pub(crate) mod schemes;
 mod stats;
 mod status;
 mod worker;
 
 pub use address::{Address, AddressError};
 pub use base::{SinkBase, SinkIo};
+pub use device::{
+    AckRefusal, AuthRejections, DeviceIdentity, DeviceReport, DeviceState, LinkEvidence, Refusal,
+    Silence, StopMode,
+};
 pub use error::SinkError;
 pub use frame::{OutFrame, StreamInfo};
 pub use registry::{SinkFactory, SinkRegistry};
-pub use stats::{
-    AckRefusal, AuthRejections, DeviceIdentity, DeviceReport, DeviceState, LinkEvidence, Refusal,
-    Silence, StatsRecorder, StopMode,
-};
+pub use stats::StatsRecorder;
 pub use status::{ChannelStatus, OwnFigures, SinkFigures, SinkStatus};
 pub use worker::{
     DEFAULT_SHUTDOWN_TIMEOUT, HeadCommand, Sink, SinkContext, SinkControl, SinkHandle, spawn,
