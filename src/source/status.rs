@@ -25,7 +25,8 @@ pub struct Rejections {
     /// Stream messages a relay cannot forward (ChannelTargets: calibrated positions of a
     /// head it does not know).
     pub unsupported: u64,
-    /// Messages for another head, or of a type only a host receives.
+    /// Messages for another head, of a type only a host receives, from a sender that is not
+    /// the session's (`PROTOCOL.md` §13.4), or a Hello older than the session (§13.5).
     pub ignored: u64,
 }
 

@@ -296,7 +296,10 @@ impl Worker {
             }
         };
         bump(&c.decoded);
-        let handled = match self.device.receive(bytes, now) {
+        // The sender's address is the message's source: the device core binds the session to
+        // the Hello's and lets no other sender touch the stream (PROTOCOL.md §13.4).
+        let source = crate::link::listen::Peer::Udp(from).source();
+        let handled = match self.device.receive_from(bytes, source, now) {
             Ok(h) => h,
             Err(_) => {
                 bump(&c.malformed);
@@ -311,7 +314,9 @@ impl Worker {
             (Handled::Frame(ApplyOutcome::Duplicate), _) => bump(&c.duplicate),
             (Handled::Frame(_), _) => bump(&c.stopped),
             (Handled::Targets(_), _) => bump(&c.unsupported),
-            (Handled::Unauthenticated(_), _) => bump(&c.unauthenticated),
+            (Handled::Unauthenticated(_) | Handled::HelloUnauthenticated { .. }, _) => {
+                bump(&c.unauthenticated)
+            }
             (Handled::Command { ack, .. }, _) if ack.result == AckResult::Unauthenticated => {
                 bump(&c.unauthenticated)
             }
@@ -326,7 +331,6 @@ impl Worker {
                 }
             }
             (Handled::Hello { new_session, .. }, Body::Hello(h)) => {
-                self.peer = Some(from);
                 c.set_sender(format!(
                     "{from} session {:08x} at {} Hz",
                     h.session, h.max_rate_hz
@@ -335,8 +339,15 @@ impl Worker {
                     j.clear();
                 }
             }
-            (Handled::Ignored, _) => bump(&c.ignored),
+            (Handled::Ignored | Handled::Foreign | Handled::HelloRefused { .. }, _) => {
+                bump(&c.ignored)
+            }
             _ => {}
+        }
+        // Its own messages (Telemetry, Heartbeat) go only where a verified message of the
+        // session came from.
+        if handled.moves_reply() {
+            self.peer = Some(from);
         }
         if let Some(body) = handled.reply() {
             self.send(body, from, now);

@@ -236,3 +236,45 @@ fn bad_addresses_are_refused_with_the_reason() {
         .to_string();
     assert!(missing.contains("/nonexistent/x.fap"), "{missing}");
 }
+
+/// Issue #17 findings 5 and 6 at a relay's UDP source: frames and Hellos from a socket that
+/// is not the session's are ignored and counted, never relayed, and the source's own
+/// messages keep going to the session's host.
+#[test]
+fn another_senders_frames_and_hellos_are_not_relayed() {
+    let port = free_udp_port();
+    let mut opened = registry()
+        .open(&format!("udp://127.0.0.1:{port}?delay_ms=0"))
+        .unwrap();
+    let mut host = Host::to(port);
+    host.hello(0x0102_0304);
+    host.hello_reply()
+        .expect("the source answers the host's Hello");
+    for seq in 1..=5u16 {
+        let f = host.frame(255, seq, 100 + i32::from(seq));
+        host.send(&f);
+    }
+    let mut attacker = Host::to(port);
+    // A frame far ahead in the stream (it would make the host's frames stale), and a Hello of
+    // an older session (it must not re-adopt or rebind).
+    let forged = attacker.frame(255, 5 + 32_000, 9_999);
+    attacker.send(&forged);
+    attacker.hello(0x0102_0000);
+    for seq in 6..=10u16 {
+        let f = host.frame(255, seq, 100 + i32::from(seq));
+        host.send(&f);
+    }
+    let s = wait_for(&opened, |s| s.received >= 1 + 5 + 2 + 5);
+    let r = s.rejected;
+    assert_eq!(s.frames, 10, "every host frame relayed: {s:?}");
+    assert_eq!(r.stale, 0, "the forged frame locked nothing out: {s:?}");
+    assert_eq!(r.ignored, 2, "the forged frame and the stale Hello: {s:?}");
+    let mut out = FapValues::default();
+    assert!(opened.feed.frame(0, &mut out));
+    assert_eq!(
+        out.get(3),
+        Some(110),
+        "the newest host frame, not the forged one"
+    );
+    opened.handle.stop();
+}

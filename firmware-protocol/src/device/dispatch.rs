@@ -211,7 +211,8 @@ impl<const N: usize, const P: usize> Device<N, P> {
     /// `crc_errors`), its address (another head's or a device's message is ignored, not
     /// verified and not counted), its signature against the provisioned keys (§10;
     /// failures are counted and reported as [`Handled::Unauthenticated`], a command
-    /// addressed here is acknowledged with [`AckResult::Unauthenticated`]), then its
+    /// addressed here is acknowledged with
+    /// [`AckResult::Unauthenticated`](crate::message::AckResult::Unauthenticated)), then its
     /// source and its meaning. [`Handled::moves_reply`] says whether the link may send its
     /// replies to `source` from now on.
     pub fn receive_from(
