@@ -10,10 +10,12 @@
 //! - `signatures`: `signing.txt` (§10);
 //! - `can_signed`: `can-signed.txt`, the signed messages of `signing.txt` over CAN (§7, §10);
 //! - `time_sync`: `time-sync.txt` (§11);
+//! - `independent`: every file against the second implementation in `independent/`;
 //! - `common`: what they share (hex, the vector file check, sample lookup, `key=value` fields).
 
 mod can_signed;
 mod common;
+mod independent;
 mod messages;
 mod signatures;
 mod time_sync;
