@@ -166,21 +166,22 @@ impl Hello {
         Ok(h)
     }
 
+    /// The field checks of `PROTOCOL.md` §4 step 7, in the order of the fields' offsets.
     fn validate(&self, from_device: bool) -> Result<(), Error> {
-        if !from_device && self.session == 0 {
-            return Err(Error::InvalidField("hello.session"));
-        }
-        if self.replay_floor > MAX_REPLAY_FLOOR {
-            return Err(Error::InvalidField("hello.replay_floor"));
-        }
         if self.min_version == 0 {
             return Err(Error::InvalidField("hello.min_version"));
         }
         if self.max_version < self.min_version {
             return Err(Error::InvalidField("hello.max_version"));
         }
+        if !from_device && self.session == 0 {
+            return Err(Error::InvalidField("hello.session"));
+        }
         if self.links & !links::DEFINED != 0 && self.max_version == 1 {
             return Err(Error::InvalidField("hello.links reserved bits"));
+        }
+        if self.replay_floor > MAX_REPLAY_FLOOR {
+            return Err(Error::InvalidField("hello.replay_floor"));
         }
         Ok(())
     }
