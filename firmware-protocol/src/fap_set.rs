@@ -152,11 +152,47 @@ impl FapValues {
             self.mask.set(fap, true);
         }
     }
+
+    /// Takes over the FAPs `frame` carries (its mask: FAP 1, FAP 2 and the low-level values)
+    /// and keeps every other one at its last value, as a receiver holds a frame without
+    /// `KEY_FRAME` (`PROTOCOL.md` §5.3); the mask becomes the union of both.
+    pub fn hold(&mut self, frame: &FapValues) {
+        for n in frame.mask.iter() {
+            match n {
+                1 => self.viseme = frame.viseme,
+                2 => self.expression = frame.expression,
+                _ => {
+                    if let (Some(to), Some(from)) =
+                        (self.values.get_mut(n - 1), frame.values.get(n - 1))
+                    {
+                        *to = *from;
+                    }
+                }
+            }
+            self.mask.set(n, true);
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hold_takes_the_frames_faps_and_keeps_the_rest() {
+        let mut state = FapValues::default();
+        state.set(3, 10);
+        state.set(4, 20);
+        let mut frame = FapValues::default();
+        frame.set(4, -5);
+        frame.set(68, 7);
+        state.hold(&frame);
+        assert_eq!(
+            (state.get(3), state.get(4), state.get(68)),
+            (Some(10), Some(-5), Some(7))
+        );
+        assert_eq!(state.mask.count(), 3);
+    }
 
     #[test]
     fn mask_bounds() {

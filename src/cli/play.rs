@@ -4,11 +4,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use fapstream::engine::{PackedRecording, Pipeline};
-use fapstream::fap::FapValues;
-use fapstream::fap::fba::decode_fba;
-use fapstream::fap::text::read_fap_file;
 
 use super::stream::{
     ClockArgs, check_device_links, print_summary, report_thread_setup, run_until_done,
@@ -32,61 +29,18 @@ pub struct Args {
 }
 
 /// The frames of a `.fap` or `.fba` file (full state per frame) at the file's frame rate,
-/// delta-encoded in memory ([`PackedRecording`]): a long recording takes a fraction of the
-/// memory of its frames as [`FapValues`].
+/// delta-encoded in memory ([`PackedRecording`]): the library's reader
+/// ([`fapstream::source::file::read_recording`]), its note (warnings, a stream cut short)
+/// printed.
 pub fn read_recording(path: &std::path::Path) -> anyhow::Result<PackedRecording> {
     let is_fba = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("fba"));
-    if is_fba {
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        let stream = decode_fba(&bytes).with_context(|| format!("decoding {}", path.display()))?;
-        if let Some(e) = &stream.error {
-            eprintln!(
-                "{}: decoding stopped early ({e}); relaying the {} frames before it",
-                path.display(),
-                stream.frames.len()
-            );
-        }
-        PackedRecording::from_frames(stream.frames.iter().map(|f| &f.values), stream.fps)
-            .with_context(|| path.display().to_string())
-    } else {
-        let outcome = read_fap_file(path).with_context(|| format!("reading {}", path.display()))?;
-        if !outcome.warnings.is_empty() {
-            eprintln!(
-                "{}: {} warning(s) from the tolerant reader: {}",
-                path.display(),
-                outcome.warnings.len(),
-                outcome.warning_codes().join(", ")
-            );
-        }
-        // Masked-off FAPs hold their last value (`FapFile::held`, folded here frame by frame
-        // so that the full frames are never all in memory at once): every frame then carries
-        // the full state.
-        let mut packed = PackedRecording::new(outcome.file.header.fps)
-            .with_context(|| path.display().to_string())?;
-        let mut state = FapValues::default();
-        for v in outcome.file.values() {
-            hold(&mut state, v);
-            packed.push(&state);
-        }
-        packed.shrink_to_fit();
-        Ok(packed)
+    let recording = fapstream::source::file::read_recording(path, is_fba)?;
+    if let Some(note) = &recording.note {
+        eprintln!("{}: {note}", path.display());
     }
-}
-
-/// Applies the FAPs `v` sets to `state` (as [`FapFile::held`] does).
-///
-/// [`FapFile::held`]: fapstream::fap::text::FapFile::held
-fn hold(state: &mut FapValues, v: &FapValues) {
-    for n in v.mask.iter() {
-        match n {
-            1 => state.viseme = v.viseme,
-            2 => state.expression = v.expression,
-            _ => state.values[n - 1] = v.values[n - 1],
-        }
-        state.mask.set(n, true);
-    }
+    Ok(recording.frames)
 }
 
 /// Runs the subcommand.
@@ -123,6 +77,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fapstream::fap::FapValues;
+    use fapstream::fap::text::read_fap_file;
 
     /// Every sample `.fap` file: the packed recording gives back exactly `FapFile::held`'s
     /// frames (all fields, bit for bit), at the file's rate.

@@ -68,12 +68,66 @@ pub struct Recording {
     pub note: Option<String>,
 }
 
-/// Reads `path` (`.fba` when `fba`, else `.fap`) into held frames.
-pub fn read_recording(path: &Path, fba: bool) -> Result<Recording, String> {
-    let shown = path.display();
+/// Why a recording could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The file could not be read.
+    #[error("reading {path}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The `.fba` stream's header could not be decoded.
+    #[error("decoding {path}")]
+    Fba {
+        /// The file.
+        path: String,
+        /// The cause.
+        #[source]
+        source: crate::fap::fba::FbaError,
+    },
+    /// The `.fap` file could not be parsed.
+    #[error("reading {path}")]
+    Fap {
+        /// The file.
+        path: String,
+        /// The cause (it names the line and field).
+        #[source]
+        source: crate::fap::text::FapReadError,
+    },
+    /// The file's frame rate is not a positive number.
+    #[error("{path}")]
+    Rate {
+        /// The file.
+        path: String,
+        /// The cause.
+        #[source]
+        source: crate::engine::FrameRateError,
+    },
+}
+
+/// Reads `path` (`.fba` when `fba`, else `.fap`) into held frames: every frame carries the
+/// full state (a FAP a frame does not set keeps its last value, [`FapValues::hold`]), folded
+/// frame by frame into the delta-packed recording, so the full frames are never all in
+/// memory at once.
+pub fn read_recording(path: &Path, fba: bool) -> Result<Recording, RecordingError> {
+    let shown = || path.display().to_string();
+    let rate = |source| RecordingError::Rate {
+        path: shown(),
+        source,
+    };
     if fba {
-        let bytes = std::fs::read(path).map_err(|e| format!("reading {shown}: {e}"))?;
-        let stream = decode_fba(&bytes).map_err(|e| format!("decoding {shown}: {e}"))?;
+        let bytes = std::fs::read(path).map_err(|source| RecordingError::Read {
+            path: shown(),
+            source,
+        })?;
+        let stream = decode_fba(&bytes).map_err(|source| RecordingError::Fba {
+            path: shown(),
+            source,
+        })?;
         let note = stream.error.as_ref().map(|e| {
             format!(
                 "decoding stopped early ({e}); {} frames before it",
@@ -82,14 +136,17 @@ pub fn read_recording(path: &Path, fba: bool) -> Result<Recording, String> {
         });
         let frames =
             PackedRecording::from_frames(stream.frames.iter().map(|f| &f.values), stream.fps)
-                .map_err(|e| format!("{shown}: {e}"))?;
+                .map_err(rate)?;
         return Ok(Recording {
             frames,
             rejected: u64::from(note.is_some()),
             note,
         });
     }
-    let outcome = read_fap_file(path).map_err(|e| format!("reading {shown}: {e}"))?;
+    let outcome = read_fap_file(path).map_err(|source| RecordingError::Fap {
+        path: shown(),
+        source,
+    })?;
     let note = (!outcome.warnings.is_empty()).then(|| {
         format!(
             "{} warning(s) from the tolerant reader: {}",
@@ -97,9 +154,13 @@ pub fn read_recording(path: &Path, fba: bool) -> Result<Recording, String> {
             outcome.warning_codes().join(", ")
         )
     });
-    let held = outcome.file.held();
-    let frames = PackedRecording::from_frames(held.iter(), outcome.file.header.fps)
-        .map_err(|e| format!("{shown}: {e}"))?;
+    let mut frames = PackedRecording::new(outcome.file.header.fps).map_err(rate)?;
+    let mut state = FapValues::default();
+    for v in outcome.file.values() {
+        state.hold(v);
+        frames.push(&state);
+    }
+    frames.shrink_to_fit();
     Ok(Recording {
         frames,
         rejected: 0,
@@ -114,9 +175,9 @@ impl Source for FileSource {
 
     fn open(self: Box<Self>) -> Result<Opened, SourceError> {
         let recording =
-            read_recording(&self.path, self.fba).map_err(|reason| SourceError::Recording {
+            read_recording(&self.path, self.fba).map_err(|e| SourceError::Recording {
                 address: self.address.clone(),
-                reason,
+                reason: crate::error_text::chain(&e),
             })?;
         let frames = recording.frames;
         if frames.is_empty() {

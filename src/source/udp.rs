@@ -238,18 +238,6 @@ fn now_us() -> u64 {
     now_ns() / 1000
 }
 
-/// Folds `frame` into `state`: the FAPs in its mask take its values.
-fn hold(state: &mut FapValues, frame: &FapValues) {
-    for n in frame.mask.iter() {
-        match n {
-            1 => state.viseme = frame.viseme,
-            2 => state.expression = frame.expression,
-            _ => state.values[n - 1] = frame.values[n - 1],
-        }
-        state.mask.set(n, true);
-    }
-}
-
 impl Worker {
     fn run(mut self) {
         let mut buf = vec![0u8; MAX_DATAGRAM_LEN + 1];
@@ -359,7 +347,7 @@ impl Worker {
     fn accept(&mut self, seq: u16, timestamp_us: u32, frame: &FapFrame, now: u64) {
         bump(&self.counters.frames);
         self.counters.last_frame_ns.store(now_ns(), Relaxed);
-        hold(&mut self.state, &head_values(frame));
+        self.state.hold(&head_values(frame));
         match self.jitter.as_mut() {
             None => self.writer.publish(&self.state),
             Some(j) => {

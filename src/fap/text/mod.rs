@@ -103,14 +103,7 @@ impl FapFile {
         let mut state = FapValues::default();
         self.values()
             .map(|v| {
-                for n in v.mask.iter() {
-                    match n {
-                        1 => state.viseme = v.viseme,
-                        2 => state.expression = v.expression,
-                        _ => state.values[n - 1] = v.values[n - 1],
-                    }
-                    state.mask.set(n, true);
-                }
+                state.hold(v);
                 state
             })
             .collect()
