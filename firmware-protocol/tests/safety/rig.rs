@@ -8,15 +8,17 @@ use std::net::{SocketAddr, UdpSocket};
 use std::time::Duration;
 
 use fapstream_protocol::FapValues;
-use fapstream_protocol::device::{
-    ChannelConfig, Device, DeviceInfo, FapTerms, Handled, Head, HeadConfig, SlewLimits, TravelRange,
-};
+use fapstream_protocol::device::{Device, DeviceInfo, Handled};
 use fapstream_protocol::message::{
     Body, Command, CommandAck, CommandKind, Header, Hello, MAX_SIGNED_MESSAGE_LEN, Message,
     Telemetry,
 };
 use fapstream_protocol::samples;
+
+#[path = "../common/fast_head.rs"]
+mod fast_head;
 use fapstream_protocol::signing::{SigningKey, sign};
+use fast_head::head;
 
 /// The head id of the device under test.
 pub const ID: u8 = samples::header(0, false).head_id;
@@ -43,20 +45,6 @@ pub struct Peer {
     key: Option<SigningKey>,
     /// The next signature timestamp (each peer its own, all increasing).
     pub ts: u64,
-}
-
-fn head() -> Head<4> {
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 1.0e6,
-        max_acceleration: 1.0e9,
-    };
-    let ch = [ChannelConfig::new(FapTerms::one(3), range, limits)];
-    Head::new(&ch, HeadConfig::default()).expect("valid calibration")
 }
 
 impl Rig {

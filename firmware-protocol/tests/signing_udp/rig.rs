@@ -7,16 +7,18 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use fapstream_protocol::FapValues;
-use fapstream_protocol::device::{
-    ChannelConfig, Device, DeviceInfo, FapTerms, Handled, Head, HeadConfig, SlewLimits, TravelRange,
-};
+use fapstream_protocol::device::{Device, DeviceInfo, Handled};
 use fapstream_protocol::message::{
     Body, CommandKind, Hello, MAX_SIGNED_MESSAGE_LEN, Message, MessageType,
 };
 use fapstream_protocol::samples;
+
+#[path = "../common/fast_head.rs"]
+mod fast_head;
 use fapstream_protocol::signing::{
     AuthError, FloorStore, Signature, Signer, SigningKey, SigningPolicy, Verifier,
 };
+use fast_head::head;
 
 /// The group key every device and the host hold.
 pub const SECRET: [u8; 32] = [0x3C; 32];
@@ -41,20 +43,6 @@ pub struct DeviceRig {
     pub device: Device<4>,
     pub socket: UdpSocket,
     pub now_us: u64,
-}
-
-fn head() -> Head<4> {
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 1.0e6,
-        max_acceleration: 1.0e9,
-    };
-    let channels = [ChannelConfig::new(FapTerms::one(3), range, limits)];
-    Head::new(&channels, HeadConfig::default()).expect("valid calibration")
 }
 
 impl DeviceRig {
