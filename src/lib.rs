@@ -60,6 +60,7 @@ pub mod link;
 pub mod model;
 pub mod registry;
 pub mod render;
+pub mod servo;
 pub mod sim;
 pub mod sink;
 pub mod source;

@@ -6,6 +6,8 @@
 //! - [`profile`]: the calibration profile (the TOML of `examples/heads/`), parsed and
 //!   checked once, errors naming field and line; [`Profile::build_head`] builds the device
 //!   core's calibration from it.
+//! - [`ControllerTable`]: a servo controller's own settings in a profile (`[controller]`
+//!   and each channel's `controller = {...}`), read by that controller's driver.
 //! - [`driver`]: the [`HeadDriver`] trait (write channel targets; read actual positions and
 //!   faults; engage and release torque; say what it can do, [`Capabilities`]).
 //! - [`host`]: [`HostHead`], the device core with its profile and a driver on one clock: it
@@ -16,12 +18,14 @@
 //!
 //! This module depends on `fapstream-protocol` and the sink layer only.
 
+mod controller_table;
 pub mod driver;
 mod floor_file;
 pub mod host;
 pub mod profile;
 pub mod sink;
 
+pub use controller_table::ControllerTable;
 pub use driver::{Capabilities, DriverError, Feedback, HeadDriver};
 pub use floor_file::FileFloor;
 pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters};

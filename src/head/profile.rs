@@ -26,6 +26,9 @@
 //! max_velocity = 1500     # slew limit of the commanded position, units/s
 //! max_acceleration = 20000
 //! servo = { lag_ms = 40 } # per-channel servo overrides
+//! controller = { channel = 0 } # this channel on a servo controller (its driver reads it)
+//! [controller]            # a servo controller's own settings (read by its driver:
+//!                         # see `ControllerTable`)
 //! ```
 
 use std::ops::Range;
@@ -41,6 +44,8 @@ use toml::Spanned;
 
 use fapstream_protocol::device::{CalibrationError, Head};
 use serde::Serialize;
+
+use super::controller_table::ControllerTable;
 
 /// Default Telemetry rate, Hz: the protocol's status rate (the recommended heartbeat rate of
 /// `PROTOCOL.md` §5.2, which the sim uses for Telemetry too).
@@ -79,6 +84,9 @@ pub struct ChannelProfile {
     pub config: ChannelConfig,
     /// Dynamics of the actuator behind it.
     pub servo: ServoModel,
+    /// This channel's settings on a servo controller (`controller = { channel = 0, ... }`),
+    /// read by the controller's driver.
+    pub controller: Option<ControllerTable>,
 }
 
 /// A head: its identity, watchdog, telemetry rate and channels.
@@ -96,6 +104,8 @@ pub struct Profile {
     pub watchdog_timeout_ms: Option<u32>,
     /// The channels, in order.
     pub channels: Vec<ChannelProfile>,
+    /// The `[controller]` table, read by the servo controller's driver.
+    pub controller: Option<ControllerTable>,
 }
 
 /// Why a profile was refused: the file, the line (1-based, 0 when unknown) and what is wrong,
@@ -120,6 +130,7 @@ struct RawProfile {
     telemetry_hz: Option<Spanned<f64>>,
     watchdog: Option<RawWatchdog>,
     servo: Option<RawServo>,
+    controller: Option<Spanned<toml::Table>>,
     #[serde(default)]
     channel: Vec<Spanned<RawChannel>>,
 }
@@ -169,6 +180,7 @@ struct RawChannel {
     max_velocity: Spanned<f64>,
     max_acceleration: Spanned<f64>,
     servo: Option<RawServo>,
+    controller: Option<Spanned<toml::Table>>,
 }
 
 /// 1-based line of byte offset `at` in `text`.
@@ -355,10 +367,19 @@ impl Ctx<'_> {
             Some(raw) => self.servo(&at("servo."), raw, servo_base)?,
             None => servo_base,
         };
+        let controller = c.controller.as_ref().map(|t| {
+            ControllerTable::new(
+                self.path,
+                line_of(self.text, t.span().start),
+                &at("controller"),
+                t.get_ref().clone(),
+            )
+        });
         Ok(ChannelProfile {
             name: c.name.get_ref().clone(),
             config,
             servo,
+            controller,
         })
     }
 }
@@ -474,7 +495,16 @@ impl Profile {
             }
             channels.push(cx.channel(index, inner, servo_base, resolve, c.span())?);
         }
+        let controller = raw.controller.as_ref().map(|t| {
+            ControllerTable::new(
+                path,
+                line_of(text, t.span().start),
+                "controller",
+                t.get_ref().clone(),
+            )
+        });
         Ok(Profile {
+            controller,
             name: raw.name.unwrap_or_else(|| path.to_string()),
             head_id,
             max_rate_hz,

@@ -138,3 +138,45 @@ fn garbage_never_panics() {
         assert!(Profile::parse(text, "g.toml", &by_name).is_err());
     }
 }
+
+#[test]
+fn controller_tables_are_kept_for_the_driver_with_their_lines() {
+    let text = r#"name = "t"
+[controller]
+serial_timeout_ms = 500
+device_number = 12
+
+[[channel]]
+name = "jaw"
+fap = "open_jaw"
+min = 1000
+neutral = 1100
+max = 1900
+max_velocity = 2000
+max_acceleration = 30000
+controller = { channel = 5, speed = 40 }
+"#;
+    let p = Profile::parse(text, "c.toml", &by_name).unwrap();
+    let c = p.controller.as_ref().expect("[controller] kept");
+    assert_eq!(c.line(), 2);
+    assert_eq!(c.int("serial_timeout_ms", 0..=60_000).unwrap(), Some(500));
+    let e = c.check_keys(&["serial_timeout_ms"]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "c.toml: line 2: controller.device_number: unknown setting (expected one of: serial_timeout_ms)"
+    );
+    let ch = p.channels[0]
+        .controller
+        .as_ref()
+        .expect("channel controller kept");
+    assert_eq!(ch.line(), 14);
+    assert_eq!(ch.int("channel", 0..=23).unwrap(), Some(5));
+    let e = ch.int("speed", 0..=10).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("c.toml: line 14: channel[0] (jaw).controller.speed: 40 is outside"),
+        "{e}"
+    );
+    // A profile without them has none.
+    assert!(head("head3.toml").controller.is_none());
+}

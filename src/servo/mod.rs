@@ -1,0 +1,5 @@
+//! Servo controllers driven directly from the host: each is a [`crate::head::HeadDriver`]
+//! speaking the controller's own protocol, run by a [`crate::head::HostHead`] (the device
+//! core on the host: calibration, slew limits, watchdog, stop latch) and registered as a
+//! sink scheme in [`crate::registry`]. The profile's `[controller]` table and each channel's
+//! `controller = { ... }` ([`crate::head::ControllerTable`]) give the controller's settings.
