@@ -3,3 +3,9 @@
 //! core on the host: calibration, slew limits, watchdog, stop latch) and registered as a
 //! sink scheme in [`crate::registry`]. The profile's `[controller]` table and each channel's
 //! `controller = { ... }` ([`crate::head::ControllerTable`]) give the controller's settings.
+
+mod open;
+
+pub use open::{
+    SERVO_HEAD_VENDOR_ID, SERVO_PERIOD_US, load_profile, servo_head_sink, servo_identity,
+};
