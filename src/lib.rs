@@ -29,6 +29,8 @@
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
+//! - [`demo`]: the main job end to end on the built-in default (`fapstream demo`), as a
+//!   library.
 //! - [`duration`]: the one grammar of durations (`10s`, `500ms`, `250us`) for options and
 //!   specs.
 //! - [`error_text`]: an error with its causes as one line, where an error is kept as text.
@@ -50,6 +52,7 @@ pub use fap::{
 pub use model::{FaceModel, FitConfig, Fitter, ModelError, Prepared, Style};
 pub use render::{View, render_mesh};
 
+pub mod demo;
 pub mod duration;
 pub mod engine;
 pub mod error_text;

@@ -3,11 +3,9 @@
 //! for the operator's commands). Exits non-zero when the port refused the request or a
 //! device did not carry the command out (refused it, or the command could not be sent).
 
-use std::io::{BufRead, BufReader, Write};
-use std::net::{TcpStream, ToSocketAddrs};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use serde_json::{Value, json};
 
 /// What to ask the running stream.
@@ -74,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         request["wait_ms"] = json!(ms);
     }
     let wait = Duration::from_millis(args.wait_ms.unwrap_or(250)) + REPLY_MARGIN;
-    let reply = ask(&args.control, &request, wait)?;
+    let reply = fapstream::engine::control_client::ask(&args.control, &request, wait)?;
     if args.json {
         println!("{reply}");
     } else {
@@ -99,32 +97,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("{name} not carried out by {}", failed.join(", "));
     }
     Ok(())
-}
-
-/// Sends one request line to `control` and reads the reply line.
-fn ask(control: &str, request: &Value, wait: Duration) -> anyhow::Result<Value> {
-    let addr = control
-        .to_socket_addrs()
-        .with_context(|| format!("--control {control}: expected HOST:PORT"))?
-        .next()
-        .with_context(|| format!("--control {control}: no address"))?;
-    let mut stream = TcpStream::connect_timeout(&addr, Duration::from_secs(2))
-        .with_context(|| format!("connecting to the control port {addr}"))?;
-    stream.set_read_timeout(Some(wait))?;
-    stream.set_write_timeout(Some(Duration::from_secs(2)))?;
-    let mut line = serde_json::to_vec(request)?;
-    line.push(b'\n');
-    stream
-        .write_all(&line)
-        .with_context(|| format!("sending to {addr}"))?;
-    let mut reply = String::new();
-    BufReader::new(&stream)
-        .read_line(&mut reply)
-        .with_context(|| format!("reading the reply from {addr}"))?;
-    if reply.is_empty() {
-        bail!("{addr} closed the connection without a reply");
-    }
-    serde_json::from_str(&reply).with_context(|| format!("reply from {addr}: {reply:?}"))
 }
 
 fn mode_name(mode: u64) -> &'static str {

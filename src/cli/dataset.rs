@@ -26,3 +26,16 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Info(a) => info::run(a),
     }
 }
+
+/// The line saying a dataset of `frames` frames per sequence was written to `out`.
+pub fn wrote_line(out: &std::path::Path, data: &fapstream::Dataset, frames: usize) -> String {
+    format!(
+        "wrote {}: {} people x {} expressions, {} frames of {} vertices, {} feature points",
+        out.display(),
+        data.people().len(),
+        data.expressions().len(),
+        frames,
+        data.n_vertices(),
+        data.features.len()
+    )
+}

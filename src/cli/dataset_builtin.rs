@@ -64,14 +64,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let data = builtin::try_dataset(&opts)?;
     data.save(&out)
         .with_context(|| format!("writing dataset to {}", out.display()))?;
-    println!(
-        "wrote {}: {} people x {} expressions, {} frames of {} vertices, {} feature points",
-        out.display(),
-        data.people().len(),
-        data.expressions().len(),
-        opts.frames,
-        data.n_vertices(),
-        data.features.len()
-    );
+    println!("{}", super::dataset::wrote_line(&out, &data, opts.frames));
     Ok(())
 }

@@ -50,7 +50,7 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
-fn parse_kind(s: &str) -> Result<ModelKind, String> {
+fn parse_kind(s: &str) -> Result<ModelKind, import::UnknownModelKind> {
     s.parse()
 }
 
@@ -107,14 +107,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     data.save(&out)
         .with_context(|| format!("writing {}", out.display()))?;
     bar.finish_and_clear();
-    println!(
-        "wrote {}: {} people x {} expressions, {} frames of {} vertices, {} feature points",
-        out.display(),
-        data.people().len(),
-        data.expressions().len(),
-        opts.frames,
-        data.n_vertices(),
-        data.features.len()
-    );
+    println!("{}", super::wrote_line(&out, &data, opts.frames));
     Ok(())
 }

@@ -8,7 +8,8 @@ use fapstream::fap::fba::{FbaOptions, encode_fba};
 use fapstream::fap::text::{Profile, WriteOptions, write_fap_file};
 use fapstream::fap::xface_fdp_fapu;
 
-use super::info::{is_fba, load};
+use super::info::load;
+use fapstream::fap::info::is_fba;
 
 /// Arguments of `fap convert`.
 #[derive(clap::Args, Debug)]

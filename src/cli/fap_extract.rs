@@ -8,10 +8,11 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use fapstream::engine::ModelFapSource;
-use fapstream::face::{Dataset, FeatureMap, Polygons};
+use fapstream::face::Dataset;
+use fapstream::fap::FapValues;
+use fapstream::fap::sequence::{self, CaptureOptions};
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, write_fap_file};
-use fapstream::fap::{Expression, FapValues};
-use fapstream::fap::{ExtractOptions, FapExtractor, LipReference, eyeball_centres};
+use fapstream::fap::{ExtractOptions, LipReference};
 use fapstream::model::{FaceModel, FitConfig, Style};
 
 use super::style_args::StyleArgs;
@@ -64,60 +65,14 @@ pub struct Args {
     pub fap2: bool,
 }
 
+/// A `--lip-reference` that is neither `jaw` nor `neutral`.
+#[derive(Debug, thiserror::Error)]
+#[error("{0:?}: expected jaw or neutral")]
+pub(crate) struct BadLipReference(String);
+
 /// Parses `--lip-reference`.
-pub(crate) fn parse_lip_reference(s: &str) -> Result<LipReference, String> {
-    LipReference::parse(s).ok_or_else(|| format!("{s:?}: expected jaw or neutral"))
-}
-
-/// MPEG-4 expression id (1 joy .. 6 surprise) of an expression name.
-fn mpeg4_expression(name: &str) -> Option<u8> {
-    match name.to_ascii_lowercase().as_str() {
-        "joy" | "smile" | "happy" | "happiness" => Some(1),
-        "sadness" | "sad" => Some(2),
-        "anger" | "angry" => Some(3),
-        "fear" | "afraid" => Some(4),
-        "disgust" => Some(5),
-        "surprise" | "surprised" => Some(6),
-        _ => None,
-    }
-}
-
-fn options(
-    neutral: &[f64],
-    features: &FeatureMap,
-    topology: &Polygons,
-    args: &Args,
-) -> ExtractOptions {
-    ExtractOptions {
-        moved_threshold: args.moved_threshold,
-        lip_reference: args.lip_reference,
-        eye_centres: eyeball_centres(neutral, features, topology),
-        ..Default::default()
-    }
-}
-
-/// FAP 2 per frame from the motion magnitude (RMS displacement of the extracted points
-/// relative to the largest over the sequence, times 63).
-fn add_fap2(frames: &mut [FapValues], displacement: &[f64], id: u8) {
-    let peak = displacement.iter().cloned().fold(0.0f64, f64::max);
-    for (v, d) in frames.iter_mut().zip(displacement) {
-        let intensity = if peak > 0.0 {
-            (63.0 * d / peak).round().clamp(0.0, 63.0) as u8
-        } else {
-            0
-        };
-        v.expression = Expression {
-            select1: id,
-            intensity1: intensity,
-            ..Default::default()
-        };
-        v.mask.set(2, true);
-    }
-}
-
-fn rms(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().max(1) as f64;
-    (a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>() / n).sqrt()
+pub(crate) fn parse_lip_reference(s: &str) -> Result<LipReference, BadLipReference> {
+    LipReference::parse(s).ok_or_else(|| BadLipReference(s.into()))
 }
 
 /// Runs `fap extract`.
@@ -187,18 +142,10 @@ fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
     let mut source = ModelFapSource::new(&model, expression, &style, opts)
         .context("setting up FAP extraction on the model's face")?;
     source.extractor_mut().set_expression(None);
-    let mut frames = Vec::with_capacity(n);
-    let mut magnitude = Vec::with_capacity(n);
-    for t in 0..n {
-        let theta = std::f64::consts::TAU * t as f64 / n as f64;
-        let mut v = FapValues::default();
-        source.frame(theta, &mut v)?;
-        magnitude.push(source.displacement_rms());
-        frames.push(v);
-    }
+    let (mut frames, magnitude) = source.cycle(n)?;
     if args.fap2 {
-        match mpeg4_expression(&s.expression) {
-            Some(id) => add_fap2(&mut frames, &magnitude, id),
+        match sequence::mpeg4_expression(&s.expression) {
+            Some(id) => sequence::add_fap2(&mut frames, &magnitude, id),
             None => eprintln!(
                 "--fap2: {:?} is not one of MPEG-4's six expressions; FAP 2 left out",
                 s.expression
@@ -210,48 +157,12 @@ fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
 
 fn from_data(dir: &std::path::Path, args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
     let data = Dataset::load(dir).with_context(|| format!("loading {}", dir.display()))?;
-    let people = data.people();
-    let person = match &args.person {
-        Some(p) => p.clone(),
-        None => people
-            .first()
-            .cloned()
-            .with_context(|| format!("{}: the dataset has no sequences", dir.display()))?,
+    let opts = CaptureOptions {
+        moved_threshold: args.moved_threshold,
+        lip_reference: args.lip_reference,
+        fap2: args.fap2,
     };
-    let e = &args.style.expression;
-    let Some(seq) = data.sequence(&person, e) else {
-        bail!(
-            "{}: no sequence of person {person:?} with expression {e:?} (people: {}; expressions: {})",
-            dir.display(),
-            people.join(", "),
-            data.expressions().join(", ")
-        );
-    };
-    let frames = &seq.frames;
-    let neutral = frames.neutral();
-    let mut ex = FapExtractor::new(
-        neutral,
-        &data.features,
-        options(neutral, &data.features, &data.topology, args),
-    )
-    .with_context(|| format!("{}: setting up FAP extraction", dir.display()))?;
-    if let Some(poses) = &frames.head_pose {
-        ex.set_reference_pose(&poses[0]);
-    }
-    let mut out = Vec::with_capacity(frames.n_frames());
-    let mut magnitude = Vec::with_capacity(frames.n_frames());
-    for t in 0..frames.n_frames() {
-        let mut v = ex.extract(frames.frame(t))?;
-        if let Some(poses) = &frames.head_pose {
-            ex.add_head_pose(&poses[t], &mut v);
-        }
-        magnitude.push(rms(frames.frame(t), neutral));
-        out.push(v);
-    }
-    if args.fap2
-        && let Some(id) = mpeg4_expression(e)
-    {
-        add_fap2(&mut out, &magnitude, id);
-    }
-    Ok((format!("{person}_{e}"), data.fps, out))
+    let got = sequence::from_dataset(&data, args.person.as_deref(), &args.style.expression, opts)
+        .with_context(|| dir.display().to_string())?;
+    Ok((got.name, got.fps, got.frames))
 }

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use fapstream::fap::FAPS;
-use fapstream::fap::fba::decode_fba;
-use fapstream::fap::text::{FapFile, Warning, read_fap, read_fap_strict};
+
+use fapstream::fap::info::{self, is_fba, ranges};
+use fapstream::fap::text::{FapFile, Warning, read_fap_strict};
 use serde_json::json;
 
 /// Arguments of `fap info`.
@@ -23,76 +24,14 @@ pub struct Args {
     pub strict: bool,
 }
 
-/// Per-FAP statistics over a file.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FapRange {
-    /// FAP number.
-    pub fap: usize,
-    /// Frames that set it.
-    pub frames: usize,
-    /// Smallest and largest value (FAP 1/2: of select1).
-    pub min: i64,
-    /// Largest value.
-    pub max: i64,
-}
-
-/// Which FAPs a file uses and their value ranges, in FAP order.
-pub fn ranges(file: &FapFile) -> Vec<FapRange> {
-    let mut out: Vec<FapRange> = Vec::new();
-    for n in 1..=68 {
-        let vals: Vec<i64> = file
-            .values()
-            .filter(|v| v.mask.contains(n))
-            .map(|v| match n {
-                1 => i64::from(v.viseme.select1),
-                2 => i64::from(v.expression.select1),
-                _ => i64::from(v.values[n - 1]),
-            })
-            .collect();
-        if let (Some(min), Some(max)) = (vals.iter().min(), vals.iter().max()) {
-            out.push(FapRange {
-                fap: n,
-                frames: vals.len(),
-                min: *min,
-                max: *max,
-            });
-        }
-    }
-    out
-}
-
-/// Reads FILE by extension: `.fba` is decoded, anything else read as `.fap` text.
+/// Reads FILE by extension (`.fba` decoded, anything else read as `.fap` text), warning on
+/// stderr when an `.fba` bitstream's decoding stopped early.
 pub fn load(path: &Path) -> anyhow::Result<(FapFile, Vec<Warning>, &'static str)> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    if is_fba(path) {
-        let s = decode_fba(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        if let Some(e) = &s.error {
-            eprintln!("warning: {}: decoding stopped early: {e}", path.display());
-        }
-        let frames = s.frames.iter().map(|f| f.values);
-        let mut file = FapFile::from_values(&file_stem(path), s.fps, frames);
-        file.header.version = "fba".to_string();
-        for (f, d) in file.frames.iter_mut().zip(&s.frames) {
-            f.number = i64::try_from(d.number).unwrap_or(i64::MAX);
-        }
-        Ok((file, Vec::new(), "fba"))
-    } else {
-        let r = read_fap(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        Ok((r.file, r.warnings, "fap"))
+    let loaded = info::load(path)?;
+    if let Some(e) = &loaded.stopped_early {
+        eprintln!("warning: {}: decoding stopped early: {e}", path.display());
     }
-}
-
-/// Whether `path` names an `.fba` file.
-pub fn is_fba(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("fba"))
-}
-
-fn file_stem(path: &Path) -> String {
-    path.file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default()
+    Ok((loaded.file, loaded.warnings, loaded.format))
 }
 
 /// Runs `fap info`.

@@ -44,7 +44,7 @@ pub fn plan(to: &[String]) -> anyhow::Result<Plan> {
                 a.endpoint
             );
         }
-        let profile = Profile::load(&a.profile, &super::trial::fap_by_name)
+        let profile = Profile::load(&a.profile, &fapstream::fap::number_by_name)
             .with_context(|| format!("--to {address}"))?;
         let spec = LinkSpec::parse(&a.link).with_context(|| format!("--to {address}: link="))?;
         if !a.head_given {

@@ -106,7 +106,7 @@ fn run_until_done(
         if tty && last_line.elapsed() >= Duration::from_millis(500) {
             last_line = Instant::now();
             let line = status_line(&pipeline.status());
-            eprint!("\r\x1b[2K{}  {}", source_line(&source.status()), line);
+            eprint!("\r\x1b[2K{}  {}", source.status().status_line(), line);
             let _ = std::io::stderr().flush();
         }
     }
@@ -114,24 +114,6 @@ fn run_until_done(
         eprint!("\r\x1b[2K");
     }
     (pipeline.wait(), stops)
-}
-
-/// The source's part of the status line.
-fn source_line(s: &SourceStatus) -> String {
-    format!(
-        "from {}: in {} held {} late {} taken {} rejected {}",
-        s.address,
-        s.frames,
-        s.held,
-        s.late,
-        s.taken,
-        rejected(s)
-    )
-}
-
-fn rejected(s: &SourceStatus) -> u64 {
-    let r = &s.rejected;
-    r.malformed + r.unauthenticated + r.stale + r.duplicate + r.stopped + r.unsupported + r.ignored
 }
 
 /// The summary: `stream`'s, with the source's figures (`source` in the JSON).
@@ -148,36 +130,15 @@ fn print_summary(
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    let j = source.jitter.unwrap_or_default();
-    println!(
-        "from {} ({}): {} received, {} decoded, {} frames accepted, {} rejected {:?}",
-        source.address,
-        source.sender.as_deref().unwrap_or("no sender"),
-        source.received,
-        source.decoded,
-        source.frames,
-        rejected(source),
-        source.rejected
-    );
-    println!(
-        "  jitter buffer ({} ms): {} held back, {} late ({} relayed, {} dropped), {} dropped in all; {} handed over, {} taken by the clock, {} overwritten, {} ticks repeated, {} watchdog neutral",
-        j.delay_ms,
-        source.held,
-        source.late,
-        j.late_released,
-        j.late_dropped,
-        j.dropped(),
-        source.handed_over,
-        source.taken,
-        source.overwritten,
-        source.repeated_ticks,
-        source.watchdog_neutral
-    );
+    let mut lines = source.summary_lines();
     if stops_forwarded > 0 {
-        println!("  upstream stops forwarded to the sinks' devices: {stops_forwarded}");
+        lines.insert(
+            2,
+            format!("  upstream stops forwarded to the sinks' devices: {stops_forwarded}"),
+        );
     }
-    if let Some(e) = &source.last_error {
-        println!("  last error: {e}");
+    for line in lines {
+        println!("{line}");
     }
     super::stream::print_summary(status, false)
 }

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 
 use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::face::select::{FramePick, MeshSelection};
 use fapstream::face::{Dataset, Mesh};
 use fapstream::render::{View, render_grid_views};
 
@@ -85,7 +86,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             bail!("nothing to draw: give --data DIR, --mesh FILE.obj or --builtin");
         };
-        select(&data, &args)?
+        let frames = match (&args.frames, args.every) {
+            (Some(f), _) => FramePick::List(f.clone()),
+            (None, Some(k)) => FramePick::Every(k),
+            (None, None) => FramePick::Spread,
+        };
+        let selection = MeshSelection {
+            person: args.person.clone(),
+            expression: args.expression.clone(),
+            frames,
+        };
+        data.select_meshes(&selection)?.into_iter().unzip()
     };
     if meshes.is_empty() {
         bail!("the selection is empty: nothing to draw");
@@ -119,97 +130,4 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         labels.join(", ")
     );
     Ok(())
-}
-
-/// The meshes the arguments select from a dataset, with a label for each.
-fn select(data: &Dataset, args: &Args) -> anyhow::Result<(Vec<Mesh>, Vec<String>)> {
-    let people = data.people();
-    let exprs = data.expressions();
-    if let Some(p) = &args.person
-        && !people.contains(p)
-    {
-        bail!(
-            "no person {p:?} in the dataset (people: {})",
-            people.join(", ")
-        );
-    }
-    if let Some(e) = &args.expression
-        && !exprs.contains(e)
-    {
-        bail!(
-            "no expression {e:?} in the dataset (expressions: {})",
-            exprs.join(", ")
-        );
-    }
-    let topo = data.topology.clone();
-    let mut meshes = Vec::new();
-    let mut labels = Vec::new();
-    let frame_pick = args.frames.is_some() || args.every.is_some();
-    match (&args.person, &args.expression) {
-        (Some(p), Some(e)) => {
-            let seq = data
-                .sequence(p, e)
-                .with_context(|| format!("the dataset has no sequence {p}/{e}"))?;
-            let t = seq.frames.n_frames();
-            let frames: Vec<usize> = match (&args.frames, args.every) {
-                (Some(f), _) => f.clone(),
-                (None, Some(k)) => (0..t).step_by(k).collect(),
-                (None, None) => (0..8).map(|i| i * t / 8).collect(),
-            };
-            for f in frames {
-                if f >= t {
-                    bail!("frame {f} is out of range: {p}/{e} has {t} frames");
-                }
-                meshes.push(seq.frames.mesh(f, topo.clone()));
-                labels.push(format!("{p}/{e}#{f}"));
-            }
-        }
-        _ if frame_pick => bail!("--frames and --every need both --person and --expression"),
-        (Some(p), None) => {
-            for e in &exprs {
-                if let Some(seq) = data.sequence(p, e) {
-                    if meshes.is_empty() {
-                        meshes.push(seq.frames.mesh(0, topo.clone()));
-                        labels.push(format!("{p}/neutral"));
-                    }
-                    let f = peak_frame(seq.frames.frames());
-                    meshes.push(seq.frames.mesh(f, topo.clone()));
-                    labels.push(format!("{p}/{e}#{f}"));
-                }
-            }
-        }
-        (None, Some(e)) => {
-            for p in &people {
-                if let Some(seq) = data.sequence(p, e) {
-                    let f = peak_frame(seq.frames.frames());
-                    meshes.push(seq.frames.mesh(f, topo.clone()));
-                    labels.push(format!("{p}/{e}#{f}"));
-                }
-            }
-        }
-        (None, None) => {
-            for p in &people {
-                if let Some(seq) = data.sequences.iter().find(|s| &s.person == p) {
-                    meshes.push(seq.frames.mesh(0, topo.clone()));
-                    labels.push(format!("{p}/neutral"));
-                }
-            }
-        }
-    }
-    Ok((meshes, labels))
-}
-
-/// The frame farthest (sum of squares) from frame 0.
-fn peak_frame(frames: &[Vec<f64>]) -> usize {
-    let Some(first) = frames.first() else {
-        return 0;
-    };
-    let mut best = (0, 0.0);
-    for (t, f) in frames.iter().enumerate() {
-        let d: f64 = f.iter().zip(first).map(|(a, b)| (a - b) * (a - b)).sum();
-        if d > best.1 {
-            best = (t, d);
-        }
-    }
-    best.0
 }

@@ -66,7 +66,7 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     let address =
         ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
     let spec = LinkSpec::parse(&args.link)?;
-    let resolve = super::trial::fap_by_name;
+    let resolve = fapstream::fap::number_by_name;
     let profile = match &args.profile {
         Some(p) => Profile::load(p, &resolve)?,
         None => Profile::parse(
@@ -142,25 +142,7 @@ fn print_summary(summary: &ListenSummary, json: bool) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(summary)?);
         return Ok(());
     }
-    let s = &summary.sim;
-    println!(
-        "sim: {:.1} s, {} messages in ({} frames), {} applied, {} rejected by the head ({} by signature), {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent, clock {}",
-        s.elapsed_ms / 1e3,
-        summary.real_link.messages_received,
-        s.frames_in,
-        s.frames_applied,
-        s.frames_corrupted_detected,
-        s.auth_rejected,
-        s.frames_corrupted_applied,
-        s.frames_stale_applied,
-        s.watchdog_trips,
-        s.hellos_answered,
-        s.telemetry_sent,
-        match (s.clock_offset_us, s.clock_rtt_us) {
-            (Some(o), Some(r)) => format!("offset {o} us (rtt {r} us)"),
-            _ => "not synchronised".to_string(),
-        }
-    );
+    println!("{}", summary.text_line());
     Ok(())
 }
 

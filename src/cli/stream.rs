@@ -116,7 +116,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     super::args::check_sinks("--to", &plan.addresses)?;
     let model = match &args.model {
         Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
-        None => super::demo::fit_builtin(args.people, !args.clock.json)?,
+        None => {
+            let verbose = !args.clock.json;
+            fapstream::demo::fit_builtin(args.people, &mut |line| {
+                if verbose {
+                    println!("{line}")
+                }
+            })?
+        }
     };
     let style = Style::from_weights(
         &model,
@@ -202,35 +209,9 @@ pub fn run_until_done(
     final_status
 }
 
-/// One line: rate, lateness, drops per sink.
+/// One line: rate, lateness, drops per sink ([`EngineStatus::status_line`]).
 pub fn status_line(s: &EngineStatus) -> String {
-    let c = &s.clock;
-    let mut line = format!(
-        "{:.1} s  {:.1} Hz  late p50 {:.0} µs p99 {:.0} µs  skipped {}",
-        c.elapsed_s, c.measured_rate_hz, c.lateness.p50_us, c.lateness.p99_us, c.skipped
-    );
-    if let Some(p) = &s.performer {
-        line.push_str(&format!(
-            "  [{}]",
-            p.playing.as_deref().unwrap_or("neutral")
-        ));
-    }
-    for k in &s.sinks {
-        line.push_str(&format!(
-            "  | {} sent {} drop {}{}",
-            k.address,
-            k.sent,
-            k.drops(),
-            if k.connected { "" } else { " (down)" }
-        ));
-        if let Some(state) = &k.device_state {
-            line.push_str(&format!(" {}", state.brief()));
-        }
-        if let Some(own) = &k.own {
-            line.push_str(&format!(" [{}]", own.summary));
-        }
-    }
-    line
+    s.status_line()
 }
 
 /// Prints the end-of-run summary (text on stderr, or JSON on stdout).
@@ -239,59 +220,8 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(s)?);
         return Ok(());
     }
-    let c = &s.clock;
-    println!(
-        "{} frames at {} Hz over {:.2} s ({:.2} Hz measured), {} ticks skipped",
-        c.ticks, c.rate_hz, c.elapsed_s, c.measured_rate_hz, c.skipped
-    );
-    println!(
-        "clock lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; work per tick p50 {:.1} µs, max {:.1} µs; timer slack {} ns, {}",
-        c.lateness.p50_us,
-        c.lateness.p99_us,
-        c.lateness.max_us,
-        c.work.p50_us,
-        c.work.max_us,
-        c.thread.timer_slack_ns,
-        if c.thread.fifo {
-            "SCHED_FIFO"
-        } else {
-            "normal priority"
-        }
-    );
-    for k in &s.sinks {
-        println!(
-            "  {:<28} sent {} (key {}), replaced {}, dropped {}, errors {}, reconnects {}, {} bytes{}",
-            k.address,
-            k.sent,
-            k.key_frames,
-            k.channel.replaced_oldest,
-            k.channel.rejected + k.dropped_at_sender,
-            k.errors,
-            k.reconnects,
-            k.bytes,
-            k.last_error
-                .as_deref()
-                .map(|e| format!("; last error: {e}"))
-                .unwrap_or_default()
-        );
-        if let Some(state) = &k.device_state {
-            println!("    device: {state}");
-        }
-        if let Some(d) = k
-            .device
-            .as_ref()
-            .and_then(|d| d.link.as_ref())
-            .filter(|l| l.late_for_playout > 0)
-        {
-            println!(
-                "    {} frames left later than the device's playout delay (it shows them late or drops them); longest lag {:.1} ms",
-                d.late_for_playout,
-                d.max_send_lag_us as f64 / 1e3
-            );
-        }
-        if let Some(own) = &k.own {
-            println!("    {}: {}", own.key, own.summary);
-        }
+    for line in s.summary_lines() {
+        println!("{line}");
     }
     Ok(())
 }
@@ -299,16 +229,7 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
 /// An error naming every device link that never answered, refused or failed our
 /// signatures (silence is excused with `one_way`); files and other sinks never fail a run.
 pub fn check_device_links(s: &EngineStatus, one_way: bool) -> anyhow::Result<()> {
-    let failed: Vec<String> = s
-        .sinks
-        .iter()
-        .filter_map(|k| {
-            let state = k.device_state.as_ref()?;
-            state
-                .fails_run(one_way)
-                .then(|| format!("{}: {state}", k.address))
-        })
-        .collect();
+    let failed = s.failed_device_links(one_way);
     if failed.is_empty() {
         return Ok(());
     }

@@ -18,9 +18,11 @@ const DEMO_PROFILE: &str = include_str!("../../examples/heads/demo6.toml");
 /// (stretch + raise), both cheeks and head pitch, servo pulse widths in µs (1000..2000,
 /// neutral 1500), answering to `head_id`.
 pub fn demo_profile(head_id: u8) -> Result<Profile, DemoError> {
-    let mut profile = Profile::parse(DEMO_PROFILE, "examples/heads/demo6.toml (built in)", &|n| {
-        crate::fap::by_name(n).map(|f| f.number)
-    })?;
+    let mut profile = Profile::parse(
+        DEMO_PROFILE,
+        "examples/heads/demo6.toml (built in)",
+        &crate::fap::number_by_name,
+    )?;
     profile.head_id = head_id;
     Ok(profile)
 }

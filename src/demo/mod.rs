@@ -21,8 +21,8 @@ use fapstream_protocol::FapValues;
 use fapstream_protocol::message::{Body, Message};
 
 use crate::engine::{EngineError, FapSourceError, FrameRateError};
-use crate::fap::text::FapReadError;
 use crate::face::builtin::BuiltinError;
+use crate::fap::text::FapReadError;
 use crate::head::ProfileError;
 use crate::link::LinkError;
 use crate::link::loopback::LoopbackError;
@@ -116,7 +116,11 @@ impl DemoError {
 
 /// Fails with [`DemoError::Check`] saying `what` unless `ok`.
 fn check(ok: bool, what: impl FnOnce() -> String) -> Result<(), DemoError> {
-    if ok { Ok(()) } else { Err(DemoError::Check(what())) }
+    if ok {
+        Ok(())
+    } else {
+        Err(DemoError::Check(what()))
+    }
 }
 
 /// The FapFrame values among `msgs`, in order.

@@ -161,16 +161,21 @@ pub fn check_and_report(streamed: &Streamed, sent: &[FapValues]) -> Result<Vec<S
     })?;
     // After the stream, the session's shutdown sends the head to neutral.
     check(
-        udp_frames[n..].iter().all(|v| v.values.iter().all(|&x| x == 0)),
+        udp_frames[n..]
+            .iter()
+            .all(|v| v.values.iter().all(|&x| x == 0)),
         || "UDP: a frame after the stream was not neutral".into(),
     )?;
     let loop_frames = frame_values(&streamed.loopback);
-    check(loop_frames.len() >= n && loop_frames[..n] == sent[..], || {
-        format!(
-            "loopback: the peer received {} frames, not the {n} sent in order",
-            loop_frames.len()
-        )
-    })?;
+    check(
+        loop_frames.len() >= n && loop_frames[..n] == sent[..],
+        || {
+            format!(
+                "loopback: the peer received {} frames, not the {n} sent in order",
+                loop_frames.len()
+            )
+        },
+    )?;
     let recorded = &streamed.recorded;
     check(recorded.len() >= n && recorded[..n] == sent[..], || {
         format!(

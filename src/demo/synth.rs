@@ -88,13 +88,7 @@ pub fn synthesise(
     let st = Style::from_weights(&model, Some(geometry), Some(motion), style.gamma, style.tau)?;
     let mut source = ModelFapSource::new(&model, expression, &st, ExtractOptions::default())?;
     let t2 = Instant::now();
-    let mut frames = Vec::with_capacity(usize::from(n));
-    for i in 0..n {
-        let theta = std::f64::consts::TAU * f64::from(i) / f64::from(n);
-        let mut v = FapValues::default();
-        source.frame(theta, &mut v)?;
-        frames.push(v);
-    }
+    let (frames, _) = source.cycle(usize::from(n))?;
     let per_frame = t2.elapsed() / u32::from(n.max(1));
     out(&format!(
         "synthesised {:?}: geometry {}, motion {}, gamma {}, tau {}; {} FAPs per frame from {} vertices, {:.2} µs per frame (synthesis + extraction)",

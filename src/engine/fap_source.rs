@@ -59,6 +59,21 @@ impl ModelFapSource {
         Ok(())
     }
 
+    /// `n` frames of one expression cycle (frame `i` at phase `2 pi i / n`: neutral -> peak
+    /// -> neutral) and each frame's [`ModelFapSource::displacement_rms`].
+    pub fn cycle(&mut self, n: usize) -> Result<(Vec<FapValues>, Vec<f64>), FapSourceError> {
+        let mut frames = Vec::with_capacity(n);
+        let mut magnitude = Vec::with_capacity(n);
+        for i in 0..n {
+            let theta = std::f64::consts::TAU * i as f64 / n as f64;
+            let mut v = FapValues::default();
+            self.frame(theta, &mut v)?;
+            magnitude.push(self.displacement_rms());
+            frames.push(v);
+        }
+        Ok((frames, magnitude))
+    }
+
     /// The feature-point positions (xyz in mm, in [`FapExtractor::vertices`] order) of the
     /// last frame produced.
     pub fn feature_positions(&self) -> &[f32] {

@@ -15,6 +15,8 @@
 //! - [`Pipeline`]: the clock thread, one bounded channel per sink, [`StopHandle`],
 //!   [`EngineStatus`] figures. [`Controller`] and [`ControlServer`]: live control from Rust
 //!   and over newline-delimited JSON on TCP.
+//! - [`ClipLoop`]: clips in turn, looping, at any growing virtual time (trials).
+//! - [`control_client`]: one request to a running stream's control port.
 //! - [`ModelFapSource`]: one expression in one style at any phase (the fast path alone).
 //! - [`FileSource`] plays recorded frames; [`PackedRecording`] does the same from
 //!   delta-encoded frames, for long recordings.
@@ -22,8 +24,10 @@
 //! `docs/engine.md` documents the control protocol and the figures measured.
 
 mod clip;
+mod clip_loop;
 pub mod clock;
 mod control;
+pub mod control_client;
 mod control_server;
 pub mod fap_source;
 mod histogram;
@@ -34,12 +38,14 @@ mod performer;
 mod pipeline;
 mod source;
 mod stats;
+mod status_text;
 mod timeline;
 
 /// Clips in one `play` command, at most.
 pub const MAX_SEQUENCE: usize = 256;
 
 pub use clip::{ClipError, ClipSpec, ClipTiming, MAX_CLIP_MS};
+pub use clip_loop::{ClipLoop, ClipLoopError};
 pub use clock::{ClockConfig, ClockConfigError, ThreadSetup, Tick, Ticker};
 pub use control::{ControlError, Controller, DEFAULT_FADE};
 pub use control_server::{

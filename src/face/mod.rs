@@ -14,6 +14,7 @@ mod mesh;
 pub mod npy;
 pub mod obj;
 mod random;
+pub mod select;
 
 pub use dataset::{Dataset, Sequence, Units};
 pub use features::{FeatureMap, FeaturePoint, FeatureVertex};

@@ -6,13 +6,19 @@
 //! - [`Fapu`]: FAP units measured on a neutral face ([`FapuDistances`]).
 //! - [`text`]: `.fap` files: tolerant reader, strict mode, writer profiles, recorder.
 //! - [`fba`]: the binary MPEG-4 FBA bitstream (`.fba`) encoder and decoder.
+//! - [`animate`]: a FAP sequence driving a face, as a mesh sequence and a dataset.
+//! - [`info`]: a `.fap` or `.fba` file read by its extension, and the FAPs it uses.
+//! - [`sequence`]: a dataset's captured frames as FAPs, and FAP 2 added to a sequence.
 //! - [`FapExtractor`]: FAP values from face vertices; [`FapDeformer`]: the inverse.
 
+pub mod animate;
 mod deform;
 mod extract;
 mod fapu;
 pub mod fba;
 mod fdp;
+pub mod info;
+pub mod sequence;
 mod table;
 pub mod text;
 
@@ -26,4 +32,5 @@ pub use fapu::{AU_RAD, FAPU_STEPS, Fapu, FapuDistances, FapuError, FapuLengths, 
 pub use fdp::{FDP_POINTS, FdpPoint, GROUP_SIZES, describe as describe_point, is_defined};
 pub use table::{
     Axis, FAPS, FapInfo, FapuKind, GROUP_BOUNDS, MotionKind, by_name, fap, group_members,
+    number_by_name,
 };

@@ -285,6 +285,12 @@ pub fn fap(number: usize) -> Option<&'static FapInfo> {
     number.checked_sub(1).and_then(|i| FAPS.get(i))
 }
 
+/// The number of the FAP named `name` (as [`by_name`]): the resolver head profiles take
+/// (`head::Profile::load`).
+pub fn number_by_name(name: &str) -> Option<u8> {
+    by_name(name).map(|f| f.number)
+}
+
 /// The FAP named `name` (the table's spelling, case-insensitive, or a known alias such as the
 /// BIFS `stretch_l_corner` for FAP 6).
 pub fn by_name(name: &str) -> Option<&'static FapInfo> {

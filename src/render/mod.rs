@@ -7,8 +7,10 @@
 
 mod image;
 mod raster;
+mod sequence;
 
 pub use image::{Image, ImageError};
+pub use sequence::write_sequence_pngs;
 
 use crate::face::Mesh;
 use crate::face::builtin::SKIN;

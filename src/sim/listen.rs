@@ -69,6 +69,31 @@ pub struct ListenSummary {
     pub sim: RealTimeSummary,
 }
 
+impl ListenSummary {
+    /// The summary as one line of text (what `sim --listen` prints without `--json`).
+    pub fn text_line(&self) -> String {
+        let s = &self.sim;
+        format!(
+            "sim: {:.1} s, {} messages in ({} frames), {} applied, {} rejected by the head ({} by signature), {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent, clock {}",
+            s.elapsed_ms / 1e3,
+            self.real_link.messages_received,
+            s.frames_in,
+            s.frames_applied,
+            s.frames_corrupted_detected,
+            s.auth_rejected,
+            s.frames_corrupted_applied,
+            s.frames_stale_applied,
+            s.watchdog_trips,
+            s.hellos_answered,
+            s.telemetry_sent,
+            match (s.clock_offset_us, s.clock_rtt_us) {
+                (Some(o), Some(r)) => format!("offset {o} us (rtt {r} us)"),
+                _ => "not synchronised".to_string(),
+            }
+        )
+    }
+}
+
 /// Why the bridge could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum ListenError {

@@ -31,6 +31,7 @@ pub mod udp;
 mod error;
 mod registry;
 mod status;
+mod status_text;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};

@@ -19,4 +19,5 @@ mod serial;
 mod session;
 mod signing;
 mod udp;
+#[cfg(feature = "can")]
 mod vcan;

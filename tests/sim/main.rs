@@ -15,6 +15,7 @@ mod keygen;
 mod link_model;
 mod listen;
 mod listen_binding;
+#[cfg(feature = "can")]
 mod listen_can;
 mod listen_end;
 mod loopback;

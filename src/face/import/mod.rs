@@ -60,16 +60,19 @@ impl ModelKind {
     }
 }
 
+/// A name that is not one of [`ModelKind`]'s.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0:?} is not a face model (use sfm, ict or candide)")]
+pub struct UnknownModelKind(pub String);
+
 impl std::str::FromStr for ModelKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownModelKind;
+    fn from_str(s: &str) -> Result<Self, UnknownModelKind> {
         match s.to_ascii_lowercase().as_str() {
             "sfm" => Ok(ModelKind::Sfm),
             "ict" => Ok(ModelKind::Ict),
             "candide" => Ok(ModelKind::Candide),
-            _ => Err(format!(
-                "{s:?} is not a face model (use sfm, ict or candide)"
-            )),
+            _ => Err(UnknownModelKind(s.into())),
         }
     }
 }

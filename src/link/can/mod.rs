@@ -20,6 +20,11 @@
 
 mod bus;
 mod device_end;
+#[cfg(feature = "can")]
+mod socket;
+// Without the `can` feature every SocketCAN open is refused, saying so.
+#[cfg(not(feature = "can"))]
+#[path = "socket_off.rs"]
 mod socket;
 
 use std::io;

@@ -157,3 +157,57 @@ pub struct Trace {
     /// Disconnects as (from, to) ms.
     pub outages: Vec<(f64, f64)>,
 }
+
+impl TrialSummary {
+    /// The summary as text, one line each: frames, corruption, latency and watchdog, each
+    /// disconnect, each channel's tracking error (what `fapstream trial` prints without
+    /// `--json`, after its own heading).
+    pub fn text_lines(&self) -> Vec<String> {
+        let s = self;
+        let mut lines = vec![
+            format!(
+                "  frames: {} sent, {} dropped at the sender, {} lost, {} lost to disconnects, {} damaged, {} applied ({:.1}/s)",
+                s.frames_sent,
+                s.frames_dropped_at_sender,
+                s.frames_lost,
+                s.frames_lost_disconnected,
+                s.frames_damaged,
+                s.frames_applied,
+                s.applied_rate_hz
+            ),
+            format!(
+                "  corrupted: {} detected, {} decoded undetected, {} applied; stale applied: {}",
+                s.frames_corrupted_detected,
+                s.frames_corrupted_decoded,
+                s.frames_corrupted_applied,
+                s.frames_stale_applied
+            ),
+            format!(
+                "  latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; watchdog {} trips ({} ms)",
+                s.latency_ms.p50,
+                s.latency_ms.p99,
+                s.latency_ms.max,
+                s.watchdog_trips,
+                s.watchdog_timeout_ms
+            ),
+        ];
+        let f = |x: Option<f64>| x.map_or("never".to_string(), |v| format!("{v:.0} ms"));
+        for o in &s.outages {
+            lines.push(format!(
+                "  disconnect at {} ms: watchdog after {}, neutral after {} (servos {}), resumed {} after the link returned",
+                o.drop_at_ms,
+                f(o.watchdog_tripped_after_ms),
+                f(o.time_to_neutral_ms),
+                f(o.actual_time_to_neutral_ms),
+                f(o.resumed_after_ms)
+            ));
+        }
+        for c in &s.channels {
+            lines.push(format!(
+                "  {:<18} rms error {:6.1}, max {:6.1}",
+                c.name, c.rms_error, c.max_error
+            ));
+        }
+        lines
+    }
+}
