@@ -209,8 +209,8 @@ impl<'a> Trial<'a> {
         let mut now = 0u64;
         loop {
             self.send_due(now, frames)?;
-            self.to_head(now);
-            self.to_host(now)?;
+            self.deliver_down(now);
+            self.deliver_up(now)?;
             self.measure(now);
             if now >= self.config.duration_us {
                 break;
@@ -255,7 +255,7 @@ impl<'a> Trial<'a> {
 
     /// Host -> head: what the link delivers by `now`, handled by the head, then the head
     /// advanced to `now`; each message the head decoded is checked against the ledger.
-    fn to_head(&mut self, now: u64) {
+    fn deliver_down(&mut self, now: u64) {
         self.deliveries.clear();
         self.down.poll(now, &mut self.deliveries);
         self.events.clear();
@@ -288,7 +288,7 @@ impl<'a> Trial<'a> {
 
     /// Head -> host: the head's replies sent up, and what arrives by `now` decoded by the
     /// host (Telemetry counted, the head's answer to this host's Hello noted).
-    fn to_host(&mut self, now: u64) -> Result<(), TrialError> {
+    fn deliver_up(&mut self, now: u64) -> Result<(), TrialError> {
         for r in &self.replies {
             self.up.send(r, now).map_err(TrialError::Encode)?;
         }
