@@ -279,6 +279,9 @@ impl Ctx<'_> {
         Ok(s)
     }
 
+    /// One `[[channel]]` table checked.
+    /// Long (about 100 lines): each of a channel's fields checked in file order, each error
+    /// naming its line and field.
     fn channel(
         &self,
         index: usize,
