@@ -1,8 +1,11 @@
-//! `fapstream ports`: the serial ports and CAN interfaces a `--to` address can name.
+//! `fapstream ports`: the serial ports and CAN interfaces a `--to` address can name; serial
+//! ports whose USB ids are a servo controller or bus adapter we drive
+//! ([`fapstream::servo::usb_ids`]) are named, with the address that drives them.
 
 use std::fs;
 use std::path::Path;
 
+use fapstream::servo::usb_ids;
 use serde::Serialize;
 
 /// Arguments of this subcommand.
@@ -23,6 +26,12 @@ struct SerialPort {
     serial_number: Option<String>,
     manufacturer: Option<String>,
     product: Option<String>,
+    /// The servo controller or bus adapter its USB ids name.
+    recognised: Option<&'static str>,
+    /// The address to start from (`serial://...` unless recognised).
+    address: String,
+    /// An FTDI adapter's USB latency timer, ms (16 by default; 1 for a Dynamixel bus).
+    latency_timer_ms: Option<u32>,
 }
 
 /// One CAN interface.
@@ -56,6 +65,9 @@ fn serial_ports() -> Result<Vec<SerialPort>, String> {
                 serial_number: None,
                 manufacturer: None,
                 product: None,
+                recognised: None,
+                address: String::new(),
+                latency_timer_ms: None,
             };
             match p.port_type {
                 serialport::SerialPortType::UsbPort(u) => {
@@ -65,14 +77,35 @@ fn serial_ports() -> Result<Vec<SerialPort>, String> {
                     out.serial_number = u.serial_number;
                     out.manufacturer = u.manufacturer;
                     out.product = u.product;
+                    if let Some(d) = usb_ids::recognise(u.vid, u.pid) {
+                        out.recognised = Some(d.name);
+                        out.address = usb_ids::suggested_address(d, &out.path);
+                    }
+                    out.latency_timer_ms = latency_timer(&out.path);
                 }
                 serialport::SerialPortType::PciPort => out.kind = "pci",
                 serialport::SerialPortType::BluetoothPort => out.kind = "bluetooth",
                 serialport::SerialPortType::Unknown => {}
             }
+            if out.address.is_empty() {
+                out.address = format!("serial://{}?baud=115200", out.path);
+            }
             out
         })
         .collect())
+}
+
+/// The latency timer of a USB serial adapter (`/sys/bus/usb-serial/devices/ttyUSB0/
+/// latency_timer`), where the kernel has one.
+fn latency_timer(path: &str) -> Option<u32> {
+    let name = Path::new(path).file_name()?;
+    read_trim(
+        &Path::new("/sys/bus/usb-serial/devices")
+            .join(name)
+            .join("latency_timer"),
+    )?
+    .parse()
+    .ok()
 }
 
 /// `ARPHRD_CAN`, the link type of CAN interfaces in `/sys/class/net/*/type`.
@@ -127,7 +160,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("  none found");
     }
     for p in &ports.serial {
-        let mut line = format!("  serial://{}?baud=115200   {}", p.path, p.kind);
+        let mut line = format!("  {}   {}", p.address, p.kind);
         if let (Some(v), Some(pid)) = (&p.vendor_id, &p.product_id) {
             line.push_str(&format!(" {v}:{pid}"));
         }
@@ -136,6 +169,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         if let Some(s) = &p.serial_number {
             line.push_str(&format!(" serial {s}"));
+        }
+        if let Some(r) = p.recognised {
+            line.push_str(&format!("\n      {r}"));
+        }
+        if let Some(ms) = p.latency_timer_ms.filter(|&ms| ms > 1) {
+            line.push_str(&format!(
+                "\n      USB latency timer {ms} ms: every bus read waits that long; for a servo bus \
+                 set it to 1 (echo 1 > /sys/bus/usb-serial/devices/{}/latency_timer)",
+                Path::new(&p.path).file_name().map(|n| n.to_string_lossy()).unwrap_or_default()
+            ));
         }
         println!("{line}");
     }

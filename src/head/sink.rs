@@ -19,7 +19,7 @@ use serde::Serialize;
 use super::driver::HeadDriver;
 use super::host::{HostHead, HostHeadCounters};
 use crate::sink::{
-    HeadCommand, Sink, SinkContext, SinkControl, SinkError, StatsRecorder, StreamInfo,
+    HeadCommand, Sink, SinkContext, SinkControl, SinkError, SinkFigures, StatsRecorder, StreamInfo,
 };
 
 /// How long the head may take to reach neutral at shutdown before it gives up (torque is
@@ -49,6 +49,11 @@ pub struct HeadReport {
     pub commanded: Vec<f32>,
     /// Actual positions read back (NaN where unknown), channel order.
     pub actual: Vec<f32>,
+    /// Each channel's fault code as the driver read it (0 none; e.g. a Dynamixel's
+    /// hardware error status), channel order.
+    pub channel_faults: Vec<u16>,
+    /// The controller's own fault bits (0 none; e.g. a Maestro's Get Errors word).
+    pub controller_faults: u32,
     /// Whether every channel reached neutral at shutdown (`None` while running).
     pub neutral_at_shutdown: Option<bool>,
     /// The head's own counters (ticks, driver errors, torque).
@@ -65,7 +70,13 @@ impl HeadMonitor {
         self.0.lock().map(|r| r.clone()).unwrap_or_default()
     }
 
-    fn publish<D: HeadDriver>(&self, head: &HostHead<D>, refused: u64, neutral: Option<bool>) {
+    fn publish<D: HeadDriver>(
+        &self,
+        head: &HostHead<D>,
+        refused: u64,
+        neutral: Option<bool>,
+        stats: &StatsRecorder,
+    ) {
         let counters = head.core().counters();
         let report = HeadReport {
             profile: head.profile().name.clone(),
@@ -76,12 +87,43 @@ impl HeadMonitor {
             mode: head.mode().as_u8(),
             commanded: head.commanded().collect(),
             actual: head.feedback().actual.clone(),
+            channel_faults: head.feedback().channel_faults.clone(),
+            controller_faults: head.feedback().controller_faults,
             neutral_at_shutdown: neutral,
             counters: head.counters().clone(),
         };
+        stats.publish(&report);
         if let Ok(mut r) = self.0.lock() {
             *r = report;
         }
+    }
+}
+
+impl SinkFigures for HeadReport {
+    const KEY: &'static str = "head";
+
+    fn summary(&self) -> String {
+        let faults = self.channel_faults.iter().filter(|&&f| f != 0).count();
+        let mut s = format!(
+            "{}: {} frames applied, {} refused, {} watchdog trips, {} driver errors",
+            self.driver,
+            self.frames_applied,
+            self.frames_refused,
+            self.watchdog_trips,
+            self.counters.driver_errors
+        );
+        if faults > 0 || self.controller_faults != 0 {
+            s.push_str(&format!(
+                ", faults on {faults} channels, controller 0x{:X}",
+                self.controller_faults
+            ));
+        }
+        match self.neutral_at_shutdown {
+            Some(true) => s.push_str(", neutral at shutdown"),
+            Some(false) => s.push_str(", NOT at neutral at shutdown"),
+            None => {}
+        }
+        s
     }
 }
 
@@ -136,6 +178,22 @@ fn report_device(stats: &StatsRecorder, replies: &mut Vec<Message>) {
     }
 }
 
+/// Hands driver errors since `seen` to the sink's errors (the summary's `errors` and `last
+/// error`: a controller's fault is never hidden); returns the count now.
+fn report_driver_errors<D: HeadDriver>(
+    head: &HostHead<D>,
+    stats: &StatsRecorder,
+    seen: u64,
+) -> u64 {
+    let c = head.counters();
+    if c.driver_errors > seen
+        && let Some(e) = &c.last_driver_error
+    {
+        stats.error(e.clone());
+    }
+    c.driver_errors
+}
+
 fn core_command(c: HeadCommand) -> CoreCommand {
     match c {
         HeadCommand::Neutral => CoreCommand::GoNeutral,
@@ -164,7 +222,7 @@ impl<D: HeadDriver> Sink for HeadSink<D> {
         self.head.advance(0, &mut replies);
         report_device(stats, &mut replies);
         stats.set_connected(true);
-        self.monitor.publish(&self.head, 0, None);
+        self.monitor.publish(&self.head, 0, None, stats);
         Ok(())
     }
 
@@ -176,6 +234,7 @@ impl<D: HeadDriver> Sink for HeadSink<D> {
         let mut seq = 0u16;
         let mut refused = 0u64;
         let mut last_report = Instant::now();
+        let mut driver_errors = self.head.counters().driver_errors;
         loop {
             select! {
                 recv(ctx.control) -> c => match c {
@@ -202,13 +261,16 @@ impl<D: HeadDriver> Sink for HeadSink<D> {
             let now = self.now_us();
             self.head.advance(now, &mut replies);
             report_device(&ctx.stats, &mut replies);
+            driver_errors = report_driver_errors(&self.head, &ctx.stats, driver_errors);
             if last_report.elapsed() >= REPORT_EVERY {
                 last_report = Instant::now();
-                self.monitor.publish(&self.head, refused, None);
+                self.monitor.publish(&self.head, refused, None, &ctx.stats);
             }
         }
         let neutral = self.go_neutral(&ctx, period, &mut replies);
-        self.monitor.publish(&self.head, refused, Some(neutral));
+        report_driver_errors(&self.head, &ctx.stats, driver_errors);
+        self.monitor
+            .publish(&self.head, refused, Some(neutral), &ctx.stats);
     }
 }
 
