@@ -21,6 +21,7 @@ use crate::packet::{Packet, Taken, status, take};
 pub const MODEL_NUMBER: usize = 0;
 pub const FIRMWARE: usize = 6;
 pub const ID: usize = 7;
+#[allow(dead_code)]
 pub const RETURN_DELAY_TIME: usize = 9;
 pub const OPERATING_MODE: usize = 11;
 pub const MAX_POSITION_LIMIT: usize = 48;
@@ -108,7 +109,12 @@ impl Servo {
     }
 
     fn error_byte(&self, error: u8) -> u8 {
-        error | if self.table[HARDWARE_ERROR_STATUS] != 0 { 0x80 } else { 0 }
+        error
+            | if self.table[HARDWARE_ERROR_STATUS] != 0 {
+                0x80
+            } else {
+                0
+            }
     }
 
     /// Moves for `dt`; fires the watchdog when due.
@@ -129,9 +135,17 @@ impl Servo {
             return;
         }
         let goal = f64::from(self.i32_at(GOAL_POSITION));
-        let v = u32::from_le_bytes(self.table[PROFILE_VELOCITY..PROFILE_VELOCITY + 4].try_into().unwrap());
+        let v = u32::from_le_bytes(
+            self.table[PROFILE_VELOCITY..PROFILE_VELOCITY + 4]
+                .try_into()
+                .unwrap(),
+        );
         // Profile Velocity in 0.229 rev/min; 0 = the motor's top speed (about 60 rev/min).
-        let speed = if v == 0 { 4096.0 } else { f64::from(v) * 0.229 * 4096.0 / 60.0 };
+        let speed = if v == 0 {
+            4096.0
+        } else {
+            f64::from(v) * 0.229 * 4096.0 / 60.0
+        };
         let d = goal - self.present;
         let stepped = d.clamp(-speed * dt, speed * dt);
         self.present += stepped;
@@ -140,7 +154,13 @@ impl Servo {
     }
 
     /// Writes `data` at `address`; the status error number.
-    fn write(&mut self, address: usize, data: &[u8], now: Instant, events: &mut Vec<(Instant, Event)>) -> u8 {
+    fn write(
+        &mut self,
+        address: usize,
+        data: &[u8],
+        now: Instant,
+        events: &mut Vec<(Instant, Event)>,
+    ) -> u8 {
         if address + data.len() > TABLE {
             return ERR_ACCESS;
         }
@@ -150,7 +170,10 @@ impl Servo {
         }
         if address == GOAL_POSITION && data.len() == 4 {
             let goal = i32::from_le_bytes(data.try_into().unwrap());
-            let (min, max) = (self.i32_at(MIN_POSITION_LIMIT), self.i32_at(MAX_POSITION_LIMIT));
+            let (min, max) = (
+                self.i32_at(MIN_POSITION_LIMIT),
+                self.i32_at(MAX_POSITION_LIMIT),
+            );
             let id = self.id();
             if self.table[BUS_WATCHDOG] == 0xFF || !(min..=max).contains(&goal) {
                 events.push((now, Event::GoalRefused { id, goal }));
@@ -165,7 +188,14 @@ impl Servo {
         self.table[address..address + data.len()].copy_from_slice(data);
         if self.torque() != was_on {
             let (id, present) = (self.id(), self.present.round() as i32);
-            events.push((now, Event::Torque { id, on: self.torque(), present }));
+            events.push((
+                now,
+                Event::Torque {
+                    id,
+                    on: self.torque(),
+                    present,
+                },
+            ));
         }
         0
     }
