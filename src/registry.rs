@@ -7,7 +7,7 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`, and the servo controllers: `maestro`).
 //! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
@@ -42,6 +42,7 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(can::CanFactory),
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
+        Box::new(crate::servo::maestro::MaestroFactory),
     ]
 }
 
@@ -64,9 +65,9 @@ mod tests {
     fn every_built_in_sink_scheme_is_registered_once() {
         assert_eq!(
             sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback"]
+            ["udp", "serial", "can", "file", "loopback", "maestro"]
         );
-        assert_eq!(sinks().usage().len(), 5);
+        assert_eq!(sinks().usage().len(), 6);
     }
 
     #[test]

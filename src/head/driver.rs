@@ -102,6 +102,12 @@ pub trait HeadDriver: Send + 'static {
         let _ = engaged;
         Ok(())
     }
+
+    /// The controller's faults so far in words (e.g. a Maestro's error bits with their
+    /// counts), for the summary; `None` when it reported none.
+    fn faults(&self) -> Option<String> {
+        None
+    }
 }
 
 impl<D: HeadDriver + ?Sized> HeadDriver for Box<D> {
@@ -123,5 +129,9 @@ impl<D: HeadDriver + ?Sized> HeadDriver for Box<D> {
 
     fn set_torque(&mut self, engaged: bool) -> Result<(), DriverError> {
         (**self).set_torque(engaged)
+    }
+
+    fn faults(&self) -> Option<String> {
+        (**self).faults()
     }
 }

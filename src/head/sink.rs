@@ -19,7 +19,7 @@ use serde::Serialize;
 use super::driver::HeadDriver;
 use super::host::{HostHead, HostHeadCounters};
 use crate::sink::{
-    HeadCommand, Sink, SinkContext, SinkControl, SinkError, StatsRecorder, StreamInfo,
+    HeadCommand, Sink, SinkContext, SinkControl, SinkError, SinkFigures, StatsRecorder, StreamInfo,
 };
 
 /// How long the head may take to reach neutral at shutdown before it gives up (torque is
@@ -53,6 +53,37 @@ pub struct HeadReport {
     pub neutral_at_shutdown: Option<bool>,
     /// The head's own counters (ticks, driver errors, torque).
     pub counters: HostHeadCounters,
+    /// The controller's fault bits as last read back (the driver's own codes, 0 for none).
+    pub controller_faults: u32,
+    /// The controller's faults so far in words ([`HeadDriver::faults`]).
+    pub faults: Option<String>,
+}
+
+impl SinkFigures for HeadReport {
+    const KEY: &'static str = "servo_head";
+
+    fn summary(&self) -> String {
+        let mut s = format!(
+            "mode {}, {} frames applied, {} refused, {} watchdog trips, {} driver errors",
+            self.mode,
+            self.frames_applied,
+            self.frames_refused,
+            self.watchdog_trips,
+            self.counters.driver_errors
+        );
+        if let Some(e) = &self.counters.last_driver_error {
+            s.push_str(&format!(" (last: {e})"));
+        }
+        if let Some(f) = &self.faults {
+            s.push_str(&format!("; {f}"));
+        }
+        match self.neutral_at_shutdown {
+            Some(true) => s.push_str("; neutral at shutdown"),
+            Some(false) => s.push_str("; NOT at neutral at shutdown"),
+            None => {}
+        }
+        s
+    }
 }
 
 /// A live view of a [`HeadSink`]'s [`HeadReport`] (refreshed every 50 ms and at the end).
@@ -65,7 +96,13 @@ impl HeadMonitor {
         self.0.lock().map(|r| r.clone()).unwrap_or_default()
     }
 
-    fn publish<D: HeadDriver>(&self, head: &HostHead<D>, refused: u64, neutral: Option<bool>) {
+    fn publish<D: HeadDriver>(
+        &self,
+        head: &HostHead<D>,
+        refused: u64,
+        neutral: Option<bool>,
+        stats: Option<&StatsRecorder>,
+    ) {
         let counters = head.core().counters();
         let report = HeadReport {
             profile: head.profile().name.clone(),
@@ -78,7 +115,12 @@ impl HeadMonitor {
             actual: head.feedback().actual.clone(),
             neutral_at_shutdown: neutral,
             counters: head.counters().clone(),
+            controller_faults: head.feedback().controller_faults,
+            faults: head.driver().faults(),
         };
+        if let Some(stats) = stats {
+            stats.publish(&report);
+        }
         if let Ok(mut r) = self.0.lock() {
             *r = report;
         }
@@ -164,7 +206,7 @@ impl<D: HeadDriver> Sink for HeadSink<D> {
         self.head.advance(0, &mut replies);
         report_device(stats, &mut replies);
         stats.set_connected(true);
-        self.monitor.publish(&self.head, 0, None);
+        self.monitor.publish(&self.head, 0, None, Some(stats));
         Ok(())
     }
 
@@ -204,11 +246,13 @@ impl<D: HeadDriver> Sink for HeadSink<D> {
             report_device(&ctx.stats, &mut replies);
             if last_report.elapsed() >= REPORT_EVERY {
                 last_report = Instant::now();
-                self.monitor.publish(&self.head, refused, None);
+                self.monitor
+                    .publish(&self.head, refused, None, Some(&ctx.stats));
             }
         }
         let neutral = self.go_neutral(&ctx, period, &mut replies);
-        self.monitor.publish(&self.head, refused, Some(neutral));
+        self.monitor
+            .publish(&self.head, refused, Some(neutral), Some(&ctx.stats));
     }
 }
 

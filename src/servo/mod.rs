@@ -4,6 +4,7 @@
 //! sink scheme in [`crate::registry`]. The profile's `[controller]` table and each channel's
 //! `controller = { ... }` ([`crate::head::ControllerTable`]) give the controller's settings.
 
+pub mod maestro;
 mod open;
 
 pub use open::{
