@@ -7,7 +7,8 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`, and the servo controllers: `dynamixel`).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`, and the servo controllers: `dynamixel`,
+//!   `maestro`).
 //! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
@@ -43,6 +44,7 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
         Box::new(crate::servo::dynamixel::DynamixelFactory),
+        Box::new(crate::servo::maestro::MaestroFactory),
     ]
 }
 
@@ -65,9 +67,9 @@ mod tests {
     fn every_built_in_sink_scheme_is_registered_once() {
         assert_eq!(
             sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback", "dynamixel"]
+            ["udp", "serial", "can", "file", "loopback", "dynamixel", "maestro"]
         );
-        assert_eq!(sinks().usage().len(), 6);
+        assert_eq!(sinks().usage().len(), 7);
     }
 
     #[test]

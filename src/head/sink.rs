@@ -58,6 +58,8 @@ pub struct HeadReport {
     pub neutral_at_shutdown: Option<bool>,
     /// The head's own counters (ticks, driver errors, torque).
     pub counters: HostHeadCounters,
+    /// The controller's faults so far in words ([`HeadDriver::faults`]).
+    pub faults: Option<String>,
 }
 
 /// A live view of a [`HeadSink`]'s [`HeadReport`] (refreshed every 50 ms and at the end).
@@ -91,6 +93,7 @@ impl HeadMonitor {
             controller_faults: head.feedback().controller_faults,
             neutral_at_shutdown: neutral,
             counters: head.counters().clone(),
+            faults: head.driver().faults(),
         };
         stats.publish(&report);
         if let Ok(mut r) = self.0.lock() {
@@ -112,11 +115,17 @@ impl SinkFigures for HeadReport {
             self.watchdog_trips,
             self.counters.driver_errors
         );
+        if let Some(e) = &self.counters.last_driver_error {
+            s.push_str(&format!(" (last: {e})"));
+        }
         if faults > 0 || self.controller_faults != 0 {
             s.push_str(&format!(
                 ", faults on {faults} channels, controller 0x{:X}",
                 self.controller_faults
             ));
+        }
+        if let Some(f) = &self.faults {
+            s.push_str(&format!("; {f}"));
         }
         match self.neutral_at_shutdown {
             Some(true) => s.push_str(", neutral at shutdown"),

@@ -5,9 +5,11 @@
 //! `controller = { ... }` ([`crate::head::ControllerTable`]) give the controller's settings.
 //!
 //! - [`dynamixel`]: Dynamixel Protocol 2.0 (X series), `dynamixel:///dev/ttyUSB0?...`.
+//! - [`maestro`]: Pololu Maestro (compact and Pololu protocols), `maestro:///dev/ttyACM0?...`.
 //! - [`usb_ids`]: the bus adapters and controllers `fapstream ports` recognises.
 
 pub mod dynamixel;
+pub mod maestro;
 mod open;
 pub mod usb_ids;
 
