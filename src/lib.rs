@@ -57,6 +57,7 @@ pub mod face;
 pub mod fap;
 pub mod head;
 pub mod link;
+pub mod players;
 pub mod model;
 pub mod registry;
 pub mod render;

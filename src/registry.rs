@@ -42,6 +42,7 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(can::CanFactory),
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
+        Box::new(crate::players::greta::GretaSinkFactory),
     ]
 }
 
@@ -53,6 +54,7 @@ pub fn sources() -> SourceRegistry {
     let mut r = SourceRegistry::empty();
     r.register(Box::new(crate::source::udp::UdpSourceFactory));
     r.register(Box::new(crate::source::file::FileSourceFactory));
+    r.register(Box::new(crate::players::greta::GretaSourceFactory));
     r
 }
 
@@ -64,13 +66,13 @@ mod tests {
     fn every_built_in_sink_scheme_is_registered_once() {
         assert_eq!(
             sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback"]
+            ["udp", "serial", "can", "file", "loopback", "greta+stomp"]
         );
-        assert_eq!(sinks().usage().len(), 5);
+        assert_eq!(sinks().usage().len(), 6);
     }
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        assert_eq!(sources().schemes(), ["udp", "file"]);
+        assert_eq!(sources().schemes(), ["udp", "file", "greta+stomp"]);
     }
 }

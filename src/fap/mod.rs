@@ -11,7 +11,9 @@
 mod deform;
 mod extract;
 mod fapu;
+pub mod dialect;
 pub mod fba;
+pub mod masked;
 mod fdp;
 mod table;
 pub mod text;

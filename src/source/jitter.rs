@@ -13,6 +13,14 @@
 //! restarted) restarts the estimate; a new upstream session clears the buffer
 //! ([`JitterBuffer::clear`]).
 //!
+//! **Sizing.** [`JitterBuffer::new`] holds frames for a fixed delay. [`JitterBuffer::sized`]
+//! sizes the delay from what the source's timing shows: a [`JitterEstimate`] (RFC 3550
+//! §6.4.1's inter-arrival jitter: the smoothed absolute change of `arrival - timestamp`
+//! from one frame to the next) measured on every frame, and a delay of
+//! [`JITTER_MULTIPLE`] times it (a spread that rarely reaches it), within the bounds given,
+//! re-set when it moved by more than [`RESIZE_STEP_US`]. A steady sender gets the floor
+//! (little latency), a jittery one as much delay as its jitter needs.
+//!
 //! Fixed capacity ([`JITTER_CAPACITY`] frames, about 22 KB), no allocation after
 //! [`JitterBuffer::new`].
 
@@ -29,6 +37,56 @@ pub const JITTER_CAPACITY: usize = 64;
 pub const OFFSET_WINDOW_US: u64 = 2_000_000;
 /// A sample this far above the estimate restarts it, µs.
 pub const OFFSET_RESET_US: u32 = 1_000_000;
+
+/// A sized buffer's delay is this many times the measured jitter.
+pub const JITTER_MULTIPLE: f64 = 4.0;
+/// A sized buffer's delay is re-set when the wanted one differs by more than this, µs.
+pub const RESIZE_STEP_US: u32 = 2_000;
+/// Frames measured before a sized buffer first sets its delay from them.
+pub const SIZING_SAMPLES: u64 = 8;
+
+/// The inter-arrival jitter of a stream (RFC 3550 §6.4.1): the running mean, with gain
+/// 1/16, of |D|, where D is how much longer (or shorter) a frame took in transit than the
+/// one before (`arrival - timestamp`, mod 2^32 µs).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JitterEstimate {
+    last_transit: Option<u32>,
+    jitter_us: f64,
+    samples: u64,
+}
+
+impl JitterEstimate {
+    /// Measures a frame sent at `timestamp_us` (the sender's clock) arriving at `arrival_us`.
+    pub fn sample(&mut self, timestamp_us: u32, arrival_us: u64) {
+        let transit = (arrival_us as u32).wrapping_sub(timestamp_us);
+        if let Some(prev) = self.last_transit {
+            let d = f64::from((transit.wrapping_sub(prev) as i32).unsigned_abs());
+            // A jump over a second is a sender restart, not jitter.
+            if d < 1e6 {
+                self.jitter_us += (d - self.jitter_us) / 16.0;
+            }
+        }
+        self.last_transit = Some(transit);
+        self.samples += 1;
+    }
+
+    /// The jitter, µs.
+    pub fn jitter_us(&self) -> f64 {
+        self.jitter_us
+    }
+
+    /// Frames measured.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// The delay this jitter needs: [`JITTER_MULTIPLE`] × the jitter, within
+    /// `floor_us..=ceil_us`.
+    pub fn delay_us(&self, floor_us: u32, ceil_us: u32) -> u32 {
+        let want = (self.jitter_us * JITTER_MULTIPLE).round();
+        (want.min(f64::from(u32::MAX)) as u32).clamp(floor_us, ceil_us.max(floor_us))
+    }
+}
 
 /// Whether `a` is below `b` as offsets mod 2^32 (wrap-safe, within ±35 min).
 fn below(a: u32, b: u32) -> bool {
@@ -78,6 +136,9 @@ impl TransitMinimum {
 pub struct JitterBuffer {
     buffer: PlayoutBuffer<FapValues, JITTER_CAPACITY>,
     transit: TransitMinimum,
+    /// `Some((floor, ceil))`: the delay is sized from `estimate` within these bounds, µs.
+    sizing: Option<(u32, u32)>,
+    estimate: JitterEstimate,
 }
 
 impl JitterBuffer {
@@ -92,6 +153,40 @@ impl JitterBuffer {
         JitterBuffer {
             buffer: PlayoutBuffer::new(config),
             transit: TransitMinimum::default(),
+            sizing: None,
+            estimate: JitterEstimate::default(),
+        }
+    }
+
+    /// A buffer whose delay is sized from the measured jitter (see the module doc), within
+    /// `floor_us..=ceil_us`; it starts at `ceil_us` until [`SIZING_SAMPLES`] frames were
+    /// measured (safe before anything is known).
+    pub fn sized(floor_us: u32, ceil_us: u32, late_tolerance_us: u32) -> Self {
+        let mut j = JitterBuffer::new(ceil_us.max(floor_us), late_tolerance_us);
+        j.sizing = Some((floor_us, ceil_us.max(floor_us)));
+        j
+    }
+
+    /// The jitter measured so far.
+    pub fn estimate(&self) -> JitterEstimate {
+        self.estimate
+    }
+
+    fn resize(&mut self) {
+        let Some((floor, ceil)) = self.sizing else {
+            return;
+        };
+        if self.estimate.samples() < SIZING_SAMPLES {
+            return;
+        }
+        let want = self.estimate.delay_us(floor, ceil);
+        let config = self.buffer.config();
+        if want.abs_diff(config.delay_us) > RESIZE_STEP_US {
+            self.buffer.set_config(PlayoutConfig {
+                delay_us: want,
+                max_ahead_us: want.saturating_mul(2).max(100_000),
+                ..config
+            });
         }
     }
 
@@ -109,6 +204,8 @@ impl JitterBuffer {
         values: FapValues,
         now_us: u64,
     ) -> Pushed<FapValues> {
+        self.estimate.sample(host_timestamp_us, now_us);
+        self.resize();
         let offset_us = self.transit.sample(host_timestamp_us, now_us);
         let map = ClockMap {
             reference_device_us: now_us,
@@ -149,6 +246,7 @@ impl JitterBuffer {
     /// session, a stop, a watchdog trip); returns how many frames were dropped.
     pub fn clear(&mut self) -> usize {
         self.transit = TransitMinimum::default();
+        self.estimate = JitterEstimate::default();
         self.buffer.clear()
     }
 }
@@ -219,6 +317,31 @@ mod tests {
         );
         let c = j.counters();
         assert_eq!((c.late_dropped, c.late_released), (1, 1));
+    }
+
+    /// A steady stream gets the floor; one arriving with ±15 ms of jitter gets about four
+    /// times its measured jitter, and frames then leave evenly spaced.
+    #[test]
+    fn a_sized_buffer_follows_the_measured_jitter() {
+        let run = |spread: u64| {
+            let mut j = JitterBuffer::sized(5_000, 200_000, 20_000);
+            let mut seed = 12345u64;
+            for i in 0..400u64 {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let jitter = if spread == 0 { 0 } else { (seed >> 33) % spread };
+                let now = 1_000_000 + i * 10_000 + jitter;
+                j.push(i as u16, (i * 10_000) as u32, v(i as i32), now);
+                while j.pop_due(now).is_some() {}
+            }
+            (j.config().delay_us, j.estimate().jitter_us())
+        };
+        assert_eq!(run(0).0, 5_000);
+        let (delay, jitter) = run(30_000);
+        assert!((5_000.0..15_000.0).contains(&jitter), "{jitter}");
+        assert!(
+            (f64::from(delay) - 4.0 * jitter).abs() <= 2_500.0,
+            "delay {delay} for jitter {jitter}"
+        );
     }
 
     #[test]

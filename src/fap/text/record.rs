@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 
 use fapstream_protocol::FapValues;
 
-use super::write::{Changes, LineStyle, Profile, WriteOptions};
+use super::write::{Changes, LineStyle, WriteOptions};
+use crate::fap::masked::{MaskedFill, MaskedPolicy};
 
 /// Width of the header's frame-count field (digits plus trailing spaces).
 pub const COUNT_WIDTH: usize = 10;
@@ -30,6 +31,7 @@ pub struct FapRecorder {
     buf: Vec<u8>,
     changes: Changes,
     finished: bool,
+    masked: MaskedFill,
 }
 
 fn with_path(path: &Path, e: io::Error) -> io::Error {
@@ -37,13 +39,29 @@ fn with_path(path: &Path, e: io::Error) -> io::Error {
 }
 
 impl FapRecorder {
-    /// Creates (truncates) `path` and writes the header with a frame count of 0. The
-    /// `greta` profile needs `fps` = 25 (Greta ignores the header and plays at 25 fps).
+    /// Creates (truncates) `path` and writes the header with a frame count of 0. A live
+    /// recording cannot be resampled, so a rate the profile would not write as it is is
+    /// refused: Greta's profiles need `fps` = 25 (Greta ignores the header and plays at
+    /// 25 fps), the others an integer rate (Xface truncates 12.5 to 12, VREng paces by it);
+    /// `visage` takes any rate.
     pub fn create(path: &Path, name: &str, fps: f64, opts: &WriteOptions) -> io::Result<Self> {
-        if opts.profile == Profile::Greta && (fps - 25.0).abs() > 1e-9 {
+        if !opts.profile.takes_rate(fps) {
+            let want = if opts.profile.is_greta() {
+                "25 fps only (Greta plays every file at 25 fps)".to_string()
+            } else {
+                format!(
+                    "an integer frame rate (a .fap header's rate is read as an integer: Xface truncates {fps} to {}); stream at {} or {} fps, or convert the recording afterwards with `fap convert`, which resamples",
+                    fps.trunc(),
+                    fps.floor(),
+                    fps.ceil()
+                )
+            };
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
-                format!("the greta profile records at 25 fps only (got {fps})"),
+                format!(
+                    "the {} profile records at {want} (got {fps})",
+                    opts.profile.name()
+                ),
             ));
         }
         let style = LineStyle::new(opts);
@@ -64,7 +82,14 @@ impl FapRecorder {
             buf: Vec::with_capacity(512),
             changes: Changes::default(),
             finished: false,
+            masked: MaskedFill::default(),
         })
+    }
+
+    /// Fills masked-off FAPs of every recorded frame by `policy` (default: none).
+    pub fn with_masked(mut self, policy: MaskedPolicy) -> Self {
+        self.masked = MaskedFill::new(policy);
+        self
     }
 
     /// Appends one frame (numbered from 0) and flushes it to the file.
@@ -73,8 +98,9 @@ impl FapRecorder {
             return Err(io::Error::other("frame count exceeds the header field"));
         }
         self.buf.clear();
+        let values = self.masked.apply(values);
         self.style
-            .frame(&mut self.buf, self.frames, values, &mut self.changes);
+            .frame(&mut self.buf, self.frames, &values, &mut self.changes);
         self.file
             .write_all(&self.buf)
             .and_then(|()| self.file.flush())

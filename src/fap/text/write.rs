@@ -3,10 +3,29 @@
 //!
 //! | profile | version | mask tokens | FAP 1/2 | frame rate | other |
 //! |---|---|---|---|---|---|
-//! | `safe` | 2.1 | 68 | dropped (Greta cannot read them) | integer | name without spaces, frames 0.., integers, LF, no comments |
-//! | `xface` | 2.1 | 68 | 4 / 6 fields | integer | optional FAP 19 fix for Xface's MNS-for-IRISD scaling bug |
-//! | `greta` | 2.1 | 69 (Greta's own writer) | dropped | resampled to 25 fps (Greta ignores the header) | |
+//! | `safe` | 2.1 | 68 | dropped (Greta cannot read them) | integer (a non-integer rate is resampled) | name without spaces, frames 0.., integers, LF, no comments |
+//! | `xface` | 2.1 | 68 | 4 / 6 fields | integer (resampled) | optional FAP 19 fix for Xface's MNS-for-IRISD scaling bug |
+//! | `greta` | 2.1 | 68 (Greta's reader takes them with the same values) | dropped (never multi-field) | resampled to 25 fps (Greta ignores the header) | |
+//! | `greta69` | 2.1 | 69 (what Greta's own writer emits) | dropped | resampled to 25 fps | **breaks other readers**: Xface's crashes, VREng's takes the 69th token as the frame number |
 //! | `visage` | 2.2 (the encoder warns otherwise) | 68 | 4 / 6 fields | as given | values clamped to the codec's default intra ranges |
+//!
+//! Which readers take each profile (reference `mpeg4-fap.md` §6.2), and what they do with
+//! the rest:
+//! - `safe`: Xface, Greta, VREng and the visage encoder, with identical values. Xface plays
+//!   a masked-off FAP as 0 and copies between paired inner and outer lip FAPs when one of
+//!   a pair is 0; Greta and VREng hold it; Greta plays at 25 fps whatever the header says.
+//! - `xface`: Xface and the visage encoder. Greta and VREng read FAP 1/2 as one token each,
+//!   so a frame with FAP 1/2 shifts every later value there.
+//! - `greta`: every reader (it is `safe` at 25 fps).
+//! - `greta69`: Greta only.
+//! - `visage`: the visage encoder and Xface (which ignores the version); Greta and VREng as
+//!   for `xface`.
+//!
+//! A non-integer frame rate is never rounded silently: the frames are resampled to the
+//! nearest integer rate (Xface truncates the header's rate, VREng paces by it), and the
+//! report says so. The recorder ([`super::FapRecorder`]) cannot resample a live stream and
+//! refuses a non-integer rate instead. What masked-off FAPs are written as is the output's
+//! [`crate::fap::masked::MaskedPolicy`], applied to the frames before they are written.
 
 use std::io::Write as _;
 use std::path::Path;
@@ -25,8 +44,12 @@ pub enum Profile {
     Safe,
     /// Xface (FBK): FAP 1/2 multi-field.
     Xface,
-    /// Greta: 69 mask tokens, 25 fps, no FAP 1/2.
+    /// Greta: 68 mask tokens, 25 fps, no FAP 1/2 (every reader takes it).
     Greta,
+    /// Greta's own writer's form: 69 mask tokens, 25 fps, no FAP 1/2. Only on explicit
+    /// request: Xface's reader crashes on it and VREng's shifts every value.
+    #[value(name = "greta69")]
+    Greta69,
     /// visage|SDK encoder input: version 2.2, values within the default coding ranges.
     Visage,
 }
@@ -38,6 +61,7 @@ impl Profile {
             Profile::Safe => "safe",
             Profile::Xface => "xface",
             Profile::Greta => "greta",
+            Profile::Greta69 => "greta69",
             Profile::Visage => "visage",
         }
     }
@@ -50,6 +74,22 @@ impl Profile {
         }
     }
 
+    /// Whether the profile is one of Greta's (25 fps, no FAP 1/2).
+    pub fn is_greta(self) -> bool {
+        matches!(self, Profile::Greta | Profile::Greta69)
+    }
+
+    /// Whether a frame rate of `fps` is written as it is (integer rates; any rate for
+    /// `visage`; only 25 for Greta's profiles).
+    pub fn takes_rate(self, fps: f64) -> bool {
+        match self {
+            _ if !(fps.is_finite() && fps > 0.0) => false,
+            Profile::Greta | Profile::Greta69 => (fps - 25.0).abs() < 1e-9,
+            Profile::Visage => true,
+            _ => fps.fract() == 0.0,
+        }
+    }
+
     /// Whether FAP 1 and 2 are written.
     pub(crate) fn keeps_high_level(self) -> bool {
         matches!(self, Profile::Xface | Profile::Visage)
@@ -58,7 +98,7 @@ impl Profile {
     /// Mask tokens per mask line.
     pub(crate) fn mask_tokens(self) -> usize {
         match self {
-            Profile::Greta => 69,
+            Profile::Greta69 => 69,
             _ => 68,
         }
     }
@@ -189,10 +229,11 @@ impl LineStyle {
         )
     }
 
-    /// The frame rate the profile writes.
+    /// The frame rate the profile writes (a non-integer rate: the nearest integer one, to
+    /// which the writer resamples).
     pub(crate) fn fps(&self, fps: f64) -> f64 {
         match self.profile {
-            Profile::Greta => 25.0,
+            Profile::Greta | Profile::Greta69 => 25.0,
             Profile::Visage if fps.is_finite() && fps > 0.0 => fps,
             _ if fps.is_finite() && fps > 0.0 => fps.round().max(1.0),
             _ => 25.0,
@@ -265,10 +306,18 @@ pub fn write_fap(file: &FapFile, opts: &WriteOptions) -> (Vec<u8>, WriteReport) 
     let fps_in = file.header.fps;
     let fps_out = style.fps(fps_in);
     let values: Vec<FapValues> = file.values().copied().collect();
-    let frames = if opts.profile == Profile::Greta && (fps_in - 25.0).abs() > 1e-9 {
+    let frames = if opts.profile.is_greta() && (fps_in - 25.0).abs() > 1e-9 {
         let r = resample(&values, fps_in, 25.0);
         notes.push(format!(
             "resampled {} frames at {fps_in} fps to {} frames at 25 fps (Greta plays every file at 25 fps)",
+            values.len(),
+            r.len()
+        ));
+        r
+    } else if fps_in.is_finite() && fps_in > 0.0 && (fps_out - fps_in).abs() > 1e-9 {
+        let r = resample(&values, fps_in, fps_out);
+        notes.push(format!(
+            "resampled {} frames at {fps_in} fps to {} frames at {fps_out} fps (the profile writes an integer rate; Xface truncates the header's rate)",
             values.len(),
             r.len()
         ));
