@@ -4,7 +4,9 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
+use fapstream::fap::dialect::SourceDialect;
 use fapstream::fap::fba::{FbaOptions, encode_fba};
+use fapstream::fap::masked::{MaskedPolicy, fill_file};
 use fapstream::fap::text::{Profile, WriteOptions, write_fap_file};
 use fapstream::fap::xface_fdp_fapu;
 
@@ -30,13 +32,28 @@ pub struct Args {
     /// For `.fba` output: an intra frame at least every N frames (0: only when needed).
     #[arg(long, default_value_t = 25)]
     pub intra_period: u32,
+    /// Who wrote the input, as far as its values' meaning goes: `vreng` divides a 2.0
+    /// file's values by 20 as VREng plays them; `auto` takes a 2.0 file as VREng's.
+    #[arg(long, value_enum, default_value_t = SourceDialect::Auto)]
+    pub source: SourceDialect,
+    /// What masked-off FAPs are written as: none (the player decides), or a comma list of
+    /// mirror (the left/right twin), lip (the inner/outer lip partner) and hold or zero.
+    #[arg(long, default_value = "none")]
+    pub masked: MaskedPolicy,
 }
 
 /// Runs `fap convert`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (file, warnings, _) = load(&args.input)?;
+    let (mut file, warnings, _) = load(&args.input)?;
     for w in &warnings {
         eprintln!("{}: tolerated {w}", args.input.display());
+    }
+    if let Some(note) = args.source.to_standard(&mut file) {
+        eprintln!("note: {note}");
+    }
+    let filled = fill_file(args.masked, &mut file);
+    if filled > 0 {
+        eprintln!("note: masked {}: {filled} FAP values filled", args.masked);
     }
     if is_fba(&args.output) {
         if args.profile.is_some_and(|p| p != Profile::Visage) {

@@ -15,16 +15,19 @@ use super::stream::{ClockArgs, report_thread_setup, status_line};
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The source: udp://HOST:PORT[?head=1&delay_ms=60&late_ms=40&keyfile=PATH] (a
-    /// fapstream stream, answered as a head), file://PATH.fap or file://PATH.fba.
+    /// The source: udp://HOST:PORT[?head=1&delay_ms=auto|MS&late_ms=40&keyfile=PATH] (a
+    /// fapstream stream, answered as a head; the jitter buffer sized from the stream's
+    /// measured jitter unless delay_ms is given), greta+stomp://HOST:61613 (Greta's
+    /// frames from its ActiveMQ topic), file://PATH.fap or file://PATH.fba.
     #[arg(long)]
     pub from: String,
     /// A sink address (repeatable), as for `stream --to`.
     #[arg(long = "to", required = true)]
     pub to: Vec<String>,
-    /// The relay's frame rate (default: the recording's rate, 100 for a live source).
-    #[arg(long)]
-    pub fps: Option<f64>,
+    /// The relay's frame rate, a whole number (default: the source's rate: a recording's,
+    /// Greta's 25; 100 for a fapstream stream).
+    #[arg(long, value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: Option<super::args::Fps>,
     /// Stop after this long (default: until Ctrl-C, or a recording's end).
     #[arg(long, value_parser = super::args::duration)]
     pub duration: Option<Duration>,
@@ -42,7 +45,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let opened = fapstream::registry::sources()
         .open(&args.from)
         .with_context(|| format!("--from {}", args.from))?;
-    let fps = args.fps.or(opened.rate_hz).unwrap_or(100.0);
+    let fps = args
+        .fps
+        .map(super::args::Fps::hz)
+        .or(opened.rate_hz)
+        .unwrap_or(100.0);
     let cfg = args.clock.config(fps, args.duration, "fapstream relay");
     let hub = fapstream::link::loopback::LoopbackHub::new();
     let registry = fapstream::registry::sinks_with_loopback(hub.clone());

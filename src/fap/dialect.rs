@@ -111,7 +111,10 @@ mod tests {
         let mut f = file("2.0", 1080);
         assert_eq!(SourceDialect::detect(&f), SourceDialect::Vreng);
         assert!(SourceDialect::Auto.to_standard(&mut f).is_some());
-        assert_eq!((f.frames[0].values.get(19), f.header.version.as_str()), (Some(54), "2.1"));
+        assert_eq!(
+            (f.frames[0].values.get(19), f.header.version.as_str()),
+            (Some(54), "2.1")
+        );
         let mut g = file("2.1", 1080);
         assert_eq!(SourceDialect::Auto.to_standard(&mut g), None);
         assert_eq!(g.frames[0].values.get(19), Some(1080));

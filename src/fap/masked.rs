@@ -201,6 +201,15 @@ impl MaskedFill {
     }
 }
 
+/// Fills every frame of `file` by `policy`, in order; returns how many values were filled.
+pub fn fill_file(policy: MaskedPolicy, file: &mut crate::fap::text::FapFile) -> u64 {
+    let mut fill = MaskedFill::new(policy);
+    for f in &mut file.frames {
+        f.values = fill.apply(&f.values);
+    }
+    fill.filled()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -231,7 +240,10 @@ mod tests {
         let b = frame(&[(3, 9)]);
         let mut mirror = MaskedFill::new("mirror".parse().unwrap());
         let m = mirror.apply(&a);
-        assert_eq!((m.get(32), m.get(20), m.get(51)), (Some(100), Some(7), None));
+        assert_eq!(
+            (m.get(32), m.get(20), m.get(51)),
+            (Some(100), Some(7), None)
+        );
         let mut lip = MaskedFill::new("lip".parse().unwrap());
         assert_eq!(lip.apply(&a).get(51), Some(50));
         let mut hold = MaskedFill::new("hold".parse().unwrap());

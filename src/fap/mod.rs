@@ -9,12 +9,12 @@
 //! - [`FapExtractor`]: FAP values from face vertices; [`FapDeformer`]: the inverse.
 
 mod deform;
+pub mod dialect;
 mod extract;
 mod fapu;
-pub mod dialect;
 pub mod fba;
-pub mod masked;
 mod fdp;
+pub mod masked;
 mod table;
 pub mod text;
 

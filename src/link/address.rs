@@ -5,7 +5,7 @@
 //! | `udp://HOST:PORT` | `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
 //! | `serial:///dev/ttyX` | `baud` (default 115200), `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
 //! | `can://IFACE` | `fd` (0 classic, 1 CAN FD; default 0), `node`, `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
-//! | `file://PATH.fap` | `profile` (`safe`, `xface`, `greta`, `visage`) |
+//! | `file://PATH.fap` | `profile` (`safe`, `xface`, `greta`, `greta69`, `visage`), `masked` (the masked-FAP policy, [`crate::fap::masked`]; default `none`) |
 //! | `file://PATH.fba` | `quant` (1..=31, default 1), `intra` (frames between intra frames, default 25) |
 //! | `loopback`, `loopback://NAME` | `head`, `hb`, `key`, `tm`, `keyfile`, `key_id` |
 //!
@@ -73,6 +73,8 @@ pub enum FileFormat {
     Fap {
         /// The writer profile.
         profile: Profile,
+        /// What masked-off FAPs are written as (`masked=`).
+        masked: crate::fap::masked::MaskedPolicy,
     },
     /// The binary MPEG-4 FBA stream.
     Fba {

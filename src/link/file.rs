@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 
 use super::address::{FileFormat, LinkAddress, in_range};
 use crate::fap::fba::{FbaEncoder, FbaOptions};
+use crate::fap::masked::{MaskedPolicy, MaskedPolicyError};
 use crate::fap::text::Profile;
 use crate::fap::text::{FapRecorder, WriteOptions};
 use crate::protocol::FapValues;
@@ -258,7 +259,7 @@ impl SinkIo for FileSink {
 
     async fn open(&mut self, stream: &StreamInfo, stats: &StatsRecorder) -> Result<(), SinkError> {
         let opened = match self.format {
-            FileFormat::Fap { profile } => FapRecorder::create(
+            FileFormat::Fap { profile, masked } => FapRecorder::create(
                 &self.path,
                 &stream.name,
                 stream.rate_hz,
@@ -267,7 +268,7 @@ impl SinkIo for FileSink {
                     xface_fapu: None,
                 },
             )
-            .map(Recorder::Fap),
+            .map(|r| Recorder::Fap(r.with_masked(masked))),
             FileFormat::Fba { quant, intra } => FbaRecorder::create(
                 &self.path,
                 stream.rate_hz,
@@ -333,14 +334,24 @@ pub(super) fn parse(a: &Address) -> Result<LinkAddress, AddressError> {
         .map(str::to_ascii_lowercase);
     let format = match ext.as_deref() {
         Some("fap") => {
-            a.expect_keys(&["profile"])?;
+            a.expect_keys(&["profile", "masked"])?;
             let profile = match a.raw_param("profile") {
                 None => Profile::Safe,
                 Some(p) => <Profile as clap::ValueEnum>::from_str(p, true).map_err(|_| {
-                    a.bad_value("profile", p, "expected safe, xface, greta or visage")
+                    a.bad_value(
+                        "profile",
+                        p,
+                        "expected safe, xface, greta, greta69 or visage",
+                    )
                 })?,
             };
-            FileFormat::Fap { profile }
+            let masked = match a.raw_param("masked") {
+                None => MaskedPolicy::default(),
+                Some(p) => p
+                    .parse()
+                    .map_err(|e: MaskedPolicyError| a.bad_value("masked", p, &e.reason))?,
+            };
+            FileFormat::Fap { profile, masked }
         }
         Some("fba") => {
             a.expect_keys(&["quant", "intra"])?;
@@ -372,7 +383,7 @@ impl SinkFactory for FileFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "file://PATH.fap[?profile=safe|xface|greta|visage] or file://PATH.fba[?quant=1..31&intra=N]"
+        "file://PATH.fap[?profile=safe|xface|greta|greta69|visage&masked=none|hold|zero|mirror|lip] or file://PATH.fba[?quant=1..31&intra=N]"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {

@@ -102,7 +102,11 @@ pub fn encode_message(frames: &[GretaFrame], out: &mut String) -> usize {
             high_level += 1;
         }
         for n in 1..=MASK_TOKENS {
-            out.push_str(if n >= 3 && mask.contains(n) { "1 " } else { "0 " });
+            out.push_str(if n >= 3 && mask.contains(n) {
+                "1 "
+            } else {
+                "0 "
+            });
         }
         out.push('\n');
         let _ = write!(out, "{} ", f.number);
@@ -118,10 +122,7 @@ pub fn encode_message(frames: &[GretaFrame], out: &mut String) -> usize {
 /// (see the module doc). FAP 1/2 tokens (one each, as Greta reads them) and a 69th FAP are
 /// read and dropped.
 pub fn decode_message(text: &str) -> Result<Vec<GretaFrame>, GretaMessageError> {
-    let lines: Vec<&str> = text
-        .split(['\n', '\r'])
-        .filter(|l| !l.is_empty())
-        .collect();
+    let lines: Vec<&str> = text.split(['\n', '\r']).filter(|l| !l.is_empty()).collect();
     let mut frames = Vec::with_capacity(lines.len() / 2);
     for (pair, chunk) in lines.chunks(2).enumerate() {
         let line = pair * 2 + 1;
@@ -133,9 +134,12 @@ pub fn decode_message(text: &str) -> Result<Vec<GretaFrame>, GretaMessageError> 
         let number = values
             .next()
             .ok_or_else(|| err(line + 1, "empty value line".to_string()))?;
-        let number: i32 = number
-            .parse()
-            .map_err(|_| err(line + 1, format!("frame number {number:?} is not an integer")))?;
+        let number: i32 = number.parse().map_err(|_| {
+            err(
+                line + 1,
+                format!("frame number {number:?} is not an integer"),
+            )
+        })?;
         let mut v = FapValues::default();
         for (i, token) in masks.split_whitespace().enumerate() {
             let n = i + 1;
@@ -223,7 +227,9 @@ impl GretaAddress {
     pub fn parse(address: &Address, keys: &[&str]) -> Result<Self, AddressError> {
         address.expect_keys(keys)?;
         let target = address.target();
-        let valid = target.to_socket_addrs().is_ok_and(|mut a| a.next().is_some());
+        let valid = target
+            .to_socket_addrs()
+            .is_ok_and(|mut a| a.next().is_some());
         let host = target.rsplit_once(':').map(|(h, _)| h).unwrap_or("");
         if !valid || host.is_empty() {
             return Err(address.bad_value(
@@ -234,7 +240,11 @@ impl GretaAddress {
         }
         let topic = address.raw_param("topic").unwrap_or(DEFAULT_TOPIC);
         if topic.is_empty() || topic.contains(['/', ' ']) {
-            return Err(address.bad_value("topic", topic, "expected a topic name such as greta.FAP"));
+            return Err(address.bad_value(
+                "topic",
+                topic,
+                "expected a topic name such as greta.FAP",
+            ));
         }
         let masked = match address.raw_param("masked") {
             None => MaskedPolicy::default(),
@@ -308,16 +318,26 @@ mod tests {
         assert_eq!(lines.len(), 6, "{text:?}");
         assert_eq!(lines[0], "");
         let mask: Vec<&str> = lines[1].split(' ').collect();
-        assert_eq!(mask.len(), MASK_TOKENS + 1, "68 tokens, each followed by a space");
+        assert_eq!(
+            mask.len(),
+            MASK_TOKENS + 1,
+            "68 tokens, each followed by a space"
+        );
         assert_eq!(mask[MASK_TOKENS], "");
-        let on: Vec<usize> = (0..MASK_TOKENS).filter(|&i| mask[i] == "1").map(|i| i + 1).collect();
+        let on: Vec<usize> = (0..MASK_TOKENS)
+            .filter(|&i| mask[i] == "1")
+            .map(|i| i + 1)
+            .collect();
         assert_eq!(on, [3, 19, 68], "FAP 1 is never sent");
         assert_eq!(lines[2], "1200 150 -80 7 ");
         assert_eq!(lines[3], "0 ".repeat(MASK_TOKENS));
         assert_eq!((lines[4], lines[5]), ("1201 ", ""));
         assert_eq!(
             decode_message(&text).unwrap(),
-            [frame(1200, &[(3, 150), (19, -80), (68, 7)]), frame(1201, &[])]
+            [
+                frame(1200, &[(3, 150), (19, -80), (68, 7)]),
+                frame(1201, &[])
+            ]
         );
     }
 
@@ -329,7 +349,10 @@ mod tests {
             mask[n - 1] = "1";
         }
         let text = format!("\n{} \r\n7 5 300 301 9 \n", mask.join(" "));
-        assert_eq!(decode_message(&text).unwrap(), [frame(7, &[(19, 300), (20, 301)])]);
+        assert_eq!(
+            decode_message(&text).unwrap(),
+            [frame(7, &[(19, 300), (20, 301)])]
+        );
         for (bad, line) in [
             ("\n1 0\n", 1),
             ("\n0 0 1\n3\n", 2),
@@ -355,14 +378,24 @@ mod tests {
         ] {
             assert_eq!(f.get(k), Some(v), "{k}");
         }
-        assert_eq!(f.get("content-length"), None, "a TextMessage needs no content-length");
+        assert_eq!(
+            f.get("content-length"),
+            None,
+            "a TextMessage needs no content-length"
+        );
     }
 
     #[test]
     fn addresses_parse_with_credentials_and_reject_bad_values() {
-        let a = Address::parse("greta+stomp://u:p%40ss@127.0.0.1:61613?topic=t.FAP&frame0=9&masked=hold").unwrap();
+        let a = Address::parse(
+            "greta+stomp://u:p%40ss@127.0.0.1:61613?topic=t.FAP&frame0=9&masked=hold",
+        )
+        .unwrap();
         let g = GretaAddress::parse(&a, &["topic", "frame0", "masked"]).unwrap();
-        assert_eq!((g.broker.as_str(), g.topic.as_str(), g.frame0), ("127.0.0.1:61613", "t.FAP", 9));
+        assert_eq!(
+            (g.broker.as_str(), g.topic.as_str(), g.frame0),
+            ("127.0.0.1:61613", "t.FAP", 9)
+        );
         assert_eq!(g.credentials.passcode.as_deref(), Some("p@ss"));
         assert!(!g.shown().contains("p@ss"));
         for bad in [
@@ -372,7 +405,10 @@ mod tests {
             "greta+stomp://127.0.0.1:61613?nope=1",
         ] {
             let a = Address::parse(bad).unwrap();
-            assert!(GretaAddress::parse(&a, &["topic", "masked"]).is_err(), "{bad}");
+            assert!(
+                GretaAddress::parse(&a, &["topic", "masked"]).is_err(),
+                "{bad}"
+            );
         }
     }
 }

@@ -229,9 +229,10 @@ impl FrameDecoder {
         let mut headers = Vec::new();
         for (i, line) in lines.enumerate() {
             let line = trim_cr(line);
-            let colon = line.iter().position(|&c| c == b':').ok_or_else(|| {
-                StompError::Malformed(format!("header line {}: no ':'", i + 1))
-            })?;
+            let colon = line
+                .iter()
+                .position(|&c| c == b':')
+                .ok_or_else(|| StompError::Malformed(format!("header line {}: no ':'", i + 1)))?;
             let (k, v) = (&line[..colon], &line[colon + 1..]);
             let (k, v) = if esc {
                 (unescape(k, i + 1)?, unescape(v, i + 1)?)
@@ -348,10 +349,7 @@ impl StompConnection {
         let mut connect = StompFrame::new("CONNECT")
             .header("accept-version", "1.2")
             .header("host", host)
-            .header(
-                "heart-beat",
-                &format!("0,{}", server_heartbeat.as_millis()),
-            );
+            .header("heart-beat", &format!("0,{}", server_heartbeat.as_millis()));
         if let Some(l) = &credentials.login {
             connect = connect.header("login", l);
         }
@@ -494,7 +492,9 @@ mod tests {
     #[test]
     fn content_length_bodies_may_hold_nul_and_connect_is_not_escaped() {
         let mut d = FrameDecoder::new();
-        d.push(b"MESSAGE\r\ncontent-length:3\r\nx:a\\cb\r\n\r\na\0b\0CONNECTED\nsession:a\\cb\n\n\0");
+        d.push(
+            b"MESSAGE\r\ncontent-length:3\r\nx:a\\cb\r\n\r\na\0b\0CONNECTED\nsession:a\\cb\n\n\0",
+        );
         let m = d.next_frame().unwrap().unwrap();
         assert_eq!((m.body.as_slice(), m.get("x")), (&b"a\0b"[..], Some("a:b")));
         let c = d.next_frame().unwrap().unwrap();

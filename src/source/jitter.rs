@@ -1,5 +1,6 @@
 //! [`JitterBuffer`]: frames coming in are held and released at their sender timestamp plus a
-//! fixed delay, so the network's jitter does not reach the face. The rules and their counts
+//! delay (fixed, or sized from the measured jitter), so the network's jitter does not reach
+//! the face. The rules and their counts
 //! are the protocol's playout buffer's ([`PlayoutBuffer`], `PROTOCOL.md` §11.2: order by
 //! sequence number, late frames released within a tolerance or dropped, due times pulled in
 //! to a limit, overflow forcing the oldest out); this module supplies the clock map it needs.
@@ -44,6 +45,10 @@ pub const JITTER_MULTIPLE: f64 = 4.0;
 pub const RESIZE_STEP_US: u32 = 2_000;
 /// Frames measured before a sized buffer first sets its delay from them.
 pub const SIZING_SAMPLES: u64 = 8;
+/// The smallest delay a source sizes from the jitter by default, µs.
+pub const SIZED_FLOOR_US: u32 = 5_000;
+/// The largest delay a source sizes from the jitter by default, µs (what it starts at).
+pub const SIZED_CEIL_US: u32 = 200_000;
 
 /// The inter-arrival jitter of a stream (RFC 3550 §6.4.1): the running mean, with gain
 /// 1/16, of |D|, where D is how much longer (or shorter) a frame took in transit than the
@@ -327,8 +332,14 @@ mod tests {
             let mut j = JitterBuffer::sized(5_000, 200_000, 20_000);
             let mut seed = 12345u64;
             for i in 0..400u64 {
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                let jitter = if spread == 0 { 0 } else { (seed >> 33) % spread };
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let jitter = if spread == 0 {
+                    0
+                } else {
+                    (seed >> 33) % spread
+                };
                 let now = 1_000_000 + i * 10_000 + jitter;
                 j.push(i as u16, (i * 10_000) as u32, v(i as i32), now);
                 while j.pop_due(now).is_some() {}

@@ -16,12 +16,12 @@
 //!
 //! Accepted frames are folded into the full state (a FAP outside a frame's mask keeps its
 //! last value; a key frame sends absent FAPs to 0, §5.3), go through the [`JitterBuffer`]
-//! (`delay_ms=`, 0 = none) and are handed over to the clock thread ([`super::handover`](mod@super::handover)).
+//! (`delay_ms=`: sized from the measured jitter unless given, 0 = none) and are handed over to the clock thread ([`super::handover`](mod@super::handover)).
 //!
 //! | parameter | meaning | default |
 //! |---|---|---|
 //! | `head` | this source's head id (0..=254; broadcasts are taken too) | 1 |
-//! | `delay_ms` | the jitter buffer's delay beyond the fastest transit (0..=2000) | 60 |
+//! | `delay_ms` | the jitter buffer's delay beyond the fastest transit (0..=2000; 0: none), or `auto`: sized from the stream's measured jitter ([`JitterBuffer::sized`], 5..=200 ms) | `auto` |
 //! | `late_ms` | a frame this late past its due time is still relayed (0..=2000) | 40 |
 //! | `keyfile`, `key_id` | a signing key file, as for a sink (mode 0600) | none |
 
@@ -45,7 +45,7 @@ use fapstream_protocol::signing::Signer;
 use fapstream_protocol::udp::MAX_DATAGRAM_LEN;
 
 use super::handover::{HandoverWriter, handover};
-use super::jitter::JitterBuffer;
+use super::jitter::{JitterBuffer, SIZED_CEIL_US, SIZED_FLOOR_US};
 use super::status::{SourceCounters, bump};
 use super::{Opened, Source, SourceError, SourceFactory, SourceHandle};
 use crate::engine::clock::now_ns;
@@ -70,7 +70,7 @@ impl SourceFactory for UdpSourceFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "udp://HOST:PORT[?head=1&delay_ms=60&late_ms=40&keyfile=PATH&key_id=N]: a fapstream stream, answered as a head"
+        "udp://HOST:PORT[?head=1&delay_ms=auto|MS&late_ms=40&keyfile=PATH&key_id=N]: a fapstream stream, answered as a head"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Source>, SourceError> {
@@ -98,11 +98,16 @@ impl SourceFactory for UdpSourceFactory {
             }
             Ok(v)
         };
+        // No delay given (or `auto`): sized from the stream's measured jitter.
+        let delay_us = match address.raw_param("delay_ms") {
+            None | Some("auto") => None,
+            Some(_) => Some(ms("delay_ms", 0)? * 1000),
+        };
         Ok(Box::new(UdpSource {
             address: address.as_str().to_string(),
             bind,
             head_id,
-            delay_us: ms("delay_ms", 60)? * 1000,
+            delay_us,
             late_us: ms("late_ms", 40)? * 1000,
             keyfile: address.raw_param("keyfile").map(PathBuf::from),
             key_id: address.param::<u8>("key_id")?,
@@ -116,7 +121,8 @@ pub struct UdpSource {
     address: String,
     bind: SocketAddr,
     head_id: u8,
-    delay_us: u32,
+    /// `None`: sized from the measured jitter; `Some(0)`: no jitter buffer.
+    delay_us: Option<u32>,
     late_us: u32,
     keyfile: Option<PathBuf>,
     key_id: Option<u8>,
@@ -164,8 +170,15 @@ impl Source for UdpSource {
             socket,
             device,
             signer: key.map(|k| Signer::new(k.signing_key(), 0)),
-            jitter: (self.delay_us > 0)
-                .then(|| Box::new(JitterBuffer::new(self.delay_us, self.late_us))),
+            jitter: match self.delay_us {
+                None => Some(Box::new(JitterBuffer::sized(
+                    SIZED_FLOOR_US,
+                    SIZED_CEIL_US,
+                    self.late_us,
+                ))),
+                Some(0) => None,
+                Some(d) => Some(Box::new(JitterBuffer::new(d, self.late_us))),
+            },
             writer,
             counters: counters.clone(),
             stop: stop.clone(),

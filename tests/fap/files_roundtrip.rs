@@ -55,7 +55,7 @@ fn frame_strategy() -> impl Strategy<Value = FapValues> {
 /// What a profile is expected to give back for `v`.
 fn expected(v: &FapValues, profile: Profile) -> FapValues {
     let mut e = *v;
-    if matches!(profile, Profile::Safe | Profile::Greta) {
+    if matches!(profile, Profile::Safe | Profile::Greta | Profile::Greta69) {
         e.mask.set(1, false);
         e.mask.set(2, false);
         e.viseme = Viseme::default();
@@ -92,7 +92,8 @@ fn round_trip(frames: &[FapValues], profile: Profile) -> Result<(), TestCaseErro
     let allowed: &[&str] = match profile {
         Profile::Safe => &[],
         Profile::Xface => &["high_level_faps"],
-        Profile::Greta => &["mask_69_tokens"],
+        Profile::Greta => &[],
+        Profile::Greta69 => &["mask_69_tokens"],
         Profile::Visage => &["version", "high_level_faps"],
     };
     for c in &codes {
@@ -114,7 +115,7 @@ proptest! {
 
     #[test]
     fn write_then_read_every_profile(frames in proptest::collection::vec(frame_strategy(), 0..12)) {
-        for p in [Profile::Safe, Profile::Xface, Profile::Greta, Profile::Visage] {
+        for p in [Profile::Safe, Profile::Xface, Profile::Greta, Profile::Greta69, Profile::Visage] {
             round_trip(&frames, p)?;
         }
     }
@@ -238,7 +239,7 @@ fn safe_profile_output_follows_the_safe_subset() {
 }
 
 #[test]
-fn greta_profile_resamples_to_25_fps_with_69_tokens() {
+fn greta_profile_resamples_to_25_fps_with_68_tokens() {
     let frames: Vec<FapValues> = (0..11)
         .map(|k| {
             let mut v = FapValues::default();
@@ -263,7 +264,7 @@ fn greta_profile_resamples_to_25_fps_with_69_tokens() {
     }
     assert!(report.notes[0].contains("resampled 11 frames at 10 fps to 26 frames"));
     let text = String::from_utf8(bytes).unwrap();
-    assert_eq!(text.lines().nth(1).unwrap().split(' ').count(), 69);
+    assert_eq!(text.lines().nth(1).unwrap().split(' ').count(), 68);
     assert_eq!(resample(&frames, 10.0, 10.0), frames);
 }
 

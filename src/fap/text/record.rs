@@ -50,7 +50,7 @@ impl FapRecorder {
                 "25 fps only (Greta plays every file at 25 fps)".to_string()
             } else {
                 format!(
-                    "an integer frame rate (a .fap header's rate is read as an integer: Xface truncates {fps} to {}); stream at {} or {} fps, or convert the recording afterwards with `fap convert`, which resamples",
+                    "an integer frame rate (readers take a .fap header's rate as an integer: Xface truncates {fps} to {}); stream at {} or {} fps, or record with profile=visage (any rate) and resample it with `fap convert`",
                     fps.trunc(),
                     fps.floor(),
                     fps.ceil()

@@ -39,18 +39,17 @@ use crate::fap::table::FAPS;
 /// A target player's dialect.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Profile {
-    /// What every known reader accepts (reference §6.1).
+    /// The subset every known reader accepts (reference §6.1): Xface, Greta, VREng and the visage encoder read it with identical values (Greta at 25 fps whatever the header says).
     #[default]
     Safe,
-    /// Xface (FBK): FAP 1/2 multi-field.
+    /// Xface (FBK), FAP 1/2 multi-field: read by Xface and the visage encoder; Greta and VREng read FAP 1/2 as one token each and shift every later value.
     Xface,
-    /// Greta: 68 mask tokens, 25 fps, no FAP 1/2 (every reader takes it).
+    /// Greta, read by every reader: 68 mask tokens, resampled to 25 fps, never FAP 1/2 (the safe subset at Greta's rate).
     Greta,
-    /// Greta's own writer's form: 69 mask tokens, 25 fps, no FAP 1/2. Only on explicit
-    /// request: Xface's reader crashes on it and VREng's shifts every value.
+    /// Greta only: the 69 mask tokens of Greta's own writer, 25 fps, no FAP 1/2; breaks other readers (Xface's crashes, VREng's takes the 69th token as the frame number).
     #[value(name = "greta69")]
     Greta69,
-    /// visage|SDK encoder input: version 2.2, values within the default coding ranges.
+    /// visage|SDK encoder input, version 2.2, values within the default coding ranges: read by the visage encoder and Xface; Greta and VREng as for xface.
     Visage,
 }
 

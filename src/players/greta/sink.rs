@@ -8,7 +8,7 @@ use super::{
     unix_ms,
 };
 use crate::fap::masked::MaskedFill;
-use crate::link::backoff::Backoff;
+use crate::link::Backoff;
 use crate::players::stomp::StompConnection;
 use crate::sink::{
     Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkFigures, SinkIo, StatsRecorder,
@@ -54,7 +54,11 @@ impl SinkFigures for GretaFigures {
             self.broker,
             self.topic,
             self.messages,
-            if self.connected { "" } else { " (disconnected)" },
+            if self.connected {
+                ""
+            } else {
+                " (disconnected)"
+            },
             self.reconnects,
             self.dropped_disconnected
         )

@@ -23,24 +23,29 @@ use fapstream_protocol::playout::PlayoutCounters;
 
 use super::{CONNECT_TIMEOUT, GRETA_FPS, GretaAddress, SCHEME, decode_message};
 use crate::engine::clock::now_ns;
-use crate::link::backoff::Backoff;
+use crate::link::Backoff;
 use crate::players::stomp::{StompConnection, StompError};
 use crate::sink::Address;
+use crate::source::SourceCounters;
 use crate::source::handover::{HandoverWriter, handover};
 use crate::source::jitter::JitterEstimate;
-use crate::source::status::{SourceCounters, bump};
 use crate::source::{Opened, Source, SourceError, SourceFactory, SourceHandle};
 
 /// The source's parameters.
 const KEYS: &[&str] = &["topic", "delay_ms", "heartbeat_ms"];
 /// Frames held at most (ten minutes of Greta frames); beyond it the latest are dropped.
-pub const MAX_HELD: usize = 25 * 600;
+const MAX_HELD: usize = 25 * 600;
 /// The longest the I/O loop waits before looking at its timers.
 const POLL: Duration = Duration::from_millis(5);
 /// Most delay sized from the jitter, µs.
 const MAX_SIZED_DELAY_US: u32 = 1_000_000;
 /// Greta's frame period, µs.
 const FRAME_US: i64 = (1e6 / GRETA_FPS) as i64;
+
+/// Adds one to `counter`.
+fn bump(counter: &std::sync::atomic::AtomicU64) {
+    counter.fetch_add(1, Relaxed);
+}
 
 /// The `greta+stomp` source scheme.
 #[derive(Debug, Default, Clone, Copy)]
@@ -140,8 +145,7 @@ impl Schedule {
             return 0;
         };
         let sample = now_us as i64 - first.number * FRAME_US;
-        self.jitter
-            .sample((first.number * FRAME_US) as u32, now_us);
+        self.jitter.sample((first.number * FRAME_US) as u32, now_us);
         self.offset_us = Some(match self.offset_us {
             // Greta's clock jumped back (it restarted): start over.
             Some(o) if sample > o + 1_000_000 => {
@@ -376,9 +380,46 @@ mod tests {
         }
         assert_eq!(
             out,
-            [(1_000_000, Some(1)), (1_040_000, Some(2)), (1_080_000, Some(3))]
+            [
+                (1_000_000, Some(1)),
+                (1_040_000, Some(2)),
+                (1_080_000, Some(3))
+            ]
         );
         assert_eq!(s.take(&[f(101, 9), f(103, 4)], 1_100_000), 1);
         assert_eq!((s.counts.stale_dropped, s.counts.queued), (1, 4));
+    }
+
+    /// Messages arriving on time get no delay; ones arriving up to 60 ms late get about
+    /// four times their measured jitter (uniform over 60 ms: a mean change of 20 ms), and
+    /// no frame is then released out of its order or dropped.
+    #[test]
+    fn the_delay_follows_the_messages_measured_jitter() {
+        let run = |spread: u64| {
+            let mut s = Schedule::default();
+            let mut seed = 7u64;
+            let mut out = Vec::new();
+            for i in 0..300i64 {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let late = if spread == 0 {
+                    0
+                } else {
+                    (seed >> 33) % spread
+                };
+                let now = 1_000_000 + i as u64 * 40_000 + late;
+                assert_eq!(s.take(&[f(i, i as i32)], now), 0);
+                while let Some(v) = s.pop_due(now, 0) {
+                    out.push(v.get(19).unwrap());
+                }
+            }
+            assert!(out.windows(2).all(|w| w[0] < w[1]));
+            (s.delay_us(0), s.counts.stale_dropped)
+        };
+        assert_eq!(run(0), (0, 0));
+        let (delay, stale) = run(60_000);
+        assert!((40_000..=130_000).contains(&delay), "{delay}");
+        assert_eq!(stale, 0);
     }
 }
