@@ -411,4 +411,26 @@ mod tests {
             );
         }
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// Any text gives frames or an error naming a line, never a panic.
+        #[test]
+        fn the_message_reader_never_panics(text in "[0-9 \n\r\\-x.]{0,300}") {
+            if let Err(e) = decode_message(&text) {
+                proptest::prop_assert!(e.line >= 1);
+            }
+        }
+
+        /// Frames encoded read back as they were (FAP 3..=68).
+        #[test]
+        fn messages_read_back(values in proptest::collection::vec((3usize..=68, -5000i32..5000), 0..20),
+                              number in 0i64..1_000_000) {
+            let f = frame(number, &values);
+            let mut text = String::new();
+            encode_message(&[f, f], &mut text);
+            proptest::prop_assert_eq!(decode_message(&text).unwrap(), vec![f, f]);
+        }
+    }
 }

@@ -522,4 +522,50 @@ mod tests {
         d.push(format!("SEND\ncontent-length:{}\n\n", MAX_FRAME_LEN + 1).as_bytes());
         assert!(matches!(d.next_frame(), Err(StompError::TooLarge)));
     }
+
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn header() -> impl Strategy<Value = (String, String)> {
+            ("[a-z\\-]{1,12}", "[ -~\n\r:\\\\]{0,24}")
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(256))]
+
+            /// Arbitrary bytes give frames or typed errors, never a panic, in any pieces.
+            #[test]
+            fn the_decoder_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..400),
+                                        cut in 1usize..64) {
+                let mut d = FrameDecoder::new();
+                for piece in bytes.chunks(cut) {
+                    d.push(piece);
+                    while let Ok(Some(_)) = d.next_frame() {}
+                }
+            }
+
+            /// Every frame the encoder writes (escaped headers, a NUL-free body) reads back
+            /// whole, however the bytes are cut.
+            #[test]
+            fn encoded_frames_read_back(headers in proptest::collection::vec(header(), 0..6),
+                                        body in "[ -~\n]{0,80}", cut in 1usize..40) {
+                let mut f = StompFrame::new("SEND").body(body);
+                for (k, v) in &headers {
+                    f = f.header(k, v);
+                }
+                let mut bytes = Vec::new();
+                f.encode(&mut bytes);
+                let mut d = FrameDecoder::new();
+                let mut got = Vec::new();
+                for piece in bytes.chunks(cut) {
+                    d.push(piece);
+                    while let Some(g) = d.next_frame().unwrap() {
+                        got.push(g);
+                    }
+                }
+                prop_assert_eq!(got, vec![f]);
+            }
+        }
+    }
 }
