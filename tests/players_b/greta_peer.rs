@@ -43,7 +43,7 @@ pub fn frame_text(f: &Frame) -> String {
 pub fn greta_reads(text: &str) -> Vec<Frame> {
     let lines: Vec<&str> = text.split(['\n', '\r']).filter(|l| !l.is_empty()).collect();
     assert!(
-        lines.len() % 2 == 0,
+        lines.len().is_multiple_of(2),
         "Greta would throw: odd line count in {text:?}"
     );
     lines

@@ -31,7 +31,8 @@ pub struct FapRecorder {
     buf: Vec<u8>,
     changes: Changes,
     finished: bool,
-    masked: MaskedFill,
+    /// Boxed: the hold state is two frames' worth.
+    masked: Box<MaskedFill>,
 }
 
 fn with_path(path: &Path, e: io::Error) -> io::Error {
@@ -82,13 +83,13 @@ impl FapRecorder {
             buf: Vec::with_capacity(512),
             changes: Changes::default(),
             finished: false,
-            masked: MaskedFill::default(),
+            masked: Box::default(),
         })
     }
 
     /// Fills masked-off FAPs of every recorded frame by `policy` (default: none).
     pub fn with_masked(mut self, policy: MaskedPolicy) -> Self {
-        self.masked = MaskedFill::new(policy);
+        self.masked = Box::new(MaskedFill::new(policy));
         self
     }
 
