@@ -45,6 +45,7 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(LoopbackFactory::new(hub)),
         Box::new(crate::servo::dynamixel::DynamixelFactory),
         Box::new(crate::servo::maestro::MaestroFactory),
+        Box::new(crate::players::greta::GretaSinkFactory),
     ]
 }
 
@@ -56,6 +57,7 @@ pub fn sources() -> SourceRegistry {
     let mut r = SourceRegistry::empty();
     r.register(Box::new(crate::source::udp::UdpSourceFactory));
     r.register(Box::new(crate::source::file::FileSourceFactory));
+    r.register(Box::new(crate::players::greta::GretaSourceFactory));
     r
 }
 
@@ -67,13 +69,22 @@ mod tests {
     fn every_built_in_sink_scheme_is_registered_once() {
         assert_eq!(
             sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback", "dynamixel", "maestro"]
+            [
+                "udp",
+                "serial",
+                "can",
+                "file",
+                "loopback",
+                "dynamixel",
+                "maestro",
+                "greta+stomp"
+            ]
         );
-        assert_eq!(sinks().usage().len(), 7);
+        assert_eq!(sinks().usage().len(), 8);
     }
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        assert_eq!(sources().schemes(), ["udp", "file"]);
+        assert_eq!(sources().schemes(), ["udp", "file", "greta+stomp"]);
     }
 }

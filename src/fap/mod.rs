@@ -13,11 +13,13 @@
 
 pub mod animate;
 mod deform;
+pub mod dialect;
 mod extract;
 mod fapu;
 pub mod fba;
 mod fdp;
 pub mod info;
+pub mod masked;
 pub mod sequence;
 mod table;
 pub mod text;
