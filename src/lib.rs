@@ -29,6 +29,8 @@
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
+//! - `view` (cargo feature `view`): the live view in the browser: the face deformed by the
+//!   stream, the heads, the links and the clock, served over HTTP and a WebSocket.
 //! - [`duration`]: the one grammar of durations (`10s`, `500ms`, `250us`) for options and
 //!   specs.
 //! - [`error_text`]: an error with its causes as one line, where an error is kept as text.
@@ -63,3 +65,5 @@ pub mod render;
 pub mod sim;
 pub mod sink;
 pub mod source;
+#[cfg(feature = "view")]
+pub mod view;

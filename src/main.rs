@@ -60,6 +60,8 @@ enum Command {
     Trial(cli::trial::Args),
     /// Serves a simulated head on a real link (udp://, serial://, can://) for a real host.
     Sim(cli::sim::Args),
+    /// Shows a source's stream (udp://, file://) in the browser: the face, heads and links.
+    View(cli::view::Args),
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -122,6 +124,7 @@ fn main() -> std::process::ExitCode {
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),
         Command::Sim(a) => cli::sim::run(a, stop_flag()),
+        Command::View(a) => cli::view::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -22,3 +22,4 @@ pub mod style_args;
 pub mod synth;
 pub mod train;
 pub mod trial;
+pub mod view;

@@ -26,6 +26,9 @@ pub struct Args {
     /// Clock and output options.
     #[command(flatten)]
     pub clock: ClockArgs,
+    /// The live view in the browser (`--view ADDR`).
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
 
 /// The frames of a `.fap` or `.fba` file (full state per frame) at the file's frame rate,
@@ -66,9 +69,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             source.duration_ns() as f64 / 1e9
         );
     }
-    let registry = fapstream::registry::sinks();
-    let pipeline = Pipeline::start(Box::new(source), &registry, &args.to, &cfg)?;
+    let (mut registry, mut to) = (fapstream::registry::sinks(), args.to.clone());
+    let view = args.view.open(&mut registry, &mut to)?;
+    let pipeline = Pipeline::start(Box::new(source), &registry, &to, &cfg)?;
     report_thread_setup(&pipeline);
+    view.show(&pipeline, None);
     let status = run_until_done(pipeline, || None);
     print_summary(&status, args.clock.json)?;
     check_device_links(&status, args.clock.one_way)

@@ -34,6 +34,9 @@ pub struct Args {
     /// Clock and output options.
     #[command(flatten)]
     pub clock: ClockArgs,
+    /// The live view in the browser (`--view ADDR`).
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
 
 /// Runs the subcommand.
@@ -45,13 +48,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let fps = args.fps.or(opened.rate_hz).unwrap_or(100.0);
     let cfg = args.clock.config(fps, args.duration, "fapstream relay");
     let hub = fapstream::link::loopback::LoopbackHub::new();
-    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
-    let addresses = plan.addresses.clone();
+    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
+    let mut addresses = plan.addresses.clone();
+    let view = args.view.open(&mut registry, &mut addresses)?;
     let heads = plan.attach(&hub)?;
     let source = opened.handle;
     eprintln!("relay: from {} at {fps} Hz", args.from);
     let pipeline = Pipeline::start(opened.feed, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);
+    view.show(&pipeline, None);
     let (status, stops) = run_until_done(pipeline, &source, args.until_idle);
     let source = source.stop();
     heads.finish();

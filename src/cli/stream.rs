@@ -107,6 +107,9 @@ pub struct Args {
     /// Clock and output options.
     #[command(flatten)]
     pub clock: ClockArgs,
+    /// The live view in the browser (`--view ADDR`).
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
 
 /// Runs the subcommand.
@@ -136,11 +139,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .clock
         .config(args.fps.hz(), args.duration, "fapstream stream");
     let hub = fapstream::link::loopback::LoopbackHub::new();
-    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
-    let addresses = plan.addresses.clone();
+    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
+    let mut addresses = plan.addresses.clone();
+    let view = args.view.open(&mut registry, &mut addresses)?;
     let heads = plan.attach(&hub)?;
     let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);
+    view.show(&pipeline, Some(&controller));
     if !args.play.is_empty() {
         controller.play(&args.play)?;
     }

@@ -55,7 +55,7 @@ pub use performer::{
     Performer, PerformerCommand, PerformerError, PerformerState, PreparedClip, Repertoire, Stage,
     StyleChange,
 };
-pub use pipeline::{EngineConfig, EngineError, Pipeline, StopHandle};
+pub use pipeline::{EngineConfig, EngineError, Pipeline, StatusHandle, StopHandle};
 pub use source::{FileSource, FrameRateError, FrameSource};
 pub use stats::{ClockStatus, EngineStatus, Percentiles, PerformerStatus};
 pub use timeline::{MAX_FADING, Timeline};

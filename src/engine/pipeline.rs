@@ -209,6 +209,24 @@ impl StopHandle {
     }
 }
 
+/// Reads a running pipeline's figures from anywhere (cloneable; a status page, a monitor),
+/// as [`Pipeline::status`] does.
+#[derive(Clone)]
+pub struct StatusHandle(Arc<Shared>);
+
+impl std::fmt::Debug for StatusHandle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("StatusHandle")
+    }
+}
+
+impl StatusHandle {
+    /// A snapshot of every figure.
+    pub fn status(&self) -> EngineStatus {
+        self.0.status()
+    }
+}
+
 /// A running stream: a clock thread feeding sinks.
 pub struct Pipeline {
     shared: Arc<Shared>,
@@ -317,6 +335,11 @@ impl Pipeline {
     /// A handle that requests the stop from anywhere.
     pub fn stop_handle(&self) -> StopHandle {
         StopHandle(self.shared.clone())
+    }
+
+    /// A handle that reads the figures from anywhere.
+    pub fn status_handle(&self) -> StatusHandle {
+        StatusHandle(self.shared.clone())
     }
 
     /// Whether the clock still runs.
