@@ -65,6 +65,8 @@ pub struct RealTimeSummary {
     pub mode: u8,
     /// Commanded positions now.
     pub commanded: Vec<f32>,
+    /// Actual positions now (the simulated servos'), channel order.
+    pub actual: Vec<f32>,
     /// Messages the head rejected by signature checking (its `auth_rejected`, `PROTOCOL.md`
     /// §10.3).
     pub auth_rejected: u64,
@@ -329,6 +331,7 @@ impl RealTimeSim {
         s.telemetry_sent = self.head.telemetry_sent();
         s.mode = self.head.mode().as_u8();
         s.commanded = self.head.commanded().collect();
+        s.actual = self.head.actual().collect();
         s.latency_ms = LatencyMs::from_samples(&mut self.latencies.clone());
         s.auth_rejected = u64::from(counters.auth_rejected);
         let map = self.head.device().clock_map(self.last_us);
