@@ -104,7 +104,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     if matches!(
         cli.command,
-        Command::Stream(_) | Command::Play(_) | Command::Relay(_)
+        Command::Stream(_) | Command::Play(_) | Command::Relay(_) | Command::View(_)
     ) {
         install_signal_handlers();
     }

@@ -59,7 +59,16 @@ pub struct Args {
     /// of one key group, whose signatures must not verify on each other (PROTOCOL.md §10.1).
     #[arg(long, value_parser = parse_unique_id)]
     pub unique_id: Option<u64>,
+    /// The live view in the browser (`--view ADDR`): the FAPs the head holds as the face,
+    /// its channels and counters.
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
+
+/// How often the listener's loop shows the head on the page with `--view`.
+const VIEW_EVERY: Duration = Duration::from_millis(10);
+/// How often the status line is redrawn.
+const LINE_EVERY: Duration = Duration::from_millis(250);
 
 /// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
 pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
@@ -114,8 +123,14 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         args.listen
     );
     let status = std::io::stderr().is_terminal();
-    let summary = listener.run(stop, duration, |link, s| {
-        if status {
+    let mut view = args.view.open_alone()?;
+    let every = if view.is_on() { VIEW_EVERY } else { LINE_EVERY };
+    let mut line_at = std::time::Instant::now();
+    let summary = listener.run_watched(stop, duration, every, |link, sim| {
+        view.watch_head(link, sim);
+        if status && line_at.elapsed() >= LINE_EVERY {
+            line_at = std::time::Instant::now();
+            let s = sim.summary();
             eprint!(
                 "\r\x1b[2K{:7.1} s  in {}  applied {}  rejected {}  auth rejected {}  watchdog {}  mode {}  telemetry {}",
                 s.elapsed_ms / 1e3,

@@ -128,6 +128,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.gamma,
         args.tau,
     )?;
+    let hub = fapstream::link::loopback::LoopbackHub::new();
+    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
+    let mut addresses = plan.addresses.clone();
+    // With --model, the view draws the model's mean face (it needs the whole model).
+    let model_face = args.model.as_deref().map(|p| (p, &model));
+    let view = args
+        .view
+        .open_with_model(&mut registry, &mut addresses, model_face)?;
     // Check the clips against the model before anything opens.
     let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
     for clip in &args.play {
@@ -138,10 +146,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = args
         .clock
         .config(args.fps.hz(), args.duration, "fapstream stream");
-    let hub = fapstream::link::loopback::LoopbackHub::new();
-    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
-    let mut addresses = plan.addresses.clone();
-    let view = args.view.open(&mut registry, &mut addresses)?;
     let heads = plan.attach(&hub)?;
     let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);

@@ -60,6 +60,10 @@ pub struct Args {
     /// The expression and style (without --play).
     #[command(flatten)]
     pub style: StyleArgs,
+    /// The live view in the browser (`--view ADDR`): after the trial (virtual time), its
+    /// frames and the head's channels replayed on the page at real time.
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
 
 /// The FAP-name resolver profiles use: the MPEG-4 table's names and aliases.
@@ -95,14 +99,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let model_s = t0.elapsed().as_secs_f64();
     let mut clip_loop = ClipLoop::new(model, &args.style, clips)?;
-    let mut frames = |t_us: u64| clip_loop.frame(t_us);
+    let mut view = args.view.open_alone()?;
+    let mut frames = |t_us: u64| {
+        let values = clip_loop.frame(t_us)?;
+        view.record_trial_frame(t_us, &values);
+        Ok(values)
+    };
 
     let config = TrialConfig {
         link,
         duration_us,
         fps: args.fps.get(),
         seed: args.seed,
-        trace_interval_us: if args.plot.is_some() { 10_000 } else { 0 },
+        trace_interval_us: if args.plot.is_some() || args.view.view.is_some() {
+            10_000
+        } else {
+            0
+        },
     };
     #[cfg(not(feature = "plot"))]
     if args.plot.is_some() {
@@ -124,6 +137,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let s = &report.summary;
     if args.json {
         println!("{}", serde_json::to_string_pretty(s)?);
+        view.replay_trial(&report);
         return Ok(());
     }
     println!(
@@ -182,6 +196,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(path) = &args.plot {
         println!("plot: {}", path.display());
     }
+    view.replay_trial(&report);
     Ok(())
 }
 

@@ -162,6 +162,21 @@ impl Listener {
         duration: Option<Duration>,
         mut status: impl FnMut(&RealLinkStats, &RealTimeSummary),
     ) -> Result<ListenSummary, ListenError> {
+        self.run_watched(stop, duration, STATUS_EVERY, |stats, sim| {
+            status(stats, &sim.summary());
+        })
+    }
+
+    /// As [`Listener::run`], calling `watch` with the real link's counters and the head
+    /// about every `every` (at least every 200 µs of waiting; `sim --view` reads the
+    /// head's held FAPs this way).
+    pub fn run_watched(
+        &mut self,
+        stop: &AtomicBool,
+        duration: Option<Duration>,
+        every: Duration,
+        mut watch: impl FnMut(&RealLinkStats, &RealTimeSim),
+    ) -> Result<ListenSummary, ListenError> {
         let start = Instant::now();
         let mut last_status = Instant::now();
         while !stop.load(Ordering::Relaxed) && duration.is_none_or(|d| start.elapsed() < d) {
@@ -172,9 +187,9 @@ impl Listener {
                 .saturating_sub(now)
                 .clamp(200, 20_000);
             self.step(Duration::from_micros(wait))?;
-            if last_status.elapsed() >= STATUS_EVERY {
+            if last_status.elapsed() >= every {
                 last_status = Instant::now();
-                status(&self.stats, &self.sim.summary());
+                watch(&self.stats, &self.sim);
             }
         }
         let settle_until = Instant::now() + DRAIN_LIMIT;

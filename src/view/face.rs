@@ -13,6 +13,7 @@ use serde::Serialize;
 use super::error::ViewError;
 use crate::face::{FeatureMap, Polygons, builtin, obj};
 use crate::fap::{DeformOptions, FapDeformer, FapValues};
+use crate::model::{FaceModel, Style};
 use crate::protocol::FAP_COUNT;
 
 /// The first four bytes of every vertex frame.
@@ -70,6 +71,22 @@ impl ViewFace {
             builtin::features(),
             colours,
             "the built-in face".to_string(),
+        )
+    }
+
+    /// The model's mean face (equal weights over its people, gamma 1, no motion), with the
+    /// model's topology and feature points, in skin colour.
+    pub fn from_model(model: &FaceModel, source: String) -> Result<ViewFace, ViewError> {
+        let p = model.people().len();
+        let style = Style::mean(p);
+        let neutral = model.geometry(&style.alpha, style.gamma);
+        let colours = vec![builtin::SKIN; model.n_vertices()];
+        Self::new(
+            &neutral,
+            model.topology(),
+            model.features().clone(),
+            colours,
+            source,
         )
     }
 

@@ -9,7 +9,9 @@ use serde::Serialize;
 use tokio::sync::watch;
 
 use super::face::ViewFace;
-use crate::engine::{Controller, EngineStatus, StatusHandle};
+use super::sink::SCHEME;
+use super::status::PageStatus;
+use crate::engine::{Controller, StatusHandle};
 use crate::fap::FapValues;
 
 /// The newest stream frame.
@@ -28,6 +30,8 @@ pub(crate) enum StatusSource {
     Pipeline(StatusHandle),
     /// A performing pipeline's figures, with the performer's.
     Controller(Controller),
+    /// Figures published by the program (`sim --view`, `trial --view`).
+    Published(Box<PageStatus>),
 }
 
 /// The view's own counters (JSON `view` in the page's status messages).
@@ -103,13 +107,14 @@ impl ViewHub {
         lock(&self.control).clone()
     }
 
-    /// The engine's figures, when a pipeline is attached.
-    pub(crate) fn engine_status(&self) -> Option<EngineStatus> {
+    /// The page's figures, when something is attached.
+    pub(crate) fn page_status(&self) -> Option<PageStatus> {
         let source = lock(&self.status).clone();
         match source {
             StatusSource::None => None,
-            StatusSource::Pipeline(h) => Some(h.status()),
-            StatusSource::Controller(c) => Some(c.status()),
+            StatusSource::Pipeline(h) => Some(PageStatus::of_engine(&h.status(), SCHEME)),
+            StatusSource::Controller(c) => Some(PageStatus::of_engine(&c.status(), SCHEME)),
+            StatusSource::Published(p) => Some(*p),
         }
     }
 

@@ -1,4 +1,5 @@
-//! The live view in the browser (`--view 127.0.0.1:8080` on `stream`, `play` and `relay`;
+//! The live view in the browser (`--view 127.0.0.1:8080` on `stream`, `play`, `relay`, `sim`
+//! and `trial`;
 //! `fapstream view --from ADDR`): the face the stream is making, the heads that follow it,
 //! the links' counters and the clock, live, with the control port's commands on the page.
 //!
@@ -17,10 +18,14 @@ mod error;
 mod face;
 mod hub;
 mod server;
+mod simulated;
 mod sink;
+mod status;
 
 pub use error::ViewError;
 pub use face::{ABSENT, FRAME_HEADER, FRAME_MAGIC, MeshInfo, ViewFace};
 pub use hub::ViewFigures;
 pub use server::{IN_FLIGHT, STATUS_EVERY, ViewServer};
+pub use simulated::{FIGURES_EVERY, HeadWatch, TrialReplay, listener_status};
 pub use sink::SCHEME;
+pub use status::{ChannelRow, ClockLine, HeadRow, LinkRow, PageStatus};

@@ -7,7 +7,7 @@
 //! | `GET /` | the page (`assets/index.html`, built into the binary) |
 //! | `GET /app.js` | its script: hand-written WebGL, plots and controls |
 //! | `GET /mesh.json` | [`super::face::MeshInfo`]: triangles, colours, neutral face, feature points |
-//! | `GET /status` | `{"status": EngineStatus, "view": ViewFigures, "rate_hz": ...}` |
+//! | `GET /status` | `{"status": PageStatus, "view": ViewFigures, "rate_hz": ..., "control": bool}` |
 //! | `POST /control` | one request line of the control port; its reply ([`handle_line`]) |
 //! | `GET /ws` | WebSocket: binary vertex frames ([`super::face`]) and text status messages |
 //!
@@ -38,7 +38,9 @@ use super::error::ViewError;
 use super::face::ViewFace;
 use super::hub::{StatusSource, ViewFigures, ViewHub};
 use super::sink::{SCHEME, ViewSinkFactory};
+use super::status::PageStatus;
 use crate::engine::{Controller, MAX_LINE, StatusHandle, handle_line};
+use crate::fap::FapValues;
 use crate::sink::{SinkFactory, SinkRegistry};
 
 /// Vertex frames a page may have unacknowledged before the newer ones wait (and are
@@ -156,6 +158,22 @@ impl ViewServer {
         self.hub.set_controller(Some(own));
     }
 
+    /// Shows a frame that comes from elsewhere than a pipeline (`sim --view`, `trial
+    /// --view`): as the sink does, it replaces the newest frame and never waits.
+    pub fn offer(&self, values: &FapValues, tick: u64, rate_hz: f64) {
+        if let Ok(mut r) = self.hub.rate_hz.lock() {
+            *r = rate_hz;
+        }
+        self.hub.offer(*values, tick);
+    }
+
+    /// Shows figures published by the program (`sim --view`, `trial --view`) in place of a
+    /// pipeline's, until the next call.
+    pub fn publish(&self, status: PageStatus) {
+        self.hub
+            .set_status(StatusSource::Published(Box::new(status)));
+    }
+
     /// The view's own counters.
     pub fn figures(&self) -> ViewFigures {
         self.hub.figures()
@@ -248,7 +266,7 @@ fn status_value(hub: &ViewHub) -> Value {
     json!({
         "type": "status",
         "rate_hz": rate,
-        "status": hub.engine_status(),
+        "status": hub.page_status(),
         "view": hub.figures(),
         "control": hub.controller().is_some(),
     })

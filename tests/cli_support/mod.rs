@@ -120,15 +120,25 @@ impl Running {
 
     /// Waits up to `timeout` for a stderr line containing `needle`.
     pub fn wait_for_stderr(&self, needle: &str, timeout: std::time::Duration) -> bool {
+        self.stderr_line(needle, timeout).is_some()
+    }
+
+    /// Waits up to `timeout` for a stderr line containing `needle`, and returns it.
+    pub fn stderr_line(&self, needle: &str, timeout: std::time::Duration) -> Option<String> {
         let until = std::time::Instant::now() + timeout;
         while let Some(left) = until.checked_duration_since(std::time::Instant::now()) {
             match self.lines.recv_timeout(left) {
-                Ok(line) if line.contains(needle) => return true,
+                Ok(line) if line.contains(needle) => return Some(line),
                 Ok(_) => {}
-                Err(_) => return false,
+                Err(_) => return None,
             }
         }
-        false
+        None
+    }
+
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
     }
 
     /// Sends SIGINT (what Ctrl-C does) and waits for the process to end.

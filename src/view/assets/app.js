@@ -21,6 +21,7 @@ const state = {
   draws: 0,
   lastRateAt: performance.now(),
   status: null,
+  gl: null,
 };
 
 const $ = (id) => document.getElementById(id);
@@ -264,7 +265,7 @@ function drawChannels(now) {
     series.push({
       label: state.chanNames[c] || "ch " + c,
       colour: COLOURS[c % COLOURS.length],
-      points: hist.filter((s) => c < s.commanded.length).map((s) => [s.t, s.commanded[c]]),
+      points: hist.filter((s) => c < s.commanded.length && isFinite(s.commanded[c])).map((s) => [s.t, s.commanded[c]]),
     });
   }
   const solid = series.length;
@@ -303,39 +304,50 @@ function cell(v) {
   return v === undefined || v === null ? "—" : String(v);
 }
 
+function escape(text) {
+  return String(text).replace(/[<>&"]/g, (c) => ({ "<": "&lt;", ">": "&gt;", "&": "&amp;", '"': "&quot;" })[c]);
+}
+
+function us(v) {
+  return v === undefined || v === null ? "—" : v.toFixed(0) + " µs";
+}
+
+// The server's PageStatus (src/view/status.rs): clock, links, heads, playing.
 function onStatus(msg) {
   state.status = msg;
+  $("control-state").textContent = msg.control ? "" : "(this stream takes no commands)";
   const s = msg.status;
   if (!s) {
     $("clock").textContent = "waiting for the stream";
     return;
   }
   const c = s.clock;
-  const playing = s.performer ? "  [" + (s.performer.playing || "neutral") + "]" : "";
-  $("clock").textContent = c.elapsed_s.toFixed(1) + " s  " + c.measured_rate_hz.toFixed(1) + " Hz  late p50 " +
-    c.lateness.p50_us.toFixed(0) + " µs p99 " + c.lateness.p99_us.toFixed(0) + " µs  skipped " + c.skipped + playing;
-  const body = $("links").tBodies[0];
-  const rows = [];
+  const playing = s.playing ? "  [" + s.playing + "]" : "";
+  $("clock").textContent = c
+    ? c.elapsed_s.toFixed(1) + " s  " + c.measured_rate_hz.toFixed(1) + " Hz of " + c.rate_hz.toFixed(0) +
+      "  late p50 " + us(c.late_p50_us) + " p99 " + us(c.late_p99_us) + " max " + us(c.late_max_us) +
+      "  skipped " + c.skipped + playing
+    : "no host clock" + playing;
+  const rows = s.links.map((k) =>
+    "<tr><td>" + escape(k.address) + "</td><td>" + k.sent + "</td><td>" + k.dropped + "</td><td>" +
+    cell(k.corrupted) + "</td><td>" + cell(k.watchdog_trips) + "</td><td>" + k.errors + "</td><td>" + k.state + "</td></tr>");
+  $("links").tBodies[0].innerHTML = rows.join("") || "<tr><td colspan=7 class=muted>no links</td></tr>";
   const now = performance.now();
-  for (const k of s.sinks) {
-    if (k.address.startsWith("view://")) continue;
-    const head = k.sim_head;
-    const tel = k.device && k.device.telemetry;
-    const drops = k.replaced_oldest + k.rejected + k.dropped_at_sender;
-    const corrupted = head ? head.frames_corrupted_detected : tel ? tel.crc_errors : k.device ? k.device.rejected : undefined;
-    const watchdog = head ? head.watchdog_trips : tel ? tel.watchdog_trips : undefined;
-    const up = k.connected ? "up" : k.running ? "down" : "ended";
-    rows.push("<tr><td>" + k.address.replace(/[<>&]/g, "") + "</td><td>" + k.sent + "</td><td>" + drops + "</td><td>" +
-      cell(corrupted) + "</td><td>" + cell(watchdog) + "</td><td>" + k.errors + "</td><td>" + up + "</td></tr>");
-    if (head || tel) {
-      const commanded = head ? head.commanded : tel.positions;
-      const actual = head && head.actual ? head.actual : [];
-      if (head && head.positions) state.chanNames = head.positions.map((p) => p.name);
-      state.chanHistory.push({ t: now, commanded: commanded, actual: actual });
+  const channels = [];
+  for (const h of s.heads) {
+    for (const ch of h.channels) {
+      channels.push({ name: (s.heads.length > 1 ? h.address + " " : "") + ch.name, commanded: ch.commanded, actual: ch.actual });
     }
   }
+  state.chanNames = channels.map((ch) => ch.name);
+  if (channels.length) {
+    state.chanHistory.push({
+      t: now,
+      commanded: channels.map((ch) => (ch.commanded === null ? NaN : ch.commanded)),
+      actual: channels.map((ch) => (ch.actual === null ? NaN : ch.actual)),
+    });
+  }
   trim(state.chanHistory, now);
-  body.innerHTML = rows.join("") || "<tr><td colspan=7 class=muted>no links</td></tr>";
 }
 
 function connect() {
@@ -382,6 +394,7 @@ function setupControls() {
   $("play").onclick = () => command({
     cmd: "play",
     expression: $("expression").value,
+    ms: Math.round(Number($("ms").value)),
     gamma: Number($("gamma").value),
     tau: Number($("tau").value),
   });
@@ -395,6 +408,56 @@ function setupControls() {
   if (view === "three") state.view = "three";
 }
 
+// The model's expressions, when the stream takes commands (the control port's `status`).
+async function loadExpressions() {
+  try {
+    const r = await fetch("control", { method: "POST", body: JSON.stringify({ cmd: "status" }) });
+    const reply = await r.json();
+    if (!reply.ok || !Array.isArray(reply.expressions) || !reply.expressions.length) return;
+    const select = $("expression");
+    select.innerHTML = "";
+    for (const name of reply.expressions) {
+      const o = document.createElement("option");
+      o.textContent = name;
+      select.appendChild(o);
+    }
+  } catch (e) {
+    // No answer: the built-in list stays.
+  }
+}
+
+// Where a region of the face is on the page, in CSS pixels ("mouth": the lips' feature
+// points, groups 8 and 2.2-2.9), as drawn in the current view; for tests and tools.
+function regionBox(name) {
+  const m = state.mesh;
+  const g = state.gl;
+  if (!m || !g) return null;
+  const want = (f) => name === "mouth" ? /^8\./.test(f) || /^2\.[2-9]$/.test(f) : true;
+  const rot = rotation(state.view);
+  const p = state.positions || m.neutral;
+  let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
+  for (const [f, v] of m.features) {
+    if (!want(f)) continue;
+    const q = [0, 1, 2].map((k) => (p[3 * v + k] - g.centre[k]) * g.scale);
+    const x = rot[0] * q[0] + rot[3] * q[1] + rot[6] * q[2];
+    const y = rot[1] * q[0] + rot[4] * q[1] + rot[7] * q[2];
+    x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y);
+  }
+  if (!isFinite(x0)) return null;
+  const r = g.gl.canvas.getBoundingClientRect();
+  const px = (x) => r.left + ((x + 1) / 2) * r.width;
+  const py = (y) => r.top + ((1 - y) / 2) * r.height;
+  const pad = 0.25 * Math.max(px(x1) - px(x0), py(y0) - py(y1));
+  return { x: px(x0) - pad, y: py(y1) - pad, width: px(x1) - px(x0) + 2 * pad, height: py(y0) - py(y1) + 2 * pad };
+}
+
+function showError(text) {
+  $("error").textContent = text;
+}
+
+window.addEventListener("error", (e) => showError("error: " + e.message));
+window.addEventListener("unhandledrejection", (e) => showError("error: " + e.reason));
+
 // ---- start -----------------------------------------------------------------------------
 
 async function main() {
@@ -404,6 +467,9 @@ async function main() {
   $("source").textContent = state.mesh.source + ", " + state.mesh.vertices + " vertices, " +
     state.mesh.features.length + " feature points";
   const g = setupGl($("face"), state.mesh);
+  state.gl = g;
+  window.fapstreamView = { regionBox, state };
+  loadExpressions();
   if (!g) {
     $("source").textContent += " (this browser has no WebGL: the face cannot be drawn)";
   }
