@@ -12,8 +12,11 @@ use crate::sim::listen::RealLinkStats;
 use crate::sim::realtime::RealTimeSummary;
 use crate::sim::{RealTimeSim, TrialReport, TrialSummary};
 
-/// How often the page is sent a simulated head's figures.
+/// How often the page is sent a trial's figures during its replay.
 pub const FIGURES_EVERY: Duration = Duration::from_millis(100);
+/// How often the page is sent a listening head's figures (each costs a summary of the
+/// session, whose latency percentiles sort up to a million samples).
+pub const HEAD_FIGURES_EVERY: Duration = Duration::from_millis(250);
 
 /// Shows a [`RealTimeSim`]'s head on the page: the FAPs it holds as the face, its channels
 /// and counters as the figures.
@@ -32,7 +35,7 @@ impl HeadWatch {
     }
 
     /// Shows the head's held FAPs when it applied a frame since the last call, and its
-    /// figures every [`FIGURES_EVERY`].
+    /// figures every [`HEAD_FIGURES_EVERY`].
     pub fn show(&mut self, view: &ViewServer, link: &RealLinkStats, sim: &RealTimeSim) {
         let core = sim.head().core();
         let seq = core.last_applied_seq();
@@ -48,7 +51,10 @@ impl HeadWatch {
             // The host's rate is not known here: 0.
             view.offer(&values, self.frames, 0.0);
         }
-        if self.figures_at.is_none_or(|t| t.elapsed() >= FIGURES_EVERY) {
+        if self
+            .figures_at
+            .is_none_or(|t| t.elapsed() >= HEAD_FIGURES_EVERY)
+        {
             self.figures_at = Some(Instant::now());
             if self.names.is_empty() {
                 let profile = sim.head().profile();

@@ -120,7 +120,8 @@ impl Browser {
         id
     }
 
-    fn wait_reply(&mut self, id: u64, method: &str) -> Value {
+    /// The reply to request `id`: its result, or its error.
+    fn wait_reply(&mut self, id: u64, method: &str) -> Result<Value, Value> {
         let until = Instant::now() + Duration::from_secs(60);
         loop {
             assert!(Instant::now() < until, "no reply to {method}");
@@ -128,10 +129,10 @@ impl Browser {
             let Message::Text(text) = m else { continue };
             let v: Value = serde_json::from_str(text.as_str()).expect("DevTools JSON");
             if v["id"].as_u64() == Some(id) {
-                if let Some(e) = v.get("error") {
-                    panic!("{method}: {e}");
-                }
-                return v["result"].clone();
+                return match v.get("error") {
+                    Some(e) => Err(e.clone()),
+                    None => Ok(v["result"].clone()),
+                };
             }
             self.event(&v);
         }
@@ -168,12 +169,31 @@ impl Browser {
     fn call_browser(&mut self, method: &str, params: Value) -> Value {
         let id = self.send(method, params, false);
         self.wait_reply(id, method)
+            .unwrap_or_else(|e| panic!("{method}: {e}"))
     }
 
     /// A command to the page's session; its result.
     pub fn call(&mut self, method: &str, params: Value) -> Value {
+        self.try_call(method, params)
+            .unwrap_or_else(|e| panic!("{method}: {e}"))
+    }
+
+    /// A command to the page's session; its result or its error.
+    fn try_call(&mut self, method: &str, params: Value) -> Result<Value, Value> {
         let id = self.send(method, params, true);
         self.wait_reply(id, method)
+    }
+
+    /// Evaluates `expression`; its value, or the error or exception as a value.
+    fn try_eval(&mut self, expression: &str) -> Result<Value, Value> {
+        let r = self.try_call(
+            "Runtime.evaluate",
+            json!({"expression": expression, "returnByValue": true, "awaitPromise": true}),
+        )?;
+        match r.get("exceptionDetails") {
+            Some(e) => Err(e.clone()),
+            None => Ok(r["result"]["value"].clone()),
+        }
     }
 
     /// Loads `url`.
@@ -183,21 +203,16 @@ impl Browser {
 
     /// Evaluates `expression` in the page (promises awaited) and returns its value.
     pub fn eval(&mut self, expression: &str) -> Value {
-        let r = self.call(
-            "Runtime.evaluate",
-            json!({"expression": expression, "returnByValue": true, "awaitPromise": true}),
-        );
-        if let Some(e) = r.get("exceptionDetails") {
-            panic!("evaluating {expression}: {e}");
-        }
-        r["result"]["value"].clone()
+        self.try_eval(expression)
+            .unwrap_or_else(|e| panic!("evaluating {expression}: {e}"))
     }
 
-    /// Waits up to `timeout` for `expression` to be true in the page.
+    /// Waits up to `timeout` for `expression` to be true in the page (while the page
+    /// loads, an evaluation may fail: it counts as false).
     pub fn wait_until(&mut self, expression: &str, timeout: Duration) -> bool {
         let until = Instant::now() + timeout;
         while Instant::now() < until {
-            if self.eval(expression) == Value::Bool(true) {
+            if self.try_eval(expression) == Ok(Value::Bool(true)) {
                 return true;
             }
             std::thread::sleep(Duration::from_millis(200));
