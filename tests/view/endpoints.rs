@@ -133,7 +133,7 @@ fn page_script_mesh_status_and_frames_over_http_and_websocket() {
     assert!(n > 100, "the built-in face has {n} vertices");
     assert_eq!(mesh["neutral"].as_array().unwrap().len(), 3 * n);
     let tris = mesh["triangles"].as_array().unwrap();
-    assert!(!tris.is_empty() && tris.len() % 3 == 0);
+    assert!(!tris.is_empty() && tris.len().is_multiple_of(3));
     assert!(tris.iter().all(|v| (v.as_u64().unwrap() as usize) < n));
     let features = mesh["features"].as_array().unwrap();
     assert!(
