@@ -31,6 +31,8 @@
 //!   device core, and trials that measure what the head did.
 //! - [`demo`]: the main job end to end on the built-in default (`fapstream demo`), as a
 //!   library.
+//! - `view` (cargo feature `view`): the live view in the browser: the face deformed by the
+//!   stream, the heads, the links and the clock, served over HTTP and a WebSocket.
 //! - [`duration`]: the one grammar of durations (`10s`, `500ms`, `250us`) for options and
 //!   specs.
 //! - [`error_text`]: an error with its causes as one line, where an error is kept as text.
@@ -68,3 +70,5 @@ pub mod servo;
 pub mod sim;
 pub mod sink;
 pub mod source;
+#[cfg(feature = "view")]
+pub mod view;

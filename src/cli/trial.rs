@@ -56,6 +56,10 @@ pub struct Args {
     /// The expression and style (without --play).
     #[command(flatten)]
     pub style: StyleArgs,
+    /// The live view in the browser (`--view ADDR`): after the trial (virtual time), its
+    /// frames and the head's channels replayed on the page at real time.
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
 
 /// Runs the subcommand.
@@ -89,17 +93,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.style.tau,
     )?;
     let mut clip_loop = ClipLoop::new(model, style, clips).context("--play")?;
+    let mut view = args.view.open_alone()?;
     let mut frames = |t_us: u64| {
-        clip_loop
+        let values = clip_loop
             .frame(t_us)
-            .map_err(|e| fapstream::error_text::chain(&e))
+            .map_err(|e| fapstream::error_text::chain(&e))?;
+        view.record_trial_frame(t_us, &values);
+        Ok(values)
     };
     let config = TrialConfig {
         link,
         duration_us,
         fps: args.fps.get(),
         seed: args.seed,
-        trace_interval_us: if args.plot.is_some() { 10_000 } else { 0 },
+        trace_interval_us: if args.plot.is_some() || args.view.view.is_some() {
+            10_000
+        } else {
+            0
+        },
     };
     let t1 = Instant::now();
     let report = run_trial(&profile, &config, &mut frames)?;
@@ -118,6 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let s = &report.summary;
     if args.json {
         println!("{}", serde_json::to_string_pretty(s)?);
+        view.replay_trial(&report);
         return Ok(());
     }
     println!(
@@ -137,5 +149,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(path) = &args.plot {
         println!("plot: {}", path.display());
     }
+    view.replay_trial(&report);
     Ok(())
 }
