@@ -58,6 +58,7 @@ pub mod fap;
 pub mod head;
 pub mod link;
 pub mod model;
+pub mod players;
 pub mod registry;
 pub mod render;
 pub mod sim;

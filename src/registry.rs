@@ -42,6 +42,7 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(can::CanFactory),
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
+        Box::new(crate::players::xface::XfaceFactory),
     ]
 }
 
@@ -64,9 +65,9 @@ mod tests {
     fn every_built_in_sink_scheme_is_registered_once() {
         assert_eq!(
             sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback"]
+            ["udp", "serial", "can", "file", "loopback", "xface"]
         );
-        assert_eq!(sinks().usage().len(), 5);
+        assert_eq!(sinks().usage().len(), 6);
     }
 
     #[test]

@@ -1,0 +1,109 @@
+//! Frames, pacing and an independent `.fap` text reader (as Xface's and VREng's readers take
+//! the format: header, then a 68-token mask line and a value line per frame).
+
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::Sender;
+use fapstream::FapValues;
+use fapstream::sink::{OutFrame, StreamInfo};
+
+/// Frame `i`'s values: FAPs 3..=20 and 48..=50 driven, different every frame.
+pub fn values(i: u64) -> FapValues {
+    let mut v = FapValues::default();
+    for fap in (3..=20usize).chain(48..=50) {
+        v.set(fap, (i as i32 * 7 + fap as i32 * 13) % 400 - 200);
+    }
+    v
+}
+
+/// A stream description at `rate_hz`.
+pub fn stream(rate_hz: f64) -> StreamInfo {
+    StreamInfo {
+        rate_hz,
+        name: "players-test".to_string(),
+        origin: Instant::now(),
+    }
+}
+
+/// Sends frames `range` at `period` intervals.
+pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration, s: &StreamInfo) {
+    let start = Instant::now();
+    for (k, i) in range.enumerate() {
+        let due = start + period * k as u32;
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let ts = (i as f64 * 1e6 / s.rate_hz) as u64;
+        tx.send(OutFrame::new(values(i), i, ts))
+            .expect("sink worker alive");
+    }
+}
+
+/// Waits until `cond` holds, up to `timeout`.
+pub fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    cond()
+}
+
+/// One frame as a player's reader sees it: frame number and (FAP number, value) pairs of
+/// the low-level FAPs.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TextFrame {
+    pub number: i64,
+    pub faps: Vec<(usize, i64)>,
+}
+
+/// The low-level FAPs of `v` as (FAP number, value) pairs.
+pub fn pairs(v: &FapValues) -> Vec<(usize, i64)> {
+    v.mask
+        .iter()
+        .filter(|&n| n >= 3)
+        .map(|n| (n, i64::from(v.values[n - 1])))
+        .collect()
+}
+
+/// Reads `.fap` tokens the way the players do (whitespace-separated; FAP 1 takes 4 fields
+/// and FAP 2 six): the header's (fps, count) and the frames. Written for these tests from
+/// reference §6.1, not from fapstream's reader.
+pub fn read_fap_tokens(text: &str) -> Result<((f64, i64), Vec<TextFrame>), String> {
+    let mut t = text.split_ascii_whitespace();
+    let mut next = |what: &str| t.next().ok_or_else(|| format!("missing {what}"));
+    let _version = next("version")?;
+    let _name = next("name")?;
+    let fps: f64 = next("fps")?.parse().map_err(|e| format!("fps: {e}"))?;
+    let count: i64 = next("count")?.parse().map_err(|e| format!("count: {e}"))?;
+    let mut frames = Vec::new();
+    loop {
+        let mut mask = [false; 68];
+        for (k, m) in mask.iter_mut().enumerate() {
+            match next("mask") {
+                Ok(tok) if k == 0 => *m = tok == "1",
+                Ok(tok) => *m = tok == "1",
+                Err(_) if k == 0 => return Ok(((fps, count), frames)),
+                Err(e) => return Err(e),
+            }
+        }
+        let number: i64 = next("frame number")?
+            .parse()
+            .map_err(|e| format!("frame number: {e}"))?;
+        for (n, fields) in [(0usize, 4), (1, 6)] {
+            if mask[n] {
+                for _ in 0..fields {
+                    next("FAP 1/2 field")?;
+                }
+            }
+        }
+        let mut faps = Vec::new();
+        for (i, _) in mask.iter().enumerate().skip(2).filter(|(_, m)| **m) {
+            let v: i64 = next("value")?.parse().map_err(|e| format!("value: {e}"))?;
+            faps.push((i + 1, v));
+        }
+        frames.push(TextFrame { number, faps });
+    }
+}
