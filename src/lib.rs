@@ -61,6 +61,7 @@ pub mod model;
 pub mod players;
 pub mod registry;
 pub mod render;
+pub mod servo;
 pub mod sim;
 pub mod sink;
 pub mod source;
