@@ -7,8 +7,10 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`).
-//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`, and the players' `xface`, `vaps`,
+//!   `fba+tcp`, `fba+udp`).
+//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`,
+//!   and the players' `vaps`, `fba+tcp`, `fba+udp`).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
 use crate::link::{can, file, serial, udp};
@@ -43,6 +45,9 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
         Box::new(crate::players::xface::XfaceFactory),
+        Box::new(crate::players::vaps::VapsFactory),
+        Box::new(crate::players::fba_sink::FbaTcpFactory),
+        Box::new(crate::players::fba_sink::FbaUdpFactory),
     ]
 }
 
@@ -54,6 +59,9 @@ pub fn sources() -> SourceRegistry {
     let mut r = SourceRegistry::empty();
     r.register(Box::new(crate::source::udp::UdpSourceFactory));
     r.register(Box::new(crate::source::file::FileSourceFactory));
+    r.register(Box::new(crate::players::vaps_source::VapsSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaTcpSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaUdpSourceFactory));
     r
 }
 
@@ -65,13 +73,18 @@ mod tests {
     fn every_built_in_sink_scheme_is_registered_once() {
         assert_eq!(
             sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback", "xface"]
+            [
+                "udp", "serial", "can", "file", "loopback", "xface", "vaps", "fba+tcp", "fba+udp"
+            ]
         );
-        assert_eq!(sinks().usage().len(), 6);
+        assert_eq!(sinks().usage().len(), 9);
     }
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        assert_eq!(sources().schemes(), ["udp", "file"]);
+        assert_eq!(
+            sources().schemes(),
+            ["udp", "file", "vaps", "fba+tcp", "fba+udp"]
+        );
     }
 }

@@ -297,7 +297,9 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
 }
 
 /// An error naming every device link that never answered, refused or failed our
-/// signatures (silence is excused with `one_way`); files and other sinks never fail a run.
+/// signatures (silence is excused with `one_way`), and every sink whose own figures say
+/// the run failed ([`fapstream::sink::SinkFigures::failure`]: a player that refused or never
+/// took what was sent); files and other sinks never fail a run.
 pub fn check_device_links(s: &EngineStatus, one_way: bool) -> anyhow::Result<()> {
     let failed: Vec<String> = s
         .sinks
@@ -308,6 +310,10 @@ pub fn check_device_links(s: &EngineStatus, one_way: bool) -> anyhow::Result<()>
                 .fails_run(one_way)
                 .then(|| format!("{}: {state}", k.address))
         })
+        .chain(s.sinks.iter().filter_map(|k| {
+            let why = k.own.as_ref()?.failure.as_ref()?;
+            Some(format!("{}: {why}", k.address))
+        }))
         .collect();
     if failed.is_empty() {
         return Ok(());

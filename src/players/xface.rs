@@ -44,8 +44,8 @@ use super::{resolve, tcp_connect};
 use crate::fap::text::{FapFile, Profile, WriteOptions, write_fap};
 use crate::link::Backoff;
 use crate::sink::{
-    Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkFigures, SinkIo,
-    StatsRecorder, StreamInfo,
+    Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkFigures, SinkIo, StatsRecorder,
+    StreamInfo,
 };
 
 /// Xface's default server port (`xfaceplayer.ini`).
@@ -146,6 +146,17 @@ impl SinkFigures for XfaceFigures {
             self.player_errors,
             self.unanswered
         )
+    }
+
+    /// A run in which the player refused a window, left a task unanswered or dropped the
+    /// connection fails (the windows meanwhile were lost).
+    fn failure(&self) -> Option<String> {
+        (self.player_errors + self.unanswered + self.disconnects > 0).then(|| {
+            format!(
+                "the Xface player answered {} task(s) with an error, left {} unanswered and dropped the connection {} time(s)",
+                self.player_errors, self.unanswered, self.disconnects
+            )
+        })
     }
 }
 

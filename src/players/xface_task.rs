@@ -251,7 +251,9 @@ mod tests {
             status: TaskStatus::Queued,
         };
         let mut wire = n.to_wire();
-        wire.extend_from_slice(b"<notify name=\"X\" ownerId=\"1\" taskId=\"0\" status=\"9\"/>\0\0<no");
+        wire.extend_from_slice(
+            b"<notify name=\"X\" ownerId=\"1\" taskId=\"0\" status=\"9\"/>\0\0<no",
+        );
         let msgs = split_messages(&mut wire);
         assert_eq!(wire, b"<no");
         assert_eq!(msgs.len(), 2);

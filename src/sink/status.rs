@@ -88,6 +88,12 @@ pub trait SinkFigures: Serialize {
 
     /// A short text for the status line and the text summary.
     fn summary(&self) -> String;
+
+    /// Why the run should fail because of this sink (a player that refused or never took
+    /// what was sent), if it should; `None` by default.
+    fn failure(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Published [`SinkFigures`], as a status carries them: the key, the figures as JSON and
@@ -100,6 +106,8 @@ pub struct OwnFigures {
     pub value: serde_json::Value,
     /// [`SinkFigures::summary`].
     pub summary: String,
+    /// [`SinkFigures::failure`].
+    pub failure: Option<String>,
 }
 
 impl OwnFigures {
@@ -109,6 +117,7 @@ impl OwnFigures {
             key: F::KEY,
             value: serde_json::to_value(figures)?,
             summary: figures.summary(),
+            failure: figures.failure(),
         })
     }
 }

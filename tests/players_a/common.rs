@@ -7,13 +7,50 @@ use crossbeam_channel::Sender;
 use fapstream::FapValues;
 use fapstream::sink::{OutFrame, StreamInfo};
 
-/// Frame `i`'s values: FAPs 3..=20 and 48..=50 driven, different every frame.
+/// Frame `i`'s values: FAPs 3..=20 and 48..=50 driven, different every frame, each a
+/// multiple of its FBA quantiser step (so the FBA codec carries them exactly).
 pub fn values(i: u64) -> FapValues {
     let mut v = FapValues::default();
     for fap in (3..=20usize).chain(48..=50) {
-        v.set(fap, (i as i32 * 7 + fap as i32 * 13) % 400 - 200);
+        let step = i32::from(fapstream::fap::FAPS[fap - 1].quant_step).max(1);
+        let raw = (i as i32 * 7 + fap as i32 * 13) % 400 - 200;
+        v.set(fap, raw - raw.rem_euclid(step));
     }
     v
+}
+
+/// A TCP port that was free on 127.0.0.1 a moment ago.
+pub fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free TCP port")
+        .port()
+}
+
+/// The FAPs 3..=68 of `v` as numbers (0 outside the mask).
+pub fn low(v: &FapValues) -> Vec<i32> {
+    (3..=68).map(|n| v.get(n).unwrap_or(0)).collect()
+}
+
+/// Asserts `got` is `want[k..]` for some `k` (a receiver that joined late), at least
+/// `min_len` long; returns `k`.
+pub fn assert_suffix(got: &[FapValues], want: &[FapValues], min_len: usize, what: &str) -> usize {
+    assert!(
+        got.len() >= min_len,
+        "{what}: {} frames, wanted at least {min_len}",
+        got.len()
+    );
+    let k = want
+        .len()
+        .checked_sub(got.len())
+        .unwrap_or_else(|| panic!("{what}: more frames than sent"));
+    assert_eq!(
+        got,
+        &want[k..],
+        "{what}: not the last {} frames sent",
+        got.len()
+    );
+    k
 }
 
 /// A stream description at `rate_hz`.

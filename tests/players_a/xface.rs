@@ -14,9 +14,9 @@ use super::common::{TextFrame, pace, pairs, read_fap_tokens, stream, values};
 
 /// What the stand-in saw.
 #[derive(Default, Debug)]
-struct Seen {
+pub(super) struct Seen {
     /// Frames of every accepted upload, in order.
-    frames: Vec<TextFrame>,
+    pub(super) frames: Vec<TextFrame>,
     /// Task names in order of arrival.
     tasks: Vec<String>,
     /// Tasks whose ownerId was not the one given to the client.
@@ -26,7 +26,7 @@ struct Seen {
 
 /// How the stand-in misbehaves.
 #[derive(Clone, Copy, Default)]
-struct Faults {
+pub(super) struct Faults {
     /// Answer the first upload of the first connection with status 7.
     error_first_upload: bool,
     /// Close the first connection after this many uploads.
@@ -41,7 +41,9 @@ fn attr(xml: &str, name: &str) -> Option<String> {
 }
 
 fn notify(s: &mut TcpStream, name: &str, owner: &str, task: &str, status: u8) {
-    let msg = format!("<notify name=\"{name}\" ownerId=\"{owner}\" taskId=\"{task}\" status=\"{status}\"/>\0\0");
+    let msg = format!(
+        "<notify name=\"{name}\" ownerId=\"{owner}\" taskId=\"{task}\" status=\"{status}\"/>\0\0"
+    );
     let _ = s.write_all(msg.as_bytes());
 }
 
@@ -64,9 +66,11 @@ fn serve(listener: TcpListener, seen: Arc<Mutex<Seen>>, faults: Faults) {
             while let Some(end) = buf.iter().position(|&b| b == 0) {
                 let task: Vec<u8> = buf.drain(..=end).collect();
                 let xml = String::from_utf8_lossy(&task[..task.len() - 1]).into_owned();
-                let (Some(name), Some(o), Some(id)) =
-                    (attr(&xml, "name"), attr(&xml, "ownerId"), attr(&xml, "taskId"))
-                else {
+                let (Some(name), Some(o), Some(id)) = (
+                    attr(&xml, "name"),
+                    attr(&xml, "ownerId"),
+                    attr(&xml, "taskId"),
+                ) else {
                     notify(&mut s, "ERROR", "0", "0", 7);
                     continue;
                 };
@@ -85,7 +89,11 @@ fn serve(listener: TcpListener, seen: Arc<Mutex<Seen>>, faults: Faults) {
                     let body = xml
                         .split_once("<param>")
                         .and_then(|(_, r)| r.split_once("</param>"))
-                        .map(|(p, _)| p.replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&"))
+                        .map(|(p, _)| {
+                            p.replace("&lt;", "<")
+                                .replace("&gt;", ">")
+                                .replace("&amp;", "&")
+                        })
                         .unwrap_or_default();
                     match read_fap_tokens(&body) {
                         Ok((_, frames)) => g.frames.extend(frames),
@@ -95,7 +103,10 @@ fn serve(listener: TcpListener, seen: Arc<Mutex<Seen>>, faults: Faults) {
                 drop(g);
                 notify(&mut s, &name, &o, &id, 1);
                 notify(&mut s, &name, &o, &id, 3);
-                if clients == 1 && faults.close_after_uploads == Some(uploads) && name == "RESUME_PLAYBACK" {
+                if clients == 1
+                    && faults.close_after_uploads == Some(uploads)
+                    && name == "RESUME_PLAYBACK"
+                {
                     break 'conn;
                 }
             }
@@ -103,7 +114,8 @@ fn serve(listener: TcpListener, seen: Arc<Mutex<Seen>>, faults: Faults) {
     }
 }
 
-fn stand_in(faults: Faults) -> (String, Arc<Mutex<Seen>>) {
+/// A stand-in Xface on a free port: its `xface://` address (100 ms windows) and what it saw.
+pub(super) fn stand_in(faults: Faults) -> (String, Arc<Mutex<Seen>>) {
     let listener = TcpListener::bind("127.0.0.1:0").unwrap();
     let port = listener.local_addr().unwrap().port();
     let seen = Arc::new(Mutex::new(Seen::default()));
@@ -117,11 +129,17 @@ fn every_frame_reaches_xface_in_acknowledged_windows_with_the_values_sent() {
     let (address, seen) = stand_in(Faults::default());
     let s = stream(50.0);
     let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks().spawn(&address, rx, s.clone()).unwrap();
+    let handle = fapstream::registry::sinks()
+        .spawn(&address, rx, s.clone())
+        .unwrap();
     pace(&tx, 0..60, Duration::from_millis(20), &s);
     let status = handle.shutdown();
     let g = seen.lock().unwrap();
-    assert!(g.uploads_with_bad_fap.is_empty(), "{:?}", g.uploads_with_bad_fap);
+    assert!(
+        g.uploads_with_bad_fap.is_empty(),
+        "{:?}",
+        g.uploads_with_bad_fap
+    );
     assert_eq!(g.wrong_owner, 0);
     let got: Vec<_> = g.frames.iter().map(|f| f.faps.clone()).collect();
     let sent: Vec<_> = (0..60).map(|i| pairs(&values(i))).collect();
@@ -148,7 +166,9 @@ fn player_errors_and_a_dropped_connection_are_reported_and_retried() {
     });
     let s = stream(50.0);
     let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks().spawn(&address, rx, s.clone()).unwrap();
+    let handle = fapstream::registry::sinks()
+        .spawn(&address, rx, s.clone())
+        .unwrap();
     pace(&tx, 0..100, Duration::from_millis(20), &s);
     let status = handle.shutdown();
     let own = status.own.clone().expect("xface figures");
@@ -163,7 +183,10 @@ fn player_errors_and_a_dropped_connection_are_reported_and_retried() {
     let all: Vec<_> = (0..100).map(|i| pairs(&values(i))).collect();
     let mut at = 0;
     for f in &g.frames {
-        let k = all[at..].iter().position(|v| *v == f.faps).expect("a frame that was sent, in order");
+        let k = all[at..]
+            .iter()
+            .position(|v| *v == f.faps)
+            .expect("a frame that was sent, in order");
         at += k + 1;
     }
     assert!(g.frames.len() >= 50, "{} frames arrived", g.frames.len());

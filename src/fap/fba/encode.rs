@@ -4,7 +4,10 @@ use fapstream_protocol::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};
 
 use super::arith::{ArEncoder, FreqTable};
 use super::bits::BitWriter;
-use super::{END_CODE, MASK_INDEX, START_CODE, bound, default_m, dequant, qstep, quant, ve_bounds};
+use super::{
+    END_CODE, MASK_INDEX, PLANE_START_CODE, START_CODE, bound, default_m, dequant, qstep, quant,
+    ve_bounds,
+};
 use crate::fap::text::FapFile;
 
 /// Encoder settings.
@@ -334,6 +337,19 @@ impl FbaEncoder {
             self.prev[i] += dequant(q, step);
         }
         self.ar.flush(&mut self.w);
+    }
+
+    /// Ends the bits so far with `next_start_code()` stuffing and writes a plane start code,
+    /// so the next frame starts on a byte boundary where a stream may be cut (a frame sent
+    /// whole in one write or datagram) and a decoder resynchronises.
+    pub fn plane_start(&mut self) {
+        self.w.stuff_to_byte();
+        self.w.put(32, PLANE_START_CODE);
+    }
+
+    /// Makes the next frame an intra frame (for a decoder that joins the stream there).
+    pub fn force_intra(&mut self) {
+        self.mask = None;
     }
 
     /// Takes the stream bytes so far that are final, for a recorder that appends them to its
