@@ -495,7 +495,7 @@ impl SinkIo for FbaUdpSink {
     async fn finish(&mut self) {
         if let Some(socket) = self.socket.as_ref() {
             for r in self.receivers.iter().filter(|r| r.started) {
-                let _ = socket.send_to(&FBA_END[1..], r.addr).await;
+                let _ = socket.send_to(&FBA_END, r.addr).await;
             }
         }
         self.stats().set_connected(false);

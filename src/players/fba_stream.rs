@@ -3,34 +3,39 @@
 //! through the FAP layer's [`decode_fba`]). The sinks ([`super::fba_sink`]) and sources
 //! ([`super::fba_source`]) carry these chunks over TCP and UDP.
 //!
-//! **Layout.** A stream is the FBA start code `00 00 01 BA` (the header a decoder needs),
-//! then frames. Every frame's chunk starts on a byte boundary and ends with MPEG-4
-//! `next_start_code()` stuffing and a plane start code `00 00 01 BB`, which the decoder
-//! skips: so a frame is complete (decodable) as soon as its chunk has arrived, and a stream
-//! can be cut before any frame. An intra frame resets every decoder state (mask, ranges,
-//! frequency tables), so a decoder that starts at an intra frame, behind a header, decodes
-//! everything from there. The stream ends with `00 00 01 B1`.
+//! **Layout.** A stream is the FBA start code and the `next_start_code()` stuffing that
+//! must precede the first plane start code, `00 00 01 BA 7F` (the header a decoder needs),
+//! then frames. Every frame's chunk is a plane start code `00 00 01 BB`, the frame, and
+//! `next_start_code()` stuffing to the byte boundary: byte-aligned at both ends, so a stream
+//! can be cut before any frame and a frame is complete (decodable) as soon as its chunk has
+//! arrived. The stream ends with the end code `00 00 01 B1` right after the last chunk's
+//! stuffing. From the start, this is one ordinary `.fba` bitstream (the FAP layer's
+//! [`decode_fba`] reads it whole, as any FBA decoder does, each plane start code in the
+//! place the syntax has it: after stuffing, before a frame). An intra frame resets every
+//! decoder state (mask, ranges, frequency tables), so a decoder that starts at an intra
+//! frame, behind a header, decodes everything from there.
 //!
-//! The chunker writes an intra frame every `intra_every` frames and whenever asked
-//! ([`FbaChunker::force_intra`], for a receiver that joins).
+//! The chunker writes an intra frame every `intra_every` frames, whenever asked
+//! ([`FbaChunker::force_intra`], for a receiver that joins), and when a change is too large
+//! for an inter frame.
 
 use fapstream_protocol::FapValues;
 
 use crate::fap::fba::{FbaEncoder, FbaError, FbaOptions, decode_fba};
 
-/// The stream header: the FBA object start code.
-pub const FBA_HEADER: [u8; 4] = [0x00, 0x00, 0x01, 0xBA];
-/// The plane start code that ends every chunk.
+/// The stream header: the FBA object start code and the stuffing before a start code.
+pub const FBA_HEADER: [u8; 5] = [0x00, 0x00, 0x01, 0xBA, 0x7F];
+/// The start code that begins every chunk.
 const PLANE: u8 = 0xBB;
 /// The end code's last byte (`00 00 01 B1`).
 const END: u8 = 0xB1;
-/// The end of a stream: `next_start_code()` stuffing on an aligned stream, then the end code.
-pub const FBA_END: [u8; 5] = [0x7F, 0x00, 0x00, 0x01, END];
+/// The end of a stream (the last chunk ended with its stuffing).
+pub const FBA_END: [u8; 4] = [0x00, 0x00, 0x01, END];
 
 /// One frame's bytes.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Chunk {
-    /// The frame's bits, stuffing, and the plane start code; byte-aligned at both ends.
+    /// The plane start code, the frame's bits and stuffing; byte-aligned at both ends.
     pub bytes: Vec<u8>,
     /// Whether it is an intra frame (a decoder may start here, behind a header).
     pub intra: bool,
@@ -46,7 +51,8 @@ impl FbaChunker {
     /// An encoder at `fps` with `opts` (its `intra_period` is the regular intra interval).
     pub fn new(fps: f64, opts: &FbaOptions) -> Self {
         let mut enc = FbaEncoder::new(fps, opts);
-        // The encoder's own start code: each receiver gets FBA_HEADER from its sink instead.
+        // The encoder's own start code and stuffing: each receiver gets FBA_HEADER instead.
+        enc.align();
         let _ = enc.take_bytes();
         FbaChunker { enc }
     }
@@ -58,29 +64,30 @@ impl FbaChunker {
 
     /// Encodes `values` as the next frame.
     pub fn frame(&mut self, values: &FapValues) -> Chunk {
-        self.enc.encode_frame(values, 0);
         self.enc.plane_start();
+        self.enc.encode_frame(values, 0);
+        self.enc.align();
         let (bytes, partial) = self.enc.take_bytes();
-        debug_assert!(
-            partial.is_none(),
-            "a plane start code ends on a byte boundary"
-        );
-        // A frame's first bit is its intra flag.
-        let intra = bytes.first().is_some_and(|b| b & 0x80 != 0);
+        debug_assert!(partial.is_none(), "stuffing ends on a byte boundary");
+        // A frame's first bit (after the plane start code) is its intra flag.
+        let intra = bytes.get(4).is_some_and(|b| b & 0x80 != 0);
         Chunk { bytes, intra }
     }
 }
 
 /// Chunks (a TCP byte stream or UDP datagrams, in order) back to frames: a header starts a
-/// stream, frames are decoded as their chunk completes, a decoder restarts at every intra
+/// stream, a frame is decoded as soon as its chunk is in, a decoder restarts at every intra
 /// frame (so its work stays bounded) and frames before the first header are skipped.
 #[derive(Debug, Default)]
 pub struct FbaReader {
+    /// Bytes from the chunk in progress (or the unknown) on.
     pending: Vec<u8>,
     /// The stream being decoded: a header, then whole chunks from its intra frame on.
     segment: Vec<u8>,
     /// Frames of `segment` already returned.
     delivered: usize,
+    /// Whether the frame of the chunk in progress (`pending`) was already returned.
+    open_delivered: bool,
     /// Chunks in `segment`.
     chunks: usize,
     /// Chunks skipped: before any header, or after a decoding error until the next header.
@@ -89,11 +96,13 @@ pub struct FbaReader {
     pub ended: bool,
 }
 
-/// The position of the next `00 00 01 BB` or `00 00 01 B1` in `b`, and its last byte.
-fn next_code(b: &[u8]) -> Option<(usize, u8)> {
-    b.windows(4)
-        .position(|w| w[..3] == [0, 0, 1] && (w[3] == PLANE || w[3] == END))
-        .map(|p| (p, b[p + 3]))
+/// The position of the first `00 00 01 BA`, `00 00 01 BB` or `00 00 01 B1` in `b` at or
+/// after `from`, and its last byte.
+fn next_code(b: &[u8], from: usize) -> Option<(usize, u8)> {
+    b.get(from..)?
+        .windows(4)
+        .position(|w| w[..3] == [0, 0, 1] && matches!(w[3], 0xBA | PLANE | END))
+        .map(|p| (p + from, b[p + from + 3]))
 }
 
 impl FbaReader {
@@ -109,33 +118,68 @@ impl FbaReader {
         let mut result = Ok(());
         loop {
             if self.pending.starts_with(&FBA_HEADER) {
-                self.pending.drain(..4);
+                self.pending.drain(..FBA_HEADER.len());
                 self.restart(&[]);
                 self.ended = false;
-            }
-            let Some((at, code)) = next_code(&self.pending) else {
-                break;
-            };
-            let chunk: Vec<u8> = self.pending.drain(..at + 4).collect();
-            let body = &chunk[..at];
-            if self.segment.is_empty() {
-                self.skipped += u64::from(code == PLANE && !body.is_empty());
                 continue;
             }
-            if code == END {
-                self.segment.extend_from_slice(&chunk);
+            if self.pending.starts_with(&FBA_END) {
+                self.pending.drain(..FBA_END.len());
                 self.ended = true;
-            } else if body.first().is_some_and(|b| b & 0x80 != 0) && self.chunks > 0 {
-                self.restart(&chunk);
-            } else {
-                self.segment.extend_from_slice(&chunk);
-                self.chunks += 1;
+                self.open_delivered = false;
+                continue;
             }
-            if let Err(e) = self.decode(out) {
+            // The chunk in progress ends where the next code starts.
+            let Some((at, _)) = next_code(&self.pending, 1) else {
+                break;
+            };
+            let chunk: Vec<u8> = self.pending.drain(..at).collect();
+            if let Err(e) = self.complete(&chunk, out) {
                 result = Err(e);
             }
         }
+        if let Err(e) = self.tentative(out) {
+            result = Err(e);
+        }
         result
+    }
+
+    /// A whole chunk (or bytes that are none: skipped) into the segment.
+    fn complete(&mut self, chunk: &[u8], out: &mut Vec<FapValues>) -> Result<(), FbaError> {
+        let open_delivered = std::mem::take(&mut self.open_delivered);
+        let is_chunk = chunk.len() > 4 && chunk[..4] == [0, 0, 1, PLANE];
+        if self.segment.is_empty() || !is_chunk {
+            self.skipped += u64::from(is_chunk);
+            return Ok(());
+        }
+        if chunk[4] & 0x80 != 0 && self.chunks > 0 {
+            self.restart(chunk);
+            self.delivered = usize::from(open_delivered);
+        } else {
+            self.segment.extend_from_slice(chunk);
+            self.chunks += 1;
+        }
+        self.decode(out)
+    }
+
+    /// Returns the frame of the chunk in progress when all its bits are in (its stuffing
+    /// may still be on the way), so a frame is not held back until the next one starts.
+    fn tentative(&mut self, out: &mut Vec<FapValues>) -> Result<(), FbaError> {
+        let is_chunk = self.pending.len() > 4 && self.pending[..4] == [0, 0, 1, PLANE];
+        if self.segment.is_empty() || !is_chunk || self.open_delivered {
+            return Ok(());
+        }
+        let mut trial = self.segment.clone();
+        trial.extend_from_slice(&self.pending);
+        let stream = decode_fba(&trial)?;
+        if stream.frames.len() > self.chunks
+            && let Some(f) = stream.frames.get(self.delivered.max(self.chunks))
+        {
+            out.push(f.values);
+            self.delivered = self.chunks + 1;
+            self.open_delivered = true;
+        }
+        Ok(())
     }
 
     /// Starts a new segment: a header and `chunk` (a whole intra chunk, or nothing).
@@ -250,7 +294,7 @@ mod tests {
         let mut r = FbaReader::new();
         let mut out = Vec::new();
         let mut bytes = FBA_HEADER.to_vec();
-        bytes.extend_from_slice(&[0x12, 0x34, 0x00, 0x00, 0x01, 0xBB]);
+        bytes.extend_from_slice(&[0x00, 0x00, 0x01, 0xBB, 0x55, 0x34, 0x00, 0x00, 0x01, 0xBB]);
         assert!(r.push(&bytes, &mut out).is_err());
         assert!(out.is_empty());
     }

@@ -112,12 +112,16 @@ impl HandoverFeed {
 
 impl FrameSource for HandoverFeed {
     fn frame(&mut self, _now_ns: u64, out: &mut FapValues) -> bool {
+        // Read `running` first: a frame handed over just before the producer ended is still
+        // delivered (this call returns true), and the end is reported on the next call.
+        let running = self.counters.running.load(Relaxed);
         if self.latest(out) {
             bump(&self.counters.taken);
+            true
         } else {
             bump(&self.counters.repeated_ticks);
+            running
         }
-        self.counters.running.load(Relaxed)
     }
 
     fn command(&mut self, cmd: PerformerCommand, now_ns: u64) {
@@ -187,7 +191,11 @@ mod tests {
         assert_eq!(out, frame(7));
         let c = counters.snapshot("test");
         assert_eq!((c.taken, c.repeated_ticks), (1, 2));
+        // A frame handed over just before the end is still delivered; then the end.
+        writer.publish(&frame(8));
         counters.running.store(false, Relaxed);
-        assert!(!feed.frame(3, &mut out));
+        assert!(feed.frame(3, &mut out));
+        assert_eq!(out, frame(8));
+        assert!(!feed.frame(4, &mut out));
     }
 }

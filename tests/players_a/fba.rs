@@ -63,14 +63,24 @@ fn a_tcp_player_decodes_every_frame_and_a_late_one_decodes_from_its_first() {
     pace(&tx, 30..60, Duration::from_millis(10), &s);
     let status = handle.shutdown();
     let sent: Vec<FapValues> = (0..60).map(values).collect();
-    assert_eq!(decode_all(&early.join().unwrap(), "early player"), sent);
+    let early = early.join().unwrap();
+    assert_eq!(decode_all(&early, "early player"), sent);
     let late_frames = decode_all(&late.join().unwrap(), "late player");
     // With intra frames only every 1000 frames, the late player decodes from the intra
     // frame made when it connected: all 30 frames after it.
     assert_eq!(assert_suffix(&late_frames, &sent, 30, "late player"), 30);
     let own = status.own.clone().expect("fba figures");
     assert_eq!(own.value["joined"], 2, "{}", own.value);
-    assert_eq!(own.value["intra_frames"], 2, "{}", own.value);
+    // Intra frames: the first, one forced when the late player connected, and those the
+    // encoder makes when a change is too large for an inter frame; the early player got all.
+    let intra = decode_fba(&early)
+        .unwrap()
+        .frames
+        .iter()
+        .filter(|f| f.intra)
+        .count();
+    assert!(intra >= 2, "{}", own.value);
+    assert_eq!(own.value["intra_frames"], intra, "{}", own.value);
     assert_eq!(status.sent, 60, "{status:?}");
 }
 
@@ -147,13 +157,31 @@ fn udp_receivers_decode_from_an_intra_datagram_including_one_that_joins() {
     let got = first.join().unwrap();
     assert_eq!(got.last().unwrap(), &[0, 0, 1, 0xB1], "the end code last");
     assert_eq!(got.len(), 61, "one datagram per frame and the end");
-    // Intra frames (the datagrams with a header): the first, every 20th, and one forced
-    // when the second receiver joined.
-    let headers = got
+    // Intra frames (the datagrams with a header, each starting with an intra frame): the
+    // first, every 20th, one forced when the second receiver joined, and those the encoder
+    // makes when a change is too large for an inter frame; as many as the sink counted.
+    let intra_datagrams: Vec<&Vec<u8>> = got
         .iter()
         .filter(|d| d.starts_with(&[0, 0, 1, 0xBA]))
-        .count();
-    assert_eq!(headers, 4, "{status:?}");
+        .collect();
+    let own = status.own.clone().expect("fba figures");
+    assert_eq!(
+        intra_datagrams.len() as u64,
+        own.value["intra_frames"].as_u64().unwrap(),
+        "{status:?}"
+    );
+    assert!(intra_datagrams.len() >= 4, "{status:?}");
+    for d in &intra_datagrams {
+        let one = decode_fba(d).unwrap();
+        assert!(one.frames.len() == 1 && one.frames[0].intra, "{one:?}");
+    }
+    let inter = got.len() - 1 - intra_datagrams.len();
+    assert!(
+        got.iter()
+            .filter(|d| d.starts_with(&[0, 0, 1, 0xBB]))
+            .all(|d| d[4] & 0x80 == 0),
+        "a datagram without a header is an inter frame ({inter} of them)"
+    );
     assert_eq!(decode_datagrams(&got, "first receiver"), sent);
     let joined = decode_datagrams(&second.join().unwrap(), "joining receiver");
     let k = assert_suffix(&joined, &sent, 30, "joining receiver");

@@ -61,6 +61,8 @@ pub struct FbaEncoder {
     report: FbaReport,
     /// Bytes already handed out by [`FbaEncoder::take_bytes`].
     drained: usize,
+    /// Whether the bits so far end with `next_start_code()` stuffing.
+    stuffed: bool,
 }
 
 fn ve_fields(v: &FapValues) -> [i64; 7] {
@@ -139,6 +141,7 @@ impl FbaEncoder {
             prev_ve: [0; 7],
             report: FbaReport::default(),
             drained: 0,
+            stuffed: false,
         }
     }
 
@@ -146,6 +149,7 @@ impl FbaEncoder {
     /// advances its clock by `skip_after + 1` frames). Returns the frame as a decoder will
     /// reconstruct it.
     pub fn encode_frame(&mut self, v: &FapValues, skip_after: u32) -> FapValues {
+        self.stuffed = false;
         let mut intra = self.mask != Some(v.mask)
             || (self.intra_period > 0 && self.since_intra >= self.intra_period);
         if !intra {
@@ -339,11 +343,22 @@ impl FbaEncoder {
         self.ar.flush(&mut self.w);
     }
 
-    /// Ends the bits so far with `next_start_code()` stuffing and writes a plane start code,
-    /// so the next frame starts on a byte boundary where a stream may be cut (a frame sent
-    /// whole in one write or datagram) and a decoder resynchronises.
+    /// Ends the bits so far with MPEG-4 `next_start_code()` stuffing (a 0, then 1s to the byte
+    /// boundary; a whole `0111 1111` byte when already aligned), as must come before any start
+    /// code: the stream so far is then byte-aligned and may be cut there (a frame sent whole
+    /// in one write or datagram). Once only: a second call before the next frame does nothing.
+    pub fn align(&mut self) {
+        if !self.stuffed {
+            self.w.stuff_to_byte();
+            self.stuffed = true;
+        }
+    }
+
+    /// Starts the next frame with a plane start code (`00 00 01 BB`, where a decoder may
+    /// resynchronise), after the `next_start_code()` stuffing ([`FbaEncoder::align`], written
+    /// here unless it already was).
     pub fn plane_start(&mut self) {
-        self.w.stuff_to_byte();
+        self.align();
         self.w.put(32, PLANE_START_CODE);
     }
 
@@ -365,7 +380,7 @@ impl FbaEncoder {
     /// Ends the stream (stuffing and end code) and returns its bytes (those not yet taken by
     /// [`FbaEncoder::take_bytes`]) and the report (whose `bytes` is the whole stream's size).
     pub fn finish(mut self) -> (Vec<u8>, FbaReport) {
-        self.w.stuff_to_byte();
+        self.align();
         self.w.put(32, END_CODE);
         let bytes = self.w.into_bytes();
         self.report.bytes = self.drained + bytes.len();
