@@ -312,7 +312,7 @@ impl SinkIo for VapsSink {
         if sent {
             self.stats().frame_sent(false);
         }
-        if self.figures.datagrams % 25 == 0 {
+        if self.figures.datagrams.is_multiple_of(25) {
             self.publish();
         }
     }

@@ -181,7 +181,7 @@ impl Receiver {
             Ok(Datagram::Header { version, .. }) => self.version = Some(version),
             Ok(Datagram::Frame { values, .. }) => {
                 s.counters.decoded.fetch_add(1, Relaxed);
-                let mut v = values;
+                let mut v = *values;
                 if self.version == Some(20) {
                     for fap in v.mask.iter().filter(|&f| f >= 3) {
                         v.values[fap - 1] = (f64::from(v.values[fap - 1]) / 20.0).round() as i32;

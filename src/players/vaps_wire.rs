@@ -181,8 +181,8 @@ pub enum Datagram {
     Frame {
         /// The frame number.
         number: i64,
-        /// The values as sent.
-        values: FapValues,
+        /// The values as sent (boxed: a frame is much larger than the other datagrams).
+        values: Box<FapValues>,
     },
     /// The empty datagram: end of stream.
     End,
@@ -271,7 +271,10 @@ pub fn parse_datagram(text: &str, have_header: bool) -> Result<Datagram, Datagra
             values.set(fap, v);
         }
     }
-    Ok(Datagram::Frame { number, values })
+    Ok(Datagram::Frame {
+        number,
+        values: Box::new(values),
+    })
 }
 
 #[cfg(test)]
@@ -321,7 +324,7 @@ mod tests {
             parse_datagram(&d, true),
             Ok(Datagram::Frame {
                 number: 7,
-                values: v
+                values: Box::new(v)
             })
         );
         assert_eq!(parse_datagram(&d, false), Err(DatagramError::NoHeader));
