@@ -7,9 +7,10 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`, and the servo controllers: `dynamixel`,
-//!   `maestro`).
-//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`; the servo controllers `dynamixel` and
+//!   `maestro`; the players' `greta+stomp`, `xface`, `vaps`, `fba+tcp`, `fba+udp`).
+//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`, and
+//!   the players' `greta+stomp`, `vaps`, `fba+tcp`, `fba+udp`).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
 use crate::link::{can, file, serial, udp};
@@ -46,6 +47,10 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(crate::servo::dynamixel::DynamixelFactory),
         Box::new(crate::servo::maestro::MaestroFactory),
         Box::new(crate::players::greta::GretaSinkFactory),
+        Box::new(crate::players::xface::XfaceFactory),
+        Box::new(crate::players::vaps::VapsFactory),
+        Box::new(crate::players::fba_sink::FbaTcpFactory),
+        Box::new(crate::players::fba_sink::FbaUdpFactory),
     ]
 }
 
@@ -58,6 +63,9 @@ pub fn sources() -> SourceRegistry {
     r.register(Box::new(crate::source::udp::UdpSourceFactory));
     r.register(Box::new(crate::source::file::FileSourceFactory));
     r.register(Box::new(crate::players::greta::GretaSourceFactory));
+    r.register(Box::new(crate::players::vaps_source::VapsSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaTcpSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaUdpSourceFactory));
     r
 }
 
@@ -77,14 +85,21 @@ mod tests {
                 "loopback",
                 "dynamixel",
                 "maestro",
-                "greta+stomp"
+                "greta+stomp",
+                "xface",
+                "vaps",
+                "fba+tcp",
+                "fba+udp"
             ]
         );
-        assert_eq!(sinks().usage().len(), 8);
+        assert_eq!(sinks().usage().len(), 12);
     }
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        assert_eq!(sources().schemes(), ["udp", "file", "greta+stomp"]);
+        assert_eq!(
+            sources().schemes(),
+            ["udp", "file", "greta+stomp", "vaps", "fba+tcp", "fba+udp"]
+        );
     }
 }

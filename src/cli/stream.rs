@@ -236,9 +236,15 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
 }
 
 /// An error naming every device link that never answered, refused or failed our
-/// signatures (silence is excused with `one_way`); files and other sinks never fail a run.
+/// signatures (silence is excused with `one_way`), and every sink whose own figures say
+/// the run failed ([`fapstream::sink::SinkFigures::failure`]: a player that refused or never
+/// took what was sent); files and other sinks never fail a run.
 pub fn check_device_links(s: &EngineStatus, one_way: bool) -> anyhow::Result<()> {
-    let failed = s.failed_device_links(one_way);
+    let mut failed = s.failed_device_links(one_way);
+    failed.extend(s.sinks.iter().filter_map(|k| {
+        let why = k.own.as_ref()?.failure.as_ref()?;
+        Some(format!("{}: {why}", k.address))
+    }));
     if failed.is_empty() {
         return Ok(());
     }
