@@ -236,6 +236,7 @@ mod tests {
                 "watchdog_trips": 1,
             }),
             summary: String::new(),
+            failure: None,
         });
         let mut quiet = sink("udp://127.0.0.1:9");
         quiet.connected = false;
