@@ -10,8 +10,10 @@
 //! - optional CRC-7 (a wrong one sets the CRC error bit and the command is dropped);
 //! - a data byte where a command byte was due, or a command byte inside a command, sets the
 //!   protocol error bit;
-//! - the serial timeout: no valid command within it sets the serial timeout bit; an error
-//!   sends every channel to its "on startup or error" home;
+//! - the serial timeout: the timeout period elapsing without a valid command (counted from
+//!   power-up, i.e. the emulator's start, and from each valid command) sets the serial
+//!   timeout bit, once per silence (the bit stays set until Get Errors); an error sends every
+//!   channel to its "on startup or error" home;
 //! - positions move toward targets at the channel's speed (quarter-µs per 10 ms; 0 =
 //!   instantly), updated every 10 ms.
 //!
@@ -75,7 +77,7 @@ pub struct Board {
     pub errors: u16,
     /// Every error bit ever raised.
     pub errors_ever: u16,
-    /// Times the serial timeout fired, with when.
+    /// When the serial timeout fired (once per silence), since the emulator started.
     pub timeouts: Vec<Duration>,
     /// Every target taken, in order.
     pub history: Vec<TargetEvent>,
@@ -181,6 +183,8 @@ struct Emulator {
     board: Arc<Mutex<Board>>,
     origin: Instant,
     last_valid: Instant,
+    /// Whether the serial timeout fired since the last valid command.
+    timed_out: bool,
     /// Bytes of the command so far (from its first byte: `AA` or the command byte).
     packet: Vec<u8>,
 }
@@ -260,6 +264,7 @@ impl Emulator {
             return;
         }
         self.last_valid = Instant::now();
+        self.timed_out = false;
         *b.commands.entry(cmd).or_default() += 1;
         self.execute(b, cmd, &packet[start..start + need], reply);
     }
@@ -327,8 +332,11 @@ impl Emulator {
             }
         }
         let timeout = self.config.serial_timeout_ms;
-        if timeout > 0 && self.last_valid.elapsed() >= Duration::from_millis(timeout) {
-            self.last_valid = Instant::now();
+        if timeout > 0
+            && !self.timed_out
+            && self.last_valid.elapsed() >= Duration::from_millis(timeout)
+        {
+            self.timed_out = true;
             let at = self.origin.elapsed();
             b.timeouts.push(at);
             self.raise(&mut b, ERR_TIMEOUT);
@@ -348,6 +356,7 @@ fn run(
         board,
         origin,
         last_valid: Instant::now(),
+        timed_out: false,
         packet: Vec::new(),
     };
     let mut next_tick = Instant::now();

@@ -52,6 +52,15 @@ fn address(m: &Maestro) -> String {
     format!("maestro://{}?profile={}", m.path, profile_path().display())
 }
 
+/// When the host's first target reached the board.
+fn first_host_target(history: &[TargetEvent]) -> Duration {
+    history
+        .iter()
+        .find(|e| !e.by_board)
+        .map(|e| e.at)
+        .expect("the host sent targets")
+}
+
 fn host_events(history: &[TargetEvent], ch: usize) -> Vec<TargetEvent> {
     history
         .iter()
@@ -86,10 +95,27 @@ fn stream_moves_the_maestro_along_the_smile_and_ends_at_neutral() {
     assert_eq!(h["neutral_at_shutdown"], true, "{h}");
     assert_eq!(h["counters"]["torque_engaged"], false, "{h}");
     assert_eq!(h["counters"]["driver_errors"], 0, "{h}");
+    let b = m.board();
+    // The board's serial timeout fires after power-up when nobody speaks (the host fits its
+    // model before it opens the port), as a real board's does; once the host spoke, never.
+    // What the board raised before the host spoke is reported as such, not as this run's.
+    let spoke = first_host_target(&b.history);
+    assert!(
+        b.timeouts.iter().all(|&t| t < spoke),
+        "the serial timeout fired while the host lived: {:?}, host's first target at {spoke:?}",
+        b.timeouts
+    );
     assert_eq!(h["controller_faults"], 0, "{h}");
+    if b.timeouts.is_empty() {
+        assert!(h["faults"].is_null(), "{h}");
+    } else {
+        assert_eq!(
+            h["faults"], "board errors raised before the port was opened: serial timeout",
+            "{h}"
+        );
+    }
     assert!(h["frames_applied"].as_u64().unwrap() >= 150, "{h}");
 
-    let b = m.board();
     // A Mini Maestro: Set Multiple Targets, never one Set Target per channel; the speeds and
     // accelerations the profile sets (3 channels); errors and positions polled.
     assert!(b.commands[&0x9F] > 50, "{:?}", b.commands);
@@ -102,11 +128,7 @@ fn stream_moves_the_maestro_along_the_smile_and_ends_at_neutral() {
         (b.speeds[0], b.speeds[10], b.accelerations[11]),
         (140, 40, 6)
     );
-    assert!(
-        b.timeouts.is_empty(),
-        "the serial timeout fired while the host lived"
-    );
-    assert_eq!(b.errors_ever, 0);
+    assert_eq!(b.errors_ever & !ERR_TIMEOUT, 0, "{:#x}", b.errors_ever);
 
     for (ch, c) in p.channels.iter().enumerate() {
         let r = c.config.range;
@@ -192,14 +214,23 @@ fn a_killed_host_leaves_the_boards_serial_timeout_to_fire() {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert!(m.board().timeouts.is_empty());
     child.kill().expect("kill -9");
     let _ = child.wait();
     let killed = m.board().history.last().map(|e| e.at).unwrap();
     std::thread::sleep(Duration::from_millis(1200));
     let b = m.board();
-    assert_eq!(b.timeouts.len(), 1, "timeouts at {:?}", b.timeouts);
-    let fired = b.timeouts[0];
+    // Before the host spoke, the power-up one at most; while it lived, none; after the kill,
+    // exactly one (the bit stays set until someone asks).
+    let spoke = first_host_target(&b.history);
+    let before = b.timeouts.iter().filter(|&&t| t < spoke).count();
+    assert!(before <= 1, "timeouts at {:?}", b.timeouts);
+    assert_eq!(
+        b.timeouts.len(),
+        before + 1,
+        "timeouts at {:?}, host's first target at {spoke:?}, killed after {killed:?}",
+        b.timeouts
+    );
+    let fired = *b.timeouts.last().unwrap();
     assert!(
         fired >= killed + Duration::from_millis(450)
             && fired <= killed + Duration::from_millis(800),

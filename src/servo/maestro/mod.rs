@@ -7,10 +7,14 @@
 //!   Micro. A tick whose targets did not change sends nothing unless the keep-alive is due
 //!   (a quarter of the board's serial timeout, at most 100 ms), so an idle face does not
 //!   load the line and the board's serial timeout never fires while the host lives.
-//! - **Start.** The port is opened when the head engages: a Get Errors must be answered
-//!   within [`ANSWER_TIMEOUT`] (else a clear error: wrong port, baud, device number or CRC
-//!   setting), then each channel's Set Speed and Set Acceleration where the profile sets
-//!   them.
+//! - **Start.** The port is opened when the head engages (the sink's open, once the model is
+//!   ready, right before the head's control loop starts writing, so the board is never left
+//!   silent by an open port): a Get Errors must be answered within [`ANSWER_TIMEOUT`] (else a
+//!   clear error: wrong port, baud, device number or CRC setting), then each channel's Set
+//!   Speed and Set Acceleration where the profile sets them. What that first Get Errors
+//!   returns was raised before this host spoke (a board with a serial timeout raises it after
+//!   power-up, or after the previous session, while nobody talks to it): it is reported in
+//!   [`HeadDriver::faults`] as such, not counted as this run's faults.
 //! - **Read-back.** One Get Position per tick, channel by channel, gives the actual
 //!   positions (which follow the board's own speed and acceleration limits); Get Errors every
 //!   `error_poll_ms`. Answers are matched to queries in order. Each error word the board
@@ -51,6 +55,8 @@ const MAX_PENDING: usize = 4;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Query {
     Errors,
+    /// The Get Errors sent on opening: what the board raised before this host spoke to it.
+    ErrorsAtOpen,
     /// Get Position of the profile's channel `index`.
     Position(usize),
 }
@@ -71,6 +77,7 @@ pub struct MaestroDriver {
     next_position: usize,
     positions: Vec<f32>,
     errors_seen: u16,
+    errors_at_open: u16,
     error_counts: [u32; ERROR_BITS.len()],
     bytes_written: u64,
 }
@@ -105,6 +112,7 @@ impl MaestroDriver {
             next_position: 0,
             positions: vec![f32::NAN; n],
             errors_seen: 0,
+            errors_at_open: 0,
             error_counts: [0; ERROR_BITS.len()],
             bytes_written: 0,
         }
@@ -120,9 +128,17 @@ impl MaestroDriver {
         self.bytes_written
     }
 
-    /// Every error bit the board reported so far (its Get Errors words, or-ed).
+    /// Every error bit the board reported while this host drove it (its Get Errors words,
+    /// or-ed), not counting [`MaestroDriver::errors_at_open`].
     pub fn errors_seen(&self) -> u16 {
         self.errors_seen
+    }
+
+    /// The error word the board answered when the port was opened: what it raised before
+    /// this host spoke to it (a serial timeout after power-up or after the last session,
+    /// most often). Reported in [`HeadDriver::faults`], not counted as this run's faults.
+    pub fn errors_at_open(&self) -> u16 {
+        self.errors_at_open
     }
 
     fn io_error(&self, source: std::io::Error) -> DriverError {
@@ -151,7 +167,8 @@ impl MaestroDriver {
         self.out.clear();
         self.settings.framing.get_errors(&mut self.out);
         self.flush_out()?;
-        self.pending.push_back((Query::Errors, Instant::now()));
+        self.pending
+            .push_back((Query::ErrorsAtOpen, Instant::now()));
         let deadline = Instant::now() + ANSWER_TIMEOUT;
         while !self.pending.is_empty() && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(2));
@@ -292,6 +309,7 @@ impl MaestroDriver {
                     new_errors |= value;
                     self.note_errors(value);
                 }
+                Query::ErrorsAtOpen => self.errors_at_open |= value,
                 Query::Position(i) => self.positions[i] = f32::from(value) / 4.0,
             }
         }
@@ -367,7 +385,7 @@ impl HeadDriver for MaestroDriver {
             return Err(self.controller_error(format!(
                 "no answer to {} for {} ms",
                 match q {
-                    Query::Errors => "Get Errors",
+                    Query::Errors | Query::ErrorsAtOpen => "Get Errors",
                     Query::Position(_) => "Get Position",
                 },
                 ANSWER_TIMEOUT.as_millis()
@@ -401,7 +419,17 @@ impl HeadDriver for MaestroDriver {
             .filter(|(n, _)| **n > 0)
             .map(|(n, (_, name))| format!("{name} x{n}"))
             .collect();
-        (!parts.is_empty()).then(|| format!("board errors: {}", parts.join(", ")))
+        let during = (!parts.is_empty()).then(|| format!("board errors: {}", parts.join(", ")));
+        let before = (self.errors_at_open != 0).then(|| {
+            format!(
+                "board errors raised before the port was opened: {}",
+                error_names(self.errors_at_open)
+            )
+        });
+        match (during, before) {
+            (Some(d), Some(b)) => Some(format!("{d}; {b}")),
+            (d, b) => d.or(b),
+        }
     }
 }
 

@@ -124,7 +124,9 @@ impl MaestroSettings {
         table.check_keys(&CONTROLLER_KEYS)?;
         let model = match table.string("model")? {
             None => {
-                return Err(table.error("model", "missing (one of: micro6, mini12, mini18, mini24)"));
+                return Err(
+                    table.error("model", "missing (one of: micro6, mini12, mini18, mini24)")
+                );
             }
             Some(m) => Model::parse(m).ok_or_else(|| {
                 table.error(
