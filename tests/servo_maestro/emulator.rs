@@ -323,9 +323,8 @@ impl Emulator {
             let speed = f64::from(b.speeds[ch]);
             let off = b.targets[ch] == 0;
             let p = &mut b.positions[ch];
-            if off || speed == 0.0 {
-                *p = target;
-            } else if (*p - target).abs() <= speed {
+            // Off, no speed limit, or within one step: there at once.
+            if off || speed == 0.0 || (*p - target).abs() <= speed {
                 *p = target;
             } else {
                 *p += speed * (target - *p).signum();
