@@ -78,15 +78,16 @@ fn the_greta_profile_writes_68_tokens_at_25_fps_and_greta69_only_when_asked() {
     assert_eq!(read(&out69).frames[0].values, read(&greta).frames[0].values);
 
     // VREng's joy.fap is 10 fps, 20 frames: Greta would play it 2.5 times too fast, so the
-    // profile resamples it to 50 frames at 25 fps, saying so.
+    // profile resamples it to 25 fps, saying so: samples from the first to the last (1.9 s),
+    // both ends included, are 48 frames.
     let out = dir.path().join("joy_greta.fap");
     let note = convert(&joy, &out, &["--profile", "greta"]);
     assert!(
-        note.contains("resampled 20 frames at 10 fps to 50 frames at 25 fps"),
+        note.contains("resampled 20 frames at 10 fps to 48 frames at 25 fps"),
         "{note}"
     );
     let f = read(&out);
-    assert_eq!((f.header.fps, f.frames.len()), (25.0, 50));
+    assert_eq!((f.header.fps, f.frames.len()), (25.0, 48));
     let src = read(&joy);
     // Frame 10 at 25 fps is t = 0.4 s, frame 4 of the source.
     assert_eq!(f.frames[10].values.get(31), src.frames[4].values.get(31));

@@ -276,9 +276,9 @@ pub fn resample(frames: &[FapValues], from: f64, to: f64) -> Vec<FapValues> {
     if frames.is_empty() || !(from > 0.0 && to > 0.0) || (from - to).abs() < 1e-9 {
         return frames.to_vec();
     }
-    // The same playing time: `len` frames at `from` fps last `len / from` seconds (the last
-    // frame holds for its period), so the output has that many periods at `to` fps.
-    let n = ((frames.len() as f64) * to / from).round().max(1.0) as usize;
+    // From the first sample to the last, both ends included.
+    let duration = (frames.len() - 1) as f64 / from;
+    let n = (duration * to + 1e-9).floor() as usize + 1;
     (0..n)
         .map(|k| {
             let pos = k as f64 / to * from;
