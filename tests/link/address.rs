@@ -111,7 +111,13 @@ fn bad_addresses_say_why() {
 #[test]
 fn registry_names_unknown_schemes() {
     let r = fapstream::registry::sinks();
-    assert_eq!(r.schemes(), ["udp", "serial", "can", "file", "loopback"]);
+    // The full list is pinned by the registry's own test; the link layer's five come first.
+    assert!(
+        r.schemes()
+            .starts_with(&["udp", "serial", "can", "file", "loopback"]),
+        "{:?}",
+        r.schemes()
+    );
     match r.create("zenoh://a/b") {
         Err(SinkError::UnknownScheme { scheme, known, .. }) => {
             assert_eq!(scheme, "zenoh");
