@@ -19,12 +19,13 @@ use crate::link::listen::{DeviceEnd, ListenAddress};
 use crate::link::loopback::LoopbackHub;
 
 /// The device end of a UDP link on 127.0.0.1 ([`crate::link::listen::DeviceEnd`], the one
-/// UDP receiver), on a thread of its own that keeps every message until told to stop.
+/// UDP receiver), on a thread of its own that keeps every message until told to stop
+/// ([`UdpReceiver::finish`], or dropping it: the thread never outlives the receiver).
 pub struct UdpReceiver {
     /// Where it listens.
     pub port: u16,
     stop: Arc<AtomicBool>,
-    thread: JoinHandle<Result<Vec<Message>, DemoError>>,
+    thread: Option<JoinHandle<Result<Vec<Message>, DemoError>>>,
 }
 
 impl UdpReceiver {
@@ -63,15 +64,33 @@ impl UdpReceiver {
                 Ok(got)
             })
         });
-        Ok(UdpReceiver { port, stop, thread })
+        Ok(UdpReceiver {
+            port,
+            stop,
+            thread: Some(thread),
+        })
     }
 
     /// Stops after the datagrams in flight and returns every message decoded, in order.
-    pub fn finish(self) -> Result<Vec<Message>, DemoError> {
+    pub fn finish(mut self) -> Result<Vec<Message>, DemoError> {
         self.stop.store(true, Ordering::Relaxed);
-        self.thread
+        let thread = self
+            .thread
+            .take()
+            .expect("the thread is only taken here or on drop");
+        thread
             .join()
             .map_err(|_| DemoError::Check("the UDP receiver panicked".into()))?
+    }
+}
+
+impl Drop for UdpReceiver {
+    /// Stops the thread when the receiver is dropped unfinished (an error on the way).
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
     }
 }
 

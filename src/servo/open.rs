@@ -29,10 +29,8 @@ pub fn load_profile(address: &Address) -> Result<Profile, SinkError> {
              channel, within which limits; see examples/heads/)",
         ))
     })?;
-    Profile::load(Path::new(path), &|name| {
-        crate::fap::by_name(name).map(|f| f.number)
-    })
-    .map_err(|e| SinkError::NotFound(e.to_string()))
+    Profile::load(Path::new(path), &crate::fap::number_by_name)
+        .map_err(|e| SinkError::NotFound(e.to_string()))
 }
 
 /// The identity a servo head announces: our vendor id, `model_id` the channel count,
