@@ -45,6 +45,8 @@ pub struct HeadReport {
     pub watchdog_trips: u64,
     /// Mode now (0 idle, 1 following, 2 watchdog, 3 parked, 4 emergency stop).
     pub mode: u8,
+    /// The channels' names, in the profile's order (the order of every list below).
+    pub channels: Vec<String>,
     /// Commanded positions now, channel order.
     pub commanded: Vec<f32>,
     /// Actual positions read back (NaN where unknown), channel order.
@@ -87,6 +89,12 @@ impl HeadMonitor {
             frames_refused: refused,
             watchdog_trips: u64::from(counters.watchdog_trips),
             mode: head.mode().as_u8(),
+            channels: head
+                .profile()
+                .channels
+                .iter()
+                .map(|c| c.name.clone())
+                .collect(),
             commanded: head.commanded().collect(),
             actual: head.feedback().actual.clone(),
             channel_faults: head.feedback().channel_faults.clone(),

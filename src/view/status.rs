@@ -128,6 +128,17 @@ struct SimHeadFigures {
     watchdog_trips: u64,
 }
 
+/// A host-side head's figures (a servo controller's, key `head`), the parts the page shows;
+/// an actual position the controller does not read back is `null`.
+#[derive(serde::Deserialize, Default)]
+#[serde(default)]
+struct HostHeadFigures {
+    channels: Vec<String>,
+    commanded: Vec<f32>,
+    actual: Vec<Option<f32>>,
+    watchdog_trips: u64,
+}
+
 #[derive(serde::Deserialize, Default)]
 #[serde(default)]
 struct NamedPosition {
@@ -179,6 +190,19 @@ fn sink_rows(s: &SinkStatus) -> (LinkRow, Option<HeadRow>) {
         row.watchdog_trips = Some(h.watchdog_trips);
         let names: Vec<String> = h.positions.into_iter().map(|p| p.name).collect();
         let head = HeadRow::new(&s.address, &names, &h.commanded, &h.actual);
+        return (row, Some(head));
+    }
+    let host = s
+        .own
+        .as_ref()
+        .filter(|o| o.key == "head")
+        .and_then(|o| serde_json::from_value::<HostHeadFigures>(o.value.clone()).ok());
+    if let Some(h) = host {
+        row.watchdog_trips = Some(h.watchdog_trips);
+        let mut head = HeadRow::new(&s.address, &h.channels, &h.commanded, &[]);
+        for (c, a) in head.channels.iter_mut().zip(&h.actual) {
+            c.actual = *a;
+        }
         return (row, Some(head));
     }
     let Some(device) = &s.device else {
@@ -279,6 +303,40 @@ mod tests {
         };
         let page = PageStatus::of_engine(&status, "view");
         assert_eq!(page.playing.as_deref(), Some("emergency_stop"));
+    }
+
+    #[test]
+    fn a_servo_heads_channels_are_shown_with_their_names() {
+        let mut head = sink("maestro:///dev/ttyACM0?profile=h.toml");
+        head.own = Some(OwnFigures {
+            key: "head",
+            value: json!({
+                "channels": ["jaw", "lip_corner_l"],
+                "commanded": [1500.0, 1200.0],
+                "actual": [1490.0, null],
+                "watchdog_trips": 2,
+                "controller_faults": 0,
+            }),
+            summary: String::new(),
+            failure: None,
+        });
+        let status = EngineStatus {
+            sinks: vec![head],
+            ..EngineStatus::default()
+        };
+        let page = PageStatus::of_engine(&status, "view");
+        assert_eq!(page.links[0].watchdog_trips, Some(2));
+        let ch = &page.heads[0].channels;
+        assert_eq!(ch[1].name, "lip_corner_l");
+        assert_eq!(
+            (ch[0].commanded, ch[0].actual),
+            (Some(1500.0), Some(1490.0))
+        );
+        assert_eq!(
+            (ch[1].commanded, ch[1].actual),
+            (Some(1200.0), None),
+            "a position the controller does not read back is absent"
+        );
     }
 
     #[test]

@@ -19,7 +19,7 @@ const HEADER: usize = 16 + 4 * FAP_COUNT;
 type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>;
 
 /// A WebSocket client of the view.
-fn ws_connect(addr: SocketAddr) -> Ws {
+pub(crate) fn ws_connect(addr: SocketAddr) -> Ws {
     let (ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).expect("WebSocket upgrade");
     if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_ref() {
         s.set_read_timeout(Some(Duration::from_secs(20))).ok();
@@ -28,9 +28,9 @@ fn ws_connect(addr: SocketAddr) -> Ws {
 }
 
 /// A vertex frame: tick, FAP values (None where absent) and vertex count.
-struct Frame {
-    faps: Vec<Option<i32>>,
-    vertices: usize,
+pub(crate) struct Frame {
+    pub faps: Vec<Option<i32>>,
+    pub vertices: usize,
 }
 
 fn parse_frame(b: &[u8]) -> Frame {
@@ -54,7 +54,7 @@ fn parse_frame(b: &[u8]) -> Frame {
 }
 
 /// Reads until a binary frame comes (acknowledging everything), up to `limit`.
-fn next_frame(ws: &mut Ws, statuses: &mut Vec<Value>) -> Frame {
+pub(crate) fn next_frame(ws: &mut Ws, statuses: &mut Vec<Value>) -> Frame {
     loop {
         let m = ws.read().expect("a WebSocket message");
         let frame = match &m {
@@ -76,7 +76,7 @@ fn next_frame(ws: &mut Ws, statuses: &mut Vec<Value>) -> Frame {
 
 /// Reads frames until one carries a FAP (3..=68) of magnitude over 50, up to `timeout`;
 /// returns the largest magnitude of the last frame read.
-fn wait_for_motion(ws: &mut Ws, statuses: &mut Vec<Value>, timeout: Duration) -> i32 {
+pub(crate) fn wait_for_motion(ws: &mut Ws, statuses: &mut Vec<Value>, timeout: Duration) -> i32 {
     let until = Instant::now() + timeout;
     loop {
         let f = next_frame(ws, statuses);
@@ -290,7 +290,7 @@ fn slow_never_reading_and_closed_pages_change_nothing_on_the_links() {
     );
 }
 
-fn free_tcp_port() -> u16 {
+pub(crate) fn free_tcp_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .unwrap()

@@ -8,4 +8,5 @@ mod cdp;
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
 mod endpoints;
+mod faces_and_devices;
 mod support;
