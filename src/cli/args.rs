@@ -5,17 +5,12 @@
 //! - frame rates ([`Fps`]): whole frames per second, [`Fps::MIN`]..=[`Fps::MAX`], for every
 //!   `--fps` (negative numbers reach the parser, so `--fps -5` and `--fps=-5` say the same);
 //! - socket addresses ([`socket_addr`]): `HOST:PORT` with a host name (`localhost`) resolved
-//!   by the system resolver, whose first answer is taken;
-//! - sink addresses ([`check_sinks`]): every `--to` validated, its host resolved and a
-//!   recording's directory checked, before anything slow (a model fit) starts. Serial ports
-//!   and CAN interfaces are not required at start: their links reopen with backoff.
+//!   by the system resolver, whose first answer is taken.
 
 use std::net::{SocketAddr, ToSocketAddrs};
 use std::time::Duration;
 
-use anyhow::Context;
 use fapstream::duration::DurationError;
-use fapstream::link::LinkAddress;
 
 /// Parses a duration above zero (`--duration 10s`).
 pub fn duration(text: &str) -> Result<Duration, DurationError> {
@@ -137,35 +132,6 @@ pub fn socket_addr(text: &str) -> Result<SocketAddr, SocketAddrError> {
         })?
         .next()
         .ok_or_else(|| SocketAddrError::NoAddress { host: host.into() })
-}
-
-/// Validates every sink address (its scheme, target and parameters, as the registry will
-/// open it), resolves the host of each `udp://` one and checks that each `file://`
-/// recording's directory exists, so that a wrong address fails at
-/// once, before a model is fitted or a recording read. `option` names the flag (`--to`).
-pub fn check_sinks(option: &str, addresses: &[String]) -> anyhow::Result<()> {
-    let registry = fapstream::registry::sinks();
-    for address in addresses {
-        registry
-            .create(address)
-            .with_context(|| format!("{option} {address}"))?;
-        match fapstream::link::parse_address(address) {
-            Ok(LinkAddress::Udp { target, .. }) => {
-                socket_addr(&target).with_context(|| format!("{option} {address}"))?;
-            }
-            Ok(LinkAddress::File { path, .. }) => {
-                let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
-                if let Some(dir) = dir.filter(|d| !d.is_dir()) {
-                    anyhow::bail!(
-                        "{option} {address}: the recording's directory {} does not exist",
-                        dir.display()
-                    );
-                }
-            }
-            _ => {}
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@ pub mod control;
 pub mod dataset;
 pub mod dataset_builtin;
 pub mod demo;
+pub mod destinations;
 pub mod eval;
 pub mod fap;
 pub mod fap_apply;

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 use fapstream::engine::{PackedRecording, Pipeline};
 
+use super::destinations::Destinations;
 use super::stream::{
     ClockArgs, check_device_links, print_summary, report_thread_setup, run_until_done,
 };
@@ -48,7 +49,7 @@ pub fn read_recording(path: &std::path::Path) -> anyhow::Result<PackedRecording>
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    super::args::check_sinks("--to", &args.to)?;
+    let plan = super::destinations::check(&args.to)?;
     let source = read_recording(&args.file)?;
     if source.is_empty() {
         bail!("{}: no frames to play", args.file.display());
@@ -69,12 +70,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             source.duration_ns() as f64 / 1e9
         );
     }
-    let (mut registry, mut to) = (fapstream::registry::sinks(), args.to.clone());
-    let view = args.view.open(&mut registry, &mut to)?;
-    let pipeline = Pipeline::start(Box::new(source), &registry, &to, &cfg)?;
+    let mut to = Destinations::open(plan, &args.view, None)?;
+    let heads = to.attach_heads()?;
+    let pipeline = Pipeline::start(Box::new(source), &to.registry, &to.addresses, &cfg)?;
     report_thread_setup(&pipeline);
-    view.show(&pipeline, None);
+    to.view.show(&pipeline, None);
     let status = run_until_done(pipeline, || None);
+    heads.finish();
     print_summary(&status, args.clock.json)?;
     check_device_links(&status, args.clock.one_way)
 }

@@ -10,6 +10,7 @@ use fapstream::engine::{EngineStatus, Pipeline};
 use fapstream::sink::HeadCommand;
 use fapstream::source::{SourceHandle, SourceStatus};
 
+use super::destinations::Destinations;
 use super::stream::{ClockArgs, report_thread_setup, status_line};
 
 /// Arguments of this subcommand.
@@ -44,7 +45,7 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let plan = super::loopback_heads::plan(&args.to)?;
+    let plan = super::destinations::check(&args.to)?;
     let opened = fapstream::registry::sources()
         .open(&args.from)
         .with_context(|| format!("--from {}", args.from))?;
@@ -54,20 +55,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .or(opened.rate_hz)
         .unwrap_or(100.0);
     let cfg = args.clock.config(fps, args.duration, "fapstream relay");
-    let hub = fapstream::link::loopback::LoopbackHub::new();
-    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
-    let mut addresses = plan.addresses.clone();
-    let view = args.view.open(&mut registry, &mut addresses)?;
-    let heads = plan.attach(&hub)?;
+    let mut to = Destinations::open(plan, &args.view, None)?;
+    let heads = to.attach_heads()?;
     let source = opened.handle;
     eprintln!("relay: from {} at {fps} Hz", args.from);
-    let pipeline = Pipeline::start(opened.feed, &registry, &addresses, &cfg)?;
+    let pipeline = Pipeline::start(opened.feed, &to.registry, &to.addresses, &cfg)?;
     report_thread_setup(&pipeline);
-    view.show(&pipeline, None);
+    to.view.show(&pipeline, None);
     let (status, stops) = run_until_done(pipeline, &source, args.until_idle);
     let source = source.stop();
     heads.finish();
-    print_summary(&status, &source, stops, args.clock.json)
+    print_summary(&status, &source, stops, args.clock.json)?;
+    super::stream::check_device_links(&status, args.clock.one_way)
 }
 
 /// The device command an upstream mode asks of the relay's own devices: a stop is

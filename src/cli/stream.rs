@@ -19,6 +19,8 @@ use fapstream::engine::{
 use fapstream::fap::ExtractOptions;
 use fapstream::model::{FaceModel, Style};
 
+use super::destinations::Destinations;
+
 use super::args::Fps;
 use super::style_args::parse_weights;
 
@@ -115,8 +117,7 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     // Simulated heads' profiles and every address are checked before the model is fitted.
-    let plan = super::loopback_heads::plan(&args.to)?;
-    super::args::check_sinks("--to", &plan.addresses)?;
+    let plan = super::destinations::check(&args.to)?;
     let model = match &args.model {
         Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
         None => {
@@ -135,14 +136,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.gamma,
         args.tau,
     )?;
-    let hub = fapstream::link::loopback::LoopbackHub::new();
-    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
-    let mut addresses = plan.addresses.clone();
     // With --model, the view draws the model's mean face (it needs the whole model).
     let model_face = args.model.as_deref().map(|p| (p, &model));
-    let view = args
-        .view
-        .open_with_model(&mut registry, &mut addresses, model_face)?;
+    let mut to = Destinations::open(plan, &args.view, model_face)?;
     // Check the clips against the model before anything opens.
     let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
     for clip in &args.play {
@@ -153,10 +149,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = args
         .clock
         .config(args.fps.hz(), args.duration, "fapstream stream");
-    let heads = plan.attach(&hub)?;
-    let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &addresses, &cfg)?;
+    let heads = to.attach_heads()?;
+    let (pipeline, controller) = Pipeline::perform(repertoire, &to.registry, &to.addresses, &cfg)?;
     report_thread_setup(&pipeline);
-    view.show(&pipeline, Some(&controller));
+    to.view.show(&pipeline, Some(&controller));
     if !args.play.is_empty() {
         controller.play(&args.play)?;
     }

@@ -90,6 +90,7 @@ fn relay_moves_frames_greta_publishes_to_a_udp_head() {
         "--duration",
         "60s",
         "--no-realtime",
+        "--one-way",
         "--json",
     ]);
     assert!(

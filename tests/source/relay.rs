@@ -312,6 +312,7 @@ fn a_signed_stream_is_relayed_with_every_message_verified_both_ways() {
         &from,
         "--to",
         "loopback",
+        "--one-way",
         "--until-idle",
         "700ms",
         "--duration",
@@ -362,4 +363,29 @@ fn a_signed_stream_is_relayed_with_every_message_verified_both_ways() {
         );
     }
     assert!(n(udp, "/device/messages") > 0, "{udp:#}");
+}
+
+/// A relay's device that never answers is said, and fails the run, as for `stream`;
+/// `--one-way` accepts it.
+#[test]
+fn a_relay_to_a_silent_device_fails_unless_one_way() {
+    let Some(input) = sample("xface-new_joy.fap") else {
+        println!("SKIPPED: ../shared/data/fap-samples/xface-new_joy.fap not found");
+        return;
+    };
+    let silent = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let to = format!("udp://{}?hb=0", silent.local_addr().unwrap());
+    let from = format!("file://{}", input.display());
+    let args = ["relay", "--from", &from, "--to", &to, "--no-realtime"];
+    let run = fapstream(&args);
+    assert!(!run.status.success(), "a silent device fails the relay");
+    let err = stderr(&run);
+    assert!(
+        err.contains("without a verified answer") && err.contains(&to),
+        "the error names the silent link: {err}"
+    );
+    let mut one_way = args.to_vec();
+    one_way.push("--one-way");
+    let run = fapstream(&one_way);
+    assert!(run.status.success(), "--one-way: {}", stderr(&run));
 }

@@ -154,3 +154,127 @@ fn stream_view_plots_a_real_devices_telemetry() {
     let _ = run.interrupt();
     let _ = device.interrupt();
 }
+
+/// A sample `.fap` written by another program, or None (SKIPPED) when `../shared` is absent.
+fn sample(name: &str) -> Option<std::path::PathBuf> {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/fap-samples")
+        .join(name);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!(
+            "SKIPPED: {} is absent (../shared not beside the checkout)",
+            p.display()
+        );
+        None
+    }
+}
+
+#[test]
+fn play_view_shows_a_players_file_and_a_given_mesh() {
+    let Some(fap) = sample("xface-new_joy.fap") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    // Person 1's face (not the built-in person 0 the view draws by default), as OBJ.
+    let mesh_path = dir.path().join("person1.obj");
+    let person1 = fapstream::face::builtin::neutral(1);
+    fapstream::face::obj::write_obj(&mesh_path, &person1).unwrap();
+    let Viewed { run, addr } = start_viewed(&[
+        "play",
+        fap.to_str().unwrap(),
+        "--to",
+        "loopback?profile=examples/heads/head3.toml",
+        "--mesh",
+        mesh_path.to_str().unwrap(),
+    ]);
+    let mesh = get(addr, "/mesh.json").json();
+    assert!(
+        mesh["source"].as_str().unwrap().ends_with("person1.obj"),
+        "{mesh:?}"
+    );
+    let first = mesh["neutral"].as_array().unwrap()[..3]
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect::<Vec<_>>();
+    let v0 = person1.to_flat();
+    assert!(
+        first.iter().zip(&v0).all(|(a, b)| (a - b).abs() < 1e-3),
+        "the page's neutral is the given mesh: {first:?} against {:?}",
+        &v0[..3]
+    );
+    let mut ws = ws_connect(addr);
+    let mut statuses = Vec::new();
+    let moved = wait_for_motion(&mut ws, &mut statuses, Duration::from_secs(30));
+    assert!(
+        moved > 50,
+        "the file's joy moves the face (largest {moved})"
+    );
+    drop(ws);
+    let _ = run.interrupt();
+}
+
+#[test]
+fn a_mesh_in_another_layout_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tiny.obj");
+    std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let out = crate::cli_support::fapstream(&[
+        "stream",
+        "--to",
+        "loopback?profile=examples/heads/head3.toml",
+        "--duration",
+        "1s",
+        "--view",
+        "127.0.0.1:0",
+        "--mesh",
+        path.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success(), "a 3-vertex mesh is refused");
+    let err = crate::cli_support::stderr(&out);
+    assert!(
+        err.contains("tiny.obj") && err.contains("3 vertices"),
+        "the error names the file and what is wrong: {err}"
+    );
+}
+
+#[test]
+fn relay_view_shows_the_relayed_stream_and_its_head() {
+    let port = free_udp_port();
+    let from = format!("udp://127.0.0.1:{port}");
+    let Viewed { run: relay, addr } = start_viewed(&[
+        "relay",
+        "--from",
+        &from,
+        "--to",
+        "loopback?profile=examples/heads/head3.toml",
+        "--duration",
+        "60s",
+    ]);
+    let host = Running::start(&[
+        "stream",
+        "--to",
+        &from,
+        "--one-way",
+        "--people",
+        "3",
+        "--duration",
+        "30s",
+        "--play",
+        "smile:ms=30000",
+    ]);
+    let mut ws = ws_connect(addr);
+    let mut statuses = Vec::new();
+    let moved = wait_for_motion(&mut ws, &mut statuses, START);
+    assert!(
+        moved > 50,
+        "the relayed smile moves the face (largest {moved})"
+    );
+    let status = get(addr, "/status").json();
+    let channels = status["status"]["heads"][0]["channels"].as_array().unwrap();
+    assert_eq!(channels.len(), 3, "the relay's simulated head: {status}");
+    drop(ws);
+    let _ = host.interrupt();
+    let _ = relay.interrupt();
+}
