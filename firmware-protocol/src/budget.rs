@@ -51,13 +51,19 @@ const fn stuff_bits(n: usize) -> usize {
     if n == 0 { 0 } else { (n - 1) / 4 }
 }
 
-/// Bits of one classic CAN frame (extended identifier) with `n` data bytes, worst-case stuffed.
+/// Bits of one classic CAN frame with a 29-bit identifier and `n` data bytes, worst-case
+/// stuffed (`PROTOCOL.md` §8): 67 + 8n bits (SOF, identifier, SRR, IDE, RTR, r1, r0, DLC,
+/// CRC 15, delimiters, ACK, EOF, intermission) plus one stuff bit per four of the 54 + 8n
+/// bits from SOF to the CRC.
 pub const fn classic_frame_bits(n: usize) -> usize {
     67 + 8 * n + stuff_bits(54 + 8 * n)
 }
 
-/// Bits of one CAN FD frame (extended identifier) with `n` data bytes, as
-/// (bits at the nominal rate, bits at the data rate), worst-case stuffed.
+/// Bits of one CAN FD frame (29-bit identifier, bit rate switch) with `n` data bytes, as
+/// (bits at the nominal rate, bits at the data rate), worst-case stuffed (`PROTOCOL.md` §8):
+/// 36 arbitration bits with stuffing and 13 after the CRC at the nominal rate; ESI, DLC,
+/// data with stuffing, the stuff count and CRC-17/21 with its fixed stuff bits at the data
+/// rate.
 pub const fn fd_frame_bits(n: usize) -> (usize, usize) {
     let nominal = 36 + stuff_bits(36) + 13;
     let crc = if n <= 16 { 17 } else { 21 };

@@ -53,10 +53,9 @@ pub mod udp;
 #[doc(hidden)]
 pub mod samples;
 
-/// Link-budget arithmetic (`PROTOCOL.md` §8) for the size tests and the vectors (feature
-/// `samples`; not part of the stable API).
-#[cfg(any(test, feature = "samples"))]
-#[doc(hidden)]
+/// Link-budget arithmetic (`PROTOCOL.md` §8): what one message costs on each link, the
+/// bits of a CAN frame, and the highest message rate a link carries (used by the host's
+/// simulated links, the size tests and the vectors).
 pub mod budget;
 
 /// The crate README's firmware main loop, run as a doctest by `cargo test`.

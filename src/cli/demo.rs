@@ -36,10 +36,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         people: args.people,
         style: StyleChoice {
             expression: style.expression,
-            geometry: style.geometry,
-            motion: style.motion,
-            gamma: style.gamma,
-            tau: style.tau,
+            geometry: style.mix.geometry,
+            motion: style.mix.motion,
+            gamma: style.mix.gamma,
+            tau: style.mix.tau,
         },
         // Fps::MAX fits a u16.
         rate: u16::try_from(args.fps.get()).unwrap_or(u16::MAX),

@@ -13,7 +13,7 @@ use fapstream::fap::FapValues;
 use fapstream::fap::sequence::{self, CaptureOptions};
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, write_fap_file};
 use fapstream::fap::{ExtractOptions, LipReference};
-use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::model::{FaceModel, FitConfig};
 
 use super::style_args::StyleArgs;
 
@@ -118,13 +118,7 @@ fn from_model(args: &Args) -> anyhow::Result<(String, f64, Vec<FapValues>)> {
     };
     let s = &args.style;
     let expression = model.require_expression(&s.expression)?;
-    let style = Style::from_weights(
-        &model,
-        s.geometry.as_deref(),
-        s.motion.as_deref(),
-        s.gamma,
-        s.tau,
-    )?;
+    let style = s.mix.style(&model)?;
     let n = match (args.frames, args.seconds) {
         (Some(n), _) => n,
         (None, Some(sec)) if sec.is_finite() && sec > 0.0 => (sec * fps).round() as usize,

@@ -17,6 +17,7 @@ pub mod play;
 pub mod ports;
 pub mod relay;
 pub mod render;
+pub mod run;
 pub mod sim;
 pub mod stream;
 pub mod style_args;

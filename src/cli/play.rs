@@ -8,7 +8,7 @@ use anyhow::bail;
 use fapstream::engine::{PackedRecording, Pipeline};
 
 use super::destinations::Destinations;
-use super::stream::{
+use super::run::{
     ClockArgs, check_device_links, print_summary, report_thread_setup, run_until_done,
 };
 

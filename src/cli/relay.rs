@@ -11,7 +11,7 @@ use fapstream::sink::HeadCommand;
 use fapstream::source::{SourceHandle, SourceStatus};
 
 use super::destinations::Destinations;
-use super::stream::{ClockArgs, report_thread_setup, status_line};
+use super::run::{ClockArgs, report_thread_setup, status_line};
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
@@ -66,7 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let source = source.stop();
     heads.finish();
     print_summary(&status, &source, stops, args.clock.json)?;
-    super::stream::check_device_links(&status, args.clock.one_way)
+    super::run::check_device_links(&status, args.clock.one_way)
 }
 
 /// The device command an upstream mode asks of the relay's own devices: a stop is
@@ -151,5 +151,5 @@ fn print_summary(
     for line in lines {
         println!("{line}");
     }
-    super::stream::print_summary(status, false)
+    super::run::print_summary(status, false)
 }

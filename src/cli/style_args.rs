@@ -1,5 +1,7 @@
-//! Style options shared by `synth` and `fap extract`: which expression, whose geometry and
+//! Style options shared by `synth`, `fap extract`, `trial`, `demo` and (without the expression) `stream`: which expression, whose geometry and
 //! motion, caricature (gamma) and intensity (tau).
+
+use fapstream::model::{FaceModel, ModelError, Style};
 
 /// The style of a synthesised expression, as given on the command line.
 #[derive(clap::Args, Debug, Clone)]
@@ -7,6 +9,14 @@ pub struct StyleArgs {
     /// Expression to synthesise, e.g. smile.
     #[arg(long, default_value = "smile")]
     pub expression: String,
+    /// Whose geometry and motion, gamma and tau.
+    #[command(flatten)]
+    pub mix: MixArgs,
+}
+
+/// A style mix as given on the command line (`stream` takes it without an expression).
+#[derive(clap::Args, Debug, Clone)]
+pub struct MixArgs {
     /// Geometry style as person weights, e.g. p0=0.5,p1=0.5 (default: the mean style).
     // A qualified `std::vec::Vec` keeps clap from treating the list as repeated values.
     #[arg(long, value_parser = parse_weights)]
@@ -20,6 +30,19 @@ pub struct StyleArgs {
     /// Motion intensity: 1 = as learned, < 1 milder, > 1 stronger.
     #[arg(long, default_value_t = 1.0)]
     pub tau: f64,
+}
+
+impl MixArgs {
+    /// The style these options give over `model`'s people (names checked there).
+    pub fn style(&self, model: &FaceModel) -> Result<Style, ModelError> {
+        Style::from_weights(
+            model,
+            self.geometry.as_deref(),
+            self.motion.as_deref(),
+            self.gamma,
+            self.tau,
+        )
+    }
 }
 
 /// Why a `--geometry`/`--motion` weight list was refused.

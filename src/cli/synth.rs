@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use fapstream::face::MIN_FRAMES;
 use fapstream::face::{Dataset, MeshSequence, Sequence, Units};
-use fapstream::model::{FaceModel, Style};
+use fapstream::model::FaceModel;
 
 use super::style_args::StyleArgs;
 
@@ -51,13 +51,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let model = FaceModel::load(&args.model)?;
     let st = &args.style;
     let e = model.require_expression(&st.expression)?;
-    let style = Style::from_weights(
-        &model,
-        st.geometry.as_deref(),
-        st.motion.as_deref(),
-        st.gamma,
-        st.tau,
-    )?;
+    let style = st.mix.style(&model)?;
     let frames: Vec<Vec<f64>> = (0..args.frames)
         .map(|f| {
             let theta = args.phase_start + TAU * args.cycles * f as f64 / args.frames as f64;

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use fapstream::engine::{ClipLoop, ClipSpec};
 use fapstream::head::Profile;
-use fapstream::model::{FaceModel, Style};
+use fapstream::model::FaceModel;
 #[cfg(feature = "plot")]
 use fapstream::sim::plot;
 use fapstream::sim::{LinkSpec, TrialConfig, run_trial};
@@ -85,13 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => fapstream::demo::fit_builtin(args.people, &mut |_| {})?,
     };
     let model_s = t0.elapsed().as_secs_f64();
-    let style = Style::from_weights(
-        &model,
-        args.style.geometry.as_deref(),
-        args.style.motion.as_deref(),
-        args.style.gamma,
-        args.style.tau,
-    )?;
+    let style = args.style.mix.style(&model)?;
     let mut clip_loop = ClipLoop::new(model, style, clips).context("--play")?;
     let mut view = args.view.open_alone()?;
     let mut frames = |t_us: u64| {

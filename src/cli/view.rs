@@ -14,7 +14,7 @@ use fapstream::sim::listen::RealLinkStats;
 use fapstream::sim::{RealTimeSim, TrialReport};
 use fapstream::sink::SinkRegistry;
 
-use super::stream::{ClockArgs, print_summary, report_thread_setup, run_until_done};
+use super::run::{ClockArgs, print_summary, report_thread_setup, run_until_done};
 
 /// Where `--view` alone and `fapstream view` serve the page: this host only.
 pub const DEFAULT_VIEW: &str = "127.0.0.1:8080";

@@ -57,7 +57,7 @@ pub use regions::Side;
 use super::extract::{EyeMode, LipReference, rotation_yxz};
 use super::fapu::{AU_RAD, Fapu, FapuError};
 use super::table::FAPS;
-use crate::face::{FeatureMap, FeaturePoint, Polygons};
+use crate::face::{FeatureMap, Polygons};
 
 /// Options of a [`FapDeformer`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,24 +101,10 @@ impl Default for DeformOptions {
 /// Why a deformer could not be built or a frame not deformed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DeformError {
-    /// The FAPU could not be measured on the neutral face.
-    #[error("FAPU")]
+    /// The neutral face and its feature points are unusable: not xyz triples, a feature
+    /// point off the mesh, or FAPU that cannot be measured.
+    #[error("the neutral face")]
     Fapu(#[from] FapuError),
-    /// The neutral face is not a flat list of xyz triples.
-    #[error("the neutral face has {0} values, not a multiple of 3")]
-    NeutralLength(usize),
-    /// A feature point names a vertex the mesh does not have.
-    #[error(
-        "feature point {point} maps to vertex {vertex}, but the mesh has {n_vertices} vertices"
-    )]
-    VertexOutOfRange {
-        /// The feature point.
-        point: FeaturePoint,
-        /// Its vertex index.
-        vertex: usize,
-        /// The mesh's vertex count.
-        n_vertices: usize,
-    },
     /// The output buffer has the wrong length.
     #[error("output buffer has {got} values, expected {expected}")]
     OutputLength {

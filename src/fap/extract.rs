@@ -136,24 +136,10 @@ impl Default for ExtractOptions {
 /// Why an extractor could not be built or a frame not extracted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ExtractError {
-    /// The FAPU could not be measured on the neutral face.
-    #[error("FAPU")]
+    /// The neutral face and its feature points are unusable: not xyz triples, a feature
+    /// point off the mesh, or FAPU that cannot be measured.
+    #[error("the neutral face")]
     Fapu(#[from] FapuError),
-    /// The neutral face is not a flat list of xyz triples.
-    #[error("the neutral face has {0} values, not a multiple of 3")]
-    NeutralLength(usize),
-    /// A feature point names a vertex the mesh does not have.
-    #[error(
-        "feature point {point} maps to vertex {vertex}, but the mesh has {n_vertices} vertices"
-    )]
-    VertexOutOfRange {
-        /// The feature point.
-        point: FeaturePoint,
-        /// Its vertex index.
-        vertex: usize,
-        /// The mesh's vertex count.
-        n_vertices: usize,
-    },
     /// A frame's length does not match.
     #[error("{what} has {got} values, expected {expected}")]
     FrameLength {
@@ -248,11 +234,12 @@ impl Face<'_> {
     /// The vertex of `point`, None when unmapped, an error when out of range.
     fn vertex(&self, point: FeaturePoint) -> Result<Option<usize>, ExtractError> {
         match self.features.vertex(point) {
-            Some(v) if v >= self.n_vertices => Err(ExtractError::VertexOutOfRange {
+            Some(v) if v >= self.n_vertices => Err(FapuError::VertexOutOfRange {
                 point,
                 vertex: v,
-                n_vertices: self.n_vertices,
-            }),
+                vertices: self.n_vertices,
+            }
+            .into()),
             other => Ok(other),
         }
     }
@@ -439,7 +426,7 @@ impl FapExtractor {
         opts: ExtractOptions,
     ) -> Result<Self, ExtractError> {
         if !neutral.len().is_multiple_of(3) {
-            return Err(ExtractError::NeutralLength(neutral.len()));
+            return Err(FapuError::BadLength(neutral.len()).into());
         }
         let face = Face {
             neutral,

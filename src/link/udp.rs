@@ -31,10 +31,23 @@ impl UdpLink {
     pub fn local_addr(&self) -> io::Result<std::net::SocketAddr> {
         self.socket.local_addr()
     }
-}
 
-fn refused(e: &io::Error) -> bool {
-    e.kind() == io::ErrorKind::ConnectionRefused
+    /// The link's error for a socket error; a refusal (an ICMP port unreachable for an
+    /// earlier datagram) says that nothing listens at the far end.
+    fn io_error(&self, e: io::Error) -> LinkError {
+        let source = if e.kind() == io::ErrorKind::ConnectionRefused {
+            io::Error::new(
+                e.kind(),
+                "port unreachable (ICMP): nothing listening at the far end",
+            )
+        } else {
+            e
+        };
+        LinkError::Io {
+            link: self.name.clone(),
+            source,
+        }
+    }
 }
 
 impl Link for UdpLink {
@@ -73,40 +86,19 @@ impl Link for UdpLink {
 
     async fn send(&mut self, message: &OutMessage) -> Result<Sent, LinkError> {
         let bytes = message.as_bytes();
-        match self.socket.send(bytes).await {
-            Ok(n) => Ok(Sent::Wire(n)),
-            Err(e) if refused(&e) => {
-                // The error belongs to an earlier datagram; this one is not sent.
-                Err(LinkError::Io {
-                    link: self.name.clone(),
-                    source: io::Error::new(
-                        e.kind(),
-                        "port unreachable (ICMP): nothing listening at the far end",
-                    ),
-                })
-            }
-            Err(e) => Err(LinkError::Io {
-                link: self.name.clone(),
-                source: e,
-            }),
-        }
+        // A refusal belongs to an earlier datagram; this one is not sent.
+        self.socket
+            .send(bytes)
+            .await
+            .map(Sent::Wire)
+            .map_err(|e| self.io_error(e))
     }
 
     async fn recv(&mut self) -> Result<Incoming, LinkError> {
+        // A refusal is not fatal: the worker counts it (the device's verdict: silent, ICMP).
         match self.socket.recv(&mut self.buf[..]).await {
             Ok(n) => Ok(decode_message(&self.buf[..n])),
-            // Not fatal: the worker counts it (the device's verdict: silent, ICMP).
-            Err(e) if refused(&e) => Err(LinkError::Io {
-                link: self.name.clone(),
-                source: io::Error::new(
-                    e.kind(),
-                    "port unreachable (ICMP): nothing listening at the far end",
-                ),
-            }),
-            Err(e) => Err(LinkError::Io {
-                link: self.name.clone(),
-                source: e,
-            }),
+            Err(e) => Err(self.io_error(e)),
         }
     }
 }

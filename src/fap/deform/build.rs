@@ -2,6 +2,7 @@
 //! translation centres per axis, each axis's sparse displacement field and the vertices
 //! that follow the jaw (the module doc of [`super`] gives the rules).
 
+use crate::fap::FapuError;
 use std::collections::HashMap;
 
 use super::regions::{
@@ -47,15 +48,16 @@ pub(crate) fn build(
     opts: DeformOptions,
 ) -> Result<FapDeformer, DeformError> {
     if !neutral.len().is_multiple_of(3) {
-        return Err(DeformError::NeutralLength(neutral.len()));
+        return Err(FapuError::BadLength(neutral.len()).into());
     }
     let n = neutral.len() / 3;
     if let Some((point, fv)) = features.iter().find(|(_, fv)| fv.vertex >= n) {
-        return Err(DeformError::VertexOutOfRange {
+        return Err(FapuError::VertexOutOfRange {
             point,
             vertex: fv.vertex,
-            n_vertices: n,
-        });
+            vertices: n,
+        }
+        .into());
     }
     let rig = Rig {
         neutral,

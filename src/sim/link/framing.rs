@@ -3,6 +3,7 @@
 //! and a [`Decoder`] (the protocol crate's own receivers) turns delivered units back into
 //! messages or typed errors.
 
+use fapstream_protocol::budget::{classic_frame_bits, fd_frame_bits};
 use fapstream_protocol::can::{CanFrame, CanKind, Reassembler, Segmenter, default_priority};
 use fapstream_protocol::message::{MAX_SIGNED_MESSAGE_LEN, Message};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, SerialReceiver, frame_bytes};
@@ -107,35 +108,6 @@ pub fn encode_bytes_units(
 
 /// Host node id in the CAN identifiers of the frames the simulated link carries.
 pub const CAN_HOST_NODE: u8 = 0;
-
-/// Worst-case stuff bits over `n` stuffed bits: one after every four bits after the first.
-const fn stuff_bits(n: usize) -> usize {
-    if n == 0 { 0 } else { (n - 1) / 4 }
-}
-
-/// Bits of one classic CAN frame with a 29-bit identifier and `n` data bytes, worst-case
-/// stuffed (`PROTOCOL.md` §8): 67 + 8n bits (SOF, identifier, SRR, IDE, RTR, r1, r0, DLC,
-/// CRC 15, delimiters, ACK, EOF, intermission) plus one stuff bit per four of the 54 + 8n
-/// bits from SOF to the CRC.
-pub const fn classic_frame_bits(n: usize) -> usize {
-    67 + 8 * n + stuff_bits(54 + 8 * n)
-}
-
-/// Bits of one CAN FD frame (29-bit identifier, bit rate switch) with `n` data bytes, as
-/// (bits at the nominal rate, bits at the data rate), worst-case stuffed (`PROTOCOL.md` §8):
-/// 36 arbitration bits with stuffing and 13 after the CRC at the nominal rate; ESI, DLC,
-/// data with stuffing, the stuff count and CRC-17/21 with its fixed stuff bits at the data
-/// rate.
-pub const fn fd_frame_bits(n: usize) -> (usize, usize) {
-    let nominal = 36 + stuff_bits(36) + 13;
-    let crc = if n <= 16 { 17 } else { 21 };
-    let dynamic = 5 + 8 * n;
-    let fixed = 4 + crc;
-    (
-        nominal,
-        dynamic + stuff_bits(dynamic) + fixed + fixed.div_ceil(4),
-    )
-}
 
 /// Bits and µs of one CAN frame with `len` data bytes, worst-case bit stuffing
 /// (the rule of `PROTOCOL.md` §8, so the rates match its table).
