@@ -172,3 +172,38 @@ impl Drop for Running {
         let _ = self.child.wait();
     }
 }
+
+/// The arguments of a short `fapstream stream` run: a smile from the built-in face fitted
+/// from 3 people, at 100 Hz for `duration`, to every address in `to`, without real-time
+/// priority, with its summary as JSON on stdout.
+pub fn smile_args(to: &[&str], duration: &str) -> Vec<String> {
+    let mut args = vec!["stream".to_string()];
+    for t in to {
+        args.extend(["--to".to_string(), t.to_string()]);
+    }
+    args.extend(
+        [
+            "--fps",
+            "100",
+            "--duration",
+            duration,
+            "--play",
+            "smile",
+            "--people",
+            "3",
+            "--no-realtime",
+            "--json",
+        ]
+        .map(String::from),
+    );
+    args
+}
+
+/// Runs [`smile_args`] and returns its JSON summary, failing the test with its stderr
+/// unless it succeeds.
+pub fn smile_summary(to: &[&str], duration: &str) -> serde_json::Value {
+    let args = smile_args(to, duration);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = fapstream_ok(&args);
+    serde_json::from_slice(&out.stdout).expect("the stream's JSON summary")
+}

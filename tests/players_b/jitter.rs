@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use serde_json::Value;
 
-use crate::cli_support::{Running, fapstream, free_udp_port, stderr};
+use crate::cli_support::{Running, free_udp_port, smile_summary};
 
 fn n(v: &Value, path: &str) -> u64 {
     v.pointer(path)
@@ -39,20 +39,7 @@ fn the_udp_relay_sizes_its_delay_from_the_stream_s_jitter() {
         "relay did not start"
     );
     let to = format!("udp://127.0.0.1:{port}");
-    let stream = fapstream(&[
-        "stream",
-        "--to",
-        &to,
-        "--fps",
-        "100",
-        "--duration",
-        "2s",
-        "--play",
-        "smile",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(stream.status.success(), "stream: {}", stderr(&stream));
+    smile_summary(&[&to], "2s");
     let r = relay.finish().json("relay");
     let s = &r["source"];
     let j = &s["jitter"];

@@ -29,23 +29,7 @@ pub const NEUTRAL_FRAMES: u64 = 2;
 
 /// The host's arguments: the built-in face fitted from 3 people, a smile, 100 Hz for 2 s.
 pub fn stream_args(to: &str) -> Vec<String> {
-    [
-        "stream",
-        "--to",
-        to,
-        "--fps",
-        "100",
-        "--duration",
-        "2s",
-        "--play",
-        "smile",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]
-    .map(String::from)
-    .to_vec()
+    crate::cli_support::smile_args(&[to], "2s")
 }
 
 /// Starts `sim --listen LISTEN --json` (no duration: it is interrupted once the host ended)

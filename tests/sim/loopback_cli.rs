@@ -1,7 +1,7 @@
 //! `fapstream stream --to loopback?profile=HEAD.toml[&link=SPEC]` through the binary: a
 //! simulated head on the in-process loopback link, its figures in the stream summary.
 
-use crate::cli_support::{fapstream, stderr};
+use crate::cli_support::{fapstream, smile_summary, stderr};
 use crate::common::head_path;
 
 #[test]
@@ -13,25 +13,7 @@ fn stream_to_a_simulated_head_on_the_loopback_link() {
         "loopback://lossy?hb=0&profile={}&link=loss=0.2,latency=5ms&seed=3",
         head12.display()
     );
-    let out = fapstream(&[
-        "stream",
-        "--to",
-        &clean,
-        "--to",
-        &lossy,
-        "--fps",
-        "100",
-        "--duration",
-        "2s",
-        "--play",
-        "smile",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
-    let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON summary");
+    let s = smile_summary(&[&clean, &lossy], "2s");
     let sinks = s["sinks"].as_array().unwrap();
     assert_eq!(sinks.len(), 2, "{s}");
 

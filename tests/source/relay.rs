@@ -10,7 +10,7 @@ use serde_json::Value;
 
 use fapstream_protocol::message::{Body, Command, CommandKind};
 
-use crate::cli_support::{Running, fapstream, free_udp_port, stderr};
+use crate::cli_support::{Running, fapstream, free_udp_port, smile_summary, stderr};
 use crate::udp::Host;
 
 /// Link-level neutral frames a host session sends when it shuts down, after the clock's.
@@ -82,25 +82,7 @@ fn relay_relays_a_stream_from_another_process_through_its_jitter_buffer() {
     );
     let to = format!("udp://127.0.0.1:{port}");
     let sent_to = format!("file://{}", sent_file.display());
-    let stream = fapstream(&[
-        "stream",
-        "--to",
-        &to,
-        "--to",
-        &sent_to,
-        "--fps",
-        "100",
-        "--duration",
-        "2s",
-        "--play",
-        "smile",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(stream.status.success(), "stream: {}", stderr(&stream));
-    let host: Value = serde_json::from_slice(&stream.stdout).unwrap();
+    let host = smile_summary(&[&to, &sent_to], "2s");
     let r = relay.finish().json("relay");
 
     // The host's Hello was answered by the source, as by a head with no channels.
@@ -325,23 +307,7 @@ fn a_signed_stream_is_relayed_with_every_message_verified_both_ways() {
         "relay did not start"
     );
     let to = format!("udp://127.0.0.1:{port}?keyfile={}", key.display());
-    let stream = fapstream(&[
-        "stream",
-        "--to",
-        &to,
-        "--fps",
-        "100",
-        "--duration",
-        "1s",
-        "--play",
-        "smile",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(stream.status.success(), "stream: {}", stderr(&stream));
-    let host: Value = serde_json::from_slice(&stream.stdout).unwrap();
+    let host = smile_summary(&[&to], "1s");
     let r = relay.finish().json("relay");
     let s = &r["source"];
     let udp = &host["sinks"][0];

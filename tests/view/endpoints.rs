@@ -10,8 +10,10 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use tokio_tungstenite::tungstenite::{self, Message};
 
-use crate::cli_support::{Running, free_udp_port};
-use crate::support::{PROFILE, START, Viewed, get, http, start_stream, start_viewed};
+use crate::cli_support::free_udp_port;
+use crate::support::{
+    PROFILE, START, Viewed, get, http, start_smiling_host, start_stream, start_viewed,
+};
 
 const FAP_COUNT: usize = 68;
 const HEADER: usize = 16 + 4 * FAP_COUNT;
@@ -304,17 +306,7 @@ fn sim_view_shows_the_listening_heads_faps_channels_and_counters() {
     let Viewed { run: sim, addr } =
         start_viewed(&["sim", "--listen", &listen, "--duration", "40s"]);
     let to = format!("udp://127.0.0.1:{port}");
-    let host = Running::start(&[
-        "stream",
-        "--to",
-        &to,
-        "--people",
-        "3",
-        "--duration",
-        "30s",
-        "--play",
-        "smile:ms=30000",
-    ]);
+    let host = start_smiling_host(&to);
     let mut ws = ws_connect(addr);
     let mut statuses = Vec::new();
     let moved = wait_for_motion(&mut ws, &mut statuses, START);
@@ -386,18 +378,7 @@ fn view_from_a_udp_source_shows_the_stream() {
     let from = format!("udp://127.0.0.1:{port}");
     let Viewed { run: view, addr } = start_viewed(&["view", "--from", &from, "--duration", "60s"]);
     assert!(addr.ip().is_loopback());
-    let host = Running::start(&[
-        "stream",
-        "--to",
-        &from,
-        "--one-way",
-        "--people",
-        "3",
-        "--duration",
-        "30s",
-        "--play",
-        "smile:ms=30000",
-    ]);
+    let host = start_smiling_host(&from);
     let mut ws = ws_connect(addr);
     let mut statuses = Vec::new();
     let moved = wait_for_motion(&mut ws, &mut statuses, START);

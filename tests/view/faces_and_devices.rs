@@ -9,7 +9,7 @@ use serde_json::Value;
 
 use crate::cli_support::{Running, free_udp_port};
 use crate::endpoints::{next_frame, wait_for_motion, ws_connect};
-use crate::support::{START, Viewed, get, start_viewed};
+use crate::support::{START, Viewed, get, start_smiling_host, start_viewed};
 
 /// The built-in face fitted for 3 people and saved where `stream --model` reads it.
 fn saved_model(dir: &std::path::Path) -> (std::path::PathBuf, FaceModel) {
@@ -252,18 +252,7 @@ fn relay_view_shows_the_relayed_stream_and_its_head() {
         "--duration",
         "60s",
     ]);
-    let host = Running::start(&[
-        "stream",
-        "--to",
-        &from,
-        "--one-way",
-        "--people",
-        "3",
-        "--duration",
-        "30s",
-        "--play",
-        "smile:ms=30000",
-    ]);
+    let host = start_smiling_host(&from);
     let mut ws = ws_connect(addr);
     let mut statuses = Vec::new();
     let moved = wait_for_motion(&mut ws, &mut statuses, START);
