@@ -25,14 +25,7 @@ pub struct Style {
 impl Style {
     /// Equal weights over `p` people, gamma = tau = 1: the mean face with the mean motion.
     pub fn mean(p: usize) -> Style {
-        let w = vec![1.0 / p.max(1) as f64; p];
-        Style {
-            alpha: w.clone(),
-            beta: w,
-            gamma: 1.0,
-            tau: 1.0,
-            head_pose: None,
-        }
+        Style::weighted(vec![1.0 / p.max(1) as f64; p])
     }
 
     /// Training person `i` of `p` (geometry and motion), gamma = tau = 1.
@@ -41,6 +34,11 @@ impl Style {
         if let Some(x) = w.get_mut(i) {
             *x = 1.0;
         }
+        Style::weighted(w)
+    }
+
+    /// The same weights `w` for geometry and motion, gamma = tau = 1.
+    fn weighted(w: Vec<f64>) -> Style {
         Style {
             alpha: w.clone(),
             beta: w,

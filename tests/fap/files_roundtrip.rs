@@ -4,52 +4,14 @@
 use fapstream::fap::FAPS;
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, read_fap, read_fap_strict, write_fap};
 use fapstream::fap::text::{resample, visage_limit};
-use fapstream::fap::{Expression, FapMask, FapValues, FapuDistances, Viseme};
+use fapstream::fap::{Expression, FapValues, FapuDistances, Viseme};
 use proptest::prelude::*;
 
+#[path = "../../firmware-protocol/tests/common/fap_values.rs"]
+mod fap_values;
+
 fn frame_strategy() -> impl Strategy<Value = FapValues> {
-    (
-        any::<u128>(),
-        proptest::collection::vec(-3000i32..3000, 68),
-        (0u8..15, 0u8..15, 0u8..64, any::<bool>()),
-        (
-            0u8..7,
-            0u8..64,
-            0u8..7,
-            0u8..64,
-            any::<bool>(),
-            any::<bool>(),
-        ),
-    )
-        .prop_map(|(bits, vals, vi, ex)| {
-            let mask = FapMask::from_bits(bits & FapMask::all().bits()).unwrap_or_default();
-            let mut v = FapValues {
-                mask,
-                ..FapValues::default()
-            };
-            for n in mask.iter().filter(|&n| n >= 3) {
-                v.values[n - 1] = vals[n - 1];
-            }
-            if mask.contains(1) {
-                v.viseme = Viseme {
-                    select1: vi.0,
-                    select2: vi.1,
-                    blend: vi.2,
-                    def: vi.3,
-                };
-            }
-            if mask.contains(2) {
-                v.expression = Expression {
-                    select1: ex.0,
-                    intensity1: ex.1,
-                    select2: ex.2,
-                    intensity2: ex.3,
-                    init_face: ex.4,
-                    def: ex.5,
-                };
-            }
-            v
-        })
+    fap_values::fap_values(-3000i32..3000)
 }
 
 /// What a profile is expected to give back for `v`.

@@ -4,6 +4,7 @@
 //!
 //! Case counts are small for the debug CI build; `FAPSTREAM_SOAK=1` multiplies them by 100.
 
+use fapstream_protocol::FapValues;
 use fapstream_protocol::can::{CanFrame, Reassembler};
 use fapstream_protocol::can::{CanKind, Segmenter};
 use fapstream_protocol::message::CommandKind;
@@ -13,8 +14,10 @@ use fapstream_protocol::message::{
 use fapstream_protocol::serial::SerialReceiver;
 use fapstream_protocol::serial::cobs;
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
-use fapstream_protocol::{Expression, FapMask, FapValues, Viseme};
 use proptest::prelude::*;
+
+#[path = "../common/fap_values.rs"]
+mod fap_values;
 
 fn cases(n: u32) -> ProptestConfig {
     let soak = std::env::var_os("FAPSTREAM_SOAK").is_some_and(|v| v == "1");
@@ -32,48 +35,7 @@ fn arb_value() -> impl Strategy<Value = i32> {
 }
 
 fn arb_values() -> impl Strategy<Value = FapValues> {
-    (
-        any::<u128>(),
-        proptest::collection::vec(arb_value(), 68),
-        (0u8..=14, 0u8..=14, 0u8..=63, any::<bool>()),
-        (
-            0u8..=6,
-            0u8..=63,
-            0u8..=6,
-            0u8..=63,
-            any::<bool>(),
-            any::<bool>(),
-        ),
-    )
-        .prop_map(|(bits, vals, vis, ex)| {
-            let mask = FapMask::from_bits(bits & FapMask::all().bits()).unwrap_or_default();
-            let mut v = FapValues {
-                mask,
-                ..FapValues::default()
-            };
-            for fap in mask.iter().filter(|&f| f >= 3) {
-                v.values[fap - 1] = vals[fap - 1];
-            }
-            if mask.contains(1) {
-                v.viseme = Viseme {
-                    select1: vis.0,
-                    select2: vis.1,
-                    blend: vis.2,
-                    def: vis.3,
-                };
-            }
-            if mask.contains(2) {
-                v.expression = Expression {
-                    select1: ex.0,
-                    intensity1: ex.1,
-                    select2: ex.2,
-                    intensity2: ex.3,
-                    init_face: ex.4,
-                    def: ex.5,
-                };
-            }
-            v
-        })
+    fap_values::fap_values(arb_value())
 }
 
 fn arb_message() -> impl Strategy<Value = Message> {
