@@ -72,10 +72,10 @@ impl SinkRegistry {
         let factory =
             self.factories
                 .find(parsed.scheme())
-                .map_err(|known| SinkError::UnknownScheme {
+                .map_err(|e| SinkError::UnknownScheme {
                     scheme: parsed.scheme().to_string(),
                     address: address.to_string(),
-                    known,
+                    known: e.known,
                 })?;
         factory.create(&parsed)
     }

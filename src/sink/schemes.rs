@@ -40,12 +40,21 @@ impl<F: ?Sized + Scheme> Schemes<F> {
         self.factories.iter().map(|f| f.usage()).collect()
     }
 
-    /// The factory of `scheme`, or the known schemes joined for an error.
-    pub(crate) fn find(&self, scheme: &str) -> Result<&F, String> {
+    /// The factory of `scheme`, or (none registered) the schemes that are.
+    pub(crate) fn find(&self, scheme: &str) -> Result<&F, NotRegistered> {
         self.factories
             .iter()
             .find(|f| f.scheme() == scheme)
             .map(|f| &**f)
-            .ok_or_else(|| self.schemes().join(", "))
+            .ok_or_else(|| NotRegistered {
+                known: self.schemes().join(", "),
+            })
     }
+}
+
+/// A scheme no factory serves: the registries turn it into their `UnknownScheme` errors.
+#[derive(Debug)]
+pub(crate) struct NotRegistered {
+    /// The registered schemes, comma-separated, for the error message.
+    pub(crate) known: String,
 }

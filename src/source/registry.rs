@@ -70,10 +70,10 @@ impl SourceRegistry {
         let factory =
             self.factories
                 .find(parsed.scheme())
-                .map_err(|known| SourceError::UnknownScheme {
+                .map_err(|e| SourceError::UnknownScheme {
                     scheme: parsed.scheme().to_string(),
                     address: address.to_string(),
-                    known,
+                    known: e.known,
                 })?;
         factory.create(&parsed)
     }
