@@ -64,6 +64,7 @@ pub mod head;
 pub mod link;
 pub mod model;
 pub mod players;
+pub mod ports;
 pub mod registry;
 pub mod render;
 pub mod servo;
