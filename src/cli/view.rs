@@ -187,9 +187,10 @@ pub struct Args {
     /// draws.
     #[command(flatten)]
     pub view: ViewArgs,
-    /// Frame rate (default: the recording's rate, 100 for a live source).
-    #[arg(long)]
-    pub fps: Option<f64>,
+    /// Frame rate, a whole number 1..=10000 (default: the recording's rate, 100 for a live
+    /// source).
+    #[arg(long, value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: Option<super::args::Fps>,
     /// Stop after this long (default: until Ctrl-C, or a recording's end).
     #[arg(long, value_parser = super::args::duration)]
     pub duration: Option<Duration>,
@@ -203,7 +204,11 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
     let opened = fapstream::registry::sources()
         .open(&args.from)
         .with_context(|| format!("--from {}", args.from))?;
-    let fps = args.fps.or(opened.rate_hz).unwrap_or(100.0);
+    let fps = args
+        .fps
+        .map(super::args::Fps::hz)
+        .or(opened.rate_hz)
+        .unwrap_or(100.0);
     let cfg = args.clock.config(fps, args.duration, "fapstream view");
     if args.view.view.is_none() {
         args.view.view = Some(DEFAULT_VIEW.parse()?);
