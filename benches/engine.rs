@@ -23,8 +23,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use fapstream::engine::clock::{now_ns, prepare_clock_thread};
 use fapstream::engine::{ClockConfig, LatencyHistogram, Ticker};
+use fapstream::engine::{now_ns, prepare_clock_thread};
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::model::{FaceModel, FitConfig};
 

@@ -25,14 +25,14 @@
 
 mod clip;
 mod clip_loop;
-pub mod clock;
+mod clock;
 mod control;
 pub mod control_client;
 mod control_server;
-pub mod fap_source;
+mod fap_source;
 mod histogram;
 mod lanes;
-pub mod operator;
+mod operator;
 mod packed;
 mod performer;
 mod pipeline;
@@ -46,7 +46,10 @@ pub const MAX_SEQUENCE: usize = 256;
 
 pub use clip::{ClipError, ClipSpec, ClipTiming, MAX_CLIP_MS};
 pub use clip_loop::{ClipLoop, ClipLoopError};
-pub use clock::{ClockConfig, ClockConfigError, ThreadSetup, Tick, Ticker};
+pub use clock::{
+    ClockConfig, ClockConfigError, ThreadSetup, Tick, Ticker, now_ns, prepare_clock_thread,
+    sleep_until_ns,
+};
 pub use control::{ControlError, Controller, DEFAULT_FADE};
 pub use control_server::{
     ControlServer, DEFAULT_ANSWER_WAIT, MAX_CLIENTS, MAX_LINE, MAX_REQUESTS_PER_SECOND,

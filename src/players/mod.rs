@@ -120,7 +120,7 @@ impl SourceIo {
         self.counters.frames.fetch_add(1, Relaxed);
         self.counters
             .last_frame_ns
-            .store(crate::engine::clock::now_ns(), Relaxed);
+            .store(crate::engine::now_ns(), Relaxed);
         self.writer.publish(values);
     }
 }

@@ -44,7 +44,7 @@ pub use registry::{SourceFactory, SourceRegistry};
 pub use status::{JitterStatus, Rejections, SourceCounters, SourceStatus};
 
 use crate::engine::FrameSource;
-use crate::engine::clock::now_ns;
+use crate::engine::now_ns;
 
 /// A source of FAP frames, made by its [`SourceFactory`] from an address (validated, not yet
 /// opened).

@@ -48,7 +48,7 @@ use super::handover::{HandoverWriter, handover};
 use super::jitter::{JitterBuffer, SIZED_CEIL_US, SIZED_FLOOR_US};
 use super::status::{SourceCounters, bump};
 use super::{Opened, Source, SourceError, SourceFactory, SourceHandle};
-use crate::engine::clock::now_ns;
+use crate::engine::now_ns;
 use crate::link::keyfile;
 use crate::sink::Address;
 

@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
-use fapstream::engine::clock::{now_ns, prepare_clock_thread};
 use fapstream::engine::{ClockConfig, LatencyHistogram, Ticker};
+use fapstream::engine::{now_ns, prepare_clock_thread};
 
 #[test]
 fn ticks_follow_absolute_deadlines() {

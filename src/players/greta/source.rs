@@ -22,7 +22,7 @@ use fapstream_protocol::FapValues;
 use fapstream_protocol::playout::PlayoutCounters;
 
 use super::{CONNECT_TIMEOUT, GRETA_FPS, GretaAddress, SCHEME, decode_message};
-use crate::engine::clock::now_ns;
+use crate::engine::now_ns;
 use crate::link::Backoff;
 use crate::players::stomp::{StompConnection, StompError};
 use crate::sink::Address;

@@ -23,7 +23,7 @@
 //!
 //! The calibration profile is [`crate::head::Profile`].
 
-pub mod servo;
+mod servo;
 
 use fapstream_protocol::Error;
 use fapstream_protocol::device::{Device, Handled, Head, Mode, Source};

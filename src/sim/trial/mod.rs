@@ -14,7 +14,7 @@
 
 pub mod ledger;
 mod runner;
-pub mod summary;
+mod summary;
 
 use fapstream_protocol::FapValues;
 use fapstream_protocol::message::links;
