@@ -7,7 +7,7 @@
 //!                                                Performer or FileSource)            by address)
 //! ```
 //!
-//! - [`clock`]: absolute deadlines `t0 + n*T`, 1 ns timer slack, optional final spin,
+//! - `clock` ([`Ticker`]): absolute deadlines `t0 + n*T`, 1 ns timer slack, optional final spin,
 //!   SCHED_FIFO when permitted, late ticks skipped and counted; [`LatencyHistogram`].
 //! - [`ClipSpec`] / [`ClipTiming`] (clips), [`Timeline`] (queue and cross-fades),
 //!   [`Performer`] (clips mixed over the style's neutral face, feature points only, FAPs out)

@@ -11,7 +11,7 @@
 //! restarted head rejects a replay of what it accepted before. With
 //! [`HeadOptions::time_sync`] it runs the clock exchange of §11.1 (capability bit 4).
 //!
-//! - [`servo`]: first-order lag, speed and acceleration limits and dead band of each
+//! - `servo` ([`SimServos`]): first-order lag, speed and acceleration limits and dead band of each
 //!   actuator, and [`SimServos`], the driver that integrates them.
 //!
 //! Every message comes with its link-level sender ([`Delivery::peer`], a
