@@ -27,12 +27,8 @@ fn a10_bad_crc_and_other_heads_frames_are_counted_truly_unsigned() {
     );
     f.check(c.link_dropped >= 1, || "link_dropped not counted".into());
     f.eq(c.frames_received, 5, "Telemetry frames_received");
-    f.eq(s["frames_in"].as_u64(), Some(5), "summary frames_in");
-    f.eq(
-        s["frames_applied"].as_u64(),
-        Some(5),
-        "summary frames_applied",
-    );
+    f.count(&s, "frames_in", 5, "summary frames_in");
+    f.count(&s, "frames_applied", 5, "summary frames_applied");
     f.finish(&format!("{c:?}\n{s}"));
 }
 
@@ -55,16 +51,8 @@ fn a10_failed_authentication_is_not_counted_as_frames_in_keyed() {
     let mut f = Findings::default();
     f.eq(c.auth_rejected, 5, "Telemetry auth_rejected");
     f.eq(c.frames_received, 5, "Telemetry frames_received");
-    f.eq(
-        s["auth_rejected"].as_u64(),
-        Some(5),
-        "summary auth_rejected",
-    );
-    f.eq(s["frames_in"].as_u64(), Some(5), "summary frames_in");
-    f.eq(
-        s["frames_applied"].as_u64(),
-        Some(5),
-        "summary frames_applied",
-    );
+    f.count(&s, "auth_rejected", 5, "summary auth_rejected");
+    f.count(&s, "frames_in", 5, "summary frames_in");
+    f.count(&s, "frames_applied", 5, "summary frames_applied");
     f.finish(&format!("{c:?}\n{s}"));
 }

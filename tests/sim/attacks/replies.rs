@@ -117,16 +117,8 @@ fn a6_one_forged_frame_from_another_port_does_not_lock_the_stream_out() {
     f.check(c.foreign_source >= 1, || {
         "foreign_source not counted".into()
     });
-    f.eq(
-        s["frames_applied"].as_u64(),
-        Some(50),
-        "summary frames_applied",
-    );
-    f.eq(
-        s["watchdog_trips"].as_u64(),
-        Some(0),
-        "summary watchdog_trips",
-    );
+    f.count(&s, "frames_applied", 50, "summary frames_applied");
+    f.count(&s, "watchdog_trips", 0, "summary watchdog_trips");
     f.finish(&format!("{c:?}\n{s}"));
 }
 

@@ -43,6 +43,17 @@ impl Findings {
         });
     }
 
+    /// Notes a difference between a summary's counter `key` and what was promised.
+    pub(super) fn count(
+        &mut self,
+        summary: &serde_json::Value,
+        key: &str,
+        promised: u64,
+        what: &str,
+    ) {
+        self.eq(summary[key].as_u64(), Some(promised), what);
+    }
+
     /// Fails the test with every finding and `context`.
     pub(super) fn finish(self, context: &str) {
         assert!(

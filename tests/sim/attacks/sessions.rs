@@ -38,16 +38,8 @@ fn a7_after_a_resume_from_neutral_an_older_frame_is_not_applied() {
     f.eq(c.ignored_parked, 5, "ignored_parked");
     f.eq(c.stale_dropped, 1, "stale_dropped (the late frame 8)");
     f.eq(c.frames_applied, 11, "frames_applied (Telemetry)");
-    f.eq(
-        s["frames_applied"].as_u64(),
-        Some(11),
-        "summary frames_applied",
-    );
-    f.eq(
-        s["frames_stale_applied"].as_u64(),
-        Some(0),
-        "frames_stale_applied",
-    );
+    f.count(&s, "frames_applied", 11, "summary frames_applied");
+    f.count(&s, "frames_stale_applied", 0, "frames_stale_applied");
     f.finish(&format!("{t:?}\n{s}"));
 }
 
@@ -103,24 +95,13 @@ fn a8_a_signed_session_replayed_to_a_restarted_head_is_refused() {
         0,
         "replayed commands acknowledged as carried out",
     );
-    f.eq(
-        s["mode"].as_u64(),
-        Some(0),
-        "mode (a replayed stop carried out: 4)",
-    );
-    f.eq(
-        s["hellos_answered"].as_u64(),
-        Some(0),
-        "summary hellos_answered",
-    );
-    f.eq(
-        s["frames_applied"].as_u64(),
-        Some(0),
-        "summary frames_applied",
-    );
-    f.eq(
-        s["auth_rejected"].as_u64(),
-        Some(recording.len() as u64),
+    f.count(&s, "mode", 0, "mode (a replayed stop carried out: 4)");
+    f.count(&s, "hellos_answered", 0, "summary hellos_answered");
+    f.count(&s, "frames_applied", 0, "summary frames_applied");
+    f.count(
+        &s,
+        "auth_rejected",
+        recording.len() as u64,
         "summary auth_rejected (every replayed datagram)",
     );
     f.finish(&format!(
@@ -156,9 +137,10 @@ fn a8_one_far_future_timestamp_does_not_lock_the_key_out() {
         Some(AckResult::Accepted),
         "the host's next command, signed at the true time",
     );
-    f.eq(
-        s["auth_rejected"].as_u64(),
-        Some(1),
+    f.count(
+        &s,
+        "auth_rejected",
+        1,
         "summary auth_rejected (the far-future message only)",
     );
     f.finish(&s.to_string());
@@ -192,19 +174,12 @@ fn a8_a_hello_recorded_from_one_head_of_a_key_group_does_not_verify_on_another()
     let s = b.summary();
     let mut f = Findings::default();
     f.eq(hellos, 0, "head B's Hellos adopting the recorded session");
-    f.eq(
-        s["hellos_answered"].as_u64(),
-        Some(0),
-        "B's hellos_answered",
-    );
-    f.eq(
-        s["mode"].as_u64(),
-        Some(0),
-        "B's mode (the recorded stop carried out: 4)",
-    );
-    f.eq(
-        s["auth_rejected"].as_u64(),
-        Some(recording.len() as u64),
+    f.count(&s, "hellos_answered", 0, "B's hellos_answered");
+    f.count(&s, "mode", 0, "B's mode (the recorded stop carried out: 4)");
+    f.count(
+        &s,
+        "auth_rejected",
+        recording.len() as u64,
         "B's auth_rejected (every recorded datagram)",
     );
     f.finish(&format!("replayed {} datagrams to B: {s}", recording.len()));

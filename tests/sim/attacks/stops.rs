@@ -41,7 +41,7 @@ fn late_resume(keyed: bool) {
         format!("wrong_stop not counted: {:?}", t.counters)
     });
     let s = head.summary();
-    f.eq(s["mode"].as_u64(), Some(4), "summary mode");
+    f.count(&s, "mode", 4, "summary mode");
     f.finish(&format!("keyed {keyed}: {s}"));
 }
 
@@ -89,7 +89,7 @@ fn a2_a_stale_hello_cannot_readopt_an_older_session() {
     });
     f.eq(t.mode, 4, "Telemetry mode");
     let s = head.summary();
-    f.eq(s["mode"].as_u64(), Some(4), "summary mode");
+    f.count(&s, "mode", 4, "summary mode");
     f.finish(&s.to_string());
 }
 
@@ -135,7 +135,7 @@ fn a4_an_unsigned_emergency_stop_from_a_second_station_stops_a_keyed_head() {
         "an unsigned stop under the default policy (accept, SAFETY-CONTRACT 6)",
     );
     let s = head.summary();
-    f.eq(s["mode"].as_u64(), Some(4), "summary mode");
+    f.count(&s, "mode", 4, "summary mode");
     f.finish(&s.to_string());
 }
 
