@@ -207,3 +207,17 @@ pub fn smile_summary(to: &[&str], duration: &str) -> serde_json::Value {
     let out = fapstream_ok(&args);
     serde_json::from_slice(&out.stdout).expect("the stream's JSON summary")
 }
+
+/// A sample file written by another program (`../shared/data/fap-samples/NAME`, beside the
+/// checkout), or None after printing why the test is SKIPPED.
+pub fn fap_sample(name: &str) -> Option<std::path::PathBuf> {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/fap-samples")
+        .join(name);
+    if p.exists() {
+        Some(p)
+    } else {
+        println!("SKIPPED: ../shared/data/fap-samples/{name} not found");
+        None
+    }
+}

@@ -111,14 +111,10 @@ fn stream_delivers_evenly_spaced_datagrams_to_another_programs_receiver() {
 
 #[test]
 fn play_relays_a_real_fap_file() {
-    let input = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/fap-samples/vreng_joy.fap"
-    );
-    if !std::path::Path::new(input).exists() {
-        println!("SKIPPED: {input} not found");
+    let Some(input) = crate::cli_support::fap_sample("vreng_joy.fap") else {
         return;
-    }
+    };
+    let input = input.to_str().unwrap();
     let dir = tempfile::tempdir().unwrap();
     let out_path = dir.path().join("relayed.fap");
     let to = format!("file://{}", out_path.display());

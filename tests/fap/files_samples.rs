@@ -1,23 +1,9 @@
 //! The real `.fap` files in ../shared/data/fap-samples parse with their true frame counts and
 //! values (values checked by hand against the files).
 
-use std::path::PathBuf;
-
 use fapstream::fap::text::{ReadOutcome, read_fap_file, read_fap_strict};
 
-fn sample(name: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/fap-samples/"
-    ))
-    .join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: ../shared/data/fap-samples/{name} not found");
-        None
-    }
-}
+use crate::cli_support::fap_sample as sample;
 
 fn read(name: &str) -> Option<ReadOutcome> {
     let p = sample(name)?;

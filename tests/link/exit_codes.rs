@@ -153,14 +153,10 @@ fn stream_to_a_healthy_head_names_it_and_exits_zero() {
 
 #[test]
 fn play_to_a_silent_udp_port_fails_and_a_file_does_not() {
-    let input = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/fap-samples/vreng_joy.fap"
-    );
-    if !std::path::Path::new(input).exists() {
-        println!("SKIPPED: {input} not found");
+    let Some(input) = crate::cli_support::fap_sample("vreng_joy.fap") else {
         return;
-    }
+    };
+    let input = input.to_str().unwrap();
     let udp = format!("udp://127.0.0.1:{}?hb=0", free_udp_port());
     let dir = tempfile::tempdir().unwrap();
     let file = format!("file://{}", dir.path().join("copy.fap").display());

@@ -7,24 +7,14 @@
 //!   clear message (a live recording), never rounded silently;
 //! - each profile's help says which readers take it.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use fapstream::fap::text::{FapFile, Profile, WriteOptions, read_fap, read_fap_file, write_fap};
 use fapstream_protocol::FapValues;
 
 use crate::cli_support::{fapstream, fapstream_ok, stderr};
 
-fn sample(name: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/fap-samples")
-        .join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        println!("SKIPPED: ../shared/data/fap-samples/{name} not found");
-        None
-    }
-}
+use crate::cli_support::fap_sample as sample;
 
 fn convert(input: &Path, output: &Path, extra: &[&str]) -> String {
     let mut args = vec![

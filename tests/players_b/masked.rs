@@ -2,7 +2,7 @@
 //! ([`MaskedFill`]) and through the real binary (`fap convert --masked`, and a recording
 //! sink's `masked=` while relaying a sample).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use fapstream::fap::masked::{MaskedFill, MaskedPolicy, lip_partner};
 use fapstream::fap::text::{FapFile, read_fap_file};
@@ -11,13 +11,7 @@ use fapstream_protocol::FapValues;
 use crate::cli_support::fapstream_ok;
 
 fn sample(name: &str) -> Option<FapFile> {
-    let p: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/fap-samples")
-        .join(name);
-    if !p.exists() {
-        println!("SKIPPED: ../shared/data/fap-samples/{name} not found");
-        return None;
-    }
+    let p = crate::cli_support::fap_sample(name)?;
     Some(read_fap_file(&p).unwrap().file)
 }
 

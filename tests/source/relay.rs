@@ -1,7 +1,7 @@
 //! `fapstream relay` through the real binaries: a `fapstream stream` in another process
 //! relayed over UDP to a simulated head and a recording, and a sample recording relayed.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 use fapstream::read_fap_file;
@@ -10,7 +10,7 @@ use serde_json::Value;
 
 use fapstream_protocol::message::{Body, Command, CommandKind};
 
-use crate::cli_support::{Running, fapstream, free_udp_port, smile_summary, stderr};
+use crate::cli_support::{Running, fap_sample, fapstream, free_udp_port, smile_summary, stderr};
 use crate::udp::Host;
 
 /// Link-level neutral frames a host session sends when it shuts down, after the clock's.
@@ -171,17 +171,9 @@ fn relay_relays_a_stream_from_another_process_through_its_jitter_buffer() {
     );
 }
 
-fn sample(name: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/fap-samples")
-        .join(name);
-    p.exists().then_some(p)
-}
-
 #[test]
 fn relay_plays_a_sample_recording_from_a_file_source() {
-    let Some(input) = sample("xface-new_joy.fap") else {
-        println!("SKIPPED: ../shared/data/fap-samples/xface-new_joy.fap not found");
+    let Some(input) = fap_sample("xface-new_joy.fap") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -335,8 +327,7 @@ fn a_signed_stream_is_relayed_with_every_message_verified_both_ways() {
 /// `--one-way` accepts it.
 #[test]
 fn a_relay_to_a_silent_device_fails_unless_one_way() {
-    let Some(input) = sample("xface-new_joy.fap") else {
-        println!("SKIPPED: ../shared/data/fap-samples/xface-new_joy.fap not found");
+    let Some(input) = fap_sample("xface-new_joy.fap") else {
         return;
     };
     let silent = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();

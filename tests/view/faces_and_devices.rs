@@ -155,25 +155,9 @@ fn stream_view_plots_a_real_devices_telemetry() {
     let _ = device.interrupt();
 }
 
-/// A sample `.fap` written by another program, or None (SKIPPED) when `../shared` is absent.
-fn sample(name: &str) -> Option<std::path::PathBuf> {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/fap-samples")
-        .join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "SKIPPED: {} is absent (../shared not beside the checkout)",
-            p.display()
-        );
-        None
-    }
-}
-
 #[test]
 fn play_view_shows_a_players_file_and_a_given_mesh() {
-    let Some(fap) = sample("xface-new_joy.fap") else {
+    let Some(fap) = crate::cli_support::fap_sample("xface-new_joy.fap") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
