@@ -105,7 +105,16 @@ impl ViewArgs {
                 }
                 (None, None) => ViewFace::builtin()?,
             };
-            let server = ViewServer::bind(addr, face).with_context(|| format!("--view {addr}"))?;
+            let server = ViewServer::bind(addr, face).map_err(|e| {
+                let taken = matches!(&e, fapstream::view::ViewError::Bind { source, .. }
+                    if source.kind() == std::io::ErrorKind::AddrInUse);
+                let hint = if taken {
+                    " (the port is taken: give another, or port 0 for a free one)"
+                } else {
+                    ""
+                };
+                anyhow::Error::new(e).context(format!("--view {addr}{hint}"))
+            })?;
             eprintln!("view: {}", server.url());
             Ok(Attached {
                 server: Some(server),

@@ -251,3 +251,26 @@ fn relay_view_shows_the_relayed_stream_and_its_head() {
     let _ = host.interrupt();
     let _ = relay.interrupt();
 }
+
+#[test]
+fn a_taken_view_port_is_refused_with_the_way_out() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let out = crate::cli_support::fapstream(&[
+        "stream",
+        "--to",
+        "loopback?profile=examples/heads/head3.toml",
+        "--duration",
+        "1s",
+        "--people",
+        "3",
+        "--view",
+        &addr,
+    ]);
+    assert!(!out.status.success(), "a taken port is refused");
+    let err = crate::cli_support::stderr(&out);
+    assert!(
+        err.contains(&addr) && err.contains("port is taken") && err.contains("port 0"),
+        "the error names the port and the way out: {err}"
+    );
+}
