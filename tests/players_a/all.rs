@@ -1,6 +1,8 @@
-//! One `fapstream stream` (the real binary) feeding the Xface, VREng and FBA stand-ins at
-//! once (several `--to`), and a `file://` recording of what it sent: each player's bytes
-//! decode to the recorded frames.
+//! One `fapstream stream` (the real binary) feeding the Xface, VREng, Greta and FBA stand-ins
+//! at once (several `--to`), and a `file://` recording of what it sent: each player's bytes
+//! decode to the recorded frames. Greta is reached through a real ActiveMQ broker (started
+//! by the test as `tests/players_b` does); without Java or the broker the Greta part says
+//! SKIPPED with the reason and the other three players still run.
 
 use std::io::{Read, Write};
 use std::net::{TcpStream, UdpSocket};
@@ -12,7 +14,9 @@ use fapstream::fap::fba::decode_fba;
 
 use super::common::{free_tcp_port, low};
 use super::xface::{Faults, stand_in};
+use crate::broker::broker_or_skip;
 use crate::cli_support::{fapstream, stderr};
+use crate::greta_peer::{Peer, greta_reads};
 
 /// Connects to 127.0.0.1:`port`, retrying while the stream fits its model.
 fn connect(port: u16) -> TcpStream {
@@ -72,6 +76,24 @@ fn fba_player(port: u16) -> thread::JoinHandle<Vec<u8>> {
     })
 }
 
+/// What a Greta `FAPReceiver` on `greta.FAP` read (as FAPs 3..=68, 0 where masked off)
+/// once the stream is over: every message's frames, in order.
+fn greta_frames(mut greta: Peer) -> Vec<Vec<i32>> {
+    let mut frames = Vec::new();
+    while let Some(m) = greta.next(Duration::from_secs(3)) {
+        assert_eq!(m.command, "MESSAGE", "{m:?}");
+        for f in greta_reads(&m.body) {
+            let mut v = vec![0; 66];
+            for (&n, &x) in &f.values {
+                assert!((3..=68).contains(&n), "Greta got FAP {n}: {f:?}");
+                v[n - 3] = x;
+            }
+            frames.push(v);
+        }
+    }
+    frames
+}
+
 /// `got` appears in `want` in order, and covers at least `share` of it.
 fn in_order(
     got: &[Vec<i32>],
@@ -96,7 +118,7 @@ fn in_order(
 }
 
 #[test]
-fn one_stream_feeds_xface_vreng_and_an_fba_player_at_once() {
+fn one_stream_feeds_xface_vreng_greta_and_an_fba_player_at_once() {
     let dir = tempfile::tempdir().unwrap();
     let sent_file = dir.path().join("sent.fap");
     let (xface, seen) = stand_in(Faults::default());
@@ -107,10 +129,21 @@ fn one_stream_feeds_xface_vreng_and_an_fba_player_at_once() {
     let vaps = format!("vaps://127.0.0.1:{vaps_port}");
     let fba = format!("fba+tcp://127.0.0.1:{fba_port}");
     let file = format!("file://{}", sent_file.display());
-    let out = fapstream(&[
-        "stream",
-        "--to",
-        &xface,
+    let mut args = vec!["stream", "--to", &xface];
+    // Greta subscribes before the stream starts (a topic keeps nothing for late subscribers).
+    let greta = broker_or_skip(
+        "the Greta part of one_stream_feeds_xface_vreng_greta_and_an_fba_player_at_once",
+    )
+    .map(|b| {
+        let mut peer = Peer::connect(&b.stomp);
+        peer.subscribe("greta.FAP");
+        (peer, format!("greta+stomp://{}", b.stomp))
+    });
+    let (greta, greta_to) = greta.unzip();
+    if let Some(to) = &greta_to {
+        args.extend(["--to", to]);
+    }
+    args.extend([
         "--to",
         &vaps,
         "--to",
@@ -128,6 +161,7 @@ fn one_stream_feeds_xface_vreng_and_an_fba_player_at_once() {
         "--no-realtime",
         "--json",
     ]);
+    let out = fapstream(&args);
     assert!(out.status.success(), "stream: {}", stderr(&out));
     let sent: Vec<Vec<i32>> = fapstream::read_fap_file(&sent_file)
         .unwrap()
@@ -154,6 +188,10 @@ fn one_stream_feeds_xface_vreng_and_an_fba_player_at_once() {
         .collect();
     in_order(&xf, &sent, 0.9, "xface", exact);
     in_order(&vreng.join().unwrap(), &sent, 0.9, "vreng", exact);
+    // At 25 fps every stream frame is one Greta frame (40 ms), sent as it is.
+    if let Some(peer) = greta {
+        in_order(&greta_frames(peer), &sent, 0.9, "greta", exact);
+    }
 
     let bytes = player.join().unwrap();
     let d = decode_fba(&bytes).expect("an FBA stream");
