@@ -20,6 +20,7 @@
 //! | `fap_quant` | the codec's global quantiser (1..=31) | 1 |
 //! | `bind` | (udp) the sink's own socket, where receivers may join | `0.0.0.0:0` |
 //! | `ttl` | (udp) multicast TTL (1..=255; 1 stays on the local network) | 1 |
+//! | `masked` | the masked-FAP policy ([`crate::fap::masked`]) | `none` (a visage decoder holds, then mirrors left/right) |
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -28,8 +29,9 @@ use serde::Serialize;
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
 
 use super::fba_stream::{FBA_END, FBA_HEADER, FbaChunker};
-use super::{ranged, resolve};
+use super::{masked_policy, ranged, resolve};
 use crate::fap::fba::FbaOptions;
+use crate::fap::masked::MaskedFill;
 use crate::sink::{
     Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkFigures, SinkIo, StatsRecorder,
     StreamInfo,
@@ -42,11 +44,55 @@ const MAX_RECEIVERS: usize = 16;
 /// How often unsent TCP bytes are retried.
 const RETRY: Duration = Duration::from_millis(10);
 
-fn options(address: &Address) -> Result<FbaOptions, SinkError> {
-    Ok(FbaOptions {
-        intra_period: ranged(address, "intra_every", 25u32, 1..=1000, "frames")?,
-        fap_quant: ranged(address, "fap_quant", 1u8, 1..=31, "")?,
-    })
+/// The address keys both FBA sinks take.
+const KEYS: [&str; 3] = ["intra_every", "fap_quant", "masked"];
+
+/// How an FBA sink encodes the stream: the codec's options, the masked-FAP policy and the
+/// chunker (made for the stream's rate at its first frame).
+struct Encoding {
+    opts: FbaOptions,
+    fill: MaskedFill,
+    chunker: Option<FbaChunker>,
+}
+
+impl Encoding {
+    /// The options of `address` (`intra_every=`, `fap_quant=`, `masked=`).
+    fn new(address: &Address) -> Result<Self, SinkError> {
+        Ok(Encoding {
+            opts: FbaOptions {
+                intra_period: ranged(address, "intra_every", 25u32, 1..=1000, "frames")?,
+                fap_quant: ranged(address, "fap_quant", 1u8, 1..=31, "")?,
+            },
+            fill: MaskedFill::new(masked_policy(address)?),
+            chunker: None,
+        })
+    }
+
+    /// Frames one chunk at `rate_hz`, its masked-off FAPs filled by the policy, counted in
+    /// `figures`.
+    fn chunk(
+        &mut self,
+        figures: &mut FbaFigures,
+        rate_hz: f64,
+        frame: &OutFrame,
+    ) -> super::fba_stream::Chunk {
+        let opts = &self.opts;
+        let c = self
+            .chunker
+            .get_or_insert_with(|| FbaChunker::new(rate_hz, opts));
+        let chunk = c.frame(&self.fill.apply(&frame.values));
+        figures.frames += 1;
+        figures.intra_frames += u64::from(chunk.intra);
+        figures.masked_filled = self.fill.filled();
+        chunk
+    }
+
+    /// The next chunk is an intra frame (a receiver joined).
+    fn force_intra(&mut self) {
+        if let Some(c) = self.chunker.as_mut() {
+            c.force_intra();
+        }
+    }
 }
 
 /// The `fba+tcp` scheme.
@@ -64,15 +110,14 @@ impl SinkFactory for FbaTcpFactory {
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
         address.expect_no_credentials()?;
-        address.expect_keys(&["intra_every", "fap_quant"])?;
+        address.expect_keys(&KEYS)?;
         let bind = resolve(address, 0)?;
         Ok(SinkBase::boxed(FbaTcpSink {
             address: address.as_str().to_string(),
             bind,
-            opts: options(address)?,
+            encoding: Encoding::new(address)?,
             listener: None,
             clients: Vec::new(),
-            chunker: None,
             stats: None,
             figures: FbaFigures::default(),
         }))
@@ -94,7 +139,7 @@ impl SinkFactory for FbaUdpFactory {
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
         address.expect_no_credentials()?;
-        address.expect_keys(&["intra_every", "fap_quant", "bind", "ttl"])?;
+        address.expect_keys(&[KEYS[0], KEYS[1], KEYS[2], "bind", "ttl"])?;
         let dest = resolve(address, 0)?;
         let unspecified = if dest.is_ipv4() {
             "0.0.0.0:0"
@@ -110,10 +155,9 @@ impl SinkFactory for FbaUdpFactory {
             dest,
             bind,
             ttl: ranged(address, "ttl", 1u32, 1..=255, "")?,
-            opts: options(address)?,
+            encoding: Encoding::new(address)?,
             socket: None,
             receivers: Vec::new(),
-            chunker: None,
             stats: None,
             figures: FbaFigures::default(),
             buf: vec![0; 2048],
@@ -136,6 +180,8 @@ pub struct FbaFigures {
     pub intra_frames: u64,
     /// Bitstream bytes sent (all receivers).
     pub bytes: u64,
+    /// FAP values filled by the masked-FAP policy.
+    pub masked_filled: u64,
 }
 
 impl SinkFigures for FbaFigures {
@@ -147,22 +193,6 @@ impl SinkFigures for FbaFigures {
             self.frames, self.intra_frames, self.receivers, self.joined, self.dropped, self.bytes
         )
     }
-}
-
-/// Frames one chunk: counts it in `figures` and makes the chunker for the stream if it is
-/// not there yet.
-fn encode(
-    chunker: &mut Option<FbaChunker>,
-    figures: &mut FbaFigures,
-    rate_hz: f64,
-    opts: &FbaOptions,
-    frame: &OutFrame,
-) -> super::fba_stream::Chunk {
-    let c = chunker.get_or_insert_with(|| FbaChunker::new(rate_hz, opts));
-    let chunk = c.frame(&frame.values);
-    figures.frames += 1;
-    figures.intra_frames += u64::from(chunk.intra);
-    chunk
 }
 
 /// One player connected to the TCP sink.
@@ -195,10 +225,9 @@ impl Player {
 pub struct FbaTcpSink {
     address: String,
     bind: SocketAddr,
-    opts: FbaOptions,
+    encoding: Encoding,
     listener: Option<TcpListener>,
     clients: Vec<Player>,
-    chunker: Option<FbaChunker>,
     stats: Option<(StatsRecorder, f64)>,
     figures: FbaFigures,
 }
@@ -260,13 +289,7 @@ impl SinkIo for FbaTcpSink {
 
     async fn frame(&mut self, frame: &OutFrame) {
         let rate = self.stats.as_ref().map_or(25.0, |s| s.1);
-        let chunk = encode(
-            &mut self.chunker,
-            &mut self.figures,
-            rate,
-            &self.opts,
-            frame,
-        );
+        let chunk = self.encoding.chunk(&mut self.figures, rate, frame);
         let mut delivered = false;
         for p in &mut self.clients {
             p.started |= chunk.intra;
@@ -309,9 +332,7 @@ impl SinkIo for FbaTcpSink {
                     unsent: FBA_HEADER.to_vec(),
                     started: false,
                 });
-                if let Some(c) = self.chunker.as_mut() {
-                    c.force_intra();
-                }
+                self.encoding.force_intra();
                 self.figures.joined += 1;
                 self.flush_all();
             }
@@ -356,10 +377,9 @@ pub struct FbaUdpSink {
     dest: SocketAddr,
     bind: SocketAddr,
     ttl: u32,
-    opts: FbaOptions,
+    encoding: Encoding,
     socket: Option<UdpSocket>,
     receivers: Vec<Receiver>,
-    chunker: Option<FbaChunker>,
     stats: Option<(StatsRecorder, f64)>,
     figures: FbaFigures,
     buf: Vec<u8>,
@@ -413,13 +433,7 @@ impl SinkIo for FbaUdpSink {
 
     async fn frame(&mut self, frame: &OutFrame) {
         let rate = self.stats.as_ref().map_or(25.0, |s| s.1);
-        let chunk = encode(
-            &mut self.chunker,
-            &mut self.figures,
-            rate,
-            &self.opts,
-            frame,
-        );
+        let chunk = self.encoding.chunk(&mut self.figures, rate, frame);
         let mut with_header = Vec::new();
         if chunk.intra {
             with_header.extend_from_slice(&FBA_HEADER);
@@ -479,9 +493,7 @@ impl SinkIo for FbaUdpSink {
                     addr: from,
                     started: false,
                 });
-                if let Some(c) = self.chunker.as_mut() {
-                    c.force_intra();
-                }
+                self.encoding.force_intra();
                 self.figures.joined += 1;
                 self.figures.receivers = self.receivers.len();
                 self.publish();

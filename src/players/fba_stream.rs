@@ -94,6 +94,8 @@ pub struct FbaReader {
     pub skipped: u64,
     /// Whether the end code was read.
     pub ended: bool,
+    /// The frame rate the stream's last intra frame gave (0 before any frame).
+    pub fps: f64,
 }
 
 /// The position of the first `00 00 01 BA`, `00 00 01 BB` or `00 00 01 B1` in `b` at or
@@ -172,6 +174,7 @@ impl FbaReader {
         let mut trial = self.segment.clone();
         trial.extend_from_slice(&self.pending);
         let stream = decode_fba(&trial)?;
+        self.fps = stream.fps;
         if stream.frames.len() > self.chunks
             && let Some(f) = stream.frames.get(self.delivered.max(self.chunks))
         {
@@ -194,6 +197,7 @@ impl FbaReader {
     /// Decodes the segment and returns the frames not returned yet.
     fn decode(&mut self, out: &mut Vec<FapValues>) -> Result<(), FbaError> {
         let stream = decode_fba(&self.segment)?;
+        self.fps = stream.fps;
         for f in stream.frames.iter().skip(self.delivered) {
             out.push(f.values);
         }

@@ -9,6 +9,8 @@
 //!   as a source, fapstream as the VAPS client.
 //! - [`fba_sink`]: `fba+tcp://` and `fba+udp://`, the `.fba` bitstream frame by frame
 //!   ([`fba_stream`] cuts and reads it); [`fba_source`]: the same schemes as sources.
+//! - the sources share their start-up and I/O thread (`source_io`): the hand-over to the
+//!   clock and a jitter buffer sized from the stream's own timing (`delay_ms=`, `late_ms=`).
 //! - [`greta`]: Greta's ActiveMQ topic `greta.FAP`, both ways (`greta+stomp://HOST:61613`),
 //!   over [`stomp`], a small STOMP 1.2 client (ActiveMQ's text protocol).
 //!
@@ -19,6 +21,7 @@ pub mod fba_sink;
 pub mod fba_source;
 pub mod fba_stream;
 pub mod greta;
+mod source_io;
 pub mod stomp;
 pub mod vaps;
 pub mod vaps_source;
@@ -27,15 +30,15 @@ pub mod xface;
 pub mod xface_task;
 
 use std::net::{SocketAddr, ToSocketAddrs};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::time::Duration;
 
-use fapstream_protocol::FapValues;
 use tokio::net::TcpStream;
 
 use crate::sink::Address;
-use crate::source::{HandoverWriter, Opened, SourceCounters, SourceError, SourceHandle};
+
+pub(crate) use source_io::{
+    JITTER_KEYS, JitterParams, SourceIo, io_error, is_timeout, start_source,
+};
 
 /// The address's `HOST[:PORT]` target resolved to one socket address (`port` when the
 /// target names none).
@@ -76,6 +79,21 @@ pub(crate) async fn tcp_connect(
     }
 }
 
+/// The masked-FAP policy `masked=` of a sink's `address` ([`crate::fap::masked`]; `none`
+/// when absent: frames written as given, the player fills the rest its own way).
+pub(crate) fn masked_policy(
+    address: &Address,
+) -> Result<crate::fap::masked::MaskedPolicy, crate::sink::AddressError> {
+    match address.raw_param("masked") {
+        None => Ok(crate::fap::masked::MaskedPolicy::default()),
+        Some(p) => p
+            .parse()
+            .map_err(|e: crate::fap::masked::MaskedPolicyError| {
+                address.bad_value("masked", p, &e.reason)
+            }),
+    }
+}
+
 /// Parameter `key` of `address` (`default` when absent), refused outside `range` with an
 /// error naming the key and the range (`unit` after it, e.g. "ms").
 pub(crate) fn ranged<T>(
@@ -98,64 +116,4 @@ where
         ));
     }
     Ok(v)
-}
-
-/// What a player source's I/O thread works with: the hand-over to the clock, its counters
-/// and its stop flag.
-pub(crate) struct SourceIo {
-    writer: HandoverWriter,
-    /// The source's counters.
-    pub(crate) counters: Arc<SourceCounters>,
-    stop: Arc<AtomicBool>,
-}
-
-impl SourceIo {
-    /// Whether the source was asked to stop.
-    pub(crate) fn stopped(&self) -> bool {
-        self.stop.load(Relaxed)
-    }
-
-    /// Hands `values` over as an accepted frame.
-    pub(crate) fn frame(&mut self, values: &FapValues) {
-        self.counters.frames.fetch_add(1, Relaxed);
-        self.counters
-            .last_frame_ns
-            .store(crate::engine::clock::now_ns(), Relaxed);
-        self.writer.publish(values);
-    }
-}
-
-/// Starts a player source's I/O thread running `run`; the stream ends (the clock's feed
-/// says so) when `run` returns.
-pub(crate) fn start_source(
-    address: &str,
-    thread_name: &str,
-    rate_hz: Option<f64>,
-    run: impl FnOnce(SourceIo) + Send + 'static,
-) -> Result<Opened, SourceError> {
-    let counters = Arc::new(SourceCounters::default());
-    counters.running.store(true, Relaxed);
-    let (writer, feed) = crate::source::handover(counters.clone());
-    let stop = Arc::new(AtomicBool::new(false));
-    let io = SourceIo {
-        writer,
-        counters: counters.clone(),
-        stop: stop.clone(),
-    };
-    let done = counters.clone();
-    let thread = std::thread::Builder::new()
-        .name(thread_name.to_string())
-        .spawn(move || {
-            run(io);
-            done.running.store(false, Relaxed);
-        })
-        .map_err(|source| SourceError::Thread {
-            address: address.to_string(),
-            source,
-        })?;
-    Ok(Opened {
-        feed: Box::new(feed),
-        handle: SourceHandle::new(address, counters, stop, Some(thread)),
-        rate_hz,
-    })
 }

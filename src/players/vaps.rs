@@ -4,14 +4,17 @@
 //! of the live stream at the lower of the stream's rate and its own (frames in between are
 //! skipped, each datagram numbered with its frame's tick), unicast to the address its TCP
 //! connection came from. Multicast only when the setup asks (`t=`, group `a=` or VREng's
-//! 224.255.0.25), sent with TTL `ttl` (1 by default: the local network; VREng's own
-//! server uses 127). `stop` or `teardown` ends the client's stream with the empty datagram
+//! 224.255.0.25; an `a=` that is not a multicast group is refused), sent with TTL `ttl` (1
+//! by default: the local network; VREng's own server uses 127; the client's `t=` value is
+//! not taken) from the interface of the bind address (`vaps://127.0.0.1` multicasts on the
+//! loopback interface; `vaps://0.0.0.0` on the default route's). `stop` or `teardown` ends the client's stream with the empty datagram
 //! and closes its session, as VREng's server does; so does an unknown command (counted as
 //! an error). Up to 16 clients at a time.
 //!
 //! | parameter | meaning | default |
 //! |---|---|---|
 //! | `ttl` | multicast TTL (1..=255) | 1 |
+//! | `masked` | the masked-FAP policy ([`crate::fap::masked`]) | `none` (VREng holds) |
 
 use std::future::poll_fn;
 use std::net::{IpAddr, SocketAddr};
@@ -24,7 +27,8 @@ use super::vaps_wire::{
     Command, DEFAULT_CLIENT_RATE, DEFAULT_GROUP, Setup, VAPS_PORT, frame_datagram, header_datagram,
     parse_commands,
 };
-use super::{ranged, resolve};
+use super::{masked_policy, ranged, resolve};
+use crate::fap::masked::MaskedFill;
 use crate::sink::{
     Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkFigures, SinkIo, StatsRecorder,
     StreamInfo,
@@ -43,12 +47,12 @@ impl SinkFactory for VapsFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "vaps://BIND[:4150][?ttl=1]: a VREng VAPS server, one UDP datagram per frame to each client"
+        "vaps://BIND[:4150][?ttl=1&masked=none|hold|zero|mirror|lip]: a VREng VAPS server, one UDP datagram per frame to each client"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
         address.expect_no_credentials()?;
-        address.expect_keys(&["ttl"])?;
+        address.expect_keys(&["ttl", "masked"])?;
         Ok(SinkBase::boxed(VapsSink {
             address: address.as_str().to_string(),
             bind: resolve(address, VAPS_PORT)?,
@@ -60,6 +64,7 @@ impl SinkFactory for VapsFactory {
             stream: StreamInfo::default(),
             figures: VapsFigures::default(),
             buf: vec![0; 4096],
+            fill: Box::new(MaskedFill::new(masked_policy(address)?)),
         }))
     }
 }
@@ -81,6 +86,12 @@ pub struct VapsFigures {
     pub datagrams: u64,
     /// Frames skipped for a client slower than the stream.
     pub skipped: u64,
+    /// Sessions sent to a multicast group (the rest were unicast).
+    pub multicast: u64,
+    /// The multicast TTL in force on the socket (read back from it).
+    pub ttl: u32,
+    /// FAP values filled by the masked-FAP policy.
+    pub masked_filled: u64,
 }
 
 impl SinkFigures for VapsFigures {
@@ -128,6 +139,7 @@ pub struct VapsSink {
     stream: StreamInfo,
     figures: VapsFigures,
     buf: Vec<u8>,
+    fill: Box<MaskedFill>,
 }
 
 impl VapsSink {
@@ -180,7 +192,16 @@ impl VapsSink {
         }
         let port = s.port.ok_or("setup without p=<udp port>")?;
         let c = &mut self.clients[i];
+        if let Some(g) = s.group
+            && !g.is_multicast()
+        {
+            return Err(format!("setup a={g}: not a multicast group"));
+        }
         let ip = if s.multicast || s.group.is_some() {
+            if !self.bind.is_ipv4() {
+                return Err("multicast asked of an IPv6 server (VAPS groups are IPv4)".into());
+            }
+            self.figures.multicast += 1;
             IpAddr::V4(s.group.unwrap_or(DEFAULT_GROUP))
         } else {
             c.peer.ip()
@@ -252,17 +273,16 @@ impl SinkIo for VapsSink {
         let listener = TcpListener::bind(self.bind)
             .await
             .map_err(|e| io(format!("listening on {}", self.bind), e))?;
-        let any = if self.bind.is_ipv4() {
-            "0.0.0.0:0"
-        } else {
-            "[::]:0"
-        };
-        let udp = UdpSocket::bind(any)
+        // On the bind address: clients reached it, and multicast leaves by its interface.
+        let udp = UdpSocket::bind(SocketAddr::new(self.bind.ip(), 0))
             .await
             .map_err(|e| io("binding the UDP socket".into(), e))?;
         if self.bind.is_ipv4() {
             udp.set_multicast_ttl_v4(self.ttl)
                 .map_err(|e| io("setting the multicast TTL".into(), e))?;
+            self.figures.ttl = udp
+                .multicast_ttl_v4()
+                .map_err(|e| io("reading the multicast TTL".into(), e))?;
         }
         self.listener = Some(listener);
         self.udp = Some(udp);
@@ -275,6 +295,9 @@ impl SinkIo for VapsSink {
     async fn frame(&mut self, frame: &OutFrame) {
         let half_period = 5e5 / self.stream.rate_hz.max(1e-3);
         let ts = frame.timestamp_us;
+        // Every frame passes the policy (a `hold` follows the stream, not one client).
+        let values = self.fill.apply(&frame.values);
+        self.figures.masked_filled = self.fill.filled();
         let mut datagram: Option<Vec<u8>> = None;
         let mut due = Vec::new();
         for (i, c) in self.clients.iter_mut().enumerate() {
@@ -300,8 +323,8 @@ impl SinkIo for VapsSink {
             let Some(dest) = self.clients[i].dest else {
                 continue;
             };
-            let d = datagram
-                .get_or_insert_with(|| frame_datagram(&frame.values, frame.tick).into_bytes());
+            let d =
+                datagram.get_or_insert_with(|| frame_datagram(&values, frame.tick).into_bytes());
             let d = d.clone();
             if self.send(dest, &d).await {
                 self.figures.datagrams += 1;

@@ -7,11 +7,19 @@
 //! stream ends with the empty datagram or when the server closes the TCP session; on stop,
 //! `teardown` is sent. Datagrams from another address than the server's are ignored.
 //!
+//! Frames pass a jitter buffer ([`super::source_io`]) on the stream's own clock: the
+//! header's rate and each frame's number. A server that skips frames to meet the rate asked
+//! for numbers each datagram with its own tick (fapstream's does), so the smallest step
+//! between consecutive numbers seen is one datagram period; a gap beyond it (a lost or
+//! skipped datagram) keeps the clock right, and a datagram overtaken by a later one is put
+//! back in order by its number.
+//!
 //! | parameter | meaning | default |
 //! |---|---|---|
 //! | `port` | the local UDP port frames are asked to (0: any free one) | 0 |
 //! | `rate` | the rate asked for, frames/s (0.1..=1000) | 25 |
 //! | `file` | the file name sent with `play f=` (none: a bare `play`) | none |
+//! | `delay_ms`, `late_ms` | the jitter buffer ([`super::source_io`]) | `auto`, 40 |
 
 use std::io::{Read, Write};
 use std::net::{IpAddr, SocketAddr, TcpStream, UdpSocket};
@@ -20,14 +28,12 @@ use std::time::Duration;
 
 use fapstream_protocol::FapValues;
 
-use super::fba_source::is_timeout;
 use super::vaps_wire::{Datagram, VAPS_PORT, parse_datagram};
-use super::{SourceIo, ranged, resolve, start_source};
+use super::{
+    JITTER_KEYS, JitterParams, SourceIo, io_error, is_timeout, ranged, resolve, start_source,
+};
 use crate::sink::Address;
 use crate::source::{Opened, Source, SourceError, SourceFactory};
-
-/// How long a read waits before the thread looks at its stop flag and the TCP session.
-const POLL: Duration = Duration::from_millis(20);
 
 /// The `vaps` source scheme.
 #[derive(Debug, Default, Clone, Copy)]
@@ -39,11 +45,11 @@ impl SourceFactory for VapsSourceFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "vaps://HOST[:4150][?port=0&rate=25&file=NAME]: frames from a VAPS server, as VREng takes them"
+        "vaps://HOST[:4150][?port=0&rate=25&file=NAME&delay_ms=auto|MS&late_ms=40]: frames from a VAPS server, as VREng takes them"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Source>, SourceError> {
-        address.expect_keys(&["port", "rate", "file"])?;
+        address.expect_keys(&["port", "rate", "file", JITTER_KEYS[0], JITTER_KEYS[1]])?;
         let file = address.raw_param("file").map(str::to_string);
         if let Some(f) = &file
             && (f.is_empty() || f.contains(char::is_whitespace))
@@ -58,6 +64,7 @@ impl SourceFactory for VapsSourceFactory {
             port: ranged(address, "port", 0u16, 0..=u16::MAX, "")?,
             rate: ranged(address, "rate", 25.0f64, 0.1..=1000.0, "frames/s")?,
             file,
+            jitter: JitterParams::parse(address)?,
         }))
     }
 }
@@ -70,6 +77,7 @@ pub struct VapsSource {
     port: u16,
     rate: f64,
     file: Option<String>,
+    jitter: JitterParams,
 }
 
 impl Source for VapsSource {
@@ -78,17 +86,13 @@ impl Source for VapsSource {
     }
 
     fn open(self: Box<Self>) -> Result<Opened, SourceError> {
-        let io = |source| SourceError::Io {
-            address: self.address.clone(),
-            source,
-        };
+        let io = io_error(&self.address);
         let any: IpAddr = if self.server.is_ipv4() {
             "0.0.0.0".parse().expect("an address")
         } else {
             "::".parse().expect("an address")
         };
         let udp = UdpSocket::bind((any, self.port)).map_err(io)?;
-        udp.set_read_timeout(Some(POLL)).map_err(io)?;
         let port = udp.local_addr().map_err(io)?.port();
         let mut tcp =
             TcpStream::connect_timeout(&self.server, Duration::from_secs(5)).map_err(io)?;
@@ -105,17 +109,23 @@ impl Source for VapsSource {
         tcp.write_all(play.as_bytes()).map_err(io)?;
         tcp.set_nonblocking(true).map_err(io)?;
         let server = self.server;
-        start_source(&self.address, "fapstream-source-vaps", None, move |s| {
-            s.counters.set_sender(format!("{server} (udp port {port})"));
-            Receiver {
-                udp,
-                tcp,
-                server,
-                version: None,
-                state: FapValues::default(),
-            }
-            .run(s)
-        })
+        start_source(
+            &self.address,
+            "fapstream-source-vaps",
+            self.jitter,
+            move |s| {
+                s.counters.set_sender(format!("{server} (udp port {port})"));
+                Receiver {
+                    udp,
+                    tcp,
+                    server,
+                    version: None,
+                    state: FapValues::default(),
+                    clock: StreamClock::default(),
+                }
+                .run(s)
+            },
+        )
     }
 }
 
@@ -127,13 +137,58 @@ struct Receiver {
     /// The header's version (20 or 21), once it came.
     version: Option<u8>,
     state: FapValues,
+    clock: StreamClock,
+}
+
+/// The sender's clock as the stream shows it: the header's rate and the frame numbers.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct StreamClock {
+    /// One datagram period, µs (from the header's rate).
+    period_us: f64,
+    /// The last frame's number and time, µs.
+    last: Option<(i64, f64)>,
+    /// The smallest positive step between consecutive frame numbers seen.
+    step: Option<i64>,
+}
+
+impl StreamClock {
+    /// A stream at `fps` datagrams a second starts.
+    fn start(fps: f64) -> Self {
+        StreamClock {
+            period_us: 1e6 / fps.max(0.1),
+            ..StreamClock::default()
+        }
+    }
+
+    /// Frame `number`'s time on the sender's clock, µs (the first frame is at 0).
+    fn time_us(&mut self, number: i64) -> f64 {
+        let Some((n, t)) = self.last else {
+            self.last = Some((number, 0.0));
+            return 0.0;
+        };
+        let d = number.saturating_sub(n);
+        if d > 0 && self.step.is_none_or(|s| d < s) {
+            self.step = Some(d);
+        }
+        let at = t + d as f64 / self.step.unwrap_or(1) as f64 * self.period_us;
+        if d > 0 {
+            self.last = Some((number, at));
+        }
+        at.max(0.0)
+    }
 }
 
 impl Receiver {
-    fn run(mut self, mut s: SourceIo) {
+    fn run(mut self, s: &mut SourceIo) {
         let mut buf = vec![0u8; 65536];
         while !s.stopped() {
-            if self.server_closed(&s) {
+            s.release();
+            if self.server_closed(s) {
+                break;
+            }
+            if let Err(e) = self.udp.set_read_timeout(Some(s.wait())) {
+                s.counters
+                    .io_error(format!("setting the read timeout: {e}"));
                 break;
             }
             match self.udp.recv_from(&mut buf) {
@@ -143,7 +198,7 @@ impl Receiver {
                 Ok((n, _)) => {
                     s.counters.received.fetch_add(1, Relaxed);
                     let text = String::from_utf8_lossy(&buf[..n]).into_owned();
-                    if !self.datagram(&text, &mut s) {
+                    if !self.datagram(&text, s) {
                         s.counters.note("the server ended the stream".into());
                         break;
                     }
@@ -178,8 +233,12 @@ impl Receiver {
     fn datagram(&mut self, text: &str, s: &mut SourceIo) -> bool {
         match parse_datagram(text, self.version.is_some()) {
             Ok(Datagram::End) => return false,
-            Ok(Datagram::Header { version, .. }) => self.version = Some(version),
-            Ok(Datagram::Frame { values, .. }) => {
+            Ok(Datagram::Header { version, fps, .. }) => {
+                self.version = Some(version);
+                self.clock = StreamClock::start(fps);
+                s.restart();
+            }
+            Ok(Datagram::Frame { values, number }) => {
                 s.counters.decoded.fetch_add(1, Relaxed);
                 let mut v = *values;
                 if self.version == Some(20) {
@@ -188,8 +247,9 @@ impl Receiver {
                     }
                 }
                 self.state.hold(&v);
+                let at = self.clock.time_us(number);
                 let state = self.state;
-                s.frame(&state);
+                s.frame(&state, number as u16, at as u64);
             }
             Err(e) => {
                 s.counters.malformed.fetch_add(1, Relaxed);
@@ -197,5 +257,26 @@ impl Receiver {
             }
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StreamClock;
+
+    /// A server at 25 datagrams/s numbering them with its 50 Hz ticks: 40 ms a datagram; a
+    /// lost one leaves a gap of two periods; one overtaken is placed back between its
+    /// neighbours.
+    #[test]
+    fn the_stream_clock_follows_the_numbers_at_the_header_s_rate() {
+        let mut c = StreamClock::start(25.0);
+        let times: Vec<f64> = [10, 12, 14, 18, 16, 20]
+            .iter()
+            .map(|&n| c.time_us(n))
+            .collect();
+        assert_eq!(times, [0.0, 40e3, 80e3, 160e3, 120e3, 200e3]);
+        let mut first = StreamClock::start(10.0);
+        assert_eq!(first.time_us(7), 0.0);
+        assert_eq!(first.time_us(8), 100e3);
     }
 }

@@ -170,10 +170,12 @@ pub fn frame_datagram(values: &FapValues, number: u64) -> String {
 /// A datagram as a VAPS client reads it.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Datagram {
-    /// A header: its version (20 or 21) and COUNT.
+    /// A header: its version (20 or 21), FPS and COUNT.
     Header {
         /// 20 for `2.0` (values divided by 20 on use), 21 for `2.1`.
         version: u8,
+        /// The rate the datagrams come at, frames/s.
+        fps: f64,
         /// The header's frame count.
         count: i64,
     },
@@ -231,12 +233,20 @@ pub fn parse_datagram(text: &str, have_header: bool) -> Result<Datagram, Datagra
             v => return Err(DatagramError::NotFap(v.to_string())),
         };
         let _name = tokens.next().ok_or(bad(1, "name", None))?;
-        let _fps = tokens.next().ok_or(bad(2, "fps", None))?;
+        let f = tokens.next();
+        let fps = f
+            .and_then(|f| f.parse::<f64>().ok())
+            .filter(|f| f.is_finite() && *f > 0.0)
+            .ok_or(bad(2, "fps above 0", f))?;
         let c = tokens.next();
         let count = c
             .and_then(|c| c.parse::<f64>().ok())
             .ok_or(bad(3, "count", c))? as i64;
-        return Ok(Datagram::Header { version, count });
+        return Ok(Datagram::Header {
+            version,
+            fps,
+            count,
+        });
     }
     if !have_header {
         return Err(DatagramError::NoHeader);
@@ -332,6 +342,7 @@ mod tests {
             parse_datagram(&header_datagram("a b", 12.5), false),
             Ok(Datagram::Header {
                 version: 21,
+                fps: 12.5,
                 count: 0
             })
         );

@@ -30,6 +30,7 @@
 //! | `min_window_ms` | shortest window (10..=10000) | 200 |
 //! | `max_window_ms` | longest window (≥ min) | 2000 |
 //! | `timeout_ms` | an unanswered task is given up after (100..=60000) | 2000 |
+//! | `masked` | the masked-FAP policy ([`crate::fap::masked`]) | `none` (Xface writes 0, then copies inner/outer lip) |
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -40,7 +41,8 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
 use super::xface_task::{Notify, Task, split_messages};
-use super::{resolve, tcp_connect};
+use super::{masked_policy, resolve, tcp_connect};
+use crate::fap::masked::{MaskedFill, MaskedPolicy};
 use crate::fap::text::{FapFile, Profile, WriteOptions, write_fap};
 use crate::link::Backoff;
 use crate::sink::{
@@ -61,12 +63,12 @@ impl SinkFactory for XfaceFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "xface://HOST[:50011][?min_window_ms=200&max_window_ms=2000&timeout_ms=2000]: the Xface player, windows uploaded with UPLOAD_FAP"
+        "xface://HOST[:50011][?min_window_ms=200&max_window_ms=2000&timeout_ms=2000&masked=none|hold|zero|mirror|lip]: the Xface player, windows uploaded with UPLOAD_FAP"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
         address.expect_no_credentials()?;
-        address.expect_keys(&["min_window_ms", "max_window_ms", "timeout_ms"])?;
+        address.expect_keys(&["min_window_ms", "max_window_ms", "timeout_ms", "masked"])?;
         let target = resolve(address, XFACE_PORT)?;
         let ms = |key: &str, default: u64, lo: u64, hi: u64| -> Result<u64, SinkError> {
             let v = address.param::<u64>(key)?.unwrap_or(default);
@@ -83,6 +85,7 @@ impl SinkFactory for XfaceFactory {
             min_window: Duration::from_millis(min),
             max_window: Duration::from_millis(max),
             timeout: Duration::from_millis(ms("timeout_ms", 2000, 100, 60_000)?),
+            masked: masked_policy(address)?,
         };
         Ok(SinkBase::boxed(XfaceSink::new(
             address.as_str(),
@@ -101,6 +104,8 @@ pub struct XfaceConfig {
     pub max_window: Duration,
     /// An unanswered task is given up after this.
     pub timeout: Duration,
+    /// What masked-off FAPs are written as.
+    pub masked: MaskedPolicy,
 }
 
 /// The Xface sink's own figures (key `xface`).
@@ -130,6 +135,8 @@ pub struct XfaceFigures {
     pub rtt_ms_max: f64,
     /// The latency this costs a frame: window plus mean round trip, ms.
     pub latency_ms: f64,
+    /// FAP values filled by the masked-FAP policy.
+    pub masked_filled: u64,
 }
 
 impl SinkFigures for XfaceFigures {
@@ -202,6 +209,7 @@ pub struct XfaceSink {
     reconnect_at: Option<Instant>,
     backoff: Backoff,
     figures: XfaceFigures,
+    fill: Box<MaskedFill>,
 }
 
 impl std::fmt::Debug for XfaceSink {
@@ -232,6 +240,7 @@ impl XfaceSink {
             reconnect_at: None,
             backoff: Backoff::new(Duration::from_millis(200), Duration::from_secs(5)),
             figures: XfaceFigures::default(),
+            fill: Box::new(MaskedFill::new(config.masked)),
         }
     }
 
@@ -443,7 +452,9 @@ impl SinkIo for XfaceSink {
     }
 
     async fn frame(&mut self, frame: &OutFrame) {
-        self.window.push(frame.values);
+        let values = self.fill.apply(&frame.values);
+        self.figures.masked_filled = self.fill.filled();
+        self.window.push(values);
         self.trim_backlog();
         self.maybe_upload(false).await;
     }

@@ -19,7 +19,8 @@
 //! §6.4.1's inter-arrival jitter: the smoothed absolute change of `arrival - timestamp`
 //! from one frame to the next) measured on every frame, and a delay of
 //! [`JITTER_MULTIPLE`] times it (a spread that rarely reaches it), within the bounds given,
-//! re-set when it moved by more than [`RESIZE_STEP_US`]. A steady sender gets the floor
+//! re-set when it moved by more than [`RESIZE_STEP_US`] (shrinking by at most
+//! [`SHRINK_PER_FRAME_US`] a frame, all the way, so held and new frames do not bunch). A steady sender gets the floor
 //! (little latency), a jittery one as much delay as its jitter needs.
 //!
 //! Fixed capacity ([`JITTER_CAPACITY`] frames, about 22 KB), no allocation after
@@ -43,6 +44,11 @@ pub const OFFSET_RESET_US: u32 = 1_000_000;
 pub const JITTER_MULTIPLE: f64 = 4.0;
 /// A sized buffer's delay is re-set when the wanted one differs by more than this, µs.
 pub const RESIZE_STEP_US: u32 = 2_000;
+/// A sized buffer's delay shrinks by at most this per frame, µs: frames already held keep
+/// their due times, so a sudden shrink would release the next ones in a bunch (the clock
+/// then skips them); 2 ms a frame spreads the shrink from the 200 ms start over about 100
+/// frames. It grows at once (a jittery sender needs the delay now).
+pub const SHRINK_PER_FRAME_US: u32 = 2_000;
 /// Frames measured before a sized buffer first sets its delay from them.
 pub const SIZING_SAMPLES: u64 = 8;
 /// The smallest delay a source sizes from the jitter by default, µs.
@@ -144,6 +150,8 @@ pub struct JitterBuffer {
     /// `Some((floor, ceil))`: the delay is sized from `estimate` within these bounds, µs.
     sizing: Option<(u32, u32)>,
     estimate: JitterEstimate,
+    /// A sized delay is on its way down to the jitter's (by [`SHRINK_PER_FRAME_US`]).
+    shrinking: bool,
 }
 
 impl JitterBuffer {
@@ -160,6 +168,7 @@ impl JitterBuffer {
             transit: TransitMinimum::default(),
             sizing: None,
             estimate: JitterEstimate::default(),
+            shrinking: false,
         }
     }
 
@@ -184,15 +193,22 @@ impl JitterBuffer {
         if self.estimate.samples() < SIZING_SAMPLES {
             return;
         }
-        let want = self.estimate.delay_us(floor, ceil);
         let config = self.buffer.config();
-        if want.abs_diff(config.delay_us) > RESIZE_STEP_US {
-            self.buffer.set_config(PlayoutConfig {
-                delay_us: want,
-                max_ahead_us: want.saturating_mul(2).max(100_000),
-                ..config
-            });
-        }
+        let (target, delay) = (self.estimate.delay_us(floor, ceil), config.delay_us);
+        let want = if target > delay.saturating_add(RESIZE_STEP_US) {
+            target
+        } else if target < delay && (self.shrinking || delay - target > RESIZE_STEP_US) {
+            delay.saturating_sub(SHRINK_PER_FRAME_US).max(target)
+        } else {
+            self.shrinking = false;
+            return;
+        };
+        self.shrinking = want > target;
+        self.buffer.set_config(PlayoutConfig {
+            delay_us: want,
+            max_ahead_us: want.saturating_mul(2).max(100_000),
+            ..config
+        });
     }
 
     /// The configuration in force.
@@ -353,6 +369,27 @@ mod tests {
             (f64::from(delay) - 4.0 * jitter).abs() <= 2_500.0,
             "delay {delay} for jitter {jitter}"
         );
+    }
+
+    /// A steady sender: the delay shrinks from the 200 ms start to the floor without the
+    /// frames held at the start and the ones after them leaving in a bunch.
+    #[test]
+    fn a_sized_buffer_shrinks_without_bunching_frames() {
+        let mut j = JitterBuffer::sized(5_000, 200_000, 40_000);
+        let mut out = Vec::new();
+        for t in (0..6_000_000u64).step_by(1_000) {
+            if t.is_multiple_of(20_000) {
+                let i = t / 20_000;
+                j.push(i as u16, t as u32, v(i as i32), 1_000_000 + t);
+            }
+            while j.pop_due(1_000_000 + t).is_some() {
+                out.push(t);
+            }
+        }
+        assert_eq!(j.config().delay_us, 5_000);
+        assert!(out.len() >= 290, "{}", out.len());
+        let closest = out.windows(2).map(|w| w[1] - w[0]).min().unwrap();
+        assert!(closest >= 17_000, "frames left {closest} µs apart");
     }
 
     #[test]

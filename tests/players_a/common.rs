@@ -62,8 +62,19 @@ pub fn stream(rate_hz: f64) -> StreamInfo {
     }
 }
 
-/// Sends frames `range` at `period` intervals.
+/// Sends frames `range` (of [`values`]) at `period` intervals.
 pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration, s: &StreamInfo) {
+    pace_values(tx, range, period, s, values)
+}
+
+/// Sends frames `range`, frame `i` holding `frame(i)`, at `period` intervals.
+pub fn pace_values(
+    tx: &Sender<OutFrame>,
+    range: std::ops::Range<u64>,
+    period: Duration,
+    s: &StreamInfo,
+    frame: impl Fn(u64) -> FapValues,
+) {
     let start = Instant::now();
     for (k, i) in range.enumerate() {
         let due = start + period * k as u32;
@@ -71,7 +82,7 @@ pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration
             std::thread::sleep(wait);
         }
         let ts = (i as f64 * 1e6 / s.rate_hz) as u64;
-        tx.send(OutFrame::new(values(i), i, ts))
+        tx.send(OutFrame::new(frame(i), i, ts))
             .expect("sink worker alive");
     }
 }

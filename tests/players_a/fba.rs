@@ -13,7 +13,7 @@ use fapstream::fap::fba::decode_fba;
 use super::common::{assert_suffix, free_tcp_port, pace, stream, values, wait_for};
 
 /// Connects to `port` (retrying while the sink opens) and reads until the sink closes.
-fn player(port: u16) -> thread::JoinHandle<Vec<u8>> {
+pub(super) fn player(port: u16) -> thread::JoinHandle<Vec<u8>> {
     thread::spawn(move || {
         let mut s = None;
         for _ in 0..500 {
@@ -32,7 +32,7 @@ fn player(port: u16) -> thread::JoinHandle<Vec<u8>> {
 }
 
 /// Decodes a whole TCP stream with the FAP layer's decoder: complete, every frame.
-fn decode_all(bytes: &[u8], what: &str) -> Vec<FapValues> {
+pub(super) fn decode_all(bytes: &[u8], what: &str) -> Vec<FapValues> {
     let d = decode_fba(bytes).unwrap_or_else(|e| panic!("{what}: {e}"));
     assert!(d.complete, "{what}: {:?}", d.error);
     assert_eq!(d.fps, 50.0, "{what}");
@@ -203,6 +203,7 @@ fn drain(mut opened: fapstream::source::Opened, timeout: Duration) -> Vec<FapVal
         }
         thread::sleep(Duration::from_micros(500));
     }
+    eprintln!("the source: {:?}", opened.handle.stop());
     got
 }
 
@@ -216,8 +217,12 @@ fn fba_sources_read_the_sinks_streams_frame_by_frame() {
     let sink = fapstream::registry::sinks()
         .spawn(&format!("fba+tcp://127.0.0.1:{port}"), rx, s.clone())
         .unwrap();
+    // A fixed delay: every frame is handed over 40 ms after its time, none bunched, and a
+    // hiccup of this shared machine (up to 500 ms) drops none.
     let source = fapstream::registry::sources()
-        .open(&format!("fba+tcp://127.0.0.1:{port}"))
+        .open(&format!(
+            "fba+tcp://127.0.0.1:{port}?delay_ms=40&late_ms=500"
+        ))
         .unwrap();
     let reader = thread::spawn(move || drain(source, Duration::from_secs(20)));
     assert!(wait_for(Duration::from_secs(5), || sink
@@ -235,7 +240,9 @@ fn fba_sources_read_the_sinks_streams_frame_by_frame() {
         .unwrap()
         .port();
     let source = fapstream::registry::sources()
-        .open(&format!("fba+udp://127.0.0.1:{port}"))
+        .open(&format!(
+            "fba+udp://127.0.0.1:{port}?delay_ms=40&late_ms=500"
+        ))
         .unwrap();
     let reader = thread::spawn(move || drain(source, Duration::from_secs(20)));
     let (tx, rx) = crossbeam_channel::bounded(64);

@@ -16,6 +16,7 @@ mod greta_peer;
 mod all;
 mod common;
 mod fba;
+mod masked;
 mod relay;
 mod vaps;
 mod xface;

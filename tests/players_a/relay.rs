@@ -1,15 +1,28 @@
 //! `fapstream relay --from vaps://... / fba+tcp://... / fba+udp://...` (the real binary)
 //! against fapstream's own VAPS server and FBA sinks in this process: the relayed
-//! recording holds the frames sent, in order.
+//! recording holds the frames sent, in order, and the summary says what the source's
+//! jitter buffer held back.
 
 use std::time::Duration;
+
+use serde_json::Value;
 
 use super::common::{free_tcp_port, low, pace, stream, values, wait_for};
 use crate::cli_support::Running;
 
+/// How the test's sender paces its 60 frames at 50 fps.
+#[derive(Clone, Copy, PartialEq)]
+enum Pacing {
+    /// One every 20 ms.
+    Even,
+    /// Five at once every 100 ms (up to 80 ms of jitter).
+    Bursts,
+}
+
 /// Runs a relay from `from` into a recording, feeds 60 frames at 50 fps into the sink at
-/// `sink` (which the relay's source connects to or is sent by), and checks the recording.
-fn relay_through(from: &str, sink: &str, connected: &str) {
+/// `sink` (which the relay's source connects to or is sent by), checks the recording and
+/// returns the source's part of the relay's summary.
+fn relay_through(from: &str, sink: &str, connected: &str, pacing: Pacing) -> Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("relayed.fap");
     let s = stream(50.0);
@@ -40,7 +53,15 @@ fn relay_through(from: &str, sink: &str, connected: &str) {
             .is_some_and(|o| o.value[connected] == 1)),
         "the relay's source never reached {sink}"
     );
-    pace(&tx, 0..60, Duration::from_millis(20), &s);
+    match pacing {
+        Pacing::Even => pace(&tx, 0..60, Duration::from_millis(20), &s),
+        Pacing::Bursts => {
+            for k in 0..12 {
+                pace(&tx, k * 5..k * 5 + 5, Duration::ZERO, &s);
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    }
     handle.shutdown();
     let r = relay.finish().json("relay");
     let src = &r["source"];
@@ -61,24 +82,97 @@ fn relay_through(from: &str, sink: &str, connected: &str) {
             .unwrap_or_else(|| panic!("a relayed frame that was not sent (after {at})"));
         at += k + 1;
     }
+    src.clone()
+}
+
+/// The source's jitter buffer took every frame in and let none stay behind; returns
+/// (delay ms, frames held back until their time).
+fn jitter_took_all(src: &Value) -> (u64, u64) {
+    let j = &src["jitter"];
+    let n = |k: &str| {
+        j[k].as_u64()
+            .unwrap_or_else(|| panic!("jitter.{k}: {src:#}"))
+    };
+    // Taken in, or dropped as too late (a hiccup of this shared machine) or out of order.
+    assert_eq!(
+        n("queued") + n("late_dropped") + n("stale_dropped") + n("duplicates_dropped"),
+        60,
+        "{src:#}"
+    );
+    assert!(n("queued") >= 50, "{src:#}");
+    assert_eq!(n("released"), n("queued"), "{src:#}");
+    assert_eq!(n("holding"), 0, "{src:#}");
+    (n("delay_ms"), src["held"].as_u64().unwrap())
 }
 
 #[test]
 fn relay_from_a_vaps_server() {
     let port = free_tcp_port();
-    relay_through(
+    let src = relay_through(
         &format!("vaps://127.0.0.1:{port}?rate=50"),
         &format!("vaps://127.0.0.1:{port}"),
         "playing",
+        Pacing::Even,
     );
+    let (_, held) = jitter_took_all(&src);
+    assert!(held >= 50, "{src:#}");
 }
 
 #[test]
 fn relay_from_an_fba_tcp_server() {
     let port = free_tcp_port();
-    relay_through(
+    let src = relay_through(
         &format!("fba+tcp://127.0.0.1:{port}"),
         &format!("fba+tcp://127.0.0.1:{port}"),
         "receivers",
+        Pacing::Even,
     );
+    jitter_took_all(&src);
+}
+
+/// Frames arriving in bursts: both sources size their buffer from the jitter the stream's
+/// timing shows (well above the 5 ms a steady stream gets) and hold the frames back.
+#[test]
+fn bursty_vaps_and_fba_streams_are_held_back_by_a_sized_buffer() {
+    for (from, sink, connected) in [
+        (
+            "vaps://127.0.0.1:{port}?rate=50",
+            "vaps://127.0.0.1:{port}",
+            "playing",
+        ),
+        (
+            "fba+tcp://127.0.0.1:{port}",
+            "fba+tcp://127.0.0.1:{port}",
+            "receivers",
+        ),
+    ] {
+        let port = free_tcp_port().to_string();
+        let src = relay_through(
+            &from.replace("{port}", &port),
+            &sink.replace("{port}", &port),
+            connected,
+            Pacing::Bursts,
+        );
+        let (delay_ms, held) = jitter_took_all(&src);
+        assert!(
+            delay_ms >= 20,
+            "{from}: a {delay_ms} ms delay for bursts: {src:#}"
+        );
+        assert!(held >= 40, "{from}: {held} of 60 held back: {src:#}");
+        println!("{from}: bursts held back by a {delay_ms} ms buffer ({held} of 60 frames)");
+    }
+}
+
+/// `delay_ms=0`: no jitter buffer, frames go to the clock as they come.
+#[test]
+fn delay_ms_0_relays_without_a_jitter_buffer() {
+    let port = free_tcp_port();
+    let src = relay_through(
+        &format!("fba+tcp://127.0.0.1:{port}?delay_ms=0"),
+        &format!("fba+tcp://127.0.0.1:{port}"),
+        "receivers",
+        Pacing::Even,
+    );
+    assert!(src["jitter"].is_null(), "{src:#}");
+    assert_eq!(src["held"], 0, "{src:#}");
 }

@@ -5,7 +5,7 @@
 //! against fapstream's VAPS server on real sockets; and the `vaps` source against it.
 
 use std::io::{Read, Write};
-use std::net::{TcpStream, UdpSocket};
+use std::net::{Ipv4Addr, TcpStream, UdpSocket};
 use std::thread;
 use std::time::Duration;
 
@@ -15,11 +15,11 @@ use super::common::{free_tcp_port, pace, stream, values, wait_for};
 
 /// What VREng's parser makes of the datagrams it received.
 #[derive(Debug, Default)]
-struct Played {
+pub(super) struct Played {
     /// Header datagrams (version, count).
     headers: Vec<(String, i64)>,
     /// Frames played: (frame number, FAP values of FAPs 1..=68 that were masked).
-    frames: Vec<(i64, Vec<(usize, f64)>)>,
+    pub(super) frames: Vec<(i64, Vec<(usize, f64)>)>,
     /// Frames the parser took as "end of frames" (number below count).
     ended: usize,
     /// Whether the empty datagram (end of stream) came.
@@ -85,10 +85,19 @@ fn vreng_parse(buf: &mut Vec<u8>, datagram: &[u8], played: &mut Played, count: &
 
 /// VREng's humanoid: binds its UDP port, connects, writes the setup and the play command
 /// (`together`: in one write), plays what comes until the end of stream; then `teardown`.
-fn vreng(port: u16, rate: &str, together: bool) -> thread::JoinHandle<Played> {
-    let rate = rate.to_string();
+pub(super) fn vreng(port: u16, rate: &str, together: bool) -> thread::JoinHandle<Played> {
+    let udp = UdpSocket::bind("127.0.0.1:0").unwrap();
+    vreng_on(udp, port, format!("r={rate} "), together)
+}
+
+/// [`vreng`] receiving on `udp`, its setup ending with `setup_tail` after `p=`.
+fn vreng_on(
+    udp: UdpSocket,
+    port: u16,
+    setup_tail: String,
+    together: bool,
+) -> thread::JoinHandle<Played> {
     thread::spawn(move || {
-        let udp = UdpSocket::bind("127.0.0.1:0").unwrap();
         udp.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
         let p = udp.local_addr().unwrap().port();
         let mut tcp = None;
@@ -100,7 +109,7 @@ fn vreng(port: u16, rate: &str, together: bool) -> thread::JoinHandle<Played> {
             thread::sleep(Duration::from_millis(20));
         }
         let mut tcp = tcp.expect("the VAPS server listens");
-        let setup = format!("setup p={p} r={rate} ");
+        let setup = format!("setup p={p} {setup_tail}");
         if together {
             tcp.write_all(format!("{setup}play f=live.fap").as_bytes())
                 .unwrap();
@@ -178,6 +187,71 @@ fn vreng_clients_get_one_datagram_per_frame_at_the_lower_rate_unicast() {
     assert_eq!(own.value["skipped"], 30, "{}", own.value);
 }
 
+/// The group the multicast test uses (administratively scoped, as a lab's would be).
+const GROUP: Ipv4Addr = Ipv4Addr::new(239, 255, 42, 25);
+
+/// A socket bound to the group itself (so it receives only datagrams sent to the group,
+/// never unicast ones) and joined to it on the loopback interface, or why not.
+fn group_socket() -> Result<UdpSocket, String> {
+    let udp = UdpSocket::bind((GROUP, 0)).map_err(|e| format!("binding {GROUP}: {e}"))?;
+    udp.join_multicast_v4(&GROUP, &Ipv4Addr::LOCALHOST)
+        .map_err(|e| format!("joining {GROUP} on 127.0.0.1: {e}"))?;
+    Ok(udp)
+}
+
+/// A VREng client asking for multicast (`a=` and `t=`) gets every frame on the group, sent
+/// with the local network's TTL; a unicast client next to it still gets them unicast; an
+/// `a=` that is not a group is refused.
+#[test]
+fn multicast_only_when_the_setup_asks_with_a_local_ttl() {
+    let udp = match group_socket() {
+        Ok(u) => u,
+        Err(why) => {
+            println!("SKIPPED multicast_only_when_the_setup_asks_with_a_local_ttl: {why}");
+            return;
+        }
+    };
+    let port = free_tcp_port();
+    let s = stream(25.0);
+    let (tx, rx) = crossbeam_channel::bounded(64);
+    let handle = fapstream::registry::sinks()
+        .spawn(&format!("vaps://127.0.0.1:{port}"), rx, s.clone())
+        .unwrap();
+    let group = vreng_on(udp, port, format!("r=25.00 a={GROUP} t=32 "), false);
+    let unicast = vreng(port, "25.00", false);
+    assert!(wait_for(Duration::from_secs(10), || handle
+        .stats()
+        .own
+        .is_some_and(|o| o.value["playing"] == 2)));
+    let mut bad = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    bad.write_all(b"setup p=9 r=25.00 a=127.0.0.1 t=1 ")
+        .unwrap();
+    assert!(wait_for(Duration::from_secs(10), || handle
+        .stats()
+        .own
+        .is_some_and(|o| o.value["refused"] == 1)));
+    pace(&tx, 0..30, Duration::from_millis(40), &s);
+    let status = handle.shutdown();
+    for (played, what) in [
+        (group.join().unwrap(), "multicast"),
+        (unicast.join().unwrap(), "unicast"),
+    ] {
+        assert!(played.end, "{what}: the stream ended");
+        let numbers: Vec<i64> = played.frames.iter().map(|f| f.0).collect();
+        assert_eq!(numbers, (0..30).collect::<Vec<i64>>(), "{what}");
+        for (number, faps) in &played.frames {
+            assert_eq!(faps, &as_played(&values(*number as u64)), "{what}");
+        }
+    }
+    let own = status.own.expect("vaps figures").value;
+    assert_eq!(own["multicast"], 1, "{own}");
+    assert_eq!(
+        own["ttl"], 1,
+        "the local network's TTL, not the client's t=32: {own}"
+    );
+    assert_eq!(own["sessions"], 3, "{own}");
+}
+
 #[test]
 fn an_unknown_command_ends_the_session_and_is_counted() {
     let port = free_tcp_port();
@@ -206,7 +280,9 @@ fn the_vaps_source_takes_a_vaps_servers_frames() {
         .spawn(&format!("vaps://127.0.0.1:{port}"), rx, s.clone())
         .unwrap();
     let mut source = fapstream::registry::sources()
-        .open(&format!("vaps://127.0.0.1:{port}?rate=50&file=live.fap"))
+        .open(&format!(
+            "vaps://127.0.0.1:{port}?rate=50&file=live.fap&delay_ms=40"
+        ))
         .unwrap();
     assert!(wait_for(Duration::from_secs(10), || handle
         .stats()
@@ -231,4 +307,11 @@ fn the_vaps_source_takes_a_vaps_servers_frames() {
     assert_eq!(got, sent, "{status:?}");
     assert_eq!(status.frames, 40, "{status:?}");
     assert_eq!(status.rejected.malformed, 0, "{status:?}");
+    // Every frame passed the jitter buffer, held back 40 ms.
+    let j = status.jitter.expect("the jitter buffer's counts");
+    assert_eq!(
+        (j.delay_ms, j.queued, j.released),
+        (40, 40, 40),
+        "{status:?}"
+    );
 }
