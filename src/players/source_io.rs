@@ -239,8 +239,8 @@ mod tests {
         }
     }
 
-    /// Frames 10 ms apart on the sender's clock, arriving in a burst out of order, leave in
-    /// order, 10 ms apart; at the end the held ones are still released.
+    /// Frames 10 ms apart on the sender's clock, one overtaken by the next, leave in order,
+    /// spread over their 40 ms; at the end the held ones are still released.
     #[test]
     fn held_frames_leave_in_order_at_their_times() {
         let opened = start_source(
@@ -251,10 +251,12 @@ mod tests {
                 late_us: 40_000,
             },
             |s| {
-                for k in [0u16, 2, 1, 3, 4] {
+                // Frame 1 overtaken by frame 2; the rest on time.
+                for (k, pause_ms) in [(0u16, 20), (2, 0), (1, 10), (3, 10), (4, 0)] {
                     let mut v = FapValues::default();
                     v.set(3, i32::from(k));
                     s.frame(&v, k, u64::from(k) * 10_000);
+                    std::thread::sleep(Duration::from_millis(pause_ms));
                 }
             },
         )
@@ -264,8 +266,10 @@ mod tests {
         let end = std::time::Instant::now() + Duration::from_secs(5);
         let mut out = FapValues::default();
         while got.len() < 5 && std::time::Instant::now() < end {
+            // `frame` is true while the source runs; a new frame is a new value here.
             if feed.frame(0, &mut out)
                 && let Some(v) = out.get(3)
+                && got.last().is_none_or(|g| g.0 != v)
             {
                 got.push((v, std::time::Instant::now()));
             }

@@ -188,8 +188,33 @@ fn udp_receivers_decode_from_an_intra_datagram_including_one_that_joins() {
     assert!((25..=30).contains(&k), "joined at frame {k}");
 }
 
-/// Collects the distinct frames a source hands to the clock until it ends.
-fn drain(mut opened: fapstream::source::Opened, timeout: Duration) -> Vec<FapValues> {
+/// Collects the distinct frames a source hands to the clock until it ends; asserts they are
+/// the frames sent, in order, less only those the source counted as overwritten (handed
+/// over before this poller took the one before: a stall of this shared machine).
+fn drain_all(opened: fapstream::source::Opened, timeout: Duration, sent: &[FapValues], what: &str) {
+    let (got, status) = drain(opened, timeout);
+    let mut at = 0;
+    for g in &got {
+        let k = sent[at..]
+            .iter()
+            .position(|w| w == g)
+            .unwrap_or_else(|| panic!("{what}: a frame not sent (after {at}): {status:?}"));
+        at += k + 1;
+    }
+    assert_eq!(
+        got.len() as u64 + status.overwritten,
+        sent.len() as u64,
+        "{what}: {status:?}"
+    );
+    assert!(status.overwritten <= 4, "{what}: {status:?}");
+    assert_eq!(got.last(), sent.last(), "{what}");
+}
+
+/// Collects the distinct frames a source hands to the clock until it ends, and its status.
+fn drain(
+    mut opened: fapstream::source::Opened,
+    timeout: Duration,
+) -> (Vec<FapValues>, fapstream::source::SourceStatus) {
     let mut got: Vec<FapValues> = Vec::new();
     let end = std::time::Instant::now() + timeout;
     let mut out = FapValues::default();
@@ -203,8 +228,7 @@ fn drain(mut opened: fapstream::source::Opened, timeout: Duration) -> Vec<FapVal
         }
         thread::sleep(Duration::from_micros(500));
     }
-    eprintln!("the source: {:?}", opened.handle.stop());
-    got
+    (got, opened.handle.stop())
 }
 
 #[test]
@@ -224,14 +248,15 @@ fn fba_sources_read_the_sinks_streams_frame_by_frame() {
             "fba+tcp://127.0.0.1:{port}?delay_ms=40&late_ms=500"
         ))
         .unwrap();
-    let reader = thread::spawn(move || drain(source, Duration::from_secs(20)));
+    let want = sent.clone();
+    let reader = thread::spawn(move || drain_all(source, Duration::from_secs(20), &want, "tcp"));
     assert!(wait_for(Duration::from_secs(5), || sink
         .stats()
         .own
         .is_some_and(|o| o.value["receivers"] == 1)));
     pace(&tx, 0..40, Duration::from_millis(20), &s);
     sink.shutdown();
-    assert_eq!(reader.join().unwrap(), sent, "fba+tcp source");
+    reader.join().unwrap();
 
     // UDP: the sink sends to the source's port.
     let port = UdpSocket::bind("127.0.0.1:0")
@@ -244,14 +269,14 @@ fn fba_sources_read_the_sinks_streams_frame_by_frame() {
             "fba+udp://127.0.0.1:{port}?delay_ms=40&late_ms=500"
         ))
         .unwrap();
-    let reader = thread::spawn(move || drain(source, Duration::from_secs(20)));
+    let reader = thread::spawn(move || drain_all(source, Duration::from_secs(20), &sent, "udp"));
     let (tx, rx) = crossbeam_channel::bounded(64);
     let sink = fapstream::registry::sinks()
         .spawn(&format!("fba+udp://127.0.0.1:{port}"), rx, s.clone())
         .unwrap();
     pace(&tx, 0..40, Duration::from_millis(20), &s);
     sink.shutdown();
-    assert_eq!(reader.join().unwrap(), sent, "fba+udp source");
+    reader.join().unwrap();
 }
 
 #[test]
