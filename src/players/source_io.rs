@@ -27,7 +27,7 @@ use fapstream_protocol::playout::Pushed;
 use super::ranged;
 use crate::engine::clock::now_ns;
 use crate::sink::{Address, AddressError};
-use crate::source::jitter::{JitterBuffer, SIZED_CEIL_US, SIZED_FLOOR_US};
+use crate::source::jitter::JitterBuffer;
 use crate::source::{HandoverWriter, Opened, SourceCounters, SourceError, SourceHandle};
 
 /// How long a read waits at most before the thread looks at its stop flag and timers.
@@ -59,15 +59,7 @@ impl JitterParams {
     }
 
     fn buffer(self) -> Option<Box<JitterBuffer>> {
-        match self.delay_us {
-            None => Some(Box::new(JitterBuffer::sized(
-                SIZED_FLOOR_US,
-                SIZED_CEIL_US,
-                self.late_us,
-            ))),
-            Some(0) => None,
-            Some(d) => Some(Box::new(JitterBuffer::new(d, self.late_us))),
-        }
+        JitterBuffer::for_delay(self.delay_us, self.late_us)
     }
 }
 

@@ -181,6 +181,21 @@ impl JitterBuffer {
         j
     }
 
+    /// The buffer a source's `delay_ms=` asks for: `None` sized from the jitter within
+    /// [`SIZED_FLOOR_US`]..=[`SIZED_CEIL_US`], `Some(0)` none (frames go on as they come),
+    /// `Some(d)` a fixed `d` µs.
+    pub fn for_delay(delay_us: Option<u32>, late_tolerance_us: u32) -> Option<Box<Self>> {
+        match delay_us {
+            None => Some(Box::new(JitterBuffer::sized(
+                SIZED_FLOOR_US,
+                SIZED_CEIL_US,
+                late_tolerance_us,
+            ))),
+            Some(0) => None,
+            Some(d) => Some(Box::new(JitterBuffer::new(d, late_tolerance_us))),
+        }
+    }
+
     /// The jitter measured so far.
     pub fn estimate(&self) -> JitterEstimate {
         self.estimate

@@ -45,7 +45,7 @@ use fapstream_protocol::signing::Signer;
 use fapstream_protocol::udp::MAX_DATAGRAM_LEN;
 
 use super::handover::{HandoverWriter, handover};
-use super::jitter::{JitterBuffer, SIZED_CEIL_US, SIZED_FLOOR_US};
+use super::jitter::JitterBuffer;
 use super::status::{SourceCounters, bump};
 use super::{Opened, Source, SourceError, SourceFactory, SourceHandle};
 use crate::engine::clock::now_ns;
@@ -170,15 +170,7 @@ impl Source for UdpSource {
             socket,
             device,
             signer: key.map(|k| Signer::new(k.signing_key(), 0)),
-            jitter: match self.delay_us {
-                None => Some(Box::new(JitterBuffer::sized(
-                    SIZED_FLOOR_US,
-                    SIZED_CEIL_US,
-                    self.late_us,
-                ))),
-                Some(0) => None,
-                Some(d) => Some(Box::new(JitterBuffer::new(d, self.late_us))),
-            },
+            jitter: JitterBuffer::for_delay(self.delay_us, self.late_us),
             writer,
             counters: counters.clone(),
             stop: stop.clone(),

@@ -53,6 +53,19 @@ pub fn assert_suffix(got: &[FapValues], want: &[FapValues], min_len: usize, what
     k
 }
 
+/// Asserts every frame of `got` is among `sent`, in order (none reordered or invented;
+/// some may be missing).
+pub fn assert_in_order<T: PartialEq + std::fmt::Debug>(got: &[T], sent: &[T], what: &str) {
+    let mut at = 0;
+    for (k, g) in got.iter().enumerate() {
+        let j = sent[at..]
+            .iter()
+            .position(|w| w == g)
+            .unwrap_or_else(|| panic!("{what}: frame {k} was not sent (after {at}): {g:?}"));
+        at += j + 1;
+    }
+}
+
 /// A stream description at `rate_hz`.
 pub fn stream(rate_hz: f64) -> StreamInfo {
     StreamInfo {

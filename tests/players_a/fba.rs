@@ -10,7 +10,9 @@ use std::time::Duration;
 use fapstream::FapValues;
 use fapstream::fap::fba::decode_fba;
 
-use super::common::{assert_suffix, free_tcp_port, pace, stream, values, wait_for};
+use super::common::{
+    assert_in_order, assert_suffix, free_tcp_port, pace, stream, values, wait_for,
+};
 
 /// Connects to `port` (retrying while the sink opens) and reads until the sink closes.
 pub(super) fn player(port: u16) -> thread::JoinHandle<Vec<u8>> {
@@ -193,14 +195,7 @@ fn udp_receivers_decode_from_an_intra_datagram_including_one_that_joins() {
 /// over before this poller took the one before: a stall of this shared machine).
 fn drain_all(opened: fapstream::source::Opened, timeout: Duration, sent: &[FapValues], what: &str) {
     let (got, status) = drain(opened, timeout);
-    let mut at = 0;
-    for g in &got {
-        let k = sent[at..]
-            .iter()
-            .position(|w| w == g)
-            .unwrap_or_else(|| panic!("{what}: a frame not sent (after {at}): {status:?}"));
-        at += k + 1;
-    }
+    assert_in_order(&got, sent, what);
     assert_eq!(
         got.len() as u64 + status.overwritten,
         sent.len() as u64,

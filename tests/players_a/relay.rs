@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use serde_json::Value;
 
-use super::common::{free_tcp_port, low, pace, stream, values, wait_for};
+use super::common::{assert_in_order, free_tcp_port, low, pace, stream, values, wait_for};
 use crate::cli_support::Running;
 
 /// How the test's sender paces its 60 frames at 50 fps.
@@ -74,14 +74,7 @@ fn relay_through(from: &str, sink: &str, connected: &str, pacing: Pacing) -> Val
     let sent: Vec<Vec<i32>> = (0..60).map(|i| low(&values(i))).collect();
     // Two clocks at one nominal rate: the relay may skip a frame, never reorder or invent.
     assert!(got.len() >= 45, "{} of 60 frames relayed", got.len());
-    let mut at = 0;
-    for g in &got {
-        let k = sent[at..]
-            .iter()
-            .position(|w| w == g)
-            .unwrap_or_else(|| panic!("a relayed frame that was not sent (after {at})"));
-        at += k + 1;
-    }
+    assert_in_order(&got, &sent, from);
     src.clone()
 }
 

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use fapstream::FapValues;
 
-use super::common::{free_tcp_port, pace, stream, values, wait_for};
+use super::common::{assert_in_order, free_tcp_port, pace, stream, values, wait_for};
 
 /// What VREng's parser makes of the datagrams it received.
 #[derive(Debug, Default)]
@@ -306,13 +306,7 @@ fn the_vaps_source_takes_a_vaps_servers_frames() {
     let sent: Vec<FapValues> = (0..40).map(values).collect();
     // Every frame in order, less those handed over before the poller took the one before
     // (a stall of this shared machine; counted as overwritten).
-    let mut at = 0;
-    for g in &got {
-        at += 1 + sent[at..]
-            .iter()
-            .position(|w| w == g)
-            .unwrap_or_else(|| panic!("a frame not sent (after {at}): {status:?}"));
-    }
+    assert_in_order(&got, &sent, "vaps source");
     assert_eq!(got.len() as u64 + status.overwritten, 40, "{status:?}");
     assert!(status.overwritten <= 4, "{status:?}");
     assert_eq!(status.frames, 40, "{status:?}");

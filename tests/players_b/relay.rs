@@ -238,11 +238,15 @@ fn stream_publishes_what_greta_s_receiver_reads() {
     assert!((100..=102).contains(&numbers[0]), "{numbers:?}");
     assert!(numbers.windows(2).all(|w| w[1] > w[0]), "{numbers:?}");
     let span = numbers.last().unwrap() - numbers[0];
-    // 1 s is 25 Greta frames; up to 40 are allowed because the span seen here (32) also covers
-    // the stream's last frames after `--duration` (not pinned down yet: see the closing note).
+    // The stream runs `--duration` (1 s) and then fades the face to neutral over the
+    // engine's stop fade (`EngineConfig::stop_fade`, 300 ms) and sends that last neutral
+    // frame: 66 ticks at 50 fps (the JSON's `clock.ticks`), 1.3 s from the first to the
+    // last, which is 32.5 Greta frames (40 ms each).
+    let ticks = n(&summary, "/clock/ticks");
+    assert!((64..=68).contains(&ticks), "{summary:#}");
     assert!(
-        (22..=40).contains(&span),
-        "1 s is about 25 Greta frames: {numbers:?}"
+        (31..=34).contains(&span),
+        "1 s plus the 300 ms stop fade is about 33 Greta frames: {numbers:?}"
     );
     assert!(
         messages
