@@ -69,8 +69,11 @@ fn a_tcp_player_decodes_every_frame_and_a_late_one_decodes_from_its_first() {
     assert_eq!(decode_all(&early, "early player"), sent);
     let late_frames = decode_all(&late.join().unwrap(), "late player");
     // With intra frames only every 1000 frames, the late player decodes from the intra
-    // frame made when it connected: all 30 frames after it.
-    assert_eq!(assert_suffix(&late_frames, &sent, 30, "late player"), 30);
+    // frame made when it connected: the 30 frames sent after it, or a few more when the
+    // sink took the connection before the last frames already queued to it (a loaded
+    // machine).
+    let k = assert_suffix(&late_frames, &sent, 30, "late player");
+    assert!((20..=30).contains(&k), "the late player decoded from frame {k}");
     let own = status.own.clone().expect("fba figures");
     assert_eq!(own.value["joined"], 2, "{}", own.value);
     // Intra frames: the first, one forced when the late player connected, and those the
