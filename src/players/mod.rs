@@ -21,7 +21,7 @@ pub mod fba_sink;
 pub mod fba_source;
 pub mod fba_stream;
 pub mod greta;
-mod source_io;
+pub mod source_io;
 pub mod stomp;
 pub mod vaps;
 pub mod vaps_source;

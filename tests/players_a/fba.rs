@@ -73,7 +73,10 @@ fn a_tcp_player_decodes_every_frame_and_a_late_one_decodes_from_its_first() {
     // sink took the connection before the last frames already queued to it (a loaded
     // machine).
     let k = assert_suffix(&late_frames, &sent, 30, "late player");
-    assert!((20..=30).contains(&k), "the late player decoded from frame {k}");
+    assert!(
+        (20..=30).contains(&k),
+        "the late player decoded from frame {k}"
+    );
     let own = status.own.clone().expect("fba figures");
     assert_eq!(own.value["joined"], 2, "{}", own.value);
     // Intra frames: the first, one forced when the late player connected, and those the

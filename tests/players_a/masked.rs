@@ -19,7 +19,7 @@ fn frame(i: u64) -> FapValues {
     let mut v = FapValues::default();
     let step = |fap: usize| i32::from(fapstream::fap::FAPS[fap - 1].quant_step).max(1);
     v.set(31, step(31) * (10 + i as i32));
-    if i % 2 == 0 {
+    if i.is_multiple_of(2) {
         v.set(3, step(3) * (50 + i as i32));
     }
     v
@@ -30,7 +30,7 @@ fn expected(i: u64, filled: bool) -> Vec<(usize, i64)> {
     let mut v = frame(i);
     if filled {
         v.set(32, v.get(31).unwrap());
-        if i % 2 == 1 {
+        if !i.is_multiple_of(2) {
             v.set(3, frame(i - 1).get(3).unwrap());
         }
     }
