@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
 use fapstream::FapValues;
-use fapstream::sink::{OutFrame, StreamInfo};
+use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
 
 /// Frame `i`'s values: FAPs 3..=20 and 48..=50 driven, different every frame, each a
 /// multiple of its FBA quantiser step (so the FBA codec carries them exactly).
@@ -98,6 +98,26 @@ pub fn pace_values(
         tx.send(OutFrame::new(frame(i), i, ts))
             .expect("sink worker alive");
     }
+}
+
+/// The sink at `address` for the stream `s`, spawned on a fresh frame channel.
+pub fn spawn_sink(address: &str, s: &StreamInfo) -> (Sender<OutFrame>, SinkHandle) {
+    let (tx, rx) = crossbeam_channel::bounded(64);
+    let handle = fapstream::registry::sinks()
+        .spawn(address, rx, s.clone())
+        .unwrap_or_else(|e| panic!("{address}: {e}"));
+    (tx, handle)
+}
+
+/// Waits (up to 10 s) until the sink's own figures satisfy `ready`, failing with `what`.
+pub fn await_figures(handle: &SinkHandle, what: &str, ready: impl Fn(&serde_json::Value) -> bool) {
+    assert!(
+        wait_for(Duration::from_secs(10), || handle
+            .stats()
+            .own
+            .is_some_and(|o| ready(&o.value))),
+        "{what}"
+    );
 }
 
 /// Waits until `cond` holds, up to `timeout`.

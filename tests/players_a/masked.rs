@@ -8,7 +8,9 @@ use std::time::Duration;
 
 use fapstream::FapValues;
 
-use super::common::{free_tcp_port, pace_values, pairs, stream, wait_for};
+use super::common::{
+    await_figures, free_tcp_port, pace_values, pairs, spawn_sink, stream, wait_for,
+};
 use super::fba::{decode_all, player};
 use super::vaps::vreng;
 use super::xface::{Faults, stand_in};
@@ -43,16 +45,11 @@ const FRAMES: u64 = 20;
 /// 50 fps and returns its own figures.
 fn feed(address: &str, ready: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
     let s = stream(50.0);
-    let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks()
-        .spawn(address, rx, s.clone())
-        .unwrap();
-    assert!(
-        wait_for(Duration::from_secs(10), || handle
-            .stats()
-            .own
-            .is_some_and(|o| ready(&o.value))),
-        "{address}: the player never connected"
+    let (tx, handle) = spawn_sink(address, &s);
+    await_figures(
+        &handle,
+        &format!("{address}: the player never connected"),
+        ready,
     );
     pace_values(&tx, 0..FRAMES, Duration::from_millis(20), &s, frame);
     let status = handle.shutdown();

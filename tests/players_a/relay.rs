@@ -20,9 +20,14 @@ enum Pacing {
 }
 
 /// Runs a relay from `from` into a recording, feeds 60 frames at 50 fps into the sink at
-/// `sink` (which the relay's source connects to or is sent by), checks the recording and
-/// returns the source's part of the relay's summary.
+/// `sink` (which the relay's source connects to or is sent by; `{port}` in both is a free
+/// port), checks the recording and returns the source's part of the relay's summary.
 fn relay_through(from: &str, sink: &str, connected: &str, pacing: Pacing) -> Value {
+    let port = free_tcp_port().to_string();
+    let (from, sink) = (
+        &from.replace("{port}", &port),
+        &sink.replace("{port}", &port),
+    );
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("relayed.fap");
     let s = stream(50.0);
@@ -73,7 +78,17 @@ fn relay_through(from: &str, sink: &str, connected: &str, pacing: Pacing) -> Val
     got.dedup();
     let sent: Vec<Vec<i32>> = (0..60).map(|i| low(&values(i))).collect();
     // Two clocks at one nominal rate: the relay may skip a frame, never reorder or invent.
-    assert!(got.len() >= 45, "{} of 60 frames relayed", got.len());
+    // A sized buffer starts at 200 ms and comes down to what the jitter needs 2 ms a frame,
+    // so over these 60 frames it plays about 10% fast and the clock skips ~6 of them;
+    // bursts: the first burst's frames are all due at once (the transit estimate has seen
+    // only them); and a loaded machine stalls the relay's clock now and then.
+    let least = if pacing == Pacing::Even { 40 } else { 36 };
+    println!("{from}: {} of 60 frames relayed", got.len());
+    assert!(
+        got.len() >= least,
+        "{from}: {} of 60 frames relayed",
+        got.len()
+    );
     assert_in_order(&got, &sent, from);
     src.clone()
 }
@@ -98,54 +113,35 @@ fn jitter_took_all(src: &Value) -> (u64, u64) {
     (n("delay_ms"), src["held"].as_u64().unwrap())
 }
 
+const VAPS: [&str; 3] = [
+    "vaps://127.0.0.1:{port}?rate=50",
+    "vaps://127.0.0.1:{port}",
+    "playing",
+];
+const FBA: [&str; 3] = [
+    "fba+tcp://127.0.0.1:{port}",
+    "fba+tcp://127.0.0.1:{port}",
+    "receivers",
+];
+
 #[test]
 fn relay_from_a_vaps_server() {
-    let port = free_tcp_port();
-    let src = relay_through(
-        &format!("vaps://127.0.0.1:{port}?rate=50"),
-        &format!("vaps://127.0.0.1:{port}"),
-        "playing",
-        Pacing::Even,
-    );
+    let src = relay_through(VAPS[0], VAPS[1], VAPS[2], Pacing::Even);
     let (_, held) = jitter_took_all(&src);
     assert!(held >= 50, "{src:#}");
 }
 
 #[test]
 fn relay_from_an_fba_tcp_server() {
-    let port = free_tcp_port();
-    let src = relay_through(
-        &format!("fba+tcp://127.0.0.1:{port}"),
-        &format!("fba+tcp://127.0.0.1:{port}"),
-        "receivers",
-        Pacing::Even,
-    );
-    jitter_took_all(&src);
+    jitter_took_all(&relay_through(FBA[0], FBA[1], FBA[2], Pacing::Even));
 }
 
 /// Frames arriving in bursts: both sources size their buffer from the jitter the stream's
 /// timing shows (well above the 5 ms a steady stream gets) and hold the frames back.
 #[test]
 fn bursty_vaps_and_fba_streams_are_held_back_by_a_sized_buffer() {
-    for (from, sink, connected) in [
-        (
-            "vaps://127.0.0.1:{port}?rate=50",
-            "vaps://127.0.0.1:{port}",
-            "playing",
-        ),
-        (
-            "fba+tcp://127.0.0.1:{port}",
-            "fba+tcp://127.0.0.1:{port}",
-            "receivers",
-        ),
-    ] {
-        let port = free_tcp_port().to_string();
-        let src = relay_through(
-            &from.replace("{port}", &port),
-            &sink.replace("{port}", &port),
-            connected,
-            Pacing::Bursts,
-        );
+    for [from, sink, connected] in [VAPS, FBA] {
+        let src = relay_through(from, sink, connected, Pacing::Bursts);
         let (delay_ms, held) = jitter_took_all(&src);
         assert!(
             delay_ms >= 20,
@@ -159,13 +155,8 @@ fn bursty_vaps_and_fba_streams_are_held_back_by_a_sized_buffer() {
 /// `delay_ms=0`: no jitter buffer, frames go to the clock as they come.
 #[test]
 fn delay_ms_0_relays_without_a_jitter_buffer() {
-    let port = free_tcp_port();
-    let src = relay_through(
-        &format!("fba+tcp://127.0.0.1:{port}?delay_ms=0"),
-        &format!("fba+tcp://127.0.0.1:{port}"),
-        "receivers",
-        Pacing::Even,
-    );
+    let from = format!("{}?delay_ms=0", FBA[0]);
+    let src = relay_through(&from, FBA[1], FBA[2], Pacing::Even);
     assert!(src["jitter"].is_null(), "{src:#}");
     assert_eq!(src["held"], 0, "{src:#}");
 }

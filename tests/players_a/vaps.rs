@@ -11,7 +11,9 @@ use std::time::Duration;
 
 use fapstream::FapValues;
 
-use super::common::{assert_in_order, free_tcp_port, pace, stream, values, wait_for};
+use super::common::{
+    assert_in_order, await_figures, free_tcp_port, pace, spawn_sink, stream, values,
+};
 
 /// What VREng's parser makes of the datagrams it received.
 #[derive(Debug, Default)]
@@ -144,16 +146,10 @@ fn as_played(v: &FapValues) -> Vec<(usize, f64)> {
 fn vreng_clients_get_one_datagram_per_frame_at_the_lower_rate_unicast() {
     let port = free_tcp_port();
     let s = stream(50.0);
-    let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks()
-        .spawn(&format!("vaps://127.0.0.1:{port}"), rx, s.clone())
-        .unwrap();
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
     let slow = vreng(port, "25.00", false);
     let fast = vreng(port, "100.00", true);
-    assert!(wait_for(Duration::from_secs(10), || handle
-        .stats()
-        .own
-        .is_some_and(|o| o.value["playing"] == 2)));
+    await_figures(&handle, "playing 2", |o| o["playing"] == 2);
     pace(&tx, 0..60, Duration::from_millis(20), &s);
     let status = handle.shutdown();
     for (played, what, step) in [
@@ -213,23 +209,14 @@ fn multicast_only_when_the_setup_asks_with_a_local_ttl() {
     };
     let port = free_tcp_port();
     let s = stream(25.0);
-    let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks()
-        .spawn(&format!("vaps://127.0.0.1:{port}"), rx, s.clone())
-        .unwrap();
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
     let group = vreng_on(udp, port, format!("r=25.00 a={GROUP} t=32 "), false);
     let unicast = vreng(port, "25.00", false);
-    assert!(wait_for(Duration::from_secs(10), || handle
-        .stats()
-        .own
-        .is_some_and(|o| o.value["playing"] == 2)));
+    await_figures(&handle, "playing 2", |o| o["playing"] == 2);
     let mut bad = TcpStream::connect(("127.0.0.1", port)).unwrap();
     bad.write_all(b"setup p=9 r=25.00 a=127.0.0.1 t=1 ")
         .unwrap();
-    assert!(wait_for(Duration::from_secs(10), || handle
-        .stats()
-        .own
-        .is_some_and(|o| o.value["refused"] == 1)));
+    await_figures(&handle, "refused 1", |o| o["refused"] == 1);
     pace(&tx, 0..30, Duration::from_millis(40), &s);
     let status = handle.shutdown();
     for (played, what) in [
@@ -275,19 +262,13 @@ fn an_unknown_command_ends_the_session_and_is_counted() {
 fn the_vaps_source_takes_a_vaps_servers_frames() {
     let port = free_tcp_port();
     let s = stream(50.0);
-    let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks()
-        .spawn(&format!("vaps://127.0.0.1:{port}"), rx, s.clone())
-        .unwrap();
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
     let mut source = fapstream::registry::sources()
         .open(&format!(
             "vaps://127.0.0.1:{port}?rate=50&file=live.fap&delay_ms=40"
         ))
         .unwrap();
-    assert!(wait_for(Duration::from_secs(10), || handle
-        .stats()
-        .own
-        .is_some_and(|o| o.value["playing"] == 1)));
+    await_figures(&handle, "playing 1", |o| o["playing"] == 1);
     let reader = thread::spawn(move || {
         let mut got: Vec<FapValues> = Vec::new();
         let mut out = FapValues::default();
