@@ -105,7 +105,7 @@ impl SinkFactory for FbaTcpFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "fba+tcp://BIND:PORT[?intra_every=25&fap_quant=1]: the .fba bitstream to every player that connects"
+        "fba+tcp://BIND:PORT[?intra_every=25&fap_quant=1&masked=none]: the .fba bitstream to every player that connects"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
@@ -134,7 +134,7 @@ impl SinkFactory for FbaUdpFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "fba+udp://HOST:PORT[?intra_every=25&fap_quant=1&bind=ADDR&ttl=1]: the .fba bitstream, one datagram per frame"
+        "fba+udp://HOST:PORT[?intra_every=25&fap_quant=1&bind=ADDR&ttl=1&masked=none]: the .fba bitstream, one datagram per frame"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {
