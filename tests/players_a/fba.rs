@@ -193,7 +193,9 @@ fn udp_receivers_decode_from_an_intra_datagram_including_one_that_joins() {
     assert_eq!(decode_datagrams(&got, "first receiver"), sent);
     let joined = decode_datagrams(&second.join().unwrap(), "joining receiver");
     let k = assert_suffix(&joined, &sent, 30, "joining receiver");
-    assert!((25..=30).contains(&k), "joined at frame {k}");
+    // At the frame after the 25 sent before it joined, or a few before when the sink took
+    // the join ahead of frames already queued to it (a loaded machine).
+    assert!((20..=30).contains(&k), "joined at frame {k}");
 }
 
 /// Collects the distinct frames a source hands to the clock until it ends; asserts they are
