@@ -19,10 +19,11 @@
 //! | `port` | the local UDP port frames are asked to (0: any free one) | 0 |
 //! | `rate` | the rate asked for, frames/s (0.1..=1000) | 25 |
 //! | `file` | the file name sent with `play f=` (none: a bare `play`) | none |
+//! | `group` | ask for multicast to this IPv4 group (`a=GROUP t=1`), joined on the interface the server is reached by | none: unicast |
 //! | `delay_ms`, `late_ms` | the jitter buffer ([`super::source_io`]) | `auto`, 40 |
 
 use std::io::{Read, Write};
-use std::net::{IpAddr, SocketAddr, TcpStream, UdpSocket};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpStream, UdpSocket};
 use std::sync::atomic::Ordering::Relaxed;
 use std::time::Duration;
 
@@ -45,11 +46,29 @@ impl SourceFactory for VapsSourceFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "vaps://HOST[:4150][?port=0&rate=25&file=NAME&delay_ms=auto|MS&late_ms=40]: frames from a VAPS server, as VREng takes them"
+        "vaps://HOST[:4150][?port=0&rate=25&file=NAME&group=IP&delay_ms=auto|MS&late_ms=40]: frames from a VAPS server, as VREng takes them"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Source>, SourceError> {
-        address.expect_keys(&["port", "rate", "file", JITTER_KEYS[0], JITTER_KEYS[1]])?;
+        address.expect_keys(&[
+            "port",
+            "rate",
+            "file",
+            "group",
+            JITTER_KEYS[0],
+            JITTER_KEYS[1],
+        ])?;
+        let group = match address.raw_param("group") {
+            None => None,
+            Some(g) => Some(
+                g.parse::<Ipv4Addr>()
+                    .ok()
+                    .filter(Ipv4Addr::is_multicast)
+                    .ok_or_else(|| {
+                        address.bad_value("group", g, "expected an IPv4 multicast group")
+                    })?,
+            ),
+        };
         let file = address.raw_param("file").map(str::to_string);
         if let Some(f) = &file
             && (f.is_empty() || f.contains(char::is_whitespace))
@@ -64,6 +83,7 @@ impl SourceFactory for VapsSourceFactory {
             port: ranged(address, "port", 0u16, 0..=u16::MAX, "")?,
             rate: ranged(address, "rate", 25.0f64, 0.1..=1000.0, "frames/s")?,
             file,
+            group,
             jitter: JitterParams::parse(address)?,
         }))
     }
@@ -77,6 +97,7 @@ pub struct VapsSource {
     port: u16,
     rate: f64,
     file: Option<String>,
+    group: Option<Ipv4Addr>,
     jitter: JitterParams,
 }
 
@@ -97,8 +118,17 @@ impl Source for VapsSource {
         let mut tcp =
             TcpStream::connect_timeout(&self.server, Duration::from_secs(5)).map_err(io)?;
         let _ = tcp.set_nodelay(true);
-        tcp.write_all(format!("setup p={port} r={:.2} ", self.rate).as_bytes())
-            .map_err(io)?;
+        let mut setup = format!("setup p={port} r={:.2} ", self.rate);
+        if let Some(g) = self.group {
+            let IpAddr::V4(local) = tcp.local_addr().map_err(io)?.ip() else {
+                return Err(io(std::io::Error::other(format!(
+                    "multicast group {g} asked of an IPv6 server"
+                ))));
+            };
+            udp.join_multicast_v4(&g, &local).map_err(io)?;
+            setup.push_str(&format!("a={g} t=1 "));
+        }
+        tcp.write_all(setup.as_bytes()).map_err(io)?;
         // VREng writes the two commands separately; a short pause keeps them in two reads
         // for a server that reads one command per read, as VREng's does.
         std::thread::sleep(Duration::from_millis(20));

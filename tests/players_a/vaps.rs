@@ -12,7 +12,7 @@ use std::time::Duration;
 use fapstream::FapValues;
 
 use super::common::{
-    assert_in_order, await_figures, free_tcp_port, pace, spawn_sink, stream, values,
+    assert_in_order, await_figures, free_tcp_port, pace, spawn_sink, stream, values, wait_for,
 };
 
 /// What VREng's parser makes of the datagrams it received.
@@ -237,6 +237,42 @@ fn multicast_only_when_the_setup_asks_with_a_local_ttl() {
         "the local network's TTL, not the client's t=32: {own}"
     );
     assert_eq!(own["sessions"], 3, "{own}");
+}
+
+/// `relay --from vaps://...?group=G`: the VAPS source asks for multicast and takes the
+/// frames from the group.
+#[test]
+fn the_vaps_source_asks_for_multicast_with_group() {
+    if let Err(why) = group_socket() {
+        println!("SKIPPED the_vaps_source_asks_for_multicast_with_group: {why}");
+        return;
+    }
+    let port = free_tcp_port();
+    let s = stream(25.0);
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
+    let source = fapstream::registry::sources()
+        .open(&format!(
+            "vaps://127.0.0.1:{port}?rate=25&group=239.255.42.26&delay_ms=40&late_ms=500"
+        ))
+        .unwrap();
+    await_figures(&handle, "the source plays", |o| o["playing"] == 1);
+    pace(&tx, 0..20, Duration::from_millis(40), &s);
+    let own = handle.shutdown().own.expect("vaps figures").value;
+    assert!(
+        wait_for(Duration::from_secs(5), || source.handle.status().frames
+            == 20),
+        "{:?}",
+        source.handle.status()
+    );
+    let status = source.handle.stop();
+    assert_eq!(own["multicast"], 1, "{own}");
+    assert_eq!(status.rejected.malformed, 0, "{status:?}");
+    assert!(status.sender.is_some(), "{status:?}");
+    assert!(
+        fapstream::registry::sources()
+            .open("vaps://127.0.0.1:9?group=10.0.0.1")
+            .is_err_and(|e| e.to_string().contains("group"))
+    );
 }
 
 #[test]
