@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
 use fapstream::FapValues;
-use fapstream::sink::{OutFrame, StreamInfo};
+use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
 
 /// Frame `i`'s values: FAPs 3..=20 and 48..=50 driven, different every frame, each a
 /// multiple of its FBA quantiser step (so the FBA codec carries them exactly).
@@ -53,6 +53,19 @@ pub fn assert_suffix(got: &[FapValues], want: &[FapValues], min_len: usize, what
     k
 }
 
+/// Asserts every frame of `got` is among `sent`, in order (none reordered or invented;
+/// some may be missing).
+pub fn assert_in_order<T: PartialEq + std::fmt::Debug>(got: &[T], sent: &[T], what: &str) {
+    let mut at = 0;
+    for (k, g) in got.iter().enumerate() {
+        let j = sent[at..]
+            .iter()
+            .position(|w| w == g)
+            .unwrap_or_else(|| panic!("{what}: frame {k} was not sent (after {at}): {g:?}"));
+        at += j + 1;
+    }
+}
+
 /// A stream description at `rate_hz`.
 pub fn stream(rate_hz: f64) -> StreamInfo {
     StreamInfo {
@@ -62,8 +75,19 @@ pub fn stream(rate_hz: f64) -> StreamInfo {
     }
 }
 
-/// Sends frames `range` at `period` intervals.
+/// Sends frames `range` (of [`values`]) at `period` intervals.
 pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration, s: &StreamInfo) {
+    pace_values(tx, range, period, s, values)
+}
+
+/// Sends frames `range`, frame `i` holding `frame(i)`, at `period` intervals.
+pub fn pace_values(
+    tx: &Sender<OutFrame>,
+    range: std::ops::Range<u64>,
+    period: Duration,
+    s: &StreamInfo,
+    frame: impl Fn(u64) -> FapValues,
+) {
     let start = Instant::now();
     for (k, i) in range.enumerate() {
         let due = start + period * k as u32;
@@ -71,9 +95,29 @@ pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration
             std::thread::sleep(wait);
         }
         let ts = (i as f64 * 1e6 / s.rate_hz) as u64;
-        tx.send(OutFrame::new(values(i), i, ts))
+        tx.send(OutFrame::new(frame(i), i, ts))
             .expect("sink worker alive");
     }
+}
+
+/// The sink at `address` for the stream `s`, spawned on a fresh frame channel.
+pub fn spawn_sink(address: &str, s: &StreamInfo) -> (Sender<OutFrame>, SinkHandle) {
+    let (tx, rx) = crossbeam_channel::bounded(64);
+    let handle = fapstream::registry::sinks()
+        .spawn(address, rx, s.clone())
+        .unwrap_or_else(|e| panic!("{address}: {e}"));
+    (tx, handle)
+}
+
+/// Waits (up to 10 s) until the sink's own figures satisfy `ready`, failing with `what`.
+pub fn await_figures(handle: &SinkHandle, what: &str, ready: impl Fn(&serde_json::Value) -> bool) {
+    assert!(
+        wait_for(Duration::from_secs(10), || handle
+            .stats()
+            .own
+            .is_some_and(|o| ready(&o.value))),
+        "{what}"
+    );
 }
 
 /// Waits until `cond` holds, up to `timeout`.

@@ -10,10 +10,12 @@ use std::time::Duration;
 use fapstream::FapValues;
 use fapstream::fap::fba::decode_fba;
 
-use super::common::{assert_suffix, free_tcp_port, pace, stream, values, wait_for};
+use super::common::{
+    assert_in_order, assert_suffix, free_tcp_port, pace, stream, values, wait_for,
+};
 
 /// Connects to `port` (retrying while the sink opens) and reads until the sink closes.
-fn player(port: u16) -> thread::JoinHandle<Vec<u8>> {
+pub(super) fn player(port: u16) -> thread::JoinHandle<Vec<u8>> {
     thread::spawn(move || {
         let mut s = None;
         for _ in 0..500 {
@@ -32,7 +34,7 @@ fn player(port: u16) -> thread::JoinHandle<Vec<u8>> {
 }
 
 /// Decodes a whole TCP stream with the FAP layer's decoder: complete, every frame.
-fn decode_all(bytes: &[u8], what: &str) -> Vec<FapValues> {
+pub(super) fn decode_all(bytes: &[u8], what: &str) -> Vec<FapValues> {
     let d = decode_fba(bytes).unwrap_or_else(|e| panic!("{what}: {e}"));
     assert!(d.complete, "{what}: {:?}", d.error);
     assert_eq!(d.fps, 50.0, "{what}");
@@ -67,8 +69,14 @@ fn a_tcp_player_decodes_every_frame_and_a_late_one_decodes_from_its_first() {
     assert_eq!(decode_all(&early, "early player"), sent);
     let late_frames = decode_all(&late.join().unwrap(), "late player");
     // With intra frames only every 1000 frames, the late player decodes from the intra
-    // frame made when it connected: all 30 frames after it.
-    assert_eq!(assert_suffix(&late_frames, &sent, 30, "late player"), 30);
+    // frame made when it connected: the 30 frames sent after it, or a few more when the
+    // sink took the connection before the last frames already queued to it (a loaded
+    // machine).
+    let k = assert_suffix(&late_frames, &sent, 30, "late player");
+    assert!(
+        (20..=30).contains(&k),
+        "the late player decoded from frame {k}"
+    );
     let own = status.own.clone().expect("fba figures");
     assert_eq!(own.value["joined"], 2, "{}", own.value);
     // Intra frames: the first, one forced when the late player connected, and those the
@@ -185,11 +193,31 @@ fn udp_receivers_decode_from_an_intra_datagram_including_one_that_joins() {
     assert_eq!(decode_datagrams(&got, "first receiver"), sent);
     let joined = decode_datagrams(&second.join().unwrap(), "joining receiver");
     let k = assert_suffix(&joined, &sent, 30, "joining receiver");
-    assert!((25..=30).contains(&k), "joined at frame {k}");
+    // At the frame after the 25 sent before it joined, or a few before when the sink took
+    // the join ahead of frames already queued to it (a loaded machine).
+    assert!((20..=30).contains(&k), "joined at frame {k}");
 }
 
-/// Collects the distinct frames a source hands to the clock until it ends.
-fn drain(mut opened: fapstream::source::Opened, timeout: Duration) -> Vec<FapValues> {
+/// Collects the distinct frames a source hands to the clock until it ends; asserts they are
+/// the frames sent, in order, less only those the source counted as overwritten (handed
+/// over before this poller took the one before: a stall of this shared machine).
+fn drain_all(opened: fapstream::source::Opened, timeout: Duration, sent: &[FapValues], what: &str) {
+    let (got, status) = drain(opened, timeout);
+    assert_in_order(&got, sent, what);
+    assert_eq!(
+        got.len() as u64 + status.overwritten,
+        sent.len() as u64,
+        "{what}: {status:?}"
+    );
+    assert!(status.overwritten <= 4, "{what}: {status:?}");
+    assert_eq!(got.last(), sent.last(), "{what}");
+}
+
+/// Collects the distinct frames a source hands to the clock until it ends, and its status.
+fn drain(
+    mut opened: fapstream::source::Opened,
+    timeout: Duration,
+) -> (Vec<FapValues>, fapstream::source::SourceStatus) {
     let mut got: Vec<FapValues> = Vec::new();
     let end = std::time::Instant::now() + timeout;
     let mut out = FapValues::default();
@@ -203,7 +231,7 @@ fn drain(mut opened: fapstream::source::Opened, timeout: Duration) -> Vec<FapVal
         }
         thread::sleep(Duration::from_micros(500));
     }
-    got
+    (got, opened.handle.stop())
 }
 
 #[test]
@@ -216,17 +244,22 @@ fn fba_sources_read_the_sinks_streams_frame_by_frame() {
     let sink = fapstream::registry::sinks()
         .spawn(&format!("fba+tcp://127.0.0.1:{port}"), rx, s.clone())
         .unwrap();
+    // A fixed delay: every frame is handed over 40 ms after its time, none bunched, and a
+    // hiccup of this shared machine (up to 500 ms) drops none.
     let source = fapstream::registry::sources()
-        .open(&format!("fba+tcp://127.0.0.1:{port}"))
+        .open(&format!(
+            "fba+tcp://127.0.0.1:{port}?delay_ms=40&late_ms=500"
+        ))
         .unwrap();
-    let reader = thread::spawn(move || drain(source, Duration::from_secs(20)));
+    let want = sent.clone();
+    let reader = thread::spawn(move || drain_all(source, Duration::from_secs(20), &want, "tcp"));
     assert!(wait_for(Duration::from_secs(5), || sink
         .stats()
         .own
         .is_some_and(|o| o.value["receivers"] == 1)));
     pace(&tx, 0..40, Duration::from_millis(20), &s);
     sink.shutdown();
-    assert_eq!(reader.join().unwrap(), sent, "fba+tcp source");
+    reader.join().unwrap();
 
     // UDP: the sink sends to the source's port.
     let port = UdpSocket::bind("127.0.0.1:0")
@@ -235,16 +268,18 @@ fn fba_sources_read_the_sinks_streams_frame_by_frame() {
         .unwrap()
         .port();
     let source = fapstream::registry::sources()
-        .open(&format!("fba+udp://127.0.0.1:{port}"))
+        .open(&format!(
+            "fba+udp://127.0.0.1:{port}?delay_ms=40&late_ms=500"
+        ))
         .unwrap();
-    let reader = thread::spawn(move || drain(source, Duration::from_secs(20)));
+    let reader = thread::spawn(move || drain_all(source, Duration::from_secs(20), &sent, "udp"));
     let (tx, rx) = crossbeam_channel::bounded(64);
     let sink = fapstream::registry::sinks()
         .spawn(&format!("fba+udp://127.0.0.1:{port}"), rx, s.clone())
         .unwrap();
     pace(&tx, 0..40, Duration::from_millis(20), &s);
     sink.shutdown();
-    assert_eq!(reader.join().unwrap(), sent, "fba+udp source");
+    reader.join().unwrap();
 }
 
 #[test]

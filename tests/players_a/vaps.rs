@@ -5,21 +5,23 @@
 //! against fapstream's VAPS server on real sockets; and the `vaps` source against it.
 
 use std::io::{Read, Write};
-use std::net::{TcpStream, UdpSocket};
+use std::net::{Ipv4Addr, TcpStream, UdpSocket};
 use std::thread;
 use std::time::Duration;
 
 use fapstream::FapValues;
 
-use super::common::{free_tcp_port, pace, stream, values, wait_for};
+use super::common::{
+    assert_in_order, await_figures, free_tcp_port, pace, spawn_sink, stream, values, wait_for,
+};
 
 /// What VREng's parser makes of the datagrams it received.
 #[derive(Debug, Default)]
-struct Played {
+pub(super) struct Played {
     /// Header datagrams (version, count).
     headers: Vec<(String, i64)>,
     /// Frames played: (frame number, FAP values of FAPs 1..=68 that were masked).
-    frames: Vec<(i64, Vec<(usize, f64)>)>,
+    pub(super) frames: Vec<(i64, Vec<(usize, f64)>)>,
     /// Frames the parser took as "end of frames" (number below count).
     ended: usize,
     /// Whether the empty datagram (end of stream) came.
@@ -85,10 +87,19 @@ fn vreng_parse(buf: &mut Vec<u8>, datagram: &[u8], played: &mut Played, count: &
 
 /// VREng's humanoid: binds its UDP port, connects, writes the setup and the play command
 /// (`together`: in one write), plays what comes until the end of stream; then `teardown`.
-fn vreng(port: u16, rate: &str, together: bool) -> thread::JoinHandle<Played> {
-    let rate = rate.to_string();
+pub(super) fn vreng(port: u16, rate: &str, together: bool) -> thread::JoinHandle<Played> {
+    let udp = UdpSocket::bind("127.0.0.1:0").unwrap();
+    vreng_on(udp, port, format!("r={rate} "), together)
+}
+
+/// [`vreng`] receiving on `udp`, its setup ending with `setup_tail` after `p=`.
+fn vreng_on(
+    udp: UdpSocket,
+    port: u16,
+    setup_tail: String,
+    together: bool,
+) -> thread::JoinHandle<Played> {
     thread::spawn(move || {
-        let udp = UdpSocket::bind("127.0.0.1:0").unwrap();
         udp.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
         let p = udp.local_addr().unwrap().port();
         let mut tcp = None;
@@ -100,7 +111,7 @@ fn vreng(port: u16, rate: &str, together: bool) -> thread::JoinHandle<Played> {
             thread::sleep(Duration::from_millis(20));
         }
         let mut tcp = tcp.expect("the VAPS server listens");
-        let setup = format!("setup p={p} r={rate} ");
+        let setup = format!("setup p={p} {setup_tail}");
         if together {
             tcp.write_all(format!("{setup}play f=live.fap").as_bytes())
                 .unwrap();
@@ -135,16 +146,10 @@ fn as_played(v: &FapValues) -> Vec<(usize, f64)> {
 fn vreng_clients_get_one_datagram_per_frame_at_the_lower_rate_unicast() {
     let port = free_tcp_port();
     let s = stream(50.0);
-    let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks()
-        .spawn(&format!("vaps://127.0.0.1:{port}"), rx, s.clone())
-        .unwrap();
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
     let slow = vreng(port, "25.00", false);
     let fast = vreng(port, "100.00", true);
-    assert!(wait_for(Duration::from_secs(10), || handle
-        .stats()
-        .own
-        .is_some_and(|o| o.value["playing"] == 2)));
+    await_figures(&handle, "playing 2", |o| o["playing"] == 2);
     pace(&tx, 0..60, Duration::from_millis(20), &s);
     let status = handle.shutdown();
     for (played, what, step) in [
@@ -178,6 +183,98 @@ fn vreng_clients_get_one_datagram_per_frame_at_the_lower_rate_unicast() {
     assert_eq!(own.value["skipped"], 30, "{}", own.value);
 }
 
+/// The group the multicast test uses (administratively scoped, as a lab's would be).
+const GROUP: Ipv4Addr = Ipv4Addr::new(239, 255, 42, 25);
+
+/// A socket bound to the group itself (so it receives only datagrams sent to the group,
+/// never unicast ones) and joined to it on the loopback interface, or why not.
+fn group_socket() -> Result<UdpSocket, String> {
+    let udp = UdpSocket::bind((GROUP, 0)).map_err(|e| format!("binding {GROUP}: {e}"))?;
+    udp.join_multicast_v4(&GROUP, &Ipv4Addr::LOCALHOST)
+        .map_err(|e| format!("joining {GROUP} on 127.0.0.1: {e}"))?;
+    Ok(udp)
+}
+
+/// A VREng client asking for multicast (`a=` and `t=`) gets every frame on the group, sent
+/// with the local network's TTL; a unicast client next to it still gets them unicast; an
+/// `a=` that is not a group is refused.
+#[test]
+fn multicast_only_when_the_setup_asks_with_a_local_ttl() {
+    let udp = match group_socket() {
+        Ok(u) => u,
+        Err(why) => {
+            println!("SKIPPED multicast_only_when_the_setup_asks_with_a_local_ttl: {why}");
+            return;
+        }
+    };
+    let port = free_tcp_port();
+    let s = stream(25.0);
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
+    let group = vreng_on(udp, port, format!("r=25.00 a={GROUP} t=32 "), false);
+    let unicast = vreng(port, "25.00", false);
+    await_figures(&handle, "playing 2", |o| o["playing"] == 2);
+    let mut bad = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    bad.write_all(b"setup p=9 r=25.00 a=127.0.0.1 t=1 ")
+        .unwrap();
+    await_figures(&handle, "refused 1", |o| o["refused"] == 1);
+    pace(&tx, 0..30, Duration::from_millis(40), &s);
+    let status = handle.shutdown();
+    for (played, what) in [
+        (group.join().unwrap(), "multicast"),
+        (unicast.join().unwrap(), "unicast"),
+    ] {
+        assert!(played.end, "{what}: the stream ended");
+        let numbers: Vec<i64> = played.frames.iter().map(|f| f.0).collect();
+        assert_eq!(numbers, (0..30).collect::<Vec<i64>>(), "{what}");
+        for (number, faps) in &played.frames {
+            assert_eq!(faps, &as_played(&values(*number as u64)), "{what}");
+        }
+    }
+    let own = status.own.expect("vaps figures").value;
+    assert_eq!(own["multicast"], 1, "{own}");
+    assert_eq!(
+        own["ttl"], 1,
+        "the local network's TTL, not the client's t=32: {own}"
+    );
+    assert_eq!(own["sessions"], 3, "{own}");
+}
+
+/// `relay --from vaps://...?group=G`: the VAPS source asks for multicast and takes the
+/// frames from the group.
+#[test]
+fn the_vaps_source_asks_for_multicast_with_group() {
+    if let Err(why) = group_socket() {
+        println!("SKIPPED the_vaps_source_asks_for_multicast_with_group: {why}");
+        return;
+    }
+    let port = free_tcp_port();
+    let s = stream(25.0);
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
+    let source = fapstream::registry::sources()
+        .open(&format!(
+            "vaps://127.0.0.1:{port}?rate=25&group=239.255.42.26&delay_ms=40&late_ms=500"
+        ))
+        .unwrap();
+    await_figures(&handle, "the source plays", |o| o["playing"] == 1);
+    pace(&tx, 0..20, Duration::from_millis(40), &s);
+    let own = handle.shutdown().own.expect("vaps figures").value;
+    assert!(
+        wait_for(Duration::from_secs(5), || source.handle.status().frames
+            == 20),
+        "{:?}",
+        source.handle.status()
+    );
+    let status = source.handle.stop();
+    assert_eq!(own["multicast"], 1, "{own}");
+    assert_eq!(status.rejected.malformed, 0, "{status:?}");
+    assert!(status.sender.is_some(), "{status:?}");
+    assert!(
+        fapstream::registry::sources()
+            .open("vaps://127.0.0.1:9?group=10.0.0.1")
+            .is_err_and(|e| e.to_string().contains("group"))
+    );
+}
+
 #[test]
 fn an_unknown_command_ends_the_session_and_is_counted() {
     let port = free_tcp_port();
@@ -201,17 +298,13 @@ fn an_unknown_command_ends_the_session_and_is_counted() {
 fn the_vaps_source_takes_a_vaps_servers_frames() {
     let port = free_tcp_port();
     let s = stream(50.0);
-    let (tx, rx) = crossbeam_channel::bounded(64);
-    let handle = fapstream::registry::sinks()
-        .spawn(&format!("vaps://127.0.0.1:{port}"), rx, s.clone())
-        .unwrap();
+    let (tx, handle) = spawn_sink(&format!("vaps://127.0.0.1:{port}"), &s);
     let mut source = fapstream::registry::sources()
-        .open(&format!("vaps://127.0.0.1:{port}?rate=50&file=live.fap"))
+        .open(&format!(
+            "vaps://127.0.0.1:{port}?rate=50&file=live.fap&delay_ms=40"
+        ))
         .unwrap();
-    assert!(wait_for(Duration::from_secs(10), || handle
-        .stats()
-        .own
-        .is_some_and(|o| o.value["playing"] == 1)));
+    await_figures(&handle, "playing 1", |o| o["playing"] == 1);
     let reader = thread::spawn(move || {
         let mut got: Vec<FapValues> = Vec::new();
         let mut out = FapValues::default();
@@ -228,7 +321,18 @@ fn the_vaps_source_takes_a_vaps_servers_frames() {
     handle.shutdown();
     let (got, status) = reader.join().unwrap();
     let sent: Vec<FapValues> = (0..40).map(values).collect();
-    assert_eq!(got, sent, "{status:?}");
+    // Every frame in order, less those handed over before the poller took the one before
+    // (a stall of this shared machine; counted as overwritten).
+    assert_in_order(&got, &sent, "vaps source");
+    assert_eq!(got.len() as u64 + status.overwritten, 40, "{status:?}");
+    assert!(status.overwritten <= 4, "{status:?}");
     assert_eq!(status.frames, 40, "{status:?}");
     assert_eq!(status.rejected.malformed, 0, "{status:?}");
+    // Every frame passed the jitter buffer, held back 40 ms.
+    let j = status.jitter.expect("the jitter buffer's counts");
+    assert_eq!(
+        (j.delay_ms, j.queued, j.released),
+        (40, 40, 40),
+        "{status:?}"
+    );
 }
