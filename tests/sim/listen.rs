@@ -78,9 +78,12 @@ pub fn check_exchange(
     let sink = &h["sinks"][0];
     // `sent` counts the clock's frames; the session adds its neutral frames at shutdown.
     let sent = sink["sent"].as_u64().unwrap();
+    // A loaded machine skips ticks (counted by the clock, never burst): they are not frames
+    // the head could have missed.
+    let skipped = h["clock"]["skipped"].as_u64().unwrap_or(0);
     assert!(
-        (min_sent..=STREAM_S * 100 + 5).contains(&sent),
-        "the host sent {sent} frames; {ctx}"
+        (min_sent..=STREAM_S * 100 + 5).contains(&(sent + skipped)),
+        "the host sent {sent} frames and skipped {skipped} ticks; {ctx}"
     );
     assert_eq!(sink["dropped_at_sender"], 0, "{ctx}");
     let real = &s["real_link"];
