@@ -7,8 +7,8 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`; the servo controllers `dynamixel` and
-//!   `maestro`; the players' `greta+stomp`, `xface`, `vaps`, `fba+tcp`, `fba+udp`).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`; the servo controllers `dynamixel`,
+//!   `maestro` and `pca9685`; the players' `greta+stomp`, `xface`, `vaps`, `fba+tcp`, `fba+udp`).
 //! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`, and
 //!   the players' `greta+stomp`, `vaps`, `fba+tcp`, `fba+udp`).
 
@@ -46,6 +46,7 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(LoopbackFactory::new(hub)),
         Box::new(crate::servo::dynamixel::DynamixelFactory),
         Box::new(crate::servo::maestro::MaestroFactory),
+        Box::new(crate::servo::pca9685::Pca9685Factory),
         Box::new(crate::players::greta::GretaSinkFactory),
         Box::new(crate::players::xface::XfaceFactory),
         Box::new(crate::players::vaps::VapsFactory),
@@ -85,6 +86,7 @@ mod tests {
                 "loopback",
                 "dynamixel",
                 "maestro",
+                "pca9685",
                 "greta+stomp",
                 "xface",
                 "vaps",
@@ -92,7 +94,7 @@ mod tests {
                 "fba+udp"
             ]
         );
-        assert_eq!(sinks().usage().len(), 12);
+        assert_eq!(sinks().usage().len(), 13);
     }
 
     #[test]

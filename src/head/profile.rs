@@ -102,6 +102,9 @@ pub struct Profile {
     pub telemetry_hz: f64,
     /// Fixed watchdog timeout, ms (`None`: the protocol's rule).
     pub watchdog_timeout_ms: Option<u32>,
+    /// The 1-based line of `[watchdog] timeout_ms` (0 when absent), for a driver's errors
+    /// about it.
+    pub watchdog_line: usize,
     /// The channels, in order.
     pub channels: Vec<ChannelProfile>,
     /// The `[controller]` table, read by the servo controller's driver.
@@ -465,6 +468,11 @@ impl Profile {
             }
             None => None,
         };
+        let watchdog_line = raw
+            .watchdog
+            .as_ref()
+            .and_then(|w| w.timeout_ms.as_ref())
+            .map_or(0, |v| line_of(text, v.span().start));
         let servo_base = match &raw.servo {
             Some(s) => cx.servo("servo.", s, DEFAULT_SERVO)?,
             None => DEFAULT_SERVO,
@@ -513,6 +521,7 @@ impl Profile {
             max_rate_hz,
             telemetry_hz,
             watchdog_timeout_ms,
+            watchdog_line,
             channels,
         })
     }

@@ -18,6 +18,13 @@ pub const SERVO_HEAD_VENDOR_ID: u16 = 0x5A18;
 /// at least this often between driver writes, whatever the stream's rate.
 pub const SERVO_PERIOD_US: u64 = 5_000;
 
+/// A stable 64-bit id from a port's or bus's path (FNV-1a): a servo head's `unique_id`.
+pub(crate) fn path_id(path: &str) -> u64 {
+    path.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 /// Loads the profile named by the address's `profile` parameter (required for a servo
 /// controller: it says which FAPs drive which channel, and the channels' limits).
 pub fn load_profile(address: &Address) -> Result<Profile, SinkError> {

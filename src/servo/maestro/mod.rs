@@ -460,7 +460,7 @@ impl SinkFactory for MaestroFactory {
         let profile = super::load_profile(address)?;
         let settings = MaestroSettings::from_profile(&profile)
             .map_err(|e| SinkError::NotFound(e.to_string()))?;
-        let unique_id = fnv1a(address.target().as_bytes());
+        let unique_id = super::path_id(address.target());
         super::servo_head_sink(
             address,
             profile,
@@ -468,11 +468,4 @@ impl SinkFactory for MaestroFactory {
             unique_id,
         )
     }
-}
-
-/// A stable 64-bit id from the port's path (FNV-1a), the head's `unique_id`.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
 }
