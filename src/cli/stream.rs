@@ -240,22 +240,37 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
 /// the run failed ([`fapstream::sink::SinkFigures::failure`]: a player that refused or never
 /// took what was sent); files and other sinks never fail a run.
 pub fn check_device_links(s: &EngineStatus, one_way: bool) -> anyhow::Result<()> {
-    let mut failed = s.failed_device_links(one_way);
-    failed.extend(s.sinks.iter().filter_map(|k| {
-        let why = k.own.as_ref()?.failure.as_ref()?;
-        Some(format!("{}: {why}", k.address))
-    }));
-    if failed.is_empty() {
+    let links = s.failed_device_links(one_way);
+    let sinks: Vec<String> = s
+        .sinks
+        .iter()
+        .filter_map(|k| {
+            let why = k.own.as_ref()?.failure.as_ref()?;
+            Some(format!("{}: {why}", k.address))
+        })
+        .collect();
+    let mut parts = Vec::new();
+    if !links.is_empty() {
+        let hint = if one_way {
+            ""
+        } else {
+            " (--one-way accepts a receiver that never answers)"
+        };
+        parts.push(format!(
+            "{} device link(s) without a verified answer{hint}:\n  {}",
+            links.len(),
+            links.join("\n  ")
+        ));
+    }
+    if !sinks.is_empty() {
+        parts.push(format!(
+            "{} destination(s) failed:\n  {}",
+            sinks.len(),
+            sinks.join("\n  ")
+        ));
+    }
+    if parts.is_empty() {
         return Ok(());
     }
-    let hint = if one_way {
-        ""
-    } else {
-        " (--one-way accepts a receiver that never answers)"
-    };
-    anyhow::bail!(
-        "{} device link(s) without a verified answer{hint}:\n  {}",
-        failed.len(),
-        failed.join("\n  ")
-    )
+    anyhow::bail!("{}", parts.join("\n"))
 }

@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{RecvTimeoutError, select};
-use fapstream_protocol::device::{ApplyOutcome, DeviceCommand as CoreCommand};
+use fapstream_protocol::device::{ApplyOutcome, DeviceCommand as CoreCommand, Mode};
 use fapstream_protocol::message::{Body, Message};
 use serde::Serialize;
 
@@ -133,6 +133,45 @@ impl SinkFigures for HeadReport {
             None => {}
         }
         s
+    }
+
+    /// A run fails when the controller reported faults (its error bits, a channel's fault
+    /// code), a driver call failed (a bus error, a controller that stopped answering) or the
+    /// head did not reach neutral at shutdown (but for a latched emergency stop, which
+    /// keeps it where it froze): the host never hides what the device did.
+    fn failure(&self) -> Option<String> {
+        let mut why = Vec::new();
+        if self.controller_faults != 0 {
+            why.push(format!("controller faults 0x{:X}", self.controller_faults));
+        }
+        let channels: Vec<String> = self
+            .channel_faults
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| **f != 0)
+            .map(|(i, f)| format!("channel {i}: 0x{f:X}"))
+            .collect();
+        if !channels.is_empty() {
+            why.push(format!("channel faults ({})", channels.join(", ")));
+        }
+        if self.counters.driver_errors > 0 {
+            why.push(format!(
+                "{} driver error(s), last: {}",
+                self.counters.driver_errors,
+                self.counters.last_driver_error.as_deref().unwrap_or("?")
+            ));
+        }
+        // Under a latched emergency stop the head stays where it froze, as asked.
+        if self.neutral_at_shutdown == Some(false) && self.mode != Mode::EmergencyStop.as_u8() {
+            why.push("not at neutral at shutdown (torque kept)".to_string());
+        }
+        if why.is_empty() {
+            return None;
+        }
+        if let Some(f) = &self.faults {
+            why.push(f.clone());
+        }
+        Some(why.join("; "))
     }
 }
 

@@ -33,6 +33,8 @@ pub const ERR_PROTOCOL: u16 = 1 << 4;
 pub const ERR_CRC: u16 = 1 << 3;
 /// Serial timeout.
 pub const ERR_TIMEOUT: u16 = 1 << 5;
+/// Serial signal error (a framing error on the line).
+pub const ERR_SIGNAL: u16 = 1 << 0;
 
 /// The board's stored settings (what the Control Center would have written).
 #[derive(Clone, Debug)]
@@ -85,6 +87,9 @@ pub struct Board {
     pub commands: std::collections::BTreeMap<u8, u64>,
     /// Bytes received.
     pub bytes_in: u64,
+    /// Error bits for the board to raise at its next 10 ms update, as a fault on the line
+    /// would (e.g. a serial signal error from noise): set by a test.
+    pub inject: u16,
 }
 
 /// A running emulated Maestro.
@@ -329,6 +334,10 @@ impl Emulator {
             } else {
                 *p += speed * (target - *p).signum();
             }
+        }
+        if b.inject != 0 {
+            let bits = std::mem::take(&mut b.inject);
+            self.raise(&mut b, bits);
         }
         let timeout = self.config.serial_timeout_ms;
         if timeout > 0

@@ -10,6 +10,8 @@ mod cli_support;
 // The bench (benches/servo_maestro.rs) reads parts the tests do not.
 #[allow(dead_code)]
 mod emulator;
+mod protocols;
+mod safety;
 
 use std::path::PathBuf;
 

@@ -397,3 +397,23 @@ fn the_real_i2c_bus_when_asked() {
     d.set_torque(false).expect("ALL_LED_OFF");
     assert_eq!(d.writes(), 1);
 }
+
+#[test]
+fn a_board_that_stops_acknowledging_mid_run_fails_the_run() {
+    let p = parse(&example());
+    let board = Board::new(0x40, 25e6);
+    let (tx, handle, origin) = spawn_head(&board, p, 50.0);
+    send_for(&tx, origin, 50.0, Duration::from_millis(300), 100);
+    assert!(handle.stats().own.unwrap().failure.is_none());
+    // Unplugged (or browned out): every transfer now goes unacknowledged.
+    board.state().unplugged = true;
+    send_for(&tx, origin, 50.0, Duration::from_millis(300), 250);
+    drop(tx);
+    let status = handle.shutdown();
+    let own = status.own.clone().expect("head figures");
+    let why = own.failure.expect("the run must fail");
+    assert!(why.contains("driver error"), "{why}");
+    assert!(why.to_lowercase().contains("acknowledge"), "{why}");
+    assert!(own.value["counters"]["driver_errors"].as_u64().unwrap() >= 1);
+    assert!(status.errors >= 1, "{status:?}");
+}

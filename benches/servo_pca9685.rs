@@ -1,0 +1,140 @@
+//! A PCA9685 driven from the host, against the emulated board behind the I²C test double
+//! of `tests/servo_pca9685/board.rs`: the time from a frame leaving the clock (handed to the
+//! sink's channel, as the pipeline does) to the next write of all 16 outputs on the bus
+//! double, and the bus load, at 50 and 100 frames/s, for `examples/heads/head12-pca9685.toml`
+//! (12 channels). The bus time is figured for a 400 kHz I²C clock (and 100 kHz, a
+//! Raspberry Pi's default): a START, 9 bit times per byte (address byte and 65 data bytes),
+//! a STOP.
+//!
+//! `cargo bench --bench servo_pca9685` (release). `FAPSTREAM_PCA9685_BENCH_S` sets the
+//! seconds per rate (default 3). The double takes no bus time itself, so the latency is the
+//! host's (head loop, driver, crate); a real bus adds [`write_time_us`] to it.
+
+#[path = "../tests/servo_pca9685/board.rs"]
+#[allow(dead_code)]
+mod board;
+
+use std::time::{Duration, Instant};
+
+use fapstream::head::Profile;
+use fapstream::protocol::FapValues;
+use fapstream::servo::pca9685::{FRAME_BYTES, Pca9685Driver, Pca9685Settings, write_time_us};
+use fapstream::sink::{Address, OutFrame, StreamInfo};
+
+fn profile_path() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/heads/head12-pca9685.toml")
+}
+
+/// Frame `i`: the jaw and the lip corners on a 1 Hz sine, so the targets change every tick.
+fn values(i: u64, rate: f64) -> FapValues {
+    let phase = (i as f64 / rate * std::f64::consts::TAU).sin();
+    let mut v = FapValues::default();
+    v.set(3, (150.0 + 120.0 * phase) as i32);
+    for fap in [12usize, 13, 6, 7] {
+        v.set(fap, (200.0 * phase) as i32);
+    }
+    v
+}
+
+fn run(rate: f64, seconds: f64) {
+    let p = Profile::load(&profile_path(), &|n| {
+        fapstream::fap::by_name(n).map(|f| f.number)
+    })
+    .expect("profile");
+    let settings = Pca9685Settings::from_profile(&p).expect("settings");
+    let i2c_hz = settings.i2c_hz;
+    let bus = board::Board::new(0x40, settings.oscillator_hz);
+    let origin = bus.state().origin;
+    let driver = Pca9685Driver::new(bus.clone(), 0x40, settings, "bench".into()).unwrap();
+    let address = Address::parse(&format!(
+        "pca9685:///dev/i2c-double?profile={}",
+        profile_path().display()
+    ))
+    .unwrap();
+    let sink = fapstream::servo::servo_head_sink(&address, p, driver, 1).unwrap();
+    let (tx, rx) = crossbeam_channel::bounded(4);
+    let stream = StreamInfo {
+        rate_hz: rate,
+        name: "bench".into(),
+        origin,
+    };
+    let handle = fapstream::sink::spawn(sink, rx, stream).unwrap();
+    let n = (rate * seconds) as u64;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let start = Instant::now();
+    let start_at = origin.elapsed();
+    let mut sent_at = Vec::with_capacity(n as usize);
+    for i in 0..n {
+        let due = start + period * i as u32;
+        if let Some(w) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+        let at = origin.elapsed();
+        tx.send(OutFrame::new(values(i, rate), i, at.as_micros() as u64))
+            .unwrap();
+        sent_at.push(at);
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    let frames: Vec<Duration> = bus
+        .state()
+        .log
+        .iter()
+        .filter_map(|t| match t {
+            board::Transfer::Write { at, bytes }
+                if bytes.len() == FRAME_BYTES && *at >= start_at =>
+            {
+                Some(*at)
+            }
+            _ => None,
+        })
+        .collect();
+    drop(tx);
+    let status = handle.shutdown();
+    let ticks_total = status
+        .own
+        .as_ref()
+        .and_then(|o| o.value["counters"]["ticks"].as_u64())
+        .unwrap_or(1)
+        .max(1);
+    let mut lat: Vec<u64> = sent_at
+        .iter()
+        .filter_map(|&t| {
+            frames
+                .iter()
+                .find(|&&a| a >= t)
+                .map(|&a| (a - t).as_micros() as u64)
+        })
+        .collect();
+    lat.sort_unstable();
+    let q = |f: f64| lat[((lat.len() - 1) as f64 * f).round() as usize];
+    let writes_per_s = frames.len() as f64 / elapsed;
+    let bus_bytes = FRAME_BYTES + 1;
+    let t400 = write_time_us(FRAME_BYTES, 400_000);
+    let t100 = write_time_us(FRAME_BYTES, 100_000);
+    println!(
+        "{rate:>5.0} Hz: frame -> 16-output write on the bus p50 {:>5} us  p99 {:>5} us  max {:>6} us  ({} frames); \
+         {:.0} writes/s ({:.2} per frame, {ticks_total} control ticks), {bus_bytes} bytes each = {t400:.0} us at 400 kHz \
+         ({:.1} % of the bus), {t100:.0} us at 100 kHz ({:.1} %); profile i2c_hz {i2c_hz}",
+        q(0.5),
+        q(0.99),
+        lat.last().unwrap(),
+        lat.len(),
+        writes_per_s,
+        writes_per_s / rate,
+        writes_per_s * t400 / 1e4,
+        writes_per_s * t100 / 1e4,
+    );
+}
+
+fn main() {
+    let seconds = std::env::var("FAPSTREAM_PCA9685_BENCH_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3.0);
+    println!(
+        "pca9685: head12-pca9685.toml, 12 channels on 16 outputs, emulated board on an I2C double"
+    );
+    for rate in [50.0, 100.0] {
+        run(rate, seconds);
+    }
+}
