@@ -62,6 +62,16 @@ pub struct HeadReport {
     pub faults: Option<String>,
 }
 
+/// Driver errors that fail a run: at least [`FAILING_DRIVER_ERRORS`] and at least 1 % of the
+/// control ticks. Fewer (a status packet missed now and then on a loaded host) are counted
+/// and shown in the summary and the sink's errors, without failing the run.
+pub fn persistent_driver_errors(errors: u64, ticks: u64) -> bool {
+    errors >= FAILING_DRIVER_ERRORS && errors * 100 >= ticks
+}
+
+/// The fewest driver errors that fail a run ([`persistent_driver_errors`]).
+pub const FAILING_DRIVER_ERRORS: u64 = 10;
+
 /// A live view of a [`HeadSink`]'s [`HeadReport`] (refreshed every 50 ms and at the end).
 #[derive(Clone, Debug, Default)]
 pub struct HeadMonitor(Arc<Mutex<HeadReport>>);
@@ -136,7 +146,8 @@ impl SinkFigures for HeadReport {
     }
 
     /// A run fails when the controller reported faults (its error bits, a channel's fault
-    /// code), a driver call failed (a bus error, a controller that stopped answering) or the
+    /// code), driver calls kept failing (a bus that stopped acknowledging, a controller that
+    /// stopped answering: see [`persistent_driver_errors`]) or the
     /// head did not reach neutral at shutdown (but for a latched emergency stop, which
     /// keeps it where it froze): the host never hides what the device did.
     fn failure(&self) -> Option<String> {
@@ -154,7 +165,7 @@ impl SinkFigures for HeadReport {
         if !channels.is_empty() {
             why.push(format!("channel faults ({})", channels.join(", ")));
         }
-        if self.counters.driver_errors > 0 {
+        if persistent_driver_errors(self.counters.driver_errors, self.counters.ticks) {
             why.push(format!(
                 "{} driver error(s), last: {}",
                 self.counters.driver_errors,

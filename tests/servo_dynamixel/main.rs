@@ -3,6 +3,7 @@
 
 mod emulator;
 mod packet;
+mod safety;
 mod stream;
 
 #[path = "../cli_support/mod.rs"]

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use fapstream::head::Profile;
 
 use crate::cli_support::fapstream;
-use crate::emulator::{Emulator, Event, Servo};
+use crate::emulator::{Emulator, Event, Servo, State};
 
 fn profile_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/heads/head12-dynamixel.toml")
@@ -23,7 +23,7 @@ fn profile() -> Profile {
 }
 
 /// (id, min, neutral, max) of each channel.
-fn channels() -> Vec<(u8, i32, i32, i32)> {
+pub(crate) fn channels() -> Vec<(u8, i32, i32, i32)> {
     profile()
         .channels
         .iter()
@@ -37,7 +37,7 @@ fn channels() -> Vec<(u8, i32, i32, i32)> {
 
 /// The emulated bus of the example profile: ids 1..=12 except `missing`, each servo resting
 /// 60 ticks off its neutral, its own position limits 0..=4095.
-fn bus(missing: Option<u8>) -> Emulator {
+pub(crate) fn bus(missing: Option<u8>) -> Emulator {
     let servos = channels()
         .into_iter()
         .filter(|(id, ..)| Some(*id) != missing)
@@ -46,7 +46,7 @@ fn bus(missing: Option<u8>) -> Emulator {
     Emulator::start(servos)
 }
 
-fn address(emu: &Emulator) -> String {
+pub(crate) fn address(emu: &Emulator) -> String {
     format!(
         "dynamixel://{}?baud=1000000&profile={}",
         emu.slave.display(),
@@ -112,32 +112,7 @@ fn the_smile_moves_the_servos_within_their_limits_then_neutral_then_torque_off()
             goals.iter().all(|g| (min..=max).contains(g)),
             "id {id}: a goal outside {min}..={max}"
         );
-        // The last goal is neutral; torque went off once, at neutral, after every goal.
-        assert_eq!(*goals.last().unwrap(), neutral, "id {id}");
-        let last_goal = st
-            .events
-            .iter()
-            .rposition(|(_, e)| matches!(e, Event::Goal { id: i, .. } if *i == id))
-            .unwrap();
-        let off = st
-            .events
-            .iter()
-            .position(|(_, e)| matches!(e, Event::Torque { id: i, on: false, .. } if *i == id))
-            .unwrap_or_else(|| panic!("id {id}: torque never released"));
-        assert!(off > last_goal, "id {id}: torque off before the last goal");
-        match &st.events[off].1 {
-            Event::Torque { present, .. } => {
-                assert!(
-                    (present - neutral).abs() <= 1,
-                    "id {id}: released at {present}"
-                )
-            }
-            _ => unreachable!(),
-        }
-        assert_eq!(
-            st.servo(id).i32_at(crate::emulator::PRESENT_POSITION),
-            neutral
-        );
+        assert_neutral_then_torque_off(&st, id, neutral);
     }
     // The smile raises and stretches the lip corners (channel 2) well off neutral.
     let (_, _, neutral, _) = channels()[1];
@@ -156,6 +131,39 @@ fn the_smile_moves_the_servos_within_their_limits_then_neutral_then_torque_off()
             .iter()
             .any(|(_, e)| matches!(e, Event::WatchdogFired { .. })),
         "a Bus Watchdog fired while the host was running"
+    );
+}
+
+/// The last goal of `id` is `neutral`; torque went off once, at neutral, after every goal.
+pub(crate) fn assert_neutral_then_torque_off(st: &State, id: u8, neutral: i32) {
+    let last_goal = st
+        .events
+        .iter()
+        .rposition(|(_, e)| matches!(e, Event::Goal { id: i, .. } if *i == id))
+        .unwrap_or_else(|| panic!("id {id}: no goal"));
+    assert!(
+        matches!(st.events[last_goal].1, Event::Goal { goal, .. } if goal == neutral),
+        "id {id}: last goal {:?}, neutral {neutral}",
+        st.events[last_goal].1
+    );
+    let off = st
+        .events
+        .iter()
+        .position(|(_, e)| matches!(e, Event::Torque { id: i, on: false, .. } if *i == id))
+        .unwrap_or_else(|| panic!("id {id}: torque never released"));
+    assert!(off > last_goal, "id {id}: torque off before the last goal");
+    match &st.events[off].1 {
+        Event::Torque { present, .. } => {
+            assert!(
+                (present - neutral).abs() <= 1,
+                "id {id}: released at {present}"
+            )
+        }
+        _ => unreachable!(),
+    }
+    assert_eq!(
+        st.servo(id).i32_at(crate::emulator::PRESENT_POSITION),
+        neutral
     );
 }
 
@@ -291,4 +299,11 @@ fn a_hardware_error_reaches_the_summary() {
         "{text}"
     );
     assert!(sink["errors"].as_u64().unwrap() >= 1, "{sink}");
+    // A servo's fault fails the run, named.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "a hardware error left the exit code at 0"
+    );
+    assert!(err.contains("channel faults (channel 4: 0x"), "{err}");
 }

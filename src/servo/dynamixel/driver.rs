@@ -44,6 +44,10 @@ pub struct DynamixelDriver {
     health_next: usize,
 }
 
+/// How long past the packets' own time an answer outside the control tick (discovery,
+/// torque on and off) may take.
+const DISCOVERY_SLACK: Duration = Duration::from_millis(50);
+
 impl DynamixelDriver {
     /// Finds every servo of `settings` on `bus` (see the module docs); `describe` names the
     /// bus in errors (`dynamixel:///dev/ttyUSB0`).
@@ -58,6 +62,11 @@ impl DynamixelDriver {
         };
         let mut found = Vec::with_capacity(settings.servos.len());
         let mut return_delay = Duration::ZERO;
+        // Discovery is not on the control tick: its answers may take up to
+        // DISCOVERY_SLACK (a loaded host, an adapter's latency timer) before a servo counts
+        // as missing; the ticks then use the profile's slack.
+        let tick_slack = bus.slack;
+        bus.slack = bus.slack.max(DISCOVERY_SLACK);
         for s in &settings.servos {
             let (model, firmware) = bus.ping(s.id).map_err(|e| {
                 fail(format!(
@@ -108,6 +117,7 @@ impl DynamixelDriver {
             });
         }
         bus.return_delay = return_delay;
+        bus.slack = tick_slack;
         let ids = settings.ids();
         let load = TickLoad::new(ids.len(), bus.baud(), return_delay);
         // Reading may take at most half the bus; the rest is the Sync Writes'.
@@ -278,6 +288,19 @@ impl HeadDriver for DynamixelDriver {
     }
 
     fn set_torque(&mut self, engaged: bool) -> Result<(), DriverError> {
+        // Not on the control tick either: the start-up patience applies.
+        let tick_slack = self.bus.slack;
+        self.bus.slack = tick_slack.max(DISCOVERY_SLACK);
+        let r = self.switch_torque(engaged);
+        self.bus.slack = tick_slack;
+        r
+    }
+}
+
+impl DynamixelDriver {
+    /// Torque on (Profile Velocity, Torque Enable, Bus Watchdog armed) or off (the Bus
+    /// Watchdog disarmed, then Torque Enable 0).
+    fn switch_torque(&mut self, engaged: bool) -> Result<(), DriverError> {
         if engaged {
             let velocities: Vec<SyncWriteData<[u8; 4]>> = self
                 .settings
