@@ -3,7 +3,7 @@
 //! device core ([`crate::head::HostHead`]).
 //!
 //! The register layer is the `pwm-pca9685` crate, generic over embedded-hal 1.0's
-//! [`I2c`](embedded_hal::i2c::I2c): on Linux the bus is `linux-embedded-hal`'s i2c-dev
+//! [`I2c`]: on Linux the bus is `linux-embedded-hal`'s i2c-dev
 //! ([`Pca9685Factory`]); a test double of the bus checks the writes against the datasheet.
 //!
 //! - **Start** (when the head engages torque): MODE1 with SLEEP set (PRE_SCALE can only be
