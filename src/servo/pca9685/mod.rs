@@ -329,3 +329,38 @@ fn create_on_bus(
         "{describe}: i2c-dev exists on Linux only"
     )))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bus_address(param: &str) -> Result<u8, SinkError> {
+        let a = Address::parse(&format!("pca9685:///dev/i2c-1?address={param}&profile=p"))
+            .map_err(SinkError::Address)?;
+        parse_bus_address(&a)
+    }
+
+    #[test]
+    fn the_bus_address_is_hex_or_decimal_and_checked() {
+        assert_eq!(bus_address("0x40").unwrap(), 0x40);
+        assert_eq!(bus_address("65").unwrap(), 0x41);
+        for bad in ["0x70", "0x80", "0x07", "x", "0x"] {
+            let e = bus_address(bad).unwrap_err().to_string();
+            assert!(e.contains("address"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn bus_time_of_a_frame() {
+        // 66 bytes (address + 65) at 9 bits plus START and STOP: 596 bit times.
+        assert!((write_time_us(FRAME_BYTES, 400_000) - 1490.0).abs() < 1e-9);
+        assert!((write_time_us(FRAME_BYTES, 100_000) - 5960.0).abs() < 1e-9);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn any_address_parameter_is_checked_not_panicked_on(s in "\\PC{0,12}") {
+            let _ = bus_address(&s);
+        }
+    }
+}

@@ -167,6 +167,49 @@ mod tests {
         assert_eq!(prescale(25e6, 2000.0), None);
     }
 
+    fn profile(controller: &str, watchdog: &str) -> Result<Pca9685Settings, ProfileError> {
+        let text = format!(
+            "{watchdog}\n[controller]\n{controller}\n[[channel]]\nname = \"jaw\"\nfap = 3\n\
+             min = 1000\nneutral = 1500\nmax = 2000\nmax_velocity = 1000\n\
+             max_acceleration = 10000\ncontroller = {{ channel = 0 }}\n"
+        );
+        let p = Profile::parse(&text, "p.toml", &|_| None)?;
+        Pca9685Settings::from_profile(&p)
+    }
+
+    #[test]
+    fn refusals_name_the_field_and_line() {
+        let e = profile("", "[watchdog]\ntimeout_ms = 1500").unwrap_err();
+        assert_eq!(e.line, 2, "{e}");
+        assert!(e.message.starts_with("watchdog.timeout_ms = 1500"), "{e}");
+        assert!(profile("", "[watchdog]\ntimeout_ms = 1000").is_ok());
+        let e = profile("rate_hz = 2000", "").unwrap_err();
+        assert!(e.message.starts_with("controller.rate_hz"), "{e}");
+        let e = profile("oscilator_hz = 25e6", "").unwrap_err();
+        assert!(e.message.contains("unknown setting"), "{e}");
+        // At 400 Hz the period (2.5 ms) still holds the 2000 µs maximum; at 600 Hz
+        // (1.67 ms) it does not.
+        assert!(profile("rate_hz = 400", "").is_ok());
+        let e = profile("rate_hz = 600", "").unwrap_err();
+        assert!(e.message.contains("does not fit the PWM period"), "{e}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn any_rate_and_oscillator_is_checked_not_panicked_on(
+            rate in proptest::num::f64::ANY,
+            osc in proptest::num::f64::ANY,
+            i2c in proptest::num::i64::ANY,
+        ) {
+            let c = format!("rate_hz = {rate:?}\noscillator_hz = {osc:?}\ni2c_hz = {i2c}");
+            if let Ok(s) = profile(&c.replace("NaN", "nan"), "") {
+                proptest::prop_assert!(s.prescale >= 3);
+                proptest::prop_assert!(s.period_us() > 2000.0);
+                proptest::prop_assert!(s.counts(1500.0) < 4096);
+            }
+        }
+    }
+
     #[test]
     fn counts_follow_the_calibrated_oscillator() {
         let mut s = Pca9685Settings {
