@@ -75,6 +75,12 @@ fn run(rate: f64, seconds: f64) {
         sent_at.push(at);
     }
     let elapsed = start.elapsed().as_secs_f64();
+    let all_writes = bus
+        .state()
+        .log
+        .iter()
+        .filter(|t| matches!(t, board::Transfer::Write { bytes, .. } if bytes.len() == FRAME_BYTES))
+        .count();
     let frames: Vec<Duration> = bus
         .state()
         .log
@@ -113,14 +119,15 @@ fn run(rate: f64, seconds: f64) {
     let t100 = write_time_us(FRAME_BYTES, 100_000);
     println!(
         "{rate:>5.0} Hz: frame -> 16-output write on the bus p50 {:>5} us  p99 {:>5} us  max {:>6} us  ({} frames); \
-         {:.0} writes/s ({:.2} per frame, {ticks_total} control ticks), {bus_bytes} bytes each = {t400:.0} us at 400 kHz \
-         ({:.1} % of the bus), {t100:.0} us at 100 kHz ({:.1} %); profile i2c_hz {i2c_hz}",
+         {:.0} writes/s ({:.2} per frame), {:.1} bus bytes per control tick ({ticks_total} ticks), {bus_bytes} bytes a write = \
+         {t400:.0} us at 400 kHz ({:.1} % of the bus), {t100:.0} us at 100 kHz ({:.1} %); profile i2c_hz {i2c_hz}",
         q(0.5),
         q(0.99),
         lat.last().unwrap(),
         lat.len(),
         writes_per_s,
         writes_per_s / rate,
+        (all_writes * bus_bytes) as f64 / ticks_total as f64,
         writes_per_s * t400 / 1e4,
         writes_per_s * t100 / 1e4,
     );
