@@ -44,6 +44,31 @@ pub fn free_udp_port() -> u16 {
         .port()
 }
 
+/// `fapstream relay --from udp://127.0.0.1:P --to TO --json` started (its source ready),
+/// and an upstream `fapstream stream --to udp://127.0.0.1:P --play smile` performing into
+/// it: a performer a test can stop mid-run (SIGKILL the second) while the relay lives on.
+pub fn relay_with_performer(to: &str) -> (Running, Running) {
+    let from = format!("udp://127.0.0.1:{}", free_udp_port());
+    let relay = Running::start(&["relay", "--from", &from, "--to", to, "--json"]);
+    assert!(
+        relay.wait_for_stderr("relay: from", std::time::Duration::from_secs(30)),
+        "the relay did not start"
+    );
+    let performer = Running::start(&[
+        "stream",
+        "--to",
+        &from,
+        "--play",
+        "smile",
+        "--duration",
+        "120s",
+        "--people",
+        "3",
+        "--no-realtime",
+    ]);
+    (relay, performer)
+}
+
 /// What a finished process printed.
 #[derive(Debug)]
 pub struct Finished {

@@ -2,11 +2,12 @@
 //! Dynamixel bus: Ctrl-C sends every servo to neutral and only then switches its torque off;
 //! `estop` over `--control` freezes every servo where it is with torque on, and the stop
 //! latches through the end of the run (the servos hold, nothing goes limp); after `resume`,
-//! `neutral` ramps home.
+//! `neutral` ramps home; a performer that stops mid-run behind `fapstream relay` (the
+//! process alive) brings every servo to neutral, torque kept.
 
 use std::time::{Duration, Instant};
 
-use crate::cli_support::{Running, fapstream_ok};
+use crate::cli_support::{Running, fapstream_ok, relay_with_performer};
 use crate::emulator::{Emulator, Event};
 use crate::stream::{address, assert_neutral_then_torque_off, bus, channels};
 
@@ -133,6 +134,47 @@ fn estop_freezes_every_servo_with_torque_on_and_latches_then_neutral_ramps_home(
     );
     let out = run.interrupt();
     assert!(out.status.success(), "{}", out.stderr);
+    let st = emu.state();
+    for (id, _, neutral, _) in channels() {
+        assert_neutral_then_torque_off(&st, id, neutral);
+    }
+}
+
+#[test]
+fn a_performer_that_stops_mid_run_behind_a_relay_brings_every_servo_to_neutral() {
+    let emu = bus(None);
+    let (relay, performer) = relay_with_performer(&address(&emu));
+    if !wait_until(Duration::from_secs(120), || off_neutral(&emu) >= 30) {
+        panic!("the servos never moved: {}", relay.interrupt().stderr);
+    }
+    // The performer dies (no goodbye); the relay lives on.
+    // SAFETY: signalling our own child, which has not been waited for yet.
+    unsafe { libc::kill(performer.pid() as i32, libc::SIGKILL) };
+    let stopped = emu.state().events.len();
+    assert!(
+        wait_until(Duration::from_secs(5), || off_neutral(&emu) == 0),
+        "not at neutral after the performer stopped: {:?}",
+        latest_goals(&emu)
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    {
+        // At neutral with torque on, the host still writing (no Bus Watchdog fired).
+        let st = emu.state();
+        assert!(channels().iter().all(|&(id, ..)| st.servo(id).torque()));
+        assert!(!st.events[stopped..].iter().any(|(_, e)| matches!(
+            e,
+            Event::WatchdogFired { .. } | Event::Torque { on: false, .. }
+        )));
+    }
+    assert_eq!(off_neutral(&emu), 0);
+    drop(performer);
+    let out = relay.interrupt();
+    let s: serde_json::Value = serde_json::from_str(&out.stdout).expect("JSON summary");
+    assert!(
+        s["source"]["watchdog_neutral"].as_u64().unwrap_or(0) >= 1,
+        "{}",
+        s["source"]
+    );
     let st = emu.state();
     for (id, _, neutral, _) in channels() {
         assert_neutral_then_torque_off(&st, id, neutral);

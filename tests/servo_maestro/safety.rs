@@ -6,7 +6,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::cli_support::{Running, fapstream_ok, free_udp_port};
+use super::cli_support::{Running, fapstream_ok, relay_with_performer};
 use super::emulator::{ERR_SIGNAL, Maestro, TargetEvent};
 use super::{address, board, host_events, profile};
 
@@ -210,26 +210,7 @@ fn a_performer_that_stops_mid_run_behind_a_relay_brings_the_face_to_neutral() {
     let Some(m) = board(&p) else { return };
     let n = neutrals();
     let to = address(&m);
-    let port = free_udp_port();
-    let from = format!("udp://127.0.0.1:{port}");
-    let relay = Running::start(&["relay", "--from", &from, "--to", &to, "--json"]);
-    assert!(
-        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
-        "the relay did not start"
-    );
-    let upstream_to = format!("udp://127.0.0.1:{port}");
-    let upstream = Running::start(&[
-        "stream",
-        "--to",
-        &upstream_to,
-        "--play",
-        "smile",
-        "--duration",
-        "120s",
-        "--people",
-        "3",
-        "--no-realtime",
-    ]);
+    let (relay, upstream) = relay_with_performer(&to);
     wait_moving(&m, &n, 40.0);
     // The performer dies (no goodbye); the relay lives on.
     // SAFETY: signalling our own child, which has not been waited for yet.
