@@ -44,6 +44,25 @@ pub fn free_udp_port() -> u16 {
         .port()
 }
 
+/// `fapstream stream --to TO --play smile --duration 120s --people 3 --no-realtime` and
+/// `extra`, running: a performance a test stops (Ctrl-C, SIGKILL) when it has seen enough.
+pub fn perform_smile(to: &str, extra: &[&str]) -> Running {
+    let mut args = vec![
+        "stream",
+        "--to",
+        to,
+        "--play",
+        "smile",
+        "--duration",
+        "120s",
+        "--people",
+        "3",
+        "--no-realtime",
+    ];
+    args.extend_from_slice(extra);
+    Running::start(&args)
+}
+
 /// `fapstream relay --from udp://127.0.0.1:P --to TO --json` started (its source ready),
 /// and an upstream `fapstream stream --to udp://127.0.0.1:P --play smile` performing into
 /// it: a performer a test can stop mid-run (SIGKILL the second) while the relay lives on.
@@ -54,18 +73,7 @@ pub fn relay_with_performer(to: &str) -> (Running, Running) {
         relay.wait_for_stderr("relay: from", std::time::Duration::from_secs(30)),
         "the relay did not start"
     );
-    let performer = Running::start(&[
-        "stream",
-        "--to",
-        &from,
-        "--play",
-        "smile",
-        "--duration",
-        "120s",
-        "--people",
-        "3",
-        "--no-realtime",
-    ]);
+    let performer = perform_smile(&from, &[]);
     (relay, performer)
 }
 

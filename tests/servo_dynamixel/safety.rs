@@ -7,7 +7,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::cli_support::{Running, fapstream_ok, relay_with_performer};
+use crate::cli_support::{Running, fapstream_ok, perform_smile, relay_with_performer};
 use crate::emulator::{Emulator, Event};
 use crate::stream::{address, assert_neutral_then_torque_off, bus, channels};
 
@@ -47,25 +47,11 @@ fn wait_until(limit: Duration, mut ok: impl FnMut() -> bool) -> bool {
 }
 
 fn start(to: &str, control: Option<&str>) -> Running {
-    let mut args = vec![
-        "stream",
-        "--to",
-        to,
-        "--fps",
-        "100",
-        "--play",
-        "smile",
-        "--duration",
-        "120s",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ];
+    let mut extra = vec!["--fps", "100", "--json"];
     if let Some(c) = control {
-        args.extend(["--control", c]);
+        extra.extend(["--control", c]);
     }
-    Running::start(&args)
+    perform_smile(to, &extra)
 }
 
 #[test]

@@ -6,7 +6,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::cli_support::{Running, fapstream_ok, relay_with_performer};
+use super::cli_support::{Running, fapstream_ok, perform_smile, relay_with_performer};
 use super::emulator::{ERR_SIGNAL, Maestro, TargetEvent};
 use super::{address, board, host_events, profile};
 
@@ -82,21 +82,7 @@ fn estop_freezes_every_channel_and_latches_then_neutral_ramps_home() {
     let n = neutrals();
     let to = address(&m);
     let control = format!("127.0.0.1:{}", free_tcp_port());
-    let run = Running::start(&[
-        "stream",
-        "--to",
-        &to,
-        "--play",
-        "smile",
-        "--duration",
-        "120s",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--control",
-        &control,
-        "--json",
-    ]);
+    let run = perform_smile(&to, &["--control", &control, "--json"]);
     wait_moving(&m, &n, 40.0);
     fapstream_ok(&["control", "estop", "--control", &control]);
     // Bytes already on the pty may land just after the answer: settle, then take what the
@@ -158,19 +144,7 @@ fn ctrl_c_sends_the_head_to_neutral_and_only_then_stops_the_pulses() {
     let Some(m) = board(&p) else { return };
     let n = neutrals();
     let to = address(&m);
-    let run = Running::start(&[
-        "stream",
-        "--to",
-        &to,
-        "--play",
-        "smile",
-        "--duration",
-        "120s",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]);
+    let run = perform_smile(&to, &["--json"]);
     wait_moving(&m, &n, 40.0);
     let out = run.interrupt();
     assert!(out.status.success(), "{}", out.stderr);
