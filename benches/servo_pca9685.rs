@@ -9,6 +9,12 @@
 //! `cargo bench --bench servo_pca9685` (release). `FAPSTREAM_PCA9685_BENCH_S` sets the
 //! seconds per rate (default 3). The double takes no bus time itself, so the latency is the
 //! host's (head loop, driver, crate); a real bus adds [`write_time_us`] to it.
+//!
+//! Measured 2026-12-24 (2 shared cores, load average ~14, 2 s per rate): 50 Hz p50 66 µs,
+//! 100 Hz p50 31 µs frame -> write; ~163 writes/s of 66 bytes (one per changed 5 ms control
+//! tick), 1490 µs each at 400 kHz = 24 % of the bus (at 100 kHz 5960 µs: 97 %, so a 12-channel
+//! head wants 400 kHz). The p99 (20-50 ms) counts frames that moved no output (nothing is
+//! written until a target changes) and the loaded machine.
 
 #[path = "../tests/servo_pca9685/board.rs"]
 #[allow(dead_code)]
