@@ -29,6 +29,8 @@
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
+//! - [`speech`]: talking heads: text (espeak-ng), `.pho` files and mouth cues to visemes,
+//!   FAP 1 and jaw/lip FAPs, laid over the performer's expression in sync with the audio.
 //! - [`duration`]: the one grammar of durations (`10s`, `500ms`, `250us`) for options and
 //!   specs.
 //! - [`error_text`]: an error with its causes as one line, where an error is kept as text.
@@ -63,3 +65,4 @@ pub mod render;
 pub mod sim;
 pub mod sink;
 pub mod source;
+pub mod speech;

@@ -1,0 +1,214 @@
+//! [`Talking`]: speech as a [`FrameSource`] combinator over the performer (or any source).
+//! The inner source plays the expression; the mouth of the current utterance is laid over
+//! it by one rule, [`blend_speech`]:
+//!
+//! | FAPs | who drives them while speaking |
+//! |---|---|
+//! | 3 jaw, 4/5 and 8–11 inner lips, 16/17 protrusion, 44/45 tongue tip, 51/52 and 55–58 outer lips | speech: `speech + (1 - a) · expression`, `a` the mouth's activity (1 in speech, towards 0 in pauses) |
+//! | 6/7, 53/54 lip corners, horizontal | both: `expression + speech` (a smile's stretch stays, rounding narrows it) |
+//! | 12/13, 59/60 lip corners, vertical, and everything above the mouth | the expression alone |
+//! | 1 viseme | speech (added to the mask while an utterance plays) |
+//!
+//! So a smile stays a smile while it speaks: its raised corners, cheeks and eyes are the
+//! expression's, only the opening of the mouth follows the words.
+//!
+//! Utterances queue: [`Talking::say`] plays after the current one ends, [`Talking::say_now`]
+//! replaces it (the mouth blends from where it was, through the coarticulation's rest).
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+
+use fapstream_protocol::FapValues;
+
+use super::mouth::{MOUTH_FAPS, Mouth, MouthFrame};
+use crate::engine::{FrameSource, PerformerCommand};
+
+/// FAPs whose opening speech drives (see the module's table).
+const OPENING: [usize; 17] = [3, 4, 5, 8, 9, 10, 11, 16, 17, 44, 45, 51, 52, 55, 56, 57, 58];
+
+/// Lays the mouth `m` over the expression frame `out` by the module's rule.
+pub fn blend_speech(out: &mut FapValues, m: &MouthFrame) {
+    let keep = 1.0 - m.activity.clamp(0.0, 1.0);
+    for (i, &fap) in MOUTH_FAPS.iter().enumerate() {
+        let expr = if out.mask.contains(fap) {
+            f64::from(out.values[fap - 1])
+        } else {
+            0.0
+        };
+        let v = if OPENING.contains(&fap) {
+            m.values[i] + keep * expr
+        } else {
+            expr + m.values[i]
+        };
+        out.values[fap - 1] = crate::fap::quantise(v);
+        out.mask.set(fap, true);
+    }
+    out.viseme = m.viseme;
+    out.mask.set(1, true);
+}
+
+/// What a talking source reports while it runs (shared with other threads).
+#[derive(Debug, Default)]
+pub struct TalkingState {
+    utterances_started: AtomicU64,
+    utterances_queued: AtomicU64,
+    /// Stream time (ns) at which the current utterance's audio sample 0 is due, + 1 (0: none).
+    current_start: AtomicU64,
+}
+
+impl TalkingState {
+    /// Utterances begun so far.
+    pub fn started(&self) -> u64 {
+        self.utterances_started.load(Relaxed)
+    }
+
+    /// Utterances waiting behind the current one.
+    pub fn queued(&self) -> u64 {
+        self.utterances_queued.load(Relaxed)
+    }
+
+    /// The stream time (ns) of the current utterance's start, if one plays.
+    pub fn current_start_ns(&self) -> Option<u64> {
+        self.current_start.load(Relaxed).checked_sub(1)
+    }
+}
+
+/// One mouth sample taken on the clock thread: stream time (ns), jaw and lip gap (MNS).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MouthSample {
+    /// The frame's stream time, ns.
+    pub t_ns: u64,
+    /// Time in the utterance's audio, ms.
+    pub audio_ms: f64,
+    /// FAP 3 as sent.
+    pub jaw: i32,
+    /// The inner lips' gap, MNS.
+    pub aperture: f64,
+}
+
+/// The performer (or any source) with a speaking mouth.
+pub struct Talking<S> {
+    inner: S,
+    current: Option<(Mouth, u64)>,
+    queue: VecDeque<Mouth>,
+    frame_ms: f64,
+    lead_ns: u64,
+    scratch: MouthFrame,
+    trace: Arc<Mutex<Vec<MouthSample>>>,
+    state: Arc<TalkingState>,
+}
+
+impl<S: FrameSource> Talking<S> {
+    /// `inner` with a mouth sampled for frames of `frame_ms` (the stream's period).
+    pub fn new(inner: S, frame_ms: f64) -> Self {
+        Talking {
+            inner,
+            current: None,
+            queue: VecDeque::with_capacity(16),
+            frame_ms,
+            lead_ns: 0,
+            scratch: MouthFrame::default(),
+            trace: Arc::new(Mutex::new(Vec::new())),
+            state: Arc::new(TalkingState::default()),
+        }
+    }
+
+    /// Starts each utterance `lead` ns after the frame that takes it (time for the audio
+    /// player to start; the mouth rests meanwhile).
+    pub fn with_lead(mut self, lead_ns: u64) -> Self {
+        self.lead_ns = lead_ns;
+        self
+    }
+
+    /// Keeps up to `frames` mouth samples (allocated now, none on the clock thread; the
+    /// clock only `try_lock`s, so a reader never delays it: a sample it would wait for is
+    /// skipped).
+    pub fn with_trace(mut self, frames: usize) -> Self {
+        self.trace = Arc::new(Mutex::new(Vec::with_capacity(frames)));
+        self
+    }
+
+    /// The shared counters.
+    pub fn state(&self) -> Arc<TalkingState> {
+        self.state.clone()
+    }
+
+    /// The mouth samples kept (see [`Talking::with_trace`]), shared: read it after the
+    /// stream ends.
+    pub fn trace(&self) -> Arc<Mutex<Vec<MouthSample>>> {
+        self.trace.clone()
+    }
+
+    /// Queues `mouth` after the current utterance.
+    pub fn say(&mut self, mouth: Mouth) {
+        self.queue.push_back(mouth);
+        self.state
+            .utterances_queued
+            .store(self.queue.len() as u64, Relaxed);
+    }
+
+    /// Drops the current utterance and what is queued; `mouth` starts at the next frame.
+    pub fn say_now(&mut self, mouth: Mouth) {
+        self.queue.clear();
+        self.current = None;
+        self.say(mouth);
+    }
+
+    /// Whether an utterance plays or waits.
+    pub fn is_speaking(&self) -> bool {
+        self.current.is_some() || !self.queue.is_empty()
+    }
+
+    /// The inner source.
+    pub fn inner(&self) -> &S {
+        &self.inner
+    }
+}
+
+impl<S: FrameSource> FrameSource for Talking<S> {
+    fn frame(&mut self, now_ns: u64, out: &mut FapValues) -> bool {
+        let alive = self.inner.frame(now_ns, out);
+        if let Some((m, start)) = &self.current
+            && now_ns as f64 > *start as f64 + m.duration_ms() * 1e6 + 0.5 * self.frame_ms * 1e6
+        {
+            self.current = None;
+            self.state.current_start.store(0, Relaxed);
+        }
+        if self.current.is_none()
+            && let Some(m) = self.queue.pop_front()
+        {
+            let start = now_ns + self.lead_ns;
+            self.current = Some((m, start));
+            self.state.utterances_started.fetch_add(1, Relaxed);
+            self.state.current_start.store(start + 1, Relaxed);
+            self.state
+                .utterances_queued
+                .store(self.queue.len() as u64, Relaxed);
+        }
+        if let Some((m, start)) = &self.current {
+            let t_ms = (now_ns as f64 - *start as f64) / 1e6;
+            m.at(t_ms, self.frame_ms, &mut self.scratch);
+            blend_speech(out, &self.scratch);
+            if let Ok(mut trace) = self.trace.try_lock()
+                && trace.len() < trace.capacity()
+            {
+                trace.push(MouthSample {
+                    t_ns: now_ns,
+                    audio_ms: t_ms,
+                    jaw: out.values[2],
+                    aperture: self.scratch.shape.aperture(),
+                });
+            }
+        }
+        alive
+    }
+
+    fn command(&mut self, cmd: PerformerCommand, now_ns: u64) {
+        self.inner.command(cmd, now_ns);
+    }
+
+    fn is_idle(&self) -> bool {
+        self.inner.is_idle() && !self.is_speaking()
+    }
+}
