@@ -47,6 +47,8 @@ enum Command {
     Stream(cli::stream::Args),
     /// Relays a recorded .fap or .fba file to sinks at its frame rate.
     Play(cli::play::Args),
+    /// Talks: text (espeak-ng), a .pho file or mouth cues as visemes over an expression.
+    Say(cli::say::Args),
     /// Tells a running `stream --control ADDR` to stop (estop, neutral), resume, report
     /// its status or end.
     Control(cli::control::Args),
@@ -102,7 +104,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     if matches!(
         cli.command,
-        Command::Stream(_) | Command::Play(_) | Command::Relay(_)
+        Command::Stream(_) | Command::Play(_) | Command::Relay(_) | Command::Say(_)
     ) {
         install_signal_handlers();
     }
@@ -116,6 +118,7 @@ fn main() -> std::process::ExitCode {
         Command::Fap(c) => cli::fap::run(c),
         Command::Stream(a) => cli::stream::run(a),
         Command::Play(a) => cli::play::run(a),
+        Command::Say(a) => cli::say::run(a),
         Command::Control(a) => cli::control::run(a),
         Command::Relay(a) => cli::relay::run(a),
         Command::Ports(a) => cli::ports::run(a),

@@ -16,6 +16,7 @@ pub mod play;
 pub mod ports;
 pub mod relay;
 pub mod render;
+pub mod say;
 pub mod sim;
 pub mod stream;
 pub mod style_args;

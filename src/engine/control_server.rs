@@ -44,6 +44,12 @@ const MAX_ANSWER_WAIT_MS: u64 = 5_000;
 /// How often blocked reads and the accept loop look at the shutdown flag.
 const POLL: Duration = Duration::from_millis(50);
 
+/// Commands a program adds to the control port (e.g. `fapstream say`'s `say`): given a
+/// command name the built-in ones do not take and the request's other fields, `None` when it
+/// is not one of these either, else the reply's fields or the error's message.
+pub type ExtraCommands =
+    Arc<dyn Fn(&str, Map<String, Value>) -> Option<Result<Value, String>> + Send + Sync>;
+
 /// A running control port.
 pub struct ControlServer {
     addr: SocketAddr,
@@ -63,6 +69,23 @@ impl ControlServer {
     /// Listens on `addr` (give `127.0.0.1:PORT` unless other hosts must reach it; port 0
     /// picks a free one) and serves `controller`.
     pub fn bind(addr: SocketAddr, controller: Controller) -> std::io::Result<ControlServer> {
+        Self::serve(addr, controller, None)
+    }
+
+    /// As [`ControlServer::bind`], with `extra` answering the commands the port does not know.
+    pub fn bind_with(
+        addr: SocketAddr,
+        controller: Controller,
+        extra: ExtraCommands,
+    ) -> std::io::Result<ControlServer> {
+        Self::serve(addr, controller, Some(extra))
+    }
+
+    fn serve(
+        addr: SocketAddr,
+        controller: Controller,
+        extra: Option<ExtraCommands>,
+    ) -> std::io::Result<ControlServer> {
         let listener = TcpListener::bind(addr)?;
         listener.set_nonblocking(true)?;
         let addr = listener.local_addr()?;
@@ -70,7 +93,7 @@ impl ControlServer {
         let accept_stop = stop.clone();
         let accept = std::thread::Builder::new()
             .name("fapstream-ctl".into())
-            .spawn(move || accept_loop(listener, controller, &accept_stop))?;
+            .spawn(move || accept_loop(listener, controller, extra, &accept_stop))?;
         Ok(ControlServer {
             addr,
             stop,
@@ -102,7 +125,12 @@ impl Drop for ControlServer {
     }
 }
 
-fn accept_loop(listener: TcpListener, controller: Controller, stop: &Arc<AtomicBool>) {
+fn accept_loop(
+    listener: TcpListener,
+    controller: Controller,
+    extra: Option<ExtraCommands>,
+    stop: &Arc<AtomicBool>,
+) {
     let clients = Arc::new(AtomicUsize::new(0));
     let mut threads: Vec<JoinHandle<()>> = Vec::new();
     while !stop.load(Relaxed) {
@@ -126,11 +154,11 @@ fn accept_loop(listener: TcpListener, controller: Controller, stop: &Arc<AtomicB
                     }
                 };
                 clients.fetch_add(1, Relaxed);
-                let (c, s, n) = (own, stop.clone(), clients.clone());
+                let (c, s, n, x) = (own, stop.clone(), clients.clone(), extra.clone());
                 let spawned = std::thread::Builder::new()
                     .name("fapstream-ctl-c".into())
                     .spawn(move || {
-                        serve_client(stream, &c, &s);
+                        serve_client(stream, &c, x.as_ref(), &s);
                         n.fetch_sub(1, Relaxed);
                     });
                 match spawned {
@@ -155,7 +183,12 @@ fn write_reply(stream: &mut TcpStream, reply: &Value) -> std::io::Result<()> {
     stream.write_all(&line)
 }
 
-fn serve_client(mut stream: TcpStream, controller: &Controller, stop: &AtomicBool) {
+fn serve_client(
+    mut stream: TcpStream,
+    controller: &Controller,
+    extra: Option<&ExtraCommands>,
+    stop: &AtomicBool,
+) {
     if stream.set_read_timeout(Some(POLL)).is_err() {
         return;
     }
@@ -177,7 +210,7 @@ fn serve_client(mut stream: TcpStream, controller: &Controller, stop: &AtomicBoo
                     discarding = false;
                 } else {
                     limiter.wait_turn();
-                    let reply = handle_line(controller, &line);
+                    let reply = answer_line(controller, extra, &line);
                     if write_reply(&mut stream, &reply).is_err() {
                         return; // not reading its replies (write timeout) or gone
                     }
@@ -294,6 +327,10 @@ fn ok_reply(id: Option<&Value>, cmd: &str, extra: Value) -> Value {
 
 /// Answers one request line (without its newline): the reply object.
 pub fn handle_line(controller: &Controller, line: &[u8]) -> Value {
+    answer_line(controller, None, line)
+}
+
+fn answer_line(controller: &Controller, extra: Option<&ExtraCommands>, line: &[u8]) -> Value {
     let line = line.strip_suffix(b"\r").unwrap_or(line);
     let mut obj = match serde_json::from_slice::<Value>(line) {
         Ok(Value::Object(m)) => m,
@@ -306,7 +343,7 @@ pub fn handle_line(controller: &Controller, line: &[u8]) -> Value {
         Some(_) => return error_reply(id.as_ref(), None, "\"cmd\" must be a string"),
         None => return error_reply(id.as_ref(), None, "missing \"cmd\""),
     };
-    match run_command(controller, &cmd, obj) {
+    match run_command(controller, extra, &cmd, obj) {
         Ok(extra) => ok_reply(id.as_ref(), &cmd, extra),
         Err(e) => {
             let mut reply = error_reply(id.as_ref(), Some(&cmd), &e.message);
@@ -400,6 +437,7 @@ fn no_fields(obj: &Map<String, Value>, cmd: &str) -> Result<(), String> {
 
 fn run_command(
     controller: &Controller,
+    extra: Option<&ExtraCommands>,
     cmd: &str,
     mut obj: Map<String, Value>,
 ) -> Result<Value, Refusal> {
@@ -448,9 +486,12 @@ fn run_command(
                 "expressions": controller.expressions(),
             }))
         }
-        other => Err(format!(
-            "unknown command {other:?} (play, set, status, stop, estop, neutral, resume)"
-        )
-        .into()),
+        other => match extra.and_then(|x| x(other, obj)) {
+            Some(reply) => reply.map_err(Refusal::from),
+            None => Err(format!(
+                "unknown command {other:?} (play, set, status, stop, estop, neutral, resume)"
+            )
+            .into()),
+        },
     }
 }

@@ -43,8 +43,8 @@ pub use clip::{ClipError, ClipSpec, ClipTiming, MAX_CLIP_MS};
 pub use clock::{ClockConfig, ClockConfigError, ThreadSetup, Tick, Ticker};
 pub use control::{ControlError, Controller, DEFAULT_FADE};
 pub use control_server::{
-    ControlServer, DEFAULT_ANSWER_WAIT, MAX_CLIENTS, MAX_LINE, MAX_REQUESTS_PER_SECOND,
-    WRITE_TIMEOUT, handle_line,
+    ControlServer, DEFAULT_ANSWER_WAIT, ExtraCommands, MAX_CLIENTS, MAX_LINE,
+    MAX_REQUESTS_PER_SECOND, WRITE_TIMEOUT, handle_line,
 };
 pub use fap_source::{FapSourceError, ModelFapSource};
 pub use histogram::LatencyHistogram;

@@ -141,4 +141,18 @@ mod tests {
             Err(CuesError::Line { line: 1, .. })
         ));
     }
+
+    proptest::proptest! {
+        #[test]
+        fn never_panics(text in "\\PC{0,300}") {
+            let _ = parse_cues(&text);
+        }
+
+        #[test]
+        fn never_panics_on_near_valid_lines(lines in proptest::collection::vec(
+            (-10.0f64..1e4, "[A-HXQ]"), 0..20)) {
+            let text: String = lines.iter().map(|(d, shape)| format!("{}\t{shape}\n", d / 1000.0)).collect();
+            let _ = parse_cues(&text);
+        }
+    }
 }

@@ -198,7 +198,9 @@ pub fn synthesise(text: &str, voice: &str) -> Result<Utterance, EspeakError> {
         );
         synchronize();
         terminate();
-        let collected = COLLECTED.with(|c| c.borrow_mut().take()).unwrap_or_default();
+        let collected = COLLECTED
+            .with(|c| c.borrow_mut().take())
+            .unwrap_or_default();
         if code != 0 {
             return Err(EspeakError::Synth(code));
         }

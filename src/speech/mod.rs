@@ -10,34 +10,28 @@
 //!
 //! - [`viseme`]: the one table from espeak-ng, SAMPA and Rhubarb phonemes to MPEG-4's 15
 //!   visemes.
-//! - [`timeline`]: [`Utterance`], timed phones with their visemes, word onsets and audio.
+//! - [`timeline`]: [`Utterance`](timeline::Utterance), timed phones with their visemes, word onsets and audio.
 //! - [`espeak`]: text through espeak-ng's library, loaded at run time; each phoneme's time is
 //!   its position in the audio synthesised.
 //! - [`pho`] and [`cues`]: MBROLA `.pho` files and Rhubarb Lip Sync mouth cues.
 //! - [`wav`]: 16-bit PCM WAV, written and read.
+//! - [`measure`]: the viseme table measured on the built-in face through the FAP layer.
+//! - [`table_file`]: a viseme table given for a head, over the measured one.
 //! - [`mouth`]: viseme shapes as FAPs and the coarticulation blend.
 //! - [`talking`]: the [`FrameSource`](crate::engine::FrameSource) combinator that lays the
 //!   mouth over the performer's expression, by one documented rule.
 //! - [`sync`]: the lip-sync offset, word by word, from the WAV's samples and the FAPs sent.
 //!
-//! `docs/speech.md` documents the commands and the figures.
+//! The README's "Talking heads" section documents the command and the figures.
 
 pub mod cues;
 pub mod espeak;
+pub mod measure;
 pub mod mouth;
 pub mod pho;
 pub mod sync;
+pub mod table_file;
 pub mod talking;
 pub mod timeline;
 pub mod viseme;
 pub mod wav;
-
-pub use cues::{CuesError, parse_cues};
-pub use espeak::{EspeakError, synthesise};
-pub use mouth::{MOUTH_FAPS, Mouth, MouthFrame, MouthParams, MouthShape, MouthTable};
-pub use pho::{PhoError, parse_pho};
-pub use sync::{SyncReport, lip_sync};
-pub use talking::{MouthSample, Talking, TalkingState, blend_speech};
-pub use timeline::{Phone, Utterance};
-pub use viseme::{VISEMES, VisemeId, viseme_of, viseme_of_rhubarb};
-pub use wav::{Audio, WavError};

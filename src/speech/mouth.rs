@@ -130,21 +130,21 @@ impl Default for MouthTable {
         let s = MouthShape::new;
         MouthTable {
             shapes: [
-                s(0.0, 0.0, 0.0, 0.0, 0.0),                      // 0 none
-                s(50.0, 20.0, 45.0, 0.0, 10.0),                  // 1 PP: lips pressed
-                s(80.0, -10.0, 60.0, 0.0, -10.0),                // 2 FF: lip to teeth
+                s(0.0, 0.0, 0.0, 0.0, 0.0),                          // 0 none
+                s(50.0, 20.0, 45.0, 0.0, 10.0),                      // 1 PP: lips pressed
+                s(80.0, -10.0, 60.0, 0.0, -10.0),                    // 2 FF: lip to teeth
                 s(110.0, -5.0, 20.0, 10.0, 0.0).tongue(60.0, 250.0), // 3 TH
-                s(100.0, 0.0, 20.0, 15.0, 0.0).tongue(200.0, 0.0), // 4 DD
-                s(140.0, 0.0, 15.0, 10.0, 0.0),                  // 5 kk
-                s(90.0, -20.0, 10.0, -60.0, 60.0),               // 6 CH
-                s(60.0, 0.0, 15.0, 30.0, 0.0).tongue(120.0, 0.0), // 7 SS
-                s(110.0, 0.0, 15.0, 15.0, 0.0).tongue(200.0, 0.0), // 8 nn
-                s(100.0, -10.0, 10.0, -50.0, 40.0),              // 9 RR
-                s(300.0, -20.0, 0.0, 20.0, 0.0),                 // 10 AA
-                s(190.0, -15.0, 0.0, 50.0, 0.0),                 // 11 E
-                s(130.0, -10.0, 5.0, 70.0, 0.0),                 // 12 ih
-                s(230.0, -15.0, 0.0, -60.0, 40.0),               // 13 oh
-                s(120.0, -10.0, 5.0, -110.0, 80.0),              // 14 ou
+                s(100.0, 0.0, 20.0, 15.0, 0.0).tongue(200.0, 0.0),   // 4 DD
+                s(140.0, 0.0, 15.0, 10.0, 0.0),                      // 5 kk
+                s(90.0, -20.0, 10.0, -60.0, 60.0),                   // 6 CH
+                s(60.0, 0.0, 15.0, 30.0, 0.0).tongue(120.0, 0.0),    // 7 SS
+                s(110.0, 0.0, 15.0, 15.0, 0.0).tongue(200.0, 0.0),   // 8 nn
+                s(100.0, -10.0, 10.0, -50.0, 40.0),                  // 9 RR
+                s(300.0, -20.0, 0.0, 20.0, 0.0),                     // 10 AA
+                s(190.0, -15.0, 0.0, 50.0, 0.0),                     // 11 E
+                s(130.0, -10.0, 5.0, 70.0, 0.0),                     // 12 ih
+                s(230.0, -15.0, 0.0, -60.0, 40.0),                   // 13 oh
+                s(120.0, -10.0, 5.0, -110.0, 80.0),                  // 14 ou
             ],
         }
     }
@@ -256,7 +256,10 @@ impl Mouth {
         let mut speech = 0.0;
         let mut closure: f64 = 0.0;
         let mut per_viseme = [0.0f64; 15];
-        for s in self.spans[first..].iter().take_while(|s| s.start <= hi + reach) {
+        for s in self.spans[first..]
+            .iter()
+            .take_while(|s| s.start <= hi + reach)
+        {
             let gap = (s.start - hi).max(lo - s.end).max(0.0);
             let alpha = if s.viseme == SILENCE {
                 p.silence_dominance
@@ -303,18 +306,20 @@ impl Mouth {
 
 /// FAP 1 from the summed dominance of each viseme.
 fn fap1(per_viseme: &[f64; 15], closing: bool) -> Viseme {
-    let (mut a, mut b) = (0usize, usize::MAX);
-    if closing {
-        a = usize::from(PP);
-    } else {
-        for i in 1..15 {
-            if per_viseme[i] > per_viseme[a] {
+    // The strongest speech viseme (PP during a closure), else none.
+    let mut a = usize::from(PP);
+    if !closing {
+        a = 0;
+        for (i, &d) in per_viseme.iter().enumerate().skip(1) {
+            if d > per_viseme[a] {
                 a = i;
             }
         }
     }
-    for i in 0..15 {
-        if i != a && (b == usize::MAX || per_viseme[i] > per_viseme[b]) {
+    // The strongest of the others.
+    let mut b = if a == 0 { 1 } else { 0 };
+    for (i, &d) in per_viseme.iter().enumerate() {
+        if i != a && d > per_viseme[b] {
             b = i;
         }
     }
@@ -346,7 +351,12 @@ mod tests {
 
     #[test]
     fn blends_closes_and_keeps_short_shapes() {
-        let u = utterance(&[(0, 0.0, 100.0), (10, 100.0, 300.0), (1, 300.0, 320.0), (10, 320.0, 500.0)]);
+        let u = utterance(&[
+            (0, 0.0, 100.0),
+            (10, 100.0, 300.0),
+            (1, 300.0, 320.0),
+            (10, 320.0, 500.0),
+        ]);
         let m = Mouth::new(&u, MouthTable::default(), MouthParams::default());
         let mut f = MouthFrame::default();
         // No step: 1 ms apart, the jaw moves little.

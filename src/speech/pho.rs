@@ -104,4 +104,18 @@ mod tests {
             Err(PhoError::Phoneme { line: 3, .. })
         ));
     }
+
+    proptest::proptest! {
+        #[test]
+        fn never_panics(text in "\\PC{0,300}") {
+            let _ = parse_pho(&text);
+        }
+
+        #[test]
+        fn never_panics_on_near_valid_lines(lines in proptest::collection::vec(
+            ("[_a-zA-Z@{}]{1,3}", -10.0f64..1e4), 0..20)) {
+            let text: String = lines.iter().map(|(n, d)| format!("{n} {d} 50 {d}\n")).collect();
+            let _ = parse_pho(&text);
+        }
+    }
 }

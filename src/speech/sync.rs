@@ -56,7 +56,7 @@ pub fn word_windows(u: &Utterance) -> Vec<(f64, f64)> {
 fn half_rise(points: &[(f64, f64)]) -> Option<f64> {
     let lo = points.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
     let hi = points.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
-    if !(hi - lo > 1e-9) {
+    if hi - lo <= 1e-9 || !hi.is_finite() {
         return None;
     }
     let mid = 0.5 * (lo + hi);

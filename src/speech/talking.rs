@@ -4,7 +4,7 @@
 //!
 //! | FAPs | who drives them while speaking |
 //! |---|---|
-//! | 3 jaw, 4/5 and 8–11 inner lips, 16/17 protrusion, 44/45 tongue tip, 51/52 and 55–58 outer lips | speech: `speech + (1 - a) · expression`, `a` the mouth's activity (1 in speech, towards 0 in pauses) |
+//! | 3 jaw, 4/5 and 8–11 inner lips, 16/17 protrusion, 44/45 tongue tip, 51/52 and 55–58 outer lips | speech: `speech + (1 - a)(1 - c) · expression`, `a` the mouth's activity (1 in speech, towards 0 in pauses), `c` the bilabial closure (so p, b, m close the lips whatever the expression) |
 //! | 6/7, 53/54 lip corners, horizontal | both: `expression + speech` (a smile's stretch stays, rounding narrows it) |
 //! | 12/13, 59/60 lip corners, vertical, and everything above the mouth | the expression alone |
 //! | 1 viseme | speech (added to the mask while an utterance plays) |
@@ -16,8 +16,10 @@
 //! replaces it (the mouth blends from where it was, through the coarticulation's rest).
 
 use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::{Arc, Mutex};
+
+use crossbeam_channel::{Receiver, Sender, TrySendError};
 
 use fapstream_protocol::FapValues;
 
@@ -25,11 +27,14 @@ use super::mouth::{MOUTH_FAPS, Mouth, MouthFrame};
 use crate::engine::{FrameSource, PerformerCommand};
 
 /// FAPs whose opening speech drives (see the module's table).
-const OPENING: [usize; 17] = [3, 4, 5, 8, 9, 10, 11, 16, 17, 44, 45, 51, 52, 55, 56, 57, 58];
+const OPENING: [usize; 17] = [
+    3, 4, 5, 8, 9, 10, 11, 16, 17, 44, 45, 51, 52, 55, 56, 57, 58,
+];
 
 /// Lays the mouth `m` over the expression frame `out` by the module's rule.
 pub fn blend_speech(out: &mut FapValues, m: &MouthFrame) {
-    let keep = 1.0 - m.activity.clamp(0.0, 1.0);
+    // The expression's own opening returns as speech pauses, never through a closure.
+    let keep = (1.0 - m.activity.clamp(0.0, 1.0)) * (1.0 - m.closure.clamp(0.0, 1.0));
     for (i, &fap) in MOUTH_FAPS.iter().enumerate() {
         let expr = if out.mask.contains(fap) {
             f64::from(out.values[fap - 1])
@@ -87,9 +92,42 @@ pub struct MouthSample {
     pub aperture: f64,
 }
 
+/// Utterances a [`Speaker`] may have waiting for the clock thread.
+pub const SPEAKER_QUEUE: usize = 8;
+
+/// Why a [`Speaker`] could not hand an utterance over.
+#[derive(Debug, thiserror::Error)]
+pub enum SpeakError {
+    /// [`SPEAKER_QUEUE`] utterances already wait for the clock thread.
+    #[error("busy: {SPEAKER_QUEUE} utterances already wait for the clock")]
+    Busy,
+    /// The talking source is gone (the stream ended).
+    #[error("the stream has ended")]
+    Stopped,
+}
+
+/// Hands utterances to a running [`Talking`] from any thread (the control port's `say`);
+/// the clock thread takes them at its next frame.
+#[derive(Clone, Debug)]
+pub struct Speaker {
+    tx: Sender<(Mouth, bool)>,
+}
+
+impl Speaker {
+    /// Queues `mouth` after the current utterance, or, with `interrupt`, replaces it.
+    pub fn say(&self, mouth: Mouth, interrupt: bool) -> Result<(), SpeakError> {
+        self.tx.try_send((mouth, interrupt)).map_err(|e| match e {
+            TrySendError::Full(_) => SpeakError::Busy,
+            TrySendError::Disconnected(_) => SpeakError::Stopped,
+        })
+    }
+}
+
 /// The performer (or any source) with a speaking mouth.
 pub struct Talking<S> {
     inner: S,
+    inbox: Receiver<(Mouth, bool)>,
+    outbox: Sender<(Mouth, bool)>,
     current: Option<(Mouth, u64)>,
     queue: VecDeque<Mouth>,
     frame_ms: f64,
@@ -102,8 +140,11 @@ pub struct Talking<S> {
 impl<S: FrameSource> Talking<S> {
     /// `inner` with a mouth sampled for frames of `frame_ms` (the stream's period).
     pub fn new(inner: S, frame_ms: f64) -> Self {
+        let (outbox, inbox) = crossbeam_channel::bounded(SPEAKER_QUEUE);
         Talking {
             inner,
+            inbox,
+            outbox,
             current: None,
             queue: VecDeque::with_capacity(16),
             frame_ms,
@@ -127,6 +168,13 @@ impl<S: FrameSource> Talking<S> {
     pub fn with_trace(mut self, frames: usize) -> Self {
         self.trace = Arc::new(Mutex::new(Vec::with_capacity(frames)));
         self
+    }
+
+    /// A handle that gives this source utterances from another thread.
+    pub fn speaker(&self) -> Speaker {
+        Speaker {
+            tx: self.outbox.clone(),
+        }
     }
 
     /// The shared counters.
@@ -169,6 +217,13 @@ impl<S: FrameSource> Talking<S> {
 impl<S: FrameSource> FrameSource for Talking<S> {
     fn frame(&mut self, now_ns: u64, out: &mut FapValues) -> bool {
         let alive = self.inner.frame(now_ns, out);
+        while let Ok((mouth, interrupt)) = self.inbox.try_recv() {
+            if interrupt {
+                self.say_now(mouth);
+            } else {
+                self.say(mouth);
+            }
+        }
         if let Some((m, start)) = &self.current
             && now_ns as f64 > *start as f64 + m.duration_ms() * 1e6 + 0.5 * self.frame_ms * 1e6
         {

@@ -164,4 +164,14 @@ mod tests {
         assert!(Audio::from_wav_bytes(b"RIFF....WAVX").is_err());
         assert!((a.duration_ms() - 1000.0 * 1000.0 / 22050.0).abs() < 1e-9);
     }
+
+    proptest::proptest! {
+        #[test]
+        fn never_panics(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..200)) {
+            let mut b = b"RIFF\0\0\0\0WAVEfmt ".to_vec();
+            b.extend_from_slice(&bytes);
+            let _ = Audio::from_wav_bytes(&b);
+            let _ = Audio::from_wav_bytes(&bytes);
+        }
+    }
 }

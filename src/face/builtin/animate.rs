@@ -139,3 +139,30 @@ impl Rig {
         Some(frames)
     }
 }
+
+impl Rig {
+    /// A static pose: `neutral` with each named action held at its gain (1 is the action's
+    /// full angle, as an expression's recipe uses it), in the given order. `None` names an
+    /// unknown action.
+    pub(crate) fn pose(
+        &self,
+        neutral: &[[f64; 3]],
+        actions: &[(&str, f64)],
+    ) -> Option<Vec<[f64; 3]>> {
+        let mut f = neutral.to_vec();
+        for &(name, gain) in actions {
+            let mut known = false;
+            for (_, action) in self.actions.iter().filter(|(n, _)| *n == name) {
+                known = true;
+                for &(i, w) in &action.weights {
+                    let i = i as usize;
+                    f[i] = rotate(f[i], action.pivot, action.axis, action.angle * gain * w);
+                }
+            }
+            if !known {
+                return None;
+            }
+        }
+        Some(f)
+    }
+}

@@ -95,6 +95,27 @@ pub fn neutral(person: usize) -> Mesh {
     Mesh::new(shape::neutral_vertices(&id), topology())
 }
 
+/// Built-in person `person`'s face held in a static pose of the rig's muscle actions
+/// (`("jaw", 0.8)`, `("corner_narrow", 1.0)`, ...; gain 1 is an action's full angle, as the
+/// expressions use it): e.g. a viseme's mouth, whose FAPs the FAP layer then extracts.
+/// An action the rig does not have is named in the error.
+pub fn pose(person: usize, actions: &[(&str, f64)]) -> Result<Mesh, BuiltinError> {
+    let id = Identity::of(person);
+    let neutral = shape::neutral_vertices(&id);
+    let rig = motion::Rig::new(&id, &neutral);
+    if let Some(&(bad, _)) = actions
+        .iter()
+        .find(|&&(n, _)| rig.pose(&neutral, &[(n, 0.0)]).is_none())
+    {
+        return Err(BuiltinError::Invalid("action", bad.to_string()));
+    }
+    if let Some(&(name, g)) = actions.iter().find(|&&(_, g)| !g.is_finite()) {
+        return Err(BuiltinError::Invalid("gain", format!("{name}: {g}")));
+    }
+    let posed = rig.pose(&neutral, actions).unwrap_or(neutral);
+    Ok(Mesh::new(posed, topology()))
+}
+
 /// The triangles shared by every built-in face.
 pub fn topology() -> Polygons {
     layout::layout().polygons.clone()

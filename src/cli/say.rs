@@ -1,0 +1,310 @@
+//! `fapstream say`: a talking head. Text (through espeak-ng), a `.pho` file or Rhubarb mouth
+//! cues become a phoneme timeline; its mouth (visemes, FAP 1 and the jaw/lip/tongue FAPs)
+//! is laid over the performer's expression (`--expression`, held while it speaks) and
+//! streamed to the sinks; the WAV is written, and the lip-sync offset measured against its
+//! samples is reported (`--json`: on stdout with the engine's summary).
+//!
+//! With `--control ADDR` the control port also takes
+//! `{"cmd":"say","text":"...","voice":"en","interrupt":false}`: queued after the current
+//! sentence, or replacing it with `"interrupt": true`.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use fapstream::engine::{ClipSpec, ControlServer, Controller, Performer, Pipeline, Repertoire};
+use fapstream::fap::ExtractOptions;
+use fapstream::model::{FaceModel, Style};
+use fapstream::speech::cues::parse_cues;
+use fapstream::speech::measure::builtin_table;
+use fapstream::speech::mouth::{Mouth, MouthParams, MouthTable};
+use fapstream::speech::pho::parse_pho;
+use fapstream::speech::sync::{SyncReport, lip_sync};
+use fapstream::speech::table_file::parse_table;
+use fapstream::speech::talking::{Speaker, Talking};
+use fapstream::speech::timeline::Utterance;
+use fapstream::speech::wav::Audio;
+use fapstream::speech::{espeak, viseme};
+use serde_json::{Map, Value, json};
+
+use super::args::Fps;
+use super::stream::ClockArgs;
+
+/// Arguments of this subcommand.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// What to say (synthesised by espeak-ng); or give --pho or --cues instead.
+    pub text: Option<String>,
+    /// espeak-ng's voice (`espeak-ng --voices` lists them).
+    #[arg(long, default_value = "en")]
+    pub voice: String,
+    /// An MBROLA .pho file (SAMPA phonemes with durations) instead of text.
+    #[arg(long, conflicts_with_all = ["text", "cues"])]
+    pub pho: Option<PathBuf>,
+    /// Rhubarb Lip Sync mouth cues (TSV or JSON) for the recorded --audio.
+    #[arg(long, conflicts_with = "text", requires = "audio")]
+    pub cues: Option<PathBuf>,
+    /// The recording that --pho or --cues go with (16-bit PCM WAV).
+    #[arg(long)]
+    pub audio: Option<PathBuf>,
+    /// Where the synthesised speech is written as a WAV file.
+    #[arg(long, default_value = "say.wav")]
+    pub wav: PathBuf,
+    /// An expression held while speaking: EXPRESSION[:gamma=1.2,tau=1.5] (its length is the
+    /// sentence's).
+    #[arg(long, value_parser = ClipSpec::parse)]
+    pub expression: Option<ClipSpec>,
+    /// Sink addresses (repeatable), as for `stream --to`; `file://talk.fap?profile=xface`
+    /// writes FAP 1 as Xface and Greta read it.
+    #[arg(long = "to", required = true)]
+    pub to: Vec<String>,
+    /// Frames per second, a whole number 1..=10000.
+    #[arg(long, default_value = "25", value_parser = super::args::fps)]
+    pub fps: Fps,
+    /// The device's playout delay: the audio (and the mouth) start this long after the
+    /// stream (ms); also the expression's ease-in, so the face is set when the words begin.
+    #[arg(long, default_value_t = 200)]
+    pub lead_ms: u64,
+    /// This head's viseme table (TOML, a table per viseme: jaw, upper, lower, stretch, push,
+    /// tongue_raise, tongue_thrust in FAPU) over the one measured on the built-in face.
+    #[arg(long)]
+    pub visemes: Option<PathBuf>,
+    /// Serve the JSON control protocol (with `say`) here; the stream then runs until Ctrl-C
+    /// or `stop`.
+    #[arg(long, value_parser = super::args::socket_addr)]
+    pub control: Option<SocketAddr>,
+    /// A model file (from `fapstream train`); without it the built-in face is fitted.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// People of the built-in face to fit when no --model is given.
+    #[arg(long, default_value_t = 6)]
+    pub people: usize,
+    /// Clock and output options.
+    #[command(flatten)]
+    pub clock: ClockArgs,
+}
+
+/// The utterance the arguments describe, with its audio.
+fn utterance(args: &Args) -> anyhow::Result<Utterance> {
+    let read = |p: &PathBuf| {
+        std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))
+    };
+    let mut u = if let Some(p) = &args.pho {
+        parse_pho(&read(p)?).with_context(|| format!("--pho {}", p.display()))?
+    } else if let Some(p) = &args.cues {
+        parse_cues(&read(p)?).with_context(|| format!("--cues {}", p.display()))?
+    } else if let Some(text) = &args.text {
+        espeak::synthesise(text, &args.voice)?
+    } else {
+        bail!("say what? give TEXT, --pho FILE.pho or --cues FILE --audio FILE.wav");
+    };
+    if let Some(a) = &args.audio {
+        u.audio = Some(Audio::read_wav(a)?);
+    }
+    Ok(u)
+}
+
+/// The expression clip covering `speech_ms` of speech after `lead_ms`.
+fn held_clip(spec: &ClipSpec, lead_ms: u64, speech_ms: f64) -> ClipSpec {
+    let mut c = spec.clone();
+    c.ease_in_ms = lead_ms.max(1);
+    c.ease_out_ms = 300;
+    c.hold_ms = speech_ms.ceil() as u64;
+    c.ms = c.ease_in_ms + c.hold_ms + c.ease_out_ms;
+    c
+}
+
+/// What the control port's `say` needs: the voice, the mouth's table and settings.
+struct SayPort {
+    speaker: Speaker,
+    table: MouthTable,
+    voice: String,
+}
+
+impl SayPort {
+    fn run(&self, mut obj: Map<String, Value>) -> Result<Value, String> {
+        let text = match obj.remove("text") {
+            Some(Value::String(t)) => t,
+            _ => return Err("say needs \"text\": a string".into()),
+        };
+        let voice = match obj.remove("voice") {
+            None => self.voice.clone(),
+            Some(Value::String(v)) => v,
+            Some(_) => return Err("\"voice\" must be a string".into()),
+        };
+        let interrupt = match obj.remove("interrupt") {
+            None => false,
+            Some(Value::Bool(b)) => b,
+            Some(_) => return Err("\"interrupt\" must be true or false".into()),
+        };
+        if let Some(k) = obj.keys().next() {
+            return Err(format!("say takes no field {k:?}"));
+        }
+        let u = espeak::synthesise(&text, &voice).map_err(|e| e.to_string())?;
+        let ms = u.duration_ms();
+        let mouth = Mouth::new(&u, self.table.clone(), MouthParams::default());
+        self.speaker
+            .say(mouth, interrupt)
+            .map_err(|e| e.to_string())?;
+        Ok(json!({ "duration_ms": ms, "interrupt": interrupt, "phones": u.phones.len() }))
+    }
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let plan = super::loopback_heads::plan(&args.to)?;
+    super::args::check_sinks("--to", &plan.addresses)?;
+    let u = utterance(&args)?;
+    if u.phones.is_empty() {
+        bail!("nothing to say: the timeline has no phonemes");
+    }
+    let wrote_wav = match (&u.audio, args.audio.is_none()) {
+        (Some(a), true) => {
+            a.write_wav(&args.wav)?;
+            Some(args.wav.display().to_string())
+        }
+        _ => None,
+    };
+    let model = match &args.model {
+        Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
+        None => super::demo::fit_builtin(args.people, !args.clock.json)?,
+    };
+    let style = Style::from_weights(&model, None, None, 1.0, 1.0)?;
+    let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
+    let clip = args
+        .expression
+        .as_ref()
+        .map(|e| held_clip(e, args.lead_ms, u.duration_ms()));
+    if let Some(c) = &clip {
+        repertoire
+            .clip(c)
+            .with_context(|| format!("--expression {}", c.expression))?;
+    }
+    let mut table = builtin_table(0)?;
+    if let Some(p) = &args.visemes {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        table = parse_table(&text, &table).with_context(|| format!("--visemes {}", p.display()))?;
+    }
+    let frame_ms = 1000.0 / args.fps.hz();
+    let mouth = Mouth::new(&u, table.clone(), MouthParams::default());
+    let lead_ns = args.lead_ms * 1_000_000;
+    let run_ms = args.lead_ms as f64 + u.duration_ms() + 400.0;
+    let performer = Performer::new(repertoire.stage()?);
+    let state = performer.state();
+    let mut talking = Talking::new(performer, frame_ms)
+        .with_lead(lead_ns)
+        .with_trace((run_ms / frame_ms) as usize + 16);
+    talking.say(mouth);
+    let trace = talking.trace();
+    let speaker = talking.speaker();
+    let talking_state = talking.state();
+    let duration = match args.control {
+        Some(_) => None,
+        None => Some(Duration::from_millis(run_ms as u64)),
+    };
+    let cfg = args.clock.config(args.fps.hz(), duration, "fapstream say");
+    let hub = fapstream::link::loopback::LoopbackHub::new();
+    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
+    let addresses = plan.addresses.clone();
+    let heads = plan.attach(&hub)?;
+    let pipeline = Pipeline::start(Box::new(talking), &registry, &addresses, &cfg)?;
+    super::stream::report_thread_setup(&pipeline);
+    let controller = Controller::attach(&pipeline, repertoire, state);
+    if let Some(c) = clip {
+        controller.play(&[c])?;
+    }
+    let server = match args.control {
+        Some(addr) => {
+            let port = SayPort {
+                speaker,
+                table,
+                voice: args.voice.clone(),
+            };
+            let extra =
+                move |cmd: &str, obj: Map<String, Value>| (cmd == "say").then(|| port.run(obj));
+            let s = ControlServer::bind_with(addr, controller.clone(), Arc::new(extra))
+                .with_context(|| format!("--control {addr}"))?;
+            eprintln!("control: listening on {} (with say)", s.local_addr());
+            Some(s)
+        }
+        None => None,
+    };
+    let status = super::stream::run_until_done(pipeline, || Some(controller.status()));
+    if let Some(s) = server {
+        s.shutdown();
+    }
+    heads.finish();
+    let samples = trace.lock().map(|t| t.clone()).unwrap_or_default();
+    let sync = u.audio.as_ref().map(|a| lip_sync(&u, a, &samples));
+    let said = Said {
+        utterance: &u,
+        sync: sync.as_ref(),
+        wav: wrote_wav.as_deref(),
+        utterances: talking_state.started(),
+    };
+    print_report(&args, &status, &said)?;
+    super::stream::check_device_links(&status, args.clock.one_way)
+}
+
+/// What was said, for the report.
+struct Said<'a> {
+    utterance: &'a Utterance,
+    sync: Option<&'a SyncReport>,
+    wav: Option<&'a str>,
+    utterances: u64,
+}
+
+/// Prints the run's summary with the speech's figures (JSON on stdout with `--json`).
+fn print_report(
+    args: &Args,
+    status: &fapstream::engine::EngineStatus,
+    said: &Said<'_>,
+) -> anyhow::Result<()> {
+    let (u, sync, wav) = (said.utterance, said.sync, said.wav);
+    let visemes: Vec<&str> = u
+        .viseme_sequence()
+        .into_iter()
+        .map(viseme::viseme_name)
+        .collect();
+    let speech = json!({
+        "duration_ms": u.duration_ms(),
+        "phones": u.phones.len(),
+        "words": u.words.len(),
+        "visemes": visemes,
+        "wav": wav,
+        "lip_sync": sync,
+        "lip_sync_target_ms": 40.0,
+        "utterances_started": said.utterances,
+    });
+    if args.clock.json {
+        let mut v = serde_json::to_value(status)?;
+        if let Value::Object(m) = &mut v {
+            m.insert("speech".into(), speech);
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    super::stream::print_summary(status, false)?;
+    println!(
+        "said {} phones ({:.0} ms) as visemes {}",
+        u.phones.len(),
+        u.duration_ms(),
+        visemes.join(" ")
+    );
+    if let Some(w) = wav {
+        println!("wrote {w}");
+    }
+    if let Some(s) = sync {
+        println!(
+            "lip sync: mouth vs audio onset p50 {:.1} ms, max {:.1} ms over {} words ({} unmeasured)",
+            s.p50_ms,
+            s.max_ms,
+            s.offsets_ms.len(),
+            s.unmeasured
+        );
+    }
+    Ok(())
+}
