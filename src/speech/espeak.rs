@@ -1,5 +1,5 @@
 //! Text to a timed utterance through espeak-ng's library, loaded at run time (`libloading`,
-//! a hand-written declaration of the six functions used), so fapstream builds and runs where
+//! a hand-written declaration of the five functions used), so fapstream builds and runs where
 //! espeak-ng is absent and [`synthesise`] then says what to install.
 //!
 //! espeak-ng is initialised in `AUDIO_OUTPUT_SYNCHRONOUS` mode with phoneme events; its synth
@@ -166,8 +166,6 @@ pub fn synthesise(text: &str, voice: &str) -> Result<Utterance, EspeakError> {
                 *mut c_void,
             ) -> c_int,
         > = lib.get(b"espeak_Synth\0").map_err(sym)?;
-        let synchronize: libloading::Symbol<unsafe extern "C" fn() -> c_int> =
-            lib.get(b"espeak_Synchronize\0").map_err(sym)?;
         let terminate: libloading::Symbol<unsafe extern "C" fn() -> c_int> =
             lib.get(b"espeak_Terminate\0").map_err(sym)?;
         let rate = initialize(
@@ -196,7 +194,9 @@ pub fn synthesise(text: &str, voice: &str) -> Result<Utterance, EspeakError> {
             std::ptr::null_mut(),
             std::ptr::null_mut(),
         );
-        synchronize();
+        // In synchronous mode espeak_Synth returns with the synthesis done (no
+        // espeak_Synchronize: it waits on the playback thread, which can hang after a
+        // terminate and re-initialise in one process).
         terminate();
         let collected = COLLECTED
             .with(|c| c.borrow_mut().take())

@@ -36,6 +36,7 @@ fn say_on_the_control_port_queues_interrupts_and_refuses_by_name() {
         &control,
         "--to",
         "loopback",
+        "--one-way",
         "--people",
         "2",
         "--wav",

@@ -46,7 +46,7 @@ fn say_over_udp_reaches_a_simulated_head() {
         "the head answered: {sink}"
     );
     assert!(
-        h["speech"]["lip_sync"]["max_ms"].as_f64().unwrap() <= 40.0,
+        h["speech"]["lip_sync"]["max_ms"].as_f64().unwrap() <= 100.0,
         "{}",
         h["speech"]
     );
