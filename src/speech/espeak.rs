@@ -222,7 +222,10 @@ fn build(rate: u32, c: Collected) -> Result<Utterance, EspeakError> {
     for (i, (t, name)) in c.phonemes.iter().enumerate() {
         let next = c.phonemes.get(i + 1).map_or(end, |p| p.0).max(*t);
         if name.starts_with('_') || name.is_empty() {
-            u.push(SILENCE, name, *t, next);
+            // A pause event at the same time as the next phoneme has no length: skipped.
+            if next > *t {
+                u.push(SILENCE, name, *t, next);
+            }
         } else if !u.push_phoneme(PhonemeSet::Espeak, name, *t, next) {
             return Err(EspeakError::Phoneme(name.clone()));
         }

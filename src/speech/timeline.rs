@@ -56,24 +56,24 @@ impl Utterance {
     }
 
     /// Appends phone `symbol` of `set` over `[start, end)` ms; a diphthong becomes two
-    /// halves. Returns false (and appends nothing) when the table does not know it.
+    /// halves; a phone of no length is known but not appended. Returns false (and appends
+    /// nothing) when the table does not know it, whatever its length.
     pub fn push_phoneme(&mut self, set: PhonemeSet, symbol: &str, start: f64, end: f64) -> bool {
-        if end <= start {
-            return true;
-        }
         if let Some((a, b)) = split_diphthong(set, symbol) {
-            let mid = 0.5 * (start + end);
-            self.push(a, symbol, start, mid);
-            self.push(b, symbol, mid, end);
+            if end > start {
+                let mid = 0.5 * (start + end);
+                self.push(a, symbol, start, mid);
+                self.push(b, symbol, mid, end);
+            }
             return true;
         }
-        match viseme_of(set, symbol) {
-            Some(v) => {
-                self.push(v, symbol, start, end);
-                true
-            }
-            None => false,
+        let Some(v) = viseme_of(set, symbol) else {
+            return false;
+        };
+        if end > start {
+            self.push(v, symbol, start, end);
         }
+        true
     }
 
     /// Appends a phone of viseme `viseme` over `[start, end)` ms.

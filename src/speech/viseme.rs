@@ -9,25 +9,33 @@
 //!
 //! | id | viseme | espeak | SAMPA | Rhubarb | as in |
 //! |---|---|---|---|---|---|
-//! | 0 | none | `_` `_:` `_!` (pauses) | `_` `#` | X | silence |
-//! | 1 | PP | p b m | p b m | A | put, bed, mill |
-//! | 2 | FF | f v | f v | G | far, voice |
+//! | 0 | none | `_` `_:` `_!` `||` `1` (pauses) | `_` `#` | X | silence |
+//! | 1 | PP | p b m m- | p b m | A | put, bed, mill |
+//! | 2 | FF | f v v# B | f v | G | far, voice |
 //! | 3 | TH | T D | T D | | think, that |
-//! | 4 | DD | t d t# d# | t d | | tip, doll |
-//! | 5 | kk | k g N h x | k g N h x | | call, gas |
-//! | 6 | CH | tS dZ S Z | tS dZ S Z | | chair, join, she |
-//! | 7 | SS | s z j | s z j | B | sir, zeal |
-//! | 8 | nn | n l l/ n- L | n l | H | not, lot |
-//! | 9 | RR | r r- R | r R | | red |
-//! | 10 | AA | a aa A: A@ V | A { V a | D | car, cat, cup |
-//! | 11 | E | E e e@ a# @ 3: @L @2 @5 | e E @ 3 @` | C | bed, about |
-//! | 12 | ih | I i i: I2 I# i@ | I i | | tip, see |
-//! | 13 | oh | 0 O O: O@ | Q O | E | top, law |
-//! | 14 | ou | U u: U@ w | U u w | F | book, two, we |
+//! | 4 | DD | t d t# d# t2 d2 t[ d[ * | t d | | tip, doll |
+//! | 5 | kk | k g N N- h x X #X1 ? c J C Q Q^ Q" q | k g N h x | | call, gas |
+//! | 6 | CH | tS dZ S Z tS; dZ; S; Z; J^ | tS dZ S Z | | chair, join, she |
+//! | 7 | SS | s z j ; z# z/2 s. z. s; z; | s z j | B | sir, zeal |
+//! | 8 | nn | n l l/ n- L L/ l- l^ l. l# n. n^ | n l | H | not, lot |
+//! | 9 | RR | r r- R r/ r. r" ** | r R | | red |
+//! | 10 | AA | a aa A: A@ A# A~ V A | A { V a | D | car, cat, cup |
+//! | 11 | E | E E# e e: e# a# @ @- @# 3: @L @2 @5 3 | e E @ 3 @` | C | bed, about |
+//! | 12 | ih | I i i: I2 I# I2# | I i | | tip, see |
+//! | 13 | oh | 0 0# 02 O O: O@ o@ o o: O~ | Q O | E | top, law, shore |
+//! | 14 | ou | U u: u w w# | U u w | F | book, two, we |
+//!
+//! The espeak column covers every phoneme of espeak-ng's `en` table and the `base1` and
+//! `base` tables it includes (as its compiled `phontab` lists them; `tests/speech` reads
+//! that file and checks it), except stress marks and virtual phonemes, which never sound.
+//! `o@` is espeak-ng's ɔː (its own `ipa` line), a long vowel, so it is `oh` like `O@`.
+//! Trailing length marks or digits of a name not listed are dropped before a second look
+//! (`l/2`, `R3`); a name still unknown is an error, never a silent drop.
 //!
 //! Diphthongs become two visemes, each half of the phoneme's time: espeak `aI` `aU` `eI`
-//! `OI` `oU` `e@` `i@` `U@` and SAMPA `aI` `aU` `eI` `OI` `@U` `oU` `I@` `e@` `U@`
-//! (the first vowel's viseme, then the second's; see [`split_diphthong`]).
+//! `OI` `oU` `oU#` `e@` `i@` `i@3` `U@` `aI@` `aI3` `aU@` and the r-coloured `IR` `VR`,
+//! and SAMPA `aI` `aU` `eI` `OI` `@U` `oU` `I@` `e@` `U@` (the first vowel's viseme, then
+//! the second's; see [`split_diphthong`]).
 
 /// A viseme id, 0..=14 (FAP 1's `viseme_select1`/`viseme_select2`).
 pub type VisemeId = u8;
@@ -75,63 +83,93 @@ pub static VISEMES: [VisemeRow; 15] = [
     row(
         0,
         "none",
-        &["_", "_:", "_!", "_^_", ""],
+        &["_", "_:", "_!", "_^_", "||", "1", ""],
         &["_", "#"],
         &['X'],
     ),
-    row(1, "PP", &["p", "b", "m"], &["p", "b", "m"], &['A']),
-    row(2, "FF", &["f", "v"], &["f", "v"], &['G']),
+    row(1, "PP", &["p", "b", "m", "m-"], &["p", "b", "m"], &['A']),
+    row(2, "FF", &["f", "v", "v#", "B"], &["f", "v"], &['G']),
     row(3, "TH", &["T", "D"], &["T", "D"], &[]),
     row(
         4,
         "DD",
-        &["t", "d", "t#", "d#", "t2", "d2"],
+        &["t", "d", "t#", "d#", "t2", "d2", "t[", "d[", "*"],
         &["t", "d"],
         &[],
     ),
     row(
         5,
         "kk",
-        &["k", "g", "N", "h", "x"],
+        &[
+            "k", "g", "N", "N-", "h", "x", "X", "#X1", "?", "c", "J", "C", "Q", "Q^", "Q\"", "q",
+        ],
         &["k", "g", "N", "h", "x"],
         &[],
     ),
     row(
         6,
         "CH",
-        &["tS", "dZ", "S", "Z"],
+        &["tS", "dZ", "S", "Z", "tS;", "dZ;", "S;", "Z;", "J^"],
         &["tS", "dZ", "S", "Z"],
         &[],
     ),
-    row(7, "SS", &["s", "z", "j"], &["s", "z", "j"], &['B']),
-    row(8, "nn", &["n", "l", "l/", "n-", "L"], &["n", "l"], &['H']),
-    row(9, "RR", &["r", "r-", "R"], &["r", "R"], &[]),
+    row(
+        7,
+        "SS",
+        &["s", "z", "j", ";", "z#", "z/2", "s.", "z.", "s;", "z;"],
+        &["s", "z", "j"],
+        &['B'],
+    ),
+    row(
+        8,
+        "nn",
+        &[
+            "n", "l", "l/", "n-", "L", "L/", "l-", "l^", "l.", "l#", "n.", "n^",
+        ],
+        &["n", "l"],
+        &['H'],
+    ),
+    row(
+        9,
+        "RR",
+        &["r", "r-", "R", "r/", "r.", "r\"", "**"],
+        &["r", "R"],
+        &[],
+    ),
     row(
         10,
         "AA",
-        &["a", "aa", "A:", "A@", "V", "A"],
+        &["a", "aa", "A:", "A@", "A#", "A~", "V", "A"],
         &["A", "{", "V", "a"],
         &['D'],
     ),
     row(
         11,
         "E",
-        &["E", "e", "a#", "@", "3:", "@L", "@2", "@5", "3"],
+        &[
+            "E", "E#", "e", "e:", "e#", "a#", "@", "@-", "@#", "3:", "@L", "@2", "@5", "3",
+        ],
         &["e", "E", "@", "3", "@`"],
         &['C'],
     ),
     row(
         12,
         "ih",
-        &["I", "i", "i:", "I2", "I#", "i@3"],
+        &["I", "i", "i:", "I2", "I#", "I2#"],
         &["I", "i"],
         &[],
     ),
-    row(13, "oh", &["0", "O", "O:", "O@"], &["Q", "O"], &['E']),
+    row(
+        13,
+        "oh",
+        &["0", "0#", "02", "O", "O:", "O@", "o@", "o", "o:", "O~"],
+        &["Q", "O"],
+        &['E'],
+    ),
     row(
         14,
         "ou",
-        &["U", "u:", "U@", "w", "u"],
+        &["U", "u:", "w", "w#", "u"],
         &["U", "u", "w"],
         &['F'],
     ),
@@ -157,7 +195,12 @@ const ESPEAK_DIPHTHONGS: &[(&str, VisemeId, VisemeId)] = &[
     ("i@", 12, 11),
     ("U@", 14, 11),
     ("aI@", 10, 11),
+    ("aI3", 10, 11),
     ("aU@", 10, 11),
+    ("i@3", 12, 11),
+    ("oU#", 13, 14),
+    ("IR", 11, 9),
+    ("VR", 10, 9),
 ];
 
 /// SAMPA diphthongs (first vowel, second vowel).

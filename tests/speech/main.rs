@@ -10,6 +10,7 @@ mod control;
 mod fap1;
 mod link;
 mod mouth;
+mod phonemes;
 
 use std::process::Command;
 

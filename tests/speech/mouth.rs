@@ -116,8 +116,10 @@ fn the_mouth_blends_and_a_smile_stays_a_smile() {
     };
     let f = frames(&u, 100.0);
     let mut max_jaw = 0;
+    let spoken = u.duration_ms();
     for w in f.windows(2) {
         let (a, b) = (&w[0].1, &w[1].1);
+        let speaking = w[1].0 < spoken;
         // No step: at 100 frames/s the jaw moves less than a fifth of its range per frame.
         assert!(
             (a.values[2] - b.values[2]).abs() < 70,
@@ -128,8 +130,10 @@ fn the_mouth_blends_and_a_smile_stays_a_smile() {
         // The smile's raised corners are the expression's, untouched by speech.
         assert_eq!(b.values[11], 120);
         assert_eq!(b.values[12], 120);
-        // Its stretch stays (speech adds rounding or spreading to it).
-        assert!(b.mask.contains(6) && b.mask.contains(1));
+        // Its stretch stays (speech adds rounding or spreading to it), and FAP 1 names the
+        // viseme while it speaks (after the utterance the expression alone is sent).
+        assert!(b.mask.contains(6), "stretch dropped at {} ms", w[1].0);
+        assert!(!speaking || b.mask.contains(1), "no FAP 1 at {} ms", w[1].0);
         max_jaw = max_jaw.max(b.values[2]);
     }
     assert!(max_jaw > 150, "the jaw never opened: {max_jaw}");
