@@ -2,7 +2,8 @@
 //! WAV's samples: where the loudness envelope first crosses half-way between its lowest and
 //! highest level in the word) against the mouth's opening in the FAP stream (where FAP 3,
 //! as sent, first crosses half-way between its lowest and highest value in the same word).
-//! Words are delimited by espeak-ng's word events, or, without them, by pauses.
+//! Words are delimited by espeak-ng's word events, or, without them, by pauses; a pause
+//! after a word is not part of it.
 //! A positive offset means the mouth opens after the sound.
 
 use super::talking::MouthSample;
@@ -46,9 +47,22 @@ pub fn word_windows(u: &Utterance) -> Vec<(f64, f64)> {
     starts
         .iter()
         .enumerate()
-        .map(|(i, &s)| (s, starts.get(i + 1).copied().unwrap_or(end)))
+        .map(|(i, &s)| {
+            let e = starts.get(i + 1).copied().unwrap_or(end);
+            (s, sounding_end(u, s, e))
+        })
         .filter(|(s, e)| e > s)
         .collect()
+}
+
+/// The end of the last phone that sounds (not silence) and starts in `[s, e)`: a pause
+/// after a word is not part of it (the mouth may already open there for the next word).
+fn sounding_end(u: &Utterance, s: f64, e: f64) -> f64 {
+    u.phones
+        .iter()
+        .filter(|p| p.viseme != SILENCE && p.start_ms >= s && p.start_ms < e)
+        .map(|p| p.end_ms.min(e))
+        .fold(s, f64::max)
 }
 
 /// The first time in `points` (time, value; time-ordered) at which the value crosses

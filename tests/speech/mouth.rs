@@ -48,7 +48,7 @@ fn frames(u: &Utterance, fps: f64) -> Vec<(f64, FapValues)> {
     for k in 0..n {
         let now = (k as f64 * frame_ms * 1e6) as u64;
         assert!(t.frame(now, &mut v));
-        out.push((k as f64 * frame_ms, v.clone()));
+        out.push((k as f64 * frame_ms, v));
     }
     out
 }
