@@ -31,6 +31,10 @@
 //!   device core, and trials that measure what the head did.
 //! - [`speech`]: talking heads: text (espeak-ng), `.pho` files and mouth cues to visemes,
 //!   FAP 1 and jaw/lip FAPs, laid over the performer's expression in sync with the audio.
+//! - [`demo`]: the main job end to end on the built-in default (`fapstream demo`), as a
+//!   library.
+//! - `view` (cargo feature `view`): the live view in the browser: the face deformed by the
+//!   stream, the heads, the links and the clock, served over HTTP and a WebSocket.
 //! - [`duration`]: the one grammar of durations (`10s`, `500ms`, `250us`) for options and
 //!   specs.
 //! - [`error_text`]: an error with its causes as one line, where an error is kept as text.
@@ -52,6 +56,7 @@ pub use fap::{
 pub use model::{FaceModel, FitConfig, Fitter, ModelError, Prepared, Style};
 pub use render::{View, render_mesh};
 
+pub mod demo;
 pub mod duration;
 pub mod engine;
 pub mod error_text;
@@ -60,6 +65,7 @@ pub mod fap;
 pub mod head;
 pub mod link;
 pub mod model;
+pub mod players;
 pub mod registry;
 pub mod render;
 pub mod servo;
@@ -67,3 +73,5 @@ pub mod sim;
 pub mod sink;
 pub mod source;
 pub mod speech;
+#[cfg(feature = "view")]
+pub mod view;

@@ -62,6 +62,8 @@ enum Command {
     Trial(cli::trial::Args),
     /// Serves a simulated head on a real link (udp://, serial://, can://) for a real host.
     Sim(cli::sim::Args),
+    /// Shows a source's stream (udp://, file://) in the browser: the face, heads and links.
+    View(cli::view::Args),
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -104,7 +106,11 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     if matches!(
         cli.command,
-        Command::Stream(_) | Command::Play(_) | Command::Relay(_) | Command::Say(_)
+        Command::Stream(_)
+            | Command::Play(_)
+            | Command::Relay(_)
+            | Command::Say(_)
+            | Command::View(_)
     ) {
         install_signal_handlers();
     }
@@ -125,6 +131,7 @@ fn main() -> std::process::ExitCode {
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),
         Command::Sim(a) => cli::sim::run(a, stop_flag()),
+        Command::View(a) => cli::view::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -7,8 +7,10 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`).
-//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`; the servo controllers `dynamixel` and
+//!   `maestro`; the players' `greta+stomp`, `xface`, `vaps`, `fba+tcp`, `fba+udp`).
+//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`, and
+//!   the players' `greta+stomp`, `vaps`, `fba+tcp`, `fba+udp`).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
 use crate::link::{can, file, serial, udp};
@@ -42,6 +44,13 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(can::CanFactory),
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
+        Box::new(crate::servo::dynamixel::DynamixelFactory),
+        Box::new(crate::servo::maestro::MaestroFactory),
+        Box::new(crate::players::greta::GretaSinkFactory),
+        Box::new(crate::players::xface::XfaceFactory),
+        Box::new(crate::players::vaps::VapsFactory),
+        Box::new(crate::players::fba_sink::FbaTcpFactory),
+        Box::new(crate::players::fba_sink::FbaUdpFactory),
     ]
 }
 
@@ -53,6 +62,10 @@ pub fn sources() -> SourceRegistry {
     let mut r = SourceRegistry::empty();
     r.register(Box::new(crate::source::udp::UdpSourceFactory));
     r.register(Box::new(crate::source::file::FileSourceFactory));
+    r.register(Box::new(crate::players::greta::GretaSourceFactory));
+    r.register(Box::new(crate::players::vaps_source::VapsSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaTcpSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaUdpSourceFactory));
     r
 }
 
@@ -64,13 +77,29 @@ mod tests {
     fn every_built_in_sink_scheme_is_registered_once() {
         assert_eq!(
             sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback"]
+            [
+                "udp",
+                "serial",
+                "can",
+                "file",
+                "loopback",
+                "dynamixel",
+                "maestro",
+                "greta+stomp",
+                "xface",
+                "vaps",
+                "fba+tcp",
+                "fba+udp"
+            ]
         );
-        assert_eq!(sinks().usage().len(), 5);
+        assert_eq!(sinks().usage().len(), 12);
     }
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        assert_eq!(sources().schemes(), ["udp", "file"]);
+        assert_eq!(
+            sources().schemes(),
+            ["udp", "file", "greta+stomp", "vaps", "fba+tcp", "fba+udp"]
+        );
     }
 }

@@ -169,7 +169,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let model = match &args.model {
         Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
-        None => super::demo::fit_builtin(args.people, !args.clock.json)?,
+        None => {
+            let verbose = !args.clock.json;
+            fapstream::demo::fit_builtin(args.people, &mut |line| {
+                if verbose {
+                    println!("{line}");
+                }
+            })?
+        }
     };
     let style = Style::from_weights(&model, None, None, 1.0, 1.0)?;
     let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;

@@ -59,14 +59,23 @@ pub struct Args {
     /// of one key group, whose signatures must not verify on each other (PROTOCOL.md §10.1).
     #[arg(long, value_parser = parse_unique_id)]
     pub unique_id: Option<u64>,
+    /// The live view in the browser (`--view ADDR`): the FAPs the head holds as the face,
+    /// its channels and counters.
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
+
+/// How often the listener's loop shows the head on the page with `--view`.
+const VIEW_EVERY: Duration = Duration::from_millis(10);
+/// How often the status line is redrawn.
+const LINE_EVERY: Duration = Duration::from_millis(250);
 
 /// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
 pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     let address =
         ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
     let spec = LinkSpec::parse(&args.link)?;
-    let resolve = super::trial::fap_by_name;
+    let resolve = fapstream::fap::number_by_name;
     let profile = match &args.profile {
         Some(p) => Profile::load(p, &resolve)?,
         None => Profile::parse(
@@ -114,8 +123,14 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         args.listen
     );
     let status = std::io::stderr().is_terminal();
-    let summary = listener.run(stop, duration, |link, s| {
-        if status {
+    let mut view = args.view.open_alone()?;
+    let every = if view.is_on() { VIEW_EVERY } else { LINE_EVERY };
+    let mut line_at = std::time::Instant::now();
+    let summary = listener.run_watched(stop, duration, every, |link, sim| {
+        view.watch_head(link, sim);
+        if status && line_at.elapsed() >= LINE_EVERY {
+            line_at = std::time::Instant::now();
+            let s = sim.summary();
             eprint!(
                 "\r\x1b[2K{:7.1} s  in {}  applied {}  rejected {}  auth rejected {}  watchdog {}  mode {}  telemetry {}",
                 s.elapsed_ms / 1e3,
@@ -142,25 +157,7 @@ fn print_summary(summary: &ListenSummary, json: bool) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(summary)?);
         return Ok(());
     }
-    let s = &summary.sim;
-    println!(
-        "sim: {:.1} s, {} messages in ({} frames), {} applied, {} rejected by the head ({} by signature), {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent, clock {}",
-        s.elapsed_ms / 1e3,
-        summary.real_link.messages_received,
-        s.frames_in,
-        s.frames_applied,
-        s.frames_corrupted_detected,
-        s.auth_rejected,
-        s.frames_corrupted_applied,
-        s.frames_stale_applied,
-        s.watchdog_trips,
-        s.hellos_answered,
-        s.telemetry_sent,
-        match (s.clock_offset_us, s.clock_rtt_us) {
-            (Some(o), Some(r)) => format!("offset {o} us (rtt {r} us)"),
-            _ => "not synchronised".to_string(),
-        }
-    );
+    println!("{}", summary.text_line());
     Ok(())
 }
 

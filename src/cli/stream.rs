@@ -107,6 +107,9 @@ pub struct Args {
     /// Clock and output options.
     #[command(flatten)]
     pub clock: ClockArgs,
+    /// The live view in the browser (`--view ADDR`).
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
 
 /// Runs the subcommand.
@@ -116,7 +119,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     super::args::check_sinks("--to", &plan.addresses)?;
     let model = match &args.model {
         Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
-        None => super::demo::fit_builtin(args.people, !args.clock.json)?,
+        None => {
+            let verbose = !args.clock.json;
+            fapstream::demo::fit_builtin(args.people, &mut |line| {
+                if verbose {
+                    println!("{line}")
+                }
+            })?
+        }
     };
     let style = Style::from_weights(
         &model,
@@ -125,6 +135,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.gamma,
         args.tau,
     )?;
+    let hub = fapstream::link::loopback::LoopbackHub::new();
+    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
+    let mut addresses = plan.addresses.clone();
+    // With --model, the view draws the model's mean face (it needs the whole model).
+    let model_face = args.model.as_deref().map(|p| (p, &model));
+    let view = args
+        .view
+        .open_with_model(&mut registry, &mut addresses, model_face)?;
     // Check the clips against the model before anything opens.
     let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
     for clip in &args.play {
@@ -135,12 +153,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = args
         .clock
         .config(args.fps.hz(), args.duration, "fapstream stream");
-    let hub = fapstream::link::loopback::LoopbackHub::new();
-    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
-    let addresses = plan.addresses.clone();
     let heads = plan.attach(&hub)?;
     let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);
+    view.show(&pipeline, Some(&controller));
     if !args.play.is_empty() {
         controller.play(&args.play)?;
     }
@@ -202,35 +218,9 @@ pub fn run_until_done(
     final_status
 }
 
-/// One line: rate, lateness, drops per sink.
+/// One line: rate, lateness, drops per sink ([`EngineStatus::status_line`]).
 pub fn status_line(s: &EngineStatus) -> String {
-    let c = &s.clock;
-    let mut line = format!(
-        "{:.1} s  {:.1} Hz  late p50 {:.0} µs p99 {:.0} µs  skipped {}",
-        c.elapsed_s, c.measured_rate_hz, c.lateness.p50_us, c.lateness.p99_us, c.skipped
-    );
-    if let Some(p) = &s.performer {
-        line.push_str(&format!(
-            "  [{}]",
-            p.playing.as_deref().unwrap_or("neutral")
-        ));
-    }
-    for k in &s.sinks {
-        line.push_str(&format!(
-            "  | {} sent {} drop {}{}",
-            k.address,
-            k.sent,
-            k.drops(),
-            if k.connected { "" } else { " (down)" }
-        ));
-        if let Some(state) = &k.device_state {
-            line.push_str(&format!(" {}", state.brief()));
-        }
-        if let Some(own) = &k.own {
-            line.push_str(&format!(" [{}]", own.summary));
-        }
-    }
-    line
+    s.status_line()
 }
 
 /// Prints the end-of-run summary (text on stderr, or JSON on stdout).
@@ -239,76 +229,22 @@ pub fn print_summary(s: &EngineStatus, json: bool) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(s)?);
         return Ok(());
     }
-    let c = &s.clock;
-    println!(
-        "{} frames at {} Hz over {:.2} s ({:.2} Hz measured), {} ticks skipped",
-        c.ticks, c.rate_hz, c.elapsed_s, c.measured_rate_hz, c.skipped
-    );
-    println!(
-        "clock lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; work per tick p50 {:.1} µs, max {:.1} µs; timer slack {} ns, {}",
-        c.lateness.p50_us,
-        c.lateness.p99_us,
-        c.lateness.max_us,
-        c.work.p50_us,
-        c.work.max_us,
-        c.thread.timer_slack_ns,
-        if c.thread.fifo {
-            "SCHED_FIFO"
-        } else {
-            "normal priority"
-        }
-    );
-    for k in &s.sinks {
-        println!(
-            "  {:<28} sent {} (key {}), replaced {}, dropped {}, errors {}, reconnects {}, {} bytes{}",
-            k.address,
-            k.sent,
-            k.key_frames,
-            k.channel.replaced_oldest,
-            k.channel.rejected + k.dropped_at_sender,
-            k.errors,
-            k.reconnects,
-            k.bytes,
-            k.last_error
-                .as_deref()
-                .map(|e| format!("; last error: {e}"))
-                .unwrap_or_default()
-        );
-        if let Some(state) = &k.device_state {
-            println!("    device: {state}");
-        }
-        if let Some(d) = k
-            .device
-            .as_ref()
-            .and_then(|d| d.link.as_ref())
-            .filter(|l| l.late_for_playout > 0)
-        {
-            println!(
-                "    {} frames left later than the device's playout delay (it shows them late or drops them); longest lag {:.1} ms",
-                d.late_for_playout,
-                d.max_send_lag_us as f64 / 1e3
-            );
-        }
-        if let Some(own) = &k.own {
-            println!("    {}: {}", own.key, own.summary);
-        }
+    for line in s.summary_lines() {
+        println!("{line}");
     }
     Ok(())
 }
 
 /// An error naming every device link that never answered, refused or failed our
-/// signatures (silence is excused with `one_way`); files and other sinks never fail a run.
+/// signatures (silence is excused with `one_way`), and every sink whose own figures say
+/// the run failed ([`fapstream::sink::SinkFigures::failure`]: a player that refused or never
+/// took what was sent); files and other sinks never fail a run.
 pub fn check_device_links(s: &EngineStatus, one_way: bool) -> anyhow::Result<()> {
-    let failed: Vec<String> = s
-        .sinks
-        .iter()
-        .filter_map(|k| {
-            let state = k.device_state.as_ref()?;
-            state
-                .fails_run(one_way)
-                .then(|| format!("{}: {state}", k.address))
-        })
-        .collect();
+    let mut failed = s.failed_device_links(one_way);
+    failed.extend(s.sinks.iter().filter_map(|k| {
+        let why = k.own.as_ref()?.failure.as_ref()?;
+        Some(format!("{}: {why}", k.address))
+    }));
     if failed.is_empty() {
         return Ok(());
     }
