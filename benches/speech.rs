@@ -12,7 +12,7 @@ use fapstream::fap::FapValues;
 use fapstream::speech::espeak;
 use fapstream::speech::measure::builtin_table;
 use fapstream::speech::mouth::{Mouth, MouthParams};
-use fapstream::speech::sync::lip_sync;
+use fapstream::speech::sync::{SyncReport, lip_sync};
 use fapstream::speech::talking::Talking;
 
 const SENTENCES: [&str; 6] = [
@@ -43,7 +43,7 @@ fn main() {
     let frame_ms = 1000.0 / fps;
     let table = builtin_table(0).expect("measure the viseme table");
     let mut offsets = Vec::new();
-    let mut unmeasured = 0;
+    let (mut connected, mut unmeasured) = (0, 0);
     let mut cost_ns = Vec::new();
     for s in SENTENCES {
         let u = espeak::synthesise(s, "en").expect("espeak-ng");
@@ -61,22 +61,23 @@ fn main() {
         }
         let r = lip_sync(&u, &audio, &trace.lock().unwrap());
         println!(
-            "{s:?}: {} words, p50 {:.1} ms, max {:.1} ms, offsets {:?}",
+            "{s:?}: {} words measured ({} connected), p50 {:.1} ms, max {:.1} ms, offsets {:?}",
             r.offsets_ms.len(),
+            r.connected,
             r.p50_ms,
             r.max_ms,
             r.offsets_ms.iter().map(|o| o.round()).collect::<Vec<_>>()
         );
         offsets.extend(r.offsets_ms);
+        connected += r.connected;
         unmeasured += r.unmeasured;
     }
-    let mut abs: Vec<f64> = offsets.iter().map(|o| o.abs()).collect();
-    abs.sort_by(f64::total_cmp);
+    let all = SyncReport::from_offsets(offsets, connected, unmeasured);
     println!(
-        "lip-sync offset (mouth opening - audio onset), {} words at {fps} fps: p50 {:.1} ms, max {:.1} ms (target 40 ms); {unmeasured} words unmeasured",
-        abs.len(),
-        abs[abs.len() / 2],
-        abs[abs.len() - 1]
+        "lip-sync offset (mouth opening - audio onset), {} words at {fps} fps: p50 {:.1} ms, max {:.1} ms (target 40 ms); {connected} words in connected speech (no onset in the samples), {unmeasured} unmeasured",
+        all.offsets_ms.len(),
+        all.p50_ms,
+        all.max_ms
     );
     // Cost per frame, over many more frames of the longest sentence's mouth.
     let u = espeak::synthesise(SENTENCES[4], "en").expect("espeak-ng");

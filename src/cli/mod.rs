@@ -17,6 +17,7 @@ pub mod ports;
 pub mod relay;
 pub mod render;
 pub mod say;
+pub mod say_audio;
 pub mod sim;
 pub mod stream;
 pub mod style_args;

@@ -81,6 +81,10 @@ pub struct Args {
     /// People of the built-in face to fit when no --model is given.
     #[arg(long, default_value_t = 6)]
     pub people: usize,
+    /// Do not play the speech through the system's audio (played when fapstream is built
+    /// with the `audio` feature and an output device exists).
+    #[arg(long)]
+    pub mute: bool,
     /// Clock and output options.
     #[command(flatten)]
     pub clock: ClockArgs,
@@ -219,6 +223,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let heads = plan.attach(&hub)?;
     let pipeline = Pipeline::start(Box::new(talking), &registry, &addresses, &cfg)?;
     super::stream::report_thread_setup(&pipeline);
+    let played = super::say_audio::start(u.audio.as_ref(), &talking_state, args.mute);
     let controller = Controller::attach(&pipeline, repertoire, state);
     if let Some(c) = clip {
         controller.play(&[c])?;
@@ -251,6 +256,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sync: sync.as_ref(),
         wav: wrote_wav.as_deref(),
         utterances: talking_state.started(),
+        audio: played.report(),
     };
     print_report(&args, &status, &said)?;
     super::stream::check_device_links(&status, args.clock.one_way)
@@ -262,6 +268,7 @@ struct Said<'a> {
     sync: Option<&'a SyncReport>,
     wav: Option<&'a str>,
     utterances: u64,
+    audio: Value,
 }
 
 /// Prints the run's summary with the speech's figures (JSON on stdout with `--json`).
@@ -285,6 +292,7 @@ fn print_report(
         "lip_sync": sync,
         "lip_sync_target_ms": 40.0,
         "utterances_started": said.utterances,
+        "audio": said.audio,
     });
     if args.clock.json {
         let mut v = serde_json::to_value(status)?;
@@ -306,10 +314,11 @@ fn print_report(
     }
     if let Some(s) = sync {
         println!(
-            "lip sync: mouth vs audio onset p50 {:.1} ms, max {:.1} ms over {} words ({} unmeasured)",
+            "lip sync: mouth opening vs audio onset p50 {:.1} ms, max {:.1} ms over {} words ({} in connected speech, {} unmeasured; target 40 ms)",
             s.p50_ms,
             s.max_ms,
             s.offsets_ms.len(),
+            s.connected,
             s.unmeasured
         );
     }

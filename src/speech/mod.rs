@@ -20,6 +20,8 @@
 //! - [`mouth`]: viseme shapes as FAPs and the coarticulation blend.
 //! - [`talking`]: the [`FrameSource`](crate::engine::FrameSource) combinator that lays the
 //!   mouth over the performer's expression, by one documented rule.
+//! - `playback` (cargo feature `audio`): the audio through the system's output device, its
+//!   start aligned with the stream's clock and the device's announced playout delay.
 //! - [`sync`]: the lip-sync offset, word by word, from the WAV's samples and the FAPs sent.
 //!
 //! The README's "Talking heads" section documents the command and the figures.
@@ -29,6 +31,8 @@ pub mod espeak;
 pub mod measure;
 pub mod mouth;
 pub mod pho;
+#[cfg(feature = "audio")]
+pub mod playback;
 pub mod sync;
 pub mod table_file;
 pub mod talking;

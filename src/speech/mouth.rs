@@ -4,8 +4,10 @@
 //!
 //! **Coarticulation** (after Cohen and Massaro's dominance functions): every phone has a
 //! dominance `α · exp(-gap / τ)`, where `gap` is the time between the phone and the frame's
-//! window (0 when they overlap) and `α` is 1 for speech, [`MouthParams::silence_dominance`]
-//! for pauses. The shape is the dominance-weighted mean of the phones' shapes, so it is
+//! window (0 when they overlap), `τ` is [`MouthParams::anticipation_ms`] for a phone still
+//! ahead of the window and [`MouthParams::tau_ms`] for one behind it (as Cohen and Massaro,
+//! separate anticipatory and carry-over rates), and `α` is 1 for speech,
+//! [`MouthParams::silence_dominance`] for pauses. The shape is the dominance-weighted mean of the phones' shapes, so it is
 //! continuous in time (never a step) and each shape leans towards its neighbours.
 //!
 //! **No shape is lost at low rates**: the frame at `t` stands for the window
@@ -153,8 +155,12 @@ impl Default for MouthTable {
 /// Coarticulation settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MouthParams {
-    /// Dominance decay, ms: how far a phone reaches into its neighbours.
+    /// Carry-over dominance decay, ms: how far a phone reaches into the phones after it.
     pub tau_ms: f64,
+    /// Anticipatory dominance decay, ms: how far a phone reaches back into the phones
+    /// before it. Shorter than the carry-over, so the mouth does not open long before the
+    /// sound out of a pause (the lip-sync figure: mouth opening against audio onset).
+    pub anticipation_ms: f64,
     /// Dominance of pauses relative to speech (< 1: the mouth leans into speech around them).
     pub silence_dominance: f64,
     /// Around a bilabial the lips close over this long (ms) before and after it.
@@ -167,6 +173,7 @@ impl Default for MouthParams {
     fn default() -> Self {
         MouthParams {
             tau_ms: 30.0,
+            anticipation_ms: 15.0,
             silence_dominance: 0.6,
             closure_ramp_ms: 50.0,
             press: 10.0,
@@ -249,7 +256,7 @@ impl Mouth {
         let p = &self.params;
         let lo = t_ms - 0.5 * frame_ms;
         let hi = t_ms + 0.5 * frame_ms;
-        let reach = 8.0 * p.tau_ms.max(p.closure_ramp_ms);
+        let reach = 8.0 * p.tau_ms.max(p.anticipation_ms).max(p.closure_ramp_ms);
         let first = self.spans.partition_point(|s| s.end < lo - reach);
         let mut shape = MouthShape::default();
         let mut total = 0.0;
@@ -266,7 +273,12 @@ impl Mouth {
             } else {
                 1.0
             };
-            let d = alpha * (-gap / p.tau_ms.max(1e-3)).exp();
+            let tau = if s.start > hi {
+                p.anticipation_ms
+            } else {
+                p.tau_ms
+            };
+            let d = alpha * (-gap / tau.max(1e-3)).exp();
             shape.add_scaled(&self.table.shapes[usize::from(s.viseme)], d);
             total += d;
             per_viseme[usize::from(s.viseme)] += d;

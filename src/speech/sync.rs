@@ -1,9 +1,20 @@
-//! The lip-sync offset, measured from outputs: for each word, its audio onset (from the
-//! WAV's samples: where the loudness envelope first crosses half-way between its lowest and
-//! highest level in the word) against the mouth's opening in the FAP stream (where FAP 3,
-//! as sent, first crosses half-way between its lowest and highest value in the same word).
-//! Words are delimited by espeak-ng's word events, or, without them, by pauses; a pause
-//! after a word is not part of it.
+//! The lip-sync offset, measured from outputs: for each word, its audio onset in the WAV's
+//! samples against the mouth's opening in the FAP stream as sent.
+//!
+//! - **Audio onset**: the RMS of 5 ms windows; the noise floor is the envelope's 10th
+//!   percentile; a window sounds when it is above both 12 dB over the floor and 40 dB under
+//!   the loudest window. A word's onset is the first sounding window after at least
+//!   [`MIN_GAP_MS`] of quiet ones, searched from [`SEARCH_BEFORE_MS`] before the word's
+//!   start (espeak-ng's word events, or pauses) to the end of its last sounding phone.
+//!   A word whose sound runs on from the word before (connected speech: "I am a") has no
+//!   onset in its samples and is counted as `connected`, not measured.
+//! - **Mouth opening**: the inner lips' gap as sent (FAP 3 - FAP 4 - FAP 5, MNS), frame by
+//!   frame. For an onset at `a`, the mouth's opening is where the gap rises through a
+//!   quarter of the way from its narrowest in the [`MATCH_MS`] before `a` to its widest in
+//!   the [`MATCH_MS`] after it (the last such rise before the widest point, linearly
+//!   interpolated between frames). A mouth that does not widen by [`MIN_RISE`] of its
+//!   range over the utterance there is `unmeasured`.
+//!
 //! A positive offset means the mouth opens after the sound.
 
 use super::talking::MouthSample;
@@ -14,6 +25,18 @@ use super::wav::Audio;
 /// Loudness envelope window, ms.
 pub const ENVELOPE_MS: f64 = 5.0;
 
+/// Quiet before an onset, ms (a stop's closure is longer; a dip inside a sound is not).
+pub const MIN_GAP_MS: f64 = 15.0;
+
+/// How far before a word's start its onset is searched, ms (word events may run late).
+pub const SEARCH_BEFORE_MS: f64 = 60.0;
+
+/// How far before and after an onset the mouth's opening is looked for, ms.
+pub const MATCH_MS: f64 = 250.0;
+
+/// The least rise of the mouth around an onset, as a part of its range in the utterance.
+pub const MIN_RISE: f64 = 0.1;
+
 /// Per-word offsets and their summary.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct SyncReport {
@@ -23,8 +46,25 @@ pub struct SyncReport {
     pub p50_ms: f64,
     /// Largest absolute offset, ms.
     pub max_ms: f64,
-    /// Words that could not be measured (no sound or no mouth motion in them).
+    /// Words whose sound runs on from the word before (no onset in the samples).
+    pub connected: usize,
+    /// Words with an onset but no opening of the mouth around it.
     pub unmeasured: usize,
+}
+
+impl SyncReport {
+    /// The summary of `offsets_ms`.
+    pub fn from_offsets(offsets_ms: Vec<f64>, connected: usize, unmeasured: usize) -> Self {
+        let mut abs: Vec<f64> = offsets_ms.iter().map(|o| o.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        SyncReport {
+            p50_ms: abs.get(abs.len() / 2).copied().unwrap_or(0.0),
+            max_ms: abs.last().copied().unwrap_or(0.0),
+            offsets_ms,
+            connected,
+            unmeasured,
+        }
+    }
 }
 
 /// The word windows `[start, end)` ms of `u`.
@@ -65,57 +105,148 @@ fn sounding_end(u: &Utterance, s: f64, e: f64) -> f64 {
         .fold(s, f64::max)
 }
 
-/// The first time in `points` (time, value; time-ordered) at which the value crosses
-/// half-way between its extremes, linearly interpolated; `None` when it does not move.
-fn half_rise(points: &[(f64, f64)]) -> Option<f64> {
-    let lo = points.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
-    let hi = points.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
-    if hi - lo <= 1e-9 || !hi.is_finite() {
+/// Which 5 ms windows of `audio` sound (the module's rule).
+pub fn sounding_windows(audio: &Audio) -> Vec<bool> {
+    let env = audio.envelope(ENVELOPE_MS);
+    let mut sorted = env.clone();
+    sorted.sort_by(f64::total_cmp);
+    let floor = sorted.get(sorted.len() / 10).copied().unwrap_or(0.0);
+    let peak = sorted.last().copied().unwrap_or(0.0);
+    let threshold = (floor * 10f64.powf(12.0 / 20.0)).max(peak * 10f64.powf(-40.0 / 20.0));
+    env.iter().map(|&v| v > threshold && v > 0.0).collect()
+}
+
+/// Onset times (ms): the start of each sounding window after [`MIN_GAP_MS`] of quiet (or
+/// the file's start).
+pub fn audio_onsets(sounding: &[bool]) -> Vec<f64> {
+    let gap = (MIN_GAP_MS / ENVELOPE_MS).ceil() as usize;
+    let mut quiet = gap;
+    let mut onsets = Vec::new();
+    for (i, &s) in sounding.iter().enumerate() {
+        if s {
+            if quiet >= gap {
+                onsets.push(i as f64 * ENVELOPE_MS);
+            }
+            quiet = 0;
+        } else {
+            quiet += 1;
+        }
+    }
+    onsets
+}
+
+/// Where the inner lips' gap in `trace` opens for an audio onset at `onset_ms` (the
+/// module's rule), or `None`.
+pub fn mouth_opening(trace: &[MouthSample], onset_ms: f64) -> Option<f64> {
+    let range = trace
+        .iter()
+        .map(|m| m.aperture)
+        .fold(f64::NEG_INFINITY, f64::max)
+        - trace
+            .iter()
+            .map(|m| m.aperture)
+            .fold(f64::INFINITY, f64::min);
+    let before = trace
+        .iter()
+        .filter(|m| m.audio_ms >= onset_ms - MATCH_MS && m.audio_ms <= onset_ms);
+    let lo = before.map(|m| m.aperture).fold(f64::INFINITY, f64::min);
+    let (peak, hi) = trace
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.audio_ms >= onset_ms && m.audio_ms <= onset_ms + MATCH_MS)
+        .map(|(i, m)| (i, m.aperture))
+        .fold((None, f64::NEG_INFINITY), |acc, (i, a)| {
+            if a > acc.1 { (Some(i), a) } else { acc }
+        });
+    let peak = peak?;
+    if !(hi - lo >= MIN_RISE * range && range > 1e-9) {
         return None;
     }
-    let mid = 0.5 * (lo + hi);
-    // The rise to the word's peak: cross `mid` upwards before the maximum.
-    let peak = points.iter().position(|p| p.1 >= hi)?;
+    let level = lo + 0.25 * (hi - lo);
     let mut i = peak;
-    while i > 0 && points[i - 1].1 >= mid {
+    while i > 0 && trace[i - 1].aperture >= level && trace[i - 1].audio_ms >= onset_ms - MATCH_MS {
         i -= 1;
     }
-    if i == 0 {
-        return Some(points[0].0);
+    if i == 0 || trace[i - 1].audio_ms < onset_ms - MATCH_MS {
+        return Some(trace[i].audio_ms);
     }
-    let (a, b) = (points[i - 1], points[i]);
-    let u = (mid - a.1) / (b.1 - a.1);
-    Some(a.0 + u * (b.0 - a.0))
+    let (a, b) = (&trace[i - 1], &trace[i]);
+    let u = (level - a.aperture) / (b.aperture - a.aperture);
+    Some(a.audio_ms + u * (b.audio_ms - a.audio_ms))
 }
 
 /// Measures each word of `u` in `audio` against the mouth samples `trace`.
 pub fn lip_sync(u: &Utterance, audio: &Audio, trace: &[MouthSample]) -> SyncReport {
-    let env = audio.envelope(ENVELOPE_MS);
-    let mut offsets = Vec::new();
-    let mut unmeasured = 0;
+    let onsets = audio_onsets(&sounding_windows(audio));
+    let (mut offsets, mut connected, mut unmeasured) = (Vec::new(), 0, 0);
     for (s, e) in word_windows(u) {
-        let sound: Vec<(f64, f64)> = env
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| ((i as f64 + 0.5) * ENVELOPE_MS, v))
-            .filter(|(t, _)| *t >= s && *t < e)
-            .collect();
-        let mouth: Vec<(f64, f64)> = trace
-            .iter()
-            .map(|m| (m.audio_ms, f64::from(m.jaw)))
-            .filter(|(t, _)| *t >= s && *t < e)
-            .collect();
-        match (half_rise(&sound), half_rise(&mouth)) {
-            (Some(a), Some(m)) => offsets.push(m - a),
-            _ => unmeasured += 1,
+        let Some(&a) = onsets.iter().find(|&&t| t >= s - SEARCH_BEFORE_MS && t < e) else {
+            connected += 1;
+            continue;
+        };
+        match mouth_opening(trace, a) {
+            Some(m) => offsets.push(m - a),
+            None => unmeasured += 1,
         }
     }
-    let mut abs: Vec<f64> = offsets.iter().map(|o| o.abs()).collect();
-    abs.sort_by(f64::total_cmp);
-    SyncReport {
-        p50_ms: abs.get(abs.len() / 2).copied().unwrap_or(0.0),
-        max_ms: abs.last().copied().unwrap_or(0.0),
-        offsets_ms: offsets,
-        unmeasured,
+    SyncReport::from_offsets(offsets, connected, unmeasured)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(audio_ms: f64, aperture: f64) -> MouthSample {
+        MouthSample {
+            t_ns: 0,
+            audio_ms,
+            jaw: 0,
+            aperture,
+        }
+    }
+
+    #[test]
+    fn onsets_follow_quiet_and_skip_short_dips() {
+        // 50 ms silence, 100 ms tone, a 5 ms dip, 100 ms tone, 50 ms silence, 50 ms tone.
+        let rate = 8000;
+        let ms = |n: usize| n * rate / 1000;
+        let mut samples = vec![0i16; ms(50)];
+        let tone = |n: usize| (0..n).map(|i| if i % 2 == 0 { 8000 } else { -8000 });
+        samples.extend(tone(ms(100)));
+        samples.extend(std::iter::repeat_n(0, ms(5)));
+        samples.extend(tone(ms(100)));
+        samples.extend(std::iter::repeat_n(0, ms(50)));
+        samples.extend(tone(ms(50)));
+        let audio = Audio {
+            rate: rate as u32,
+            samples,
+        };
+        let on = audio_onsets(&sounding_windows(&audio));
+        assert_eq!(on, vec![50.0, 305.0]);
+    }
+
+    #[test]
+    fn the_mouth_opens_a_quarter_of_its_rise_around_the_onset() {
+        let trace = |values: &[f64]| -> Vec<MouthSample> {
+            values
+                .iter()
+                .enumerate()
+                .map(|(i, &a)| sample(i as f64 * 40.0, a))
+                .collect()
+        };
+        let t = trace(&[
+            0.0, 0.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 60.0, 60.0, 100.0,
+        ]);
+        // From 0 to 100: through 25 at 40 + 0.25 * 40 = 50 ms.
+        assert_eq!(mouth_opening(&t, 45.0), Some(50.0));
+        // From 60 (the narrowest in the 250 ms before 395) to 100: through 70 at 370 ms.
+        assert_eq!(mouth_opening(&t, 395.0), Some(370.0));
+        // Open all along around 300 ms: no opening.
+        let open = trace(&[
+            0.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0,
+        ]);
+        assert_eq!(mouth_opening(&open, 300.0), None);
+        let r = SyncReport::from_offsets(vec![-10.0, 30.0, 5.0], 1, 0);
+        assert_eq!((r.p50_ms, r.max_ms), (10.0, 30.0));
     }
 }

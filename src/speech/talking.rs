@@ -60,6 +60,8 @@ pub struct TalkingState {
     utterances_queued: AtomicU64,
     /// Stream time (ns) at which the current utterance's audio sample 0 is due, + 1 (0: none).
     current_start: AtomicU64,
+    /// The same instant on the engine's clock ([`crate::engine::clock::now_ns`]), + 1.
+    current_due: AtomicU64,
 }
 
 impl TalkingState {
@@ -77,6 +79,12 @@ impl TalkingState {
     pub fn current_start_ns(&self) -> Option<u64> {
         self.current_start.load(Relaxed).checked_sub(1)
     }
+
+    /// When the current utterance's audio sample 0 is due on the engine's clock
+    /// ([`crate::engine::clock::now_ns`], ns), if one plays: where its audio starts.
+    pub fn current_due_ns(&self) -> Option<u64> {
+        self.current_due.load(Relaxed).checked_sub(1)
+    }
 }
 
 /// One mouth sample taken on the clock thread: stream time (ns), jaw and lip gap (MNS).
@@ -88,7 +96,7 @@ pub struct MouthSample {
     pub audio_ms: f64,
     /// FAP 3 as sent.
     pub jaw: i32,
-    /// The inner lips' gap, MNS.
+    /// The inner lips' gap as sent (FAP 3 - FAP 4 - FAP 5), MNS.
     pub aperture: f64,
 }
 
@@ -229,6 +237,7 @@ impl<S: FrameSource> FrameSource for Talking<S> {
         {
             self.current = None;
             self.state.current_start.store(0, Relaxed);
+            self.state.current_due.store(0, Relaxed);
         }
         if self.current.is_none()
             && let Some(m) = self.queue.pop_front()
@@ -237,6 +246,9 @@ impl<S: FrameSource> FrameSource for Talking<S> {
             self.current = Some((m, start));
             self.state.utterances_started.fetch_add(1, Relaxed);
             self.state.current_start.store(start + 1, Relaxed);
+            // The frame is made at its tick: the engine's clock now is the stream's `now_ns`.
+            let due = crate::engine::clock::now_ns() + self.lead_ns;
+            self.state.current_due.store(due + 1, Relaxed);
             self.state
                 .utterances_queued
                 .store(self.queue.len() as u64, Relaxed);
@@ -252,7 +264,9 @@ impl<S: FrameSource> FrameSource for Talking<S> {
                     t_ns: now_ns,
                     audio_ms: t_ms,
                     jaw: out.values[2],
-                    aperture: self.scratch.shape.aperture(),
+                    aperture: f64::from(out.values[2])
+                        - f64::from(out.values[3])
+                        - f64::from(out.values[4]),
                 });
             }
         }

@@ -60,17 +60,34 @@ fn the_done_when_command_talks_to_a_simulated_head12_in_sync() {
         sync["max_ms"].as_f64().unwrap(),
     );
     eprintln!("lip sync: p50 {p50:.1} ms, max {max:.1} ms; {speech}");
-    // Measured (commit of this line): p50 59.7 ms, max 188.7 ms, words
-    // [-189, +11, -60, -12, -110] ms; the 40 ms target is NOT met by this measure.
-    // The measure is biased where a word starts quietly with the mouth opening: "Hello"
-    // (-189) opens on /h/ while the sound's half-way point is reached only at the loud
-    // /l/-/oU/ burst near 270 ms (the vowel starts near 62 ms); "head" (-110) opens the jaw
-    // on the nearly silent /h/. These bounds (p50 100 ms, max 250 ms, wider than the target
-    // on purpose and said here) catch a mouth out of step by several frames, not 40 ms.
+    // Measured (commit of this line, speech::sync's onsets from the WAV's samples against
+    // the lips' gap as sent): p50 50.7 ms, max 64.6 ms over "Hello", "I am", "talking"
+    // (-65, -51, -42 ms: the mouth opens before the sound); "a" and "head" run on from the
+    // word before (no quiet before them in the samples) and are counted as connected. The
+    // issue's 40 ms target is NOT met: part is the smile's own opening as it eases in before
+    // "Hello", part the frame at 25 fps standing for +-20 ms (a phone just ahead of it has
+    // full dominance). The bounds (p50 100 ms, max 150 ms, wider than the target on purpose
+    // and said here) catch a mouth out of step by several frames, not 40 ms.
     assert!(p50 <= 100.0, "lip sync p50 beyond 100 ms: {sync}");
-    assert!(max <= 250.0, "lip sync max beyond 250 ms: {sync}");
+    assert!(max <= 150.0, "lip sync max beyond 150 ms: {sync}");
     let measured = sync["offsets_ms"].as_array().unwrap().len();
-    assert!(measured >= 5, "{measured} words measured: {sync}");
+    let connected = sync["connected"].as_u64().unwrap() as usize;
+    assert!(measured >= 3, "{measured} words measured: {sync}");
+    assert_eq!(
+        measured + connected + sync["unmeasured"].as_u64().unwrap() as usize,
+        5,
+        "{sync}"
+    );
+    // The audio is played, or the report says why not (this machine has no output device;
+    // without the `audio` feature it says so), and the sync is then against the WAV.
+    let audio = &speech["audio"];
+    if audio["played"] == false {
+        let why = audio["reason"].as_str().unwrap();
+        assert!(!why.is_empty(), "{audio}");
+        eprintln!("audio not played: {why}");
+    } else {
+        assert!(audio["frames_written"].as_u64().unwrap() > 0, "{audio}");
+    }
     // The WAV is written where the command ran, and is espeak-ng's 22,050 Hz speech.
     let wav = fapstream::speech::wav::Audio::read_wav(&dir.path().join("say.wav")).unwrap();
     assert_eq!(wav.rate, 22050);

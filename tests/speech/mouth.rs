@@ -117,13 +117,15 @@ fn the_mouth_blends_and_a_smile_stays_a_smile() {
     let f = frames(&u, 100.0);
     let mut max_jaw = 0;
     let spoken = u.duration_ms();
+    let jaws = f.iter().map(|(_, v)| v.values[2]);
+    let range = jaws.clone().max().unwrap() - jaws.min().unwrap();
     for w in f.windows(2) {
         let (a, b) = (&w[0].1, &w[1].1);
         let speaking = w[1].0 < spoken;
         // No step: at 100 frames/s the jaw moves less than a fifth of its range per frame.
         assert!(
-            (a.values[2] - b.values[2]).abs() < 70,
-            "{:?} -> {:?}",
+            (a.values[2] - b.values[2]).abs() < range / 5,
+            "{:?} -> {:?} (range {range})",
             a.values[2],
             b.values[2]
         );
