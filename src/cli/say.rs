@@ -16,7 +16,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use fapstream::engine::{ClipSpec, ControlServer, Controller, Performer, Pipeline, Repertoire};
 use fapstream::fap::ExtractOptions;
-use fapstream::model::{FaceModel, Style};
+use fapstream::model::Style;
 use fapstream::speech::cues::parse_cues;
 use fapstream::speech::measure::builtin_table;
 use fapstream::speech::mouth::{Mouth, MouthParams, MouthTable};
@@ -171,17 +171,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         _ => None,
     };
-    let model = match &args.model {
-        Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
-        None => {
-            let verbose = !args.clock.json;
-            fapstream::demo::fit_builtin(args.people, &mut |line| {
-                if verbose {
-                    println!("{line}");
-                }
-            })?
-        }
-    };
+    let model = super::stream::load_or_fit(args.model.as_deref(), args.people, !args.clock.json)?;
     let style = Style::from_weights(&model, None, None, 1.0, 1.0)?;
     let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
     let clip = args

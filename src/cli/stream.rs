@@ -112,22 +112,29 @@ pub struct Args {
     pub view: super::view::ViewArgs,
 }
 
+/// The model at `path`, or the built-in face fitted on `people` people (its stages said on
+/// standard output when `verbose`).
+pub fn load_or_fit(
+    path: Option<&std::path::Path>,
+    people: usize,
+    verbose: bool,
+) -> anyhow::Result<FaceModel> {
+    Ok(match path {
+        Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
+        None => fapstream::demo::fit_builtin(people, &mut |line| {
+            if verbose {
+                println!("{line}")
+            }
+        })?,
+    })
+}
+
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     // Simulated heads' profiles and every address are checked before the model is fitted.
     let plan = super::loopback_heads::plan(&args.to)?;
     super::args::check_sinks("--to", &plan.addresses)?;
-    let model = match &args.model {
-        Some(p) => FaceModel::load(p).with_context(|| format!("loading {}", p.display()))?,
-        None => {
-            let verbose = !args.clock.json;
-            fapstream::demo::fit_builtin(args.people, &mut |line| {
-                if verbose {
-                    println!("{line}")
-                }
-            })?
-        }
-    };
+    let model = load_or_fit(args.model.as_deref(), args.people, !args.clock.json)?;
     let style = Style::from_weights(
         &model,
         args.geometry.as_deref(),

@@ -173,7 +173,7 @@ impl Default for MouthParams {
     fn default() -> Self {
         MouthParams {
             tau_ms: 30.0,
-            anticipation_ms: 15.0,
+            anticipation_ms: 20.0,
             silence_dominance: 0.6,
             closure_ramp_ms: 50.0,
             press: 10.0,

@@ -61,8 +61,9 @@ fn the_done_when_command_talks_to_a_simulated_head12_in_sync() {
     );
     eprintln!("lip sync: p50 {p50:.1} ms, max {max:.1} ms; {speech}");
     // Measured (commit of this line, speech::sync's onsets from the WAV's samples against
-    // the lips' gap as sent): p50 50.7 ms, max 64.6 ms over "Hello", "I am", "talking"
-    // (-65, -51, -42 ms: the mouth opens before the sound); "a" and "head" run on from the
+    // the lips' gap as sent): p50 51-57 ms, max 62-65 ms over "Hello", "I am", "talking"
+    // (e.g. -57, -62, -43 ms: the mouth opens before the sound; the frames' phase against
+    // the audio changes from run to run); "a" and "head" run on from the
     // word before (no quiet before them in the samples) and are counted as connected. The
     // issue's 40 ms target is NOT met: part is the smile's own opening as it eases in before
     // "Hello", part the frame at 25 fps standing for +-20 ms (a phone just ahead of it has
