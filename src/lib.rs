@@ -29,6 +29,8 @@
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
+//! - [`speech`]: talking heads: text (espeak-ng), `.pho` files and mouth cues to visemes,
+//!   FAP 1 and jaw/lip FAPs, laid over the performer's expression in sync with the audio.
 //! - [`demo`]: the main job end to end on the built-in default (`fapstream demo`), as a
 //!   library.
 //! - `view` (cargo feature `view`): the live view in the browser: the face deformed by the
@@ -71,5 +73,6 @@ pub mod servo;
 pub mod sim;
 pub mod sink;
 pub mod source;
+pub mod speech;
 #[cfg(feature = "view")]
 pub mod view;

@@ -18,6 +18,8 @@ pub mod ports;
 pub mod relay;
 pub mod render;
 pub mod run;
+pub mod say;
+pub mod say_audio;
 pub mod sim;
 pub mod stream;
 pub mod style_args;
