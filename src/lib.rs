@@ -63,3 +63,5 @@ pub mod render;
 pub mod sim;
 pub mod sink;
 pub mod source;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;

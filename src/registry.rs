@@ -7,8 +7,9 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`).
-//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`, and `zenoh` with the `zenoh` feature).
+//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`,
+//!   `zenoh` with the feature).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
 use crate::link::{can, file, serial, udp};
@@ -42,6 +43,8 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(can::CanFactory),
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
+        #[cfg(feature = "zenoh")]
+        Box::new(crate::zenoh::ZenohFactory::new()),
     ]
 }
 
@@ -53,6 +56,8 @@ pub fn sources() -> SourceRegistry {
     let mut r = SourceRegistry::empty();
     r.register(Box::new(crate::source::udp::UdpSourceFactory));
     r.register(Box::new(crate::source::file::FileSourceFactory));
+    #[cfg(feature = "zenoh")]
+    r.register(Box::new(crate::zenoh::ZenohSourceFactory));
     r
 }
 
@@ -62,15 +67,20 @@ mod tests {
 
     #[test]
     fn every_built_in_sink_scheme_is_registered_once() {
-        assert_eq!(
-            sinks().schemes(),
-            ["udp", "serial", "can", "file", "loopback"]
-        );
-        assert_eq!(sinks().usage().len(), 5);
+        let mut expected = vec!["udp", "serial", "can", "file", "loopback"];
+        if cfg!(feature = "zenoh") {
+            expected.push("zenoh");
+        }
+        assert_eq!(sinks().schemes(), expected);
+        assert_eq!(sinks().usage().len(), expected.len());
     }
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        assert_eq!(sources().schemes(), ["udp", "file"]);
+        let mut expected = vec!["udp", "file"];
+        if cfg!(feature = "zenoh") {
+            expected.push("zenoh");
+        }
+        assert_eq!(sources().schemes(), expected);
     }
 }

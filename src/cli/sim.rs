@@ -23,7 +23,8 @@ const DEFAULT_PROFILE: &str = include_str!("../../examples/heads/head3.toml");
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Where to listen: udp://HOST:PORT (HOST may be a name, e.g. localhost),
-    /// serial:///dev/pts/N[?baud=115200], can://IFACE.
+    /// serial:///dev/pts/N[?baud=115200], can://IFACE, or
+    /// zenoh://fapstream/HEAD/frames?listen=tcp/HOST:PORT|connect=tcp/HOST:PORT.
     #[arg(long)]
     pub listen: String,
     /// The head's calibration profile (default: examples/heads/head3.toml, built in).
@@ -63,8 +64,14 @@ pub struct Args {
 
 /// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
 pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
-    let address =
-        ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
+    #[cfg(feature = "zenoh")]
+    let bus = fapstream::zenoh::listen::bus_end(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
+    #[cfg(not(feature = "zenoh"))]
+    let bus: Option<Box<dyn fapstream::sim::listen::BusEnd>> = None;
+    let address = match bus {
+        Some(_) => None,
+        None => Some(ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?),
+    };
     let spec = LinkSpec::parse(&args.link)?;
     let resolve = super::trial::fap_by_name;
     let profile = match &args.profile {
@@ -98,14 +105,17 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         profile.head_id,
         profile.channels.len(),
     );
-    let mut listener = Listener::open(ListenConfig {
-        address,
-        shown: args.listen.clone(),
-        profile,
-        spec,
-        seed: args.seed,
-        options,
-    })?;
+    let mut listener = match (bus, address) {
+        (Some(bus), _) => Listener::on_bus(bus, args.listen.clone(), profile, spec, args.seed, options)?,
+        (None, address) => Listener::open(ListenConfig {
+            address: address.ok_or_else(|| anyhow::anyhow!("--listen: no address"))?,
+            shown: args.listen.clone(),
+            profile,
+            spec,
+            seed: args.seed,
+            options,
+        })?,
+    };
     let signing = key.map_or(String::new(), |k| {
         format!(", signing required, key id {}", k.key_id)
     });

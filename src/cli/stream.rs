@@ -84,6 +84,11 @@ pub struct Args {
     /// localhost:7878; a host name is resolved, its first address taken).
     #[arg(long, value_parser = super::args::socket_addr)]
     pub control: Option<SocketAddr>,
+    /// Serve the same control commands as Zenoh queries on the control key of this address
+    /// (zenoh://fapstream/HEAD/frames?connect=..: queries on fapstream/HEAD/control).
+    #[cfg(feature = "zenoh")]
+    #[arg(long)]
+    pub control_zenoh: Option<String>,
     /// Stop after this long (e.g. 10s, 500ms, 2m); default: until Ctrl-C or `stop`. A face
     /// still performing then fades to neutral over 300 ms more.
     #[arg(long, value_parser = super::args::duration, allow_hyphen_values = true)]
@@ -153,6 +158,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 s.local_addr()
             );
             Some(s)
+        }
+        None => None,
+    };
+    #[cfg(feature = "zenoh")]
+    let _zenoh_control = match &args.control_zenoh {
+        Some(a) => {
+            let q = fapstream::zenoh::control::serve(a, &controller)
+                .with_context(|| format!("--control-zenoh {a}"))?;
+            eprintln!("control: answering Zenoh queries on {}", q.key());
+            Some(q)
         }
         None => None,
     };

@@ -128,7 +128,7 @@ pub enum LinkAddress {
 }
 
 /// The parameters every protocol link takes.
-pub(super) const SESSION_KEYS: [&str; 6] = ["head", "hb", "key", "tm", "keyfile", "key_id"];
+pub const SESSION_KEYS: [&str; 6] = ["head", "hb", "key", "tm", "keyfile", "key_id"];
 
 /// `extra` and the session parameters.
 pub(super) fn keys(extra: &[&'static str]) -> Vec<&'static str> {
@@ -153,7 +153,7 @@ pub(super) fn in_range(
 }
 
 /// The session parameters of `a` (defaults for the absent ones).
-pub(super) fn session(a: &Address) -> Result<SessionParams, AddressError> {
+pub fn session(a: &Address) -> Result<SessionParams, AddressError> {
     let mut s = SessionParams::default();
     if let Some(h) = a.param::<u8>("head")? {
         s.head_id = h;

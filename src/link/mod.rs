@@ -49,11 +49,14 @@ use std::fmt;
 use std::future::Future;
 use std::io;
 
-pub use address::{CanParams, FileFormat, LinkAddress, SessionParams};
+pub use address::{CanParams, FileFormat, LinkAddress, SESSION_KEYS, SessionParams};
+/// The session parameters of an address (for links outside this module, e.g. `zenoh`).
+pub use address::session as session_params;
 pub use backoff::Backoff;
 pub use protocol_sink::ProtocolSink;
 pub use scheme::parse_address;
 pub use wire::{Incoming, OutMessage, RawMessage};
+pub(crate) use wire::decode_message;
 
 /// Why a link failed.
 #[derive(Debug, thiserror::Error)]
@@ -116,6 +119,8 @@ pub enum DropReason {
     PeerFull,
     /// The write did not complete in time (the device stopped reading).
     WriteTimeout,
+    /// A message bus's send queue was full (the Zenoh session is behind).
+    Congested,
 }
 
 impl DropReason {
@@ -135,6 +140,7 @@ impl fmt::Display for DropReason {
             DropReason::NoPeer => "nothing attached to the loopback link",
             DropReason::PeerFull => "loopback peer not reading",
             DropReason::WriteTimeout => "write timed out",
+            DropReason::Congested => "message bus congested",
         })
     }
 }

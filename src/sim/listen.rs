@@ -13,7 +13,9 @@
 //! message it answers, the rest to the head's reply address, which only the device core's
 //! sender binding moves (`PROTOCOL.md` §13.4; a datagram from anyone else moves nothing).
 //! The bridge runs on the caller's thread, in a current-thread tokio runtime of its own,
-//! until a stop flag or a duration.
+//! until a stop flag or a duration. A message bus (`zenoh://`) is a [`BusEnd`] instead
+//! ([`Listener::on_bus`]): it says who sent each message, and everything the head sends
+//! is published for its hosts.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -100,10 +102,26 @@ pub struct ListenConfig {
     pub options: HeadOptions,
 }
 
+/// The device end of a message bus (`zenoh://`), for [`Listener::on_bus`]: synchronous (a
+/// bus has threads of its own); replies are published, not addressed.
+pub trait BusEnd: Send + std::fmt::Debug {
+    /// Waits up to `wait` for the next message: its bytes, as sent, and its sender.
+    fn recv(&mut self, wait: Duration) -> Option<(Vec<u8>, Source)>;
+    /// Publishes the bytes of one message the head sent; `false` if it could not.
+    fn send(&mut self, bytes: &[u8]) -> bool;
+}
+
+/// Where the listener's messages come from.
+#[derive(Debug)]
+enum End {
+    Link(DeviceEnd),
+    Bus(Box<dyn BusEnd>),
+}
+
 /// A simulated head listening on a real link (see the module docs).
 pub struct Listener {
     runtime: tokio::runtime::Runtime,
-    end: DeviceEnd,
+    end: End,
     sim: RealTimeSim,
     stats: RealLinkStats,
     incoming: Vec<(Vec<u8>, Source)>,
@@ -128,13 +146,41 @@ impl Listener {
             .map_err(ListenError::Runtime)?;
         let sim =
             RealTimeSim::with_options(config.profile, config.spec, config.seed, config.options)?;
-        let end = runtime.block_on(DeviceEnd::open(&config.address))?;
+        let end = End::Link(runtime.block_on(DeviceEnd::open(&config.address))?);
         Ok(Listener {
             runtime,
             end,
             sim,
             stats: RealLinkStats {
                 listen: config.shown,
+                ..RealLinkStats::default()
+            },
+            incoming: Vec::new(),
+            outgoing: Vec::new(),
+        })
+    }
+
+    /// Builds the head (as [`Listener::open`] does, from the same parts of a [`ListenConfig`])
+    /// on a message bus's device end, shown as `shown`.
+    pub fn on_bus(
+        end: Box<dyn BusEnd>,
+        shown: String,
+        profile: Profile,
+        spec: LinkSpec,
+        seed: u64,
+        options: HeadOptions,
+    ) -> Result<Listener, ListenError> {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(ListenError::Runtime)?;
+        let sim = RealTimeSim::with_options(profile, spec, seed, options)?;
+        Ok(Listener {
+            runtime,
+            end: End::Bus(end),
+            sim,
+            stats: RealLinkStats {
+                listen: shown,
                 ..RealLinkStats::default()
             },
             incoming: Vec::new(),
@@ -208,7 +254,10 @@ impl Listener {
             incoming,
             ..
         } = self;
-        runtime.block_on(receive(end, wait, incoming, stats))?;
+        match end {
+            End::Link(end) => runtime.block_on(receive(end, wait, incoming, stats))?,
+            End::Bus(bus) => receive_bus(bus.as_mut(), wait, incoming, stats),
+        }
         for (bytes, source) in &self.incoming {
             // The simulated link carries any bytes the real one delivered; should it refuse
             // some, they are lost as on a real link.
@@ -223,6 +272,20 @@ impl Listener {
             outgoing,
             ..
         } = self;
+        let end = match end {
+            End::Link(end) => end,
+            End::Bus(bus) => {
+                // Published for the hosts; nothing goes out before a host has been heard.
+                for m in outgoing.iter().filter(|m| m.to.is_some()) {
+                    if bus.send(&m.bytes) {
+                        stats.messages_sent += 1;
+                    } else {
+                        stats.write_errors += 1;
+                    }
+                }
+                return Ok(self.incoming.len());
+            }
+        };
         runtime.block_on(async {
             for m in outgoing.iter() {
                 let to = m.to.and_then(Peer::from_source);
@@ -240,6 +303,24 @@ impl Listener {
             }
         });
         Ok(self.incoming.len())
+    }
+}
+
+/// [`receive`] on a bus: whole messages only (the bus carries them as published).
+fn receive_bus(
+    bus: &mut dyn BusEnd,
+    wait: Duration,
+    out: &mut Vec<(Vec<u8>, Source)>,
+    stats: &mut RealLinkStats,
+) {
+    let mut budget = wait.max(Duration::from_micros(200));
+    for _ in 0..MAX_MESSAGES_PER_STEP {
+        let Some(message) = bus.recv(budget) else {
+            return;
+        };
+        stats.messages_received += 1;
+        out.push(message);
+        budget = Duration::ZERO;
     }
 }
 

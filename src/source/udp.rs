@@ -74,7 +74,7 @@ impl SourceFactory for UdpSourceFactory {
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Source>, SourceError> {
-        address.expect_keys(&["head", "delay_ms", "late_ms", "keyfile", "key_id"])?;
+        address.expect_keys(&DEVICE_KEYS)?;
         let target = address.target();
         let bind = target
             .to_socket_addrs()
@@ -83,6 +83,30 @@ impl SourceFactory for UdpSourceFactory {
             .ok_or_else(|| {
                 address.bad_value("target", target, "expected HOST:PORT, e.g. 127.0.0.1:9001")
             })?;
+        Ok(Box::new(UdpSource {
+            address: address.as_str().to_string(),
+            bind,
+            device: DeviceParams::from_address(address)?,
+        }))
+    }
+}
+
+/// The parameters of a source answered as a head (`udp://`, and other transports' sources).
+pub const DEVICE_KEYS: [&str; 5] = ["head", "delay_ms", "late_ms", "keyfile", "key_id"];
+
+/// What a source answered as a head is (its [`DEVICE_KEYS`]).
+#[derive(Clone, Debug)]
+pub struct DeviceParams {
+    head_id: u8,
+    delay_us: u32,
+    late_us: u32,
+    keyfile: Option<PathBuf>,
+    key_id: Option<u8>,
+}
+
+impl DeviceParams {
+    /// Reads the [`DEVICE_KEYS`] of `address` (defaults for the absent ones).
+    pub fn from_address(address: &Address) -> Result<DeviceParams, SourceError> {
         let head_id = address.param::<u8>("head")?.unwrap_or(1);
         if head_id == 255 {
             return Err(address
@@ -98,15 +122,13 @@ impl SourceFactory for UdpSourceFactory {
             }
             Ok(v)
         };
-        Ok(Box::new(UdpSource {
-            address: address.as_str().to_string(),
-            bind,
+        Ok(DeviceParams {
             head_id,
             delay_us: ms("delay_ms", 60)? * 1000,
             late_us: ms("late_ms", 40)? * 1000,
             keyfile: address.raw_param("keyfile").map(PathBuf::from),
             key_id: address.param::<u8>("key_id")?,
-        }))
+        })
     }
 }
 
@@ -115,11 +137,53 @@ impl SourceFactory for UdpSourceFactory {
 pub struct UdpSource {
     address: String,
     bind: SocketAddr,
-    head_id: u8,
-    delay_us: u32,
-    late_us: u32,
-    keyfile: Option<PathBuf>,
-    key_id: Option<u8>,
+    device: DeviceParams,
+}
+
+/// How a source answered as a head moves messages: one message per datagram, each with its
+/// sender (UDP here; a message bus elsewhere).
+pub trait Datagrams: Send + 'static {
+    /// Who sent a message (where its answers go).
+    type Peer: Copy + std::fmt::Display + Send;
+    /// Waits up to `wait` for one message into `buf`: its length and sender, `None` if none.
+    fn recv(&mut self, buf: &mut [u8], wait: Duration)
+    -> std::io::Result<Option<(usize, Self::Peer)>>;
+    /// Sends one message to `to`.
+    fn send_to(&mut self, bytes: &[u8], to: Self::Peer) -> std::io::Result<()>;
+    /// The device core's source for `peer` (its sender binding, `PROTOCOL.md` §13.4).
+    fn source(peer: Self::Peer) -> fapstream_protocol::device::Source;
+}
+
+impl Datagrams for UdpSocket {
+    type Peer = SocketAddr;
+
+    fn recv(
+        &mut self,
+        buf: &mut [u8],
+        wait: Duration,
+    ) -> std::io::Result<Option<(usize, SocketAddr)>> {
+        self.set_read_timeout(Some(wait))?;
+        match self.recv_from(buf) {
+            Ok(r) => Ok(Some(r)),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    fn send_to(&mut self, bytes: &[u8], to: SocketAddr) -> std::io::Result<()> {
+        UdpSocket::send_to(self, bytes, to).map(|_| ())
+    }
+
+    fn source(peer: SocketAddr) -> fapstream_protocol::device::Source {
+        crate::link::listen::Peer::Udp(peer).source()
+    }
 }
 
 impl Source for UdpSource {
@@ -128,11 +192,28 @@ impl Source for UdpSource {
     }
 
     fn open(self: Box<Self>) -> Result<Opened, SourceError> {
-        let address = self.address.clone();
-        let key = match &self.keyfile {
+        let socket = UdpSocket::bind(self.bind).map_err(|source| SourceError::Io {
+            address: self.address.clone(),
+            source,
+        })?;
+        start(&self.address, socket, &self.device, links::UDP, "fapstream-source-udp")
+    }
+}
+
+/// Starts a source answered as a head on `transport`: loads the key, builds the device core
+/// (its Hello announcing `link_bits`) and runs the I/O thread `thread_name`.
+pub fn start<T: Datagrams>(
+    address: &str,
+    transport: T,
+    params: &DeviceParams,
+    link_bits: u8,
+    thread_name: &str,
+) -> Result<Opened, SourceError> {
+        let address = address.to_string();
+        let key = match &params.keyfile {
             Some(path) => {
                 Some(
-                    keyfile::load(path, self.key_id).map_err(|source| SourceError::Key {
+                    keyfile::load(path, params.key_id).map_err(|source| SourceError::Key {
                         address: address.clone(),
                         source,
                     })?,
@@ -144,12 +225,11 @@ impl Source for UdpSource {
             address: address.clone(),
             source,
         };
-        let socket = UdpSocket::bind(self.bind).map_err(io)?;
         let head = Head::<1>::new(&[placeholder_channel()], HeadConfig::default())
             .map_err(|e| io(std::io::Error::other(format!("{e:?}"))))?;
-        let mut info = DeviceInfo::new(self.head_id);
+        let mut info = DeviceInfo::new(params.head_id);
         info.max_rate_hz = MAX_RATE_HZ;
-        info.links = links::UDP;
+        info.links = link_bits;
         info.identity.unique_id = key.and_then(|k| k.device).unwrap_or(0);
         let mut device = Box::new(Device::new(head, info));
         if let Some(k) = &key {
@@ -161,11 +241,11 @@ impl Source for UdpSource {
         let (writer, feed) = handover(counters.clone());
         let stop = Arc::new(AtomicBool::new(false));
         let worker = Worker {
-            socket,
+            socket: transport,
             device,
             signer: key.map(|k| Signer::new(k.signing_key(), 0)),
-            jitter: (self.delay_us > 0)
-                .then(|| Box::new(JitterBuffer::new(self.delay_us, self.late_us))),
+            jitter: (params.delay_us > 0)
+                .then(|| Box::new(JitterBuffer::new(params.delay_us, params.late_us))),
             writer,
             counters: counters.clone(),
             stop: stop.clone(),
@@ -174,7 +254,7 @@ impl Source for UdpSource {
             trips: 0,
         };
         let thread = std::thread::Builder::new()
-            .name("fapstream-source-udp".into())
+            .name(thread_name.into())
             .spawn(move || worker.run())
             .map_err(|source| SourceError::Thread {
                 address: address.clone(),
@@ -185,12 +265,11 @@ impl Source for UdpSource {
             handle: SourceHandle::new(&address, counters, stop, Some(thread)),
             rate_hz: None,
         })
-    }
 }
 
 /// The I/O thread's state.
-struct Worker {
-    socket: UdpSocket,
+struct Worker<T: Datagrams> {
+    socket: T,
     device: Box<Device<1>>,
     signer: Option<Signer>,
     jitter: Option<Box<JitterBuffer>>,
@@ -198,7 +277,7 @@ struct Worker {
     counters: Arc<SourceCounters>,
     stop: Arc<AtomicBool>,
     /// Where the host's Hello came from: where Heartbeats and Telemetry go.
-    peer: Option<SocketAddr>,
+    peer: Option<T::Peer>,
     /// Every FAP the stream has set, held.
     state: FapValues,
     /// The device core's watchdog trips seen so far.
@@ -238,7 +317,7 @@ fn now_us() -> u64 {
     now_ns() / 1000
 }
 
-impl Worker {
+impl<T: Datagrams> Worker<T> {
     fn run(mut self) {
         let mut buf = vec![0u8; MAX_DATAGRAM_LEN + 1];
         while !self.stop.load(Relaxed) {
@@ -248,19 +327,13 @@ impl Worker {
                 None => POLL_US,
             };
             let wait = Duration::from_micros(wait.max(MIN_WAIT_US));
-            if let Err(e) = self.socket.set_read_timeout(Some(wait)) {
-                self.counters
-                    .io_error(format!("setting the read timeout: {e}"));
-                std::thread::sleep(wait);
-            }
-            match self.socket.recv_from(&mut buf) {
-                Ok((n, from)) => self.datagram(&buf[..n], from, now_us()),
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                    ) => {}
-                Err(e) => self.counters.io_error(format!("receiving: {e}")),
+            match self.socket.recv(&mut buf, wait) {
+                Ok(Some((n, from))) => self.datagram(&buf[..n], from, now_us()),
+                Ok(None) => {}
+                Err(e) => {
+                    self.counters.io_error(format!("receiving: {e}"));
+                    std::thread::sleep(wait);
+                }
             }
             self.housekeeping(now_us());
         }
@@ -268,7 +341,7 @@ impl Worker {
     }
 
     /// One datagram from `from`: decoded, judged by the device core, relayed or counted.
-    fn datagram(&mut self, bytes: &[u8], from: SocketAddr, now: u64) {
+    fn datagram(&mut self, bytes: &[u8], from: T::Peer, now: u64) {
         let c = &self.counters;
         bump(&c.received);
         if bytes.len() > MAX_DATAGRAM_LEN {
@@ -286,7 +359,7 @@ impl Worker {
         bump(&c.decoded);
         // The sender's address is the message's source: the device core binds the session to
         // the Hello's and lets no other sender touch the stream (PROTOCOL.md §13.4).
-        let source = crate::link::listen::Peer::Udp(from).source();
+        let source = T::source(from);
         let handled = match self.device.receive_from(bytes, source, now) {
             Ok(h) => h,
             Err(_) => {
@@ -396,14 +469,14 @@ impl Worker {
         bump(&self.counters.watchdog_neutral);
     }
 
-    fn send(&mut self, body: Body, to: SocketAddr, now: u64) {
+    fn send(&mut self, body: Body, to: T::Peer, now: u64) {
         let m = self.device.message(body, now);
         self.send_message(&m, to);
     }
 
     /// Encodes (signed when holding a key, except a refusal as Unauthenticated, which goes
     /// unsigned so a host without the key learns why) and sends `m` to `to`.
-    fn send_message(&mut self, m: &Message, to: SocketAddr) {
+    fn send_message(&mut self, m: &Message, to: T::Peer) {
         let mut announced;
         let m = match &m.body {
             Body::Hello(h) => {
