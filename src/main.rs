@@ -60,6 +60,9 @@ enum Command {
     Trial(cli::trial::Args),
     /// Serves a simulated head on a real link (udp://, serial://, can://) for a real host.
     Sim(cli::sim::Args),
+    /// Runs a Zenoh router (feature `zenoh`) for hosts and heads on `zenoh://` links.
+    #[cfg(feature = "zenoh")]
+    ZenohRouter(cli::zenoh_router::Args),
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -122,6 +125,8 @@ fn main() -> std::process::ExitCode {
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),
         Command::Sim(a) => cli::sim::run(a, stop_flag()),
+        #[cfg(feature = "zenoh")]
+        Command::ZenohRouter(a) => cli::zenoh_router::run(a, stop_flag()),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

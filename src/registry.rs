@@ -44,7 +44,7 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
         #[cfg(feature = "zenoh")]
-        Box::new(crate::zenoh::ZenohFactory::new()),
+        Box::new(crate::zenoh::ZenohFactory),
     ]
 }
 

@@ -33,7 +33,8 @@ pub struct Args {
     /// The request.
     #[arg(value_enum)]
     pub request: Request,
-    /// The stream's control address (its `--control`), HOST:PORT.
+    /// The stream's control address (its `--control`), HOST:PORT; with the `zenoh` feature
+    /// also its `--control-zenoh` address, zenoh://fapstream/HEAD/frames?connect=...
     #[arg(long, default_value = "127.0.0.1:7878")]
     pub control: String,
     /// Fade of the performer for `neutral` and `resume`, ms (default 300).
@@ -103,6 +104,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// Sends one request line to `control` and reads the reply line.
 fn ask(control: &str, request: &Value, wait: Duration) -> anyhow::Result<Value> {
+    #[cfg(feature = "zenoh")]
+    if control.starts_with("zenoh://") {
+        return Ok(fapstream::zenoh::control::ask(control, request, wait)?);
+    }
     let addr = control
         .to_socket_addrs()
         .with_context(|| format!("--control {control}: expected HOST:PORT"))?

@@ -22,3 +22,5 @@ pub mod style_args;
 pub mod synth;
 pub mod train;
 pub mod trial;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_router;

@@ -64,13 +64,16 @@ pub struct Args {
 
 /// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
 pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
+    // A `zenoh://` address is a bus end; any other, a link's.
     #[cfg(feature = "zenoh")]
-    let bus = fapstream::zenoh::listen::bus_end(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
+    let bus = fapstream::zenoh::listen::bus_end(&args.listen).context("--listen")?;
     #[cfg(not(feature = "zenoh"))]
     let bus: Option<Box<dyn fapstream::sim::listen::BusEnd>> = None;
     let address = match bus {
         Some(_) => None,
-        None => Some(ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?),
+        None => Some(
+            ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?,
+        ),
     };
     let spec = LinkSpec::parse(&args.link)?;
     let resolve = super::trial::fap_by_name;
@@ -105,16 +108,18 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         profile.head_id,
         profile.channels.len(),
     );
+    let (shown, seed) = (args.listen.clone(), args.seed);
     let mut listener = match (bus, address) {
-        (Some(bus), _) => Listener::on_bus(bus, args.listen.clone(), profile, spec, args.seed, options)?,
-        (None, address) => Listener::open(ListenConfig {
-            address: address.ok_or_else(|| anyhow::anyhow!("--listen: no address"))?,
-            shown: args.listen.clone(),
+        (Some(bus), _) => Listener::on_bus(bus, shown, profile, spec, seed, options)?,
+        (None, Some(address)) => Listener::open(ListenConfig {
+            address,
+            shown,
             profile,
             spec,
-            seed: args.seed,
+            seed,
             options,
         })?,
+        (None, None) => unreachable!("an address is parsed whenever there is no bus"),
     };
     let signing = key.map_or(String::new(), |k| {
         format!(", signing required, key id {}", k.key_id)

@@ -140,24 +140,18 @@ impl std::fmt::Debug for Listener {
 impl Listener {
     /// Builds the head and opens the real link (the head's clock starts now).
     pub fn open(config: ListenConfig) -> Result<Listener, ListenError> {
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .map_err(ListenError::Runtime)?;
-        let sim =
-            RealTimeSim::with_options(config.profile, config.spec, config.seed, config.options)?;
-        let end = End::Link(runtime.block_on(DeviceEnd::open(&config.address))?);
-        Ok(Listener {
-            runtime,
-            end,
-            sim,
-            stats: RealLinkStats {
-                listen: config.shown,
-                ..RealLinkStats::default()
-            },
-            incoming: Vec::new(),
-            outgoing: Vec::new(),
-        })
+        let ListenConfig {
+            address,
+            shown,
+            profile,
+            spec,
+            seed,
+            options,
+        } = config;
+        let sim = RealTimeSim::with_options(profile, spec, seed, options)?;
+        let runtime = runtime()?;
+        let end = End::Link(runtime.block_on(DeviceEnd::open(&address))?);
+        Ok(Listener::with(runtime, end, sim, shown))
     }
 
     /// Builds the head (as [`Listener::open`] does, from the same parts of a [`ListenConfig`])
@@ -170,14 +164,14 @@ impl Listener {
         seed: u64,
         options: HeadOptions,
     ) -> Result<Listener, ListenError> {
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .map_err(ListenError::Runtime)?;
         let sim = RealTimeSim::with_options(profile, spec, seed, options)?;
-        Ok(Listener {
+        Ok(Listener::with(runtime()?, End::Bus(end), sim, shown))
+    }
+
+    fn with(runtime: tokio::runtime::Runtime, end: End, sim: RealTimeSim, shown: String) -> Self {
+        Listener {
             runtime,
-            end: End::Bus(end),
+            end,
             sim,
             stats: RealLinkStats {
                 listen: shown,
@@ -185,7 +179,7 @@ impl Listener {
             },
             incoming: Vec::new(),
             outgoing: Vec::new(),
-        })
+        }
     }
 
     /// The simulated link and head.
@@ -304,6 +298,14 @@ impl Listener {
         });
         Ok(self.incoming.len())
     }
+}
+
+/// The bridge's current-thread runtime.
+fn runtime() -> Result<tokio::runtime::Runtime, ListenError> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(ListenError::Runtime)
 }
 
 /// [`receive`] on a bus: whole messages only (the bus carries them as published).

@@ -416,7 +416,17 @@ impl std::fmt::Debug for BusPool {
     }
 }
 
+/// The process's sessions by configuration: the sinks, sources, heads and control queryables
+/// of one process that name the same bus parameters share one session (two sessions could
+/// not both listen on one endpoint). Holds no session itself: each closes with its last user.
+static SHARED: std::sync::LazyLock<BusPool> = std::sync::LazyLock::new(BusPool::default);
+
 impl BusPool {
+    /// The process's pool (see [`SHARED`]).
+    pub fn shared() -> &'static BusPool {
+        &SHARED
+    }
+
     /// The open session of `config`, or a new one.
     pub fn get(&self, config: &BusConfig) -> Result<Bus, ZenohError> {
         let mut buses = self.buses.lock().unwrap_or_else(|p| p.into_inner());

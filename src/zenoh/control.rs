@@ -14,7 +14,7 @@ use serde_json::Value;
 
 use super::ZenohError;
 use super::address::ZenohAddress;
-use super::bus::{Bus, Declared};
+use super::bus::{Bus, BusPool, Declared};
 use crate::engine::{Controller, MAX_LINE, handle_line};
 
 /// A queryable answering control requests for one key.
@@ -25,9 +25,10 @@ pub struct ControlQueryable {
 }
 
 impl ControlQueryable {
-    /// Serves `controller` on the control key of `address` (its own session).
+    /// Serves `controller` on the control key of `address` (the process's session for its bus
+    /// parameters, [`BusPool::shared`]).
     pub fn open(address: &ZenohAddress, controller: Controller) -> Result<Self, ZenohError> {
-        let bus = Bus::open(&address.bus)?;
+        let bus = BusPool::shared().get(&address.bus)?;
         ControlQueryable::on(&bus, &address.control, controller)
     }
 
@@ -67,6 +68,33 @@ pub fn serve(text: &str, controller: &Controller) -> Result<ControlQueryable, Ze
         .with_own_queue()
         .map_err(|e| ZenohError::Config(format!("the control queue: {e}")))?;
     ControlQueryable::open(&address, controller)
+}
+
+/// How long a client waits for the session to find the queryable's peer before it asks.
+const DISCOVERY_WAIT: Duration = Duration::from_millis(500);
+
+/// `fapstream control ... --control zenoh://fapstream/HEAD/frames?connect=..`: sends `request`
+/// to the control key of the address `text` and returns the first reply (an error when no
+/// streaming host answered within `wait`).
+pub fn ask(text: &str, request: &Value, wait: Duration) -> Result<Value, ZenohError> {
+    let address = ZenohAddress::parse_text(text, &[])?;
+    let bus = BusPool::shared().get(&address.bus)?;
+    // A fresh session has not met its peers yet: a query sent at once finds no queryable.
+    let until = std::time::Instant::now() + wait;
+    loop {
+        let replies = query(&bus, &address, request, wait.min(Duration::from_secs(2)))?;
+        if let Some(first) = replies.into_iter().next() {
+            return Ok(first);
+        }
+        if std::time::Instant::now() + DISCOVERY_WAIT > until {
+            return Err(ZenohError::Query {
+                key: address.control.clone(),
+                reason: "no streaming host answered (is `stream --control-zenoh` running?)"
+                    .into(),
+            });
+        }
+        std::thread::sleep(DISCOVERY_WAIT);
+    }
 }
 
 /// Sends one control request (a JSON object) to the control key of `address` and collects the

@@ -25,13 +25,12 @@ use crate::sink::{Address, Sink, SinkBase, SinkError, SinkFactory};
 /// Replies held for the session at most.
 pub const REPLY_QUEUE: usize = 256;
 
-/// What a [`ZenohLink`] opens: its keys and the pool its session comes from.
+/// What a [`ZenohLink`] opens: its keys and the session's parameters (the session comes from
+/// [`BusPool::shared`]).
 #[derive(Clone, Debug)]
 pub struct ZenohConfig {
     /// The keys and the session's parameters.
     pub address: ZenohAddress,
-    /// Where sessions are shared.
-    pub pool: Arc<BusPool>,
 }
 
 /// A publisher on the frames key and a subscription to the telemetry key.
@@ -62,7 +61,7 @@ impl Link for ZenohLink {
         let a = &config.address;
         let name = format!("zenoh://{}", a.frames);
         let not_found = |e: super::ZenohError| LinkError::NotFound(format!("{name}: {e}"));
-        let bus = config.pool.get(&a.bus).map_err(not_found)?;
+        let bus = BusPool::shared().get(&a.bus).map_err(not_found)?;
         let publisher = bus.publisher(&a.frames).map_err(not_found)?;
         let (tx, replies) = mpsc::channel(REPLY_QUEUE);
         let overflow = Arc::new(AtomicU64::new(0));
@@ -124,17 +123,8 @@ impl Link for ZenohLink {
 }
 
 /// The `zenoh` sink scheme. Its sinks share sessions by bus parameters.
-#[derive(Debug, Default, Clone)]
-pub struct ZenohFactory {
-    pool: Arc<BusPool>,
-}
-
-impl ZenohFactory {
-    /// A factory with a pool of its own.
-    pub fn new() -> Self {
-        ZenohFactory::default()
-    }
-}
+#[derive(Debug, Default, Clone, Copy)]
+pub struct ZenohFactory;
 
 impl SinkFactory for ZenohFactory {
     fn scheme(&self) -> &'static str {
@@ -151,10 +141,7 @@ impl SinkFactory for ZenohFactory {
         }
         let parsed = ZenohAddress::parse(address, &SESSION_KEYS)?;
         let session = session_params(address)?;
-        let config = ZenohConfig {
-            address: parsed,
-            pool: self.pool.clone(),
-        };
+        let config = ZenohConfig { address: parsed };
         Ok(SinkBase::boxed(ProtocolSink::<ZenohLink>::new(
             address.as_str(),
             config,

@@ -17,7 +17,7 @@ use fapstream_protocol::device::Source;
 
 use super::ZenohError;
 use super::address::ZenohAddress;
-use super::bus::{Bus, Declared, Delivery};
+use super::bus::{Bus, BusPool, Declared, Delivery};
 use crate::sim::listen::BusEnd;
 
 /// Messages held for the head at most.
@@ -44,7 +44,7 @@ impl ZenohDeviceEnd {
                 address.frames
             )));
         }
-        let bus = Bus::open(&address.bus)?;
+        let bus = BusPool::shared().get(&address.bus)?;
         ZenohDeviceEnd::on(&bus, address)
     }
 

@@ -22,8 +22,11 @@
 //! - [`listen`]: [`ZenohDeviceEnd`], the head's end for `fapstream sim --listen zenoh://...`.
 //! - [`source`]: [`ZenohSource`], a stream taken off the bus and answered as a head would
 //!   (`fapstream relay --from zenoh://...`: a gateway to a serial head, or a recorder).
-//! - [`control`]: [`ControlQueryable`], the control port's commands as Zenoh queries.
+//! - [`control`]: [`ControlQueryable`], the control port's commands as Zenoh queries, and
+//!   [`control::ask`], their client (`fapstream control --control zenoh://...`).
+//! - [`router`]: [`router::run_router`], a router-mode session (`fapstream zenoh-router`).
 //!
+//! The sessions of one process are shared by bus parameters ([`bus::BusPool::shared`]).
 //! Zenoh keeps runtime threads of its own for the life of the process once a session has
 //! been opened (the crate's design); each [`Bus`] thread ends when its last user drops it.
 
@@ -32,6 +35,7 @@ pub mod bus;
 pub mod control;
 pub mod link;
 pub mod listen;
+pub mod router;
 pub mod source;
 
 pub use address::{BusConfig, BusMode, ZenohAddress};

@@ -118,6 +118,11 @@ impl Running {
         }
     }
 
+    /// The process id (to signal it).
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
     /// Waits up to `timeout` for a stderr line containing `needle`.
     pub fn wait_for_stderr(&self, needle: &str, timeout: std::time::Duration) -> bool {
         let until = std::time::Instant::now() + timeout;

@@ -1,0 +1,75 @@
+//! What the Zenoh tests share: free TCP ports, the host's arguments, JSON access.
+
+use std::time::Duration;
+
+use serde_json::Value;
+
+use crate::cli_support::Running;
+
+/// Neutral frames a host session sends when it shuts down, after the clock's frames.
+pub const NEUTRAL_FRAMES: u64 = 2;
+
+/// A TCP port no socket on 127.0.0.1 had a moment ago (for a Zenoh endpoint).
+pub fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("a free TCP port on 127.0.0.1")
+        .port()
+}
+
+/// `tcp/127.0.0.1:PORT` on a free port.
+pub fn endpoint() -> String {
+    format!("tcp/127.0.0.1:{}", free_tcp_port())
+}
+
+/// The number at `path` in `v`, failing the test with `v` when absent.
+pub fn n(v: &Value, path: &str) -> u64 {
+    v.pointer(path)
+        .and_then(Value::as_u64)
+        .unwrap_or_else(|| panic!("{path} missing in {v:#}"))
+}
+
+/// `stream --to TO... --fps 100 --duration SECONDS --play smile --json` and `extra`.
+pub fn stream_args(to: &[&str], seconds: u64, extra: &[&str]) -> Vec<String> {
+    let mut args = vec!["stream".to_string()];
+    for t in to {
+        args.push("--to".into());
+        args.push(t.to_string());
+    }
+    let duration = format!("{seconds}s");
+    for a in [
+        "--fps",
+        "100",
+        "--duration",
+        &duration,
+        "--play",
+        "smile",
+        "--people",
+        "3",
+        "--no-realtime",
+        "--json",
+    ] {
+        args.push(a.into());
+    }
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+/// Starts `fapstream ARGS` and waits for a stderr line containing `ready`.
+pub fn start(args: &[String], ready: &str) -> Running {
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let p = Running::start(&refs);
+    assert!(
+        p.wait_for_stderr(ready, Duration::from_secs(60)),
+        "fapstream {args:?} did not print {ready:?}"
+    );
+    p
+}
+
+/// Starts `sim --listen LISTEN --json` and waits until it listens.
+pub fn start_sim(listen: &str) -> Running {
+    start(
+        &["sim", "--listen", listen, "--json"].map(String::from),
+        "listening on",
+    )
+}
