@@ -21,7 +21,7 @@ use crossbeam_channel::{Receiver, Sender};
 use fapstream::protocol::message::Body;
 use fapstream::protocol::{FapValues, udp};
 use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
-use fapstream::zenoh::{Bus, BusConfig};
+use fapstream::zenoh::{Bus, BusConfig, Delivery};
 
 fn values(i: u64) -> FapValues {
     let mut v = FapValues::default();
@@ -80,7 +80,8 @@ struct UdpRig {
 impl UdpRig {
     fn new(origin: Instant) -> UdpRig {
         let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
-        rx.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+        rx.set_read_timeout(Some(Duration::from_millis(50)))
+            .unwrap();
         let _ = socket_buffer(&rx);
         let port = rx.local_addr().unwrap().port();
         let arrivals: Arrivals = Arc::default();
@@ -148,7 +149,7 @@ impl Rig for UdpRig {
 struct ZenohRig {
     endpoint: String,
     arrivals: Arrivals,
-    _sub: fapstream::zenoh::bus::Declared,
+    _sub: fapstream::zenoh::Declared,
     _bus: Bus,
 }
 
@@ -161,7 +162,7 @@ impl ZenohRig {
         let sub = bus
             .subscribe(
                 key,
-                Box::new(move |d| {
+                Box::new(move |d: Delivery| {
                     if let Some(l) = latency(&d.bytes, origin) {
                         let head = head_index(&d.key);
                         a.lock().unwrap().push((head, l));
@@ -290,7 +291,13 @@ fn throughput_run(rig: &dyn Rig, origin: Instant) {
 fn heads_run(heads: usize, seconds: u64, origin: Instant) -> (f64, u64, u64) {
     let rig = ZenohRig::new("fapstream/*/frames", origin);
     let sinks: Vec<(Sender<OutFrame>, SinkHandle)> = (0..heads)
-        .map(|k| spawn(&rig.address_of(&format!("fapstream/head{k}/frames")), 100.0, origin))
+        .map(|k| {
+            spawn(
+                &rig.address_of(&format!("fapstream/head{k}/frames")),
+                100.0,
+                origin,
+            )
+        })
         .collect();
     let arrivals = rig.arrivals();
     // Until every head's frames get through.
@@ -298,7 +305,11 @@ fn heads_run(heads: usize, seconds: u64, origin: Instant) -> (f64, u64, u64) {
     let mut i = 0u64;
     loop {
         for (tx, _) in &sinks {
-            let _ = tx.try_send(OutFrame::new(values(i), i, origin.elapsed().as_micros() as u64));
+            let _ = tx.try_send(OutFrame::new(
+                values(i),
+                i,
+                origin.elapsed().as_micros() as u64,
+            ));
         }
         i += 1;
         std::thread::sleep(Duration::from_millis(10));

@@ -106,7 +106,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn ask(control: &str, request: &Value, wait: Duration) -> anyhow::Result<Value> {
     #[cfg(feature = "zenoh")]
     if control.starts_with("zenoh://") {
-        return Ok(fapstream::zenoh::control::ask(control, request, wait)?);
+        return Ok(fapstream::zenoh::ask_control(control, request, wait)?);
     }
     let addr = control
         .to_socket_addrs()

@@ -66,14 +66,14 @@ pub struct Args {
 pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     // A `zenoh://` address is a bus end; any other, a link's.
     #[cfg(feature = "zenoh")]
-    let bus = fapstream::zenoh::listen::bus_end(&args.listen).context("--listen")?;
+    let bus = fapstream::zenoh::bus_end(&args.listen).context("--listen")?;
     #[cfg(not(feature = "zenoh"))]
     let bus: Option<Box<dyn fapstream::sim::listen::BusEnd>> = None;
     let address = match bus {
         Some(_) => None,
-        None => Some(
-            ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?,
-        ),
+        None => {
+            Some(ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?)
+        }
     };
     let spec = LinkSpec::parse(&args.link)?;
     let resolve = super::trial::fap_by_name;

@@ -164,7 +164,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     #[cfg(feature = "zenoh")]
     let _zenoh_control = match &args.control_zenoh {
         Some(a) => {
-            let q = fapstream::zenoh::control::serve(a, &controller)
+            let q = fapstream::zenoh::serve_control(a, &controller)
                 .with_context(|| format!("--control-zenoh {a}"))?;
             eprintln!("control: answering Zenoh queries on {}", q.key());
             Some(q)

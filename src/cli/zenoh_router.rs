@@ -36,7 +36,7 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         scouting: args.scouting,
         ..BusConfig::default()
     };
-    fapstream::zenoh::router::run_router(&config, stop, args.duration, |zid| {
+    fapstream::zenoh::run_router(&config, stop, args.duration, |zid| {
         eprintln!(
             "zenoh-router: {zid} routing on {}",
             config.listen.join(", ")

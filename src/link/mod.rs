@@ -49,14 +49,14 @@ use std::fmt;
 use std::future::Future;
 use std::io;
 
-pub use address::{CanParams, FileFormat, LinkAddress, SESSION_KEYS, SessionParams};
 /// The session parameters of an address (for links outside this module, e.g. `zenoh`).
 pub use address::session as session_params;
+pub use address::{CanParams, FileFormat, LinkAddress, SESSION_KEYS, SessionParams};
 pub use backoff::Backoff;
 pub use protocol_sink::ProtocolSink;
 pub use scheme::parse_address;
-pub use wire::{Incoming, OutMessage, RawMessage};
 pub(crate) use wire::decode_message;
+pub use wire::{Incoming, OutMessage, RawMessage};
 
 /// Why a link failed.
 #[derive(Debug, thiserror::Error)]

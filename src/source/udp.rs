@@ -146,8 +146,11 @@ pub trait Datagrams: Send + 'static {
     /// Who sent a message (where its answers go).
     type Peer: Copy + std::fmt::Display + Send;
     /// Waits up to `wait` for one message into `buf`: its length and sender, `None` if none.
-    fn recv(&mut self, buf: &mut [u8], wait: Duration)
-    -> std::io::Result<Option<(usize, Self::Peer)>>;
+    fn recv(
+        &mut self,
+        buf: &mut [u8],
+        wait: Duration,
+    ) -> std::io::Result<Option<(usize, Self::Peer)>>;
     /// Sends one message to `to`.
     fn send_to(&mut self, bytes: &[u8], to: Self::Peer) -> std::io::Result<()>;
     /// The device core's source for `peer` (its sender binding, `PROTOCOL.md` §13.4).
@@ -196,7 +199,13 @@ impl Source for UdpSource {
             address: self.address.clone(),
             source,
         })?;
-        start(&self.address, socket, &self.device, links::UDP, "fapstream-source-udp")
+        start(
+            &self.address,
+            socket,
+            &self.device,
+            links::UDP,
+            "fapstream-source-udp",
+        )
     }
 }
 
@@ -209,62 +218,62 @@ pub fn start<T: Datagrams>(
     link_bits: u8,
     thread_name: &str,
 ) -> Result<Opened, SourceError> {
-        let address = address.to_string();
-        let key = match &params.keyfile {
-            Some(path) => {
-                Some(
-                    keyfile::load(path, params.key_id).map_err(|source| SourceError::Key {
-                        address: address.clone(),
-                        source,
-                    })?,
-                )
-            }
-            None => None,
-        };
-        let io = |source| SourceError::Io {
+    let address = address.to_string();
+    let key = match &params.keyfile {
+        Some(path) => {
+            Some(
+                keyfile::load(path, params.key_id).map_err(|source| SourceError::Key {
+                    address: address.clone(),
+                    source,
+                })?,
+            )
+        }
+        None => None,
+    };
+    let io = |source| SourceError::Io {
+        address: address.clone(),
+        source,
+    };
+    let head = Head::<1>::new(&[placeholder_channel()], HeadConfig::default())
+        .map_err(|e| io(std::io::Error::other(format!("{e:?}"))))?;
+    let mut info = DeviceInfo::new(params.head_id);
+    info.max_rate_hz = MAX_RATE_HZ;
+    info.links = link_bits;
+    info.identity.unique_id = key.and_then(|k| k.device).unwrap_or(0);
+    let mut device = Box::new(Device::new(head, info));
+    if let Some(k) = &key {
+        // A fresh device has room for DEVICE_KEYS (2) keys.
+        let _ = device.add_key(k.signing_key(), 0);
+    }
+    let counters = Arc::new(SourceCounters::default());
+    counters.running.store(true, Relaxed);
+    let (writer, feed) = handover(counters.clone());
+    let stop = Arc::new(AtomicBool::new(false));
+    let worker = Worker {
+        socket: transport,
+        device,
+        signer: key.map(|k| Signer::new(k.signing_key(), 0)),
+        jitter: (params.delay_us > 0)
+            .then(|| Box::new(JitterBuffer::new(params.delay_us, params.late_us))),
+        writer,
+        counters: counters.clone(),
+        stop: stop.clone(),
+        peer: None,
+        state: FapValues::default(),
+        trips: 0,
+    };
+    let thread = std::thread::Builder::new()
+        .name(thread_name.into())
+        .spawn(move || worker.run())
+        .map_err(|source| SourceError::Thread {
             address: address.clone(),
             source,
-        };
-        let head = Head::<1>::new(&[placeholder_channel()], HeadConfig::default())
-            .map_err(|e| io(std::io::Error::other(format!("{e:?}"))))?;
-        let mut info = DeviceInfo::new(params.head_id);
-        info.max_rate_hz = MAX_RATE_HZ;
-        info.links = link_bits;
-        info.identity.unique_id = key.and_then(|k| k.device).unwrap_or(0);
-        let mut device = Box::new(Device::new(head, info));
-        if let Some(k) = &key {
-            // A fresh device has room for DEVICE_KEYS (2) keys.
-            let _ = device.add_key(k.signing_key(), 0);
-        }
-        let counters = Arc::new(SourceCounters::default());
-        counters.running.store(true, Relaxed);
-        let (writer, feed) = handover(counters.clone());
-        let stop = Arc::new(AtomicBool::new(false));
-        let worker = Worker {
-            socket: transport,
-            device,
-            signer: key.map(|k| Signer::new(k.signing_key(), 0)),
-            jitter: (params.delay_us > 0)
-                .then(|| Box::new(JitterBuffer::new(params.delay_us, params.late_us))),
-            writer,
-            counters: counters.clone(),
-            stop: stop.clone(),
-            peer: None,
-            state: FapValues::default(),
-            trips: 0,
-        };
-        let thread = std::thread::Builder::new()
-            .name(thread_name.into())
-            .spawn(move || worker.run())
-            .map_err(|source| SourceError::Thread {
-                address: address.clone(),
-                source,
-            })?;
-        Ok(Opened {
-            feed: Box::new(feed),
-            handle: SourceHandle::new(&address, counters, stop, Some(thread)),
-            rate_hz: None,
-        })
+        })?;
+    Ok(Opened {
+        feed: Box::new(feed),
+        handle: SourceHandle::new(&address, counters, stop, Some(thread)),
+        rate_hz: None,
+    })
 }
 
 /// The I/O thread's state.

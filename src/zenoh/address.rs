@@ -241,7 +241,11 @@ mod tests {
         assert!(!z.bus.scouting);
         let c = z.bus.to_zenoh().unwrap();
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
-        assert!(c.get_json("connect/endpoints").unwrap().contains("10.0.0.2:7447"));
+        assert!(
+            c.get_json("connect/endpoints")
+                .unwrap()
+                .contains("10.0.0.2:7447")
+        );
     }
 
     #[test]
@@ -256,7 +260,10 @@ mod tests {
         for (text, field) in [
             ("zenoh://fapstream/head1/telemetry", "target"),
             ("zenoh:///frames", "target"),
-            ("zenoh://fapstream/head1/frames?connect=127.0.0.1", "connect"),
+            (
+                "zenoh://fapstream/head1/frames?connect=127.0.0.1",
+                "connect",
+            ),
             ("zenoh://fapstream/head1/frames?mode=router", "mode"),
             ("zenoh://fapstream/head1/frames?scouting=yes", "scouting"),
         ] {

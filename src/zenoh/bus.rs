@@ -53,7 +53,11 @@ enum Command {
     Publisher(String, std_mpsc::Sender<Result<u32, ZenohError>>),
     Subscriber(String, Deliver, std_mpsc::Sender<Result<u32, ZenohError>>),
     Queryable(String, Answer, std_mpsc::Sender<Result<u32, ZenohError>>),
-    Put { id: u32, bytes: Vec<u8>, sender: u64 },
+    Put {
+        id: u32,
+        bytes: Vec<u8>,
+        sender: u64,
+    },
     Undeclare(u32),
     Get(GetRequest),
 }
@@ -251,11 +255,13 @@ impl Bus {
     }
 }
 
-/// What the bus thread holds.
+/// What the bus thread holds (a subscriber or queryable only to be undeclared when dropped).
 enum Entity {
     Publisher(zenoh::pubsub::Publisher<'static>),
-    Subscriber(zenoh::pubsub::Subscriber<()>),
-    Queryable(QueryableEntity),
+    Subscriber(
+        #[expect(dead_code, reason = "held until undeclared")] zenoh::pubsub::Subscriber<()>,
+    ),
+    Queryable(#[expect(dead_code, reason = "held until undeclared")] QueryableEntity),
 }
 
 /// A queryable and the thread answering its queries.
@@ -422,7 +428,8 @@ impl std::fmt::Debug for BusPool {
 static SHARED: std::sync::LazyLock<BusPool> = std::sync::LazyLock::new(BusPool::default);
 
 impl BusPool {
-    /// The process's pool (see [`SHARED`]).
+    /// The process's pool: sinks, sources, heads and control queryables of one process with
+    /// the same bus parameters share one session (two could not listen on one endpoint).
     pub fn shared() -> &'static BusPool {
         &SHARED
     }
@@ -437,5 +444,25 @@ impl BusPool {
         buses.retain(|_, w| w.strong_count() > 0);
         buses.insert(config.clone(), Arc::downgrade(&bus.inner));
         Ok(bus)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_configuration_shares_one_session_until_its_last_user_goes() {
+        let pool = BusPool::default();
+        let config = BusConfig::listening("tcp/127.0.0.1:0");
+        let a = pool.get(&config).unwrap();
+        let b = pool.get(&config).unwrap();
+        assert_eq!(a.zid(), b.zid());
+        let other = pool.get(&BusConfig::listening("tcp/127.0.0.2:0")).unwrap();
+        assert_ne!(a.zid(), other.zid());
+        let zid = a.zid().to_string();
+        drop((a, b));
+        // Closed with its last user: the next get opens a new session.
+        assert_ne!(pool.get(&config).unwrap().zid(), zid);
     }
 }

@@ -1,6 +1,6 @@
 //! [`ControlQueryable`]: the control port's commands (`docs/engine.md`) as Zenoh queries on
 //! `fapstream/<head>/control`, answered with the same JSON replies by the same parser and
-//! dispatcher ([`crate::engine::handle_line`]); [`query`] is the client side.
+//! dispatcher ([`crate::engine::handle_line`]); [`query_control`] and [`ask_control`] are the client side.
 //!
 //! One query carries one request object (the payload, without a newline); the reply's payload
 //! is the reply object. The queryable's commands go through a controller with a queue of its
@@ -36,7 +36,7 @@ impl ControlQueryable {
     pub fn on(bus: &Bus, key: &str, controller: Controller) -> Result<Self, ZenohError> {
         let queryable = bus.queryable(
             key,
-            Box::new(move |payload| {
+            Box::new(move |payload: &[u8]| {
                 let reply = if payload.len() > MAX_LINE {
                     serde_json::json!({
                         "ok": false,
@@ -62,7 +62,7 @@ impl ControlQueryable {
 
 /// Serves `controller` (through a queue of its own) on the control key of the `zenoh://`
 /// address `text`.
-pub fn serve(text: &str, controller: &Controller) -> Result<ControlQueryable, ZenohError> {
+pub fn serve_control(text: &str, controller: &Controller) -> Result<ControlQueryable, ZenohError> {
     let address = ZenohAddress::parse_text(text, &[])?;
     let controller = controller
         .with_own_queue()
@@ -76,21 +76,20 @@ const DISCOVERY_WAIT: Duration = Duration::from_millis(500);
 /// `fapstream control ... --control zenoh://fapstream/HEAD/frames?connect=..`: sends `request`
 /// to the control key of the address `text` and returns the first reply (an error when no
 /// streaming host answered within `wait`).
-pub fn ask(text: &str, request: &Value, wait: Duration) -> Result<Value, ZenohError> {
+pub fn ask_control(text: &str, request: &Value, wait: Duration) -> Result<Value, ZenohError> {
     let address = ZenohAddress::parse_text(text, &[])?;
     let bus = BusPool::shared().get(&address.bus)?;
     // A fresh session has not met its peers yet: a query sent at once finds no queryable.
     let until = std::time::Instant::now() + wait;
     loop {
-        let replies = query(&bus, &address, request, wait.min(Duration::from_secs(2)))?;
+        let replies = query_control(&bus, &address, request, wait.min(Duration::from_secs(2)))?;
         if let Some(first) = replies.into_iter().next() {
             return Ok(first);
         }
         if std::time::Instant::now() + DISCOVERY_WAIT > until {
             return Err(ZenohError::Query {
                 key: address.control.clone(),
-                reason: "no streaming host answered (is `stream --control-zenoh` running?)"
-                    .into(),
+                reason: "no streaming host answered (is `stream --control-zenoh` running?)".into(),
             });
         }
         std::thread::sleep(DISCOVERY_WAIT);
@@ -100,7 +99,7 @@ pub fn ask(text: &str, request: &Value, wait: Duration) -> Result<Value, ZenohEr
 /// Sends one control request (a JSON object) to the control key of `address` and collects the
 /// replies that come within `timeout` (one per streaming host that serves the key; a
 /// wildcard key reaches them all). A reply that is not JSON is returned as a JSON string.
-pub fn query(
+pub fn query_control(
     bus: &Bus,
     address: &ZenohAddress,
     request: &Value,

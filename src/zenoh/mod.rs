@@ -10,40 +10,43 @@
 //! | `fapstream/<head>/telemetry` | the head ([`ZenohDeviceEnd`], [`ZenohSource`]) | its Hello, acknowledgements, Telemetry |
 //! | `fapstream/<head>/control` | a queryable of the streaming host ([`ControlQueryable`]) | the control port's commands, answered with its JSON replies |
 //!
-//! - [`address`]: the `zenoh://KEY?connect=..&listen=..&config=FILE&scouting=on` form
+//! - `address`: the `zenoh://KEY?connect=..&listen=..&config=FILE&scouting=on` form
 //!   ([`ZenohAddress`], [`BusConfig`]); multicast scouting is off unless asked for.
-//! - [`bus`]: [`Bus`], one Zenoh session on a thread of its own, shared by every link of one
+//! - `bus`: [`Bus`], one Zenoh session on a thread of its own, shared by every link of one
 //!   configuration (several heads on one session). Zenoh must not be called from the tokio
 //!   current-thread runtimes the sinks run in, so only this thread touches the session.
-//! - [`link`](mod@link): [`ZenohLink`], a [`crate::link::Link`] run by the same
+//! - `link`: [`ZenohLink`], a [`crate::link::Link`] run by the same
 //!   [`crate::link::ProtocolSink`] as UDP (Hello, key frames, heartbeats, commands, signing);
 //!   [`ZenohFactory`] its sink scheme. Frames go out with `Priority::RealTime`, express and
 //!   `CongestionControl::Drop`: a slow subscriber never backs up the clock.
-//! - [`listen`]: [`ZenohDeviceEnd`], the head's end for `fapstream sim --listen zenoh://...`.
-//! - [`source`]: [`ZenohSource`], a stream taken off the bus and answered as a head would
+//! - `listen`: [`ZenohDeviceEnd`], the head's end for `fapstream sim --listen zenoh://...`.
+//! - `source`: [`ZenohSource`], a stream taken off the bus and answered as a head would
 //!   (`fapstream relay --from zenoh://...`: a gateway to a serial head, or a recorder).
-//! - [`control`]: [`ControlQueryable`], the control port's commands as Zenoh queries, and
-//!   [`control::ask`], their client (`fapstream control --control zenoh://...`).
-//! - [`router`]: [`router::run_router`], a router-mode session (`fapstream zenoh-router`).
+//! - `control`: [`ControlQueryable`], the control port's commands as Zenoh queries, and
+//!   [`ask_control`], their client (`fapstream control --control zenoh://...`).
+//! - `router`: [`run_router`], a router-mode session (`fapstream zenoh-router`).
 //!
-//! The sessions of one process are shared by bus parameters ([`bus::BusPool::shared`]).
+//! The sessions of one process are shared by bus parameters ([`BusPool::shared`]).
 //! Zenoh keeps runtime threads of its own for the life of the process once a session has
 //! been opened (the crate's design); each [`Bus`] thread ends when its last user drops it.
 
-pub mod address;
-pub mod bus;
-pub mod control;
-pub mod link;
-pub mod listen;
-pub mod router;
-pub mod source;
+mod address;
+mod bus;
+mod control;
+mod link;
+mod listen;
+mod router;
+mod source;
 
-pub use address::{BusConfig, BusMode, ZenohAddress};
-pub use bus::{Bus, Delivery};
-pub use control::ControlQueryable;
-pub use link::{ZenohFactory, ZenohLink};
-pub use listen::ZenohDeviceEnd;
-pub use source::{ZenohSource, ZenohSourceFactory};
+pub use address::{BUS_KEYS, BusConfig, BusMode, ZenohAddress};
+pub use bus::{
+    Answer, Bus, BusPool, Declared, Deliver, Delivery, PutError, QUERY_BACKLOG, Replies,
+};
+pub use control::{ControlQueryable, ask_control, query_control, serve_control};
+pub use link::{REPLY_QUEUE, ZenohConfig, ZenohFactory, ZenohLink};
+pub use listen::{FRAME_QUEUE, ZenohDeviceEnd, bus_end, sender_source};
+pub use router::run_router;
+pub use source::{BusPeer, ZenohSource, ZenohSourceFactory};
 
 /// Why something on the Zenoh bus failed.
 #[derive(Debug, thiserror::Error)]

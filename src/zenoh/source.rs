@@ -85,7 +85,11 @@ struct BusDatagrams(ZenohDeviceEnd);
 impl Datagrams for BusDatagrams {
     type Peer = BusPeer;
 
-    fn recv(&mut self, buf: &mut [u8], wait: Duration) -> std::io::Result<Option<(usize, BusPeer)>> {
+    fn recv(
+        &mut self,
+        buf: &mut [u8],
+        wait: Duration,
+    ) -> std::io::Result<Option<(usize, BusPeer)>> {
         Ok(self.0.recv_timeout(wait).map(|(bytes, source)| {
             // Longer than the buffer: cut to its length, which the worker counts as malformed.
             let n = bytes.len().min(buf.len());
@@ -107,4 +111,3 @@ impl Datagrams for BusDatagrams {
         peer.0
     }
 }
-

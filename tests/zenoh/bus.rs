@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 
-use fapstream::zenoh::{Bus, BusConfig};
+use fapstream::zenoh::{Bus, BusConfig, Delivery};
 
 use crate::common::{endpoint, start_sim};
 
@@ -44,7 +44,7 @@ fn messages_arrive_in_order_and_complete() {
     let _sub = subscriber_bus
         .subscribe(
             "fapstream/order/frames",
-            Box::new(move |d| sink.lock().unwrap().push(number(&d.bytes))),
+            Box::new(move |d: Delivery| sink.lock().unwrap().push(number(&d.bytes))),
         )
         .unwrap();
     let publisher = publisher_bus.publisher("fapstream/order/frames").unwrap();
@@ -70,7 +70,8 @@ fn messages_arrive_in_order_and_complete() {
         }
     }
     assert!(
-        eventually(Duration::from_secs(10), || got.lock().unwrap().len() as u64 >= N),
+        eventually(Duration::from_secs(10), || got.lock().unwrap().len() as u64
+            >= N),
         "{} of {N} arrived",
         got.lock().unwrap().len()
     );
@@ -92,7 +93,7 @@ fn a_stopped_subscriber_slows_neither_the_publisher_nor_the_others() {
     let _sub = reader_bus
         .subscribe(
             "fapstream/slow/frames",
-            Box::new(move |_| {
+            Box::new(move |_: Delivery| {
                 count.fetch_add(1, Relaxed);
             }),
         )
@@ -139,9 +140,15 @@ fn a_stopped_subscriber_slows_neither_the_publisher_nor_the_others() {
         "stopped subscriber: {i} puts in {elapsed:?} (slowest {slowest:?}), {sent} handed to the session, {dropped} dropped at the queue; the reading subscriber heard {heard}"
     );
     // The publisher kept its pace (a blocking put would stall it for seconds)...
-    assert!(slowest < Duration::from_millis(200), "a put took {slowest:?}");
+    assert!(
+        slowest < Duration::from_millis(200),
+        "a put took {slowest:?}"
+    );
     assert!(i >= 6000, "only {i} puts in 3 s");
     // ...and the subscriber still reading heard most of it (a session blocked on the
     // stopped one would have delivered nothing more).
-    assert!(heard >= i / 2, "the reading subscriber heard {heard} of {i}");
+    assert!(
+        heard >= i / 2,
+        "the reading subscriber heard {heard} of {i}"
+    );
 }

@@ -124,7 +124,9 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
         "relay: from",
     );
     let host = host(&stream_args(
-        &[&format!("zenoh://fapstream/head3/frames?connect={e}&head=3")],
+        &[&format!(
+            "zenoh://fapstream/head3/frames?connect={e}&head=3"
+        )],
         2,
         &[],
     ));
@@ -141,7 +143,13 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
     assert!(sent >= 150, "{ctx}");
     let src = &r["source"];
     assert_eq!(n(src, "/frames"), sent + NEUTRAL_FRAMES, "{ctx}");
-    for reason in ["malformed", "unauthenticated", "stale", "duplicate", "stopped"] {
+    for reason in [
+        "malformed",
+        "unauthenticated",
+        "stale",
+        "duplicate",
+        "stopped",
+    ] {
         assert_eq!(n(src, &format!("/rejected/{reason}")), 0, "{reason}: {ctx}");
     }
     // The head behind the pty: the relay's Hello answered with its 3 channels, and the
@@ -241,7 +249,9 @@ fn a_head_with_a_password_dictionary_takes_only_hosts_that_give_the_password() {
     );
     let sim = start_sim(&listen);
     let good = host(&stream_args(
-        &[&format!("zenoh://lab:change-me@fapstream/head1/frames?connect={e}")],
+        &[&format!(
+            "zenoh://lab:change-me@fapstream/head1/frames?connect={e}"
+        )],
         2,
         &[],
     ));
@@ -251,7 +261,9 @@ fn a_head_with_a_password_dictionary_takes_only_hosts_that_give_the_password() {
 
     let sim = start_sim(&listen);
     let bad = host(&stream_args(
-        &[&format!("zenoh://lab:wrong@fapstream/head1/frames?connect={e}")],
+        &[&format!(
+            "zenoh://lab:wrong@fapstream/head1/frames?connect={e}"
+        )],
         2,
         &[],
     ));
@@ -259,5 +271,9 @@ fn a_head_with_a_password_dictionary_takes_only_hosts_that_give_the_password() {
     // Refused at the transport: the head hears nothing, and the host says its head was
     // silent (a failed run).
     assert_eq!(n(&s, "/frames_in"), 0, "{s:#}");
-    assert!(!bad.status.success(), "a refused host succeeded: {}", bad.stdout);
+    assert!(
+        !bad.status.success(),
+        "a refused host succeeded: {}",
+        bad.stdout
+    );
 }
