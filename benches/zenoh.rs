@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crossbeam_channel::{Receiver, Sender};
+use crossbeam_channel::Sender;
 use fapstream::protocol::message::Body;
 use fapstream::protocol::{FapValues, udp};
 use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
