@@ -29,6 +29,10 @@
 //! - [`render`]: a small software rasteriser that draws meshes to PNG.
 //! - [`sim`]: hardware-in-the-loop simulation: a faulty link, a head running the firmware's
 //!   device core, and trials that measure what the head did.
+//! - [`demo`]: the main job end to end on the built-in default (`fapstream demo`), as a
+//!   library.
+//! - `view` (cargo feature `view`): the live view in the browser: the face deformed by the
+//!   stream, the heads, the links and the clock, served over HTTP and a WebSocket.
 //! - [`duration`]: the one grammar of durations (`10s`, `500ms`, `250us`) for options and
 //!   specs.
 //! - [`error_text`]: an error with its causes as one line, where an error is kept as text.
@@ -50,6 +54,7 @@ pub use fap::{
 pub use model::{FaceModel, FitConfig, Fitter, ModelError, Prepared, Style};
 pub use render::{View, render_mesh};
 
+pub mod demo;
 pub mod duration;
 pub mod engine;
 pub mod error_text;
@@ -58,11 +63,14 @@ pub mod fap;
 pub mod head;
 pub mod link;
 pub mod model;
+pub mod players;
 pub mod registry;
 pub mod render;
 pub mod servo;
 pub mod sim;
 pub mod sink;
 pub mod source;
+#[cfg(feature = "view")]
+pub mod view;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;

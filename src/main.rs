@@ -60,6 +60,8 @@ enum Command {
     Trial(cli::trial::Args),
     /// Serves a simulated head on a real link (udp://, serial://, can://) for a real host.
     Sim(cli::sim::Args),
+    /// Shows a source's stream (udp://, file://) in the browser: the face, heads and links.
+    View(cli::view::Args),
     /// Runs a Zenoh router (feature `zenoh`) for hosts and heads on `zenoh://` links.
     #[cfg(feature = "zenoh")]
     ZenohRouter(cli::zenoh_router::Args),
@@ -105,7 +107,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     if matches!(
         cli.command,
-        Command::Stream(_) | Command::Play(_) | Command::Relay(_)
+        Command::Stream(_) | Command::Play(_) | Command::Relay(_) | Command::View(_)
     ) {
         install_signal_handlers();
     }
@@ -125,6 +127,7 @@ fn main() -> std::process::ExitCode {
         Command::Keygen(a) => cli::keygen::run(a),
         Command::Trial(a) => cli::trial::run(a),
         Command::Sim(a) => cli::sim::run(a, stop_flag()),
+        Command::View(a) => cli::view::run(a),
         #[cfg(feature = "zenoh")]
         Command::ZenohRouter(a) => cli::zenoh_router::run(a, stop_flag()),
     };

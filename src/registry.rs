@@ -7,9 +7,11 @@
 //! `register` line here.
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
-//!   (`udp`, `serial`, `can`, `file`, `loopback`, and `zenoh` with the `zenoh` feature).
-//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`,
-//!   `zenoh` with the feature).
+//!   (`udp`, `serial`, `can`, `file`, `loopback`; the servo controllers `dynamixel` and
+//!   `maestro`; the players' `greta+stomp`, `xface`, `vaps`, `fba+tcp`, `fba+udp`; `zenoh`
+//!   with the `zenoh` feature).
+//! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`, and
+//!   the players' `greta+stomp`, `vaps`, `fba+tcp`, `fba+udp`; `zenoh` with the feature).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
 use crate::link::{can, file, serial, udp};
@@ -43,6 +45,13 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(can::CanFactory),
         Box::new(file::FileFactory),
         Box::new(LoopbackFactory::new(hub)),
+        Box::new(crate::servo::dynamixel::DynamixelFactory),
+        Box::new(crate::servo::maestro::MaestroFactory),
+        Box::new(crate::players::greta::GretaSinkFactory),
+        Box::new(crate::players::xface::XfaceFactory),
+        Box::new(crate::players::vaps::VapsFactory),
+        Box::new(crate::players::fba_sink::FbaTcpFactory),
+        Box::new(crate::players::fba_sink::FbaUdpFactory),
         #[cfg(feature = "zenoh")]
         Box::new(crate::zenoh::ZenohFactory),
     ]
@@ -56,6 +65,10 @@ pub fn sources() -> SourceRegistry {
     let mut r = SourceRegistry::empty();
     r.register(Box::new(crate::source::udp::UdpSourceFactory));
     r.register(Box::new(crate::source::file::FileSourceFactory));
+    r.register(Box::new(crate::players::greta::GretaSourceFactory));
+    r.register(Box::new(crate::players::vaps_source::VapsSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaTcpSourceFactory));
+    r.register(Box::new(crate::players::fba_source::FbaUdpSourceFactory));
     #[cfg(feature = "zenoh")]
     r.register(Box::new(crate::zenoh::ZenohSourceFactory));
     r
@@ -67,7 +80,20 @@ mod tests {
 
     #[test]
     fn every_built_in_sink_scheme_is_registered_once() {
-        let mut expected = vec!["udp", "serial", "can", "file", "loopback"];
+        let mut expected = vec![
+            "udp",
+            "serial",
+            "can",
+            "file",
+            "loopback",
+            "dynamixel",
+            "maestro",
+            "greta+stomp",
+            "xface",
+            "vaps",
+            "fba+tcp",
+            "fba+udp",
+        ];
         if cfg!(feature = "zenoh") {
             expected.push("zenoh");
         }
@@ -77,7 +103,7 @@ mod tests {
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        let mut expected = vec!["udp", "file"];
+        let mut expected = vec!["udp", "file", "greta+stomp", "vaps", "fba+tcp", "fba+udp"];
         if cfg!(feature = "zenoh") {
             expected.push("zenoh");
         }

@@ -3,11 +3,9 @@
 //! for the operator's commands). Exits non-zero when the port refused the request or a
 //! device did not carry the command out (refused it, or the command could not be sent).
 
-use std::io::{BufRead, BufReader, Write};
-use std::net::{TcpStream, ToSocketAddrs};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use serde_json::{Value, json};
 
 /// What to ask the running stream.
@@ -102,34 +100,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Sends one request line to `control` and reads the reply line.
+/// Sends one request to `control`: a `HOST:PORT` control port, or (feature `zenoh`) a
+/// `zenoh://` address whose control key is queried.
 fn ask(control: &str, request: &Value, wait: Duration) -> anyhow::Result<Value> {
     #[cfg(feature = "zenoh")]
     if control.starts_with("zenoh://") {
         return Ok(fapstream::zenoh::ask_control(control, request, wait)?);
     }
-    let addr = control
-        .to_socket_addrs()
-        .with_context(|| format!("--control {control}: expected HOST:PORT"))?
-        .next()
-        .with_context(|| format!("--control {control}: no address"))?;
-    let mut stream = TcpStream::connect_timeout(&addr, Duration::from_secs(2))
-        .with_context(|| format!("connecting to the control port {addr}"))?;
-    stream.set_read_timeout(Some(wait))?;
-    stream.set_write_timeout(Some(Duration::from_secs(2)))?;
-    let mut line = serde_json::to_vec(request)?;
-    line.push(b'\n');
-    stream
-        .write_all(&line)
-        .with_context(|| format!("sending to {addr}"))?;
-    let mut reply = String::new();
-    BufReader::new(&stream)
-        .read_line(&mut reply)
-        .with_context(|| format!("reading the reply from {addr}"))?;
-    if reply.is_empty() {
-        bail!("{addr} closed the connection without a reply");
-    }
-    serde_json::from_str(&reply).with_context(|| format!("reply from {addr}: {reply:?}"))
+    Ok(fapstream::engine::control_client::ask(control, request, wait)?)
 }
 
 fn mode_name(mode: u64) -> &'static str {

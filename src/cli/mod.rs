@@ -22,5 +22,6 @@ pub mod style_args;
 pub mod synth;
 pub mod train;
 pub mod trial;
+pub mod view;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_router;

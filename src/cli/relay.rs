@@ -15,16 +15,19 @@ use super::stream::{ClockArgs, report_thread_setup, status_line};
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The source: udp://HOST:PORT[?head=1&delay_ms=60&late_ms=40&keyfile=PATH] (a
-    /// fapstream stream, answered as a head), file://PATH.fap or file://PATH.fba.
+    /// The source: udp://HOST:PORT[?head=1&delay_ms=auto|MS&late_ms=40&keyfile=PATH] (a
+    /// fapstream stream, answered as a head; the jitter buffer sized from the stream's
+    /// measured jitter unless delay_ms is given), greta+stomp://HOST:61613 (Greta's
+    /// frames from its ActiveMQ topic), file://PATH.fap or file://PATH.fba.
     #[arg(long)]
     pub from: String,
     /// A sink address (repeatable), as for `stream --to`.
     #[arg(long = "to", required = true)]
     pub to: Vec<String>,
-    /// The relay's frame rate (default: the recording's rate, 100 for a live source).
-    #[arg(long)]
-    pub fps: Option<f64>,
+    /// The relay's frame rate, a whole number (default: the source's rate: a recording's,
+    /// Greta's 25; 100 for a fapstream stream).
+    #[arg(long, value_parser = super::args::fps, allow_negative_numbers = true)]
+    pub fps: Option<super::args::Fps>,
     /// Stop after this long (default: until Ctrl-C, or a recording's end).
     #[arg(long, value_parser = super::args::duration)]
     pub duration: Option<Duration>,
@@ -34,6 +37,9 @@ pub struct Args {
     /// Clock and output options.
     #[command(flatten)]
     pub clock: ClockArgs,
+    /// The live view in the browser (`--view ADDR`).
+    #[command(flatten)]
+    pub view: super::view::ViewArgs,
 }
 
 /// Runs the subcommand.
@@ -42,16 +48,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let opened = fapstream::registry::sources()
         .open(&args.from)
         .with_context(|| format!("--from {}", args.from))?;
-    let fps = args.fps.or(opened.rate_hz).unwrap_or(100.0);
+    let fps = args
+        .fps
+        .map(super::args::Fps::hz)
+        .or(opened.rate_hz)
+        .unwrap_or(100.0);
     let cfg = args.clock.config(fps, args.duration, "fapstream relay");
     let hub = fapstream::link::loopback::LoopbackHub::new();
-    let registry = fapstream::registry::sinks_with_loopback(hub.clone());
-    let addresses = plan.addresses.clone();
+    let mut registry = fapstream::registry::sinks_with_loopback(hub.clone());
+    let mut addresses = plan.addresses.clone();
+    let view = args.view.open(&mut registry, &mut addresses)?;
     let heads = plan.attach(&hub)?;
     let source = opened.handle;
     eprintln!("relay: from {} at {fps} Hz", args.from);
     let pipeline = Pipeline::start(opened.feed, &registry, &addresses, &cfg)?;
     report_thread_setup(&pipeline);
+    view.show(&pipeline, None);
     let (status, stops) = run_until_done(pipeline, &source, args.until_idle);
     let source = source.stop();
     heads.finish();
@@ -106,7 +118,7 @@ fn run_until_done(
         if tty && last_line.elapsed() >= Duration::from_millis(500) {
             last_line = Instant::now();
             let line = status_line(&pipeline.status());
-            eprint!("\r\x1b[2K{}  {}", source_line(&source.status()), line);
+            eprint!("\r\x1b[2K{}  {}", source.status().status_line(), line);
             let _ = std::io::stderr().flush();
         }
     }
@@ -114,24 +126,6 @@ fn run_until_done(
         eprint!("\r\x1b[2K");
     }
     (pipeline.wait(), stops)
-}
-
-/// The source's part of the status line.
-fn source_line(s: &SourceStatus) -> String {
-    format!(
-        "from {}: in {} held {} late {} taken {} rejected {}",
-        s.address,
-        s.frames,
-        s.held,
-        s.late,
-        s.taken,
-        rejected(s)
-    )
-}
-
-fn rejected(s: &SourceStatus) -> u64 {
-    let r = &s.rejected;
-    r.malformed + r.unauthenticated + r.stale + r.duplicate + r.stopped + r.unsupported + r.ignored
 }
 
 /// The summary: `stream`'s, with the source's figures (`source` in the JSON).
@@ -148,36 +142,15 @@ fn print_summary(
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    let j = source.jitter.unwrap_or_default();
-    println!(
-        "from {} ({}): {} received, {} decoded, {} frames accepted, {} rejected {:?}",
-        source.address,
-        source.sender.as_deref().unwrap_or("no sender"),
-        source.received,
-        source.decoded,
-        source.frames,
-        rejected(source),
-        source.rejected
-    );
-    println!(
-        "  jitter buffer ({} ms): {} held back, {} late ({} relayed, {} dropped), {} dropped in all; {} handed over, {} taken by the clock, {} overwritten, {} ticks repeated, {} watchdog neutral",
-        j.delay_ms,
-        source.held,
-        source.late,
-        j.late_released,
-        j.late_dropped,
-        j.dropped(),
-        source.handed_over,
-        source.taken,
-        source.overwritten,
-        source.repeated_ticks,
-        source.watchdog_neutral
-    );
+    let mut lines = source.summary_lines();
     if stops_forwarded > 0 {
-        println!("  upstream stops forwarded to the sinks' devices: {stops_forwarded}");
+        lines.insert(
+            2,
+            format!("  upstream stops forwarded to the sinks' devices: {stops_forwarded}"),
+        );
     }
-    if let Some(e) = &source.last_error {
-        println!("  last error: {e}");
+    for line in lines {
+        println!("{line}");
     }
     super::stream::print_summary(status, false)
 }

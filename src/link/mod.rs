@@ -55,6 +55,7 @@ pub use address::{CanParams, FileFormat, LinkAddress, SESSION_KEYS, SessionParam
 pub use backoff::Backoff;
 pub use protocol_sink::ProtocolSink;
 pub use scheme::parse_address;
+#[cfg(feature = "zenoh")]
 pub(crate) use wire::decode_message;
 pub use wire::{Incoming, OutMessage, RawMessage};
 

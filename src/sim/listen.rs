@@ -71,6 +71,31 @@ pub struct ListenSummary {
     pub sim: RealTimeSummary,
 }
 
+impl ListenSummary {
+    /// The summary as one line of text (what `sim --listen` prints without `--json`).
+    pub fn text_line(&self) -> String {
+        let s = &self.sim;
+        format!(
+            "sim: {:.1} s, {} messages in ({} frames), {} applied, {} rejected by the head ({} by signature), {} corrupted and {} stale applied, {} watchdog trips, {} Hellos answered, {} telemetry sent, clock {}",
+            s.elapsed_ms / 1e3,
+            self.real_link.messages_received,
+            s.frames_in,
+            s.frames_applied,
+            s.frames_corrupted_detected,
+            s.auth_rejected,
+            s.frames_corrupted_applied,
+            s.frames_stale_applied,
+            s.watchdog_trips,
+            s.hellos_answered,
+            s.telemetry_sent,
+            match (s.clock_offset_us, s.clock_rtt_us) {
+                (Some(o), Some(r)) => format!("offset {o} us (rtt {r} us)"),
+                _ => "not synchronised".to_string(),
+            }
+        )
+    }
+}
+
 /// Why the bridge could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum ListenError {
@@ -202,6 +227,21 @@ impl Listener {
         duration: Option<Duration>,
         mut status: impl FnMut(&RealLinkStats, &RealTimeSummary),
     ) -> Result<ListenSummary, ListenError> {
+        self.run_watched(stop, duration, STATUS_EVERY, |stats, sim| {
+            status(stats, &sim.summary());
+        })
+    }
+
+    /// As [`Listener::run`], calling `watch` with the real link's counters and the head
+    /// about every `every` (at least every 200 µs of waiting; `sim --view` reads the
+    /// head's held FAPs this way).
+    pub fn run_watched(
+        &mut self,
+        stop: &AtomicBool,
+        duration: Option<Duration>,
+        every: Duration,
+        mut watch: impl FnMut(&RealLinkStats, &RealTimeSim),
+    ) -> Result<ListenSummary, ListenError> {
         let start = Instant::now();
         let mut last_status = Instant::now();
         while !stop.load(Ordering::Relaxed) && duration.is_none_or(|d| start.elapsed() < d) {
@@ -212,9 +252,9 @@ impl Listener {
                 .saturating_sub(now)
                 .clamp(200, 20_000);
             self.step(Duration::from_micros(wait))?;
-            if last_status.elapsed() >= STATUS_EVERY {
+            if last_status.elapsed() >= every {
                 last_status = Instant::now();
-                status(&self.stats, &self.sim.summary());
+                watch(&self.stats, &self.sim);
             }
         }
         let settle_until = Instant::now() + DRAIN_LIMIT;

@@ -112,8 +112,13 @@ impl BusConfig {
         }
         set("scouting/multicast/enabled", self.scouting.to_string())?;
         if self.config_file.is_none() {
-            set("connect/retry/period_init_ms", RETRY_FIRST_MS.to_string())?;
-            set("connect/retry/period_max_ms", RETRY_MAX_MS.to_string())?;
+            // `connect/retry` is absent from the default configuration: set it whole.
+            set(
+                "connect/retry",
+                format!(
+                    "{{period_init_ms: {RETRY_FIRST_MS}, period_max_ms: {RETRY_MAX_MS}, period_increase_factor: 2}}"
+                ),
+            )?;
         }
         if let Some(user) = &self.user {
             set("transport/auth/usrpwd/user", json(user))?;

@@ -152,3 +152,101 @@ fn a_stopped_subscriber_slows_neither_the_publisher_nor_the_others() {
         "the reading subscriber heard {heard} of {i}"
     );
 }
+
+/// FAP 3's value in a FAP frame message (the tests number their frames with it).
+fn frame_tick(bytes: &[u8]) -> Option<i32> {
+    use fapstream::protocol::message::Body;
+    let m = fapstream::protocol::udp::decode_datagram(bytes).ok()?;
+    match m.body {
+        Body::FapFrame(f) => f.values.get(3),
+        _ => None,
+    }
+}
+
+#[test]
+fn a_wildcard_subscriber_hears_every_head_of_one_session_in_order() {
+    use fapstream::protocol::FapValues;
+    use fapstream::sink::{OutFrame, StreamInfo};
+    let e = endpoint();
+    let listener = Bus::open(&BusConfig::listening(&e)).unwrap();
+    let heard: Arc<Mutex<Vec<(String, i32)>>> = Arc::default();
+    let h = heard.clone();
+    let _sub = listener
+        .subscribe(
+            "fapstream/*/frames",
+            Box::new(move |d: Delivery| {
+                if let Some(t) = frame_tick(&d.bytes) {
+                    h.lock().unwrap().push((d.key, t));
+                }
+            }),
+        )
+        .unwrap();
+    // Two heads' sinks with the same bus parameters: one session between them.
+    let origin = Instant::now();
+    let stream = StreamInfo {
+        rate_hz: 100.0,
+        name: "wildcard".into(),
+        origin,
+    };
+    let sinks: Vec<_> = ["head1", "head2"]
+        .iter()
+        .map(|head| {
+            let (tx, rx) = crossbeam_channel::bounded(4);
+            let address = format!("zenoh://fapstream/{head}/frames?connect={e}&hb=0");
+            let handle = fapstream::registry::sinks()
+                .spawn(&address, rx, stream.clone())
+                .unwrap();
+            (tx, handle)
+        })
+        .collect();
+    let frame = |tick: u64| {
+        let mut v = FapValues::default();
+        v.set(3, tick as i32);
+        OutFrame::new(v, tick, origin.elapsed().as_micros() as u64)
+    };
+    // Until both heads get through (the sessions have met), then 300 frames each at 100 Hz.
+    let mut tick = 0u64;
+    let both = eventually(Duration::from_secs(10), || {
+        for (tx, _) in &sinks {
+            let _ = tx.send(frame(tick));
+        }
+        tick += 1;
+        std::thread::sleep(Duration::from_millis(10));
+        let got = heard.lock().unwrap();
+        ["head1", "head2"]
+            .iter()
+            .all(|h| got.iter().any(|(k, _)| k.contains(h)))
+    });
+    assert!(both, "not both heads heard in 10 s: {:?}", heard.lock().unwrap());
+    std::thread::sleep(Duration::from_millis(50));
+    heard.lock().unwrap().clear();
+    let first = 1000u64;
+    for t in first..first + 300 {
+        for (tx, _) in &sinks {
+            tx.send(frame(t)).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    for (_, handle) in sinks {
+        handle.shutdown();
+    }
+    let got = heard.lock().unwrap().clone();
+    for head in ["fapstream/head1/frames", "fapstream/head2/frames"] {
+        let ticks: Vec<i32> = got
+            .iter()
+            .filter(|(k, _)| k == head)
+            .map(|(_, t)| *t)
+            .filter(|&t| t >= first as i32)
+            .collect();
+        // Every frame, in order (the sink may repeat one as a key frame or heartbeat: no
+        // frame goes back).
+        assert!(
+            ticks.windows(2).all(|w| w[0] <= w[1]),
+            "{head}: out of order: {ticks:?}"
+        );
+        let mut distinct = ticks.clone();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 300, "{head}: {ticks:?}");
+    }
+}

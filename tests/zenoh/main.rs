@@ -11,3 +11,4 @@ mod bus;
 mod common;
 mod processes;
 mod router;
+mod signed;
