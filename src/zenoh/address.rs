@@ -67,6 +67,10 @@ pub struct BusConfig {
 /// restarts is found again within the longest).
 const RETRY_FIRST_MS: u32 = 100;
 const RETRY_MAX_MS: u32 = 1000;
+/// Batches the real-time priority's send queue holds per peer (Zenoh's most; its default is
+/// 2). Express messages take a batch each, so a short stall of the sending task on a busy
+/// machine would otherwise drop frames even on loopback; a slow peer still only drops.
+const REAL_TIME_QUEUE: u32 = 16;
 
 impl BusConfig {
     /// A peer that listens on `endpoint` (tests, a head's own computer).
@@ -112,6 +116,10 @@ impl BusConfig {
         }
         set("scouting/multicast/enabled", self.scouting.to_string())?;
         if self.config_file.is_none() {
+            set(
+                "transport/link/tx/queue/size/real_time",
+                REAL_TIME_QUEUE.to_string(),
+            )?;
             // `connect/retry` is absent from the default configuration: set it whole.
             set(
                 "connect/retry",

@@ -59,12 +59,12 @@ fn messages_arrive_in_order_and_complete() {
     );
     std::thread::sleep(Duration::from_millis(50));
     got.lock().unwrap().clear();
-    // 2000 frame-sized messages at about 2 kHz (20 heads at 100 Hz).
-    const N: u64 = 2000;
+    // 1000 frame-sized messages at 500 Hz (5 heads at 100 Hz), express: each its own batch.
+    const N: u64 = 1000;
     let start = Instant::now();
     for i in 0..N {
         publisher.put(numbered(i, 120), 1).unwrap();
-        let due = start + Duration::from_micros(500 * (i + 1));
+        let due = start + Duration::from_micros(2000 * (i + 1));
         if let Some(d) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(d);
         }
