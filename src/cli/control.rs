@@ -107,7 +107,9 @@ fn ask(control: &str, request: &Value, wait: Duration) -> anyhow::Result<Value> 
     if control.starts_with("zenoh://") {
         return Ok(fapstream::zenoh::ask_control(control, request, wait)?);
     }
-    Ok(fapstream::engine::control_client::ask(control, request, wait)?)
+    Ok(fapstream::engine::control_client::ask(
+        control, request, wait,
+    )?)
 }
 
 fn mode_name(mode: u64) -> &'static str {

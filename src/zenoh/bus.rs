@@ -221,7 +221,7 @@ impl Bus {
         })
     }
 
-    /// Declares a publisher on `key` (wildcards allowed): real-time priority, express,
+    /// Declares a publisher on `key` (wildcards allowed): real-time priority, not express,
     /// dropped rather than queued when the network is congested.
     pub fn publisher(&self, key: &str) -> Result<Declared, ZenohError> {
         self.declare(|tx| Command::Publisher(key.to_string(), tx))
@@ -356,7 +356,11 @@ fn run(session: zenoh::Session, rx: Receiver<Command>) {
                 let r = session
                     .declare_publisher(key.clone())
                     .priority(Priority::RealTime)
-                    .express(true)
+                    // Not express: Zenoh batches only under back-pressure (an idle link sends
+                    // each message at once), so a stall of its sending task on a busy machine
+                    // packs frames into one batch where express frames, a batch each, were
+                    // dropped (2 in 1000 at 500 Hz on loopback under load).
+                    .express(false)
                     .congestion_control(CongestionControl::Drop)
                     .wait()
                     .map(|p| add(&mut entities, Entity::Publisher(p)))

@@ -17,8 +17,9 @@
 //!   current-thread runtimes the sinks run in, so only this thread touches the session.
 //! - `link`: [`ZenohLink`], a [`crate::link::Link`] run by the same
 //!   [`crate::link::ProtocolSink`] as UDP (Hello, key frames, heartbeats, commands, signing);
-//!   [`ZenohFactory`] its sink scheme. Frames go out with `Priority::RealTime`, express and
-//!   `CongestionControl::Drop`: a slow subscriber never backs up the clock.
+//!   [`ZenohFactory`] its sink scheme. Frames go out with `Priority::RealTime` and
+//!   `CongestionControl::Drop` (a slow subscriber never backs up the clock), not express:
+//!   Zenoh batches them only under back-pressure, where express frames were dropped.
 //! - `listen`: [`ZenohDeviceEnd`], the head's end for `fapstream sim --listen zenoh://...`.
 //! - `source`: [`ZenohSource`], a stream taken off the bus and answered as a head would
 //!   (`fapstream relay --from zenoh://...`: a gateway to a serial head, or a recorder).

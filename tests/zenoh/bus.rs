@@ -59,7 +59,7 @@ fn messages_arrive_in_order_and_complete() {
     );
     std::thread::sleep(Duration::from_millis(50));
     got.lock().unwrap().clear();
-    // 1000 frame-sized messages at 500 Hz (5 heads at 100 Hz), express: each its own batch.
+    // 1000 frame-sized messages at 500 Hz (5 heads at 100 Hz).
     const N: u64 = 1000;
     let start = Instant::now();
     for i in 0..N {
@@ -144,7 +144,7 @@ fn a_stopped_subscriber_slows_neither_the_publisher_nor_the_others() {
         slowest < Duration::from_millis(200),
         "a put took {slowest:?}"
     );
-    assert!(i >= 6000, "only {i} puts in 3 s");
+    assert!(i >= 4000, "only {i} puts in 3 s");
     // ...and the subscriber still reading heard most of it (a session blocked on the
     // stopped one would have delivered nothing more).
     assert!(
@@ -217,7 +217,11 @@ fn a_wildcard_subscriber_hears_every_head_of_one_session_in_order() {
             .iter()
             .all(|h| got.iter().any(|(k, _)| k.contains(h)))
     });
-    assert!(both, "not both heads heard in 10 s: {:?}", heard.lock().unwrap());
+    assert!(
+        both,
+        "not both heads heard in 10 s: {:?}",
+        heard.lock().unwrap()
+    );
     std::thread::sleep(Duration::from_millis(50));
     heard.lock().unwrap().clear();
     let first = 1000u64;

@@ -9,6 +9,11 @@ use crate::cli_support::Running;
 /// Neutral frames a host session sends when it shuts down, after the clock's frames.
 pub const NEUTRAL_FRAMES: u64 = 2;
 
+/// The fewest frames a 2-s run at 100 Hz must carry: the clock skips the ticks it is late
+/// for, and on a shared, busy machine (load 12 on 2 cores) it was late for up to 60 % of them.
+/// What the tests check exactly is that every frame sent arrived, in order.
+pub const MIN_FRAMES: u64 = 50;
+
 /// A TCP port no socket on 127.0.0.1 had a moment ago (for a Zenoh endpoint).
 pub fn free_tcp_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")

@@ -12,7 +12,7 @@ use serde_json::Value;
 use serialport::{SerialPort, TTYPort};
 
 use crate::cli_support::{Finished, Running, fapstream};
-use crate::common::{NEUTRAL_FRAMES, endpoint, n, start, start_sim, stream_args};
+use crate::common::{MIN_FRAMES, NEUTRAL_FRAMES, endpoint, n, start, start_sim, stream_args};
 
 /// Runs the host to the end.
 fn host(args: &[String]) -> Finished {
@@ -25,7 +25,7 @@ fn check_head(h: &Value, sink: usize, s: &Value, what: &str) -> u64 {
     let ctx = format!("{what}:\nhost: {h:#}\nsim: {s:#}");
     let sink = &h["sinks"][sink];
     let sent = n(sink, "/sent");
-    assert!(sent >= 150, "the host sent {sent} frames; {ctx}");
+    assert!(sent >= MIN_FRAMES, "the host sent {sent} frames; {ctx}");
     assert_eq!(n(sink, "/dropped_at_sender"), 0, "{ctx}");
     // Loopback TCP loses nothing: every frame arrived, each newer than the last.
     assert_eq!(n(s, "/frames_in"), sent + NEUTRAL_FRAMES, "{ctx}");
@@ -140,7 +140,7 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
     let sink = &h["sinks"][0];
     assert_eq!(n(sink, "/device/hello/channels"), 0, "{ctx}");
     let sent = n(sink, "/sent");
-    assert!(sent >= 150, "{ctx}");
+    assert!(sent >= MIN_FRAMES, "{ctx}");
     let src = &r["source"];
     assert_eq!(n(src, "/frames"), sent + NEUTRAL_FRAMES, "{ctx}");
     for reason in [
@@ -157,7 +157,7 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
     let out = &r["sinks"][0];
     assert_eq!(out["device"]["hello"]["channels"], 3, "{ctx}");
     let applied = n(&s, "/frames_applied");
-    assert!(applied >= 150, "the head applied {applied}; {ctx}");
+    assert!(applied >= MIN_FRAMES, "the head applied {applied}; {ctx}");
     assert_eq!(n(&s, "/frames_corrupted_detected"), 0, "{ctx}");
     println!(
         "zenoh gateway: host sent {sent}, the gateway took {}, the pty head applied {applied}",
@@ -236,7 +236,7 @@ fn several_heads_share_one_session_and_a_wildcard_drives_them_all() {
     let s2 = head2.interrupt().json("head2 (wildcard)");
     let ctx = format!("host: {}\nhead1: {s1:#}\nhead2: {s2:#}", all.stdout);
     for s in [&s1, &s2] {
-        assert!(n(s, "/frames_applied") >= 150, "{ctx}");
+        assert!(n(s, "/frames_applied") >= MIN_FRAMES, "{ctx}");
         assert_eq!(n(s, "/frames_stale_applied"), 0, "{ctx}");
     }
 }

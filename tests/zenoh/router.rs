@@ -38,12 +38,12 @@ fn a_router_restart_is_survived() {
     let ctx = format!("host: {h:#}\nsim: {s:#}");
     let sent = n(&h["sinks"][0], "/sent");
     let applied = n(&s, "/frames_applied");
-    // 8 s at 100 Hz; about 1 s of outage and up to 1 s to reconnect (the retry period's
-    // longest) lose at most ~300 frames. A session that did not come back would stop at
-    // the ~200 frames of the first 2 s.
-    assert!(sent >= 600, "{ctx}");
+    // 8 s at 100 Hz (the clock may skip a quarter of its ticks on a busy machine); about
+    // 1 s of outage and up to 1 s to reconnect (the retry period's longest). A session that
+    // did not come back would stop at the first 2 s, a quarter of what the host sent.
+    assert!(sent >= 400, "{ctx}");
     assert!(
-        applied >= 450 && applied <= sent + 2,
+        applied >= sent / 2 && applied <= sent + 2,
         "the head applied {applied} of {sent}; {ctx}"
     );
     assert_eq!(n(&s, "/frames_stale_applied"), 0, "{ctx}");

@@ -10,7 +10,7 @@ use fapstream::link::keyfile;
 use serde_json::Value;
 
 use crate::cli_support::{Finished, Running};
-use crate::common::{NEUTRAL_FRAMES, endpoint, n, start, stream_args};
+use crate::common::{MIN_FRAMES, NEUTRAL_FRAMES, endpoint, n, start, stream_args};
 
 /// Two key files under key id 9 for the simulated head3's identity (so the host signs from
 /// its first message, `PROTOCOL.md` §10.4 P5): the head's and another.
@@ -46,10 +46,16 @@ fn path(p: &Path) -> &str {
 
 /// The sum of the host's signature rejections (`device.auth`).
 fn host_auth_total(device: &Value) -> u64 {
-    ["unsigned", "unknown_key", "replayed", "bad_tag", "unverifiable"]
-        .iter()
-        .map(|k| n(device, &format!("/auth/{k}")))
-        .sum()
+    [
+        "unsigned",
+        "unknown_key",
+        "replayed",
+        "bad_tag",
+        "unverifiable",
+    ]
+    .iter()
+    .map(|k| n(device, &format!("/auth/{k}")))
+    .sum()
 }
 
 /// `sim --listen zenoh://fapstream/head3/frames?listen=E --keyfile HEAD` against `stream --to
@@ -58,7 +64,15 @@ fn signed_run(head_key: &Path, host_key: &Path) -> (Finished, Finished) {
     let e = endpoint();
     let listen = format!("zenoh://fapstream/head3/frames?listen={e}");
     let sim = start(
-        &["sim", "--listen", &listen, "--keyfile", path(head_key), "--json"].map(String::from),
+        &[
+            "sim",
+            "--listen",
+            &listen,
+            "--keyfile",
+            path(head_key),
+            "--json",
+        ]
+        .map(String::from),
         "listening on",
     );
     let to = format!(
@@ -80,7 +94,7 @@ fn a_signed_stream_over_zenoh_is_verified_end_to_end_and_another_key_is_refused(
     let ctx = format!("host: {h:#}\nsim: {s:#}");
     let sink = &h["sinks"][0];
     let sent = n(sink, "/sent");
-    assert!(sent >= 150, "{ctx}");
+    assert!(sent >= MIN_FRAMES, "{ctx}");
     assert_eq!(n(&s, "/frames_applied"), sent + NEUTRAL_FRAMES, "{ctx}");
     assert_eq!(n(&s, "/auth_rejected"), 0, "{ctx}");
     let device = &sink["device"];
@@ -143,7 +157,7 @@ fn a_keyed_recorder_writes_every_verified_frame_off_the_bus() {
     let ctx = format!("host: {h:#}\nrecorder: {r:#}");
     let sink = &h["sinks"][0];
     let sent = n(sink, "/sent");
-    assert!(sent >= 150, "{ctx}");
+    assert!(sent >= MIN_FRAMES, "{ctx}");
     let src = &r["source"];
     assert_eq!(n(src, "/frames"), sent + NEUTRAL_FRAMES, "{ctx}");
     assert_eq!(n(src, "/rejected/unauthenticated"), 0, "{ctx}");
