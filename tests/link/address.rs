@@ -118,9 +118,10 @@ fn registry_names_unknown_schemes() {
         "{:?}",
         r.schemes()
     );
-    match r.create("zenoh://a/b") {
+    // Not `zenoh`: with the `zenoh` feature that scheme is known.
+    match r.create("mqtt://a/b") {
         Err(SinkError::UnknownScheme { scheme, known, .. }) => {
-            assert_eq!(scheme, "zenoh");
+            assert_eq!(scheme, "mqtt");
             assert!(known.contains("udp") && known.contains("loopback"));
         }
         other => panic!("{:?}", other.map(|s| s.address().to_string())),

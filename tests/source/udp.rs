@@ -228,7 +228,7 @@ fn bad_addresses_are_refused_with_the_reason() {
     assert!(err("udp://nowhere").contains("HOST:PORT"));
     assert!(err("udp://127.0.0.1:9?head=255").contains("broadcast"));
     assert!(err("file://x.txt").contains(".fap or .fba"));
-    assert!(err("zenoh://a/b").contains("unknown scheme `zenoh`"));
+    assert!(err("mqtt://a/b").contains("unknown scheme `mqtt`"));
     let missing = r
         .open("file:///nonexistent/x.fap")
         .err()

@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use serde_json::Value;
 
-use crate::cli_support::Running;
+use crate::cli_support::{Finished, Running};
 
 /// Neutral frames a host session sends when it shuts down, after the clock's frames.
 pub const NEUTRAL_FRAMES: u64 = 2;
@@ -77,4 +77,31 @@ pub fn start_sim(listen: &str) -> Running {
         &["sim", "--listen", listen, "--json"].map(String::from),
         "listening on",
     )
+}
+
+/// `relay --from FROM --to TO --until-idle 1s --json`, started and listening.
+pub fn start_relay(from: &str, to: &str) -> Running {
+    start(
+        &[
+            "relay",
+            "--from",
+            from,
+            "--to",
+            to,
+            "--until-idle",
+            "1s",
+            "--duration",
+            "120s",
+            "--no-realtime",
+            "--json",
+        ]
+        .map(String::from),
+        "relay: from",
+    )
+}
+
+/// Runs the host (`fapstream ARGS`) to its end.
+pub fn host(args: &[String]) -> Finished {
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    Running::start(&refs).finish()
 }

@@ -11,14 +11,10 @@ use std::time::Duration;
 use serde_json::Value;
 use serialport::{SerialPort, TTYPort};
 
-use crate::cli_support::{Finished, Running, fapstream};
-use crate::common::{MIN_FRAMES, NEUTRAL_FRAMES, endpoint, n, start, start_sim, stream_args};
-
-/// Runs the host to the end.
-fn host(args: &[String]) -> Finished {
-    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-    Running::start(&refs).finish()
-}
+use crate::cli_support::fapstream;
+use crate::common::{
+    MIN_FRAMES, NEUTRAL_FRAMES, endpoint, host, n, start, start_relay, start_sim, stream_args,
+};
 
 /// Checks that the head applied every frame the host sent, in order, and answered it.
 fn check_head(h: &Value, sink: usize, s: &Value, what: &str) -> u64 {
@@ -106,22 +102,9 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
     let sim_pty = sim_slave.name().expect("pty path");
     let sim = start_sim(&format!("serial://{sim_pty}?baud=921600"));
     let e = endpoint();
-    let relay = start(
-        &[
-            "relay",
-            "--from",
-            &format!("zenoh://fapstream/head3/frames?listen={e}&head=3"),
-            "--to",
-            &format!("serial://{relay_pty}?baud=921600&head=3"),
-            "--until-idle",
-            "1s",
-            "--duration",
-            "120s",
-            "--no-realtime",
-            "--json",
-        ]
-        .map(String::from),
-        "relay: from",
+    let mut relay = start_relay(
+        &format!("zenoh://fapstream/head3/frames?listen={e}&head=3"),
+        &format!("serial://{relay_pty}?baud=921600&head=3"),
     );
     let host = host(&stream_args(
         &[&format!(
@@ -130,7 +113,6 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
         2,
         &[],
     ));
-    let mut relay = relay;
     let r = relay.finish().json("relay --from zenoh://");
     let s = sim.interrupt().json("sim --listen serial://");
     let h = host.json("stream --to zenoh://");

@@ -9,8 +9,10 @@ use fapstream::head::Profile;
 use fapstream::link::keyfile;
 use serde_json::Value;
 
-use crate::cli_support::{Finished, Running};
-use crate::common::{MIN_FRAMES, NEUTRAL_FRAMES, endpoint, n, start, stream_args};
+use crate::cli_support::Finished;
+use crate::common::{
+    MIN_FRAMES, NEUTRAL_FRAMES, endpoint, host, n, start, start_relay, stream_args,
+};
 
 /// Two key files under key id 9 for the simulated head3's identity (so the host signs from
 /// its first message, `PROTOCOL.md` §10.4 P5): the head's and another.
@@ -79,10 +81,7 @@ fn signed_run(head_key: &Path, host_key: &Path) -> (Finished, Finished) {
         "zenoh://fapstream/head3/frames?connect={e}&head=3&keyfile={}",
         path(host_key)
     );
-    let args = stream_args(&[&to], 2, &[]);
-    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-    let host = Running::start(&refs).finish();
-    (host, sim.interrupt())
+    (host(&stream_args(&[&to], 2, &[])), sim.interrupt())
 }
 
 #[test]
@@ -125,34 +124,18 @@ fn a_keyed_recorder_writes_every_verified_frame_off_the_bus() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("recorded.fap");
     let e = endpoint();
-    let mut recorder = start(
-        &[
-            "relay",
-            "--from",
-            &format!(
-                "zenoh://fapstream/head3/frames?listen={e}&head=3&keyfile={}",
-                path(&k.head)
-            ),
-            "--to",
-            &format!("file://{}", out.display()),
-            "--until-idle",
-            "1s",
-            "--duration",
-            "120s",
-            "--no-realtime",
-            "--json",
-        ]
-        .map(String::from),
-        "relay: from",
+    let mut recorder = start_relay(
+        &format!(
+            "zenoh://fapstream/head3/frames?listen={e}&head=3&keyfile={}",
+            path(&k.head)
+        ),
+        &format!("file://{}", out.display()),
     );
     let to = format!(
         "zenoh://fapstream/head3/frames?connect={e}&head=3&keyfile={}",
         path(&k.head)
     );
-    let args = stream_args(&[&to], 2, &[]);
-    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-    let host = Running::start(&refs).finish();
-    let h = host.json("stream --to zenoh:// (keyed)");
+    let h = host(&stream_args(&[&to], 2, &[])).json("stream --to zenoh:// (keyed)");
     let r = recorder.finish().json("relay --from zenoh:// --to file://");
     let ctx = format!("host: {h:#}\nrecorder: {r:#}");
     let sink = &h["sinks"][0];
