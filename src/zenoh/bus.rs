@@ -136,7 +136,7 @@ impl Drop for Declared {
 /// Why a publication was not handed to the session.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum PutError {
-    /// The bus thread is behind by [`COMMAND_QUEUE`] commands: the message is dropped.
+    /// The bus thread is behind by its whole command queue (1024): the message is dropped.
     #[error("the zenoh bus is congested: message dropped")]
     Congested,
     /// The bus thread has ended.
