@@ -76,3 +76,5 @@ pub mod source;
 pub mod speech;
 #[cfg(feature = "view")]
 pub mod view;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;

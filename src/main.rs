@@ -64,6 +64,9 @@ enum Command {
     Sim(cli::sim::Args),
     /// Shows a source's stream (udp://, file://) in the browser: the face, heads and links.
     View(cli::view::Args),
+    /// Runs a Zenoh router (feature `zenoh`) for hosts and heads on `zenoh://` links.
+    #[cfg(feature = "zenoh")]
+    ZenohRouter(cli::zenoh_router::Args),
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -132,6 +135,8 @@ fn main() -> std::process::ExitCode {
         Command::Trial(a) => cli::trial::run(a),
         Command::Sim(a) => cli::sim::run(a, stop_flag()),
         Command::View(a) => cli::view::run(a),
+        #[cfg(feature = "zenoh")]
+        Command::ZenohRouter(a) => cli::zenoh_router::run(a, stop_flag()),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

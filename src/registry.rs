@@ -8,9 +8,10 @@
 //!
 //! - [`sinks`] / [`sinks_with_loopback`]: a [`SinkRegistry`] with every built-in sink scheme
 //!   (`udp`, `serial`, `can`, `file`, `loopback`; the servo controllers `dynamixel`,
-//!   `maestro` and `pca9685`; the players' `greta+stomp`, `xface`, `vaps`, `fba+tcp`, `fba+udp`).
+//!   `maestro` and `pca9685`; the players' `greta+stomp`, `xface`, `vaps`, `fba+tcp`, `fba+udp`;
+//!   `zenoh` with the `zenoh` feature).
 //! - [`sources`]: a [`SourceRegistry`] with every built-in source scheme (`udp`, `file`, and
-//!   the players' `greta+stomp`, `vaps`, `fba+tcp`, `fba+udp`).
+//!   the players' `greta+stomp`, `vaps`, `fba+tcp`, `fba+udp`; `zenoh` with the feature).
 
 use crate::link::loopback::{LoopbackFactory, LoopbackHub};
 use crate::link::{can, file, serial, udp};
@@ -52,6 +53,8 @@ fn sink_factories(hub: LoopbackHub) -> Vec<Box<dyn SinkFactory>> {
         Box::new(crate::players::vaps::VapsFactory),
         Box::new(crate::players::fba_sink::FbaTcpFactory),
         Box::new(crate::players::fba_sink::FbaUdpFactory),
+        #[cfg(feature = "zenoh")]
+        Box::new(crate::zenoh::ZenohFactory),
     ]
 }
 
@@ -67,6 +70,8 @@ pub fn sources() -> SourceRegistry {
     r.register(Box::new(crate::players::vaps_source::VapsSourceFactory));
     r.register(Box::new(crate::players::fba_source::FbaTcpSourceFactory));
     r.register(Box::new(crate::players::fba_source::FbaUdpSourceFactory));
+    #[cfg(feature = "zenoh")]
+    r.register(Box::new(crate::zenoh::ZenohSourceFactory));
     r
 }
 
@@ -76,32 +81,34 @@ mod tests {
 
     #[test]
     fn every_built_in_sink_scheme_is_registered_once() {
-        assert_eq!(
-            sinks().schemes(),
-            [
-                "udp",
-                "serial",
-                "can",
-                "file",
-                "loopback",
-                "dynamixel",
-                "maestro",
-                "pca9685",
-                "greta+stomp",
-                "xface",
-                "vaps",
-                "fba+tcp",
-                "fba+udp"
-            ]
-        );
-        assert_eq!(sinks().usage().len(), 13);
+        let mut expected = vec![
+            "udp",
+            "serial",
+            "can",
+            "file",
+            "loopback",
+            "dynamixel",
+            "maestro",
+            "pca9685",
+            "greta+stomp",
+            "xface",
+            "vaps",
+            "fba+tcp",
+            "fba+udp",
+        ];
+        if cfg!(feature = "zenoh") {
+            expected.push("zenoh");
+        }
+        assert_eq!(sinks().schemes(), expected);
+        assert_eq!(sinks().usage().len(), expected.len());
     }
 
     #[test]
     fn every_built_in_source_scheme_is_registered() {
-        assert_eq!(
-            sources().schemes(),
-            ["udp", "file", "greta+stomp", "vaps", "fba+tcp", "fba+udp"]
-        );
+        let mut expected = vec!["udp", "file", "greta+stomp", "vaps", "fba+tcp", "fba+udp"];
+        if cfg!(feature = "zenoh") {
+            expected.push("zenoh");
+        }
+        assert_eq!(sources().schemes(), expected);
     }
 }

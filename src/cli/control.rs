@@ -31,7 +31,8 @@ pub struct Args {
     /// The request.
     #[arg(value_enum)]
     pub request: Request,
-    /// The stream's control address (its `--control`), HOST:PORT.
+    /// The stream's control address (its `--control`), HOST:PORT; with the `zenoh` feature
+    /// also its `--control-zenoh` address, zenoh://fapstream/HEAD/frames?connect=...
     #[arg(long, default_value = "127.0.0.1:7878")]
     pub control: String,
     /// Fade of the performer for `neutral` and `resume`, ms (default 300).
@@ -72,7 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         request["wait_ms"] = json!(ms);
     }
     let wait = Duration::from_millis(args.wait_ms.unwrap_or(250)) + REPLY_MARGIN;
-    let reply = fapstream::engine::control_client::ask(&args.control, &request, wait)?;
+    let reply = ask(&args.control, &request, wait)?;
     if args.json {
         println!("{reply}");
     } else {
@@ -97,6 +98,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("{name} not carried out by {}", failed.join(", "));
     }
     Ok(())
+}
+
+/// Sends one request to `control`: a `HOST:PORT` control port, or (feature `zenoh`) a
+/// `zenoh://` address whose control key is queried.
+fn ask(control: &str, request: &Value, wait: Duration) -> anyhow::Result<Value> {
+    #[cfg(feature = "zenoh")]
+    if control.starts_with("zenoh://") {
+        return Ok(fapstream::zenoh::ask_control(control, request, wait)?);
+    }
+    Ok(fapstream::engine::control_client::ask(
+        control, request, wait,
+    )?)
 }
 
 fn mode_name(mode: u64) -> &'static str {

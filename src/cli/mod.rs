@@ -27,3 +27,5 @@ pub mod synth;
 pub mod train;
 pub mod trial;
 pub mod view;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_router;

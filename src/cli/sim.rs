@@ -23,7 +23,8 @@ const DEFAULT_PROFILE: &str = include_str!("../../examples/heads/head3.toml");
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Where to listen: udp://HOST:PORT (HOST may be a name, e.g. localhost),
-    /// serial:///dev/pts/N[?baud=115200], can://IFACE.
+    /// serial:///dev/pts/N[?baud=115200], can://IFACE, or
+    /// zenoh://fapstream/HEAD/frames?listen=tcp/HOST:PORT|connect=tcp/HOST:PORT.
     #[arg(long)]
     pub listen: String,
     /// The head's calibration profile (default: examples/heads/head3.toml, built in).
@@ -72,8 +73,17 @@ const LINE_EVERY: Duration = Duration::from_millis(250);
 
 /// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
 pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
-    let address =
-        ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
+    // A `zenoh://` address is a bus end; any other, a link's.
+    #[cfg(feature = "zenoh")]
+    let bus = fapstream::zenoh::bus_end(&args.listen).context("--listen")?;
+    #[cfg(not(feature = "zenoh"))]
+    let bus: Option<Box<dyn fapstream::sim::listen::BusEnd>> = None;
+    let address = match bus {
+        Some(_) => None,
+        None => {
+            Some(ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?)
+        }
+    };
     let spec = LinkSpec::parse(&args.link)?;
     let resolve = fapstream::fap::number_by_name;
     let profile = match &args.profile {
@@ -107,14 +117,19 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         profile.head_id,
         profile.channels.len(),
     );
-    let mut listener = Listener::open(ListenConfig {
-        address,
-        shown: args.listen.clone(),
-        profile,
-        spec,
-        seed: args.seed,
-        options,
-    })?;
+    let (shown, seed) = (args.listen.clone(), args.seed);
+    let mut listener = match (bus, address) {
+        (Some(bus), _) => Listener::on_bus(bus, shown, profile, spec, seed, options)?,
+        (None, Some(address)) => Listener::open(ListenConfig {
+            address,
+            shown,
+            profile,
+            spec,
+            seed,
+            options,
+        })?,
+        (None, None) => unreachable!("an address is parsed whenever there is no bus"),
+    };
     let signing = key.map_or(String::new(), |k| {
         format!(", signing required, key id {}", k.key_id)
     });

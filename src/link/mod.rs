@@ -49,10 +49,14 @@ use std::fmt;
 use std::future::Future;
 use std::io;
 
-pub use address::{CanParams, FileFormat, LinkAddress, SessionParams};
+/// The session parameters of an address (for links outside this module, e.g. `zenoh`).
+pub use address::session as session_params;
+pub use address::{CanParams, FileFormat, LinkAddress, SESSION_KEYS, SessionParams};
 pub use backoff::Backoff;
 pub use protocol_sink::ProtocolSink;
 pub use scheme::parse_address;
+#[cfg(feature = "zenoh")]
+pub(crate) use wire::decode_message;
 pub use wire::{Incoming, OutMessage, RawMessage};
 
 /// Why a link failed.
@@ -116,6 +120,8 @@ pub enum DropReason {
     PeerFull,
     /// The write did not complete in time (the device stopped reading).
     WriteTimeout,
+    /// A message bus's send queue was full (the Zenoh session is behind).
+    Congested,
 }
 
 impl DropReason {
@@ -135,6 +141,7 @@ impl fmt::Display for DropReason {
             DropReason::NoPeer => "nothing attached to the loopback link",
             DropReason::PeerFull => "loopback peer not reading",
             DropReason::WriteTimeout => "write timed out",
+            DropReason::Congested => "message bus congested",
         })
     }
 }
