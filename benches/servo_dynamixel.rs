@@ -62,10 +62,8 @@ fn percentile(sorted: &[Duration], p: f64) -> f64 {
 fn latency(rate_hz: u32, frames: usize) {
     let profile_path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/heads/head12-dynamixel.toml");
-    let profile = Profile::load(&profile_path, &|n| {
-        fapstream::fap::by_name(n).map(|f| f.number)
-    })
-    .expect("the example profile");
+    let profile =
+        Profile::load(&profile_path, &fapstream::fap::number_by_name).expect("the example profile");
     let servos = profile
         .channels
         .iter()

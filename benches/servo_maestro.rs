@@ -12,11 +12,13 @@
 #[allow(dead_code)]
 mod emulator;
 
+#[path = "common/servo_run.rs"]
+mod servo_run;
+
 use std::time::{Duration, Instant};
 
 use fapstream::head::Profile;
-use fapstream::protocol::FapValues;
-use fapstream::sink::{OutFrame, StreamInfo};
+use fapstream::sink::StreamInfo;
 
 /// The line the budget is figured against: a TTL UART at the profile's 115200 baud, 10 bits
 /// a byte (a USB virtual port is faster).
@@ -26,33 +28,11 @@ fn profile_path() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/heads/head12-maestro.toml")
 }
 
-/// Frame `i`: the jaw and the lip corners on a 1 Hz sine, so the targets change every tick.
-fn values(i: u64, rate: f64) -> FapValues {
-    let phase = (i as f64 / rate * std::f64::consts::TAU).sin();
-    let mut v = FapValues::default();
-    v.set(3, (150.0 + 120.0 * phase) as i32);
-    for fap in [12usize, 13, 6, 7] {
-        v.set(fap, (200.0 * phase) as i32);
-    }
-    v
-}
-
 fn run(rate: f64, seconds: f64) {
-    let p = Profile::load(&profile_path(), &|n| {
-        fapstream::fap::by_name(n).map(|f| f.number)
-    })
-    .expect("profile");
-    let Some(m) = emulator::Maestro::start(emulator::BoardConfig {
-        channels: 12,
-        device: 12,
-        crc: false,
-        serial_timeout_ms: 500,
-        home: p
-            .channels
-            .iter()
-            .map(|c| (c.config.range.neutral * 4.0) as u16)
-            .collect(),
-    }) else {
+    let p = Profile::load(&profile_path(), &fapstream::fap::number_by_name).expect("profile");
+    let home = p.channels.iter().map(|c| c.config.range.neutral);
+    let Some(m) = emulator::Maestro::start(emulator::BoardConfig::homed(12, 12, false, home))
+    else {
         return;
     };
     let address = format!("maestro://{}?profile={}", m.path, profile_path().display());
@@ -67,19 +47,8 @@ fn run(rate: f64, seconds: f64) {
         .spawn(&address, rx, stream)
         .unwrap();
     let n = (rate * seconds) as u64;
-    let period = Duration::from_secs_f64(1.0 / rate);
     let start = Instant::now();
-    let mut sent_at = Vec::with_capacity(n as usize);
-    for i in 0..n {
-        let due = start + period * i as u32;
-        if let Some(w) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(w);
-        }
-        let at = origin.elapsed();
-        tx.send(OutFrame::new(values(i, rate), i, at.as_micros() as u64))
-            .unwrap();
-        sent_at.push(at);
-    }
+    let sent_at = servo_run::send_paced(&tx, start, origin, rate, n);
     std::thread::sleep(Duration::from_millis(100));
     let (bytes, packets) = {
         let b = m.board();
@@ -94,23 +63,9 @@ fn run(rate: f64, seconds: f64) {
     };
     drop(tx);
     let status = handle.shutdown();
-    let ticks = status
-        .own
-        .as_ref()
-        .and_then(|o| o.value["counters"]["ticks"].as_u64())
-        .unwrap_or(1)
-        .max(1);
-    let mut lat: Vec<u64> = sent_at
-        .iter()
-        .filter_map(|&t| {
-            packets
-                .iter()
-                .find(|&&a| a >= t)
-                .map(|&a| (a - t).as_micros() as u64)
-        })
-        .collect();
-    lat.sort_unstable();
-    let q = |f: f64| lat[((lat.len() - 1) as f64 * f).round() as usize];
+    let ticks = servo_run::head_ticks(&status);
+    let lat = servo_run::latencies_us(&sent_at, &packets);
+    let q = |f: f64| servo_run::quantile(&lat, f);
     let elapsed = start.elapsed().as_secs_f64();
     let per_tick = bytes as f64 / ticks as f64;
     let per_s = bytes as f64 / elapsed;

@@ -20,33 +20,21 @@
 #[allow(dead_code)]
 mod board;
 
+#[path = "common/servo_run.rs"]
+mod servo_run;
+
 use std::time::{Duration, Instant};
 
 use fapstream::head::Profile;
-use fapstream::protocol::FapValues;
 use fapstream::servo::pca9685::{FRAME_BYTES, Pca9685Driver, Pca9685Settings, write_time_us};
-use fapstream::sink::{Address, OutFrame, StreamInfo};
+use fapstream::sink::{Address, StreamInfo};
 
 fn profile_path() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/heads/head12-pca9685.toml")
 }
 
-/// Frame `i`: the jaw and the lip corners on a 1 Hz sine, so the targets change every tick.
-fn values(i: u64, rate: f64) -> FapValues {
-    let phase = (i as f64 / rate * std::f64::consts::TAU).sin();
-    let mut v = FapValues::default();
-    v.set(3, (150.0 + 120.0 * phase) as i32);
-    for fap in [12usize, 13, 6, 7] {
-        v.set(fap, (200.0 * phase) as i32);
-    }
-    v
-}
-
 fn run(rate: f64, seconds: f64) {
-    let p = Profile::load(&profile_path(), &|n| {
-        fapstream::fap::by_name(n).map(|f| f.number)
-    })
-    .expect("profile");
+    let p = Profile::load(&profile_path(), &fapstream::fap::number_by_name).expect("profile");
     let settings = Pca9685Settings::from_profile(&p).expect("settings");
     let i2c_hz = settings.i2c_hz;
     let bus = board::Board::new(0x40, settings.oscillator_hz);
@@ -66,20 +54,9 @@ fn run(rate: f64, seconds: f64) {
     };
     let handle = fapstream::sink::spawn(sink, rx, stream).unwrap();
     let n = (rate * seconds) as u64;
-    let period = Duration::from_secs_f64(1.0 / rate);
     let start = Instant::now();
     let start_at = origin.elapsed();
-    let mut sent_at = Vec::with_capacity(n as usize);
-    for i in 0..n {
-        let due = start + period * i as u32;
-        if let Some(w) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(w);
-        }
-        let at = origin.elapsed();
-        tx.send(OutFrame::new(values(i, rate), i, at.as_micros() as u64))
-            .unwrap();
-        sent_at.push(at);
-    }
+    let sent_at = servo_run::send_paced(&tx, start, origin, rate, n);
     let elapsed = start.elapsed().as_secs_f64();
     let all_writes = bus
         .state()
@@ -102,23 +79,9 @@ fn run(rate: f64, seconds: f64) {
         .collect();
     drop(tx);
     let status = handle.shutdown();
-    let ticks_total = status
-        .own
-        .as_ref()
-        .and_then(|o| o.value["counters"]["ticks"].as_u64())
-        .unwrap_or(1)
-        .max(1);
-    let mut lat: Vec<u64> = sent_at
-        .iter()
-        .filter_map(|&t| {
-            frames
-                .iter()
-                .find(|&&a| a >= t)
-                .map(|&a| (a - t).as_micros() as u64)
-        })
-        .collect();
-    lat.sort_unstable();
-    let q = |f: f64| lat[((lat.len() - 1) as f64 * f).round() as usize];
+    let ticks_total = servo_run::head_ticks(&status);
+    let lat = servo_run::latencies_us(&sent_at, &frames);
+    let q = |f: f64| servo_run::quantile(&lat, f);
     let writes_per_s = frames.len() as f64 / elapsed;
     let bus_bytes = FRAME_BYTES + 1;
     let t400 = write_time_us(FRAME_BYTES, 400_000);

@@ -22,7 +22,7 @@ fn profile(name: &str) -> Profile {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("examples/heads")
         .join(name);
-    Profile::load(&path, &|n| fapstream::fap::by_name(n).map(|f| f.number)).expect("profile")
+    Profile::load(&path, &fapstream::fap::number_by_name).expect("profile")
 }
 
 fn main() {

@@ -1,6 +1,7 @@
-//! The `--to` side of `stream`, `play` and `relay`, written once: every address checked
-//! before anything slow starts ([`check`]), then the sink registry, the simulated heads of
-//! `loopback?profile=` addresses and the live view opened together ([`Destinations`]).
+//! The `--to` side of `stream`, `play`, `relay` and `say`, written once: every address
+//! checked before anything slow starts ([`check`]), then the sink registry, the simulated
+//! heads of `loopback?profile=` addresses and the live view opened together
+//! ([`Destinations`]); and the `--from` side of `relay` and `view` ([`open_source`]).
 
 use std::path::Path;
 
@@ -12,6 +13,22 @@ use fapstream::sink::SinkRegistry;
 
 use super::loopback_heads::{Plan, SimHeads};
 use super::view::{Attached, ViewArgs};
+
+/// Opens the `--from` source of `relay` and `view`, and the rate to run it at: `fps` when
+/// given, else the source's own (a recording's, Greta's 25), else 100 Hz.
+pub fn open_source(
+    from: &str,
+    fps: Option<super::args::Fps>,
+) -> anyhow::Result<(fapstream::source::Opened, f64)> {
+    let opened = fapstream::registry::sources()
+        .open(from)
+        .with_context(|| format!("--from {from}"))?;
+    let hz = fps
+        .map(super::args::Fps::hz)
+        .or(opened.rate_hz)
+        .unwrap_or(100.0);
+    Ok((opened, hz))
+}
 
 /// Checks every `--to` address: simulated heads' profiles loaded and link specs parsed
 /// ([`super::loopback_heads::plan`]), then every address as the registry will open it

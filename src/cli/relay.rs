@@ -5,7 +5,6 @@
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use fapstream::engine::{EngineStatus, Pipeline};
 use fapstream::sink::HeadCommand;
 use fapstream::source::{SourceHandle, SourceStatus};
@@ -46,14 +45,7 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = super::destinations::check(&args.to)?;
-    let opened = fapstream::registry::sources()
-        .open(&args.from)
-        .with_context(|| format!("--from {}", args.from))?;
-    let fps = args
-        .fps
-        .map(super::args::Fps::hz)
-        .or(opened.rate_hz)
-        .unwrap_or(100.0);
+    let (opened, fps) = super::destinations::open_source(&args.from, args.fps)?;
     let cfg = args.clock.config(fps, args.duration, "fapstream relay");
     let mut to = Destinations::open(plan, &args.view, None)?;
     let heads = to.attach_heads()?;

@@ -6,7 +6,6 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::Context;
 use fapstream::engine::{Controller, Pipeline};
 use fapstream::fap::FapValues;
 use fapstream::model::FaceModel;
@@ -210,14 +209,7 @@ pub struct Args {
 
 /// Runs `fapstream view`: the source into the view alone.
 pub fn run(mut args: Args) -> anyhow::Result<()> {
-    let opened = fapstream::registry::sources()
-        .open(&args.from)
-        .with_context(|| format!("--from {}", args.from))?;
-    let fps = args
-        .fps
-        .map(super::args::Fps::hz)
-        .or(opened.rate_hz)
-        .unwrap_or(100.0);
+    let (opened, fps) = super::destinations::open_source(&args.from, args.fps)?;
     let cfg = args.clock.config(fps, args.duration, "fapstream view");
     if args.view.view.is_none() {
         args.view.view = Some(DEFAULT_VIEW.parse()?);

@@ -425,10 +425,8 @@ fn neutral_parks_the_face_and_outlasts_another_clients_queue() {
 #[test]
 fn estop_and_resume_reach_a_simulated_head_under_a_flood() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/heads/head3.toml");
-    let profile = Profile::load(std::path::Path::new(path), &|n| {
-        fapstream::fap::by_name(n).map(|f| f.number)
-    })
-    .unwrap();
+    let profile =
+        Profile::load(std::path::Path::new(path), &fapstream::fap::number_by_name).unwrap();
     let head = profile.head_id;
     let hub = LoopbackHub::new();
     let sim = attach(&hub, "op", profile, LinkSpec::parse("").unwrap(), 1).unwrap();

@@ -16,10 +16,7 @@ fn profile_path() -> PathBuf {
 }
 
 fn profile() -> Profile {
-    Profile::load(&profile_path(), &|n| {
-        fapstream::fap::by_name(n).map(|f| f.number)
-    })
-    .unwrap()
+    Profile::load(&profile_path(), &fapstream::fap::number_by_name).unwrap()
 }
 
 /// (id, min, neutral, max) of each channel.
@@ -54,29 +51,21 @@ pub(crate) fn address(emu: &Emulator) -> String {
     )
 }
 
-fn stream_args<'a>(to: &'a str, duration: &'a str) -> Vec<&'a str> {
-    vec![
-        "stream",
-        "--to",
-        to,
-        "--fps",
-        "100",
-        "--duration",
-        duration,
-        "--play",
-        "smile",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]
+/// `args` as the `&str`s `fapstream` takes.
+fn strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
+/// The stream every run here makes (a smile at 100 Hz for `duration`, JSON summary).
+fn stream_args(to: &str, duration: &str) -> Vec<String> {
+    crate::cli_support::smile_args(&[to], duration)
 }
 
 #[test]
 fn the_smile_moves_the_servos_within_their_limits_then_neutral_then_torque_off() {
     let emu = bus(None);
     let to = address(&emu);
-    let out = fapstream(&stream_args(&to, "3s"));
+    let out = fapstream(&strs(&stream_args(&to, "3s")));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON summary");
@@ -241,7 +230,7 @@ fn after_kill_9_every_servos_bus_watchdog_stops_it() {
 fn a_missing_servo_id_is_a_clear_error() {
     let emu = bus(Some(12));
     let to = address(&emu);
-    let out = fapstream(&stream_args(&to, "1s"));
+    let out = fapstream(&strs(&stream_args(&to, "1s")));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(

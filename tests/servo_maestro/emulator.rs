@@ -51,6 +51,26 @@ pub struct BoardConfig {
     pub home: Vec<u16>,
 }
 
+impl BoardConfig {
+    /// A board of `channels` answering as `device`, with or without CRC-7, a 500 ms serial
+    /// timeout, and each channel's "on startup or error" target at `neutral_us` (µs, as a
+    /// head profile gives neutrals).
+    pub fn homed(
+        channels: usize,
+        device: u8,
+        crc: bool,
+        neutral_us: impl IntoIterator<Item = f32>,
+    ) -> BoardConfig {
+        BoardConfig {
+            channels,
+            device,
+            crc,
+            serial_timeout_ms: 500,
+            home: neutral_us.into_iter().map(|n| (n * 4.0) as u16).collect(),
+        }
+    }
+}
+
 /// One target the board took.
 #[derive(Clone, Copy, Debug)]
 pub struct TargetEvent {

@@ -28,26 +28,19 @@ fn profile_path() -> PathBuf {
 }
 
 fn profile() -> Profile {
-    Profile::load(&profile_path(), &|n| {
-        fapstream::fap::by_name(n).map(|f| f.number)
-    })
-    .expect("head12-maestro.toml loads")
+    Profile::load(&profile_path(), &fapstream::fap::number_by_name)
+        .expect("head12-maestro.toml loads")
 }
 
 /// A Mini Maestro 12 whose "on startup or error" homes are the profile's neutrals and
 /// whose serial timeout is the profile's.
 fn board(p: &Profile) -> Option<Maestro> {
-    Maestro::start(BoardConfig {
-        channels: 12,
-        device: 12,
-        crc: false,
-        serial_timeout_ms: 500,
-        home: p
-            .channels
-            .iter()
-            .map(|c| (c.config.range.neutral * 4.0) as u16)
-            .collect(),
-    })
+    Maestro::start(BoardConfig::homed(
+        12,
+        12,
+        false,
+        p.channels.iter().map(|c| c.config.range.neutral),
+    ))
 }
 
 fn address(m: &Maestro) -> String {
@@ -69,6 +62,15 @@ fn host_events(history: &[TargetEvent], ch: usize) -> Vec<TargetEvent> {
         .filter(|e| e.channel == ch && !e.by_board)
         .copied()
         .collect()
+}
+
+/// The farthest the host moved channel `ch` from 1500 µs (targets, µs; releases left out).
+fn peak_excursion_us(history: &[TargetEvent], ch: usize) -> f64 {
+    host_events(history, ch)
+        .iter()
+        .filter(|e| e.target != 0)
+        .map(|e| (f64::from(e.target) / 4.0 - 1500.0).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -173,12 +175,7 @@ fn stream_moves_the_maestro_along_the_smile_and_ends_at_neutral() {
         );
     }
     // The smile moved the lip corners well away from neutral.
-    let corners = host_events(&b.history, 1);
-    let peak = corners
-        .iter()
-        .filter(|e| e.target != 0)
-        .map(|e| (f64::from(e.target) / 4.0 - 1500.0).abs())
-        .fold(0.0, f64::max);
+    let peak = peak_excursion_us(&b.history, 1);
     assert!(peak > 40.0, "lip corners moved at most {peak} us");
 }
 

@@ -4,7 +4,7 @@
 
 use super::cli_support::{fapstream, stderr};
 use super::emulator::{BoardConfig, ERR_CRC, ERR_PROTOCOL, Maestro};
-use super::{host_events, profile_path};
+use super::{host_events, peak_excursion_us, profile_path};
 use fapstream::head::Profile;
 
 /// head12-maestro.toml cut to its first 6 channels on a Micro Maestro 6, spoken to in the
@@ -23,23 +23,18 @@ fn micro_profile(dir: &std::path::Path, device: u8, crc: bool) -> (std::path::Pa
         .replace("crc = false", &format!("crc = {crc}"));
     let path = dir.join(format!("micro6-{device}-{crc}.toml"));
     std::fs::write(&path, &text).unwrap();
-    let p = Profile::load(&path, &|n| fapstream::fap::by_name(n).map(|f| f.number)).unwrap();
+    let p = Profile::load(&path, &fapstream::fap::number_by_name).unwrap();
     assert_eq!(p.channels.len(), 6);
     (path, p)
 }
 
 fn micro_board(p: &Profile, device: u8, crc: bool) -> Option<Maestro> {
-    Maestro::start(BoardConfig {
-        channels: 6,
+    Maestro::start(BoardConfig::homed(
+        6,
         device,
         crc,
-        serial_timeout_ms: 500,
-        home: p
-            .channels
-            .iter()
-            .map(|c| (c.config.range.neutral * 4.0) as u16)
-            .collect(),
-    })
+        p.channels.iter().map(|c| c.config.range.neutral),
+    ))
 }
 
 fn run(m: &Maestro, path: &std::path::Path, seconds: &str) -> std::process::Output {
@@ -102,12 +97,20 @@ fn a_micro_maestro_on_the_pololu_protocol_with_crc_follows_the_smile() {
         }));
         assert_eq!(ev.last().unwrap().target, 0, "{} not released", c.name);
     }
-    let moved = host_events(&b.history, 1)
-        .iter()
-        .filter(|e| e.target != 0)
-        .map(|e| (f64::from(e.target) / 4.0 - 1500.0).abs())
-        .fold(0.0, f64::max);
+    let moved = peak_excursion_us(&b.history, 1);
     assert!(moved > 40.0, "lip corners moved at most {moved} µs");
+}
+
+/// A 1-s run against `m` fails with no answer to Get Errors, and the board took no command.
+fn assert_unanswered(m: &Maestro, path: &std::path::Path) {
+    let out = run(m, path, "1s");
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("no answer to Get Errors"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(m.board().commands.is_empty(), "{:?}", m.board().commands);
 }
 
 #[test]
@@ -118,14 +121,7 @@ fn a_board_with_another_device_number_or_crc_setting_does_not_answer() {
     let Some(m) = micro_board(&p, 12, true) else {
         return;
     };
-    let out = run(&m, &path, "1s");
-    assert!(!out.status.success());
-    assert!(
-        stderr(&out).contains("no answer to Get Errors"),
-        "{}",
-        stderr(&out)
-    );
-    assert!(m.board().commands.is_empty(), "{:?}", m.board().commands);
+    assert_unanswered(&m, &path);
     // The board checks CRC-7; the profile sends none: the board waits for the CRC byte (and
     // would take the next command's first byte for it, wrong, dropping the command), so
     // nothing is answered.
@@ -133,12 +129,5 @@ fn a_board_with_another_device_number_or_crc_setting_does_not_answer() {
     let Some(m) = micro_board(&p, 12, true) else {
         return;
     };
-    let out = run(&m, &path, "1s");
-    assert!(!out.status.success());
-    assert!(
-        stderr(&out).contains("no answer to Get Errors"),
-        "{}",
-        stderr(&out)
-    );
-    assert!(m.board().commands.is_empty(), "{:?}", m.board().commands);
+    assert_unanswered(&m, &path);
 }

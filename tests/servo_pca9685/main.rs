@@ -27,10 +27,8 @@ fn profile_path() -> PathBuf {
 }
 
 fn parse(text: &str) -> Profile {
-    Profile::parse(text, "head12-pca9685.toml", &|n| {
-        fapstream::fap::by_name(n).map(|f| f.number)
-    })
-    .expect("profile parses")
+    Profile::parse(text, "head12-pca9685.toml", &fapstream::fap::number_by_name)
+        .expect("profile parses")
 }
 
 fn example() -> String {

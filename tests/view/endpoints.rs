@@ -10,10 +10,8 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use tokio_tungstenite::tungstenite::{self, Message};
 
-use crate::cli_support::free_udp_port;
-use crate::support::{
-    PROFILE, START, Viewed, get, http, start_smiling_host, start_stream, start_viewed,
-};
+use crate::cli_support::{free_udp_port, perform_smile};
+use crate::support::{PROFILE, START, Viewed, get, http, start_stream, start_viewed};
 
 const FAP_COUNT: usize = 68;
 const HEADER: usize = 16 + 4 * FAP_COUNT;
@@ -92,6 +90,16 @@ pub(crate) fn wait_for_motion(ws: &mut Ws, statuses: &mut Vec<Value>, timeout: D
             return biggest;
         }
     }
+}
+
+/// Connects to the view's WebSocket and asserts that within `timeout` a frame carries a FAP
+/// of magnitude over 50 (`what` is the assertion's text); returns the socket, still open.
+pub(crate) fn assert_face_moves(addr: SocketAddr, timeout: Duration, what: &str) -> Ws {
+    let mut ws = ws_connect(addr);
+    let mut statuses = Vec::new();
+    let moved = wait_for_motion(&mut ws, &mut statuses, timeout);
+    assert!(moved > 50, "{what} (largest {moved})");
+    ws
 }
 
 /// Sends one request line to the control port and returns its reply.
@@ -306,14 +314,8 @@ fn sim_view_shows_the_listening_heads_faps_channels_and_counters() {
     let Viewed { run: sim, addr } =
         start_viewed(&["sim", "--listen", &listen, "--duration", "40s"]);
     let to = format!("udp://127.0.0.1:{port}");
-    let host = start_smiling_host(&to);
-    let mut ws = ws_connect(addr);
-    let mut statuses = Vec::new();
-    let moved = wait_for_motion(&mut ws, &mut statuses, START);
-    assert!(
-        moved > 50,
-        "the head's held FAPs move the face (largest {moved})"
-    );
+    let host = perform_smile(&to, &["--one-way"]);
+    let ws = assert_face_moves(addr, START, "the head's held FAPs move the face");
     let status = get(addr, "/status").json();
     let s = &status["status"];
     assert_eq!(
@@ -378,14 +380,8 @@ fn view_from_a_udp_source_shows_the_stream() {
     let from = format!("udp://127.0.0.1:{port}");
     let Viewed { run: view, addr } = start_viewed(&["view", "--from", &from, "--duration", "60s"]);
     assert!(addr.ip().is_loopback());
-    let host = start_smiling_host(&from);
-    let mut ws = ws_connect(addr);
-    let mut statuses = Vec::new();
-    let moved = wait_for_motion(&mut ws, &mut statuses, START);
-    assert!(
-        moved > 50,
-        "the relayed FAPs move the face (largest {moved})"
-    );
+    let host = perform_smile(&from, &["--one-way"]);
+    let ws = assert_face_moves(addr, START, "the relayed FAPs move the face");
     let status = get(addr, "/status").json();
     assert!(
         status["status"]["clock"]["elapsed_s"].as_f64().unwrap() > 0.0,

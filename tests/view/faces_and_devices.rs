@@ -7,9 +7,9 @@ use std::time::{Duration, Instant};
 use fapstream::model::{FaceModel, Style};
 use serde_json::Value;
 
-use crate::cli_support::{Running, free_udp_port};
-use crate::endpoints::{next_frame, wait_for_motion, ws_connect};
-use crate::support::{START, Viewed, get, start_smiling_host, start_viewed};
+use crate::cli_support::{Running, free_udp_port, perform_smile};
+use crate::endpoints::{assert_face_moves, next_frame, wait_for_motion, ws_connect};
+use crate::support::{START, Viewed, get, start_viewed};
 
 /// The built-in face fitted for 3 people and saved where `stream --model` reads it.
 fn saved_model(dir: &std::path::Path) -> (std::path::PathBuf, FaceModel) {
@@ -188,12 +188,10 @@ fn play_view_shows_a_players_file_and_a_given_mesh() {
         "the page's neutral is the given mesh: {first:?} against {:?}",
         &v0[..3]
     );
-    let mut ws = ws_connect(addr);
-    let mut statuses = Vec::new();
-    let moved = wait_for_motion(&mut ws, &mut statuses, Duration::from_secs(30));
-    assert!(
-        moved > 50,
-        "the file's joy moves the face (largest {moved})"
+    let ws = assert_face_moves(
+        addr,
+        Duration::from_secs(30),
+        "the file's joy moves the face",
     );
     drop(ws);
     let _ = run.interrupt();
@@ -236,14 +234,8 @@ fn relay_view_shows_the_relayed_stream_and_its_head() {
         "--duration",
         "60s",
     ]);
-    let host = start_smiling_host(&from);
-    let mut ws = ws_connect(addr);
-    let mut statuses = Vec::new();
-    let moved = wait_for_motion(&mut ws, &mut statuses, START);
-    assert!(
-        moved > 50,
-        "the relayed smile moves the face (largest {moved})"
-    );
+    let host = perform_smile(&from, &["--one-way"]);
+    let ws = assert_face_moves(addr, START, "the relayed smile moves the face");
     let status = get(addr, "/status").json();
     let channels = status["status"]["heads"][0]["channels"].as_array().unwrap();
     assert_eq!(channels.len(), 3, "the relay's simulated head: {status}");

@@ -107,20 +107,3 @@ pub fn http(addr: SocketAddr, method: &str, path: &str, body: &[u8]) -> Response
 pub fn get(addr: SocketAddr, path: &str) -> Response {
     http(addr, "GET", path, b"")
 }
-
-/// A `fapstream stream` in the background sending a 30-s smile to `to` (`--one-way`: the
-/// receiver may be a view or relay that does not answer as a head).
-pub fn start_smiling_host(to: &str) -> Running {
-    Running::start(&[
-        "stream",
-        "--to",
-        to,
-        "--one-way",
-        "--people",
-        "3",
-        "--duration",
-        "30s",
-        "--play",
-        "smile:ms=30000",
-    ])
-}
