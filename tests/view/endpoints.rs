@@ -156,7 +156,14 @@ fn page_script_mesh_status_and_frames_over_http_and_websocket() {
     let mut statuses = Vec::new();
     let first = next_frame(&mut ws, &mut statuses);
     assert_eq!(first.vertices, n);
-    let status = get(addr, "/status").json();
+    // The page is told of the control port just after the pipeline starts (the first frame
+    // can come before it): wait for it, briefly.
+    let until = Instant::now() + Duration::from_secs(10);
+    let mut status = get(addr, "/status").json();
+    while status["control"] != true && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(50));
+        status = get(addr, "/status").json();
+    }
     assert_eq!(status["control"], true, "{status}");
     let links = status["status"]["links"].as_array().unwrap();
     assert!(
