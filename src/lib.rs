@@ -45,17 +45,6 @@
 
 pub use fapstream_protocol as protocol;
 
-// The facade: what a typical user needs, one `use fapstream::...` away. Everything else is
-// reached through its layer's module.
-pub use face::{Dataset, FeatureMap, FeaturePoint, Mesh, MeshSequence, Sequence, Units};
-pub use fap::text::{FapFile, read_fap_file, write_fap_file};
-pub use fap::{
-    DeformOptions, ExtractOptions, FapDeformer, FapExtractor, FapValues, Fapu, FapuDistances,
-    LipReference,
-};
-pub use model::{FaceModel, FitConfig, Fitter, ModelError, Prepared, Style};
-pub use render::{View, render_mesh};
-
 pub mod demo;
 pub mod duration;
 pub mod engine;

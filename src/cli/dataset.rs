@@ -28,7 +28,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
 }
 
 /// The line saying a dataset of `frames` frames per sequence was written to `out`.
-pub fn wrote_line(out: &std::path::Path, data: &fapstream::Dataset, frames: usize) -> String {
+pub fn wrote_line(out: &std::path::Path, data: &fapstream::face::Dataset, frames: usize) -> String {
     format!(
         "wrote {}: {} people x {} expressions, {} frames of {} vertices, {} feature points",
         out.display(),

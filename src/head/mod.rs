@@ -19,15 +19,20 @@
 //! This module depends on `fapstream-protocol` and the sink layer only.
 
 mod controller_table;
-pub mod driver;
+mod driver;
 mod floor_file;
-pub mod host;
-pub mod profile;
-pub mod sink;
+mod host;
+mod profile;
+mod sink;
 
 pub use controller_table::ControllerTable;
 pub use driver::{Capabilities, DriverError, Feedback, HeadDriver};
 pub use floor_file::FileFloor;
 pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters};
-pub use profile::{ChannelProfile, DEFAULT_SERVO, Profile, ProfileError, ServoModel};
-pub use sink::{HeadMonitor, HeadReport, HeadSink};
+pub use profile::{
+    ChannelProfile, DEFAULT_SERVO, DEFAULT_TELEMETRY_HZ, Profile, ProfileError, ServoModel,
+};
+pub use sink::{
+    FAILING_DRIVER_ERRORS, HeadMonitor, HeadReport, HeadSink, NEUTRAL_TIMEOUT, NEUTRAL_TOLERANCE,
+    persistent_driver_errors,
+};

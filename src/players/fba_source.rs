@@ -17,7 +17,7 @@
 //! rate) after the first. Over UDP a lost datagram shifts the frames after it one period
 //! early on that clock (they are released a period sooner, or at once as late), until the
 //! buffer's transit estimate has moved on (two windows of
-//! [`crate::source::jitter::OFFSET_WINDOW_US`]).
+//! [`crate::source::OFFSET_WINDOW_US`]).
 
 use std::io::Read;
 use std::net::{SocketAddr, TcpStream, UdpSocket};

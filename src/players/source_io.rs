@@ -27,7 +27,7 @@ use fapstream_protocol::playout::Pushed;
 use super::ranged;
 use crate::engine::now_ns;
 use crate::sink::{Address, AddressError};
-use crate::source::jitter::JitterBuffer;
+use crate::source::JitterBuffer;
 use crate::source::{HandoverWriter, Opened, SourceCounters, SourceError, SourceHandle};
 
 /// How long a read waits at most before the thread looks at its stop flag and timers.

@@ -24,8 +24,8 @@
 //!   [`file`](mod@file): a `.fap` or `.fba` recording at its own rate.
 
 pub mod file;
-pub mod handover;
-pub mod jitter;
+mod handover;
+mod jitter;
 pub mod udp;
 
 mod error;
@@ -39,7 +39,11 @@ use std::thread::JoinHandle;
 
 pub use error::SourceError;
 pub use handover::{Handed, HandoverFeed, HandoverWriter, handover};
-pub use jitter::{JITTER_CAPACITY, JitterBuffer};
+pub use jitter::{
+    JITTER_CAPACITY, JITTER_MULTIPLE, JitterBuffer, JitterEstimate, OFFSET_RESET_US,
+    OFFSET_WINDOW_US, RESIZE_STEP_US, SHRINK_PER_FRAME_US, SIZED_CEIL_US, SIZED_FLOOR_US,
+    SIZING_SAMPLES,
+};
 pub use registry::{SourceFactory, SourceRegistry};
 pub use status::{JitterStatus, Rejections, SourceCounters, SourceStatus};
 

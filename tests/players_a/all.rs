@@ -163,7 +163,7 @@ fn one_stream_feeds_xface_vreng_greta_and_an_fba_player_at_once() {
     ]);
     let out = fapstream(&args);
     assert!(out.status.success(), "stream: {}", stderr(&out));
-    let sent: Vec<Vec<i32>> = fapstream::read_fap_file(&sent_file)
+    let sent: Vec<Vec<i32>> = fapstream::fap::text::read_fap_file(&sent_file)
         .unwrap()
         .file
         .held()

@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
-use fapstream::FapValues;
+use fapstream::fap::FapValues;
 use fapstream::sink::{OutFrame, SinkHandle, StreamInfo};
 
 /// Frame `i`'s values: FAPs 3..=20 and 48..=50 driven, different every frame, each a

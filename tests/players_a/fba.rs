@@ -7,7 +7,7 @@ use std::net::{TcpStream, UdpSocket};
 use std::thread;
 use std::time::Duration;
 
-use fapstream::FapValues;
+use fapstream::fap::FapValues;
 use fapstream::fap::fba::decode_fba;
 
 use super::common::{

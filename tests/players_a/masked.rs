@@ -6,7 +6,7 @@
 
 use std::time::Duration;
 
-use fapstream::FapValues;
+use fapstream::fap::FapValues;
 
 use super::common::{
     await_figures, free_tcp_port, pace_values, pairs, spawn_sink, stream, wait_for,

@@ -72,7 +72,7 @@ fn relay_through(from: &str, sink: &str, connected: &str, pacing: Pacing) -> Val
     let src = &r["source"];
     assert_eq!(src["frames"], 60, "{src:#}");
     assert_eq!(src["rejected"]["malformed"], 0, "{src:#}");
-    let file = fapstream::read_fap_file(&out).unwrap().file;
+    let file = fapstream::fap::text::read_fap_file(&out).unwrap().file;
     let mut got: Vec<Vec<i32>> = file.held().iter().map(low).collect();
     got.retain(|f| f.iter().any(|&v| v != 0));
     got.dedup();

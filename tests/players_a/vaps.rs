@@ -9,7 +9,7 @@ use std::net::{Ipv4Addr, TcpStream, UdpSocket};
 use std::thread;
 use std::time::Duration;
 
-use fapstream::FapValues;
+use fapstream::fap::FapValues;
 
 use super::common::{
     assert_in_order, await_figures, free_tcp_port, pace, spawn_sink, stream, values, wait_for,

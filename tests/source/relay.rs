@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::time::Duration;
 
-use fapstream::read_fap_file;
+use fapstream::fap::text::read_fap_file;
 use fapstream_protocol::FapValues;
 use serde_json::Value;
 

@@ -193,7 +193,7 @@ fn fap1_in_an_xface_fap_file_reads_back_the_same_in_two_readers() {
     let (fps, count, mine) = independent_read(&text);
     assert_eq!(fps, 25.0);
     assert_eq!(count, mine.len());
-    let theirs = fapstream::read_fap_file(&path).unwrap().file;
+    let theirs = fapstream::fap::text::read_fap_file(&path).unwrap().file;
     assert_eq!(theirs.frames.len(), mine.len());
     let mut selects = Vec::new();
     for (i, (a, b)) in mine.iter().zip(&theirs.frames).enumerate() {

@@ -7,7 +7,7 @@
 //! that clock to its own from the arrivals (the smallest `arrival - number × 40 ms` seen:
 //! the fastest transit, as the jitter buffer does), measures the messages' inter-arrival
 //! jitter ([`JitterEstimate`]) and releases each frame at its time plus a delay of
-//! [`crate::source::jitter::JITTER_MULTIPLE`] times that jitter (plus `delay_ms=`), folding
+//! [`crate::source::JITTER_MULTIPLE`] times that jitter (plus `delay_ms=`), folding
 //! masked-off FAPs into the held state as Greta's own player does. A frame behind the last
 //! one released is dropped and counted (`stale`); a frame number seen twice is blended, as
 //! Greta's frame list does. A lost broker (closed connection, three missed heart-beats) is
@@ -27,8 +27,7 @@ use crate::link::Backoff;
 use crate::players::stomp::{StompConnection, StompError};
 use crate::sink::Address;
 use crate::source::SourceCounters;
-use crate::source::handover::{HandoverWriter, handover};
-use crate::source::jitter::JitterEstimate;
+use crate::source::{HandoverWriter, JitterEstimate, handover};
 use crate::source::{Opened, Source, SourceError, SourceFactory, SourceHandle};
 
 /// The source's parameters.

@@ -9,14 +9,17 @@
 //! - [`driver`]: [`DynamixelDriver`], the [`crate::head::HeadDriver`].
 
 pub mod bus;
-pub mod driver;
-pub mod settings;
+mod driver;
+mod settings;
 pub mod table;
 
 use std::path::Path;
 
 pub use driver::{DynamixelDriver, FoundServo};
-pub use settings::DynamixelSettings;
+pub use settings::{
+    DEFAULT_READ_HZ, DEFAULT_READ_TIMEOUT_MS, DEFAULT_WATCHDOG_MS, DynamixelSettings,
+    PROFILE_VELOCITY_MARGIN, ServoSettings,
+};
 
 use crate::sink::{Address, Sink, SinkError, SinkFactory};
 

@@ -28,7 +28,7 @@
 //!   dies, the board stops hearing commands, raises its serial-timeout error and sends every
 //!   channel to its "on startup or error" position.
 
-pub mod settings;
+mod settings;
 pub mod wire;
 
 use std::collections::VecDeque;
@@ -41,7 +41,7 @@ use serialport::SerialPort;
 use crate::head::{Capabilities, DriverError, Feedback, HeadDriver};
 use crate::sink::{Address, Sink, SinkError, SinkFactory};
 
-pub use settings::{MaestroChannel, MaestroSettings, Model};
+pub use settings::{DEFAULT_BAUD, DEFAULT_ERROR_POLL_MS, MaestroChannel, MaestroSettings, Model};
 use wire::{ERROR_BITS, error_names};
 
 /// How long the board may take to answer a query before it counts as silent.

@@ -22,10 +22,10 @@
 //! - **No failsafe.** The board holds its last pulses for ever if the host dies or the
 //!   cable is pulled: it has no timeout of its own ([`Capabilities::own_failsafe`] is
 //!   false). The host's watchdog is the only line of defence and a profile cannot relax it
-//!   beyond [`settings::MAX_WATCHDOG_MS`]. If the host process itself dies (`kill -9`), the
+//!   beyond [`MAX_WATCHDOG_MS`]. If the host process itself dies (`kill -9`), the
 //!   face stays where it was: cut the servo power (an `OE` switch or relay) for that case.
 
-pub mod settings;
+mod settings;
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -36,8 +36,10 @@ use pwm_pca9685::{Channel, ChannelOnOffControl, OutputDriver, Pca9685};
 use crate::head::{Capabilities, DriverError, HeadDriver};
 use crate::sink::{Address, Sink, SinkError, SinkFactory};
 
-use settings::OUTPUTS;
-pub use settings::Pca9685Settings;
+pub use settings::{
+    COUNTS, DEFAULT_I2C_HZ, DEFAULT_RATE_HZ, MAX_WATCHDOG_MS, NOMINAL_OSCILLATOR_HZ, OUTPUTS,
+    Pca9685Settings, prescale,
+};
 
 /// The board's address when the address gives none (all address pins low).
 pub const DEFAULT_ADDRESS: u8 = 0x40;
