@@ -12,7 +12,7 @@ use fapstream::model::FaceModel;
 use fapstream::sink::SinkRegistry;
 
 use super::loopback_heads::{Plan, SimHeads};
-use super::view::{Attached, ViewArgs};
+use super::view_args::{Attached, ViewArgs};
 
 /// Opens the `--from` source of `relay` and `view`, and the rate to run it at: `fps` when
 /// given, else the source's own (a recording's, Greta's 25), else 100 Hz.

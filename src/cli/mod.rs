@@ -27,5 +27,6 @@ pub mod synth;
 pub mod train;
 pub mod trial;
 pub mod view;
+pub mod view_args;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_router;

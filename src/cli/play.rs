@@ -29,7 +29,7 @@ pub struct Args {
     pub clock: ClockArgs,
     /// The live view in the browser (`--view ADDR`).
     #[command(flatten)]
-    pub view: super::view::ViewArgs,
+    pub view: super::view_args::ViewArgs,
 }
 
 /// The frames of a `.fap` or `.fba` file (full state per frame) at the file's frame rate,

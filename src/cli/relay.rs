@@ -39,7 +39,7 @@ pub struct Args {
     pub clock: ClockArgs,
     /// The live view in the browser (`--view ADDR`).
     #[command(flatten)]
-    pub view: super::view::ViewArgs,
+    pub view: super::view_args::ViewArgs,
 }
 
 /// Runs the subcommand.

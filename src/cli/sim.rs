@@ -63,7 +63,7 @@ pub struct Args {
     /// The live view in the browser (`--view ADDR`): the FAPs the head holds as the face,
     /// its channels and counters.
     #[command(flatten)]
-    pub view: super::view::ViewArgs,
+    pub view: super::view_args::ViewArgs,
 }
 
 /// How often the listener's loop shows the head on the page with `--view`.

@@ -61,7 +61,7 @@ pub struct Args {
     pub clock: ClockArgs,
     /// The live view in the browser (`--view ADDR`).
     #[command(flatten)]
-    pub view: super::view::ViewArgs,
+    pub view: super::view_args::ViewArgs,
 }
 
 /// The model at `path`, or the built-in face fitted on `people` people (its stages said on

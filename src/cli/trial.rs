@@ -59,7 +59,7 @@ pub struct Args {
     /// The live view in the browser (`--view ADDR`): after the trial (virtual time), its
     /// frames and the head's channels replayed on the page at real time.
     #[command(flatten)]
-    pub view: super::view::ViewArgs,
+    pub view: super::view_args::ViewArgs,
 }
 
 /// Runs the subcommand.
