@@ -75,6 +75,51 @@ pub fn sources() -> SourceRegistry {
     r
 }
 
+// ---- Simulated heads listening on a real link ---------------------------------------------
+
+/// Why [`listener`] could not open a simulated head's listening end.
+#[derive(Debug, thiserror::Error)]
+pub enum ListenOpenError {
+    /// The address is not one a head can listen on.
+    #[error(transparent)]
+    Address(#[from] crate::link::listen::ListenAddressError),
+    /// The `zenoh://` bus end could not be opened.
+    #[cfg(feature = "zenoh")]
+    #[error(transparent)]
+    Bus(#[from] crate::zenoh::ZenohError),
+    /// The head or its link could not start.
+    #[error(transparent)]
+    Listen(#[from] crate::sim::listen::ListenError),
+}
+
+/// A simulated head listening on `address` (`fapstream sim --listen`): a `zenoh://` bus end
+/// with the `zenoh` feature, else a link's listening end
+/// ([`crate::link::listen::ListenAddress`]: `udp://`, `serial://`, `can://`), with `spec`'s
+/// faults between the link and the head.
+pub fn listener(
+    address: &str,
+    profile: crate::head::Profile,
+    spec: crate::sim::LinkSpec,
+    seed: u64,
+    options: crate::head::HeadOptions,
+) -> Result<crate::sim::listen::Listener, ListenOpenError> {
+    use crate::sim::listen::{ListenConfig, Listener};
+    let shown = address.to_string();
+    #[cfg(feature = "zenoh")]
+    if let Some(bus) = crate::zenoh::bus_end(address)? {
+        return Ok(Listener::on_bus(bus, shown, profile, spec, seed, options)?);
+    }
+    let address = crate::link::listen::ListenAddress::parse(address)?;
+    Ok(Listener::open(ListenConfig {
+        address,
+        shown,
+        profile,
+        spec,
+        seed,
+        options,
+    })?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,11 +10,10 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use anyhow::Context;
-use fapstream::head::{HeadOptions, Profile};
+use fapstream::head::{FileFloor, HeadOptions, Profile};
 use fapstream::link::keyfile;
-use fapstream::link::listen::ListenAddress;
 use fapstream::sim::LinkSpec;
-use fapstream::sim::listen::{ListenConfig, ListenSummary, Listener};
+use fapstream::sim::listen::{ListenSummary, status_line};
 
 /// The profile used without `--profile`: the minimal 3-servo head.
 const DEFAULT_PROFILE: &str = include_str!("../../examples/heads/head3.toml");
@@ -73,17 +72,6 @@ const LINE_EVERY: Duration = Duration::from_millis(250);
 
 /// Runs the subcommand until `--duration` ends or `stop` is set (Ctrl-C).
 pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
-    // A `zenoh://` address is a bus end; any other, a link's.
-    #[cfg(feature = "zenoh")]
-    let bus = fapstream::zenoh::bus_end(&args.listen).context("--listen")?;
-    #[cfg(not(feature = "zenoh"))]
-    let bus: Option<Box<dyn fapstream::sim::listen::BusEnd>> = None;
-    let address = match bus {
-        Some(_) => None,
-        None => {
-            Some(ListenAddress::parse(&args.listen).map_err(|e| anyhow::anyhow!("--listen: {e}"))?)
-        }
-    };
     let spec = LinkSpec::parse(&args.link)?;
     let resolve = fapstream::fap::number_by_name;
     let profile = match &args.profile {
@@ -94,7 +82,6 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
             &resolve,
         )?,
     };
-    let duration = args.duration;
     let key = match &args.keyfile {
         // The error names the file; its cause follows once in the chain.
         Some(p) => Some(keyfile::load(p, None).context("--keyfile")?),
@@ -104,32 +91,19 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
         unique_id: args.unique_id,
         key: key.as_ref().map(keyfile::LinkKey::signing_key),
         time_sync: args.time_sync,
-        floor_file: args.keyfile.as_ref().map(|k| {
-            args.floor_file.clone().unwrap_or_else(|| {
-                let mut p = k.clone().into_os_string();
-                p.push(".floor");
-                PathBuf::from(p)
-            })
-        }),
+        floor_file: args
+            .keyfile
+            .as_ref()
+            .map(|k| (args.floor_file.clone()).unwrap_or_else(|| FileFloor::beside_key(k))),
     };
     let (name, head_id, channels) = (
         profile.name.clone(),
         profile.head_id,
         profile.channels.len(),
     );
-    let (shown, seed) = (args.listen.clone(), args.seed);
-    let mut listener = match (bus, address) {
-        (Some(bus), _) => Listener::on_bus(bus, shown, profile, spec, seed, options)?,
-        (None, Some(address)) => Listener::open(ListenConfig {
-            address,
-            shown,
-            profile,
-            spec,
-            seed,
-            options,
-        })?,
-        (None, None) => unreachable!("an address is parsed whenever there is no bus"),
-    };
+    let mut listener =
+        fapstream::registry::listener(&args.listen, profile, spec, args.seed, options)
+            .context("--listen")?;
     let signing = key.map_or(String::new(), |k| {
         format!(", signing required, key id {}", k.key_id)
     });
@@ -141,22 +115,11 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     let mut view = args.view.open_alone()?;
     let every = if view.is_on() { VIEW_EVERY } else { LINE_EVERY };
     let mut line_at = std::time::Instant::now();
-    let summary = listener.run_watched(stop, duration, every, |link, sim| {
+    let summary = listener.run_watched(stop, args.duration, every, |link, sim| {
         view.watch_head(link, sim);
         if status && line_at.elapsed() >= LINE_EVERY {
             line_at = std::time::Instant::now();
-            let s = sim.summary();
-            eprint!(
-                "\r\x1b[2K{:7.1} s  in {}  applied {}  rejected {}  auth rejected {}  watchdog {}  mode {}  telemetry {}",
-                s.elapsed_ms / 1e3,
-                link.messages_received,
-                s.frames_applied,
-                s.frames_corrupted_detected + link.rejected,
-                s.auth_rejected,
-                s.watchdog_trips,
-                s.mode,
-                s.telemetry_sent
-            );
+            eprint!("\r\x1b[2K{}", status_line(link, sim));
             let _ = std::io::stderr().flush();
         }
     })?;

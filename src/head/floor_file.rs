@@ -19,6 +19,14 @@ impl FileFloor {
         FileFloor { path: path.into() }
     }
 
+    /// Where a keyed head keeps its floor by default: the key file's path with `.floor`
+    /// appended.
+    pub fn beside_key(keyfile: &Path) -> PathBuf {
+        let mut p = keyfile.as_os_str().to_os_string();
+        p.push(".floor");
+        PathBuf::from(p)
+    }
+
     /// The file.
     pub fn path(&self) -> &Path {
         &self.path

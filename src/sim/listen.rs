@@ -71,6 +71,22 @@ pub struct ListenSummary {
     pub sim: RealTimeSummary,
 }
 
+/// The live status line of a listening head (what `sim --listen` redraws on a terminal).
+pub fn status_line(link: &RealLinkStats, sim: &RealTimeSim) -> String {
+    let s = sim.summary();
+    format!(
+        "{:7.1} s  in {}  applied {}  rejected {}  auth rejected {}  watchdog {}  mode {}  telemetry {}",
+        s.elapsed_ms / 1e3,
+        link.messages_received,
+        s.frames_applied,
+        s.frames_corrupted_detected + link.rejected,
+        s.auth_rejected,
+        s.watchdog_trips,
+        s.mode,
+        s.telemetry_sent
+    )
+}
+
 impl ListenSummary {
     /// The summary as one line of text (what `sim --listen` prints without `--json`).
     pub fn text_line(&self) -> String {
