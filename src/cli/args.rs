@@ -180,3 +180,13 @@ mod tests {
         ));
     }
 }
+
+/// A `--lip-reference` that is neither `jaw` nor `neutral`.
+#[derive(Debug, thiserror::Error)]
+#[error("{0:?}: expected jaw or neutral")]
+pub struct BadLipReference(String);
+
+/// Parses `--lip-reference`.
+pub fn lip_reference(s: &str) -> Result<fapstream::fap::LipReference, BadLipReference> {
+    fapstream::fap::LipReference::parse(s).ok_or_else(|| BadLipReference(s.into()))
+}

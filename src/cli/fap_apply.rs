@@ -40,7 +40,7 @@ pub struct Args {
     /// How the file's lower-face FAPs were measured (as `fap extract --lip-reference`): jaw
     /// (default) adds them to where FAP 3's jaw rotation carries each point; neutral moves
     /// every point from the neutral face, the jaw's drop included in the lip FAPs.
-    #[arg(long, default_value = "jaw", value_parser = super::fap_extract::parse_lip_reference)]
+    #[arg(long, default_value = "jaw", value_parser = super::args::lip_reference)]
     pub lip_reference: LipReference,
     /// Scale of every deformation influence radius.
     #[arg(long, default_value_t = 1.0)]

@@ -57,22 +57,12 @@ pub struct Args {
     /// of the jaw (how players apply them). neutral: the plain MPEG-4 displacement from the
     /// neutral face, so that lip reads the jaw's whole drop as well. Both agree whenever the
     /// jaw is closed (FAP 3 = 0) and on every FAP of the upper face.
-    #[arg(long, default_value = "jaw", value_parser = parse_lip_reference)]
+    #[arg(long, default_value = "jaw", value_parser = super::args::lip_reference)]
     pub lip_reference: LipReference,
     /// Also send FAP 2 (the expression, intensity following the motion) when the expression
     /// is one of MPEG-4's six (written by the xface and visage profiles).
     #[arg(long)]
     pub fap2: bool,
-}
-
-/// A `--lip-reference` that is neither `jaw` nor `neutral`.
-#[derive(Debug, thiserror::Error)]
-#[error("{0:?}: expected jaw or neutral")]
-pub(crate) struct BadLipReference(String);
-
-/// Parses `--lip-reference`.
-pub(crate) fn parse_lip_reference(s: &str) -> Result<LipReference, BadLipReference> {
-    LipReference::parse(s).ok_or_else(|| BadLipReference(s.into()))
 }
 
 /// Runs `fap extract`.
