@@ -143,6 +143,8 @@ pub fn fap_message(values: FapValues, key_frame: bool, seq: u16) -> Message {
 }
 
 /// Named sample messages, one or more of every type, used for the test vectors.
+/// Long (about 180 lines): a table, one entry per named message, each built in place so the
+/// vectors read as the messages they encode.
 pub fn messages() -> [(&'static str, Message); 16] {
     let mut hl = FapValues::default();
     hl.mask.set(1, true);

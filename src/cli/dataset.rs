@@ -2,6 +2,8 @@
 
 use clap::Subcommand;
 
+#[path = "dataset_builtin.rs"]
+mod builtin;
 #[path = "dataset_from_model.rs"]
 mod from_model;
 #[path = "dataset_info.rs"]
@@ -11,7 +13,7 @@ mod info;
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Writes the built-in procedural face as a dataset.
-    Builtin(super::dataset_builtin::Args),
+    Builtin(builtin::Args),
     /// Builds a dataset from a real face model (sfm, ict or candide).
     FromModel(from_model::Args),
     /// Describes a dataset directory.
@@ -21,7 +23,7 @@ pub enum Command {
 /// Runs a dataset subcommand.
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
-        Command::Builtin(a) => super::dataset_builtin::run(a),
+        Command::Builtin(a) => builtin::run(a),
         Command::FromModel(a) => from_model::run(a),
         Command::Info(a) => info::run(a),
     }

@@ -64,6 +64,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let data = builtin::try_dataset(&opts)?;
     data.save(&out)
         .with_context(|| format!("writing dataset to {}", out.display()))?;
-    println!("{}", super::dataset::wrote_line(&out, &data, opts.frames));
+    println!("{}", super::wrote_line(&out, &data, opts.frames));
     Ok(())
 }

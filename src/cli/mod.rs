@@ -3,7 +3,6 @@
 pub mod args;
 pub mod control;
 pub mod dataset;
-pub mod dataset_builtin;
 pub mod demo;
 pub mod destinations;
 pub mod eval;

@@ -19,7 +19,7 @@
 
 use std::ops::RangeInclusive;
 
-use super::profile::ProfileError;
+use super::profile_error::ProfileError;
 
 /// One controller table of a profile, as written, for the driver to read.
 #[derive(Clone, Debug, PartialEq)]

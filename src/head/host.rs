@@ -23,7 +23,8 @@ use super::floor_file::FileFloor;
 use serde::Serialize;
 
 use super::driver::{Capabilities, DriverError, Feedback, HeadDriver};
-use super::profile::{Profile, ProfileError};
+use super::profile::Profile;
+use super::profile_error::ProfileError;
 
 /// What a head does beyond its profile.
 #[derive(Clone, Debug, Default)]

@@ -23,15 +23,15 @@ mod driver;
 mod floor_file;
 mod host;
 mod profile;
+mod profile_error;
 mod sink;
 
 pub use controller_table::ControllerTable;
 pub use driver::{Capabilities, DriverError, Feedback, HeadDriver};
 pub use floor_file::FileFloor;
 pub use host::{HeadOptions, HeadSettings, HostHead, HostHeadCounters};
-pub use profile::{
-    ChannelProfile, DEFAULT_SERVO, DEFAULT_TELEMETRY_HZ, Profile, ProfileError, ServoModel,
-};
+pub use profile::{ChannelProfile, DEFAULT_SERVO, DEFAULT_TELEMETRY_HZ, Profile, ServoModel};
+pub use profile_error::ProfileError;
 pub use sink::{
     FAILING_DRIVER_ERRORS, HeadMonitor, HeadReport, HeadSink, NEUTRAL_TIMEOUT, NEUTRAL_TOLERANCE,
     persistent_driver_errors,

@@ -46,6 +46,7 @@ use fapstream_protocol::device::{CalibrationError, Head};
 use serde::Serialize;
 
 use super::controller_table::ControllerTable;
+use super::profile_error::ProfileError;
 
 /// Default Telemetry rate, Hz: the protocol's status rate (the recommended heartbeat rate of
 /// `PROTOCOL.md` §5.2, which the sim uses for Telemetry too).
@@ -109,19 +110,6 @@ pub struct Profile {
     pub channels: Vec<ChannelProfile>,
     /// The `[controller]` table, read by the servo controller's driver.
     pub controller: Option<ControllerTable>,
-}
-
-/// Why a profile was refused: the file, the line (1-based, 0 when unknown) and what is wrong,
-/// naming the field.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{path}: line {line}: {message}")]
-pub struct ProfileError {
-    /// The file (or `<string>`).
-    pub path: String,
-    /// 1-based line.
-    pub line: usize,
-    /// What is wrong.
-    pub message: String,
 }
 
 #[derive(Deserialize)]

@@ -8,8 +8,8 @@ use std::sync::{Mutex, MutexGuard};
 use serde::Serialize;
 use tokio::sync::watch;
 
+use super::SCHEME;
 use super::face::ViewFace;
-use super::sink::SCHEME;
 use super::status::PageStatus;
 use crate::engine::{Controller, StatusHandle};
 use crate::fap::FapValues;

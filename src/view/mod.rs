@@ -27,5 +27,6 @@ pub use face::{ABSENT, FRAME_HEADER, FRAME_MAGIC, MeshInfo, ViewFace};
 pub use hub::ViewFigures;
 pub use server::{IN_FLIGHT, STATUS_EVERY, ViewServer};
 pub use simulated::{FIGURES_EVERY, HEAD_FIGURES_EVERY, HeadWatch, TrialReplay, listener_status};
-pub use sink::SCHEME;
+/// The scheme of the view's sink.
+pub const SCHEME: &str = "view";
 pub use status::{ChannelRow, ClockLine, HeadRow, LinkRow, PageStatus};

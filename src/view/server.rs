@@ -34,10 +34,11 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde_json::{Value, json};
 
+use super::SCHEME;
 use super::error::ViewError;
 use super::face::ViewFace;
 use super::hub::{StatusSource, ViewFigures, ViewHub};
-use super::sink::{SCHEME, ViewSinkFactory};
+use super::sink::ViewSinkFactory;
 use super::status::PageStatus;
 use crate::engine::{Controller, MAX_LINE, StatusHandle, handle_line};
 use crate::fap::FapValues;

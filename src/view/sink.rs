@@ -4,13 +4,11 @@
 
 use std::sync::Arc;
 
+use super::SCHEME;
 use super::hub::ViewHub;
 use crate::sink::{
     Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkIo, StatsRecorder, StreamInfo,
 };
-
-/// The scheme of the view's sink.
-pub const SCHEME: &str = "view";
 
 /// Feeds one [`ViewHub`].
 pub(crate) struct ViewSink {

@@ -161,59 +161,26 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
         if !self.kind.valid_len(data.len()) {
             return self.drop_frame(CanError::BadFrameLength);
         }
-        let sot = tail & TAIL_SOT != 0;
-        let eot = tail & TAIL_EOT != 0;
-        let toggle = tail & TAIL_TOGGLE != 0;
-        let tid = tail & TAIL_TID;
+        let tail = Tail::parse(tail);
         let current = self
             .slots
             .iter()
             .position(|s| s.as_ref().is_some_and(|s| s.id == frame.id));
-
-        let index = if sot {
-            if let Some(slot) = current.and_then(|i| self.slots.get_mut(i)) {
-                *slot = None;
-                bump(&mut self.stats.transfers_dropped);
+        let index = if tail.sot {
+            match self.start(frame.id, tail, data.len(), current, now_us) {
+                Ok(Some(i)) => i,
+                Ok(None) => return None,
+                Err(e) => return self.drop_frame(e),
             }
-            if !toggle {
-                return self.drop_frame(CanError::BadToggle);
-            }
-            // The first frame tells the framing: a full 8-byte frame that does not end the
-            // transfer is classic segmentation, also on an FD link (PROTOCOL.md §7.2).
-            let framing = if data.len() <= CanKind::Classic.mtu() && !eot {
-                CanKind::Classic
-            } else {
-                self.kind
-            };
-            if !eot && data.len() != framing.mtu() {
-                return self.drop_frame(CanError::ShortFrame);
-            }
-            let i = match self.slots.iter().position(Option::is_none) {
-                Some(i) => i,
-                None => {
-                    let oldest = self.oldest()?;
-                    *self.slots.get_mut(oldest)? = None;
-                    bump(&mut self.stats.transfers_dropped);
-                    oldest
-                }
-            };
-            self.starts = self.starts.wrapping_add(1);
-            *self.slots.get_mut(i)? = Some(Slot {
-                id: frame.id,
-                tid,
-                next_toggle: true,
-                started: self.starts,
-                last_us: now_us,
-                framing,
-                bytes: Vec::new(),
-            });
-            i
         } else {
             let Some(i) = current else {
                 return self.drop_frame(CanError::NoStart);
             };
             i
         };
+        let Tail {
+            eot, toggle, tid, ..
+        } = tail;
         let check = match self.slots.get(index)?.as_ref() {
             Some(slot) if slot.tid != tid => Err(CanError::BadTransferId),
             Some(slot) if slot.next_toggle != toggle => Err(CanError::BadToggle),
@@ -255,6 +222,63 @@ impl<const SLOTS: usize> Reassembler<SLOTS> {
                 Some(Err(e))
             }
         }
+    }
+
+    /// Opens a slot for a start-of-transfer frame of `len` bytes: a transfer of the same id
+    /// still in progress (`current`) is dropped, and the oldest one when every slot is busy.
+    /// `Err` when the first frame itself is bad; `Ok(None)` only if a slot vanished (never).
+    fn start(
+        &mut self,
+        frame_id: u32,
+        tail: Tail,
+        len: usize,
+        current: Option<usize>,
+        now_us: u64,
+    ) -> Result<Option<usize>, CanError> {
+        if let Some(slot) = current.and_then(|i| self.slots.get_mut(i)) {
+            *slot = None;
+            bump(&mut self.stats.transfers_dropped);
+        }
+        if !tail.toggle {
+            return Err(CanError::BadToggle);
+        }
+        // The first frame tells the framing: a full 8-byte frame that does not end the
+        // transfer is classic segmentation, also on an FD link (PROTOCOL.md §7.2).
+        let framing = if len <= CanKind::Classic.mtu() && !tail.eot {
+            CanKind::Classic
+        } else {
+            self.kind
+        };
+        if !tail.eot && len != framing.mtu() {
+            return Err(CanError::ShortFrame);
+        }
+        let i = match self.slots.iter().position(Option::is_none) {
+            Some(i) => i,
+            None => {
+                let Some(oldest) = self.oldest() else {
+                    return Ok(None);
+                };
+                if let Some(slot) = self.slots.get_mut(oldest) {
+                    *slot = None;
+                }
+                bump(&mut self.stats.transfers_dropped);
+                oldest
+            }
+        };
+        self.starts = self.starts.wrapping_add(1);
+        let Some(slot) = self.slots.get_mut(i) else {
+            return Ok(None);
+        };
+        *slot = Some(Slot {
+            id: frame_id,
+            tid: tail.tid,
+            next_toggle: true,
+            started: self.starts,
+            last_us: now_us,
+            framing,
+            bytes: Vec::new(),
+        });
+        Ok(Some(i))
     }
 
     fn oldest(&self) -> Option<usize> {
@@ -309,4 +333,28 @@ fn finish(slot: &Slot, id: CanId) -> Result<(Message, usize), Error> {
         return Err(Error::Can(CanError::BadTransferId));
     }
     Ok((m, msg_len))
+}
+
+/// The tail byte of a transfer's frame (PROTOCOL.md §7.2), split into its fields.
+#[derive(Clone, Copy, Debug)]
+struct Tail {
+    /// Start of transfer.
+    sot: bool,
+    /// End of transfer.
+    eot: bool,
+    /// The toggle bit, alternating from 1 on the first frame.
+    toggle: bool,
+    /// The transfer id.
+    tid: u8,
+}
+
+impl Tail {
+    fn parse(byte: u8) -> Tail {
+        Tail {
+            sot: byte & TAIL_SOT != 0,
+            eot: byte & TAIL_EOT != 0,
+            toggle: byte & TAIL_TOGGLE != 0,
+            tid: byte & TAIL_TID,
+        }
+    }
 }
