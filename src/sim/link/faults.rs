@@ -24,7 +24,7 @@ const CAN_ID_BITS: u64 = 29;
 
 /// What the bit errors did to one unit.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Damage {
+pub(super) struct Damage {
     /// Bits flipped in the bytes (or identifier) the receiver gets.
     pub flipped: u32,
     /// The unit did not survive (a CAN frame with a destroyed control field or CRC).
@@ -61,7 +61,7 @@ fn flip_positions(rng: &mut ChaCha8Rng, ber: f64, bits: u64, out: &mut Vec<u64>)
 
 /// Applies bit errors at rate `ber` to a unit of `wire_bits` bits (`serial`: bytes are 8N1
 /// characters).
-pub fn damage(
+pub(super) fn damage(
     rng: &mut ChaCha8Rng,
     ber: f64,
     serial: bool,

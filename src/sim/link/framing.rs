@@ -111,7 +111,12 @@ pub const CAN_HOST_NODE: u8 = 0;
 
 /// Bits and µs of one CAN frame with `len` data bytes, worst-case bit stuffing
 /// (the rule of `PROTOCOL.md` §8, so the rates match its table).
-pub fn can_frame_cost(kind: CanKind, len: usize, bitrate: u64, data_bitrate: u64) -> (u64, f64) {
+pub(super) fn can_frame_cost(
+    kind: CanKind,
+    len: usize,
+    bitrate: u64,
+    data_bitrate: u64,
+) -> (u64, f64) {
     match kind {
         CanKind::Classic => {
             let bits = classic_frame_bits(len) as u64;

@@ -1,11 +1,11 @@
 //! The simulated link: one direction of a link that misbehaves the way real ones do.
 //!
 //! A [`SimLink`] takes messages at the sender's clock, encodes them with the protocol crate's
-//! real framing ([`framing`]), sends the units back to back at the link's bit rate (start
+//! real framing, sends the units back to back at the link's bit rate (start
 //! and stop bits, COBS, CAN stuff bits and tails counted), holds at most
 //! [`LinkSpec::queue`] messages waiting for the transmitter (a new message beyond that
 //! pushes out the oldest waiting one, counted as dropped at the sender: nothing queues without
-//! bound), and then, per unit, applies loss, bit errors ([`faults`]), latency and jitter
+//! bound), and then, per unit, applies loss, bit errors, latency and jitter
 //! (first in, first out), and per message reordering and duplication; units in flight
 //! across a scheduled disconnect are lost. [`SimLink::poll`] hands out every unit that has
 //! arrived by a given time, in arrival order.
@@ -16,9 +16,9 @@
 //! link, seeded by the caller, drawn in a fixed order: the same seed and the same calls give
 //! the same deliveries, bit for bit.
 
-pub mod faults;
-pub mod framing;
-pub mod spec;
+mod faults;
+mod framing;
+mod spec;
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
@@ -30,8 +30,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-pub use framing::{Decoder, Payload, Unit, encode_bytes_units, encode_units};
-pub use spec::{LinkSpec, Outage, SpecError, Transport};
+pub use framing::{
+    CAN_HOST_NODE, DATAGRAM_OVERHEAD_BYTES, Decoder, Payload, Unit, encode_bytes_units,
+    encode_units,
+};
+pub use spec::{
+    DEFAULT_CAN_BITRATE, DEFAULT_FD_DATA_BITRATE, DEFAULT_REORDER_DELAY_US, LinkSpec, Outage,
+    SpecError, Transport,
+};
 
 /// Per-message counters of one link direction.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]

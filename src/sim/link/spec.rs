@@ -137,7 +137,7 @@ fn err<T>(message: String) -> Result<T, SpecError> {
 
 /// Parses a duration or time such as `5s`, `250ms`, `100us`, `1.5s` (the grammar of
 /// [`crate::duration`]), in whole µs; `key` names it in the error.
-pub fn parse_duration_us(key: &str, value: &str) -> Result<u64, SpecError> {
+pub(super) fn parse_duration_us(key: &str, value: &str) -> Result<u64, SpecError> {
     crate::duration::parse_us(value).map_err(|e| SpecError {
         message: format!("{key}={value}: {e}"),
     })
@@ -329,7 +329,7 @@ impl LinkSpec {
 }
 
 /// Formats µs the way the spec writes times.
-pub fn fmt_us(us: u64) -> String {
+pub(super) fn fmt_us(us: u64) -> String {
     if us.is_multiple_of(1_000_000) {
         format!("{}s", us / 1_000_000)
     } else if us.is_multiple_of(1000) {
