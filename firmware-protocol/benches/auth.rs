@@ -3,6 +3,9 @@
 //! push + release of FAP values. Run: `cargo bench -p fapstream-protocol --bench auth`.
 //! Prints the per-call CPU time first (robust on a loaded machine), then criterion's figures.
 
+#[path = "common/cpu.rs"]
+mod cpu;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group};
@@ -34,28 +37,6 @@ fn messages() -> [(&'static str, Message); 2] {
     [("full frame 135 B", full), ("command 17 B", command)]
 }
 
-/// CPU time of this thread in ns (Linux `/proc/thread-self/schedstat`), `None` elsewhere.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
-
-/// Runs `f` `iters` times and returns ns per call (CPU time where available).
-fn per_call(iters: u32, mut f: impl FnMut()) -> f64 {
-    for _ in 0..iters / 10 {
-        f();
-    }
-    let wall = std::time::Instant::now();
-    let cpu0 = thread_cpu_ns();
-    for _ in 0..iters {
-        f();
-    }
-    match (cpu0, thread_cpu_ns()) {
-        (Some(a), Some(b)) => (b - a) as f64 / f64::from(iters),
-        _ => wall.elapsed().as_nanos() as f64 / f64::from(iters),
-    }
-}
-
 /// A verifier whose key accepts the timestamp again (verify of one frame, replay window reset).
 fn fresh(v: &mut Verifier<2>, key: &SigningKey) {
     v.remove_key(key.id());
@@ -68,15 +49,15 @@ fn cpu_time_report() {
     for (name, m) in messages() {
         let (plain, len) = encoded(&m);
         let mut buf = plain;
-        let s = per_call(n, || {
+        let (s, _) = cpu::per_call(n, || {
             buf = plain;
             black_box(sign_in_place(black_box(&mut buf), len, &key, 1).ok());
         });
         let mut signed = plain;
         let total = sign_in_place(&mut signed, len, &key, 1).expect("sign");
         let mut v: Verifier<2> = Verifier::new(SigningPolicy::REQUIRED);
-        let reset = per_call(n, || fresh(&mut v, &key));
-        let vt = per_call(n, || {
+        let (reset, _) = cpu::per_call(n, || fresh(&mut v, &key));
+        let (vt, _) = cpu::per_call(n, || {
             fresh(&mut v, &key);
             black_box(v.verify(black_box(&signed[..total])).is_ok());
         });
@@ -87,7 +68,7 @@ fn cpu_time_report() {
     }
     let mut sync = TimeSync::<16>::new(TimeSyncConfig::default());
     let mut t = 1_000_000u64;
-    let ts = per_call(n, || {
+    let (ts, _) = cpu::per_call(n, || {
         let r = sync.request(t);
         let reply = TimeSyncReply {
             device_send_us: r.device_send_us,
@@ -102,7 +83,7 @@ fn cpu_time_report() {
     let mut playout = PlayoutBuffer::<FapValues, 32>::new(PlayoutConfig::default());
     let frame = samples::full_frame();
     let mut seq = 0u16;
-    let p = per_call(n, || {
+    let (p, _) = cpu::per_call(n, || {
         seq = seq.wrapping_add(1);
         black_box(playout.push(seq, 0, frame, t, map.as_ref()));
         black_box(playout.pop_due(t + 10_000_000));

@@ -3,6 +3,9 @@
 //! Target: at most 200 ns each. Run: `cargo bench -p fapstream-protocol --bench codec`
 //! (add `--features fast-crc` for the host's CRC tables).
 
+#[path = "common/cpu.rs"]
+mod cpu;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group};
@@ -40,29 +43,6 @@ fn codec(c: &mut Criterion) {
     });
 }
 
-/// CPU time of this thread in ns (Linux `/proc/thread-self/schedstat`, first field), so the
-/// figure does not depend on how busy the machine is; `None` elsewhere.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
-
-/// Runs `f` `iters` times and returns CPU ns per call (or wall ns without schedstat).
-fn cpu_per_call(iters: u32, mut f: impl FnMut()) -> (f64, &'static str) {
-    for _ in 0..iters / 10 {
-        f();
-    }
-    let wall = std::time::Instant::now();
-    let cpu0 = thread_cpu_ns();
-    for _ in 0..iters {
-        f();
-    }
-    match (cpu0, thread_cpu_ns()) {
-        (Some(a), Some(b)) => ((b - a) as f64 / f64::from(iters), "CPU"),
-        _ => (wall.elapsed().as_nanos() as f64 / f64::from(iters), "wall"),
-    }
-}
-
 /// The per-call CPU time of the four operations (robust on a loaded machine).
 fn cpu_time_report() {
     let msg = samples::fap_message(samples::full_frame(), true, 4242);
@@ -72,17 +52,17 @@ fn cpu_time_report() {
     let plain_len = msg.encode(&mut plain).expect("encode");
     let n = 2_000_000;
     let mut out = [0u8; MAX_FRAME_LEN];
-    let (e, unit) = cpu_per_call(n, || {
+    let (e, unit) = cpu::per_call(n, || {
         black_box(encode_frame(black_box(&msg), black_box(&mut out)).ok());
     });
     let mut rx = SerialReceiver::new();
-    let (d, _) = cpu_per_call(n, || {
+    let (d, _) = cpu::per_call(n, || {
         black_box(rx.feed(black_box(&framed[..framed_len])).1.is_some());
     });
-    let (em, _) = cpu_per_call(n, || {
+    let (em, _) = cpu::per_call(n, || {
         black_box(black_box(&msg).encode(black_box(&mut out)).ok());
     });
-    let (dm, _) = cpu_per_call(n, || {
+    let (dm, _) = cpu::per_call(n, || {
         black_box(Message::decode(black_box(&plain[..plain_len])).is_ok());
     });
     // The FapFrame body alone (mask and bit-packed values; the bit packer is internal).
@@ -91,15 +71,15 @@ fn cpu_time_report() {
     };
     let mut packed = [0u8; 300];
     let packed_len = frame.encode_body(&mut packed).expect("room");
-    let (p, _) = cpu_per_call(n, || {
+    let (p, _) = cpu::per_call(n, || {
         black_box(black_box(frame).encode_body(black_box(&mut packed)).ok());
     });
-    let (c, _) = cpu_per_call(n, || {
+    let (c, _) = cpu::per_call(n, || {
         black_box(fapstream_protocol::message::crc32c(black_box(
             &plain[..plain_len - 4],
         )));
     });
-    let (k, _) = cpu_per_call(n, || {
+    let (k, _) = cpu::per_call(n, || {
         black_box(
             fapstream_protocol::serial::cobs::encode(
                 black_box(&plain[..plain_len]),
@@ -108,11 +88,11 @@ fn cpu_time_report() {
             .ok(),
         );
     });
-    let (u, _) = cpu_per_call(n, || {
+    let (u, _) = cpu::per_call(n, || {
         black_box(FapFrame::decode_body(black_box(&packed[..packed_len]), true).ok());
     });
     let mut sd = fapstream_protocol::serial::cobs::StreamDecoder::<MAX_MESSAGE_LEN>::new();
-    let (sdn, _) = cpu_per_call(n, || {
+    let (sdn, _) = cpu::per_call(n, || {
         black_box(sd.feed(black_box(&framed[..framed_len])).1.is_some());
     });
     eprintln!(

@@ -7,12 +7,11 @@
 //! timestamp; the replay floor never goes down and the floor store follows the lease rule.
 #![no_main]
 
-use fapstream_protocol::device::{
-    ChannelConfig, Device, DeviceInfo, FapTerms, Handled, Head, HeadConfig, Mode, SlewLimits,
-    TravelRange,
-};
+mod common;
+
+use fapstream_protocol::device::{Device, DeviceInfo, Handled, Mode};
 use fapstream_protocol::message::{
-    AckResult, Body, CommandKind, MAX_SIGNED_MESSAGE_LEN, Message, MessageType, crc32c,
+    AckResult, Body, CommandKind, MAX_SIGNED_MESSAGE_LEN, Message, MessageType,
 };
 use fapstream_protocol::signing::{
     FLOOR_LEASE, MemoryFloor, SigningKey, SigningPolicy, Verifier, sign,
@@ -24,20 +23,9 @@ const IDENTITY: u64 = 0x5a17_0000_0000_00f0;
 const START: u64 = 36_020_160_000_000;
 
 fn device(store: &mut MemoryFloor) -> Device<4> {
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 2000.0,
-        max_acceleration: 20_000.0,
-    };
-    let channels = [3u8, 48, 53, 54].map(|f| ChannelConfig::new(FapTerms::one(f), range, limits));
-    let head = Head::new(&channels, HeadConfig::default()).expect("valid");
     let mut info = DeviceInfo::new(3);
     info.identity.unique_id = IDENTITY;
-    let mut d = Device::new(head, info);
+    let mut d = Device::new(common::head(), info);
     d.add_key(SigningKey::new(1, &SECRET), START).expect("room");
     d.load_floor(store).expect("memory");
     d
@@ -72,13 +60,8 @@ fuzz_target!(|data: &[u8]| {
             continue;
         };
         let mut b = body.to_vec();
-        if b.len() >= 16 && b.len() <= MAX_SIGNED_MESSAGE_LEN - 13 {
-            let n = b.len();
-            b[10..12].copy_from_slice(&((n - 16) as u16).to_le_bytes());
-            b[2] &= !0x04;
-            b[2] &= !0x02; // never from the device
-            let crc = crc32c(&b[..n - 4]);
-            b[n - 4..].copy_from_slice(&crc.to_le_bytes());
+        // Never from the device (flag 0x02).
+        if common::make_consistent(&mut b, 0x02) {
             ts = match how >> 4 {
                 0 => ts,                          // a replay of the last timestamp
                 1 => ts.saturating_sub(1_000),    // older
@@ -105,7 +88,7 @@ fuzz_target!(|data: &[u8]| {
             let released = matches!(&h, Handled::Command { ack, .. }
                 if ack.result == AckResult::Accepted
                     && matches!(&decoded, Some(Message { body: Body::Command(c), .. })
-                        if c.kind == CommandKind::Resume));
+                        if matches!(c.kind, CommandKind::Resume { .. })));
             if stopped && d.head().mode() != Mode::EmergencyStop {
                 assert!(
                     released && signed,
@@ -134,9 +117,7 @@ fuzz_target!(|data: &[u8]| {
                 "stored before the mark was passed"
             );
         }
-        for c in d.head().channels() {
-            assert!((1000.0..=2000.0).contains(&c.position()));
-        }
+        common::assert_in_travel(d.head());
     }
 });
 

@@ -4,26 +4,14 @@
 //! of the time, so the device logic behind the decoders is reached.
 #![no_main]
 
-use fapstream_protocol::device::{
-    ChannelConfig, Device, DeviceInfo, FapTerms, Head, HeadConfig, SlewLimits, TravelRange,
-};
-use fapstream_protocol::message::{MAX_SIGNED_MESSAGE_LEN, crc32c};
+mod common;
+
+use fapstream_protocol::device::{Device, DeviceInfo};
 use fapstream_protocol::signing::SigningKey;
 use libfuzzer_sys::fuzz_target;
 
 fn device(keyed: bool) -> Device<4> {
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 2000.0,
-        max_acceleration: 20_000.0,
-    };
-    let channels = [3u8, 48, 53, 54].map(|f| ChannelConfig::new(FapTerms::one(f), range, limits));
-    let head = Head::new(&channels, HeadConfig::default()).expect("valid");
-    let mut d = Device::new(head, DeviceInfo::new(3));
+    let mut d = Device::new(common::head(), DeviceInfo::new(3));
     if keyed {
         d.add_key(SigningKey::new(1, &[7; 32]), 0).expect("room");
     }
@@ -39,27 +27,12 @@ fuzz_target!(|data: &[u8]| {
     // Several messages per input, separated by 0xFF 0xFE.
     for chunk in rest.split(|&b| b == 0xFE) {
         let mut b = chunk.to_vec();
-        if mode & 2 == 2 && b.len() >= 16 && b.len() <= MAX_SIGNED_MESSAGE_LEN - 13 {
-            let n = b.len();
-            b[10..12].copy_from_slice(&((n - 16) as u16).to_le_bytes());
-            b[2] &= !0x04;
-            let crc = crc32c(&b[..n - 4]);
-            b[n - 4..].copy_from_slice(&crc.to_le_bytes());
+        if mode & 2 == 2 {
+            common::make_consistent(&mut b, 0);
         }
         now += 7_000;
-        if let Ok(h) = d.receive(&b, now) {
-            if let Some(body) = h.reply() {
-                let m = d.message(body, now);
-                let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
-                m.encode(&mut out).expect("an answer encodes");
-            }
-        }
-        while let Some(m) = d.poll(now) {
-            let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
-            m.encode(&mut out).expect("what the device sends encodes");
-        }
-        for c in d.head().channels() {
-            assert!((1000.0..=2000.0).contains(&c.position()));
-        }
+        let handled = d.receive(&b, now);
+        common::answers_encode(&mut d, handled, now);
+        common::assert_in_travel(d.head());
     }
 });

@@ -99,6 +99,13 @@ pub struct TravelRange {
     pub max: f32,
 }
 
+impl TravelRange {
+    /// The travel `min..=max` resting at `neutral`.
+    pub const fn new(min: f32, neutral: f32, max: f32) -> Self {
+        TravelRange { min, neutral, max }
+    }
+}
+
 /// Calibration of one channel (one actuator).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

@@ -29,6 +29,14 @@ pub struct SlewLimits {
 }
 
 impl SlewLimits {
+    /// Limits of `max_velocity` units/s and `max_acceleration` units/s².
+    pub const fn new(max_velocity: f32, max_acceleration: f32) -> Self {
+        SlewLimits {
+            max_velocity,
+            max_acceleration,
+        }
+    }
+
     /// Whether both limits are finite and strictly positive.
     pub fn is_valid(&self) -> bool {
         self.max_velocity.is_finite()

@@ -8,15 +8,8 @@ use fapstream_protocol::device::{
 
 /// A fresh one-channel head with room for 4.
 pub fn head() -> Head<4> {
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 1.0e6,
-        max_acceleration: 1.0e9,
-    };
+    let range = TravelRange::new(1000.0, 1500.0, 2000.0);
+    let limits = SlewLimits::new(1.0e6, 1.0e9);
     let channels = [ChannelConfig::new(FapTerms::one(3), range, limits)];
     Head::new(&channels, HeadConfig::default()).expect("valid calibration")
 }

@@ -50,10 +50,7 @@ fn settle_bound(m: Motion, target: f32, lim: SlewLimits) -> f32 {
 }
 
 fn limits() -> impl Strategy<Value = SlewLimits> {
-    (1.0f32..5000.0, 1.0f32..50_000.0).prop_map(|(v, a)| SlewLimits {
-        max_velocity: v,
-        max_acceleration: a,
-    })
+    (1.0f32..5000.0, 1.0f32..50_000.0).prop_map(|(v, a)| SlewLimits::new(v, a))
 }
 
 proptest! {
@@ -155,10 +152,7 @@ proptest! {
 fn symmetric_trapezoid_profile_sampled_every_millisecond() {
     // 0 -> -300 with 200 u/s and 1000 u/s²: 0.2 s ramp (20 u), 1.3 s cruise (260 u),
     // 0.2 s brake (20 u): 1.7 s in all.
-    let lim = SlewLimits {
-        max_velocity: 200.0,
-        max_acceleration: 1000.0,
-    };
+    let lim = SlewLimits::new(200.0, 1000.0);
     let mut m = Motion::default();
     let mut t = 0.0f32;
     let mut peak = 0.0f32;
@@ -176,10 +170,7 @@ fn symmetric_trapezoid_profile_sampled_every_millisecond() {
 
 #[test]
 fn target_inside_braking_distance_overshoots_within_limits_and_returns() {
-    let lim = SlewLimits {
-        max_velocity: 100.0,
-        max_acceleration: 100.0,
-    };
+    let lim = SlewLimits::new(100.0, 100.0);
     // Moving at 100 u/s toward +; braking distance 50. New target 10 ahead.
     let mut m = Motion {
         position: 0.0,

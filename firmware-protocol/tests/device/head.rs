@@ -12,15 +12,8 @@ const MS: u64 = 1000;
 fn jaw() -> ChannelConfig {
     ChannelConfig::new(
         FapTerms::one(3),
-        TravelRange {
-            min: 1000.0,
-            neutral: 1200.0,
-            max: 2000.0,
-        },
-        SlewLimits {
-            max_velocity: 2000.0,
-            max_acceleration: 20_000.0,
-        },
+        TravelRange::new(1000.0, 1200.0, 2000.0),
+        SlewLimits::new(2000.0, 20_000.0),
     )
     .with_gain(0.5)
 }
@@ -39,15 +32,8 @@ fn smile_left() -> ChannelConfig {
     .expect("two terms");
     ChannelConfig::new(
         terms,
-        TravelRange {
-            min: 1000.0,
-            neutral: 1500.0,
-            max: 2000.0,
-        },
-        SlewLimits {
-            max_velocity: 1000.0,
-            max_acceleration: 5000.0,
-        },
+        TravelRange::new(1000.0, 1500.0, 2000.0),
+        SlewLimits::new(1000.0, 5000.0),
     )
     .with_inverted(true)
 }
@@ -55,15 +41,8 @@ fn smile_left() -> ChannelConfig {
 fn brow() -> ChannelConfig {
     ChannelConfig::new(
         FapTerms::one(31),
-        TravelRange {
-            min: -45.0,
-            neutral: 0.0,
-            max: 45.0,
-        },
-        SlewLimits {
-            max_velocity: 90.0,
-            max_acceleration: 360.0,
-        },
+        TravelRange::new(-45.0, 0.0, 45.0),
+        SlewLimits::new(90.0, 360.0),
     )
     .with_gain(2.0)
 }
@@ -310,11 +289,7 @@ fn calibration_errors_are_typed() {
     );
     // min == neutral == max is a valid (fixed) channel.
     let mut c = jaw();
-    c.range = TravelRange {
-        min: 1500.0,
-        neutral: 1500.0,
-        max: 1500.0,
-    };
+    c.range = TravelRange::new(1500.0, 1500.0, 1500.0);
     assert!(c.validate().is_ok());
 }
 

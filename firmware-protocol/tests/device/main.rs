@@ -32,15 +32,8 @@ fn device_with(n: usize) -> Device<64> {
 
 /// The head of [`device_with`].
 fn head_with(n: usize) -> Head<64> {
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    };
-    let limits = SlewLimits {
-        max_velocity: 1.0e6,
-        max_acceleration: 1.0e9,
-    };
+    let range = TravelRange::new(1000.0, 1500.0, 2000.0);
+    let limits = SlewLimits::new(1.0e6, 1.0e9);
     let channels: Vec<ChannelConfig> = (0..n)
         .map(|i| {
             if i % 2 == 0 {

@@ -58,15 +58,8 @@ fn op() -> impl Strategy<Value = Op> {
 }
 
 fn calibration() -> [ChannelConfig; 3] {
-    let lim = SlewLimits {
-        max_velocity: 800.0,
-        max_acceleration: 6000.0,
-    };
-    let range = TravelRange {
-        min: 1000.0,
-        neutral: 1400.0,
-        max: 2000.0,
-    };
+    let lim = SlewLimits::new(800.0, 6000.0);
+    let range = TravelRange::new(1000.0, 1400.0, 2000.0);
     let sum = FapTerms::new(&[
         FapTerm {
             fap: 5,

@@ -9,15 +9,8 @@ use fapstream_protocol::message::{SeqOrder, seq_newer, seq_order};
 fn head() -> Head<4> {
     let channel = ChannelConfig::new(
         FapTerms::one(3),
-        TravelRange {
-            min: 1000.0,
-            neutral: 1500.0,
-            max: 2000.0,
-        },
-        SlewLimits {
-            max_velocity: 1000.0,
-            max_acceleration: 10_000.0,
-        },
+        TravelRange::new(1000.0, 1500.0, 2000.0),
+        SlewLimits::new(1000.0, 10_000.0),
     );
     Head::new(&[channel], HeadConfig::default()).expect("valid calibration")
 }

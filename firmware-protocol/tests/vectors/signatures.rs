@@ -175,123 +175,91 @@ fn vectors_file() -> String {
     reseal(&mut cleared);
     let mut longer = good.clone();
     longer.push(0);
-    let message_error = |e| Some(AuthError::Message(e));
+    let accept = |name, r, frame| ("accept", name, r, frame, None);
+    let reject = |name, r, frame, error| ("reject", name, r, frame, Some(error));
     let cases: Vec<Case> = vec![
-        ("accept", "signed", required(T0 - 1), good.clone(), None),
-        (
-            "accept",
+        accept("signed", required(T0 - 1), good.clone()),
+        accept(
             "unsigned_when_optional",
             Receiver {
                 policy: "optional",
                 ..required(0)
             },
             resume.clone(),
-            None,
         ),
-        (
-            "reject",
-            "replayed",
-            required(T0),
-            good.clone(),
-            Some(AuthError::Replayed),
-        ),
-        (
-            "reject",
+        reject("replayed", required(T0), good.clone(), AuthError::Replayed),
+        reject(
             "older_timestamp",
             required(T0 + 1000),
             good.clone(),
-            Some(AuthError::Replayed),
+            AuthError::Replayed,
         ),
-        (
-            "reject",
+        reject(
             "unsigned_when_required",
             required(0),
             resume.clone(),
-            Some(AuthError::Unsigned),
+            AuthError::Unsigned,
         ),
-        (
-            "reject",
+        reject(
             "unknown_key_id",
             required(0),
             signed(&resume, &a, 9, T0),
-            Some(AuthError::UnknownKey(9)),
+            AuthError::UnknownKey(9),
         ),
-        (
-            "reject",
+        reject(
             "wrong_key",
             required(0),
             signed(&resume, &b, 1, T0),
-            Some(AuthError::BadTag),
+            AuthError::BadTag,
         ),
-        (
-            "reject",
+        reject(
             "signed_for_another_device_of_the_group",
             required(0),
             signed_for(&resume, &a, 1, T0, OTHER_DEVICE),
-            Some(AuthError::BadTag),
+            AuthError::BadTag,
         ),
-        (
-            "accept",
+        accept(
             "jump_at_the_limit",
             required(T0 - MAX_TIMESTAMP_JUMP),
             good.clone(),
-            None,
         ),
-        (
-            "reject",
+        reject(
             "too_far_ahead",
             required(T0 - MAX_TIMESTAMP_JUMP - 1),
             good.clone(),
-            Some(AuthError::TooFarAhead),
+            AuthError::TooFarAhead,
         ),
-        (
-            "reject",
-            "tag_bit_flipped",
-            required(0),
-            tag,
-            Some(AuthError::BadTag),
-        ),
-        (
-            "reject",
-            "timestamp_altered",
-            required(0),
-            stamp,
-            Some(AuthError::BadTag),
-        ),
-        (
-            "reject",
+        reject("tag_bit_flipped", required(0), tag, AuthError::BadTag),
+        reject("timestamp_altered", required(0), stamp, AuthError::BadTag),
+        reject(
             "estop_rewritten_to_resume_crc_fixed",
             required(0),
             forged,
-            Some(AuthError::BadTag),
+            AuthError::BadTag,
         ),
-        (
-            "reject",
+        reject(
             "body_bit_flipped",
             required(0),
             body_flip,
-            message_error(Error::BadCrc),
+            AuthError::Message(Error::BadCrc),
         ),
-        (
-            "reject",
+        reject(
             "signed_flag_cleared",
             required(0),
             cleared,
-            message_error(Error::BadLength),
+            AuthError::Message(Error::BadLength),
         ),
-        (
-            "reject",
+        reject(
             "trailer_truncated",
             required(0),
             good[..good.len() - 1].to_vec(),
-            message_error(Error::Truncated),
+            AuthError::Message(Error::Truncated),
         ),
-        (
-            "reject",
+        reject(
             "byte_after_trailer",
             required(0),
             longer,
-            message_error(Error::BadLength),
+            AuthError::Message(Error::BadLength),
         ),
     ];
     for (kind, name, r, frame, error) in cases {

@@ -1,5 +1,5 @@
 //! Signing, time sync and playout on a Cortex-M4F (`thumbv7em-none-eabihf`) with the
-//! undefined-symbol panic handler of `device_core.rs`: the image links only if no panic path
+//! undefined-symbol panic handler of `image.rs`: the image links only if no panic path
 //! survives in `signing` (HMAC-SHA256 included), `time_sync`, `playout` and the `Device`
 //! that runs them (a signing key, a 100 ms playout delay with 24 held messages, the clock
 //! exchange). Every entry point a device uses is driven with inputs the optimiser cannot see
@@ -8,7 +8,6 @@
 #![no_main]
 
 use core::hint::black_box;
-use core::panic::PanicInfo;
 
 use cortex_m_rt::entry;
 use fapstream_protocol::FapValues;
@@ -18,19 +17,8 @@ use fapstream_protocol::playout::{PlayoutBuffer, PlayoutConfig, Pushed};
 use fapstream_protocol::signing::{self, MemoryFloor, Signer, SigningKey, SigningPolicy, Verifier};
 use fapstream_protocol::time_sync::{TimeSync, TimeSyncConfig, TimeSyncReply, TimeSyncRequest};
 
-#[path = "../servos.rs"]
-mod servos;
-
-unsafe extern "C" {
-    /// Deliberately undefined: referencing it fails the link.
-    fn a_panic_path_survived() -> !;
-}
-
-#[panic_handler]
-fn panic(_info: &PanicInfo) -> ! {
-    // SAFETY: never called in a linked image; that is what the link proves.
-    unsafe { a_panic_path_survived() }
-}
+#[path = "../image.rs"]
+mod image;
 
 #[entry]
 fn main() -> ! {
@@ -47,9 +35,9 @@ fn main() -> ! {
     // A device with six servos, a key and a playout delay.
     let info = DeviceInfo::new(black_box(1));
     let config = black_box(PlayoutConfig::default());
-    let Ok(mut device) = Device::<6, 24>::with_playout(servos::six_servo_head(), info, config)
+    let Ok(mut device) = Device::<6, 24>::with_playout(image::six_servo_head(), info, config)
     else {
-        servos::stay()
+        image::stay()
     };
     black_box(
         device

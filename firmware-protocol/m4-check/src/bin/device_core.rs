@@ -8,45 +8,18 @@
 #![no_main]
 
 use core::hint::black_box;
-use core::panic::PanicInfo;
 
 use cortex_m_rt::entry;
 use fapstream_protocol::FapValues;
-use fapstream_protocol::device::{
-    ChannelConfig, DeviceCommand, FapTerms, Head, HeadConfig, Motion, SlewLimits, TravelRange,
-    follow,
-};
+use fapstream_protocol::device::{DeviceCommand, Motion, follow};
 
-unsafe extern "C" {
-    /// Deliberately undefined: referencing it fails the link.
-    fn a_panic_path_survived() -> !;
-}
-
-#[panic_handler]
-fn panic(_info: &PanicInfo) -> ! {
-    // SAFETY: never called in a linked image; that is what the link proves.
-    unsafe { a_panic_path_survived() }
-}
+#[path = "../image.rs"]
+mod image;
 
 #[entry]
 fn main() -> ! {
-    let range = black_box(TravelRange {
-        min: 1000.0,
-        neutral: 1500.0,
-        max: 2000.0,
-    });
-    let limits = black_box(SlewLimits {
-        max_velocity: 2000.0,
-        max_acceleration: 20_000.0,
-    });
-    let channels = black_box([3, 53, 54, 39, 40, 49])
-        .map(|fap| ChannelConfig::new(FapTerms::one(fap), range, limits));
-    let Ok(mut head) = Head::<6>::new(&channels, HeadConfig::default()) else {
-        // A calibration the core refuses: real firmware would report it and stay put.
-        loop {
-            core::hint::spin_loop();
-        }
-    };
+    let mut head = image::six_servo_head();
+    let limits = image::limits();
     let mut out = [0.0f32; 6];
     loop {
         let now: u64 = black_box(0);

@@ -11,7 +11,6 @@
 #![no_main]
 
 use core::hint::black_box;
-use core::panic::PanicInfo;
 use core::ptr::addr_of;
 
 use cortex_m_rt::entry;
@@ -19,19 +18,8 @@ use fapstream_protocol::can::{CanFrame, CanKind, Reassembler};
 use fapstream_protocol::device::{Device, DeviceInfo};
 use fapstream_protocol::serial::{self, MAX_FRAME_LEN, SerialReceiver};
 
-#[path = "../servos.rs"]
-mod servos;
-
-unsafe extern "C" {
-    /// Deliberately undefined: referencing it fails the link.
-    fn a_panic_path_survived() -> !;
-}
-
-#[panic_handler]
-fn panic(_info: &PanicInfo) -> ! {
-    // SAFETY: never called in a linked image; that is what the link proves.
-    unsafe { a_panic_path_survived() }
-}
+#[path = "../image.rs"]
+mod image;
 
 /// This head's id on the bus.
 const HEAD_ID: u8 = 1;
@@ -44,7 +32,7 @@ static mut CAN_RX: (u32, usize, [u8; 64]) = (0, 0, [0; 64]);
 #[entry]
 fn main() -> ! {
     // Six servos (jaw, lip corners, cheeks, head pitch), in microseconds of pulse width.
-    let head = servos::six_servo_head();
+    let head = image::six_servo_head();
     let mut device = Device::new(head, DeviceInfo::new(HEAD_ID));
     let mut uart = SerialReceiver::new();
     let mut can = Reassembler::<4>::new(CanKind::Fd);
