@@ -246,6 +246,13 @@ pub const PLANS: &[Entry] = &[
         "fapstream sim --listen udp://127.0.0.1:9000",
         Plan::Serves("listening on"),
     ),
+    e("cargo run --release --example train_and_synth", Plan::Cargo),
+    e("cargo run --release --example stream_udp", Plan::Cargo),
+    e("cargo run --release --example custom_sink", Plan::Cargo),
+    e("cargo run --release --example hil_trial", Plan::Cargo),
+    e("cargo run --release --example greta_relay", Plan::Cargo),
+    e("cargo run --release --example talking_head", Plan::Cargo),
+    e("cargo run --release --example stream_smile", Plan::Cargo),
     // docs/players.md
     e(
         "fapstream stream --to greta+stomp://127.0.0.1:61613 --play smile --duration 10s",

@@ -319,7 +319,10 @@ impl Ctx {
                 .expect_ok("fapstream demo", 300)
                 .map(|_| "ran `fapstream demo`".into()),
             Some("run") => match arg("--example") {
-                Some(x) => covered("tests/docs_examples.rs", &[&format!("examples/{x}.rs")]),
+                Some(x) if crate::root().join(format!("examples/{x}.rs")).is_file() => {
+                    covered("tests/docs_examples.rs", &[&format!("run(\"{x}\"")])
+                }
+                Some(x) => Err(format!("there is no examples/{x}.rs")),
                 None => Err("a cargo run this test does not know".into()),
             },
             Some("test") if w.contains(&"--workspace".into()) => {
