@@ -53,7 +53,13 @@ pub struct Args {
     /// Cells per row (default: all in one row, at most 8).
     #[arg(long)]
     pub cols: Option<usize>,
-    /// Output PNG file.
+    /// Caption each cell with what it shows (person/expression#frame or the file).
+    #[arg(long)]
+    pub labels: bool,
+    /// A title above the grid.
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Output PNG file (only .png is written; other extensions are refused).
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -66,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.every == Some(0) {
         bail!("--every must be at least 1");
     }
+    fapstream::render::check_png_path(&args.out).context("--out")?;
     let (meshes, labels) = if let Some(path) = &args.mesh {
         let m = fapstream::face::obj::read_obj(path)
             .with_context(|| format!("reading mesh {}", path.display()))?;
@@ -120,6 +127,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.size,
         colours.as_deref(),
     );
+    let img = if args.labels || args.title.is_some() {
+        let captions = if args.labels {
+            views.iter().flat_map(|_| labels.iter().cloned()).collect()
+        } else {
+            Vec::new()
+        };
+        let grid_labels = fapstream::render::GridLabels {
+            title: args.title.clone(),
+            captions,
+        };
+        labelled(&img, args.size, &grid_labels)?
+    } else {
+        img
+    };
     img.save_png(&args.out)?;
     println!(
         "wrote {} ({}x{} px, {} cells: {})",
@@ -130,4 +151,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         labels.join(", ")
     );
     Ok(())
+}
+
+/// `img` with `grid_labels` written on it in the font `sim::plot::find_font` finds.
+#[cfg(feature = "plot")]
+fn labelled(
+    img: &fapstream::render::Image,
+    size: u32,
+    grid_labels: &fapstream::render::GridLabels,
+) -> anyhow::Result<fapstream::render::Image> {
+    use fapstream::render::{Font, FontError, label_grid};
+    let path = fapstream::sim::plot::find_font().ok_or(FontError::NotFound)?;
+    let font = Font::load(&path)?;
+    Ok(label_grid(img, size, size, grid_labels, &font))
+}
+
+/// Without the `plot` feature there is no text rasteriser.
+#[cfg(not(feature = "plot"))]
+fn labelled(
+    _img: &fapstream::render::Image,
+    _size: u32,
+    _grid_labels: &fapstream::render::GridLabels,
+) -> anyhow::Result<fapstream::render::Image> {
+    bail!("--labels and --title need fapstream built with the `plot` cargo feature")
 }

@@ -25,6 +25,17 @@ pub enum ImageError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The file's extension names a format other than PNG (the format follows the
+    /// extension; only PNG is written).
+    #[error(
+        "{path}: cannot write {format} images; only .png is supported (the format follows the file's extension)"
+    )]
+    Format {
+        /// The file.
+        path: String,
+        /// The extension as given (`.jpg`), or "extension-less" when there is none.
+        format: String,
+    },
     /// PNG encoding failed.
     #[error("{path}: PNG encoding failed")]
     Png {
@@ -33,6 +44,18 @@ pub enum ImageError {
         /// The cause.
         source: png::EncodingError,
     },
+}
+
+/// Refuses a path whose extension is not `.png` (any case), naming the extension: image
+/// writers follow the file's extension and only write PNG.
+pub fn check_png_path(path: &Path) -> Result<(), ImageError> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => Ok(()),
+        other => Err(ImageError::Format {
+            path: path.display().to_string(),
+            format: other.map_or("extension-less".to_string(), |e| format!(".{e}")),
+        }),
+    }
 }
 
 impl Image {
@@ -91,8 +114,10 @@ impl Image {
         Ok(bytes)
     }
 
-    /// Writes the image to `path` as PNG.
+    /// Writes the image to `path` as PNG; a path not ending in `.png` is refused
+    /// ([`check_png_path`]) before anything is written.
     pub fn save_png(&self, path: &Path) -> Result<(), ImageError> {
+        check_png_path(path)?;
         let name = path.display().to_string();
         let file = std::fs::File::create(path).map_err(|source| ImageError::Io {
             path: name.clone(),

@@ -3,14 +3,23 @@
 //! Orthographic projection, a z-buffer, Gouraud-interpolated Lambert shading from per-vertex
 //! normals and two-sided lighting (faces seen from behind are drawn darker, so open meshes
 //! stay readable). Meshes without polygons are drawn as points. [`render_grid`] frames every
-//! cell with the same scale and centre so motion between frames stays visible.
+//! cell with the same scale and centre so motion between frames stays visible;
+//! [`label_grid`] (cargo feature `plot`) writes a caption under each cell and a title above.
 
 mod image;
+mod labels;
 mod raster;
 mod sequence;
+#[cfg(feature = "plot")]
+mod text;
 
-pub use image::{Image, ImageError};
+pub use image::{Image, ImageError, check_png_path};
+#[cfg(feature = "plot")]
+pub use labels::label_grid;
+pub use labels::{GridLabels, LABEL_RGB, caption_band, title_band};
 pub use sequence::write_sequence_pngs;
+#[cfg(feature = "plot")]
+pub use text::{Font, FontError};
 
 use crate::face::Mesh;
 use crate::face::builtin::SKIN;

@@ -5,4 +5,5 @@
 mod cli_support;
 
 mod cli;
+mod labels;
 mod raster;
