@@ -103,6 +103,12 @@ impl Destinations {
         })
     }
 
+    /// The loopback hub this run's `loopback` addresses connect to (`demo` attaches its own
+    /// simulated head there).
+    pub fn hub(&self) -> LoopbackHub {
+        self.hub.clone()
+    }
+
     /// Attaches the planned simulated heads (their clocks start now): call it just before
     /// the pipeline opens the links, once.
     pub fn attach_heads(&mut self) -> anyhow::Result<SimHeads> {

@@ -1,116 +1,111 @@
-//! The demo (`fapstream demo`): the main job end to end on the built-in default, as a
-//! library. It builds the built-in face, learns the generative model, synthesises a new
-//! expression through the feature-point fast path ([`synth`]), checks a `.fap` text round
-//! trip, streams the frames for real through the engine to a UDP device end, an in-process
-//! loopback peer and a `.fap` recording ([`stream`]), checks that every receiver got exactly
-//! the frames sent, prints the link budgets of the largest frame ([`budget`]) and drives the
-//! demo's simulated head with what the loopback peer received ([`head`]).
+//! The demo (`fapstream demo`): the main job end to end with no data, as a library.
 //!
-//! The demo does no printing of its own: each line of its report goes to the caller's `out`
-//! as it happens (the CLI prints them).
+//! 1. [`synth`]: the built-in dataset is built and the generative model trained on it; its
+//!    training error is measured.
+//! 2. [`programme`]: a short programme at the demo's frame rate — two expressions, each with
+//!    its own style mix, gamma and tau, then a spoken sentence ([`spoken`]: espeak-ng
+//!    through `fapstream-espeak`, or the built-in phoneme timeline when that is missing).
+//! 3. [`stream`]: the programme streamed in real time through the engine to the 12-channel
+//!    example head on the loopback simulator over a 115,200 baud link with light loss, a UDP
+//!    device end, a player relay (`fba+udp` into an in-process FBA decoder), the recording
+//!    `demo.fap` and whatever the caller adds ([`Extra`]: `--to`, the live view); each
+//!    receiver's frames are checked against what was sent ([`receivers`]).
+//! 4. [`figures`], [`curves`] and [`page`]: the paper's Figs. 1, 2 and 3(b), the programme's
+//!    FAP curves, the head's commanded and actual positions and an `index.html` showing them.
 //!
-//! Layer: above [`crate::registry`] (it opens sinks by address), [`crate::sim`],
-//! [`crate::engine`] and [`crate::model`]; nothing below imports it.
+//! The demo prints nothing itself: report lines and progress go to the caller's
+//! [`Observer`] ([`console::Console`] writes them to a terminal).
+//!
+//! Layer: above [`crate::registry`], [`crate::sim`], [`crate::engine`], [`crate::model`],
+//! [`crate::speech`] and [`crate::render`]; nothing below imports it.
 
 pub mod budget;
-pub mod head;
+pub mod console;
+#[cfg(feature = "plot")]
+pub mod curves;
+pub mod figures;
+pub mod page;
+pub mod programme;
+pub mod receivers;
+pub mod report;
+pub mod spoken;
 pub mod stream;
 pub mod synth;
+
+mod error;
+mod run;
+
+use std::path::PathBuf;
 
 use fapstream_protocol::FapValues;
 use fapstream_protocol::message::{Body, Message};
 
-use crate::engine::{EngineError, FapSourceError, FrameRateError};
-use crate::face::builtin::BuiltinError;
-use crate::fap::text::FapReadError;
-use crate::head::ProfileError;
-use crate::link::LinkError;
-use crate::link::loopback::LoopbackError;
-use crate::model::ModelError;
+pub use error::DemoError;
+pub use run::{DemoReport, run};
+pub use stream::Extra;
+pub use synth::{StyleChoice, default_programme, fit_builtin};
 
-pub use synth::{StyleChoice, Synthesised, fit_builtin, synthesise, through_fap_text};
+use crate::engine::Pipeline;
 
 /// What the demo runs.
 #[derive(Clone, Debug)]
 pub struct DemoConfig {
-    /// Frames in one expression cycle (neutral -> peak -> neutral), at least 1.
+    /// Frames of each expression of the programme (neutral -> peak -> neutral), at least 8.
     pub frames: u16,
-    /// People of the built-in face to learn from, at least 2.
+    /// People of the built-in face to learn from, at least 4 (the styles mix p0..p3).
     pub people: usize,
-    /// The expression and style to synthesise.
-    pub style: StyleChoice,
-    /// Frames per second (timestamps, the engine's clock and the simulated head's clock).
+    /// The expressions of the programme, in order, each with its style.
+    pub programme: Vec<StyleChoice>,
+    /// The sentence spoken at the end of the programme.
+    pub sentence: String,
+    /// Frames per second (timestamps, the engine's clock, the programme's sampling).
     pub rate: u16,
-    /// Head id the frames are addressed to.
-    pub head_id: u8,
+    /// Head id the frames are addressed to (`None`: the example head's own, 1).
+    pub head_id: Option<u8>,
+    /// The simulated link to the head, in [`crate::sim::LinkSpec`]'s syntax.
+    pub link: String,
+    /// Where the recording, the pictures and `index.html` are written (created if missing).
+    pub out: PathBuf,
+    /// The `--to` devices may be one-way receivers: their silence does not fail the run
+    /// (a refusal still does).
+    pub one_way: bool,
 }
 
-/// Why the demo stopped.
-#[derive(Debug, thiserror::Error)]
-pub enum DemoError {
-    /// A setting the demo cannot run with.
-    #[error("{0}")]
-    Config(String),
-    /// Building the built-in face failed.
-    #[error("building the built-in face")]
-    Builtin(#[from] BuiltinError),
-    /// Fitting the model failed.
-    #[error("fitting the model")]
-    Fit(#[source] ModelError),
-    /// Choosing the expression or the style failed.
-    #[error(transparent)]
-    Model(#[from] ModelError),
-    /// Synthesis or FAP extraction failed.
-    #[error(transparent)]
-    FapSource(#[from] FapSourceError),
-    /// The frame rate was refused.
-    #[error(transparent)]
-    FrameRate(#[from] FrameRateError),
-    /// A `.fap` text did not read back.
-    #[error("re-reading {what}")]
-    FapRead {
-        /// Which text.
-        what: String,
-        /// The reader's error.
-        source: FapReadError,
-    },
-    /// The engine did not start.
-    #[error(transparent)]
-    Engine(#[from] EngineError),
-    /// The UDP device end failed.
-    #[error(transparent)]
-    Link(#[from] LinkError),
-    /// The loopback peer could not attach.
-    #[error("loopback")]
-    Loopback(#[from] LoopbackError),
-    /// A message failed to encode or decode.
-    #[error("{what}")]
-    Protocol {
-        /// Which message.
-        what: String,
-        /// The protocol crate's error.
-        source: fapstream_protocol::Error,
-    },
-    /// The demo's head profile was refused.
-    #[error(transparent)]
-    Profile(#[from] ProfileError),
-    /// A file or socket operation failed.
-    #[error("{what}")]
-    Io {
-        /// What was being done.
-        what: String,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// A check of the demo failed: a receiver did not get exactly the frames sent.
-    #[error("{0}")]
-    Check(String),
+impl Default for DemoConfig {
+    fn default() -> Self {
+        DemoConfig {
+            frames: 100,
+            people: 6,
+            programme: default_programme(),
+            sentence: spoken::DEFAULT_SENTENCE.into(),
+            rate: 50,
+            head_id: None,
+            link: "baud=115200,loss=0.01,latency=2ms,jitter=1ms".into(),
+            out: PathBuf::from("demo-out"),
+            one_way: false,
+        }
+    }
 }
 
-impl DemoError {
-    fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> DemoError {
-        let what = what.into();
-        move |source| DemoError::Io { what, source }
+/// Where the demo's report and progress go (the CLI's is [`console::Console`]).
+pub trait Observer {
+    /// One line of the report (the CLI prints it on standard output).
+    fn line(&mut self, line: &str);
+    /// A new stage of the work begins, of `steps` steps (0: of unknown length).
+    fn stage(&mut self, what: &str, steps: u64) {
+        let _ = (what, steps);
+    }
+    /// `done` steps of the current stage are done.
+    fn advance(&mut self, done: u64) {
+        let _ = done;
+    }
+    /// The pipeline streams now (the CLI shows it in the live view).
+    fn streaming(&mut self, pipeline: &Pipeline) {
+        let _ = pipeline;
+    }
+    /// Whether the user asked to stop (the stream then ends early, as `stream`'s does).
+    fn stop_requested(&mut self) -> bool {
+        false
     }
 }
 
@@ -131,50 +126,4 @@ pub fn frame_values(msgs: &[Message]) -> Vec<FapValues> {
             _ => None,
         })
         .collect()
-}
-
-/// Runs the whole demo, giving each line of its report to `out` as it happens.
-pub fn run(config: &DemoConfig, out: &mut dyn FnMut(&str)) -> Result<(), DemoError> {
-    check(config.frames > 0, || "--frames must be at least 1".into())?;
-    let rate = config.rate.max(1);
-    let synth = synthesise(config.people, &config.style, config.frames, out)?;
-    let values = synth.frames;
-    let text_bytes = through_fap_text(&values, f64::from(rate))?;
-    out(&format!(
-        "  .fap text              {} frames written and re-read equal, {text_bytes} bytes",
-        values.len()
-    ));
-    out(&format!(
-        "streaming {} frames at {} Hz to head {} through the engine ({:.1} µs of a {:.0} µs frame period spent synthesising)",
-        values.len(),
-        rate,
-        config.head_id,
-        synth.per_frame.as_secs_f64() * 1e6,
-        1e6 / f64::from(rate)
-    ));
-    let streamed = stream::stream_frames(&values, rate, config.head_id)?;
-    for line in stream::check_and_report(&streamed, &values)? {
-        out(&line);
-    }
-    let largest = values
-        .iter()
-        .max_by_key(|v| v.mask.count())
-        .copied()
-        .unwrap_or_default();
-    for line in budget::report(&largest)? {
-        out(&line);
-    }
-    // The simulated head runs on what the loopback peer received.
-    let frames: Vec<Message> = streamed
-        .loopback
-        .iter()
-        .filter(|m| matches!(m.body, Body::FapFrame(_)))
-        .take(values.len())
-        .cloned()
-        .collect();
-    let (profile, positions) = head::drive_head(&frames, config.head_id, rate)?;
-    for line in head::report(&profile, &positions) {
-        out(&line);
-    }
-    Ok(())
 }

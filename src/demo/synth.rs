@@ -1,25 +1,22 @@
-//! The demo's model stage: the built-in face fitted, one expression cycle synthesised and
-//! extracted to FAPs, and the `.fap` text round trip of those frames.
+//! The demo's model stage: the built-in face built and the model fitted on it, the model's
+//! training error, and the styles of the programme's expressions.
 
-use std::time::{Duration, Instant};
-
-use fapstream_protocol::FapValues;
+use std::time::Instant;
 
 use super::{DemoError, check};
-use crate::engine::ModelFapSource;
+use crate::face::Dataset;
 use crate::face::builtin::{self, BuiltinOptions};
-use crate::fap::ExtractOptions;
-use crate::fap::text::{FapFile, WriteOptions, read_fap, write_fap};
+use crate::model::eval::vrmse;
 use crate::model::{FaceModel, FitConfig, Style};
 
-/// The expression and style to synthesise (person weights by person name).
+/// An expression of the programme and its style (person weights by person name).
 #[derive(Clone, Debug)]
 pub struct StyleChoice {
     /// The expression, e.g. `smile`.
     pub expression: String,
-    /// Geometry style as person weights (`None`: the demo's default, p0=0.6,p1=0.4).
+    /// Geometry style as person weights (`None`: the mean style).
     pub geometry: Option<Vec<(String, f64)>>,
-    /// Motion style as person weights (`None`: the demo's default, p2=0.7,p3=0.3).
+    /// Motion style as person weights (`None`: the mean style).
     pub motion: Option<Vec<(String, f64)>>,
     /// Geometry exaggeration (caricature).
     pub gamma: f64,
@@ -27,95 +24,159 @@ pub struct StyleChoice {
     pub tau: f64,
 }
 
-/// What the model stage of the demo produced.
-pub struct Synthesised {
-    /// One FAP frame per tick of one expression cycle.
-    pub frames: Vec<FapValues>,
-    /// Mean time to synthesise and extract one frame.
-    pub per_frame: Duration,
+/// `[("p0", 0.6), ...]` from `&[("p0", 0.6), ...]`.
+fn weights(w: &[(&str, f64)]) -> Option<Vec<(String, f64)>> {
+    Some(w.iter().map(|&(p, x)| (p.to_string(), x)).collect())
+}
+
+/// The demo's programme: a smile mixing p0's and p1's geometry with p2's and p3's motion
+/// as learned (gamma 1, tau 1), then a surprise on p1's and p3's geometry, exaggerated
+/// (gamma 1.3), with p0's and p2's motion stronger than learned (tau 1.5).
+pub fn default_programme() -> Vec<StyleChoice> {
+    vec![
+        StyleChoice {
+            expression: "smile".into(),
+            geometry: weights(&[("p0", 0.6), ("p1", 0.4)]),
+            motion: weights(&[("p2", 0.7), ("p3", 0.3)]),
+            gamma: 1.0,
+            tau: 1.0,
+        },
+        StyleChoice {
+            expression: "surprise".into(),
+            geometry: weights(&[("p1", 0.5), ("p3", 0.5)]),
+            motion: weights(&[("p0", 0.5), ("p2", 0.5)]),
+            gamma: 1.3,
+            tau: 1.5,
+        },
+    ]
+}
+
+impl StyleChoice {
+    /// The style over `model`'s people.
+    pub fn style(&self, model: &FaceModel) -> Result<Style, DemoError> {
+        Ok(Style::from_weights(
+            model,
+            self.geometry.as_deref(),
+            self.motion.as_deref(),
+            self.gamma,
+            self.tau,
+        )?)
+    }
+
+    /// `smile (geometry p0=0.6,p1=0.4, motion p2=0.7,p3=0.3, gamma 1, tau 1)`.
+    pub fn describe(&self) -> String {
+        let text = |w: &Option<Vec<(String, f64)>>| match w {
+            None => "mean".to_string(),
+            Some(w) => w
+                .iter()
+                .map(|(p, x)| format!("{p}={x}"))
+                .collect::<Vec<_>>()
+                .join(","),
+        };
+        format!(
+            "{} (geometry {}, motion {}, gamma {}, tau {})",
+            self.expression,
+            text(&self.geometry),
+            text(&self.motion),
+            self.gamma,
+            self.tau
+        )
+    }
+}
+
+/// The built-in face and the model trained on it.
+pub struct Trained {
+    /// The dataset the model learned from.
+    pub data: Dataset,
+    /// The model.
+    pub model: FaceModel,
+    /// Seconds spent building the dataset.
+    pub build_s: f64,
+    /// Seconds spent fitting.
+    pub fit_s: f64,
 }
 
 /// Builds the built-in face with `people` people (at least 2) and fits the model on it,
 /// saying what it did to `out` (one line per stage).
 pub fn fit_builtin(people: usize, out: &mut dyn FnMut(&str)) -> Result<FaceModel, DemoError> {
+    let t = train(people)?;
+    out(&dataset_line(&t));
+    out(&format!(
+        "model: GRBF ({} centres, thin-plate) + bilinear styles fitted in {:.2} s",
+        t.model.config().centres,
+        t.fit_s
+    ));
+    Ok(t.model)
+}
+
+/// Builds the built-in face with `people` people (at least 2) and fits the model on it.
+pub fn train(people: usize) -> Result<Trained, DemoError> {
     check(people >= 2, || "--people must be at least 2".into())?;
     let t0 = Instant::now();
     let data = builtin::try_dataset(&BuiltinOptions {
         people,
         ..Default::default()
     })?;
-    out(&format!(
+    let build_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let model = FaceModel::fit(&data, &FitConfig::default()).map_err(DemoError::Fit)?;
+    Ok(Trained {
+        data,
+        model,
+        build_s,
+        fit_s: t1.elapsed().as_secs_f64(),
+    })
+}
+
+/// `built-in face: 6 people x 4 expressions x 40 frames, ... vertices, ... feature points`.
+pub fn dataset_line(t: &Trained) -> String {
+    let data = &t.data;
+    format!(
         "built-in face: {} people x {} expressions x {} frames, {} vertices, {} feature points ({:.2} s)",
         data.people().len(),
         data.expressions().len(),
-        data.sequences[0].frames.n_frames(),
+        data.sequences.first().map_or(0, |s| s.frames.n_frames()),
         data.n_vertices(),
         data.features.len(),
-        t0.elapsed().as_secs_f64()
-    ));
-    let t1 = Instant::now();
-    let model = FaceModel::fit(&data, &FitConfig::default()).map_err(DemoError::Fit)?;
-    out(&format!(
-        "model: GRBF ({} centres, thin-plate) + bilinear styles fitted in {:.2} s",
-        model.config().centres,
-        t1.elapsed().as_secs_f64()
-    ));
-    Ok(model)
+        t.build_s
+    )
 }
 
-/// Person weights as `p0=0.6,p1=0.4`.
-fn weights_text(w: &[(String, f64)]) -> String {
-    w.iter()
-        .map(|(p, x)| format!("{p}={x}"))
-        .collect::<Vec<_>>()
-        .join(",")
+/// How well the model reproduces what it learned from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainingError {
+    /// vRMSE (mm) of the model's synthesis of every training frame in its person's style
+    /// at the frame's fitted angle, against the frame.
+    pub vrmse_mm: f64,
+    /// RMS motion of those frames from their neutral frame (mm), for scale.
+    pub motion_mm: f64,
+    /// Frames compared.
+    pub frames: usize,
 }
 
-/// Learns the model on the built-in face and synthesises `n` FAP frames of one cycle in
-/// `style`, reporting each stage to `out`.
-pub fn synthesise(
-    people: usize,
-    style: &StyleChoice,
-    n: u16,
-    out: &mut dyn FnMut(&str),
-) -> Result<Synthesised, DemoError> {
-    let model = fit_builtin(people, out)?;
-    let default_geometry = [("p0".to_string(), 0.6), ("p1".to_string(), 0.4)];
-    let default_motion = [("p2".to_string(), 0.7), ("p3".to_string(), 0.3)];
-    let geometry = style.geometry.as_deref().unwrap_or(&default_geometry);
-    let motion = style.motion.as_deref().unwrap_or(&default_motion);
-    let expression = model.require_expression(&style.expression)?;
-    let st = Style::from_weights(&model, Some(geometry), Some(motion), style.gamma, style.tau)?;
-    let mut source = ModelFapSource::new(&model, expression, &st, ExtractOptions::default())?;
-    let t2 = Instant::now();
-    let (frames, _) = source.cycle(usize::from(n))?;
-    let per_frame = t2.elapsed() / u32::from(n.max(1));
-    out(&format!(
-        "synthesised {:?}: geometry {}, motion {}, gamma {}, tau {}; {} FAPs per frame from {} vertices, {:.2} µs per frame (synthesis + extraction)",
-        style.expression,
-        weights_text(geometry),
-        weights_text(motion),
-        style.gamma,
-        style.tau,
-        source.extractor().mask().count(),
-        source.extractor().vertices().len(),
-        per_frame.as_secs_f64() * 1e6
-    ));
-    Ok(Synthesised { frames, per_frame })
-}
-
-/// Writes `frames` as `.fap` text and reads them back with the tolerant reader; the bytes
-/// written.
-pub fn through_fap_text(frames: &[FapValues], fps: f64) -> Result<usize, DemoError> {
-    let file = FapFile::from_values("demo", fps, frames.iter().copied());
-    let (bytes, _) = write_fap(&file, &WriteOptions::default());
-    let back = read_fap(&bytes).map_err(|source| DemoError::FapRead {
-        what: "the .fap text".into(),
-        source,
-    })?;
-    let got: Vec<FapValues> = back.file.frames.iter().map(|f| f.values).collect();
-    check(got == frames, || {
-        ".fap text round trip changed the frames".into()
-    })?;
-    Ok(bytes.len())
+/// The model's training error on `data` (every sequence, every frame).
+pub fn training_error(data: &Dataset, model: &FaceModel) -> Result<TrainingError, DemoError> {
+    let p = model.people().len();
+    // Every frame has the same vertex count, so the mean of the frames' squared vRMSE is
+    // the squared vRMSE of all of them.
+    let (mut err2, mut motion2, mut n) = (0.0, 0.0, 0usize);
+    for seq in &data.sequences {
+        let person = model.require_person(&seq.person)?;
+        let expression = model.require_expression(&seq.expression)?;
+        let style = Style::person(p, person);
+        let thetas = model.thetas(person, expression);
+        let frames = seq.frames.frames();
+        for (frame, &theta) in frames.iter().zip(thetas) {
+            let pred = model.synthesize(expression, &style, theta);
+            err2 += vrmse(&[&pred], &[frame]).powi(2);
+            motion2 += vrmse(&[&frames[0]], &[frame]).powi(2);
+            n += 1;
+        }
+    }
+    let mean = |x: f64| (x / n.max(1) as f64).sqrt();
+    Ok(TrainingError {
+        vrmse_mm: mean(err2),
+        motion_mm: mean(motion2),
+        frames: n,
+    })
 }

@@ -24,6 +24,7 @@ use crate::sink::SinkFigures;
 
 use super::link::LinkSpec;
 use super::realtime::{RealTimeSim, RealTimeSummary};
+use super::trial::Trace;
 use crate::head::{HeadOptions, Profile};
 
 /// A simulated head's figures as its sink reports them (`stream`'s summary shows them under
@@ -123,10 +124,18 @@ pub struct LoopbackSim {
     started_at: Instant,
     stop: Arc<AtomicBool>,
     summary: Arc<Mutex<RealTimeSummary>>,
+    trace: Option<Arc<Mutex<Trace>>>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl LoopbackSim {
+    /// The positions sampled so far by a head attached with [`attach_traced`] (`None` for
+    /// the others); times are ms of the head's clock ([`LoopbackSim::started_at`]).
+    pub fn trace(&self) -> Option<Trace> {
+        let t = self.trace.as_ref()?;
+        t.lock().ok().map(|t| t.clone())
+    }
+
     /// The instant the head's clock reads 0 (to compare its clock mapping with the host's
     /// clock).
     pub fn started_at(&self) -> Instant {
@@ -184,7 +193,7 @@ pub fn attach_with(
     options: HeadOptions,
 ) -> Result<LoopbackSim, AttachError> {
     let sim = RealTimeSim::with_options(profile, spec, seed, options)?;
-    start(hub, name, sim, None)
+    start(hub, name, sim, None, None)
 }
 
 /// [`attach`] for a head that reports to the host link's sink: its
@@ -201,7 +210,65 @@ pub fn attach_reporting(
 ) -> Result<LoopbackSim, AttachError> {
     let reporter = Reporter::new(profile_path, &profile);
     let sim = RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())?;
-    start(hub, name, sim, Some(reporter))
+    start(hub, name, sim, Some(reporter), None)
+}
+
+/// [`attach_reporting`] that also samples every channel's commanded and actual position
+/// every `every_us` µs of the head's clock, for [`LoopbackSim::trace`] (the trial plot's
+/// [`Trace`], so [`crate::sim::plot`] draws it).
+pub fn attach_traced(
+    hub: &LoopbackHub,
+    name: &str,
+    profile: Profile,
+    profile_path: String,
+    spec: LinkSpec,
+    seed: u64,
+    every_us: u64,
+) -> Result<LoopbackSim, AttachError> {
+    let reporter = Reporter::new(profile_path, &profile);
+    let n = profile.channels.len();
+    let trace = Trace {
+        names: profile.channels.iter().map(|c| c.name.clone()).collect(),
+        ranges: (profile.channels.iter())
+            .map(|c| (c.config.range.min, c.config.range.neutral, c.config.range.max))
+            .collect(),
+        commanded: vec![Vec::new(); n],
+        actual: vec![Vec::new(); n],
+        ..Trace::default()
+    };
+    let sim = RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())?;
+    let tracer = Tracer {
+        every_us: every_us.max(1),
+        next_us: 0,
+        trace: Arc::new(Mutex::new(trace)),
+    };
+    start(hub, name, sim, Some(reporter), Some(tracer))
+}
+
+/// Samples a head's positions into a shared [`Trace`].
+struct Tracer {
+    every_us: u64,
+    next_us: u64,
+    trace: Arc<Mutex<Trace>>,
+}
+
+impl Tracer {
+    /// Takes a sample when one is due at `now_us`.
+    fn poll(&mut self, sim: &RealTimeSim, now_us: u64) {
+        if now_us < self.next_us {
+            return;
+        }
+        self.next_us = now_us + self.every_us;
+        let Ok(mut t) = self.trace.lock() else { return };
+        t.t_ms.push(now_us as f64 / 1e3);
+        let head = sim.head();
+        for (c, p) in t.commanded.iter_mut().zip(head.commanded()) {
+            c.push(p);
+        }
+        for (a, p) in t.actual.iter_mut().zip(head.actual()) {
+            a.push(p);
+        }
+    }
 }
 
 /// A head's report to the host link: the profile file and the channel names.
@@ -249,12 +316,13 @@ impl Reporter {
 }
 
 /// Serves endpoint `name` of `hub` with `sim` from a worker thread (and reports through it
-/// when `reporter` is given).
+/// when `reporter` is given, samples positions when `tracer` is).
 fn start(
     hub: &LoopbackHub,
     name: &str,
     mut sim: RealTimeSim,
     mut reporter: Option<Reporter>,
+    mut tracer: Option<Tracer>,
 ) -> Result<LoopbackSim, AttachError> {
     let started_at = sim.started_at();
     let peer = hub.attach(name)?;
@@ -263,6 +331,7 @@ fn start(
     }
     let stop = Arc::new(AtomicBool::new(false));
     let summary = Arc::new(Mutex::new(sim.summary()));
+    let trace = tracer.as_ref().map(|t| t.trace.clone());
     let thread = {
         let stop = stop.clone();
         let summary = summary.clone();
@@ -295,6 +364,9 @@ fn start(
                     if let Some(r) = reporter.as_mut() {
                         r.poll(&peer, &sim, t);
                     }
+                    if let Some(tr) = tracer.as_mut() {
+                        tr.poll(&sim, t);
+                    }
                 }
                 if let Ok(mut s) = summary.lock() {
                     *s = sim.summary();
@@ -306,6 +378,7 @@ fn start(
         started_at,
         stop,
         summary,
+        trace,
         thread: Some(thread),
     })
 }

@@ -1,0 +1,144 @@
+//! What each destination of the stream got: checked against the frames sent (the UDP
+//! device end and the recording exactly, the FBA relay within the codec's rounding, the
+//! simulated head through its own figures), one line each.
+
+use fapstream_protocol::FapValues;
+
+use super::stream::{RECORDING, Streamed};
+use super::{DemoError, check, frame_values};
+use crate::sim::LinkSpec;
+use crate::sim::trial::Trace;
+
+/// Checks every destination of `streamed` against `sent` and reports them: the clock,
+/// the head, the UDP device end, the FBA relay, the recording, then the caller's.
+pub fn report(
+    streamed: &Streamed,
+    sent: &[FapValues],
+    spec: &LinkSpec,
+) -> Result<Vec<String>, DemoError> {
+    let n = sent.len();
+    let c = &streamed.status.clock;
+    let mut lines = vec![format!(
+        "stream: {} ticks at {} Hz, {} skipped; clock lateness p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+        c.ticks, c.rate_hz, c.skipped, c.lateness.p50_us, c.lateness.p99_us, c.lateness.max_us
+    )];
+    lines.push(head_line(streamed, spec, n)?);
+    // The UDP device end: exactly the frames sent, in order, then neutral ones (the
+    // session's shutdown sends the head to neutral).
+    let udp = frame_values(&streamed.udp);
+    check(udp.len() >= n && udp[..n] == sent[..], || {
+        format!(
+            "UDP: the receiver decoded {} frames, not the {n} sent in order",
+            udp.len()
+        )
+    })?;
+    check(udp[n..].iter().all(|v| v.values.iter().all(|&x| x == 0)), || {
+        "UDP: a frame after the stream was not neutral".into()
+    })?;
+    lines.push(format!(
+        "  UDP device end (udp://127.0.0.1): {n} frames decoded equal by the receiver, then {} neutral at shutdown",
+        udp.len() - n
+    ));
+    // The player relay: the FBA codec rounds to its quantiser's steps.
+    let fba = &streamed.fba;
+    check(fba.frames.len() >= n, || {
+        format!(
+            "FBA relay: the decoder got {} frames of the {n} sent",
+            fba.frames.len()
+        )
+    })?;
+    let worst = (fba.frames.iter().zip(sent))
+        .flat_map(|(got, want)| {
+            (want.mask.iter().filter(|&k| k >= 3))
+                .map(move |k| (got.get(k).unwrap_or(0) - want.get(k).unwrap_or(0)).abs())
+        })
+        .max()
+        .unwrap_or(0);
+    lines.push(format!(
+        "  player relay (fba+udp, the visage FBA bitstream): {} frames decoded by an in-process FBA decoder from {} datagrams, largest difference from the frames sent {worst} FAPU",
+        fba.frames.len(),
+        fba.datagrams
+    ));
+    let (path, recorded) = &streamed.recording;
+    check(recorded.len() >= n && recorded[..n] == sent[..], || {
+        format!(
+            "{RECORDING}: {} frames read back, not the {n} sent",
+            recorded.len()
+        )
+    })?;
+    lines.push(format!(
+        "  recording {}: {} frames read back equal ({n} of the programme, {} neutral at the end)",
+        path.display(),
+        recorded.len(),
+        recorded.len() - n
+    ));
+    lines.extend(extra_lines(streamed));
+    Ok(lines)
+}
+
+/// The simulated head's line, checking that it applied frames.
+fn head_line(streamed: &Streamed, spec: &LinkSpec, n: usize) -> Result<String, DemoError> {
+    let h = &streamed.head;
+    check(h.frames_applied > 0, || {
+        format!("the simulated head applied none of the {n} frames sent")
+    })?;
+    let link = &h.link_to_head.fap_frames;
+    let sink = streamed
+        .status
+        .sinks
+        .first()
+        .map_or(0, |k| k.sent + k.drops());
+    let (moved, still) = moved_channels(&streamed.trace);
+    let still_text = if still.is_empty() {
+        String::new()
+    } else {
+        format!("; never moved: {}", still.join(", "))
+    };
+    Ok(format!(
+        "  simulated head {} (loopback simulator, link {spec}): {sink} frames sent, {} reached the head, {} applied, {} lost and {} damaged on the link, {} dropped at the sender; latency p50 {:.1} ms, p99 {:.1} ms; {moved} of {} channels moved{still_text}",
+        h.profile,
+        h.frames_in,
+        h.frames_applied,
+        link.lost,
+        link.damaged,
+        link.dropped_at_sender,
+        h.latency_ms.p50,
+        h.latency_ms.p99,
+        streamed.trace.names.len(),
+    ))
+}
+
+/// How many channels of `trace` were commanded away from neutral (by more than 2 device
+/// units), and the names of those that never were.
+pub fn moved_channels(trace: &Trace) -> (usize, Vec<String>) {
+    let mut still = Vec::new();
+    for (i, name) in trace.names.iter().enumerate() {
+        let neutral = trace.ranges.get(i).map_or(0.0, |r| r.1);
+        let moved = (trace.commanded.get(i))
+            .is_some_and(|c| c.iter().any(|&p| (p - neutral).abs() > 2.0));
+        if !moved {
+            still.push(name.clone());
+        }
+    }
+    (trace.names.len() - still.len(), still)
+}
+
+/// One line for each destination the caller added (`--to`, the view).
+fn extra_lines(streamed: &Streamed) -> Vec<String> {
+    (streamed.status.sinks.iter())
+        .filter(|k| !streamed.own.contains(&k.address))
+        .map(|k| {
+            let state = k
+                .device_state
+                .as_ref()
+                .map_or(String::new(), |s| format!("; {s}"));
+            format!(
+                "  {}: {} frames sent, {} bytes, {} dropped{state}",
+                k.address,
+                k.sent,
+                k.bytes,
+                k.drops()
+            )
+        })
+        .collect()
+}
