@@ -10,10 +10,11 @@ use std::time::Duration;
 
 use fapstream::engine::{ClipSpec, EngineConfig, Pipeline, Repertoire};
 use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::ExtractOptions;
+use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sink::{
     Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkIo, StatsRecorder, StreamInfo,
 };
-use fapstream::{ExtractOptions, FaceModel, FitConfig, Style};
 
 /// Prints every `every`-th frame's FAP 3 (open_jaw) as a bar.
 struct Bars {

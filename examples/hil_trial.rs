@@ -12,8 +12,8 @@ use std::path::Path;
 use fapstream::engine::{ClipLoop, ClipSpec};
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::head::Profile;
+use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sim::{LinkSpec, TrialConfig, run_trial};
-use fapstream::{FaceModel, FitConfig, Style};
 
 fn main() -> anyhow::Result<()> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

@@ -13,9 +13,10 @@ use std::time::Duration;
 
 use fapstream::engine::{ClipSpec, EngineConfig, Pipeline, Repertoire};
 use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::ExtractOptions;
+use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::protocol::message::Body;
 use fapstream::protocol::udp::decode_datagram;
-use fapstream::{ExtractOptions, FaceModel, FitConfig, Style};
 
 fn main() -> anyhow::Result<()> {
     let data = builtin::try_dataset(&BuiltinOptions {

@@ -12,11 +12,12 @@ use std::time::Duration;
 
 use fapstream::engine::{ClipSpec, Controller, EngineConfig, Performer, Pipeline, Repertoire};
 use fapstream::face::builtin::{self, BuiltinOptions};
+use fapstream::fap::ExtractOptions;
+use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::speech::espeak;
 use fapstream::speech::measure::builtin_table;
 use fapstream::speech::mouth::{Mouth, MouthParams};
 use fapstream::speech::talking::Talking;
-use fapstream::{ExtractOptions, FaceModel, FitConfig, Style};
 
 fn main() -> anyhow::Result<()> {
     let utterance = espeak::synthesise("Hello, I am a talking head", "en")?;

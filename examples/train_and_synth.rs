@@ -8,7 +8,9 @@
 use fapstream::engine::ModelFapSource;
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::text::WriteOptions;
-use fapstream::{ExtractOptions, FaceModel, FapFile, FapValues, FitConfig, Style, write_fap_file};
+use fapstream::fap::text::{FapFile, write_fap_file};
+use fapstream::fap::{ExtractOptions, FapValues};
+use fapstream::model::{FaceModel, FitConfig, Style};
 
 fn main() -> anyhow::Result<()> {
     let out = std::env::temp_dir().join("fapstream-examples");

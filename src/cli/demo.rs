@@ -12,7 +12,7 @@ use fapstream::demo::{DemoConfig, Extra, Observer, StyleChoice};
 use fapstream::engine::Pipeline;
 
 use super::destinations::Destinations;
-use super::view::Attached;
+use super::view_args::Attached;
 
 /// Arguments of this subcommand.
 #[derive(clap::Args, Debug)]
@@ -49,7 +49,7 @@ pub struct Args {
     pub one_way: bool,
     /// The live view in the browser (`--view ADDR`).
     #[command(flatten)]
-    pub view: super::view::ViewArgs,
+    pub view: super::view_args::ViewArgs,
 }
 
 /// The console, with the live view shown once the stream starts.
@@ -106,7 +106,9 @@ fn programme(style: super::style_args::StyleArgs) -> Vec<StyleChoice> {
 /// none is found.
 fn register_font() {
     #[cfg(feature = "plot")]
-    if !fapstream::sim::plot::find_font().is_some_and(|f| fapstream::sim::plot::register_font_file(&f)) {
+    if !fapstream::sim::plot::find_font()
+        .is_some_and(|f| fapstream::sim::plot::register_font_file(&f))
+    {
         eprintln!("demo: no font found (fonts-dejavu-core), the plots are drawn without text");
     }
 }

@@ -32,9 +32,10 @@ pub fn report(
             udp.len()
         )
     })?;
-    check(udp[n..].iter().all(|v| v.values.iter().all(|&x| x == 0)), || {
-        "UDP: a frame after the stream was not neutral".into()
-    })?;
+    check(
+        udp[n..].iter().all(|v| v.values.iter().all(|&x| x == 0)),
+        || "UDP: a frame after the stream was not neutral".into(),
+    )?;
     lines.push(format!(
         "  UDP device end (udp://127.0.0.1): {n} frames decoded equal by the receiver, then {} neutral at shutdown",
         udp.len() - n
@@ -114,8 +115,8 @@ pub fn moved_channels(trace: &Trace) -> (usize, Vec<String>) {
     let mut still = Vec::new();
     for (i, name) in trace.names.iter().enumerate() {
         let neutral = trace.ranges.get(i).map_or(0.0, |r| r.1);
-        let moved = (trace.commanded.get(i))
-            .is_some_and(|c| c.iter().any(|&p| (p - neutral).abs() > 2.0));
+        let moved =
+            (trace.commanded.get(i)).is_some_and(|c| c.iter().any(|&p| (p - neutral).abs() > 2.0));
         if !moved {
             still.push(name.clone());
         }
