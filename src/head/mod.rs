@@ -3,17 +3,17 @@
 //! (`crate::sim::head`), `loopback?profile=`, `sim --listen`, the demo, and servo
 //! controllers (Maestro, Dynamixel, PCA9685) to come.
 //!
-//! - [`profile`]: the calibration profile (the TOML of `examples/heads/`), parsed and
+//! - [`Profile`]: the calibration profile (the TOML of `examples/heads/`), parsed and
 //!   checked once, errors naming field and line; [`Profile::build_head`] builds the device
 //!   core's calibration from it.
 //! - [`ControllerTable`]: a servo controller's own settings in a profile (`[controller]`
 //!   and each channel's `controller = {...}`), read by that controller's driver.
-//! - [`driver`]: the [`HeadDriver`] trait (write channel targets; read actual positions and
+//! - [`HeadDriver`]: the driver trait (write channel targets; read actual positions and
 //!   faults; engage and release torque; say what it can do, [`Capabilities`]).
-//! - [`host`]: [`HostHead`], the device core with its profile and a driver on one clock: it
+//! - [`HostHead`]: the device core with its profile and a driver on one clock: it
 //!   owns the control loop, takes messages from a link or frames from the host's own
 //!   stream, and calls the driver every control tick.
-//! - [`sink`]: [`HeadSink`], a [`HostHead`] as a destination of the engine's stream, at the
+//! - [`HeadSink`]: a [`HostHead`] as a destination of the engine's stream, at the
 //!   stream's rate, going to neutral (then releasing torque) at shutdown.
 //!
 //! This module depends on `fapstream-protocol` and the sink layer only.

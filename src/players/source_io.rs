@@ -1,6 +1,6 @@
 //! The start-up and I/O-thread side every player source shares (`vaps://`, `fba+tcp://`,
 //! `fba+udp://` as sources): the hand-over to the engine's clock, the counters, the stop
-//! flag, and the jitter buffer ([`crate::source::jitter`], as the UDP source uses it).
+//! flag, and the jitter buffer ([`crate::source::JitterBuffer`], as the UDP source uses it).
 //!
 //! **The jitter buffer.** A player stream carries no sender timestamps, but its timing is
 //! in the stream: a VAPS header's rate and each datagram's frame number, an FBA stream's

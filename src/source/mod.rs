@@ -16,7 +16,7 @@
 //!   schemes). A new source is one file implementing both plus one line in [`crate::registry::sources`].
 //! - [`SourceStatus`]: frames received, decoded, rejected by reason, late, held, handed over,
 //!   taken by the clock, the sender's identity.
-//! - [`handover`](mod@handover): the latest frame from an I/O thread to the clock thread,
+//! - [`handover()`]: the latest frame from an I/O thread to the clock thread,
 //!   lock-free and allocation-free (a triple buffer).
 //! - [`JitterBuffer`]: frames released at their sender timestamp plus a delay, by the
 //!   protocol's playout rules, counted by rule.

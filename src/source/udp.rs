@@ -16,7 +16,7 @@
 //!
 //! Accepted frames are folded into the full state (a FAP outside a frame's mask keeps its
 //! last value; a key frame sends absent FAPs to 0, §5.3), go through the [`JitterBuffer`]
-//! (`delay_ms=`: sized from the measured jitter unless given, 0 = none) and are handed over to the clock thread ([`super::handover`](mod@super::handover)).
+//! (`delay_ms=`: sized from the measured jitter unless given, 0 = none) and are handed over to the clock thread ([`super::handover()`]).
 //!
 //! | parameter | meaning | default |
 //! |---|---|---|

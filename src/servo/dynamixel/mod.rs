@@ -2,11 +2,11 @@
 //! FTDI or CH340 adapter with a direction pin): `dynamixel:///dev/ttyUSB0?baud=1000000&
 //! profile=HEAD.toml`. The profile's channels name their servo (`controller = { id = N }`)
 //! and are in ticks (0..=4095 a turn, 2048 the middle); `[controller]` sets the Bus
-//! Watchdog and the read-back rate ([`settings`]).
+//! Watchdog and the read-back rate ([`DynamixelSettings`]).
 //!
 //! - [`table`]: the control table, the model numbers, the bus time of a tick.
 //! - [`bus`]: `dynamixel2`'s packet layer with deadlines the driver computes.
-//! - [`driver`]: [`DynamixelDriver`], the [`crate::head::HeadDriver`].
+//! - [`DynamixelDriver`], the [`crate::head::HeadDriver`].
 
 pub mod bus;
 mod driver;

@@ -23,7 +23,7 @@
 //!   A board that stops answering for [`ANSWER_TIMEOUT`] is an error too.
 //! - **Torque.** Released by target 0 on every channel (no more pulses: the servos go limp),
 //!   which the head does only after every channel reached neutral.
-//! - **Failsafe.** The board's serial timeout ([`settings`]) is the last line of defence: the
+//! - **Failsafe.** The board's serial timeout ([`MaestroSettings`]) is the last line of defence: the
 //!   host's watchdog returns the face to neutral when the performer stops; if the host itself
 //!   dies, the board stops hearing commands, raises its serial-timeout error and sends every
 //!   channel to its "on startup or error" position.

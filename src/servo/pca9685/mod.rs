@@ -8,7 +8,7 @@
 //!
 //! - **Start** (when the head engages torque): MODE1 with SLEEP set (PRE_SCALE can only be
 //!   written while the oscillator is off), PRE_SCALE = `round(osc / (4096 × rate)) − 1`
-//!   (121 at 50 Hz for the nominal 25 MHz; [`settings`]), MODE2 totem-pole outputs, every
+//!   (121 at 50 Hz for the nominal 25 MHz; [`prescale`]), MODE2 totem-pole outputs, every
 //!   output full off (one auto-increment write, which sets MODE1's AI bit first, so an old
 //!   session's pulses never come back), SLEEP cleared, 500 µs for the oscillator, then the
 //!   datasheet's restart (MODE1 read; where RESTART is set, RESTART written 1).
