@@ -13,7 +13,8 @@ use fapstream::engine::{ClipLoop, ClipSpec};
 use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::head::Profile;
 use fapstream::model::{FaceModel, FitConfig, Style};
-use fapstream::sim::{LinkSpec, TrialConfig, run_trial};
+use fapstream::sim::link::LinkSpec;
+use fapstream::sim::{TrialConfig, run_trial};
 
 fn main() -> anyhow::Result<()> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

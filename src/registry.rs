@@ -99,7 +99,7 @@ pub enum ListenOpenError {
 pub fn listener(
     address: &str,
     profile: crate::head::Profile,
-    spec: crate::sim::LinkSpec,
+    spec: crate::sim::link::LinkSpec,
     seed: u64,
     options: crate::head::HeadOptions,
 ) -> Result<crate::sim::listen::Listener, ListenOpenError> {

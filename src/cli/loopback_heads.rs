@@ -11,7 +11,7 @@
 use anyhow::{Context, bail};
 use fapstream::head::Profile;
 use fapstream::link::loopback::LoopbackHub;
-use fapstream::sim::LinkSpec;
+use fapstream::sim::link::LinkSpec;
 use fapstream::sim::loopback::{LoopbackSim, SimHeadAddress, attach_reporting};
 
 /// A head to attach: its address parts, profile and simulated link, checked.

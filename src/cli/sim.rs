@@ -12,7 +12,7 @@ use std::time::Duration;
 use anyhow::Context;
 use fapstream::head::{FileFloor, HeadOptions, Profile};
 use fapstream::link::keyfile;
-use fapstream::sim::LinkSpec;
+use fapstream::sim::link::LinkSpec;
 use fapstream::sim::listen::{ListenSummary, status_line};
 
 /// The profile used without `--profile`: the minimal 3-servo head.

@@ -11,9 +11,10 @@ use anyhow::Context;
 use fapstream::engine::{ClipLoop, ClipSpec};
 use fapstream::head::Profile;
 use fapstream::model::FaceModel;
+use fapstream::sim::link::LinkSpec;
 #[cfg(feature = "plot")]
 use fapstream::sim::plot;
-use fapstream::sim::{LinkSpec, TrialConfig, run_trial};
+use fapstream::sim::{TrialConfig, run_trial};
 
 use super::args::Fps;
 use super::style_args::StyleArgs;

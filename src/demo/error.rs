@@ -9,7 +9,7 @@ use crate::head::ProfileError;
 use crate::link::LinkError;
 use crate::model::ModelError;
 use crate::render::ImageError;
-use crate::sim::SpecError;
+use crate::sim::link::SpecError;
 use crate::sim::loopback::AttachError;
 use crate::speech::measure::MeasureError;
 use crate::speech::pho::PhoError;

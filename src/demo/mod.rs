@@ -62,7 +62,7 @@ pub struct DemoConfig {
     pub rate: u16,
     /// Head id the frames are addressed to (`None`: the example head's own, 1).
     pub head_id: Option<u8>,
-    /// The simulated link to the head, in [`crate::sim::LinkSpec`]'s syntax.
+    /// The simulated link to the head, in [`crate::sim::link::LinkSpec`]'s syntax.
     pub link: String,
     /// Where the recording, the pictures and `index.html` are written (created if missing).
     pub out: PathBuf,

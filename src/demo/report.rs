@@ -6,7 +6,7 @@ use fapstream_protocol::FapValues;
 
 use super::stream::{RECORDING, Streamed};
 use super::{DemoError, check, frame_values};
-use crate::sim::LinkSpec;
+use crate::sim::link::LinkSpec;
 use crate::sim::trial::Trace;
 
 /// Checks every destination of `streamed` against `sent` and reports them: the clock,

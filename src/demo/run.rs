@@ -8,7 +8,7 @@ use super::programme::{self, Programme};
 use super::stream::{self, Extra, Streamed};
 use super::synth::{self, Trained};
 use super::{DemoConfig, DemoError, Observer, budget, check, spoken};
-use crate::sim::LinkSpec;
+use crate::sim::link::LinkSpec;
 
 /// What the demo did.
 #[derive(Clone, Debug)]

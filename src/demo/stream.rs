@@ -15,7 +15,7 @@ use crate::engine::{ClockConfig, EngineConfig, EngineStatus, FileSource, Pipelin
 use crate::fap::text::read_fap_file;
 use crate::head::Profile;
 use crate::link::loopback::LoopbackHub;
-use crate::sim::LinkSpec;
+use crate::sim::link::LinkSpec;
 use crate::sim::loopback::attach_traced;
 use crate::sim::realtime::RealTimeSummary;
 use crate::sim::trial::Trace;

@@ -33,7 +33,4 @@ pub mod plot;
 pub mod realtime;
 pub mod trial;
 
-pub use head::SimHead;
-pub use link::{LinkSpec, SimLink, SpecError};
-pub use realtime::RealTimeSim;
 pub use trial::{TrialConfig, TrialReport, TrialSummary, run_trial};

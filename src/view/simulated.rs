@@ -9,8 +9,9 @@ use super::status::{ClockLine, HeadRow, LinkRow, PageStatus};
 use crate::fap::FapValues;
 use crate::protocol::FAP_COUNT;
 use crate::sim::listen::RealLinkStats;
+use crate::sim::realtime::RealTimeSim;
 use crate::sim::realtime::RealTimeSummary;
-use crate::sim::{RealTimeSim, TrialReport, TrialSummary};
+use crate::sim::{TrialReport, TrialSummary};
 
 /// How often the page is sent a trial's figures during its replay.
 pub const FIGURES_EVERY: Duration = Duration::from_millis(100);

@@ -14,7 +14,7 @@ use fapstream::engine::{ClockConfig, ControlServer, EngineConfig, Pipeline};
 use fapstream::fap::FapValues;
 use fapstream::head::Profile;
 use fapstream::link::loopback::LoopbackHub;
-use fapstream::sim::LinkSpec;
+use fapstream::sim::link::LinkSpec;
 use fapstream::sim::loopback::attach;
 use fapstream::sink::{HeadCommand, SinkRegistry};
 use serde_json::Value;

@@ -1,7 +1,7 @@
 //! The simulated link on its own: bandwidth with real framing, bounded sender queue, faults,
 //! determinism.
 
-use fapstream::sim::SimLink;
+use fapstream::sim::link::SimLink;
 use fapstream::sim::link::{Decoder, Delivery, LinkSpec};
 use fapstream_protocol::budget;
 use fapstream_protocol::message::Message;

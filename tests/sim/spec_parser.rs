@@ -1,6 +1,6 @@
 //! The link-spec parser: clear errors naming key and value, never a panic.
 
-use fapstream::sim::LinkSpec;
+use fapstream::sim::link::LinkSpec;
 use proptest::prelude::*;
 
 #[test]

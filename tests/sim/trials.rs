@@ -2,7 +2,8 @@
 
 use std::time::Instant;
 
-use fapstream::sim::{LinkSpec, TrialConfig, TrialSummary, run_trial};
+use fapstream::sim::link::LinkSpec;
+use fapstream::sim::{TrialConfig, TrialSummary, run_trial};
 use fapstream_protocol::{budget, samples};
 
 use crate::common::{head, moving_face};
