@@ -9,7 +9,9 @@
 //!    (`/proc/thread-self/schedstat`), to tell a late wake-up caused inside the machine from
 //!    one caused outside it.
 //! 2. Resident memory (VmRSS, VmHWM) of a real `fapstream stream` process with four sinks
-//!    (udp, udp, file, loopback) and a clip playing, read from `/proc/PID/status`.
+//!    (udp, udp, file, loopback) and a clip playing, and of a real `fapstream play` of a
+//!    30-minute `.fap` recording (180,000 frames at 100 Hz, written by `fap extract`) to UDP
+//!    (`FAPSTREAM_BENCH_PLAY_MIN` changes its length), read from `/proc/PID/status`.
 //! 3. With `FAPSTREAM_SOAK=1`: 10 minutes at 1 kHz (`FAPSTREAM_SOAK_SECS` changes it),
 //!    showing no cumulative drift: the last tick's wake-up against `t0 + n*T`, and the mean
 //!    lateness of the first and the last minute.
@@ -247,6 +249,52 @@ fn memory_of_a_stream() -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `fapstream play` of a long recording to UDP: what it keeps resident while it streams.
+fn memory_of_a_play() -> anyhow::Result<()> {
+    let minutes = env_secs("FAPSTREAM_BENCH_PLAY_MIN", 30.0);
+    let dir = tempfile::tempdir()?;
+    let recording = dir.path().join("long.fap");
+    let extract = Command::new(env!("CARGO_BIN_EXE_fapstream"))
+        .args([
+            "fap",
+            "extract",
+            "--expression",
+            "smile",
+            "--fps",
+            "100",
+            "--seconds",
+        ])
+        .arg(format!("{}", minutes * 60.0))
+        .arg("--out")
+        .arg(&recording)
+        .stderr(Stdio::null())
+        .status()?;
+    anyhow::ensure!(extract.success(), "fap extract failed");
+    let bytes = std::fs::metadata(&recording)?.len();
+    let sink = UdpSocket::bind("127.0.0.1:0")?;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fapstream"))
+        .arg("play")
+        .arg(&recording)
+        .args(["--to", &format!("udp://{}", sink.local_addr()?), "--json"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()?;
+    std::thread::sleep(Duration::from_secs(4));
+    let rss = proc_status_kib(child.id(), "VmRSS:");
+    let hwm = proc_status_kib(child.id(), "VmHWM:");
+    let _ = child.kill();
+    let _ = child.wait();
+    let mib =
+        |k: Option<u64>| k.map_or("?".to_string(), |k| format!("{:.1} MiB", k as f64 / 1024.0));
+    println!(
+        "  fapstream play, {minutes:.0}-minute recording ({:.0} MB of text) to UDP, after 4 s: VmRSS {}, VmHWM {}",
+        bytes as f64 / 1e6,
+        mib(rss),
+        mib(hwm)
+    );
+    Ok(())
+}
+
 fn soak(secs: f64) {
     let rate = 1000.0;
     let cfg = ClockConfig::at(rate);
@@ -334,6 +382,7 @@ fn main() -> anyhow::Result<()> {
     }
     println!("resident memory:");
     memory_of_a_stream()?;
+    memory_of_a_play()?;
     if std::env::var("FAPSTREAM_SOAK").is_ok_and(|v| v == "1") {
         soak(env_secs("FAPSTREAM_SOAK_SECS", 600.0));
     } else {
