@@ -43,6 +43,28 @@ pub fn is_ours(cmd: &str) -> bool {
     cmd.starts_with("fapstream ") || cmd == "fapstream" || cmd.starts_with("cargo run")
 }
 
+/// The inline code spans of `text` (outside fenced blocks) that are fapstream command lines,
+/// each with its line.
+pub fn inline_commands(text: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    let mut fenced = false;
+    for (i, line) in text.lines().enumerate() {
+        if line.trim_start().starts_with("```") {
+            fenced = !fenced;
+            continue;
+        }
+        if fenced {
+            continue;
+        }
+        for (k, span) in line.split('`').enumerate() {
+            if k % 2 == 1 && span.starts_with("fapstream ") {
+                out.push((i + 1, span.to_string()));
+            }
+        }
+    }
+    out
+}
+
 /// The fenced blocks of the page at `path`.
 pub fn read_blocks(path: &Path) -> Vec<Block> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -178,6 +200,10 @@ fn blocks_join_continuations_and_drop_comments() {
         ]
     );
     assert_eq!(b[1].class, Class::Shown);
+    assert_eq!(
+        inline_commands("run `fapstream ports` or `cargo x`\n```\n`fapstream no`\n```\n"),
+        vec![(1, "fapstream ports".to_string())]
+    );
     assert_eq!(
         words("fapstream say \"Hello, I\" --to 'loopback?profile=x'"),
         vec!["fapstream", "say", "Hello, I", "--to", "loopback?profile=x"]

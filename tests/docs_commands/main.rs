@@ -119,6 +119,24 @@ fn every_synopsis_flag_is_one_the_command_takes() {
 }
 
 #[test]
+fn every_inline_command_names_a_subcommand_and_its_flags() {
+    let mut problems = Vec::new();
+    let mut helps = synopsis::Helps::default();
+    let mut n = 0;
+    for page in pages() {
+        let text = std::fs::read_to_string(root().join(&page)).expect("the page");
+        for (line, cmd) in extract::inline_commands(&text) {
+            n += 1;
+            for p in helps.check(&cmd) {
+                problems.push(format!("{}:{line}: {p}", page.display()));
+            }
+        }
+    }
+    println!("{n} inline commands checked against --help");
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+#[test]
 fn every_runnable_command_runs_as_the_docs_say() {
     let scratch = tempfile::tempdir().expect("a scratch directory");
     std::os::unix::fs::symlink(root().join("examples"), scratch.path().join("examples"))

@@ -34,6 +34,11 @@ impl Helps {
         if words.first() != Some(&"fapstream") {
             return Vec::new();
         }
+        // `zenoh-router` and the `--control-zenoh` flag exist only in a build with `zenoh`.
+        if !cfg!(feature = "zenoh") && cmd.contains("zenoh") {
+            println!("not checked (built without the `zenoh` feature): {cmd}");
+            return Vec::new();
+        }
         // The subcommand path: leading words of lowercase letters and hyphens; `a|b|c` names
         // several subcommands (each is asked).
         let mut path = Vec::new();
