@@ -18,6 +18,7 @@
 //! emulated board.
 
 mod extract;
+mod links;
 mod plans;
 mod run;
 mod synopsis;
@@ -96,6 +97,16 @@ fn every_fenced_command_has_a_plan_and_every_plan_a_command() {
     for s in &shown {
         println!("  {s}");
     }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+#[test]
+fn every_link_names_a_file_and_a_heading_that_exist() {
+    let mut cache = std::collections::HashMap::new();
+    let problems: Vec<String> = pages()
+        .iter()
+        .flat_map(|p| links::broken(&root(), p, &mut cache))
+        .collect();
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
 
