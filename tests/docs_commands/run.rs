@@ -315,9 +315,15 @@ impl Ctx {
             root.clone()
         };
         match w.get(1).map(String::as_str) {
-            Some("run") if w.ends_with(&["--".into(), "demo".into()]) => self
-                .expect_ok("fapstream demo", 300)
-                .map(|_| "ran `fapstream demo`".into()),
+            Some("run") if w.ends_with(&["--".into(), "demo".into()]) => {
+                self.expect_ok("fapstream demo", 300)?;
+                // The README promises the pictures' page in demo-out/ (issue #23 item 1).
+                let index = self.dir.join("demo-out/index.html");
+                if self.dir.join("demo-out").exists() && !index.is_file() {
+                    return Err("demo-out/ has no index.html".into());
+                }
+                Ok("ran `fapstream demo`".into())
+            }
             Some("run") => match arg("--example") {
                 Some(x) if crate::root().join(format!("examples/{x}.rs")).is_file() => {
                     covered("tests/docs_examples.rs", &[&format!("run(\"{x}\"")])
