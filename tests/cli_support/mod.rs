@@ -116,10 +116,16 @@ pub struct Running {
 impl Running {
     /// Starts `fapstream args...` ([`fapstream_bin`]).
     pub fn start(args: &[&str]) -> Running {
+        Running::start_in(args, std::path::Path::new("."))
+    }
+
+    /// Starts `fapstream args...` ([`fapstream_bin`]) in the directory `dir`.
+    pub fn start_in(args: &[&str], dir: &std::path::Path) -> Running {
         use std::io::BufRead;
         use std::process::Stdio;
         let mut child = Command::new(fapstream_bin())
             .args(args)
+            .current_dir(dir)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())

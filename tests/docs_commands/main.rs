@@ -17,6 +17,8 @@
 //! or a Maestro are the tests that run those exact commands against a real ActiveMQ and an
 //! emulated board.
 
+#[path = "../cli_support/mod.rs"]
+mod cli_support;
 mod extract;
 mod links;
 mod plans;

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
 
+use crate::cli_support::Running;
 use crate::extract::words;
 use crate::plans::{Entry, Plan, Setup};
 
@@ -147,7 +148,8 @@ impl Ctx {
     }
 
     fn start(&self, argv: &[String]) -> Running {
-        Running::start(argv, &self.dir)
+        let args: Vec<&str> = argv.iter().map(String::as_str).collect();
+        Running::start_in(&args, &self.dir)
     }
 
     /// Runs `cmd` to its end, killed after `secs`.
@@ -535,93 +537,3 @@ impl Drop for NullModem {
     }
 }
 
-/// A command running in the background, its stderr read line by line as it comes.
-struct Running {
-    child: std::process::Child,
-    lines: std::sync::mpsc::Receiver<String>,
-    stderr: Option<std::thread::JoinHandle<String>>,
-}
-
-/// How a background command ended.
-struct Finished {
-    status: std::process::ExitStatus,
-    stderr: String,
-}
-
-impl Running {
-    fn start(argv: &[String], dir: &Path) -> Running {
-        use std::io::BufRead;
-        let mut child = Command::new(env!("CARGO_BIN_EXE_fapstream"))
-            .args(argv)
-            .current_dir(dir)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start fapstream");
-        let err = child.stderr.take().expect("piped stderr");
-        let (tx, lines) = std::sync::mpsc::channel();
-        let stderr = std::thread::spawn(move || {
-            let mut all = String::new();
-            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
-                let _ = tx.send(line.clone());
-                all.push_str(&line);
-                all.push('\n');
-            }
-            all
-        });
-        Running {
-            child,
-            lines,
-            stderr: Some(stderr),
-        }
-    }
-
-    /// Waits up to `timeout` for a stderr line holding `needle`.
-    fn wait_for_stderr(&self, needle: &str, timeout: Duration) -> bool {
-        let until = Instant::now() + timeout;
-        while let Some(left) = until.checked_duration_since(Instant::now()) {
-            match self.lines.recv_timeout(left) {
-                Ok(line) if line.contains(needle) => return true,
-                Ok(_) => {}
-                Err(_) => return false,
-            }
-        }
-        false
-    }
-
-    /// SIGINT (what Ctrl-C sends), then waits up to 30 s for the end (SIGKILL after).
-    fn interrupt(mut self) -> Finished {
-        // SAFETY: signalling our own child, not yet waited for.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
-        let until = Instant::now() + Duration::from_secs(30);
-        let status = loop {
-            match self.child.try_wait() {
-                Ok(Some(s)) => break s,
-                _ if Instant::now() > until => {
-                    let _ = self.child.kill();
-                    break self.child.wait().expect("wait");
-                }
-                _ => std::thread::sleep(Duration::from_millis(20)),
-            }
-        };
-        Finished {
-            status,
-            stderr: self
-                .stderr
-                .take()
-                .and_then(|h| h.join().ok())
-                .unwrap_or_default(),
-        }
-    }
-}
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        // A run that failed half-way leaves no process behind.
-        if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
