@@ -536,4 +536,3 @@ impl Drop for NullModem {
         }
     }
 }
-
