@@ -17,7 +17,10 @@
 //! or a Maestro are the tests that run those exact commands against a real ActiveMQ and an
 //! emulated board.
 
+#[path = "../cli_support/mod.rs"]
+mod cli_support;
 mod extract;
+mod links;
 mod plans;
 mod run;
 mod synopsis;
@@ -100,6 +103,16 @@ fn every_fenced_command_has_a_plan_and_every_plan_a_command() {
 }
 
 #[test]
+fn every_link_names_a_file_and_a_heading_that_exist() {
+    let mut cache = std::collections::HashMap::new();
+    let problems: Vec<String> = pages()
+        .iter()
+        .flat_map(|p| links::broken(&root(), p, &mut cache))
+        .collect();
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+#[test]
 fn every_synopsis_flag_is_one_the_command_takes() {
     let mut problems = Vec::new();
     let mut helps = synopsis::Helps::default();
@@ -115,6 +128,24 @@ fn every_synopsis_flag_is_one_the_command_takes() {
             }
         }
     }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+#[test]
+fn every_inline_command_names_a_subcommand_and_its_flags() {
+    let mut problems = Vec::new();
+    let mut helps = synopsis::Helps::default();
+    let mut n = 0;
+    for page in pages() {
+        let text = std::fs::read_to_string(root().join(&page)).expect("the page");
+        for (line, cmd) in extract::inline_commands(&text) {
+            n += 1;
+            for p in helps.check(&cmd) {
+                problems.push(format!("{}:{line}: {p}", page.display()));
+            }
+        }
+    }
+    println!("{n} inline commands checked against --help");
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
 
