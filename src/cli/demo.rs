@@ -106,7 +106,9 @@ fn programme(style: super::style_args::StyleArgs) -> Vec<StyleChoice> {
 /// none is found.
 fn register_font() {
     #[cfg(feature = "plot")]
-    if !fapstream::sim::plot::find_font().is_some_and(|f| fapstream::sim::plot::register_font_file(&f)) {
+    if !fapstream::sim::plot::find_font()
+        .is_some_and(|f| fapstream::sim::plot::register_font_file(&f))
+    {
         eprintln!("demo: no font found (fonts-dejavu-core), the plots are drawn without text");
     }
 }

@@ -160,7 +160,10 @@ fn draw_panel(
         ))
         .map_err(draw_err)?;
     chart
-        .draw_series(LineSeries::new(values, RGBColor(20, 60, 170).stroke_width(2)))
+        .draw_series(LineSeries::new(
+            values,
+            RGBColor(20, 60, 170).stroke_width(2),
+        ))
         .map_err(draw_err)?;
     Ok(())
 }

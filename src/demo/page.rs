@@ -83,7 +83,10 @@ mod tests {
         let html = render(&entries, &["x < y".into()]);
         assert!(html.contains("<img src=\"fig1.png\""), "{html}");
         assert!(html.contains("Fig. 1 &lt;gamma&gt;"), "{html}");
-        assert!(html.contains("a &amp; b") && html.contains("x &lt; y"), "{html}");
+        assert!(
+            html.contains("a &amp; b") && html.contains("x &lt; y"),
+            "{html}"
+        );
         assert!(!html.contains("<gamma>"));
     }
 }

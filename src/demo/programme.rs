@@ -75,7 +75,10 @@ pub fn compose(
     neutral.mask = out.first().map(|v| v.mask).unwrap_or_default();
     let spoken_frames = speech_frames(spoken, &neutral, rate)?;
     segments.push(Segment {
-        label: format!("{:?} spoken", spoken.sentence),
+        label: format!(
+            "{:?} spoken, the head turning and nodding and the eyes looking about",
+            spoken.sentence
+        ),
         start: out.len(),
         len: spoken_frames.len(),
     });
@@ -105,7 +108,37 @@ fn speech_frames(
             mouth.at(i as f64 * frame_ms, frame_ms, &mut m);
             let mut v = *base;
             blend_speech(&mut v, &m);
+            gaze(&mut v, i as f64 / n.max(1) as f64);
             v
         })
         .collect())
 }
+
+/// Head and eye FAPs (1e-5 rad) of the sentence at `s` (0..1 of it): the head turns
+/// (0.15 rad) and nods (0.05 rad), the eyes look the other way first, all from and back
+/// to neutral (a sin² envelope), so every channel of the example head moves.
+fn gaze(v: &mut FapValues, s: f64) {
+    use std::f64::consts::TAU;
+    let envelope = (std::f64::consts::PI * s).sin().powi(2);
+    let yaw = 15_000.0 * (TAU * s).sin() * envelope;
+    let nod = 5_000.0 * (2.0 * TAU * s).sin() * envelope;
+    let eye_yaw = -20_000.0 * (TAU * s).sin() * envelope;
+    let eye_pitch = 8_000.0 * (1.5 * TAU * s).sin() * envelope;
+    for (fap, x) in [
+        (YAW_L_EYEBALL, eye_yaw),
+        (YAW_L_EYEBALL + 1, eye_yaw),
+        (PITCH_L_EYEBALL, eye_pitch),
+        (PITCH_L_EYEBALL + 1, eye_pitch),
+        (HEAD_PITCH, nod),
+        (HEAD_PITCH + 1, yaw),
+    ] {
+        v.set(fap, x.round() as i32);
+    }
+}
+
+/// FAP 23, yaw_l_eyeball (24 is the right eye's).
+const YAW_L_EYEBALL: usize = 23;
+/// FAP 25, pitch_l_eyeball (26 is the right eye's).
+const PITCH_L_EYEBALL: usize = 25;
+/// FAP 48, head_pitch (49 is head_yaw).
+const HEAD_PITCH: usize = 48;

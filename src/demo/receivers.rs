@@ -85,11 +85,15 @@ impl UdpReceiver {
         let worker = Worker::spawn("UDP receiver", move |stop| {
             runtime.block_on(async move {
                 let mut got = Vec::new();
-                while !stop.load(Ordering::Relaxed) {
-                    // `recv` is cancel-safe: a timeout loses nothing.
+                loop {
+                    // `recv` is cancel-safe: a timeout loses nothing. Once told to stop,
+                    // the first quiet 20 ms ends it (what was in flight is kept).
                     let Ok(arrival) =
                         tokio::time::timeout(Duration::from_millis(20), end.recv()).await
                     else {
+                        if stop.load(Ordering::Relaxed) {
+                            break;
+                        }
                         continue;
                     };
                     // A socket error (none is expected on a receive-only socket) is retried,
@@ -133,7 +137,7 @@ pub struct FbaReceived {
 pub struct FbaReceiver {
     /// Where it listens.
     pub port: u16,
-    worker: Worker<FbaReceived>,
+    worker: Worker<Vec<Vec<u8>>>,
 }
 
 impl FbaReceiver {
@@ -148,28 +152,38 @@ impl FbaReceiver {
             .local_addr()
             .map_err(DemoError::io("the FBA receiver's address"))?
             .port();
+        // The thread only keeps the datagrams; they are decoded when it finishes.
         let worker = Worker::spawn("FBA receiver", move |stop| {
-            let mut reader = FbaReader::new();
-            let mut got = FbaReceived::default();
+            let mut got = Vec::new();
             let mut buf = vec![0u8; 65_536];
-            while !stop.load(Ordering::Relaxed) {
-                let Ok(n) = socket.recv(&mut buf) else {
-                    continue;
-                };
-                got.datagrams += 1;
-                reader.push(&buf[..n], &mut got.frames).map_err(|e| {
-                    DemoError::Check(format!("FBA datagram {}: {e}", got.datagrams))
-                })?;
+            loop {
+                match socket.recv(&mut buf) {
+                    Ok(n) => got.push(buf[..n].to_vec()),
+                    // Once told to stop, the first quiet 20 ms ends it.
+                    Err(_) if stop.load(Ordering::Relaxed) => break,
+                    Err(_) => {}
+                }
             }
-            got.skipped = reader.skipped;
-            got.ended = reader.ended;
             Ok(got)
         });
         Ok(FbaReceiver { port, worker })
     }
 
-    /// Stops after the datagrams in flight and returns what was decoded.
+    /// Stops after the datagrams in flight and decodes them in order with [`FbaReader`].
     pub fn finish(self) -> Result<FbaReceived, DemoError> {
-        self.worker.finish()
+        let datagrams = self.worker.finish()?;
+        let mut reader = FbaReader::new();
+        let mut got = FbaReceived {
+            datagrams: datagrams.len() as u64,
+            ..FbaReceived::default()
+        };
+        for (i, d) in datagrams.iter().enumerate() {
+            reader
+                .push(d, &mut got.frames)
+                .map_err(|e| DemoError::Check(format!("FBA datagram {i}: {e}")))?;
+        }
+        got.skipped = reader.skipped;
+        got.ended = reader.ended;
+        Ok(got)
     }
 }

@@ -26,15 +26,22 @@ pub fn report(
     // The UDP device end: exactly the frames sent, in order, then neutral ones (the
     // session's shutdown sends the head to neutral).
     let udp = frame_values(&streamed.udp);
-    check(udp.len() >= n && udp[..n] == sent[..], || {
+    check(udp.len() >= n, || {
         format!(
-            "UDP: the receiver decoded {} frames, not the {n} sent in order",
+            "UDP: the receiver decoded {} frames of the {n} sent",
             udp.len()
         )
     })?;
-    check(udp[n..].iter().all(|v| v.values.iter().all(|&x| x == 0)), || {
-        "UDP: a frame after the stream was not neutral".into()
-    })?;
+    if let Some(i) = (0..n).find(|&i| udp[i] != sent[i]) {
+        return Err(DemoError::Check(format!(
+            "UDP: frame {i} decoded as {:?}, sent as {:?}",
+            udp[i], sent[i]
+        )));
+    }
+    check(
+        udp[n..].iter().all(|v| v.values.iter().all(|&x| x == 0)),
+        || "UDP: a frame after the stream was not neutral".into(),
+    )?;
     lines.push(format!(
         "  UDP device end (udp://127.0.0.1): {n} frames decoded equal by the receiver, then {} neutral at shutdown",
         udp.len() - n
@@ -47,25 +54,26 @@ pub fn report(
             fba.frames.len()
         )
     })?;
-    let worst = (fba.frames.iter().zip(sent))
-        .flat_map(|(got, want)| {
-            (want.mask.iter().filter(|&k| k >= 3))
-                .map(move |k| (got.get(k).unwrap_or(0) - want.get(k).unwrap_or(0)).abs())
-        })
-        .max()
-        .unwrap_or(0);
+    let (worst, at) = largest_difference(&fba.frames, sent);
+    let at = at.map_or(String::new(), |(i, k)| format!(" (frame {i}, FAP {k})"));
     lines.push(format!(
-        "  player relay (fba+udp, the visage FBA bitstream): {} frames decoded by an in-process FBA decoder from {} datagrams, largest difference from the frames sent {worst} FAPU",
+        "  player relay (fba+udp, the visage FBA bitstream): {} frames decoded by an in-process FBA decoder from {} datagrams, largest difference from the frames sent {worst} FAPU{at}",
         fba.frames.len(),
         fba.datagrams
     ));
     let (path, recorded) = &streamed.recording;
-    check(recorded.len() >= n && recorded[..n] == sent[..], || {
+    check(recorded.len() >= n, || {
         format!(
-            "{RECORDING}: {} frames read back, not the {n} sent",
+            "{RECORDING}: {} frames read back of the {n} sent",
             recorded.len()
         )
     })?;
+    if let Some(i) = (0..n).find(|&i| recorded[i] != sent[i]) {
+        return Err(DemoError::Check(format!(
+            "{RECORDING}: frame {i} read back as {:?}, sent as {:?}",
+            recorded[i], sent[i]
+        )));
+    }
     lines.push(format!(
         "  recording {}: {} frames read back equal ({n} of the programme, {} neutral at the end)",
         path.display(),
@@ -74,6 +82,20 @@ pub fn report(
     ));
     lines.extend(extra_lines(streamed));
     Ok(lines)
+}
+
+/// The largest |got - sent| over the low-level FAPs sent, and where (frame, FAP).
+fn largest_difference(got: &[FapValues], sent: &[FapValues]) -> (i32, Option<(usize, usize)>) {
+    let mut worst = (0, None);
+    for (i, (g, w)) in got.iter().zip(sent).enumerate() {
+        for k in w.mask.iter().filter(|&k| k >= 3) {
+            let d = (g.get(k).unwrap_or(0) - w.get(k).unwrap_or(0)).abs();
+            if d > worst.0 {
+                worst = (d, Some((i, k)));
+            }
+        }
+    }
+    worst
 }
 
 /// The simulated head's line, checking that it applied frames.
@@ -114,8 +136,8 @@ pub fn moved_channels(trace: &Trace) -> (usize, Vec<String>) {
     let mut still = Vec::new();
     for (i, name) in trace.names.iter().enumerate() {
         let neutral = trace.ranges.get(i).map_or(0.0, |r| r.1);
-        let moved = (trace.commanded.get(i))
-            .is_some_and(|c| c.iter().any(|&p| (p - neutral).abs() > 2.0));
+        let moved =
+            (trace.commanded.get(i)).is_some_and(|c| c.iter().any(|&p| (p - neutral).abs() > 2.0));
         if !moved {
             still.push(name.clone());
         }

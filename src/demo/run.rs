@@ -44,7 +44,10 @@ pub fn run(
     let trained = synth::train(config.people)?;
     observer.stage("measuring the model's training error", 0);
     let error = synth::training_error(&trained.data, &trained.model)?;
-    observer.stage("composing the programme (two expressions and a sentence)", 0);
+    observer.stage(
+        "composing the programme (two expressions and a sentence)",
+        0,
+    );
     let said = spoken::speak(&config.sentence)?;
     let prog = programme::compose(
         &trained.model,
@@ -173,7 +176,11 @@ fn draw(
     entries.push(entry(&f2, out, "Fig. 2: motion intensity",
         "A smile in the mean style from neutral (left) to its peak (right); rows tau = 0.5, 1.0, 1.25 and 1.75, milder to stronger than learned."));
     observer.advance(2);
-    let style = config.programme.first().map(|c| c.style(model)).transpose()?;
+    let style = config
+        .programme
+        .first()
+        .map(|c| c.style(model))
+        .transpose()?;
     let style = style.unwrap_or_else(|| crate::model::Style::mean(model.people().len()));
     let (f3, r) = figures::fig3b(model, &style, &out.join("fig3b-resynthesis.png"))?;
     entries.push(entry(&f3, out, "Fig. 3(b): FAP-driven re-synthesis",

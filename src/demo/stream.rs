@@ -104,7 +104,8 @@ pub fn stream_programme(
         format!("loopback://{HEAD_ENDPOINT}?head={id}"),
         format!("udp://127.0.0.1:{}?head={id}&hb=0", udp.port),
         format!("fba+udp://127.0.0.1:{}", fba.port),
-        format!("file://{}", recording.display()),
+        // The xface profile keeps FAP 1 (the visemes of the sentence); `safe` drops it.
+        format!("file://{}?profile=xface", recording.display()),
     ];
     let mut addresses = own.clone();
     addresses.extend(extra.addresses.iter().cloned());

@@ -145,8 +145,8 @@ pub fn dataset_line(t: &Trained) -> String {
 /// How well the model reproduces what it learned from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrainingError {
-    /// vRMSE (mm) of the model's synthesis of every training frame in its person's style
-    /// at the frame's fitted angle, against the frame.
+    /// vRMSE (mm) of the model's synthesis of the training frames compared (every fourth
+    /// of each sequence) in their person's style at their fitted angle, against them.
     pub vrmse_mm: f64,
     /// RMS motion of those frames from their neutral frame (mm), for scale.
     pub motion_mm: f64,
@@ -154,7 +154,10 @@ pub struct TrainingError {
     pub frames: usize,
 }
 
-/// The model's training error on `data` (every sequence, every frame).
+/// Every how many frames of a training sequence the training error takes one.
+const ERROR_EVERY: usize = 4;
+
+/// The model's training error on `data` (every sequence, every fourth frame).
 pub fn training_error(data: &Dataset, model: &FaceModel) -> Result<TrainingError, DemoError> {
     let p = model.people().len();
     // Every frame has the same vertex count, so the mean of the frames' squared vRMSE is
@@ -166,7 +169,7 @@ pub fn training_error(data: &Dataset, model: &FaceModel) -> Result<TrainingError
         let style = Style::person(p, person);
         let thetas = model.thetas(person, expression);
         let frames = seq.frames.frames();
-        for (frame, &theta) in frames.iter().zip(thetas) {
+        for (frame, &theta) in frames.iter().zip(thetas).step_by(ERROR_EVERY) {
             let pred = model.synthesize(expression, &style, theta);
             err2 += vrmse(&[&pred], &[frame]).powi(2);
             motion2 += vrmse(&[&frames[0]], &[frame]).powi(2);

@@ -230,7 +230,13 @@ pub fn attach_traced(
     let trace = Trace {
         names: profile.channels.iter().map(|c| c.name.clone()).collect(),
         ranges: (profile.channels.iter())
-            .map(|c| (c.config.range.min, c.config.range.neutral, c.config.range.max))
+            .map(|c| {
+                (
+                    c.config.range.min,
+                    c.config.range.neutral,
+                    c.config.range.max,
+                )
+            })
             .collect(),
         commanded: vec![Vec::new(); n],
         actual: vec![Vec::new(); n],

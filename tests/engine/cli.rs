@@ -151,7 +151,12 @@ fn play_names_a_missing_file() {
 
 #[test]
 fn demo_streams_through_the_link_layer() {
-    let run = fapstream_ok(&["demo", "--people", "4", "--frames", "30", "--rate", "100"]);
+    // The demo keeps what it writes: into a temporary --out, not the working directory.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let run = fapstream_ok(&[
+        "demo", "--people", "4", "--frames", "30", "--rate", "100", "--out", out,
+    ]);
     let text = String::from_utf8_lossy(&run.stdout);
     assert!(text.contains("decoded equal by the receiver"), "{text}");
     assert!(text.contains("read back equal"), "{text}");

@@ -1,0 +1,206 @@
+//! `fapstream demo` as a newcomer runs it: the real binary into a temporary `--out`, every
+//! file it leaves decoded (PNGs, `index.html`'s links, the `.fap` through the FAP layer),
+//! the summary's counts checked against what was recorded and received, `--to` to a real
+//! UDP socket receiving the same frames, and a `--to` device that never answers failing
+//! the run (as `stream` fails).
+
+#[path = "../cli_support/mod.rs"]
+mod cli_support;
+
+use std::net::UdpSocket;
+use std::path::Path;
+use std::process::Output;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use fapstream_protocol::message::{Body, Message};
+
+use cli_support::{fapstream, stderr};
+
+/// The pictures the demo writes, each linked from `index.html`.
+const PICTURES: [&str; 5] = [
+    "fig1-caricature.png",
+    "fig2-intensity.png",
+    "fig3b-resynthesis.png",
+    "fap-curves.png",
+    "head-channels.png",
+];
+
+/// A short demo (4 people, `frames` frames per expression) into `out`, with `extra`
+/// arguments.
+fn demo(out: &Path, frames: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "demo",
+        "--people",
+        "4",
+        "--frames",
+        frames,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    fapstream(&args)
+}
+
+/// The number just before `after` in the line of `text` starting with `prefix`
+/// (`programme: 164 frames`: prefix `programme:`, after ` frames`).
+fn number_in(text: &str, prefix: &str, after: &str) -> usize {
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with(prefix))
+        .unwrap_or_else(|| panic!("no line starting {prefix:?} in:\n{text}"));
+    let head = &line[..line
+        .find(after)
+        .unwrap_or_else(|| panic!("{after:?} in {line:?}"))];
+    let digits: String = head
+        .chars()
+        .rev()
+        .take_while(char::is_ascii_digit)
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
+    digits
+        .parse()
+        .unwrap_or_else(|_| panic!("no number before {after:?} in {line:?}"))
+}
+
+/// A PNG's size, decoding it whole.
+fn png_size(path: &Path) -> (u32, u32) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader
+        .next_frame(&mut buf)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        buf.iter().any(|&b| b != buf[0]),
+        "{} is blank",
+        path.display()
+    );
+    (info.width, info.height)
+}
+
+/// Receives datagrams on `socket` until 2 s pass without one; the FapFrames decoded.
+fn receive_frames(socket: UdpSocket) -> JoinHandle<usize> {
+    std::thread::spawn(move || {
+        socket
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        let mut buf = [0u8; 2048];
+        let (mut frames, mut last, mut any) = (0, Instant::now(), false);
+        // Until the demo has streamed (its model is fitted first) and gone quiet.
+        while !(any && last.elapsed() > Duration::from_secs(2))
+            && last.elapsed() < Duration::from_secs(300)
+        {
+            if let Ok(n) = socket.recv(&mut buf) {
+                (any, last) = (true, Instant::now());
+                let m = Message::decode(&buf[..n]).expect("a protocol message");
+                frames += usize::from(matches!(m.body, Body::FapFrame(_)));
+            }
+        }
+        frames
+    })
+}
+
+#[test]
+fn the_demo_leaves_its_pictures_page_and_recording_and_its_summary_agrees() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let to = format!("udp://127.0.0.1:{}", socket.local_addr().unwrap().port());
+    let received = receive_frames(socket);
+    let started = Instant::now();
+    let run = demo(&out, "30", &["--to", &to, "--one-way"]);
+    let elapsed = started.elapsed();
+    let text = String::from_utf8_lossy(&run.stdout).into_owned();
+    assert!(run.status.success(), "{}\n{text}", stderr(&run));
+
+    // The programme streamed in real time: at 50 frames/s it cannot end sooner.
+    let frames = number_in(&text, "programme:", " frames");
+    assert!(
+        frames >= 60 + 50,
+        "{frames} frames: two expressions and a sentence"
+    );
+    assert!(
+        elapsed >= Duration::from_secs_f64(frames as f64 / 50.0),
+        "{frames} frames in {elapsed:?}"
+    );
+
+    // The recording parses through the FAP layer with the programme's frames (and the
+    // neutral ones the summary counts after them).
+    let fap = fapstream::fap::text::read_fap_file(&out.join("demo.fap")).unwrap();
+    let recorded = number_in(&text, "recording", " frames read back equal");
+    assert_eq!(fap.file.frames.len(), recorded, "{text}");
+    assert!(recorded >= frames, "{text}");
+    assert_eq!(
+        number_in(
+            &text,
+            "UDP device end",
+            " frames decoded equal by the receiver"
+        ),
+        frames
+    );
+    assert!(
+        number_in(&text, "player relay", " frames decoded") >= frames,
+        "{text}"
+    );
+    // The head got most of them over the lossy 115,200 baud link, and every channel moved.
+    let applied = number_in(&text, "simulated head", " applied");
+    assert!(applied > frames * 8 / 10 && applied <= frames + 5, "{text}");
+    assert!(text.contains("12 of 12 channels moved"), "{text}");
+
+    // --to: the real socket got the same stream (every programme frame, and the neutral
+    // ones at shutdown); the summary names it.
+    let got = received.join().unwrap();
+    assert!(
+        got >= frames,
+        "the --to socket decoded {got} FapFrames of {frames}"
+    );
+    assert!(text.contains(&to), "{text}");
+
+    // Every picture decodes, and the page links every one of them and the recording, all
+    // by relative paths that resolve.
+    for name in PICTURES {
+        let (w, h) = png_size(&out.join(name));
+        assert!(w >= 400 && h >= 200, "{name}: {w} x {h}");
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    let links: Vec<&str> = html
+        .split("src=\"")
+        .skip(1)
+        .chain(html.split("href=\"").skip(1))
+        .filter_map(|s| s.split('"').next())
+        .collect();
+    for name in PICTURES.iter().chain(&["demo.fap"]) {
+        assert!(links.contains(name), "index.html does not link {name}");
+    }
+    for link in &links {
+        assert!(
+            out.join(link).is_file(),
+            "index.html links {link}, not a file"
+        );
+    }
+    assert!(
+        html.contains("gamma = 0") && html.contains("tau = 0.5"),
+        "{html}"
+    );
+}
+
+#[test]
+fn a_to_device_that_never_answers_fails_the_run_after_the_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let to = format!("udp://127.0.0.1:{}", socket.local_addr().unwrap().port());
+    let run = demo(dir.path(), "8", &["--to", &to]);
+    assert!(!run.status.success(), "a silent --to must fail the run");
+    let err = stderr(&run);
+    assert!(err.contains("without a verified answer"), "{err}");
+    assert!(err.contains(&to), "{err}");
+    // What was done is still said and kept.
+    let text = String::from_utf8_lossy(&run.stdout);
+    assert!(text.contains("pictures:"), "{text}");
+    assert!(dir.path().join("index.html").is_file());
+}
