@@ -13,6 +13,7 @@ use fapstream::head::Profile;
 use fapstream::model::FaceModel;
 #[cfg(feature = "plot")]
 use fapstream::sim::plot;
+use fapstream::sim::trial::programme;
 use fapstream::sim::{LinkSpec, TrialConfig, run_trial};
 
 use super::args::Fps;
@@ -32,7 +33,9 @@ pub struct Args {
     pub model: Option<PathBuf>,
     /// Clips to play in turn, looping, in the grammar of `stream --play`:
     /// EXPRESSION[:ms=1500,hold=0s,ease_in=200ms,ease_out=200ms,gamma=G,tau=T] (repeat the option).
-    /// Without it, the --expression in the given style loops (one default clip, 1500 ms).
+    /// Without it, the default programme: every expression of the model in turn (1500 ms
+    /// each, --expression first) in the given style, with gaze, blinks and neck turns laid
+    /// over them, so every channel of the head moves.
     #[arg(long = "play", value_parser = ClipSpec::parse)]
     pub play: Vec<ClipSpec>,
     /// Simulated duration, e.g. 10s or 2500ms.
@@ -67,11 +70,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let link = LinkSpec::parse(&args.link)?;
     let duration_us = u64::try_from(args.duration.as_micros()).unwrap_or(u64::MAX);
     let profile = Profile::load(&args.profile, &fapstream::fap::number_by_name)?;
-    let clips: Vec<ClipSpec> = if args.play.is_empty() {
-        vec![ClipSpec::new(&args.style.expression)]
-    } else {
-        args.play.clone()
-    };
+    if let Some(path) = &args.plot {
+        fapstream::render::check_png_path(path).context("--plot")?;
+    }
     #[cfg(not(feature = "plot"))]
     if args.plot.is_some() {
         anyhow::bail!("--plot needs fapstream built with the `plot` cargo feature");
@@ -86,12 +87,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let model_s = t0.elapsed().as_secs_f64();
     let style = args.style.mix.style(&model)?;
+    let whole_head = args.play.is_empty();
+    let clips = if whole_head {
+        model.require_expression(&args.style.expression)?;
+        programme::every_expression(model.expressions(), &args.style.expression)
+    } else {
+        args.play.clone()
+    };
     let mut clip_loop = ClipLoop::new(model, style, clips).context("--play")?;
     let mut view = args.view.open_alone()?;
     let mut frames = |t_us: u64| {
-        let values = clip_loop
+        let mut values = clip_loop
             .frame(t_us)
             .map_err(|e| fapstream::error_text::chain(&e))?;
+        if whole_head {
+            programme::add_gaze_blinks_and_neck(t_us, &mut values);
+        }
         view.record_trial_frame(t_us, &values);
         Ok(values)
     };
@@ -100,11 +111,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         duration_us,
         fps: args.fps.get(),
         seed: args.seed,
-        trace_interval_us: if args.plot.is_some() || args.view.view.is_some() {
-            10_000
-        } else {
-            0
-        },
+        trace_interval_us: u64::from(args.plot.is_some() || args.view.view.is_some()) * 10_000,
     };
     let t1 = Instant::now();
     let report = run_trial(&profile, &config, &mut frames)?;
@@ -126,17 +133,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         view.replay_trial(&report);
         return Ok(());
     }
-    println!(
-        "trial: {} ({} channels) over {:?}, {} s at {} frames/s, seed {} (model {:.1} s, trial {:.2} s of wall time)",
-        s.profile,
-        s.channels.len(),
-        s.link,
-        s.duration_ms / 1e3,
-        s.fps,
-        s.seed,
-        model_s,
-        trial_s
-    );
+    let wall = format!("model {model_s:.1} s, trial {trial_s:.2} s of wall time");
+    println!("{} ({wall})", s.heading());
     for line in s.text_lines() {
         println!("{line}");
     }

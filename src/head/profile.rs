@@ -6,6 +6,7 @@
 //! head_id = 3             # the id the head answers to (255 = broadcast only)
 //! max_rate_hz = 100       # highest FapFrame rate it accepts (its Hello)
 //! telemetry_hz = 10       # Telemetry rate (default 10, the protocol's status rate)
+//! units = "us"            # what positions are measured in, for plots (default "device units")
 //! [watchdog]
 //! timeout_ms = 150        # optional: fixed frame-silence timeout (else max(3 periods, 100 ms))
 //! [servo]                 # servo dynamics shared by every channel (each may override)
@@ -109,6 +110,9 @@ pub struct Profile {
     pub channels: Vec<ChannelProfile>,
     /// The `[controller]` table, read by the servo controller's driver.
     pub controller: Option<ControllerTable>,
+    /// What positions are measured in (`units`, e.g. "us"; default "device units"), as plots
+    /// label their axes.
+    pub units: String,
 }
 
 /// Why a profile was refused: the file, the line (1-based, 0 when unknown) and what is wrong,
@@ -131,6 +135,7 @@ struct RawProfile {
     head_id: Option<Spanned<i64>>,
     max_rate_hz: Option<Spanned<i64>>,
     telemetry_hz: Option<Spanned<f64>>,
+    units: Option<String>,
     watchdog: Option<RawWatchdog>,
     servo: Option<RawServo>,
     controller: Option<Spanned<toml::Table>>,
@@ -523,6 +528,7 @@ impl Profile {
             watchdog_timeout_ms,
             watchdog_line,
             channels,
+            units: raw.units.unwrap_or_else(|| "device units".to_string()),
         })
     }
 

@@ -1,7 +1,7 @@
 //! A small software rasteriser that draws face meshes to PNG with simple shading.
 //!
-//! Orthographic projection, a z-buffer, Gouraud-interpolated Lambert shading from per-vertex
-//! normals and two-sided lighting (faces seen from behind are drawn darker, so open meshes
+//! Orthographic projection, a z-buffer, Gouraud-interpolated shading from per-vertex normals
+//! (a key and a fill light over a soft ambient, with a faint gloss) and two-sided lighting (faces seen from behind are drawn darker, so open meshes
 //! stay readable). Meshes without polygons are drawn as points. [`render_grid`] frames every
 //! cell with the same scale and centre so motion between frames stays visible;
 //! [`label_grid`] (cargo feature `plot`) writes a caption under each cell and a title above.
@@ -150,7 +150,6 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
     let screen: Vec<[f64; 3]> = mesh.vertices.iter().map(|v| framing.project(v)).collect();
     let n = mesh.vertices.len();
     let valid = |i: u32| (i as usize) < n && screen[i as usize].iter().all(|c| c.is_finite());
-    let light = normalize([-0.35, 0.45, 1.0]);
     if mesh.polygons.is_empty() {
         let size = (framing.width.min(framing.height) / 200).max(2) as i64;
         let (zmin, zmax) = cam
@@ -223,12 +222,12 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
             if back {
                 nv = [-nv[0], -nv[1], -nv[2]];
             }
-            let lambert = (nv[0] * light[0] + nv[1] * light[1] + nv[2] * light[2]).max(0.0);
-            let mut shade = 0.2 + 0.8 * lambert;
+            let (mut diffuse, mut gloss) = lighting(nv);
             if back {
-                shade *= 0.45;
+                diffuse *= 0.45;
+                gloss = 0.0;
             }
-            let rgb = colour_of(i).map(|c| c * shade);
+            let rgb = colour_of(i).map(|c| c * diffuse + 255.0 * gloss);
             sv[k] = ScreenVertex {
                 x: screen[i][0],
                 y: screen[i][1],
@@ -272,6 +271,27 @@ pub fn render_grid_views(
         }
     }
     out
+}
+
+/// The key light: from the upper left, in front (camera space, towards the light).
+const KEY: [f64; 3] = [-0.45, 0.55, 0.7];
+/// The fill light: lower and from the right, softer.
+const FILL: [f64; 3] = [0.7, -0.1, 0.7];
+
+/// Diffuse factor and specular highlight (0-1) for a surface of camera-space normal `n`
+/// seen along -z: a soft ambient, a key light that models the forms (brows, cheeks, the
+/// mouth's corners), a fill light that keeps the shadow side readable, and a faint gloss so
+/// skin reads as skin.
+fn lighting(n: [f64; 3]) -> (f64, f64) {
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let key = normalize(KEY);
+    let lambert = dot(n, key).max(0.0);
+    let fill = dot(n, normalize(FILL)).max(0.0);
+    // Sky above, ground below: the ambient light is a little brighter on upturned surfaces.
+    let ambient = 0.16 + 0.06 * n[1];
+    let half = normalize([key[0], key[1], key[2] + 1.0]);
+    let gloss = 0.10 * dot(n, half).max(0.0).powi(28);
+    (ambient + 0.72 * lambert + 0.22 * fill, gloss)
 }
 
 fn tri_normal(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3]) -> [f64; 3] {

@@ -25,4 +25,7 @@ mod signing;
 mod spec_parser;
 #[cfg(feature = "plot")] // it draws a plot
 mod trial_cli;
+#[cfg(feature = "plot")]
+mod trial_plot;
+mod trial_programme;
 mod trials;

@@ -58,6 +58,9 @@ fn trial_json_through_the_binary() {
         .filter(|c| c["max_error"].as_f64().unwrap() > 1.0)
         .count();
     assert!(moved >= 2, "{channels:?}");
+    // The default programme exercises the whole head: brows, eyelids, eyes and neck too.
+    assert_eq!(s["channels_never_moved"], serde_json::json!([]), "{s}");
+    assert!(channels.iter().all(|c| c["moved"] == true), "{channels:?}");
     // The plot is a real PNG of the stated size.
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
     let reader = decoder.read_info().unwrap();

@@ -109,13 +109,13 @@ pub(crate) fn neutral_vertices(id: &Identity) -> Vec<[f64; 3]> {
             }
         }
     }
+    // The apex closes the dome's top ring at its centre, a little above it.
     let top = lay.upper(N_ROWS - 1, N_COLS / 2);
     let y_top = out[top][1];
-    out[lay.apex()] = [
-        0.0,
-        y_top + 9.0,
-        front_z(id, y_top) - 0.75 * id.head_half_depth,
-    ];
+    let (_, zc, _) = section(id, &fr, dome_start(&fr) + dome_rise(id, &fr));
+    // The ring is at u = 1 of the dome's circle (k = sqrt(0.1)); the circle closes at
+    // u = 1/sqrt(0.9), 5.4 % of the rise higher.
+    out[lay.apex()] = [0.0, y_top + 0.054 * dome_rise(id, &fr) * DOME_SQUASH, zc];
     for (e, &start) in lay.eye_start.iter().enumerate() {
         eyeball(
             &fr.eye_centre[e],
@@ -207,12 +207,50 @@ fn grid_point(id: &Identity, fr: &Frame, lay: &Layout, r: usize, c: usize, copy:
         }
     }
     let front = smoothstep(1.75, 1.2, phi.abs());
-    let mut z = front_z(id, y) - id.head_half_depth * (1.0 - phi.cos());
+    let (a_dome, zc, depth) = section(id, fr, y);
+    let (x, y) = if y > dome_start(fr) {
+        let y0 = dome_start(fr);
+        (a_dome * phi.sin(), y0 + (y - y0) * DOME_SQUASH)
+    } else {
+        (x, y)
+    };
+    let mut z = zc + depth * phi.cos();
     z += front * features_z(id, fr, x, y);
     z = eye_socket(id, fr, x, y, z);
     let mut p = [x, y, z];
     ear(id, fr, phi, &mut p);
     p
+}
+
+/// The dome's height is squashed by this factor, so the crown is round rather than tall.
+const DOME_SQUASH: f64 = 0.85;
+
+/// Height where the skull starts to round over into its dome (above the brows).
+fn dome_start(fr: &Frame) -> f64 {
+    fr.brow_y + 22.0
+}
+
+/// How far the dome's top row is above [`dome_start`], mm.
+fn dome_rise(id: &Identity, fr: &Frame) -> f64 {
+    let lay = layout();
+    (warp_y(id, fr, lay, lay.rows[N_ROWS - 1]) - dome_start(fr)).max(1.0)
+}
+
+/// The head's cross-section at height `y`: half-width, the z of its centre and its
+/// half-depth (a point at angle phi is at x = w sin phi, z = centre + depth cos phi). Below
+/// [`dome_start`] the front follows [`front_z`]; above it the section shrinks on a circle
+/// towards the top, so the skull is rounded over the forehead, the crown and the back.
+fn section(id: &Identity, fr: &Frame, y: f64) -> (f64, f64, f64) {
+    let d = id.head_half_depth;
+    let y0 = dome_start(fr);
+    if y <= y0 {
+        return (half_width(id, y), front_z(id, y) - d, d);
+    }
+    let u = ((y - y0) / dome_rise(id, fr)).clamp(0.0, 1.0);
+    let k = (1.0 - 0.9 * u * u).sqrt();
+    // The forehead's slope carries on into the dome: its centre moves back a little.
+    let centre = front_z(id, y0) - d - 6.0 * u * u;
+    (half_width(id, y0) * k, centre, d * k)
 }
 
 /// Depth added by nose, lips, brows, cheeks and chin at (x, y).

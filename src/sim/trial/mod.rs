@@ -13,6 +13,7 @@
 //! so a 10 s trial takes a fraction of a second and the same seed gives the same summary.
 
 pub mod ledger;
+pub mod programme;
 mod runner;
 mod summary;
 

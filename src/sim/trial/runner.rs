@@ -120,6 +120,9 @@ struct Tracking {
     max_err: Vec<f64>,
     samples: u64,
     commanded: Vec<f32>,
+    /// Lowest and highest actual position of each channel.
+    lowest: Vec<f32>,
+    highest: Vec<f32>,
 }
 
 /// One running trial.
@@ -163,6 +166,7 @@ fn empty_trace(profile: &Profile, config: &TrialConfig) -> Trace {
         commanded: vec![Vec::new(); n],
         actual: vec![Vec::new(); n],
         outages: config.link.outages.iter().map(outage).collect(),
+        units: profile.units.clone(),
         ..Trace::default()
     }
 }
@@ -189,6 +193,8 @@ impl<'a> Trial<'a> {
                 max_err: vec![0.0; n],
                 samples: 0,
                 commanded: vec![0.0; n],
+                lowest: vec![f32::INFINITY; n],
+                highest: vec![f32::NEG_INFINITY; n],
             },
             watches: vec![watch; config.link.outages.len()],
             last_trips: 0,
@@ -324,6 +330,8 @@ impl<'a> Trial<'a> {
             let e = f64::from(t.commanded[i] - a);
             t.sq_err[i] += e * e;
             t.max_err[i] = t.max_err[i].max(e.abs());
+            t.lowest[i] = t.lowest[i].min(a);
+            t.highest[i] = t.highest[i].max(a);
         }
         t.samples += 1;
         self.watch_outages(now);
@@ -416,6 +424,11 @@ impl<'a> Trial<'a> {
             telemetry_sent: head.telemetry_sent(),
             telemetry_received: tally.telemetry_received,
             device_hello_after_ms: self.host.device_hello_at.map(ms),
+            channels_never_moved: channels
+                .iter()
+                .filter(|c| !c.moved)
+                .map(|c| c.name.clone())
+                .collect(),
             channels,
             outages,
             link_to_head: down_stats,
@@ -451,8 +464,11 @@ impl<'a> Trial<'a> {
         let summary = |(i, c): (usize, &crate::head::ChannelProfile)| {
             let r = c.config.range;
             let l = c.config.limits;
+            let travel = f64::from(t.highest[i] - t.lowest[i]).max(0.0);
             ChannelSummary {
                 name: c.name.clone(),
+                travel,
+                moved: travel > f64::from(c.servo.dead_band.max(1.0)),
                 rms_error: (t.sq_err[i] / t.samples.max(1) as f64).sqrt(),
                 max_error: t.max_err[i],
                 neutral_after_ms: first.and_then(|w| w.channel_neutral[i]).map(ms),

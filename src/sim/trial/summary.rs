@@ -41,6 +41,10 @@ impl LatencyMs {
 pub struct ChannelSummary {
     /// Channel name.
     pub name: String,
+    /// Highest minus lowest actual position over the trial, device units.
+    pub travel: f64,
+    /// Whether the actuator moved: its travel exceeds its dead band (at least 1 unit).
+    pub moved: bool,
     /// RMS of commanded minus actual position over the trial, device units.
     pub rms_error: f64,
     /// Largest |commanded - actual|, device units.
@@ -131,6 +135,8 @@ pub struct TrialSummary {
     pub telemetry_received: u64,
     /// ms until the host received the head's Hello (null: never).
     pub device_hello_after_ms: Option<f64>,
+    /// Channels whose actuator never moved (see [`ChannelSummary::moved`]), in profile order.
+    pub channels_never_moved: Vec<String>,
     /// Per channel.
     pub channels: Vec<ChannelSummary>,
     /// Every scheduled disconnect.
@@ -156,9 +162,25 @@ pub struct Trace {
     pub actual: Vec<Vec<f32>>,
     /// Disconnects as (from, to) ms.
     pub outages: Vec<(f64, f64)>,
+    /// What positions are measured in (the profile's `units`), for the plot's y axis.
+    pub units: String,
 }
 
 impl TrialSummary {
+    /// The heading `fapstream trial` prints above [`TrialSummary::text_lines`]: profile,
+    /// channels, link, duration, rate and seed.
+    pub fn heading(&self) -> String {
+        format!(
+            "trial: {} ({} channels) over {:?}, {} s at {} frames/s, seed {}",
+            self.profile,
+            self.channels.len(),
+            self.link,
+            self.duration_ms / 1e3,
+            self.fps,
+            self.seed
+        )
+    }
+
     /// The summary as text, one line each: frames, corruption, latency and watchdog, each
     /// disconnect, each channel's tracking error (what `fapstream trial` prints without
     /// `--json`, after its own heading).
@@ -204,10 +226,24 @@ impl TrialSummary {
         }
         for c in &s.channels {
             lines.push(format!(
-                "  {:<18} rms error {:6.1}, max {:6.1}",
-                c.name, c.rms_error, c.max_error
+                "  {:<18} rms error {:6.1}, max {:6.1}, travel {:6.1}{}",
+                c.name,
+                c.rms_error,
+                c.max_error,
+                c.travel,
+                if c.moved { "" } else { "  (never moved)" }
             ));
         }
+        lines.push(if s.channels_never_moved.is_empty() {
+            format!("  every channel moved ({})", s.channels.len())
+        } else {
+            format!(
+                "  never moved: {} of {} channels: {}",
+                s.channels_never_moved.len(),
+                s.channels.len(),
+                s.channels_never_moved.join(", ")
+            )
+        });
         lines
     }
 }
