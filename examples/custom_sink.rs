@@ -39,7 +39,7 @@ impl SinkIo for Bars {
     }
 
     async fn frame(&mut self, frame: &OutFrame) {
-        if frame.tick % self.every == 0 {
+        if frame.tick.is_multiple_of(self.every) {
             let jaw = frame.values.get(3).unwrap_or(0);
             let bar = "#".repeat((jaw.max(0) / 10) as usize);
             println!(

@@ -26,7 +26,7 @@ fn main() -> anyhow::Result<()> {
     };
     cfg.clock.rate_hz = opened.rate_hz.unwrap_or(25.0);
     let registry = fapstream::registry::sinks();
-    let pipeline = Pipeline::start(opened.feed, &registry, &[to.clone()], &cfg)?;
+    let pipeline = Pipeline::start(opened.feed, &registry, std::slice::from_ref(&to), &cfg)?;
     let status = pipeline.wait();
     let source = opened.handle.stop();
     println!("source: {}", source.status_line());

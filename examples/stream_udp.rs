@@ -33,11 +33,11 @@ fn main() -> anyhow::Result<()> {
         let (mut frames, mut widest) = (0u32, 0i32);
         let mut buf = [0u8; 2048];
         while let Ok(n) = socket.recv(&mut buf) {
-            if let Ok(msg) = decode_datagram(&buf[..n]) {
-                if let Body::FapFrame(f) = msg.body {
-                    frames += 1;
-                    widest = widest.max(f.values.get(3).unwrap_or(0));
-                }
+            if let Ok(msg) = decode_datagram(&buf[..n])
+                && let Body::FapFrame(f) = msg.body
+            {
+                frames += 1;
+                widest = widest.max(f.values.get(3).unwrap_or(0));
             }
         }
         (frames, widest)
@@ -52,7 +52,8 @@ fn main() -> anyhow::Result<()> {
     cfg.clock.rate_hz = 50.0;
     cfg.clock.realtime = false;
     let registry = fapstream::registry::sinks();
-    let (pipeline, controller) = Pipeline::perform(repertoire, &registry, &[to.clone()], &cfg)?;
+    let (pipeline, controller) =
+        Pipeline::perform(repertoire, &registry, std::slice::from_ref(&to), &cfg)?;
     controller.play(&[ClipSpec::new("smile")])?;
     let status = pipeline.wait();
     let sink = &status.sinks[0];

@@ -51,7 +51,12 @@ fn main() -> anyhow::Result<()> {
     cfg.clock.rate_hz = fps;
     cfg.clock.realtime = false;
     let registry = fapstream::registry::sinks();
-    let pipeline = Pipeline::start(Box::new(talking), &registry, &[to.clone()], &cfg)?;
+    let pipeline = Pipeline::start(
+        Box::new(talking),
+        &registry,
+        std::slice::from_ref(&to),
+        &cfg,
+    )?;
     let controller = Controller::attach(&pipeline, repertoire, state);
     controller.play(&[ClipSpec {
         ms: utterance.duration_ms() as u64 + 400,

@@ -115,11 +115,11 @@ fn commands(lines: &[(usize, &str)]) -> Vec<(usize, String)> {
         };
         let indented = raw.starts_with(' ') && !out.is_empty();
         if continuing || (indented && !body.is_empty()) {
-            if let Some((_, cmd)) = out.last_mut() {
-                if !body.is_empty() {
-                    cmd.push(' ');
-                    cmd.push_str(body);
-                }
+            if let Some((_, cmd)) = out.last_mut()
+                && !body.is_empty()
+            {
+                cmd.push(' ');
+                cmd.push_str(body);
             }
         } else if !body.is_empty() {
             out.push((n, body.to_string()));
