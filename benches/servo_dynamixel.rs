@@ -12,6 +12,9 @@ mod emulator;
 #[path = "../tests/servo_dynamixel/packet.rs"]
 #[allow(dead_code)]
 mod packet;
+#[path = "../tests/link/pty.rs"]
+#[allow(dead_code)]
+mod pty;
 
 use std::path::Path;
 use std::time::{Duration, Instant};

@@ -239,12 +239,18 @@ pub fn fit_corrected(
         ));
     }
 
+    let fit = Fit {
+        grbf,
+        prior,
+        lambda,
+        opts,
+    };
     let ridge = if opts.cv_folds >= 2 && n >= 2 * opts.cv_folds {
-        select_ridge(grbf, prior, thetas, motion, lambda, opts)?
+        select_ridge(&fit, thetas, motion)?
     } else {
         opts.style_ridge
     };
-    let sys = StyleSystem::new(grbf, prior, thetas, motion, lambda, opts)?;
+    let sys = StyleSystem::new(&fit, thetas, motion)?;
     let style = sys.style(prior, ridge)?;
     let coefficients = sys.coefficients(prior, &style);
     if !super::linalg::all_finite(coefficients.as_ref()) {
@@ -259,6 +265,16 @@ pub fn fit_corrected(
     })
 }
 
+/// What every fit of one person shares: the model's basis, the expression's style prior,
+/// the model's regularisation and the options.
+#[derive(Clone, Copy)]
+struct Fit<'a> {
+    grbf: &'a Grbf,
+    prior: &'a StylePrior,
+    lambda: f64,
+    opts: &'a ImprovedOptions,
+}
+
 /// Relative style ridges tried by the internal cross-validation.
 pub const RIDGE_GRID: [f64; 7] = [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0];
 
@@ -267,14 +283,8 @@ pub const RIDGE_GRID: [f64; 7] = [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0];
 /// predicted by the estimator fitted to the others (so a held-out block is unobserved
 /// ground, as the unseen frames will be) and the ridge with the least total squared error
 /// wins (ties: the larger ridge).
-fn select_ridge(
-    grbf: &Grbf,
-    prior: &StylePrior,
-    thetas: &[f64],
-    motion: MatRef<'_, f64>,
-    lambda: f64,
-    opts: &ImprovedOptions,
-) -> Result<f64, ModelError> {
+fn select_ridge(fit: &Fit<'_>, thetas: &[f64], motion: MatRef<'_, f64>) -> Result<f64, ModelError> {
+    let (grbf, prior, opts) = (fit.grbf, fit.prior, fit.opts);
     let n = thetas.len();
     let k = opts.cv_folds;
     let mut err = [0.0f64; RIDGE_GRID.len()];
@@ -283,7 +293,7 @@ fn select_ridge(
         let train: Vec<usize> = (0..n).filter(|&i| i < lo || i >= hi).collect();
         let tr_th: Vec<f64> = train.iter().map(|&i| thetas[i]).collect();
         let tr_m = Mat::from_fn(train.len(), motion.ncols(), |i, j| motion[(train[i], j)]);
-        let sys = StyleSystem::new(grbf, prior, &tr_th, tr_m.as_ref(), lambda, opts)?;
+        let sys = StyleSystem::new(fit, &tr_th, tr_m.as_ref())?;
         let held: Vec<f64> = (lo..hi).map(|i| thetas[i]).collect();
         let psi_h = grbf.design(&held);
         // The held-out prediction is affine in s: P0 + sum_j s_j P_j, so its squared error
@@ -335,14 +345,8 @@ struct StyleSystem {
 }
 
 impl StyleSystem {
-    fn new(
-        grbf: &Grbf,
-        prior: &StylePrior,
-        thetas: &[f64],
-        motion: MatRef<'_, f64>,
-        lambda: f64,
-        opts: &ImprovedOptions,
-    ) -> Result<Self, ModelError> {
+    fn new(fit: &Fit<'_>, thetas: &[f64], motion: MatRef<'_, f64>) -> Result<Self, ModelError> {
+        let (grbf, prior, lambda, opts) = (fit.grbf, fit.prior, fit.lambda, fit.opts);
         let jd = prior.dims();
         let psi = grbf.design(thetas);
         let side = grbf.side_rows();

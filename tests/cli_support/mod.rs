@@ -1,4 +1,4 @@
-//! Running the `fapstream` binary from the CLI tests.
+//! Running the `fapstream` binary from the CLI tests, and the waits those tests share.
 
 #![allow(dead_code)]
 
@@ -36,6 +36,18 @@ pub fn fapstream_bin() -> std::path::PathBuf {
         .unwrap_or_else(|| env!("CARGO_BIN_EXE_fapstream").into())
 }
 
+/// Waits until `cond` holds, looking every 5 ms for up to `timeout`; whether it held.
+pub fn wait_for(timeout: std::time::Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = std::time::Instant::now() + timeout;
+    while std::time::Instant::now() < end {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    cond()
+}
+
 /// A port no socket on 127.0.0.1 had a moment ago (for a process to bind).
 pub fn free_udp_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
@@ -68,13 +80,41 @@ pub fn perform_smile(to: &str, extra: &[&str]) -> Running {
 /// it: a performer a test can stop mid-run (SIGKILL the second) while the relay lives on.
 pub fn relay_with_performer(to: &str) -> (Running, Running) {
     let from = format!("udp://127.0.0.1:{}", free_udp_port());
-    let relay = Running::start(&["relay", "--from", &from, "--to", to, "--json"]);
-    assert!(
-        relay.wait_for_stderr("relay: from", std::time::Duration::from_secs(30)),
-        "the relay did not start"
-    );
+    let relay = start_relay(&["--from", &from, "--to", to, "--json"]);
     let performer = perform_smile(&from, &[]);
     (relay, performer)
+}
+
+/// Starts `fapstream relay ARGS...` and waits (up to 30 s) until its source is ready.
+pub fn start_relay(args: &[&str]) -> Running {
+    let mut all = vec!["relay"];
+    all.extend_from_slice(args);
+    let relay = Running::start(&all);
+    assert!(
+        relay.wait_for_stderr("relay: from", std::time::Duration::from_secs(30)),
+        "the relay did not start: fapstream {all:?}"
+    );
+    relay
+}
+
+/// [`start_relay`] with `--from FROM`, `--to` each of `to`, `--until-idle IDLE --duration
+/// 120s --no-realtime --json` and `extra`: a relay that ends on its own once its source has
+/// been silent for `idle`, with its summary as JSON on stdout.
+pub fn relay_until_idle(from: &str, to: &[&str], idle: &str, extra: &[&str]) -> Running {
+    let mut args = vec!["--from", from];
+    for t in to {
+        args.extend(["--to", t]);
+    }
+    args.extend([
+        "--until-idle",
+        idle,
+        "--duration",
+        "120s",
+        "--no-realtime",
+        "--json",
+    ]);
+    args.extend_from_slice(extra);
+    start_relay(&args)
 }
 
 /// What a finished process printed.
@@ -210,6 +250,11 @@ impl Drop for Running {
 /// from 3 people, at 100 Hz for `duration`, to every address in `to`, without real-time
 /// priority, with its summary as JSON on stdout.
 pub fn smile_args(to: &[&str], duration: &str) -> Vec<String> {
+    smile_args_at(to, "100", duration)
+}
+
+/// [`smile_args`] at `fps` frames a second.
+pub fn smile_args_at(to: &[&str], fps: &str, duration: &str) -> Vec<String> {
     let mut args = vec!["stream".to_string()];
     for t in to {
         args.extend(["--to".to_string(), t.to_string()]);
@@ -217,7 +262,7 @@ pub fn smile_args(to: &[&str], duration: &str) -> Vec<String> {
     args.extend(
         [
             "--fps",
-            "100",
+            fps,
             "--duration",
             duration,
             "--play",
@@ -232,13 +277,47 @@ pub fn smile_args(to: &[&str], duration: &str) -> Vec<String> {
     args
 }
 
+/// Runs [`smile_args`] and returns what it did, success or not.
+pub fn smile_run(to: &[&str], duration: &str) -> Output {
+    smile_run_at(to, "100", duration)
+}
+
+/// Runs [`smile_args_at`] and returns what it did, success or not.
+pub fn smile_run_at(to: &[&str], fps: &str, duration: &str) -> Output {
+    fapstream(&str_args(&smile_args_at(to, fps, duration)))
+}
+
+/// Starts [`smile_args`] in the background.
+pub fn smile_start(to: &[&str], duration: &str) -> Running {
+    Running::start(&str_args(&smile_args(to, duration)))
+}
+
 /// Runs [`smile_args`] and returns its JSON summary, failing the test with its stderr
 /// unless it succeeds.
 pub fn smile_summary(to: &[&str], duration: &str) -> serde_json::Value {
-    let args = smile_args(to, duration);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let out = fapstream_ok(&args);
+    let out = fapstream_ok(&str_args(&smile_args(to, duration)));
     serde_json::from_slice(&out.stdout).expect("the stream's JSON summary")
+}
+
+fn str_args(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
+/// Checks that a relay's source summary (`"source"` of its JSON) rejected no stream message
+/// as malformed, unauthenticated, stale, duplicate or stopped; `ctx` goes with a failure.
+pub fn assert_nothing_rejected(source: &serde_json::Value, ctx: &str) {
+    for reason in [
+        "malformed",
+        "unauthenticated",
+        "stale",
+        "duplicate",
+        "stopped",
+    ] {
+        let count = source
+            .pointer(&format!("/rejected/{reason}"))
+            .and_then(serde_json::Value::as_u64);
+        assert_eq!(count, Some(0), "{reason}: {ctx}");
+    }
 }
 
 /// A sample file written by another program (`../shared/data/fap-samples/NAME`, beside the

@@ -7,12 +7,12 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use fapstream::engine::{
-    ClipSpec, ClockConfig, Controller, EngineConfig, FrameSource, OperatorCommand, Performer,
-    PerformerCommand, Pipeline, StyleChange,
+    ClipSpec, Controller, FrameSource, OperatorCommand, Performer, PerformerCommand, Pipeline,
+    StyleChange,
 };
 use fapstream::fap::FapValues;
 
-use crate::support::{repertoire, test_registry};
+use crate::support::{offline_at, repertoire, test_registry};
 use crate::{allocations, count_allocations_here};
 
 /// Forwards to a performer; switches allocation counting on for the clock thread once it
@@ -50,13 +50,7 @@ fn the_clock_thread_does_not_allocate_per_tick() {
     let performer = Performer::new(rep.stage().unwrap());
     let state = performer.state();
     let (registry, got, release) = test_registry();
-    let cfg = EngineConfig {
-        clock: ClockConfig {
-            realtime: false,
-            ..ClockConfig::at(200.0)
-        },
-        ..EngineConfig::default()
-    };
+    let cfg = offline_at(200.0);
     let source = Counted {
         inner: performer,
         ticks: 0,
@@ -157,13 +151,7 @@ fn the_clock_thread_takes_a_sources_frames_without_allocating() {
         .open(&format!("udp://127.0.0.1:{port}?delay_ms=20"))
         .unwrap();
     let (registry, got, release) = test_registry();
-    let cfg = EngineConfig {
-        clock: ClockConfig {
-            realtime: false,
-            ..ClockConfig::at(200.0)
-        },
-        ..EngineConfig::default()
-    };
+    let cfg = offline_at(200.0);
     let feed = CountedFeed {
         inner: opened.feed,
         ticks: 0,

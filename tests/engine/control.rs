@@ -7,10 +7,10 @@ use std::io::{BufRead, BufReader, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use fapstream::engine::{ClockConfig, ControlServer, EngineConfig, Pipeline};
+use fapstream::engine::{ControlServer, Pipeline};
 use serde_json::Value;
 
-use crate::support::{repertoire, test_registry};
+use crate::support::{offline_at, repertoire, test_registry};
 
 /// A line-at-a-time client of the control port.
 pub struct Client {
@@ -45,13 +45,7 @@ impl Client {
 
 fn start() -> (Pipeline, ControlServer, crossbeam_channel::Sender<()>) {
     let (registry, _, release) = test_registry();
-    let cfg = EngineConfig {
-        clock: ClockConfig {
-            realtime: false,
-            ..ClockConfig::at(100.0)
-        },
-        ..EngineConfig::default()
-    };
+    let cfg = offline_at(100.0);
     let (pipeline, controller) =
         Pipeline::perform(repertoire(), &registry, &["record".to_string()], &cfg).unwrap();
     let server = ControlServer::bind("127.0.0.1:0".parse().unwrap(), controller).unwrap();

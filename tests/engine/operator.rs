@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use fapstream::engine::{ClockConfig, ControlServer, EngineConfig, Pipeline};
+use fapstream::engine::{ControlServer, Pipeline};
 use fapstream::fap::FapValues;
 use fapstream::head::Profile;
 use fapstream::link::loopback::LoopbackHub;
@@ -19,19 +19,14 @@ use fapstream::sim::loopback::attach;
 use fapstream::sink::{HeadCommand, SinkRegistry};
 use serde_json::Value;
 
+use crate::cli_support::wait_for;
 use crate::control::Client;
-use crate::support::{Commands, Received, device_registry, max_fap_step, repertoire};
+use crate::support::{Commands, Received, device_registry, max_fap_step, offline_at, repertoire};
 
 const RATE_HZ: f64 = 100.0;
 
 fn engine(registry: &SinkRegistry, address: &str) -> (Pipeline, ControlServer) {
-    let cfg = EngineConfig {
-        clock: ClockConfig {
-            realtime: false,
-            ..ClockConfig::at(RATE_HZ)
-        },
-        ..EngineConfig::default()
-    };
+    let cfg = offline_at(RATE_HZ);
     let (pipeline, controller) =
         Pipeline::perform(repertoire(), registry, &[address.to_string()], &cfg).unwrap();
     let server = ControlServer::bind("127.0.0.1:0".parse().unwrap(), controller).unwrap();
@@ -103,18 +98,6 @@ fn is_busy(r: &Value) -> bool {
 
 fn refused_by(stop: &'static str) -> impl Fn(&Value) -> bool {
     move |r: &Value| r["ok"] == false && r["error"].as_str().is_some_and(|e| e.contains(stop))
-}
-
-/// Waits up to `limit` for `f`.
-fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < limit {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    f()
 }
 
 fn performer(c: &mut Client) -> Value {

@@ -214,6 +214,18 @@ pub fn device_registry() -> (SinkRegistry, Received, Commands) {
 
 /// A registry with `record` (frames into the returned list) and `stall` (never reads until
 /// the returned sender is dropped) sinks.
+/// An engine whose clock runs at `hz` without real-time priority, otherwise as by default.
+pub fn offline_at(hz: f64) -> fapstream::engine::EngineConfig {
+    use fapstream::engine::{ClockConfig, EngineConfig};
+    EngineConfig {
+        clock: ClockConfig {
+            realtime: false,
+            ..ClockConfig::at(hz)
+        },
+        ..EngineConfig::default()
+    }
+}
+
 pub fn test_registry() -> (SinkRegistry, Received, crossbeam_channel::Sender<()>) {
     let got: Received = Arc::default();
     let (release_tx, release) = crossbeam_channel::bounded(1);

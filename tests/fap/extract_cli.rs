@@ -13,9 +13,7 @@ fn p(path: &Path) -> &str {
 #[test]
 fn dataset_frames_to_fap_and_back() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    let fap = dir.path().join("smile.fap");
-    let applied = dir.path().join("applied");
+    let [data, fap, applied] = ["data", "smile.fap", "applied"].map(|n| dir.path().join(n));
     // A small built-in dataset: its smile sequence becomes FAPs, which then drive the same face.
     fapstream_ok(&["dataset", "builtin", "--people", "1", "--out", p(&data)]);
     let src = Dataset::load(&data).unwrap();
@@ -104,9 +102,8 @@ fn model_extract_then_apply_with_png() {
     use fapstream::face::builtin::{BuiltinOptions, try_dataset};
     use fapstream::model::{FaceModel, FitConfig};
     let dir = tempfile::tempdir().unwrap();
-    let model_path = dir.path().join("small.model");
-    let fap = dir.path().join("surprise.fap");
-    let out = dir.path().join("applied");
+    let [model_path, fap, out] =
+        ["small.model", "surprise.fap", "applied"].map(|n| dir.path().join(n));
     // A small model (2 people, one expression) keeps the debug-build test quick.
     let data = try_dataset(&BuiltinOptions {
         people: 2,
@@ -152,6 +149,24 @@ fn model_extract_then_apply_with_png() {
     assert!(out.join("png").join("frame_00007.png").is_file());
 }
 
+/// `fap extract --data DATA --expression surprise --out OUT`, with `--lip-reference MODE`
+/// when given.
+fn surprise_args<'a>(data: &'a Path, mode: Option<&'a str>, out: &'a Path) -> Vec<&'a str> {
+    let mut args = vec![
+        "fap",
+        "extract",
+        "--data",
+        p(data),
+        "--expression",
+        "surprise",
+    ];
+    if let Some(m) = mode {
+        args.extend(["--lip-reference", m]);
+    }
+    args.extend(["--out", p(out)]);
+    args
+}
+
 /// `fap extract --lip-reference`: `neutral` reads the lower lip's ride on the opening jaw
 /// into the lip FAPs, `jaw` (the default) does not; frames with the jaw closed are the same
 /// either way, and an unknown mode is a clear error.
@@ -161,20 +176,7 @@ fn lip_reference_switch() {
     let data = dir.path().join("data");
     fapstream_ok(&["dataset", "builtin", "--people", "1", "--out", p(&data)]);
     let extract = |mode: Option<&str>, out: &Path| {
-        let mut args = vec![
-            "fap",
-            "extract",
-            "--data",
-            p(&data),
-            "--expression",
-            "surprise",
-            "--out",
-            p(out),
-        ];
-        if let Some(m) = mode {
-            args.extend(["--lip-reference", m]);
-        }
-        fapstream_ok(&args);
+        fapstream_ok(&surprise_args(&data, mode, out));
         read_fap_file(out).unwrap().file
     };
     let default = extract(None, &dir.path().join("default.fap"));
@@ -203,18 +205,8 @@ fn lip_reference_switch() {
     }
     assert!(open_frames > 0, "surprise opens the jaw");
     assert!(lip_differs > 0, "no frame reads the lip's ride on the jaw");
-    let bad = crate::cli_support::fapstream(&[
-        "fap",
-        "extract",
-        "--data",
-        p(&data),
-        "--expression",
-        "surprise",
-        "--lip-reference",
-        "chin",
-        "--out",
-        p(&dir.path().join("bad.fap")),
-    ]);
+    let bad_out = dir.path().join("bad.fap");
+    let bad = crate::cli_support::fapstream(&surprise_args(&data, Some("chin"), &bad_out));
     assert!(!bad.status.success());
     let msg = crate::cli_support::stderr(&bad);
     assert!(msg.contains("expected jaw or neutral"), "{msg}");

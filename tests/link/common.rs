@@ -43,16 +43,20 @@ pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration
     }
 }
 
-/// Waits until `cond` holds, up to `timeout`.
-pub fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if cond() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    cond()
+pub use crate::cli_support::wait_for;
+
+/// A Telemetry body of a device in `mode` with no channels (its stop id 1).
+pub fn telemetry(mode: u8) -> fapstream::protocol::message::Body {
+    use fapstream::protocol::message::{Body, Telemetry, TelemetryCounters};
+    Body::Telemetry(Telemetry {
+        mode,
+        last_applied_seq: None,
+        stop_id: 1,
+        counters: TelemetryCounters::default(),
+        channel_count: 0,
+        first_channel: 0,
+        positions: Default::default(),
+    })
 }
 
 /// The FapFrame body of a message, if it is one.

@@ -5,9 +5,7 @@
 use std::time::Duration;
 
 use fapstream::link::loopback::LoopbackHub;
-use fapstream::protocol::message::{
-    Body, CommandKind, Header, Message, Telemetry, TelemetryCounters,
-};
+use fapstream::protocol::message::{Body, CommandKind, Header, Message};
 use fapstream::protocol::time_sync::TimeSyncRequest;
 use fapstream::sink::HeadCommand;
 
@@ -50,15 +48,7 @@ fn an_attached_peer_sees_every_frame_and_answers() {
             timestamp_us: 0,
             from_device: true,
         },
-        Body::Telemetry(Telemetry {
-            mode: 4,
-            last_applied_seq: None,
-            stop_id: 1,
-            counters: TelemetryCounters::default(),
-            channel_count: 0,
-            first_channel: 0,
-            positions: Default::default(),
-        }),
+        super::common::telemetry(4),
     );
     assert!(peer.send_message(&telemetry).unwrap());
     assert!(peer.send(&[1, 2, 3]), "garbage is delivered and rejected");

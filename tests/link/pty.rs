@@ -16,6 +16,57 @@ use crossbeam_channel::{Receiver, Sender};
 use fapstream::protocol::message::Message;
 use fapstream::protocol::serial::SerialReceiver;
 
+/// Opens a new pseudo-terminal pair: its master, and the slave's path (`/dev/pts/N`) for
+/// the side under test to open.
+pub fn open_pair() -> (File, PathBuf) {
+    // SAFETY: plain libc calls on a fresh descriptor; errors are checked.
+    let fd = unsafe { libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY) };
+    assert!(fd >= 0, "posix_openpt: {}", std::io::Error::last_os_error());
+    let mut name = [0 as libc::c_char; 128];
+    // SAFETY: fd is open; name is as long as we say.
+    unsafe {
+        assert_eq!(libc::grantpt(fd), 0);
+        assert_eq!(libc::unlockpt(fd), 0);
+        assert_eq!(libc::ptsname_r(fd, name.as_mut_ptr(), name.len()), 0);
+    }
+    // SAFETY: ptsname_r wrote a NUL-terminated name.
+    let slave = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }
+        .to_str()
+        .expect("a UTF-8 pty name")
+        .into();
+    // SAFETY: fd is ours and open.
+    (unsafe { File::from_raw_fd(fd) }, slave)
+}
+
+/// What one poll of a pty's master saw.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Polled {
+    /// Bytes to read.
+    Readable,
+    /// An event without bytes (POLLHUP while no slave is open).
+    Hangup,
+    /// Nothing within the timeout (or an interrupted poll).
+    Quiet,
+}
+
+/// Waits up to `timeout_ms` for `master` to have bytes.
+pub fn poll_in(master: &File, timeout_ms: i32) -> Polled {
+    let mut pfd = libc::pollfd {
+        fd: master.as_raw_fd(),
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    let r = unsafe { libc::poll(&mut pfd, 1, timeout_ms) };
+    if r <= 0 {
+        Polled::Quiet
+    } else if pfd.revents & libc::POLLIN != 0 {
+        Polled::Readable
+    } else {
+        Polled::Hangup
+    }
+}
+
 /// What the master side read: each decoded message with the time it was complete, and the
 /// raw bytes in order.
 #[derive(Debug)]
@@ -41,21 +92,7 @@ pub struct Pty {
 impl Pty {
     /// Opens a new pty pair and starts reading its master.
     pub fn open() -> Pty {
-        // SAFETY: plain libc calls on a fresh descriptor; errors are checked.
-        let fd = unsafe { libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY) };
-        assert!(fd >= 0, "posix_openpt: {}", std::io::Error::last_os_error());
-        let mut name = [0 as libc::c_char; 128];
-        unsafe {
-            assert_eq!(libc::grantpt(fd), 0);
-            assert_eq!(libc::unlockpt(fd), 0);
-            assert_eq!(libc::ptsname_r(fd, name.as_mut_ptr(), name.len()), 0);
-        }
-        let slave = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }
-            .to_str()
-            .unwrap()
-            .into();
-        // SAFETY: fd is ours and open.
-        let master = unsafe { File::from_raw_fd(fd) };
+        let (master, slave) = open_pair();
         let writer = master.try_clone().unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let (tx, messages) = crossbeam_channel::unbounded();
@@ -103,19 +140,14 @@ fn read_master(mut master: File, stop: Arc<AtomicBool>, tx: Sender<PtyRead>) -> 
     let mut raw = Vec::new();
     let mut buf = [0u8; 4096];
     while !stop.load(Ordering::Relaxed) {
-        let mut pfd = libc::pollfd {
-            fd: master.as_raw_fd(),
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        // SAFETY: one valid pollfd.
-        let r = unsafe { libc::poll(&mut pfd, 1, 20) };
-        if r <= 0 || pfd.revents & libc::POLLIN == 0 {
-            // Timeout, or POLLHUP while no slave is open: wait and look again.
-            if r > 0 {
+        match poll_in(&master, 20) {
+            Polled::Readable => {}
+            Polled::Quiet => continue,
+            // No slave open: wait and look again.
+            Polled::Hangup => {
                 std::thread::sleep(std::time::Duration::from_millis(2));
+                continue;
             }
-            continue;
         }
         match master.read(&mut buf) {
             Ok(0) | Err(_) => std::thread::sleep(std::time::Duration::from_millis(2)),

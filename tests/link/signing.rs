@@ -14,9 +14,7 @@ use fapstream::link::{SessionParams, parse_address};
 use fapstream::sink::{HeadCommand, OutFrame, StreamInfo};
 use fapstream_protocol::can::{CanKind, Reassembler, Segmenter};
 use fapstream_protocol::device::SIGNED_TYPES;
-use fapstream_protocol::message::{
-    Body, Header, Heartbeat, MAX_SIGNED_MESSAGE_LEN, Message, Telemetry, TelemetryCounters,
-};
+use fapstream_protocol::message::{Body, Header, Heartbeat, MAX_SIGNED_MESSAGE_LEN, Message};
 use fapstream_protocol::signing::{AuthError, Signer, SigningKey, Verifier, split};
 
 const KEY_A: [u8; 32] = {
@@ -305,23 +303,11 @@ fn device_message(body: Body, seq: u16, signer: Option<(&mut Signer, u64)>) -> V
     buf[..n].to_vec()
 }
 
-fn telemetry() -> Body {
-    Body::Telemetry(Telemetry {
-        mode: 0,
-        last_applied_seq: None,
-        stop_id: 1,
-        counters: TelemetryCounters::default(),
-        channel_count: 0,
-        first_channel: 0,
-        positions: Default::default(),
-    })
-}
-
 #[test]
 fn replies_are_verified_before_they_are_acted_on() {
     let mut s = Session::new(keyed_params(3, KEY_A), &stream(), 0);
     let mut dev = Signer::new(SigningKey::new(3, &KEY_A), 0);
-    let good = device_message(telemetry(), 0, Some((&mut dev, 5)));
+    let good = device_message(super::common::telemetry(0), 0, Some((&mut dev, 5)));
     assert_eq!(s.verify(Some(&good)), Ok(()));
     // The same bytes again: a replay.
     assert_eq!(
@@ -330,7 +316,7 @@ fn replies_are_verified_before_they_are_acted_on() {
     );
     // Unsigned Telemetry is refused; an unsigned Heartbeat is accepted (as the device
     // accepts the host's, PROTOCOL.md §10.3).
-    let unsigned = device_message(telemetry(), 1, None);
+    let unsigned = device_message(super::common::telemetry(0), 1, None);
     assert_eq!(
         s.verify(Some(&unsigned)),
         Err(ReplyRejected::Auth(AuthError::Unsigned))
@@ -343,13 +329,21 @@ fn replies_are_verified_before_they_are_acted_on() {
     assert_eq!(s.verify(Some(&device_message(hb, 0, None))), Ok(()));
     // Another key under the same id: bad tag; under another id: unknown key.
     let mut forger = Signer::new(SigningKey::new(3, &[7; 32]), 0);
-    let forged = device_message(telemetry(), 2, Some((&mut forger, 1_000_000)));
+    let forged = device_message(
+        super::common::telemetry(0),
+        2,
+        Some((&mut forger, 1_000_000)),
+    );
     assert_eq!(
         s.verify(Some(&forged)),
         Err(ReplyRejected::Auth(AuthError::BadTag))
     );
     let mut stranger = Signer::new(SigningKey::new(8, &KEY_A), 0);
-    let strange = device_message(telemetry(), 3, Some((&mut stranger, 1_000_000)));
+    let strange = device_message(
+        super::common::telemetry(0),
+        3,
+        Some((&mut stranger, 1_000_000)),
+    );
     assert_eq!(
         s.verify(Some(&strange)),
         Err(ReplyRejected::Auth(AuthError::UnknownKey(8)))
@@ -362,7 +356,7 @@ fn replies_are_verified_before_they_are_acted_on() {
     assert_eq!(plain.verify(Some(&unsigned)), Ok(()));
     assert_eq!(plain.verify(None), Ok(()));
     let mut dev2 = Signer::new(SigningKey::new(3, &KEY_A), 0);
-    let signed = device_message(telemetry(), 4, Some((&mut dev2, 5)));
+    let signed = device_message(super::common::telemetry(0), 4, Some((&mut dev2, 5)));
     assert_eq!(
         plain.verify(Some(&signed)),
         Err(ReplyRejected::Auth(AuthError::UnknownKey(3)))
@@ -376,7 +370,7 @@ fn a_verified_device_timestamp_raises_the_hosts_floor() {
     let mut s = Session::new(keyed_params(3, KEY_A), &stream(), 0);
     let ahead = fapstream::link::session::signing_clock() + 60 * 100_000;
     let mut dev = Signer::new(SigningKey::new(3, &KEY_A), 0);
-    let reply = device_message(telemetry(), 0, Some((&mut dev, ahead)));
+    let reply = device_message(super::common::telemetry(0), 0, Some((&mut dev, ahead)));
     assert_eq!(s.verify(Some(&reply)), Ok(()));
     let hb = s.heartbeat(Instant::now(), false).unwrap();
     let ts = split(hb.as_bytes()).unwrap().1.unwrap().timestamp;
@@ -384,7 +378,7 @@ fn a_verified_device_timestamp_raises_the_hosts_floor() {
     // One far beyond the bound (a wrong device clock) is refused (V6) and moves nothing:
     // neither the host's floor nor its window for the device, whose next message is taken.
     let far = ahead + 10 * fapstream::link::session::MAX_FLOOR_AHEAD;
-    let reply = device_message(telemetry(), 1, Some((&mut dev, far)));
+    let reply = device_message(super::common::telemetry(0), 1, Some((&mut dev, far)));
     assert_eq!(
         s.verify(Some(&reply)),
         Err(ReplyRejected::Auth(AuthError::TooFarAhead))
@@ -395,7 +389,7 @@ fn a_verified_device_timestamp_raises_the_hosts_floor() {
         ahead + 2
     );
     let mut dev = Signer::new(SigningKey::new(3, &KEY_A), ahead + 5);
-    let next = device_message(telemetry(), 2, Some((&mut dev, 0)));
+    let next = device_message(super::common::telemetry(0), 2, Some((&mut dev, 0)));
     assert_eq!(s.verify(Some(&next)), Ok(()));
 }
 

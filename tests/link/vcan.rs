@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use fapstream::protocol::can::{CanFrame, CanKind, Reassembler, Segmenter};
-use fapstream::protocol::message::{Body, Header, Message, Telemetry, TelemetryCounters};
+use fapstream::protocol::message::{Body, Header, Message};
 
 use super::common::{fap_frame, pace_one_by_one, stream, values, wait_for};
 
@@ -222,15 +222,7 @@ fn send_telemetry(sock: &socketcan::CanFdSocket, kind: CanKind) {
             timestamp_us: 0,
             from_device: true,
         },
-        Body::Telemetry(Telemetry {
-            mode: 1,
-            last_applied_seq: None,
-            stop_id: 1,
-            counters: TelemetryCounters::default(),
-            channel_count: 0,
-            first_channel: 0,
-            positions: Default::default(),
-        }),
+        super::common::telemetry(1),
     );
     let mut buf = [0u8; 300];
     let n = m.encode(&mut buf).unwrap();

@@ -15,7 +15,7 @@ use fapstream::fap::fba::decode_fba;
 use super::common::{free_tcp_port, low};
 use super::xface::{Faults, stand_in};
 use crate::broker::broker_or_skip;
-use crate::cli_support::{fapstream, stderr};
+use crate::cli_support::{smile_run_at, stderr};
 use crate::greta_peer::{Peer, greta_reads};
 
 /// Connects to 127.0.0.1:`port`, retrying while the stream fits its model.
@@ -129,7 +129,7 @@ fn one_stream_feeds_xface_vreng_greta_and_an_fba_player_at_once() {
     let vaps = format!("vaps://127.0.0.1:{vaps_port}");
     let fba = format!("fba+tcp://127.0.0.1:{fba_port}");
     let file = format!("file://{}", sent_file.display());
-    let mut args = vec!["stream", "--to", &xface];
+    let mut to = vec![xface.as_str()];
     // Greta subscribes before the stream starts (a topic keeps nothing for late subscribers).
     let greta = broker_or_skip(
         "the Greta part of one_stream_feeds_xface_vreng_greta_and_an_fba_player_at_once",
@@ -140,28 +140,11 @@ fn one_stream_feeds_xface_vreng_greta_and_an_fba_player_at_once() {
         (peer, format!("greta+stomp://{}", b.stomp))
     });
     let (greta, greta_to) = greta.unzip();
-    if let Some(to) = &greta_to {
-        args.extend(["--to", to]);
+    if let Some(greta_to) = &greta_to {
+        to.push(greta_to);
     }
-    args.extend([
-        "--to",
-        &vaps,
-        "--to",
-        &fba,
-        "--to",
-        &file,
-        "--fps",
-        "25",
-        "--duration",
-        "3s",
-        "--play",
-        "smile",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]);
-    let out = fapstream(&args);
+    to.extend([vaps.as_str(), &fba, &file]);
+    let out = smile_run_at(&to, "25", "3s");
     assert!(out.status.success(), "stream: {}", stderr(&out));
     let sent: Vec<Vec<i32>> = fapstream::read_fap_file(&sent_file)
         .unwrap()

@@ -8,7 +8,7 @@ use std::time::Duration;
 use serde_json::Value;
 
 use super::common::{assert_in_order, free_tcp_port, low, pace, stream, values, wait_for};
-use crate::cli_support::Running;
+use crate::cli_support::relay_until_idle;
 
 /// How the test's sender paces its 60 frames at 50 fps.
 #[derive(Clone, Copy, PartialEq)]
@@ -36,21 +36,7 @@ fn relay_through(from: &str, sink: &str, connected: &str, pacing: Pacing) -> Val
         .spawn(sink, rx, s.clone())
         .unwrap();
     let to = format!("file://{}", out.display());
-    let mut relay = Running::start(&[
-        "relay",
-        "--from",
-        from,
-        "--to",
-        &to,
-        "--fps",
-        "50",
-        "--until-idle",
-        "1s",
-        "--duration",
-        "60s",
-        "--no-realtime",
-        "--json",
-    ]);
+    let mut relay = relay_until_idle(from, &[&to], "1s", &["--fps", "50"]);
     assert!(
         wait_for(Duration::from_secs(30), || handle
             .stats()

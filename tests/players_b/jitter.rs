@@ -2,11 +2,9 @@
 //! `delay_ms` measures the stream's inter-arrival jitter and sets its delay from it (starting
 //! at the 200-ms ceiling until it has measured), instead of holding every frame a fixed time.
 
-use std::time::Duration;
-
 use serde_json::Value;
 
-use crate::cli_support::{Running, free_udp_port, smile_summary};
+use crate::cli_support::{free_udp_port, relay_until_idle, smile_summary};
 
 fn n(v: &Value, path: &str) -> u64 {
     v.pointer(path)
@@ -21,23 +19,7 @@ fn the_udp_relay_sizes_its_delay_from_the_stream_s_jitter() {
     let from = format!("udp://127.0.0.1:{port}");
     let out = dir.path().join("relayed.fap");
     let relayed = format!("file://{}", out.display());
-    let mut relay = Running::start(&[
-        "relay",
-        "--from",
-        &from,
-        "--to",
-        &relayed,
-        "--until-idle",
-        "1s",
-        "--duration",
-        "60s",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(
-        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
-        "relay did not start"
-    );
+    let mut relay = relay_until_idle(&from, &[&relayed], "1s", &[]);
     let to = format!("udp://127.0.0.1:{port}");
     smile_summary(&[&to], "2s");
     let r = relay.finish().json("relay");

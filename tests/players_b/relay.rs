@@ -15,7 +15,7 @@ use fapstream::protocol::udp::decode_datagram;
 use serde_json::Value;
 
 use crate::broker::broker_or_skip;
-use crate::cli_support::{Running, fapstream, stderr};
+use crate::cli_support::{fapstream, relay_until_idle, stderr};
 use crate::greta_peer::{Frame, Peer, greta_reads};
 
 fn n(v: &Value, path: &str) -> u64 {
@@ -79,24 +79,7 @@ fn relay_moves_frames_greta_publishes_to_a_udp_head() {
     let port = rx.local_addr().unwrap().port();
     let from = format!("greta+stomp://{}?topic={topic}", b.stomp);
     let to = format!("udp://127.0.0.1:{port}?hb=0");
-    let mut relay = Running::start(&[
-        "relay",
-        "--from",
-        &from,
-        "--to",
-        &to,
-        "--until-idle",
-        "1500ms",
-        "--duration",
-        "60s",
-        "--no-realtime",
-        "--one-way",
-        "--json",
-    ]);
-    assert!(
-        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
-        "relay did not start"
-    );
+    let mut relay = relay_until_idle(&from, &[&to], "1500ms", &["--one-way"]);
     let receiver = std::thread::spawn(move || {
         receive_fap3(&rx, Duration::from_secs(3), Duration::from_secs(40))
     });

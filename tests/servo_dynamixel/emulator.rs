@@ -8,7 +8,6 @@
 
 use std::fs::File;
 use std::io::{Read, Write};
-use std::os::fd::{AsRawFd, FromRawFd};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -16,6 +15,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crate::packet::{Packet, Taken, status, take};
+use crate::pty::Polled;
 
 /// Control table addresses (X series).
 pub const MODEL_NUMBER: usize = 0;
@@ -307,21 +307,7 @@ pub struct Emulator {
 impl Emulator {
     /// A bus with `servos` on a fresh pty.
     pub fn start(servos: Vec<Servo>) -> Emulator {
-        // SAFETY: plain libc calls on a fresh descriptor; results checked.
-        let fd = unsafe { libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY) };
-        assert!(fd >= 0, "posix_openpt: {}", std::io::Error::last_os_error());
-        let mut name = [0 as libc::c_char; 128];
-        unsafe {
-            assert_eq!(libc::grantpt(fd), 0);
-            assert_eq!(libc::unlockpt(fd), 0);
-            assert_eq!(libc::ptsname_r(fd, name.as_mut_ptr(), name.len()), 0);
-        }
-        let slave: PathBuf = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }
-            .to_str()
-            .unwrap()
-            .into();
-        // SAFETY: fd is ours and open.
-        let master = unsafe { File::from_raw_fd(fd) };
+        let (master, slave) = crate::pty::open_pair();
         let state = Arc::new(Mutex::new(State {
             servos,
             ..State::default()
@@ -359,21 +345,14 @@ fn serve(mut master: File, state: Arc<Mutex<State>>, stop: Arc<AtomicBool>) {
     let mut chunk = [0u8; 4096];
     let mut last = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        let mut pfd = libc::pollfd {
-            fd: master.as_raw_fd(),
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        // SAFETY: one valid pollfd.
-        let r = unsafe { libc::poll(&mut pfd, 1, 1) };
-        if r > 0 && pfd.revents & libc::POLLIN != 0 {
-            match master.read(&mut chunk) {
+        match crate::pty::poll_in(&master, 1) {
+            Polled::Readable => match master.read(&mut chunk) {
                 Ok(n) if n > 0 => buf.extend_from_slice(&chunk[..n]),
                 // No slave open (EIO): wait.
                 _ => std::thread::sleep(Duration::from_millis(2)),
-            }
-        } else if r > 0 {
-            std::thread::sleep(Duration::from_millis(2));
+            },
+            Polled::Hangup => std::thread::sleep(Duration::from_millis(2)),
+            Polled::Quiet => {}
         }
         let now = Instant::now();
         let mut st = state.lock().unwrap();

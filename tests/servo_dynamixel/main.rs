@@ -8,31 +8,18 @@ mod stream;
 
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
+#[path = "../link/pty.rs"]
+#[allow(dead_code)]
+mod pty;
 
-use std::fs::File;
 use std::io::Read;
-use std::os::fd::{AsRawFd, FromRawFd};
 use std::time::{Duration, Instant};
 
 use fapstream::servo::dynamixel::bus::DxlBus;
 
 /// A bare pty: the driver's bytes, read from the master, with no servo answering.
 fn capture(send: impl FnOnce(&mut DxlBus) + Send + 'static) -> Vec<u8> {
-    // SAFETY: plain libc calls on a fresh descriptor; results checked.
-    let fd = unsafe { libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY) };
-    assert!(fd >= 0);
-    let mut name = [0 as libc::c_char; 128];
-    unsafe {
-        assert_eq!(libc::grantpt(fd), 0);
-        assert_eq!(libc::unlockpt(fd), 0);
-        assert_eq!(libc::ptsname_r(fd, name.as_mut_ptr(), name.len()), 0);
-    }
-    let slave = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }
-        .to_str()
-        .unwrap()
-        .to_string();
-    // SAFETY: fd is ours.
-    let mut master = unsafe { File::from_raw_fd(fd) };
+    let (mut master, slave) = pty::open_pair();
     let mut bus = DxlBus::open(slave.as_ref(), 1_000_000, Duration::from_millis(2)).unwrap();
     let t = std::thread::spawn(move || {
         send(&mut bus);
@@ -42,13 +29,7 @@ fn capture(send: impl FnOnce(&mut DxlBus) + Send + 'static) -> Vec<u8> {
     let deadline = Instant::now() + Duration::from_secs(2);
     let mut buf = [0u8; 512];
     while Instant::now() < deadline {
-        let mut pfd = libc::pollfd {
-            fd: master.as_raw_fd(),
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        // SAFETY: one valid pollfd.
-        if unsafe { libc::poll(&mut pfd, 1, 50) } > 0 && pfd.revents & libc::POLLIN != 0 {
+        if pty::poll_in(&master, 50) == pty::Polled::Readable {
             match master.read(&mut buf) {
                 Ok(n) if n > 0 => got.extend_from_slice(&buf[..n]),
                 _ => break,

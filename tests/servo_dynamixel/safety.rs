@@ -5,9 +5,9 @@
 //! `neutral` ramps home; a performer that stops mid-run behind `fapstream relay` (the
 //! process alive) brings every servo to neutral, torque kept.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use crate::cli_support::{Running, fapstream_ok, perform_smile, relay_with_performer};
+use crate::cli_support::{Running, fapstream_ok, perform_smile, relay_with_performer, wait_for};
 use crate::emulator::{Emulator, Event};
 use crate::stream::{address, assert_neutral_then_torque_off, bus, channels};
 
@@ -35,17 +35,6 @@ fn off_neutral(emu: &Emulator) -> i32 {
         .unwrap_or(0)
 }
 
-fn wait_until(limit: Duration, mut ok: impl FnMut() -> bool) -> bool {
-    let until = Instant::now() + limit;
-    while Instant::now() < until {
-        if ok() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    ok()
-}
-
 fn start(to: &str, control: Option<&str>) -> Running {
     let mut extra = vec!["--fps", "100", "--json"];
     if let Some(c) = control {
@@ -58,7 +47,7 @@ fn start(to: &str, control: Option<&str>) -> Running {
 fn ctrl_c_sends_every_servo_to_neutral_before_torque_off() {
     let emu = bus(None);
     let run = start(&address(&emu), None);
-    if !wait_until(Duration::from_secs(120), || off_neutral(&emu) >= 30) {
+    if !wait_for(Duration::from_secs(120), || off_neutral(&emu) >= 30) {
         panic!("the servos never moved: {}", run.interrupt().stderr);
     }
     let out = run.interrupt();
@@ -84,7 +73,7 @@ fn estop_freezes_every_servo_with_torque_on_and_latches_then_neutral_ramps_home(
         .port();
     let control = format!("127.0.0.1:{port}");
     let run = start(&address(&emu), Some(&control));
-    if !wait_until(Duration::from_secs(120), || off_neutral(&emu) >= 30) {
+    if !wait_for(Duration::from_secs(120), || off_neutral(&emu) >= 30) {
         panic!("the servos never moved: {}", run.interrupt().stderr);
     }
     fapstream_ok(&["control", "estop", "--control", &control]);
@@ -114,7 +103,7 @@ fn estop_freezes_every_servo_with_torque_on_and_latches_then_neutral_ramps_home(
     fapstream_ok(&["control", "resume", "--control", &control]);
     fapstream_ok(&["control", "neutral", "--control", &control]);
     assert!(
-        wait_until(Duration::from_secs(5), || off_neutral(&emu) == 0),
+        wait_for(Duration::from_secs(5), || off_neutral(&emu) == 0),
         "not at neutral: {:?}",
         latest_goals(&emu)
     );
@@ -130,7 +119,7 @@ fn estop_freezes_every_servo_with_torque_on_and_latches_then_neutral_ramps_home(
 fn a_performer_that_stops_mid_run_behind_a_relay_brings_every_servo_to_neutral() {
     let emu = bus(None);
     let (relay, performer) = relay_with_performer(&address(&emu));
-    if !wait_until(Duration::from_secs(120), || off_neutral(&emu) >= 30) {
+    if !wait_for(Duration::from_secs(120), || off_neutral(&emu) >= 30) {
         panic!("the servos never moved: {}", relay.interrupt().stderr);
     }
     // The performer dies (no goodbye); the relay lives on.
@@ -138,7 +127,7 @@ fn a_performer_that_stops_mid_run_behind_a_relay_brings_every_servo_to_neutral()
     unsafe { libc::kill(performer.pid() as i32, libc::SIGKILL) };
     let stopped = emu.state().events.len();
     assert!(
-        wait_until(Duration::from_secs(5), || off_neutral(&emu) == 0),
+        wait_for(Duration::from_secs(5), || off_neutral(&emu) == 0),
         "not at neutral after the performer stopped: {:?}",
         latest_goals(&emu)
     );

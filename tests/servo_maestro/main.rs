@@ -16,7 +16,6 @@ mod safety;
 use std::path::PathBuf;
 
 use serialport::SerialPort;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use cli_support::{fapstream, stderr};
@@ -78,23 +77,7 @@ fn stream_moves_the_maestro_along_the_smile_and_ends_at_neutral() {
     let p = profile();
     let Some(m) = board(&p) else { return };
     let to = address(&m);
-    let out = fapstream(&[
-        "stream",
-        "--to",
-        &to,
-        "--play",
-        "smile",
-        "--duration",
-        "3s",
-        "--fps",
-        "100",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
-    let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON summary");
+    let s = cli_support::smile_summary(&[&to], "3s");
     let h = &s["sinks"][0]["head"];
     assert_eq!(h["neutral_at_shutdown"], true, "{h}");
     assert_eq!(h["counters"]["torque_engaged"], false, "{h}");
@@ -184,24 +167,7 @@ fn a_killed_host_leaves_the_boards_serial_timeout_to_fire() {
     let p = profile();
     let Some(m) = board(&p) else { return };
     let to = address(&m);
-    let mut child = Command::new(cli_support::fapstream_bin())
-        .args([
-            "stream",
-            "--to",
-            &to,
-            "--play",
-            "smile",
-            "--duration",
-            "60s",
-            "--people",
-            "3",
-            "--no-realtime",
-        ])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("start fapstream");
+    let host = cli_support::perform_smile(&to, &[]);
     // Wait until the face is moving (the model is fitted first).
     let until = Instant::now() + Duration::from_secs(60);
     while Instant::now() < until {
@@ -213,8 +179,7 @@ fn a_killed_host_leaves_the_boards_serial_timeout_to_fire() {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    child.kill().expect("kill -9");
-    let _ = child.wait();
+    drop(host); // kill -9, and wait for it
     let killed = m.board().history.last().map(|e| e.at).unwrap();
     std::thread::sleep(Duration::from_millis(1200));
     let b = m.board();
@@ -258,17 +223,7 @@ fn a_port_nobody_answers_on_is_a_clear_error() {
         slave.name().unwrap(),
         profile_path().display()
     );
-    let out = fapstream(&[
-        "stream",
-        "--to",
-        &to,
-        "--play",
-        "smile",
-        "--duration",
-        "1s",
-        "--people",
-        "3",
-    ]);
+    let out = cli_support::smile_run(&[&to], "1s");
     assert!(!out.status.success());
     let e = stderr(&out);
     assert!(e.contains("no answer to Get Errors"), "{e}");

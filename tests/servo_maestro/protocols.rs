@@ -2,7 +2,7 @@
 //! `fapstream stream` run on the emulated board, which checks the CRC and skips commands for
 //! another device number as the User's Guide (§5.c, §5.d) says.
 
-use super::cli_support::{fapstream, stderr};
+use super::cli_support::{smile_run, stderr};
 use super::emulator::{BoardConfig, ERR_CRC, ERR_PROTOCOL, Maestro};
 use super::{host_events, peak_excursion_us, profile_path};
 use fapstream::head::Profile;
@@ -39,21 +39,7 @@ fn micro_board(p: &Profile, device: u8, crc: bool) -> Option<Maestro> {
 
 fn run(m: &Maestro, path: &std::path::Path, seconds: &str) -> std::process::Output {
     let to = format!("maestro://{}?profile={}", m.path, path.display());
-    fapstream(&[
-        "stream",
-        "--to",
-        &to,
-        "--play",
-        "smile",
-        "--duration",
-        seconds,
-        "--fps",
-        "100",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ])
+    smile_run(&[&to], seconds)
 }
 
 #[test]

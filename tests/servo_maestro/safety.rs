@@ -6,7 +6,9 @@
 
 use std::time::{Duration, Instant};
 
-use super::cli_support::{Running, fapstream_ok, perform_smile, relay_with_performer};
+use super::cli_support::{
+    fapstream_ok, perform_smile, relay_with_performer, smile_start, wait_for,
+};
 use super::emulator::{ERR_SIGNAL, Maestro, TargetEvent};
 use super::{address, board, host_events, profile};
 
@@ -64,17 +66,6 @@ fn at_neutral(m: &Maestro, neutrals: &[f64]) -> bool {
         .all(|(n, &t)| t != 0 && (f64::from(t) / 4.0 - n).abs() <= 1.0)
 }
 
-fn wait_until(limit: Duration, mut ok: impl FnMut() -> bool) -> bool {
-    let until = Instant::now() + limit;
-    while Instant::now() < until {
-        if ok() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    ok()
-}
-
 #[test]
 fn estop_freezes_every_channel_and_latches_then_neutral_ramps_home() {
     let p = profile();
@@ -114,7 +105,7 @@ fn estop_freezes_every_channel_and_latches_then_neutral_ramps_home() {
     let asked = m.origin.elapsed();
     fapstream_ok(&["control", "neutral", "--control", &control]);
     assert!(
-        wait_until(Duration::from_secs(5), || at_neutral(&m, &n)),
+        wait_for(Duration::from_secs(5), || at_neutral(&m, &n)),
         "not at neutral: {:?}",
         m.board().targets
     );
@@ -191,7 +182,7 @@ fn a_performer_that_stops_mid_run_behind_a_relay_brings_the_face_to_neutral() {
     unsafe { libc::kill(upstream.pid() as i32, libc::SIGKILL) };
     let stopped = m.origin.elapsed();
     assert!(
-        wait_until(Duration::from_secs(5), || at_neutral(&m, &n)),
+        wait_for(Duration::from_secs(5), || at_neutral(&m, &n)),
         "not at neutral after the performer stopped: {:?}",
         m.board().targets
     );
@@ -228,19 +219,7 @@ fn a_board_error_fails_the_run_and_is_named() {
     let Some(m) = board(&p) else { return };
     let n = neutrals();
     let to = address(&m);
-    let mut run = Running::start(&[
-        "stream",
-        "--to",
-        &to,
-        "--play",
-        "smile",
-        "--duration",
-        "6s",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ]);
+    let mut run = smile_start(&[&to], "6s");
     wait_moving(&m, &n, 20.0);
     // Noise on the line: the board raises a serial signal error (and sends its channels
     // home, as its "on error" setting says).

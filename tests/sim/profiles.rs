@@ -48,6 +48,15 @@ max_velocity = 2000
 max_acceleration = 30000
 "#;
 
+/// Checks that `text` is refused at `line` of `bad.toml`, saying each of `says`.
+fn refused_at(text: &str, line: u32, says: &[&str]) {
+    let e = err(text);
+    assert!(e.starts_with(&format!("bad.toml: line {line}:")), "{e}");
+    for s in says {
+        assert!(e.contains(s), "{e}");
+    }
+}
+
 fn err(text: &str) -> String {
     Profile::parse(text, "bad.toml", &by_name)
         .expect_err("profile should be refused")
@@ -63,61 +72,69 @@ fn a_good_profile_parses() {
 
 #[test]
 fn unknown_fap_names_field_and_line() {
-    let e = err(&GOOD.replace("fap = \"open_jaw\"", "fap = \"open_mouth\""));
-    assert!(e.starts_with("bad.toml: line 5:"), "{e}");
-    assert!(
-        e.contains("channel[0] (jaw).fap") && e.contains("unknown FAP"),
-        "{e}"
+    refused_at(
+        &GOOD.replace("fap = \"open_jaw\"", "fap = \"open_mouth\""),
+        5,
+        &["channel[0] (jaw).fap", "unknown FAP"],
     );
-    let e = err(&GOOD.replace("fap = 31", "fap = 2"));
-    assert!(
-        e.contains("line 13:") && e.contains("terms[0].fap = 2"),
-        "{e}"
+    refused_at(
+        &GOOD.replace("fap = 31", "fap = 2"),
+        13,
+        &["terms[0].fap = 2"],
     );
 }
 
 #[test]
 fn min_above_max_names_field_and_line() {
-    let e = err(&GOOD.replace("min = 1000\nneutral = 1100", "min = 1950\nneutral = 1100"));
-    assert!(e.starts_with("bad.toml: line 6:"), "{e}");
-    assert!(e.contains("min = 1950 is above max = 1900"), "{e}");
-    let e = err(&GOOD.replace("neutral = 1100", "neutral = 2500"));
-    assert!(
-        e.contains("line 7:") && e.contains("neutral = 2500 is outside"),
-        "{e}"
+    refused_at(
+        &GOOD.replace("min = 1000\nneutral = 1100", "min = 1950\nneutral = 1100"),
+        6,
+        &["min = 1950 is above max = 1900"],
+    );
+    refused_at(
+        &GOOD.replace("neutral = 1100", "neutral = 2500"),
+        7,
+        &["neutral = 2500 is outside"],
     );
 }
 
 #[test]
 fn duplicate_channel_names_field_and_line() {
-    let e = err(&GOOD.replace("name = \"brow\"", "name = \"jaw\""));
-    assert!(e.starts_with("bad.toml: line 12:"), "{e}");
-    assert!(e.contains("duplicate channel"), "{e}");
+    refused_at(
+        &GOOD.replace("name = \"brow\"", "name = \"jaw\""),
+        12,
+        &["duplicate channel"],
+    );
 }
 
 #[test]
 fn unknown_key_names_it_and_its_line() {
-    let e = err(&GOOD.replace(
-        "max_velocity = 2000\nmax_acceleration = 30000\n[[channel]]",
-        "max_velocity = 2000\nmax_acceleration = 30000\ncolour = \"red\"\n[[channel]]",
-    ));
-    assert!(e.contains("line 11:") && e.contains("colour"), "{e}");
-    let e = err(&format!("speed = 3\n{GOOD}"));
-    assert!(e.contains("line 1:") && e.contains("speed"), "{e}");
+    refused_at(
+        &GOOD.replace(
+            "max_velocity = 2000\nmax_acceleration = 30000\n[[channel]]",
+            "max_velocity = 2000\nmax_acceleration = 30000\ncolour = \"red\"\n[[channel]]",
+        ),
+        11,
+        &["colour"],
+    );
+    refused_at(&format!("speed = 3\n{GOOD}"), 1, &["speed"]);
 }
 
 #[test]
 fn other_bad_values_are_named() {
-    let e = err(&GOOD.replace(
-        "max_velocity = 2000\nmax_acceleration = 30000\n[[channel]]",
-        "max_velocity = 0\nmax_acceleration = 30000\n[[channel]]",
-    ));
-    assert!(
-        e.contains("line 9:") && e.contains("max_velocity = 0 must be > 0"),
-        "{e}"
+    refused_at(
+        &GOOD.replace(
+            "max_velocity = 2000\nmax_acceleration = 30000\n[[channel]]",
+            "max_velocity = 0\nmax_acceleration = 30000\n[[channel]]",
+        ),
+        9,
+        &["max_velocity = 0 must be > 0"],
     );
-    let e = err(&GOOD.replace("head_id = 2", "head_id = 300"));
-    assert!(e.contains("line 2:") && e.contains("head_id = 300"), "{e}");
+    refused_at(
+        &GOOD.replace("head_id = 2", "head_id = 300"),
+        2,
+        &["head_id = 300"],
+    );
     let e = err(&format!("{GOOD}servo = {{ lag_ms = -1 }}\n"));
     assert!(e.contains("servo.lag_ms = -1"), "{e}");
     let e = err("name = \"empty\"\n");

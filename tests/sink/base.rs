@@ -24,15 +24,9 @@ fn wait_for(log: &Log, what: impl Fn(&[Seen]) -> bool) {
     }
 }
 
-/// A running probe whose first frame waits for `gate_tx`, fed by `tx` (64 frames deep).
-struct Gated {
-    log: Log,
-    gate_tx: Sender<()>,
-    tx: Sender<OutFrame>,
-    handle: SinkHandle,
-}
-
-fn gated() -> Gated {
+/// A running probe whose first frame waits for `gate_tx`, fed by `tx` (64 frames deep):
+/// `(log, gate_tx, tx, handle)`.
+fn gated() -> (Log, Sender<()>, Sender<OutFrame>, SinkHandle) {
     let log = Log::default();
     let (gate_tx, gate) = crossbeam_channel::bounded(1);
     let probe = Probe {
@@ -41,22 +35,12 @@ fn gated() -> Gated {
     };
     let (tx, rx) = crossbeam_channel::bounded(64);
     let handle = spawn(SinkBase::boxed(probe), rx, StreamInfo::default()).unwrap();
-    Gated {
-        log,
-        gate_tx,
-        tx,
-        handle,
-    }
+    (log, gate_tx, tx, handle)
 }
 
 #[test]
 fn a_command_overtakes_the_frames_still_queued() {
-    let Gated {
-        log,
-        gate_tx,
-        tx,
-        handle,
-    } = gated();
+    let (log, gate_tx, tx, handle) = gated();
     tx.send(frame(0)).unwrap();
     // Frame 0 holds the worker; 30 more wait in the channel when the command comes.
     std::thread::sleep(Duration::from_millis(50));
@@ -79,12 +63,7 @@ fn a_command_overtakes_the_frames_still_queued() {
 
 #[test]
 fn shutdown_delivers_every_queued_frame_then_finishes() {
-    let Gated {
-        log,
-        gate_tx,
-        tx,
-        handle,
-    } = gated();
+    let (log, gate_tx, tx, handle) = gated();
     for t in 0..20 {
         tx.send(frame(t)).unwrap();
     }

@@ -10,7 +10,10 @@ use serde_json::Value;
 
 use fapstream_protocol::message::{Body, Command, CommandKind};
 
-use crate::cli_support::{Running, fap_sample, fapstream, free_udp_port, smile_summary, stderr};
+use crate::cli_support::{
+    assert_nothing_rejected, fap_sample, fapstream, free_udp_port, relay_until_idle, smile_summary,
+    stderr,
+};
 use crate::udp::Host;
 
 /// Link-level neutral frames a host session sends when it shuts down, after the clock's.
@@ -61,25 +64,7 @@ fn relay_relays_a_stream_from_another_process_through_its_jitter_buffer() {
     let from = format!("udp://127.0.0.1:{port}?delay_ms=60");
     let head = "loopback?profile=examples/heads/head3.toml";
     let relayed_to = format!("file://{}", relayed_file.display());
-    let mut relay = Running::start(&[
-        "relay",
-        "--from",
-        &from,
-        "--to",
-        head,
-        "--to",
-        &relayed_to,
-        "--until-idle",
-        "1s",
-        "--duration",
-        "120s",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(
-        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
-        "relay did not start"
-    );
+    let mut relay = relay_until_idle(&from, &[head, &relayed_to], "1s", &[]);
     let to = format!("udp://127.0.0.1:{port}");
     let sent_to = format!("file://{}", sent_file.display());
     let host = smile_summary(&[&to, &sent_to], "2s");
@@ -100,15 +85,7 @@ fn relay_relays_a_stream_from_another_process_through_its_jitter_buffer() {
     );
     let frames = n(s, "/frames");
     assert_eq!(frames, sent + NEUTRAL_FRAMES, "{s:#}");
-    for reason in [
-        "malformed",
-        "unauthenticated",
-        "stale",
-        "duplicate",
-        "stopped",
-    ] {
-        assert_eq!(n(s, &format!("/rejected/{reason}")), 0, "{reason}: {s:#}");
-    }
+    assert_nothing_rejected(s, &format!("{s:#}"));
     // The jitter buffer took every frame and held back all but the late ones; it holds
     // nothing at the end, and every frame it took left it or was cleared.
     let j = &s["jitter"];
@@ -212,22 +189,11 @@ fn relay_plays_a_sample_recording_from_a_file_source() {
 fn an_upstream_emergency_stop_reaches_the_relayed_head_and_latches() {
     let port = free_udp_port();
     let from = format!("udp://127.0.0.1:{port}?delay_ms=20");
-    let mut relay = Running::start(&[
-        "relay",
-        "--from",
+    let mut relay = relay_until_idle(
         &from,
-        "--to",
-        "loopback?profile=examples/heads/head3.toml",
-        "--until-idle",
+        &["loopback?profile=examples/heads/head3.toml"],
         "700ms",
-        "--duration",
-        "60s",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(
-        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
-        "relay did not start"
+        &[],
     );
     let mut host = Host::to(port);
     let session = 0x5eed;
@@ -280,24 +246,7 @@ fn a_signed_stream_is_relayed_with_every_message_verified_both_ways() {
     assert!(made.status.success(), "keygen: {}", stderr(&made));
     let port = free_udp_port();
     let from = format!("udp://127.0.0.1:{port}?keyfile={}", key.display());
-    let mut relay = Running::start(&[
-        "relay",
-        "--from",
-        &from,
-        "--to",
-        "loopback",
-        "--one-way",
-        "--until-idle",
-        "700ms",
-        "--duration",
-        "120s",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(
-        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
-        "relay did not start"
-    );
+    let mut relay = relay_until_idle(&from, &["loopback"], "700ms", &["--one-way"]);
     let to = format!("udp://127.0.0.1:{port}?keyfile={}", key.display());
     let host = smile_summary(&[&to], "1s");
     let r = relay.finish().json("relay");

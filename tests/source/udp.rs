@@ -121,14 +121,21 @@ fn wait_for(opened: &Opened, done: impl Fn(&SourceStatus) -> bool) -> SourceStat
     }
 }
 
-#[test]
-fn garbage_datagrams_are_counted_and_dropped_and_good_frames_still_pass() {
+/// A UDP source on a free port, handing frames over on arrival (`delay_ms=0`), and a host
+/// that has said Hello to it (session 0x0102_0304).
+fn opened_with_host() -> (Opened, Host, u16) {
     let port = free_udp_port();
-    let mut opened = registry()
+    let opened = registry()
         .open(&format!("udp://127.0.0.1:{port}?delay_ms=0"))
         .unwrap();
     let mut host = Host::to(port);
     host.hello(0x0102_0304);
+    (opened, host, port)
+}
+
+#[test]
+fn garbage_datagrams_are_counted_and_dropped_and_good_frames_still_pass() {
+    let (mut opened, mut host, _) = opened_with_host();
     let reply = host
         .hello_reply()
         .expect("the source answers the host's Hello");
@@ -242,12 +249,7 @@ fn bad_addresses_are_refused_with_the_reason() {
 /// messages keep going to the session's host.
 #[test]
 fn another_senders_frames_and_hellos_are_not_relayed() {
-    let port = free_udp_port();
-    let mut opened = registry()
-        .open(&format!("udp://127.0.0.1:{port}?delay_ms=0"))
-        .unwrap();
-    let mut host = Host::to(port);
-    host.hello(0x0102_0304);
+    let (mut opened, mut host, port) = opened_with_host();
     host.hello_reply()
         .expect("the source answers the host's Hello");
     for seq in 1..=5u16 {

@@ -51,21 +51,13 @@ fn stream_with_a_model_draws_the_models_mean_face() {
     let style = Style::mean(model.people().len());
     let mean = model.geometry(&style.alpha, style.gamma);
     assert_eq!(neutral.len(), mean.len());
-    let worst = neutral
-        .iter()
-        .zip(&mean)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let worst = largest_difference(&neutral, &mean);
     assert!(
         worst < 1e-3,
         "the page's neutral is the mean face (off by {worst} mm)"
     );
     let person0 = model.geometry(&Style::person(model.people().len(), 0).alpha, 1.0);
-    let apart = neutral
-        .iter()
-        .zip(&person0)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let apart = largest_difference(&neutral, &person0);
     assert!(
         apart > 0.1,
         "the mean face is not one person's face (apart by {apart} mm)"
@@ -202,19 +194,10 @@ fn a_mesh_in_another_layout_is_refused_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("tiny.obj");
     std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
-    let out = crate::cli_support::fapstream(&[
-        "stream",
-        "--to",
-        "loopback?profile=examples/heads/head3.toml",
-        "--duration",
-        "1s",
-        "--view",
-        "127.0.0.1:0",
-        "--mesh",
-        path.to_str().unwrap(),
-    ]);
-    assert!(!out.status.success(), "a 3-vertex mesh is refused");
-    let err = crate::cli_support::stderr(&out);
+    let err = refused_stream(
+        &["--view", "127.0.0.1:0", "--mesh", path.to_str().unwrap()],
+        "a 3-vertex mesh is refused",
+    );
     assert!(
         err.contains("tiny.obj") && err.contains("3 vertices"),
         "the error names the file and what is wrong: {err}"
@@ -248,21 +231,36 @@ fn relay_view_shows_the_relayed_stream_and_its_head() {
 fn a_taken_view_port_is_refused_with_the_way_out() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = taken.local_addr().unwrap().to_string();
-    let out = crate::cli_support::fapstream(&[
+    let err = refused_stream(
+        &["--people", "3", "--view", &addr],
+        "a taken port is refused",
+    );
+    assert!(
+        err.contains(&addr) && err.contains("port is taken") && err.contains("port 0"),
+        "the error names the port and the way out: {err}"
+    );
+}
+
+/// Runs `fapstream stream --to loopback?profile=examples/heads/head3.toml --duration 1s`
+/// and `extra`, which must fail (else the test fails saying `refused`); its stderr.
+fn refused_stream(extra: &[&str], refused: &str) -> String {
+    let mut args = vec![
         "stream",
         "--to",
         "loopback?profile=examples/heads/head3.toml",
         "--duration",
         "1s",
-        "--people",
-        "3",
-        "--view",
-        &addr,
-    ]);
-    assert!(!out.status.success(), "a taken port is refused");
-    let err = crate::cli_support::stderr(&out);
-    assert!(
-        err.contains(&addr) && err.contains("port is taken") && err.contains("port 0"),
-        "the error names the port and the way out: {err}"
-    );
+    ];
+    args.extend_from_slice(extra);
+    let out = crate::cli_support::fapstream(&args);
+    assert!(!out.status.success(), "{refused}");
+    crate::cli_support::stderr(&out)
+}
+
+/// The largest difference between two faces' coordinates, mm.
+fn largest_difference(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
 }

@@ -14,6 +14,31 @@ const Q3: i64 = 49152;
 const MAX_FREQUENCY: u32 = 16383;
 const MAX_ZERO_RUN: u32 = 22;
 
+/// Narrows the interval `[low, high]` to symbol `s` of `table` (encoder and decoder alike).
+fn narrow(low: &mut i64, high: &mut i64, table: &FreqTable, s: usize) {
+    let total = i64::from(table.cum[0]);
+    let length = *high - *low + 1;
+    *high = *low - 1 + length * i64::from(table.cum[s]) / total;
+    *low += length * i64::from(table.cum[s + 1]) / total;
+}
+
+/// The interval's next rescaling: below the half, above it, or within the middle half, the
+/// offset (0, `HALF` or `Q1`) is taken off and the interval doubled; `None` when it needs none.
+fn rescale(low: &mut i64, high: &mut i64) -> Option<i64> {
+    let offset = if *high < HALF {
+        0
+    } else if *low >= HALF {
+        HALF
+    } else if *low >= Q1 && *high < Q3 {
+        Q1
+    } else {
+        return None;
+    };
+    *low = 2 * (*low - offset);
+    *high = 2 * (*high - offset) + 1;
+    Some(offset)
+}
+
 /// An adaptive frequency table over symbols `0..n`.
 #[derive(Clone, Debug)]
 pub(crate) struct FreqTable {
@@ -103,27 +128,14 @@ impl ArEncoder {
 
     /// Codes `symbol` (< table.len()) with `table` (the caller adapts the table).
     pub(crate) fn encode(&mut self, w: &mut BitWriter, symbol: usize, table: &FreqTable) {
-        let total = i64::from(table.cum[0]);
         let s = symbol.min(table.len() - 1);
-        let length = self.high - self.low + 1;
-        self.high = self.low - 1 + length * i64::from(table.cum[s]) / total;
-        self.low += length * i64::from(table.cum[s + 1]) / total;
-        loop {
-            if self.high < HALF {
-                self.emit_with_opposites(w, false);
-            } else if self.low >= HALF {
-                self.emit_with_opposites(w, true);
-                self.low -= HALF;
-                self.high -= HALF;
-            } else if self.low >= Q1 && self.high < Q3 {
-                self.opposite += 1;
-                self.low -= Q1;
-                self.high -= Q1;
-            } else {
-                break;
+        narrow(&mut self.low, &mut self.high, table, s);
+        while let Some(offset) = rescale(&mut self.low, &mut self.high) {
+            match offset {
+                0 => self.emit_with_opposites(w, false),
+                HALF => self.emit_with_opposites(w, true),
+                _ => self.opposite += 1,
             }
-            self.low *= 2;
-            self.high = 2 * self.high + 1;
         }
     }
 
@@ -214,24 +226,9 @@ impl ArDecoder {
         if s >= table.len() {
             return Err(ArError::Corrupt);
         }
-        self.high = self.low - 1 + length * i64::from(table.cum[s]) / total;
-        self.low += length * i64::from(table.cum[s + 1]) / total;
-        loop {
-            if self.high < HALF {
-            } else if self.low >= HALF {
-                self.code -= HALF;
-                self.low -= HALF;
-                self.high -= HALF;
-            } else if self.low >= Q1 && self.high < Q3 {
-                self.code -= Q1;
-                self.low -= Q1;
-                self.high -= Q1;
-            } else {
-                break;
-            }
-            self.low *= 2;
-            self.high = 2 * self.high + 1;
-            self.code = 2 * self.code + i64::from(self.next_bit(r));
+        narrow(&mut self.low, &mut self.high, table, s);
+        while let Some(offset) = rescale(&mut self.low, &mut self.high) {
+            self.code = 2 * (self.code - offset) + i64::from(self.next_bit(r));
             self.shifts += 1;
             if self.shifts > r.len_bits() + 64 {
                 return Err(ArError::Eof);

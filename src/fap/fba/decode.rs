@@ -8,9 +8,10 @@ use fapstream_protocol::{FAP_COUNT, FapMask, FapValues};
 use super::arith::{ArDecoder, ArError, FreqTable};
 use super::bits::{BitReader, Eof};
 use super::encode::frame_from_state;
+use super::state::CodecState;
 use super::{
     END_CODE, MASK_INDEX, PLANE_START_CODE, PLANE_START_CODE_OLD, START_CODE, START_CODE_OLD,
-    bound, default_m, dequant, qstep, ve_bounds,
+    bound, dequant, qstep, ve_bounds,
 };
 
 /// Why an FBA stream could not be decoded (further).
@@ -55,15 +56,7 @@ impl fmt::Display for FbaStream {
 
 struct Decoder<'a> {
     r: BitReader<'a>,
-    fq: u32,
-    fps: f64,
-    mask: Option<FapMask>,
-    m_i: [u8; FAP_COUNT],
-    m_p: [u8; FAP_COUNT],
-    p_tab: Vec<FreqTable>,
-    ve_tab: Vec<FreqTable>,
-    prev: [i64; FAP_COUNT],
-    prev_ve: [i64; 7],
+    st: CodecState,
     bits: [bool; 3],
     next_number: u64,
 }
@@ -109,7 +102,7 @@ impl Decoder<'_> {
                     fps *= 1000.0 / 1001.0;
                 }
                 if fps > 0.0 {
-                    self.fps = fps;
+                    self.st.fps = fps;
                 }
             }
             if self.get(1)? == 1 {
@@ -131,7 +124,7 @@ impl Decoder<'_> {
         } else {
             self.inter_data()?;
         }
-        let Some(mask) = self.mask else {
+        let Some(mask) = self.st.mask else {
             return Err(self.err("inter frame before any intra frame"));
         };
         let number = self.next_number;
@@ -139,13 +132,13 @@ impl Decoder<'_> {
         Ok(Some(FbaFrame {
             number,
             intra,
-            values: frame_from_state(mask, &self.prev, &self.prev_ve, self.bits),
+            values: frame_from_state(mask, &self.st.prev, &self.st.prev_ve, self.bits),
         }))
     }
 
     fn intra_data(&mut self) -> Result<(), FbaError> {
         let fq = self.get(5)?;
-        self.fq = fq;
+        self.st.fq = fq;
         let mut bits: u128 = 0;
         for g in 0..10 {
             if self.get(1)? != 1 {
@@ -185,21 +178,21 @@ impl Decoder<'_> {
                 if mask.contains(i + 1) {
                     let m = self.get(5)? as u8;
                     if list < 2 {
-                        self.m_i[i] = m;
+                        self.st.m_i[i] = m;
                     } else {
-                        self.m_p[i] = m;
+                        self.st.m_p[i] = m;
                     }
                 }
                 j += 1;
             }
         }
-        (self.p_tab, self.ve_tab) = super::inter_tables(mask, &self.m_p, fq);
-        self.mask = Some(mask);
+        self.st.reset_tables(mask, fq);
+        self.st.mask = Some(mask);
         self.segments(mask, true)
     }
 
     fn inter_data(&mut self) -> Result<(), FbaError> {
-        let Some(mask) = self.mask else {
+        let Some(mask) = self.st.mask else {
             return Err(self.err("inter frame before any intra frame"));
         };
         self.segments(mask, false)
@@ -218,37 +211,41 @@ impl Decoder<'_> {
         let mut d = ArDecoder::start(&self.r);
         for n in mask.iter().filter(|&n| n >= 3) {
             let i = n - 1;
-            let step = qstep(i, self.fq);
+            let step = qstep(i, self.st.fq);
             if intra {
-                let b = bound(self.m_i[i], self.fq);
+                let b = bound(self.st.m_i[i], self.st.fq);
                 let t = FreqTable::new((2 * b + 1) as usize);
                 let s = d.decode(&self.r, &t).map_err(|e| self.ar(e))?;
-                self.prev[i] = dequant(s as i64 - b, step);
+                self.st.prev[i] = dequant(s as i64 - b, step);
             } else {
-                let b = bound(self.m_p[i], self.fq);
-                let s = d.decode(&self.r, &self.p_tab[i]).map_err(|e| self.ar(e))?;
-                self.p_tab[i].update(s);
-                self.prev[i] = self.prev[i].saturating_add(dequant(s as i64 - b, step));
+                let b = bound(self.st.m_p[i], self.st.fq);
+                let s = d
+                    .decode(&self.r, &self.st.p_tab[i])
+                    .map_err(|e| self.ar(e))?;
+                self.st.p_tab[i].update(s);
+                self.st.prev[i] = self.st.prev[i].saturating_add(dequant(s as i64 - b, step));
             }
         }
         d.finish(&mut self.r).map_err(|e| self.ar(e))
     }
 
     fn ve_segment(&mut self, fields: std::ops::Range<usize>, intra: bool) -> Result<(), FbaError> {
-        let fq = i64::from(self.fq);
+        let fq = i64::from(self.st.fq);
         let mut d = ArDecoder::start(&self.r);
         for k in fields {
-            let (imax, pmax) = ve_bounds(k, self.fq);
+            let (imax, pmax) = ve_bounds(k, self.st.fq);
             let blendlike = matches!(k, 2 | 4 | 6);
             if intra {
                 let t = FreqTable::new((imax + 1) as usize);
                 let s = d.decode(&self.r, &t).map_err(|e| self.ar(e))? as i64;
-                self.prev_ve[k] = if blendlike { dequant(s, fq) } else { s };
+                self.st.prev_ve[k] = if blendlike { dequant(s, fq) } else { s };
             } else {
-                let s = d.decode(&self.r, &self.ve_tab[k]).map_err(|e| self.ar(e))?;
-                self.ve_tab[k].update(s);
+                let s = d
+                    .decode(&self.r, &self.st.ve_tab[k])
+                    .map_err(|e| self.ar(e))?;
+                self.st.ve_tab[k].update(s);
                 let q = s as i64 - pmax;
-                self.prev_ve[k] += if blendlike { dequant(q, fq) } else { q };
+                self.st.prev_ve[k] += if blendlike { dequant(q, fq) } else { q };
             }
         }
         d.finish(&mut self.r).map_err(|e| self.ar(e))
@@ -269,22 +266,9 @@ pub fn decode_fba(bytes: &[u8]) -> Result<FbaStream, FbaError> {
             reason: format!("starts with {start:#010x}, not the FBA start code 0x000001ba"),
         });
     }
-    let mut m_i = [0; FAP_COUNT];
-    let mut m_p = [0; FAP_COUNT];
-    for i in 2..FAP_COUNT {
-        (m_i[i], m_p[i]) = default_m(i);
-    }
     let mut d = Decoder {
         r,
-        fq: 1,
-        fps: 30.0,
-        mask: None,
-        m_i,
-        m_p,
-        p_tab: Vec::new(),
-        ve_tab: Vec::new(),
-        prev: [0; FAP_COUNT],
-        prev_ve: [0; 7],
+        st: CodecState::new(1, 30.0),
         bits: [false; 3],
         next_number: 0,
     };
@@ -309,7 +293,7 @@ pub fn decode_fba(bytes: &[u8]) -> Result<FbaStream, FbaError> {
         }
     };
     Ok(FbaStream {
-        fps: d.fps,
+        fps: d.st.fps,
         frames,
         complete,
         error,

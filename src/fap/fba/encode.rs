@@ -4,6 +4,7 @@ use fapstream_protocol::{Expression, FAP_COUNT, FapMask, FapValues, Viseme};
 
 use super::arith::{ArEncoder, FreqTable};
 use super::bits::BitWriter;
+use super::state::CodecState;
 use super::{
     END_CODE, MASK_INDEX, PLANE_START_CODE, START_CODE, bound, default_m, dequant, qstep, quant,
     ve_bounds,
@@ -46,18 +47,9 @@ pub struct FbaReport {
 pub struct FbaEncoder {
     w: BitWriter,
     ar: ArEncoder,
-    fq: u32,
-    fps: f64,
+    st: CodecState,
     intra_period: u32,
     since_intra: u32,
-    mask: Option<FapMask>,
-    m_i: [u8; FAP_COUNT],
-    m_p: [u8; FAP_COUNT],
-    /// Inter tables of the low-level FAPs (index = FAP number - 1) and of the 7 fields.
-    p_tab: Vec<FreqTable>,
-    ve_tab: Vec<FreqTable>,
-    prev: [i64; FAP_COUNT],
-    prev_ve: [i64; 7],
     report: FbaReport,
     /// Bytes already handed out by [`FbaEncoder::take_bytes`].
     drained: usize,
@@ -120,25 +112,12 @@ impl FbaEncoder {
     pub fn new(fps: f64, opts: &FbaOptions) -> Self {
         let mut w = BitWriter::default();
         w.put(32, START_CODE);
-        let mut m_i = [0; FAP_COUNT];
-        let mut m_p = [0; FAP_COUNT];
-        for i in 2..FAP_COUNT {
-            (m_i[i], m_p[i]) = default_m(i);
-        }
         FbaEncoder {
             w,
             ar: ArEncoder::default(),
-            fq: u32::from(opts.fap_quant.clamp(1, 31)),
-            fps,
+            st: CodecState::new(u32::from(opts.fap_quant.clamp(1, 31)), fps),
             intra_period: opts.intra_period,
             since_intra: 0,
-            mask: None,
-            m_i,
-            m_p,
-            p_tab: Vec::new(),
-            ve_tab: Vec::new(),
-            prev: [0; FAP_COUNT],
-            prev_ve: [0; 7],
             report: FbaReport::default(),
             drained: 0,
             stuffed: false,
@@ -150,16 +129,19 @@ impl FbaEncoder {
     /// reconstruct it.
     pub fn encode_frame(&mut self, v: &FapValues, skip_after: u32) -> FapValues {
         self.stuffed = false;
-        let mut intra = self.mask != Some(v.mask)
+        let mut intra = self.st.mask != Some(v.mask)
             || (self.intra_period > 0 && self.since_intra >= self.intra_period);
         if !intra {
             // Inter differences beyond the inter range force an intra frame with wider ranges.
             for n in v.mask.iter().filter(|&n| n >= 3) {
                 let i = n - 1;
-                let q = quant(i64::from(v.values[i]) - self.prev[i], qstep(i, self.fq));
-                if q.abs() > bound(self.m_p[i], self.fq) {
+                let q = quant(
+                    i64::from(v.values[i]) - self.st.prev[i],
+                    qstep(i, self.st.fq),
+                );
+                if q.abs() > bound(self.st.m_p[i], self.st.fq) {
                     intra = true;
-                    self.m_p[i] = self.needed_m(q.abs(), self.m_p[i]);
+                    self.st.m_p[i] = self.needed_m(q.abs(), self.st.m_p[i]);
                 }
             }
         }
@@ -175,8 +157,8 @@ impl FbaEncoder {
         self.report.frames += 1;
         frame_from_state(
             v.mask,
-            &self.prev,
-            &self.prev_ve,
+            &self.st.prev,
+            &self.st.prev_ve,
             [v.viseme.def, v.expression.init_face, v.expression.def],
         )
     }
@@ -184,7 +166,7 @@ impl FbaEncoder {
     /// The smallest range field >= `at_least` whose bound covers `q` (at most 31).
     fn needed_m(&self, q: i64, at_least: u8) -> u8 {
         (at_least..=31)
-            .find(|&m| bound(m, self.fq) >= q)
+            .find(|&m| bound(m, self.st.fq) >= q)
             .unwrap_or(31)
     }
 
@@ -193,7 +175,7 @@ impl FbaEncoder {
         w.bit(intra);
         w.put(2, 1); // FAPs only
         if intra {
-            let (rate, sixteenths) = frame_rate_fields(self.fps);
+            let (rate, sixteenths) = frame_rate_fields(self.st.fps);
             w.bit(true);
             w.put(8, rate);
             w.put(4, sixteenths);
@@ -217,7 +199,7 @@ impl FbaEncoder {
     }
 
     fn intra_frame(&mut self, v: &FapValues) {
-        let fq = self.fq;
+        let fq = self.st.fq;
         let mask = v.mask;
         // Intra quantised values and the ranges that cover them.
         let mut q = [0i64; FAP_COUNT];
@@ -225,7 +207,7 @@ impl FbaEncoder {
             let i = n - 1;
             q[i] = quant(i64::from(v.values[i]), qstep(i, fq));
             let m = self.needed_m(q[i].abs(), default_m(i).0);
-            self.m_i[i] = m;
+            self.st.m_i[i] = m;
             let b = bound(m, fq);
             if q[i].abs() > b {
                 q[i] = q[i].clamp(-b, b);
@@ -262,14 +244,18 @@ impl FbaEncoder {
                     w.bit(true);
                 }
                 if mask.contains(i + 1) {
-                    let m = if list < 2 { self.m_i[i] } else { self.m_p[i] };
+                    let m = if list < 2 {
+                        self.st.m_i[i]
+                    } else {
+                        self.st.m_p[i]
+                    };
                     w.put(5, u32::from(m));
                 }
                 j += 1;
             }
         }
         // Fresh inter tables; intra tables are used once per intra frame.
-        (self.p_tab, self.ve_tab) = super::inter_tables(mask, &self.m_p, fq);
+        self.st.reset_tables(mask, fq);
         let ve = ve_fields(v);
         if mask.contains(1) {
             self.intra_ve(&ve, 0..3);
@@ -282,39 +268,39 @@ impl FbaEncoder {
         }
         for n in mask.iter().filter(|&n| n >= 3) {
             let i = n - 1;
-            let b = bound(self.m_i[i], fq);
+            let b = bound(self.st.m_i[i], fq);
             let t = FreqTable::new((2 * b + 1) as usize);
             self.ar.encode(&mut self.w, (q[i] + b) as usize, &t);
-            self.prev[i] = dequant(q[i], qstep(i, fq));
+            self.st.prev[i] = dequant(q[i], qstep(i, fq));
         }
         self.ar.flush(&mut self.w);
-        self.mask = Some(mask);
+        self.st.mask = Some(mask);
     }
 
     fn intra_ve(&mut self, ve: &[i64; 7], fields: std::ops::Range<usize>) {
-        let fq = i64::from(self.fq);
+        let fq = i64::from(self.st.fq);
         for k in fields {
-            let max = ve_bounds(k, self.fq).0;
+            let max = ve_bounds(k, self.st.fq).0;
             let blendlike = matches!(k, 2 | 4 | 6);
             let s = if blendlike { quant(ve[k], fq) } else { ve[k] }.clamp(0, max);
             let t = FreqTable::new((max + 1) as usize);
             self.ar.encode(&mut self.w, s as usize, &t);
-            self.prev_ve[k] = if blendlike { dequant(s, fq) } else { s };
+            self.st.prev_ve[k] = if blendlike { dequant(s, fq) } else { s };
         }
         self.ar.flush(&mut self.w);
     }
 
     fn inter_ve(&mut self, ve: &[i64; 7], fields: std::ops::Range<usize>) {
-        let fq = i64::from(self.fq);
+        let fq = i64::from(self.st.fq);
         for k in fields {
-            let max = ve_bounds(k, self.fq).1;
+            let max = ve_bounds(k, self.st.fq).1;
             let blendlike = matches!(k, 2 | 4 | 6);
-            let d = ve[k] - self.prev_ve[k];
+            let d = ve[k] - self.st.prev_ve[k];
             let q = if blendlike { quant(d, fq) } else { d }.clamp(-max, max);
             let s = (q + max) as usize;
-            self.ar.encode(&mut self.w, s, &self.ve_tab[k]);
-            self.ve_tab[k].update(s);
-            self.prev_ve[k] += if blendlike { dequant(q, fq) } else { q };
+            self.ar.encode(&mut self.w, s, &self.st.ve_tab[k]);
+            self.st.ve_tab[k].update(s);
+            self.st.prev_ve[k] += if blendlike { dequant(q, fq) } else { q };
         }
         self.ar.flush(&mut self.w);
     }
@@ -332,13 +318,13 @@ impl FbaEncoder {
         }
         for n in v.mask.iter().filter(|&n| n >= 3) {
             let i = n - 1;
-            let step = qstep(i, self.fq);
-            let b = bound(self.m_p[i], self.fq);
-            let q = quant(i64::from(v.values[i]) - self.prev[i], step).clamp(-b, b);
+            let step = qstep(i, self.st.fq);
+            let b = bound(self.st.m_p[i], self.st.fq);
+            let q = quant(i64::from(v.values[i]) - self.st.prev[i], step).clamp(-b, b);
             let s = (q + b) as usize;
-            self.ar.encode(&mut self.w, s, &self.p_tab[i]);
-            self.p_tab[i].update(s);
-            self.prev[i] += dequant(q, step);
+            self.ar.encode(&mut self.w, s, &self.st.p_tab[i]);
+            self.st.p_tab[i].update(s);
+            self.st.prev[i] += dequant(q, step);
         }
         self.ar.flush(&mut self.w);
     }
@@ -364,7 +350,7 @@ impl FbaEncoder {
 
     /// Makes the next frame an intra frame (for a decoder that joins the stream there).
     pub fn force_intra(&mut self) {
-        self.mask = None;
+        self.st.mask = None;
     }
 
     /// Takes the stream bytes so far that are final, for a recorder that appends them to its

@@ -20,6 +20,7 @@ mod arith;
 mod bits;
 mod decode;
 mod encode;
+mod state;
 
 pub use decode::{FbaError, FbaFrame, FbaStream, decode_fba};
 pub use encode::{FbaEncoder, FbaOptions, FbaReport, encode_fba};

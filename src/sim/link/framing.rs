@@ -150,26 +150,7 @@ impl Decoder {
     /// Feeds one unit delivered at `now_us`; every message or error it completes is pushed
     /// to `out`.
     pub fn push(&mut self, payload: &Payload, now_us: u64, out: &mut Vec<Result<Message, Error>>) {
-        match (self, payload) {
-            (Decoder::Serial(rx), Payload::Bytes(bytes)) => {
-                let mut rest = &bytes[..];
-                while !rest.is_empty() {
-                    let (used, got) = rx.feed(rest);
-                    if let Some(r) = got {
-                        out.push(r);
-                    }
-                    rest = &rest[used.max(1).min(rest.len())..];
-                }
-            }
-            (Decoder::Datagram, Payload::Bytes(bytes)) => out.push(udp::decode_datagram(bytes)),
-            (Decoder::Can(rx), Payload::Can(frame)) => {
-                if let Some(r) = rx.push(frame, now_us) {
-                    out.push(r);
-                }
-            }
-            // A unit of another transport cannot reach this decoder (one link, one transport).
-            _ => out.push(Err(Error::BadLength)),
-        }
+        self.each(payload, now_us, |r, _| out.push(r));
     }
 
     /// [`Decoder::push`], also giving each message's bytes as received (header, body, CRC
@@ -180,26 +161,38 @@ impl Decoder {
         now_us: u64,
         out: &mut Vec<Result<(Message, Vec<u8>), Error>>,
     ) {
+        self.each(payload, now_us, |r, bytes| {
+            out.push(r.map(|m| (m, bytes.to_vec())));
+        });
+    }
+
+    /// Feeds one unit, handing `done` each message or error it completes with the bytes of
+    /// the message as received.
+    fn each(
+        &mut self,
+        payload: &Payload,
+        now_us: u64,
+        mut done: impl FnMut(Result<Message, Error>, &[u8]),
+    ) {
         match (self, payload) {
             (Decoder::Serial(rx), Payload::Bytes(bytes)) => {
                 let mut rest = &bytes[..];
                 while !rest.is_empty() {
                     let (used, got) = rx.feed(rest);
                     if let Some(r) = got {
-                        out.push(r.map(|m| (m, rx.last_message_bytes().to_vec())));
+                        done(r, rx.last_message_bytes());
                     }
                     rest = &rest[used.max(1).min(rest.len())..];
                 }
             }
-            (Decoder::Datagram, Payload::Bytes(bytes)) => {
-                out.push(udp::decode_datagram(bytes).map(|m| (m, bytes.clone())));
-            }
+            (Decoder::Datagram, Payload::Bytes(bytes)) => done(udp::decode_datagram(bytes), bytes),
             (Decoder::Can(rx), Payload::Can(frame)) => {
                 if let Some(r) = rx.push(frame, now_us) {
-                    out.push(r.map(|m| (m, rx.last_message_bytes().to_vec())));
+                    done(r, rx.last_message_bytes());
                 }
             }
-            _ => out.push(Err(Error::BadLength)),
+            // A unit of another transport cannot reach this decoder (one link, one transport).
+            _ => done(Err(Error::BadLength), &[]),
         }
     }
 }

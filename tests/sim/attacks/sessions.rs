@@ -45,6 +45,27 @@ fn a7_after_a_resume_from_neutral_an_older_frame_is_not_applied() {
 
 // ---- 8. Replay across restarts ----
 
+/// A station without a session sending `recording` to `head` word for word (5 ms apart),
+/// having listened 300 ms for what came back.
+fn replay(head: &SimHead, recording: &[Vec<u8>]) -> Station {
+    let mut replayer = Station::new(head, 0, None);
+    for datagram in recording {
+        replayer.send_raw(datagram);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    replayer.listen(Duration::from_millis(300));
+    replayer
+}
+
+/// How many Hellos `station` heard that adopt a session.
+fn adopted_hellos(station: &Station) -> usize {
+    station
+        .heard
+        .iter()
+        .filter(|h| device_hello(&h.message).is_some_and(|d| d.session != 0))
+        .count()
+}
+
 #[test]
 fn a8_a_signed_session_replayed_to_a_restarted_head_is_refused() {
     let k = keys();
@@ -67,17 +88,8 @@ fn a8_a_signed_session_replayed_to_a_restarted_head_is_refused() {
     // The same head restarted with the same key file (and whatever floor it keeps beside
     // it; there is no `--floor-file` option), then the whole session replayed word for word.
     let head = SimHead::start_on(port, &key_arg(&k));
-    let mut replayer = Station::new(&head, 0, None);
-    for datagram in &recording {
-        replayer.send_raw(datagram);
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    replayer.listen(Duration::from_millis(300));
-    let hellos = replayer
-        .heard
-        .iter()
-        .filter(|h| device_hello(&h.message).is_some_and(|d| d.session != 0))
-        .count();
+    let replayer = replay(&head, &recording);
+    let hellos = adopted_hellos(&replayer);
     let carried_out = replayer
         .heard
         .iter()
@@ -160,17 +172,8 @@ fn a8_a_hello_recorded_from_one_head_of_a_key_group_does_not_verify_on_another()
     let recording = host.sent.clone();
     let _ = a.summary();
     // Word for word to head B, which holds the same key and has heard nothing yet.
-    let mut replayer = Station::new(&b, 0, None);
-    for datagram in &recording {
-        replayer.send_raw(datagram);
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    replayer.listen(Duration::from_millis(300));
-    let hellos = replayer
-        .heard
-        .iter()
-        .filter(|h| device_hello(&h.message).is_some_and(|d| d.session != 0))
-        .count();
+    let replayer = replay(&b, &recording);
+    let hellos = adopted_hellos(&replayer);
     let s = b.summary();
     let mut f = Findings::default();
     f.eq(hellos, 0, "head B's Hellos adopting the recorded session");
