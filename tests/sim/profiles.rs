@@ -28,9 +28,10 @@ fn example_heads_load() {
     assert!((h3.channels[1].servo.lag_s - 0.04).abs() < 1e-6);
 }
 
-const GOOD: &str = r#"name = "t"
-head_id = 2
-[[channel]]
+/// The jaw channel of the test profiles (lines 3 to 10 of [`GOOD`]).
+macro_rules! jaw_channel {
+    () => {
+        r#"[[channel]]
 name = "jaw"
 fap = "open_jaw"
 min = 1000
@@ -38,7 +39,14 @@ neutral = 1100
 max = 1900
 max_velocity = 2000
 max_acceleration = 30000
-[[channel]]
+"#
+    };
+}
+
+const GOOD: &str = concat!(
+    "name = \"t\"\nhead_id = 2\n",
+    jaw_channel!(),
+    r#"[[channel]]
 name = "brow"
 terms = [{ fap = 31, weight = 0.5 }, { fap = "raise_r_i_eyebrow", weight = 0.5 }]
 min = 1000
@@ -46,7 +54,8 @@ neutral = 1500
 max = 2000
 max_velocity = 2000
 max_acceleration = 30000
-"#;
+"#
+);
 
 /// Checks that `text` is refused at `line` of `bad.toml`, saying each of `says`.
 fn refused_at(text: &str, line: u32, says: &[&str]) {
@@ -158,21 +167,11 @@ fn garbage_never_panics() {
 
 #[test]
 fn controller_tables_are_kept_for_the_driver_with_their_lines() {
-    let text = r#"name = "t"
-[controller]
-serial_timeout_ms = 500
-device_number = 12
-
-[[channel]]
-name = "jaw"
-fap = "open_jaw"
-min = 1000
-neutral = 1100
-max = 1900
-max_velocity = 2000
-max_acceleration = 30000
-controller = { channel = 5, speed = 40 }
-"#;
+    let text = concat!(
+        "name = \"t\"\n[controller]\nserial_timeout_ms = 500\ndevice_number = 12\n\n",
+        jaw_channel!(),
+        "controller = { channel = 5, speed = 40 }\n"
+    );
     let p = Profile::parse(text, "c.toml", &by_name).unwrap();
     let c = p.controller.as_ref().expect("[controller] kept");
     assert_eq!(c.line(), 2);
