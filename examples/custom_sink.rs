@@ -9,9 +9,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use fapstream::engine::{ClipSpec, EngineConfig, Pipeline, Repertoire};
-use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
-use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::model::Style;
 use fapstream::sink::{
     Address, OutFrame, Sink, SinkBase, SinkError, SinkFactory, SinkIo, StatsRecorder, StreamInfo,
 };
@@ -82,11 +81,8 @@ impl SinkFactory for BarsFactory {
 }
 
 fn main() -> anyhow::Result<()> {
-    let data = builtin::try_dataset(&BuiltinOptions {
-        people: 3,
-        ..Default::default()
-    })?;
-    let model = FaceModel::fit(&data, &FitConfig::default())?;
+    // The built-in face with 3 people, and the model fitted on it (as `fapstream demo` does).
+    let model = fapstream::demo::fit_builtin(3, &mut |_| {})?;
     let style = Style::mean(model.people().len());
     let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
 

@@ -10,9 +10,8 @@
 use std::path::Path;
 
 use fapstream::engine::{ClipLoop, ClipSpec};
-use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::head::Profile;
-use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::model::Style;
 use fapstream::sim::link::LinkSpec;
 use fapstream::sim::{TrialConfig, run_trial};
 
@@ -22,11 +21,8 @@ fn main() -> anyhow::Result<()> {
         &root.join("examples/heads/head12.toml"),
         &fapstream::fap::number_by_name,
     )?;
-    let data = builtin::try_dataset(&BuiltinOptions {
-        people: 3,
-        ..Default::default()
-    })?;
-    let model = FaceModel::fit(&data, &FitConfig::default())?;
+    // The built-in face with 3 people, and the model fitted on it (as `fapstream demo` does).
+    let model = fapstream::demo::fit_builtin(3, &mut |_| {})?;
     let style = Style::mean(model.people().len());
     let mut clips = ClipLoop::new(
         model,

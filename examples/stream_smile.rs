@@ -5,19 +5,15 @@
 //! Run: `cargo run --release --example stream_smile`
 
 use fapstream::engine::ModelFapSource;
-use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
 use fapstream::fap::FapValues;
-use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::model::Style;
 use fapstream_protocol::message::{Body, FapFrame, Header, Message};
 use fapstream_protocol::serial::{MAX_FRAME_LEN, encode_frame};
 
 fn main() -> anyhow::Result<()> {
-    let data = builtin::try_dataset(&BuiltinOptions {
-        people: 4,
-        ..Default::default()
-    })?;
-    let model = FaceModel::fit(&data, &FitConfig::default())?;
+    // The built-in face with 4 people, and the model fitted on it (as `fapstream demo` does).
+    let model = fapstream::demo::fit_builtin(4, &mut |_| {})?;
     let smile = model.require_expression("smile")?;
     let style = Style::from_weights(
         &model,

@@ -12,18 +12,14 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use fapstream::engine::{ClipSpec, EngineConfig, Pipeline, Repertoire};
-use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
-use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::model::Style;
 use fapstream::protocol::message::Body;
 use fapstream::protocol::udp::decode_datagram;
 
 fn main() -> anyhow::Result<()> {
-    let data = builtin::try_dataset(&BuiltinOptions {
-        people: 3,
-        ..Default::default()
-    })?;
-    let model = FaceModel::fit(&data, &FitConfig::default())?;
+    // The built-in face with 3 people, and the model fitted on it (as `fapstream demo` does).
+    let model = fapstream::demo::fit_builtin(3, &mut |_| {})?;
     let style = Style::mean(model.people().len());
 
     // The receiver: counts the FAP frames and remembers the widest jaw opening.

@@ -11,9 +11,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use fapstream::engine::{ClipSpec, Controller, EngineConfig, Performer, Pipeline, Repertoire};
-use fapstream::face::builtin::{self, BuiltinOptions};
 use fapstream::fap::ExtractOptions;
-use fapstream::model::{FaceModel, FitConfig, Style};
+use fapstream::model::Style;
 use fapstream::speech::espeak;
 use fapstream::speech::measure::builtin_table;
 use fapstream::speech::mouth::{Mouth, MouthParams};
@@ -28,11 +27,8 @@ fn main() -> anyhow::Result<()> {
         utterance.duration_ms()
     );
 
-    let data = builtin::try_dataset(&BuiltinOptions {
-        people: 3,
-        ..Default::default()
-    })?;
-    let model = FaceModel::fit(&data, &FitConfig::default())?;
+    // The built-in face with 3 people, and the model fitted on it (as `fapstream demo` does).
+    let model = fapstream::demo::fit_builtin(3, &mut |_| {})?;
     let style = Style::mean(model.people().len());
     let repertoire = Repertoire::new(Arc::new(model), style, ExtractOptions::default())?;
     let performer = Performer::new(repertoire.stage()?);
