@@ -25,7 +25,7 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> PlotError {
 }
 
 /// The low-level FAPs (3..=68) with the largest peak magnitude over `frames`, largest
-/// first, at most [`MAX_PANELS`], none that never moves.
+/// first, at most ten, none that never moves.
 pub fn busiest_faps(frames: &[FapValues]) -> Vec<usize> {
     let mut peaks: Vec<(usize, i32)> = (3..=68)
         .map(|n| {

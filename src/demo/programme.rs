@@ -71,8 +71,10 @@ pub fn compose(
     let synthesised = out.len().max(1) as u32;
     let per_frame = t0.elapsed() / synthesised;
     // The sentence on the neutral face: the expressions' FAPs at 0, the mouth over them.
-    let mut neutral = FapValues::default();
-    neutral.mask = out.first().map(|v| v.mask).unwrap_or_default();
+    let neutral = FapValues {
+        mask: out.first().map(|v| v.mask).unwrap_or_default(),
+        ..FapValues::default()
+    };
     let spoken_frames = speech_frames(spoken, &neutral, rate)?;
     segments.push(Segment {
         label: format!(
