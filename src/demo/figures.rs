@@ -10,7 +10,7 @@ use crate::face::builtin;
 use crate::fap::{DeformOptions, ExtractOptions, FapDeformer, FapExtractor, eyeball_centres};
 use crate::model::eval::vrmse;
 use crate::model::{FaceModel, Style};
-use crate::render::{View, render_grid_views};
+use crate::render::{GridLabels, View, render_grid_views};
 
 /// Cell size of the figures, px.
 const CELL: u32 = 240;
@@ -41,11 +41,25 @@ pub struct Resynthesis {
     pub motion_mm: f64,
 }
 
-/// The meshes drawn with the built-in face's colours when they have its topology.
-fn save(model: &FaceModel, meshes: &[Mesh], cols: usize, path: &Path) -> Result<Figure, DemoError> {
+/// The meshes drawn with the built-in face's colours when they have its topology, in `cols`
+/// columns, captioned and titled by `labels` (with the `plot` feature and a font found).
+fn save(
+    model: &FaceModel,
+    meshes: &[Mesh],
+    cols: usize,
+    labels: &GridLabels,
+    path: &Path,
+) -> Result<Figure, DemoError> {
     let colours = (*model.topology() == builtin::topology()).then(builtin::vertex_colours);
     let refs: Vec<&Mesh> = meshes.iter().collect();
     let img = render_grid_views(&refs, cols, &[View::Front], CELL, CELL, colours.as_deref());
+    #[cfg(feature = "plot")]
+    let img = match crate::sim::plot::find_font().map(|f| crate::render::Font::load(&f)) {
+        Some(Ok(font)) => crate::render::label_grid(&img, CELL, CELL, labels, &font),
+        _ => img,
+    };
+    #[cfg(not(feature = "plot"))]
+    let _ = labels;
     img.save_png(path)?;
     Ok(Figure {
         path: path.to_path_buf(),
@@ -67,34 +81,42 @@ pub fn fig1(
     path: &Path,
 ) -> Result<Figure, DemoError> {
     let p = model.people().len();
-    let mut meshes = Vec::new();
+    let (mut meshes, mut captions) = (Vec::new(), Vec::new());
     for (name, neutral) in people.iter().zip(original) {
         let i = model.require_person(name)?;
         let alpha = Style::person(p, i).alpha;
         meshes.push(mesh(model, neutral));
+        captions.push(format!("{name}: training face"));
         for g in GAMMAS {
             meshes.push(mesh(model, &model.geometry(&alpha, g)));
+            captions.push(format!("{name}: gamma = {g:.1}"));
         }
     }
-    save(model, &meshes, GAMMAS.len() + 1, path)
+    let labels = GridLabels::captions(captions)
+        .with_title("Fig. 1: geometry caricature, gamma (gamma(s_g - s_bar) + s_bar)");
+    save(model, &meshes, GAMMAS.len() + 1, &labels, path)
 }
 
 /// Fig. 2: `expression` in the mean style, one row per tau of [`TAUS`], columns from
 /// neutral to the peak, written to `path`.
 pub fn fig2(model: &FaceModel, expression: &str, path: &Path) -> Result<Figure, DemoError> {
     let e = model.require_expression(expression)?;
-    let mut meshes = Vec::new();
+    let (mut meshes, mut captions) = (Vec::new(), Vec::new());
     for tau in TAUS {
         let style = Style {
             tau,
             ..Style::mean(model.people().len())
         };
         for k in 0..FIG2_STEPS {
-            let theta = std::f64::consts::PI * k as f64 / (FIG2_STEPS - 1) as f64;
+            let phase = k as f64 / (FIG2_STEPS - 1) as f64;
+            let theta = std::f64::consts::PI * phase;
             meshes.push(mesh(model, &model.synthesize(e, &style, theta)));
+            captions.push(format!("tau = {tau}, {:.0} % to peak", 100.0 * phase));
         }
     }
-    save(model, &meshes, FIG2_STEPS, path)
+    let labels = GridLabels::captions(captions)
+        .with_title(format!("Fig. 2: intensity, tau, over a {expression} (mean style)"));
+    save(model, &meshes, FIG2_STEPS, &labels, path)
 }
 
 /// Fig. 3(b): in `style`, the neutral face and three expressions at their peak as the model
@@ -122,6 +144,10 @@ pub fn fig3b(
         DeformOptions::default(),
     )?;
     let (mut top, mut bottom) = (vec![mesh(model, &neutral)], vec![mesh(model, &neutral)]);
+    let (mut above, mut below) = (
+        vec!["neutral".to_string()],
+        vec!["neutral, no FAPs".to_string()],
+    );
     let (mut err2, mut motion2) = (0.0, 0.0);
     let names: Vec<&str> = FIG3_EXPRESSIONS
         .into_iter()
@@ -136,11 +162,16 @@ pub fn fig3b(
         motion2 += vrmse(&[&neutral], &[&synthesised]).powi(2);
         top.push(mesh(model, &synthesised));
         bottom.push(mesh(model, &again));
+        above.push(format!("{name}: synthesised"));
+        below.push(format!("{name}: from {} FAPs", faps.mask.count()));
     }
     let cols = top.len();
     top.extend(bottom);
+    above.extend(below);
     let n = names.len().max(1) as f64;
-    let figure = save(model, &top, cols, path)?;
+    let labels = GridLabels::captions(above)
+        .with_title("Fig. 3(b): synthesis (top) and its FAP-driven re-synthesis (bottom)");
+    let figure = save(model, &top, cols, &labels, path)?;
     Ok((
         figure,
         Resynthesis {

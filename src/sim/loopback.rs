@@ -240,6 +240,7 @@ pub fn attach_traced(
             .collect(),
         commanded: vec![Vec::new(); n],
         actual: vec![Vec::new(); n],
+        units: profile.units.clone(),
         ..Trace::default()
     };
     let sim = RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())?;
