@@ -93,7 +93,7 @@ pub fn fig1(
         }
     }
     let labels = GridLabels::captions(captions)
-        .with_title("Fig. 1: geometry caricature, gamma (gamma(s_g - s_bar) + s_bar)");
+        .with_title("Fig. 1: geometry caricature by gamma (0: the mean face, 1: the person)");
     save(model, &meshes, GAMMAS.len() + 1, &labels, path)
 }
 
@@ -114,8 +114,9 @@ pub fn fig2(model: &FaceModel, expression: &str, path: &Path) -> Result<Figure, 
             captions.push(format!("tau = {tau}, {:.0} % to peak", 100.0 * phase));
         }
     }
-    let labels = GridLabels::captions(captions)
-        .with_title(format!("Fig. 2: intensity, tau, over a {expression} (mean style)"));
+    let labels = GridLabels::captions(captions).with_title(format!(
+        "Fig. 2: intensity, tau, over a {expression} (mean style)"
+    ));
     save(model, &meshes, FIG2_STEPS, &labels, path)
 }
 
