@@ -133,8 +133,8 @@ pub fn render_mesh(mesh: &Mesh, view: View, width: u32, height: u32) -> Image {
 
 /// Draws `mesh` with a given framing and optional per-vertex colours (one per vertex;
 /// ignored when the length differs).
-/// Long (about 105 lines): the rasteriser's one pass (project, vertex normals, shade, fill)
-/// over shared per-vertex buffers.
+/// The rasteriser's one pass (project, vertex normals, fill and shade per pixel) over shared
+/// per-vertex buffers.
 pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Image {
     let mut canvas = Canvas::new(framing.width.max(1), framing.height.max(1), BACKGROUND);
     let colours = colours.filter(|c| c.len() == mesh.vertices.len());
@@ -152,33 +152,7 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
     let valid = |i: u32| (i as usize) < n && screen[i as usize].iter().all(|c| c.is_finite());
     if mesh.polygons.is_empty() {
         let size = (framing.width.min(framing.height) / 200).max(2) as i64;
-        let (zmin, zmax) = cam
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                (a.min(p[2]), b.max(p[2]))
-            });
-        for i in 0..n {
-            if !valid(i as u32) {
-                continue;
-            }
-            let s = &screen[i];
-            let t = if zmax > zmin {
-                (cam[i][2] - zmin) / (zmax - zmin)
-            } else {
-                1.0
-            };
-            let shade = 0.35 + 0.65 * t;
-            let rgb = colour_of(i).map(|c| c * shade);
-            canvas.point(
-                ScreenVertex {
-                    x: s[0],
-                    y: s[1],
-                    depth: s[2],
-                    rgb,
-                },
-                size,
-            );
-        }
+        draw_points(&mut canvas, (&cam, &screen), &colour_of, size);
         return canvas.image;
     }
     // Area-weighted vertex normals in camera space.
@@ -210,32 +184,32 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
             &cam[t[2] as usize],
         );
         let back = fnorm[2] < 0.0;
-        let mut sv = [ScreenVertex {
-            x: 0.0,
-            y: 0.0,
-            depth: 0.0,
-            rgb: [0.0; 3],
-        }; 3];
+        let mut sv = [ScreenVertex::default(); 3];
         for (k, &i) in t.iter().enumerate() {
             let i = i as usize;
             let mut nv = normalize(normals[i]);
             if back {
                 nv = [-nv[0], -nv[1], -nv[2]];
             }
-            let (mut diffuse, mut gloss) = lighting(nv);
-            if back {
-                diffuse *= 0.45;
-                gloss = 0.0;
-            }
-            let rgb = colour_of(i).map(|c| c * diffuse + 255.0 * gloss);
             sv[k] = ScreenVertex {
                 x: screen[i][0],
                 y: screen[i][1],
                 depth: screen[i][2],
-                rgb,
+                rgb: colour_of(i),
+                normal: nv,
             };
         }
-        canvas.triangle(sv);
+        // Lit per pixel from the interpolated normal (Phong), so the lighting does not
+        // follow the triangles of long, thin grid cells (lips, lids).
+        let shade = |n: [f64; 3], rgb: [f64; 3]| {
+            let (mut diffuse, mut gloss) = lighting(normalize(n));
+            if back {
+                diffuse *= 0.45;
+                gloss = 0.0;
+            }
+            rgb.map(|c| c * diffuse + 255.0 * gloss)
+        };
+        canvas.triangle(sv, &shade);
     }
     canvas.image
 }
@@ -271,6 +245,41 @@ pub fn render_grid_views(
         }
     }
     out
+}
+
+/// A mesh without polygons as square dots of `size` pixels, nearer ones brighter (`cam`:
+/// camera-space vertices, `screen`: projected ones).
+fn draw_points(
+    canvas: &mut Canvas,
+    (cam, screen): (&[[f64; 3]], &[[f64; 3]]),
+    colour_of: &dyn Fn(usize) -> [f64; 3],
+    size: i64,
+) {
+    let (zmin, zmax) = cam
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p[2]), b.max(p[2]))
+        });
+    for (i, s) in screen.iter().enumerate() {
+        if !s.iter().all(|c| c.is_finite()) {
+            continue;
+        }
+        let t = if zmax > zmin {
+            (cam[i][2] - zmin) / (zmax - zmin)
+        } else {
+            1.0
+        };
+        let shade = 0.35 + 0.65 * t;
+        let rgb = colour_of(i).map(|c| c * shade);
+        let at = ScreenVertex {
+            x: s[0],
+            y: s[1],
+            depth: s[2],
+            rgb,
+            normal: [0.0, 0.0, 1.0],
+        };
+        canvas.point(at, size);
+    }
 }
 
 /// The key light: from the upper left, in front (camera space, towards the light).

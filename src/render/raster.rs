@@ -2,9 +2,9 @@
 
 use super::image::Image;
 
-/// A vertex in screen space: pixel x, pixel y (down), depth (larger is nearer), and its
-/// shaded colour (0-255 per channel).
-#[derive(Clone, Copy, Debug)]
+/// A vertex in screen space: pixel x, pixel y (down), depth (larger is nearer), its colour
+/// (0-255 per channel) and its normal in camera space (for shading per pixel).
+#[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct ScreenVertex {
     /// Pixel column.
     pub x: f64,
@@ -12,8 +12,10 @@ pub(crate) struct ScreenVertex {
     pub y: f64,
     /// Depth, larger is nearer the viewer.
     pub depth: f64,
-    /// Shaded colour.
+    /// Colour: shaded already for points, the surface colour for triangles.
     pub rgb: [f64; 3],
+    /// Normal, camera space (triangles only).
+    pub normal: [f64; 3],
 }
 
 /// A colour image with a depth buffer.
@@ -32,8 +34,13 @@ impl Canvas {
         }
     }
 
-    /// Fills a triangle with Gouraud-interpolated colour, depth-tested.
-    pub(crate) fn triangle(&mut self, v: [ScreenVertex; 3]) {
+    /// Fills a triangle, depth-tested: colour and normal interpolated across it, each pixel
+    /// coloured by `shade(normal, colour)`.
+    pub(crate) fn triangle(
+        &mut self,
+        v: [ScreenVertex; 3],
+        shade: &dyn Fn([f64; 3], [f64; 3]) -> [f64; 3],
+    ) {
         let (w, h) = (self.image.width as i64, self.image.height as i64);
         let area = edge(&v[0], &v[1], v[2].x, v[2].y);
         if area.abs() < 1e-12 {
@@ -79,12 +86,13 @@ impl Canvas {
                     continue;
                 }
                 self.depth[i] = d;
-                let c = |k: usize| {
-                    (w0 * v[0].rgb[k] + w1 * v[1].rgb[k] + w2 * v[2].rgb[k])
-                        .round()
-                        .clamp(0.0, 255.0) as u8
+                let mix = |f: fn(&ScreenVertex) -> [f64; 3]| {
+                    let (a, b, c) = (f(&v[0]), f(&v[1]), f(&v[2]));
+                    [0, 1, 2].map(|k| w0 * a[k] + w1 * b[k] + w2 * c[k])
                 };
-                self.image.set(px as u32, py as u32, [c(0), c(1), c(2)]);
+                let rgb = shade(mix(|p| p.normal), mix(|p| p.rgb));
+                let c = rgb.map(|x| x.round().clamp(0.0, 255.0) as u8);
+                self.image.set(px as u32, py as u32, c);
             }
         }
     }

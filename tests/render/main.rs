@@ -6,4 +6,5 @@ mod cli_support;
 
 mod cli;
 mod labels;
+mod look;
 mod raster;

@@ -290,10 +290,13 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
         let thick = if upper { 4.5 } else { 5.0 };
         let v = (y - fr.mouth_y).abs() / height;
         let bulge = thick * id.lip_thickness * (-((v - 0.45) / 0.55).powi(2)).exp();
-        dz += bulge * across.powf(0.6) - 2.0 * bump(ax - mw, 4.0) * bump(y - fr.mouth_y, 6.0);
+        // (bump takes a distance: the offsets are made positive, or its cosine would ripple
+        // across the lips and under them.)
+        dz += bulge * across.powf(0.6)
+            - 2.0 * bump((ax - mw).abs(), 4.0) * bump((y - fr.mouth_y).abs(), 6.0);
         // Philtrum groove.
         if upper {
-            dz -= 0.8 * bump(ax, 4.0) * bump(y - (fr.mouth_y + nb) * 0.5 - 2.0, 7.0);
+            dz -= 0.8 * bump(ax, 4.0) * bump((y - (fr.mouth_y + nb) * 0.5 - 2.0).abs(), 7.0);
         }
     }
     // Chin boss and the groove under the lower lip.
@@ -335,7 +338,7 @@ pub(crate) fn lip_height(id: &Identity, x: f64, upper: bool) -> f64 {
         .max(0.0)
         .sqrt();
     if upper {
-        7.5 * id.lip_thickness * (0.6 + 0.4 * across) + 1.5 * bump(ax - 5.0, 4.0)
+        7.5 * id.lip_thickness * (0.6 + 0.4 * across) + 1.5 * bump((ax - 5.0).abs(), 4.0)
     } else {
         9.5 * id.lip_thickness * (0.6 + 0.4 * across)
     }
