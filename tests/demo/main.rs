@@ -204,3 +204,27 @@ fn a_to_device_that_never_answers_fails_the_run_after_the_summary() {
     assert!(text.contains("pictures:"), "{text}");
     assert!(dir.path().join("index.html").is_file());
 }
+
+#[test]
+fn without_espeak_ng_the_sentence_is_spoken_from_the_builtin_timeline_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_fapstream"))
+        .args(["demo", "--people", "4", "--frames", "8", "--out"])
+        .arg(dir.path())
+        .env("FAPSTREAM_ESPEAK", "/nonexistent/fapstream-espeak")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{}\n{text}", stderr(&run));
+    let speech = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("speech:"))
+        .unwrap_or_else(|| panic!("no speech line in:\n{text}"));
+    assert!(
+        speech.contains("built-in phoneme timeline") && speech.contains("/nonexistent"),
+        "{speech}"
+    );
+    // The sentence is still performed: 1.81 s of phones and 0.2 s of silence at 50/s.
+    let frames = number_in(&text, "programme:", " frames");
+    assert_eq!(frames, 2 * 8 + 101, "{text}");
+}
