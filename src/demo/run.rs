@@ -208,7 +208,7 @@ fn draw_plots(
     crate::sim::plot::write_png(&streamed.trace, &path, crate::sim::plot::has_font())?;
     let size = png_size(&path)?;
     entries.push(entry(&Figure { path, size }, out, "The head: commanded and actual position",
-        "Every channel of the 12-channel example head on the simulator, in µs of servo pulse: commanded (blue) from the frames that crossed the 115,200 baud link, actual (red) as the simulated servos followed."));
+        "Every channel of the 12-channel example head on the simulator, in µs of servo pulse: commanded (the wide light band) from the frames that crossed the 115,200 baud link with light loss, actual (the thin dark line) as the simulated servos followed."));
     Ok(())
 }
 
