@@ -91,7 +91,7 @@ pub fn time_ticks(t_end_ms: f64, max_ticks: usize) -> Vec<TimeTick> {
         1.0
     };
     let max_ticks = max_ticks.max(2);
-    let fits = |step: f64| (t_end / step).floor() as usize + 1 <= max_ticks;
+    let fits = |step: f64| ((t_end / step).floor() as usize) < max_ticks;
     let step = TIME_STEPS_MS
         .iter()
         .copied()
@@ -232,7 +232,7 @@ fn draw_legend(top: &Area<'_>, units: &str) -> Result<(), PlotError> {
         sample(x)?;
         top.draw(&Text::new(text.to_string(), (x + 34, y - 8), font.clone()))
             .map_err(draw_err)?;
-        x += 44 + 8 * text.chars().count() as i32;
+        x += 60 + 9 * text.chars().count() as i32;
         Ok::<(), PlotError>(())
     };
     let line = |colour: RGBColor, width: u32| {
