@@ -107,6 +107,8 @@ fn stop_flag() -> &'static AtomicBool {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    #[cfg(feature = "zenoh")]
+    cli::zenoh_router::report_zenoh_warnings();
     if matches!(
         cli.command,
         Command::Stream(_)

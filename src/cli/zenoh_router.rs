@@ -44,3 +44,13 @@ pub fn run(args: Args, stop: &AtomicBool) -> anyhow::Result<()> {
     })?;
     Ok(())
 }
+
+/// Writes Zenoh's warnings and errors to stderr as `zenoh: ...` lines for every subcommand
+/// (a refused TLS handshake, a password refused): the process's `tracing` subscriber, set once
+/// by `main` (the library sets none).
+pub fn report_zenoh_warnings() {
+    use tracing_subscriber::layer::SubscriberExt;
+    let subscriber = tracing_subscriber::registry().with(fapstream::zenoh::WarningLayer::default());
+    // Another subscriber already set (none is, in this binary) keeps its place.
+    let _ = tracing::subscriber::set_global_default(subscriber);
+}

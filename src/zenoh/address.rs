@@ -8,6 +8,7 @@
 //! | `config` | a Zenoh configuration file (JSON5), read before the other parameters apply | built-in defaults |
 //! | `mode` | `peer` or `client` (a client needs a router) | `peer` (or the file's) |
 //! | `scouting` | `on`: multicast scouting (discovery on the LAN) | off |
+//! | `express` | `on`: each message leaves at once in a batch of its own; `off`: Zenoh may batch messages under back-pressure | on |
 //!
 //! `USER:PASSWORD@` is Zenoh's user/password authentication (`transport/auth/usrpwd`); the
 //! far end (a router or a listening peer) checks it against its dictionary file. The key must
@@ -21,6 +22,8 @@ use crate::sink::{Address, AddressError};
 
 /// The parameters of the Zenoh session itself (every zenoh address takes them).
 pub const BUS_KEYS: [&str; 5] = ["connect", "listen", "config", "mode", "scouting"];
+/// The parameters of the address's own publications (every zenoh address takes them).
+pub const PUBLISH_KEYS: [&str; 1] = ["express"];
 
 /// The Zenoh role of the session.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -71,6 +74,11 @@ const RETRY_MAX_MS: u32 = 1000;
 /// 2). Express messages take a batch each, so a short stall of the sending task on a busy
 /// machine would otherwise drop frames even on loopback; a slow peer still only drops.
 const REAL_TIME_QUEUE: u32 = 16;
+/// How long a publication waits for a free batch before it is dropped, µs (Zenoh's default:
+/// 1000): with [`REAL_TIME_QUEUE`], express frames at 500 Hz outlast a 37-ms stall of Zenoh's
+/// sending task. Waited once per congestion: a congested queue then drops at once until a
+/// batch comes back, so a stopped peer costs the bus thread this once, not per message.
+const WAIT_BEFORE_DROP_US: u32 = 5000;
 
 impl BusConfig {
     /// A peer that listens on `endpoint` (tests, a head's own computer).
@@ -89,14 +97,37 @@ impl BusConfig {
         }
     }
 
-    /// The Zenoh configuration: the file's (if any), then mode, endpoints, scouting, retry
-    /// periods and credentials from here.
+    /// The Zenoh configuration: the file's (if any), then mode, endpoints, scouting and
+    /// credentials from here, and fapstream's queue and retry settings where the file leaves
+    /// Zenoh's defaults.
     pub fn to_zenoh(&self) -> Result<zenoh::Config, ZenohError> {
         let mut c = match &self.config_file {
             Some(path) => zenoh::Config::from_file(path)
                 .map_err(|e| ZenohError::Config(format!("{}: {e}", path.display())))?,
             None => zenoh::Config::default(),
         };
+        // fapstream's settings, each unless the file chose its own (differs from Zenoh's).
+        let defaults = zenoh::Config::default();
+        let tuned: Vec<(&str, String)> = [
+            (
+                "transport/link/tx/queue/size/real_time",
+                REAL_TIME_QUEUE.to_string(),
+            ),
+            (
+                "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
+                WAIT_BEFORE_DROP_US.to_string(),
+            ),
+            // `connect/retry` is absent from the default configuration: set it whole.
+            (
+                "connect/retry",
+                format!(
+                    "{{period_init_ms: {RETRY_FIRST_MS}, period_max_ms: {RETRY_MAX_MS}, period_increase_factor: 2}}"
+                ),
+            ),
+        ]
+        .into_iter()
+        .filter(|(key, _)| c.get_json(key).ok() == defaults.get_json(key).ok())
+        .collect();
         let mut set = |key: &str, value: String| {
             c.insert_json5(key, &value)
                 .map_err(|e| ZenohError::Config(format!("{key} = {value}: {e}")))
@@ -115,18 +146,8 @@ impl BusConfig {
             set("listen/endpoints", list(&self.listen))?;
         }
         set("scouting/multicast/enabled", self.scouting.to_string())?;
-        if self.config_file.is_none() {
-            set(
-                "transport/link/tx/queue/size/real_time",
-                REAL_TIME_QUEUE.to_string(),
-            )?;
-            // `connect/retry` is absent from the default configuration: set it whole.
-            set(
-                "connect/retry",
-                format!(
-                    "{{period_init_ms: {RETRY_FIRST_MS}, period_max_ms: {RETRY_MAX_MS}, period_increase_factor: 2}}"
-                ),
-            )?;
+        for (key, value) in tuned {
+            set(key, value)?;
         }
         if let Some(user) = &self.user {
             set("transport/auth/usrpwd/user", json(user))?;
@@ -192,6 +213,8 @@ pub struct ZenohAddress {
     pub telemetry: String,
     /// Where control queries go (`fapstream/head1/control`).
     pub control: String,
+    /// Publications sent express (`express=on`, the default): not held back for batching.
+    pub express: bool,
     /// The session.
     pub bus: BusConfig,
 }
@@ -200,6 +223,7 @@ impl ZenohAddress {
     /// Parses `a` (scheme `zenoh`), allowing the bus parameters and `extra`.
     pub fn parse(a: &Address, extra: &[&str]) -> Result<ZenohAddress, AddressError> {
         let mut allowed: Vec<&str> = BUS_KEYS.to_vec();
+        allowed.extend_from_slice(&PUBLISH_KEYS);
         allowed.extend_from_slice(extra);
         a.expect_keys(&allowed)?;
         let key = a.target();
@@ -217,10 +241,16 @@ impl ZenohAddress {
                 "expected a Zenoh key ending in /frames, e.g. fapstream/head1/frames or fapstream/*/frames",
             ));
         };
+        let express = match a.raw_param("express") {
+            None | Some("on") => true,
+            Some("off") => false,
+            Some(v) => return Err(a.bad_value("express", v, "expected on or off")),
+        };
         Ok(ZenohAddress {
             frames: key.to_string(),
             telemetry: format!("{prefix}/telemetry"),
             control: format!("{prefix}/control"),
+            express,
             bus: BusConfig::from_address(a)?,
         })
     }
@@ -266,6 +296,9 @@ mod tests {
         let z = ZenohAddress::parse_text("zenoh://fapstream/*/frames?scouting=on", &[]).unwrap();
         assert_eq!(z.telemetry, "fapstream/*/telemetry");
         assert!(z.bus.scouting);
+        assert!(z.express, "express by default");
+        let z = ZenohAddress::parse_text("zenoh://fapstream/h1/frames?express=off", &[]).unwrap();
+        assert!(!z.express);
     }
 
     #[test]
@@ -279,6 +312,7 @@ mod tests {
             ),
             ("zenoh://fapstream/head1/frames?mode=router", "mode"),
             ("zenoh://fapstream/head1/frames?scouting=yes", "scouting"),
+            ("zenoh://fapstream/head1/frames?express=false", "express"),
         ] {
             let e = ZenohAddress::parse_text(text, &[]).unwrap_err().to_string();
             assert!(e.contains(field), "{text}: {e}");

@@ -50,7 +50,7 @@ pub const QUERY_BACKLOG: usize = 16;
 const BUSY_REPLY: &[u8] = br#"{"ok":false,"error":"busy: too many queries waiting","busy":true}"#;
 
 enum Command {
-    Publisher(String, std_mpsc::Sender<Result<u32, ZenohError>>),
+    Publisher(String, bool, std_mpsc::Sender<Result<u32, ZenohError>>),
     Subscriber(String, Deliver, std_mpsc::Sender<Result<u32, ZenohError>>),
     Queryable(String, Answer, std_mpsc::Sender<Result<u32, ZenohError>>),
     Put {
@@ -221,10 +221,11 @@ impl Bus {
         })
     }
 
-    /// Declares a publisher on `key` (wildcards allowed): real-time priority, not express,
+    /// Declares a publisher on `key` (wildcards allowed): real-time priority, `express`
+    /// (each message sent at once in a batch of its own) or batched under back-pressure,
     /// dropped rather than queued when the network is congested.
-    pub fn publisher(&self, key: &str) -> Result<Declared, ZenohError> {
-        self.declare(|tx| Command::Publisher(key.to_string(), tx))
+    pub fn publisher(&self, key: &str, express: bool) -> Result<Declared, ZenohError> {
+        self.declare(|tx| Command::Publisher(key.to_string(), express, tx))
     }
 
     /// Subscribes to `key`; `deliver` gets every message (on Zenoh's threads).
@@ -352,15 +353,14 @@ fn run(session: zenoh::Session, rx: Receiver<Command>) {
                         .wait();
                 }
             }
-            Command::Publisher(key, reply) => {
+            Command::Publisher(key, express, reply) => {
                 let r = session
                     .declare_publisher(key.clone())
                     .priority(Priority::RealTime)
-                    // Not express: Zenoh batches only under back-pressure (an idle link sends
-                    // each message at once), so a stall of its sending task on a busy machine
-                    // packs frames into one batch where express frames, a batch each, were
-                    // dropped (2 in 1000 at 500 Hz on loopback under load).
-                    .express(false)
+                    // Express: a batch each, never held back; a stall of Zenoh's sending
+                    // task is absorbed by the real-time queue and the wait before a drop
+                    // (BusConfig::to_zenoh).
+                    .express(express)
                     .congestion_control(CongestionControl::Drop)
                     .wait()
                     .map(|p| add(&mut entities, Entity::Publisher(p)))

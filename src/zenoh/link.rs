@@ -62,7 +62,7 @@ impl Link for ZenohLink {
         let name = format!("zenoh://{}", a.frames);
         let not_found = |e: super::ZenohError| LinkError::NotFound(format!("{name}: {e}"));
         let bus = BusPool::shared().get(&a.bus).map_err(not_found)?;
-        let publisher = bus.publisher(&a.frames).map_err(not_found)?;
+        let publisher = bus.publisher(&a.frames, a.express).map_err(not_found)?;
         let (tx, replies) = mpsc::channel(REPLY_QUEUE);
         let overflow = Arc::new(AtomicU64::new(0));
         let dropped = overflow.clone();
@@ -132,7 +132,7 @@ impl SinkFactory for ZenohFactory {
     }
 
     fn usage(&self) -> &'static str {
-        "zenoh://[USER:PASS@]fapstream/HEAD/frames[?connect=tcp/HOST:7447&listen=..&config=FILE&mode=peer|client&scouting=on&head=N&hb=MS&key=MS&keyfile=PATH]"
+        "zenoh://[USER:PASS@]fapstream/HEAD/frames[?connect=tcp/HOST:7447&listen=..&config=FILE&mode=peer|client&scouting=on&express=off&head=N&hb=MS&key=MS&keyfile=PATH]"
     }
 
     fn create(&self, address: &Address) -> Result<Box<dyn Sink>, SinkError> {

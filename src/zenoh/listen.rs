@@ -50,7 +50,7 @@ impl ZenohDeviceEnd {
 
     /// The head's keys on an open session `bus` (several heads may share one).
     pub fn on(bus: &Bus, address: &ZenohAddress) -> Result<ZenohDeviceEnd, ZenohError> {
-        let publisher = bus.publisher(&address.telemetry)?;
+        let publisher = bus.publisher(&address.telemetry, address.express)?;
         let (tx, messages) = bounded(FRAME_QUEUE);
         let overflow = Arc::new(AtomicU64::new(0));
         let dropped = overflow.clone();

@@ -17,19 +17,33 @@
 //!   current-thread runtimes the sinks run in, so only this thread touches the session.
 //! - `link`: [`ZenohLink`], a [`crate::link::Link`] run by the same
 //!   [`crate::link::ProtocolSink`] as UDP (Hello, key frames, heartbeats, commands, signing);
-//!   [`ZenohFactory`] its sink scheme. Frames go out with `Priority::RealTime` and
-//!   `CongestionControl::Drop` (a slow subscriber never backs up the clock), not express:
-//!   Zenoh batches them only under back-pressure, where express frames were dropped.
+//!   [`ZenohFactory`] its sink scheme. Frames go out with `Priority::RealTime`, express (a
+//!   batch each, never held back; `express=off` lets Zenoh batch them under back-pressure)
+//!   and `CongestionControl::Drop` (a slow subscriber never backs up the clock). Express
+//!   takes a batch of the real-time queue per message, so the queue is Zenoh's largest (16)
+//!   and a publication waits up to 5 ms for a batch before it is dropped.
 //! - `listen`: [`ZenohDeviceEnd`], the head's end for `fapstream sim --listen zenoh://...`.
 //! - `source`: [`ZenohSource`], a stream taken off the bus and answered as a head would
 //!   (`fapstream relay --from zenoh://...`: a gateway to a serial head, or a recorder).
 //! - `control`: [`ControlQueryable`], the control port's commands as Zenoh queries, and
 //!   [`ask_control`], their client (`fapstream control --control zenoh://...`).
 //! - `router`: [`run_router`], a router-mode session (`fapstream zenoh-router`).
+//! - `warnings`: [`WarningLayer`], Zenoh's warnings (a refused TLS handshake) as `zenoh:`
+//!   lines on stderr, for a binary's `tracing` subscriber.
 //!
 //! The sessions of one process are shared by bus parameters ([`BusPool::shared`]).
-//! Zenoh keeps runtime threads of its own for the life of the process once a session has
-//! been opened (the crate's design); each [`Bus`] thread ends when its last user drops it.
+//!
+//! **Threads.** fapstream's own threads (each [`Bus`] thread, each queryable's) end when the
+//! last user of their session drops it. Zenoh 1.10's runtime workers do not: its five tokio
+//! runtimes (`app`, `acc`, `tx`, `rx`, `net`: 6 worker threads, plus blocking-pool threads
+//! that end after 10 s idle) are process statics in `zenoh-runtime`, started by the first
+//! session and never shut down. Zenoh offers no way to run a session on a runtime of the
+//! caller's, its `ZENOH_RUNTIME` setting (read once, from the environment) only sizes or
+//! merges those runtimes, and its one way out, `zenoh_runtime::ZRuntimePoolGuard` (an
+//! internal crate, not re-exported), drops the statics in place, so any session opened after
+//! it would use freed memory: only a process's last act could use it. So a process that has
+//! opened a session keeps those idle workers until it exits; opening and closing sessions
+//! again adds none (`tests/zenoh/threads.rs` counts them).
 
 mod address;
 mod bus;
@@ -38,8 +52,9 @@ mod link;
 mod listen;
 mod router;
 mod source;
+mod warnings;
 
-pub use address::{BUS_KEYS, BusConfig, BusMode, ZenohAddress};
+pub use address::{BUS_KEYS, BusConfig, BusMode, PUBLISH_KEYS, ZenohAddress};
 pub use bus::{
     Answer, Bus, BusPool, Declared, Deliver, Delivery, PutError, QUERY_BACKLOG, Replies,
 };
@@ -48,6 +63,7 @@ pub use link::{REPLY_QUEUE, ZenohConfig, ZenohFactory, ZenohLink};
 pub use listen::{FRAME_QUEUE, ZenohDeviceEnd, bus_end, sender_source};
 pub use router::run_router;
 pub use source::{BusPeer, ZenohSource, ZenohSourceFactory};
+pub use warnings::WarningLayer;
 
 /// Why something on the Zenoh bus failed.
 #[derive(Debug, thiserror::Error)]

@@ -116,15 +116,20 @@ pub struct Running {
 impl Running {
     /// Starts `fapstream args...` ([`fapstream_bin`]).
     pub fn start(args: &[&str]) -> Running {
+        Running::start_program(&fapstream_bin(), args)
+    }
+
+    /// Starts `program args...` (another product's binary, e.g. a router).
+    pub fn start_program(program: &std::path::Path, args: &[&str]) -> Running {
         use std::io::BufRead;
         use std::process::Stdio;
-        let mut child = Command::new(fapstream_bin())
+        let mut child = Command::new(program)
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
-            .expect("start fapstream");
+            .unwrap_or_else(|e| panic!("start {}: {e}", program.display()));
         let (tx, lines) = crossbeam_channel::unbounded();
         let err = child.stderr.take().expect("piped stderr");
         let out = child.stdout.take().expect("piped stdout");
@@ -253,4 +258,76 @@ pub fn fap_sample(name: &str) -> Option<std::path::PathBuf> {
         println!("SKIPPED: ../shared/data/fap-samples/{name} not found");
         None
     }
+}
+
+/// The number at `path` in `v`, failing the test with `v` when absent.
+pub fn n(v: &serde_json::Value, path: &str) -> u64 {
+    v.pointer(path)
+        .and_then(serde_json::Value::as_u64)
+        .unwrap_or_else(|| panic!("{path} missing in {v:#}"))
+}
+
+/// Waits until `cond` holds, up to `timeout`.
+pub fn wait_for(timeout: std::time::Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = std::time::Instant::now() + timeout;
+    while std::time::Instant::now() < end {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    cond()
+}
+
+/// `fapstream relay --from FROM --to TO... --until-idle 1s --duration 120s --no-realtime
+/// --json`, started and its source ready.
+pub fn start_relay(from: &str, to: &[&str]) -> Running {
+    let mut args = vec!["relay", "--from", from];
+    for t in to {
+        args.extend(["--to", t]);
+    }
+    args.extend([
+        "--until-idle",
+        "1s",
+        "--duration",
+        "120s",
+        "--no-realtime",
+        "--json",
+    ]);
+    let relay = Running::start(&args);
+    assert!(
+        relay.wait_for_stderr("relay: from", std::time::Duration::from_secs(60)),
+        "the relay did not start: {args:?}"
+    );
+    relay
+}
+
+/// Asserts that a relay's source (`"source"` of its summary) rejected no frame for any
+/// reason.
+pub fn assert_nothing_rejected(source: &serde_json::Value, ctx: &str) {
+    for reason in [
+        "malformed",
+        "unauthenticated",
+        "stale",
+        "duplicate",
+        "stopped",
+    ] {
+        assert_eq!(
+            n(source, &format!("/rejected/{reason}")),
+            0,
+            "{reason}: {ctx}"
+        );
+    }
+}
+
+/// Asserts that a host run failed saying its head fails the host's signature checks, and
+/// returns its JSON summary.
+pub fn assert_fails_signatures(host: &Finished) -> serde_json::Value {
+    assert!(!host.status.success(), "{}", host.stderr);
+    assert!(
+        host.stderr.contains("FAILS OUR SIGNATURES"),
+        "{}",
+        host.stderr
+    );
+    serde_json::from_str(&host.stdout).expect("the JSON summary")
 }

@@ -43,17 +43,7 @@ pub fn pace(tx: &Sender<OutFrame>, range: std::ops::Range<u64>, period: Duration
     }
 }
 
-/// Waits until `cond` holds, up to `timeout`.
-pub fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if cond() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    cond()
-}
+pub use crate::cli_support::wait_for;
 
 /// The FapFrame body of a message, if it is one.
 pub fn fap_frame(m: &Message) -> Option<&fapstream::protocol::message::FapFrame> {

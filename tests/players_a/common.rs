@@ -120,17 +120,7 @@ pub fn await_figures(handle: &SinkHandle, what: &str, ready: impl Fn(&serde_json
     );
 }
 
-/// Waits until `cond` holds, up to `timeout`.
-pub fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if cond() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    cond()
-}
+pub use crate::cli_support::wait_for;
 
 /// One frame as a player's reader sees it: frame number and (FAP number, value) pairs of
 /// the low-level FAPs.

@@ -338,13 +338,7 @@ fn signed_udp_listener_refuses_a_stream_with_another_key() {
     // check with its own signed Hello, to that Hello's sender only (PROTOCOL.md §10.4 P5,
     // §13.4: the answer goes to the sender; no reply address moves), and those replies fail
     // the host's check under its other key.
-    assert!(!host.status.success(), "{}", host.stderr);
-    assert!(
-        host.stderr.contains("FAILS OUR SIGNATURES"),
-        "{}",
-        host.stderr
-    );
-    let h: serde_json::Value = serde_json::from_str(&host.stdout).expect("the JSON summary");
+    let h = crate::cli_support::assert_fails_signatures(&host);
     assert_eq!(
         h["sinks"][0]["device_state"]["state"], "fails_signatures",
         "{h}"

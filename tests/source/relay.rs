@@ -10,17 +10,14 @@ use serde_json::Value;
 
 use fapstream_protocol::message::{Body, Command, CommandKind};
 
-use crate::cli_support::{Running, fap_sample, fapstream, free_udp_port, smile_summary, stderr};
+use crate::cli_support::{
+    Running, assert_nothing_rejected, fap_sample, fapstream, free_udp_port, n, smile_summary,
+    start_relay, stderr,
+};
 use crate::udp::Host;
 
 /// Link-level neutral frames a host session sends when it shuts down, after the clock's.
 const NEUTRAL_FRAMES: u64 = 2;
-
-fn n(v: &Value, path: &str) -> u64 {
-    v.pointer(path)
-        .and_then(Value::as_u64)
-        .unwrap_or_else(|| panic!("{path} missing in {v:#}"))
-}
 
 /// The low-level FAPs (3..=68) of a frame (what every profile of the `.fap` writer keeps),
 /// an absent FAP as 0: a key frame sends absent FAPs to neutral (`PROTOCOL.md` §5.3), so
@@ -61,25 +58,7 @@ fn relay_relays_a_stream_from_another_process_through_its_jitter_buffer() {
     let from = format!("udp://127.0.0.1:{port}?delay_ms=60");
     let head = "loopback?profile=examples/heads/head3.toml";
     let relayed_to = format!("file://{}", relayed_file.display());
-    let mut relay = Running::start(&[
-        "relay",
-        "--from",
-        &from,
-        "--to",
-        head,
-        "--to",
-        &relayed_to,
-        "--until-idle",
-        "1s",
-        "--duration",
-        "120s",
-        "--no-realtime",
-        "--json",
-    ]);
-    assert!(
-        relay.wait_for_stderr("relay: from", Duration::from_secs(30)),
-        "relay did not start"
-    );
+    let mut relay = start_relay(&from, &[head, &relayed_to]);
     let to = format!("udp://127.0.0.1:{port}");
     let sent_to = format!("file://{}", sent_file.display());
     let host = smile_summary(&[&to, &sent_to], "2s");
@@ -100,15 +79,7 @@ fn relay_relays_a_stream_from_another_process_through_its_jitter_buffer() {
     );
     let frames = n(s, "/frames");
     assert_eq!(frames, sent + NEUTRAL_FRAMES, "{s:#}");
-    for reason in [
-        "malformed",
-        "unauthenticated",
-        "stale",
-        "duplicate",
-        "stopped",
-    ] {
-        assert_eq!(n(s, &format!("/rejected/{reason}")), 0, "{reason}: {s:#}");
-    }
+    assert_nothing_rejected(s, &format!("{s:#}"));
     // The jitter buffer took every frame and held back all but the late ones; it holds
     // nothing at the end, and every frame it took left it or was cleared.
     let j = &s["jitter"];

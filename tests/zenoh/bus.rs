@@ -9,19 +9,8 @@ use std::time::{Duration, Instant};
 
 use fapstream::zenoh::{Bus, BusConfig, Delivery};
 
+use crate::cli_support::wait_for;
 use crate::common::{endpoint, start_sim};
-
-/// Waits until `f` holds, up to `limit`.
-fn eventually(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let until = Instant::now() + limit;
-    while Instant::now() < until {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    f()
-}
 
 /// A numbered message of `len` bytes.
 fn numbered(i: u64, len: usize) -> Vec<u8> {
@@ -34,8 +23,9 @@ fn number(bytes: &[u8]) -> u64 {
     u64::from_le_bytes(bytes[..8].try_into().unwrap())
 }
 
-#[test]
-fn messages_arrive_in_order_and_complete() {
+/// Publishes `n` frame-sized messages at 500 Hz (5 heads at 100 Hz) from one session to
+/// another, express or not; returns what arrived, in arrival order.
+fn carry(express: bool, n: u64) -> Vec<u64> {
     let e = endpoint();
     let publisher_bus = Bus::open(&BusConfig::listening(&e)).unwrap();
     let subscriber_bus = Bus::open(&BusConfig::connecting(&e)).unwrap();
@@ -47,10 +37,12 @@ fn messages_arrive_in_order_and_complete() {
             Box::new(move |d: Delivery| sink.lock().unwrap().push(number(&d.bytes))),
         )
         .unwrap();
-    let publisher = publisher_bus.publisher("fapstream/order/frames").unwrap();
+    let publisher = publisher_bus
+        .publisher("fapstream/order/frames", express)
+        .unwrap();
     // Wait until the subscription is known: a probe gets through.
     assert!(
-        eventually(Duration::from_secs(10), || {
+        wait_for(Duration::from_secs(10), || {
             let _ = publisher.put(numbered(u64::MAX, 64), 1);
             std::thread::sleep(Duration::from_millis(20));
             !got.lock().unwrap().is_empty()
@@ -59,25 +51,42 @@ fn messages_arrive_in_order_and_complete() {
     );
     std::thread::sleep(Duration::from_millis(50));
     got.lock().unwrap().clear();
-    // 1000 frame-sized messages at 500 Hz (5 heads at 100 Hz).
-    const N: u64 = 1000;
     let start = Instant::now();
-    for i in 0..N {
+    for i in 0..n {
         publisher.put(numbered(i, 120), 1).unwrap();
         let due = start + Duration::from_micros(2000 * (i + 1));
         if let Some(d) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(d);
         }
     }
-    assert!(
-        eventually(Duration::from_secs(10), || got.lock().unwrap().len() as u64
-            >= N),
-        "{} of {N} arrived",
-        got.lock().unwrap().len()
-    );
+    wait_for(Duration::from_secs(3), || {
+        got.lock().unwrap().len() as u64 >= n
+    });
     let got = got.lock().unwrap().clone();
+    got
+}
+
+#[test]
+fn messages_arrive_in_order_and_complete_express_or_batched() {
+    // 1000 messages each way in one run: express (the default) and batched (`express=off`).
+    const N: u64 = 1000;
     let want: Vec<u64> = (0..N).collect();
-    assert_eq!(got, want, "messages out of order, lost or repeated");
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let express = carry(true, N);
+    let batched = carry(false, N);
+    println!(
+        "zenoh 500 Hz, load {}: express {} of {N} arrived, batched {} of {N}",
+        load.split_whitespace().next().unwrap_or("?"),
+        express.len(),
+        batched.len()
+    );
+    for (what, got) in [("express", &express), ("batched", &batched)] {
+        assert!(
+            got.windows(2).all(|w| w[0] < w[1]),
+            "{what}: messages out of order or repeated: {got:?}"
+        );
+        assert_eq!(got, &want, "{what}: messages lost");
+    }
 }
 
 #[test]
@@ -98,9 +107,11 @@ fn a_stopped_subscriber_slows_neither_the_publisher_nor_the_others() {
             }),
         )
         .unwrap();
-    let publisher = publisher_bus.publisher("fapstream/slow/frames").unwrap();
+    let publisher = publisher_bus
+        .publisher("fapstream/slow/frames", true)
+        .unwrap();
     assert!(
-        eventually(Duration::from_secs(10), || {
+        wait_for(Duration::from_secs(10), || {
             let _ = publisher.put(numbered(0, 64), 1);
             std::thread::sleep(Duration::from_millis(20));
             received.load(Relaxed) > 0
@@ -206,7 +217,7 @@ fn a_wildcard_subscriber_hears_every_head_of_one_session_in_order() {
     };
     // Until both heads get through (the sessions have met), then 300 frames each at 100 Hz.
     let mut tick = 0u64;
-    let both = eventually(Duration::from_secs(10), || {
+    let both = wait_for(Duration::from_secs(10), || {
         for (tx, _) in &sinks {
             let _ = tx.send(frame(tick));
         }

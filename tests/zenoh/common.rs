@@ -2,9 +2,8 @@
 
 use std::time::Duration;
 
-use serde_json::Value;
-
-use crate::cli_support::{Finished, Running};
+pub use crate::cli_support::n;
+use crate::cli_support::{Finished, Running, smile_args};
 
 /// Neutral frames a host session sends when it shuts down, after the clock's frames.
 pub const NEUTRAL_FRAMES: u64 = 2;
@@ -27,35 +26,10 @@ pub fn endpoint() -> String {
     format!("tcp/127.0.0.1:{}", free_tcp_port())
 }
 
-/// The number at `path` in `v`, failing the test with `v` when absent.
-pub fn n(v: &Value, path: &str) -> u64 {
-    v.pointer(path)
-        .and_then(Value::as_u64)
-        .unwrap_or_else(|| panic!("{path} missing in {v:#}"))
-}
-
-/// `stream --to TO... --fps 100 --duration SECONDS --play smile --json` and `extra`.
+/// `stream --to TO... --fps 100 --duration SECONDS --play smile --json` and `extra`
+/// ([`smile_args`]).
 pub fn stream_args(to: &[&str], seconds: u64, extra: &[&str]) -> Vec<String> {
-    let mut args = vec!["stream".to_string()];
-    for t in to {
-        args.push("--to".into());
-        args.push(t.to_string());
-    }
-    let duration = format!("{seconds}s");
-    for a in [
-        "--fps",
-        "100",
-        "--duration",
-        &duration,
-        "--play",
-        "smile",
-        "--people",
-        "3",
-        "--no-realtime",
-        "--json",
-    ] {
-        args.push(a.into());
-    }
+    let mut args = smile_args(to, &format!("{seconds}s"));
     args.extend(extra.iter().map(|s| s.to_string()));
     args
 }
@@ -79,29 +53,27 @@ pub fn start_sim(listen: &str) -> Running {
     )
 }
 
-/// `relay --from FROM --to TO --until-idle 1s --json`, started and listening.
-pub fn start_relay(from: &str, to: &str) -> Running {
-    start(
-        &[
-            "relay",
-            "--from",
-            from,
-            "--to",
-            to,
-            "--until-idle",
-            "1s",
-            "--duration",
-            "120s",
-            "--no-realtime",
-            "--json",
-        ]
-        .map(String::from),
-        "relay: from",
-    )
-}
-
 /// Runs the host (`fapstream ARGS`) to its end.
 pub fn host(args: &[String]) -> Finished {
     let refs: Vec<&str> = args.iter().map(String::as_str).collect();
     Running::start(&refs).finish()
+}
+
+/// `sim --listen LISTEN --json` driven by a 2-s `stream --to TO`: the host's run and the
+/// head's summary.
+pub fn drive_head(listen: &str, to: &str) -> (Finished, serde_json::Value) {
+    let sim = start_sim(listen);
+    let h = host(&stream_args(&[to], 2, &[]));
+    (h, sim.interrupt().json("sim --listen zenoh://"))
+}
+
+/// Asserts that a host was refused at the transport: its head heard nothing, and the host,
+/// its head silent, failed.
+pub fn assert_refused(host: &Finished, sim: &serde_json::Value, what: &str) {
+    assert_eq!(n(sim, "/frames_in"), 0, "{what}: {sim:#}");
+    assert!(
+        !host.status.success(),
+        "{what}: the host succeeded: {}",
+        host.stdout
+    );
 }

@@ -12,3 +12,5 @@ mod common;
 mod processes;
 mod router;
 mod signed;
+mod threads;
+mod tls;

@@ -11,13 +11,14 @@ use std::time::Duration;
 use serde_json::Value;
 use serialport::{SerialPort, TTYPort};
 
-use crate::cli_support::fapstream;
+use crate::cli_support::{assert_nothing_rejected, fapstream, start_relay};
 use crate::common::{
-    MIN_FRAMES, NEUTRAL_FRAMES, endpoint, host, n, start, start_relay, start_sim, stream_args,
+    MIN_FRAMES, NEUTRAL_FRAMES, assert_refused, drive_head, endpoint, host, n, start, start_sim,
+    stream_args,
 };
 
 /// Checks that the head applied every frame the host sent, in order, and answered it.
-fn check_head(h: &Value, sink: usize, s: &Value, what: &str) -> u64 {
+pub fn check_head(h: &Value, sink: usize, s: &Value, what: &str) -> u64 {
     let ctx = format!("{what}:\nhost: {h:#}\nsim: {s:#}");
     let sink = &h["sinks"][sink];
     let sent = n(sink, "/sent");
@@ -104,7 +105,7 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
     let e = endpoint();
     let mut relay = start_relay(
         &format!("zenoh://fapstream/head3/frames?listen={e}&head=3"),
-        &format!("serial://{relay_pty}?baud=921600&head=3"),
+        &[&format!("serial://{relay_pty}?baud=921600&head=3")],
     );
     let host = host(&stream_args(
         &[&format!(
@@ -125,15 +126,7 @@ fn a_gateway_relays_the_bus_to_a_head_on_a_pseudo_terminal() {
     assert!(sent >= MIN_FRAMES, "{ctx}");
     let src = &r["source"];
     assert_eq!(n(src, "/frames"), sent + NEUTRAL_FRAMES, "{ctx}");
-    for reason in [
-        "malformed",
-        "unauthenticated",
-        "stale",
-        "duplicate",
-        "stopped",
-    ] {
-        assert_eq!(n(src, &format!("/rejected/{reason}")), 0, "{reason}: {ctx}");
-    }
+    assert_nothing_rejected(src, &ctx);
     // The head behind the pty: the relay's Hello answered with its 3 channels, and the
     // relay's frames applied (its own clock paces them: about as many as it relayed).
     let out = &r["sinks"][0];
@@ -229,33 +222,12 @@ fn a_head_with_a_password_dictionary_takes_only_hosts_that_give_the_password() {
     let listen = format!(
         "zenoh://fapstream/head1/frames?config=examples/zenoh/head-usrpwd.json5&listen={e}"
     );
-    let sim = start_sim(&listen);
-    let good = host(&stream_args(
-        &[&format!(
-            "zenoh://lab:change-me@fapstream/head1/frames?connect={e}"
-        )],
-        2,
-        &[],
-    ));
-    let s = sim.interrupt().json("sim with a dictionary");
+    let to = |password: &str| format!("zenoh://lab:{password}@fapstream/head1/frames?connect={e}");
+    let (good, s) = drive_head(&listen, &to("change-me"));
     let h = good.json("stream with the password");
     check_head(&h, 0, &s, "user/password");
-
-    let sim = start_sim(&listen);
-    let bad = host(&stream_args(
-        &[&format!(
-            "zenoh://lab:wrong@fapstream/head1/frames?connect={e}"
-        )],
-        2,
-        &[],
-    ));
-    let s = sim.interrupt().json("sim with a dictionary");
     // Refused at the transport: the head hears nothing, and the host says its head was
     // silent (a failed run).
-    assert_eq!(n(&s, "/frames_in"), 0, "{s:#}");
-    assert!(
-        !bad.status.success(),
-        "a refused host succeeded: {}",
-        bad.stdout
-    );
+    let (bad, s) = drive_head(&listen, &to("wrong"));
+    assert_refused(&bad, &s, "a wrong password");
 }

@@ -9,10 +9,8 @@ use fapstream::head::Profile;
 use fapstream::link::keyfile;
 use serde_json::Value;
 
-use crate::cli_support::Finished;
-use crate::common::{
-    MIN_FRAMES, NEUTRAL_FRAMES, endpoint, host, n, start, start_relay, stream_args,
-};
+use crate::cli_support::{Finished, assert_fails_signatures, start_relay};
+use crate::common::{MIN_FRAMES, NEUTRAL_FRAMES, endpoint, host, n, start, stream_args};
 
 /// Two key files under key id 9 for the simulated head3's identity (so the host signs from
 /// its first message, `PROTOCOL.md` §10.4 P5): the head's and another.
@@ -103,13 +101,7 @@ fn a_signed_stream_over_zenoh_is_verified_end_to_end_and_another_key_is_refused(
     // Another key under the same id: the head applies nothing and refuses every frame; the
     // host fails, saying the head fails its signatures.
     let (host, sim) = signed_run(&k.head, &k.other);
-    assert!(!host.status.success(), "{}", host.stderr);
-    assert!(
-        host.stderr.contains("FAILS OUR SIGNATURES"),
-        "{}",
-        host.stderr
-    );
-    let h: Value = serde_json::from_str(&host.stdout).expect("the JSON summary");
+    let h = assert_fails_signatures(&host);
     let s = sim.json("sim --listen zenoh:// (wrong key)");
     let ctx = format!("host: {h:#}\nsim: {s:#}");
     let sent = n(&h["sinks"][0], "/sent");
@@ -129,7 +121,7 @@ fn a_keyed_recorder_writes_every_verified_frame_off_the_bus() {
             "zenoh://fapstream/head3/frames?listen={e}&head=3&keyfile={}",
             path(&k.head)
         ),
-        &format!("file://{}", out.display()),
+        &[&format!("file://{}", out.display())],
     );
     let to = format!(
         "zenoh://fapstream/head3/frames?connect={e}&head=3&keyfile={}",
