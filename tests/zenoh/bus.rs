@@ -62,8 +62,7 @@ fn carry(express: bool, n: u64) -> Vec<u64> {
     wait_for(Duration::from_secs(3), || {
         got.lock().unwrap().len() as u64 >= n
     });
-    let got = got.lock().unwrap().clone();
-    got
+    got.lock().unwrap().clone()
 }
 
 #[test]
