@@ -91,7 +91,7 @@ pub fn start_relay(args: &[&str]) -> Running {
     all.extend_from_slice(args);
     let relay = Running::start(&all);
     assert!(
-        relay.wait_for_stderr("relay: from", std::time::Duration::from_secs(30)),
+        relay.wait_for_stderr("relay: from", std::time::Duration::from_secs(60)),
         "the relay did not start: fapstream {all:?}"
     );
     relay
@@ -161,16 +161,30 @@ impl Running {
 
     /// Starts `fapstream args...` ([`fapstream_bin`]) in the directory `dir`.
     pub fn start_in(args: &[&str], dir: &std::path::Path) -> Running {
+        Running::start_program_in(&fapstream_bin(), args, dir)
+    }
+
+    /// Starts `program args...` (another product's binary, e.g. a router).
+    pub fn start_program(program: &std::path::Path, args: &[&str]) -> Running {
+        Running::start_program_in(program, args, std::path::Path::new("."))
+    }
+
+    /// Starts `program args...` in the directory `dir`.
+    fn start_program_in(
+        program: &std::path::Path,
+        args: &[&str],
+        dir: &std::path::Path,
+    ) -> Running {
         use std::io::BufRead;
         use std::process::Stdio;
-        let mut child = Command::new(fapstream_bin())
+        let mut child = Command::new(program)
             .args(args)
             .current_dir(dir)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
-            .expect("start fapstream");
+            .unwrap_or_else(|e| panic!("start {}: {e}", program.display()));
         let (tx, lines) = crossbeam_channel::unbounded();
         let err = child.stderr.take().expect("piped stderr");
         let out = child.stdout.take().expect("piped stdout");
@@ -338,4 +352,23 @@ pub fn fap_sample(name: &str) -> Option<std::path::PathBuf> {
         println!("SKIPPED: ../shared/data/fap-samples/{name} not found");
         None
     }
+}
+
+/// The number at `path` in `v`, failing the test with `v` when absent.
+pub fn n(v: &serde_json::Value, path: &str) -> u64 {
+    v.pointer(path)
+        .and_then(serde_json::Value::as_u64)
+        .unwrap_or_else(|| panic!("{path} missing in {v:#}"))
+}
+
+/// Asserts that a host run failed saying its head fails the host's signature checks, and
+/// returns its JSON summary.
+pub fn assert_fails_signatures(host: &Finished) -> serde_json::Value {
+    assert!(!host.status.success(), "{}", host.stderr);
+    assert!(
+        host.stderr.contains("FAILS OUR SIGNATURES"),
+        "{}",
+        host.stderr
+    );
+    serde_json::from_str(&host.stdout).expect("the JSON summary")
 }

@@ -11,19 +11,13 @@ use serde_json::Value;
 use fapstream_protocol::message::{Body, Command, CommandKind};
 
 use crate::cli_support::{
-    assert_nothing_rejected, fap_sample, fapstream, free_udp_port, relay_until_idle, smile_summary,
-    stderr,
+    Running, assert_nothing_rejected, fap_sample, fapstream, free_udp_port, n, relay_until_idle,
+    smile_summary, stderr,
 };
 use crate::udp::Host;
 
 /// Link-level neutral frames a host session sends when it shuts down, after the clock's.
 const NEUTRAL_FRAMES: u64 = 2;
-
-fn n(v: &Value, path: &str) -> u64 {
-    v.pointer(path)
-        .and_then(Value::as_u64)
-        .unwrap_or_else(|| panic!("{path} missing in {v:#}"))
-}
 
 /// The low-level FAPs (3..=68) of a frame (what every profile of the `.fap` writer keeps),
 /// an absent FAP as 0: a key frame sends absent FAPs to neutral (`PROTOCOL.md` §5.3), so
