@@ -18,16 +18,16 @@ use fapstream::engine::{ClipSpec, ControlServer, Controller, Performer, Pipeline
 use fapstream::fap::ExtractOptions;
 use fapstream::model::Style;
 use fapstream::speech::cues::parse_cues;
+use fapstream::speech::espeak;
 use fapstream::speech::measure::builtin_table;
-use fapstream::speech::mouth::{Mouth, MouthParams, MouthTable};
+use fapstream::speech::mouth::{Mouth, MouthParams};
 use fapstream::speech::pho::parse_pho;
-use fapstream::speech::sync::{SyncReport, lip_sync};
+use fapstream::speech::port::SayPort;
+use fapstream::speech::sync::lip_sync;
 use fapstream::speech::table_file::parse_table;
-use fapstream::speech::talking::{Speaker, Talking};
+use fapstream::speech::talking::Talking;
 use fapstream::speech::timeline::Utterance;
 use fapstream::speech::wav::Audio;
-use fapstream::speech::{espeak, viseme};
-use serde_json::{Map, Value, json};
 
 use super::args::Fps;
 use super::run::ClockArgs;
@@ -120,42 +120,6 @@ fn held_clip(spec: &ClipSpec, lead_ms: u64, speech_ms: f64) -> ClipSpec {
     c
 }
 
-/// What the control port's `say` needs: the voice, the mouth's table and settings.
-struct SayPort {
-    speaker: Speaker,
-    table: MouthTable,
-    voice: String,
-}
-
-impl SayPort {
-    fn run(&self, mut obj: Map<String, Value>) -> Result<Value, String> {
-        let text = match obj.remove("text") {
-            Some(Value::String(t)) => t,
-            _ => return Err("say needs \"text\": a string".into()),
-        };
-        let voice = match obj.remove("voice") {
-            None => self.voice.clone(),
-            Some(Value::String(v)) => v,
-            Some(_) => return Err("\"voice\" must be a string".into()),
-        };
-        let interrupt = match obj.remove("interrupt") {
-            None => false,
-            Some(Value::Bool(b)) => b,
-            Some(_) => return Err("\"interrupt\" must be true or false".into()),
-        };
-        if let Some(k) = obj.keys().next() {
-            return Err(format!("say takes no field {k:?}"));
-        }
-        let u = espeak::synthesise(&text, &voice).map_err(|e| e.to_string())?;
-        let ms = u.duration_ms();
-        let mouth = Mouth::new(&u, self.table.clone(), MouthParams::default());
-        self.speaker
-            .say(mouth, interrupt)
-            .map_err(|e| e.to_string())?;
-        Ok(json!({ "duration_ms": ms, "interrupt": interrupt, "phones": u.phones.len() }))
-    }
-}
-
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = super::destinations::check(&args.to)?;
@@ -222,9 +186,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 table,
                 voice: args.voice.clone(),
             };
-            let extra =
-                move |cmd: &str, obj: Map<String, Value>| (cmd == "say").then(|| port.run(obj));
-            let s = ControlServer::bind_with(addr, controller.clone(), Arc::new(extra))
+            let s = ControlServer::bind_with(addr, controller.clone(), port.commands())
                 .with_context(|| format!("--control {addr}"))?;
             eprintln!("control: listening on {} (with say)", s.local_addr());
             Some(s)
@@ -238,76 +200,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     heads.finish();
     let samples = trace.lock().map(|t| t.clone()).unwrap_or_default();
     let sync = u.audio.as_ref().map(|a| lip_sync(&u, a, &samples));
-    let said = Said {
+    let said = super::say_report::Said {
         utterance: &u,
         sync: sync.as_ref(),
         wav: wrote_wav.as_deref(),
         utterances: talking_state.started(),
         audio: played.report(),
     };
-    print_report(&args, &status, &said)?;
+    super::say_report::print(&args, &status, &said)?;
     super::run::check_device_links(&status, args.clock.one_way)
-}
-
-/// What was said, for the report.
-struct Said<'a> {
-    utterance: &'a Utterance,
-    sync: Option<&'a SyncReport>,
-    wav: Option<&'a str>,
-    utterances: u64,
-    audio: Value,
-}
-
-/// Prints the run's summary with the speech's figures (JSON on stdout with `--json`).
-fn print_report(
-    args: &Args,
-    status: &fapstream::engine::EngineStatus,
-    said: &Said<'_>,
-) -> anyhow::Result<()> {
-    let (u, sync, wav) = (said.utterance, said.sync, said.wav);
-    let visemes: Vec<&str> = u
-        .viseme_sequence()
-        .into_iter()
-        .map(viseme::viseme_name)
-        .collect();
-    let speech = json!({
-        "duration_ms": u.duration_ms(),
-        "phones": u.phones.len(),
-        "words": u.words.len(),
-        "visemes": visemes,
-        "wav": wav,
-        "lip_sync": sync,
-        "lip_sync_target_ms": 40.0,
-        "utterances_started": said.utterances,
-        "audio": said.audio,
-    });
-    if args.clock.json {
-        let mut v = serde_json::to_value(status)?;
-        if let Value::Object(m) = &mut v {
-            m.insert("speech".into(), speech);
-        }
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
-    }
-    super::run::print_summary(status, false)?;
-    println!(
-        "said {} phones ({:.0} ms) as visemes {}",
-        u.phones.len(),
-        u.duration_ms(),
-        visemes.join(" ")
-    );
-    if let Some(w) = wav {
-        println!("wrote {w}");
-    }
-    if let Some(s) = sync {
-        println!(
-            "lip sync: mouth opening vs audio onset p50 {:.1} ms, max {:.1} ms over {} words ({} in connected speech, {} unmeasured; target 40 ms)",
-            s.p50_ms,
-            s.max_ms,
-            s.offsets_ms.len(),
-            s.connected,
-            s.unmeasured
-        );
-    }
-    Ok(())
 }

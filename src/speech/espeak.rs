@@ -7,8 +7,20 @@
 //!
 //! The program reads the text on standard input and takes the voice as its one argument
 //! (`--check` only loads the library). It writes, on standard output, the line
-//! [`HELPER_MAGIC`], `rate HZ`, one `phoneme MS NAME` per phoneme event and one `word MS`
-//! per word event, then `wav BYTES` and that many bytes of a 16-bit PCM WAV. On failure it
+//! [`HELPER_MAGIC`], `rate HZ`, one `phoneme MS NAME` per phoneme event, one `word MS`
+//! per word event and one `wordphonemes NAME...` per word as espeak-ng's translator divides
+//! the text, then `wav BYTES` and that many bytes of a 16-bit PCM WAV.
+//!
+//! Two facts of espeak-ng's events shape the timeline ([`build`]):
+//! - **Words** start at their first phoneme event: the word events' audio positions fall up
+//!   to a phoneme early (in "I am a talking head", "a" is reported during the m of "am"),
+//!   so each word of `wordphonemes` is given the phoneme events its phonemes name, in order
+//!   (the word events serve only when the two disagree).
+//! - **A voiceless stop's event is its release**: espeak-ng synthesises the closure of p, t,
+//!   k and tS as the silence *before* the stop's event (in the previous phone's time). So a
+//!   stop's phone starts where that silence starts in the samples (at most
+//!   [`MAX_CLOSURE_MS`]), and a p's lips open at its event: the part after it takes the next
+//!   phone's viseme. On failure it
 //! exits with a [`HelperExit`] code and says why on standard error.
 //!
 //! It is found at `$FAPSTREAM_ESPEAK`, else beside the running program (or one folder up,
@@ -20,8 +32,14 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use super::timeline::Utterance;
-use super::viseme::{PhonemeSet, SILENCE};
+use super::viseme::{PP, PhonemeSet, SILENCE, split_diphthong, viseme_of};
 use super::wav::Audio;
+
+/// The longest closure of a voiceless stop taken from the silence before its event, ms.
+pub const MAX_CLOSURE_MS: f64 = 100.0;
+
+/// espeak-ng's voiceless stops and affricates, whose closure precedes their event.
+const VOICELESS_STOPS: [&str; 7] = ["p", "t", "k", "c", "tS", "t#", "t2"];
 
 /// The helper program's name.
 pub const HELPER: &str = "fapstream-espeak";
@@ -30,7 +48,7 @@ pub const HELPER: &str = "fapstream-espeak";
 pub const HELPER_ENV: &str = "FAPSTREAM_ESPEAK";
 
 /// The first line of the helper's output (its format's version).
-pub const HELPER_MAGIC: &str = "fapstream-espeak 1";
+pub const HELPER_MAGIC: &str = "fapstream-espeak 2";
 
 /// What to install when espeak-ng is missing.
 pub const INSTALL_HINT: &str =
@@ -117,8 +135,7 @@ pub fn synthesise(text: &str, voice: &str) -> Result<Utterance, EspeakError> {
         return Err(EspeakError::Nul);
     }
     let out = run_helper(&helper_path()?, &[voice], text)?;
-    let (rate, phonemes, words, audio) = parse_output(&out)?;
-    build(rate, phonemes, words, audio)
+    build(parse_output(&out)?)
 }
 
 /// How long one synthesis may take: generous on a loaded machine (espeak-ng runs many
@@ -189,11 +206,23 @@ fn read_all(r: Option<&mut impl std::io::Read>) -> Vec<u8> {
     v
 }
 
-/// The helper's output read: rate, phoneme events (ms, name), word events (ms), audio.
-type Parsed = (u32, Vec<(f64, String)>, Vec<f64>, Audio);
+/// The helper's output, read.
+#[derive(Clone, Debug, Default)]
+pub struct HelperOutput {
+    /// espeak-ng's sample rate, Hz.
+    pub rate: u32,
+    /// Each phoneme event: its time in the audio (ms) and espeak-ng's name.
+    pub phonemes: Vec<(f64, String)>,
+    /// Each word event's time in the audio, ms.
+    pub words: Vec<f64>,
+    /// The words as espeak-ng's translator divides the text, each its phoneme names.
+    pub word_phonemes: Vec<Vec<String>>,
+    /// The audio synthesised.
+    pub audio: Audio,
+}
 
 /// Reads the helper's output (the format in this module's doc).
-pub fn parse_output(b: &[u8]) -> Result<Parsed, EspeakError> {
+pub fn parse_output(b: &[u8]) -> Result<HelperOutput, EspeakError> {
     let bad = |what: &str| EspeakError::Synth(format!("{HELPER}'s output: {what}"));
     let mut pos = 0;
     let mut line = || -> Result<&str, EspeakError> {
@@ -208,7 +237,7 @@ pub fn parse_output(b: &[u8]) -> Result<Parsed, EspeakError> {
     if line()? != HELPER_MAGIC {
         return Err(bad("not its first line"));
     }
-    let (mut rate, mut phonemes, mut words) = (0u32, Vec::new(), Vec::new());
+    let mut o = HelperOutput::default();
     let wav_len = loop {
         let l = line()?;
         let (key, rest) = l.split_once(' ').unwrap_or((l, ""));
@@ -219,12 +248,15 @@ pub fn parse_output(b: &[u8]) -> Result<Parsed, EspeakError> {
                 .ok_or_else(|| bad(l))
         };
         match key {
-            "rate" => rate = rest.parse().map_err(|_| bad(l))?,
+            "rate" => o.rate = rest.parse().map_err(|_| bad(l))?,
             "phoneme" => {
                 let (t, name) = rest.split_once(' ').unwrap_or((rest, ""));
-                phonemes.push((ms(t)?, name.to_string()));
+                o.phonemes.push((ms(t)?, name.to_string()));
             }
-            "word" => words.push(ms(rest)?),
+            "word" => o.words.push(ms(rest)?),
+            "wordphonemes" => o
+                .word_phonemes
+                .push(rest.split_whitespace().map(str::to_string).collect()),
             "wav" => break rest.parse::<usize>().map_err(|_| bad(l))?,
             _ => return Err(bad(l)),
         }
@@ -232,40 +264,117 @@ pub fn parse_output(b: &[u8]) -> Result<Parsed, EspeakError> {
     let wav = b
         .get(pos..pos + wav_len)
         .ok_or_else(|| bad("the WAV cut short"))?;
-    let audio = Audio::from_wav_bytes(wav).map_err(|e| bad(&e.to_string()))?;
-    Ok((rate, phonemes, words, audio))
+    o.audio = Audio::from_wav_bytes(wav).map_err(|e| bad(&e.to_string()))?;
+    Ok(o)
 }
 
-fn build(
-    rate: u32,
-    phonemes: Vec<(f64, String)>,
-    words: Vec<f64>,
-    audio: Audio,
-) -> Result<Utterance, EspeakError> {
-    if rate == 0 || audio.rate != rate {
+fn is_pause(name: &str) -> bool {
+    name.starts_with('_') || name.is_empty()
+}
+
+/// Each phoneme event's start (ms): its event time, or for a voiceless stop where the
+/// silence before its event starts (the module's rule).
+fn starts(o: &HelperOutput) -> Vec<f64> {
+    let quiet: Vec<bool> = super::sync::sounding_windows(&o.audio)
+        .iter()
+        .map(|s| !s)
+        .collect();
+    let w = super::sync::ENVELOPE_MS;
+    let mut out: Vec<f64> = o.phonemes.iter().map(|p| p.0).collect();
+    for (i, (t, name)) in o.phonemes.iter().enumerate() {
+        if !VOICELESS_STOPS.contains(&name.as_str()) {
+            continue;
+        }
+        // The quiet windows that end at the event, back to the previous phone's start.
+        let floor = if i > 0 { out[i - 1] + w } else { 0.0 };
+        let mut k = (t / w).floor() as usize;
+        let mut start = *t;
+        while k > 0 && quiet.get(k - 1) == Some(&true) {
+            let s = (k - 1) as f64 * w;
+            if s < floor || t - s > MAX_CLOSURE_MS {
+                break;
+            }
+            start = s;
+            k -= 1;
+        }
+        out[i] = start;
+    }
+    out
+}
+
+/// The timeline of the helper's output (the module's rules).
+pub fn build(o: HelperOutput) -> Result<Utterance, EspeakError> {
+    if o.rate == 0 || o.audio.rate != o.rate {
         return Err(EspeakError::Synth(format!(
-            "rate {rate} Hz against the WAV's {} Hz",
-            audio.rate
+            "rate {} Hz against the WAV's {} Hz",
+            o.rate, o.audio.rate
         )));
     }
-    let end = audio.duration_ms();
-    let mut u = Utterance {
-        words,
-        ..Utterance::default()
-    };
-    for (i, (t, name)) in phonemes.iter().enumerate() {
-        let next = phonemes.get(i + 1).map_or(end, |p| p.0).max(*t);
-        if name.starts_with('_') || name.is_empty() {
+    let end = o.audio.duration_ms();
+    let start = starts(&o);
+    let mut u = Utterance::default();
+    for (i, (t, name)) in o.phonemes.iter().enumerate() {
+        let s = start[i];
+        let next = start.get(i + 1).copied().unwrap_or(end).max(s);
+        if is_pause(name) {
             // A pause event at the same time as the next phoneme has no length: skipped.
-            if next > *t {
-                u.push(SILENCE, name, *t, next);
+            if next > s {
+                u.push(SILENCE, name, s, next);
             }
-        } else if !u.push_phoneme(PhonemeSet::Espeak, name, *t, next) {
+            continue;
+        }
+        let release = viseme_of(PhonemeSet::Espeak, name) == Some(PP) && s < *t && *t < next;
+        let closure_end = if release { *t } else { next };
+        if !u.push_phoneme(PhonemeSet::Espeak, name, s, closure_end) {
             return Err(EspeakError::Phoneme(name.clone()));
         }
+        if release {
+            // The lips part at a p's release: its aspiration shows the next phone's shape.
+            let after = o.phonemes[i + 1..]
+                .iter()
+                .filter(|p| !is_pause(&p.1))
+                .find_map(|p| {
+                    split_diphthong(PhonemeSet::Espeak, &p.1)
+                        .map(|(a, _)| a)
+                        .or_else(|| viseme_of(PhonemeSet::Espeak, &p.1))
+                })
+                .unwrap_or(SILENCE);
+            u.push(after, name, *t, next);
+        }
     }
-    u.audio = Some(audio);
+    u.words = word_starts(&o, &start);
+    u.audio = Some(o.audio);
     Ok(u)
+}
+
+/// Each word's start: its first phoneme event's start, the words of `wordphonemes` given
+/// the phoneme events in order; espeak-ng's word events when the two disagree.
+fn word_starts(o: &HelperOutput, start: &[f64]) -> Vec<f64> {
+    let sounding: Vec<(f64, &str)> = o
+        .phonemes
+        .iter()
+        .zip(start)
+        .filter(|(p, _)| !is_pause(&p.1))
+        .map(|(p, &s)| (s, p.1.as_str()))
+        .collect();
+    let mut words = Vec::with_capacity(o.word_phonemes.len());
+    let mut j = 0;
+    for w in &o.word_phonemes {
+        let Some(&(s, _)) = sounding.get(j) else {
+            return o.words.clone();
+        };
+        for name in w {
+            if sounding.get(j).map(|p| p.1) != Some(name.as_str()) {
+                return o.words.clone();
+            }
+            j += 1;
+        }
+        words.push(s);
+    }
+    if words.is_empty() || j != sounding.len() {
+        return o.words.clone();
+    }
+    words
 }
 
 #[cfg(test)]
@@ -289,12 +398,17 @@ mod tests {
             "rate 22050\nphoneme 0 _:\nphoneme 100 h\nphoneme 180 @\nword 100\n",
             &audio,
         );
-        let (rate, p, w, a) = parse_output(&b).unwrap();
+        let o = parse_output(&b).unwrap();
         assert_eq!(
-            (rate, p.len(), w.clone(), a.samples.len()),
+            (
+                o.rate,
+                o.phonemes.len(),
+                o.words.clone(),
+                o.audio.samples.len()
+            ),
             (22050, 3, vec![100.0], 22050)
         );
-        let u = build(rate, p, w, a).unwrap();
+        let u = build(o).unwrap();
         assert_eq!(u.phones.len(), 3);
         assert!((u.phones[2].end_ms - 1000.0).abs() < 1e-9);
         let cut = &b[..b.len() - 10];
@@ -305,6 +419,53 @@ mod tests {
                 .contains("cut short")
         );
         assert!(parse_output(b"hello\n").is_err());
+    }
+
+    #[test]
+    fn a_stops_closure_is_the_silence_before_its_event_and_words_start_at_phonemes() {
+        // "a pa": 140 ms of sound, 40 ms of silence (the p's closure), the burst at 180 ms,
+        // then a vowel and the end pause.
+        let rate = 22050;
+        let ms = |n: usize| n * rate / 1000;
+        let tone = |n: usize| (0..ms(n)).map(|i| if i % 2 == 0 { 8000 } else { -8000 });
+        let mut samples: Vec<i16> = tone(140).collect();
+        samples.extend(std::iter::repeat_n(0, ms(40)));
+        samples.extend(tone(200));
+        // The end pause (the loudness floor is the quietest tenth of the windows).
+        samples.extend(std::iter::repeat_n(0, ms(100)));
+        let o = HelperOutput {
+            rate: rate as u32,
+            phonemes: vec![(0.0, "a".into()), (180.0, "p".into()), (210.0, "a".into())],
+            // The word event of "pa" falls early, inside "a".
+            words: vec![0.0, 100.0],
+            word_phonemes: vec![vec!["a".into()], vec!["p".into(), "a".into()]],
+            audio: Audio {
+                rate: rate as u32,
+                samples,
+            },
+        };
+        let u = build(o.clone()).unwrap();
+        let spans: Vec<(u8, f64, f64)> = u
+            .phones
+            .iter()
+            .map(|p| (p.viseme, p.start_ms, p.end_ms))
+            .collect();
+        // The p's lips close over its silence (to the 5 ms window: the one at 140 ms holds
+        // the tone's end) and part at its burst (the next vowel's shape).
+        assert_eq!(
+            spans,
+            [
+                (10, 0.0, 145.0),
+                (PP, 145.0, 180.0),
+                (10, 180.0, 210.0),
+                (10, 210.0, 480.0)
+            ]
+        );
+        assert_eq!(u.words, [0.0, 145.0]);
+        // Words that do not match the events: espeak-ng's word events serve.
+        let mut other = o;
+        other.word_phonemes = vec![vec!["a".into(), "b".into()]];
+        assert_eq!(build(other).unwrap().words, [0.0, 100.0]);
     }
 
     proptest::proptest! {

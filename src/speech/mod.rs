@@ -22,6 +22,7 @@
 //!   mouth over the performer's expression, by one documented rule.
 //! - `playback` (cargo feature `audio`): the audio through the system's output device, its
 //!   start aligned with the stream's clock and the device's announced playout delay.
+//! - [`port`]: `say` on the control port, queued or interrupting.
 //! - [`sync`]: the lip-sync offset, word by word, from the WAV's samples and the FAPs sent.
 //!
 //! The README's "Talking heads" section documents the command and the figures.
@@ -33,6 +34,7 @@ pub mod mouth;
 pub mod pho;
 #[cfg(feature = "audio")]
 pub mod playback;
+pub mod port;
 pub mod sync;
 pub mod table_file;
 pub mod talking;

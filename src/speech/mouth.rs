@@ -4,20 +4,23 @@
 //!
 //! **Coarticulation** (after Cohen and Massaro's dominance functions): every phone has a
 //! dominance `α · exp(-gap / τ)`, where `gap` is the time between the phone and the frame's
-//! window (0 when they overlap), `τ` is [`MouthParams::anticipation_ms`] for a phone still
-//! ahead of the window and [`MouthParams::tau_ms`] for one behind it (as Cohen and Massaro,
-//! separate anticipatory and carry-over rates), and `α` is 1 for speech,
-//! [`MouthParams::silence_dominance`] for pauses. The shape is the dominance-weighted mean of the phones' shapes, so it is
-//! continuous in time (never a step) and each shape leans towards its neighbours.
+//! instant `t` (0 while it lasts), `τ` is [`MouthParams::anticipation_ms`] for a phone still
+//! ahead and [`MouthParams::tau_ms`] for one behind (as Cohen and Massaro, separate
+//! anticipatory and carry-over rates), and `α` is 1 for speech,
+//! [`MouthParams::silence_dominance`] for pauses. The shape is the dominance-weighted mean of
+//! the phones' shapes, so it is continuous in time (never a step) and each shape leans
+//! towards its neighbours.
 //!
-//! **No shape is lost at low rates**: the frame at `t` stands for the window
-//! `[t - T/2, t + T/2]` (`T` the frame period), and every phone that overlaps that window has
-//! full dominance, however short it is.
+//! **No shape is lost at low rates**: a phone shorter than the frame period `T` counts as
+//! lasting `T`, centred on its own middle, so some frame falls inside it and gives it full
+//! dominance, however short it is. A phone at least a frame long is sampled at the frame's
+//! instant, so the mouth moves when the audio does, not half a frame early (a frame that
+//! stood for `[t - T/2, t + T/2]` opened the mouth for a vowel 20 ms before it at 25 frames/s).
 //!
-//! **Bilabials close the lips**: a closure weight `c` is 1 when a p, b or m overlaps the
-//! window and falls linearly to 0 over [`MouthParams::closure_ramp_ms`] around it; the inner
-//! lips then move towards a closed pair pressed [`MouthParams::press`] MNS together at the
-//! blended jaw opening (`c = 1`: lips closed, whatever the jaw does).
+//! **Bilabials close the lips**: a closure weight `c` is 1 while a p, b or m lasts (widened
+//! as above) and falls linearly to 0 over [`MouthParams::closure_ramp_ms`] around it; the
+//! inner lips then move towards a closed pair pressed [`MouthParams::press`] MNS together at
+//! the blended jaw opening (`c = 1`: lips closed, whatever the jaw does).
 //!
 //! **FAP 1**: `viseme_select1`/`viseme_select2` are the two visemes of most summed
 //! dominance, `viseme_blend = 63 · d1 / (d1 + d2)`; during a closure (`c ≥ 0.5`) PP is
@@ -163,7 +166,8 @@ pub struct MouthParams {
     pub anticipation_ms: f64,
     /// Dominance of pauses relative to speech (< 1: the mouth leans into speech around them).
     pub silence_dominance: f64,
-    /// Around a bilabial the lips close over this long (ms) before and after it.
+    /// Around a bilabial the lips close over this long (ms) before and after it (the lips
+    /// part fast at a release: a longer ramp held them shut well after a b was heard).
     pub closure_ramp_ms: f64,
     /// How far (MNS) closed lips press together.
     pub press: f64,
@@ -175,7 +179,7 @@ impl Default for MouthParams {
             tau_ms: 30.0,
             anticipation_ms: 20.0,
             silence_dominance: 0.6,
-            closure_ramp_ms: 50.0,
+            closure_ramp_ms: 15.0,
             press: 10.0,
         }
     }
@@ -250,8 +254,8 @@ impl Mouth {
         self.duration_ms
     }
 
-    /// The mouth at `t_ms` for a frame standing for `frame_ms` (the frame period; 0 samples
-    /// the instant).
+    /// The mouth at `t_ms` in frames of `frame_ms` (the frame period: phones shorter than it
+    /// count as lasting it; 0 samples the phones as they are).
     pub fn at(&self, t_ms: f64, frame_ms: f64, out: &mut MouthFrame) {
         let p = &self.params;
         let lo = t_ms - 0.5 * frame_ms;
@@ -267,13 +271,15 @@ impl Mouth {
             .iter()
             .take_while(|s| s.start <= hi + reach)
         {
-            let gap = (s.start - hi).max(lo - s.end).max(0.0);
+            let widen = 0.5 * (frame_ms - (s.end - s.start)).max(0.0);
+            let (start, end) = (s.start - widen, s.end + widen);
+            let gap = (start - t_ms).max(t_ms - end).max(0.0);
             let alpha = if s.viseme == SILENCE {
                 p.silence_dominance
             } else {
                 1.0
             };
-            let tau = if s.start > hi {
+            let tau = if start > t_ms {
                 p.anticipation_ms
             } else {
                 p.tau_ms

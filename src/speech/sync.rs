@@ -5,14 +5,19 @@
 //!   percentile; a window sounds when it is above both 12 dB over the floor and 40 dB under
 //!   the loudest window. A word's onset is the first sounding window after at least
 //!   [`MIN_GAP_MS`] of quiet ones, searched from [`SEARCH_BEFORE_MS`] before the word's
-//!   start (espeak-ng's word events, or pauses) to the end of its last sounding phone.
-//!   A word whose sound runs on from the word before (connected speech: "I am a") has no
-//!   onset in its samples and is counted as `connected`, not measured.
+//!   start (its first phoneme's, see [`super::espeak`]; or after a pause) to the end of its
+//!   first sounding phone (a stop's burst inside a word, "talking"'s k, is not the word's
+//!   onset), each onset serving one word at most. A word whose sound runs on from the word
+//!   before (connected speech: "I am a") has no onset there and is counted as `connected`,
+//!   not measured.
 //! - **Mouth opening**: the inner lips' gap as sent (FAP 3 - FAP 4 - FAP 5, MNS), frame by
 //!   frame. For an onset at `a`, the mouth's opening is where the gap rises through a
-//!   quarter of the way from its narrowest in the [`MATCH_MS`] before `a` to its widest in
-//!   the [`MATCH_MS`] after it (the last such rise before the widest point, linearly
-//!   interpolated between frames). A mouth that does not widen by [`MIN_RISE`] of its
+//!   quarter of the way from its narrowest in the [`OPEN_BEFORE_MS`] before `a` to its
+//!   widest in the [`MATCH_MS`] after it (the last such rise before the widest point and
+//!   after `a - OPEN_BEFORE_MS`, linearly interpolated between frames). The look back is
+//!   short so that the word before is not taken for this one: in "a talking", the narrowest
+//!   in 250 ms before "talking"'s burst was the m of "am", and the opening found was the "a"
+//!   after it. A mouth that does not widen by [`MIN_RISE`] of its
 //!   range over the utterance there is `unmeasured`.
 //!
 //! A positive offset means the mouth opens after the sound.
@@ -28,11 +33,16 @@ pub const ENVELOPE_MS: f64 = 5.0;
 /// Quiet before an onset, ms (a stop's closure is longer; a dip inside a sound is not).
 pub const MIN_GAP_MS: f64 = 15.0;
 
-/// How far before a word's start its onset is searched, ms (word events may run late).
-pub const SEARCH_BEFORE_MS: f64 = 60.0;
+/// How far before a word's start its onset is searched, ms (two envelope windows and a
+/// little: the onset is the start of a 5 ms window).
+pub const SEARCH_BEFORE_MS: f64 = 15.0;
 
-/// How far before and after an onset the mouth's opening is looked for, ms.
+/// How far after an onset the mouth's widest point is looked for, ms.
 pub const MATCH_MS: f64 = 250.0;
+
+/// How far before an onset the mouth's narrowest point (and its opening) is looked for, ms:
+/// a stop's closure, the rest in a pause.
+pub const OPEN_BEFORE_MS: f64 = 60.0;
 
 /// The least rise of the mouth around an onset, as a part of its range in the utterance.
 pub const MIN_RISE: f64 = 0.1;
@@ -67,8 +77,19 @@ impl SyncReport {
     }
 }
 
-/// The word windows `[start, end)` ms of `u`.
-pub fn word_windows(u: &Utterance) -> Vec<(f64, f64)> {
+/// One word's times, ms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WordTimes {
+    /// Its start.
+    pub start: f64,
+    /// The end of its first sounding phone (where its onset is searched to).
+    pub first_end: f64,
+    /// The end of its last sounding phone.
+    pub end: f64,
+}
+
+/// The words of `u` with their times.
+pub fn word_windows(u: &Utterance) -> Vec<WordTimes> {
     let end = u.duration_ms();
     let starts: Vec<f64> = if u.words.is_empty() {
         let mut s = Vec::new();
@@ -89,9 +110,18 @@ pub fn word_windows(u: &Utterance) -> Vec<(f64, f64)> {
         .enumerate()
         .map(|(i, &s)| {
             let e = starts.get(i + 1).copied().unwrap_or(end);
-            (s, sounding_end(u, s, e))
+            let first_end = u
+                .phones
+                .iter()
+                .find(|p| p.viseme != SILENCE && p.start_ms >= s - 1e-6 && p.start_ms < e)
+                .map_or(s, |p| p.end_ms.min(e));
+            WordTimes {
+                start: s,
+                first_end,
+                end: sounding_end(u, s, e),
+            }
         })
-        .filter(|(s, e)| e > s)
+        .filter(|w| w.end > w.start)
         .collect()
 }
 
@@ -148,7 +178,7 @@ pub fn mouth_opening(trace: &[MouthSample], onset_ms: f64) -> Option<f64> {
             .fold(f64::INFINITY, f64::min);
     let before = trace
         .iter()
-        .filter(|m| m.audio_ms >= onset_ms - MATCH_MS && m.audio_ms <= onset_ms);
+        .filter(|m| m.audio_ms >= onset_ms - OPEN_BEFORE_MS && m.audio_ms <= onset_ms);
     let lo = before.map(|m| m.aperture).fold(f64::INFINITY, f64::min);
     let (peak, hi) = trace
         .iter()
@@ -164,10 +194,11 @@ pub fn mouth_opening(trace: &[MouthSample], onset_ms: f64) -> Option<f64> {
     }
     let level = lo + 0.25 * (hi - lo);
     let mut i = peak;
-    while i > 0 && trace[i - 1].aperture >= level && trace[i - 1].audio_ms >= onset_ms - MATCH_MS {
+    let back = onset_ms - OPEN_BEFORE_MS;
+    while i > 0 && trace[i - 1].aperture >= level && trace[i - 1].audio_ms >= back {
         i -= 1;
     }
-    if i == 0 || trace[i - 1].audio_ms < onset_ms - MATCH_MS {
+    if i == 0 || trace[i - 1].audio_ms < back {
         return Some(trace[i].audio_ms);
     }
     let (a, b) = (&trace[i - 1], &trace[i]);
@@ -179,11 +210,15 @@ pub fn mouth_opening(trace: &[MouthSample], onset_ms: f64) -> Option<f64> {
 pub fn lip_sync(u: &Utterance, audio: &Audio, trace: &[MouthSample]) -> SyncReport {
     let onsets = audio_onsets(&sounding_windows(audio));
     let (mut offsets, mut connected, mut unmeasured) = (Vec::new(), 0, 0);
-    for (s, e) in word_windows(u) {
-        let Some(&a) = onsets.iter().find(|&&t| t >= s - SEARCH_BEFORE_MS && t < e) else {
+    let mut used = f64::NEG_INFINITY;
+    for w in word_windows(u) {
+        let Some(&a) = onsets.iter().find(|&&t| {
+            t > used && t >= w.start - SEARCH_BEFORE_MS && t <= w.first_end + ENVELOPE_MS
+        }) else {
             connected += 1;
             continue;
         };
+        used = a;
         match mouth_opening(trace, a) {
             Some(m) => offsets.push(m - a),
             None => unmeasured += 1,
@@ -202,6 +237,7 @@ mod tests {
             audio_ms,
             jaw: 0,
             aperture,
+            speech_aperture: aperture,
         }
     }
 
@@ -239,7 +275,7 @@ mod tests {
         ]);
         // From 0 to 100: through 25 at 40 + 0.25 * 40 = 50 ms.
         assert_eq!(mouth_opening(&t, 45.0), Some(50.0));
-        // From 60 (the narrowest in the 250 ms before 395) to 100: through 70 at 370 ms.
+        // From 60 (the narrowest in the 60 ms before 395) to 100: through 70 at 370 ms.
         assert_eq!(mouth_opening(&t, 395.0), Some(370.0));
         // Open all along around 300 ms: no opening.
         let open = trace(&[

@@ -98,6 +98,9 @@ pub struct MouthSample {
     pub jaw: i32,
     /// The inner lips' gap as sent (FAP 3 - FAP 4 - FAP 5), MNS.
     pub aperture: f64,
+    /// The speech layer's own share of that gap (the mouth's shape before the expression's
+    /// opening is added in pauses), MNS.
+    pub speech_aperture: f64,
 }
 
 /// Utterances a [`Speaker`] may have waiting for the clock thread.
@@ -267,6 +270,7 @@ impl<S: FrameSource> FrameSource for Talking<S> {
                     aperture: f64::from(out.values[2])
                         - f64::from(out.values[3])
                         - f64::from(out.values[4]),
+                    speech_aperture: self.scratch.shape.aperture(),
                 });
             }
         }

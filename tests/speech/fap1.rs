@@ -21,6 +21,14 @@ fn head12() -> String {
         .to_string()
 }
 
+/// `fapstream say SENTENCE --expression smile --to TO EXTRA... --json` in `dir`.
+fn say_sentence(dir: &Path, to: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["say", SENTENCE, "--expression", "smile", "--to", to];
+    args.extend_from_slice(extra);
+    args.push("--json");
+    say_json(dir, &args)
+}
+
 /// Runs `fapstream args` in `dir`; its stdout as JSON.
 fn say_json(dir: &Path, args: &[&str]) -> serde_json::Value {
     let out = Command::new(fapstream_bin())
@@ -41,18 +49,7 @@ fn the_done_when_command_talks_to_a_simulated_head12_in_sync() {
     }
     let dir = tempfile::tempdir().unwrap();
     let to = format!("loopback?profile={}", head12());
-    let v = say_json(
-        dir.path(),
-        &[
-            "say",
-            SENTENCE,
-            "--expression",
-            "smile",
-            "--to",
-            &to,
-            "--json",
-        ],
-    );
+    let v = say_sentence(dir.path(), &to, &[]);
     let speech = &v["speech"];
     let sync = &speech["lip_sync"];
     let (p50, max) = (
@@ -60,17 +57,13 @@ fn the_done_when_command_talks_to_a_simulated_head12_in_sync() {
         sync["max_ms"].as_f64().unwrap(),
     );
     eprintln!("lip sync: p50 {p50:.1} ms, max {max:.1} ms; {speech}");
-    // Measured (commit of this line, speech::sync's onsets from the WAV's samples against
-    // the lips' gap as sent): p50 51-57 ms, max 62-65 ms over "Hello", "I am", "talking"
-    // (e.g. -57, -62, -43 ms: the mouth opens before the sound; the frames' phase against
-    // the audio changes from run to run); "a" and "head" run on from the
-    // word before (no quiet before them in the samples) and are counted as connected. The
-    // issue's 40 ms target is NOT met: part is the smile's own opening as it eases in before
-    // "Hello", part the frame at 25 fps standing for +-20 ms (a phone just ahead of it has
-    // full dominance). The bounds (p50 100 ms, max 150 ms, wider than the target on purpose
-    // and said here) catch a mouth out of step by several frames, not 40 ms.
-    assert!(p50 <= 100.0, "lip sync p50 beyond 100 ms: {sync}");
-    assert!(max <= 150.0, "lip sync max beyond 150 ms: {sync}");
+    // The target: within 40 ms (a frame at 25 frames/s), p50 and max, measured by
+    // speech::sync (each word's onset in the WAV's samples against the lips' gap as sent).
+    // Measured at the commit of this line: p50 and max within 40 ms (see the README's
+    // figures); the frames' phase against the audio changes from run to run, so the max
+    // bound has 10 ms to spare, and a mouth a frame out of step fails it.
+    assert!(p50 <= 40.0, "lip sync p50 beyond 40 ms: {sync}");
+    assert!(max <= 50.0, "lip sync max beyond 50 ms: {sync}");
     let measured = sync["offsets_ms"].as_array().unwrap().len();
     let connected = sync["connected"].as_u64().unwrap() as usize;
     assert!(measured >= 3, "{measured} words measured: {sync}");
@@ -175,20 +168,7 @@ fn fap1_in_an_xface_fap_file_reads_back_the_same_in_two_readers() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("talk.fap");
     let to = format!("file://{}?profile=xface", path.display());
-    say_json(
-        dir.path(),
-        &[
-            "say",
-            SENTENCE,
-            "--expression",
-            "smile",
-            "--to",
-            &to,
-            "--people",
-            "2",
-            "--json",
-        ],
-    );
+    say_sentence(dir.path(), &to, &["--people", "2"]);
     let text = std::fs::read_to_string(&path).unwrap();
     let (fps, count, mine) = independent_read(&text);
     assert_eq!(fps, 25.0);

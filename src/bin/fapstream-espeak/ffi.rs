@@ -97,6 +97,49 @@ pub fn load() -> Result<libloading::Library, String> {
     Err(reason)
 }
 
+/// The words of `text` as espeak-ng's translator divides them (`espeak_TextToPhonemes`,
+/// after [`synthesise`] set the voice), each its phoneme names (stress marks dropped); empty
+/// when the library lacks the function. The phoneme events carry no word boundaries and the
+/// word events' audio positions fall up to a phoneme early, so these give each word its first
+/// phoneme event.
+pub fn word_phonemes(lib: &libloading::Library, text: &str) -> Vec<Vec<String>> {
+    let Ok(ctext) = CString::new(text) else {
+        return Vec::new();
+    };
+    // SAFETY: the signature is that of speak_lib.h (revision 10 and later); the library is
+    // initialised and the text is a NUL-terminated UTF-8 string that outlives the calls.
+    unsafe {
+        let Ok(to_phonemes) =
+            lib.get::<unsafe extern "C" fn(*mut *const c_void, c_int, c_int) -> *const c_char>(
+                b"espeak_TextToPhonemes\0",
+            )
+        else {
+            return Vec::new();
+        };
+        let mut ptr: *const c_void = ctext.as_ptr().cast();
+        let mut words = Vec::new();
+        // Phonemes separated by '|' (bits 8-23), words by spaces, one clause per call.
+        while !ptr.is_null() {
+            let out = to_phonemes(&mut ptr, CHARS_UTF8 as c_int, i32::from(b'|') << 8);
+            if out.is_null() {
+                break;
+            }
+            let clause = std::ffi::CStr::from_ptr(out).to_string_lossy().into_owned();
+            for word in clause.split_whitespace() {
+                let names: Vec<String> = word
+                    .split('|')
+                    .map(|n| n.trim_start_matches(['\'', ',', '%', '=']).to_string())
+                    .filter(|n| !n.is_empty() && !n.starts_with('_'))
+                    .collect();
+                if !names.is_empty() {
+                    words.push(names);
+                }
+            }
+        }
+        words
+    }
+}
+
 /// Synthesises `text` with `voice`; the error is the exit code and the reason.
 pub fn synthesise(
     lib: &libloading::Library,

@@ -53,6 +53,9 @@ fn main() -> ExitCode {
     for t in &out.words {
         s.push_str(&format!("word {t}\n"));
     }
+    for w in ffi::word_phonemes(lib, &text) {
+        s.push_str(&format!("wordphonemes {}\n", w.join(" ")));
+    }
     let wav = out.audio.to_wav_bytes();
     s.push_str(&format!("wav {}\n", wav.len()));
     let mut stdout = std::io::stdout().lock();
