@@ -158,9 +158,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let run_ms = args.lead_ms as f64 + u.duration_ms() + 400.0;
     let performer = Performer::new(repertoire.stage()?);
     let state = performer.state();
+    let (audio_out, played) = super::say_audio::open(args.mute);
     let mut talking = Talking::new(performer, frame_ms)
         .with_lead(lead_ns)
         .with_trace((run_ms / frame_ms) as usize + 16);
+    if let Some(tx) = audio_out {
+        talking = talking.with_audio_out(tx);
+    }
     talking.say(mouth);
     let trace = talking.trace();
     let speaker = talking.speaker();
@@ -174,7 +178,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let heads = to.attach_heads()?;
     let pipeline = Pipeline::start(Box::new(talking), &to.registry, &to.addresses, &cfg)?;
     super::run::report_thread_setup(&pipeline);
-    let played = super::say_audio::start(u.audio.as_ref(), &talking_state, args.mute);
     let controller = Controller::attach(&pipeline, repertoire, state);
     if let Some(c) = clip {
         controller.play(&[c])?;

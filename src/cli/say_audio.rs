@@ -1,12 +1,10 @@
 //! `fapstream say`'s audio: played through the system's output device when fapstream is
-//! built with the `audio` feature and a device exists, its sample 0 at the instant the
-//! talking source says it is due; otherwise the reason, and the lip sync stays measured
-//! against the WAV's sample positions.
+//! built with the `audio` feature and a device exists. The talking source hands each
+//! utterance's audio (the sentence, and every `say` of the control port) to the player as it
+//! starts, with the instant its sample 0 is due; otherwise the reason is said, and the lip
+//! sync stays measured against the WAV's sample positions.
 
-use std::time::{Duration, Instant};
-
-use fapstream::speech::talking::TalkingState;
-use fapstream::speech::wav::Audio;
+use fapstream::speech::talking::DueAudio;
 use serde_json::{Value, json};
 
 /// The audio's fate in one run.
@@ -27,57 +25,45 @@ impl Played {
                 "played": true,
                 "device_delay_ms": p.device_delay_ms(),
                 "device_rate_hz": p.device_rate(),
+                "device_channels": p.device_channels(),
+                "device_format": p.device_format(),
                 "frames_written": p.frames_written(),
+                "utterances_played": p.clips(),
+                "start_error_ms": p.start_error_ms(),
             }),
             Played::Not(why) => json!({ "played": false, "reason": why }),
         }
     }
 }
 
-/// Waits (up to 2 s) for the first utterance to start, then plays `audio` from the instant
-/// its sample 0 is due. `mute` or a missing device or feature: not played, with the reason
-/// said on standard error.
-pub fn start(audio: Option<&Audio>, state: &TalkingState, mute: bool) -> Played {
+/// Opens the output device (unless `mute`): the channel the talking source hands the audio
+/// to, and the player; or no channel and the reason, said on standard error.
+pub fn open(mute: bool) -> (Option<crossbeam_channel::Sender<DueAudio>>, Played) {
+    let (tx, rx) = crossbeam_channel::bounded(8);
     let why = if mute {
         "--mute".to_string()
-    } else if let Some(a) = audio {
-        match due(state) {
-            Some(due_ns) => match play(a, due_ns) {
-                Ok(p) => return p,
-                Err(e) => e,
-            },
-            None => "the utterance did not start within 2 s".to_string(),
-        }
     } else {
-        "no audio".to_string()
+        match play(rx) {
+            Ok(p) => return (Some(tx), p),
+            Err(e) => e,
+        }
     };
     if !mute {
         eprintln!(
             "audio: not played ({why}); the lip sync is measured against the WAV's sample positions"
         );
     }
-    Played::Not(why)
-}
-
-fn due(state: &TalkingState) -> Option<u64> {
-    let deadline = Instant::now() + Duration::from_secs(2);
-    while Instant::now() < deadline {
-        if let Some(d) = state.current_due_ns() {
-            return Some(d);
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    None
+    (None, Played::Not(why))
 }
 
 #[cfg(feature = "audio")]
-fn play(a: &Audio, due_ns: u64) -> Result<Played, String> {
-    fapstream::speech::playback::Playback::start(a, due_ns)
+fn play(rx: crossbeam_channel::Receiver<DueAudio>) -> Result<Played, String> {
+    fapstream::speech::playback::Playback::start(rx)
         .map(Played::Playing)
         .map_err(|e| e.to_string())
 }
 
 #[cfg(not(feature = "audio"))]
-fn play(_: &Audio, _: u64) -> Result<Played, String> {
+fn play(_: crossbeam_channel::Receiver<DueAudio>) -> Result<Played, String> {
     Err("fapstream was built without the `audio` feature".to_string())
 }

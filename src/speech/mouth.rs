@@ -214,11 +214,12 @@ pub struct Mouth {
     table: MouthTable,
     params: MouthParams,
     duration_ms: f64,
+    audio: Option<std::sync::Arc<super::wav::Audio>>,
 }
 
 impl Mouth {
-    /// The mouth of `utterance` with `table` and `params`. The time before the utterance and
-    /// after its end is silence.
+    /// The mouth of `utterance` with `table` and `params` (and its audio). The time before
+    /// the utterance and after its end is silence.
     pub fn new(utterance: &Utterance, table: MouthTable, params: MouthParams) -> Mouth {
         let duration_ms = utterance.duration_ms();
         let mut spans = Vec::with_capacity(utterance.phones.len() + 2);
@@ -246,7 +247,13 @@ impl Mouth {
             table,
             params,
             duration_ms,
+            audio: utterance.audio.clone().map(std::sync::Arc::new),
         }
+    }
+
+    /// The utterance's audio, when it has one (played when the mouth starts).
+    pub fn audio(&self) -> Option<&std::sync::Arc<super::wav::Audio>> {
+        self.audio.as_ref()
     }
 
     /// The utterance's length, ms.

@@ -1,19 +1,25 @@
-//! The utterance's audio through the system's output device (cargo feature `audio`, cpal:
-//! ALSA on Linux), its sample 0 played at a given instant on the engine's clock
-//! ([`crate::engine::now_ns`]).
+//! The utterances' audio through the system's output device (cargo feature `audio`, cpal:
+//! ALSA on Linux), each one's sample 0 played at the instant it is due on the engine's clock
+//! ([`crate::engine::now_ns`]). The stream opens once, plays silence, and takes each
+//! utterance's [`DueAudio`] from a channel as its utterance starts (a new one replaces the
+//! one playing: a `say` that interrupts is heard at once).
 //!
-//! Alignment: in each of the device's callbacks, the first frame of the buffer will be
-//! heard at `now + (playback - callback)`, the device's own announced delay
-//! ([`cpal::OutputStreamTimestamp`]); each output frame then takes the sample of the
-//! utterance that is due at that instant (silence before sample 0 and after the end), so
-//! a late start, a changing delay or another device rate never shifts the audio against
-//! the stream. The stream (and cpal's callback thread) lives as long as the [`Playback`].
+//! Alignment: when an utterance's audio arrives, the callback places its sample 0 at the
+//! device frame heard at the due instant, from the buffer's first frame heard at
+//! `now + (playback - callback)` (the device's own announced delay,
+//! [`cpal::OutputStreamTimestamp`]); from there on the device's frames are the clock (each
+//! frame one sample period), so a callback that runs late or early never skips or repeats a
+//! sample. Another device rate takes the sample due at each frame. The stream (and cpal's
+//! callback thread) lives as long as the [`Playback`].
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
 
+use crossbeam_channel::Receiver;
+
+use super::talking::DueAudio;
 use super::wav::Audio;
 use crate::engine::now_ns;
 
@@ -33,21 +39,30 @@ pub enum PlaybackError {
 struct Shared {
     /// The device's announced delay in the last callback, ns.
     delay_ns: AtomicU64,
-    /// Frames of the utterance written so far.
+    /// Frames of utterances written so far.
     frames: AtomicU64,
+    /// Utterances begun.
+    clips: AtomicU64,
+    /// The last utterance's sample 0 placed this far (ns) after its due instant, + 2^63
+    /// (0: none yet): under a device frame (audio that arrives late starts part-way, in
+    /// step).
+    start_error: AtomicU64,
 }
+
+const ERROR_BIAS: u64 = 1 << 63;
 
 /// Audio being played; stops when dropped.
 pub struct Playback {
     _stream: cpal::Stream,
     shared: Arc<Shared>,
     device_rate: u32,
+    device_channels: u16,
+    device_format: String,
 }
 
 impl Playback {
-    /// Plays `audio` on the default output device, its sample 0 heard at `due_ns` on the
-    /// engine's clock.
-    pub fn start(audio: &Audio, due_ns: u64) -> Result<Playback, PlaybackError> {
+    /// Opens the default output device and plays each [`DueAudio`] that `clips` brings.
+    pub fn start(clips: Receiver<DueAudio>) -> Result<Playback, PlaybackError> {
         let device = cpal::default_host()
             .default_output_device()
             .ok_or(PlaybackError::NoDevice)?;
@@ -55,9 +70,8 @@ impl Playback {
         let supported = device.default_output_config().map_err(err)?;
         let config = supported.config();
         let shared = Arc::new(Shared::default());
-        let src = Arc::new(audio.clone());
         let build = |format| -> Result<cpal::Stream, PlaybackError> {
-            let mut fill = Filler::new(src.clone(), shared.clone(), &config, due_ns);
+            let mut fill = Filler::new(clips.clone(), shared.clone(), &config);
             let on_error = |e| eprintln!("audio: {e}");
             match format {
                 cpal::SampleFormat::F32 => device.build_output_stream(
@@ -90,6 +104,8 @@ impl Playback {
             _stream: stream,
             shared,
             device_rate: config.sample_rate,
+            device_channels: config.channels,
+            device_format: supported.sample_format().to_string(),
         })
     }
 
@@ -98,9 +114,33 @@ impl Playback {
         self.shared.delay_ns.load(Relaxed) as f64 / 1e6
     }
 
-    /// Frames of the utterance written to the device so far.
+    /// Frames of utterances written to the device so far.
     pub fn frames_written(&self) -> u64 {
         self.shared.frames.load(Relaxed)
+    }
+
+    /// Utterances whose audio has begun.
+    pub fn clips(&self) -> u64 {
+        self.shared.clips.load(Relaxed)
+    }
+
+    /// How far (ms) the last utterance's sample 0 was placed after its due instant, on the
+    /// device's announced clock (under one device frame).
+    pub fn start_error_ms(&self) -> Option<f64> {
+        match self.shared.start_error.load(Relaxed) {
+            0 => None,
+            e => Some((e as i128 - ERROR_BIAS as i128) as f64 / 1e6),
+        }
+    }
+
+    /// The device's channels (each frame plays the sample on all of them).
+    pub fn device_channels(&self) -> u16 {
+        self.device_channels
+    }
+
+    /// The device's sample format (`f32` or `i16`).
+    pub fn device_format(&self) -> &str {
+        &self.device_format
     }
 
     /// The device's rate, Hz.
@@ -109,23 +149,29 @@ impl Playback {
     }
 }
 
-/// The callback's state: which sample is due when.
+/// The callback's state: the utterance playing and the device frame of its sample 0.
 struct Filler {
-    audio: Arc<Audio>,
+    clips: Receiver<DueAudio>,
+    audio: Option<Arc<Audio>>,
     shared: Arc<Shared>,
     channels: usize,
     device_rate: f64,
-    due_ns: u64,
+    /// Device frames written so far (the device's clock).
+    frame: u64,
+    /// The device frame at which the current audio's sample 0 plays.
+    start_frame: f64,
 }
 
 impl Filler {
-    fn new(audio: Arc<Audio>, shared: Arc<Shared>, c: &cpal::StreamConfig, due_ns: u64) -> Self {
+    fn new(clips: Receiver<DueAudio>, shared: Arc<Shared>, c: &cpal::StreamConfig) -> Self {
         Filler {
-            audio,
+            clips,
+            audio: None,
             shared,
             channels: usize::from(c.channels.max(1)),
             device_rate: f64::from(c.sample_rate.max(1)),
-            due_ns,
+            frame: 0,
+            start_frame: 0.0,
         }
     }
 
@@ -143,18 +189,34 @@ impl Filler {
 
     /// Fills `data` whose first frame is heard at `heard_ns` (engine clock).
     fn fill_heard_at<T: Copy>(&mut self, data: &mut [T], heard_ns: u64, conv: impl Fn(i16) -> T) {
-        let rate = f64::from(self.audio.rate.max(1));
+        while let Ok(c) = self.clips.try_recv() {
+            let ahead_ns = c.due_ns as f64 - heard_ns as f64;
+            let offset = (ahead_ns * self.device_rate / 1e9).ceil();
+            self.start_frame = self.frame as f64 + offset;
+            let error_ns = (offset * 1e9 / self.device_rate - ahead_ns) as i64;
+            self.shared
+                .start_error
+                .store((error_ns as i128 + ERROR_BIAS as i128) as u64, Relaxed);
+            self.shared.clips.fetch_add(1, Relaxed);
+            self.audio = Some(c.audio);
+        }
         let mut written = 0;
-        for (k, frame) in data.chunks_mut(self.channels).enumerate() {
-            let t_ns = heard_ns as f64 + k as f64 * 1e9 / self.device_rate - self.due_ns as f64;
-            let i = (t_ns * rate / 1e9).floor();
-            let s = if i >= 0.0 && (i as usize) < self.audio.samples.len() {
-                written += 1;
-                self.audio.samples[i as usize]
-            } else {
-                0
+        for frame in data.chunks_mut(self.channels) {
+            let s = match &self.audio {
+                Some(a) => {
+                    let k = self.frame as f64 - self.start_frame;
+                    let i = (k * f64::from(a.rate.max(1)) / self.device_rate).floor();
+                    if i >= 0.0 && (i as usize) < a.samples.len() {
+                        written += 1;
+                        a.samples[i as usize]
+                    } else {
+                        0
+                    }
+                }
+                None => 0,
             };
             frame.fill(conv(s));
+            self.frame += 1;
         }
         self.shared.frames.fetch_add(written, Relaxed);
     }
@@ -176,17 +238,37 @@ mod tests {
             buffer_size: cpal::BufferSize::Default,
         };
         let shared = Arc::new(Shared::default());
-        // Due 3 ms after the buffer is heard: 6 frames of silence at 2 kHz, then each
+        let (tx, rx) = crossbeam_channel::bounded(4);
+        let mut f = Filler::new(rx, shared.clone(), &config);
+        // Nothing to play: silence.
+        let mut data = [7i16; 2 * 12];
+        f.fill_heard_at(&mut data, 999_000_000, |s| s);
+        assert!(data.iter().all(|&s| s == 0));
+        // Due 3 ms after the next buffer is heard: 6 frames of silence at 2 kHz, then each
         // 1 kHz sample twice, on both channels.
-        let mut f = Filler::new(audio, shared.clone(), &config, 1_003_000_000);
-        let mut data = [0i16; 2 * 12];
-        f.fill_heard_at(&mut data, 1_000_000_000, |s| s);
+        tx.send(DueAudio {
+            audio: audio.clone(),
+            due_ns: 1_009_000_000,
+        })
+        .unwrap();
+        f.fill_heard_at(&mut data, 1_006_000_000, |s| s);
         let left: Vec<i16> = data.iter().step_by(2).copied().collect();
         assert_eq!(left, [0, 0, 0, 0, 0, 0, 1, 1, 2, 2, 3, 3]);
         assert_eq!(data[12], data[13]);
         assert_eq!(shared.frames.load(Relaxed), 6);
-        // Heard after the end: silence.
-        f.fill_heard_at(&mut data, 2_000_000_000, |s| s);
-        assert!(data.iter().all(|&s| s == 0));
+        assert_eq!(shared.clips.load(Relaxed), 1);
+        // The device's frames are the clock: a late callback neither skips nor repeats.
+        f.fill_heard_at(&mut data, 1_500_000_000, |s| s);
+        let left: Vec<i16> = data.iter().step_by(2).copied().collect();
+        assert_eq!(left, [4, 4, 5, 5, 6, 6, 7, 7, 8, 8, 9, 9]);
+        // A new utterance replaces the one playing, from its own due instant.
+        tx.send(DueAudio {
+            audio,
+            due_ns: 1_501_000_000,
+        })
+        .unwrap();
+        f.fill_heard_at(&mut data, 1_500_000_000, |s| s);
+        let left: Vec<i16> = data.iter().step_by(2).copied().collect();
+        assert_eq!(left, [0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5]);
     }
 }

@@ -13,7 +13,9 @@
 //! expression's, only the opening of the mouth follows the words.
 //!
 //! Utterances queue: [`Talking::say`] plays after the current one ends, [`Talking::say_now`]
-//! replaces it (the mouth blends from where it was, through the coarticulation's rest).
+//! replaces it (the mouth blends from where it was, through the coarticulation's rest). As
+//! each starts, its audio goes to the player ([`Talking::with_audio_out`]) with the instant
+//! its sample 0 is due, so a queued or interrupting `say` is heard with its mouth.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
@@ -24,6 +26,7 @@ use crossbeam_channel::{Receiver, Sender, TrySendError};
 use fapstream_protocol::FapValues;
 
 use super::mouth::{MOUTH_FAPS, Mouth, MouthFrame};
+use super::wav::Audio;
 use crate::engine::{FrameSource, PerformerCommand};
 
 /// FAPs whose opening speech drives (see the module's table).
@@ -103,6 +106,17 @@ pub struct MouthSample {
     pub speech_aperture: f64,
 }
 
+/// An utterance's audio and the instant its sample 0 is due on the engine's clock
+/// ([`crate::engine::now_ns`]), as a [`Talking`] hands it to the audio player when the
+/// utterance starts.
+#[derive(Clone, Debug)]
+pub struct DueAudio {
+    /// The samples.
+    pub audio: Arc<Audio>,
+    /// When sample 0 is to be heard, engine clock ns.
+    pub due_ns: u64,
+}
+
 /// Utterances a [`Speaker`] may have waiting for the clock thread.
 pub const SPEAKER_QUEUE: usize = 8;
 
@@ -146,6 +160,7 @@ pub struct Talking<S> {
     scratch: MouthFrame,
     trace: Arc<Mutex<Vec<MouthSample>>>,
     state: Arc<TalkingState>,
+    audio_out: Option<Sender<DueAudio>>,
 }
 
 impl<S: FrameSource> Talking<S> {
@@ -163,7 +178,16 @@ impl<S: FrameSource> Talking<S> {
             scratch: MouthFrame::default(),
             trace: Arc::new(Mutex::new(Vec::new())),
             state: Arc::new(TalkingState::default()),
+            audio_out: None,
         }
+    }
+
+    /// Hands each utterance's audio to `player` as it starts, with the instant its sample 0
+    /// is due (the clock thread only `try_send`s: a full channel drops the audio, never the
+    /// frame).
+    pub fn with_audio_out(mut self, player: Sender<DueAudio>) -> Self {
+        self.audio_out = Some(player);
+        self
     }
 
     /// Starts each utterance `lead` ns after the frame that takes it (time for the audio
@@ -252,6 +276,14 @@ impl<S: FrameSource> FrameSource for Talking<S> {
             // The frame is made at its tick: the engine's clock now is the stream's `now_ns`.
             let due = crate::engine::now_ns() + self.lead_ns;
             self.state.current_due.store(due + 1, Relaxed);
+            if let (Some(tx), Some((m, _))) = (&self.audio_out, &self.current)
+                && let Some(audio) = m.audio()
+            {
+                let _ = tx.try_send(DueAudio {
+                    audio: audio.clone(),
+                    due_ns: due,
+                });
+            }
             self.state
                 .utterances_queued
                 .store(self.queue.len() as u64, Relaxed);

@@ -9,7 +9,8 @@ use std::time::Duration;
 use super::cli_support::Running;
 use super::synthesise;
 
-fn ask(w: &mut TcpStream, r: &mut BufReader<TcpStream>, line: &str) -> serde_json::Value {
+/// Sends `line` on the control port and reads the reply.
+pub fn ask(w: &mut TcpStream, r: &mut BufReader<TcpStream>, line: &str) -> serde_json::Value {
     w.write_all(format!("{line}\n").as_bytes()).unwrap();
     let mut reply = String::new();
     r.read_line(&mut reply).unwrap();

@@ -6,6 +6,8 @@
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
 
+#[cfg(feature = "audio")]
+mod audio;
 mod control;
 mod fap1;
 mod link;
