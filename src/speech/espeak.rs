@@ -9,7 +9,8 @@
 //! (`--check` only loads the library). It writes, on standard output, the line
 //! [`HELPER_MAGIC`], `rate HZ`, one `phoneme MS NAME` per phoneme event, one `word MS`
 //! per word event and one `wordphonemes NAME...` per word as espeak-ng's translator divides
-//! the text, then `wav BYTES` and that many bytes of a 16-bit PCM WAV.
+//! the text, then `wav BYTES` and that many bytes of a 16-bit PCM WAV. On failure it
+//! exits with a [`HelperExit`] code and says why on standard error.
 //!
 //! Two facts of espeak-ng's events shape the timeline ([`build`]):
 //! - **Words** start at their first phoneme event: the word events' audio positions fall up
@@ -20,8 +21,7 @@
 //!   k and tS as the silence *before* the stop's event (in the previous phone's time). So a
 //!   stop's phone starts where that silence starts in the samples (at most
 //!   [`MAX_CLOSURE_MS`]), and a p's lips open at its event: the part after it takes the next
-//!   phone's viseme. On failure it
-//! exits with a [`HelperExit`] code and says why on standard error.
+//!   phone's viseme.
 //!
 //! It is found at `$FAPSTREAM_ESPEAK`, else beside the running program (or one folder up,
 //! where cargo keeps test programs), else on `PATH`.

@@ -55,6 +55,18 @@ fn placed_at(left: &[f64], wav: &Audio, rate: f64) -> Option<usize> {
     })
 }
 
+/// `fapstream` (its arguments to follow) with ALSA configured by `conf`, bounded by the
+/// shell's file size limit: alsa-lib's null slave never blocks, so the device may run faster
+/// than real time (its frames are still its clock).
+fn alsa_fapstream(conf: &Path) -> Command {
+    let mut c = Command::new("sh");
+    c.arg("-c")
+        .arg("ulimit -f 400000; exec \"$0\" \"$@\"")
+        .arg(fapstream_bin())
+        .env("ALSA_CONFIG_PATH", conf);
+    c
+}
+
 #[test]
 fn say_plays_the_wav_through_real_alsa_in_step() {
     if synthesise("hi").is_none() {
@@ -63,12 +75,7 @@ fn say_plays_the_wav_through_real_alsa_in_step() {
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("played.raw");
     let conf = alsa_conf(dir.path(), &raw);
-    // Bounded by the shell's file size limit: alsa-lib's null slave never blocks, so the
-    // device may run faster than real time (its frames are still its clock).
-    let out = Command::new("sh")
-        .arg("-c")
-        .arg("ulimit -f 400000; exec \"$0\" \"$@\"")
-        .arg(fapstream_bin())
+    let out = alsa_fapstream(&conf)
         .args([
             "say",
             "Bob made a map",
@@ -80,7 +87,6 @@ fn say_plays_the_wav_through_real_alsa_in_step() {
             "--json",
         ])
         .current_dir(dir.path())
-        .env("ALSA_CONFIG_PATH", &conf)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
@@ -123,22 +129,9 @@ fn a_say_on_the_control_port_is_heard_through_real_alsa() {
     let raw = dir.path().join("played.raw");
     let conf = alsa_conf(dir.path(), &raw);
     let control = format!("127.0.0.1:{}", super::cli_support::free_udp_port());
-    let mut cmd = Command::new("sh");
-    cmd.arg("-c")
-        .arg("ulimit -f 400000; exec \"$0\" \"$@\"")
-        .arg(fapstream_bin())
-        .args([
-            "say",
-            "Hi",
-            "--control",
-            &control,
-            "--to",
-            "loopback",
-            "--one-way",
-        ])
-        .args(["--people", "2", "--json"])
+    let mut cmd = alsa_fapstream(&conf);
+    cmd.args(super::control::say_hi_with_control(&control))
         .current_dir(dir.path())
-        .env("ALSA_CONFIG_PATH", &conf)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped());
     let child = cmd.spawn().unwrap();

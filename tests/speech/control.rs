@@ -9,6 +9,23 @@ use std::time::Duration;
 use super::cli_support::Running;
 use super::synthesise;
 
+/// `say Hi --control CONTROL --to loopback --one-way --people 2`: a short sentence, then
+/// the control port's.
+pub fn say_hi_with_control(control: &str) -> [&str; 10] {
+    [
+        "say",
+        "Hi",
+        "--control",
+        control,
+        "--to",
+        "loopback",
+        "--one-way",
+        "--people",
+        "2",
+        "--json",
+    ]
+}
+
 /// Sends `line` on the control port and reads the reply.
 pub fn ask(w: &mut TcpStream, r: &mut BufReader<TcpStream>, line: &str) -> serde_json::Value {
     w.write_all(format!("{line}\n").as_bytes()).unwrap();
@@ -30,20 +47,9 @@ fn say_on_the_control_port_queues_interrupts_and_refuses_by_name() {
         .port();
     let control = format!("127.0.0.1:{port}");
     let wav = dir.path().join("c.wav");
-    let mut run = Running::start(&[
-        "say",
-        "Hi",
-        "--control",
-        &control,
-        "--to",
-        "loopback",
-        "--one-way",
-        "--people",
-        "2",
-        "--wav",
-        wav.to_str().unwrap(),
-        "--json",
-    ]);
+    let mut args = say_hi_with_control(&control).to_vec();
+    args.extend(["--wav", wav.to_str().unwrap()]);
+    let mut run = Running::start(&args);
     assert!(
         run.wait_for_stderr("control: listening", Duration::from_secs(120)),
         "the control port did not open"
