@@ -251,3 +251,86 @@ fn fap1_in_an_xface_fap_file_reads_back_the_same_in_two_readers() {
         at += found.unwrap();
     }
 }
+
+#[test]
+fn pho_and_cues_inputs_talk_through_the_command() {
+    let dir = tempfile::tempdir().unwrap();
+    // An MBROLA .pho of "bob" (SAMPA, durations in ms, one pitch point) with no audio.
+    let pho = dir.path().join("bob.pho");
+    std::fs::write(&pho, "_ 100\nb 80 50 120\nQ 200\nb 90\n_ 100\n").unwrap();
+    let fap = dir.path().join("bob.fap");
+    let to = format!("file://{}?profile=xface", fap.display());
+    let v = say_json(
+        dir.path(),
+        &[
+            "say",
+            "--pho",
+            pho.to_str().unwrap(),
+            "--to",
+            &to,
+            "--people",
+            "2",
+            "--json",
+        ],
+    );
+    let speech = &v["speech"];
+    assert_eq!(
+        speech["visemes"],
+        serde_json::json!(["PP", "oh", "PP"]),
+        "{speech}"
+    );
+    assert!(
+        speech["lip_sync"].is_null(),
+        "no audio, no lip sync: {speech}"
+    );
+    let file = fapstream::read_fap_file(&fap).unwrap().file;
+    assert!(
+        file.frames
+            .iter()
+            .any(|f| f.values.mask.contains(1) && f.values.viseme.select1 == PP),
+        "no PP in FAP 1"
+    );
+    // Rhubarb cues (TSV) with a recording: silence, a tone under "A" (closed) then "D"
+    // (open), silence; the lip sync is measured against that recording's samples.
+    let rate = 22050u32;
+    let ms = |n: u32| (n * rate / 1000) as usize;
+    let mut samples = vec![0i16; ms(200)];
+    samples.extend((0..ms(300)).map(|i| if i % 20 < 10 { 6000 } else { -6000 }));
+    samples.extend(vec![0i16; ms(300)]);
+    let wav = dir.path().join("rec.wav");
+    fapstream::speech::wav::Audio { rate, samples }
+        .write_wav(&wav)
+        .unwrap();
+    let cues = dir.path().join("rec.tsv");
+    std::fs::write(&cues, "0.00\tX\n0.15\tA\n0.20\tD\n0.50\tX\n").unwrap();
+    let v = say_json(
+        dir.path(),
+        &[
+            "say",
+            "--cues",
+            cues.to_str().unwrap(),
+            "--audio",
+            wav.to_str().unwrap(),
+            "--to",
+            "loopback",
+            "--one-way",
+            "--people",
+            "2",
+            "--json",
+        ],
+    );
+    let speech = &v["speech"];
+    assert_eq!(
+        speech["visemes"],
+        serde_json::json!(["PP", "AA"]),
+        "{speech}"
+    );
+    assert_eq!(
+        speech["wav"],
+        serde_json::Value::Null,
+        "a recording is not rewritten"
+    );
+    let sync = &speech["lip_sync"];
+    assert_eq!(sync["offsets_ms"].as_array().unwrap().len(), 1, "{sync}");
+    assert!(sync["max_ms"].as_f64().unwrap() <= 40.0, "{sync}");
+}
