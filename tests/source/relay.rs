@@ -11,7 +11,7 @@ use serde_json::Value;
 use fapstream_protocol::message::{Body, Command, CommandKind};
 
 use crate::cli_support::{
-    Running, assert_nothing_rejected, fap_sample, fapstream, free_udp_port, n, relay_until_idle,
+    assert_nothing_rejected, fap_sample, fapstream, free_udp_port, n, relay_until_idle,
     smile_summary, stderr,
 };
 use crate::udp::Host;

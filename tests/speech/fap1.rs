@@ -283,7 +283,7 @@ fn pho_and_cues_inputs_talk_through_the_command() {
         speech["lip_sync"].is_null(),
         "no audio, no lip sync: {speech}"
     );
-    let file = fapstream::read_fap_file(&fap).unwrap().file;
+    let file = fapstream::fap::text::read_fap_file(&fap).unwrap().file;
     assert!(
         file.frames
             .iter()
