@@ -17,17 +17,12 @@ use anyhow::{Context, bail};
 use fapstream::engine::{ClipSpec, ControlServer, Controller, Performer, Pipeline, Repertoire};
 use fapstream::fap::ExtractOptions;
 use fapstream::model::Style;
-use fapstream::speech::cues::parse_cues;
-use fapstream::speech::espeak;
+use fapstream::speech::input::{SayInput, held_clip, load_table};
 use fapstream::speech::measure::builtin_table;
 use fapstream::speech::mouth::{Mouth, MouthParams};
-use fapstream::speech::pho::parse_pho;
 use fapstream::speech::port::SayPort;
 use fapstream::speech::sync::lip_sync;
-use fapstream::speech::table_file::parse_table;
 use fapstream::speech::talking::Talking;
-use fapstream::speech::timeline::Utterance;
-use fapstream::speech::wav::Audio;
 
 use super::args::Fps;
 use super::run::ClockArgs;
@@ -90,40 +85,17 @@ pub struct Args {
     pub clock: ClockArgs,
 }
 
-/// The utterance the arguments describe, with its audio.
-fn utterance(args: &Args) -> anyhow::Result<Utterance> {
-    let read = |p: &PathBuf| {
-        std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))
-    };
-    let mut u = if let Some(p) = &args.pho {
-        parse_pho(&read(p)?).with_context(|| format!("--pho {}", p.display()))?
-    } else if let Some(p) = &args.cues {
-        parse_cues(&read(p)?).with_context(|| format!("--cues {}", p.display()))?
-    } else if let Some(text) = &args.text {
-        espeak::synthesise(text, &args.voice)?
-    } else {
-        bail!("say what? give TEXT, --pho FILE.pho or --cues FILE --audio FILE.wav");
-    };
-    if let Some(a) = &args.audio {
-        u.audio = Some(Audio::read_wav(a)?);
-    }
-    Ok(u)
-}
-
-/// The expression clip covering `speech_ms` of speech after `lead_ms`.
-fn held_clip(spec: &ClipSpec, lead_ms: u64, speech_ms: f64) -> ClipSpec {
-    let mut c = spec.clone();
-    c.ease_in_ms = lead_ms.max(1);
-    c.ease_out_ms = 300;
-    c.hold_ms = speech_ms.ceil() as u64;
-    c.ms = c.ease_in_ms + c.hold_ms + c.ease_out_ms;
-    c
-}
-
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = super::destinations::check(&args.to)?;
-    let u = utterance(&args)?;
+    let u = SayInput {
+        text: args.text.clone(),
+        voice: args.voice.clone(),
+        pho: args.pho.clone(),
+        cues: args.cues.clone(),
+        audio: args.audio.clone(),
+    }
+    .utterance()?;
     if u.phones.is_empty() {
         bail!("nothing to say: the timeline has no phonemes");
     }
@@ -148,9 +120,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut table = builtin_table(0)?;
     if let Some(p) = &args.visemes {
-        let text =
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-        table = parse_table(&text, &table).with_context(|| format!("--visemes {}", p.display()))?;
+        table = load_table(p, &table)?;
     }
     let frame_ms = 1000.0 / args.fps.hz();
     let mouth = Mouth::new(&u, table.clone(), MouthParams::default());

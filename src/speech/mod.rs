@@ -29,6 +29,7 @@
 
 pub mod cues;
 pub mod espeak;
+pub mod input;
 pub mod measure;
 pub mod mouth;
 pub mod pho;
