@@ -17,7 +17,7 @@ use fapstream::fap::FapValues;
 use fapstream::head::Profile;
 use fapstream::model::{FaceModel, FitConfig, Style};
 use fapstream::sim::link::LinkSpec;
-use fapstream::sim::{TrialConfig, run_trial};
+use fapstream::sim::trial::{TrialConfig, run_trial};
 
 fn profile(name: &str) -> Profile {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -13,7 +13,7 @@ use fapstream::engine::{ClipLoop, ClipSpec};
 use fapstream::head::Profile;
 use fapstream::model::Style;
 use fapstream::sim::link::LinkSpec;
-use fapstream::sim::{TrialConfig, run_trial};
+use fapstream::sim::trial::{TrialConfig, run_trial};
 
 fn main() -> anyhow::Result<()> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

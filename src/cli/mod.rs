@@ -19,7 +19,6 @@ pub mod render;
 pub mod run;
 pub mod say;
 pub mod say_audio;
-pub mod say_report;
 pub mod sim;
 pub mod stream;
 pub mod style_args;

@@ -8,6 +8,9 @@
 //! `{"cmd":"say","text":"...","voice":"en","interrupt":false}`: queued after the current
 //! sentence, or replacing it with `"interrupt": true`.
 
+#[path = "say_report.rs"]
+mod report;
+
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -173,13 +176,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     heads.finish();
     let samples = trace.lock().map(|t| t.clone()).unwrap_or_default();
     let sync = u.audio.as_ref().map(|a| lip_sync(&u, a, &samples));
-    let said = super::say_report::Said {
+    let said = report::Said {
         utterance: &u,
         sync: sync.as_ref(),
         wav: wrote_wav.as_deref(),
         utterances: talking_state.started(),
         audio: played.report(),
     };
-    super::say_report::print(&args, &status, &said)?;
+    report::print(&args, &status, &said)?;
     super::run::check_device_links(&status, args.clock.one_way)
 }

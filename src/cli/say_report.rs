@@ -7,7 +7,7 @@ use fapstream::speech::timeline::Utterance;
 use fapstream::speech::viseme;
 use serde_json::{Value, json};
 
-use super::say::Args;
+use super::Args;
 
 /// What was said, for the report.
 pub struct Said<'a> {
@@ -19,7 +19,7 @@ pub struct Said<'a> {
     pub wav: Option<&'a str>,
     /// Utterances begun in the run.
     pub utterances: u64,
-    /// The audio's fate ([`super::say_audio::Played::report`]).
+    /// The audio's fate ([`super::super::say_audio::Played::report`]).
     pub audio: Value,
 }
 
@@ -54,7 +54,7 @@ pub fn print(
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    super::run::print_summary(status, false)?;
+    super::super::run::print_summary(status, false)?;
     println!(
         "said {} phones ({:.0} ms) as visemes {}",
         u.phones.len(),

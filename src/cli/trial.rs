@@ -15,7 +15,7 @@ use fapstream::sim::link::LinkSpec;
 #[cfg(feature = "plot")]
 use fapstream::sim::plot;
 use fapstream::sim::trial::programme;
-use fapstream::sim::{TrialConfig, run_trial};
+use fapstream::sim::trial::{TrialConfig, run_trial};
 
 use super::args::Fps;
 use super::style_args::StyleArgs;

@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 use fapstream::engine::{Controller, Pipeline};
 use fapstream::fap::FapValues;
 use fapstream::model::FaceModel;
-use fapstream::sim::TrialReport;
 use fapstream::sim::listen::RealLinkStats;
 use fapstream::sim::realtime::RealTimeSim;
+use fapstream::sim::trial::TrialReport;
 use fapstream::sink::SinkRegistry;
 
 /// Where `--view` alone and `fapstream view` serve the page: this host only.

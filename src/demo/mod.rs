@@ -1,11 +1,11 @@
 //! The demo (`fapstream demo`): the main job end to end with no data, as a library.
 //!
-//! 1. [`synth`]: the built-in dataset is built and the generative model trained on it; its
+//! 1. [`fit_builtin`]: the built-in dataset is built and the generative model trained on it; its
 //!    training error is measured.
 //! 2. [`programme`]: a short programme at the demo's frame rate — two expressions, each with
 //!    its own style mix, gamma and tau, then a spoken sentence ([`spoken`]: espeak-ng
 //!    through `fapstream-espeak`, or the built-in phoneme timeline when that is missing).
-//! 3. [`stream`]: the programme streamed in real time through the engine to the 12-channel
+//! 3. the stream: the programme streamed in real time through the engine to the 12-channel
 //!    example head on the loopback simulator over a 115,200 baud link with light loss, a UDP
 //!    device end, a player relay (`fba+udp` into an in-process FBA decoder), the recording
 //!    `demo.fap` and whatever the caller adds ([`Extra`]: `--to`, the live view); each
@@ -29,8 +29,8 @@ pub mod programme;
 pub mod receivers;
 pub mod report;
 pub mod spoken;
-pub mod stream;
-pub mod synth;
+mod stream;
+mod synth;
 
 mod error;
 mod run;

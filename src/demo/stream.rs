@@ -24,18 +24,18 @@ use crate::sink::SinkRegistry;
 /// The example head, built in (`examples/heads/head12.toml`).
 const HEAD_PROFILE: &str = include_str!("../../examples/heads/head12.toml");
 /// Where the profile comes from, as reports name it.
-pub const HEAD_PROFILE_NAME: &str = "examples/heads/head12.toml (built in)";
+pub(super) const HEAD_PROFILE_NAME: &str = "examples/heads/head12.toml (built in)";
 /// The loopback endpoint the demo's simulated head serves.
-pub const HEAD_ENDPOINT: &str = "demo-head12";
+pub(super) const HEAD_ENDPOINT: &str = "demo-head12";
 /// How often the head's positions are sampled, µs of its clock.
 const TRACE_EVERY_US: u64 = 10_000;
 /// The recording's file name in the output directory.
-pub const RECORDING: &str = "demo.fap";
+pub(super) const RECORDING: &str = "demo.fap";
 
 /// The 12-channel example head's profile (jaw, lip corners, upper lip, four brows,
 /// eyelids, eye yaw and pitch, neck pan and tilt; Maestro pulse widths in µs), answering to
 /// `head_id` (`None`: its own, 1).
-pub fn head_profile(head_id: Option<u8>) -> Result<Profile, DemoError> {
+pub(super) fn head_profile(head_id: Option<u8>) -> Result<Profile, DemoError> {
     let mut profile = Profile::parse(HEAD_PROFILE, HEAD_PROFILE_NAME, &crate::fap::number_by_name)?;
     if let Some(id) = head_id {
         profile.head_id = id;
@@ -87,7 +87,7 @@ pub struct Streamed {
 /// Streams `frames` at `rate` Hz to `profile`'s head behind a link behaving as `spec`, the
 /// UDP and FBA receivers, the recording in `out` and `extra`'s destinations, saying the
 /// ticks done to `observer` as it goes.
-pub fn stream_programme(
+pub(super) fn stream_programme(
     frames: &[FapValues],
     rate: u16,
     profile: &Profile,

@@ -85,7 +85,7 @@ impl StyleChoice {
 }
 
 /// The built-in face and the model trained on it.
-pub struct Trained {
+pub(super) struct Trained {
     /// The dataset the model learned from.
     pub data: Dataset,
     /// The model.
@@ -110,7 +110,7 @@ pub fn fit_builtin(people: usize, out: &mut dyn FnMut(&str)) -> Result<FaceModel
 }
 
 /// Builds the built-in face with `people` people (at least 2) and fits the model on it.
-pub fn train(people: usize) -> Result<Trained, DemoError> {
+pub(super) fn train(people: usize) -> Result<Trained, DemoError> {
     check(people >= 2, || "--people must be at least 2".into())?;
     let t0 = Instant::now();
     let data = builtin::try_dataset(&BuiltinOptions {
@@ -129,7 +129,7 @@ pub fn train(people: usize) -> Result<Trained, DemoError> {
 }
 
 /// `built-in face: 6 people x 4 expressions x 40 frames, ... vertices, ... feature points`.
-pub fn dataset_line(t: &Trained) -> String {
+pub(super) fn dataset_line(t: &Trained) -> String {
     let data = &t.data;
     format!(
         "built-in face: {} people x {} expressions x {} frames, {} vertices, {} feature points ({:.2} s)",
@@ -144,7 +144,7 @@ pub fn dataset_line(t: &Trained) -> String {
 
 /// How well the model reproduces what it learned from.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TrainingError {
+pub(super) struct TrainingError {
     /// vRMSE (mm) of the model's synthesis of the training frames compared (every fourth
     /// of each sequence) in their person's style at their fitted angle, against them.
     pub vrmse_mm: f64,
@@ -158,7 +158,10 @@ pub struct TrainingError {
 const ERROR_EVERY: usize = 4;
 
 /// The model's training error on `data` (every sequence, every fourth frame).
-pub fn training_error(data: &Dataset, model: &FaceModel) -> Result<TrainingError, DemoError> {
+pub(super) fn training_error(
+    data: &Dataset,
+    model: &FaceModel,
+) -> Result<TrainingError, DemoError> {
     let p = model.people().len();
     // Every frame has the same vertex count, so the mean of the frames' squared vRMSE is
     // the squared vRMSE of all of them.

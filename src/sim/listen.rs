@@ -181,18 +181,11 @@ impl std::fmt::Debug for Listener {
 impl Listener {
     /// Builds the head and opens the real link (the head's clock starts now).
     pub fn open(config: ListenConfig) -> Result<Listener, ListenError> {
-        let ListenConfig {
-            address,
-            shown,
-            profile,
-            spec,
-            seed,
-            options,
-        } = config;
-        let sim = RealTimeSim::with_options(profile, spec, seed, options)?;
+        let c = config;
+        let sim = RealTimeSim::with_options(c.profile, c.spec, c.seed, c.options)?;
         let runtime = runtime()?;
-        let end = End::Link(runtime.block_on(DeviceEnd::open(&address))?);
-        Ok(Listener::with(runtime, end, sim, shown))
+        let end = End::Link(runtime.block_on(DeviceEnd::open(&c.address))?);
+        Ok(Listener::with(runtime, end, sim, c.shown))
     }
 
     /// Builds the head (as [`Listener::open`] does, from the same parts of a [`ListenConfig`])

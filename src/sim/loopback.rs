@@ -208,9 +208,7 @@ pub fn attach_reporting(
     spec: LinkSpec,
     seed: u64,
 ) -> Result<LoopbackSim, AttachError> {
-    let reporter = Reporter::new(profile_path, &profile);
-    let sim = RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())?;
-    start(hub, name, sim, Some(reporter), None)
+    attach_reporting_with(hub, name, profile, profile_path, spec, seed, None)
 }
 
 /// [`attach_reporting`] that also samples every channel's commanded and actual position
@@ -225,9 +223,33 @@ pub fn attach_traced(
     seed: u64,
     every_us: u64,
 ) -> Result<LoopbackSim, AttachError> {
+    attach_reporting_with(hub, name, profile, profile_path, spec, seed, Some(every_us))
+}
+
+/// [`attach_reporting`], tracing every `trace_every_us` µs when given.
+fn attach_reporting_with(
+    hub: &LoopbackHub,
+    name: &str,
+    profile: Profile,
+    profile_path: String,
+    spec: LinkSpec,
+    seed: u64,
+    trace_every_us: Option<u64>,
+) -> Result<LoopbackSim, AttachError> {
     let reporter = Reporter::new(profile_path, &profile);
+    let tracer = trace_every_us.map(|every_us| Tracer {
+        every_us: every_us.max(1),
+        next_us: 0,
+        trace: Arc::new(Mutex::new(empty_trace(&profile))),
+    });
+    let sim = RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())?;
+    start(hub, name, sim, Some(reporter), tracer)
+}
+
+/// A trace of `profile`'s channels with no samples yet.
+fn empty_trace(profile: &Profile) -> Trace {
     let n = profile.channels.len();
-    let trace = Trace {
+    Trace {
         names: profile.channels.iter().map(|c| c.name.clone()).collect(),
         ranges: (profile.channels.iter())
             .map(|c| {
@@ -242,14 +264,7 @@ pub fn attach_traced(
         actual: vec![Vec::new(); n],
         units: profile.units.clone(),
         ..Trace::default()
-    };
-    let sim = RealTimeSim::with_options(profile, spec, seed, HeadOptions::default())?;
-    let tracer = Tracer {
-        every_us: every_us.max(1),
-        next_us: 0,
-        trace: Arc::new(Mutex::new(trace)),
-    };
-    start(hub, name, sim, Some(reporter), Some(tracer))
+    }
 }
 
 /// Samples a head's positions into a shared [`Trace`].

@@ -8,8 +8,8 @@
 //! - [`head`]: [`head::SimHead`], the host-side head of [`crate::head`] (the device core of
 //!   `fapstream_protocol::device` and the TOML calibration profile) with simulated servos as
 //!   its driver, behind the link's real receiver.
-//! - [`trial`]: [`run_trial`], a host streaming FapFrames to a head in virtual time, and the
-//!   [`TrialSummary`] of what happened, corrupted and stale frames measured against the
+//! - [`trial`]: [`trial::run_trial`], a host streaming FapFrames to a head in virtual time, and the
+//!   [`trial::TrialSummary`] of what happened, corrupted and stale frames measured against the
 //!   sender's ledger.
 //! - `plot`: the trial's positions over time as a PNG (cargo feature `plot`, on by default).
 //! - [`realtime`]: [`realtime::RealTimeSim`], the same link and head driven by a monotonic clock (the
@@ -32,5 +32,3 @@ pub mod loopback;
 pub mod plot;
 pub mod realtime;
 pub mod trial;
-
-pub use trial::{TrialConfig, TrialReport, TrialSummary, run_trial};

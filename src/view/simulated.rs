@@ -11,7 +11,7 @@ use crate::protocol::FAP_COUNT;
 use crate::sim::listen::RealLinkStats;
 use crate::sim::realtime::RealTimeSim;
 use crate::sim::realtime::RealTimeSummary;
-use crate::sim::{TrialReport, TrialSummary};
+use crate::sim::trial::{TrialReport, TrialSummary};
 
 /// How often the page is sent a trial's figures during its replay.
 pub const FIGURES_EVERY: Duration = Duration::from_millis(100);
@@ -136,7 +136,7 @@ impl TrialReplay {
 
     /// Plays the trial on `view` at real time (blocks for the trial's duration); the
     /// channels move when the trial recorded a trace
-    /// ([`crate::sim::TrialConfig::trace_interval_us`]).
+    /// ([`crate::sim::trial::TrialConfig::trace_interval_us`]).
     pub fn play(&self, view: &ViewServer, report: &TrialReport) {
         let s = &report.summary;
         let trace = &report.trace;

@@ -3,7 +3,7 @@
 
 use fapstream::head::Profile;
 use fapstream::sim::link::LinkSpec;
-use fapstream::sim::{TrialConfig, run_trial};
+use fapstream::sim::trial::{TrialConfig, run_trial};
 
 use crate::cli_support::fapstream_ok;
 use crate::common::{by_name, head_path, moving_face};

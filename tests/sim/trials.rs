@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use fapstream::sim::link::LinkSpec;
-use fapstream::sim::{TrialConfig, TrialSummary, run_trial};
+use fapstream::sim::trial::{TrialConfig, TrialSummary, run_trial};
 use fapstream_protocol::{budget, samples};
 
 use crate::common::{head, moving_face};
