@@ -372,3 +372,17 @@ pub fn assert_fails_signatures(host: &Finished) -> serde_json::Value {
     );
     serde_json::from_str(&host.stdout).expect("the JSON summary")
 }
+
+/// The sum of a host's signature rejections (`device.auth` of a sink in its JSON summary).
+pub fn host_auth_total(device: &serde_json::Value) -> u64 {
+    [
+        "unsigned",
+        "unknown_key",
+        "replayed",
+        "bad_tag",
+        "unverifiable",
+    ]
+    .iter()
+    .map(|k| n(device, &format!("/auth/{k}")))
+    .sum()
+}

@@ -18,7 +18,7 @@ use serialport::{SerialPort, TTYPort};
 
 use fapstream_protocol::message::capabilities;
 
-use crate::cli_support::{Finished, Running, fapstream, free_udp_port, stderr};
+use crate::cli_support::{Finished, Running, fapstream, free_udp_port, host_auth_total, stderr};
 use crate::common::keys;
 
 /// How long the host streams.
@@ -291,24 +291,6 @@ fn signed_udp_run(head_key: &Path, host_key: &Path) -> (Finished, Finished) {
     );
     let host = host.finish();
     (host, sim.interrupt())
-}
-
-/// The sum of the host's signature rejections (`device.auth` of its JSON).
-fn host_auth_total(device: &serde_json::Value) -> u64 {
-    [
-        "unsigned",
-        "unknown_key",
-        "replayed",
-        "bad_tag",
-        "unverifiable",
-    ]
-    .iter()
-    .map(|k| {
-        device["auth"][k]
-            .as_u64()
-            .unwrap_or_else(|| panic!("device.auth.{k} in {device}"))
-    })
-    .sum()
 }
 
 #[test]

@@ -9,7 +9,7 @@ use fapstream::head::Profile;
 use fapstream::link::keyfile;
 use serde_json::Value;
 
-use crate::cli_support::{Finished, assert_fails_signatures, relay_until_idle};
+use crate::cli_support::{Finished, assert_fails_signatures, host_auth_total, relay_until_idle};
 use crate::common::{MIN_FRAMES, NEUTRAL_FRAMES, endpoint, host, n, start, stream_args};
 
 /// Two key files under key id 9 for the simulated head3's identity (so the host signs from
@@ -42,20 +42,6 @@ fn keys() -> Keys {
 
 fn path(p: &Path) -> &str {
     p.to_str().expect("a UTF-8 temp path")
-}
-
-/// The sum of the host's signature rejections (`device.auth`).
-fn host_auth_total(device: &Value) -> u64 {
-    [
-        "unsigned",
-        "unknown_key",
-        "replayed",
-        "bad_tag",
-        "unverifiable",
-    ]
-    .iter()
-    .map(|k| n(device, &format!("/auth/{k}")))
-    .sum()
 }
 
 /// `sim --listen zenoh://fapstream/head3/frames?listen=E --keyfile HEAD` against `stream --to
