@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 
 use fapstream::head::Profile;
 use fapstream::link::keyfile;
-use serde_json::Value;
 
 use crate::cli_support::{Finished, assert_fails_signatures, host_auth_total, relay_until_idle};
 use crate::common::{MIN_FRAMES, NEUTRAL_FRAMES, endpoint, host, n, start, stream_args};
