@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use tokio_tungstenite::tungstenite::{self, Message};
 
-use crate::cli_support::{free_udp_port, perform_smile};
+use crate::cli_support::{free_udp_port, perform_smile, wait_for};
 use crate::support::{PROFILE, START, Viewed, get, http, start_stream, start_viewed};
 
 const FAP_COUNT: usize = 68;
@@ -323,7 +323,13 @@ fn sim_view_shows_the_listening_heads_faps_channels_and_counters() {
     let to = format!("udp://127.0.0.1:{port}");
     let host = perform_smile(&to, &["--one-way"]);
     let ws = assert_face_moves(addr, START, "the head's held FAPs move the face");
-    let status = get(addr, "/status").json();
+    // The page's status is refreshed apart from the face's frames: wait (leniently) until it
+    // shows the head's first reply sent, instead of asserting it at the first moving frame.
+    let mut status = get(addr, "/status").json();
+    wait_for(Duration::from_secs(10), || {
+        status = get(addr, "/status").json();
+        status["status"]["links"][0]["sent"].as_u64() > Some(0)
+    });
     let s = &status["status"];
     assert_eq!(
         s["heads"][0]["channels"].as_array().unwrap().len(),
