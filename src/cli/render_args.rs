@@ -28,7 +28,8 @@ pub struct Args {
     /// Person to draw (default: every person).
     #[arg(long)]
     pub person: Option<String>,
-    /// Expression to draw (default: every expression, at its peak frame).
+    /// Expression to draw. Without it: with --person, that person's neutral face and each
+    /// expression's peak; without --person, each person's neutral face.
     #[arg(long)]
     pub expression: Option<String>,
     /// Frames of the sequence to draw, e.g. 0,10,20 (needs --person and --expression).

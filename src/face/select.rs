@@ -20,7 +20,8 @@ pub enum FramePick {
 pub struct MeshSelection {
     /// One person (default: every person).
     pub person: Option<String>,
-    /// One expression (default: every expression, at its peak frame).
+    /// One expression (without it, see [`Dataset::select_meshes`]: a person's neutral face and
+    /// each expression's peak, or every person's neutral face).
     pub expression: Option<String>,
     /// Frames of the sequence (anything but [`FramePick::Spread`] needs both a person and
     /// an expression; with both, `Spread` picks eight frames).

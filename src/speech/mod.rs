@@ -25,7 +25,7 @@
 //! - [`port`]: `say` on the control port, queued or interrupting.
 //! - [`sync`]: the lip-sync offset, word by word, from the WAV's samples and the FAPs sent.
 //!
-//! The README's "Talking heads" section documents the command and the figures.
+//! `docs/speech.md` documents the command and the figures.
 
 pub mod cues;
 pub mod espeak;
