@@ -397,7 +397,14 @@ impl Ctx {
                 b"_ 100\nh 60\n@ 80 50 120\nl 70\n@U 180 50 110\n_ 100\n",
             ),
             Setup::Cues(name) => write(name, b"0.00\tX\n0.10\tC\n0.25\tB\n0.40\tF\n0.60\tX\n"),
-            Setup::Wav(name) => write(name, &quiet_wav(22_050, 22_050)),
+            Setup::Wav(name) => {
+                // One second of silence at 22,050 Hz, through the speech layer's WAV writer.
+                let quiet = fapstream::speech::wav::Audio {
+                    rate: 22_050,
+                    samples: vec![0; 22_050],
+                };
+                write(name, &quiet.to_wav_bytes())
+            }
         }
     }
 }
@@ -469,26 +476,6 @@ fn get_page(addr: &str) -> Option<String> {
     let mut page = String::new();
     s.read_to_string(&mut page).ok()?;
     (!page.is_empty()).then_some(page)
-}
-
-/// `samples` of silence, 16-bit mono at `rate`, as a WAV file.
-fn quiet_wav(rate: u32, samples: u32) -> Vec<u8> {
-    let data = samples * 2;
-    let mut w = Vec::with_capacity(44 + data as usize);
-    w.extend_from_slice(b"RIFF");
-    w.extend_from_slice(&(36 + data).to_le_bytes());
-    w.extend_from_slice(b"WAVEfmt ");
-    w.extend_from_slice(&16u32.to_le_bytes());
-    w.extend_from_slice(&1u16.to_le_bytes()); // PCM
-    w.extend_from_slice(&1u16.to_le_bytes()); // mono
-    w.extend_from_slice(&rate.to_le_bytes());
-    w.extend_from_slice(&(rate * 2).to_le_bytes());
-    w.extend_from_slice(&2u16.to_le_bytes());
-    w.extend_from_slice(&16u16.to_le_bytes());
-    w.extend_from_slice(b"data");
-    w.extend_from_slice(&data.to_le_bytes());
-    w.resize(44 + data as usize, 0);
-    w
 }
 
 /// Two pty masters joined as a null-modem cable: what one end's slave writes, the other's
