@@ -7,6 +7,7 @@ mod browser;
 mod cdp;
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
+mod demo;
 mod endpoints;
 mod faces_and_devices;
 mod support;
