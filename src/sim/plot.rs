@@ -291,7 +291,9 @@ fn draw_channel(
     let pad = f64::from((hi - lo).max(1.0)) * 0.06;
     let (y0, y1) = (f64::from(lo) - pad, f64::from(hi) + pad);
     let mut builder = ChartBuilder::on(panel);
-    builder.margin(6);
+    // The right margin leaves room for the last time tick's label ("10 s"), centred on
+    // the axis's end.
+    builder.margin(6).margin_right(20);
     if labels {
         builder
             .caption(&trace.names[i], ("sans-serif", 14))
