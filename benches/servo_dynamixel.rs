@@ -1,20 +1,11 @@
 //! Dynamixel Protocol 2.0 figures: the bus load of one control tick (Sync Write of Goal
 //! Position plus Sync Read of Present Position, 12 servos at 1 Mbaud) at 50, 100, 200 and
-//! 400 Hz, and which rate does not fit; then, measured on a real pty against the tests'
-//! emulated bus, the time from a frame leaving the clock (handed to the host-side head) to
-//! its Goal Position bytes decoded at the far end of the pty, at 50 and 100 Hz.
+//! 400 Hz, and which rate does not fit; then, measured on a real pty against the library's
+//! emulated bus (`fapstream::sim::emulators::dynamixel`), the time from a frame leaving the
+//! clock (handed to the host-side head) to its Goal Position bytes decoded at the far end of
+//! the pty, at 50 and 100 Hz.
 //!
 //! `cargo bench --bench servo_dynamixel` (prints the figures; a few seconds).
-
-#[path = "../tests/servo_dynamixel/emulator.rs"]
-#[allow(dead_code)]
-mod emulator;
-#[path = "../tests/servo_dynamixel/packet.rs"]
-#[allow(dead_code)]
-mod packet;
-#[path = "../tests/link/pty.rs"]
-#[allow(dead_code)]
-mod pty;
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -26,7 +17,7 @@ use fapstream::servo::dynamixel::table::TickLoad;
 use fapstream::servo::dynamixel::{DynamixelDriver, DynamixelSettings};
 use fapstream::servo::{SERVO_PERIOD_US, servo_identity};
 
-use emulator::{Emulator, Event, Servo};
+use fapstream::sim::emulators::dynamixel::{DynamixelBus, Event, Servo};
 
 const SERVOS: usize = 12;
 const BAUD: u32 = 1_000_000;
@@ -73,7 +64,7 @@ fn latency(rate_hz: u32, frames: usize) {
         .enumerate()
         .map(|(i, c)| Servo::new(i as u8 + 1, 1200, c.config.range.neutral as i32, 0, 4095))
         .collect();
-    let emu = Emulator::start(servos);
+    let emu = DynamixelBus::start(servos).expect("a pseudo-terminal pair for the emulated bus");
     let settings = DynamixelSettings::from_profile(&profile).unwrap();
     let bus = DxlBus::open(&emu.slave, BAUD, settings.read_timeout).unwrap();
     let driver = DynamixelDriver::start("bench", bus, settings).unwrap();

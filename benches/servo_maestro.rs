@@ -1,5 +1,5 @@
 //! A Pololu Maestro driven from the host, against the emulated board of
-//! `tests/servo_maestro/emulator.rs` on a real pseudo-terminal: the time from a frame leaving
+//! `fapstream::sim::emulators::maestro` on a real pseudo-terminal: the time from a frame leaving
 //! the clock (handed to the sink's channel, as the pipeline does) to the next complete Set
 //! Multiple Targets on the pty, and the bus load per control tick, at 50 and 100 Hz, for
 //! `examples/heads/head12-maestro.toml` (12 channels on a Mini Maestro 12).
@@ -8,16 +8,13 @@
 //! seconds per rate (default 4). The emulator polls its pty every 0.5 ms, which bounds the
 //! resolution.
 
-#[path = "../tests/servo_maestro/emulator.rs"]
-#[allow(dead_code)]
-mod emulator;
-
 #[path = "common/servo_run.rs"]
 mod servo_run;
 
 use std::time::{Duration, Instant};
 
 use fapstream::head::Profile;
+use fapstream::sim::emulators::maestro::{BoardConfig, Maestro};
 use fapstream::sink::StreamInfo;
 
 /// The line the budget is figured against: a TTL UART at the profile's 115200 baud, 10 bits
@@ -31,9 +28,12 @@ fn profile_path() -> std::path::PathBuf {
 fn run(rate: f64, seconds: f64) {
     let p = Profile::load(&profile_path(), &fapstream::fap::number_by_name).expect("profile");
     let home = p.channels.iter().map(|c| c.config.range.neutral);
-    let Some(m) = emulator::Maestro::start(emulator::BoardConfig::homed(12, 12, false, home))
-    else {
-        return;
+    let m = match Maestro::start(BoardConfig::homed(12, 12, false, home)) {
+        Ok(m) => m,
+        Err(e) => {
+            println!("SKIPPED: no emulated Maestro ({e})");
+            return;
+        }
     };
     let address = format!("maestro://{}?profile={}", m.path, profile_path().display());
     let origin = m.origin;

@@ -20,10 +20,17 @@
 //!   [`realtime::RealTimeSim`] on a worker thread it owns (the sim layer's one link adapter);
 //!   [`loopback::attach_reporting`] also publishes the head's report to the loopback sink
 //!   (`sim_head`), and [`loopback::SimHeadAddress`] reads `loopback?profile=` addresses.
+//! - `emulators` (Unix): an emulated Pololu Maestro and an emulated Dynamixel bus on real
+//!   pseudo-terminals, written from the vendors' manuals, for the servo drivers' tests and
+//!   the demo.
 //!
 //! This module depends on `fapstream-protocol`, [`crate::head`] and (in its two link
 //! adapters, [`loopback`] and [`listen`], only) [`crate::link`]: frames come from the caller.
+//! The emulators depend on `serialport` only (they are the far end of a serial port, not a
+//! use of [`crate::servo`]).
 
+#[cfg(unix)]
+pub mod emulators;
 pub mod head;
 pub mod link;
 pub mod listen;

@@ -1,8 +1,6 @@
 //! The Dynamixel Protocol 2.0 driver against the e-manual's bytes and against an emulated
 //! bus on a real pseudo-terminal, through the `fapstream` binary.
 
-mod emulator;
-mod packet;
 mod safety;
 mod stream;
 
@@ -16,6 +14,7 @@ use std::io::Read;
 use std::time::{Duration, Instant};
 
 use fapstream::servo::dynamixel::bus::DxlBus;
+use fapstream::sim::emulators::dynamixel::packet;
 
 /// A bare pty: the driver's bytes, read from the master, with no servo answering.
 fn capture(send: impl FnOnce(&mut DxlBus) + Send + 'static) -> Vec<u8> {

@@ -8,8 +8,8 @@
 use std::time::Duration;
 
 use crate::cli_support::{Running, fapstream_ok, perform_smile, relay_with_performer, wait_for};
-use crate::emulator::{Emulator, Event};
 use crate::stream::{address, assert_neutral_then_torque_off, bus, channels};
+use fapstream::sim::emulators::dynamixel::{DynamixelBus as Emulator, Event};
 
 /// The latest goal of each channel's servo, channel order (`None` before its first).
 fn latest_goals(emu: &Emulator) -> Vec<Option<i32>> {
@@ -98,7 +98,11 @@ fn estop_freezes_every_servo_with_torque_on_and_latches_then_neutral_ramps_home(
                 .any(|(_, e)| matches!(e, Event::Torque { on: false, .. })),
             "torque released under the stop"
         );
-        assert!(channels().iter().all(|&(id, ..)| st.servo(id).torque()));
+        assert!(
+            channels()
+                .iter()
+                .all(|&(id, ..)| st.servo(id).is_some_and(|s| s.torque()))
+        );
     }
     fapstream_ok(&["control", "resume", "--control", &control]);
     fapstream_ok(&["control", "neutral", "--control", &control]);
@@ -135,7 +139,11 @@ fn a_performer_that_stops_mid_run_behind_a_relay_brings_every_servo_to_neutral()
     {
         // At neutral with torque on, the host still writing (no Bus Watchdog fired).
         let st = emu.state();
-        assert!(channels().iter().all(|&(id, ..)| st.servo(id).torque()));
+        assert!(
+            channels()
+                .iter()
+                .all(|&(id, ..)| st.servo(id).is_some_and(|s| s.torque()))
+        );
         assert!(!st.events[stopped..].iter().any(|(_, e)| matches!(
             e,
             Event::WatchdogFired { .. } | Event::Torque { on: false, .. }

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 use fapstream::head::Profile;
 
 use crate::cli_support::fapstream;
-use crate::emulator::{Emulator, Event, Servo, State};
+use fapstream::sim::emulators::dynamixel::{
+    BUS_WATCHDOG, DynamixelBus as Emulator, Event, GOAL_POSITION, PRESENT_POSITION, Servo, State,
+};
 
 fn profile_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/heads/head12-dynamixel.toml")
@@ -40,7 +42,7 @@ pub(crate) fn bus(missing: Option<u8>) -> Emulator {
         .filter(|(id, ..)| Some(*id) != missing)
         .map(|(id, _, n, _)| Servo::new(id, if id >= 11 { 1020 } else { 1200 }, n + 60, 0, 4095))
         .collect();
-    Emulator::start(servos)
+    Emulator::start(servos).expect("a pseudo-terminal pair for the emulated bus")
 }
 
 pub(crate) fn address(emu: &Emulator) -> String {
@@ -151,8 +153,8 @@ pub(crate) fn assert_neutral_then_torque_off(st: &State, id: u8, neutral: i32) {
         _ => unreachable!(),
     }
     assert_eq!(
-        st.servo(id).i32_at(crate::emulator::PRESENT_POSITION),
-        neutral
+        st.servo(id).and_then(|s| s.i32_at(PRESENT_POSITION)),
+        Some(neutral)
     );
 }
 
@@ -214,13 +216,13 @@ fn after_kill_9_every_servos_bus_watchdog_stops_it() {
             at.duration_since(killed) < Duration::from_secs(1),
             "id {id}"
         );
-        let s = st.servo(id);
+        let s = st.servo(id).expect("every id is on the bus");
         // Stopped where it was, torque still on (it holds), the register reads -1.
         assert!(s.torque(), "id {id}");
-        assert_eq!(s.table[crate::emulator::BUS_WATCHDOG], 0xFF, "id {id}");
+        assert_eq!(s.table[BUS_WATCHDOG], 0xFF, "id {id}");
         assert_eq!(
-            s.i32_at(crate::emulator::GOAL_POSITION),
-            s.i32_at(crate::emulator::PRESENT_POSITION),
+            s.i32_at(GOAL_POSITION),
+            s.i32_at(PRESENT_POSITION),
             "id {id}"
         );
     }
@@ -270,7 +272,10 @@ fn a_hardware_error_reaches_the_summary() {
         std::thread::sleep(Duration::from_millis(20));
     }
     // Overload on the inner right brow (channel 4, id 5).
-    emu.state().servo_mut(5).raise_hardware_error(0x20);
+    emu.state()
+        .servo_mut(5)
+        .expect("id 5 is on the bus")
+        .raise_hardware_error(0x20);
     let out = child.wait_with_output().unwrap();
     let s: serde_json::Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&out.stderr)));

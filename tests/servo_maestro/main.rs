@@ -1,5 +1,5 @@
 //! `fapstream stream --to maestro://PTY?profile=...` through the real binary against an
-//! emulated Pololu Maestro (`emulator.rs`, written from Pololu's manual) on a real
+//! emulated Pololu Maestro (`fapstream::sim::emulators::maestro`, written from Pololu's manual) on a real
 //! pseudo-terminal: the smile moves the channels within their limits and slew rates, the
 //! end of the stream brings every channel to neutral before the pulses stop, a `kill -9` of
 //! the host leaves the board's serial timeout to fire, and a port nobody answers on is a
@@ -7,9 +7,6 @@
 
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
-// The bench (benches/servo_maestro.rs) reads parts the tests do not.
-#[allow(dead_code)]
-mod emulator;
 mod protocols;
 mod safety;
 
@@ -19,8 +16,8 @@ use serialport::SerialPort;
 use std::time::{Duration, Instant};
 
 use cli_support::{fapstream, stderr};
-use emulator::{BoardConfig, ERR_TIMEOUT, Maestro, TargetEvent};
 use fapstream::head::Profile;
+use fapstream::sim::emulators::maestro::{BoardConfig, ERR_TIMEOUT, Maestro, TargetEvent};
 
 fn profile_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/heads/head12-maestro.toml")
@@ -34,12 +31,19 @@ fn profile() -> Profile {
 /// A Mini Maestro 12 whose "on startup or error" homes are the profile's neutrals and
 /// whose serial timeout is the profile's.
 fn board(p: &Profile) -> Option<Maestro> {
-    Maestro::start(BoardConfig::homed(
+    started(BoardConfig::homed(
         12,
         12,
         false,
         p.channels.iter().map(|c| c.config.range.neutral),
     ))
+}
+
+/// A board with `config`; `None` (SKIPPED printed) where no pseudo-terminal pair opens.
+fn started(config: BoardConfig) -> Option<Maestro> {
+    Maestro::start(config)
+        .inspect_err(|e| println!("SKIPPED: no emulated Maestro ({e})"))
+        .ok()
 }
 
 fn address(m: &Maestro) -> String {

@@ -3,9 +3,9 @@
 //! another device number as the User's Guide (§5.c, §5.d) says.
 
 use super::cli_support::{smile_run, stderr};
-use super::emulator::{BoardConfig, ERR_CRC, ERR_PROTOCOL, Maestro};
 use super::{host_events, peak_excursion_us, profile_path};
 use fapstream::head::Profile;
+use fapstream::sim::emulators::maestro::{BoardConfig, ERR_CRC, ERR_PROTOCOL, Maestro};
 
 /// head12-maestro.toml cut to its first 6 channels on a Micro Maestro 6, spoken to in the
 /// Pololu protocol with device number `device` and `crc`.
@@ -29,7 +29,7 @@ fn micro_profile(dir: &std::path::Path, device: u8, crc: bool) -> (std::path::Pa
 }
 
 fn micro_board(p: &Profile, device: u8, crc: bool) -> Option<Maestro> {
-    Maestro::start(BoardConfig::homed(
+    super::started(BoardConfig::homed(
         6,
         device,
         crc,

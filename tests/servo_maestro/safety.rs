@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use super::cli_support::{
     fapstream_ok, perform_smile, relay_with_performer, smile_start, wait_for,
 };
-use super::emulator::{ERR_SIGNAL, Maestro, TargetEvent};
 use super::{address, board, host_events, profile};
+use fapstream::sim::emulators::maestro::{ERR_SIGNAL, Maestro, TargetEvent};
 
 /// Waits (the model is fitted first) until some channel's latest host target is at least
 /// `us` away from its neutral.

@@ -17,9 +17,9 @@
 //! - positions move toward targets at the channel's speed (quarter-µs per 10 ms; 0 =
 //!   instantly), updated every 10 ms.
 //!
-//! Every target the board took is recorded with its time, for the tests to check.
+//! Every target the board took is recorded with its time, for the caller to check.
 
-use std::io::{Read, Write};
+use std::io::{self, Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
@@ -27,7 +27,9 @@ use std::time::{Duration, Instant};
 
 use serialport::{SerialPort, TTYPort};
 
-/// Error bits (User's Guide §4.e).
+use super::{lock, open_pty};
+
+/// Error bits (User's Guide §4.e): serial protocol error.
 pub const ERR_PROTOCOL: u16 = 1 << 4;
 /// Serial CRC error.
 pub const ERR_CRC: u16 = 1 << 3;
@@ -112,7 +114,19 @@ pub struct Board {
     pub inject: u16,
 }
 
-/// A running emulated Maestro.
+impl Board {
+    /// The targets the host sent to `channel` (not the board's own homing), in order.
+    pub fn host_targets(&self, channel: usize) -> impl Iterator<Item = &TargetEvent> {
+        (self.history.iter()).filter(move |e| e.channel == channel && !e.by_board)
+    }
+
+    /// When the host's first target arrived (`None`: it sent none).
+    pub fn first_host_target(&self) -> Option<Duration> {
+        self.history.iter().find(|e| !e.by_board).map(|e| e.at)
+    }
+}
+
+/// A running emulated Maestro: its thread serves the pty until the value is dropped.
 pub struct Maestro {
     /// The slave's path, for `maestro://PATH`.
     pub path: String,
@@ -125,17 +139,20 @@ pub struct Maestro {
 }
 
 impl Maestro {
-    /// Starts a board with `config` on a new pty pair; `None` (SKIPPED printed) without ptys.
-    pub fn start(config: BoardConfig) -> Option<Maestro> {
-        let (master, slave) = match TTYPort::pair() {
-            Ok(p) => p,
-            Err(e) => {
-                println!("SKIPPED: no pseudo-terminal pair ({e})");
-                return None;
-            }
-        };
-        let path = slave.name().expect("pty slave path");
+    /// Starts a board with `config` on a new pty pair. Fails when no pty pair can be opened,
+    /// or when `config` has no channel or a home for other than each channel.
+    pub fn start(config: BoardConfig) -> io::Result<Maestro> {
         let n = config.channels;
+        if n == 0 || config.home.len() != n {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!(
+                    "an emulated Maestro needs one home per channel: {} homes for {n} channels",
+                    config.home.len()
+                ),
+            ));
+        }
+        let (master, slave, path) = open_pty(Duration::from_millis(100))?;
         let board = Arc::new(Mutex::new(Board {
             targets: config.home.clone(),
             positions: config.home.iter().map(|&h| f64::from(h)).collect(),
@@ -147,9 +164,11 @@ impl Maestro {
         let origin = Instant::now();
         let thread = {
             let (board, stop) = (board.clone(), stop.clone());
-            std::thread::spawn(move || run(master, config, board, stop, origin))
+            std::thread::Builder::new()
+                .name("maestro emulator".into())
+                .spawn(move || run(master, config, board, stop, origin))?
         };
-        Some(Maestro {
+        Ok(Maestro {
             path,
             origin,
             board,
@@ -161,16 +180,27 @@ impl Maestro {
 
     /// The board's state, locked.
     pub fn board(&self) -> MutexGuard<'_, Board> {
-        self.board.lock().unwrap()
+        lock(&self.board)
     }
-}
 
-impl Drop for Maestro {
-    fn drop(&mut self) {
+    /// Stops the board (its thread joined) and returns what it recorded.
+    pub fn stop(mut self) -> Board {
+        self.halt();
+        std::mem::take(&mut *lock(&self.board))
+    }
+
+    fn halt(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+}
+
+impl Drop for Maestro {
+    /// Stops the board's thread and waits for it.
+    fn drop(&mut self) {
+        self.halt();
     }
 }
 
@@ -236,7 +266,7 @@ impl Emulator {
     /// Feeds one byte; the answer of a completed query goes to `reply`.
     fn feed(&mut self, byte: u8, reply: &mut Vec<u8>) {
         let board = self.board.clone();
-        let mut b = board.lock().unwrap();
+        let mut b = lock(&board);
         b.bytes_in += 1;
         if byte & 0x80 != 0 {
             if !self.packet.is_empty() {
@@ -324,7 +354,7 @@ impl Emulator {
                 b.accelerations[usize::from(data[0])] = v14(data[1], data[2])
             }
             0x90 => {
-                let ch = usize::from(data[0]).min(n - 1);
+                let ch = usize::from(data[0]).min(n.saturating_sub(1));
                 reply.extend_from_slice(&(b.positions[ch].round() as u16).to_le_bytes());
             }
             0xA1 => {
@@ -342,7 +372,8 @@ impl Emulator {
 
     /// The 10 ms servo update and the serial timeout.
     fn tick(&mut self) {
-        let mut b = self.board.lock().unwrap();
+        let board = self.board.clone();
+        let mut b = lock(&board);
         for ch in 0..self.config.channels {
             let target = f64::from(b.targets[ch]);
             let speed = f64::from(b.speeds[ch]);

@@ -5,33 +5,52 @@
 //! the status's alert bit and switches torque off; Bus Watchdog (address 98, 20 ms units)
 //! stops a servo whose torque is on when no instruction packet reached it in time, reads
 //! −1 (0xFF) after, and keeps Goal Position from changing until it is written 0.
+//!
+//! Every Goal Position taken or refused, every torque switch and every watchdog firing is
+//! recorded with its time ([`Event`]), for the caller to check. [`packet`] is the servo
+//! side's view of the packets.
 
-use std::fs::File;
-use std::io::{Read, Write};
+pub mod packet;
+
+use std::io::{self, Read, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::packet::{Packet, Taken, status, take};
-use crate::pty::Polled;
+use serialport::TTYPort;
 
-/// Control table addresses (X series).
+use super::{lock, open_pty};
+use packet::{Packet, Taken, status, take};
+
+/// Control table address (X series): Model Number, 2 bytes.
 pub const MODEL_NUMBER: usize = 0;
+/// Control table address: Firmware Version, 1 byte.
 pub const FIRMWARE: usize = 6;
+/// Control table address: ID, 1 byte.
 pub const ID: usize = 7;
-#[allow(dead_code)]
+/// Control table address: Return Delay Time (2 µs units), 1 byte.
 pub const RETURN_DELAY_TIME: usize = 9;
+/// Control table address: Operating Mode (3 = position), 1 byte.
 pub const OPERATING_MODE: usize = 11;
+/// Control table address: Max Position Limit, 4 bytes.
 pub const MAX_POSITION_LIMIT: usize = 48;
+/// Control table address: Min Position Limit, 4 bytes.
 pub const MIN_POSITION_LIMIT: usize = 52;
+/// Control table address: Torque Enable (RAM starts here), 1 byte.
 pub const TORQUE_ENABLE: usize = 64;
+/// Control table address: Hardware Error Status, 1 byte.
 pub const HARDWARE_ERROR_STATUS: usize = 70;
+/// Control table address: Bus Watchdog (20 ms units), 1 byte.
 pub const BUS_WATCHDOG: usize = 98;
+/// Control table address: Profile Velocity (0.229 rev/min units), 4 bytes.
 pub const PROFILE_VELOCITY: usize = 112;
+/// Control table address: Goal Position, 4 bytes.
 pub const GOAL_POSITION: usize = 116;
+/// Control table address: Present Position, 4 bytes.
 pub const PRESENT_POSITION: usize = 132;
+/// The control table's length.
 const TABLE: usize = 147;
 
 /// Status error numbers.
@@ -43,13 +62,35 @@ const ERR_ACCESS: u8 = 0x07;
 #[derive(Clone, Debug, PartialEq)]
 pub enum Event {
     /// Goal Position of `id` set to `goal` (accepted).
-    Goal { id: u8, goal: i32 },
+    Goal {
+        /// The servo.
+        id: u8,
+        /// The goal, ticks.
+        goal: i32,
+    },
     /// A Goal Position refused (out of the position limits, or the watchdog fired).
-    GoalRefused { id: u8, goal: i32 },
+    GoalRefused {
+        /// The servo.
+        id: u8,
+        /// The goal refused, ticks.
+        goal: i32,
+    },
     /// Torque switched on or off; `present` at that moment.
-    Torque { id: u8, on: bool, present: i32 },
+    Torque {
+        /// The servo.
+        id: u8,
+        /// Whether torque is now on.
+        on: bool,
+        /// Present Position then, ticks.
+        present: i32,
+    },
     /// The Bus Watchdog of `id` fired, `silent` after the last instruction packet.
-    WatchdogFired { id: u8, silent: Duration },
+    WatchdogFired {
+        /// The servo.
+        id: u8,
+        /// How long the servo had heard nothing.
+        silent: Duration,
+    },
 }
 
 /// One servo.
@@ -82,9 +123,15 @@ impl Servo {
         s
     }
 
-    /// A 4-byte value of the table.
-    pub fn i32_at(&self, address: usize) -> i32 {
-        i32::from_le_bytes(self.table[address..address + 4].try_into().unwrap())
+    /// The 4-byte value of the table at `address` (`None` past the table's end).
+    pub fn i32_at(&self, address: usize) -> Option<i32> {
+        let bytes = self.table.get(address..address.checked_add(4)?)?;
+        Some(i32::from_le_bytes(bytes.try_into().ok()?))
+    }
+
+    /// A 4-byte value at one of the table's own addresses (the constants above).
+    fn field(&self, address: usize) -> i32 {
+        self.i32_at(address).unwrap_or(0)
     }
 
     fn set_i32(&mut self, address: usize, v: i32) {
@@ -134,12 +181,9 @@ impl Servo {
         if !self.torque() {
             return;
         }
-        let goal = f64::from(self.i32_at(GOAL_POSITION));
-        let v = u32::from_le_bytes(
-            self.table[PROFILE_VELOCITY..PROFILE_VELOCITY + 4]
-                .try_into()
-                .unwrap(),
-        );
+        let goal = f64::from(self.field(GOAL_POSITION));
+        // Profile Velocity is unsigned: its bits, read as the table holds them.
+        let v = self.field(PROFILE_VELOCITY) as u32;
         // Profile Velocity in 0.229 rev/min; 0 = the motor's top speed (about 60 rev/min).
         let speed = if v == 0 {
             4096.0
@@ -161,18 +205,20 @@ impl Servo {
         now: Instant,
         events: &mut Vec<(Instant, Event)>,
     ) -> u8 {
-        if address + data.len() > TABLE {
+        if address.saturating_add(data.len()) > TABLE {
             return ERR_ACCESS;
         }
         // EEPROM (below 64) is writable only with torque off.
         if address < TORQUE_ENABLE && self.torque() {
             return ERR_ACCESS;
         }
-        if address == GOAL_POSITION && data.len() == 4 {
-            let goal = i32::from_le_bytes(data.try_into().unwrap());
+        if address == GOAL_POSITION
+            && let Ok(bytes) = <[u8; 4]>::try_from(data)
+        {
+            let goal = i32::from_le_bytes(bytes);
             let (min, max) = (
-                self.i32_at(MIN_POSITION_LIMIT),
-                self.i32_at(MAX_POSITION_LIMIT),
+                self.field(MIN_POSITION_LIMIT),
+                self.field(MAX_POSITION_LIMIT),
             );
             let id = self.id();
             if self.table[BUS_WATCHDOG] == 0xFF || !(min..=max).contains(&goal) {
@@ -201,7 +247,7 @@ impl Servo {
     }
 }
 
-/// What the emulator holds, shared with the test.
+/// What the emulated bus holds, shared with its caller.
 #[derive(Debug, Default)]
 pub struct State {
     /// The servos.
@@ -215,14 +261,14 @@ pub struct State {
 }
 
 impl State {
-    /// The servo with `id`.
-    pub fn servo(&self, id: u8) -> &Servo {
-        self.servos.iter().find(|s| s.id() == id).unwrap()
+    /// The servo with `id`, if the bus has one.
+    pub fn servo(&self, id: u8) -> Option<&Servo> {
+        self.servos.iter().find(|s| s.id() == id)
     }
 
     /// The servo with `id`, mutably (e.g. to raise a hardware error).
-    pub fn servo_mut(&mut self, id: u8) -> &mut Servo {
-        self.servos.iter_mut().find(|s| s.id() == id).unwrap()
+    pub fn servo_mut(&mut self, id: u8) -> Option<&mut Servo> {
+        self.servos.iter_mut().find(|s| s.id() == id)
     }
 
     fn handle(&mut self, p: &Packet, now: Instant) -> Vec<u8> {
@@ -237,8 +283,8 @@ impl State {
                 for &id in &p.params[4..] {
                     if let Some(s) = self.servos.iter_mut().find(|s| s.id() == id) {
                         s.last_heard = Some(now);
-                        if addr + len <= TABLE {
-                            out.extend(status(id, s.error_byte(0), &s.table[addr..addr + len]));
+                        if let Some(data) = s.table.get(addr..addr + len) {
+                            out.extend(status(id, s.error_byte(0), data));
                         }
                     }
                 }
@@ -275,8 +321,8 @@ impl State {
                     0x02 if p.params.len() == 4 => {
                         let addr = usize::from(u16::from_le_bytes([p.params[0], p.params[1]]));
                         let len = usize::from(u16::from_le_bytes([p.params[2], p.params[3]]));
-                        if addr + len <= TABLE {
-                            out.extend(status(p.id, s.error_byte(0), &s.table[addr..addr + len]));
+                        if let Some(data) = s.table.get(addr..addr + len) {
+                            out.extend(status(p.id, s.error_byte(0), data));
                         } else {
                             out.extend(status(p.id, s.error_byte(ERR_ACCESS), &[]));
                         }
@@ -295,19 +341,22 @@ impl State {
     }
 }
 
-/// The emulated bus: the pty's master, served by a thread.
-pub struct Emulator {
+/// An emulated bus: the pty's master, served by a thread until the value is dropped.
+pub struct DynamixelBus {
     /// The slave's path, for the driver (`/dev/pts/N`).
     pub slave: PathBuf,
+    /// When the bus started (the events' times are instants after it).
+    pub origin: Instant,
     state: Arc<Mutex<State>>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+    _slave: TTYPort,
 }
 
-impl Emulator {
-    /// A bus with `servos` on a fresh pty.
-    pub fn start(servos: Vec<Servo>) -> Emulator {
-        let (master, slave) = crate::pty::open_pair();
+impl DynamixelBus {
+    /// A bus with `servos` on a fresh pty; fails when no pty pair can be opened.
+    pub fn start(servos: Vec<Servo>) -> io::Result<DynamixelBus> {
+        let (master, slave, path) = open_pty(Duration::from_millis(1))?;
         let state = Arc::new(Mutex::new(State {
             servos,
             ..State::default()
@@ -315,24 +364,32 @@ impl Emulator {
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
             let (state, stop) = (state.clone(), stop.clone());
-            std::thread::spawn(move || serve(master, state, stop))
+            std::thread::Builder::new()
+                .name("dynamixel emulator".into())
+                .spawn(move || serve(master, state, stop))?
         };
-        Emulator {
-            slave,
+        Ok(DynamixelBus {
+            slave: PathBuf::from(path),
+            origin: Instant::now(),
             state,
             stop,
             thread: Some(thread),
-        }
+            _slave: slave,
+        })
     }
 
     /// The bus's state now.
     pub fn state(&self) -> MutexGuard<'_, State> {
-        self.state.lock().unwrap()
+        lock(&self.state)
     }
-}
 
-impl Drop for Emulator {
-    fn drop(&mut self) {
+    /// Stops the bus (its thread joined) and returns what it recorded.
+    pub fn stop(mut self) -> State {
+        self.halt();
+        std::mem::take(&mut *lock(&self.state))
+    }
+
+    fn halt(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
@@ -340,22 +397,29 @@ impl Drop for Emulator {
     }
 }
 
-fn serve(mut master: File, state: Arc<Mutex<State>>, stop: Arc<AtomicBool>) {
+impl Drop for DynamixelBus {
+    /// Stops the bus's thread and waits for it.
+    fn drop(&mut self) {
+        self.halt();
+    }
+}
+
+/// Serves the bus: reads what the driver wrote (waiting up to the master's 1 ms timeout),
+/// answers each whole packet, and moves the servos for the time that passed.
+fn serve(mut master: TTYPort, state: Arc<Mutex<State>>, stop: Arc<AtomicBool>) {
     let mut buf = Vec::new();
     let mut chunk = [0u8; 4096];
     let mut last = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        match crate::pty::poll_in(&master, 1) {
-            Polled::Readable => match master.read(&mut chunk) {
-                Ok(n) if n > 0 => buf.extend_from_slice(&chunk[..n]),
-                // No slave open (EIO): wait.
-                _ => std::thread::sleep(Duration::from_millis(2)),
-            },
-            Polled::Hangup => std::thread::sleep(Duration::from_millis(2)),
-            Polled::Quiet => {}
+        match master.read(&mut chunk) {
+            Ok(n) => buf.extend_from_slice(&chunk[..n]),
+            // Nothing within the wait.
+            Err(e) if e.kind() == io::ErrorKind::TimedOut => {}
+            // Anything else (no slave open: EIO): wait, and look again.
+            Err(_) => std::thread::sleep(Duration::from_millis(2)),
         }
         let now = Instant::now();
-        let mut st = state.lock().unwrap();
+        let mut st = lock(&state);
         loop {
             match take(&buf) {
                 Taken::Incomplete => break,
