@@ -8,17 +8,25 @@
 //! 3. the stream: the programme streamed in real time through the engine to the 12-channel
 //!    example head on the loopback simulator over a 115,200 baud link with light loss, a UDP
 //!    device end, a player relay (`fba+udp` into an in-process FBA decoder), the recording
-//!    `demo.fap` and whatever the caller adds ([`Extra`]: `--to`, the live view); each
-//!    receiver's frames are checked against what was sent ([`receivers`]).
+//!    `demo.fap`, on Unix two emulated servo boards on pseudo-terminals (a Pololu Mini
+//!    Maestro through `head12-maestro.toml` and twelve Dynamixel X-series servos through
+//!    `head12-dynamixel.toml`, [`crate::sim::emulators`]; the built-in profiles are written to
+//!    the output directory for their sinks, and what each board took to CSV beside them), and
+//!    whatever the caller adds ([`Extra`]: `--to`, the live view); each receiver's frames are
+//!    checked against what was sent ([`receivers`]), each board's record against its profile
+//!    (targets taken within the limits, no error, neutral then released).
 //! 4. [`figures`], [`curves`] and [`page`]: the paper's Figs. 1, 2 and 3(b), the programme's
 //!    FAP curves, the head's commanded and actual positions and an `index.html` showing them.
 //!
 //! The demo prints nothing itself: report lines and progress go to the caller's
 //! [`Observer`] ([`console::Console`] writes them to a terminal).
 //!
-//! Layer: above [`crate::registry`], [`crate::sim`], [`crate::engine`], [`crate::model`],
-//! [`crate::speech`] and [`crate::render`]; nothing below imports it.
+//! Layer: above [`crate::registry`], [`crate::sim`], [`crate::servo`] (the boards' settings
+//! from their profiles), [`crate::engine`], [`crate::model`], [`crate::speech`] and
+//! [`crate::render`]; nothing below imports it.
 
+#[cfg(unix)]
+mod boards;
 pub mod budget;
 pub mod console;
 #[cfg(feature = "plot")]

@@ -1,6 +1,7 @@
 //! What each destination of the stream got: checked against the frames sent (the UDP
 //! device end and the recording exactly, the FBA relay within the codec's rounding, the
-//! simulated head through its own figures), one line each.
+//! simulated head through its own figures, the servo boards through what they recorded),
+//! one line each.
 
 use fapstream_protocol::FapValues;
 
@@ -10,7 +11,8 @@ use crate::sim::link::LinkSpec;
 use crate::sim::trial::Trace;
 
 /// Checks every destination of `streamed` against `sent` and reports them: the clock,
-/// the head, the UDP device end, the FBA relay, the recording, then the caller's.
+/// the head, the UDP device end, the FBA relay, the recording, the servo boards (Unix),
+/// then the caller's.
 pub fn report(
     streamed: &Streamed,
     sent: &[FapValues],
@@ -80,6 +82,8 @@ pub fn report(
         recorded.len(),
         recorded.len() - n
     ));
+    #[cfg(unix)]
+    lines.extend(super::boards::report(&streamed.boards, &streamed.status)?);
     lines.extend(extra_lines(streamed));
     Ok(lines)
 }

@@ -1,7 +1,9 @@
 //! The demo's streaming stage: the programme paced by the engine's clock, in real time, into
 //! the demo's sinks by address — the 12-channel example head on the loopback simulator
 //! (its positions traced), a UDP device end, a player relay (`fba+udp` into an in-process
-//! FBA decoder), the `.fap` recording — and the caller's [`Extra`] ones (`--to`, the view).
+//! FBA decoder), the `.fap` recording, on Unix an emulated Maestro and an emulated Dynamixel
+//! chain on pseudo-terminals ([`super::boards`]) — and the caller's [`Extra`] ones (`--to`,
+//! the view).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -82,6 +84,9 @@ pub struct Streamed {
     pub status: EngineStatus,
     /// The demo's own sink addresses, in the order of `status.sinks`.
     pub own: Vec<String>,
+    /// What the servo boards recorded.
+    #[cfg(unix)]
+    pub(super) boards: super::boards::Recorded,
 }
 
 /// Streams `frames` at `rate` Hz to `profile`'s head behind a link behaving as `spec`, the
@@ -100,13 +105,20 @@ pub(super) fn stream_programme(
     let fba = FbaReceiver::start()?;
     let recording = out.join(RECORDING);
     let id = profile.head_id;
-    let own = vec![
+    // Unix adds the servo boards' addresses below.
+    #[cfg_attr(not(unix), allow(unused_mut))]
+    let mut own = vec![
         format!("loopback://{HEAD_ENDPOINT}?head={id}"),
         format!("udp://127.0.0.1:{}?head={id}&hb=0", udp.port),
         format!("fba+udp://127.0.0.1:{}", fba.port),
         // The xface profile keeps FAP 1 (the visemes of the sentence); `safe` drops it.
         format!("file://{}?profile=xface", recording.display()),
     ];
+    // The boards start last: the Maestro's serial timeout counts from its power-up.
+    #[cfg(unix)]
+    let boards = super::boards::Boards::start(out)?;
+    #[cfg(unix)]
+    own.extend(boards.addresses());
     let mut addresses = own.clone();
     addresses.extend(extra.addresses.iter().cloned());
     let cfg = EngineConfig {
@@ -144,6 +156,8 @@ pub(super) fn stream_programme(
     std::thread::sleep(Duration::from_millis(50));
     let trace = sim.trace().unwrap_or_default();
     let head = sim.stop();
+    #[cfg(unix)]
+    let boards = boards.stop(out)?;
     let recorded = read_fap_file(&recording)
         .map_err(|source| DemoError::FapRead {
             what: recording.display().to_string(),
@@ -162,5 +176,7 @@ pub(super) fn stream_programme(
         trace,
         status,
         own,
+        #[cfg(unix)]
+        boards,
     })
 }

@@ -1,8 +1,9 @@
 //! `fapstream demo` as a newcomer runs it: the real binary into a temporary `--out`, every
 //! file it leaves decoded (PNGs, `index.html`'s links, the `.fap` through the FAP layer),
-//! the summary's counts checked against what was recorded and received, `--to` to a real
-//! UDP socket receiving the same frames, and a `--to` device that never answers failing
-//! the run (as `stream` fails).
+//! the summary's counts checked against what was recorded and received (the servo boards'
+//! lines against the records the emulated boards left and the profiles the demo wrote),
+//! `--to` to a real UDP socket receiving the same frames, and a `--to` device that never
+//! answers failing the run (as `stream` fails).
 
 #[path = "../cli_support/mod.rs"]
 mod cli_support;
@@ -13,6 +14,9 @@ use std::process::Output;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use fapstream::head::Profile;
+use fapstream::servo::dynamixel::DynamixelSettings;
+use fapstream::servo::maestro::MaestroSettings;
 use fapstream_protocol::message::{Body, Message};
 
 use cli_support::{fapstream, stderr};
@@ -45,10 +49,7 @@ fn demo(out: &Path, frames: &str, extra: &[&str]) -> Output {
 /// The number just before `after` in the line of `text` starting with `prefix`
 /// (`programme: 164 frames`: prefix `programme:`, after ` frames`).
 fn number_in(text: &str, prefix: &str, after: &str) -> usize {
-    let line = text
-        .lines()
-        .find(|l| l.trim_start().starts_with(prefix))
-        .unwrap_or_else(|| panic!("no line starting {prefix:?} in:\n{text}"));
+    let line = line_of(text, prefix);
     let head = &line[..line
         .find(after)
         .unwrap_or_else(|| panic!("{after:?} in {line:?}"))];
@@ -63,6 +64,13 @@ fn number_in(text: &str, prefix: &str, after: &str) -> usize {
     digits
         .parse()
         .unwrap_or_else(|_| panic!("no number before {after:?} in {line:?}"))
+}
+
+/// The line of `text` starting with `prefix` (after its indent).
+fn line_of<'a>(text: &'a str, prefix: &str) -> &'a str {
+    text.lines()
+        .find(|l| l.trim_start().starts_with(prefix))
+        .unwrap_or_else(|| panic!("no line starting {prefix:?} in:\n{text}"))
 }
 
 /// A PNG's size, decoding it whole.
@@ -81,6 +89,107 @@ fn png_size(path: &Path) -> (u32, u32) {
         path.display()
     );
     (info.width, info.height)
+}
+
+/// The rows of a CSV file the demo wrote, its header checked and left out.
+fn csv_rows(path: &Path, header: &str) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(header), "{}", path.display());
+    lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+/// A profile the demo wrote to `out` (the copy its sink loaded).
+fn written_profile(out: &Path, name: &str) -> Profile {
+    Profile::load(&out.join(name), &fapstream::fap::number_by_name).unwrap()
+}
+
+/// The Maestro's summary line against the board's record: as many host targets as it
+/// says, every one within its channel's limits, each channel's last at neutral then 0.
+fn check_maestro(out: &Path, text: &str) {
+    let rows = csv_rows(&out.join("maestro-board.csv"), "ms,channel,target_us,by");
+    let host: Vec<(usize, f32)> = (rows.iter())
+        .filter(|r| r[3] == "host")
+        .map(|r| (r[1].parse().unwrap(), r[2].parse().unwrap()))
+        .collect();
+    assert_eq!(number_in(text, "Maestro", " targets"), host.len(), "{text}");
+    let line = line_of(text, "Maestro");
+    assert!(line.contains("12 of 12 channels moved"), "{line}");
+    let profile = written_profile(out, "head12-maestro.toml");
+    let settings = MaestroSettings::from_profile(&profile).unwrap();
+    for (c, on_board) in profile.channels.iter().zip(&settings.channels) {
+        let r = c.config.range;
+        let us: Vec<f32> = (host.iter())
+            .filter(|(ch, _)| *ch == usize::from(on_board.channel))
+            .map(|&(_, u)| u)
+            .collect();
+        let live: Vec<f32> = us.iter().copied().filter(|&u| u != 0.0).collect();
+        assert!(
+            live.iter().all(|&u| u >= r.min - 0.5 && u <= r.max + 0.5),
+            "{}: {live:?} outside {}..{}",
+            c.name,
+            r.min,
+            r.max
+        );
+        assert_eq!(us.last(), Some(&0.0), "{}: not released", c.name);
+        let last = *live.last().unwrap();
+        assert!((last - r.neutral).abs() <= 1.0, "{}: {last} µs", c.name);
+    }
+}
+
+/// The Dynamixel chain's summary line against the bus's record: as many Goal Positions as
+/// it says, none refused, each within its servo's limits, the last at neutral, then torque
+/// off.
+fn check_dynamixel(out: &Path, text: &str) {
+    let rows = csv_rows(&out.join("dynamixel-bus.csv"), "ms,id,event,value");
+    let goals = rows.iter().filter(|r| r[2] == "goal").count();
+    assert_eq!(
+        number_in(text, "Dynamixel chain", " Goal Positions"),
+        goals,
+        "{text}"
+    );
+    let line = line_of(text, "Dynamixel chain");
+    assert!(line.contains("12 of 12 servos moved"), "{line}");
+    assert!(
+        !rows.iter().any(|r| r[2] == "refused" || r[2] == "watchdog"),
+        "{rows:?}"
+    );
+    let profile = written_profile(out, "head12-dynamixel.toml");
+    let settings = DynamixelSettings::from_profile(&profile).unwrap();
+    for (c, servo) in profile.channels.iter().zip(&settings.servos) {
+        let r = c.config.range;
+        let mine: Vec<(&str, f32)> = (rows.iter())
+            .filter(|row| row[1] == servo.id.to_string())
+            .map(|row| (row[2].as_str(), row[3].parse().unwrap()))
+            .collect();
+        let ticks: Vec<f32> = (mine.iter())
+            .filter(|(e, _)| *e == "goal")
+            .map(|&(_, g)| g)
+            .collect();
+        assert!(
+            ticks
+                .iter()
+                .all(|&g| g >= r.min.floor() && g <= r.max.ceil()),
+            "{}: {ticks:?} outside {}..{}",
+            c.name,
+            r.min,
+            r.max
+        );
+        let last = mine.iter().rposition(|(e, _)| *e == "goal").unwrap();
+        assert!(
+            (mine[last].1 - r.neutral).abs() <= 1.0,
+            "{}: {mine:?}",
+            c.name
+        );
+        assert_eq!(
+            mine[last + 1..].last().map(|(e, _)| *e),
+            Some("torque_off"),
+            "{}",
+            c.name
+        );
+    }
 }
 
 /// Receives datagrams on `socket` until 2 s pass without one; the FapFrames decoded.
@@ -151,6 +260,9 @@ fn the_demo_leaves_its_pictures_page_and_recording_and_its_summary_agrees() {
     let applied = number_in(&text, "simulated head", " applied");
     assert!(applied > frames * 8 / 10 && applied <= frames + 5, "{text}");
     assert!(text.contains("12 of 12 channels moved"), "{text}");
+    // The servo boards: what each summary line says is what the board recorded.
+    check_maestro(&out, &text);
+    check_dynamixel(&out, &text);
 
     // --to: the real socket got the same stream (every programme frame, and the neutral
     // ones at shutdown); the summary names it.
