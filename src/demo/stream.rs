@@ -45,6 +45,21 @@ pub(super) fn head_profile(head_id: Option<u8>) -> Result<Profile, DemoError> {
     Ok(profile)
 }
 
+/// `path` as it goes into an address (a target or a parameter's value): every byte but
+/// letters, digits and `/._-~` percent-encoded (the address parser decodes them), so that an
+/// output directory with `&`, `#`, `%` or spaces in its name still names its files.
+pub(super) fn in_address(path: &Path) -> String {
+    let mut s = String::new();
+    for b in path.as_os_str().as_encoded_bytes() {
+        if b.is_ascii_alphanumeric() || b"/._-~".contains(b) {
+            s.push(char::from(*b));
+        } else {
+            s.push_str(&format!("%{b:02X}"));
+        }
+    }
+    s
+}
+
 /// Destinations the caller adds to the demo's own: a registry (whose `loopback` addresses
 /// connect to `hub`, where the demo attaches its head too) and addresses to open with it.
 pub struct Extra {
@@ -112,7 +127,7 @@ pub(super) fn stream_programme(
         format!("udp://127.0.0.1:{}?head={id}&hb=0", udp.port),
         format!("fba+udp://127.0.0.1:{}", fba.port),
         // The xface profile keeps FAP 1 (the visemes of the sentence); `safe` drops it.
-        format!("file://{}?profile=xface", recording.display()),
+        format!("file://{}?profile=xface", in_address(&recording)),
     ];
     // The boards start last: the Maestro's serial timeout counts from its power-up.
     #[cfg(unix)]

@@ -16,7 +16,6 @@ mod maestro;
 #[cfg(test)]
 mod tests;
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::DemoError;
@@ -59,7 +58,7 @@ impl std::fmt::Display for BoardProfile {
         let name = self.file.file_name().unwrap_or_default().to_string_lossy();
         write!(
             f,
-            "{} (examples/heads/{name}, built in)",
+            "{}, a copy of the built-in examples/heads/{name}",
             self.file.display()
         )
     }
@@ -174,12 +173,12 @@ impl Boards {
             format!(
                 "maestro://{}?profile={}",
                 self.maestro.path,
-                param_value(&self.maestro_profile.file)
+                super::stream::in_address(&self.maestro_profile.file)
             ),
             format!(
                 "dynamixel://{}?baud={DYNAMIXEL_BAUD}&profile={}",
                 self.bus.slave.display(),
-                param_value(&self.bus_profile.file)
+                super::stream::in_address(&self.bus_profile.file)
             ),
         ]
     }
@@ -219,21 +218,6 @@ impl Boards {
 pub(super) struct Recorded {
     maestro: MaestroRecord,
     bus: BusRecord,
-}
-
-/// `path` as an address's parameter value: every byte but letters, digits and `/._-~`
-/// percent-encoded (the address parser decodes them), so that an output directory with `&`,
-/// `#`, `%` or spaces in its name still names the profile.
-fn param_value(path: &Path) -> String {
-    let mut s = String::new();
-    for b in path.as_os_str().as_encoded_bytes() {
-        if b.is_ascii_alphanumeric() || b"/._-~".contains(b) {
-            s.push(char::from(*b));
-        } else {
-            let _ = write!(s, "%{b:02X}");
-        }
-    }
-    s
 }
 
 /// Writes `text` to `file`.
