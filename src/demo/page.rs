@@ -31,8 +31,9 @@ pub fn escape(text: &str) -> String {
     out
 }
 
-/// The page: a heading, the `summary` lines (the demo's report) and every entry.
-pub fn render(entries: &[Entry], summary: &[String]) -> String {
+/// The page: a heading, the `summary` lines (the demo's report), every entry, and the
+/// other `files` the demo left (file, what it is), linked.
+pub fn render(entries: &[Entry], files: &[(&str, &str)], summary: &[String]) -> String {
     let mut html = String::from(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
          <title>fapstream demo</title>\n<style>\n\
@@ -58,14 +59,30 @@ pub fn render(entries: &[Entry], summary: &[String]) -> String {
             file = escape(&e.file),
         ));
     }
+    if !files.is_empty() {
+        html.push_str("<h2>The other files</h2>\n<ul>\n");
+        for (file, what) in files {
+            html.push_str(&format!(
+                "<li><a href=\"{file}\">{file}</a>: {}</li>\n",
+                escape(what),
+                file = escape(file),
+            ));
+        }
+        html.push_str("</ul>\n");
+    }
     html.push_str("</body>\n</html>\n");
     html
 }
 
 /// Writes [`render`]'s page to `dir/index.html`.
-pub fn write(dir: &Path, entries: &[Entry], summary: &[String]) -> Result<(), DemoError> {
+pub fn write(
+    dir: &Path,
+    entries: &[Entry],
+    files: &[(&str, &str)],
+    summary: &[String],
+) -> Result<(), DemoError> {
     let path = dir.join("index.html");
-    std::fs::write(&path, render(entries, summary))
+    std::fs::write(&path, render(entries, files, summary))
         .map_err(DemoError::io(format!("writing {}", path.display())))
 }
 
@@ -80,7 +97,11 @@ mod tests {
             file: "fig1.png".into(),
             explanation: "a & b".into(),
         }];
-        let html = render(&entries, &["x < y".into()]);
+        let html = render(
+            &entries,
+            &[("demo.fap", "the <recording>")],
+            &["x < y".into()],
+        );
         assert!(html.contains("<img src=\"fig1.png\""), "{html}");
         assert!(html.contains("Fig. 1 &lt;gamma&gt;"), "{html}");
         assert!(
@@ -88,5 +109,9 @@ mod tests {
             "{html}"
         );
         assert!(!html.contains("<gamma>"));
+        assert!(
+            html.contains("<a href=\"demo.fap\">demo.fap</a>: the &lt;recording&gt;"),
+            "{html}"
+        );
     }
 }

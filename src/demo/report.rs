@@ -56,12 +56,22 @@ pub fn report(
             fba.frames.len()
         )
     })?;
-    let (worst, at) = largest_difference(&fba.frames, sent);
-    let at = at.map_or(String::new(), |(i, k)| format!(" (frame {i}, FAP {k})"));
+    let worst = largest_difference(&fba.frames, sent);
+    let at = worst.at.map_or(String::new(), |(i, k)| {
+        format!(" on FAP {k}, step {}, frame {i}", worst.step)
+    });
+    check(2 * worst.fapu <= i32::from(worst.step), || {
+        format!(
+            "FBA relay: {} FAPU between a value decoded and the value sent{at}: more than half its quantiser step",
+            worst.fapu
+        )
+    })?;
     lines.push(format!(
-        "  player relay (fba+udp, the visage FBA bitstream): {} frames decoded by an in-process FBA decoder from {} datagrams, largest difference from the frames sent {worst} FAPU{at}",
+        "  player relay (fba+udp, the visage FBA bitstream): {} frames decoded by an in-process FBA decoder from {} datagrams, every FAP within half its quantiser step of the value sent (the worst {:.2} step: {} FAPU{at})",
         fba.frames.len(),
-        fba.datagrams
+        fba.datagrams,
+        f64::from(worst.fapu) / f64::from(worst.step.max(1)),
+        worst.fapu
     ));
     let (path, recorded) = &streamed.recording;
     check(recorded.len() >= n, || {
@@ -88,14 +98,34 @@ pub fn report(
     Ok(lines)
 }
 
-/// The largest |got - sent| over the low-level FAPs sent, and where (frame, FAP).
-fn largest_difference(got: &[FapValues], sent: &[FapValues]) -> (i32, Option<(usize, usize)>) {
-    let mut worst = (0, None);
+/// The worst FAP the FBA codec returned, relative to its quantiser step.
+struct Worst {
+    /// Its difference from the value sent, FAPU.
+    fapu: i32,
+    /// Its quantiser step at `fap_quant` = 1 (the demo's relay), FAPU.
+    step: u16,
+    /// The frame and FAP.
+    at: Option<(usize, usize)>,
+}
+
+/// The FAP (3..=68) of `got` furthest from `sent`'s in quantiser steps.
+fn largest_difference(got: &[FapValues], sent: &[FapValues]) -> Worst {
+    let mut worst = Worst {
+        fapu: 0,
+        step: 1,
+        at: None,
+    };
     for (i, (g, w)) in got.iter().zip(sent).enumerate() {
         for k in w.mask.iter().filter(|&k| k >= 3) {
-            let d = (g.get(k).unwrap_or(0) - w.get(k).unwrap_or(0)).abs();
-            if d > worst.0 {
-                worst = (d, Some((i, k)));
+            let fapu = (g.get(k).unwrap_or(0) - w.get(k).unwrap_or(0)).abs();
+            let step = crate::fap::fap(k).map_or(1, |f| f.quant_step.max(1));
+            // fapu / step > worst.fapu / worst.step, without dividing.
+            if i64::from(fapu) * i64::from(worst.step) > i64::from(worst.fapu) * i64::from(step) {
+                worst = Worst {
+                    fapu,
+                    step,
+                    at: Some((i, k)),
+                };
             }
         }
     }

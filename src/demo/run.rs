@@ -82,7 +82,7 @@ pub fn run(
             .collect::<Vec<_>>()
             .join(", ")
     ));
-    page::write(out, &entries, &summary)?;
+    page::write(out, &entries, &other_files(), &summary)?;
     observer.stage("done", 0);
     for line in &summary {
         observer.line(line);
@@ -104,6 +104,18 @@ pub fn run(
         out: out.to_path_buf(),
         frames: n,
     })
+}
+
+/// The files besides the pictures the demo leaves in its output directory, each with what
+/// it is.
+fn other_files() -> Vec<(&'static str, &'static str)> {
+    let mut files = vec![(
+        stream::RECORDING,
+        "the programme as streamed, an MPEG-4 .fap file (Xface's profile: FAP 1 kept)",
+    )];
+    #[cfg(unix)]
+    files.extend(super::boards::FILES);
+    files
 }
 
 /// The frame with the most FAPs.

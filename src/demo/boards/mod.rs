@@ -37,6 +37,29 @@ const DYNAMIXEL_PROFILE: &str = include_str!("../../../examples/heads/head12-dyn
 pub(super) const MAESTRO_RECORD: &str = "maestro-board.csv";
 /// The Dynamixel chain's record in the output directory.
 pub(super) const DYNAMIXEL_RECORD: &str = "dynamixel-bus.csv";
+/// The copy of the Maestro's profile its sink loads, in the output directory.
+const MAESTRO_PROFILE_FILE: &str = "head12-maestro.toml";
+/// The copy of the Dynamixel chain's profile its sink loads, in the output directory.
+const DYNAMIXEL_PROFILE_FILE: &str = "head12-dynamixel.toml";
+/// The files the boards leave in the output directory, each with what it is (for the page).
+pub(super) const FILES: [(&str, &str); 4] = [
+    (
+        MAESTRO_PROFILE_FILE,
+        "the Maestro's profile, a copy of the built-in examples/heads/head12-maestro.toml",
+    ),
+    (
+        MAESTRO_RECORD,
+        "every target the emulated Maestro took, with its time",
+    ),
+    (
+        DYNAMIXEL_PROFILE_FILE,
+        "the Dynamixel chain's profile, a copy of the built-in examples/heads/head12-dynamixel.toml",
+    ),
+    (
+        DYNAMIXEL_RECORD,
+        "every Goal Position the emulated servos took, with its time",
+    ),
+];
 /// The Dynamixel bus's baud rate (a U2D2 at the profile's 1 Mbaud).
 const DYNAMIXEL_BAUD: u32 = 1_000_000;
 /// How much wider than the profile's limits the servos' own Min/Max Position Limits are set
@@ -95,7 +118,7 @@ impl Boards {
     /// Writes both profiles to `out` and starts both boards, each set up as its profile's
     /// bring-up says (homes and serial timeout; ids, models and position limits).
     pub(super) fn start(out: &Path) -> Result<Boards, DemoError> {
-        let maestro_profile = BoardProfile::write(out, "head12-maestro.toml", MAESTRO_PROFILE)?;
+        let maestro_profile = BoardProfile::write(out, MAESTRO_PROFILE_FILE, MAESTRO_PROFILE)?;
         let settings = MaestroSettings::from_profile(&maestro_profile.profile)?;
         let maestro_channels: Vec<usize> = settings
             .channels
@@ -125,7 +148,7 @@ impl Boards {
             serial_timeout_ms: u64::from(settings.serial_timeout_ms),
             home,
         };
-        let bus_profile = BoardProfile::write(out, "head12-dynamixel.toml", DYNAMIXEL_PROFILE)?;
+        let bus_profile = BoardProfile::write(out, DYNAMIXEL_PROFILE_FILE, DYNAMIXEL_PROFILE)?;
         let ids: Vec<u8> = DynamixelSettings::from_profile(&bus_profile.profile)?
             .servos
             .iter()
