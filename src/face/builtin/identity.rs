@@ -95,6 +95,15 @@ const PRESETS: [[f64; 12]; 8] = [
     ],
 ];
 
+/// The typical value of each [`PRESETS`] column (about their mean).
+const TYPICAL: [f64; 12] = [
+    70.0, 56.0, 31.5, 50.5, 20.5, 17.3, 20.0, 23.7, 1.03, 46.0, 16.5, 1.0,
+];
+
+/// How much further from [`TYPICAL`] than the table a person's proportions are, per column
+/// (the nose's wings and the mouth's width less, or they leave the face's proportions).
+const SPREAD: [f64; 12] = [1.8, 1.8, 1.5, 1.8, 1.6, 1.0, 1.6, 1.3, 1.8, 1.8, 1.6, 1.8];
+
 impl Identity {
     /// The proportions of built-in person `person`: eight hand-set faces, then faces drawn
     /// deterministically from the person index.
@@ -115,6 +124,9 @@ impl Identity {
             }
             v
         };
+        // People differ as faces do, clearly enough that the mean face and a caricature
+        // (Fig. 1) are told apart at a glance.
+        let p: [f64; 12] = std::array::from_fn(|i| TYPICAL[i] + SPREAD[i] * (p[i] - TYPICAL[i]));
         Identity {
             face_half_width: p[0],
             head_half_depth: 92.0 + (p[0] - 70.0) * 0.6,
@@ -123,7 +135,7 @@ impl Identity {
             eye_half_width: 14.0 + (p[2] - 31.5) * 0.3,
             eye_open: 10.0 + (p[11] - 1.0) * -2.0,
             brow_height: p[10],
-            brow_ridge: 2.5 + (p[0] - 70.0) * 0.15,
+            brow_ridge: 5.0 + (p[0] - 70.0) * 0.2,
             nose_length: p[3],
             nose_projection: p[4],
             nose_half_width: p[5],

@@ -415,7 +415,9 @@ impl Rig {
                 0.0,
             ),
         ));
-        let w = collect(&|_, p| smoothstep(mw + 3.0, mw - 6.0, p[0].abs()) * bump(p[1] - my, 10.0));
+        let w = collect(&|_, p| {
+            smoothstep(mw + 3.0, mw - 6.0, p[0].abs()) * bump((p[1] - my).abs(), 10.0)
+        });
         actions.push((
             "lip_press",
             Action::along(

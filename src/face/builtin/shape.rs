@@ -9,6 +9,9 @@ use super::util::{bump, curve, linear, smoothstep};
 /// Eyeball radius in mm.
 pub(crate) const EYEBALL_RADIUS: f64 = 12.0;
 
+/// How far the front of the eyeball lies behind the bare head surface, mm.
+const EYE_SET_BACK: f64 = 8.0;
+
 /// Where a person's main landmarks sit (mm), derived from the identity.
 #[derive(Clone, Debug)]
 pub(crate) struct Frame {
@@ -31,7 +34,8 @@ pub(crate) fn frame(id: &Identity) -> Frame {
     let nose_base_y = -id.nose_length;
     let mouth_y = nose_base_y - id.upper_lip_length;
     let chin_y = mouth_y - id.chin_length;
-    let ez = base_z(id, id.eye_half_sep, 0.0) - 1.5 - EYEBALL_RADIUS;
+    // The eyeballs sit in their sockets, behind the brow ridge and the nose's bridge.
+    let ez = base_z(id, id.eye_half_sep, 0.0) - EYE_SET_BACK - EYEBALL_RADIUS;
     Frame {
         mouth_y,
         nose_base_y,
@@ -192,7 +196,8 @@ fn grid_point(id: &Identity, fr: &Frame, lay: &Layout, r: usize, c: usize, copy:
             continue;
         }
         let dx = (x - ec[0]) / id.eye_half_width;
-        let h = 0.5 * id.eye_open * (1.0 - dx * dx).max(0.0).powf(0.6);
+        let across = (1.0 - dx * dx).max(0.0);
+        let h = 0.5 * id.eye_open * across.powf(0.6);
         let on_slit = r == lay.eye_row;
         if on_slit {
             y += if copy == Copy::Upper {
@@ -200,10 +205,15 @@ fn grid_point(id: &Identity, fr: &Frame, lay: &Layout, r: usize, c: usize, copy:
             } else {
                 -0.9 * h
             };
-        } else if y0 > 0.0 {
-            y += 1.1 * h * (1.0 - y0 / 14.0).max(0.0);
         } else {
-            y -= 0.9 * h * (1.0 + y0 / 11.0).max(0.0);
+            // The rows around the slit make room for the open eye, fading smoothly (no crease
+            // at the eye's corners or where the shift ends).
+            let soft = 0.5 * id.eye_open * across.powf(1.5);
+            y += if y0 > 0.0 {
+                1.1 * soft * smoothstep(14.0, 0.0, y0)
+            } else {
+                -0.9 * soft * smoothstep(-11.0, 0.0, y0)
+            };
         }
     }
     let front = smoothstep(1.75, 1.2, phi.abs());
@@ -218,6 +228,7 @@ fn grid_point(id: &Identity, fr: &Frame, lay: &Layout, r: usize, c: usize, copy:
     z += front * features_z(id, fr, x, y);
     z = eye_socket(id, fr, x, y, z);
     let mut p = [x, y, z];
+    jaw_tuck(id, fr, phi, &mut p);
     ear(id, fr, phi, &mut p);
     p
 }
@@ -310,25 +321,35 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
             ((x / 2.5).powi(2) + (y - fr.mouth_y + 15.0).powi(2)).sqrt(),
             6.0,
         );
-    // Cheekbones.
-    let cx = id.eye_half_sep + 13.0;
-    let dc = ((ax - cx).powi(2) + ((y + 22.0) * 1.2).powi(2)).sqrt();
-    dz += 5.0 * id.cheek_fullness * bump(dc, 26.0);
-    // Brow ridge and the brows themselves (a narrow raised arc).
-    let bx = (ax - id.eye_half_sep) / (id.eye_half_width + 6.0);
-    let brow_line = brow_line(id, bx);
-    dz += id.brow_ridge
-        * bump(
-            ((ax - id.eye_half_sep) / 1.8)
-                .abs()
-                .hypot(y - brow_line + 2.0),
-            14.0,
-        );
-    if bx.abs() < 1.1 {
-        let d = (y - brow_line).abs();
-        dz += 1.6 * bump(d, 4.0) * smoothstep(1.1, 0.8, bx.abs());
-    }
+    // Cheekbones: a ridge under the eye running out to the temple, where the front of the
+    // face turns into its side; a soft hollow below it.
+    let cx = id.eye_half_sep + 14.0;
+    let dc = (((ax - cx) / 1.5).powi(2) + ((y + 20.0) * 1.1).powi(2)).sqrt();
+    dz += 7.0 * id.cheek_fullness * bump(dc, 20.0);
+    let dh = ((ax - cx - 2.0).powi(2) + ((y - fr.mouth_y - 8.0) * 0.8).powi(2)).sqrt();
+    dz -= 2.5 / id.cheek_fullness * bump(dh, 18.0);
+    // The socket's outer rim, beside the eye's outer corner: it hides the far eye's white in
+    // a three-quarter view.
+    let rx = ax - id.eye_half_sep - id.eye_half_width - 4.0;
+    dz += 6.0 * bump(rx.hypot((y + 4.0) / 2.2), 12.0);
+    // Temples: a shallow dip behind the brow's outer end.
+    let dt = ((ax - id.eye_half_sep - 26.0).powi(2) + ((y - 14.0) * 0.7).powi(2)).sqrt();
+    dz -= 3.0 * bump(dt, 16.0);
+    // The nasolabial fold, from the nose's wing to beyond the mouth's corner: the muzzle
+    // over the teeth stands out from the cheek.
+    let a = [id.nose_half_width + 1.0, nb + 2.0];
+    let b = [mw + 7.0, fr.mouth_y - 10.0];
+    let fold = segment_distance([ax, y], a, b);
+    dz -= 1.8 * bump(fold, 6.0);
     dz
+}
+
+/// Distance from point `p` to the segment from `a` to `b`.
+fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let ab = [b[0] - a[0], b[1] - a[1]];
+    let ap = [p[0] - a[0], p[1] - a[1]];
+    let t = ((ap[0] * ab[0] + ap[1] * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1])).clamp(0.0, 1.0);
+    (ap[0] - t * ab[0]).hypot(ap[1] - t * ab[1])
 }
 
 /// Vermilion height of the upper (or lower) lip at `x`.
@@ -364,17 +385,68 @@ fn eye_socket(id: &Identity, fr: &Frame, x: f64, y: f64, z: f64) -> f64 {
         let dx = x - ec[0];
         let dy = y - ec[1];
         let rx = id.eye_half_width + 1.5;
-        let ry = 13.0;
+        // The upper lid reaches up to its crease under the brow, the lower one less far.
+        let ry = if dy > 0.0 { 13.0 } else { 10.0 };
         let d = ((dx / (rx + 9.0)).powi(2) + (dy / (ry + 7.0)).powi(2)).sqrt();
         if d >= 1.0 {
             continue;
         }
         let q = 1.0 - (dx / rx).powi(2) - (dy / ry).powi(2);
-        let shell = ec[2] + (EYEBALL_RADIUS + 1.8) * q.max(0.0).sqrt();
+        // The lids over the eyeball, folding into a shallow groove at their edge; outside
+        // them the socket's wall rises (smoothly) to the rim (the brow, the cheekbone, the
+        // nose's bridge), which is never pushed forward.
+        let lid = EYEBALL_RADIUS + 1.8;
+        let shell = if q >= 0.0 {
+            ec[2] + lid * (0.3 + 0.7 * q).sqrt()
+        } else {
+            ec[2] + lid * (0.3f64.sqrt() + 0.35 / 0.3f64.sqrt() * q) + 45.0 * q * q
+        };
         let w = smoothstep(1.0, 0.45, d);
-        z += w * (shell - z);
+        z += w * (smooth_min(shell, z, 4.0) - z);
     }
     z
+}
+
+/// Height of the lower border of the jaw at angle `phi` around the head: the chin at the
+/// front, rising along the jaw to its angle and behind it to the ear lobe and the skull's base.
+fn jaw_line(id: &Identity, fr: &Frame, phi: f64) -> f64 {
+    curve(
+        &[
+            (-0.3, fr.chin_y + 4.0),
+            (0.0, fr.chin_y),
+            (0.3, fr.chin_y + 4.0),
+            (0.75, fr.chin_y + 0.4 * id.chin_length),
+            (1.1, fr.mouth_y - 10.0),
+            (1.45, fr.nose_base_y - 14.0),
+            (2.0, fr.nose_base_y - 6.0),
+        ],
+        phi.abs(),
+    )
+}
+
+/// Below the jaw line the skin turns in under the jaw and runs into the neck (a narrower,
+/// rounder section behind the face), so the chin and the jaw's edge stand out.
+fn jaw_tuck(id: &Identity, fr: &Frame, phi: f64, p: &mut [f64; 3]) {
+    let u = jaw_line(id, fr, phi) - p[1];
+    if u <= -2.0 {
+        return;
+    }
+    let reach = 14.0 + 8.0 * phi.abs().min(1.2);
+    let t = smoothstep(-2.0, reach, u);
+    let half_width = 0.84 * id.jaw_half_width;
+    let centre = front_z(id, fr.chin_y) - 0.55 * id.head_half_depth - half_width;
+    let neck = [
+        half_width * phi.sin(),
+        centre + half_width * 1.05 * phi.cos(),
+    ];
+    p[0] += t * (neck[0] - p[0]);
+    p[2] += t * (neck[1] - p[2]);
+}
+
+/// A minimum of `a` and `b` rounded over a width of about `k`, so the join has no crease.
+fn smooth_min(a: f64, b: f64, k: f64) -> f64 {
+    let h = (0.5 + 0.5 * (b - a) / k).clamp(0.0, 1.0);
+    b + h * (a - b) - k * h * (1.0 - h)
 }
 
 /// Ears: a rimmed bump on each side of the head.
