@@ -102,7 +102,7 @@ const TYPICAL: [f64; 12] = [
 
 /// How much further from [`TYPICAL`] than the table a person's proportions are, per column
 /// (the nose's wings and the mouth's width less, or they leave the face's proportions).
-const SPREAD: [f64; 12] = [1.8, 1.8, 1.5, 1.8, 1.6, 1.0, 1.6, 1.3, 1.8, 1.8, 1.6, 1.8];
+const SPREAD: [f64; 12] = [1.8, 1.8, 1.5, 1.6, 1.6, 1.0, 1.2, 1.15, 1.8, 1.8, 1.6, 1.8];
 
 impl Identity {
     /// The proportions of built-in person `person`: eight hand-set faces, then faces drawn
