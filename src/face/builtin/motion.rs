@@ -155,13 +155,18 @@ impl Rig {
         for side in [1.0, -1.0] {
             let corner = [side * mw, my, neutral_corner_z(neutral, lay, side)];
             let near_corner = |p: &[f64; 3], r: f64| {
+                // Inwards the weight fades out exactly at the midline (a smooth lip there
+                // for any mouth width); outwards it reaches further.
                 let dx = (p[0] - corner[0])
                     * if (p[0] - corner[0]) * side > 0.0 {
                         0.6
                     } else {
-                        1.0
+                        r / mw
                     };
-                bump((dx * dx + (p[1] - corner[1]).powi(2)).sqrt(), r)
+                // Further up and down than across, so the moved skin fades into the cheek
+                // and the chin without a ridge.
+                let dy = (p[1] - corner[1]) * 0.75;
+                bump((dx * dx + dy * dy).sqrt(), r)
             };
             let w_corner = collect(&|_, p| near_corner(p, 22.0) * (p[0] * side > 0.0) as u8 as f64);
             actions.push((

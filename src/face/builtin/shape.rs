@@ -10,7 +10,7 @@ use super::util::{bump, curve, linear, smoothstep};
 pub(crate) const EYEBALL_RADIUS: f64 = 12.0;
 
 /// How far the front of the eyeball lies behind the bare head surface, mm.
-const EYE_SET_BACK: f64 = 8.0;
+const EYE_SET_BACK: f64 = 5.5;
 
 /// Where a person's main landmarks sit (mm), derived from the identity.
 #[derive(Clone, Debug)]
@@ -324,7 +324,7 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
     // Cheekbones: a ridge under the eye running out to the temple, where the front of the
     // face turns into its side; a soft hollow below it.
     let cx = id.eye_half_sep + 14.0;
-    let dc = (((ax - cx) / 1.5).powi(2) + ((y + 20.0) * 1.1).powi(2)).sqrt();
+    let dc = (((ax - cx) / 1.5).powi(2) + ((y + 23.0) * 1.1).powi(2)).sqrt();
     dz += 7.0 * id.cheek_fullness * bump(dc, 20.0);
     let dh = ((ax - cx - 2.0).powi(2) + ((y - fr.mouth_y - 8.0) * 0.8).powi(2)).sqrt();
     dz -= 2.5 / id.cheek_fullness * bump(dh, 18.0);
@@ -386,12 +386,15 @@ fn eye_socket(id: &Identity, fr: &Frame, x: f64, y: f64, z: f64) -> f64 {
         let dy = y - ec[1];
         let rx = id.eye_half_width + 1.5;
         // The upper lid reaches up to its crease under the brow, the lower one less far.
-        let ry = if dy > 0.0 { 13.0 } else { 10.0 };
-        let d = ((dx / (rx + 9.0)).powi(2) + (dy / (ry + 7.0)).powi(2)).sqrt();
+        let (ry, fade) = if dy > 0.0 { (13.0, 7.0) } else { (10.0, 12.0) };
+        let d = ((dx / (rx + 9.0)).powi(2) + (dy / (ry + fade)).powi(2)).sqrt();
         if d >= 1.0 {
             continue;
         }
-        let q = 1.0 - (dx / rx).powi(2) - (dy / ry).powi(2);
+        // The lower lid lies flatter than the eyeball under it, so it meets the cheek
+        // without a groove.
+        let flat = if dy > 0.0 { 1.0 } else { 0.25 };
+        let q = 1.0 - (dx / rx).powi(2) - flat * (dy / ry).powi(2);
         // The lids over the eyeball, folding into a shallow groove at their edge; outside
         // them the socket's wall rises (smoothly) to the rim (the brow, the cheekbone, the
         // nose's bridge), which is never pushed forward.
