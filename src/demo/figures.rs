@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use super::DemoError;
+use crate::face::Dataset;
 use crate::face::Mesh;
 use crate::face::builtin;
 use crate::fap::{DeformOptions, ExtractOptions, FapDeformer, FapExtractor, eyeball_centres};
@@ -69,6 +70,33 @@ fn save(
 
 fn mesh(model: &FaceModel, flat: &[f64]) -> Mesh {
     Mesh::from_flat(flat, model.topology().clone())
+}
+
+/// The `n` people of `data` whose neutral faces (their first sequence's first frame) are
+/// furthest from the mean neutral face, in the data's order, each with that face.
+pub fn furthest_from_mean(data: &Dataset, n: usize) -> Vec<(&str, &[f64])> {
+    let mut neutrals: Vec<(&str, &[f64])> = Vec::new();
+    for s in &data.sequences {
+        if let Some(f) = s.frames.frames().first()
+            && !neutrals.iter().any(|(p, _)| *p == s.person)
+        {
+            neutrals.push((s.person.as_str(), f.as_slice()));
+        }
+    }
+    let len = neutrals.first().map_or(0, |(_, f)| f.len());
+    neutrals.retain(|(_, f)| f.len() == len);
+    let mut mean = vec![0.0; len];
+    for (_, f) in &neutrals {
+        for (m, v) in mean.iter_mut().zip(f.iter()) {
+            *m += v / neutrals.len() as f64;
+        }
+    }
+    let far = |f: &[f64]| -> f64 { f.iter().zip(&mean).map(|(a, b)| (a - b) * (a - b)).sum() };
+    let mut order: Vec<usize> = (0..neutrals.len()).collect();
+    order.sort_by(|&a, &b| far(neutrals[b].1).total_cmp(&far(neutrals[a].1)));
+    order.truncate(n);
+    order.sort_unstable();
+    order.into_iter().map(|i| neutrals[i]).collect()
 }
 
 /// Fig. 1: for each of `people` (training people's names), a row of its training neutral

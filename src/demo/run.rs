@@ -162,31 +162,9 @@ fn draw(
 ) -> Result<Vec<Entry>, DemoError> {
     let out = config.out.as_path();
     let model = &t.model;
-    // Fig. 1 shows the two people whose neutral faces are furthest from the mean neutral
-    // face: a caricature of them exaggerates the most.
-    let mut neutrals: Vec<(&str, &[f64])> = Vec::new();
-    for s in &t.data.sequences {
-        if !neutrals.iter().any(|(p, _)| *p == s.person) {
-            if let Some(f) = s.frames.frames().first() {
-                neutrals.push((s.person.as_str(), f.as_slice()));
-            }
-        }
-    }
-    let len = neutrals.first().map_or(0, |(_, f)| f.len());
-    let mean: Vec<f64> = (0..len)
-        .map(|k| neutrals.iter().map(|(_, f)| f[k]).sum::<f64>() / neutrals.len() as f64)
-        .collect();
-    let far = |f: &[f64]| {
-        f.iter()
-            .zip(&mean)
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum::<f64>()
-    };
-    let mut ranked: Vec<&(&str, &[f64])> =
-        neutrals.iter().filter(|(_, f)| f.len() == len).collect();
-    ranked.sort_by(|a, b| far(b.1).total_cmp(&far(a.1)));
-    let mut chosen: Vec<&(&str, &[f64])> = ranked.into_iter().take(2).collect();
-    chosen.sort_by_key(|(p, _)| neutrals.iter().position(|(q, _)| q == p));
+    // Fig. 1 shows the two people furthest from the mean face: a caricature exaggerates them
+    // the most.
+    let chosen = figures::furthest_from_mean(&t.data, 2);
     let people: Vec<&str> = chosen.iter().map(|(p, _)| *p).collect();
     let originals: Vec<&[f64]> = chosen.iter().map(|(_, f)| *f).collect();
     let mut entries = Vec::new();
