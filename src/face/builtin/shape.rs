@@ -278,10 +278,12 @@ fn features_z(id: &Identity, fr: &Frame, x: f64, y: f64) -> f64 {
         } else {
             id.nose_projection * (1.0 - ((tip_y - y) / 9.0).min(1.0).powi(2))
         };
+        // The ridge and the lobule widen with the nose, so the wings join them.
+        let wide = id.nose_half_width / 17.0;
         let w = if y >= tip_y {
-            6.0 + 4.5 * (1.0 - t).powi(2)
+            6.0 + 4.5 * wide * (1.0 - t).powi(2)
         } else {
-            10.0
+            10.0 * wide
         };
         let fade = smoothstep(12.0, 5.0, y);
         dz += fade * ridge * (1.0 - (ax / w).powi(2)).max(0.0).powf(1.6);
