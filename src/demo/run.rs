@@ -174,15 +174,15 @@ fn draw(
 ) -> Result<Vec<Entry>, DemoError> {
     let out = config.out.as_path();
     let model = &t.model;
-    let people = ["p0", "p2"];
-    let originals: Vec<&[f64]> = (people.iter())
-        .filter_map(|p| t.data.sequences.iter().find(|s| s.person == *p))
-        .map(|s| s.frames.frames()[0].as_slice())
-        .collect();
+    // Fig. 1 shows the two people furthest from the mean face: a caricature exaggerates them
+    // the most.
+    let chosen = figures::furthest_from_mean(&t.data, 2);
+    let people: Vec<&str> = chosen.iter().map(|(p, _)| *p).collect();
+    let originals: Vec<&[f64]> = chosen.iter().map(|(_, f)| *f).collect();
     let mut entries = Vec::new();
     let f1 = figures::fig1(model, &originals, &people, &out.join("fig1-caricature.png"))?;
     entries.push(entry(&f1, out, "Fig. 1: geometry caricature",
-        "Rows p0 and p2; columns: the person's training face, then the model's geometry at gamma = 0 (the mean face), 0.7, 1.0 (the person) and 1.3 (a caricature)."));
+        &format!("Rows {}, the two people furthest from the mean face; columns: the person's training face, then the model's geometry at gamma = 0 (the mean face), 0.7, 1.0 (the person) and 1.3 (a caricature).", people.join(" and "))));
     observer.advance(1);
     let f2 = figures::fig2(model, "smile", &out.join("fig2-intensity.png"))?;
     entries.push(entry(&f2, out, "Fig. 2: motion intensity",
