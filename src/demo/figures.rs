@@ -11,7 +11,7 @@ use crate::face::builtin;
 use crate::fap::{DeformOptions, ExtractOptions, FapDeformer, FapExtractor, eyeball_centres};
 use crate::model::eval::vrmse;
 use crate::model::{FaceModel, Style};
-use crate::render::{GridLabels, View, render_grid_views};
+use crate::render::{Framing, GridLabels, View, render_grid_views};
 
 /// Cell size of the figures, px.
 const CELL: u32 = 240;
@@ -21,6 +21,8 @@ pub const GAMMAS: [f64; 4] = [0.0, 0.7, 1.0, 1.3];
 pub const TAUS: [f64; 4] = [0.5, 1.0, 1.25, 1.75];
 /// Fig. 2's columns: phases from neutral (0) to the peak (pi).
 const FIG2_STEPS: usize = 5;
+/// The colour Fig. 3(b) marks the feature points in (a yellow that reads on skin).
+const MARKER: [u8; 3] = [250, 215, 40];
 /// Fig. 3(b)'s expressions, at their peak.
 const FIG3_EXPRESSIONS: [&str; 3] = ["smile", "surprise", "anger"];
 
@@ -51,9 +53,30 @@ fn save(
     labels: &GridLabels,
     path: &Path,
 ) -> Result<Figure, DemoError> {
+    save_marked(model, meshes, cols, labels, None, path)
+}
+
+/// As [`save`], with `marked`'s vertices drawn as dots in [`MARKER`] on the cell of that
+/// index, where the face does not hide them.
+fn save_marked(
+    model: &FaceModel,
+    meshes: &[Mesh],
+    cols: usize,
+    labels: &GridLabels,
+    marked: Option<(usize, &[usize])>,
+    path: &Path,
+) -> Result<Figure, DemoError> {
     let colours = (*model.topology() == builtin::topology()).then(builtin::vertex_colours);
     let refs: Vec<&Mesh> = meshes.iter().collect();
-    let img = render_grid_views(&refs, cols, &[View::Front], CELL, CELL, colours.as_deref());
+    let mut img = render_grid_views(&refs, cols, &[View::Front], CELL, CELL, colours.as_deref());
+    if let Some((k, vertices)) = marked
+        && let Some(m) = meshes.get(k)
+    {
+        let framing = Framing::fit(&refs, View::Front, CELL, CELL);
+        let cell = crate::render::draw_marked(m, &framing, colours.as_deref(), vertices, MARKER);
+        let cols = cols.max(1);
+        img.blit(&cell, (k % cols) as u32 * CELL, (k / cols) as u32 * CELL);
+    }
     #[cfg(feature = "plot")]
     let img = match crate::sim::plot::find_font().map(|f| crate::render::Font::load(&f)) {
         Some(Ok(font)) => crate::render::label_grid(&img, CELL, CELL, labels, &font),
@@ -174,7 +197,7 @@ pub fn fig3b(
     )?;
     let (mut top, mut bottom) = (vec![mesh(model, &neutral)], vec![mesh(model, &neutral)]);
     let (mut above, mut below) = (
-        vec!["neutral".to_string()],
+        vec!["neutral, feature points marked".to_string()],
         vec!["neutral, no FAPs".to_string()],
     );
     let (mut err2, mut motion2) = (0.0, 0.0);
@@ -200,7 +223,8 @@ pub fn fig3b(
     let n = names.len().max(1) as f64;
     let labels = GridLabels::captions(above)
         .with_title("Fig. 3(b): synthesis (top) and its FAP-driven re-synthesis (bottom)");
-    let figure = save(model, &top, cols, &labels, path)?;
+    let points: Vec<usize> = features.iter().map(|(_, f)| f.vertex).collect();
+    let figure = save_marked(model, &top, cols, &labels, Some((0, &points)), path)?;
     Ok((
         figure,
         Resynthesis {

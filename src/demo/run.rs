@@ -196,7 +196,7 @@ fn draw(
     let style = style.unwrap_or_else(|| crate::model::Style::mean(model.people().len()));
     let (f3, r) = figures::fig3b(model, &style, &out.join("fig3b-resynthesis.png"))?;
     entries.push(entry(&f3, out, "Fig. 3(b): FAP-driven re-synthesis",
-        &format!("Top: the neutral face and smile, surprise and anger at their peak as the model synthesises them (the programme's first style); bottom: the neutral face moved by the FAPs extracted from each (vRMSE {:.2} mm against {:.2} mm RMS of motion).", r.vrmse_mm, r.motion_mm)));
+        &format!("Top: the neutral face with its MPEG-4 feature points marked in yellow (the ones the face does not hide), then smile, surprise and anger at their peak as the model synthesises them (the programme's first style); bottom: the neutral face moved by the FAPs extracted from each (vRMSE {:.2} mm against {:.2} mm RMS of motion).", r.vrmse_mm, r.motion_mm)));
     observer.advance(3);
     draw_plots(prog, streamed, out, rate, &mut entries)?;
     observer.advance(5);

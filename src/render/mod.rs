@@ -136,6 +136,45 @@ pub fn render_mesh(mesh: &Mesh, view: View, width: u32, height: u32) -> Image {
 /// The rasteriser's one pass (project, vertex normals, fill and shade per pixel) over shared
 /// per-vertex buffers.
 pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Image {
+    draw_canvas(mesh, framing, colours).image
+}
+
+/// How far in front of its surface a marked point may be hidden by (mesh units, mm for the
+/// built-in face): a point on the surface shows, one behind the lips or lids does not.
+const MARK_DEPTH_TOLERANCE: f64 = 1.5;
+
+/// As [`draw`], with the vertices `marks` drawn on top as square dots of `rgb`, each only
+/// where the surface does not hide it (the feature points a figure shows on a face).
+pub fn draw_marked(
+    mesh: &Mesh,
+    framing: &Framing,
+    colours: Option<&[[u8; 3]]>,
+    marks: &[usize],
+    rgb: [u8; 3],
+) -> Image {
+    let mut canvas = draw_canvas(mesh, framing, colours);
+    let size = i64::from((framing.width.min(framing.height) / 60).max(3));
+    for v in marks.iter().filter_map(|&i| mesh.vertices.get(i)) {
+        let s = framing.project(v);
+        if !s.iter().all(|c| c.is_finite()) {
+            continue;
+        }
+        canvas.point(
+            ScreenVertex {
+                x: s[0],
+                y: s[1],
+                depth: s[2] + MARK_DEPTH_TOLERANCE,
+                rgb: rgb.map(f64::from),
+                normal: [0.0, 0.0, 1.0],
+            },
+            size,
+        );
+    }
+    canvas.image
+}
+
+/// [`draw`]'s canvas, depth buffer and all.
+fn draw_canvas(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Canvas {
     let mut canvas = Canvas::new(framing.width.max(1), framing.height.max(1), BACKGROUND);
     let colours = colours.filter(|c| c.len() == mesh.vertices.len());
     let colour_of = |i: usize| -> [f64; 3] {
@@ -153,7 +192,7 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
     if mesh.polygons.is_empty() {
         let size = (framing.width.min(framing.height) / 200).max(2) as i64;
         draw_points(&mut canvas, (&cam, &screen), &colour_of, size);
-        return canvas.image;
+        return canvas;
     }
     // Area-weighted vertex normals in camera space.
     let mut normals = vec![[0.0f64; 3]; n];
@@ -211,7 +250,7 @@ pub fn draw(mesh: &Mesh, framing: &Framing, colours: Option<&[[u8; 3]]>) -> Imag
         };
         canvas.triangle(sv, &shade);
     }
-    canvas.image
+    canvas
 }
 
 /// Draws `meshes` in a grid of `cols` columns of `cell_w` x `cell_h` cells, all with the same

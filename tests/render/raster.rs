@@ -152,3 +152,36 @@ fn point_clouds_and_bad_vertices_draw_without_panic() {
     let coloured = render::draw(&n, &f, Some(&colours));
     assert_ne!(plain, coloured);
 }
+
+#[test]
+fn marked_points_show_where_the_face_does_not_hide_them() {
+    use fapstream::face::FeaturePoint;
+    const MARK: [u8; 3] = [250, 215, 40];
+    let m = builtin::neutral(0);
+    let features = builtin::features();
+    let vertex = |p: &str| {
+        let point: FeaturePoint = p.parse().unwrap();
+        features
+            .vertex(point)
+            .unwrap_or_else(|| panic!("feature point {p}"))
+    };
+    let framing = render::Framing::fit(&[&m], View::Front, 240, 240);
+    let marked = |points: &[usize]| {
+        let img = render::draw_marked(&m, &framing, None, points, MARK);
+        (0..240u32)
+            .flat_map(|y| (0..240u32).map(move |x| (x, y)))
+            .filter(|&(x, y)| img.get(x, y) == Some(MARK))
+            .count()
+    };
+    // The nose tip (9.3) faces the camera; the back of the head is behind the face.
+    let back = (0..m.vertices.len())
+        .min_by(|&a, &b| m.vertices[a][2].total_cmp(&m.vertices[b][2]))
+        .unwrap();
+    assert!(marked(&[vertex("9.3")]) >= 9, "the nose tip is marked");
+    assert_eq!(marked(&[back]), 0, "the back of the head is not");
+    assert_eq!(
+        marked(&[usize::MAX]),
+        0,
+        "a vertex not in the mesh is ignored"
+    );
+}
