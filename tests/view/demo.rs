@@ -1,6 +1,6 @@
 //! `fapstream demo --view`: the live view shows the demo's programme while it streams (the
-//! face moving, the 12-channel example head's channels, the demo's links), then the demo
-//! ends by itself with its page written.
+//! face moving, the 12-channel example head's channels and the servo boards', the demo's
+//! links), then the demo ends by itself with its page written.
 
 use std::time::Duration;
 
@@ -42,32 +42,47 @@ fn demo_view_shows_the_programme_and_the_head_while_it_streams() {
         "the programme moves the face (largest |FAP| {largest})"
     );
 
-    // The status names the demo's own links and carries the example head's 12 channels.
+    // The status carries the simulated head's 12 named channels, commanded and actual (the
+    // servo boards' heads are shown too, by their own addresses).
+    let head = |status: &serde_json::Value, scheme: &str| -> Option<serde_json::Value> {
+        (status["status"]["heads"].as_array()?.iter())
+            .find(|h| h["address"].as_str().is_some_and(|a| a.starts_with(scheme)))
+            .cloned()
+    };
+    let named = |h: &serde_json::Value| {
+        h["channels"].as_array().is_some_and(|c| {
+            c.len() == 12
+                && c.iter().any(|c| c["name"] == "jaw")
+                && c.iter().all(|c| c["commanded"].is_number())
+        })
+    };
     let mut status = get(addr, "/status").json();
     crate::cli_support::wait_for(Duration::from_secs(10), || {
         status = get(addr, "/status").json();
-        let channels = status["status"]["heads"][0]["channels"].as_array();
-        channels.is_some_and(|c| c.iter().any(|c| c["name"] == "jaw"))
+        head(&status, "loopback://").is_some_and(|h| named(&h))
     });
+    let sim = head(&status, "loopback://").expect("the simulated head in the status");
+    assert!(named(&sim), "its 12 named channels, commanded: {status}");
+    assert!(
+        (sim["channels"].as_array().unwrap().iter()).all(|c| c["actual"].is_number()),
+        "every simulated channel's actual position: {status}"
+    );
+    for board in ["maestro://", "dynamixel://"] {
+        let h = head(&status, board).unwrap_or_else(|| panic!("the {board} board: {status}"));
+        assert_eq!(h["channels"].as_array().map(Vec::len), Some(12), "{status}");
+    }
     let s = &status["status"];
-    let channels = s["heads"][0]["channels"]
-        .as_array()
-        .expect("the head's channels");
-    assert_eq!(channels.len(), 12, "{status}");
-    assert!(
-        channels.iter().any(|c| c["name"] == "jaw"),
-        "the jaw among the channels: {status}"
-    );
-    assert!(
-        channels
-            .iter()
-            .all(|c| c["commanded"].is_number() && c["actual"].is_number()),
-        "every channel's commanded and actual position: {status}"
-    );
     let links: Vec<&str> = (s["links"].as_array().unwrap().iter())
         .filter_map(|l| l["address"].as_str())
         .collect();
-    for scheme in ["loopback://", "udp://", "fba+udp://", "file://"] {
+    for scheme in [
+        "loopback://",
+        "udp://",
+        "fba+udp://",
+        "file://",
+        "maestro://",
+        "dynamixel://",
+    ] {
         assert!(
             links.iter().any(|a| a.starts_with(scheme)),
             "a {scheme} link among {links:?}"
