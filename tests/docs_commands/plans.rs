@@ -163,6 +163,19 @@ pub const PLANS: &[Entry] = &[
         "fapstream stream --to 'loopback?profile=examples/heads/head3.toml' --play smile --duration 30s --view 127.0.0.1:8080",
         Plan::View,
     ),
+    // docs/data-format.md
+    e(
+        "fapstream render --builtin --person p0 --view both --out face-p0-expressions.png",
+        Plan::Ok(120),
+    ),
+    e(
+        "fapstream render --builtin --out face-people.png",
+        Plan::Ok(120),
+    ),
+    e(
+        "fapstream render --builtin --person p3 --expression smile --every 5 --view both --out face-p3-smile.png",
+        Plan::Ok(120),
+    ),
     // docs/firmware.md
     e(
         "cargo test -p fapstream-protocol --test vectors",

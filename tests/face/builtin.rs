@@ -136,6 +136,13 @@ fn fapu_distances_are_realistic() {
         let ens = at(&m, "3.5")[1] - at(&m, "9.15")[1];
         let mns = at(&m, "9.15")[1] - at(&m, "2.2")[1];
         let mw = at(&m, "8.3")[0] - at(&m, "8.4")[0];
+        let (lo, hi) = (m.vertices.iter()).fold((f64::MAX, f64::MIN), |(lo, hi), v| {
+            (lo.min(v[0]), hi.max(v[0]))
+        });
+        println!(
+            "p{p}: ES0 {es:.1}, IRISD0 {irisd:.1}, ENS0 {ens:.1}, MNS0 {mns:.1}, MW0 {mw:.1}, head width with the ears {:.0} mm",
+            hi - lo
+        );
         assert!((55.0..72.0).contains(&es), "p{p} ES0 {es}");
         assert!((6.0..14.0).contains(&irisd), "p{p} IRISD0 {irisd}");
         assert!((40.0..62.0).contains(&ens), "p{p} ENS0 {ens}");

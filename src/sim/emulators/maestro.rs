@@ -219,6 +219,9 @@ fn data_len(cmd: u8, data: &[u8], multiple: bool) -> Option<Result<usize, ()>> {
     }))
 }
 
+/// The board's CRC-7 (User's Guide §5.d), written again here from the manual on purpose:
+/// the emulator shares no code with the driver (`servo::maestro::wire::crc7`), so a misreading
+/// of the manual in one is caught by the other.
 fn crc7(bytes: &[u8]) -> u8 {
     let mut crc = 0u8;
     for &b in bytes {
