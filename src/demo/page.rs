@@ -39,7 +39,7 @@ pub fn render(entries: &[Entry], files: &[(&str, &str)], summary: &[String]) -> 
          <title>fapstream demo</title>\n<style>\n\
          body { font-family: sans-serif; max-width: 1440px; margin: 2em auto; padding: 0 1em; color: #222; }\n\
          figure { margin: 2em 0; } img { max-width: 100%; border: 1px solid #ccc; }\n\
-         figcaption { margin-top: 0.4em; } pre { background: #f4f4f4; padding: 1em; overflow-x: auto; }\n\
+         figcaption { margin-top: 0.4em; } pre { background: #f4f4f4; padding: 1em; white-space: pre-wrap; overflow-wrap: anywhere; }\n\
          </style>\n</head>\n<body>\n<h1>fapstream demo</h1>\n\
          <p>The built-in face learned, a programme synthesised, streamed in real time and \
          recorded (<a href=\"demo.fap\">demo.fap</a>); the run's summary:</p>\n<pre>",
