@@ -231,23 +231,26 @@ mod tests {
         }
     }
 
-    /// Frames 10 ms apart on the sender's clock, one overtaken by the next, leave in order,
-    /// spread over their 40 ms; at the end the held ones are still released.
+    /// Frames 50 ms apart on the sender's clock and sent at that pace, one overtaken by the
+    /// next, leave in order after the 120 ms delay, spread over their 200 ms; at the end the
+    /// held ones are still released. (The reader sees only the newest frame, so the frames
+    /// are far enough apart that a reader held off a loaded CPU for tens of milliseconds
+    /// still sees each one.)
     #[test]
     fn held_frames_leave_in_order_at_their_times() {
         let opened = start_source(
             "vaps://test",
             "fapstream-test-source",
             JitterParams {
-                delay_us: Some(30_000),
+                delay_us: Some(120_000),
                 late_us: 40_000,
             },
             |s| {
                 // Frame 1 overtaken by frame 2; the rest on time.
-                for (k, pause_ms) in [(0u16, 20), (2, 0), (1, 10), (3, 10), (4, 0)] {
+                for (k, pause_ms) in [(0u16, 100), (2, 0), (1, 50), (3, 50), (4, 0)] {
                     let mut v = FapValues::default();
                     v.set(3, i32::from(k));
-                    s.frame(&v, k, u64::from(k) * 10_000);
+                    s.frame(&v, k, u64::from(k) * 50_000);
                     std::thread::sleep(Duration::from_millis(pause_ms));
                 }
             },
@@ -270,7 +273,7 @@ mod tests {
         let order: Vec<i32> = got.iter().map(|g| g.0).collect();
         assert_eq!(order, [0, 1, 2, 3, 4]);
         let span = got[4].1 - got[0].1;
-        assert!(span >= Duration::from_millis(30), "{span:?}");
+        assert!(span >= Duration::from_millis(150), "{span:?}");
         let status = opened.handle.status();
         let j = status.jitter.expect("the jitter buffer's counts");
         assert_eq!((j.queued, j.released, j.holding), (5, 5, 0), "{j:?}");
