@@ -61,6 +61,11 @@ fn refusal(ack: &CommandAck, verified: bool) -> Option<Refusal> {
     })
 }
 
+/// A message dropped because nothing is attached to the far end (a loopback link).
+pub(crate) fn no_peer(d: &mut DeviceReport) {
+    evidence(d).no_peer += 1;
+}
+
 /// An ICMP port-unreachable report (UDP).
 pub(crate) fn port_unreachable(d: &mut DeviceReport) {
     evidence(d).port_unreachable += 1;

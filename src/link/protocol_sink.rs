@@ -15,7 +15,7 @@ use super::backoff::Backoff;
 use super::evidence;
 use super::session::{COMMAND_ATTEMPTS, DeviceEvent, ReplyRejected, Session};
 use super::wire::{AuthError, Body, Incoming, Message, OutMessage};
-use super::{Link, LinkError, Sent};
+use super::{DropReason, Link, LinkError, Sent};
 use crate::sink::{HeadCommand, OutFrame, SinkError, SinkIo, StatsRecorder, StreamInfo};
 
 /// First and longest delay between attempts to reopen a lost link.
@@ -304,6 +304,9 @@ impl<L: Link> Worker<L> {
                 }
                 if reason.is_fault() {
                     self.stats.error(format!("{}: {reason}", link.describe()));
+                }
+                if reason == DropReason::NoPeer {
+                    self.stats.update_device(evidence::no_peer);
                 }
             }
             Err(e) => {

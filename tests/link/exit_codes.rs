@@ -63,6 +63,22 @@ fn stream_to_a_silent_udp_port_says_so_and_fails_unless_one_way() {
     assert_eq!(state(&out)["state"], "silent");
 }
 
+#[test]
+fn stream_to_a_loopback_link_with_nothing_attached_says_how_to_attach_a_head() {
+    let out = stream_to("loopback", &[]);
+    let s = state(&out);
+    assert!(!out.status.success(), "exit 0 with nothing attached: {s}");
+    assert_eq!(s["state"], "silent", "{s}");
+    assert_eq!(s["seen"], "no_peer", "{s}");
+    assert!(s["dropped"].as_u64().unwrap() > 0, "{s}");
+    let err = stderr(&out);
+    assert!(
+        err.contains("nothing is attached to the loopback link")
+            && err.contains("loopback?profile=FILE"),
+        "{err}"
+    );
+}
+
 /// A scripted head on a UDP socket that answers every message with an (unsigned, on an
 /// unkeyed link therefore believed) CommandAck refusing as Unauthenticated.
 fn refusing_head() -> (u16, Arc<AtomicBool>, std::thread::JoinHandle<u64>) {

@@ -33,6 +33,9 @@ pub struct LinkEvidence {
     pub accepting_seen: bool,
     /// ICMP port-unreachable reports (UDP: nothing listening at the far end).
     pub port_unreachable: u64,
+    /// Messages dropped because nothing is attached to the far end (a loopback link with no
+    /// simulated head).
+    pub no_peer: u64,
     /// The latest refusal.
     pub refusal: Option<Refusal>,
     /// Refusals seen (command refusals, sessions not adopted).
@@ -156,6 +159,12 @@ pub struct DeviceIdentity {
 pub enum Silence {
     /// Nothing at all came back.
     Nothing,
+    /// Nothing is attached to the far end of the link (a loopback link with no simulated
+    /// head: `loopback?profile=FILE` attaches one).
+    NoPeer {
+        /// Messages dropped for it.
+        dropped: u64,
+    },
     /// ICMP port unreachable: nothing listens at the far end (UDP).
     PortUnreachable {
         /// Reports seen.
@@ -258,7 +267,11 @@ impl DeviceState {
         if d.auth.total() > 0 {
             return Some(DeviceState::FailsSignatures { rejected: d.auth });
         }
-        let seen = if ev.port_unreachable > 0 {
+        let seen = if ev.no_peer > 0 {
+            Silence::NoPeer {
+                dropped: ev.no_peer,
+            }
+        } else if ev.port_unreachable > 0 {
             Silence::PortUnreachable {
                 count: ev.port_unreachable,
             }
@@ -290,6 +303,7 @@ impl DeviceState {
                 }
             }
             DeviceState::Silent { seen } => match seen {
+                Silence::NoPeer { .. } => "SILENT (nothing attached)".into(),
                 Silence::PortUnreachable { .. } => "SILENT (ICMP unreachable)".into(),
                 Silence::LinkDown { .. } => "SILENT (link down)".into(),
                 Silence::Undecodable { .. } => "SILENT (undecodable)".into(),
@@ -380,6 +394,11 @@ impl fmt::Display for Silence {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Silence::Nothing => f.write_str("nothing came back"),
+            Silence::NoPeer { dropped } => write!(
+                f,
+                "nothing is attached to the loopback link ({dropped} messages dropped): \
+                 `loopback?profile=FILE` attaches a simulated head (examples/heads/*.toml)"
+            ),
             Silence::PortUnreachable { count } => {
                 write!(f, "ICMP port unreachable ×{count}: nothing listens there")
             }
