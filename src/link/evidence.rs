@@ -61,6 +61,13 @@ fn refusal(ack: &CommandAck, verified: bool) -> Option<Refusal> {
     })
 }
 
+/// The link signs and addresses every head; `device_known`: its key file names the device.
+/// A keyed device answers no broadcast Hello (`PROTOCOL.md` §10.3 D1), so a refused host
+/// is not told the identity or the floor to sign for (§10.4 P5).
+pub(crate) fn keyed_broadcast(d: &mut DeviceReport, device_known: bool) {
+    evidence(d).keyed_broadcast = Some(device_known);
+}
+
 /// A message dropped because nothing is attached to the far end (a loopback link).
 pub(crate) fn no_peer(d: &mut DeviceReport) {
     evidence(d).no_peer += 1;

@@ -14,7 +14,7 @@ use super::address::SessionParams;
 use super::backoff::Backoff;
 use super::evidence;
 use super::session::{COMMAND_ATTEMPTS, DeviceEvent, ReplyRejected, Session};
-use super::wire::{AuthError, Body, Incoming, Message, OutMessage};
+use super::wire::{AuthError, BROADCAST_HEAD, Body, Incoming, Message, OutMessage};
 use super::{DropReason, Link, LinkError, Sent};
 use crate::sink::{HeadCommand, OutFrame, SinkError, SinkIo, StatsRecorder, StreamInfo};
 
@@ -180,6 +180,14 @@ async fn at(deadline: Option<tokio::time::Instant>) {
 impl<L: Link> Worker<L> {
     /// Sends the first Hello and anchors the heartbeat (the link has just opened).
     async fn start(&mut self) {
+        let params = self.session.params();
+        if params.head_id == BROADCAST_HEAD
+            && let Some(key) = params.signing
+        {
+            let device_known = key.device.is_some();
+            self.stats
+                .update_device(|d| evidence::keyed_broadcast(d, device_known));
+        }
         let now = Instant::now();
         let hello = self.session.connected(now);
         self.transmit_result(hello).await;

@@ -208,11 +208,12 @@ pub const PLANS: &[Entry] = &[
         "fapstream sim --listen udp://127.0.0.1:47268 --keyfile lab-head.key",
         Plan::Serves("signing required"),
     ),
-    // The floor files are removed first: a keyed `sim --listen` that ran before (above) left
-    // a replay floor in the file host and head share, and a host reading it today is refused
-    // by signature (reported; see docs/link.md).
+    // The floor file is removed first: the keyed `sim --listen` above heard no host but
+    // signed its own Telemetry from a counter (no calendar clock), so it stored a floor near
+    // the 2015 epoch, which anchors the next head's keys there and refuses a wall-clock host
+    // as too far ahead (PROTOCOL.md §10.2 V6; a known fault, docs/link.md).
     with(
-        "fapstream stream --play smile --duration 3s --to 'udp://127.0.0.1:47268?keyfile=lab-head.key'",
+        "fapstream stream --play smile --duration 3s --to 'udp://127.0.0.1:47268?keyfile=lab-head.key&head=3'",
         Plan::Peer {
             peer: "fapstream sim --listen udp://127.0.0.1:47268 --keyfile lab-head.key",
             ready: "listening on",
@@ -333,7 +334,7 @@ pub const PLANS: &[Entry] = &[
         Plan::Serves("signing required"),
     ),
     with(
-        "fapstream stream --to \"udp://127.0.0.1:9000?keyfile=head.key\" --play smile --duration 3s",
+        "fapstream stream --to \"udp://127.0.0.1:9000?keyfile=head.key&head=3\" --play smile --duration 3s",
         Plan::Peer {
             peer: "fapstream sim --listen udp://127.0.0.1:9000 --keyfile head.key --json",
             ready: "listening on",

@@ -368,3 +368,83 @@ fn sim_listen_refuses_a_key_file_others_can_read_or_a_missing_one() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// `stream` with a key file that names no device (`PROTOCOL.md` §10.4 P5) against
+/// `sim --listen` holding the same key, the head addressed (`?head=3`) or not; the host's
+/// key file is a copy of the head's, so each keeps its own replay floor file.
+fn undeviced_key_run(head_param: &str) -> (Finished, Finished) {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let head = dir.path().join("head.key");
+    fapstream::link::keyfile::generate(&head, 9, None).expect("write a key file");
+    let host = dir.path().join("host.key");
+    std::fs::copy(&head, &host).expect("copy the key file");
+    let port = free_udp_port();
+    let listen = format!("udp://127.0.0.1:{port}");
+    let sim = start_listener_with(&listen, &["--keyfile", path_str(&head)]);
+    let to = format!("{listen}?keyfile={}{head_param}", path_str(&host));
+    let args = stream_args(&to);
+    let host = Running::start(&args.iter().map(String::as_str).collect::<Vec<_>>()).finish();
+    (host, sim.interrupt())
+}
+
+#[test]
+fn a_key_file_without_device_learns_the_identity_from_the_addressed_heads_hello_only() {
+    // Addressed: the first Hello (signed for identity 0) is refused and answered with the
+    // head's signed Hello, whose identity the host then signs for.
+    let (host, sim) = undeviced_key_run("&head=3");
+    let h = host.json("addressed, no device: stream");
+    let s = sim.json("addressed, no device: sim --listen");
+    let ctx = format!("host: {h}\nsim: {s}");
+    assert_eq!(h["sinks"][0]["device_state"]["state"], "answered", "{ctx}");
+    assert!(s["frames_applied"].as_u64().unwrap() > 100, "{ctx}");
+    // Broadcast: a keyed device answers no broadcast Hello, so the host never learns the
+    // identity; it fails, saying why and what to give.
+    let (host, _sim) = undeviced_key_run("");
+    assert!(
+        !host.status.success(),
+        "a silent keyed head passed: {}",
+        host.stderr
+    );
+    assert!(
+        host.stderr
+            .contains("the identity to sign for cannot be learnt")
+            && host.stderr.contains("head=N")
+            && host.stderr.contains("keygen --device"),
+        "{}",
+        host.stderr
+    );
+}
+
+#[test]
+fn a_keyed_head_refusing_a_broadcast_host_after_a_recent_session_is_explained() {
+    // The head's floor, written by the first (addressed) session, stays ahead of the host's
+    // clock for 10 minutes (PROTOCOL.md §10.4 P4); a broadcast Hello refused for it is not answered (PROTOCOL.md
+    // §10.3 D1), so the second host cannot learn it, and says why.
+    let k = keys();
+    let host_key = k.head.with_extension("host");
+    std::fs::copy(&k.head, &host_key).expect("copy the key file");
+    let run = |head_param: &str| {
+        let port = free_udp_port();
+        let listen = format!("udp://127.0.0.1:{port}");
+        let sim = start_listener_with(&listen, &["--keyfile", path_str(&k.head)]);
+        let to = format!("{listen}?keyfile={}{head_param}", path_str(&host_key));
+        let args = stream_args(&to);
+        let host = Running::start(&args.iter().map(String::as_str).collect::<Vec<_>>()).finish();
+        (host, sim.interrupt())
+    };
+    let (first, _) = run("&head=3");
+    first.json("the first, addressed session");
+    let (second, sim) = run("");
+    let s = sim.json("the refusing head");
+    assert!(!second.status.success(), "{}", second.stderr);
+    assert!(s["auth_rejected"].as_u64().unwrap() > 0, "{s}");
+    assert!(
+        second.stderr.contains("replay") && second.stderr.contains("head=N"),
+        "{}",
+        second.stderr
+    );
+    // Addressed, the host learns the floor from the head's answer and is taken.
+    let (third, _) = run("&head=3");
+    let h = third.json("the third, addressed session");
+    assert_eq!(h["sinks"][0]["device_state"]["state"], "answered", "{h}");
+}

@@ -33,6 +33,11 @@ pub struct LinkEvidence {
     pub accepting_seen: bool,
     /// ICMP port-unreachable reports (UDP: nothing listening at the far end).
     pub port_unreachable: u64,
+    /// Whether the link signs while addressing every head (no `head=`): a keyed device
+    /// answers no broadcast Hello (`PROTOCOL.md` §10.3 D1), so a refused host is never told
+    /// the identity or the replay floor to sign for (§10.4 P5). `Some(true)` when its key
+    /// file names the device, `Some(false)` when it does not.
+    pub keyed_broadcast: Option<bool>,
     /// Messages dropped because nothing is attached to the far end (a loopback link with no
     /// simulated head).
     pub no_peer: u64,
@@ -159,6 +164,12 @@ pub struct DeviceIdentity {
 pub enum Silence {
     /// Nothing at all came back.
     Nothing,
+    /// Nothing came back to a signing link that addresses every head (no `head=`): a keyed
+    /// device answers no broadcast Hello, so the host cannot learn why it is refused.
+    KeyedBroadcast {
+        /// Whether its key file names the device (else the identity is unknown too).
+        device_known: bool,
+    },
     /// Nothing is attached to the far end of the link (a loopback link with no simulated
     /// head: `loopback?profile=FILE` attaches one).
     NoPeer {
@@ -281,6 +292,8 @@ impl DeviceState {
             Silence::Undecodable {
                 rejected: d.rejected,
             }
+        } else if let Some(device_known) = ev.keyed_broadcast {
+            Silence::KeyedBroadcast { device_known }
         } else {
             Silence::Nothing
         };
@@ -304,6 +317,7 @@ impl DeviceState {
             }
             DeviceState::Silent { seen } => match seen {
                 Silence::NoPeer { .. } => "SILENT (nothing attached)".into(),
+                Silence::KeyedBroadcast { .. } => "SILENT (keyed broadcast)".into(),
                 Silence::PortUnreachable { .. } => "SILENT (ICMP unreachable)".into(),
                 Silence::LinkDown { .. } => "SILENT (link down)".into(),
                 Silence::Undecodable { .. } => "SILENT (undecodable)".into(),
@@ -394,6 +408,21 @@ impl fmt::Display for Silence {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Silence::Nothing => f.write_str("nothing came back"),
+            Silence::KeyedBroadcast {
+                device_known: false,
+            } => f.write_str(
+                "nothing came back; a keyed device answers no broadcast Hello (PROTOCOL.md \
+                 §10.3 D1), and with neither `head=` in the address nor `device` in the key file \
+                 the identity to sign for cannot be learnt (§10.4 P5): add `head=N` (the head's \
+                 id) or make the key file with `fapstream keygen --device HEX`",
+            ),
+            Silence::KeyedBroadcast { device_known: true } => f.write_str(
+                "nothing came back; a keyed device answers no broadcast Hello (PROTOCOL.md \
+                 §10.3 D1), so one that refused this host did not say why (often its replay \
+                 floor, ahead of this host's clock for 10 minutes after a session, \
+                 §10.4 P4): add `head=N` (the head's id) and the host learns the floor from the \
+                 device's answer (P5)",
+            ),
             Silence::NoPeer { dropped } => write!(
                 f,
                 "nothing is attached to the loopback link ({dropped} messages dropped): \
