@@ -17,7 +17,7 @@ use fapstream_protocol::device::{
 use fapstream_protocol::message::{
     AckResult, Body, Identity, MAX_CHANNELS, MAX_SIGNED_MESSAGE_LEN, Message, capabilities,
 };
-use fapstream_protocol::signing::SigningKey;
+use fapstream_protocol::signing::{FLOOR_LEASE, SigningKey, timestamp_from_unix_us};
 
 use super::floor_file::FileFloor;
 use serde::Serialize;
@@ -42,6 +42,19 @@ pub struct HeadOptions {
     /// S3), in place of the one the head would announce: e.g. several simulated heads of one
     /// key group. `None`: the head's own.
     pub unique_id: Option<u64>,
+}
+
+/// The floor a host-side head provisions its key with (`PROTOCOL.md` §10.2 V6, "the
+/// provisioning time"): this machine's wall clock less one lease (§10.4 P4), so a host whose
+/// clock is up to 10 minutes behind is still taken, a replay recorded before that is not, and
+/// the head's own signatures (from a counter: it keeps no calendar clock of its own) start
+/// there instead of at the 2015 epoch, whose floor, once stored, would refuse every
+/// wall-clock host as too far ahead (V6) after a restart. 0 if the clock is before 2015.
+pub(super) fn provisioning_floor() -> u64 {
+    let unix_us = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros().min(u128::from(u64::MAX)) as u64);
+    timestamp_from_unix_us(unix_us).saturating_sub(FLOOR_LEASE)
 }
 
 /// How a [`HostHead`] presents itself and how often it runs its driver.
@@ -111,12 +124,16 @@ impl<D: HeadDriver> HostHead<D> {
         // before a restart names no stop of this run.
         device.set_stop_id(rand::random());
         if let Some(key) = &settings.options.key {
-            // A fresh device has room for DEVICE_KEYS keys.
-            device.add_key(key.clone(), 0).map_err(|_| ProfileError {
-                path: profile.name.clone(),
-                line: 0,
-                message: "the device's key table is full".to_string(),
-            })?;
+            // A fresh device has room for DEVICE_KEYS keys. Provisioned with a floor
+            // (PROTOCOL.md §10.2 V6), so neither its own counter-signed messages nor a floor
+            // file they wrote anchor the key at the 2015 epoch.
+            device
+                .add_key(key.clone(), provisioning_floor())
+                .map_err(|_| ProfileError {
+                    path: profile.name.clone(),
+                    line: 0,
+                    message: "the device's key table is full".to_string(),
+                })?;
         }
         let mut floor = settings.options.floor_file.map(FileFloor::new);
         if let Some(store) = floor.as_mut() {

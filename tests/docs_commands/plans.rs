@@ -208,17 +208,15 @@ pub const PLANS: &[Entry] = &[
         "fapstream sim --listen udp://127.0.0.1:47268 --keyfile lab-head.key",
         Plan::Serves("signing required"),
     ),
-    // The floor file is removed first: the keyed `sim --listen` above heard no host but
-    // signed its own Telemetry from a counter (no calendar clock), so it stored a floor near
-    // the 2015 epoch, which anchors the next head's keys there and refuses a wall-clock host
-    // as too far ahead (PROTOCOL.md §10.2 V6; a known fault, docs/link.md).
+    // The keyed `sim --listen` above heard no host but left its floor file; the next head
+    // loads it, and the host, addressing it, is taken (docs/link.md).
     with(
         "fapstream stream --play smile --duration 3s --to 'udp://127.0.0.1:47268?keyfile=lab-head.key&head=3'",
         Plan::Peer {
             peer: "fapstream sim --listen udp://127.0.0.1:47268 --keyfile lab-head.key",
             ready: "listening on",
         },
-        &[Setup::Absent("lab-head.key.floor")],
+        &[],
     ),
     e("cargo test --test link", Plan::Cargo),
     e(
@@ -339,7 +337,7 @@ pub const PLANS: &[Entry] = &[
             peer: "fapstream sim --listen udp://127.0.0.1:9000 --keyfile head.key --json",
             ready: "listening on",
         },
-        &[Setup::Absent("head.key.floor")],
+        &[],
     ),
     // docs/speech.md
     e(

@@ -10,16 +10,23 @@ use fapstream_protocol::message::{
     AckResult, Body, Command, CommandKind, FapFrame, Header, Hello, MAX_SIGNED_MESSAGE_LEN, Message,
 };
 use fapstream_protocol::samples;
-use fapstream_protocol::signing::{FloorStore, Signer, SigningKey};
+use fapstream_protocol::signing::{FLOOR_LEASE, FloorStore, Signer, SigningKey};
 
 use super::common::head;
 
 const SESSION: u32 = 0x0600_0001;
-/// 2026-06-01 in signature units.
+/// 2026-06-01 in signature units (a floor value for the file tests).
 const NOW: u64 = 36_020_160_000_000;
 
+/// This machine's clock in signature units: the recorded session is signed as a host signs
+/// it (a simulated head provisions its key with its own clock less one lease, so a session
+/// signed months ago is a replay to it from the start).
+fn wall_clock() -> u64 {
+    fapstream::link::session::signing_clock()
+}
+
 /// The recorded session, signed for the head's identity.
-fn recorded(head_id: u8, identity: u64, key: &SigningKey) -> Vec<Vec<u8>> {
+fn recorded(head_id: u8, identity: u64, key: &SigningKey, now: u64) -> Vec<Vec<u8>> {
     let mut signer = Signer::new(key.bound(identity), 0);
     let header = |seq| Header {
         head_id,
@@ -61,7 +68,7 @@ fn recorded(head_id: u8, identity: u64, key: &SigningKey) -> Vec<Vec<u8>> {
             let n = m.encode(&mut plain).expect("encodes");
             let mut out = [0u8; MAX_SIGNED_MESSAGE_LEN];
             let len = signer
-                .sign(&plain[..n], &mut out, NOW + i as u64)
+                .sign(&plain[..n], &mut out, now + i as u64)
                 .expect("signs");
             out[..len].to_vec()
         })
@@ -102,7 +109,8 @@ fn a_restarted_simulated_head_rejects_a_replayed_session() {
         floor_file: Some(floor.clone()),
         unique_id: None,
     };
-    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, &key);
+    let now = wall_clock();
+    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, &key, now);
     let transport = Transport::Datagram { bitrate: None };
     let mut first = SimHead::with_options(profile.clone(), transport, options()).expect("head");
     assert_eq!(
@@ -116,7 +124,7 @@ fn a_restarted_simulated_head_rejects_a_replayed_session() {
         .trim()
         .parse()
         .expect("a number");
-    assert!(stored > NOW + session.len() as u64);
+    assert!(stored > now + session.len() as u64);
     drop(first);
     let mut restarted = SimHead::with_options(profile, transport, options()).expect("head");
     assert_eq!(
@@ -127,6 +135,50 @@ fn a_restarted_simulated_head_rejects_a_replayed_session() {
     assert_eq!(restarted.device().session(), 0);
     assert_ne!(restarted.mode(), Mode::EmergencyStop);
     assert_eq!(restarted.device().auth().verifier().counters().replayed, 23);
+}
+
+#[test]
+fn a_head_that_signed_before_hearing_a_host_takes_a_wall_clock_host_after_a_restart() {
+    // A keyed head signs its own messages from a counter (no calendar clock). Before its
+    // key was provisioned with a floor, a head that heard nobody stored a floor near the
+    // 2015 epoch, and after a restart refused every wall-clock host as too far ahead
+    // (PROTOCOL.md §10.2 V6).
+    let dir = tempfile::tempdir().expect("temp dir");
+    let floor = dir.path().join("head.floor");
+    let key = SigningKey::new(1, &[0x42; 32]);
+    let profile = head("head3.toml");
+    let options = || HeadOptions {
+        key: Some(key.clone()),
+        time_sync: false,
+        floor_file: Some(floor.clone()),
+        unique_id: None,
+    };
+    let transport = Transport::Datagram { bitrate: None };
+    let mut alone = SimHead::with_options(profile.clone(), transport, options()).expect("head");
+    let mut sent = Vec::new();
+    alone.advance(2_000_000, &mut sent);
+    assert!(!sent.is_empty(), "the head sends of its own");
+    for m in &sent {
+        alone.encode_reply(m).expect("signs");
+    }
+    drop(alone);
+    let stored: u64 = std::fs::read_to_string(&floor)
+        .expect("the floor file is written")
+        .trim()
+        .parse()
+        .expect("a number");
+    let now = wall_clock();
+    assert!(
+        stored + 2 * FLOOR_LEASE > now && stored < now + 2 * FLOOR_LEASE,
+        "the stored floor {stored} is near the wall clock {now}, not the epoch"
+    );
+    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, &key, now);
+    let mut restarted = SimHead::with_options(profile, transport, options()).expect("head");
+    assert_eq!(
+        feed(&mut restarted, &session, 0),
+        session.len(),
+        "a host signing from its wall clock is taken after the restart"
+    );
 }
 
 #[test]
