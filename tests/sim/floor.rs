@@ -97,36 +97,59 @@ fn feed(sim: &mut SimHead, datagrams: &[Vec<u8>], start_us: u64) -> usize {
     taken
 }
 
+/// A keyed head3 whose floor file is in a temporary directory.
+struct Rig {
+    _dir: tempfile::TempDir,
+    floor: std::path::PathBuf,
+    key: SigningKey,
+    profile: fapstream::head::Profile,
+}
+
+impl Rig {
+    fn new() -> Rig {
+        let dir = tempfile::tempdir().expect("temp dir");
+        Rig {
+            floor: dir.path().join("head.floor"),
+            _dir: dir,
+            key: SigningKey::new(1, &[0x42; 32]),
+            profile: head("head3.toml"),
+        }
+    }
+
+    /// The head (started again: the floor file as the last one left it).
+    fn start(&self) -> SimHead {
+        let options = HeadOptions {
+            key: Some(self.key.clone()),
+            time_sync: false,
+            floor_file: Some(self.floor.clone()),
+            unique_id: None,
+        };
+        let transport = Transport::Datagram { bitrate: None };
+        SimHead::with_options(self.profile.clone(), transport, options).expect("head")
+    }
+}
+
 #[test]
 fn a_restarted_simulated_head_rejects_a_replayed_session() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let floor = dir.path().join("head.floor");
-    let key = SigningKey::new(1, &[0x42; 32]);
-    let profile = head("head3.toml");
-    let options = || HeadOptions {
-        key: Some(key.clone()),
-        time_sync: false,
-        floor_file: Some(floor.clone()),
-        unique_id: None,
-    };
+    let rig = Rig::new();
+    let (key, floor, profile) = (&rig.key, &rig.floor, rig.profile.clone());
     let now = wall_clock();
-    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, &key, now);
-    let transport = Transport::Datagram { bitrate: None };
-    let mut first = SimHead::with_options(profile.clone(), transport, options()).expect("head");
+    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, key, now);
+    let mut first = rig.start();
     assert_eq!(
         feed(&mut first, &session, 0),
         session.len(),
         "the live session is taken"
     );
     assert_eq!(first.floor_errors(), 0);
-    let stored: u64 = std::fs::read_to_string(&floor)
+    let stored: u64 = std::fs::read_to_string(floor)
         .expect("the floor file is written")
         .trim()
         .parse()
         .expect("a number");
     assert!(stored > now + session.len() as u64);
     drop(first);
-    let mut restarted = SimHead::with_options(profile, transport, options()).expect("head");
+    let mut restarted = rig.start();
     assert_eq!(
         feed(&mut restarted, &session, 0),
         0,
@@ -143,18 +166,9 @@ fn a_head_that_signed_before_hearing_a_host_takes_a_wall_clock_host_after_a_rest
     // key was provisioned with a floor, a head that heard nobody stored a floor near the
     // 2015 epoch, and after a restart refused every wall-clock host as too far ahead
     // (PROTOCOL.md §10.2 V6).
-    let dir = tempfile::tempdir().expect("temp dir");
-    let floor = dir.path().join("head.floor");
-    let key = SigningKey::new(1, &[0x42; 32]);
-    let profile = head("head3.toml");
-    let options = || HeadOptions {
-        key: Some(key.clone()),
-        time_sync: false,
-        floor_file: Some(floor.clone()),
-        unique_id: None,
-    };
-    let transport = Transport::Datagram { bitrate: None };
-    let mut alone = SimHead::with_options(profile.clone(), transport, options()).expect("head");
+    let rig = Rig::new();
+    let (key, floor, profile) = (&rig.key, &rig.floor, rig.profile.clone());
+    let mut alone = rig.start();
     let mut sent = Vec::new();
     alone.advance(2_000_000, &mut sent);
     assert!(!sent.is_empty(), "the head sends of its own");
@@ -162,7 +176,7 @@ fn a_head_that_signed_before_hearing_a_host_takes_a_wall_clock_host_after_a_rest
         alone.encode_reply(m).expect("signs");
     }
     drop(alone);
-    let stored: u64 = std::fs::read_to_string(&floor)
+    let stored: u64 = std::fs::read_to_string(floor)
         .expect("the floor file is written")
         .trim()
         .parse()
@@ -172,8 +186,8 @@ fn a_head_that_signed_before_hearing_a_host_takes_a_wall_clock_host_after_a_rest
         stored + 2 * FLOOR_LEASE > now && stored < now + 2 * FLOOR_LEASE,
         "the stored floor {stored} is near the wall clock {now}, not the epoch"
     );
-    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, &key, now);
-    let mut restarted = SimHead::with_options(profile, transport, options()).expect("head");
+    let session = recorded(profile.head_id, sim_identity(&profile).unique_id, key, now);
+    let mut restarted = rig.start();
     assert_eq!(
         feed(&mut restarted, &session, 0),
         session.len(),

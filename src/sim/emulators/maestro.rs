@@ -22,12 +22,11 @@
 use std::io::{self, Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serialport::{SerialPort, TTYPort};
 
-use super::{lock, open_pty};
+use super::{Served, lock, open_pty};
 
 /// Error bits (User's Guide §4.e): serial protocol error.
 pub const ERR_PROTOCOL: u16 = 1 << 4;
@@ -132,10 +131,7 @@ pub struct Maestro {
     pub path: String,
     /// The instant [`TargetEvent::at`] counts from.
     pub origin: Instant,
-    board: Arc<Mutex<Board>>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-    _slave: TTYPort,
+    served: Served<Board>,
 }
 
 impl Maestro {
@@ -153,54 +149,32 @@ impl Maestro {
             ));
         }
         let (master, slave, path) = open_pty(Duration::from_millis(100))?;
-        let board = Arc::new(Mutex::new(Board {
+        let board = Board {
             targets: config.home.clone(),
             positions: config.home.iter().map(|&h| f64::from(h)).collect(),
             speeds: vec![0; n],
             accelerations: vec![0; n],
             ..Board::default()
-        }));
-        let stop = Arc::new(AtomicBool::new(false));
-        let origin = Instant::now();
-        let thread = {
-            let (board, stop) = (board.clone(), stop.clone());
-            std::thread::Builder::new()
-                .name("maestro emulator".into())
-                .spawn(move || run(master, config, board, stop, origin))?
         };
+        let origin = Instant::now();
+        let served = Served::spawn("maestro emulator", board, slave, move |board, stop| {
+            run(master, config, board, stop, origin)
+        })?;
         Ok(Maestro {
             path,
             origin,
-            board,
-            stop,
-            thread: Some(thread),
-            _slave: slave,
+            served,
         })
     }
 
     /// The board's state, locked.
     pub fn board(&self) -> MutexGuard<'_, Board> {
-        lock(&self.board)
+        self.served.state()
     }
 
     /// Stops the board (its thread joined) and returns what it recorded.
-    pub fn stop(mut self) -> Board {
-        self.halt();
-        std::mem::take(&mut *lock(&self.board))
-    }
-
-    fn halt(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-impl Drop for Maestro {
-    /// Stops the board's thread and waits for it.
-    fn drop(&mut self) {
-        self.halt();
+    pub fn stop(self) -> Board {
+        self.served.finish()
     }
 }
 

@@ -15,7 +15,9 @@ pub mod dynamixel;
 pub mod maestro;
 
 use std::io;
-use std::sync::{Mutex, MutexGuard};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
 use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
@@ -39,4 +41,64 @@ fn open_pty(wait: Duration) -> io::Result<(TTYPort, TTYPort, String)> {
 /// is plain data, always whole between two statements).
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// An emulator's serving thread and the state it shares with its caller: the thread serves
+/// the pty's master until stopped ([`Served::finish`], or dropping it), and is joined then;
+/// the pty's slave stays open meanwhile.
+struct Served<T: Default + Send + 'static> {
+    state: Arc<Mutex<T>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    _slave: TTYPort,
+}
+
+impl<T: Default + Send + 'static> Served<T> {
+    /// Starts the thread `name` running `serve` on `state` until the flag it is given is set.
+    fn spawn(
+        name: &str,
+        state: T,
+        slave: TTYPort,
+        serve: impl FnOnce(Arc<Mutex<T>>, Arc<AtomicBool>) + Send + 'static,
+    ) -> io::Result<Served<T>> {
+        let state = Arc::new(Mutex::new(state));
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let (state, stop) = (state.clone(), stop.clone());
+            std::thread::Builder::new()
+                .name(name.into())
+                .spawn(move || serve(state, stop))?
+        };
+        Ok(Served {
+            state,
+            stop,
+            thread: Some(thread),
+            _slave: slave,
+        })
+    }
+
+    /// The state, locked.
+    fn state(&self) -> MutexGuard<'_, T> {
+        lock(&self.state)
+    }
+
+    /// Stops the thread (joined) and returns the state it left.
+    fn finish(mut self) -> T {
+        self.halt();
+        std::mem::take(&mut *lock(&self.state))
+    }
+
+    fn halt(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl<T: Default + Send + 'static> Drop for Served<T> {
+    /// Stops the thread and waits for it.
+    fn drop(&mut self) {
+        self.halt();
+    }
 }

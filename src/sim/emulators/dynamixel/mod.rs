@@ -16,12 +16,11 @@ use std::io::{self, Read, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serialport::TTYPort;
 
-use super::{lock, open_pty};
+use super::{Served, lock, open_pty};
 use packet::{Packet, Taken, status, take};
 
 /// Control table address (X series): Model Number, 2 bytes.
@@ -347,60 +346,35 @@ pub struct DynamixelBus {
     pub slave: PathBuf,
     /// When the bus started (the events' times are instants after it).
     pub origin: Instant,
-    state: Arc<Mutex<State>>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-    _slave: TTYPort,
+    served: Served<State>,
 }
 
 impl DynamixelBus {
     /// A bus with `servos` on a fresh pty; fails when no pty pair can be opened.
     pub fn start(servos: Vec<Servo>) -> io::Result<DynamixelBus> {
         let (master, slave, path) = open_pty(Duration::from_millis(1))?;
-        let state = Arc::new(Mutex::new(State {
+        let state = State {
             servos,
             ..State::default()
-        }));
-        let stop = Arc::new(AtomicBool::new(false));
-        let thread = {
-            let (state, stop) = (state.clone(), stop.clone());
-            std::thread::Builder::new()
-                .name("dynamixel emulator".into())
-                .spawn(move || serve(master, state, stop))?
         };
+        let served = Served::spawn("dynamixel emulator", state, slave, move |state, stop| {
+            serve(master, state, stop)
+        })?;
         Ok(DynamixelBus {
             slave: PathBuf::from(path),
             origin: Instant::now(),
-            state,
-            stop,
-            thread: Some(thread),
-            _slave: slave,
+            served,
         })
     }
 
     /// The bus's state now.
     pub fn state(&self) -> MutexGuard<'_, State> {
-        lock(&self.state)
+        self.served.state()
     }
 
     /// Stops the bus (its thread joined) and returns what it recorded.
-    pub fn stop(mut self) -> State {
-        self.halt();
-        std::mem::take(&mut *lock(&self.state))
-    }
-
-    fn halt(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-impl Drop for DynamixelBus {
-    /// Stops the bus's thread and waits for it.
-    fn drop(&mut self) {
-        self.halt();
+    pub fn stop(self) -> State {
+        self.served.finish()
     }
 }
 
