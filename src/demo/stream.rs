@@ -45,19 +45,10 @@ pub(super) fn head_profile(head_id: Option<u8>) -> Result<Profile, DemoError> {
     Ok(profile)
 }
 
-/// `path` as it goes into an address (a target or a parameter's value): every byte but
-/// letters, digits and `/._-~` percent-encoded (the address parser decodes them), so that an
-/// output directory with `&`, `#`, `%` or spaces in its name still names its files.
+/// `path` as it goes into an address ([`crate::sink::percent_encode`]), so that an output
+/// directory with `&`, `#`, `%` or spaces in its name still names its files.
 pub(super) fn in_address(path: &Path) -> String {
-    let mut s = String::new();
-    for b in path.as_os_str().as_encoded_bytes() {
-        if b.is_ascii_alphanumeric() || b"/._-~".contains(b) {
-            s.push(char::from(*b));
-        } else {
-            s.push_str(&format!("%{b:02X}"));
-        }
-    }
-    s
+    crate::sink::percent_encode(path.as_os_str().as_encoded_bytes())
 }
 
 /// Destinations the caller adds to the demo's own: a registry (whose `loopback` addresses

@@ -17,7 +17,7 @@ use fapstream_protocol::device::{
 use fapstream_protocol::message::{
     AckResult, Body, Identity, MAX_CHANNELS, MAX_SIGNED_MESSAGE_LEN, Message, capabilities,
 };
-use fapstream_protocol::signing::{FLOOR_LEASE, SigningKey, timestamp_from_unix_us};
+use fapstream_protocol::signing::{FLOOR_LEASE, SigningKey};
 
 use super::floor_file::FileFloor;
 use serde::Serialize;
@@ -49,12 +49,10 @@ pub struct HeadOptions {
 /// clock is up to 10 minutes behind is still taken, a replay recorded before that is not, and
 /// the head's own signatures (from a counter: it keeps no calendar clock of its own) start
 /// there instead of at the 2015 epoch, whose floor, once stored, would refuse every
-/// wall-clock host as too far ahead (V6) after a restart. 0 if the clock is before 2015.
+/// wall-clock host as too far ahead (V6) after a restart. The clock is the one hosts sign
+/// with ([`crate::link::session::signing_clock`]).
 pub(super) fn provisioning_floor() -> u64 {
-    let unix_us = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_micros().min(u128::from(u64::MAX)) as u64);
-    timestamp_from_unix_us(unix_us).saturating_sub(FLOOR_LEASE)
+    crate::link::session::signing_clock().saturating_sub(FLOOR_LEASE)
 }
 
 /// How a [`HostHead`] presents itself and how often it runs its driver.

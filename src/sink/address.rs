@@ -70,6 +70,22 @@ impl fmt::Debug for Address {
     }
 }
 
+/// `bytes` as an address's target or a parameter's value: every byte but ASCII letters,
+/// digits and `/._-~` written `%XX`, which the parser decodes back, so that a path with `&`,
+/// `?`, `#`, `%` or spaces in it survives (e.g. `file://` + a path's
+/// `as_os_str().as_encoded_bytes()`).
+pub fn percent_encode(bytes: &[u8]) -> String {
+    let mut s = String::with_capacity(bytes.len());
+    for &b in bytes {
+        if b.is_ascii_alphanumeric() || b"/._-~".contains(&b) {
+            s.push(char::from(b));
+        } else {
+            s.push_str(&format!("%{b:02X}"));
+        }
+    }
+    s
+}
+
 /// Decodes `%XX` escapes in `part` (of the address `text`, for the error).
 fn percent_decode(text: &str, part: &str, what: &str) -> Result<String, AddressError> {
     let bad = |reason: &str| AddressError::Malformed {
@@ -357,6 +373,20 @@ mod tests {
             (l.scheme(), l.target(), l.raw_param("hb")),
             ("loopback", "", Some("0"))
         );
+    }
+
+    #[test]
+    fn percent_encoded_paths_come_back_whole() {
+        let path = "/tmp/a&b c#%?x=1/demo.fap";
+        let a = Address::parse(&format!(
+            "file://{}?profile={}",
+            percent_encode(path.as_bytes()),
+            percent_encode(path.as_bytes())
+        ))
+        .unwrap();
+        assert_eq!(a.target(), path);
+        assert_eq!(a.raw_param("profile"), Some(path));
+        assert_eq!(percent_encode(b"/a-b_c.d~9"), "/a-b_c.d~9");
     }
 
     #[test]

@@ -29,7 +29,7 @@ mod stats;
 mod status;
 mod worker;
 
-pub use address::{Address, AddressError};
+pub use address::{Address, AddressError, percent_encode};
 pub use base::{SinkBase, SinkIo};
 pub use device::{
     AckRefusal, AuthRejections, DeviceIdentity, DeviceReport, DeviceState, LinkEvidence, Refusal,

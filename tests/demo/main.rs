@@ -286,7 +286,13 @@ fn the_demo_leaves_its_pictures_page_and_recording_and_its_summary_agrees() {
         .chain(html.split("href=\"").skip(1))
         .filter_map(|s| s.split('"').next())
         .collect();
-    for name in PICTURES.iter().chain(&["demo.fap"]) {
+    for name in PICTURES.iter().chain(&[
+        "demo.fap",
+        "head12-maestro.toml",
+        "maestro-board.csv",
+        "head12-dynamixel.toml",
+        "dynamixel-bus.csv",
+    ]) {
         assert!(links.contains(name), "index.html does not link {name}");
     }
     for link in &links {

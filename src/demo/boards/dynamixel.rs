@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use super::{BoardProfile, DYNAMIXEL_BAUD, frames_sent, write_text};
-use crate::demo::{DemoError, check};
+use crate::demo::DemoError;
 use crate::engine::EngineStatus;
 use crate::sim::emulators::dynamixel::{Event, HARDWARE_ERROR_STATUS, State};
 
@@ -51,34 +51,28 @@ impl BusRecord {
         let goals = (st.events.iter())
             .filter(|(_, e)| matches!(e, Event::Goal { .. }))
             .count();
-        check(goals > 0, || {
-            format!(
-                "Dynamixel chain on {}: the servos took no Goal Position",
-                self.pty
-            )
-        })?;
+        if goals == 0 {
+            return Err(fail("the servos took no Goal Position".into()));
+        }
         if let Some((_, e)) = (st.events.iter())
             .find(|(_, e)| matches!(e, Event::GoalRefused { .. } | Event::WatchdogFired { .. }))
         {
             return Err(fail(format!("{e:?}")));
         }
-        check(st.bad_crc == 0, || {
-            format!(
-                "Dynamixel chain on {}: {} packets with a bad CRC",
-                self.pty, st.bad_crc
-            )
-        })?;
+        if st.bad_crc > 0 {
+            return Err(fail(format!("{} packets with a bad CRC", st.bad_crc)));
+        }
         let mut moved = 0;
         for (c, &id) in self.profile.profile.channels.iter().zip(&self.ids) {
             let r = c.config.range;
             let servo = st.servo(id).ok_or_else(|| fail(format!("no servo {id}")))?;
             let hw = servo.table[HARDWARE_ERROR_STATUS];
-            check(hw == 0, || {
-                format!(
-                    "Dynamixel chain on {}: servo {id} ({}) hardware error 0x{hw:02X}",
-                    self.pty, c.name
-                )
-            })?;
+            if hw != 0 {
+                return Err(fail(format!(
+                    "servo {id} ({}) hardware error 0x{hw:02X}",
+                    c.name
+                )));
+            }
             let mine = |e: &Event| match e {
                 Event::Goal { id: i, .. } | Event::Torque { id: i, .. } => *i == id,
                 _ => false,

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use super::{BoardProfile, frames_sent, write_text};
-use crate::demo::{DemoError, check};
+use crate::demo::DemoError;
 use crate::engine::EngineStatus;
 use crate::sim::emulators::maestro::{Board, ERR_TIMEOUT};
 
@@ -41,9 +41,9 @@ impl MaestroRecord {
         let b = &self.board;
         let fail = |what: String| DemoError::Check(format!("Maestro on {}: {what}", self.pty));
         let taken = b.history.iter().filter(|e| !e.by_board).count();
-        check(taken > 0, || {
-            format!("Maestro on {}: the board took no targets", self.pty)
-        })?;
+        if taken == 0 {
+            return Err(fail("the board took no targets".into()));
+        }
         let mut moved = 0;
         for (c, &ch) in self.profile.profile.channels.iter().zip(&self.channels) {
             let r = c.config.range;
@@ -72,12 +72,9 @@ impl MaestroRecord {
         }
         let spoke = b.first_host_target().unwrap_or_default();
         let raised = b.errors_ever & !ERR_TIMEOUT;
-        check(raised == 0, || {
-            format!(
-                "Maestro on {}: the board raised error bits 0x{raised:04X}",
-                self.pty
-            )
-        })?;
+        if raised != 0 {
+            return Err(fail(format!("the board raised error bits 0x{raised:04X}")));
+        }
         if let Some(t) = b.timeouts.iter().find(|&&t| t >= spoke) {
             return Err(fail(format!(
                 "the board's serial timeout fired at {:.2} s, while the host streamed",
